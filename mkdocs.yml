@@ -1,0 +1,158 @@
+site_name: adaptivebook
+site_description: >-
+  A teaching toolbox for "Adaptive Control with Global Exponential Stability for
+  Parameter-Varying Nonlinear Systems under Unknown Control Gains" (Ye, Wu, Zhao, Song).
+site_author: adaptivebook contributors
+# No repo_url / edit_uri: the theme would show a widget that fetches
+# repository statistics from an outside host. The site must work offline.
+
+docs_dir: docs
+strict: true
+
+validation:
+  nav:
+    omitted_files: warn
+    not_found: warn
+    absolute_links: warn
+  links:
+    not_found: warn
+    anchors: warn
+    absolute_links: warn
+    unrecognized_links: warn
+
+exclude_docs: |
+  /_hooks/
+  /notebooks/*.py
+  /notebooks/*.md
+  /notebooks/**/*.csv
+  /notebooks/**/*.json
+
+theme:
+  name: material
+  # Web fonts off: no request to an outside font service. The theme falls back
+  # to the system font stacks.
+  font: false
+  language: en
+  features:
+    # navigation.instant is deliberately OFF: a full page load runs MathJax
+    # again, so notebook and Markdown math always get typeset.
+    - navigation.sections
+    - navigation.top
+    - navigation.footer
+    - navigation.indexes
+    - toc.follow
+    - content.code.copy
+    - search.highlight
+  palette:
+    - scheme: default
+      primary: indigo
+      accent: indigo
+
+hooks:
+  - docs/_hooks/optional_snippets.py
+
+plugins:
+  - search
+  - mkdocs-jupyter:
+      # Render the notebooks exactly as stored (outputs included); never run them here.
+      execute: false
+      allow_errors: false
+      include_source: true
+      include: ["*.ipynb"]
+      include_requirejs: false
+      # Notebook pages carry their own <script src=MATHJAX_URL>; the site
+      # already loads a local MathJax 3 on every page (extra_javascript), so
+      # give the notebook template an empty inline script instead of a CDN URL.
+      custom_mathjax_url: "data:text/javascript,"
+      # No cache directory in the work tree.
+      cache: false
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [.]
+          options:
+            docstring_style: numpy
+            docstring_section_style: table
+            show_root_heading: true
+            show_root_full_path: true
+            show_source: false
+            show_signature_annotations: true
+            separate_signature: true
+            signature_crossrefs: true
+            members_order: source
+            merge_init_into_class: true
+            show_if_no_docstring: true
+            filters: ["!^_"]
+            heading_level: 2
+
+markdown_extensions:
+  - abbr
+  - admonition
+  - attr_list
+  - def_list
+  - footnotes
+  - md_in_html
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.arithmatex:
+      generic: true
+  - pymdownx.details
+  - pymdownx.highlight:
+      anchor_linenums: true
+  - pymdownx.inlinehilite
+  - pymdownx.superfences
+  - pymdownx.snippets:
+      # "--8<-- 'ERRATA.md'" resolves from the repository root, so files the
+      # library keeps at the root are included, not copied.
+      base_path: ["."]
+      check_paths: true
+      restrict_base_path: true
+  - pymdownx.tabbed:
+      alternate_style: true
+
+extra_javascript:
+  # MathJax 3 ships with the site (no CDN); the configuration must load first.
+  - javascripts/mathjax-config.js
+  - javascripts/tex-mml-svg.js
+
+extra_css:
+  - stylesheets/extra.css
+
+extra:
+  generator: false
+
+nav:
+  - Home: index.md
+  - Theory: theory.md
+  - Tutorials:
+      - tutorials/index.md
+      - "1 · Introduction": notebooks/01_introduction.ipynb
+      - "2 · Scaling, constant parameter": notebooks/02_scaling_constant_parameter.ipynb
+      - "3 · Congelation, time-varying parameter": notebooks/03_congelation_time_varying.ipynb
+      - "4 · Nussbaum, unknown gain": notebooks/04_nussbaum_unknown_gain.ipynb
+      - "5 · Theorem 1 backstepping": notebooks/05_theorem1_backstepping.ipynb
+      - "6 · Theorem 2 Nussbaum": notebooks/06_theorem2_nussbaum.ipynb
+      - "7 · Section V wing rock": notebooks/07_section5_wing_rock.ipynb
+      - "8 · Beyond the paper": notebooks/08_beyond_the_paper.ipynb
+      - "9 · Exercises": notebooks/09_exercises.ipynb
+  - How-to:
+      - howto/index.md
+      - Your own plant or regressor: howto/own-plant.md
+      - Change design constants: howto/params.md
+      - Pick a solver: howto/solver.md
+      - Check the Lyapunov inequality: howto/lyapunov.md
+  - API reference:
+      - reference/index.md
+      - adaptivebook.signals: reference/signals.md
+      - adaptivebook.nussbaum: reference/nussbaum.md
+      - adaptivebook.systems: reference/systems.md
+      - adaptivebook.design: reference/design.md
+      - adaptivebook.controllers: reference/controllers.md
+      - adaptivebook.simulate: reference/simulate.md
+      - adaptivebook.analysis: reference/analysis.md
+      - adaptivebook.paper: reference/paper.md
+      - adaptivebook.cli: reference/cli.md
+  - Errata and reproducibility: errata.md
+  - Benchmarks: benchmarks.md
