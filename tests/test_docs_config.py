@@ -124,7 +124,8 @@ def test_markdown_pages_reference_no_outside_resources():
         bad += [f"{md.relative_to(ROOT)}: {m}" for m in
                 re.findall(r"""(?:src|href)=["'](?:https?:)?//[^"']+|!\[[^\]]*\]\((?:https?:)?//[^)]+""",
                            text)]
-        bad += [f"{md.relative_to(ROOT)}: {m}" for m in re.findall(r"<(?:script|iframe|link)\b", text)]
+        tags = re.findall(r"<(?:script|iframe|link)\b", text)
+        bad += [f"{md.relative_to(ROOT)}: {m}" for m in tags]
     assert not bad, "outside resources in pages:\n" + "\n".join(bad)
 
 
