@@ -72,6 +72,8 @@ plugins:
         python:
           paths: [.]
           options:
+            extensions:
+              - docs/_hooks/griffe_rst.py:RstToMarkdown
             docstring_style: numpy
             docstring_section_style: table
             show_root_heading: true
@@ -84,6 +86,8 @@ plugins:
             merge_init_into_class: true
             show_if_no_docstring: true
             filters: ["!^_"]
+            show_symbol_type_heading: true
+            show_symbol_type_toc: true
             heading_level: 2
 
 markdown_extensions:
