@@ -151,3 +151,52 @@ def test_home_page_has_the_quick_start_commands():
     assert "python3 -m pip install -e . && adaptivebook reproduce --out reproduce" in text
     assert 'python3 -m pip install -e ".[dev,docs]" && python3 -m pytest' in text
     assert "assets/section5/fig1_states.png" in text
+
+
+def _load_hook(name):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, DOCS / "_hooks" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_rst_docstrings_become_markdown():
+    pytest.importorskip("griffe")
+    conv = _load_hook("griffe_rst").rst_to_markdown
+    text = conv(
+        "See :class:`~adaptivebook.systems.StrictFeedback` and :func:`derive`.\n"
+        "\n"
+        "=====  ==========\n"
+        "name   meaning\n"
+        "=====  ==========\n"
+        "``z``  error\n"
+        "       coordinates\n"
+        "``s``  scaled\n"
+        "=====  ==========\n"
+        "\n"
+        "Gain :math:`k_i > 0`.\n"
+        "\n"
+        ".. math::\n"
+        "\n"
+        "   V = s^2 / 2\n"
+    )
+    assert "`StrictFeedback`" in text and "`derive`" in text and ":class:" not in text
+    assert "| name | meaning |" in text
+    assert "| ``z`` | error coordinates |" in text
+    assert "| ``s`` | scaled |" in text
+    assert "$k_i > 0$" in text
+    assert "$$\nV = s^2 / 2\n$$" in text
+    assert "=====" not in text
+
+
+def test_optional_include_hook(tmp_path):
+    hook = _load_hook("optional_snippets")
+    page = ("A\n<!-- optional-include: RESULTS.md -->\nto be filled\n"
+            "<!-- end-optional-include -->\nB\n")
+    cfg = {"config_file_path": str(tmp_path / "mkdocs.yml")}
+    assert "to be filled" in hook.on_page_markdown(page, None, cfg, None)
+    (tmp_path / "RESULTS.md").write_text("numbers\n")
+    out = hook.on_page_markdown(page, None, cfg, None)
+    assert '--8<-- "RESULTS.md"' in out and "to be filled" not in out

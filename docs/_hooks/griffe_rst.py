@@ -74,11 +74,12 @@ def _tables(lines: list[str]) -> list[str]:
         indent = m.group(1)
         header = [_cells(ln, spans) for ln in lines[borders[0] + 1: borders[1]]]
         body = [_cells(ln, spans) for ln in lines[borders[1] + 1: borders[2]] if ln.strip()]
-        head = [" ".join(c for c in col if c) for col in zip(*header)] if header else []
+        cols = zip(*header, strict=True)
+        head = [" ".join(c for c in col if c) for col in cols] if header else []
         rows: list[list[str]] = []
         for cells in body:  # continuation lines (empty first cell) join the row above
             if rows and not cells[0]:
-                rows[-1] = [f"{a} {b}".strip() for a, b in zip(rows[-1], cells)]
+                rows[-1] = [f"{a} {b}".strip() for a, b in zip(rows[-1], cells, strict=True)]
             else:
                 rows.append(cells)
         out.append("")
@@ -115,7 +116,8 @@ def _directives(lines: list[str]) -> list[str]:
         else:
             title = {"note": "note", "warning": "warning", "seealso": "info"}[kind]
             out.append(indent + f"!!! {title}")
-            out += [indent + "    " + ln if ln.strip() else "" for ln in ([arg] if arg else []) + body]
+            text = ([arg] if arg else []) + body
+            out += [indent + "    " + ln if ln.strip() else "" for ln in text]
             out.append("")
         i = j
     return out
