@@ -1,0 +1,119 @@
+"""Enhanced Nussbaum functions (Definition 1 of the paper).
+
+A smooth ``N: [0, inf) -> R`` is *enhanced Nussbaum* when both the positive
+and the negative parts of its integral grow faster than linearly **and** each
+dominates the other infinitely often (the two ``limsup`` conditions). Lemma 1
+then bounds ``V`` and ``xi`` whenever ``V' <= (b(t) N(xi) + 1) xi'`` with
+``xi' >= 0`` and ``b(t)`` of one unknown sign.
+
+``sin(xi) exp(xi^2)`` (the paper's choice) is enhanced: on each half period
+the last lobe's integral, of order ``exp(xi^2)``, outweighs all earlier lobes
+together. The classical ``xi^2 cos(xi)`` is a Nussbaum function but **not**
+enhanced: its ratio of positive to negative integral stays bounded.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import sympy as sp
+
+__all__ = ["NussbaumFunction", "SinExp", "SquareCos", "NussbaumOverflowError", "sin_exp"]
+
+XI = sp.Symbol("xi", nonnegative=True)
+
+
+class NussbaumOverflowError(FloatingPointError):
+    """N(xi) cannot be represented as a finite float at this xi."""
+
+
+class NussbaumFunction:
+    """A Nussbaum function with its formula, its value and its truncated integrals.
+
+    Subclasses set ``expr`` (a sympy expression in :data:`XI`), ``enhanced``
+    and ``xi_max`` (the largest ``xi`` where the value is finite in float64).
+    """
+
+    expr: sp.Expr
+    enhanced: bool
+    xi_max: float
+    name: str
+
+    def __init__(self):
+        self._f = sp.lambdify(XI, self.expr, "math")
+
+    @property
+    def latex(self) -> str:
+        return r"\mathcal{N}(\xi) = " + sp.latex(self.expr)
+
+    def __call__(self, xi: float) -> float:
+        xi = float(xi)
+        if not math.isfinite(xi):
+            raise NussbaumOverflowError(f"xi={xi} is not finite")
+        if xi < 0:
+            raise ValueError(
+                f"xi={xi} < 0: the enhanced Nussbaum function is defined on [0, inf) and "
+                "Lemma 1 needs xi' >= 0 from xi(0) >= 0"
+            )
+        if xi > self.xi_max:
+            raise NussbaumOverflowError(
+                f"N(xi) overflows float64 at xi={xi:.6g} (> {self.xi_max:.4g}) for {self.name}"
+            )
+        value = self._f(xi)
+        if not math.isfinite(value):  # pragma: no cover - guarded by xi_max
+            raise NussbaumOverflowError(f"N(xi) is not finite at xi={xi:.6g} for {self.name}")
+        return value
+
+    def truncated_integrals(self, xi_end: float, n: int = 200_001) -> tuple[float, float]:
+        """``(int_0^xi N^+, int_0^xi N^-)`` by the trapezoidal rule."""
+        grid = np.linspace(0.0, xi_end, n)
+        vals = np.array([self(x) for x in grid])
+        pos = np.trapezoid(np.maximum(vals, 0.0), grid)
+        neg = np.trapezoid(np.maximum(-vals, 0.0), grid)
+        return float(pos), float(neg)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.name})"
+
+
+class SinExp(NussbaumFunction):
+    """``N(xi) = sin(xi) exp(xi^2)``, the enhanced Nussbaum function of Section V.
+
+    Examples
+    --------
+    >>> N = SinExp()
+    >>> round(N(1.0), 4)
+    2.2874
+    >>> N(30.0)
+    Traceback (most recent call last):
+    ...
+    adaptivebook.nussbaum.NussbaumOverflowError: N(xi) overflows float64 at xi=30 (> 26.64) for sin(xi)*exp(xi**2)
+    """
+
+    expr = sp.sin(XI) * sp.exp(XI**2)
+    enhanced = True
+    xi_max = math.sqrt(math.log(np.finfo(float).max))  # about 26.64
+    name = "sin(xi)*exp(xi**2)"
+
+
+class SquareCos(NussbaumFunction):
+    """``N(xi) = xi^2 cos(xi)``: a Nussbaum function that is **not** enhanced.
+
+    Offered to show Lemma 1 failing (exercise of notebook 09); the
+    controllers refuse it unless ``allow_non_enhanced=True``.
+
+    Examples
+    --------
+    >>> SquareCos().enhanced
+    False
+    """
+
+    expr = XI**2 * sp.cos(XI)
+    enhanced = False
+    xi_max = 1e150
+    name = "xi**2*cos(xi)"
+
+
+#: The paper's choice, ready to pass as ``nussbaum=``.
+sin_exp = SinExp()

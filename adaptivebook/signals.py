@@ -1,0 +1,302 @@
+"""Time-varying parameters theta(t) and b(t) that know their discontinuities.
+
+The paper allows theta(t) to be only *piecewise continuous* (Assumption 1):
+fast, even switching, variations around an unknown constant. The simulator
+must stop and restart the solver at every jump, and the design must know the
+radius ``delta`` of the variation. A :class:`Signal` provides both.
+
+Notation: ``delta`` is the paper's known radius ``delta_{Delta_theta}``: the
+largest distance ``|theta(t) - ell_theta|`` between the parameter and a
+constant ``ell_theta`` (the "congealed" value).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+__all__ = [
+    "Signal",
+    "Constant",
+    "Switching",
+    "Custom",
+    "wingrock_b",
+    "square_wave_breakpoints",
+]
+
+
+def _finite_vector(value, name: str) -> np.ndarray:
+    arr = np.atleast_1d(np.asarray(value, dtype=float))
+    if arr.ndim != 1:
+        raise ValueError(f"{name} must be a scalar or a 1-D sequence, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+def square_wave_breakpoints(omega: float, t0: float, tf: float, phase: float = 0.0) -> list[float]:
+    """Instants in (t0, tf) where ``sgn(sin(omega t + phase))`` jumps.
+
+    Examples
+    --------
+    >>> [round(t, 4) for t in square_wave_breakpoints(3.0, 0.0, 2.5)]
+    [1.0472, 2.0944]
+    """
+    if omega == 0:
+        return []
+    k0 = math.floor((t0 * abs(omega) + math.copysign(phase, omega)) / math.pi) + 1
+    out = []
+    k = k0
+    while True:
+        t = (k * math.pi - math.copysign(phase, omega)) / abs(omega)
+        if t >= tf:
+            break
+        if t > t0:
+            out.append(t)
+        k += 1
+        if len(out) > 10_000_000:  # pragma: no cover - guard
+            raise ValueError("too many breakpoints; is omega huge?")
+    return out
+
+
+class Signal:
+    """A known-to-the-simulator, unknown-to-the-controller parameter signal.
+
+    Subclasses implement :meth:`__call__` (value at ``t``, an array of shape
+    ``(dim,)``) and :meth:`breakpoints`. ``nominal`` is the constant around
+    which the signal varies (the natural ``ell`` of congelation of variables).
+
+    Examples
+    --------
+    >>> theta = Constant([1.0, -2.0])
+    >>> theta(3.0).tolist()
+    [1.0, -2.0]
+    """
+
+    nominal: np.ndarray
+
+    @property
+    def dim(self) -> int:
+        return int(self.nominal.size)
+
+    def __call__(self, t: float) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def breakpoints(self, t0: float, tf: float) -> list[float]:
+        """Discontinuity instants strictly inside ``(t0, tf)``."""
+        return []
+
+    def sample_grid(self, t0: float, tf: float, n: int = 4001) -> np.ndarray:
+        """Times on which to evaluate the signal, both sides of each jump."""
+        ts = [np.linspace(t0, tf, n)]
+        eps = 1e-9 * max(1.0, abs(tf))
+        for tb in self.breakpoints(t0, tf):
+            ts.append(np.array([tb - eps, tb + eps]))
+        return np.unique(np.concatenate(ts))
+
+    def values(self, times) -> np.ndarray:
+        """Values at many times, shape ``(dim, len(times))``."""
+        return np.column_stack([self(float(t)) for t in np.atleast_1d(times)])
+
+    def radius(self, center=None, t0: float = 0.0, tf: float = 20.0) -> float:
+        """Largest ``|s(t) - center|`` (Euclidean) over ``[t0, tf]``, sampled.
+
+        With ``center=None`` the nominal value is used. Compare the result with
+        the design constant ``delta`` (Assumption 1).
+        """
+        c = self.nominal if center is None else _finite_vector(center, "center")
+        vals = self.values(self.sample_grid(t0, tf))
+        return float(np.max(np.linalg.norm(vals - c[:, None], axis=0)))
+
+    def min_abs(self, t0: float = 0.0, tf: float = 20.0) -> float:
+        """Smallest ``|s(t)|`` over ``[t0, tf]`` (scalar signals; Assumption 2)."""
+        vals = self.values(self.sample_grid(t0, tf))
+        return float(np.min(np.abs(vals)))
+
+    def closest_to_zero(self, t0: float = 0.0, tf: float = 20.0) -> float:
+        """The value of smallest magnitude over ``[t0, tf]`` (scalar signals).
+
+        For b(t) with a fixed sign this is the congealed ``ell_b`` that makes
+        ``Delta_b * rho_hat >= 0`` in the proof of Theorem 1.
+        """
+        vals = self.values(self.sample_grid(t0, tf))[0]
+        return float(vals[np.argmin(np.abs(vals))])
+
+    def sign(self, t0: float = 0.0, tf: float = 20.0) -> int:
+        """The control direction: +1 or -1 if the sign never changes, else 0."""
+        vals = self.values(self.sample_grid(t0, tf))[0]
+        if np.all(vals > 0):
+            return 1
+        if np.all(vals < 0):
+            return -1
+        return 0
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(nominal={self.nominal.tolist()})"
+
+
+class Constant(Signal):
+    """A constant parameter (Section III-A).
+
+    Examples
+    --------
+    >>> Constant(2.0)(0.0).tolist()
+    [2.0]
+    """
+
+    def __init__(self, value):
+        self.nominal = _finite_vector(value, "value")
+
+    def __call__(self, t: float) -> np.ndarray:
+        return self.nominal.copy()
+
+    def radius(self, center=None, t0: float = 0.0, tf: float = 20.0) -> float:
+        c = self.nominal if center is None else _finite_vector(center, "center")
+        return float(np.linalg.norm(self.nominal - c))
+
+
+class Switching(Signal):
+    """``nominal * (1 + relative * sgn(sin(omega t + phase)))``, elementwise.
+
+    The Section V parameter: ``theta_i(t) = theta_i (1 + 0.02 sgn(sin 3t))``.
+    It jumps every ``pi / omega`` seconds.
+
+    Parameters
+    ----------
+    nominal : array_like
+        The constant part.
+    relative : float or array_like
+        Relative amplitude of the switching (0.02 for +-2 %).
+    omega : float
+        Angular frequency of the square wave, rad/s.
+    phase : float
+        Phase of the square wave, rad.
+
+    Examples
+    --------
+    >>> th = Switching([-26.6667, 0.67485], relative=0.02, omega=3.0)
+    >>> th(0.5).round(4).tolist()
+    [-27.2, 0.6883]
+    >>> round(th.radius(), 4)
+    0.5335
+    """
+
+    def __init__(self, nominal, relative=0.02, omega: float = 3.0, phase: float = 0.0):
+        self.nominal = _finite_vector(nominal, "nominal")
+        rel = _finite_vector(relative, "relative")
+        self.relative = np.broadcast_to(rel, self.nominal.shape).copy()
+        if not math.isfinite(omega) or not math.isfinite(phase):
+            raise ValueError("omega and phase must be finite")
+        self.omega = float(omega)
+        self.phase = float(phase)
+
+    def __call__(self, t: float) -> np.ndarray:
+        sq = np.sign(math.sin(self.omega * t + self.phase))
+        return self.nominal * (1.0 + self.relative * sq)
+
+    def breakpoints(self, t0: float, tf: float) -> list[float]:
+        return square_wave_breakpoints(self.omega, t0, tf, self.phase)
+
+    def radius(self, center=None, t0: float = 0.0, tf: float = 20.0) -> float:
+        c = self.nominal if center is None else _finite_vector(center, "center")
+        up = self.nominal * (1 + self.relative)
+        down = self.nominal * (1 - self.relative)
+        return float(max(np.linalg.norm(up - c), np.linalg.norm(down - c)))
+
+
+class Custom(Signal):
+    """Any function of time, with its jump instants and nominal value given.
+
+    Parameters
+    ----------
+    func : callable
+        ``func(t)`` returning a scalar or a 1-D array.
+    nominal : array_like
+        The constant around which it varies.
+    breakpoints : callable, optional
+        ``breakpoints(t0, tf)`` returning the jump instants in ``(t0, tf)``.
+
+    Examples
+    --------
+    >>> import math
+    >>> b = Custom(lambda t: 1.0 + 0.1 * math.cos(t), nominal=1.0)
+    >>> round(float(b(0.0)[0]), 3)
+    1.1
+    """
+
+    def __init__(self, func: Callable, nominal, breakpoints: Callable | None = None):
+        self.func = func
+        self.nominal = _finite_vector(nominal, "nominal")
+        self._breakpoints = breakpoints
+
+    def __call__(self, t: float) -> np.ndarray:
+        return np.atleast_1d(np.asarray(self.func(t), dtype=float))
+
+    def breakpoints(self, t0: float, tf: float) -> list[float]:
+        if self._breakpoints is None:
+            return []
+        return sorted(float(t) for t in self._breakpoints(t0, tf) if t0 < t < tf)
+
+
+class _SwitchedCosine(Signal):
+    """``offset + amplitude * sgn(sin(omega t)) * cos(nu t)``."""
+
+    def __init__(self, offset: float, amplitude: float, omega: float, nu: float):
+        self.nominal = _finite_vector(offset, "offset")
+        self.amplitude = float(amplitude)
+        self.omega = float(omega)
+        self.nu = float(nu)
+
+    def __call__(self, t: float) -> np.ndarray:
+        sq = np.sign(math.sin(self.omega * t))
+        return self.nominal + self.amplitude * sq * math.cos(self.nu * t)
+
+    def breakpoints(self, t0: float, tf: float) -> list[float]:
+        return square_wave_breakpoints(self.omega, t0, tf)
+
+    def __repr__(self) -> str:
+        return (
+            f"b(t) = {self.nominal[0]:g} + {self.amplitude:g} sgn(sin({self.omega:g} t))"
+            f" cos({self.nu:g} t)"
+        )
+
+
+def wingrock_b(offset: float = -2.0, amplitude: float = 0.2, omega: float = 3.0,
+               nu: float = 1.0) -> Signal:
+    """The Section V control gain ``b(t) = -2 + 0.2 sgn(sin 3t) cos t``.
+
+    ``offset=+2`` gives the same gain with the opposite (still unknown to
+    Theorem 2) control direction.
+
+    Examples
+    --------
+    >>> b = wingrock_b()
+    >>> round(float(b(0.5)[0]), 4)
+    -1.8245
+    >>> b.sign(), round(b.closest_to_zero(), 3)
+    (-1, -1.8)
+    """
+    if abs(amplitude) >= abs(offset):
+        raise ValueError(
+            f"amplitude={amplitude} must be smaller than |offset|={abs(offset)}: b(t) must stay "
+            "bounded away from zero (Assumptions 2 and 3)"
+        )
+    return _SwitchedCosine(offset, amplitude, omega, nu)
+
+
+def as_signal(value, name: str) -> Signal:
+    """Accept a Signal, a constant, or a callable ``f(t)``."""
+    if isinstance(value, Signal):
+        return value
+    if callable(value):
+        v0 = np.atleast_1d(np.asarray(value(0.0), dtype=float))
+        return Custom(value, nominal=v0)
+    return Constant(_finite_vector(value, name))
+
+
+def merged_breakpoints(signals: Sequence[Signal], t0: float, tf: float) -> list[float]:
+    """Sorted union of the jump instants of several signals in ``(t0, tf)``."""
+    pts = sorted({round(t, 12) for s in signals for t in s.breakpoints(t0, tf)})
+    return [t for t in pts if t0 < t < tf]

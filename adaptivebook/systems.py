@@ -1,0 +1,219 @@
+"""Parametric strict-feedback systems, eq. (1) of the paper, as plants.
+
+    x_i' = phi_i(x_1..x_i)^T theta(t) + x_{i+1},   i = 1..n-1
+    x_n' = phi_n(x_1..x_n)^T theta(t) + b(t) u
+
+A :class:`StrictFeedback` holds the states and the regressor rows ``phi_i``
+(sympy expressions, each a row of ``q`` entries). It checks what can be
+checked of the paper's standing assumptions (``phi_i`` depends on
+``x_1..x_i`` only; ``phi_i(0) = 0``) and builds the plant as a
+``control.NonlinearIOSystem`` for given time-varying ``theta(t)`` and
+``b(t)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import control as ct
+import numpy as np
+import sympy as sp
+
+from .signals import Signal, as_signal
+
+__all__ = ["StrictFeedback", "scalar_system", "wingrock_system", "plant_signals"]
+
+
+class StrictFeedback:
+    """The system class (1): states ``x`` and regressors ``phi_i(x_1..x_i)``.
+
+    Parameters
+    ----------
+    states : sequence of sympy.Symbol
+        ``x_1 .. x_n``; their names become the plant's state and output names.
+    regressors : sequence of sequences
+        ``n`` rows of ``q`` entries: row ``i`` is ``phi_i^T``, a function of
+        ``x_1 .. x_i`` only, vanishing at 0.
+    name : str, optional
+        A label used in plots and reports.
+
+    Raises
+    ------
+    ValueError
+        If the rows have different lengths, a row depends on a later state or
+        on a symbol that is not a state, or a row does not vanish at ``x = 0``.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> x1, x2 = sp.symbols("x1 x2")
+    >>> wing = StrictFeedback([x1, x2], [[0, 0], [x1, x2]])
+    >>> wing.n, wing.q
+    (2, 2)
+    """
+
+    def __init__(self, states: Sequence[sp.Symbol], regressors, name: str = "system"):
+        self.states = tuple(states)
+        if not self.states or not all(isinstance(s, sp.Symbol) for s in self.states):
+            raise ValueError("states must be a non-empty sequence of sympy Symbols")
+        if len(set(self.states)) != len(self.states):
+            raise ValueError("states must be distinct symbols")
+        rows = [list(r) if isinstance(r, (list, tuple)) else list(r) for r in regressors]
+        if len(rows) != len(self.states):
+            raise ValueError(
+                f"regressors must have one row per state: got {len(rows)} rows for "
+                f"{len(self.states)} states"
+            )
+        lengths = {len(r) for r in rows}
+        if len(lengths) != 1 or 0 in lengths:
+            raise ValueError(f"every regressor row must have the same length q >= 1, got {lengths}")
+        self.phi = sp.Matrix([[sp.sympify(e) for e in r] for r in rows])
+        self.name = name
+        zero = {s: 0 for s in self.states}
+        for i, row in enumerate(rows):
+            allowed = set(self.states[: i + 1])
+            for e in self.phi.row(i):
+                extra = e.free_symbols - allowed
+                later = extra & set(self.states)
+                if later:
+                    raise ValueError(
+                        f"regressor phi_{i + 1} depends on {sorted(map(str, later))}: in the "
+                        f"strict-feedback form (1) phi_{i + 1} may depend on "
+                        f"x_1..x_{i + 1} only"
+                    )
+                if extra:
+                    raise ValueError(
+                        f"regressor phi_{i + 1} contains symbols {sorted(map(str, extra))} that "
+                        "are not states; put unknown constants in theta"
+                    )
+                at0 = sp.simplify(e.subs(zero))
+                if at0 != 0:
+                    raise ValueError(
+                        f"regressor phi_{i + 1} = {self.phi.row(i).tolist()[0]} does not vanish at "
+                        f"x = 0 (it is {at0}): the paper requires phi_i(0) = 0 so that x = 0 is "
+                        "an equilibrium and phi_i = Phi_i x"
+                    )
+        self._phi_fn = sp.lambdify([list(self.states)], self.phi, "numpy")
+        self._design_cache: dict = {}
+
+    @property
+    def n(self) -> int:
+        """Number of states."""
+        return len(self.states)
+
+    @property
+    def q(self) -> int:
+        """Number of unknown parameters."""
+        return self.phi.shape[1]
+
+    @property
+    def state_names(self) -> list[str]:
+        return [str(s) for s in self.states]
+
+    def regressor(self, x) -> np.ndarray:
+        """``Phi(x)``: the ``n x q`` matrix whose rows are ``phi_i(x)^T``."""
+        return np.asarray(self._phi_fn(np.asarray(x, dtype=float)), dtype=float).reshape(
+            self.n, self.q
+        )
+
+    def dynamics(self, t: float, x, u: float, theta: np.ndarray, b: float) -> np.ndarray:
+        """Right-hand side of (1) at given ``theta`` and ``b``."""
+        x = np.asarray(x, dtype=float)
+        dx = self.regressor(x) @ theta
+        dx[:-1] += x[1:]
+        dx[-1] += b * u
+        return dx
+
+    def plant(self, theta, b, name: str = "plant") -> ct.NonlinearIOSystem:
+        """The plant (1) as a ``control.NonlinearIOSystem``.
+
+        Parameters
+        ----------
+        theta : Signal, array_like or callable
+            ``theta(t)``, of length ``q``.
+        b : Signal, float or callable
+            ``b(t)``.
+        name : str
+            The system's name in interconnections.
+
+        Returns
+        -------
+        control.NonlinearIOSystem
+            Input ``u``; states and outputs named after the states. The signals
+            are kept on it (:func:`plant_signals`) for the simulator.
+
+        Examples
+        --------
+        >>> import sympy as sp
+        >>> x = sp.Symbol("x")
+        >>> sys = StrictFeedback([x], [[x**2]]).plant(theta=0.5, b=1.0)
+        >>> sys.input_labels, sys.output_labels
+        (['u'], ['x'])
+        """
+        th = as_signal(theta, "theta")
+        bs = as_signal(b, "b")
+        if th.dim != self.q:
+            raise ValueError(f"theta has {th.dim} entries, the regressors need q = {self.q}")
+        if bs.dim != 1:
+            raise ValueError("b(t) must be scalar")
+        dyn = self.dynamics
+
+        def updfcn(t, x, u, params):
+            """x' = Phi(x) theta(t) + [x_2..x_n, b(t) u]."""
+            return dyn(t, x, u[0], th(t), bs(t)[0])
+
+        sys = ct.nlsys(
+            updfcn,
+            None,
+            inputs=["u"],
+            states=self.state_names,
+            outputs=self.state_names,
+            name=name,
+        )
+        sys._adaptivebook = {"theta": th, "b": bs, "system": self}
+        return sys
+
+    def __repr__(self) -> str:
+        return f"StrictFeedback(states={list(self.states)}, regressors={self.phi.tolist()})"
+
+
+def plant_signals(sys) -> dict:
+    """The time-varying parameters a plant built by :meth:`StrictFeedback.plant` carries."""
+    return getattr(sys, "_adaptivebook", {})
+
+
+def scalar_system(name: str = "scalar") -> StrictFeedback:
+    """The scalar plant of Section III: ``x' = b(t) u + a(t) x^2`` (n = q = 1).
+
+    Examples
+    --------
+    >>> scalar_system().phi
+    Matrix([[x**2]])
+    """
+    x = sp.Symbol("x")
+    return StrictFeedback([x], [[x**2]], name=name)
+
+
+def wingrock_system() -> StrictFeedback:
+    """The wing-rock model of Section V: ``phi_1 = 0``, ``phi_2 = [x1, x2]``.
+
+    ``x1`` is the roll angle phi (rad) and ``x2`` the roll rate p (rad/s).
+
+    Examples
+    --------
+    >>> wingrock_system().phi
+    Matrix([
+    [ 0,  0],
+    [x1, x2]])
+    """
+    x1, x2 = sp.symbols("x1 x2")
+    return StrictFeedback([x1, x2], [[0, 0], [x1, x2]], name="wing rock")
+
+
+def signals_of(*systems) -> list[Signal]:
+    """All parameter signals carried by the given plants."""
+    out = []
+    for s in systems:
+        info = plant_signals(s)
+        out.extend(v for k, v in info.items() if isinstance(v, Signal))
+    return out
