@@ -1,1 +1,256 @@
-"""placeholder"""
+"""Measuring the paper's claims on a simulated run.
+
+* :func:`lyapunov` -- ``V(t)`` of the proofs, (V1) for Theorem 1 and (V2)
+  for Theorem 2, with chosen congealed constants ``ell_theta``, ``ell_b``;
+* :func:`dissipation` -- the dissipation inequality in integrated form,
+
+  - Theorem 1 / baseline: ``V(t2) - V(t1) <= -int_{t1}^{t2} sum_i k_i s_i^2 dt``
+  - Theorem 2: ``V(t2) - V(t1) <= int_{t1}^{t2} [(b N(xi) + 1) xi' - sum_i k_i s_i^2] dt``
+
+  and its largest violation over all ``t1 < t2`` (the *dissipation
+  margin*, reported relative to ``V(0)``);
+* :func:`envelope` -- ``sup_t |x(t)| e^(lambda t)``, finite when the states
+  decay at least like ``e^(-lambda t)``;
+* :func:`decay_rate` -- the fitted exponential rate of ``|x(t)|``;
+* :func:`summary` -- all figures of merit of one run.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .controllers import controller_info
+from .simulate import loop_parts
+from .systems import plant_signals
+
+__all__ = ["lyapunov", "dissipation", "envelope", "decay_rate", "state_norm", "summary",
+           "signal", "Dissipation"]
+
+
+def signal(res, name: str) -> np.ndarray:
+    """One output (or state) of a response by its label.
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> res = ab.simulate(ab.paper.section5_loops()["AC"], tf=0.5, x0=ab.paper.X0)
+    >>> signal(res, "x1")[0]
+    np.float64(-1.0)
+    """
+    if name in res.output_labels:
+        return res.outputs[list(res.output_labels).index(name)]
+    labels = list(res.state_labels)
+    for cand in (name, *(lab for lab in labels if lab.endswith("_" + name))):
+        if cand in labels:
+            return res.states[labels.index(cand)]
+    raise KeyError(f"no output or state named {name!r}; outputs are {list(res.output_labels)}")
+
+
+def _parts(res):
+    plant, ctrl = loop_parts(res.loop)
+    info = controller_info(ctrl)
+    if not info:
+        raise ValueError("the controller was not built by adaptivebook")
+    return plant, ctrl, info
+
+
+def _ctrl_params(res, ctrl):
+    p = dict(ctrl.params)
+    p.update(getattr(res.loop, "params", {}) or {})
+    p.update(getattr(res, "sim_params", {}) or {})
+    return p
+
+
+def _s_matrix(res, info):
+    """(k, lam, s) with s of shape (n, T) for any adaptivebook controller."""
+    kind = info["kind"]
+    if kind in ("theorem1", "theorem2"):
+        core = info["core"]
+        s = np.vstack([signal(res, f"s{i + 1}") for i in range(core.n)])
+        return np.asarray(core.k), core.lam, s
+    return None, info.get("lam", 0.0), signal(res, "s")[None, :]
+
+
+def lyapunov(res, l_theta=None, l_b=None) -> np.ndarray:
+    """``V(t)`` along the run: (V1) for Theorem 1 / the baseline, (V2) for Theorem 2.
+
+    ``V = |s|^2/2 + (ell_theta - theta_hat)^T Gamma^-1 (ell_theta - theta_hat)/2
+    [+ |ell_b|/(2 gamma_rho) (1/ell_b - rho_hat)^2]``; for the scalar laws of
+    Section III the estimate term is ``(ell_a - a_hat)^2 / (2 gamma_a)``.
+
+    Parameters
+    ----------
+    res : control.TimeResponseData
+        From :func:`~adaptivebook.simulate.simulate`.
+    l_theta : array_like, optional
+        Congealed ``ell_theta``; default the nominal value of ``theta(t)``.
+    l_b : float, optional
+        Congealed ``ell_b`` (Theorem 1); default the value of ``b(t)`` closest
+        to zero, the choice that makes ``Delta_b rho_hat >= 0`` in the proof.
+    """
+    plant, ctrl, info = _parts(res)
+    sig = plant_signals(plant)
+    theta, b = sig["theta"], sig["b"]
+    tf = float(res.time[-1])
+    l_theta = theta.nominal if l_theta is None else np.atleast_1d(np.asarray(l_theta, float))
+    params = _ctrl_params(res, ctrl)
+    kind = info["kind"]
+    _, _, s = _s_matrix(res, info)
+    V = 0.5 * np.sum(s**2, axis=0)
+    if kind in ("theorem1", "theorem2"):
+        core = info["core"]
+        G = np.asarray(params[core.prefix + "Gamma"], float)
+        G = G * np.eye(core.q) if G.ndim == 0 else (np.diag(G) if G.ndim == 1 else G)
+        th = np.vstack([signal(res, f"theta_hat{j + 1}") for j in range(core.q)])
+        err = l_theta[:, None] - th
+        V = V + 0.5 * np.einsum("it,ij,jt->t", err, np.linalg.inv(G), err)
+        if kind == "theorem1":
+            lb = b.closest_to_zero(0.0, tf) if l_b is None else float(l_b)
+            gr = float(params[core.prefix + "gamma_rho"])
+            rho = signal(res, "rho_hat")
+            V = V + abs(lb) / (2 * gr) * (1 / lb - rho) ** 2
+    else:
+        p = core_prefix(params)
+        a_hat = signal(res, "a_hat")
+        V = V + (l_theta[0] - a_hat) ** 2 / (2 * params[p + "gamma_a"])
+    return V
+
+
+def core_prefix(params: dict) -> str:
+    return next(k[: -len("gamma_a")] for k in params if k.endswith("gamma_a"))
+
+
+class Dissipation(dict):
+    """Result of :func:`dissipation` (a dict with attribute access)."""
+
+    __getattr__ = dict.__getitem__
+
+
+def _cumtrapz(y, t):
+    out = np.zeros_like(t)
+    out[1:] = np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(t))
+    return out
+
+
+def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
+    """The integrated dissipation inequality of the proofs, measured.
+
+    ``D(t) = V(t) - V(0) - int_0^t r(tau) dtau`` with ``r = -sum k_i s_i^2``
+    (Theorem 1, baseline, Section III-A/B) or ``r = (b N + 1) xi' - sum k_i s_i^2``
+    (Theorem 2, Section III-C). The inequality holds for all ``t1 < t2``
+    exactly when ``D`` never increases; the *margin* is its largest increase
+    ``max_{t1 < t2} D(t2) - D(t1)`` (0 when it holds; the integral is a
+    trapezoidal sum over the solver's steps and dense points).
+
+    Returns
+    -------
+    Dissipation
+        ``margin`` (absolute), ``relative_margin`` (``margin / V(0)``),
+        ``V``, ``D``, ``time``, ``V0``, ``xi_dot_min`` (Theorem 2 / III-C).
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> res = ab.simulate(ab.paper.section5_loops()["Theorem1"], tf=2.0, x0=ab.paper.X0)
+    >>> bool(dissipation(res).relative_margin <= 1e-6)
+    True
+    """
+    plant, ctrl, info = _parts(res)
+    t = np.asarray(res.time, float)
+    V = lyapunov(res, l_theta=l_theta, l_b=l_b)
+    k, lam, s = _s_matrix(res, info)
+    kind = info["kind"]
+    if k is None:
+        params = _ctrl_params(res, ctrl)
+        p = core_prefix(params)
+        k = np.array([params[p + "k"]])
+    r = -np.sum(k[:, None] * s**2, axis=0)
+    out = Dissipation()
+    if kind in ("theorem2", "example_c"):
+        b = plant_signals(plant)["b"]
+        bt = np.array([b(ti)[0] for ti in t])
+        N = signal(res, "N")
+        if kind == "theorem2":
+            xi_dot = signal(res, "kappa") * s[-1] ** 2
+        else:
+            params = _ctrl_params(res, ctrl)
+            p = core_prefix(params)
+            xi_dot = (params[p + "k"] + params[p + "lam"] + signal(res, "kappa")) * s[0] ** 2
+        r = r + (bt * N + 1) * xi_dot
+        out["xi_dot_min"] = float(xi_dot.min())
+    D = V - V[0] - _cumtrapz(r, t)
+    running_min = np.minimum.accumulate(D)
+    margin = float(np.max(D - running_min))
+    out.update(margin=margin, relative_margin=margin / float(V[0]) if V[0] > 0 else margin,
+               V=V, D=D, time=t, V0=float(V[0]))
+    return out
+
+
+def state_norm(res) -> np.ndarray:
+    """``|x(t)|`` (Euclidean) of the plant states."""
+    plant, _ = loop_parts(res.loop)
+    X = np.vstack([signal(res, s) for s in plant.output_labels])
+    return np.linalg.norm(X, axis=0)
+
+
+def envelope(res, lam: float | None = None) -> float:
+    """``sup_t |x(t)| e^(lambda t)``: the constant ``N`` of ``|x| <= N e^(-lambda t)``.
+
+    ``lam`` defaults to the controller's own lambda.
+    """
+    if lam is None:
+        _, _, info = _parts(res)
+        lam = _s_matrix(res, info)[1]
+    t = np.asarray(res.time, float)
+    return float(np.max(state_norm(res) * np.exp(lam * t)))
+
+
+def decay_rate(res, t_start: float | None = None, floor: float = 1e-300) -> float:
+    """Least-squares exponential rate ``r`` of ``|x(t)| ~ C e^(-r t)`` over ``[t_start, tf]``.
+
+    ``t_start`` defaults to ``tf / 2`` (after the transient).
+    """
+    t = np.asarray(res.time, float)
+    xn = state_norm(res)
+    t_start = t[-1] / 2 if t_start is None else t_start
+    m = (t >= t_start) & (xn > floor)
+    if m.sum() < 3:
+        raise ValueError("too few samples with |x| > 0 to fit a decay rate")
+    slope = np.polyfit(t[m], np.log(xn[m]), 1)[0]
+    return float(-slope)
+
+
+def _at(res, values, when):
+    t = np.asarray(res.time, float)
+    return float(np.interp(when, t, values))
+
+
+def summary(res, times=(1.0, 2.0, 5.0, 10.0), l_theta=None, l_b=None) -> dict:
+    """Figures of merit of one run (the entries of ``summary.json``).
+
+    Keys: ``state_norm`` ({"1": |x(1)|, ...}), ``max_abs_u``,
+    ``theta_hat_final``, ``rho_hat_final`` or ``xi_final``/``xi_min``,
+    ``dissipation_margin`` (relative to V(0)), ``decay_rate``, ``envelope``,
+    ``max_abs_theta_hat``.
+    """
+    plant, ctrl, info = _parts(res)
+    xn = state_norm(res)
+    tf = float(res.time[-1])
+    out = {"state_norm": {f"{w:g}": _at(res, xn, w) for w in times if w <= tf + 1e-12}}
+    out["max_abs_u"] = float(np.max(np.abs(signal(res, "u"))))
+    if info["kind"] in ("theorem1", "theorem2"):
+        th = [signal(res, f"theta_hat{j + 1}") for j in range(info["core"].q)]
+    else:
+        th = [signal(res, "a_hat")]
+    out["theta_hat_final"] = [float(v[-1]) for v in th]
+    out["max_abs_theta_hat"] = float(max(np.max(np.abs(v)) for v in th))
+    if info["kind"] == "theorem1":
+        out["rho_hat_final"] = float(signal(res, "rho_hat")[-1])
+    if info["kind"] in ("theorem2", "example_c"):
+        xi = signal(res, "xi")
+        out["xi_final"] = float(xi[-1])
+        out["xi_min"] = float(xi.min())
+    out["dissipation_margin"] = dissipation(res, l_theta=l_theta, l_b=l_b)["relative_margin"]
+    out["decay_rate"] = decay_rate(res)
+    out["envelope"] = envelope(res)
+    return out

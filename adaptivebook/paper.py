@@ -42,8 +42,12 @@ CONTROLLERS = ("AC", "Theorem1", "Theorem2")
 
 
 def section5_loops(b=None, theta=None, eps_psi: float = EPS_PSI, gamma_rho: float = GAMMA_RHO,
-                   lam: float = LAM) -> dict:
+                   lam: float = LAM, which=CONTROLLERS) -> dict:
     """The three closed loops of Section V, keyed ``"AC"``, ``"Theorem1"``, ``"Theorem2"``.
+
+    ``b``, ``theta``, ``eps_psi``, ``gamma_rho`` and ``lam`` override the paper's
+    settings; ``which`` selects controllers (e.g. ``("Theorem2",)`` with a
+    positive ``b``, which Theorem 1 with ``rho_hat(0) < 0`` must refuse).
 
     Examples
     --------
@@ -56,13 +60,16 @@ def section5_loops(b=None, theta=None, eps_psi: float = EPS_PSI, gamma_rho: floa
     b = B if b is None else b
     common = dict(delta=DELTA, k=K, Gamma=GAMMA, eps_psi=eps_psi)
     ctrls = {
-        "AC": asymptotic_controller(wing, rho_hat0=RHO_HAT0, gamma_rho=gamma_rho, **common),
-        "Theorem1": theorem1_controller(wing, lam=lam, rho_hat0=RHO_HAT0, gamma_rho=gamma_rho,
-                                        **common),
-        "Theorem2": theorem2_controller(wing, lam=lam, nussbaum=sin_exp, xi0=XI0, **common),
+        "AC": lambda: asymptotic_controller(wing, rho_hat0=RHO_HAT0, gamma_rho=gamma_rho,
+                                            **common),
+        "Theorem1": lambda: theorem1_controller(wing, lam=lam, rho_hat0=RHO_HAT0,
+                                                gamma_rho=gamma_rho, **common),
+        "Theorem2": lambda: theorem2_controller(wing, lam=lam, nussbaum=sin_exp, xi0=XI0,
+                                                **common),
     }
     loops = {}
-    for key, ctrl in ctrls.items():
+    for key in which:
+        ctrl = ctrls[key]()
         plant = wing.plant(theta=theta, b=b, name="plant")
         loops[key] = closed_loop(plant, ctrl, name=key)
     return loops
