@@ -1,0 +1,109 @@
+"""The five figures of Section V, regenerated from simulations.
+
+The paper's figure files are missing from its source; these builders
+re-create Figs. 1-5 from :func:`adaptivebook.simulate` results of the three
+controllers (keys ``"AC"``, ``"Theorem1"``, ``"Theorem2"``).
+"""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use(matplotlib.get_backend())  # never force a GUI backend
+import matplotlib.pyplot as plt  # noqa: E402
+
+from .analysis import signal  # noqa: E402
+from .simulate import loop_parts  # noqa: E402
+from .systems import plant_signals  # noqa: E402
+
+__all__ = ["section5_figures", "LABELS", "STYLE"]
+
+LABELS = {"AC": "Controller 1 (AC, $\\lambda=0$)", "Theorem1": "Controller 2 (Theorem 1)",
+          "Theorem2": "Controller 3 (Theorem 2)"}
+STYLE = {"AC": dict(color="tab:gray", ls="--"), "Theorem1": dict(color="tab:blue"),
+         "Theorem2": dict(color="tab:red", ls="-.")}
+
+
+def _each(results, ax, name):
+    for key, res in results.items():
+        if name in res.output_labels or any(s.endswith("_" + name) for s in res.state_labels):
+            ax.plot(res.time, signal(res, name), label=LABELS.get(key, key), **STYLE.get(key, {}))
+
+
+def section5_figures(results: dict) -> dict:
+    """Figs. 1-5 of Section V as matplotlib figures, keyed by file stem.
+
+    ``fig1_states`` (x1, x2), ``fig2_input`` (u), ``fig3_estimates``
+    (theta_hat_1, theta_hat_2), ``fig4_rho_xi_N`` (rho_hat; xi; N(xi)),
+    ``fig5_parameters`` (theta_1(t), theta_2(t), b(t)).
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> loops = ab.paper.section5_loops()
+    >>> res = {k: ab.simulate(l, tf=0.5, x0=ab.paper.X0) for k, l in loops.items()}
+    >>> sorted(section5_figures(res))[:2]
+    ['fig1_states', 'fig2_input']
+    """
+    figs = {}
+    fig, axs = plt.subplots(2, 1, sharex=True, figsize=(7, 5.5))
+    for ax, name, lab in zip(axs, ["x1", "x2"], ["$x_1$ (roll angle, rad)", "$x_2$ (roll rate, rad/s)"]):
+        _each(results, ax, name)
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+    axs[0].legend()
+    axs[0].set_title("Fig. 1: states under the three controllers")
+    axs[-1].set_xlabel("t (s)")
+    figs["fig1_states"] = fig
+
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    _each(results, ax, "u")
+    ax.set_ylabel("$u$")
+    ax.set_xlabel("t (s)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    ax.set_title("Fig. 2: control input")
+    figs["fig2_input"] = fig
+
+    fig, axs = plt.subplots(2, 1, sharex=True, figsize=(7, 5.5))
+    for j, ax in enumerate(axs):
+        _each(results, ax, f"theta_hat{j + 1}")
+        ax.set_ylabel(f"$\\hat\\theta_{j + 1}$")
+        ax.grid(alpha=0.3)
+    axs[0].legend()
+    axs[0].set_title("Fig. 3: parameter estimates")
+    axs[-1].set_xlabel("t (s)")
+    figs["fig3_estimates"] = fig
+
+    fig, axs = plt.subplots(3, 1, sharex=True, figsize=(7, 7))
+    _each({k: r for k, r in results.items() if k != "Theorem2"}, axs[0], "rho_hat")
+    axs[0].set_ylabel("$\\hat\\rho$")
+    axs[0].legend()
+    _each({k: r for k, r in results.items() if k == "Theorem2"}, axs[1], "xi")
+    axs[1].set_ylabel("$\\xi$")
+    _each({k: r for k, r in results.items() if k == "Theorem2"}, axs[2], "N")
+    axs[2].set_ylabel("$\\mathcal{N}(\\xi)$")
+    for ax in axs:
+        ax.grid(alpha=0.3)
+    axs[0].set_title("Fig. 4: $\\hat\\rho$ (Controllers 1-2), $\\xi$ and $\\mathcal{N}(\\xi)$ (Controller 3)")
+    axs[-1].set_xlabel("t (s)")
+    figs["fig4_rho_xi_N"] = fig
+
+    any_res = next(iter(results.values()))
+    plant, _ = loop_parts(any_res.loop)
+    sig = plant_signals(plant)
+    tf = float(any_res.time[-1])
+    tt = sig["theta"].sample_grid(0.0, tf, 4001)
+    th = sig["theta"].values(tt)
+    bb = sig["b"].values(tt)[0]
+    fig, axs = plt.subplots(3, 1, sharex=True, figsize=(7, 7))
+    for ax, y, lab in zip(axs, [th[0], th[1], bb], ["$\\theta_1(t)$", "$\\theta_2(t)$", "$b(t)$"]):
+        ax.plot(tt, y, color="k", lw=1)
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+    axs[0].set_title("Fig. 5: the time-varying parameters (unknown to the controllers)")
+    axs[-1].set_xlabel("t (s)")
+    figs["fig5_parameters"] = fig
+    for f in figs.values():
+        f.tight_layout()
+    return figs
