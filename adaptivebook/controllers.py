@@ -131,11 +131,13 @@ class _Backstepping:
     """Shared numeric core of Theorems 1 and 2 for one system and set of constants."""
 
     def __init__(self, system: StrictFeedback, kind: str, lam: float, delta: float, k, eps_psi,
-                 prefix: str, direction: int = 0, nussbaum: NussbaumFunction | None = None):
+                 prefix: str, direction: int = 0, nussbaum: NussbaumFunction | None = None,
+                 printed_psi: bool = False):
         self.system, self.kind, self.prefix = system, kind, prefix
         self.lam, self.delta, self.k, self.eps_psi = lam, delta, k, eps_psi
         self.direction, self.nussbaum = direction, nussbaum
-        self.design = derive(system, k=k, lam=lam, delta=delta, eps_psi=eps_psi)
+        self.design = derive(system, k=k, lam=lam, delta=delta, eps_psi=eps_psi,
+                             printed_psi=printed_psi)
         self.numeric = self.design.numeric()
         self.n, self.q = system.n, system.q
         self._pkey = None
@@ -216,7 +218,8 @@ def _make_backstepping_sys(core: _Backstepping, params: dict, name: str) -> ct.N
 def theorem1_controller(system: StrictFeedback, lam: float, delta: float, k, Gamma,
                         rho_hat0: float, eps_psi: float = 1.0, gamma_rho: float = 1.0,
                         theta_hat0=0.0, direction: int | None = None, name: str = "ctrl",
-                        prefix: str = "ctrl_", _allow_lambda_zero: bool = False):
+                        prefix: str = "ctrl_", printed_psi: bool = False,
+                        _allow_lambda_zero: bool = False):
     """Theorem 1: known control direction, adaptive estimate ``rho_hat`` of ``1/ell_b``.
 
     Parameters
@@ -243,6 +246,8 @@ def theorem1_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
         The known control direction sgn(b); defaults to sgn(rho_hat0).
     name, prefix : str
         System name and the prefix of its params.
+    printed_psi : bool
+        Build (psi) as printed, without ``Gamma`` (erratum 1), for comparison only.
 
     Returns
     -------
@@ -277,7 +282,8 @@ def theorem1_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
             "sgn(rho_hat(0)) = sgn(b) so that Delta_b rho_hat >= 0 (Assumption 2)"
         )
     th0 = _check_vector(theta_hat0, q, "theta_hat0")
-    core = _Backstepping(system, "theorem1", lam, delta, kk, eps_psi, prefix, direction=direction)
+    core = _Backstepping(system, "theorem1", lam, delta, kk, eps_psi, prefix, direction=direction,
+                         printed_psi=printed_psi)
     params = {prefix + "Gamma": G, prefix + "gamma_rho": gamma_rho,
               prefix + "theta_hat0": th0, prefix + "rho_hat0": rho0}
     return _make_backstepping_sys(core, params, name)
@@ -309,7 +315,8 @@ def asymptotic_controller(system: StrictFeedback, delta: float, k, Gamma, rho_ha
 def theorem2_controller(system: StrictFeedback, lam: float, delta: float, k, Gamma,
                         nussbaum: NussbaumFunction = sin_exp, eps_psi: float = 1.0,
                         theta_hat0=0.0, xi0: float = 0.0, name: str = "ctrl",
-                        prefix: str = "ctrl_", allow_non_enhanced: bool = False):
+                        prefix: str = "ctrl_", allow_non_enhanced: bool = False,
+                        printed_psi: bool = False):
     """Theorem 2: unknown control direction and magnitude, Nussbaum gain ``N(xi)``.
 
     ``ubar = kappa z_n``, ``xi' = mu s_n ubar = kappa s_n^2 >= 0``,
@@ -341,7 +348,8 @@ def theorem2_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
     if xi0 < 0:
         raise ValueError(f"xi0={xi0} must be >= 0: N(xi) is defined on [0, inf) (Definition 1)")
     th0 = _check_vector(theta_hat0, q, "theta_hat0")
-    core = _Backstepping(system, "theorem2", lam, delta, kk, eps_psi, prefix, nussbaum=nussbaum)
+    core = _Backstepping(system, "theorem2", lam, delta, kk, eps_psi, prefix, nussbaum=nussbaum,
+                         printed_psi=printed_psi)
     params = {prefix + "Gamma": G, prefix + "theta_hat0": th0, prefix + "xi0": xi0}
     return _make_backstepping_sys(core, params, name)
 

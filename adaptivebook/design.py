@@ -278,7 +278,7 @@ def _exact(value, name):
 
 
 def derive(system: StrictFeedback, k=None, lam=None, delta=None, eps_psi=None,
-           quad_nodes: int = 8) -> BacksteppingDesign:
+           quad_nodes: int = 8, printed_psi: bool = False) -> BacksteppingDesign:
     """Derive the recursive design of Section IV for ``system`` (cached).
 
     Parameters
@@ -291,6 +291,9 @@ def derive(system: StrictFeedback, k=None, lam=None, delta=None, eps_psi=None,
         symbolic.
     quad_nodes : int
         Gauss-Legendre nodes for non-polynomial factorizations.
+    printed_psi : bool
+        Use (psi) exactly as printed, without ``Gamma`` in its tuning term
+        (erratum 1 of ERRATA.md), to compare with the corrected design.
 
     Examples
     --------
@@ -310,6 +313,7 @@ def derive(system: StrictFeedback, k=None, lam=None, delta=None, eps_psi=None,
                _exact(eps_psi, "eps_psi"))
     else:
         key = ("design", quad_nodes)
+    key = key + (bool(printed_psi),)
     if key in system._design_cache:
         return system._design_cache[key]
     t0 = time.perf_counter()
@@ -414,6 +418,8 @@ def derive(system: StrictFeedback, k=None, lam=None, delta=None, eps_psi=None,
             alpha_prev = alpha_i
         else:
             # (psi) with the erratum: d alpha_{n-1}/d theta_hat Gamma tau_n
+            if printed_psi:  # as printed: d alpha_{n-1}/d theta_hat tau_n (no Gamma)
+                tuning = dot(dA_dth, tau)
             psi = z_prev + certainty - drift - tuning - dA_dmu * lam_ * mu - cross
             g = alg.hadamard(psi, xs)
             psibar = [sum((M[m][j] * g[m] for m in range(j, n)), zero) for j in range(n)]
