@@ -58,6 +58,8 @@ plugins:
       execute: false
       allow_errors: false
       include_source: true
+      # Short nav titles; the notebook keeps its own H1 on the page.
+      ignore_h1_titles: true
       include: ["*.ipynb"]
       include_requirejs: false
       # Notebook pages carry their own <script src=MATHJAX_URL>; the site
@@ -157,6 +159,7 @@ nav:
       - adaptivebook.simulate: reference/simulate.md
       - adaptivebook.analysis: reference/analysis.md
       - adaptivebook.paper: reference/paper.md
+      - adaptivebook.figures: reference/figures.md
       - adaptivebook.cli: reference/cli.md
   - Errata and reproducibility: errata.md
   - Benchmarks: benchmarks.md

@@ -29,7 +29,7 @@ NOTEBOOKS = [
     "09_exercises.ipynb",
 ]
 MODULES = ["signals", "nussbaum", "systems", "design", "controllers", "simulate",
-           "analysis", "paper", "cli"]
+           "analysis", "paper", "figures", "cli"]
 
 
 class _Loader(yaml.SafeLoader):
@@ -141,7 +141,7 @@ def test_mathjax_is_vendored_and_configured():
 
 def test_errata_page_includes_the_library_file():
     text = (DOCS / "errata.md").read_text(encoding="utf-8")
-    assert '--8<-- "ERRATA.md"' in text
+    assert re.search(r'^--8<-- "ERRATA\.md(:[0-9:]*)?"$', text, re.MULTILINE)
     assert "epsilon_psi" in text or r"\epsilon_\psi" in text
     assert "adaptivebook reproduce --out DIR" in text
 
