@@ -18,6 +18,7 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.integrate import cumulative_simpson
 
 from .controllers import controller_info
 from .simulate import loop_parts
@@ -126,10 +127,44 @@ class Dissipation(dict):
     __getattr__ = dict.__getitem__
 
 
-def _cumtrapz(y, t):
-    out = np.zeros_like(t)
-    out[1:] = np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(t))
+def _cumulative_integral(y, t, segment_of=None):
+    """``int_0^t y`` on the samples: composite Simpson inside each segment, 4th order.
+
+    The integrand may jump between segments (``b(t)`` does), so Simpson's rule
+    never straddles a segment boundary. Samples closer than 1e-9 of their
+    segment to the previous one are merged first (Simpson's weights blow up on
+    such pairs).
+    """
+    seg = np.zeros(t.size, dtype=int) if segment_of is None else np.asarray(segment_of)
+    out = np.zeros(t.size)
+    offset = 0.0
+    for k in np.unique(seg):
+        idx = np.flatnonzero(seg == k)
+        tk, yk = t[idx], y[idx]
+        keep = np.ones(idx.size, dtype=bool)
+        last, tol = tk[0], 1e-9 * max(tk[-1] - tk[0], 1e-300)
+        for i in range(1, idx.size):
+            if tk[i] - last > tol:
+                last = tk[i]
+            else:
+                keep[i] = False
+        part = np.zeros(idx.size)
+        if keep.sum() >= 2:
+            part[keep] = cumulative_simpson(yk[keep], x=tk[keep], initial=0.0)
+        fill = np.maximum.accumulate(np.where(keep, np.arange(idx.size), 0))
+        out[idx] = offset + part[fill]
+        offset = out[idx[-1]]
     return out
+
+
+def _inside(t, segment_of, segments):
+    """Sample times nudged into the interior of their segment (for jump signals)."""
+    if segment_of is None or not segments:
+        return t
+    t0 = np.array([s["t0"] for s in segments])[segment_of]
+    t1 = np.array([s["t1"] for s in segments])[segment_of]
+    eta = 1e-9 * (t1 - t0)
+    return np.clip(t, t0 + eta, t1 - eta)
 
 
 def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
@@ -139,8 +174,10 @@ def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
     (Theorem 1, baseline, Section III-A/B) or ``r = (b N + 1) xi' - sum k_i s_i^2``
     (Theorem 2, Section III-C). The inequality holds for all ``t1 < t2``
     exactly when ``D`` never increases; the *margin* is its largest increase
-    ``max_{t1 < t2} D(t2) - D(t1)`` (0 when it holds; the integral is a
-    trapezoidal sum over the solver's steps and dense points).
+    ``max_{t1 < t2} D(t2) - D(t1)`` (0 when it holds). The integral comes from
+    the two quadrature states :func:`~adaptivebook.simulate.simulate` solves
+    along with the loop (``res.quadratures``), or else from a composite
+    Simpson sum over the samples.
 
     Returns
     -------
@@ -168,7 +205,8 @@ def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
     out = Dissipation()
     if kind in ("theorem2", "example_c"):
         b = plant_signals(plant)["b"]
-        bt = np.array([b(ti)[0] for ti in t])
+        tin = _inside(t, getattr(res, "segment_of", None), getattr(res, "segments", None))
+        bt = np.array([b(ti)[0] for ti in tin])
         N = signal(res, "N")
         if kind == "theorem2":
             xi_dot = signal(res, "kappa") * s[-1] ** 2
@@ -178,7 +216,14 @@ def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
             xi_dot = (params[p + "k"] + params[p + "lam"] + signal(res, "kappa")) * s[0] ** 2
         r = r + (bt * N + 1) * xi_dot
         out["xi_dot_min"] = float(xi_dot.min())
-    D = V - V[0] - _cumtrapz(r, t)
+    quad = getattr(res, "quadratures", None)
+    if quad is not None:  # integrated by the solver along with the loop
+        integral = -quad["int_k_s2"]
+        if kind in ("theorem2", "example_c"):
+            integral = integral + quad["int_bN1_xi_dot"]
+    else:
+        integral = _cumulative_integral(r, t, getattr(res, "segment_of", None))
+    D = V - V[0] - integral
     running_min = np.minimum.accumulate(D)
     margin = float(np.max(D - running_min))
     out.update(margin=margin, relative_margin=margin / float(V[0]) if V[0] > 0 else margin,
@@ -205,17 +250,25 @@ def envelope(res, lam: float | None = None) -> float:
     return float(np.max(state_norm(res) * np.exp(lam * t)))
 
 
-def decay_rate(res, t_start: float | None = None, floor: float = 1e-300) -> float:
-    """Least-squares exponential rate ``r`` of ``|x(t)| ~ C e^(-r t)`` over ``[t_start, tf]``.
+def decay_rate(res, t_start: float | None = None, floor: float | None = None) -> float:
+    """Least-squares exponential rate ``r`` of ``|x(t)| ~ C e^(-r t)``.
 
-    ``t_start`` defaults to ``tf / 2`` (after the transient).
+    The fit uses the samples where ``|x|`` is above the noise ``floor``
+    (default ``1000 atol`` of the run: below it the tail is solver noise),
+    from ``t_start`` (default: half of the last time above the floor) on.
     """
     t = np.asarray(res.time, float)
     xn = state_norm(res)
-    t_start = t[-1] / 2 if t_start is None else t_start
-    m = (t >= t_start) & (xn > floor)
+    if floor is None:
+        floor = 1e3 * getattr(res, "atol", 1e-14)
+    above = np.flatnonzero(xn > floor)
+    if above.size < 3:
+        raise ValueError(f"too few samples with |x| > {floor:g} to fit a decay rate")
+    t_end = t[above[-1]]
+    t_start = t_end / 2 if t_start is None else t_start
+    m = (t >= t_start) & (t <= t_end) & (xn > floor)
     if m.sum() < 3:
-        raise ValueError("too few samples with |x| > 0 to fit a decay rate")
+        raise ValueError(f"too few samples in [{t_start:g}, {t_end:g}] s to fit a decay rate")
     slope = np.polyfit(t[m], np.log(xn[m]), 1)[0]
     return float(-slope)
 

@@ -41,6 +41,7 @@ __all__ = [
     "example_c_controller",
     "controller_info",
     "initial_state",
+    "dissipation_rates",
 ]
 
 
@@ -355,11 +356,12 @@ def theorem2_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
 
 
 # ----------------------------------------------------------------------------- Section III
-def _scalar_sys(updfcn, outfcn, states, outputs, params, name, kind, nussbaum=None, lam=0.0):
+def _scalar_sys(updfcn, outfcn, states, outputs, params, name, kind, prefix, nussbaum=None,
+                lam=0.0):
     sys = ct.nlsys(updfcn, outfcn, inputs=["x"], outputs=outputs, states=states, name=name,
                    params=params)
     sys._adaptivebook = {"role": "controller", "kind": kind, "lam": lam, "nussbaum": nussbaum,
-                         "system": scalar_system()}
+                         "system": scalar_system(), "prefix": prefix}
     return sys
 
 
@@ -395,7 +397,7 @@ def example_a_controller(lam: float, k: float = 1.0, gamma_a: float = 1.0, a_hat
         return [-(params[p + "k"] + params[p + "lam"]) * x - a_hat * x**2, mu * x, mu]
 
     return _scalar_sys(updfcn, outfcn, ["a_hat"], ["u", "s", "mu"], params, name, "example_a",
-                       lam=lam)
+                       prefix, lam=lam)
 
 
 def example_b_controller(lam: float, delta: float, k: float = 1.0, gamma_a: float = 1.0,
@@ -436,7 +438,7 @@ def example_b_controller(lam: float, delta: float, k: float = 1.0, gamma_a: floa
         return [u_, mu * x, mu]
 
     return _scalar_sys(updfcn, outfcn, ["a_hat"], ["u", "s", "mu"], params, name, "example_b",
-                       lam=lam)
+                       prefix, lam=lam)
 
 
 def example_c_controller(lam: float, delta: float, k: float = 1.0, gamma_a: float = 1.0,
@@ -489,7 +491,7 @@ def example_c_controller(lam: float, delta: float, k: float = 1.0, gamma_a: floa
         return [N * ubar, mu * x, mu, kappa, N]
 
     return _scalar_sys(updfcn, outfcn, ["a_hat", "xi"], ["u", "s", "mu", "kappa", "N"], params,
-                       name, "example_c", nussbaum=nussbaum, lam=lam)
+                       name, "example_c", prefix, nussbaum=nussbaum, lam=lam)
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -497,6 +499,30 @@ def controller_info(sys) -> dict:
     """What adaptivebook knows about a controller it built (empty dict otherwise)."""
     info = getattr(sys, "_adaptivebook", {})
     return info if info.get("role") == "controller" else {}
+
+
+def dissipation_rates(sys, yc, params: dict):
+    """``(sum_i k_i s_i^2, xi', N)`` from a controller's outputs ``yc``.
+
+    The integrands of the dissipation inequality: ``V' <= -sum k_i s_i^2``
+    (Theorem 1, Section III-A/B) or ``V' <= (b N + 1) xi' - sum k_i s_i^2``
+    (Theorem 2, Section III-C); ``xi' = N = 0`` where there is no Nussbaum gain.
+    """
+    info = controller_info(sys)
+    kind = info["kind"]
+    if kind in ("theorem1", "theorem2"):
+        core = info["core"]
+        n = core.n
+        s = yc[1 : 1 + n]
+        ks2 = float(np.dot(core.k, s * s))
+        if kind == "theorem1":
+            return ks2, 0.0, 0.0
+        return ks2, float(yc[1 + 2 * n] * s[-1] ** 2), float(yc[-1])
+    p = info["prefix"]
+    k, s = params[p + "k"], yc[1]
+    if kind == "example_c":
+        return k * s * s, float((k + params[p + "lam"] + yc[3]) * s * s), float(yc[4])
+    return k * s * s, 0.0, 0.0
 
 
 def initial_state(sys, params: dict | None = None) -> np.ndarray:
@@ -529,7 +555,7 @@ def initial_state(sys, params: dict | None = None) -> np.ndarray:
         if xi0 < 0:
             raise ValueError(f"{p}xi0={xi0} must be >= 0 (Definition 1)")
         return np.append(th0, xi0)
-    p = next(k[: -len("a_hat0")] for k in merged if k.endswith("a_hat0"))
+    p = info["prefix"]
     out = [_finite(merged[p + "a_hat0"], p + "a_hat0")]
     if kind == "example_c":
         out.append(_finite(merged[p + "xi0"], p + "xi0"))

@@ -297,6 +297,20 @@ def as_signal(value, name: str) -> Signal:
 
 
 def merged_breakpoints(signals: Sequence[Signal], t0: float, tf: float) -> list[float]:
-    """Sorted union of the jump instants of several signals in ``(t0, tf)``."""
-    pts = sorted({round(t, 12) for s in signals for t in s.breakpoints(t0, tf)})
-    return [t for t in pts if t0 < t < tf]
+    """Sorted union of the jump instants of several signals in ``(t0, tf)``.
+
+    Instants closer than ``1e-12 max(1, |t|)`` count as one (shared jumps such
+    as the ``sgn(sin 3t)`` of theta and of b in Section V).
+
+    Examples
+    --------
+    >>> th, b = Switching([1.0], omega=3.0), wingrock_b()
+    >>> len(merged_breakpoints([th, b], 0.0, 10.0))
+    9
+    """
+    pts = sorted(t for s in signals for t in s.breakpoints(t0, tf) if t0 < t < tf)
+    out: list[float] = []
+    for t in pts:
+        if not out or t - out[-1] > 1e-12 * max(1.0, abs(t)):
+            out.append(t)
+    return out

@@ -13,7 +13,13 @@ interconnected system's own dynamics with scipy and returns a
   right-hand-side calls is redone with Radau;
 * the returned samples are a uniform grid **plus** every solver step and
   dense-output points inside each step, so that microsecond peaks of ``u``
-  are in the data (``TimeResponseData`` accepts non-uniform time);
+  are in the data (``TimeResponseData`` accepts non-uniform time); each jump
+  instant appears twice, closing one segment and opening the next
+  (``res.segment_of`` gives every sample's segment);
+* for adaptivebook controllers two extra solver states integrate the right-hand
+  side of the dissipation inequality (``res.quadratures``), so that
+  :func:`~adaptivebook.analysis.dissipation` needs no quadrature of sampled
+  data across microsecond peaks;
 * a non-finite value raises :class:`SimulationError` naming the time and
   the signal.
 """
@@ -28,7 +34,7 @@ import control as ct
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .controllers import controller_info, initial_state
+from .controllers import controller_info, dissipation_rates, initial_state
 from .nussbaum import NussbaumOverflowError
 from .signals import merged_breakpoints
 from .systems import plant_signals
@@ -145,9 +151,15 @@ class _FastLoop:
     interconnection merged for them.
     """
 
-    def __init__(self, loop):
+    def __init__(self, loop, quadratures: bool = True):
         self.plant, self.ctrl = loop_parts(loop)
         self.np_ = self.plant.nstates
+        self.nx = self.plant.nstates + self.ctrl.nstates
+        b = plant_signals(self.plant).get("b")
+        # two extra states integrate the dissipation inequality's right-hand side
+        # with the solver's own error control: Q1 = int sum k_i s_i^2, Q2 = int (bN+1) xi'
+        self.quad = bool(quadratures and controller_info(self.ctrl) and b is not None)
+        self.b = b
         self.idx = np.array([self.plant.output_labels.index(s) for s in self.ctrl.input_labels])
         self.iu = self.ctrl.output_labels.index("u")
         self.zero_u = np.zeros(1)
@@ -157,15 +169,18 @@ class _FastLoop:
         return self.plant._out(t, xp, self.zero_u) if self.plant_has_out else xp
 
     def rhs(self, t, X):
-        xp, xc = X[: self.np_], X[self.np_ :]
+        xp, xc = X[: self.np_], X[self.np_ : self.nx]
         yc_in = self.plant_out(t, xp)[self.idx]
         yc = self.ctrl._out(t, xc, yc_in)
         dxp = self.plant._rhs(t, xp, yc[self.iu : self.iu + 1])
         dxc = self.ctrl._rhs(t, xc, yc_in)
-        return np.concatenate([dxp, dxc])
+        if not self.quad:
+            return np.concatenate([dxp, dxc])
+        ks2, xi_dot, N = dissipation_rates(self.ctrl, yc, self.ctrl._current_params)
+        return np.concatenate([dxp, dxc, [ks2, (self.b(t)[0] * N + 1.0) * xi_dot]])
 
     def outputs(self, t, X):
-        xp, xc = X[: self.np_], X[self.np_ :]
+        xp, xc = X[: self.np_], X[self.np_ : self.nx]
         yp = self.plant_out(t, xp)
         return np.concatenate([yp, self.ctrl._out(t, xc, yp[self.idx])])
 
@@ -179,9 +194,9 @@ def _state_name(loop, i):
 
 def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSODA",
              rtol: float = 1e-9, atol: float = 1e-14, n_points: int = 2001,
-             dense_per_step: int = 3, max_rhs_per_segment: int = 200_000,
+             dense_per_step: int = 7, max_rhs_per_segment: int = 10_000,
              fallback: str = "Radau", progress: bool = False, t0: float = 0.0,
-             fast: bool = True) -> ct.TimeResponseData:
+             fast: bool = True, max_step: float = np.inf) -> ct.TimeResponseData:
     """Simulate a closed loop from :func:`closed_loop` (or any closed ``InterconnectedSystem``).
 
     Parameters
@@ -210,6 +225,8 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
         Implicit method used when a segment exceeds its budget.
     progress : bool
         Print progress (segment and time) to stderr.
+    max_step : float
+        Largest solver step, s.
     fast : bool
         Use the direct plant/controller routing (same equations as the
         interconnect; ``False`` calls the interconnect's own right-hand side).
@@ -218,7 +235,8 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
     -------
     control.TimeResponseData
         Outputs and states of the loop; ``res.nfev`` (right-hand-side calls),
-        ``res.segments`` and ``res.wall_time`` are attached.
+        ``res.segments`` (one dict per segment), ``res.segment_of`` (segment of
+        each sample) and ``res.wall_time`` are attached.
 
     Raises
     ------
@@ -266,6 +284,9 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
     if loop.ninputs:
         raise ValueError("simulate needs a closed loop without external inputs")
     zero_u = np.zeros(0)
+    n_loop = X0.size
+    if fastloop is not None and fastloop.quad:
+        X0 = np.concatenate([X0, [0.0, 0.0]])
     if fastloop is not None:
         base_rhs, out_fn = fastloop.rhs, fastloop.outputs
     else:
@@ -296,14 +317,14 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
 
     cuts = [t0] + merged_breakpoints(signals, t0, tf) + [tf]
     t_grid = np.linspace(t0, tf, n_points)
-    times, states, segs = [], [], []
+    times, states, segs, seg_of = [], [], [], []
     X = X0.copy()
     for k, (ta, tb) in enumerate(zip(cuts[:-1], cuts[1:])):
         used = method
         counter["n"] = 0
         try:
             sol = solve_ivp(rhs, (ta, tb), X, method=method, rtol=rtol, atol=atol,
-                            dense_output=True)
+                            dense_output=True, max_step=max_step)
         except _Budget:
             used = fallback
             counter["total"] += counter["n"]
@@ -311,7 +332,7 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
             counter["limit"] = 50 * max_rhs_per_segment
             try:
                 sol = solve_ivp(rhs, (ta, tb), X, method=fallback, rtol=rtol, atol=atol,
-                                dense_output=True)
+                                dense_output=True, max_step=max_step)
             except _Budget:
                 raise SimulationError(
                     f"segment [{ta:.6g}, {tb:.6g}] s needed more than "
@@ -328,12 +349,18 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
         frac = np.arange(1, dense_per_step + 1) / (dense_per_step + 1)
         inner = (steps[:-1, None] + np.diff(steps)[:, None] * frac[None, :]).ravel()
         ts = np.unique(np.concatenate([steps, inner, t_grid[(t_grid > ta) & (t_grid < tb)]]))
-        if k > 0:
-            ts = ts[ts > ta]  # ta closed the previous segment (the states are continuous)
+        # no two samples closer than 1e-9 of the segment (dense points next to a step)
+        gap = 1e-9 * (tb - ta)
+        keep = np.concatenate([[True], np.diff(ts) > gap])
+        keep[-1] = True
+        keep[-2] = keep[-2] and (ts[-1] - ts[-2] > gap) if ts.size > 1 else keep[-2]
+        ts = ts[keep]
+        # every segment keeps both of its ends: a jump instant appears twice, once
+        # closing the segment before it and once opening the one after it
         Xs = sol.sol(ts)
-        if k == 0:
-            Xs[:, 0] = sol.y[:, 0]
+        Xs[:, 0] = sol.y[:, 0]
         Xs[:, -1] = sol.y[:, -1]
+        seg_of.append(np.full(ts.size, k))
         times.append(ts)
         states.append(Xs)
         segs.append({"t0": ta, "t1": tb, "method": used, "nfev": int(sol.nfev),
@@ -346,6 +373,8 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
         print(file=_sys.stderr)
     T = np.concatenate(times)
     XS = np.concatenate(states, axis=1)
+    quad = XS[n_loop:]
+    XS = XS[:n_loop]
     Y = np.empty((loop.noutputs, T.size))
     for j, (t, Xj) in enumerate(zip(T, XS.T)):
         try:
@@ -363,8 +392,12 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
         params=params, title=f"Simulation of {loop.name}", plot_inputs=False, issiso=False,
     )
     res.nfev = counter["total"]
+    res.segment_of = np.concatenate(seg_of)
+    res.quadratures = ({"int_k_s2": quad[0], "int_bN1_xi_dot": quad[1]} if quad.shape[0]
+                       else None)
     res.segments = segs
     res.wall_time = _time.perf_counter() - wall0
+    res.rtol, res.atol, res.method = rtol, atol, method
     res.loop = loop
     res.sim_params = dict(params or {})
     return res
