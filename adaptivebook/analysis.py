@@ -69,7 +69,9 @@ def _s_matrix(res, info):
         core = info["core"]
         s = np.vstack([signal(res, f"s{i + 1}") for i in range(core.n)])
         return np.asarray(core.k), core.lam, s
-    return None, info.get("lam", 0.0), signal(res, "s")[None, :]
+    params = _ctrl_params(res, info["sys"]) if "sys" in info else {}
+    lam = params.get(info.get("prefix", "") + "lam", info.get("lam", 0.0))
+    return None, lam, signal(res, "s")[None, :]
 
 
 def lyapunov(res, l_theta=None, l_b=None) -> np.ndarray:

@@ -83,7 +83,8 @@ def _check_gains(k, n: int) -> list[float]:
         raise ValueError(f"k must have n = {n} entries (one gain per step), got {arr.size}")
     for i, v in enumerate(arr):
         if not math.isfinite(v) or v <= 0:
-            raise ValueError(f"k[{i}] = k_{i + 1} = {v} must be > 0 and finite (Theorems 1-2 need k_i > 0)")
+            raise ValueError(
+                f"k[{i}] = k_{i + 1} = {v} must be > 0 and finite (Theorems 1-2 need k_i > 0)")
     return arr.tolist()
 
 
@@ -99,6 +100,8 @@ def _check_delta(delta) -> float:
 
 def _check_gamma_matrix(Gamma, q: int, name: str = "Gamma") -> np.ndarray:
     G = np.asarray(Gamma, dtype=float)
+    if not np.all(np.isfinite(G)):
+        raise ValueError(f"{name} must be finite")
     if G.ndim == 0:
         G = G * np.eye(q)
     elif G.ndim == 1:
@@ -142,7 +145,7 @@ class _Backstepping:
         self.numeric = self.design.numeric()
         self.n, self.q = system.n, system.q
         self._pkey = None
-        self._last = (None, None, None, None)
+        self._last = (None, None, None, None, None)
 
     # params ---------------------------------------------------------------
     def parse(self, params: dict):
@@ -161,10 +164,10 @@ class _Backstepping:
     # evaluation -------------------------------------------------------------
     def evaluate(self, t, xc, x, params):
         """All signals at one instant: a dict, cached for the latest call."""
-        if self._last[0] == t and np.array_equal(self._last[1], xc) and np.array_equal(
-                self._last[2], x):
-            return self._last[3]
         G, consts, gamma_rho = self.parse(params)
+        if self._last[0] == t and self._last[4] == self._pkey and np.array_equal(
+                self._last[1], xc) and np.array_equal(self._last[2], x):
+            return self._last[3]
         q, n = self.q, self.n
         theta_hat = xc[:q]
         mu = math.exp(self.lam * t)
@@ -186,8 +189,46 @@ class _Backstepping:
             out["u"] = N * ubar
             out["dxi"] = mu * mu * zn * ubar
             out["extra"] = [xi, N]
-        self._last = (t, np.array(xc, dtype=float), np.array(x, dtype=float), out)
+        self._last = (t, np.array(xc, dtype=float), np.array(x, dtype=float), out, self._pkey)
         return out
+
+    def step(self, t, xc, x, params):
+        """``(u, dxc, sum k_i s_i^2, xi', N)`` in one pass: the same equations as
+        :meth:`evaluate`, without its bookkeeping (the simulator's fast path)."""
+        G, consts, gamma_rho = self.parse(params)
+        q, n = self.q, self.n
+        mu = math.exp(self.lam * t)
+        z, kappa, tau = self.numeric.evaluate(x, xc[:q], mu, consts)
+        zn = z[n - 1]
+        mu2 = mu * mu
+        dxc = [sum(G[i, j] * tau[j] for j in range(q)) for i in range(q)]
+        ks2 = mu2 * sum(k * zi * zi for k, zi in zip(self.k, z))
+        if self.kind == "theorem1":
+            ubar = -kappa * zn
+            dxc.append(-gamma_rho * self.direction * mu2 * zn * ubar)
+            return xc[q] * ubar, dxc, ks2, 0.0, 0.0
+        ubar = kappa * zn
+        N = self.nussbaum(xc[q] if xc[q] > 0.0 else 0.0)
+        xi_dot = mu2 * zn * ubar
+        dxc.append(xi_dot)
+        return N * ubar, dxc, ks2, xi_dot, N
+
+    def outputs_many(self, T, XC, X, params):
+        """:meth:`outfcn` on many samples at once: ``XC`` (nstates, len(T)), ``X`` (n, len(T))."""
+        G, consts, gamma_rho = self.parse(params)
+        q = self.q
+        MU = np.exp(self.lam * np.asarray(T, float))
+        Z, kappa, _ = self.numeric.evaluate_many(X, XC[:q], MU, consts)
+        zn = Z[-1]
+        if self.kind == "theorem1":
+            u = XC[q] * (-kappa * zn)
+            extra = [XC[q]]
+        else:
+            xi = np.where(XC[q] > 0.0, XC[q], 0.0)
+            N = self.nussbaum.many(xi)
+            u = N * kappa * zn
+            extra = [XC[q], N]
+        return np.vstack([u, MU * Z, Z, kappa, MU, *extra])
 
     def updfcn(self, t, xc, x, params):
         """Estimator dynamics: theta_hat' = Gamma tau_n and rho_hat' (adaptive4.2) or xi'."""
@@ -361,7 +402,7 @@ def _scalar_sys(updfcn, outfcn, states, outputs, params, name, kind, prefix, nus
     sys = ct.nlsys(updfcn, outfcn, inputs=["x"], outputs=outputs, states=states, name=name,
                    params=params)
     sys._adaptivebook = {"role": "controller", "kind": kind, "lam": lam, "nussbaum": nussbaum,
-                         "system": scalar_system(), "prefix": prefix}
+                         "system": scalar_system(), "prefix": prefix, "sys": sys}
     return sys
 
 
@@ -408,7 +449,7 @@ def example_b_controller(lam: float, delta: float, k: float = 1.0, gamma_a: floa
     ``u = -(k+lam) x - a_hat x^2 - delta/2 (x^3 + x)``: the last term, sized by
     the known radius ``delta >= |a(t) - ell_a|``, dominates
     ``mu Delta_a s x^2 = Delta_a s^2 x``. ``damping=False`` leaves it out
-    (to watch the argument fail).
+    (to watch the argument fail; it is the param ``ctrl_damping`` = 1 or 0).
 
     Examples
     --------
@@ -421,7 +462,7 @@ def example_b_controller(lam: float, delta: float, k: float = 1.0, gamma_a: floa
     p = prefix
     params = {p + "gamma_a": _positive(gamma_a, "gamma_a", "adaptation gain in (u3.2)"),
               p + "a_hat0": _finite(a_hat0, "a_hat0"), p + "k": k, p + "lam": lam,
-              p + "delta": delta if damping else 0.0}
+              p + "delta": delta, p + "damping": 1.0 if damping else 0.0}
 
     def updfcn(t, xc, u, params):
         """a_hat' = gamma_a mu s x^2."""
@@ -433,7 +474,7 @@ def example_b_controller(lam: float, delta: float, k: float = 1.0, gamma_a: floa
         """u = -(k+lam) x - a_hat x^2 - delta/2 (x^3 + x); also s and mu."""
         x, a_hat = u[0], xc[0]
         mu = math.exp(params[p + "lam"] * t)
-        d = params[p + "delta"]
+        d = params[p + "delta"] * params[p + "damping"]
         u_ = -(params[p + "k"] + params[p + "lam"]) * x - a_hat * x**2 - 0.5 * d * (x**3 + x)
         return [u_, mu * x, mu]
 

@@ -38,6 +38,7 @@ tau_n`` because ``theta_hat' = Gamma tau_n``. This module uses the latter.
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -45,7 +46,7 @@ import sympy as sp
 
 from .systems import StrictFeedback
 
-__all__ = ["BacksteppingDesign", "derive", "hadamard"]
+__all__ = ["BacksteppingDesign", "derive", "hadamard", "codegen"]
 
 
 def _gauss_legendre_01(m: int):
@@ -170,7 +171,16 @@ class BacksteppingDesign:
                 raise ValueError(f"{name} is indexed: give i = 1..{len(value)}")
             value = value[i - 1]
             label = f"{label}_{{{i}}}"
-        return f"{label} = {sp.latex(value)}"
+        names = {self.mu: r"\mu"}
+        for sym, tex in ((self.lam, r"\lambda"), (self.delta, r"\delta"),
+                         (self.eps_psi, r"\epsilon_{\psi}")):
+            if isinstance(sym, sp.Symbol):
+                names[sym] = tex
+        for j, th in enumerate(self.theta_hat):
+            names[th] = rf"\hat{{\theta}}_{{{j + 1}}}"
+        for (i_, j_), g in np.ndenumerate(np.array(self.Gamma.tolist(), dtype=object)):
+            names[g] = rf"\Gamma_{{{i_ + 1}{j_ + 1}}}"
+        return f"{label} = {sp.latex(value, symbol_names=names)}"
 
     def numeric(self):
         """The generated numeric evaluator (built on first use)."""
@@ -300,7 +310,7 @@ def derive(system: StrictFeedback, k=None, lam=None, delta=None, eps_psi=None,
     >>> from adaptivebook.systems import wingrock_system
     >>> d = derive(wingrock_system())
     >>> d.alpha[0]
-    x1*(-delta - k1 - lam - 1/(2*eps_psi))
+    -delta*x1 - k1*x1 - lam*x1 - x1/(2*eps_psi)
     >>> derive(wingrock_system(), k=[1, 1], lam=0.6, delta=0.6, eps_psi=1).alpha[0]
     -27*x1/10
     """
@@ -353,10 +363,10 @@ def derive(system: StrictFeedback, k=None, lam=None, delta=None, eps_psi=None,
     G = [[V(g_s[i, j]) for j in range(q)] for i in range(q)]
     if numeric:
         kk = [C(v) for v in k_s]
-        lam_, delta_, ieps, eps_ = C(lam_s), C(delta_s), C(1 / eps_s), C(eps_s)
+        lam_, delta_, ieps = C(lam_s), C(delta_s), C(1 / eps_s)
     else:
         kk = [V(s) for s in k_s]
-        lam_, delta_, eps_ = V(lam_s), V(delta_s), V(eps_s)
+        lam_, delta_ = V(lam_s), V(delta_s)
         ieps = V(eps_inv) if polynomial else 1 / eps_s
     half = C(sp.Rational(1, 2))
     zero = C(0)
@@ -372,7 +382,7 @@ def derive(system: StrictFeedback, k=None, lam=None, delta=None, eps_psi=None,
     alphas, zs, ws, Ws, taus, zetas = [], [], [], [], [], []
     tau = [zero] * q
     M = [[zero] * n for _ in range(n)]
-    psi = psibar = kappa = None
+    psi = psibar = kappa0 = None
     for i in range(n):  # step i+1 of the paper
         z_i = x[i] - alpha_prev
         zs.append(z_i)
@@ -482,7 +492,8 @@ class _NumericDesign:
             self.fn = self._eval_tables
         else:
             exprs = [d._alg.to_expr(e) for e in outs]
-            self.fn = _codegen(exprs, args, consts, name="design_eval")
+            groups = [list(d.system.states), list(d.theta_hat), d.mu, consts]
+            self.fn = codegen(exprs, groups, name="design_eval")
 
     def _eval_tables(self, x, th, mu, c):
         v = np.concatenate([np.asarray(x, float), np.asarray(th, float), [mu],
@@ -491,6 +502,21 @@ class _NumericDesign:
         powers = v[:, None] ** np.arange(maxdeg + 1)[None, :]
         mono = np.prod(powers[np.arange(v.size)[None, :], E], axis=1)
         return np.bincount(out_idx, weights=coef * mono, minlength=n_out)
+
+    def evaluate_many(self, X, TH, MU, consts):
+        """:meth:`evaluate` on many samples: ``X`` (n, T), ``TH`` (q, T), ``MU`` (T,)."""
+        n, q = self.n, self.q
+        T = MU.size
+        if self.backend == "python":
+            out = [np.broadcast_to(np.asarray(v, float), (T,))
+                   for v in self.fn.vectorized(list(X), list(TH), MU, consts)]
+        else:
+            out = list(np.array([self.fn(X[:, j], TH[:, j], MU[j], consts)
+                                 for j in range(T)]).T)
+        eps = self._eps if self._eps is not None else consts[self._eps_index]
+        psibar = out[n + 1 : 2 * n + 1]
+        kappa = out[n] + 0.5 * eps * sum(p * p for p in psibar)
+        return np.array(out[:n]), kappa, np.array(out[2 * n + 1 : 2 * n + 1 + q])
 
     def evaluate(self, x, theta_hat, mu, consts):
         out = self.fn(x, theta_hat, mu, consts)
@@ -537,42 +563,60 @@ def _FlatPrinter(settings):
     return _printer_class()(settings)
 
 
-def _codegen(outputs, args, consts, name: str):
-    """Compile ``outputs`` (list of expressions) into a fast Python function.
+def codegen(outputs, groups, name: str = "generated"):
+    """Compile expressions into a fast straight-line Python function.
 
-    The function takes ``(x, theta_hat, mu, c)``: sequences for the states,
-    the estimates and the constants, and the scalar ``mu``. Common
-    subexpressions are named ``_cN`` (never ``xN``), which avoids the sympy
-    1.14 ``lambdify(cse=True)`` name collision with states called x0, x1...
+    ``groups`` lists the function's arguments: a sequence of symbols becomes
+    one argument unpacked from a sequence, a single symbol a scalar argument.
+    Common subexpressions are named ``_cN`` and the arguments ``_aG_J``,
+    never ``xN``, which avoids the sympy 1.14 ``lambdify(cse=True)`` name
+    collision with states called x0, x1...
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> x0, x1, m = sp.symbols("x0 x1 m")
+    >>> f = codegen([x0 * x1 + m, (x0 * x1) ** 2], [[x0, x1], m])
+    >>> f([2.0, 3.0], 1.0)
+    [7.0, 36.0]
     """
-    nx = len([a for a in args if not str(a).startswith("theta_hat") and str(a) != "mu"])
-    safe = {}
-    for j, a in enumerate(args[:nx]):
-        safe[a] = sp.Symbol(f"_x{j}")
-    for j, a in enumerate(args[nx:-1]):
-        safe[a] = sp.Symbol(f"_th{j}")
-    safe[args[-1]] = sp.Symbol("_mu")
-    for j, c in enumerate(consts):
-        safe[c] = sp.Symbol(f"_k{j}")
+    safe, header, params = {}, [], []
+    for g, group in enumerate(groups):
+        if isinstance(group, sp.Symbol):
+            safe[group] = sp.Symbol(f"_a{g}")
+            params.append(f"_a{g}")
+            continue
+        names = []
+        for j, sym in enumerate(group):
+            safe[sym] = sp.Symbol(f"_a{g}_{j}")
+            names.append(f"_a{g}_{j}")
+        params.append(f"_g{g}")
+        if names:
+            header.append(f"    {', '.join(names)}, = _g{g}")
     exprs = [sp.sympify(e).xreplace(safe) for e in outputs]
     repl, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("_c"), optimizations="basic")
     printer = _FlatPrinter({"fully_qualified_modules": False, "standard": "python3"})
-    lines = [f"def {name}(_x, _th, _mu, _k):"]
-    xs = [f"_x{j}" for j in range(nx)]
-    ths = [f"_th{j}" for j in range(len(args) - nx - 1)]
-    ks = [f"_k{j}" for j in range(len(consts))]
-    for names, src in ((xs, "_x"), (ths, "_th"), (ks, "_k")):
-        if names:
-            lines.append(f"    {', '.join(names)}, = {src}")
+    lines = [f"def {name}({', '.join(params)}):"] + header
     for sym, e in repl:
         lines.append(f"    {sym} = {printer.doprint(e)}")
     lines.append("    return [" + ", ".join(printer.doprint(e) for e in reduced) + "]")
     src = "\n".join(lines)
-    namespace: dict = {}
-    import math
-
-    namespace.update({k: getattr(math, k) for k in dir(math) if not k.startswith("_")})
-    exec(compile(src, f"<adaptivebook generated {name}>", "exec"), namespace)
+    code = compile(src, f"<adaptivebook generated {name}>", "exec")
+    namespace: dict = {k: getattr(math, k) for k in dir(math) if not k.startswith("_")}
+    exec(code, namespace)
     fn = namespace[name]
+    # the same code on numpy arrays: one call evaluates many samples
+    vec_ns: dict = {k: getattr(np, k) for k in dir(math)
+                    if hasattr(np, k) and not k.startswith("_")}
+    vec_ns["sum"] = _array_sum
+    exec(code, vec_ns)
+    fn.vectorized = vec_ns[name]
     fn.source = src
     return fn
+
+
+def _array_sum(terms):
+    out = 0
+    for t in terms:
+        out = out + t
+    return out

@@ -47,7 +47,8 @@ def section5_figures(results: dict) -> dict:
     """
     figs = {}
     fig, axs = plt.subplots(2, 1, sharex=True, figsize=(7, 5.5))
-    for ax, name, lab in zip(axs, ["x1", "x2"], ["$x_1$ (roll angle, rad)", "$x_2$ (roll rate, rad/s)"]):
+    labels = ["$x_1$ (roll angle, rad)", "$x_2$ (roll rate, rad/s)"]
+    for ax, name, lab in zip(axs, ["x1", "x2"], labels):
         _each(results, ax, name)
         ax.set_ylabel(lab)
         ax.grid(alpha=0.3)
@@ -85,7 +86,8 @@ def section5_figures(results: dict) -> dict:
     axs[2].set_ylabel("$\\mathcal{N}(\\xi)$")
     for ax in axs:
         ax.grid(alpha=0.3)
-    axs[0].set_title("Fig. 4: $\\hat\\rho$ (Controllers 1-2), $\\xi$ and $\\mathcal{N}(\\xi)$ (Controller 3)")
+    axs[0].set_title("Fig. 4: $\\hat\\rho$ (Controllers 1-2), $\\xi$ and "
+                     "$\\mathcal{N}(\\xi)$ (Controller 3)")
     axs[-1].set_xlabel("t (s)")
     figs["fig4_rho_xi_N"] = fig
 

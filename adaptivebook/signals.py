@@ -46,11 +46,14 @@ def square_wave_breakpoints(omega: float, t0: float, tf: float, phase: float = 0
     """
     if omega == 0:
         return []
-    k0 = math.floor((t0 * abs(omega) + math.copysign(phase, omega)) / math.pi) + 1
+    # sin(omega t + phase) = sgn(omega) sin(|omega| t + phase sgn(omega)): zeros at
+    # t = (k pi - phase sgn(omega)) / |omega|
+    w = abs(omega)
+    ph = phase if omega > 0 else -phase
+    k = math.floor((w * t0 + ph) / math.pi)
     out = []
-    k = k0
     while True:
-        t = (k * math.pi - math.copysign(phase, omega)) / abs(omega)
+        t = (k * math.pi - ph) / w
         if t >= tf:
             break
         if t > t0:
@@ -191,10 +194,14 @@ class Switching(Signal):
             raise ValueError("omega and phase must be finite")
         self.omega = float(omega)
         self.phase = float(phase)
+        self._levels = {1.0: self.nominal * (1.0 + self.relative), 0.0: self.nominal.copy(),
+                        -1.0: self.nominal * (1.0 - self.relative)}
+        for v in self._levels.values():
+            v.flags.writeable = False
 
     def __call__(self, t: float) -> np.ndarray:
-        sq = np.sign(math.sin(self.omega * t + self.phase))
-        return self.nominal * (1.0 + self.relative * sq)
+        sn = math.sin(self.omega * t + self.phase)
+        return self._levels[1.0 if sn > 0 else (-1.0 if sn < 0 else 0.0)]
 
     def breakpoints(self, t0: float, tf: float) -> list[float]:
         return square_wave_breakpoints(self.omega, t0, tf, self.phase)
@@ -245,13 +252,15 @@ class _SwitchedCosine(Signal):
 
     def __init__(self, offset: float, amplitude: float, omega: float, nu: float):
         self.nominal = _finite_vector(offset, "offset")
+        self._offset = float(self.nominal[0])
         self.amplitude = float(amplitude)
         self.omega = float(omega)
         self.nu = float(nu)
 
     def __call__(self, t: float) -> np.ndarray:
-        sq = np.sign(math.sin(self.omega * t))
-        return self.nominal + self.amplitude * sq * math.cos(self.nu * t)
+        sn = math.sin(self.omega * t)
+        sq = 1.0 if sn > 0 else (-1.0 if sn < 0 else 0.0)
+        return np.array([self._offset + self.amplitude * sq * math.cos(self.nu * t)])
 
     def breakpoints(self, t0: float, tf: float) -> list[float]:
         return square_wave_breakpoints(self.omega, t0, tf)

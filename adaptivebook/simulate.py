@@ -26,6 +26,7 @@ interconnected system's own dynamics with scipy and returns a
 
 from __future__ import annotations
 
+import math
 import sys as _sys
 import time as _time
 import warnings
@@ -85,7 +86,8 @@ def closed_loop(plant, controller, name: str = "loop", check_assumptions: bool =
             f"(its outputs are {plant.output_labels})"
         )
     if plant.input_labels != ["u"] or "u" not in controller.output_labels:
-        raise ValueError("the plant must have the single input 'u' and the controller an output 'u'")
+        raise ValueError(
+            "the plant must have the single input 'u' and the controller an output 'u'")
     info = controller_info(controller)
     sig = plant_signals(plant)
     if check_assumptions and info and sig:
@@ -160,6 +162,10 @@ class _FastLoop:
         # with the solver's own error control: Q1 = int sum k_i s_i^2, Q2 = int (bN+1) xi'
         self.quad = bool(quadratures and controller_info(self.ctrl) and b is not None)
         self.b = b
+        # adaptivebook's own subsystems offer one-pass versions of their update
+        # functions (same equations, no python-control wrapper per call)
+        self.core = controller_info(self.ctrl).get("core")
+        self.plant_fast = plant_signals(self.plant).get("fast_rhs")
         self.idx = np.array([self.plant.output_labels.index(s) for s in self.ctrl.input_labels])
         self.iu = self.ctrl.output_labels.index("u")
         self.zero_u = np.zeros(1)
@@ -171,13 +177,26 @@ class _FastLoop:
     def rhs(self, t, X):
         xp, xc = X[: self.np_], X[self.np_ : self.nx]
         yc_in = self.plant_out(t, xp)[self.idx]
-        yc = self.ctrl._out(t, xc, yc_in)
-        dxp = self.plant._rhs(t, xp, yc[self.iu : self.iu + 1])
-        dxc = self.ctrl._rhs(t, xc, yc_in)
+        if self.core is not None:
+            u, dxc, ks2, xi_dot, N = self.core.step(t, xc, yc_in, self.ctrl._current_params)
+        else:
+            yc = self.ctrl._out(t, xc, yc_in)
+            u = yc[self.iu]
+            dxc = self.ctrl._rhs(t, xc, yc_in)
+            if self.quad:
+                ks2, xi_dot, N = dissipation_rates(self.ctrl, yc, self.ctrl._current_params)
+        dxp = self.plant_fast(t, xp, u) if self.plant_fast else self.plant._rhs(t, xp, [u])
         if not self.quad:
             return np.concatenate([dxp, dxc])
-        ks2, xi_dot, N = dissipation_rates(self.ctrl, yc, self.ctrl._current_params)
         return np.concatenate([dxp, dxc, [ks2, (self.b(t)[0] * N + 1.0) * xi_dot]])
+
+    def outputs_many(self, T, XS):
+        """Loop outputs at many samples in one vectorized pass (adaptivebook subsystems)."""
+        if self.core is None or self.plant_has_out:
+            return None
+        xp, xc = XS[: self.np_], XS[self.np_ : self.nx]
+        return np.vstack([xp, self.core.outputs_many(T, xc, xp[self.idx],
+                                                     self.ctrl._current_params)])
 
     def outputs(self, t, X):
         xp, xc = X[: self.np_], X[self.np_ : self.nx]
@@ -192,11 +211,23 @@ def _state_name(loop, i):
         return f"state {i}"
 
 
+def _solve(rhs, ta, tb, X, method, rtol, atol, max_step):
+    """One segment; scipy's own errors become a SimulationError with the interval."""
+    try:
+        return solve_ivp(rhs, (ta, tb), X, method=method, rtol=rtol, atol=atol,
+                         dense_output=True, max_step=max_step)
+    except (ValueError, np.linalg.LinAlgError) as err:  # raised by scipy itself
+        raise SimulationError(
+            f"{method} failed between t={ta:.6g} and t={tb:.6g} s: {err} (derivatives too "
+            "large for the solver, e.g. a Nussbaum gain near overflow)", t=ta) from err
+
+
 def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSODA",
              rtol: float = 1e-9, atol: float = 1e-14, n_points: int = 2001,
              dense_per_step: int = 7, max_rhs_per_segment: int = 10_000,
              fallback: str = "Radau", progress: bool = False, t0: float = 0.0,
-             fast: bool = True, max_step: float = np.inf) -> ct.TimeResponseData:
+             fast: bool = True, max_step: float = np.inf,
+             quadratures: bool = True) -> ct.TimeResponseData:
     """Simulate a closed loop from :func:`closed_loop` (or any closed ``InterconnectedSystem``).
 
     Parameters
@@ -227,6 +258,9 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
         Print progress (segment and time) to stderr.
     max_step : float
         Largest solver step, s.
+    quadratures : bool
+        Integrate the dissipation inequality's right-hand side with the loop
+        (two extra solver states; used by :func:`~adaptivebook.analysis.dissipation`).
     fast : bool
         Use the direct plant/controller routing (same equations as the
         interconnect; ``False`` calls the interconnect's own right-hand side).
@@ -276,7 +310,10 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
                 f"x0 has {x0.size} entries: give the plant's {plant.nstates} states "
                 f"{plant.state_labels} (or all {loop.nstates} loop states)")
         signals = [s for s in plant_signals(plant).values() if hasattr(s, "breakpoints")]
-        fastloop = _FastLoop(loop) if fast else None
+        fastloop = _FastLoop(loop, quadratures=quadratures) if fast else None
+        core = controller_info(ctrl).get("core")
+        if core is not None:  # bad params fail here, naming the parameter, not mid-run
+            core.parse(ctrl._current_params)
     else:
         if x0.size != loop.nstates:
             raise ValueError(f"x0 must have {loop.nstates} entries, got {x0.size}")
@@ -306,9 +343,10 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
             dX = base_rhs(t, X)
         except NussbaumOverflowError as err:
             raise SimulationError(f"at t={t:.9g} s: {err}", t=t, signal="N") from err
-        except (FloatingPointError, OverflowError, ZeroDivisionError) as err:
+        except (FloatingPointError, OverflowError, ZeroDivisionError, ValueError) as err:
             raise SimulationError(f"at t={t:.9g} s: {err}", t=t) from err
-        if not np.all(np.isfinite(dX)):
+        # one cheap test first: nan and inf propagate through the sum
+        if not math.isfinite(dX.sum()) and not np.all(np.isfinite(dX)):
             bad = int(np.flatnonzero(~np.isfinite(dX))[0])
             name = _state_name(loop, bad)
             raise SimulationError(
@@ -323,16 +361,14 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
         used = method
         counter["n"] = 0
         try:
-            sol = solve_ivp(rhs, (ta, tb), X, method=method, rtol=rtol, atol=atol,
-                            dense_output=True, max_step=max_step)
+            sol = _solve(rhs, ta, tb, X, method, rtol, atol, max_step)
         except _Budget:
             used = fallback
             counter["total"] += counter["n"]
             counter["n"] = 0
             counter["limit"] = 50 * max_rhs_per_segment
             try:
-                sol = solve_ivp(rhs, (ta, tb), X, method=fallback, rtol=rtol, atol=atol,
-                                dense_output=True, max_step=max_step)
+                sol = _solve(rhs, ta, tb, X, fallback, rtol, atol, max_step)
             except _Budget:
                 raise SimulationError(
                     f"segment [{ta:.6g}, {tb:.6g}] s needed more than "
@@ -375,12 +411,19 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
     XS = np.concatenate(states, axis=1)
     quad = XS[n_loop:]
     XS = XS[:n_loop]
-    Y = np.empty((loop.noutputs, T.size))
-    for j, (t, Xj) in enumerate(zip(T, XS.T)):
+    Y = None
+    if fastloop is not None:
         try:
-            Y[:, j] = out_fn(t, Xj)
-        except NussbaumOverflowError as err:
-            raise SimulationError(f"at t={t:.9g} s: {err}", t=t, signal="N") from err
+            Y = fastloop.outputs_many(T, XS)
+        except NussbaumOverflowError:
+            Y = None  # redo sample by sample to report the time
+    if Y is None:
+        Y = np.empty((loop.noutputs, T.size))
+        for j, (t, Xj) in enumerate(zip(T, XS.T)):
+            try:
+                Y[:, j] = out_fn(t, Xj)
+            except NussbaumOverflowError as err:
+                raise SimulationError(f"at t={t:.9g} s: {err}", t=t, signal="N") from err
     if not np.all(np.isfinite(Y)):
         i, j = np.argwhere(~np.isfinite(Y))[0]
         raise SimulationError(

@@ -70,7 +70,7 @@ class StrictFeedback:
         self.phi = sp.Matrix([[sp.sympify(e) for e in r] for r in rows])
         self.name = name
         zero = {s: 0 for s in self.states}
-        for i, row in enumerate(rows):
+        for i in range(len(rows)):
             allowed = set(self.states[: i + 1])
             for e in self.phi.row(i):
                 extra = e.free_symbols - allowed
@@ -94,6 +94,13 @@ class StrictFeedback:
                         "an equilibrium and phi_i = Phi_i x"
                     )
         self._phi_fn = sp.lambdify([list(self.states)], self.phi, "numpy")
+        theta = sp.symbols(f"theta1:{self.q + 1}")
+        b, u = sp.symbols("b u")
+        rhs = [sum(self.phi[i, j] * theta[j] for j in range(self.q))
+               + (self.states[i + 1] if i < self.n - 1 else b * u) for i in range(self.n)]
+        from .design import codegen
+
+        self._dyn_fn = codegen(rhs, [list(self.states), list(theta), b, u], name="plant_rhs")
         self._design_cache: dict = {}
 
     @property
@@ -116,13 +123,17 @@ class StrictFeedback:
             self.n, self.q
         )
 
-    def dynamics(self, t: float, x, u: float, theta: np.ndarray, b: float) -> np.ndarray:
-        """Right-hand side of (1) at given ``theta`` and ``b``."""
-        x = np.asarray(x, dtype=float)
-        dx = self.regressor(x) @ theta
-        dx[:-1] += x[1:]
-        dx[-1] += b * u
-        return dx
+    def dynamics(self, t: float, x, u: float, theta, b: float) -> list:
+        """Right-hand side of (1) at given ``theta`` and ``b`` (generated code).
+
+        Examples
+        --------
+        >>> import sympy as sp
+        >>> x = sp.Symbol("x")
+        >>> StrictFeedback([x], [[x**2]]).dynamics(0.0, [2.0], u=1.0, theta=[0.5], b=3.0)
+        [5.0]
+        """
+        return self._dyn_fn(x, theta, b, u)
 
     def plant(self, theta, b, name: str = "plant") -> ct.NonlinearIOSystem:
         """The plant (1) as a ``control.NonlinearIOSystem``.
@@ -170,7 +181,12 @@ class StrictFeedback:
             outputs=self.state_names,
             name=name,
         )
-        sys._adaptivebook = {"theta": th, "b": bs, "system": self}
+        fn = self._dyn_fn
+
+        def fast(t, x, u):
+            return fn(x, th(t), bs(t)[0], u)
+
+        sys._adaptivebook = {"theta": th, "b": bs, "system": self, "fast_rhs": fast}
         return sys
 
     def __repr__(self) -> str:
@@ -215,5 +231,5 @@ def signals_of(*systems) -> list[Signal]:
     out = []
     for s in systems:
         info = plant_signals(s)
-        out.extend(v for k, v in info.items() if isinstance(v, Signal))
+        out.extend(v for v in info.values() if isinstance(v, Signal))
     return out

@@ -70,11 +70,6 @@ def test_square_wave_breakpoints_match_the_zeros_of_the_sine(omega, phase):
         assert s(tb - 1e-9)[0] != s(tb + 1e-9)[0]
 
 
-@pytest.mark.xfail(strict=True, reason="library bug: square_wave_breakpoints uses "
-                   "math.copysign(phase, omega), i.e. |phase| with the sign of omega, instead "
-                   "of phase*sgn(omega); a negative phase (omega > 0) gives the jumps of phase "
-                   "+|phase|, so Switching(..., phase=-0.5) and the simulator's segments miss "
-                   "the real discontinuities")
 @pytest.mark.parametrize("omega", [3.0, -3.0])
 def test_square_wave_breakpoints_with_negative_phase(omega):
     phase = -0.5

@@ -169,10 +169,6 @@ def test_nussbaum_gain_at_the_edge_of_float64_raises_simulation_error(loops):
     assert info.value.signal.startswith("plant_")
 
 
-@pytest.mark.xfail(strict=True, reason="library bug: Radau (method or fallback) builds a "
-                   "finite-difference Jacobian that overflows when the derivatives are huge but "
-                   "finite; scipy's ValueError('array must not contain infs or NaNs') escapes "
-                   "simulate() instead of a SimulationError naming the time")
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_overflowing_jacobian_raises_simulation_error(loops):
     with pytest.raises(ab.SimulationError, match=r"t="):
@@ -261,9 +257,6 @@ def test_params_override_changes_the_result_and_does_not_stick(loops):
     assert large.sim_params == {"ctrl_Gamma": 1e-1}
 
 
-@pytest.mark.xfail(strict=True, reason="library bug: _Backstepping.evaluate caches its last "
-                   "result keyed on (t, xc, x) only, not on params, so a controller evaluated "
-                   "again at the same point with another Gamma returns the stale derivative")
 def test_controller_dynamics_follow_a_params_override_at_the_same_point():
     ctrl = ab.theorem2_controller(WING, lam=0.6, delta=0.6, k=1.0, Gamma=1e-3)
     xc, x = np.array([0.1, -0.2, 0.3]), np.array([-1.0, 2.5])

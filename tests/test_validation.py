@@ -136,9 +136,6 @@ def test_infinite_scalar_gamma_is_refused():
         t2(Gamma=np.inf)
 
 
-@pytest.mark.xfail(strict=True, reason="library bug: a scalar Gamma=inf is multiplied by "
-                   "np.eye(q) before the finiteness check; inf*0 emits a RuntimeWarning "
-                   "('invalid value encountered in multiply') on top of the clear ValueError")
 def test_infinite_scalar_gamma_is_refused_without_a_numpy_warning():
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)

@@ -1,0 +1,98 @@
+"""Benchmark (a): Section V, Theorem 2, 10 s -- the library against hand-written scipy.
+
+Both integrate the same closed loop (wing rock + Theorem 2, the paper's
+settings) with the same method, tolerances and segments (a restart at every
+jump of sgn(sin 3t)). The hand-written version codes the n = 2 design by hand
+(see tests/test_design.py for its derivation). Prints times and the ratio;
+asserts nothing about time.
+
+    python benchmarks/bench_simulate.py [--repeat 5]
+"""
+
+import argparse
+import math
+import time
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+import adaptivebook as ab
+from adaptivebook.signals import merged_breakpoints
+
+P = ab.paper
+K1 = K2 = 1.0
+LAM, DELTA, EPS, G = P.LAM, P.DELTA, P.EPS_PSI, P.GAMMA
+C = -(K1 + LAM + DELTA + 1 / (2 * EPS))
+
+
+def hand_rhs(t, X):
+    """Wing rock (x1, x2) + Theorem 2 (theta_hat1, theta_hat2, xi), written out."""
+    x1, x2, th1, th2, xi = X
+    sq = math.copysign(1.0, math.sin(3 * t)) if math.sin(3 * t) != 0 else 0.0
+    theta1, theta2 = P.THETA_NOMINAL[0] * (1 + 0.02 * sq), P.THETA_NOMINAL[1] * (1 + 0.02 * sq)
+    b = -2.0 + 0.2 * sq * math.cos(t)
+    mu = math.exp(LAM * t)
+    z2 = x2 - C * x1
+    pb1 = 1 + th1 + C * (th2 - C)
+    pb2 = th2 - C
+    kappa = K2 + LAM + 0.5 * (DELTA * (2 + C * C + 1) + 1 / EPS + EPS * (pb1 * pb1 + pb2 * pb2))
+    ubar = kappa * z2
+    u = math.sin(xi) * math.exp(xi * xi) * ubar
+    m2 = mu * mu * z2
+    return [x2, theta1 * x1 + theta2 * x2 + b * u, G * m2 * x1, G * m2 * x2, m2 * ubar]
+
+
+def hand_simulate(tf, rtol, atol, method):
+    cuts = [0.0] + merged_breakpoints([P.THETA, P.B], 0.0, tf) + [tf]
+    X = np.array([*P.X0, 0.0, 0.0, 0.0])
+    nfev = 0
+    for ta, tb in zip(cuts[:-1], cuts[1:]):
+        sol = solve_ivp(hand_rhs, (ta, tb), X, method=method, rtol=rtol, atol=atol,
+                        dense_output=True)
+        nfev += sol.nfev
+        X = sol.y[:, -1]
+    return X, nfev
+
+
+def best_of(fn, repeat):
+    times, out = [], None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return min(times), out
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeat", type=int, default=5)
+    args = ap.parse_args()
+    tf, rtol, atol, method = P.TF, 1e-9, 1e-14, "LSODA"
+    t0 = time.perf_counter()
+    loop = P.section5_loops(which=("Theorem2",))["Theorem2"]
+    setup = time.perf_counter() - t0
+    t_hand, (x_hand, nfev_hand) = best_of(lambda: hand_simulate(tf, rtol, atol, method),
+                                          args.repeat)
+    runs = {
+        "library, simulate() as shipped": dict(),
+        "library, no quadrature states": dict(quadratures=False),
+        "library, no quadratures, few samples": dict(quadratures=False, dense_per_step=0,
+                                                     n_points=11),
+        "library through ct.interconnect's own RHS": dict(quadratures=False, fast=False,
+                                                          dense_per_step=0, n_points=11),
+    }
+    print(f"Section V, Theorem 2, tf = {tf:g} s, {method}, rtol = {rtol:g}, atol = {atol:g}")
+    print(f"design + code generation + loop construction: {setup:.3f} s (once)")
+    print(f"{'variant':45s} {'time (s)':>9s} {'RHS calls':>10s} {'ratio':>7s} {'|dx(tf)|':>9s}")
+    print(f"{'hand-written scipy':45s} {t_hand:9.3f} {nfev_hand:10d} {1.0:7.2f} {'-':>9s}")
+    for label, kw in runs.items():
+        t_lib, res = best_of(lambda kw=kw: ab.simulate(loop, tf=tf, x0=P.X0, method=method,
+                                                       rtol=rtol, atol=atol, **kw),
+                             args.repeat)
+        x_lib = res.states[:, -1]
+        dx = np.max(np.abs(x_lib[:2] - x_hand[:2]) / np.maximum(np.abs(x_hand[:2]), 1e-300))
+        print(f"{label:45s} {t_lib:9.3f} {res.nfev:10d} {t_lib / t_hand:7.2f} {dx:9.1e}")
+
+
+if __name__ == "__main__":
+    main()
