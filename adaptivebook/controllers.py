@@ -158,6 +158,7 @@ class _Backstepping:
         gamma_rho = _positive(params.get(p + "gamma_rho", 1.0), p + "gamma_rho",
                               "adaptation gain of (adaptive4.2)")
         self._pvals = (G, consts, gamma_rho)
+        self._G_rows = G.tolist()
         self._pkey = key
         return self._pvals
 
@@ -201,7 +202,7 @@ class _Backstepping:
         z, kappa, tau = self.numeric.evaluate(x, xc[:q], mu, consts)
         zn = z[n - 1]
         mu2 = mu * mu
-        dxc = [sum(G[i, j] * tau[j] for j in range(q)) for i in range(q)]
+        dxc = [sum(g * t_ for g, t_ in zip(row, tau)) for row in self._G_rows]
         ks2 = mu2 * sum(k * zi * zi for k, zi in zip(self.k, z))
         if self.kind == "theorem1":
             ubar = -kappa * zn

@@ -91,6 +91,10 @@ class Signal:
         """Discontinuity instants strictly inside ``(t0, tf)``."""
         return []
 
+    def value(self, t: float) -> float:
+        """The value of a scalar signal as a float (the simulator's fast path)."""
+        return float(self(t)[0])
+
     def sample_grid(self, t0: float, tf: float, n: int = 4001) -> np.ndarray:
         """Times on which to evaluate the signal, both sides of each jump."""
         ts = [np.linspace(t0, tf, n)]
@@ -258,9 +262,12 @@ class _SwitchedCosine(Signal):
         self.nu = float(nu)
 
     def __call__(self, t: float) -> np.ndarray:
+        return np.array([self.value(t)])
+
+    def value(self, t: float) -> float:
         sn = math.sin(self.omega * t)
         sq = 1.0 if sn > 0 else (-1.0 if sn < 0 else 0.0)
-        return np.array([self._offset + self.amplitude * sq * math.cos(self.nu * t)])
+        return self._offset + self.amplitude * sq * math.cos(self.nu * t)
 
     def breakpoints(self, t0: float, tf: float) -> list[float]:
         return square_wave_breakpoints(self.omega, t0, tf)

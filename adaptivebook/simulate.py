@@ -167,6 +167,7 @@ class _FastLoop:
         self.core = controller_info(self.ctrl).get("core")
         self.plant_fast = plant_signals(self.plant).get("fast_rhs")
         self.idx = np.array([self.plant.output_labels.index(s) for s in self.ctrl.input_labels])
+        self.identity = list(self.idx) == list(range(self.plant.noutputs))
         self.iu = self.ctrl.output_labels.index("u")
         self.zero_u = np.zeros(1)
         self.plant_has_out = self.plant.outfcn is not None
@@ -175,10 +176,28 @@ class _FastLoop:
         return self.plant._out(t, xp, self.zero_u) if self.plant_has_out else xp
 
     def rhs(self, t, X):
+        """The loop's derivative as a list (scipy makes it an array)."""
+        if self.core is not None and self.identity and not self.plant_has_out:
+            # all in Python floats: numpy scalars would make each operation slower
+            Xl = X.tolist()
+            xp, xc = Xl[: self.np_], Xl[self.np_ : self.nx]
+            u, dxc, ks2, xi_dot, N = self.core.step(t, xc, xp, self.ctrl._current_params)
+            dxp = self.plant_fast(t, xp, u) if self.plant_fast else list(
+                self.plant._rhs(t, X[: self.np_], [u]))
+            if not self.quad:
+                return dxp + dxc
+            return dxp + dxc + [ks2, (self.b.value(t) * N + 1.0) * xi_dot]
         xp, xc = X[: self.np_], X[self.np_ : self.nx]
-        yc_in = self.plant_out(t, xp)[self.idx]
+        yc_in = self.plant_out(t, xp)
+        if not self.identity:
+            yc_in = yc_in[self.idx]
         if self.core is not None:
             u, dxc, ks2, xi_dot, N = self.core.step(t, xc, yc_in, self.ctrl._current_params)
+            dxp = self.plant_fast(t, xp, u) if self.plant_fast else list(
+                self.plant._rhs(t, xp, [u]))
+            if not self.quad:
+                return dxp + dxc
+            return dxp + dxc + [ks2, (self.b.value(t) * N + 1.0) * xi_dot]
         else:
             yc = self.ctrl._out(t, xc, yc_in)
             u = yc[self.iu]
@@ -188,7 +207,7 @@ class _FastLoop:
         dxp = self.plant_fast(t, xp, u) if self.plant_fast else self.plant._rhs(t, xp, [u])
         if not self.quad:
             return np.concatenate([dxp, dxc])
-        return np.concatenate([dxp, dxc, [ks2, (self.b(t)[0] * N + 1.0) * xi_dot]])
+        return np.concatenate([dxp, dxc, [ks2, (self.b.value(t) * N + 1.0) * xi_dot]])
 
     def outputs_many(self, T, XS):
         """Loop outputs at many samples in one vectorized pass (adaptivebook subsystems)."""
@@ -334,19 +353,21 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
             return loop._out(t, X, zero_u)
 
     counter = {"n": 0, "total": 0, "limit": max_rhs_per_segment}
+    calls = [0]  # right-hand-side calls in the current segment (a cell: cheap to update)
 
     def rhs(t, X):
-        counter["n"] += 1
-        if counter["n"] > counter["limit"]:
+        calls[0] += 1
+        if calls[0] > counter["limit"]:
             raise _Budget
         try:
             dX = base_rhs(t, X)
+            ok = math.isfinite(sum(dX))  # nan and inf propagate through the sum
         except NussbaumOverflowError as err:
             raise SimulationError(f"at t={t:.9g} s: {err}", t=t, signal="N") from err
         except (FloatingPointError, OverflowError, ZeroDivisionError, ValueError) as err:
             raise SimulationError(f"at t={t:.9g} s: {err}", t=t) from err
-        # one cheap test first: nan and inf propagate through the sum
-        if not math.isfinite(dX.sum()) and not np.all(np.isfinite(dX)):
+        if not ok and not np.all(np.isfinite(dX)):
+            dX = np.asarray(dX, dtype=float)
             bad = int(np.flatnonzero(~np.isfinite(dX))[0])
             name = _state_name(loop, bad)
             raise SimulationError(
@@ -359,13 +380,13 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
     X = X0.copy()
     for k, (ta, tb) in enumerate(zip(cuts[:-1], cuts[1:])):
         used = method
-        counter["n"] = 0
+        calls[0] = 0
         try:
             sol = _solve(rhs, ta, tb, X, method, rtol, atol, max_step)
         except _Budget:
             used = fallback
-            counter["total"] += counter["n"]
-            counter["n"] = 0
+            counter["total"] += calls[0]
+            calls[0] = 0
             counter["limit"] = 50 * max_rhs_per_segment
             try:
                 sol = _solve(rhs, ta, tb, X, fallback, rtol, atol, max_step)
@@ -376,7 +397,7 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
                     t=ta) from None
             finally:
                 counter["limit"] = max_rhs_per_segment
-        counter["total"] += counter["n"]
+        counter["total"] += calls[0]
         if not sol.success:
             raise SimulationError(
                 f"{used} failed on [{ta:.6g}, {tb:.6g}] s at t={sol.t[-1]:.9g}: {sol.message}",
@@ -392,10 +413,13 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
         keep[-2] = keep[-2] and (ts[-1] - ts[-2] > gap) if ts.size > 1 else keep[-2]
         ts = ts[keep]
         # every segment keeps both of its ends: a jump instant appears twice, once
-        # closing the segment before it and once opening the one after it
-        Xs = sol.sol(ts)
-        Xs[:, 0] = sol.y[:, 0]
-        Xs[:, -1] = sol.y[:, -1]
+        # closing the segment before it and once opening the one after it.
+        # Solver steps come from sol.y, the points between them from dense output.
+        at_step = np.isin(ts, steps)
+        Xs = np.empty((X.size, ts.size))
+        Xs[:, at_step] = sol.y[:, np.searchsorted(steps, ts[at_step])]
+        if (~at_step).any():
+            Xs[:, ~at_step] = sol.sol(ts[~at_step])
         seg_of.append(np.full(ts.size, k))
         times.append(ts)
         states.append(Xs)

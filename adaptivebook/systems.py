@@ -184,7 +184,7 @@ class StrictFeedback:
         fn = self._dyn_fn
 
         def fast(t, x, u):
-            return fn(x, th(t), bs(t)[0], u)
+            return fn(x, th(t), bs.value(t), u)
 
         sys._adaptivebook = {"theta": th, "b": bs, "system": self, "fast_rhs": fast}
         return sys
