@@ -185,7 +185,10 @@ def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
     -------
     Dissipation
         ``margin`` (absolute), ``relative_margin`` (``margin / V(0)``),
-        ``V``, ``D``, ``time``, ``V0``, ``xi_dot_min`` (Theorem 2 / III-C).
+        ``margin_vs_dissipated`` (``margin / int sum k_i s_i^2``: a stricter
+        scale when ``V(0)`` is dominated by the estimation error, as in
+        Section V where ``Gamma = 0.001``), ``dissipated``, ``V``, ``D``,
+        ``time``, ``V0``, ``xi_dot_min`` (Theorem 2 / III-C).
 
     Examples
     --------
@@ -228,8 +231,13 @@ def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
     D = V - V[0] - integral
     running_min = np.minimum.accumulate(D)
     margin = float(np.max(D - running_min))
+    dissipated = float(quad["int_k_s2"][-1]) if quad is not None else float(
+        _cumulative_integral(-r if kind not in ("theorem2", "example_c") else
+                             np.sum(k[:, None] * s**2, axis=0), t,
+                             getattr(res, "segment_of", None))[-1])
     out.update(margin=margin, relative_margin=margin / float(V[0]) if V[0] > 0 else margin,
-               V=V, D=D, time=t, V0=float(V[0]))
+               margin_vs_dissipated=margin / dissipated if dissipated > 0 else margin,
+               dissipated=dissipated, V=V, D=D, time=t, V0=float(V[0]))
     return out
 
 

@@ -54,15 +54,6 @@ def hand_simulate(tf, rtol, atol, method):
     return X, nfev
 
 
-def best_of(fn, repeat):
-    times, out = [], None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), out
-
-
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=5)
@@ -71,8 +62,6 @@ def main():
     t0 = time.perf_counter()
     loop = P.section5_loops(which=("Theorem2",))["Theorem2"]
     setup = time.perf_counter() - t0
-    t_hand, (x_hand, nfev_hand) = best_of(lambda: hand_simulate(tf, rtol, atol, method),
-                                          args.repeat)
     runs = {
         "library, simulate() as shipped": dict(),
         "library, no quadrature states": dict(quadratures=False),
@@ -81,17 +70,30 @@ def main():
         "library through ct.interconnect's own RHS": dict(quadratures=False, fast=False,
                                                           dense_per_step=0, n_points=11),
     }
+    fns = {"hand-written scipy": lambda: hand_simulate(tf, rtol, atol, method)}
+    for label, kw in runs.items():
+        fns[label] = lambda kw=kw: ab.simulate(loop, tf=tf, x0=P.X0, method=method, rtol=rtol,
+                                               atol=atol, **kw)
+    # interleaved repeats, best of each: a busy machine slows all variants alike
+    best = {k: float("inf") for k in fns}
+    out = {}
+    for _ in range(args.repeat):
+        for label, fn in fns.items():
+            t0 = time.perf_counter()
+            out[label] = fn()
+            best[label] = min(best[label], time.perf_counter() - t0)
+    x_hand, nfev_hand = out["hand-written scipy"]
+    t_hand = best["hand-written scipy"]
     print(f"Section V, Theorem 2, tf = {tf:g} s, {method}, rtol = {rtol:g}, atol = {atol:g}")
     print(f"design + code generation + loop construction: {setup:.3f} s (once)")
     print(f"{'variant':45s} {'time (s)':>9s} {'RHS calls':>10s} {'ratio':>7s} {'|dx(tf)|':>9s}")
     print(f"{'hand-written scipy':45s} {t_hand:9.3f} {nfev_hand:10d} {1.0:7.2f} {'-':>9s}")
-    for label, kw in runs.items():
-        t_lib, res = best_of(lambda kw=kw: ab.simulate(loop, tf=tf, x0=P.X0, method=method,
-                                                       rtol=rtol, atol=atol, **kw),
-                             args.repeat)
+    for label in runs:
+        res = out[label]
         x_lib = res.states[:, -1]
         dx = np.max(np.abs(x_lib[:2] - x_hand[:2]) / np.maximum(np.abs(x_hand[:2]), 1e-300))
-        print(f"{label:45s} {t_lib:9.3f} {res.nfev:10d} {t_lib / t_hand:7.2f} {dx:9.1e}")
+        print(f"{label:45s} {best[label]:9.3f} {res.nfev:10d} {best[label] / t_hand:7.2f} "
+              f"{dx:9.1e}")
 
 
 if __name__ == "__main__":

@@ -110,6 +110,7 @@ def test_section5_bounded_convergent_dissipative(section5, key):
     assert d.relative_margin <= 1e-6
     # the part of V that is not the (large) estimation error: still no violation
     assert d.margin <= 1e-6 * 0.5 * float(np.sum(np.asarray(ab.paper.X0) ** 2))
+    assert d.margin_vs_dissipated <= 1e-6
 
 
 def test_section5_theorem2_xi_nonnegative_and_nondecreasing(section5):
