@@ -200,3 +200,22 @@ def test_optional_include_hook(tmp_path):
     (tmp_path / "RESULTS.md").write_text("numbers\n")
     out = hook.on_page_markdown(page, None, cfg, None)
     assert '--8<-- "RESULTS.md"' in out and "to be filled" not in out
+
+
+def test_notebook_markdown_uses_dollar_math():
+    r"""nbconvert's Markdown turns ``\(x\)`` into ``(x)`` before MathJax sees it.
+
+    So notebook math must use ``$...$`` / ``$$...$$``; the browser test cannot
+    see the loss (the text just reads "(x)").
+    """
+    import json
+
+    bad = []
+    for nb in sorted((ROOT / "notebooks").glob("*.ipynb")):
+        cells = json.loads(nb.read_text(encoding="utf-8")).get("cells", [])
+        for i, cell in enumerate(cells):
+            if cell.get("cell_type") == "markdown":
+                src = "".join(cell.get("source", []))
+                if re.search(r"\\\(|\\\[", src):
+                    bad.append(f"{nb.name} cell {i}")
+    assert not bad, "use $...$ instead of \\( \\) or \\[ \\] in: " + ", ".join(bad)
