@@ -420,26 +420,8 @@ def example_a_controller(lam: float, k: float = 1.0, gamma_a: float = 1.0, a_hat
     >>> ctrl.output_labels
     ['u', 's', 'mu']
     """
-    lam = _check_lam(lam, allow_zero=True)
-    k = _positive(k, "k", "k > 0 in (u3.1)")
-    p = prefix
-    params = {p + "gamma_a": _positive(gamma_a, "gamma_a", "adaptation gain in (u3.1)"),
-              p + "a_hat0": _finite(a_hat0, "a_hat0"), p + "k": k, p + "lam": lam}
-
-    def updfcn(t, xc, u, params):
-        """a_hat' = gamma_a mu s x^2 = gamma_a e^(2 lam t) x^3."""
-        x = u[0]
-        mu = math.exp(params[p + "lam"] * t)
-        return [params[p + "gamma_a"] * mu * mu * x**3]
-
-    def outfcn(t, xc, u, params):
-        """u = -(k + lam) x - a_hat x^2; also s = mu x and mu."""
-        x, a_hat = u[0], xc[0]
-        mu = math.exp(params[p + "lam"] * t)
-        return [-(params[p + "k"] + params[p + "lam"]) * x - a_hat * x**2, mu * x, mu]
-
-    return _scalar_sys(updfcn, outfcn, ["a_hat"], ["u", "s", "mu"], params, name, "example_a",
-                       prefix, lam=lam)
+    return _certainty_equivalence_law("example_a", lam, 0.0, k, gamma_a, a_hat0, False, name,
+                                      prefix, "(u3.1)")
 
 
 def example_b_controller(lam: float, delta: float, k: float = 1.0, gamma_a: float = 1.0,
@@ -457,29 +439,36 @@ def example_b_controller(lam: float, delta: float, k: float = 1.0, gamma_a: floa
     >>> example_b_controller(lam=1.0, delta=0.5).params["ctrl_delta"]
     0.5
     """
+    return _certainty_equivalence_law("example_b", lam, delta, k, gamma_a, a_hat0, damping,
+                                      name, prefix, "(u3.2)")
+
+
+def _certainty_equivalence_law(kind, lam, delta, k, gamma_a, a_hat0, damping, name, prefix,
+                               eq):
+    """(u3.1) and (u): with ``delta = 0`` the congelation law is the classical one (Remark 4)."""
     lam = _check_lam(lam, allow_zero=True)
-    k = _positive(k, "k", "k > 0 in (u3.2)")
+    k = _positive(k, "k", f"k > 0 in {eq}")
     delta = _check_delta(delta)
     p = prefix
-    params = {p + "gamma_a": _positive(gamma_a, "gamma_a", "adaptation gain in (u3.2)"),
+    params = {p + "gamma_a": _positive(gamma_a, "gamma_a", f"adaptation gain in {eq}"),
               p + "a_hat0": _finite(a_hat0, "a_hat0"), p + "k": k, p + "lam": lam,
               p + "delta": delta, p + "damping": 1.0 if damping else 0.0}
 
     def updfcn(t, xc, u, params):
-        """a_hat' = gamma_a mu s x^2."""
+        """a_hat' = gamma_a mu s x^2 = gamma_a e^(2 lam t) x^3."""
         x = u[0]
         mu = math.exp(params[p + "lam"] * t)
         return [params[p + "gamma_a"] * mu * mu * x**3]
 
     def outfcn(t, xc, u, params):
-        """u = -(k+lam) x - a_hat x^2 - delta/2 (x^3 + x); also s and mu."""
+        """u = -(k+lam) x - a_hat x^2 - delta/2 (x^3 + x); also s = mu x and mu."""
         x, a_hat = u[0], xc[0]
         mu = math.exp(params[p + "lam"] * t)
         d = params[p + "delta"] * params[p + "damping"]
         u_ = -(params[p + "k"] + params[p + "lam"]) * x - a_hat * x**2 - 0.5 * d * (x**3 + x)
         return [u_, mu * x, mu]
 
-    return _scalar_sys(updfcn, outfcn, ["a_hat"], ["u", "s", "mu"], params, name, "example_b",
+    return _scalar_sys(updfcn, outfcn, ["a_hat"], ["u", "s", "mu"], params, name, kind,
                        prefix, lam=lam)
 
 

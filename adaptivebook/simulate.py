@@ -123,8 +123,8 @@ def _check_against_plant(info, sig, controller):
     delta = None
     if kind in ("theorem1", "theorem2"):
         delta = info["core"].delta
-    elif "ctrl_delta" in controller.params or any(k.endswith("delta") for k in controller.params):
-        delta = next(v for k, v in controller.params.items() if k.endswith("delta"))
+    elif info.get("prefix", "") + "delta" in controller.params:
+        delta = controller.params[info["prefix"] + "delta"]
     if theta is not None and delta is not None:
         r = theta.radius()
         if r > delta * (1 + 1e-12):
