@@ -13,7 +13,9 @@ example_c_controller   ``u = N(xi) ubar``, ``ubar = (k+lam+kappa) x``      (u3.3
 
 Every controller reads the plant's states by name (``x1, x2, ...``, or ``x``)
 and outputs ``u`` together with signals a teacher plots: ``s_i = e^(lam t)
-z_i``, ``z_i``, ``kappa``, ``mu`` and ``N`` (Nussbaum gain). Its states are
+z_i``, ``z_i``, ``kappa``, ``mu``, ``V_s = |s|^2 / 2`` (the part of ``V`` the
+controller knows: the rest needs the unknown ``ell_theta``, ``ell_b``) and
+``N`` (Nussbaum gain). Its states are
 the estimates ``theta_hat1..q`` and ``rho_hat`` (Theorem 1) or ``xi``
 (Theorem 2). Constants that can change without re-deriving -- ``Gamma``,
 ``gamma_rho``, the initial estimates -- are python-control ``params`` named
@@ -229,7 +231,8 @@ class _Backstepping:
             N = self.nussbaum.many(xi)
             u = N * kappa * zn
             extra = [XC[q], N]
-        return np.vstack([u, MU * Z, Z, kappa, MU, *extra])
+        S = MU * Z
+        return np.vstack([u, S, Z, kappa, MU, 0.5 * np.sum(S * S, axis=0), *extra])
 
     def updfcn(self, t, xc, x, params):
         """Estimator dynamics: theta_hat' = Gamma tau_n and rho_hat' (adaptive4.2) or xi'."""
@@ -238,10 +241,11 @@ class _Backstepping:
         return np.append(out["dtheta"], last)
 
     def outfcn(self, t, xc, x, params):
-        """Outputs: u, s_1..s_n, z_1..z_n, kappa, mu, and rho_hat or (xi, N)."""
+        """Outputs: u, s_1..s_n, z_1..z_n, kappa, mu, V_s = |s|^2/2, and rho_hat or (xi, N)."""
         out = self.evaluate(t, xc, x, params)
         z = np.asarray(out["z"], dtype=float)
-        return np.concatenate([[out["u"]], out["mu"] * z, z, [out["kappa"], out["mu"]],
+        s = out["mu"] * z
+        return np.concatenate([[out["u"]], s, z, [out["kappa"], out["mu"], 0.5 * s @ s],
                                out["extra"]])
 
 
@@ -251,7 +255,7 @@ def _make_backstepping_sys(core: _Backstepping, params: dict, name: str) -> ct.N
     states.append("rho_hat" if core.kind == "theorem1" else "xi")
     extra = ["rho_hat"] if core.kind == "theorem1" else ["xi", "N"]
     outputs = (["u"] + [f"s{i + 1}" for i in range(n)] + [f"z{i + 1}" for i in range(n)]
-               + ["kappa", "mu"] + extra)
+               + ["kappa", "mu", "V_s"] + extra)
     sys = ct.nlsys(core.updfcn, core.outfcn, inputs=core.system.state_names, outputs=outputs,
                    states=states, name=name, params=params)
     sys._adaptivebook = {"role": "controller", "core": core, "kind": core.kind}

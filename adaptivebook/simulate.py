@@ -361,7 +361,8 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
             raise _Budget
         try:
             dX = base_rhs(t, X)
-            ok = math.isfinite(sum(dX))  # nan and inf propagate through the sum
+            # one cheap test: nan and inf propagate through the sum
+            ok = math.isfinite(sum(dX)) if type(dX) is list else bool(np.isfinite(dX).all())
         except NussbaumOverflowError as err:
             raise SimulationError(f"at t={t:.9g} s: {err}", t=t, signal="N") from err
         except (FloatingPointError, OverflowError, ZeroDivisionError, ValueError) as err:

@@ -108,6 +108,10 @@ def test_section5_bounded_convergent_dissipative(section5, key):
         assert np.max(np.abs(signal(res, f"theta_hat{j}"))) < 1.0
     d = dissipation(res)
     assert d.relative_margin <= 1e-6
+    # the controller's known part of V, and the whole V never below it
+    s2 = signal(res, "s1") ** 2 + signal(res, "s2") ** 2
+    np.testing.assert_allclose(signal(res, "V_s"), 0.5 * s2, rtol=1e-12, atol=1e-300)
+    assert np.all(d.V >= signal(res, "V_s"))
     # the part of V that is not the (large) estimation error: still no violation
     assert d.margin <= 1e-6 * 0.5 * float(np.sum(np.asarray(ab.paper.X0) ** 2))
     assert d.margin_vs_dissipated <= 1e-6
