@@ -132,6 +132,15 @@ def _check_vector(value, size: int, name: str) -> np.ndarray:
     return arr
 
 
+#: xi' >= 0 from xi(0) >= 0 keeps xi >= 0; a solver's round-off below 0 by less than
+#: this is read as 0, anything more negative is an error (Definition 1: N on [0, inf))
+XI_ROUND_OFF = 1e-12
+
+
+def _round_off_to_zero(xi: float) -> float:
+    return 0.0 if -XI_ROUND_OFF < xi < 0.0 else xi
+
+
 # ----------------------------------------------------------------------------- backstepping
 class _Backstepping:
     """Shared numeric core of Theorems 1 and 2 for one system and set of constants."""
@@ -187,8 +196,7 @@ class _Backstepping:
         else:
             xi = xc[q]
             ubar = kappa * zn
-            N = self.nussbaum(xi) if xi >= 0 else self.nussbaum(0.0) if xi > -1e-12 else \
-                self.nussbaum(xi)
+            N = self.nussbaum(_round_off_to_zero(xi))
             out["u"] = N * ubar
             out["dxi"] = mu * mu * zn * ubar
             out["extra"] = [xi, N]
@@ -211,7 +219,7 @@ class _Backstepping:
             dxc.append(-gamma_rho * self.direction * mu2 * zn * ubar)
             return xc[q] * ubar, dxc, ks2, 0.0, 0.0
         ubar = kappa * zn
-        N = self.nussbaum(xc[q] if xc[q] > 0.0 else 0.0)
+        N = self.nussbaum(_round_off_to_zero(xc[q]))
         xi_dot = mu2 * zn * ubar
         dxc.append(xi_dot)
         return N * ubar, dxc, ks2, xi_dot, N
@@ -227,7 +235,7 @@ class _Backstepping:
             u = XC[q] * (-kappa * zn)
             extra = [XC[q]]
         else:
-            xi = np.where(XC[q] > 0.0, XC[q], 0.0)
+            xi = np.where((XC[q] < 0.0) & (XC[q] > -XI_ROUND_OFF), 0.0, XC[q])
             N = self.nussbaum.many(xi)
             u = N * kappa * zn
             extra = [XC[q], N]
@@ -260,6 +268,14 @@ def _make_backstepping_sys(core: _Backstepping, params: dict, name: str) -> ct.N
                    states=states, name=name, params=params)
     sys._adaptivebook = {"role": "controller", "core": core, "kind": core.kind}
     return sys
+
+
+def _check_design(system, lam, delta, k, eps_psi, Gamma, allow_zero: bool):
+    """The checks Theorems 1 and 2 share: lambda, delta, k_i, epsilon_psi, Gamma."""
+    return (_check_lam(lam, allow_zero=allow_zero), _check_gains(k, system.n),
+            _check_delta(delta),
+            _positive(eps_psi, "eps_psi", "Young weight epsilon_psi in (u4.2)"),
+            _check_gamma_matrix(Gamma, system.q))
 
 
 def theorem1_controller(system: StrictFeedback, lam: float, delta: float, k, Gamma,
@@ -308,12 +324,9 @@ def theorem1_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
     >>> ctrl.input_labels, ctrl.output_labels[:3]
     (['x1', 'x2'], ['u', 's1', 's2'])
     """
-    lam = _check_lam(lam, allow_zero=_allow_lambda_zero)
-    n, q = system.n, system.q
-    kk = _check_gains(k, n)
-    delta = _check_delta(delta)
-    eps_psi = _positive(eps_psi, "eps_psi", "Young weight epsilon_psi in (u4.2)")
-    G = _check_gamma_matrix(Gamma, q)
+    lam, kk, delta, eps_psi, G = _check_design(system, lam, delta, k, eps_psi, Gamma,
+                                               allow_zero=_allow_lambda_zero)
+    q = system.q
     gamma_rho = _positive(gamma_rho, "gamma_rho", "adaptation gain of (adaptive4.2)")
     rho0 = _finite(rho_hat0, "rho_hat0")
     if rho0 == 0:
@@ -378,12 +391,9 @@ def theorem2_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
     >>> ctrl.state_labels
     ['theta_hat1', 'theta_hat2', 'xi']
     """
-    lam = _check_lam(lam, allow_zero=False)
-    n, q = system.n, system.q
-    kk = _check_gains(k, n)
-    delta = _check_delta(delta)
-    eps_psi = _positive(eps_psi, "eps_psi", "Young weight epsilon_psi in (u4.2)")
-    G = _check_gamma_matrix(Gamma, q)
+    lam, kk, delta, eps_psi, G = _check_design(system, lam, delta, k, eps_psi, Gamma,
+                                               allow_zero=False)
+    q = system.q
     if not isinstance(nussbaum, NussbaumFunction):
         raise TypeError("nussbaum must be an adaptivebook.nussbaum.NussbaumFunction")
     if not nussbaum.enhanced and not allow_non_enhanced:
@@ -522,7 +532,7 @@ def example_c_controller(lam: float, delta: float, k: float = 1.0, gamma_a: floa
         """u = N(xi) ubar; also s, mu, kappa, N."""
         x = u[0]
         mu, kappa, ubar = gains(t, xc, x, params)
-        N = nussbaum(max(xc[1], 0.0))
+        N = nussbaum(_round_off_to_zero(xc[1]))
         return [N * ubar, mu * x, mu, kappa, N]
 
     return _scalar_sys(updfcn, outfcn, ["a_hat", "xi"], ["u", "s", "mu", "kappa", "N"], params,
