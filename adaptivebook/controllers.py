@@ -209,11 +209,14 @@ class _Backstepping:
         G, consts, gamma_rho = self.parse(params)
         q, n = self.q, self.n
         mu = math.exp(self.lam * t)
-        z, kappa, tau = self.numeric.evaluate(x, xc[:q], mu, consts)
-        zn = z[n - 1]
         mu2 = mu * mu
-        dxc = [sum(g * t_ for g, t_ in zip(row, tau)) for row in self._G_rows]
-        ks2 = mu2 * sum(k * zi * zi for k, zi in zip(self.k, z))
+        if self.numeric.step_fn is not None:
+            zn, kappa, ks2, *dxc = self.numeric.step_fn(x, xc[:q], mu, consts)
+        else:
+            z, kappa, tau = self.numeric.evaluate(x, xc[:q], mu, consts)
+            zn = z[n - 1]
+            dxc = [sum(g * t_ for g, t_ in zip(row, tau)) for row in self._G_rows]
+            ks2 = mu2 * sum(k * zi * zi for k, zi in zip(self.k, z))
         if self.kind == "theorem1":
             ubar = -kappa * zn
             dxc.append(-gamma_rho * self.direction * mu2 * zn * ubar)

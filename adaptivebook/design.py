@@ -469,6 +469,8 @@ class _NumericDesign:
 
     #: above this many polynomial terms the numpy monomial evaluator is used
     LARGE = 600
+    #: straight-line code for one controller step (python backend, numeric constants)
+    step_fn = None
 
     def __init__(self, d: BacksteppingDesign):
         n, q = d.n, d.q
@@ -494,6 +496,13 @@ class _NumericDesign:
             exprs = [d._alg.to_expr(e) for e in outs]
             groups = [list(d.system.states), list(d.theta_hat), d.mu, consts]
             self.fn = codegen(exprs, groups, name="design_eval")
+            if not isinstance(d.k[0], sp.Symbol):
+                # one call for a whole controller step: z_n, kappa, mu^2 sum k_i z_i^2,
+                # Gamma tau_n (theta_hat')
+                z = [d._alg.to_expr(e) for e in raw["z"]]
+                ks2 = d.mu**2 * sum(k * zi**2 for k, zi in zip(d.k, z))
+                dtheta = list(d.Gamma * sp.Matrix(exprs[2 * n + 1:]))
+                self.step_fn = codegen([z[-1], d.kappa, ks2, *dtheta], groups, name="design_step")
 
     def _eval_tables(self, x, th, mu, c):
         v = np.concatenate([np.asarray(x, float), np.asarray(th, float), [mu],
@@ -593,7 +602,7 @@ def codegen(outputs, groups, name: str = "generated"):
         params.append(f"_g{g}")
         if names:
             header.append(f"    {', '.join(names)}, = _g{g}")
-    exprs = [sp.sympify(e).xreplace(safe) for e in outputs]
+    exprs = [_float_coefficients(sp.sympify(e).xreplace(safe)) for e in outputs]
     repl, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("_c"), optimizations="basic")
     printer = _FlatPrinter({"fully_qualified_modules": False, "standard": "python3"})
     lines = [f"def {name}({', '.join(params)}):"] + header
@@ -613,6 +622,18 @@ def codegen(outputs, groups, name: str = "generated"):
     fn.vectorized = vec_ns[name]
     fn.source = src
     return fn
+
+
+def _float_coefficients(e):
+    """Exact rationals (huge ones come from float constants) as float literals.
+
+    ``Rational(repr(0.5413683636879225))`` has a 16-digit denominator and its
+    powers in ``kappa`` reach hundreds of digits, beyond what a float division
+    of the printed integers can take.
+    """
+    big = {r: sp.Float(r, 17) for r in e.atoms(sp.Rational)
+           if r.q != 1 or abs(r.p) > 2**53}
+    return e.xreplace(big) if big else e
 
 
 def _array_sum(terms):

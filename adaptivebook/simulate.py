@@ -243,7 +243,7 @@ def _solve(rhs, ta, tb, X, method, rtol, atol, max_step):
 
 def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSODA",
              rtol: float = 1e-9, atol: float = 1e-14, n_points: int = 2001,
-             dense_per_step: int = 7, max_rhs_per_segment: int = 10_000,
+             dense_per_step: int = 3, max_rhs_per_segment: int = 10_000,
              fallback: str = "Radau", progress: bool = False, t0: float = 0.0,
              fast: bool = True, max_step: float = np.inf,
              quadratures: bool = True) -> ct.TimeResponseData:
