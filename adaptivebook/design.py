@@ -213,9 +213,8 @@ def _convert(E, raw, kind):
 class _ExprAlgebra:
     """sympy expressions: works for any smooth regressor."""
 
-    def __init__(self, symbols, quad_nodes):
+    def __init__(self, quad_nodes):
         self.quad_nodes = quad_nodes
-        self.sym = {str(s): s for s in symbols}
 
     def var(self, s):
         return s
@@ -354,7 +353,7 @@ def derive(system: StrictFeedback, k=None, lam=None, delta=None, eps_psi=None,
         alg = _PolyAlgebra(xs + th_s + [mu_s] + g_list + extra + ([] if numeric else [eps_inv]),
                            eps_inv=None if numeric else eps_inv, eps=eps_sym)
     else:
-        alg = _ExprAlgebra(xs + th_s + [mu_s] + g_list + extra, quad_nodes)
+        alg = _ExprAlgebra(quad_nodes)
     V = alg.var
     C = alg.const
     x = [V(s) for s in xs]

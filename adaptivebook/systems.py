@@ -19,7 +19,7 @@ import control as ct
 import numpy as np
 import sympy as sp
 
-from .signals import Signal, as_signal
+from .signals import as_signal
 
 __all__ = ["StrictFeedback", "scalar_system", "wingrock_system", "plant_signals"]
 
@@ -224,12 +224,3 @@ def wingrock_system() -> StrictFeedback:
     """
     x1, x2 = sp.symbols("x1 x2")
     return StrictFeedback([x1, x2], [[0, 0], [x1, x2]], name="wing rock")
-
-
-def signals_of(*systems) -> list[Signal]:
-    """All parameter signals carried by the given plants."""
-    out = []
-    for s in systems:
-        info = plant_signals(s)
-        out.extend(v for v in info.values() if isinstance(v, Signal))
-    return out
