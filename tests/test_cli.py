@@ -45,7 +45,7 @@ def test_summary_has_the_required_keys_and_claims(reproduced):
 
 
 def test_console_script_prints_progress_and_table(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "adaptivebook.cli", "reproduce", "--out",
+    proc = subprocess.run([sys.executable, "-m", "adaptivebook", "reproduce", "--out",
                            str(tmp_path), "--tf", "2"], capture_output=True, text=True,
                           timeout=300)
     assert proc.returncode == 0, proc.stderr

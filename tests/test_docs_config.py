@@ -147,9 +147,15 @@ def test_errata_page_includes_the_library_file():
 
 
 def test_home_page_has_the_quick_start_commands():
+    """The home page shows the README's two Quick start commands, verbatim."""
     text = (DOCS / "index.md").read_text(encoding="utf-8")
-    assert "python3 -m pip install -e . && adaptivebook reproduce --out reproduce" in text
-    assert 'python3 -m pip install -e ".[dev,docs]" && python3 -m pytest' in text
+    readme = (DOCS.parent / "README.md").read_text(encoding="utf-8")
+    block = readme.split("## Quick start", 1)[1].split("```bash", 1)[1].split("```", 1)[0]
+    commands = [line for line in block.strip().splitlines() if line.strip()]
+    assert len(commands) == 2
+    assert "adaptivebook reproduce" in commands[0] and "pytest" in commands[1]
+    for command in commands:
+        assert command in text
     assert "assets/section5/fig1_states.png" in text
 
 
