@@ -113,14 +113,10 @@ def lyapunov(res, l_theta=None, l_b=None) -> np.ndarray:
             rho = signal(res, "rho_hat")
             V = V + abs(lb) / (2 * gr) * (1 / lb - rho) ** 2
     else:
-        p = core_prefix(params)
+        p = info["prefix"]
         a_hat = signal(res, "a_hat")
         V = V + (l_theta[0] - a_hat) ** 2 / (2 * params[p + "gamma_a"])
     return V
-
-
-def core_prefix(params: dict) -> str:
-    return next(k[: -len("gamma_a")] for k in params if k.endswith("gamma_a"))
 
 
 class Dissipation(dict):
@@ -204,7 +200,7 @@ def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
     kind = info["kind"]
     if k is None:
         params = _ctrl_params(res, ctrl)
-        p = core_prefix(params)
+        p = info["prefix"]
         k = np.array([params[p + "k"]])
     r = -np.sum(k[:, None] * s**2, axis=0)
     out = Dissipation()
@@ -217,7 +213,7 @@ def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
             xi_dot = signal(res, "kappa") * s[-1] ** 2
         else:
             params = _ctrl_params(res, ctrl)
-            p = core_prefix(params)
+            p = info["prefix"]
             xi_dot = (params[p + "k"] + params[p + "lam"] + signal(res, "kappa")) * s[0] ** 2
         r = r + (bt * N + 1) * xi_dot
         out["xi_dot_min"] = float(xi_dot.min())
