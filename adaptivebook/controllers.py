@@ -180,26 +180,13 @@ class _Backstepping:
         if self._last[0] == t and self._last[4] == self._pkey and np.array_equal(
                 self._last[1], xc) and np.array_equal(self._last[2], x):
             return self._last[3]
-        q, n = self.q, self.n
-        theta_hat = xc[:q]
+        q = self.q
         mu = math.exp(self.lam * t)
-        z, kappa, tau = self.numeric.evaluate(x, theta_hat, mu, consts)
-        zn = z[n - 1]
-        dtheta = G @ np.asarray(tau, dtype=float)
-        out = {"z": z, "mu": mu, "kappa": kappa, "dtheta": dtheta}
-        if self.kind == "theorem1":
-            rho_hat = xc[q]
-            ubar = -kappa * zn
-            out["u"] = rho_hat * ubar
-            out["drho"] = -gamma_rho * self.direction * mu * mu * zn * ubar
-            out["extra"] = [rho_hat]
-        else:
-            xi = xc[q]
-            ubar = kappa * zn
-            N = self.nussbaum(_round_off_to_zero(xi))
-            out["u"] = N * ubar
-            out["dxi"] = mu * mu * zn * ubar
-            out["extra"] = [xi, N]
+        z, kappa, tau = self.numeric.evaluate(x, xc[:q], mu, consts)
+        u, d_last, N = self._law(kappa, z[-1], mu * mu, xc[q], gamma_rho, self._N)
+        out = {"z": z, "mu": mu, "kappa": kappa, "u": u,
+               "dxc": np.append(G @ np.asarray(tau, dtype=float), d_last),
+               "extra": [xc[q]] if self.kind == "theorem1" else [xc[q], N]}
         self._last = (t, np.array(xc, dtype=float), np.array(x, dtype=float), out, self._pkey)
         return out
 
@@ -217,15 +204,29 @@ class _Backstepping:
             zn = z[n - 1]
             dxc = [sum(g * t_ for g, t_ in zip(row, tau)) for row in self._G_rows]
             ks2 = mu2 * sum(k * zi * zi for k, zi in zip(self.k, z))
+        u, d_last, N = self._law(kappa, zn, mu2, xc[q], gamma_rho, self._N)
+        dxc.append(d_last)
+        return u, dxc, ks2, (d_last if self.kind == "theorem2" else 0.0), N
+
+    def _law(self, kappa, zn, mu2, last, gamma_rho, N_of):
+        """The last step, on floats or arrays: ``(u, last state's derivative, N)``.
+
+        Theorem 1: ``ubar = -kappa z_n``, ``u = rho_hat ubar``,
+        ``rho_hat' = -gamma_rho sgn(b) mu s_n ubar`` (adaptive4.2).
+        Theorem 2: ``ubar = kappa z_n``, ``u = N(xi) ubar``, ``xi' = mu s_n ubar`` (u5.1).
+        """
         if self.kind == "theorem1":
             ubar = -kappa * zn
-            dxc.append(-gamma_rho * self.direction * mu2 * zn * ubar)
-            return xc[q] * ubar, dxc, ks2, 0.0, 0.0
+            return last * ubar, -gamma_rho * self.direction * mu2 * zn * ubar, 0.0
         ubar = kappa * zn
-        N = self.nussbaum(_round_off_to_zero(xc[q]))
-        xi_dot = mu2 * zn * ubar
-        dxc.append(xi_dot)
-        return N * ubar, dxc, ks2, xi_dot, N
+        N = N_of(last)
+        return N * ubar, mu2 * zn * ubar, N
+
+    def _N(self, xi):
+        return self.nussbaum(_round_off_to_zero(xi))
+
+    def _N_many(self, xi):
+        return self.nussbaum.many(np.where((xi < 0.0) & (xi > -XI_ROUND_OFF), 0.0, xi))
 
     def outputs_many(self, T, XC, X, params):
         """:meth:`outfcn` on many samples at once: ``XC`` (nstates, len(T)), ``X`` (n, len(T))."""
@@ -233,23 +234,14 @@ class _Backstepping:
         q = self.q
         MU = np.exp(self.lam * np.asarray(T, float))
         Z, kappa, _ = self.numeric.evaluate_many(X, XC[:q], MU, consts)
-        zn = Z[-1]
-        if self.kind == "theorem1":
-            u = XC[q] * (-kappa * zn)
-            extra = [XC[q]]
-        else:
-            xi = np.where((XC[q] < 0.0) & (XC[q] > -XI_ROUND_OFF), 0.0, XC[q])
-            N = self.nussbaum.many(xi)
-            u = N * kappa * zn
-            extra = [XC[q], N]
+        u, _, N = self._law(kappa, Z[-1], MU * MU, XC[q], gamma_rho, self._N_many)
+        extra = [XC[q]] if self.kind == "theorem1" else [XC[q], N]
         S = MU * Z
         return np.vstack([u, S, Z, kappa, MU, 0.5 * np.sum(S * S, axis=0), *extra])
 
     def updfcn(self, t, xc, x, params):
         """Estimator dynamics: theta_hat' = Gamma tau_n and rho_hat' (adaptive4.2) or xi'."""
-        out = self.evaluate(t, xc, x, params)
-        last = out["drho"] if self.kind == "theorem1" else out["dxi"]
-        return np.append(out["dtheta"], last)
+        return self.evaluate(t, xc, x, params)["dxc"]
 
     def outfcn(self, t, xc, x, params):
         """Outputs: u, s_1..s_n, z_1..z_n, kappa, mu, V_s = |s|^2/2, and rho_hat or (xi, N)."""
@@ -550,25 +542,16 @@ def controller_info(sys) -> dict:
 
 
 def dissipation_rates(sys, yc, params: dict):
-    """``(sum_i k_i s_i^2, xi', N)`` from a controller's outputs ``yc``.
+    """``(k s^2, xi', N)`` of a Section III controller from its outputs ``yc``.
 
-    The integrands of the dissipation inequality: ``V' <= -sum k_i s_i^2``
-    (Theorem 1, Section III-A/B) or ``V' <= (b N + 1) xi' - sum k_i s_i^2``
-    (Theorem 2, Section III-C); ``xi' = N = 0`` where there is no Nussbaum gain.
+    The integrands of the dissipation inequality: ``V' <= -k s^2`` (III-A/B)
+    or ``V' <= (b N + 1) xi' - k s^2`` (III-C); ``xi' = N = 0`` without a
+    Nussbaum gain. Theorems 1-2 return theirs from ``_Backstepping.step``.
     """
     info = controller_info(sys)
-    kind = info["kind"]
-    if kind in ("theorem1", "theorem2"):
-        core = info["core"]
-        n = core.n
-        s = yc[1 : 1 + n]
-        ks2 = float(np.dot(core.k, s * s))
-        if kind == "theorem1":
-            return ks2, 0.0, 0.0
-        return ks2, float(yc[1 + 2 * n] * s[-1] ** 2), float(yc[-1])
     p = info["prefix"]
     k, s = params[p + "k"], yc[1]
-    if kind == "example_c":
+    if info["kind"] == "example_c":
         return k * s * s, float((k + params[p + "lam"] + yc[3]) * s * s), float(yc[4])
     return k * s * s, 0.0, 0.0
 

@@ -176,38 +176,29 @@ class _FastLoop:
         return self.plant._out(t, xp, self.zero_u) if self.plant_has_out else xp
 
     def rhs(self, t, X):
-        """The loop's derivative as a list (scipy makes it an array)."""
-        if self.core is not None and self.identity and not self.plant_has_out:
-            # all in Python floats: numpy scalars would make each operation slower
-            Xl = X.tolist()
-            xp, xc = Xl[: self.np_], Xl[self.np_ : self.nx]
-            u, dxc, ks2, xi_dot, N = self.core.step(t, xc, xp, self.ctrl._current_params)
-            dxp = self.plant_fast(t, xp, u) if self.plant_fast else list(
-                self.plant._rhs(t, X[: self.np_], [u]))
-            if not self.quad:
-                return dxp + dxc
-            return dxp + dxc + [ks2, (self.b.value(t) * N + 1.0) * xi_dot]
-        xp, xc = X[: self.np_], X[self.np_ : self.nx]
-        yc_in = self.plant_out(t, xp)
-        if not self.identity:
-            yc_in = yc_in[self.idx]
+        """The loop's derivative as a list (scipy makes it an array).
+
+        Everything is on Python floats: numpy scalars would make each of the
+        generated code's operations slower.
+        """
+        Xl = X.tolist()
+        xp, xc = Xl[: self.np_], Xl[self.np_ : self.nx]
+        yp = self.plant_out(t, X[: self.np_]).tolist() if self.plant_has_out else xp
+        yc_in = yp if self.identity else [yp[i] for i in self.idx]
         if self.core is not None:
             u, dxc, ks2, xi_dot, N = self.core.step(t, xc, yc_in, self.ctrl._current_params)
-            dxp = self.plant_fast(t, xp, u) if self.plant_fast else list(
-                self.plant._rhs(t, xp, [u]))
-            if not self.quad:
-                return dxp + dxc
-            return dxp + dxc + [ks2, (self.b.value(t) * N + 1.0) * xi_dot]
         else:
-            yc = self.ctrl._out(t, xc, yc_in)
-            u = yc[self.iu]
-            dxc = self.ctrl._rhs(t, xc, yc_in)
+            xc_a, yc_a = X[self.np_ : self.nx], np.asarray(yc_in)
+            yc = self.ctrl._out(t, xc_a, yc_a)
+            u = float(yc[self.iu])
+            dxc = self.ctrl._rhs(t, xc_a, yc_a).tolist()
             if self.quad:
                 ks2, xi_dot, N = dissipation_rates(self.ctrl, yc, self.ctrl._current_params)
-        dxp = self.plant_fast(t, xp, u) if self.plant_fast else self.plant._rhs(t, xp, [u])
+        dxp = self.plant_fast(t, xp, u) if self.plant_fast else self.plant._rhs(
+            t, X[: self.np_], [u]).tolist()
         if not self.quad:
-            return np.concatenate([dxp, dxc])
-        return np.concatenate([dxp, dxc, [ks2, (self.b.value(t) * N + 1.0) * xi_dot]])
+            return dxp + dxc
+        return dxp + dxc + [ks2, (self.b.value(t) * N + 1.0) * xi_dot]
 
     def outputs_many(self, T, XS):
         """Loop outputs at many samples in one vectorized pass (adaptivebook subsystems)."""
