@@ -91,7 +91,12 @@ def main(argv=None) -> int:
     rep.add_argument("--out", default="reproduce", help="output directory (default: reproduce)")
     rep.add_argument("--tf", type=float, default=None, help="horizon in s (default: 10)")
     rep.add_argument("--quiet", action="store_true", help="no progress or table")
+    from . import studies
+
+    studies.add_parser(sub)  # adaptivebook study (issue 10)
     args = parser.parse_args(argv)
+    if args.command == "study":
+        return studies.run(args)
     if args.command == "reproduce":
         reproduce(args.out, tf=args.tf, quiet=args.quiet)
     return 0
