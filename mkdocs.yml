@@ -131,7 +131,9 @@ extra:
 
 nav:
   - Home: index.md
+  - Start here: start.md
   - Theory: theory.md
+  - Equation map: equations.md
   - Tutorials:
       - tutorials/index.md
       - "1 · Introduction": notebooks/01_introduction.ipynb
