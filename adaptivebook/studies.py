@@ -417,7 +417,7 @@ class Study:
             raise ValueError("trace_points must be >= 2")
         object.__setattr__(self, "sim", dict(self.sim))
         base = self.base()
-        missing = [k for k in ("theta_nominal", "x0") if k not in base]
+        missing = [k for k in ("theta_nominal", "x0") if k not in base and k not in self.vary]
         if missing:
             raise ValueError(f"constants {missing} are required for a custom system")
         self._check_sizes(base)
@@ -480,7 +480,7 @@ class Study:
         sysd = self.example["system"]
         n, q = len(sysd.states), len(sysd.regressors[0])
         for name, size in (("x0", n), ("theta_nominal", q), ("theta_hat0", q)):
-            if name not in base:
+            if name not in base and name not in self.vary:
                 continue
             lo, _ = self._range(base, name)
             if lo.size not in (size,) and not (lo.size == 1 and name == "theta_hat0"):
@@ -499,28 +499,33 @@ class Study:
                 f"theta_radius reaches {float(r_hi.max()):.4g} > delta = {float(d_lo.min()):.4g}: "
                 "Assumption 1 (theta(t) within the known radius delta of ell_theta) is broken; "
                 "pass check_assumptions=False to study that on purpose")
-        o_lo, o_hi = self._range(base, "b_offset")
         a_lo, a_hi = self._range(base, "b_amplitude")
-        if float(o_lo) <= 0 <= float(o_hi):
-            raise ValueError(
-                f"b_offset ranges over [{float(o_lo):g}, {float(o_hi):g}], which contains 0: "
-                "Assumptions 2-3 need b(t) of one sign and bounded away from zero")
         amp = max(abs(float(a_lo)), abs(float(a_hi)))
-        if amp >= min(abs(float(o_lo)), abs(float(o_hi))):
+        d = self.vary.get("b_offset")
+        if isinstance(d, (Grid, Choice)):  # each value is one run's b: check each
+            offsets = [float(v) for v in d.values]
+        else:
+            o_lo, o_hi = self._range(base, "b_offset")
+            if float(o_lo) <= 0 <= float(o_hi):
+                raise ValueError(
+                    f"b_offset ranges over [{float(o_lo):g}, {float(o_hi):g}], which contains 0: "
+                    "Assumptions 2-3 need b(t) of one sign and bounded away from zero")
+            offsets = [float(o_lo), float(o_hi)]
+        if amp >= min(abs(o) for o in offsets):
             raise ValueError(
-                f"|b_amplitude| reaches {amp:g} >= |b_offset| = "
-                f"{min(abs(float(o_lo)), abs(float(o_hi))):g}: b(t) would reach zero "
-                "(Assumptions 2-3 need |b(t)| >= b_min > 0)")
-        sign_b = 1.0 if float(o_lo) > 0 else -1.0
+                f"|b_amplitude| reaches {amp:g} >= |b_offset| = {min(abs(o) for o in offsets):g}: "
+                "b(t) would reach zero (Assumptions 2-3 need |b(t)| >= b_min > 0)")
+        signs = {1.0 if o > 0 else -1.0 for o in offsets}
         if any(c in self.controllers for c in ("AC", "Theorem1")):
             r0_lo, r0_hi = self._range(base, "rho_hat0")
-            if not (np.sign(float(r0_lo)) == np.sign(float(r0_hi)) == sign_b):
+            r_signs = {float(np.sign(float(r0_lo))), float(np.sign(float(r0_hi)))}
+            if len(signs) > 1 or r_signs != signs:
                 raise ValueError(
-                    f"rho_hat0 in [{float(r0_lo):g}, {float(r0_hi):g}] but sgn b = {sign_b:+g}: "
-                    "Theorem 1 and the baseline need the known control direction "
-                    "(Assumption 2); use only Theorem2 when the sign of b varies")
+                    f"sgn b in {sorted(signs)} but rho_hat0 in [{float(r0_lo):g}, "
+                    f"{float(r0_hi):g}]: Theorem 1 and the baseline need the known control "
+                    "direction (Assumption 2); use only Theorem2 when the sign of b varies")
         if any(c in self.controllers for c in ("III-A", "III-B")) and not (
-                np.all(o_lo == 1.0) and np.all(o_hi == 1.0) and amp == 0.0):
+                set(offsets) == {1.0} and amp == 0.0):
             raise ValueError("Section III-A/B laws assume b = 1 (b_offset = 1, b_amplitude = 0)")
         if any(c in self.controllers for c in ("Theorem1", "Theorem2")):
             lam_lo, _ = self._range(base, "lam")
@@ -1110,44 +1115,46 @@ def _lam_of(result, c, ok):
     return float(result.study.base()["lam"]) if result.study is not None else math.nan
 
 
-def plot_band(result: StudyResult, ax=None):
-    """``|x(t)|`` over the runs: median, 5-95 % and min-max bands, log axis.
+def plot_band(result: StudyResult, axes=None):
+    """``|x(t)|`` over the runs, one panel per controller: median, 5-95 % and min-max, log axis.
 
     The dashed line is ``N_max e^(-lambda t)``, the guarantee's rate through the
     largest measured ``N = sup_t |x(t)| e^(lambda t)`` of the runs (``lambda``: the
-    smallest of the runs); every run lies below it. Failed runs are counted in
-    the legend.
+    smallest of the runs), so every run lies below it; the baseline (lambda = 0)
+    has no rate to draw. Failed runs are counted in each panel's title.
     """
     import matplotlib.pyplot as plt
 
-    if ax is None:
-        _, ax = plt.subplots(figsize=(7, 3.8))
-    t, tab = result.time, result.table
-    for c in tab["controller"].unique():
+    tab = result.table
+    names = list(tab["controller"].unique())
+    if axes is None:
+        _, axes = plt.subplots(1, len(names), figsize=(3.6 * len(names), 3.4), sharey=True,
+                               squeeze=False)
+        axes = axes[0]
+    t = result.time
+    for ax, c in zip(axes, names):
         sel = (tab["controller"] == c).to_numpy()
         ok = sel & (tab["status"] == "ok").to_numpy()
         nfail = int(sel.sum() - ok.sum())
-        col = _COLORS.get(c, None)
-        label = f"{c}: median, 5-95 %, min-max of {int(ok.sum())} runs" + (
-            f" ({nfail} failed)" if nfail else "")
+        col = _COLORS.get(c, "tab:gray")
         if ok.any():
-            tr = result.traces[ok]
-            q = np.nanpercentile(tr, [0, 5, 50, 95, 100], axis=0)
-            ax.fill_between(t, q[0], q[4], color=col, alpha=0.12, lw=0)
-            ax.fill_between(t, q[1], q[3], color=col, alpha=0.3, lw=0)
-            ax.semilogy(t, q[2], color=col, lw=1.2, label=label)
+            q = np.nanpercentile(result.traces[ok], [0, 5, 50, 95, 100], axis=0)
+            ax.fill_between(t, q[0], q[4], color=col, alpha=0.15, lw=0, label="min-max")
+            ax.fill_between(t, q[1], q[3], color=col, alpha=0.35, lw=0, label="5-95 %")
+            ax.plot(t, q[2], color=col, lw=1.2, label="median")
             lam = _lam_of(result, c, tab[ok])
             if lam > 0:
                 N = float(tab.loc[ok, "envelope"].max())
-                ax.semilogy(t, N * np.exp(-lam * t), color=col, ls="--", lw=0.9,
-                            label=rf"{c}: $N_{{\max}} e^{{-{lam:g} t}}$")
-        else:
-            ax.plot([], [], color=col, marker="x", ls="", label=label)
-    ax.set_yscale("log")
-    ax.set(xlabel="t (s)", ylabel="|x(t)|", title=f"|x(t)| over {result.table['run'].nunique()} "
-           "runs")
-    ax.legend(fontsize=7, loc="lower left")
-    return ax
+                ax.plot(t, N * np.exp(-lam * t), color="k", ls="--", lw=0.9,
+                        label=rf"$N_{{\max}}\,e^{{-{lam:g}t}}$")
+        ax.set_yscale("log")
+        title = f"{c}: {int(ok.sum())} runs"
+        if nfail:
+            title += f", {nfail} FAILED"
+        ax.set(xlabel="t (s)", title=title)
+        ax.legend(fontsize=7, loc="lower left")
+    axes[0].set_ylabel("|x(t)|")
+    return axes
 
 
 def plot_rate_effort(result: StudyResult, axes=None):
@@ -1194,8 +1201,9 @@ def save_figures(result: StudyResult, folder) -> list[Path]:
     out = []
     with matplotlib.rc_context({"svg.hashsalt": "adaptivebook", "svg.fonttype": "path"}):
         figs = {}
-        fig, ax = plt.subplots(figsize=(7, 3.8))
-        plot_band(result, ax)
+        ncol = result.table["controller"].nunique()
+        fig, axes = plt.subplots(1, ncol, figsize=(3.6 * ncol, 3.4), sharey=True, squeeze=False)
+        plot_band(result, axes[0])
         figs["band"] = fig
         fig, axes = plt.subplots(1, 2, figsize=(9, 3.6), gridspec_kw={"width_ratios": [3, 1]})
         plot_rate_effort(result, axes)
