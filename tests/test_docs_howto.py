@@ -1,7 +1,10 @@
-"""Every Python block of the how-to pages runs against the library.
+"""Every Python block of the how-to pages runs against the library, and the
+numbers the pages quote are the numbers their code computes.
 
 The blocks of one page run in order in one namespace (as a reader would paste
 them), so a renamed function or parameter fails here rather than on the site.
+The percentage of the Lyapunov how-to is checked by tests/test_errata.py
+(it is erratum 1's measurement); the solver how-to's numbers here.
 """
 
 from __future__ import annotations
@@ -10,6 +13,7 @@ import re
 import warnings
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -21,8 +25,10 @@ def _blocks(page: Path) -> list[str]:
     return FENCE.findall(page.read_text(encoding="utf-8"))
 
 
-@pytest.mark.parametrize("page", [p for p in PAGES if _blocks(p)], ids=lambda p: p.stem)
-def test_howto_code_runs(page, capsys):
+def _run_page(page: Path) -> dict:
+    """Run the Python blocks of one page in order in one namespace; return the namespace."""
+    if page in _NAMESPACES:
+        return _NAMESPACES[page]
     pytest.importorskip("adaptivebook")
     import matplotlib
 
@@ -36,22 +42,55 @@ def test_howto_code_runs(page, capsys):
                 exec(compile(code, f"{page.name}[block {i}]", "exec"), namespace)
             except Exception as exc:
                 pytest.fail(f"{page.name}, block {i} failed: {type(exc).__name__}: {exc}\n{code}")
+    _NAMESPACES[page] = namespace
+    return namespace
+
+
+_NAMESPACES: dict = {}
+
+
+@pytest.mark.parametrize("page", [p for p in PAGES if _blocks(p)], ids=lambda p: p.stem)
+def test_howto_code_runs(page, capsys):
+    _run_page(page)
     capsys.readouterr()
 
 
-def test_lyapunov_page_claims():
-    """The numbers quoted on howto/lyapunov.md: corrected holds, printed (psi) breaks."""
-    ab = pytest.importorskip("adaptivebook")
-    sp = pytest.importorskip("sympy")
-    x1, x2 = sp.symbols("x1 x2")
-    sys2 = ab.StrictFeedback(states=[x1, x2], regressors=[[x1**2, 0], [0, x2]])
-    theta2 = ab.signals.Switching([1.0, 1.0], relative=0.3, omega=3.0)
-    plant2 = sys2.plant(theta=theta2, b=1.0, name="plant")
-    margins = {}
-    for printed in (False, True):
-        c = ab.theorem1_controller(sys2, lam=0.5, delta=0.43, k=[1, 1], Gamma=10.0,
-                                   rho_hat0=1.0, printed_psi=printed)
-        r = ab.simulate(ab.closed_loop(plant2, c), tf=5.0, x0=[1.0, 1.0])
-        margins[printed] = ab.analysis.dissipation(r).relative_margin
-    assert margins[False] < 1e-10
-    assert margins[True] > 0.1
+def _sci(x: float, digits: int = 2) -> tuple[str, int]:
+    """Mantissa (``digits`` significant figures) and exponent, as the pages write them."""
+    m, e = f"{x:.{digits - 1}e}".split("e")
+    return m, int(e)
+
+
+def test_solver_page_numbers(capsys):
+    """Every number docs/howto/solver.md quotes from a run is what its own code computes."""
+    page = ROOT / "docs" / "howto" / "solver.md"
+    text = page.read_text(encoding="utf-8")
+    ns = _run_page(page)
+    capsys.readouterr()
+    # right-hand-side calls of the three methods on the Section V Theorem 2 loop
+    quoted = dict((m, (mant, int(e))) for m, mant, e in
+                  re.findall(r"(LSODA|BDF|Radau) about\s+\$([\d.]+)\\cdot10\^(\d)\$", text))
+    assert set(quoted) == {"LSODA", "BDF", "Radau"}, quoted
+    for method, calls in ns["calls"].items():
+        assert _sci(calls) == quoted[method], (method, calls, quoted[method])
+    assert {_sci(v)[0] + f"e{_sci(v)[1]}" for v in ns["tails"].values()} == {"1.2e-12"}, ns["tails"]
+    assert "$|x(10)|\\approx1.2\\cdot10^{-12}$" in text
+    # the hard case, b > 0: calls, peak of u, its time and width, xi(2)
+    m = re.search(r"about \$([\d.]+)\\cdot10\^(\d)\$ calls, \$\\max\|u\|\\approx([\d.]+)"
+                  r"\\cdot10\^(\d)\$ at\s+\$t\\approx([\d.]+)\$ s, above half that value for "
+                  r"about (\d+) µs, and\s+\$\\xi\\approx([\d.]+)\$", text)
+    assert m, "the hard-case sentence of solver.md changed; update this test with it"
+    res, u = ns["res"], np.abs(ns["u"])
+    assert _sci(res.nfev) == (m.group(1), int(m.group(2))), res.nfev
+    assert _sci(u.max()) == (m.group(3), int(m.group(4))), u.max()
+    assert f"{res.time[np.argmax(u)]:.3f}" == m.group(5)
+    assert f"{np.ptp(res.time[u >= u.max() / 2]) * 1e6:.0f}" == m.group(6)
+    assert f"{ns['ab'].analysis.signal(res, 'xi')[-1]:.2f}" == m.group(7)
+    # the Theory page rounds the same peak
+    theory = (ROOT / "docs" / "theory.md").read_text(encoding="utf-8")
+    assert f"about ${_sci(u.max(), 1)[0]}\\cdot10^{_sci(u.max(), 1)[1]}$" in theory
+    # loose tolerances: the factor quoted for this loop
+    f = re.search(r"off by a factor of about (\d+) with", text)
+    a, b, c = ns["a"], ns["b"], ns["c"]
+    assert f and f"{max(c / b, b / c):.2g}" == f.group(1), (c / b, f and f.group(1))
+    assert abs(a - b) / b < 0.05  # default vs tight: the tail is resolved

@@ -15,9 +15,20 @@ Gamma and regressors whose first row is non-zero, and checks the identity
 exactly (rational arithmetic) at random points, and that the printed (psi)
 without Gamma breaks it. zeta_i and kappa are arbitrary non-trivial
 polynomials: the identity must hold for any smooth choice.
+
+The same machinery checks errata 7 and 8 of ERRATA.md (dynamics-si (35),
+37 (37), 38 (38) hold only as corrected). The last part checks the equation
+map docs/equations.md: complete, its counts stated where they are quoted, its
+library names real, its printed numbers recomputed from the LaTeX source when
+that is available, and every page writing "label (number)" consistently.
 """
 
 from __future__ import annotations
+
+import importlib
+import os
+import re
+from pathlib import Path
 
 import pytest
 
@@ -159,3 +170,211 @@ def test_printed_psi_without_gamma_breaks_the_identity():
     n, q, phis = CASES["n2"]
     diff, sg = _Vdot(_design(n, q, phis, with_gamma_in_psi=False), 1)
     assert all(v != 0 for v in _values_at_random_points(diff, sg))
+
+
+# ------------------------------------------------------------------ errata 7 and 8
+def _closed_loop_theorem1(n, q, phis):
+    """Design, closed-loop vector field and helpers for Theorem 1 (as in _Vdot)."""
+    d = _design(n, q, phis)
+    xs, th, ell, dlt, mu, lam, G, phi = (d[k] for k in
+                                         ("xs", "th", "ell", "dlt", "mu", "lam", "G", "phi"))
+    N = n - 1
+    lb, Db, gr, sg = sp.symbols("l_b Delta_b gamma_rho sg", real=True)
+    rho = sp.Symbol("rho_hat", real=True)
+    s = [mu * zi for zi in d["z"]]
+    ubar = -d["kappa"] * d["z"][N]
+    rho_dot = -gr * sg * mu * s[N] * ubar
+    xdot = [(phi[i].T * (ell + dlt))[0] + (xs[i + 1] if i < N else (lb + Db) * rho * ubar)
+            for i in range(n)]
+    thdot = G * d["tau"][N]
+
+    def D(f):
+        return (sum(sp.diff(f, xs[i]) * xdot[i] for i in range(n))
+                + sum(sp.diff(f, th[j]) * thdot[j] for j in range(q))
+                + sp.diff(f, mu) * lam * mu + sp.diff(f, rho) * rho_dot)
+
+    alpha = [xs[i + 1] - d["z"][i + 1] for i in range(N)]
+    return d, dict(N=N, lb=lb, Db=Db, gr=gr, sg=sg, rho=rho, s=s, ubar=ubar, rho_dot=rho_dot,
+                   thdot=thdot, D=D, alpha=alpha)
+
+
+def _grad_th(f, th):
+    return sp.Matrix([[sp.diff(f, t) for t in th]])
+
+
+def _eqs_37_38(case):
+    """V' of (V1) minus 37 (37) and 38 (38), printed and corrected (errata 8)."""
+    n, q, phis = CASES[case]
+    d, c = _closed_loop_theorem1(n, q, phis)
+    xs, th, ell, dlt, mu, lam, ks, G = (d[k] for k in
+                                        ("xs", "th", "ell", "dlt", "mu", "lam", "ks", "G"))
+    N, s, alpha, D, sg = c["N"], c["s"], c["alpha"], c["D"], c["sg"]
+    w, tau, zeta, kappa = d["w"], d["tau"], d["zeta"], d["kappa"]
+    lb, gr, rho, rho_dot, Db, thdot = (c[k] for k in ("lb", "gr", "rho", "rho_dot", "Db", "thdot"))
+    tt = ell - th
+    Vdot = (sum(si * D(si) for si in s) - (tt.T * tau[N])[0]
+            - (sg * lb) / gr * (1 / lb - rho) * rho_dot)
+    # zeta_i is arbitrary here, so k_i + zeta_i - lam stands for the printed damping weight
+    weights = -sum((ks[i] + zeta[i] - lam) * s[i] ** 2 for i in range(N))
+    drift = sum(sp.diff(alpha[N - 1], xs[j]) * xs[j + 1] for j in range(N))
+    gtn = mu * s[N] * (_grad_th(alpha[N - 1], th) * G * tau[N])[0]
+
+    def dsum(i):  # the double sum of step i (0-based), from alpha_i of (u4.1)
+        return sum(mu * s[i] * (_grad_th(alpha[J - 1], th) * G * w[i])[0] * mu * s[J]
+                   for J in range(1, i))
+
+    common37 = (weights + s[N - 1] * s[N] + sum(mu * s[i] * (w[i].T * dlt)[0] for i in range(n))
+                - mu * s[N] * sp.diff(alpha[N - 1], mu) * lam * mu
+                - (sg * lb) / gr * (1 / lb - rho) * (gr * sg * mu * s[N] * c["ubar"] + rho_dot)
+                # (ell - th)^T Gamma^-1 (Gamma sum_i mu s_i w_i - theta_hat'),
+                # with theta_hat' = Gamma tau_n
+                + (tt.T * (sum((mu * s[i] * w[i] for i in range(n)), sp.zeros(q, 1)) - tau[N]))[0]
+                - (kappa - lam) * s[N] ** 2 - kappa * Db * rho * s[N] ** 2
+                + mu * s[N] * (w[N].T * th)[0] - mu * s[N] * drift
+                + sum(mu * s[i] * (_grad_th(alpha[i - 1], th) * (G * tau[i] - thdot))[0]
+                      for i in range(1, n)))
+    printed37 = common37 + gtn + sum(dsum(i) for i in range(2, n))
+    fixed37 = common37 - gtn + sum(dsum(i) for i in range(2, N))
+    common38 = (weights + sum(mu * s[i] * (w[i].T * dlt)[0] for i in range(n))
+                - kappa * s[N] ** 2 + lam * s[N] ** 2 - kappa * Db * rho * s[N] ** 2)
+    bracket = (d["z"][N - 1] + (w[N].T * th)[0] - drift
+               + (_grad_th(alpha[N - 1], th) * G * tau[N])[0]
+               - sum((_grad_th(alpha[J - 1], th) * G * w[N])[0] * mu * s[J] for J in range(1, N)))
+    printed38 = common38 + mu * s[N] * bracket
+    fixed38 = common38 + mu * s[N] * d["psi"]
+    return {k: _values_at_random_points(Vdot - e, sg, count=2) for k, e in
+            (("printed37", printed37), ("fixed37", fixed37),
+             ("printed38", printed38), ("fixed38", fixed38))}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_erratum8_37_and_38_hold_only_as_corrected(case):
+    v = _eqs_37_38(case)
+    assert v["fixed37"] == [0, 0] and v["fixed38"] == [0, 0], v
+    assert all(x != 0 for x in v["printed37"] + v["printed38"]), v
+
+
+def test_erratum7_the_last_line_of_dynamics_si_needs_mu():
+    n, q, phis = CASES["n3"]
+    d, c = _closed_loop_theorem1(n, q, phis)
+    xs, th, ell, dlt, mu, lam = (d[k] for k in ("xs", "th", "ell", "dlt", "mu", "lam"))
+    N, s, a, D = c["N"], c["s"], c["alpha"][c["N"] - 1], c["D"]
+    w, kappa = d["w"], d["kappa"]
+    lb, Db, rho, ubar = c["lb"], c["Db"], c["rho"], c["ubar"]
+    common = (-kappa * s[N] + lam * s[N] - kappa * Db * rho * s[N] - mu * lb * (1 / lb - rho) * ubar
+              + mu * (w[N].T * th)[0] + mu * (w[N].T * (ell - th))[0] + mu * (w[N].T * dlt)[0]
+              - mu * sum(sp.diff(a, xs[j]) * xs[j + 1] for j in range(N))
+              - mu * (_grad_th(a, th) * c["thdot"])[0])
+    none = sp.Symbol("unused")
+    printed = _values_at_random_points(D(s[N]) - (common - sp.diff(a, mu) * lam * mu), none, 1)
+    fixed = _values_at_random_points(D(s[N]) - (common - mu * sp.diff(a, mu) * lam * mu), none, 1)
+    assert fixed == [0] and printed != [0], (fixed, printed)
+
+
+# ------------------------------------------------------------------ the equation map
+ROOT = Path(__file__).resolve().parents[1]
+MAP = ROOT / "docs" / "equations.md"
+ROW = re.compile(r'^\| <span id="eq-(\w+)"></span>(?:\((\d+)\)|—) \| (?:`([^`]+)`|—) \|'
+                 r" (.*?) \| (.*?) \| (.*?) \| (.*?) \|$", re.MULTILINE)
+
+
+def _rows():
+    rows = ROW.findall(MAP.read_text(encoding="utf-8"))
+    assert rows, "no rows found in docs/equations.md"
+    return rows
+
+
+def _label_numbers():
+    return {label: int(num) for _, num, label, *_ in _rows() if label and num}
+
+
+def test_equation_map_is_complete_and_its_counts_are_stated():
+    rows = _rows()
+    numbers = [int(num) for _, num, *_ in rows if num]
+    assert numbers == list(range(1, 56)), "every printed number (1)-(55) once, in order"
+    assert [r[0] for r in rows if not r[1]] == ["leq"]
+    assert all(r[0] == r[1] for r in rows if r[1]), "anchor eq-N must be on row (N)"
+    status = [r[6] for r in rows]
+    errata = sum(st.startswith("✗") for st in status)
+    notes = sum(st.startswith("✓") and "note" in st for st in status)
+    holds = sum(st == "✓ holds" for st in status)
+    assert errata + notes + holds == len(rows), "every row has a status"
+    counts = (len(rows), errata, notes, holds)
+    text = MAP.read_text(encoding="utf-8")
+    m = re.search(r"\*\*(\d+) equations audited; (\d+) need an erratum; (\d+) more hold but "
+                  r"carry a\s+notational slip; (\d+) hold as printed\.\*\*", text)
+    assert m and tuple(map(int, m.groups())) == counts, (m and m.groups(), counts)
+    table = dict(re.findall(r"^\| ([a-z][^|]*?) \| (\d+) \|$", text, re.MULTILINE))
+    assert (int(table["audited (numbered (1)–(55) and `leq`)"]), int(table["need an erratum"]),
+            int(table["hold, with a notational note"]), int(table["hold as printed"])) == counts
+    errata_md = (ROOT / "ERRATA.md").read_text(encoding="utf-8")
+    m = re.search(r"(\d+) equations of Sections II–IV audited.*?(\d+) of the \1 need an "
+                  r"erratum.*?(\d+) more carry a notational slip.*?(\d+) hold as printed",
+                  errata_md, re.DOTALL)
+    assert m and (int(m.group(1)), int(m.group(2)), int(m.group(3)), int(m.group(4))) == counts
+
+
+def test_equation_map_names_functions_that_exist():
+    pytest.importorskip("adaptivebook")
+    names = set(re.findall(r"`(adaptivebook\.[\w.]+):(\w+)`", MAP.read_text(encoding="utf-8")))
+    assert len(names) > 10
+    for module, func in sorted(names):
+        assert hasattr(importlib.import_module(module), func), f"{module}:{func} does not exist"
+
+
+def _paper_source():
+    for candidate in (os.environ.get("ADAPTIVEBOOK_PAPER"),
+                      ROOT.parent / "shared" / "paper" / "paper.tex"):
+        if candidate and Path(candidate).is_file():
+            return Path(candidate).read_text(encoding="utf-8")
+    pytest.skip("the paper's LaTeX source is not available (set ADAPTIVEBOOK_PAPER)")
+
+
+def test_printed_numbers_recomputed_from_the_latex_source():
+    """IEEE journal style: numbered displays counted in order, starred ones skipped."""
+    src = _paper_source()
+    body = src[src.index(r"\begin{document}"):]
+    env = re.compile(r"\\begin\{(equation\*?|align\*?|gather\*?|eqnarray\*?|multline\*?)\}"
+                     r"(.*?)\\end\{\1\}", re.DOTALL)
+    count, from_tex = 0, {}
+    for m in env.finditer(body):
+        numbered = not m.group(1).endswith("*") and not re.search(r"\\no(number|tag)", m.group(2))
+        count += numbered
+        for label in re.findall(r"\\label\{([^}]*)\}", m.group(2)):
+            if numbered:
+                from_tex[label] = count
+    in_map = _label_numbers()
+    section4_end = body.index(r"\section{Simulations}")
+    wanted = {k: v for k, v in from_tex.items()
+              if body.index("\\label{" + k + "}") < section4_end and k != "sec:introduction"}
+    assert in_map == wanted
+
+
+def _referenced(text):
+    """(label, number) pairs written as 'label (N)' for the map's labels, and link targets."""
+    pairs = []
+    for label in _label_numbers():
+        pat = r"(?<![\w.\-])" + re.escape(label) + r" \((\d+)\)"
+        pairs += [(label, int(n)) for n in re.findall(pat, text)]
+    links = [(label, int(n), int(t)) for label, n, t in
+             re.findall(r"\[\$?([^\]$]*?)\$? \((\d+)\)\]\([./]*equations\.md#eq-(\d+)\)", text)]
+    return pairs, links
+
+
+@pytest.mark.parametrize("page", ["docs/theory.md", "docs/errata.md", "docs/start.md",
+                                  "docs/howto/index.md", "docs/howto/lyapunov.md",
+                                  "docs/howto/params.md", "ERRATA.md"])
+def test_label_and_number_used_together_and_consistently(page):
+    text = (ROOT / page).read_text(encoding="utf-8")
+    numbers = _label_numbers()
+    pairs, links = _referenced(text)
+    assert pairs or links, f"{page}: no equation references found"
+    for label, n in pairs:
+        assert numbers[label] == n, f"{page}: {label} is printed as ({numbers[label]}), not ({n})"
+    for label, n, target in links:
+        assert n == target, f"{page}: the link for ({n}) points to eq-{target}"
+        if label in numbers:
+            assert numbers[label] == n, f"{page}: link {label} ({n}), printed ({numbers[label]})"
+    assert not re.search(r"\\tag\{", text), f"{page}: \\tag{{label}} without its number"
+    assert not re.search(r"\(\\text\{", text), f"{page}: (\\text{{label}}) without its number"
+    assert "paper.tex" not in text, f"{page}: paper.tex is not in the repository"

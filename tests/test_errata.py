@@ -71,7 +71,8 @@ def _s_norm(res, n):
 def _printed_bound(s0, l_theta, theta_hat0, Gamma, l_b, gamma_rho, rho_hat0):
     """sn4.1 (42) as printed, for a scalar Gamma."""
     e = np.asarray(l_theta, float) - np.asarray(theta_hat0, float)
-    return np.sqrt(s0**2 + e @ e / (2 * Gamma) + abs(l_b) / (2 * gamma_rho) * (1 / l_b - rho_hat0)**2)
+    rho_term = abs(l_b) / (2 * gamma_rho) * (1 / l_b - rho_hat0) ** 2
+    return np.sqrt(s0**2 + e @ e / (2 * Gamma) + rho_term)
 
 
 def test_s_stays_below_sqrt_2V0_and_the_printed_bound_is_smaller(psi_experiment):
