@@ -144,7 +144,8 @@ nav:
       - "6 · Theorem 2 Nussbaum": notebooks/06_theorem2_nussbaum.ipynb
       - "7 · Section V wing rock": notebooks/07_section5_wing_rock.ipynb
       - "8 · Beyond the paper": notebooks/08_beyond_the_paper.ipynb
-      - "9 · Exercises": notebooks/09_exercises.ipynb
+      - "9 · Exercises": notebooks/09_exercises_student.ipynb
+      - "9 · Exercises - solutions": notebooks/09_exercises.ipynb
   - How-to:
       - howto/index.md
       - Your own plant or regressor: howto/own-plant.md

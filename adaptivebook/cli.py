@@ -94,9 +94,14 @@ def main(argv=None) -> int:
     from . import studies
 
     studies.add_parser(sub)  # adaptivebook study (issue 10)
+    from . import exercises
+
+    exercises.add_parser(sub)  # adaptivebook exercises --student DIR (issue 8)
     args = parser.parse_args(argv)
     if args.command == "study":
         return studies.run(args)
+    if args.command == "exercises":
+        return exercises.run(args)
     if args.command == "reproduce":
         reproduce(args.out, tf=args.tf, quiet=args.quiet)
     return 0
