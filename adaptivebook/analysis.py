@@ -23,6 +23,7 @@ from scipy.integrate import cumulative_simpson
 from .controllers import controller_info
 from .simulate import loop_parts
 from .systems import plant_signals
+from .validation import InputError, check_real, check_real_array
 
 __all__ = ["lyapunov", "dissipation", "envelope", "decay_rate", "state_norm", "summary",
            "signal", "Dissipation"]
@@ -65,13 +66,12 @@ def _ctrl_params(res, ctrl):
 def _s_matrix(res, info):
     """(k, lam, s) with s of shape (n, T) for any adaptivebook controller."""
     kind = info["kind"]
+    core = info["core"]
+    consts = core.constants(_ctrl_params(res, loop_parts(res.loop)[1]))
     if kind in ("theorem1", "theorem2"):
-        core = info["core"]
         s = np.vstack([signal(res, f"s{i + 1}") for i in range(core.n)])
-        return np.asarray(core.k), core.lam, s
-    params = _ctrl_params(res, info["sys"]) if "sys" in info else {}
-    lam = params.get(info.get("prefix", "") + "lam", info.get("lam", 0.0))
-    return None, lam, signal(res, "s")[None, :]
+        return np.asarray(consts["k"]), consts["lam"], s
+    return None, consts["lam"], signal(res, "s")[None, :]
 
 
 def lyapunov(res, l_theta=None, l_b=None) -> np.ndarray:
@@ -95,7 +95,8 @@ def lyapunov(res, l_theta=None, l_b=None) -> np.ndarray:
     sig = plant_signals(plant)
     theta, b = sig["theta"], sig["b"]
     tf = float(res.time[-1])
-    l_theta = theta.nominal if l_theta is None else np.atleast_1d(np.asarray(l_theta, float))
+    l_theta = theta.nominal if l_theta is None else check_real_array(
+        np.atleast_1d(l_theta), "l_theta", shape=theta.nominal.shape)
     params = _ctrl_params(res, ctrl)
     kind = info["kind"]
     _, _, s = _s_matrix(res, info)
@@ -108,7 +109,7 @@ def lyapunov(res, l_theta=None, l_b=None) -> np.ndarray:
         err = l_theta[:, None] - th
         V = V + 0.5 * np.einsum("it,ij,jt->t", err, np.linalg.inv(G), err)
         if kind == "theorem1":
-            lb = b.closest_to_zero(0.0, tf) if l_b is None else float(l_b)
+            lb = b.closest_to_zero(0.0, tf) if l_b is None else _check_l_b(l_b, b, tf)
             gr = float(params[core.prefix + "gamma_rho"])
             rho = signal(res, "rho_hat")
             V = V + abs(lb) / (2 * gr) * (1 / lb - rho) ** 2
@@ -117,6 +118,17 @@ def lyapunov(res, l_theta=None, l_b=None) -> np.ndarray:
         a_hat = signal(res, "a_hat")
         V = V + (l_theta[0] - a_hat) ** 2 / (2 * params[p + "gamma_a"])
     return V
+
+
+def _check_l_b(l_b, b, tf) -> float:
+    """``ell_b``: a congealed value of b(t), so nonzero with b's sign (V1 divides by it)."""
+    v = check_real(l_b, "l_b", "the congealed ell_b of (V1)")
+    direction = b.sign(0.0, tf)
+    if v == 0 or (direction and np.sign(v) != direction):
+        raise InputError(
+            f"l_b={l_b} must be nonzero with the sign of b(t) ({direction:+d}): ell_b is a "
+            "congealed value of b(t) and (V1) contains 1/ell_b (Assumption 2)")
+    return v
 
 
 class Dissipation(dict):
@@ -266,7 +278,12 @@ def decay_rate(res, t_start: float | None = None, floor: float | None = None) ->
     t = np.asarray(res.time, float)
     xn = state_norm(res)
     if floor is None:
-        floor = 1e3 * getattr(res, "atol", 1e-14)
+        floor = 1e3 * float(np.min(getattr(res, "atol", 1e-14)))
+    floor = check_real(floor, "floor")
+    if floor < 0:
+        raise InputError(f"floor={floor} must be >= 0 (the noise level of |x|)")
+    if t_start is not None:
+        t_start = check_real(t_start, "t_start")
     above = np.flatnonzero(xn > floor)
     if above.size < 3:
         raise ValueError(f"too few samples with |x| > {floor:g} to fit a decay rate")
@@ -293,6 +310,7 @@ def summary(res, times=(1.0, 2.0, 5.0, 10.0), l_theta=None, l_b=None) -> dict:
     ``max_abs_theta_hat``.
     """
     plant, ctrl, info = _parts(res)
+    times = [check_real(w, "times") for w in np.atleast_1d(times)]
     xn = state_norm(res)
     tf = float(res.time[-1])
     out = {"state_norm": {f"{w:g}": _at(res, xn, w) for w in times if w <= tf + 1e-12}}

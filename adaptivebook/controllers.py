@@ -27,12 +27,14 @@ from __future__ import annotations
 
 import math
 
+import casadi as ca
 import control as ct
 import numpy as np
 
-from .design import derive
+from . import engine
+from .design import FACTORIZATIONS, design_graph
 from .nussbaum import NussbaumFunction, sin_exp
-from .systems import StrictFeedback, scalar_system
+from .systems import StrictFeedback
 
 __all__ = [
     "theorem1_controller",
@@ -43,7 +45,6 @@ __all__ = [
     "example_c_controller",
     "controller_info",
     "initial_state",
-    "dissipation_rates",
 ]
 
 
@@ -65,43 +66,52 @@ def _finite(value, name: str) -> float:
     return v
 
 
-def _check_lam(lam, allow_zero: bool) -> float:
-    v = _finite(lam, "lam")
+def _check_lam(lam, allow_zero: bool, name: str = "lam") -> float:
+    v = _finite(lam, name)
     if v < 0:
-        raise ValueError(f"lam={lam} must be >= 0: lambda is the decay rate of e^(-lambda t)")
+        raise ValueError(f"{name}={lam} must be >= 0: lambda is the decay rate of e^(-lambda t)")
     if v == 0 and not allow_zero:
         raise ValueError(
-            "lam=0 gives no exponential scaling (s_i = e^(lambda t) z_i needs lambda > 0 in "
+            f"{name}=0 gives no exponential scaling (s_i = e^(lambda t) z_i needs lambda > 0 in "
             "Theorems 1 and 2); use asymptotic_controller for the lambda = 0 baseline"
         )
     return v
 
 
-def _check_gains(k, n: int) -> list[float]:
-    arr = np.atleast_1d(np.asarray(k, dtype=float))
+def _check_gains(k, n: int, name: str = "k") -> list[float]:
+    try:
+        arr = np.atleast_1d(np.asarray(k, dtype=float)).ravel()
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a positive number or {n} of them, got {k!r}") from None
     if arr.size == 1:
         arr = np.full(n, arr[0])
     if arr.size != n:
-        raise ValueError(f"k must have n = {n} entries (one gain per step), got {arr.size}")
+        raise ValueError(f"{name} must have n = {n} entries (one gain per step), got {arr.size}")
     for i, v in enumerate(arr):
         if not math.isfinite(v) or v <= 0:
             raise ValueError(
-                f"k[{i}] = k_{i + 1} = {v} must be > 0 and finite (Theorems 1-2 need k_i > 0)")
+                f"{name}[{i}] = k_{i + 1} = {v} must be > 0 and finite (Theorems 1-2 need "
+                "k_i > 0)")
     return arr.tolist()
 
 
-def _check_delta(delta) -> float:
-    v = _finite(delta, "delta")
+def _check_delta(delta, name: str = "delta") -> float:
+    v = _finite(delta, name)
     if v < 0:
         raise ValueError(
-            f"delta={delta} must be >= 0: it is the known radius of the variation of theta(t) "
+            f"{name}={delta} must be >= 0: it is the known radius of the variation of theta(t) "
             "(Assumption 1)"
         )
     return v
 
 
 def _check_gamma_matrix(Gamma, q: int, name: str = "Gamma") -> np.ndarray:
-    G = np.asarray(Gamma, dtype=float)
+    if np.iscomplexobj(Gamma):
+        raise ValueError(f"{name} must be real (Gamma = Gamma^T > 0 in (adaptive4.1))")
+    try:
+        G = np.asarray(Gamma, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a number, a vector or a {q}x{q} matrix") from None
     if not np.all(np.isfinite(G)):
         raise ValueError(f"{name} must be finite")
     if G.ndim == 0:
@@ -132,195 +142,325 @@ def _check_vector(value, size: int, name: str) -> np.ndarray:
     return arr
 
 
-#: xi' >= 0 from xi(0) >= 0 keeps xi >= 0; a solver's round-off below 0 by less than
-#: this is read as 0, anything more negative is an error (Definition 1: N on [0, inf))
+#: xi' >= 0 from xi(0) >= 0 keeps xi >= 0; the law reads N(max(xi, 0)) so that a solver's
+#: trial point below 0 never breaks it, and the accepted trajectory is checked against this
+#: (Definition 1: N on [0, inf))
 XI_ROUND_OFF = 1e-12
 
 
-def _round_off_to_zero(xi: float) -> float:
-    return 0.0 if -XI_ROUND_OFF < xi < 0.0 else xi
+def _flag(value, name: str) -> float:
+    if isinstance(value, (bool, np.bool_)):
+        return 1.0 if value else 0.0
+    if isinstance(value, (int, float, np.integer, np.floating)) and float(value) in (0.0, 1.0):
+        return float(value)
+    raise ValueError(f"{name}={value!r} must be True/False (or 1/0)")
 
 
-# ----------------------------------------------------------------------------- backstepping
-class _Backstepping:
-    """Shared numeric core of Theorems 1 and 2 for one system and set of constants."""
+# ----------------------------------------------------------------------------- the law core
+class _Law:
+    """A controller's law as expression graphs, rebuilt from its description.
 
-    def __init__(self, system: StrictFeedback, kind: str, lam: float, delta: float, k, eps_psi,
-                 prefix: str, direction: int = 0, nussbaum: NussbaumFunction | None = None,
-                 printed_psi: bool = False):
-        self.system, self.kind, self.prefix = system, kind, prefix
-        self.lam, self.delta, self.k, self.eps_psi = lam, delta, k, eps_psi
-        self.direction, self.nussbaum = direction, nussbaum
-        self.design = derive(system, k=k, lam=lam, delta=delta, eps_psi=eps_psi,
-                             printed_psi=printed_psi)
-        self.numeric = self.design.numeric()
-        self.n, self.q = system.n, system.q
-        self._pkey = None
-        self._last = (None, None, None, None, None)
+    ``kind`` is one of ``theorem1``, ``theorem2`` (Section IV) or ``example_a``,
+    ``example_b``, ``example_c`` (Section III). The graphs take the time, the
+    controller's inputs (the plant states), its states and the vector of its
+    design constants (the params :attr:`pnames`, in order), so any constant can
+    change through python-control ``params`` without rebuilding anything.
 
-    # params ---------------------------------------------------------------
-    def parse(self, params: dict):
+    Two graphs: ``step`` gives ``[u, xc' ..., sum k_i s_i^2, xi', N]`` (the
+    solver's right-hand side and the integrands of the dissipation inequality),
+    ``out`` gives the controller's outputs. A pickle holds the description
+    (system, kind, options) only; the graphs are rebuilt (and cached per
+    process) on loading.
+    """
+
+    def __init__(self, kind, prefix, system=None, direction=0, nussbaum=None,
+                 factorization="structural", printed_psi=False, allow_lambda_zero=False):
+        self.kind, self.prefix, self.system = kind, prefix, system
+        self.direction, self.nussbaum = int(direction), nussbaum
+        self.factorization, self.printed_psi = factorization, bool(printed_psi)
+        self.allow_lambda_zero = bool(allow_lambda_zero)
+        self.backstepping = kind in ("theorem1", "theorem2")
+        self.n = system.n if self.backstepping else 1
+        self.q = system.q if self.backstepping else 1
+        n, q = self.n, self.q
+        if self.backstepping:
+            self.pnames = [("k", n), ("lam", 1), ("delta", 1), ("eps_psi", 1), ("Gamma", q * q)]
+            if kind == "theorem1":
+                self.pnames.append(("gamma_rho", 1))
+            self.states = [f"theta_hat{j + 1}" for j in range(q)]
+            self.states.append("rho_hat" if kind == "theorem1" else "xi")
+            extra = ["rho_hat"] if kind == "theorem1" else ["xi", "N"]
+            self.outputs = (["u"] + [f"s{i + 1}" for i in range(n)]
+                            + [f"z{i + 1}" for i in range(n)] + ["kappa", "mu", "V_s"] + extra)
+            self.inputs = system.state_names
+        else:
+            self.pnames = [("k", 1), ("lam", 1), ("delta", 1), ("gamma_a", 1)]
+            if kind != "example_c":
+                self.pnames.append(("damping", 1))
+            self.states = ["a_hat"] if kind != "example_c" else ["a_hat", "xi"]
+            self.outputs = (["u", "s", "mu"] if kind != "example_c"
+                            else ["u", "s", "mu", "kappa", "N"])
+            self.inputs = ["x"]
+        self.nstates = len(self.states)
+        self._init_runtime()
+
+    # the constants given at construction (the effective ones: constants(params)) ----------
+    @property
+    def k(self):
+        return self.defaults["k"]
+
+    @property
+    def lam(self):
+        return self.defaults["lam"]
+
+    @property
+    def delta(self):
+        return self.defaults["delta"]
+
+    # pickling: the description only ------------------------------------------------------
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        for key in ("_graphs", "_pkey", "_pvec"):
+            state.pop(key, None)
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._init_runtime()
+
+    def _init_runtime(self):
+        self._graphs = None
+        self._pkey, self._pvec = None, None
+
+    # params ------------------------------------------------------------------------------
+    @property
+    def n_p(self) -> int:
+        return sum(size for _, size in self.pnames)
+
+    def check_param(self, name: str, value):
+        """A design constant's value, validated as the constructor does; a flat array."""
+        p = self.prefix + name
+        n, q = self.n, self.q
+        if name == "k":
+            if self.backstepping:
+                return np.asarray(_check_gains(value, n, p))
+            return np.array([_positive(value, p, "k > 0 in (u3.1)-(u3.3.1)")])
+        if name == "lam":
+            zero_ok = self.allow_lambda_zero or not self.backstepping
+            return np.array([_check_lam(value, zero_ok, p)])
+        if name == "delta":
+            return np.array([_check_delta(value, p)])
+        if name == "eps_psi":
+            return np.array([_positive(value, p, "Young weight epsilon_psi in (u4.2)")])
+        if name == "Gamma":
+            return _check_gamma_matrix(value, q, p).ravel()
+        if name == "gamma_rho":
+            return np.array([_positive(value, p, "adaptation gain of (adaptive4.2)")])
+        if name == "gamma_a":
+            return np.array([_positive(value, p, "adaptation gain of Section III")])
+        if name == "damping":
+            return np.array([_flag(value, p)])
+        raise KeyError(name)  # pragma: no cover
+
+    def pvector(self, params: dict) -> np.ndarray:
+        """The graphs' constant vector from python-control ``params`` (validated, cached)."""
         p = self.prefix
-        key = (id(params), id(params.get(p + "Gamma")), id(params.get(p + "gamma_rho")))
+        values = [params[p + name] for name, _ in self.pnames]
+        key = tuple(id(v) for v in values)
         if key == self._pkey:
-            return self._pvals
-        G = _check_gamma_matrix(params[p + "Gamma"], self.q, p + "Gamma")
-        consts = [G[i, j] for i in range(self.q) for j in range(i, self.q)]
-        gamma_rho = _positive(params.get(p + "gamma_rho", 1.0), p + "gamma_rho",
-                              "adaptation gain of (adaptive4.2)")
-        self._pvals = (G, consts, gamma_rho)
-        self._G_rows = G.tolist()
-        self._pkey = key
-        return self._pvals
+            return self._pvec
+        vec = np.concatenate([self.check_param(name, v) for (name, _), v in
+                              zip(self.pnames, values)])
+        self._pkey, self._pvec = key, vec
+        return vec
 
-    # evaluation -------------------------------------------------------------
-    def evaluate(self, t, xc, x, params):
-        """All signals at one instant: a dict, cached for the latest call."""
-        G, consts, gamma_rho = self.parse(params)
-        if self._last[0] == t and self._last[4] == self._pkey and np.array_equal(
-                self._last[1], xc) and np.array_equal(self._last[2], x):
-            return self._last[3]
-        q = self.q
-        mu = math.exp(self.lam * t)
-        z, kappa, tau = self.numeric.evaluate(x, xc[:q], mu, consts)
-        u, d_last, N = self._law(kappa, z[-1], mu * mu, xc[q], gamma_rho, self._N)
-        out = {"z": z, "mu": mu, "kappa": kappa, "u": u,
-               "dxc": np.append(G @ np.asarray(tau, dtype=float), d_last),
-               "extra": [xc[q]] if self.kind == "theorem1" else [xc[q], N]}
-        self._last = (t, np.array(xc, dtype=float), np.array(x, dtype=float), out, self._pkey)
+    def constants(self, params: dict) -> dict:
+        """The effective design constants under ``params``, by name (arrays; Gamma q x q)."""
+        out = {}
+        for name, _ in self.pnames:
+            v = self.check_param(name, params[self.prefix + name])
+            out[name] = v.reshape(self.q, self.q) if name == "Gamma" else (
+                v if name == "k" and self.backstepping else float(v[0]))
         return out
 
-    def step(self, t, xc, x, params):
-        """``(u, dxc, sum k_i s_i^2, xi', N)`` in one pass: the same equations as
-        :meth:`evaluate`, without its bookkeeping (the simulator's fast path)."""
-        G, consts, gamma_rho = self.parse(params)
-        q, n = self.q, self.n
-        mu = math.exp(self.lam * t)
-        mu2 = mu * mu
-        if self.numeric.step_fn is not None:
-            zn, kappa, ks2, *dxc = self.numeric.step_fn(x, xc[:q], mu, consts)
-        else:
-            z, kappa, tau = self.numeric.evaluate(x, xc[:q], mu, consts)
-            zn = z[n - 1]
-            dxc = [sum(g * t_ for g, t_ in zip(row, tau)) for row in self._G_rows]
-            ks2 = mu2 * sum(k * zi * zi for k, zi in zip(self.k, z))
-        u, d_last, N = self._law(kappa, zn, mu2, xc[q], gamma_rho, self._N)
-        dxc.append(d_last)
-        return u, dxc, ks2, (d_last if self.kind == "theorem2" else 0.0), N
+    # graphs ------------------------------------------------------------------------------
+    @property
+    def graphs(self):
+        if self._graphs is None:
+            self._graphs = _law_graphs(self)
+        return self._graphs
 
-    def _law(self, kappa, zn, mu2, last, gamma_rho, N_of):
-        """The last step, on floats or arrays: ``(u, last state's derivative, N)``.
+    def sx(self, t, x, xc, p):
+        """``(step, out)`` outputs as SX on SX arguments (for fusing into a loop graph)."""
+        flat = ca.vertcat(t, *x, *xc, p)
+        step, out = self.graphs
+        return step.graph.call([flat])[0], out.graph.call([flat])[0]
 
-        Theorem 1: ``ubar = -kappa z_n``, ``u = rho_hat ubar``,
-        ``rho_hat' = -gamma_rho sgn(b) mu s_n ubar`` (adaptive4.2).
-        Theorem 2: ``ubar = kappa z_n``, ``u = N(xi) ubar``, ``xi' = mu s_n ubar`` (u5.1).
-        """
-        if self.kind == "theorem1":
-            ubar = -kappa * zn
-            return last * ubar, -gamma_rho * self.direction * mu2 * zn * ubar, 0.0
-        ubar = kappa * zn
-        N = N_of(last)
-        return N * ubar, mu2 * zn * ubar, N
-
-    def _N(self, xi):
-        return self.nussbaum(_round_off_to_zero(xi))
-
-    def _N_many(self, xi):
-        return self.nussbaum.many(np.where((xi < 0.0) & (xi > -XI_ROUND_OFF), 0.0, xi))
-
-    def outputs_many(self, T, XC, X, params):
-        """:meth:`outfcn` on many samples at once: ``XC`` (nstates, len(T)), ``X`` (n, len(T))."""
-        G, consts, gamma_rho = self.parse(params)
-        q = self.q
-        MU = np.exp(self.lam * np.asarray(T, float))
-        Z, kappa, _ = self.numeric.evaluate_many(X, XC[:q], MU, consts)
-        u, _, N = self._law(kappa, Z[-1], MU * MU, XC[q], gamma_rho, self._N_many)
-        extra = [XC[q]] if self.kind == "theorem1" else [XC[q], N]
-        S = MU * Z
-        return np.vstack([u, S, Z, kappa, MU, 0.5 * np.sum(S * S, axis=0), *extra])
+    def _flat(self, t, xc, x, params):
+        f = self.graphs[0].inbuf
+        ni, ns = len(self.inputs), self.nstates
+        f[0] = t
+        f[1:1 + ni] = x
+        f[1 + ni:1 + ni + ns] = xc
+        f[1 + ni + ns:] = self.pvector(params)
 
     def updfcn(self, t, xc, x, params):
-        """Estimator dynamics: theta_hat' = Gamma tau_n and rho_hat' (adaptive4.2) or xi'."""
-        return self.evaluate(t, xc, x, params)["dxc"]
+        """The estimators' dynamics (theta_hat', rho_hat' or xi'; a_hat')."""
+        step = self.graphs[0]
+        self._flat(t, xc, x, params)
+        step.trigger()
+        return step.outbuf[1:1 + self.nstates].copy()
 
     def outfcn(self, t, xc, x, params):
-        """Outputs: u, s_1..s_n, z_1..z_n, kappa, mu, V_s = |s|^2/2, and rho_hat or (xi, N)."""
-        out = self.evaluate(t, xc, x, params)
-        z = np.asarray(out["z"], dtype=float)
-        s = out["mu"] * z
-        return np.concatenate([[out["u"]], s, z, [out["kappa"], out["mu"], 0.5 * s @ s],
-                               out["extra"]])
+        """The controller's outputs (``u`` first)."""
+        step, out = self.graphs
+        self._flat(t, xc, x, params)
+        out.inbuf[:] = step.inbuf
+        out.trigger()
+        return out.outbuf.copy()
+
+    def outputs_many(self, T, XC, X, params):
+        """:meth:`outfcn` on many samples: ``XC`` (nstates, len(T)), ``X`` (ninputs, len(T))."""
+        T = np.atleast_1d(np.asarray(T, float))
+        P = np.broadcast_to(self.pvector(params)[:, None], (self.n_p, T.size))
+        return self.graphs[1].many(np.vstack([T[None, :], X, XC, P]))
+
+    def diagnose(self, t, xc, x, params) -> str:
+        """Which quantity of the law is not finite at this point, and why."""
+        lam = self.constants(params)["lam"]
+        if not math.isfinite(math.exp(min(lam * t, 800.0))) or lam * t > 709.7:
+            return (f"mu = e^(lambda t) overflows a double at t = {t:.6g} s (lambda = {lam:g}: "
+                    f"the last representable time is {709.78 / lam:.1f} s)")
+        if self.nussbaum is not None:
+            xi = float(xc[-1])
+            N = self.nussbaum.expr.subs(self.nussbaum.expr.free_symbols.pop(), max(xi, 0.0))
+            if xi <= self.nussbaum.xi_max and abs(float(N)) > 1e300:
+                return (f"N(xi) = {float(N):.3g} at xi = {xi:.6g} is at the edge of float64, so "
+                        "u = N(xi) ubar overflows")
+            if xi > self.nussbaum.xi_max:
+                return (f"the Nussbaum gain N(xi) = {self.nussbaum.name} overflows at "
+                        f"xi = {xi:.6g} (> {self.nussbaum.xi_max:.4g}): xi grows while the "
+                        "loop is not yet stabilized (too little gain, noise or saturation "
+                        "amplified by mu = e^(lambda t))")
+        y = self.outfcn(t, xc, x, params)
+        bad = [nm for nm, v in zip(self.outputs, y) if not math.isfinite(v)]
+        if bad:
+            return (f"controller outputs {bad} are not finite at t = {t:.6g} s: the design's "
+                    "gain kappa (or mu) overflowed - see the gain-growth table in the docs")
+        return ""
 
 
-def _make_backstepping_sys(core: _Backstepping, params: dict, name: str) -> ct.NonlinearIOSystem:
-    n, q = core.n, core.q
-    states = [f"theta_hat{j + 1}" for j in range(q)]
-    states.append("rho_hat" if core.kind == "theorem1" else "xi")
-    extra = ["rho_hat"] if core.kind == "theorem1" else ["xi", "N"]
-    outputs = (["u"] + [f"s{i + 1}" for i in range(n)] + [f"z{i + 1}" for i in range(n)]
-               + ["kappa", "mu", "V_s"] + extra)
-    sys = ct.nlsys(core.updfcn, core.outfcn, inputs=core.system.state_names, outputs=outputs,
-                   states=states, name=name, params=params)
-    sys._adaptivebook = {"role": "controller", "core": core, "kind": core.kind}
+def _law_graphs(core: _Law):
+    """The ``step`` and ``out`` Functions of one law (cached per process by description)."""
+    key = (core.kind, core.direction, core.nussbaum.name if core.nussbaum else None,
+           core.factorization, core.printed_psi)
+    cache = core.system._cache if core.system is not None else _SCALAR_CACHE
+    if key in cache:
+        return cache[key]
+    ni, ns = len(core.inputs), core.nstates
+    t = ca.SX.sym("t")
+    x = engine.symbols("x", ni)
+    xc = engine.symbols("xc", ns)
+    p = ca.SX.sym("p", core.n_p)
+    consts, j = {}, 0
+    for name, size in core.pnames:
+        consts[name] = [p[j + m] for m in range(size)]
+        j += size
+    lam = consts["lam"][0]
+    mu = ca.exp(lam * t)
+    mu2 = mu * mu
+    N = ca.SX(0)
+
+    def nussbaum_of(xi):
+        from .nussbaum import XI  # the symbol of every Nussbaum expression
+
+        return engine.from_sympy(core.nussbaum.expr, {XI: ca.fmax(xi, 0)})
+
+    if core.backstepping:
+        q = core.q
+        G = [[consts["Gamma"][r * q + c] for c in range(q)] for r in range(q)]
+        graph = design_graph(core.system, core.factorization, 8, core.printed_psi)
+        z, kappa, tau = graph.sx(x, xc[:q], mu, consts["k"], lam, consts["delta"][0],
+                                 consts["eps_psi"][0], G)
+        dth = [sum((G[r][c] * tau[c] for c in range(q)), ca.SX(0)) for r in range(q)]
+        last = xc[q]
+        if core.kind == "theorem1":
+            ubar = -kappa * z[-1]
+            u = last * ubar
+            dlast = -consts["gamma_rho"][0] * core.direction * mu2 * z[-1] * ubar
+            xi_dot = ca.SX(0)
+            extra = [last]
+        else:
+            ubar = kappa * z[-1]
+            N = nussbaum_of(last)
+            u = N * ubar
+            dlast = mu2 * z[-1] * ubar
+            xi_dot = dlast
+            extra = [last, N]
+        ks2 = mu2 * sum((kk * zi * zi for kk, zi in zip(consts["k"], z)), ca.SX(0))
+        s = [mu * zi for zi in z]
+        V_s = 0.5 * sum((si * si for si in s), ca.SX(0))
+        step_out = [u, *dth, dlast, ks2, xi_dot, N]
+        outs = [u, *s, *z, kappa, mu, V_s, *extra]
+    else:
+        xv, a_hat = x[0], xc[0]
+        k, delta, gamma_a = consts["k"][0], consts["delta"][0], consts["gamma_a"][0]
+        da = gamma_a * mu2 * xv**3  # a_hat' = gamma_a mu s x^2
+        if core.kind == "example_c":
+            kappa = 0.5 * ((a_hat * xv) ** 2 + 1) + 0.5 * delta * (xv**2 + 1)
+            ubar = (k + lam + kappa) * xv
+            N = nussbaum_of(xc[1])
+            u = N * ubar
+            dxi = mu2 * xv * ubar
+            step_out = [u, da, dxi, k * mu2 * xv * xv, dxi, N]
+            outs = [u, mu * xv, mu, kappa, N]
+        else:
+            d = delta * consts["damping"][0]
+            u = -(k + lam) * xv - a_hat * xv**2 - 0.5 * d * (xv**3 + xv)
+            step_out = [u, da, k * mu2 * xv * xv, ca.SX(0), ca.SX(0)]
+            outs = [u, mu * xv, mu]
+    inputs = [t, *x, *xc, p]
+    name = f"{core.kind}_n{ni}"
+    fns = (engine.Function(name + "_step", inputs, step_out),
+           engine.Function(name + "_out", inputs, outs))
+    cache[key] = fns
+    return fns
+
+
+_SCALAR_CACHE: dict = {}
+
+
+def _make_sys(core: _Law, params: dict, name: str) -> ct.NonlinearIOSystem:
+    for pname, _ in core.pnames:  # every constant checked as a param, once, here
+        core.check_param(pname, params[core.prefix + pname])
+    core.defaults = core.constants(params)
+    sys = ct.nlsys(core.updfcn, core.outfcn, inputs=core.inputs, outputs=core.outputs,
+                   states=core.states, name=name, params=params)
+    sys._adaptivebook = {"role": "controller", "core": core, "kind": core.kind,
+                         "prefix": core.prefix, "nussbaum": core.nussbaum}
     return sys
 
 
 def _check_design(system, lam, delta, k, eps_psi, Gamma, allow_zero: bool):
     """The checks Theorems 1 and 2 share: lambda, delta, k_i, epsilon_psi, Gamma."""
+    if not isinstance(system, StrictFeedback):
+        raise TypeError("system must be an adaptivebook.StrictFeedback (the class (1))")
     return (_check_lam(lam, allow_zero=allow_zero), _check_gains(k, system.n),
             _check_delta(delta),
             _positive(eps_psi, "eps_psi", "Young weight epsilon_psi in (u4.2)"),
             _check_gamma_matrix(Gamma, system.q))
 
 
-def theorem1_controller(system: StrictFeedback, lam: float, delta: float, k, Gamma,
-                        rho_hat0: float, eps_psi: float = 1.0, gamma_rho: float = 1.0,
-                        theta_hat0=0.0, direction: int | None = None, name: str = "ctrl",
-                        prefix: str = "ctrl_", printed_psi: bool = False,
-                        _allow_lambda_zero: bool = False):
-    """Theorem 1: known control direction, adaptive estimate ``rho_hat`` of ``1/ell_b``.
+def _check_factorization(factorization):
+    if factorization not in FACTORIZATIONS:
+        raise ValueError(f"factorization={factorization!r}: choose one of {FACTORIZATIONS}")
+    return factorization
 
-    Parameters
-    ----------
-    system : StrictFeedback
-        The system class (1) the design is derived for.
-    lam : float
-        ``lambda > 0``: the states decay at least like ``e^(-lambda t)``.
-    delta : float
-        Known radius of the variation of ``theta(t)`` (Assumption 1).
-    k : float or sequence of float
-        ``k_1..k_n > 0``.
-    Gamma : float, vector or matrix
-        Adaptation gain, symmetric positive definite (a param).
-    rho_hat0 : float
-        ``rho_hat(0)``; its sign must be the control direction sgn(b).
-    eps_psi : float
-        Young weight ``epsilon_psi > 0`` in (u4.2) and (40); the paper does not state it.
-    gamma_rho : float
-        Adaptation gain of (adaptive4.2) (a param); the paper does not state it.
-    theta_hat0 : float or sequence
-        ``theta_hat(0)`` (a param).
-    direction : {+1, -1}, optional
-        The known control direction sgn(b); defaults to sgn(rho_hat0).
-    name, prefix : str
-        System name and the prefix of its params.
-    printed_psi : bool
-        Build (psi) as printed, without ``Gamma`` (erratum 1), for comparison only.
 
-    Returns
-    -------
-    control.NonlinearIOSystem
-
-    Examples
-    --------
-    >>> import adaptivebook as ab
-    >>> ctrl = ab.theorem1_controller(ab.wingrock_system(), lam=0.6, delta=0.6, k=[1, 1],
-    ...                               Gamma=1e-3, rho_hat0=-0.3)
-    >>> ctrl.input_labels, ctrl.output_labels[:3]
-    (['x1', 'x2'], ['u', 's1', 's2'])
-    """
+def _theorem1(system, lam, delta, k, Gamma, rho_hat0, eps_psi, gamma_rho, theta_hat0,
+              direction, name, prefix, printed_psi, factorization, allow_lambda_zero):
     lam, kk, delta, eps_psi, G = _check_design(system, lam, delta, k, eps_psi, Gamma,
-                                               allow_zero=_allow_lambda_zero)
+                                               allow_zero=allow_lambda_zero)
     q = system.q
     gamma_rho = _positive(gamma_rho, "gamma_rho", "adaptation gain of (adaptive4.2)")
     rho0 = _finite(rho_hat0, "rho_hat0")
@@ -337,17 +477,80 @@ def theorem1_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
             "sgn(rho_hat(0)) = sgn(b) so that Delta_b rho_hat >= 0 (Assumption 2)"
         )
     th0 = _check_vector(theta_hat0, q, "theta_hat0")
-    core = _Backstepping(system, "theorem1", lam, delta, kk, eps_psi, prefix, direction=direction,
-                         printed_psi=printed_psi)
-    params = {prefix + "Gamma": G, prefix + "gamma_rho": gamma_rho,
+    core = _Law("theorem1", prefix, system, direction=direction,
+                factorization=_check_factorization(factorization), printed_psi=printed_psi,
+                allow_lambda_zero=allow_lambda_zero)
+    params = {prefix + "k": np.array(kk), prefix + "lam": lam, prefix + "delta": delta,
+              prefix + "eps_psi": eps_psi, prefix + "Gamma": G, prefix + "gamma_rho": gamma_rho,
               prefix + "theta_hat0": th0, prefix + "rho_hat0": rho0}
-    return _make_backstepping_sys(core, params, name)
+    return _make_sys(core, params, name)
+
+
+def theorem1_controller(system: StrictFeedback, lam: float, delta: float, k, Gamma,
+                        rho_hat0: float, eps_psi: float = 1.0, gamma_rho: float = 1.0,
+                        theta_hat0=0.0, direction: int | None = None, name: str = "ctrl",
+                        prefix: str = "ctrl_", printed_psi: bool = False,
+                        factorization: str = "structural"):
+    """Theorem 1: known control direction, adaptive estimate ``rho_hat`` of ``1/ell_b``.
+
+    ``ubar = -kappa z_n``, ``u = rho_hat ubar``, ``theta_hat' = Gamma tau_n``,
+    ``rho_hat' = -gamma_rho sgn(b) mu s_n ubar`` (adaptive4.1), (adaptive4.2).
+
+    Parameters
+    ----------
+    system : StrictFeedback
+        The system class (1) the design is derived for.
+    lam : float
+        ``lambda > 0``: the states decay at least like ``e^(-lambda t)``.
+    delta : float
+        Known radius of the variation of ``theta(t)`` (Assumption 1).
+    k : float or sequence of float
+        ``k_1..k_n > 0``.
+    Gamma : float, vector or matrix
+        Adaptation gain, symmetric positive definite.
+    rho_hat0 : float
+        ``rho_hat(0)``; its sign must be the control direction sgn(b).
+    eps_psi : float
+        Young weight ``epsilon_psi > 0`` in (u4.2) and (40); the paper does not state it.
+    gamma_rho : float
+        Adaptation gain of (adaptive4.2); the paper does not state it.
+    theta_hat0 : float or sequence
+        ``theta_hat(0)``.
+    direction : {None, +1, -1}
+        The known control direction sgn(b); ``None`` (the default) takes sgn(rho_hat0).
+    name : str
+        The system's name in interconnections.
+    prefix : str
+        Prefix of its params, ``"ctrl_"`` by default.
+    printed_psi : bool
+        Build (psi) as printed, without ``Gamma`` (erratum 1), for comparison only.
+    factorization : {"structural", "hadamard"}
+        The choice of ``W_i`` and ``psibar`` (see :mod:`adaptivebook.design`).
+
+    Every constant (``k``, ``lam``, ``delta``, ``eps_psi``, ``Gamma``,
+    ``gamma_rho``) and the initial estimates are python-control params named
+    ``<prefix><name>``: change them through ``params=`` without rebuilding.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> ctrl = ab.theorem1_controller(ab.wingrock_system(), lam=0.6, delta=0.6, k=[1, 1],
+    ...                               Gamma=1e-3, rho_hat0=-0.3)
+    >>> ctrl.input_labels, ctrl.output_labels[:3]
+    (['x1', 'x2'], ['u', 's1', 's2'])
+    """
+    return _theorem1(system, lam, delta, k, Gamma, rho_hat0, eps_psi, gamma_rho, theta_hat0,
+                     direction, name, prefix, printed_psi, factorization, False)
 
 
 def asymptotic_controller(system: StrictFeedback, delta: float, k, Gamma, rho_hat0: float,
                           eps_psi: float = 1.0, gamma_rho: float = 1.0, theta_hat0=0.0,
                           direction: int | None = None, name: str = "ctrl",
-                          prefix: str = "ctrl_"):
+                          prefix: str = "ctrl_", factorization: str = "structural"):
     """Controller 1 of Section V: Theorem 1 with ``lambda = 0``.
 
     The paper's remark after Theorem 1 states that with ``lambda = 0`` it is
@@ -359,19 +562,18 @@ def asymptotic_controller(system: StrictFeedback, delta: float, k, Gamma, rho_ha
     >>> import adaptivebook as ab
     >>> ctrl = ab.asymptotic_controller(ab.wingrock_system(), delta=0.6, k=1, Gamma=1e-3,
     ...                                 rho_hat0=-0.3)
-    >>> ctrl.params["ctrl_rho_hat0"]
-    -0.3
+    >>> ctrl.params["ctrl_rho_hat0"], ctrl.params["ctrl_lam"]
+    (-0.3, 0.0)
     """
-    return theorem1_controller(system, 0.0, delta, k, Gamma, rho_hat0, eps_psi=eps_psi,
-                               gamma_rho=gamma_rho, theta_hat0=theta_hat0, direction=direction,
-                               name=name, prefix=prefix, _allow_lambda_zero=True)
+    return _theorem1(system, 0.0, delta, k, Gamma, rho_hat0, eps_psi, gamma_rho, theta_hat0,
+                     direction, name, prefix, False, factorization, True)
 
 
 def theorem2_controller(system: StrictFeedback, lam: float, delta: float, k, Gamma,
                         nussbaum: NussbaumFunction = sin_exp, eps_psi: float = 1.0,
                         theta_hat0=0.0, xi0: float = 0.0, name: str = "ctrl",
                         prefix: str = "ctrl_", allow_non_enhanced: bool = False,
-                        printed_psi: bool = False):
+                        printed_psi: bool = False, factorization: str = "structural"):
     """Theorem 2: unknown control direction and magnitude, Nussbaum gain ``N(xi)``.
 
     ``ubar = kappa z_n``, ``xi' = mu s_n ubar = kappa s_n^2 >= 0``,
@@ -400,22 +602,15 @@ def theorem2_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
     if xi0 < 0:
         raise ValueError(f"xi0={xi0} must be >= 0: N(xi) is defined on [0, inf) (Definition 1)")
     th0 = _check_vector(theta_hat0, q, "theta_hat0")
-    core = _Backstepping(system, "theorem2", lam, delta, kk, eps_psi, prefix, nussbaum=nussbaum,
-                         printed_psi=printed_psi)
-    params = {prefix + "Gamma": G, prefix + "theta_hat0": th0, prefix + "xi0": xi0}
-    return _make_backstepping_sys(core, params, name)
+    core = _Law("theorem2", prefix, system, nussbaum=nussbaum,
+                factorization=_check_factorization(factorization), printed_psi=printed_psi)
+    params = {prefix + "k": np.array(kk), prefix + "lam": lam, prefix + "delta": delta,
+              prefix + "eps_psi": eps_psi, prefix + "Gamma": G,
+              prefix + "theta_hat0": th0, prefix + "xi0": xi0}
+    return _make_sys(core, params, name)
 
 
 # ----------------------------------------------------------------------------- Section III
-def _scalar_sys(updfcn, outfcn, states, outputs, params, name, kind, prefix, nussbaum=None,
-                lam=0.0):
-    sys = ct.nlsys(updfcn, outfcn, inputs=["x"], outputs=outputs, states=states, name=name,
-                   params=params)
-    sys._adaptivebook = {"role": "controller", "kind": kind, "lam": lam, "nussbaum": nussbaum,
-                         "system": scalar_system(), "prefix": prefix, "sys": sys}
-    return sys
-
-
 def example_a_controller(lam: float, k: float = 1.0, gamma_a: float = 1.0, a_hat0: float = 0.0,
                          name: str = "ctrl", prefix: str = "ctrl_"):
     """Section III-A (u3.1): ``u = -(k+lam) x - a_hat x^2``, ``a_hat' = gamma_a mu s x^2``.
@@ -461,24 +656,8 @@ def _certainty_equivalence_law(kind, lam, delta, k, gamma_a, a_hat0, damping, na
     p = prefix
     params = {p + "gamma_a": _positive(gamma_a, "gamma_a", f"adaptation gain in {eq}"),
               p + "a_hat0": _finite(a_hat0, "a_hat0"), p + "k": k, p + "lam": lam,
-              p + "delta": delta, p + "damping": 1.0 if damping else 0.0}
-
-    def updfcn(t, xc, u, params):
-        """a_hat' = gamma_a mu s x^2 = gamma_a e^(2 lam t) x^3."""
-        x = u[0]
-        mu = math.exp(params[p + "lam"] * t)
-        return [params[p + "gamma_a"] * mu * mu * x**3]
-
-    def outfcn(t, xc, u, params):
-        """u = -(k+lam) x - a_hat x^2 - delta/2 (x^3 + x); also s = mu x and mu."""
-        x, a_hat = u[0], xc[0]
-        mu = math.exp(params[p + "lam"] * t)
-        d = params[p + "delta"] * params[p + "damping"]
-        u_ = -(params[p + "k"] + params[p + "lam"]) * x - a_hat * x**2 - 0.5 * d * (x**3 + x)
-        return [u_, mu * x, mu]
-
-    return _scalar_sys(updfcn, outfcn, ["a_hat"], ["u", "s", "mu"], params, name, kind,
-                       prefix, lam=lam)
+              p + "delta": delta, p + "damping": _flag(damping, "damping")}
+    return _make_sys(_Law(kind, prefix), params, name)
 
 
 def example_c_controller(lam: float, delta: float, k: float = 1.0, gamma_a: float = 1.0,
@@ -499,6 +678,8 @@ def example_c_controller(lam: float, delta: float, k: float = 1.0, gamma_a: floa
     lam = _check_lam(lam, allow_zero=True)
     k = _positive(k, "k", "k > 0 in (u3.3.1)")
     delta = _check_delta(delta)
+    if not isinstance(nussbaum, NussbaumFunction):
+        raise TypeError("nussbaum must be an adaptivebook.nussbaum.NussbaumFunction")
     if not nussbaum.enhanced and not allow_non_enhanced:
         raise ValueError(f"{nussbaum.name} is not an enhanced Nussbaum function (Definition 1)")
     xi0 = _finite(xi0, "xi0")
@@ -508,30 +689,7 @@ def example_c_controller(lam: float, delta: float, k: float = 1.0, gamma_a: floa
     params = {p + "gamma_a": _positive(gamma_a, "gamma_a", "adaptation gain in (u3.3.1)"),
               p + "a_hat0": _finite(a_hat0, "a_hat0"), p + "xi0": xi0, p + "k": k,
               p + "lam": lam, p + "delta": delta}
-
-    def gains(t, xc, x, params):
-        mu = math.exp(params[p + "lam"] * t)
-        a_hat = xc[0]
-        d = params[p + "delta"]
-        kappa = 0.5 * ((a_hat * x) ** 2 + 1) + 0.5 * d * (x**2 + 1)
-        ubar = (params[p + "k"] + params[p + "lam"] + kappa) * x
-        return mu, kappa, ubar
-
-    def updfcn(t, xc, u, params):
-        """a_hat' = gamma_a mu s x^2, xi' = mu s ubar."""
-        x = u[0]
-        mu, _, ubar = gains(t, xc, x, params)
-        return [params[p + "gamma_a"] * mu * mu * x**3, mu * mu * x * ubar]
-
-    def outfcn(t, xc, u, params):
-        """u = N(xi) ubar; also s, mu, kappa, N."""
-        x = u[0]
-        mu, kappa, ubar = gains(t, xc, x, params)
-        N = nussbaum(_round_off_to_zero(xc[1]))
-        return [N * ubar, mu * x, mu, kappa, N]
-
-    return _scalar_sys(updfcn, outfcn, ["a_hat", "xi"], ["u", "s", "mu", "kappa", "N"], params,
-                       name, "example_c", prefix, nussbaum=nussbaum, lam=lam)
+    return _make_sys(_Law("example_c", prefix, nussbaum=nussbaum), params, name)
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -539,21 +697,6 @@ def controller_info(sys) -> dict:
     """What adaptivebook knows about a controller it built (empty dict otherwise)."""
     info = getattr(sys, "_adaptivebook", {})
     return info if info.get("role") == "controller" else {}
-
-
-def dissipation_rates(sys, yc, params: dict):
-    """``(k s^2, xi', N)`` of a Section III controller from its outputs ``yc``.
-
-    The integrands of the dissipation inequality: ``V' <= -k s^2`` (III-A/B)
-    or ``V' <= (b N + 1) xi' - k s^2`` (III-C); ``xi' = N = 0`` without a
-    Nussbaum gain. Theorems 1-2 return theirs from ``_Backstepping.step``.
-    """
-    info = controller_info(sys)
-    p = info["prefix"]
-    k, s = params[p + "k"], yc[1]
-    if info["kind"] == "example_c":
-        return k * s * s, float((k + params[p + "lam"] + yc[3]) * s * s), float(yc[4])
-    return k * s * s, 0.0, 0.0
 
 
 def initial_state(sys, params: dict | None = None) -> np.ndarray:

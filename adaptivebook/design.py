@@ -1,15 +1,15 @@
-"""Symbolic recursive backstepping of Section IV, and the numeric code made from it.
+"""The recursive backstepping design of Section IV, written once.
 
-For a :class:`~adaptivebook.systems.StrictFeedback` system this module derives,
-with sympy and for any ``n`` and ``q``, every quantity Theorems 1 and 2 need:
+For a :class:`~adaptivebook.systems.StrictFeedback` system the recursion of
+Section IV gives, step by step,
 
 =================  ===========================================================
-symbol             meaning (equation of the paper)
+symbol             meaning (label in the paper's source)
 =================  ===========================================================
-``z_i``            error coordinates ``x_i - alpha_{i-1}`` (error variables)
+``z_i``            error coordinates ``x_i - alpha_{i-1}``
 ``mu``             ``e^(lambda t)``; ``s_i = mu z_i`` (exponential scaling)
 ``w_i``            ``phi_i - sum_j d alpha_{i-1}/d x_j phi_j`` (new regressors)
-``W_i``            ``w_i = W_i^T z_1..i`` (Remark 2, eq. (23))
+``W_i``            ``w_i = W_i^T z_1..i`` (Remark 2)
 ``tau_i``          tuning functions ``tau_{i-1} + mu w_i s_i`` (taui)
 ``zeta_i``         damping gains (zeta)
 ``alpha_i``        virtual controls (u4.1)
@@ -17,36 +17,53 @@ symbol             meaning (equation of the paper)
 ``kappa``          the final gain (u4.2): ``ubar = -kappa z_n`` (Thm 1), ``+kappa z_n`` (Thm 2)
 =================  ===========================================================
 
-The design constants ``k_i, lambda, delta, epsilon_psi`` and the entries of
-``Gamma`` stay *symbols*: the derivation is done once per system and a
-student can change any gain through python-control ``params`` without
-re-deriving.
+:func:`_recursion` is that recursion, on any algebra with ``+``, ``*`` and a
+derivative: on CasADi expression graphs for the numbers (derivatives by
+automatic differentiation, every design constant an input, so that changing
+``k_i``, ``lambda``, ``delta``, ``epsilon_psi`` or ``Gamma`` never re-derives),
+and on sympy for display (:func:`derive`, small ``n`` only).
 
-Factorizations (W_i, psibar). ``f(x) = g(x)^T x`` comes from Hadamard's
-lemma, ``g_j = int_0^1 df/dx_j(t x) dt``: exact, monomial by monomial, for
-polynomial ``f``; for other smooth ``f`` (``sin x``...) the integral is
-approximated by Gauss-Legendre quadrature with ``quad_nodes`` nodes (error
-below 1e-15 for ``|x t| < 3`` with 8 nodes). Then ``x = M z`` with ``M`` unit
-lower triangular (``x_i = z_i + alpha_{i-1}``, itself factorized), so
-``f = (M^T g)^T z``. The choice is not unique for ``n >= 2``; every valid one
-keeps the proof, but ``kappa`` and the trajectories depend on it.
+Factorizations. ``W_i`` and ``psibar`` are not unique for ``n >= 2``; every
+valid choice keeps the proof, but ``kappa`` and the trajectories depend on it.
+
+* ``"structural"`` (the default): each regressor row is factored once,
+  ``phi_i = Phi_i^T x``, by Hadamard's lemma ``Phi_ij = int_0^1 d phi_i/d x_j
+  (s x) ds`` (exact, monomial by monomial, for polynomials; Gauss-Legendre
+  quadrature with ``quad_nodes`` nodes otherwise); then every quantity that
+  vanishes at ``x = 0`` carries its factor through the recursion by the rules
+  ``(f + g) -> F + G`` and ``(c f) -> c F``. Exact for any ``n`` whenever the
+  rows' factors are, and the graph stays small.
+* ``"hadamard"``: Hadamard's integral of every ``alpha_i``, ``w_i`` and ``psi``
+  by Gauss-Legendre quadrature with ``quad_nodes`` nodes (exact for
+  polynomial integrands of degree up to ``2 quad_nodes - 1``). It is the choice
+  of adaptivebook 0.1 (which expanded polynomials); each node copies the
+  graph, so it is meant for ``n <= 3``.
+
+Then ``x = M z`` with ``M`` unit lower triangular (``x_i = z_i +
+alpha_{i-1}``), so a factor ``F`` in ``x`` is ``M^T F`` in ``z``.
 
 Erratum (see ERRATA.md): the printed (psi) has ``d alpha_{n-1}/d theta_hat
 tau_n``; the Lyapunov argument needs ``d alpha_{n-1}/d theta_hat Gamma
-tau_n`` because ``theta_hat' = Gamma tau_n``. This module uses the latter.
+tau_n`` because ``theta_hat' = Gamma tau_n``. This module uses the latter
+(``printed_psi=True`` builds the printed one, for comparison).
 """
 
 from __future__ import annotations
 
-import math
 import time
+from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 import sympy as sp
 
+from . import engine
 from .systems import StrictFeedback
 
-__all__ = ["BacksteppingDesign", "derive", "hadamard", "codegen"]
+__all__ = ["BacksteppingDesign", "derive", "hadamard", "design_graph", "DesignGraph",
+           "FACTORIZATIONS"]
+
+FACTORIZATIONS = ("structural", "hadamard")
 
 
 def _gauss_legendre_01(m: int):
@@ -55,10 +72,11 @@ def _gauss_legendre_01(m: int):
 
 
 def hadamard(f: sp.Expr, xs, quad_nodes: int = 8) -> list[sp.Expr]:
-    """``g`` with ``f = sum_j g_j x_j`` for ``f`` vanishing at ``x = 0``.
+    """``g`` with ``f = sum_j g_j x_j`` for ``f`` vanishing at ``x = 0`` (Hadamard's lemma).
 
-    Exact for polynomials in ``xs`` (coefficients may hold any other
-    symbols); Gauss-Legendre quadrature of Hadamard's integral otherwise.
+    ``g_j = int_0^1 df/dx_j(s x) ds``: exact, monomial by monomial, for
+    polynomials in ``xs`` (coefficients may hold any other symbols);
+    Gauss-Legendre quadrature with ``quad_nodes`` nodes otherwise.
 
     Examples
     --------
@@ -85,57 +103,350 @@ def hadamard(f: sp.Expr, xs, quad_nodes: int = 8) -> list[sp.Expr]:
             for j, e in enumerate(monom):
                 if e:
                     g[j] += sp.Rational(e, d) * base / xs[j]
-        return [sp.expand(gj) if gj.is_polynomial(*xs) else gj for gj in g]
+        return [sp.expand(gj) for gj in g]
     nodes, weights = _gauss_legendre_01(quad_nodes)
     g = []
     for xj in xs:
         d = sp.diff(f, xj)
-        terms = [
-            sp.Float(wk) * d.xreplace({x: sp.Float(tk) * x for x in xs})
-            for tk, wk in zip(nodes, weights)
-        ]
-        g.append(sp.Add(*terms))
+        g.append(sp.Add(*[sp.Float(wk) * d.xreplace({x: sp.Float(tk) * x for x in xs})
+                          for tk, wk in zip(nodes, weights)]))
     return g
 
 
-_LAZY = ("z", "alpha", "w", "W", "tau", "zeta", "M", "psi", "psibar", "kappa0")
+# ----------------------------------------------------------------------------- algebras
+class _SXAlgebra:
+    """CasADi SX graphs: derivatives by automatic differentiation."""
+
+    zero = ca.SX(0)
+    one = ca.SX(1)
+    half = ca.SX(0.5)
+
+    def const(self, v):
+        return ca.SX(float(v))
+
+    def grad(self, e, variables):
+        if not variables:
+            return []
+        g = ca.gradient(e, ca.vertcat(*variables))
+        return [g[j] for j in range(len(variables))]
+
+    def dvar(self, exprs, var):
+        if not exprs:
+            return []
+        J = ca.jacobian(ca.vertcat(*exprs), var)
+        return [J[j] for j in range(len(exprs))]
+
+    def scaled(self, exprs, xs, s):
+        out = ca.substitute([ca.vertcat(*exprs)], [ca.vertcat(*xs)], [s * ca.vertcat(*xs)])[0]
+        return [out[j] for j in range(len(exprs))]
+
+
+class _SympyAlgebra:
+    """sympy expressions, for display."""
+
+    zero = sp.Integer(0)
+    one = sp.Integer(1)
+    half = sp.Rational(1, 2)
+
+    def const(self, v):
+        return sp.nsimplify(v) if isinstance(v, (int, float)) else sp.sympify(v)
+
+    def grad(self, e, variables):
+        return [sp.diff(e, v) for v in variables]
+
+    def dvar(self, exprs, var):
+        return [sp.diff(e, var) for e in exprs]
+
+    def scaled(self, exprs, xs, s):
+        rep = {x: sp.Float(s) * x for x in xs}
+        return [sp.sympify(e).xreplace(rep) for e in exprs]
+
+
+def _recursion(A, x, th, mu, k, lam, delta, eps, G, phi, Phi, factorization, quad_nodes,
+               printed_psi):
+    """Section IV's recursion on the algebra ``A``. Returns a dict of all quantities.
+
+    ``x`` (n), ``th`` (q), ``k`` (n), ``G`` (q x q), ``phi`` (n x q) are lists of
+    the algebra's scalars; ``Phi[i][c]`` is the factor of ``phi[i][c]`` in ``x``
+    (a list of n scalars), used by the structural factorization.
+    """
+    n, q = len(x), len(th)
+    zero, half = A.zero, A.half
+    ieps = 1 / eps
+    nodes, weights = _gauss_legendre_01(quad_nodes)
+
+    def dot(a, b):
+        out = zero
+        for ai, bi in zip(a, b):
+            out = out + ai * bi
+        return out
+
+    def comb(terms):
+        """sum_r c_r F_r of factor vectors (lists of n scalars)."""
+        out = [zero] * n
+        for c, F in terms:
+            out = [o + c * f for o, f in zip(out, F)]
+        return out
+
+    def had(f, m):
+        """Hadamard's integral of f in x_1..m by quadrature (padded to n entries)."""
+        g = A.grad(f, x[:m])
+        acc = [zero] * m
+        for s, wgt in zip(nodes, weights):
+            acc = [a + float(wgt) * v for a, v in zip(acc, A.scaled(g, x, float(s)))]
+        return acc + [zero] * (n - m)
+
+    def unit(j):
+        return [A.one if m == j else zero for m in range(n)]
+
+    structural = factorization == "structural"
+    alpha_prev, A_prev = zero, [zero] * n
+    alphas, zs, Zs, ws, Ws, taus, zetas, dA_th_list = [], [], [], [], [], [], [], []
+    tau = [zero] * q
+    T = [[zero] * n for _ in range(q)]  # factors of tau
+    M = [[zero] * n for _ in range(n)]
+    psi = psibar = kappa0 = None
+    fro2 = zero
+    for i in range(n):  # step i+1 of the paper
+        z_i = x[i] - alpha_prev
+        if not structural and i > 0:
+            A_prev = had(alpha_prev, i)
+        Z_i = [u - a for u, a in zip(unit(i), A_prev)]
+        zs.append(z_i)
+        Zs.append(Z_i)
+        # x_1..i = M z_1..i: row i is e_i + sum_m A_{i-1,m} M_m
+        M[i][i] = A.one
+        for j in range(i):
+            acc = zero
+            for m in range(j, i):
+                acc = acc + A_prev[m] * M[m][j]
+            M[i][j] = acc
+        dA_dx = A.grad(alpha_prev, x[:i]) if i else []
+        w_i = [phi[i][c] - dot(dA_dx, [phi[j][c] for j in range(i)]) for c in range(q)]
+        if structural:
+            Gx = [comb([(A.one, Phi[i][c])] + [(-dA_dx[j], Phi[j][c]) for j in range(i)])
+                  for c in range(q)]
+        else:
+            Gx = [had(w_i[c], i + 1) for c in range(q)]
+        # W_i[j][c] = sum_m M[m][j] Gx[c][m]  (W_i = M^T Gx, (i+1) x q)
+        W_i = [[dot([M[m][j] for m in range(j, i + 1)], Gx[c][j:i + 1]) for c in range(q)]
+               for j in range(i + 1)]
+        m2 = mu * mu
+        tau = [tau[c] + m2 * z_i * w_i[c] for c in range(q)]
+        T = [comb([(A.one, T[c]), (m2 * w_i[c], Z_i)]) for c in range(q)]
+        fro2 = zero
+        for row in W_i:
+            for e in row:
+                fro2 = fro2 + e * e
+        zeta_i = lam + half * ((n - i) * delta + ieps + delta * fro2)
+        ws.append(w_i)
+        Ws.append(W_i)
+        taus.append(list(tau))
+        zetas.append(zeta_i)
+        if i > 0:
+            dA_dth = A.grad(alpha_prev, th)
+            dA_dmu = A.grad(alpha_prev, [mu])[0]
+        else:
+            dA_dth, dA_dmu = [zero] * q, zero
+        dA_th_list.append(dA_dth)
+        # sum_{j=2}^{i-1} d alpha_{j-1}/d theta_hat Gamma mu s_j w_i (0-based j = 1..i-1)
+        Gw = [dot(G[r], w_i) for r in range(q)]
+        cross, crossF = zero, []
+        for j in range(1, i):
+            c_j = dot(dA_th_list[j], Gw) * m2
+            cross = cross + c_j * zs[j]
+            crossF.append((c_j, Zs[j]))
+        drift = dot(dA_dx, x[1:i + 1])
+        certainty = dot(w_i, th)
+        # (d alpha/d theta_hat) Gamma, a row: r_c = sum_r dA_dth[r] G[r][c]
+        dA_G = [dot(dA_dth, [G[r][c] for r in range(q)]) for c in range(q)]
+        tuning_row = dA_dth if (printed_psi and i == n - 1) else dA_G
+        tuning = dot(tuning_row, tau)
+        z_prev = zs[i - 1] if i > 0 else zero
+        Z_prev = Zs[i - 1] if i > 0 else [zero] * n
+        if structural:
+            mu_F = A.dvar(A_prev, mu) if i > 0 else [zero] * n
+            parts = {
+                "cert": comb([(th[c], Gx[c]) for c in range(q)]),
+                "tuning": comb([(tuning_row[c], T[c]) for c in range(q)]),
+                "cross": comb(crossF),
+                "drift": comb([(dA_dx[j], unit(j + 1)) for j in range(i)]),
+                "mu": [lam * mu * f for f in mu_F],
+            }
+        if i < n - 1:
+            alpha_i = (zero - (k[i] + zeta_i) * z_i - z_prev - certainty + tuning + cross
+                       + drift + dA_dmu * lam * mu)
+            alphas.append(alpha_i)
+            if structural:
+                A_prev = [-(k[i] + zeta_i) * a - b - c + d + e + f + g for a, b, c, d, e, f, g in
+                          zip(Z_i, Z_prev, parts["cert"], parts["tuning"], parts["cross"],
+                              parts["drift"], parts["mu"])]
+            alpha_prev = alpha_i
+        else:
+            psi = z_prev + certainty - drift - tuning - dA_dmu * lam * mu - cross
+            if structural:
+                g = [a + b - c - d - e - f for a, b, c, d, e, f in
+                     zip(Z_prev, parts["cert"], parts["drift"], parts["tuning"], parts["mu"],
+                         parts["cross"])]
+            else:
+                g = had(psi, n)
+            psibar = [dot([M[m][j] for m in range(j, n)], g[j:]) for j in range(n)]
+            kappa0 = k[n - 1] + lam + half * (delta * (fro2 + A.one) + ieps)
+    kappa = kappa0 + half * eps * dot(psibar, psibar)
+    return {"z": zs, "alpha": alphas, "w": ws, "W": Ws, "tau": taus, "zeta": zetas, "M": M,
+            "psi": psi, "psibar": psibar, "kappa0": kappa0, "kappa": kappa}
+
+
+# ----------------------------------------------------------------------------- numbers
+@dataclass
+class DesignGraph:
+    """The numeric design of one system: an expression graph with every constant an input.
+
+    ``function`` maps the flat input ``[x (n), theta_hat (q), mu, k (n), lam,
+    delta, eps_psi, Gamma (q*q, row-major)]`` to ``[z (n), kappa, tau_n (q)]``.
+    :meth:`sx` builds the same quantities on given SX arguments, for
+    composition into a controller or a whole loop.
+    """
+
+    n: int
+    q: int
+    factorization: str
+    quad_nodes: int
+    printed_psi: bool
+    function: engine.Function
+    build_seconds: float
+
+    @property
+    def n_in(self) -> int:
+        return 2 * self.n + self.q + 4 + self.q * self.q
+
+    def sx(self, x, th, mu, k, lam, delta, eps, G):
+        """``(z, kappa, tau_n)`` as SX on the given SX arguments (lists / scalars)."""
+        flat = ca.vertcat(*x, *th, mu, *k, lam, delta, eps, *[g for row in G for g in row])
+        out = self.function.graph.call([flat])[0]
+        n, q = self.n, self.q
+        return [out[i] for i in range(n)], out[n], [out[n + 1 + c] for c in range(q)]
+
+    def evaluate(self, x, theta_hat, mu, k, lam, delta, eps_psi, Gamma):
+        """``(z, kappa, tau_n)`` at one point, as numpy arrays and a float.
+
+        Examples
+        --------
+        >>> import adaptivebook as ab
+        >>> g = design_graph(ab.wingrock_system())
+        >>> z, kappa, tau = g.evaluate([1.0, 0.0], [0.0, 0.0], 1.0, [1, 1], 0.6, 0.6, 1.0,
+        ...                            1e-3 * np.eye(2))
+        >>> z.tolist()
+        [1.0, 2.7]
+        """
+        n, q = self.n, self.q
+        G = np.asarray(Gamma, float).reshape(q, q)
+        k = np.broadcast_to(np.asarray(k, float), (n,))
+        out = self.function(np.concatenate([np.asarray(x, float), np.asarray(theta_hat, float),
+                                            [mu], k, [lam, delta, eps_psi], G.ravel()]))
+        return out[:n], float(out[n]), out[n + 1:]
+
+
+def _check_options(factorization, quad_nodes):
+    if factorization not in FACTORIZATIONS:
+        raise ValueError(f"factorization={factorization!r}: choose one of {FACTORIZATIONS}")
+    if int(quad_nodes) != quad_nodes or quad_nodes < 1:
+        raise ValueError(f"quad_nodes={quad_nodes} must be a positive integer")
+
+
+def _regressor_factors(system, quad_nodes):
+    """``Phi[i][c]``: Hadamard factors of every regressor entry (sympy, cached)."""
+    key = ("Phi", quad_nodes)
+    cache = system._cache
+    if key not in cache:
+        xs = list(system.states)
+        cache[key] = [[hadamard(system.phi[i, c], xs, quad_nodes) for c in range(system.q)]
+                      for i in range(system.n)]
+    return cache[key]
+
+
+def design_graph(system: StrictFeedback, factorization: str = "structural", quad_nodes: int = 8,
+                 printed_psi: bool = False) -> DesignGraph:
+    """The numeric design graph of ``system`` (built once per system and options, then cached).
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> g = design_graph(ab.wingrock_system())
+    >>> g.function.n_out
+    5
+    """
+    _check_options(factorization, quad_nodes)
+    key = ("graph", factorization, int(quad_nodes), bool(printed_psi))
+    cache = system._cache
+    if key in cache:
+        return cache[key]
+    t0 = time.perf_counter()
+    n, q = system.n, system.q
+    A = _SXAlgebra()
+    x = engine.symbols("x", n)
+    th = engine.symbols("theta_hat", q)
+    mu = ca.SX.sym("mu")
+    k = engine.symbols("k", n)
+    lam, delta, eps = ca.SX.sym("lam"), ca.SX.sym("delta"), ca.SX.sym("eps_psi")
+    G = [[ca.SX.sym(f"Gamma{r + 1}{c + 1}") for c in range(q)] for r in range(q)]
+    mapping = dict(zip(system.states, x))
+    phi = [[engine.from_sympy(system.phi[i, c], mapping) for c in range(q)] for i in range(n)]
+    Phi = None
+    if factorization == "structural":
+        Phi = [[[engine.from_sympy(e, mapping) for e in F] for F in row]
+               for row in _regressor_factors(system, quad_nodes)]
+    d = _recursion(A, x, th, mu, k, lam, delta, eps, G, phi, Phi, factorization, quad_nodes,
+                   printed_psi)
+    inputs = [*x, *th, mu, *k, lam, delta, eps, *[g for row in G for g in row]]
+    fn = engine.Function(f"design_n{n}_q{q}", inputs, [*d["z"], d["kappa"], *d["tau"][-1]],
+                         compiled=False)
+    graph = DesignGraph(n, q, factorization, int(quad_nodes), bool(printed_psi), fn,
+                        time.perf_counter() - t0)
+    cache[key] = graph
+    return graph
+
+
+# ----------------------------------------------------------------------------- display
+#: above this many graph instructions the expanded sympy form is not built
+EXPANDED_LIMIT = 20_000
+
+_LABEL = {"alpha": r"\alpha", "zeta": r"\zeta", "tau": r"\tau", "psi": r"\psi",
+          "psibar": r"\bar\psi", "kappa": r"\kappa", "z": "z", "w": "w", "W": "W", "M": "M"}
 
 
 class BacksteppingDesign:
-    """All symbolic quantities of Section IV for one system.
+    """The quantities of Section IV for one system, for reading and checking.
 
-    Built by :func:`derive`. Lists are indexed from 0 for step 1; every
-    expression is in the states ``x``, ``theta_hat``, ``mu``, the entries of
-    ``Gamma`` and (when left symbolic) ``k``, ``lam``, ``delta``, ``eps_psi``.
-    Attributes (sympy, converted on first access): ``z``, ``alpha``, ``w``,
-    ``W``, ``tau``, ``zeta``, ``M`` (``x = M z``), ``psi``, ``psibar``,
-    ``kappa``.
+    Built by :func:`derive`. :meth:`latex` shows each quantity in the paper's
+    compact recursive form, for any ``n``; the attributes ``z, alpha, w, W,
+    tau, zeta, M, psi, psibar, kappa`` are the fully expanded sympy
+    expressions (lists indexed from 0 for step 1), built on first access and
+    only for designs small enough to expand (:data:`EXPANDED_LIMIT`). They are
+    in the states, ``theta_hat``, ``mu``, the entries of ``Gamma`` and the
+    design constants (symbols, or the exact numbers given to :func:`derive`).
+    The numbers come from :attr:`graph`, the same recursion on an expression
+    graph.
     """
 
-    def __init__(self, system, theta_hat, mu, k, lam, delta, eps_psi, Gamma, alg, raw,
-                 polynomial):
-        self.system, self.theta_hat, self.mu = system, theta_hat, mu
-        self.k, self.lam, self.delta, self.eps_psi, self.Gamma = k, lam, delta, eps_psi, Gamma
-        self._alg, self._raw, self.polynomial = alg, raw, polynomial
-        self._expr: dict = {}
-        self.derive_seconds = 0.0
-        self.codegen_seconds = 0.0
-        self._numeric = None
+    _EXPANDED = ("z", "alpha", "w", "W", "tau", "zeta", "M", "psi", "psibar", "kappa")
 
-    def __getattr__(self, name):
-        if name in _LAZY or name == "kappa":
-            return self._get(name)
-        raise AttributeError(name)
-
-    def _get(self, name):
-        if name not in self._expr:
-            if name == "kappa":
-                psibar = self._get("psibar")
-                self._expr[name] = self._get("kappa0") + sp.Rational(1, 2) * self.eps_psi * sum(
-                    e**2 for e in psibar)
-            else:
-                self._expr[name] = _convert(self._alg.to_expr, self._raw[name], _KINDS[name])
-        return self._expr[name]
+    def __init__(self, system, constants, factorization, quad_nodes, printed_psi):
+        self.system = system
+        self.factorization, self.quad_nodes, self.printed_psi = (factorization, quad_nodes,
+                                                                 printed_psi)
+        q = system.q
+        self.theta_hat = tuple(sp.symbols(f"theta_hat1:{q + 1}", real=True))
+        self.mu = sp.Symbol("mu", positive=True)
+        g = {}
+        for i in range(q):
+            for j in range(i, q):
+                g[i, j] = g[j, i] = sp.Symbol(f"Gamma{i + 1}{j + 1}", real=True)
+        self.Gamma = sp.Matrix(q, q, lambda i, j: g[i, j])
+        self.k, self.lam, self.delta, self.eps_psi = constants
+        self.graph = design_graph(system, factorization, quad_nodes, printed_psi)
+        self.derive_seconds = self.graph.build_seconds
+        self._expr: dict | None = None
 
     @property
     def n(self) -> int:
@@ -151,26 +462,77 @@ class BacksteppingDesign:
         return [self.Gamma[i, j] for i in range(q) for j in range(i, q)]
 
     def size(self) -> int:
-        """Number of polynomial terms (or expression operations) of psibar and kappa."""
-        raw = [self._raw["kappa0"], *self._raw["psibar"]]
-        if self.polynomial:
-            return sum(len(e) for e in raw if hasattr(e, "terms"))
-        return sum(sp.count_ops(e) for e in raw)
+        """Instructions of the numeric graph of ``(z, kappa, tau_n)``: its cost per evaluation."""
+        return self.graph.function.size()
 
-    def latex(self, name: str, i: int | None = None) -> str:
-        """LaTeX of a derived quantity, e.g. ``latex("alpha", 1)`` for alpha_1.
+    def __getattr__(self, name):
+        if name in BacksteppingDesign._EXPANDED:
+            return self.expanded()[name]
+        raise AttributeError(name)
+
+    def expanded(self) -> dict:
+        """All quantities as sympy expressions (built once; refused for large designs)."""
+        if self._expr is None:
+            if self.size() > EXPANDED_LIMIT:
+                raise ValueError(
+                    f"this design's graph has {self.size()} instructions (n = {self.n}): its "
+                    f"expanded sympy form would be unreadably large (limit {EXPANDED_LIMIT}); "
+                    "use latex(name, i) for the paper's recursive form, or the numbers from "
+                    ".graph")
+            t0 = time.perf_counter()
+            A = _SympyAlgebra()
+            xs = list(self.system.states)
+            Phi = None
+            if self.factorization == "structural":
+                Phi = _regressor_factors(self.system, self.quad_nodes)
+            phi = [[self.system.phi[i, c] for c in range(self.q)] for i in range(self.n)]
+            G = [[self.Gamma[r, c] for c in range(self.q)] for r in range(self.q)]
+            raw = _recursion(A, xs, list(self.theta_hat), self.mu, list(self.k), self.lam,
+                             self.delta, self.eps_psi, G, phi, Phi, self.factorization,
+                             self.quad_nodes, self.printed_psi)
+            conv = {
+                "w": lambda v: [sp.Matrix(e) for e in v],
+                "tau": lambda v: [sp.Matrix(e) for e in v],
+                "W": lambda v: [sp.Matrix(e) for e in v],
+                "M": sp.Matrix,
+                "psibar": sp.Matrix,
+            }
+            self._expr = {key: conv.get(key, lambda v: v)(val) for key, val in raw.items()
+                          if key != "kappa0"}
+            self.expand_seconds = time.perf_counter() - t0
+        return self._expr
+
+    def latex(self, name: str, i: int | None = None, expanded: bool = False) -> str:
+        """LaTeX of a quantity: the paper's recursive form, or (``expanded=True``) sympy's.
 
         ``name`` is one of ``z, alpha, w, W, tau, zeta, psi, psibar, kappa``;
         ``i`` is the paper's 1-based step index for the indexed ones.
+
+        Examples
+        --------
+        >>> import adaptivebook as ab
+        >>> d = derive(ab.wingrock_system())
+        >>> print(d.latex("alpha", 1))
+        \\alpha_{1} = -\\left(k_{1} + \\zeta_{1}\\right) z_{1} - w_{1}^\\top \\hat\\theta
         """
-        value = self._get(name)
-        label = {"alpha": r"\alpha", "zeta": r"\zeta", "tau": r"\tau", "psi": r"\psi",
-                 "psibar": r"\bar\psi", "kappa": r"\kappa"}.get(name, name)
-        if isinstance(value, list):
+        indexed = {"z": self.n, "alpha": self.n - 1, "w": self.n, "W": self.n,
+                   "tau": self.n, "zeta": self.n}
+        if name not in indexed and name not in ("psi", "psibar", "kappa"):
+            raise ValueError(f"unknown quantity {name!r}")
+        if name in indexed:
             if i is None:
-                raise ValueError(f"{name} is indexed: give i = 1..{len(value)}")
-            value = value[i - 1]
-            label = f"{label}_{{{i}}}"
+                raise ValueError(f"{name} is indexed: give i = 1..{indexed[name]}")
+            if not 1 <= i <= indexed[name]:
+                raise ValueError(f"{name}_i exists for i = 1..{indexed[name]}, got i = {i}")
+        label = _LABEL[name] + (f"_{{{i}}}" if i is not None else "")
+        if expanded:
+            value = self.expanded()[name]
+            if isinstance(value, list):
+                value = value[i - 1]
+            return f"{label} = {sp.latex(value, symbol_names=self._tex_names())}"
+        return f"{label} = {_recursive_tex(name, i, self.n, self.factorization)}"
+
+    def _tex_names(self):
         names = {self.mu: r"\mu"}
         for sym, tex in ((self.lam, r"\lambda"), (self.delta, r"\delta"),
                          (self.eps_psi, r"\epsilon_{\psi}")):
@@ -178,465 +540,146 @@ class BacksteppingDesign:
                 names[sym] = tex
         for j, th in enumerate(self.theta_hat):
             names[th] = rf"\hat{{\theta}}_{{{j + 1}}}"
-        for (i_, j_), g in np.ndenumerate(np.array(self.Gamma.tolist(), dtype=object)):
-            names[g] = rf"\Gamma_{{{i_ + 1}{j_ + 1}}}"
-        return f"{label} = {sp.latex(value, symbol_names=names)}"
+        for i_ in range(self.q):
+            for j_ in range(self.q):
+                names[self.Gamma[i_, j_]] = rf"\Gamma_{{{i_ + 1}{j_ + 1}}}"
+        return names
 
-    def numeric(self):
-        """The generated numeric evaluator (built on first use)."""
-        if self._numeric is None:
-            t0 = time.perf_counter()
-            self._numeric = _NumericDesign(self)
-            self.codegen_seconds = time.perf_counter() - t0
-        return self._numeric
-
-
-_KINDS = {"z": "scalars", "alpha": "scalars", "zeta": "scalars", "w": "vectors",
-          "tau": "vectors", "W": "matrices", "M": "matrix", "psi": "scalar",
-          "kappa0": "scalar", "psibar": "vector"}
+    def evaluate(self, x, theta_hat, mu, Gamma):
+        """``(z, kappa, tau_n)`` at one point with this design's numeric constants."""
+        consts = [self.k, self.lam, self.delta, self.eps_psi]
+        if any(isinstance(c, sp.Basic) and c.free_symbols for c in
+               [*self.k, self.lam, self.delta, self.eps_psi]):
+            raise ValueError("give k, lam, delta and eps_psi to derive() to evaluate numbers")
+        k, lam, delta, eps = consts
+        return self.graph.evaluate(x, theta_hat, mu, [float(v) for v in k], float(lam),
+                                   float(delta), float(eps), Gamma)
 
 
-def _convert(E, raw, kind):
-    if kind == "scalar":
-        return E(raw)
-    if kind == "scalars":
-        return [E(e) for e in raw]
-    if kind == "vector":
-        return sp.Matrix([E(e) for e in raw])
-    if kind == "vectors":
-        return [sp.Matrix([E(e) for e in v]) for v in raw]
-    if kind == "matrix":
-        return sp.Matrix([[E(e) for e in row] for row in raw])
-    return [sp.Matrix([[E(e) for e in row] for row in m]) for m in raw]
+def _recursive_tex(name, i, n, factorization):
+    """The paper's compact form of one quantity, as LaTeX (indices written out)."""
+    TH, MU = r"\hat\theta", r"\mu"
+
+    def dalpha(j, wrt):
+        return rf"\frac{{\partial \alpha_{{{j}}}}}{{\partial {wrt}}}"
+
+    if name == "z":
+        return "x_{1}" if i == 1 else rf"x_{{{i}}} - \alpha_{{{i - 1}}}"
+    if name == "w":
+        if i == 1:
+            return r"\phi_{1}"
+        return rf"\phi_{{{i}}} - \sum_{{j=1}}^{{{i - 1}}} {dalpha(i - 1, 'x_j')} \phi_j"
+    if name == "W":
+        if factorization == "hadamard":
+            return (rf"M_{{{i}}}^\top \int_0^1 \frac{{\partial w_{{{i}}}}}{{\partial x}}(s x)\,ds"
+                    rf" \quad\text{{so that}}\quad w_{{{i}}} = W_{{{i}}}^\top z_{{1..{i}}}")
+        return (rf"M_{{{i}}}^\top \Big(\Phi_{{{i}}} - \sum_{{j=1}}^{{{i - 1}}} "
+                rf"{dalpha(i - 1, 'x_j')} \Phi_j\Big),\ \ \phi_j = \Phi_j^\top x,\ "
+                rf"\Phi_j = \int_0^1 \frac{{\partial \phi_j}}{{\partial x}}(s x)\,ds"
+                rf" \quad\text{{so that}}\quad w_{{{i}}} = W_{{{i}}}^\top z_{{1..{i}}}")
+    if name == "tau":
+        prev = rf"\tau_{{{i - 1}}} + " if i > 1 else ""
+        return rf"{prev}\mu w_{{{i}}} s_{{{i}}}"
+    if name == "zeta":
+        return (rf"\lambda + \tfrac12\Big({n - i + 1}\,\delta + \tfrac{{1}}{{\epsilon_\psi}} + "
+                rf"\delta \lVert W_{{{i}}} \rVert_F^2\Big)")
+    if name == "alpha":
+        terms = [rf"-\left(k_{{{i}}} + \zeta_{{{i}}}\right) z_{{{i}}}"]
+        if i > 1:
+            terms.append(rf"- z_{{{i - 1}}}")
+        terms.append(rf"- w_{{{i}}}^\top \hat\theta")
+        if i > 1:
+            terms.append(rf"+ {dalpha(i - 1, TH)} \Gamma \tau_{{{i}}}")
+            if i > 2:
+                terms.append(rf"+ \sum_{{j=2}}^{{{i - 1}}} {dalpha('j-1', TH)} "
+                             rf"\Gamma \mu s_j w_{{{i}}}")
+            terms.append(rf"+ \sum_{{j=1}}^{{{i - 1}}} {dalpha(i - 1, 'x_j')} x_{{j+1}}")
+            terms.append(rf"+ \lambda \mu {dalpha(i - 1, MU)}")
+        return " ".join(terms)
+    if name == "psi":
+        if n == 1:
+            return r"w_{1}^\top \hat\theta"
+        terms = [rf"z_{{{n - 1}}} + w_{{{n}}}^\top \hat\theta",
+                 rf"- \sum_{{j=1}}^{{{n - 1}}} {dalpha(n - 1, 'x_j')} x_{{j+1}}",
+                 rf"- {dalpha(n - 1, TH)} \Gamma \tau_{{{n}}}",
+                 rf"- \lambda \mu {dalpha(n - 1, MU)}"]
+        if n > 2:
+            terms.append(rf"- \sum_{{j=2}}^{{{n - 1}}} {dalpha('j-1', TH)} "
+                         rf"\Gamma \mu s_j w_{{{n}}}")
+        return " ".join(terms)
+    if name == "psibar":
+        return (r"M^\top g,\ \ \psi = g^\top x \quad\text{so that}\quad \psi = "
+                r"\bar\psi^\top z")
+    return (rf"k_{{{n}}} + \lambda + \tfrac12\Big(\delta\big(\lVert W_{{{n}}} \rVert_F^2 + 1\big)"
+            r" + \tfrac{1}{\epsilon_\psi} + \epsilon_\psi \lVert \bar\psi \rVert^2\Big)")
 
 
-class _ExprAlgebra:
-    """sympy expressions: works for any smooth regressor."""
-
-    def __init__(self, quad_nodes):
-        self.quad_nodes = quad_nodes
-
-    def var(self, s):
-        return s
-
-    def const(self, r):
-        return sp.sympify(r)
-
-    def diff(self, e, s):
-        return sp.diff(e, s)
-
-    def hadamard(self, e, xs):
-        return hadamard(e, xs, self.quad_nodes)
-
-    def to_expr(self, e):
-        return sp.sympify(e)
-
-
-class _PolyAlgebra:
-    """Sparse polynomials over QQ (``sympy.ring``): the fast path for polynomial regressors.
-
-    Every quantity of the design is a polynomial in x, theta_hat, mu, Gamma
-    (and in the constants when they are symbolic, with ``1/eps_psi`` as its own
-    generator), so the recursion never leaves the ring.
-    """
-
-    def __init__(self, symbols, eps_inv=None, eps=None):
-        self.R, *gens = sp.ring(list(symbols), sp.QQ)
-        self.gen = dict(zip(symbols, gens))
-        self.index = {s: i for i, s in enumerate(symbols)}
-        self.eps_inv, self.eps = eps_inv, eps
-
-    def var(self, s):
-        return self.gen[s]
-
-    def const(self, r):
-        return self.R(sp.Rational(r))
-
-    def diff(self, e, s):
-        return e.diff(self.gen[s])
-
-    def hadamard(self, e, xs):
-        idx = [self.index[x] for x in xs]
-        acc = [{} for _ in xs]
-        for monom, coeff in e.terms():
-            d = sum(monom[i] for i in idx)
-            if d == 0:
-                raise ValueError("cannot factor a term that does not vanish at x = 0")
-            for j, i in enumerate(idx):
-                if monom[i]:
-                    m = list(monom)
-                    m[i] -= 1
-                    m = tuple(m)
-                    acc[j][m] = acc[j].get(m, 0) + coeff * monom[i] / d
-        return [self.R({m: c for m, c in a.items() if c}) for a in acc]
-
-    def to_expr(self, e):
-        ex = e.as_expr()
-        if self.eps_inv is not None:
-            ex = ex.xreplace({self.eps_inv: 1 / self.eps})
-        return ex
-
-
-def _exact(value, name):
+def _constant(value, name, n=None):
+    """A design constant for display: a symbol when None, else an exact sympy number."""
+    if value is None:
+        if n is None:
+            return sp.Symbol(name, nonnegative=True) if name != "eps_psi" else sp.Symbol(
+                name, positive=True)
+        return tuple(sp.symbols(f"{name}1:{n + 1}", positive=True))
+    if n is not None:
+        arr = np.broadcast_to(np.asarray(value, dtype=object), (n,))
+        return tuple(_constant(v, f"{name}[{j}]") for j, v in enumerate(arr))
     if isinstance(value, sp.Basic):
         return value
-    v = float(value)
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a real number, got {value!r}") from None
     if not np.isfinite(v):
         raise ValueError(f"{name}={value} must be finite")
     return sp.Rational(repr(v))
 
 
 def derive(system: StrictFeedback, k=None, lam=None, delta=None, eps_psi=None,
-           quad_nodes: int = 8, printed_psi: bool = False) -> BacksteppingDesign:
-    """Derive the recursive design of Section IV for ``system`` (cached).
+           quad_nodes: int = 8, printed_psi: bool = False,
+           factorization: str = "structural") -> BacksteppingDesign:
+    """The design of Section IV for ``system``, for reading, display and checking.
 
     Parameters
     ----------
     system : StrictFeedback
     k, lam, delta, eps_psi : optional
-        Design constants. Left as ``None`` they stay symbols (for display);
-        given as numbers they enter exactly (as rationals), which keeps the
-        expressions small (the controllers do this). ``Gamma`` always stays
-        symbolic.
+        Design constants for the displayed expressions; each one left as
+        ``None`` stays a symbol (``k1..kn``, ``lam``, ``delta``, ``eps_psi``),
+        each one given enters exactly. ``Gamma`` always stays symbolic. The
+        numbers (:attr:`BacksteppingDesign.graph`) take every constant as an
+        input whatever is given here.
     quad_nodes : int
-        Gauss-Legendre nodes for non-polynomial factorizations.
+        Gauss-Legendre nodes for Hadamard's integral of non-polynomial terms.
     printed_psi : bool
         Use (psi) exactly as printed, without ``Gamma`` in its tuning term
         (erratum 1 of ERRATA.md), to compare with the corrected design.
+    factorization : {"structural", "hadamard"}
+        How ``W_i`` and ``psibar`` are chosen (see the module docstring).
 
     Examples
     --------
     >>> from adaptivebook.systems import wingrock_system
     >>> d = derive(wingrock_system())
     >>> d.alpha[0]
-    -delta*x1 - k1*x1 - lam*x1 - x1/(2*eps_psi)
+    -x1*(delta + k1 + lam + 1/(2*eps_psi))
     >>> derive(wingrock_system(), k=[1, 1], lam=0.6, delta=0.6, eps_psi=1).alpha[0]
     -27*x1/10
     """
-    n, q = system.n, system.q
-    numeric = k is not None
-    if numeric:
-        kv = tuple(_exact(v, f"k[{i}]") for i, v in enumerate(np.broadcast_to(
-            np.asarray(k, dtype=object), (n,))))
-        key = ("design", quad_nodes, kv, _exact(lam, "lam"), _exact(delta, "delta"),
-               _exact(eps_psi, "eps_psi"))
-    else:
-        key = ("design", quad_nodes)
-    key = key + (bool(printed_psi),)
-    if key in system._design_cache:
-        return system._design_cache[key]
-    t0 = time.perf_counter()
-    xs = list(system.states)
-    th_s = list(sp.symbols(f"theta_hat1:{q + 1}", real=True))
-    mu_s = sp.Symbol("mu", positive=True)
-    g_s = {}
-    for i in range(q):
-        for j in range(i, q):
-            g_s[i, j] = g_s[j, i] = sp.Symbol(f"Gamma{i + 1}{j + 1}", real=True)
-    g_list = [g_s[i, j] for i in range(q) for j in range(i, q)]
-    eps_sym = sp.Symbol("eps_psi", positive=True)
-    if numeric:
-        k_s = list(key[2])
-        lam_s, delta_s, eps_s = key[3], key[4], key[5]
-        if eps_s <= 0:
-            raise ValueError(f"eps_psi={eps_s} must be > 0 (the Young weight in (40))")
-        extra = []
-    else:
-        k_s = list(sp.symbols(f"k1:{n + 1}", positive=True))
-        lam_s = sp.Symbol("lam", nonnegative=True)
-        delta_s = sp.Symbol("delta", nonnegative=True)
-        eps_s = eps_sym
-        extra = k_s + [lam_s, delta_s, eps_s]
-    polynomial = all(sp.sympify(e).is_polynomial(*xs) for e in system.phi)
-    if polynomial:
-        eps_inv = sp.Symbol("eps_psi_inv", positive=True)
-        alg = _PolyAlgebra(xs + th_s + [mu_s] + g_list + extra + ([] if numeric else [eps_inv]),
-                           eps_inv=None if numeric else eps_inv, eps=eps_sym)
-    else:
-        alg = _ExprAlgebra(quad_nodes)
-    V = alg.var
-    C = alg.const
-    x = [V(s) for s in xs]
-    th = [V(s) for s in th_s]
-    mu = V(mu_s)
-    G = [[V(g_s[i, j]) for j in range(q)] for i in range(q)]
-    if numeric:
-        kk = [C(v) for v in k_s]
-        lam_, delta_, ieps = C(lam_s), C(delta_s), C(1 / eps_s)
-    else:
-        kk = [V(s) for s in k_s]
-        lam_, delta_ = V(lam_s), V(delta_s)
-        ieps = V(eps_inv) if polynomial else 1 / eps_s
-    half = C(sp.Rational(1, 2))
-    zero = C(0)
-    phi = [[_to_alg(alg, system.phi[i, c]) for c in range(q)] for i in range(n)]
-
-    def dot(a, b):
-        return sum((ai * bi for ai, bi in zip(a, b)), zero)
-
-    def matvec(A, v):
-        return [dot(row, v) for row in A]
-
-    alpha_prev = zero
-    alphas, zs, ws, Ws, taus, zetas = [], [], [], [], [], []
-    tau = [zero] * q
-    M = [[zero] * n for _ in range(n)]
-    psi = psibar = kappa0 = None
-    for i in range(n):  # step i+1 of the paper
-        z_i = x[i] - alpha_prev
-        zs.append(z_i)
-        # x_1..i = M z_1..i: row i is [A^T M_(i-1), 1] with alpha_(i-1) = A^T x_1..i-1
-        M[i][i] = C(1)
-        if i > 0:
-            A = alg.hadamard(alpha_prev, xs[:i])
-            for j in range(i):
-                M[i][j] = sum((A[m] * M[m][j] for m in range(j, i)), zero)
-        dA_dx = [alg.diff(alpha_prev, xs[j]) for j in range(i)] if i else []
-        w_i = [phi[i][c] - sum((dA_dx[j] * phi[j][c] for j in range(i)), zero)
-               for c in range(q)]
-        Gx = [alg.hadamard(w_i[c], xs[: i + 1]) for c in range(q)]  # Gx[c][j]
-        # W_i[j][c] = sum_m M[m][j] Gx[c][m]  (W_i = M^T Gx, i x q)
-        W_i = [[sum((M[m][j] * Gx[c][m] for m in range(j, i + 1)), zero) for c in range(q)]
-               for j in range(i + 1)]
-        tau = [tau[c] + mu * mu * z_i * w_i[c] for c in range(q)]
-        fro2 = sum((e * e for row in W_i for e in row), zero)
-        zeta_i = lam_ + half * (C(n - i) * delta_ + ieps + delta_ * fro2)
-        ws.append(w_i)
-        Ws.append(W_i)
-        taus.append(list(tau))
-        zetas.append(zeta_i)
-        if i > 0:
-            dA_dth = [alg.diff(alpha_prev, s) for s in th_s]
-            dA_dmu = alg.diff(alpha_prev, mu_s)
-        else:
-            dA_dth, dA_dmu = [zero] * q, zero
-        # sum_{j=2}^{i-1} d alpha_{j-1}/d theta_hat Gamma mu s_j w_i (0-based j = 1..i-1)
-        Gw = matvec(G, w_i)
-        cross = zero
-        for j in range(1, i):
-            dAj = [alg.diff(alphas[j - 1], s) for s in th_s]
-            cross += dot(dAj, Gw) * mu * mu * zs[j]
-        drift = sum((dA_dx[j] * x[j + 1] for j in range(i)), zero)
-        certainty = dot(w_i, th)
-        tuning = dot(dA_dth, matvec(G, tau))
-        z_prev = zs[i - 1] if i > 0 else zero
-        if i < n - 1:
-            alpha_i = (zero - (kk[i] + zeta_i) * z_i - z_prev - certainty + tuning + cross
-                       + drift + dA_dmu * lam_ * mu)
-            alphas.append(alpha_i)
-            alpha_prev = alpha_i
-        else:
-            # (psi) with the erratum: d alpha_{n-1}/d theta_hat Gamma tau_n
-            if printed_psi:  # as printed: d alpha_{n-1}/d theta_hat tau_n (no Gamma)
-                tuning = dot(dA_dth, tau)
-            psi = z_prev + certainty - drift - tuning - dA_dmu * lam_ * mu - cross
-            g = alg.hadamard(psi, xs)
-            psibar = [sum((M[m][j] * g[m] for m in range(j, n)), zero) for j in range(n)]
-            kappa0 = kk[n - 1] + lam_ + half * (delta_ * (fro2 + C(1)) + ieps)
-    raw = {
-        "z": zs, "alpha": alphas, "w": ws, "W": Ws, "tau": taus, "zeta": zetas,
-        "M": M, "psi": psi, "psibar": psibar, "kappa0": kappa0,
-    }
-    d = BacksteppingDesign(
-        system, tuple(th_s), mu_s, tuple(k_s), lam_s, delta_s, eps_s if numeric else eps_sym,
-        sp.Matrix(q, q, lambda i, j: g_s[i, j]), alg, raw, polynomial,
-    )
-    d.derive_seconds = time.perf_counter() - t0
-    system._design_cache[key] = d
-    return d
-
-
-def _to_alg(alg, e):
-    e = sp.sympify(e)
-    if isinstance(alg, _PolyAlgebra):
-        return alg.R(e) if e.free_symbols else alg.const(e)
-    return e
-
-
-class _NumericDesign:
-    """Generated numeric code that evaluates the design at one instant.
-
-    ``evaluate(x, theta_hat, mu, consts)`` returns ``(z, kappa, tau_n)``,
-    where ``consts`` holds the values of :attr:`const_symbols` (the entries of
-    ``Gamma``, upper triangle, and any design constant left symbolic).
-
-    Small designs become straight-line Python with common subexpressions
-    (fastest per call); large polynomial ones (thousands of terms, e.g.
-    n = 3 with quadratic regressors) are evaluated from their monomial
-    tables with numpy, which needs no code generation at all.
-    """
-
-    #: above this many polynomial terms the numpy monomial evaluator is used
-    LARGE = 600
-    #: straight-line code for one controller step (python backend, numeric constants)
-    step_fn = None
-
-    def __init__(self, d: BacksteppingDesign):
-        n, q = d.n, d.q
-        self.n, self.q = n, q
-        args = list(d.system.states) + list(d.theta_hat) + [d.mu]
-        consts = [c for c in list(d.k) + [d.lam, d.delta, d.eps_psi] if isinstance(c, sp.Symbol)]
-        consts += d.gamma_symbols()
-        self.const_symbols = consts
-        if isinstance(d.eps_psi, sp.Symbol):
-            self._eps_index = consts.index(d.eps_psi)
-            self._eps = None
-        else:
-            self._eps_index, self._eps = None, float(d.eps_psi)
-        raw = d._raw
-        outs = list(raw["z"]) + [raw["kappa0"]] + list(raw["psibar"]) + list(raw["tau"][-1])
-        self.backend = "python"
-        if d.polynomial and isinstance(d.k[0], sp.Basic) and not isinstance(d.k[0], sp.Symbol) \
-                and sum(len(e) for e in outs) > self.LARGE:
-            self.backend = "numpy"
-            self._tables = _monomial_tables(d._alg, outs, args + consts)
-            self.fn = self._eval_tables
-        else:
-            exprs = [d._alg.to_expr(e) for e in outs]
-            groups = [list(d.system.states), list(d.theta_hat), d.mu, consts]
-            self.fn = codegen(exprs, groups, name="design_eval")
-            if not isinstance(d.k[0], sp.Symbol):
-                # one call for a whole controller step: z_n, kappa, mu^2 sum k_i z_i^2,
-                # Gamma tau_n (theta_hat')
-                z = [d._alg.to_expr(e) for e in raw["z"]]
-                ks2 = d.mu**2 * sum(k * zi**2 for k, zi in zip(d.k, z))
-                dtheta = list(d.Gamma * sp.Matrix(exprs[2 * n + 1:]))
-                self.step_fn = codegen([z[-1], d.kappa, ks2, *dtheta], groups, name="design_step")
-
-    def _eval_tables(self, x, th, mu, c):
-        v = np.concatenate([np.asarray(x, float), np.asarray(th, float), [mu],
-                            np.asarray(c, float)])
-        E, coef, out_idx, n_out, maxdeg = self._tables
-        powers = v[:, None] ** np.arange(maxdeg + 1)[None, :]
-        mono = np.prod(powers[np.arange(v.size)[None, :], E], axis=1)
-        return np.bincount(out_idx, weights=coef * mono, minlength=n_out)
-
-    def evaluate_many(self, X, TH, MU, consts):
-        """:meth:`evaluate` on many samples: ``X`` (n, T), ``TH`` (q, T), ``MU`` (T,)."""
-        n, q = self.n, self.q
-        T = MU.size
-        if self.backend == "python":
-            out = [np.broadcast_to(np.asarray(v, float), (T,))
-                   for v in self.fn.vectorized(list(X), list(TH), MU, consts)]
-        else:
-            out = list(np.array([self.fn(X[:, j], TH[:, j], MU[j], consts)
-                                 for j in range(T)]).T)
-        eps = self._eps if self._eps is not None else consts[self._eps_index]
-        psibar = out[n + 1 : 2 * n + 1]
-        kappa = out[n] + 0.5 * eps * sum(p * p for p in psibar)
-        return np.array(out[:n]), kappa, np.array(out[2 * n + 1 : 2 * n + 1 + q])
-
-    def evaluate(self, x, theta_hat, mu, consts):
-        out = self.fn(x, theta_hat, mu, consts)
-        n, q = self.n, self.q
-        eps = self._eps if self._eps is not None else consts[self._eps_index]
-        psibar = out[n + 1 : 2 * n + 1]
-        kappa = out[n] + 0.5 * eps * sum(p * p for p in psibar)
-        return out[:n], kappa, out[2 * n + 1 : 2 * n + 1 + q]
-
-
-def _monomial_tables(alg, polys, symbols):
-    """Exponent matrix, coefficients and output index of ring polynomials."""
-    ring_syms = list(alg.R.symbols)
-    col = [symbols.index(s) for s in ring_syms]
-    rows, coefs, idx = [], [], []
-    for k, p in enumerate(polys):
-        for monom, c in p.terms():
-            e = [0] * len(symbols)
-            for j, m in enumerate(monom):
-                e[col[j]] = m
-            rows.append(e)
-            coefs.append(float(c))
-            idx.append(k)
-    E = np.array(rows, dtype=np.intp).reshape(-1, len(symbols))
-    return E, np.array(coefs), np.array(idx, dtype=np.intp), len(polys), int(E.max(initial=0))
-
-
-def _printer_class():
-    from sympy.printing.pycode import PythonCodePrinter
-
-    class FlatPrinter(PythonCodePrinter):
-        """Prints long sums as ``sum((...))``: flat code the compiler can take."""
-
-        def _print_Add(self, expr, order=None):
-            terms = expr.args
-            if len(terms) <= 40:
-                return super()._print_Add(expr, order)
-            return "sum((" + ", ".join(self._print(t) for t in terms) + ",))"
-
-    return FlatPrinter
-
-
-def _FlatPrinter(settings):
-    return _printer_class()(settings)
-
-
-def codegen(outputs, groups, name: str = "generated"):
-    """Compile expressions into a fast straight-line Python function.
-
-    ``groups`` lists the function's arguments: a sequence of symbols becomes
-    one argument unpacked from a sequence, a single symbol a scalar argument.
-    Common subexpressions are named ``_cN`` and the arguments ``_aG_J``,
-    never ``xN``, which avoids the sympy 1.14 ``lambdify(cse=True)`` name
-    collision with states called x0, x1...
-
-    Examples
-    --------
-    >>> import sympy as sp
-    >>> x0, x1, m = sp.symbols("x0 x1 m")
-    >>> f = codegen([x0 * x1 + m, (x0 * x1) ** 2], [[x0, x1], m])
-    >>> f([2.0, 3.0], 1.0)
-    [7.0, 36.0]
-    """
-    safe, header, params = {}, [], []
-    for g, group in enumerate(groups):
-        if isinstance(group, sp.Symbol):
-            safe[group] = sp.Symbol(f"_a{g}")
-            params.append(f"_a{g}")
-            continue
-        names = []
-        for j, sym in enumerate(group):
-            safe[sym] = sp.Symbol(f"_a{g}_{j}")
-            names.append(f"_a{g}_{j}")
-        params.append(f"_g{g}")
-        if names:
-            header.append(f"    {', '.join(names)}, = _g{g}")
-    exprs = [_float_coefficients(sp.sympify(e).xreplace(safe)) for e in outputs]
-    repl, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("_c"), optimizations="basic")
-    printer = _FlatPrinter({"fully_qualified_modules": False, "standard": "python3"})
-    lines = [f"def {name}({', '.join(params)}):"] + header
-    for sym, e in repl:
-        lines.append(f"    {sym} = {printer.doprint(e)}")
-    lines.append("    return [" + ", ".join(printer.doprint(e) for e in reduced) + "]")
-    src = "\n".join(lines)
-    code = compile(src, f"<adaptivebook generated {name}>", "exec")
-    namespace: dict = {k: getattr(math, k) for k in dir(math) if not k.startswith("_")}
-    exec(code, namespace)
-    fn = namespace[name]
-    # the same code on numpy arrays: one call evaluates many samples
-    vec_ns: dict = {k: getattr(np, k) for k in dir(math)
-                    if hasattr(np, k) and not k.startswith("_")}
-    vec_ns["sum"] = _array_sum
-    exec(code, vec_ns)
-    fn.vectorized = vec_ns[name]
-    fn.source = src
-    return fn
-
-
-def _float_coefficients(e):
-    """Exact rationals (huge ones come from float constants) as float literals.
-
-    ``Rational(repr(0.5413683636879225))`` has a 16-digit denominator and its
-    powers in ``kappa`` reach hundreds of digits, beyond what a float division
-    of the printed integers can take.
-    """
-    big = {r: sp.Float(r, 17) for r in e.atoms(sp.Rational)
-           if r.q != 1 or abs(r.p) > 2**53}
-    return e.xreplace(big) if big else e
-
-
-def _array_sum(terms):
-    out = 0
-    for t in terms:
-        out = out + t
-    return out
+    _check_options(factorization, quad_nodes)
+    n = system.n
+    constants = (_constant(k, "k", n), _constant(lam, "lam"), _constant(delta, "delta"),
+                 _constant(eps_psi, "eps_psi"))
+    for name, v in (("lam", constants[1]), ("delta", constants[2])):
+        if v.is_number and v < 0:
+            raise ValueError(f"{name}={v} must be >= 0")
+    if constants[3].is_number and constants[3] <= 0:
+        raise ValueError(f"eps_psi={constants[3]} must be > 0 (the Young weight in (40))")
+    for j, v in enumerate(constants[0]):
+        if v.is_number and v <= 0:
+            raise ValueError(f"k[{j}] = {v} must be > 0 (Theorems 1-2 need k_i > 0)")
+    key = ("derive", constants, int(quad_nodes), bool(printed_psi), factorization)
+    if key not in system._cache:
+        system._cache[key] = BacksteppingDesign(system, constants, factorization,
+                                                int(quad_nodes), bool(printed_psi))
+    return system._cache[key]

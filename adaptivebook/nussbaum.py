@@ -19,6 +19,8 @@ import math
 import numpy as np
 import sympy as sp
 
+from .validation import InputError, InputTypeError
+
 __all__ = ["NussbaumFunction", "SinExp", "SquareCos", "NussbaumOverflowError", "sin_exp"]
 
 XI = sp.Symbol("xi", nonnegative=True)
@@ -44,9 +46,20 @@ class NussbaumFunction:
         self._f = sp.lambdify(XI, self.expr, "math")
         self._f_np = sp.lambdify(XI, self.expr, "numpy")
 
+    def __getstate__(self):  # the lambdified functions are rebuilt, not pickled
+        return {k: v for k, v in self.__dict__.items() if k not in ("_f", "_f_np")}
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        NussbaumFunction.__init__(self)
+
     def many(self, xi) -> np.ndarray:
         """N on an array of xi, with the same checks as a single call."""
+        if np.iscomplexobj(xi):
+            raise InputTypeError("xi must be real")
         xi = np.asarray(xi, dtype=float)
+        if xi.size and np.isnan(xi).any():
+            raise InputError("xi contains NaN: N(xi) needs numbers (Definition 1: N on [0, inf))")
         if xi.size and (not np.all(np.isfinite(xi)) or xi.max() > self.xi_max):
             bad = float(xi[~np.isfinite(xi) | (xi > self.xi_max)][0])
             return np.array([self(bad)])  # raises with the message naming xi
@@ -59,13 +72,22 @@ class NussbaumFunction:
         return r"\mathcal{N}(\xi) = " + sp.latex(self.expr)
 
     def __call__(self, xi: float) -> float:
-        xi = float(xi)
+        if isinstance(xi, (bool, np.bool_)) or np.iscomplexobj(xi):
+            raise InputTypeError(f"xi must be a real number, got {xi!r}")
+        try:
+            xi = float(xi)
+        except (TypeError, ValueError):
+            raise InputTypeError(f"xi must be a real number, got {xi!r}") from None
+        if math.isnan(xi):
+            raise InputError("xi=nan: N(xi) needs a number (Definition 1: N on [0, inf))")
         if not math.isfinite(xi):
             raise NussbaumOverflowError(f"xi={xi} is not finite")
         if xi < 0:
-            raise ValueError(
-                f"xi={xi} < 0: the enhanced Nussbaum function is defined on [0, inf) and "
-                "Lemma 1 needs xi' >= 0 from xi(0) >= 0"
+            raise InputError(
+                f"xi={xi} < 0: the enhanced Nussbaum function is defined on [0, inf) "
+                "(Definition 1). In a run xi' = kappa s_n^2 >= 0 keeps xi >= xi(0) >= 0, so a "
+                "negative xi there is the solver's round-off (see "
+                "adaptivebook.validation.usable_horizon) or a rejected trial step"
             )
         if xi > self.xi_max:
             raise NussbaumOverflowError(
@@ -75,6 +97,20 @@ class NussbaumFunction:
         if not math.isfinite(value):  # pragma: no cover - guarded by xi_max
             raise NussbaumOverflowError(f"N(xi) is not finite at xi={xi:.6g} for {self.name}")
         return value
+
+    def clipped(self, xi: float) -> float:
+        """``N(max(xi, 0))``: the law on a solver's trial point, where ``xi`` may dip below 0.
+
+        Rejected trial steps of an explicit solver can evaluate the right-hand
+        side at ``xi < 0``; the accepted trajectory keeps ``xi >= 0`` and is the
+        one to check.
+
+        Examples
+        --------
+        >>> SinExp().clipped(-1e-3)
+        0.0
+        """
+        return self(xi if xi > 0.0 else 0.0)
 
     def truncated_integrals(self, xi_end: float, n: int = 200_001) -> tuple[float, float]:
         """``(int_0^xi N^+, int_0^xi N^-)`` by the trapezoidal rule."""

@@ -31,16 +31,18 @@ import sys as _sys
 import time as _time
 import warnings
 
+import casadi as ca
 import control as ct
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .controllers import controller_info, dissipation_rates, initial_state
+from . import engine
+from .controllers import XI_ROUND_OFF, controller_info, initial_state
 from .nussbaum import NussbaumOverflowError
-from .signals import merged_breakpoints
+from .signals import Constant, Switching, merged_breakpoints
 from .systems import plant_signals
 
-__all__ = ["closed_loop", "simulate", "SimulationError", "loop_parts"]
+__all__ = ["closed_loop", "ClosedLoop", "simulate", "SimulationError", "loop_parts"]
 
 
 class SimulationError(RuntimeError):
@@ -101,7 +103,28 @@ def closed_loop(plant, controller, name: str = "loop", check_assumptions: bool =
         for s in controller.output_labels]
     loop = ct.interconnect([plant, controller], connections=conns, outlist=outlist,
                            outputs=outputs, inplist=[], inputs=[], name=name)
+    loop.__class__ = ClosedLoop  # same object, plus a pickle that rebuilds it
     loop._adaptivebook = {"role": "loop", "plant": plant, "controller": controller}
+    return loop
+
+
+class ClosedLoop(ct.InterconnectedSystem):
+    """The ``control.InterconnectedSystem`` that :func:`closed_loop` returns.
+
+    Identical to python-control's, except that it pickles: python-control's
+    interconnection holds local functions, so a pickle stores the plant, the
+    controller, the name and the params, and rebuilds the loop on loading.
+    """
+
+    def __reduce__(self):
+        info = self._adaptivebook
+        return (_rebuild_loop, (info["plant"], info["controller"], self.name,
+                                dict(self.params or {})))
+
+
+def _rebuild_loop(plant, controller, name, params):
+    loop = closed_loop(plant, controller, name=name, check_assumptions=False)
+    loop.params = params
     return loop
 
 
@@ -120,11 +143,7 @@ def _check_against_plant(info, sig, controller):
                 f"controller direction {info['core'].direction} but sgn b(t) = {direction}: "
                 "Theorem 1 needs the true control direction (Assumption 2); use "
                 "theorem2_controller when it is unknown")
-    delta = None
-    if kind in ("theorem1", "theorem2"):
-        delta = info["core"].delta
-    elif info.get("prefix", "") + "delta" in controller.params:
-        delta = controller.params[info["prefix"] + "delta"]
+    delta = info["core"].constants(controller.params)["delta"]
     if theta is not None and delta is not None:
         r = theta.radius()
         if r > delta * (1 + 1e-12):
@@ -142,76 +161,241 @@ def loop_parts(loop):
     return info["plant"], info["controller"]
 
 
-class _FastLoop:
-    """Right-hand side of a plant/controller loop without the generic routing.
+def _merged_params(loop, sub, params):
+    """The params python-control hands a subsystem: its own, the loop's, then the overrides."""
+    merged = dict(sub.params)
+    merged.update(getattr(loop, "params", None) or {})
+    merged.update(params or {})
+    return merged
 
-    ``control.interconnect`` resolves the signal routing by matrix products and
-    a fixed-point loop at every call (about 4.5x slower than hand-written
-    code). For the two-system loops of :func:`closed_loop` the routing is
-    known: plant outputs -> controller inputs -> ``u``. The subsystems' own
-    update and output functions are called, with the parameters the
-    interconnection merged for them.
+
+class _FusedLoop:
+    """The whole loop of an adaptivebook plant and controller as ONE expression graph.
+
+    ``control.interconnect`` routes signals in Python at every call (about 14x
+    slower than hand-written code). Here the plant's (1), the controller's law
+    and the two integrands of the dissipation inequality are composed into a
+    single graph, called through buffers: ``[t, x_plant, x_ctrl, theta, b,
+    constants] -> [x', sum k_i s_i^2, (b N + 1) xi', checksum]``. Its exact
+    Jacobian serves the implicit solvers. ``theta(t)`` and ``b(t)`` stay Python
+    signals, evaluated once per segment where they are constant on it.
     """
 
-    def __init__(self, loop, quadratures: bool = True):
+    def __init__(self, loop, params, quadratures: bool = True):
         self.plant, self.ctrl = loop_parts(loop)
-        self.np_ = self.plant.nstates
-        self.nx = self.plant.nstates + self.ctrl.nstates
-        b = plant_signals(self.plant).get("b")
-        # two extra states integrate the dissipation inequality's right-hand side
-        # with the solver's own error control: Q1 = int sum k_i s_i^2, Q2 = int (bN+1) xi'
-        self.quad = bool(quadratures and controller_info(self.ctrl) and b is not None)
-        self.b = b
-        # adaptivebook's own subsystems offer one-pass versions of their update
-        # functions (same equations, no python-control wrapper per call)
-        self.core = controller_info(self.ctrl).get("core")
-        self.plant_fast = plant_signals(self.plant).get("fast_rhs")
-        self.idx = np.array([self.plant.output_labels.index(s) for s in self.ctrl.input_labels])
-        self.identity = list(self.idx) == list(range(self.plant.noutputs))
-        self.iu = self.ctrl.output_labels.index("u")
-        self.zero_u = np.zeros(1)
-        self.plant_has_out = self.plant.outfcn is not None
+        sig = plant_signals(self.plant)
+        self.system, self.theta, self.b = sig["system"], sig["theta"], sig["b"]
+        self.core = controller_info(self.ctrl)["core"]
+        self.np_, self.nc = self.plant.nstates, self.ctrl.nstates
+        self.nx = self.np_ + self.nc
+        self.quad = bool(quadratures)
+        self.idx = tuple(self.plant.output_labels.index(s) for s in self.ctrl.input_labels)
+        self.cparams = _merged_params(loop, self.ctrl, params)
+        self.pvec = self.core.pvector(self.cparams)
+        key = ("fused", self.core.system, self.core.kind, self.core.direction,
+               getattr(self.core.nussbaum, "name", None), self.core.factorization,
+               self.core.printed_psi, self.idx)
+        cache = self.system._cache
+        if key not in cache:
+            cache[key] = _fused_graph(self.system, self.core, self.idx)
+        self.fn = cache[key]
+        self._jac = None
+        q = self.system.q
+        self.i_theta = 1 + self.nx
+        self.i_b = self.i_theta + q
+        self.theta_const = isinstance(self.theta, (Constant, Switching))
+        self.b_const = isinstance(self.b, (Constant, Switching))
+        buf = self.fn.inbuf
+        buf[self.i_b + 1:] = self.pvec
+        self.nout = self.nx + (2 if self.quad else 0)
+        self.labels = list(loop.state_labels)
 
-    def plant_out(self, t, xp):
-        return self.plant._out(t, xp, self.zero_u) if self.plant_has_out else xp
+    def start_segment(self, ta, tb):
+        """Fix the signals that are constant on ``(ta, tb)`` (their value at its midpoint)."""
+        tm = 0.5 * (ta + tb)
+        buf = self.fn.inbuf
+        if self.theta_const:
+            buf[self.i_theta:self.i_b] = self.theta(tm)
+        if self.b_const:
+            buf[self.i_b] = self.b.value(tm)
 
     def rhs(self, t, X):
-        """The loop's derivative as a list (scipy makes it an array).
+        buf = self.fn.inbuf
+        buf[0] = t
+        buf[1:1 + self.nx] = X[:self.nx]
+        if not self.theta_const:
+            buf[self.i_theta:self.i_b] = self.theta(t)
+        if not self.b_const:
+            buf[self.i_b] = self.b.value(t)
+        self.fn.trigger()
+        out = self.fn.outbuf
+        if not math.isfinite(out[-1]):
+            self.fail(t, X)
+        return out[:self.nout].copy()
 
-        Everything is on Python floats: numpy scalars would make each of the
-        generated code's operations slower.
-        """
-        Xl = X.tolist()
-        xp, xc = Xl[: self.np_], Xl[self.np_ : self.nx]
-        yp = self.plant_out(t, X[: self.np_]).tolist() if self.plant_has_out else xp
-        yc_in = yp if self.identity else [yp[i] for i in self.idx]
-        if self.core is not None:
-            u, dxc, ks2, xi_dot, N = self.core.step(t, xc, yc_in, self.ctrl._current_params)
-        else:
-            xc_a, yc_a = X[self.np_ : self.nx], np.asarray(yc_in)
-            yc = self.ctrl._out(t, xc_a, yc_a)
-            u = float(yc[self.iu])
-            dxc = self.ctrl._rhs(t, xc_a, yc_a).tolist()
-            if self.quad:
-                ks2, xi_dot, N = dissipation_rates(self.ctrl, yc, self.ctrl._current_params)
-        dxp = self.plant_fast(t, xp, u) if self.plant_fast else self.plant._rhs(
-            t, X[: self.np_], [u]).tolist()
-        if not self.quad:
-            return dxp + dxc
-        return dxp + dxc + [ks2, (self.b.value(t) * N + 1.0) * xi_dot]
+    def jac(self, t, X):
+        if self._jac is None:
+            self._jac = _fused_jacobian(self.fn, self.nx)
+        J = self._jac
+        J.inbuf[:] = self.fn.inbuf
+        J.inbuf[0] = t
+        J.inbuf[1:1 + self.nx] = X[:self.nx]
+        if not self.theta_const:
+            J.inbuf[self.i_theta:self.i_b] = self.theta(t)
+        if not self.b_const:
+            J.inbuf[self.i_b] = self.b.value(t)
+        J.trigger()
+        full = J.outbuf.reshape(self.nx + 2, self.nx)
+        out = np.zeros((self.nout, self.nout))
+        out[:, :self.nx] = full[:self.nout]
+        return out
+
+    def fail(self, t, X):
+        xp, xc = X[:self.np_], X[self.np_:self.nx]
+        cause = self.core.diagnose(t, xc, [xp[i] for i in self.idx], self.cparams)
+        out = self.fn.outbuf[:self.nx]
+        bad = [i for i in range(self.nx) if not math.isfinite(out[i])]
+        name = self.labels[bad[0]] if bad else "a dissipation quadrature"
+        value = out[bad[0]] if bad else float("nan")
+        raise SimulationError(
+            f"the derivative of {name} is {value} at t={t:.9g} s"
+            + (f": {cause}" if cause else ""), t=t, signal=name)
 
     def outputs_many(self, T, XS):
-        """Loop outputs at many samples in one vectorized pass (adaptivebook subsystems)."""
-        if self.core is None or self.plant_has_out:
-            return None
-        xp, xc = XS[: self.np_], XS[self.np_ : self.nx]
-        return np.vstack([xp, self.core.outputs_many(T, xc, xp[self.idx],
-                                                     self.ctrl._current_params)])
+        """Loop outputs (plant states, then the controller's outputs) at many samples."""
+        xp, xc = XS[:self.np_], XS[self.np_:self.nx]
+        return np.vstack([xp, self.core.outputs_many(T, xc, xp[list(self.idx)], self.cparams)])
 
     def outputs(self, t, X):
-        xp, xc = X[: self.np_], X[self.np_ : self.nx]
-        yp = self.plant_out(t, xp)
-        return np.concatenate([yp, self.ctrl._out(t, xc, yp[self.idx])])
+        return self.outputs_many(np.array([t]), X[:, None])[:, 0]
+
+
+def _fused_graph(system, core, idx):
+    n_pl, q = system.n, system.q
+    nc, n_p = core.nstates, core.n_p
+    t = ca.SX.sym("t")
+    xp = engine.symbols("x", n_pl)
+    xc = engine.symbols("xc", nc)
+    th = engine.symbols("theta", q)
+    b = ca.SX.sym("b")
+    p = ca.SX.sym("p", n_p)
+    step, _ = core.sx(t, [xp[i] for i in idx], xc, p)
+    u = step[0]
+    dxp = system.sx_dynamics(xp, th, b, u)
+    dxc = [step[1 + j] for j in range(nc)]
+    ks2, xi_dot, N = step[1 + nc], step[2 + nc], step[3 + nc]
+    outs = [*dxp, *dxc, ks2, (b * N + 1) * xi_dot]
+    check = sum(outs[1:], outs[0])
+    return engine.Function("loop", [t, *xp, *xc, *th, b, p], [*outs, check])
+
+
+def _fused_jacobian(fn, nx):
+    """d(outputs without the checksum)/d(state) of the fused loop graph (dense, row-major)."""
+    z = fn.graph.sx_in(0)
+    y = fn.graph.call([z])[0]
+    J = ca.densify(ca.jacobian(y[:nx + 2], z[1:1 + nx]))
+    return engine.Function._from_casadi(ca.Function("loop_jac", [z], [ca.vec(J.T)]))
+
+
+class _RoutedLoop:
+    """A user's plant with an adaptivebook controller: the known routing, public functions.
+
+    The plant's own ``updfcn``/``outfcn`` (public attributes of any
+    ``NonlinearIOSystem``) are called with its params; the controller's law
+    runs through its graphs. Same equations as the interconnect, without its
+    per-call routing.
+    """
+
+    def __init__(self, loop, params, quadratures: bool = True):
+        self.plant, self.ctrl = loop_parts(loop)
+        self.core = controller_info(self.ctrl)["core"]
+        self.np_, self.nx = self.plant.nstates, loop.nstates
+        self.pparams = _merged_params(loop, self.plant, params)
+        self.cparams = _merged_params(loop, self.ctrl, params)
+        self.idx = [self.plant.output_labels.index(s) for s in self.ctrl.input_labels]
+        self.b = plant_signals(self.plant).get("b")
+        self.quad = bool(quadratures and self.b is not None)
+        self.nout = self.nx + (2 if self.quad else 0)
+        self.jac = None
+        self.zero_u = np.zeros(1)
+        self.labels = list(loop.state_labels)
+
+    def start_segment(self, ta, tb):
+        pass
+
+    def _y(self, t, xp):
+        if self.plant.outfcn is None:
+            return np.asarray(xp, float)
+        return np.asarray(self.plant.outfcn(t, xp, self.zero_u, self.pparams), float)
+
+    def rhs(self, t, X):
+        xp, xc = X[:self.np_], X[self.np_:self.nx]
+        yin = self._y(t, xp)[self.idx]
+        step = self.core.graphs[0]
+        self.core._flat(t, xc, yin, self.cparams)
+        step.trigger()
+        out = step.outbuf
+        u = out[0]
+        dxp = np.asarray(self.plant.updfcn(t, xp, np.array([u]), self.pparams), float)
+        nc = self.nx - self.np_
+        parts = [dxp, out[1:1 + nc]]
+        if self.quad:
+            ks2, xi_dot, N = out[1 + nc], out[2 + nc], out[3 + nc]
+            parts.append([ks2, (self.b.value(t) * N + 1.0) * xi_dot])
+        dX = np.concatenate(parts)
+        if not np.all(np.isfinite(dX)):
+            bad = int(np.flatnonzero(~np.isfinite(dX))[0])
+            name = self.labels[bad] if bad < self.nx else "a dissipation quadrature"
+            cause = self.core.diagnose(t, xc, yin, self.cparams)
+            raise SimulationError(f"the derivative of {name} is {dX[bad]} at t={t:.9g} s"
+                                  + (f": {cause}" if cause else ""), t=t, signal=name)
+        return dX
+
+    def outputs(self, t, X):
+        xp, xc = X[:self.np_], X[self.np_:self.nx]
+        yp = self._y(t, xp)
+        return np.concatenate([yp, self.core.outfcn(t, xc, yp[self.idx], self.cparams)])
+
+    def outputs_many(self, T, XS):
+        if self.plant.outfcn is not None:
+            return None
+        xp, xc = XS[:self.np_], XS[self.np_:self.nx]
+        return np.vstack([xp, self.core.outputs_many(T, xc, xp[self.idx], self.cparams)])
+
+
+class _GenericLoop:
+    """Any closed loop through python-control's public ``dynamics``/``output`` (slower)."""
+
+    def __init__(self, loop, params):
+        self.loop = loop
+        self.params = dict(params or {})
+        self.u = np.zeros(0)
+        self.nout = loop.nstates
+        self.jac = None
+
+    def start_segment(self, ta, tb):
+        pass
+
+    def rhs(self, t, X):
+        return np.asarray(self.loop.dynamics(t, X, self.u, self.params), dtype=float)
+
+    def outputs(self, t, X):
+        return np.asarray(self.loop.output(t, X, self.u, self.params), dtype=float)
+
+    def outputs_many(self, T, XS):
+        return None
+
+
+def _check_xi(loop, T, XS):
+    """xi' >= 0 analytically: an accepted trajectory with xi < 0 is the solver's error."""
+    i = loop.state_labels.index(next(s for s in loop.state_labels if s.endswith("xi")))
+    j = int(np.argmin(XS[i]))
+    if XS[i, j] < -XI_ROUND_OFF:
+        raise SimulationError(
+            f"xi fell to {XS[i, j]:.3g} at t={T[j]:.9g} s although xi' = mu s_n ubar >= 0 "
+            "exactly: the solver's error, not the design (tighten atol/rtol, or the horizon "
+            "is past the usable limit where mu = e^(lambda t) amplifies round-off)",
+            t=float(T[j]), signal="xi")
 
 
 def _state_name(loop, i):
@@ -221,11 +405,15 @@ def _state_name(loop, i):
         return f"state {i}"
 
 
-def _solve(rhs, ta, tb, X, method, rtol, atol, max_step):
+_IMPLICIT = ("LSODA", "BDF", "Radau")
+
+
+def _solve(rhs, ta, tb, X, method, rtol, atol, max_step, jac=None):
     """One segment; scipy's own errors become a SimulationError with the interval."""
+    opts = {"jac": jac} if jac is not None and method in _IMPLICIT else {}
     try:
         return solve_ivp(rhs, (ta, tb), X, method=method, rtol=rtol, atol=atol,
-                         dense_output=True, max_step=max_step)
+                         dense_output=True, max_step=max_step, **opts)
     except (ValueError, np.linalg.LinAlgError) as err:  # raised by scipy itself
         raise SimulationError(
             f"{method} failed between t={ta:.6g} and t={tb:.6g} s: {err} (derivatives too "
@@ -304,15 +492,11 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
     x0 = np.atleast_1d(np.asarray(x0, dtype=float)).ravel()
     if not np.all(np.isfinite(x0)):
         raise ValueError(f"x0 must be finite, got {x0.tolist()}")
-    loop._update_params(params or {})
     if info:
         plant, ctrl = info["plant"], info["controller"]
+        cinfo = controller_info(ctrl)
         if x0.size == plant.nstates:
-            merged = dict(ctrl.params)
-            merged.update(loop.params)
-            if params:
-                merged.update(params)
-            X0 = np.concatenate([x0, initial_state(ctrl, merged)])
+            X0 = np.concatenate([x0, initial_state(ctrl, _merged_params(loop, ctrl, params))])
         elif x0.size == loop.nstates:
             X0 = x0
         else:
@@ -320,29 +504,27 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
                 f"x0 has {x0.size} entries: give the plant's {plant.nstates} states "
                 f"{plant.state_labels} (or all {loop.nstates} loop states)")
         signals = [s for s in plant_signals(plant).values() if hasattr(s, "breakpoints")]
-        fastloop = _FastLoop(loop, quadratures=quadratures) if fast else None
-        core = controller_info(ctrl).get("core")
-        if core is not None:  # bad params fail here, naming the parameter, not mid-run
-            core.parse(ctrl._current_params)
+        if cinfo:  # bad params fail here, naming the parameter, not mid-run
+            cinfo["core"].pvector(_merged_params(loop, ctrl, params))
+        fused = bool(fast and cinfo and plant_signals(plant).get("system") is not None
+                     and plant.outfcn is None)
+        if fused:
+            rhs_obj = _FusedLoop(loop, params, quadratures=quadratures)
+        elif fast and cinfo:
+            rhs_obj = _RoutedLoop(loop, params, quadratures=quadratures)
+        else:
+            rhs_obj = _GenericLoop(loop, params)
     else:
         if x0.size != loop.nstates:
             raise ValueError(f"x0 must have {loop.nstates} entries, got {x0.size}")
-        X0, signals, fastloop = x0, [], None
+        X0, signals, rhs_obj = x0, [], _GenericLoop(loop, params)
     if loop.ninputs:
         raise ValueError("simulate needs a closed loop without external inputs")
-    zero_u = np.zeros(0)
     n_loop = X0.size
-    if fastloop is not None and fastloop.quad:
+    quad = getattr(rhs_obj, "quad", False)
+    if quad:
         X0 = np.concatenate([X0, [0.0, 0.0]])
-    if fastloop is not None:
-        base_rhs, out_fn = fastloop.rhs, fastloop.outputs
-    else:
-        def base_rhs(t, X):
-            return loop._rhs(t, X, zero_u)
-
-        def out_fn(t, X):
-            return loop._out(t, X, zero_u)
-
+    base_rhs, out_fn = rhs_obj.rhs, rhs_obj.outputs
     counter = {"n": 0, "total": 0, "limit": max_rhs_per_segment}
     calls = [0]  # right-hand-side calls in the current segment (a cell: cheap to update)
 
@@ -352,20 +534,23 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
             raise _Budget
         try:
             dX = base_rhs(t, X)
-            # one cheap test: nan and inf propagate through the sum
-            ok = math.isfinite(sum(dX)) if type(dX) is list else bool(np.isfinite(dX).all())
         except NussbaumOverflowError as err:
             raise SimulationError(f"at t={t:.9g} s: {err}", t=t, signal="N") from err
-        except (FloatingPointError, OverflowError, ZeroDivisionError, ValueError) as err:
+        except (FloatingPointError, OverflowError, ZeroDivisionError) as err:
             raise SimulationError(f"at t={t:.9g} s: {err}", t=t) from err
-        if not ok and not np.all(np.isfinite(dX)):
-            dX = np.asarray(dX, dtype=float)
+        except RuntimeError as err:  # interconnect: a NaN signal reads as an algebraic loop
+            if isinstance(err, SimulationError) or "algebraic loop" not in str(err):
+                raise
+            raise SimulationError(f"a signal of the loop is not finite at t={t:.9g} s "
+                                  f"(python-control: {err})", t=t) from err
+        if type(rhs_obj) is _GenericLoop and not np.all(np.isfinite(dX)):
             bad = int(np.flatnonzero(~np.isfinite(dX))[0])
             name = _state_name(loop, bad)
             raise SimulationError(
                 f"the derivative of {name} is {dX[bad]} at t={t:.9g} s", t=t, signal=name)
         return dX
 
+    jac = getattr(rhs_obj, "jac", None) if method in _IMPLICIT else None
     cuts = [t0] + merged_breakpoints(signals, t0, tf) + [tf]
     t_grid = np.linspace(t0, tf, n_points)
     times, states, segs, seg_of = [], [], [], []
@@ -373,15 +558,17 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
     for k, (ta, tb) in enumerate(zip(cuts[:-1], cuts[1:])):
         used = method
         calls[0] = 0
+        rhs_obj.start_segment(ta, tb)
         try:
-            sol = _solve(rhs, ta, tb, X, method, rtol, atol, max_step)
+            sol = _solve(rhs, ta, tb, X, method, rtol, atol, max_step, jac)
         except _Budget:
             used = fallback
             counter["total"] += calls[0]
             calls[0] = 0
             counter["limit"] = 50 * max_rhs_per_segment
             try:
-                sol = _solve(rhs, ta, tb, X, fallback, rtol, atol, max_step)
+                sol = _solve(rhs, ta, tb, X, fallback, rtol, atol, max_step,
+                             getattr(rhs_obj, "jac", None))
             except _Budget:
                 raise SimulationError(
                     f"segment [{ta:.6g}, {tb:.6g}] s needed more than "
@@ -427,12 +614,9 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
     XS = np.concatenate(states, axis=1)
     quad = XS[n_loop:]
     XS = XS[:n_loop]
-    Y = None
-    if fastloop is not None:
-        try:
-            Y = fastloop.outputs_many(T, XS)
-        except NussbaumOverflowError:
-            Y = None  # redo sample by sample to report the time
+    if info and controller_info(info["controller"]).get("nussbaum") is not None:
+        _check_xi(loop, T, XS)
+    Y = rhs_obj.outputs_many(T, XS)
     if Y is None:
         Y = np.empty((loop.noutputs, T.size))
         for j, (t, Xj) in enumerate(zip(T, XS.T)):

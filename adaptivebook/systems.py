@@ -15,10 +15,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import casadi as ca
 import control as ct
 import numpy as np
 import sympy as sp
 
+from . import engine
 from .signals import as_signal
 
 __all__ = ["StrictFeedback", "scalar_system", "wingrock_system", "plant_signals"]
@@ -93,15 +95,36 @@ class StrictFeedback:
                         f"x = 0 (it is {at0}): the paper requires phi_i(0) = 0 so that x = 0 is "
                         "an equilibrium and phi_i = Phi_i x"
                     )
-        self._phi_fn = sp.lambdify([list(self.states)], self.phi, "numpy")
-        theta = sp.symbols(f"theta1:{self.q + 1}")
-        b, u = sp.symbols("b u")
-        rhs = [sum(self.phi[i, j] * theta[j] for j in range(self.q))
-               + (self.states[i + 1] if i < self.n - 1 else b * u) for i in range(self.n)]
-        from .design import codegen
+        self._cache: dict = {}
 
-        self._dyn_fn = codegen(rhs, [list(self.states), list(theta), b, u], name="plant_rhs")
-        self._design_cache: dict = {}
+    # pickling and copying: the description only; graphs and designs are rebuilt on demand
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state["_cache"] = {}
+        return state
+
+    def _functions(self):
+        """``(Phi(x), rhs)`` as engine Functions (built once)."""
+        if "functions" not in self._cache:
+            x = engine.symbols("x", self.n)
+            th = engine.symbols("theta", self.q)
+            b, u = ca.SX.sym("b"), ca.SX.sym("u")
+            phi = [engine.from_sympy(e, dict(zip(self.states, x))) for e in self.phi]
+            self._cache["functions"] = (
+                engine.Function("regressor", x, phi),
+                engine.Function("plant_rhs", [*x, *th, b, u], self.sx_dynamics(x, th, b, u)),
+            )
+        return self._cache["functions"]
+
+    def sx_dynamics(self, x, theta, b, u) -> list:
+        """The right-hand side of (1) as expression graphs on given SX arguments."""
+        mapping = dict(zip(self.states, x))
+        rhs = []
+        for i in range(self.n):
+            f = sum((engine.from_sympy(self.phi[i, j], mapping) * theta[j]
+                     for j in range(self.q)), ca.SX(0))
+            rhs.append(f + (x[i + 1] if i < self.n - 1 else b * u))
+        return rhs
 
     @property
     def n(self) -> int:
@@ -119,12 +142,10 @@ class StrictFeedback:
 
     def regressor(self, x) -> np.ndarray:
         """``Phi(x)``: the ``n x q`` matrix whose rows are ``phi_i(x)^T``."""
-        return np.asarray(self._phi_fn(np.asarray(x, dtype=float)), dtype=float).reshape(
-            self.n, self.q
-        )
+        return self._functions()[0](np.asarray(x, dtype=float)).reshape(self.n, self.q)
 
     def dynamics(self, t: float, x, u: float, theta, b: float) -> list:
-        """Right-hand side of (1) at given ``theta`` and ``b`` (generated code).
+        """Right-hand side of (1) at given ``theta`` and ``b``.
 
         Examples
         --------
@@ -133,7 +154,9 @@ class StrictFeedback:
         >>> StrictFeedback([x], [[x**2]]).dynamics(0.0, [2.0], u=1.0, theta=[0.5], b=3.0)
         [5.0]
         """
-        return self._dyn_fn(x, theta, b, u)
+        f = self._functions()[1]
+        return f(np.concatenate([np.asarray(x, float).ravel(), np.asarray(theta, float).ravel(),
+                                 [b, u]])).tolist()
 
     def plant(self, theta, b, name: str = "plant") -> ct.NonlinearIOSystem:
         """The plant (1) as a ``control.NonlinearIOSystem``.
@@ -167,30 +190,23 @@ class StrictFeedback:
             raise ValueError(f"theta has {th.dim} entries, the regressors need q = {self.q}")
         if bs.dim != 1:
             raise ValueError("b(t) must be scalar")
-        dyn = self.dynamics
-
-        def updfcn(t, x, u, params):
-            """x' = Phi(x) theta(t) + [x_2..x_n, b(t) u]."""
-            return dyn(t, x, u[0], th(t), bs(t)[0])
-
-        sys = ct.nlsys(
-            updfcn,
-            None,
-            inputs=["u"],
-            states=self.state_names,
-            outputs=self.state_names,
-            name=name,
-        )
-        fn = self._dyn_fn
-
-        def fast(t, x, u):
-            return fn(x, th(t), bs.value(t), u)
-
-        sys._adaptivebook = {"theta": th, "b": bs, "system": self, "fast_rhs": fast}
+        sys = ct.nlsys(_PlantDynamics(self, th, bs), None, inputs=["u"], states=self.state_names,
+                       outputs=self.state_names, name=name)
+        sys._adaptivebook = {"role": "plant", "theta": th, "b": bs, "system": self}
         return sys
 
     def __repr__(self) -> str:
         return f"StrictFeedback(states={list(self.states)}, regressors={self.phi.tolist()})"
+
+
+class _PlantDynamics:
+    """``x' = Phi(x) theta(t) + [x_2..x_n, b(t) u]`` as a picklable update function."""
+
+    def __init__(self, system, theta, b):
+        self.system, self.theta, self.b = system, theta, b
+
+    def __call__(self, t, x, u, params):
+        return self.system.dynamics(t, x, u[0], self.theta(t), self.b.value(t))
 
 
 def plant_signals(sys) -> dict:

@@ -43,15 +43,13 @@ def test_wingrock_numeric_code_matches_hand_formulas():
     """The generated evaluator gives the hand-derived kappa and tau at random points."""
     k1, k2, lam, delta, eps = 1.0, 1.0, 0.6, 0.6, 1.0
     d = derive(ab.wingrock_system(), k=[k1, k2], lam=lam, delta=delta, eps_psi=eps)
-    nd = d.numeric()
     rng = np.random.default_rng(0)
     c = -(k1 + lam + delta + 1 / (2 * eps))
     for _ in range(20):
         x = rng.normal(size=2)
         th = rng.normal(size=2)
         mu = float(np.exp(rng.uniform(0, 3)))
-        G = [1e-3, 0.0, 1e-3]
-        z, kappa, tau = nd.evaluate(x, th, mu, G)
+        z, kappa, tau = d.evaluate(x, th, mu, 1e-3 * np.eye(2))
         z2 = x[1] - c * x[0]
         pb = np.array([1 + th[0] + c * (th[1] - c), th[1] - c])
         kap = k2 + lam + 0.5 * (delta * (2 + c**2 + 1) + 1 / eps + eps * pb @ pb)
@@ -106,11 +104,10 @@ def test_factorizations_hold_at_random_points(key):
 
 @pytest.mark.parametrize("key", list(CASES))
 def test_generated_code_equals_direct_evaluation(key):
-    """Generated numeric code (Python with CSE, or numpy monomial tables) vs sympy evalf."""
+    """The expression graph's numbers vs the sympy recursion evaluated in mpmath."""
     states, phi = CASES[key]
     system = ab.StrictFeedback(states, phi)
     d = derive(system, k=[1.0] * system.n, lam=0.5, delta=0.4, eps_psi=2.0)
-    nd = d.numeric()
     args = list(states) + list(d.theta_hat) + [d.mu] + d.gamma_symbols()
     direct = sp.lambdify(args, list(d.z) + [d.kappa] + list(d.tau[-1]), "mpmath")
     rng = np.random.default_rng(3)
@@ -120,22 +117,24 @@ def test_generated_code_equals_direct_evaluation(key):
         th = rng.uniform(-1, 1, size=q)
         mu = float(np.exp(rng.uniform(0, 2)))
         G = rng.uniform(0.1, 1.0, size=len(d.gamma_symbols()))
-        z, kappa, tau = nd.evaluate(x, th, mu, G)
+        Gm = np.zeros((q, q))
+        Gm[np.triu_indices(q)] = G
+        Gm = Gm + np.triu(Gm, 1).T
+        z, kappa, tau = d.evaluate(x, th, mu, Gm)
         ref = [float(v) for v in direct(*x, *th, mu, *G)]
         got = list(z) + [kappa] + list(tau)
         np.testing.assert_allclose(got, ref, rtol=1e-9, atol=1e-12)
 
 
-def test_cse_names_never_collide_with_states_named_x0_x1():
-    """sympy's lambdify(cse=True) can reuse x0, x1 for temporaries; ours must not."""
+def test_states_named_x0_x1_evaluate_correctly():
+    """States called x0, x1 (the names sympy gives its temporaries) keep their meaning."""
     x0, x1 = sp.symbols("x0 x1")
     system = ab.StrictFeedback([x0, x1], [[x0**2], [x0 * x1]])
     d = derive(system, k=[1.0, 1.0], lam=0.5, delta=0.3, eps_psi=1.0)
-    nd = d.numeric()
     args = [x0, x1] + list(d.theta_hat) + [d.mu] + d.gamma_symbols()
     direct = sp.lambdify(args, list(d.z) + [d.kappa], "math")
     vals = dict(x=[0.3, -0.7], th=[0.2], mu=1.7, G=[0.5])
-    z, kappa, _ = nd.evaluate(vals["x"], vals["th"], vals["mu"], vals["G"])
+    z, kappa, _ = d.evaluate(vals["x"], vals["th"], vals["mu"], [[0.5]])
     ref = direct(*vals["x"], *vals["th"], vals["mu"], *vals["G"])
     np.testing.assert_allclose(list(z) + [kappa], ref, rtol=1e-12)
 
@@ -143,7 +142,13 @@ def test_cse_names_never_collide_with_states_named_x0_x1():
 def test_latex_display_of_derived_quantities():
     d = derive(ab.wingrock_system())
     text = d.latex("alpha", 1)
-    assert text.startswith(r"\alpha_{1} = ") and "x_{1}" in text
+    assert text.startswith(r"\alpha_{1} = ") and r"\zeta_{1}" in text and "z_{1}" in text
+    assert "x_{1}" in d.latex("alpha", 1, expanded=True)
+    # the compact form exists for any n, with the previous step's partial derivatives
+    x = sp.symbols("x1:6")
+    big = derive(ab.StrictFeedback(x, [[xi, x[0]] for xi in x]))
+    assert r"\frac{\partial \alpha_{3}}{\partial \hat\theta}" in big.latex("alpha", 4)
+    assert r"\int_0^1" in big.latex("W", 2)
     assert d.latex("kappa").startswith(r"\kappa = ")
     with pytest.raises(ValueError, match="indexed"):
         d.latex("alpha")

@@ -17,7 +17,7 @@ import pytest
 
 import adaptivebook as ab
 from adaptivebook.controllers import controller_info
-from adaptivebook.simulate import _FastLoop
+from adaptivebook.simulate import _FusedLoop
 
 X0 = ab.paper.X0
 WING = ab.wingrock_system()
@@ -92,12 +92,12 @@ def test_fast_routing_equals_the_interconnect(loops, key):
 @pytest.mark.parametrize("key", ab.paper.CONTROLLERS)
 @pytest.mark.parametrize("params", [{}, {"ctrl_Gamma": 0.05}], ids=["defaults", "override"])
 def test_fast_rhs_equals_python_control_rhs_at_random_states(loops, key, params):
+    """The fused loop graph against python-control's own (public) interconnect dynamics."""
     loop = loops[key]
-    loop._update_params(params)
-    fl = _FastLoop(loop)
+    fl = _FusedLoop(loop, params)
     plant, ctrl = ab.loop_parts(loop)
     b = plant._adaptivebook["b"]
-    k = np.asarray(controller_info(ctrl)["core"].k)
+    k = np.asarray(controller_info(ctrl)["core"].constants({**ctrl.params, **params})["k"])
     nx = loop.nstates
     rng = np.random.default_rng(sum(map(ord, key)))
     labels = loop.state_labels
@@ -109,10 +109,11 @@ def test_fast_rhs_equals_python_control_rhs_at_random_states(loops, key, params)
         if "ctrl_rho_hat" in labels:
             X[labels.index("ctrl_rho_hat")] = -abs(X[labels.index("ctrl_rho_hat")])
         t = float(rng.uniform(0.0, 10.0))
-        ref = loop._rhs(t, X, np.zeros(0))
-        ref_out = loop._out(t, X, np.zeros(0))
+        ref = loop.dynamics(t, X, np.zeros(0), params)
+        ref_out = loop.output(t, X, np.zeros(0), params)
         # the fast loop may carry extra quadrature states after the loop's own
         Xq = np.concatenate([X, rng.normal(size=2)]) if fl.quad else X
+        fl.start_segment(t, t)
         got = fl.rhs(t, Xq)
         np.testing.assert_allclose(got[:nx], ref, rtol=1e-13, atol=0)
         np.testing.assert_allclose(fl.outputs(t, Xq), ref_out, rtol=1e-13, atol=0)
@@ -125,7 +126,6 @@ def test_fast_rhs_equals_python_control_rhs_at_random_states(loops, key, params)
                 assert got[nx + 1] == pytest.approx((b(t)[0] * N + 1.0) * xi_dot, rel=1e-12)
             else:
                 assert got[nx + 1] == 0.0
-    loop._update_params({})
 
 
 # ----------------------------------------------------------------------------- SimulationError
@@ -193,7 +193,7 @@ def test_samples_include_solver_steps_and_capture_the_peak():
     assert on_grid < peak / 10  # a uniform grid alone would miss the peak of u
     # the peak is a real value of the loop's output at that state, not an artefact
     j = int(np.argmax(np.abs(u)))
-    out = loop._out(res.time[j], res.states[:, j], np.zeros(0))
+    out = loop.output(res.time[j], res.states[:, j], np.zeros(0))
     assert out[loop.output_labels.index("u")] == pytest.approx(u[j], rel=1e-12)
 
 

@@ -1,0 +1,288 @@
+"""The numeric layer: expression graphs with automatic differentiation (CasADi SX).
+
+Everything adaptivebook evaluates at every solver step - a plant's right-hand
+side, a controller's law, their fused loop and its Jacobian - is an
+expression graph built once and evaluated as a :class:`Function`:
+
+* ``sympy`` regressors become graphs with :func:`from_sympy`;
+* derivatives come from automatic differentiation (``casadi.gradient``,
+  ``casadi.jacobian``), never from symbolic expansion, so a design grows
+  with the size of its graph, not with the number of its polynomial terms;
+* a :class:`Function` has one flat input vector and one flat output vector,
+  evaluated through CasADi's buffers (no per-call conversion) or, on many
+  samples at once, through ``Function.map``;
+* it pickles and copies (the graph is serialized, not the generated code);
+* with ``compiled=True`` (or the environment variable
+  ``ADAPTIVEBOOK_COMPILE=1``) it is turned into C, compiled with the system's
+  C compiler and cached on disk per graph; without a compiler everything still
+  works, interpreted.
+
+This module sits below ``systems`` and ``design`` and imports neither.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import sympy as sp
+
+__all__ = ["Function", "from_sympy", "symbols", "compiler", "cache_dir"]
+
+SX = ca.SX
+
+
+def symbols(name: str, n: int) -> list:
+    """``n`` scalar SX symbols ``name1..name<n>`` (a list, indexable like the paper's).
+
+    Examples
+    --------
+    >>> [str(s) for s in symbols("x", 2)]
+    ['x1', 'x2']
+    """
+    return [SX.sym(f"{name}{i + 1}") for i in range(n)]
+
+
+_UNARY = {
+    sp.sin: ca.sin, sp.cos: ca.cos, sp.tan: ca.tan, sp.exp: ca.exp, sp.log: ca.log,
+    sp.sinh: ca.sinh, sp.cosh: ca.cosh, sp.tanh: ca.tanh, sp.asin: ca.asin,
+    sp.acos: ca.acos, sp.atan: ca.atan, sp.asinh: ca.asinh, sp.atanh: ca.atanh,
+    sp.erf: ca.erf,
+}
+
+
+def from_sympy(expr, mapping: dict):
+    """The SX graph of a sympy expression, with ``mapping`` from sympy symbols to SX.
+
+    Raises
+    ------
+    ValueError
+        For a function without a smooth graph counterpart (the design
+        differentiates every regressor).
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> x = sp.Symbol("x")
+    >>> X = SX.sym("x")
+    >>> g = from_sympy(sp.sin(x) * x**2 + 1, {x: X})
+    >>> float(ca.Function("g", [X], [g])(0.5)) == float(np.sin(0.5) * 0.25 + 1)
+    True
+    """
+    cache: dict = {}
+
+    def conv(e):
+        if e in cache:
+            return cache[e]
+        if e in mapping:
+            out = mapping[e]
+        elif e.is_Number:
+            if not e.is_real:
+                raise ValueError(f"{e} is not a real number")
+            out = SX(float(e))
+        elif e.is_Symbol:
+            raise ValueError(f"symbol {e} is neither a state nor a design variable")
+        elif e.is_Add:
+            out = 0
+            for a in e.args:
+                out = out + conv(a)
+        elif e.is_Mul:
+            out = 1
+            for a in e.args:
+                out = out * conv(a)
+        elif e.is_Pow:
+            base, ex = e.args
+            if ex.is_Integer:
+                out = conv(base) ** int(ex)
+            else:
+                out = conv(base) ** conv(ex)
+        elif e.func in _UNARY:
+            out = _UNARY[e.func](conv(e.args[0]))
+        else:
+            raise ValueError(f"{e.func.__name__} in {e} has no smooth numeric counterpart")
+        cache[e] = out
+        return out
+
+    return conv(sp.sympify(expr))
+
+
+def compiler() -> str | None:
+    """The C compiler used for compiled functions (``$CC``, ``gcc``, ``cc``), or None."""
+    for cc in (os.environ.get("CC"), "gcc", "cc", "clang"):
+        if cc and shutil.which(cc):
+            return shutil.which(cc)
+    return None
+
+
+def cache_dir() -> Path:
+    """Where compiled functions are kept (``$ADAPTIVEBOOK_CACHE`` or ``~/.cache/adaptivebook``)."""
+    base = os.environ.get("ADAPTIVEBOOK_CACHE") or os.path.join(
+        os.path.expanduser("~"), ".cache", "adaptivebook")
+    return Path(base)
+
+
+def _compile(f: ca.Function) -> ca.Function | None:
+    """``f`` as generated C compiled into a shared library, cached by content; None on failure."""
+    cc = compiler()
+    if cc is None:
+        return None
+    key = hashlib.sha256(f.serialize().encode()).hexdigest()[:24]
+    d = cache_dir()
+    so = d / f"{f.name()}_{key}.so"
+    if not so.exists():
+        d.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=d) as tmp:
+            cname = f"{f.name()}_{key}.c"
+            gen = ca.CodeGenerator(cname, {"with_header": False})
+            gen.add(f)
+            gen.generate(tmp + os.sep)
+            tmp_so = Path(tmp) / so.name
+            proc = subprocess.run([cc, "-O1", "-fPIC", "-shared", str(Path(tmp) / cname),
+                                   "-o", str(tmp_so), "-lm"], capture_output=True, text=True)
+            if proc.returncode != 0:
+                return None
+            os.replace(tmp_so, so)  # atomic: a concurrent compile never sees half a file
+    return ca.external(f.name(), str(so))
+
+
+class Function:
+    """An expression graph with one flat input and one flat output, fast to call.
+
+    Parameters
+    ----------
+    name : str
+        Its name (in generated code and in messages).
+    inputs : sequence of SX
+        Scalar or vector symbols, concatenated into the flat input in order.
+    outputs : sequence of SX
+        Expressions, concatenated into the flat output in order.
+    compiled : bool or None
+        Compile to C (cached on disk); ``None`` reads ``$ADAPTIVEBOOK_COMPILE``.
+        Falls back to the interpreted graph without a working compiler.
+
+    Examples
+    --------
+    >>> x = symbols("x", 2)
+    >>> f = Function("f", [x[0], x[1]], [x[0] * x[1], x[0] + 1])
+    >>> f([2.0, 3.0]).tolist()
+    [6.0, 3.0]
+    >>> f.many(np.array([[1.0, 2.0], [3.0, 4.0]])).tolist()
+    [[3.0, 8.0], [2.0, 3.0]]
+    """
+
+    def __init__(self, name: str, inputs: Sequence, outputs: Sequence, compiled=None):
+        inp = ca.vertcat(*[ca.vec(SX(i)) for i in inputs]) if inputs else SX(0, 1)
+        out = ca.vertcat(*[ca.vec(SX(o)) for o in outputs]) if outputs else SX(0, 1)
+        self._setup(ca.Function(name, [inp], [out]), compiled)
+
+    @classmethod
+    def _from_casadi(cls, f: ca.Function, compiled=None) -> Function:
+        self = cls.__new__(cls)
+        self._setup(f, compiled)
+        return self
+
+    def _setup(self, f: ca.Function, compiled):
+        self.graph = f
+        if compiled is None:
+            compiled = os.environ.get("ADAPTIVEBOOK_COMPILE", "") not in ("", "0")
+        self.compiled = False
+        run = f
+        if compiled:
+            c = _compile(f)
+            if c is not None:
+                run, self.compiled = c, True
+        self._run = run
+        self.n_in, self.n_out = f.nnz_in(0), f.nnz_out(0)
+        self._in = np.zeros(self.n_in)
+        self._out = np.zeros(self.n_out)
+        self._buf, self._trigger = run.buffer()
+        self._buf.set_arg(0, memoryview(self._in))
+        self._buf.set_res(0, memoryview(self._out))
+        self._map = None
+
+    @property
+    def name(self) -> str:
+        return self.graph.name()
+
+    def size(self) -> int:
+        """Number of instructions of the graph (its cost per evaluation)."""
+        return int(self.graph.n_instructions())
+
+    def __call__(self, values) -> np.ndarray:
+        """Evaluate at one point; returns a new array of the flat output."""
+        self._in[:] = values
+        self._trigger()
+        return self._out.copy()
+
+    def call_into(self, values) -> np.ndarray:
+        """Evaluate at one point into the shared output array (valid until the next call)."""
+        self._in[:] = values
+        self._trigger()
+        return self._out
+
+    @property
+    def inbuf(self) -> np.ndarray:
+        """The input buffer: fill it, then :meth:`trigger` (the fastest path)."""
+        return self._in
+
+    @property
+    def outbuf(self) -> np.ndarray:
+        return self._out
+
+    def trigger(self) -> None:
+        self._trigger()
+
+    #: columns per mapped call in :meth:`many` (one mapped Function reused for any T)
+    CHUNK = 512
+
+    def many(self, values: np.ndarray) -> np.ndarray:
+        """Evaluate on many points: ``values`` of shape ``(n_in, T)`` -> ``(n_out, T)``."""
+        values = np.asarray(values, dtype=float)
+        T = values.shape[1]
+        out = np.empty((self.n_out, T))
+        if T == 0:
+            return out
+        C = self.CHUNK
+        if self._map is None:
+            self._map = self._run.map(C)
+        for a in range(0, T, C):
+            b = min(a + C, T)
+            block = values[:, a:b]
+            if b - a < C:
+                block = np.hstack([block, np.repeat(block[:, -1:], C - (b - a), axis=1)])
+            out[:, a:b] = np.asarray(self._map(block), dtype=float).reshape(
+                self.n_out, C)[:, :b - a]
+        return out
+
+    def jacobian(self, name: str | None = None, compiled=None) -> Function:
+        """The Jacobian of the flat output with respect to the flat input (dense, row-major)."""
+        x = self.graph.sx_in(0)
+        y = self.graph.call([x])[0]
+        J = ca.densify(ca.jacobian(y, x))
+        f = ca.Function(name or self.name + "_jac", [x], [ca.vec(J.T)])
+        return Function._from_casadi(f, self.compiled if compiled is None else compiled)
+
+    def __reduce__(self):
+        return (_restore, (self.graph.serialize(), self.compiled))
+
+    def __copy__(self):
+        return self
+
+    def __deepcopy__(self, memo):
+        return _restore(self.graph.serialize(), self.compiled)
+
+    def __repr__(self) -> str:
+        kind = "compiled" if self.compiled else "interpreted"
+        return (f"Function({self.name!r}: {self.n_in} inputs -> {self.n_out} outputs, "
+                f"{self.size()} instructions, {kind})")
+
+
+def _restore(serialized: str, compiled: bool) -> Function:
+    return Function._from_casadi(ca.Function.deserialize(serialized), compiled)
