@@ -378,3 +378,27 @@ def test_label_and_number_used_together_and_consistently(page):
     assert not re.search(r"\\tag\{", text), f"{page}: \\tag{{label}} without its number"
     assert not re.search(r"\(\\text\{", text), f"{page}: (\\text{{label}}) without its number"
     assert "paper.tex" not in text, f"{page}: paper.tex is not in the repository"
+
+
+def test_section5_radius_is_the_same_figure_everywhere():
+    """The Euclidean radius of theta(t) in Section V, quoted by Theory and ERRATA."""
+    ab = pytest.importorskip("adaptivebook")
+    quoted = f"{ab.paper.THETA.radius():.4f}"
+    for page in ("docs/theory.md", "ERRATA.md"):
+        text = (ROOT / page).read_text(encoding="utf-8")
+        assert f"{quoted}<" in text or f"{quoted}\\le" in text, (page, quoted)
+
+
+def test_wing_rock_constants_quoted_on_the_theory_page():
+    """Section 7 of the Theory page: zeta_1 and c = k_1 + zeta_1 for lambda = 0.6 and 0."""
+    ab = pytest.importorskip("adaptivebook")
+    text = (ROOT / "docs" / "theory.md").read_text(encoding="utf-8")
+    x1 = ab.wingrock_system().states[0]
+    quoted = []
+    for lam in (0.6, 0.0):
+        d = ab.derive(ab.wingrock_system(), k=[1, 1], lam=lam, delta=0.6, eps_psi=1)
+        c = -sp.nsimplify(d.alpha[0] / x1)  # alpha_1 = -c x1
+        zeta1 = sp.nsimplify(d.zeta[0])
+        quoted.append((f"{float(zeta1):.1f}", f"{float(c):.1f}"))
+    assert f"$\\zeta_1={quoted[0][0]}$ and $c={quoted[0][1]}$" in text, quoted
+    assert f"$\\zeta_1={quoted[1][0]}$, $c={quoted[1][1]}$" in text, quoted
