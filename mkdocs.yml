@@ -152,6 +152,7 @@ nav:
       - Change design constants: howto/params.md
       - Pick a solver: howto/solver.md
       - Check the Lyapunov inequality: howto/lyapunov.md
+      - Run a parameter study: howto/studies.md
   - API reference:
       - reference/index.md
       - adaptivebook.signals: reference/signals.md
