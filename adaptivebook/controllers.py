@@ -26,6 +26,7 @@ plant's in an interconnection.
 from __future__ import annotations
 
 import math
+import warnings
 
 import casadi as ca
 import control as ct
@@ -146,6 +147,9 @@ def _check_vector(value, size: int, name: str) -> np.ndarray:
 #: trial point below 0 never breaks it, and the accepted trajectory is checked against this
 #: (Definition 1: N on [0, inf))
 XI_ROUND_OFF = 1e-12
+
+#: a final gain kappa beyond this at the origin makes a loop numerically meaningless (warning)
+KAPPA_WARN = 1e12
 
 
 def _flag(value, name: str) -> float:
@@ -325,6 +329,15 @@ class _Law:
         P = np.broadcast_to(self.pvector(params)[:, None], (self.n_p, T.size))
         return self.graphs[1].many(np.vstack([T[None, :], X, XC, P]))
 
+    def reference_kappa(self, params: dict) -> float:
+        """``kappa`` at the origin (x = 0, theta_hat = theta_hat0, mu = 1) under ``params``."""
+        c = self.constants(params)
+        th0 = np.broadcast_to(np.asarray(params[self.prefix + "theta_hat0"], float), (self.q,))
+        g = design_graph(self.system, self.factorization, 8, self.printed_psi)
+        with np.errstate(all="ignore"):
+            return float(g.evaluate(np.zeros(self.n), th0, 1.0, c["k"], c["lam"], c["delta"],
+                                    c["eps_psi"], c["Gamma"])[1])
+
     def diagnose(self, t, xc, x, params) -> str:
         """Which quantity of the law is not finite at this point, and why."""
         lam = self.constants(params)["lam"]
@@ -434,6 +447,16 @@ def _make_sys(core: _Law, params: dict, name: str) -> ct.NonlinearIOSystem:
     for pname, _ in core.pnames:  # every constant checked as a param, once, here
         core.check_param(pname, params[core.prefix + pname])
     core.defaults = core.constants(params)
+    if core.backstepping:
+        kappa = core.reference_kappa(params)
+        if not kappa < KAPPA_WARN:
+            warnings.warn(
+                f"{name}: the final gain kappa is {kappa:.3g} at the origin (n = {core.n}, "
+                f"delta = {core.delta:g}): the paper's nonlinear damping compounds with n, and a "
+                f"loop with gains beyond {KAPPA_WARN:.0e} is numerically meaningless (stiffness "
+                "past what double precision and the solver tolerances resolve). Smaller delta, "
+                "larger eps_psi or smaller k reduce it; see the gain-growth table in the docs",
+                RuntimeWarning, stacklevel=3)
     sys = ct.nlsys(core.updfcn, core.outfcn, inputs=core.inputs, outputs=core.outputs,
                    states=core.states, name=name, params=params)
     sys._adaptivebook = {"role": "controller", "core": core, "kind": core.kind,

@@ -1,12 +1,18 @@
-"""Benchmark (b): symbolic design + code generation time for n = 1..5.
+"""Benchmark (b): the design engine for n = 1..7, three regressor families, q = 2.
 
-Two families of polynomial regressors, q = 2:
   linear     phi_i = [x_i, x_1]
   quadratic  phi_i = [x_i^2, x_1 x_i]
-Each (family, n) runs in its own process with a time limit, so a blow-up is
-reported rather than waited for. Prints times; asserts nothing.
+  sin        phi_i = [sin x_i, x_1 x_i]
 
-    python benchmarks/bench_design.py [--limit 120]
+For each (family, n), in its own process with a time limit: the time to build the
+design graph (structural factorization, every constant an input), its size
+(instructions), one evaluation through buffers (interpreted) and, where a C
+compiler exists and n <= --compile-max, compiled; and kappa at a reference point
+(x = 0.1 (1, ..., 1), theta_hat = 0, mu = 1, unit gains, lambda = 0.5, Gamma = I)
+for delta = 0.4 and 0.04: the paper's nonlinear damping compounds with n. Prints,
+asserts nothing.
+
+    python benchmarks/bench_design.py [--nmax 7] [--limit 120] [--compile-max 5]
 """
 
 import argparse
@@ -15,57 +21,73 @@ import subprocess
 import sys
 
 CHILD = r"""
-import json, sys, time
+import json, os, sys, tempfile, time
+import numpy as np
 import sympy as sp
 import adaptivebook as ab
-family, n = sys.argv[1], int(sys.argv[2])
+from adaptivebook import engine
+from adaptivebook.design import design_graph
+family, n, compile_max = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 xs = sp.symbols(f"x1:{n + 1}")
-if family == "linear":
-    phi = [[xs[i], xs[0]] for i in range(n)]
-else:
-    phi = [[xs[i] ** 2, xs[i] * xs[0]] for i in range(n)]
+phi = {"linear": lambda: [[xs[i], xs[0]] for i in range(n)],
+       "quadratic": lambda: [[xs[i] ** 2, xs[i] * xs[0]] for i in range(n)],
+       "sin": lambda: [[sp.sin(xs[i]), xs[i] * xs[0]] for i in range(n)]}[family]()
 system = ab.StrictFeedback(xs, phi)
 t0 = time.perf_counter()
-d = ab.derive(system, k=[1.0] * n, lam=0.5, delta=0.5, eps_psi=1.0)
-t1 = time.perf_counter()
-nd = d.numeric()
-t2 = time.perf_counter()
-import numpy as np
-x = np.full(n, 0.1); th = [0.1, 0.2]; G = [1e-3, 0.0, 1e-3]
-nd.evaluate(x, th, 2.0, G)
-t3 = time.perf_counter()
-for _ in range(200):
-    nd.evaluate(x, th, 2.0, G)
-per_call = (time.perf_counter() - t3) / 200
-print(json.dumps(dict(derive=t1 - t0, codegen=t2 - t1, terms=d.size(), backend=nd.backend,
-                      per_call_us=per_call * 1e6)))
+g = design_graph(system)
+build = time.perf_counter() - t0
+f = g.function
+v = np.concatenate([np.full(n, 0.1), [0.0, 0.0], [1.0], np.ones(n), [0.5, 0.4, 1.0],
+                    np.eye(2).ravel()])
+def per_call(fn, reps=20000):
+    fn.inbuf[:] = v
+    fn.trigger()
+    t = time.perf_counter()
+    for _ in range(reps):
+        fn.trigger()
+    return (time.perf_counter() - t) / reps * 1e6
+interp = per_call(f)
+kappas = {}
+for delta in (0.4, 0.04):
+    v[2 * n + 4] = delta
+    kappas[str(delta)] = float(f(v)[n])
+v[2 * n + 4] = 0.4
+compiled = None
+if engine.compiler() is not None and n <= compile_max:
+    os.environ["ADAPTIVEBOOK_CACHE"] = tempfile.mkdtemp()
+    t = time.perf_counter()
+    c = engine.Function._from_casadi(f.graph, compiled=True)
+    ctime = time.perf_counter() - t
+    if c.compiled:
+        compiled = (per_call(c), ctime)
+print(json.dumps(dict(build=build, size=f.size(), interp=interp, compiled=compiled,
+                      kappa=kappas)))
 """
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--limit", type=float, default=120.0, help="seconds per case")
-    ap.add_argument("--nmax", type=int, default=5)
+    ap.add_argument("--nmax", type=int, default=7)
+    ap.add_argument("--compile-max", type=int, default=5)
     args = ap.parse_args()
-    print(f"{'family':10s} {'n':>2s} {'derive (s)':>11s} {'codegen (s)':>12s} {'total (s)':>10s} "
-          f"{'terms':>8s} {'backend':>8s} {'eval (us)':>10s}")
-    for family in ("linear", "quadratic"):
-        blown = False
+    print(f"{'family':10s} {'n':>2s} {'build (s)':>10s} {'instructions':>13s} "
+          f"{'eval (us)':>10s} {'compiled (us)':>14s} {'gcc (s)':>8s} "
+          f"{'kappa d=0.4':>12s} {'kappa d=0.04':>13s}")
+    for family in ("linear", "quadratic", "sin"):
         for n in range(1, args.nmax + 1):
-            if blown:
-                print(f"{family:10s} {n:2d} {'skipped (smaller n exceeded the limit)':>50s}")
-                continue
             try:
-                proc = subprocess.run([sys.executable, "-c", CHILD, family, str(n)],
+                proc = subprocess.run([sys.executable, "-c", CHILD, family, str(n),
+                                       str(args.compile_max)],
                                       capture_output=True, text=True, timeout=args.limit)
                 r = json.loads(proc.stdout.strip().splitlines()[-1])
-                print(f"{family:10s} {n:2d} {r['derive']:11.3f} {r['codegen']:12.3f} "
-                      f"{r['derive'] + r['codegen']:10.3f} {r['terms']:8d} {r['backend']:>8s} "
-                      f"{r['per_call_us']:10.1f}", flush=True)
             except subprocess.TimeoutExpired:
-                print(f"{family:10s} {n:2d} {f'> {args.limit:.0f} s (time limit)':>24s}",
-                      flush=True)
-                blown = True
+                print(f"{family:10s} {n:2d} > {args.limit:.0f} s (time limit)", flush=True)
+                continue
+            comp = r["compiled"]
+            cs = f"{comp[0]:14.2f} {comp[1]:8.1f}" if comp else f"{'-':>14s} {'-':>8s}"
+            print(f"{family:10s} {n:2d} {r['build']:10.3f} {r['size']:13d} {r['interp']:10.2f} "
+                  f"{cs} {r['kappa']['0.4']:12.3g} {r['kappa']['0.04']:13.3g}", flush=True)
 
 
 if __name__ == "__main__":

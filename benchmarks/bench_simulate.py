@@ -70,7 +70,11 @@ def main():
         "library through ct.interconnect's own RHS": dict(quadratures=False, fast=False,
                                                           dense_per_step=0, n_points=11),
     }
-    fns = {"hand-written scipy": lambda: hand_simulate(tf, rtol, atol, method)}
+    ref_x, _ = hand_simulate(tf, 1e-12, 1e-20, method)  # accuracy reference, not timed
+    fns = {"hand-written scipy (rtol 1e-8, atol 1e-16)": lambda: hand_simulate(tf, 1e-8, 1e-16,
+                                                                               method),
+           "hand-written scipy (rtol 1e-9, atol 1e-14)": lambda: hand_simulate(tf, rtol, atol,
+                                                                               method)}
     for label, kw in runs.items():
         fns[label] = lambda kw=kw: ab.simulate(loop, tf=tf, x0=P.X0, method=method, rtol=rtol,
                                                atol=atol, **kw)
@@ -82,18 +86,24 @@ def main():
             t0 = time.perf_counter()
             out[label] = fn()
             best[label] = min(best[label], time.perf_counter() - t0)
-    x_hand, nfev_hand = out["hand-written scipy"]
-    t_hand = best["hand-written scipy"]
-    print(f"Section V, Theorem 2, tf = {tf:g} s, {method}, rtol = {rtol:g}, atol = {atol:g}")
-    print(f"design + code generation + loop construction: {setup:.3f} s (once)")
-    print(f"{'variant':45s} {'time (s)':>9s} {'RHS calls':>10s} {'ratio':>7s} {'|dx(tf)|':>9s}")
-    print(f"{'hand-written scipy':45s} {t_hand:9.3f} {nfev_hand:10d} {1.0:7.2f} {'-':>9s}")
-    for label in runs:
-        res = out[label]
-        x_lib = res.states[:, -1]
-        dx = np.max(np.abs(x_lib[:2] - x_hand[:2]) / np.maximum(np.abs(x_hand[:2]), 1e-300))
-        print(f"{label:45s} {best[label]:9.3f} {res.nfev:10d} {best[label] / t_hand:7.2f} "
-              f"{dx:9.1e}")
+    ref_label = "hand-written scipy (rtol 1e-8, atol 1e-16)"
+    t_hand = best[ref_label]
+
+    def err(x):
+        return np.max(np.abs(x[:2] - ref_x[:2]) / np.abs(ref_x[:2]))
+
+    print(f"Section V, Theorem 2, tf = {tf:g} s, {method}, a restart at every jump")
+    print(f"design graph + loop construction: {setup:.3f} s (once)")
+    print("error: relative error of x(tf) against a hand-written run at rtol 1e-12, atol 1e-20")
+    print(f"{'variant':48s} {'time (s)':>9s} {'RHS calls':>10s} {'ratio':>7s} {'error':>9s}")
+    for label in fns:
+        r = out[label]
+        if isinstance(r, tuple):
+            x, nfev = r
+        else:
+            x, nfev = r.states[:, -1], r.nfev
+        print(f"{label:48s} {best[label]:9.3f} {nfev:10d} {best[label] / t_hand:7.2f} "
+              f"{err(x):9.1e}")
 
 
 if __name__ == "__main__":
