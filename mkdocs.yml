@@ -8,6 +8,11 @@ site_author: adaptivebook contributors
 
 docs_dir: docs
 strict: true
+# Pages are name.html, not name/ : a copy of site/ opened from the file system
+# (file://, no server) follows every link to a page instead of a directory
+# listing. The offline plugin below also sets this; it is stated here so the
+# link style does not depend on a plugin being enabled.
+use_directory_urls: false
 
 validation:
   nav:
@@ -50,9 +55,21 @@ theme:
 
 hooks:
   - docs/_hooks/optional_snippets.py
+  # Notebook pages: shared CSS, figures as files with alt text, download link,
+  # nbval markers and boilerplate hidden (contract: docs/_hooks/README.md).
+  - docs/_hooks/notebooks.py
+  # Drop theme files a local English site never loads (source maps, lunr
+  # segmenters for Thai/Japanese, other languages' stemmers).
+  - docs/_hooks/site_size.py
 
 plugins:
-  - search
+  - search:
+      lang: en
+  # Search from file:// : the index is also written as search/search_index.js.
+  # The plugin would add a polyfill from an outside host for the search
+  # worker; extra.polyfills below names the site's own file instead (the
+  # plugin only adds its URL when no polyfill name contains "iframe-worker").
+  - offline
   - mkdocs-jupyter:
       # Render the notebooks exactly as stored (outputs included); never run them here.
       execute: false
@@ -68,6 +85,10 @@ plugins:
       custom_mathjax_url: "data:text/javascript,"
       # No cache directory in the work tree.
       cache: false
+      # Authors' tags (docs/_hooks/README.md): the plugin takes one tag each.
+      remove_tag_config:
+        remove_cell_tags: [remove_cell]
+        remove_input_tags: [hide_input]
   - mkdocstrings:
       default_handler: python
       handlers:
@@ -128,6 +149,11 @@ extra_css:
 
 extra:
   generator: false
+  # Runs Material's search worker in a same-origin iframe when the site is
+  # opened from file:// (Chromium refuses `new Worker(file:...)`). Written for
+  # this site; no request leaves the machine.
+  polyfills:
+    - javascripts/iframe-worker-shim.js
 
 nav:
   - Home: index.md
@@ -146,6 +172,7 @@ nav:
       - "8 · Beyond the paper": notebooks/08_beyond_the_paper.ipynb
       - "9 · Exercises": notebooks/09_exercises_student.ipynb
       - "9 · Exercises - solutions": notebooks/09_exercises.ipynb
+      - "10 · Beyond n = 3": notebooks/10_higher_order.ipynb
   - How-to:
       - howto/index.md
       - Your own plant or regressor: howto/own-plant.md
