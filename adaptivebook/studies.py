@@ -799,12 +799,19 @@ def _merits(res, controller, bound, p, analysis) -> dict:
     return out
 
 
+#: one run at a time per process: the design engine's evaluation functions share their
+#: input/output buffers, so threads of one process (Dask with processes=False) must not
+#: interleave runs. Uncontended (and free) with one thread per process.
+_RUN_LOCK = threading.Lock()
+
+
 def _run_chunk(study: Study, runs: Sequence[int]) -> list:
     """The worker's job: rebuild and simulate the given runs (every controller)."""
     out = []
     for i in runs:
         for c in study.controllers:
-            row, trace = run_one(study, int(i), c)
+            with _RUN_LOCK:
+                row, trace = run_one(study, int(i), c)
             out.append((row, trace))
     return out
 
@@ -834,7 +841,8 @@ def run_study(study: Study, executor: str = "process", workers: int | None = Non
         ``dask.distributed`` client: ``client`` if given, else one connected to
         ``scheduler`` (an address such as ``"tcp://10.0.0.5:8786"``), else a
         ``LocalCluster`` of ``workers`` workers (processes, or threads with
-        ``processes=False``) started and closed here.
+        ``processes=False``: correct, but the runs of one process take turns, so
+        threads give no speedup) started and closed here.
     workers : int, optional
         Worker processes (default: the number of CPUs).
     chunksize : int, optional
@@ -913,7 +921,7 @@ def _dask_client(client, scheduler, workers, processes):
     import logging
 
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=processes,
-                      dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+                      dashboard_address=":0", silence_logs=logging.ERROR) as cluster, \
             Client(cluster) as cl:
         yield cl
 
