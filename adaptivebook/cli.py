@@ -4,11 +4,162 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
 
-__all__ = ["main", "reproduce"]
+import numpy as np
+
+__all__ = ["main", "reproduce", "ReproduceError", "check_tf", "check_out", "format_table"]
+
+
+class ReproduceError(Exception):
+    """A problem with ``reproduce``'s arguments or output folder, said in one line."""
+
+
+#: shortest horizon whose summary means something: |x(1)| and a decay-rate fit over the
+#: second half of the run (--tf 1e-9 fits the initial transient: "negative decay rates")
+TF_MIN = 1.0
+
+
+def check_tf(tf) -> float:
+    """The horizon of ``reproduce``: finite, at least :data:`TF_MIN`, within the usable horizon.
+
+    Examples
+    --------
+    >>> check_tf(0)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    adaptivebook.cli.ReproduceError: --tf 0 must be >= 1 s (the summary reports |x(1)| ...
+    """
+    from . import paper
+    from .validation import HorizonError, InputError, check_horizon, check_real
+
+    if tf is None:
+        return paper.TF
+    try:
+        v = check_real(tf, "--tf")
+    except InputError:
+        raise ReproduceError(f"--tf {tf} must be a finite number of seconds") from None
+    if v < TF_MIN:
+        raise ReproduceError(f"--tf {tf:g} must be >= {TF_MIN:g} s (the summary reports |x(1)| "
+                             "and fits a decay rate over the second half of the run)")
+    try:
+        check_horizon(paper.LAM, v, scale=float(np.max(np.abs(paper.X0))), what="--tf")
+    except HorizonError as err:
+        raise ReproduceError(str(err).replace("--tf=", "--tf ")) from None
+    return v
+
+
+def check_out(out) -> Path:
+    """The output folder: not an existing file, and its parent writable (checked up front)."""
+    out = Path(out)
+    if str(out).strip() == "":
+        raise ReproduceError("--out must be a folder name")
+    if out.exists() and not out.is_dir():
+        raise ReproduceError(f"--out {out} is an existing file, not a folder: choose another "
+                             "--out or remove it")
+    parent = out.resolve().parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise ReproduceError(f"cannot create {parent} for --out {out}: {err.strerror}") from None
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ReproduceError(f"cannot write to {parent} (for --out {out}): permission denied "
+                             "or a read-only file system")
+    return out
+
+
+class _Lock:
+    """An exclusive ``flock`` on ``.<name>.lock`` next to the output folder.
+
+    A second ``reproduce`` into the same folder fails at once instead of
+    mixing its files with the first's. The lock dies with its process.
+    """
+
+    def __init__(self, out: Path):
+        self.path = out.resolve().parent / f".{out.resolve().name}.lock"
+        self.fd = None
+
+    def __enter__(self):
+        import fcntl
+
+        while True:
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError as err:
+                raise ReproduceError(f"cannot write to {self.path.parent} (for the output "
+                                     f"folder): {err.strerror}") from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                try:
+                    owner = os.read(fd, 64).decode(errors="replace").strip() or "?"
+                finally:
+                    os.close(fd)
+                raise ReproduceError(
+                    f"another adaptivebook reproduce (pid {owner}) is writing to "
+                    f"{self.path.parent / self.path.name[1:-5]}: wait for it, or choose "
+                    "another --out") from None
+            try:  # the file may have been removed by the previous owner: lock the new one
+                if os.stat(self.path).st_ino == os.fstat(fd).st_ino:
+                    break
+            except FileNotFoundError:
+                pass
+            os.close(fd)
+        os.ftruncate(fd, 0)
+        os.write(fd, str(os.getpid()).encode())
+        self.fd = fd
+        return self
+
+    def __exit__(self, *exc):
+        try:
+            self.path.unlink(missing_ok=True)
+        finally:
+            os.close(self.fd)
+        return False
+
+
+def _swap_into_place(tmp: Path, out: Path) -> None:
+    """Rename the finished ``tmp`` folder to ``out`` (the old one, if any, goes away whole).
+
+    Ctrl-C and SIGTERM are held back during the two renames, so ``out`` is
+    always either the old complete folder or the new complete one.
+    """
+    import shutil
+    import signal as _signal
+    import tempfile
+
+    held = {_signal.SIGINT, _signal.SIGTERM}
+    old_mask = _signal.pthread_sigmask(_signal.SIG_BLOCK, held)
+    old = None
+    try:
+        if out.exists():
+            old = Path(tempfile.mkdtemp(dir=out.resolve().parent,
+                                        prefix=f".{out.resolve().name}.old-"))
+            os.rmdir(old)
+            os.rename(out, old)
+        try:
+            os.rename(tmp, out)
+        except BaseException:
+            if old is not None:
+                os.rename(old, out)
+            raise
+    finally:
+        _signal.pthread_sigmask(_signal.SIG_SETMASK, old_mask)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def _remove_stale(out: Path) -> None:
+    """Temporary folders of earlier runs killed hard (under the lock nobody else writes)."""
+    import shutil
+
+    parent, name = out.resolve().parent, out.resolve().name
+    for pattern in (f".{name}.tmp-*", f".{name}.old-*"):
+        for p in parent.glob(pattern):
+            shutil.rmtree(p, ignore_errors=True)
 
 
 def reproduce(out: str | Path = "reproduce", tf: float | None = None, quiet: bool = False) -> dict:
@@ -16,32 +167,73 @@ def reproduce(out: str | Path = "reproduce", tf: float | None = None, quiet: boo
 
     Writes ``fig1_states``, ``fig2_input``, ``fig3_estimates``,
     ``fig4_rho_xi_N``, ``fig5_parameters`` (PNG and SVG) and ``summary.json``
-    to ``out``; returns the summary dict.
+    to ``out``; returns the summary dict (per controller, ``"status"`` is
+    ``"ok"`` or ``"failed"`` with the ``"error"``).
+
+    The arguments are checked before any work (:class:`ReproduceError`). The
+    files are written into a temporary folder next to ``out`` and renamed into
+    place at the end: an interrupted run leaves the previous ``out`` as it
+    was, a re-run replaces it whole, and a lock keeps two runs from mixing.
+    A controller that fails leaves its status in ``summary.json`` beside the
+    others' results. SVG and PNG files are byte-identical from run to run.
 
     Examples
     --------
     >>> import tempfile
     >>> summary = reproduce(tempfile.mkdtemp(), tf=1.0, quiet=True)
-    >>> sorted(summary)
-    ['AC', 'Theorem1', 'Theorem2']
+    >>> sorted(summary), summary["Theorem2"]["status"]
+    (['AC', 'Theorem1', 'Theorem2'], 'ok')
     """
+    import shutil
+    import tempfile
+
+    tf = check_tf(tf)
+    out = check_out(out)
+
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     from . import analysis, paper
-    from .figures import section5_figures
+    from .figures import save_figure, section5_figures
     from .simulate import simulate
-
-    tf = paper.TF if tf is None else float(tf)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
 
     def say(msg, end="\n"):
         if not quiet:
             print(msg, end=end, file=sys.stderr, flush=True)
 
+    with _Lock(out):
+        _remove_stale(out)
+        try:
+            tmp = Path(tempfile.mkdtemp(dir=out.resolve().parent,
+                                        prefix=f".{out.resolve().name}.tmp-"))
+        except OSError as err:
+            raise ReproduceError(f"cannot write next to {out}: {err.strerror}") from None
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; a folder like any other
+        try:
+            summary = _run(tmp, tf, quiet, say, analysis, paper, section5_figures, save_figure, plt,
+                           simulate)
+            _swap_into_place(tmp, out)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+    if not quiet:
+        print(format_table(summary))
+        failed = [k for k, v in summary.items() if v["status"] != "ok"]
+        print(f"\nwrote {sum(1 for _ in out.glob('fig*.png'))} figures (PNG, SVG) and "
+              f"summary.json to {out}/" + (f" ({', '.join(failed)} failed)" if failed else ""))
+    return summary
+
+
+_KEEP = ["state_norm", "max_abs_u", "theta_hat_final", "rho_hat_final", "xi_final", "xi_min",
+         "dissipation_margin", "decay_rate", "envelope", "max_abs_theta_hat"]
+
+
+def _run(tmp, tf, quiet, say, analysis, paper, section5_figures, save_figure, plt,
+         simulate) -> dict:
     say(f"Section V, wing rock, horizon {tf:g} s (epsilon_psi = {paper.EPS_PSI:g}, "
         f"gamma_rho = {paper.GAMMA_RHO:g}: not stated in the paper)")
     t0 = time.perf_counter()
@@ -50,38 +242,53 @@ def reproduce(out: str | Path = "reproduce", tf: float | None = None, quiet: boo
     results, summary = {}, {}
     for i, (key, loop) in enumerate(loops.items(), start=1):
         say(f"[{i}/{len(loops)}] {key}")
-        results[key] = res = simulate(loop, tf=tf, x0=paper.X0, progress=not quiet)
-        summary[key] = analysis.summary(res)
+        try:
+            res = simulate(loop, tf=tf, x0=paper.X0, progress=not quiet)
+            full = analysis.summary(res)
+        except Exception as err:  # one failed controller must not lose the others
+            say(f"\n      failed: {type(err).__name__}: {err}")
+            summary[key] = {"status": "failed", "error": f"{type(err).__name__}: {err}"}
+            continue
+        results[key] = res
+        summary[key] = {"status": "ok", **{f: full[f] for f in _KEEP if f in full}}
         say(f"      {res.nfev} right-hand-side calls, {res.wall_time:.2f} s")
-    figs = section5_figures(results)
-    for stem, fig in figs.items():
-        for ext in ("png", "svg"):
-            fig.savefig(out / f"{stem}.{ext}", dpi=110)
-        plt.close(fig)
-    keep = ["state_norm", "max_abs_u", "theta_hat_final", "rho_hat_final", "xi_final", "xi_min",
-            "dissipation_margin", "decay_rate", "envelope", "max_abs_theta_hat"]
-    summary = {k: {f: v[f] for f in keep if f in v} for k, v in summary.items()}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    if not quiet:
-        print(format_table(summary))
-        print(f"\nwrote {len(figs)} figures (PNG, SVG) and summary.json to {out}/")
+    if results:
+        figs = section5_figures(results)
+        for stem, fig in figs.items():
+            for ext in ("png", "svg"):
+                save_figure(fig, tmp / f"{stem}.{ext}", dpi=110)
+            plt.close(fig)
+    (tmp / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
 
 
 def format_table(summary: dict) -> str:
-    """A plain-text table of the figures of merit."""
-    times = list(next(iter(summary.values()))["state_norm"])
+    """A plain-text table of the figures of merit (a failed controller gets its error)."""
+    ok = {k: s for k, s in summary.items() if s.get("status", "ok") == "ok"}
+    times = list(next(iter(ok.values()))["state_norm"]) if ok else []
     head = ["controller"] + [f"|x({t})|" for t in times] + ["max|u|", "decay rate", "margin",
                                                             "rho_hat/xi (final)"]
     rows = []
-    for key, s in summary.items():
+    for key, s in ok.items():
         last = s.get("rho_hat_final", s.get("xi_final"))
         rows.append([key] + [f"{s['state_norm'][t]:.3e}" for t in times]
                     + [f"{s['max_abs_u']:.4g}", f"{s['decay_rate']:.3f}",
                        f"{s['dissipation_margin']:.1e}", f"{last:.4f}"])
     widths = [max(len(r[i]) for r in [head] + rows) for i in range(len(head))]
     line = lambda r: "  ".join(c.rjust(w) for c, w in zip(r, widths))  # noqa: E731
-    return "\n".join([line(head), line(["-" * w for w in widths])] + [line(r) for r in rows])
+    lines = [line(head), line(["-" * w for w in widths])] + [line(r) for r in rows]
+    for key, s in summary.items():
+        if key not in ok:
+            lines.append(f"{key.rjust(widths[0])}  failed: {s.get('error', '?')}")
+    return "\n".join(lines)
+
+
+def _tf_arg(text: str):
+    """``--tf`` as given (checked by :func:`check_tf`, which says why in one line)."""
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
 
 
 def main(argv=None) -> int:
@@ -89,7 +296,8 @@ def main(argv=None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     rep = sub.add_parser("reproduce", help="regenerate Section V: figures, table, summary.json")
     rep.add_argument("--out", default="reproduce", help="output directory (default: reproduce)")
-    rep.add_argument("--tf", type=float, default=None, help="horizon in s (default: 10)")
+    rep.add_argument("--tf", type=_tf_arg, default=None,
+                     help="horizon in s (default: 10; from 1 s up to the usable horizon)")
     rep.add_argument("--quiet", action="store_true", help="no progress or table")
     from . import studies
 
@@ -103,7 +311,21 @@ def main(argv=None) -> int:
     if args.command == "exercises":
         return exercises.run(args)
     if args.command == "reproduce":
-        reproduce(args.out, tf=args.tf, quiet=args.quiet)
+        from .validation import InputError
+
+        try:
+            summary = reproduce(args.out, tf=args.tf, quiet=args.quiet)
+        except (ReproduceError, InputError) as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            print(f"\ninterrupted: nothing written ({args.out} is as it was)", file=sys.stderr)
+            return 130
+        failed = [k for k, v in summary.items() if v["status"] != "ok"]
+        if failed:
+            print(f"error: {', '.join(failed)} failed (see summary.json in {args.out})",
+                  file=sys.stderr)
+            return 1
     return 0
 
 

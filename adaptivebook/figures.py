@@ -16,12 +16,50 @@ from .analysis import signal  # noqa: E402
 from .simulate import loop_parts  # noqa: E402
 from .systems import plant_signals  # noqa: E402
 
-__all__ = ["section5_figures", "LABELS", "STYLE"]
+__all__ = ["section5_figures", "save_figure", "LABELS", "STYLE", "SVG_HASHSALT"]
+
+#: fixed salt of matplotlib's SVG ids (clip paths, glyphs): the same figure gives the same bytes
+SVG_HASHSALT = "adaptivebook"
 
 LABELS = {"AC": "Controller 1 (AC, $\\lambda=0$)", "Theorem1": "Controller 2 (Theorem 1)",
           "Theorem2": "Controller 3 (Theorem 2)"}
 STYLE = {"AC": dict(color="tab:gray", ls="--"), "Theorem1": dict(color="tab:blue"),
          "Theorem2": dict(color="tab:red", ls="-.")}
+
+
+def save_figure(fig, path, dpi: int = 110) -> None:
+    """Save ``fig`` deterministically: the same figure gives the same bytes on every run.
+
+    SVG: no ``dc:date`` stamp (``metadata={"Date": None}``) and a fixed
+    ``svg.hashsalt`` (matplotlib otherwise draws random clip-path ids). PNG:
+    no software stamp. The file is written under a temporary name next to
+    ``path`` and renamed into place, so it is never seen half-written.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> fig, ax = plt.subplots()
+    >>> _ = ax.plot([0, 1], [1, 0])
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> save_figure(fig, d / "a.svg"); save_figure(fig, d / "b.svg")
+    >>> (d / "a.svg").read_bytes() == (d / "b.svg").read_bytes()
+    True
+    >>> plt.close(fig)
+    """
+    import os
+    from pathlib import Path
+
+    path = Path(path)
+    ext = path.suffix.lstrip(".").lower()
+    meta = {"Date": None} if ext == "svg" else ({"Software": None} if ext == "png" else None)
+    tmp = path.with_name(f".{path.name}.part-{os.getpid()}")
+    try:
+        with matplotlib.rc_context({"svg.hashsalt": SVG_HASHSALT}):
+            fig.savefig(tmp, dpi=dpi, format=ext, metadata=meta)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def _each(results, ax, name):

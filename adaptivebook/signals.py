@@ -17,6 +17,8 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from .validation import InputError, InputTypeError
+
 __all__ = [
     "Signal",
     "Constant",
@@ -28,12 +30,81 @@ __all__ = [
 
 
 def _finite_vector(value, name: str) -> np.ndarray:
-    arr = np.atleast_1d(np.asarray(value, dtype=float))
+    if value is None or isinstance(value, (str, bytes)):
+        raise InputTypeError(f"{name} must be a number or a 1-D sequence of numbers, "
+                             f"got {value!r}")
+    try:
+        raw = np.asarray(value)
+    except ValueError as err:  # ragged
+        raise InputError(f"{name} must be a scalar or a 1-D sequence, got {value!r} "
+                         f"({err})") from None
+    if np.iscomplexobj(raw):
+        raise InputTypeError(f"{name} must be real, got {raw.tolist()} (the imaginary part "
+                             "would be dropped)")
+    try:
+        arr = np.atleast_1d(raw.astype(float))
+    except (TypeError, ValueError):
+        raise InputTypeError(f"{name} must be a number or a 1-D sequence of numbers, "
+                             f"got {value!r}") from None
     if arr.ndim != 1:
-        raise ValueError(f"{name} must be a scalar or a 1-D sequence, got shape {arr.shape}")
+        raise InputError(f"{name} must be a scalar or a 1-D sequence, got shape {arr.shape}")
+    if arr.size == 0:
+        raise InputError(f"{name} must have at least one entry")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+        raise InputError(f"{name} must be finite, got {arr.tolist()}")
     return arr
+
+
+def _finite_scalar(value, name: str) -> float:
+    arr = _finite_vector(value, name)
+    if arr.size != 1:
+        raise InputError(f"{name} must be a scalar, got {arr.size} entries")
+    return float(arr[0])
+
+
+def checked_value(value, t: float, name: str, dim: int) -> np.ndarray:
+    """The value a signal returned at ``t``, checked: real, finite, of shape ``(dim,)``.
+
+    Examples
+    --------
+    >>> checked_value([1.0, 2.0, 3.0], 0.5, "theta", 2)
+    Traceback (most recent call last):
+    ...
+    adaptivebook.validation.InputError: theta(t) returned shape (3,) at t = 0.5, expected (2,)
+    """
+    if value is None:
+        raise InputTypeError(f"{name}(t) returned None at t = {t:.9g}, expected shape ({dim},)")
+    try:
+        raw = np.asarray(value)
+    except ValueError as err:
+        raise InputError(f"{name}(t) returned {value!r} at t = {t:.9g}: {err}") from None
+    if np.iscomplexobj(raw):
+        raise InputTypeError(f"{name}(t) returned the complex {raw.tolist()} at t = {t:.9g}: "
+                             "the parameters of (1) are real")
+    try:
+        arr = np.atleast_1d(raw.astype(float))
+    except (TypeError, ValueError):
+        raise InputTypeError(
+            f"{name}(t) returned {value!r} at t = {t:.9g}, expected numbers") from None
+    if arr.shape != (dim,):
+        raise InputError(
+            f"{name}(t) returned shape {arr.shape} at t = {t:.9g}, expected ({dim},)")
+    if not np.all(np.isfinite(arr)):
+        what = "NaN" if np.isnan(arr).any() else "infinite"
+        shown = f"{arr[0]}" if dim == 1 else f"{arr.tolist()}"
+        raise InputError(f"{name}(t) is {what} at t = {t:.9g} ({shown})")
+    return arr
+
+
+def _count_square_wave_jumps(omega: float, t0: float, tf: float, phase: float = 0.0) -> int:
+    """``len(square_wave_breakpoints(...))`` without listing them (exact up to the ends)."""
+    if omega == 0 or tf <= t0:
+        return 0
+    w = abs(omega)
+    ph = phase if omega > 0 else -phase
+    # zeros at t = (k pi - ph)/w: k in ((w t0 + ph)/pi, (w tf + ph)/pi)
+    lo, hi = (w * t0 + ph) / math.pi, (w * tf + ph) / math.pi
+    return max(0, math.ceil(hi) - math.floor(lo) - 1)
 
 
 def square_wave_breakpoints(omega: float, t0: float, tf: float, phase: float = 0.0) -> list[float]:
@@ -60,7 +131,8 @@ def square_wave_breakpoints(omega: float, t0: float, tf: float, phase: float = 0
             out.append(t)
         k += 1
         if len(out) > 10_000_000:  # pragma: no cover - guard
-            raise ValueError("too many breakpoints; is omega huge?")
+            raise InputError("more than 10 000 000 jumps of sgn(sin(omega t)): omega is too large "
+                             "for this horizon (see adaptivebook.validation.check_segments)")
     return out
 
 
@@ -79,6 +151,12 @@ class Signal:
     """
 
     nominal: np.ndarray
+    #: the name used in messages ("theta", "b"); set by the plant that uses the signal
+    label: str | None = None
+
+    @property
+    def _name(self) -> str:
+        return self.label or "signal"
 
     @property
     def dim(self) -> int:
@@ -90,6 +168,10 @@ class Signal:
     def breakpoints(self, t0: float, tf: float) -> list[float]:
         """Discontinuity instants strictly inside ``(t0, tf)``."""
         return []
+
+    def n_breakpoints(self, t0: float, tf: float) -> int:
+        """How many jumps in ``(t0, tf)``, without listing them when the rate is known."""
+        return len(self.breakpoints(t0, tf))
 
     def value(self, t: float) -> float:
         """The value of a scalar signal as a float (the simulator's fast path)."""
@@ -105,7 +187,8 @@ class Signal:
 
     def values(self, times) -> np.ndarray:
         """Values at many times, shape ``(dim, len(times))``."""
-        return np.column_stack([self(float(t)) for t in np.atleast_1d(times)])
+        return np.column_stack([checked_value(self(float(t)), float(t), self._name, self.dim)
+                                for t in np.atleast_1d(times)])
 
     def radius(self, center=None, t0: float = 0.0, tf: float = 20.0) -> float:
         """Largest ``|s(t) - center|`` (Euclidean) over ``[t0, tf]``, sampled.
@@ -193,13 +276,22 @@ class Switching(Signal):
     def __init__(self, nominal, relative=0.02, omega: float = 3.0, phase: float = 0.0):
         self.nominal = _finite_vector(nominal, "nominal")
         rel = _finite_vector(relative, "relative")
-        self.relative = np.broadcast_to(rel, self.nominal.shape).copy()
-        if not math.isfinite(omega) or not math.isfinite(phase):
-            raise ValueError("omega and phase must be finite")
-        self.omega = float(omega)
-        self.phase = float(phase)
-        self._levels = {1.0: self.nominal * (1.0 + self.relative), 0.0: self.nominal.copy(),
-                        -1.0: self.nominal * (1.0 - self.relative)}
+        try:
+            self.relative = np.broadcast_to(rel, self.nominal.shape).copy()
+        except ValueError:
+            raise InputError(f"relative has {rel.size} entries, nominal has "
+                             f"{self.nominal.size}: give one amplitude or one per entry") from None
+        self.omega = _finite_scalar(omega, "omega")
+        self.phase = _finite_scalar(phase, "phase")
+        with np.errstate(over="ignore", invalid="ignore"):
+            up, down = self.nominal * (1.0 + self.relative), self.nominal * (1.0 - self.relative)
+            r = max(np.linalg.norm(up - self.nominal), np.linalg.norm(down - self.nominal))
+        if not (np.all(np.isfinite(up)) and np.all(np.isfinite(down)) and math.isfinite(r)):
+            raise InputError(
+                f"relative={rel.tolist()} makes the levels nominal * (1 +- relative) = "
+                f"{up.tolist()}, {down.tolist()} with radius {r:g}: too large for float64 "
+                "(theta(t) and its radius delta must stay finite, Assumption 1)")
+        self._levels = {1.0: up, 0.0: self.nominal.copy(), -1.0: down}
         for v in self._levels.values():
             v.flags.writeable = False
 
@@ -209,6 +301,9 @@ class Switching(Signal):
 
     def breakpoints(self, t0: float, tf: float) -> list[float]:
         return square_wave_breakpoints(self.omega, t0, tf, self.phase)
+
+    def n_breakpoints(self, t0: float, tf: float) -> int:
+        return _count_square_wave_jumps(self.omega, t0, tf, self.phase)
 
     def radius(self, center=None, t0: float = 0.0, tf: float = 20.0) -> float:
         c = self.nominal if center is None else _finite_vector(center, "center")
@@ -237,18 +332,34 @@ class Custom(Signal):
     1.1
     """
 
-    def __init__(self, func: Callable, nominal, breakpoints: Callable | None = None):
+    def __init__(self, func: Callable, nominal, breakpoints: Callable | None = None,
+                 label: str | None = None):
+        if not callable(func):
+            raise InputTypeError(f"func must be a callable f(t), got {func!r}")
+        if breakpoints is not None and not callable(breakpoints):
+            raise InputTypeError(
+                f"breakpoints must be a callable breakpoints(t0, tf), got {breakpoints!r}")
         self.func = func
         self.nominal = _finite_vector(nominal, "nominal")
         self._breakpoints = breakpoints
+        self.label = label
+        try:  # a function of the wrong shape fails here, not mid-run
+            self(0.0)
+        except InputError as err:
+            raise type(err)(f"{err} (the shape of nominal)") from None
+
+    @property
+    def _name(self) -> str:
+        return self.label or "func"
 
     def __call__(self, t: float) -> np.ndarray:
-        return np.atleast_1d(np.asarray(self.func(t), dtype=float))
+        return checked_value(self.func(t), t, self._name, self.nominal.size)
 
     def breakpoints(self, t0: float, tf: float) -> list[float]:
         if self._breakpoints is None:
             return []
-        return sorted(float(t) for t in self._breakpoints(t0, tf) if t0 < t < tf)
+        pts = _finite_vector(list(self._breakpoints(t0, tf)) or [t0], "breakpoints(t0, tf)")
+        return sorted(float(t) for t in pts if t0 < t < tf)
 
 
 class _SwitchedCosine(Signal):
@@ -272,6 +383,9 @@ class _SwitchedCosine(Signal):
     def breakpoints(self, t0: float, tf: float) -> list[float]:
         return square_wave_breakpoints(self.omega, t0, tf)
 
+    def n_breakpoints(self, t0: float, tf: float) -> int:
+        return _count_square_wave_jumps(self.omega, t0, tf)
+
     def __repr__(self) -> str:
         return (
             f"b(t) = {self.nominal[0]:g} + {self.amplitude:g} sgn(sin({self.omega:g} t))"
@@ -294,22 +408,49 @@ def wingrock_b(offset: float = -2.0, amplitude: float = 0.2, omega: float = 3.0,
     >>> b.sign(), round(b.closest_to_zero(), 3)
     (-1, -1.8)
     """
+    offset = _finite_scalar(offset, "offset")
+    amplitude = _finite_scalar(amplitude, "amplitude")
+    omega = _finite_scalar(omega, "omega")
+    nu = _finite_scalar(nu, "nu")
     if abs(amplitude) >= abs(offset):
-        raise ValueError(
+        raise InputError(
             f"amplitude={amplitude} must be smaller than |offset|={abs(offset)}: b(t) must stay "
             "bounded away from zero (Assumptions 2 and 3)"
         )
     return _SwitchedCosine(offset, amplitude, omega, nu)
 
 
-def as_signal(value, name: str) -> Signal:
-    """Accept a Signal, a constant, or a callable ``f(t)``."""
+#: the shapes the paper fixes: b(t) is a scalar (theta's length q comes from the regressors)
+_DIMS = {"b": 1}
+
+
+def as_signal(value, name: str, dim: int | None = None) -> Signal:
+    """Accept a Signal, a constant, or a callable ``f(t)``; ``dim`` is the expected length.
+
+    Examples
+    --------
+    >>> as_signal(lambda t: [1.0, 2.0], "b")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    adaptivebook.validation.InputError: b(t) returned shape (2,) at t = 0, expected (1,)
+    """
+    dim = _DIMS.get(name) if dim is None else dim
     if isinstance(value, Signal):
+        if value.label is None:
+            value.label = name
+        if dim is not None and value.dim != dim:
+            raise InputError(f"{name} has {value.dim} entries, expected {dim}")
         return value
     if callable(value):
-        v0 = np.atleast_1d(np.asarray(value(0.0), dtype=float))
-        return Custom(value, nominal=v0)
-    return Constant(_finite_vector(value, name))
+        v = value(0.0)
+        v0 = checked_value(v, 0.0, name, dim if dim is not None else
+                           np.size(np.asarray(v, dtype=object)))
+        return Custom(value, nominal=v0, label=name)
+    sig = Constant(_finite_vector(value, name))
+    if dim is not None and sig.dim != dim:
+        raise InputError(f"{name} has {sig.dim} entries, expected {dim}")
+    sig.label = name
+    return sig
 
 
 def merged_breakpoints(signals: Sequence[Signal], t0: float, tf: float) -> list[float]:

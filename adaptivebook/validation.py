@@ -1,0 +1,878 @@
+"""One validation layer: the checks every path of adaptivebook goes through.
+
+Constructors, ``simulate``, the signals evaluated during a run and the
+command line call these plain functions, so that a bad input gets one clear
+message -- naming the parameter and the paper's assumption it breaks --
+wherever it enters. Everything here raises :class:`InputError` (a
+``ValueError``) or :class:`InputTypeError` (a ``TypeError`` as well), or
+warns with :class:`HorizonWarning`.
+
+The numerical limits are stated here too, not stumbled into:
+
+* :func:`overflow_horizon` -- ``mu^2 = e^(2 lambda t)`` leaves the float64
+  range at ``t = ln(DBL_MAX) / (2 lambda) = 354.9 / lambda``;
+* :func:`usable_horizon` -- long before that, ``mu = e^(lambda t)``
+  amplifies the solver's round-off until the run breaks (measured:
+  :data:`ROUND_OFF_LOG_MU`);
+* :func:`check_segments` -- a switching signal restarts the solver at every
+  jump; past :data:`MAX_SEGMENTS` a run is refused up front;
+* :func:`explain_failure` -- which quantity overflowed (``mu``, ``mu^2``,
+  ``kappa``, ``N(xi)``) and why, never the user's ``xi(0)``.
+
+Examples
+--------
+>>> from adaptivebook import validation as v
+>>> round(v.overflow_horizon(0.6), 1)
+591.5
+>>> v.check_method("lsoda")
+Traceback (most recent call last):
+...
+adaptivebook.validation.InputError: method='lsoda': unknown method; choose from LSODA, RK45, \
+RK23, DOP853, Radau, BDF (case matters: did you mean 'LSODA'?)
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import numbers
+import warnings
+from collections.abc import Iterable
+
+import numpy as np
+
+__all__ = [
+    "InputError", "InputTypeError", "HorizonError", "SegmentBudgetError", "HorizonWarning",
+    "SegmentWarning", "check_real", "check_positive", "check_nonnegative", "check_int",
+    "check_flag", "check_real_array", "check_method", "check_solver_options",
+    "SOLVER_METHODS", "check_params", "adaptivebook_prefixes", "check_unique_prefixes",
+    "check_regressor", "check_regressors", "overflow_horizon", "usable_horizon",
+    "check_horizon", "count_segments", "check_segments", "explain_failure",
+    "check_closed_loop", "check_section3_params", "check_section3_plant",
+    "check_full_state", "check_assumptions_over", "LOG_DBL_MAX", "ROUND_OFF_LOG_MU",
+    "MAX_SEGMENTS", "WARN_SEGMENTS",
+]
+
+
+# ----------------------------------------------------------------------------- exceptions
+class InputError(ValueError):
+    """A bad input; the message names the parameter (and the assumption it breaks)."""
+
+
+class InputTypeError(InputError, TypeError):
+    """An input of the wrong type (caught by ``except TypeError`` and ``except ValueError``)."""
+
+
+class HorizonError(InputError):
+    """The horizon ``tf`` is beyond what float64 and the solver tolerances can carry."""
+
+
+class SegmentBudgetError(InputError):
+    """A switching signal would restart the solver more often than the segment budget allows."""
+
+
+class HorizonWarning(UserWarning):
+    """The horizon is close to the usable one: the last seconds may carry round-off."""
+
+
+class SegmentWarning(UserWarning):
+    """Many solver restarts: the run will be slow and large."""
+
+
+# ----------------------------------------------------------------------------- scalars
+def check_real(value, name: str, why: str | None = None) -> float:
+    """A finite real number (bools and complex numbers are refused).
+
+    Examples
+    --------
+    >>> check_real("2.5", "lam")
+    Traceback (most recent call last):
+    ...
+    adaptivebook.validation.InputTypeError: lam must be a real number, got '2.5'
+    """
+    if isinstance(value, (bool, np.bool_)) or isinstance(value, (str, bytes)) or value is None:
+        raise InputTypeError(f"{name} must be a real number, got {value!r}")
+    if isinstance(value, complex) or np.iscomplexobj(value):
+        raise InputTypeError(f"{name} must be a real number, got the complex {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputTypeError(f"{name} must be a real number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise InputError(f"{name}={value} must be finite" + (f" ({why})" if why else ""))
+    return v
+
+
+def check_positive(value, name: str, why: str = "") -> float:
+    """A finite real ``> 0``."""
+    v = check_real(value, name, why or None)
+    if not v > 0:
+        raise InputError(f"{name}={value} must be > 0" + (f" ({why})" if why else ""))
+    return v
+
+
+def check_nonnegative(value, name: str, why: str = "") -> float:
+    """A finite real ``>= 0``."""
+    v = check_real(value, name, why or None)
+    if v < 0:
+        raise InputError(f"{name}={value} must be >= 0" + (f" ({why})" if why else ""))
+    return v
+
+
+def check_int(value, name: str, minimum: int | None = None, maximum: int | None = None,
+              why: str = "") -> int:
+    """An integer (``3.0`` is accepted, ``2.5``, ``True`` and ``nan`` are not), in range."""
+    if isinstance(value, (bool, np.bool_)) or value is None or isinstance(value, (str, bytes)):
+        raise InputTypeError(f"{name} must be an integer, got {value!r}")
+    if isinstance(value, numbers.Integral):
+        v = int(value)
+    else:
+        f = check_real(value, name)
+        if f != int(f):
+            raise InputTypeError(f"{name} must be an integer, got {value!r}")
+        v = int(f)
+    tail = f" ({why})" if why else ""
+    if minimum is not None and v < minimum:
+        raise InputError(f"{name}={v} must be >= {minimum}{tail}")
+    if maximum is not None and v > maximum:
+        raise InputError(f"{name}={v} must be <= {maximum}{tail}")
+    return v
+
+
+def check_flag(value, name: str) -> bool:
+    """A yes/no switch: ``True``/``False`` (or 1/0, as a param stores it), nothing else.
+
+    ``damping="no"`` is truthy in Python and would turn damping *on*: refused.
+
+    Examples
+    --------
+    >>> check_flag(0.0, "ctrl_damping")
+    False
+    >>> check_flag("no", "damping")
+    Traceback (most recent call last):
+    ...
+    adaptivebook.validation.InputTypeError: damping must be True or False (or 1/0), got 'no'
+    """
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, numbers.Real) and not isinstance(value, complex):
+        if value == 1:
+            return True
+        if value == 0:
+            return False
+    raise InputTypeError(f"{name} must be True or False (or 1/0), got {value!r}")
+
+
+def check_real_array(value, name: str, shape: tuple | None = None) -> np.ndarray:
+    """A finite real float array (complex entries are refused, never silently truncated).
+
+    Examples
+    --------
+    >>> check_real_array([1, 2j], "Gamma")
+    Traceback (most recent call last):
+    ...
+    adaptivebook.validation.InputTypeError: Gamma must be real, got complex entries [1, 2j] \
+(the imaginary part would be dropped)
+    """
+    try:
+        raw = np.asarray(value)
+    except Exception as err:  # ragged lists and the like
+        raise InputTypeError(f"{name} must be a real array, got {value!r} ({err})") from None
+    if np.iscomplexobj(raw):
+        raise InputTypeError(f"{name} must be real, got complex entries "
+                             f"{np.atleast_1d(raw).ravel().tolist()[:4]} (the imaginary part "
+                             "would be dropped)".replace("(1+0j)", "1"))
+    if raw.dtype == object or raw.dtype.kind in "USV":
+        raise InputTypeError(f"{name} must be a real array, got {value!r}")
+    try:
+        arr = raw.astype(float)
+    except (TypeError, ValueError):
+        raise InputTypeError(f"{name} must be a real array, got {value!r}") from None
+    if shape is not None and arr.shape != tuple(shape):
+        raise InputError(f"{name} has shape {arr.shape}, expected {tuple(shape)}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{name} must be finite, got {arr.ravel().tolist()[:6]}")
+    return arr
+
+
+# ----------------------------------------------------------------------------- solver options
+#: the methods of ``scipy.integrate.solve_ivp`` (case matters there)
+SOLVER_METHODS = ("LSODA", "RK45", "RK23", "DOP853", "Radau", "BDF")
+#: scipy raises an rtol below ``100 eps`` to that floor silently (with a warning)
+RTOL_MIN = 100 * np.finfo(float).eps
+#: above this a step may be 1 % wrong: the dissipation check and the decay fit lose meaning
+RTOL_MAX = 1e-2
+#: the states decay to 0: an absolute tolerance above this lets the solver ignore them
+ATOL_MAX = 1e-4
+
+
+def check_method(method, name: str = "method") -> str:
+    """A ``solve_ivp`` method name (or an ``OdeSolver`` subclass)."""
+    from scipy.integrate import OdeSolver
+
+    if isinstance(method, type) and issubclass(method, OdeSolver):
+        return method
+    if isinstance(method, str) and method in SOLVER_METHODS:
+        return method
+    hint = ""
+    if isinstance(method, str):
+        close = [m for m in SOLVER_METHODS if m.lower() == method.lower()]
+        close = close or difflib.get_close_matches(method, SOLVER_METHODS, n=1)
+        if close:
+            hint = f" (case matters: did you mean {close[0]!r}?)"
+        if method.lower() in ("euler", "rk4", "odeint"):
+            hint = " (fixed-step methods are not offered: their error is not controlled)"
+    raise InputError(f"{name}={method!r}: unknown method; choose from "
+                     f"{', '.join(SOLVER_METHODS)}{hint}")
+
+
+def _tolerance(value, name, lo, hi, why_hi):
+    arr = check_real_array(value, name)
+    if arr.ndim > 1:
+        raise InputError(f"{name} must be a number or a 1-D array, got shape {arr.shape}")
+    for v in np.atleast_1d(arr):
+        if not v > 0:
+            raise InputError(
+                f"{name}={v:g} must be > 0 (a zero tolerance gives the solver nothing to "
+                "control: the states decay to 0, where only atol bounds the error)")
+        if v < lo:
+            raise InputError(f"{name}={v:g} must be >= {lo:.3g} (float64 round-off; scipy would "
+                             f"raise it to {lo:.3g} anyway)")
+        if v > hi:
+            raise InputError(f"{name}={v:g} must be <= {hi:g} ({why_hi})")
+    return float(arr) if arr.ndim == 0 else arr
+
+
+def check_solver_options(method="LSODA", rtol=1e-9, atol=1e-14, n_points=2001,
+                         dense_per_step=3, max_rhs_per_segment=10_000, fallback="Radau",
+                         max_step=np.inf, **flags) -> dict:
+    """The options of :func:`~adaptivebook.simulate.simulate`, checked before any work.
+
+    ``flags`` (``progress``, ``fast``, ``quadratures``) must be booleans.
+
+    Examples
+    --------
+    >>> check_solver_options(rtol=1.0)
+    Traceback (most recent call last):
+    ...
+    adaptivebook.validation.InputError: rtol=1 must be <= 0.01 (a relative error above 1 % \
+per step makes the dissipation check and the decay-rate fit meaningless)
+    """
+    out = {"method": check_method(method, "method"),
+           "fallback": check_method(fallback, "fallback"),
+           "rtol": _tolerance(rtol, "rtol", RTOL_MIN, RTOL_MAX,
+                              "a relative error above 1 % per step makes the dissipation "
+                              "check and the decay-rate fit meaningless"),
+           "atol": _tolerance(atol, "atol", 1e-300, ATOL_MAX,
+                              "the states decay to 0: an absolute tolerance this large lets "
+                              "the solver ignore them"),
+           "n_points": check_int(n_points, "n_points", 2, 10_000_000,
+                                 "uniform samples over [t0, tf], both ends included"),
+           "dense_per_step": check_int(dense_per_step, "dense_per_step", 0, 1000,
+                                       "dense-output samples inside each solver step"),
+           "max_rhs_per_segment": check_int(max_rhs_per_segment, "max_rhs_per_segment", 1,
+                                            None, "budget of right-hand-side calls per "
+                                            "segment before the fallback method")}
+    if isinstance(max_step, (bool, np.bool_)):
+        raise InputTypeError(f"max_step must be a real number, got {max_step!r}")
+    try:
+        ms = float(max_step)
+    except (TypeError, ValueError):
+        raise InputTypeError(f"max_step must be a real number, got {max_step!r}") from None
+    if math.isnan(ms) or not ms > 0:
+        raise InputError(f"max_step={max_step} must be > 0 (np.inf: no limit)")
+    out["max_step"] = ms
+    for key, val in flags.items():
+        out[key] = check_flag(val, key)
+    return out
+
+
+# ----------------------------------------------------------------------------- params
+def _subsystems(sys) -> list:
+    """The leaves of an interconnection (the system itself when it is not one)."""
+    subs = getattr(sys, "syslist", None)
+    if not subs:
+        return [sys]
+    out = []
+    for s in subs:
+        out.extend(_subsystems(s))
+    return out
+
+
+def _ab_info(sys) -> dict:
+    return getattr(sys, "_adaptivebook", None) or {}
+
+
+def _prefix_of(sys) -> str | None:
+    """The params prefix adaptivebook created for ``sys`` (controller or plant), if any."""
+    info = _ab_info(sys)
+    if info.get("role") == "controller":
+        core = info.get("core")
+        return getattr(core, "prefix", None) or info.get("prefix")
+    if "theta" in info and "b" in info:  # a plant from StrictFeedback.plant
+        return f"{sys.name}_"
+    return None
+
+
+def adaptivebook_prefixes(systems: Iterable) -> dict:
+    """``{prefix: [system names]}`` of the adaptivebook subsystems among ``systems``."""
+    out: dict = {}
+    for s in systems:
+        for leaf in _subsystems(s):
+            p = _prefix_of(leaf)
+            if p:
+                out.setdefault(p, []).append(leaf.name)
+    return out
+
+
+def check_unique_prefixes(systems: Iterable) -> None:
+    """Two adaptivebook controllers with the same prefix would share every param: refused.
+
+    python-control merges all subsystems' params into one dict, so
+    ``ctrl_Gamma`` of the second controller silently overrides the first's.
+    """
+    leaves = [leaf for s in systems for leaf in _subsystems(s)]
+    seen: dict = {}
+    for leaf in leaves:
+        info = _ab_info(leaf)
+        if info.get("role") != "controller":
+            continue
+        p = _prefix_of(leaf)
+        if p in seen:
+            raise InputError(
+                f"controllers {seen[p]!r} and {leaf.name!r} both use the params prefix {p!r}: "
+                "python-control merges all params into one dict, so they would share "
+                f"{p}Gamma and the rest; build one of them with prefix='{p.rstrip('_')}2_'")
+        seen[p] = leaf.name
+
+
+def check_params(params, systems, strict: bool | None = None) -> dict:
+    """Param overrides for a loop: every key must be one a subsystem has.
+
+    python-control passes ``params`` through to every subsystem and ignores
+    keys nobody reads, so a typo (``ctrl_Gama``) would leave the run
+    bit-identical to the default. Keys that carry a prefix adaptivebook
+    created (``ctrl_``, ``plant_``) and are unknown are errors; with
+    ``strict`` (the default when every subsystem is adaptivebook's, as in
+    :func:`~adaptivebook.simulate.closed_loop`) every unknown key is.
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> ctrl = ab.example_a_controller(lam=1.0)
+    >>> check_params({"ctrl_Gama": 0.5}, [ctrl])  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    adaptivebook.validation.InputError: unknown parameter 'ctrl_Gama' for controller 'ctrl': ...
+    """
+    if params is None:
+        return {}
+    if not isinstance(params, dict):
+        raise InputTypeError(f"params must be a dict of parameter names to values, got "
+                             f"{type(params).__name__}")
+    leaves = [leaf for s in systems for leaf in _subsystems(s)]
+    valid = {}
+    for leaf in leaves:
+        for key in (getattr(leaf, "params", None) or {}):
+            valid.setdefault(key, leaf.name)
+    prefixes = {}
+    for leaf in leaves:
+        p = _prefix_of(leaf)
+        if p:
+            prefixes[p] = leaf
+    if strict is None:
+        strict = bool(leaves) and all(_prefix_of(leaf) for leaf in leaves)
+    for key in params:
+        if not isinstance(key, str):
+            raise InputTypeError(f"params keys must be strings, got {key!r}")
+        if key in valid:
+            continue
+        owner = next((leaf for p, leaf in prefixes.items() if key.startswith(p)), None)
+        if owner is None and not strict:
+            continue
+        if owner is not None:
+            own = sorted(k for k in (owner.params or {}))
+            role = "controller" if _ab_info(owner).get("role") == "controller" else "plant"
+            where = f"for {role} {owner.name!r}"
+            hint = _param_hint(key, owner, own)
+        else:
+            own = sorted(valid)
+            where = "(no subsystem has it)"
+            hint = ""
+        close = difflib.get_close_matches(key, list(valid), n=1)
+        if close:
+            hint = f"; did you mean {close[0]!r}?" + hint
+        raise InputError(
+            f"unknown parameter {key!r} {where}: valid keys are "
+            f"{', '.join(own) if own else 'none (it has no params)'}{hint}")
+    return dict(params)
+
+
+def _param_hint(key, owner, own) -> str:
+    info = _ab_info(owner)
+    if info.get("role") != "controller":
+        return ("; theta(t) and b(t) are the plant's signals, fixed when the plant is built: "
+                "pass them to StrictFeedback.plant(theta=..., b=...)")
+    p = _prefix_of(owner)
+    bare = key[len(p):] if p and key.startswith(p) else key
+    if bare == "gamma_rho" and info.get("kind") in ("theorem2", "example_c"):
+        return "; gamma_rho is the adaptation gain of rho_hat (Theorem 1): a Nussbaum " \
+               "controller has no rho_hat"
+    if bare in ("lam", "k", "delta", "eps_psi"):
+        return (f"; {bare} is fixed in this controller's design: build a new controller with "
+                f"{bare}=...")
+    return ""
+
+
+# ----------------------------------------------------------------------------- regressors
+def _nonsmooth_classes():
+    import sympy as sp
+
+    names = ["Abs", "sign", "Piecewise", "floor", "ceiling", "frac", "Heaviside", "DiracDelta",
+             "Max", "Min", "Mod", "re", "im", "arg", "conjugate", "Interval"]
+    return tuple(getattr(sp, n) for n in names if hasattr(sp, n))
+
+
+def check_regressor(expr, states, name: str = "phi"):
+    """One regressor entry: real and smooth (C-infinity) in the states on all of R^n.
+
+    The design differentiates ``phi_i`` up to ``n`` times and evaluates it at
+    every real state: ``sqrt(x1)`` and ``log(x1)`` are neither real nor smooth
+    at ``x1 <= 0``, ``Abs``, ``sign``, ``Piecewise``, ``floor`` ... are not
+    differentiable, ``I*x1`` is not real.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> x1 = sp.Symbol("x1")
+    >>> check_regressor(sp.sin(x1) * x1, [x1], "phi_1")
+    >>> check_regressor(sp.sqrt(x1), [x1], "phi_1")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    adaptivebook.validation.InputError: regressor phi_1 = sqrt(x1) is not smooth ...
+    """
+    import sympy as sp
+
+    e = sp.sympify(expr)
+    if e.has(sp.I) or e.has(sp.zoo) or e.has(sp.nan) or e.has(sp.oo):
+        raise InputError(f"regressor {name} = {e} is not real: the plant (1) has real "
+                         "regressors phi_i(x) (remove I, zoo, oo, nan)")
+    bad = [f for f in e.atoms(sp.Function, sp.Piecewise) if isinstance(f, _nonsmooth_classes())]
+    if bad:
+        raise InputError(
+            f"regressor {name} = {e} is not smooth: {type(bad[0]).__name__} is not "
+            "differentiable everywhere, and the backstepping design differentiates phi_i "
+            "(use a smooth function, e.g. x*tanh(x) for |x|*x)")
+    real = {s: sp.Symbol(str(s), real=True) for s in states}
+    er = e.xreplace(real)
+    if er.is_real is False:
+        raise InputError(f"regressor {name} = {e} is not real for real states")
+    for sub in sp.preorder_traversal(er):
+        if isinstance(sub, sp.Pow):
+            base, ex = sub.as_base_exp()
+            if not base.free_symbols:
+                continue
+            if ex.is_Integer and ex >= 0:
+                continue
+            if base.is_positive:
+                continue
+            raise InputError(
+                f"regressor {name} = {e} is not smooth or not real on all of R^n: "
+                f"{sp.sstr(sub.xreplace({v: k for k, v in real.items()}))} needs "
+                f"{sp.sstr(base.xreplace({v: k for k, v in real.items()}))} > 0 (or an "
+                "integer power >= 0), and the design evaluates phi_i at every real state")
+        elif isinstance(sub, sp.log) or type(sub).__name__ in ("asin", "acos", "acosh",
+                                                                 "atanh", "acot", "tan",
+                                                                 "cot", "sec", "csc",
+                                                                 "LambertW"):
+            arg = sub.args[0]
+            if isinstance(sub, sp.log) and arg.is_positive:
+                continue
+            raise InputError(
+                f"regressor {name} = {e} is not smooth or not real on all of R^n: "
+                f"{type(sub).__name__}({sp.sstr(arg.xreplace({v: k for k, v in real.items()}))})"
+                " has a singular point or leaves the reals for some real state")
+    # a numeric probe for what the rules above cannot see (complex arithmetic shows where
+    # an expression leaves the reals)
+    syms = [s for s in states if s in e.free_symbols]
+    if syms:
+        pts = np.vstack([np.zeros(len(syms)),
+                         np.random.default_rng(0).uniform(-5, 5, (16, len(syms)))])
+        fn = sp.lambdify(syms, e, "numpy")
+        with np.errstate(all="ignore"):
+            vals = np.broadcast_to(np.asarray(fn(*pts.astype(complex).T), complex), (len(pts),))
+        bad_pt = ~np.isfinite(vals) | (np.abs(vals.imag) > 0)
+        if bad_pt.any():
+            j = int(np.flatnonzero(bad_pt)[0])
+            raise InputError(
+                f"regressor {name} = {e} is not real and finite at "
+                f"{dict(zip(map(str, syms), np.round(pts[j], 3).tolist()))} (value "
+                f"{complex(vals[j]):.4g}): the plant (1) has real, smooth regressors")
+    return None
+
+
+def check_regressors(phi, states) -> None:
+    """Every entry of the ``n x q`` regressor matrix (see :func:`check_regressor`)."""
+    rows = phi.tolist() if hasattr(phi, "tolist") else list(phi)
+    for i, row in enumerate(rows):
+        for j, e in enumerate(row):
+            check_regressor(e, states, f"phi_{i + 1}[{j}]" if len(row) > 1 else f"phi_{i + 1}")
+
+
+# ----------------------------------------------------------------------------- horizon
+#: ln of the largest float64: e^x overflows for x > 709.78
+LOG_DBL_MAX = math.log(np.finfo(float).max)
+
+#: The largest ``lambda t`` a run survives, measured on Section V (Theorems 1 and 2,
+#: lambda in 0.15..2.4, x0 scaled by 0.01..10) as a function of the tolerances:
+#: ``lambda t_fail >= 2.2 ln(scale/atol) + 13.5`` up to ``lambda t_fail >= 70`` (reached
+#: near atol = 1e-11 relative to the states' scale; 41 runs, the smallest break 54.1 at
+#: atol = 1e-8, 70.1 at 1e-11, 70.4 at 1e-14; rtol from 1e-12 to 1e-4 moves it little).
+#: The usable horizon keeps a margin of 10 in lambda t (a factor e^10 in mu) below it.
+ROUND_OFF_LOG_MU = {"slope": 2.2, "offset": 13.5, "cap": 70.0, "margin": 10.0}
+
+
+def overflow_horizon(lam: float) -> float:
+    """``t`` where ``mu^2 = e^(2 lambda t)`` leaves float64: ``ln(DBL_MAX)/(2 lambda)``.
+
+    ``354.9 / lambda`` s; infinite for ``lambda = 0``.
+
+    Examples
+    --------
+    >>> round(overflow_horizon(1.0), 2)
+    354.89
+    """
+    lam = check_nonnegative(lam, "lam")
+    return math.inf if lam == 0 else LOG_DBL_MAX / (2.0 * lam)
+
+
+def usable_horizon(lam: float, rtol: float = 1e-9, atol: float = 1e-14,
+                   scale: float = 1.0) -> float:
+    """The horizon over which ``mu = e^(lambda t)`` does not yet break the run.
+
+    The controllers multiply the states by ``mu = e^(lambda t)`` (and ``mu^2``
+    in the adaptation laws). Once the states are at the solver's noise floor
+    (``atol``, relative to their ``scale``), ``mu`` amplifies that round-off
+    into the estimates until the solver fails (Theorem 1: "Required step
+    size ..."; Theorem 2: ``xi`` driven below 0 or ``N(xi)`` overflowing).
+    Measured on Section V, the break comes at ``lambda t`` no earlier than
+    ``L = min(2.2 ln(scale/atol) + 13.5, 70)`` -- nearly independent of ``rtol``
+    and of ``lambda`` itself -- so the usable horizon is::
+
+        T = min((L - 10) / lambda, ln(DBL_MAX) / (2 lambda))
+
+    (a margin of 10 in ``lambda t``, a factor ``e^10`` in ``mu``). For the
+    defaults (rtol 1e-9, atol 1e-14) ``T = 60 / lambda``: 100 s for
+    ``lambda = 0.6`` (the measured breaks: 144.8 s for Theorem 2, 148.7 s for
+    Theorem 1).
+
+    Parameters
+    ----------
+    lam : float
+        ``lambda >= 0``; ``0`` has no limit.
+    rtol, atol : float
+        The solver tolerances.
+    scale : float
+        The states' scale, e.g. ``max |x0|`` (1 by default).
+
+    Examples
+    --------
+    >>> round(usable_horizon(0.6), 1)
+    100.0
+    >>> round(usable_horizon(0.6, atol=1e-8), 1)
+    73.4
+    """
+    lam = check_nonnegative(lam, "lam")
+    check_solver_options(rtol=rtol, atol=atol)
+    if lam == 0:
+        return math.inf
+    scale = float(scale) if scale and math.isfinite(scale) and scale > 0 else 1.0
+    c = ROUND_OFF_LOG_MU
+    atol_min = float(np.min(atol))
+    L = min(c["slope"] * math.log(scale / atol_min) + c["offset"], c["cap"])
+    return min((L - c["margin"]) / lam, overflow_horizon(lam))
+
+
+def check_horizon(lam: float, tf: float, t0: float = 0.0, rtol: float = 1e-9,
+                  atol: float = 1e-14, scale: float = 1.0, action: str = "error",
+                  what: str = "tf") -> float:
+    """Refuse (``action="error"``) or warn about a horizon beyond :func:`usable_horizon`.
+
+    Returns the usable horizon. Beyond :func:`overflow_horizon` it always
+    refuses: ``mu^2`` is not a float there.
+
+    Examples
+    --------
+    >>> check_horizon(0.6, 200.0)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    adaptivebook.validation.HorizonError: tf=200 is beyond the usable horizon of 100 s ...
+    """
+    T = usable_horizon(lam, rtol, atol, scale)
+    if tf - t0 <= T * (1 + 1e-12):
+        return T
+    lam = float(lam)
+    mu = math.exp(min(lam * tf, LOG_DBL_MAX))
+    mu_s = f"{mu:.2g}" if lam * tf < LOG_DBL_MAX else f"e^{lam * tf:.4g} (beyond float64)"
+    msg = (f"{what}={tf:g} is beyond the usable horizon of {T:.4g} s for lambda = {lam:g} "
+           f"(rtol={float(np.max(rtol)):g}, atol={float(np.min(atol)):g}): at t = {tf:g} s, "
+           f"e^(lambda t) = {mu_s} amplifies the solver's round-off until the run breaks "
+           f"(lambda t > {T * lam:.0f}); e^(2 lambda t) overflows float64 at "
+           f"t = {overflow_horizon(lam):.4g} s. Shorten {what}, or lower atol relative to "
+           "the states' scale")
+    if action == "warn" and tf - t0 <= overflow_horizon(lam):
+        warnings.warn(msg, HorizonWarning, stacklevel=3)
+        return T
+    raise HorizonError(msg)
+
+
+# ----------------------------------------------------------------------------- segments
+#: refuse a run with more solver segments than this. One segment (a solver restart and its
+#: dense samples) costs about 8 ms and 15 KB (measured: Theorem 2, Switching(omega=1e4),
+#: tf = 1, 3184 segments, 8.6 ms and 14 KB each; omega=1e3: 11 ms, 18 KB), so 50 000
+#: segments are about 7 min and 0.75 GB
+MAX_SEGMENTS = 50_000
+#: warn above this many segments (about 40 s)
+WARN_SEGMENTS = 5_000
+#: measured cost of one segment, s and bytes
+SEGMENT_COST = (8e-3, 15e3)
+
+
+def count_segments(signals, t0: float, tf: float) -> int:
+    """Solver segments of a run: 1 + the jumps of all signals in ``(t0, tf)``, counted
+    without listing them when the signal knows its rate (``n_breakpoints``)."""
+    total = 0
+    for s in signals:
+        nb = getattr(s, "n_breakpoints", None)
+        total += int(nb(t0, tf)) if nb is not None else len(s.breakpoints(t0, tf))
+    return total + 1
+
+
+def check_segments(signals, t0: float, tf: float, max_segments: int = MAX_SEGMENTS,
+                   warn_segments: int = WARN_SEGMENTS) -> int:
+    """Refuse a run past ``max_segments`` solver restarts, warn past ``warn_segments``.
+
+    Examples
+    --------
+    >>> from adaptivebook.signals import Switching
+    >>> check_segments([Switching([1.0], omega=1e6)], 0.0, 10.0)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    adaptivebook.validation.SegmentBudgetError: 3183099 solver segments ...
+    """
+    n = count_segments(signals, t0, tf)
+    if n <= warn_segments:
+        return n
+    sec, byt = SEGMENT_COST[0] * n, SEGMENT_COST[1] * n
+    rates = [f"{type(s).__name__}(omega={s.omega:g})" for s in signals
+             if getattr(s, "omega", 0)]
+    msg = (f"{n} solver segments over [{t0:g}, {tf:g}] s (the solver restarts at every jump "
+           f"of {', '.join(rates) or 'theta(t), b(t)'}): about {_duration(sec)} and "
+           f"{byt / 1e9:.3g} GB of samples at {SEGMENT_COST[0] * 1e3:g} ms and "
+           f"{SEGMENT_COST[1] / 1e3:g} KB per segment")
+    if n > max_segments:
+        raise SegmentBudgetError(msg + f"; refused above {max_segments} segments: shorten tf "
+                                 "or lower omega (max_segments raises the limit)")
+    warnings.warn(msg, SegmentWarning, stacklevel=3)
+    return n
+
+
+def _duration(sec: float) -> str:
+    if sec < 120:
+        return f"{sec:.0f} s"
+    if sec < 7200:
+        return f"{sec / 60:.0f} min"
+    return f"{sec / 3600:.1f} h"
+
+
+# ----------------------------------------------------------------------------- failures
+def explain_failure(t: float, lam: float = 0.0, message: str = "", rtol: float = 1e-9,
+                    atol: float = 1e-14, scale: float = 1.0, xi: float | None = None,
+                    xi_max: float | None = None, k=None, eps_psi: float | None = None) -> str:
+    """Why a run broke at ``t``: which quantity overflowed or which round-off grew, and why.
+
+    Returns a sentence to append to the solver's message. It names ``mu =
+    e^(lambda t)`` and ``mu^2`` (float range), the gains ``kappa`` (huge ``k`` or
+    ``lambda``, tiny ``eps_psi``), ``N(xi)`` (its largest argument) and the
+    round-off horizon; it never blames ``xi(0)``.
+
+    Examples
+    --------
+    >>> print(explain_failure(144.8, lam=0.6, message="xi=-1375245 < 0"))  # doctest: +ELLIPSIS
+    e^(lambda t) = 5.4e+37 at t = 144.8 s amplifies the solver's round-off ...
+    """
+    lam = float(lam) if lam is not None and math.isfinite(float(lam)) else 0.0
+    lt = lam * t
+    parts = []
+    if lt > LOG_DBL_MAX:
+        parts.append(f"mu = e^(lambda t) = e^{lt:.4g} overflows float64 (largest e^709.78) at "
+                     f"t = {t:.6g} s: lambda = {lam:g} allows at most t = "
+                     f"{LOG_DBL_MAX / lam:.4g} s for mu and {overflow_horizon(lam):.4g} s for "
+                     "mu^2 = e^(2 lambda t)")
+    elif 2 * lt > LOG_DBL_MAX:
+        parts.append(f"mu^2 = e^(2 lambda t) = e^{2 * lt:.4g} overflows float64 at t = {t:.6g} s"
+                     f" (lambda = {lam:g}: the limit is t = {overflow_horizon(lam):.4g} s)")
+    elif lam > 0:
+        T = usable_horizon(lam, rtol, atol, scale)
+        if t > T:
+            parts.append(
+                f"e^(lambda t) = {math.exp(lt):.2g} at t = {t:.6g} s amplifies the solver's "
+                f"round-off (rtol={float(np.max(rtol)):g}, atol={float(np.min(atol)):g}) in "
+                f"s = mu z and the adaptation laws: for lambda = {lam:g} the usable horizon is "
+                f"about {T:.4g} s (usable_horizon); the trouble is numerical, not the initial "
+                "state")
+    if xi_max is not None and xi is not None and math.isfinite(xi) and xi > xi_max:
+        parts.append(f"N(xi) overflows float64 at xi = {xi:.6g} > {xi_max:.4g}, the largest "
+                     "argument of this Nussbaum function; xi grows with int kappa s_n^2, which "
+                     "huge gains or round-off amplified by mu drive up")
+    kk = np.atleast_1d(np.asarray(k, float)) if k is not None else np.zeros(0)
+    if (kk.size and np.max(np.abs(kk)) > 1e100) or (lam > 1e100) or (
+            eps_psi is not None and 0 < eps_psi < 1e-100):
+        given = [f"lambda = {lam:g}"] + ([f"k = {kk.tolist()}"] if kk.size else []) + (
+            [f"eps_psi = {eps_psi:g}"] if eps_psi is not None else [])
+        parts.append(f"kappa overflows: it grows with k_i, lambda and 1/eps_psi "
+                     f"({', '.join(given)}), and products of these exceed float64")
+    if not parts and ("Numerical result out of range" in message or "overflow" in message):
+        parts.append(f"a quantity overflowed float64 at t = {t:.6g} s (mu = e^(lambda t) = "
+                     f"e^{lt:.4g}, kappa or N(xi))")
+    return "; ".join(parts)
+
+
+# ----------------------------------------------------------------------------- loops
+def check_closed_loop(loop) -> dict:
+    """``simulate`` needs a loop without external inputs; an open plant gets a clear error."""
+    info = getattr(loop, "_adaptivebook", None) or {}
+    role = info.get("role")
+    if role == "controller":
+        raise InputError(f"{loop.name!r} is a controller: simulate needs a closed loop "
+                         "(closed_loop(plant, controller))")
+    if info and role != "loop":
+        raise InputError(f"{loop.name!r} is an open plant: simulate needs a closed loop "
+                         "(closed_loop(plant, controller))")
+    if not hasattr(loop, "nstates") or not hasattr(loop, "ninputs"):
+        raise InputTypeError(f"simulate needs a closed loop (closed_loop(plant, controller)), "
+                             f"got {type(loop).__name__}")
+    if loop.ninputs:
+        raise InputError(f"{loop.name!r} has {loop.ninputs} external input(s) "
+                         f"{list(loop.input_labels)}: simulate needs a closed loop "
+                         "(closed_loop(plant, controller))")
+    return info
+
+
+#: per Section III law: param -> (rule, reason); rules "pos", "nonneg", "real", "flag"
+SECTION3_RULES = {
+    "example_a": {"k": ("pos", "k > 0 in (u3.1)"), "lam": ("nonneg", "the decay rate"),
+                  "gamma_a": ("pos", "adaptation gain in (u3.1)"), "a_hat0": ("real", ""),
+                  "delta": ("zero", "Section III-A has a constant a: delta = 0; use "
+                            "example_b_controller for a time-varying a(t)"),
+                  "damping": ("flag", "")},
+    "example_b": {"k": ("pos", "k > 0 in (u3.2)"), "lam": ("nonneg", "the decay rate"),
+                  "gamma_a": ("pos", "adaptation gain in (u3.2)"), "a_hat0": ("real", ""),
+                  "delta": ("nonneg", "the known radius of a(t), Assumption 1"),
+                  "damping": ("flag", "")},
+    "example_c": {"k": ("pos", "k > 0 in (u3.3.1)"), "lam": ("nonneg", "the decay rate"),
+                  "gamma_a": ("pos", "adaptation gain in (u3.3.1)"), "a_hat0": ("real", ""),
+                  "delta": ("nonneg", "the known radius of a(t), Assumption 1"),
+                  "xi0": ("nonneg", "Definition 1: N is defined on [0, inf)")},
+}
+
+
+def check_section3_params(kind: str, prefix: str, params: dict) -> dict:
+    """The constructor's checks for the params of a Section III law (``ctrl_k``, ...).
+
+    Examples
+    --------
+    >>> check_section3_params("example_b", "ctrl_", {"ctrl_k": -1})
+    Traceback (most recent call last):
+    ...
+    adaptivebook.validation.InputError: ctrl_k=-1 must be > 0 (k > 0 in (u3.2))
+    """
+    rules = SECTION3_RULES.get(kind, {})
+    out = {}
+    for bare, (rule, why) in rules.items():
+        key = prefix + bare
+        if key not in params:
+            continue
+        v = params[key]
+        if rule == "pos":
+            out[key] = check_positive(v, key, why)
+        elif rule == "nonneg":
+            out[key] = check_nonnegative(v, key, why)
+        elif rule == "real":
+            out[key] = check_real(v, key)
+        elif rule == "flag":
+            out[key] = 1.0 if check_flag(v, key) else 0.0
+        elif rule == "zero":
+            if check_real(v, key) != 0:
+                raise InputError(f"{key}={v} must be 0 ({why})")
+            out[key] = 0.0
+    return out
+
+
+def check_section3_plant(kind: str, b, t0: float = 0.0, tf: float = 20.0) -> None:
+    """III-A and III-B assume ``x' = u + a x^2``, i.e. ``b = 1``; refuse another ``b(t)``."""
+    if kind not in ("example_a", "example_b") or b is None:
+        return
+    vals = b.values(b.sample_grid(t0, tf))[0]
+    if not np.allclose(vals, 1.0, rtol=0, atol=1e-12):
+        lo, hi = float(vals.min()), float(vals.max())
+        shown = f"{lo:g}" if lo == hi else f"between {lo:g} and {hi:g}"
+        raise InputError(
+            f"{kind}_controller is the law of Section III-{'A' if kind == 'example_a' else 'B'}"
+            f" for x' = u + a x^2 (b = 1), but this plant's b(t) is {shown}: the decay "
+            "rate lambda is not guaranteed; use example_c_controller (unknown b(t), "
+            "Section III-C)")
+
+
+def check_full_state(kind: str, xc, direction: int = 0, labels=None, prefix: str = "") -> None:
+    """A full-loop ``x0``'s controller part gets the checks ``rho_hat0``/``xi0`` get."""
+    xc = np.asarray(xc, float)
+    if kind == "theorem1":
+        rho = float(xc[-1])
+        if rho == 0 or np.sign(rho) != direction:
+            raise InputError(
+                f"x0 sets rho_hat(0) = {rho:g} (the last controller state): it must be nonzero "
+                f"with the sign of the control direction {direction} (Theorem 1: "
+                "sgn(rho_hat(0)) = sgn(b), Assumption 2)")
+    elif kind in ("theorem2", "example_c"):
+        xi = float(xc[-1])
+        if xi < 0:
+            raise InputError(f"x0 sets xi(0) = {xi:g} (the last controller state): it must be "
+                             ">= 0 (Definition 1: N is defined on [0, inf))")
+
+
+def check_assumptions_over(kind: str, theta, b, delta, direction: int, t0: float,
+                           tf: float) -> None:
+    """Assumptions 1-3 over the simulated horizon ``[t0, tf]`` (not a fixed window).
+
+    ``b(t)`` must keep one sign (and, for Theorem 1, the declared direction):
+    an error. ``theta(t)`` must stay within ``delta`` of its nominal value: a
+    warning (the Lyapunov argument no longer holds, the run may still be
+    instructive).
+    """
+    n = int(min(max(4001, 200 * (tf - t0)), 200_001))
+    if b is not None:
+        grid = b.sample_grid(t0, tf, n)
+        vals = b.values(grid)[0]
+        if not (np.all(vals > 0) or np.all(vals < 0)):
+            i = int(np.flatnonzero(np.sign(vals) != np.sign(vals[0]))[0]) if vals[0] != 0 else 0
+            raise InputError(
+                f"b(t) changes sign or vanishes at t = {grid[i]:.4g} s (within the simulated "
+                f"[{t0:g}, {tf:g}] s): Assumptions 2 and 3 need b(t) bounded away from zero "
+                "with a fixed sign")
+        if kind == "theorem1" and direction and np.sign(vals[0]) != direction:
+            raise InputError(
+                f"controller direction {direction} but sgn b(t) = {int(np.sign(vals[0]))}: "
+                "Theorem 1 needs the true control direction (Assumption 2); use "
+                "theorem2_controller when it is unknown")
+    if theta is not None and delta is not None:
+        grid = theta.sample_grid(t0, tf, n)
+        dev = np.linalg.norm(theta.values(grid) - theta.nominal[:, None], axis=0)
+        r = float(np.max(dev))
+        if r > delta * (1 + 1e-12):
+            t_out = float(grid[int(np.flatnonzero(dev > delta * (1 + 1e-12))[0])])
+            warnings.warn(
+                f"theta(t) varies by {r:.4g} around its nominal value, more than "
+                f"delta={delta:g} (first at t = {t_out:.4g} s of [{t0:g}, {tf:g}] s): "
+                "Assumption 1 (known radius) is broken and the Lyapunov argument no longer "
+                "holds", stacklevel=3)
