@@ -75,7 +75,11 @@ def test_notebooks_come_from_a_relative_symlink():
 
 def test_nav_lists_every_notebook_and_page(config):
     nav = list(_nav_files(config["nav"]))
-    assert [f for f in nav if f.startswith("notebooks/")] == [f"notebooks/{n}" for n in NOTEBOOKS]
+    listed = [f for f in nav if f.startswith("notebooks/")]
+    assert len(listed) == len(set(listed)), "a notebook is listed twice in the nav"
+    assert {f"notebooks/{n}" for n in NOTEBOOKS} <= set(listed)
+    stored = {f"notebooks/{p.name}" for p in (ROOT / "notebooks").glob("*.ipynb")}
+    assert set(listed) == stored, f"nav and notebooks/ differ: {set(listed) ^ stored}"
     for m in MODULES:
         assert f"reference/{m}.md" in nav
         text = (DOCS / "reference" / f"{m}.md").read_text(encoding="utf-8")
@@ -98,6 +102,23 @@ def test_notebooks_render_as_stored(config):
     assert jup.get("include_source") is True
     assert not jup.get("include_requirejs")
     assert not str(jup.get("custom_mathjax_url", "")).startswith("http")
+    # the authors' tags (docs/_hooks/README.md)
+    tags = jup.get("remove_tag_config") or {}
+    assert tags.get("remove_cell_tags") == ["remove_cell"]
+    assert tags.get("remove_input_tags") == ["hide_input"]
+    assert "docs/_hooks/notebooks.py" in config["hooks"]
+
+
+def test_site_works_from_a_folder(config):
+    """file://: page links name .html files, search has its script index, no outside polyfill."""
+    assert config.get("use_directory_urls") is False
+    names = [p if isinstance(p, str) else next(iter(p)) for p in config["plugins"]]
+    assert "offline" in names and names.index("search") < names.index("offline")
+    polyfills = (config.get("extra") or {}).get("polyfills") or []
+    assert polyfills, "without a local polyfill the offline plugin adds one from unpkg.com"
+    for item in polyfills:
+        assert "iframe-worker" in item and not re.match(r"^[a-z]+:|^//", item)
+        assert (DOCS / item).is_file()
 
 
 def test_nothing_loads_from_outside(config):
@@ -137,6 +158,16 @@ def test_mathjax_is_vendored_and_configured():
     for delim in (r'["$", "$"]', r'["$$", "$$"]', r'["\\(", "\\)"]', r'["\\[", "\\]"]'):
         assert delim in cfg, f"MathJax config lacks the delimiter {delim}"
     assert "processHtmlClass" not in cfg, "MathJax must process the whole page, not one class"
+
+
+def test_narrow_screen_math_rule():
+    """Material's narrow-screen `width: min-content` on div.arithmatex > * is undone."""
+    css = (DOCS / "stylesheets" / "extra.css").read_text(encoding="utf-8")
+    css = re.sub(r"/\*.*?\*/", "", css, flags=re.DOTALL)
+    m = re.search(r"@media screen and \(max-width: 44\.984375em\)\s*\{(.*?)\}\s*\}", css, re.DOTALL)
+    assert m, "extra.css lacks the narrow-screen block matching Material's breakpoint"
+    assert re.search(r"div\.arithmatex\s*>\s*\*\s*\{[^}]*width:\s*auto", m.group(1))
+    assert re.search(r"div\.arithmatex\s*\{[^}]*overflow-x:\s*auto", css)
 
 
 def test_errata_page_includes_the_library_file():
@@ -225,3 +256,85 @@ def test_notebook_markdown_uses_dollar_math():
                 if re.search(r"\\\(|\\\[", src):
                     bad.append(f"{nb.name} cell {i}")
     assert not bad, "use $...$ instead of \\( \\) or \\[ \\] in: " + ", ".join(bad)
+
+
+
+def _nb(cells):
+    return {"cells": cells, "metadata": {}, "nbformat": 4, "nbformat_minor": 5}
+
+
+def _png(n=1):
+    import base64
+
+    return base64.b64encode(b"\x89PNG fake %d" % n).decode()
+
+
+def test_notebook_hook_display_source():
+    hook = _load_hook("notebooks")
+    src = ("%matplotlib inline\nimport warnings\n\n"
+           "for _cat in (DeprecationWarning, FutureWarning):\n"
+           '    warnings.filterwarnings("error", category=_cat)\n'
+           "import numpy as np  # noqa: E402\n"
+           "# NBVAL_CHECK_OUTPUT\nprint(np.pi)  # NBVAL_SKIP stays: not a whole line\n"
+           "    # NBVAL_IGNORE_OUTPUT\n")
+    out = hook.display_source(src)
+    assert out == "import numpy as np\nprint(np.pi)  # NBVAL_SKIP stays: not a whole line"
+    # a loop named _cat that does something else is kept
+    keep = "for _cat in cats:\n    print(_cat)"
+    assert hook.display_source(keep) == keep
+
+
+def test_notebook_hook_cells_and_alt_text():
+    hook = _load_hook("notebooks")
+    nb = _nb([
+        {"cell_type": "markdown", "metadata": {}, "source": "# 07 · The wing rock\n"},
+        {"cell_type": "code", "metadata": {"tags": ["remove_cell"]}, "source": "x = 1",
+         "outputs": [{"output_type": "display_data", "data": {"image/png": _png(0)}}]},
+        {"cell_type": "code", "metadata": {"adaptivebook": {"alt": ["States x1, x2"]}},
+         "source": "# NBVAL_CHECK_OUTPUT\nplt.plot(t, x)",
+         "outputs": [{"output_type": "display_data", "metadata": {},
+                      "data": {"image/png": _png(1), "text/plain": "<Figure>"}},
+                     {"output_type": "display_data", "metadata": {},
+                      "data": {"image/png": _png(2)}}]},
+        {"cell_type": "code", "metadata": {},
+         "source": 'ax.set_title("Lyapunov function $V$ below its budget")',
+         "outputs": [{"output_type": "display_data", "metadata": {},
+                      "data": {"image/png": _png(3)}}]},
+    ])
+    clean, images = hook.clean_notebook(nb, "07_section5")
+    assert len(clean["cells"]) == 3, "the remove_cell cell must be gone"
+    assert clean["cells"][1]["source"] == "plt.plot(t, x)"
+    alts = [alt for _, _, alt in images]
+    assert alts[0] == "States x1, x2"  # given by the cell's metadata
+    assert alts[1] == "Figure 2 of 07 · The wing rock"  # metadata list too short: fallback
+    assert alts[2] == "Figure: Lyapunov function V below its budget"  # from set_title
+    assert [name for name, _, _ in images] == ["fig-01.png", "fig-02.png", "fig-03.png"]
+    assert images[0][1].startswith(b"\x89PNG fake 1")
+    assert hook.PLACEHOLDER_ALT not in " ".join(alts)
+    # the template will use the placeholder file name as src; no base64 left
+    out = clean["cells"][1]["outputs"][0]
+    assert out["metadata"]["filenames"]["image/png"].endswith("fig-01.png")
+    # the download copy keeps text outputs, drops images, keeps every cell
+    dl = hook.download_copy(nb)
+    assert len(dl["cells"]) == 4
+    assert all("image/png" not in o.get("data", {}) for c in dl["cells"][1:]
+               for o in c["outputs"])
+
+
+def test_notebook_hook_toc_and_css():
+    hook = _load_hook("notebooks")
+    md = "## 2. The case (`B_NEG`)\ntext with `code`\n"
+    assert hook.headings_without_code(md) == "## 2. The case (B_NEG)\ntext with `code`\n"
+    css = (".jupyter-wrapper .jp-Cell{color:red}.jupyter-wrapper .bp3-button{x:y}"
+           ":root{--a:1}@media (max-width:10px){.jupyter-wrapper .bp3-x{a:b}"
+           ".jupyter-wrapper .jp-Cell, .jupyter-wrapper .bp3-y{c:d}}")
+    out = hook.prune_css(css, {"jupyter-wrapper", "jp-Cell"})
+    assert ".jp-Cell{color:red}" in out and ":root{--a:1}" in out
+    assert "bp3" not in out and ".jupyter-wrapper .jp-Cell{c:d}" in out
+
+
+def test_hooks_readme_states_the_contract():
+    text = (DOCS / "_hooks" / "README.md").read_text(encoding="utf-8")
+    for needle in ("remove_cell", "hide_input", "NBVAL_CHECK_OUTPUT", '"adaptivebook"', '"alt"',
+                   "set_title", "Figure N of"):
+        assert needle in text, f"docs/_hooks/README.md does not mention {needle}"

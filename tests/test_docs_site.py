@@ -18,6 +18,22 @@ is opened in headless Chromium (Debian's /usr/bin/chromium and
 A screenshot of the Section V notebook page is saved to
 tests/artifacts/section5.png. Without Chromium, chromedriver or selenium the
 browser test is skipped, except under CI=true, where that is a failure.
+
+Further checks (issue 8, item 4: a phone, a projector, a folder):
+
+* every displayed equation is at least 10 px wide, at 1280 px (every page) and
+  at 400 px (every page with displayed math): Material's narrow-screen rule
+  once squeezed MathJax's SVG to 1 px;
+* from ``file://`` (no server): every navigation link names an existing
+  ``.html`` file (not a directory), pages render their math and figures, and
+  the search box finds a word;
+* notebook pages at 1024 px: no code cell scrolls sideways, no printed output
+  line is wrapped (no "1.2 / 08e-12"), the page itself never scrolls sideways;
+* notebook pages' HTML: under 300 KB each, no inline ``<style>``, no base64
+  figures, every image with real alt text (never nbconvert's placeholder), a
+  download link to an existing ``.ipynb``; the whole site under 8 MB;
+* API pages: no private ``_name`` parameter in a signature, defaults as in the
+  code (``prefix='ctrl_'``, ``direction=None``), docstring math typeset.
 """
 
 from __future__ import annotations
@@ -44,7 +60,11 @@ ARTIFACTS = ROOT / "tests" / "artifacts"
 CHROMIUM = "/usr/bin/chromium"
 CHROMEDRIVER = "/usr/bin/chromedriver"
 IN_CI = os.environ.get("CI", "").lower() == "true"
-SECTION5_PAGE = "notebooks/07_section5_wing_rock/"
+SECTION5_PAGE = "notebooks/07_section5_wing_rock.html"
+PLACEHOLDER_ALT = "No description has been provided for this image"
+MIN_EQUATION_PX = 10
+MAX_NOTEBOOK_PAGE = 300_000  # bytes of HTML per notebook page
+MAX_SITE = 8_000_000  # bytes, the whole site (copied onto classroom machines)
 
 ALLOWED_SCHEMES = ("data:", "blob:", "about:", "chrome-error:")
 LOCAL_HOSTS = {"127.0.0.1", "localhost"}
@@ -64,7 +84,14 @@ def _missing(what: str):
 
 @pytest.fixture(scope="module")
 def built_site(tmp_path_factory):
-    """Run ``mkdocs build --strict`` into a temporary directory; return (dir, log)."""
+    """Run ``mkdocs build --strict`` into a temporary directory; return (dir, log).
+
+    With ``ADAPTIVEBOOK_SITE_DIR`` set, that already built site is checked
+    instead (no build; the strict-build test is then skipped).
+    """
+    prebuilt = os.environ.get("ADAPTIVEBOOK_SITE_DIR")
+    if prebuilt:
+        return Path(prebuilt), None
     try:
         import mkdocs  # noqa: F401
     except ImportError:
@@ -84,17 +111,19 @@ def built_site(tmp_path_factory):
 
 def test_build_strict_has_no_warnings(built_site):
     _, log = built_site
+    if log is None:
+        pytest.skip("ADAPTIVEBOOK_SITE_DIR: a site built elsewhere is checked")
     bad = [ln for ln in log.splitlines() if re.match(r"\s*(WARNING|ERROR)\b", ln)]
     assert not bad, "mkdocs printed warnings:\n" + "\n".join(bad)
 
 
 def _pages(site: Path) -> list[str]:
     """Every HTML page of the built site, as a URL path relative to the root."""
-    out = []
-    for p in sorted(site.rglob("*.html")):
-        rel = p.relative_to(site).as_posix()
-        out.append(rel[: -len("index.html")] if rel.endswith("index.html") else rel)
-    return out
+    return [p.relative_to(site).as_posix() for p in sorted(site.rglob("*.html"))]
+
+
+def _notebook_pages(site: Path) -> list[str]:
+    return [p for p in _pages(site) if p.startswith("notebooks/")]
 
 
 # --------------------------------------------------------------------------- server
@@ -190,9 +219,24 @@ const t0 = Date.now();
   if (imgs.every((i) => i.complete) || Date.now() - t0 > 15000) {
     window.scrollTo(0, 0);
     done(imgs.map((i) => ({src: i.currentSrc || i.src, complete: i.complete,
-                           w: i.naturalWidth})));
+                           w: i.naturalWidth, alt: i.getAttribute('alt')})));
   } else { setTimeout(poll, 50); }
 })();
+"""
+
+# Displayed equations narrower than the minimum (the SVG is what is seen).
+_NARROW_EQUATIONS_JS = r"""
+const min = arguments[0];
+const out = [];
+for (const c of document.querySelectorAll('mjx-container[display="true"]')) {
+  const svg = c.querySelector('svg');
+  const w = (svg || c).getBoundingClientRect().width;
+  if (w < min) {
+    const tex = (c.closest('.arithmatex') || c.parentElement || c).textContent || '';
+    out.push({w: Math.round(w * 10) / 10, near: tex.slice(0, 60)});
+  }
+}
+return {count: document.querySelectorAll('mjx-container[display="true"]').length, narrow: out};
 """
 
 _RAW_MATH = [
@@ -252,16 +296,74 @@ def _fetch(url: str) -> tuple[int, str]:
         return e.code, ""
 
 
-def test_every_page_in_browser(built_site, server, driver):
+def _set_width(drv, width: int, height: int = 1000) -> None:
+    """Make the page's viewport ``width`` CSS px wide and wait until it is."""
+    drv.set_window_size(width, height)
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 5:
+        inner = drv.execute_script("return window.innerWidth")
+        if abs(inner - width) <= 2:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"could not make the viewport {width} px wide ({inner})")
+
+
+_NOTEBOOK_LAYOUT_JS = r"""
+const out = {code: [], wrapped: [], page: null, cells: 0, outputs: 0};
+const doc = document.scrollingElement;
+if (doc.scrollWidth > window.innerWidth + 1) {
+  const wide = [];
+  for (const el of document.querySelectorAll('.md-content *')) {
+    const r = el.getBoundingClientRect();
+    const inBox = el.closest('pre, .jp-OutputArea-output');
+    if (r.right > window.innerWidth + 1 && r.width > 0 && !inBox) {
+      wide.push(el.tagName.toLowerCase() + '.' + String(el.className).split(' ')[0]);
+    }
+  }
+  out.page = doc.scrollWidth + ' px; e.g. ' + wide.slice(0, 3).join(', ');
+}
+for (const pre of document.querySelectorAll('.jp-InputArea pre')) {
+  out.cells += 1;
+  if (pre.scrollWidth > pre.clientWidth + 1) {
+    out.code.push({over: pre.scrollWidth - pre.clientWidth,
+                   line: pre.textContent.split('\n').sort((a, b) => b.length - a.length)[0]});
+  }
+}
+for (const pre of document.querySelectorAll('.jp-OutputArea-output pre')) {
+  out.outputs += 1;
+  const text = pre.textContent.replace(/\n$/, '');
+  if (!text) continue;
+  const lines = text.split('\n').length;
+  const lh = parseFloat(getComputedStyle(pre).lineHeight);
+  const h = pre.clientHeight - parseFloat(getComputedStyle(pre).paddingTop)
+            - parseFloat(getComputedStyle(pre).paddingBottom);
+  if (lh > 0 && Math.round(h / lh) > lines) {
+    out.wrapped.push({lines: lines, rendered: Math.round(h / lh), text: text.slice(0, 60)});
+  }
+}
+return out;
+"""
+
+
+@pytest.fixture(scope="module")
+def browser_pass(built_site, server, driver):
+    """Open every page once over http and measure it.
+
+    Each page is loaded at 1280 px (MathJax typeset, images loaded), then the
+    window is narrowed to 400 px (displayed equations measured) and, for
+    notebook pages, set to 1024 px (code cells and outputs measured): no
+    reload is needed, MathJax's SVG output does not depend on the width.
+    """
     site, _ = built_site
     pages = _pages(site)
-    assert "" in pages, "the site has no index page"
-    assert SECTION5_PAGE in pages, f"the Section V notebook page {SECTION5_PAGE} is missing"
     host = urllib.parse.urlsplit(server).netloc
-    problems: dict[str, list[str]] = {}
+    result = {"pages": pages, "problems": {}, "narrow": [], "layout": [], "equations": {},
+              "cells": 0, "links": 0}
+    problems = result["problems"]
     links: dict[str, dict[str, str]] = {}  # target (no fragment) -> {fragment: source page}
     t0 = time.monotonic()
 
+    _set_width(driver, 1280)
     driver.get("about:blank")
     driver.get_log("browser")
     driver.get_log("performance")
@@ -283,6 +385,8 @@ def test_every_page_in_browser(built_site, server, driver):
         for img in driver.execute_async_script(_WAIT_IMAGES_JS):
             if not img["complete"] or img["w"] <= 0:
                 bad.append(f"image not loaded: {img['src'][:120]}")
+            if not (img.get("alt") or "").strip() or img.get("alt") == PLACEHOLDER_ALT:
+                bad.append(f"image without real alt text ({img.get('alt')!r}): {img['src'][:80]}")
         for entry in driver.get_log("browser"):
             if entry.get("level") == "SEVERE":
                 bad.append(f"console error: {entry.get('message', '')[:300]}")
@@ -295,30 +399,233 @@ def test_every_page_in_browser(built_site, server, driver):
             if parts.scheme in ("http", "https") and parts.netloc == host:
                 target = urllib.parse.urlunsplit(parts._replace(fragment=""))
                 links.setdefault(target, {}).setdefault(
-                    urllib.parse.unquote(parts.fragment), page or "index")
+                    urllib.parse.unquote(parts.fragment), page)
         if page == SECTION5_PAGE:
             ARTIFACTS.mkdir(parents=True, exist_ok=True)
             height = driver.execute_script("return document.body.scrollHeight")
             driver.set_window_size(1280, max(1000, min(int(height), 12000)))
             driver.save_screenshot(str(ARTIFACTS / "section5.png"))
-            driver.set_window_size(1280, 1000)
+            _set_width(driver, 1280)
+        # displayed equations at 1280 px; at 400 px where there are any
+        eqs = driver.execute_script(_NARROW_EQUATIONS_JS, MIN_EQUATION_PX)
+        result["equations"][(page, 1280)] = eqs["count"]
+        result["narrow"] += [f"[{page}] {eq['w']} px wide at 1280 px: {eq['near']!r}"
+                             for eq in eqs["narrow"]]
+        resized = False
+        if eqs["count"]:
+            _set_width(driver, 400)
+            resized = True
+            eqs = driver.execute_script(_NARROW_EQUATIONS_JS, MIN_EQUATION_PX)
+            result["narrow"] += [f"[{page}] {eq['w']} px wide at 400 px: {eq['near']!r}"
+                                 for eq in eqs["narrow"]]
+        result["equations"][(page, 400)] = eqs["count"]
+        # notebook pages at 1024 px
+        if page.startswith("notebooks/"):
+            _set_width(driver, 1024)
+            resized = True
+            res = driver.execute_script(_NOTEBOOK_LAYOUT_JS)
+            if res["page"]:  # measure again once the layout has settled
+                time.sleep(0.5)
+                res = driver.execute_script(_NOTEBOOK_LAYOUT_JS)
+            result["cells"] += res["cells"]
+            lay = result["layout"]
+            if res["cells"] == 0:
+                lay.append(f"[{page}] no code cells found (selector changed?)")
+            if res["page"]:
+                lay.append(f"[{page}] the page scrolls sideways ({res['page']})")
+            lay += [f"[{page}] code scrolls {c['over']} px: {c['line'][:90]!r}"
+                    for c in res["code"]]
+            lay += [f"[{page}] output of {w['lines']} line(s) rendered on {w['rendered']}: "
+                    f"{w['text']!r}" for w in res["wrapped"]]
+        if resized:
+            _set_width(driver, 1280)
         if bad:
-            problems[page or "index"] = bad
+            problems[page] = bad
 
     for target, fragments in sorted(links.items()):
+        source = next(iter(fragments.values()))
+        if urllib.parse.urlsplit(target).path.endswith("/"):
+            problems.setdefault(f"links on {source}", []).append(
+                f"{target} names a directory (from file:// that is a directory listing)")
+            continue
         code, html = _fetch(target)
         if code != 200:
-            source = next(iter(fragments.values()))
             problems.setdefault(f"links on {source}", []).append(f"{target} -> HTTP {code}")
             continue
         ids = _ids_of(html) if html else set()
-        for fragment, source in fragments.items():
+        for fragment, src in fragments.items():
             if fragment and html and fragment not in ids:
-                problems.setdefault(f"links on {source}", []).append(
+                problems.setdefault(f"links on {src}", []).append(
                     f"{target}#{fragment}: no such anchor")
-
-    print(f"browser check: {len(pages)} pages, {len(links)} internal links, "
+    result["links"] = len(links)
+    print(f"browser pass: {len(pages)} pages, {len(links)} internal links, "
           f"{time.monotonic() - t0:.1f} s")
+    return result
+
+
+def test_every_page_in_browser(built_site, browser_pass):
+    pages = browser_pass["pages"]
+    assert "index.html" in pages, "the site has no index page"
+    assert SECTION5_PAGE in pages, f"the Section V notebook page {SECTION5_PAGE} is missing"
+    problems = browser_pass["problems"]
     assert not problems, "site problems:\n" + "\n".join(
         f"[{page}]\n  " + "\n  ".join(items) for page, items in problems.items())
     assert (ARTIFACTS / "section5.png").stat().st_size > 10_000
+
+
+def test_equations_visible_at_400_and_1280px(browser_pass):
+    """Every displayed equation is at least 10 px wide on a phone and on a desktop.
+
+    Below ~720 px Material's rule for ``div.arithmatex`` used to squeeze
+    MathJax's SVG to 1 px (docs/stylesheets/extra.css undoes it).
+    """
+    counts = browser_pass["equations"]
+    n400 = sum(v for (_, w), v in counts.items() if w == 400)
+    n1280 = sum(v for (_, w), v in counts.items() if w == 1280)
+    print(f"displayed equations: {n1280} at 1280 px, {n400} at 400 px")
+    assert counts.get(("theory.html", 400), 0) >= 20, "the Theory page lost its displayed math?"
+    assert n400 == n1280
+    narrow = browser_pass["narrow"]
+    assert not narrow, (f"{len(narrow)} displayed equation(s) narrower than "
+                        f"{MIN_EQUATION_PX} px:\n" + "\n".join(narrow))
+
+
+def test_notebook_pages_at_1024px(browser_pass):
+    """At 1024 px: no code cell scrolls sideways, no printed output line wraps."""
+    print(f"1024 px: {browser_pass['cells']} code cells")
+    assert browser_pass["cells"] > 50
+    layout = browser_pass["layout"]
+    assert not layout, "notebook pages at 1024 px:\n" + "\n".join(layout)
+
+
+def test_notebook_pages_are_light_and_described(built_site):
+    """Page weight, shared CSS, figures as files with real alt text, a download link."""
+    site, _ = built_site
+    problems = []
+    sizes = {}
+    for page in _notebook_pages(site):
+        path = site / page
+        html = path.read_text(encoding="utf-8")
+        sizes[page] = path.stat().st_size
+        if sizes[page] > MAX_NOTEBOOK_PAGE:
+            problems.append(f"{page}: {sizes[page]} bytes of HTML (> {MAX_NOTEBOOK_PAGE})")
+        if re.search(r"<style\b", html):
+            problems.append(f"{page}: inline <style> (the notebook CSS must be shared)")
+        if "data:image/" in html:
+            problems.append(f"{page}: a base64 image in the HTML")
+        if PLACEHOLDER_ALT in html:
+            problems.append(f"{page}: nbconvert's placeholder alt text")
+        for img in re.findall(r"<img\b[^>]*>", html):
+            alt = re.search(r'\balt="([^"]*)"', img)
+            if not alt or not alt.group(1).strip():
+                problems.append(f"{page}: image without alt text: {img[:100]}")
+            src = re.search(r'\bsrc="([^"]+)"', img).group(1)
+            if not (path.parent / urllib.parse.unquote(src)).is_file():
+                problems.append(f"{page}: image {src} is not in the site")
+        for href in re.findall(r'<link rel="stylesheet" href="([^"]+)"', html):
+            if not (path.parent / href).is_file():
+                problems.append(f"{page}: stylesheet {href} is not in the site")
+        link = re.search(r'<a href="([^"]+\.ipynb)" download>', html)
+        if not link:
+            problems.append(f"{page}: no download link to its .ipynb")
+        elif not (path.parent / link.group(1)).is_file():
+            problems.append(f"{page}: download link {link.group(1)} is not in the site")
+        for marker in ("NBVAL_CHECK_OUTPUT", "NBVAL_IGNORE_OUTPUT", "NBVAL_SKIP",
+                       "filterwarnings"):
+            if marker in html:
+                problems.append(f"{page}: {marker} is shown")
+    total = sum(p.stat().st_size for p in site.rglob("*") if p.is_file())
+    print("notebook pages (bytes): " + ", ".join(f"{Path(k).stem[:2]} {v}"
+                                                  for k, v in sizes.items()))
+    print(f"whole site: {total} bytes")
+    if total > MAX_SITE:
+        problems.append(f"the site is {total} bytes (> {MAX_SITE})")
+    assert not problems, "notebook pages:\n" + "\n".join(problems)
+
+
+# --------------------------------------------------------------------------- file://
+
+
+def test_site_from_a_folder(built_site, driver):
+    """Opened from file:// (no server): nav links name pages, math renders, search works."""
+    site, _ = built_site
+    base = site.resolve().as_uri() + "/"
+    problems = []
+    driver.get(base + "index.html")
+    assert driver.execute_async_script(_WAIT_MATHJAX_JS) == "ok"
+    hrefs = driver.execute_script(
+        "return Array.from(document.querySelectorAll('nav.md-nav--primary a.md-nav__link[href]'))"
+        ".map(a => a.href)")
+    targets = sorted({h.split("#", 1)[0] for h in hrefs if h.startswith("file:")})
+    assert len(targets) >= 20, f"only {len(targets)} navigation links from file://"
+    for t in targets:
+        path = Path(urllib.parse.unquote(urllib.parse.urlsplit(t).path))
+        if not path.is_file():
+            kind = "a directory" if path.is_dir() else "missing"
+            problems.append(f"nav link {t} is {kind}, not a page")
+    # two pages: Markdown math (Theory), notebook math and figures (Section V)
+    driver.get_log("browser")
+    for page in ("theory.html", SECTION5_PAGE):
+        driver.get(base + page)
+        status = driver.execute_async_script(_WAIT_MATHJAX_JS)
+        if status != "ok":
+            problems.append(f"[{page}] {status}")
+        if driver.execute_script("return document.querySelectorAll('mjx-container').length") == 0:
+            problems.append(f"[{page}] no typeset math from file://")
+        for img in driver.execute_async_script(_WAIT_IMAGES_JS):
+            if not img["complete"] or img["w"] <= 0:
+                problems.append(f"[{page}] image not loaded from file://: {img['src'][:100]}")
+        for entry in driver.get_log("browser"):
+            if entry.get("level") == "SEVERE":
+                problems.append(f"[{page}] console error: {entry.get('message', '')[:200]}")
+    # search
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    driver.get(base + "index.html")
+    box = driver.find_element(By.CSS_SELECTOR, "input.md-search__input")
+    driver.execute_script("document.querySelector('label.md-search__icon, "
+                          "label[for=__search]').click()")
+    box.send_keys("Nussbaum")
+    try:
+        WebDriverWait(driver, 20).until(lambda d: d.execute_script(
+            "return document.querySelectorAll('.md-search-result__item').length") > 0)
+    except Exception:
+        meta = driver.execute_script(
+            "const m = document.querySelector('.md-search-result__meta');"
+            "return m ? m.textContent : 'no result list'")
+        problems.append(f"search from file:// found nothing for 'Nussbaum' ({meta.strip()})")
+    assert not problems, "site from file://:\n" + "\n".join(problems)
+
+
+# --------------------------------------------------------------------------- API pages
+
+
+def test_api_pages_tell_the_truth(built_site):
+    """Signatures without private arguments, the code's defaults, typeset docstring math."""
+    site, _ = built_site
+    problems = []
+    for page in sorted((site / "reference").glob("*.html")):
+        html = page.read_text(encoding="utf-8")
+        for sig in re.findall(r'<div class="doc-signature[^"]*">(.*?)</div>', html, re.DOTALL):
+            text = re.sub(r"<[^>]+>", "", sig)
+            for name in re.findall(r"[(,]\s*(_\w+)\s*[:=]", text):
+                problems.append(f"{page.name}: private argument {name} in a public signature")
+    ctrl = (site / "reference" / "controllers.html").read_text(encoding="utf-8")
+    text = re.sub(r"\s+", " ", re.sub(r"<[^>]+>", " ", ctrl)).replace("&#39;", "'")
+    text = text.replace("&quot;", '"')
+    for bad in ("prefix 'ctrl' ", "= 'ctrl' ", "'ctrl' |"):
+        if bad in text:
+            problems.append(f"controllers: a default shown as {bad!r} (the code says 'ctrl_')")
+    rows = re.findall(r"<tr class=\"doc-section-item\">(.*?)</tr>", ctrl, re.DOTALL)
+    for row in rows:
+        cells = [re.sub(r"\s+", " ", re.sub(r"<[^>]+>", "", c)).strip().replace("&#39;", "'")
+                 for c in re.findall(r"<td>(.*?)</td>", row, re.DOTALL)]
+        if cells and cells[0] == "prefix" and cells[-1] != "'ctrl_'":
+            problems.append(f"controllers: prefix default shown as {cells[-1]!r}")
+        if cells and cells[0] == "direction" and cells[-1] not in ("None", "required"):
+            problems.append(f"controllers: direction default shown as {cells[-1]!r}")
+    if 'arithmatex' not in "".join(p.read_text(encoding="utf-8")
+                                   for p in (site / "reference").glob("*.html")):
+        problems.append("no typeset math on any API page")
+    assert not problems, "API pages:\n" + "\n".join(problems)

@@ -1,0 +1,385 @@
+"""MkDocs hook: notebook pages that are light, accessible and tidy.
+
+mkdocs-jupyter renders ``notebooks/*.ipynb`` (through the ``docs/notebooks``
+symlink) with nbconvert. Left alone, every notebook page carries ~595 KB of
+the same inline CSS, its figures as base64 ``data:`` URIs, nbconvert's
+placeholder alt text "No description has been provided for this image", the
+nbval markers and the warnings-filter boilerplate. This hook wraps
+``mkdocs_jupyter.convert.nb2html`` / ``nb2md`` (the plugin looks them up on the
+module at call time) and post-processes the rendered page. The notebooks on
+disk are never modified; the downloadable ``.ipynb`` is the stored file.
+
+The contract with the notebook authors is in ``docs/_hooks/README.md``:
+
+* cells tagged ``remove_cell`` are not on the site at all (mkdocs.yml sets
+  mkdocs-jupyter's ``remove_tag_config``; this hook removes them too, so the
+  page's table of contents does not list their headings);
+* cells tagged ``hide_input`` show only their outputs (``remove_tag_config``);
+* the lines ``# NBVAL_CHECK_OUTPUT``, ``# NBVAL_IGNORE_OUTPUT``,
+  ``# NBVAL_SKIP`` (and ``# NBVAL_RAISES_EXCEPTION``) are dropped from the
+  displayed source, as are ``%matplotlib inline``, ``import warnings``, the
+  ``for _cat in (...): warnings.filterwarnings(...)`` block and trailing
+  ``# noqa: ...`` comments;
+* the alt text of the image outputs of a code cell is, in order, the list
+  ``cell.metadata["adaptivebook"]["alt"]``; without it, the titles the cell's
+  source passes to ``set_title`` / ``suptitle`` / ``title``; failing that
+  "Figure N of <notebook title>". Never nbconvert's placeholder.
+
+Each page then gets: its figures as files ``<notebook>_files/fig-NN.<ext>``
+next to the page, one shared stylesheet ``assets/notebook-<hash>.css`` instead
+of the inline ``<style>`` blocks, and a download link to its ``.ipynb``.
+"""
+
+from __future__ import annotations
+
+import base64
+import hashlib
+import html
+import json
+import logging
+import os
+import posixpath
+import re
+import tempfile
+
+log = logging.getLogger("mkdocs.hooks.notebooks")
+
+REMOVE_TAG = "remove_cell"
+HIDE_INPUT_TAG = "hide_input"
+PLACEHOLDER_ALT = "No description has been provided for this image"
+_IMG_SCHEME = "adaptivebook-nbimg:"
+_MARKER = re.compile(r"^\s*#\s*NBVAL_(CHECK_OUTPUT|IGNORE_OUTPUT|SKIP|RAISES_EXCEPTION)\b.*$")
+_NOQA = re.compile(r"\s+#\s*noqa(:\s*[A-Z0-9, ]+)?\s*$")
+_TITLE_CALL = re.compile(
+    r"""\.(?:set_title|suptitle|title)\(\s*(?:f|r|rf|fr)?(["'])(?P<t>(?:(?!\1).)+)\1""")
+_STYLE = re.compile(r"<style[^>]*>(.*?)</style>", re.DOTALL)
+_MIME_EXT = {"image/png": "png", "image/jpeg": "jpg", "image/gif": "gif"}
+
+# abs_src_path -> {"images": [(name, bytes, alt)], "title": str}
+_STATE: dict[str, dict] = {}
+_CSS: dict[str, str] = {}  # file name in site/assets -> CSS text
+_CLASSES: set[str] = set()  # every class used on a notebook page
+_DOWNLOADS: dict[str, str] = {}  # site path of the .ipynb copy -> source notebook
+
+
+# --------------------------------------------------------------------------- source
+
+
+def display_source(src: str) -> str:
+    """The code cell source as shown on the site (markers and boilerplate dropped)."""
+    out: list[str] = []
+    lines = src.splitlines()
+    i = 0
+    while i < len(lines):
+        line = lines[i]
+        stripped = line.strip()
+        if _MARKER.match(line) or stripped in ("%matplotlib inline", "import warnings"):
+            i += 1
+            continue
+        if re.match(r"for _cat in .*:\s*$", stripped):  # warnings-filter loop and its body
+            j = i + 1
+            while j < len(lines) and (not lines[j].strip() or lines[j][:1] in " \t"):
+                j += 1
+            body = "\n".join(lines[i + 1:j])
+            if "filterwarnings" in body:
+                i = j
+                continue
+        out.append(_NOQA.sub("", line))
+        i += 1
+    # collapse blank lines left at the start and runs of blank lines
+    text = "\n".join(out).strip("\n")
+    return re.sub(r"\n{3,}", "\n\n", text)
+
+
+def _title_of(nb: dict, fallback: str) -> str:
+    for cell in nb.get("cells", []):
+        if cell.get("cell_type") == "markdown":
+            m = re.search(r"^#\s+(.+)$", "".join(cell.get("source", [])), re.MULTILINE)
+            if m:
+                return re.sub(r"[`*_$\\]", "", m.group(1)).strip()
+    return fallback
+
+
+def _plain(text: str) -> str:
+    """A title string as readable alt text (TeX markup and f-string fields dropped)."""
+    text = re.sub(r"\{[^{}]*\}", "...", text)
+    text = re.sub(r"\\(mathrm|mathbf|operatorname|text)\b", "", text)
+    text = text.replace("\\", "").replace("$", "").replace("\\n", " ")
+    return re.sub(r"\s+", " ", text).strip()
+
+
+def _alts(cell: dict, n_images: int, title: str, first_index: int) -> list[str]:
+    meta = (cell.get("metadata") or {}).get("adaptivebook") or {}
+    given = [str(a).strip() for a in meta.get("alt", []) if str(a).strip()]
+    titles = [_plain(m.group("t")) for m in _TITLE_CALL.finditer("".join(cell.get("source", [])))]
+    titles = [t for t in titles if t]
+    out = []
+    for k in range(n_images):
+        if k < len(given):
+            out.append(given[k])
+        elif n_images == 1 and titles:
+            out.append("Figure: " + "; ".join(titles))
+        elif k < len(titles) and len(titles) == n_images:
+            out.append("Figure: " + titles[k])
+        else:
+            label = f"Figure {first_index + k} of {title}"
+            out.append(label + (" (" + "; ".join(titles) + ")" if titles else ""))
+    return out
+
+
+def clean_notebook(nb: dict, name: str) -> tuple[dict, list[tuple[str, bytes, str]]]:
+    """The notebook as the site shows it, and its images (file name, bytes, alt)."""
+    title = _title_of(nb, name)
+    images: list[tuple[str, bytes, str]] = []
+    cells = []
+    for cell in nb.get("cells", []):
+        tags = (cell.get("metadata") or {}).get("tags") or []
+        if REMOVE_TAG in tags:
+            continue
+        if cell.get("cell_type") == "code":
+            cell = dict(cell)
+            cell["source"] = display_source("".join(cell.get("source", [])))
+            outputs = []
+            image_outputs = [o for o in cell.get("outputs", [])
+                             if any(m in (o.get("data") or {}) for m in _MIME_EXT)]
+            alts = _alts(cell, len(image_outputs), title, len(images) + 1)
+            k = 0
+            for out in cell.get("outputs", []):
+                data = out.get("data") or {}
+                mime = next((m for m in _MIME_EXT if m in data), None)
+                if mime is not None:
+                    out = json.loads(json.dumps(out))
+                    payload = data[mime]
+                    payload = "".join(payload) if isinstance(payload, list) else payload
+                    fname = f"fig-{len(images) + 1:02d}.{_MIME_EXT[mime]}"
+                    images.append((fname, base64.b64decode(payload), alts[k]))
+                    k += 1
+                    # nbconvert's template uses output.metadata.filenames as the src
+                    out.setdefault("metadata", {}).setdefault("filenames", {})[mime] = (
+                        _IMG_SCHEME + fname)
+                    # an image output with an SVG alternative would render the SVG inline
+                    for other in ("image/svg+xml",):
+                        out["data"].pop(other, None)
+                outputs.append(out)
+            cell["outputs"] = outputs
+        cells.append(cell)
+    nb = dict(nb, cells=cells)
+    return nb, images
+
+
+def download_copy(nb: dict) -> dict:
+    """The notebook offered for download: as stored, minus its image outputs.
+
+    Text outputs stay (to compare numbers with a run); the figures are on the
+    page and are drawn again when the notebook runs. This keeps the copied
+    site small (the figures as base64 are most of a notebook's bytes).
+    """
+    nb = json.loads(json.dumps(nb))
+    for cell in nb.get("cells", []):
+        if cell.get("cell_type") == "code":
+            cell["outputs"] = [o for o in cell.get("outputs", [])
+                               if not any(m in (o.get("data") or {}) for m in _MIME_EXT)]
+    return nb
+
+
+# --------------------------------------------------------------------------- CSS
+
+_CLASS = re.compile(r"\.(-?[_a-zA-Z][\w-]*)")
+
+
+def _split_top(text: str, sep: str) -> list[str]:
+    parts, depth, cur = [], 0, []
+    for ch in text:
+        if ch in "([":
+            depth += 1
+        elif ch in ")]":
+            depth -= 1
+        if ch == sep and depth == 0:
+            parts.append("".join(cur))
+            cur = []
+        else:
+            cur.append(ch)
+    parts.append("".join(cur))
+    return parts
+
+
+def prune_css(css: str, used: set[str]) -> str:
+    """``css`` without the rules whose selectors name a class no page uses.
+
+    nbconvert's JupyterLab stylesheet (~575 KB) styles the whole JupyterLab
+    application; a rendered notebook uses a few dozen of its classes. A
+    selector is kept if every class it names is in ``used``; rules without
+    classes (``:root`` variables, element rules), ``@font-face`` and
+    ``@keyframes`` are kept as they are.
+    """
+    css = re.sub(r"/\*.*?\*/", "", css, flags=re.DOTALL)
+    out: list[str] = []
+    i, n = 0, len(css)
+    while i < n:
+        j = css.find("{", i)
+        if j < 0:
+            break
+        head = css[i:j].strip()
+        depth, k = 1, j + 1
+        while k < n and depth:
+            if css[k] == "{":
+                depth += 1
+            elif css[k] == "}":
+                depth -= 1
+            k += 1
+        body = css[j + 1:k - 1]
+        i = k
+        if head.startswith("@"):
+            if head.startswith(("@media", "@supports", "@layer")):
+                inner = prune_css(body, used)
+                if inner.strip():
+                    out.append(f"{head}{{{inner}}}")
+            else:
+                out.append(f"{head}{{{body}}}")
+            continue
+        keep = [sel.strip() for sel in _split_top(head, ",")
+                if sel.strip() and set(_CLASS.findall(sel)) <= used]
+        if keep:
+            out.append(",".join(keep) + "{" + body.strip() + "}")
+    return "\n".join(out)
+
+
+# --------------------------------------------------------------------------- wrapping
+
+
+def _with_clean_copy(fn, nb_path, *args, **kwargs):
+    if not str(nb_path).endswith(".ipynb"):
+        return fn(nb_path, *args, **kwargs)
+    with open(nb_path, encoding="utf-8") as f:
+        nb = json.load(f)
+    name = os.path.splitext(os.path.basename(nb_path))[0]
+    clean, images = clean_notebook(nb, name)
+    _STATE[os.path.abspath(nb_path)] = {"images": images, "title": _title_of(nb, name)}
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, os.path.basename(nb_path))
+        with open(path, "w", encoding="utf-8") as f:
+            json.dump(clean, f)
+        return fn(path, *args, **kwargs)
+
+
+def headings_without_code(markdown: str) -> str:
+    """Inline code in headings as plain text.
+
+    The plugin builds the page's table of contents from this Markdown after
+    deleting every backtick span, so a heading "Case (`B_NEG`)" would get an
+    anchor without "b_neg" while the page's heading id has it: the table of
+    contents would point nowhere.
+    """
+    return re.sub(r"^(#{1,6} .*)$", lambda m: m.group(1).replace("`", ""), markdown,
+                  flags=re.MULTILINE)
+
+
+def _install() -> None:
+    from mkdocs_jupyter import convert
+
+    if getattr(convert, "_adaptivebook_wrapped", False):
+        return
+    nb2html, nb2md = convert.nb2html, convert.nb2md
+    convert.nb2html = lambda p, *a, **k: _with_clean_copy(nb2html, p, *a, **k)
+    convert.nb2md = lambda p, *a, **k: headings_without_code(_with_clean_copy(nb2md, p, *a, **k))
+    convert._adaptivebook_wrapped = True
+
+
+def on_config(config):
+    _install()
+    _STATE.clear()
+    _CSS.clear()
+    _CLASSES.clear()
+    _DOWNLOADS.clear()
+    return config
+
+
+# --------------------------------------------------------------------------- pages
+
+
+def _is_notebook(page) -> bool:
+    return bool(page.file.abs_src_path) and page.file.abs_src_path.endswith(".ipynb")
+
+
+def on_page_content(html_text, page, config, files):  # noqa: ARG001 (mkdocs hook signature)
+    if not _is_notebook(page):
+        return html_text
+    state = _STATE.get(os.path.abspath(page.file.abs_src_path), {"images": [], "title": ""})
+    stem = os.path.splitext(os.path.basename(page.file.abs_src_path))[0]
+    page_dir = posixpath.dirname(page.file.dest_uri)
+
+    # 1. figures -> files next to the page, with their alt text
+    out_dir = os.path.join(config["site_dir"], *page_dir.split("/"), f"{stem}_files")
+    for fname, data, alt in state["images"]:
+        os.makedirs(out_dir, exist_ok=True)
+        with open(os.path.join(out_dir, fname), "wb") as f:
+            f.write(data)
+        src = f"{stem}_files/{fname}"
+        rx = re.compile(r"<img\b([^>]*?)\bsrc=\"" + re.escape(_IMG_SCHEME + fname) + r"\"([^>]*)>")
+
+        def repl(m, src=src, alt=alt):
+            attrs = re.sub(r'\s*\balt="[^"]*"', "", m.group(1) + m.group(2))
+            return (f'<img src="{src}" alt="{html.escape(alt, quote=True)}" '
+                    f'loading="lazy"{attrs}>')
+
+        html_text, n = rx.subn(repl, html_text)
+        if n != 1:
+            log.warning("notebook %s: figure %s found %d times in the page", stem, fname, n)
+
+    # 2. the inline CSS -> one shared stylesheet
+    css = "\n".join(m.group(1) for m in _STYLE.finditer(html_text))
+    html_text = _STYLE.sub("", html_text)
+    if css.strip():
+        name = f"notebook-{hashlib.sha256(css.encode()).hexdigest()[:10]}.css"
+        _CSS[name] = css
+        depth = page_dir.count("/") + 1 if page_dir else 0
+        href = "../" * depth + "assets/" + name
+        html_text = f'<link rel="stylesheet" href="{href}">\n' + html_text
+
+    # 3. download link (mkdocs-jupyter copies the .ipynb next to the page;
+    #    on_post_build replaces that copy by download_copy())
+    nb_name = os.path.basename(page.file.abs_src_path)
+    _DOWNLOADS[posixpath.join(page_dir, nb_name)] = page.file.abs_src_path
+    link = (f'<p class="nb-download"><a href="{nb_name}" download>'
+            f"Download this notebook ({nb_name})</a> to run and change it "
+            "(the figures are drawn when it runs).</p>\n")
+
+    # 4. scripts nbconvert's template adds for JupyterLab features the site
+    #    does not use: MathJax 2 configuration, an empty MathJax loader
+    #    (custom_mathjax_url), the Mermaid loader (it would import from a CDN)
+    html_text = re.sub(r'<script type="text/x-mathjax-config">.*?</script>', "", html_text,
+                       flags=re.DOTALL)
+    html_text = re.sub(r'<script src="data:text/javascript,">\s*</script>', "", html_text)
+    html_text = re.sub(r'<script type="module">(?:(?!</script>).)*?jp-Mermaid.*?</script>', "",
+                       html_text, flags=re.DOTALL)
+    # pygments wraps every run of whitespace in a span no stylesheet styles
+    html_text = re.sub(r'<span class="w">(\s*)</span>', r"\1", html_text)
+
+    # 5. search: the hidden copy of each cell's source (for the copy button)
+    #    and the outputs stay out of the search index
+    html_text = html_text.replace('class="clipboard-copy-txt"',
+                                  'class="clipboard-copy-txt" data-search-exclude')
+    html_text = re.sub(r'(<div class="jp-OutputArea jp-Cell-outputArea")',
+                       r"\1 data-search-exclude", html_text)
+    for attr in re.findall(r'class="([^"]*)"', html_text):
+        _CLASSES.update(attr.split())
+    html_text = html_text.replace('<div class="jupyter-wrapper">',
+                                  link + '<div class="jupyter-wrapper nb-page">', 1)
+    if PLACEHOLDER_ALT in html_text:
+        log.warning("notebook %s: an image kept nbconvert's placeholder alt text", stem)
+    return html_text
+
+
+def on_post_build(config):
+    assets = os.path.join(config["site_dir"], "assets")
+    os.makedirs(assets, exist_ok=True)
+    used = _CLASSES | {"nb-page", "jupyter-wrapper"}
+    for name, css in _CSS.items():
+        with open(os.path.join(assets, name), "w", encoding="utf-8") as f:
+            f.write(prune_css(css, used))
+    for rel, src in _DOWNLOADS.items():
+        with open(src, encoding="utf-8") as f:
+            nb = json.load(f)
+        with open(os.path.join(config["site_dir"], *rel.split("/")), "w", encoding="utf-8") as f:
+            json.dump(download_copy(nb), f, indent=1, ensure_ascii=False)
+            f.write("\n")
