@@ -684,27 +684,41 @@ def lyapunov_bound(name: str, ctrl, system, p: dict) -> dict:
     from .controllers import initial_state
 
     x0 = np.atleast_1d(np.asarray(p["x0"], float))
-    y0 = ctrl.output(0.0, initial_state(ctrl), x0)
+    xc0 = initial_state(ctrl)
+    y0 = ctrl.output(0.0, xc0, x0)
     labels = list(ctrl.output_labels)
-    off, amp = float(p["b_offset"]), abs(float(p["b_amplitude"]))
-    nom = np.atleast_1d(np.asarray(p["theta_nominal"], float))
-    if "V_s" in labels:
-        v0 = float(y0[labels.index("V_s")])
-        G = np.broadcast_to(np.asarray(p["Gamma"], float), (system.q,))
-        e = nom - np.broadcast_to(np.asarray(p["theta_hat0"], float), (system.q,))
-        v0 += 0.5 * float(np.sum(e * e / G))
-    else:
-        v0 = 0.5 * float(y0[labels.index("s")]) ** 2
-        v0 += (float(nom[0]) - float(p["a_hat0"])) ** 2 / (2 * float(p["gamma_a"]))
+    half_s2 = float(y0[labels.index("V_s")]) if "V_s" in labels else 0.5 * float(
+        y0[labels.index("s")]) ** 2
+    q = system.q
+    v0 = float(lyapunov_values(name, p, half_s2, np.asarray(xc0[:q], float)[:, None],
+                               float(xc0[q]) if name in ("AC", "Theorem1") else None)[0])
     out = {"V0": v0, "V_bound": v0, "xi_bound": math.nan}
-    if name in ("AC", "Theorem1"):
-        lb = off - math.copysign(amp, off)
-        out["V0"] = out["V_bound"] = v0 + abs(lb) / (2 * float(p["gamma_rho"])) * (
-            1 / lb - float(p["rho_hat0"])) ** 2
-    elif name in ("Theorem2", "III-C"):
+    if name in ("Theorem2", "III-C"):
+        off, amp = float(p["b_offset"]), abs(float(p["b_amplitude"]))
         g, xb = nussbaum_budget(v0, off - amp, off + amp, float(p["xi0"]))
         out["V_bound"], out["xi_bound"] = v0 + g, xb
     return out
+
+
+def lyapunov_values(name: str, p: dict, half_s2, estimates, rho_hat=None) -> np.ndarray:
+    """(V1)/(V2) (or Section III's V) from ``|s|^2/2``, the estimates and ``rho_hat``.
+
+    ``ell_theta = theta_nominal``; Theorem 1 and the baseline use ``ell_b =
+    b_offset - sgn(b_offset) |b_amplitude|``, the value of ``b`` closest to zero
+    that the run's ``b(t)`` allows (so ``Delta_b rho_hat >= 0`` in the proof).
+    ``estimates`` has one row per entry of ``theta_hat`` (``a_hat``); ``Gamma``
+    (``gamma_a``) is a scalar or a diagonal given as a vector.
+    """
+    nom = np.atleast_1d(np.asarray(p["theta_nominal"], float))[:, None]
+    est = np.atleast_2d(np.asarray(estimates, float))
+    gain = p["gamma_a"] if name.startswith("III") else p["Gamma"]
+    G = np.broadcast_to(np.asarray(gain, float).ravel(), (nom.shape[0],))[:, None]
+    V = np.asarray(half_s2, float) + 0.5 * np.sum((nom - est) ** 2 / G, axis=0)
+    if name in ("AC", "Theorem1"):
+        off, amp = float(p["b_offset"]), abs(float(p["b_amplitude"]))
+        lb = off - math.copysign(amp, off)
+        V = V + abs(lb) / (2 * float(p["gamma_rho"])) * (1 / lb - np.asarray(rho_hat)) ** 2
+    return np.atleast_1d(V)
 
 
 def run_one(study: Study, run: int, controller: str) -> tuple[dict, np.ndarray]:
@@ -752,15 +766,24 @@ def run_one(study: Study, run: int, controller: str) -> tuple[dict, np.ndarray]:
 def _dissipation_margin(res, controller, p, analysis) -> float:
     """:func:`~adaptivebook.analysis.dissipation`'s relative margin, from the solver's quadratures.
 
-    ``ell_b`` is the value of ``b`` closest to zero that ``b_offset`` and
-    ``b_amplitude`` allow (no sampling of ``b``); ``ell_theta`` the nominal value.
+    ``V`` from :func:`lyapunov_values` (the same (V1)/(V2) as
+    :func:`~adaptivebook.analysis.lyapunov`, with the run's ``ell_b`` known
+    analytically instead of sampling ``b(t)`` on thousands of points).
     """
-    off, amp = float(p["b_offset"]), abs(float(p["b_amplitude"]))
-    lb = off - math.copysign(amp, off)
     quad = getattr(res, "quadratures", None)
     if quad is None:
+        off, amp = float(p["b_offset"]), abs(float(p["b_amplitude"]))
+        lb = off - math.copysign(amp, off)
         return float(analysis.dissipation(res, l_b=lb)["relative_margin"])
-    V = analysis.lyapunov(res, l_b=lb)
+    sig = analysis.signal
+    if controller.startswith("III"):
+        half_s2, est = 0.5 * sig(res, "s") ** 2, sig(res, "a_hat")[None, :]
+    else:
+        half_s2 = sig(res, "V_s")
+        q = np.atleast_1d(np.asarray(p["theta_nominal"])).size
+        est = np.vstack([sig(res, f"theta_hat{j + 1}") for j in range(q)])
+    rho = sig(res, "rho_hat") if controller in ("AC", "Theorem1") else None
+    V = lyapunov_values(controller, p, half_s2, est, rho)
     integral = -quad["int_k_s2"]
     if controller in ("Theorem2", "III-C"):
         integral = integral + quad["int_bN1_xi_dot"]

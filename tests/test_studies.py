@@ -144,6 +144,26 @@ def test_study_description_round_trips_through_pickle():
     assert row_a == row_b and row_a["status"] == "ok" and np.array_equal(tr_a, tr_b)
 
 
+@pytest.mark.parametrize("example, controller", [("section5", "Theorem1"), ("section3c", "III-C")])
+def test_lyapunov_of_a_run_is_the_library_s(example, controller):
+    import adaptivebook as ab
+
+    st = studies.Study(example, controllers=(controller,), runs=1, tf=1.0)
+    p = st.params(0)
+    system = st.example["system"].build()
+    theta, b = studies._signals(p, controller)
+    ctrl = studies._controller(controller, system, p)
+    bound = studies.lyapunov_bound(controller, ctrl, system, p)    # before the simulation
+    res = ab.simulate(ab.closed_loop(system.plant(theta=theta, b=b), ctrl), tf=1.0, x0=p["x0"])
+    l_b = p["b_offset"] - math.copysign(abs(p["b_amplitude"]), p["b_offset"])
+    V = ab.analysis.lyapunov(res, l_b=l_b)
+    assert abs(bound["V0"] - V[0]) <= 1e-12 * V[0]
+    assert np.all(V <= bound["V_bound"] * (1 + 1e-9))
+    margin = studies._dissipation_margin(res, controller, p, ab.analysis)
+    lib = ab.analysis.dissipation(res, l_b=l_b)["relative_margin"]
+    assert abs(margin - lib) <= 1e-12 and margin <= 1e-6
+
+
 def test_nussbaum_budget_matches_quadrature():
     from scipy.integrate import quad
     from scipy.optimize import brentq
