@@ -80,7 +80,7 @@ class Answer:
 
     def __str__(self) -> str:
         mark = {CORRECT: "ok  ", WRONG: "FIX ", BLANK: "... "}[self.status]
-        text = f"{mark}Ex. {self.exercise:4s} {self.name:14s} {self.status}"
+        text = f"{mark}Ex. {self.exercise:4s} {self.name:17s} {self.status}"
         return text + (f": {self.message}" if self.message else "")
 
 
@@ -775,7 +775,7 @@ def check_ex4(*, rates=_UNSET, lambda_is=_UNSET) -> Report:
     --------
     >>> from adaptivebook import exercises as ex
     >>> print(ex.check_ex4(rates={0.3: 0.3, 0.6: None, 1.2: 1.2}))
-    FIX Ex. 4.1  rates          wrong: the entry for lam=0.6 is None
+    FIX Ex. 4.1  rates             wrong: the entry for lam=0.6 is None
     0 correct, 1 wrong, 0 not answered yet (of 1)
     """
     given = _passed({"rates": rates, "lambda_is": lambda_is})
