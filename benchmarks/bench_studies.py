@@ -1,0 +1,119 @@
+"""Benchmark (c): parameter studies -- per-run overhead and the speedup of the executors.
+
+1. Overhead: one Section V run of each controller through ``studies.run_one``
+   (rebuild plant, controller and loop from the description, the a priori
+   bound, simulate, reduce to the figures of merit) against a bare
+   ``ab.simulate`` of a loop built once, interleaved, median of ``--repeat``.
+2. Speedup: the CLI's default study (Section V, all three controllers per run)
+   with ``--runs`` runs on the serial, process and Dask (LocalCluster,
+   processes) executors with ``--workers`` workers; the Dask cluster's start-up
+   is timed apart. The tables are checked to be identical.
+3. The time of 10^4 runs, extrapolated from the measured throughput.
+
+Prints a Markdown section; asserts nothing about time. The machine's load
+average is printed before and after (other processes share the cores).
+
+    python benchmarks/bench_studies.py [--runs 200] [--workers 2] [--tf 10] [--repeat 5]
+"""
+
+import argparse
+import os
+import statistics
+import time
+
+import numpy as np
+import pandas as pd
+
+import adaptivebook as ab
+from adaptivebook import studies
+
+P = ab.paper
+
+
+def overhead(repeat: int, tf: float) -> list[dict]:
+    study = studies.Study("section5", runs=1, tf=tf)   # the paper's settings, nothing varies
+    loops = P.section5_loops()
+    rows = []
+    for c in P.CONTROLLERS:
+        studies.run_one(study, 0, c)                  # warm: design cached in this process
+        ab.simulate(loops[c], tf=tf, x0=P.X0)
+        bare, full = [], []
+        for _ in range(repeat):                       # interleaved
+            t0 = time.perf_counter()
+            ab.simulate(loops[c], tf=tf, x0=P.X0)
+            bare.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            row, _ = studies.run_one(study, 0, c)
+            full.append(time.perf_counter() - t0)
+            assert row["status"] == "ok", row["reason"]
+        b, f = statistics.median(bare), statistics.median(full)
+        rows.append(dict(controller=c, bare=b, study=f, overhead=f - b, ratio=f / b))
+    return rows
+
+
+def speedups(runs: int, workers: int, tf: float) -> dict:
+    from dask.distributed import Client, LocalCluster
+
+    study = studies.default_study(runs=runs, seed=0, tf=tf)
+    out = {}
+    t0 = time.perf_counter()
+    serial = studies.run_study(study, executor="serial")
+    out["serial"] = dict(wall=time.perf_counter() - t0, startup=0.0)
+    t0 = time.perf_counter()
+    proc = studies.run_study(study, executor="process", workers=workers)
+    out["process"] = dict(wall=time.perf_counter() - t0, startup=0.0)
+    t0 = time.perf_counter()
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                      dashboard_address=":0") as cluster, Client(cluster) as client:
+        client.run(lambda: __import__("adaptivebook.studies"))   # workers import the library
+        startup = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        dsk = studies.run_study(study, executor="dask", client=client)
+        out["dask"] = dict(wall=time.perf_counter() - t1, startup=startup)
+    for name, res in (("process", proc), ("dask", dsk)):
+        pd.testing.assert_frame_equal(serial.table, res.table, check_exact=True)
+        assert np.array_equal(serial.traces, res.traces, equal_nan=True), name
+    out["failed"] = int((serial.table.status != "ok").sum())
+    out["sims"] = len(serial.table)
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=200)
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--tf", type=float, default=10.0)
+    ap.add_argument("--repeat", type=int, default=5)
+    args = ap.parse_args()
+    load0 = os.getloadavg()
+    print(f"## (c) Studies\n\n`python benchmarks/bench_studies.py --runs {args.runs} "
+          f"--workers {args.workers}` ({os.cpu_count()} cores; load average before: "
+          f"{load0[0]:.1f}, {load0[1]:.1f}, {load0[2]:.1f})\n")
+    print(f"Per-run overhead, Section V, paper's settings, horizon {args.tf:g} s, median of "
+          f"{args.repeat} interleaved:\n")
+    print("| controller | bare `simulate` (s) | `studies.run_one` (s) | overhead (s) | ratio |")
+    print("|---|---|---|---|---|")
+    for r in overhead(args.repeat, args.tf):
+        print(f"| {r['controller']} | {r['bare']:.3f} | {r['study']:.3f} | {r['overhead']:.3f} | "
+              f"{r['ratio']:.2f} |")
+    sp = speedups(args.runs, args.workers, args.tf)
+    base = sp["serial"]["wall"]
+    print(f"\nThe default study, {args.runs} runs x 3 controllers = {sp['sims']} simulations "
+          f"({sp['failed']} failed), horizon {args.tf:g} s; identical tables on all three "
+          "executors:\n")
+    print("| executor | workers | start-up (s) | wall (s) | per run (s) | speedup | "
+          "10^4 runs, extrapolated |")
+    print("|---|---|---|---|---|---|---|")
+    for name in ("serial", "process", "dask"):
+        w = sp[name]["wall"]
+        nw = 1 if name == "serial" else args.workers
+        per = w / args.runs
+        ext = sp[name]["startup"] + per * 1e4
+        print(f"| {name} | {nw} | {sp[name]['startup']:.1f} | {w:.1f} | {per:.3f} | "
+              f"{base / w:.2f} | {ext / 60:.0f} min |")
+    load1 = os.getloadavg()
+    print(f"\nLoad average after: {load1[0]:.1f}, {load1[1]:.1f}, {load1[2]:.1f}.")
+
+
+if __name__ == "__main__":
+    main()
