@@ -250,15 +250,21 @@ class Function:
         if T == 0:
             return out
         C = self.CHUNK
-        if self._map is None:
-            self._map = self._run.map(C)
+        if self._map is None:  # one mapped Function, called through buffers (no DM copies)
+            fm = self._run.map(C)
+            xin, xout = np.zeros(C * self.n_in), np.zeros(C * self.n_out)
+            buf, trig = fm.buffer()
+            buf.set_arg(0, memoryview(xin))
+            buf.set_res(0, memoryview(xout))
+            self._map = (fm, buf, trig, xin.reshape(C, self.n_in), xout.reshape(C, self.n_out))
+        _, _, trig, xin, xout = self._map
         for a in range(0, T, C):
             b = min(a + C, T)
-            block = values[:, a:b]
+            xin[:b - a] = values[:, a:b].T
             if b - a < C:
-                block = np.hstack([block, np.repeat(block[:, -1:], C - (b - a), axis=1)])
-            out[:, a:b] = np.asarray(self._map(block), dtype=float).reshape(
-                self.n_out, C)[:, :b - a]
+                xin[b - a:] = values[:, b - 1]
+            trig()
+            out[:, a:b] = xout[:b - a].T
         return out
 
     def jacobian(self, name: str | None = None, compiled=None) -> Function:

@@ -37,6 +37,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from . import engine
+from . import validation as _validation
 from .controllers import XI_ROUND_OFF, controller_info, initial_state
 from .nussbaum import NussbaumOverflowError
 from .signals import Constant, Switching, merged_breakpoints
@@ -92,6 +93,7 @@ def closed_loop(plant, controller, name: str = "loop", check_assumptions: bool =
             "the plant must have the single input 'u' and the controller an output 'u'")
     info = controller_info(controller)
     sig = plant_signals(plant)
+    _validation.check_unique_prefixes([plant, controller])
     if check_assumptions and info and sig:
         _check_against_plant(info, sig, controller)
     conns = [[f"{controller.name}.{s}", f"{plant.name}.{s}"] for s in controller.input_labels]
@@ -104,7 +106,8 @@ def closed_loop(plant, controller, name: str = "loop", check_assumptions: bool =
     loop = ct.interconnect([plant, controller], connections=conns, outlist=outlist,
                            outputs=outputs, inplist=[], inputs=[], name=name)
     loop.__class__ = ClosedLoop  # same object, plus a pickle that rebuilds it
-    loop._adaptivebook = {"role": "loop", "plant": plant, "controller": controller}
+    loop._adaptivebook = {"role": "loop", "plant": plant, "controller": controller,
+                          "check_assumptions": bool(check_assumptions)}
     return loop
 
 
@@ -143,6 +146,7 @@ def _check_against_plant(info, sig, controller):
                 f"controller direction {info['core'].direction} but sgn b(t) = {direction}: "
                 "Theorem 1 needs the true control direction (Assumption 2); use "
                 "theorem2_controller when it is unknown")
+    _validation.check_section3_plant(kind, b)
     delta = info["core"].constants(controller.params)["delta"]
     if theta is not None and delta is not None:
         r = theta.radius()
@@ -386,6 +390,29 @@ class _GenericLoop:
         return None
 
 
+def _dense(sol, steps, t):
+    """The solver's dense output at times ``t`` strictly inside its steps.
+
+    LSODA's interpolant on a step is the Nordsieck polynomial ``yh @ ((t - t_n)/h)^p``;
+    evaluating all steps' polynomials in one numpy pass replaces scipy's per-step loop
+    (the same numbers). Other methods use scipy's ``OdeSolution``.
+    """
+    ints = sol.sol.interpolants
+    if not ints or type(ints[0]).__name__ != "LsodaDenseOutput":
+        return sol.sol(t)
+    idx = np.clip(np.searchsorted(steps, t) - 1, 0, len(ints) - 1)
+    used = np.unique(idx)
+    pmax = max(ints[i].yh.shape[1] for i in used)
+    nx = ints[0].yh.shape[0]
+    YH = np.zeros((len(ints), nx, pmax))
+    for i in used:
+        YH[i, :, :ints[i].yh.shape[1]] = ints[i].yh
+    tn = np.array([ints[i].t for i in range(len(ints))])
+    h = np.array([ints[i].h for i in range(len(ints))])
+    X = ((t - tn[idx]) / h[idx])[:, None] ** np.arange(pmax)[None, :]
+    return np.einsum("snp,sp->ns", YH[idx], X)
+
+
 def _check_xi(loop, T, XS):
     """xi' >= 0 analytically: an accepted trajectory with xi < 0 is the solver's error."""
     i = loop.state_labels.index(next(s for s in loop.state_labels if s.endswith("xi")))
@@ -484,11 +511,16 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
     >>> bool(abs(res.outputs[0, -1]) < 1.0 * 2.72**-2)
     True
     """
+    _validation.check_solver_options(method, rtol, atol, n_points, dense_per_step,
+                                     max_rhs_per_segment, fallback, max_step,
+                                     progress=progress, fast=fast, quadratures=quadratures)
     tf = float(tf)
     if not np.isfinite(tf) or tf <= t0:
         raise ValueError(f"tf={tf} must be finite and > t0={t0}")
     wall0 = _time.perf_counter()
-    info = getattr(loop, "_adaptivebook", None)
+    info = _validation.check_closed_loop(loop)
+    params = _validation.check_params(params, [loop])
+    _validation.check_unique_prefixes([loop])
     x0 = np.atleast_1d(np.asarray(x0, dtype=float)).ravel()
     if not np.all(np.isfinite(x0)):
         raise ValueError(f"x0 must be finite, got {x0.tolist()}")
@@ -499,13 +531,30 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
             X0 = np.concatenate([x0, initial_state(ctrl, _merged_params(loop, ctrl, params))])
         elif x0.size == loop.nstates:
             X0 = x0
+            if cinfo:  # the checks rho_hat0 / xi0 get
+                _validation.check_full_state(cinfo["kind"], x0[plant.nstates:],
+                                             getattr(cinfo["core"], "direction", 0))
         else:
             raise ValueError(
                 f"x0 has {x0.size} entries: give the plant's {plant.nstates} states "
                 f"{plant.state_labels} (or all {loop.nstates} loop states)")
         signals = [s for s in plant_signals(plant).values() if hasattr(s, "breakpoints")]
         if cinfo:  # bad params fail here, naming the parameter, not mid-run
-            cinfo["core"].pvector(_merged_params(loop, ctrl, params))
+            merged = _merged_params(loop, ctrl, params)
+            cinfo["core"].pvector(merged)
+            _validation.check_section3_params(cinfo["kind"], cinfo["core"].prefix, merged)
+            consts = cinfo["core"].constants(merged)
+            sig = plant_signals(plant)
+            if info.get("check_assumptions", True) and sig and not (t0 >= 0 and tf <= 20.0):
+                # closed_loop checked [0, 20] s; the run goes beyond it
+                _validation.check_assumptions_over(
+                    cinfo["kind"], sig.get("theta"), sig.get("b"), consts["delta"],
+                    getattr(cinfo["core"], "direction", 0), t0, tf)
+            _validation.check_segments(signals, t0, tf)
+            horizon = dict(lam=consts["lam"], rtol=rtol, atol=atol,
+                           scale=float(np.max(np.abs(x0[:plant.nstates]))))
+            _validation.check_horizon(horizon["lam"], tf, t0, rtol, atol, horizon["scale"],
+                                      action="warn")
         fused = bool(fast and cinfo and plant_signals(plant).get("system") is not None
                      and plant.outfcn is None)
         if fused:
@@ -534,10 +583,12 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
             raise _Budget
         try:
             dX = base_rhs(t, X)
+        except SimulationError as err:  # named by the loop; say why when mu is the cause
+            raise SimulationError(f"{err}{why(t)}", t=err.t, signal=err.signal) from err
         except NussbaumOverflowError as err:
-            raise SimulationError(f"at t={t:.9g} s: {err}", t=t, signal="N") from err
+            raise SimulationError(f"at t={t:.9g} s: {err}{why(t)}", t=t, signal="N") from err
         except (FloatingPointError, OverflowError, ZeroDivisionError) as err:
-            raise SimulationError(f"at t={t:.9g} s: {err}", t=t) from err
+            raise SimulationError(f"at t={t:.9g} s: {err}{why(t)}", t=t) from err
         except RuntimeError as err:  # interconnect: a NaN signal reads as an algebraic loop
             if isinstance(err, SimulationError) or "algebraic loop" not in str(err):
                 raise
@@ -551,6 +602,15 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
         return dX
 
     jac = getattr(rhs_obj, "jac", None) if method in _IMPLICIT else None
+    horizon = horizon if info and cinfo else None
+
+    def why(t):
+        """Why a run broke at ``t`` when mu = e^(lambda t) is the cause (else "")."""
+        if horizon is None or t is None:
+            return ""
+        msg = _validation.explain_failure(t, **horizon)
+        return f"; {msg}" if msg else ""
+
     cuts = [t0] + merged_breakpoints(signals, t0, tf) + [tf]
     t_grid = np.linspace(t0, tf, n_points)
     times, states, segs, seg_of = [], [], [], []
@@ -572,15 +632,15 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
             except _Budget:
                 raise SimulationError(
                     f"segment [{ta:.6g}, {tb:.6g}] s needed more than "
-                    f"{counter['limit']} right-hand-side calls with {method} and {fallback}",
-                    t=ta) from None
+                    f"{counter['limit']} right-hand-side calls with {method} and {fallback}"
+                    + why(ta), t=ta) from None
             finally:
                 counter["limit"] = max_rhs_per_segment
         counter["total"] += calls[0]
         if not sol.success:
             raise SimulationError(
-                f"{used} failed on [{ta:.6g}, {tb:.6g}] s at t={sol.t[-1]:.9g}: {sol.message}",
-                t=float(sol.t[-1]))
+                f"{used} failed on [{ta:.6g}, {tb:.6g}] s at t={sol.t[-1]:.9g}: {sol.message}"
+                + why(float(sol.t[-1])), t=float(sol.t[-1]))
         steps = sol.t
         frac = np.arange(1, dense_per_step + 1) / (dense_per_step + 1)
         inner = (steps[:-1, None] + np.diff(steps)[:, None] * frac[None, :]).ravel()
@@ -598,7 +658,7 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
         Xs = np.empty((X.size, ts.size))
         Xs[:, at_step] = sol.y[:, np.searchsorted(steps, ts[at_step])]
         if (~at_step).any():
-            Xs[:, ~at_step] = sol.sol(ts[~at_step])
+            Xs[:, ~at_step] = _dense(sol, steps, ts[~at_step])
         seg_of.append(np.full(ts.size, k))
         times.append(ts)
         states.append(Xs)
@@ -615,7 +675,10 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
     quad = XS[n_loop:]
     XS = XS[:n_loop]
     if info and controller_info(info["controller"]).get("nussbaum") is not None:
-        _check_xi(loop, T, XS)
+        try:
+            _check_xi(loop, T, XS)
+        except SimulationError as err:
+            raise SimulationError(f"{err}{why(err.t)}", t=err.t, signal=err.signal) from None
     Y = rhs_obj.outputs_many(T, XS)
     if Y is None:
         Y = np.empty((loop.noutputs, T.size))

@@ -64,6 +64,7 @@ def main():
     setup = time.perf_counter() - t0
     runs = {
         "library, simulate() as shipped": dict(),
+        "library, simulate(rtol=1e-8, atol=1e-16)": dict(rtol=1e-8, atol=1e-16),
         "library, no quadrature states": dict(quadratures=False),
         "library, no quadratures, few samples": dict(quadratures=False, dense_per_step=0,
                                                      n_points=11),
@@ -76,8 +77,8 @@ def main():
            "hand-written scipy (rtol 1e-9, atol 1e-14)": lambda: hand_simulate(tf, rtol, atol,
                                                                                method)}
     for label, kw in runs.items():
-        fns[label] = lambda kw=kw: ab.simulate(loop, tf=tf, x0=P.X0, method=method, rtol=rtol,
-                                               atol=atol, **kw)
+        kw = {"rtol": rtol, "atol": atol, **kw}
+        fns[label] = lambda kw=kw: ab.simulate(loop, tf=tf, x0=P.X0, method=method, **kw)
     # interleaved repeats, best of each: a busy machine slows all variants alike
     best = {k: float("inf") for k in fns}
     out = {}

@@ -76,12 +76,16 @@ def _printed_bound(s0, l_theta, theta_hat0, Gamma, l_b, gamma_rho, rho_hat0):
 
 
 def test_s_stays_below_sqrt_2V0_and_the_printed_bound_is_smaller(psi_experiment):
-    res = psi_experiment["runs"]["corrected"]
+    """On the how-to's system with Gamma = 10: |s| <= sqrt(2 V(0)), and (42) as printed is lower."""
+    ns_ = psi_experiment
+    c = ab.theorem1_controller(ns_["sys2"], lam=0.5, delta=0.43, k=[1, 1], Gamma=10.0,
+                               rho_hat0=1.0)
+    res = ab.simulate(ab.closed_loop(ns_["plant2"], c), tf=5.0, x0=[1.0, 1.0])
     ns = _s_norm(res, 2)
     V = ab.analysis.lyapunov(res)
     corrected = np.sqrt(2 * V[0])
     assert ns.max() <= corrected * (1 + 1e-9)
-    # the experiment: l_theta = [1, 1], theta_hat(0) = 0, Gamma = 10, b = 1, rho_hat(0) = 1
+    # l_theta = [1, 1], theta_hat(0) = 0, Gamma = 10, b = 1, rho_hat(0) = 1
     printed = _printed_bound(ns[0], [1.0, 1.0], [0.0, 0.0], 10.0, 1.0, 1.0, 1.0)
     assert printed < corrected * (1 - 1e-3), "the printed (42) should be the smaller bound"
 
