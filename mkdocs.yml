@@ -192,5 +192,6 @@ nav:
       - adaptivebook.paper: reference/paper.md
       - adaptivebook.figures: reference/figures.md
       - adaptivebook.cli: reference/cli.md
+      - adaptivebook.exercises: reference/exercises.md
   - Errata and reproducibility: errata.md
   - Benchmarks: benchmarks.md

@@ -43,7 +43,8 @@ import sympy as sp
 __all__ = [
     "Answer", "Report", "Choice", "QUESTIONS", "ANSWERS",
     "check_ex1", "check_ex2", "check_ex3", "check_ex4", "check_all",
-    "student_copy", "write_student_copy", "default_notebook", "add_parser", "run",
+    "student_copy", "student_copy_text", "write_student_copy", "default_notebook",
+    "add_parser", "run",
 ]
 
 CORRECT, WRONG, BLANK = "correct", "wrong", "not answered"
