@@ -5,7 +5,7 @@ factory                law                                                 paper
 =====================  ==================================================  =========
 theorem1_controller    ``u = rho_hat ubar``, ``ubar = -kappa z_n``         Theorem 1
 theorem2_controller    ``u = N(xi) ubar``, ``ubar = kappa z_n``            Theorem 2
-asymptotic_controller  Theorem 1 with ``lambda = 0`` (Chen & Astolfi)      Remark 5
+asymptotic_controller  Theorem 1 with ``lambda = 0`` (Chen & Astolfi)      Remark 6
 example_a_controller   ``u = -(k+lam) x - a_hat x^2``                      (u3.1)
 example_b_controller   ... ``- delta/2 (x^3 + x)``                         (u)
 example_c_controller   ``u = N(xi) ubar``, ``ubar = (k+lam+kappa) x``      (u3.3)
@@ -519,6 +519,10 @@ def theorem1_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
     ``ubar = -kappa z_n``, ``u = rho_hat ubar``, ``theta_hat' = Gamma tau_n``,
     ``rho_hat' = -gamma_rho sgn(b) mu s_n ubar`` (adaptive4.1), (adaptive4.2).
 
+    Every constant (``k``, ``lam``, ``delta``, ``eps_psi``, ``Gamma``,
+    ``gamma_rho``) and the initial estimates are python-control params named
+    ``<prefix><name>``: change them through ``params=`` without rebuilding.
+
     Parameters
     ----------
     system : StrictFeedback
@@ -549,10 +553,6 @@ def theorem1_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
         Build (psi) as printed, without ``Gamma`` (erratum 1), for comparison only.
     factorization : {"structural", "hadamard"}
         The choice of ``W_i`` and ``psibar`` (see :mod:`adaptivebook.design`).
-
-    Every constant (``k``, ``lam``, ``delta``, ``eps_psi``, ``Gamma``,
-    ``gamma_rho``) and the initial estimates are python-control params named
-    ``<prefix><name>``: change them through ``params=`` without rebuilding.
 
     Returns
     -------
@@ -639,7 +639,7 @@ def example_a_controller(lam: float, k: float = 1.0, gamma_a: float = 1.0, a_hat
     """Section III-A (u3.1): ``u = -(k+lam) x - a_hat x^2``, ``a_hat' = gamma_a mu s x^2``.
 
     For ``x' = u + a x^2`` with constant unknown ``a``; ``V' = -k s^2`` (dV3.1.1).
-    ``lam = 0`` is the classical adaptive law (Remark 4).
+    ``lam = 0`` is the classical adaptive law (Remark 3).
 
     Examples
     --------
@@ -672,7 +672,7 @@ def example_b_controller(lam: float, delta: float, k: float = 1.0, gamma_a: floa
 
 def _certainty_equivalence_law(kind, lam, delta, k, gamma_a, a_hat0, damping, name, prefix,
                                eq):
-    """(u3.1) and (u): with ``delta = 0`` the congelation law is the classical one (Remark 4)."""
+    """(u3.1) and (u): with ``delta = 0`` the congelation law is the classical one (Remark 3)."""
     lam = _check_lam(lam, allow_zero=True)
     k = _positive(k, "k", f"k > 0 in {eq}")
     delta = _check_delta(delta)

@@ -9,7 +9,7 @@ symbol             meaning (label in the paper's source)
 ``z_i``            error coordinates ``x_i - alpha_{i-1}``
 ``mu``             ``e^(lambda t)``; ``s_i = mu z_i`` (exponential scaling)
 ``w_i``            ``phi_i - sum_j d alpha_{i-1}/d x_j phi_j`` (new regressors)
-``W_i``            ``w_i = W_i^T z_1..i`` (Remark 2)
+``W_i``            ``w_i = W_i^T z_1..i`` (Remark 4; label 23, printed (26))
 ``tau_i``          tuning functions ``tau_{i-1} + mu w_i s_i`` (taui)
 ``zeta_i``         damping gains (zeta)
 ``alpha_i``        virtual controls (u4.1)
