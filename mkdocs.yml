@@ -185,6 +185,7 @@ nav:
       - adaptivebook.signals: reference/signals.md
       - adaptivebook.nussbaum: reference/nussbaum.md
       - adaptivebook.systems: reference/systems.md
+      - adaptivebook.engine: reference/engine.md
       - adaptivebook.design: reference/design.md
       - adaptivebook.controllers: reference/controllers.md
       - adaptivebook.simulate: reference/simulate.md
