@@ -331,6 +331,9 @@ def test_notebook_hook_toc_and_css():
     out = hook.prune_css(css, {"jupyter-wrapper", "jp-Cell"})
     assert ".jp-Cell{color:red}" in out and ":root{--a:1}" in out
     assert "bp3" not in out and ".jupyter-wrapper .jp-Cell{c:d}" in out
+    # a descendant :root never matches; an exact repeat keeps its last copy
+    out = hook.prune_css(".jupyter-wrapper :root{--icon:1}.a{x:1}.b{x:2}.a{x:1}", {"a", "b"})
+    assert out == ".b{x:2}\n.a{x:1}"
 
 
 def test_hooks_readme_states_the_contract():

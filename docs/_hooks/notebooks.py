@@ -182,6 +182,37 @@ def download_copy(nb: dict) -> dict:
     return nb
 
 
+def exclude_from_search(html_text: str, openers: tuple[str, ...]) -> str:
+    """Wrap the content of each ``<div`` starting with an opener in ``<nb-skip>``.
+
+    Material's search parser honours ``data-search-exclude`` but compares
+    elements by tag name, so on a ``div`` the exclusion ends at the first
+    nested ``</div>``. A wrapper with a tag of its own (``nb-skip``, styled
+    ``display: contents``) is excluded as a whole.
+    """
+    out, i = [], 0
+    rx = re.compile("|".join(re.escape(o) for o in openers))
+    tags = re.compile(r"<div\b|</div>")
+    while True:
+        m = rx.search(html_text, i)
+        if not m:
+            out.append(html_text[i:])
+            return "".join(out)
+        start = html_text.index(">", m.start()) + 1
+        depth, pos = 1, start
+        while depth:
+            t = tags.search(html_text, pos)
+            if t is None:  # unbalanced: leave the rest alone
+                out.append(html_text[i:])
+                return "".join(out)
+            depth += 1 if t.group(0) == "<div" else -1
+            pos = t.end()
+        end = pos - len("</div>")
+        out += [html_text[i:start], "<nb-skip data-search-exclude>", html_text[start:end],
+                "</nb-skip>"]
+        i = end
+
+
 # --------------------------------------------------------------------------- CSS
 
 _CLASS = re.compile(r"\.(-?[_a-zA-Z][\w-]*)")
@@ -210,7 +241,9 @@ def prune_css(css: str, used: set[str]) -> str:
     application; a rendered notebook uses a few dozen of its classes. A
     selector is kept if every class it names is in ``used``; rules without
     classes (``:root`` variables, element rules), ``@font-face`` and
-    ``@keyframes`` are kept as they are.
+    ``@keyframes`` are kept as they are. Selectors with ``:root`` after
+    another part (``.jupyter-wrapper :root``, 80 KB of icons) never match and
+    go; of identical rules only the last is kept.
     """
     css = re.sub(r"/\*.*?\*/", "", css, flags=re.DOTALL)
     out: list[str] = []
@@ -238,10 +271,13 @@ def prune_css(css: str, used: set[str]) -> str:
                 out.append(f"{head}{{{body}}}")
             continue
         keep = [sel.strip() for sel in _split_top(head, ",")
-                if sel.strip() and set(_CLASS.findall(sel)) <= used]
+                if sel.strip() and set(_CLASS.findall(sel)) <= used
+                and not re.search(r"\S\s*:root\b", sel)]  # ".x :root" never matches
         if keep:
             out.append(",".join(keep) + "{" + body.strip() + "}")
-    return "\n".join(out)
+    # an exact repeat of a rule: the earlier copy changes nothing
+    last = {rule: k for k, rule in enumerate(out)}
+    return "\n".join(rule for k, rule in enumerate(out) if last[rule] == k)
 
 
 # --------------------------------------------------------------------------- wrapping
@@ -352,15 +388,40 @@ def on_page_content(html_text, page, config, files):  # noqa: ARG001 (mkdocs hoo
     html_text = re.sub(r'<script src="data:text/javascript,">\s*</script>', "", html_text)
     html_text = re.sub(r'<script type="module">(?:(?!</script>).)*?jp-Mermaid.*?</script>', "",
                        html_text, flags=re.DOTALL)
-    # pygments wraps every run of whitespace in a span no stylesheet styles
-    html_text = re.sub(r'<span class="w">(\s*)</span>', r"\1", html_text)
+    # pygments wraps every token in a span; names ("n", most of them),
+    # builtins and whitespace have no rule of their own in the notebook
+    # stylesheet (they take the block's colour), so their spans go
+    styled = set(re.findall(r"\.highlight-ipynb \.([a-z0-9]+)\b", css))
+    html_text = re.sub(r'<span class="([a-z0-9]+)">([^<]*)</span>',
+                       lambda m: m.group(0) if m.group(1) in styled else m.group(2),
+                       html_text)
 
-    # 5. search: the hidden copy of each cell's source (for the copy button)
-    #    and the outputs stay out of the search index
-    html_text = html_text.replace('class="clipboard-copy-txt"',
-                                  'class="clipboard-copy-txt" data-search-exclude')
-    html_text = re.sub(r'(<div class="jp-OutputArea jp-Cell-outputArea")',
-                       r"\1 data-search-exclude", html_text)
+    # 5. the copy button of each code cell: nbconvert's template repeats the
+    #    source escaped in a hidden div and the icon's SVG paths per cell.
+    #    The button copies the <pre> itself; the icon is one <symbol>.
+    html_text = re.sub(
+        r'<div class="highlight-ipynb([^"]*)"><pre>(.*?)</pre></div>\s*'
+        r'<div class="clipboard-copy-txt" id="(cell-\d+)">[^<]*</div>',
+        r'<div class="highlight-ipynb\1"><pre id="\3">\2</pre></div>', html_text,
+        flags=re.DOTALL)
+    icon = re.search(r'<svg aria-hidden="true" class="clipboard-copy-icon"[^>]*>(.*?)</svg>',
+                     html_text, re.DOTALL)
+    if icon:
+        symbol = (f'<svg hidden aria-hidden="true"><symbol id="nb-copy-icon" '
+                  f'viewBox="0 0 16 16">{icon.group(1)}</symbol></svg>\n')
+        html_text = re.sub(r'<svg aria-hidden="true" class="clipboard-copy-icon"[^>]*>.*?</svg>',
+                           '<svg aria-hidden="true" class="clipboard-copy-icon" width="20" '
+                           'height="20"><use href="#nb-copy-icon"></use></svg>',
+                           html_text, flags=re.DOTALL)
+        html_text = symbol + html_text
+
+    # 6. search: code cells and outputs stay out of the search index (it is
+    #    written twice, JSON for http and a script for file://; the notebooks'
+    #    code was most of it; names are looked up on the API pages)
+    html_text = exclude_from_search(html_text, (
+        '<div class="jp-CodeMirrorEditor',  # code (and its hidden copy for the copy button)
+        '<div class="jp-OutputArea jp-Cell-outputArea"',  # outputs
+    ))
     for attr in re.findall(r'class="([^"]*)"', html_text):
         _CLASSES.update(attr.split())
     html_text = html_text.replace('<div class="jupyter-wrapper">',
@@ -381,5 +442,5 @@ def on_post_build(config):
         with open(src, encoding="utf-8") as f:
             nb = json.load(f)
         with open(os.path.join(config["site_dir"], *rel.split("/")), "w", encoding="utf-8") as f:
-            json.dump(download_copy(nb), f, indent=1, ensure_ascii=False)
+            json.dump(download_copy(nb), f, ensure_ascii=False, separators=(",", ":"))
             f.write("\n")
