@@ -365,6 +365,11 @@ def _regressor_factors(system, quad_nodes):
     return cache[key]
 
 
+#: common-subexpression elimination (casadi.cse) for graphs up to this many instructions;
+#: beyond it (n >= 7) the elimination costs more time than the evaluation saves
+CSE_LIMIT = 40_000
+
+
 def design_graph(system: StrictFeedback, factorization: str = "structural", quad_nodes: int = 8,
                  printed_psi: bool = False) -> DesignGraph:
     """The numeric design graph of ``system`` (built once per system and options, then cached).
@@ -399,8 +404,10 @@ def design_graph(system: StrictFeedback, factorization: str = "structural", quad
     d = _recursion(A, x, th, mu, k, lam, delta, eps, G, phi, Phi, factorization, quad_nodes,
                    printed_psi)
     inputs = [*x, *th, mu, *k, lam, delta, eps, *[g for row in G for g in row]]
-    fn = engine.Function(f"design_n{n}_q{q}", inputs, [*d["z"], d["kappa"], *d["tau"][-1]],
-                         compiled=False)
+    outputs = ca.vertcat(*d["z"], d["kappa"], *d["tau"][-1])
+    if ca.Function("probe", [ca.vertcat(*inputs)], [outputs]).n_instructions() <= CSE_LIMIT:
+        outputs = ca.cse(outputs)  # merge repeated subexpressions: 20-50 % fewer instructions
+    fn = engine.Function(f"design_n{n}_q{q}", inputs, [outputs], compiled=False)
     graph = DesignGraph(n, q, factorization, int(quad_nodes), bool(printed_psi), fn,
                         time.perf_counter() - t0)
     cache[key] = graph

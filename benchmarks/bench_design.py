@@ -39,7 +39,8 @@ build = time.perf_counter() - t0
 f = g.function
 v = np.concatenate([np.full(n, 0.1), [0.0, 0.0], [1.0], np.ones(n), [0.5, 0.4, 1.0],
                     np.eye(2).ravel()])
-def per_call(fn, reps=20000):
+def per_call(fn, reps=None):
+    reps = reps or max(20, min(20000, 2_000_000 // max(fn.size(), 1)))
     fn.inbuf[:] = v
     fn.trigger()
     t = time.perf_counter()
