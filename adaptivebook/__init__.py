@@ -15,7 +15,7 @@ Examples
 True
 """
 
-from . import analysis, design, figures, nussbaum, paper, signals
+from . import analysis, design, engine, figures, nussbaum, paper, signals
 from .controllers import (
     asymptotic_controller,
     controller_info,
@@ -32,7 +32,7 @@ from .signals import Constant, Custom, Signal, Switching, wingrock_b
 from .simulate import SimulationError, closed_loop, loop_parts, simulate
 from .systems import StrictFeedback, scalar_system, wingrock_system
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
     "StrictFeedback", "scalar_system", "wingrock_system",
@@ -43,5 +43,5 @@ __all__ = [
     "example_a_controller", "example_b_controller", "example_c_controller",
     "controller_info", "initial_state",
     "closed_loop", "simulate", "SimulationError", "loop_parts",
-    "analysis", "design", "figures", "nussbaum", "paper", "signals",
+    "analysis", "design", "engine", "figures", "nussbaum", "paper", "signals",
 ]
