@@ -51,17 +51,17 @@ def overhead(repeat: int, tf: float) -> list[dict]:
     return rows
 
 
-def speedups(runs: int, workers: int, tf: float) -> dict:
+def speedups(runs: int, workers: int, tf: float, report) -> dict:
+    """Time the three executors; ``report(name, workers, startup, wall)`` after each."""
     from dask.distributed import Client, LocalCluster
 
     study = studies.default_study(runs=runs, seed=0, tf=tf)
-    out = {}
     t0 = time.perf_counter()
     serial = studies.run_study(study, executor="serial")
-    out["serial"] = dict(wall=time.perf_counter() - t0, startup=0.0)
+    report("serial", 1, 0.0, time.perf_counter() - t0)
     t0 = time.perf_counter()
     proc = studies.run_study(study, executor="process", workers=workers)
-    out["process"] = dict(wall=time.perf_counter() - t0, startup=0.0)
+    report("process", workers, 0.0, time.perf_counter() - t0)
     t0 = time.perf_counter()
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                       dashboard_address=":0") as cluster, Client(cluster) as client:
@@ -69,13 +69,11 @@ def speedups(runs: int, workers: int, tf: float) -> dict:
         startup = time.perf_counter() - t0
         t1 = time.perf_counter()
         dsk = studies.run_study(study, executor="dask", client=client)
-        out["dask"] = dict(wall=time.perf_counter() - t1, startup=startup)
+        report("dask", workers, startup, time.perf_counter() - t1)
     for name, res in (("process", proc), ("dask", dsk)):
         pd.testing.assert_frame_equal(serial.table, res.table, check_exact=True)
         assert np.array_equal(serial.traces, res.traces, equal_nan=True), name
-    out["failed"] = int((serial.table.status != "ok").sum())
-    out["sims"] = len(serial.table)
-    return out
+    return dict(failed=int((serial.table.status != "ok").sum()), sims=len(serial.table))
 
 
 def main():
@@ -96,21 +94,21 @@ def main():
     for r in overhead(args.repeat, args.tf):
         print(f"| {r['controller']} | {r['bare']:.3f} | {r['study']:.3f} | {r['overhead']:.3f} | "
               f"{r['ratio']:.2f} |")
-    sp = speedups(args.runs, args.workers, args.tf)
-    base = sp["serial"]["wall"]
-    print(f"\nThe default study, {args.runs} runs x 3 controllers = {sp['sims']} simulations "
-          f"({sp['failed']} failed), horizon {args.tf:g} s; identical tables on all three "
-          "executors:\n")
+    print(f"\nThe default study, {args.runs} runs x 3 controllers, horizon {args.tf:g} s:\n")
     print("| executor | workers | start-up (s) | wall (s) | per run (s) | speedup | "
           "10^4 runs, extrapolated |")
-    print("|---|---|---|---|---|---|---|")
-    for name in ("serial", "process", "dask"):
-        w = sp[name]["wall"]
-        nw = 1 if name == "serial" else args.workers
-        per = w / args.runs
-        ext = sp[name]["startup"] + per * 1e4
-        print(f"| {name} | {nw} | {sp[name]['startup']:.1f} | {w:.1f} | {per:.3f} | "
-              f"{base / w:.2f} | {ext / 60:.0f} min |")
+    print("|---|---|---|---|---|---|---|", flush=True)
+    base = {}
+
+    def report(name, nw, startup, wall):
+        base.setdefault("serial", wall)
+        per = wall / args.runs
+        print(f"| {name} | {nw} | {startup:.1f} | {wall:.1f} | {per:.3f} | "
+              f"{base['serial'] / wall:.2f} | {(startup + per * 1e4) / 60:.0f} min |", flush=True)
+
+    sp = speedups(args.runs, args.workers, args.tf, report)
+    print(f"\n{sp['sims']} simulations ({sp['failed']} failed); the serial, process and Dask "
+          "tables are identical (checked).")
     load1 = os.getloadavg()
     print(f"\nLoad average after: {load1[0]:.1f}, {load1[1]:.1f}, {load1[2]:.1f}.")
 
