@@ -224,7 +224,7 @@ class _Law:
     # pickling: the description only ------------------------------------------------------
     def __getstate__(self):
         state = dict(self.__dict__)
-        for key in ("_graphs", "_pkey", "_pvec"):
+        for key in ("_graphs", "_pcache"):
             state.pop(key, None)
         return state
 
@@ -234,7 +234,7 @@ class _Law:
 
     def _init_runtime(self):
         self._graphs = None
-        self._pkey, self._pvec = None, None
+        self._pcache = None
 
     # params ------------------------------------------------------------------------------
     @property
@@ -271,11 +271,12 @@ class _Law:
         p = self.prefix
         values = [params[p + name] for name, _ in self.pnames]
         key = tuple(id(v) for v in values)
-        if key == self._pkey:
-            return self._pvec
+        cached = self._pcache  # one tuple: a concurrent caller never sees half an update
+        if cached is not None and cached[0] == key:
+            return cached[1]
         vec = np.concatenate([self.check_param(name, v) for (name, _), v in
                               zip(self.pnames, values)])
-        self._pkey, self._pvec = key, vec
+        self._pcache = (key, vec)
         return vec
 
     def constants(self, params: dict) -> dict:
@@ -323,11 +324,15 @@ class _Law:
         out.trigger()
         return out.outbuf.copy()
 
-    def outputs_many(self, T, XC, X, params):
-        """:meth:`outfcn` on many samples: ``XC`` (nstates, len(T)), ``X`` (ninputs, len(T))."""
+    def outputs_many(self, T, XC, X, params, fn=None):
+        """:meth:`outfcn` on many samples: ``XC`` (nstates, len(T)), ``X`` (ninputs, len(T)).
+
+        ``fn`` is the outputs Function to use (one with its own buffers, see
+        :meth:`adaptivebook.engine.Function.fresh`); default the shared one.
+        """
         T = np.atleast_1d(np.asarray(T, float))
         P = np.broadcast_to(self.pvector(params)[:, None], (self.n_p, T.size))
-        return self.graphs[1].many(np.vstack([T[None, :], X, XC, P]))
+        return (fn or self.graphs[1]).many(np.vstack([T[None, :], X, XC, P]))
 
     def reference_kappa(self, params: dict) -> float:
         """``kappa`` at the origin (x = 0, theta_hat = theta_hat0, mu = 1) under ``params``."""

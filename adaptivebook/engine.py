@@ -188,6 +188,17 @@ class Function:
         self._setup(f, compiled)
         return self
 
+    def fresh(self) -> Function:
+        """The same graph (and compiled code) with buffers of its own.
+
+        A Function's buffers are shared by its callers: one Function per thread
+        (or per simultaneous simulation) keeps concurrent evaluations apart.
+        """
+        other = Function.__new__(Function)
+        other.graph, other.compiled = self.graph, self.compiled
+        other._bind(self._run)
+        return other
+
     def _setup(self, f: ca.Function, compiled):
         self.graph = f
         if compiled is None:
@@ -198,7 +209,11 @@ class Function:
             c = _compile(f)
             if c is not None:
                 run, self.compiled = c, True
+        self._bind(run)
+
+    def _bind(self, run: ca.Function):
         self._run = run
+        f = run
         self.n_in, self.n_out = f.nnz_in(0), f.nnz_out(0)
         self._in = np.zeros(self.n_in)
         self._out = np.zeros(self.n_out)

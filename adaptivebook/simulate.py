@@ -202,7 +202,8 @@ class _FusedLoop:
         cache = self.system._cache
         if key not in cache:
             cache[key] = _fused_graph(self.system, self.core, self.idx)
-        self.fn = cache[key]
+        self.fn = cache[key].fresh()  # own buffers: simultaneous simulations never mix
+        self.out_fn = self.core.graphs[1].fresh()
         self._jac = None
         q = self.system.q
         self.i_theta = 1 + self.nx
@@ -239,7 +240,11 @@ class _FusedLoop:
 
     def jac(self, t, X):
         if self._jac is None:
-            self._jac = _fused_jacobian(self.fn, self.nx)
+            key = ("fused_jac", id(self.fn.graph))
+            cache = self.system._cache
+            if key not in cache:
+                cache[key] = (self.fn.graph, _fused_jacobian(self.fn, self.nx))
+            self._jac = cache[key][1].fresh()
         J = self._jac
         J.inbuf[:] = self.fn.inbuf
         J.inbuf[0] = t
@@ -268,7 +273,8 @@ class _FusedLoop:
     def outputs_many(self, T, XS):
         """Loop outputs (plant states, then the controller's outputs) at many samples."""
         xp, xc = XS[:self.np_], XS[self.np_:self.nx]
-        return np.vstack([xp, self.core.outputs_many(T, xc, xp[list(self.idx)], self.cparams)])
+        return np.vstack([xp, self.core.outputs_many(T, xc, xp[list(self.idx)], self.cparams,
+                                                     fn=self.out_fn)])
 
     def outputs(self, t, X):
         return self.outputs_many(np.array([t]), X[:, None])[:, 0]
@@ -514,16 +520,14 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
     _validation.check_solver_options(method, rtol, atol, n_points, dense_per_step,
                                      max_rhs_per_segment, fallback, max_step,
                                      progress=progress, fast=fast, quadratures=quadratures)
-    tf = float(tf)
+    tf, t0 = _validation.check_number(tf, "tf"), _validation.check_number(t0, "t0")
     if not np.isfinite(tf) or tf <= t0:
         raise ValueError(f"tf={tf} must be finite and > t0={t0}")
     wall0 = _time.perf_counter()
     info = _validation.check_closed_loop(loop)
     params = _validation.check_params(params, [loop])
     _validation.check_unique_prefixes([loop])
-    x0 = np.atleast_1d(np.asarray(x0, dtype=float)).ravel()
-    if not np.all(np.isfinite(x0)):
-        raise ValueError(f"x0 must be finite, got {x0.tolist()}")
+    x0 = np.atleast_1d(_validation.check_real_array(x0, "x0")).ravel()
     if info:
         plant, ctrl = info["plant"], info["controller"]
         cinfo = controller_info(ctrl)
