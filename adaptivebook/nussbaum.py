@@ -58,8 +58,6 @@ class NussbaumFunction:
         if np.iscomplexobj(xi):
             raise InputTypeError("xi must be real")
         xi = np.asarray(xi, dtype=float)
-        if xi.size and np.isnan(xi).any():
-            raise InputError("xi contains NaN: N(xi) needs numbers (Definition 1: N on [0, inf))")
         if xi.size and (not np.all(np.isfinite(xi)) or xi.max() > self.xi_max):
             bad = float(xi[~np.isfinite(xi) | (xi > self.xi_max)][0])
             return np.array([self(bad)])  # raises with the message naming xi
@@ -78,8 +76,6 @@ class NussbaumFunction:
             xi = float(xi)
         except (TypeError, ValueError):
             raise InputTypeError(f"xi must be a real number, got {xi!r}") from None
-        if math.isnan(xi):
-            raise InputError("xi=nan: N(xi) needs a number (Definition 1: N on [0, inf))")
         if not math.isfinite(xi):
             raise NussbaumOverflowError(f"xi={xi} is not finite")
         if xi < 0:

@@ -22,6 +22,7 @@ import sympy as sp
 
 from . import engine
 from .signals import as_signal
+from .validation import check_regressors
 
 __all__ = ["StrictFeedback", "scalar_system", "wingrock_system", "plant_signals"]
 
@@ -95,6 +96,7 @@ class StrictFeedback:
                         f"x = 0 (it is {at0}): the paper requires phi_i(0) = 0 so that x = 0 is "
                         "an equilibrium and phi_i = Phi_i x"
                     )
+        check_regressors(self.phi, self.states)  # real and smooth (the design differentiates)
         self._cache: dict = {}
 
     # pickling and copying: the description only; graphs and designs are rebuilt on demand

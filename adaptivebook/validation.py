@@ -11,9 +11,9 @@ The numerical limits are stated here too, not stumbled into:
 
 * :func:`overflow_horizon` -- ``mu^2 = e^(2 lambda t)`` leaves the float64
   range at ``t = ln(DBL_MAX) / (2 lambda) = 354.9 / lambda``;
-* :func:`usable_horizon` -- long before that, ``mu = e^(lambda t)``
-  amplifies the solver's round-off until the run breaks (measured:
-  :data:`ROUND_OFF_LOG_MU`);
+* :func:`usable_horizon` -- that limit with a margin of ``e^10`` (the v0.1
+  engine broke long before it, from round-off amplified by ``mu``;
+  :data:`ROUND_OFF_V01` has the measurements);
 * :func:`check_segments` -- a switching signal restarts the solver at every
   jump; past :data:`MAX_SEGMENTS` a run is refused up front;
 * :func:`explain_failure` -- which quantity overflowed (``mu``, ``mu^2``,
@@ -42,14 +42,15 @@ from collections.abc import Iterable
 import numpy as np
 
 __all__ = [
-    "InputError", "InputTypeError", "HorizonError", "SegmentBudgetError", "HorizonWarning",
+    "InputError", "InputTypeError", "HorizonError", "check_number", "SegmentBudgetError",
+    "HorizonWarning",
     "SegmentWarning", "check_real", "check_positive", "check_nonnegative", "check_int",
     "check_flag", "check_real_array", "check_method", "check_solver_options",
     "SOLVER_METHODS", "check_params", "adaptivebook_prefixes", "check_unique_prefixes",
     "check_regressor", "check_regressors", "overflow_horizon", "usable_horizon",
     "check_horizon", "count_segments", "check_segments", "explain_failure",
     "check_closed_loop", "check_section3_params", "check_section3_plant",
-    "check_full_state", "check_assumptions_over", "LOG_DBL_MAX", "ROUND_OFF_LOG_MU",
+    "check_full_state", "check_assumptions_over", "LOG_DBL_MAX", "ROUND_OFF_V01", "OVERFLOW_MARGIN",
     "MAX_SEGMENTS", "WARN_SEGMENTS",
 ]
 
@@ -101,6 +102,17 @@ def check_real(value, name: str, why: str | None = None) -> float:
     if not math.isfinite(v):
         raise InputError(f"{name}={value} must be finite" + (f" ({why})" if why else ""))
     return v
+
+
+def check_number(value, name: str) -> float:
+    """A real number, possibly ``nan`` or ``inf`` (the caller says what range it needs)."""
+    if (isinstance(value, (bool, np.bool_, str, bytes, complex)) or value is None
+            or np.iscomplexobj(value)):
+        raise InputTypeError(f"{name} must be a real number, got {value!r}")
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise InputTypeError(f"{name} must be a real number, got {value!r}") from None
 
 
 def check_positive(value, name: str, why: str = "") -> float:
@@ -395,6 +407,9 @@ def check_params(params, systems, strict: bool | None = None) -> dict:
             role = "controller" if _ab_info(owner).get("role") == "controller" else "plant"
             where = f"for {role} {owner.name!r}"
             hint = _param_hint(key, owner, own)
+            if not own:
+                where += " (it has no params; the loop's keys follow)"
+                own = sorted(valid)
         else:
             own = sorted(valid)
             where = "(no subsystem has it)"
@@ -523,13 +538,20 @@ def check_regressors(phi, states) -> None:
 #: ln of the largest float64: e^x overflows for x > 709.78
 LOG_DBL_MAX = math.log(np.finfo(float).max)
 
-#: The largest ``lambda t`` a run survives, measured on Section V (Theorems 1 and 2,
-#: lambda in 0.15..2.4, x0 scaled by 0.01..10) as a function of the tolerances:
-#: ``lambda t_fail >= 2.2 ln(scale/atol) + 13.5`` up to ``lambda t_fail >= 70`` (reached
-#: near atol = 1e-11 relative to the states' scale; 41 runs, the smallest break 54.1 at
-#: atol = 1e-8, 70.1 at 1e-11, 70.4 at 1e-14; rtol from 1e-12 to 1e-4 moves it little).
-#: The usable horizon keeps a margin of 10 in lambda t (a factor e^10 in mu) below it.
-ROUND_OFF_LOG_MU = {"slope": 2.2, "offset": 13.5, "cap": 70.0, "margin": 10.0}
+#: headroom kept below the float64 limit of ``mu^2 = e^(2 lambda t)``, in ``ln``: the loop
+#: multiplies ``mu^2`` by gains and squared states, so the usable horizon stops a factor
+#: ``e^10`` (2.2e4) short of it
+OVERFLOW_MARGIN = 10.0
+
+#: What the round-off does, measured on Section V (Theorems 1 and 2; lambda 0.15..2.4;
+#: atol 1e-8..1e-17; rtol 1e-12..1e-4; x0 scaled by 0.01..10; 36 runs each engine):
+#: with the CasADi engine (exact Jacobian, law defined on trial points) no run broke before
+#: mu^2 overflows: lambda = 0.6 runs to 590 s with a dissipation margin of 5e-13 V(0) and
+#: xi drifting by 2e-8, and fails at 591.67 s, where e^(2 lambda t) leaves float64. The
+#: v0.1 engine broke much earlier, at lambda t = 54..91, bounded below by
+#: ``2.2 ln(scale/atol) + 13.5`` (capped at 70): 144.8 s for Theorem 2 at lambda = 0.6.
+#: The tolerances are therefore not a term of :func:`usable_horizon` today.
+ROUND_OFF_V01 = {"slope": 2.2, "offset": 13.5, "cap": 70.0}
 
 
 def overflow_horizon(lam: float) -> float:
@@ -548,49 +570,44 @@ def overflow_horizon(lam: float) -> float:
 
 def usable_horizon(lam: float, rtol: float = 1e-9, atol: float = 1e-14,
                    scale: float = 1.0) -> float:
-    """The horizon over which ``mu = e^(lambda t)`` does not yet break the run.
+    """The horizon a run with decay rate ``lambda`` can use: ``(ln DBL_MAX - 10)/(2 lambda)``.
 
-    The controllers multiply the states by ``mu = e^(lambda t)`` (and ``mu^2``
-    in the adaptation laws). Once the states are at the solver's noise floor
-    (``atol``, relative to their ``scale``), ``mu`` amplifies that round-off
-    into the estimates until the solver fails (Theorem 1: "Required step
-    size ..."; Theorem 2: ``xi`` driven below 0 or ``N(xi)`` overflowing).
-    Measured on Section V, the break comes at ``lambda t`` no earlier than
-    ``L = min(2.2 ln(scale/atol) + 13.5, 70)`` -- nearly independent of ``rtol``
-    and of ``lambda`` itself -- so the usable horizon is::
+    The controllers multiply the states by ``mu = e^(lambda t)`` and the
+    adaptation laws by ``mu^2``. Two limits were measured on Section V
+    (see :data:`ROUND_OFF_V01`):
 
-        T = min((L - 10) / lambda, ln(DBL_MAX) / (2 lambda))
-
-    (a margin of 10 in ``lambda t``, a factor ``e^10`` in ``mu``). For the
-    defaults (rtol 1e-9, atol 1e-14) ``T = 60 / lambda``: 100 s for
-    ``lambda = 0.6`` (the measured breaks: 144.8 s for Theorem 2, 148.7 s for
-    Theorem 1).
+    * float range: ``mu^2`` overflows at ``t = ln(DBL_MAX)/(2 lambda) = 354.9/lambda``
+      (:func:`overflow_horizon`); the usable horizon keeps a factor ``e^10``
+      below it, ``349.9/lambda``: 583.2 s for ``lambda = 0.6``;
+    * round-off amplified by ``mu``: it broke the v0.1 engine at ``lambda t``
+      no earlier than ``min(2.2 ln(scale/atol) + 13.5, 70)`` (144.8 s for
+      Theorem 2 at ``lambda = 0.6``); the current engine showed no break before
+      the float limit for any of the tolerances tried (atol 1e-8..1e-17, rtol
+      1e-12..1e-4), so ``rtol``, ``atol`` and ``scale`` are checked but do not
+      shorten the horizon.
 
     Parameters
     ----------
     lam : float
         ``lambda >= 0``; ``0`` has no limit.
     rtol, atol : float
-        The solver tolerances.
+        The solver tolerances (validated).
     scale : float
-        The states' scale, e.g. ``max |x0|`` (1 by default).
+        The states' scale, e.g. ``max |x0|`` (validated).
 
     Examples
     --------
     >>> round(usable_horizon(0.6), 1)
-    100.0
-    >>> round(usable_horizon(0.6, atol=1e-8), 1)
-    73.4
+    583.2
+    >>> usable_horizon(0.0)
+    inf
     """
     lam = check_nonnegative(lam, "lam")
     check_solver_options(rtol=rtol, atol=atol)
+    check_nonnegative(scale, "scale")
     if lam == 0:
         return math.inf
-    scale = float(scale) if scale and math.isfinite(scale) and scale > 0 else 1.0
-    c = ROUND_OFF_LOG_MU
-    atol_min = float(np.min(atol))
-    L = min(c["slope"] * math.log(scale / atol_min) + c["offset"], c["cap"])
-    return min((L - c["margin"]) / lam, overflow_horizon(lam))
+    return (LOG_DBL_MAX - OVERFLOW_MARGIN) / (2.0 * lam)
 
 
 def check_horizon(lam: float, tf: float, t0: float = 0.0, rtol: float = 1e-9,
@@ -603,10 +620,10 @@ def check_horizon(lam: float, tf: float, t0: float = 0.0, rtol: float = 1e-9,
 
     Examples
     --------
-    >>> check_horizon(0.6, 200.0)  # doctest: +ELLIPSIS
+    >>> check_horizon(0.6, 600.0)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    adaptivebook.validation.HorizonError: tf=200 is beyond the usable horizon of 100 s ...
+    adaptivebook.validation.HorizonError: tf=600 is beyond the usable horizon of 583.2 s ...
     """
     T = usable_horizon(lam, rtol, atol, scale)
     if tf - t0 <= T * (1 + 1e-12):
@@ -614,12 +631,14 @@ def check_horizon(lam: float, tf: float, t0: float = 0.0, rtol: float = 1e-9,
     lam = float(lam)
     mu = math.exp(min(lam * tf, LOG_DBL_MAX))
     mu_s = f"{mu:.2g}" if lam * tf < LOG_DBL_MAX else f"e^{lam * tf:.4g} (beyond float64)"
-    msg = (f"{what}={tf:g} is beyond the usable horizon of {T:.4g} s for lambda = {lam:g} "
-           f"(rtol={float(np.max(rtol)):g}, atol={float(np.min(atol)):g}): at t = {tf:g} s, "
-           f"e^(lambda t) = {mu_s} amplifies the solver's round-off until the run breaks "
-           f"(lambda t > {T * lam:.0f}); e^(2 lambda t) overflows float64 at "
-           f"t = {overflow_horizon(lam):.4g} s. Shorten {what}, or lower atol relative to "
-           "the states' scale")
+    over = 2 * lam * tf - LOG_DBL_MAX
+    where = (f"e^(2 lambda t) = e^{2 * lam * tf:.4g} is beyond float64 (e^709.78)" if over > 0
+             else f"e^(2 lambda t) = {math.exp(2 * lam * tf):.3g} is within a factor "
+                  f"e^{-over:.3g} of the float64 limit")
+    msg = (f"{what}={tf:g} is beyond the usable horizon of {T:.4g} s for lambda = {lam:g}: at "
+           f"t = {tf:g} s, e^(lambda t) = {mu_s} and {where}; the adaptation laws multiply "
+           f"mu^2 by gains and squared states, and mu^2 overflows at t = "
+           f"{overflow_horizon(lam):.4g} s = ln(DBL_MAX)/(2 lambda). Shorten {what}")
     if action == "warn" and tf - t0 <= overflow_horizon(lam):
         warnings.warn(msg, HorizonWarning, stacklevel=3)
         return T
@@ -664,8 +683,8 @@ def check_segments(signals, t0: float, tf: float, max_segments: int = MAX_SEGMEN
     if n <= warn_segments:
         return n
     sec, byt = SEGMENT_COST[0] * n, SEGMENT_COST[1] * n
-    rates = [f"{type(s).__name__}(omega={s.omega:g})" for s in signals
-             if getattr(s, "omega", 0)]
+    rates = [f"{getattr(s, 'label', None) or type(s).__name__.lstrip('_')}(omega={s.omega:g})"
+             for s in signals if getattr(s, "omega", 0)]
     msg = (f"{n} solver segments over [{t0:g}, {tf:g}] s (the solver restarts at every jump "
            f"of {', '.join(rates) or 'theta(t), b(t)'}): about {_duration(sec)} and "
            f"{byt / 1e9:.3g} GB of samples at {SEGMENT_COST[0] * 1e3:g} ms and "
@@ -712,15 +731,14 @@ def explain_failure(t: float, lam: float = 0.0, message: str = "", rtol: float =
     elif 2 * lt > LOG_DBL_MAX:
         parts.append(f"mu^2 = e^(2 lambda t) = e^{2 * lt:.4g} overflows float64 at t = {t:.6g} s"
                      f" (lambda = {lam:g}: the limit is t = {overflow_horizon(lam):.4g} s)")
-    elif lam > 0:
+    elif lam > 0 and lt > 20.0:
         T = usable_horizon(lam, rtol, atol, scale)
-        if t > T:
-            parts.append(
-                f"e^(lambda t) = {math.exp(lt):.2g} at t = {t:.6g} s amplifies the solver's "
-                f"round-off (rtol={float(np.max(rtol)):g}, atol={float(np.min(atol)):g}) in "
-                f"s = mu z and the adaptation laws: for lambda = {lam:g} the usable horizon is "
-                f"about {T:.4g} s (usable_horizon); the trouble is numerical, not the initial "
-                "state")
+        parts.append(
+            f"e^(lambda t) = {math.exp(lt):.2g} at t = {t:.6g} s amplifies the solver's "
+            f"round-off (rtol={float(np.max(rtol)):g}, atol={float(np.min(atol)):g}) in "
+            "s = mu z and the adaptation laws (mu^2): the trouble is numerical, not the "
+            f"initial state; for lambda = {lam:g} the usable horizon is {T:.4g} s "
+            "(usable_horizon), tighter tolerances or a smaller lambda delay the break")
     if xi_max is not None and xi is not None and math.isfinite(xi) and xi > xi_max:
         parts.append(f"N(xi) overflows float64 at xi = {xi:.6g} > {xi_max:.4g}, the largest "
                      "argument of this Nussbaum function; xi grows with int kappa s_n^2, which "
@@ -850,27 +868,28 @@ def check_assumptions_over(kind: str, theta, b, delta, direction: int, t0: float
     warning (the Lyapunov argument no longer holds, the run may still be
     instructive).
     """
-    n = int(min(max(4001, 200 * (tf - t0)), 200_001))
     if b is not None:
-        grid = b.sample_grid(t0, tf, n)
-        vals = b.values(grid)[0]
-        if not (np.all(vals > 0) or np.all(vals < 0)):
+        sgn_b = b.sign(t0, tf)
+        if sgn_b == 0:
+            grid = b.sample_grid(t0, tf)
+            vals = b.values(grid)[0]
             i = int(np.flatnonzero(np.sign(vals) != np.sign(vals[0]))[0]) if vals[0] != 0 else 0
             raise InputError(
                 f"b(t) changes sign or vanishes at t = {grid[i]:.4g} s (within the simulated "
                 f"[{t0:g}, {tf:g}] s): Assumptions 2 and 3 need b(t) bounded away from zero "
                 "with a fixed sign")
-        if kind == "theorem1" and direction and np.sign(vals[0]) != direction:
+        if kind == "theorem1" and direction and sgn_b != direction:
             raise InputError(
-                f"controller direction {direction} but sgn b(t) = {int(np.sign(vals[0]))}: "
-                "Theorem 1 needs the true control direction (Assumption 2); use "
-                "theorem2_controller when it is unknown")
+                f"controller direction {direction} but sgn b(t) = {sgn_b}: Theorem 1 needs the "
+                "true control direction (Assumption 2); use theorem2_controller when it is "
+                "unknown")
     if theta is not None and delta is not None:
-        grid = theta.sample_grid(t0, tf, n)
-        dev = np.linalg.norm(theta.values(grid) - theta.nominal[:, None], axis=0)
-        r = float(np.max(dev))
+        r = theta.radius(t0=t0, tf=tf)
         if r > delta * (1 + 1e-12):
-            t_out = float(grid[int(np.flatnonzero(dev > delta * (1 + 1e-12))[0])])
+            grid = theta.sample_grid(t0, tf)
+            dev = np.linalg.norm(theta.values(grid) - theta.nominal[:, None], axis=0)
+            over = np.flatnonzero(dev > delta * (1 + 1e-12))
+            t_out = float(grid[int(over[0])]) if over.size else t0
             warnings.warn(
                 f"theta(t) varies by {r:.4g} around its nominal value, more than "
                 f"delta={delta:g} (first at t = {t_out:.4g} s of [{t0:g}, {tf:g}] s): "
