@@ -159,6 +159,7 @@ nav:
   - Home: index.md
   - Start here: start.md
   - Theory: theory.md
+  - Tracking: theory-tracking.md
   - Equation map: equations.md
   - Tutorials:
       - tutorials/index.md

@@ -1,0 +1,1205 @@
+"""Output tracking of ``y_r(t)``: exact where the mathematics allows it, practical where not.
+
+The paper regulates the states of (1) to zero. Here the output ``y = x_1``
+follows a reference ``y_r(t)`` whose first ``n`` derivatives are known
+(derivation and proofs: the docs page "Tracking"). The error coordinates are
+
+    z_1 = x_1 - y_r,   z_i = x_i - alpha_{i-1}(x_1..i-1, theta_hat, mu, y_r..y_r^(i-1)),
+
+``s_i = mu z_i`` with ``mu = e^(lambda min(t, T))`` (``T = ln(mu_max)/lambda``
+freezes the scaling; ``mu_max = inf`` never does), and every virtual control
+gains the reference terms ``sum_k d alpha_{i-1}/d y_r^(k) y_r^(k+1)``.
+
+===============================  =============================  ======================
+factory                          last step                      what it guarantees
+===============================  =============================  ======================
+exact_tracking_controller        ``u = rho_hat ubar``,          constant ``theta, b``:
+                                 ``ubar = -(k_n+lam) z_n-psi``  ``V' = -sum c_i s_i^2``
+nussbaum_tracking_controller     ``u = N(xi) ubar``,            constant ``theta, b``:
+                                 ``ubar = (k_n+lam) z_n + psi`` ``V' = ... + (bN+1) xi'``
+practical_tracking_controller    ``ubar = -kappa z_n``,         ``theta(t), b(t)``: a
+                                 congelation, damping, leakage  residual set (bound below)
+===============================  =============================  ======================
+
+Each controller is a ``control.NonlinearIOSystem`` with inputs ``x1..xn``
+(the plant's state names), ``yr, yr_d1, ..., yr_d<n>``, output ``u`` first,
+then ``e`` (= ``z_1``), ``s_i``, ``z_i``, ``mu``, ``V_s = |s|^2/2`` and the
+adaptive state. Its law is two CasADi expression graphs (derivatives by
+automatic differentiation); every constant is a param ``ctrl_...``.
+
+References: :func:`reference_model` (a stable linear filter of order
+``n + 1`` from a command ``r``, exact derivatives from its states) and
+:func:`sine_reference` (a sum of sines, no input). :func:`tracking_loop`
+interconnects plant, controller and reference (and a command) by signal
+name; :func:`simulate_tracking` integrates such a loop, restarting at every
+jump of the plant's parameters, of the command and at the freezing time ``T``.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+import warnings
+
+import casadi as ca
+import control as ct
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from . import engine
+from .controllers import _check_gains, _check_gamma_matrix, _check_lam
+from .nussbaum import XI, NussbaumFunction, sin_exp
+from .signals import Constant, Switching, merged_breakpoints, square_wave_breakpoints
+from .systems import StrictFeedback, plant_signals
+
+__all__ = [
+    "exact_tracking_controller",
+    "nussbaum_tracking_controller",
+    "practical_tracking_controller",
+    "reference_model",
+    "sine_reference",
+    "SquareWave",
+    "tracking_loop",
+    "simulate_tracking",
+    "lyapunov",
+    "dissipation",
+    "practical_bound",
+    "reference_names",
+]
+
+
+def reference_names(n: int) -> list[str]:
+    """``['yr', 'yr_d1', ..., 'yr_d<n>']``: y_r and its first ``n`` derivatives.
+
+    Examples
+    --------
+    >>> reference_names(2)
+    ['yr', 'yr_d1', 'yr_d2']
+    """
+    return ["yr"] + [f"yr_d{k}" for k in range(1, n + 1)]
+
+
+# ----------------------------------------------------------------------------- validation
+def _real(value, name: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a real number, got {value!r}") from None
+    if math.isnan(v):
+        raise ValueError(f"{name} must not be NaN")
+    return v
+
+
+def _pos(value, name: str, why: str) -> float:
+    v = _real(value, name)
+    if not (v > 0 and math.isfinite(v)):
+        raise ValueError(f"{name}={value} must be > 0 and finite ({why})")
+    return v
+
+
+def _nonneg(value, name: str, why: str) -> float:
+    v = _real(value, name)
+    if not (v >= 0 and math.isfinite(v)):
+        raise ValueError(f"{name}={value} must be >= 0 and finite ({why})")
+    return v
+
+
+def _check_mu_max(value, name: str, finite: bool) -> float:
+    v = _real(value, name)
+    if not v >= 1:
+        raise ValueError(f"{name}={value} must be >= 1: mu = e^(lambda t) starts at 1 and is "
+                         "frozen when it reaches mu_max")
+    if finite and not math.isfinite(v):
+        raise ValueError(f"{name}=inf: practical tracking needs a finite mu_max, because mu "
+                         "multiplies the leftover of the time-varying theta(t), b(t) "
+                         "(the residual bound grows like mu^2)")
+    return v
+
+
+def _check_vec(value, size: int, name: str) -> np.ndarray:
+    arr = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
+    if arr.size == 1 and size > 1:
+        arr = np.full(size, arr[0])
+    if arr.size != size or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be {size} finite numbers, got {np.asarray(value).tolist()}")
+    return arr
+
+
+def _freeze_time(lam: float, mu_max: float) -> float:
+    """``T = ln(mu_max)/lambda``: from then on mu is constant (inf: never)."""
+    if lam == 0 or not math.isfinite(mu_max):
+        return math.inf
+    return math.log(mu_max) / lam
+
+
+# ----------------------------------------------------------------------------- the recursion
+def _recursion(x, y, th, mu, lamt, k, lam, G, phi, damp_w, sigma, th0):
+    """The tracking recursion on CasADi SX (derivatives by automatic differentiation).
+
+    ``x`` (n), ``y`` (n+1: y_r..y_r^(n)), ``th`` (q), ``mu`` and ``lamt``
+    (symbols: the scaling and its current rate, mu' = lamt mu), ``k`` (n),
+    ``G`` (q x q), ``phi`` (n x q), ``damp_w`` (weight of the nonlinear
+    damping ``-damp_w |w_i|^2 z_i``; 0 for exact tracking), ``sigma`` and
+    ``th0`` (the leakage ``-sigma (theta_hat - theta_hat0)`` of the update law).
+    Returns ``z``, ``w``, ``tau_n``, ``psi`` (the known terms of the last step)
+    and ``alpha``.
+    """
+    n, q = len(x), len(th)
+    zero = ca.SX(0)
+
+    def dot(a, b):
+        return sum((ai * bi for ai, bi in zip(a, b)), zero)
+
+    def grad(e, vs):
+        if not vs:
+            return []
+        g = ca.gradient(e, ca.vertcat(*vs))
+        return [g[j] for j in range(len(vs))]
+
+    leak = [sigma * (th[c] - th0[c]) for c in range(q)]
+    alpha_prev = y[0]  # alpha_0 = y_r
+    zs, ws, dth_list, alphas = [], [], [], []
+    tau = [zero] * q
+    m2 = mu * mu
+    psi = None
+    for i in range(n):  # step i + 1
+        z_i = x[i] - alpha_prev
+        dA_dx = grad(alpha_prev, x[:i])
+        w_i = [phi[i][c] - dot(dA_dx, [phi[j][c] for j in range(i)]) for c in range(q)]
+        tau = [tau[c] + m2 * z_i * w_i[c] for c in range(q)]
+        dA_dth = grad(alpha_prev, th)
+        dA_dmu = grad(alpha_prev, [mu])[0]
+        dA_dy = grad(alpha_prev, y[:i + 1])
+        dth_list.append(dA_dth)
+        Gw = [dot(G[r], w_i) for r in range(q)]
+        cross = zero  # sum_{j=2}^{i-1} d alpha_{j-1}/d theta_hat Gamma mu s_j w_i
+        for j in range(1, i):
+            cross = cross + m2 * zs[j] * dot(dth_list[j], Gw)
+        Gtau = [dot(G[r], tau) for r in range(q)]
+        known = (dot(dA_dx, x[1:i + 1])
+                 + dot(dA_dth, [Gtau[r] - leak[r] for r in range(q)])
+                 + dA_dmu * lamt * mu
+                 + dot(dA_dy, y[1:i + 2]))
+        z_prev = zs[i - 1] if i else zero
+        zs.append(z_i)
+        ws.append(w_i)
+        if i < n - 1:
+            alpha_i = (-(k[i] + lam + damp_w * dot(w_i, w_i)) * z_i - z_prev - dot(w_i, th)
+                       + known + cross)
+            alphas.append(alpha_i)
+            alpha_prev = alpha_i
+        else:
+            psi = z_prev + dot(w_i, th) - known - cross
+    return {"z": zs, "w": ws, "tau": tau, "psi": psi, "alpha": alphas}
+
+
+# ----------------------------------------------------------------------------- the law
+_KINDS = ("exact", "nussbaum", "practical")
+
+
+class _TrackingLaw:
+    """A tracking controller's law: two graphs on ``[t, x, y_r.., states, p]``.
+
+    ``step`` gives ``[u, states', r_diss, xi', N]`` (``r_diss = sum_i (k_i +
+    lambda - lambda(t)) s_i^2``, the dissipation rate of the proof), ``out``
+    the outputs. The constant vector ``p`` is built from the params by
+    :meth:`pvector` (``mu_max`` enters as the freezing time ``T``).
+    """
+
+    def __init__(self, kind, system, prefix, direction=1, nussbaum=None):
+        self.kind, self.system, self.prefix = kind, system, prefix
+        self.direction, self.nussbaum = int(direction), nussbaum
+        n, q = system.n, system.q
+        self.n, self.q = n, q
+        self.pnames = [("k", n), ("lam", 1), ("mu_max", 1), ("Gamma", q * q)]
+        if kind != "nussbaum":
+            self.pnames.append(("gamma_rho", 1))
+        if kind == "practical":
+            self.pnames += [("delta", 1), ("eps_w", 1), ("eps_psi", 1), ("sigma", 1),
+                            ("sigma_rho", 1), ("theta_hat0", q), ("rho_hat0", 1)]
+        last = "xi" if kind == "nussbaum" else "rho_hat"
+        self.states = [f"theta_hat{j + 1}" for j in range(q)] + [last]
+        self.nstates = len(self.states)
+        self.ref_inputs = reference_names(n)
+        self.inputs = system.state_names + self.ref_inputs
+        self.outputs = (["u", "e"] + [f"s{i + 1}" for i in range(n)]
+                        + [f"z{i + 1}" for i in range(n)] + ["mu", "V_s", last]
+                        + (["N"] if kind == "nussbaum" else []))
+        self._graphs = None
+        self._pkey = self._pvec = None
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state["_graphs"] = None
+        state["_pkey"] = state["_pvec"] = None
+        return state
+
+    @property
+    def n_p(self) -> int:
+        return sum(size for _, size in self.pnames)
+
+    def check_param(self, name, value):
+        p, n, q = self.prefix + name, self.n, self.q
+        if name == "k":
+            return np.asarray(_check_gains(value, n, p))
+        if name == "lam":
+            return np.array([_check_lam(value, True, p)])
+        if name == "mu_max":
+            return np.array([_check_mu_max(value, p, self.kind == "practical")])
+        if name == "Gamma":
+            return _check_gamma_matrix(value, q, p).ravel()
+        if name == "gamma_rho":
+            return np.array([_pos(value, p, "adaptation gain of rho_hat")])
+        if name == "delta":
+            return np.array([_nonneg(value, p, "the known radius of theta(t) - ell_theta, "
+                                     "Assumption 1")])
+        if name in ("eps_w", "eps_psi"):
+            return np.array([_pos(value, p, "Young weight of the nonlinear damping")])
+        if name in ("sigma", "sigma_rho"):
+            return np.array([_pos(value, p, "leakage rate: without it the estimates may drift "
+                                  "under the leftover of theta(t), b(t) and no bound holds")])
+        if name == "theta_hat0":
+            return _check_vec(value, q, p)
+        if name == "rho_hat0":
+            v = _real(value, p)
+            if v == 0 or not math.isfinite(v) or np.sign(v) != self.direction:
+                raise ValueError(f"{p}={value} must be finite, nonzero and of the sign of b "
+                                 f"(direction {self.direction}, Assumption 2)")
+            return np.array([v])
+        raise KeyError(name)  # pragma: no cover
+
+    def constants(self, params: dict) -> dict:
+        out = {}
+        for name, _ in self.pnames:
+            v = self.check_param(name, params[self.prefix + name])
+            out[name] = (v.reshape(self.q, self.q) if name == "Gamma" else
+                         v if name in ("k", "theta_hat0") else float(v[0]))
+        return out
+
+    def pvector(self, params: dict) -> np.ndarray:
+        values = [params[self.prefix + name] for name, _ in self.pnames]
+        key = tuple(id(v) for v in values)
+        if key == self._pkey:
+            return self._pvec
+        parts = [self.check_param(name, v) for (name, _), v in zip(self.pnames, values)]
+        lam, mu_max = float(parts[1][0]), float(parts[2][0])
+        parts[2] = np.array([_freeze_time(lam, mu_max)])
+        self._pkey, self._pvec = key, np.concatenate(parts)
+        return self._pvec
+
+    @property
+    def graphs(self):
+        if self._graphs is None:
+            self._graphs = _tracking_graphs(self)
+        return self._graphs
+
+    def sx(self, t, x, y, xc, p):
+        flat = ca.vertcat(t, *x, *y, *xc, p)
+        step, out = self.graphs
+        return step.graph.call([flat])[0], out.graph.call([flat])[0]
+
+    def _fill(self, t, xc, u, params):
+        f = self.graphs[0].inbuf
+        ni, ns = len(self.inputs), self.nstates
+        f[0] = t
+        f[1:1 + ni] = u
+        f[1 + ni:1 + ni + ns] = xc
+        f[1 + ni + ns:] = self.pvector(params)
+
+    def updfcn(self, t, xc, u, params):
+        step = self.graphs[0]
+        self._fill(t, xc, u, params)
+        step.trigger()
+        return step.outbuf[1:1 + self.nstates].copy()
+
+    def outfcn(self, t, xc, u, params):
+        step, out = self.graphs
+        self._fill(t, xc, u, params)
+        out.inbuf[:] = step.inbuf
+        out.trigger()
+        return out.outbuf.copy()
+
+    def outputs_many(self, T, XC, U, params):
+        T = np.atleast_1d(np.asarray(T, float))
+        P = np.broadcast_to(self.pvector(params)[:, None], (self.n_p, T.size))
+        return self.graphs[1].many(np.vstack([T[None, :], U, XC, P]))
+
+    def freeze_time(self, params: dict) -> float:
+        c = self.constants(params)
+        return _freeze_time(c["lam"], c["mu_max"])
+
+
+_GRAPHS: dict = {}
+
+
+def _tracking_graphs(core: _TrackingLaw):
+    system = core.system
+    key = ("tracking", core.kind, core.direction,
+           core.nussbaum.name if core.nussbaum is not None else None)
+    cache = system._cache
+    if key in cache:
+        return cache[key]
+    n, q = core.n, core.q
+    t = ca.SX.sym("t")
+    x = engine.symbols("x", n)
+    y = [ca.SX.sym(s) for s in core.ref_inputs]
+    xc = engine.symbols("xc", core.nstates)
+    p = ca.SX.sym("p", core.n_p)
+    c, j = {}, 0
+    for name, size in core.pnames:
+        c[name] = [p[j + m] for m in range(size)]
+        j += size
+    lam, T = c["lam"][0], c["mu_max"][0]  # mu_max's slot holds T = ln(mu_max)/lam
+    G = [[c["Gamma"][r * q + cc] for cc in range(q)] for r in range(q)]
+    mu_s, lamt_s = ca.SX.sym("mu"), ca.SX.sym("lamt")
+    practical = core.kind == "practical"
+    if practical:
+        damp_w = 0.5 * c["delta"][0] * c["eps_w"][0]
+        sigma, th0 = c["sigma"][0], c["theta_hat0"]
+    else:
+        damp_w, sigma, th0 = ca.SX(0), ca.SX(0), [ca.SX(0)] * q
+    mapping = dict(zip(system.states, x))
+    phi = [[engine.from_sympy(system.phi[i, cc], mapping) for cc in range(q)] for i in range(n)]
+    th = xc[:q]
+    d = _recursion(x, y, th, mu_s, lamt_s, c["k"], lam, G, phi, damp_w, sigma, th0)
+    z, psi, w_n = d["z"], d["psi"], d["w"][-1]
+    kn = c["k"][-1]
+    last = xc[q]
+    m2 = mu_s * mu_s
+    N = ca.SX(0)
+    if core.kind == "exact":
+        ubar = -(kn + lam) * z[-1] - psi
+        u = last * ubar
+        dlast = -c["gamma_rho"][0] * core.direction * m2 * z[-1] * ubar
+        xi_dot = ca.SX(0)
+    elif core.kind == "nussbaum":
+        ubar = (kn + lam) * z[-1] + psi
+        N = engine.from_sympy(core.nussbaum.expr, {XI: last})
+        u = N * ubar
+        dlast = m2 * z[-1] * ubar
+        xi_dot = dlast
+    else:
+        wn2 = sum((wc * wc for wc in w_n), ca.SX(0))
+        kappa = kn + lam + damp_w * wn2 + 0.5 * c["eps_psi"][0] * psi * psi
+        ubar = -kappa * z[-1]
+        u = last * ubar
+        dlast = (-c["gamma_rho"][0] * core.direction * m2 * z[-1] * ubar
+                 - c["sigma_rho"][0] * (last - c["rho_hat0"][0]))
+        xi_dot = ca.SX(0)
+    leak = [sigma * (th[r] - th0[r]) for r in range(q)]
+    dth = [sum((G[r][cc] * d["tau"][cc] for cc in range(q)), ca.SX(0)) - leak[r]
+           for r in range(q)]
+    rate = sum(((kk + lam - lamt_s) * m2 * zi * zi for kk, zi in zip(c["k"], z)), ca.SX(0))
+    s = [mu_s * zi for zi in z]
+    V_s = 0.5 * sum((si * si for si in s), ca.SX(0))
+    step = [u, *dth, dlast, rate, xi_dot, N]
+    outs = [u, z[0], *s, *z, mu_s, V_s, last] + ([N] if core.kind == "nussbaum" else [])
+    # mu = e^(lambda min(t, T)), mu' = lambda(t) mu with lambda(t) = lambda before T, 0 after
+    mu = ca.exp(lam * ca.fmin(t, T))
+    lamt = lam * (t < T)
+    subst = ca.substitute([ca.vertcat(*step), ca.vertcat(*outs)], [mu_s, lamt_s], [mu, lamt])
+    inputs = [t, *x, *y, *xc, p]
+    name = f"tracking_{core.kind}_n{n}_q{q}"
+    fns = (engine.Function(name + "_step", inputs, [subst[0]]),
+           engine.Function(name + "_out", inputs, [subst[1]]))
+    cache[key] = fns
+    return fns
+
+
+def _make(core: _TrackingLaw, params: dict, name: str):
+    for pname, _ in core.pnames:
+        core.check_param(pname, params[core.prefix + pname])
+    sys = ct.nlsys(core.updfcn, core.outfcn, inputs=core.inputs, outputs=core.outputs,
+                   states=core.states, name=name, params=params)
+    sys._adaptivebook = {"role": "tracking_controller", "core": core, "kind": core.kind,
+                         "prefix": core.prefix, "nussbaum": core.nussbaum}
+    return sys
+
+
+def _common(system, lam, k, Gamma, mu_max, prefix, practical=False):
+    if not isinstance(system, StrictFeedback):
+        raise TypeError("system must be an adaptivebook.StrictFeedback (the class (1))")
+    lam = _check_lam(lam, True, "lam")
+    kk = _check_gains(k, system.n)
+    G = _check_gamma_matrix(Gamma, system.q)
+    mu_max = _check_mu_max(mu_max, "mu_max", practical)
+    return {prefix + "k": np.array(kk), prefix + "lam": lam, prefix + "mu_max": mu_max,
+            prefix + "Gamma": G}
+
+
+def _direction(rho_hat0, direction):
+    rho0 = _real(rho_hat0, "rho_hat0")
+    if rho0 == 0 or not math.isfinite(rho0):
+        raise ValueError("rho_hat0 must be finite and nonzero with the sign of b "
+                         "(Assumption 2: the control direction is known)")
+    if direction is None:
+        direction = int(np.sign(rho0))
+    if direction not in (1, -1):
+        raise ValueError(f"direction={direction} must be +1 or -1 (the known sgn(b), "
+                         "Assumption 2)")
+    if np.sign(rho0) != direction:
+        raise ValueError(f"rho_hat0={rho0} has the wrong sign for direction={direction} "
+                         "(Assumption 2)")
+    return rho0, direction
+
+
+def exact_tracking_controller(system: StrictFeedback, lam: float, k, Gamma, rho_hat0: float,
+                              gamma_rho: float = 1.0, theta_hat0=0.0, mu_max: float = math.inf,
+                              direction: int | None = None, name: str = "ctrl",
+                              prefix: str = "ctrl_"):
+    """Exact tracking for constant ``theta`` and ``b`` of known sign (certainty equivalence).
+
+    ``ubar = -(k_n + lambda) z_n - psi``, ``u = rho_hat ubar``,
+    ``theta_hat' = Gamma tau_n``, ``rho_hat' = -gamma_rho sgn(b) mu s_n ubar``.
+    For constant ``theta`` and ``b`` the Lyapunov function
+    ``V = |s|^2/2 + theta_tilde' Gamma^-1 theta_tilde/2 + |b| (1/b - rho_hat)^2/(2 gamma_rho)``
+    satisfies ``V' = -sum_i (k_i + lambda - lambda(t)) s_i^2`` exactly, so
+    ``|y - y_r| <= sqrt(2 V(0)) e^(-lambda t)`` while mu grows.
+
+    Parameters
+    ----------
+    system : StrictFeedback
+    lam : float
+        ``lambda >= 0``, the guaranteed decay rate (0: classical adaptive tracking).
+    k : float or sequence
+        ``k_i > 0``.
+    Gamma : float, vector or matrix
+        Adaptation gain, symmetric positive definite.
+    rho_hat0 : float
+        ``rho_hat(0)``, of the sign of ``b`` (the known direction).
+    gamma_rho : float
+        Adaptation gain of ``rho_hat``.
+    theta_hat0 : float or sequence
+        ``theta_hat(0)``.
+    mu_max : float
+        Freeze ``mu`` when it reaches ``mu_max`` (``inf``: never).
+    direction : {None, 1, -1}
+        ``sgn(b)``; ``None`` takes the sign of ``rho_hat0``.
+    name, prefix : str
+        The system's name and the prefix of its params.
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> c = exact_tracking_controller(ab.wingrock_system(), lam=0.5, k=1, Gamma=0.1,
+    ...                               rho_hat0=-0.5)
+    >>> c.input_labels
+    ['x1', 'x2', 'yr', 'yr_d1', 'yr_d2']
+    """
+    params = _common(system, lam, k, Gamma, mu_max, prefix)
+    rho0, direction = _direction(rho_hat0, direction)
+    params.update({prefix + "gamma_rho": _pos(gamma_rho, "gamma_rho", "adaptation gain"),
+                   prefix + "theta_hat0": _check_vec(theta_hat0, system.q, "theta_hat0"),
+                   prefix + "rho_hat0": rho0})
+    return _make(_TrackingLaw("exact", system, prefix, direction), params, name)
+
+
+def nussbaum_tracking_controller(system: StrictFeedback, lam: float, k, Gamma,
+                                 nussbaum: NussbaumFunction = sin_exp, theta_hat0=0.0,
+                                 xi0: float = 0.0, mu_max: float = math.inf,
+                                 name: str = "ctrl", prefix: str = "ctrl_"):
+    """Exact tracking for constant ``theta`` and a constant ``b`` of unknown sign.
+
+    ``ubar = (k_n + lambda) z_n + psi``, ``xi' = mu s_n ubar``,
+    ``u = N(xi) ubar``. With ``V = |s|^2/2 + theta_tilde' Gamma^-1 theta_tilde/2``,
+    ``V' = -sum_i (k_i + lambda - lambda(t)) s_i^2 + (b N(xi) + 1) xi'``.
+    Here ``xi'`` has no sign (``psi`` does not vanish on the reference), so
+    the argument is the classical Nussbaum one for a constant ``b``:
+    ``int (b N + 1) xi' = b (calN(xi) - calN(xi0)) + xi - xi0`` depends on
+    ``xi(t)`` alone, and ``N`` must be a Nussbaum function on the whole real
+    line (``sin(xi) e^(xi^2)`` and ``xi^2 cos(xi)`` are). Parameters as in
+    :func:`exact_tracking_controller`.
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> nussbaum_tracking_controller(ab.scalar_system(), lam=0.5, k=1, Gamma=1.0).state_labels
+    ['theta_hat1', 'xi']
+    """
+    params = _common(system, lam, k, Gamma, mu_max, prefix)
+    if not isinstance(nussbaum, NussbaumFunction):
+        raise TypeError("nussbaum must be an adaptivebook.nussbaum.NussbaumFunction")
+    xi0 = _real(xi0, "xi0")
+    if not math.isfinite(xi0):
+        raise ValueError("xi0 must be finite")
+    params.update({prefix + "theta_hat0": _check_vec(theta_hat0, system.q, "theta_hat0"),
+                   prefix + "xi0": xi0})
+    return _make(_TrackingLaw("nussbaum", system, prefix, 0, nussbaum), params, name)
+
+
+def practical_tracking_controller(system: StrictFeedback, lam: float, delta: float, k, Gamma,
+                                  rho_hat0: float, mu_max: float, eps_w: float = 1.0,
+                                  eps_psi: float = 1.0, sigma: float = 0.1,
+                                  sigma_rho: float = 0.1, gamma_rho: float = 1.0,
+                                  theta_hat0=0.0, direction: int | None = None,
+                                  name: str = "ctrl", prefix: str = "ctrl_"):
+    """Practical tracking for time-varying ``theta(t)``, ``b(t)`` (congelation of variables).
+
+    Every term that a time-varying ``theta(t)`` or ``b(t)`` leaves is dominated
+    by nonlinear damping instead of cancelled: ``alpha_i`` gains
+    ``-(delta eps_w/2) |w_i|^2 z_i``, and the last step is
+    ``ubar = -kappa z_n`` with
+    ``kappa = k_n + lambda + (delta eps_w/2) |w_n|^2 + (eps_psi/2) psi^2``
+    (``b(t) u`` may not cancel ``psi``: it would be multiplied by the unknown
+    ``Delta_b``), ``u = rho_hat ubar``. The updates leak towards their
+    initial values, ``theta_hat' = Gamma tau_n - sigma (theta_hat -
+    theta_hat0)``, ``rho_hat' = -gamma_rho sgn(b) mu s_n ubar - sigma_rho
+    (rho_hat - rho_hat0)``, and ``mu`` is frozen at ``mu_max``. Then
+    ``V' <= -c V + R`` with ``c = min(2 k_min, sigma, sigma_rho)`` and
+    ``R = mu_max^2 (n delta/(2 eps_w) + 1/(2 eps_psi)) + R_sigma``
+    (:func:`practical_bound`), so the error enters the ball of radius
+    ``sqrt(2 R/c)/mu_max`` exponentially.
+
+    Parameters
+    ----------
+    delta : float
+        Known radius ``|theta(t) - ell_theta| <= delta`` (Assumption 1).
+    mu_max : float
+        Finite bound at which ``mu = e^(lambda t)`` is frozen.
+    eps_w, eps_psi : float
+        Young weights of the damping terms (larger: smaller residual, larger gains).
+    sigma, sigma_rho : float
+        Leakage rates of the two update laws (> 0).
+    Other parameters as in :func:`exact_tracking_controller`.
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> c = practical_tracking_controller(ab.wingrock_system(), lam=0.5, delta=0.6, k=1,
+    ...                                   Gamma=0.01, rho_hat0=-0.3, mu_max=20.0)
+    >>> c.params["ctrl_mu_max"], c.params["ctrl_sigma"]
+    (20.0, 0.1)
+    """
+    params = _common(system, lam, k, Gamma, mu_max, prefix, practical=True)
+    rho0, direction = _direction(rho_hat0, direction)
+    params.update({
+        prefix + "gamma_rho": _pos(gamma_rho, "gamma_rho", "adaptation gain"),
+        prefix + "delta": _nonneg(delta, "delta", "the known radius of theta(t), Assumption 1"),
+        prefix + "eps_w": _pos(eps_w, "eps_w", "Young weight of the damping"),
+        prefix + "eps_psi": _pos(eps_psi, "eps_psi", "Young weight of the damping"),
+        prefix + "sigma": _pos(sigma, "sigma", "leakage rate"),
+        prefix + "sigma_rho": _pos(sigma_rho, "sigma_rho", "leakage rate"),
+        prefix + "theta_hat0": _check_vec(theta_hat0, system.q, "theta_hat0"),
+        prefix + "rho_hat0": rho0})
+    return _make(_TrackingLaw("practical", system, prefix, direction), params, name)
+
+
+def _core(ctrl) -> _TrackingLaw:
+    info = getattr(ctrl, "_adaptivebook", {})
+    if info.get("role") != "tracking_controller":
+        raise ValueError(f"{getattr(ctrl, 'name', ctrl)!r} is not a tracking controller of "
+                         "adaptivebook.tracking")
+    return info["core"]
+
+
+def _initial_state(ctrl, params) -> np.ndarray:
+    core = _core(ctrl)
+    p = core.prefix
+    th0 = _check_vec(params[p + "theta_hat0"], core.q, p + "theta_hat0")
+    if core.kind == "nussbaum":
+        return np.append(th0, _real(params[p + "xi0"], p + "xi0"))
+    return np.append(th0, core.check_param("rho_hat0", params[p + "rho_hat0"]))
+
+
+# ----------------------------------------------------------------------------- references
+class SquareWave:
+    """A square-wave command ``offset + amplitude sgn(sin(2 pi t / period + phase))``.
+
+    A signal with its jump instants (``breakpoints``), for :func:`reference_model`.
+
+    Examples
+    --------
+    >>> sq = SquareWave(amplitude=0.2, period=10.0)
+    >>> float(sq(2.0)[0]), float(sq(7.0)[0]), [round(t, 3) for t in sq.breakpoints(0, 12)]
+    (0.2, -0.2, [5.0, 10.0])
+    """
+
+    dim = 1
+
+    def __init__(self, amplitude: float, period: float, offset: float = 0.0,
+                 phase: float = 0.0):
+        self.amplitude = _real(amplitude, "amplitude")
+        self.period = _pos(period, "period", "the period of the square wave")
+        self.offset, self.phase = _real(offset, "offset"), _real(phase, "phase")
+        self.omega = 2 * math.pi / self.period
+
+    def __call__(self, t: float) -> np.ndarray:
+        return np.array([self.value(t)])
+
+    def value(self, t: float) -> float:
+        v = math.sin(self.omega * t + self.phase)
+        return self.offset + self.amplitude * (1.0 if v > 0 else -1.0 if v < 0 else 0.0)
+
+    def breakpoints(self, t0: float, tf: float) -> list[float]:
+        return square_wave_breakpoints(self.omega, t0, tf, self.phase)
+
+    def __repr__(self) -> str:
+        return f"SquareWave(amplitude={self.amplitude}, period={self.period})"
+
+
+def reference_model(n: int, bandwidth: float = 2.0, name: str = "ref"):
+    """A stable linear reference model of order ``n + 1`` from a command ``r``.
+
+    ``Y_r(s) = omega^(n+1) / (s + omega)^(n+1) R(s)`` in companion form: its
+    states are ``y_r, y_r', ..., y_r^(n)``, so the outputs ``yr, yr_d1, ...,
+    yr_d<n>`` are exact derivatives (``y_r^(n+1)`` involves ``r``, which a
+    tracking controller of order ``n`` never needs). A square-wave ``r``
+    gives a reference with ``n`` continuous derivatives.
+
+    Examples
+    --------
+    >>> ref = reference_model(2, bandwidth=3.0)
+    >>> ref.input_labels, ref.output_labels
+    (['r'], ['yr', 'yr_d1', 'yr_d2'])
+    >>> round(float(ref.dcgain()[0, 0]), 12)
+    1.0
+    """
+    if int(n) != n or n < 1:
+        raise ValueError(f"n={n} must be a positive integer (the plant's order)")
+    n = int(n)
+    w = _pos(bandwidth, "bandwidth", "the model's poles are all at -bandwidth")
+    m = n + 1
+    coeffs = np.poly(np.full(m, -w))  # s^m + c1 s^(m-1) + ... + cm
+    A = np.zeros((m, m))
+    A[:-1, 1:] = np.eye(m - 1)
+    A[-1, :] = -coeffs[1:][::-1]
+    B = np.zeros((m, 1))
+    B[-1, 0] = w**m
+    names = reference_names(n)
+    sys = ct.ss(A, B, np.eye(m), np.zeros((m, 1)), inputs=["r"], outputs=names,
+                states=list(names), name=name)
+    sys._adaptivebook = {"role": "reference", "kind": "model", "A": A, "B": B, "n": n}
+    return sys
+
+
+def sine_reference(n: int, amplitudes, omegas, phases=0.0, offset: float = 0.0,
+                   name: str = "ref"):
+    """``y_r(t) = offset + sum_j a_j sin(omega_j t + phi_j)`` and its first ``n`` derivatives.
+
+    A python-control system with no input and no state: outputs ``yr,
+    yr_d1, ..., yr_d<n>`` computed analytically.
+
+    Examples
+    --------
+    >>> ref = sine_reference(1, [1.0], [2.0])
+    >>> [round(float(v), 6) for v in ref.output(0.0, [], [])]
+    [0.0, 2.0]
+    """
+    if int(n) != n or n < 1:
+        raise ValueError(f"n={n} must be a positive integer (the plant's order)")
+    n = int(n)
+    a = np.atleast_1d(np.asarray(amplitudes, float)).ravel()
+    om = np.atleast_1d(np.asarray(omegas, float)).ravel()
+    ph = np.broadcast_to(np.asarray(phases, float), a.shape).copy()
+    if a.shape != om.shape or not (np.all(np.isfinite(a)) and np.all(np.isfinite(om))
+                                   and np.all(np.isfinite(ph))):
+        raise ValueError("amplitudes, omegas and phases must be finite and of one length")
+    off = _real(offset, "offset")
+    ks = np.arange(n + 1)
+
+    def out(t, x, u, params):
+        arg = om[None, :] * t + ph[None, :] + ks[:, None] * (math.pi / 2)
+        v = (a[None, :] * om[None, :] ** ks[:, None] * np.sin(arg)).sum(axis=1)
+        v[0] += off
+        return v
+
+    sys = ct.nlsys(None, out, inputs=0, outputs=reference_names(n), name=name)
+    sys._adaptivebook = {"role": "reference", "kind": "sines", "a": a, "omega": om,
+                         "phase": ph, "offset": off, "n": n}
+    return sys
+
+
+def _command_system(command, name="cmd"):
+    sig = command
+
+    def out(t, x, u, params):
+        return np.array([float(np.asarray(sig(t)).ravel()[0])])
+
+    sys = ct.nlsys(None, out, inputs=0, outputs=["r"], name=name)
+    sys._adaptivebook = {"role": "command", "signal": sig}
+    return sys
+
+
+# ----------------------------------------------------------------------------- loops
+def tracking_loop(plant, controller, reference, command=None, name: str = "tracking"):
+    """Interconnect plant, tracking controller and reference (and a command) by signal name.
+
+    Parameters
+    ----------
+    plant : control.NonlinearIOSystem
+        Input ``u``, outputs named like the controller's state inputs
+        (a plant from :meth:`~adaptivebook.systems.StrictFeedback.plant`).
+    controller : control.NonlinearIOSystem
+        From this module.
+    reference : control.InputOutputSystem
+        Any system with outputs ``yr, yr_d1, ..., yr_d<n>``; if it has the
+        input ``r``, ``command`` gives it.
+    command : signal or control.InputOutputSystem, optional
+        ``r(t)``: a callable of time with ``breakpoints(t0, tf)`` (such as
+        :class:`SquareWave`, or any :mod:`adaptivebook.signals` signal), or a
+        system with output ``r`` and no input.
+
+    Returns
+    -------
+    control.InterconnectedSystem
+        No external input; outputs: the plant's, then the controller's, then
+        the reference's (and ``r``).
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> sys = ab.scalar_system()
+    >>> loop = tracking_loop(sys.plant(theta=1.0, b=1.0), exact_tracking_controller(
+    ...     sys, lam=0.5, k=1, Gamma=1.0, rho_hat0=1.0), sine_reference(1, [0.5], [1.0]))
+    >>> loop.ninputs, loop.output_labels[:3]
+    (0, ['x', 'u', 'e'])
+    """
+    core = _core(controller)
+    needed = core.ref_inputs
+    missing = [s for s in needed if s not in reference.output_labels]
+    if missing:
+        raise ValueError(f"the reference '{reference.name}' lacks the outputs {missing}: a "
+                         f"tracking controller of order n = {core.n} needs y_r and its first "
+                         f"n derivatives {needed}")
+    states = core.system.state_names
+    miss = [s for s in states if s not in plant.output_labels]
+    if miss or plant.input_labels != ["u"]:
+        raise ValueError(f"the plant must have the input 'u' and the outputs {states}")
+    blocks = [plant, controller, reference]
+    conns = [[f"{controller.name}.{s}", f"{plant.name}.{s}"] for s in states]
+    conns += [[f"{controller.name}.{s}", f"{reference.name}.{s}"] for s in needed]
+    conns.append([f"{plant.name}.u", f"{controller.name}.u"])
+    cmd = None
+    if "r" in reference.input_labels:
+        if command is None:
+            raise ValueError(f"the reference '{reference.name}' has the input r: give command=")
+        cmd = command if isinstance(command, ct.InputOutputSystem) else _command_system(command)
+        if cmd.ninputs or "r" not in cmd.output_labels:
+            raise ValueError("command must be a system with the output r and no input")
+        blocks.append(cmd)
+        conns.append([f"{reference.name}.r", f"{cmd.name}.r"])
+    elif reference.ninputs:
+        raise ValueError(f"the reference '{reference.name}' has inputs "
+                         f"{reference.input_labels}: only a command r is supported")
+    outlist, outputs, seen = [], [], set()
+    for blk in blocks:
+        for s in blk.output_labels:
+            outlist.append(f"{blk.name}.{s}")
+            label = s if s not in seen else f"{blk.name}_{s}"
+            outputs.append(label)
+            seen.add(s)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # unused reference derivatives
+        loop = ct.interconnect(blocks, connections=conns, outlist=outlist, outputs=outputs,
+                               inplist=[], inputs=[], name=name)
+    loop._adaptivebook_tracking = {"plant": plant, "controller": controller,
+                                   "reference": reference, "command": cmd}
+    return loop
+
+
+def _parts(loop):
+    info = getattr(loop, "_adaptivebook_tracking", None)
+    if not info:
+        raise ValueError("this system was not built by adaptivebook.tracking.tracking_loop")
+    return info
+
+
+def _merged(loop, sub, params):
+    merged = dict(sub.params)
+    merged.update(getattr(loop, "params", None) or {})
+    merged.update(params or {})
+    return merged
+
+
+class _FusedTracking:
+    """Plant (1), reference and tracking law as one expression graph, called through buffers."""
+
+    def __init__(self, loop, params):
+        info = _parts(loop)
+        self.plant, self.ctrl, self.ref = info["plant"], info["controller"], info["reference"]
+        self.cmd = info["command"]
+        sig = plant_signals(self.plant)
+        self.system, self.theta, self.b = sig["system"], sig["theta"], sig["b"]
+        self.core = _core(self.ctrl)
+        self.cparams = _merged(loop, self.ctrl, params)
+        self.pvec = self.core.pvector(self.cparams)
+        rinfo = self.ref._adaptivebook
+        self.rkind = rinfo["kind"]
+        self.np_, self.nr, self.nc = self.plant.nstates, self.ref.nstates, self.ctrl.nstates
+        self.nx = self.np_ + self.nr + self.nc
+        self.r_sig = self.cmd._adaptivebook["signal"] if self.cmd is not None else None
+        key = ("fused_tracking", self.core.kind, self.core.direction,
+               getattr(self.core.nussbaum, "name", None), self.rkind, self.nr,
+               _ref_key(rinfo))
+        cache = self.system._cache
+        if key not in cache:
+            cache[key] = _fused_tracking_graph(self.system, self.core, rinfo)
+        self.fn = cache[key]
+        q = self.system.q
+        self.i_th = 1 + self.nx
+        self.i_b = self.i_th + q
+        self.i_r = self.i_b + 1
+        self.fn.inbuf[self.i_r + 1:] = self.pvec
+        self.const = {"th": isinstance(self.theta, (Constant, Switching)),
+                      "b": isinstance(self.b, (Constant, Switching)),
+                      "r": self.r_sig is None or isinstance(self.r_sig, (SquareWave, Constant,
+                                                                          Switching))}
+        self.nout = self.nx + 2
+        self.labels = list(loop.state_labels)
+
+    def start_segment(self, ta, tb):
+        tm = 0.5 * (ta + tb)
+        buf = self.fn.inbuf
+        if self.const["th"]:
+            buf[self.i_th:self.i_b] = self.theta(tm)
+        if self.const["b"]:
+            buf[self.i_b] = self.b.value(tm)
+        if self.const["r"] and self.r_sig is not None:
+            buf[self.i_r] = float(np.asarray(self.r_sig(tm)).ravel()[0])
+
+    def rhs(self, t, X):
+        buf = self.fn.inbuf
+        buf[0] = t
+        buf[1:1 + self.nx] = X[:self.nx]
+        if not self.const["th"]:
+            buf[self.i_th:self.i_b] = self.theta(t)
+        if not self.const["b"]:
+            buf[self.i_b] = self.b.value(t)
+        if not self.const["r"]:
+            buf[self.i_r] = float(np.asarray(self.r_sig(t)).ravel()[0])
+        self.fn.trigger()
+        out = self.fn.outbuf
+        if not math.isfinite(out[-1]):
+            bad = [i for i in range(self.nx) if not math.isfinite(out[i])]
+            nm = self.labels[bad[0]] if bad else "a dissipation quadrature"
+            raise TrackingSimulationError(f"the derivative of {nm} is not finite at t={t:.9g} s"
+                                          + _hint(self.core, X[self.nx - 1]), t)
+        return out[:self.nout].copy()
+
+    def ref_outputs(self, T, XR):
+        if self.rkind == "model":
+            return XR
+        return np.column_stack([self.ref.output(t, [], []) for t in T]) if T.size else XR
+
+    def outputs_many(self, T, XS):
+        xp = XS[:self.np_]
+        xr = XS[self.np_:self.np_ + self.nr]
+        xc = XS[self.np_ + self.nr:self.nx]
+        yr = self.ref_outputs(T, xr)
+        n = self.core.n
+        yc = self.core.outputs_many(T, xc, np.vstack([xp[:n], yr[:n + 1]]), self.cparams)
+        parts = [xp, yc, yr]
+        if self.cmd is not None:
+            parts.append(np.array([[float(np.asarray(self.r_sig(t)).ravel()[0]) for t in T]]))
+        return np.vstack(parts)
+
+
+def _ref_key(rinfo):
+    if rinfo["kind"] == "model":
+        return ("model", rinfo["A"].tobytes(), rinfo["B"].tobytes())
+    return ("sines", rinfo["a"].tobytes(), rinfo["omega"].tobytes(), rinfo["phase"].tobytes(),
+            rinfo["offset"])
+
+
+def _fused_tracking_graph(system, core, rinfo):
+    n, q = system.n, system.q
+    t = ca.SX.sym("t")
+    xp = engine.symbols("x", n)
+    th = engine.symbols("theta", q)
+    b, r = ca.SX.sym("b"), ca.SX.sym("r")
+    xc = engine.symbols("xc", core.nstates)
+    p = ca.SX.sym("p", core.n_p)
+    if rinfo["kind"] == "model":
+        A, B = rinfo["A"], rinfo["B"]
+        xr = engine.symbols("xr", A.shape[0])
+        y = xr[:n + 1]
+        dxr = [sum((float(A[i, j]) * xr[j] for j in range(A.shape[0]) if A[i, j] != 0),
+                   ca.SX(0)) + float(B[i, 0]) * r for i in range(A.shape[0])]
+    else:
+        xr, dxr = [], []
+        y = []
+        for k in range(n + 1):
+            v = ca.SX(rinfo["offset"] if k == 0 else 0.0)
+            for a, om, ph in zip(rinfo["a"], rinfo["omega"], rinfo["phase"]):
+                v = v + float(a * om**k) * ca.sin(float(om) * t + float(ph + k * math.pi / 2))
+            y.append(v)
+    step, _ = core.sx(t, xp, y, xc, p)
+    u = step[0]
+    dxp = system.sx_dynamics(xp, th, b, u)
+    nc = core.nstates
+    dxc = [step[1 + j] for j in range(nc)]
+    rate, xi_dot, N = step[1 + nc], step[2 + nc], step[3 + nc]
+    outs = [*dxp, *dxr, *dxc, rate, (b * N + 1) * xi_dot]
+    check = sum(outs[1:], outs[0])
+    return engine.Function("tracking_loop", [t, *xp, *xr, *xc, *th, b, r, p], [*outs, check])
+
+
+class _GenericTracking:
+    """Any tracking loop through python-control's public ``dynamics``/``output`` (slower)."""
+
+    def __init__(self, loop, params):
+        self.loop, self.params = loop, dict(params or {})
+        self.u = np.zeros(0)
+        self.nout = loop.nstates
+
+    def start_segment(self, ta, tb):
+        pass
+
+    def rhs(self, t, X):
+        dX = np.asarray(self.loop.dynamics(t, X, self.u, self.params), dtype=float)
+        if not np.all(np.isfinite(dX)):
+            raise TrackingSimulationError(f"a derivative is not finite at t={t:.9g} s", t)
+        return dX
+
+    def outputs_many(self, T, XS):
+        return np.column_stack([self.loop.output(t, x, self.u, self.params)
+                                for t, x in zip(T, XS.T)])
+
+
+class TrackingSimulationError(RuntimeError):
+    """A tracking simulation failed; ``t`` is when."""
+
+    def __init__(self, message, t=None):
+        super().__init__(message)
+        self.t = t
+
+
+def _hint(core, last):
+    if core.kind == "nussbaum" and abs(last) > core.nussbaum.xi_max:
+        return (f": the Nussbaum gain N(xi) overflows at xi = {last:.4g} "
+                f"(|xi| > {core.nussbaum.xi_max:.4g})")
+    return ""
+
+
+def simulate_tracking(loop, tf: float, x0, params: dict | None = None, method: str = "LSODA",
+                      rtol: float = 1e-9, atol: float = 1e-12, n_points: int = 2001,
+                      max_step: float = np.inf, fast: bool = True) -> ct.TimeResponseData:
+    """Simulate a loop from :func:`tracking_loop`, restarting at every jump.
+
+    The solver restarts at every jump of ``theta(t)``, ``b(t)`` (the plant's
+    signals, :func:`~adaptivebook.systems.plant_signals`), of the command, and
+    at the freezing time ``T = ln(mu_max)/lambda`` where ``mu'`` jumps. With
+    an adaptivebook plant and a reference of this module the whole loop is
+    one expression graph (the fast path) and two quadratures ride along:
+    ``int sum (k_i + lambda - lambda(t)) s_i^2`` and ``int (b N + 1) xi'``
+    (``res.quadratures``, for :func:`dissipation`). Otherwise (``fast=False``
+    or other blocks) python-control's ``dynamics`` of the interconnection is
+    integrated, without quadratures.
+
+    Parameters
+    ----------
+    loop : control.InterconnectedSystem
+        From :func:`tracking_loop`.
+    tf : float
+        Final time, s.
+    x0 : array_like
+        The plant's initial state, or the loop's full state. The reference
+        model starts at zero unless ``params`` holds ``"ref_x0"``; the
+        controller starts from its params (``ctrl_theta_hat0`` ...).
+    params : dict, optional
+        Param overrides (``ctrl_...``); ``"ref_x0"`` sets the reference model's state.
+
+    Returns
+    -------
+    control.TimeResponseData
+        With ``res.quadratures``, ``res.nfev``, ``res.wall_time``, ``res.loop``,
+        ``res.breakpoints``.
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> sys = ab.scalar_system()
+    >>> ctrl = exact_tracking_controller(sys, lam=0.5, k=1, Gamma=1.0, rho_hat0=1.0)
+    >>> loop = tracking_loop(sys.plant(theta=1.0, b=1.0), ctrl, sine_reference(1, [0.3], [1.0]))
+    >>> res = simulate_tracking(loop, tf=5.0, x0=[0.2])
+    >>> d = dissipation(res)  # V' = -sum (k_i + lambda) s_i^2 exactly
+    >>> bool(d["relative"] < 1e-6)
+    True
+    >>> e_tf = res.outputs[res.output_labels.index("e"), -1]
+    >>> bool(abs(e_tf) <= math.sqrt(2 * d["V0"]) * math.exp(-0.5 * 5.0))
+    True
+    """
+    tf = float(tf)
+    if not (math.isfinite(tf) and tf > 0):
+        raise ValueError(f"tf={tf} must be finite and > 0")
+    wall0 = _time.perf_counter()
+    info = _parts(loop)
+    plant, ctrl, ref, cmd = info["plant"], info["controller"], info["reference"], info["command"]
+    params = dict(params or {})
+    ref_x0 = params.pop("ref_x0", None)
+    core = _core(ctrl)
+    cparams = _merged(loop, ctrl, params)
+    core.pvector(cparams)  # bad params fail here, naming the parameter
+    x0 = np.atleast_1d(np.asarray(x0, float)).ravel()
+    if not np.all(np.isfinite(x0)):
+        raise ValueError(f"x0 must be finite, got {x0.tolist()}")
+    if x0.size == plant.nstates:
+        xr0 = (np.zeros(ref.nstates) if ref_x0 is None
+               else _check_vec(ref_x0, ref.nstates, "ref_x0"))
+        X0 = np.concatenate([x0, xr0, _initial_state(ctrl, cparams)])
+    elif x0.size == loop.nstates:
+        X0 = x0
+    else:
+        raise ValueError(f"x0 has {x0.size} entries: give the plant's {plant.nstates} states "
+                         f"or all {loop.nstates} loop states {loop.state_labels}")
+    sig = plant_signals(plant)
+    rinfo = getattr(ref, "_adaptivebook", {})
+    cmd_sig = cmd._adaptivebook["signal"] if cmd is not None and hasattr(
+        cmd, "_adaptivebook") else None
+    fused = bool(fast and sig.get("system") is core.system and plant.outfcn is None
+                 and rinfo.get("role") == "reference"
+                 and (cmd is None or cmd_sig is not None))
+    rhs_obj = _FusedTracking(loop, params) if fused else _GenericTracking(loop, params)
+    signals = [s for s in (sig.get("theta"), sig.get("b"), cmd_sig) if hasattr(s, "breakpoints")]
+    cuts = merged_breakpoints(signals, 0.0, tf)
+    T_f = core.freeze_time(cparams)
+    if 0 < T_f < tf:
+        cuts = sorted(set(cuts) | {T_f})
+    cuts = [0.0] + cuts + [tf]
+    if fused:
+        X0 = np.concatenate([X0, [0.0, 0.0]])
+    nfev = [0]
+
+    def rhs(t, X):
+        nfev[0] += 1
+        return rhs_obj.rhs(t, X)
+
+    grid = np.linspace(0.0, tf, n_points)
+    times, states = [], []
+    X = X0.copy()
+    for ta, tb in zip(cuts[:-1], cuts[1:]):
+        if tb - ta <= 1e-12 * max(1.0, tb):
+            continue
+        rhs_obj.start_segment(ta, tb)
+        try:
+            sol = solve_ivp(rhs, (ta, tb), X, method=method, rtol=rtol, atol=atol,
+                            dense_output=True, max_step=max_step)
+        except ValueError as err:
+            raise TrackingSimulationError(f"{method} failed on [{ta:.6g}, {tb:.6g}]: {err}",
+                                          ta) from err
+        if not sol.success:
+            raise TrackingSimulationError(
+                f"{method} failed on [{ta:.6g}, {tb:.6g}] at t={sol.t[-1]:.9g}: {sol.message}",
+                float(sol.t[-1]))
+        inner = grid[(grid > ta) & (grid < tb)]
+        mids = 0.5 * (sol.t[:-1] + sol.t[1:])
+        ts = np.unique(np.concatenate([sol.t, mids, inner]))
+        times.append(ts)
+        states.append(sol.sol(ts))
+        states[-1][:, 0], states[-1][:, -1] = sol.y[:, 0], sol.y[:, -1]
+        X = sol.y[:, -1]
+    Tm = np.concatenate(times)
+    XS = np.concatenate(states, axis=1)
+    quad = None
+    if fused:
+        quad = {"int_rate": XS[-2].copy(), "int_bN1_xi_dot": XS[-1].copy()}
+        XS = XS[:-2]
+    Y = rhs_obj.outputs_many(Tm, XS)
+    res = ct.TimeResponseData(Tm, Y, XS, np.zeros((0, Tm.size)),
+                              output_labels=loop.output_labels, state_labels=loop.state_labels,
+                              input_labels=[], sysname=loop.name, plot_inputs=False,
+                              issiso=False, title=f"Tracking simulation of {loop.name}")
+    res.quadratures = quad
+    res.nfev = nfev[0]
+    res.wall_time = _time.perf_counter() - wall0
+    res.loop = loop
+    res.breakpoints = cuts[1:-1]
+    res.sim_params = dict(params)
+    res.fused = fused
+    return res
+
+
+# ----------------------------------------------------------------------------- analysis
+def _sig(res, name):
+    return res.outputs[res.output_labels.index(name)]
+
+
+def _ells(res, l_theta, l_b):
+    info = _parts(res.loop)
+    sig = plant_signals(info["plant"])
+    th, b = sig.get("theta"), sig.get("b")
+    if l_theta is None:
+        if th is None:
+            raise ValueError("give l_theta: the plant does not carry theta(t)")
+        l_theta = np.asarray(getattr(th, "nominal", th(0.0)), float)
+    if l_b is None:
+        if b is None:
+            raise ValueError("give l_b: the plant does not carry b(t)")
+        l_b = b.closest_to_zero(0.0, float(res.time[-1]))
+    return np.atleast_1d(np.asarray(l_theta, float)), float(l_b)
+
+
+def lyapunov(res, l_theta=None, l_b=None) -> np.ndarray:
+    """``V(t)`` of the tracking proof along a run (the simulator knows ``ell_theta``, ``ell_b``).
+
+    ``V = |s|^2/2 + (ell_theta - theta_hat)' Gamma^-1 (ell_theta - theta_hat)/2``
+    plus ``|ell_b| (1/ell_b - rho_hat)^2 / (2 gamma_rho)`` for the known-sign
+    designs. By default ``ell_theta`` is the nominal ``theta`` and ``ell_b``
+    the value of ``b(t)`` closest to zero (constant parameters: the values).
+    """
+    info = _parts(res.loop)
+    core = _core(info["controller"])
+    c = core.constants(_merged(res.loop, info["controller"], res.sim_params))
+    l_theta, l_b = _ells(res, l_theta, l_b)
+    q = core.q
+    th_hat = np.vstack([_sig_state(res, f"theta_hat{j + 1}") for j in range(q)])
+    dth = l_theta[:, None] - th_hat
+    Gi = np.linalg.inv(c["Gamma"])
+    V = _sig(res, "V_s") + 0.5 * np.einsum("it,ij,jt->t", dth, Gi, dth)
+    if core.kind != "nussbaum":
+        rho = _sig(res, "rho_hat")
+        V = V + abs(l_b) / (2 * c["gamma_rho"]) * (1 / l_b - rho) ** 2
+    return V
+
+
+def _sig_state(res, name):
+    ctrl = _parts(res.loop)["controller"]
+    return res.states[res.state_labels.index(f"{ctrl.name}_{name}")]
+
+
+def dissipation(res, l_theta=None, l_b=None) -> dict:
+    """The exact designs' dissipation identity, checked along a run.
+
+    ``D(t) = V(t) - V(0) + int_0^t sum_i (k_i + lambda - lambda(t)) s_i^2 -
+    int_0^t (b N(xi) + 1) xi'`` is zero for constant ``theta`` and ``b``
+    (the last integral only for the Nussbaum design). Returns ``V``, ``D``,
+    ``V0`` and ``relative`` = ``max |D| / V(0)``.
+    """
+    if res.quadratures is None:
+        raise ValueError("this run has no quadratures: simulate an adaptivebook plant with a "
+                         "reference of adaptivebook.tracking through the fast path")
+    V = lyapunov(res, l_theta, l_b)
+    D = V - V[0] + res.quadratures["int_rate"] - res.quadratures["int_bN1_xi_dot"]
+    return {"V": V, "D": D, "V0": float(V[0]), "relative": float(np.max(np.abs(D)) / V[0])}
+
+
+def practical_bound(res, l_theta=None, l_b=None) -> dict:
+    """The proven bounds of the practical design along a run.
+
+    With ``c = min(2 k_min, sigma, sigma_rho)`` and
+    ``R = mu_max^2 (n delta/(2 eps_w) + 1/(2 eps_psi)) + sigma/2 |ell_theta -
+    theta_hat0|^2_{Gamma^-1} + sigma_rho |ell_b|/(2 gamma_rho) (1/ell_b -
+    rho_hat0)^2``, the proof gives ``V(t) <= V(0) e^(-c t) + R/c (1 - e^(-c t))``
+    and ``|e(t)| <= sqrt(2 V_bound(t)) / mu(t)``; the residual radius is
+    ``sqrt(2 R/c)/mu_max``. Returns those with the measured ``V`` and ``|e|``.
+    """
+    info = _parts(res.loop)
+    core = _core(info["controller"])
+    if core.kind != "practical":
+        raise ValueError("practical_bound is for practical_tracking_controller")
+    c = core.constants(_merged(res.loop, info["controller"], res.sim_params))
+    l_theta, l_b = _ells(res, l_theta, l_b)
+    d0 = l_theta - c["theta_hat0"]
+    Gi = np.linalg.inv(c["Gamma"])
+    R_sigma = (0.5 * c["sigma"] * float(d0 @ Gi @ d0)
+               + c["sigma_rho"] * abs(l_b) / (2 * c["gamma_rho"]) * (1 / l_b - c["rho_hat0"])**2)
+    R_mu = core.n * c["delta"] / (2 * c["eps_w"]) + 1 / (2 * c["eps_psi"])
+    R = c["mu_max"] ** 2 * R_mu + R_sigma
+    rate = min(2 * float(np.min(c["k"])), c["sigma"], c["sigma_rho"])
+    V = lyapunov(res, l_theta, l_b)
+    t = res.time
+    V_bound = V[0] * np.exp(-rate * t) + R / rate * (1 - np.exp(-rate * t))
+    mu = _sig(res, "mu")
+    return {"c": rate, "R": R, "R_mu": R_mu, "R_sigma": R_sigma, "V": V, "V_bound": V_bound,
+            "e_bound": np.sqrt(2 * V_bound) / mu, "e": np.abs(_sig(res, "e")),
+            "radius": math.sqrt(2 * R / rate) / c["mu_max"]}
