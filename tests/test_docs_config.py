@@ -341,3 +341,35 @@ def test_hooks_readme_states_the_contract():
     for needle in ("remove_cell", "hide_input", "NBVAL_CHECK_OUTPUT", '"adaptivebook"', '"alt"',
                    "set_title", "Figure N of"):
         assert needle in text, f"docs/_hooks/README.md does not mention {needle}"
+
+
+def test_notebook_tags_on_the_rendered_page(config, tmp_path):
+    """mkdocs-jupyter with the site's remove_tag_config and the hook: tags do what README says."""
+    pytest.importorskip("mkdocs_jupyter")
+    import json
+
+    hook = _load_hook("notebooks")
+    hook.on_config(None)  # wraps mkdocs_jupyter.convert.nb2html / nb2md
+    from mkdocs_jupyter import convert
+
+    cells = [
+        {"cell_type": "markdown", "metadata": {}, "source": "# Tags\n"},
+        {"cell_type": "code", "metadata": {"tags": ["remove_cell"]}, "execution_count": 1,
+         "source": "secret_setup = 1", "outputs": []},
+        {"cell_type": "code", "metadata": {"tags": ["hide_input"]}, "execution_count": 2,
+         "source": "print('only the output')",
+         "outputs": [{"output_type": "stream", "name": "stdout", "text": "visible output\n"}]},
+        {"cell_type": "code", "metadata": {}, "execution_count": 3,
+         "source": "# NBVAL_CHECK_OUTPUT\nshown_code = 2", "outputs": []},
+    ]
+    nb = dict(_nb(cells), metadata={"kernelspec": {"name": "python3", "language": "python",
+                                                   "display_name": "Python 3"}})
+    path = tmp_path / "tags.ipynb"
+    path.write_text(json.dumps(nb), encoding="utf-8")
+    jup = _plugin(config, "mkdocs-jupyter")
+    html = convert.nb2html(str(path), remove_tag_config=jup["remove_tag_config"],
+                           custom_mathjax_url="data:text/javascript,")
+    text = re.sub(r"<[^>]+>", "", html)
+    assert "secret_setup" not in text
+    assert "visible output" in text and "only the output" not in text
+    assert "shown_code" in text and "NBVAL_CHECK_OUTPUT" not in text

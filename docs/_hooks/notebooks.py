@@ -283,13 +283,17 @@ def prune_css(css: str, used: set[str]) -> str:
 # --------------------------------------------------------------------------- wrapping
 
 
-def _with_clean_copy(fn, nb_path, *args, **kwargs):
+def _with_clean_copy(fn, nb_path, *args, toc=False, **kwargs):
     if not str(nb_path).endswith(".ipynb"):
         return fn(nb_path, *args, **kwargs)
     with open(nb_path, encoding="utf-8") as f:
         nb = json.load(f)
     name = os.path.splitext(os.path.basename(nb_path))[0]
     clean, images = clean_notebook(nb, name)
+    if toc:  # nb2md deletes every backtick span, also inside headings
+        for cell in clean["cells"]:
+            if cell.get("cell_type") == "markdown":
+                cell["source"] = headings_without_code("".join(cell.get("source", [])))
     _STATE[os.path.abspath(nb_path)] = {"images": images, "title": _title_of(nb, name)}
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, os.path.basename(nb_path))
@@ -301,10 +305,11 @@ def _with_clean_copy(fn, nb_path, *args, **kwargs):
 def headings_without_code(markdown: str) -> str:
     """Inline code in headings as plain text.
 
-    The plugin builds the page's table of contents from this Markdown after
-    deleting every backtick span, so a heading "Case (`B_NEG`)" would get an
-    anchor without "b_neg" while the page's heading id has it: the table of
-    contents would point nowhere.
+    The plugin builds the page's table of contents from nb2md's Markdown,
+    which deletes every backtick span, so a heading "Case (`B_NEG`)" would
+    get an anchor without "b_neg" while the page's heading id has it: the
+    table of contents would point nowhere. Applied to the Markdown cells of
+    the copy nb2md converts.
     """
     return re.sub(r"^(#{1,6} .*)$", lambda m: m.group(1).replace("`", ""), markdown,
                   flags=re.MULTILINE)
@@ -317,7 +322,7 @@ def _install() -> None:
         return
     nb2html, nb2md = convert.nb2html, convert.nb2md
     convert.nb2html = lambda p, *a, **k: _with_clean_copy(nb2html, p, *a, **k)
-    convert.nb2md = lambda p, *a, **k: headings_without_code(_with_clean_copy(nb2md, p, *a, **k))
+    convert.nb2md = lambda p, *a, **k: _with_clean_copy(nb2md, p, *a, toc=True, **k)
     convert._adaptivebook_wrapped = True
 
 
