@@ -61,7 +61,7 @@ from . import engine
 from .systems import StrictFeedback
 
 __all__ = ["BacksteppingDesign", "derive", "hadamard", "design_graph", "DesignGraph",
-           "FACTORIZATIONS"]
+           "sx_recursion", "FACTORIZATIONS"]
 
 FACTORIZATIONS = ("structural", "hadamard")
 
@@ -370,6 +370,33 @@ def _regressor_factors(system, quad_nodes):
 CSE_LIMIT = 40_000
 
 
+def sx_recursion(system: StrictFeedback, factorization: str = "structural", quad_nodes: int = 8,
+                 printed_psi: bool = False):
+    """``(inputs, quantities)``: the recursion on fresh SX symbols, every quantity as SX.
+
+    ``inputs`` is the flat list ``[x, theta_hat, mu, k, lam, delta, eps_psi, Gamma]``
+    (Gamma row-major) and ``quantities`` the dict of :func:`_recursion` (``z``,
+    ``alpha``, ``w``, ``W``, ``tau``, ``zeta``, ``M``, ``psi``, ``psibar``, ``kappa``),
+    for checks of the factorization identities or a graph of one's own.
+    """
+    n, q = system.n, system.q
+    x = engine.symbols("x", n)
+    th = engine.symbols("theta_hat", q)
+    mu = ca.SX.sym("mu")
+    k = engine.symbols("k", n)
+    lam, delta, eps = ca.SX.sym("lam"), ca.SX.sym("delta"), ca.SX.sym("eps_psi")
+    G = [[ca.SX.sym(f"Gamma{r + 1}{c + 1}") for c in range(q)] for r in range(q)]
+    mapping = dict(zip(system.states, x))
+    phi = [[engine.from_sympy(system.phi[i, c], mapping) for c in range(q)] for i in range(n)]
+    Phi = None
+    if factorization == "structural":
+        Phi = [[[engine.from_sympy(e, mapping) for e in F] for F in row]
+               for row in _regressor_factors(system, quad_nodes)]
+    d = _recursion(_SXAlgebra(), x, th, mu, k, lam, delta, eps, G, phi, Phi, factorization,
+                   quad_nodes, printed_psi)
+    return [*x, *th, mu, *k, lam, delta, eps, *[g for row in G for g in row]], d
+
+
 def design_graph(system: StrictFeedback, factorization: str = "structural", quad_nodes: int = 8,
                  printed_psi: bool = False) -> DesignGraph:
     """The numeric design graph of ``system`` (built once per system and options, then cached).
@@ -388,22 +415,7 @@ def design_graph(system: StrictFeedback, factorization: str = "structural", quad
         return cache[key]
     t0 = time.perf_counter()
     n, q = system.n, system.q
-    A = _SXAlgebra()
-    x = engine.symbols("x", n)
-    th = engine.symbols("theta_hat", q)
-    mu = ca.SX.sym("mu")
-    k = engine.symbols("k", n)
-    lam, delta, eps = ca.SX.sym("lam"), ca.SX.sym("delta"), ca.SX.sym("eps_psi")
-    G = [[ca.SX.sym(f"Gamma{r + 1}{c + 1}") for c in range(q)] for r in range(q)]
-    mapping = dict(zip(system.states, x))
-    phi = [[engine.from_sympy(system.phi[i, c], mapping) for c in range(q)] for i in range(n)]
-    Phi = None
-    if factorization == "structural":
-        Phi = [[[engine.from_sympy(e, mapping) for e in F] for F in row]
-               for row in _regressor_factors(system, quad_nodes)]
-    d = _recursion(A, x, th, mu, k, lam, delta, eps, G, phi, Phi, factorization, quad_nodes,
-                   printed_psi)
-    inputs = [*x, *th, mu, *k, lam, delta, eps, *[g for row in G for g in row]]
+    inputs, d = sx_recursion(system, factorization, quad_nodes, printed_psi)
     outputs = ca.vertcat(*d["z"], d["kappa"], *d["tau"][-1])
     if ca.Function("probe", [ca.vertcat(*inputs)], [outputs]).n_instructions() <= CSE_LIMIT:
         outputs = ca.cse(outputs)  # merge repeated subexpressions: 20-50 % fewer instructions

@@ -22,7 +22,7 @@ import adaptivebook as ab
 from adaptivebook import engine
 from adaptivebook.analysis import dissipation, signal, state_norm
 from adaptivebook.controllers import controller_info
-from adaptivebook.design import _recursion, _regressor_factors, _SXAlgebra, design_graph
+from adaptivebook.design import design_graph, sx_recursion
 
 FROZEN = json.loads((Path(__file__).parent / "data" / "frozen_design_v01.json").read_text())
 
@@ -53,18 +53,8 @@ def test_hadamard_factorization_reproduces_the_v01_design(name):
 def _identity_checks(system, factorization="structural"):
     """Residuals of w_i - W_i^T z, psi - psibar^T z and x - M z as one SX Function."""
     n, q = system.n, system.q
-    x = engine.symbols("x", n)
-    th = engine.symbols("th", q)
-    mu = ca.SX.sym("mu")
-    k = engine.symbols("k", n)
-    lam, delta, eps = ca.SX.sym("lam"), ca.SX.sym("delta"), ca.SX.sym("eps")
-    G = [[ca.SX.sym(f"G{r}{c}") for c in range(q)] for r in range(q)]
-    m = dict(zip(system.states, x))
-    phi = [[engine.from_sympy(system.phi[i, c], m) for c in range(q)] for i in range(n)]
-    Phi = [[[engine.from_sympy(e, m) for e in F] for F in row]
-           for row in _regressor_factors(system, 8)]
-    d = _recursion(_SXAlgebra(), x, th, mu, k, lam, delta, eps, G, phi, Phi, factorization, 8,
-                   False)
+    inputs, d = sx_recursion(system, factorization)
+    x = inputs[:n]
     z = d["z"]
     res = [d["psi"] - sum(pb * zi for pb, zi in zip(d["psibar"], z))]
     res += [x[i] - sum(d["M"][i][j] * z[j] for j in range(n)) for i in range(n)]
@@ -72,7 +62,6 @@ def _identity_checks(system, factorization="structural"):
         for c in range(q):
             res.append(d["w"][i][c] - sum(d["W"][i][j][c] * z[j] for j in range(i + 1)))
     scale = [d["psi"], *[e for w in d["w"] for e in w]]
-    inputs = [*x, *th, mu, *k, lam, delta, eps, *[g for row in G for g in row]]
     return engine.Function("checks", inputs, res), engine.Function("scale", inputs, scale)
 
 
