@@ -121,9 +121,12 @@ def test_every_notebook_has_one_parameters_cell_after_its_title():
         assert len(tagged) == 1, name
         code = [i for i, c in enumerate(nb.cells) if c.cell_type == "code"]
         assert tagged[0] == code[0] == 1, name
+        # papermill must parse the cell (an apostrophe in a comment made it give up)
+        inferred = pm.inspect_notebook(str(NOTEBOOKS / f"{name}.ipynb"))
         tree = ast.parse(nb.cells[tagged[0]].source)
         assert all(isinstance(s, ast.Assign) for s in tree.body), name
         names = {t.id for s in tree.body for t in ast.walk(s) if isinstance(t, ast.Name)}
+        assert names <= set(inferred), (name, names - set(inferred))
         for p in CASES[name]:
             assert set(p) <= names, (name, set(p) - names)
 
