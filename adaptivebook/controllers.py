@@ -133,7 +133,12 @@ def _check_gamma_matrix(Gamma, q: int, name: str = "Gamma") -> np.ndarray:
 
 
 def _check_vector(value, size: int, name: str) -> np.ndarray:
-    arr = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
+    if np.iscomplexobj(value):
+        raise TypeError(f"{name} must be real, got {value!r}")
+    try:
+        arr = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a number or {size} numbers, got {value!r}") from None
     if arr.size == 1 and size > 1:
         arr = np.full(size, arr[0])
     if arr.size != size:
