@@ -613,10 +613,11 @@ def usable_horizon(lam: float, rtol: float = 1e-9, atol: float = 1e-14,
 def check_horizon(lam: float, tf: float, t0: float = 0.0, rtol: float = 1e-9,
                   atol: float = 1e-14, scale: float = 1.0, action: str = "error",
                   what: str = "tf") -> float:
-    """Refuse (``action="error"``) or warn about a horizon beyond :func:`usable_horizon`.
+    """Refuse (``action="error"``) or warn (``"warn"``) about ``tf`` beyond :func:`usable_horizon`.
 
-    Returns the usable horizon. Beyond :func:`overflow_horizon` it always
-    refuses: ``mu^2`` is not a float there.
+    Returns the usable horizon. ``simulate`` warns (a run past the float
+    range then stops with a :class:`~adaptivebook.simulate.SimulationError`
+    that names ``mu^2``); ``adaptivebook reproduce`` refuses.
 
     Examples
     --------
@@ -626,7 +627,7 @@ def check_horizon(lam: float, tf: float, t0: float = 0.0, rtol: float = 1e-9,
     adaptivebook.validation.HorizonError: tf=600 is beyond the usable horizon of 583.2 s ...
     """
     T = usable_horizon(lam, rtol, atol, scale)
-    if tf - t0 <= T * (1 + 1e-12):
+    if tf <= T * (1 + 1e-12):  # mu = e^(lambda t) depends on t itself, not on tf - t0
         return T
     lam = float(lam)
     mu = math.exp(min(lam * tf, LOG_DBL_MAX))
@@ -639,8 +640,9 @@ def check_horizon(lam: float, tf: float, t0: float = 0.0, rtol: float = 1e-9,
            f"t = {tf:g} s, e^(lambda t) = {mu_s} and {where}; the adaptation laws multiply "
            f"mu^2 by gains and squared states, and mu^2 overflows at t = "
            f"{overflow_horizon(lam):.4g} s = ln(DBL_MAX)/(2 lambda). Shorten {what}")
-    if action == "warn" and tf - t0 <= overflow_horizon(lam):
-        warnings.warn(msg, HorizonWarning, stacklevel=3)
+    if action == "warn":
+        warnings.warn(msg + (" (the run will stop there with a SimulationError naming it)"
+                             if tf > overflow_horizon(lam) else ""), HorizonWarning, stacklevel=3)
         return T
     raise HorizonError(msg)
 

@@ -266,10 +266,14 @@ def test_row8_explain_failure_names_the_round_off_not_xi0():
 
 
 # ----------------------------------------------------------------------------- row 9: overflow
-def test_row9_x0_zero_tf_2000_is_refused_naming_mu(t2_loop):
-    with pytest.raises(v.HorizonError, match=r"e\^\(2 lambda t\) = e\^2400 is beyond float64.*"
-                                             r"mu\^2 overflows at t = 591\.5 s"):
-        ab.simulate(t2_loop, tf=2000.0, x0=[0.0, 0.0])
+def test_row9_x0_zero_tf_2000_is_said_up_front_and_the_overflow_named(t2_loop):
+    with pytest.warns(v.HorizonWarning, match=r"tf=2000 is beyond the usable horizon.*"
+                                              r"mu\^2 overflows at t = 591\.5 s.*the run will "
+                                              r"stop there"):
+        with pytest.raises(ab.SimulationError, match=r"mu\^2 = e\^\(2 lambda t\) = e\^7.* "
+                                                     r"overflows float64 at t = 591\.") as err:
+            ab.simulate(t2_loop, tf=2000.0, x0=[0.0, 0.0], n_points=201)
+    assert "Numerical result out of range" not in str(err.value) and "xi(0)" not in str(err.value)
 
 
 def test_row9_explain_failure_names_mu_mu2_kappa_and_N():
