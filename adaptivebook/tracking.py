@@ -882,9 +882,9 @@ class _FusedTracking:
         return np.column_stack([self.ref.output(t, [], []) for t in T]) if T.size else XR
 
     def outputs_many(self, T, XS):
-        xp = XS[:self.np_]
-        xr = XS[self.np_:self.np_ + self.nr]
-        xc = XS[self.np_ + self.nr:self.nx]
+        xp = XS[:self.np_]  # the loop's state order: plant, controller, reference
+        xc = XS[self.np_:self.np_ + self.nc]
+        xr = XS[self.np_ + self.nc:self.nx]
         yr = self.ref_outputs(T, xr)
         n = self.core.n
         yc = self.core.outputs_many(T, xc, np.vstack([xp[:n], yr[:n + 1]]), self.cparams)
@@ -929,9 +929,9 @@ def _fused_tracking_graph(system, core, rinfo):
     nc = core.nstates
     dxc = [step[1 + j] for j in range(nc)]
     rate, xi_dot, N = step[1 + nc], step[2 + nc], step[3 + nc]
-    outs = [*dxp, *dxr, *dxc, rate, (b * N + 1) * xi_dot]
+    outs = [*dxp, *dxc, *dxr, rate, (b * N + 1) * xi_dot]
     check = sum(outs[1:], outs[0])
-    return engine.Function("tracking_loop", [t, *xp, *xr, *xc, *th, b, r, p], [*outs, check])
+    return engine.Function("tracking_loop", [t, *xp, *xc, *xr, *th, b, r, p], [*outs, check])
 
 
 class _GenericTracking:
@@ -1036,7 +1036,7 @@ def simulate_tracking(loop, tf: float, x0, params: dict | None = None, method: s
     if x0.size == plant.nstates:
         xr0 = (np.zeros(ref.nstates) if ref_x0 is None
                else _check_vec(ref_x0, ref.nstates, "ref_x0"))
-        X0 = np.concatenate([x0, xr0, _initial_state(ctrl, cparams)])
+        X0 = np.concatenate([x0, _initial_state(ctrl, cparams), xr0])
     elif x0.size == loop.nstates:
         X0 = x0
     else:
@@ -1048,7 +1048,9 @@ def simulate_tracking(loop, tf: float, x0, params: dict | None = None, method: s
         cmd, "_adaptivebook") else None
     fused = bool(fast and sig.get("system") is core.system and plant.outfcn is None
                  and rinfo.get("role") == "reference"
-                 and (cmd is None or cmd_sig is not None))
+                 and (cmd is None or cmd_sig is not None)
+                 and list(loop.state_labels) == [f"{blk.name}_{x}" for blk in (plant, ctrl, ref)
+                                                 for x in blk.state_labels])
     rhs_obj = _FusedTracking(loop, params) if fused else _GenericTracking(loop, params)
     signals = [s for s in (sig.get("theta"), sig.get("b"), cmd_sig) if hasattr(s, "breakpoints")]
     cuts = merged_breakpoints(signals, 0.0, tf)
