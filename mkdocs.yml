@@ -85,6 +85,9 @@ plugins:
       custom_mathjax_url: "data:text/javascript,"
       # No cache directory in the work tree.
       cache: false
+      # No "In [7]:" prompts: execution counts mean nothing on a page, and the
+      # prompt column takes width from the code.
+      no_prompt: true
       # Authors' tags (docs/_hooks/README.md): the plugin takes one tag each.
       remove_tag_config:
         remove_cell_tags: [remove_cell]
