@@ -152,7 +152,10 @@ def clean_notebook(nb: dict, name: str) -> tuple[dict, list[tuple[str, bytes, st
                     payload = data[mime]
                     payload = "".join(payload) if isinstance(payload, list) else payload
                     fname = f"fig-{len(images) + 1:02d}.{_MIME_EXT[mime]}"
-                    images.append((fname, base64.b64decode(payload), alts[k]))
+                    raw = base64.b64decode(payload)
+                    if mime == "image/png":
+                        raw = compact_png(raw)
+                    images.append((fname, raw, alts[k]))
                     k += 1
                     # nbconvert's template uses output.metadata.filenames as the src
                     out.setdefault("metadata", {}).setdefault("filenames", {})[mime] = (
@@ -165,6 +168,28 @@ def clean_notebook(nb: dict, name: str) -> tuple[dict, list[tuple[str, bytes, st
         cells.append(cell)
     nb = dict(nb, cells=cells)
     return nb, images
+
+
+def compact_png(data: bytes) -> bytes:
+    """A plot's PNG with a 256-colour adaptive palette, when that is smaller.
+
+    Line plots use a few dozen colours plus anti-aliasing shades: the palette
+    version is indistinguishable on screen and about half the bytes. Returns the
+    input unchanged when Pillow is missing or the palette version is not smaller.
+    """
+    try:
+        from PIL import Image
+    except ImportError:  # pragma: no cover - Pillow comes with matplotlib
+        return data
+    import io
+
+    img = Image.open(io.BytesIO(data))
+    if img.mode not in ("RGB", "RGBA"):
+        return data
+    pal = img.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=0)
+    out = io.BytesIO()
+    pal.save(out, "PNG", optimize=True)
+    return out.getvalue() if out.tell() < len(data) else data
 
 
 def download_copy(nb: dict) -> dict:
