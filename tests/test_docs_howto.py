@@ -92,5 +92,6 @@ def test_solver_page_numbers(capsys):
     # loose tolerances: the factor quoted for this loop
     f = re.search(r"off by a factor of about (\d+) with", text)
     a, b, c = ns["a"], ns["b"], ns["c"]
-    assert f and f"{max(c / b, b / c):.2g}" == f.group(1), (c / b, f and f.group(1))
+    # "about N": the nearest integer of the measured factor
+    assert f and round(max(c / b, b / c)) == int(f.group(1)), (c / b, f and f.group(1))
     assert abs(a - b) / b < 0.05  # default vs tight: the tail is resolved
