@@ -122,11 +122,14 @@ class ClosedLoop(ct.InterconnectedSystem):
     def __reduce__(self):
         info = self._adaptivebook
         return (_rebuild_loop, (info["plant"], info["controller"], self.name,
-                                dict(self.params or {})))
+                                dict(self.params or {}), info.get("check_assumptions", True)))
 
 
-def _rebuild_loop(plant, controller, name, params):
+def _rebuild_loop(plant, controller, name, params, check_assumptions=True):
+    # the construction-time checks ran when the loop was first built; the flag is kept
+    # so that simulate's checks over [t0, tf] still run on the rebuilt loop
     loop = closed_loop(plant, controller, name=name, check_assumptions=False)
+    loop._adaptivebook["check_assumptions"] = bool(check_assumptions)
     loop.params = params
     return loop
 
