@@ -177,6 +177,7 @@ nav:
       - "9 · Exercises": notebooks/09_exercises_student.ipynb
       - "9 · Exercises - solutions": notebooks/09_exercises.ipynb
       - "10 · Beyond n = 3": notebooks/10_higher_order.ipynb
+      - "11 · Tracking": notebooks/11_tracking.ipynb
   - How-to:
       - howto/index.md
       - Your own plant or regressor: howto/own-plant.md
@@ -198,5 +199,6 @@ nav:
       - adaptivebook.figures: reference/figures.md
       - adaptivebook.cli: reference/cli.md
       - adaptivebook.exercises: reference/exercises.md
+      - adaptivebook.studies: reference/studies.md
   - Errata and reproducibility: errata.md
   - Benchmarks: benchmarks.md
