@@ -224,7 +224,9 @@ class _TrackingLaw:
         self.inputs = system.state_names + self.ref_inputs
         self.outputs = (["u", "e"] + [f"s{i + 1}" for i in range(n)]
                         + [f"z{i + 1}" for i in range(n)] + ["mu", "V_s", last]
-                        + (["N"] if kind == "nussbaum" else []))
+                        + (["N"] if kind == "nussbaum" else [])
+                        + (["kappa"] if kind == "practical" else []) + ["psi"]
+                        + [f"w{i + 1}_{c + 1}" for i in range(n) for c in range(q)])
         self._graphs = None
         self._pkey = self._pvec = None
 
@@ -378,7 +380,8 @@ def _tracking_graphs(core: _TrackingLaw):
         u = N * ubar
         dlast = m2 * z[-1] * ubar
         xi_dot = dlast
-    else:
+    kappa = None
+    if core.kind == "practical":
         wn2 = sum((wc * wc for wc in w_n), ca.SX(0))
         kappa = kn + lam + damp_w * wn2 + 0.5 * c["eps_psi"][0] * psi * psi
         ubar = -kappa * z[-1]
@@ -393,7 +396,9 @@ def _tracking_graphs(core: _TrackingLaw):
     s = [mu_s * zi for zi in z]
     V_s = 0.5 * sum((si * si for si in s), ca.SX(0))
     step = [u, *dth, dlast, rate, xi_dot, N]
-    outs = [u, z[0], *s, *z, mu_s, V_s, last] + ([N] if core.kind == "nussbaum" else [])
+    outs = ([u, z[0], *s, *z, mu_s, V_s, last] + ([N] if core.kind == "nussbaum" else [])
+            + ([kappa] if kappa is not None else []) + [psi]
+            + [d["w"][i][cc] for i in range(n) for cc in range(q)])
     # mu = e^(lambda min(t, T)), mu' = lambda(t) mu with lambda(t) = lambda before T, 0 after
     mu = ca.exp(lam * ca.fmin(t, T))
     lamt = lam * (t < T)

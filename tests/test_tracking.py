@@ -205,3 +205,124 @@ def test_bad_input_names_the_parameter_and_the_assumption():
                             tr.sine_reference(2, [1], [1]))
     with pytest.raises(ValueError, match="ctrl_Gamma"):
         tr.simulate_tracking(loop, 1.0, [0.0, 0.0], params={"ctrl_Gamma": -1.0})
+
+
+def _vdot_function(ctrl, system, l_theta, l_b=None):
+    """V and dV/dt along the loop (automatic differentiation), at (t, x, y_r.., xc, theta, b)."""
+    import casadi as ca
+
+    core = tr._core(ctrl)
+    n, q = system.n, system.q
+    t = ca.SX.sym("t")
+    x = [ca.SX.sym(f"x{i}") for i in range(n)]
+    y = [ca.SX.sym(f"y{k}") for k in range(n + 1)]
+    xc = [ca.SX.sym(f"c{j}") for j in range(core.nstates)]
+    th = [ca.SX.sym(f"th{j}") for j in range(q)]
+    b = ca.SX.sym("b")
+    p = ca.DM(core.pvector(ctrl.params))
+    step, out = core.sx(t, x, y, xc, p)
+    u = step[0]
+    dxc = [step[1 + j] for j in range(core.nstates)]
+    dx = system.sx_dynamics(x, th, b, u)
+    c = core.constants(ctrl.params)
+    Gi = np.linalg.inv(c["Gamma"])
+    dth = [l_theta[j] - xc[j] for j in range(q)]
+    V_theta = 0.5 * sum(float(Gi[i, j]) * dth[i] * dth[j] for i in range(q) for j in range(q))
+    V_s = out[core.outputs.index("V_s")]
+    V_rho = 0
+    if core.kind != "nussbaum":
+        V_rho = abs(l_b) / (2 * c["gamma_rho"]) * (1 / l_b - xc[q]) ** 2
+    V = V_s + V_theta + V_rho
+    grad = lambda e, v: ca.gradient(e, ca.vertcat(*v))  # noqa: E731
+    Vdot = (ca.gradient(V, t) + ca.dot(grad(V, x), ca.vertcat(*dx))
+            + ca.dot(grad(V, xc), ca.vertcat(*dxc))
+            + ca.dot(grad(V, y[:n]), ca.vertcat(*y[1:])))
+    s2 = [out[core.outputs.index(f"s{i + 1}")] ** 2 for i in range(n)]
+    args = [t, *x, *y, *xc, *th, b]
+    f = ca.Function("vdot", [ca.vertcat(*args)],
+                    [ca.vertcat(V, Vdot, V_theta, V_rho, *s2, out[core.outputs.index("mu")],
+                                step[2 + core.nstates] if core.kind == "nussbaum" else 0,
+                                out[-1] if core.kind == "nussbaum" else 0)])
+    g = ca.Function("out", [ca.vertcat(*args)], [out])
+    return f, c, (lambda a: dict(zip(core.outputs, np.asarray(g(a)).ravel())))
+
+
+@pytest.mark.parametrize("b_sign", [1, -1])
+def test_exact_identity_pointwise(b_sign):
+    """(T1) at random points of the state space: V' = -sum (k_i + lambda - lambda(t)) s_i^2."""
+    system, theta = SYSTEMS[2]
+    ctrl = tr.exact_tracking_controller(system, lam=LAM, k=[1.0, 2.0], Gamma=[[0.5, 0.1],
+                                        [0.1, 0.3]], rho_hat0=0.4 * b_sign, mu_max=math.e**1.5)
+    b = 1.7 * b_sign
+    f, c, _ = _vdot_function(ctrl, system, theta, b)
+    rng = np.random.default_rng(3)
+    T = 3.0  # ln(mu_max) / lambda
+    for _ in range(40):
+        t = rng.uniform(0, 2 * T)
+        args = np.concatenate([[t], rng.normal(size=2), rng.normal(size=3), rng.normal(size=2),
+                               [b_sign * rng.uniform(0.1, 2)], theta, [b]])
+        V, Vdot, _, _, s1, s2, mu, _, _ = np.asarray(f(args)).ravel()
+        lam_t = LAM if t < T else 0.0
+        target = -((1.0 + LAM - lam_t) * s1 + (2.0 + LAM - lam_t) * s2)
+        assert Vdot == pytest.approx(target, rel=1e-9, abs=1e-9 * (1 + V))
+
+
+def test_practical_inequality_pointwise():
+    """Section 4's V' <= -sum k_i s_i^2 - sigma V_theta - sigma_rho V_rho + mu^2 R_mu + R_sigma."""
+    system, l_theta = SYSTEMS[2]
+    l_b, delta = -1.8, 0.3
+    ctrl = tr.practical_tracking_controller(
+        system, lam=LAM, delta=delta, k=[1.0, 1.5], Gamma=0.5, rho_hat0=-0.4, mu_max=math.e,
+        eps_w=3.0, eps_psi=2.0, sigma=0.7, sigma_rho=0.9, theta_hat0=[0.2, 0.1])
+    f, c, _ = _vdot_function(ctrl, system, l_theta, l_b)
+    R_mu = 2 * delta / (2 * 3.0) + 1 / (2 * 2.0)
+    d0 = np.array(l_theta) - c["theta_hat0"]
+    R_sigma = 0.5 * 0.7 * float(d0 @ d0) / 0.5 + 0.9 * abs(l_b) / (2 * 1.0) * (1 / l_b + 0.4) ** 2
+    rng = np.random.default_rng(5)
+    worst = -np.inf
+    for _ in range(60):
+        t = rng.uniform(0, 4.0)
+        dth = rng.normal(size=2)
+        dth *= delta * rng.uniform(0, 1) / np.linalg.norm(dth)  # |Delta_theta| <= delta
+        th = np.array(l_theta) + dth
+        b = l_b - rng.uniform(0, 0.4)  # same sign as l_b, farther from zero: Delta_b rho_hat >= 0
+        args = np.concatenate([[t], rng.normal(size=2), rng.normal(size=3), rng.normal(size=2),
+                               [-rng.uniform(0.05, 2)], th, [b]])
+        V, Vdot, V_th, V_rho, s1, s2, mu, _, _ = np.asarray(f(args)).ravel()
+        rhs = -(1.0 * s1 + 1.5 * s2) - 0.7 * V_th - 0.9 * V_rho + mu**2 * R_mu + R_sigma
+        worst = max(worst, Vdot - rhs)
+        assert Vdot <= rhs + 1e-9 * (1 + abs(rhs))
+    assert worst < 0  # the inequality is checked, not an equality by construction
+
+
+def test_practical_identity_with_named_terms_pointwise():
+    """Section 4's identity for V', term by term, at random points (any theta, b of sign l_b)."""
+    system, l_theta = SYSTEMS[2]
+    l_b, delta, eps_w, sigma, sigma_rho, gamma_rho = -1.8, 0.3, 3.0, 0.7, 0.9, 1.3
+    th0 = np.array([0.2, 0.1])
+    ctrl = tr.practical_tracking_controller(
+        system, lam=LAM, delta=delta, k=[1.0, 1.5], Gamma=0.5, rho_hat0=-0.4, mu_max=math.e,
+        eps_w=eps_w, eps_psi=2.0, sigma=sigma, sigma_rho=sigma_rho, gamma_rho=gamma_rho,
+        theta_hat0=th0)
+    f, c, outputs = _vdot_function(ctrl, system, l_theta, l_b)
+    rng = np.random.default_rng(7)
+    d = 0.5 * delta * eps_w
+    for _ in range(40):
+        t = rng.uniform(0, 4.0)
+        th = np.array(l_theta) + rng.normal(size=2)
+        b = l_b + rng.normal()
+        xc = np.concatenate([rng.normal(size=2), [-rng.uniform(0.05, 2)]])
+        args = np.concatenate([[t], rng.normal(size=2), rng.normal(size=3), xc, th, [b]])
+        V, Vdot = np.asarray(f(args)).ravel()[:2]
+        o = outputs(args)
+        lam_t = LAM if t < 2.0 else 0.0  # T = ln(e)/lambda = 2 s
+        mu, kappa, psi, s1, s2 = o["mu"], o["kappa"], o["psi"], o["s1"], o["s2"]
+        w1, w2 = np.array([o["w1_1"], o["w1_2"]]), np.array([o["w2_1"], o["w2_2"]])
+        D_th, D_b, rho = th - np.array(l_theta), b - l_b, xc[2]
+        th_t, rho_t = np.array(l_theta) - xc[:2], 1 / l_b - rho
+        target = (-(1.0 + LAM - lam_t + d * w1 @ w1) * s1**2 - (kappa - lam_t) * s2**2
+                  - kappa * D_b * rho * s2**2 + mu * s2 * psi
+                  + mu * (s1 * w1 + s2 * w2) @ D_th
+                  + sigma * th_t @ (xc[:2] - th0) / 0.5
+                  + sigma_rho * abs(l_b) / gamma_rho * rho_t * (rho - (-0.4)))
+        assert Vdot == pytest.approx(target, rel=1e-9, abs=1e-9 * (1 + abs(V)))
