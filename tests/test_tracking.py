@@ -64,7 +64,7 @@ def test_exact_known_sign_identity_and_envelope(n, b):
     assert np.all(np.isfinite(res.outputs))
 
 
-@pytest.mark.parametrize("n", [1, 2])
+@pytest.mark.parametrize("n", [1, 2, 3])
 @pytest.mark.parametrize("b", [1.5, -1.5])
 def test_exact_nussbaum_identity_and_envelope(n, b):
     res = _run("nussbaum", n, b)
