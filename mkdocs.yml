@@ -200,5 +200,6 @@ nav:
       - adaptivebook.cli: reference/cli.md
       - adaptivebook.exercises: reference/exercises.md
       - adaptivebook.studies: reference/studies.md
+      - adaptivebook.tracking: reference/tracking.md
   - Errata and reproducibility: errata.md
   - Benchmarks: benchmarks.md

@@ -15,7 +15,7 @@ Examples
 True
 """
 
-from . import analysis, design, engine, figures, nussbaum, paper, signals
+from . import analysis, design, engine, figures, nussbaum, paper, signals, tracking
 from .controllers import (
     asymptotic_controller,
     controller_info,
@@ -43,5 +43,5 @@ __all__ = [
     "example_a_controller", "example_b_controller", "example_c_controller",
     "controller_info", "initial_state",
     "closed_loop", "simulate", "SimulationError", "loop_parts",
-    "analysis", "design", "engine", "figures", "nussbaum", "paper", "signals",
+    "analysis", "design", "engine", "figures", "nussbaum", "paper", "signals", "tracking",
 ]
