@@ -553,7 +553,8 @@ def practical_tracking_controller(system: StrictFeedback, lam: float, delta: flo
     ``V' <= -c V + R`` with ``c = min(2 k_min, sigma, sigma_rho)`` and
     ``R = mu_max^2 (n delta/(2 eps_w) + 1/(2 eps_psi)) + R_sigma``
     (:func:`practical_bound`), so the error enters the ball of radius
-    ``sqrt(2 R/c)/mu_max`` exponentially.
+    ``sqrt(2 R/c)/mu_max`` exponentially. The parameters not listed below are those
+    of :func:`exact_tracking_controller`.
 
     Parameters
     ----------
@@ -565,7 +566,6 @@ def practical_tracking_controller(system: StrictFeedback, lam: float, delta: flo
         Young weights of the damping terms (larger: smaller residual, larger gains).
     sigma, sigma_rho : float
         Leakage rates of the two update laws (> 0).
-    Other parameters as in :func:`exact_tracking_controller`.
 
     Examples
     --------

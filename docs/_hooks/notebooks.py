@@ -183,7 +183,11 @@ def compact_png(data: bytes) -> bytes:
         return data
     import io
 
-    img = Image.open(io.BytesIO(data))
+    try:
+        img = Image.open(io.BytesIO(data))
+        img.load()
+    except Exception:  # not an image Pillow can read: keep the bytes as they are
+        return data
     if img.mode not in ("RGB", "RGBA"):
         return data
     pal = img.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=0)
