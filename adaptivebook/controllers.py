@@ -36,6 +36,7 @@ from . import engine
 from .design import FACTORIZATIONS, design_graph
 from .nussbaum import NussbaumFunction, sin_exp
 from .systems import StrictFeedback
+from .validation import InputError, check_flag
 
 __all__ = [
     "theorem1_controller",
@@ -158,11 +159,11 @@ KAPPA_WARN = 1e12
 
 
 def _flag(value, name: str) -> float:
-    if isinstance(value, (bool, np.bool_)):
-        return 1.0 if value else 0.0
-    if isinstance(value, (int, float, np.integer, np.floating)) and float(value) in (0.0, 1.0):
-        return float(value)
-    raise ValueError(f"{name}={value!r} must be True/False (or 1/0)")
+    """A switch as the 1.0/0.0 a graph input holds; the rule is validation.check_flag's."""
+    try:
+        return 1.0 if check_flag(value, name) else 0.0
+    except InputError:
+        raise ValueError(f"{name}={value!r} must be True/False (or 1/0)") from None
 
 
 # ----------------------------------------------------------------------------- the law core
