@@ -36,6 +36,7 @@ import control as ct
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from . import blocks as _blocks
 from . import engine
 from . import validation as _validation
 from .controllers import XI_ROUND_OFF, controller_info, initial_state
@@ -43,7 +44,8 @@ from .nussbaum import NussbaumOverflowError
 from .signals import Constant, Switching, merged_breakpoints
 from .systems import plant_signals
 
-__all__ = ["closed_loop", "ClosedLoop", "simulate", "SimulationError", "loop_parts"]
+__all__ = ["closed_loop", "ClosedLoop", "simulate", "SimulationError", "loop_parts",
+           "loop_blocks"]
 
 
 class SimulationError(RuntimeError):
@@ -58,7 +60,8 @@ class _Budget(Exception):
     pass
 
 
-def closed_loop(plant, controller, name: str = "loop", check_assumptions: bool = True):
+def closed_loop(plant, controller, name: str = "loop", check_assumptions: bool = True, *,
+                actuator=(), sensor=(), reference=None, command=None):
     """Interconnect ``plant`` and ``controller`` by signal name (``control.interconnect``).
 
     The controller's inputs (``x1..xn``) are connected to the plant outputs
@@ -72,6 +75,23 @@ def closed_loop(plant, controller, name: str = "loop", check_assumptions: bool =
     (Assumption 1, a warning), ``b(t)`` of one sign (Assumptions 2-3) and,
     for Theorem 1, of the declared direction (Assumption 2).
 
+    Parameters
+    ----------
+    actuator : list of systems, optional
+        Blocks between the controller's ``u`` and the plant's ``u``, in order
+        (input ``v``, output ``u``: :func:`~adaptivebook.blocks.saturation`,
+        :func:`~adaptivebook.blocks.input_disturbance`).
+    sensor : list of systems, optional
+        Blocks between the plant's outputs and the controller's inputs of the
+        same names (:func:`~adaptivebook.blocks.sensor_noise`). Their outputs
+        (and the actuators') are loop outputs named ``<block>_<signal>``. With
+        adaptivebook blocks the loop stays on :func:`simulate`'s fast path.
+    reference, command : optional
+        For a tracking controller of :mod:`adaptivebook.tracking`: the
+        reference generator (outputs ``yr, yr_d1, ...``) and its command
+        ``r`` (see :func:`~adaptivebook.tracking.tracking_loop`, which this
+        then returns).
+
     Examples
     --------
     >>> import adaptivebook as ab
@@ -82,6 +102,18 @@ def closed_loop(plant, controller, name: str = "loop", check_assumptions: bool =
     >>> loop.output_labels[:3]
     ['x1', 'x2', 'u']
     """
+    role = (getattr(controller, "_adaptivebook", None) or {}).get("role")
+    if role == "tracking_controller":
+        from .tracking import tracking_loop
+
+        if reference is None:
+            raise ValueError(f"controller '{controller.name}' tracks a reference: give "
+                             "reference= (e.g. adaptivebook.tracking.reference_model)")
+        return tracking_loop(plant, controller, reference, command=command, name=name,
+                             actuator=actuator, sensor=sensor)
+    if reference is not None or command is not None:
+        raise ValueError(f"controller '{controller.name}' regulates to zero: reference= and "
+                         "command= need a tracking controller of adaptivebook.tracking")
     missing = [s for s in controller.input_labels if s not in plant.output_labels]
     if missing:
         raise ValueError(
@@ -91,23 +123,32 @@ def closed_loop(plant, controller, name: str = "loop", check_assumptions: bool =
     if plant.input_labels != ["u"] or "u" not in controller.output_labels:
         raise ValueError(
             "the plant must have the single input 'u' and the controller an output 'u'")
+    actuator, sensor = _blocks.check_chains(actuator, sensor, list(controller.input_labels))
     info = controller_info(controller)
     sig = plant_signals(plant)
-    _validation.check_unique_prefixes([plant, controller])
+    systems = [plant, controller, *actuator, *sensor]
+    _validation.check_unique_prefixes(systems)
+    names = [s.name for s in systems]
+    if len(set(names)) != len(names):
+        raise ValueError(f"the loop's systems need distinct names, got {names}")
     if check_assumptions and info and sig:
         _check_against_plant(info, sig, controller)
-    conns = [[f"{controller.name}.{s}", f"{plant.name}.{s}"] for s in controller.input_labels]
-    conns.append([f"{plant.name}.u", f"{controller.name}.u"])
+    conns = _blocks.chain_connections(plant, controller, controller.input_labels,
+                                      actuator, sensor)
     outlist = [f"{plant.name}.{s}" for s in plant.output_labels] + [
         f"{controller.name}.{s}" for s in controller.output_labels]
     outputs = list(plant.output_labels) + [
         s if s not in plant.output_labels else f"{controller.name}_{s}"
         for s in controller.output_labels]
-    loop = ct.interconnect([plant, controller], connections=conns, outlist=outlist,
+    for blk in [*actuator, *sensor]:
+        outlist += [f"{blk.name}.{s}" for s in blk.output_labels]
+        outputs += [f"{blk.name}_{s}" for s in blk.output_labels]
+    loop = ct.interconnect(systems, connections=conns, outlist=outlist,
                            outputs=outputs, inplist=[], inputs=[], name=name)
     loop.__class__ = ClosedLoop  # same object, plus a pickle that rebuilds it
     loop._adaptivebook = {"role": "loop", "plant": plant, "controller": controller,
-                          "check_assumptions": bool(check_assumptions)}
+                          "check_assumptions": bool(check_assumptions),
+                          "actuator": actuator, "sensor": sensor}
     return loop
 
 
@@ -122,13 +163,16 @@ class ClosedLoop(ct.InterconnectedSystem):
     def __reduce__(self):
         info = self._adaptivebook
         return (_rebuild_loop, (info["plant"], info["controller"], self.name,
-                                dict(self.params or {}), info.get("check_assumptions", True)))
+                                dict(self.params or {}), info.get("check_assumptions", True),
+                                info.get("actuator", []), info.get("sensor", [])))
 
 
-def _rebuild_loop(plant, controller, name, params, check_assumptions=True):
+def _rebuild_loop(plant, controller, name, params, check_assumptions=True, actuator=(),
+                  sensor=()):
     # the construction-time checks ran when the loop was first built; the flag is kept
     # so that simulate's checks over [t0, tf] still run on the rebuilt loop
-    loop = closed_loop(plant, controller, name=name, check_assumptions=False)
+    loop = closed_loop(plant, controller, name=name, check_assumptions=False,
+                       actuator=actuator, sensor=sensor)
     loop._adaptivebook["check_assumptions"] = bool(check_assumptions)
     loop.params = params
     return loop
@@ -168,6 +212,14 @@ def loop_parts(loop):
     return info["plant"], info["controller"]
 
 
+def loop_blocks(loop) -> dict:
+    """``{"actuator": [...], "sensor": [...]}``: the blocks of a loop from :func:`closed_loop`."""
+    info = getattr(loop, "_adaptivebook", None) or getattr(loop, "_adaptivebook_tracking", None)
+    if not info:
+        raise ValueError("this system was not built by adaptivebook.closed_loop")
+    return {"actuator": list(info.get("actuator", [])), "sensor": list(info.get("sensor", []))}
+
+
 def _merged_params(loop, sub, params):
     """The params python-control hands a subsystem: its own, the loop's, then the overrides."""
     merged = dict(sub.params)
@@ -199,22 +251,27 @@ class _FusedLoop:
         self.idx = tuple(self.plant.output_labels.index(s) for s in self.ctrl.input_labels)
         self.cparams = _merged_params(loop, self.ctrl, params)
         self.pvec = self.core.pvector(self.cparams)
+        blk = loop_blocks(loop)
+        self.chains = _blocks.Chains(blk["actuator"], blk["sensor"])
         key = ("fused", self.core.system, self.core.kind, self.core.direction,
                getattr(self.core.nussbaum, "name", None), self.core.factorization,
-               self.core.printed_psi, self.idx)
+               self.core.printed_psi, self.idx, self.chains.key)
         cache = self.system._cache
         if key not in cache:
-            cache[key] = _fused_graph(self.system, self.core, self.idx)
+            cache[key] = _fused_graph(self.system, self.core, self.idx, self.ctrl.input_labels,
+                                      self.chains)
         self.fn = cache[key].fresh()  # own buffers: simultaneous simulations never mix
         self.out_fn = self.core.graphs[1].fresh()
         self._jac = None
         q = self.system.q
         self.i_theta = 1 + self.nx
         self.i_b = self.i_theta + q
+        self.i_w = self.i_b + 1
         self.theta_const = isinstance(self.theta, (Constant, Switching))
         self.b_const = isinstance(self.b, (Constant, Switching))
+        self.w_varying = any(s.n_w and not s.const_on_segments for s in self.chains.specs)
         buf = self.fn.inbuf
-        buf[self.i_b + 1:] = self.pvec
+        buf[self.i_w + self.chains.n_w:] = self.pvec
         self.nout = self.nx + (2 if self.quad else 0)
         self.labels = list(loop.state_labels)
 
@@ -226,15 +283,21 @@ class _FusedLoop:
             buf[self.i_theta:self.i_b] = self.theta(tm)
         if self.b_const:
             buf[self.i_b] = self.b.value(tm)
+        self.chains.fill(buf, self.i_w, tm, "const")
+
+    def _varying(self, buf, t):
+        if not self.theta_const:
+            buf[self.i_theta:self.i_b] = self.theta(t)
+        if not self.b_const:
+            buf[self.i_b] = self.b.value(t)
+        if self.w_varying:
+            self.chains.fill(buf, self.i_w, t, "varying")
 
     def rhs(self, t, X):
         buf = self.fn.inbuf
         buf[0] = t
         buf[1:1 + self.nx] = X[:self.nx]
-        if not self.theta_const:
-            buf[self.i_theta:self.i_b] = self.theta(t)
-        if not self.b_const:
-            buf[self.i_b] = self.b.value(t)
+        self._varying(buf, t)
         self.fn.trigger()
         out = self.fn.outbuf
         if not math.isfinite(out[-1]):
@@ -252,10 +315,7 @@ class _FusedLoop:
         J.inbuf[:] = self.fn.inbuf
         J.inbuf[0] = t
         J.inbuf[1:1 + self.nx] = X[:self.nx]
-        if not self.theta_const:
-            J.inbuf[self.i_theta:self.i_b] = self.theta(t)
-        if not self.b_const:
-            J.inbuf[self.i_b] = self.b.value(t)
+        self._varying(J.inbuf, t)
         J.trigger()
         full = J.outbuf.reshape(self.nx + 2, self.nx)
         out = np.zeros((self.nout, self.nout))
@@ -274,16 +334,23 @@ class _FusedLoop:
             + (f": {cause}" if cause else ""), t=t, signal=name)
 
     def outputs_many(self, T, XS):
-        """Loop outputs (plant states, then the controller's outputs) at many samples."""
+        """Loop outputs (plant states, the controller's, the blocks') at many samples."""
         xp, xc = XS[:self.np_], XS[self.np_:self.nx]
-        return np.vstack([xp, self.core.outputs_many(T, xc, xp[list(self.idx)], self.cparams,
-                                                     fn=self.out_fn)])
+        labels = self.ctrl.input_labels
+        if not self.chains:
+            return np.vstack([xp, self.core.outputs_many(T, xc, xp[list(self.idx)],
+                                                         self.cparams, fn=self.out_fn)])
+        Y = self.chains.measured(T, {s: xp[i] for s, i in zip(labels, self.idx)})
+        yc = self.core.outputs_many(T, xc, np.vstack([Y[s] for s in labels]), self.cparams,
+                                    fn=self.out_fn)
+        rows = self.chains.outputs(T, yc[0], {s: xp[i] for s, i in zip(labels, self.idx)})
+        return np.vstack([xp, yc, *(np.atleast_2d(r) for r in rows)])
 
     def outputs(self, t, X):
         return self.outputs_many(np.array([t]), X[:, None])[:, 0]
 
 
-def _fused_graph(system, core, idx):
+def _fused_graph(system, core, idx, labels=None, chains=None):
     n_pl, q = system.n, system.q
     nc, n_p = core.nstates, core.n_p
     t = ca.SX.sym("t")
@@ -291,15 +358,26 @@ def _fused_graph(system, core, idx):
     xc = engine.symbols("xc", nc)
     th = engine.symbols("theta", q)
     b = ca.SX.sym("b")
+    n_w = chains.n_w if chains else 0
+    w = engine.symbols("w", n_w)
     p = ca.SX.sym("p", n_p)
-    step, _ = core.sx(t, [xp[i] for i in idx], xc, p)
-    u = step[0]
+    labels = list(labels) if labels is not None else [f"y{i}" for i in range(len(idx))]
+
+    def law(y):
+        step, _ = core.sx(t, [y[s] for s in labels], xc, p)
+        return step[0], step
+
+    y = {s: xp[i] for s, i in zip(labels, idx)}
+    if chains:
+        _, u, step = chains.sx(t, y, law, w)
+    else:
+        u, step = law(y)
     dxp = system.sx_dynamics(xp, th, b, u)
     dxc = [step[1 + j] for j in range(nc)]
     ks2, xi_dot, N = step[1 + nc], step[2 + nc], step[3 + nc]
     outs = [*dxp, *dxc, ks2, (b * N + 1) * xi_dot]
     check = sum(outs[1:], outs[0])
-    return engine.Function("loop", [t, *xp, *xc, *th, b, p], [*outs, check])
+    return engine.Function("loop", [t, *xp, *xc, *th, b, *w, p], [*outs, check])
 
 
 def _fused_jacobian(fn, nx):
@@ -523,6 +601,13 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
     _validation.check_solver_options(method, rtol, atol, n_points, dense_per_step,
                                      max_rhs_per_segment, fallback, max_step,
                                      progress=progress, fast=fast, quadratures=quadratures)
+    if getattr(loop, "_adaptivebook_tracking", None):
+        from .tracking import simulate_tracking
+
+        if t0 != 0.0:
+            raise ValueError("a tracking loop is simulated from t0 = 0")
+        return simulate_tracking(loop, tf, x0, params=params, method=method, rtol=rtol,
+                                 atol=atol, n_points=n_points, max_step=max_step, fast=fast)
     tf, t0 = _validation.check_number(tf, "tf"), _validation.check_number(t0, "t0")
     if not np.isfinite(tf) or tf <= t0:
         raise ValueError(f"tf={tf} must be finite and > t0={t0}")
@@ -545,10 +630,14 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
             raise ValueError(
                 f"x0 has {x0.size} entries: give the plant's {plant.nstates} states "
                 f"{plant.state_labels} (or all {loop.nstates} loop states)")
+        chains = _blocks.Chains(info.get("actuator", []), info.get("sensor", []))
         signals = [s for s in plant_signals(plant).values() if hasattr(s, "breakpoints")]
+        signals += [s for s in chains.signals() if hasattr(s, "breakpoints")]
         if cinfo:  # bad params fail here, naming the parameter, not mid-run
             merged = _merged_params(loop, ctrl, params)
             cinfo["core"].pvector(merged)
+            if hasattr(cinfo["core"], "breakpoints"):  # e.g. the instant mu is frozen
+                signals.append(_Instants(cinfo["core"].breakpoints(merged, t0, tf)))
             _validation.check_section3_params(cinfo["kind"], cinfo["core"].prefix, merged)
             consts = cinfo["core"].constants(merged)
             sig = plant_signals(plant)
@@ -563,17 +652,17 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
             _validation.check_horizon(horizon["lam"], tf, t0, rtol, atol, horizon["scale"],
                                       action="warn")
         fused = bool(fast and cinfo and plant_signals(plant).get("system") is not None
-                     and plant.outfcn is None)
+                     and plant.outfcn is None and chains.fusable)
         if fused:
-            rhs_obj = _FusedLoop(loop, params, quadratures=quadratures)
-        elif fast and cinfo:
-            rhs_obj = _RoutedLoop(loop, params, quadratures=quadratures)
+            rhs_obj, path = _FusedLoop(loop, params, quadratures=quadratures), "fused"
+        elif fast and cinfo and not chains:
+            rhs_obj, path = _RoutedLoop(loop, params, quadratures=quadratures), "routed"
         else:
-            rhs_obj = _GenericLoop(loop, params)
+            rhs_obj, path = _GenericLoop(loop, params), "generic"
     else:
         if x0.size != loop.nstates:
             raise ValueError(f"x0 must have {loop.nstates} entries, got {x0.size}")
-        X0, signals, rhs_obj = x0, [], _GenericLoop(loop, params)
+        X0, signals, rhs_obj, path = x0, [], _GenericLoop(loop, params), "generic"
     if loop.ninputs:
         raise ValueError("simulate needs a closed loop without external inputs")
     n_loop = X0.size
@@ -713,4 +802,15 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
     res.rtol, res.atol, res.method = rtol, atol, method
     res.loop = loop
     res.sim_params = dict(params or {})
+    res.path = path
     return res
+
+
+class _Instants:
+    """Fixed instants as a signal-like object for :func:`merged_breakpoints`."""
+
+    def __init__(self, times):
+        self.times = sorted(float(t) for t in times)
+
+    def breakpoints(self, t0, tf):
+        return [t for t in self.times if t0 < t < tf]

@@ -19,6 +19,9 @@ nussbaum_tracking_controller     ``u = N(xi) ubar``,            constant ``theta
                                  ``ubar = (k_n+lam) z_n + psi`` ``V' = ... + (bN+1) xi'``
 practical_tracking_controller    ``ubar = -kappa z_n``,         ``theta(t), b(t)``: a
                                  congelation, damping, leakage  residual set (bound below)
+practical_nussbaum_tracking_     ``u = N(xi) kappa z_n``,       ``theta(t), b(t)`` of
+controller                       ``xi' = kappa s_n^2 >= 0``,    unknown sign: bounds
+                                 leakage on theta_hat only      below (finite horizon)
 ===============================  =============================  ======================
 
 Each controller is a ``control.NonlinearIOSystem`` with inputs ``x1..xn``
@@ -46,6 +49,7 @@ import control as ct
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from . import blocks as _blocks
 from . import engine
 from .controllers import _check_gains, _check_gamma_matrix, _check_lam
 from .nussbaum import XI, NussbaumFunction, sin_exp
@@ -56,6 +60,8 @@ __all__ = [
     "exact_tracking_controller",
     "nussbaum_tracking_controller",
     "practical_tracking_controller",
+    "practical_nussbaum_tracking_controller",
+    "practical_nussbaum_bound",
     "reference_model",
     "sine_reference",
     "SquareWave",
@@ -194,7 +200,9 @@ def _recursion(x, y, th, mu, lamt, k, lam, G, phi, damp_w, sigma, th0):
 
 
 # ----------------------------------------------------------------------------- the law
-_KINDS = ("exact", "nussbaum", "practical")
+_KINDS = ("exact", "nussbaum", "practical", "practical_nussbaum")
+_NUSSBAUM_KINDS = ("nussbaum", "practical_nussbaum")  # last state xi, u = N(xi) ubar
+_PRACTICAL_KINDS = ("practical", "practical_nussbaum")  # damping, leakage, finite mu_max
 
 
 class _TrackingLaw:
@@ -211,21 +219,25 @@ class _TrackingLaw:
         self.direction, self.nussbaum = int(direction), nussbaum
         n, q = system.n, system.q
         self.n, self.q = n, q
+        nuss, pract = kind in _NUSSBAUM_KINDS, kind in _PRACTICAL_KINDS
         self.pnames = [("k", n), ("lam", 1), ("mu_max", 1), ("Gamma", q * q)]
-        if kind != "nussbaum":
+        if not nuss:
             self.pnames.append(("gamma_rho", 1))
         if kind == "practical":
             self.pnames += [("delta", 1), ("eps_w", 1), ("eps_psi", 1), ("sigma", 1),
                             ("sigma_rho", 1), ("theta_hat0", q), ("rho_hat0", 1)]
-        last = "xi" if kind == "nussbaum" else "rho_hat"
+        if kind == "practical_nussbaum":  # no rho_hat: the leakage acts on theta_hat only
+            self.pnames += [("delta", 1), ("eps_w", 1), ("eps_psi", 1), ("sigma", 1),
+                            ("theta_hat0", q)]
+        last = "xi" if nuss else "rho_hat"
         self.states = [f"theta_hat{j + 1}" for j in range(q)] + [last]
         self.nstates = len(self.states)
         self.ref_inputs = reference_names(n)
         self.inputs = system.state_names + self.ref_inputs
         self.outputs = (["u", "e"] + [f"s{i + 1}" for i in range(n)]
                         + [f"z{i + 1}" for i in range(n)] + ["mu", "V_s", last]
-                        + (["N"] if kind == "nussbaum" else [])
-                        + (["kappa"] if kind == "practical" else []) + ["psi"]
+                        + (["N"] if nuss else [])
+                        + (["kappa"] if pract else []) + ["psi"]
                         + [f"w{i + 1}_{c + 1}" for i in range(n) for c in range(q)])
         self._graphs = None
         self._pkey = self._pvec = None
@@ -247,7 +259,7 @@ class _TrackingLaw:
         if name == "lam":
             return np.array([_check_lam(value, True, p)])
         if name == "mu_max":
-            return np.array([_check_mu_max(value, p, self.kind == "practical")])
+            return np.array([_check_mu_max(value, p, self.kind in _PRACTICAL_KINDS)])
         if name == "Gamma":
             return _check_gamma_matrix(value, q, p).ravel()
         if name == "gamma_rho":
@@ -260,6 +272,13 @@ class _TrackingLaw:
         if name in ("sigma", "sigma_rho"):
             return np.array([_pos(value, p, "leakage rate: without it the estimates may drift "
                                   "under the leftover of theta(t), b(t) and no bound holds")])
+        if name == "xi0":  # not a graph constant: the initial state of the Nussbaum argument
+            v = _real(value, p)
+            if not (v >= 0 and math.isfinite(v)):
+                raise ValueError(f"{p}={value} must be finite and >= 0: the enhanced Nussbaum "
+                                 "function is defined on [0, inf) (Definition 1) and "
+                                 "xi' = kappa s_n^2 >= 0 keeps xi >= xi(0)")
+            return np.array([v])
         if name == "theta_hat0":
             return _check_vec(value, q, p)
         if name == "rho_hat0":
@@ -354,7 +373,7 @@ def _tracking_graphs(core: _TrackingLaw):
     lam, T = c["lam"][0], c["mu_max"][0]  # mu_max's slot holds T = ln(mu_max)/lam
     G = [[c["Gamma"][r * q + cc] for cc in range(q)] for r in range(q)]
     mu_s, lamt_s = ca.SX.sym("mu"), ca.SX.sym("lamt")
-    practical = core.kind == "practical"
+    practical = core.kind in _PRACTICAL_KINDS
     if practical:
         damp_w = 0.5 * c["delta"][0] * c["eps_w"][0]
         sigma, th0 = c["sigma"][0], c["theta_hat0"]
@@ -381,14 +400,23 @@ def _tracking_graphs(core: _TrackingLaw):
         dlast = m2 * z[-1] * ubar
         xi_dot = dlast
     kappa = None
-    if core.kind == "practical":
+    if practical:
         wn2 = sum((wc * wc for wc in w_n), ca.SX(0))
         kappa = kn + lam + damp_w * wn2 + 0.5 * c["eps_psi"][0] * psi * psi
+    if core.kind == "practical":
         ubar = -kappa * z[-1]
         u = last * ubar
         dlast = (-c["gamma_rho"][0] * core.direction * m2 * z[-1] * ubar
                  - c["sigma_rho"][0] * (last - c["rho_hat0"][0]))
         xi_dot = ca.SX(0)
+    elif core.kind == "practical_nussbaum":
+        # Theorem 2's last step with the tracking recursion: xi' = mu s_n ubar = kappa s_n^2
+        # >= 0 (no leakage on xi), so the enhanced-Nussbaum argument of Lemma 1 still applies
+        ubar = kappa * z[-1]
+        N = engine.from_sympy(core.nussbaum.expr, {XI: last})
+        u = N * ubar
+        dlast = m2 * z[-1] * ubar
+        xi_dot = dlast
     leak = [sigma * (th[r] - th0[r]) for r in range(q)]
     dth = [sum((G[r][cc] * d["tau"][cc] for cc in range(q)), ca.SX(0)) - leak[r]
            for r in range(q)]
@@ -396,7 +424,7 @@ def _tracking_graphs(core: _TrackingLaw):
     s = [mu_s * zi for zi in z]
     V_s = 0.5 * sum((si * si for si in s), ca.SX(0))
     step = [u, *dth, dlast, rate, xi_dot, N]
-    outs = ([u, z[0], *s, *z, mu_s, V_s, last] + ([N] if core.kind == "nussbaum" else [])
+    outs = ([u, z[0], *s, *z, mu_s, V_s, last] + ([N] if core.kind in _NUSSBAUM_KINDS else [])
             + ([kappa] if kappa is not None else []) + [psi]
             + [d["w"][i][cc] for i in range(n) for cc in range(q)])
     # mu = e^(lambda min(t, T)), mu' = lambda(t) mu with lambda(t) = lambda before T, 0 after
@@ -589,6 +617,103 @@ def practical_tracking_controller(system: StrictFeedback, lam: float, delta: flo
     return _make(_TrackingLaw("practical", system, prefix, direction), params, name)
 
 
+def practical_nussbaum_tracking_controller(system: StrictFeedback, lam: float, delta: float, k,
+                                           Gamma, mu_max: float,
+                                           nussbaum: NussbaumFunction = sin_exp,
+                                           eps_w: float = 1.0, eps_psi: float = 1.0,
+                                           sigma: float = 0.1, theta_hat0=0.0,
+                                           xi0: float = 0.0, allow_non_enhanced: bool = False,
+                                           name: str = "ctrl", prefix: str = "ctrl_"):
+    """Practical tracking for time-varying ``theta(t)`` and ``b(t)`` of unknown sign (Nussbaum).
+
+    The recursion of :func:`practical_tracking_controller` (congelation of
+    variables, nonlinear damping ``-(delta eps_w/2) |w_i|^2 z_i``, frozen
+    ``mu``) with Theorem 2's last step:
+    ``ubar = kappa z_n``,
+    ``kappa = k_n + lambda + (delta eps_w/2) |w_n|^2 + (eps_psi/2) psi^2``,
+    ``xi' = mu s_n ubar = kappa s_n^2 >= 0``, ``u = N(xi) ubar``, and
+    ``theta_hat' = Gamma tau_n - sigma (theta_hat - theta_hat0)``; ``xi`` has no
+    leakage, so it never decreases. With
+    ``V = |s|^2/2 + theta_tilde' Gamma^-1 theta_tilde/2`` the proof gives
+    ``V' <= -c V + R + (b(t) N(xi) + 1) xi'``, ``c = min(2 k_min, sigma)``,
+    ``R = mu_max^2 (n delta/(2 eps_w) + 1/(2 eps_psi)) + sigma/2 |ell_theta -
+    theta_hat0|^2_{Gamma^-1}``, and from it (docs page "Tracking", section 6;
+    :func:`practical_nussbaum_bound`):
+
+    * at every ``t``, ``V(t) <= R/c + (V(0) - R/c) e^(-c t) + P(xi(t))``, where
+      ``P`` is the Nussbaum function's wrong-direction integral from ``xi0`` to
+      ``xi(t)`` (weighted by ``max |b|``): a bound in terms of the controller's
+      own state ``xi``;
+    * on every finite horizon ``[0, t_f]``, ``xi`` stays below a computable
+      ``xi*(V(0) + R t_f)`` (the argument of Lemma 1 with ``c_0 = V(0) + R t_f``;
+      needs an *enhanced* Nussbaum function), so every signal is bounded there.
+
+    Uniform boundedness of ``xi`` on ``[0, inf)`` is **not** proven (the
+    leftover of ``theta(t)``, ``b(t)`` keeps ``s_n != 0``, so ``xi`` creeps up
+    slowly); it is measured.
+
+    Parameters
+    ----------
+    system : StrictFeedback
+    lam : float
+        ``lambda >= 0``, the rate of ``mu = e^(lambda t)`` until it is frozen.
+    delta : float
+        Known radius ``|theta(t) - ell_theta| <= delta`` (Assumption 1).
+    k : float or sequence
+        ``k_i > 0``.
+    Gamma : float, vector or matrix
+        Adaptation gain of ``theta_hat``, symmetric positive definite.
+    mu_max : float
+        Finite bound at which ``mu`` is frozen.
+    nussbaum : NussbaumFunction
+        An enhanced Nussbaum function (Definition 1); the paper's ``sin(xi) exp(xi^2)``
+        by default.
+    eps_w, eps_psi : float
+        Young weights of the damping terms (larger: smaller residual, larger gains).
+    sigma : float
+        Leakage rate of ``theta_hat`` (> 0).
+    theta_hat0 : float or sequence
+        ``theta_hat(0)`` and the centre of the leakage.
+    xi0 : float
+        ``xi(0) >= 0``.
+    allow_non_enhanced : bool
+        Accept a Nussbaum function that is not enhanced (the finite-horizon
+        bound on ``xi`` is then not proven for a time-varying ``|b(t)|``).
+    name, prefix : str
+        The system's name and the prefix of its params.
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> c = practical_nussbaum_tracking_controller(ab.wingrock_system(), lam=0.5, delta=0.6,
+    ...                                            k=1, Gamma=0.01, mu_max=10.0)
+    >>> c.state_labels, c.params["ctrl_sigma"], c.params["ctrl_xi0"]
+    (['theta_hat1', 'theta_hat2', 'xi'], 0.1, 0.0)
+    """
+    params = _common(system, lam, k, Gamma, mu_max, prefix, practical=True)
+    if not isinstance(nussbaum, NussbaumFunction):
+        raise TypeError("nussbaum must be an adaptivebook.nussbaum.NussbaumFunction")
+    if not nussbaum.enhanced and not allow_non_enhanced:
+        raise ValueError(
+            f"nussbaum={nussbaum.name} is not an enhanced Nussbaum function (Definition 1): "
+            "with a time-varying |b(t)| (Assumption 3) the argument of Lemma 1 that bounds xi "
+            "needs one; pass allow_non_enhanced=True to try it anyway")
+    core = _TrackingLaw("practical_nussbaum", system, prefix, 0, nussbaum)
+    params.update({
+        prefix + "delta": _nonneg(delta, "delta", "the known radius of theta(t), Assumption 1"),
+        prefix + "eps_w": _pos(eps_w, "eps_w", "Young weight of the damping"),
+        prefix + "eps_psi": _pos(eps_psi, "eps_psi", "Young weight of the damping"),
+        prefix + "sigma": _pos(sigma, "sigma", "leakage rate of theta_hat: without it "
+                               "theta_hat may drift under the leftover of theta(t)"),
+        prefix + "theta_hat0": _check_vec(theta_hat0, system.q, "theta_hat0")})
+    xi0 = _real(xi0, "xi0")
+    if not (xi0 >= 0 and math.isfinite(xi0)):
+        raise ValueError(f"xi0={xi0} must be finite and >= 0: the enhanced Nussbaum function is "
+                         "defined on [0, inf) (Definition 1)")
+    params[prefix + "xi0"] = xi0
+    return _make(core, params, name)
+
+
 def _core(ctrl) -> _TrackingLaw:
     info = getattr(ctrl, "_adaptivebook", {})
     if info.get("role") != "tracking_controller":
@@ -601,6 +726,8 @@ def _initial_state(ctrl, params) -> np.ndarray:
     core = _core(ctrl)
     p = core.prefix
     th0 = _check_vec(params[p + "theta_hat0"], core.q, p + "theta_hat0")
+    if core.kind == "practical_nussbaum":
+        return np.append(th0, core.check_param("xi0", params[p + "xi0"]))
     if core.kind == "nussbaum":
         return np.append(th0, _real(params[p + "xi0"], p + "xi0"))
     return np.append(th0, core.check_param("rho_hat0", params[p + "rho_hat0"]))
@@ -726,7 +853,8 @@ def _command_system(command, name="cmd"):
 
 
 # ----------------------------------------------------------------------------- loops
-def tracking_loop(plant, controller, reference, command=None, name: str = "tracking"):
+def tracking_loop(plant, controller, reference, command=None, name: str = "tracking", *,
+                  actuator=(), sensor=()):
     """Interconnect plant, tracking controller and reference (and a command) by signal name.
 
     Parameters
@@ -743,6 +871,10 @@ def tracking_loop(plant, controller, reference, command=None, name: str = "track
         ``r(t)``: a callable of time with ``breakpoints(t0, tf)`` (such as
         :class:`SquareWave`, or any :mod:`adaptivebook.signals` signal), or a
         system with output ``r`` and no input.
+    actuator, sensor : list of systems, optional
+        Blocks between the controller's ``u`` and the plant, and between the
+        plant's states and the controller (:mod:`adaptivebook.blocks`; as in
+        :func:`~adaptivebook.simulate.closed_loop`).
 
     Returns
     -------
@@ -770,10 +902,10 @@ def tracking_loop(plant, controller, reference, command=None, name: str = "track
     miss = [s for s in states if s not in plant.output_labels]
     if miss or plant.input_labels != ["u"]:
         raise ValueError(f"the plant must have the input 'u' and the outputs {states}")
-    blocks = [plant, controller, reference]
-    conns = [[f"{controller.name}.{s}", f"{plant.name}.{s}"] for s in states]
+    actuator, sensor = _blocks.check_chains(actuator, sensor, list(states))
+    blocks = [plant, controller, reference, *actuator, *sensor]
+    conns = _blocks.chain_connections(plant, controller, states, actuator, sensor)
     conns += [[f"{controller.name}.{s}", f"{reference.name}.{s}"] for s in needed]
-    conns.append([f"{plant.name}.u", f"{controller.name}.u"])
     cmd = None
     if "r" in reference.input_labels:
         if command is None:
@@ -786,11 +918,15 @@ def tracking_loop(plant, controller, reference, command=None, name: str = "track
     elif reference.ninputs:
         raise ValueError(f"the reference '{reference.name}' has inputs "
                          f"{reference.input_labels}: only a command r is supported")
+    names = [b.name for b in blocks]
+    if len(set(names)) != len(names):
+        raise ValueError(f"the loop's systems need distinct names, got {names}")
     outlist, outputs, seen = [], [], set()
-    for blk in blocks:
+    extra = [*actuator, *sensor]
+    for blk in [b for b in blocks if b not in extra] + extra:
         for s in blk.output_labels:
             outlist.append(f"{blk.name}.{s}")
-            label = s if s not in seen else f"{blk.name}_{s}"
+            label = s if s not in seen and blk not in extra else f"{blk.name}_{s}"
             outputs.append(label)
             seen.add(s)
     with warnings.catch_warnings():
@@ -798,7 +934,8 @@ def tracking_loop(plant, controller, reference, command=None, name: str = "track
         loop = ct.interconnect(blocks, connections=conns, outlist=outlist, outputs=outputs,
                                inplist=[], inputs=[], name=name)
     loop._adaptivebook_tracking = {"plant": plant, "controller": controller,
-                                   "reference": reference, "command": cmd}
+                                   "reference": reference, "command": cmd,
+                                   "actuator": actuator, "sensor": sensor}
     return loop
 
 
@@ -833,18 +970,21 @@ class _FusedTracking:
         self.np_, self.nr, self.nc = self.plant.nstates, self.ref.nstates, self.ctrl.nstates
         self.nx = self.np_ + self.nr + self.nc
         self.r_sig = self.cmd._adaptivebook["signal"] if self.cmd is not None else None
+        self.chains = _blocks.Chains(info.get("actuator", []), info.get("sensor", []))
         key = ("fused_tracking", self.core.kind, self.core.direction,
                getattr(self.core.nussbaum, "name", None), self.rkind, self.nr,
-               _ref_key(rinfo))
+               _ref_key(rinfo), self.chains.key)
         cache = self.system._cache
         if key not in cache:
-            cache[key] = _fused_tracking_graph(self.system, self.core, rinfo)
-        self.fn = cache[key]
+            cache[key] = _fused_tracking_graph(self.system, self.core, rinfo, self.chains)
+        self.fn = cache[key].fresh()  # own buffers: simultaneous simulations never mix
         q = self.system.q
         self.i_th = 1 + self.nx
         self.i_b = self.i_th + q
         self.i_r = self.i_b + 1
-        self.fn.inbuf[self.i_r + 1:] = self.pvec
+        self.i_w = self.i_r + 1
+        self.fn.inbuf[self.i_w + self.chains.n_w:] = self.pvec
+        self.w_varying = any(s.n_w and not s.const_on_segments for s in self.chains.specs)
         self.const = {"th": isinstance(self.theta, (Constant, Switching)),
                       "b": isinstance(self.b, (Constant, Switching)),
                       "r": self.r_sig is None or isinstance(self.r_sig, (SquareWave, Constant,
@@ -861,6 +1001,7 @@ class _FusedTracking:
             buf[self.i_b] = self.b.value(tm)
         if self.const["r"] and self.r_sig is not None:
             buf[self.i_r] = float(np.asarray(self.r_sig(tm)).ravel()[0])
+        self.chains.fill(buf, self.i_w, tm, "const")
 
     def rhs(self, t, X):
         buf = self.fn.inbuf
@@ -872,6 +1013,8 @@ class _FusedTracking:
             buf[self.i_b] = self.b.value(t)
         if not self.const["r"]:
             buf[self.i_r] = float(np.asarray(self.r_sig(t)).ravel()[0])
+        if self.w_varying:
+            self.chains.fill(buf, self.i_w, t, "varying")
         self.fn.trigger()
         out = self.fn.outbuf
         if not math.isfinite(out[-1]):
@@ -892,10 +1035,15 @@ class _FusedTracking:
         xr = XS[self.np_ + self.nc:self.nx]
         yr = self.ref_outputs(T, xr)
         n = self.core.n
-        yc = self.core.outputs_many(T, xc, np.vstack([xp[:n], yr[:n + 1]]), self.cparams)
+        states = self.system.state_names
+        true = {s: xp[i] for i, s in enumerate(states)}
+        meas = self.chains.measured(T, true)
+        yc = self.core.outputs_many(T, xc, np.vstack([meas[s] for s in states] + [yr[:n + 1]]),
+                                    self.cparams)
         parts = [xp, yc, yr]
         if self.cmd is not None:
             parts.append(np.array([[float(np.asarray(self.r_sig(t)).ravel()[0]) for t in T]]))
+        parts += [np.atleast_2d(r) for r in self.chains.outputs(T, yc[0], true)]
         return np.vstack(parts)
 
 
@@ -906,7 +1054,7 @@ def _ref_key(rinfo):
             rinfo["offset"])
 
 
-def _fused_tracking_graph(system, core, rinfo):
+def _fused_tracking_graph(system, core, rinfo, chains=None):
     n, q = system.n, system.q
     t = ca.SX.sym("t")
     xp = engine.symbols("x", n)
@@ -928,15 +1076,25 @@ def _fused_tracking_graph(system, core, rinfo):
             for a, om, ph in zip(rinfo["a"], rinfo["omega"], rinfo["phase"]):
                 v = v + float(a * om**k) * ca.sin(float(om) * t + float(ph + k * math.pi / 2))
             y.append(v)
-    step, _ = core.sx(t, xp, y, xc, p)
-    u = step[0]
+    w = engine.symbols("w", chains.n_w if chains else 0)
+    states = system.state_names
+
+    def law(ym):
+        step, _ = core.sx(t, [ym[s] for s in states], y, xc, p)
+        return step[0], step
+
+    if chains:
+        _, u, step = chains.sx(t, dict(zip(states, xp)), law, w)
+    else:
+        u, step = law(dict(zip(states, xp)))
     dxp = system.sx_dynamics(xp, th, b, u)
     nc = core.nstates
     dxc = [step[1 + j] for j in range(nc)]
     rate, xi_dot, N = step[1 + nc], step[2 + nc], step[3 + nc]
     outs = [*dxp, *dxc, *dxr, rate, (b * N + 1) * xi_dot]
     check = sum(outs[1:], outs[0])
-    return engine.Function("tracking_loop", [t, *xp, *xc, *xr, *th, b, r, p], [*outs, check])
+    return engine.Function("tracking_loop", [t, *xp, *xc, *xr, *th, b, r, *w, p],
+                           [*outs, check])
 
 
 class _GenericTracking:
@@ -970,7 +1128,7 @@ class TrackingSimulationError(RuntimeError):
 
 
 def _hint(core, last):
-    if core.kind == "nussbaum" and abs(last) > core.nussbaum.xi_max:
+    if core.nussbaum is not None and abs(last) > core.nussbaum.xi_max:
         return (f": the Nussbaum gain N(xi) overflows at xi = {last:.4g} "
                 f"(|xi| > {core.nussbaum.xi_max:.4g})")
     return ""
@@ -1055,9 +1213,12 @@ def simulate_tracking(loop, tf: float, x0, params: dict | None = None, method: s
                  and rinfo.get("role") == "reference"
                  and (cmd is None or cmd_sig is not None)
                  and list(loop.state_labels) == [f"{blk.name}_{x}" for blk in (plant, ctrl, ref)
-                                                 for x in blk.state_labels])
+                                                 for x in blk.state_labels]
+                 and _blocks.Chains(info.get("actuator", []), info.get("sensor", [])).fusable)
     rhs_obj = _FusedTracking(loop, params) if fused else _GenericTracking(loop, params)
     signals = [s for s in (sig.get("theta"), sig.get("b"), cmd_sig) if hasattr(s, "breakpoints")]
+    signals += [s for s in _blocks.Chains(info.get("actuator", []), info.get("sensor", []))
+                .signals() if hasattr(s, "breakpoints")]
     cuts = merged_breakpoints(signals, 0.0, tf)
     T_f = core.freeze_time(cparams)
     if 0 < T_f < tf:
@@ -1113,6 +1274,7 @@ def simulate_tracking(loop, tf: float, x0, params: dict | None = None, method: s
     res.breakpoints = cuts[1:-1]
     res.sim_params = dict(params)
     res.fused = fused
+    res.path = "fused" if fused else "generic"
     return res
 
 
@@ -1153,7 +1315,7 @@ def lyapunov(res, l_theta=None, l_b=None) -> np.ndarray:
     dth = l_theta[:, None] - th_hat
     Gi = np.linalg.inv(c["Gamma"])
     V = _sig(res, "V_s") + 0.5 * np.einsum("it,ij,jt->t", dth, Gi, dth)
-    if core.kind != "nussbaum":
+    if core.nussbaum is None:  # the known-sign designs carry rho_hat
         rho = _sig(res, "rho_hat")
         V = V + abs(l_b) / (2 * c["gamma_rho"]) * (1 / l_b - rho) ** 2
     return V
