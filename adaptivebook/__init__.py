@@ -15,7 +15,7 @@ Examples
 True
 """
 
-from . import analysis, design, engine, figures, nussbaum, paper, signals, tracking
+from . import analysis, blocks, design, engine, figures, mrac, nussbaum, paper, signals, tracking
 from .controllers import (
     asymptotic_controller,
     controller_info,
@@ -29,7 +29,7 @@ from .controllers import (
 from .design import BacksteppingDesign, derive
 from .nussbaum import NussbaumFunction, NussbaumOverflowError, SinExp, SquareCos
 from .signals import Constant, Custom, Signal, Switching, wingrock_b
-from .simulate import SimulationError, closed_loop, loop_parts, simulate
+from .simulate import SimulationError, closed_loop, loop_blocks, loop_parts, simulate
 from .systems import StrictFeedback, scalar_system, wingrock_system
 
 __version__ = "0.2.0"
@@ -42,6 +42,7 @@ __all__ = [
     "theorem1_controller", "theorem2_controller", "asymptotic_controller",
     "example_a_controller", "example_b_controller", "example_c_controller",
     "controller_info", "initial_state",
-    "closed_loop", "simulate", "SimulationError", "loop_parts",
-    "analysis", "design", "engine", "figures", "nussbaum", "paper", "signals", "tracking",
+    "closed_loop", "simulate", "SimulationError", "loop_parts", "loop_blocks",
+    "analysis", "blocks", "design", "engine", "figures", "mrac", "nussbaum", "paper", "signals",
+    "tracking",
 ]

@@ -17,16 +17,18 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from scipy.integrate import cumulative_simpson
 
 from .controllers import controller_info
-from .simulate import loop_parts
+from .simulate import loop_blocks, loop_parts
 from .systems import plant_signals
 from .validation import InputError, check_real, check_real_array
 
 __all__ = ["lyapunov", "dissipation", "envelope", "decay_rate", "state_norm", "summary",
-           "signal", "Dissipation"]
+           "signal", "residual", "Dissipation"]
 
 
 def signal(res, name: str) -> np.ndarray:
@@ -39,21 +41,51 @@ def signal(res, name: str) -> np.ndarray:
     >>> signal(res, "x1")[0]
     np.float64(-1.0)
     """
-    if name in res.output_labels:
-        return res.outputs[list(res.output_labels).index(name)]
+    if name in res.output_labels:  # .y and .x are never squeezed (a SISO response is 1-D)
+        return np.asarray(res.y)[list(res.output_labels).index(name)]
     labels = list(res.state_labels)
     for cand in (name, *(lab for lab in labels if lab.endswith("_" + name))):
         if cand in labels:
-            return res.states[labels.index(cand)]
+            return np.asarray(res.x)[labels.index(cand)]
     raise KeyError(f"no output or state named {name!r}; outputs are {list(res.output_labels)}")
 
 
-def _parts(res):
+def _loop_kind(res) -> str | None:
+    """``"regulation"``, ``"tracking"`` or ``None`` (a response adaptivebook did not build)."""
+    loop = getattr(res, "loop", None)
+    if getattr(loop, "_adaptivebook_tracking", None):
+        return "tracking"
+    if (getattr(loop, "_adaptivebook", None) or {}).get("role") == "loop":
+        return "regulation"
+    return None
+
+
+def _not_ours(res, what: str) -> ValueError:
+    return ValueError(
+        f"{what} needs a run of adaptivebook.simulate on a loop of adaptivebook.closed_loop; "
+        f"this response ({getattr(res, 'sysname', None) or type(res).__name__}) is not one. "
+        "state_norm, envelope, decay_rate and residual work on any response with "
+        f"labels=[...] naming its signals (outputs: {list(getattr(res, 'output_labels', []))})")
+
+
+def _parts(res, what: str = "this analysis"):
+    if _loop_kind(res) != "regulation":
+        raise _not_ours(res, what)
     plant, ctrl = loop_parts(res.loop)
     info = controller_info(ctrl)
     if not info:
-        raise ValueError("the controller was not built by adaptivebook")
+        raise ValueError(f"{what} needs an adaptivebook controller; '{ctrl.name}' is not one")
     return plant, ctrl, info
+
+
+def _plant_signals(plant, what: str) -> dict:
+    sig = plant_signals(plant)
+    if not sig or sig.get("theta") is None or sig.get("b") is None:
+        raise ValueError(
+            f"{what} needs theta(t) and b(t), which plant '{plant.name}' does not carry (a plant "
+            "of your own): build it with StrictFeedback.plant(theta, b), or give l_theta and "
+            "the signals through adaptivebook.signals (see the how-to 'Your own plant')")
+    return sig
 
 
 def _ctrl_params(res, ctrl):
@@ -91,8 +123,12 @@ def lyapunov(res, l_theta=None, l_b=None) -> np.ndarray:
         Congealed ``ell_b`` (Theorem 1); default the value of ``b(t)`` closest
         to zero, the choice that makes ``Delta_b rho_hat >= 0`` in the proof.
     """
-    plant, ctrl, info = _parts(res)
-    sig = plant_signals(plant)
+    if _loop_kind(res) == "tracking":
+        from . import tracking
+
+        return tracking.lyapunov(res, l_theta=l_theta, l_b=l_b)
+    plant, ctrl, info = _parts(res, "lyapunov")
+    sig = _plant_signals(plant, "lyapunov")
     theta, b = sig["theta"], sig["b"]
     tf = float(res.time[-1])
     l_theta = theta.nominal if l_theta is None else check_real_array(
@@ -205,7 +241,11 @@ def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
     >>> bool(dissipation(res).relative_margin <= 1e-6)
     True
     """
-    plant, ctrl, info = _parts(res)
+    if _loop_kind(res) == "tracking":
+        from . import tracking
+
+        return Dissipation(tracking.dissipation(res, l_theta=l_theta, l_b=l_b))
+    plant, ctrl, info = _parts(res, "dissipation")
     t = np.asarray(res.time, float)
     V = lyapunov(res, l_theta=l_theta, l_b=l_b)
     k, lam, s = _s_matrix(res, info)
@@ -246,29 +286,103 @@ def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
     out.update(margin=margin, relative_margin=margin / float(V[0]) if V[0] > 0 else margin,
                margin_vs_dissipated=margin / dissipated if dissipated > 0 else margin,
                dissipated=dissipated, V=V, D=D, time=t, V0=float(V[0]))
+    blk = loop_blocks(res.loop)
+    names = [b.name for b in blk["actuator"] + blk["sensor"]]
+    out["claimed"], out["why_not"] = True, ""
+    if names:
+        out["claimed"] = False
+        out["why_not"] = (
+            f"the loop has blocks {names} between plant and controller: the proofs assume "
+            "the plant receives the computed u and the controller reads the true x, so the "
+            "inequality is measured here, not claimed")
+        warnings.warn(f"dissipation: {out['why_not']}", UserWarning, stacklevel=2)
     return out
 
 
-def state_norm(res) -> np.ndarray:
-    """``|x(t)|`` (Euclidean) of the plant states."""
-    plant, _ = loop_parts(res.loop)
-    X = np.vstack([signal(res, s) for s in plant.output_labels])
+def _default_labels(res) -> list[str]:
+    kind = _loop_kind(res)
+    if kind == "regulation":
+        return list(loop_parts(res.loop)[0].output_labels)
+    if kind == "tracking":
+        return ["e"]
+    raise _not_ours(res, "the default signals (the plant's states)")
+
+
+def state_norm(res, labels=None) -> np.ndarray:
+    """``|x(t)|`` (Euclidean) of the plant states, or of the signals ``labels``.
+
+    For a regulation loop the default is the plant's states; for a tracking
+    loop (:mod:`adaptivebook.tracking`) the tracking error ``e = x_1 - y_r``.
+    Any other response (e.g. ``control.input_output_response`` of a loop of
+    your own) needs ``labels``.
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> res = ab.simulate(ab.paper.section5_loops()["AC"], tf=0.5, x0=ab.paper.X0)
+    >>> bool(state_norm(res)[0] == state_norm(res, ["x1", "x2"])[0])
+    True
+    """
+    if labels is None:
+        labels = _default_labels(res)
+    elif isinstance(labels, str) or not len(labels):
+        raise InputError(f"labels={labels!r} must be a non-empty list of signal names")
+    X = np.vstack([signal(res, s) for s in labels])
     return np.linalg.norm(X, axis=0)
 
 
-def envelope(res, lam: float | None = None) -> float:
+def _lam(res, lam):
+    if lam is not None:
+        return check_real(lam, "lam")
+    kind = _loop_kind(res)
+    if kind == "tracking":
+        from .tracking import _core, _merged
+
+        info = res.loop._adaptivebook_tracking
+        ctrl = info["controller"]
+        return _core(ctrl).constants(_merged(res.loop, ctrl, res.sim_params))["lam"]
+    if kind is None:
+        raise ValueError("give lam: this response was not built by adaptivebook, so its "
+                         "controller's lambda is unknown")
+    _, _, info = _parts(res)
+    return _s_matrix(res, info)[1]
+
+
+def envelope(res, lam: float | None = None, labels=None) -> float:
     """``sup_t |x(t)| e^(lambda t)``: the constant ``N`` of ``|x| <= N e^(-lambda t)``.
 
-    ``lam`` defaults to the controller's own lambda.
+    ``lam`` defaults to the controller's own lambda; ``labels`` as in
+    :func:`state_norm` (a tracking run: the error ``e``).
     """
-    if lam is None:
-        _, _, info = _parts(res)
-        lam = _s_matrix(res, info)[1]
+    lam = _lam(res, lam)
     t = np.asarray(res.time, float)
-    return float(np.max(state_norm(res) * np.exp(lam * t)))
+    return float(np.max(state_norm(res, labels) * np.exp(lam * t)))
 
 
-def decay_rate(res, t_start: float | None = None, floor: float | None = None) -> float:
+def residual(res, t_start: float | None = None, labels=None) -> float:
+    """``sup_{t >= t_start} |x(t)|``: the size of the set the run ends in.
+
+    The measure of practical tracking and of runs with noise, where the
+    error settles in a residual set instead of going to zero. ``t_start``
+    defaults to half the horizon; ``labels`` as in :func:`state_norm`.
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> res = ab.simulate(ab.paper.section5_loops()["AC"], tf=4.0, x0=ab.paper.X0)
+    >>> bool(residual(res) < 0.02)
+    True
+    """
+    t = np.asarray(res.time, float)
+    t_start = 0.5 * (t[0] + t[-1]) if t_start is None else check_real(t_start, "t_start")
+    m = t >= t_start
+    if not m.any():
+        raise InputError(f"t_start={t_start} is after the end of the run ({t[-1]:g} s)")
+    return float(np.max(state_norm(res, labels)[m]))
+
+
+def decay_rate(res, t_start: float | None = None, floor: float | None = None,
+               labels=None) -> float:
     """Least-squares exponential rate ``r`` of ``|x(t)| ~ C e^(-r t)``.
 
     The fit uses the samples where ``|x|`` is above the noise ``floor``
@@ -276,7 +390,7 @@ def decay_rate(res, t_start: float | None = None, floor: float | None = None) ->
     from ``t_start`` (default: half of the last time above the floor) on.
     """
     t = np.asarray(res.time, float)
-    xn = state_norm(res)
+    xn = state_norm(res, labels)
     if floor is None:
         floor = 1e3 * float(np.min(getattr(res, "atol", 1e-14)))
     floor = check_real(floor, "floor")

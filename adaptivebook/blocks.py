@@ -196,8 +196,17 @@ def _system(spec: _Spec, name: str, inputs: list[str]) -> ct.NonlinearIOSystem:
                          "outputs in the loop)")
     sys = ct.nlsys(None, _BlockOutput(spec), inputs=inputs, outputs=list(spec.labels),
                    name=name)
-    sys._adaptivebook = {"role": "block", "spec": spec}
+    sys.__class__ = Block  # same object, plus a pickle that rebuilds it
+    sys._adaptivebook = {"role": "block", "spec": spec, "inputs": list(inputs)}
     return sys
+
+
+class Block(ct.NonlinearIOSystem):
+    """The ``control.NonlinearIOSystem`` of a block; it pickles by its description."""
+
+    def __reduce__(self):
+        info = self._adaptivebook
+        return (_system, (info["spec"], self.name, info["inputs"]))
 
 
 def saturation(limit: float, name: str = "sat") -> ct.NonlinearIOSystem:
