@@ -308,7 +308,7 @@ def check_chains(actuator, sensor, inputs: list[str]) -> tuple[list, list]:
 
 
 def chain_connections(plant, controller, inputs, actuator, sensor) -> list[list[str]]:
-    """``control.interconnect`` connections: plant -> sensors -> controller -> actuators -> plant."""
+    """Connections of ``control.interconnect``: plant, sensors, controller, actuators, plant."""
     conns = []
     for s in inputs:
         src = f"{plant.name}.{s}"
