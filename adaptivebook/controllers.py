@@ -107,6 +107,38 @@ def _check_delta(delta, name: str = "delta") -> float:
     return v
 
 
+def _check_mu_max(value, name: str = "mu_max") -> float:
+    """``mu_max >= 1`` (``inf`` allowed: never frozen); NaN refused."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a real number >= 1 (or inf), got {value!r}") from None
+    if not v >= 1:  # also NaN
+        raise ValueError(
+            f"{name}={value} must be >= 1 (inf: never frozen): mu = e^(lambda t) starts at "
+            "mu(0) = 1 and grows (mu' = lambda mu, lambda >= 0), so the scaling can only be "
+            "frozen at a value mu_max >= 1 it reaches")
+    return v
+
+
+def _check_dead_zone(value, name: str = "dead_zone") -> float:
+    """``dead_zone >= 0`` and finite: the radius of the ball where adaptation stops."""
+    v = _finite(value, name)
+    if v < 0:
+        raise ValueError(
+            f"{name}={value} must be >= 0: it is the radius d0 of the ball |z| <= d0 in which "
+            "the adaptation stops, the factor max(0, 1 - d0/|z|) must stay in [0, 1] "
+            "(a negative d0 would amplify theta_hat', rho_hat' and xi' without bound at z = 0)")
+    return v
+
+
+def _freeze_time(lam: float, mu_max: float) -> float:
+    """``T = ln(mu_max)/lambda``: from then on ``mu`` is constant (``inf``: never)."""
+    if lam == 0 or not math.isfinite(mu_max):
+        return math.inf
+    return math.log(mu_max) / lam
+
+
 def _check_gamma_matrix(Gamma, q: int, name: str = "Gamma") -> np.ndarray:
     if np.iscomplexobj(Gamma):
         raise ValueError(f"{name} must be real (Gamma = Gamma^T > 0 in (adaptive4.1))")
@@ -197,6 +229,8 @@ class _Law:
             self.pnames = [("k", n), ("lam", 1), ("delta", 1), ("eps_psi", 1), ("Gamma", q * q)]
             if kind == "theorem1":
                 self.pnames.append(("gamma_rho", 1))
+            # the remedies of docs/limitations.md (defaults: the paper's design, unchanged)
+            self.pnames += [("mu_max", 1), ("dead_zone", 1)]
             self.states = [f"theta_hat{j + 1}" for j in range(q)]
             self.states.append("rho_hat" if kind == "theorem1" else "xi")
             extra = ["rho_hat"] if kind == "theorem1" else ["xi", "N"]
@@ -270,6 +304,10 @@ class _Law:
             return np.array([_positive(value, p, "adaptation gain of Section III")])
         if name == "damping":
             return np.array([_flag(value, p)])
+        if name == "mu_max":
+            return np.array([_check_mu_max(value, p)])
+        if name == "dead_zone":
+            return np.array([_check_dead_zone(value, p)])
         raise KeyError(name)  # pragma: no cover
 
     def pvector(self, params: dict) -> np.ndarray:
@@ -280,10 +318,51 @@ class _Law:
         cached = self._pcache  # one tuple: a concurrent caller never sees half an update
         if cached is not None and cached[0] == key:
             return cached[1]
-        vec = np.concatenate([self.check_param(name, v) for (name, _), v in
-                              zip(self.pnames, values)])
+        parts = [self.check_param(name, v) for (name, _), v in zip(self.pnames, values)]
+        if self.backstepping:  # the graphs read the freezing time T = ln(mu_max)/lambda
+            names = [name for name, _ in self.pnames]
+            lam = float(parts[names.index("lam")][0])
+            j = names.index("mu_max")
+            parts[j] = np.array([_freeze_time(lam, float(parts[j][0]))])
+        vec = np.concatenate(parts)
         self._pcache = (key, vec)
         return vec
+
+    def freeze_time(self, params: dict) -> float:
+        """``T = ln(mu_max)/lambda``, the time from which ``mu`` is frozen (``inf``: never).
+
+        Examples
+        --------
+        >>> import adaptivebook as ab
+        >>> c = ab.theorem2_controller(ab.wingrock_system(), lam=0.5, delta=0.6, k=1,
+        ...                            Gamma=1e-3, mu_max=100.0)
+        >>> core = ab.controller_info(c)["core"]
+        >>> round(core.freeze_time(c.params), 4)
+        9.2103
+        """
+        if not self.backstepping:
+            return math.inf
+        c = self.constants(params)
+        return _freeze_time(c["lam"], c["mu_max"])
+
+    def breakpoints(self, params: dict, t0: float, tf: float) -> list[float]:
+        """The instants in ``(t0, tf)`` where the law jumps: ``[T]`` when mu freezes there.
+
+        At ``T = ln(mu_max)/lambda`` the rate ``lambda(t)`` that the recursion
+        sees drops from ``lambda`` to 0, so ``alpha_i``, ``z_i`` (``i >= 2``)
+        and ``u`` jump while the states stay continuous: a solver should
+        restart there.
+
+        Examples
+        --------
+        >>> import adaptivebook as ab
+        >>> c = ab.theorem1_controller(ab.wingrock_system(), lam=0.5, delta=0.6, k=1,
+        ...                            Gamma=1e-3, rho_hat0=-0.3, mu_max=math.e)
+        >>> ab.controller_info(c)["core"].breakpoints(c.params, 0.0, 5.0)
+        [2.0]
+        """
+        T = self.freeze_time(params)
+        return [T] if t0 < T < tf else []
 
     def constants(self, params: dict) -> dict:
         """The effective design constants under ``params``, by name (arrays; Gamma q x q)."""
@@ -352,7 +431,8 @@ class _Law:
     def diagnose(self, t, xc, x, params) -> str:
         """Which quantity of the law is not finite at this point, and why."""
         lam = self.constants(params)["lam"]
-        if not math.isfinite(math.exp(min(lam * t, 800.0))) or lam * t > 709.7:
+        tm = min(t, self.freeze_time(params))  # mu = e^(lambda min(t, T))
+        if not math.isfinite(math.exp(min(lam * tm, 800.0))) or lam * tm > 709.7:
             return (f"mu = e^(lambda t) overflows a double at t = {t:.6g} s (lambda = {lam:g}: "
                     f"the last representable time is {709.78 / lam:.1f} s)")
         if self.nussbaum is not None:
@@ -374,6 +454,36 @@ class _Law:
         return ""
 
 
+#: |z|^2 below this reads as this (|z| = 1e-150) in the dead zone's factor: no 0/0 and a
+#: finite derivative at z = 0; it changes f only for a dead zone narrower than 1e-150
+DEAD_ZONE_TINY = 1e-300
+
+
+def dead_zone_factor(z, d0):
+    """The dead zone's factor ``f = max(0, 1 - d0/|z|)`` as SX (1 exactly when ``d0 = 0``).
+
+    ``|z|`` is the Euclidean norm of the unscaled error coordinates. ``f`` is
+    continuous, 0 inside the ball ``|z| <= d0``, and tends to 1 far from it.
+    Both branches of the ``if_else`` are finite for every ``z`` and ``d0 >= 0``
+    (CasADi evaluates both): the norm reads ``|z|^2`` as at least
+    :data:`DEAD_ZONE_TINY` and the denominator is at least ``d0`` (``1`` when
+    ``d0 = 0``), so neither ``f`` nor its derivative is ever ``0/0``.
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> z = [ca.SX(0.3), ca.SX(0.4)]
+    >>> float(ca.evalf(dead_zone_factor(z, 0.1))), float(ca.evalf(dead_zone_factor(z, 0.0)))
+    (0.8, 1.0)
+    >>> float(ca.evalf(dead_zone_factor([ca.SX(0), ca.SX(0)], 0.1)))
+    0.0
+    """
+    z2 = sum((zi * zi for zi in z), ca.SX(0))
+    nz = ca.sqrt(ca.fmax(z2, DEAD_ZONE_TINY))
+    inside = ca.fmax(0, nz - d0) / (ca.fmax(nz, d0) + (d0 <= 0))
+    return ca.if_else(d0 > 0, inside, 1)
+
+
 def _law_graphs(core: _Law):
     """The ``step`` and ``out`` Functions of one law (cached per process by description)."""
     key = (core.kind, core.direction, core.nussbaum.name if core.nussbaum else None,
@@ -391,7 +501,15 @@ def _law_graphs(core: _Law):
         consts[name] = [p[j + m] for m in range(size)]
         j += size
     lam = consts["lam"][0]
-    mu = ca.exp(lam * t)
+    if core.backstepping:
+        # mu = e^(lambda min(t, T)), T = ln(mu_max)/lambda (the param slot holds T): mu' =
+        # lambda(t) mu with lambda(t) = lambda before T and 0 after, and the recursion sees
+        # lambda(t); T = inf (the default) gives e^(lambda t) and lambda exactly
+        T_freeze = consts["mu_max"][0]
+        mu = ca.exp(lam * ca.fmin(t, T_freeze))
+        lam_t = lam * (t < T_freeze)
+    else:
+        mu = ca.exp(lam * t)
     mu2 = mu * mu
     N = ca.SX(0)
 
@@ -404,21 +522,22 @@ def _law_graphs(core: _Law):
         q = core.q
         G = [[consts["Gamma"][r * q + c] for c in range(q)] for r in range(q)]
         graph = design_graph(core.system, core.factorization, 8, core.printed_psi)
-        z, kappa, tau = graph.sx(x, xc[:q], mu, consts["k"], lam, consts["delta"][0],
+        z, kappa, tau = graph.sx(x, xc[:q], mu, consts["k"], lam_t, consts["delta"][0],
                                  consts["eps_psi"][0], G)
-        dth = [sum((G[r][c] * tau[c] for c in range(q)), ca.SX(0)) for r in range(q)]
+        f = dead_zone_factor(z, consts["dead_zone"][0])
+        dth = [f * sum((G[r][c] * tau[c] for c in range(q)), ca.SX(0)) for r in range(q)]
         last = xc[q]
         if core.kind == "theorem1":
             ubar = -kappa * z[-1]
             u = last * ubar
-            dlast = -consts["gamma_rho"][0] * core.direction * mu2 * z[-1] * ubar
+            dlast = f * (-consts["gamma_rho"][0] * core.direction * mu2 * z[-1] * ubar)
             xi_dot = ca.SX(0)
             extra = [last]
         else:
             ubar = kappa * z[-1]
             N = nussbaum_of(last)
             u = N * ubar
-            dlast = mu2 * z[-1] * ubar
+            dlast = f * (mu2 * z[-1] * ubar)  # = f kappa s_n^2 >= 0 (f >= 0)
             xi_dot = dlast
             extra = [last, N]
         ks2 = mu2 * sum((kk * zi * zi for kk, zi in zip(consts["k"], z)), ca.SX(0))
@@ -492,7 +611,8 @@ def _check_factorization(factorization):
 
 
 def _theorem1(system, lam, delta, k, Gamma, rho_hat0, eps_psi, gamma_rho, theta_hat0,
-              direction, name, prefix, printed_psi, factorization, allow_lambda_zero):
+              direction, name, prefix, printed_psi, factorization, allow_lambda_zero,
+              mu_max=math.inf, dead_zone=0.0):
     lam, kk, delta, eps_psi, G = _check_design(system, lam, delta, k, eps_psi, Gamma,
                                                allow_zero=allow_lambda_zero)
     q = system.q
@@ -517,14 +637,23 @@ def _theorem1(system, lam, delta, k, Gamma, rho_hat0, eps_psi, gamma_rho, theta_
     params = {prefix + "k": np.array(kk), prefix + "lam": lam, prefix + "delta": delta,
               prefix + "eps_psi": eps_psi, prefix + "Gamma": G, prefix + "gamma_rho": gamma_rho,
               prefix + "theta_hat0": th0, prefix + "rho_hat0": rho0}
+    params.update(_remedy_params(prefix, mu_max, dead_zone))
     return _make_sys(core, params, name)
+
+
+def _remedy_params(prefix, mu_max, dead_zone) -> dict:
+    """The two remedies' params, validated (docs/limitations.md)."""
+    return {prefix + "mu_max": _check_mu_max(mu_max, "mu_max"),
+            prefix + "dead_zone": _check_dead_zone(dead_zone, "dead_zone")}
+
 
 
 def theorem1_controller(system: StrictFeedback, lam: float, delta: float, k, Gamma,
                         rho_hat0: float, eps_psi: float = 1.0, gamma_rho: float = 1.0,
                         theta_hat0=0.0, direction: int | None = None, name: str = "ctrl",
                         prefix: str = "ctrl_", printed_psi: bool = False,
-                        factorization: str = "structural"):
+                        factorization: str = "structural", mu_max: float = math.inf,
+                        dead_zone: float = 0.0):
     """Theorem 1: known control direction, adaptive estimate ``rho_hat`` of ``1/ell_b``.
 
     ``ubar = -kappa z_n``, ``u = rho_hat ubar``, ``theta_hat' = Gamma tau_n``,
@@ -564,6 +693,21 @@ def theorem1_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
         Build (psi) as printed, without ``Gamma`` (erratum 1), for comparison only.
     factorization : {"structural", "hadamard"}
         The choice of ``W_i`` and ``psibar`` (see :mod:`adaptivebook.design`).
+    mu_max : float
+        Freeze the scaling at ``mu_max >= 1``: ``mu = e^(lambda min(t, T))``
+        with ``T = ln(mu_max)/lambda``, and the recursion sees ``lambda`` before
+        ``T`` and 0 after (``mu' = lambda(t) mu``). Each side of ``T`` is a valid
+        design (its dissipation inequality holds), but ``z_2..z_n`` and ``V``
+        jump at ``T``; the ``e^(-lambda t)`` decay is given up after ``T``, and
+        with it the finite float64 horizon. ``inf`` (the default): the paper's
+        scaling. See the docs page "Limitations and remedies".
+    dead_zone : float
+        ``d0 >= 0``: every adaptation law (``theta_hat'``, ``rho_hat'``,
+        ``xi'``) is multiplied by ``f = max(0, 1 - d0/|z|)`` (``|z|`` of the
+        unscaled ``z``): adaptation stops in the ball ``|z| <= d0``, so noise of
+        that size no longer drives the estimates. The dissipation inequality
+        is then NOT claimed (the parameter-error terms no longer cancel inside
+        the zone). ``0`` (the default): no dead zone, ``f = 1`` exactly.
 
     Returns
     -------
@@ -576,20 +720,27 @@ def theorem1_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
     ...                               Gamma=1e-3, rho_hat0=-0.3)
     >>> ctrl.input_labels, ctrl.output_labels[:3]
     (['x1', 'x2'], ['u', 's1', 's2'])
+    >>> frozen = ab.theorem1_controller(ab.wingrock_system(), lam=0.6, delta=0.6, k=[1, 1],
+    ...                                 Gamma=1e-3, rho_hat0=-0.3, mu_max=100.0, dead_zone=1e-3)
+    >>> frozen.params["ctrl_mu_max"], frozen.params["ctrl_dead_zone"]
+    (100.0, 0.001)
     """
     return _theorem1(system, lam, delta, k, Gamma, rho_hat0, eps_psi, gamma_rho, theta_hat0,
-                     direction, name, prefix, printed_psi, factorization, False)
+                     direction, name, prefix, printed_psi, factorization, False, mu_max,
+                     dead_zone)
 
 
 def asymptotic_controller(system: StrictFeedback, delta: float, k, Gamma, rho_hat0: float,
                           eps_psi: float = 1.0, gamma_rho: float = 1.0, theta_hat0=0.0,
                           direction: int | None = None, name: str = "ctrl",
-                          prefix: str = "ctrl_", factorization: str = "structural"):
+                          prefix: str = "ctrl_", factorization: str = "structural",
+                          mu_max: float = math.inf, dead_zone: float = 0.0):
     """Controller 1 of Section V: Theorem 1 with ``lambda = 0``.
 
     The paper's remark after Theorem 1 states that with ``lambda = 0`` it is
     the congelation-of-variables controller of Chen & Astolfi (asymptotic,
-    not exponential). Parameters as in :func:`theorem1_controller`.
+    not exponential). Parameters as in :func:`theorem1_controller`
+    (``mu_max`` has no effect with ``lambda = 0``: ``mu = 1`` throughout).
 
     Examples
     --------
@@ -600,19 +751,22 @@ def asymptotic_controller(system: StrictFeedback, delta: float, k, Gamma, rho_ha
     (-0.3, 0.0)
     """
     return _theorem1(system, 0.0, delta, k, Gamma, rho_hat0, eps_psi, gamma_rho, theta_hat0,
-                     direction, name, prefix, False, factorization, True)
+                     direction, name, prefix, False, factorization, True, mu_max, dead_zone)
 
 
 def theorem2_controller(system: StrictFeedback, lam: float, delta: float, k, Gamma,
                         nussbaum: NussbaumFunction = sin_exp, eps_psi: float = 1.0,
                         theta_hat0=0.0, xi0: float = 0.0, name: str = "ctrl",
                         prefix: str = "ctrl_", allow_non_enhanced: bool = False,
-                        printed_psi: bool = False, factorization: str = "structural"):
+                        printed_psi: bool = False, factorization: str = "structural",
+                        mu_max: float = math.inf, dead_zone: float = 0.0):
     """Theorem 2: unknown control direction and magnitude, Nussbaum gain ``N(xi)``.
 
     ``ubar = kappa z_n``, ``xi' = mu s_n ubar = kappa s_n^2 >= 0``,
-    ``u = N(xi) ubar`` (u5.1). Parameters as in :func:`theorem1_controller`,
-    plus the enhanced Nussbaum function and ``xi(0) >= 0``.
+    ``u = N(xi) ubar`` (u5.1). Parameters as in :func:`theorem1_controller`
+    (including the remedies ``mu_max`` and ``dead_zone``; with the dead zone
+    ``xi' = f kappa s_n^2`` stays ``>= 0``), plus the enhanced Nussbaum
+    function and ``xi(0) >= 0``.
 
     Examples
     --------
@@ -641,6 +795,7 @@ def theorem2_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
     params = {prefix + "k": np.array(kk), prefix + "lam": lam, prefix + "delta": delta,
               prefix + "eps_psi": eps_psi, prefix + "Gamma": G,
               prefix + "theta_hat0": th0, prefix + "xi0": xi0}
+    params.update(_remedy_params(prefix, mu_max, dead_zone))
     return _make_sys(core, params, name)
 
 
