@@ -201,5 +201,6 @@ nav:
       - adaptivebook.exercises: reference/exercises.md
       - adaptivebook.studies: reference/studies.md
       - adaptivebook.tracking: reference/tracking.md
+      - adaptivebook.mrac: reference/mrac.md
   - Errata and reproducibility: errata.md
   - Benchmarks: benchmarks.md

@@ -73,6 +73,7 @@ __all__ = [
     "lyapunov_rate",
     "mrac_lyapunov",
     "mrac_dissipation",
+    "MRACLoop",
     "MRACSimulationError",
 ]
 
@@ -166,9 +167,25 @@ def _matched(system) -> None:
 
 
 # ----------------------------------------------------------------------------- reference model
+class _ReferenceSS(ct.StateSpace):
+    """A ``control.StateSpace`` that pickles (python-control's own holds two lambdas)."""
+
+    def __reduce__(self):
+        return (_rebuild_reference, (np.asarray(self.A), np.asarray(self.B), np.asarray(self.C),
+                                     np.asarray(self.D), list(self.input_labels),
+                                     list(self.output_labels), list(self.state_labels),
+                                     self.name, dict(getattr(self, "_adaptivebook", {}))))
+
+
+def _rebuild_reference(A, B, C, D, inputs, outputs, states, name, info):
+    sys = _ReferenceSS(A, B, C, D, inputs=inputs, outputs=outputs, states=states, name=name)
+    sys._adaptivebook = info
+    return sys
+
+
 def mrac_reference_model(n: int, bandwidth: float = 2.0, smooth: bool = False,
                          name: str = "refm"):
-    """The MRAC reference model ``xm' = Am xm + Bm rm`` as a ``control.ss``.
+    """The MRAC reference model ``xm' = Am xm + Bm rm`` as a ``control.StateSpace``.
 
     Input ``r`` (the pilot's command); outputs ``xm1..xmn`` and ``rm``, the
     command the model is driven by, which the controller's input ``r`` takes.
@@ -206,10 +223,9 @@ def mrac_reference_model(n: int, bandwidth: float = 2.0, smooth: bool = False,
         D = np.zeros((n + 1, 1))
         D[n, 0] = 1.0
         states = list(xm)
-    sys = ct.ss(A, B, C, D, inputs=["r"], outputs=xm + ["rm"], states=states, name=name)
-    sys._adaptivebook = {"role": "mrac_reference", "Am": Am, "Bm": Bm, "n": n,
-                         "bandwidth": w, "smooth": bool(smooth)}
-    return sys
+    return _rebuild_reference(A, B, C, D, ["r"], xm + ["rm"], states, name,
+                              {"role": "mrac_reference", "Am": Am, "Bm": Bm, "n": n,
+                               "bandwidth": w, "smooth": bool(smooth)})
 
 
 # ----------------------------------------------------------------------------- the law
@@ -482,7 +498,28 @@ def mrac_loop(plant, controller, reference, command, name: str = "mrac_loop"):
         loop = ct.interconnect(blocks, connections=conns, outlist=outlist, outputs=outputs,
                                inplist=[], inputs=[], name=name)
     loop._adaptivebook_mrac = {"plant": plant, "controller": controller,
-                               "reference": reference, "command": cmd, "signal": signal}
+                               "reference": reference, "command": cmd, "signal": signal,
+                               "command_arg": command}
+    loop.__class__ = MRACLoop  # the same object, plus a pickle that rebuilds it
+    return loop
+
+
+class MRACLoop(ct.InterconnectedSystem):
+    """The ``control.InterconnectedSystem`` :func:`mrac_loop` returns; it pickles.
+
+    python-control's interconnection holds local functions, so a pickle
+    stores the blocks, the command, the name and the params, and rebuilds.
+    """
+
+    def __reduce__(self):
+        info = self._adaptivebook_mrac
+        return (_rebuild_loop, (info["plant"], info["controller"], info["reference"],
+                                info["command_arg"], self.name, dict(self.params or {})))
+
+
+def _rebuild_loop(plant, controller, reference, command, name, params):
+    loop = mrac_loop(plant, controller, reference, command, name=name)
+    loop.params = params
     return loop
 
 
