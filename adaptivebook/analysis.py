@@ -232,7 +232,25 @@ def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
         ``margin_vs_dissipated`` (``margin / int sum k_i s_i^2``: a stricter
         scale when ``V(0)`` is dominated by the estimation error, as in
         Section V where ``Gamma = 0.001``), ``dissipated``, ``V``, ``D``,
-        ``time``, ``V0``, ``xi_dot_min`` (Theorem 2 / III-C).
+        ``time``, ``V0``, ``xi_dot_min`` (Theorem 2 / III-C), ``claimed``
+        (``False`` with the reason in ``why_not`` and a ``UserWarning`` when
+        the loop holds blocks or the controller a dead zone).
+
+        With the scaling frozen at ``T = ln(mu_max)/lambda`` inside the run
+        (``ctrl_mu_max`` finite), the margins are over the intervals that do
+        not straddle ``T`` (each side is a valid design) and the jump of
+        ``V`` at ``T`` is reported: ``freeze_time``, ``margin_before``,
+        ``margin_after``, ``V_jump`` (``V(T+) - V(T-)``), ``relative_V_jump``
+        (``/ V(0)``), ``V_s_before_jump``, ``V_jump_vs_V_s``,
+        ``margin_straddling`` (the margin with ``T`` inside an interval) and
+        ``jump_at_sample`` (``False``: the state at ``T`` was interpolated).
+
+    Notes
+    -----
+    With ``ctrl_dead_zone > 0`` the integrand uses the law's ``xi' = f kappa
+    s_n^2`` and the result is measured, not claimed: the parameter-error terms
+    of ``V'`` cancel only with the factor ``f`` in front (docs page
+    "Limitations and remedies").
 
     Examples
     --------
@@ -248,6 +266,7 @@ def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
     plant, ctrl, info = _parts(res, "dissipation")
     t = np.asarray(res.time, float)
     V = lyapunov(res, l_theta=l_theta, l_b=l_b)
+    rem = _remedies(info, _ctrl_params(res, ctrl))
     k, lam, s = _s_matrix(res, info)
     kind = info["kind"]
     if k is None:
@@ -263,6 +282,8 @@ def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
         N = signal(res, "N")
         if kind == "theorem2":
             xi_dot = signal(res, "kappa") * s[-1] ** 2
+            if rem["dead_zone"] > 0:  # the law's xi' = f kappa s_n^2
+                xi_dot = xi_dot * _dead_zone_factor(res, info, rem["dead_zone"])
         else:
             params = _ctrl_params(res, ctrl)
             p = info["prefix"]
@@ -279,6 +300,12 @@ def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
     D = V - V[0] - integral
     running_min = np.minimum.accumulate(D)
     margin = float(np.max(D - running_min))
+    T = rem["freeze_time"]
+    if t[0] < T < t[-1]:  # mu frozen at T: the inequality on each side, and the jump of V
+        piece = _frozen_pieces(res, ctrl, info, t, V, integral, D, T)
+        piece["margin_straddling"] = margin  # over all t1 < t2, T between them included
+        margin = max(piece["margin_before"], piece["margin_after"])
+        out.update(piece)
     dissipated = float(quad["int_k_s2"][-1]) if quad is not None else float(
         _cumulative_integral(-r if kind not in ("theorem2", "example_c") else
                              np.sum(k[:, None] * s**2, axis=0), t,
@@ -289,14 +316,106 @@ def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
     blk = loop_blocks(res.loop)
     names = [b.name for b in blk["actuator"] + blk["sensor"]]
     out["claimed"], out["why_not"] = True, ""
+    why = []
     if names:
-        out["claimed"] = False
-        out["why_not"] = (
+        why.append(
             f"the loop has blocks {names} between plant and controller: the proofs assume "
             "the plant receives the computed u and the controller reads the true x, so the "
             "inequality is measured here, not claimed")
+    if rem["dead_zone"] > 0:
+        why.append(
+            f"the controller has a dead zone (dead_zone = {rem['dead_zone']:g}): the adaptation "
+            "laws are multiplied by f = max(0, 1 - d0/|z|) < 1, so the parameter-error terms "
+            "of V' no longer cancel (inside the zone not at all), and no dissipation "
+            "inequality is proven; it is measured here, not claimed")
+    if why:
+        out["claimed"] = False
+        out["why_not"] = "; ".join(why)
         warnings.warn(f"dissipation: {out['why_not']}", UserWarning, stacklevel=2)
     return out
+
+
+def _remedies(info, params) -> dict:
+    """``freeze_time`` (``T = ln(mu_max)/lambda``, inf: never) and ``dead_zone`` of a law."""
+    core = info["core"]
+    names = [name for name, _ in getattr(core, "pnames", [])]
+    if "mu_max" not in names:  # Section III laws have neither remedy
+        return {"freeze_time": np.inf, "dead_zone": 0.0}
+    c = core.constants(params)
+    return {"freeze_time": core.freeze_time(params), "dead_zone": float(c["dead_zone"])}
+
+
+def _dead_zone_factor(res, info, d0) -> np.ndarray:
+    """``f = max(0, 1 - d0/|z|)`` on the samples (``|z|`` from the controller's ``z_i``)."""
+    Z = np.vstack([signal(res, f"z{i + 1}") for i in range(info["core"].n)])
+    nz = np.linalg.norm(Z, axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(nz > d0, 1.0 - d0 / np.where(nz > 0, nz, 1.0), 0.0)
+
+
+def _controller_inputs(res, ctrl) -> np.ndarray:
+    """What the controller read on every sample: the last sensor block's outputs, else x."""
+    sensors = loop_blocks(res.loop)["sensor"]
+    rows = []
+    for label in ctrl.input_labels:
+        cands = [f"{b.name}_{label}" for b in reversed(sensors)] + [label]
+        for cand in cands:
+            if cand in res.output_labels:
+                rows.append(signal(res, cand))
+                break
+        else:
+            rows.append(signal(res, label))
+    return np.vstack(rows)
+
+
+def _frozen_pieces(res, ctrl, info, t, V, integral, D, T) -> dict:
+    """The dissipation inequality on ``[0, T)`` and ``[T, tf]``, and the jump of ``V`` at T.
+
+    Each side of the freezing time ``T`` is a valid design (``mu' = lambda(t)
+    mu`` with ``lambda(t)`` piecewise constant), so the inequality holds on
+    every interval that does not straddle ``T``. At ``T`` the states are
+    continuous but ``z_2..z_n`` jump (they depend on ``lambda(t)`` through
+    ``alpha_1..alpha_{n-1}``), so ``V`` jumps by ``(|s(T+)|^2 - |s(T-)|^2)/2``,
+    evaluated from the controller's law at the state at ``T`` (the sample at
+    ``T`` the solver's restart provides; interpolated between the two
+    neighbouring samples otherwise).
+    """
+    core = info["core"]
+    params = _ctrl_params(res, ctrl)
+    XC = np.vstack([signal(res, name) for name in core.states])
+    XI = _controller_inputs(res, ctrl)
+    at = np.flatnonzero(np.abs(t - T) <= 1e-12 * max(1.0, T))
+    if at.size:
+        xc, xin, Iq = XC[:, at[0]], XI[:, at[0]], float(integral[at[0]])
+        exact = True
+    else:
+        j = int(np.searchsorted(t, T))
+        w = (T - t[j - 1]) / (t[j] - t[j - 1])
+
+        def lin(a):
+            return (1 - w) * a[..., j - 1] + w * a[..., j]
+
+        xc, xin, Iq = lin(XC), lin(XI), float(lin(np.asarray(integral)))
+        exact = False
+    Tm = np.nextafter(T, -np.inf)
+    Y = core.outputs_many(np.array([Tm, T]), np.column_stack([xc, xc]),
+                          np.column_stack([xin, xin]), params)
+    iv = core.outputs.index("V_s")
+    jump = float(Y[iv, 1] - Y[iv, 0])
+    before, after = t < T, t >= T
+    V_right = V[after][0]
+    V_left = V_right - jump if exact else float(lin(V)) - jump
+    D_left = V_left - V[0] - Iq
+    Db = np.append(D[before], D_left)
+    Da = D[after]
+    m_b = float(np.max(Db - np.minimum.accumulate(Db)))
+    m_a = float(np.max(Da - np.minimum.accumulate(Da))) if Da.size else 0.0
+    V0 = float(V[0]) if V[0] > 0 else 1.0
+    Vs_left = float(Y[iv, 0])
+    return {"freeze_time": float(T), "V_jump": jump, "relative_V_jump": jump / V0,
+            "V_s_before_jump": Vs_left,
+            "V_jump_vs_V_s": jump / Vs_left if Vs_left > 0 else float(np.sign(jump) * np.inf),
+            "margin_before": m_b, "margin_after": m_a, "jump_at_sample": exact}
 
 
 def _default_labels(res) -> list[str]:

@@ -503,11 +503,16 @@ def _law_graphs(core: _Law):
     lam = consts["lam"][0]
     if core.backstepping:
         # mu = e^(lambda min(t, T)), T = ln(mu_max)/lambda (the param slot holds T): mu' =
-        # lambda(t) mu with lambda(t) = lambda before T and 0 after, and the recursion sees
-        # lambda(t); T = inf (the default) gives e^(lambda t) and lambda exactly
+        # lambda(t) mu with lambda(t) = lambda before T and 0 after. The recursion takes
+        # lambda(t) where it differentiates mu (d alpha/d mu lambda(t) mu), and keeps
+        # lambda in the damping zeta_i, kappa: it is given gains k_i + (lambda - lambda(t))
+        # and rate lambda(t), so k_i + zeta_i = k_i + lambda + ... on both sides of T (see
+        # docs/limitations.md: V jumps at T only through d alpha/d mu). T = inf (the
+        # default): lambda(t) = lambda and k_i + 0, the paper's design exactly
         T_freeze = consts["mu_max"][0]
         mu = ca.exp(lam * ca.fmin(t, T_freeze))
         lam_t = lam * (t < T_freeze)
+        k_design = [kk + (lam - lam_t) for kk in consts["k"]]
     else:
         mu = ca.exp(lam * t)
     mu2 = mu * mu
@@ -522,7 +527,7 @@ def _law_graphs(core: _Law):
         q = core.q
         G = [[consts["Gamma"][r * q + c] for c in range(q)] for r in range(q)]
         graph = design_graph(core.system, core.factorization, 8, core.printed_psi)
-        z, kappa, tau = graph.sx(x, xc[:q], mu, consts["k"], lam_t, consts["delta"][0],
+        z, kappa, tau = graph.sx(x, xc[:q], mu, k_design, lam_t, consts["delta"][0],
                                  consts["eps_psi"][0], G)
         f = dead_zone_factor(z, consts["dead_zone"][0])
         dth = [f * sum((G[r][c] * tau[c] for c in range(q)), ca.SX(0)) for r in range(q)]
