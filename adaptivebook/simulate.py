@@ -534,6 +534,109 @@ def _solve(rhs, ta, tb, X, method, rtol, atol, max_step, jac=None):
             "large for the solver, e.g. a Nussbaum gain near overflow)", t=ta) from err
 
 
+def integrate(loop, rhs_obj, X0, cuts, *, method="LSODA", rtol=1e-9, atol=1e-14,
+              n_points=2001, dense_per_step=3, max_rhs_per_segment=10_000, fallback="Radau",
+              progress=False, max_step=np.inf, why=lambda t: ""):
+    """Integrate a loop's right-hand side over the segments between ``cuts``.
+
+    ``rhs_obj`` has ``start_segment(ta, tb)``, ``rhs(t, X)`` and optionally
+    ``jac(t, X)``; the solver restarts at every cut, a segment past its budget
+    of right-hand-side calls is redone with ``fallback``, and the samples are
+    the solver steps, ``dense_per_step`` dense points inside each step and a
+    uniform grid (see :func:`simulate`). ``why(t)`` adds the cause to failure
+    messages. Returns ``(T, XS, segment_of, segments, nfev)``.
+    """
+    base_rhs = rhs_obj.rhs
+    jac = getattr(rhs_obj, "jac", None) if method in _IMPLICIT else None
+    counter = {"n": 0, "total": 0, "limit": max_rhs_per_segment}
+    calls = [0]  # right-hand-side calls in the current segment (a cell: cheap to update)
+
+    def rhs(t, X):
+        calls[0] += 1
+        if calls[0] > counter["limit"]:
+            raise _Budget
+        try:
+            dX = base_rhs(t, X)
+        except SimulationError as err:  # named by the loop; say why when mu is the cause
+            raise SimulationError(f"{err}{why(t)}", t=err.t, signal=err.signal) from err
+        except NussbaumOverflowError as err:
+            raise SimulationError(f"at t={t:.9g} s: {err}{why(t)}", t=t, signal="N") from err
+        except (FloatingPointError, OverflowError, ZeroDivisionError) as err:
+            raise SimulationError(f"at t={t:.9g} s: {err}{why(t)}", t=t) from err
+        except RuntimeError as err:  # interconnect: a NaN signal reads as an algebraic loop
+            if isinstance(err, SimulationError) or "algebraic loop" not in str(err):
+                raise
+            raise SimulationError(f"a signal of the loop is not finite at t={t:.9g} s "
+                                  f"(python-control: {err})", t=t) from err
+        if type(rhs_obj) is _GenericLoop and not np.all(np.isfinite(dX)):
+            bad = int(np.flatnonzero(~np.isfinite(dX))[0])
+            name = _state_name(loop, bad)
+            raise SimulationError(
+                f"the derivative of {name} is {dX[bad]} at t={t:.9g} s", t=t, signal=name)
+        return dX
+
+    t_grid = np.linspace(cuts[0], cuts[-1], n_points)
+    times, states, segs, seg_of = [], [], [], []
+    X = X0.copy()
+    for k, (ta, tb) in enumerate(zip(cuts[:-1], cuts[1:])):
+        used = method
+        calls[0] = 0
+        rhs_obj.start_segment(ta, tb)
+        try:
+            sol = _solve(rhs, ta, tb, X, method, rtol, atol, max_step, jac)
+        except _Budget:
+            used = fallback
+            counter["total"] += calls[0]
+            calls[0] = 0
+            counter["limit"] = 50 * max_rhs_per_segment
+            try:
+                sol = _solve(rhs, ta, tb, X, fallback, rtol, atol, max_step,
+                             getattr(rhs_obj, "jac", None))
+            except _Budget:
+                raise SimulationError(
+                    f"segment [{ta:.6g}, {tb:.6g}] s needed more than "
+                    f"{counter['limit']} right-hand-side calls with {method} and {fallback}"
+                    + why(ta), t=ta) from None
+            finally:
+                counter["limit"] = max_rhs_per_segment
+        counter["total"] += calls[0]
+        if not sol.success:
+            raise SimulationError(
+                f"{used} failed on [{ta:.6g}, {tb:.6g}] s at t={sol.t[-1]:.9g}: {sol.message}"
+                + why(float(sol.t[-1])), t=float(sol.t[-1]))
+        steps = sol.t
+        frac = np.arange(1, dense_per_step + 1) / (dense_per_step + 1)
+        inner = (steps[:-1, None] + np.diff(steps)[:, None] * frac[None, :]).ravel()
+        ts = np.unique(np.concatenate([steps, inner, t_grid[(t_grid > ta) & (t_grid < tb)]]))
+        # no two samples closer than 1e-9 of the segment (dense points next to a step)
+        gap = 1e-9 * (tb - ta)
+        keep = np.concatenate([[True], np.diff(ts) > gap])
+        keep[-1] = True
+        keep[-2] = keep[-2] and (ts[-1] - ts[-2] > gap) if ts.size > 1 else keep[-2]
+        ts = ts[keep]
+        # every segment keeps both of its ends: a jump instant appears twice, once
+        # closing the segment before it and once opening the one after it.
+        # Solver steps come from sol.y, the points between them from dense output.
+        at_step = np.isin(ts, steps)
+        Xs = np.empty((X.size, ts.size))
+        Xs[:, at_step] = sol.y[:, np.searchsorted(steps, ts[at_step])]
+        if (~at_step).any():
+            Xs[:, ~at_step] = _dense(sol, steps, ts[~at_step])
+        seg_of.append(np.full(ts.size, k))
+        times.append(ts)
+        states.append(Xs)
+        segs.append({"t0": ta, "t1": tb, "method": used, "nfev": int(sol.nfev),
+                     "steps": int(len(steps) - 1)})
+        X = sol.y[:, -1]
+        if progress:
+            print(f"\r  segment {k + 1}/{len(cuts) - 1}  t = {tb:7.3f} s  "
+                  f"rhs calls = {counter['total']}", end="", file=_sys.stderr, flush=True)
+    if progress:
+        print(file=_sys.stderr)
+    return (np.concatenate(times), np.concatenate(states, axis=1), np.concatenate(seg_of),
+            segs, counter["total"])
+
+
 def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSODA",
              rtol: float = 1e-9, atol: float = 1e-14, n_points: int = 2001,
              dense_per_step: int = 3, max_rhs_per_segment: int = 10_000,
@@ -669,35 +772,7 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
     quad = getattr(rhs_obj, "quad", False)
     if quad:
         X0 = np.concatenate([X0, [0.0, 0.0]])
-    base_rhs, out_fn = rhs_obj.rhs, rhs_obj.outputs
-    counter = {"n": 0, "total": 0, "limit": max_rhs_per_segment}
-    calls = [0]  # right-hand-side calls in the current segment (a cell: cheap to update)
-
-    def rhs(t, X):
-        calls[0] += 1
-        if calls[0] > counter["limit"]:
-            raise _Budget
-        try:
-            dX = base_rhs(t, X)
-        except SimulationError as err:  # named by the loop; say why when mu is the cause
-            raise SimulationError(f"{err}{why(t)}", t=err.t, signal=err.signal) from err
-        except NussbaumOverflowError as err:
-            raise SimulationError(f"at t={t:.9g} s: {err}{why(t)}", t=t, signal="N") from err
-        except (FloatingPointError, OverflowError, ZeroDivisionError) as err:
-            raise SimulationError(f"at t={t:.9g} s: {err}{why(t)}", t=t) from err
-        except RuntimeError as err:  # interconnect: a NaN signal reads as an algebraic loop
-            if isinstance(err, SimulationError) or "algebraic loop" not in str(err):
-                raise
-            raise SimulationError(f"a signal of the loop is not finite at t={t:.9g} s "
-                                  f"(python-control: {err})", t=t) from err
-        if type(rhs_obj) is _GenericLoop and not np.all(np.isfinite(dX)):
-            bad = int(np.flatnonzero(~np.isfinite(dX))[0])
-            name = _state_name(loop, bad)
-            raise SimulationError(
-                f"the derivative of {name} is {dX[bad]} at t={t:.9g} s", t=t, signal=name)
-        return dX
-
-    jac = getattr(rhs_obj, "jac", None) if method in _IMPLICIT else None
+    out_fn = rhs_obj.outputs
     horizon = horizon if info and cinfo else None
 
     def why(t):
@@ -708,66 +783,10 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
         return f"; {msg}" if msg else ""
 
     cuts = [t0] + merged_breakpoints(signals, t0, tf) + [tf]
-    t_grid = np.linspace(t0, tf, n_points)
-    times, states, segs, seg_of = [], [], [], []
-    X = X0.copy()
-    for k, (ta, tb) in enumerate(zip(cuts[:-1], cuts[1:])):
-        used = method
-        calls[0] = 0
-        rhs_obj.start_segment(ta, tb)
-        try:
-            sol = _solve(rhs, ta, tb, X, method, rtol, atol, max_step, jac)
-        except _Budget:
-            used = fallback
-            counter["total"] += calls[0]
-            calls[0] = 0
-            counter["limit"] = 50 * max_rhs_per_segment
-            try:
-                sol = _solve(rhs, ta, tb, X, fallback, rtol, atol, max_step,
-                             getattr(rhs_obj, "jac", None))
-            except _Budget:
-                raise SimulationError(
-                    f"segment [{ta:.6g}, {tb:.6g}] s needed more than "
-                    f"{counter['limit']} right-hand-side calls with {method} and {fallback}"
-                    + why(ta), t=ta) from None
-            finally:
-                counter["limit"] = max_rhs_per_segment
-        counter["total"] += calls[0]
-        if not sol.success:
-            raise SimulationError(
-                f"{used} failed on [{ta:.6g}, {tb:.6g}] s at t={sol.t[-1]:.9g}: {sol.message}"
-                + why(float(sol.t[-1])), t=float(sol.t[-1]))
-        steps = sol.t
-        frac = np.arange(1, dense_per_step + 1) / (dense_per_step + 1)
-        inner = (steps[:-1, None] + np.diff(steps)[:, None] * frac[None, :]).ravel()
-        ts = np.unique(np.concatenate([steps, inner, t_grid[(t_grid > ta) & (t_grid < tb)]]))
-        # no two samples closer than 1e-9 of the segment (dense points next to a step)
-        gap = 1e-9 * (tb - ta)
-        keep = np.concatenate([[True], np.diff(ts) > gap])
-        keep[-1] = True
-        keep[-2] = keep[-2] and (ts[-1] - ts[-2] > gap) if ts.size > 1 else keep[-2]
-        ts = ts[keep]
-        # every segment keeps both of its ends: a jump instant appears twice, once
-        # closing the segment before it and once opening the one after it.
-        # Solver steps come from sol.y, the points between them from dense output.
-        at_step = np.isin(ts, steps)
-        Xs = np.empty((X.size, ts.size))
-        Xs[:, at_step] = sol.y[:, np.searchsorted(steps, ts[at_step])]
-        if (~at_step).any():
-            Xs[:, ~at_step] = _dense(sol, steps, ts[~at_step])
-        seg_of.append(np.full(ts.size, k))
-        times.append(ts)
-        states.append(Xs)
-        segs.append({"t0": ta, "t1": tb, "method": used, "nfev": int(sol.nfev),
-                     "steps": int(len(steps) - 1)})
-        X = sol.y[:, -1]
-        if progress:
-            print(f"\r  segment {k + 1}/{len(cuts) - 1}  t = {tb:7.3f} s  "
-                  f"rhs calls = {counter['total']}", end="", file=_sys.stderr, flush=True)
-    if progress:
-        print(file=_sys.stderr)
-    T = np.concatenate(times)
-    XS = np.concatenate(states, axis=1)
+    T, XS, seg_of, segs, nfev = integrate(
+        loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
+        dense_per_step=dense_per_step, max_rhs_per_segment=max_rhs_per_segment,
+        fallback=fallback, progress=progress, max_step=max_step, why=why)
     quad = XS[n_loop:]
     XS = XS[:n_loop]
     if info and controller_info(info["controller"]).get("nussbaum") is not None:
@@ -793,8 +812,8 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
         state_labels=loop.state_labels, input_labels=[], sysname=loop.name,
         params=params, title=f"Simulation of {loop.name}", plot_inputs=False, issiso=False,
     )
-    res.nfev = counter["total"]
-    res.segment_of = np.concatenate(seg_of)
+    res.nfev = nfev
+    res.segment_of = seg_of
     res.quadratures = ({"int_k_s2": quad[0], "int_bN1_xi_dot": quad[1]} if quad.shape[0]
                        else None)
     res.segments = segs

@@ -47,13 +47,14 @@ import warnings
 import casadi as ca
 import control as ct
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from . import blocks as _blocks
 from . import engine
 from .controllers import _check_gains, _check_gamma_matrix, _check_lam
 from .nussbaum import XI, NussbaumFunction, sin_exp
 from .signals import Constant, Switching, merged_breakpoints, square_wave_breakpoints
+from .simulate import SimulationError
+from .simulate import integrate as _integrate
 from .systems import StrictFeedback, plant_signals
 
 __all__ = [
@@ -733,6 +734,121 @@ def _initial_state(ctrl, params) -> np.ndarray:
     return np.append(th0, core.check_param("rho_hat0", params[p + "rho_hat0"]))
 
 
+def _nussbaum_integrals(N, sign, b_lo, b_hi, xi0, xi_end, h=1e-4):
+    """On a grid from ``xi0``: ``int g`` and ``int g^+`` with ``g = b_hi s^+ - b_lo s^- + 1``.
+
+    ``s = sgn(b) N(xi)``; ``b(t) N(xi) + 1 <= g(xi)`` for every ``|b(t)|`` in
+    ``[b_lo, b_hi]``. Trapezoidal rule, step ``h``; entries past the float64
+    range of ``N`` are left out.
+    """
+    xi_end = min(float(xi_end), float(N.xi_max))
+    m = max(2, int(math.ceil((xi_end - xi0) / h)) + 1)
+    grid = np.linspace(xi0, max(xi_end, xi0 + h), m)
+    with np.errstate(over="ignore", invalid="ignore"):
+        s = sign * N.many(grid[grid <= N.xi_max])
+        grid = grid[:s.size]
+        g = b_hi * np.maximum(s, 0.0) - b_lo * np.maximum(-s, 0.0) + 1.0
+        dx = np.diff(grid)
+        G = np.concatenate([[0.0], np.cumsum(0.5 * (g[1:] + g[:-1]) * dx)])
+        gp = np.maximum(g, 0.0)
+        P = np.concatenate([[0.0], np.cumsum(0.5 * (gp[1:] + gp[:-1]) * dx)])
+    return grid, G, P
+
+
+def practical_nussbaum_bound(res, l_theta=None, b_range=None, horizon: float | None = None
+                             ) -> dict:
+    """The proven bounds of :func:`practical_nussbaum_tracking_controller` along a run.
+
+    With ``c = min(2 k_min, sigma)``, ``R = mu_max^2 (n delta/(2 eps_w) +
+    1/(2 eps_psi)) + sigma/2 |ell_theta - theta_hat0|^2_{Gamma^-1}``,
+    ``b_lo <= |b(t)| <= b_hi`` and ``g(xi) = b_hi s^+ - b_lo s^- + 1``,
+    ``s = sgn(b) N(xi)`` (so ``b(t) N(xi) + 1 <= g(xi)``):
+
+    * (N1) ``V(t) <= R/c + (V(0) - R/c) e^(-c t) + J(t)`` at every ``t``, with
+      ``J(t) = int_0^t e^(-c (t - tau)) g^+(xi) xi' dtau <= P(xi(t))``,
+      ``P(xi) = int_{xi0}^{xi} g^+`` (the wrong-direction lobes of ``N``
+      weighted by ``b_hi``, plus ``1 - b_lo |N|`` where the gain is too small),
+      and ``|e(t)| <= sqrt(2 V_bound(t)) / mu(t)``. ``J`` is computed from the
+      run's ``xi(t)`` as an upper Riemann-Stieltjes sum (a bound, not an estimate);
+    * (N2) on ``[0, t_f]`` (``t_f = horizon``, default the run's end),
+      ``xi(t) <= xi_star``, the first ``xi`` where
+      ``F(xi) = V(0) + R t_f + int_{xi0}^{xi} g`` turns negative, and
+      ``V(t) <= V_horizon = min(max F, R/c + max(V(0) - R/c, 0) + P(xi_star))``.
+
+    ``ell_theta`` defaults to the nominal ``theta``; ``b_range = (b_lo, b_hi)``
+    to the extremes of ``|b(t)|`` sampled over the run (the simulator knows
+    ``b(t)``; the controller does not). Returns those with the measured
+    ``V``, ``|e|``, ``xi``, ``J``, ``P`` and ``radius = sqrt(2 (R/c + J(t_f)))/mu_max``,
+    the error's bound at the end of the run once ``e^(-c t)`` has died out
+    (``sqrt(2 R/c)/mu_max``, the known-sign radius, when ``xi`` has stopped in a
+    lobe where ``b N(xi) <= -1``).
+    """
+    info = _parts(res.loop)
+    core = _core(info["controller"])
+    if core.kind != "practical_nussbaum":
+        raise ValueError("practical_nussbaum_bound is for practical_nussbaum_tracking_controller")
+    p = _merged(res.loop, info["controller"], res.sim_params)
+    c = core.constants(p)
+    t = res.time
+    tf = float(t[-1]) if horizon is None else _pos(horizon, "horizon", "a finite horizon")
+    b_sig = plant_signals(info["plant"]).get("b")
+    if b_range is None:
+        if b_sig is None:
+            raise ValueError("give b_range=(b_lo, b_hi): the plant does not carry b(t)")
+        vals = b_sig.values(b_sig.sample_grid(0.0, tf))[0]
+        if not (np.all(vals > 0) or np.all(vals < 0)):
+            raise ValueError("b(t) changes sign: Assumption 3 (a fixed unknown direction) fails")
+        sign, b_lo, b_hi = int(np.sign(vals[0])), float(np.abs(vals).min()), float(
+            np.abs(vals).max())
+    else:
+        b_lo, b_hi = (float(v) for v in b_range)
+        sign = int(np.sign(b_sig.value(0.0))) if b_sig is not None else 1
+        if not 0 < b_lo <= b_hi:
+            raise ValueError(f"b_range={b_range} must be 0 < b_lo <= b_hi (Assumption 3)")
+    l_theta, _ = _ells(res, l_theta, sign * b_lo)
+    V = lyapunov(res, l_theta, sign * b_lo)
+    d0 = l_theta - c["theta_hat0"]
+    Gi = np.linalg.inv(c["Gamma"])
+    R_sigma = 0.5 * c["sigma"] * float(d0 @ Gi @ d0)
+    R_mu = core.n * c["delta"] / (2 * c["eps_w"]) + 1 / (2 * c["eps_psi"])
+    R = c["mu_max"] ** 2 * R_mu + R_sigma
+    rate = min(2 * float(np.min(c["k"])), c["sigma"])
+    xi = _sig_state(res, "xi")
+    xi0 = float(xi[0])
+    N = core.nussbaum
+    # (N2): Lemma 1's argument with c0 = V(0) + R t_f, lobe by lobe until F < 0
+    c0 = float(V[0]) + R * tf
+    xi_star, F_max, end = math.inf, math.inf, xi0
+    while end < N.xi_max:
+        end = min(end + 2 * math.pi, N.xi_max)
+        grid, G, P = _nussbaum_integrals(N, sign, b_lo, b_hi, xi0, end)
+        F = c0 + G
+        neg = np.nonzero(F < 0)[0]
+        if neg.size:
+            j = int(neg[0])
+            xi_star, F_max = float(grid[j]), float(np.max(F[:j + 1]))
+            break
+    grid, G, P = _nussbaum_integrals(N, sign, b_lo, b_hi, xi0,
+                                     max(float(xi.max()), min(xi_star, N.xi_max)))
+    P_t = np.interp(xi, grid, P)
+    # J(t_k) <= sum_j e^(-c (t_k - t_(j+1))) (P(xi(t_(j+1))) - P(xi(t_j))): the weight
+    # e^(-c (t - tau)) increases with tau, so its value at the right end bounds each piece
+    dP = np.maximum(np.diff(P_t), 0.0)
+    decay = np.exp(-rate * np.diff(t))
+    J = np.zeros_like(P_t)
+    for j in range(dP.size):
+        J[j + 1] = decay[j] * J[j] + dP[j]
+    V_bound = R / rate + (V[0] - R / rate) * np.exp(-rate * t) + J
+    P_star = float(np.interp(xi_star, grid, P)) if math.isfinite(xi_star) else math.inf
+    V_horizon = min(F_max, R / rate + max(float(V[0]) - R / rate, 0.0) + P_star)
+    mu = _sig(res, "mu")
+    return {"c": rate, "R": R, "R_mu": R_mu, "R_sigma": R_sigma, "b_lo": b_lo, "b_hi": b_hi,
+            "sign": sign, "V": V, "V_bound": V_bound, "e_bound": np.sqrt(2 * V_bound) / mu,
+            "e": np.abs(_sig(res, "e")), "xi": xi, "P": P_t, "J": J, "xi_star": xi_star,
+            "V_horizon": V_horizon, "horizon": tf,
+            "radius": math.sqrt(2 * (R / rate + J[-1])) / c["mu_max"]}
+
+
 # ----------------------------------------------------------------------------- references
 class SquareWave:
     """A square-wave command ``offset + amplitude sgn(sin(2 pi t / period + phase))``.
@@ -1119,12 +1235,11 @@ class _GenericTracking:
                                 for t, x in zip(T, XS.T)])
 
 
-class TrackingSimulationError(RuntimeError):
-    """A tracking simulation failed; ``t`` is when."""
+class TrackingSimulationError(SimulationError):
+    """A tracking simulation failed; ``t`` is when (a :class:`SimulationError`)."""
 
     def __init__(self, message, t=None):
-        super().__init__(message)
-        self.t = t
+        super().__init__(message, t=t)
 
 
 def _hint(core, last):
@@ -1136,7 +1251,9 @@ def _hint(core, last):
 
 def simulate_tracking(loop, tf: float, x0, params: dict | None = None, method: str = "LSODA",
                       rtol: float = 1e-9, atol: float = 1e-12, n_points: int = 2001,
-                      max_step: float = np.inf, fast: bool = True) -> ct.TimeResponseData:
+                      max_step: float = np.inf, fast: bool = True, dense_per_step: int = 1,
+                      max_rhs_per_segment: int = 10_000, fallback: str = "Radau",
+                      progress: bool = False) -> ct.TimeResponseData:
     """Simulate a loop from :func:`tracking_loop`, restarting at every jump.
 
     The solver restarts at every jump of ``theta(t)``, ``b(t)`` (the plant's
@@ -1226,38 +1343,11 @@ def simulate_tracking(loop, tf: float, x0, params: dict | None = None, method: s
     cuts = [0.0] + cuts + [tf]
     if fused:
         X0 = np.concatenate([X0, [0.0, 0.0]])
-    nfev = [0]
-
-    def rhs(t, X):
-        nfev[0] += 1
-        return rhs_obj.rhs(t, X)
-
-    grid = np.linspace(0.0, tf, n_points)
-    times, states = [], []
-    X = X0.copy()
-    for ta, tb in zip(cuts[:-1], cuts[1:]):
-        if tb - ta <= 1e-12 * max(1.0, tb):
-            continue
-        rhs_obj.start_segment(ta, tb)
-        try:
-            sol = solve_ivp(rhs, (ta, tb), X, method=method, rtol=rtol, atol=atol,
-                            dense_output=True, max_step=max_step)
-        except ValueError as err:
-            raise TrackingSimulationError(f"{method} failed on [{ta:.6g}, {tb:.6g}]: {err}",
-                                          ta) from err
-        if not sol.success:
-            raise TrackingSimulationError(
-                f"{method} failed on [{ta:.6g}, {tb:.6g}] at t={sol.t[-1]:.9g}: {sol.message}",
-                float(sol.t[-1]))
-        inner = grid[(grid > ta) & (grid < tb)]
-        mids = 0.5 * (sol.t[:-1] + sol.t[1:])
-        ts = np.unique(np.concatenate([sol.t, mids, inner]))
-        times.append(ts)
-        states.append(sol.sol(ts))
-        states[-1][:, 0], states[-1][:, -1] = sol.y[:, 0], sol.y[:, -1]
-        X = sol.y[:, -1]
-    Tm = np.concatenate(times)
-    XS = np.concatenate(states, axis=1)
+    cuts = [c for i, c in enumerate(cuts) if i == 0 or c - cuts[i - 1] > 1e-12 * max(1.0, c)]
+    Tm, XS, seg_of, segs, nfev = _integrate(
+        loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
+        dense_per_step=dense_per_step, max_rhs_per_segment=max_rhs_per_segment,
+        fallback=fallback, progress=progress, max_step=max_step)
     quad = None
     if fused:
         quad = {"int_rate": XS[-2].copy(), "int_bN1_xi_dot": XS[-1].copy()}
@@ -1268,7 +1358,9 @@ def simulate_tracking(loop, tf: float, x0, params: dict | None = None, method: s
                               input_labels=[], sysname=loop.name, plot_inputs=False,
                               issiso=False, title=f"Tracking simulation of {loop.name}")
     res.quadratures = quad
-    res.nfev = nfev[0]
+    res.nfev = nfev
+    res.segment_of, res.segments = seg_of, segs
+    res.rtol, res.atol, res.method = rtol, atol, method
     res.wall_time = _time.perf_counter() - wall0
     res.loop = loop
     res.breakpoints = cuts[1:-1]
