@@ -715,6 +715,7 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
     if not np.isfinite(tf) or tf <= t0:
         raise ValueError(f"tf={tf} must be finite and > t0={t0}")
     wall0 = _time.perf_counter()
+    t_freeze = math.inf  # the time mu stops growing (a controller with mu_max)
     info = _validation.check_closed_loop(loop)
     params = _validation.check_params(params, [loop])
     _validation.check_unique_prefixes([loop])
@@ -752,8 +753,11 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
             _validation.check_segments(signals, t0, tf)
             horizon = dict(lam=consts["lam"], rtol=rtol, atol=atol,
                            scale=float(np.max(np.abs(x0[:plant.nstates]))))
-            _validation.check_horizon(horizon["lam"], tf, t0, rtol, atol, horizon["scale"],
-                                      action="warn")
+            # with mu frozen at mu_max (a remedy) mu stops growing at T = ln(mu_max)/lambda
+            t_freeze = (cinfo["core"].freeze_time(merged)
+                        if hasattr(cinfo["core"], "freeze_time") else math.inf)
+            _validation.check_horizon(horizon["lam"], min(tf, t_freeze), t0, rtol, atol,
+                                      horizon["scale"], action="warn")
         fused = bool(fast and cinfo and plant_signals(plant).get("system") is not None
                      and plant.outfcn is None and chains.fusable)
         if fused:
@@ -779,7 +783,7 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
         """Why a run broke at ``t`` when mu = e^(lambda t) is the cause (else "")."""
         if horizon is None or t is None:
             return ""
-        msg = _validation.explain_failure(t, **horizon)
+        msg = _validation.explain_failure(min(t, t_freeze), **horizon)
         return f"; {msg}" if msg else ""
 
     cuts = [t0] + merged_breakpoints(signals, t0, tf) + [tf]
