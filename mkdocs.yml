@@ -185,6 +185,7 @@ nav:
       - Pick a solver: howto/solver.md
       - Check the Lyapunov inequality: howto/lyapunov.md
       - Run a parameter study: howto/studies.md
+      - Add a saturation, a disturbance or noise: howto/blocks.md
   - API reference:
       - reference/index.md
       - adaptivebook.signals: reference/signals.md
@@ -201,6 +202,7 @@ nav:
       - adaptivebook.exercises: reference/exercises.md
       - adaptivebook.studies: reference/studies.md
       - adaptivebook.tracking: reference/tracking.md
+      - adaptivebook.blocks: reference/blocks.md
       - adaptivebook.mrac: reference/mrac.md
   - Errata and reproducibility: errata.md
   - Benchmarks: benchmarks.md
