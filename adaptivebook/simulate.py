@@ -228,7 +228,36 @@ def _merged_params(loop, sub, params):
     return merged
 
 
-class _FusedLoop:
+class _ExactJacobian:
+    """The exact Jacobian of a fused loop graph for the implicit solvers (LSODA, BDF, Radau).
+
+    Needs ``fn`` (the loop Function, states at inputs ``1..nx``, outputs
+    ``[x', two quadratures, checksum]``), ``nx``, ``nout``, ``system`` (its
+    cache) and ``_varying(buf, t)`` (writes the time-varying inputs).
+    """
+
+    _jac = None
+
+    def jac(self, t, X):
+        if self._jac is None:
+            key = ("fused_jac", id(self.fn.graph))
+            cache = self.system._cache
+            if key not in cache:
+                cache[key] = (self.fn.graph, _fused_jacobian(self.fn, self.nx))
+            self._jac = cache[key][1].fresh()
+        J = self._jac
+        J.inbuf[:] = self.fn.inbuf
+        J.inbuf[0] = t
+        J.inbuf[1:1 + self.nx] = X[:self.nx]
+        self._varying(J.inbuf, t)
+        J.trigger()
+        full = J.outbuf.reshape(self.nx + 2, self.nx)
+        out = np.zeros((self.nout, self.nout))
+        out[:, :self.nx] = full[:self.nout]
+        return out
+
+
+class _FusedLoop(_ExactJacobian):
     """The whole loop of an adaptivebook plant and controller as ONE expression graph.
 
     ``control.interconnect`` routes signals in Python at every call (about 14x
@@ -303,24 +332,6 @@ class _FusedLoop:
         if not math.isfinite(out[-1]):
             self.fail(t, X)
         return out[:self.nout].copy()
-
-    def jac(self, t, X):
-        if self._jac is None:
-            key = ("fused_jac", id(self.fn.graph))
-            cache = self.system._cache
-            if key not in cache:
-                cache[key] = (self.fn.graph, _fused_jacobian(self.fn, self.nx))
-            self._jac = cache[key][1].fresh()
-        J = self._jac
-        J.inbuf[:] = self.fn.inbuf
-        J.inbuf[0] = t
-        J.inbuf[1:1 + self.nx] = X[:self.nx]
-        self._varying(J.inbuf, t)
-        J.trigger()
-        full = J.outbuf.reshape(self.nx + 2, self.nx)
-        out = np.zeros((self.nout, self.nout))
-        out[:, :self.nx] = full[:self.nout]
-        return out
 
     def fail(self, t, X):
         xp, xc = X[:self.np_], X[self.np_:self.nx]

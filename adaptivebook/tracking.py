@@ -50,10 +50,12 @@ import numpy as np
 
 from . import blocks as _blocks
 from . import engine
-from .controllers import _check_gains, _check_gamma_matrix, _check_lam
+from .controllers import _check_dead_zone, _check_gains, _check_gamma_matrix, _check_lam
+from .controllers import dead_zone_factor
 from .nussbaum import XI, NussbaumFunction, sin_exp
 from .signals import Constant, Switching, merged_breakpoints, square_wave_breakpoints
-from .simulate import SimulationError
+from .simulate import SimulationError, _ExactJacobian
+from .simulate import _merged_params as _merged
 from .simulate import integrate as _integrate
 from .systems import StrictFeedback, plant_signals
 
@@ -229,7 +231,7 @@ class _TrackingLaw:
                             ("sigma_rho", 1), ("theta_hat0", q), ("rho_hat0", 1)]
         if kind == "practical_nussbaum":  # no rho_hat: the leakage acts on theta_hat only
             self.pnames += [("delta", 1), ("eps_w", 1), ("eps_psi", 1), ("sigma", 1),
-                            ("theta_hat0", q)]
+                            ("theta_hat0", q), ("dead_zone", 1)]
         last = "xi" if nuss else "rho_hat"
         self.states = [f"theta_hat{j + 1}" for j in range(q)] + [last]
         self.nstates = len(self.states)
@@ -273,6 +275,8 @@ class _TrackingLaw:
         if name in ("sigma", "sigma_rho"):
             return np.array([_pos(value, p, "leakage rate: without it the estimates may drift "
                                   "under the leftover of theta(t), b(t) and no bound holds")])
+        if name == "dead_zone":
+            return np.array([_check_dead_zone(value, p)])
         if name == "xi0":  # not a graph constant: the initial state of the Nussbaum argument
             v = _real(value, p)
             if not (v >= 0 and math.isfinite(v)):
@@ -413,10 +417,11 @@ def _tracking_graphs(core: _TrackingLaw):
     elif core.kind == "practical_nussbaum":
         # Theorem 2's last step with the tracking recursion: xi' = mu s_n ubar = kappa s_n^2
         # >= 0 (no leakage on xi), so the enhanced-Nussbaum argument of Lemma 1 still applies
+        # (a dead zone d0 > 0 multiplies xi' by f = max(0, 1 - d0/|z|) >= 0: still >= 0)
         ubar = kappa * z[-1]
         N = engine.from_sympy(core.nussbaum.expr, {XI: last})
         u = N * ubar
-        dlast = m2 * z[-1] * ubar
+        dlast = dead_zone_factor(z, c["dead_zone"][0]) * m2 * z[-1] * ubar
         xi_dot = dlast
     leak = [sigma * (th[r] - th0[r]) for r in range(q)]
     dth = [sum((G[r][cc] * d["tau"][cc] for cc in range(q)), ca.SX(0)) - leak[r]
@@ -624,7 +629,8 @@ def practical_nussbaum_tracking_controller(system: StrictFeedback, lam: float, d
                                            eps_w: float = 1.0, eps_psi: float = 1.0,
                                            sigma: float = 0.1, theta_hat0=0.0,
                                            xi0: float = 0.0, allow_non_enhanced: bool = False,
-                                           name: str = "ctrl", prefix: str = "ctrl_"):
+                                           dead_zone: float = 0.0, name: str = "ctrl",
+                                           prefix: str = "ctrl_"):
     """Practical tracking for time-varying ``theta(t)`` and ``b(t)`` of unknown sign (Nussbaum).
 
     The recursion of :func:`practical_tracking_controller` (congelation of
@@ -651,7 +657,8 @@ def practical_nussbaum_tracking_controller(system: StrictFeedback, lam: float, d
 
     Uniform boundedness of ``xi`` on ``[0, inf)`` is **not** proven (the
     leftover of ``theta(t)``, ``b(t)`` keeps ``s_n != 0``, so ``xi`` creeps up
-    slowly); it is measured.
+    slowly); it is measured. ``dead_zone`` stops the creep (measured, not
+    proven; it gives up the finite-horizon bound).
 
     Parameters
     ----------
@@ -680,6 +687,12 @@ def practical_nussbaum_tracking_controller(system: StrictFeedback, lam: float, d
     allow_non_enhanced : bool
         Accept a Nussbaum function that is not enhanced (the finite-horizon
         bound on ``xi`` is then not proven for a time-varying ``|b(t)|``).
+    dead_zone : float
+        ``d0 >= 0``: ``xi' = f kappa s_n^2`` with ``f = max(0, 1 - d0/|z|)``, so
+        ``xi`` stops in the ball ``|z| <= d0`` (``theta_hat`` keeps adapting).
+        The bound ``V(t) <= R/c + (V(0) - R/c) e^(-c t) + J(t)`` still holds with
+        ``J`` driven by ``kappa s_n^2`` instead of ``xi'``; the finite-horizon
+        bound on ``xi`` does not. ``0`` (the default): ``f = 1`` exactly.
     name, prefix : str
         The system's name and the prefix of its params.
 
@@ -706,7 +719,8 @@ def practical_nussbaum_tracking_controller(system: StrictFeedback, lam: float, d
         prefix + "eps_psi": _pos(eps_psi, "eps_psi", "Young weight of the damping"),
         prefix + "sigma": _pos(sigma, "sigma", "leakage rate of theta_hat: without it "
                                "theta_hat may drift under the leftover of theta(t)"),
-        prefix + "theta_hat0": _check_vec(theta_hat0, system.q, "theta_hat0")})
+        prefix + "theta_hat0": _check_vec(theta_hat0, system.q, "theta_hat0"),
+        prefix + "dead_zone": _check_dead_zone(dead_zone, "dead_zone")})
     xi0 = _real(xi0, "xi0")
     if not (xi0 >= 0 and math.isfinite(xi0)):
         raise ValueError(f"xi0={xi0} must be finite and >= 0: the enhanced Nussbaum function is "
@@ -770,6 +784,9 @@ def practical_nussbaum_bound(res, l_theta=None, b_range=None, horizon: float | N
       weighted by ``b_hi``, plus ``1 - b_lo |N|`` where the gain is too small),
       and ``|e(t)| <= sqrt(2 V_bound(t)) / mu(t)``. ``J`` is computed from the
       run's ``xi(t)`` as an upper Riemann-Stieltjes sum (a bound, not an estimate);
+      with a dead zone, ``J`` is driven by ``g^+(xi) kappa s_n^2`` (the part outside
+      ``xi'`` by the trapezoidal rule on the samples) and (N2) is not claimed
+      (``xi_star = V_horizon = inf``);
     * (N2) on ``[0, t_f]`` (``t_f = horizon``, default the run's end),
       ``xi(t) <= xi_star``, the first ``xi`` where
       ``F(xi) = V(0) + R t_f + int_{xi0}^{xi} g`` turns negative, and
@@ -834,6 +851,16 @@ def practical_nussbaum_bound(res, l_theta=None, b_range=None, horizon: float | N
     # J(t_k) <= sum_j e^(-c (t_k - t_(j+1))) (P(xi(t_(j+1))) - P(xi(t_j))): the weight
     # e^(-c (t - tau)) increases with tau, so its value at the right end bounds each piece
     dP = np.maximum(np.diff(P_t), 0.0)
+    d0 = c["dead_zone"]
+    if d0 > 0:  # the part of kappa s_n^2 the dead zone keeps out of xi' (trapezoidal rule)
+        n = core.n
+        z = np.vstack([_sig(res, f"z{i + 1}") for i in range(n)])
+        f = np.maximum(0.0, 1.0 - d0 / np.maximum(np.linalg.norm(z, axis=0), 1e-150))
+        sg = sign * N.many(np.maximum(xi, 0.0))
+        gp = np.maximum(b_hi * np.maximum(sg, 0.0) - b_lo * np.maximum(-sg, 0.0) + 1.0, 0.0)
+        h = gp * (1.0 - f) * _sig(res, "kappa") * _sig(res, f"s{n}") ** 2
+        dP = dP + 0.5 * (h[1:] + h[:-1]) * np.diff(t)
+        xi_star = F_max = math.inf  # (N2) needs xi' = kappa s_n^2: not claimed
     decay = np.exp(-rate * np.diff(t))
     J = np.zeros_like(P_t)
     for j in range(dP.size):
@@ -1062,14 +1089,7 @@ def _parts(loop):
     return info
 
 
-def _merged(loop, sub, params):
-    merged = dict(sub.params)
-    merged.update(getattr(loop, "params", None) or {})
-    merged.update(params or {})
-    return merged
-
-
-class _FusedTracking:
+class _FusedTracking(_ExactJacobian):
     """Plant (1), reference and tracking law as one expression graph, called through buffers."""
 
     def __init__(self, loop, params):
@@ -1119,10 +1139,7 @@ class _FusedTracking:
             buf[self.i_r] = float(np.asarray(self.r_sig(tm)).ravel()[0])
         self.chains.fill(buf, self.i_w, tm, "const")
 
-    def rhs(self, t, X):
-        buf = self.fn.inbuf
-        buf[0] = t
-        buf[1:1 + self.nx] = X[:self.nx]
+    def _varying(self, buf, t):
         if not self.const["th"]:
             buf[self.i_th:self.i_b] = self.theta(t)
         if not self.const["b"]:
@@ -1131,6 +1148,12 @@ class _FusedTracking:
             buf[self.i_r] = float(np.asarray(self.r_sig(t)).ravel()[0])
         if self.w_varying:
             self.chains.fill(buf, self.i_w, t, "varying")
+
+    def rhs(self, t, X):
+        buf = self.fn.inbuf
+        buf[0] = t
+        buf[1:1 + self.nx] = X[:self.nx]
+        self._varying(buf, t)
         self.fn.trigger()
         out = self.fn.outbuf
         if not math.isfinite(out[-1]):
