@@ -657,7 +657,7 @@ def practical_nussbaum_tracking_controller(system: StrictFeedback, lam: float, d
 
     Uniform boundedness of ``xi`` on ``[0, inf)`` is **not** proven (the
     leftover of ``theta(t)``, ``b(t)`` keeps ``s_n != 0``, so ``xi`` creeps up
-    slowly); it is measured. ``dead_zone`` stops the creep (measured, not
+    slowly); it is measured. ``dead_zone`` slows the creep (measured, not
     proven; it gives up the finite-horizon bound).
 
     Parameters

@@ -117,6 +117,28 @@ def test_error_inside_the_residual_after_the_transient(run):
         assert bd["xi"][-1] < math.pi and bd["V_horizon"] < 2.0
 
 
+def test_dead_zone_keeps_bound_n1_along_a_run():
+    """With a dead zone on xi' (d0 = 0.01, b < 0, 20 s): (N1) with J driven by kappa s_n^2
+    holds at every sample (proven); (N2) is not claimed. Whether the zone stops the creep of
+    xi is measured only (docs, section 6), not asserted here."""
+    wing = ab.wingrock_system()
+    plant = wing.plant(theta=ab.paper.THETA, b=ab.paper.B, name="plant")
+    ctrl = tr.practical_nussbaum_tracking_controller(
+        wing, lam=LAM, delta=0.6, k=1, Gamma=0.01, mu_max=10.0, eps_w=50.0, eps_psi=50.0,
+        sigma=2.0, theta_hat0=NOMINAL, dead_zone=0.01)
+    res = tr.simulate_tracking(tr.tracking_loop(plant, ctrl, tr.sine_reference(
+        2, [0.2, 0.1], [0.5, 1.3])), tf=20.0, x0=[0.1, 0.0], rtol=1e-7, atol=1e-10)
+    bd = tr.practical_nussbaum_bound(res)
+    z = np.hypot(_sig(res, "z1"), _sig(res, "z2"))
+    assert (z < 0.01).mean() > 0.1 and (z > 0.01).mean() > 0.1  # the zone is met, both ways
+    assert np.all(bd["V"] <= bd["V_bound"] * (1 + 1e-9) + 1e-12)
+    assert np.all(bd["e"] <= bd["e_bound"] * (1 + 1e-9) + 1e-12)
+    # xi' = f kappa s_n^2 >= 0 exactly (pointwise test below); on the samples, the solver's
+    # dense output (rtol = 1e-7) wiggles by up to 1e-7 where f reaches 0 (measured 9.7e-8)
+    assert np.all(np.diff(bd["xi"]) >= -1e-6 * (1 + bd["xi"][1:])) and bd["xi"].min() >= 0
+    assert bd["xi_star"] == math.inf and bd["V_horizon"] == math.inf
+
+
 # ----------------------------------------------------------------------------- pointwise
 x1, x2, x3 = sp.symbols("x1 x2 x3")
 SYSTEMS = {
@@ -158,18 +180,20 @@ def _controller(system, n, **kw):
         eps_w=3.0, eps_psi=2.0, sigma=0.7, theta_hat0=[0.2, 0.1][:system.q], **kw)
 
 
-@pytest.mark.parametrize("n", [2, 3])
-def test_identity_with_named_terms_pointwise(n):
+@pytest.mark.parametrize("n,d0", [(2, 0.0), (3, 0.0), (2, 0.8)])
+def test_identity_with_named_terms_pointwise(n, d0):
     """V' = -sum_{i<n} (k_i + lam - lam(t) + d|w_i|^2) s_i^2 - (kappa - lam(t)) s_n^2
     + mu s_n psi + sum_i mu s_i w_i' Delta_theta + sigma theta_tilde' Gamma^-1 (theta_hat -
-    theta_hat0) + (b N(xi) + 1) xi', with xi' = kappa s_n^2: any theta, any b of either sign."""
+    theta_hat0) + (b N(xi) + 1) kappa s_n^2, any theta, any b of either sign; xi' = f kappa
+    s_n^2 with f = max(0, 1 - d0/|z|) (f = 1 without a dead zone: the term is (bN+1) xi')."""
     system, l_theta = SYSTEMS[n]
     q, k = system.q, [1.0, 1.5, 0.8][:n]
-    ctrl = _controller(system, n)
+    ctrl = _controller(system, n, dead_zone=d0)
     f, outputs = _vdot(ctrl, system, l_theta)
     th0, d = np.array([0.2, 0.1][:q]), 0.5 * 0.3 * 3.0
     N = ab.nussbaum.sin_exp
     rng = np.random.default_rng(11)
+    fs = []
     for _ in range(40):
         t = rng.uniform(0, 4.0)  # T = ln(e)/lambda = 2 s: both sides of the freezing
         th = l_theta + rng.normal(size=q)
@@ -182,15 +206,22 @@ def test_identity_with_named_terms_pointwise(n):
         s = np.array([o[f"s{i + 1}"] for i in range(n)])
         w = np.array([[o[f"w{i + 1}_{c + 1}"] for c in range(q)] for i in range(n)])
         mu, kappa, psi = o["mu"], o["kappa"], o["psi"]
-        assert xi_dot == pytest.approx(kappa * s[-1] ** 2, rel=1e-12) and xi_dot >= 0
+        z = np.array([o[f"z{i + 1}"] for i in range(n)])
+        fz = max(0.0, 1.0 - d0 / np.linalg.norm(z))
+        fs.append(fz)
+        assert xi_dot == pytest.approx(fz * kappa * s[-1] ** 2, rel=1e-12, abs=1e-300)
+        assert xi_dot >= 0
         assert o["N"] == pytest.approx(N(xc[q]), rel=1e-12)
         th_t = l_theta - xc[:q]
         target = (-sum((k[i] + LAM - lam_t + d * w[i] @ w[i]) * s[i] ** 2 for i in range(n - 1))
                   - (kappa - lam_t) * s[-1] ** 2 + mu * s[-1] * psi
                   + mu * (s @ w) @ (th - l_theta)
                   + 0.7 * th_t @ (xc[:q] - th0) / 0.5
-                  + (b * o["N"] + 1) * xi_dot)
-        assert Vdot == pytest.approx(target, rel=1e-9, abs=1e-9 * (1 + abs(V) + abs(xi_dot)))
+                  + (b * o["N"] + 1) * kappa * s[-1] ** 2)
+        assert Vdot == pytest.approx(target, rel=1e-9,
+                                     abs=1e-9 * (1 + abs(V) + kappa * s[-1] ** 2))
+    if d0 > 0:  # the dead zone was met: inside (f = 0), across and outside it
+        assert min(fs) == 0.0 and any(0.0 < fz < 1.0 for fz in fs)
 
 
 @pytest.mark.parametrize("n", [2, 3])
@@ -241,6 +272,8 @@ def test_bad_params_name_the_parameter_and_the_assumption():
         make(wing, sigma=0.0, **kw)
     with pytest.raises(ValueError, match=r"delta.*Assumption 1"):
         make(wing, **{**kw, "delta": -0.1})
+    with pytest.raises(ValueError, match=r"dead_zone=-0.1 must be >= 0"):
+        make(wing, dead_zone=-0.1, **kw)
     with pytest.raises(ValueError, match="k_1"):
         make(wing, **{**kw, "k": [0.0, 1.0]})
     # allowed on request, as for Theorem 2's controller
