@@ -142,6 +142,7 @@ def test_dead_zone_keeps_bound_n1_along_a_run():
 # ----------------------------------------------------------------------------- pointwise
 x1, x2, x3 = sp.symbols("x1 x2 x3")
 SYSTEMS = {
+    1: (ab.scalar_system(), np.array([0.8])),
     2: (ab.StrictFeedback([x1, x2], [[x1**2, 0], [0, x2]]), np.array([0.8, -0.5])),
     3: (ab.StrictFeedback([x1, x2, x3], [[x1**2], [0], [x2 * x3]]), np.array([0.5])),
 }
@@ -180,7 +181,7 @@ def _controller(system, n, **kw):
         eps_w=3.0, eps_psi=2.0, sigma=0.7, theta_hat0=[0.2, 0.1][:system.q], **kw)
 
 
-@pytest.mark.parametrize("n,d0", [(2, 0.0), (3, 0.0), (2, 0.8)])
+@pytest.mark.parametrize("n,d0", [(1, 0.0), (2, 0.0), (3, 0.0), (2, 0.8)])
 def test_identity_with_named_terms_pointwise(n, d0):
     """V' = -sum_{i<n} (k_i + lam - lam(t) + d|w_i|^2) s_i^2 - (kappa - lam(t)) s_n^2
     + mu s_n psi + sum_i mu s_i w_i' Delta_theta + sigma theta_tilde' Gamma^-1 (theta_hat -
