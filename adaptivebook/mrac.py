@@ -50,7 +50,6 @@ every jump of ``theta(t)``, ``b(t)`` and of the command).
 
 from __future__ import annotations
 
-import math
 import time as _time
 import warnings
 
@@ -661,7 +660,7 @@ class _FastMRAC:
     Only for the blocks of this module with an adaptivebook plant (the
     ``StrictFeedback`` dynamics with its signals) and a command signal;
     :func:`simulate_mrac` checks it against the interconnection's own
-    ``dynamics`` and ``output`` at the initial state before using it.
+    ``dynamics`` and ``output`` at a perturbed initial state before using it.
     """
 
     def __init__(self, loop, pc, r_of_t):
@@ -693,7 +692,7 @@ class _FastMRAC:
     def rhs(self, t, X):
         (p0, p1), (c0, c1), (r0, r1) = (self.lay[k] for k in ("plant", "controller",
                                                                "reference"))
-        n, q = self.law.n, self.law.q
+        n = self.law.n
         x, k, xr = X[p0:p1], X[c0:c1], X[r0:r1]
         r = self.r_of_t(t)
         yr = self.C @ xr + self.D * r
@@ -792,7 +791,7 @@ def simulate_mrac(loop, tf: float, x0, params: dict | None = None, xm0=None,
     info = _parts(loop)
     params = dict(params or {})
     pc = _Pieces(loop, params, theta_l, b_l)
-    c, law = pc.c, pc.law
+    c = pc.c
     x0 = np.atleast_1d(check_real_array(x0, "x0")).ravel()
     plant, ref = info["plant"], info["reference"]
     if x0.size == plant.nstates:
