@@ -1160,7 +1160,7 @@ class _FusedTracking(_ExactJacobian):
             bad = [i for i in range(self.nx) if not math.isfinite(out[i])]
             nm = self.labels[bad[0]] if bad else "a dissipation quadrature"
             raise TrackingSimulationError(f"the derivative of {nm} is not finite at t={t:.9g} s"
-                                          + _hint(self.core, X[self.nx - 1]), t)
+                                          + _hint(self.core, X[self.np_ + self.nc - 1]), t)
         return out[:self.nout].copy()
 
     def ref_outputs(self, T, XR):

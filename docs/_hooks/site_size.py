@@ -7,6 +7,14 @@ only (``plugins: search: lang: en``), and the browser never asks for a source
 map unless its developer tools are open. Removing them is what keeps the
 whole site (copied onto classroom machines) small. If the search language is
 ever changed, the lunr files are kept.
+
+Each page's HTML also loses the indentation of its lines (Material's
+templates indent deeply; the navigation alone repeats on every page): a line
+break followed by spaces renders exactly as a line break, except inside
+``<pre>``, ``<textarea>`` and ``<script>``, which are left as they are. That
+is about 0.6 MB of the site. The figures under ``assets/`` (Section V's, as
+``adaptivebook reproduce`` writes them, RGBA) get the palette re-encoding the
+notebook figures get (``notebooks.compact_png``): about -0.15 MB.
 """
 
 from __future__ import annotations
@@ -14,8 +22,20 @@ from __future__ import annotations
 import glob
 import logging
 import os
+import re
 
 log = logging.getLogger("mkdocs.hooks.site_size")
+
+
+def _sibling(name: str):
+    """Another hook of this folder as a module (hooks are loaded by path, not as a package)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        f"_hook_{name}", os.path.join(os.path.dirname(__file__), f"{name}.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def _search_langs(config) -> list[str]:
@@ -24,6 +44,28 @@ def _search_langs(config) -> list[str]:
     if isinstance(langs, str):
         langs = [langs]
     return list(langs or ["en"])
+
+
+_KEEP = re.compile(r"(<pre\b.*?</pre>|<textarea\b.*?</textarea>|<script\b.*?</script>)",
+                   re.DOTALL | re.IGNORECASE)
+_INDENT = re.compile(r"\n[ \t]+")
+_BLANK = re.compile(r"\n{2,}")
+
+
+def dedent_html(html: str) -> str:
+    r"""``html`` without line indentation outside ``<pre>``, ``<textarea>``, ``<script>``.
+
+    >>> dedent_html("<p>\n    a\n\n   b</p><pre>\n  kept</pre>")
+    '<p>\na\nb</p><pre>\n  kept</pre>'
+    """
+    parts = _KEEP.split(html)
+    for i in range(0, len(parts), 2):  # even parts lie outside the kept elements
+        parts[i] = _BLANK.sub("\n", _INDENT.sub("\n", parts[i]))
+    return "".join(parts)
+
+
+def on_post_page(output, page, config):
+    return dedent_html(output)
 
 
 def on_post_build(config):
@@ -37,4 +79,14 @@ def on_post_build(config):
     for path in doomed:
         freed += os.path.getsize(path)
         os.remove(path)
-    log.info("site_size: removed %d unused theme files (%.1f MB)", len(doomed), freed / 1e6)
+    compact = _sibling("notebooks").compact_png
+    for path in glob.glob(os.path.join(site, "assets", "**", "*.png"), recursive=True):
+        with open(path, "rb") as f:
+            data = f.read()
+        small = compact(data)
+        if len(small) < len(data):
+            with open(path, "wb") as f:
+                f.write(small)
+            freed += len(data) - len(small)
+    log.info("site_size: removed %d unused theme files, re-encoded figures (%.1f MB)",
+             len(doomed), freed / 1e6)
