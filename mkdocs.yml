@@ -163,6 +163,7 @@ nav:
   - Start here: start.md
   - Theory: theory.md
   - Tracking: theory-tracking.md
+  - Limitations and remedies: limitations.md
   - Equation map: equations.md
   - Tutorials:
       - tutorials/index.md
@@ -178,6 +179,7 @@ nav:
       - "9 · Exercises - solutions": notebooks/09_exercises.ipynb
       - "10 · Beyond n = 3": notebooks/10_higher_order.ipynb
       - "11 · Tracking": notebooks/11_tracking.ipynb
+      - "12 · Where exponential scaling breaks": notebooks/12_limits.ipynb
   - How-to:
       - howto/index.md
       - Your own plant or regressor: howto/own-plant.md
