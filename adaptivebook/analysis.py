@@ -278,7 +278,7 @@ def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
     if kind in ("theorem2", "example_c"):
         b = plant_signals(plant)["b"]
         tin = _inside(t, getattr(res, "segment_of", None), getattr(res, "segments", None))
-        bt = np.array([b(ti)[0] for ti in tin])
+        bt = b.values(tin)[0]
         N = signal(res, "N")
         if kind == "theorem2":
             xi_dot = signal(res, "kappa") * s[-1] ** 2

@@ -242,6 +242,10 @@ class Constant(Signal):
     def __call__(self, t: float) -> np.ndarray:
         return self.nominal.copy()
 
+    def values(self, times) -> np.ndarray:
+        n = np.atleast_1d(times).size
+        return np.repeat(self.nominal[:, None], n, axis=1)
+
     def radius(self, center=None, t0: float = 0.0, tf: float = 20.0) -> float:
         c = self.nominal if center is None else _finite_vector(center, "center")
         return float(np.linalg.norm(self.nominal - c))
@@ -298,6 +302,11 @@ class Switching(Signal):
     def __call__(self, t: float) -> np.ndarray:
         sn = math.sin(self.omega * t + self.phase)
         return self._levels[1.0 if sn > 0 else (-1.0 if sn < 0 else 0.0)]
+
+    def values(self, times) -> np.ndarray:
+        """All samples in one numpy pass (the levels of :meth:`__call__`)."""
+        sq = np.sign(np.sin(self.omega * np.atleast_1d(np.asarray(times, float)) + self.phase))
+        return self.nominal[:, None] * (1.0 + self.relative[:, None] * sq[None, :])
 
     def breakpoints(self, t0: float, tf: float) -> list[float]:
         return square_wave_breakpoints(self.omega, t0, tf, self.phase)
@@ -379,6 +388,12 @@ class _SwitchedCosine(Signal):
         sn = math.sin(self.omega * t)
         sq = 1.0 if sn > 0 else (-1.0 if sn < 0 else 0.0)
         return self._offset + self.amplitude * sq * math.cos(self.nu * t)
+
+    def values(self, times) -> np.ndarray:
+        """All samples in one numpy pass."""
+        T = np.atleast_1d(np.asarray(times, float))
+        return (self._offset + self.amplitude * np.sign(np.sin(self.omega * T))
+                * np.cos(self.nu * T))[None, :]
 
     def breakpoints(self, t0: float, tf: float) -> list[float]:
         return square_wave_breakpoints(self.omega, t0, tf)

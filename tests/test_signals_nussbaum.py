@@ -260,3 +260,15 @@ def test_truncated_integrals_agree_with_the_antiderivative():
         bound = xi * h * h / 12 * (2 + 4 * xi + xi * xi)
         assert abs((pos - neg) - F(xi)) <= bound
         assert pos >= 0 and neg >= 0
+
+
+def test_vectorized_values_equal_the_pointwise_calls():
+    """Signal.values (one numpy pass for Constant, Switching, wingrock_b) equals __call__."""
+    import adaptivebook as ab
+
+    T = np.random.default_rng(0).uniform(0.0, 50.0, 5000)
+    T = np.concatenate([T, np.arange(0, 17) * np.pi / 3])  # the jump instants themselves
+    for sig in (ab.paper.B, ab.paper.THETA, ab.Constant([1.0, 2.0]), ab.wingrock_b(offset=2.0),
+                ab.Switching([1.0, -3.0], relative=[0.1, 0.5], omega=2.0, phase=0.3)):
+        pointwise = np.column_stack([sig(float(t)) for t in T])
+        assert np.array_equal(sig.values(T), pointwise), sig
