@@ -46,6 +46,7 @@ theme:
     - navigation.footer
     - navigation.indexes
     - toc.follow
+    - toc.integrate  # the page contents in the left navigation only (not twice: -0.12 MB of site)
     - content.code.copy
     - search.highlight
   palette:
@@ -130,7 +131,7 @@ markdown_extensions:
       generic: true
   - pymdownx.details
   - pymdownx.highlight:
-      anchor_linenums: true
+      anchor_linenums: false  # no per-line anchors in code blocks: -0.15 MB of site
   - pymdownx.inlinehilite
   - pymdownx.superfences
   - pymdownx.snippets:
@@ -205,6 +206,7 @@ nav:
       - adaptivebook.studies: reference/studies.md
       - adaptivebook.tracking: reference/tracking.md
       - adaptivebook.blocks: reference/blocks.md
+      - adaptivebook.validation: reference/validation.md
       - adaptivebook.mrac: reference/mrac.md
   - Errata and reproducibility: errata.md
   - Benchmarks: benchmarks.md

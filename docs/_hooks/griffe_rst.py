@@ -11,6 +11,12 @@ show up verbatim on the API pages. This extension rewrites, before parsing:
 * ``.. note::`` / ``.. warning::`` -> Markdown admonitions;
 * simple tables (columns framed by ``===== =====`` lines) -> Markdown tables.
 
+It also leaves out the undocumented attributes of classes: instance state
+set in ``__init__`` (``self.amplitude = _real(amplitude, "amplitude")``)
+would otherwise be listed with its implementation line as its "value" (132
+such entries, 0.16 MB of API pages and their search entries). Module-level
+constants, documented attributes and the fields of dataclasses stay.
+
 The docstrings themselves are not touched (they are the library's files).
 """
 
@@ -137,3 +143,21 @@ class RstToMarkdown(Extension):
     def on_instance(self, *, obj, **kwargs) -> None:  # griffe hook
         if obj.docstring is not None:
             obj.docstring.value = rst_to_markdown(obj.docstring.value)
+
+    def on_package(self, *, pkg, **kwargs) -> None:  # griffe hook: the package is loaded
+        for cls in _classes(pkg):
+            if "dataclass" in cls.labels:  # its fields are its __init__ parameters
+                continue
+            for name, member in list(cls.members.items()):
+                if not member.is_alias and member.is_attribute and member.docstring is None:
+                    del cls.members[name]
+
+
+def _classes(obj):
+    """Every class defined in a module tree (aliases, i.e. imported names, skipped)."""
+    for sub in [*obj.modules.values(), *obj.classes.values()]:
+        if sub.is_alias:
+            continue
+        if sub.is_class:
+            yield sub
+        yield from _classes(sub)
