@@ -228,15 +228,27 @@ def _merged_params(loop, sub, params):
     return merged
 
 
-class _ExactJacobian:
-    """The exact Jacobian of a fused loop graph for the implicit solvers (LSODA, BDF, Radau).
+class _FusedGraph:
+    """A whole loop as one graph: its right-hand side and exact Jacobian (LSODA, BDF, Radau).
 
     Needs ``fn`` (the loop Function, states at inputs ``1..nx``, outputs
     ``[x', two quadratures, checksum]``), ``nx``, ``nout``, ``system`` (its
-    cache) and ``_varying(buf, t)`` (writes the time-varying inputs).
+    cache), ``_varying(buf, t)`` (writes the time-varying inputs) and
+    ``fail(t, X)`` (raises, naming what is not finite).
     """
 
     _jac = None
+
+    def rhs(self, t, X):
+        buf = self.fn.inbuf
+        buf[0] = t
+        buf[1:1 + self.nx] = X[:self.nx]
+        self._varying(buf, t)
+        self.fn.trigger()
+        out = self.fn.outbuf
+        if not math.isfinite(out[-1]):
+            self.fail(t, X)
+        return out[:self.nout].copy()
 
     def jac(self, t, X):
         if self._jac is None:
@@ -257,7 +269,7 @@ class _ExactJacobian:
         return out
 
 
-class _FusedLoop(_ExactJacobian):
+class _FusedLoop(_FusedGraph):
     """The whole loop of an adaptivebook plant and controller as ONE expression graph.
 
     ``control.interconnect`` routes signals in Python at every call (about 14x
@@ -322,16 +334,6 @@ class _FusedLoop(_ExactJacobian):
         if self.w_varying:
             self.chains.fill(buf, self.i_w, t, "varying")
 
-    def rhs(self, t, X):
-        buf = self.fn.inbuf
-        buf[0] = t
-        buf[1:1 + self.nx] = X[:self.nx]
-        self._varying(buf, t)
-        self.fn.trigger()
-        out = self.fn.outbuf
-        if not math.isfinite(out[-1]):
-            self.fail(t, X)
-        return out[:self.nout].copy()
 
     def fail(self, t, X):
         xp, xc = X[:self.np_], X[self.np_:self.nx]

@@ -50,11 +50,16 @@ import numpy as np
 
 from . import blocks as _blocks
 from . import engine
-from .controllers import _check_dead_zone, _check_gains, _check_gamma_matrix, _check_lam
-from .controllers import dead_zone_factor
+from .controllers import (
+    _check_dead_zone,
+    _check_gains,
+    _check_gamma_matrix,
+    _check_lam,
+    dead_zone_factor,
+)
 from .nussbaum import XI, NussbaumFunction, sin_exp
 from .signals import Constant, Switching, merged_breakpoints, square_wave_breakpoints
-from .simulate import SimulationError, _ExactJacobian
+from .simulate import SimulationError, _FusedGraph
 from .simulate import _merged_params as _merged
 from .simulate import integrate as _integrate
 from .systems import StrictFeedback, plant_signals
@@ -1089,7 +1094,7 @@ def _parts(loop):
     return info
 
 
-class _FusedTracking(_ExactJacobian):
+class _FusedTracking(_FusedGraph):
     """Plant (1), reference and tracking law as one expression graph, called through buffers."""
 
     def __init__(self, loop, params):
@@ -1149,19 +1154,12 @@ class _FusedTracking(_ExactJacobian):
         if self.w_varying:
             self.chains.fill(buf, self.i_w, t, "varying")
 
-    def rhs(self, t, X):
-        buf = self.fn.inbuf
-        buf[0] = t
-        buf[1:1 + self.nx] = X[:self.nx]
-        self._varying(buf, t)
-        self.fn.trigger()
+    def fail(self, t, X):
         out = self.fn.outbuf
-        if not math.isfinite(out[-1]):
-            bad = [i for i in range(self.nx) if not math.isfinite(out[i])]
-            nm = self.labels[bad[0]] if bad else "a dissipation quadrature"
-            raise TrackingSimulationError(f"the derivative of {nm} is not finite at t={t:.9g} s"
-                                          + _hint(self.core, X[self.np_ + self.nc - 1]), t)
-        return out[:self.nout].copy()
+        bad = [i for i in range(self.nx) if not math.isfinite(out[i])]
+        nm = self.labels[bad[0]] if bad else "a dissipation quadrature"
+        raise TrackingSimulationError(f"the derivative of {nm} is not finite at t={t:.9g} s"
+                                      + _hint(self.core, X[self.np_ + self.nc - 1]), t)
 
     def ref_outputs(self, T, XR):
         if self.rkind == "model":
