@@ -1,9 +1,9 @@
-"""Notebooks 02-07 re-executed with other constants in their ``parameters`` cell.
+"""Notebooks 02-07, 11 and 12 re-executed with other constants in their ``parameters`` cell.
 
 Each notebook opens with one code cell tagged ``parameters`` (the papermill
 convention) that feeds every loop, plot, bound and check. nbval runs the
-stored notebooks with the paper's settings; here papermill injects two other
-parameter sets per notebook and requires a clean run, so that a student who
+stored notebooks with the paper's settings; here papermill injects other
+parameter sets (two per notebook for 02-07, one for 11 and 12) and requires a clean run, so that a student who
 changes a constant gets either a working notebook or a check that says what it
 assumed. One parameter set breaks an assumption on purpose and must make the
 notebook's own check fail with its explanatory message.
@@ -28,7 +28,7 @@ pm = pytest.importorskip("papermill")
 
 NOTEBOOKS = pathlib.Path(__file__).resolve().parents[1] / "notebooks"
 
-#: two parameter sets per notebook, each different from the stored run's (lists, not tuples:
+#: other parameter sets per notebook, each different from the stored run's (lists, not tuples:
 #: papermill injects a tuple as its string)
 CASES = {
     "02_scaling_constant_parameter": [
@@ -56,6 +56,13 @@ CASES = {
     "07_section5_wing_rock": [
         dict(LAM=1.5, TF=6.0, EPS_SWEEP=[0.25, 4.0], GRHO_SWEEP=[0.1, 10.0]),
         dict(LAM=0.3, GAMMA=0.01, TF=6.0, EPS_SWEEP=[0.25, 4.0], GRHO_SWEEP=[0.1, 10.0]),
+    ],
+    "11_tracking": [
+        dict(LAM=0.8, AMPLITUDE=0.3, PERIOD=8.0, MRAC_GAMMAS=[100.0]),
+    ],
+    "12_limits": [
+        dict(LAM=0.8, NOISE_AMPLITUDES=[1e-5, 1e-3], LIMITS=[10.0, 30.0],
+             TRACK_MU_MAX=[5.0, 20.0], HORIZON_LAMS=[10.0]),
     ],
 }
 
