@@ -3,10 +3,11 @@
 Each notebook opens with one code cell tagged ``parameters`` (the papermill
 convention) that feeds every loop, plot, bound and check. nbval runs the
 stored notebooks with the paper's settings; here papermill injects other
-parameter sets (two per notebook for 02-07, one for 11 and 12) and requires a clean run, so that a student who
-changes a constant gets either a working notebook or a check that says what it
-assumed. One parameter set breaks an assumption on purpose and must make the
-notebook's own check fail with its explanatory message.
+parameter sets (two per notebook for 02-07, one for 11 and 12) and requires a
+clean run, so that a student who changes a constant gets either a working
+notebook or a check that says what it assumed. One parameter set breaks an
+assumption on purpose and must make the notebook's own check fail with its
+explanatory message.
 
 Horizons (``TF``) are shortened where the notebook allows it, to keep the file
 within a few minutes on two cores.
