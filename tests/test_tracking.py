@@ -8,6 +8,7 @@ import control as ct
 import numpy as np
 import pytest
 import sympy as sp
+from _tracking_ad import vdot_function
 
 import adaptivebook as ab
 from adaptivebook import tracking as tr
@@ -207,46 +208,6 @@ def test_bad_input_names_the_parameter_and_the_assumption():
         tr.simulate_tracking(loop, 1.0, [0.0, 0.0], params={"ctrl_Gamma": -1.0})
 
 
-def _vdot_function(ctrl, system, l_theta, l_b=None):
-    """V and dV/dt along the loop (automatic differentiation), at (t, x, y_r.., xc, theta, b)."""
-    import casadi as ca
-
-    core = tr._core(ctrl)
-    n, q = system.n, system.q
-    t = ca.SX.sym("t")
-    x = [ca.SX.sym(f"x{i}") for i in range(n)]
-    y = [ca.SX.sym(f"y{k}") for k in range(n + 1)]
-    xc = [ca.SX.sym(f"c{j}") for j in range(core.nstates)]
-    th = [ca.SX.sym(f"th{j}") for j in range(q)]
-    b = ca.SX.sym("b")
-    p = ca.DM(core.pvector(ctrl.params))
-    step, out = core.sx(t, x, y, xc, p)
-    u = step[0]
-    dxc = [step[1 + j] for j in range(core.nstates)]
-    dx = system.sx_dynamics(x, th, b, u)
-    c = core.constants(ctrl.params)
-    Gi = np.linalg.inv(c["Gamma"])
-    dth = [l_theta[j] - xc[j] for j in range(q)]
-    V_theta = 0.5 * sum(float(Gi[i, j]) * dth[i] * dth[j] for i in range(q) for j in range(q))
-    V_s = out[core.outputs.index("V_s")]
-    V_rho = 0
-    if core.kind != "nussbaum":
-        V_rho = abs(l_b) / (2 * c["gamma_rho"]) * (1 / l_b - xc[q]) ** 2
-    V = V_s + V_theta + V_rho
-    grad = lambda e, v: ca.gradient(e, ca.vertcat(*v))  # noqa: E731
-    Vdot = (ca.gradient(V, t) + ca.dot(grad(V, x), ca.vertcat(*dx))
-            + ca.dot(grad(V, xc), ca.vertcat(*dxc))
-            + ca.dot(grad(V, y[:n]), ca.vertcat(*y[1:])))
-    s2 = [out[core.outputs.index(f"s{i + 1}")] ** 2 for i in range(n)]
-    args = [t, *x, *y, *xc, *th, b]
-    f = ca.Function("vdot", [ca.vertcat(*args)],
-                    [ca.vertcat(V, Vdot, V_theta, V_rho, *s2, out[core.outputs.index("mu")],
-                                step[2 + core.nstates] if core.kind == "nussbaum" else 0,
-                                out[-1] if core.kind == "nussbaum" else 0)])
-    g = ca.Function("out", [ca.vertcat(*args)], [out])
-    return f, c, (lambda a: dict(zip(core.outputs, np.asarray(g(a)).ravel())))
-
-
 @pytest.mark.parametrize("b_sign", [1, -1])
 def test_exact_identity_pointwise(b_sign):
     """(T1) at random points of the state space: V' = -sum (k_i + lambda - lambda(t)) s_i^2."""
@@ -254,7 +215,7 @@ def test_exact_identity_pointwise(b_sign):
     ctrl = tr.exact_tracking_controller(system, lam=LAM, k=[1.0, 2.0], Gamma=[[0.5, 0.1],
                                         [0.1, 0.3]], rho_hat0=0.4 * b_sign, mu_max=math.e**1.5)
     b = 1.7 * b_sign
-    f, c, _ = _vdot_function(ctrl, system, theta, b)
+    f, c, _ = vdot_function(ctrl, system, theta, b)
     rng = np.random.default_rng(3)
     T = 3.0  # ln(mu_max) / lambda
     for _ in range(40):
@@ -274,7 +235,7 @@ def test_practical_inequality_pointwise():
     ctrl = tr.practical_tracking_controller(
         system, lam=LAM, delta=delta, k=[1.0, 1.5], Gamma=0.5, rho_hat0=-0.4, mu_max=math.e,
         eps_w=3.0, eps_psi=2.0, sigma=0.7, sigma_rho=0.9, theta_hat0=[0.2, 0.1])
-    f, c, _ = _vdot_function(ctrl, system, l_theta, l_b)
+    f, c, _ = vdot_function(ctrl, system, l_theta, l_b)
     R_mu = 2 * delta / (2 * 3.0) + 1 / (2 * 2.0)
     d0 = np.array(l_theta) - c["theta_hat0"]
     R_sigma = 0.5 * 0.7 * float(d0 @ d0) / 0.5 + 0.9 * abs(l_b) / (2 * 1.0) * (1 / l_b + 0.4) ** 2
@@ -304,7 +265,7 @@ def test_practical_identity_with_named_terms_pointwise():
         system, lam=LAM, delta=delta, k=[1.0, 1.5], Gamma=0.5, rho_hat0=-0.4, mu_max=math.e,
         eps_w=eps_w, eps_psi=2.0, sigma=sigma, sigma_rho=sigma_rho, gamma_rho=gamma_rho,
         theta_hat0=th0)
-    f, c, outputs = _vdot_function(ctrl, system, l_theta, l_b)
+    f, c, outputs = vdot_function(ctrl, system, l_theta, l_b)
     rng = np.random.default_rng(7)
     d = 0.5 * delta * eps_w
     for _ in range(40):

@@ -17,10 +17,10 @@ from __future__ import annotations
 
 import math
 
-import casadi as ca
 import numpy as np
 import pytest
 import sympy as sp
+from _tracking_ad import vdot_function
 
 import adaptivebook as ab
 from adaptivebook import tracking as tr
@@ -148,33 +148,6 @@ SYSTEMS = {
 }
 
 
-def _vdot(ctrl, system, l_theta):
-    """V, V' along the loop by automatic differentiation, and the controller's outputs."""
-    core = tr._core(ctrl)
-    n, q = system.n, system.q
-    t = ca.SX.sym("t")
-    x = [ca.SX.sym(f"x{i}") for i in range(n)]
-    y = [ca.SX.sym(f"y{k}") for k in range(n + 1)]
-    xc = [ca.SX.sym(f"c{j}") for j in range(core.nstates)]
-    th = [ca.SX.sym(f"th{j}") for j in range(q)]
-    b = ca.SX.sym("b")
-    p = ca.DM(core.pvector(ctrl.params))
-    step, out = core.sx(t, x, y, xc, p)
-    dxc = [step[1 + j] for j in range(core.nstates)]
-    dx = system.sx_dynamics(x, th, b, step[0])
-    Gi = np.linalg.inv(core.constants(ctrl.params)["Gamma"])
-    dth = [float(l_theta[j]) - xc[j] for j in range(q)]
-    V_theta = 0.5 * sum(float(Gi[i, j]) * dth[i] * dth[j] for i in range(q) for j in range(q))
-    V = out[core.outputs.index("V_s")] + V_theta
-    g = lambda e, v: ca.gradient(e, ca.vertcat(*v))  # noqa: E731
-    Vdot = (ca.gradient(V, t) + ca.dot(g(V, x), ca.vertcat(*dx))
-            + ca.dot(g(V, xc), ca.vertcat(*dxc)) + ca.dot(g(V, y[:n]), ca.vertcat(*y[1:])))
-    args = ca.vertcat(t, *x, *y, *xc, *th, b)
-    f = ca.Function("f", [args], [ca.vertcat(V, Vdot, V_theta, step[2 + core.nstates])])
-    o = ca.Function("o", [args], [out])
-    return f, (lambda a: dict(zip(core.outputs, np.asarray(o(a)).ravel())))
-
-
 def _controller(system, n, **kw):
     return tr.practical_nussbaum_tracking_controller(
         system, lam=LAM, delta=0.3, k=[1.0, 1.5, 0.8][:n], Gamma=0.5, mu_max=math.e,
@@ -190,7 +163,7 @@ def test_identity_with_named_terms_pointwise(n, d0):
     system, l_theta = SYSTEMS[n]
     q, k = system.q, [1.0, 1.5, 0.8][:n]
     ctrl = _controller(system, n, dead_zone=d0)
-    f, outputs = _vdot(ctrl, system, l_theta)
+    f, _, outputs = vdot_function(ctrl, system, l_theta)
     th0, d = np.array([0.2, 0.1][:q]), 0.5 * 0.3 * 3.0
     N = ab.nussbaum.sin_exp
     rng = np.random.default_rng(11)
@@ -201,7 +174,7 @@ def test_identity_with_named_terms_pointwise(n, d0):
         b = rng.choice([-1, 1]) * rng.uniform(0.2, 3.0)
         xc = np.concatenate([rng.normal(size=q), [rng.uniform(0.0, 3.0)]])
         args = np.concatenate([[t], rng.normal(size=n), rng.normal(size=n + 1), xc, th, [b]])
-        V, Vdot, _, xi_dot = np.asarray(f(args)).ravel()
+        V, Vdot, _, _, *_, xi_dot, _ = np.asarray(f(args)).ravel()
         o = outputs(args)
         lam_t = LAM if t < 2.0 else 0.0
         s = np.array([o[f"s{i + 1}"] for i in range(n)])
@@ -232,7 +205,7 @@ def test_young_bounded_inequality_pointwise(n):
     system, l_theta = SYSTEMS[n]
     q, k, delta = system.q, np.array([1.0, 1.5, 0.8][:n]), 0.3
     ctrl = _controller(system, n)
-    f, outputs = _vdot(ctrl, system, l_theta)
+    f, _, outputs = vdot_function(ctrl, system, l_theta)
     R_mu = n * delta / (2 * 3.0) + 1 / (2 * 2.0)
     d0 = l_theta - np.array([0.2, 0.1][:q])
     R_sigma = 0.5 * 0.7 * float(d0 @ d0) / 0.5
@@ -246,7 +219,7 @@ def test_young_bounded_inequality_pointwise(n):
         xc = np.concatenate([rng.normal(size=q), [rng.uniform(0.0, 3.0)]])
         args = np.concatenate([[t], rng.normal(size=n), rng.normal(size=n + 1), xc,
                                l_theta + dth, [b]])
-        V, Vdot, V_th, xi_dot = np.asarray(f(args)).ravel()
+        V, Vdot, V_th, _, *_, xi_dot, _ = np.asarray(f(args)).ravel()
         o = outputs(args)
         s = np.array([o[f"s{i + 1}"] for i in range(n)])
         rhs = (-(k @ s**2) - 0.7 * V_th + o["mu"] ** 2 * R_mu + R_sigma
