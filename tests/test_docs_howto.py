@@ -61,6 +61,18 @@ def _sci(x: float, digits: int = 2) -> tuple[str, int]:
     return m, int(e)
 
 
+def _about(count: int, mantissa: str, exponent: int, rel: float = 0.1) -> bool:
+    """A solver's call count quoted as "about m*10^e": within ``rel`` of the measured count.
+
+    Counts of right-hand-side calls are not properties of the equations: a patch
+    release of scipy or numpy moves them by a few percent (round-off decides some
+    step-size choices), so pinning two significant digits fails at a digit boundary.
+    The page's claim is the size of the count; 10 % is what "about" carries.
+    """
+    quoted = float(mantissa) * 10.0**exponent
+    return abs(count - quoted) <= rel * count
+
+
 def test_solver_page_numbers(capsys):
     """Every number docs/howto/solver.md quotes from a run is what its own code computes."""
     page = ROOT / "docs" / "howto" / "solver.md"
@@ -72,7 +84,7 @@ def test_solver_page_numbers(capsys):
                   re.findall(r"(LSODA|BDF|Radau) about\s+\$([\d.]+)\\cdot10\^(\d)\$", text))
     assert set(quoted) == {"LSODA", "BDF", "Radau"}, quoted
     for method, calls in ns["calls"].items():
-        assert _sci(calls) == quoted[method], (method, calls, quoted[method])
+        assert _about(calls, *quoted[method]), (method, calls, quoted[method])
     assert {_sci(v)[0] + f"e{_sci(v)[1]}" for v in ns["tails"].values()} == {"1.2e-12"}, ns["tails"]
     assert "$|x(10)|\\approx1.2\\cdot10^{-12}$" in text
     # the hard case, b > 0: calls, peak of u, its time and width, xi(2)
@@ -81,7 +93,7 @@ def test_solver_page_numbers(capsys):
                   r"about (\d+) µs, and\s+\$\\xi\\approx([\d.]+)\$", text)
     assert m, "the hard-case sentence of solver.md changed; update this test with it"
     res, u = ns["res"], np.abs(ns["u"])
-    assert _sci(res.nfev) == (m.group(1), int(m.group(2))), res.nfev
+    assert _about(res.nfev, m.group(1), int(m.group(2))), res.nfev
     assert _sci(u.max()) == (m.group(3), int(m.group(4))), u.max()
     assert f"{res.time[np.argmax(u)]:.3f}" == m.group(5)
     assert f"{np.ptp(res.time[u >= u.max() / 2]) * 1e6:.0f}" == m.group(6)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -242,12 +243,40 @@ def test_row8_the_usable_horizon_is_said_up_front(t2_loop):
 
 @pytest.mark.slow
 def test_row8_when_a_run_still_breaks_the_quantity_is_named_not_xi0(t2_loop, monkeypatch):
+    """Past the usable horizon the run must break, before mu^2 leaves float64, and say why.
+
+    Two round-off events compete near t = 591 s: mu^2 = e^(2 lambda t) overflowing
+    (at ``overflow_horizon``, exactly) and e^(lambda t) amplifying the solver's
+    round-off into a NaN derivative a little earlier. Which comes first depends on
+    the last bits of the solver's steps (it changed with a scipy/numpy release), so
+    the test asserts what holds for any correct solver: the break lies in the window
+    [usable_horizon, overflow_horizon] (the run cannot pass mu^2's overflow, and the
+    usable horizon keeps a factor e^10 of room below it), and the message names mu^2
+    and the numerical cause (the overflow or the usable horizon), never xi(0).
+    """
     simmod = sys.modules["adaptivebook.simulate"]
     monkeypatch.setattr(simmod._validation, "check_horizon", lambda *a, **k: 0.0)  # no refusal
-    with pytest.raises(ab.SimulationError, match=r"mu\^2 = e\^\(2 lambda t\) = e\^7.* overflows "
-                                                 r"float64 at t = 591\.\d+ s") as err:
+    with pytest.raises(ab.SimulationError) as err:
         ab.simulate(t2_loop, tf=700.0, x0=ab.paper.X0, n_points=201)
-    assert "xi(0)" not in str(err.value) and 591.0 < err.value.t < 592.0
+    msg, t_break = str(err.value), err.value.t
+    lam = ab.paper.LAM
+    lo, hi = v.usable_horizon(lam), v.overflow_horizon(lam)
+    # the solver may try a step that crosses the overflow time, but never one that crosses
+    # the segment's end: theta(t) and b(t) of Section V jump at every multiple of pi/3
+    # (sgn(sin 3t)), where the run restarts
+    seg_end = (math.floor(hi / (math.pi / 3)) + 1) * (math.pi / 3)
+    assert t_break is not None and lo <= t_break <= seg_end * (1 + 1e-12), (
+        f"the run broke at t = {t_break} s, expected inside [usable horizon {lo:.4g} s, "
+        f"end {seg_end:.6g} s of the segment where mu^2 overflows at {hi:.6g} s]")
+    assert "mu^2" in msg and "xi(0)" not in msg, msg
+    overflow = re.search(r"mu\^2 = e\^\(2 lambda t\) = e\^7\S* overflows float64 at "
+                         r"t = ([\d.]+) s", msg)
+    roundoff = re.search(r"amplifies the solver's round-off.*usable horizon is ([\d.]+) s", msg)
+    assert overflow or roundoff, f"neither the overflow nor the round-off is named: {msg}"
+    if overflow:
+        assert float(overflow.group(1)) == pytest.approx(t_break, rel=1e-5)
+    if roundoff:
+        assert float(roundoff.group(1)) == pytest.approx(lo, rel=1e-3)
 
 
 def test_row8_usable_horizon_formula():

@@ -123,9 +123,21 @@ def test_jump_of_V_at_T_is_measured_for_n4():
     assert d.margin_before <= 1e-6 * d.V0 and d.margin_after <= 1e-6 * d.V0
     # a jump far above round-off (V_s is ~1e-1 at T here; round-off is ~1e-16 of it)
     assert abs(d.V_jump_vs_V_s) > 1e-6 and abs(d.V_jump) > 1e-8
-    if d.V_jump > 0:  # an interval straddling T sees the jump as a violation (less what the
-        # last sample interval before T dissipates)
-        assert d.margin_straddling >= 0.99 * d.V_jump
+    # An interval straddling T sees the jump. Split any t1 < T <= t2 at T:
+    # D(t2) - D(t1) = [D(T-) - D(t1)] + V_jump + [D(t2) - D(T+)], so the straddling margin
+    # is at most margin_before + V_jump + margin_after; and the pair (last sample before T,
+    # first sample at or after T) gives at least V_jump less what the solver dissipated on
+    # that last interval, D(t_last) - D(T-), computed here from the run (not assumed small:
+    # it depends on where the samples fall).
+    t, D = np.asarray(d.time), np.asarray(d.D)
+    j = int(np.searchsorted(t, d.freeze_time))  # first sample at or after T
+    assert d.jump_at_sample, "the solver restarts at T, so a sample sits exactly at T"
+    D_left = D[j] - d.V_jump  # D(T-): the states are continuous at T, V jumps by V_jump
+    dissipated_last = D[j - 1] - D_left
+    assert dissipated_last >= -1e-6 * d.V0  # the inequality holds up to T-
+    assert d.margin_straddling >= d.V_jump - dissipated_last - 1e-12 * d.V0
+    assert d.margin_straddling <= d.margin_before + max(d.V_jump, 0.0) + d.margin_after \
+        + 1e-12 * d.V0
 
 
 def test_finite_horizon_disappears_with_mu_max():
