@@ -23,6 +23,7 @@ import numpy as np
 from scipy.integrate import cumulative_simpson
 
 from .controllers import controller_info
+from .results import Dissipation
 from .simulate import loop_blocks, loop_parts
 from .systems import plant_signals
 from .validation import InputError, check_real, check_real_array
@@ -128,13 +129,27 @@ def lyapunov(res, l_theta=None, l_b=None) -> np.ndarray:
 
         return tracking.lyapunov(res, l_theta=l_theta, l_b=l_b)
     plant, ctrl, info = _parts(res, "lyapunov")
-    sig = _plant_signals(plant, "lyapunov")
-    theta, b = sig["theta"], sig["b"]
-    tf = float(res.time[-1])
-    l_theta = theta.nominal if l_theta is None else check_real_array(
-        np.atleast_1d(l_theta), "l_theta", shape=theta.nominal.shape)
-    params = _ctrl_params(res, ctrl)
     kind = info["kind"]
+    if l_b is not None and kind != "theorem1":
+        raise InputError(
+            f"l_b={l_b!r} has no role for this controller ({kind}): its V has no 1/b term "
+            "(Theorem 2 and Section III-C estimate no 1/b, the Nussbaum gain N(xi) takes its "
+            "place; Section III-A/B know b); leave l_b out")
+    sig = plant_signals(plant) or {}
+    theta, b = sig.get("theta"), sig.get("b")
+    needs_b = kind == "theorem1" and l_b is None
+    if (l_theta is None and theta is None) or (needs_b and b is None):
+        missing = [name for name, bad in (("l_theta", l_theta is None and theta is None),
+                                          ("l_b", needs_b and b is None)) if bad]
+        raise InputError(
+            f"lyapunov: plant '{plant.name}' carries no theta(t), b(t) (a plant of your own), "
+            f"so the congealed constants cannot default to their nominal values: pass "
+            f"{' and '.join(missing)} (see the how-to 'Your own plant')")
+    tf = float(res.time[-1])
+    q = len(theta.nominal) if theta is not None else np.atleast_1d(l_theta).size
+    l_theta = theta.nominal if l_theta is None else check_real_array(
+        np.atleast_1d(l_theta), "l_theta", shape=(q,))
+    params = _ctrl_params(res, ctrl)
     _, _, s = _s_matrix(res, info)
     V = 0.5 * np.sum(s**2, axis=0)
     if kind in ("theorem1", "theorem2"):
@@ -159,18 +174,12 @@ def lyapunov(res, l_theta=None, l_b=None) -> np.ndarray:
 def _check_l_b(l_b, b, tf) -> float:
     """``ell_b``: a congealed value of b(t), so nonzero with b's sign (V1 divides by it)."""
     v = check_real(l_b, "l_b", "the congealed ell_b of (V1)")
-    direction = b.sign(0.0, tf)
+    direction = b.sign(0.0, tf) if b is not None else 0
     if v == 0 or (direction and np.sign(v) != direction):
         raise InputError(
             f"l_b={l_b} must be nonzero with the sign of b(t) ({direction:+d}): ell_b is a "
             "congealed value of b(t) and (V1) contains 1/ell_b (Assumption 2)")
     return v
-
-
-class Dissipation(dict):
-    """Result of :func:`dissipation` (a dict with attribute access)."""
-
-    __getattr__ = dict.__getitem__
 
 
 def _cumulative_integral(y, t, segment_of=None):
@@ -262,7 +271,7 @@ def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
     if _loop_kind(res) == "tracking":
         from . import tracking
 
-        return Dissipation(tracking.dissipation(res, l_theta=l_theta, l_b=l_b))
+        return tracking.dissipation(res, l_theta=l_theta, l_b=l_b)
     plant, ctrl, info = _parts(res, "dissipation")
     t = np.asarray(res.time, float)
     V = lyapunov(res, l_theta=l_theta, l_b=l_b)
@@ -276,7 +285,12 @@ def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
     r = -np.sum(k[:, None] * s**2, axis=0)
     out = Dissipation()
     if kind in ("theorem2", "example_c"):
-        b = plant_signals(plant)["b"]
+        b = (plant_signals(plant) or {}).get("b")
+        if b is None:
+            raise InputError(
+                f"dissipation: the Nussbaum inequality integrates (b(t) N(xi) + 1) xi', and "
+                f"plant '{plant.name}' carries no b(t) (a plant of your own): build it with "
+                "StrictFeedback.plant(theta, b) so that b(t) is known to the check")
         tin = _inside(t, getattr(res, "segment_of", None), getattr(res, "segments", None))
         bt = b.values(tin)[0]
         N = signal(res, "N")

@@ -35,6 +35,7 @@ import numpy as np
 from . import engine
 from .design import FACTORIZATIONS, design_graph
 from .nussbaum import NussbaumFunction, sin_exp
+from .paramcache import ParamsCache
 from .systems import StrictFeedback
 from .validation import InputError, check_flag
 
@@ -274,7 +275,7 @@ class _Law:
 
     def _init_runtime(self):
         self._graphs = None
-        self._pcache = None
+        self._pcache = ParamsCache()  # keyed by value
 
     # params ------------------------------------------------------------------------------
     @property
@@ -314,19 +315,16 @@ class _Law:
         """The graphs' constant vector from python-control ``params`` (validated, cached)."""
         p = self.prefix
         values = [params[p + name] for name, _ in self.pnames]
-        key = tuple(id(v) for v in values)
-        cached = self._pcache  # one tuple: a concurrent caller never sees half an update
-        if cached is not None and cached[0] == key:
-            return cached[1]
+        return self._pcache.get(values, lambda: self._pvector(values))
+
+    def _pvector(self, values) -> np.ndarray:
         parts = [self.check_param(name, v) for (name, _), v in zip(self.pnames, values)]
         if self.backstepping:  # the graphs read the freezing time T = ln(mu_max)/lambda
             names = [name for name, _ in self.pnames]
             lam = float(parts[names.index("lam")][0])
             j = names.index("mu_max")
             parts[j] = np.array([_freeze_time(lam, float(parts[j][0]))])
-        vec = np.concatenate(parts)
-        self._pcache = (key, vec)
-        return vec
+        return np.concatenate(parts)
 
     def freeze_time(self, params: dict) -> float:
         """``T = ln(mu_max)/lambda``, the time from which ``mu`` is frozen (``inf``: never).

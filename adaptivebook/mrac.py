@@ -58,9 +58,20 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.linalg import solve_continuous_lyapunov
 
+from .errors import SimulationError
+from .paramcache import ParamsCache
+from .results import Dissipation
 from .signals import merged_breakpoints
 from .systems import StrictFeedback, plant_signals
-from .validation import InputError, InputTypeError, check_positive, check_real, check_real_array
+from .validation import (
+    InputError,
+    InputTypeError,
+    check_params,
+    check_positive,
+    check_real,
+    check_real_array,
+    check_solver_options,
+)
 
 __all__ = [
     "companion_model",
@@ -242,12 +253,7 @@ class _MRACLaw:
         self.inputs = system.state_names + self.xm_names + ["r"]
         self.states = [f"kx{i + 1}" for i in range(n)] + ["kr"] + [f"w{j + 1}" for j in range(q)]
         self.outputs = (["u"] + [f"e{i + 1}" for i in range(n)] + ["V_e"] + self.states)
-        self._key = self._const = None
-
-    def __getstate__(self):
-        state = dict(self.__dict__)
-        state["_key"] = state["_const"] = None
-        return state
+        self._pcache = ParamsCache()  # keyed by value
 
     def check(self, name, value):
         p, n, q = self.prefix + name, self.n, self.q
@@ -274,13 +280,13 @@ class _MRACLaw:
     def constants(self, params: dict) -> dict:
         """The checked params and ``P`` (solution of ``Am' P + P Am = -Q``), cached."""
         values = tuple(params[self.prefix + k] for k in _PNAMES)
-        if self._key is not None and all(a is b for a, b in zip(values, self._key)):
-            return self._const
+        return self._pcache.get(values, lambda: self._constants(values))
+
+    def _constants(self, values) -> dict:
         c = {k: self.check(k, v) for k, v in zip(_PNAMES, values)}
         P = solve_continuous_lyapunov(c["Am"].T, -c["Q"])
         c["P"] = 0.5 * (P + P.T)
         c["PB"] = c["P"][:, -1].copy()  # P e_n: s = e_n' P e
-        self._key, self._const = values, c
         return c
 
     def phi(self, x) -> np.ndarray:
@@ -724,12 +730,11 @@ class _FastMRAC:
         return np.vstack([x, u[None], e, Ve[None], k, yr, r[None]])
 
 
-class MRACSimulationError(RuntimeError):
-    """An MRAC simulation failed; ``t`` is when."""
+class MRACSimulationError(SimulationError):
+    """An MRAC simulation failed; ``t`` is when (a :class:`~adaptivebook.SimulationError`)."""
 
-    def __init__(self, message, t=None):
-        super().__init__(message)
-        self.t = t
+    def __init__(self, message, t=None, signal=None):
+        super().__init__(message, t=t, signal=signal)
 
 
 def simulate_mrac(loop, tf: float, x0, params: dict | None = None, xm0=None,
@@ -787,9 +792,10 @@ def simulate_mrac(loop, tf: float, x0, params: dict | None = None, xm0=None,
     True
     """
     tf = check_positive(tf, "tf", "the final time")
+    check_solver_options(method, rtol, atol, n_points, 1, 10_000, "Radau", np.inf, fast=fast)
     wall0 = _time.perf_counter()
     info = _parts(loop)
-    params = dict(params or {})
+    params = check_params(params, [loop])
     pc = _Pieces(loop, params, theta_l, b_l)
     c = pc.c
     x0 = np.atleast_1d(check_real_array(x0, "x0")).ravel()
@@ -902,7 +908,7 @@ def mrac_lyapunov(res, theta_l=None, b_l=None) -> np.ndarray:
     return np.array([pc.V(X) for X in res.states.T])
 
 
-def mrac_dissipation(res) -> dict:
+def mrac_dissipation(res) -> Dissipation:
     """``D(t) = V(t) - V(0) + int e' Q e - int L``, zero along every run (to solver accuracy).
 
     With constant ``theta``, ``b`` equal to ``res.ell``, ``L = 0`` and
@@ -916,5 +922,7 @@ def mrac_dissipation(res) -> dict:
     dt = np.diff(res.time)
     dL = np.abs(np.diff(q["int_L"]))
     L_max = float(np.max(dL[dt > 0] / dt[dt > 0])) if np.any(dt > 0) else 0.0
-    return {"V": V, "D": D, "V0": float(V[0]), "relative": float(np.max(np.abs(D)) / V[0]),
-            "L_max": L_max, "int_L": q["int_L"], "int_eQe": q["int_eQe"]}
+    return Dissipation.from_D(V, D, dissipated=float(q["int_eQe"][-1]),
+                              relative=float(np.max(np.abs(D)) / V[0]), L_max=L_max,
+                              int_L=q["int_L"], int_eQe=q["int_eQe"],
+                              time=np.asarray(res.time, float))

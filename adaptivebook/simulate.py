@@ -40,6 +40,7 @@ from . import blocks as _blocks
 from . import engine
 from . import validation as _validation
 from .controllers import XI_ROUND_OFF, controller_info, initial_state
+from .errors import SimulationError
 from .nussbaum import NussbaumOverflowError
 from .signals import Constant, Switching, merged_breakpoints
 from .systems import plant_signals
@@ -48,16 +49,22 @@ __all__ = ["closed_loop", "ClosedLoop", "simulate", "SimulationError", "loop_par
            "loop_blocks"]
 
 
-class SimulationError(RuntimeError):
-    """The simulation failed; the message says when and in which signal."""
-
-    def __init__(self, message, t=None, signal=None):
-        super().__init__(message)
-        self.t, self.signal = t, signal
-
-
 class _Budget(Exception):
     pass
+
+
+class _Raised(Exception):
+    """Carries an exception the loop's own code raised in the right-hand side past the solver.
+
+    scipy turns a ``ValueError`` from inside ``solve_ivp`` into its own failure,
+    which the simulator would then report as the solver's. The carrier is
+    neither, so the original exception reaches the caller as it was raised
+    (a user's ``Custom`` signal, plant or block), with a note saying when.
+    """
+
+    def __init__(self, err, t):
+        super().__init__(err)
+        self.err, self.t = err, t
 
 
 def closed_loop(plant, controller, name: str = "loop", check_assumptions: bool = True, *,
@@ -541,6 +548,12 @@ def _solve(rhs, ta, tb, X, method, rtol, atol, max_step, jac=None):
     try:
         return solve_ivp(rhs, (ta, tb), X, method=method, rtol=rtol, atol=atol,
                          dense_output=True, max_step=max_step, **opts)
+    except _Raised as carried:  # the loop's own code raised it: the caller's error, unchanged
+        err = carried.err
+        if hasattr(err, "add_note"):  # Python >= 3.11
+            err.add_note(f"(raised at t={carried.t:.9g} s inside the loop's right-hand side, "
+                         "by the plant, a signal or a block of the loop, not by the solver)")
+        raise err from None
     except (ValueError, np.linalg.LinAlgError) as err:  # raised by scipy itself
         raise SimulationError(
             f"{method} failed between t={ta:.6g} and t={tb:.6g} s: {err} (derivatives too "
@@ -581,6 +594,10 @@ def integrate(loop, rhs_obj, X0, cuts, *, method="LSODA", rtol=1e-9, atol=1e-14,
                 raise
             raise SimulationError(f"a signal of the loop is not finite at t={t:.9g} s "
                                   f"(python-control: {err})", t=t) from err
+        except (_Budget, KeyboardInterrupt):
+            raise
+        except Exception as err:  # the loop's own code (a user callable): reported as theirs
+            raise _Raised(err, t) from err
         if type(rhs_obj) is _GenericLoop and not np.all(np.isfinite(dX)):
             bad = int(np.flatnonzero(~np.isfinite(dX))[0])
             name = _state_name(loop, bad)
@@ -718,12 +735,34 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
                                      max_rhs_per_segment, fallback, max_step,
                                      progress=progress, fast=fast, quadratures=quadratures)
     if getattr(loop, "_adaptivebook_tracking", None):
-        from .tracking import simulate_tracking
+        from .tracking import run_tracking
 
+        t0 = _validation.check_number(t0, "t0")
         if t0 != 0.0:
-            raise ValueError("a tracking loop is simulated from t0 = 0")
-        return simulate_tracking(loop, tf, x0, params=params, method=method, rtol=rtol,
-                                 atol=atol, n_points=n_points, max_step=max_step, fast=fast)
+            raise _validation.InputError(f"t0={t0}: a tracking loop is simulated from t0 = 0 "
+                                         "(its reference model starts there)")
+        params = dict(_validation.check_params(params, [loop], extra=("ref_x0",)))
+        ref_x0 = params.pop("ref_x0", None)
+        return run_tracking(loop, tf, x0, params, ref_x0, method=method, rtol=rtol, atol=atol,
+                            n_points=n_points, max_step=max_step, fast=fast,
+                            dense_per_step=dense_per_step,
+                            max_rhs_per_segment=max_rhs_per_segment, fallback=fallback,
+                            progress=progress, quadratures=quadratures)
+    if getattr(loop, "_adaptivebook_mrac", None):
+        from .mrac import simulate_mrac
+
+        unsupported = {name: value for name, value, default in [
+            ("dense_per_step", dense_per_step, 3), ("max_rhs_per_segment", max_rhs_per_segment,
+                                                     10_000),
+            ("fallback", fallback, "Radau"), ("progress", progress, False), ("t0", t0, 0.0),
+            ("max_step", max_step, np.inf), ("quadratures", quadratures, True)]
+            if value != default}
+        if unsupported:
+            raise _validation.InputError(
+                f"{sorted(unsupported)}: an MRAC loop is simulated by mrac.simulate_mrac, which "
+                "takes method, rtol, atol, n_points, fast (and xm0, theta_l, b_l) only")
+        return simulate_mrac(loop, tf, x0, params=params, method=method, rtol=rtol, atol=atol,
+                             n_points=n_points, fast=fast)
     tf, t0 = _validation.check_number(tf, "tf"), _validation.check_number(t0, "t0")
     if not np.isfinite(tf) or tf <= t0:
         raise ValueError(f"tf={tf} must be finite and > t0={t0}")
@@ -771,18 +810,25 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
                         if hasattr(cinfo["core"], "freeze_time") else math.inf)
             _validation.check_horizon(horizon["lam"], min(tf, t_freeze), t0, rtol, atol,
                                       horizon["scale"], action="warn")
-        fused = bool(fast and cinfo and plant_signals(plant).get("system") is not None
-                     and plant.outfcn is None and chains.fusable)
-        if fused:
+        why_not = [why for bad, why in [
+            (not fast, "fast=False"),
+            (not cinfo, "the controller is not one of adaptivebook's laws"),
+            (plant_signals(plant).get("system") is None,
+             "the plant is not an adaptivebook StrictFeedback plant"),
+            (plant.outfcn is not None, "the plant has its own output function"),
+            (not chains.fusable, "a block of the loop has no expression graph")] if bad]
+        if not why_not:
             rhs_obj, path = _FusedLoop(loop, params, quadratures=quadratures), "fused"
         elif fast and cinfo and not chains:
             rhs_obj, path = _RoutedLoop(loop, params, quadratures=quadratures), "routed"
         else:
             rhs_obj, path = _GenericLoop(loop, params), "generic"
+        path_why = "; ".join(why_not)
     else:
         if x0.size != loop.nstates:
             raise ValueError(f"x0 must have {loop.nstates} entries, got {x0.size}")
         X0, signals, rhs_obj, path = x0, [], _GenericLoop(loop, params), "generic"
+        path_why = "the loop was not built by adaptivebook.closed_loop"
     if loop.ninputs:
         raise ValueError("simulate needs a closed loop without external inputs")
     n_loop = X0.size
@@ -838,7 +884,7 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
     res.rtol, res.atol, res.method = rtol, atol, method
     res.loop = loop
     res.sim_params = dict(params or {})
-    res.path = path
+    res.path, res.path_why = path, path_why
     return res
 
 

@@ -105,6 +105,15 @@ class StrictFeedback:
         state["_cache"] = {}
         return state
 
+    def __eq__(self, other):
+        """Equal when the states and regressors are (the name is only a label)."""
+        if not isinstance(other, StrictFeedback):
+            return NotImplemented
+        return self.states == other.states and self.phi == other.phi
+
+    def __hash__(self):
+        return hash((self.states, tuple(self.phi)))
+
     def _functions(self):
         """``(Phi(x), rhs)`` as engine Functions (built once)."""
         if "functions" not in self._cache:

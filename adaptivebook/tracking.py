@@ -57,12 +57,16 @@ from .controllers import (
     _check_lam,
     dead_zone_factor,
 )
+from .errors import SimulationError
 from .nussbaum import XI, NussbaumFunction, sin_exp
+from .paramcache import ParamsCache
+from .results import Dissipation
 from .signals import Constant, Switching, merged_breakpoints, square_wave_breakpoints
-from .simulate import SimulationError, _FusedGraph
+from .simulate import _FusedGraph
 from .simulate import _merged_params as _merged
 from .simulate import integrate as _integrate
 from .systems import StrictFeedback, plant_signals
+from .validation import InputError
 
 __all__ = [
     "exact_tracking_controller",
@@ -248,12 +252,12 @@ class _TrackingLaw:
                         + (["kappa"] if pract else []) + ["psi"]
                         + [f"w{i + 1}_{c + 1}" for i in range(n) for c in range(q)])
         self._graphs = None
-        self._pkey = self._pvec = None
+        self._pcache = ParamsCache()  # keyed by value
 
     def __getstate__(self):
         state = dict(self.__dict__)
         state["_graphs"] = None
-        state["_pkey"] = state["_pvec"] = None
+        state["_pcache"] = ParamsCache()
         return state
 
     @property
@@ -309,14 +313,13 @@ class _TrackingLaw:
 
     def pvector(self, params: dict) -> np.ndarray:
         values = [params[self.prefix + name] for name, _ in self.pnames]
-        key = tuple(id(v) for v in values)
-        if key == self._pkey:
-            return self._pvec
+        return self._pcache.get(values, lambda: self._pvector(values))
+
+    def _pvector(self, values) -> np.ndarray:
         parts = [self.check_param(name, v) for (name, _), v in zip(self.pnames, values)]
         lam, mu_max = float(parts[1][0]), float(parts[2][0])
         parts[2] = np.array([_freeze_time(lam, mu_max)])
-        self._pkey, self._pvec = key, np.concatenate(parts)
-        return self._pvec
+        return np.concatenate(parts)
 
     @property
     def graphs(self):
@@ -1097,7 +1100,7 @@ def _parts(loop):
 class _FusedTracking(_FusedGraph):
     """Plant (1), reference and tracking law as one expression graph, called through buffers."""
 
-    def __init__(self, loop, params):
+    def __init__(self, loop, params, quadratures=True):
         info = _parts(loop)
         self.plant, self.ctrl, self.ref = info["plant"], info["controller"], info["reference"]
         self.cmd = info["command"]
@@ -1130,7 +1133,7 @@ class _FusedTracking(_FusedGraph):
                       "b": isinstance(self.b, (Constant, Switching)),
                       "r": self.r_sig is None or isinstance(self.r_sig, (SquareWave, Constant,
                                                                           Switching))}
-        self.nout = self.nx + 2
+        self.nout = self.nx + (2 if quadratures else 0)
         self.labels = list(loop.state_labels)
 
     def start_segment(self, ta, tb):
@@ -1259,8 +1262,8 @@ class _GenericTracking:
 class TrackingSimulationError(SimulationError):
     """A tracking simulation failed; ``t`` is when (a :class:`SimulationError`)."""
 
-    def __init__(self, message, t=None):
-        super().__init__(message, t=t)
+    def __init__(self, message, t=None, signal=None):
+        super().__init__(message, t=t, signal=signal)
 
 
 def _hint(core, last):
@@ -1270,22 +1273,23 @@ def _hint(core, last):
     return ""
 
 
-def simulate_tracking(loop, tf: float, x0, params: dict | None = None, method: str = "LSODA",
-                      rtol: float = 1e-9, atol: float = 1e-12, n_points: int = 2001,
-                      max_step: float = np.inf, fast: bool = True, dense_per_step: int = 1,
-                      max_rhs_per_segment: int = 10_000, fallback: str = "Radau",
-                      progress: bool = False) -> ct.TimeResponseData:
-    """Simulate a loop from :func:`tracking_loop`, restarting at every jump.
+def simulate_tracking(loop, tf: float, x0, params: dict | None = None, **options):
+    """Simulate a loop from :func:`tracking_loop`: an alias of :func:`adaptivebook.simulate`.
 
-    The solver restarts at every jump of ``theta(t)``, ``b(t)`` (the plant's
-    signals, :func:`~adaptivebook.systems.plant_signals`), of the command, and
-    at the freezing time ``T = ln(mu_max)/lambda`` where ``mu'`` jumps. With
-    an adaptivebook plant and a reference of this module the whole loop is
-    one expression graph (the fast path) and two quadratures ride along:
+    The one simulator runs every loop kind with one set of options and one
+    defaults table (``method``, ``rtol``, ``atol``, ``n_points``,
+    ``dense_per_step``, ``max_rhs_per_segment``, ``fallback``, ``progress``,
+    ``max_step``, ``fast``, ``quadratures``: see :func:`adaptivebook.simulate`).
+    For a tracking loop it restarts at every jump of ``theta(t)``, ``b(t)``
+    (the plant's signals, :func:`~adaptivebook.systems.plant_signals`), of the
+    command, and at the freezing time ``T = ln(mu_max)/lambda`` where ``mu'``
+    jumps. With an adaptivebook plant and a reference of this module the whole
+    loop is one expression graph (the fast path, chosen by what the parts are:
+    an equal copy of the system qualifies) and two quadratures ride along:
     ``int sum (k_i + lambda - lambda(t)) s_i^2`` and ``int (b N + 1) xi'``
-    (``res.quadratures``, for :func:`dissipation`). Otherwise (``fast=False``
-    or other blocks) python-control's ``dynamics`` of the interconnection is
-    integrated, without quadratures.
+    (``res.quadratures``, for :func:`dissipation`). Otherwise python-control's
+    ``dynamics`` of the interconnection is integrated, without quadratures, and
+    ``res.path_why`` says why.
 
     Parameters
     ----------
@@ -1299,16 +1303,22 @@ def simulate_tracking(loop, tf: float, x0, params: dict | None = None, method: s
         controller starts from its params (``ctrl_theta_hat0`` ...).
     params : dict, optional
         Param overrides (``ctrl_...``); ``"ref_x0"`` sets the reference model's state.
+    **options
+        The options of :func:`adaptivebook.simulate`.
 
     Returns
     -------
     control.TimeResponseData
         With ``res.quadratures``, ``res.nfev``, ``res.wall_time``, ``res.loop``,
-        ``res.breakpoints``.
+        ``res.breakpoints``, ``res.path`` (``"fused"`` or ``"generic"``) and
+        ``res.path_why`` (why not fused; empty when fused).
 
     Examples
     --------
+    >>> import math
     >>> import adaptivebook as ab
+    >>> from adaptivebook.tracking import (dissipation, exact_tracking_controller,
+    ...                                    sine_reference, tracking_loop)
     >>> sys = ab.scalar_system()
     >>> ctrl = exact_tracking_controller(sys, lam=0.5, k=1, Gamma=1.0, rho_hat0=1.0)
     >>> loop = tracking_loop(sys.plant(theta=1.0, b=1.0), ctrl, sine_reference(1, [0.3], [1.0]))
@@ -1320,6 +1330,16 @@ def simulate_tracking(loop, tf: float, x0, params: dict | None = None, method: s
     >>> bool(abs(e_tf) <= math.sqrt(2 * d["V0"]) * math.exp(-0.5 * 5.0))
     True
     """
+    from .simulate import simulate
+
+    return simulate(loop, tf, x0, params=params, **options)
+
+
+def run_tracking(loop, tf: float, x0, params: dict, ref_x0, *, method: str, rtol, atol,
+                 n_points: int, max_step: float, fast: bool, dense_per_step: int,
+                 max_rhs_per_segment: int, fallback: str, progress: bool,
+                 quadratures: bool) -> ct.TimeResponseData:
+    """The tracking back end of :func:`adaptivebook.simulate` (options already checked)."""
     tf = float(tf)
     if not (math.isfinite(tf) and tf > 0):
         raise ValueError(f"tf={tf} must be finite and > 0")
@@ -1327,7 +1347,6 @@ def simulate_tracking(loop, tf: float, x0, params: dict | None = None, method: s
     info = _parts(loop)
     plant, ctrl, ref, cmd = info["plant"], info["controller"], info["reference"], info["command"]
     params = dict(params or {})
-    ref_x0 = params.pop("ref_x0", None)
     core = _core(ctrl)
     cparams = _merged(loop, ctrl, params)
     core.pvector(cparams)  # bad params fail here, naming the parameter
@@ -1347,13 +1366,24 @@ def simulate_tracking(loop, tf: float, x0, params: dict | None = None, method: s
     rinfo = getattr(ref, "_adaptivebook", {})
     cmd_sig = cmd._adaptivebook["signal"] if cmd is not None and hasattr(
         cmd, "_adaptivebook") else None
-    fused = bool(fast and sig.get("system") is core.system and plant.outfcn is None
-                 and rinfo.get("role") == "reference"
-                 and (cmd is None or cmd_sig is not None)
-                 and list(loop.state_labels) == [f"{blk.name}_{x}" for blk in (plant, ctrl, ref)
-                                                 for x in blk.state_labels]
-                 and _blocks.Chains(info.get("actuator", []), info.get("sensor", [])).fusable)
-    rhs_obj = _FusedTracking(loop, params) if fused else _GenericTracking(loop, params)
+    why_not = [why for bad, why in [
+        (not fast, "fast=False"),
+        (sig.get("system") is None, "the plant is not an adaptivebook StrictFeedback plant"),
+        (sig.get("system") is not None and sig.get("system") != core.system,
+         "the plant's system differs from the controller's"),
+        (plant.outfcn is not None, "the plant has its own output function"),
+        (rinfo.get("role") != "reference",
+         "the reference is not one of adaptivebook.tracking's (its derivatives are not an "
+         "expression graph)"),
+        (cmd is not None and cmd_sig is None, "the command is not an adaptivebook signal"),
+        (list(loop.state_labels) != [f"{blk.name}_{x}" for blk in (plant, ctrl, ref)
+                                     for x in blk.state_labels],
+         "the loop's states are not plant, controller, reference in that order"),
+        (not _blocks.Chains(info.get("actuator", []), info.get("sensor", [])).fusable,
+         "a block of the loop has no expression graph")] if bad]
+    fused = not why_not
+    rhs_obj = (_FusedTracking(loop, params, quadratures=quadratures) if fused
+               else _GenericTracking(loop, params))
     signals = [s for s in (sig.get("theta"), sig.get("b"), cmd_sig) if hasattr(s, "breakpoints")]
     signals += [s for s in _blocks.Chains(info.get("actuator", []), info.get("sensor", []))
                 .signals() if hasattr(s, "breakpoints")]
@@ -1362,7 +1392,8 @@ def simulate_tracking(loop, tf: float, x0, params: dict | None = None, method: s
     if 0 < T_f < tf:
         cuts = sorted(set(cuts) | {T_f})
     cuts = [0.0] + cuts + [tf]
-    if fused:
+    quad_on = fused and quadratures
+    if quad_on:
         X0 = np.concatenate([X0, [0.0, 0.0]])
     cuts = [c for i, c in enumerate(cuts) if i == 0 or c - cuts[i - 1] > 1e-12 * max(1.0, c)]
     Tm, XS, seg_of, segs, nfev = _integrate(
@@ -1370,7 +1401,7 @@ def simulate_tracking(loop, tf: float, x0, params: dict | None = None, method: s
         dense_per_step=dense_per_step, max_rhs_per_segment=max_rhs_per_segment,
         fallback=fallback, progress=progress, max_step=max_step)
     quad = None
-    if fused:
+    if quad_on:
         quad = {"int_rate": XS[-2].copy(), "int_bN1_xi_dot": XS[-1].copy()}
         XS = XS[:-2]
     Y = rhs_obj.outputs_many(Tm, XS)
@@ -1388,6 +1419,7 @@ def simulate_tracking(loop, tf: float, x0, params: dict | None = None, method: s
     res.sim_params = dict(params)
     res.fused = fused
     res.path = "fused" if fused else "generic"
+    res.path_why = "; ".join(why_not)
     return res
 
 
@@ -1439,20 +1471,39 @@ def _sig_state(res, name):
     return res.states[res.state_labels.index(f"{ctrl.name}_{name}")]
 
 
-def dissipation(res, l_theta=None, l_b=None) -> dict:
+def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
     """The exact designs' dissipation identity, checked along a run.
 
     ``D(t) = V(t) - V(0) + int_0^t sum_i (k_i + lambda - lambda(t)) s_i^2 -
     int_0^t (b N(xi) + 1) xi'`` is zero for constant ``theta`` and ``b``
-    (the last integral only for the Nussbaum design). Returns ``V``, ``D``,
-    ``V0`` and ``relative`` = ``max |D| / V(0)``.
+    (the last integral only for the Nussbaum design). Returns a
+    :class:`~adaptivebook.results.Dissipation`: the common fields (``margin``,
+    ``relative_margin``, ``margin_vs_dissipated`` ...) and ``relative`` =
+    ``max |D| / V(0)`` (an identity: ``D`` must stay at zero, both ways).
+
+    Raises
+    ------
+    InputError
+        For the practical designs, which claim no such identity (their bound is
+        :func:`practical_bound` / :func:`practical_nussbaum_bound`), and for a
+        run without quadratures (not the fast path; ``res.path_why`` says why).
     """
+    core = _core(_parts(res.loop)["controller"])
+    if core.kind in _PRACTICAL_KINDS:
+        raise InputError(
+            f"dissipation: the {core.kind} tracking design claims no dissipation identity "
+            "(its damping, leakage and frozen mu leave a residual); its proven bound is "
+            "practical_bound(res) / practical_nussbaum_bound(res)")
     if res.quadratures is None:
-        raise ValueError("this run has no quadratures: simulate an adaptivebook plant with a "
-                         "reference of adaptivebook.tracking through the fast path")
+        raise InputError("dissipation: this run has no quadratures (they ride along on the "
+                         "fused path only, and this run took the "
+                         f"{getattr(res, 'path', 'generic')} path: "
+                         f"{getattr(res, 'path_why', '') or 'quadratures=False'})")
     V = lyapunov(res, l_theta, l_b)
     D = V - V[0] + res.quadratures["int_rate"] - res.quadratures["int_bN1_xi_dot"]
-    return {"V": V, "D": D, "V0": float(V[0]), "relative": float(np.max(np.abs(D)) / V[0])}
+    return Dissipation.from_D(V, D, dissipated=float(res.quadratures["int_rate"][-1]),
+                              relative=float(np.max(np.abs(D)) / V[0]),
+                              time=np.asarray(res.time, float))
 
 
 def practical_bound(res, l_theta=None, l_b=None) -> dict:

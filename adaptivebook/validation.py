@@ -315,11 +315,16 @@ def _ab_info(sys) -> dict:
     return getattr(sys, "_adaptivebook", None) or {}
 
 
+def _is_law(info: dict) -> bool:
+    """A controller of any kind: its metadata carries the law object (``core`` or ``law``)."""
+    return info.get("core") is not None or info.get("law") is not None
+
+
 def _prefix_of(sys) -> str | None:
     """The params prefix adaptivebook created for ``sys`` (controller or plant), if any."""
     info = _ab_info(sys)
-    if info.get("role") == "controller":
-        core = info.get("core")
+    if _is_law(info):
+        core = info.get("core", info.get("law"))
         return getattr(core, "prefix", None) or info.get("prefix")
     if "theta" in info and "b" in info:  # a plant from StrictFeedback.plant
         return f"{sys.name}_"
@@ -347,7 +352,7 @@ def check_unique_prefixes(systems: Iterable) -> None:
     seen: dict = {}
     for leaf in leaves:
         info = _ab_info(leaf)
-        if info.get("role") != "controller":
+        if not _is_law(info):
             continue
         p = _prefix_of(leaf)
         if p in seen:
@@ -358,7 +363,7 @@ def check_unique_prefixes(systems: Iterable) -> None:
         seen[p] = leaf.name
 
 
-def check_params(params, systems, strict: bool | None = None) -> dict:
+def check_params(params, systems, strict: bool | None = None, extra=()) -> dict:
     """Param overrides for a loop: every key must be one a subsystem has.
 
     python-control passes ``params`` through to every subsystem and ignores
@@ -366,7 +371,8 @@ def check_params(params, systems, strict: bool | None = None) -> dict:
     bit-identical to the default. Keys that carry a prefix adaptivebook
     created (``ctrl_``, ``plant_``) and are unknown are errors; with
     ``strict`` (the default when every subsystem is adaptivebook's, as in
-    :func:`~adaptivebook.simulate.closed_loop`) every unknown key is.
+    :func:`~adaptivebook.simulate.closed_loop`) every unknown key is. ``extra``
+    names keys the simulator itself reads (``ref_x0`` of a tracking loop).
 
     Examples
     --------
@@ -383,7 +389,7 @@ def check_params(params, systems, strict: bool | None = None) -> dict:
         raise InputTypeError(f"params must be a dict of parameter names to values, got "
                              f"{type(params).__name__}")
     leaves = [leaf for s in systems for leaf in _subsystems(s)]
-    valid = {}
+    valid = {key: "the simulator" for key in extra}  # keys the simulator itself reads
     for leaf in leaves:
         for key in (getattr(leaf, "params", None) or {}):
             valid.setdefault(key, leaf.name)
@@ -404,7 +410,7 @@ def check_params(params, systems, strict: bool | None = None) -> dict:
             continue
         if owner is not None:
             own = sorted(k for k in (owner.params or {}))
-            role = "controller" if _ab_info(owner).get("role") == "controller" else "plant"
+            role = "controller" if _is_law(_ab_info(owner)) else "plant"
             where = f"for {role} {owner.name!r}"
             hint = _param_hint(key, owner, own)
             if not own:
@@ -425,7 +431,7 @@ def check_params(params, systems, strict: bool | None = None) -> dict:
 
 def _param_hint(key, owner, own) -> str:
     info = _ab_info(owner)
-    if info.get("role") != "controller":
+    if not _is_law(info):
         return ("; theta(t) and b(t) are the plant's signals, fixed when the plant is built: "
                 "pass them to StrictFeedback.plant(theta=..., b=...)")
     p = _prefix_of(owner)

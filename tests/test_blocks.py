@@ -183,9 +183,17 @@ def test_own_plant_without_signals_gets_a_clear_message():
                    outputs=["x1", "x2"], states=2, name="own")
     ctrl = ab.theorem2_controller(wing, lam=0.6, delta=0.6, k=1, Gamma=1e-3)
     res = ab.simulate(ab.closed_loop(own, ctrl), tf=0.5, x0=[0.1, 0.0])
-    with pytest.raises(ValueError, match="does not carry"):
+    with pytest.raises(ValueError, match=r"carries no theta\(t\), b\(t\).*pass l_theta"):
         ab.analysis.lyapunov(res)
     assert ab.analysis.envelope(res) > 0  # the state's envelope needs no signals
+    # with the congealed constant given, V needs no signal of the plant (Theorem 2: no l_b)
+    V = ab.analysis.lyapunov(res, l_theta=[0.0, 0.0])
+    assert V.shape == res.time.shape and np.all(np.isfinite(V)) and np.all(V >= 0)
+    with pytest.raises(ValueError, match=r"l_b=-2.0 has no role.*no 1/b term"):
+        ab.analysis.lyapunov(res, l_theta=[0.0, 0.0], l_b=-2.0)
+    # the Nussbaum inequality integrates b(t) N(xi) xi': b(t) is needed, and the message says so
+    with pytest.raises(ValueError, match=r"carries no b\(t\)"):
+        ab.analysis.dissipation(res, l_theta=[0.0, 0.0])
 
 
 def test_tracking_response_analysis_uses_the_error():

@@ -1,0 +1,89 @@
+"""A params cache keyed by value: the one every law uses.
+
+A law turns python-control ``params`` (``ctrl_k``, ``ctrl_Gamma`` ...) into the
+checked constant vector its graphs read. Checking on every right-hand-side call
+would dominate a run, so the result is cached; the key is the *values* (types,
+shapes and bytes of arrays), never ``id()``: a fresh float equal to the last one
+hits, a changed value or an array mutated in place misses. Values of a type it
+cannot compare by value (objects, object arrays) are never cached.
+
+Examples
+--------
+>>> cache = ParamsCache()
+>>> calls = []
+>>> def build():
+...     calls.append(1)
+...     return 2.0
+>>> cache.get((0.5, [1, 2]), build), cache.get((float("0.5"), [1, 2]), build)
+(2.0, 2.0)
+>>> len(calls)
+1
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+_SCALARS = (bool, int, float, complex, str, bytes, type(None))
+
+
+def value_key(value):
+    """A key equal for equal values (and types), or ``None`` when ``value`` has none.
+
+    Examples
+    --------
+    >>> value_key(1.5) == value_key(float("1.5")), value_key(1) == value_key(True)
+    (True, False)
+    >>> import numpy as np
+    >>> a = np.eye(2)
+    >>> k = value_key(a); a[0, 0] = 3.0; k == value_key(a)
+    False
+    """
+    if isinstance(value, _SCALARS):
+        return (type(value), value)
+    if isinstance(value, np.generic):
+        return (type(value), value.item()) if value.dtype.kind != "O" else None
+    if isinstance(value, np.ndarray):
+        if value.dtype.kind == "O":
+            return None
+        return (np.ndarray, value.dtype.str, value.shape, value.tobytes())
+    if isinstance(value, (list, tuple)):
+        parts = tuple(value_key(v) for v in value)
+        return None if any(p is None for p in parts) else (type(value), parts)
+    return None
+
+
+class ParamsCache:
+    """The last params values and what was computed from them (one entry).
+
+    The entry is replaced as one tuple, so a concurrent reader never sees half
+    an update. It is not pickled (a law rebuilds it on first use).
+    """
+
+    __slots__ = ("_entry",)
+
+    def __init__(self):
+        self._entry = None
+
+    def get(self, values, compute):
+        """``compute()`` unless ``values`` equal the last call's (then its result)."""
+        key = value_key(tuple(values))
+        entry = self._entry
+        if key is not None and entry is not None and entry[0] == key:
+            return entry[1]
+        out = compute()
+        if key is not None:
+            self._entry = (key, out)
+        return out
+
+    def clear(self):
+        self._entry = None
+
+    def __getstate__(self):
+        return None
+
+    def __setstate__(self, state):
+        self._entry = None
+
+    def __reduce__(self):
+        return (ParamsCache, ())
