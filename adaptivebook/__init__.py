@@ -15,7 +15,7 @@ Examples
 True
 """
 
-from . import analysis, blocks, design, engine, figures, mrac, nussbaum, paper, signals, tracking
+from . import analysis, blocks, design, engine, mrac, nussbaum, paper, signals, tracking
 from .controllers import (
     asymptotic_controller,
     controller_info,
@@ -33,6 +33,15 @@ from .simulate import SimulationError, closed_loop, loop_blocks, loop_parts, sim
 from .systems import StrictFeedback, scalar_system, wingrock_system
 
 __version__ = "0.2.0"
+
+
+def __getattr__(name):
+    """``ab.figures`` is imported on first use: ``import adaptivebook`` loads no pyplot."""
+    if name == "figures":
+        import importlib
+
+        return importlib.import_module(".figures", __name__)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = [
     "StrictFeedback", "scalar_system", "wingrock_system",

@@ -35,7 +35,7 @@ import numpy as np
 from . import engine
 from .design import FACTORIZATIONS, design_graph
 from .nussbaum import NussbaumFunction, sin_exp
-from .paramcache import ParamsCache
+from .params import ParamsCache
 from .systems import StrictFeedback
 from .validation import InputError, check_flag
 

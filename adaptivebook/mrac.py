@@ -59,7 +59,7 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import solve_continuous_lyapunov
 
 from .errors import SimulationError
-from .paramcache import ParamsCache
+from .params import ParamsCache, run_params
 from .results import Dissipation
 from .signals import merged_breakpoints
 from .systems import StrictFeedback, plant_signals
@@ -895,6 +895,9 @@ def simulate_mrac(loop, tf: float, x0, params: dict | None = None, xm0=None,
     res.sim_params = params
     res.ell = (pc.theta_l, pc.b_l)
     res.fast = fast_obj is not None
+    res.params = run_params(loop, params)
+    res.path = "fast" if fast_obj is not None else "generic"  # numpy law, checked at x0
+    res.path_why = "" if fast_obj is not None else "fast=False or the fast law failed its check"
     return res
 
 

@@ -42,6 +42,7 @@ from . import validation as _validation
 from .controllers import XI_ROUND_OFF, controller_info, initial_state
 from .errors import SimulationError
 from .nussbaum import NussbaumOverflowError
+from .params import run_params
 from .signals import Constant, Switching, merged_breakpoints
 from .systems import plant_signals
 
@@ -212,9 +213,14 @@ def _check_against_plant(info, sig, controller):
 
 
 def loop_parts(loop):
-    """``(plant, controller)`` of a loop built by :func:`closed_loop`."""
-    info = getattr(loop, "_adaptivebook", None)
-    if not info:
+    """``(plant, controller)`` of a loop built by :func:`closed_loop` (any kind).
+
+    Regulation, tracking (``closed_loop(..., reference=...)``) and MRAC loops alike;
+    the reference and command of a tracking loop are in ``loop._adaptivebook_tracking``.
+    """
+    info = (getattr(loop, "_adaptivebook", None) or getattr(loop, "_adaptivebook_tracking", None)
+            or getattr(loop, "_adaptivebook_mrac", None))
+    if not info or "plant" not in info:
         raise ValueError("this system was not built by adaptivebook.closed_loop")
     return info["plant"], info["controller"]
 
@@ -885,6 +891,7 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
     res.loop = loop
     res.sim_params = dict(params or {})
     res.path, res.path_why = path, path_why
+    res.params = run_params(loop, params)
     return res
 
 

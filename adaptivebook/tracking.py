@@ -59,7 +59,7 @@ from .controllers import (
 )
 from .errors import SimulationError
 from .nussbaum import XI, NussbaumFunction, sin_exp
-from .paramcache import ParamsCache
+from .params import ParamsCache, run_params
 from .results import Dissipation
 from .signals import Constant, Switching, merged_breakpoints, square_wave_breakpoints
 from .simulate import _FusedGraph
@@ -951,7 +951,34 @@ def reference_model(n: int, bandwidth: float = 2.0, name: str = "ref"):
     names = reference_names(n)
     sys = ct.ss(A, B, np.eye(m), np.zeros((m, 1)), inputs=["r"], outputs=names,
                 states=list(names), name=name)
+    sys.__class__ = _DescribedSS  # pickles as its description
+    sys._rebuild = (reference_model, (n, w, name))
     sys._adaptivebook = {"role": "reference", "kind": "model", "A": A, "B": B, "n": n}
+    return sys
+
+
+class _DescribedSS(ct.StateSpace):
+    """A reference model of this module: pickles as ``reference_model(n, bandwidth, name)``."""
+
+    def __reduce__(self):
+        return self._rebuild
+
+
+class _DescribedNL(ct.NonlinearIOSystem):
+    """A sine reference or command of this module: pickles as the call that built it.
+
+    python-control's system holds local functions, which do not pickle; the
+    description does (params set after construction are kept).
+    """
+
+    def __reduce__(self):
+        return (_rebuild_described, (self._rebuild, dict(self.params or {})))
+
+
+def _rebuild_described(rebuild, params):
+    func, args = rebuild
+    sys = func(*args)
+    sys.params = params
     return sys
 
 
@@ -987,6 +1014,8 @@ def sine_reference(n: int, amplitudes, omegas, phases=0.0, offset: float = 0.0,
         return v
 
     sys = ct.nlsys(None, out, inputs=0, outputs=reference_names(n), name=name)
+    sys.__class__ = _DescribedNL
+    sys._rebuild = (sine_reference, (n, a, om, ph, off, name))
     sys._adaptivebook = {"role": "reference", "kind": "sines", "a": a, "omega": om,
                          "phase": ph, "offset": off, "n": n}
     return sys
@@ -999,6 +1028,8 @@ def _command_system(command, name="cmd"):
         return np.array([float(np.asarray(sig(t)).ravel()[0])])
 
     sys = ct.nlsys(None, out, inputs=0, outputs=["r"], name=name)
+    sys.__class__ = _DescribedNL
+    sys._rebuild = (_command_system, (command, name))
     sys._adaptivebook = {"role": "command", "signal": sig}
     return sys
 
@@ -1084,9 +1115,33 @@ def tracking_loop(plant, controller, reference, command=None, name: str = "track
         warnings.simplefilter("ignore", UserWarning)  # unused reference derivatives
         loop = ct.interconnect(blocks, connections=conns, outlist=outlist, outputs=outputs,
                                inplist=[], inputs=[], name=name)
+    loop.__class__ = TrackingLoop  # same object, plus a pickle that rebuilds it
     loop._adaptivebook_tracking = {"plant": plant, "controller": controller,
                                    "reference": reference, "command": cmd,
                                    "actuator": actuator, "sensor": sensor}
+    return loop
+
+
+class TrackingLoop(ct.InterconnectedSystem):
+    """The ``control.InterconnectedSystem`` :func:`tracking_loop` returns; it pickles.
+
+    A pickle stores the parts (plant, controller, reference, command, blocks),
+    the name and the params, and rebuilds the interconnection on loading.
+    """
+
+    def __reduce__(self):
+        info = self._adaptivebook_tracking
+        return (_rebuild_tracking_loop, (info["plant"], info["controller"], info["reference"],
+                                         info["command"], self.name, dict(self.params or {}),
+                                         list(info.get("actuator", [])),
+                                         list(info.get("sensor", []))))
+
+
+def _rebuild_tracking_loop(plant, controller, reference, command, name, params, actuator,
+                           sensor):
+    loop = tracking_loop(plant, controller, reference, command=command, name=name,
+                         actuator=actuator, sensor=sensor)
+    loop.params = params
     return loop
 
 
@@ -1420,6 +1475,7 @@ def run_tracking(loop, tf: float, x0, params: dict, ref_x0, *, method: str, rtol
     res.fused = fused
     res.path = "fused" if fused else "generic"
     res.path_why = "; ".join(why_not)
+    res.params = run_params(loop, params)
     return res
 
 

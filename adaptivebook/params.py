@@ -1,4 +1,4 @@
-"""A params cache keyed by value: the one every law uses.
+"""Params: the ones in effect in a run, and a cache keyed by value that every law uses.
 
 A law turns python-control ``params`` (``ctrl_k``, ``ctrl_Gamma`` ...) into the
 checked constant vector its graphs read. Checking on every right-hand-side call
@@ -87,3 +87,24 @@ class ParamsCache:
 
     def __reduce__(self):
         return (ParamsCache, ())
+
+
+def run_params(loop, params=None) -> dict:
+    """Every param in effect in a run: each subsystem's, the loop's, then the overrides.
+
+    What ``res.params`` holds after :func:`simulate` (python-control merges the
+    params of all subsystems into one dict the same way).
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> p = run_params(ab.paper.section5_loops()["Theorem2"], {"ctrl_Gamma": 0.01})
+    >>> p["ctrl_Gamma"], p["ctrl_lam"]
+    (0.01, 0.6)
+    """
+    merged = {}
+    for sub in getattr(loop, "syslist", None) or []:
+        merged.update(getattr(sub, "params", None) or {})
+    merged.update(getattr(loop, "params", None) or {})
+    merged.update(params or {})
+    return merged
