@@ -34,8 +34,8 @@ import numpy as np
 
 from . import engine
 from .design import FACTORIZATIONS, design_graph
+from .law import Law
 from .nussbaum import NussbaumFunction, sin_exp
-from .params import ParamsCache
 from .systems import StrictFeedback
 from .validation import InputError, check_flag
 
@@ -200,7 +200,7 @@ def _flag(value, name: str) -> float:
 
 
 # ----------------------------------------------------------------------------- the law core
-class _Law:
+class _Law(Law):
     """A controller's law as expression graphs, rebuilt from its description.
 
     ``kind`` is one of ``theorem1``, ``theorem2`` (Section IV) or ``example_a``,
@@ -247,6 +247,7 @@ class _Law:
                             else ["u", "s", "mu", "kappa", "N"])
             self.inputs = ["x"]
         self.nstates = len(self.states)
+        self.vector_params = ("k",) if self.backstepping else ()
         self._init_runtime()
 
     # the constants given at construction (the effective ones: constants(params)) ----------
@@ -262,26 +263,7 @@ class _Law:
     def delta(self):
         return self.defaults["delta"]
 
-    # pickling: the description only ------------------------------------------------------
-    def __getstate__(self):
-        state = dict(self.__dict__)
-        for key in ("_graphs", "_pcache"):
-            state.pop(key, None)
-        return state
-
-    def __setstate__(self, state):
-        self.__dict__.update(state)
-        self._init_runtime()
-
-    def _init_runtime(self):
-        self._graphs = None
-        self._pcache = ParamsCache()  # keyed by value
-
-    # params ------------------------------------------------------------------------------
-    @property
-    def n_p(self) -> int:
-        return sum(size for _, size in self.pnames)
-
+    # params (schema, cache and pickling: adaptivebook.law.Law) ---------------------------
     def check_param(self, name: str, value):
         """A design constant's value, validated as the constructor does; a flat array."""
         p = self.prefix + name
@@ -311,20 +293,14 @@ class _Law:
             return np.array([_check_dead_zone(value, p)])
         raise KeyError(name)  # pragma: no cover
 
-    def pvector(self, params: dict) -> np.ndarray:
-        """The graphs' constant vector from python-control ``params`` (validated, cached)."""
-        p = self.prefix
-        values = [params[p + name] for name, _ in self.pnames]
-        return self._pcache.get(values, lambda: self._pvector(values))
-
-    def _pvector(self, values) -> np.ndarray:
-        parts = [self.check_param(name, v) for (name, _), v in zip(self.pnames, values)]
+    def _vector(self, checked: dict, c: dict) -> np.ndarray:
+        vec = super()._vector(checked, c)
         if self.backstepping:  # the graphs read the freezing time T = ln(mu_max)/lambda
-            names = [name for name, _ in self.pnames]
-            lam = float(parts[names.index("lam")][0])
-            j = names.index("mu_max")
-            parts[j] = np.array([_freeze_time(lam, float(parts[j][0]))])
-        return np.concatenate(parts)
+            j = sum(size for name, size in
+                    self.pnames[:[n for n, _ in self.pnames].index("mu_max")])
+            vec = vec.copy()
+            vec[j] = _freeze_time(c["lam"], c["mu_max"])
+        return vec
 
     def freeze_time(self, params: dict) -> float:
         """``T = ln(mu_max)/lambda``, the time from which ``mu`` is frozen (``inf``: never).
@@ -362,21 +338,8 @@ class _Law:
         T = self.freeze_time(params)
         return [T] if t0 < T < tf else []
 
-    def constants(self, params: dict) -> dict:
-        """The effective design constants under ``params``, by name (arrays; Gamma q x q)."""
-        out = {}
-        for name, _ in self.pnames:
-            v = self.check_param(name, params[self.prefix + name])
-            out[name] = v.reshape(self.q, self.q) if name == "Gamma" else (
-                v if name == "k" and self.backstepping else float(v[0]))
-        return out
-
-    # graphs ------------------------------------------------------------------------------
-    @property
-    def graphs(self):
-        if self._graphs is None:
-            self._graphs = _law_graphs(self)
-        return self._graphs
+    def _build_graphs(self):
+        return _law_graphs(self)
 
     def sx(self, t, x, xc, p):
         """``(step, out)`` outputs as SX on SX arguments (for fusing into a loop graph)."""

@@ -59,7 +59,8 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import solve_continuous_lyapunov
 
 from .errors import SimulationError
-from .params import ParamsCache, run_params
+from .law import Law
+from .params import run_params
 from .results import Dissipation
 from .signals import merged_breakpoints
 from .systems import StrictFeedback, plant_signals
@@ -242,7 +243,7 @@ def mrac_reference_model(n: int, bandwidth: float = 2.0, smooth: bool = False,
 _PNAMES = ("Am", "Q", "gamma_x", "gamma_r", "gamma_w", "direction", "kx0", "kr0", "w0")
 
 
-class _MRACLaw:
+class _MRACLaw(Law):
     """The MRAC law: update and output functions (picklable), params checked on change."""
 
     def __init__(self, system: StrictFeedback, prefix: str):
@@ -253,9 +254,11 @@ class _MRACLaw:
         self.inputs = system.state_names + self.xm_names + ["r"]
         self.states = [f"kx{i + 1}" for i in range(n)] + ["kr"] + [f"w{j + 1}" for j in range(q)]
         self.outputs = (["u"] + [f"e{i + 1}" for i in range(n)] + ["V_e"] + self.states)
-        self._pcache = ParamsCache()  # keyed by value
+        self.pnames = [(name, 0) for name in _PNAMES]  # no graph vector: constants() only
+        self._init_runtime()
 
-    def check(self, name, value):
+    # params (schema, cache and pickling: adaptivebook.law.Law) ---------------------------
+    def check_param(self, name, value):
         p, n, q = self.prefix + name, self.n, self.q
         if name == "Am":
             return _check_Am(value, n, p)
@@ -277,17 +280,17 @@ class _MRACLaw:
             return check_real(value, p)
         raise KeyError(name)  # pragma: no cover
 
-    def constants(self, params: dict) -> dict:
-        """The checked params and ``P`` (solution of ``Am' P + P Am = -Q``), cached."""
-        values = tuple(params[self.prefix + k] for k in _PNAMES)
-        return self._pcache.get(values, lambda: self._constants(values))
+    def _present(self, name, value):
+        return value  # matrices, vectors and floats as checked
 
-    def _constants(self, values) -> dict:
-        c = {k: self.check(k, v) for k, v in zip(_PNAMES, values)}
+    def _derived(self, c: dict) -> dict:
+        """``P`` (solution of ``Am' P + P Am = -Q``) and ``P e_n`` (``s = e_n' P e``)."""
         P = solve_continuous_lyapunov(c["Am"].T, -c["Q"])
-        c["P"] = 0.5 * (P + P.T)
-        c["PB"] = c["P"][:, -1].copy()  # P e_n: s = e_n' P e
-        return c
+        P = 0.5 * (P + P.T)
+        return {"P": P, "PB": P[:, -1].copy()}
+
+    def _vector(self, checked, c):
+        return None  # the MRAC law is evaluated in numpy, not as a graph
 
     def phi(self, x) -> np.ndarray:
         return self.system.regressor(x)[-1]
@@ -370,7 +373,7 @@ def mrac_controller(system: StrictFeedback, direction: int, bandwidth: float = 2
         Am = companion_model(system.n, bandwidth)[0]
     raw = {"Am": Am, "Q": Q, "gamma_x": gamma_x, "gamma_r": gamma_r, "gamma_w": gamma_w,
            "direction": direction, "kx0": kx0, "kr0": kr0, "w0": w0}
-    params = {prefix + k: law.check(k, v) for k, v in raw.items()}
+    params = {prefix + k: law.check_param(k, v) for k, v in raw.items()}
     sys = ct.nlsys(law.updfcn, law.outfcn, inputs=law.inputs, outputs=law.outputs,
                    states=law.states, name=name, params=params)
     sys._adaptivebook = {"role": "mrac_controller", "law": law, "prefix": prefix}

@@ -58,8 +58,9 @@ from .controllers import (
     dead_zone_factor,
 )
 from .errors import SimulationError
+from .law import Law
 from .nussbaum import XI, NussbaumFunction, sin_exp
-from .params import ParamsCache, run_params
+from .params import run_params
 from .results import Dissipation
 from .signals import Constant, Switching, merged_breakpoints, square_wave_breakpoints
 from .simulate import _FusedGraph
@@ -217,7 +218,7 @@ _NUSSBAUM_KINDS = ("nussbaum", "practical_nussbaum")  # last state xi, u = N(xi)
 _PRACTICAL_KINDS = ("practical", "practical_nussbaum")  # damping, leakage, finite mu_max
 
 
-class _TrackingLaw:
+class _TrackingLaw(Law):
     """A tracking controller's law: two graphs on ``[t, x, y_r.., states, p]``.
 
     ``step`` gives ``[u, states', r_diss, xi', N]`` (``r_diss = sum_i (k_i +
@@ -251,19 +252,10 @@ class _TrackingLaw:
                         + (["N"] if nuss else [])
                         + (["kappa"] if pract else []) + ["psi"]
                         + [f"w{i + 1}_{c + 1}" for i in range(n) for c in range(q)])
-        self._graphs = None
-        self._pcache = ParamsCache()  # keyed by value
+        self.vector_params = ("k", "theta_hat0")
+        self._init_runtime()
 
-    def __getstate__(self):
-        state = dict(self.__dict__)
-        state["_graphs"] = None
-        state["_pcache"] = ParamsCache()
-        return state
-
-    @property
-    def n_p(self) -> int:
-        return sum(size for _, size in self.pnames)
-
+    # params (schema, cache and pickling: adaptivebook.law.Law) ---------------------------
     def check_param(self, name, value):
         p, n, q = self.prefix + name, self.n, self.q
         if name == "k":
@@ -303,29 +295,13 @@ class _TrackingLaw:
             return np.array([v])
         raise KeyError(name)  # pragma: no cover
 
-    def constants(self, params: dict) -> dict:
-        out = {}
-        for name, _ in self.pnames:
-            v = self.check_param(name, params[self.prefix + name])
-            out[name] = (v.reshape(self.q, self.q) if name == "Gamma" else
-                         v if name in ("k", "theta_hat0") else float(v[0]))
-        return out
+    def _vector(self, checked: dict, c: dict) -> np.ndarray:
+        vec = super()._vector(checked, c).copy()
+        vec[self.n + 1] = _freeze_time(c["lam"], c["mu_max"])  # pnames: k (n), lam, mu_max
+        return vec
 
-    def pvector(self, params: dict) -> np.ndarray:
-        values = [params[self.prefix + name] for name, _ in self.pnames]
-        return self._pcache.get(values, lambda: self._pvector(values))
-
-    def _pvector(self, values) -> np.ndarray:
-        parts = [self.check_param(name, v) for (name, _), v in zip(self.pnames, values)]
-        lam, mu_max = float(parts[1][0]), float(parts[2][0])
-        parts[2] = np.array([_freeze_time(lam, mu_max)])
-        return np.concatenate(parts)
-
-    @property
-    def graphs(self):
-        if self._graphs is None:
-            self._graphs = _tracking_graphs(self)
-        return self._graphs
+    def _build_graphs(self):
+        return _tracking_graphs(self)
 
     def sx(self, t, x, y, xc, p):
         flat = ca.vertcat(t, *x, *y, *xc, p)
