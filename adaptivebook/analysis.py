@@ -52,10 +52,12 @@ def signal(res, name: str) -> np.ndarray:
 
 
 def _loop_kind(res) -> str | None:
-    """``"regulation"``, ``"tracking"`` or ``None`` (a response adaptivebook did not build)."""
+    """``"regulation"``, ``"tracking"``, ``"mrac"`` or ``None`` (not adaptivebook's)."""
     loop = getattr(res, "loop", None)
     if getattr(loop, "_adaptivebook_tracking", None):
         return "tracking"
+    if getattr(loop, "_adaptivebook_mrac", None):
+        return "mrac"
     if (getattr(loop, "_adaptivebook", None) or {}).get("role") == "loop":
         return "regulation"
     return None
@@ -128,6 +130,10 @@ def lyapunov(res, l_theta=None, l_b=None) -> np.ndarray:
         from . import tracking
 
         return tracking.lyapunov(res, l_theta=l_theta, l_b=l_b)
+    if _loop_kind(res) == "mrac":
+        from . import mrac
+
+        return mrac.mrac_lyapunov(res, theta_l=l_theta, b_l=l_b)
     plant, ctrl, info = _parts(res, "lyapunov")
     kind = info["kind"]
     if l_b is not None and kind != "theorem1":
@@ -272,6 +278,14 @@ def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
         from . import tracking
 
         return tracking.dissipation(res, l_theta=l_theta, l_b=l_b)
+    if _loop_kind(res) == "mrac":
+        from . import mrac
+
+        if l_theta is not None or l_b is not None:
+            raise InputError("dissipation of an MRAC run: its V and L are built on the "
+                             "constants the run used (simulate_mrac(..., theta_l=, b_l=)); "
+                             "pass them there, not here")
+        return mrac.mrac_dissipation(res)
     plant, ctrl, info = _parts(res, "dissipation")
     t = np.asarray(res.time, float)
     V = lyapunov(res, l_theta=l_theta, l_b=l_b)

@@ -201,12 +201,11 @@ def test_an_error_in_a_users_callable_reaches_the_caller_as_theirs():
 def test_dissipation_returns_one_type_with_attributes(kind):
     name, loop, x0 = kind
     res = ab.simulate(loop, 1.0, x0, n_points=51)
-    if name == "mrac":
-        d = mrac.mrac_dissipation(res)
-    else:
-        with pytest.warns(UserWarning) if name == "blocks" else _nothing():
-            d = ab.analysis.dissipation(res)
+    with pytest.warns(UserWarning) if name == "blocks" else _nothing():
+        d = ab.analysis.dissipation(res)  # one entry point for every kind
     assert isinstance(d, Dissipation)
+    V = ab.analysis.lyapunov(res)
+    assert np.array_equal(V, d.V) and V.shape == res.time.shape
     for field in ("V", "D", "V0", "margin", "relative_margin", "dissipated",
                   "margin_vs_dissipated", "claimed"):
         assert hasattr(d, field) and d[field] is getattr(d, field), (name, field)
