@@ -36,6 +36,7 @@ from . import engine
 from .design import FACTORIZATIONS, design_graph
 from .law import Law
 from .nussbaum import NussbaumFunction, sin_exp
+from .params import frozen
 from .systems import StrictFeedback
 from .validation import InputError, check_flag
 
@@ -554,7 +555,7 @@ def _make_sys(core: _Law, params: dict, name: str) -> ct.NonlinearIOSystem:
                 "larger eps_psi or smaller k reduce it; see the gain-growth table in the docs",
                 RuntimeWarning, stacklevel=3)
     sys = ct.nlsys(core.updfcn, core.outfcn, inputs=core.inputs, outputs=core.outputs,
-                   states=core.states, name=name, params=params)
+                   states=core.states, name=name, params=frozen(params))
     sys._adaptivebook = {"role": "controller", "core": core, "kind": core.kind,
                          "prefix": core.prefix, "nussbaum": core.nussbaum}
     return sys

@@ -60,7 +60,7 @@ from scipy.linalg import solve_continuous_lyapunov
 
 from .errors import SimulationError
 from .law import Law
-from .params import run_params
+from .params import frozen, run_params
 from .results import Dissipation
 from .signals import merged_breakpoints
 from .systems import StrictFeedback, plant_signals
@@ -375,7 +375,7 @@ def mrac_controller(system: StrictFeedback, direction: int, bandwidth: float = 2
            "direction": direction, "kx0": kx0, "kr0": kr0, "w0": w0}
     params = {prefix + k: law.check_param(k, v) for k, v in raw.items()}
     sys = ct.nlsys(law.updfcn, law.outfcn, inputs=law.inputs, outputs=law.outputs,
-                   states=law.states, name=name, params=params)
+                   states=law.states, name=name, params=frozen(params))
     sys._adaptivebook = {"role": "mrac_controller", "law": law, "prefix": prefix}
     return sys
 

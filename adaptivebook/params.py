@@ -27,6 +27,37 @@ import numpy as np
 _SCALARS = (bool, int, float, complex, str, bytes, type(None))
 
 
+def _immutable(value) -> bool:
+    """The same object cannot have changed value: a scalar or a read-only array."""
+    return isinstance(value, _SCALARS) or (
+        isinstance(value, np.ndarray) and not value.flags.writeable and value.dtype.kind != "O")
+
+
+def frozen(params: dict) -> dict:
+    """``params`` with every array a read-only copy (a law's own params).
+
+    A controller's params are its design: changing one goes through ``params=``
+    of :func:`~adaptivebook.simulate` (or a new controller), never through an
+    array mutated in place, which python-control and the caches would not see.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> p = frozen({"ctrl_k": np.array([1.0, 2.0]), "ctrl_lam": 0.5})
+    >>> p["ctrl_k"][0] = 3.0
+    Traceback (most recent call last):
+    ...
+    ValueError: assignment destination is read-only
+    """
+    out = {}
+    for key, value in params.items():
+        if isinstance(value, np.ndarray):
+            value = value.copy()
+            value.flags.writeable = False
+        out[key] = value
+    return out
+
+
 def value_key(value):
     """A key equal for equal values (and types), or ``None`` when ``value`` has none.
 
@@ -66,14 +97,28 @@ class ParamsCache:
         self._entry = None
 
     def get(self, values, compute):
-        """``compute()`` unless ``values`` equal the last call's (then its result)."""
-        key = value_key(tuple(values))
+        """``compute()`` unless ``values`` equal the last call's (then its result).
+
+        Fast path: the very objects of the last call (held by the entry, so their
+        ids cannot be reused) when none of them can change value (immutable
+        scalars, read-only arrays); anything else is compared by value.
+        """
+        values = tuple(values)
         entry = self._entry
-        if key is not None and entry is not None and entry[0] == key:
-            return entry[1]
+        if entry is not None:
+            objs, ids, fixed, key, out = entry
+            if fixed and tuple(map(id, values)) == ids:
+                return out
+            new_key = value_key(values)
+            if new_key is not None and new_key == key:
+                self._entry = (values, tuple(map(id, values)),
+                               all(map(_immutable, values)), key, out)  # fast next time
+                return out
+        key = value_key(values)
         out = compute()
         if key is not None:
-            self._entry = (key, out)
+            self._entry = (values, tuple(map(id, values)), all(map(_immutable, values)), key,
+                           out)
         return out
 
     def clear(self):

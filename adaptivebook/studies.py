@@ -774,7 +774,9 @@ def _dissipation_margin(res, controller, p, analysis) -> float:
     if quad is None:
         off, amp = float(p["b_offset"]), abs(float(p["b_amplitude"]))
         lb = off - math.copysign(amp, off)
-        return float(analysis.dissipation(res, l_b=lb)["relative_margin"])
+        kind = analysis.controller_info(analysis.loop_parts(res.loop)[1])["kind"]
+        kw = {"l_b": lb} if kind == "theorem1" else {}  # only (V1) has a 1/ell_b term
+        return float(analysis.dissipation(res, **kw)["relative_margin"])
     sig = analysis.signal
     if controller.startswith("III"):
         half_s2, est = 0.5 * sig(res, "s") ** 2, sig(res, "a_hat")[None, :]

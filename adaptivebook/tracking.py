@@ -60,7 +60,7 @@ from .controllers import (
 from .errors import SimulationError
 from .law import Law
 from .nussbaum import XI, NussbaumFunction, sin_exp
-from .params import run_params
+from .params import frozen, run_params
 from .results import Dissipation
 from .signals import Constant, Switching, merged_breakpoints, square_wave_breakpoints
 from .simulate import _FusedGraph
@@ -433,7 +433,7 @@ def _make(core: _TrackingLaw, params: dict, name: str):
     for pname, _ in core.pnames:
         core.check_param(pname, params[core.prefix + pname])
     sys = ct.nlsys(core.updfcn, core.outfcn, inputs=core.inputs, outputs=core.outputs,
-                   states=core.states, name=name, params=params)
+                   states=core.states, name=name, params=frozen(params))
     sys._adaptivebook = {"role": "tracking_controller", "core": core, "kind": core.kind,
                          "prefix": core.prefix, "nussbaum": core.nussbaum}
     return sys
@@ -1485,6 +1485,10 @@ def lyapunov(res, l_theta=None, l_b=None) -> np.ndarray:
     """
     info = _parts(res.loop)
     core = _core(info["controller"])
+    if l_b is not None and core.nussbaum is not None:
+        raise InputError(f"l_b={l_b!r} has no role for the {core.kind} tracking design: its V "
+                         "has no 1/b term (the Nussbaum gain N(xi) takes its place); leave "
+                         "l_b out")
     c = core.constants(_merged(res.loop, info["controller"], res.sim_params))
     l_theta, l_b = _ells(res, l_theta, l_b)
     q = core.q

@@ -252,3 +252,14 @@ def test_lyapunov_on_a_users_plant_with_the_constants_given():
         ab.analysis.lyapunov(res)
     d = ab.analysis.dissipation(res, l_theta=TH, l_b=-2.0)  # the true constants of `own`
     assert d.claimed and d.margin_vs_dissipated <= 1e-6, d.margin_vs_dissipated
+
+
+def test_a_controllers_own_arrays_cannot_be_changed_in_place(kind):
+    """In-place edits would bypass validation and every cache: refused (params= is the way)."""
+    name, loop, x0 = kind
+    core, ctrl = _core(loop)
+    arrays = [k for k, v in ctrl.params.items() if isinstance(v, np.ndarray)]
+    assert arrays, name
+    for key in arrays:
+        with pytest.raises(ValueError, match="read-only"):
+            ctrl.params[key].flat[0] = 123.0

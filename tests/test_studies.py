@@ -156,11 +156,12 @@ def test_lyapunov_of_a_run_is_the_library_s(example, controller):
     bound = studies.lyapunov_bound(controller, ctrl, system, p)    # before the simulation
     res = ab.simulate(ab.closed_loop(system.plant(theta=theta, b=b), ctrl), tf=1.0, x0=p["x0"])
     l_b = p["b_offset"] - math.copysign(abs(p["b_amplitude"]), p["b_offset"])
-    V = ab.analysis.lyapunov(res, l_b=l_b)
+    kw = {"l_b": l_b} if controller == "Theorem1" else {}  # (V2), III-C: no 1/ell_b term
+    V = ab.analysis.lyapunov(res, **kw)
     assert abs(bound["V0"] - V[0]) <= 1e-12 * V[0]
     assert np.all(V <= bound["V_bound"] * (1 + 1e-9))
     margin = studies._dissipation_margin(res, controller, p, ab.analysis)
-    lib = ab.analysis.dissipation(res, l_b=l_b)["relative_margin"]
+    lib = ab.analysis.dissipation(res, **kw)["relative_margin"]
     assert abs(margin - lib) <= 1e-12 and margin <= 1e-6
 
 
