@@ -63,7 +63,7 @@ from .nussbaum import XI, NussbaumFunction, sin_exp
 from .params import frozen, run_params
 from .results import Dissipation
 from .signals import Constant, Switching, merged_breakpoints, square_wave_breakpoints
-from .simulate import _FusedGraph
+from .simulate import _FusedGraph, _GenericLoop
 from .simulate import _merged_params as _merged
 from .simulate import integrate as _integrate
 from .systems import StrictFeedback, plant_signals
@@ -1268,28 +1268,6 @@ def _fused_tracking_graph(system, core, rinfo, chains=None):
                            [*outs, check])
 
 
-class _GenericTracking:
-    """Any tracking loop through python-control's public ``dynamics``/``output`` (slower)."""
-
-    def __init__(self, loop, params):
-        self.loop, self.params = loop, dict(params or {})
-        self.u = np.zeros(0)
-        self.nout = loop.nstates
-
-    def start_segment(self, ta, tb):
-        pass
-
-    def rhs(self, t, X):
-        dX = np.asarray(self.loop.dynamics(t, X, self.u, self.params), dtype=float)
-        if not np.all(np.isfinite(dX)):
-            raise TrackingSimulationError(f"a derivative is not finite at t={t:.9g} s", t)
-        return dX
-
-    def outputs_many(self, T, XS):
-        return np.column_stack([self.loop.output(t, x, self.u, self.params)
-                                for t, x in zip(T, XS.T)])
-
-
 class TrackingSimulationError(SimulationError):
     """A tracking simulation failed; ``t`` is when (a :class:`SimulationError`)."""
 
@@ -1414,7 +1392,7 @@ def run_tracking(loop, tf: float, x0, params: dict, ref_x0, *, method: str, rtol
          "a block of the loop has no expression graph")] if bad]
     fused = not why_not
     rhs_obj = (_FusedTracking(loop, params, quadratures=quadratures) if fused
-               else _GenericTracking(loop, params))
+               else _GenericLoop(loop, params))
     signals = [s for s in (sig.get("theta"), sig.get("b"), cmd_sig) if hasattr(s, "breakpoints")]
     signals += [s for s in _blocks.Chains(info.get("actuator", []), info.get("sensor", []))
                 .signals() if hasattr(s, "breakpoints")]
@@ -1436,6 +1414,8 @@ def run_tracking(loop, tf: float, x0, params: dict, ref_x0, *, method: str, rtol
         quad = {"int_rate": XS[-2].copy(), "int_bN1_xi_dot": XS[-1].copy()}
         XS = XS[:-2]
     Y = rhs_obj.outputs_many(Tm, XS)
+    if Y is None:  # the generic back end: python-control's own output, sample by sample
+        Y = np.column_stack([rhs_obj.outputs(t, x) for t, x in zip(Tm, XS.T)])
     res = ct.TimeResponseData(Tm, Y, XS, np.zeros((0, Tm.size)),
                               output_labels=loop.output_labels, state_labels=loop.state_labels,
                               input_labels=[], sysname=loop.name, plot_inputs=False,
