@@ -34,7 +34,7 @@ import numpy as np
 
 from . import engine
 from .design import FACTORIZATIONS, design_graph
-from .law import Law
+from .law import GraphLaw
 from .nussbaum import NussbaumFunction, sin_exp
 from .params import frozen
 from .systems import StrictFeedback
@@ -134,13 +134,6 @@ def _check_dead_zone(value, name: str = "dead_zone") -> float:
     return v
 
 
-def _freeze_time(lam: float, mu_max: float) -> float:
-    """``T = ln(mu_max)/lambda``: from then on ``mu`` is constant (``inf``: never)."""
-    if lam == 0 or not math.isfinite(mu_max):
-        return math.inf
-    return math.log(mu_max) / lam
-
-
 def _check_gamma_matrix(Gamma, q: int, name: str = "Gamma") -> np.ndarray:
     if np.iscomplexobj(Gamma):
         raise ValueError(f"{name} must be real (Gamma = Gamma^T > 0 in (adaptive4.1))")
@@ -201,7 +194,7 @@ def _flag(value, name: str) -> float:
 
 
 # ----------------------------------------------------------------------------- the law core
-class _Law(Law):
+class _Law(GraphLaw):
     """A controller's law as expression graphs, rebuilt from its description.
 
     ``kind`` is one of ``theorem1``, ``theorem2`` (Section IV) or ``example_a``,
@@ -294,50 +287,6 @@ class _Law(Law):
             return np.array([_check_dead_zone(value, p)])
         raise KeyError(name)  # pragma: no cover
 
-    def _vector(self, checked: dict, c: dict) -> np.ndarray:
-        vec = super()._vector(checked, c)
-        if self.backstepping:  # the graphs read the freezing time T = ln(mu_max)/lambda
-            j = sum(size for name, size in
-                    self.pnames[:[n for n, _ in self.pnames].index("mu_max")])
-            vec = vec.copy()
-            vec[j] = _freeze_time(c["lam"], c["mu_max"])
-        return vec
-
-    def freeze_time(self, params: dict) -> float:
-        """``T = ln(mu_max)/lambda``, the time from which ``mu`` is frozen (``inf``: never).
-
-        Examples
-        --------
-        >>> import adaptivebook as ab
-        >>> c = ab.theorem2_controller(ab.wingrock_system(), lam=0.5, delta=0.6, k=1,
-        ...                            Gamma=1e-3, mu_max=100.0)
-        >>> core = ab.controller_info(c)["core"]
-        >>> round(core.freeze_time(c.params), 4)
-        9.2103
-        """
-        if not self.backstepping:
-            return math.inf
-        c = self.constants(params)
-        return _freeze_time(c["lam"], c["mu_max"])
-
-    def breakpoints(self, params: dict, t0: float, tf: float) -> list[float]:
-        """The instants in ``(t0, tf)`` where the law jumps: ``[T]`` when mu freezes there.
-
-        At ``T = ln(mu_max)/lambda`` the rate ``lambda(t)`` that the recursion
-        sees drops from ``lambda`` to 0, so ``alpha_i``, ``z_i`` (``i >= 2``)
-        and ``u`` jump while the states stay continuous: a solver should
-        restart there.
-
-        Examples
-        --------
-        >>> import adaptivebook as ab
-        >>> c = ab.theorem1_controller(ab.wingrock_system(), lam=0.5, delta=0.6, k=1,
-        ...                            Gamma=1e-3, rho_hat0=-0.3, mu_max=math.e)
-        >>> ab.controller_info(c)["core"].breakpoints(c.params, 0.0, 5.0)
-        [2.0]
-        """
-        T = self.freeze_time(params)
-        return [T] if t0 < T < tf else []
 
     def _build_graphs(self):
         return _law_graphs(self)
@@ -347,39 +296,6 @@ class _Law(Law):
         flat = ca.vertcat(t, *x, *xc, p)
         step, out = self.graphs
         return step.graph.call([flat])[0], out.graph.call([flat])[0]
-
-    def _flat(self, t, xc, x, params):
-        f = self.graphs[0].inbuf
-        ni, ns = len(self.inputs), self.nstates
-        f[0] = t
-        f[1:1 + ni] = x
-        f[1 + ni:1 + ni + ns] = xc
-        f[1 + ni + ns:] = self.pvector(params)
-
-    def updfcn(self, t, xc, x, params):
-        """The estimators' dynamics (theta_hat', rho_hat' or xi'; a_hat')."""
-        step = self.graphs[0]
-        self._flat(t, xc, x, params)
-        step.trigger()
-        return step.outbuf[1:1 + self.nstates].copy()
-
-    def outfcn(self, t, xc, x, params):
-        """The controller's outputs (``u`` first)."""
-        step, out = self.graphs
-        self._flat(t, xc, x, params)
-        out.inbuf[:] = step.inbuf
-        out.trigger()
-        return out.outbuf.copy()
-
-    def outputs_many(self, T, XC, X, params, fn=None):
-        """:meth:`outfcn` on many samples: ``XC`` (nstates, len(T)), ``X`` (ninputs, len(T)).
-
-        ``fn`` is the outputs Function to use (one with its own buffers, see
-        :meth:`adaptivebook.engine.Function.fresh`); default the shared one.
-        """
-        T = np.atleast_1d(np.asarray(T, float))
-        P = np.broadcast_to(self.pvector(params)[:, None], (self.n_p, T.size))
-        return (fn or self.graphs[1]).many(np.vstack([T[None, :], X, XC, P]))
 
     def reference_kappa(self, params: dict) -> float:
         """``kappa`` at the origin (x = 0, theta_hat = theta_hat0, mu = 1) under ``params``."""

@@ -29,10 +29,25 @@ Examples
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .params import ParamsCache
 from .validation import InputError
+
+
+def freeze_time(lam: float, mu_max: float) -> float:
+    """``T = ln(mu_max)/lambda``: from then on ``mu`` is constant (``inf``: never).
+
+    Examples
+    --------
+    >>> round(freeze_time(0.5, 100.0), 4), freeze_time(0.0, 10.0)
+    (9.2103, inf)
+    """
+    if lam == 0 or not math.isfinite(mu_max):
+        return math.inf
+    return math.log(mu_max) / lam
 
 
 class Law:
@@ -88,8 +103,16 @@ class Law:
         return {}
 
     def _vector(self, checked: dict, c: dict):
-        """The flat constant vector of the graphs (the checked values in ``pnames`` order)."""
-        return np.concatenate([np.ravel(checked[name]) for name, _ in self.pnames])
+        """The flat constant vector of the graphs (the checked values in ``pnames`` order).
+
+        ``mu_max`` enters as the freezing time ``T = ln(mu_max)/lambda`` the graphs read.
+        """
+        vec = np.concatenate([np.ravel(checked[name]) for name, _ in self.pnames])
+        names = [name for name, _ in self.pnames]
+        if "mu_max" in names:
+            j = sum(size for _, size in self.pnames[:names.index("mu_max")])
+            vec[j] = freeze_time(c["lam"], c["mu_max"])
+        return vec
 
     def _build(self, values):
         checked = {name: self.check_param(name, v) for (name, _), v in zip(self.pnames, values)}
@@ -107,6 +130,43 @@ class Law:
         values = self._values(params)
         return self._pcache.get(values, lambda: self._build(values))[0]
 
+    # the remedy mu_max: the instant mu freezes -----------------------------------------
+    def freeze_time(self, params: dict) -> float:
+        """``T = ln(mu_max)/lambda`` under ``params`` (``inf``: never; no ``mu_max``: never).
+
+        Examples
+        --------
+        >>> import adaptivebook as ab
+        >>> c = ab.theorem2_controller(ab.wingrock_system(), lam=0.5, delta=0.6, k=1,
+        ...                            Gamma=1e-3, mu_max=100.0)
+        >>> core = ab.controller_info(c)["core"]
+        >>> round(core.freeze_time(c.params), 4)
+        9.2103
+        """
+        if "mu_max" not in [name for name, _ in self.pnames]:
+            return math.inf
+        c = self.constants(params)
+        return freeze_time(c["lam"], c["mu_max"])
+
+    def breakpoints(self, params: dict, t0: float, tf: float) -> list[float]:
+        """The instants in ``(t0, tf)`` where the law jumps: ``[T]`` when mu freezes there.
+
+        At ``T`` the rate ``lambda(t)`` that the recursion sees drops from
+        ``lambda`` to 0, so ``alpha_i``, ``z_i`` (``i >= 2``) and ``u`` jump
+        while the states stay continuous: a solver should restart there.
+
+        Examples
+        --------
+        >>> import math
+        >>> import adaptivebook as ab
+        >>> c = ab.theorem1_controller(ab.wingrock_system(), lam=0.5, delta=0.6, k=1,
+        ...                            Gamma=1e-3, rho_hat0=-0.3, mu_max=math.e)
+        >>> ab.controller_info(c)["core"].breakpoints(c.params, 0.0, 5.0)
+        [2.0]
+        """
+        T = self.freeze_time(params)
+        return [T] if t0 < T < tf else []
+
     # graphs ----------------------------------------------------------------------------
     @property
     def graphs(self):
@@ -117,3 +177,46 @@ class Law:
 
     def _build_graphs(self):  # pragma: no cover - laws with graphs define it
         raise NotImplementedError(f"{type(self).__name__} has no expression graphs")
+
+
+class GraphLaw(Law):
+    """A law evaluated as two expression graphs on ``[t, inputs, states, constants]``.
+
+    ``graphs = (step, out)``: ``step`` gives ``[u, states', ...]`` (the
+    estimators' dynamics follow ``u``), ``out`` the controller's outputs. The
+    update and output functions python-control calls, and the evaluation on
+    many samples, are the same for every such law.
+    """
+
+    def _fill(self, t, xc, u, params):
+        f = self.graphs[0].inbuf
+        ni, ns = len(self.inputs), self.nstates
+        f[0] = t
+        f[1:1 + ni] = u
+        f[1 + ni:1 + ni + ns] = xc
+        f[1 + ni + ns:] = self.pvector(params)
+
+    def updfcn(self, t, xc, u, params):
+        """The estimators' dynamics (python-control's update function)."""
+        step = self.graphs[0]
+        self._fill(t, xc, u, params)
+        step.trigger()
+        return step.outbuf[1:1 + self.nstates].copy()
+
+    def outfcn(self, t, xc, u, params):
+        """The controller's outputs, ``u`` first (python-control's output function)."""
+        step, out = self.graphs
+        self._fill(t, xc, u, params)
+        out.inbuf[:] = step.inbuf
+        out.trigger()
+        return out.outbuf.copy()
+
+    def outputs_many(self, T, XC, U, params, fn=None):
+        """:meth:`outfcn` on many samples: ``XC`` (nstates, len(T)), ``U`` (ninputs, len(T)).
+
+        ``fn`` is the outputs Function to use (one with its own buffers, see
+        :meth:`adaptivebook.engine.Function.fresh`); default the shared one.
+        """
+        T = np.atleast_1d(np.asarray(T, float))
+        P = np.broadcast_to(self.pvector(params)[:, None], (self.n_p, T.size))
+        return (fn or self.graphs[1]).many(np.vstack([T[None, :], U, XC, P]))

@@ -742,7 +742,7 @@ class MRACSimulationError(SimulationError):
 
 def simulate_mrac(loop, tf: float, x0, params: dict | None = None, xm0=None,
                   theta_l=None, b_l=None, method: str = "LSODA", rtol: float = 1e-9,
-                  atol: float = 1e-12, n_points: int = 2001,
+                  atol: float = 1e-14, n_points: int = 2001,
                   fast: bool = True) -> ct.TimeResponseData:
     """Simulate a loop from :func:`mrac_loop` with ``solve_ivp``, restarting at every jump.
 

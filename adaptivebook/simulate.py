@@ -449,7 +449,7 @@ class _RoutedLoop:
         xp, xc = X[:self.np_], X[self.np_:self.nx]
         yin = self._y(t, xp)[self.idx]
         step = self.core.graphs[0]
-        self.core._flat(t, xc, yin, self.cparams)
+        self.core._fill(t, xc, yin, self.cparams)
         step.trigger()
         out = step.outbuf
         u = out[0]
@@ -740,10 +740,14 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
     _validation.check_solver_options(method, rtol, atol, n_points, dense_per_step,
                                      max_rhs_per_segment, fallback, max_step,
                                      progress=progress, fast=fast, quadratures=quadratures)
+    # the run's span and initial state, checked alike for every loop kind
+    tf, t0 = _validation.check_number(tf, "tf"), _validation.check_number(t0, "t0")
+    if not (math.isfinite(tf) and math.isfinite(t0) and tf > t0):
+        raise _validation.InputError(f"tf={tf} must be finite and > t0={t0} (the final time)")
+    x0 = np.atleast_1d(_validation.check_real_array(x0, "x0")).ravel()
     if getattr(loop, "_adaptivebook_tracking", None):
         from .tracking import run_tracking
 
-        t0 = _validation.check_number(t0, "t0")
         if t0 != 0.0:
             raise _validation.InputError(f"t0={t0}: a tracking loop is simulated from t0 = 0 "
                                          "(its reference model starts there)")
@@ -757,27 +761,22 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
     if getattr(loop, "_adaptivebook_mrac", None):
         from .mrac import simulate_mrac
 
-        unsupported = {name: value for name, value, default in [
-            ("dense_per_step", dense_per_step, 3), ("max_rhs_per_segment", max_rhs_per_segment,
-                                                     10_000),
-            ("fallback", fallback, "Radau"), ("progress", progress, False), ("t0", t0, 0.0),
-            ("max_step", max_step, np.inf), ("quadratures", quadratures, True)]
-            if value != default}
+        given = {"dense_per_step": dense_per_step, "max_rhs_per_segment": max_rhs_per_segment,
+                 "fallback": fallback, "progress": progress, "t0": t0, "max_step": max_step,
+                 "quadratures": quadratures}
+        unsupported = {name: value for name, value in given.items()
+                       if value != _validation.SOLVER_DEFAULTS[name]}
         if unsupported:
             raise _validation.InputError(
                 f"{sorted(unsupported)}: an MRAC loop is simulated by mrac.simulate_mrac, which "
                 "takes method, rtol, atol, n_points, fast (and xm0, theta_l, b_l) only")
         return simulate_mrac(loop, tf, x0, params=params, method=method, rtol=rtol, atol=atol,
                              n_points=n_points, fast=fast)
-    tf, t0 = _validation.check_number(tf, "tf"), _validation.check_number(t0, "t0")
-    if not np.isfinite(tf) or tf <= t0:
-        raise ValueError(f"tf={tf} must be finite and > t0={t0}")
     wall0 = _time.perf_counter()
     t_freeze = math.inf  # the time mu stops growing (a controller with mu_max)
     info = _validation.check_closed_loop(loop)
     params = _validation.check_params(params, [loop])
     _validation.check_unique_prefixes([loop])
-    x0 = np.atleast_1d(_validation.check_real_array(x0, "x0")).ravel()
     if info:
         plant, ctrl = info["plant"], info["controller"]
         cinfo = controller_info(ctrl)

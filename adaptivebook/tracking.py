@@ -58,7 +58,7 @@ from .controllers import (
     dead_zone_factor,
 )
 from .errors import SimulationError
-from .law import Law
+from .law import GraphLaw
 from .nussbaum import XI, NussbaumFunction, sin_exp
 from .params import frozen, run_params
 from .results import Dissipation
@@ -144,13 +144,6 @@ def _check_vec(value, size: int, name: str) -> np.ndarray:
     return arr
 
 
-def _freeze_time(lam: float, mu_max: float) -> float:
-    """``T = ln(mu_max)/lambda``: from then on mu is constant (inf: never)."""
-    if lam == 0 or not math.isfinite(mu_max):
-        return math.inf
-    return math.log(mu_max) / lam
-
-
 # ----------------------------------------------------------------------------- the recursion
 def _recursion(x, y, th, mu, lamt, k, lam, G, phi, damp_w, sigma, th0):
     """The tracking recursion on CasADi SX (derivatives by automatic differentiation).
@@ -218,7 +211,7 @@ _NUSSBAUM_KINDS = ("nussbaum", "practical_nussbaum")  # last state xi, u = N(xi)
 _PRACTICAL_KINDS = ("practical", "practical_nussbaum")  # damping, leakage, finite mu_max
 
 
-class _TrackingLaw(Law):
+class _TrackingLaw(GraphLaw):
     """A tracking controller's law: two graphs on ``[t, x, y_r.., states, p]``.
 
     ``step`` gives ``[u, states', r_diss, xi', N]`` (``r_diss = sum_i (k_i +
@@ -295,11 +288,6 @@ class _TrackingLaw(Law):
             return np.array([v])
         raise KeyError(name)  # pragma: no cover
 
-    def _vector(self, checked: dict, c: dict) -> np.ndarray:
-        vec = super()._vector(checked, c).copy()
-        vec[self.n + 1] = _freeze_time(c["lam"], c["mu_max"])  # pnames: k (n), lam, mu_max
-        return vec
-
     def _build_graphs(self):
         return _tracking_graphs(self)
 
@@ -307,36 +295,6 @@ class _TrackingLaw(Law):
         flat = ca.vertcat(t, *x, *y, *xc, p)
         step, out = self.graphs
         return step.graph.call([flat])[0], out.graph.call([flat])[0]
-
-    def _fill(self, t, xc, u, params):
-        f = self.graphs[0].inbuf
-        ni, ns = len(self.inputs), self.nstates
-        f[0] = t
-        f[1:1 + ni] = u
-        f[1 + ni:1 + ni + ns] = xc
-        f[1 + ni + ns:] = self.pvector(params)
-
-    def updfcn(self, t, xc, u, params):
-        step = self.graphs[0]
-        self._fill(t, xc, u, params)
-        step.trigger()
-        return step.outbuf[1:1 + self.nstates].copy()
-
-    def outfcn(self, t, xc, u, params):
-        step, out = self.graphs
-        self._fill(t, xc, u, params)
-        out.inbuf[:] = step.inbuf
-        out.trigger()
-        return out.outbuf.copy()
-
-    def outputs_many(self, T, XC, U, params):
-        T = np.atleast_1d(np.asarray(T, float))
-        P = np.broadcast_to(self.pvector(params)[:, None], (self.n_p, T.size))
-        return self.graphs[1].many(np.vstack([T[None, :], U, XC, P]))
-
-    def freeze_time(self, params: dict) -> float:
-        c = self.constants(params)
-        return _freeze_time(c["lam"], c["mu_max"])
 
 
 _GRAPHS: dict = {}

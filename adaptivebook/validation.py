@@ -255,6 +255,14 @@ def _tolerance(value, name, lo, hi, why_hi):
     return float(arr) if arr.ndim == 0 else arr
 
 
+SOLVER_DEFAULTS = {
+    "method": "LSODA", "rtol": 1e-9, "atol": 1e-14, "n_points": 2001, "dense_per_step": 3,
+    "max_rhs_per_segment": 10_000, "fallback": "Radau", "progress": False, "t0": 0.0,
+    "fast": True, "max_step": math.inf, "quadratures": True,
+}
+"""The one defaults table of the simulator's options, for every loop kind (tested)."""
+
+
 def check_solver_options(method="LSODA", rtol=1e-9, atol=1e-14, n_points=2001,
                          dense_per_step=3, max_rhs_per_segment=10_000, fallback="Radau",
                          max_step=np.inf, **flags) -> dict:

@@ -263,3 +263,28 @@ def test_a_controllers_own_arrays_cannot_be_changed_in_place(kind):
     for key in arrays:
         with pytest.raises(ValueError, match="read-only"):
             ctrl.params[key].flat[0] = 123.0
+
+
+# ----------------------------------------------------------------------------- one defaults table
+def test_one_defaults_table_for_every_simulator_entry():
+    import inspect
+
+    from adaptivebook.validation import SOLVER_DEFAULTS
+
+    for fn in (ab.simulate, tracking.simulate_tracking, mrac.simulate_mrac):
+        sig = inspect.signature(fn)
+        for name, param in sig.parameters.items():
+            if name in SOLVER_DEFAULTS and param.default is not inspect.Parameter.empty:
+                assert param.default == SOLVER_DEFAULTS[name], (fn.__name__, name)
+    sig = inspect.signature(ab.simulate)
+    assert {n for n in SOLVER_DEFAULTS} <= set(sig.parameters)
+
+
+@pytest.mark.parametrize("tf, x0, text", [
+    (0.0, None, "tf=0.0 must be finite and > t0"), (float("nan"), None, "tf=nan"),
+    ("1", None, "tf must be a real number"), (True, None, "tf must be a real number"),
+    (1.0, "bad", "x0"), (1.0, [float("nan"), 0.0], "x0")])
+def test_the_span_and_initial_state_are_checked_alike_for_every_kind(kind, tf, x0, text):
+    name, loop, good_x0 = kind
+    with pytest.raises((InputError, TypeError), match=text):
+        ab.simulate(loop, tf, good_x0 if x0 is None else x0)
