@@ -36,8 +36,8 @@ import control as ct
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from . import _samples, engine
 from . import blocks as _blocks
-from . import engine
 from . import validation as _validation
 from .controllers import XI_ROUND_OFF, controller_info, initial_state
 from .nussbaum import NussbaumOverflowError
@@ -513,6 +513,35 @@ def _dense(sol, steps, t):
     return np.einsum("snp,sp->ns", YH[idx], X)
 
 
+def _peak_of_u(loop, rhs_obj, n_loop):
+    """``u`` of the loop at samples ``(T, XS)`` (for :func:`integrate`'s ``peak``), or None."""
+    if "u" not in loop.output_labels:
+        return None
+    iu = loop.output_labels.index("u")
+
+    def u(T, XS):
+        XS = XS[:n_loop]
+        Y = rhs_obj.outputs_many(T, XS)
+        if Y is not None:
+            return Y[iu]
+        return np.array([rhs_obj.outputs(t, x)[iu] for t, x in zip(T, XS.T)])
+    return u
+
+
+def _with_peak(sol, steps, ts, Xs, peak):
+    """``ts``, ``Xs`` with the true maximum of ``|peak|`` of the segment added (if new)."""
+    found = _samples.refine_peak(sol, steps, ts, Xs, peak)
+    if found is None:
+        return ts, Xs
+    t, x = found
+    i = int(np.searchsorted(ts, t))
+    k = int(np.clip(np.searchsorted(steps, t) - 1, 0, steps.size - 2))
+    h = steps[k + 1] - steps[k]
+    if min(abs(t - ts[max(i - 1, 0)]), abs(ts[min(i, ts.size - 1)] - t)) <= _samples.NEAR * h:
+        return ts, Xs
+    return np.insert(ts, i, t), np.insert(Xs, i, x, axis=1)
+
+
 def _check_xi(loop, T, XS):
     """xi' >= 0 analytically: an accepted trajectory with xi < 0 is the solver's error."""
     i = loop.state_labels.index(next(s for s in loop.state_labels if s.endswith("xi")))
@@ -549,7 +578,7 @@ def _solve(rhs, ta, tb, X, method, rtol, atol, max_step, jac=None):
 
 def integrate(loop, rhs_obj, X0, cuts, *, method="LSODA", rtol=1e-9, atol=1e-14,
               n_points=2001, dense_per_step=3, max_rhs_per_segment=10_000, fallback="Radau",
-              progress=False, max_step=np.inf, why=lambda t: ""):
+              progress=False, max_step=np.inf, why=lambda t: "", peak=None):
     """Integrate a loop's right-hand side over the segments between ``cuts``.
 
     ``rhs_obj`` has ``start_segment(ta, tb)``, ``rhs(t, X)`` and optionally
@@ -557,7 +586,9 @@ def integrate(loop, rhs_obj, X0, cuts, *, method="LSODA", rtol=1e-9, atol=1e-14,
     of right-hand-side calls is redone with ``fallback``, and the samples are
     the solver steps, ``dense_per_step`` dense points inside each step and a
     uniform grid (see :func:`simulate`). ``why(t)`` adds the cause to failure
-    messages. Returns ``(T, XS, segment_of, segments, nfev)``.
+    messages. ``peak(T, XS)``, if given, is a signal (e.g. ``u``) whose largest
+    ``|value|`` in each segment is located on the dense output and added as a
+    sample. Returns ``(T, XS, segment_of, segments, nfev)``.
     """
     base_rhs = rhs_obj.rhs
     jac = getattr(rhs_obj, "jac", None) if method in _IMPLICIT else None
@@ -620,21 +651,20 @@ def integrate(loop, rhs_obj, X0, cuts, *, method="LSODA", rtol=1e-9, atol=1e-14,
         steps = sol.t
         frac = np.arange(1, dense_per_step + 1) / (dense_per_step + 1)
         inner = (steps[:-1, None] + np.diff(steps)[:, None] * frac[None, :]).ravel()
-        ts = np.unique(np.concatenate([steps, inner, t_grid[(t_grid > ta) & (t_grid < tb)]]))
-        # no two samples closer than 1e-9 of the segment (dense points next to a step)
-        gap = 1e-9 * (tb - ta)
-        keep = np.concatenate([[True], np.diff(ts) > gap])
-        keep[-1] = True
-        keep[-2] = keep[-2] and (ts[-1] - ts[-2] > gap) if ts.size > 1 else keep[-2]
-        ts = ts[keep]
-        # every segment keeps both of its ends: a jump instant appears twice, once
+        # every solver step is a sample (a microsecond peak sits on steps 1e-9 s apart);
+        # a dense or grid point is dropped only next to another sample (see _samples).
+        # Every segment keeps both of its ends: a jump instant appears twice, once
         # closing the segment before it and once opening the one after it.
         # Solver steps come from sol.y, the points between them from dense output.
+        ts = _samples.sample_times(
+            steps, np.concatenate([inner, t_grid[(t_grid > ta) & (t_grid < tb)]]))
         at_step = np.isin(ts, steps)
         Xs = np.empty((X.size, ts.size))
         Xs[:, at_step] = sol.y[:, np.searchsorted(steps, ts[at_step])]
         if (~at_step).any():
             Xs[:, ~at_step] = _dense(sol, steps, ts[~at_step])
+        if peak is not None:  # the true maximum of |peak| near the largest sample
+            ts, Xs = _with_peak(sol, steps, ts, Xs, peak)
         seg_of.append(np.full(ts.size, k))
         times.append(ts)
         states.append(Xs)
@@ -803,7 +833,8 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
     T, XS, seg_of, segs, nfev = integrate(
         loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
         dense_per_step=dense_per_step, max_rhs_per_segment=max_rhs_per_segment,
-        fallback=fallback, progress=progress, max_step=max_step, why=why)
+        fallback=fallback, progress=progress, max_step=max_step, why=why,
+        peak=_peak_of_u(loop, rhs_obj, n_loop) if info and cinfo else None)
     quad = XS[n_loop:]
     XS = XS[:n_loop]
     if info and controller_info(info["controller"]).get("nussbaum") is not None:

@@ -197,6 +197,61 @@ def test_samples_include_solver_steps_and_capture_the_peak():
     assert out[loop.output_labels.index("u")] == pytest.approx(u[j], rel=1e-12)
 
 
+def test_every_solver_step_is_a_sample_however_close():
+    from adaptivebook._samples import sample_times
+    steps = np.array([0.0, 0.0453, 0.0453 + 1.5e-9, 0.0453 + 3e-9, 0.0453 + 4.5e-9, 1.0])
+    inner = (steps[:-1, None] + np.diff(steps)[:, None] * (np.arange(1, 101) / 101)).ravel()
+    ts = sample_times(steps, np.concatenate([inner, np.linspace(0, 1, 2001)]))
+    assert np.all(np.isin(steps, ts))
+    assert np.all(np.diff(ts) > 0)
+    # every dense point of a step (1/101 of it apart) is kept too: none is a near-duplicate
+    assert np.all(np.isin(inner, ts))
+
+
+def _third_order_nussbaum_loop():
+    import sympy as sp
+    x1, x2, x3 = sp.symbols("x1 x2 x3")
+    chain = ab.StrictFeedback(states=[x1, x2, x3], regressors=[[0], [0], [x1**2]])
+    ctrl = ab.theorem2_controller(chain, lam=0.5, delta=0.5, k=[1, 1, 1], Gamma=1e-2,
+                                  nussbaum=ab.nussbaum.SinExp())
+    return ab.closed_loop(chain.plant(theta=[1.0], b=2.0, name="plant"), ctrl)
+
+
+def _peak(res):
+    u = ab.analysis.signal(res, "u")
+    j = int(np.argmax(np.abs(u)))
+    return abs(u[j]), res.time[j]
+
+
+def test_a_peak_does_not_depend_on_tf_or_dense_per_step():
+    # b > 0 unknown to Theorem 2: xi travels and u peaks for microseconds near t = 1 ms,
+    # on solver steps about 1e-9 s apart; one segment [0, tf], so tf must not matter
+    loop = _third_order_nussbaum_loop()
+    x0 = [-1.0, 1.0, 0.5]
+    runs = {(tf, 3): ab.simulate(loop, tf=tf, x0=x0) for tf in (1.0, 10.0, 30.0)}
+    runs.update({(1.0, d): ab.simulate(loop, tf=1.0, x0=x0, dense_per_step=d)
+                 for d in (1, 20, 100)})
+    peaks = {key: _peak(r) for key, r in runs.items()}
+    ref_u, ref_t = peaks[(1.0, 3)]
+    assert ref_u > 1e7
+    for key, (u, t) in peaks.items():
+        assert u == pytest.approx(ref_u, rel=1e-9), key
+        assert t == pytest.approx(ref_t, abs=1e-12), key
+    # the peak is the loop's own output at that state, not an interpolation artefact
+    res = runs[(1.0, 100)]
+    j = int(np.argmax(np.abs(ab.analysis.signal(res, "u"))))
+    out = loop.output(res.time[j], res.states[:, j], np.zeros(0))
+    assert abs(out[loop.output_labels.index("u")]) == pytest.approx(ref_u, rel=1e-12)
+
+
+def test_the_howto_hard_case_peak_with_many_dense_points():
+    # docs/howto/solver.md "The hard case": max |u| about 5.8e6 whatever dense_per_step
+    loop = ab.paper.section5_loops(b=ab.wingrock_b(offset=2.0), which=("Theorem2",))["Theorem2"]
+    peaks = [_peak(ab.simulate(loop, tf=2.0, x0=X0, dense_per_step=d))[0] for d in (3, 100)]
+    assert peaks[0] > 5.7e6
+    assert peaks[1] == pytest.approx(peaks[0], rel=1e-9)
+
+
 # ----------------------------------------------------------------------------- user plant
 def _user_wingrock(b=-2.0):
     th = THETA_NOM
