@@ -86,7 +86,7 @@ def hadamard(f: sp.Expr, xs, quad_nodes: int = 8) -> list[sp.Expr]:
     [x + 3*y/2, 3*x/2]
     """
     xs = list(xs)
-    f = sp.sympify(f)
+    f = sp.sympify(f, strict=True)  # strict: text is never evaluated
     if f == 0:
         return [sp.Integer(0)] * len(xs)
     try:

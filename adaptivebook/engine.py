@@ -22,11 +22,14 @@ This module sits below ``systems`` and ``design`` and imports neither.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import json
 import os
 import shutil
 import subprocess
 import tempfile
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -110,7 +113,7 @@ def from_sympy(expr, mapping: dict):
         cache[e] = out
         return out
 
-    return conv(sp.sympify(expr))
+    return conv(sp.sympify(expr, strict=True))  # strict: text is never evaluated
 
 
 def compiler() -> str | None:
@@ -128,28 +131,105 @@ def cache_dir() -> Path:
     return Path(base)
 
 
+def env_flag(name: str, default: bool = False) -> bool:
+    """A boolean environment switch: ``1/true/yes/on`` or ``0/false/no/off`` (any case).
+
+    Unset or empty gives ``default``; any other value is refused (a typo must
+    not turn a switch on).
+
+    Examples
+    --------
+    >>> os.environ["AB_DOCTEST_FLAG"] = "off"
+    >>> env_flag("AB_DOCTEST_FLAG", default=True)
+    False
+    """
+    raw = os.environ.get(name, "").strip().lower()
+    if raw == "":
+        return default
+    if raw in ("1", "true", "yes", "on"):
+        return True
+    if raw in ("0", "false", "no", "off"):
+        return False
+    from .validation import InputError
+
+    raise InputError(f"${name}={os.environ[name]!r} is not a boolean: use 1/true/yes/on or "
+                     "0/false/no/off")
+
+
+def _sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def _verified(so: Path, manifest: Path, source_hash: str) -> bytes | None:
+    """The bytes of ``so`` if its manifest names this source and the bytes match, else None."""
+    try:
+        info = json.loads(manifest.read_text())
+        data = so.read_bytes()
+    except (OSError, ValueError):
+        return None
+    if not isinstance(info, dict) or info.get("source") != source_hash:
+        return None
+    return data if info.get("binary") == _sha256(data) else None
+
+
+def _load(name: str, data: bytes) -> ca.Function:
+    """Load verified library bytes from a private copy (the cached file may change meanwhile)."""
+    fd, path = tempfile.mkstemp(suffix=".so", prefix=f"{name}_")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        return ca.external(name, path)
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+
+
 def _compile(f: ca.Function) -> ca.Function | None:
-    """``f`` as generated C compiled into a shared library, cached by content; None on failure."""
+    """``f`` as generated C compiled into a shared library, cached by content; None on failure.
+
+    The cache keeps ``NAME_KEY.so`` and ``NAME_KEY.json``: the SHA-256 of the
+    generated C source and of the library. A library is loaded only when both
+    match (a damaged or swapped file is rebuilt, never loaded); a cache that
+    cannot be written (a file in its place, read-only) gives the interpreted
+    graph with a warning.
+    """
     cc = compiler()
     if cc is None:
         return None
-    key = hashlib.sha256(f.serialize().encode()).hexdigest()[:24]
+    cname = f"{f.name()}.c"
+    gen = ca.CodeGenerator(cname, {"with_header": False})
+    gen.add(f)
+    source = gen.dump()
+    source_hash = _sha256(source.encode())
     d = cache_dir()
-    so = d / f"{f.name()}_{key}.so"
-    if not so.exists():
-        d.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=d) as tmp:
-            cname = f"{f.name()}_{key}.c"
-            gen = ca.CodeGenerator(cname, {"with_header": False})
-            gen.add(f)
-            gen.generate(tmp + os.sep)
-            tmp_so = Path(tmp) / so.name
-            proc = subprocess.run([cc, "-O1", "-fPIC", "-shared", str(Path(tmp) / cname),
-                                   "-o", str(tmp_so), "-lm"], capture_output=True, text=True)
-            if proc.returncode != 0:
-                return None
-            os.replace(tmp_so, so)  # atomic: a concurrent compile never sees half a file
-    return ca.external(f.name(), str(so))
+    so = d / f"{f.name()}_{source_hash[:24]}.so"
+    manifest = so.with_suffix(".json")
+    data = _verified(so, manifest, source_hash)
+    if data is None:
+        try:
+            d.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryDirectory(dir=d) as tmp:
+                (Path(tmp) / cname).write_text(source)
+                tmp_so = Path(tmp) / so.name
+                proc = subprocess.run([cc, "-O1", "-fPIC", "-shared", str(Path(tmp) / cname),
+                                       "-o", str(tmp_so), "-lm"], capture_output=True,
+                                      text=True)
+                if proc.returncode != 0:
+                    return None
+                data = tmp_so.read_bytes()
+                tmp_json = Path(tmp) / manifest.name
+                tmp_json.write_text(json.dumps({"source": source_hash,
+                                                "binary": _sha256(data)}))
+                # atomic: a concurrent compile never sees half a file; a reader that sees
+                # a library and a manifest of two different builds rebuilds its own
+                os.replace(tmp_so, so)
+                os.replace(tmp_json, manifest)
+        except OSError as err:
+            warnings.warn(f"compiled-code cache {d} is not usable ({err}); using the "
+                          "interpreted graph (set $ADAPTIVEBOOK_CACHE to a writable folder)",
+                          RuntimeWarning, stacklevel=4)
+            return None
+    return _load(f.name(), data)
 
 
 class Function:
@@ -202,7 +282,7 @@ class Function:
     def _setup(self, f: ca.Function, compiled):
         self.graph = f
         if compiled is None:
-            compiled = os.environ.get("ADAPTIVEBOOK_COMPILE", "") not in ("", "0")
+            compiled = env_flag("ADAPTIVEBOOK_COMPILE")
         self.compiled = False
         run = f
         if compiled:

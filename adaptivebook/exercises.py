@@ -429,10 +429,13 @@ EX1_SYMBOLS = ("x1", "x2", "theta_hat1", "k1", "k2", "lam", "delta", "eps_psi")
 def _symbolic(ex, name, value, ref, allowed: dict, hint: str) -> Answer:
     if value is None:
         return _blank(ex, name)
-    try:
-        expr = sp.sympify(value)
-    except (sp.SympifyError, TypeError, SyntaxError):
-        return _wrong(ex, name, f"{name} is not a sympy expression")
+    from .expressions import to_expr
+    from .validation import InputError
+
+    try:  # text is parsed, never evaluated (sympify runs eval)
+        expr = to_expr(value, allowed, what=name, unknown="symbol")
+    except (InputError, sp.SympifyError, TypeError, SyntaxError) as err:
+        return _wrong(ex, name, f"{name} is not a sympy expression ({err})")
     if isinstance(expr, (list, tuple)):
         expr = sp.Matrix(expr)
     if isinstance(expr, sp.MatrixBase):

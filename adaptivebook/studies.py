@@ -244,10 +244,31 @@ class System:
         rows = tuple(tuple(str(e) for e in row) for row in self.regressors)
         object.__setattr__(self, "states", states)
         object.__setattr__(self, "regressors", rows)
+        _check_regressor_text(states, rows)  # refused here, not in every run
 
     def build(self):
         """The :class:`~adaptivebook.systems.StrictFeedback` (cached per process)."""
         return _strict_feedback(self)
+
+
+def _check_regressor_text(states, rows):
+    """Every regressor string parses (without evaluation) in the state names."""
+    import sympy as sp
+
+    from .expressions import parse
+    from .validation import InputError
+
+    bad = [s for s in states if not s.isidentifier() or s.startswith("_")]
+    if bad or len(set(states)) != len(states):
+        raise InputError(f"System states {list(states)} must be distinct names like x1 "
+                         f"(not {bad or 'repeated'})")
+    if len(rows) != len(states):
+        raise InputError(f"System regressors have {len(rows)} rows for {len(states)} states: "
+                         "the plant (1) has one regressor row phi_i per state")
+    names = {s: sp.Symbol(s) for s in states}
+    for i, row in enumerate(rows):
+        for e in row:
+            parse(e, names, what=f"regressor {e!r} of row {i + 1} (phi_{i + 1})")
 
 
 _LOCK = threading.RLock()
@@ -257,12 +278,14 @@ _LOCK = threading.RLock()
 def _strict_feedback(desc: System):
     import sympy as sp
 
+    from .expressions import to_expr
     from .systems import StrictFeedback
 
     with _LOCK:
         syms = sp.symbols(list(desc.states))
         loc = {str(s): s for s in syms}
-        rows = [[sp.sympify(e, locals=loc) for e in row] for row in desc.regressors]
+        rows = [[to_expr(e, loc, what=f"regressor {e!r} of row {i + 1}") for e in row]
+                for i, row in enumerate(desc.regressors)]
         return StrictFeedback(list(syms), rows, name=desc.name)
 
 

@@ -21,6 +21,7 @@ import numpy as np
 import sympy as sp
 
 from . import engine
+from .expressions import to_expr
 from .signals import as_signal
 from .validation import check_regressors
 
@@ -70,7 +71,11 @@ class StrictFeedback:
         lengths = {len(r) for r in rows}
         if len(lengths) != 1 or 0 in lengths:
             raise ValueError(f"every regressor row must have the same length q >= 1, got {lengths}")
-        self.phi = sp.Matrix([[sp.sympify(e) for e in r] for r in rows])
+        # text is parsed, never evaluated; 0.0 reads as 0 (sympy >= 1.13: Float(0) != 0)
+        names = {str(s): s for s in self.states}
+        self.phi = sp.Matrix([[to_expr(e, names, what=f"regressor phi_{i + 1}",
+                                       unknown="symbol") for e in r]
+                              for i, r in enumerate(rows)])
         self.name = name
         zero = {s: 0 for s in self.states}
         for i in range(len(rows)):
@@ -90,7 +95,7 @@ class StrictFeedback:
                         "are not states; put unknown constants in theta"
                     )
                 at0 = sp.simplify(e.subs(zero))
-                if at0 != 0:
+                if at0.is_zero is not True:
                     raise ValueError(
                         f"regressor phi_{i + 1} = {self.phi.row(i).tolist()[0]} does not vanish at "
                         f"x = 0 (it is {at0}): the paper requires phi_i(0) = 0 so that x = 0 is "

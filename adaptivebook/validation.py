@@ -468,7 +468,7 @@ def check_regressor(expr, states, name: str = "phi"):
     """
     import sympy as sp
 
-    e = sp.sympify(expr)
+    e = sp.sympify(expr, strict=True)  # strict: text is never evaluated
     if e.has(sp.I) or e.has(sp.zoo) or e.has(sp.nan) or e.has(sp.oo):
         raise InputError(f"regressor {name} = {e} is not real: the plant (1) has real "
                          "regressors phi_i(x) (remove I, zoo, oo, nan)")
@@ -513,7 +513,7 @@ def check_regressor(expr, states, name: str = "phi"):
     if syms:
         pts = np.vstack([np.zeros(len(syms)),
                          np.random.default_rng(0).uniform(-5, 5, (16, len(syms)))])
-        fn = sp.lambdify(syms, e, "numpy")
+        fn = sp.lambdify(syms, e, ["scipy", "numpy"])  # scipy: erf of complex arguments
         with np.errstate(all="ignore"):
             vals = np.broadcast_to(np.asarray(fn(*pts.astype(complex).T), complex), (len(pts),))
         bad_pt = ~np.isfinite(vals) | (np.abs(vals.imag) > 0)

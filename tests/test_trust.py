@@ -1,0 +1,157 @@
+"""Issue 17: numbers you can trust (no code from data, no silent coercion, nothing lost).
+
+Each test states the defect it pins; each failed against the code before the fix.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import sympy as sp
+
+import adaptivebook as ab
+from adaptivebook import exercises, studies
+from adaptivebook.expressions import parse, to_expr
+from adaptivebook.validation import InputError
+
+x1, x2 = sp.symbols("x1 x2")
+
+
+# ----------------------------------------------------------------------------- no code from data
+def test_an_answer_string_is_parsed_not_executed(tmp_path):
+    target = tmp_path / "created"
+    code = f"__import__('pathlib').Path({str(target)!r}).touch()"
+    report = exercises.check_ex1(W1=code)
+    assert not target.exists()
+    assert report.answers[0].status == "wrong", report
+    # an answer written as text is still read, in the task's symbols
+    W1 = exercises._ref_ex1()[0]["W1"]
+    assert exercises.check_ex1(W1=str(W1)).answers[0].status == "correct"
+    assert exercises.check_ex1(W1=W1).answers[0].status == "correct"
+
+
+@pytest.mark.parametrize("text", [
+    "__import__('os').system('true')", "x1.__class__", "(lambda: 1)()", "[x1][0]",
+    "x1 if x1 else 0", "open('f')", "sin(x1, x2)", "x1 < 2", "'x1'", "9**9**9", "1j*x1",
+    "True", "x1**", "", "x1; x2", "f(x1)", "x1 @ x2", "sin(x=x1)",
+])
+def test_the_parser_refuses_everything_but_arithmetic_on_known_names(text):
+    with pytest.raises(InputError, match="regressor phi_1"):
+        parse(text, {"x1": x1, "x2": x2}, what="regressor phi_1")
+
+
+def test_the_parser_builds_the_same_expression_as_sympy_for_arithmetic():
+    names = {"x1": x1, "x2": x2}
+    for text in ["x1**2*sin(x2) - 0.5*x2", "-x1/(1 + x2**2)", "x1*tanh(x1) + exp(-x2)*x2",
+                 "sqrt(1 + x1**2) - 1", "abs(x1)*x1", "x1*erf(x1)", "2**-3*x1", "pi*x1"]:
+        assert sp.simplify(parse(text, names) - sp.sympify(text, locals=names)) == 0, text
+
+
+def test_float_zero_regressors_are_zero():
+    # sympy >= 1.13: Float(0.0) != 0, and phi(0) = 0.0 was refused as "does not vanish"
+    wing = ab.StrictFeedback([x1, x2], [[0.0, 0.0], [x1, x2]])
+    assert wing.phi == sp.Matrix([[0, 0], [x1, x2]])
+    desc = studies.System(("x1", "x2"), (("0.0", "0"), ("x1", "x2")))
+    assert desc.build().phi == wing.phi
+    assert to_expr(np.float64(0.0), {}) == 0
+
+
+def test_erf_regressors_can_be_built():
+    sysm = ab.StrictFeedback([x1], [[x1 * sp.erf(x1)]])
+    assert sysm.phi[0, 0] == x1 * sp.erf(x1)
+    assert studies.System(("x1",), (("x1*erf(x1)",),)).build().q == 1
+
+
+@pytest.mark.parametrize("rows, match", [
+    ((("x1**", "0"), ("x1", "x2")), r"x1\*\*.*does not parse"),
+    ((("x3*x1", "0"), ("x1", "x2")), r"'x3' is not one of the names \['x1', 'x2'\]"),
+    ((("__import__('os')", "0"), ("x1", "x2")), r"not allowed|not a known function"),
+])
+def test_a_study_system_with_a_bad_regressor_string_is_refused_when_made(rows, match):
+    with pytest.raises(InputError, match=match):
+        studies.System(("x1", "x2"), rows)
+
+
+def test_strict_feedback_strings_are_parsed_and_bools_refused():
+    sysm = ab.StrictFeedback([x1, x2], [["0"], ["x1*x2"]])
+    assert sysm.phi[1, 0] == x1 * x2
+    with pytest.raises(InputError, match="bool"):
+        ab.StrictFeedback([x1, x2], [[True], [x1]])
+
+
+# ----------------------------------------------------------------------------- compiled cache
+needs_cc = pytest.mark.skipif(ab.engine.compiler() is None, reason="no C compiler")
+
+
+def _graph(scale, name="trustf"):
+    x = ab.engine.symbols("x", 2)
+    return ab.engine.Function(name, [x[0], x[1]], [scale * x[0] * x[1] + x[0]], compiled=False)
+
+
+def _run_compiled(cache, scale, name="trustf"):
+    """Evaluate a compiled graph in a child process (a bad library must not crash pytest)."""
+    import subprocess
+    import sys
+    code = ("import warnings, adaptivebook.engine as e\n"
+            "x = e.symbols('x', 2)\n"
+            f"f = e.Function({name!r}, [x[0], x[1]], [{scale} * x[0] * x[1] + x[0]], "
+            "compiled=True)\n"
+            "print(f.compiled, f([2.0, 3.0])[0])\n")
+    env = dict(__import__("os").environ, ADAPTIVEBOOK_CACHE=str(cache))
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env=env, timeout=300)
+
+
+@needs_cc
+def test_a_truncated_cached_library_is_rebuilt_not_loaded(tmp_path):
+    first = _run_compiled(tmp_path, 5.0)
+    assert first.returncode == 0 and first.stdout.split() == ["True", "32.0"], first
+    (so,) = tmp_path.glob("trustf_*.so")
+    data = so.read_bytes()
+    so.write_bytes(data[: len(data) // 2])
+    again = _run_compiled(tmp_path, 5.0)
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert again.stdout.split() == ["True", "32.0"]
+
+
+@needs_cc
+def test_a_cached_library_swapped_for_another_graphs_is_rebuilt(tmp_path):
+    a = _run_compiled(tmp_path / "a", 5.0)
+    b = _run_compiled(tmp_path / "b", 7.0)
+    assert a.stdout.split()[1] == "32.0" and b.stdout.split()[1] == "44.0"
+    (so_a,) = (tmp_path / "a").glob("trustf_*.so")
+    (so_b,) = (tmp_path / "b").glob("trustf_*.so")
+    so_a.write_bytes(so_b.read_bytes())  # same function name, another graph
+    again = _run_compiled(tmp_path / "a", 5.0)
+    assert again.returncode == 0 and again.stdout.split() == ["True", "32.0"], again
+
+
+@needs_cc
+def test_a_cache_path_that_is_a_file_falls_back_to_the_interpreted_graph(tmp_path, monkeypatch):
+    blocker = tmp_path / "not-a-dir"
+    blocker.write_text("mine")
+    monkeypatch.setenv("ADAPTIVEBOOK_CACHE", str(blocker))
+    x = ab.engine.symbols("x", 2)
+    with pytest.warns(RuntimeWarning, match="ADAPTIVEBOOK_CACHE|cache"):
+        f = ab.engine.Function("trustg", [x[0], x[1]], [x[0] * x[1]], compiled=True)
+    assert not f.compiled and f([2.0, 3.0])[0] == 6.0
+    assert blocker.read_text() == "mine"
+
+
+@needs_cc
+@pytest.mark.parametrize("value, compiled", [
+    ("false", False), ("0", False), ("no", False), ("off", False), ("", False),
+    ("FALSE", False), ("1", True), ("true", True), ("yes", True), ("On", True),
+])
+def test_the_compile_switch_reads_as_a_boolean(value, compiled, tmp_path, monkeypatch):
+    monkeypatch.setenv("ADAPTIVEBOOK_CACHE", str(tmp_path))
+    monkeypatch.setenv("ADAPTIVEBOOK_COMPILE", value)
+    x = ab.engine.symbols("x", 1)
+    assert ab.engine.Function("trusth", [x[0]], [2 * x[0]]).compiled is compiled
+
+
+def test_an_unreadable_compile_switch_is_refused(monkeypatch):
+    monkeypatch.setenv("ADAPTIVEBOOK_COMPILE", "maybe")
+    x = ab.engine.symbols("x", 1)
+    with pytest.raises(InputError, match="ADAPTIVEBOOK_COMPILE"):
+        ab.engine.Function("trusti", [x[0]], [2 * x[0]])
