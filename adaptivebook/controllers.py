@@ -36,7 +36,7 @@ from . import engine
 from .design import FACTORIZATIONS, design_graph
 from .nussbaum import NussbaumFunction, sin_exp
 from .systems import StrictFeedback
-from .validation import InputError, check_flag
+from .validation import InputError, check_flag, check_no_coercion
 
 __all__ = [
     "theorem1_controller",
@@ -59,6 +59,7 @@ def _positive(value, name: str, why: str) -> float:
 
 
 def _finite(value, name: str) -> float:
+    check_no_coercion(value, name)
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -81,6 +82,10 @@ def _check_lam(lam, allow_zero: bool, name: str = "lam") -> float:
 
 
 def _check_gains(k, n: int, name: str = "k") -> list[float]:
+    check_no_coercion(k, name, f"a positive number or {n} of them")
+    if np.ndim(k) > 1:
+        raise ValueError(f"{name} must be a number or a flat list of n = {n} gains k_1..k_n, "
+                         f"got shape {np.shape(k)}")
     try:
         arr = np.atleast_1d(np.asarray(k, dtype=float)).ravel()
     except (TypeError, ValueError):
@@ -109,6 +114,7 @@ def _check_delta(delta, name: str = "delta") -> float:
 
 def _check_mu_max(value, name: str = "mu_max") -> float:
     """``mu_max >= 1`` (``inf`` allowed: never frozen); NaN refused."""
+    check_no_coercion(value, name, "a real number >= 1 (or inf)")
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -140,6 +146,13 @@ def _freeze_time(lam: float, mu_max: float) -> float:
 
 
 def _check_gamma_matrix(Gamma, q: int, name: str = "Gamma") -> np.ndarray:
+    """``Gamma = Gamma^T > 0`` as a ``q x q`` matrix (a scalar or a diagonal accepted).
+
+    A matrix symmetric to round-off (``|G - G^T| <= 1e-12 max|G|``) is stored
+    as ``(G + G^T)/2``, exactly symmetric; one with an eigenvalue below the
+    smallest normal float (``2.2e-308``) is refused: ``Gamma^-1`` in ``V`` overflows.
+    """
+    check_no_coercion(Gamma, name, "real (a number, a vector or a matrix)")
     if np.iscomplexobj(Gamma):
         raise ValueError(f"{name} must be real (Gamma = Gamma^T > 0 in (adaptive4.1))")
     try:
@@ -158,14 +171,22 @@ def _check_gamma_matrix(Gamma, q: int, name: str = "Gamma") -> np.ndarray:
         raise ValueError(f"{name} must be a scalar or a {q}x{q} matrix, got shape {G.shape}")
     if not np.all(np.isfinite(G)):
         raise ValueError(f"{name} must be finite")
-    if not np.allclose(G, G.T, rtol=0, atol=1e-12 * max(1.0, np.abs(G).max())):
+    if not np.allclose(G, G.T, rtol=0, atol=1e-12 * np.abs(G).max()):
         raise ValueError(f"{name} must be symmetric (Gamma = Gamma^T > 0 in (adaptive4.1))")
-    if np.linalg.eigvalsh(G).min() <= 0:
+    G = (G + G.T) / 2  # symmetric to round-off: exactly symmetric
+    eig = np.linalg.eigvalsh(G).min()
+    if eig <= 0:
         raise ValueError(f"{name} must be positive definite (Gamma = Gamma^T > 0 in (adaptive4.1))")
+    if eig < np.finfo(float).tiny:
+        raise ValueError(
+            f"{name} has an eigenvalue {eig:.3g} below the smallest normal float "
+            f"{np.finfo(float).tiny:.3g}: Gamma^-1 in V = ... + theta_tilde' Gamma^-1 "
+            "theta_tilde/2 overflows (V0 = nan); use a larger adaptation gain")
     return G
 
 
 def _check_vector(value, size: int, name: str) -> np.ndarray:
+    check_no_coercion(value, name, f"a number or {size} numbers")
     if np.iscomplexobj(value):
         raise TypeError(f"{name} must be real, got {value!r}")
     try:
@@ -219,7 +240,8 @@ class _Law:
                  factorization="structural", printed_psi=False, allow_lambda_zero=False):
         self.kind, self.prefix, self.system = kind, prefix, system
         self.direction, self.nussbaum = int(direction), nussbaum
-        self.factorization, self.printed_psi = factorization, bool(printed_psi)
+        self.factorization = factorization
+        self.printed_psi = check_flag(printed_psi, "printed_psi")
         self.allow_lambda_zero = bool(allow_lambda_zero)
         self.backstepping = kind in ("theorem1", "theorem2")
         self.n = system.n if self.backstepping else 1
@@ -786,6 +808,7 @@ def theorem2_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
     q = system.q
     if not isinstance(nussbaum, NussbaumFunction):
         raise TypeError("nussbaum must be an adaptivebook.nussbaum.NussbaumFunction")
+    allow_non_enhanced = check_flag(allow_non_enhanced, "allow_non_enhanced")
     if not nussbaum.enhanced and not allow_non_enhanced:
         raise ValueError(
             f"{nussbaum.name} is not an enhanced Nussbaum function (Definition 1), so Lemma 1 "
@@ -874,6 +897,7 @@ def example_c_controller(lam: float, delta: float, k: float = 1.0, gamma_a: floa
     delta = _check_delta(delta)
     if not isinstance(nussbaum, NussbaumFunction):
         raise TypeError("nussbaum must be an adaptivebook.nussbaum.NussbaumFunction")
+    allow_non_enhanced = check_flag(allow_non_enhanced, "allow_non_enhanced")
     if not nussbaum.enhanced and not allow_non_enhanced:
         raise ValueError(f"{nussbaum.name} is not an enhanced Nussbaum function (Definition 1)")
     xi0 = _finite(xi0, "xi0")

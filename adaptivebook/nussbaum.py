@@ -70,7 +70,7 @@ class NussbaumFunction:
         return r"\mathcal{N}(\xi) = " + sp.latex(self.expr)
 
     def __call__(self, xi: float) -> float:
-        if isinstance(xi, (bool, np.bool_)) or np.iscomplexobj(xi):
+        if isinstance(xi, (bool, np.bool_, str, bytes)) or np.iscomplexobj(xi):
             raise InputTypeError(f"xi must be a real number, got {xi!r}")
         try:
             xi = float(xi)
@@ -140,7 +140,7 @@ class SinExp(NussbaumFunction):
     name = "sin(xi)*exp(xi**2)"
 
     def __call__(self, xi: float) -> float:
-        if 0.0 <= xi <= self.xi_max:  # the common case, without the checks' cost
+        if isinstance(xi, float) and 0.0 <= xi <= self.xi_max:  # the common case, unchecked
             return math.sin(xi) * math.exp(xi * xi)
         return super().__call__(xi)
 

@@ -103,6 +103,8 @@ def closed_loop(plant, controller, name: str = "loop", check_assumptions: bool =
     ['x1', 'x2', 'u']
     """
     role = (getattr(controller, "_adaptivebook", None) or {}).get("role")
+    if getattr(controller, "_adaptivebook", None):
+        _validation.check_signal_names(plant, controller)
     if role == "tracking_controller":
         from .tracking import tracking_loop
 
@@ -788,8 +790,11 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
             _validation.check_section3_params(cinfo["kind"], cinfo["core"].prefix, merged)
             consts = cinfo["core"].constants(merged)
             sig = plant_signals(plant)
-            if info.get("check_assumptions", True) and sig and not (t0 >= 0 and tf <= 20.0):
-                # closed_loop checked [0, 20] s; the run goes beyond it
+            overrides = any(str(key).startswith(cinfo["core"].prefix) for key in params)
+            if info.get("check_assumptions", True) and sig and (
+                    overrides or not (t0 >= 0 and tf <= 20.0)):
+                # closed_loop checked [0, 20] s with the controller's own constants; the
+                # run goes beyond it, or params override them (e.g. ctrl_delta)
                 _validation.check_assumptions_over(
                     cinfo["kind"], sig.get("theta"), sig.get("b"), consts["delta"],
                     getattr(cinfo["core"], "direction", 0), t0, tf)

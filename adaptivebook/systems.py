@@ -62,6 +62,16 @@ class StrictFeedback:
             raise ValueError("states must be a non-empty sequence of sympy Symbols")
         if len(set(self.states)) != len(self.states):
             raise ValueError("states must be distinct symbols")
+        for s in self.states:  # sympy simplifies with assumptions: Abs(x1)*x1 -> x1**2
+            keys = ("positive", "negative", "nonnegative", "nonpositive", "zero", "nonzero",
+                    "integer", "rational")
+            if any(getattr(s, f"is_{k}") is not None for k in keys):
+                held = sorted(k for k in keys if getattr(s, f"is_{k}") is True)
+                raise ValueError(
+                    f"state {s} carries the sympy assumptions {held}: a state of (1) takes "
+                    "every real value (x = 0 is the equilibrium, both signs occur), and sympy "
+                    f"would simplify with them (Abs({s})*{s} -> {s}**2); use "
+                    f"sp.Symbol({str(s)!r}) or real=True")
         rows = [list(r) if isinstance(r, (list, tuple)) else list(r) for r in regressors]
         if len(rows) != len(self.states):
             raise ValueError(

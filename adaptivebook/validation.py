@@ -104,6 +104,48 @@ def check_real(value, name: str, why: str | None = None) -> float:
     return v
 
 
+def _coerced(value):
+    """The first entry of ``value`` (nested lists too) Python would coerce silently, or None."""
+    if isinstance(value, (bool, np.bool_, str, bytes, complex, np.complexfloating)):
+        return value
+    if isinstance(value, np.ndarray):
+        if value.dtype.kind in "bcUSV" or value.dtype == object and value.size:
+            return value.ravel()[0] if value.dtype != object else next(
+                (c for c in map(_coerced, value.ravel()) if c is not None), None)
+        return None
+    if isinstance(value, (list, tuple)):
+        for v in value:
+            c = _coerced(v)
+            if c is not None:
+                return c
+    return None
+
+
+def check_no_coercion(value, name: str, what: str = "a real number") -> None:
+    """Refuse booleans, strings and complex numbers (also inside lists) for a number.
+
+    ``float(True)`` is 1.0, ``float("0.6")`` is 0.6, ``np.asarray([1, True], float)``
+    is ``[1., 1.]`` and ``np.asarray(1+1j).real`` drops a part: none of them is what
+    a user who wrote it asked for.
+
+    Examples
+    --------
+    >>> check_no_coercion([1.0, 2.0], "k")
+    >>> check_no_coercion([1, True], "k")
+    Traceback (most recent call last):
+    ...
+    adaptivebook.validation.InputTypeError: k must be a real number, got [1, True] (True is \
+a bool; write the number)
+    """
+    c = _coerced(value)
+    if c is None:
+        return
+    kind = ("a bool" if isinstance(c, (bool, np.bool_)) else "a string"
+            if isinstance(c, (str, bytes)) else "complex")
+    raise InputTypeError(f"{name} must be {what}, got {value!r} ({c!r} is {kind}; write the "
+                         "number)")
+
+
 def check_number(value, name: str) -> float:
     """A real number, possibly ``nan`` or ``inf`` (the caller says what range it needs)."""
     if (isinstance(value, (bool, np.bool_, str, bytes, complex)) or value is None
@@ -842,6 +884,34 @@ def check_section3_plant(kind: str, b, t0: float = 0.0, tf: float = 20.0) -> Non
             f" for x' = u + a x^2 (b = 1), but this plant's b(t) is {shown}: the decay "
             "rate lambda is not guaranteed; use example_c_controller (unknown b(t), "
             "Section III-C)")
+
+
+def check_signal_names(plant, controller) -> None:
+    """A plant's states and outputs must not be named like the controller's own signals.
+
+    The loop's outputs are looked up by name (``analysis.signal(res, "u")``,
+    ``xi``, ``theta_hat1`` ...): a plant state named ``u`` or ``xi`` would be
+    read as the controller's.
+
+    Examples
+    --------
+    >>> import adaptivebook as ab, sympy as sp
+    >>> u, x2 = sp.symbols("u x2")
+    >>> sysm = ab.StrictFeedback([u, x2], [[0], [u]])
+    >>> ctrl = ab.theorem1_controller(sysm, lam=0.5, delta=0, k=1, Gamma=1, rho_hat0=1)
+    >>> ab.closed_loop(sysm.plant(theta=[1.0], b=1.0), ctrl)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    adaptivebook.validation.InputError: plant state or output names ['u'] are also ...
+    """
+    own = set(controller.output_labels) | set(controller.state_labels) | {"u"}
+    theirs = list(dict.fromkeys([*plant.state_labels, *plant.output_labels]))
+    clash = [s for s in theirs if s in own]
+    if clash:
+        raise InputError(
+            f"plant state or output names {clash} are also signals of controller "
+            f"'{controller.name}' ({sorted(own)}): the loop's signals are read by name, so "
+            "the plant's would be taken for the controller's; rename the states (e.g. x1, x2)")
 
 
 def check_full_state(kind: str, xc, direction: int = 0, labels=None, prefix: str = "") -> None:

@@ -155,3 +155,80 @@ def test_an_unreadable_compile_switch_is_refused(monkeypatch):
     x = ab.engine.symbols("x", 1)
     with pytest.raises(InputError, match="ADAPTIVEBOOK_COMPILE"):
         ab.engine.Function("trusti", [x[0]], [2 * x[0]])
+
+
+# ----------------------------------------------------------------------------- no coercion
+WING = ab.wingrock_system()
+T1 = dict(lam=0.6, delta=0.6, k=[1, 1], Gamma=1e-3, rho_hat0=-0.3)
+T2 = dict(lam=0.6, delta=0.6, k=[1, 1], Gamma=1e-3)
+
+
+@pytest.mark.parametrize("factory, key, value", [
+    (ab.theorem1_controller, "lam", "0.6"), (ab.theorem1_controller, "lam", True),
+    (ab.theorem1_controller, "k", "1"), (ab.theorem1_controller, "k", ["1", "2"]),
+    (ab.theorem1_controller, "k", True), (ab.theorem1_controller, "k", [1, True]),
+    (ab.theorem1_controller, "k", 1 + 1j), (ab.theorem1_controller, "k", [[1, 1]]),
+    (ab.theorem1_controller, "delta", True), (ab.theorem1_controller, "Gamma", True),
+    (ab.theorem1_controller, "Gamma", [[True, 0], [0, 1]]),
+    (ab.theorem1_controller, "rho_hat0", "-0.3"), (ab.theorem1_controller, "theta_hat0", [0, True]),
+    (ab.theorem1_controller, "mu_max", "10"), (ab.theorem1_controller, "printed_psi", "no"),
+    (ab.theorem2_controller, "xi0", "0"), (ab.theorem2_controller, "xi0", True),
+    (ab.theorem2_controller, "allow_non_enhanced", "no"),
+    (ab.theorem2_controller, "printed_psi", "yes"),
+], ids=lambda v: repr(v) if not callable(v) else v.__name__)
+def test_booleans_strings_and_complex_numbers_are_refused_naming_the_constant(factory, key,
+                                                                              value):
+    base = T1 if factory is ab.theorem1_controller else T2
+    with pytest.raises((TypeError, ValueError), match=key):
+        factory(WING, **{**base, key: value})
+
+
+@pytest.mark.parametrize("override", [
+    {"ctrl_k": True}, {"ctrl_lam": "0.6"}, {"ctrl_Gamma": True}, {"ctrl_k": [1, True]},
+    {"ctrl_delta": "0.6"}, {"ctrl_mu_max": True},
+])
+def test_params_overrides_are_refused_the_same_way(override):
+    loop = ab.closed_loop(WING.plant(theta=ab.paper.THETA_NOMINAL, b=-2.0),
+                          ab.theorem1_controller(WING, **T1))
+    with pytest.raises((TypeError, ValueError), match=next(iter(override))):
+        ab.simulate(loop, 0.2, ab.paper.X0, params=override)
+
+
+@pytest.mark.parametrize("xi", [True, np.bool_(True), "1", 1j])
+def test_a_nussbaum_function_refuses_a_non_number(xi):
+    with pytest.raises(TypeError, match="xi must be a real number"):
+        ab.nussbaum.SinExp()(xi)
+
+
+def test_gamma_symmetric_to_round_off_is_stored_symmetric_and_subnormal_refused():
+    ctrl = ab.theorem1_controller(WING, **{**T1, "Gamma": [[1e-3, 1e-19], [0.0, 1e-3]]})
+    G = np.asarray(ctrl.params["ctrl_Gamma"])
+    assert np.array_equal(G, G.T)
+    assert G[0, 1] == pytest.approx(5e-20)
+    with pytest.raises(ValueError, match="Gamma.*smallest normal float"):
+        ab.theorem1_controller(WING, **{**T1, "Gamma": 1e-320})
+
+
+@pytest.mark.parametrize("name", ["u", "xi", "theta_hat1", "mu", "kappa", "N", "s1"])
+def test_a_plant_state_named_like_a_controller_signal_is_refused(name):
+    y, x2 = sp.symbols(f"{name} x2")
+    sysm = ab.StrictFeedback([y, x2], [[0], [y]])
+    ctrl = ab.theorem2_controller(sysm, **T2)
+    with pytest.raises(InputError, match=rf"\['{name}'\].*read by name"):
+        ab.closed_loop(sysm.plant(theta=[1.0], b=-2.0), ctrl)
+
+
+def test_a_rho_hat_state_is_refused_by_theorem1():
+    r, x2 = sp.symbols("rho_hat x2")
+    sysm = ab.StrictFeedback([r, x2], [[0], [r]])
+    with pytest.raises(InputError, match="rho_hat"):
+        ab.closed_loop(sysm.plant(theta=[1.0], b=-2.0), ab.theorem1_controller(sysm, **T1))
+
+
+def test_a_state_with_sign_assumptions_is_refused():
+    xp = sp.Symbol("x1", positive=True)
+    with pytest.raises(ValueError, match=r"x1 carries the sympy assumptions \['nonnegative', "
+                                         r"'nonzero', 'positive'\]"):
+        ab.StrictFeedback([xp, x2], [[0], [sp.Abs(xp) * xp]])
+    real = sp.Symbol("x1", real=True)
+    assert ab.StrictFeedback([real, x2], [[0], [real]]).n == 2
