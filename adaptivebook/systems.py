@@ -21,6 +21,7 @@ import numpy as np
 import sympy as sp
 
 from . import engine
+from .expressions import to_expr
 from .signals import as_signal
 from .validation import check_regressors
 
@@ -61,6 +62,16 @@ class StrictFeedback:
             raise ValueError("states must be a non-empty sequence of sympy Symbols")
         if len(set(self.states)) != len(self.states):
             raise ValueError("states must be distinct symbols")
+        for s in self.states:  # sympy simplifies with assumptions: Abs(x1)*x1 -> x1**2
+            keys = ("positive", "negative", "nonnegative", "nonpositive", "zero", "nonzero",
+                    "integer", "rational")
+            if any(getattr(s, f"is_{k}") is not None for k in keys):
+                held = sorted(k for k in keys if getattr(s, f"is_{k}") is True)
+                raise ValueError(
+                    f"state {s} carries the sympy assumptions {held}: a state of (1) takes "
+                    "every real value (x = 0 is the equilibrium, both signs occur), and sympy "
+                    f"would simplify with them (Abs({s})*{s} -> {s}**2); use "
+                    f"sp.Symbol({str(s)!r}) or real=True")
         rows = [list(r) if isinstance(r, (list, tuple)) else list(r) for r in regressors]
         if len(rows) != len(self.states):
             raise ValueError(
@@ -70,7 +81,11 @@ class StrictFeedback:
         lengths = {len(r) for r in rows}
         if len(lengths) != 1 or 0 in lengths:
             raise ValueError(f"every regressor row must have the same length q >= 1, got {lengths}")
-        self.phi = sp.Matrix([[sp.sympify(e) for e in r] for r in rows])
+        # text is parsed, never evaluated; 0.0 reads as 0 (sympy >= 1.13: Float(0) != 0)
+        names = {str(s): s for s in self.states}
+        self.phi = sp.Matrix([[to_expr(e, names, what=f"regressor phi_{i + 1}",
+                                       unknown="symbol") for e in r]
+                              for i, r in enumerate(rows)])
         self.name = name
         zero = {s: 0 for s in self.states}
         for i in range(len(rows)):
@@ -90,7 +105,7 @@ class StrictFeedback:
                         "are not states; put unknown constants in theta"
                     )
                 at0 = sp.simplify(e.subs(zero))
-                if at0 != 0:
+                if at0.is_zero is not True:
                     raise ValueError(
                         f"regressor phi_{i + 1} = {self.phi.row(i).tolist()[0]} does not vanish at "
                         f"x = 0 (it is {at0}): the paper requires phi_i(0) = 0 so that x = 0 is "
