@@ -115,6 +115,23 @@ class SineNoise(Signal):
                      for a, om, ph in zip(self.a[i], self.omega[i], self.phase[i])), ca.SX(0))
                 for i in range(self.dim)]
 
+    def segment_numbers(self, ta: float, tb: float) -> np.ndarray:
+        """No numbers: the noise is one expression of ``t`` (:meth:`sx`) on every segment."""
+        return np.zeros(0)
+
+    def segment_sx(self, t, z) -> list:
+        """The channels as expressions of ``t`` (the same on every segment, ``z`` is empty).
+
+        Examples
+        --------
+        >>> n = SineNoise(1e-3, seed=0)
+        >>> t = ca.SX.sym("t")
+        >>> f = ca.Function("n", [t], n.segment_sx(t, n.segment_numbers(0.0, 1.0)))
+        >>> bool(abs(float(f(0.3)) - float(n(0.3)[0])) < 1e-15)
+        True
+        """
+        return self.sx(t)
+
     def key(self) -> tuple:
         return ("sines", self.a.tobytes(), self.omega.tobytes(), self.phase.tobytes())
 
@@ -369,6 +386,15 @@ class Chains:
     def w_order(self) -> list:
         """The slot layout: sensors first, then actuators."""
         return self.sensor + self.actuator
+
+    def slots(self, start: int) -> list:
+        """``(index, signal)`` of the slots from ``start`` on (sensors first, then actuators)."""
+        out, j = [], start
+        for spec in self.w_order():
+            if spec.n_w:
+                out.append((j, spec.signal))
+                j += spec.n_w
+        return out
 
     def fill(self, buf, start: int, t: float, which: str = "all") -> None:
         """Write the slot values at ``t`` into ``buf[start:]`` (``which``: const/varying/all)."""

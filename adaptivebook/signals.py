@@ -177,6 +177,30 @@ class Signal:
         """The value of a scalar signal as a float (the simulator's fast path)."""
         return float(self(t)[0])
 
+    def segment_numbers(self, ta: float, tb: float) -> np.ndarray | None:
+        """The numbers that fix the signal on a segment ``(ta, tb)`` between its jumps.
+
+        With :meth:`segment_sx` they give the signal as an expression of ``t``
+        on the segment (the compiled back end of the simulator integrates it
+        without calling Python). ``None``: the signal has no such expression
+        (a :class:`Custom` function).
+        """
+        return None
+
+    def segment_sx(self, t, z) -> list | None:
+        """The signal on a segment as CasADi expressions of ``t`` and its numbers ``z``.
+
+        Examples
+        --------
+        >>> import casadi as ca
+        >>> th = Switching([2.0], relative=0.5, omega=1.0)
+        >>> z = th.segment_numbers(0.0, 1.0)
+        >>> t = ca.SX.sym("t")
+        >>> float(ca.Function("f", [t], th.segment_sx(t, z))(0.5)), float(th(0.5)[0])
+        (3.0, 3.0)
+        """
+        return None
+
     def sample_grid(self, t0: float, tf: float, n: int = 4001) -> np.ndarray:
         """Times on which to evaluate the signal, both sides of each jump."""
         ts = [np.linspace(t0, tf, n)]
@@ -246,6 +270,12 @@ class Constant(Signal):
         n = np.atleast_1d(times).size
         return np.repeat(self.nominal[:, None], n, axis=1)
 
+    def segment_numbers(self, ta: float, tb: float) -> np.ndarray:
+        return self.nominal.copy()
+
+    def segment_sx(self, t, z) -> list:
+        return [z[i] for i in range(self.dim)]
+
     def radius(self, center=None, t0: float = 0.0, tf: float = 20.0) -> float:
         c = self.nominal if center is None else _finite_vector(center, "center")
         return float(np.linalg.norm(self.nominal - c))
@@ -313,6 +343,13 @@ class Switching(Signal):
 
     def n_breakpoints(self, t0: float, tf: float) -> int:
         return _count_square_wave_jumps(self.omega, t0, tf, self.phase)
+
+    def segment_numbers(self, ta: float, tb: float) -> np.ndarray:
+        """The level on ``(ta, tb)`` (constant between jumps): its value at the midpoint."""
+        return np.array(self(0.5 * (ta + tb)), float)
+
+    def segment_sx(self, t, z) -> list:
+        return [z[i] for i in range(self.dim)]
 
     def radius(self, center=None, t0: float = 0.0, tf: float = 20.0) -> float:
         c = self.nominal if center is None else _finite_vector(center, "center")
@@ -400,6 +437,17 @@ class _SwitchedCosine(Signal):
 
     def n_breakpoints(self, t0: float, tf: float) -> int:
         return _count_square_wave_jumps(self.omega, t0, tf)
+
+    def segment_numbers(self, ta: float, tb: float) -> np.ndarray:
+        """``[offset, amplitude sgn(sin(omega t)), nu]`` on ``(ta, tb)`` (between jumps)."""
+        sn = math.sin(self.omega * 0.5 * (ta + tb))
+        sq = 1.0 if sn > 0 else (-1.0 if sn < 0 else 0.0)
+        return np.array([self._offset, self.amplitude * sq, self.nu])
+
+    def segment_sx(self, t, z) -> list:
+        import casadi as ca
+
+        return [z[0] + z[1] * ca.cos(z[2] * t)]
 
     def __repr__(self) -> str:
         return (

@@ -38,6 +38,7 @@ from scipy.integrate import solve_ivp
 
 from . import blocks as _blocks
 from . import engine
+from . import sundials as _sundials
 from . import validation as _validation
 from .controllers import XI_ROUND_OFF, controller_info, initial_state
 from .nussbaum import NussbaumOverflowError
@@ -326,6 +327,10 @@ class _FusedLoop(_FusedGraph):
             buf[self.i_b] = self.b.value(tm)
         self.chains.fill(buf, self.i_w, tm, "const")
 
+    def signal_slots(self) -> list:
+        """``(input index, signal)`` of the time-varying inputs of the graph."""
+        return [(self.i_theta, self.theta), (self.i_b, self.b), *self.chains.slots(self.i_w)]
+
     def _varying(self, buf, t):
         if not self.theta_const:
             buf[self.i_theta:self.i_b] = self.theta(t)
@@ -390,7 +395,8 @@ def _fused_graph(system, core, idx, labels=None, chains=None):
     ks2, xi_dot, N = step[1 + nc], step[2 + nc], step[3 + nc]
     outs = [*dxp, *dxc, ks2, (b * N + 1) * xi_dot]
     check = sum(outs[1:], outs[0])
-    return engine.Function("loop", [t, *xp, *xc, *th, b, *w, p], [*outs, check])
+    # the controller's u after the quadratures: the compiled back end bounds its peaks
+    return engine.Function("loop", [t, *xp, *xc, *th, b, *w, p], [*outs, step[0], check])
 
 
 def _fused_jacobian(fn, nx):
@@ -655,7 +661,7 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
              dense_per_step: int = 3, max_rhs_per_segment: int = 10_000,
              fallback: str = "Radau", progress: bool = False, t0: float = 0.0,
              fast: bool = True, max_step: float = np.inf,
-             quadratures: bool = True) -> ct.TimeResponseData:
+             quadratures: bool = True, backend: str = "scipy") -> ct.TimeResponseData:
     """Simulate a closed loop from :func:`closed_loop` (or any closed ``InterconnectedSystem``).
 
     Parameters
@@ -692,6 +698,11 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
     fast : bool
         Use the direct plant/controller routing (same equations as the
         interconnect; ``False`` calls the interconnect's own right-hand side).
+    backend : {"scipy", "sundials", "auto"}
+        ``"sundials"``: a fused loop integrated by CVODES in compiled code
+        (:mod:`adaptivebook.sundials`); it falls back to scipy, saying why in
+        ``res.backend_reason``, when the loop has a Python signal or CVODES fails.
+        ``"auto"``: CVODES when it applies and ``method`` is the default.
 
     Returns
     -------
@@ -717,13 +728,15 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
     _validation.check_solver_options(method, rtol, atol, n_points, dense_per_step,
                                      max_rhs_per_segment, fallback, max_step,
                                      progress=progress, fast=fast, quadratures=quadratures)
+    backend = _sundials.check_backend(backend)
     if getattr(loop, "_adaptivebook_tracking", None):
         from .tracking import simulate_tracking
 
         if t0 != 0.0:
             raise ValueError("a tracking loop is simulated from t0 = 0")
         return simulate_tracking(loop, tf, x0, params=params, method=method, rtol=rtol,
-                                 atol=atol, n_points=n_points, max_step=max_step, fast=fast)
+                                 atol=atol, n_points=n_points, max_step=max_step, fast=fast,
+                                 backend=backend)
     tf, t0 = _validation.check_number(tf, "tf"), _validation.check_number(t0, "t0")
     if not np.isfinite(tf) or tf <= t0:
         raise ValueError(f"tf={tf} must be finite and > t0={t0}")
@@ -800,10 +813,13 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
         return f"; {msg}" if msg else ""
 
     cuts = [t0] + merged_breakpoints(signals, t0, tf) + [tf]
-    T, XS, seg_of, segs, nfev = integrate(
-        loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
-        dense_per_step=dense_per_step, max_rhs_per_segment=max_rhs_per_segment,
-        fallback=fallback, progress=progress, max_step=max_step, why=why)
+    (T, XS, seg_of, segs, nfev), ran, reason = _sundials.dispatch(
+        backend, rhs_obj if path == "fused" else None, X0, cuts, lambda: integrate(
+            loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
+            dense_per_step=dense_per_step, max_rhs_per_segment=max_rhs_per_segment,
+            fallback=fallback, progress=progress, max_step=max_step, why=why),
+        method=method, rtol=rtol, atol=atol, n_points=n_points, max_step=max_step,
+        max_steps=max_rhs_per_segment, progress=progress)
     quad = XS[n_loop:]
     XS = XS[:n_loop]
     if info and controller_info(info["controller"]).get("nussbaum") is not None:
@@ -839,6 +855,7 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
     res.loop = loop
     res.sim_params = dict(params or {})
     res.path = path
+    res.backend, res.backend_reason = ran, reason
     return res
 
 

@@ -50,6 +50,7 @@ import numpy as np
 
 from . import blocks as _blocks
 from . import engine
+from . import sundials as _sundials
 from .controllers import (
     _check_dead_zone,
     _check_gains,
@@ -913,6 +914,14 @@ class SquareWave:
     def breakpoints(self, t0: float, tf: float) -> list[float]:
         return square_wave_breakpoints(self.omega, t0, tf, self.phase)
 
+    def segment_numbers(self, ta: float, tb: float) -> np.ndarray:
+        """The level on ``(ta, tb)`` between jumps (for the compiled back end)."""
+        return np.array([self.value(0.5 * (ta + tb))])
+
+    def segment_sx(self, t, z) -> list:
+        """The command on a segment as an expression: its level ``z[0]``."""
+        return [z[0]]
+
     def __repr__(self) -> str:
         return f"SquareWave(amplitude={self.amplitude}, period={self.period})"
 
@@ -1144,6 +1153,12 @@ class _FusedTracking(_FusedGraph):
             buf[self.i_r] = float(np.asarray(self.r_sig(tm)).ravel()[0])
         self.chains.fill(buf, self.i_w, tm, "const")
 
+    def signal_slots(self) -> list:
+        """``(input index, signal)`` of the time-varying inputs of the graph."""
+        cmd = [(self.i_r, self.r_sig)] if self.r_sig is not None else []
+        return [(self.i_th, self.theta), (self.i_b, self.b), *cmd,
+                *self.chains.slots(self.i_w)]
+
     def _varying(self, buf, t):
         if not self.const["th"]:
             buf[self.i_th:self.i_b] = self.theta(t)
@@ -1230,8 +1245,9 @@ def _fused_tracking_graph(system, core, rinfo, chains=None):
     rate, xi_dot, N = step[1 + nc], step[2 + nc], step[3 + nc]
     outs = [*dxp, *dxc, *dxr, rate, (b * N + 1) * xi_dot]
     check = sum(outs[1:], outs[0])
+    # the controller's u after the quadratures: the compiled back end bounds its peaks
     return engine.Function("tracking_loop", [t, *xp, *xc, *xr, *th, b, r, *w, p],
-                           [*outs, check])
+                           [*outs, step[0], check])
 
 
 class _GenericTracking:
@@ -1274,7 +1290,7 @@ def simulate_tracking(loop, tf: float, x0, params: dict | None = None, method: s
                       rtol: float = 1e-9, atol: float = 1e-12, n_points: int = 2001,
                       max_step: float = np.inf, fast: bool = True, dense_per_step: int = 1,
                       max_rhs_per_segment: int = 10_000, fallback: str = "Radau",
-                      progress: bool = False) -> ct.TimeResponseData:
+                      progress: bool = False, backend: str = "scipy") -> ct.TimeResponseData:
     """Simulate a loop from :func:`tracking_loop`, restarting at every jump.
 
     The solver restarts at every jump of ``theta(t)``, ``b(t)`` (the plant's
@@ -1299,6 +1315,8 @@ def simulate_tracking(loop, tf: float, x0, params: dict | None = None, method: s
         controller starts from its params (``ctrl_theta_hat0`` ...).
     params : dict, optional
         Param overrides (``ctrl_...``); ``"ref_x0"`` sets the reference model's state.
+    backend : {"scipy", "sundials", "auto"}
+        As for :func:`~adaptivebook.simulate.simulate` (the fused loop in CVODES).
 
     Returns
     -------
@@ -1365,10 +1383,14 @@ def simulate_tracking(loop, tf: float, x0, params: dict | None = None, method: s
     if fused:
         X0 = np.concatenate([X0, [0.0, 0.0]])
     cuts = [c for i, c in enumerate(cuts) if i == 0 or c - cuts[i - 1] > 1e-12 * max(1.0, c)]
-    Tm, XS, seg_of, segs, nfev = _integrate(
-        loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
-        dense_per_step=dense_per_step, max_rhs_per_segment=max_rhs_per_segment,
-        fallback=fallback, progress=progress, max_step=max_step)
+    (Tm, XS, seg_of, segs, nfev), ran, reason = _sundials.dispatch(
+        _sundials.check_backend(backend), rhs_obj if fused else None, X0, cuts,
+        lambda: _integrate(
+            loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
+            dense_per_step=dense_per_step, max_rhs_per_segment=max_rhs_per_segment,
+            fallback=fallback, progress=progress, max_step=max_step),
+        method=method, rtol=rtol, atol=atol, n_points=n_points, max_step=max_step,
+        max_steps=max_rhs_per_segment, progress=progress)
     quad = None
     if fused:
         quad = {"int_rate": XS[-2].copy(), "int_bN1_xi_dot": XS[-1].copy()}
@@ -1388,6 +1410,7 @@ def simulate_tracking(loop, tf: float, x0, params: dict | None = None, method: s
     res.sim_params = dict(params)
     res.fused = fused
     res.path = "fused" if fused else "generic"
+    res.backend, res.backend_reason = ran, reason
     return res
 
 

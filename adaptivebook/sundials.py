@@ -1,0 +1,393 @@
+"""The compiled back end of the simulator: a fused loop graph integrated by CVODES.
+
+:func:`~adaptivebook.simulate.simulate` integrates with scipy by default
+(``backend="scipy"``): LSODA calls Python at every right-hand side. With
+``backend="sundials"`` the loop's one expression graph (plant, law, blocks,
+references and the dissipation quadratures, ``simulate._FusedGraph``) is
+integrated by SUNDIALS' CVODES through ``casadi.integrator``, in compiled code:
+
+* BDF with the graph's exact Jacobian (CasADi differentiates the graph),
+  restarted at every jump of ``theta(t)``, ``b(t)``, commands and the freezing
+  time ``T``: one integrator per segment, its output times baked in;
+* every signal of the loop enters as its expression of ``t`` on the segment
+  (``Signal.segment_sx`` with the numbers ``Signal.segment_numbers``), so no
+  Python runs during integration; a signal without one (a user's Python
+  callable, :class:`~adaptivebook.signals.Custom`) keeps the scipy back end;
+* integrators are built once per loop design and segment grid and cached on
+  the plant's system (params, signal levels and the initial state are
+  inputs), so a study reuses them run after run; caches are not pickled, a
+  worker process builds its own;
+* the dissipation integrands are CVODES quadratures;
+* **true peaks**: quadratures of ``|du/dt|`` and ``|x_i'|`` give the total
+  variation of ``u`` and of every state between consecutive samples, hence
+  the bound ``max |s| <= (|s(a)| + |s(b)| + TV_ab(s)) / 2`` on each sample
+  interval; every interval whose bound exceeds the sampled maximum is
+  re-integrated on a finer grid (one reusable integrator in scaled time),
+  until no interval can hide a value above ``(1 + peak_rtol)`` times the
+  maximum found. The refined samples join ``res.time``.
+
+Anything the back end cannot do (a Python signal, a CVODES failure) makes the
+simulator fall back to scipy and say why (``res.backend``,
+``res.backend_reason``); a failing run then fails in scipy, with the time and
+the signal.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+
+import casadi as ca
+import numpy as np
+
+from . import engine
+
+__all__ = ["BACKENDS", "check_backend", "unsupported", "integrate", "Unavailable",
+           "PEAK_RTOL"]
+
+#: the back ends of :func:`~adaptivebook.simulate.simulate`
+BACKENDS = ("scipy", "sundials", "auto")
+#: peaks are refined until no sample interval can hide a value this much above the maximum
+PEAK_RTOL = 1e-6
+#: sub-intervals of one refinement step
+_SUB = 32
+#: refinement rounds at most (32^8 ~ 1e12: from a 5 ms sample interval to ~5 fs)
+_LEVELS = 8
+#: segment integrators kept per loop design
+_KEEP = 256
+
+
+class Unavailable(Exception):
+    """The compiled back end cannot run this loop (the message says why)."""
+
+
+def check_backend(backend) -> str:
+    """``backend`` checked: one of :data:`BACKENDS`.
+
+    Examples
+    --------
+    >>> check_backend("sundials")
+    'sundials'
+    >>> check_backend("cvodes")
+    Traceback (most recent call last):
+    ...
+    ValueError: backend='cvodes' must be one of 'scipy', 'sundials', 'auto'
+    """
+    if not isinstance(backend, str) or backend not in BACKENDS:
+        raise ValueError(f"backend={backend!r} must be one of "
+                         + ", ".join(repr(b) for b in BACKENDS))
+    return backend
+
+
+def _name(sig) -> str:
+    return getattr(sig, "label", None) or type(sig).__name__
+
+
+def unsupported(fused) -> str | None:
+    """Why a fused loop cannot run compiled (``None``: it can).
+
+    ``fused`` is a ``simulate._FusedGraph`` (regulation or tracking loop).
+    """
+    if not hasattr(fused, "signal_slots"):
+        return "the loop is not one fused graph"
+    for _, sig in fused.signal_slots():
+        seg = getattr(sig, "segment_numbers", None)
+        if seg is None or seg(0.0, 1.0) is None:
+            return (f"{_name(sig)}(t) ({type(sig).__name__}) is a Python function without an "
+                    "expression of t; give an adaptivebook signal (Constant, Switching, "
+                    "wingrock_b, SineNoise, SquareWave) to integrate in compiled code")
+    return None
+
+
+class _Design:
+    """The CasADi pieces of one loop design: DAE, its u, the integrators (cached)."""
+
+    def __init__(self, fused, ta, tb, quad: bool):
+        g = fused.fn.graph
+        nx = fused.nx
+        n_in = fused.fn.n_in
+        self.nx, self.n_rest = nx, n_in - 1 - nx
+        self.quad = quad
+        t = ca.SX.sym("t")
+        x = ca.SX.sym("x", nx)
+        rest = ca.SX.sym("rest", self.n_rest)
+        entries = [rest[j] for j in range(self.n_rest)]
+        zs = []
+        self.slots = []
+        for start, sig in fused.signal_slots():
+            nums = np.asarray(sig.segment_numbers(ta, tb), float).ravel()
+            z = ca.SX.sym("z", nums.size)
+            expr = sig.segment_sx(t, z)
+            j0 = start - 1 - nx
+            for m, e in enumerate(expr):
+                entries[j0 + m] = e
+            zs.append(z)
+            self.slots.append((sig, nums.size))
+        p = ca.vertcat(rest, *zs)
+        self.np = p.numel()
+        out = g(ca.vertcat(t, x, *entries))
+        ode = out[:nx]
+        dq = out[nx:nx + 2] if quad else ca.SX(0, 1)
+        u = out[nx + 2]
+        du = ca.jtimes(u, ca.vertcat(t, x), ca.vertcat(1, ode))
+        tv = ca.vertcat(ca.fabs(du), ca.fabs(ode))
+        self.nq = dq.numel()
+        self.dae = {"t": t, "x": x, "p": p, "ode": ode, "quad": ca.vertcat(dq, tv)}
+        self.u_fn = engine.Function._from_casadi(ca.Function("u", [ca.vertcat(t, x, p)], [u]))
+        # scaled time for refinements: t = a + h tau, tau in [0, 1]
+        tau, a, h = ca.SX.sym("tau"), ca.SX.sym("a"), ca.SX.sym("h")
+        sub = ca.substitute([ode, ca.vertcat(dq, tv)], [t], [a + h * tau])
+        self.dae_ref = {"t": tau, "x": x, "p": ca.vertcat(a, h, p), "ode": h * sub[0],
+                        "quad": h * sub[1]}
+        self.segments: OrderedDict = OrderedDict()
+        self.refiners: dict = {}
+
+    def u_at(self, ts, xs, p) -> np.ndarray:
+        """The controller's u at samples ``ts`` (states ``xs``, numbers ``p``), shape (1, T)."""
+        vals = np.vstack([ts[None, :], xs, np.repeat(p[:, None], ts.size, axis=1)])
+        return self.u_fn.many(vals)
+
+    def numbers(self, fused, ta, tb) -> np.ndarray:
+        """The parameter vector of segment ``(ta, tb)``: the buffer, then the signals' numbers."""
+        fused.start_segment(ta, tb)
+        parts = [fused.fn.inbuf[1 + self.nx:]]
+        for sig, size in self.slots:
+            nums = np.asarray(sig.segment_numbers(ta, tb), float).ravel()
+            if nums.size != size:  # pragma: no cover - a signal changed its shape
+                raise Unavailable(f"{_name(sig)}(t) changed its number of segment values")
+            parts.append(nums)
+        return np.concatenate(parts)
+
+    def segment(self, ta, tout, opts_key, opts):
+        key = (ta, tout.tobytes(), opts_key)
+        F = self.segments.get(key)
+        if F is None:
+            F = _Caller(ca.integrator("segment", "cvodes", self.dae, ta, tout, opts), self.nx,
+                        self.nq + 1 + self.nx, tout.size, self.np)
+            self.segments[key] = F
+            if len(self.segments) > _KEEP:
+                self.segments.popitem(last=False)
+        else:
+            self.segments.move_to_end(key)
+        return F
+
+    def refiner(self, opts_key, opts):
+        F = self.refiners.get(opts_key)
+        if F is None:
+            grid = np.arange(1, _SUB + 1) / _SUB
+            F = self.refiners[opts_key] = _Caller(
+                ca.integrator("refine", "cvodes", self.dae_ref, 0.0, grid, opts), self.nx,
+                self.nq + 1 + self.nx, grid.size, self.np + 2)
+        return F
+
+
+def _design(fused, ta, tb, quad):
+    key = ("sundials", id(fused.fn.graph), quad,
+           tuple((type(s).__name__, np.size(s.segment_numbers(ta, tb)))
+                 for _, s in fused.signal_slots()))
+    cache = fused.system._cache
+    hit = cache.get(key)
+    if hit is None or hit[0] is not fused.fn.graph:
+        hit = cache[key] = (fused.fn.graph, _Design(fused, ta, tb, quad))
+    return hit[1]
+
+
+def _options(rtol, atol, max_step, max_steps):
+    opts = {"reltol": float(rtol), "abstol": float(atol), "max_num_steps": int(max_steps),
+            "disable_internal_warnings": True, "linear_multistep_method": "bdf",
+            "quad_err_con": False, "show_eval_warnings": False}
+    if math.isfinite(max_step):
+        opts["max_step_size"] = float(max_step)
+    return tuple(sorted(opts.items())), opts
+
+
+class _Caller:
+    """One integrator called through CasADi buffers (no conversions per call)."""
+
+    def __init__(self, F, nx, nq, nt, n_p):
+        self.F = F
+        self.x0, self.p = np.zeros(nx), np.zeros(n_p)
+        self._xf, self._qf = np.zeros(nx * nt), np.zeros(nq * nt)
+        self.buf, self.trig = F.buffer()
+        self.buf.set_arg(F.index_in("x0"), memoryview(self.x0))
+        self.buf.set_arg(F.index_in("p"), memoryview(self.p))
+        self.buf.set_res(F.index_out("xf"), memoryview(self._xf))
+        self.buf.set_res(F.index_out("qf"), memoryview(self._qf))
+        self.shape_x, self.shape_q = (nt, nx), (nt, nq)
+
+    def __call__(self, x0, p, where):
+        """``(xf, qf, nfev, nsteps)`` from ``x0`` with numbers ``p``."""
+        self.x0[:] = x0
+        self.p[:] = p
+        try:
+            self.trig()
+        except RuntimeError as err:
+            text = str(err).strip()
+            msg = text.splitlines()[-1] if text else repr(err)
+            raise Unavailable(f"CVODES failed on {where}: {msg}") from None
+        xf = self._xf.reshape(self.shape_x).T.copy()
+        qf = self._qf.reshape(self.shape_q).T.copy()
+        if not (np.all(np.isfinite(xf)) and np.all(np.isfinite(qf))):
+            raise Unavailable(f"CVODES returned a non-finite state on {where}")
+        st = self.buf.stats()
+        return xf, qf, int(st.get("nfevals", 0)), int(st.get("nsteps", 0))
+
+
+def integrate(fused, X0, cuts, *, rtol=1e-9, atol=1e-14, n_points=2001, max_step=np.inf,
+              max_steps=10_000, peak_rtol=PEAK_RTOL, progress=False):
+    """Integrate a fused loop over the segments between ``cuts`` with CVODES.
+
+    The same contract as :func:`adaptivebook.simulate.integrate`: returns
+    ``(T, XS, segment_of, segments, nfev)`` with the dissipation quadratures
+    as the last two rows of ``XS`` when ``fused.nout > fused.nx``. Samples:
+    the uniform grid of ``n_points`` over ``[cuts[0], cuts[-1]]``, both ends
+    of every segment, and the refinements around peaks (module docstring).
+
+    Raises
+    ------
+    Unavailable
+        When CVODES fails or returns non-finite values (the caller falls back
+        to scipy, which names the time and the signal).
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> loop = ab.paper.section5_loops(which=("Theorem2",))["Theorem2"]
+    >>> res = ab.simulate(loop, tf=2.0, x0=ab.paper.X0, backend="sundials")
+    >>> res.backend, bool(ab.analysis.state_norm(res)[-1] < 1e-2)
+    ('sundials', True)
+    """
+    nx = fused.nx
+    quad = fused.nout > nx
+    cuts = [float(c) for c in cuts]
+    d = _design(fused, cuts[0], cuts[1], quad)
+    okey, opts = _options(rtol, atol, max_step, max_steps)
+    grid = np.linspace(cuts[0], cuts[-1], n_points)
+    X = np.asarray(X0, float)[:nx].copy()
+    Q = np.asarray(X0, float)[nx:].copy() if quad else np.zeros(0)
+    times, states, seg_of, segs, tvs, pars = [], [], [], [], [], []
+    nfev = 0
+    import sys as _sys
+    for k, (ta, tb) in enumerate(zip(cuts[:-1], cuts[1:])):
+        tout = np.concatenate([grid[(grid > ta) & (grid < tb)], [tb]])
+        F = d.segment(ta, tout, okey, opts)
+        p = d.numbers(fused, ta, tb)
+        xf, qf, n, steps = F(X, p, f"[{ta:.6g}, {tb:.6g}] s")
+        ts = np.concatenate([[ta], tout])
+        xs = np.hstack([X[:, None], xf])
+        qs = np.hstack([np.zeros((qf.shape[0], 1)), qf])
+        rows = [xs]
+        if quad:
+            rows.append(Q[:, None] + qs[:d.nq])
+        times.append(ts)
+        states.append(np.vstack(rows))
+        seg_of.append(np.full(ts.size, k))
+        tvs.append(np.diff(qs[d.nq:], axis=1))
+        pars.append(p)
+        nfev += n
+        segs.append({"t0": ta, "t1": tb, "method": "CVODES-BDF", "nfev": n, "steps": steps})
+        X = xf[:, -1].copy()
+        if quad:
+            Q = Q + qf[:d.nq, -1]
+        if progress:
+            print(f"\r  segment {k + 1}/{len(cuts) - 1}  t = {tb:7.3f} s  "
+                  f"rhs calls = {nfev}", end="", file=_sys.stderr, flush=True)
+    if progress:
+        print(file=_sys.stderr)
+    extra, n_ref = _refine_peaks(d, times, states, tvs, pars, quad, okey, opts, peak_rtol)
+    nfev += n_ref
+    T = np.concatenate(times)
+    XS = np.concatenate(states, axis=1)
+    SO = np.concatenate(seg_of)
+    if extra:
+        te = np.concatenate([e[0] for e in extra])
+        xe = np.concatenate([e[1] for e in extra], axis=1)
+        ke = np.concatenate([np.full(e[0].size, e[2]) for e in extra])
+        # a refined sample sits strictly inside its segment: sort by (segment, time)
+        order = np.lexsort((np.concatenate([T, te]), np.concatenate([SO, ke])))
+        T, XS, SO = (np.concatenate([T, te])[order], np.concatenate([XS, xe], axis=1)[:, order],
+                     np.concatenate([SO, ke])[order])
+    return T, XS, SO, segs, nfev
+
+
+def _bounds(s, tv):
+    """Upper bounds of ``|s|`` on each sample interval from its ends and total variation."""
+    a = np.abs(s)
+    return 0.5 * (a[..., :-1] + a[..., 1:] + tv)
+
+
+def _refine_peaks(d, times, states, tvs, pars, quad, okey, opts, peak_rtol):
+    """Re-integrate the sample intervals that can hide a larger |u| or |x_i| (module doc)."""
+    nx = d.nx
+    # the tracked signals at the samples: u, then the states
+    vals = []
+    for ts, xs, p in zip(times, states, pars):
+        vals.append(np.vstack([d.u_at(ts, xs[:nx], p), xs[:nx]]))
+    peak = np.max(np.abs(np.concatenate(vals, axis=1)), axis=1)
+    # candidate intervals: (segment, a, h, state at a, quads at a, numbers)
+    cand = []
+    for k, (ts, xs, v, tv) in enumerate(zip(times, states, vals, tvs)):
+        over = np.any(_bounds(v, tv) > peak[:, None] * (1 + peak_rtol), axis=0)
+        for j in np.flatnonzero(over):
+            cand.append((k, ts[j], ts[j + 1] - ts[j], xs[:, j]))
+    extra, nfev = [], 0
+    if not cand:
+        return extra, 0
+    F = d.refiner(okey, opts)
+    frac = np.arange(1, _SUB + 1) / _SUB
+    for _level in range(_LEVELS):
+        found = []
+        for k, a, h, xa in cand:
+            p = pars[k]
+            xf, qf, n, _ = F(xa[:nx], np.concatenate([[a, h], p]),
+                             f"the refinement [{a:.9g}, {a + h:.9g}] s")
+            nfev += n
+            ts = a + h * frac
+            rows = [xf]
+            if quad:
+                rows.append(xa[nx:, None] + qf[:d.nq])
+            xs = np.vstack(rows)
+            v = np.vstack([d.u_at(ts, xf, p), xf])
+            extra.append((ts[:-1], xs[:, :-1], k))  # the last point is the next sample
+            tv = np.diff(np.hstack([np.zeros((qf.shape[0] - d.nq, 1)), qf[d.nq:]]), axis=1)
+            va = np.vstack([d.u_at(np.array([a]), xa[:nx, None], p), xa[:nx, None]])
+            found.append((k, np.concatenate([[a], ts]), np.hstack([xa[:, None], xs]),
+                          np.hstack([va, v]), tv, h / _SUB))
+            peak = np.maximum(peak, np.max(np.abs(v), axis=1))
+        cand = []
+        for k, ts, xs, v, tv, hs in found:
+            over = np.any(_bounds(v, tv) > peak[:, None] * (1 + peak_rtol), axis=0)
+            if hs * _SUB < 1e-15 * max(1.0, abs(ts[0])):
+                continue  # below the resolution of t
+            for j in np.flatnonzero(over):
+                cand.append((k, ts[j], hs, xs[:, j]))
+        if not cand:
+            break
+    return extra, nfev
+
+
+def dispatch(backend, fused, X0, cuts, scipy_integrate, *, method="LSODA", **options):
+    """Run the chosen back end: ``(integrate's result, backend that ran, why)``.
+
+    ``fused`` is the loop's ``_FusedGraph`` (``None`` on the routed or generic
+    paths); ``scipy_integrate()`` runs the scipy back end. ``"auto"`` takes
+    CVODES for a fused loop whose signals all have expressions and the default
+    method (LSODA); any other case, or a CVODES failure, runs scipy and the
+    reason says why. The choice depends on the inputs only, never on timing.
+    """
+    if backend == "scipy":
+        return scipy_integrate(), "scipy", "backend='scipy' was asked for"
+    if fused is None:
+        why = "the loop is not one fused graph (a user plant or non-adaptivebook blocks)"
+    elif backend == "auto" and method != "LSODA":
+        why = f"method={method!r} names a scipy method"
+    else:
+        why = unsupported(fused)
+    if why is None:
+        try:
+            out = integrate(fused, X0, cuts, **options)
+        except Unavailable as err:
+            why = str(err)
+        else:
+            return out, "sundials", "CVODES (BDF, exact Jacobian) on the fused loop graph"
+    return scipy_integrate(), "scipy", f"scipy because {why}"
