@@ -139,13 +139,32 @@ class _Design:
         sub = ca.substitute([ode, ca.vertcat(dq, tv)], [t], [a + h * tau])
         self.dae_ref = {"t": tau, "x": x, "p": ca.vertcat(a, h, p), "ode": h * sub[0],
                         "quad": h * sub[1]}
+        fm = self.u_fn.graph.map(_SUB + 1)
+        self._ref_in = np.zeros((_SUB + 1) * (1 + nx + self.np))
+        self._ref_out = np.zeros(_SUB + 1)
+        self._ref_buf, self._ref_trig = fm.buffer()
+        self._ref_buf.set_arg(0, memoryview(self._ref_in))
+        self._ref_buf.set_res(0, memoryview(self._ref_out))
+        self._ref_fm = fm
         self.segments: OrderedDict = OrderedDict()
         self.refiners: dict = {}
 
     def u_at(self, ts, xs, p) -> np.ndarray:
-        """The controller's u at samples ``ts`` (states ``xs``, numbers ``p``), shape (1, T)."""
-        vals = np.vstack([ts[None, :], xs, np.repeat(p[:, None], ts.size, axis=1)])
-        return self.u_fn.many(vals)
+        """The controller's u at samples ``ts`` (states ``xs``, numbers ``p``), shape (1, T).
+
+        ``p`` is one vector (all samples on one segment) or one column per sample.
+        """
+        P = p if p.ndim == 2 else np.broadcast_to(p[:, None], (p.size, ts.size))
+        return self.u_fn.many(np.vstack([ts[None, :], xs, P]))
+
+    def u_ref(self, ts, xs, p) -> np.ndarray:
+        """:meth:`u_at` on the ``_SUB + 1`` points of one refinement (one mapped call)."""
+        cols = self._ref_in.reshape(_SUB + 1, -1)
+        cols[:, 0] = ts
+        cols[:, 1:1 + self.nx] = xs.T
+        cols[:, 1 + self.nx:] = p[None, :]
+        self._ref_trig()
+        return self._ref_out[None, :].copy()
 
     def numbers(self, fused, ta, tb) -> np.ndarray:
         """The parameter vector of segment ``(ta, tb)``: the buffer, then the signals' numbers."""
@@ -320,9 +339,11 @@ def _refine_peaks(d, times, states, tvs, pars, quad, okey, opts, peak_rtol):
     """Re-integrate the sample intervals that can hide a larger |u| or |x_i| (module doc)."""
     nx = d.nx
     # the tracked signals at the samples: u, then the states
-    vals = []
-    for ts, xs, p in zip(times, states, pars):
-        vals.append(np.vstack([d.u_at(ts, xs[:nx], p), xs[:nx]]))
+    sizes = [ts.size for ts in times]
+    P = np.hstack([np.broadcast_to(p[:, None], (p.size, n)) for p, n in zip(pars, sizes)])
+    U = d.u_at(np.concatenate(times), np.hstack([xs[:nx] for xs in states]), P)[0]
+    vals = [np.vstack([u[None, :], xs[:nx]])
+            for u, xs in zip(np.split(U, np.cumsum(sizes)[:-1]), states)]
     peak = np.max(np.abs(np.concatenate(vals, axis=1)), axis=1)
     # candidate intervals: (segment, a, h, state at a, quads at a, numbers)
     cand = []
@@ -347,12 +368,12 @@ def _refine_peaks(d, times, states, tvs, pars, quad, okey, opts, peak_rtol):
             if quad:
                 rows.append(xa[nx:, None] + qf[:d.nq])
             xs = np.vstack(rows)
-            v = np.vstack([d.u_at(ts, xf, p), xf])
+            ts1 = np.concatenate([[a], ts])
+            x1 = np.hstack([xa[:nx, None], xf])
+            v = np.vstack([d.u_ref(ts1, x1, p), x1])
             extra.append((ts[:-1], xs[:, :-1], k))  # the last point is the next sample
             tv = np.diff(np.hstack([np.zeros((qf.shape[0] - d.nq, 1)), qf[d.nq:]]), axis=1)
-            va = np.vstack([d.u_at(np.array([a]), xa[:nx, None], p), xa[:nx, None]])
-            found.append((k, np.concatenate([[a], ts]), np.hstack([xa[:, None], xs]),
-                          np.hstack([va, v]), tv, h / _SUB))
+            found.append((k, ts1, np.hstack([xa[:, None], xs]), v, tv, h / _SUB))
             peak = np.maximum(peak, np.max(np.abs(v), axis=1))
         cand = []
         for k, ts, xs, v, tv, hs in found:

@@ -1,16 +1,21 @@
 """Benchmark (a): Section V, Theorem 2, 10 s -- the library against hand-written scipy.
 
 Both integrate the same closed loop (wing rock + Theorem 2, the paper's
-settings) with the same method, tolerances and segments (a restart at every
-jump of sgn(sin 3t)). The hand-written version codes the n = 2 design by hand
-(see tests/test_design.py for its derivation). Prints times and the ratio;
-asserts nothing about time.
+settings) with the same segments (a restart at every jump of sgn(sin 3t)).
+The hand-written version codes the n = 2 design by hand (see
+tests/test_design.py for its derivation) and only integrates (LSODA), with
+and without ``dense_output``. The library runs on both back ends: scipy
+(LSODA, Python right-hand side) and sundials (CVODES on the fused graph,
+compiled). Interleaved repeats, best of each; "error" is the relative error of
+x(10) (largest of the two components) and of xi(10) against a hand-written run
+at rtol 1e-12, atol 1e-20. Prints the load average; asserts nothing about time.
 
-    python benchmarks/bench_simulate.py [--repeat 5]
+    python benchmarks/bench_simulate.py [--repeat 7]
 """
 
 import argparse
 import math
+import os
 import time
 
 import numpy as np
@@ -42,13 +47,13 @@ def hand_rhs(t, X):
     return [x2, theta1 * x1 + theta2 * x2 + b * u, G * m2 * x1, G * m2 * x2, m2 * ubar]
 
 
-def hand_simulate(tf, rtol, atol, method):
+def hand_simulate(tf, rtol, atol, method, dense=True):
     cuts = [0.0] + merged_breakpoints([P.THETA, P.B], 0.0, tf) + [tf]
     X = np.array([*P.X0, 0.0, 0.0, 0.0])
     nfev = 0
     for ta, tb in zip(cuts[:-1], cuts[1:]):
         sol = solve_ivp(hand_rhs, (ta, tb), X, method=method, rtol=rtol, atol=atol,
-                        dense_output=True)
+                        dense_output=dense)
         nfev += sol.nfev
         X = sol.y[:, -1]
     return X, nfev
@@ -56,29 +61,37 @@ def hand_simulate(tf, rtol, atol, method):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--repeat", type=int, default=7)
     args = ap.parse_args()
-    tf, rtol, atol, method = P.TF, 1e-9, 1e-14, "LSODA"
+    print(f"load average before: {os.getloadavg()}")
+    tf, method = P.TF, "LSODA"
     t0 = time.perf_counter()
     loop = P.section5_loops(which=("Theorem2",))["Theorem2"]
     setup = time.perf_counter() - t0
-    runs = {
-        "library, simulate() as shipped": dict(),
-        "library, simulate(rtol=1e-8, atol=1e-16)": dict(rtol=1e-8, atol=1e-16),
-        "library, no quadrature states": dict(quadratures=False),
-        "library, no quadratures, few samples": dict(quadratures=False, dense_per_step=0,
-                                                     n_points=11),
-        "library through ct.interconnect's own RHS": dict(quadratures=False, fast=False,
-                                                          dense_per_step=0, n_points=11),
-    }
+    t0 = time.perf_counter()
+    ab.simulate(loop, tf=tf, x0=P.X0, backend="sundials")
+    build = time.perf_counter() - t0
     ref_x, _ = hand_simulate(tf, 1e-12, 1e-20, method)  # accuracy reference, not timed
-    fns = {"hand-written scipy (rtol 1e-8, atol 1e-16)": lambda: hand_simulate(tf, 1e-8, 1e-16,
-                                                                               method),
-           "hand-written scipy (rtol 1e-9, atol 1e-14)": lambda: hand_simulate(tf, rtol, atol,
-                                                                               method)}
-    for label, kw in runs.items():
-        kw = {"rtol": rtol, "atol": atol, **kw}
-        fns[label] = lambda kw=kw: ab.simulate(loop, tf=tf, x0=P.X0, method=method, **kw)
+    lib = {
+        "scipy back end, as shipped (rtol 1e-9, atol 1e-14)": dict(backend="scipy"),
+        "scipy back end, rtol 1e-8, atol 1e-16": dict(backend="scipy", rtol=1e-8, atol=1e-16),
+        "sundials back end, rtol 1e-9, atol 1e-14": dict(backend="sundials"),
+        "sundials back end, rtol 1e-8, atol 1e-16": dict(backend="sundials", rtol=1e-8,
+                                                         atol=1e-16),
+        "sundials back end, rtol 1e-9, atol 1e-16": dict(backend="sundials", rtol=1e-9,
+                                                         atol=1e-16),
+        "sundials back end, rtol 1e-10, atol 1e-18": dict(backend="sundials", rtol=1e-10,
+                                                          atol=1e-18),
+        "sundials, 1e-8/1e-16, no quadratures, 11 samples": dict(
+            backend="sundials", rtol=1e-8, atol=1e-16, quadratures=False, n_points=11),
+        "simulate() as shipped (the default back end)": dict(),
+    }
+    ref_label = "hand-written scipy (rtol 1e-8, atol 1e-16), no dense output"
+    fns = {ref_label: lambda: hand_simulate(tf, 1e-8, 1e-16, method, dense=False),
+           "hand-written scipy (rtol 1e-8, atol 1e-16), dense output":
+               lambda: hand_simulate(tf, 1e-8, 1e-16, method, dense=True)}
+    for label, kw in lib.items():
+        fns[label] = lambda kw=kw: ab.simulate(loop, tf=tf, x0=P.X0, **kw)
     # interleaved repeats, best of each: a busy machine slows all variants alike
     best = {k: float("inf") for k in fns}
     out = {}
@@ -87,24 +100,29 @@ def main():
             t0 = time.perf_counter()
             out[label] = fn()
             best[label] = min(best[label], time.perf_counter() - t0)
-    ref_label = "hand-written scipy (rtol 1e-8, atol 1e-16)"
     t_hand = best[ref_label]
 
     def err(x):
-        return np.max(np.abs(x[:2] - ref_x[:2]) / np.abs(ref_x[:2]))
+        return (float(np.max(np.abs(x[:2] - ref_x[:2]) / np.abs(ref_x[:2]))),
+                float(abs(x[4] - ref_x[4]) / abs(ref_x[4])))
 
-    print(f"Section V, Theorem 2, tf = {tf:g} s, {method}, a restart at every jump")
-    print(f"design graph + loop construction: {setup:.3f} s (once)")
-    print("error: relative error of x(tf) against a hand-written run at rtol 1e-12, atol 1e-20")
-    print(f"{'variant':48s} {'time (s)':>9s} {'RHS calls':>10s} {'ratio':>7s} {'error':>9s}")
+    print(f"load average after: {os.getloadavg()}")
+    print(f"Section V, Theorem 2, tf = {tf:g} s, a restart at every jump")
+    print(f"design graph + loop construction: {setup:.3f} s (once); first sundials run "
+          f"(builds the 10 segment integrators): {build:.3f} s")
+    print(f"default back end: {ab.simulate(loop, tf=1.0, x0=P.X0).backend}")
+    print("error: relative error of x(tf) and xi(tf) against a hand-written run at rtol 1e-12")
+    print(f"{'variant':62s} {'time (s)':>9s} {'RHS calls':>10s} {'ratio':>7s} "
+          f"{'err x':>9s} {'err xi':>9s}")
     for label in fns:
         r = out[label]
         if isinstance(r, tuple):
             x, nfev = r
         else:
             x, nfev = r.states[:, -1], r.nfev
-        print(f"{label:48s} {best[label]:9.3f} {nfev:10d} {best[label] / t_hand:7.2f} "
-              f"{err(x):9.1e}")
+        ex, exi = err(x)
+        print(f"{label:62s} {best[label]:9.4f} {nfev:10d} {best[label] / t_hand:7.2f} "
+              f"{ex:9.1e} {exi:9.1e}")
 
 
 if __name__ == "__main__":
