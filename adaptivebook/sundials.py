@@ -17,7 +17,9 @@ integrated by SUNDIALS' CVODES through ``casadi.integrator``, in compiled code:
   the plant's system (params, signal levels and the initial state are
   inputs), so a study reuses them run after run; caches are not pickled, a
   worker process builds its own;
-* the dissipation integrands are CVODES quadratures;
+* the dissipation integrands ride as two more states, error-controlled as in the
+  scipy back end (as CVODES quadratures without error control they drifted by
+  5e-5 relative on a tracking run);
 * **true peaks**: quadratures of ``|du/dt|`` and ``|x_i'|`` give the total
   variation of ``u`` and of every state between consecutive samples, hence
   the bound ``max |s| <= (|s(a)| + |s(b)| + TV_ab(s)) / 2`` on each sample
@@ -35,6 +37,7 @@ the signal.
 from __future__ import annotations
 
 import math
+import sys as _sys
 from collections import OrderedDict
 
 import casadi as ca
@@ -127,17 +130,20 @@ class _Design:
         self.np = p.numel()
         out = g(ca.vertcat(t, x, *entries))
         ode = out[:nx]
-        dq = out[nx:nx + 2] if quad else ca.SX(0, 1)
         u = out[nx + 2]
         du = ca.jtimes(u, ca.vertcat(t, x), ca.vertcat(1, ode))
-        tv = ca.vertcat(ca.fabs(du), ca.fabs(ode))
-        self.nq = dq.numel()
-        self.dae = {"t": t, "x": x, "p": p, "ode": ode, "quad": ca.vertcat(dq, tv)}
+        tv = ca.vertcat(ca.fabs(du), ca.fabs(ode))  # total variation of u and of the states
+        self.nq = 2 if quad else 0
+        self.nxa = nx + self.nq  # the states CVODES integrates: loop, then the two integrands
+        qx = ca.SX.sym("q", self.nq)
+        xa = ca.vertcat(x, qx)
+        odea = ca.vertcat(ode, out[nx:nx + 2]) if quad else ode
+        self.dae = {"t": t, "x": xa, "p": p, "ode": odea, "quad": tv}
         self.u_fn = engine.Function._from_casadi(ca.Function("u", [ca.vertcat(t, x, p)], [u]))
         # scaled time for refinements: t = a + h tau, tau in [0, 1]
         tau, a, h = ca.SX.sym("tau"), ca.SX.sym("a"), ca.SX.sym("h")
-        sub = ca.substitute([ode, ca.vertcat(dq, tv)], [t], [a + h * tau])
-        self.dae_ref = {"t": tau, "x": x, "p": ca.vertcat(a, h, p), "ode": h * sub[0],
+        sub = ca.substitute([odea, tv], [t], [a + h * tau])
+        self.dae_ref = {"t": tau, "x": xa, "p": ca.vertcat(a, h, p), "ode": h * sub[0],
                         "quad": h * sub[1]}
         fm = self.u_fn.graph.map(_SUB + 1)
         self._ref_in = np.zeros((_SUB + 1) * (1 + nx + self.np))
@@ -181,8 +187,8 @@ class _Design:
         key = (ta, tout.tobytes(), opts_key)
         F = self.segments.get(key)
         if F is None:
-            F = _Caller(ca.integrator("segment", "cvodes", self.dae, ta, tout, opts), self.nx,
-                        self.nq + 1 + self.nx, tout.size, self.np)
+            F = _Caller(ca.integrator("segment", "cvodes", self.dae, ta, tout, opts), self.nxa,
+                        1 + self.nx, tout.size, self.np)
             self.segments[key] = F
             if len(self.segments) > _KEEP:
                 self.segments.popitem(last=False)
@@ -195,8 +201,8 @@ class _Design:
         if F is None:
             grid = np.arange(1, _SUB + 1) / _SUB
             F = self.refiners[opts_key] = _Caller(
-                ca.integrator("refine", "cvodes", self.dae_ref, 0.0, grid, opts), self.nx,
-                self.nq + 1 + self.nx, grid.size, self.np + 2)
+                ca.integrator("refine", "cvodes", self.dae_ref, 0.0, grid, opts), self.nxa,
+                1 + self.nx, grid.size, self.np + 2)
         return F
 
 
@@ -282,38 +288,29 @@ def integrate(fused, X0, cuts, *, rtol=1e-9, atol=1e-14, n_points=2001, max_step
     d = _design(fused, cuts[0], cuts[1], quad)
     okey, opts = _options(rtol, atol, max_step, max_steps)
     grid = np.linspace(cuts[0], cuts[-1], n_points)
-    X = np.asarray(X0, float)[:nx].copy()
-    Q = np.asarray(X0, float)[nx:].copy() if quad else np.zeros(0)
+    X = np.asarray(X0, float)[:d.nxa].copy()
     times, states, seg_of, segs, tvs, pars = [], [], [], [], [], []
     nfev = 0
-    import sys as _sys
     for k, (ta, tb) in enumerate(zip(cuts[:-1], cuts[1:])):
         tout = np.concatenate([grid[(grid > ta) & (grid < tb)], [tb]])
         F = d.segment(ta, tout, okey, opts)
         p = d.numbers(fused, ta, tb)
         xf, qf, n, steps = F(X, p, f"[{ta:.6g}, {tb:.6g}] s")
         ts = np.concatenate([[ta], tout])
-        xs = np.hstack([X[:, None], xf])
-        qs = np.hstack([np.zeros((qf.shape[0], 1)), qf])
-        rows = [xs]
-        if quad:
-            rows.append(Q[:, None] + qs[:d.nq])
         times.append(ts)
-        states.append(np.vstack(rows))
+        states.append(np.hstack([X[:, None], xf]))
         seg_of.append(np.full(ts.size, k))
-        tvs.append(np.diff(qs[d.nq:], axis=1))
+        tvs.append(np.diff(np.hstack([np.zeros((qf.shape[0], 1)), qf]), axis=1))
         pars.append(p)
         nfev += n
         segs.append({"t0": ta, "t1": tb, "method": "CVODES-BDF", "nfev": n, "steps": steps})
         X = xf[:, -1].copy()
-        if quad:
-            Q = Q + qf[:d.nq, -1]
         if progress:
             print(f"\r  segment {k + 1}/{len(cuts) - 1}  t = {tb:7.3f} s  "
                   f"rhs calls = {nfev}", end="", file=_sys.stderr, flush=True)
     if progress:
         print(file=_sys.stderr)
-    extra, n_ref = _refine_peaks(d, times, states, tvs, pars, quad, okey, opts, peak_rtol)
+    extra, n_ref = _refine_peaks(d, times, states, tvs, pars, okey, opts, peak_rtol)
     nfev += n_ref
     T = np.concatenate(times)
     XS = np.concatenate(states, axis=1)
@@ -335,7 +332,7 @@ def _bounds(s, tv):
     return 0.5 * (a[..., :-1] + a[..., 1:] + tv)
 
 
-def _refine_peaks(d, times, states, tvs, pars, quad, okey, opts, peak_rtol):
+def _refine_peaks(d, times, states, tvs, pars, okey, opts, peak_rtol):
     """Re-integrate the sample intervals that can hide a larger |u| or |x_i| (module doc)."""
     nx = d.nx
     # the tracked signals at the samples: u, then the states
@@ -360,20 +357,16 @@ def _refine_peaks(d, times, states, tvs, pars, quad, okey, opts, peak_rtol):
         found = []
         for k, a, h, xa in cand:
             p = pars[k]
-            xf, qf, n, _ = F(xa[:nx], np.concatenate([[a, h], p]),
+            xf, qf, n, _ = F(xa, np.concatenate([[a, h], p]),
                              f"the refinement [{a:.9g}, {a + h:.9g}] s")
             nfev += n
             ts = a + h * frac
-            rows = [xf]
-            if quad:
-                rows.append(xa[nx:, None] + qf[:d.nq])
-            xs = np.vstack(rows)
             ts1 = np.concatenate([[a], ts])
-            x1 = np.hstack([xa[:nx, None], xf])
-            v = np.vstack([d.u_ref(ts1, x1, p), x1])
-            extra.append((ts[:-1], xs[:, :-1], k))  # the last point is the next sample
-            tv = np.diff(np.hstack([np.zeros((qf.shape[0] - d.nq, 1)), qf[d.nq:]]), axis=1)
-            found.append((k, ts1, np.hstack([xa[:, None], xs]), v, tv, h / _SUB))
+            x1 = np.hstack([xa[:, None], xf])
+            v = np.vstack([d.u_ref(ts1, x1[:nx], p), x1[:nx]])
+            extra.append((ts[:-1], xf[:, :-1], k))  # the last point is the next sample
+            tv = np.diff(np.hstack([np.zeros((qf.shape[0], 1)), qf]), axis=1)
+            found.append((k, ts1, x1, v, tv, h / _SUB))
             peak = np.maximum(peak, np.max(np.abs(v), axis=1))
         cand = []
         for k, ts, xs, v, tv, hs in found:
