@@ -8,15 +8,18 @@ integrated by SUNDIALS' CVODES through ``casadi.integrator``, in compiled code:
 
 * BDF with the graph's exact Jacobian (CasADi differentiates the graph),
   restarted at every jump of ``theta(t)``, ``b(t)``, commands and the freezing
-  time ``T``: one integrator per segment, its output times baked in;
+  time ``T``; a segment is integrated in scaled time ``t = a + h tau`` in up to
+  three pieces (its start to the first sample of the uniform grid, the grid, the
+  last sample to its end), each by an integrator that depends only on the
+  number ``M`` of equal sample intervals of the piece;
 * every signal of the loop enters as its expression of ``t`` on the segment
   (``Signal.segment_sx`` with the numbers ``Signal.segment_numbers``), so no
   Python runs during integration; a signal without one (a user's Python
   callable, :class:`~adaptivebook.signals.Custom`) keeps the scipy back end;
-* integrators are built once per loop design and segment grid and cached on
-  the plant's system (params, signal levels and the initial state are
-  inputs), so a study reuses them run after run; caches are not pickled, a
-  worker process builds its own;
+* integrators are built once per loop design and ``M`` and cached on the
+  plant's system (the piece's start and length, params, signal levels and the
+  initial state are inputs), so a study reuses them run after run, whatever its
+  jump times; caches are not pickled, a worker process builds its own;
 * the dissipation integrands ride as two more states, error-controlled as in the
   scipy back end (as CVODES quadratures without error control they drifted by
   5e-5 relative on a tracking run);
@@ -24,7 +27,7 @@ integrated by SUNDIALS' CVODES through ``casadi.integrator``, in compiled code:
   variation of ``u`` and of every state between consecutive samples, hence
   the bound ``max |s| <= (|s(a)| + |s(b)| + TV_ab(s)) / 2`` on each sample
   interval; every interval whose bound exceeds the sampled maximum is
-  re-integrated on a finer grid (one reusable integrator in scaled time),
+  re-integrated on a finer grid (the piece integrator with ``M = 32``),
   until no interval can hide a value above ``(1 + peak_rtol)`` times the
   maximum found. The refined samples join ``res.time``.
 
@@ -57,7 +60,7 @@ _SUB = 32
 #: refinement rounds at most (32^8 ~ 1e12: from a 5 ms sample interval to ~5 fs)
 _LEVELS = 8
 #: segment integrators kept per loop design
-_KEEP = 256
+_KEEP = 2048
 
 
 class Unavailable(Exception):
@@ -138,13 +141,13 @@ class _Design:
         qx = ca.SX.sym("q", self.nq)
         xa = ca.vertcat(x, qx)
         odea = ca.vertcat(ode, out[nx:nx + 2]) if quad else ode
-        self.dae = {"t": t, "x": xa, "p": p, "ode": odea, "quad": tv}
         self.u_fn = engine.Function._from_casadi(ca.Function("u", [ca.vertcat(t, x, p)], [u]))
-        # scaled time for refinements: t = a + h tau, tau in [0, 1]
+        # scaled time: t = a + h tau on tau in [0, 1], so that one integrator with the output
+        # grid tau = 1/M, ..., 1 serves every piece [a, a + h] of M equal sample intervals
         tau, a, h = ca.SX.sym("tau"), ca.SX.sym("a"), ca.SX.sym("h")
         sub = ca.substitute([odea, tv], [t], [a + h * tau])
-        self.dae_ref = {"t": tau, "x": xa, "p": ca.vertcat(a, h, p), "ode": h * sub[0],
-                        "quad": h * sub[1]}
+        self.dae = {"t": tau, "x": xa, "p": ca.vertcat(a, h, p), "ode": h * sub[0],
+                    "quad": h * sub[1]}
         fm = self.u_fn.graph.map(_SUB + 1)
         self._ref_in = np.zeros((_SUB + 1) * (1 + nx + self.np))
         self._ref_out = np.zeros(_SUB + 1)
@@ -153,7 +156,6 @@ class _Design:
         self._ref_buf.set_res(0, memoryview(self._ref_out))
         self._ref_fm = fm
         self.segments: OrderedDict = OrderedDict()
-        self.refiners: dict = {}
 
     def u_at(self, ts, xs, p) -> np.ndarray:
         """The controller's u at samples ``ts`` (states ``xs``, numbers ``p``), shape (1, T).
@@ -183,26 +185,19 @@ class _Design:
             parts.append(nums)
         return np.concatenate(parts)
 
-    def segment(self, ta, tout, opts_key, opts):
-        key = (ta, tout.tobytes(), opts_key)
+    def piece(self, M, opts_key, opts):
+        """The integrator over ``M`` equal sample intervals (built once, then reused)."""
+        key = (M, opts_key)
         F = self.segments.get(key)
         if F is None:
-            F = _Caller(ca.integrator("segment", "cvodes", self.dae, ta, tout, opts), self.nxa,
-                        1 + self.nx, tout.size, self.np)
+            grid = np.arange(1, M + 1) / M
+            F = _Caller(ca.integrator("piece", "cvodes", self.dae, 0.0, grid, opts), self.nxa,
+                        1 + self.nx, M, self.np + 2)
             self.segments[key] = F
             if len(self.segments) > _KEEP:
                 self.segments.popitem(last=False)
         else:
             self.segments.move_to_end(key)
-        return F
-
-    def refiner(self, opts_key, opts):
-        F = self.refiners.get(opts_key)
-        if F is None:
-            grid = np.arange(1, _SUB + 1) / _SUB
-            F = self.refiners[opts_key] = _Caller(
-                ca.integrator("refine", "cvodes", self.dae_ref, 0.0, grid, opts), self.nxa,
-                1 + self.nx, grid.size, self.np + 2)
         return F
 
 
@@ -288,23 +283,34 @@ def integrate(fused, X0, cuts, *, rtol=1e-9, atol=1e-14, n_points=2001, max_step
     d = _design(fused, cuts[0], cuts[1], quad)
     okey, opts = _options(rtol, atol, max_step, max_steps)
     grid = np.linspace(cuts[0], cuts[-1], n_points)
+    dt = (cuts[-1] - cuts[0]) / (n_points - 1)
     X = np.asarray(X0, float)[:d.nxa].copy()
     times, states, seg_of, segs, tvs, pars = [], [], [], [], [], []
     nfev = 0
     for k, (ta, tb) in enumerate(zip(cuts[:-1], cuts[1:])):
-        tout = np.concatenate([grid[(grid > ta) & (grid < tb)], [tb]])
-        F = d.segment(ta, tout, okey, opts)
         p = d.numbers(fused, ta, tb)
-        xf, qf, n, steps = F(X, p, f"[{ta:.6g}, {tb:.6g}] s")
-        ts = np.concatenate([[ta], tout])
+        inner = grid[(grid > ta + 1e-12 * dt) & (grid < tb - 1e-12 * dt)]
+        # pieces of equal sample intervals: [ta, first grid point], the grid, [last, tb]
+        knots = [ta, tb] if inner.size == 0 else (
+            [ta, inner[0], tb] if inner.size == 1 else [ta, inner[0], inner[-1], tb])
+        ts, xs, tv, n, steps = [np.array([ta])], [X[:, None]], [], 0, 0
+        for a, b in zip(knots[:-1], knots[1:]):
+            M = inner.size - 1 if (a, b) == (inner[0], inner[-1]) and inner.size > 1 else 1
+            xf, qf, ni, si = d.piece(M, okey, opts)(X, np.concatenate([[a, b - a], p]),
+                                                   f"[{a:.6g}, {b:.6g}] s")
+            ts.append(inner[1:] if M > 1 else np.array([b]))
+            xs.append(xf)
+            tv.append(np.diff(np.hstack([np.zeros((qf.shape[0], 1)), qf]), axis=1))
+            n, steps = n + ni, steps + si
+            X = xf[:, -1].copy()
+        ts = np.concatenate(ts)
         times.append(ts)
-        states.append(np.hstack([X[:, None], xf]))
+        states.append(np.hstack(xs))
         seg_of.append(np.full(ts.size, k))
-        tvs.append(np.diff(np.hstack([np.zeros((qf.shape[0], 1)), qf]), axis=1))
+        tvs.append(np.hstack(tv))
         pars.append(p)
         nfev += n
         segs.append({"t0": ta, "t1": tb, "method": "CVODES-BDF", "nfev": n, "steps": steps})
-        X = xf[:, -1].copy()
         if progress:
             print(f"\r  segment {k + 1}/{len(cuts) - 1}  t = {tb:7.3f} s  "
                   f"rhs calls = {nfev}", end="", file=_sys.stderr, flush=True)
@@ -351,7 +357,7 @@ def _refine_peaks(d, times, states, tvs, pars, okey, opts, peak_rtol):
     extra, nfev = [], 0
     if not cand:
         return extra, 0
-    F = d.refiner(okey, opts)
+    F = d.piece(_SUB, okey, opts)
     frac = np.arange(1, _SUB + 1) / _SUB
     for _level in range(_LEVELS):
         found = []
