@@ -119,7 +119,7 @@ class _Design:
         rest = ca.SX.sym("rest", self.n_rest)
         entries = [rest[j] for j in range(self.n_rest)]
         zs = []
-        self.slots = []
+        self.sizes = []  # numbers of each signal slot (the signals themselves vary by run)
         for start, sig in fused.signal_slots():
             nums = np.asarray(sig.segment_numbers(ta, tb), float).ravel()
             z = ca.SX.sym("z", nums.size)
@@ -128,7 +128,7 @@ class _Design:
             for m, e in enumerate(expr):
                 entries[j0 + m] = e
             zs.append(z)
-            self.slots.append((sig, nums.size))
+            self.sizes.append(nums.size)
         p = ca.vertcat(rest, *zs)
         self.np = p.numel()
         out = g(ca.vertcat(t, x, *entries))
@@ -178,9 +178,10 @@ class _Design:
         """The parameter vector of segment ``(ta, tb)``: the buffer, then the signals' numbers."""
         fused.start_segment(ta, tb)
         parts = [fused.fn.inbuf[1 + self.nx:]]
-        for sig, size in self.slots:
+        # this run's signals (the design is shared by every loop of the same structure)
+        for (_, sig), size in zip(fused.signal_slots(), self.sizes):
             nums = np.asarray(sig.segment_numbers(ta, tb), float).ravel()
-            if nums.size != size:  # pragma: no cover - a signal changed its shape
+            if nums.size != size:  # pragma: no cover - the design key holds the sizes
                 raise Unavailable(f"{_name(sig)}(t) changed its number of segment values")
             parts.append(nums)
         return np.concatenate(parts)

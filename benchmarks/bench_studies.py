@@ -9,14 +9,20 @@
    processes) executors with ``--workers`` workers; the Dask cluster's start-up
    is timed apart. The tables are checked to be identical.
 3. The time of 10^4 runs, extrapolated from the measured throughput.
+4. ``--backend``: the back end of the study's simulations (``study.sim``);
+   ``--compare`` runs the default study on the serial and process executors with
+   both back ends, interleaved, and extrapolates 10^4 runs on ``--workers`` cores
+   (CVODES integrators are built once per worker process and reused by its runs).
 
 Prints a Markdown section; asserts nothing about time. The machine's load
 average is printed before and after (other processes share the cores).
 
     python benchmarks/bench_studies.py [--runs 200] [--workers 2] [--tf 10] [--repeat 5]
+    python benchmarks/bench_studies.py --compare [--runs 200] [--workers 2]
 """
 
 import argparse
+import dataclasses
 import os
 import statistics
 import time
@@ -76,13 +82,55 @@ def speedups(runs: int, workers: int, tf: float, report) -> dict:
     return dict(failed=int((serial.table.status != "ok").sum()), sims=len(serial.table))
 
 
+def compare(runs: int, workers: int, tf: float) -> None:
+    """The default study on both back ends, serial and process pool, interleaved."""
+    base = studies.default_study(runs=runs, seed=0, tf=tf)
+    print(f"\nThe default study on both back ends, {runs} runs x 3 controllers, horizon "
+          f"{tf:g} s (load average before: {os.getloadavg()[0]:.1f}):\n")
+    print("| back end | executor | workers | wall (s) | per run (s) | failed | "
+          "10^4 runs on the workers, extrapolated |")
+    print("|---|---|---|---|---|---|---|", flush=True)
+    tables = {}
+    for executor, nw in (("serial", 1), ("process", workers)):
+        for backend in ("scipy", "sundials"):
+            study = dataclasses.replace(base, sim={"backend": backend})
+            kw = {} if executor == "serial" else {"workers": nw}
+            t0 = time.perf_counter()
+            res = studies.run_study(study, executor=executor, **kw)
+            wall = time.perf_counter() - t0
+            tables[backend, executor] = res.table
+            failed = int((res.table.status != "ok").sum())
+            per = wall / runs
+            print(f"| {backend} | {executor} | {nw} | {wall:.1f} | {per:.3f} | {failed} | "
+                  f"{per * 1e4 / 60:.1f} min |", flush=True)
+    for executor in ("serial", "process"):
+        a, b = tables["scipy", executor], tables["sundials", executor]
+        ok = (a.status == "ok") & (b.status == "ok")
+        num = [c for c in a.columns if a[c].dtype.kind == "f" and c in b.columns]
+        diff = {c: float(np.nanmax(np.abs(a.loc[ok, c] - b.loc[ok, c])
+                                   / np.maximum(np.abs(a.loc[ok, c]), 1e-300)))
+                for c in num if ok.any()}
+        worst = sorted(diff.items(), key=lambda kv: -kv[1])[:4]
+        print(f"\n{executor}: largest relative differences scipy vs sundials over the "
+              f"{int(ok.sum())} runs both finished: "
+              + ", ".join(f"{c} {v:.1e}" for c, v in worst))
+    pd.testing.assert_frame_equal(tables["sundials", "serial"], tables["sundials", "process"],
+                                  check_exact=True)
+    print("sundials serial and process tables are identical (checked).")
+    print(f"Load average after: {os.getloadavg()[0]:.1f}.")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=200)
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--tf", type=float, default=10.0)
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--compare", action="store_true",
+                    help="the default study on both back ends (serial and process) only")
     args = ap.parse_args()
+    if args.compare:
+        return compare(args.runs, args.workers, args.tf)
     load0 = os.getloadavg()
     print(f"## (c) Studies\n\n`python benchmarks/bench_studies.py --runs {args.runs} "
           f"--workers {args.workers}` ({os.cpu_count()} cores; load average before: "

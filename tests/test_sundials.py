@@ -305,6 +305,22 @@ def test_integrators_are_built_once_and_reused():
     assert not np.array_equal(r0.states, r1.states)  # the params did reach the integrator
 
 
+def test_loops_sharing_one_design_get_their_own_signals_and_params():
+    """The integrators are shared by every loop of one structure; the numbers are not."""
+    wing = ab.wingrock_system()
+    runs = [(ab.paper.THETA, ab.wingrock_b(), 1e-3, [-1.0, 2.5]),
+            (ab.Switching(ab.paper.THETA_NOMINAL, relative=0.01, omega=4.0, phase=0.3),
+             ab.wingrock_b(offset=-1.7, amplitude=0.4, omega=4.0, nu=2.0), 5e-3, [0.5, -1.0])]
+    for theta, b, gamma, x0 in runs:
+        ctrl = ab.theorem2_controller(wing, lam=0.6, delta=0.6, k=1, Gamma=gamma)
+        loop = ab.closed_loop(wing.plant(theta=theta, b=b), ctrl)
+        sci, sun = both(loop, 3.0, x0, **TIGHT)
+        for t in (0.75, 1.5, 3.0):  # samples of the grid
+            assert rel(at(sun, t, state_norm(sun)), at(sci, t, state_norm(sci))) <= 1e-6, t
+    system = ab.systems.plant_signals(ab.loop_parts(loop)[0])["system"]
+    assert len([k for k in system._cache if k[0] == "sundials"]) == 1  # one shared design
+
+
 # ----------------------------------------------------------------------------- processes
 def _run_pickled(blob):
     loop = pickle.loads(blob)
