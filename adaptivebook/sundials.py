@@ -296,7 +296,7 @@ def integrate(fused, X0, cuts, *, rtol=1e-9, atol=1e-14, n_points=2001, max_step
             [ta, inner[0], tb] if inner.size == 1 else [ta, inner[0], inner[-1], tb])
         ts, xs, tv, n, steps = [np.array([ta])], [X[:, None]], [], 0, 0
         for a, b in zip(knots[:-1], knots[1:]):
-            M = inner.size - 1 if (a, b) == (inner[0], inner[-1]) and inner.size > 1 else 1
+            M = inner.size - 1 if inner.size > 1 and (a, b) == (inner[0], inner[-1]) else 1
             xf, qf, ni, si = d.piece(M, okey, opts)(X, np.concatenate([[a, b - a], p]),
                                                    f"[{a:.6g}, {b:.6g}] s")
             ts.append(inner[1:] if M > 1 else np.array([b]))

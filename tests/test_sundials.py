@@ -88,6 +88,16 @@ def test_section5_default_tolerances_agree_where_the_states_are_large():
     assert np.all(np.diff(sun.time) >= 0)
 
 
+@pytest.mark.parametrize("n_points", [2, 3, 11])
+def test_segments_without_grid_points_inside(n_points):
+    """Segments shorter than the grid spacing: sampled at their ends only."""
+    loop = ab.paper.section5_loops(which=("Theorem2",))["Theorem2"]
+    sci, sun = both(loop, ab.paper.TF, ab.paper.X0, n_points=n_points, **TIGHT)
+    assert rel(state_norm(sun)[-1], state_norm(sci)[-1]) <= 1e-6
+    grid = np.linspace(0.0, ab.paper.TF, n_points)
+    assert np.all(np.isin(grid, sun.time))
+
+
 # ----------------------------------------------------------------------------- true peaks
 def test_flip_case_true_peak_is_found():
     loop = ab.paper.section5_loops(b=ab.wingrock_b(offset=2.0), which=("Theorem2",))["Theorem2"]
