@@ -59,6 +59,8 @@ PEAK_RTOL = 1e-6
 _SUB = 32
 #: refinement rounds at most (32^8 ~ 1e12: from a 5 ms sample interval to ~5 fs)
 _LEVELS = 8
+#: intervals refined per round at most (the largest bounds first)
+_MAX_CAND = 64
 #: segment integrators kept per loop design
 _KEEP = 2048
 
@@ -217,8 +219,8 @@ def _options(rtol, atol, max_step, max_steps):
     opts = {"reltol": float(rtol), "abstol": float(atol), "max_num_steps": int(max_steps),
             "disable_internal_warnings": True, "linear_multistep_method": "bdf",
             "quad_err_con": False, "show_eval_warnings": False}
-    if math.isfinite(max_step):
-        opts["max_step_size"] = float(max_step)
+    if math.isfinite(max_step):  # the integrators run in scaled time, shared by all lengths
+        raise Unavailable(f"max_step={max_step:g} is not offered by the compiled back end")
     return tuple(sorted(opts.items())), opts
 
 
@@ -349,12 +351,13 @@ def _refine_peaks(d, times, states, tvs, pars, okey, opts, peak_rtol):
     vals = [np.vstack([u[None, :], xs[:nx]])
             for u, xs in zip(np.split(U, np.cumsum(sizes)[:-1]), states)]
     peak = np.max(np.abs(np.concatenate(vals, axis=1)), axis=1)
-    # candidate intervals: (segment, a, h, state at a, quads at a, numbers)
+    # candidate intervals: (segment, start, length, state at the start)
     cand = []
     for k, (ts, xs, v, tv) in enumerate(zip(times, states, vals, tvs)):
-        over = np.any(_bounds(v, tv) > peak[:, None] * (1 + peak_rtol), axis=0)
-        for j in np.flatnonzero(over):
-            cand.append((k, ts[j], ts[j + 1] - ts[j], xs[:, j]))
+        excess = np.max(_bounds(v, tv) / np.maximum(peak[:, None], 1e-300), axis=0)
+        for j in np.flatnonzero(excess > 1 + peak_rtol):
+            cand.append((excess[j], k, ts[j], ts[j + 1] - ts[j], xs[:, j]))
+    cand = [c[1:] for c in sorted(cand, key=lambda c: -c[0])[:_MAX_CAND]]
     extra, nfev = [], 0
     if not cand:
         return extra, 0
@@ -377,13 +380,15 @@ def _refine_peaks(d, times, states, tvs, pars, okey, opts, peak_rtol):
             peak = np.maximum(peak, np.max(np.abs(v), axis=1))
         cand = []
         for k, ts, xs, v, tv, hs in found:
-            over = np.any(_bounds(v, tv) > peak[:, None] * (1 + peak_rtol), axis=0)
+            excess = np.max(_bounds(v, tv) / np.maximum(peak[:, None], 1e-300), axis=0)
             if hs * _SUB < 1e-15 * max(1.0, abs(ts[0])):
                 continue  # below the resolution of t
-            for j in np.flatnonzero(over):
-                cand.append((k, ts[j], hs, xs[:, j]))
+            for j in np.flatnonzero(excess > 1 + peak_rtol):
+                cand.append((excess[j], k, ts[j], hs, xs[:, j]))
         if not cand:
             break
+        # the most promising intervals first, a bounded number per round
+        cand = [c[1:] for c in sorted(cand, key=lambda c: -c[0])[:_MAX_CAND]]
     return extra, nfev
 
 
@@ -399,7 +404,8 @@ def dispatch(backend, fused, X0, cuts, scipy_integrate, *, method="LSODA", **opt
     if backend == "scipy":
         return scipy_integrate(), "scipy", "backend='scipy' was asked for"
     if fused is None:
-        why = "the loop is not one fused graph (a user plant or non-adaptivebook blocks)"
+        why = ("the loop is not one fused graph (a user plant, blocks that are not "
+               "adaptivebook's, or fast=False)")
     elif backend == "auto" and method != "LSODA":
         why = f"method={method!r} names a scipy method"
     else:

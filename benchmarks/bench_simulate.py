@@ -10,7 +10,11 @@ compiled). Interleaved repeats, best of each; "error" is the relative error of
 x(10) (largest of the two components) and of xi(10) against a hand-written run
 at rtol 1e-12, atol 1e-20. Prints the load average; asserts nothing about time.
 
-    python benchmarks/bench_simulate.py [--repeat 7]
+    python benchmarks/bench_simulate.py [--repeat 7] [--designs]
+
+``--designs`` adds the higher-order checks of the design: n = 3 with a sin
+regressor (Theorem 2, switching theta, 4 s) and n = 4 (Theorem 1 with mu_max,
+8 s, tests/test_remedies.py), both back ends interleaved.
 """
 
 import argparse
@@ -59,9 +63,43 @@ def hand_simulate(tf, rtol, atol, method, dense=True):
     return X, nfev
 
 
+def designs(repeat):
+    """n = 3 with sin(x3), n = 4: both back ends, interleaved, best of ``repeat``."""
+    import sympy as sp
+
+    x1, x2, x3, x4 = sp.symbols("x1:5")
+    s3 = ab.StrictFeedback([x1, x2, x3], [[0], [0], [sp.sin(x3)]])
+    th = ab.Switching([0.8], relative=0.2, omega=3.0)
+    c3 = ab.theorem2_controller(s3, lam=0.5, delta=th.radius() * 1.05, k=1.0, Gamma=0.5)
+    l3 = ab.closed_loop(s3.plant(theta=th, b=ab.wingrock_b(offset=-1.5, amplitude=0.3),
+                                 name="plant"), c3)
+    s4 = ab.StrictFeedback([x1, x2, x3, x4], [[x1**2], [0], [0], [0]])
+    c4 = ab.theorem1_controller(s4, lam=0.5, delta=0.0, k=1, Gamma=0.5, rho_hat0=0.5,
+                                mu_max=1.5)
+    l4 = ab.closed_loop(s4.plant(theta=[0.5], b=1.5), c4)
+    cases = {"n = 3, sin(x3), Theorem 2, 4 s": (l3, 4.0, [0.3, -0.2, 0.1]),
+             "n = 4, x1^2, Theorem 1 with mu_max, 8 s": (l4, 8.0, [0.5, 0.0, 0.0, 0.0])}
+    print(f"\nhigher orders, best of {repeat} interleaved (load {os.getloadavg()[0]:.1f}):")
+    print(f"{'case':44s} {'scipy (s)':>10s} {'sundials (s)':>13s} {'ratio':>7s} "
+          f"{'|x(tf)| rel. diff':>18s}")
+    for label, (loop, tf, x0) in cases.items():
+        best, out = {}, {}
+        for backend in ("scipy", "sundials"):  # warm: designs and integrators built
+            ab.simulate(loop, tf=tf, x0=x0, backend=backend)
+        for _ in range(repeat):
+            for backend in ("scipy", "sundials"):
+                t0 = time.perf_counter()
+                out[backend] = ab.simulate(loop, tf=tf, x0=x0, backend=backend)
+                best[backend] = min(best.get(backend, math.inf), time.perf_counter() - t0)
+        xa, xb = (ab.analysis.state_norm(out[b])[-1] for b in ("scipy", "sundials"))
+        print(f"{label:44s} {best['scipy']:10.4f} {best['sundials']:13.4f} "
+              f"{best['sundials'] / best['scipy']:7.2f} {abs(xb - xa) / xa:18.1e}")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--designs", action="store_true", help="also n = 3 (sin) and n = 4")
     args = ap.parse_args()
     print(f"load average before: {os.getloadavg()}")
     tf, method = P.TF, "LSODA"
@@ -123,6 +161,8 @@ def main():
         ex, exi = err(x)
         print(f"{label:62s} {best[label]:9.4f} {nfev:10d} {best[label] / t_hand:7.2f} "
               f"{ex:9.1e} {exi:9.1e}")
+    if args.designs:
+        designs(args.repeat)
 
 
 if __name__ == "__main__":

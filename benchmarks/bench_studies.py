@@ -107,12 +107,15 @@ def compare(runs: int, workers: int, tf: float) -> None:
         a, b = tables["scipy", executor], tables["sundials", executor]
         ok = (a.status == "ok") & (b.status == "ok")
         num = [c for c in a.columns if a[c].dtype.kind == "f" and c in b.columns]
-        diff = {c: float(np.nanmax(np.abs(a.loc[ok, c] - b.loc[ok, c])
-                                   / np.maximum(np.abs(a.loc[ok, c]), 1e-300)))
-                for c in num if ok.any()}
+        diff = {}
+        for c in num:  # relative, where the value is above what atol 1e-14 resolves
+            big = ok & (np.abs(a[c]) > 1e-10)
+            if big.any():
+                diff[c] = float(np.nanmax(np.abs(a.loc[big, c] - b.loc[big, c])
+                                          / np.abs(a.loc[big, c])))
         worst = sorted(diff.items(), key=lambda kv: -kv[1])[:4]
         print(f"\n{executor}: largest relative differences scipy vs sundials over the "
-              f"{int(ok.sum())} runs both finished: "
+              f"{int(ok.sum())} runs both finished (values above 1e-10): "
               + ", ".join(f"{c} {v:.1e}" for c, v in worst))
     pd.testing.assert_frame_equal(tables["sundials", "serial"], tables["sundials", "process"],
                                   check_exact=True)

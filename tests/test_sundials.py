@@ -282,6 +282,12 @@ def test_auto_keeps_an_explicit_scipy_method():
     assert res.backend == "scipy" and "Radau" in res.backend_reason
 
 
+def test_max_step_falls_back_to_scipy():
+    loop = ab.paper.section5_loops(which=("Theorem2",))["Theorem2"]
+    res = ab.simulate(loop, tf=0.5, x0=ab.paper.X0, backend="sundials", max_step=0.01)
+    assert res.backend == "scipy" and "max_step" in res.backend_reason
+
+
 def test_bad_backend_is_refused():
     loop = ab.paper.section5_loops(which=("Theorem2",))["Theorem2"]
     with pytest.raises(ValueError, match="backend='cvode'"):
