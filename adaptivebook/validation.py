@@ -300,7 +300,7 @@ def _tolerance(value, name, lo, hi, why_hi):
 SOLVER_DEFAULTS = {
     "method": "LSODA", "rtol": 1e-9, "atol": 1e-14, "n_points": 2001, "dense_per_step": 3,
     "max_rhs_per_segment": 10_000, "fallback": "Radau", "progress": False, "t0": 0.0,
-    "fast": True, "max_step": math.inf, "quadratures": True,
+    "fast": True, "max_step": math.inf, "quadratures": True, "backend": "scipy",
 }
 """The one defaults table of the simulator's options, for every loop kind (tested)."""
 
