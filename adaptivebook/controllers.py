@@ -34,11 +34,25 @@ import numpy as np
 
 from . import engine
 from .design import FACTORIZATIONS, design_graph
-from .law import GraphLaw
+from .law import (
+    GraphLaw,
+    check_dead_zone,
+    check_delta,
+    check_gains,
+    check_gamma,
+    check_lam,
+    check_mu_max,
+)
 from .nussbaum import NussbaumFunction, sin_exp
 from .params import frozen
 from .systems import StrictFeedback
-from .validation import InputError, check_flag, check_no_coercion
+from .validation import (
+    InputError,
+    check_flag,
+    check_positive,
+    check_real,
+    check_vector,
+)
 
 __all__ = [
     "theorem1_controller",
@@ -50,151 +64,6 @@ __all__ = [
     "controller_info",
     "initial_state",
 ]
-
-
-# ----------------------------------------------------------------------------- validation
-def _positive(value, name: str, why: str) -> float:
-    v = _finite(value, name)
-    if not v > 0:
-        raise ValueError(f"{name}={value} must be > 0 ({why})")
-    return v
-
-
-def _finite(value, name: str) -> float:
-    check_no_coercion(value, name)
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a real number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{name}={value} must be finite")
-    return v
-
-
-def _check_lam(lam, allow_zero: bool, name: str = "lam") -> float:
-    v = _finite(lam, name)
-    if v < 0:
-        raise ValueError(f"{name}={lam} must be >= 0: lambda is the decay rate of e^(-lambda t)")
-    if v == 0 and not allow_zero:
-        raise ValueError(
-            f"{name}=0 gives no exponential scaling (s_i = e^(lambda t) z_i needs lambda > 0 in "
-            "Theorems 1 and 2); use asymptotic_controller for the lambda = 0 baseline"
-        )
-    return v
-
-
-def _check_gains(k, n: int, name: str = "k") -> list[float]:
-    check_no_coercion(k, name, f"a positive number or {n} of them")
-    if np.ndim(k) > 1:
-        raise ValueError(f"{name} must be a number or a flat list of n = {n} gains k_1..k_n, "
-                         f"got shape {np.shape(k)}")
-    try:
-        arr = np.atleast_1d(np.asarray(k, dtype=float)).ravel()
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a positive number or {n} of them, got {k!r}") from None
-    if arr.size == 1:
-        arr = np.full(n, arr[0])
-    if arr.size != n:
-        raise ValueError(f"{name} must have n = {n} entries (one gain per step), got {arr.size}")
-    for i, v in enumerate(arr):
-        if not math.isfinite(v) or v <= 0:
-            raise ValueError(
-                f"{name}[{i}] = k_{i + 1} = {v} must be > 0 and finite (Theorems 1-2 need "
-                "k_i > 0)")
-    return arr.tolist()
-
-
-def _check_delta(delta, name: str = "delta") -> float:
-    v = _finite(delta, name)
-    if v < 0:
-        raise ValueError(
-            f"{name}={delta} must be >= 0: it is the known radius of the variation of theta(t) "
-            "(Assumption 1)"
-        )
-    return v
-
-
-def _check_mu_max(value, name: str = "mu_max") -> float:
-    """``mu_max >= 1`` (``inf`` allowed: never frozen); NaN refused."""
-    check_no_coercion(value, name, "a real number >= 1 (or inf)")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a real number >= 1 (or inf), got {value!r}") from None
-    if not v >= 1:  # also NaN
-        raise ValueError(
-            f"{name}={value} must be >= 1 (inf: never frozen): mu = e^(lambda t) starts at "
-            "mu(0) = 1 and grows (mu' = lambda mu, lambda >= 0), so the scaling can only be "
-            "frozen at a value mu_max >= 1 it reaches")
-    return v
-
-
-def _check_dead_zone(value, name: str = "dead_zone") -> float:
-    """``dead_zone >= 0`` and finite: the radius of the ball where adaptation stops."""
-    v = _finite(value, name)
-    if v < 0:
-        raise ValueError(
-            f"{name}={value} must be >= 0: it is the radius d0 of the ball |z| <= d0 in which "
-            "the adaptation stops, the factor max(0, 1 - d0/|z|) must stay in [0, 1] "
-            "(a negative d0 would amplify theta_hat', rho_hat' and xi' without bound at z = 0)")
-    return v
-
-
-def _check_gamma_matrix(Gamma, q: int, name: str = "Gamma") -> np.ndarray:
-    """``Gamma = Gamma^T > 0`` as a ``q x q`` matrix (a scalar or a diagonal accepted).
-
-    A matrix symmetric to round-off (``|G - G^T| <= 1e-12 max|G|``) is stored
-    as ``(G + G^T)/2``, exactly symmetric; one with an eigenvalue below the
-    smallest normal float (``2.2e-308``) is refused: ``Gamma^-1`` in ``V`` overflows.
-    """
-    check_no_coercion(Gamma, name, "real (a number, a vector or a matrix)")
-    if np.iscomplexobj(Gamma):
-        raise ValueError(f"{name} must be real (Gamma = Gamma^T > 0 in (adaptive4.1))")
-    try:
-        G = np.asarray(Gamma, dtype=float)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a number, a vector or a {q}x{q} matrix") from None
-    if not np.all(np.isfinite(G)):
-        raise ValueError(f"{name} must be finite")
-    if G.ndim == 0:
-        G = G * np.eye(q)
-    elif G.ndim == 1:
-        if G.size != q:
-            raise ValueError(f"{name} as a vector must have q = {q} entries (the diagonal)")
-        G = np.diag(G)
-    if G.shape != (q, q):
-        raise ValueError(f"{name} must be a scalar or a {q}x{q} matrix, got shape {G.shape}")
-    if not np.all(np.isfinite(G)):
-        raise ValueError(f"{name} must be finite")
-    if not np.allclose(G, G.T, rtol=0, atol=1e-12 * np.abs(G).max()):
-        raise ValueError(f"{name} must be symmetric (Gamma = Gamma^T > 0 in (adaptive4.1))")
-    G = (G + G.T) / 2  # symmetric to round-off: exactly symmetric
-    eig = np.linalg.eigvalsh(G).min()
-    if eig <= 0:
-        raise ValueError(f"{name} must be positive definite (Gamma = Gamma^T > 0 in (adaptive4.1))")
-    if eig < np.finfo(float).tiny:
-        raise ValueError(
-            f"{name} has an eigenvalue {eig:.3g} below the smallest normal float "
-            f"{np.finfo(float).tiny:.3g}: Gamma^-1 in V = ... + theta_tilde' Gamma^-1 "
-            "theta_tilde/2 overflows (V0 = nan); use a larger adaptation gain")
-    return G
-
-
-def _check_vector(value, size: int, name: str) -> np.ndarray:
-    check_no_coercion(value, name, f"a number or {size} numbers")
-    if np.iscomplexobj(value):
-        raise TypeError(f"{name} must be real, got {value!r}")
-    try:
-        arr = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a number or {size} numbers, got {value!r}") from None
-    if arr.size == 1 and size > 1:
-        arr = np.full(size, arr[0])
-    if arr.size != size:
-        raise ValueError(f"{name} must have {size} entries, got {arr.size}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
-    return arr
 
 
 #: xi' >= 0 from xi(0) >= 0 keeps xi >= 0; the law reads N(max(xi, 0)) so that a solver's
@@ -286,27 +155,27 @@ class _Law(GraphLaw):
         n, q = self.n, self.q
         if name == "k":
             if self.backstepping:
-                return np.asarray(_check_gains(value, n, p))
-            return np.array([_positive(value, p, "k > 0 in (u3.1)-(u3.3.1)")])
+                return np.asarray(check_gains(value, n, p))
+            return np.array([check_positive(value, p, "k > 0 in (u3.1)-(u3.3.1)")])
         if name == "lam":
             zero_ok = self.allow_lambda_zero or not self.backstepping
-            return np.array([_check_lam(value, zero_ok, p)])
+            return np.array([check_lam(value, zero_ok, p)])
         if name == "delta":
-            return np.array([_check_delta(value, p)])
+            return np.array([check_delta(value, p)])
         if name == "eps_psi":
-            return np.array([_positive(value, p, "Young weight epsilon_psi in (u4.2)")])
+            return np.array([check_positive(value, p, "Young weight epsilon_psi in (u4.2)")])
         if name == "Gamma":
-            return _check_gamma_matrix(value, q, p).ravel()
+            return check_gamma(value, q, p).ravel()
         if name == "gamma_rho":
-            return np.array([_positive(value, p, "adaptation gain of (adaptive4.2)")])
+            return np.array([check_positive(value, p, "adaptation gain of (adaptive4.2)")])
         if name == "gamma_a":
-            return np.array([_positive(value, p, "adaptation gain of Section III")])
+            return np.array([check_positive(value, p, "adaptation gain of Section III")])
         if name == "damping":
             return np.array([_flag(value, p)])
         if name == "mu_max":
-            return np.array([_check_mu_max(value, p)])
+            return np.array([check_mu_max(value, p)])
         if name == "dead_zone":
-            return np.array([_check_dead_zone(value, p)])
+            return np.array([check_dead_zone(value, p)])
         raise KeyError(name)  # pragma: no cover
 
 
@@ -503,10 +372,10 @@ def _check_design(system, lam, delta, k, eps_psi, Gamma, allow_zero: bool):
     """The checks Theorems 1 and 2 share: lambda, delta, k_i, epsilon_psi, Gamma."""
     if not isinstance(system, StrictFeedback):
         raise TypeError("system must be an adaptivebook.StrictFeedback (the class (1))")
-    return (_check_lam(lam, allow_zero=allow_zero), _check_gains(k, system.n),
-            _check_delta(delta),
-            _positive(eps_psi, "eps_psi", "Young weight epsilon_psi in (u4.2)"),
-            _check_gamma_matrix(Gamma, system.q))
+    return (check_lam(lam, allow_zero=allow_zero), check_gains(k, system.n),
+            check_delta(delta),
+            check_positive(eps_psi, "eps_psi", "Young weight epsilon_psi in (u4.2)"),
+            check_gamma(Gamma, system.q))
 
 
 def _check_factorization(factorization):
@@ -521,8 +390,8 @@ def _theorem1(system, lam, delta, k, Gamma, rho_hat0, eps_psi, gamma_rho, theta_
     lam, kk, delta, eps_psi, G = _check_design(system, lam, delta, k, eps_psi, Gamma,
                                                allow_zero=allow_lambda_zero)
     q = system.q
-    gamma_rho = _positive(gamma_rho, "gamma_rho", "adaptation gain of (adaptive4.2)")
-    rho0 = _finite(rho_hat0, "rho_hat0")
+    gamma_rho = check_positive(gamma_rho, "gamma_rho", "adaptation gain of (adaptive4.2)")
+    rho0 = check_real(rho_hat0, "rho_hat0")
     if rho0 == 0:
         raise ValueError("rho_hat0 must be nonzero with the sign of b (Theorem 1: "
                          "rho_hat(0) > 0 for b > 0, rho_hat(0) < 0 for b < 0)")
@@ -535,7 +404,7 @@ def _theorem1(system, lam, delta, k, Gamma, rho_hat0, eps_psi, gamma_rho, theta_
             f"rho_hat0={rho0} has the wrong sign for direction={direction}: Theorem 1 needs "
             "sgn(rho_hat(0)) = sgn(b) so that Delta_b rho_hat >= 0 (Assumption 2)"
         )
-    th0 = _check_vector(theta_hat0, q, "theta_hat0")
+    th0 = check_vector(theta_hat0, q, "theta_hat0")
     core = _Law("theorem1", prefix, system, direction=direction,
                 factorization=_check_factorization(factorization), printed_psi=printed_psi,
                 allow_lambda_zero=allow_lambda_zero)
@@ -548,8 +417,8 @@ def _theorem1(system, lam, delta, k, Gamma, rho_hat0, eps_psi, gamma_rho, theta_
 
 def _remedy_params(prefix, mu_max, dead_zone) -> dict:
     """The two remedies' params, validated (docs/limitations.md)."""
-    return {prefix + "mu_max": _check_mu_max(mu_max, "mu_max"),
-            prefix + "dead_zone": _check_dead_zone(dead_zone, "dead_zone")}
+    return {prefix + "mu_max": check_mu_max(mu_max, "mu_max"),
+            prefix + "dead_zone": check_dead_zone(dead_zone, "dead_zone")}
 
 
 
@@ -692,10 +561,10 @@ def theorem2_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
             f"{nussbaum.name} is not an enhanced Nussbaum function (Definition 1), so Lemma 1 "
             "does not apply; pass allow_non_enhanced=True to try it anyway"
         )
-    xi0 = _finite(xi0, "xi0")
+    xi0 = check_real(xi0, "xi0")
     if xi0 < 0:
         raise ValueError(f"xi0={xi0} must be >= 0: N(xi) is defined on [0, inf) (Definition 1)")
-    th0 = _check_vector(theta_hat0, q, "theta_hat0")
+    th0 = check_vector(theta_hat0, q, "theta_hat0")
     core = _Law("theorem2", prefix, system, nussbaum=nussbaum,
                 factorization=_check_factorization(factorization), printed_psi=printed_psi)
     params = {prefix + "k": np.array(kk), prefix + "lam": lam, prefix + "delta": delta,
@@ -745,12 +614,12 @@ def example_b_controller(lam: float, delta: float, k: float = 1.0, gamma_a: floa
 def _certainty_equivalence_law(kind, lam, delta, k, gamma_a, a_hat0, damping, name, prefix,
                                eq):
     """(u3.1) and (u): with ``delta = 0`` the congelation law is the classical one (Remark 3)."""
-    lam = _check_lam(lam, allow_zero=True)
-    k = _positive(k, "k", f"k > 0 in {eq}")
-    delta = _check_delta(delta)
+    lam = check_lam(lam, allow_zero=True)
+    k = check_positive(k, "k", f"k > 0 in {eq}")
+    delta = check_delta(delta)
     p = prefix
-    params = {p + "gamma_a": _positive(gamma_a, "gamma_a", f"adaptation gain in {eq}"),
-              p + "a_hat0": _finite(a_hat0, "a_hat0"), p + "k": k, p + "lam": lam,
+    params = {p + "gamma_a": check_positive(gamma_a, "gamma_a", f"adaptation gain in {eq}"),
+              p + "a_hat0": check_real(a_hat0, "a_hat0"), p + "k": k, p + "lam": lam,
               p + "delta": delta, p + "damping": _flag(damping, "damping")}
     return _make_sys(_Law(kind, prefix), params, name)
 
@@ -770,20 +639,20 @@ def example_c_controller(lam: float, delta: float, k: float = 1.0, gamma_a: floa
     >>> example_c_controller(lam=1.0, delta=0.5).state_labels
     ['a_hat', 'xi']
     """
-    lam = _check_lam(lam, allow_zero=True)
-    k = _positive(k, "k", "k > 0 in (u3.3.1)")
-    delta = _check_delta(delta)
+    lam = check_lam(lam, allow_zero=True)
+    k = check_positive(k, "k", "k > 0 in (u3.3.1)")
+    delta = check_delta(delta)
     if not isinstance(nussbaum, NussbaumFunction):
         raise TypeError("nussbaum must be an adaptivebook.nussbaum.NussbaumFunction")
     allow_non_enhanced = check_flag(allow_non_enhanced, "allow_non_enhanced")
     if not nussbaum.enhanced and not allow_non_enhanced:
         raise ValueError(f"{nussbaum.name} is not an enhanced Nussbaum function (Definition 1)")
-    xi0 = _finite(xi0, "xi0")
+    xi0 = check_real(xi0, "xi0")
     if xi0 < 0:
         raise ValueError(f"xi0={xi0} must be >= 0 (Definition 1: N is defined on [0, inf))")
     p = prefix
-    params = {p + "gamma_a": _positive(gamma_a, "gamma_a", "adaptation gain in (u3.3.1)"),
-              p + "a_hat0": _finite(a_hat0, "a_hat0"), p + "xi0": xi0, p + "k": k,
+    params = {p + "gamma_a": check_positive(gamma_a, "gamma_a", "adaptation gain in (u3.3.1)"),
+              p + "a_hat0": check_real(a_hat0, "a_hat0"), p + "xi0": xi0, p + "k": k,
               p + "lam": lam, p + "delta": delta}
     return _make_sys(_Law("example_c", prefix, nussbaum=nussbaum), params, name)
 
@@ -813,20 +682,20 @@ def initial_state(sys, params: dict | None = None) -> np.ndarray:
     if kind in ("theorem1", "theorem2"):
         core = info["core"]
         p = core.prefix
-        th0 = _check_vector(merged[p + "theta_hat0"], core.q, p + "theta_hat0")
+        th0 = check_vector(merged[p + "theta_hat0"], core.q, p + "theta_hat0")
         if kind == "theorem1":
-            rho0 = _finite(merged[p + "rho_hat0"], p + "rho_hat0")
+            rho0 = check_real(merged[p + "rho_hat0"], p + "rho_hat0")
             if rho0 == 0 or np.sign(rho0) != core.direction:
                 raise ValueError(
                     f"{p}rho_hat0={rho0} must have the sign of the control direction "
                     f"{core.direction} (Theorem 1, Assumption 2)")
             return np.append(th0, rho0)
-        xi0 = _finite(merged[p + "xi0"], p + "xi0")
+        xi0 = check_real(merged[p + "xi0"], p + "xi0")
         if xi0 < 0:
             raise ValueError(f"{p}xi0={xi0} must be >= 0 (Definition 1)")
         return np.append(th0, xi0)
     p = info["prefix"]
-    out = [_finite(merged[p + "a_hat0"], p + "a_hat0")]
+    out = [check_real(merged[p + "a_hat0"], p + "a_hat0")]
     if kind == "example_c":
-        out.append(_finite(merged[p + "xi0"], p + "xi0"))
+        out.append(check_real(merged[p + "xi0"], p + "xi0"))
     return np.array(out)

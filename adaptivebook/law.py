@@ -34,7 +34,95 @@ import math
 import numpy as np
 
 from .params import ParamsCache
-from .validation import InputError
+from .validation import (
+    InputError,
+    InputTypeError,
+    check_no_coercion,
+    check_nonnegative,
+    check_real,
+    check_spd,
+)
+
+
+# ----------------------------------------------------------------------------- the schema
+# The design constants the regulation and tracking laws share, each checked once here
+# with the assumption of the paper it serves (validation holds the generic checks).
+def check_lam(lam, allow_zero: bool, name: str = "lam") -> float:
+    """``lambda >= 0`` (``> 0`` for Theorems 1, 2): the decay rate of ``e^(-lambda t)``."""
+    v = check_real(lam, name)
+    if v < 0:
+        raise InputError(f"{name}={lam} must be >= 0: lambda is the decay rate of "
+                         "e^(-lambda t)")
+    if v == 0 and not allow_zero:
+        raise InputError(
+            f"{name}=0 gives no exponential scaling (s_i = e^(lambda t) z_i needs lambda > 0 in "
+            "Theorems 1 and 2); use asymptotic_controller for the lambda = 0 baseline")
+    return v
+
+
+def check_gains(k, n: int, name: str = "k") -> list[float]:
+    """``k_1..k_n > 0`` (a single number is used for every step)."""
+    check_no_coercion(k, name, f"a positive number or {n} of them")
+    if np.ndim(k) > 1:
+        raise InputError(f"{name} must be a number or a flat list of n = {n} gains k_1..k_n, "
+                         f"got shape {np.shape(k)}")
+    try:
+        arr = np.atleast_1d(np.asarray(k, dtype=float)).ravel()
+    except (TypeError, ValueError):
+        raise InputTypeError(f"{name} must be a positive number or {n} of them, got {k!r}") \
+            from None
+    if arr.size == 1:
+        arr = np.full(n, arr[0])
+    if arr.size != n:
+        raise InputError(f"{name} must have n = {n} entries (one gain per step), got "
+                         f"{arr.size}")
+    for i, v in enumerate(arr):
+        if not math.isfinite(v) or v <= 0:
+            raise InputError(f"{name}[{i}] = k_{i + 1} = {v} must be > 0 and finite "
+                             "(Theorems 1-2 need k_i > 0)")
+    return arr.tolist()
+
+
+def check_delta(delta, name: str = "delta") -> float:
+    """``delta >= 0``: the known radius of the variation of ``theta(t)`` (Assumption 1)."""
+    return check_nonnegative(delta, name, "it is the known radius of the variation of "
+                                          "theta(t), Assumption 1")
+
+
+def check_mu_max(value, name: str = "mu_max", finite: bool = False) -> float:
+    """``mu_max >= 1`` (``inf``: never frozen, unless ``finite``); NaN refused."""
+    check_no_coercion(value, name, "a real number >= 1 (or inf)")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputTypeError(f"{name} must be a real number >= 1 (or inf), got {value!r}") \
+            from None
+    if not v >= 1:  # also NaN
+        raise InputError(
+            f"{name}={value} must be >= 1 (inf: never frozen): mu = e^(lambda t) starts at "
+            "mu(0) = 1 and grows (mu' = lambda mu, lambda >= 0), so the scaling can only be "
+            "frozen at a value mu_max >= 1 it reaches")
+    if finite and not math.isfinite(v):
+        raise InputError(f"{name}=inf: practical tracking needs a finite mu_max, because mu "
+                         "multiplies the leftover of the time-varying theta(t), b(t) "
+                         "(the residual bound grows like mu^2)")
+    return v
+
+
+def check_dead_zone(value, name: str = "dead_zone") -> float:
+    """``dead_zone >= 0`` and finite: the radius of the ball where adaptation stops."""
+    v = check_real(value, name)
+    if v < 0:
+        raise InputError(
+            f"{name}={value} must be >= 0: it is the radius d0 of the ball |z| <= d0 in which "
+            "the adaptation stops, the factor max(0, 1 - d0/|z|) must stay in [0, 1] "
+            "(a negative d0 would amplify theta_hat', rho_hat' and xi' without bound at z = 0)")
+    return v
+
+
+def check_gamma(Gamma, q: int, name: str = "Gamma") -> np.ndarray:
+    """``Gamma = Gamma^T > 0`` as a ``q x q`` matrix (a scalar or a diagonal accepted)."""
+    return check_spd(Gamma, q, name, "Gamma = Gamma^T > 0 in (adaptive4.1)")
 
 
 def freeze_time(lam: float, mu_max: float) -> float:

@@ -72,6 +72,8 @@ from .validation import (
     check_real,
     check_real_array,
     check_solver_options,
+    check_spd,
+    check_vector,
 )
 
 __all__ = [
@@ -131,33 +133,6 @@ def _check_Am(Am, n: int, name: str) -> np.ndarray:
         raise InputError(f"{name} must be Hurwitz (eigenvalues {np.linalg.eigvals(A).tolist()}):"
                          " the reference model must be stable and Am' P + P Am = -Q needs it")
     return A
-
-
-def _check_spd(value, size: int, name: str, why: str) -> np.ndarray:
-    G = check_real_array(value, name)
-    if G.ndim == 0:
-        G = float(G) * np.eye(size)
-    elif G.ndim == 1:
-        if G.size != size:
-            raise InputError(f"{name} as a vector must have {size} entries (the diagonal)")
-        G = np.diag(G)
-    if G.shape != (size, size):
-        raise InputError(f"{name} must be a scalar, {size} diagonal entries or a {size}x{size} "
-                         f"matrix, got shape {G.shape}")
-    if not np.allclose(G, G.T, rtol=0, atol=1e-12 * max(1.0, np.abs(G).max())):
-        raise InputError(f"{name} must be symmetric ({why})")
-    if np.linalg.eigvalsh(G).min() <= 0:
-        raise InputError(f"{name} must be positive definite ({why})")
-    return G
-
-
-def _check_vec(value, size: int, name: str) -> np.ndarray:
-    arr = np.atleast_1d(check_real_array(value, name)).ravel()
-    if arr.size == 1 and size > 1:
-        arr = np.full(size, arr[0])
-    if arr.size != size:
-        raise InputError(f"{name} must have {size} entries, got {arr.size}")
-    return arr
 
 
 def _check_direction(value, name: str) -> int:
@@ -263,19 +238,19 @@ class _MRACLaw(Law):
         if name == "Am":
             return _check_Am(value, n, p)
         if name == "Q":
-            return _check_spd(value, n, p, "Q = Q' > 0 makes V' = -e' Q e negative definite")
+            return check_spd(value, n, p, "Q = Q' > 0 makes V' = -e' Q e negative definite")
         if name == "gamma_x":
-            return _check_spd(value, n, p, "adaptation gain Gx = Gx' > 0 of kx")
+            return check_spd(value, n, p, "adaptation gain Gx = Gx' > 0 of kx")
         if name == "gamma_w":
-            return _check_spd(value, q, p, "adaptation gain Gw = Gw' > 0 of w")
+            return check_spd(value, q, p, "adaptation gain Gw = Gw' > 0 of w")
         if name == "gamma_r":
             return check_positive(value, p, "adaptation gain of kr")
         if name == "direction":
             return _check_direction(value, p)
         if name == "kx0":
-            return _check_vec(value, n, p)
+            return check_vector(value, n, p)
         if name == "w0":
-            return _check_vec(value, q, p)
+            return check_vector(value, q, p)
         if name == "kr0":
             return check_real(value, p)
         raise KeyError(name)  # pragma: no cover
@@ -406,7 +381,7 @@ def ideal_gains(controller, theta, b, params: dict | None = None) -> dict:
     b = check_real(b, "b")
     if b == 0:
         raise InputError("b=0: the plant is not controllable (MRAC needs b != 0)")
-    th = _check_vec(theta, law.q, "theta")
+    th = check_vector(theta, law.q, "theta")
     am = c["Am"][-1]
     bm = -c["Am"][-1, 0]
     return {"kx": am / b, "kr": float(bm / b), "w": th / b}
@@ -809,7 +784,7 @@ def simulate_mrac(loop, tf: float, x0, params: dict | None = None, xm0=None,
         X0[p0:p1] = x0
         X0[c0:c1] = np.concatenate([c["kx0"], [c["kr0"]], c["w0"]])
         if xm0 is not None:
-            X0[r0:r1] = _check_vec(xm0, ref.nstates, "xm0")
+            X0[r0:r1] = check_vector(xm0, ref.nstates, "xm0")
     elif x0.size == loop.nstates:
         X0 = x0
     else:

@@ -51,15 +51,17 @@ import numpy as np
 from . import blocks as _blocks
 from . import engine
 from . import sundials as _sundials
-from .controllers import (
-    _check_dead_zone,
-    _check_gains,
-    _check_gamma_matrix,
-    _check_lam,
-    dead_zone_factor,
-)
+from .controllers import dead_zone_factor
 from .errors import SimulationError
-from .law import GraphLaw
+from .law import (
+    GraphLaw,
+    check_dead_zone,
+    check_delta,
+    check_gains,
+    check_gamma,
+    check_lam,
+    check_mu_max,
+)
 from .nussbaum import XI, NussbaumFunction, sin_exp
 from .params import frozen, run_params
 from .results import Dissipation
@@ -68,7 +70,12 @@ from .simulate import _FusedGraph, _GenericLoop
 from .simulate import _merged_params as _merged
 from .simulate import integrate as _integrate
 from .systems import StrictFeedback, plant_signals
-from .validation import InputError
+from .validation import (
+    InputError,
+    check_positive,
+    check_real,
+    check_vector,
+)
 
 __all__ = [
     "exact_tracking_controller",
@@ -97,52 +104,6 @@ def reference_names(n: int) -> list[str]:
     ['yr', 'yr_d1', 'yr_d2']
     """
     return ["yr"] + [f"yr_d{k}" for k in range(1, n + 1)]
-
-
-# ----------------------------------------------------------------------------- validation
-def _real(value, name: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a real number, got {value!r}") from None
-    if math.isnan(v):
-        raise ValueError(f"{name} must not be NaN")
-    return v
-
-
-def _pos(value, name: str, why: str) -> float:
-    v = _real(value, name)
-    if not (v > 0 and math.isfinite(v)):
-        raise ValueError(f"{name}={value} must be > 0 and finite ({why})")
-    return v
-
-
-def _nonneg(value, name: str, why: str) -> float:
-    v = _real(value, name)
-    if not (v >= 0 and math.isfinite(v)):
-        raise ValueError(f"{name}={value} must be >= 0 and finite ({why})")
-    return v
-
-
-def _check_mu_max(value, name: str, finite: bool) -> float:
-    v = _real(value, name)
-    if not v >= 1:
-        raise ValueError(f"{name}={value} must be >= 1: mu = e^(lambda t) starts at 1 and is "
-                         "frozen when it reaches mu_max")
-    if finite and not math.isfinite(v):
-        raise ValueError(f"{name}=inf: practical tracking needs a finite mu_max, because mu "
-                         "multiplies the leftover of the time-varying theta(t), b(t) "
-                         "(the residual bound grows like mu^2)")
-    return v
-
-
-def _check_vec(value, size: int, name: str) -> np.ndarray:
-    arr = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
-    if arr.size == 1 and size > 1:
-        arr = np.full(size, arr[0])
-    if arr.size != size or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be {size} finite numbers, got {np.asarray(value).tolist()}")
-    return arr
 
 
 # ----------------------------------------------------------------------------- the recursion
@@ -253,36 +214,36 @@ class _TrackingLaw(GraphLaw):
     def check_param(self, name, value):
         p, n, q = self.prefix + name, self.n, self.q
         if name == "k":
-            return np.asarray(_check_gains(value, n, p))
+            return np.asarray(check_gains(value, n, p))
         if name == "lam":
-            return np.array([_check_lam(value, True, p)])
+            return np.array([check_lam(value, True, p)])
         if name == "mu_max":
-            return np.array([_check_mu_max(value, p, self.kind in _PRACTICAL_KINDS)])
+            return np.array([check_mu_max(value, p, self.kind in _PRACTICAL_KINDS)])
         if name == "Gamma":
-            return _check_gamma_matrix(value, q, p).ravel()
+            return check_gamma(value, q, p).ravel()
         if name == "gamma_rho":
-            return np.array([_pos(value, p, "adaptation gain of rho_hat")])
+            return np.array([check_positive(value, p, "adaptation gain of rho_hat")])
         if name == "delta":
-            return np.array([_nonneg(value, p, "the known radius of theta(t) - ell_theta, "
-                                     "Assumption 1")])
+            return np.array([check_delta(value, p)])
         if name in ("eps_w", "eps_psi"):
-            return np.array([_pos(value, p, "Young weight of the nonlinear damping")])
+            return np.array([check_positive(value, p, "Young weight of the nonlinear damping")])
         if name in ("sigma", "sigma_rho"):
-            return np.array([_pos(value, p, "leakage rate: without it the estimates may drift "
-                                  "under the leftover of theta(t), b(t) and no bound holds")])
+            return np.array([check_positive(
+                value, p, "leakage rate: without it the estimates may drift under the leftover "
+                "of theta(t), b(t) and no bound holds")])
         if name == "dead_zone":
-            return np.array([_check_dead_zone(value, p)])
+            return np.array([check_dead_zone(value, p)])
         if name == "xi0":  # not a graph constant: the initial state of the Nussbaum argument
-            v = _real(value, p)
+            v = check_real(value, p)
             if not (v >= 0 and math.isfinite(v)):
                 raise ValueError(f"{p}={value} must be finite and >= 0: the enhanced Nussbaum "
                                  "function is defined on [0, inf) (Definition 1) and "
                                  "xi' = kappa s_n^2 >= 0 keeps xi >= xi(0)")
             return np.array([v])
         if name == "theta_hat0":
-            return _check_vec(value, q, p)
+            return check_vector(value, q, p)
         if name == "rho_hat0":
-            v = _real(value, p)
+            v = check_real(value, p)
             if v == 0 or not math.isfinite(v) or np.sign(v) != self.direction:
                 raise ValueError(f"{p}={value} must be finite, nonzero and of the sign of b "
                                  f"(direction {self.direction}, Assumption 2)")
@@ -401,16 +362,16 @@ def _make(core: _TrackingLaw, params: dict, name: str):
 def _common(system, lam, k, Gamma, mu_max, prefix, practical=False):
     if not isinstance(system, StrictFeedback):
         raise TypeError("system must be an adaptivebook.StrictFeedback (the class (1))")
-    lam = _check_lam(lam, True, "lam")
-    kk = _check_gains(k, system.n)
-    G = _check_gamma_matrix(Gamma, system.q)
-    mu_max = _check_mu_max(mu_max, "mu_max", practical)
+    lam = check_lam(lam, True, "lam")
+    kk = check_gains(k, system.n)
+    G = check_gamma(Gamma, system.q)
+    mu_max = check_mu_max(mu_max, "mu_max", practical)
     return {prefix + "k": np.array(kk), prefix + "lam": lam, prefix + "mu_max": mu_max,
             prefix + "Gamma": G}
 
 
 def _direction(rho_hat0, direction):
-    rho0 = _real(rho_hat0, "rho_hat0")
+    rho0 = check_real(rho_hat0, "rho_hat0")
     if rho0 == 0 or not math.isfinite(rho0):
         raise ValueError("rho_hat0 must be finite and nonzero with the sign of b "
                          "(Assumption 2: the control direction is known)")
@@ -470,8 +431,8 @@ def exact_tracking_controller(system: StrictFeedback, lam: float, k, Gamma, rho_
     """
     params = _common(system, lam, k, Gamma, mu_max, prefix)
     rho0, direction = _direction(rho_hat0, direction)
-    params.update({prefix + "gamma_rho": _pos(gamma_rho, "gamma_rho", "adaptation gain"),
-                   prefix + "theta_hat0": _check_vec(theta_hat0, system.q, "theta_hat0"),
+    params.update({prefix + "gamma_rho": check_positive(gamma_rho, "gamma_rho", "adaptation gain"),
+                   prefix + "theta_hat0": check_vector(theta_hat0, system.q, "theta_hat0"),
                    prefix + "rho_hat0": rho0})
     return _make(_TrackingLaw("exact", system, prefix, direction), params, name)
 
@@ -501,10 +462,10 @@ def nussbaum_tracking_controller(system: StrictFeedback, lam: float, k, Gamma,
     params = _common(system, lam, k, Gamma, mu_max, prefix)
     if not isinstance(nussbaum, NussbaumFunction):
         raise TypeError("nussbaum must be an adaptivebook.nussbaum.NussbaumFunction")
-    xi0 = _real(xi0, "xi0")
+    xi0 = check_real(xi0, "xi0")
     if not math.isfinite(xi0):
         raise ValueError("xi0 must be finite")
-    params.update({prefix + "theta_hat0": _check_vec(theta_hat0, system.q, "theta_hat0"),
+    params.update({prefix + "theta_hat0": check_vector(theta_hat0, system.q, "theta_hat0"),
                    prefix + "xi0": xi0})
     return _make(_TrackingLaw("nussbaum", system, prefix, 0, nussbaum), params, name)
 
@@ -555,13 +516,13 @@ def practical_tracking_controller(system: StrictFeedback, lam: float, delta: flo
     params = _common(system, lam, k, Gamma, mu_max, prefix, practical=True)
     rho0, direction = _direction(rho_hat0, direction)
     params.update({
-        prefix + "gamma_rho": _pos(gamma_rho, "gamma_rho", "adaptation gain"),
-        prefix + "delta": _nonneg(delta, "delta", "the known radius of theta(t), Assumption 1"),
-        prefix + "eps_w": _pos(eps_w, "eps_w", "Young weight of the damping"),
-        prefix + "eps_psi": _pos(eps_psi, "eps_psi", "Young weight of the damping"),
-        prefix + "sigma": _pos(sigma, "sigma", "leakage rate"),
-        prefix + "sigma_rho": _pos(sigma_rho, "sigma_rho", "leakage rate"),
-        prefix + "theta_hat0": _check_vec(theta_hat0, system.q, "theta_hat0"),
+        prefix + "gamma_rho": check_positive(gamma_rho, "gamma_rho", "adaptation gain"),
+        prefix + "delta": check_delta(delta),
+        prefix + "eps_w": check_positive(eps_w, "eps_w", "Young weight of the damping"),
+        prefix + "eps_psi": check_positive(eps_psi, "eps_psi", "Young weight of the damping"),
+        prefix + "sigma": check_positive(sigma, "sigma", "leakage rate"),
+        prefix + "sigma_rho": check_positive(sigma_rho, "sigma_rho", "leakage rate"),
+        prefix + "theta_hat0": check_vector(theta_hat0, system.q, "theta_hat0"),
         prefix + "rho_hat0": rho0})
     return _make(_TrackingLaw("practical", system, prefix, direction), params, name)
 
@@ -657,14 +618,14 @@ def practical_nussbaum_tracking_controller(system: StrictFeedback, lam: float, d
             "needs one; pass allow_non_enhanced=True to try it anyway")
     core = _TrackingLaw("practical_nussbaum", system, prefix, 0, nussbaum)
     params.update({
-        prefix + "delta": _nonneg(delta, "delta", "the known radius of theta(t), Assumption 1"),
-        prefix + "eps_w": _pos(eps_w, "eps_w", "Young weight of the damping"),
-        prefix + "eps_psi": _pos(eps_psi, "eps_psi", "Young weight of the damping"),
-        prefix + "sigma": _pos(sigma, "sigma", "leakage rate of theta_hat: without it "
+        prefix + "delta": check_delta(delta),
+        prefix + "eps_w": check_positive(eps_w, "eps_w", "Young weight of the damping"),
+        prefix + "eps_psi": check_positive(eps_psi, "eps_psi", "Young weight of the damping"),
+        prefix + "sigma": check_positive(sigma, "sigma", "leakage rate of theta_hat: without it "
                                "theta_hat may drift under the leftover of theta(t)"),
-        prefix + "theta_hat0": _check_vec(theta_hat0, system.q, "theta_hat0"),
-        prefix + "dead_zone": _check_dead_zone(dead_zone, "dead_zone")})
-    xi0 = _real(xi0, "xi0")
+        prefix + "theta_hat0": check_vector(theta_hat0, system.q, "theta_hat0"),
+        prefix + "dead_zone": check_dead_zone(dead_zone, "dead_zone")})
+    xi0 = check_real(xi0, "xi0")
     if not (xi0 >= 0 and math.isfinite(xi0)):
         raise ValueError(f"xi0={xi0} must be finite and >= 0: the enhanced Nussbaum function is "
                          "defined on [0, inf) (Definition 1)")
@@ -683,11 +644,11 @@ def _core(ctrl) -> _TrackingLaw:
 def _initial_state(ctrl, params) -> np.ndarray:
     core = _core(ctrl)
     p = core.prefix
-    th0 = _check_vec(params[p + "theta_hat0"], core.q, p + "theta_hat0")
+    th0 = check_vector(params[p + "theta_hat0"], core.q, p + "theta_hat0")
     if core.kind == "practical_nussbaum":
         return np.append(th0, core.check_param("xi0", params[p + "xi0"]))
     if core.kind == "nussbaum":
-        return np.append(th0, _real(params[p + "xi0"], p + "xi0"))
+        return np.append(th0, check_real(params[p + "xi0"], p + "xi0"))
     return np.append(th0, core.check_param("rho_hat0", params[p + "rho_hat0"]))
 
 
@@ -750,7 +711,7 @@ def practical_nussbaum_bound(res, l_theta=None, b_range=None, horizon: float | N
     p = _merged(res.loop, info["controller"], res.sim_params)
     c = core.constants(p)
     t = res.time
-    tf = float(t[-1]) if horizon is None else _pos(horizon, "horizon", "a finite horizon")
+    tf = float(t[-1]) if horizon is None else check_positive(horizon, "horizon", "a finite horizon")
     b_sig = plant_signals(info["plant"]).get("b")
     if b_range is None:
         if b_sig is None:
@@ -836,9 +797,9 @@ class SquareWave:
 
     def __init__(self, amplitude: float, period: float, offset: float = 0.0,
                  phase: float = 0.0):
-        self.amplitude = _real(amplitude, "amplitude")
-        self.period = _pos(period, "period", "the period of the square wave")
-        self.offset, self.phase = _real(offset, "offset"), _real(phase, "phase")
+        self.amplitude = check_real(amplitude, "amplitude")
+        self.period = check_positive(period, "period", "the period of the square wave")
+        self.offset, self.phase = check_real(offset, "offset"), check_real(phase, "phase")
         self.omega = 2 * math.pi / self.period
 
     def __call__(self, t: float) -> np.ndarray:
@@ -883,7 +844,7 @@ def reference_model(n: int, bandwidth: float = 2.0, name: str = "ref"):
     if int(n) != n or n < 1:
         raise ValueError(f"n={n} must be a positive integer (the plant's order)")
     n = int(n)
-    w = _pos(bandwidth, "bandwidth", "the model's poles are all at -bandwidth")
+    w = check_positive(bandwidth, "bandwidth", "the model's poles are all at -bandwidth")
     m = n + 1
     coeffs = np.poly(np.full(m, -w))  # s^m + c1 s^(m-1) + ... + cm
     A = np.zeros((m, m))
@@ -947,7 +908,7 @@ def sine_reference(n: int, amplitudes, omegas, phases=0.0, offset: float = 0.0,
     if a.shape != om.shape or not (np.all(np.isfinite(a)) and np.all(np.isfinite(om))
                                    and np.all(np.isfinite(ph))):
         raise ValueError("amplitudes, omegas and phases must be finite and of one length")
-    off = _real(offset, "offset")
+    off = check_real(offset, "offset")
     ks = np.arange(n + 1)
 
     def out(t, x, u, params):
@@ -1339,7 +1300,7 @@ def run_tracking(loop, tf: float, x0, params: dict, ref_x0, *, method: str, rtol
         raise ValueError(f"x0 must be finite, got {x0.tolist()}")
     if x0.size == plant.nstates:
         xr0 = (np.zeros(ref.nstates) if ref_x0 is None
-               else _check_vec(ref_x0, ref.nstates, "ref_x0"))
+               else check_vector(ref_x0, ref.nstates, "ref_x0"))
         X0 = np.concatenate([x0, _initial_state(ctrl, cparams), xr0])
     elif x0.size == loop.nstates:
         X0 = x0

@@ -45,6 +45,7 @@ __all__ = [
     "InputError", "InputTypeError", "HorizonError", "check_number", "SegmentBudgetError",
     "HorizonWarning",
     "SegmentWarning", "check_real", "check_positive", "check_nonnegative", "check_int",
+    "check_vector", "check_spd",
     "check_flag", "check_real_array", "check_method", "check_solver_options",
     "SOLVER_METHODS", "check_params", "adaptivebook_prefixes", "check_unique_prefixes",
     "check_regressor", "check_regressors", "overflow_horizon", "usable_horizon",
@@ -144,6 +145,82 @@ a bool; write the number)
             if isinstance(c, (str, bytes)) else "complex")
     raise InputTypeError(f"{name} must be {what}, got {value!r} ({c!r} is {kind}; write the "
                          "number)")
+
+
+def check_vector(value, size: int, name: str) -> np.ndarray:
+    """``size`` finite reals (a single number is repeated ``size`` times).
+
+    Examples
+    --------
+    >>> check_vector(0.5, 3, "theta_hat0").tolist()
+    [0.5, 0.5, 0.5]
+    >>> check_vector([1.0, 2.0], 3, "theta_hat0")
+    Traceback (most recent call last):
+    ...
+    adaptivebook.validation.InputError: theta_hat0 must have 3 entries, got 2
+    """
+    check_no_coercion(value, name, f"a number or {size} numbers")
+    try:
+        arr = np.atleast_1d(np.asarray(value, dtype=float))
+    except (TypeError, ValueError):
+        raise InputTypeError(f"{name} must be a number or {size} numbers, got {value!r}") from None
+    if arr.ndim > 1:
+        raise InputError(f"{name} must be a number or a flat list of {size}, got shape "
+                         f"{arr.shape}")
+    if arr.size == 1 and size > 1:
+        arr = np.full(size, arr[0])
+    if arr.size != size:
+        raise InputError(f"{name} must have {size} entries, got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+def check_spd(value, size: int, name: str, why: str) -> np.ndarray:
+    """A symmetric positive definite ``size x size`` matrix (a scalar or a diagonal accepted).
+
+    A matrix symmetric to round-off (``|G - G^T| <= 1e-12 max|G|``) is stored as
+    ``(G + G^T)/2``, exactly symmetric; one with an eigenvalue below the smallest
+    normal float (``2.2e-308``) is refused, since its inverse overflows. ``why``
+    says what the matrix is for.
+
+    Examples
+    --------
+    >>> check_spd(2.0, 2, "Q", "V' = -e' Q e < 0").tolist()
+    [[2.0, 0.0], [0.0, 2.0]]
+    >>> check_spd([[1.0, 2.0], [2.0, 1.0]], 2, "Q", "V' = -e' Q e < 0")
+    Traceback (most recent call last):
+    ...
+    adaptivebook.validation.InputError: Q must be positive definite (V' = -e' Q e < 0)
+    """
+    check_no_coercion(value, name, "real (a number, a vector or a matrix)")
+    try:
+        G = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputTypeError(f"{name} must be a number, a vector or a {size}x{size} matrix, "
+                             f"got {value!r}") from None
+    if not np.all(np.isfinite(G)):
+        raise InputError(f"{name} must be finite")
+    if G.ndim == 0:
+        G = G * np.eye(size)
+    elif G.ndim == 1:
+        if G.size != size:
+            raise InputError(f"{name} as a vector must have {size} entries (the diagonal)")
+        G = np.diag(G)
+    if G.shape != (size, size):
+        raise InputError(f"{name} must be a scalar, {size} diagonal entries or a {size}x{size} "
+                         f"matrix, got shape {G.shape}")
+    if not np.allclose(G, G.T, rtol=0, atol=1e-12 * np.abs(G).max()):
+        raise InputError(f"{name} must be symmetric ({why})")
+    G = (G + G.T) / 2  # symmetric to round-off: exactly symmetric
+    eig = np.linalg.eigvalsh(G).min()
+    if eig <= 0:
+        raise InputError(f"{name} must be positive definite ({why})")
+    if eig < np.finfo(float).tiny:
+        raise InputError(
+            f"{name} has an eigenvalue {eig:.3g} below the smallest normal float "
+            f"{np.finfo(float).tiny:.3g}: its inverse overflows (in V: nan); use a larger gain")
+    return G
 
 
 def check_number(value, name: str) -> float:

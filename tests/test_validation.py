@@ -113,9 +113,10 @@ BAD_GAMMAS = [
     (np.zeros((2, 2)), r"Gamma must be positive definite"),
     (-1.0, r"Gamma must be positive definite"),
     ([1e-3, -1e-3], r"Gamma must be positive definite"),
-    (np.eye(3), r"Gamma must be a scalar or a 2x2 matrix, got shape \(3, 3\)"),
-    (np.ones((2, 2, 2)), r"Gamma must be a scalar or a 2x2 matrix, got shape \(2, 2, 2\)"),
-    ([1.0, 2.0, 3.0], r"Gamma as a vector must have q = 2 entries"),
+    (np.eye(3), r"Gamma must be a scalar, 2 diagonal entries or a 2x2 matrix, got shape \(3, 3\)"),
+    (np.ones((2, 2, 2)), r"Gamma must be a scalar, 2 diagonal entries or a 2x2 matrix, got "
+                         r"shape \(2, 2, 2\)"),
+    ([1.0, 2.0, 3.0], r"Gamma as a vector must have 2 entries \(the diagonal\)"),
     ([[1.0, np.nan], [np.nan, 1.0]], r"Gamma must be finite"),
     ([[np.inf, 0.0], [0.0, 1.0]], r"Gamma must be finite"),
 ]
