@@ -23,6 +23,8 @@ import numpy as np
 from scipy.integrate import cumulative_simpson
 
 from .controllers import controller_info
+from .law import law_of
+from .params import merged_params
 from .results import Dissipation
 from .simulate import loop_blocks, loop_parts
 from .systems import plant_signals
@@ -483,11 +485,8 @@ def _lam(res, lam):
         return check_real(lam, "lam")
     kind = _loop_kind(res)
     if kind == "tracking":
-        from .tracking import _core, _merged
-
-        info = res.loop._adaptivebook_tracking
-        ctrl = info["controller"]
-        return _core(ctrl).constants(_merged(res.loop, ctrl, res.sim_params))["lam"]
+        ctrl = res.loop._adaptivebook_tracking["controller"]
+        return law_of(ctrl).constants(merged_params(res.loop, ctrl, res.sim_params))["lam"]
     if kind is None:
         raise ValueError("give lam: this response was not built by adaptivebook, so its "
                          "controller's lambda is unknown")

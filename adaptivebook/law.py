@@ -44,6 +44,22 @@ from .validation import (
 )
 
 
+def law_of(controller):
+    """The :class:`Law` of a controller adaptivebook built (any kind), or ``None``.
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> ctrl = ab.tracking.exact_tracking_controller(ab.scalar_system(), lam=0.5, k=1,
+    ...                                              Gamma=1.0, rho_hat0=1.0)
+    >>> law_of(ctrl).kind, law_of(ab.scalar_system().plant(theta=1.0, b=1.0))
+    ('exact', None)
+    """
+    info = getattr(controller, "_adaptivebook", None) or {}
+    law = info.get("core", info.get("law"))
+    return law if isinstance(law, Law) else None
+
+
 # ----------------------------------------------------------------------------- the schema
 # The design constants the regulation and tracking laws share, each checked once here
 # with the assumption of the paper it serves (validation holds the generic checks).

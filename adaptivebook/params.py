@@ -153,3 +153,19 @@ def run_params(loop, params=None) -> dict:
     merged.update(getattr(loop, "params", None) or {})
     merged.update(params or {})
     return merged
+
+
+def merged_params(loop, sub, params=None) -> dict:
+    """The params python-control hands subsystem ``sub``: its own, the loop's, the overrides.
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> loop = ab.paper.section5_loops()["Theorem1"]
+    >>> merged_params(loop, ab.loop_parts(loop)[1], {"ctrl_lam": 0.3})["ctrl_lam"]
+    0.3
+    """
+    merged = dict(sub.params)
+    merged.update(getattr(loop, "params", None) or {})
+    merged.update(params or {})
+    return merged

@@ -43,7 +43,7 @@ from . import validation as _validation
 from .controllers import XI_ROUND_OFF, controller_info, initial_state
 from .errors import SimulationError
 from .nussbaum import NussbaumOverflowError
-from .params import run_params
+from .params import merged_params, run_params
 from .signals import Constant, Switching, merged_breakpoints
 from .systems import plant_signals
 
@@ -236,14 +236,6 @@ def loop_blocks(loop) -> dict:
     return {"actuator": list(info.get("actuator", [])), "sensor": list(info.get("sensor", []))}
 
 
-def _merged_params(loop, sub, params):
-    """The params python-control hands a subsystem: its own, the loop's, then the overrides."""
-    merged = dict(sub.params)
-    merged.update(getattr(loop, "params", None) or {})
-    merged.update(params or {})
-    return merged
-
-
 class _FusedGraph:
     """A whole loop as one graph: its right-hand side and exact Jacobian (LSODA, BDF, Radau).
 
@@ -306,7 +298,7 @@ class _FusedLoop(_FusedGraph):
         self.nx = self.np_ + self.nc
         self.quad = bool(quadratures)
         self.idx = tuple(self.plant.output_labels.index(s) for s in self.ctrl.input_labels)
-        self.cparams = _merged_params(loop, self.ctrl, params)
+        self.cparams = merged_params(loop, self.ctrl, params)
         self.pvec = self.core.pvector(self.cparams)
         blk = loop_blocks(loop)
         self.chains = _blocks.Chains(blk["actuator"], blk["sensor"])
@@ -435,8 +427,8 @@ class _RoutedLoop:
         self.plant, self.ctrl = loop_parts(loop)
         self.core = controller_info(self.ctrl)["core"]
         self.np_, self.nx = self.plant.nstates, loop.nstates
-        self.pparams = _merged_params(loop, self.plant, params)
-        self.cparams = _merged_params(loop, self.ctrl, params)
+        self.pparams = merged_params(loop, self.plant, params)
+        self.cparams = merged_params(loop, self.ctrl, params)
         self.idx = [self.plant.output_labels.index(s) for s in self.ctrl.input_labels]
         self.b = plant_signals(self.plant).get("b")
         self.quad = bool(quadratures and self.b is not None)
@@ -825,7 +817,7 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
         plant, ctrl = info["plant"], info["controller"]
         cinfo = controller_info(ctrl)
         if x0.size == plant.nstates:
-            X0 = np.concatenate([x0, initial_state(ctrl, _merged_params(loop, ctrl, params))])
+            X0 = np.concatenate([x0, initial_state(ctrl, merged_params(loop, ctrl, params))])
         elif x0.size == loop.nstates:
             X0 = x0
             if cinfo:  # the checks rho_hat0 / xi0 get
@@ -839,7 +831,7 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
         signals = [s for s in plant_signals(plant).values() if hasattr(s, "breakpoints")]
         signals += [s for s in chains.signals() if hasattr(s, "breakpoints")]
         if cinfo:  # bad params fail here, naming the parameter, not mid-run
-            merged = _merged_params(loop, ctrl, params)
+            merged = merged_params(loop, ctrl, params)
             cinfo["core"].pvector(merged)
             if hasattr(cinfo["core"], "breakpoints"):  # e.g. the instant mu is frozen
                 signals.append(_Instants(cinfo["core"].breakpoints(merged, t0, tf)))

@@ -64,10 +64,10 @@ from .law import (
 )
 from .nussbaum import XI, NussbaumFunction, sin_exp
 from .params import frozen, run_params
+from .params import merged_params as _merged
 from .results import Dissipation
 from .signals import Constant, Switching, merged_breakpoints, square_wave_breakpoints
 from .simulate import _FusedGraph, _GenericLoop
-from .simulate import _merged_params as _merged
 from .simulate import integrate as _integrate
 from .systems import StrictFeedback, plant_signals
 from .validation import (
