@@ -42,6 +42,7 @@ from .law import (
     check_gamma,
     check_lam,
     check_mu_max,
+    check_xi0,
 )
 from .nussbaum import NussbaumFunction, sin_exp
 from .params import frozen
@@ -181,6 +182,17 @@ class _Law(GraphLaw):
 
     def _build_graphs(self):
         return _law_graphs(self)
+
+    def check_state(self, xc) -> None:
+        """A full-loop ``x0``'s controller part gets the checks ``rho_hat0`` / ``xi0`` get."""
+        last = float(np.asarray(xc, float)[-1])
+        if self.kind == "theorem1" and (last == 0 or np.sign(last) != self.direction):
+            raise InputError(
+                f"x0 sets rho_hat(0) = {last:g} (the last controller state): it must be nonzero "
+                f"with the sign of the control direction {self.direction} (Theorem 1: "
+                "sgn(rho_hat(0)) = sgn(b), Assumption 2)")
+        if self.nussbaum is not None:
+            check_xi0(last, "x0's xi(0) (the last controller state)")
 
     def sx(self, t, x, xc, p):
         """``(step, out)`` outputs as SX on SX arguments (for fusing into a loop graph)."""
@@ -561,9 +573,7 @@ def theorem2_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
             f"{nussbaum.name} is not an enhanced Nussbaum function (Definition 1), so Lemma 1 "
             "does not apply; pass allow_non_enhanced=True to try it anyway"
         )
-    xi0 = check_real(xi0, "xi0")
-    if xi0 < 0:
-        raise ValueError(f"xi0={xi0} must be >= 0: N(xi) is defined on [0, inf) (Definition 1)")
+    xi0 = check_xi0(xi0)
     th0 = check_vector(theta_hat0, q, "theta_hat0")
     core = _Law("theorem2", prefix, system, nussbaum=nussbaum,
                 factorization=_check_factorization(factorization), printed_psi=printed_psi)
@@ -647,9 +657,7 @@ def example_c_controller(lam: float, delta: float, k: float = 1.0, gamma_a: floa
     allow_non_enhanced = check_flag(allow_non_enhanced, "allow_non_enhanced")
     if not nussbaum.enhanced and not allow_non_enhanced:
         raise ValueError(f"{nussbaum.name} is not an enhanced Nussbaum function (Definition 1)")
-    xi0 = check_real(xi0, "xi0")
-    if xi0 < 0:
-        raise ValueError(f"xi0={xi0} must be >= 0 (Definition 1: N is defined on [0, inf))")
+    xi0 = check_xi0(xi0)
     p = prefix
     params = {p + "gamma_a": check_positive(gamma_a, "gamma_a", "adaptation gain in (u3.3.1)"),
               p + "a_hat0": check_real(a_hat0, "a_hat0"), p + "xi0": xi0, p + "k": k,
@@ -690,12 +698,9 @@ def initial_state(sys, params: dict | None = None) -> np.ndarray:
                     f"{p}rho_hat0={rho0} must have the sign of the control direction "
                     f"{core.direction} (Theorem 1, Assumption 2)")
             return np.append(th0, rho0)
-        xi0 = check_real(merged[p + "xi0"], p + "xi0")
-        if xi0 < 0:
-            raise ValueError(f"{p}xi0={xi0} must be >= 0 (Definition 1)")
-        return np.append(th0, xi0)
+        return np.append(th0, check_xi0(merged[p + "xi0"], p + "xi0"))
     p = info["prefix"]
     out = [check_real(merged[p + "a_hat0"], p + "a_hat0")]
     if kind == "example_c":
-        out.append(check_real(merged[p + "xi0"], p + "xi0"))
+        out.append(check_xi0(merged[p + "xi0"], p + "xi0"))
     return np.array(out)

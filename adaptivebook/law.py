@@ -136,6 +136,16 @@ def check_dead_zone(value, name: str = "dead_zone") -> float:
     return v
 
 
+def check_xi0(value, name: str = "xi0") -> float:
+    """``xi(0) >= 0``, finite: the Nussbaum argument starts where ``N`` is defined."""
+    v = check_real(value, name)
+    if v < 0:
+        raise InputError(f"{name}={value} must be >= 0 (Definition 1): the enhanced Nussbaum "
+                         "function is defined on [0, inf), and xi' = kappa s_n^2 >= 0 keeps "
+                         "xi >= xi(0)")
+    return v
+
+
 def check_gamma(Gamma, q: int, name: str = "Gamma") -> np.ndarray:
     """``Gamma = Gamma^T > 0`` as a ``q x q`` matrix (a scalar or a diagonal accepted)."""
     return check_spd(Gamma, q, name, "Gamma = Gamma^T > 0 in (adaptive4.1)")

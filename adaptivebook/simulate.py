@@ -820,9 +820,8 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
             X0 = np.concatenate([x0, initial_state(ctrl, merged_params(loop, ctrl, params))])
         elif x0.size == loop.nstates:
             X0 = x0
-            if cinfo:  # the checks rho_hat0 / xi0 get
-                _validation.check_full_state(cinfo["kind"], x0[plant.nstates:],
-                                             getattr(cinfo["core"], "direction", 0))
+            if cinfo:  # the checks rho_hat0 / xi0 get, by the law itself
+                cinfo["core"].check_state(x0[plant.nstates:])
         else:
             raise ValueError(
                 f"x0 has {x0.size} entries: give the plant's {plant.nstates} states "

@@ -61,6 +61,7 @@ from .law import (
     check_gamma,
     check_lam,
     check_mu_max,
+    check_xi0,
 )
 from .nussbaum import XI, NussbaumFunction, sin_exp
 from .params import frozen, run_params
@@ -234,12 +235,7 @@ class _TrackingLaw(GraphLaw):
         if name == "dead_zone":
             return np.array([check_dead_zone(value, p)])
         if name == "xi0":  # not a graph constant: the initial state of the Nussbaum argument
-            v = check_real(value, p)
-            if not (v >= 0 and math.isfinite(v)):
-                raise ValueError(f"{p}={value} must be finite and >= 0: the enhanced Nussbaum "
-                                 "function is defined on [0, inf) (Definition 1) and "
-                                 "xi' = kappa s_n^2 >= 0 keeps xi >= xi(0)")
-            return np.array([v])
+            return np.array([check_xi0(value, p)])
         if name == "theta_hat0":
             return check_vector(value, q, p)
         if name == "rho_hat0":
@@ -462,9 +458,7 @@ def nussbaum_tracking_controller(system: StrictFeedback, lam: float, k, Gamma,
     params = _common(system, lam, k, Gamma, mu_max, prefix)
     if not isinstance(nussbaum, NussbaumFunction):
         raise TypeError("nussbaum must be an adaptivebook.nussbaum.NussbaumFunction")
-    xi0 = check_real(xi0, "xi0")
-    if not math.isfinite(xi0):
-        raise ValueError("xi0 must be finite")
+    xi0 = check_xi0(xi0)
     params.update({prefix + "theta_hat0": check_vector(theta_hat0, system.q, "theta_hat0"),
                    prefix + "xi0": xi0})
     return _make(_TrackingLaw("nussbaum", system, prefix, 0, nussbaum), params, name)
@@ -625,10 +619,7 @@ def practical_nussbaum_tracking_controller(system: StrictFeedback, lam: float, d
                                "theta_hat may drift under the leftover of theta(t)"),
         prefix + "theta_hat0": check_vector(theta_hat0, system.q, "theta_hat0"),
         prefix + "dead_zone": check_dead_zone(dead_zone, "dead_zone")})
-    xi0 = check_real(xi0, "xi0")
-    if not (xi0 >= 0 and math.isfinite(xi0)):
-        raise ValueError(f"xi0={xi0} must be finite and >= 0: the enhanced Nussbaum function is "
-                         "defined on [0, inf) (Definition 1)")
+    xi0 = check_xi0(xi0)
     params[prefix + "xi0"] = xi0
     return _make(core, params, name)
 
@@ -645,10 +636,8 @@ def _initial_state(ctrl, params) -> np.ndarray:
     core = _core(ctrl)
     p = core.prefix
     th0 = check_vector(params[p + "theta_hat0"], core.q, p + "theta_hat0")
-    if core.kind == "practical_nussbaum":
-        return np.append(th0, core.check_param("xi0", params[p + "xi0"]))
-    if core.kind == "nussbaum":
-        return np.append(th0, check_real(params[p + "xi0"], p + "xi0"))
+    if core.nussbaum is not None:
+        return np.append(th0, check_xi0(params[p + "xi0"], p + "xi0"))
     return np.append(th0, core.check_param("rho_hat0", params[p + "rho_hat0"]))
 
 
@@ -726,8 +715,8 @@ def practical_nussbaum_bound(res, l_theta=None, b_range=None, horizon: float | N
         sign = int(np.sign(b_sig.value(0.0))) if b_sig is not None else 1
         if not 0 < b_lo <= b_hi:
             raise ValueError(f"b_range={b_range} must be 0 < b_lo <= b_hi (Assumption 3)")
-    l_theta, _ = _ells(res, l_theta, sign * b_lo)
-    V = lyapunov(res, l_theta, sign * b_lo)
+    l_theta, _ = _ells(res, l_theta, None, need_b=False)
+    V = lyapunov(res, l_theta)  # (the Nussbaum design's V has no ell_b term)
     d0 = l_theta - c["theta_hat0"]
     Gi = np.linalg.inv(c["Gamma"])
     R_sigma = 0.5 * c["sigma"] * float(d0 @ Gi @ d0)
@@ -1381,7 +1370,7 @@ def _sig(res, name):
     return res.outputs[res.output_labels.index(name)]
 
 
-def _ells(res, l_theta, l_b):
+def _ells(res, l_theta, l_b, need_b=True):
     info = _parts(res.loop)
     sig = plant_signals(info["plant"])
     th, b = sig.get("theta"), sig.get("b")
@@ -1389,11 +1378,11 @@ def _ells(res, l_theta, l_b):
         if th is None:
             raise ValueError("give l_theta: the plant does not carry theta(t)")
         l_theta = np.asarray(getattr(th, "nominal", th(0.0)), float)
-    if l_b is None:
+    if l_b is None and need_b:
         if b is None:
             raise ValueError("give l_b: the plant does not carry b(t)")
         l_b = b.closest_to_zero(0.0, float(res.time[-1]))
-    return np.atleast_1d(np.asarray(l_theta, float)), float(l_b)
+    return np.atleast_1d(np.asarray(l_theta, float)), (float(l_b) if need_b else None)
 
 
 def lyapunov(res, l_theta=None, l_b=None) -> np.ndarray:
@@ -1411,7 +1400,7 @@ def lyapunov(res, l_theta=None, l_b=None) -> np.ndarray:
                          "has no 1/b term (the Nussbaum gain N(xi) takes its place); leave "
                          "l_b out")
     c = core.constants(_merged(res.loop, info["controller"], res.sim_params))
-    l_theta, l_b = _ells(res, l_theta, l_b)
+    l_theta, l_b = _ells(res, l_theta, l_b, need_b=core.nussbaum is None)
     q = core.q
     th_hat = np.vstack([_sig_state(res, f"theta_hat{j + 1}") for j in range(q)])
     dth = l_theta[:, None] - th_hat
@@ -1478,7 +1467,7 @@ def practical_bound(res, l_theta=None, l_b=None) -> dict:
     if core.kind != "practical":
         raise ValueError("practical_bound is for practical_tracking_controller")
     c = core.constants(_merged(res.loop, info["controller"], res.sim_params))
-    l_theta, l_b = _ells(res, l_theta, l_b)
+    l_theta, l_b = _ells(res, l_theta, l_b, need_b=core.nussbaum is None)
     d0 = l_theta - c["theta_hat0"]
     Gi = np.linalg.inv(c["Gamma"])
     R_sigma = (0.5 * c["sigma"] * float(d0 @ Gi @ d0)

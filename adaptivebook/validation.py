@@ -51,7 +51,7 @@ __all__ = [
     "check_regressor", "check_regressors", "overflow_horizon", "usable_horizon",
     "check_horizon", "count_segments", "check_segments", "explain_failure",
     "check_closed_loop", "check_section3_params", "check_section3_plant",
-    "check_full_state", "check_assumptions_over", "LOG_DBL_MAX", "ROUND_OFF_V01", "OVERFLOW_MARGIN",
+    "check_assumptions_over", "LOG_DBL_MAX", "ROUND_OFF_V01", "OVERFLOW_MARGIN",
     "MAX_SEGMENTS", "WARN_SEGMENTS",
 ]
 
@@ -1003,23 +1003,6 @@ def check_signal_names(plant, controller) -> None:
             f"plant state or output names {clash} are also signals of controller "
             f"'{controller.name}' ({sorted(own)}): the loop's signals are read by name, so "
             "the plant's would be taken for the controller's; rename the states (e.g. x1, x2)")
-
-
-def check_full_state(kind: str, xc, direction: int = 0, labels=None, prefix: str = "") -> None:
-    """A full-loop ``x0``'s controller part gets the checks ``rho_hat0``/``xi0`` get."""
-    xc = np.asarray(xc, float)
-    if kind == "theorem1":
-        rho = float(xc[-1])
-        if rho == 0 or np.sign(rho) != direction:
-            raise InputError(
-                f"x0 sets rho_hat(0) = {rho:g} (the last controller state): it must be nonzero "
-                f"with the sign of the control direction {direction} (Theorem 1: "
-                "sgn(rho_hat(0)) = sgn(b), Assumption 2)")
-    elif kind in ("theorem2", "example_c"):
-        xi = float(xc[-1])
-        if xi < 0:
-            raise InputError(f"x0 sets xi(0) = {xi:g} (the last controller state): it must be "
-                             ">= 0 (Definition 1: N is defined on [0, inf))")
 
 
 def check_assumptions_over(kind: str, theta, b, delta, direction: int, t0: float,
