@@ -82,27 +82,42 @@ def speedups(runs: int, workers: int, tf: float, report) -> dict:
     return dict(failed=int((serial.table.status != "ok").sum()), sims=len(serial.table))
 
 
+def _children_cpu() -> float:
+    """CPU seconds of the finished child processes (the pool's workers)."""
+    import resource
+
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
 def compare(runs: int, workers: int, tf: float) -> None:
-    """The default study on both back ends, serial and process pool, interleaved."""
+    """The default study on both back ends, serial and process pool.
+
+    Wall time depends on what else runs on the cores; CPU time per run does much less:
+    the last column extrapolates 10^4 runs from it, as if the workers had their cores.
+    """
     base = studies.default_study(runs=runs, seed=0, tf=tf)
     print(f"\nThe default study on both back ends, {runs} runs x 3 controllers, horizon "
           f"{tf:g} s (load average before: {os.getloadavg()[0]:.1f}):\n")
-    print("| back end | executor | workers | wall (s) | per run (s) | failed | "
-          "10^4 runs on the workers, extrapolated |")
-    print("|---|---|---|---|---|---|---|", flush=True)
+    print("| back end | executor | workers | wall (s) | per run (s) | CPU-s per run | failed | "
+          "10^4 runs on the workers, extrapolated: wall | from CPU time |")
+    print("|---|---|---|---|---|---|---|---|---|", flush=True)
     tables = {}
     for executor, nw in (("serial", 1), ("process", workers)):
         for backend in ("scipy", "sundials"):
             study = dataclasses.replace(base, sim={"backend": backend})
             kw = {} if executor == "serial" else {"workers": nw}
+            c0, k0 = time.process_time(), _children_cpu()
             t0 = time.perf_counter()
             res = studies.run_study(study, executor=executor, **kw)
             wall = time.perf_counter() - t0
+            cpu = (time.process_time() - c0) + (_children_cpu() - k0)
             tables[backend, executor] = res.table
             failed = int((res.table.status != "ok").sum())
-            per = wall / runs
-            print(f"| {backend} | {executor} | {nw} | {wall:.1f} | {per:.3f} | {failed} | "
-                  f"{per * 1e4 / 60:.1f} min |", flush=True)
+            per, cpu_per = wall / runs, cpu / runs
+            print(f"| {backend} | {executor} | {nw} | {wall:.1f} | {per:.3f} | {cpu_per:.3f} | "
+                  f"{failed} | {per * 1e4 / 60:.1f} min | {cpu_per * 1e4 / nw / 60:.1f} min |",
+                  flush=True)
     for executor in ("serial", "process"):
         a, b = tables["scipy", executor], tables["sundials", executor]
         ok = (a.status == "ok") & (b.status == "ok")
