@@ -52,114 +52,23 @@ def check_tf(tf) -> float:
     return v
 
 
+#: Files a previous ``reproduce`` output holds (for folders written before the marker).
+REPRODUCE_FILES = ("summary.json", "fig[0-9]_*.png", "fig[0-9]_*.svg")
+
+
 def check_out(out) -> Path:
-    """The output folder: not an existing file, and its parent writable (checked up front)."""
-    out = Path(out)
-    if str(out).strip() == "":
-        raise ReproduceError("--out must be a folder name")
-    if out.exists() and not out.is_dir():
-        raise ReproduceError(f"--out {out} is an existing file, not a folder: choose another "
-                             "--out or remove it")
-    parent = out.resolve().parent
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise ReproduceError(f"cannot create {parent} for --out {out}: {err.strerror}") from None
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise ReproduceError(f"cannot write to {parent} (for --out {out}): permission denied "
-                             "or a read-only file system")
-    return out
+    """The output folder, checked up front (:func:`adaptivebook.outdir.check_target`).
 
-
-class _Lock:
-    """An exclusive ``flock`` on ``.<name>.lock`` next to the output folder.
-
-    A second ``reproduce`` into the same folder fails at once instead of
-    mixing its files with the first's. The lock dies with its process.
+    Refused: ``''``, ``.``, the current folder or a parent, an existing file, an
+    existing non-empty folder that is not a previous output of adaptivebook,
+    an unwritable parent.
     """
+    from .outdir import OutputError, check_target
 
-    def __init__(self, out: Path):
-        self.path = out.resolve().parent / f".{out.resolve().name}.lock"
-        self.fd = None
-
-    def __enter__(self):
-        import fcntl
-
-        while True:
-            try:
-                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-            except OSError as err:
-                raise ReproduceError(f"cannot write to {self.path.parent} (for the output "
-                                     f"folder): {err.strerror}") from None
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                try:
-                    owner = os.read(fd, 64).decode(errors="replace").strip() or "?"
-                finally:
-                    os.close(fd)
-                raise ReproduceError(
-                    f"another adaptivebook reproduce (pid {owner}) is writing to "
-                    f"{self.path.parent / self.path.name[1:-5]}: wait for it, or choose "
-                    "another --out") from None
-            try:  # the file may have been removed by the previous owner: lock the new one
-                if os.stat(self.path).st_ino == os.fstat(fd).st_ino:
-                    break
-            except FileNotFoundError:
-                pass
-            os.close(fd)
-        os.ftruncate(fd, 0)
-        os.write(fd, str(os.getpid()).encode())
-        self.fd = fd
-        return self
-
-    def __exit__(self, *exc):
-        try:
-            self.path.unlink(missing_ok=True)
-        finally:
-            os.close(self.fd)
-        return False
-
-
-def _swap_into_place(tmp: Path, out: Path) -> None:
-    """Rename the finished ``tmp`` folder to ``out`` (the old one, if any, goes away whole).
-
-    Ctrl-C and SIGTERM are held back during the two renames, so ``out`` is
-    always either the old complete folder or the new complete one.
-    """
-    import shutil
-    import signal as _signal
-    import tempfile
-
-    held = {_signal.SIGINT, _signal.SIGTERM}
-    old_mask = _signal.pthread_sigmask(_signal.SIG_BLOCK, held)
-    old = None
     try:
-        if out.exists():
-            old = Path(tempfile.mkdtemp(dir=out.resolve().parent,
-                                        prefix=f".{out.resolve().name}.old-"))
-            os.rmdir(old)
-            os.rename(out, old)
-        try:
-            os.rename(tmp, out)
-        except BaseException:
-            if old is not None:
-                os.rename(old, out)
-            raise
-    finally:
-        _signal.pthread_sigmask(_signal.SIG_SETMASK, old_mask)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
-
-
-def _remove_stale(out: Path) -> None:
-    """Temporary folders of earlier runs killed hard (under the lock nobody else writes)."""
-    import shutil
-
-    parent, name = out.resolve().parent, out.resolve().name
-    for pattern in (f".{name}.tmp-*", f".{name}.old-*"):
-        for p in parent.glob(pattern):
-            shutil.rmtree(p, ignore_errors=True)
+        return check_target(out, "--out", known=REPRODUCE_FILES)
+    except OutputError as err:
+        raise ReproduceError(str(err)) from None
 
 
 def reproduce(out: str | Path = "reproduce", tf: float | None = None, quiet: bool = False) -> dict:
@@ -203,8 +112,10 @@ def reproduce(out: str | Path = "reproduce", tf: float | None = None, quiet: boo
         if not quiet:
             print(msg, end=end, file=sys.stderr, flush=True)
 
-    with _Lock(out):
-        _remove_stale(out)
+    from .outdir import Lock, mark, recover, swap_into_place
+
+    with Lock(out, "adaptivebook reproduce"):
+        recover(out)  # a previous run killed between two renames: its old folder back
         try:
             tmp = Path(tempfile.mkdtemp(dir=out.resolve().parent,
                                         prefix=f".{out.resolve().name}.tmp-"))
@@ -216,7 +127,8 @@ def reproduce(out: str | Path = "reproduce", tf: float | None = None, quiet: boo
         try:
             summary = _run(tmp, tf, quiet, say, analysis, paper, section5_figures, save_figure, plt,
                            simulate)
-            _swap_into_place(tmp, out)
+            mark(tmp, "reproduce")
+            swap_into_place(tmp, out)
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise

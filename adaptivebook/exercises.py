@@ -960,15 +960,28 @@ def write_student_copy(out_dir, notebook=None, name: str | None = None) -> Path:
     """
     nbformat = _nbformat()
     src = Path(notebook) if notebook is not None else default_notebook()
+    name = _copy_name(name, src)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    target = out_dir / (name or f"{src.stem}_student.ipynb")
+    target = out_dir / name
     if target.resolve() == src.resolve():
         raise ValueError(f"the student copy would overwrite the teacher notebook {src}")
     nb = student_copy(src)
     nbformat.validate(nb)
     target.write_text(nbformat.writes(nb) + "\n", encoding="utf-8")
     return target
+
+
+def _copy_name(name, src: Path) -> str:
+    """The student copy's file name: a plain name inside the folder (no path), not empty."""
+    if name is None:
+        return f"{src.stem}_student.ipynb"
+    if not isinstance(name, str) or not name.strip():
+        raise ValueError(f"--name {name!r} must be a file name such as copy.ipynb")
+    if name in (".", "..") or Path(name).name != name or "/" in name or "\\" in name:
+        raise ValueError(f"--name {name!r} must be a plain file name: the copy is written "
+                         "inside --student DIR, never elsewhere")
+    return name
 
 
 def student_copy_text(notebook=None) -> str:
@@ -999,8 +1012,13 @@ def add_parser(subparsers) -> None:
 def run(args) -> int:
     """Carry out ``adaptivebook exercises`` for parsed ``args``; returns the exit code."""
     src = Path(args.notebook) if args.notebook else default_notebook()
+    try:
+        name = _copy_name(args.name, src)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     if args.check:
-        target = Path(args.student) / (args.name or f"{src.stem}_student.ipynb")
+        target = Path(args.student) / name
         if not target.is_file() or target.read_text(encoding="utf-8") != student_copy_text(src):
             print(f"{target} is missing or out of date: run adaptivebook exercises --student "
                   f"{args.student}", file=sys.stderr)

@@ -99,9 +99,16 @@ QUANTITIES = {
 
 
 # ----------------------------------------------------------------------------- distributions
-def _as_value(v):
+def _as_value(v, name: str = "value"):
     """A float, or a tuple of floats for vectors (hashable, picklable, comparable)."""
-    arr = np.asarray(v, dtype=float)
+    from .validation import check_no_coercion
+
+    check_no_coercion(v, name)  # '0.6', True and 1j are not silently numbers
+    try:
+        arr = np.asarray(v, dtype=float)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{name} must be a number or a flat list of numbers, got {v!r} "
+                         f"({err})") from None
     if arr.ndim == 0:
         return float(arr)
     return tuple(float(a) for a in arr.ravel())
@@ -209,9 +216,13 @@ class Grid:
     values: tuple
 
     def __post_init__(self):
-        vals = tuple(_as_value(v) for v in self.values)
+        vals = tuple(_as_value(v, "Grid value") for v in self.values)
         if not vals:
             raise ValueError("Grid needs at least one value")
+        sizes = sorted({np.size(v) for v in vals})
+        if len(sizes) > 1:
+            raise ValueError(f"Grid values must all have the same size, got sizes {sizes} in "
+                             f"{list(vals)}")
         object.__setattr__(self, "values", vals)
 
     def support(self):
@@ -423,27 +434,32 @@ class Study:
                 raise ValueError(f"{what}: unknown quantities {unknown}; known: "
                                  f"{sorted(QUANTITIES)}")
         object.__setattr__(self, "constants",
-                           {k: _as_value(v) for k, v in self.constants.items()})
+                           {k: _as_value(v, f"constants[{k!r}]")
+                            for k, v in self.constants.items()})
         for k, d in self.vary.items():
             if not isinstance(d, _DISTRIBUTIONS):
                 raise TypeError(f"vary[{k!r}] must be Uniform, LogUniform, Choice or Grid, "
                                 f"got {type(d).__name__}")
         object.__setattr__(self, "vary", dict(self.vary))
-        if int(self.runs) != self.runs or self.runs < 1:
-            raise ValueError(f"runs={self.runs} must be a positive integer")
-        object.__setattr__(self, "runs", int(self.runs))
-        object.__setattr__(self, "seed", int(self.seed))
-        if not (math.isfinite(self.tf) and self.tf > 0):
+        from .validation import check_flag, check_int, check_real
+
+        object.__setattr__(self, "runs", check_int(self.runs, "runs", 1))
+        object.__setattr__(self, "seed", check_int(self.seed, "seed", 0))
+        tf = check_real(self.tf, "tf")
+        if not tf > 0:
             raise ValueError(f"tf={self.tf} must be finite and > 0")
-        object.__setattr__(self, "tf", float(self.tf))
-        if int(self.trace_points) < 2:
-            raise ValueError("trace_points must be >= 2")
-        object.__setattr__(self, "sim", dict(self.sim))
+        object.__setattr__(self, "tf", tf)
+        object.__setattr__(self, "trace_points",
+                           check_int(self.trace_points, "trace_points", 2, 100_000))
+        object.__setattr__(self, "check_assumptions",
+                           check_flag(self.check_assumptions, "check_assumptions"))
+        object.__setattr__(self, "sim", _check_sim(self.sim))
         base = self.base()
         missing = [k for k in ("theta_nominal", "x0") if k not in base and k not in self.vary]
         if missing:
             raise ValueError(f"constants {missing} are required for a custom system")
         self._check_sizes(base)
+        self._check_constants(base)
         if self.check_assumptions:
             self._check_supports(base)
 
@@ -498,6 +514,36 @@ class Study:
             return np.asarray(lo, float), np.asarray(hi, float)
         v = np.asarray(base[name], float)
         return v, v
+
+    def _check_constants(self, base):
+        """Every design constant at the ends of its range, as the controllers check it."""
+        from . import controllers as c
+
+        sysd = self.example["system"]
+        n, q = len(sysd.states), len(sysd.regressors[0])
+        for name in ("lam", "delta", "k", "Gamma", "eps_psi", "gamma_rho", "xi0", "gamma_a"):
+            if name not in base and name not in self.vary:
+                continue
+            for end in self._range(base, name):
+                v = end.tolist() if end.size > 1 else float(end.ravel()[0])
+                label = f"{name} (constants or vary)"
+                if name == "lam":
+                    c._check_lam(v, allow_zero=True, name=label)
+                elif name == "delta":
+                    c._check_delta(v, label)
+                elif name == "k":
+                    if isinstance(sysd, System) or self.label not in (
+                            "section3a", "section3b", "section3c"):
+                        c._check_gains(v, n, label)
+                    else:
+                        c._positive(v, label, "k > 0 in (u3.1)-(u3.3.1)")
+                elif name == "Gamma" and q and (isinstance(sysd, System) or not
+                                                self.label.startswith("section3")):
+                    c._check_gamma_matrix(v, q, label)
+                elif name in ("eps_psi", "gamma_rho", "gamma_a"):
+                    c._positive(v, label, "an adaptation gain or weight")
+                elif name == "xi0" and v < 0:
+                    raise ValueError(f"{label}={v} must be >= 0 (Definition 1: N on [0, inf))")
 
     def _check_sizes(self, base):
         sysd = self.example["system"]
@@ -874,6 +920,57 @@ def _mp_context():
     return multiprocessing.get_context()
 
 
+def _worker_init(parent: int) -> None:
+    """A worker ends with its parent, whatever signal the parent gets.
+
+    Linux ``PR_SET_PDEATHSIG``: the kernel sends SIGTERM to the worker when its
+    parent dies (even by SIGKILL). Ctrl-C is the parent's to handle: it ends the
+    workers itself.
+    """
+    import ctypes
+    import ctypes.util
+    import signal
+
+    try:
+        ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True).prctl(1, signal.SIGTERM)
+    except (OSError, AttributeError, TypeError):  # pragma: no cover - not Linux
+        pass
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(1)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _end_pool(pool) -> None:
+    """Stop a process pool now: queued chunks cancelled, running workers terminated."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.terminate()
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.join(5)
+
+
+@contextlib.contextmanager
+def _term_as_interrupt():
+    """In the main thread, SIGTERM raises SystemExit(143) so that cleanup runs."""
+    import signal
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise SystemExit(128 + signum)
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def run_study(study: Study, executor: str = "process", workers: int | None = None,
               scheduler: str | None = None, chunksize: int | None = None,
               progress: bool = False, processes: bool = True, client=None) -> StudyResult:
@@ -909,11 +1006,13 @@ def run_study(study: Study, executor: str = "process", workers: int | None = Non
     """
     if executor not in ("serial", "process", "dask"):
         raise ValueError(f"executor={executor!r}: choose 'serial', 'process' or 'dask'")
-    workers = int(workers or os.cpu_count() or 1)
-    if workers < 1:
-        raise ValueError(f"workers={workers} must be >= 1")
+    from .validation import check_int
+
+    workers = (os.cpu_count() or 1) if workers is None else check_int(workers, "workers", 1)
     if chunksize is None:
         chunksize = max(1, min(25, math.ceil(study.runs / (4 * workers))))
+    chunksize = check_int(chunksize, "chunksize", 1,
+                          why="runs per task; chunksize <= 0 would run nothing")
     chunks = _chunks(study.runs, int(chunksize)) if executor != "serial" else _chunks(
         study.runs, 1)
     wall0 = time.perf_counter()
@@ -931,10 +1030,19 @@ def run_study(study: Study, executor: str = "process", workers: int | None = Non
         elif executor == "process":
             from concurrent.futures import ProcessPoolExecutor, as_completed
 
-            with ProcessPoolExecutor(max_workers=workers, mp_context=_mp_context()) as pool:
-                futs = {pool.submit(_run_chunk, study, ch): idx for idx, ch in enumerate(chunks)}
-                for f in as_completed(futs):
-                    collect(futs[f], f.result())
+            pool = ProcessPoolExecutor(max_workers=min(workers, len(chunks)),
+                                       mp_context=_mp_context(), initializer=_worker_init,
+                                       initargs=(os.getpid(),))
+            try:  # the workers end with this process (Ctrl-C, SIGTERM, or its death)
+                with _term_as_interrupt():
+                    futs = {pool.submit(_run_chunk, study, ch): idx
+                            for idx, ch in enumerate(chunks)}
+                    for f in as_completed(futs):
+                        collect(futs[f], f.result())
+            except BaseException:
+                _end_pool(pool)
+                raise
+            pool.shutdown(wait=True)
         else:
             with _dask_client(client, scheduler, workers, processes) as cl:
                 from dask.distributed import as_completed
@@ -1053,8 +1161,20 @@ class StudyResult:
         """Write ``runs.parquet`` (``runs.csv``), ``traces.parquet``, figures, ``summary.txt``.
 
         The folder appears whole or not at all: everything is written into a
-        temporary folder next to ``out``, which then replaces it.
+        temporary folder next to ``out``, which then replaces it in one atomic
+        swap, under a lock (a concurrent save into ``out`` is refused). An
+        ``out`` that exists and is not a previous output (``''``, ``.``, a file,
+        a folder of one's own files) is refused before anything is written
+        (:func:`adaptivebook.outdir.check_target`).
         """
+        from .outdir import Lock, check_target
+
+        out = check_target(out, "out", known=STUDY_FILES)
+        with Lock(out, "adaptivebook study"):
+            return self._save_locked(out, csv, figures)
+
+    def _save_locked(self, out, csv: bool = False, figures: bool = True) -> list[Path]:
+        """:meth:`save` for a caller that holds the lock and checked ``out``."""
         with atomic_dir(out) as tmp:
             written = self._write(tmp, csv, figures)
         return [Path(out) / p.name for p in written]
@@ -1072,10 +1192,12 @@ class StudyResult:
         tr.insert(0, "run", self.table["run"].to_numpy())
         files.append(tmp / "traces.parquet")
         tr.to_parquet(files[-1], index=False)
-        if figures:
+        ok = bool(len(self.table)) and bool((self.table["status"] == "ok").any())
+        if figures and ok:  # no figure of nothing: the failure reasons are in summary.txt
             files += save_figures(self, tmp)
         files.append(tmp / "summary.txt")
-        files[-1].write_text(self.summary_text() + "\n")
+        files[-1].write_text(self.summary_text() + ("" if ok or not figures else
+                             "\n(no figures: no run succeeded)") + "\n")
         return files
 
     def summary_text(self) -> str:
@@ -1136,24 +1258,55 @@ def load(folder) -> StudyResult:
     return StudyResult(None, table, tr[cols].to_numpy(), np.array([float(c) for c in cols]))
 
 
+def _check_sim(sim) -> dict:
+    """``Study.sim``: keyword arguments of ``simulate``, checked as ``simulate`` checks them."""
+    import inspect
+
+    from .simulate import simulate
+    from .validation import check_solver_options
+
+    if not isinstance(sim, dict):
+        raise TypeError(f"sim must be a dict of simulate() options, got {type(sim).__name__}")
+    sig = inspect.signature(simulate).parameters
+    allowed = [k for k in sig if k not in ("loop", "tf", "x0", "params")]
+    bad = [k for k in sim if k not in allowed]
+    if bad:
+        raise ValueError(f"sim: unknown simulate() options {bad}; known: {allowed}")
+    solver = ("method", "rtol", "atol", "n_points", "dense_per_step", "max_rhs_per_segment",
+              "fallback", "max_step")
+    opts = {k: sim.get(k, sig[k].default) for k in solver}
+    check_solver_options(**opts, **{k: sim[k] for k in ("progress", "fast", "quadratures")
+                                    if k in sim})
+    return dict(sim)
+
+
+#: Files a previous study output holds (for folders written before the marker).
+STUDY_FILES = ("runs.parquet", "runs.csv", "traces.parquet", "summary.txt", "band.png",
+               "band.svg", "rate_effort.png", "rate_effort.svg")
+
+
 @contextlib.contextmanager
 def atomic_dir(out):
-    """Yield a temporary folder next to ``out``; on success it replaces ``out``."""
+    """Yield a temporary folder next to ``out``; on success it replaces ``out`` whole.
+
+    The caller holds :class:`adaptivebook.outdir.Lock` on ``out``. Hidden
+    folders of a run killed hard are recovered or removed first; the swap is
+    :func:`adaptivebook.outdir.swap_into_place`.
+    """
+    from .outdir import mark, recover, swap_into_place
+
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    out.resolve().parent.mkdir(parents=True, exist_ok=True)
+    recover(out)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.resolve().name}.tmp-",
+                                dir=out.resolve().parent))
     try:
         yield tmp
+        mark(tmp, "study")
+        swap_into_place(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    old = None
-    if out.exists():
-        old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
-        os.replace(out, old / out.name)
-    os.replace(tmp, out)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
 
 
 # ----------------------------------------------------------------------------- plots
@@ -1300,11 +1453,22 @@ def run(args) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
+    from .outdir import Lock, OutputError, check_target
+
     executor = "dask" if args.scheduler else args.executor
-    study = default_study(runs=args.runs, seed=args.seed, tf=args.tf)
-    res = run_study(study, executor=executor, workers=args.workers, scheduler=args.scheduler,
-                    progress=not args.quiet)
-    files = res.save(args.out, csv=args.csv)
+    try:  # the target is checked and locked before any work
+        out = check_target(args.out, "--out", known=STUDY_FILES)
+        lock = Lock(out, "adaptivebook study").__enter__()
+    except OutputError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    try:
+        study = default_study(runs=args.runs, seed=args.seed, tf=args.tf)
+        res = run_study(study, executor=executor, workers=args.workers,
+                        scheduler=args.scheduler, progress=not args.quiet)
+        files = res._save_locked(out, csv=args.csv)
+    finally:
+        lock.__exit__(None, None, None)
     if not args.quiet:
         print(res.summary_text())
         print(f"\n{study.runs} runs x {len(study.controllers)} controllers in "

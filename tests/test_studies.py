@@ -10,6 +10,7 @@ import pytest
 
 from adaptivebook import paper, studies
 from adaptivebook.cli import main
+from adaptivebook.outdir import MARKER
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning:distributed.*")
 
@@ -186,7 +187,7 @@ def test_cli_writes_its_files_atomically(tmp_path):
     assert main(args) == 0
     names = {p.name for p in out.iterdir()}
     assert names == {"runs.parquet", "runs.csv", "traces.parquet", "band.png", "band.svg",
-                     "rate_effort.png", "rate_effort.svg", "summary.txt"}
+                     "rate_effort.png", "rate_effort.svg", "summary.txt", MARKER}
     t = pd.read_parquet(out / "runs.parquet")
     assert len(t) == 6 and set(t.controller) == set(paper.CONTROLLERS) and (t.seed == 4).all()
     assert "Theorem2" in (out / "summary.txt").read_text()

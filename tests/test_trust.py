@@ -10,7 +10,7 @@ import pytest
 import sympy as sp
 
 import adaptivebook as ab
-from adaptivebook import exercises, studies
+from adaptivebook import exercises, outdir, studies
 from adaptivebook.expressions import parse, to_expr
 from adaptivebook.validation import InputError
 
@@ -232,3 +232,133 @@ def test_a_state_with_sign_assumptions_is_refused():
         ab.StrictFeedback([xp, x2], [[0], [sp.Abs(xp) * xp]])
     real = sp.Symbol("x1", real=True)
     assert ab.StrictFeedback([real, x2], [[0], [real]]).n == 2
+
+
+# ----------------------------------------------------------------------------- nothing lost
+from adaptivebook.cli import main  # noqa: E402
+
+
+def _tiny_result():
+    return studies.run_study(studies.Study("section3a", runs=2, tf=1.0), executor="serial")
+
+
+def test_save_refuses_a_folder_of_ones_own_files(tmp_path):
+    mine = tmp_path / "notes"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("mine")
+    with pytest.raises(InputError, match="did not write"):
+        _tiny_result().save(mine, figures=False)
+    assert [p.name for p in mine.iterdir()] == ["thesis.tex"]
+
+
+@pytest.mark.parametrize("target", ["", ".", "..", "file"])
+def test_save_refuses_empty_current_parent_and_file_targets(target, tmp_path, monkeypatch):
+    sub = tmp_path / "here"
+    sub.mkdir()
+    (sub / "file").write_text("mine")
+    monkeypatch.chdir(sub)
+    with pytest.raises(InputError, match="out"):
+        _tiny_result().save(target, figures=False)
+    assert (sub / "file").read_text() == "mine"
+
+
+def test_save_replaces_a_previous_output_and_a_legacy_one(tmp_path):
+    res = _tiny_result()
+    out = tmp_path / "o"
+    res.save(out, figures=False)
+    assert (out / outdir.MARKER).is_file()
+    res.save(out, figures=False)  # ours: replaced whole
+    legacy = tmp_path / "legacy"
+    legacy.mkdir()
+    (legacy / "runs.parquet").write_bytes(b"x")
+    (legacy / "summary.txt").write_text("old")
+    res.save(legacy, figures=False)
+    assert studies.load(legacy).table.equals(res.table)
+
+
+def test_a_concurrent_save_into_the_same_folder_is_refused(tmp_path):
+    out = tmp_path / "o"
+    with outdir.Lock(out, "test"):
+        with pytest.raises(InputError, match=r"another adaptivebook study \(pid"):
+            _tiny_result().save(out, figures=False)
+    assert not out.exists()
+
+
+def test_a_folder_left_hidden_by_a_kill_between_two_renames_is_recovered(tmp_path):
+    out = tmp_path / "D"
+    old = tmp_path / ".D.old-abc"
+    old.mkdir()
+    (old / "summary.json").write_text("the only copy")
+    (tmp_path / ".D.tmp-xyz").mkdir()  # a half-written new folder
+    outdir.recover(out)
+    assert (out / "summary.json").read_text() == "the only copy"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["D"]
+
+
+def test_swap_into_place_exchanges_in_one_step(tmp_path):
+    out, new = tmp_path / "D", tmp_path / ".D.tmp-1"
+    out.mkdir()
+    (out / "a").write_text("old")
+    new.mkdir()
+    (new / "a").write_text("new")
+    outdir.swap_into_place(new, out)
+    assert (out / "a").read_text() == "new"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["D"]
+
+
+def test_cli_study_refuses_an_existing_file_before_any_work(tmp_path, capsys):
+    notes = tmp_path / "notes.txt"
+    notes.write_text("mine")
+    code = main(["study", "--runs", "50", "--tf", "10", "--out", str(notes), "--quiet"])
+    assert code == 2 and notes.read_text() == "mine"
+    assert "existing file" in capsys.readouterr().err
+
+
+def test_an_all_failed_study_still_writes_its_failure_reasons(tmp_path):
+    st = studies.Study("section5", controllers=("Theorem1", "Theorem2"), runs=2, tf=1.0,
+                       sim={"max_rhs_per_segment": 1, "fallback": "RK23"})
+    res = studies.run_study(st, executor="serial")
+    assert (res.table.status != "ok").all()
+    files = res.save(tmp_path / "o")
+    text = (tmp_path / "o" / "summary.txt").read_text()
+    assert "failures:" in text and "no run succeeded" in text
+    assert {f.name for f in files} >= {"runs.parquet", "summary.txt"}
+
+
+@pytest.mark.parametrize("name", ["../escape.ipynb", "", "  ", "sub/x.ipynb", "..", "/tmp/x"])
+def test_exercises_name_stays_in_its_folder(name, tmp_path, capsys):
+    student = tmp_path / "student"
+    code = main(["exercises", "--student", str(student), "--name", name])
+    assert code == 2
+    assert "--name" in capsys.readouterr().err
+    assert not (tmp_path / "escape.ipynb").exists()
+    assert not student.exists() or not any(student.iterdir())
+
+
+# ----------------------------------------------------------------------------- studies up front
+@pytest.mark.parametrize("kw, match", [
+    (dict(constants={"Gamma": -1.0}), "Gamma"),
+    (dict(constants={"lam": "0.6"}), "lam"),
+    (dict(constants={"k": True}), "k"),
+    (dict(sim={"rtol": 0}), "rtol"),
+    (dict(sim={"rtoll": 1e-6}), "rtoll"),
+    (dict(runs=True), "runs"), (dict(runs=2.5), "runs"), (dict(seed=1.5), "seed"),
+    (dict(seed=True), "seed"), (dict(tf="10"), "tf"),
+])
+def test_a_study_is_checked_completely_when_made(kw, match):
+    with pytest.raises((TypeError, ValueError), match=match):
+        studies.Study("section5", **{"runs": 2, **kw})
+
+
+def test_a_grid_with_ragged_values_is_refused():
+    with pytest.raises(ValueError, match="same size"):
+        studies.Grid([(1.0, 2.0), (1.0,)])
+
+
+@pytest.mark.parametrize("kw, match", [(dict(chunksize=-1), "chunksize"),
+                                       (dict(chunksize=0), "chunksize"),
+                                       (dict(workers=0), "workers"),
+                                       (dict(workers=True), "workers")])
+def test_run_study_refuses_bad_pool_options(kw, match):
+    with pytest.raises((TypeError, ValueError), match=match):
+        studies.run_study(studies.Study("section3a", runs=2, tf=1.0), **kw)
