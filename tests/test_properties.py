@@ -210,3 +210,60 @@ def test_simulate_tf_and_x0(loop, tf, x0):
         return
     if res is not None:
         assert np.all(np.isfinite(res.states))
+
+
+# ----------------------------------------------------------------------------- issue 17 families
+#: text a careless or hostile user types as a regressor or an answer
+_tokens = st.sampled_from(["x1", "x2", "x3", "2", "0.5", "0.0", "+", "-", "*", "/", "**", "(",
+                           ")", "sin(", "erf(", "exp(", "__import__", ".", "[", "]", ",", "'",
+                           "lambda", ":", "True", "1j", " ", "os", "=", "<"])
+texts = st.lists(_tokens, min_size=1, max_size=12).map("".join)
+
+
+@settings(max_examples=200, **SETTINGS)
+@given(text=texts)
+def test_the_expression_parser_builds_or_refuses_naming_the_text(text):
+    from adaptivebook.expressions import parse
+
+    names = {"x1": X1, "x2": X2}
+    try:
+        e = parse(text, names, what="regressor phi_1")
+    except v.InputError as err:
+        assert "regressor phi_1" in str(err)
+        return
+    # accepted: a sympy expression in the given names only, equal to what sympy reads
+    assert isinstance(e, sp.Expr)
+    assert e.free_symbols <= {X1, X2}
+    ref = sp.sympify(text, locals=dict(names))  # only arithmetic got here: safe to compare
+    assert sp.simplify(e - ref) == 0 or (e.has(sp.zoo, sp.nan) and ref.has(sp.zoo, sp.nan))
+
+
+#: what Python would coerce silently into a number
+coercible = st.one_of(st.booleans(), st.text(alphabet="0123456789.-", min_size=1, max_size=4),
+                      st.complex_numbers(allow_nan=False, allow_infinity=False,
+                                         max_magnitude=10).filter(lambda z: z.imag != 0),
+                      st.lists(st.booleans(), min_size=1, max_size=2))
+
+
+@settings(max_examples=60, **SETTINGS)
+@given(key=st.sampled_from(["lam", "delta", "k", "Gamma", "rho_hat0", "theta_hat0", "mu_max",
+                            "eps_psi", "printed_psi"]), value=coercible)
+def test_no_constant_is_coerced_from_a_bool_a_string_or_a_complex(key, value):
+    base = dict(lam=0.6, delta=0.6, k=[1, 1], Gamma=1e-3, rho_hat0=-0.3)
+    with pytest.raises((TypeError, ValueError), match=key):
+        ab.theorem1_controller(WING, **{**base, key: value})
+
+
+@settings(max_examples=60, **SETTINGS)
+@given(d=st.floats(1e-3, 1.0), off=st.floats(-1e-13, 1e-13), scale=st.sampled_from(
+    [1.0, 1e-200, 1e-310, 1e100]))
+def test_gamma_is_stored_exactly_symmetric_or_refused(d, off, scale):
+    G = np.array([[d, d * off], [0.0, 2 * d]]) * scale
+    try:
+        ctrl = ab.theorem1_controller(WING, lam=0.6, delta=0.6, k=1, Gamma=G, rho_hat0=-0.3)
+    except ValueError as err:
+        assert "Gamma" in str(err)
+        assert scale == 1e-310 or abs(off) * d * scale > 1e-12 * 2 * d * scale
+        return
+    S = np.asarray(ctrl.params["ctrl_Gamma"])
+    assert np.array_equal(S, S.T) and np.linalg.eigvalsh(S).min() >= np.finfo(float).tiny

@@ -25,6 +25,7 @@ import pytest
 import sympy as sp
 
 import adaptivebook as ab
+from adaptivebook import studies
 from adaptivebook import validation as v
 from adaptivebook.cli import main
 
@@ -632,3 +633,43 @@ def test_nussbaum_negative_xi_message_does_not_blame_xi0():
         ab.SinExp()(-2.0)
     assert "from xi(0)" not in str(e.value)
     assert ab.SinExp().clipped(-1e-6) == 0.0
+
+
+# ----------------------------------------------------------------------------- issue 17 rows
+@pytest.mark.parametrize("make, match", [
+    (lambda: t1(lam=True), r"lam must be a real number, got True \(True is a bool"),
+    (lambda: t1(k=["1", "2"]), r"k must be a positive number or 2 of them, got \['1', '2'\]"),
+    (lambda: t1(k=[[1, 1]]), r"k must be a number or a flat list of n = 2 gains"),
+    (lambda: t1(printed_psi="no"), r"printed_psi must be True or False"),
+    (lambda: t1(Gamma=1e-320), r"Gamma has an eigenvalue 1e-320 below the smallest normal"),
+    (lambda: t1(mu_max="10"), r"mu_max must be a real number >= 1 \(or inf\), got '10'"),
+    (lambda: ab.nussbaum.SinExp()(True), r"xi must be a real number, got True"),
+    (lambda: ab.StrictFeedback([X1, X2], [["x1**"], ["x2"]]), r"regressor phi_1 = 'x1\*\*'"),
+    (lambda: ab.StrictFeedback([sp.Symbol("x1", positive=True), X2], [[0], [X2]]),
+     r"state x1 carries the sympy assumptions"),
+    (lambda: studies.Study("section5", runs=True), r"runs must be an integer, got True"),
+    (lambda: studies.Study("section5", constants={"Gamma": -1.0}),
+     r"Gamma \(constants or vary\) must be positive definite"),
+    (lambda: studies.Study("section5", sim={"rtol": 0}), r"rtol"),
+    (lambda: studies.System(("x1", "x2"), (("x3", "0"), ("x1", "x2"))),
+     r"'x3' is not one of the names \['x1', 'x2'\]"),
+], ids=["lam-bool", "k-strings", "k-2d", "printed_psi-str", "Gamma-subnormal", "mu_max-str",
+        "N-bool", "regressor-syntax", "positive-symbol", "runs-bool", "study-Gamma",
+        "study-rtol", "study-x3"])
+def test_issue17_rows(make, match):
+    with pytest.raises((TypeError, ValueError), match=match):
+        make()
+
+
+@pytest.mark.parametrize("args, match", [
+    (["study", "--out", "", "--runs", "2"], r"--out must name a folder"),
+    (["study", "--out", ".", "--runs", "2"], r"is the current folder"),
+    (["reproduce", "--out", "."], r"is the current folder"),
+    (["exercises", "--student", "s", "--name", ""], r"--name '' must be a file name"),
+    (["exercises", "--student", "s", "--name", "../e.ipynb"], r"must be a plain file name"),
+], ids=["study-empty", "study-dot", "reproduce-dot", "name-empty", "name-escape"])
+def test_issue17_cli_rows(args, match, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(args) == 2
+    assert __import__("re").search(match, capsys.readouterr().err)
+    assert sorted(os.listdir(tmp_path)) == []

@@ -1,0 +1,125 @@
+"""Fault injection of ``adaptivebook study --out D`` and ``reproduce --out D`` (issue 17).
+
+Each trial starts from a complete previous output ``D``, launches the command,
+sends SIGINT, SIGTERM or SIGKILL at a random moment, and then records:
+
+* ``D`` complete: the previous or a new complete output (marker and main file
+  readable), or ``D missing`` / ``D partial``;
+* hidden ``.D.tmp-*`` / ``.D.old-*`` folders left behind (a rerun's
+  ``outdir.recover`` restores or removes them; that is checked too);
+* worker processes of the killed command still alive 3 s later.
+
+Not a test (it times nothing, but it takes minutes): ``python
+benchmarks/fault_inject_outputs.py [trials]``; prints one line per trial and
+the counts.
+"""
+
+from __future__ import annotations
+
+import collections
+import os
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+STUDY = ["study", "--runs", "6", "--tf", "2", "--workers", "2", "--quiet"]
+REPRODUCE = ["reproduce", "--tf", "1", "--quiet"]
+
+
+def children(pid):
+    out = []
+    for p in Path("/proc").iterdir():
+        if p.name.isdigit():
+            try:
+                fields = (p / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                out.append(int(p.name))
+    return out
+
+
+def alive(pid):
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def complete(d: Path, main_file: str) -> str:
+    if not d.exists():
+        return "missing"
+    if (d / ".adaptivebook-output").is_file() and (d / main_file).is_file():
+        return "complete"
+    return "partial"
+
+
+def trial(base: Path, args, main_file, rng, env):
+    d = base / "D"
+    sig = rng.choice([signal.SIGINT, signal.SIGTERM, signal.SIGKILL])
+    delay = rng.uniform(0.5, 24.0)
+    proc = subprocess.Popen([sys.executable, "-m", "adaptivebook", *args, "--out", str(d)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    t0 = time.monotonic()
+    kids = set()
+    while time.monotonic() - t0 < delay and proc.poll() is None:
+        kids |= set(children(proc.pid))
+        time.sleep(0.05)
+    finished_first = proc.poll() is not None
+    if not finished_first:
+        kids |= set(children(proc.pid))
+        proc.send_signal(sig)
+    rc = proc.wait()
+    time.sleep(3.0)
+    left = [k for k in kids if alive(k)]
+    state = complete(d, main_file)
+    hidden = sorted(p.name for p in base.iterdir() if p.name.startswith(".D."))
+    hidden = [h for h in hidden if not h.endswith(".lock")]
+    # a rerun's recovery under the lock (what the next run does first)
+    from adaptivebook import outdir
+
+    with outdir.Lock(d):
+        outdir.recover(d)
+    after = complete(d, main_file)
+    rest = sorted(p.name for p in base.iterdir() if p.name.startswith(".D."))
+    for k in left:  # do not leave them for the next trial
+        try:
+            os.kill(k, signal.SIGKILL)
+        except OSError:
+            pass
+    return dict(signal=signal.Signals(sig).name, delay=round(delay, 2),
+                finished_first=finished_first, rc=rc, state=state, hidden=len(hidden),
+                workers_left=len(left), after_recover=after, rest=len(rest))
+
+
+def main(trials=20, which="study"):
+    rng = random.Random(17)
+    args, main_file = (STUDY, "runs.parquet") if which == "study" else (REPRODUCE,
+                                                                          "summary.json")
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    counts = collections.Counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        base = Path(tmp)
+        first = subprocess.run([sys.executable, "-m", "adaptivebook", *args, "--out",
+                                str(base / "D")], env=env, capture_output=True, text=True)
+        assert first.returncode == 0, first.stderr[-2000:]
+        for i in range(trials):
+            r = trial(base, args, main_file, rng, env)
+            print(i, r, flush=True)
+            landed = "finished before the signal" if r["finished_first"] else r["signal"]
+            counts[f"{landed}: D {r['state']}"] += 1
+            counts[f"hidden folders left: {r['hidden'] > 0}"] += 1
+            counts[f"workers left alive: {r['workers_left'] > 0}"] += 1
+            counts[f"after recover: D {r['after_recover']}, hidden left {r['rest'] > 0}"] += 1
+    for k, v in sorted(counts.items()):
+        print(f"{v:4d}  {k}")
+
+
+if __name__ == "__main__":
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 20,
+         sys.argv[2] if len(sys.argv) > 2 else "study")

@@ -1,0 +1,497 @@
+"""Fuzz the input families of issue 17 and count the outcomes per class.
+
+Every case says what a correct library does with it: refuse it (with an error
+that names ``param``) or accept it (and a check of the result holds). Each case
+runs in a forked child with a time limit, and is classed as
+
+* ``clear``: refused with a ValueError/TypeError naming the parameter;
+* ``handled``: accepted, and the result is right;
+* ``unclear``: refused without naming the parameter, or a valid input refused;
+* ``silent``: a bad input accepted, or a wrong result;
+* ``hang``: over the time limit; ``crash``: the child died.
+
+Not a test: ``python benchmarks/fuzz_trust.py [seed]`` prints the counts per
+family and class, and every case not ``clear``/``handled``.
+"""
+
+from __future__ import annotations
+
+import collections
+import os
+import pickle
+import random
+import signal
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import sympy as sp
+
+import adaptivebook as ab
+from adaptivebook import exercises, studies
+from adaptivebook.expressions import parse
+
+LIMIT = 60.0  # s per case
+x1, x2, x3 = sp.symbols("x1 x2 x3")
+WING = ab.wingrock_system()
+T1 = dict(lam=0.6, delta=0.6, k=[1, 1], Gamma=1e-3, rho_hat0=-0.3)
+T2 = dict(lam=0.6, delta=0.6, k=[1, 1], Gamma=1e-3)
+
+
+class Case:
+    def __init__(self, family, label, fn, refuse=None, check=None):
+        self.family, self.label, self.fn = family, label, fn
+        self.refuse, self.check = refuse, check  # refuse: the name the error must carry
+
+
+def run_case(case):
+    """('clear' | 'handled' | 'unclear' | 'silent' | 'hang' | 'crash', detail)."""
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # child
+        os.close(r)
+        import warnings
+
+        warnings.simplefilter("ignore")
+        try:
+            out = case.fn()
+            if case.refuse is not None:
+                res = ("silent", f"accepted: {str(out)[:120]}")
+            elif case.check is None or case.check(out):
+                res = ("handled", "")
+            else:
+                res = ("silent", f"wrong result: {str(out)[:120]}")
+        except (ValueError, TypeError) as err:
+            msg = f"{type(err).__name__}: {err}"
+            if case.refuse is None:
+                res = ("unclear", f"valid input refused: {msg[:200]}")
+            elif case.refuse.lower() in str(err).lower():
+                res = ("clear", msg[:200])
+            else:
+                res = ("unclear", msg[:200])
+        except BaseException as err:  # noqa: BLE001 - classify everything
+            res = ("unclear", f"{type(err).__name__}: {str(err)[:200]}")
+        with os.fdopen(w, "wb") as fh:
+            fh.write(pickle.dumps(res))
+        os._exit(0)
+    os.close(w)
+    t0 = time.monotonic()
+    data = b""
+    os.set_blocking(r, False)
+    while True:
+        try:
+            chunk = os.read(r, 65536)
+            if chunk:
+                data += chunk
+                continue
+        except BlockingIOError:
+            chunk = None
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            try:
+                while True:
+                    more = os.read(r, 65536)
+                    if not more:
+                        break
+                    data += more
+            except BlockingIOError:
+                pass
+            os.close(r)
+            if data:
+                return pickle.loads(data)
+            return ("crash", f"status {status}")
+        if chunk == b"":
+            pass
+        if time.monotonic() - t0 > LIMIT:
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            os.close(r)
+            return ("hang", f"> {LIMIT:g} s")
+        time.sleep(0.01)
+
+
+# ----------------------------------------------------------------------------- families
+BAD_VALUES = [True, False, np.True_, "1", "0.6", "no", b"1", 1j, np.complex128(1 + 0j),
+              [1, True], ["1", "2"], None, np.array([True, False]), [1.0, "x"], {"a": 1}]
+
+
+def parser_cases(rng):
+    names = {"x1": x1, "x2": x2}
+    good_atoms = ["x1", "x2", "0.5", "2", "3.25", "pi"]
+    funcs = ["sin", "cos", "exp", "tanh", "sqrt", "abs", "erf", "log"]
+    ops = ["+", "-", "*", "/", "**"]
+
+    def expr(depth):
+        if depth == 0 or rng.random() < 0.3:
+            return rng.choice(good_atoms)
+        k = rng.random()
+        if k < 0.5:
+            op = rng.choice(ops)
+            right = rng.choice(["2", "3", "0.5"]) if op == "**" else expr(depth - 1)
+            return f"({expr(depth - 1)} {op} {right})"
+        if k < 0.8:
+            return f"{rng.choice(funcs)}({expr(depth - 1)})"
+        return f"-{expr(depth - 1)}"
+
+    cases = []
+    for _ in range(90):
+        text = expr(4)
+
+        def fn(text=text):
+            return parse(text, names, what="regressor phi_1")
+
+        def check(e, text=text):
+            ref = sp.sympify(text, locals=dict(names))  # a generated, harmless string
+            return sp.simplify(e - ref) == 0
+
+        if "/ 0" in text or "(0" in text:
+            continue
+        cases.append(Case("parser: valid arithmetic", text, fn, check=check))
+    bad = ["__import__('os').system('touch /tmp/pwned_fuzz')", "x1.__class__", "(lambda: 1)()",
+           "[x1][0]", "x1 if x1 else 0", "open('f')", "sin(x1, x2)", "x1 < 2", "'x1'",
+           "9**9**9", "1j*x1", "True", "x1**", "", "x1; x2", "f(x1)", "x1 @ x2",
+           "sin(x=x1)", "x3*x1", "getattr(x1, 'a')", "().__class__", "{1: 2}", "x1 and x2",
+           "not x1", "x1 // 2", "x1 % 2", "x1 ^ 2", "~x1", "x1[0]", "*x1", "x1 == x1",
+           "lambda: 0", "eval('1')", "exec('1')", "globals()", "x1.real", "b'1'", "...",
+           "None", "nan", "inf", "1/0", "x1**1e9", "(" * 200 + "x1" + ")" * 200,
+           "x1+" * 800 + "x1", "sin" * 50, "é", "x1\n+x2", "x1 # comment",
+           "await x1", "yield x1", "[i for i in (1,)]", "f'{x1}'"]
+    for text in bad:
+        ok_anyway = text in ("x1\n+x2", "x1 # comment", "(" * 200 + "x1" + ")" * 200)
+        cases.append(Case("parser: not allowed", text[:40],
+                          lambda text=text: parse(text, {"x1": x1, "x2": x2},
+                                                  what="regressor phi_1"),
+                          refuse=None if ok_anyway else "regressor phi_1"))
+    return cases
+
+
+def coercion_cases(rng):
+    cases = []
+    t1 = ["lam", "delta", "k", "Gamma", "rho_hat0", "theta_hat0", "mu_max", "printed_psi",
+          "eps_psi", "gamma_rho", "dead_zone"]
+    t2 = ["xi0", "allow_non_enhanced", "lam", "k", "Gamma"]
+    for key in t1:
+        for v in BAD_VALUES:
+            cases.append(Case("constructor: bool/str/complex", f"T1 {key}={v!r}",
+                              lambda key=key, v=v: ab.theorem1_controller(WING, **{**T1, key: v}),
+                              refuse=key))
+    for key in t2:
+        for v in BAD_VALUES[:10]:
+            cases.append(Case("constructor: bool/str/complex", f"T2 {key}={v!r}",
+                              lambda key=key, v=v: ab.theorem2_controller(WING, **{**T2, key: v}),
+                              refuse=key))
+    for v in [True, np.True_, "1", 1j, b"0"]:
+        cases.append(Case("nussbaum argument", f"SinExp()({v!r})",
+                          lambda v=v: ab.nussbaum.SinExp()(v), refuse="xi"))
+    return cases
+
+
+_LOOP = {}
+
+
+def _loop():
+    if "t1" not in _LOOP:
+        _LOOP["t1"] = ab.closed_loop(WING.plant(theta=ab.paper.THETA_NOMINAL, b=-2.0),
+                                     ab.theorem1_controller(WING, **T1))
+    return _LOOP["t1"]
+
+
+def params_cases(rng):
+    cases = []
+    for key in ["ctrl_k", "ctrl_lam", "ctrl_Gamma", "ctrl_delta", "ctrl_mu_max", "ctrl_rho_hat0",
+                "ctrl_theta_hat0"]:
+        for v in [True, "0.6", 1j, [1, True], ["1", "1"], np.bool_(False)]:
+            cases.append(Case("params overrides", f"{key}={v!r}",
+                              lambda key=key, v=v: ab.simulate(_loop(), 0.2, ab.paper.X0,
+                                                               params={key: v}),
+                              refuse=key))
+    return cases
+
+
+def gamma_cases(rng):
+    cases = []
+    for _ in range(25):
+        kind = rng.choice(["near", "nonsym", "subnormal", "negative", "good"])
+        g = np.diag([rng.uniform(1e-4, 1.0), rng.uniform(1e-4, 1.0)])
+        if kind == "near":
+            g[0, 1] += 1e-14 * g.max()
+        elif kind == "nonsym":
+            g[0, 1] += 0.1 * g.max()
+        elif kind == "subnormal":
+            g = g * 1e-310
+        elif kind == "negative":
+            g[1, 1] = -g[1, 1]
+
+        def fn(g=g):
+            return np.asarray(ab.theorem1_controller(WING, **{**T1, "Gamma": g}).params[
+                "ctrl_Gamma"])
+
+        def check(G, g=g):
+            return np.array_equal(G, G.T) and np.allclose(G, g, rtol=1e-12, atol=0)
+
+        refuse = None if kind in ("near", "good") else "Gamma"
+        cases.append(Case("Gamma matrices", f"{kind} {g.ravel().tolist()}", fn,
+                          refuse=refuse, check=check))
+    return cases
+
+
+def names_cases(rng):
+    signals_ = ["u", "xi", "theta_hat1", "theta_hat2", "mu", "kappa", "N", "V_s", "s1", "s2",
+                "z1", "z2"]
+    fine = ["x1", "y", "q1", "alpha", "pos", "vel"]
+    cases = []
+    for name in signals_ + fine:
+        def fn(name=name):
+            y, other = sp.Symbol(name), sp.Symbol("w2" if name != "w2" else "w3")
+            sysm = ab.StrictFeedback([y, other], [[0], [y]])
+            return ab.closed_loop(sysm.plant(theta=[1.0], b=-2.0),
+                                  ab.theorem2_controller(sysm, **T2))
+
+        cases.append(Case("state names", name, fn,
+                          refuse=name if name in signals_ else None))
+    for kw in [dict(positive=True), dict(negative=True), dict(nonnegative=True),
+               dict(integer=True), dict(real=True)]:
+        def fn(kw=kw):
+            xp = sp.Symbol("x1", **kw)
+            return ab.StrictFeedback([xp, x2], [[0], [sp.Abs(xp) * xp]])
+
+        def check(sysm):
+            return sysm.phi[1, 0].subs(sysm.states[0], -2) == -4
+
+        cases.append(Case("state assumptions", str(kw), fn,
+                          refuse=None if kw == dict(real=True) else "x1", check=check))
+    return cases
+
+
+def study_cases(rng):
+    cases = []
+    bad = [("constants", {"Gamma": -1.0}, "Gamma"), ("constants", {"Gamma": 0.0}, "Gamma"),
+           ("constants", {"lam": "0.6"}, "lam"), ("constants", {"k": True}, "k"),
+           ("constants", {"k": -1.0}, "k"), ("constants", {"delta": -0.1}, "delta"),
+           ("constants", {"eps_psi": 0.0}, "eps_psi"), ("constants", {"xi0": -1.0}, "xi0"),
+           ("constants", {"lam": 1j}, "lam"), ("constants", {"x0": [1.0, True]}, "x0"),
+           ("sim", {"rtol": 0}, "rtol"), ("sim", {"atol": -1}, "atol"),
+           ("sim", {"method": "Euler"}, "method"), ("sim", {"n_points": 1}, "n_points"),
+           ("sim", {"dense_per_step": -1}, "dense_per_step"), ("sim", {"rtoll": 1}, "rtoll"),
+           ("sim", {"max_step": 0}, "max_step"), ("runs", True, "runs"), ("runs", 0, "runs"),
+           ("runs", 2.5, "runs"), ("runs", "3", "runs"), ("seed", 1.5, "seed"),
+           ("seed", True, "seed"), ("seed", -1, "seed"), ("tf", "10", "tf"), ("tf", -1, "tf"),
+           ("tf", float("nan"), "tf"), ("trace_points", 1, "trace_points"),
+           ("check_assumptions", "no", "check_assumptions")]
+    for key, v, name in bad:
+        cases.append(Case("Study up front", f"{key}={v!r}",
+                          lambda key=key, v=v: studies.Study("section5", **{"runs": 2, key: v}),
+                          refuse=name))
+    for rows, name in [((("x1**", "0"), ("x1", "x2")), "x1**"),
+                       ((("x3*x1", "0"), ("x1", "x2")), "x3"),
+                       ((("__import__('os')", "0"), ("x1", "x2")), "__import__"),
+                       ((("x1", "0"), ("x1", "x2"), ("x1", "x1")), "rows"),
+                       ((("1", "0"), ("x1", "x2")), "vanish")]:
+        cases.append(Case("Study regressors", str(rows)[:40],
+                          lambda rows=rows: studies.System(("x1", "x2"), rows).build(),
+                          refuse=name))
+    for rows in [(("0.0", "0"), ("x1", "x2")), (("0", "0"), ("x1*erf(x1)", "x2")),
+                 (("x1**2", "0"), ("sin(x1)*x2", "x2"))]:
+        cases.append(Case("Study regressors", str(rows)[:40],
+                          lambda rows=rows: studies.System(("x1", "x2"), rows).build(),
+                          check=lambda s: s.n == 2))
+    cases.append(Case("Grid", "ragged", lambda: studies.Grid([(1.0, 2.0), (1.0,)]),
+                      refuse="same size"))
+    for kw, name in [(dict(chunksize=-1), "chunksize"), (dict(chunksize=0), "chunksize"),
+                     (dict(workers=0), "workers"), (dict(workers=True), "workers"),
+                     (dict(workers=-3), "workers"), (dict(chunksize=1.5), "chunksize")]:
+        cases.append(Case("run_study options", str(kw),
+                          lambda kw=kw: studies.run_study(
+                              studies.Study("section3a", runs=2, tf=1.0), **kw),
+                          refuse=name))
+    cases.append(Case("run_study options", "workers=40 for 2 runs",
+                      lambda: studies.run_study(studies.Study("section3a", runs=2, tf=1.0),
+                                                workers=40),
+                      check=lambda r: len(r.table) == 6))
+    return cases
+
+
+def output_cases(rng):
+    cases = []
+
+    def save_into(kind):
+        base = Path(tempfile.mkdtemp())
+        os.chdir(base)
+        res = studies.run_study(studies.Study("section3a", runs=1, tf=1.0), executor="serial")
+        target = {"empty-string": "", "dot": ".", "dotdot": "..", "cwd-abs": str(base)}.get(kind)
+        if kind == "file":
+            (base / "notes.txt").write_text("mine")
+            target = "notes.txt"
+        elif kind == "user-folder":
+            (base / "mine").mkdir()
+            (base / "mine" / "a.tex").write_text("mine")
+            target = "mine"
+        elif kind == "ours":
+            res.save("ours", figures=False)
+            target = "ours"
+        elif kind == "legacy":
+            (base / "old").mkdir()
+            (base / "old" / "runs.parquet").write_bytes(b"x")
+            target = "old"
+        elif kind == "new":
+            target = "a/b/new"
+        elif kind == "empty-folder":
+            (base / "e").mkdir()
+            target = "e"
+        elif kind == "symlink":
+            (base / "real").mkdir()
+            (base / "real" / "x").write_text("mine")
+            os.symlink(base / "real", base / "link")
+            target = "link"
+        res.save(target, figures=False)
+        return base, target
+
+    expect = {"empty-string": "out", "dot": "out", "dotdot": "out", "cwd-abs": "out",
+              "file": "out", "user-folder": "out", "symlink": "out", "ours": None,
+              "legacy": None, "new": None, "empty-folder": None}
+    for kind, refuse in expect.items():
+        cases.append(Case("save targets", kind, lambda kind=kind: save_into(kind),
+                          refuse=refuse,
+                          check=lambda bt: studies.load(bt[0] / bt[1]).table is not None))
+    for name, refuse in [("../escape.ipynb", "--name"), ("", "--name"), (" ", "--name"),
+                         ("a/b.ipynb", "--name"), ("..", "--name"), ("/tmp/abs.ipynb", "--name"),
+                         ("ok.ipynb", None)]:
+        def fn(name=name):
+            d = Path(tempfile.mkdtemp())
+            target = exercises.write_student_copy(d / "s", name=name)
+            if d / "s" not in target.resolve().parents:
+                raise AssertionError(f"written outside: {target}")
+            return target
+
+        cases.append(Case("exercises --name", repr(name), fn, refuse=refuse))
+    return cases
+
+
+def answer_cases(rng):
+    cases = []
+    ref = exercises._ref_ex1()[0]["W1"]
+    marker = Path(tempfile.gettempdir()) / f"fuzz_answer_{os.getpid()}"
+    payloads = [f"__import__('pathlib').Path({str(marker)!r}).touch()",
+                "exec('1')", "eval('x1')", "x1.__class__.__mro__", "().__class__.__bases__",
+                "lambda: 0", "[x1]", "{x1}", "x1 if 1 else 2", "open('/etc/passwd')",
+                "__builtins__", "globals()['x']", "x1 and x2", "import os"]
+    for p in payloads:
+        def fn(p=p):
+            rep = exercises.check_ex1(W1=p)
+            if marker.exists():
+                return "EXECUTED"
+            return rep.answers[0].status
+
+        cases.append(Case("exercise answers: code", p[:40], fn,
+                          check=lambda s: s == "wrong"))
+    for text, want in [(str(ref), "correct"), (str(-ref), "wrong"), (str(ref) + " + x2", "wrong"),
+                       (str(sp.expand(ref)), "correct"), ("x1**2", "wrong")]:
+        cases.append(Case("exercise answers: text", text[:40],
+                          lambda text=text: exercises.check_ex1(W1=text).answers[0].status,
+                          check=lambda s, want=want: s == want))
+    return cases
+
+
+def env_cases(rng):
+    cases = []
+    for raw, want in [("0", False), ("false", False), ("no", False), ("off", False),
+                      ("FALSE", False), ("", False), (" Off ", False), ("1", True),
+                      ("true", True), ("yes", True), ("on", True), ("TRUE", True),
+                      ("maybe", "refuse"), ("2", "refuse"), ("y", "refuse"), ("nope", "refuse")]:
+        def fn(raw=raw):
+            os.environ["ADAPTIVEBOOK_COMPILE"] = raw
+            os.environ["ADAPTIVEBOOK_CACHE"] = tempfile.mkdtemp()
+            x = ab.engine.symbols("x", 1)
+            return ab.engine.Function("fz", [x[0]], [3 * x[0]]).compiled
+
+        cases.append(Case("ADAPTIVEBOOK_COMPILE", repr(raw), fn,
+                          refuse="ADAPTIVEBOOK_COMPILE" if want == "refuse" else None,
+                          check=lambda c, want=want: c is want or (want and ab.engine.compiler()
+                                                                    is None)))
+    for damage in ["truncate", "zero", "swap", "garbage-manifest", "no-manifest",
+                   "cache-is-file"]:
+        def fn(damage=damage):
+            d = Path(tempfile.mkdtemp())
+            os.environ["ADAPTIVEBOOK_CACHE"] = str(d)
+            x = ab.engine.symbols("x", 2)
+            ab.engine.Function("fy", [x[0], x[1]], [5 * x[0] * x[1]], compiled=True)
+            (so,) = d.glob("fy_*.so")
+            if damage == "truncate":
+                so.write_bytes(so.read_bytes()[:1000])
+            elif damage == "zero":
+                so.write_bytes(b"\0" * so.stat().st_size)
+            elif damage == "swap":
+                ab.engine.Function("fy", [x[0], x[1]], [7 * x[0] * x[1]], compiled=True)
+                other = [p for p in d.glob("fy_*.so") if p != so][0]
+                so.write_bytes(other.read_bytes())
+            elif damage == "garbage-manifest":
+                so.with_suffix(".json").write_text("{not json")
+            elif damage == "no-manifest":
+                so.with_suffix(".json").unlink()
+            elif damage == "cache-is-file":
+                f = d / "file"
+                f.write_text("x")
+                os.environ["ADAPTIVEBOOK_CACHE"] = str(f)
+            g = ab.engine.Function("fy", [x[0], x[1]], [5 * x[0] * x[1]], compiled=True)
+            return g([2.0, 3.0])[0]
+
+        cases.append(Case("compiled cache", damage, fn, check=lambda v: v == 30.0))
+    return cases
+
+
+def peak_cases(rng):
+    from tests.test_simulate_mechanics import _third_order_nussbaum_loop
+
+    loop = _third_order_nussbaum_loop()
+    ref = {}
+
+    def peak(res):
+        return float(np.max(np.abs(ab.analysis.signal(res, "u"))))
+
+    cases = []
+    for _ in range(8):
+        tf = rng.choice([0.5, 1.0, 3.0, 10.0])
+        d = rng.choice([0, 1, 2, 5, 20, 50, 100])
+
+        def fn(tf=tf, d=d):
+            if "v" not in ref:
+                ref["v"] = peak(ab.simulate(loop, tf=1.0, x0=[-1.0, 1.0, 0.5]))
+            return peak(ab.simulate(loop, tf=tf, x0=[-1.0, 1.0, 0.5], dense_per_step=d)), ref["v"]
+
+        cases.append(Case("true peaks", f"tf={tf} dense_per_step={d}", fn,
+                          check=lambda pr: abs(pr[0] - pr[1]) <= 1e-9 * pr[1]))
+    return cases
+
+
+FAMILIES = [parser_cases, coercion_cases, params_cases, gamma_cases, names_cases, study_cases,
+            output_cases, answer_cases, env_cases, peak_cases]
+
+
+def main(seed=17):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    rng = random.Random(seed)
+    _loop()  # built once: the forked cases share its design graph
+    cases = [c for fam in FAMILIES for c in fam(rng)]
+    counts = collections.Counter()
+    per_family = collections.defaultdict(collections.Counter)
+    odd = []
+    t0 = time.monotonic()
+    for c in cases:
+        cls, detail = run_case(c)
+        counts[cls] += 1
+        per_family[c.family][cls] += 1
+        if cls not in ("clear", "handled"):
+            odd.append((c.family, c.label, cls, detail))
+    print(f"{len(cases)} cases in {time.monotonic() - t0:.0f} s")
+    for fam, cnt in per_family.items():
+        print(f"  {fam:32s} " + ", ".join(f"{k} {v}" for k, v in sorted(cnt.items())))
+    print("total: " + ", ".join(f"{k} {counts.get(k, 0)}" for k in
+                                ("clear", "handled", "unclear", "silent", "hang", "crash")))
+    for fam, label, cls, detail in odd:
+        print(f"[{cls}] {fam}: {label}: {detail}")
+
+
+if __name__ == "__main__":
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 17)
