@@ -757,8 +757,11 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
         return simulate_tracking(loop, tf, x0, params=params, method=method, rtol=rtol,
                                  atol=atol, n_points=n_points, max_step=max_step, fast=fast)
     tf, t0 = _validation.check_number(tf, "tf"), _validation.check_number(t0, "t0")
+    if not np.isfinite(t0):
+        raise ValueError(f"t0={t0} must be finite")
     if not np.isfinite(tf) or tf <= t0:
         raise ValueError(f"tf={tf} must be finite and > t0={t0}")
+    _validation.check_work(tf, t0, max_step, n_points, loop.nstates, loop.noutputs)
     wall0 = _time.perf_counter()
     t_freeze = math.inf  # the time mu stops growing (a controller with mu_max)
     info = _validation.check_closed_loop(loop)

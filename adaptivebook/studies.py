@@ -938,6 +938,7 @@ def _worker_init(parent: int) -> None:
     if os.getppid() != parent:  # the parent died before prctl took effect
         os._exit(1)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's handler (it forked us)
 
 
 def _end_pool(pool) -> None:
@@ -1015,6 +1016,7 @@ def run_study(study: Study, executor: str = "process", workers: int | None = Non
                           why="runs per task; chunksize <= 0 would run nothing")
     chunks = _chunks(study.runs, int(chunksize)) if executor != "serial" else _chunks(
         study.runs, 1)
+    workers = min(workers, len(chunks))  # no idle worker: 40 workers for 2 runs start 2
     wall0 = time.perf_counter()
     bar = _progress(study.runs, progress, f"{study.label} ({executor})")
     results: dict[int, list] = {}
@@ -1030,7 +1032,7 @@ def run_study(study: Study, executor: str = "process", workers: int | None = Non
         elif executor == "process":
             from concurrent.futures import ProcessPoolExecutor, as_completed
 
-            pool = ProcessPoolExecutor(max_workers=min(workers, len(chunks)),
+            pool = ProcessPoolExecutor(max_workers=workers,
                                        mp_context=_mp_context(), initializer=_worker_init,
                                        initargs=(os.getpid(),))
             try:  # the workers end with this process (Ctrl-C, SIGTERM, or its death)

@@ -80,6 +80,45 @@ class SegmentWarning(UserWarning):
     """Many solver restarts: the run will be slow and large."""
 
 
+class WorkWarning(UserWarning):
+    """The options force more solver steps or samples than a run can do in a few minutes."""
+
+
+#: solver steps that ``max_step`` forces, above which a run is announced as slow
+MAX_FORCED_STEPS = 1_000_000
+#: bytes of samples (uniform grid alone) above which a run is announced as large
+MAX_SAMPLE_BYTES = 1_000_000_000
+
+
+def check_work(tf: float, t0: float, max_step: float, n_points: int, nx: int,
+               ny: int) -> None:
+    """Warn, before the run, when ``max_step`` or ``n_points`` make it take minutes or GBs.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> with warnings.catch_warnings(record=True) as w:
+    ...     warnings.simplefilter("always")
+    ...     check_work(10.0, 0.0, 1e-6, 2001, 5, 12)
+    >>> "max_step=1e-06 forces at least 1e+07 solver steps" in str(w[0].message)
+    True
+    """
+    span = tf - t0
+    if math.isfinite(max_step) and max_step > 0 and span / max_step > MAX_FORCED_STEPS:
+        warnings.warn(
+            f"max_step={max_step:g} forces at least {span / max_step:.3g} solver steps over "
+            f"[{t0:g}, {tf:g}] s (each one or more right-hand-side calls, and samples): "
+            "expect many minutes and a large result; raise max_step (the error control "
+            "does not need it) or shorten tf", WorkWarning, stacklevel=3)
+    size = float(n_points) * (nx + ny) * 8
+    if size > MAX_SAMPLE_BYTES:
+        warnings.warn(
+            f"n_points={n_points} keeps {size / 1e9:.3g} GB of uniform samples ({nx} states, "
+            f"{ny} outputs) besides the solver steps: the run and its analysis will be slow; "
+            "the true peaks are in the solver steps, not the grid (lower n_points)",
+            WorkWarning, stacklevel=3)
+
+
 # ----------------------------------------------------------------------------- scalars
 def check_real(value, name: str, why: str | None = None) -> float:
     """A finite real number (bools and complex numbers are refused).

@@ -43,6 +43,20 @@ def children(pid):
     return out
 
 
+def same_command(out: Path):
+    """Processes whose command line names ``out`` (the command and its workers)."""
+    found = []
+    for p in Path("/proc").iterdir():
+        if p.name.isdigit():
+            try:
+                cmd = (p / "cmdline").read_bytes().split(b"\0")
+            except OSError:
+                continue
+            if os.fsencode(str(out)) in cmd and alive(int(p.name)):
+                found.append(int(p.name))
+    return found
+
+
 def alive(pid):
     try:
         state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
@@ -76,7 +90,7 @@ def trial(base: Path, args, main_file, rng, env):
         proc.send_signal(sig)
     rc = proc.wait()
     time.sleep(3.0)
-    left = [k for k in kids if alive(k)]
+    left = sorted(set(k for k in kids if alive(k)) | set(same_command(d)))
     state = complete(d, main_file)
     hidden = sorted(p.name for p in base.iterdir() if p.name.startswith(".D."))
     hidden = [h for h in hidden if not h.endswith(".lock")]

@@ -146,9 +146,11 @@ def parser_cases(rng):
             ref = sp.sympify(text, locals=dict(names))  # a generated, harmless string
             return sp.simplify(e - ref) == 0
 
-        if "/ 0" in text or "(0" in text:
-            continue
-        cases.append(Case("parser: valid arithmetic", text, fn, check=check))
+        ref = sp.sympify(text, locals=dict(names))
+        # a division by zero (zoo, nan) is no regressor: refusing it is right
+        bad = ref.has(sp.zoo, sp.nan, sp.oo, -sp.oo)
+        cases.append(Case("parser: valid arithmetic" if not bad else "parser: division by 0",
+                          text, fn, refuse="divides by zero" if bad else None, check=check))
     bad = ["__import__('os').system('touch /tmp/pwned_fuzz')", "x1.__class__", "(lambda: 1)()",
            "[x1][0]", "x1 if x1 else 0", "open('f')", "sin(x1, x2)", "x1 < 2", "'x1'",
            "9**9**9", "1j*x1", "True", "x1**", "", "x1; x2", "f(x1)", "x1 @ x2",
@@ -159,7 +161,7 @@ def parser_cases(rng):
            "x1+" * 800 + "x1", "sin" * 50, "é", "x1\n+x2", "x1 # comment",
            "await x1", "yield x1", "[i for i in (1,)]", "f'{x1}'"]
     for text in bad:
-        ok_anyway = text in ("x1\n+x2", "x1 # comment", "(" * 200 + "x1" + ")" * 200)
+        ok_anyway = text in ("x1 # comment", "(" * 200 + "x1" + ")" * 200)
         cases.append(Case("parser: not allowed", text[:40],
                           lambda text=text: parse(text, {"x1": x1, "x2": x2},
                                                   what="regressor phi_1"),
@@ -172,16 +174,21 @@ def coercion_cases(rng):
     t1 = ["lam", "delta", "k", "Gamma", "rho_hat0", "theta_hat0", "mu_max", "printed_psi",
           "eps_psi", "gamma_rho", "dead_zone"]
     t2 = ["xi0", "allow_non_enhanced", "lam", "k", "Gamma"]
+    flags = ("printed_psi", "allow_non_enhanced")  # a bool is the valid value of a switch
+
+    def valid(key, v):
+        return key in flags and isinstance(v, (bool, np.bool_))
+
     for key in t1:
         for v in BAD_VALUES:
             cases.append(Case("constructor: bool/str/complex", f"T1 {key}={v!r}",
                               lambda key=key, v=v: ab.theorem1_controller(WING, **{**T1, key: v}),
-                              refuse=key))
+                              refuse=None if valid(key, v) else key))
     for key in t2:
         for v in BAD_VALUES[:10]:
             cases.append(Case("constructor: bool/str/complex", f"T2 {key}={v!r}",
                               lambda key=key, v=v: ab.theorem2_controller(WING, **{**T2, key: v}),
-                              refuse=key))
+                              refuse=None if valid(key, v) else key))
     for v in [True, np.True_, "1", 1j, b"0"]:
         cases.append(Case("nussbaum argument", f"SinExp()({v!r})",
                           lambda v=v: ab.nussbaum.SinExp()(v), refuse="xi"))
@@ -228,8 +235,8 @@ def gamma_cases(rng):
             return np.asarray(ab.theorem1_controller(WING, **{**T1, "Gamma": g}).params[
                 "ctrl_Gamma"])
 
-        def check(G, g=g):
-            return np.array_equal(G, G.T) and np.allclose(G, g, rtol=1e-12, atol=0)
+        def check(G, g=g):  # the documented rule: stored as (g + g^T)/2
+            return np.array_equal(G, G.T) and np.array_equal(G, (g + g.T) / 2)
 
         refuse = None if kind in ("near", "good") else "Gamma"
         cases.append(Case("Gamma matrices", f"{kind} {g.ravel().tolist()}", fn,
@@ -238,9 +245,8 @@ def gamma_cases(rng):
 
 
 def names_cases(rng):
-    signals_ = ["u", "xi", "theta_hat1", "theta_hat2", "mu", "kappa", "N", "V_s", "s1", "s2",
-                "z1", "z2"]
-    fine = ["x1", "y", "q1", "alpha", "pos", "vel"]
+    signals_ = ["u", "xi", "theta_hat1", "mu", "kappa", "N", "V_s", "s1", "s2", "z1", "z2"]
+    fine = ["x1", "y", "q1", "alpha", "pos", "vel", "theta_hat2"]  # q = 1: no theta_hat2
     cases = []
     for name in signals_ + fine:
         def fn(name=name):
@@ -255,10 +261,11 @@ def names_cases(rng):
                dict(integer=True), dict(real=True)]:
         def fn(kw=kw):
             xp = sp.Symbol("x1", **kw)
-            return ab.StrictFeedback([xp, x2], [[0], [sp.Abs(xp) * xp]])
+            return ab.StrictFeedback([xp, x2], [[0], [sp.tanh(xp) * xp * sp.Abs(xp) / (
+                sp.Abs(xp) + 1) if kw != dict(real=True) else sp.tanh(xp) * xp]])
 
-        def check(sysm):
-            return sysm.phi[1, 0].subs(sysm.states[0], -2) == -4
+        def check(sysm):  # with real=True: the regressor as written, x1 tanh(x1)
+            return sysm.phi[1, 0].subs(sysm.states[0], -2) == 2 * sp.tanh(2)
 
         cases.append(Case("state assumptions", str(kw), fn,
                           refuse=None if kw == dict(real=True) else "x1", check=check))
@@ -309,7 +316,7 @@ def study_cases(rng):
     cases.append(Case("run_study options", "workers=40 for 2 runs",
                       lambda: studies.run_study(studies.Study("section3a", runs=2, tf=1.0),
                                                 workers=40),
-                      check=lambda r: len(r.table) == 6))
+                      check=lambda r: len(r.table) == 2 and r.workers <= 2))
     return cases
 
 

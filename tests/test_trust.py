@@ -362,3 +362,28 @@ def test_a_grid_with_ragged_values_is_refused():
 def test_run_study_refuses_bad_pool_options(kw, match):
     with pytest.raises((TypeError, ValueError), match=match):
         studies.run_study(studies.Study("section3a", runs=2, tf=1.0), **kw)
+
+
+# ----------------------------------------------------------------------------- horizons, work
+@pytest.mark.parametrize("kw, match", [
+    (dict(max_step=1e-6), r"max_step=1e-06 forces at least 1e\+07 solver steps"),
+    (dict(n_points=10_000_000), r"n_points=10000000 keeps .* GB"),
+])
+def test_options_that_take_minutes_are_announced_before_the_run(kw, match):
+    import warnings
+
+    from adaptivebook.validation import WorkWarning
+
+    loop = ab.closed_loop(WING.plant(theta=ab.paper.THETA_NOMINAL, b=-2.0),
+                          ab.theorem1_controller(WING, **T1))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", WorkWarning)  # stops before the long run
+        with pytest.raises(WorkWarning, match=match):
+            ab.simulate(loop, 10.0, ab.paper.X0, **kw)
+
+
+def test_t0_nan_is_refused_up_front():
+    loop = ab.closed_loop(WING.plant(theta=ab.paper.THETA_NOMINAL, b=-2.0),
+                          ab.theorem1_controller(WING, **T1))
+    with pytest.raises(ValueError, match="t0=nan must be finite"):
+        ab.simulate(loop, 1.0, ab.paper.X0, t0=float("nan"))
