@@ -1464,11 +1464,16 @@ def run(args) -> int:
     except OutputError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    try:
-        study = default_study(runs=args.runs, seed=args.seed, tf=args.tf)
-        res = run_study(study, executor=executor, workers=args.workers,
-                        scheduler=args.scheduler, progress=not args.quiet)
-        files = res._save_locked(out, csv=args.csv)
+    try:  # SIGTERM, like Ctrl-C, unwinds: workers ended, temporary folder removed
+        with _term_as_interrupt():
+            study = default_study(runs=args.runs, seed=args.seed, tf=args.tf)
+            res = run_study(study, executor=executor, workers=args.workers,
+                            scheduler=args.scheduler, progress=not args.quiet)
+            files = res._save_locked(out, csv=args.csv)
+    except (KeyboardInterrupt, SystemExit) as err:
+        code = err.code if isinstance(err, SystemExit) else 130
+        print(f"\ninterrupted: nothing written ({args.out} is as it was)", file=sys.stderr)
+        return code if isinstance(code, int) else 1
     finally:
         lock.__exit__(None, None, None)
     if not args.quiet:
