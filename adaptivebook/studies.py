@@ -517,7 +517,8 @@ class Study:
 
     def _check_constants(self, base):
         """Every design constant at the ends of its range, as the controllers check it."""
-        from . import controllers as c
+        from . import law
+        from .validation import check_positive
 
         sysd = self.example["system"]
         n, q = len(sysd.states), len(sysd.regressors[0])
@@ -528,22 +529,22 @@ class Study:
                 v = end.tolist() if end.size > 1 else float(end.ravel()[0])
                 label = f"{name} (constants or vary)"
                 if name == "lam":
-                    c._check_lam(v, allow_zero=True, name=label)
+                    law.check_lam(v, allow_zero=True, name=label)
                 elif name == "delta":
-                    c._check_delta(v, label)
+                    law.check_delta(v, label)
                 elif name == "k":
                     if isinstance(sysd, System) or self.label not in (
                             "section3a", "section3b", "section3c"):
-                        c._check_gains(v, n, label)
+                        law.check_gains(v, n, label)
                     else:
-                        c._positive(v, label, "k > 0 in (u3.1)-(u3.3.1)")
+                        check_positive(v, label, "k > 0 in (u3.1)-(u3.3.1)")
                 elif name == "Gamma" and q and (isinstance(sysd, System) or not
                                                 self.label.startswith("section3")):
-                    c._check_gamma_matrix(v, q, label)
+                    law.check_gamma(v, q, label)
                 elif name in ("eps_psi", "gamma_rho", "gamma_a"):
-                    c._positive(v, label, "an adaptation gain or weight")
-                elif name == "xi0" and v < 0:
-                    raise ValueError(f"{label}={v} must be >= 0 (Definition 1: N on [0, inf))")
+                    check_positive(v, label, "an adaptation gain or weight")
+                elif name == "xi0":
+                    law.check_xi0(v, label)
 
     def _check_sizes(self, base):
         sysd = self.example["system"]
