@@ -3,7 +3,7 @@
 :func:`~adaptivebook.simulate.simulate` integrates with scipy by default
 (``backend="scipy"``): LSODA calls Python at every right-hand side. With
 ``backend="sundials"`` the loop's one expression graph (plant, law, blocks,
-references and the dissipation quadratures, ``simulate._FusedGraph``) is
+references and the dissipation quadratures, ``backends.FusedGraph``) is
 integrated by SUNDIALS' CVODES through ``casadi.integrator``, in compiled code:
 
 * BDF with the graph's exact Jacobian (CasADi differentiates the graph),
@@ -94,7 +94,7 @@ def _name(sig) -> str:
 def unsupported(fused) -> str | None:
     """Why a fused loop cannot run compiled (``None``: it can).
 
-    ``fused`` is a ``simulate._FusedGraph`` (regulation or tracking loop).
+    ``fused`` is a ``backends.FusedGraph`` (regulation or tracking loop).
     """
     if not hasattr(fused, "signal_slots"):
         return "the loop is not one fused graph"

@@ -51,6 +51,8 @@ import numpy as np
 from . import blocks as _blocks
 from . import engine
 from . import sundials as _sundials
+from .backends import FusedGraph, GenericLoop
+from .backends import integrate as _integrate
 from .controllers import dead_zone_factor
 from .errors import SimulationError
 from .law import (
@@ -68,8 +70,6 @@ from .params import frozen, run_params
 from .params import merged_params as _merged
 from .results import Dissipation
 from .signals import Constant, Switching, merged_breakpoints, square_wave_breakpoints
-from .simulate import _FusedGraph, _GenericLoop
-from .simulate import integrate as _integrate
 from .systems import StrictFeedback, plant_signals
 from .validation import (
     InputError,
@@ -1045,7 +1045,7 @@ def _parts(loop):
     return info
 
 
-class _FusedTracking(_FusedGraph):
+class _FusedTracking(FusedGraph):
     """Plant (1), reference and tracking law as one expression graph, called through buffers."""
 
     def __init__(self, loop, params, quadratures=True):
@@ -1317,7 +1317,7 @@ def run_tracking(loop, tf: float, x0, params: dict, ref_x0, *, method: str, rtol
          "a block of the loop has no expression graph")] if bad]
     fused = not why_not
     rhs_obj = (_FusedTracking(loop, params, quadratures=quadratures) if fused
-               else _GenericLoop(loop, params))
+               else GenericLoop(loop, params))
     signals = [s for s in (sig.get("theta"), sig.get("b"), cmd_sig) if hasattr(s, "breakpoints")]
     signals += [s for s in _blocks.Chains(info.get("actuator", []), info.get("sensor", []))
                 .signals() if hasattr(s, "breakpoints")]

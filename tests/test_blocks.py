@@ -62,12 +62,26 @@ def test_saturation_and_noisy_sensor_run_on_the_fast_path():
 
 def test_fast_path_equals_the_interconnection():
     loop, _ = _wing_loop()
-    fast = ab.simulate(loop, tf=0.6, x0=ab.paper.X0, n_points=61)
-    slow = ab.simulate(loop, tf=0.6, x0=ab.paper.X0, n_points=61, fast=False)
+    # Same equations, two integrations: they differ by the solvers' errors, amplified in u by
+    # the law's gains (measured 8e-6 at rtol 1e-9, 1.9e-6 at 1e-10, 1.4e-7 at 1e-11: it
+    # shrinks with rtol, as a solver error must). At rtol 1e-10 the bound below has a
+    # factor 10 of room, not a last digit that a patch release of scipy can move.
+    fast = ab.simulate(loop, tf=0.6, x0=ab.paper.X0, n_points=61, rtol=1e-10, atol=1e-16)
+    slow = ab.simulate(loop, tf=0.6, x0=ab.paper.X0, n_points=61, fast=False, rtol=1e-10,
+                       atol=1e-16)
     assert slow.path == "generic"
+    # compare at the uniform grid, which is a sample of both runs (a linear interpolation
+    # between each run's own samples would measure where the samples fall, not the paths)
+    grid = np.linspace(0, 0.6, 61)
+
+    def at_grid(res, name):
+        j = np.searchsorted(res.time, grid)
+        j = np.where(j < res.time.size, j, res.time.size - 1)
+        assert np.allclose(res.time[j], grid, rtol=0, atol=1e-12), "grid point not sampled"
+        return signal(res, name)[j]
+
     for name in ("x1", "x2", "xi", "sat_u"):
-        a = np.interp(np.linspace(0, 0.6, 61), fast.time, signal(fast, name))
-        b = np.interp(np.linspace(0, 0.6, 61), slow.time, signal(slow, name))
+        a, b = at_grid(fast, name), at_grid(slow, name)
         assert np.max(np.abs(a - b)) <= 1e-6 * max(1.0, np.max(np.abs(b))), name
 
 
