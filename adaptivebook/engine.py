@@ -301,6 +301,7 @@ class Function:
         self._buf.set_arg(0, memoryview(self._in))
         self._buf.set_res(0, memoryview(self._out))
         self._map = None
+        self._point = None
 
     @property
     def name(self) -> str:
@@ -336,6 +337,8 @@ class Function:
 
     #: columns per mapped call in :meth:`many` (one mapped Function reused for any T)
     CHUNK = 512
+    #: up to this many columns :meth:`many` evaluates point by point (a chunk costs ~0.3 ms)
+    FEW = 16
 
     def many(self, values: np.ndarray) -> np.ndarray:
         """Evaluate on many points: ``values`` of shape ``(n_in, T)`` -> ``(n_out, T)``."""
@@ -343,6 +346,19 @@ class Function:
         T = values.shape[1]
         out = np.empty((self.n_out, T))
         if T == 0:
+            return out
+        if T <= self.FEW:  # a mapped call evaluates a whole chunk: a few points one by one
+            if self._point is None:  # own buffers: the single-point ones may hold constants
+                xin, xout = np.zeros(self.n_in), np.zeros(self.n_out)
+                buf, trig = self._run.buffer()
+                buf.set_arg(0, memoryview(xin))
+                buf.set_res(0, memoryview(xout))
+                self._point = (buf, trig, xin, xout)
+            _, trig, xin, xout = self._point
+            for j in range(T):
+                xin[:] = values[:, j]
+                trig()
+                out[:, j] = xout
             return out
         C = self.CHUNK
         if self._map is None:  # one mapped Function, called through buffers (no DM copies)
