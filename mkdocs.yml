@@ -208,5 +208,9 @@ nav:
       - adaptivebook.blocks: reference/blocks.md
       - adaptivebook.validation: reference/validation.md
       - adaptivebook.mrac: reference/mrac.md
+      - adaptivebook.law: reference/law.md
+      - adaptivebook.params: reference/params.md
+      - adaptivebook.results: reference/results.md
+      - adaptivebook.errors: reference/errors.md
   - Errata and reproducibility: errata.md
   - Benchmarks: benchmarks.md
