@@ -145,8 +145,11 @@ markdown_extensions:
 
 extra_javascript:
   # MathJax 3 ships with the site (no CDN); the configuration must load first.
+  # startup.js loads the components listed in the configuration from
+  # javascripts/mathjax/. Pages without math get neither script
+  # (docs/_hooks/site_size.py).
   - javascripts/mathjax-config.js
-  - javascripts/tex-mml-svg.js
+  - javascripts/mathjax/startup.js
 
 extra_css:
   - stylesheets/extra.css

@@ -15,6 +15,11 @@ break followed by spaces renders exactly as a line break, except inside
 is about 0.6 MB of the site. The figures under ``assets/`` (Section V's, as
 ``adaptivebook reproduce`` writes them, RGBA) get the palette re-encoding the
 notebook figures get (``notebooks.compact_png``): about -0.15 MB.
+
+Pages without math (no ``arithmatex`` element, no ``$...$``, ``\\(``,
+``\\[`` outside code) do not load MathJax: its two ``<script>`` tags are
+removed from them (``drop_mathjax``), so they skip 1.7 MB of JavaScript.
+The browser test checks that no page shows raw math.
 """
 
 from __future__ import annotations
@@ -64,8 +69,30 @@ def dedent_html(html: str) -> str:
     return "".join(parts)
 
 
+_MATHJAX_TAG = re.compile(
+    r'<script src="[^"]*javascripts/mathjax(?:-config\.js|/startup\.js)"></script>\n?')
+_CODE = re.compile(r"<(pre|code|script|style|textarea)\b.*?</\1>", re.DOTALL | re.IGNORECASE)
+_MATH = re.compile(r'class="arithmatex|\$\$|\$[^\s$<][^$<]*\$|\\\(|\\\[|\\begin\{')
+
+
+def has_math(html: str) -> bool:
+    r"""Whether ``html`` has math for MathJax outside code and scripts.
+
+    >>> has_math('<p>costs 5 dollars</p><pre>$x$</pre><code>\\(y\\)</code>')
+    False
+    >>> has_math('<p>a $x^2$ here</p>'), has_math('<div class="arithmatex">')
+    (True, True)
+    """
+    return bool(_MATH.search(_CODE.sub("", html)))
+
+
+def drop_mathjax(html: str) -> str:
+    """``html`` without MathJax's ``<script>`` tags if it has no math."""
+    return html if has_math(html) else _MATHJAX_TAG.sub("", html)
+
+
 def on_post_page(output, page, config):
-    return dedent_html(output)
+    return dedent_html(drop_mathjax(output))
 
 
 def on_post_build(config):

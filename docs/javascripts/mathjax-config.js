@@ -4,10 +4,17 @@
 // * Notebook pages (mkdocs-jupyter): the Markdown cells keep $...$ and $$...$$
 //   as plain text inside .jp-RenderedMarkdown, without the arithmatex class,
 //   so MathJax must process the whole document, not only .arithmatex.
-// * Everything is local: tex-mml-svg.js (one file, SVG output, no web fonts).
-//   Packages that would fetch further files at run time (autoload, require)
-//   are removed, and so is noundefined, so an unknown macro shows as a
-//   MathJax error (which the site test detects) instead of silent red text.
+// * Everything is local: docs/javascripts/mathjax/ holds the MathJax 3.2.2
+//   components the site uses and nothing else (1.7 MB instead of the 2.1 MB
+//   of the combined tex-mml-svg.js): the loader (startup.js), the core, TeX
+//   input with the ams, newcommand and configmacros packages, SVG output with
+//   its TeX font, and the hidden MathML copy for screen readers. Left out:
+//   MathML input (the site has no <math>), the context menu (0.43 MB), the
+//   autoload/require packages (they fetch further files at run time) and
+//   noundefined, so an unknown macro shows as a MathJax error (which the
+//   site test detects) instead of silent red text. A macro from another TeX
+//   package: add that package's file here and to `load` and `packages`.
+// * Pages without math do not load MathJax at all (docs/_hooks/site_size.py).
 window.MathJax = {
   tex: {
     inlineMath: [["$", "$"], ["\\(", "\\)"]],
@@ -15,7 +22,7 @@ window.MathJax = {
     processEscapes: true,
     processEnvironments: true,
     tags: "ams",
-    packages: { "[-]": ["autoload", "require", "noundefined"] },
+    packages: ["base", "ams", "newcommand", "configmacros"],
     macros: {
       // Common commands that live in autoloaded extensions.
       boldsymbol: ["\\mathbf{#1}", 1],
@@ -24,6 +31,10 @@ window.MathJax = {
     },
   },
   svg: { fontCache: "global" },
+  loader: {
+    load: ["core", "input/tex-base", "[tex]/ams", "[tex]/newcommand", "[tex]/configmacros",
+           "output/svg", "a11y/assistive-mml"],
+  },
   options: {
     // Never touch code (notebook sources keep r"$x_1$" labels verbatim).
     skipHtmlTags: ["script", "noscript", "style", "textarea", "pre", "code", "annotation", "annotation-xml"],
@@ -41,9 +52,47 @@ window.MathJax = {
           MathJax.startup.output.clearCache();
           MathJax.typesetClear();
           MathJax.texReset();
-          MathJax.typesetPromise();
+          MathJax.typesetPromise().then(fitInlineMath);
         });
       }
     },
+    pageReady() {
+      return MathJax.startup.defaultPageReady().then(() => {
+        fitInlineMath();
+        window.addEventListener("resize", () => {
+          clearTimeout(fitTimer);
+          fitTimer = setTimeout(fitInlineMath, 100);
+        });
+        // The browser test reads the typesetting time from this mark.
+        if (window.performance && performance.mark) performance.mark("mathjax-typeset-done");
+      }).finally(mathShown);
+    },
   },
 };
+
+// Raw TeX is never on screen: until MathJax has typeset the page, the math
+// sources are hidden (docs/stylesheets/extra.css, `html.mj-pending`). If
+// MathJax fails or takes very long, the sources are shown after 10 s.
+document.documentElement.classList.add("mj-pending");
+function mathShown() { document.documentElement.classList.remove("mj-pending"); }
+setTimeout(mathShown, 10000);
+
+// An inline formula wider than its line cannot wrap (one SVG): it gets the
+// class mjx-wide and scrolls sideways in its own box instead of making the
+// whole page wider (extra.css). Measured again when the window is resized.
+let fitTimer = null;
+function fitInlineMath() {
+  const wide = [];
+  for (const c of document.querySelectorAll('mjx-container:not([display="true"])')) {
+    const block = c.parentElement && c.parentElement.closest("p, li, td, th, dd, dt, div, h1, h2, h3, h4, h5, h6, blockquote");
+    if (!block) continue;
+    const svg = c.firstElementChild;
+    if (!svg) continue;
+    const cs = getComputedStyle(block);
+    const right = block.getBoundingClientRect().right - parseFloat(cs.paddingRight || "0");
+    const left = block.getBoundingClientRect().left + parseFloat(cs.paddingLeft || "0");
+    const w = svg.getBoundingClientRect().width;
+    wide.push([c, w > right - left + 0.5]);
+  }
+  for (const [c, isWide] of wide) c.classList.toggle("mjx-wide", isWide);
+}
