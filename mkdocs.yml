@@ -1,7 +1,9 @@
 site_name: adaptivebook
+# No straight double quotes here: the theme writes this into the pages'
+# <meta name="description" content="..."> without escaping them.
 site_description: >-
-  A teaching toolbox for "Adaptive Control with Global Exponential Stability for
-  Parameter-Varying Nonlinear Systems under Unknown Control Gains" (Ye, Wu, Zhao, Song).
+  A teaching toolbox for “Adaptive Control with Global Exponential Stability for
+  Parameter-Varying Nonlinear Systems under Unknown Control Gains” (Ye, Wu, Zhao, Song).
 site_author: adaptivebook contributors
 # No repo_url / edit_uri: the theme would show a widget that fetches
 # repository statistics from an outside host. The site must work offline.
@@ -49,10 +51,23 @@ theme:
     - toc.integrate  # the page contents in the left navigation only (not twice: -0.12 MB of site)
     - content.code.copy
     - search.highlight
+  # Light and dark, following the reader's system setting, with a toggle
+  # (the choice is kept in the browser's local storage; nothing is fetched).
   palette:
-    - scheme: default
+    - media: "(prefers-color-scheme: light)"
+      scheme: default
       primary: indigo
       accent: indigo
+      toggle:
+        icon: material/weather-night
+        name: Dark mode
+    - media: "(prefers-color-scheme: dark)"
+      scheme: slate
+      primary: indigo
+      accent: indigo
+      toggle:
+        icon: material/weather-sunny
+        name: Light mode
 
 hooks:
   - docs/_hooks/optional_snippets.py
@@ -165,6 +180,7 @@ extra:
 nav:
   - Home: index.md
   - Start here: start.md
+  - Gallery: gallery.md
   - Theory: theory.md
   - Tracking: theory-tracking.md
   - Limitations and remedies: limitations.md
@@ -213,3 +229,5 @@ nav:
       - adaptivebook.mrac: reference/mrac.md
   - Errata and reproducibility: errata.md
   - Benchmarks: benchmarks.md
+  - Changelog: changelog.md
+  - Cite: cite.md

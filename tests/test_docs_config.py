@@ -132,7 +132,7 @@ def test_nothing_loads_from_outside(config):
             assert not re.match(r"^[a-z]+:|^//", path), f"{key}: {path} is not local"
             assert (DOCS / path).is_file(), f"{key}: {path} does not exist"
     js = [i if isinstance(i, str) else i["path"] for i in config["extra_javascript"]]
-    assert js.index("javascripts/mathjax-config.js") < js.index("javascripts/tex-mml-svg.js")
+    assert js.index("javascripts/mathjax-config.js") < js.index("javascripts/mathjax/startup.js")
     assert "analytics" not in (config.get("extra") or {})
 
 
@@ -151,10 +151,21 @@ def test_markdown_pages_reference_no_outside_resources():
 
 
 def test_mathjax_is_vendored_and_configured():
-    js = DOCS / "javascripts" / "tex-mml-svg.js"
-    assert js.stat().st_size > 1_000_000, "docs/javascripts/tex-mml-svg.js is missing or truncated"
-    assert '"3.2.2"' in js.read_text(encoding="utf-8", errors="replace"), "not MathJax 3.2.2"
+    mj = DOCS / "javascripts" / "mathjax"
     cfg = (DOCS / "javascripts" / "mathjax-config.js").read_text(encoding="utf-8")
+    load = re.search(r'load:\s*\[((?:[^\]"]|"[^"]*")*)\]', cfg)
+    assert load, "the MathJax configuration names no components to load"
+    components = re.findall(r'"([^"]+)"', load.group(1))
+    assert {"core", "input/tex-base", "[tex]/ams", "output/svg"} <= set(components)
+    for name in ["startup"] + components + ["output/svg/fonts/tex"]:
+        path = mj / (name.replace("[tex]/", "input/tex/extensions/") + ".js")
+        assert path.is_file() and path.stat().st_size > 1000, f"{path} is missing or truncated"
+    assert '"3.2.2"' in (mj / "startup.js").read_text(encoding="utf-8"), "not MathJax 3.2.2"
+    assert (mj / "LICENSE.txt").is_file(), "MathJax's licence must ship with it"
+    size = sum(f.stat().st_size for f in mj.rglob("*.js"))
+    print(f"MathJax components: {size} bytes")
+    assert size < 1_800_000, f"MathJax is {size} bytes: a component the site does not use?"
+    assert "ui/menu" not in components
     for delim in (r'["$", "$"]', r'["$$", "$$"]', r'["\\(", "\\)"]', r'["\\[", "\\]"]'):
         assert delim in cfg, f"MathJax config lacks the delimiter {delim}"
     assert "processHtmlClass" not in cfg, "MathJax must process the whole page, not one class"
@@ -373,3 +384,27 @@ def test_notebook_tags_on_the_rendered_page(config, tmp_path):
     assert "secret_setup" not in text
     assert "visible output" in text and "only the output" not in text
     assert "shown_code" in text and "NBVAL_CHECK_OUTPUT" not in text
+
+
+def test_site_description_is_a_valid_attribute(config):
+    """The theme writes site_description into <meta content="..."> unescaped."""
+    text = config["site_description"]
+    assert '"' not in text and "<" not in text, f"site_description breaks the meta tag: {text}"
+
+
+def test_tracking_page_nussbaum_numbers():
+    """The first lobe of sin(xi) exp(xi^2): zero at pi, its peak value and place as stated."""
+    import math
+
+    from scipy.optimize import brentq
+
+    def nussbaum(x):
+        return math.sin(x) * math.exp(x * x)
+
+    peak = brentq(lambda x: math.cos(x) + 2 * x * math.sin(x), 2.0, 3.1)  # N'(x) = 0
+    text = (DOCS / "theory-tracking.md").read_text(encoding="utf-8")
+    assert abs(nussbaum(math.pi)) < 1e-9
+    assert f"{peak:.3f}" in text, f"the lobe peaks at xi = {peak:.4f}"
+    mantissa = f"{nussbaum(peak) / 1e3:.2f}"
+    assert f"${mantissa}\\cdot10^3$" in text, f"the lobe peaks at N = {nussbaum(peak):.1f}"
+    assert "e^{\\pi^2}" not in text, "|N| does not reach e^(pi^2) at pi: N(pi) = 0"

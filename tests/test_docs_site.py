@@ -34,6 +34,20 @@ Further checks (issue 8, item 4: a phone, a projector, a folder):
   download link to an existing ``.ipynb``; the whole site under 8 MB;
 * API pages: no private ``_name`` parameter in a signature, defaults as in the
   code (``prefix='ctrl_'``, ``direction=None``), docstring math typeset.
+
+Formulas at every width (issue 20, item 1), over http (every page with math)
+and from ``file://`` (the heaviest pages), at 360, 400, 1280 and 1920 px:
+
+* no formula (inline or displayed) rendered below 95 % of its natural size
+  (the SVG's rendered height against the height MathJax gave it, in ex of
+  its own font): the theme once scaled MathJax's SVG to 20 %;
+* no page wider than the viewport (MathJax's hidden MathML copy and long
+  inline formulas once made pages scroll sideways);
+* every displayed formula in exactly one scroll box when it is wider than
+  its column (never two nested ones, never none).
+
+Pages without math load no MathJax (docs/_hooks/site_size.py); they must not
+show raw math either. The Tracking theory page's typesetting time is printed.
 """
 
 from __future__ import annotations
@@ -63,6 +77,11 @@ IN_CI = os.environ.get("CI", "").lower() == "true"
 SECTION5_PAGE = "notebooks/07_section5_wing_rock.html"
 PLACEHOLDER_ALT = "No description has been provided for this image"
 MIN_EQUATION_PX = 10
+FORMULA_WIDTHS = (360, 400, 1280, 1920)  # phone, small phone, desktop, projector
+MIN_FORMULA_SCALE = 0.95
+HEAVIEST_PAGE = "theory-tracking.html"
+FILE_FORMULA_PAGES = ("theory.html", HEAVIEST_PAGE, "errata.html", "equations.html",
+                      "notebooks/05_theorem1_backstepping.html")
 MAX_NOTEBOOK_PAGE = 300_000  # bytes of HTML per notebook page
 MAX_SITE = 8_000_000  # bytes, the whole site (copied onto classroom machines)
 
@@ -203,11 +222,69 @@ return parts.join(' ');
 _WAIT_MATHJAX_JS = r"""
 const done = arguments[arguments.length - 1];
 if (!window.MathJax || !MathJax.startup || !MathJax.startup.promise) {
-  done('MathJax is not loaded on this page');
+  done(document.querySelector('script[src*="mathjax"]') ? 'MathJax did not start' : 'none');
   return;
 }
 MathJax.startup.promise.then(() => done('ok'), (e) => done('MathJax failed: ' + e));
 """
+
+# Formulas at this width: scale against natural size, page width, scroll boxes.
+_FORMULA_JS = r"""
+const minScale = arguments[0];
+const out = {formulas: 0, displayed: 0, min: null, problems: []};
+const W = document.documentElement.clientWidth;
+const page = document.scrollingElement.scrollWidth;
+if (page > W + 1) out.problems.push('the page is ' + page + ' px wide in a ' + W + ' px viewport');
+const probe = document.createElement('span');
+const label = (c) => ((c.closest('.arithmatex') || c).textContent || '').slice(0, 50);
+for (const c of document.querySelectorAll('mjx-container')) {
+  out.formulas++;
+  const svg = c.querySelector(':scope > svg');
+  const m = svg && /^([\d.]+)ex$/.exec(svg.getAttribute('height') || '');
+  if (!m) { out.problems.push('a formula without an SVG of known height: ' + label(c)); continue; }
+  probe.style.cssText = 'position:absolute;visibility:hidden;width:1px;height:' + m[1] + 'ex';
+  c.appendChild(probe);
+  const natural = probe.getBoundingClientRect().height;
+  c.removeChild(probe);
+  const scale = svg.getBoundingClientRect().height / natural;
+  if (out.min === null || scale < out.min) out.min = scale;
+  if (scale < minScale) {
+    out.problems.push('rendered at ' + Math.round(scale * 100) + ' % of its size: ' + label(c));
+  }
+  if (c.getAttribute('display') !== 'true') continue;
+  out.displayed++;
+  const boxes = [];
+  for (let e = c; e && e !== document.body; e = e.parentElement) {
+    const ox = getComputedStyle(e).overflowX;
+    if ((ox === 'auto' || ox === 'scroll') && e.scrollWidth > e.clientWidth + 1) boxes.push(e);
+  }
+  const wide = svg.getBoundingClientRect().width > c.parentElement.clientWidth + 1;
+  if (boxes.length > 1) {
+    out.problems.push(boxes.length + ' nested scroll boxes around: ' + label(c));
+  } else if (wide && boxes.length === 0) {
+    out.problems.push('wider than its column and in no scroll box: ' + label(c));
+  }
+  for (const b of boxes) {
+    if (b.getBoundingClientRect().right > W + 1) {
+      out.problems.push('its scroll box reaches beyond the viewport: ' + label(c));
+    }
+  }
+}
+return out;
+"""
+
+
+def _formulas_at(drv, widths, where: str) -> tuple[list[str], dict[int, float]]:
+    """Measure the loaded page's formulas at each width; (problems, min scale per width)."""
+    problems, scales = [], {}
+    for width in widths:
+        _set_width(drv, width)
+        time.sleep(0.3)  # the resize handler re-measures inline formulas (100 ms debounce)
+        res = drv.execute_script(_FORMULA_JS, MIN_FORMULA_SCALE)
+        if res["min"] is not None:
+            scales[width] = res["min"]
+        problems += [f"[{where}] {width} px: {p}" for p in res["problems"][:8]]
+    return problems, scales
 
 _WAIT_IMAGES_JS = r"""
 const done = arguments[arguments.length - 1];
@@ -358,7 +435,8 @@ def browser_pass(built_site, server, driver):
     pages = _pages(site)
     host = urllib.parse.urlsplit(server).netloc
     result = {"pages": pages, "problems": {}, "narrow": [], "layout": [], "equations": {},
-              "cells": 0, "links": 0}
+              "cells": 0, "links": 0, "formulas": [], "scales": {}, "no_mathjax": [],
+              "typeset_ms": None}
     problems = result["problems"]
     links: dict[str, dict[str, str]] = {}  # target (no fragment) -> {fragment: source page}
     t0 = time.monotonic()
@@ -373,8 +451,14 @@ def browser_pass(built_site, server, driver):
         bad: list[str] = []
         driver.get(url)
         status = driver.execute_async_script(_WAIT_MATHJAX_JS)
-        if status != "ok":
+        if status == "none":
+            result["no_mathjax"].append(page)
+        elif status != "ok":
             bad.append(status)
+        if page == HEAVIEST_PAGE:
+            result["typeset_ms"] = driver.execute_script(
+                "const m = performance.getEntriesByName('mathjax-typeset-done');"
+                "return m.length ? m[0].startTime : null")
         errors = driver.execute_script(
             "return document.querySelectorAll("
             "'mjx-merror, [data-mml-node=\"merror\"]').length")
@@ -419,6 +503,13 @@ def browser_pass(built_site, server, driver):
             result["narrow"] += [f"[{page}] {eq['w']} px wide at 400 px: {eq['near']!r}"
                                  for eq in eqs["narrow"]]
         result["equations"][(page, 400)] = eqs["count"]
+        # every formula at natural size, in one scroll box, no page too wide
+        if status == "ok":
+            found, scales = _formulas_at(driver, FORMULA_WIDTHS, page)
+            result["formulas"] += found
+            for width, scale in scales.items():
+                result["scales"][width] = min(scale, result["scales"].get(width, 9.0))
+            resized = True
         # notebook pages at 1024 px
         if page.startswith("notebooks/"):
             _set_width(driver, 1024)
@@ -488,6 +579,27 @@ def test_equations_visible_at_400_and_1280px(browser_pass):
     narrow = browser_pass["narrow"]
     assert not narrow, (f"{len(narrow)} displayed equation(s) narrower than "
                         f"{MIN_EQUATION_PX} px:\n" + "\n".join(narrow))
+
+
+def test_formulas_at_full_size_in_one_box(browser_pass):
+    """At 360, 400, 1280 and 1920 px: every formula at >= 95 % of its size, one scroll box.
+
+    Also: no page wider than the viewport; pages without MathJax are pages
+    without math (their raw-math check is in test_every_page_in_browser).
+    """
+    scales = browser_pass["scales"]
+    print("smallest formula scale per width: " + ", ".join(
+        f"{w} px {scales[w]:.3f}" for w in sorted(scales)))
+    print(f"pages without MathJax: {len(browser_pass['no_mathjax'])} "
+          f"({', '.join(browser_pass['no_mathjax'])})")
+    ms = browser_pass["typeset_ms"]
+    print(f"{HEAVIEST_PAGE}: typeset {ms:.0f} ms after navigation start at 1280 px"
+          if ms is not None else f"{HEAVIEST_PAGE}: no typesetting mark")
+    assert sorted(scales) == sorted(FORMULA_WIDTHS), "formulas were not measured at every width"
+    assert ms is not None, "mathjax-config.js no longer marks the end of typesetting"
+    assert "index.html" not in browser_pass["no_mathjax"], "the home page has math"
+    found = browser_pass["formulas"]
+    assert not found, f"{len(found)} formula problem(s):\n" + "\n".join(found[:60])
 
 
 def test_notebook_pages_at_1024px(browser_pass):
@@ -578,6 +690,19 @@ def test_site_from_a_folder(built_site, driver):
         for entry in driver.get_log("browser"):
             if entry.get("level") == "SEVERE":
                 problems.append(f"[{page}] console error: {entry.get('message', '')[:200]}")
+    # formulas from file:// at every width (no server: relative font and
+    # script paths, the same CSS)
+    for page in FILE_FORMULA_PAGES:
+        driver.get(base + page)
+        status = driver.execute_async_script(_WAIT_MATHJAX_JS)
+        if status != "ok":
+            problems.append(f"[{page}] {status}")
+            continue
+        found, scales = _formulas_at(driver, FORMULA_WIDTHS, "file://" + page)
+        problems += found
+        print(f"file://{page}: smallest formula scale " + ", ".join(
+            f"{w} px {v:.3f}" for w, v in sorted(scales.items())))
+    _set_width(driver, 1280)
     # search
     from selenium.webdriver.common.by import By
     from selenium.webdriver.support.ui import WebDriverWait

@@ -389,8 +389,10 @@ def on_page_content(html_text, page, config, files):  # noqa: ARG001 (mkdocs hoo
 
         def repl(m, src=src, alt=alt):
             attrs = re.sub(r'\s*\balt="[^"]*"', "", m.group(1) + m.group(2))
-            return (f'<img src="{src}" alt="{html.escape(alt, quote=True)}" '
-                    f'loading="lazy"{attrs}>')
+            # the figure links to itself: full size on a phone or a projector
+            return (f'<a class="nb-figure" href="{src}" title="Full-size figure">'
+                    f'<img src="{src}" alt="{html.escape(alt, quote=True)}" '
+                    f'loading="lazy"{attrs}></a>')
 
         html_text, n = rx.subn(repl, html_text)
         if n != 1:

@@ -95,6 +95,28 @@ def on_post_page(output, page, config):
     return dedent_html(drop_mathjax(output))
 
 
+_ROOT_URL = re.compile(r'\b(href|src)="/(?!/)')
+
+
+def relative_404(html: str) -> str:
+    """404.html with its root-absolute URLs made relative to the site's root.
+
+    Without ``site_url`` the theme writes ``href="/theory.html"`` into
+    404.html, which from a folder (file://) points at the file system's root.
+    The page lies in the site's root, so ``"/x"`` becomes ``"x"``.
+
+    >>> relative_404('<a href="/theory.html"><img src="/a.png"><a href="//host/">')
+    '<a href="theory.html"><img src="a.png"><a href="//host/">'
+    """
+    return _ROOT_URL.sub(r'\1="', html)
+
+
+def on_post_template(output_content, template_name, config):
+    if template_name == "404.html":
+        return dedent_html(drop_mathjax(relative_404(output_content)))
+    return output_content
+
+
 def on_post_build(config):
     site = config["site_dir"]
     doomed = glob.glob(os.path.join(site, "assets", "**", "*.map"), recursive=True)
