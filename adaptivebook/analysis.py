@@ -36,6 +36,7 @@ def signal(res, name: str) -> np.ndarray:
 
     Examples
     --------
+    >>> from adaptivebook.analysis import signal
     >>> import adaptivebook as ab
     >>> res = ab.simulate(ab.paper.section5_loops()["AC"], tf=0.5, x0=ab.paper.X0)
     >>> signal(res, "x1")[0]
@@ -254,6 +255,7 @@ def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
 
     Examples
     --------
+    >>> from adaptivebook.analysis import dissipation
     >>> import adaptivebook as ab
     >>> res = ab.simulate(ab.paper.section5_loops()["Theorem1"], tf=2.0, x0=ab.paper.X0)
     >>> bool(dissipation(res).relative_margin <= 1e-6)
@@ -437,6 +439,7 @@ def state_norm(res, labels=None) -> np.ndarray:
 
     Examples
     --------
+    >>> from adaptivebook.analysis import state_norm
     >>> import adaptivebook as ab
     >>> res = ab.simulate(ab.paper.section5_loops()["AC"], tf=0.5, x0=ab.paper.X0)
     >>> bool(state_norm(res)[0] == state_norm(res, ["x1", "x2"])[0])
@@ -487,6 +490,7 @@ def residual(res, t_start: float | None = None, labels=None) -> float:
 
     Examples
     --------
+    >>> from adaptivebook.analysis import residual
     >>> import adaptivebook as ab
     >>> res = ab.simulate(ab.paper.section5_loops()["AC"], tf=4.0, x0=ab.paper.X0)
     >>> bool(residual(res) < 0.02)

@@ -27,6 +27,7 @@ by the simulator (and its jumps restart the solver).
 
 Examples
 --------
+>>> from adaptivebook.blocks import SineNoise, saturation, sensor_noise
 >>> import adaptivebook as ab
 >>> sys = ab.scalar_system()
 >>> loop = ab.closed_loop(sys.plant(theta=1.0, b=1.0), ab.example_a_controller(lam=1.0),
@@ -74,6 +75,8 @@ class SineNoise(Signal):
 
     Examples
     --------
+    >>> import numpy as np
+    >>> from adaptivebook.blocks import SineNoise
     >>> n = SineNoise(1e-3, n_tones=8, seed=0)
     >>> v = n.values(np.linspace(0, 100, 20001))
     >>> bool(np.max(np.abs(v)) <= 1e-3), bool(np.max(np.abs(v)) > 3e-4)
@@ -218,6 +221,7 @@ def saturation(limit: float, name: str = "sat") -> ct.NonlinearIOSystem:
 
     Examples
     --------
+    >>> from adaptivebook.blocks import saturation
     >>> sat = saturation(10.0)
     >>> sat.input_labels, sat.output_labels, float(sat.output(0.0, [], [25.0])[0])
     (['v'], ['u'], 10.0)
@@ -236,6 +240,7 @@ def input_disturbance(disturbance, name: str = "dist") -> ct.NonlinearIOSystem:
 
     Examples
     --------
+    >>> from adaptivebook.blocks import input_disturbance
     >>> d = input_disturbance(0.5)
     >>> float(d.output(1.0, [], [2.0])[0])
     2.5
@@ -257,6 +262,7 @@ def sensor_noise(noise, labels, name: str = "sensor") -> ct.NonlinearIOSystem:
 
     Examples
     --------
+    >>> from adaptivebook.blocks import SineNoise, sensor_noise
     >>> s = sensor_noise(SineNoise(1e-3, dim=2), ["x1", "x2"])
     >>> s.input_labels == s.output_labels == ["x1", "x2"]
     True

@@ -28,6 +28,7 @@ def check_tf(tf) -> float:
 
     Examples
     --------
+    >>> from adaptivebook.cli import check_tf
     >>> check_tf(0)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
@@ -179,6 +180,7 @@ def reproduce(out: str | Path = "reproduce", tf: float | None = None, quiet: boo
 
     Examples
     --------
+    >>> from adaptivebook.cli import reproduce
     >>> import tempfile
     >>> summary = reproduce(tempfile.mkdtemp(), tf=1.0, quiet=True)
     >>> sorted(summary), summary["Theorem2"]["status"]

@@ -355,6 +355,7 @@ class _Law:
 
         Examples
         --------
+        >>> import math
         >>> import adaptivebook as ab
         >>> c = ab.theorem1_controller(ab.wingrock_system(), lam=0.5, delta=0.6, k=1,
         ...                            Gamma=1e-3, rho_hat0=-0.3, mu_max=math.e)
@@ -471,6 +472,7 @@ def dead_zone_factor(z, d0):
 
     Examples
     --------
+    >>> from adaptivebook.controllers import dead_zone_factor
     >>> import casadi as ca
     >>> z = [ca.SX(0.3), ca.SX(0.4)]
     >>> float(ca.evalf(dead_zone_factor(z, 0.1))), float(ca.evalf(dead_zone_factor(z, 0.0)))
@@ -814,6 +816,7 @@ def example_a_controller(lam: float, k: float = 1.0, gamma_a: float = 1.0, a_hat
 
     Examples
     --------
+    >>> from adaptivebook.controllers import example_a_controller
     >>> ctrl = example_a_controller(lam=1.0)
     >>> ctrl.output_labels
     ['u', 's', 'mu']
@@ -834,6 +837,7 @@ def example_b_controller(lam: float, delta: float, k: float = 1.0, gamma_a: floa
 
     Examples
     --------
+    >>> from adaptivebook.controllers import example_b_controller
     >>> example_b_controller(lam=1.0, delta=0.5).params["ctrl_delta"]
     0.5
     """
@@ -866,6 +870,7 @@ def example_c_controller(lam: float, delta: float, k: float = 1.0, gamma_a: floa
 
     Examples
     --------
+    >>> from adaptivebook.controllers import example_c_controller
     >>> example_c_controller(lam=1.0, delta=0.5).state_labels
     ['a_hat', 'xi']
     """
@@ -898,6 +903,8 @@ def initial_state(sys, params: dict | None = None) -> np.ndarray:
 
     Examples
     --------
+    >>> from adaptivebook.controllers import example_a_controller
+    >>> from adaptivebook.controllers import initial_state
     >>> initial_state(example_a_controller(lam=1.0, a_hat0=0.5)).tolist()
     [0.5]
     """

@@ -80,6 +80,7 @@ def hadamard(f: sp.Expr, xs, quad_nodes: int = 8) -> list[sp.Expr]:
 
     Examples
     --------
+    >>> from adaptivebook.design import hadamard
     >>> import sympy as sp
     >>> x, y = sp.symbols("x y")
     >>> hadamard(x**2 + 3*x*y, [x, y])
@@ -332,6 +333,8 @@ class DesignGraph:
 
         Examples
         --------
+        >>> import numpy as np
+        >>> from adaptivebook.design import design_graph
         >>> import adaptivebook as ab
         >>> g = design_graph(ab.wingrock_system())
         >>> z, kappa, tau = g.evaluate([1.0, 0.0], [0.0, 0.0], 1.0, [1, 1], 0.6, 0.6, 1.0,
@@ -403,6 +406,7 @@ def design_graph(system: StrictFeedback, factorization: str = "structural", quad
 
     Examples
     --------
+    >>> from adaptivebook.design import design_graph
     >>> import adaptivebook as ab
     >>> g = design_graph(ab.wingrock_system())
     >>> g.function.n_out
@@ -529,6 +533,7 @@ class BacksteppingDesign:
 
         Examples
         --------
+        >>> from adaptivebook.design import derive
         >>> import adaptivebook as ab
         >>> d = derive(ab.wingrock_system())
         >>> print(d.latex("alpha", 1))
@@ -678,6 +683,7 @@ def derive(system: StrictFeedback, k=None, lam=None, delta=None, eps_psi=None,
 
     Examples
     --------
+    >>> from adaptivebook.design import derive
     >>> from adaptivebook.systems import wingrock_system
     >>> d = derive(wingrock_system())
     >>> d.alpha[0]

@@ -44,6 +44,7 @@ def symbols(name: str, n: int) -> list:
 
     Examples
     --------
+    >>> from adaptivebook.engine import symbols
     >>> [str(s) for s in symbols("x", 2)]
     ['x1', 'x2']
     """
@@ -69,6 +70,9 @@ def from_sympy(expr, mapping: dict):
 
     Examples
     --------
+    >>> import casadi as ca
+    >>> import numpy as np
+    >>> from adaptivebook.engine import SX, from_sympy
     >>> import sympy as sp
     >>> x = sp.Symbol("x")
     >>> X = SX.sym("x")
@@ -169,6 +173,8 @@ class Function:
 
     Examples
     --------
+    >>> import numpy as np
+    >>> from adaptivebook.engine import Function, symbols
     >>> x = symbols("x", 2)
     >>> f = Function("f", [x[0], x[1]], [x[0] * x[1], x[0] + 1])
     >>> f([2.0, 3.0]).tolist()

@@ -37,6 +37,8 @@ def save_figure(fig, path, dpi: int = 110) -> None:
 
     Examples
     --------
+    >>> import matplotlib.pyplot as plt
+    >>> from adaptivebook.figures import save_figure
     >>> import tempfile, pathlib
     >>> fig, ax = plt.subplots()
     >>> _ = ax.plot([0, 1], [1, 0])
@@ -77,6 +79,7 @@ def section5_figures(results: dict) -> dict:
 
     Examples
     --------
+    >>> from adaptivebook.figures import section5_figures
     >>> import adaptivebook as ab
     >>> loops = ab.paper.section5_loops()
     >>> res = {k: ab.simulate(l, tf=0.5, x0=ab.paper.X0) for k, l in loops.items()}

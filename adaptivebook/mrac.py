@@ -86,6 +86,7 @@ def companion_model(n: int, bandwidth: float = 2.0):
 
     Examples
     --------
+    >>> from adaptivebook.mrac import companion_model
     >>> Am, Bm = companion_model(2, 2.0)
     >>> Am.tolist(), Bm.ravel().tolist()
     ([[0.0, 1.0], [-4.0, -4.0]], [0.0, 4.0])
@@ -198,6 +199,7 @@ def mrac_reference_model(n: int, bandwidth: float = 2.0, smooth: bool = False,
 
     Examples
     --------
+    >>> from adaptivebook.mrac import mrac_reference_model
     >>> ref = mrac_reference_model(2, 2.0)
     >>> ref.input_labels, ref.output_labels
     (['r'], ['xm1', 'xm2', 'rm'])
@@ -351,6 +353,7 @@ def mrac_controller(system: StrictFeedback, direction: int, bandwidth: float = 2
 
     Examples
     --------
+    >>> from adaptivebook.mrac import mrac_controller
     >>> import adaptivebook as ab
     >>> c = mrac_controller(ab.wingrock_system(), direction=-1, gamma_w=10.0)
     >>> c.input_labels, c.state_labels
@@ -387,6 +390,7 @@ def ideal_gains(controller, theta, b, params: dict | None = None) -> dict:
 
     Examples
     --------
+    >>> from adaptivebook.mrac import ideal_gains, mrac_controller
     >>> import adaptivebook as ab
     >>> g = ideal_gains(mrac_controller(ab.wingrock_system(), direction=-1), [-26.0, 0.5], -2.0)
     >>> g["kx"].tolist(), g["kr"], g["w"].tolist()
@@ -443,6 +447,8 @@ def mrac_loop(plant, controller, reference, command, name: str = "mrac_loop"):
 
     Examples
     --------
+    >>> from adaptivebook.mrac import mrac_controller, mrac_loop
+    >>> from adaptivebook.mrac import mrac_reference_model
     >>> import adaptivebook as ab
     >>> from adaptivebook.tracking import SquareWave
     >>> wing = ab.wingrock_system()
@@ -626,6 +632,8 @@ def lyapunov_rate(loop, t: float, X, params: dict | None = None, theta_l=None,
 
     Examples
     --------
+    >>> from adaptivebook.mrac import lyapunov_rate, mrac_controller
+    >>> from adaptivebook.mrac import mrac_loop, mrac_reference_model
     >>> import adaptivebook as ab
     >>> from adaptivebook.tracking import SquareWave
     >>> wing = ab.wingrock_system()
@@ -775,6 +783,9 @@ def simulate_mrac(loop, tf: float, x0, params: dict | None = None, xm0=None,
 
     Examples
     --------
+    >>> from adaptivebook.mrac import mrac_controller, mrac_dissipation
+    >>> from adaptivebook.mrac import mrac_loop, mrac_reference_model
+    >>> from adaptivebook.mrac import simulate_mrac
     >>> import adaptivebook as ab
     >>> from adaptivebook.tracking import SquareWave
     >>> wing = ab.wingrock_system()

@@ -103,6 +103,7 @@ class NussbaumFunction:
 
         Examples
         --------
+        >>> from adaptivebook.nussbaum import SinExp
         >>> SinExp().clipped(-1e-3)
         0.0
         """
@@ -125,6 +126,7 @@ class SinExp(NussbaumFunction):
 
     Examples
     --------
+    >>> from adaptivebook.nussbaum import SinExp
     >>> N = SinExp()
     >>> round(N(1.0), 4)
     2.2874
@@ -153,6 +155,7 @@ class SquareCos(NussbaumFunction):
 
     Examples
     --------
+    >>> from adaptivebook.nussbaum import SquareCos
     >>> SquareCos().enhanced
     False
     """

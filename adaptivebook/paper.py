@@ -51,6 +51,7 @@ def section5_loops(b=None, theta=None, eps_psi: float = EPS_PSI, gamma_rho: floa
 
     Examples
     --------
+    >>> from adaptivebook.paper import section5_loops
     >>> loops = section5_loops()
     >>> sorted(loops)
     ['AC', 'Theorem1', 'Theorem2']

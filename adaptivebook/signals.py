@@ -67,6 +67,7 @@ def checked_value(value, t: float, name: str, dim: int) -> np.ndarray:
 
     Examples
     --------
+    >>> from adaptivebook.signals import checked_value
     >>> checked_value([1.0, 2.0, 3.0], 0.5, "theta", 2)
     Traceback (most recent call last):
     ...
@@ -112,6 +113,7 @@ def square_wave_breakpoints(omega: float, t0: float, tf: float, phase: float = 0
 
     Examples
     --------
+    >>> from adaptivebook.signals import square_wave_breakpoints
     >>> [round(t, 4) for t in square_wave_breakpoints(3.0, 0.0, 2.5)]
     [1.0472, 2.0944]
     """
@@ -145,6 +147,7 @@ class Signal:
 
     Examples
     --------
+    >>> from adaptivebook.signals import Constant
     >>> theta = Constant([1.0, -2.0])
     >>> theta(3.0).tolist()
     [1.0, -2.0]
@@ -232,6 +235,7 @@ class Constant(Signal):
 
     Examples
     --------
+    >>> from adaptivebook.signals import Constant
     >>> Constant(2.0)(0.0).tolist()
     [2.0]
     """
@@ -270,6 +274,7 @@ class Switching(Signal):
 
     Examples
     --------
+    >>> from adaptivebook.signals import Switching
     >>> th = Switching([-26.6667, 0.67485], relative=0.02, omega=3.0)
     >>> th(0.5).round(4).tolist()
     [-27.2, 0.6883]
@@ -335,6 +340,7 @@ class Custom(Signal):
 
     Examples
     --------
+    >>> from adaptivebook.signals import Custom
     >>> import math
     >>> b = Custom(lambda t: 1.0 + 0.1 * math.cos(t), nominal=1.0)
     >>> round(float(b(0.0)[0]), 3)
@@ -417,6 +423,7 @@ def wingrock_b(offset: float = -2.0, amplitude: float = 0.2, omega: float = 3.0,
 
     Examples
     --------
+    >>> from adaptivebook.signals import wingrock_b
     >>> b = wingrock_b()
     >>> round(float(b(0.5)[0]), 4)
     -1.8245
@@ -444,6 +451,7 @@ def as_signal(value, name: str, dim: int | None = None) -> Signal:
 
     Examples
     --------
+    >>> from adaptivebook.signals import as_signal
     >>> as_signal(lambda t: [1.0, 2.0], "b")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
@@ -476,6 +484,8 @@ def merged_breakpoints(signals: Sequence[Signal], t0: float, tf: float) -> list[
 
     Examples
     --------
+    >>> from adaptivebook.signals import Switching, merged_breakpoints
+    >>> from adaptivebook.signals import wingrock_b
     >>> th, b = Switching([1.0], omega=3.0), wingrock_b()
     >>> len(merged_breakpoints([th, b], 0.0, 10.0))
     9

@@ -94,6 +94,7 @@ def closed_loop(plant, controller, name: str = "loop", check_assumptions: bool =
 
     Examples
     --------
+    >>> from adaptivebook.simulate import closed_loop
     >>> import adaptivebook as ab
     >>> wing = ab.wingrock_system()
     >>> plant = wing.plant(theta=ab.paper.THETA, b=ab.paper.B, name="plant")
@@ -707,6 +708,7 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
 
     Examples
     --------
+    >>> from adaptivebook.simulate import simulate
     >>> import adaptivebook as ab
     >>> plant = ab.scalar_system().plant(theta=1.0, b=1.0)
     >>> ctrl = ab.example_a_controller(lam=1.0)

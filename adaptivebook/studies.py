@@ -113,6 +113,8 @@ class Uniform:
 
     Examples
     --------
+    >>> import numpy as np
+    >>> from adaptivebook.studies import Uniform
     >>> rng = np.random.default_rng(0)
     >>> 0 <= Uniform(0.0, 1.0).sample(rng) < 1
     True
@@ -145,6 +147,8 @@ class LogUniform:
 
     Examples
     --------
+    >>> import numpy as np
+    >>> from adaptivebook.studies import LogUniform
     >>> rng = np.random.default_rng(0)
     >>> 1e-3 <= LogUniform(1e-3, 1e-1).sample(rng) < 1e-1
     True
@@ -173,6 +177,8 @@ class Choice:
 
     Examples
     --------
+    >>> import numpy as np
+    >>> from adaptivebook.studies import Choice
     >>> Choice([-2.0, 2.0]).sample(np.random.default_rng(1)) in (-2.0, 2.0)
     True
     """
@@ -202,6 +208,7 @@ class Grid:
 
     Examples
     --------
+    >>> from adaptivebook.studies import Grid
     >>> Grid([0.3, 0.6, 1.0]).values
     (0.3, 0.6, 1.0)
     """
@@ -229,6 +236,7 @@ class System:
 
     Examples
     --------
+    >>> from adaptivebook.studies import System
     >>> sysd = System(("x1", "x2"), (("0", "0"), ("x1", "x2")), name="wing")
     >>> sysd.build().q
     2
@@ -320,6 +328,8 @@ def run_rng(seed: int, run: int) -> np.random.Generator:
 
     Examples
     --------
+    >>> import numpy as np
+    >>> from adaptivebook.studies import run_rng
     >>> a = run_rng(7, 3).random()
     >>> b = np.random.default_rng(np.random.SeedSequence(7).spawn(5)[3]).random()
     >>> a == b
@@ -367,6 +377,7 @@ class Study:
 
     Examples
     --------
+    >>> from adaptivebook.studies import default_study
     >>> import pickle
     >>> st = default_study(runs=10, seed=1)
     >>> pickle.loads(pickle.dumps(st)) == st
@@ -548,6 +559,7 @@ def default_study(runs: int = 200, seed: int = 0, tf: float = 10.0) -> Study:
 
     Examples
     --------
+    >>> from adaptivebook.studies import default_study
     >>> default_study(runs=5).vary["x0"]
     Uniform(low=(-1.5, -3.0), high=(1.5, 3.0))
     """
@@ -645,6 +657,7 @@ def nussbaum_budget(v0: float, b_lo: float, b_hi: float, xi0: float = 0.0, nussb
 
     Examples
     --------
+    >>> from adaptivebook.studies import nussbaum_budget
     >>> g, xb = nussbaum_budget(1.0, -2.2, -1.8)
     >>> bool(0 < g < 1 and 0 < xb < 3.1416)
     True
@@ -728,6 +741,7 @@ def run_one(study: Study, run: int, controller: str) -> tuple[dict, np.ndarray]:
 
     Examples
     --------
+    >>> from adaptivebook.studies import default_study, run_one
     >>> row, trace = run_one(default_study(runs=3, tf=1.0), 2, "Theorem1")
     >>> row["status"], trace.shape
     ('ok', (201,))
@@ -880,6 +894,7 @@ def run_study(study: Study, executor: str = "process", workers: int | None = Non
 
     Examples
     --------
+    >>> from adaptivebook.studies import Grid, Study, run_study
     >>> st = Study("section3a", runs=3, tf=2.0, vary={"lam": Grid([0.5, 1.0, 2.0])})
     >>> run_study(st, executor="serial").table["lam"].tolist()
     [0.5, 1.0, 2.0]
@@ -1097,6 +1112,7 @@ def load(folder) -> StudyResult:
 
     Examples
     --------
+    >>> from adaptivebook.studies import Study, load, run_study
     >>> import tempfile
     >>> res = run_study(Study("section3a", runs=2, tf=1.0), executor="serial")
     >>> d = tempfile.mkdtemp()

@@ -48,6 +48,7 @@ class StrictFeedback:
 
     Examples
     --------
+    >>> from adaptivebook.systems import StrictFeedback
     >>> import sympy as sp
     >>> x1, x2 = sp.symbols("x1 x2")
     >>> wing = StrictFeedback([x1, x2], [[0, 0], [x1, x2]])
@@ -151,6 +152,7 @@ class StrictFeedback:
 
         Examples
         --------
+        >>> from adaptivebook.systems import StrictFeedback
         >>> import sympy as sp
         >>> x = sp.Symbol("x")
         >>> StrictFeedback([x], [[x**2]]).dynamics(0.0, [2.0], u=1.0, theta=[0.5], b=3.0)
@@ -180,6 +182,7 @@ class StrictFeedback:
 
         Examples
         --------
+        >>> from adaptivebook.systems import StrictFeedback
         >>> import sympy as sp
         >>> x = sp.Symbol("x")
         >>> sys = StrictFeedback([x], [[x**2]]).plant(theta=0.5, b=1.0)
@@ -221,6 +224,7 @@ def scalar_system(name: str = "scalar") -> StrictFeedback:
 
     Examples
     --------
+    >>> from adaptivebook.systems import scalar_system
     >>> scalar_system().phi
     Matrix([[x**2]])
     """
@@ -235,6 +239,7 @@ def wingrock_system() -> StrictFeedback:
 
     Examples
     --------
+    >>> from adaptivebook.systems import wingrock_system
     >>> wingrock_system().phi
     Matrix([
     [ 0,  0],

@@ -87,6 +87,7 @@ def reference_names(n: int) -> list[str]:
 
     Examples
     --------
+    >>> from adaptivebook.tracking import reference_names
     >>> reference_names(2)
     ['yr', 'yr_d1', 'yr_d2']
     """
@@ -524,6 +525,7 @@ def exact_tracking_controller(system: StrictFeedback, lam: float, k, Gamma, rho_
 
     Examples
     --------
+    >>> from adaptivebook.tracking import exact_tracking_controller
     >>> import adaptivebook as ab
     >>> c = exact_tracking_controller(ab.wingrock_system(), lam=0.5, k=1, Gamma=0.1,
     ...                               rho_hat0=-0.5)
@@ -556,6 +558,7 @@ def nussbaum_tracking_controller(system: StrictFeedback, lam: float, k, Gamma,
 
     Examples
     --------
+    >>> from adaptivebook.tracking import nussbaum_tracking_controller
     >>> import adaptivebook as ab
     >>> nussbaum_tracking_controller(ab.scalar_system(), lam=0.5, k=1, Gamma=1.0).state_labels
     ['theta_hat1', 'xi']
@@ -608,6 +611,7 @@ def practical_tracking_controller(system: StrictFeedback, lam: float, delta: flo
 
     Examples
     --------
+    >>> from adaptivebook.tracking import practical_tracking_controller
     >>> import adaptivebook as ab
     >>> c = practical_tracking_controller(ab.wingrock_system(), lam=0.5, delta=0.6, k=1,
     ...                                   Gamma=0.01, rho_hat0=-0.3, mu_max=20.0)
@@ -703,6 +707,7 @@ def practical_nussbaum_tracking_controller(system: StrictFeedback, lam: float, d
 
     Examples
     --------
+    >>> from adaptivebook.tracking import practical_nussbaum_tracking_controller
     >>> import adaptivebook as ab
     >>> c = practical_nussbaum_tracking_controller(ab.wingrock_system(), lam=0.5, delta=0.6,
     ...                                            k=1, Gamma=0.01, mu_max=10.0)
@@ -889,6 +894,7 @@ class SquareWave:
 
     Examples
     --------
+    >>> from adaptivebook.tracking import SquareWave
     >>> sq = SquareWave(amplitude=0.2, period=10.0)
     >>> float(sq(2.0)[0]), float(sq(7.0)[0]), [round(t, 3) for t in sq.breakpoints(0, 12)]
     (0.2, -0.2, [5.0, 10.0])
@@ -928,6 +934,7 @@ def reference_model(n: int, bandwidth: float = 2.0, name: str = "ref"):
 
     Examples
     --------
+    >>> from adaptivebook.tracking import reference_model
     >>> ref = reference_model(2, bandwidth=3.0)
     >>> ref.input_labels, ref.output_labels
     (['r'], ['yr', 'yr_d1', 'yr_d2'])
@@ -961,6 +968,7 @@ def sine_reference(n: int, amplitudes, omegas, phases=0.0, offset: float = 0.0,
 
     Examples
     --------
+    >>> from adaptivebook.tracking import sine_reference
     >>> ref = sine_reference(1, [1.0], [2.0])
     >>> [round(float(v), 6) for v in ref.output(0.0, [], [])]
     [0.0, 2.0]
@@ -1032,6 +1040,8 @@ def tracking_loop(plant, controller, reference, command=None, name: str = "track
 
     Examples
     --------
+    >>> from adaptivebook.tracking import exact_tracking_controller
+    >>> from adaptivebook.tracking import sine_reference, tracking_loop
     >>> import adaptivebook as ab
     >>> sys = ab.scalar_system()
     >>> loop = tracking_loop(sys.plant(theta=1.0, b=1.0), exact_tracking_controller(
@@ -1308,6 +1318,11 @@ def simulate_tracking(loop, tf: float, x0, params: dict | None = None, method: s
 
     Examples
     --------
+    >>> import math
+    >>> from adaptivebook.tracking import dissipation
+    >>> from adaptivebook.tracking import exact_tracking_controller
+    >>> from adaptivebook.tracking import simulate_tracking, sine_reference
+    >>> from adaptivebook.tracking import tracking_loop
     >>> import adaptivebook as ab
     >>> sys = ab.scalar_system()
     >>> ctrl = exact_tracking_controller(sys, lam=0.5, k=1, Gamma=1.0, rho_hat0=1.0)

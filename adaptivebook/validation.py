@@ -86,6 +86,7 @@ def check_real(value, name: str, why: str | None = None) -> float:
 
     Examples
     --------
+    >>> from adaptivebook.validation import check_real
     >>> check_real("2.5", "lam")
     Traceback (most recent call last):
     ...
@@ -158,6 +159,7 @@ def check_flag(value, name: str) -> bool:
 
     Examples
     --------
+    >>> from adaptivebook.validation import check_flag
     >>> check_flag(0.0, "ctrl_damping")
     False
     >>> check_flag("no", "damping")
@@ -180,6 +182,7 @@ def check_real_array(value, name: str, shape: tuple | None = None) -> np.ndarray
 
     Examples
     --------
+    >>> from adaptivebook.validation import check_real_array
     >>> check_real_array([1, 2j], "Gamma")
     Traceback (most recent call last):
     ...
@@ -264,6 +267,7 @@ def check_solver_options(method="LSODA", rtol=1e-9, atol=1e-14, n_points=2001,
 
     Examples
     --------
+    >>> from adaptivebook.validation import check_solver_options
     >>> check_solver_options(rtol=1.0)
     Traceback (most recent call last):
     ...
@@ -370,6 +374,7 @@ def check_params(params, systems, strict: bool | None = None) -> dict:
 
     Examples
     --------
+    >>> from adaptivebook.validation import check_params
     >>> import adaptivebook as ab
     >>> ctrl = ab.example_a_controller(lam=1.0)
     >>> check_params({"ctrl_Gama": 0.5}, [ctrl])  # doctest: +ELLIPSIS
@@ -458,6 +463,7 @@ def check_regressor(expr, states, name: str = "phi"):
 
     Examples
     --------
+    >>> from adaptivebook.validation import check_regressor
     >>> import sympy as sp
     >>> x1 = sp.Symbol("x1")
     >>> check_regressor(sp.sin(x1) * x1, [x1], "phi_1")
@@ -561,6 +567,7 @@ def overflow_horizon(lam: float) -> float:
 
     Examples
     --------
+    >>> from adaptivebook.validation import overflow_horizon
     >>> round(overflow_horizon(1.0), 2)
     354.89
     """
@@ -597,6 +604,7 @@ def usable_horizon(lam: float, rtol: float = 1e-9, atol: float = 1e-14,
 
     Examples
     --------
+    >>> from adaptivebook.validation import usable_horizon
     >>> round(usable_horizon(0.6), 1)
     583.2
     >>> usable_horizon(0.0)
@@ -621,6 +629,7 @@ def check_horizon(lam: float, tf: float, t0: float = 0.0, rtol: float = 1e-9,
 
     Examples
     --------
+    >>> from adaptivebook.validation import check_horizon
     >>> check_horizon(0.6, 600.0)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
@@ -675,6 +684,7 @@ def check_segments(signals, t0: float, tf: float, max_segments: int = MAX_SEGMEN
 
     Examples
     --------
+    >>> from adaptivebook.validation import check_segments
     >>> from adaptivebook.signals import Switching
     >>> check_segments([Switching([1.0], omega=1e6)], 0.0, 10.0)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
@@ -719,6 +729,7 @@ def explain_failure(t: float, lam: float = 0.0, message: str = "", rtol: float =
 
     Examples
     --------
+    >>> from adaptivebook.validation import explain_failure
     >>> print(explain_failure(144.8, lam=0.6, message="xi=-1375245 < 0"))  # doctest: +ELLIPSIS
     e^(lambda t) = 5.4e+37 at t = 144.8 s amplifies the solver's round-off ...
     """
@@ -802,6 +813,7 @@ def check_section3_params(kind: str, prefix: str, params: dict) -> dict:
 
     Examples
     --------
+    >>> from adaptivebook.validation import check_section3_params
     >>> check_section3_params("example_b", "ctrl_", {"ctrl_k": -1})
     Traceback (most recent call last):
     ...
