@@ -1,17 +1,19 @@
-"""Measuring the paper's claims on a simulated run.
+r"""Measuring the paper's claims on a simulated run.
 
-* :func:`lyapunov` -- ``V(t)`` of the proofs, (V1) for Theorem 1 and (V2)
-  for Theorem 2, with chosen congealed constants ``ell_theta``, ``ell_b``;
+* :func:`lyapunov` -- :math:`V(t)` of the proofs, (V1) for Theorem 1 and (V2)
+  for Theorem 2, with chosen congealed constants :math:`\ell_\theta`, :math:`\ell_b`;
 * :func:`dissipation` -- the dissipation inequality in integrated form,
 
-  - Theorem 1 / baseline: ``V(t2) - V(t1) <= -int_{t1}^{t2} sum_i k_i s_i^2 dt``
-  - Theorem 2: ``V(t2) - V(t1) <= int_{t1}^{t2} [(b N(xi) + 1) xi' - sum_i k_i s_i^2] dt``
+  - Theorem 1 / baseline:
+    :math:`V(t_2)-V(t_1)\le-\int_{t_1}^{t_2}\sum_i k_is_i^2\,dt`
+  - Theorem 2:
+    :math:`V(t_2)-V(t_1)\le\int_{t_1}^{t_2}\bigl[(bN(\xi)+1)\dot\xi-\sum_i k_is_i^2\bigr]dt`
 
   and its largest violation over all ``t1 < t2`` (the *dissipation
-  margin*, reported relative to ``V(0)``);
-* :func:`envelope` -- ``sup_t |x(t)| e^(lambda t)``, finite when the states
-  decay at least like ``e^(-lambda t)``;
-* :func:`decay_rate` -- the fitted exponential rate of ``|x(t)|``;
+  margin*, reported relative to :math:`V(0)`);
+* :func:`envelope` -- :math:`\sup_t\lVert x(t)\rVert e^{\lambda t}`, finite when the states
+  decay at least like :math:`e^{-\lambda t}`;
+* :func:`decay_rate` -- the fitted exponential rate of :math:`\lVert x(t)\rVert`;
 * :func:`summary` -- all figures of merit of one run.
 """
 

@@ -1,15 +1,15 @@
-"""The paper's controllers as ``control.NonlinearIOSystem`` objects.
+r"""The paper's controllers as ``control.NonlinearIOSystem`` objects.
 
-=====================  ==================================================  =========
-factory                law                                                 paper
-=====================  ==================================================  =========
-theorem1_controller    ``u = rho_hat ubar``, ``ubar = -kappa z_n``         Theorem 1
-theorem2_controller    ``u = N(xi) ubar``, ``ubar = kappa z_n``            Theorem 2
-asymptotic_controller  Theorem 1 with ``lambda = 0`` (Chen & Astolfi)      Remark 6
-example_a_controller   ``u = -(k+lam) x - a_hat x^2``                      (u3.1)
-example_b_controller   ... ``- delta/2 (x^3 + x)``                         (u)
-example_c_controller   ``u = N(xi) ubar``, ``ubar = (k+lam+kappa) x``      (u3.3)
-=====================  ==================================================  =========
+=====================  ==========================================================  =========
+factory                law                                                         paper
+=====================  ==========================================================  =========
+theorem1_controller    :math:`u=\hat\rho\,\bar u`, :math:`\bar u=-\kappa z_n`      Theorem 1
+theorem2_controller    :math:`u=N(\xi)\bar u`, :math:`\bar u=\kappa z_n`           Theorem 2
+asymptotic_controller  Theorem 1 with :math:`\lambda=0` (Chen & Astolfi)           Remark 6
+example_a_controller   :math:`u=-(k+\lambda)x-\hat a x^2`                          (u3.1)
+example_b_controller   ... :math:`-\tfrac{\delta}{2}(x^3+x)`                       (u)
+example_c_controller   :math:`u=N(\xi)\bar u`, :math:`\bar u=(k+\lambda+\kappa)x`  (u3.3)
+=====================  ==========================================================  =========
 
 Every controller reads the plant's states by name (``x1, x2, ...``, or ``x``)
 and outputs ``u`` together with signals a teacher plots: ``s_i = e^(lam t)

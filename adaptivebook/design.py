@@ -1,4 +1,4 @@
-"""The recursive backstepping design of Section IV, written once.
+r"""The recursive backstepping design of Section IV, written once.
 
 For a :class:`~adaptivebook.systems.StrictFeedback` system the recursion of
 Section IV gives, step by step,
@@ -6,15 +6,15 @@ Section IV gives, step by step,
 =================  ===========================================================
 symbol             meaning (label in the paper's source)
 =================  ===========================================================
-``z_i``            error coordinates ``x_i - alpha_{i-1}``
-``mu``             ``e^(lambda t)``; ``s_i = mu z_i`` (exponential scaling)
-``w_i``            ``phi_i - sum_j d alpha_{i-1}/d x_j phi_j`` (new regressors)
-``W_i``            ``w_i = W_i^T z_1..i`` (Remark 4; label 23, printed (26))
-``tau_i``          tuning functions ``tau_{i-1} + mu w_i s_i`` (taui)
+``z_i``            error coordinates :math:`z_i=x_i-\alpha_{i-1}`
+``mu``             :math:`\mu=e^{\lambda t}`; :math:`s_i=\mu z_i` (exponential scaling)
+``w_i``            :math:`\phi_i-\sum_j\partial_{x_j}\alpha_{i-1}\,\phi_j` (new regressors)
+``W_i``            :math:`w_i=W_i^\top\underline z_i` (Remark 4; label 23, printed (26))
+``tau_i``          tuning functions :math:`\tau_i=\tau_{i-1}+\mu w_is_i` (taui)
 ``zeta_i``         damping gains (zeta)
 ``alpha_i``        virtual controls (u4.1)
-``psi, psibar``    the uncancelled last-step term (psi) and ``psi = psibar^T z``
-``kappa``          the final gain (u4.2): ``ubar = -kappa z_n`` (Thm 1), ``+kappa z_n`` (Thm 2)
+``psi, psibar``    the uncancelled last-step term (psi) and :math:`\psi=\bar\psi^\top\underline z_n`
+``kappa``          final gain (u4.2): :math:`\bar u=\mp\kappa z_n` (Theorem 1: -, 2: +)
 =================  ===========================================================
 
 :func:`_recursion` is that recursion, on any algebra with ``+``, ``*`` and a

@@ -1,14 +1,14 @@
-"""Closed loops and their simulation: segments, a stiff-capable solver, true peaks.
+r"""Closed loops and their simulation: segments, a stiff-capable solver, true peaks.
 
 :func:`closed_loop` builds the ``control.interconnect`` of a plant and a
 controller, connected by signal name. :func:`simulate` integrates that
 interconnected system's own dynamics with scipy and returns a
 ``control.TimeResponseData``:
 
-* it stops and restarts the solver at every discontinuity of ``theta(t)``
-  and ``b(t)`` (``sgn(sin 3t)`` jumps every ``pi/3`` s);
+* it stops and restarts the solver at every discontinuity of :math:`\theta(t)`
+  and :math:`b(t)` (:math:`\operatorname{sgn}(\sin 3t)` jumps every :math:`\pi/3` s);
 * its default method is LSODA, which switches to a stiff method on its own
-  (RK45 needs more than 10^7 right-hand-side calls on Theorem 2 when the
+  (RK45 needs more than :math:`10^7` right-hand-side calls on Theorem 2 when the
   Nussbaum gain must change sign); a segment that exceeds its budget of
   right-hand-side calls is redone with Radau;
 * the returned samples are a uniform grid **plus** every solver step and

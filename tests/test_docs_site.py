@@ -655,6 +655,54 @@ def test_notebook_pages_are_light_and_described(built_site):
     assert not problems, "notebook pages:\n" + "\n".join(problems)
 
 
+_NAV_TARGETS_JS = r"""
+return Array.from(document.querySelectorAll(
+    '.md-nav--primary .md-nav__container > label.md-nav__link')).map((el) => {
+  const r = el.getBoundingClientRect();
+  return {for: el.getAttribute('for'), w: r.width, h: r.height};
+});
+"""
+
+# What the copy button of each console example copies (the theme copies the
+# code's innerText while the code carries data-md-copying).
+_COPIED_JS = r"""
+return Array.from(document.querySelectorAll('pre > code')).filter(
+    (c) => c.querySelector('.gp')).map((c) => {
+  c.setAttribute('data-md-copying', '');
+  const text = c.innerText;
+  c.removeAttribute('data-md-copying');
+  return {text: text, outputs: Array.from(c.querySelectorAll('.go')).map((o) => o.textContent)};
+});
+"""
+
+
+def test_phone_navigation_and_copy_button(server, driver):
+    """At 360 px the drawer's section toggles are >= 44 px targets; copying drops prompts."""
+    problems = []
+    _set_width(driver, 360)
+    driver.get(server + "index.html")
+    targets = driver.execute_script(_NAV_TARGETS_JS)
+    assert targets, "no section toggles found in the navigation drawer (selector changed?)"
+    for t in targets:
+        if t["w"] < 44 or t["h"] < 44:
+            problems.append(f"section toggle {t['for']}: {t['w']:.0f} x {t['h']:.0f} px at 360 px")
+    print("section toggles at 360 px: " + ", ".join(f"{t['w']:.0f}x{t['h']:.0f}" for t in targets))
+    _set_width(driver, 1280)
+    n_blocks = 0
+    for page in ("reference/signals.html", "reference/tracking.html"):
+        driver.get(server + page)
+        for block in driver.execute_script(_COPIED_JS):
+            n_blocks += 1
+            lines = block["text"].splitlines()
+            if any(ln.startswith((">>>", "...")) for ln in lines):
+                problems.append(f"[{page}] the copy button copies prompts: {block['text'][:80]!r}")
+            for out in block["outputs"]:
+                if out.strip() and out.strip() in lines:
+                    problems.append(f"[{page}] the copy button copies output {out.strip()[:60]!r}")
+    assert n_blocks >= 5, f"only {n_blocks} console examples found on the API pages"
+    assert not problems, "\n".join(problems)
+
+
 # --------------------------------------------------------------------------- file://
 
 

@@ -131,10 +131,12 @@ def _directives(lines: list[str]) -> list[str]:
 
 def rst_to_markdown(text: str) -> str:
     """The docstring ``text`` with the RST constructs above turned into Markdown."""
+    # Tables first: a simple table's columns are where its borders put them
+    # in the text as written, before the roles below shorten the cells.
+    text = "\n".join(_tables(text.splitlines()))
     text = _MATH_ROLE.sub(lambda m: f"${m.group(1)}$", text)
     text = _ROLE.sub(_role, text)
-    lines = _directives(_tables(text.splitlines()))
-    return "\n".join(lines)
+    return "\n".join(_directives(text.splitlines()))
 
 
 class RstToMarkdown(Extension):
