@@ -44,7 +44,9 @@ and from ``file://`` (the heaviest pages), at 360, 400, 1280 and 1920 px:
 * no page wider than the viewport (MathJax's hidden MathML copy and long
   inline formulas once made pages scroll sideways);
 * every displayed formula in exactly one scroll box when it is wider than
-  its column (never two nested ones, never none).
+  its column (never two nested ones, never none), and no formula in a box
+  that scrolls vertically (a 1 px overflow once put scroll bars beside the
+  notebooks' printed formulas).
 
 Pages without math load no MathJax (docs/_hooks/site_size.py); they must not
 show raw math either. The Tracking theory page's typesetting time is printed.
@@ -250,6 +252,14 @@ for (const c of document.querySelectorAll('mjx-container')) {
   if (out.min === null || scale < out.min) out.min = scale;
   if (scale < minScale) {
     out.problems.push('rendered at ' + Math.round(scale * 100) + ' % of its size: ' + label(c));
+  }
+  for (let e = c; e && e !== document.body; e = e.parentElement) {
+    const oy = getComputedStyle(e).overflowY;
+    if ((oy === 'auto' || oy === 'scroll') && e.scrollHeight > e.clientHeight + 1) {
+      out.problems.push('in a box that scrolls vertically (' + e.tagName.toLowerCase() + '.'
+                        + String(e.className).split(' ')[0] + '): ' + label(c));
+      break;
+    }
   }
   if (c.getAttribute('display') !== 'true') continue;
   out.displayed++;

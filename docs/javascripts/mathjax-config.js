@@ -82,17 +82,24 @@ setTimeout(mathShown, 10000);
 // whole page wider (extra.css). Measured again when the window is resized.
 let fitTimer = null;
 function fitInlineMath() {
-  const wide = [];
+  // Read everything first (one layout), then write the classes.
+  const changes = [];
   for (const c of document.querySelectorAll('mjx-container:not([display="true"])')) {
-    const block = c.parentElement && c.parentElement.closest("p, li, td, th, dd, dt, div, h1, h2, h3, h4, h5, h6, blockquote");
-    if (!block) continue;
     const svg = c.firstElementChild;
     if (!svg) continue;
-    const cs = getComputedStyle(block);
-    const right = block.getBoundingClientRect().right - parseFloat(cs.paddingRight || "0");
-    const left = block.getBoundingClientRect().left + parseFloat(cs.paddingLeft || "0");
     const w = svg.getBoundingClientRect().width;
-    wide.push([c, w > right - left + 0.5]);
+    let wide = false;
+    if (w > 120) {  // narrower formulas fit any line of the site
+      const block = c.parentElement && c.parentElement.closest(
+        "p, li, td, th, dd, dt, div, h1, h2, h3, h4, h5, h6, blockquote");
+      if (block) {
+        const cs = getComputedStyle(block);
+        const room = block.clientWidth - parseFloat(cs.paddingLeft || "0")
+          - parseFloat(cs.paddingRight || "0");
+        wide = w > room + 0.5;
+      }
+    }
+    if (wide !== c.classList.contains("mjx-wide")) changes.push([c, wide]);
   }
-  for (const [c, isWide] of wide) c.classList.toggle("mjx-wide", isWide);
+  for (const [c, wide] of changes) c.classList.toggle("mjx-wide", wide);
 }
