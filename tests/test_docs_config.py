@@ -408,3 +408,36 @@ def test_tracking_page_nussbaum_numbers():
     mantissa = f"{nussbaum(peak) / 1e3:.2f}"
     assert f"${mantissa}\\cdot10^3$" in text, f"the lobe peaks at N = {nussbaum(peak):.1f}"
     assert "e^{\\pi^2}" not in text, "|N| does not reach e^(pi^2) at pi: N(pi) = 0"
+
+
+def test_a_way_in(config):
+    """Home page, gallery, changelog and citation: present, linked, and the same version."""
+    version = re.search(r'^version = "([^"]+)"',
+                        (ROOT / "pyproject.toml").read_text(encoding="utf-8"), re.M).group(1)
+    nav = list(_nav_files(config["nav"]))
+    for page in ("start.md", "gallery.md", "changelog.md", "cite.md", "limitations.md",
+                 "theory-tracking.md"):
+        assert page in nav, f"{page} is not in the navigation"
+    home = (DOCS / "index.md").read_text(encoding="utf-8")
+    for link in ("start.md", "tutorials/index.md", "theory-tracking.md", "limitations.md",
+                 "gallery.md", "changelog.md", "cite.md"):
+        assert f"]({link})" in home, f"the home page does not link {link}"
+    assert f"version {version}" in home, f"the home page does not give the version {version}"
+    for extra in ("dev", "docs", "dask"):
+        assert f'".[{extra}]"' in home, f"the home page does not show the {extra} extra"
+    cff = yaml.safe_load((ROOT / "CITATION.cff").read_text(encoding="utf-8"))
+    assert cff["cff-version"] == "1.2.0" and str(cff["version"]) == version
+    assert cff["title"] and cff["authors"] and cff["preferred-citation"]["authors"]
+    assert '--8<-- "CITATION.cff"' in (DOCS / "cite.md").read_text(encoding="utf-8")
+    assert '--8<-- "CHANGELOG.md"' in (DOCS / "changelog.md").read_text(encoding="utf-8")
+    assert f"## {version} " in (ROOT / "CHANGELOG.md").read_text(encoding="utf-8")
+    gallery = (DOCS / "gallery.md").read_text(encoding="utf-8")
+    wanted = [p for p in nav if p.startswith(("notebooks/", "howto/")) and
+              not p.endswith("index.md")]
+    assert len(wanted) >= 19
+    for page in wanted:
+        card = re.search(r"\[<img src=\"([^\"]+)\" alt=\"([^\"]+)\"[^>]*>\]\(" + re.escape(page)
+                         + r"\)", gallery)
+        assert card, f"the gallery has no picture linking to {page}"
+        stem = card.group(1).split("_files/")[0].split("/")[-1]
+        assert (ROOT / "notebooks" / f"{stem}.ipynb").is_file(), card.group(1)

@@ -446,7 +446,7 @@ def browser_pass(built_site, server, driver):
     host = urllib.parse.urlsplit(server).netloc
     result = {"pages": pages, "problems": {}, "narrow": [], "layout": [], "equations": {},
               "cells": 0, "links": 0, "formulas": [], "scales": {}, "no_mathjax": [],
-              "typeset_ms": None}
+              "typeset_ms": None, "typeset_start_ms": None}
     problems = result["problems"]
     links: dict[str, dict[str, str]] = {}  # target (no fragment) -> {fragment: source page}
     t0 = time.monotonic()
@@ -468,6 +468,9 @@ def browser_pass(built_site, server, driver):
         if page == HEAVIEST_PAGE:
             result["typeset_ms"] = driver.execute_script(
                 "const m = performance.getEntriesByName('mathjax-typeset-done');"
+                "return m.length ? m[0].startTime : null")
+            result["typeset_start_ms"] = driver.execute_script(
+                "const m = performance.getEntriesByName('mathjax-typeset-start');"
                 "return m.length ? m[0].startTime : null")
         errors = driver.execute_script(
             "return document.querySelectorAll("
@@ -602,11 +605,12 @@ def test_formulas_at_full_size_in_one_box(browser_pass):
         f"{w} px {scales[w]:.3f}" for w in sorted(scales)))
     print(f"pages without MathJax: {len(browser_pass['no_mathjax'])} "
           f"({', '.join(browser_pass['no_mathjax'])})")
-    ms = browser_pass["typeset_ms"]
-    print(f"{HEAVIEST_PAGE}: typeset {ms:.0f} ms after navigation start at 1280 px"
-          if ms is not None else f"{HEAVIEST_PAGE}: no typesetting mark")
+    ms, start = browser_pass["typeset_ms"], browser_pass.get("typeset_start_ms")
+    if ms is not None and start is not None:
+        print(f"{HEAVIEST_PAGE} at 1280 px: typesetting {start:.0f} -> {ms:.0f} ms after "
+              f"navigation start ({ms - start:.0f} ms; load average {os.getloadavg()[0]:.1f})")
     assert sorted(scales) == sorted(FORMULA_WIDTHS), "formulas were not measured at every width"
-    assert ms is not None, "mathjax-config.js no longer marks the end of typesetting"
+    assert ms is not None and start is not None, "mathjax-config.js no longer marks typesetting"
     assert "index.html" not in browser_pass["no_mathjax"], "the home page has math"
     found = browser_pass["formulas"]
     assert not found, f"{len(found)} formula problem(s):\n" + "\n".join(found[:60])

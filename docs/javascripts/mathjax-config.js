@@ -57,13 +57,14 @@ window.MathJax = {
       }
     },
     pageReady() {
+      if (window.performance && performance.mark) performance.mark("mathjax-typeset-start");
       return MathJax.startup.defaultPageReady().then(() => {
         fitInlineMath();
         window.addEventListener("resize", () => {
           clearTimeout(fitTimer);
           fitTimer = setTimeout(fitInlineMath, 100);
         });
-        // The browser test reads the typesetting time from this mark.
+        // The browser test reads the typesetting time from these marks.
         if (window.performance && performance.mark) performance.mark("mathjax-typeset-done");
       }).finally(mathShown);
     },
