@@ -77,6 +77,9 @@ hooks:
   # Drop theme files a local English site never loads (source maps, lunr
   # segmenters for Thai/Japanese, other languages' stemmers).
   - docs/_hooks/site_size.py
+  # The copy button of a Python console example copies the statements only
+  # (no >>> prompts, no output): data-copy on the block.
+  - docs/_hooks/copy_examples.py
 
 plugins:
   - search:

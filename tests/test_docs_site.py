@@ -253,7 +253,8 @@ for (const c of document.querySelectorAll('mjx-container')) {
   if (scale < minScale) {
     out.problems.push('rendered at ' + Math.round(scale * 100) + ' % of its size: ' + label(c));
   }
-  for (let e = c; e && e !== document.body; e = e.parentElement) {
+  const article = c.closest('.md-content');  // the sidebars scroll by design
+  for (let e = c; article && e && e !== article; e = e.parentElement) {
     const oy = getComputedStyle(e).overflowY;
     if ((oy === 'auto' || oy === 'scroll') && e.scrollHeight > e.clientHeight + 1) {
       out.problems.push('in a box that scrolls vertically (' + e.tagName.toLowerCase() + '.'
@@ -677,15 +678,18 @@ return Array.from(document.querySelectorAll(
 });
 """
 
-# What the copy button of each console example copies (the theme copies the
-# code's innerText while the code carries data-md-copying).
+# What the copy button of each console example copies: as the theme does,
+# the data-copy attribute of the closest element that has one, else the
+# code's innerText while the code carries data-md-copying.
 _COPIED_JS = r"""
 return Array.from(document.querySelectorAll('pre > code')).filter(
     (c) => c.querySelector('.gp')).map((c) => {
   c.setAttribute('data-md-copying', '');
-  const text = c.innerText;
+  const holder = c.closest('[data-copy]');
+  const text = holder ? holder.getAttribute('data-copy') : c.innerText;
   c.removeAttribute('data-md-copying');
-  return {text: text, outputs: Array.from(c.querySelectorAll('.go')).map((o) => o.textContent)};
+  return {text: text,
+          outputs: Array.from(c.querySelectorAll('.go, .gt, .gr')).map((o) => o.textContent)};
 });
 """
 
