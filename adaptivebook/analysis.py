@@ -1,17 +1,19 @@
-"""Measuring the paper's claims on a simulated run.
+r"""Measuring the paper's claims on a simulated run.
 
-* :func:`lyapunov` -- ``V(t)`` of the proofs, (V1) for Theorem 1 and (V2)
-  for Theorem 2, with chosen congealed constants ``ell_theta``, ``ell_b``;
+* :func:`lyapunov` -- :math:`V(t)` of the proofs, (V1) for Theorem 1 and (V2)
+  for Theorem 2, with chosen congealed constants :math:`\ell_\theta`, :math:`\ell_b`;
 * :func:`dissipation` -- the dissipation inequality in integrated form,
 
-  - Theorem 1 / baseline: ``V(t2) - V(t1) <= -int_{t1}^{t2} sum_i k_i s_i^2 dt``
-  - Theorem 2: ``V(t2) - V(t1) <= int_{t1}^{t2} [(b N(xi) + 1) xi' - sum_i k_i s_i^2] dt``
+  - Theorem 1 / baseline:
+    :math:`V(t_2)-V(t_1)\le-\int_{t_1}^{t_2}\sum_i k_is_i^2\,dt`
+  - Theorem 2:
+    :math:`V(t_2)-V(t_1)\le\int_{t_1}^{t_2}\bigl[(bN(\xi)+1)\dot\xi-\sum_i k_is_i^2\bigr]dt`
 
   and its largest violation over all ``t1 < t2`` (the *dissipation
-  margin*, reported relative to ``V(0)``);
-* :func:`envelope` -- ``sup_t |x(t)| e^(lambda t)``, finite when the states
-  decay at least like ``e^(-lambda t)``;
-* :func:`decay_rate` -- the fitted exponential rate of ``|x(t)|``;
+  margin*, reported relative to :math:`V(0)`);
+* :func:`envelope` -- :math:`\sup_t\lVert x(t)\rVert e^{\lambda t}`, finite when the states
+  decay at least like :math:`e^{-\lambda t}`;
+* :func:`decay_rate` -- the fitted exponential rate of :math:`\lVert x(t)\rVert`;
 * :func:`summary` -- all figures of merit of one run.
 """
 
@@ -39,6 +41,7 @@ def signal(res, name: str) -> np.ndarray:
 
     Examples
     --------
+    >>> from adaptivebook.analysis import signal
     >>> import adaptivebook as ab
     >>> res = ab.simulate(ab.paper.section5_loops()["AC"], tf=0.5, x0=ab.paper.X0)
     >>> signal(res, "x1")[0]
@@ -271,6 +274,7 @@ def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
 
     Examples
     --------
+    >>> from adaptivebook.analysis import dissipation
     >>> import adaptivebook as ab
     >>> res = ab.simulate(ab.paper.section5_loops()["Theorem1"], tf=2.0, x0=ab.paper.X0)
     >>> bool(dissipation(res).relative_margin <= 1e-6)
@@ -467,6 +471,7 @@ def state_norm(res, labels=None) -> np.ndarray:
 
     Examples
     --------
+    >>> from adaptivebook.analysis import state_norm
     >>> import adaptivebook as ab
     >>> res = ab.simulate(ab.paper.section5_loops()["AC"], tf=0.5, x0=ab.paper.X0)
     >>> bool(state_norm(res)[0] == state_norm(res, ["x1", "x2"])[0])
@@ -514,6 +519,7 @@ def residual(res, t_start: float | None = None, labels=None) -> float:
 
     Examples
     --------
+    >>> from adaptivebook.analysis import residual
     >>> import adaptivebook as ab
     >>> res = ab.simulate(ab.paper.section5_loops()["AC"], tf=4.0, x0=ab.paper.X0)
     >>> bool(residual(res) < 0.02)

@@ -1,15 +1,15 @@
-"""The paper's controllers as ``control.NonlinearIOSystem`` objects.
+r"""The paper's controllers as ``control.NonlinearIOSystem`` objects.
 
-=====================  ==================================================  =========
-factory                law                                                 paper
-=====================  ==================================================  =========
-theorem1_controller    ``u = rho_hat ubar``, ``ubar = -kappa z_n``         Theorem 1
-theorem2_controller    ``u = N(xi) ubar``, ``ubar = kappa z_n``            Theorem 2
-asymptotic_controller  Theorem 1 with ``lambda = 0`` (Chen & Astolfi)      Remark 6
-example_a_controller   ``u = -(k+lam) x - a_hat x^2``                      (u3.1)
-example_b_controller   ... ``- delta/2 (x^3 + x)``                         (u)
-example_c_controller   ``u = N(xi) ubar``, ``ubar = (k+lam+kappa) x``      (u3.3)
-=====================  ==================================================  =========
+=====================  ==========================================================  =========
+factory                law                                                         paper
+=====================  ==========================================================  =========
+theorem1_controller    :math:`u=\hat\rho\,\bar u`, :math:`\bar u=-\kappa z_n`      Theorem 1
+theorem2_controller    :math:`u=N(\xi)\bar u`, :math:`\bar u=\kappa z_n`           Theorem 2
+asymptotic_controller  Theorem 1 with :math:`\lambda=0` (Chen & Astolfi)           Remark 6
+example_a_controller   :math:`u=-(k+\lambda)x-\hat a x^2`                          (u3.1)
+example_b_controller   ... :math:`-\tfrac{\delta}{2}(x^3+x)`                       (u)
+example_c_controller   :math:`u=N(\xi)\bar u`, :math:`\bar u=(k+\lambda+\kappa)x`  (u3.3)
+=====================  ==========================================================  =========
 
 Every controller reads the plant's states by name (``x1, x2, ...``, or ``x``)
 and outputs ``u`` together with signals a teacher plots: ``s_i = e^(lam t)
@@ -179,7 +179,6 @@ class _Law(GraphLaw):
             return np.array([check_dead_zone(value, p)])
         raise KeyError(name)  # pragma: no cover
 
-
     def _build_graphs(self):
         return _law_graphs(self)
 
@@ -252,6 +251,7 @@ def dead_zone_factor(z, d0):
 
     Examples
     --------
+    >>> from adaptivebook.controllers import dead_zone_factor
     >>> import casadi as ca
     >>> z = [ca.SX(0.3), ca.SX(0.4)]
     >>> float(ca.evalf(dead_zone_factor(z, 0.1))), float(ca.evalf(dead_zone_factor(z, 0.0)))
@@ -594,6 +594,7 @@ def example_a_controller(lam: float, k: float = 1.0, gamma_a: float = 1.0, a_hat
 
     Examples
     --------
+    >>> from adaptivebook.controllers import example_a_controller
     >>> ctrl = example_a_controller(lam=1.0)
     >>> ctrl.output_labels
     ['u', 's', 'mu']
@@ -614,6 +615,7 @@ def example_b_controller(lam: float, delta: float, k: float = 1.0, gamma_a: floa
 
     Examples
     --------
+    >>> from adaptivebook.controllers import example_b_controller
     >>> example_b_controller(lam=1.0, delta=0.5).params["ctrl_delta"]
     0.5
     """
@@ -646,6 +648,7 @@ def example_c_controller(lam: float, delta: float, k: float = 1.0, gamma_a: floa
 
     Examples
     --------
+    >>> from adaptivebook.controllers import example_c_controller
     >>> example_c_controller(lam=1.0, delta=0.5).state_labels
     ['a_hat', 'xi']
     """
@@ -677,6 +680,8 @@ def initial_state(sys, params: dict | None = None) -> np.ndarray:
 
     Examples
     --------
+    >>> from adaptivebook.controllers import example_a_controller
+    >>> from adaptivebook.controllers import initial_state
     >>> initial_state(example_a_controller(lam=1.0, a_hat0=0.5)).tolist()
     [0.5]
     """

@@ -1,4 +1,4 @@
-"""The recursive backstepping design of Section IV, written once.
+r"""The recursive backstepping design of Section IV, written once.
 
 For a :class:`~adaptivebook.systems.StrictFeedback` system the recursion of
 Section IV gives, step by step,
@@ -6,15 +6,15 @@ Section IV gives, step by step,
 =================  ===========================================================
 symbol             meaning (label in the paper's source)
 =================  ===========================================================
-``z_i``            error coordinates ``x_i - alpha_{i-1}``
-``mu``             ``e^(lambda t)``; ``s_i = mu z_i`` (exponential scaling)
-``w_i``            ``phi_i - sum_j d alpha_{i-1}/d x_j phi_j`` (new regressors)
-``W_i``            ``w_i = W_i^T z_1..i`` (Remark 4; label 23, printed (26))
-``tau_i``          tuning functions ``tau_{i-1} + mu w_i s_i`` (taui)
+``z_i``            error coordinates :math:`z_i=x_i-\alpha_{i-1}`
+``mu``             :math:`\mu=e^{\lambda t}`; :math:`s_i=\mu z_i` (exponential scaling)
+``w_i``            :math:`\phi_i-\sum_j\partial_{x_j}\alpha_{i-1}\,\phi_j` (new regressors)
+``W_i``            :math:`w_i=W_i^\top\underline z_i` (Remark 4; label 23, printed (26))
+``tau_i``          tuning functions :math:`\tau_i=\tau_{i-1}+\mu w_is_i` (taui)
 ``zeta_i``         damping gains (zeta)
 ``alpha_i``        virtual controls (u4.1)
-``psi, psibar``    the uncancelled last-step term (psi) and ``psi = psibar^T z``
-``kappa``          the final gain (u4.2): ``ubar = -kappa z_n`` (Thm 1), ``+kappa z_n`` (Thm 2)
+``psi, psibar``    the uncancelled last-step term (psi) and :math:`\psi=\bar\psi^\top\underline z_n`
+``kappa``          final gain (u4.2): :math:`\bar u=\mp\kappa z_n` (Theorem 1: -, 2: +)
 =================  ===========================================================
 
 :func:`_recursion` is that recursion, on any algebra with ``+``, ``*`` and a
@@ -80,6 +80,7 @@ def hadamard(f: sp.Expr, xs, quad_nodes: int = 8) -> list[sp.Expr]:
 
     Examples
     --------
+    >>> from adaptivebook.design import hadamard
     >>> import sympy as sp
     >>> x, y = sp.symbols("x y")
     >>> hadamard(x**2 + 3*x*y, [x, y])
@@ -332,6 +333,8 @@ class DesignGraph:
 
         Examples
         --------
+        >>> import numpy as np
+        >>> from adaptivebook.design import design_graph
         >>> import adaptivebook as ab
         >>> g = design_graph(ab.wingrock_system())
         >>> z, kappa, tau = g.evaluate([1.0, 0.0], [0.0, 0.0], 1.0, [1, 1], 0.6, 0.6, 1.0,
@@ -403,6 +406,7 @@ def design_graph(system: StrictFeedback, factorization: str = "structural", quad
 
     Examples
     --------
+    >>> from adaptivebook.design import design_graph
     >>> import adaptivebook as ab
     >>> g = design_graph(ab.wingrock_system())
     >>> g.function.n_out
@@ -529,6 +533,7 @@ class BacksteppingDesign:
 
         Examples
         --------
+        >>> from adaptivebook.design import derive
         >>> import adaptivebook as ab
         >>> d = derive(ab.wingrock_system())
         >>> print(d.latex("alpha", 1))
@@ -678,6 +683,7 @@ def derive(system: StrictFeedback, k=None, lam=None, delta=None, eps_psi=None,
 
     Examples
     --------
+    >>> from adaptivebook.design import derive
     >>> from adaptivebook.systems import wingrock_system
     >>> d = derive(wingrock_system())
     >>> d.alpha[0]

@@ -47,6 +47,7 @@ def symbols(name: str, n: int) -> list:
 
     Examples
     --------
+    >>> from adaptivebook.engine import symbols
     >>> [str(s) for s in symbols("x", 2)]
     ['x1', 'x2']
     """
@@ -72,6 +73,9 @@ def from_sympy(expr, mapping: dict):
 
     Examples
     --------
+    >>> import casadi as ca
+    >>> import numpy as np
+    >>> from adaptivebook.engine import SX, from_sympy
     >>> import sympy as sp
     >>> x = sp.Symbol("x")
     >>> X = SX.sym("x")
@@ -249,6 +253,8 @@ class Function:
 
     Examples
     --------
+    >>> import numpy as np
+    >>> from adaptivebook.engine import Function, symbols
     >>> x = symbols("x", 2)
     >>> f = Function("f", [x[0], x[1]], [x[0] * x[1], x[0] + 1])
     >>> f([2.0, 3.0]).tolist()

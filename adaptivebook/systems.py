@@ -49,6 +49,7 @@ class StrictFeedback:
 
     Examples
     --------
+    >>> from adaptivebook.systems import StrictFeedback
     >>> import sympy as sp
     >>> x1, x2 = sp.symbols("x1 x2")
     >>> wing = StrictFeedback([x1, x2], [[0, 0], [x1, x2]])
@@ -175,6 +176,7 @@ class StrictFeedback:
 
         Examples
         --------
+        >>> from adaptivebook.systems import StrictFeedback
         >>> import sympy as sp
         >>> x = sp.Symbol("x")
         >>> StrictFeedback([x], [[x**2]]).dynamics(0.0, [2.0], u=1.0, theta=[0.5], b=3.0)
@@ -204,6 +206,7 @@ class StrictFeedback:
 
         Examples
         --------
+        >>> from adaptivebook.systems import StrictFeedback
         >>> import sympy as sp
         >>> x = sp.Symbol("x")
         >>> sys = StrictFeedback([x], [[x**2]]).plant(theta=0.5, b=1.0)
@@ -245,6 +248,7 @@ def scalar_system(name: str = "scalar") -> StrictFeedback:
 
     Examples
     --------
+    >>> from adaptivebook.systems import scalar_system
     >>> scalar_system().phi
     Matrix([[x**2]])
     """
@@ -259,6 +263,7 @@ def wingrock_system() -> StrictFeedback:
 
     Examples
     --------
+    >>> from adaptivebook.systems import wingrock_system
     >>> wingrock_system().phi
     Matrix([
     [ 0,  0],
