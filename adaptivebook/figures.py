@@ -16,7 +16,8 @@ from .analysis import signal  # noqa: E402
 from .simulate import loop_parts  # noqa: E402
 from .systems import plant_signals  # noqa: E402
 
-__all__ = ["section5_figures", "save_figure", "LABELS", "STYLE", "SVG_HASHSALT"]
+__all__ = ["section5_figures", "save_figure", "style", "relation", "PROJECTOR", "LABELS", "STYLE",
+           "SVG_HASHSALT"]
 
 #: fixed salt of matplotlib's SVG ids (clip paths, glyphs): the same figure gives the same bytes
 SVG_HASHSALT = "adaptivebook"
@@ -25,6 +26,71 @@ LABELS = {"AC": "Controller 1 (AC, $\\lambda=0$)", "Theorem1": "Controller 2 (Th
           "Theorem2": "Controller 3 (Theorem 2)"}
 STYLE = {"AC": dict(color="tab:gray", ls="--"), "Theorem1": dict(color="tab:blue"),
          "Theorem2": dict(color="tab:red", ls="-.")}
+
+
+#: rcParams of :func:`style` ``"projector"``: legible from the back of a lecture room
+PROJECTOR = {
+    "figure.dpi": 110, "savefig.dpi": 110,
+    "font.size": 14, "axes.titlesize": 14, "axes.labelsize": 14, "figure.titlesize": 15,
+    "xtick.labelsize": 14, "ytick.labelsize": 14, "legend.fontsize": 14,
+    "legend.title_fontsize": 14, "lines.linewidth": 2.0, "axes.grid": True, "grid.alpha": 0.3,
+    # legends: placed where they cover the fewest points, opaque enough to read over a curve
+    "legend.loc": "best", "legend.framealpha": 0.85,
+}
+#: rcParams of :func:`style` ``"paper"``: matplotlib's defaults (for reading on a screen)
+_STYLES = {"projector": PROJECTOR, "paper": {}}
+
+
+def style(name: str = "projector") -> dict:
+    """Set matplotlib's rcParams for a notebook's figures; returns the values set.
+
+    ``"projector"`` (the notebooks' default): 110 dpi, 14 pt text everywhere
+    (titles, labels, ticks, legends), 2 pt lines, a light grid, legends placed
+    where they cover the fewest data points. ``"paper"``: matplotlib's
+    defaults. The figure sizes in the notebooks are chosen for the projector
+    style (about 1100 px wide for a full-width figure).
+
+    Parameters
+    ----------
+    name : {"projector", "paper"}
+        The style.
+
+    Raises
+    ------
+    ValueError
+        If ``name`` is not one of the styles.
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> with matplotlib.rc_context():
+    ...     used = style("projector")
+    ...     (matplotlib.rcParams["figure.dpi"], matplotlib.rcParams["font.size"])
+    (110.0, 14.0)
+    """
+    if name not in _STYLES:
+        raise ValueError(f"style name={name!r} is not one of {sorted(_STYLES)}")
+    matplotlib.rcdefaults() if name == "paper" else matplotlib.rcParams.update(_STYLES[name])
+    return dict(_STYLES[name])
+
+
+def relation(a: float, b: float, tol: float = 0.0) -> str:
+    """The comparison sign that is true between ``a`` and ``b``: ``"<="`` or ``">"``.
+
+    For printed lines such as ``f"rate {r:.2f} {relation(LAM, r)} ..."``: a
+    notebook never prints a literal ``"<="`` that the numbers contradict.
+    ``tol`` is a relative tolerance: ``a <= b * (1 + tol)`` counts as ``"<="``
+    (for ``b >= 0``). NaN compares as ``"?"`` (neither is true).
+
+    Examples
+    --------
+    >>> relation(0.5335, 0.6), relation(0.5335, 0.4), relation(1.0, float("nan"))
+    ('<=', '>', '?')
+    """
+    a, b = float(a), float(b)
+    if a != a or b != b:
+        return "?"
+    return "<=" if a <= b + tol * abs(b) else ">"
 
 
 def save_figure(fig, path, dpi: int = 110) -> None:
