@@ -177,7 +177,6 @@ nav:
       - "7 · Section V wing rock": notebooks/07_section5_wing_rock.ipynb
       - "8 · Beyond the paper": notebooks/08_beyond_the_paper.ipynb
       - "9 · Exercises": notebooks/09_exercises_student.ipynb
-      - "9 · Exercises - solutions": notebooks/09_exercises.ipynb
       - "10 · Beyond n = 3": notebooks/10_higher_order.ipynb
       - "11 · Tracking": notebooks/11_tracking.ipynb
       - "12 · Where exponential scaling breaks": notebooks/12_limits.ipynb

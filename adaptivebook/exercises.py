@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import copy
 import functools
+import hashlib
 import math
 import sys
 from collections.abc import Mapping, Sequence
@@ -152,20 +153,47 @@ def _wrong(ex, name, message):
 # --------------------------------------------------------------------------- questions
 
 
+def _digest(name: str, letter: str, purpose: str = "key") -> str:
+    """A short SHA-256 digest of one option of one question (the keys are stored only hashed)."""
+    text = f"adaptivebook-exercises/{purpose}/{name}/{letter}"
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
 @dataclass(frozen=True)
 class Choice:
-    """A multiple-choice question: ``options`` letter -> text (Markdown), ``correct`` letters.
+    """A multiple-choice question: ``options`` letter -> text (Markdown), a hashed answer key.
 
-    ``feedback`` letter -> why that option is wrong (shown when it is picked);
-    ``missing`` is shown when a multi-answer question lacks a correct letter.
+    No answer is stored in clear: ``key`` holds the digests of the correct
+    letters and ``feedback`` maps the digest of a wrong letter to why it is
+    wrong (shown when it is picked); :attr:`correct` recomputes the letters
+    at check time. ``missing`` is shown when a multi-answer question lacks a
+    correct letter. (Like nbgrader's hidden tests, this keeps the answers out
+    of sight of a student reading the installed package, not out of reach of
+    one who runs the checker on every option.)
+
+    Examples
+    --------
+    >>> q = QUESTIONS["lambda_is"]
+    >>> sorted(q.options), len(q.key), sorted(len(d) for d in q.key)
+    (['a', 'b', 'c', 'd'], 1, [16])
     """
 
+    name: str
     prompt: str
     options: dict
-    correct: frozenset
+    key: frozenset
     feedback: dict
     multi: bool = False
     missing: str = ""
+
+    @property
+    def correct(self) -> frozenset:
+        """The correct letters, recomputed from the hashed key."""
+        return frozenset(k for k in self.options if _digest(self.name, k) in self.key)
+
+    def why_wrong(self, letter: str) -> str | None:
+        """The feedback for a wrong ``letter`` (None if there is none)."""
+        return self.feedback.get(_digest(self.name, letter, "feedback"))
 
     def markdown(self) -> str:
         """The options as a Markdown list (the notebook's task text uses it verbatim)."""
@@ -174,6 +202,7 @@ class Choice:
 
 QUESTIONS: dict[str, Choice] = {
     "new_terms": Choice(
+        name="new_terms",
         prompt=r"Which terms of your $\alpha_1$ have no counterpart in the wing rock's "
                r"$\alpha_1=-(k_1+\lambda+\delta+\tfrac1{2\epsilon_\psi})x_1$? (a set of letters)",
         options={
@@ -183,14 +212,16 @@ QUESTIONS: dict[str, Choice] = {
             "c": r"a term $-\lambda x_1$ from the exponential scaling",
             "d": r"a term in $x_2$",
         },
-        correct=frozenset("ab"),
-        feedback={"c": "the wing rock's alpha_1 has a -lambda x1 term as well",
-                  "d": "alpha_1 is a function of x1 and the estimate only (x2 enters at step 2)"},
+        key=frozenset({"deeeddb69ceefd58", "71be81ba8d8d66fe"}),
+        feedback={"3608cac41849f86e": "the wing rock's alpha_1 has a -lambda x1 term as well",
+                  "a6ab7aa73da9b036":
+                      "alpha_1 is a function of x1 and the estimate only (x2 enters at step 2)"},
         multi=True,
         missing="your set misses a term that is new: compare the two alpha_1 term by term "
                 "(which powers of x1, which estimates)",
     ),
     "refused_by": Choice(
+        name="refused_by",
         prompt=r"Which assumption of the paper does `ab.closed_loop` enforce when it refuses "
                r"both loops?",
         options={
@@ -200,14 +231,18 @@ QUESTIONS: dict[str, Choice] = {
             "c": r"Assumption 3: the control direction is unknown",
             "d": r"none: `closed_loop` simulates the loop and finds it unstable",
         },
-        correct=frozenset("b"),
-        feedback={"a": "theta(t) is the paper's in both loops: read the error message again",
-                  "c": "Assumption 3 is the one Theorem 2 is built on; the refused controller is "
+        key=frozenset({"ad704e5c0c47e4e3"}),
+        feedback={"c0dad6d6b0739b13":
+                      "theta(t) is the paper's in both loops: read the error message again",
+                  "ef59993145604262":
+                      "Assumption 3 is the one Theorem 2 is built on; the refused controller is "
                        "Theorem 1's",
-                  "d": "closed_loop does not simulate anything: it compares what the plant and "
+                  "3540184e4ffcb342":
+                      "closed_loop does not simulate anything: it compares what the plant and "
                        "the controller declare"},
     ),
     "why_rho_hat": Choice(
+        name="why_rho_hat",
         prompt=r"Why does $\hat\rho$ run away instead of correcting itself?",
         options={
             "a": r"the solver's tolerance is too loose, so $\hat\rho$ drifts numerically",
@@ -217,14 +252,17 @@ QUESTIONS: dict[str, Choice] = {
             "c": r"$\gamma_\rho$ is too small for $\hat\rho$ to cross zero in time",
             "d": r"$\hat\rho$ crosses zero and the control direction flips back and forth",
         },
-        correct=frozenset("b"),
-        feedback={"a": "the runaway is not numerical: look at the sign of the adaptation law "
+        key=frozenset({"aa9b9a2072a01b93"}),
+        feedback={"f5e525ea1b88e002":
+                      "the runaway is not numerical: look at the sign of the adaptation law "
                        "(adaptive4.2) with the declared direction",
-                  "c": "a larger gamma_rho only changes how fast rho_hat moves, not the sign of "
+                  "24ce229cead32d76":
+                      "a larger gamma_rho only changes how fast rho_hat moves, not the sign of "
                        "its derivative",
-                  "d": "look at your plot of rho_hat: does it ever change sign?"},
+                  "7cc9dd90396d373c": "look at your plot of rho_hat: does it ever change sign?"},
     ),
     "failing_condition": Choice(
+        name="failing_condition",
         prompt=r"Which condition of Definition 1 fails for $\xi^2\cos\xi$?",
         options={
             "a": r"smoothness: $\mathcal N$ is not $\mathcal C^\infty$",
@@ -233,34 +271,43 @@ QUESTIONS: dict[str, Choice] = {
                  r"\mathcal N^-$ and its inverse stay bounded",
             "d": r"none: $\xi^2\cos\xi$ is enhanced",
         },
-        correct=frozenset("c"),
-        feedback={"a": "xi^2 cos xi is a product of smooth functions",
-                  "b": "the lobes grow like xi^2, so both averages grow without bound",
-                  "d": "ab.nussbaum.SquareCos().enhanced says otherwise: look at your ratios"},
+        key=frozenset({"94cb8401515fec17"}),
+        feedback={"84982933c439ec5e": "xi^2 cos xi is a product of smooth functions",
+                  "c30dd78308185958":
+                      "the lobes grow like xi^2, so both averages grow without bound",
+                  "0af994fcdfb5a25a":
+                      "ab.nussbaum.SquareCos().enhanced says otherwise: look at your ratios"},
     ),
     "budget_stops": Choice(
+        name="budget_stops",
         prompt=r"For which function does the adversarial budget *force* $\xi$ to stop?",
         options={"a": r"$\xi^2\cos\xi$", "b": r"$\sin\xi\,e^{\xi^2}$", "c": "both",
                  "d": "neither"},
-        correct=frozenset("b"),
-        feedback={"a": "look at the minimum of the xi^2 cos xi budget over successive periods: "
+        key=frozenset({"fc2e30310504a7c8"}),
+        feedback={"2f67bb67755019b0":
+                      "look at the minimum of the xi^2 cos xi budget over successive periods: "
                        "does it go below every -V(0)?",
-                  "c": "one of the two budgets never goes below -V(0) for good: compare the "
+                  "19532a877870838b":
+                      "one of the two budgets never goes below -V(0) for good: compare the "
                        "per-period minima",
-                  "d": "one of the budgets dives far below zero on its first negative lobe"},
+                  "04e05e28c99571d1":
+                      "one of the budgets dives far below zero on its first negative lobe"},
     ),
     "lobe_b_neg": Choice(
+        name="lobe_b_neg",
         prompt=r"With $b<0$ the controller needs $\mathcal N(\xi)>0$. For which function does "
                r"$\xi$ have to sweep through a lobe where $\mathcal N<0$?",
         options={"a": r"$\xi^2\cos\xi$", "b": r"$\sin\xi\,e^{\xi^2}$", "c": "both",
                  "d": "neither"},
-        correct=frozenset("a"),
-        feedback={"b": "compare xi(10) of that run with the first zero of sin xi",
-                  "c": "one of the two runs stops before its first zero of N: compare xi(10) "
+        key=frozenset({"0f8e2cb0bd47f5c5"}),
+        feedback={"0129a22e53649eea": "compare xi(10) of that run with the first zero of sin xi",
+                  "0d9f09dd3bd33725":
+                      "one of the two runs stops before its first zero of N: compare xi(10) "
                        "with the zeros",
-                  "d": "compare xi(10) of each b<0 run with the zeros of its N"},
+                  "ca48d2a51f035dd7": "compare xi(10) of each b<0 run with the zeros of its N"},
     ),
     "lambda_is": Choice(
+        name="lambda_is",
         prompt=r"What does $\lambda$ control?",
         options={
             "a": r"the decay rate of $|x(t)|$ itself",
@@ -269,10 +316,10 @@ QUESTIONS: dict[str, Choice] = {
             "c": r"an upper bound on the decay rate",
             "d": r"nothing measurable: the rate does not change with $\lambda$",
         },
-        correct=frozenset("b"),
-        feedback={"a": "compare your fitted rates with lambda: are they equal?",
-                  "c": "is any of your fitted rates below its lambda?",
-                  "d": "do your three fitted rates differ?"},
+        key=frozenset({"526714cb42bffcc9"}),
+        feedback={"fc17a7e785e0040f": "compare your fitted rates with lambda: are they equal?",
+                  "2a916b53251da650": "is any of your fitted rates below its lambda?",
+                  "27a3a5bad09563a1": "do your three fitted rates differ?"},
     ),
 }
 
@@ -316,10 +363,11 @@ def _choice(ex, name, value) -> Answer:
                       + (" (a set of letters, e.g. {\"a\", \"c\"})" if q.multi else ""))
     if not q.multi and len(picked) > 1:
         return _wrong(ex, name, f"pick one letter of {valid}")
-    if picked == set(q.correct):
+    correct = q.correct
+    if picked == set(correct):
         return _ok(ex, name)
-    reasons = [f"({k}) {q.feedback[k]}" for k in sorted(picked - q.correct) if k in q.feedback]
-    if q.multi and set(q.correct) - picked:
+    reasons = [f"({k}) {q.why_wrong(k)}" for k in sorted(picked - correct) if q.why_wrong(k)]
+    if q.multi and set(correct) - picked:
         reasons.append(q.missing)
     return _wrong(ex, name, "; ".join(reasons))
 
@@ -335,8 +383,41 @@ def _as_float(value):
     return v
 
 
-def _number_problem(value, ref, rtol, atol, hint) -> str | None:
-    """None when ``value`` matches ``ref``; otherwise what is wrong, qualitatively."""
+#: significant digits a numeric answer needs (the tasks say so): a value rounded to these
+#: digits is accepted whatever the checker's own tolerance
+DIGITS = 2
+
+
+def _digits_tolerance(ref: float, digits: int | None) -> float:
+    """Half a unit in the last of ``digits`` significant digits of ``ref`` (0 without digits).
+
+    Examples
+    --------
+    >>> _digits_tolerance(3.0213, 2), _digits_tolerance(0.0452, 2)
+    (0.05, 0.0005)
+    """
+    if not digits or ref == 0 or not math.isfinite(ref):
+        return 0.0
+    exponent = math.floor(math.log10(abs(ref)))
+    return round(0.5 * 10.0 ** (exponent - digits + 1), 12 - exponent + digits)
+
+
+def _number_problem(value, ref, rtol, atol, hint, digits=DIGITS) -> str | None:
+    """None when ``value`` matches ``ref``; otherwise what is wrong, qualitatively.
+
+    ``value`` matches when it is within ``rtol`` (or ``atol``) of ``ref``, or
+    when it is ``ref`` rounded to ``digits`` significant digits (a 2-digit
+    answer to a 2-digit question is right). An answer close to ``1 / ref`` is
+    called an inverted ratio.
+
+    Examples
+    --------
+    >>> _number_problem(3.0, 3.0213, 1e-3, 0.0, "h") is None   # 2 digits: accepted
+    True
+    >>> print(_number_problem(0.331, 3.0213, 1e-3, 0.0, "h"))  # doctest: +NORMALIZE_WHITESPACE
+    is about the inverse of the right value: is your ratio upside down (divided the wrong way
+    round)?
+    """
     v = _as_float(value)
     if v is None:
         return f"is not a number (got {type(value).__name__})"
@@ -344,10 +425,14 @@ def _number_problem(value, ref, rtol, atol, hint) -> str | None:
         return "is NaN"
     if math.isinf(v):
         return f"is infinite, but the simulation gives a finite value: {hint}"
-    if abs(v - ref) <= max(atol, rtol * abs(ref)):
+    if abs(v - ref) <= max(atol, rtol * abs(ref), _digits_tolerance(ref, digits) * (1 + 1e-9)):
         return None
     if ref != 0 and v != 0 and (v > 0) != (ref > 0):
         return f"has the wrong sign: {hint}"
+    if (ref != 0 and v != 0 and not 0.5 < abs(ref) < 2
+            and abs(v * ref - 1) <= max(0.02, 2 * rtol)):
+        return ("is about the inverse of the right value: is your ratio upside down "
+                "(divided the wrong way round)?")
     if ref == 0 or v == 0:
         return f"is too far from the value the computation gives: {hint}"
     ratio = abs(v / ref)
@@ -843,12 +928,23 @@ def _nbformat():
 
 
 def default_notebook() -> Path:
-    """The teacher notebook: ``notebooks/09_exercises.ipynb`` of the repository (or of the cwd)."""
+    """The teacher notebook: ``teacher/09_exercises.ipynb`` of the repository (or of the cwd).
+
+    The teacher copy is kept outside ``notebooks/`` (what students get) and
+    outside the default site build; ``notebooks/09_exercises.ipynb`` is still
+    found for a checkout made before the move.
+
+    Examples
+    --------
+    >>> default_notebook().name
+    '09_exercises.ipynb'
+    """
     for root in (Path(__file__).resolve().parents[1], Path.cwd()):
-        path = root / "notebooks" / NOTEBOOK
-        if path.is_file():
-            return path
-    raise FileNotFoundError(f"notebooks/{NOTEBOOK} not found next to the package or in the "
+        for folder in ("teacher", "notebooks"):
+            path = root / folder / NOTEBOOK
+            if path.is_file():
+                return path
+    raise FileNotFoundError(f"teacher/{NOTEBOOK} not found next to the package or in the "
                             "current directory; pass the teacher notebook explicitly")
 
 

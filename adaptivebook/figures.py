@@ -41,8 +41,8 @@ PROJECTOR = {
 _STYLES = {"projector": PROJECTOR, "paper": {}}
 
 
-def style(name: str = "projector") -> dict:
-    """Set matplotlib's rcParams for a notebook's figures; returns the values set.
+def style(name: str = "projector") -> None:
+    """Set matplotlib's rcParams for a notebook's figures (the values: :data:`PROJECTOR`).
 
     ``"projector"`` (the notebooks' default): 110 dpi, 14 pt text everywhere
     (titles, labels, ticks, legends), 2 pt lines, a light grid, legends placed
@@ -64,14 +64,16 @@ def style(name: str = "projector") -> dict:
     --------
     >>> import matplotlib
     >>> with matplotlib.rc_context():
-    ...     used = style("projector")
+    ...     style("projector")
     ...     (matplotlib.rcParams["figure.dpi"], matplotlib.rcParams["font.size"])
     (110.0, 14.0)
     """
     if name not in _STYLES:
         raise ValueError(f"style name={name!r} is not one of {sorted(_STYLES)}")
-    matplotlib.rcdefaults() if name == "paper" else matplotlib.rcParams.update(_STYLES[name])
-    return dict(_STYLES[name])
+    if name == "paper":
+        matplotlib.rcdefaults()
+    else:
+        matplotlib.rcParams.update(_STYLES[name])
 
 
 def relation(a: float, b: float, tol: float = 0.0) -> str:

@@ -26,7 +26,7 @@ NOTEBOOKS = [
     "06_theorem2_nussbaum.ipynb",
     "07_section5_wing_rock.ipynb",
     "08_beyond_the_paper.ipynb",
-    "09_exercises.ipynb",
+    "09_exercises_student.ipynb",
 ]
 MODULES = ["signals", "nussbaum", "systems", "design", "controllers", "simulate",
            "analysis", "paper", "figures", "cli"]

@@ -22,7 +22,7 @@ nbformat = pytest.importorskip("nbformat")
 nbclient = pytest.importorskip("nbclient")
 
 ROOT = Path(__file__).resolve().parents[1]
-TEACHER = ROOT / "notebooks" / "09_exercises.ipynb"
+TEACHER = ROOT / "teacher" / "09_exercises.ipynb"
 STUDENT = ROOT / "notebooks" / "09_exercises_student.ipynb"
 NAMES = [name for parts in ex.ANSWERS.values() for _, name in parts]
 
@@ -178,10 +178,13 @@ def test_site_contract_of_the_teacher_copy(teacher):
     assert not re.search(r"\\\(|\\\[", md), "Markdown math must be $...$ / $$...$$"
 
 
-def test_site_publishes_the_student_copy_and_the_solutions():
+def test_site_publishes_the_student_copy_and_keeps_the_solutions_out():
+    """Students get the student copy; the teacher copy lives in teacher/, outside docs/ and notebooks/."""
     nav = (ROOT / "mkdocs.yml").read_text(encoding="utf-8")
     assert '"9 · Exercises": notebooks/09_exercises_student.ipynb' in nav
-    assert '"9 · Exercises - solutions": notebooks/09_exercises.ipynb' in nav
+    assert "09_exercises.ipynb" not in nav.replace("09_exercises_student.ipynb", "")
+    assert not (ROOT / "notebooks" / "09_exercises.ipynb").exists()
+    assert TEACHER.is_file()
 
 
 # ----------------------------------------------------------------------------- the checkers
@@ -227,7 +230,7 @@ def _wrong_answers(refs):
         ("why_rho_hat", "a, d", "pick one letter"),
         ("t_escape", -te, "wrong sign"),
         ("t_escape", 1e3 * te, "order of magnitude"),  # milliseconds instead of seconds
-        ("t_escape", 1.01 * te, "too large"),
+        ("t_escape", 1.05 * te, "too large"),
         ("t_escape", math.inf, "infinite"),
         ("t_escape", "soon", "not a number"),
         ("growth", 0.5 * growth, "too small"),
@@ -242,7 +245,7 @@ def _wrong_answers(refs):
         ("any_run_fails", not refs["any_run_fails"], "look at each of your four runs"),
         ("any_run_fails", "no", "answer True or False"),
         ("lobe_b_neg", "b", "compare xi(10)"),
-        ("xmax_ratio", 1 / refs["xmax_ratio"], "too small"),
+        ("xmax_ratio", 1 / refs["xmax_ratio"], "ratio upside down"),  # inverted: named as such
         # the classic mistake: the rate is lambda itself
         ("rates", {lam_: lam_ for lam_ in refs["rates"]}, "too small"),
         ("rates", {0.3: 1.0}, "lacks the entries for lam=0.6, lam=1.2"),

@@ -1,13 +1,15 @@
-"""Notebooks 02-07, 11 and 12 re-executed with other constants in their ``parameters`` cell.
+"""Notebooks 02-07 and 10-12 re-executed with other constants in their ``parameters`` cell.
 
 Each notebook opens with one code cell tagged ``parameters`` (the papermill
 convention) that feeds every loop, plot, bound and check. nbval runs the
 stored notebooks with the paper's settings; here papermill injects other
-parameter sets (two per notebook for 02-07, one for 11 and 12) and requires a
-clean run, so that a student who changes a constant gets either a working
-notebook or a check that says what it assumed. One parameter set breaks an
-assumption on purpose and must make the notebook's own check fail with its
-explanatory message.
+parameter sets (two or three per notebook) and requires a clean run, so that a
+student who changes a constant gets either a working notebook or a check that
+says what it assumed. Other parameter sets break an assumption on purpose
+(``BROKEN``): notebook 03 must stop with its explanatory assertion; 05, 06 and
+07 must run to the end, say on screen that Assumption 1 is broken and that the
+theorem does not apply, and claim no guarantee; 10 with ``N = 5`` must stop at
+once with the gain-growth explanation instead of a minutes-long stiff run.
 
 Horizons (``TF``) are shortened where the notebook allows it, to keep the file
 within a few minutes on two cores.
@@ -49,72 +51,137 @@ CASES = {
     "05_theorem1_backstepping": [
         dict(LAM=1.5, TF=5.0, N_PTS=400),
         dict(LAM=0.1, K=[2.0, 1.0], GAMMA=0.01, TF=6.0, N_PTS=400),
+        # a smaller variation of theta(t) that a smaller delta still covers (radius 0.267)
+        dict(THETA_REL=0.01, DELTA=0.3, TF=6.0, N_PTS=400),
     ],
     "06_theorem2_nussbaum": [
         dict(LAM=1.5, TF=5.0),
         dict(LAM=0.1, B_NEG=[-0.6, 0.1], B_POS=[0.5, 0.1], TF=6.0),
+        dict(THETA_REL=0.01, DELTA=0.35, TF=6.0),
     ],
     "07_section5_wing_rock": [
         dict(LAM=1.5, TF=6.0, EPS_SWEEP=[0.25, 4.0], GRHO_SWEEP=[0.1, 10.0]),
         dict(LAM=0.3, GAMMA=0.01, TF=6.0, EPS_SWEEP=[0.25, 4.0], GRHO_SWEEP=[0.1, 10.0]),
+        # one number for both gains (the library accepts a scalar k)
+        dict(K=1.5, TF=6.0, EPS_SWEEP=[0.5, 2.0], GRHO_SWEEP=[0.5, 2.0]),
+    ],
+    "10_higher_order": [
+        dict(N=3, LAM=0.5, TF=5.0),
+        dict(REL=0.1, B_OFFSET=-1.2, TF=5.0),
     ],
     "11_tracking": [
         dict(LAM=0.8, AMPLITUDE=0.3, PERIOD=8.0, MRAC_GAMMAS=[100.0]),
+        # shorter than two command periods: the late window comes from TF, not a fixed 20 s
+        dict(TF=16.0, MRAC_GAMMAS=[100.0]),
     ],
     "12_limits": [
         dict(LAM=0.8, NOISE_AMPLITUDES=[1e-5, 1e-3], LIMITS=[10.0, 30.0],
+             TRACK_MU_MAX=[5.0, 20.0], HORIZON_LAMS=[10.0]),
+        # a slower lambda (failures come later: the noise horizon follows LAM), and amplitudes as
+        # strings, which is what papermill's YAML makes of "-p NOISE_AMPLITUDES '[1e-5, 1e-3]'"
+        dict(LAM=0.45, NOISE_AMPLITUDES=["1e-5", "1e-3"], LIMITS=[10.0, 30.0],
              TRACK_MU_MAX=[5.0, 20.0], HORIZON_LAMS=[10.0]),
     ],
 }
 
 
 def _run(name: str, params: dict, out: str):
-    """Execute one notebook with injected parameters into ``out``; None or (ename, evalue)."""
+    """Execute one notebook with injected parameters into ``out``: (error or None, printed text).
+
+    The error is None for a clean run, else ``(ename, evalue)``; the text is every stream
+    output of the executed notebook (what a student reads on screen).
+    """
+    import nbformat
+
+    err = None
     try:
-        nb = pm.execute_notebook(
+        pm.execute_notebook(
             str(NOTEBOOKS / f"{name}.ipynb"), out,
             parameters=params, kernel_name="python3", cwd=str(NOTEBOOKS),
             progress_bar=False, log_output=False, request_save_on_cell_execute=False)
-    except pm.PapermillExecutionError as err:
-        return (err.ename, err.evalue)
+    except pm.PapermillExecutionError as exc:
+        err = (exc.ename, exc.evalue)
+    nb = nbformat.read(out, as_version=4)
     injected = [c for c in nb.cells if "injected-parameters" in c.metadata.get("tags", [])]
     if len(injected) != 1 or not all(k in injected[0].source for k in params):
-        return ("NoParameters", "papermill found no cell tagged 'parameters'")
-    return None
+        return ("NoParameters", "papermill found no cell tagged 'parameters'"), ""
+    text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code"
+                   for o in c.get("outputs", []) if o.get("output_type") == "stream")
+    return err, text
 
 
-#: the on-purpose failure: delta below the radius 0.5 of a(t) breaks Assumption 1 in notebook 03
-BROKEN = ("03_congelation_time_varying", dict(DELTA=0.2, TF=4.0, X0S=[1.0]))
+#: runs that break an assumption on purpose -> (notebook, parameters, how it must end, message)
+#: ("error": the notebook stops with an AssertionError carrying the message; "says": it runs to
+#: the end and prints the message, and no line claims that the guarantees hold)
+BROKEN = {
+    # delta below the radius 0.5 of a(t) breaks Assumption 1 in notebook 03
+    "broken-03": ("03_congelation_time_varying", dict(DELTA=0.2, TF=4.0, X0S=[1.0]), "error",
+                  "DELTA = 0.2 is below the radius 0.5 of a(t): Assumption 1 is broken"),
+    # theta(t) varies by 3 %: radius 0.80 above delta = 0.6
+    "broken-05": ("05_theorem1_backstepping", dict(THETA_REL=0.03, TF=6.0, N_PTS=400), "says",
+                  "Assumption 1 is broken: the theorem does not apply; measured: radius of "
+                  "theta(t) = 0.8003 > delta = 0.6"),
+    # delta 0.45 below the Section V radius 0.5335
+    "broken-06": ("06_theorem2_nussbaum", dict(DELTA=0.45, TF=6.0), "says",
+                  "Assumption 1 is broken: the theorem does not apply; measured: radius of "
+                  "theta(t) = 0.5335 > delta = 0.45"),
+    "broken-07": ("07_section5_wing_rock", dict(THETA_REL=0.025, TF=6.0, EPS_SWEEP=[0.5, 2.0],
+                                                GRHO_SWEEP=[0.5, 2.0]), "says",
+                  "Assumption 1 is broken: the theorem does not apply; measured: radius of "
+                  "theta(t) = 0.6669 > delta = 0.6"),
+    # n = 5: kappa at the origin ~1e6, a stiff run of minutes; the notebook must stop at once
+    "broken-10": ("10_higher_order", dict(N=5), "says",
+                  "The run is skipped: kappa at the origin is 1.02e+06, above KAPPA_SIM_MAX"),
+}
 JOBS = {f"{n[:2]}-{i}": (n, p) for n, ps in CASES.items() for i, p in enumerate(ps)}
-JOBS["broken"] = BROKEN
+JOBS.update({key: (n, p) for key, (n, p, _, _) in BROKEN.items()})
+#: lines that claim the guarantees; none may appear when an assumption is broken
+CLAIMS = ("all assertions passed", "all claims of this notebook hold", "all guarantees hold",
+          "checks passed")
 
 
 @pytest.fixture(scope="module")
-def executed(tmp_path_factory):
-    """All notebook runs of this file, two at a time (one per core), keyed like the test ids."""
+def executed(request, tmp_path_factory):
+    """The notebook runs the selected tests need, two at a time (one per core), keyed by test id."""
     from concurrent.futures import ProcessPoolExecutor
 
+    wanted = {item.callspec.params["key"] for item in request.session.items
+              if hasattr(item, "callspec") and "key" in item.callspec.params} or set(JOBS)
     out = tmp_path_factory.mktemp("papermill")
     with ProcessPoolExecutor(max_workers=2) as pool:
-        futures = {key: pool.submit(_run, n, p, str(out / f"{key}.ipynb"))
-                   for key, (n, p) in JOBS.items()}
+        futures = {key: pool.submit(_run, *JOBS[key], str(out / f"{key}.ipynb"))
+                   for key in JOBS if key in wanted}
         return {key: f.result() for key, f in futures.items()}
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("key", [k for k in JOBS if k != "broken"])
+@pytest.mark.parametrize("key", [k for k in JOBS if k not in BROKEN])
 def test_notebook_runs_clean_with_other_parameters(key, executed):
     """The notebook's own checks pass for another admissible parameter set."""
-    assert executed[key] is None, (JOBS[key], executed[key])
+    err, text = executed[key]
+    assert err is None, (
+        f"expected a clean run of {JOBS[key][0]} with {JOBS[key][1]}, it stopped: {err}")
+    assert "Assumption 1 is broken" not in text, (
+        f"{JOBS[key]}: an admissible parameter set was reported as breaking Assumption 1")
 
 
 @pytest.mark.slow
-def test_broken_assumption_fails_with_its_message(executed):
-    """delta below the radius of a(t) (Assumption 1): notebook 03's own check fails, saying why."""
-    assert executed["broken"] is not None, "notebook 03 ran clean with delta below the radius"
-    ename, evalue = executed["broken"]
-    assert ename == "AssertionError", (ename, evalue)
-    assert "DELTA = 0.2 is below the radius 0.5 of a(t): Assumption 1 is broken" in evalue
+@pytest.mark.parametrize("key", list(BROKEN))
+def test_broken_assumption_is_said_on_screen(key, executed):
+    """A run that breaks an assumption says so in words and claims no guarantee."""
+    name, params, how, message = BROKEN[key]
+    err, text = executed[key]
+    if how == "error":
+        assert err is not None, f"{name} ran clean with {params}: its check cannot fail"
+        assert err[0] == "AssertionError" and message in err[1], (
+            f"{name} with {params}: expected an AssertionError saying {message!r}, got {err}")
+        return
+    assert err is None, f"{name} with {params}: expected a run to the end that says why, got {err}"
+    assert message in text, (
+        f"{name} with {params}: expected the screen to say {message!r}; it printed:\n"
+        f"{text[-3000:]}")
+    claimed = [c for c in CLAIMS if c in text]
+    assert not claimed, f"{name} with {params}: a guarantee is claimed although broken: {claimed}"
 
 
 def test_every_notebook_has_one_parameters_cell_after_its_title():
