@@ -162,6 +162,7 @@ extra:
 nav:
   - Home: index.md
   - Start here: start.md
+  - Teaching a 90-minute lab: teaching.md
   - Theory: theory.md
   - Tracking: theory-tracking.md
   - Limitations and remedies: limitations.md
