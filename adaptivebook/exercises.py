@@ -246,7 +246,7 @@ QUESTIONS: dict[str, Choice] = {
         prompt=r"Why does $\hat\rho$ run away instead of correcting itself?",
         options={
             "a": r"the solver's tolerance is too loose, so $\hat\rho$ drifts numerically",
-            "b": r"with the declared direction $+1$, (adaptive4.2) gives $\dot{\hat\rho}\ge0$: "
+            "b": r"with the declared direction $+1$, adaptive4.2 (33) gives $\dot{\hat\rho}\ge0$: "
                  r"$\hat\rho$ only grows, and with $b<0<\hat\rho$ the term $b\hat\rho\bar u$ is "
                  r"positive feedback that grows with $\hat\rho$",
             "c": r"$\gamma_\rho$ is too small for $\hat\rho$ to cross zero in time",
@@ -255,7 +255,7 @@ QUESTIONS: dict[str, Choice] = {
         key=frozenset({"aa9b9a2072a01b93"}),
         feedback={"f5e525ea1b88e002":
                       "the runaway is not numerical: look at the sign of the adaptation law "
-                       "(adaptive4.2) with the declared direction",
+                       "adaptive4.2 (33) with the declared direction",
                   "24ce229cead32d76":
                       "a larger gamma_rho only changes how fast rho_hat moves, not the sign of "
                        "its derivative",

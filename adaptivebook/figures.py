@@ -152,7 +152,7 @@ def section5_figures(results: dict) -> dict:
     ['fig1_states', 'fig2_input']
     """
     figs = {}
-    fig, axs = plt.subplots(2, 1, sharex=True, figsize=(7, 5.5))
+    fig, axs = plt.subplots(2, 1, sharex=True, figsize=(10, 7))
     labels = ["$x_1$ (roll angle, rad)", "$x_2$ (roll rate, rad/s)"]
     for ax, name, lab in zip(axs, ["x1", "x2"], labels):
         _each(results, ax, name)
@@ -163,7 +163,7 @@ def section5_figures(results: dict) -> dict:
     axs[-1].set_xlabel("t (s)")
     figs["fig1_states"] = fig
 
-    fig, ax = plt.subplots(figsize=(7, 3.2))
+    fig, ax = plt.subplots(figsize=(10, 4.4))
     _each(results, ax, "u")
     ax.set_ylabel("$u$")
     ax.set_xlabel("t (s)")
@@ -172,7 +172,7 @@ def section5_figures(results: dict) -> dict:
     ax.set_title("Fig. 2: control input")
     figs["fig2_input"] = fig
 
-    fig, axs = plt.subplots(2, 1, sharex=True, figsize=(7, 5.5))
+    fig, axs = plt.subplots(2, 1, sharex=True, figsize=(10, 7))
     for j, ax in enumerate(axs):
         _each(results, ax, f"theta_hat{j + 1}")
         ax.set_ylabel(f"$\\hat\\theta_{j + 1}$")
@@ -182,7 +182,7 @@ def section5_figures(results: dict) -> dict:
     axs[-1].set_xlabel("t (s)")
     figs["fig3_estimates"] = fig
 
-    fig, axs = plt.subplots(3, 1, sharex=True, figsize=(7, 7))
+    fig, axs = plt.subplots(3, 1, sharex=True, figsize=(10, 9))
     _each({k: r for k, r in results.items() if k != "Theorem2"}, axs[0], "rho_hat")
     axs[0].set_ylabel("$\\hat\\rho$")
     axs[0].legend()
@@ -204,7 +204,7 @@ def section5_figures(results: dict) -> dict:
     tt = sig["theta"].sample_grid(0.0, tf, 4001)
     th = sig["theta"].values(tt)
     bb = sig["b"].values(tt)[0]
-    fig, axs = plt.subplots(3, 1, sharex=True, figsize=(7, 7))
+    fig, axs = plt.subplots(3, 1, sharex=True, figsize=(10, 9))
     for ax, y, lab in zip(axs, [th[0], th[1], bb], ["$\\theta_1(t)$", "$\\theta_2(t)$", "$b(t)$"]):
         ax.plot(tt, y, color="k", lw=1)
         ax.set_ylabel(lab)
