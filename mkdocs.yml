@@ -170,6 +170,7 @@ nav:
   - Tutorials:
       - tutorials/index.md
       - "1 · Introduction": notebooks/01_introduction.ipynb
+      - "1b · Warm-up, classical adaptive backstepping": notebooks/01b_classical_adaptive_backstepping.ipynb
       - "2 · Scaling, constant parameter": notebooks/02_scaling_constant_parameter.ipynb
       - "3 · Congelation, time-varying parameter": notebooks/03_congelation_time_varying.ipynb
       - "4 · Nussbaum, unknown gain": notebooks/04_nussbaum_unknown_gain.ipynb

@@ -34,6 +34,9 @@ NOTEBOOKS = pathlib.Path(__file__).resolve().parents[1] / "notebooks"
 #: other parameter sets per notebook, each different from the stored run's (lists, not tuples:
 #: papermill injects a tuple as its string)
 CASES = {
+    "01b_classical_adaptive_backstepping": [
+        dict(X0=3.0, K=2.0, RATE_TRIED=2.5, TF=8.0),
+    ],
     "02_scaling_constant_parameter": [
         dict(LAM=0.5, LAMS=[0.0, 1.0, 3.0], X0=1.0, A_TRUE=2.0, TF=6.0,
              ICS=[[0.5, 0.0], [1.5, 0.0], [2.0, 1.0], [-1.0, 0.0]]),
