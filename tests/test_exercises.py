@@ -179,7 +179,7 @@ def test_site_contract_of_the_teacher_copy(teacher):
 
 
 def test_site_publishes_the_student_copy_and_keeps_the_solutions_out():
-    """Students get the student copy; the teacher copy lives in teacher/, outside docs/ and notebooks/."""
+    """Students get the student copy; the teacher copy is in teacher/, not docs/ or notebooks/."""
     nav = (ROOT / "mkdocs.yml").read_text(encoding="utf-8")
     assert '"9 · Exercises": notebooks/09_exercises_student.ipynb' in nav
     assert "09_exercises.ipynb" not in nav.replace("09_exercises_student.ipynb", "")
