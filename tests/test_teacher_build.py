@@ -39,9 +39,14 @@ def _norm(text: str) -> str:
 
 
 def solution_lines(min_len: int = 30) -> list[str]:
-    """Distinctive code lines of the teacher copy's solution cells, absent from the student copy."""
+    """Distinctive code lines of the teacher copy's solution cells, in no student material."""
     teacher = nbformat.read(TEACHER, as_version=4)
-    student_text = _norm("\n".join(c.source for c in nbformat.read(STUDENT, as_version=4).cells))
+    # what students get anyway: every notebook of notebooks/ (a generic line such as
+    # "fig, ax = plt.subplots(...)" is no solution) and the docs pages
+    shared = [c.source for path in sorted((ROOT / "notebooks").glob("*.ipynb"))
+              for c in nbformat.read(path, as_version=4).cells]
+    shared += [path.read_text(encoding="utf-8") for path in (ROOT / "docs").rglob("*.md")]
+    student_text = _norm("\n".join(shared))
     lines = []
     for cell in teacher.cells:
         if cell.cell_type != "code" or "solution" not in cell.metadata.get("tags", []):
