@@ -16,8 +16,8 @@ from .analysis import signal  # noqa: E402
 from .simulate import loop_parts  # noqa: E402
 from .systems import plant_signals  # noqa: E402
 
-__all__ = ["section5_figures", "save_figure", "style", "relation", "PROJECTOR", "LABELS", "STYLE",
-           "SVG_HASHSALT"]
+__all__ = ["section5_figures", "save_figure", "style", "relation", "palette_png", "PROJECTOR",
+           "PALETTE_COLORS", "LABELS", "STYLE", "SVG_HASHSALT"]
 
 #: fixed salt of matplotlib's SVG ids (clip paths, glyphs): the same figure gives the same bytes
 SVG_HASHSALT = "adaptivebook"
@@ -43,6 +43,9 @@ _STYLES = {"projector": PROJECTOR, "paper": {}}
 
 def style(name: str = "projector") -> None:
     """Set matplotlib's rcParams for a notebook's figures (the values: :data:`PROJECTOR`).
+
+    In a notebook the projector style also stores each figure as a palette PNG
+    (:func:`palette_png`: the same picture, about a third of the bytes).
 
     ``"projector"`` (the notebooks' default): 110 dpi, 14 pt text everywhere
     (titles, labels, ticks, legends), 2 pt lines, a light grid, legends placed
@@ -74,6 +77,68 @@ def style(name: str = "projector") -> None:
         matplotlib.rcdefaults()
     else:
         matplotlib.rcParams.update(_STYLES[name])
+    _notebook_png(palette=name == "projector")
+
+
+#: colours of the palette PNGs a notebook stores (the same picture as RGBA, ~3x fewer bytes)
+PALETTE_COLORS = 128
+
+
+def palette_png(fig, colors: int = PALETTE_COLORS) -> bytes:
+    """``fig`` as a PNG with a palette of ``colors`` colours (no dithering), at its own dpi.
+
+    Line plots have few distinct colours (the lines, their anti-aliased edges,
+    text, grid), so the picture is unchanged to the eye while the file is about
+    three times smaller than matplotlib's RGBA PNG: the notebooks stay light
+    for a classroom copy of the site even with 110 dpi figures.
+
+    Examples
+    --------
+    >>> fig, ax = plt.subplots(figsize=(4, 3), dpi=110)
+    >>> _ = ax.plot([0, 1], [1, 0])
+    >>> data = palette_png(fig)
+    >>> data[:8] == b"\\x89PNG\\r\\n\\x1a\\n", len(data) < 30_000
+    (True, True)
+    >>> plt.close(fig)
+    """
+    import io
+
+    from PIL import Image
+
+    if not 2 <= int(colors) <= 256:
+        raise ValueError(f"colors={colors} must be between 2 and 256 (a PNG palette)")
+    raw = io.BytesIO()
+    fig.savefig(raw, format="png", dpi=fig.dpi, bbox_inches="tight",
+                facecolor=fig.get_facecolor())
+    image = Image.open(io.BytesIO(raw.getvalue())).convert("RGB")
+    out = io.BytesIO()
+    image.quantize(colors=int(colors), dither=Image.Dither.NONE).save(out, format="png",
+                                                                       optimize=True)
+    return out.getvalue()
+
+
+def _notebook_png(palette: bool) -> None:
+    """In IPython, show figures as palette PNGs (projector style) or as matplotlib's (paper)."""
+    try:
+        from IPython import get_ipython
+    except ImportError:
+        return
+    ip = get_ipython()
+    if ip is None or not hasattr(ip, "display_formatter"):
+        return
+    from matplotlib.figure import Figure
+
+    png = ip.display_formatter.formatters["image/png"]
+    if palette:
+        png.for_type(Figure, palette_png)
+    else:
+        png.pop(Figure, None)
+        try:  # put back the inline backend's own formatter
+            from matplotlib_inline.backend_inline import configure_inline_support
+
+            configure_inline_support(ip, "inline")
+        except Exception:  # noqa: BLE001 - best effort outside the inline backend
+            pass
 
 
 def relation(a: float, b: float, tol: float = 0.0) -> str:
