@@ -184,6 +184,7 @@ nav:
   - Home: index.md
   - Start here: start.md
   - Gallery: gallery.md
+  - Teaching a 90-minute lab: teaching.md
   - Theory: theory.md
   - Tracking: theory-tracking.md
   - Limitations and remedies: limitations.md
@@ -191,6 +192,7 @@ nav:
   - Tutorials:
       - tutorials/index.md
       - "1 · Introduction": notebooks/01_introduction.ipynb
+      - "1b · Warm-up, classical adaptive backstepping": notebooks/01b_classical_adaptive_backstepping.ipynb
       - "2 · Scaling, constant parameter": notebooks/02_scaling_constant_parameter.ipynb
       - "3 · Congelation, time-varying parameter": notebooks/03_congelation_time_varying.ipynb
       - "4 · Nussbaum, unknown gain": notebooks/04_nussbaum_unknown_gain.ipynb
@@ -199,7 +201,6 @@ nav:
       - "7 · Section V wing rock": notebooks/07_section5_wing_rock.ipynb
       - "8 · Beyond the paper": notebooks/08_beyond_the_paper.ipynb
       - "9 · Exercises": notebooks/09_exercises_student.ipynb
-      - "9 · Exercises - solutions": notebooks/09_exercises.ipynb
       - "10 · Beyond n = 3": notebooks/10_higher_order.ipynb
       - "11 · Tracking": notebooks/11_tracking.ipynb
       - "12 · Where exponential scaling breaks": notebooks/12_limits.ipynb
