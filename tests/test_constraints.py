@@ -29,9 +29,11 @@ def _pins() -> dict[str, str]:
 def _requirements() -> list[Requirement]:
     meta = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]
     reqs = list(meta["dependencies"])
-    for extra in ("dev", "docs"):  # what CI installs
-        reqs += meta["optional-dependencies"][extra]
-    return [Requirement(r) for r in reqs]
+    extras = meta["optional-dependencies"]
+    for extra in ("dev", "docs", "studies"):  # what CI installs ([dev] pulls in [studies])
+        reqs += extras.get(extra, [])
+    # the project itself (adaptivebook[studies] inside [dev]) is installed from the tree
+    return [req for req in map(Requirement, reqs) if canonicalize_name(req.name) != "adaptivebook"]
 
 
 @pytest.mark.parametrize("req", _requirements(), ids=str)

@@ -7,6 +7,7 @@ fails here first, on any machine.
 
 from __future__ import annotations
 
+import json
 import os
 import re
 from pathlib import Path
@@ -410,6 +411,13 @@ def test_tracking_page_nussbaum_numbers():
     assert "e^{\\pi^2}" not in text, "|N| does not reach e^(pi^2) at pi: N(pi) = 0"
 
 
+def _has_figure(notebook: Path) -> bool:
+    nb = json.loads(notebook.read_text(encoding="utf-8"))
+    return any("image/png" in out.get("data", {}) or "image/svg+xml" in out.get("data", {})
+               for cell in nb["cells"] if cell["cell_type"] == "code"
+               for out in cell.get("outputs", []))
+
+
 def test_a_way_in(config):
     """Home page, gallery, changelog and citation: present, linked, and the same version."""
     version = re.search(r'^version = "([^"]+)"',
@@ -436,6 +444,11 @@ def test_a_way_in(config):
               not p.endswith("index.md")]
     assert len(wanted) >= 19
     for page in wanted:
+        if page.startswith("notebooks/") and not _has_figure(ROOT / page):
+            # a notebook that draws nothing (the student copy of the exercises) gets a card
+            # without a picture
+            assert f"]({page})" in gallery, f"the gallery does not link {page}"
+            continue
         card = re.search(r"\[<img src=\"([^\"]+)\" alt=\"([^\"]+)\"[^>]*>\]\(" + re.escape(page)
                          + r"\)", gallery)
         assert card, f"the gallery has no picture linking to {page}"
