@@ -455,12 +455,7 @@ per step makes the dissipation check and the decay-rate fit meaningless)
            "max_rhs_per_segment": check_int(max_rhs_per_segment, "max_rhs_per_segment", 1,
                                             None, "budget of right-hand-side calls per "
                                             "segment before the fallback method")}
-    if isinstance(max_step, (bool, np.bool_)):
-        raise InputTypeError(f"max_step must be a real number, got {max_step!r}")
-    try:
-        ms = float(max_step)
-    except (TypeError, ValueError):
-        raise InputTypeError(f"max_step must be a real number, got {max_step!r}") from None
+    ms = check_number(max_step, "max_step")  # bools, strings, complex refused
     if math.isnan(ms) or not ms > 0:
         raise InputError(f"max_step={max_step} must be > 0 (np.inf: no limit)")
     out["max_step"] = ms
@@ -569,8 +564,8 @@ def check_params(params, systems, strict: bool | None = None, extra=()) -> dict:
         p = _prefix_of(leaf)
         if p:
             prefixes[p] = leaf
-    if strict is None:
-        strict = bool(leaves) and all(_prefix_of(leaf) for leaf in leaves)
+    if strict is None:  # every subsystem adaptivebook's (laws, plants, blocks, references)
+        strict = bool(leaves) and all(_ab_info(leaf) for leaf in leaves)
     for key in params:
         if not isinstance(key, str):
             raise InputTypeError(f"params keys must be strings, got {key!r}")

@@ -1,0 +1,182 @@
+"""Fuzz the one simulator across loop kinds: odd options, params, spans and analysis arguments.
+
+Every case runs in a forked child with a time limit and is classed by outcome:
+
+* ``clear``: an ``InputError``/``InputTypeError`` (or a ``SimulationError``) whose
+  message names the offending parameter;
+* ``handled``: a valid input that ran and gave a finite result;
+* ``unclear``: an exception whose message does not name the parameter;
+* ``silent``: an invalid input accepted without a word;
+* ``hang``: over the time limit; ``crash``: the child died.
+
+Run: ``python benchmarks/fuzz_one_stack.py`` (prints the counts and every non-clear,
+non-handled case). Not a test: it prints, it asserts nothing.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+import os
+import sys
+from collections import Counter
+
+import numpy as np
+
+ODD = [True, "0.5", 1 + 1j, None, float("nan"), float("inf"), -1.0, 0.0, [1.0, 2.0], {}]
+
+
+def _loops():
+    import adaptivebook as ab
+    from adaptivebook import mrac, tracking
+
+    wing = ab.wingrock_system()
+    th = ab.paper.THETA_NOMINAL
+    reg = ab.paper.section5_loops()["Theorem2"], list(ab.paper.X0)
+    blk = ab.closed_loop(wing.plant(theta=ab.paper.THETA, b=ab.paper.B),
+                         ab.theorem2_controller(wing, lam=0.6, delta=0.6, k=1, Gamma=1e-3),
+                         actuator=[ab.blocks.saturation(200.0)]), list(ab.paper.X0)
+    trk = ab.closed_loop(wing.plant(theta=th, b=-2.0),
+                         tracking.exact_tracking_controller(wing, lam=0.5, k=1, Gamma=1e-3,
+                                                            rho_hat0=-0.3),
+                         reference=tracking.sine_reference(2, [0.2], [1.0])), [0.1, 0.0]
+    mr = mrac.mrac_loop(wing.plant(theta=th, b=-2.0),
+                        mrac.mrac_controller(wing, direction=-1, gamma_w=5.0),
+                        mrac.mrac_reference_model(2), tracking.SquareWave(0.2, 10.0)), [0.0, 0.0]
+    return {"regulation": reg, "blocks": blk, "tracking": trk, "mrac": mr}
+
+
+def cases():
+    """``(kind, what, kwargs, valid, name)``: name is what a clear error must mention."""
+    out = []
+    for kind in ("regulation", "blocks", "tracking", "mrac"):
+        for opt in ("rtol", "atol", "n_points", "dense_per_step", "max_rhs_per_segment",
+                    "method", "fallback", "progress", "fast", "quadratures", "max_step",
+                    "backend"):
+            for v in ODD:
+                out.append((kind, f"{opt}={v!r}", {opt: v}, None, opt))
+        for v in ODD + [0.5, 2]:
+            out.append((kind, f"tf={v!r}", {"tf": v}, None, "tf"))
+            out.append((kind, f"x0={v!r}", {"x0": v}, None, "x0"))
+            out.append((kind, f"t0={v!r}", {"t0": v}, None, "t0"))
+        for key in ("ctrl_Gamma", "ctrl_lam", "ctrl_k", "mrac_gamma_w", "ctrl_Gama", "plant_x"):
+            for v in ODD + [0.5]:
+                out.append((kind, f"params {key}={v!r}", {"params": {key: v}}, None, key))
+        for v in ODD:
+            out.append((kind, f"params={v!r}", {"params": v}, None, "params"))
+    return out
+
+
+def _valid(kind, kw):
+    """Whether ``kw`` is a valid input for ``kind`` (the oracle)."""
+    k, v = next(iter(kw.items()))
+    real = isinstance(v, (int, float)) and not isinstance(v, bool)
+    if k == "tf":
+        return real and math.isfinite(v) and v > 0
+    if k == "x0":
+        return False if not isinstance(v, list) else len(v) == 2
+    if k == "t0":
+        return real and v == 0.0 or (real and math.isfinite(v) and v < 0.3 and kind in (
+            "regulation", "blocks"))
+    if k == "params":
+        if not isinstance(v, dict):
+            return v is None
+        (pk, pv), = v.items() if v else [(None, None)]
+        if pk is None:
+            return True
+        prefix = "mrac_" if kind == "mrac" else "ctrl_"
+        known = {"ctrl_Gamma", "ctrl_lam", "ctrl_k", "mrac_gamma_w"}
+        if not pk.startswith(prefix) or pk not in known:
+            return False
+        if isinstance(pv, bool) or not isinstance(pv, (int, float, list)):
+            return False
+        arr = np.asarray(pv, float)
+        zero_ok = pk == "ctrl_lam" and kind == "tracking"  # lambda = 0: classical tracking
+        if not np.all(np.isfinite(arr)) or np.any(arr < 0) or (np.any(arr == 0) and not zero_ok):
+            return False
+        if pk == "ctrl_lam" and kind == "tracking":
+            return arr.size == 1
+        if pk in ("ctrl_lam",):
+            return arr.size == 1
+        return arr.size in (1, 2)
+    if k in ("progress", "fast", "quadratures"):  # documented: True/False or 1/0
+        return isinstance(v, bool) or (real and v in (0, 1))
+    if k == "backend":
+        return v in ("scipy", "sundials", "auto")
+    if k in ("method", "fallback"):
+        return False  # none of the odd values is a method name
+    if k == "max_step":
+        return real and v > 0
+    if k in ("rtol", "atol"):
+        return real and v > 0 and math.isfinite(v) and (k == "atol" or v <= 0.01) and (
+            k == "rtol" or v <= 1e-3)
+    if k in ("n_points", "dense_per_step", "max_rhs_per_segment"):
+        lo = {"n_points": 2, "dense_per_step": 0, "max_rhs_per_segment": 1}[k]
+        return real and float(v).is_integer() and v >= lo
+    return False
+
+
+LOOPS: dict = {}
+
+
+def _child(kind, kw, q):
+    import warnings
+
+    warnings.simplefilter("ignore")
+    import adaptivebook as ab
+
+    loop, x0 = LOOPS[kind]
+    args = {"tf": 0.3, "x0": x0, "n_points": 11}
+    args.update(kw)
+    try:
+        res = ab.simulate(loop, args.pop("tf"), args.pop("x0"), **args)
+        finite = bool(np.all(np.isfinite(res.outputs)))
+        q.put(("ran", finite, ""))
+    except Exception as err:  # classed by the parent
+        q.put(("raised", type(err).__name__, str(err)))
+
+
+def run(limit: float = 60.0):
+    import warnings
+
+    ctx = mp.get_context("fork")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        LOOPS.update(_loops())  # built once; every forked child shares them
+    counts, odd = Counter(), []
+    for kind, what, kw, _, name in cases():
+        valid = _valid(kind, kw)
+        q = ctx.Queue()
+        p = ctx.Process(target=_child, args=(kind, kw, q))
+        p.start()
+        p.join(limit)
+        if p.is_alive():
+            p.kill()
+            p.join()
+            cls = "hang"
+        elif p.exitcode != 0 and q.empty():
+            cls = "crash"
+        else:
+            status, a, msg = q.get()
+            if status == "ran":
+                cls = "handled" if (valid and a) else "silent"
+            elif valid and kind == "mrac" and "an MRAC loop is simulated by" in msg:
+                cls = "clear"  # MRAC takes only method, rtol, atol, n_points, fast: said so
+            elif valid:
+                cls = "refused-valid"
+            else:
+                cls = "clear" if name.split("=")[0] in msg else "unclear"
+        counts[cls] += 1
+        if cls not in ("clear", "handled"):
+            odd.append((cls, kind, what))
+    return counts, odd
+
+
+if __name__ == "__main__":
+    n = len(cases())
+    print(f"{n} cases over 4 loop kinds; load {os.getloadavg()[0]:.1f}", flush=True)
+    counts, odd = run()
+    print(dict(counts))
+    for row in odd:
+        print(*row, sep="  |  ")
+    sys.exit(0)
