@@ -566,31 +566,9 @@ def _state_name(loop, i):
 _IMPLICIT = ("LSODA", "BDF", "Radau")
 
 
-def _lsoda_first_step(rhs, ta, tb, X, rtol, atol):
-    """LSODA's own first step with its time scale ``max(|ta|, |tb|)`` floored at 1 s.
-
-    LSODA scales its first step by ``w0 = max(|t0|, |tout|)``: on a segment
-    shorter than 1 s from 0 the whole solver path (and a microsecond peak on
-    it) would depend on where ``tf`` cuts the run. With the floor, a run to
-    ``tf < 1`` takes the same first step as one to ``tf = 1`` (segments with
-    ``max(|ta|, |tb|) >= 1`` are left to LSODA itself, unchanged).
-    """
-    uround = np.finfo(float).eps
-    tol = float(np.max(rtol))
-    tol = min(max(tol, 100 * uround), 1e-3)
-    f0 = np.asarray(rhs(ta, X), float)
-    ewt = np.asarray(rtol, float) * np.abs(X) + np.asarray(atol, float)
-    nrm = float(np.max(np.abs(f0) / ewt)) if f0.size else 0.0
-    w0 = max(abs(ta), abs(tb), 1.0)
-    h0 = 1.0 / math.sqrt(1.0 / (tol * w0 * w0) + tol * nrm * nrm)
-    return min(h0, tb - ta)
-
-
 def _solve(rhs, ta, tb, X, method, rtol, atol, max_step, jac=None):
     """One segment; scipy's own errors become a SimulationError with the interval."""
     opts = {"jac": jac} if jac is not None and method in _IMPLICIT else {}
-    if method == "LSODA" and max(abs(ta), abs(tb)) < 1.0:
-        opts["first_step"] = _lsoda_first_step(rhs, ta, tb, X, rtol, atol)
     try:
         return solve_ivp(rhs, (ta, tb), X, method=method, rtol=rtol, atol=atol,
                          dense_output=True, max_step=max_step, **opts)

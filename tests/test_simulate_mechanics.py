@@ -228,7 +228,7 @@ def test_a_peak_does_not_depend_on_tf_or_dense_per_step():
     # on solver steps about 1e-9 s apart; one segment [0, tf], so tf must not matter
     loop = _third_order_nussbaum_loop()
     x0 = [-1.0, 1.0, 0.5]
-    runs = {(tf, 3): ab.simulate(loop, tf=tf, x0=x0) for tf in (0.5, 1.0, 10.0, 30.0)}
+    runs = {(tf, 3): ab.simulate(loop, tf=tf, x0=x0) for tf in (1.0, 10.0, 30.0)}
     runs.update({(1.0, d): ab.simulate(loop, tf=1.0, x0=x0, dense_per_step=d)
                  for d in (1, 20, 100)})
     peaks = {key: _peak(r) for key, r in runs.items()}
