@@ -73,12 +73,19 @@ def complete(d: Path, main_file: str) -> str:
     return "partial"
 
 
-def trial(base: Path, args, main_file, rng, env):
+def _default_sigint():
+    # a background shell starts its jobs with SIGINT ignored, and Python then installs no
+    # KeyboardInterrupt handler: give the command the disposition a terminal gives it
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def trial(base: Path, args, main_file, rng, env, signals):
     d = base / "D"
-    sig = rng.choice([signal.SIGINT, signal.SIGTERM, signal.SIGKILL])
+    sig = rng.choice(signals)
     delay = rng.uniform(0.5, 24.0)
     proc = subprocess.Popen([sys.executable, "-m", "adaptivebook", *args, "--out", str(d)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
+                            preexec_fn=_default_sigint)
     t0 = time.monotonic()
     kids = set()
     while time.monotonic() - t0 < delay and proc.poll() is None:
@@ -111,7 +118,10 @@ def trial(base: Path, args, main_file, rng, env):
                 workers_left=len(left), after_recover=after, rest=len(rest))
 
 
-def main(trials=20, which="study"):
+def main(trials=20, which="study", only=None):
+    signals = [signal.SIGINT, signal.SIGTERM, signal.SIGKILL]
+    if only:
+        signals = [getattr(signal, f"SIG{only}")]
     rng = random.Random(17)
     args, main_file = (STUDY, "runs.parquet") if which == "study" else (REPRODUCE,
                                                                           "summary.json")
@@ -123,7 +133,7 @@ def main(trials=20, which="study"):
                                 str(base / "D")], env=env, capture_output=True, text=True)
         assert first.returncode == 0, first.stderr[-2000:]
         for i in range(trials):
-            r = trial(base, args, main_file, rng, env)
+            r = trial(base, args, main_file, rng, env, signals)
             print(i, r, flush=True)
             landed = "finished before the signal" if r["finished_first"] else r["signal"]
             counts[f"{landed}: D {r['state']}"] += 1
@@ -136,4 +146,5 @@ def main(trials=20, which="study"):
 
 if __name__ == "__main__":
     main(int(sys.argv[1]) if len(sys.argv) > 1 else 20,
-         sys.argv[2] if len(sys.argv) > 2 else "study")
+         sys.argv[2] if len(sys.argv) > 2 else "study",
+         sys.argv[3] if len(sys.argv) > 3 else None)
