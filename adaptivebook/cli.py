@@ -113,8 +113,9 @@ def reproduce(out: str | Path = "reproduce", tf: float | None = None, quiet: boo
             print(msg, end=end, file=sys.stderr, flush=True)
 
     from .outdir import Lock, mark, recover, swap_into_place
+    from .studies import _term_as_interrupt
 
-    with Lock(out, "adaptivebook reproduce"):
+    with _term_as_interrupt(), Lock(out, "adaptivebook reproduce"):  # SIGTERM unwinds too
         recover(out)  # a previous run killed between two renames: its old folder back
         try:
             tmp = Path(tempfile.mkdtemp(dir=out.resolve().parent,
@@ -230,9 +231,10 @@ def main(argv=None) -> int:
         except (ReproduceError, InputError) as err:
             print(f"error: {err}", file=sys.stderr)
             return 2
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, SystemExit) as err:
             print(f"\ninterrupted: nothing written ({args.out} is as it was)", file=sys.stderr)
-            return 130
+            code = err.code if isinstance(err, SystemExit) else 130
+            return code if isinstance(code, int) else 1
         failed = [k for k, v in summary.items() if v["status"] != "ok"]
         if failed:
             print(f"error: {', '.join(failed)} failed (see summary.json in {args.out})",
