@@ -441,3 +441,29 @@ def test_a_way_in(config):
         assert card, f"the gallery has no picture linking to {page}"
         stem = card.group(1).split("_files/")[0].split("/")[-1]
         assert (ROOT / "notebooks" / f"{stem}.ipynb").is_file(), card.group(1)
+
+
+@pytest.mark.parametrize("name", ["site_size", "copy_examples"])
+def test_hook_examples(name):
+    """The hooks' docstring examples (has_math, relative_404, copy_text, ...) hold."""
+    import doctest
+
+    result = doctest.testmod(_load_hook(name), verbose=False)
+    assert result.attempted >= 2, f"{name}: no examples found"
+    assert result.failed == 0, f"{name}: {result.failed} example(s) failed"
+
+
+def test_copy_text_keeps_continuations_and_drops_tracebacks():
+    hook = _load_hook("copy_examples")
+    code = ('<code><span class="gp">&gt;&gt;&gt; </span><span class="k">for</span> i '
+            '<span class="ow">in</span> (1, 2):\n'
+            '<span class="gp">... </span>    print(i)\n'
+            '<span class="go">1</span>\n'
+            '<span class="gt">Traceback (most recent call last):</span>\n'
+            '<span class="gr">ValueError</span>: bad\n</code>')
+    assert hook.copy_text(code) == "for i in (1, 2):\n    print(i)"
+    page = f'<div class="highlight"><pre><span></span>{code}</pre></div>'
+    out = hook.add_copy_text(page)
+    assert 'data-copy="for i in (1, 2):\n    print(i)"' in out
+    assert hook.add_copy_text('<div class="highlight"><pre><code>x</code></pre></div>') == (
+        '<div class="highlight"><pre><code>x</code></pre></div>')
