@@ -1,14 +1,14 @@
-"""Enhanced Nussbaum functions (Definition 1 of the paper).
+r"""Enhanced Nussbaum functions (Definition 1 of the paper).
 
-A smooth ``N: [0, inf) -> R`` is *enhanced Nussbaum* when both the positive
+A smooth :math:`N:[0,\infty)\to\mathbb R` is *enhanced Nussbaum* when both the positive
 and the negative parts of its integral grow faster than linearly **and** each
 dominates the other infinitely often (the two ``limsup`` conditions). Lemma 1
-then bounds ``V`` and ``xi`` whenever ``V' <= (b(t) N(xi) + 1) xi'`` with
-``xi' >= 0`` and ``b(t)`` of one unknown sign.
+then bounds :math:`V` and :math:`\xi` whenever :math:`\dot V\le(b(t)N(\xi)+1)\dot\xi` with
+:math:`\dot\xi\ge0` and :math:`b(t)` of one unknown sign.
 
-``sin(xi) exp(xi^2)`` (the paper's choice) is enhanced: on each half period
-the last lobe's integral, of order ``exp(xi^2)``, outweighs all earlier lobes
-together. The classical ``xi^2 cos(xi)`` is a Nussbaum function but **not**
+:math:`\sin(\xi)e^{\xi^2}` (the paper's choice) is enhanced: on each half period
+the last lobe's integral, of order :math:`e^{\xi^2}`, outweighs all earlier lobes
+together. The classical :math:`\xi^2\cos\xi` is a Nussbaum function but **not**
 enhanced: its ratio of positive to negative integral stays bounded.
 """
 

@@ -1,13 +1,13 @@
-"""Time-varying parameters theta(t) and b(t) that know their discontinuities.
+r"""Time-varying parameters theta(t) and b(t) that know their discontinuities.
 
 The paper allows theta(t) to be only *piecewise continuous* (Assumption 1):
 fast, even switching, variations around an unknown constant. The simulator
 must stop and restart the solver at every jump, and the design must know the
-radius ``delta`` of the variation. A :class:`Signal` provides both.
+radius :math:`\delta` of the variation. A :class:`Signal` provides both.
 
-Notation: ``delta`` is the paper's known radius ``delta_{Delta_theta}``: the
-largest distance ``|theta(t) - ell_theta|`` between the parameter and a
-constant ``ell_theta`` (the "congealed" value).
+Notation: ``delta`` is the paper's known radius :math:`\delta_{\Delta_\theta}`: the
+largest distance :math:`|\theta(t)-\ell_\theta|` between the parameter and a
+constant :math:`\ell_\theta` (the "congealed" value).
 """
 
 from __future__ import annotations

@@ -1,7 +1,11 @@
-"""Parametric strict-feedback systems, eq. (1) of the paper, as plants.
+r"""Parametric strict-feedback systems, eq. (1) of the paper, as plants.
 
-    x_i' = phi_i(x_1..x_i)^T theta(t) + x_{i+1},   i = 1..n-1
-    x_n' = phi_n(x_1..x_n)^T theta(t) + b(t) u
+.. math::
+
+    \begin{aligned}
+    \dot x_i &= \phi_i(x_1,\dots,x_i)^\top\theta(t) + x_{i+1},\quad i=1,\dots,n-1,\\
+    \dot x_n &= \phi_n(x_1,\dots,x_n)^\top\theta(t) + b(t)\,u
+    \end{aligned}
 
 A :class:`StrictFeedback` holds the states and the regressor rows ``phi_i``
 (sympy expressions, each a row of ``q`` entries). It checks what can be
