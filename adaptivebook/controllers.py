@@ -190,8 +190,9 @@ class _Law(GraphLaw):
                 f"x0 sets rho_hat(0) = {last:g} (the last controller state): it must be nonzero "
                 f"with the sign of the control direction {self.direction} (Theorem 1: "
                 "sgn(rho_hat(0)) = sgn(b), Assumption 2)")
-        if self.nussbaum is not None:
-            check_xi0(last, "x0's xi(0) (the last controller state)")
+        if self.nussbaum is not None and not last >= 0:
+            raise InputError(f"x0 sets xi(0) = {last:g} (the last controller state): it must be "
+                             ">= 0 (Definition 1: N is defined on [0, inf))")
 
     def sx(self, t, x, xc, p):
         """``(step, out)`` outputs as SX on SX arguments (for fusing into a loop graph)."""

@@ -130,9 +130,11 @@ def check_real(value, name: str, why: str | None = None) -> float:
     >>> check_real("2.5", "lam")
     Traceback (most recent call last):
     ...
-    adaptivebook.validation.InputTypeError: lam must be a real number, got '2.5'
+    adaptivebook.validation.InputTypeError: lam must be a real number, got '2.5' ('2.5' is a \
+string; write the number)
     """
-    if isinstance(value, (bool, np.bool_)) or isinstance(value, (str, bytes)) or value is None:
+    check_no_coercion(value, name)  # bools, strings, complex: said which
+    if value is None:
         raise InputTypeError(f"{name} must be a real number, got {value!r}")
     if isinstance(value, complex) or np.iscomplexobj(value):
         raise InputTypeError(f"{name} must be a real number, got the complex {value!r}")
