@@ -127,6 +127,8 @@ class SineNoise(Signal):
 
         Examples
         --------
+        >>> import casadi as ca
+        >>> from adaptivebook.blocks import SineNoise
         >>> n = SineNoise(1e-3, seed=0)
         >>> t = ca.SX.sym("t")
         >>> f = ca.Function("n", [t], n.segment_sx(t, n.segment_numbers(0.0, 1.0)))

@@ -143,6 +143,8 @@ def env_flag(name: str, default: bool = False) -> bool:
 
     Examples
     --------
+    >>> from adaptivebook.engine import env_flag
+    >>> import os
     >>> os.environ["AB_DOCTEST_FLAG"] = "off"
     >>> env_flag("AB_DOCTEST_FLAG", default=True)
     False

@@ -173,6 +173,7 @@ class Choice:
 
     Examples
     --------
+    >>> from adaptivebook.exercises import QUESTIONS
     >>> q = QUESTIONS["lambda_is"]
     >>> sorted(q.options), len(q.key), sorted(len(d) for d in q.key)
     (['a', 'b', 'c', 'd'], 1, [16])
@@ -393,6 +394,7 @@ def _digits_tolerance(ref: float, digits: int | None) -> float:
 
     Examples
     --------
+    >>> from adaptivebook.exercises import _digits_tolerance
     >>> _digits_tolerance(3.0213, 2), _digits_tolerance(0.0452, 2)
     (0.05, 0.0005)
     """
@@ -412,6 +414,7 @@ def _number_problem(value, ref, rtol, atol, hint, digits=DIGITS) -> str | None:
 
     Examples
     --------
+    >>> from adaptivebook.exercises import _number_problem
     >>> _number_problem(3.0, 3.0213, 1e-3, 0.0, "h") is None   # 2 digits: accepted
     True
     >>> print(_number_problem(0.331, 3.0213, 1e-3, 0.0, "h"))  # doctest: +NORMALIZE_WHITESPACE
@@ -939,6 +942,7 @@ def default_notebook() -> Path:
 
     Examples
     --------
+    >>> from adaptivebook.exercises import default_notebook
     >>> default_notebook().name
     '09_exercises.ipynb'
     """

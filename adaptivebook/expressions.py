@@ -62,6 +62,7 @@ def parse(text: str, names: dict, *, what: str = "expression", unknown: str = "e
 
     Examples
     --------
+    >>> from adaptivebook.expressions import parse
     >>> import sympy as sp
     >>> x1 = sp.Symbol("x1")
     >>> parse("-x1**2*tanh(x1) + 0.5", {"x1": x1})
@@ -133,6 +134,7 @@ def to_expr(value, names: dict, *, what: str = "expression", unknown: str = "err
 
     Examples
     --------
+    >>> from adaptivebook.expressions import to_expr
     >>> import sympy as sp
     >>> x1 = sp.Symbol("x1")
     >>> to_expr("0.0", {"x1": x1}), to_expr(2, {}), to_expr(x1 + 1, {})

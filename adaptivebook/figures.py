@@ -65,6 +65,7 @@ def style(name: str = "projector") -> None:
 
     Examples
     --------
+    >>> from adaptivebook.figures import style
     >>> import matplotlib
     >>> with matplotlib.rc_context():
     ...     style("projector")
@@ -94,6 +95,8 @@ def palette_png(fig, colors: int = PALETTE_COLORS) -> bytes:
 
     Examples
     --------
+    >>> from adaptivebook.figures import palette_png
+    >>> import matplotlib.pyplot as plt
     >>> fig, ax = plt.subplots(figsize=(4, 3), dpi=110)
     >>> _ = ax.plot([0, 1], [1, 0])
     >>> data = palette_png(fig)
@@ -151,6 +154,7 @@ def relation(a: float, b: float, tol: float = 0.0) -> str:
 
     Examples
     --------
+    >>> from adaptivebook.figures import relation
     >>> relation(0.5335, 0.6), relation(0.5335, 0.4), relation(1.0, float("nan"))
     ('<=', '>', '?')
     """

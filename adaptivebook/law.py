@@ -20,6 +20,7 @@ rebuilt on first use in the receiving process).
 
 Examples
 --------
+>>> from adaptivebook.law import Law
 >>> import adaptivebook as ab
 >>> ctrl = ab.theorem2_controller(ab.wingrock_system(), lam=0.6, delta=0.6, k=1, Gamma=1e-3)
 >>> law = ab.controller_info(ctrl)["core"]
@@ -49,6 +50,7 @@ def law_of(controller):
 
     Examples
     --------
+    >>> from adaptivebook.law import law_of
     >>> import adaptivebook as ab
     >>> ctrl = ab.tracking.exact_tracking_controller(ab.scalar_system(), lam=0.5, k=1,
     ...                                              Gamma=1.0, rho_hat0=1.0)
@@ -156,6 +158,7 @@ def freeze_time(lam: float, mu_max: float) -> float:
 
     Examples
     --------
+    >>> from adaptivebook.law import freeze_time
     >>> round(freeze_time(0.5, 100.0), 4), freeze_time(0.0, 10.0)
     (9.2103, inf)
     """

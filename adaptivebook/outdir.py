@@ -62,6 +62,7 @@ def check_target(out, flag: str = "--out", known=()) -> Path:
 
     Examples
     --------
+    >>> from adaptivebook.outdir import check_target
     >>> import tempfile, pathlib
     >>> d = pathlib.Path(tempfile.mkdtemp())
     >>> (d / "notes.txt").write_text("mine")

@@ -9,6 +9,7 @@ cannot compare by value (objects, object arrays) are never cached.
 
 Examples
 --------
+>>> from adaptivebook.params import ParamsCache
 >>> cache = ParamsCache()
 >>> calls = []
 >>> def build():
@@ -42,6 +43,7 @@ def frozen(params: dict) -> dict:
 
     Examples
     --------
+    >>> from adaptivebook.params import frozen
     >>> import numpy as np
     >>> p = frozen({"ctrl_k": np.array([1.0, 2.0]), "ctrl_lam": 0.5})
     >>> p["ctrl_k"][0] = 3.0
@@ -63,6 +65,7 @@ def value_key(value):
 
     Examples
     --------
+    >>> from adaptivebook.params import value_key
     >>> value_key(1.5) == value_key(float("1.5")), value_key(1) == value_key(True)
     (True, False)
     >>> import numpy as np
@@ -142,6 +145,7 @@ def run_params(loop, params=None) -> dict:
 
     Examples
     --------
+    >>> from adaptivebook.params import run_params
     >>> import adaptivebook as ab
     >>> p = run_params(ab.paper.section5_loops()["Theorem2"], {"ctrl_Gamma": 0.01})
     >>> p["ctrl_Gamma"], p["ctrl_lam"]
@@ -160,6 +164,7 @@ def merged_params(loop, sub, params=None) -> dict:
 
     Examples
     --------
+    >>> from adaptivebook.params import merged_params
     >>> import adaptivebook as ab
     >>> loop = ab.paper.section5_loops()["Theorem1"]
     >>> merged_params(loop, ab.loop_parts(loop)[1], {"ctrl_lam": 0.3})["ctrl_lam"]

@@ -195,6 +195,7 @@ class Signal:
 
         Examples
         --------
+        >>> from adaptivebook.signals import Switching
         >>> import casadi as ca
         >>> th = Switching([2.0], relative=0.5, omega=1.0)
         >>> z = th.segment_numbers(0.0, 1.0)

@@ -74,6 +74,7 @@ def check_backend(backend) -> str:
 
     Examples
     --------
+    >>> from adaptivebook.sundials import check_backend
     >>> check_backend("sundials")
     'sundials'
     >>> check_backend("cvodes")

@@ -97,6 +97,7 @@ def check_work(tf: float, t0: float, max_step: float, n_points: int, nx: int,
 
     Examples
     --------
+    >>> from adaptivebook.validation import check_work
     >>> import warnings
     >>> with warnings.catch_warnings(record=True) as w:
     ...     warnings.simplefilter("always")
@@ -173,6 +174,7 @@ def check_no_coercion(value, name: str, what: str = "a real number") -> None:
 
     Examples
     --------
+    >>> from adaptivebook.validation import check_no_coercion
     >>> check_no_coercion([1.0, 2.0], "k")
     >>> check_no_coercion([1, True], "k")
     Traceback (most recent call last):
@@ -194,6 +196,7 @@ def check_vector(value, size: int, name: str) -> np.ndarray:
 
     Examples
     --------
+    >>> from adaptivebook.validation import check_vector
     >>> check_vector(0.5, 3, "theta_hat0").tolist()
     [0.5, 0.5, 0.5]
     >>> check_vector([1.0, 2.0], 3, "theta_hat0")
@@ -228,6 +231,7 @@ def check_spd(value, size: int, name: str, why: str) -> np.ndarray:
 
     Examples
     --------
+    >>> from adaptivebook.validation import check_spd
     >>> check_spd(2.0, 2, "Q", "V' = -e' Q e < 0").tolist()
     [[2.0, 0.0], [0.0, 2.0]]
     >>> check_spd([[1.0, 2.0], [2.0, 1.0]], 2, "Q", "V' = -e' Q e < 0")
