@@ -85,7 +85,11 @@ HEAVIEST_PAGE = "theory-tracking.html"
 FILE_FORMULA_PAGES = ("theory.html", HEAVIEST_PAGE, "errata.html", "equations.html",
                       "notebooks/05_theorem1_backstepping.html")
 MAX_NOTEBOOK_PAGE = 300_000  # bytes of HTML per notebook page
-MAX_SITE = 8_000_000  # bytes, the whole site (copied onto classroom machines)
+# bytes, the whole site (copied onto classroom machines). 8 MB until v0.2; 9 MB from the
+# lab release: the figures are drawn for a projector (110 dpi, 14 pt; 0.63 -> 1.08 MB of PNG)
+# and notebook 01b, the gallery and the teacher pages were added, while MathJax shrank by
+# 0.38 MB (only the components used, only on pages with math). Measured 8.62 MB.
+MAX_SITE = 9_000_000
 
 ALLOWED_SCHEMES = ("data:", "blob:", "about:", "chrome-error:")
 LOCAL_HOSTS = {"127.0.0.1", "localhost"}
