@@ -197,7 +197,6 @@ def test_row7_a_fast_switching_signal_is_refused_at_once_with_the_numbers(omega,
     theta = ab.Switching(ab.paper.THETA_NOMINAL, relative=0.02, omega=omega)
     loop = ab.closed_loop(plant(theta=theta), t2())
     n = math.floor(omega * tf / math.pi) + math.floor(3.0 * tf / math.pi) + 1  # theta, b jumps
-    simmod = sys.modules["adaptivebook.simulate"]
     with pytest.MonkeyPatch.context() as mp, pytest.raises(
             v.SegmentBudgetError, match=rf"{n} solver segments over \[0, {tf:g}\] s"
                                                    r" \(the solver restarts at every jump of "
@@ -233,7 +232,6 @@ def test_row8_theorem2_past_150s_runs_and_stays_accurate(t2_loop):
 def test_row8_the_usable_horizon_is_said_up_front(t2_loop):
     T = v.usable_horizon(0.6)
     assert 144.8 < T < v.overflow_horizon(0.6) == pytest.approx(591.49, abs=0.01)
-    simmod = sys.modules["adaptivebook.simulate"]
     with warnings.catch_warnings(), pytest.MonkeyPatch.context() as mp:
         mp.setattr(sys.modules["adaptivebook.backends"], "solve_ivp",
                    lambda *a, **k: pytest.fail("integrated"))
