@@ -83,11 +83,14 @@ def refine_peak(sol, steps, ts, Xs, value, grid: int = 16):
         g = int(np.argmax(vg))
         lo, hi = (g / grid if g else 0.0), ((g + 2) / grid if g + 1 < tg.size else 1.0)
 
-        def minus(s, a=a, h=b - a):  # in the step's own variable: Brent's tolerance is relative
-            t = a + s * h
-            return -abs(float(value(np.array([t]), sol.sol(t)[:, None])[0]))
+        interp = sol.sol.interpolants[m] if len(sol.sol.interpolants) > m else sol.sol
 
-        r = minimize_scalar(minus, bounds=(lo, hi), method="bounded", options={"xatol": 1e-10})
+        def minus(s, a=a, h=b - a, interp=interp):  # in the step's own variable (relative)
+            t = a + s * h
+            return -abs(float(value(np.array([t]), np.asarray(interp(t)).reshape(-1, 1))[0]))
+
+        # xatol 1e-8 of the step: at a smooth maximum the value is then exact to ~1e-16
+        r = minimize_scalar(minus, bounds=(lo, hi), method="bounded", options={"xatol": 1e-8})
         cand = [(vg[g], tg[g])]
         if np.isfinite(r.fun):
             cand.append((-r.fun, a + float(r.x) * (b - a)))
