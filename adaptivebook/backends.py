@@ -34,10 +34,44 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from . import _samples, engine
+from . import sundials as _sundials
+from . import validation as _validation
 from .errors import SimulationError
 from .nussbaum import NussbaumOverflowError
 
-__all__ = ["FusedGraph", "GenericLoop", "integrate"]
+__all__ = ["FusedGraph", "GenericLoop", "integrate", "check_run"]
+
+
+def check_run(loop, tf, x0, options: dict):
+    """A run's span, initial state and options, checked alike for every loop kind.
+
+    ``options`` holds every option of :func:`~adaptivebook.simulate.simulate`
+    (``validation.SOLVER_DEFAULTS`` names them, with their defaults). Returns
+    ``(tf, t0, x0, backend)`` checked; raises an ``InputError`` naming the option.
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> from adaptivebook.backends import check_run
+    >>> from adaptivebook.validation import SOLVER_DEFAULTS
+    >>> check_run(ab.paper.section5_loops()["Theorem2"], 1, [-1, 2.5], dict(SOLVER_DEFAULTS))[0]
+    1.0
+    """
+    o = options
+    _validation.check_solver_options(o["method"], o["rtol"], o["atol"], o["n_points"],
+                                     o["dense_per_step"], o["max_rhs_per_segment"],
+                                     o["fallback"], o["max_step"], progress=o["progress"],
+                                     fast=o["fast"], quadratures=o["quadratures"])
+    tf, t0 = _validation.check_number(tf, "tf"), _validation.check_number(o["t0"], "t0")
+    if not math.isfinite(t0):
+        raise _validation.InputError(f"t0={t0} must be finite (the initial time)")
+    if not (math.isfinite(tf) and tf > t0):
+        raise _validation.InputError(f"tf={tf} must be finite and > t0={t0} (the final time)")
+    x0 = np.atleast_1d(_validation.check_real_array(x0, "x0")).ravel()
+    if hasattr(loop, "nstates") and hasattr(loop, "noutputs"):  # else: refused by the caller
+        _validation.check_work(tf, t0, o["max_step"], o["n_points"], loop.nstates,
+                               loop.noutputs)
+    return tf, t0, x0, _sundials.check_backend(o["backend"])
 
 
 class _Budget(Exception):

@@ -115,9 +115,9 @@ def reproduce(out: str | Path = "reproduce", tf: float | None = None, quiet: boo
             print(msg, end=end, file=sys.stderr, flush=True)
 
     from .outdir import Lock, mark, recover, swap_into_place
-    from .studies import _term_as_interrupt
+    from .studies import term_as_interrupt
 
-    with _term_as_interrupt(), Lock(out, "adaptivebook reproduce"):  # SIGTERM unwinds too
+    with term_as_interrupt(), Lock(out, "adaptivebook reproduce"):  # SIGTERM unwinds too
         recover(out)  # a previous run killed between two renames: its old folder back
         try:
             tmp = Path(tempfile.mkdtemp(dir=out.resolve().parent,

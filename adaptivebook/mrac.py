@@ -65,6 +65,7 @@ from .results import Dissipation
 from .signals import merged_breakpoints
 from .systems import StrictFeedback, plant_signals
 from .validation import (
+    SOLVER_DEFAULTS,
     InputError,
     InputTypeError,
     check_params,
@@ -499,6 +500,21 @@ class MRACLoop(ct.InterconnectedSystem):
     python-control's interconnection holds local functions, so a pickle
     stores the blocks, the command, the name and the params, and rebuilds.
     """
+
+    def run(self, tf, x0, params=None, *, method, rtol, atol, n_points, fast, **others):
+        """What :func:`adaptivebook.simulate` calls: :func:`simulate_mrac` on checked options.
+
+        MRAC takes ``method``, ``rtol``, ``atol``, ``n_points``, ``fast``; any other
+        option away from its default is refused, naming it.
+        """
+        unsupported = sorted(name for name, value in others.items()
+                             if value != SOLVER_DEFAULTS[name])
+        if unsupported:
+            raise InputError(
+                f"{unsupported}: an MRAC loop is simulated by mrac.simulate_mrac, which "
+                "takes method, rtol, atol, n_points, fast (and xm0, theta_l, b_l) only")
+        return simulate_mrac(self, tf, x0, params=params, method=method, rtol=rtol, atol=atol,
+                             n_points=n_points, fast=fast)
 
     def __reduce__(self):
         info = self._adaptivebook_mrac

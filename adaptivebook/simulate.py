@@ -38,9 +38,10 @@ from . import blocks as _blocks
 from . import engine
 from . import sundials as _sundials
 from . import validation as _validation
-from .backends import FusedGraph, GenericLoop, integrate
+from .backends import FusedGraph, GenericLoop, check_run, integrate
 from .controllers import XI_ROUND_OFF, controller_info, initial_state
 from .errors import SimulationError
+from .law import law_of
 from .nussbaum import NussbaumOverflowError
 from .params import merged_params, run_params
 from .signals import Constant, Switching, merged_breakpoints
@@ -93,17 +94,15 @@ def closed_loop(plant, controller, name: str = "loop", check_assumptions: bool =
     >>> loop.output_labels[:3]
     ['x1', 'x2', 'u']
     """
-    role = (getattr(controller, "_adaptivebook", None) or {}).get("role")
     if getattr(controller, "_adaptivebook", None):
         _validation.check_signal_names(plant, controller)
-    if role == "tracking_controller":
-        from .tracking import tracking_loop
-
+    builder = getattr(law_of(controller), "build_loop", None)  # a law with its own loop
+    if builder is not None:
         if reference is None:
             raise ValueError(f"controller '{controller.name}' tracks a reference: give "
                              "reference= (e.g. adaptivebook.tracking.reference_model)")
-        return tracking_loop(plant, controller, reference, command=command, name=name,
-                             actuator=actuator, sensor=sensor)
+        return builder(plant, controller, reference, command=command, name=name,
+                       actuator=actuator, sensor=sensor)
     if reference is not None or command is not None:
         raise ValueError(f"controller '{controller.name}' regulates to zero: reference= and "
                          "command= need a tracking controller of adaptivebook.tracking")
@@ -510,46 +509,14 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
     >>> bool(abs(res.outputs[0, -1]) < 1.0 * 2.72**-2)
     True
     """
-    _validation.check_solver_options(method, rtol, atol, n_points, dense_per_step,
-                                     max_rhs_per_segment, fallback, max_step,
-                                     progress=progress, fast=fast, quadratures=quadratures)
-    # the run's span and initial state, checked alike for every loop kind
-    tf, t0 = _validation.check_number(tf, "tf"), _validation.check_number(t0, "t0")
-    if not math.isfinite(t0):
-        raise _validation.InputError(f"t0={t0} must be finite (the initial time)")
-    if not (math.isfinite(tf) and tf > t0):
-        raise _validation.InputError(f"tf={tf} must be finite and > t0={t0} (the final time)")
-    x0 = np.atleast_1d(_validation.check_real_array(x0, "x0")).ravel()
-    if hasattr(loop, "nstates") and hasattr(loop, "noutputs"):  # else: refused below
-        _validation.check_work(tf, t0, max_step, n_points, loop.nstates, loop.noutputs)
-    backend = _sundials.check_backend(backend)
-    if getattr(loop, "_adaptivebook_tracking", None):
-        from .tracking import run_tracking
-
-        if t0 != 0.0:
-            raise _validation.InputError(f"t0={t0}: a tracking loop is simulated from t0 = 0 "
-                                         "(its reference model starts there)")
-        params = dict(_validation.check_params(params, [loop], extra=("ref_x0",)))
-        ref_x0 = params.pop("ref_x0", None)
-        return run_tracking(loop, tf, x0, params, ref_x0, method=method, rtol=rtol, atol=atol,
-                            n_points=n_points, max_step=max_step, fast=fast,
-                            dense_per_step=dense_per_step,
-                            max_rhs_per_segment=max_rhs_per_segment, fallback=fallback,
-                            progress=progress, quadratures=quadratures, backend=backend)
-    if getattr(loop, "_adaptivebook_mrac", None):
-        from .mrac import simulate_mrac
-
-        given = {"dense_per_step": dense_per_step, "max_rhs_per_segment": max_rhs_per_segment,
-                 "fallback": fallback, "progress": progress, "t0": t0, "max_step": max_step,
-                 "quadratures": quadratures, "backend": backend}
-        unsupported = {name: value for name, value in given.items()
-                       if value != _validation.SOLVER_DEFAULTS[name]}
-        if unsupported:
-            raise _validation.InputError(
-                f"{sorted(unsupported)}: an MRAC loop is simulated by mrac.simulate_mrac, which "
-                "takes method, rtol, atol, n_points, fast (and xm0, theta_l, b_l) only")
-        return simulate_mrac(loop, tf, x0, params=params, method=method, rtol=rtol, atol=atol,
-                             n_points=n_points, fast=fast)
+    options = dict(method=method, rtol=rtol, atol=atol, n_points=n_points,
+                   dense_per_step=dense_per_step, max_rhs_per_segment=max_rhs_per_segment,
+                   fallback=fallback, progress=progress, t0=t0, fast=fast, max_step=max_step,
+                   quadratures=quadratures, backend=backend)
+    tf, t0, x0, backend = check_run(loop, tf, x0, options)
+    options.update(t0=t0, backend=backend)
+    if callable(getattr(type(loop), "run", None)):  # a loop kind that runs itself (tracking,
+        return loop.run(tf, x0, params, **options)  # MRAC), on the same checked options
     wall0 = _time.perf_counter()
     t_freeze = math.inf  # the time mu stops growing (a controller with mu_max)
     info = _validation.check_closed_loop(loop)

@@ -971,7 +971,7 @@ def _end_pool(pool) -> None:
 
 
 @contextlib.contextmanager
-def _term_as_interrupt():
+def term_as_interrupt():
     """In the main thread, SIGTERM raises SystemExit(143) so that cleanup runs."""
     import signal
 
@@ -1054,7 +1054,7 @@ def run_study(study: Study, executor: str = "process", workers: int | None = Non
                                        mp_context=_mp_context(), initializer=_worker_init,
                                        initargs=(os.getpid(),))
             try:  # the workers end with this process (Ctrl-C, SIGTERM, or its death)
-                with _term_as_interrupt():
+                with term_as_interrupt():
                     futs = {pool.submit(_run_chunk, study, ch): idx
                             for idx, ch in enumerate(chunks)}
                     for f in as_completed(futs):
@@ -1484,7 +1484,7 @@ def run(args) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     try:  # SIGTERM, like Ctrl-C, unwinds: workers ended, temporary folder removed
-        with _term_as_interrupt():
+        with term_as_interrupt():
             study = default_study(runs=args.runs, seed=args.seed, tf=args.tf)
             res = run_study(study, executor=executor, workers=args.workers,
                             scheduler=args.scheduler, progress=not args.quiet)

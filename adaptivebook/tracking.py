@@ -51,7 +51,7 @@ import numpy as np
 from . import blocks as _blocks
 from . import engine
 from . import sundials as _sundials
-from .backends import FusedGraph, GenericLoop
+from .backends import FusedGraph, GenericLoop, check_run
 from .backends import integrate as _integrate
 from .controllers import dead_zone_factor
 from .errors import SimulationError
@@ -72,7 +72,9 @@ from .results import Dissipation
 from .signals import Constant, Switching, merged_breakpoints, square_wave_breakpoints
 from .systems import StrictFeedback, plant_signals
 from .validation import (
+    SOLVER_DEFAULTS,
     InputError,
+    check_params,
     check_positive,
     check_real,
     check_vector,
@@ -249,6 +251,10 @@ class _TrackingLaw(GraphLaw):
 
     def _build_graphs(self):
         return _tracking_graphs(self)
+
+    def build_loop(self, plant, controller, reference, **kw):
+        """The loop :func:`~adaptivebook.simulate.closed_loop` builds for this law."""
+        return tracking_loop(plant, controller, reference, **kw)
 
     def sx(self, t, x, y, xc, p):
         flat = ca.vertcat(t, *x, *y, *xc, p)
@@ -1030,7 +1036,17 @@ class TrackingLoop(ct.InterconnectedSystem):
 
     A pickle stores the parts (plant, controller, reference, command, blocks),
     the name and the params, and rebuilds the interconnection on loading.
+    :meth:`run` is what :func:`adaptivebook.simulate` calls for it.
     """
+
+    def run(self, tf, x0, params=None, *, t0=0.0, **options):
+        """Simulate (options already checked by :func:`adaptivebook.simulate`)."""
+        if t0 != 0.0:
+            raise InputError(f"t0={t0}: a tracking loop is simulated from t0 = 0 "
+                             "(its reference model starts there)")
+        params = dict(check_params(params, [self], extra=("ref_x0",)))
+        ref_x0 = params.pop("ref_x0", None)
+        return run_tracking(self, tf, x0, params, ref_x0, **options)
 
     def __reduce__(self):
         info = self._adaptivebook_tracking
@@ -1274,9 +1290,17 @@ def simulate_tracking(loop, tf: float, x0, params: dict | None = None, **options
     >>> bool(abs(e_tf) <= math.sqrt(2 * d["V0"]) * math.exp(-0.5 * 5.0))
     True
     """
-    from .simulate import simulate
-
-    return simulate(loop, tf, x0, params=params, **options)
+    unknown = sorted(set(options) - set(SOLVER_DEFAULTS))
+    if unknown:
+        raise TypeError(f"simulate_tracking() got unexpected options {unknown}; the options "
+                        f"are {sorted(SOLVER_DEFAULTS)}")
+    opts = {**SOLVER_DEFAULTS, **options}
+    tf, t0, x0, backend = check_run(loop, tf, x0, opts)
+    opts.update(t0=t0, backend=backend)
+    if not isinstance(loop, TrackingLoop):
+        raise InputError(f"{getattr(loop, 'name', loop)!r} is not a tracking loop: build it with "
+                         "closed_loop(plant, controller, reference=...) or tracking_loop")
+    return loop.run(tf, x0, params, **opts)
 
 
 def run_tracking(loop, tf: float, x0, params: dict, ref_x0, *, method: str, rtol, atol,
