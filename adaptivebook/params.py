@@ -127,12 +127,6 @@ class ParamsCache:
     def clear(self):
         self._entry = None
 
-    def __getstate__(self):
-        return None
-
-    def __setstate__(self, state):
-        self._entry = None
-
     def __reduce__(self):
         return (ParamsCache, ())
 

@@ -1307,10 +1307,8 @@ def run_tracking(loop, tf: float, x0, params: dict, ref_x0, *, method: str, rtol
                  n_points: int, max_step: float, fast: bool, dense_per_step: int,
                  max_rhs_per_segment: int, fallback: str, progress: bool,
                  quadratures: bool, backend: str = "scipy") -> ct.TimeResponseData:
-    """The tracking back end of :func:`adaptivebook.simulate` (options already checked)."""
-    tf = float(tf)
-    if not (math.isfinite(tf) and tf > 0):
-        raise ValueError(f"tf={tf} must be finite and > 0")
+    """The tracking back end of :func:`adaptivebook.simulate` (tf, x0, options checked by
+    :func:`~adaptivebook.backends.check_run`)."""
     wall0 = _time.perf_counter()
     info = _parts(loop)
     plant, ctrl, ref, cmd = info["plant"], info["controller"], info["reference"], info["command"]
@@ -1318,9 +1316,6 @@ def run_tracking(loop, tf: float, x0, params: dict, ref_x0, *, method: str, rtol
     core = _core(ctrl)
     cparams = _merged(loop, ctrl, params)
     core.pvector(cparams)  # bad params fail here, naming the parameter
-    x0 = np.atleast_1d(np.asarray(x0, float)).ravel()
-    if not np.all(np.isfinite(x0)):
-        raise ValueError(f"x0 must be finite, got {x0.tolist()}")
     if x0.size == plant.nstates:
         xr0 = (np.zeros(ref.nstates) if ref_x0 is None
                else check_vector(ref_x0, ref.nstates, "ref_x0"))
