@@ -3,15 +3,14 @@
 :func:`sample_times` keeps **every** solver step and adds dense-output and
 grid points only where they are not a near-duplicate of a kept sample; the
 rule depends on the solver's steps alone (not on the segment's length, hence
-not on ``tf``). :func:`refine_peak` locates the maximum of ``|value|`` on the
-solver steps around the largest sample, on the solver's dense output, so that
+not on ``tf``). :func:`refine_peak` locates the maximum of ``|value|`` between
+the samples around the largest one, on the solver's dense output, so that
 a reported peak does not depend on ``dense_per_step``.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 __all__ = ["sample_times", "refine_peak", "NEAR"]
 
@@ -47,21 +46,26 @@ def sample_times(steps, extra, near: float = NEAR) -> np.ndarray:
     return np.union1d(steps, extra)
 
 
-def refine_peak(sol, steps, ts, Xs, value, grid: int = 16):
-    """The time and state of the largest ``|value|`` near the largest sample, or ``None``.
+def refine_peak(sol, steps, ts, Xs, value, zoom: int = 15, rounds: int = 3):
+    """The time and state of the largest ``|value|`` next to the largest sample, or ``None``.
 
     ``value(T, XS)`` gives the signal at the samples (``XS`` one column per
-    time). The search covers the solver step holding the largest sample and
-    its two neighbours, on ``sol.sol`` (the solver's dense output): a grid of
-    ``grid`` points per step, then a bounded Brent search from the best one.
-    Returns ``None`` when no point beats the samples.
+    time). The search zooms on the solver's dense output, between the two
+    samples around the largest one: each of ``rounds`` rounds evaluates
+    ``zoom + 1`` points (one call of ``value`` on at most 16 points) and keeps
+    the two cells around the best, so the bracket shrinks ``zoom / 2``-fold
+    (to about 1e-3 of the sample spacing by default); the vertex of the
+    parabola through the best point and its neighbours is then tried too. At
+    a smooth maximum the value is then exact to about 1e-13 of the peak; at a
+    kink the bracket still holds it. Returns ``None`` when no point beats the
+    samples.
 
     Examples
     --------
+    >>> import numpy as np
     >>> from scipy.integrate import solve_ivp
     >>> sol = solve_ivp(lambda t, x: [np.cos(t)], (0, 3), [0.0], dense_output=True)
-    >>> ts = sol.t
-    >>> t, x = refine_peak(sol, sol.t, ts, sol.y, lambda T, X: X[0])
+    >>> t, x = refine_peak(sol, sol.t, sol.t, sol.y, lambda T, X: X[0])
     >>> bool(abs(t - np.pi / 2) < 1e-3)
     True
     """
@@ -73,30 +77,35 @@ def refine_peak(sol, steps, ts, Xs, value, grid: int = 16):
         return None
     j = int(np.argmax(v))
     best_v, best_t = v[j], None
-    k = int(np.clip(np.searchsorted(steps, ts[j], side="right") - 1, 0, steps.size - 2))
-    for m in range(max(k - 1, 0), min(k + 1, steps.size - 2) + 1):
-        a, b = steps[m], steps[m + 1]
-        tg = a + (b - a) * np.arange(1, grid) / grid
-        vg = np.abs(np.asarray(value(tg, sol.sol(tg)), float))
-        if not np.all(np.isfinite(vg)):
-            continue
-        g = int(np.argmax(vg))
-        lo, hi = (g / grid if g else 0.0), ((g + 2) / grid if g + 1 < tg.size else 1.0)
+    lo, hi = ts[max(j - 1, 0)], ts[min(j + 1, ts.size - 1)]
+    ints = getattr(sol.sol, "interpolants", None)
 
-        interp = sol.sol.interpolants[m] if len(sol.sol.interpolants) > m else sol.sol
+    def at(tz):
+        m = np.clip(np.searchsorted(steps, tz, side="right") - 1, 0, steps.size - 2)
+        one = ints is not None and m[0] == m[-1] and len(ints) > m[0]
+        XZ = np.asarray(ints[m[0]](tz) if one else sol.sol(tz)).reshape(-1, tz.size)
+        vz = np.abs(np.asarray(value(tz, XZ), float))
+        vz[~np.isfinite(vz)] = -np.inf
+        return vz
 
-        def minus(s, a=a, h=b - a, interp=interp):  # in the step's own variable (relative)
-            t = a + s * h
-            return -abs(float(value(np.array([t]), np.asarray(interp(t)).reshape(-1, 1))[0]))
-
-        # xatol 1e-8 of the step: at a smooth maximum the value is then exact to ~1e-16
-        r = minimize_scalar(minus, bounds=(lo, hi), method="bounded", options={"xatol": 1e-8})
-        cand = [(vg[g], tg[g])]
-        if np.isfinite(r.fun):
-            cand.append((-r.fun, a + float(r.x) * (b - a)))
-        for val, t in cand:
-            if val > best_v:
-                best_v, best_t = val, t
+    for _ in range(rounds):
+        if not hi > lo:
+            break
+        tz = np.linspace(lo, hi, zoom + 1)
+        vz = at(tz)
+        i = int(np.argmax(vz))
+        if vz[i] > best_v:
+            best_v, best_t = vz[i], tz[i]
+        lo, hi = tz[max(i - 1, 0)], tz[min(i + 1, zoom)]
+    if best_t is not None and 0 < i < zoom:  # the parabola's vertex through i - 1, i, i + 1
+        y0, y1, y2 = vz[i - 1:i + 2]
+        d = y0 - 2 * y1 + y2
+        if d < 0:
+            tv = tz[i] + 0.5 * (tz[1] - tz[0]) * (y0 - y2) / d
+            if lo < tv < hi:
+                vv = at(np.array([tv]))[0]
+                if vv > best_v:
+                    best_v, best_t = vv, tv
     if best_t is None:
         return None
     return best_t, sol.sol(best_t)

@@ -308,8 +308,7 @@ class Function:
         self._buf, self._trigger = run.buffer()
         self._buf.set_arg(0, memoryview(self._in))
         self._buf.set_res(0, memoryview(self._out))
-        self._map = None
-        self._point = None
+        self._maps = {}
 
     @property
     def name(self) -> str:
@@ -345,38 +344,27 @@ class Function:
 
     #: columns per mapped call in :meth:`many` (one mapped Function reused for any T)
     CHUNK = 512
-    #: up to this many columns :meth:`many` evaluates point by point (a chunk costs ~0.3 ms)
+    #: up to this many columns :meth:`many` uses a small mapped Function (a chunk costs ~0.13 ms)
     FEW = 16
+
+    def _mapped(self, C: int):
+        """A ``C``-column map of the Function with its own buffers (built on first use)."""
+        if self._maps.get(C) is None:  # called through buffers (no DM copies)
+            fm = self._run.map(C)
+            xin, xout = np.zeros(C * self.n_in), np.zeros(C * self.n_out)
+            buf, trig = fm.buffer()
+            buf.set_arg(0, memoryview(xin))
+            buf.set_res(0, memoryview(xout))
+            self._maps[C] = (fm, buf, trig, xin.reshape(C, self.n_in), xout.reshape(C, self.n_out))
+        return self._maps[C]
 
     def many(self, values: np.ndarray) -> np.ndarray:
         """Evaluate on many points: ``values`` of shape ``(n_in, T)`` -> ``(n_out, T)``."""
         values = np.asarray(values, dtype=float)
         T = values.shape[1]
         out = np.empty((self.n_out, T))
-        if T == 0:
-            return out
-        if T <= self.FEW:  # a mapped call evaluates a whole chunk: a few points one by one
-            if self._point is None:  # own buffers: the single-point ones may hold constants
-                xin, xout = np.zeros(self.n_in), np.zeros(self.n_out)
-                buf, trig = self._run.buffer()
-                buf.set_arg(0, memoryview(xin))
-                buf.set_res(0, memoryview(xout))
-                self._point = (buf, trig, xin, xout)
-            _, trig, xin, xout = self._point
-            for j in range(T):
-                xin[:] = values[:, j]
-                trig()
-                out[:, j] = xout
-            return out
-        C = self.CHUNK
-        if self._map is None:  # one mapped Function, called through buffers (no DM copies)
-            fm = self._run.map(C)
-            xin, xout = np.zeros(C * self.n_in), np.zeros(C * self.n_out)
-            buf, trig = fm.buffer()
-            buf.set_arg(0, memoryview(xin))
-            buf.set_res(0, memoryview(xout))
-            self._map = (fm, buf, trig, xin.reshape(C, self.n_in), xout.reshape(C, self.n_out))
-        _, _, trig, xin, xout = self._map
+        C = self.FEW if T <= self.FEW else self.CHUNK
+        _, _, trig, xin, xout = self._mapped(C)
         for a in range(0, T, C):
             b = min(a + C, T)
             xin[:b - a] = values[:, a:b].T
