@@ -214,27 +214,27 @@ nav:
       - Add a saturation, a disturbance or noise: howto/blocks.md
   - API reference:
       - reference/index.md
-      - adaptivebook.signals: reference/signals.md
-      - adaptivebook.nussbaum: reference/nussbaum.md
-      - adaptivebook.systems: reference/systems.md
-      - adaptivebook.engine: reference/engine.md
-      - adaptivebook.design: reference/design.md
-      - adaptivebook.controllers: reference/controllers.md
-      - adaptivebook.simulate: reference/simulate.md
-      - adaptivebook.analysis: reference/analysis.md
-      - adaptivebook.paper: reference/paper.md
-      - adaptivebook.figures: reference/figures.md
-      - adaptivebook.cli: reference/cli.md
-      - adaptivebook.exercises: reference/exercises.md
-      - adaptivebook.studies: reference/studies.md
-      - adaptivebook.tracking: reference/tracking.md
-      - adaptivebook.blocks: reference/blocks.md
-      - adaptivebook.validation: reference/validation.md
-      - adaptivebook.mrac: reference/mrac.md
-      - adaptivebook.law: reference/law.md
-      - adaptivebook.params: reference/params.md
-      - adaptivebook.results: reference/results.md
-      - adaptivebook.errors: reference/errors.md
+      - adaptivebook.model.signals: reference/signals.md
+      - adaptivebook.model.nussbaum: reference/nussbaum.md
+      - adaptivebook.model.systems: reference/systems.md
+      - adaptivebook.core.engine: reference/engine.md
+      - adaptivebook.synthesis.design: reference/design.md
+      - adaptivebook.laws.regulation: reference/controllers.md
+      - adaptivebook.sim.simulator: reference/simulate.md
+      - adaptivebook.evaluation.analysis: reference/analysis.md
+      - adaptivebook.apps.paper: reference/paper.md
+      - adaptivebook.apps.figures: reference/figures.md
+      - adaptivebook.apps.cli: reference/cli.md
+      - adaptivebook.apps.exercises: reference/exercises.md
+      - adaptivebook.apps.studies: reference/studies.md
+      - adaptivebook.laws.tracking: reference/tracking.md
+      - adaptivebook.loop.blocks: reference/blocks.md
+      - adaptivebook.core.validation: reference/validation.md
+      - adaptivebook.laws.mrac: reference/mrac.md
+      - adaptivebook.laws.base: reference/law.md
+      - adaptivebook.core.params: reference/params.md
+      - adaptivebook.evaluation.results: reference/results.md
+      - adaptivebook.core.errors: reference/errors.md
   - Errata and reproducibility: errata.md
   - Benchmarks: benchmarks.md
   - Changelog: changelog.md

@@ -15,8 +15,54 @@ Examples
 True
 """
 
-from . import analysis, blocks, design, engine, mrac, nussbaum, paper, signals, tracking
-from .controllers import (
+import importlib as _importlib
+import importlib.abc as _abc
+import importlib.util as _util
+import sys as _sys
+
+#: Where each module of the flat 0.2 layout lives now (``adaptivebook.<old>`` still imports).
+MOVED = {
+    "errors": "core.errors", "validation": "core.validation", "params": "core.params",
+    "expressions": "core.expressions", "outdir": "core.outdir", "engine": "core.engine",
+    "signals": "model.signals", "nussbaum": "model.nussbaum", "systems": "model.systems",
+    "design": "synthesis.design",
+    "law": "laws.base", "controllers": "laws.regulation", "tracking": "laws.tracking",
+    "mrac": "laws.mrac",
+    "blocks": "loop.blocks",
+    "backends": "sim.backends", "sundials": "sim.sundials", "_samples": "sim.samples",
+    "simulate": "sim.simulator",
+    "analysis": "evaluation.analysis", "results": "evaluation.results",
+    "paper": "apps.paper", "figures": "apps.figures", "studies": "apps.studies",
+    "exercises": "apps.exercises", "cli": "apps.cli",
+}
+
+
+class _Moved(_abc.MetaPathFinder, _abc.Loader):
+    """``import adaptivebook.<old>`` gives the module at its new place (the same object)."""
+
+    def find_spec(self, fullname, path=None, target=None):
+        pkg, _, old = fullname.rpartition(".")
+        if pkg == __name__ and old in MOVED and old != "simulate":
+            return _util.spec_from_loader(fullname, self)
+        return None
+
+    def create_module(self, spec):
+        module = _importlib.import_module(f"{__name__}.{MOVED[spec.name.rpartition('.')[2]]}")
+        self._spec = module.__spec__
+        return module
+
+    def exec_module(self, module):
+        module.__spec__ = self._spec  # the import system set the alias's spec: restore it
+
+
+if not any(isinstance(f, _Moved) for f in _sys.meta_path):
+    _sys.meta_path.append(_Moved())
+
+from .apps import paper  # noqa: E402
+from .core import engine  # noqa: E402
+from .evaluation import analysis  # noqa: E402
+from .laws import mrac, tracking  # noqa: E402
+from .laws.regulation import (  # noqa: E402
     asymptotic_controller,
     controller_info,
     example_a_controller,
@@ -26,11 +72,18 @@ from .controllers import (
     theorem1_controller,
     theorem2_controller,
 )
-from .design import BacksteppingDesign, derive
-from .nussbaum import NussbaumFunction, NussbaumOverflowError, SinExp, SquareCos
-from .signals import Constant, Custom, Signal, Switching, wingrock_b
-from .simulate import SimulationError, closed_loop, loop_blocks, loop_parts, simulate
-from .systems import StrictFeedback, scalar_system, wingrock_system
+from .loop import blocks  # noqa: E402
+from .model import nussbaum, signals  # noqa: E402
+from .model.nussbaum import NussbaumFunction, NussbaumOverflowError, SinExp, SquareCos  # noqa: E402
+from .model.signals import Constant, Custom, Signal, Switching, wingrock_b  # noqa: E402
+from .model.systems import StrictFeedback, scalar_system, wingrock_system  # noqa: E402
+from .sim.simulator import SimulationError, closed_loop, loop_blocks, loop_parts, simulate  # noqa: E402
+from .synthesis import design  # noqa: E402
+from .synthesis.design import BacksteppingDesign, derive  # noqa: E402
+
+# ``adaptivebook.simulate`` is the function; the module is adaptivebook.sim.simulator
+# (registered under its old name too, without touching the package attribute)
+_sys.modules.setdefault(f"{__name__}.simulate", _sys.modules[f"{__name__}.sim.simulator"])
 
 __version__ = "0.2.0"
 
@@ -38,9 +91,7 @@ __version__ = "0.2.0"
 def __getattr__(name):
     """``ab.figures`` is imported on first use: ``import adaptivebook`` loads no pyplot."""
     if name == "figures":
-        import importlib
-
-        return importlib.import_module(".figures", __name__)
+        return _importlib.import_module(".apps.figures", __name__)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = [

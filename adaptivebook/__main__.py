@@ -1,5 +1,5 @@
 """``python -m adaptivebook reproduce``: the same as the ``adaptivebook`` console script."""
 
-from .cli import main
+from .apps.cli import main
 
 raise SystemExit(main())

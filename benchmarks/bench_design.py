@@ -26,7 +26,7 @@ import numpy as np
 import sympy as sp
 import adaptivebook as ab
 from adaptivebook import engine
-from adaptivebook.design import design_graph
+from adaptivebook.synthesis.design import design_graph
 family, n, compile_max = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 xs = sp.symbols(f"x1:{n + 1}")
 phi = {"linear": lambda: [[xs[i], xs[0]] for i in range(n)],

@@ -26,7 +26,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 import adaptivebook as ab
-from adaptivebook.signals import merged_breakpoints
+from adaptivebook.model.signals import merged_breakpoints
 
 P = ab.paper
 K1 = K2 = 1.0

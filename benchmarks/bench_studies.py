@@ -71,7 +71,7 @@ def speedups(runs: int, workers: int, tf: float, report) -> dict:
     t0 = time.perf_counter()
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                       dashboard_address=":0") as cluster, Client(cluster) as client:
-        client.run(lambda: __import__("adaptivebook.studies"))   # workers import the library
+        client.run(lambda: __import__("adaptivebook.apps.studies"))   # workers import the library
         startup = time.perf_counter() - t0
         t1 = time.perf_counter()
         dsk = studies.run_study(study, executor="dask", client=client)

@@ -3,7 +3,7 @@
 Run once, on the v0.1 code, before the CasADi engine replaced it: it writes
 tests/data/frozen_design_v01.json, which tests/test_engine.py compares the new
 engine against (factorization="hadamard"). Kept for the record; it needs the
-v0.1 ``adaptivebook.design`` (git show fcd8427:adaptivebook/design.py).
+v0.1 ``adaptivebook.synthesis.design`` (git show fcd8427:adaptivebook/design.py).
 """
 import json
 import sys
@@ -12,7 +12,7 @@ import numpy as np
 import sympy as sp
 
 import adaptivebook as ab
-from adaptivebook.design import derive
+from adaptivebook.synthesis.design import derive
 
 X1, X2, X3 = sp.symbols("x1 x2 x3")
 S = sp.sin

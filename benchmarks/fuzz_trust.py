@@ -31,7 +31,7 @@ import sympy as sp
 
 import adaptivebook as ab
 from adaptivebook import exercises, studies
-from adaptivebook.expressions import parse
+from adaptivebook.core.expressions import parse
 
 LIMIT = 60.0  # s per case
 x1, x2, x3 = sp.symbols("x1 x2 x3")

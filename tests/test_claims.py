@@ -14,7 +14,7 @@ import pytest
 import sympy as sp
 
 import adaptivebook as ab
-from adaptivebook.analysis import decay_rate, dissipation, envelope, signal, state_norm
+from adaptivebook.evaluation.analysis import decay_rate, dissipation, envelope, signal, state_norm
 
 
 def envelope_halves(res, lam):

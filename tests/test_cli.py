@@ -7,7 +7,7 @@ import sys
 import pytest
 
 from adaptivebook import paper
-from adaptivebook.cli import main
+from adaptivebook.apps.cli import main
 
 FIGS = ["fig1_states", "fig2_input", "fig3_estimates", "fig4_rho_xi_N", "fig5_parameters"]
 

@@ -5,7 +5,7 @@ import pytest
 import sympy as sp
 
 import adaptivebook as ab
-from adaptivebook.design import derive, hadamard
+from adaptivebook.synthesis.design import derive, hadamard
 
 X1, X2, X3 = sp.symbols("x1 x2 x3")
 

@@ -215,7 +215,7 @@ def test_rst_docstrings_become_markdown():
     pytest.importorskip("griffe")
     conv = _load_hook("griffe_rst").rst_to_markdown
     text = conv(
-        "See :class:`~adaptivebook.systems.StrictFeedback` and :func:`derive`.\n"
+        "See :class:`~adaptivebook.model.systems.StrictFeedback` and :func:`derive`.\n"
         "\n"
         "=====  ==========\n"
         "name   meaning\n"

@@ -20,9 +20,9 @@ import sympy as sp
 
 import adaptivebook as ab
 from adaptivebook import engine
-from adaptivebook.analysis import dissipation, signal, state_norm
-from adaptivebook.controllers import controller_info
-from adaptivebook.design import design_graph, sx_recursion
+from adaptivebook.evaluation.analysis import dissipation, signal, state_norm
+from adaptivebook.laws.regulation import controller_info
+from adaptivebook.synthesis.design import design_graph, sx_recursion
 
 FROZEN = json.loads((Path(__file__).parent / "data" / "frozen_design_v01.json").read_text())
 

@@ -308,7 +308,7 @@ def test_teacher_copy_passes_every_check(teacher):
 
 
 def test_command_writes_and_checks_the_student_copy(tmp_path):
-    from adaptivebook.cli import main
+    from adaptivebook.apps.cli import main
 
     assert main(["exercises", "--student", str(tmp_path)]) == 0
     written = tmp_path / "09_exercises_student.ipynb"

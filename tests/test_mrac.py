@@ -1,4 +1,4 @@
-"""Plain MRAC (adaptivebook.mrac): the Lyapunov identity, runs, params, pickles.
+"""Plain MRAC (adaptivebook.laws.mrac): the Lyapunov identity, runs, params, pickles.
 
 Every claim is measured: the identity V' = -e'Qe + L at random states through
 the interconnection's own dynamics, V along runs, the tracking error over
@@ -15,7 +15,7 @@ import pytest
 
 import adaptivebook as ab
 from adaptivebook import mrac as mr
-from adaptivebook.tracking import SquareWave
+from adaptivebook.laws.tracking import SquareWave
 
 WING = ab.wingrock_system()
 NOMINAL = ab.paper.THETA_NOMINAL

@@ -15,9 +15,9 @@ import pytest
 
 import adaptivebook as ab
 from adaptivebook import mrac, tracking
-from adaptivebook.params import ParamsCache, value_key
-from adaptivebook.results import Dissipation
-from adaptivebook.validation import InputError
+from adaptivebook.core.params import ParamsCache, value_key
+from adaptivebook.evaluation.results import Dissipation
+from adaptivebook.core.validation import InputError
 
 WING = ab.wingrock_system()
 TH = ab.paper.THETA_NOMINAL
@@ -269,7 +269,7 @@ def test_a_controllers_own_arrays_cannot_be_changed_in_place(kind):
 def test_one_defaults_table_for_every_simulator_entry():
     import inspect
 
-    from adaptivebook.validation import SOLVER_DEFAULTS
+    from adaptivebook.core.validation import SOLVER_DEFAULTS
 
     for fn in (ab.simulate, tracking.simulate_tracking, mrac.simulate_mrac):
         sig = inspect.signature(fn)

@@ -3,7 +3,7 @@
 The property, for every generated input: it is accepted and gives finite
 results, or it raises one of adaptivebook's documented exceptions
 (``ValueError``/``TypeError`` and their subclasses in
-:mod:`adaptivebook.validation`) whose message names the parameter. Example
+:mod:`adaptivebook.core.validation`) whose message names the parameter. Example
 counts are modest so that the file runs in about a minute; run with
 ``--hypothesis-show-statistics`` to see how many cases each test generated.
 """
@@ -223,7 +223,7 @@ texts = st.lists(_tokens, min_size=1, max_size=12).map("".join)
 @settings(max_examples=200, **SETTINGS)
 @given(text=texts)
 def test_the_expression_parser_builds_or_refuses_naming_the_text(text):
-    from adaptivebook.expressions import parse
+    from adaptivebook.core.expressions import parse
 
     names = {"x1": X1, "x2": X2}
     try:

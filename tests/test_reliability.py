@@ -1,7 +1,7 @@
 """Issue 9: one test per row of its table (and its list of smaller cases).
 
 Each input here was accepted silently or failed misleadingly before the
-validation layer (:mod:`adaptivebook.validation`). A test asserts the clear
+validation layer (:mod:`adaptivebook.core.validation`). A test asserts the clear
 error (its type and that the message names the parameter and the reason), or
 the behaviour the issue asks for (atomic output, a lock, deterministic SVGs).
 """
@@ -28,7 +28,7 @@ import sympy as sp
 import adaptivebook as ab
 from adaptivebook import studies
 from adaptivebook import validation as v
-from adaptivebook.cli import main
+from adaptivebook.apps.cli import main
 
 WING = ab.wingrock_system()
 X1, X2 = sp.symbols("x1 x2")
@@ -202,7 +202,7 @@ def test_row7_a_fast_switching_signal_is_refused_at_once_with_the_numbers(omega,
                                                    r" \(the solver restarts at every jump of "
                                                    r"theta\(omega=.*GB of samples.*refused above "
                                                    r"50000"):
-        mp.setattr(sys.modules["adaptivebook.backends"], "solve_ivp",
+        mp.setattr(sys.modules["adaptivebook.sim.backends"], "solve_ivp",
                    lambda *a, **k: pytest.fail("integrated"))
         ab.simulate(loop, tf=tf, x0=ab.paper.X0)
 
@@ -233,7 +233,7 @@ def test_row8_the_usable_horizon_is_said_up_front(t2_loop):
     T = v.usable_horizon(0.6)
     assert 144.8 < T < v.overflow_horizon(0.6) == pytest.approx(591.49, abs=0.01)
     with warnings.catch_warnings(), pytest.MonkeyPatch.context() as mp:
-        mp.setattr(sys.modules["adaptivebook.backends"], "solve_ivp",
+        mp.setattr(sys.modules["adaptivebook.sim.backends"], "solve_ivp",
                    lambda *a, **k: pytest.fail("integrated"))
         warnings.simplefilter("error", v.HorizonWarning)  # raised before any work
         with pytest.raises(v.HorizonWarning, match=r"tf=590 is beyond the usable horizon of "
@@ -255,7 +255,7 @@ def test_row8_when_a_run_still_breaks_the_quantity_is_named_not_xi0(t2_loop, mon
     usable horizon keeps a factor e^10 of room below it), and the message names mu^2
     and the numerical cause (the overflow or the usable horizon), never xi(0).
     """
-    simmod = sys.modules["adaptivebook.simulate"]
+    simmod = sys.modules["adaptivebook.sim.simulator"]
     monkeypatch.setattr(simmod._validation, "check_horizon", lambda *a, **k: 0.0)  # no refusal
     with pytest.raises(ab.SimulationError) as err:
         ab.simulate(t2_loop, tf=700.0, x0=ab.paper.X0, n_points=201)
@@ -516,7 +516,7 @@ def test_row17_two_runs_into_one_folder_never_mix(tmp_path):
 ], ids=["600", "0", "-1", "nan", "inf", "1e-9"])
 def test_row18_bad_tf_is_one_line_error_before_any_work(tmp_path, monkeypatch, capsys, args,
                                                         match):
-    simmod = sys.modules["adaptivebook.simulate"]
+    simmod = sys.modules["adaptivebook.sim.simulator"]
 
     monkeypatch.setattr(simmod, "simulate", lambda *a, **k: pytest.fail("simulated"))
     out = tmp_path / "rep"
@@ -537,7 +537,7 @@ def test_row18_out_an_existing_file_is_refused(tmp_path, capsys):
 def test_row18_read_only_target_is_refused_before_simulating(tmp_path, monkeypatch, capsys):
     import tempfile
 
-    simmod = sys.modules["adaptivebook.simulate"]
+    simmod = sys.modules["adaptivebook.sim.simulator"]
 
     monkeypatch.setattr(simmod, "simulate", lambda *a, **k: pytest.fail("simulated"))
 
@@ -556,7 +556,7 @@ def test_row18_unwritable_folder_is_refused(capsys):
 
 
 def test_row18_a_failed_controller_keeps_the_others_results(tmp_path, monkeypatch, capsys):
-    simmod = sys.modules["adaptivebook.simulate"]
+    simmod = sys.modules["adaptivebook.sim.simulator"]
 
     real = simmod.simulate
 

@@ -1,7 +1,7 @@
 """The remedies of docs/limitations.md (``mu_max``, ``dead_zone``), measured on trajectories.
 
 Section V's wing rock (Theorem 2 unless said otherwise) with the blocks of
-:mod:`adaptivebook.blocks`. Every bound below is a stated limit the run must
+:mod:`adaptivebook.loop.blocks`. Every bound below is a stated limit the run must
 stay under, not a recorded value: see docs/limitations.md for the numbers
 measured when the bounds were chosen.
 """
@@ -19,8 +19,8 @@ import sympy as sp
 import adaptivebook as ab
 from adaptivebook import blocks, validation
 from adaptivebook import paper as P
-from adaptivebook.controllers import dead_zone_factor
-from adaptivebook.design import design_graph
+from adaptivebook.laws.regulation import dead_zone_factor
+from adaptivebook.synthesis.design import design_graph
 
 WING = ab.wingrock_system()
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import adaptivebook as ab
-from adaptivebook.signals import merged_breakpoints, square_wave_breakpoints
+from adaptivebook.model.signals import merged_breakpoints, square_wave_breakpoints
 
 NOMINAL = np.array([-26.6667, 0.67485])  # Section V, wind-tunnel values at 30 deg
 

@@ -1,4 +1,4 @@
-"""How :func:`adaptivebook.simulate` integrates: segments, routing, errors, samples, budget.
+"""How :func:`adaptivebook.sim.simulator` integrates: segments, routing, errors, samples, budget.
 
 Nothing here checks a stored number of a previous run: results are compared
 with the analytic breakpoints, with python-control's own interconnect
@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 import adaptivebook as ab
-from adaptivebook.controllers import controller_info
-from adaptivebook.simulate import _FusedLoop
+from adaptivebook.laws.regulation import controller_info
+from adaptivebook.sim.simulator import _FusedLoop
 
 X0 = ab.paper.X0
 WING = ab.wingrock_system()
@@ -198,7 +198,7 @@ def test_samples_include_solver_steps_and_capture_the_peak():
 
 
 def test_every_solver_step_is_a_sample_however_close():
-    from adaptivebook._samples import sample_times
+    from adaptivebook.sim.samples import sample_times
     steps = np.array([0.0, 0.0453, 0.0453 + 1.5e-9, 0.0453 + 3e-9, 0.0453 + 4.5e-9, 1.0])
     inner = (steps[:-1, None] + np.diff(steps)[:, None] * (np.arange(1, 101) / 101)).ravel()
     ts = sample_times(steps, np.concatenate([inner, np.linspace(0, 1, 2001)]))

@@ -9,8 +9,8 @@ import pandas as pd
 import pytest
 
 from adaptivebook import paper, studies
-from adaptivebook.cli import main
-from adaptivebook.outdir import MARKER
+from adaptivebook.apps.cli import main
+from adaptivebook.core.outdir import MARKER
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning:distributed.*")
 

@@ -18,7 +18,7 @@ import sympy as sp
 
 import adaptivebook as ab
 from adaptivebook import blocks, sundials
-from adaptivebook.analysis import dissipation, signal, state_norm
+from adaptivebook.evaluation.analysis import dissipation, signal, state_norm
 
 TIGHT = dict(rtol=1e-11, atol=1e-20)
 
@@ -235,7 +235,7 @@ def test_a_spike_between_samples_is_real():
     tp, peak = sun.time[j], u[j]
     assert peak > 1e11
     # independent: LSODA from x0 on the same equations, its dense output around tp
-    fused = importlib.import_module("adaptivebook.simulate")._FusedLoop(loop, None)
+    fused = importlib.import_module("adaptivebook.sim.simulator")._FusedLoop(loop, None)
     fused.start_segment(0.0, sun.segments[0]["t1"])
     assert tp < sun.segments[0]["t1"]
     X0 = np.concatenate([sun.states[:, 0], [0.0, 0.0]])

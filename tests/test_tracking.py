@@ -1,4 +1,4 @@
-"""Tracking (adaptivebook.tracking, docs/theory-tracking.md): claims measured on trajectories."""
+"""Tracking (adaptivebook.laws.tracking, docs/theory-tracking.md): claims measured on trajectories."""
 
 from __future__ import annotations
 

@@ -11,8 +11,8 @@ import sympy as sp
 
 import adaptivebook as ab
 from adaptivebook import exercises, outdir, studies
-from adaptivebook.expressions import parse, to_expr
-from adaptivebook.validation import InputError
+from adaptivebook.core.expressions import parse, to_expr
+from adaptivebook.core.validation import InputError
 
 x1, x2 = sp.symbols("x1 x2")
 
@@ -92,7 +92,7 @@ def _run_compiled(cache, scale, name="trustf"):
     """Evaluate a compiled graph in a child process (a bad library must not crash pytest)."""
     import subprocess
     import sys
-    code = ("import warnings, adaptivebook.engine as e\n"
+    code = ("import warnings, adaptivebook.core.engine as e\n"
             "x = e.symbols('x', 2)\n"
             f"f = e.Function({name!r}, [x[0], x[1]], [{scale} * x[0] * x[1] + x[0]], "
             "compiled=True)\n"
@@ -235,7 +235,7 @@ def test_a_state_with_sign_assumptions_is_refused():
 
 
 # ----------------------------------------------------------------------------- nothing lost
-from adaptivebook.cli import main  # noqa: E402
+from adaptivebook.apps.cli import main  # noqa: E402
 
 
 def _tiny_result():
@@ -372,7 +372,7 @@ def test_run_study_refuses_bad_pool_options(kw, match):
 def test_options_that_take_minutes_are_announced_before_the_run(kw, match):
     import warnings
 
-    from adaptivebook.validation import WorkWarning
+    from adaptivebook.core.validation import WorkWarning
 
     loop = ab.closed_loop(WING.plant(theta=ab.paper.THETA_NOMINAL, b=-2.0),
                           ab.theorem1_controller(WING, **T1))

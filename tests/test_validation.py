@@ -15,7 +15,7 @@ import pytest
 import sympy as sp
 
 import adaptivebook as ab
-from adaptivebook.controllers import controller_info
+from adaptivebook.laws.regulation import controller_info
 
 WING = ab.wingrock_system()
 X1, X2, Y = sp.symbols("x1 x2 y")

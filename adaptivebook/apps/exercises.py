@@ -1,0 +1,1133 @@
+"""The exercises of notebook 09: answer checkers and the student copy.
+
+One concept: what a teacher needs to hand the exercises out.
+
+*Checkers.* :func:`check_ex1` ... :func:`check_ex4` (and :func:`check_all`)
+take the names a task asks for as keyword arguments, compute the reference
+themselves with the library, and say for each answer: ``correct``, ``wrong``
+(with a qualitative hint - sign, order of magnitude, which term or assumption -
+never the reference value) or ``not answered`` (the answer is ``None``). They
+never raise on a wrong or blank answer; they return a :class:`Report`, which is
+true only when every answer it holds is correct.
+
+*Student copy.* :func:`student_copy` strips every cell tagged ``solution`` from
+the teacher notebook: a solution code cell whose metadata lists
+``{"adaptivebook": {"answers": [names]}}`` becomes a stub that sets those
+names to ``None`` (``# your answer``), every other solution cell (code or
+Markdown) is removed, and all outputs are cleared. :func:`write_student_copy`
+writes it; ``adaptivebook exercises --student DIR`` is the command.
+
+Examples
+--------
+>>> from adaptivebook import exercises as ex
+>>> report = ex.check_ex4(rates=None, lambda_is="b")
+>>> [(a.name, a.status) for a in report.answers]
+[('rates', 'not answered'), ('lambda_is', 'correct')]
+>>> bool(report)
+False
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+import hashlib
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import sympy as sp
+
+__all__ = [
+    "Answer", "Report", "Choice", "QUESTIONS", "ANSWERS",
+    "check_ex1", "check_ex2", "check_ex3", "check_ex4", "check_all",
+    "student_copy", "student_copy_text", "write_student_copy", "default_notebook",
+    "add_parser", "run",
+]
+
+CORRECT, WRONG, BLANK = "correct", "wrong", "not answered"
+
+
+class _Unset:
+    def __repr__(self):
+        return "<not passed>"
+
+
+_UNSET = _Unset()  # a checker's default: the name is left out of the report
+
+#: Tag of the cells a student copy leaves out (code: stubbed or removed; Markdown: removed).
+SOLUTION_TAG = "solution"
+
+#: The teacher notebook, by name, inside the repository's ``notebooks/``.
+NOTEBOOK = "09_exercises.ipynb"
+
+
+# --------------------------------------------------------------------------- results
+
+
+@dataclass(frozen=True)
+class Answer:
+    """The verdict on one answer: ``status`` is ``"correct"``, ``"wrong"`` or ``"not answered"``."""
+
+    exercise: str
+    name: str
+    status: str
+    message: str = ""
+
+    def __bool__(self) -> bool:
+        return self.status == CORRECT
+
+    def __str__(self) -> str:
+        mark = {CORRECT: "ok  ", WRONG: "FIX ", BLANK: "... "}[self.status]
+        text = f"{mark}Ex. {self.exercise:4s} {self.name:17s} {self.status}"
+        return text + (f": {self.message}" if self.message else "")
+
+
+@dataclass
+class Report:
+    """The answers checked by one call; true when there is at least one and all are correct.
+
+    Examples
+    --------
+    >>> from adaptivebook import exercises as ex
+    >>> r = ex.check_ex1(W1=None)
+    >>> r.blank[0].message
+    'not answered yet: set W1 in the answer cell above and run it again'
+    """
+
+    answers: list[Answer] = field(default_factory=list)
+
+    @property
+    def correct(self) -> list[Answer]:
+        return [a for a in self.answers if a.status == CORRECT]
+
+    @property
+    def wrong(self) -> list[Answer]:
+        return [a for a in self.answers if a.status == WRONG]
+
+    @property
+    def blank(self) -> list[Answer]:
+        return [a for a in self.answers if a.status == BLANK]
+
+    @property
+    def all_correct(self) -> bool:
+        return bool(self.answers) and len(self.correct) == len(self.answers)
+
+    def __bool__(self) -> bool:
+        return self.all_correct
+
+    def __add__(self, other: Report) -> Report:
+        return Report(self.answers + other.answers)
+
+    def __getitem__(self, name: str) -> Answer:
+        for a in self.answers:
+            if a.name == name:
+                return a
+        raise KeyError(name)
+
+    def __str__(self) -> str:
+        lines = [str(a) for a in self.answers]
+        lines.append(f"{len(self.correct)} correct, {len(self.wrong)} wrong, "
+                     f"{len(self.blank)} not answered yet (of {len(self.answers)})")
+        return "\n".join(lines)
+
+    __repr__ = __str__
+
+
+def _blank(ex, name):
+    return Answer(ex, name, BLANK,
+                  f"not answered yet: set {name} in the answer cell above and run it again")
+
+
+def _ok(ex, name):
+    return Answer(ex, name, CORRECT)
+
+
+def _wrong(ex, name, message):
+    return Answer(ex, name, WRONG, message)
+
+
+# --------------------------------------------------------------------------- questions
+
+
+def _digest(name: str, letter: str, purpose: str = "key") -> str:
+    """A short SHA-256 digest of one option of one question (the keys are stored only hashed)."""
+    text = f"adaptivebook-exercises/{purpose}/{name}/{letter}"
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class Choice:
+    """A multiple-choice question: ``options`` letter -> text (Markdown), a hashed answer key.
+
+    No answer is stored in clear: ``key`` holds the digests of the correct
+    letters and ``feedback`` maps the digest of a wrong letter to why it is
+    wrong (shown when it is picked); :attr:`correct` recomputes the letters
+    at check time. ``missing`` is shown when a multi-answer question lacks a
+    correct letter. (Like nbgrader's hidden tests, this keeps the answers out
+    of sight of a student reading the installed package, not out of reach of
+    one who runs the checker on every option.)
+
+    Examples
+    --------
+    >>> from adaptivebook.apps.exercises import QUESTIONS
+    >>> q = QUESTIONS["lambda_is"]
+    >>> sorted(q.options), len(q.key), sorted(len(d) for d in q.key)
+    (['a', 'b', 'c', 'd'], 1, [16])
+    """
+
+    name: str
+    prompt: str
+    options: dict
+    key: frozenset
+    feedback: dict
+    multi: bool = False
+    missing: str = ""
+
+    @property
+    def correct(self) -> frozenset:
+        """The correct letters, recomputed from the hashed key."""
+        return frozenset(k for k in self.options if _digest(self.name, k) in self.key)
+
+    def why_wrong(self, letter: str) -> str | None:
+        """The feedback for a wrong ``letter`` (None if there is none)."""
+        return self.feedback.get(_digest(self.name, letter, "feedback"))
+
+    def markdown(self) -> str:
+        """The options as a Markdown list (the notebook's task text uses it verbatim)."""
+        return "\n".join(f"- ({k}) {v}" for k, v in self.options.items())
+
+
+QUESTIONS: dict[str, Choice] = {
+    "new_terms": Choice(
+        name="new_terms",
+        prompt=r"Which terms of your $\alpha_1$ have no counterpart in the wing rock's "
+               r"$\alpha_1=-(k_1+\lambda+\delta+\tfrac1{2\epsilon_\psi})x_1$? (a set of letters)",
+        options={
+            "a": r"a certainty-equivalence term $-\hat\theta_1x_1^2$ (so $\alpha_1$ depends on the "
+                 r"estimate $\hat\theta$)",
+            "b": r"a nonlinear damping term $-\tfrac\delta2x_1^3$",
+            "c": r"a term $-\lambda x_1$ from the exponential scaling",
+            "d": r"a term in $x_2$",
+        },
+        key=frozenset({"deeeddb69ceefd58", "71be81ba8d8d66fe"}),
+        feedback={"3608cac41849f86e": "the wing rock's alpha_1 has a -lambda x1 term as well",
+                  "a6ab7aa73da9b036":
+                      "alpha_1 is a function of x1 and the estimate only (x2 enters at step 2)"},
+        multi=True,
+        missing="your set misses a term that is new: compare the two alpha_1 term by term "
+                "(which powers of x1, which estimates)",
+    ),
+    "refused_by": Choice(
+        name="refused_by",
+        prompt=r"Which assumption of the paper does `ab.closed_loop` enforce when it refuses "
+               r"both loops?",
+        options={
+            "a": r"Assumption 1: $\theta(t)$ stays in a compact set of known radius",
+            "b": r"Assumption 2: the control direction $\mathrm{sgn}\,b$ is known, and the "
+                 r"controller must be built with it",
+            "c": r"Assumption 3: the control direction is unknown",
+            "d": r"none: `closed_loop` simulates the loop and finds it unstable",
+        },
+        key=frozenset({"ad704e5c0c47e4e3"}),
+        feedback={"c0dad6d6b0739b13":
+                      "theta(t) is the paper's in both loops: read the error message again",
+                  "ef59993145604262":
+                      "Assumption 3 is the one Theorem 2 is built on; the refused controller is "
+                       "Theorem 1's",
+                  "3540184e4ffcb342":
+                      "closed_loop does not simulate anything: it compares what the plant and "
+                       "the controller declare"},
+    ),
+    "why_rho_hat": Choice(
+        name="why_rho_hat",
+        prompt=r"Why does $\hat\rho$ run away instead of correcting itself?",
+        options={
+            "a": r"the solver's tolerance is too loose, so $\hat\rho$ drifts numerically",
+            "b": r"with the declared direction $+1$, adaptive4.2 (33) gives $\dot{\hat\rho}\ge0$: "
+                 r"$\hat\rho$ only grows, and with $b<0<\hat\rho$ the term $b\hat\rho\bar u$ is "
+                 r"positive feedback that grows with $\hat\rho$",
+            "c": r"$\gamma_\rho$ is too small for $\hat\rho$ to cross zero in time",
+            "d": r"$\hat\rho$ crosses zero and the control direction flips back and forth",
+        },
+        key=frozenset({"aa9b9a2072a01b93"}),
+        feedback={"f5e525ea1b88e002":
+                      "the runaway is not numerical: look at the sign of the adaptation law "
+                       "adaptive4.2 (33) with the declared direction",
+                  "24ce229cead32d76":
+                      "a larger gamma_rho only changes how fast rho_hat moves, not the sign of "
+                       "its derivative",
+                  "7cc9dd90396d373c": "look at your plot of rho_hat: does it ever change sign?"},
+    ),
+    "failing_condition": Choice(
+        name="failing_condition",
+        prompt=r"Which condition of Definition 1 fails for $\xi^2\cos\xi$?",
+        options={
+            "a": r"smoothness: $\mathcal N$ is not $\mathcal C^\infty$",
+            "b": r"the averages: $\frac1\xi\int_0^\xi\mathcal N^\pm$ stay bounded",
+            "c": r"the two $\limsup$ conditions: the ratios $\int_0^\xi\mathcal N^+/\int_0^\xi"
+                 r"\mathcal N^-$ and its inverse stay bounded",
+            "d": r"none: $\xi^2\cos\xi$ is enhanced",
+        },
+        key=frozenset({"94cb8401515fec17"}),
+        feedback={"84982933c439ec5e": "xi^2 cos xi is a product of smooth functions",
+                  "c30dd78308185958":
+                      "the lobes grow like xi^2, so both averages grow without bound",
+                  "0af994fcdfb5a25a":
+                      "ab.nussbaum.SquareCos().enhanced says otherwise: look at your ratios"},
+    ),
+    "budget_stops": Choice(
+        name="budget_stops",
+        prompt=r"For which function does the adversarial budget *force* $\xi$ to stop?",
+        options={"a": r"$\xi^2\cos\xi$", "b": r"$\sin\xi\,e^{\xi^2}$", "c": "both",
+                 "d": "neither"},
+        key=frozenset({"fc2e30310504a7c8"}),
+        feedback={"2f67bb67755019b0":
+                      "look at the minimum of the xi^2 cos xi budget over successive periods: "
+                       "does it go below every -V(0)?",
+                  "19532a877870838b":
+                      "one of the two budgets never goes below -V(0) for good: compare the "
+                       "per-period minima",
+                  "04e05e28c99571d1":
+                      "one of the budgets dives far below zero on its first negative lobe"},
+    ),
+    "lobe_b_neg": Choice(
+        name="lobe_b_neg",
+        prompt=r"With $b<0$ the controller needs $\mathcal N(\xi)>0$. For which function does "
+               r"$\xi$ have to sweep through a lobe where $\mathcal N<0$?",
+        options={"a": r"$\xi^2\cos\xi$", "b": r"$\sin\xi\,e^{\xi^2}$", "c": "both",
+                 "d": "neither"},
+        key=frozenset({"0f8e2cb0bd47f5c5"}),
+        feedback={"0129a22e53649eea": "compare xi(10) of that run with the first zero of sin xi",
+                  "0d9f09dd3bd33725":
+                      "one of the two runs stops before its first zero of N: compare xi(10) "
+                       "with the zeros",
+                  "ca48d2a51f035dd7": "compare xi(10) of each b<0 run with the zeros of its N"},
+    ),
+    "lambda_is": Choice(
+        name="lambda_is",
+        prompt=r"What does $\lambda$ control?",
+        options={
+            "a": r"the decay rate of $|x(t)|$ itself",
+            "b": r"a guaranteed lower bound on the decay rate; the actual speed is set by the "
+                 r"gains $k_i+\zeta_i$, which contain $\lambda$",
+            "c": r"an upper bound on the decay rate",
+            "d": r"nothing measurable: the rate does not change with $\lambda$",
+        },
+        key=frozenset({"526714cb42bffcc9"}),
+        feedback={"fc17a7e785e0040f": "compare your fitted rates with lambda: are they equal?",
+                  "2a916b53251da650": "is any of your fitted rates below its lambda?",
+                  "27a3a5bad09563a1": "do your three fitted rates differ?"},
+    ),
+}
+
+#: Exercise -> (part, answer name) in the order of the tasks.
+ANSWERS: dict[int, tuple[tuple[str, str], ...]] = {
+    1: (("1.1", "W1"), ("1.2", "zeta1"), ("1.2", "alpha1"), ("1.3", "w2"), ("1.4", "new_terms")),
+    2: (("2.1", "refused_by"), ("2.2", "t_escape"), ("2.2", "growth"), ("2.3", "why_rho_hat")),
+    3: (("3.1", "ratios"), ("3.1", "ratios_se"), ("3.1", "failing_condition"),
+        ("3.2", "period_min_sc"), ("3.2", "xi_stop_se"), ("3.2", "budget_stops"),
+        ("3.3", "any_run_fails"), ("3.3", "lobe_b_neg"), ("3.3", "xmax_ratio")),
+    4: (("4.1", "rates"), ("4.2", "lambda_is")),
+}
+
+
+def _letters(value) -> set[str] | None:
+    if isinstance(value, str):
+        text = value.lower().replace("(", " ").replace(")", " ").replace(",", " ")
+        parts = text.split()
+        if len(parts) == 1 and len(parts[0]) > 1 and parts[0].isalpha():
+            parts = list(parts[0])
+        return {p.strip(".") for p in parts}
+    if isinstance(value, (set, frozenset, list, tuple)):
+        out = set()
+        for v in value:
+            sub = _letters(v)
+            if sub is None:
+                return None
+            out |= sub
+        return out
+    return None
+
+
+def _choice(ex, name, value) -> Answer:
+    q = QUESTIONS[name]
+    if value is None:
+        return _blank(ex, name)
+    picked = _letters(value)
+    valid = ", ".join(f'"{k}"' for k in q.options)
+    if not picked or not picked <= set(q.options):
+        return _wrong(ex, name, f"answer with one of the letters {valid}"
+                      + (" (a set of letters, e.g. {\"a\", \"c\"})" if q.multi else ""))
+    if not q.multi and len(picked) > 1:
+        return _wrong(ex, name, f"pick one letter of {valid}")
+    correct = q.correct
+    if picked == set(correct):
+        return _ok(ex, name)
+    reasons = [f"({k}) {q.why_wrong(k)}" for k in sorted(picked - correct) if q.why_wrong(k)]
+    if q.multi and set(correct) - picked:
+        reasons.append(q.missing)
+    return _wrong(ex, name, "; ".join(reasons))
+
+
+# --------------------------------------------------------------------------- comparisons
+
+
+def _as_float(value):
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return None
+    return v
+
+
+#: significant digits a numeric answer needs (the tasks say so): a value rounded to these
+#: digits is accepted whatever the checker's own tolerance
+DIGITS = 2
+
+
+def _digits_tolerance(ref: float, digits: int | None) -> float:
+    """Half a unit in the last of ``digits`` significant digits of ``ref`` (0 without digits).
+
+    Examples
+    --------
+    >>> from adaptivebook.apps.exercises import _digits_tolerance
+    >>> _digits_tolerance(3.0213, 2), _digits_tolerance(0.0452, 2)
+    (0.05, 0.0005)
+    """
+    if not digits or ref == 0 or not math.isfinite(ref):
+        return 0.0
+    exponent = math.floor(math.log10(abs(ref)))
+    return round(0.5 * 10.0 ** (exponent - digits + 1), 12 - exponent + digits)
+
+
+def _number_problem(value, ref, rtol, atol, hint, digits=DIGITS) -> str | None:
+    """None when ``value`` matches ``ref``; otherwise what is wrong, qualitatively.
+
+    ``value`` matches when it is within ``rtol`` (or ``atol``) of ``ref``, or
+    when it is ``ref`` rounded to ``digits`` significant digits (a 2-digit
+    answer to a 2-digit question is right). An answer close to ``1 / ref`` is
+    called an inverted ratio.
+
+    Examples
+    --------
+    >>> from adaptivebook.apps.exercises import _number_problem
+    >>> _number_problem(3.0, 3.0213, 1e-3, 0.0, "h") is None   # 2 digits: accepted
+    True
+    >>> print(_number_problem(0.331, 3.0213, 1e-3, 0.0, "h"))  # doctest: +NORMALIZE_WHITESPACE
+    is about the inverse of the right value: is your ratio upside down (divided the wrong way
+    round)?
+    """
+    v = _as_float(value)
+    if v is None:
+        return f"is not a number (got {type(value).__name__})"
+    if math.isnan(v):
+        return "is NaN"
+    if math.isinf(v):
+        return f"is infinite, but the simulation gives a finite value: {hint}"
+    if abs(v - ref) <= max(atol, rtol * abs(ref), _digits_tolerance(ref, digits) * (1 + 1e-9)):
+        return None
+    if ref != 0 and v != 0 and (v > 0) != (ref > 0):
+        return f"has the wrong sign: {hint}"
+    if (ref != 0 and v != 0 and not 0.5 < abs(ref) < 2
+            and abs(v * ref - 1) <= max(0.02, 2 * rtol)):
+        return ("is about the inverse of the right value: is your ratio upside down "
+                "(divided the wrong way round)?")
+    if ref == 0 or v == 0:
+        return f"is too far from the value the computation gives: {hint}"
+    ratio = abs(v / ref)
+    side = "too large" if abs(v) > abs(ref) else "too small"
+    if ratio >= 10 or ratio <= 0.1:
+        return f"is {side} by an order of magnitude or more: {hint}"
+    return f"is {side}, too far from the value the computation gives: {hint}"
+
+
+def _number(ex, name, value, ref, rtol, hint, atol=0.0) -> Answer:
+    if value is None:
+        return _blank(ex, name)
+    problem = _number_problem(value, ref, rtol, atol, hint)
+    return _ok(ex, name) if problem is None else _wrong(ex, name, f"{name} {problem}")
+
+
+def _number_dict(ex, name, value, refs: dict, rtol, hint, key_label="", atol=0.0) -> Answer:
+    if value is None:
+        return _blank(ex, name)
+    keys = ", ".join(f"{key_label}{k}" for k in refs)
+    if not isinstance(value, Mapping):
+        return _wrong(ex, name, f"{name} must be a dict with one entry per {key_label.rstrip('=')}"
+                                f" ({keys}), got {type(value).__name__}")
+    found = {}
+    for k in value:
+        fk = _as_float(k)
+        for rk in refs:
+            if fk is not None and abs(fk - rk) <= 1e-9 * max(1.0, abs(rk)):
+                found[rk] = value[k]
+    missing = [k for k in refs if k not in found]
+    if missing:
+        return _wrong(ex, name, f"{name} lacks the entries for "
+                                + ", ".join(f"{key_label}{k}" for k in missing)
+                                + f" (it needs {keys})")
+    problems = []
+    for rk, ref in refs.items():
+        if found[rk] is None:
+            problems.append(f"the entry for {key_label}{rk} is None")
+            continue
+        p = _number_problem(found[rk], ref, rtol, atol, hint)
+        if p:
+            problems.append(f"the entry for {key_label}{rk} {p.split(': ')[0]}")
+    if not problems:
+        return _ok(ex, name)
+    return _wrong(ex, name, "; ".join(problems) + f" ({hint})")
+
+
+def _number_list(ex, name, value, refs: list, rtol, atol, hint) -> Answer:
+    if value is None:
+        return _blank(ex, name)
+    if isinstance(value, (str, Mapping)) or not isinstance(value, (Sequence, np.ndarray)):
+        return _wrong(ex, name, f"{name} must be a list of {len(refs)} numbers")
+    if len(value) != len(refs):
+        return _wrong(ex, name, f"{name} must have {len(refs)} entries (one per period), "
+                                f"it has {len(value)}")
+    problems = []
+    for i, (v, ref) in enumerate(zip(value, refs), start=1):
+        p = _number_problem(v, ref, rtol, atol, hint)
+        if p:
+            problems.append(f"period {i} {p.split(': ')[0]}")
+    if not problems:
+        return _ok(ex, name)
+    return _wrong(ex, name, "; ".join(problems[:3]) + ("; ..." if len(problems) > 3 else "")
+                  + f" ({hint})")
+
+
+def _bool(ex, name, value, ref, hint) -> Answer:
+    if value is None:
+        return _blank(ex, name)
+    if not isinstance(value, (bool, np.bool_)):
+        return _wrong(ex, name, f"answer True or False, got {type(value).__name__}")
+    return _ok(ex, name) if bool(value) == ref else _wrong(ex, name, hint)
+
+
+#: The symbols Exercise 1 allows, by name (a student's own sp.symbols match by name).
+EX1_SYMBOLS = ("x1", "x2", "theta_hat1", "k1", "k2", "lam", "delta", "eps_psi")
+
+
+def _symbolic(ex, name, value, ref, allowed: dict, hint: str) -> Answer:
+    if value is None:
+        return _blank(ex, name)
+    from ..core.expressions import to_expr
+    from ..core.validation import InputError
+
+    try:  # text is parsed, never evaluated (sympify runs eval)
+        expr = to_expr(value, allowed, what=name, unknown="symbol")
+    except (InputError, sp.SympifyError, TypeError, SyntaxError) as err:
+        return _wrong(ex, name, f"{name} is not a sympy expression ({err})")
+    if isinstance(expr, (list, tuple)):
+        expr = sp.Matrix(expr)
+    if isinstance(expr, sp.MatrixBase):
+        if expr.shape != (1, 1):
+            return _wrong(ex, name, f"{name} must be a scalar (or a 1x1 matrix), got shape "
+                                    f"{expr.shape}")
+        expr = expr[0, 0]
+    if not isinstance(expr, sp.Expr):
+        return _wrong(ex, name, f"{name} is not a sympy expression")
+    unknown = sorted(str(s) for s in expr.free_symbols if str(s) not in allowed)
+    if unknown:
+        return _wrong(ex, name, f"{name} uses symbols the task does not define: "
+                                f"{', '.join(unknown)}; use {', '.join(EX1_SYMBOLS)}")
+    expr = expr.xreplace({s: allowed[str(s)] for s in expr.free_symbols})
+    diff = sp.cancel(sp.together(sp.expand(expr - ref)))
+    if diff == 0:
+        return _ok(ex, name)
+    if ref != 0 and sp.cancel(sp.together(sp.expand(expr + ref))) == 0:
+        return _wrong(ex, name, f"{name} has the wrong sign: {hint}")
+    lacking = sorted(str(s) for s in ref.free_symbols - expr.free_symbols)
+    if lacking:
+        return _wrong(ex, name, f"{name} does not depend on {', '.join(lacking)}, but the correct "
+                                f"expression does: {hint}")
+    in_diff = ", ".join(sorted(str(s) for s in diff.free_symbols))
+    return _wrong(ex, name, f"{name} differs from the correct expression in the terms containing "
+                            f"{in_diff or 'no symbol (a constant)'}: {hint}")
+
+
+# --------------------------------------------------------------------------- references
+
+
+@functools.cache
+def _ref_ex1():
+    from ..model.systems import StrictFeedback
+    from ..synthesis.design import derive
+
+    x1, x2 = sp.symbols("x1 x2")
+    d = derive(StrictFeedback([x1, x2], [[x1**2], [0]], name="phi1 = x1^2"))
+    refs = {"W1": sp.Matrix(d.W[0])[0, 0], "zeta1": sp.sympify(d.zeta[0]),
+            "alpha1": sp.sympify(d.alpha[0]), "w2": sp.Matrix(d.w[1])[0, 0]}
+    found = {str(s): s for r in refs.values() for s in r.free_symbols}
+    allowed = {n: found.get(n, sp.Symbol(n)) for n in EX1_SYMBOLS}
+    return refs, allowed
+
+
+def _wing_plant(b=None):
+    from ..model.systems import wingrock_system
+    from . import paper
+
+    return wingrock_system().plant(theta=paper.THETA, b=paper.B if b is None else b,
+                                   name="plant")
+
+
+@functools.cache
+def _ref_ex2():
+    from ..evaluation import analysis
+    from ..laws.regulation import theorem1_controller
+    from ..model.systems import wingrock_system
+    from ..sim.simulator import SimulationError, closed_loop, simulate
+    from . import paper
+
+    ctrl = theorem1_controller(wingrock_system(), lam=paper.LAM, delta=paper.DELTA, k=paper.K,
+                               Gamma=paper.GAMMA, rho_hat0=+0.3)
+    loop = closed_loop(_wing_plant(), ctrl, check_assumptions=False)
+    try:  # a small LSODA budget hands the blow-up to Radau sooner: the same err.t, 3x faster
+        simulate(loop, tf=paper.TF, x0=paper.X0, max_rhs_per_segment=1000)
+    except SimulationError as err:
+        t_escape = float(err.t)
+    else:  # pragma: no cover - the library changed
+        raise RuntimeError("the wrong-sign Theorem 1 loop no longer blows up: Exercise 2 is stale")
+    x = analysis.state_norm(simulate(loop, tf=(1 - 1e-4) * t_escape, x0=paper.X0))
+    return {"t_escape": t_escape, "growth": float(x[-1] / x[0])}
+
+
+@functools.cache
+def _ref_ex3_ratios():
+    from ..model.nussbaum import SquareCos, sin_exp
+
+    sc = SquareCos()
+    ratios = {}
+    for m in range(1, 7):
+        pos, neg = sc.truncated_integrals((2 * m + 1) * np.pi, n=20001)
+        ratios[m] = pos / neg
+    ratios_se = {}
+    for k in range(1, 5):
+        pos, neg = sin_exp.truncated_integrals(k * np.pi + np.pi / 2, n=20001)
+        ratios_se[k] = pos / neg
+    return ratios, ratios_se
+
+
+def _adversarial_budget(N, xi, b_lo=1.0, b_hi=3.0):
+    v = np.array([N(x) for x in xi])
+    f = np.where(v > 0, b_hi, b_lo) * v + 1
+    return np.concatenate([[0.0], np.cumsum(0.5 * (f[1:] + f[:-1]) * np.diff(xi))])
+
+
+@functools.cache
+def _ref_ex3_budget():
+    from ..model.nussbaum import SquareCos, sin_exp
+
+    xi_sc, xi_se = np.linspace(0, 60, 30001), np.linspace(0, 4, 40001)
+    b_sc, b_se = _adversarial_budget(SquareCos(), xi_sc), _adversarial_budget(sin_exp, xi_se)
+    mins = [float(b_sc[(xi_sc > 2 * np.pi * (m - 1)) & (xi_sc <= 2 * np.pi * m)].min())
+            for m in range(1, 10)]
+    return mins, float(xi_se[np.argmax(b_se < -1.0)])
+
+
+@functools.cache
+def _ref_ex3_runs():
+    from ..evaluation import analysis
+    from ..laws.regulation import theorem2_controller
+    from ..model.nussbaum import SquareCos, sin_exp
+    from ..model.signals import wingrock_b
+    from ..model.systems import wingrock_system
+    from ..sim.simulator import SimulationError, closed_loop, simulate
+    from . import paper
+
+    wing, xmax, fails = wingrock_system(), {}, False
+    for b_name, b in (("b<0", None), ("b>0", wingrock_b(offset=2.0))):
+        for N in (sin_exp, SquareCos()):
+            ctrl = theorem2_controller(wing, lam=paper.LAM, delta=paper.DELTA, k=paper.K,
+                                       Gamma=paper.GAMMA, nussbaum=N,
+                                       allow_non_enhanced=not N.enhanced)
+            try:
+                res = simulate(closed_loop(_wing_plant(b), ctrl), tf=paper.TF, x0=paper.X0)
+            except SimulationError:
+                fails = True
+                continue
+            x = analysis.state_norm(res)
+            fails |= bool(x[-1] > 1e-6 * x[0])
+            xmax[b_name, type(N).__name__] = float(x.max())
+    ratio = xmax["b<0", "SquareCos"] / xmax["b<0", "SinExp"]
+    return {"any_run_fails": fails, "xmax_ratio": ratio}
+
+
+LAMBDAS = (0.3, 0.6, 1.2)
+
+
+@functools.cache
+def _ref_ex4():
+    from ..evaluation import analysis
+    from ..sim.simulator import simulate
+    from . import paper
+
+    rates = {}
+    for lam in LAMBDAS:
+        loop = paper.section5_loops(lam=lam, which=("Theorem1",))["Theorem1"]
+        rates[lam] = float(analysis.decay_rate(simulate(loop, tf=paper.TF, x0=paper.X0)))
+    return rates
+
+
+# --------------------------------------------------------------------------- checkers
+
+
+def _passed(names_values: dict) -> dict:
+    return {k: v for k, v in names_values.items() if v is not _UNSET}
+
+
+def check_ex1(*, W1=_UNSET, zeta1=_UNSET, alpha1=_UNSET, w2=_UNSET, new_terms=_UNSET) -> Report:
+    r"""Exercise 1: the first backstepping step for $\dot x_1=\theta x_1^2+x_2$, $\dot x_2=bu$.
+
+    Parameters
+    ----------
+    W1, zeta1, alpha1, w2 : sympy expression or None
+        $W_1$ of (23) (a scalar or a 1x1 matrix), $\zeta_1$, $\alpha_1$ of (u4.1) and the new
+        regressor $w_2$, in the symbols ``x1, theta_hat1, k1, lam, delta, eps_psi`` (matched
+        by name). Compared with :func:`adaptivebook.derive` on the same plant.
+    new_terms : set of str or None
+        Letters of ``QUESTIONS["new_terms"]``.
+
+    Returns
+    -------
+    Report
+        One :class:`Answer` per name passed (``None``: "not answered"); names not passed
+        are left out.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> from adaptivebook import exercises as ex
+    >>> x1 = sp.Symbol("x1")
+    >>> report = ex.check_ex1(W1=x1, alpha1=None, new_terms={"a", "c"})
+    >>> [a.status for a in report.answers]
+    ['correct', 'not answered', 'wrong']
+    >>> report["new_terms"].message.split("; ")[0]
+    "(c) the wing rock's alpha_1 has a -lambda x1 term as well"
+    """
+    given = _passed({"W1": W1, "zeta1": zeta1, "alpha1": alpha1, "w2": w2,
+                     "new_terms": new_terms})
+    hints = {
+        "W1": "factor w_1 = phi_1 as W_1^T z_1 (23), with the error variable z_1 of step 1",
+        "zeta1": "zeta_1 collects lambda, the (n+1-i) delta/2 term, 1/(2 eps_psi) and the "
+                 "nonlinear damping delta |W_1|^2 / 2",
+        "alpha1": "alpha_1 = -(k_1 + zeta_1) z_1 - w_1^T theta_hat (u4.1)",
+        "w2": "w_2 = phi_2 - (d alpha_1 / d x1) phi_1 (new regressor vectors)",
+    }
+    out = []
+    for part, name in ANSWERS[1]:
+        if name not in given:
+            continue
+        value = given[name]
+        if name == "new_terms":
+            out.append(_choice(part, name, value))
+        elif value is None:
+            out.append(_blank(part, name))
+        else:
+            refs, allowed = _ref_ex1()
+            out.append(_symbolic(part, name, value, refs[name], allowed, hints[name]))
+    return Report(out)
+
+
+def check_ex2(*, refused_by=_UNSET, t_escape=_UNSET, growth=_UNSET,
+              why_rho_hat=_UNSET) -> Report:
+    r"""Exercise 2: Theorem 1 with the wrong control direction (Assumption 2 broken).
+
+    Parameters
+    ----------
+    refused_by, why_rho_hat : str or None
+        Letters of ``QUESTIONS["refused_by"]`` and ``QUESTIONS["why_rho_hat"]``.
+    t_escape : float or None
+        The time (s) at which the forced wrong-sign loop ($\hat\rho(0)=+0.3$, Section V plant,
+        ``check_assumptions=False``) stops with ``ab.SimulationError`` (``err.t``); the
+        checker simulates the same loop (relative tolerance 1e-3).
+    growth : float or None
+        $|x(T)|/|x(0)|$ at $T=(1-10^{-4})\,t_{\rm escape}$ (relative tolerance 5 %).
+
+    Examples
+    --------
+    >>> from adaptivebook import exercises as ex
+    >>> report = ex.check_ex2(refused_by="a", why_rho_hat=None)
+    >>> print(report["refused_by"].message)
+    (a) theta(t) is the paper's in both loops: read the error message again
+    >>> report["why_rho_hat"].status
+    'not answered'
+    """
+    given = _passed({"refused_by": refused_by, "t_escape": t_escape, "growth": growth,
+                     "why_rho_hat": why_rho_hat})
+    hints = {"t_escape": "simulate the forced wrong-sign loop over 10 s, catch ab.SimulationError "
+                         "and store err.t",
+             "growth": "simulate the same loop up to T_END = (1 - 1e-4) t_escape and divide the "
+                       "last |x| by the first (ab.analysis.state_norm)"}
+    out = []
+    for part, name in ANSWERS[2]:
+        if name not in given:
+            continue
+        value = given[name]
+        if name in QUESTIONS:
+            out.append(_choice(part, name, value))
+        elif value is None:
+            out.append(_blank(part, name))
+        else:
+            ref = _ref_ex2()[name]
+            rtol = 1e-3 if name == "t_escape" else 0.05
+            out.append(_number(part, name, value, ref, rtol, hints[name]))
+    return Report(out)
+
+
+def check_ex3(*, ratios=_UNSET, ratios_se=_UNSET, failing_condition=_UNSET,
+              period_min_sc=_UNSET, xi_stop_se=_UNSET, budget_stops=_UNSET,
+              any_run_fails=_UNSET, lobe_b_neg=_UNSET, xmax_ratio=_UNSET) -> Report:
+    r"""Exercise 3: $\xi^2\cos\xi$, a Nussbaum function that is not enhanced.
+
+    Parameters
+    ----------
+    ratios : dict or None
+        ``ratios[m]`` $=\int_0^{\xi_m}\mathcal N^+/\int_0^{\xi_m}\mathcal N^-$ for
+        $\mathcal N=\xi^2\cos\xi$, $\xi_m=(2m+1)\pi$, $m=1..6$ (``truncated_integrals``
+        with ``n=20001``; relative tolerance 1e-4).
+    ratios_se : dict or None
+        The same for $\sin\xi\,e^{\xi^2}$ at $k\pi+\pi/2$, $k=1..4$ (relative tolerance 1e-3).
+    period_min_sc : list or None
+        Minimum of the adversarial budget of $\xi^2\cos\xi$ over $(2\pi(m-1),2\pi m]$,
+        $m=1..9$ (grid ``linspace(0, 60, 30001)``; tolerance 1 % or 0.5).
+    xi_stop_se : float or None
+        First $\xi$ of ``linspace(0, 4, 40001)`` where the $\sin\xi\,e^{\xi^2}$ budget is below
+        $-1$ (tolerance 0.01).
+    any_run_fails : bool or None
+        Does any of the four Theorem 2 runs (both functions, $b<0$ and $b>0$) fail?
+    xmax_ratio : float or None
+        $\max|x|$ with $\xi^2\cos\xi$ over $\max|x|$ with $\sin\xi\,e^{\xi^2}$, $b<0$
+        (relative tolerance 2 %).
+    failing_condition, budget_stops, lobe_b_neg : str or None
+        Letters of the corresponding :data:`QUESTIONS`.
+
+    Examples
+    --------
+    >>> from adaptivebook import exercises as ex
+    >>> ex.check_ex3(ratios={1: 0.8}, any_run_fails=None).answers[0].message
+    'ratios lacks the entries for m=2, m=3, m=4, m=5, m=6 (it needs m=1, m=2, m=3, m=4, m=5, m=6)'
+    """
+    given = _passed({"ratios": ratios, "ratios_se": ratios_se,
+                     "failing_condition": failing_condition, "period_min_sc": period_min_sc,
+                     "xi_stop_se": xi_stop_se, "budget_stops": budget_stops,
+                     "any_run_fails": any_run_fails, "lobe_b_neg": lobe_b_neg,
+                     "xmax_ratio": xmax_ratio})
+    out = []
+    for part, name in ANSWERS[3]:
+        if name not in given:
+            continue
+        value = given[name]
+        if name in QUESTIONS:
+            out.append(_choice(part, name, value))
+        elif value is None:
+            out.append(_blank(part, name))
+        elif name in ("ratios", "ratios_se"):
+            first = name == "ratios"
+            refs = _ref_ex3_ratios()[0 if first else 1]
+            out.append(_number_dict(part, name, value, refs, 1e-4 if first else 1e-3,
+                                    "use N.truncated_integrals(xi, n=20001) at the xi the task "
+                                    "gives and divide the positive by the negative integral",
+                                    key_label="m=" if first else "k="))
+        elif name == "period_min_sc":
+            out.append(_number_list(part, name, value, _ref_ex3_budget()[0], 0.01, 0.5,
+                                    "b = 3 where N > 0, b = 1 where N < 0, trapezoidal rule on "
+                                    "the task's grid, minimum over each period"))
+        elif name == "xi_stop_se":
+            out.append(_number(part, name, value, _ref_ex3_budget()[1], 0.0,
+                               "first grid point where the budget of sin xi e^(xi^2) is below -1",
+                               atol=0.01))
+        elif name == "any_run_fails":
+            out.append(_bool(part, name, value, _ref_ex3_runs()["any_run_fails"],
+                             "look at each of your four runs: did any raise SimulationError or "
+                             "end away from zero?"))
+        elif name == "xmax_ratio":
+            out.append(_number(part, name, value, _ref_ex3_runs()["xmax_ratio"], 0.02,
+                               "divide max|x| of the xi^2 cos xi run by that of the "
+                               "sin xi e^(xi^2) run, both with the paper's b < 0"))
+    return Report(out)
+
+
+def check_ex4(*, rates=_UNSET, lambda_is=_UNSET) -> Report:
+    r"""Exercise 4: is $\lambda$ the decay rate?
+
+    Parameters
+    ----------
+    rates : dict or None
+        ``rates[lam]`` = ``ab.analysis.decay_rate`` of the Section V Theorem 1 loop
+        (``ab.paper.section5_loops(lam=lam)``) for ``lam`` in 0.3, 0.6, 1.2 (relative
+        tolerance 1e-3).
+    lambda_is : str or None
+        A letter of ``QUESTIONS["lambda_is"]``.
+
+    Examples
+    --------
+    >>> from adaptivebook import exercises as ex
+    >>> print(ex.check_ex4(rates={0.3: 0.3, 0.6: None, 1.2: 1.2}))
+    FIX Ex. 4.1  rates             wrong: the entry for lam=0.6 is None
+    0 correct, 1 wrong, 0 not answered yet (of 1)
+    """
+    given = _passed({"rates": rates, "lambda_is": lambda_is})
+    hint = ("recheck how you fitted the rate: ab.analysis.decay_rate on the simulated Theorem 1 "
+            "loop with that lambda")
+    out = []
+    if "rates" in given:
+        value = given["rates"]
+        if value is None:
+            out.append(_blank("4.1", "rates"))
+        elif isinstance(value, Mapping) and any(v is None for v in value.values()):
+            none = [k for k, v in value.items() if v is None]
+            out.append(_wrong("4.1", "rates", ", ".join(f"the entry for lam={k} is None"
+                                                         for k in none)))
+        else:
+            out.append(_number_dict("4.1", "rates", value, _ref_ex4(), 1e-3, hint,
+                                    key_label="lam="))
+    if "lambda_is" in given:
+        out.append(_choice("4.2", "lambda_is", given["lambda_is"]))
+    return Report(out)
+
+
+_CHECKERS = {1: check_ex1, 2: check_ex2, 3: check_ex3, 4: check_ex4}
+
+
+def check_all(**answers) -> Report:
+    """Every answer passed, checked by its exercise's checker; for the final cell.
+
+    Raises
+    ------
+    TypeError
+        For a name that no task asks for.
+
+    Examples
+    --------
+    >>> from adaptivebook import exercises as ex
+    >>> report = ex.check_all(lambda_is="b", W1=None)
+    >>> [(a.exercise, a.name, a.status) for a in report.answers]
+    [('1.1', 'W1', 'not answered'), ('4.2', 'lambda_is', 'correct')]
+    """
+    known = {name: n for n, parts in ANSWERS.items() for _, name in parts}
+    unknown = sorted(set(answers) - set(known))
+    if unknown:
+        raise TypeError(f"no exercise asks for {', '.join(unknown)}; the answers are "
+                        f"{', '.join(known)}")
+    report = Report()
+    for n, checker in _CHECKERS.items():
+        mine = {k: v for k, v in answers.items() if known[k] == n}
+        if mine:
+            report = report + checker(**mine)
+    return report
+
+
+# --------------------------------------------------------------------------- student copy
+
+
+def _nbformat():
+    try:
+        import nbformat
+    except ImportError as err:  # pragma: no cover - nbformat comes with the dev extras
+        raise ImportError("the student copy needs nbformat: pip install 'adaptivebook[dev]'") \
+            from err
+    return nbformat
+
+
+def default_notebook() -> Path:
+    """The teacher notebook: ``teacher/09_exercises.ipynb`` of the repository (or of the cwd).
+
+    The teacher copy is kept outside ``notebooks/`` (what students get) and
+    outside the default site build; ``notebooks/09_exercises.ipynb`` is still
+    found for a checkout made before the move.
+
+    Examples
+    --------
+    >>> from adaptivebook.apps.exercises import default_notebook
+    >>> default_notebook().name
+    '09_exercises.ipynb'
+    """
+    for root in (Path(__file__).resolve().parents[1], Path.cwd()):
+        for folder in ("teacher", "notebooks"):
+            path = root / folder / NOTEBOOK
+            if path.is_file():
+                return path
+    raise FileNotFoundError(f"teacher/{NOTEBOOK} not found next to the package or in the "
+                            "current directory; pass the teacher notebook explicitly")
+
+
+def _stub(names, cell_id=None) -> str:
+    lines = ["# your answer: replace each None (the task above says what to compute)"]
+    lines += [f"{name} = None  # your answer" for name in names]
+    return "\n".join(lines)
+
+
+def student_copy(nb):
+    """The student copy of a teacher notebook: solutions stripped, outputs cleared.
+
+    A cell tagged ``solution`` is removed, unless it is a code cell whose metadata
+    ``adaptivebook.answers`` lists the names the task asks for: then its source becomes
+    a stub ``name = None  # your answer`` per name, so the copy still runs top to bottom.
+    Every code cell loses its outputs and execution count; the timing metadata of the run
+    and figure alt texts (no figures without outputs) go too. The teacher notebook is not
+    modified.
+
+    Parameters
+    ----------
+    nb : nbformat.NotebookNode, str or Path
+        The teacher notebook, or its path.
+
+    Returns
+    -------
+    nbformat.NotebookNode
+
+    Raises
+    ------
+    ValueError
+        If a stubbed cell's answer names are not identifiers, or the notebook has no
+        solution cell at all (nothing would be stripped: wrong notebook?).
+
+    Examples
+    --------
+    >>> import nbformat
+    >>> from adaptivebook.apps.exercises import student_copy
+    >>> v4 = nbformat.v4
+    >>> sol = v4.new_code_cell("x = 42", metadata={"tags": ["solution"],
+    ...                                             "adaptivebook": {"answers": ["x"]}})
+    >>> note = v4.new_markdown_cell("*Solution notes.* 42", metadata={"tags": ["solution"]})
+    >>> nb = v4.new_notebook(cells=[v4.new_markdown_cell("Compute x."), sol, note,
+    ...                             v4.new_code_cell("print(x)")])
+    >>> [c.source.splitlines()[-1] for c in student_copy(nb).cells]
+    ['Compute x.', 'x = None  # your answer', 'print(x)']
+    """
+    nbformat = _nbformat()
+    if isinstance(nb, (str, Path)):
+        nb = nbformat.read(str(nb), as_version=4)
+    nb = copy.deepcopy(nb)
+    cells, n_solution = [], 0
+    for cell in nb.cells:
+        tags = list(cell.get("metadata", {}).get("tags", []))
+        meta = cell.get("metadata", {})
+        if SOLUTION_TAG in tags:
+            n_solution += 1
+            names = list(meta.get("adaptivebook", {}).get("answers", []))
+            if cell.cell_type != "code" or not names:
+                continue
+            bad = [n for n in names if not str(n).isidentifier()]
+            if bad:
+                raise ValueError(f"cell {cell.get('id')}: adaptivebook.answers {bad} are not "
+                                 "Python names")
+            cell.source = _stub(names)
+            tags.remove(SOLUTION_TAG)
+            meta["tags"] = tags
+            meta.setdefault("adaptivebook", {}).pop("alt", None)
+            meta["adaptivebook"] = {"answers": names}
+        if cell.cell_type == "code":
+            cell.outputs = []
+            cell.execution_count = None
+            meta.pop("execution", None)
+            ab_meta = meta.get("adaptivebook", {})
+            ab_meta.pop("alt", None)
+            if not ab_meta:
+                meta.pop("adaptivebook", None)
+        if not meta.get("tags"):
+            meta.pop("tags", None)
+        cells.append(cell)
+    if not n_solution:
+        raise ValueError(f"no cell is tagged {SOLUTION_TAG!r}: nothing to strip (is this the "
+                         "teacher notebook?)")
+    nb.cells = cells
+    for key in ("papermill", "widgets"):
+        nb.metadata.pop(key, None)
+    nb.metadata["adaptivebook"] = {
+        "student_copy": True,
+        "generated_by": "adaptivebook exercises --student DIR",
+    }
+    return nb
+
+
+def write_student_copy(out_dir, notebook=None, name: str | None = None) -> Path:
+    """Write the student copy of ``notebook`` (default :func:`default_notebook`) into ``out_dir``.
+
+    The file is ``<stem>_student.ipynb`` unless ``name`` is given; the directory is created.
+    Returns the path written.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from adaptivebook.apps.exercises import write_student_copy
+    >>> write_student_copy(tempfile.mkdtemp()).name
+    '09_exercises_student.ipynb'
+    """
+    nbformat = _nbformat()
+    src = Path(notebook) if notebook is not None else default_notebook()
+    name = _copy_name(name, src)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    target = out_dir / name
+    if target.resolve() == src.resolve():
+        raise ValueError(f"the student copy would overwrite the teacher notebook {src}")
+    nb = student_copy(src)
+    nbformat.validate(nb)
+    target.write_text(nbformat.writes(nb) + "\n", encoding="utf-8")
+    return target
+
+
+def _copy_name(name, src: Path) -> str:
+    """The student copy's file name: a plain name inside the folder (no path), not empty."""
+    if name is None:
+        return f"{src.stem}_student.ipynb"
+    if not isinstance(name, str) or not name.strip():
+        raise ValueError(f"--name {name!r} must be a file name such as copy.ipynb")
+    if name in (".", "..") or Path(name).name != name or "/" in name or "\\" in name:
+        raise ValueError(f"--name {name!r} must be a plain file name: the copy is written "
+                         "inside --student DIR, never elsewhere")
+    return name
+
+
+def student_copy_text(notebook=None) -> str:
+    """What :func:`write_student_copy` writes, as text (for up-to-date checks)."""
+    nbformat = _nbformat()
+    src = Path(notebook) if notebook is not None else default_notebook()
+    return nbformat.writes(student_copy(src)) + "\n"
+
+
+# --------------------------------------------------------------------------- command line
+
+
+def add_parser(subparsers) -> None:
+    """Register ``adaptivebook exercises`` on an ``argparse`` subparsers object."""
+    p = subparsers.add_parser(
+        "exercises", help="write the student copy of the exercises notebook (solutions stripped)",
+        description="Write the student copy of notebook 09: the cells tagged 'solution' are "
+                    "stubbed (answer names set to None) or removed, outputs are cleared.")
+    p.add_argument("--student", metavar="DIR", required=True,
+                   help="directory to write <stem>_student.ipynb into")
+    p.add_argument("--notebook", default=None,
+                   help=f"the teacher notebook (default: notebooks/{NOTEBOOK})")
+    p.add_argument("--name", default=None, help="file name of the copy")
+    p.add_argument("--check", action="store_true",
+                   help="write nothing; exit 1 if the copy in DIR is missing or out of date")
+
+
+def run(args) -> int:
+    """Carry out ``adaptivebook exercises`` for parsed ``args``; returns the exit code."""
+    src = Path(args.notebook) if args.notebook else default_notebook()
+    try:
+        name = _copy_name(args.name, src)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    if args.check:
+        target = Path(args.student) / name
+        if not target.is_file() or target.read_text(encoding="utf-8") != student_copy_text(src):
+            print(f"{target} is missing or out of date: run adaptivebook exercises --student "
+                  f"{args.student}", file=sys.stderr)
+            return 1
+        print(f"{target} is up to date")
+        return 0
+    target = write_student_copy(args.student, src, name=args.name)
+    print(f"wrote {target} (solutions stripped, outputs cleared)")
+    return 0

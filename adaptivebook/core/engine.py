@@ -1,0 +1,401 @@
+"""The numeric layer: expression graphs with automatic differentiation (CasADi SX).
+
+Everything adaptivebook evaluates at every solver step - a plant's right-hand
+side, a controller's law, their fused loop and its Jacobian - is an
+expression graph built once and evaluated as a :class:`Function`:
+
+* ``sympy`` regressors become graphs with :func:`from_sympy`;
+* derivatives come from automatic differentiation (``casadi.gradient``,
+  ``casadi.jacobian``), never from symbolic expansion, so a design grows
+  with the size of its graph, not with the number of its polynomial terms;
+* a :class:`Function` has one flat input vector and one flat output vector,
+  evaluated through CasADi's buffers (no per-call conversion) or, on many
+  samples at once, through ``Function.map``;
+* it pickles and copies (the graph is serialized, not the generated code);
+* with ``compiled=True`` (or the environment variable
+  ``ADAPTIVEBOOK_COMPILE=1``) it is turned into C, compiled with the system's
+  C compiler and cached on disk per graph; without a compiler everything still
+  works, interpreted.
+
+This module sits below ``systems`` and ``design`` and imports neither.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import sympy as sp
+
+__all__ = ["Function", "from_sympy", "symbols", "compiler", "cache_dir"]
+
+SX = ca.SX
+
+
+def symbols(name: str, n: int) -> list:
+    """``n`` scalar SX symbols ``name1..name<n>`` (a list, indexable like the paper's).
+
+    Examples
+    --------
+    >>> from adaptivebook.core.engine import symbols
+    >>> [str(s) for s in symbols("x", 2)]
+    ['x1', 'x2']
+    """
+    return [SX.sym(f"{name}{i + 1}") for i in range(n)]
+
+
+_UNARY = {
+    sp.sin: ca.sin, sp.cos: ca.cos, sp.tan: ca.tan, sp.exp: ca.exp, sp.log: ca.log,
+    sp.sinh: ca.sinh, sp.cosh: ca.cosh, sp.tanh: ca.tanh, sp.asin: ca.asin,
+    sp.acos: ca.acos, sp.atan: ca.atan, sp.asinh: ca.asinh, sp.atanh: ca.atanh,
+    sp.erf: ca.erf,
+}
+
+
+def from_sympy(expr, mapping: dict):
+    """The SX graph of a sympy expression, with ``mapping`` from sympy symbols to SX.
+
+    Raises
+    ------
+    ValueError
+        For a function without a smooth graph counterpart (the design
+        differentiates every regressor).
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> import numpy as np
+    >>> from adaptivebook.core.engine import SX, from_sympy
+    >>> import sympy as sp
+    >>> x = sp.Symbol("x")
+    >>> X = SX.sym("x")
+    >>> g = from_sympy(sp.sin(x) * x**2 + 1, {x: X})
+    >>> float(ca.Function("g", [X], [g])(0.5)) == float(np.sin(0.5) * 0.25 + 1)
+    True
+    """
+    cache: dict = {}
+
+    def conv(e):
+        if e in cache:
+            return cache[e]
+        if e in mapping:
+            out = mapping[e]
+        elif e.is_Number:
+            if not e.is_real:
+                raise ValueError(f"{e} is not a real number")
+            out = SX(float(e))
+        elif e.is_Symbol:
+            raise ValueError(f"symbol {e} is neither a state nor a design variable")
+        elif e.is_Add:
+            out = 0
+            for a in e.args:
+                out = out + conv(a)
+        elif e.is_Mul:
+            out = 1
+            for a in e.args:
+                out = out * conv(a)
+        elif e.is_Pow:
+            base, ex = e.args
+            if ex.is_Integer:
+                out = conv(base) ** int(ex)
+            else:
+                out = conv(base) ** conv(ex)
+        elif e.func in _UNARY:
+            out = _UNARY[e.func](conv(e.args[0]))
+        else:
+            raise ValueError(f"{e.func.__name__} in {e} has no smooth numeric counterpart")
+        cache[e] = out
+        return out
+
+    return conv(sp.sympify(expr, strict=True))  # strict: text is never evaluated
+
+
+def compiler() -> str | None:
+    """The C compiler used for compiled functions (``$CC``, ``gcc``, ``cc``), or None."""
+    for cc in (os.environ.get("CC"), "gcc", "cc", "clang"):
+        if cc and shutil.which(cc):
+            return shutil.which(cc)
+    return None
+
+
+def cache_dir() -> Path:
+    """Where compiled functions are kept (``$ADAPTIVEBOOK_CACHE`` or ``~/.cache/adaptivebook``)."""
+    base = os.environ.get("ADAPTIVEBOOK_CACHE") or os.path.join(
+        os.path.expanduser("~"), ".cache", "adaptivebook")
+    return Path(base)
+
+
+def env_flag(name: str, default: bool = False) -> bool:
+    """A boolean environment switch: ``1/true/yes/on`` or ``0/false/no/off`` (any case).
+
+    Unset or empty gives ``default``; any other value is refused (a typo must
+    not turn a switch on).
+
+    Examples
+    --------
+    >>> from adaptivebook.core.engine import env_flag
+    >>> import os
+    >>> os.environ["AB_DOCTEST_FLAG"] = "off"
+    >>> env_flag("AB_DOCTEST_FLAG", default=True)
+    False
+    """
+    raw = os.environ.get(name, "").strip().lower()
+    if raw == "":
+        return default
+    if raw in ("1", "true", "yes", "on"):
+        return True
+    if raw in ("0", "false", "no", "off"):
+        return False
+    from .validation import InputError
+
+    raise InputError(f"${name}={os.environ[name]!r} is not a boolean: use 1/true/yes/on or "
+                     "0/false/no/off")
+
+
+def _sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def _verified(so: Path, manifest: Path, source_hash: str) -> bytes | None:
+    """The bytes of ``so`` if its manifest names this source and the bytes match, else None."""
+    try:
+        info = json.loads(manifest.read_text())
+        data = so.read_bytes()
+    except (OSError, ValueError):
+        return None
+    if not isinstance(info, dict) or info.get("source") != source_hash:
+        return None
+    return data if info.get("binary") == _sha256(data) else None
+
+
+def _load(name: str, data: bytes) -> ca.Function:
+    """Load verified library bytes from a private copy (the cached file may change meanwhile)."""
+    fd, path = tempfile.mkstemp(suffix=".so", prefix=f"{name}_")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        return ca.external(name, path)
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+
+
+def _compile(f: ca.Function) -> ca.Function | None:
+    """``f`` as generated C compiled into a shared library, cached by content; None on failure.
+
+    The cache keeps ``NAME_KEY.so`` and ``NAME_KEY.json``: the SHA-256 of the
+    generated C source and of the library. A library is loaded only when both
+    match (a damaged or swapped file is rebuilt, never loaded); a cache that
+    cannot be written (a file in its place, read-only) gives the interpreted
+    graph with a warning.
+    """
+    cc = compiler()
+    if cc is None:
+        return None
+    cname = f"{f.name()}.c"
+    gen = ca.CodeGenerator(cname, {"with_header": False})
+    gen.add(f)
+    source = gen.dump()
+    source_hash = _sha256(source.encode())
+    d = cache_dir()
+    so = d / f"{f.name()}_{source_hash[:24]}.so"
+    manifest = so.with_suffix(".json")
+    data = _verified(so, manifest, source_hash)
+    if data is None:
+        try:
+            d.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryDirectory(dir=d) as tmp:
+                (Path(tmp) / cname).write_text(source)
+                tmp_so = Path(tmp) / so.name
+                proc = subprocess.run([cc, "-O1", "-fPIC", "-shared", str(Path(tmp) / cname),
+                                       "-o", str(tmp_so), "-lm"], capture_output=True,
+                                      text=True)
+                if proc.returncode != 0:
+                    return None
+                data = tmp_so.read_bytes()
+                tmp_json = Path(tmp) / manifest.name
+                tmp_json.write_text(json.dumps({"source": source_hash,
+                                                "binary": _sha256(data)}))
+                # atomic: a concurrent compile never sees half a file; a reader that sees
+                # a library and a manifest of two different builds rebuilds its own
+                os.replace(tmp_so, so)
+                os.replace(tmp_json, manifest)
+        except OSError as err:
+            warnings.warn(f"compiled-code cache {d} is not usable ({err}); using the "
+                          "interpreted graph (set $ADAPTIVEBOOK_CACHE to a writable folder)",
+                          RuntimeWarning, stacklevel=4)
+            return None
+    return _load(f.name(), data)
+
+
+class Function:
+    """An expression graph with one flat input and one flat output, fast to call.
+
+    Parameters
+    ----------
+    name : str
+        Its name (in generated code and in messages).
+    inputs : sequence of SX
+        Scalar or vector symbols, concatenated into the flat input in order.
+    outputs : sequence of SX
+        Expressions, concatenated into the flat output in order.
+    compiled : bool or None
+        Compile to C (cached on disk); ``None`` reads ``$ADAPTIVEBOOK_COMPILE``.
+        Falls back to the interpreted graph without a working compiler.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from adaptivebook.core.engine import Function, symbols
+    >>> x = symbols("x", 2)
+    >>> f = Function("f", [x[0], x[1]], [x[0] * x[1], x[0] + 1])
+    >>> f([2.0, 3.0]).tolist()
+    [6.0, 3.0]
+    >>> f.many(np.array([[1.0, 2.0], [3.0, 4.0]])).tolist()
+    [[3.0, 8.0], [2.0, 3.0]]
+    """
+
+    def __init__(self, name: str, inputs: Sequence, outputs: Sequence, compiled=None):
+        inp = ca.vertcat(*[ca.vec(SX(i)) for i in inputs]) if inputs else SX(0, 1)
+        out = ca.vertcat(*[ca.vec(SX(o)) for o in outputs]) if outputs else SX(0, 1)
+        self._setup(ca.Function(name, [inp], [out]), compiled)
+
+    @classmethod
+    def _from_casadi(cls, f: ca.Function, compiled=None) -> Function:
+        self = cls.__new__(cls)
+        self._setup(f, compiled)
+        return self
+
+    def fresh(self) -> Function:
+        """The same graph (and compiled code) with buffers of its own.
+
+        A Function's buffers are shared by its callers: one Function per thread
+        (or per simultaneous simulation) keeps concurrent evaluations apart.
+        """
+        other = Function.__new__(Function)
+        other.graph, other.compiled = self.graph, self.compiled
+        other._bind(self._run)
+        return other
+
+    def _setup(self, f: ca.Function, compiled):
+        self.graph = f
+        if compiled is None:
+            compiled = env_flag("ADAPTIVEBOOK_COMPILE")
+        self.compiled = False
+        run = f
+        if compiled:
+            c = _compile(f)
+            if c is not None:
+                run, self.compiled = c, True
+        self._bind(run)
+
+    def _bind(self, run: ca.Function):
+        self._run = run
+        f = run
+        self.n_in, self.n_out = f.nnz_in(0), f.nnz_out(0)
+        self._in = np.zeros(self.n_in)
+        self._out = np.zeros(self.n_out)
+        self._buf, self._trigger = run.buffer()
+        self._buf.set_arg(0, memoryview(self._in))
+        self._buf.set_res(0, memoryview(self._out))
+        self._maps = {}
+
+    @property
+    def name(self) -> str:
+        return self.graph.name()
+
+    def size(self) -> int:
+        """Number of instructions of the graph (its cost per evaluation)."""
+        return int(self.graph.n_instructions())
+
+    def __call__(self, values) -> np.ndarray:
+        """Evaluate at one point; returns a new array of the flat output."""
+        self._in[:] = values
+        self._trigger()
+        return self._out.copy()
+
+    def call_into(self, values) -> np.ndarray:
+        """Evaluate at one point into the shared output array (valid until the next call)."""
+        self._in[:] = values
+        self._trigger()
+        return self._out
+
+    @property
+    def inbuf(self) -> np.ndarray:
+        """The input buffer: fill it, then :meth:`trigger` (the fastest path)."""
+        return self._in
+
+    @property
+    def outbuf(self) -> np.ndarray:
+        return self._out
+
+    def trigger(self) -> None:
+        self._trigger()
+
+    #: columns per mapped call in :meth:`many` (one mapped Function reused for any T)
+    CHUNK = 512
+    #: up to this many columns :meth:`many` uses a small mapped Function (a chunk costs ~0.13 ms)
+    FEW = 16
+
+    def _mapped(self, C: int):
+        """A ``C``-column map of the Function with its own buffers (built on first use)."""
+        if self._maps.get(C) is None:  # called through buffers (no DM copies)
+            fm = self._run.map(C)
+            xin, xout = np.zeros(C * self.n_in), np.zeros(C * self.n_out)
+            buf, trig = fm.buffer()
+            buf.set_arg(0, memoryview(xin))
+            buf.set_res(0, memoryview(xout))
+            self._maps[C] = (fm, buf, trig, xin.reshape(C, self.n_in), xout.reshape(C, self.n_out))
+        return self._maps[C]
+
+    def many(self, values: np.ndarray) -> np.ndarray:
+        """Evaluate on many points: ``values`` of shape ``(n_in, T)`` -> ``(n_out, T)``."""
+        values = np.asarray(values, dtype=float)
+        T = values.shape[1]
+        out = np.empty((self.n_out, T))
+        C = self.FEW if T <= self.FEW else self.CHUNK
+        _, _, trig, xin, xout = self._mapped(C)
+        for a in range(0, T, C):
+            b = min(a + C, T)
+            xin[:b - a] = values[:, a:b].T
+            if b - a < C:
+                xin[b - a:] = values[:, b - 1]
+            trig()
+            out[:, a:b] = xout[:b - a].T
+        return out
+
+    def jacobian(self, name: str | None = None, compiled=None) -> Function:
+        """The Jacobian of the flat output with respect to the flat input (dense, row-major)."""
+        x = self.graph.sx_in(0)
+        y = self.graph.call([x])[0]
+        J = ca.densify(ca.jacobian(y, x))
+        f = ca.Function(name or self.name + "_jac", [x], [ca.vec(J.T)])
+        return Function._from_casadi(f, self.compiled if compiled is None else compiled)
+
+    def __reduce__(self):
+        return (_restore, (self.graph.serialize(), self.compiled))
+
+    def __copy__(self):
+        return self
+
+    def __deepcopy__(self, memo):
+        return _restore(self.graph.serialize(), self.compiled)
+
+    def __repr__(self) -> str:
+        kind = "compiled" if self.compiled else "interpreted"
+        return (f"Function({self.name!r}: {self.n_in} inputs -> {self.n_out} outputs, "
+                f"{self.size()} instructions, {kind})")
+
+
+def _restore(serialized: str, compiled: bool) -> Function:
+    return Function._from_casadi(ca.Function.deserialize(serialized), compiled)

@@ -1,0 +1,1095 @@
+"""One validation layer: the checks every path of adaptivebook goes through.
+
+Constructors, ``simulate``, the signals evaluated during a run and the
+command line call these plain functions, so that a bad input gets one clear
+message -- naming the parameter and the paper's assumption it breaks --
+wherever it enters. Everything here raises :class:`InputError` (a
+``ValueError``) or :class:`InputTypeError` (a ``TypeError`` as well), or
+warns with :class:`HorizonWarning`.
+
+The numerical limits are stated here too, not stumbled into:
+
+* :func:`overflow_horizon` -- ``mu^2 = e^(2 lambda t)`` leaves the float64
+  range at ``t = ln(DBL_MAX) / (2 lambda) = 354.9 / lambda``;
+* :func:`usable_horizon` -- that limit with a margin of ``e^10`` (the v0.1
+  engine broke long before it, from round-off amplified by ``mu``;
+  :data:`ROUND_OFF_V01` has the measurements);
+* :func:`check_segments` -- a switching signal restarts the solver at every
+  jump; past :data:`MAX_SEGMENTS` a run is refused up front;
+* :func:`explain_failure` -- which quantity overflowed (``mu``, ``mu^2``,
+  ``kappa``, ``N(xi)``) and why, never the user's ``xi(0)``.
+
+Examples
+--------
+>>> from adaptivebook import validation as v
+>>> round(v.overflow_horizon(0.6), 1)
+591.5
+>>> v.check_method("lsoda")
+Traceback (most recent call last):
+...
+adaptivebook.core.validation.InputError: method='lsoda': unknown method; choose from LSODA, RK45, \
+RK23, DOP853, Radau, BDF (case matters: did you mean 'LSODA'?)
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import numbers
+import warnings
+from collections.abc import Iterable
+
+import numpy as np
+
+__all__ = [
+    "InputError", "InputTypeError", "HorizonError", "check_number", "SegmentBudgetError",
+    "HorizonWarning",
+    "SegmentWarning", "check_real", "check_positive", "check_nonnegative", "check_int",
+    "check_vector", "check_spd",
+    "check_flag", "check_real_array", "check_method", "check_solver_options",
+    "SOLVER_METHODS", "check_params", "adaptivebook_prefixes", "check_unique_prefixes",
+    "check_regressor", "check_regressors", "overflow_horizon", "usable_horizon",
+    "check_horizon", "count_segments", "check_segments", "explain_failure",
+    "check_closed_loop", "check_section3_params", "check_section3_plant",
+    "check_assumptions_over", "LOG_DBL_MAX", "ROUND_OFF_V01", "OVERFLOW_MARGIN",
+    "MAX_SEGMENTS", "WARN_SEGMENTS",
+]
+
+
+# ----------------------------------------------------------------------------- exceptions
+class InputError(ValueError):
+    """A bad input; the message names the parameter (and the assumption it breaks)."""
+
+
+class InputTypeError(InputError, TypeError):
+    """An input of the wrong type (caught by ``except TypeError`` and ``except ValueError``)."""
+
+
+class HorizonError(InputError):
+    """The horizon ``tf`` is beyond what float64 and the solver tolerances can carry."""
+
+
+class SegmentBudgetError(InputError):
+    """A switching signal would restart the solver more often than the segment budget allows."""
+
+
+class HorizonWarning(UserWarning):
+    """The horizon is close to the usable one: the last seconds may carry round-off."""
+
+
+class SegmentWarning(UserWarning):
+    """Many solver restarts: the run will be slow and large."""
+
+
+class WorkWarning(UserWarning):
+    """The options force more solver steps or samples than a run can do in a few minutes."""
+
+
+#: solver steps that ``max_step`` forces, above which a run is announced as slow
+MAX_FORCED_STEPS = 1_000_000
+#: bytes of samples (uniform grid alone) above which a run is announced as large
+MAX_SAMPLE_BYTES = 1_000_000_000
+
+
+def check_work(tf: float, t0: float, max_step: float, n_points: int, nx: int,
+               ny: int) -> None:
+    """Warn, before the run, when ``max_step`` or ``n_points`` make it take minutes or GBs.
+
+    Examples
+    --------
+    >>> from adaptivebook.core.validation import check_work
+    >>> import warnings
+    >>> with warnings.catch_warnings(record=True) as w:
+    ...     warnings.simplefilter("always")
+    ...     check_work(10.0, 0.0, 1e-6, 2001, 5, 12)
+    >>> "max_step=1e-06 forces at least 1e+07 solver steps" in str(w[0].message)
+    True
+    """
+    span = tf - t0
+    if math.isfinite(max_step) and max_step > 0 and span / max_step > MAX_FORCED_STEPS:
+        warnings.warn(
+            f"max_step={max_step:g} forces at least {span / max_step:.3g} solver steps over "
+            f"[{t0:g}, {tf:g}] s (each one or more right-hand-side calls, and samples): "
+            "expect many minutes and a large result; raise max_step (the error control "
+            "does not need it) or shorten tf", WorkWarning, stacklevel=3)
+    size = float(n_points) * (nx + ny) * 8
+    if size > MAX_SAMPLE_BYTES:
+        warnings.warn(
+            f"n_points={n_points} keeps {size / 1e9:.3g} GB of uniform samples ({nx} states, "
+            f"{ny} outputs) besides the solver steps: the run and its analysis will be slow; "
+            "the true peaks are in the solver steps, not the grid (lower n_points)",
+            WorkWarning, stacklevel=3)
+
+
+# ----------------------------------------------------------------------------- scalars
+def check_real(value, name: str, why: str | None = None) -> float:
+    """A finite real number (bools and complex numbers are refused).
+
+    Examples
+    --------
+    >>> from adaptivebook.core.validation import check_real
+    >>> check_real("2.5", "lam")
+    Traceback (most recent call last):
+    ...
+    adaptivebook.core.validation.InputTypeError: lam must be a real number, got '2.5' ('2.5' is a \
+string; write the number)
+    """
+    check_no_coercion(value, name)  # bools, strings, complex: said which
+    if value is None:
+        raise InputTypeError(f"{name} must be a real number, got {value!r}")
+    if isinstance(value, complex) or np.iscomplexobj(value):
+        raise InputTypeError(f"{name} must be a real number, got the complex {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputTypeError(f"{name} must be a real number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise InputError(f"{name}={value} must be finite" + (f" ({why})" if why else ""))
+    return v
+
+
+def _coerced(value):
+    """The first entry of ``value`` (nested lists too) Python would coerce silently, or None."""
+    if isinstance(value, (bool, np.bool_, str, bytes, complex, np.complexfloating)):
+        return value
+    if isinstance(value, np.ndarray):
+        if value.dtype.kind in "bcUSV" or value.dtype == object and value.size:
+            return value.ravel()[0] if value.dtype != object else next(
+                (c for c in map(_coerced, value.ravel()) if c is not None), None)
+        return None
+    if isinstance(value, (list, tuple)):
+        for v in value:
+            c = _coerced(v)
+            if c is not None:
+                return c
+    return None
+
+
+def check_no_coercion(value, name: str, what: str = "a real number") -> None:
+    """Refuse booleans, strings and complex numbers (also inside lists) for a number.
+
+    ``float(True)`` is 1.0, ``float("0.6")`` is 0.6, ``np.asarray([1, True], float)``
+    is ``[1., 1.]`` and ``np.asarray(1+1j).real`` drops a part: none of them is what
+    a user who wrote it asked for.
+
+    Examples
+    --------
+    >>> from adaptivebook.core.validation import check_no_coercion
+    >>> check_no_coercion([1.0, 2.0], "k")
+    >>> check_no_coercion([1, True], "k")
+    Traceback (most recent call last):
+    ...
+    adaptivebook.core.validation.InputTypeError: k must be a real number, got [1, True] (True is \
+a bool; write the number)
+    """
+    c = _coerced(value)
+    if c is None:
+        return
+    kind = ("a bool" if isinstance(c, (bool, np.bool_)) else "a string"
+            if isinstance(c, (str, bytes)) else "complex")
+    raise InputTypeError(f"{name} must be {what}, got {value!r} ({c!r} is {kind}; write the "
+                         "number)")
+
+
+def check_vector(value, size: int, name: str) -> np.ndarray:
+    """``size`` finite reals (a single number is repeated ``size`` times).
+
+    Examples
+    --------
+    >>> from adaptivebook.core.validation import check_vector
+    >>> check_vector(0.5, 3, "theta_hat0").tolist()
+    [0.5, 0.5, 0.5]
+    >>> check_vector([1.0, 2.0], 3, "theta_hat0")
+    Traceback (most recent call last):
+    ...
+    adaptivebook.core.validation.InputError: theta_hat0 must have 3 entries, got 2
+    """
+    check_no_coercion(value, name, f"a number or {size} numbers")
+    try:
+        arr = np.atleast_1d(np.asarray(value, dtype=float))
+    except (TypeError, ValueError):
+        raise InputTypeError(f"{name} must be a number or {size} numbers, got {value!r}") from None
+    if arr.ndim > 1:
+        raise InputError(f"{name} must be a number or a flat list of {size}, got shape "
+                         f"{arr.shape}")
+    if arr.size == 1 and size > 1:
+        arr = np.full(size, arr[0])
+    if arr.size != size:
+        raise InputError(f"{name} must have {size} entries, got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+def check_spd(value, size: int, name: str, why: str) -> np.ndarray:
+    """A symmetric positive definite ``size x size`` matrix (a scalar or a diagonal accepted).
+
+    A matrix symmetric to round-off (``|G - G^T| <= 1e-12 max|G|``) is stored as
+    ``(G + G^T)/2``, exactly symmetric; one with an eigenvalue below the smallest
+    normal float (``2.2e-308``) is refused, since its inverse overflows. ``why``
+    says what the matrix is for.
+
+    Examples
+    --------
+    >>> from adaptivebook.core.validation import check_spd
+    >>> check_spd(2.0, 2, "Q", "V' = -e' Q e < 0").tolist()
+    [[2.0, 0.0], [0.0, 2.0]]
+    >>> check_spd([[1.0, 2.0], [2.0, 1.0]], 2, "Q", "V' = -e' Q e < 0")
+    Traceback (most recent call last):
+    ...
+    adaptivebook.core.validation.InputError: Q must be positive definite (V' = -e' Q e < 0)
+    """
+    check_no_coercion(value, name, "real (a number, a vector or a matrix)")
+    try:
+        G = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputTypeError(f"{name} must be a number, a vector or a {size}x{size} matrix, "
+                             f"got {value!r}") from None
+    if not np.all(np.isfinite(G)):
+        raise InputError(f"{name} must be finite")
+    if G.ndim == 0:
+        G = G * np.eye(size)
+    elif G.ndim == 1:
+        if G.size != size:
+            raise InputError(f"{name} as a vector must have {size} entries (the diagonal)")
+        G = np.diag(G)
+    if G.shape != (size, size):
+        raise InputError(f"{name} must be a scalar, {size} diagonal entries or a {size}x{size} "
+                         f"matrix, got shape {G.shape}")
+    if not np.allclose(G, G.T, rtol=0, atol=1e-12 * np.abs(G).max()):
+        raise InputError(f"{name} must be symmetric ({why})")
+    G = (G + G.T) / 2  # symmetric to round-off: exactly symmetric
+    eig = np.linalg.eigvalsh(G).min()
+    if eig <= 0:
+        raise InputError(f"{name} must be positive definite ({why})")
+    if eig < np.finfo(float).tiny:
+        raise InputError(
+            f"{name} has an eigenvalue {eig:.3g} below the smallest normal float "
+            f"{np.finfo(float).tiny:.3g}: its inverse overflows (in V: nan); use a larger gain")
+    return G
+
+
+def check_number(value, name: str) -> float:
+    """A real number, possibly ``nan`` or ``inf`` (the caller says what range it needs)."""
+    if (isinstance(value, (bool, np.bool_, str, bytes, complex)) or value is None
+            or np.iscomplexobj(value)):
+        raise InputTypeError(f"{name} must be a real number, got {value!r}")
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise InputTypeError(f"{name} must be a real number, got {value!r}") from None
+
+
+def check_positive(value, name: str, why: str = "") -> float:
+    """A finite real ``> 0``."""
+    v = check_real(value, name, why or None)
+    if not v > 0:
+        raise InputError(f"{name}={value} must be > 0" + (f" ({why})" if why else ""))
+    return v
+
+
+def check_nonnegative(value, name: str, why: str = "") -> float:
+    """A finite real ``>= 0``."""
+    v = check_real(value, name, why or None)
+    if v < 0:
+        raise InputError(f"{name}={value} must be >= 0" + (f" ({why})" if why else ""))
+    return v
+
+
+def check_int(value, name: str, minimum: int | None = None, maximum: int | None = None,
+              why: str = "") -> int:
+    """An integer (``3.0`` is accepted, ``2.5``, ``True`` and ``nan`` are not), in range."""
+    if isinstance(value, (bool, np.bool_)) or value is None or isinstance(value, (str, bytes)):
+        raise InputTypeError(f"{name} must be an integer, got {value!r}")
+    if isinstance(value, numbers.Integral):
+        v = int(value)
+    else:
+        f = check_real(value, name)
+        if f != int(f):
+            raise InputTypeError(f"{name} must be an integer, got {value!r}")
+        v = int(f)
+    tail = f" ({why})" if why else ""
+    if minimum is not None and v < minimum:
+        raise InputError(f"{name}={v} must be >= {minimum}{tail}")
+    if maximum is not None and v > maximum:
+        raise InputError(f"{name}={v} must be <= {maximum}{tail}")
+    return v
+
+
+def check_flag(value, name: str) -> bool:
+    """A yes/no switch: ``True``/``False`` (or 1/0, as a param stores it), nothing else.
+
+    ``damping="no"`` is truthy in Python and would turn damping *on*: refused.
+
+    Examples
+    --------
+    >>> from adaptivebook.core.validation import check_flag
+    >>> check_flag(0.0, "ctrl_damping")
+    False
+    >>> check_flag("no", "damping")
+    Traceback (most recent call last):
+    ...
+    adaptivebook.core.validation.InputTypeError: damping must be True or False (or 1/0), got 'no'
+    """
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, numbers.Real) and not isinstance(value, complex):
+        if value == 1:
+            return True
+        if value == 0:
+            return False
+    raise InputTypeError(f"{name} must be True or False (or 1/0), got {value!r}")
+
+
+def check_real_array(value, name: str, shape: tuple | None = None) -> np.ndarray:
+    """A finite real float array (complex entries are refused, never silently truncated).
+
+    Examples
+    --------
+    >>> from adaptivebook.core.validation import check_real_array
+    >>> check_real_array([1, 2j], "Gamma")
+    Traceback (most recent call last):
+    ...
+    adaptivebook.core.validation.InputTypeError: Gamma must be real, got complex entries [1, 2j] \
+(the imaginary part would be dropped)
+    """
+    try:
+        raw = np.asarray(value)
+    except Exception as err:  # ragged lists and the like
+        raise InputTypeError(f"{name} must be a real array, got {value!r} ({err})") from None
+    if np.iscomplexobj(raw):
+        raise InputTypeError(f"{name} must be real, got complex entries "
+                             f"{np.atleast_1d(raw).ravel().tolist()[:4]} (the imaginary part "
+                             "would be dropped)".replace("(1+0j)", "1"))
+    if raw.dtype == object or raw.dtype.kind in "USV":
+        raise InputTypeError(f"{name} must be a real array, got {value!r}")
+    try:
+        arr = raw.astype(float)
+    except (TypeError, ValueError):
+        raise InputTypeError(f"{name} must be a real array, got {value!r}") from None
+    if shape is not None and arr.shape != tuple(shape):
+        raise InputError(f"{name} has shape {arr.shape}, expected {tuple(shape)}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{name} must be finite, got {arr.ravel().tolist()[:6]}")
+    return arr
+
+
+# ----------------------------------------------------------------------------- solver options
+#: the methods of ``scipy.integrate.solve_ivp`` (case matters there)
+SOLVER_METHODS = ("LSODA", "RK45", "RK23", "DOP853", "Radau", "BDF")
+#: scipy raises an rtol below ``100 eps`` to that floor silently (with a warning)
+RTOL_MIN = 100 * np.finfo(float).eps
+#: above this a step may be 1 % wrong: the dissipation check and the decay fit lose meaning
+RTOL_MAX = 1e-2
+#: the states decay to 0: an absolute tolerance above this lets the solver ignore them
+ATOL_MAX = 1e-4
+
+
+def check_method(method, name: str = "method") -> str:
+    """A ``solve_ivp`` method name (or an ``OdeSolver`` subclass)."""
+    from scipy.integrate import OdeSolver
+
+    if isinstance(method, type) and issubclass(method, OdeSolver):
+        return method
+    if isinstance(method, str) and method in SOLVER_METHODS:
+        return method
+    hint = ""
+    if isinstance(method, str):
+        close = [m for m in SOLVER_METHODS if m.lower() == method.lower()]
+        close = close or difflib.get_close_matches(method, SOLVER_METHODS, n=1)
+        if close:
+            hint = f" (case matters: did you mean {close[0]!r}?)"
+        if method.lower() in ("euler", "rk4", "odeint"):
+            hint = " (fixed-step methods are not offered: their error is not controlled)"
+    raise InputError(f"{name}={method!r}: unknown method; choose from "
+                     f"{', '.join(SOLVER_METHODS)}{hint}")
+
+
+def _tolerance(value, name, lo, hi, why_hi):
+    arr = check_real_array(value, name)
+    if arr.ndim > 1:
+        raise InputError(f"{name} must be a number or a 1-D array, got shape {arr.shape}")
+    for v in np.atleast_1d(arr):
+        if not v > 0:
+            raise InputError(
+                f"{name}={v:g} must be > 0 (a zero tolerance gives the solver nothing to "
+                "control: the states decay to 0, where only atol bounds the error)")
+        if v < lo:
+            raise InputError(f"{name}={v:g} must be >= {lo:.3g} (float64 round-off; scipy would "
+                             f"raise it to {lo:.3g} anyway)")
+        if v > hi:
+            raise InputError(f"{name}={v:g} must be <= {hi:g} ({why_hi})")
+    return float(arr) if arr.ndim == 0 else arr
+
+
+SOLVER_DEFAULTS = {
+    "method": "LSODA", "rtol": 1e-9, "atol": 1e-14, "n_points": 2001, "dense_per_step": 3,
+    "max_rhs_per_segment": 10_000, "fallback": "Radau", "progress": False, "t0": 0.0,
+    "fast": True, "max_step": math.inf, "quadratures": True, "backend": "scipy",
+}
+"""The one defaults table of the simulator's options, for every loop kind (tested)."""
+
+
+def check_solver_options(method="LSODA", rtol=1e-9, atol=1e-14, n_points=2001,
+                         dense_per_step=3, max_rhs_per_segment=10_000, fallback="Radau",
+                         max_step=np.inf, **flags) -> dict:
+    """The options of :func:`~adaptivebook.sim.simulator.simulate`, checked before any work.
+
+    ``flags`` (``progress``, ``fast``, ``quadratures``) must be booleans.
+
+    Examples
+    --------
+    >>> from adaptivebook.core.validation import check_solver_options
+    >>> check_solver_options(rtol=1.0)
+    Traceback (most recent call last):
+    ...
+    adaptivebook.core.validation.InputError: rtol=1 must be <= 0.01 (a relative error above 1 % \
+per step makes the dissipation check and the decay-rate fit meaningless)
+    """
+    out = {"method": check_method(method, "method"),
+           "fallback": check_method(fallback, "fallback"),
+           "rtol": _tolerance(rtol, "rtol", RTOL_MIN, RTOL_MAX,
+                              "a relative error above 1 % per step makes the dissipation "
+                              "check and the decay-rate fit meaningless"),
+           "atol": _tolerance(atol, "atol", 1e-300, ATOL_MAX,
+                              "the states decay to 0: an absolute tolerance this large lets "
+                              "the solver ignore them"),
+           "n_points": check_int(n_points, "n_points", 2, 10_000_000,
+                                 "uniform samples over [t0, tf], both ends included"),
+           "dense_per_step": check_int(dense_per_step, "dense_per_step", 0, 1000,
+                                       "dense-output samples inside each solver step"),
+           "max_rhs_per_segment": check_int(max_rhs_per_segment, "max_rhs_per_segment", 1,
+                                            None, "budget of right-hand-side calls per "
+                                            "segment before the fallback method")}
+    ms = check_number(max_step, "max_step")  # bools, strings, complex refused
+    if math.isnan(ms) or not ms > 0:
+        raise InputError(f"max_step={max_step} must be > 0 (np.inf: no limit)")
+    out["max_step"] = ms
+    for key, val in flags.items():
+        out[key] = check_flag(val, key)
+    return out
+
+
+# ----------------------------------------------------------------------------- params
+def _subsystems(sys) -> list:
+    """The leaves of an interconnection (the system itself when it is not one)."""
+    subs = getattr(sys, "syslist", None)
+    if not subs:
+        return [sys]
+    out = []
+    for s in subs:
+        out.extend(_subsystems(s))
+    return out
+
+
+def _ab_info(sys) -> dict:
+    return getattr(sys, "_adaptivebook", None) or {}
+
+
+def _is_law(info: dict) -> bool:
+    """A controller of any kind: its metadata carries the law object (``core`` or ``law``)."""
+    return info.get("core") is not None or info.get("law") is not None
+
+
+def _prefix_of(sys) -> str | None:
+    """The params prefix adaptivebook created for ``sys`` (controller or plant), if any."""
+    info = _ab_info(sys)
+    if _is_law(info):
+        core = info.get("core", info.get("law"))
+        return getattr(core, "prefix", None) or info.get("prefix")
+    if "theta" in info and "b" in info:  # a plant from StrictFeedback.plant
+        return f"{sys.name}_"
+    return None
+
+
+def adaptivebook_prefixes(systems: Iterable) -> dict:
+    """``{prefix: [system names]}`` of the adaptivebook subsystems among ``systems``."""
+    out: dict = {}
+    for s in systems:
+        for leaf in _subsystems(s):
+            p = _prefix_of(leaf)
+            if p:
+                out.setdefault(p, []).append(leaf.name)
+    return out
+
+
+def check_unique_prefixes(systems: Iterable) -> None:
+    """Two adaptivebook controllers with the same prefix would share every param: refused.
+
+    python-control merges all subsystems' params into one dict, so
+    ``ctrl_Gamma`` of the second controller silently overrides the first's.
+    """
+    leaves = [leaf for s in systems for leaf in _subsystems(s)]
+    seen: dict = {}
+    for leaf in leaves:
+        info = _ab_info(leaf)
+        if not _is_law(info):
+            continue
+        p = _prefix_of(leaf)
+        if p in seen:
+            raise InputError(
+                f"controllers {seen[p]!r} and {leaf.name!r} both use the params prefix {p!r}: "
+                "python-control merges all params into one dict, so they would share "
+                f"{p}Gamma and the rest; build one of them with prefix='{p.rstrip('_')}2_'")
+        seen[p] = leaf.name
+
+
+def check_params(params, systems, strict: bool | None = None, extra=()) -> dict:
+    """Param overrides for a loop: every key must be one a subsystem has.
+
+    python-control passes ``params`` through to every subsystem and ignores
+    keys nobody reads, so a typo (``ctrl_Gama``) would leave the run
+    bit-identical to the default. Keys that carry a prefix adaptivebook
+    created (``ctrl_``, ``plant_``) and are unknown are errors; with
+    ``strict`` (the default when every subsystem is adaptivebook's, as in
+    :func:`~adaptivebook.sim.simulator.closed_loop`) every unknown key is. ``extra``
+    names keys the simulator itself reads (``ref_x0`` of a tracking loop).
+
+    Examples
+    --------
+    >>> from adaptivebook.core.validation import check_params
+    >>> import adaptivebook as ab
+    >>> ctrl = ab.example_a_controller(lam=1.0)
+    >>> check_params({"ctrl_Gama": 0.5}, [ctrl])  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    adaptivebook.core.validation.InputError: unknown parameter 'ctrl_Gama' for controller 'ctrl': ...
+    """
+    if params is None:
+        return {}
+    if not isinstance(params, dict):
+        raise InputTypeError(f"params must be a dict of parameter names to values, got "
+                             f"{type(params).__name__}")
+    leaves = [leaf for s in systems for leaf in _subsystems(s)]
+    valid = {key: "the simulator" for key in extra}  # keys the simulator itself reads
+    for leaf in leaves:
+        for key in (getattr(leaf, "params", None) or {}):
+            valid.setdefault(key, leaf.name)
+    prefixes = {}
+    for leaf in leaves:
+        p = _prefix_of(leaf)
+        if p:
+            prefixes[p] = leaf
+    if strict is None:  # every subsystem adaptivebook's (laws, plants, blocks, references)
+        strict = bool(leaves) and all(_ab_info(leaf) for leaf in leaves)
+    for key in params:
+        if not isinstance(key, str):
+            raise InputTypeError(f"params keys must be strings, got {key!r}")
+        if key in valid:
+            continue
+        owner = next((leaf for p, leaf in prefixes.items() if key.startswith(p)), None)
+        if owner is None and not strict:
+            continue
+        if owner is not None:
+            own = sorted(k for k in (owner.params or {}))
+            role = "controller" if _is_law(_ab_info(owner)) else "plant"
+            where = f"for {role} {owner.name!r}"
+            hint = _param_hint(key, owner, own)
+            if not own:
+                where += " (it has no params; the loop's keys follow)"
+                own = sorted(valid)
+        else:
+            own = sorted(valid)
+            where = "(no subsystem has it)"
+            hint = ""
+        close = difflib.get_close_matches(key, list(valid), n=1)
+        if close:
+            hint = f"; did you mean {close[0]!r}?" + hint
+        raise InputError(
+            f"unknown parameter {key!r} {where}: valid keys are "
+            f"{', '.join(own) if own else 'none (it has no params)'}{hint}")
+    return dict(params)
+
+
+def _param_hint(key, owner, own) -> str:
+    info = _ab_info(owner)
+    if not _is_law(info):
+        return ("; theta(t) and b(t) are the plant's signals, fixed when the plant is built: "
+                "pass them to StrictFeedback.plant(theta=..., b=...)")
+    p = _prefix_of(owner)
+    bare = key[len(p):] if p and key.startswith(p) else key
+    if bare == "gamma_rho" and info.get("kind") in ("theorem2", "example_c"):
+        return "; gamma_rho is the adaptation gain of rho_hat (Theorem 1): a Nussbaum " \
+               "controller has no rho_hat"
+    if bare in ("lam", "k", "delta", "eps_psi"):
+        return (f"; {bare} is fixed in this controller's design: build a new controller with "
+                f"{bare}=...")
+    return ""
+
+
+# ----------------------------------------------------------------------------- regressors
+def _nonsmooth_classes():
+    import sympy as sp
+
+    names = ["Abs", "sign", "Piecewise", "floor", "ceiling", "frac", "Heaviside", "DiracDelta",
+             "Max", "Min", "Mod", "re", "im", "arg", "conjugate", "Interval"]
+    return tuple(getattr(sp, n) for n in names if hasattr(sp, n))
+
+
+def check_regressor(expr, states, name: str = "phi"):
+    """One regressor entry: real and smooth (C-infinity) in the states on all of R^n.
+
+    The design differentiates ``phi_i`` up to ``n`` times and evaluates it at
+    every real state: ``sqrt(x1)`` and ``log(x1)`` are neither real nor smooth
+    at ``x1 <= 0``, ``Abs``, ``sign``, ``Piecewise``, ``floor`` ... are not
+    differentiable, ``I*x1`` is not real.
+
+    Examples
+    --------
+    >>> from adaptivebook.core.validation import check_regressor
+    >>> import sympy as sp
+    >>> x1 = sp.Symbol("x1")
+    >>> check_regressor(sp.sin(x1) * x1, [x1], "phi_1")
+    >>> check_regressor(sp.sqrt(x1), [x1], "phi_1")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    adaptivebook.core.validation.InputError: regressor phi_1 = sqrt(x1) is not smooth ...
+    """
+    import sympy as sp
+
+    e = sp.sympify(expr, strict=True)  # strict: text is never evaluated
+    if e.has(sp.I) or e.has(sp.zoo) or e.has(sp.nan) or e.has(sp.oo):
+        raise InputError(f"regressor {name} = {e} is not real: the plant (1) has real "
+                         "regressors phi_i(x) (remove I, zoo, oo, nan)")
+    bad = [f for f in e.atoms(sp.Function, sp.Piecewise) if isinstance(f, _nonsmooth_classes())]
+    if bad:
+        raise InputError(
+            f"regressor {name} = {e} is not smooth: {type(bad[0]).__name__} is not "
+            "differentiable everywhere, and the backstepping design differentiates phi_i "
+            "(use a smooth function, e.g. x*tanh(x) for |x|*x)")
+    real = {s: sp.Symbol(str(s), real=True) for s in states}
+    er = e.xreplace(real)
+    if er.is_real is False:
+        raise InputError(f"regressor {name} = {e} is not real for real states")
+    for sub in sp.preorder_traversal(er):
+        if isinstance(sub, sp.Pow):
+            base, ex = sub.as_base_exp()
+            if not base.free_symbols:
+                continue
+            if ex.is_Integer and ex >= 0:
+                continue
+            if base.is_positive:
+                continue
+            raise InputError(
+                f"regressor {name} = {e} is not smooth or not real on all of R^n: "
+                f"{sp.sstr(sub.xreplace({v: k for k, v in real.items()}))} needs "
+                f"{sp.sstr(base.xreplace({v: k for k, v in real.items()}))} > 0 (or an "
+                "integer power >= 0), and the design evaluates phi_i at every real state")
+        elif isinstance(sub, sp.log) or type(sub).__name__ in ("asin", "acos", "acosh",
+                                                                 "atanh", "acot", "tan",
+                                                                 "cot", "sec", "csc",
+                                                                 "LambertW"):
+            arg = sub.args[0]
+            if isinstance(sub, sp.log) and arg.is_positive:
+                continue
+            raise InputError(
+                f"regressor {name} = {e} is not smooth or not real on all of R^n: "
+                f"{type(sub).__name__}({sp.sstr(arg.xreplace({v: k for k, v in real.items()}))})"
+                " has a singular point or leaves the reals for some real state")
+    # a numeric probe for what the rules above cannot see (complex arithmetic shows where
+    # an expression leaves the reals)
+    syms = [s for s in states if s in e.free_symbols]
+    if syms:
+        pts = np.vstack([np.zeros(len(syms)),
+                         np.random.default_rng(0).uniform(-5, 5, (16, len(syms)))])
+        fn = sp.lambdify(syms, e, ["scipy", "numpy"])  # scipy: erf of complex arguments
+        with np.errstate(all="ignore"):
+            vals = np.broadcast_to(np.asarray(fn(*pts.astype(complex).T), complex), (len(pts),))
+        bad_pt = ~np.isfinite(vals) | (np.abs(vals.imag) > 0)
+        if bad_pt.any():
+            j = int(np.flatnonzero(bad_pt)[0])
+            raise InputError(
+                f"regressor {name} = {e} is not real and finite at "
+                f"{dict(zip(map(str, syms), np.round(pts[j], 3).tolist()))} (value "
+                f"{complex(vals[j]):.4g}): the plant (1) has real, smooth regressors")
+    return None
+
+
+def check_regressors(phi, states) -> None:
+    """Every entry of the ``n x q`` regressor matrix (see :func:`check_regressor`)."""
+    rows = phi.tolist() if hasattr(phi, "tolist") else list(phi)
+    for i, row in enumerate(rows):
+        for j, e in enumerate(row):
+            check_regressor(e, states, f"phi_{i + 1}[{j}]" if len(row) > 1 else f"phi_{i + 1}")
+
+
+# ----------------------------------------------------------------------------- horizon
+#: ln of the largest float64: e^x overflows for x > 709.78
+LOG_DBL_MAX = math.log(np.finfo(float).max)
+
+#: headroom kept below the float64 limit of ``mu^2 = e^(2 lambda t)``, in ``ln``: the loop
+#: multiplies ``mu^2`` by gains and squared states, so the usable horizon stops a factor
+#: ``e^10`` (2.2e4) short of it
+OVERFLOW_MARGIN = 10.0
+
+#: What the round-off does, measured on Section V (Theorems 1 and 2; lambda 0.15..2.4;
+#: atol 1e-8..1e-17; rtol 1e-12..1e-4; x0 scaled by 0.01..10; 36 runs each engine):
+#: with the CasADi engine (exact Jacobian, law defined on trial points) no run broke before
+#: mu^2 overflows: lambda = 0.6 runs to 590 s with a dissipation margin of 5e-13 V(0) and
+#: xi drifting by 2e-8, and fails at 591.67 s, where e^(2 lambda t) leaves float64. The
+#: v0.1 engine broke much earlier, at lambda t = 54..91, bounded below by
+#: ``2.2 ln(scale/atol) + 13.5`` (capped at 70): 144.8 s for Theorem 2 at lambda = 0.6.
+#: The tolerances are therefore not a term of :func:`usable_horizon` today.
+ROUND_OFF_V01 = {"slope": 2.2, "offset": 13.5, "cap": 70.0}
+
+
+def overflow_horizon(lam: float) -> float:
+    """``t`` where ``mu^2 = e^(2 lambda t)`` leaves float64: ``ln(DBL_MAX)/(2 lambda)``.
+
+    ``354.9 / lambda`` s; infinite for ``lambda = 0``.
+
+    Examples
+    --------
+    >>> from adaptivebook.core.validation import overflow_horizon
+    >>> round(overflow_horizon(1.0), 2)
+    354.89
+    """
+    lam = check_nonnegative(lam, "lam")
+    return math.inf if lam == 0 else LOG_DBL_MAX / (2.0 * lam)
+
+
+def usable_horizon(lam: float, rtol: float = 1e-9, atol: float = 1e-14,
+                   scale: float = 1.0) -> float:
+    """The horizon a run with decay rate ``lambda`` can use: ``(ln DBL_MAX - 10)/(2 lambda)``.
+
+    The controllers multiply the states by ``mu = e^(lambda t)`` and the
+    adaptation laws by ``mu^2``. Two limits were measured on Section V
+    (see :data:`ROUND_OFF_V01`):
+
+    * float range: ``mu^2`` overflows at ``t = ln(DBL_MAX)/(2 lambda) = 354.9/lambda``
+      (:func:`overflow_horizon`); the usable horizon keeps a factor ``e^10``
+      below it, ``349.9/lambda``: 583.2 s for ``lambda = 0.6``;
+    * round-off amplified by ``mu``: it broke the v0.1 engine at ``lambda t``
+      no earlier than ``min(2.2 ln(scale/atol) + 13.5, 70)`` (144.8 s for
+      Theorem 2 at ``lambda = 0.6``); the current engine showed no break before
+      the float limit for any of the tolerances tried (atol 1e-8..1e-17, rtol
+      1e-12..1e-4), so ``rtol``, ``atol`` and ``scale`` are checked but do not
+      shorten the horizon.
+
+    Parameters
+    ----------
+    lam : float
+        ``lambda >= 0``; ``0`` has no limit.
+    rtol, atol : float
+        The solver tolerances (validated).
+    scale : float
+        The states' scale, e.g. ``max |x0|`` (validated).
+
+    Examples
+    --------
+    >>> from adaptivebook.core.validation import usable_horizon
+    >>> round(usable_horizon(0.6), 1)
+    583.2
+    >>> usable_horizon(0.0)
+    inf
+    """
+    lam = check_nonnegative(lam, "lam")
+    check_solver_options(rtol=rtol, atol=atol)
+    check_nonnegative(scale, "scale")
+    if lam == 0:
+        return math.inf
+    return (LOG_DBL_MAX - OVERFLOW_MARGIN) / (2.0 * lam)
+
+
+def check_horizon(lam: float, tf: float, t0: float = 0.0, rtol: float = 1e-9,
+                  atol: float = 1e-14, scale: float = 1.0, action: str = "error",
+                  what: str = "tf") -> float:
+    """Refuse (``action="error"``) or warn (``"warn"``) about ``tf`` beyond :func:`usable_horizon`.
+
+    Returns the usable horizon. ``simulate`` warns (a run past the float
+    range then stops with a :class:`~adaptivebook.sim.simulator.SimulationError`
+    that names ``mu^2``); ``adaptivebook reproduce`` refuses.
+
+    Examples
+    --------
+    >>> from adaptivebook.core.validation import check_horizon
+    >>> check_horizon(0.6, 600.0)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    adaptivebook.core.validation.HorizonError: tf=600 is beyond the usable horizon of 583.2 s ...
+    """
+    T = usable_horizon(lam, rtol, atol, scale)
+    if tf <= T * (1 + 1e-12):  # mu = e^(lambda t) depends on t itself, not on tf - t0
+        return T
+    lam = float(lam)
+    mu = math.exp(min(lam * tf, LOG_DBL_MAX))
+    mu_s = f"{mu:.2g}" if lam * tf < LOG_DBL_MAX else f"e^{lam * tf:.4g} (beyond float64)"
+    over = 2 * lam * tf - LOG_DBL_MAX
+    where = (f"e^(2 lambda t) = e^{2 * lam * tf:.4g} is beyond float64 (e^709.78)" if over > 0
+             else f"e^(2 lambda t) = {math.exp(2 * lam * tf):.3g} is within a factor "
+                  f"e^{-over:.3g} of the float64 limit")
+    msg = (f"{what}={tf:g} is beyond the usable horizon of {T:.4g} s for lambda = {lam:g}: at "
+           f"t = {tf:g} s, e^(lambda t) = {mu_s} and {where}; the adaptation laws multiply "
+           f"mu^2 by gains and squared states, and mu^2 overflows at t = "
+           f"{overflow_horizon(lam):.4g} s = ln(DBL_MAX)/(2 lambda). Shorten {what}")
+    if action == "warn":
+        warnings.warn(msg + (" (the run will stop there with a SimulationError naming it)"
+                             if tf > overflow_horizon(lam) else ""), HorizonWarning, stacklevel=3)
+        return T
+    raise HorizonError(msg)
+
+
+# ----------------------------------------------------------------------------- segments
+#: refuse a run with more solver segments than this. One segment (a solver restart and its
+#: dense samples) costs about 8 ms and 15 KB (measured: Theorem 2, Switching(omega=1e4),
+#: tf = 1, 3184 segments, 8.6 ms and 14 KB each; omega=1e3: 11 ms, 18 KB), so 50 000
+#: segments are about 7 min and 0.75 GB
+MAX_SEGMENTS = 50_000
+#: warn above this many segments (about 40 s)
+WARN_SEGMENTS = 5_000
+#: measured cost of one segment, s and bytes
+SEGMENT_COST = (8e-3, 15e3)
+
+
+def count_segments(signals, t0: float, tf: float) -> int:
+    """Solver segments of a run: 1 + the jumps of all signals in ``(t0, tf)``, counted
+    without listing them when the signal knows its rate (``n_breakpoints``)."""
+    total = 0
+    for s in signals:
+        nb = getattr(s, "n_breakpoints", None)
+        total += int(nb(t0, tf)) if nb is not None else len(s.breakpoints(t0, tf))
+    return total + 1
+
+
+def check_segments(signals, t0: float, tf: float, max_segments: int = MAX_SEGMENTS,
+                   warn_segments: int = WARN_SEGMENTS) -> int:
+    """Refuse a run past ``max_segments`` solver restarts, warn past ``warn_segments``.
+
+    Examples
+    --------
+    >>> from adaptivebook.core.validation import check_segments
+    >>> from adaptivebook.model.signals import Switching
+    >>> check_segments([Switching([1.0], omega=1e6)], 0.0, 10.0)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    adaptivebook.core.validation.SegmentBudgetError: 3183099 solver segments ...
+    """
+    n = count_segments(signals, t0, tf)
+    if n <= warn_segments:
+        return n
+    sec, byt = SEGMENT_COST[0] * n, SEGMENT_COST[1] * n
+    rates = [f"{getattr(s, 'label', None) or type(s).__name__.lstrip('_')}(omega={s.omega:g})"
+             for s in signals if getattr(s, "omega", 0)]
+    msg = (f"{n} solver segments over [{t0:g}, {tf:g}] s (the solver restarts at every jump "
+           f"of {', '.join(rates) or 'theta(t), b(t)'}): about {_duration(sec)} and "
+           f"{byt / 1e9:.3g} GB of samples at {SEGMENT_COST[0] * 1e3:g} ms and "
+           f"{SEGMENT_COST[1] / 1e3:g} KB per segment")
+    if n > max_segments:
+        raise SegmentBudgetError(msg + f"; refused above {max_segments} segments: shorten tf "
+                                 "or lower omega (max_segments raises the limit)")
+    warnings.warn(msg, SegmentWarning, stacklevel=3)
+    return n
+
+
+def _duration(sec: float) -> str:
+    if sec < 120:
+        return f"{sec:.0f} s"
+    if sec < 7200:
+        return f"{sec / 60:.0f} min"
+    return f"{sec / 3600:.1f} h"
+
+
+# ----------------------------------------------------------------------------- failures
+def explain_failure(t: float, lam: float = 0.0, message: str = "", rtol: float = 1e-9,
+                    atol: float = 1e-14, scale: float = 1.0, xi: float | None = None,
+                    xi_max: float | None = None, k=None, eps_psi: float | None = None) -> str:
+    """Why a run broke at ``t``: which quantity overflowed or which round-off grew, and why.
+
+    Returns a sentence to append to the solver's message. It names ``mu =
+    e^(lambda t)`` and ``mu^2`` (float range), the gains ``kappa`` (huge ``k`` or
+    ``lambda``, tiny ``eps_psi``), ``N(xi)`` (its largest argument) and the
+    round-off horizon; it never blames ``xi(0)``.
+
+    Examples
+    --------
+    >>> from adaptivebook.core.validation import explain_failure
+    >>> print(explain_failure(144.8, lam=0.6, message="xi=-1375245 < 0"))  # doctest: +ELLIPSIS
+    e^(lambda t) = 5.4e+37 at t = 144.8 s amplifies the solver's round-off ...
+    """
+    lam = float(lam) if lam is not None and math.isfinite(float(lam)) else 0.0
+    lt = lam * t
+    parts = []
+    if lt > LOG_DBL_MAX:
+        parts.append(f"mu = e^(lambda t) = e^{lt:.4g} overflows float64 (largest e^709.78) at "
+                     f"t = {t:.6g} s: lambda = {lam:g} allows at most t = "
+                     f"{LOG_DBL_MAX / lam:.4g} s for mu and {overflow_horizon(lam):.4g} s for "
+                     "mu^2 = e^(2 lambda t)")
+    elif 2 * lt > LOG_DBL_MAX:
+        parts.append(f"mu^2 = e^(2 lambda t) = e^{2 * lt:.4g} overflows float64 at t = {t:.6g} s"
+                     f" (lambda = {lam:g}: the limit is t = {overflow_horizon(lam):.4g} s)")
+    elif lam > 0 and lt > 20.0:
+        T = usable_horizon(lam, rtol, atol, scale)
+        parts.append(
+            f"e^(lambda t) = {math.exp(lt):.2g} at t = {t:.6g} s amplifies the solver's "
+            f"round-off (rtol={float(np.max(rtol)):g}, atol={float(np.min(atol)):g}) in "
+            "s = mu z and the adaptation laws (mu^2): the trouble is numerical, not the "
+            f"initial state; for lambda = {lam:g} the usable horizon is {T:.4g} s "
+            "(usable_horizon), tighter tolerances or a smaller lambda delay the break")
+    if xi_max is not None and xi is not None and math.isfinite(xi) and xi > xi_max:
+        parts.append(f"N(xi) overflows float64 at xi = {xi:.6g} > {xi_max:.4g}, the largest "
+                     "argument of this Nussbaum function; xi grows with int kappa s_n^2, which "
+                     "huge gains or round-off amplified by mu drive up")
+    kk = np.atleast_1d(np.asarray(k, float)) if k is not None else np.zeros(0)
+    if (kk.size and np.max(np.abs(kk)) > 1e100) or (lam > 1e100) or (
+            eps_psi is not None and 0 < eps_psi < 1e-100):
+        given = [f"lambda = {lam:g}"] + ([f"k = {kk.tolist()}"] if kk.size else []) + (
+            [f"eps_psi = {eps_psi:g}"] if eps_psi is not None else [])
+        parts.append(f"kappa overflows: it grows with k_i, lambda and 1/eps_psi "
+                     f"({', '.join(given)}), and products of these exceed float64")
+    if not parts and ("Numerical result out of range" in message or "overflow" in message):
+        parts.append(f"a quantity overflowed float64 at t = {t:.6g} s (mu = e^(lambda t) = "
+                     f"e^{lt:.4g}, kappa or N(xi))")
+    return "; ".join(parts)
+
+
+# ----------------------------------------------------------------------------- loops
+def check_closed_loop(loop) -> dict:
+    """``simulate`` needs a loop without external inputs; an open plant gets a clear error."""
+    info = getattr(loop, "_adaptivebook", None) or {}
+    role = info.get("role")
+    if role == "controller":
+        raise InputError(f"{loop.name!r} is a controller: simulate needs a closed loop "
+                         "(closed_loop(plant, controller))")
+    if info and role != "loop":
+        raise InputError(f"{loop.name!r} is an open plant: simulate needs a closed loop "
+                         "(closed_loop(plant, controller))")
+    if not hasattr(loop, "nstates") or not hasattr(loop, "ninputs"):
+        raise InputTypeError(f"simulate needs a closed loop (closed_loop(plant, controller)), "
+                             f"got {type(loop).__name__}")
+    if loop.ninputs:
+        raise InputError(f"{loop.name!r} has {loop.ninputs} external input(s) "
+                         f"{list(loop.input_labels)}: simulate needs a closed loop "
+                         "(closed_loop(plant, controller))")
+    return info
+
+
+#: per Section III law: param -> (rule, reason); rules "pos", "nonneg", "real", "flag"
+SECTION3_RULES = {
+    "example_a": {"k": ("pos", "k > 0 in (u3.1)"), "lam": ("nonneg", "the decay rate"),
+                  "gamma_a": ("pos", "adaptation gain in (u3.1)"), "a_hat0": ("real", ""),
+                  "delta": ("zero", "Section III-A has a constant a: delta = 0; use "
+                            "example_b_controller for a time-varying a(t)"),
+                  "damping": ("flag", "")},
+    "example_b": {"k": ("pos", "k > 0 in (u3.2)"), "lam": ("nonneg", "the decay rate"),
+                  "gamma_a": ("pos", "adaptation gain in (u3.2)"), "a_hat0": ("real", ""),
+                  "delta": ("nonneg", "the known radius of a(t), Assumption 1"),
+                  "damping": ("flag", "")},
+    "example_c": {"k": ("pos", "k > 0 in (u3.3.1)"), "lam": ("nonneg", "the decay rate"),
+                  "gamma_a": ("pos", "adaptation gain in (u3.3.1)"), "a_hat0": ("real", ""),
+                  "delta": ("nonneg", "the known radius of a(t), Assumption 1"),
+                  "xi0": ("nonneg", "Definition 1: N is defined on [0, inf)")},
+}
+
+
+def check_section3_params(kind: str, prefix: str, params: dict) -> dict:
+    """The constructor's checks for the params of a Section III law (``ctrl_k``, ...).
+
+    Examples
+    --------
+    >>> from adaptivebook.core.validation import check_section3_params
+    >>> check_section3_params("example_b", "ctrl_", {"ctrl_k": -1})
+    Traceback (most recent call last):
+    ...
+    adaptivebook.core.validation.InputError: ctrl_k=-1 must be > 0 (k > 0 in (u3.2))
+    """
+    rules = SECTION3_RULES.get(kind, {})
+    out = {}
+    for bare, (rule, why) in rules.items():
+        key = prefix + bare
+        if key not in params:
+            continue
+        v = params[key]
+        if rule == "pos":
+            out[key] = check_positive(v, key, why)
+        elif rule == "nonneg":
+            out[key] = check_nonnegative(v, key, why)
+        elif rule == "real":
+            out[key] = check_real(v, key)
+        elif rule == "flag":
+            out[key] = 1.0 if check_flag(v, key) else 0.0
+        elif rule == "zero":
+            if check_real(v, key) != 0:
+                raise InputError(f"{key}={v} must be 0 ({why})")
+            out[key] = 0.0
+    return out
+
+
+def check_section3_plant(kind: str, b, t0: float = 0.0, tf: float = 20.0) -> None:
+    """III-A and III-B assume ``x' = u + a x^2``, i.e. ``b = 1``; refuse another ``b(t)``."""
+    if kind not in ("example_a", "example_b") or b is None:
+        return
+    vals = b.values(b.sample_grid(t0, tf))[0]
+    if not np.allclose(vals, 1.0, rtol=0, atol=1e-12):
+        lo, hi = float(vals.min()), float(vals.max())
+        shown = f"{lo:g}" if lo == hi else f"between {lo:g} and {hi:g}"
+        raise InputError(
+            f"{kind}_controller is the law of Section III-{'A' if kind == 'example_a' else 'B'}"
+            f" for x' = u + a x^2 (b = 1), but this plant's b(t) is {shown}: the decay "
+            "rate lambda is not guaranteed; use example_c_controller (unknown b(t), "
+            "Section III-C)")
+
+
+def check_signal_names(plant, controller) -> None:
+    """A plant's states and outputs must not be named like the controller's own signals.
+
+    The loop's outputs are looked up by name (``analysis.signal(res, "u")``,
+    ``xi``, ``theta_hat1`` ...): a plant state named ``u`` or ``xi`` would be
+    read as the controller's.
+
+    Examples
+    --------
+    >>> import adaptivebook as ab, sympy as sp
+    >>> u, x2 = sp.symbols("u x2")
+    >>> sysm = ab.StrictFeedback([u, x2], [[0], [u]])
+    >>> ctrl = ab.theorem1_controller(sysm, lam=0.5, delta=0, k=1, Gamma=1, rho_hat0=1)
+    >>> ab.closed_loop(sysm.plant(theta=[1.0], b=1.0), ctrl)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    adaptivebook.core.validation.InputError: plant state or output names ['u'] are also ...
+    """
+    own = set(controller.output_labels) | set(controller.state_labels) | {"u"}
+    theirs = list(dict.fromkeys([*plant.state_labels, *plant.output_labels]))
+    clash = [s for s in theirs if s in own]
+    if clash:
+        raise InputError(
+            f"plant state or output names {clash} are also signals of controller "
+            f"'{controller.name}' ({sorted(own)}): the loop's signals are read by name, so "
+            "the plant's would be taken for the controller's; rename the states (e.g. x1, x2)")
+
+
+def check_assumptions_over(kind: str, theta, b, delta, direction: int, t0: float,
+                           tf: float) -> None:
+    """Assumptions 1-3 over the simulated horizon ``[t0, tf]`` (not a fixed window).
+
+    ``b(t)`` must keep one sign (and, for Theorem 1, the declared direction):
+    an error. ``theta(t)`` must stay within ``delta`` of its nominal value: a
+    warning (the Lyapunov argument no longer holds, the run may still be
+    instructive).
+    """
+    if b is not None:
+        sgn_b = b.sign(t0, tf)
+        if sgn_b == 0:
+            grid = b.sample_grid(t0, tf)
+            vals = b.values(grid)[0]
+            i = int(np.flatnonzero(np.sign(vals) != np.sign(vals[0]))[0]) if vals[0] != 0 else 0
+            raise InputError(
+                f"b(t) changes sign or vanishes at t = {grid[i]:.4g} s (within the simulated "
+                f"[{t0:g}, {tf:g}] s): Assumptions 2 and 3 need b(t) bounded away from zero "
+                "with a fixed sign")
+        if kind == "theorem1" and direction and sgn_b != direction:
+            raise InputError(
+                f"controller direction {direction} but sgn b(t) = {sgn_b}: Theorem 1 needs the "
+                "true control direction (Assumption 2); use theorem2_controller when it is "
+                "unknown")
+    if theta is not None and delta is not None:
+        r = theta.radius(t0=t0, tf=tf)
+        if r > delta * (1 + 1e-12):
+            grid = theta.sample_grid(t0, tf)
+            dev = np.linalg.norm(theta.values(grid) - theta.nominal[:, None], axis=0)
+            over = np.flatnonzero(dev > delta * (1 + 1e-12))
+            t_out = float(grid[int(over[0])]) if over.size else t0
+            warnings.warn(
+                f"theta(t) varies by {r:.4g} around its nominal value, more than "
+                f"delta={delta:g} (first at t = {t_out:.4g} s of [{t0:g}, {tf:g}] s): "
+                "Assumption 1 (known radius) is broken and the Lyapunov argument no longer "
+                "holds", stacklevel=3)

@@ -1,0 +1,339 @@
+"""What every controller's law shares: its params schema, a value-keyed cache, pickling.
+
+Regulation (:mod:`adaptivebook.laws.regulation`: Theorem 1, Theorem 2, the
+``lambda = 0`` baseline, Section III), tracking (:mod:`adaptivebook.laws.tracking`)
+and MRAC (:mod:`adaptivebook.laws.mrac`) are three kinds of one :class:`Law`. A law
+declares
+
+* ``prefix`` and ``pnames``, its design constants ``[(name, size), ...]``: the
+  python-control params ``<prefix><name>`` of the controller;
+* ``check_param(name, value)``: one constant validated, naming the parameter and
+  the assumption it serves;
+* optionally ``vector_params`` (constants kept as arrays), ``_derived(c)`` (what
+  follows from the constants, e.g. MRAC's ``P``), ``_vector(checked, c)`` (the
+  flat vector its graphs read) and ``_build_graphs()``.
+
+The base turns python-control ``params`` into ``constants(params)`` and
+``pvector(params)``, computed once per distinct *value* of the params (never
+keyed by ``id()``), and pickles the description only (graphs and cache are
+rebuilt on first use in the receiving process).
+
+Examples
+--------
+>>> from adaptivebook.laws.base import Law
+>>> import adaptivebook as ab
+>>> ctrl = ab.theorem2_controller(ab.wingrock_system(), lam=0.6, delta=0.6, k=1, Gamma=1e-3)
+>>> law = ab.controller_info(ctrl)["core"]
+>>> isinstance(law, Law), law.constants(ctrl.params)["lam"]
+(True, 0.6)
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..core.params import ParamsCache
+from ..core.validation import (
+    InputError,
+    InputTypeError,
+    check_no_coercion,
+    check_nonnegative,
+    check_real,
+    check_spd,
+)
+
+
+def law_of(controller):
+    """The :class:`Law` of a controller adaptivebook built (any kind), or ``None``.
+
+    Examples
+    --------
+    >>> from adaptivebook.laws.base import law_of
+    >>> import adaptivebook as ab
+    >>> ctrl = ab.tracking.exact_tracking_controller(ab.scalar_system(), lam=0.5, k=1,
+    ...                                              Gamma=1.0, rho_hat0=1.0)
+    >>> law_of(ctrl).kind, law_of(ab.scalar_system().plant(theta=1.0, b=1.0))
+    ('exact', None)
+    """
+    info = getattr(controller, "_adaptivebook", None) or {}
+    law = info.get("core", info.get("law"))
+    return law if isinstance(law, Law) else None
+
+
+# ----------------------------------------------------------------------------- the schema
+# The design constants the regulation and tracking laws share, each checked once here
+# with the assumption of the paper it serves (validation holds the generic checks).
+def check_lam(lam, allow_zero: bool, name: str = "lam") -> float:
+    """``lambda >= 0`` (``> 0`` for Theorems 1, 2): the decay rate of ``e^(-lambda t)``."""
+    v = check_real(lam, name)
+    if v < 0:
+        raise InputError(f"{name}={lam} must be >= 0: lambda is the decay rate of "
+                         "e^(-lambda t)")
+    if v == 0 and not allow_zero:
+        raise InputError(
+            f"{name}=0 gives no exponential scaling (s_i = e^(lambda t) z_i needs lambda > 0 in "
+            "Theorems 1 and 2); use asymptotic_controller for the lambda = 0 baseline")
+    return v
+
+
+def check_gains(k, n: int, name: str = "k") -> list[float]:
+    """``k_1..k_n > 0`` (a single number is used for every step)."""
+    check_no_coercion(k, name, f"a positive number or {n} of them")
+    if np.ndim(k) > 1:
+        raise InputError(f"{name} must be a number or a flat list of n = {n} gains k_1..k_n, "
+                         f"got shape {np.shape(k)}")
+    try:
+        arr = np.atleast_1d(np.asarray(k, dtype=float)).ravel()
+    except (TypeError, ValueError):
+        raise InputTypeError(f"{name} must be a positive number or {n} of them, got {k!r}") \
+            from None
+    if arr.size == 1:
+        arr = np.full(n, arr[0])
+    if arr.size != n:
+        raise InputError(f"{name} must have n = {n} entries (one gain per step), got "
+                         f"{arr.size}")
+    for i, v in enumerate(arr):
+        if not math.isfinite(v) or v <= 0:
+            raise InputError(f"{name}[{i}] = k_{i + 1} = {v} must be > 0 and finite "
+                             "(Theorems 1-2 need k_i > 0)")
+    return arr.tolist()
+
+
+def check_delta(delta, name: str = "delta") -> float:
+    """``delta >= 0``: the known radius of the variation of ``theta(t)`` (Assumption 1)."""
+    return check_nonnegative(delta, name, "it is the known radius of the variation of "
+                                          "theta(t), Assumption 1")
+
+
+def check_mu_max(value, name: str = "mu_max", finite: bool = False) -> float:
+    """``mu_max >= 1`` (``inf``: never frozen, unless ``finite``); NaN refused."""
+    check_no_coercion(value, name, "a real number >= 1 (or inf)")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputTypeError(f"{name} must be a real number >= 1 (or inf), got {value!r}") \
+            from None
+    if not v >= 1:  # also NaN
+        raise InputError(
+            f"{name}={value} must be >= 1 (inf: never frozen): mu = e^(lambda t) starts at "
+            "mu(0) = 1 and grows (mu' = lambda mu, lambda >= 0), so the scaling can only be "
+            "frozen at a value mu_max >= 1 it reaches")
+    if finite and not math.isfinite(v):
+        raise InputError(f"{name}=inf: practical tracking needs a finite mu_max, because mu "
+                         "multiplies the leftover of the time-varying theta(t), b(t) "
+                         "(the residual bound grows like mu^2)")
+    return v
+
+
+def check_dead_zone(value, name: str = "dead_zone") -> float:
+    """``dead_zone >= 0`` and finite: the radius of the ball where adaptation stops."""
+    v = check_real(value, name)
+    if v < 0:
+        raise InputError(
+            f"{name}={value} must be >= 0: it is the radius d0 of the ball |z| <= d0 in which "
+            "the adaptation stops, the factor max(0, 1 - d0/|z|) must stay in [0, 1] "
+            "(a negative d0 would amplify theta_hat', rho_hat' and xi' without bound at z = 0)")
+    return v
+
+
+def check_xi0(value, name: str = "xi0") -> float:
+    """``xi(0) >= 0``, finite: the Nussbaum argument starts where ``N`` is defined."""
+    v = check_real(value, name)
+    if v < 0:
+        raise InputError(f"{name}={value} must be >= 0 (Definition 1): the enhanced Nussbaum "
+                         "function is defined on [0, inf), and xi' = kappa s_n^2 >= 0 keeps "
+                         "xi >= xi(0)")
+    return v
+
+
+def check_gamma(Gamma, q: int, name: str = "Gamma") -> np.ndarray:
+    """``Gamma = Gamma^T > 0`` as a ``q x q`` matrix (a scalar or a diagonal accepted)."""
+    return check_spd(Gamma, q, name, "Gamma = Gamma^T > 0 in (adaptive4.1)")
+
+
+def freeze_time(lam: float, mu_max: float) -> float:
+    """``T = ln(mu_max)/lambda``: from then on ``mu`` is constant (``inf``: never).
+
+    Examples
+    --------
+    >>> from adaptivebook.laws.base import freeze_time
+    >>> round(freeze_time(0.5, 100.0), 4), freeze_time(0.0, 10.0)
+    (9.2103, inf)
+    """
+    if lam == 0 or not math.isfinite(mu_max):
+        return math.inf
+    return math.log(mu_max) / lam
+
+
+class Law:
+    """Base of every controller's law (see the module docstring)."""
+
+    prefix: str = "ctrl_"
+    pnames: list = []
+    vector_params: tuple = ()  # constants presented as arrays even when of size 1
+    matrix_params: tuple = ("Gamma",)  # presented as q x q
+
+    def _init_runtime(self):
+        self._graphs = None
+        self._pcache = ParamsCache()  # keyed by value
+
+    # pickling: the description only --------------------------------------------------
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        for key in ("_graphs", "_pcache"):
+            state.pop(key, None)
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._init_runtime()
+
+    # params ----------------------------------------------------------------------------
+    @property
+    def n_p(self) -> int:
+        """Length of the constant vector the graphs read."""
+        return sum(size for _, size in self.pnames)
+
+    def check_param(self, name: str, value):  # pragma: no cover - every law defines it
+        raise NotImplementedError
+
+    def _values(self, params: dict) -> list:
+        try:
+            return [params[self.prefix + name] for name, _ in self.pnames]
+        except KeyError as err:
+            raise InputError(f"params lack {err.args[0]!r}: this controller's constants are "
+                             f"{[self.prefix + n for n, _ in self.pnames]}") from None
+
+    def _present(self, name: str, value):
+        """How ``constants`` shows one checked constant: float, array or q x q matrix."""
+        v = np.asarray(value)
+        if name in self.matrix_params:
+            return v.reshape(self.q, self.q)
+        if name in self.vector_params or v.size != 1:
+            return v
+        return float(v.ravel()[0])
+
+    def _derived(self, c: dict) -> dict:
+        """Quantities that follow from the constants (none by default)."""
+        return {}
+
+    def _vector(self, checked: dict, c: dict):
+        """The flat constant vector of the graphs (the checked values in ``pnames`` order).
+
+        ``mu_max`` enters as the freezing time ``T = ln(mu_max)/lambda`` the graphs read.
+        """
+        vec = np.concatenate([np.ravel(checked[name]) for name, _ in self.pnames])
+        names = [name for name, _ in self.pnames]
+        if "mu_max" in names:
+            j = sum(size for _, size in self.pnames[:names.index("mu_max")])
+            vec[j] = freeze_time(c["lam"], c["mu_max"])
+        return vec
+
+    def _build(self, values):
+        checked = {name: self.check_param(name, v) for (name, _), v in zip(self.pnames, values)}
+        c = {name: self._present(name, v) for name, v in checked.items()}
+        c.update(self._derived(c))
+        return self._vector(checked, c), c
+
+    def constants(self, params: dict) -> dict:
+        """The effective design constants under ``params``, by name (validated, cached)."""
+        values = self._values(params)
+        return dict(self._pcache.get(values, lambda: self._build(values))[1])
+
+    def pvector(self, params: dict) -> np.ndarray:
+        """The graphs' constant vector from python-control ``params`` (validated, cached)."""
+        values = self._values(params)
+        return self._pcache.get(values, lambda: self._build(values))[0]
+
+    # the remedy mu_max: the instant mu freezes -----------------------------------------
+    def freeze_time(self, params: dict) -> float:
+        """``T = ln(mu_max)/lambda`` under ``params`` (``inf``: never; no ``mu_max``: never).
+
+        Examples
+        --------
+        >>> import adaptivebook as ab
+        >>> c = ab.theorem2_controller(ab.wingrock_system(), lam=0.5, delta=0.6, k=1,
+        ...                            Gamma=1e-3, mu_max=100.0)
+        >>> core = ab.controller_info(c)["core"]
+        >>> round(core.freeze_time(c.params), 4)
+        9.2103
+        """
+        if "mu_max" not in [name for name, _ in self.pnames]:
+            return math.inf
+        c = self.constants(params)
+        return freeze_time(c["lam"], c["mu_max"])
+
+    def breakpoints(self, params: dict, t0: float, tf: float) -> list[float]:
+        """The instants in ``(t0, tf)`` where the law jumps: ``[T]`` when mu freezes there.
+
+        At ``T`` the rate ``lambda(t)`` that the recursion sees drops from
+        ``lambda`` to 0, so ``alpha_i``, ``z_i`` (``i >= 2``) and ``u`` jump
+        while the states stay continuous: a solver should restart there.
+
+        Examples
+        --------
+        >>> import math
+        >>> import adaptivebook as ab
+        >>> c = ab.theorem1_controller(ab.wingrock_system(), lam=0.5, delta=0.6, k=1,
+        ...                            Gamma=1e-3, rho_hat0=-0.3, mu_max=math.e)
+        >>> ab.controller_info(c)["core"].breakpoints(c.params, 0.0, 5.0)
+        [2.0]
+        """
+        T = self.freeze_time(params)
+        return [T] if t0 < T < tf else []
+
+    # graphs ----------------------------------------------------------------------------
+    @property
+    def graphs(self):
+        """The law's expression graphs, built on first use (and after unpickling)."""
+        if self._graphs is None:
+            self._graphs = self._build_graphs()
+        return self._graphs
+
+    def _build_graphs(self):  # pragma: no cover - laws with graphs define it
+        raise NotImplementedError(f"{type(self).__name__} has no expression graphs")
+
+
+class GraphLaw(Law):
+    """A law evaluated as two expression graphs on ``[t, inputs, states, constants]``.
+
+    ``graphs = (step, out)``: ``step`` gives ``[u, states', ...]`` (the
+    estimators' dynamics follow ``u``), ``out`` the controller's outputs. The
+    update and output functions python-control calls, and the evaluation on
+    many samples, are the same for every such law.
+    """
+
+    def _fill(self, t, xc, u, params):
+        f = self.graphs[0].inbuf
+        ni, ns = len(self.inputs), self.nstates
+        f[0] = t
+        f[1:1 + ni] = u
+        f[1 + ni:1 + ni + ns] = xc
+        f[1 + ni + ns:] = self.pvector(params)
+
+    def updfcn(self, t, xc, u, params):
+        """The estimators' dynamics (python-control's update function)."""
+        step = self.graphs[0]
+        self._fill(t, xc, u, params)
+        step.trigger()
+        return step.outbuf[1:1 + self.nstates].copy()
+
+    def outfcn(self, t, xc, u, params):
+        """The controller's outputs, ``u`` first (python-control's output function)."""
+        step, out = self.graphs
+        self._fill(t, xc, u, params)
+        out.inbuf[:] = step.inbuf
+        out.trigger()
+        return out.outbuf.copy()
+
+    def outputs_many(self, T, XC, U, params, fn=None):
+        """:meth:`outfcn` on many samples: ``XC`` (nstates, len(T)), ``U`` (ninputs, len(T)).
+
+        ``fn`` is the outputs Function to use (one with its own buffers, see
+        :meth:`adaptivebook.core.engine.Function.fresh`); default the shared one.
+        """
+        T = np.atleast_1d(np.asarray(T, float))
+        P = np.broadcast_to(self.pvector(params)[:, None], (self.n_p, T.size))
+        return (fn or self.graphs[1]).many(np.vstack([T[None, :], U, XC, P]))

@@ -1,0 +1,936 @@
+"""Plain model-reference adaptive control (direct MRAC, Lyapunov rule), for comparison.
+
+This is the classical design the paper's methods are usually compared with
+(MATLAB's wing-rock example uses one of this kind): a reference model
+
+    xm' = Am xm + Bm r,        Am Hurwitz, companion form, Bm = [0 .. 0, bm],
+
+and, for a *matched* plant of the class (1) (``phi_i = 0`` for ``i < n``, so
+the unknowns enter with the input: ``x_n' = theta' phi(x) + b u``), the law
+
+    u = kx' x + kr r - w' phi(x)
+
+with the three gain vectors adapted by the Lyapunov rule. The matching
+conditions ``Ac + e_n b kx*' = Am``, ``b kr* = bm``, ``b w* = theta`` give
+the ideal gains ``kx* = am / b`` (``am`` the last row of ``Am``),
+``kr* = bm / b``, ``w* = theta / b``. With ``e = x - xm``, ``s = e_n' P e``
+and ``Am' P + P Am = -Q``,
+
+    V = e' P e + |b| (kx~' Gx^-1 kx~ + kr~^2 / gr + w~' Gw^-1 w~)
+
+and the updates
+
+    kx' = -sgn(b) Gx x s,   kr' = -sgn(b) gr r s,   w' = sgn(b) Gw phi(x) s
+
+give ``V' = -e' Q e`` exactly, **if** ``theta`` and ``b`` are constant and
+``sgn(b)`` is known. With ``V`` built on constant values ``ell_theta``,
+``ell_b`` (the ideal gains of those) and a plant whose ``theta(t)``, ``b(t)``
+differ from them, the identity becomes (:func:`lyapunov_rate`)
+
+    V' = -e' Q e + L,   L = 2 s ((b - b_l) Delta + d),
+    Delta = kx~' x + kr~ r - w~' phi,
+    d = (b / b_l - 1)(am' x + bm r) + (theta - (b / b_l) ell_theta)' phi,
+
+and nothing in the law dominates ``L``: no rate, no bound on the estimates.
+
+**Why the direct form** ``u = kx' x + kr r - w' phi`` rather than an estimate
+of ``1/b`` multiplying a certainty-equivalence law: the unknown *controller*
+parameters ``kx*, kr*, w*`` enter ``u`` linearly, so the Lyapunov rule needs
+only ``sgn(b)`` and never divides by an estimate (no singularity at
+``b_hat = 0``, no projection); it is also the form of the MRAC block in
+MATLAB's example. The price: ``n + 1 + q`` estimates instead of ``q + 1``.
+
+Blocks: :func:`mrac_reference_model` (``ct.ss``, input ``r``, outputs
+``xm1..xmn`` and ``rm``, the command the model sees), :func:`mrac_controller`
+(a ``NonlinearIOSystem`` with inputs ``x1..xn, xm1..xmn, r``), :func:`mrac_loop`
+(interconnection by signal name with a command) and :func:`simulate_mrac`
+(``solve_ivp`` on the interconnection's public ``dynamics``, restarting at
+every jump of ``theta(t)``, ``b(t)`` and of the command).
+"""
+
+from __future__ import annotations
+
+import time as _time
+import warnings
+
+import control as ct
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.linalg import solve_continuous_lyapunov
+
+from ..core.errors import SimulationError
+from ..core.params import frozen, run_params
+from ..core.validation import (
+    SOLVER_DEFAULTS,
+    InputError,
+    InputTypeError,
+    check_params,
+    check_positive,
+    check_real,
+    check_real_array,
+    check_solver_options,
+    check_spd,
+    check_vector,
+)
+from ..evaluation.results import Dissipation
+from ..model.signals import merged_breakpoints
+from ..model.systems import StrictFeedback, plant_signals
+from .base import Law
+
+__all__ = [
+    "companion_model",
+    "mrac_reference_model",
+    "mrac_controller",
+    "ideal_gains",
+    "mrac_loop",
+    "simulate_mrac",
+    "lyapunov_rate",
+    "mrac_lyapunov",
+    "mrac_dissipation",
+    "MRACLoop",
+    "MRACSimulationError",
+]
+
+
+# ----------------------------------------------------------------------------- matrices
+def companion_model(n: int, bandwidth: float = 2.0):
+    """``(Am, Bm)`` of ``xm' = Am xm + Bm r`` with ``Xm1(s) = w^n / (s + w)^n R(s)``.
+
+    The companion form (``xm_{i+1} = xm_i'``) with all poles at ``-bandwidth``
+    and unit DC gain.
+
+    Examples
+    --------
+    >>> from adaptivebook.laws.mrac import companion_model
+    >>> Am, Bm = companion_model(2, 2.0)
+    >>> Am.tolist(), Bm.ravel().tolist()
+    ([[0.0, 1.0], [-4.0, -4.0]], [0.0, 4.0])
+    """
+    if isinstance(n, bool) or int(n) != n or n < 1:
+        raise InputError(f"n={n} must be a positive integer (the plant's order)")
+    n = int(n)
+    w = check_positive(bandwidth, "bandwidth", "the model's poles are all at -bandwidth")
+    coeffs = np.poly(np.full(n, -w))
+    Am = np.zeros((n, n))
+    Am[:-1, 1:] = np.eye(n - 1)
+    Am[-1, :] = -coeffs[1:][::-1]
+    Bm = np.zeros((n, 1))
+    Bm[-1, 0] = w**n
+    return Am, Bm
+
+
+def _check_Am(Am, n: int, name: str) -> np.ndarray:
+    A = check_real_array(Am, name)
+    if A.ndim == 0 and n == 1:
+        A = A.reshape(1, 1)
+    if A.shape != (n, n):
+        raise InputError(f"{name} has shape {A.shape}, expected ({n}, {n}) (the plant's order)")
+    shift = np.zeros((n - 1, n))
+    shift[:, 1:] = np.eye(n - 1)
+    if n > 1 and not np.array_equal(A[:-1], shift):
+        raise InputError(f"{name} must be in companion form (rows 1..n-1 = [0 I]): the matching "
+                         "condition Ac + e_n b kx*' = Am lets the feedback change only the "
+                         "last row of the plant's chain of integrators")
+    if not np.all(np.linalg.eigvals(A).real < 0):
+        raise InputError(f"{name} must be Hurwitz (eigenvalues {np.linalg.eigvals(A).tolist()}):"
+                         " the reference model must be stable and Am' P + P Am = -Q needs it")
+    return A
+
+
+def _check_direction(value, name: str) -> int:
+    if isinstance(value, (bool, np.bool_)) or value not in (1, -1):
+        raise InputError(f"{name}={value!r} must be +1 or -1: plain MRAC assumes the sign of b "
+                         "known and constant (the Lyapunov rule multiplies by sgn(b))")
+    return int(value)
+
+
+def _matched(system) -> None:
+    if not isinstance(system, StrictFeedback):
+        raise InputTypeError("system must be an adaptivebook.StrictFeedback (the class (1))")
+    n = system.n
+    if n > 1 and any(e != 0 for e in system.phi[:n - 1, :]):
+        raise InputError("plain MRAC needs matched uncertainty: phi_i = 0 for i < n (the "
+                         "unknowns must enter with the input, x_n' = theta' phi(x) + b u); "
+                         f"this system has phi = {system.phi.tolist()}")
+
+
+# ----------------------------------------------------------------------------- reference model
+class _ReferenceSS(ct.StateSpace):
+    """A ``control.StateSpace`` that pickles (python-control's own holds two lambdas)."""
+
+    def __reduce__(self):
+        return (_rebuild_reference, (np.asarray(self.A), np.asarray(self.B), np.asarray(self.C),
+                                     np.asarray(self.D), list(self.input_labels),
+                                     list(self.output_labels), list(self.state_labels),
+                                     self.name, dict(getattr(self, "_adaptivebook", {}))))
+
+
+def _rebuild_reference(A, B, C, D, inputs, outputs, states, name, info):
+    sys = _ReferenceSS(A, B, C, D, inputs=inputs, outputs=outputs, states=states, name=name)
+    sys._adaptivebook = info
+    return sys
+
+
+def mrac_reference_model(n: int, bandwidth: float = 2.0, smooth: bool = False,
+                         name: str = "refm"):
+    """The MRAC reference model ``xm' = Am xm + Bm rm`` as a ``control.StateSpace``.
+
+    Input ``r`` (the pilot's command); outputs ``xm1..xmn`` and ``rm``, the
+    command the model is driven by, which the controller's input ``r`` takes.
+    ``smooth=False``: ``rm = r`` (MATLAB's arrangement: the square wave drives
+    ``xm`` directly). ``smooth=True``: a first-order prefilter
+    ``rm' = w (r - rm)`` comes first, so ``xm1`` is the output of
+    ``w^(n+1)/(s + w)^(n+1)``, the reference :func:`~adaptivebook.laws.tracking.reference_model`
+    gives the tracking designs (the same ``y_r`` from zero initial states).
+    In both cases ``xm' = Am xm + Bm rm`` holds exactly with
+    ``(Am, Bm) = companion_model(n, bandwidth)``.
+
+    Examples
+    --------
+    >>> from adaptivebook.laws.mrac import mrac_reference_model
+    >>> ref = mrac_reference_model(2, 2.0)
+    >>> ref.input_labels, ref.output_labels
+    (['r'], ['xm1', 'xm2', 'rm'])
+    >>> round(float(ref.dcgain()[0, 0]), 12)
+    1.0
+    """
+    Am, Bm = companion_model(n, bandwidth)
+    n = Am.shape[0]
+    w = float(bandwidth)
+    xm = [f"xm{i + 1}" for i in range(n)]
+    if smooth:
+        A = np.zeros((n + 1, n + 1))
+        A[:n, :n], A[:n, n] = Am, Bm[:, 0]
+        A[n, n] = -w
+        B = np.zeros((n + 1, 1))
+        B[n, 0] = w
+        C, D = np.eye(n + 1), np.zeros((n + 1, 1))
+        states = xm + ["rm"]
+    else:
+        A, B = Am, Bm
+        C = np.vstack([np.eye(n), np.zeros((1, n))])
+        D = np.zeros((n + 1, 1))
+        D[n, 0] = 1.0
+        states = list(xm)
+    return _rebuild_reference(A, B, C, D, ["r"], xm + ["rm"], states, name,
+                              {"role": "mrac_reference", "Am": Am, "Bm": Bm, "n": n,
+                               "bandwidth": w, "smooth": bool(smooth)})
+
+
+# ----------------------------------------------------------------------------- the law
+_PNAMES = ("Am", "Q", "gamma_x", "gamma_r", "gamma_w", "direction", "kx0", "kr0", "w0")
+
+
+class _MRACLaw(Law):
+    """The MRAC law: update and output functions (picklable), params checked on change."""
+
+    def __init__(self, system: StrictFeedback, prefix: str):
+        self.system, self.prefix = system, prefix
+        self.n, self.q = system.n, system.q
+        n, q = self.n, self.q
+        self.xm_names = [f"xm{i + 1}" for i in range(n)]
+        self.inputs = system.state_names + self.xm_names + ["r"]
+        self.states = [f"kx{i + 1}" for i in range(n)] + ["kr"] + [f"w{j + 1}" for j in range(q)]
+        self.outputs = (["u"] + [f"e{i + 1}" for i in range(n)] + ["V_e"] + self.states)
+        self.pnames = [(name, 0) for name in _PNAMES]  # no graph vector: constants() only
+        self._init_runtime()
+
+    # params (schema, cache and pickling: adaptivebook.laws.base.Law) ---------------------------
+    def check_param(self, name, value):
+        p, n, q = self.prefix + name, self.n, self.q
+        if name == "Am":
+            return _check_Am(value, n, p)
+        if name == "Q":
+            return check_spd(value, n, p, "Q = Q' > 0 makes V' = -e' Q e negative definite")
+        if name == "gamma_x":
+            return check_spd(value, n, p, "adaptation gain Gx = Gx' > 0 of kx")
+        if name == "gamma_w":
+            return check_spd(value, q, p, "adaptation gain Gw = Gw' > 0 of w")
+        if name == "gamma_r":
+            return check_positive(value, p, "adaptation gain of kr")
+        if name == "direction":
+            return _check_direction(value, p)
+        if name == "kx0":
+            return check_vector(value, n, p)
+        if name == "w0":
+            return check_vector(value, q, p)
+        if name == "kr0":
+            return check_real(value, p)
+        raise KeyError(name)  # pragma: no cover
+
+    def _present(self, name, value):
+        return value  # matrices, vectors and floats as checked
+
+    def _derived(self, c: dict) -> dict:
+        """``P`` (solution of ``Am' P + P Am = -Q``) and ``P e_n`` (``s = e_n' P e``)."""
+        P = solve_continuous_lyapunov(c["Am"].T, -c["Q"])
+        P = 0.5 * (P + P.T)
+        return {"P": P, "PB": P[:, -1].copy()}
+
+    def _vector(self, checked, c):
+        return None  # the MRAC law is evaluated in numpy, not as a graph
+
+    def phi(self, x) -> np.ndarray:
+        return self.system.regressor(x)[-1]
+
+    def _split(self, xc):
+        n, q = self.n, self.q
+        return xc[:n], xc[n], xc[n + 1:n + 1 + q]
+
+    def updfcn(self, t, xc, u, params):
+        c = self.constants(params)
+        n = self.n
+        x, xm, r = u[:n], u[n:2 * n], u[2 * n]
+        s = float(c["PB"] @ (x - xm))
+        sg = c["direction"]
+        dkx = -sg * s * (c["gamma_x"] @ x)
+        dkr = -sg * s * c["gamma_r"] * r
+        dw = sg * s * (c["gamma_w"] @ self.phi(x))
+        return np.concatenate([dkx, [dkr], dw])
+
+    def outfcn(self, t, xc, u, params):
+        c = self.constants(params)
+        n = self.n
+        x, xm, r = u[:n], u[n:2 * n], u[2 * n]
+        kx, kr, w = self._split(xc)
+        e = x - xm
+        uu = float(kx @ x + kr * r - w @ self.phi(x))
+        return np.concatenate([[uu], e, [float(e @ c["P"] @ e)], xc])
+
+
+def mrac_controller(system: StrictFeedback, direction: int, bandwidth: float = 2.0, Am=None,
+                    Q=1.0, gamma_x=1.0, gamma_r: float = 1.0, gamma_w=1.0, kx0=0.0,
+                    kr0: float = 0.0, w0=0.0, name: str = "mrac", prefix: str = "mrac_"):
+    """Direct MRAC with the Lyapunov rule, for a matched plant of the class (1).
+
+    ``u = kx' x + kr r - w' phi(x)``; with ``e = x - xm`` and ``s = e_n' P e``,
+    ``kx' = -sgn(b) Gx x s``, ``kr' = -sgn(b) gr r s``, ``w' = sgn(b) Gw phi s``
+    (derivation in the module docstring). Assumes: ``theta`` and ``b``
+    constant, ``sgn(b)`` known, matched uncertainty (``phi_i = 0`` for ``i < n``).
+
+    Parameters
+    ----------
+    system : StrictFeedback
+        A matched system; ``phi`` is its last regressor row.
+    direction : {1, -1}
+        The known ``sgn(b)``.
+    bandwidth : float
+        ``Am = companion_model(n, bandwidth)[0]`` unless ``Am`` is given.
+    Am : array_like, optional
+        The reference model's matrix (companion form, Hurwitz); must be the
+        one of the reference model in the loop (:func:`mrac_loop` checks).
+    Q : float, vector or matrix
+        ``Q = Q' > 0`` of ``Am' P + P Am = -Q``.
+    gamma_x, gamma_w : float, vector or matrix
+        Adaptation gains ``Gx`` (n x n) and ``Gw`` (q x q), symmetric positive definite.
+    gamma_r : float
+        Adaptation gain ``gr > 0`` of ``kr``.
+    kx0, kr0, w0 : float or sequence
+        Initial estimates (the states' initial values in :func:`simulate_mrac`).
+    name, prefix : str
+        The system's name and the prefix of its params (``mrac_gamma_x`` ...).
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        Inputs ``x1..xn, xm1..xmn, r``; outputs ``u``, ``e1..en``,
+        ``V_e = e' P e`` and the estimates ``kx1..kxn, kr, w1..wq`` (also its states).
+
+    Examples
+    --------
+    >>> from adaptivebook.laws.mrac import mrac_controller
+    >>> import adaptivebook as ab
+    >>> c = mrac_controller(ab.wingrock_system(), direction=-1, gamma_w=10.0)
+    >>> c.input_labels, c.state_labels
+    (['x1', 'x2', 'xm1', 'xm2', 'r'], ['kx1', 'kx2', 'kr', 'w1', 'w2'])
+    >>> c.params["mrac_gamma_w"].tolist()
+    [[10.0, 0.0], [0.0, 10.0]]
+    """
+    _matched(system)
+    law = _MRACLaw(system, prefix)
+    if Am is None:
+        Am = companion_model(system.n, bandwidth)[0]
+    raw = {"Am": Am, "Q": Q, "gamma_x": gamma_x, "gamma_r": gamma_r, "gamma_w": gamma_w,
+           "direction": direction, "kx0": kx0, "kr0": kr0, "w0": w0}
+    params = {prefix + k: law.check_param(k, v) for k, v in raw.items()}
+    sys = ct.nlsys(law.updfcn, law.outfcn, inputs=law.inputs, outputs=law.outputs,
+                   states=law.states, name=name, params=frozen(params))
+    sys._adaptivebook = {"role": "mrac_controller", "law": law, "prefix": prefix}
+    return sys
+
+
+def _law(ctrl) -> _MRACLaw:
+    info = getattr(ctrl, "_adaptivebook", {})
+    if info.get("role") != "mrac_controller":
+        raise InputError(f"{getattr(ctrl, 'name', ctrl)!r} is not a controller of "
+                         "adaptivebook.laws.mrac.mrac_controller")
+    return info["law"]
+
+
+def ideal_gains(controller, theta, b, params: dict | None = None) -> dict:
+    """The matching gains ``kx* = am/b``, ``kr* = bm/b``, ``w* = theta/b``.
+
+    ``am`` is the last row of the controller's ``Am`` and ``bm = -Am[-1, 0]``
+    (unit DC gain, as :func:`companion_model` builds it).
+
+    Examples
+    --------
+    >>> from adaptivebook.laws.mrac import ideal_gains, mrac_controller
+    >>> import adaptivebook as ab
+    >>> g = ideal_gains(mrac_controller(ab.wingrock_system(), direction=-1), [-26.0, 0.5], -2.0)
+    >>> g["kx"].tolist(), g["kr"], g["w"].tolist()
+    ([2.0, 2.0], -2.0, [13.0, -0.25])
+    """
+    law = _law(controller)
+    c = law.constants({**controller.params, **(params or {})})
+    b = check_real(b, "b")
+    if b == 0:
+        raise InputError("b=0: the plant is not controllable (MRAC needs b != 0)")
+    th = check_vector(theta, law.q, "theta")
+    am = c["Am"][-1]
+    bm = -c["Am"][-1, 0]
+    return {"kx": am / b, "kr": float(bm / b), "w": th / b}
+
+
+# ----------------------------------------------------------------------------- loops
+class _CommandOutput:
+    """``r(t)`` as a picklable output function."""
+
+    def __init__(self, signal):
+        self.signal = signal
+
+    def __call__(self, t, x, u, params):
+        return np.array([float(np.asarray(self.signal(t)).ravel()[0])])
+
+
+def mrac_loop(plant, controller, reference, command, name: str = "mrac_loop"):
+    """Interconnect plant, MRAC, reference model and command by signal name.
+
+    ``controller.x_i <- plant.x_i``, ``controller.xm_i <- reference.xm_i``,
+    ``controller.r <- reference.rm``, ``reference.r <- command.r``,
+    ``plant.u <- controller.u``.
+
+    Parameters
+    ----------
+    plant : control.NonlinearIOSystem
+        Input ``u``, outputs named like the controller's state inputs.
+    controller : control.NonlinearIOSystem
+        From :func:`mrac_controller`.
+    reference : control.InputOutputSystem
+        Input ``r``, outputs ``xm1..xmn`` and ``rm`` (:func:`mrac_reference_model`;
+        its ``Am`` must be the controller's).
+    command : callable or control.InputOutputSystem
+        ``r(t)``: a callable of time, ideally with ``breakpoints(t0, tf)``
+        (:class:`~adaptivebook.laws.tracking.SquareWave`, an :mod:`adaptivebook.model.signals`
+        signal), wrapped in a ``ct.nlsys`` with output ``r``; or such a system.
+
+    Returns
+    -------
+    control.InterconnectedSystem
+        No external input; outputs: the plant's, the controller's, the
+        reference's, then ``r``.
+
+    Examples
+    --------
+    >>> from adaptivebook.laws.mrac import mrac_controller, mrac_loop
+    >>> from adaptivebook.laws.mrac import mrac_reference_model
+    >>> import adaptivebook as ab
+    >>> from adaptivebook.laws.tracking import SquareWave
+    >>> wing = ab.wingrock_system()
+    >>> loop = mrac_loop(wing.plant(theta=ab.paper.THETA_NOMINAL, b=-2.0),
+    ...                  mrac_controller(wing, direction=-1), mrac_reference_model(2),
+    ...                  SquareWave(0.2, 10.0))
+    >>> loop.ninputs, loop.output_labels[:4]
+    (0, ['x1', 'x2', 'u', 'e1'])
+    """
+    law = _law(controller)
+    states = law.system.state_names
+    miss = [s for s in states if s not in plant.output_labels]
+    if miss or list(plant.input_labels) != ["u"]:
+        raise InputError(f"the plant must have the input 'u' and the outputs {states}")
+    needed = law.xm_names + ["rm"]
+    missing = [s for s in needed if s not in reference.output_labels]
+    if missing or list(reference.input_labels) != ["r"]:
+        raise InputError(f"the reference '{reference.name}' must have the input r and the "
+                         f"outputs {needed} (missing {missing})")
+    rinfo = getattr(reference, "_adaptivebook", {})
+    if rinfo.get("role") == "mrac_reference":
+        Am_c = law.constants({**controller.params})["Am"]
+        if not np.allclose(rinfo["Am"], Am_c, rtol=1e-12, atol=0):
+            raise InputError(f"{law.prefix}Am = {Am_c.tolist()} differs from the reference "
+                             f"model's Am = {rinfo['Am'].tolist()}: the Lyapunov argument "
+                             "(e' = Am e + ...) needs the same Am in both")
+    if isinstance(command, ct.InputOutputSystem):
+        cmd = command
+        if cmd.ninputs or "r" not in cmd.output_labels:
+            raise InputError("command must be a system with the output r and no input")
+        signal = getattr(cmd, "_adaptivebook", {}).get("signal")
+    elif callable(command):
+        signal = command
+        cmd = ct.nlsys(None, _CommandOutput(command), inputs=0, outputs=["r"], name="cmd")
+        cmd._adaptivebook = {"role": "command", "signal": command}
+    else:
+        raise InputTypeError(f"command must be a callable r(t) or a system, got {command!r}")
+    blocks = [plant, controller, reference, cmd]
+    conns = [[f"{controller.name}.{s}", f"{plant.name}.{s}"] for s in states]
+    conns += [[f"{controller.name}.{s}", f"{reference.name}.{s}"] for s in law.xm_names]
+    conns += [[f"{controller.name}.r", f"{reference.name}.rm"],
+              [f"{reference.name}.r", f"{cmd.name}.r"],
+              [f"{plant.name}.u", f"{controller.name}.u"]]
+    outlist, outputs, seen = [], [], set()
+    for blk in blocks:
+        for s in blk.output_labels:
+            outlist.append(f"{blk.name}.{s}")
+            outputs.append(s if s not in seen else f"{blk.name}_{s}")
+            seen.add(s)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        loop = ct.interconnect(blocks, connections=conns, outlist=outlist, outputs=outputs,
+                               inplist=[], inputs=[], name=name)
+    loop._adaptivebook_mrac = {"plant": plant, "controller": controller,
+                               "reference": reference, "command": cmd, "signal": signal,
+                               "command_arg": command}
+    loop.__class__ = MRACLoop  # the same object, plus a pickle that rebuilds it
+    return loop
+
+
+class MRACLoop(ct.InterconnectedSystem):
+    """The ``control.InterconnectedSystem`` :func:`mrac_loop` returns; it pickles.
+
+    python-control's interconnection holds local functions, so a pickle
+    stores the blocks, the command, the name and the params, and rebuilds.
+    """
+
+    def run(self, tf, x0, params=None, *, method, rtol, atol, n_points, fast, **others):
+        """What :func:`adaptivebook.sim.simulator` calls: :func:`simulate_mrac` on checked options.
+
+        MRAC takes ``method``, ``rtol``, ``atol``, ``n_points``, ``fast``; any other
+        option away from its default is refused, naming it.
+        """
+        unsupported = sorted(name for name, value in others.items()
+                             if value != SOLVER_DEFAULTS[name])
+        if unsupported:
+            raise InputError(
+                f"{unsupported}: an MRAC loop is simulated by mrac.simulate_mrac, which "
+                "takes method, rtol, atol, n_points, fast (and xm0, theta_l, b_l) only")
+        return simulate_mrac(self, tf, x0, params=params, method=method, rtol=rtol, atol=atol,
+                             n_points=n_points, fast=fast)
+
+    def __reduce__(self):
+        info = self._adaptivebook_mrac
+        return (_rebuild_loop, (info["plant"], info["controller"], info["reference"],
+                                info["command_arg"], self.name, dict(self.params or {})))
+
+
+def _rebuild_loop(plant, controller, reference, command, name, params):
+    loop = mrac_loop(plant, controller, reference, command, name=name)
+    loop.params = params
+    return loop
+
+
+def _parts(loop) -> dict:
+    info = getattr(loop, "_adaptivebook_mrac", None)
+    if not info:
+        raise InputError("this system was not built by adaptivebook.laws.mrac.mrac_loop")
+    return info
+
+
+def _layout(loop) -> dict:
+    """Offsets of each block's states in the loop state (python-control's order)."""
+    info = _parts(loop)
+    off, j = {}, 0
+    for sys in loop.syslist:
+        off[sys.name] = (j, j + sys.nstates)
+        j += sys.nstates
+    return {k: off[info[k].name] for k in ("plant", "controller", "reference")}
+
+
+def _ells(loop, theta_l, b_l):
+    sig = plant_signals(_parts(loop)["plant"])
+    if theta_l is None:
+        if "theta" not in sig:
+            raise InputError("give theta_l: the plant does not carry theta(t)")
+        theta_l = np.asarray(sig["theta"].nominal, float)
+    if b_l is None:
+        if "b" not in sig:
+            raise InputError("give b_l: the plant does not carry b(t)")
+        b_l = float(np.asarray(sig["b"].nominal).ravel()[0])
+    b_l = check_real(b_l, "b_l")
+    if b_l == 0:
+        raise InputError("b_l must be nonzero (the ideal gains divide by it)")
+    return np.atleast_1d(np.asarray(theta_l, float)).ravel(), b_l
+
+
+class _Pieces:
+    """Everything V, V' and L need, from the loop's parameters."""
+
+    def __init__(self, loop, params, theta_l, b_l):
+        info = _parts(loop)
+        self.ctrl = info["controller"]
+        self.law = _law(self.ctrl)
+        merged = {**self.ctrl.params, **(getattr(loop, "params", None) or {}), **(params or {})}
+        self.c = self.law.constants(merged)
+        self.lay = _layout(loop)
+        self.theta_l, self.b_l = _ells(loop, theta_l, b_l)
+        g = ideal_gains(self.ctrl, self.theta_l, self.b_l, merged)
+        self.star = np.concatenate([g["kx"], [g["kr"]], g["w"]])
+        c, n, q = self.c, self.law.n, self.law.q
+        W = np.zeros((n + 1 + q, n + 1 + q))  # |b_l| blockdiag(Gx^-1, 1/gr, Gw^-1)
+        W[:n, :n] = np.linalg.inv(c["gamma_x"])
+        W[n, n] = 1.0 / c["gamma_r"]
+        W[n + 1:, n + 1:] = np.linalg.inv(c["gamma_w"])
+        self.W = abs(self.b_l) * W
+        self.am, self.bm = c["Am"][-1], -c["Am"][-1, 0]
+        sig = plant_signals(info["plant"])
+        self.theta_sig, self.b_sig = sig.get("theta"), sig.get("b")
+
+    def split(self, X):
+        (p0, p1), (c0, c1), (r0, r1) = (self.lay[k] for k in ("plant", "controller",
+                                                               "reference"))
+        n = self.law.n
+        return X[p0:p1], X[r0:r0 + n], X[c0:c1]
+
+    def rm(self, X, t, r_of_t):
+        """The command the model sees: its state ``rm`` (smooth) or ``r(t)``."""
+        r0, r1 = self.lay["reference"]
+        if r1 - r0 > self.law.n:
+            return X[r1 - 1]
+        return r_of_t(t)
+
+    def V(self, X):
+        x, xm, k = self.split(X)
+        e = x - xm
+        kt = k - self.star
+        return float(e @ self.c["P"] @ e + kt @ self.W @ kt)
+
+    def leftover(self, t, X, r):
+        x, xm, k = self.split(X)
+        n = self.law.n
+        e = x - xm
+        s = float(self.c["PB"] @ e)
+        phi = self.law.phi(x)
+        th = np.asarray(self.theta_sig(t), float).ravel()
+        b = self.b_sig.value(t)
+        kt = k - self.star
+        delta = float(kt[:n] @ x + kt[n] * r - kt[n + 1:] @ phi)
+        d = ((b / self.b_l - 1) * float(self.am @ x + self.bm * r)
+             + float((th - (b / self.b_l) * self.theta_l) @ phi))
+        sg = self.c["direction"]
+        return {"eQe": float(e @ self.c["Q"] @ e),
+                "L": 2 * s * ((b - sg * abs(self.b_l)) * delta + d)}
+
+
+def lyapunov_rate(loop, t: float, X, params: dict | None = None, theta_l=None,
+                  b_l=None) -> dict:
+    """``V'`` at one loop state, two ways: ``grad V . f`` and ``-e' Q e + L``.
+
+    ``f`` is the interconnection's own ``dynamics`` (the plant with its true
+    ``theta(t)``, ``b(t)``), ``V`` is built on ``theta_l``, ``b_l`` (default:
+    the nominal values of the plant's signals) and ``L`` is the leftover of
+    the module docstring (zero when the plant's parameters equal them).
+    Returns ``Vdot``, ``minus_eQe``, ``L`` and ``V``.
+
+    Examples
+    --------
+    >>> from adaptivebook.laws.mrac import lyapunov_rate, mrac_controller
+    >>> from adaptivebook.laws.mrac import mrac_loop, mrac_reference_model
+    >>> import adaptivebook as ab
+    >>> from adaptivebook.laws.tracking import SquareWave
+    >>> wing = ab.wingrock_system()
+    >>> loop = mrac_loop(wing.plant(theta=ab.paper.THETA_NOMINAL, b=-2.0),
+    ...                  mrac_controller(wing, direction=-1), mrac_reference_model(2),
+    ...                  SquareWave(0.2, 10.0))
+    >>> d = lyapunov_rate(loop, 1.0, [0.1, -0.2, 0.3, 0.1, 0.2, 0.5, 1.0, -1.0, 0.0])
+    >>> bool(abs(d["Vdot"] - d["minus_eQe"]) < 1e-9 * max(1.0, abs(d["Vdot"]))), d["L"]
+    (True, 0.0)
+    """
+    pc = _Pieces(loop, params, theta_l, b_l)
+    X = np.asarray(X, float).ravel()
+    if X.size != loop.nstates:
+        raise InputError(f"X has {X.size} entries, the loop has {loop.nstates} states "
+                         f"{loop.state_labels}")
+    f = np.asarray(loop.dynamics(t, X, [], params), float)
+    x, xm, k = pc.split(X)
+    dx, dxm, dk = pc.split(f)
+    e, de = x - xm, dx - dxm
+    kt = k - pc.star
+    Vdot = float(2 * e @ pc.c["P"] @ de + 2 * kt @ pc.W @ dk)
+    sig = _parts(loop)["signal"]
+    r = pc.rm(X, t, lambda tt: float(np.asarray(sig(tt)).ravel()[0]))
+    lo = pc.leftover(t, X, r)
+    return {"Vdot": Vdot, "minus_eQe": -lo["eQe"], "L": lo["L"], "V": pc.V(X)}
+
+
+# ----------------------------------------------------------------------------- simulation
+class _FastMRAC:
+    """The loop's right-hand side and outputs in numpy, block by block (the same law).
+
+    Only for the blocks of this module with an adaptivebook plant (the
+    ``StrictFeedback`` dynamics with its signals) and a command signal;
+    :func:`simulate_mrac` checks it against the interconnection's own
+    ``dynamics`` and ``output`` at a perturbed initial state before using it.
+    """
+
+    def __init__(self, loop, pc, r_of_t):
+        info = _parts(loop)
+        self.pc, self.law, self.c = pc, pc.law, pc.c
+        self.r_of_t = r_of_t
+        sig = plant_signals(info["plant"])
+        self.system = sig["system"]
+        ref = info["reference"]
+        self.A, self.B = np.asarray(ref.A, float), np.asarray(ref.B, float)[:, 0]
+        self.C, self.D = np.asarray(ref.C, float), np.asarray(ref.D, float)[:, 0]
+        self.lay = pc.lay
+        self.ns = loop.nstates
+        n = self.law.n
+        self.i_rm = n  # the reference's output rm
+        c = self.c
+        self.Gx, self.gr, self.Gw, self.sg = c["gamma_x"], c["gamma_r"], c["gamma_w"], \
+            c["direction"]
+
+    @staticmethod
+    def usable(loop) -> bool:
+        info = _parts(loop)
+        sig = plant_signals(info["plant"])
+        ref = info["reference"]
+        return (sig.get("role") == "plant" and info["plant"].outfcn is None
+                and isinstance(ref, ct.StateSpace) and info["signal"] is not None
+                and list(info["plant"].output_labels) == list(info["plant"].state_labels))
+
+    def rhs(self, t, X):
+        (p0, p1), (c0, c1), (r0, r1) = (self.lay[k] for k in ("plant", "controller",
+                                                               "reference"))
+        n = self.law.n
+        x, k, xr = X[p0:p1], X[c0:c1], X[r0:r1]
+        r = self.r_of_t(t)
+        yr = self.C @ xr + self.D * r
+        xm, rm = yr[:n], yr[self.i_rm]
+        phi = self.law.phi(x)
+        u = float(k[:n] @ x + k[n] * rm - k[n + 1:] @ phi)
+        s = float(self.c["PB"] @ (x - xm))
+        dX = np.empty(self.ns)
+        sigs = self.pc
+        dX[p0:p1] = self.system.dynamics(t, x, u, sigs.theta_sig(t), sigs.b_sig.value(t))
+        dX[c0:c0 + n] = -self.sg * s * (self.Gx @ x)
+        dX[c0 + n] = -self.sg * s * self.gr * rm
+        dX[c0 + n + 1:c1] = self.sg * s * (self.Gw @ phi)
+        dX[r0:r1] = self.A @ xr + self.B * r
+        return dX
+
+    def outputs_many(self, T, XS):
+        (p0, p1), (c0, c1), (r0, r1) = (self.lay[k] for k in ("plant", "controller",
+                                                               "reference"))
+        n = self.law.n
+        x, k, xr = XS[p0:p1], XS[c0:c1], XS[r0:r1]
+        r = np.array([self.r_of_t(t) for t in T])
+        yr = self.C @ xr + self.D[:, None] * r[None, :]
+        xm, rm = yr[:n], yr[self.i_rm]
+        phi = np.column_stack([self.law.phi(xx) for xx in x.T]) if T.size else x[:0]
+        u = (k[:n] * x).sum(0) + k[n] * rm - (k[n + 1:] * phi).sum(0)
+        e = x - xm
+        Ve = np.einsum("it,ij,jt->t", e, self.c["P"], e)
+        return np.vstack([x, u[None], e, Ve[None], k, yr, r[None]])
+
+
+class MRACSimulationError(SimulationError):
+    """An MRAC simulation failed; ``t`` is when (a :class:`~adaptivebook.SimulationError`)."""
+
+    def __init__(self, message, t=None, signal=None):
+        super().__init__(message, t=t, signal=signal)
+
+
+def simulate_mrac(loop, tf: float, x0, params: dict | None = None, xm0=None,
+                  theta_l=None, b_l=None, method: str = "LSODA", rtol: float = 1e-9,
+                  atol: float = 1e-14, n_points: int = 2001,
+                  fast: bool = True) -> ct.TimeResponseData:
+    """Simulate a loop from :func:`mrac_loop` with ``solve_ivp``, restarting at every jump.
+
+    The solver restarts at every jump of the plant's ``theta(t)``, ``b(t)``
+    and of the command. Two quadratures ride along, ``int e' Q e`` and
+    ``int L`` (``L`` built on ``theta_l``, ``b_l``, default the nominal values),
+    for :func:`mrac_dissipation`.
+
+    Parameters
+    ----------
+    loop : control.InterconnectedSystem
+        From :func:`mrac_loop`.
+    tf : float
+        Final time, s.
+    x0 : array_like
+        The plant's initial state (the estimates start from the controller's
+        ``kx0, kr0, w0``, the reference model from ``xm0`` or zero), or the
+        loop's full state.
+    params : dict, optional
+        Param overrides (``mrac_gamma_w`` ...).
+    xm0 : array_like, optional
+        The reference model's initial state (default zero).
+    theta_l, b_l : array_like and float, optional
+        The constants ``V`` and ``L`` are built on (default: the nominal
+        values of the plant's signals).
+    method, rtol, atol, n_points :
+        ``solve_ivp`` options; ``n_points`` grid samples are added to the solver's steps.
+    fast : bool
+        Evaluate the same law block by block in numpy (checked against the
+        interconnection's ``dynamics`` and ``output`` at ``x0``; about 10x faster)
+        instead of calling python-control's ``dynamics`` at every step.
+
+    Returns
+    -------
+    control.TimeResponseData
+        With ``res.quadratures`` (``int_eQe``, ``int_L``), ``res.nfev``,
+        ``res.wall_time``, ``res.breakpoints``, ``res.loop``, ``res.ell``.
+
+    Examples
+    --------
+    >>> from adaptivebook.laws.mrac import mrac_controller, mrac_dissipation
+    >>> from adaptivebook.laws.mrac import mrac_loop, mrac_reference_model
+    >>> from adaptivebook.laws.mrac import simulate_mrac
+    >>> import adaptivebook as ab
+    >>> from adaptivebook.laws.tracking import SquareWave
+    >>> wing = ab.wingrock_system()
+    >>> loop = mrac_loop(wing.plant(theta=ab.paper.THETA_NOMINAL, b=-2.0),
+    ...                  mrac_controller(wing, direction=-1, gamma_w=5.0),
+    ...                  mrac_reference_model(2), SquareWave(0.2, 10.0))
+    >>> res = simulate_mrac(loop, tf=2.0, x0=[0.0, 0.0])
+    >>> d = mrac_dissipation(res)  # V(t) - V(0) + int e'Qe = 0: V never increases
+    >>> bool(d["relative"] < 1e-6 and d["L_max"] == 0.0)
+    True
+    """
+    tf = check_positive(tf, "tf", "the final time")
+    check_solver_options(method, rtol, atol, n_points, 1, 10_000, "Radau", np.inf, fast=fast)
+    wall0 = _time.perf_counter()
+    info = _parts(loop)
+    params = check_params(params, [loop])
+    pc = _Pieces(loop, params, theta_l, b_l)
+    c = pc.c
+    x0 = np.atleast_1d(check_real_array(x0, "x0")).ravel()
+    plant, ref = info["plant"], info["reference"]
+    if x0.size == plant.nstates:
+        X0 = np.zeros(loop.nstates)
+        (p0, p1), (c0, c1), (r0, r1) = (pc.lay[k] for k in ("plant", "controller", "reference"))
+        X0[p0:p1] = x0
+        X0[c0:c1] = np.concatenate([c["kx0"], [c["kr0"]], c["w0"]])
+        if xm0 is not None:
+            X0[r0:r1] = check_vector(xm0, ref.nstates, "xm0")
+    elif x0.size == loop.nstates:
+        X0 = x0
+    else:
+        raise InputError(f"x0 has {x0.size} entries: give the plant's {plant.nstates} states "
+                         f"or all {loop.nstates} loop states {loop.state_labels}")
+    sig = plant_signals(plant)
+    cmd_sig = info["signal"]
+    signals = [s for s in (sig.get("theta"), sig.get("b"), cmd_sig) if hasattr(s, "breakpoints")]
+    cuts = [0.0] + merged_breakpoints(signals, 0.0, tf) + [tf]
+    ns = loop.nstates
+    nfev = [0]
+    u_empty = np.zeros(0)
+    if cmd_sig is not None:
+        def r_of_t(t):
+            return float(np.asarray(cmd_sig(t)).ravel()[0])
+    else:
+        cmd = info["command"]
+
+        def r_of_t(t):
+            return float(cmd.output(t, [], [])[cmd.output_labels.index("r")])
+
+    fast_obj = None
+    if fast and _FastMRAC.usable(loop):
+        fast_obj = _FastMRAC(loop, pc, r_of_t)
+        # the same law twice: refuse the fast path if it disagrees with python-control's
+        # at a perturbed state inside the first segment (x0 alone is often all zeros)
+        tc = 0.5 * cuts[1]
+        Xc = X0 + 0.1 * np.random.default_rng(0).standard_normal(X0.size)
+        want = np.asarray(loop.dynamics(tc, Xc, u_empty, params), float)
+        got = fast_obj.rhs(tc, Xc)
+        y_want = np.asarray(loop.output(tc, Xc, u_empty, params), float)
+        y_got = fast_obj.outputs_many(np.array([tc]), Xc[:, None])[:, 0]
+        scale = 1e-9 * (1.0 + np.abs(want).max() + np.abs(y_want).max())
+        if not (np.allclose(got, want, rtol=0, atol=scale)
+                and np.allclose(y_got, y_want, rtol=0, atol=scale)):
+            fast_obj = None
+
+    def dyn(t, X):
+        if fast_obj is not None:
+            return fast_obj.rhs(t, X)
+        return np.asarray(loop.dynamics(t, X, u_empty, params), float)
+
+    def rhs(t, X):
+        nfev[0] += 1
+        dX = dyn(t, X[:ns])
+        if not np.all(np.isfinite(dX)):
+            raise MRACSimulationError(f"a derivative is not finite at t={t:.9g} s", t)
+        lo = pc.leftover(t, X[:ns], pc.rm(X, t, r_of_t))
+        return np.concatenate([dX, [lo["eQe"], lo["L"]]])
+
+    grid = np.linspace(0.0, tf, int(n_points))
+    times, states = [], []
+    X = np.concatenate([X0, [0.0, 0.0]])
+    for ta, tb in zip(cuts[:-1], cuts[1:]):
+        if tb - ta <= 1e-12 * max(1.0, tb):
+            continue
+        sol = solve_ivp(rhs, (ta, tb), X, method=method, rtol=rtol, atol=atol,
+                        dense_output=True)
+        if not sol.success:
+            raise MRACSimulationError(f"{method} failed on [{ta:.6g}, {tb:.6g}] at "
+                                      f"t={sol.t[-1]:.9g}: {sol.message}", float(sol.t[-1]))
+        inner = grid[(grid > ta) & (grid < tb)]
+        ts = np.unique(np.concatenate([sol.t, inner]))
+        Y = sol.sol(ts)
+        Y[:, 0], Y[:, -1] = sol.y[:, 0], sol.y[:, -1]
+        times.append(ts)
+        states.append(Y)
+        X = sol.y[:, -1]
+    Tm = np.concatenate(times)
+    XS = np.concatenate(states, axis=1)
+    quad = {"int_eQe": XS[-2].copy(), "int_L": XS[-1].copy()}
+    XS = XS[:-2]
+    if fast_obj is not None:
+        Yout = fast_obj.outputs_many(Tm, XS)
+    else:
+        Yout = np.column_stack([loop.output(t, x, u_empty, params) for t, x in zip(Tm, XS.T)])
+    res = ct.TimeResponseData(Tm, Yout, XS, np.zeros((0, Tm.size)),
+                              output_labels=loop.output_labels, state_labels=loop.state_labels,
+                              input_labels=[], sysname=loop.name, plot_inputs=False,
+                              issiso=False, title=f"MRAC simulation of {loop.name}")
+    res.quadratures = quad
+    res.nfev = nfev[0]
+    res.wall_time = _time.perf_counter() - wall0
+    res.breakpoints = cuts[1:-1]
+    res.loop = loop
+    res.sim_params = params
+    res.ell = (pc.theta_l, pc.b_l)
+    res.fast = fast_obj is not None
+    res.params = run_params(loop, params)
+    res.path = "fast" if fast_obj is not None else "generic"  # numpy law, checked at x0
+    res.path_why = "" if fast_obj is not None else "fast=False or the fast law failed its check"
+    return res
+
+
+def mrac_lyapunov(res, theta_l=None, b_l=None) -> np.ndarray:
+    """``V(t) = e' P e + |b_l| (kx~' Gx^-1 kx~ + kr~^2/gr + w~' Gw^-1 w~)`` along a run.
+
+    ``theta_l``, ``b_l`` default to those of the run (``res.ell``).
+    """
+    th, b = res.ell if theta_l is None and b_l is None else (theta_l, b_l)
+    pc = _Pieces(res.loop, res.sim_params, th, b)
+    return np.array([pc.V(X) for X in res.states.T])
+
+
+def mrac_dissipation(res) -> Dissipation:
+    """``D(t) = V(t) - V(0) + int e' Q e - int L``, zero along every run (to solver accuracy).
+
+    With constant ``theta``, ``b`` equal to ``res.ell``, ``L = 0`` and
+    ``V(t) - V(0) = -int e' Q e <= 0``. Returns ``V``, ``D``, ``V0``,
+    ``relative = max |D| / V(0)`` and ``L_max = max |L|`` (the integrand, from
+    the quadrature's increments).
+    """
+    V = mrac_lyapunov(res)
+    q = res.quadratures
+    D = V - V[0] + q["int_eQe"] - q["int_L"]
+    dt = np.diff(res.time)
+    dL = np.abs(np.diff(q["int_L"]))
+    L_max = float(np.max(dL[dt > 0] / dt[dt > 0])) if np.any(dt > 0) else 0.0
+    return Dissipation.from_D(V, D, dissipated=float(q["int_eQe"][-1]),
+                              relative=float(np.max(np.abs(D)) / V[0]), L_max=L_max,
+                              int_L=q["int_L"], int_eQe=q["int_eQe"],
+                              time=np.asarray(res.time, float))

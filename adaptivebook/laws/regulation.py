@@ -1,0 +1,712 @@
+r"""The paper's controllers as ``control.NonlinearIOSystem`` objects.
+
+=====================  ==========================================================  =========
+factory                law                                                         paper
+=====================  ==========================================================  =========
+theorem1_controller    :math:`u=\hat\rho\,\bar u`, :math:`\bar u=-\kappa z_n`      Theorem 1
+theorem2_controller    :math:`u=N(\xi)\bar u`, :math:`\bar u=\kappa z_n`           Theorem 2
+asymptotic_controller  Theorem 1 with :math:`\lambda=0` (Chen & Astolfi)           Remark 6
+example_a_controller   :math:`u=-(k+\lambda)x-\hat a x^2`                          (u3.1)
+example_b_controller   ... :math:`-\tfrac{\delta}{2}(x^3+x)`                       (u)
+example_c_controller   :math:`u=N(\xi)\bar u`, :math:`\bar u=(k+\lambda+\kappa)x`  (u3.3)
+=====================  ==========================================================  =========
+
+Every controller reads the plant's states by name (``x1, x2, ...``, or ``x``)
+and outputs ``u`` together with signals a teacher plots: ``s_i = e^(lam t)
+z_i``, ``z_i``, ``kappa``, ``mu``, ``V_s = |s|^2 / 2`` (the part of ``V`` the
+controller knows: the rest needs the unknown ``ell_theta``, ``ell_b``) and
+``N`` (Nussbaum gain). Its states are
+the estimates ``theta_hat1..q`` and ``rho_hat`` (Theorem 1) or ``xi``
+(Theorem 2). Constants that can change without re-deriving -- ``Gamma``,
+``gamma_rho``, the initial estimates -- are python-control ``params`` named
+``ctrl_...`` (the prefix is an argument) so that they never collide with a
+plant's in an interconnection.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import casadi as ca
+import control as ct
+import numpy as np
+
+from ..core import engine
+from ..core.params import frozen
+from ..core.validation import (
+    InputError,
+    check_flag,
+    check_positive,
+    check_real,
+    check_vector,
+)
+from ..model.nussbaum import NussbaumFunction, sin_exp
+from ..model.systems import StrictFeedback
+from ..synthesis.design import FACTORIZATIONS, design_graph
+from .base import (
+    GraphLaw,
+    check_dead_zone,
+    check_delta,
+    check_gains,
+    check_gamma,
+    check_lam,
+    check_mu_max,
+    check_xi0,
+)
+
+__all__ = [
+    "theorem1_controller",
+    "theorem2_controller",
+    "asymptotic_controller",
+    "example_a_controller",
+    "example_b_controller",
+    "example_c_controller",
+    "controller_info",
+    "initial_state",
+]
+
+
+#: xi' >= 0 from xi(0) >= 0 keeps xi >= 0; the law reads N(max(xi, 0)) so that a solver's
+#: trial point below 0 never breaks it, and the accepted trajectory is checked against this
+#: (Definition 1: N on [0, inf))
+XI_ROUND_OFF = 1e-12
+
+#: a final gain kappa beyond this at the origin makes a loop numerically meaningless (warning)
+KAPPA_WARN = 1e12
+
+
+def _flag(value, name: str) -> float:
+    """A switch as the 1.0/0.0 a graph input holds; the rule is validation.check_flag's."""
+    try:
+        return 1.0 if check_flag(value, name) else 0.0
+    except InputError:
+        raise ValueError(f"{name}={value!r} must be True/False (or 1/0)") from None
+
+
+# ----------------------------------------------------------------------------- the law core
+class _Law(GraphLaw):
+    """A controller's law as expression graphs, rebuilt from its description.
+
+    ``kind`` is one of ``theorem1``, ``theorem2`` (Section IV) or ``example_a``,
+    ``example_b``, ``example_c`` (Section III). The graphs take the time, the
+    controller's inputs (the plant states), its states and the vector of its
+    design constants (the params :attr:`pnames`, in order), so any constant can
+    change through python-control ``params`` without rebuilding anything.
+
+    Two graphs: ``step`` gives ``[u, xc' ..., sum k_i s_i^2, xi', N]`` (the
+    solver's right-hand side and the integrands of the dissipation inequality),
+    ``out`` gives the controller's outputs. A pickle holds the description
+    (system, kind, options) only; the graphs are rebuilt (and cached per
+    process) on loading.
+    """
+
+    def __init__(self, kind, prefix, system=None, direction=0, nussbaum=None,
+                 factorization="structural", printed_psi=False, allow_lambda_zero=False):
+        self.kind, self.prefix, self.system = kind, prefix, system
+        self.direction, self.nussbaum = int(direction), nussbaum
+        self.factorization = factorization
+        self.printed_psi = check_flag(printed_psi, "printed_psi")
+        self.allow_lambda_zero = bool(allow_lambda_zero)
+        self.backstepping = kind in ("theorem1", "theorem2")
+        self.n = system.n if self.backstepping else 1
+        self.q = system.q if self.backstepping else 1
+        n, q = self.n, self.q
+        if self.backstepping:
+            self.pnames = [("k", n), ("lam", 1), ("delta", 1), ("eps_psi", 1), ("Gamma", q * q)]
+            if kind == "theorem1":
+                self.pnames.append(("gamma_rho", 1))
+            # the remedies of docs/limitations.md (defaults: the paper's design, unchanged)
+            self.pnames += [("mu_max", 1), ("dead_zone", 1)]
+            self.states = [f"theta_hat{j + 1}" for j in range(q)]
+            self.states.append("rho_hat" if kind == "theorem1" else "xi")
+            extra = ["rho_hat"] if kind == "theorem1" else ["xi", "N"]
+            self.outputs = (["u"] + [f"s{i + 1}" for i in range(n)]
+                            + [f"z{i + 1}" for i in range(n)] + ["kappa", "mu", "V_s"] + extra)
+            self.inputs = system.state_names
+        else:
+            self.pnames = [("k", 1), ("lam", 1), ("delta", 1), ("gamma_a", 1)]
+            if kind != "example_c":
+                self.pnames.append(("damping", 1))
+            self.states = ["a_hat"] if kind != "example_c" else ["a_hat", "xi"]
+            self.outputs = (["u", "s", "mu"] if kind != "example_c"
+                            else ["u", "s", "mu", "kappa", "N"])
+            self.inputs = ["x"]
+        self.nstates = len(self.states)
+        self.vector_params = ("k",) if self.backstepping else ()
+        self._init_runtime()
+
+    # the constants given at construction (the effective ones: constants(params)) ----------
+    @property
+    def k(self):
+        return self.defaults["k"]
+
+    @property
+    def lam(self):
+        return self.defaults["lam"]
+
+    @property
+    def delta(self):
+        return self.defaults["delta"]
+
+    # params (schema, cache and pickling: adaptivebook.laws.base.Law) ---------------------------
+    def check_param(self, name: str, value):
+        """A design constant's value, validated as the constructor does; a flat array."""
+        p = self.prefix + name
+        n, q = self.n, self.q
+        if name == "k":
+            if self.backstepping:
+                return np.asarray(check_gains(value, n, p))
+            return np.array([check_positive(value, p, "k > 0 in (u3.1)-(u3.3.1)")])
+        if name == "lam":
+            zero_ok = self.allow_lambda_zero or not self.backstepping
+            return np.array([check_lam(value, zero_ok, p)])
+        if name == "delta":
+            return np.array([check_delta(value, p)])
+        if name == "eps_psi":
+            return np.array([check_positive(value, p, "Young weight epsilon_psi in (u4.2)")])
+        if name == "Gamma":
+            return check_gamma(value, q, p).ravel()
+        if name == "gamma_rho":
+            return np.array([check_positive(value, p, "adaptation gain of (adaptive4.2)")])
+        if name == "gamma_a":
+            return np.array([check_positive(value, p, "adaptation gain of Section III")])
+        if name == "damping":
+            return np.array([_flag(value, p)])
+        if name == "mu_max":
+            return np.array([check_mu_max(value, p)])
+        if name == "dead_zone":
+            return np.array([check_dead_zone(value, p)])
+        raise KeyError(name)  # pragma: no cover
+
+    def _build_graphs(self):
+        return _law_graphs(self)
+
+    def check_state(self, xc) -> None:
+        """A full-loop ``x0``'s controller part gets the checks ``rho_hat0`` / ``xi0`` get."""
+        last = float(np.asarray(xc, float)[-1])
+        if self.kind == "theorem1" and (last == 0 or np.sign(last) != self.direction):
+            raise InputError(
+                f"x0 sets rho_hat(0) = {last:g} (the last controller state): it must be nonzero "
+                f"with the sign of the control direction {self.direction} (Theorem 1: "
+                "sgn(rho_hat(0)) = sgn(b), Assumption 2)")
+        if self.nussbaum is not None and not last >= 0:
+            raise InputError(f"x0 sets xi(0) = {last:g} (the last controller state): it must be "
+                             ">= 0 (Definition 1: N is defined on [0, inf))")
+
+    def sx(self, t, x, xc, p):
+        """``(step, out)`` outputs as SX on SX arguments (for fusing into a loop graph)."""
+        flat = ca.vertcat(t, *x, *xc, p)
+        step, out = self.graphs
+        return step.graph.call([flat])[0], out.graph.call([flat])[0]
+
+    def reference_kappa(self, params: dict) -> float:
+        """``kappa`` at the origin (x = 0, theta_hat = theta_hat0, mu = 1) under ``params``."""
+        c = self.constants(params)
+        th0 = np.broadcast_to(np.asarray(params[self.prefix + "theta_hat0"], float), (self.q,))
+        g = design_graph(self.system, self.factorization, 8, self.printed_psi)
+        with np.errstate(all="ignore"):
+            return float(g.evaluate(np.zeros(self.n), th0, 1.0, c["k"], c["lam"], c["delta"],
+                                    c["eps_psi"], c["Gamma"])[1])
+
+    def diagnose(self, t, xc, x, params) -> str:
+        """Which quantity of the law is not finite at this point, and why."""
+        lam = self.constants(params)["lam"]
+        tm = min(t, self.freeze_time(params))  # mu = e^(lambda min(t, T))
+        if not math.isfinite(math.exp(min(lam * tm, 800.0))) or lam * tm > 709.7:
+            return (f"mu = e^(lambda t) overflows a double at t = {t:.6g} s (lambda = {lam:g}: "
+                    f"the last representable time is {709.78 / lam:.1f} s)")
+        if self.nussbaum is not None:
+            xi = float(xc[-1])
+            N = self.nussbaum.expr.subs(self.nussbaum.expr.free_symbols.pop(), max(xi, 0.0))
+            if xi <= self.nussbaum.xi_max and abs(float(N)) > 1e300:
+                return (f"N(xi) = {float(N):.3g} at xi = {xi:.6g} is at the edge of float64, so "
+                        "u = N(xi) ubar overflows")
+            if xi > self.nussbaum.xi_max:
+                return (f"the Nussbaum gain N(xi) = {self.nussbaum.name} overflows at "
+                        f"xi = {xi:.6g} (> {self.nussbaum.xi_max:.4g}): xi grows while the "
+                        "loop is not yet stabilized (too little gain, noise or saturation "
+                        "amplified by mu = e^(lambda t))")
+        y = self.outfcn(t, xc, x, params)
+        bad = [nm for nm, v in zip(self.outputs, y) if not math.isfinite(v)]
+        if bad:
+            return (f"controller outputs {bad} are not finite at t = {t:.6g} s: the design's "
+                    "gain kappa (or mu) overflowed - see the gain-growth table in the docs")
+        return ""
+
+
+#: |z|^2 below this reads as this (|z| = 1e-150) in the dead zone's factor: no 0/0 and a
+#: finite derivative at z = 0; it changes f only for a dead zone narrower than 1e-150
+DEAD_ZONE_TINY = 1e-300
+
+
+def dead_zone_factor(z, d0):
+    """The dead zone's factor ``f = max(0, 1 - d0/|z|)`` as SX (1 exactly when ``d0 = 0``).
+
+    ``|z|`` is the Euclidean norm of the unscaled error coordinates. ``f`` is
+    continuous, 0 inside the ball ``|z| <= d0``, and tends to 1 far from it.
+    Both branches of the ``if_else`` are finite for every ``z`` and ``d0 >= 0``
+    (CasADi evaluates both): the norm reads ``|z|^2`` as at least
+    :data:`DEAD_ZONE_TINY` and the denominator is at least ``d0`` (``1`` when
+    ``d0 = 0``), so neither ``f`` nor its derivative is ever ``0/0``.
+
+    Examples
+    --------
+    >>> from adaptivebook.laws.regulation import dead_zone_factor
+    >>> import casadi as ca
+    >>> z = [ca.SX(0.3), ca.SX(0.4)]
+    >>> float(ca.evalf(dead_zone_factor(z, 0.1))), float(ca.evalf(dead_zone_factor(z, 0.0)))
+    (0.8, 1.0)
+    >>> float(ca.evalf(dead_zone_factor([ca.SX(0), ca.SX(0)], 0.1)))
+    0.0
+    """
+    z2 = sum((zi * zi for zi in z), ca.SX(0))
+    nz = ca.sqrt(ca.fmax(z2, DEAD_ZONE_TINY))
+    inside = ca.fmax(0, nz - d0) / (ca.fmax(nz, d0) + (d0 <= 0))
+    return ca.if_else(d0 > 0, inside, 1)
+
+
+def _law_graphs(core: _Law):
+    """The ``step`` and ``out`` Functions of one law (cached per process by description)."""
+    key = (core.kind, core.direction, core.nussbaum.name if core.nussbaum else None,
+           core.factorization, core.printed_psi)
+    cache = core.system._cache if core.system is not None else _SCALAR_CACHE
+    if key in cache:
+        return cache[key]
+    ni, ns = len(core.inputs), core.nstates
+    t = ca.SX.sym("t")
+    x = engine.symbols("x", ni)
+    xc = engine.symbols("xc", ns)
+    p = ca.SX.sym("p", core.n_p)
+    consts, j = {}, 0
+    for name, size in core.pnames:
+        consts[name] = [p[j + m] for m in range(size)]
+        j += size
+    lam = consts["lam"][0]
+    if core.backstepping:
+        # mu = e^(lambda min(t, T)), T = ln(mu_max)/lambda (the param slot holds T): mu' =
+        # lambda(t) mu with lambda(t) = lambda before T and 0 after. The recursion takes
+        # lambda(t) where it differentiates mu (d alpha/d mu lambda(t) mu), and keeps
+        # lambda in the damping zeta_i, kappa: it is given gains k_i + (lambda - lambda(t))
+        # and rate lambda(t), so k_i + zeta_i = k_i + lambda + ... on both sides of T (see
+        # docs/limitations.md: V jumps at T only through d alpha/d mu). T = inf (the
+        # default): lambda(t) = lambda and k_i + 0, the paper's design exactly
+        T_freeze = consts["mu_max"][0]
+        mu = ca.exp(lam * ca.fmin(t, T_freeze))
+        lam_t = lam * (t < T_freeze)
+        k_design = [kk + (lam - lam_t) for kk in consts["k"]]
+    else:
+        mu = ca.exp(lam * t)
+    mu2 = mu * mu
+    N = ca.SX(0)
+
+    def nussbaum_of(xi):
+        from ..model.nussbaum import XI  # the symbol of every Nussbaum expression
+
+        return engine.from_sympy(core.nussbaum.expr, {XI: ca.fmax(xi, 0)})
+
+    if core.backstepping:
+        q = core.q
+        G = [[consts["Gamma"][r * q + c] for c in range(q)] for r in range(q)]
+        graph = design_graph(core.system, core.factorization, 8, core.printed_psi)
+        z, kappa, tau = graph.sx(x, xc[:q], mu, k_design, lam_t, consts["delta"][0],
+                                 consts["eps_psi"][0], G)
+        f = dead_zone_factor(z, consts["dead_zone"][0])
+        dth = [f * sum((G[r][c] * tau[c] for c in range(q)), ca.SX(0)) for r in range(q)]
+        last = xc[q]
+        if core.kind == "theorem1":
+            ubar = -kappa * z[-1]
+            u = last * ubar
+            dlast = f * (-consts["gamma_rho"][0] * core.direction * mu2 * z[-1] * ubar)
+            xi_dot = ca.SX(0)
+            extra = [last]
+        else:
+            ubar = kappa * z[-1]
+            N = nussbaum_of(last)
+            u = N * ubar
+            dlast = f * (mu2 * z[-1] * ubar)  # = f kappa s_n^2 >= 0 (f >= 0)
+            xi_dot = dlast
+            extra = [last, N]
+        ks2 = mu2 * sum((kk * zi * zi for kk, zi in zip(consts["k"], z)), ca.SX(0))
+        s = [mu * zi for zi in z]
+        V_s = 0.5 * sum((si * si for si in s), ca.SX(0))
+        step_out = [u, *dth, dlast, ks2, xi_dot, N]
+        outs = [u, *s, *z, kappa, mu, V_s, *extra]
+    else:
+        xv, a_hat = x[0], xc[0]
+        k, delta, gamma_a = consts["k"][0], consts["delta"][0], consts["gamma_a"][0]
+        da = gamma_a * mu2 * xv**3  # a_hat' = gamma_a mu s x^2
+        if core.kind == "example_c":
+            kappa = 0.5 * ((a_hat * xv) ** 2 + 1) + 0.5 * delta * (xv**2 + 1)
+            ubar = (k + lam + kappa) * xv
+            N = nussbaum_of(xc[1])
+            u = N * ubar
+            dxi = mu2 * xv * ubar
+            step_out = [u, da, dxi, k * mu2 * xv * xv, dxi, N]
+            outs = [u, mu * xv, mu, kappa, N]
+        else:
+            d = delta * consts["damping"][0]
+            u = -(k + lam) * xv - a_hat * xv**2 - 0.5 * d * (xv**3 + xv)
+            step_out = [u, da, k * mu2 * xv * xv, ca.SX(0), ca.SX(0)]
+            outs = [u, mu * xv, mu]
+    inputs = [t, *x, *xc, p]
+    name = f"{core.kind}_n{ni}"
+    fns = (engine.Function(name + "_step", inputs, step_out),
+           engine.Function(name + "_out", inputs, outs))
+    cache[key] = fns
+    return fns
+
+
+_SCALAR_CACHE: dict = {}
+
+
+def _make_sys(core: _Law, params: dict, name: str) -> ct.NonlinearIOSystem:
+    for pname, _ in core.pnames:  # every constant checked as a param, once, here
+        core.check_param(pname, params[core.prefix + pname])
+    core.defaults = core.constants(params)
+    if core.backstepping:
+        kappa = core.reference_kappa(params)
+        if not kappa < KAPPA_WARN:
+            warnings.warn(
+                f"{name}: the final gain kappa is {kappa:.3g} at the origin (n = {core.n}, "
+                f"delta = {core.delta:g}): the paper's nonlinear damping compounds with n, and a "
+                f"loop with gains beyond {KAPPA_WARN:.0e} is numerically meaningless (stiffness "
+                "past what double precision and the solver tolerances resolve). Smaller delta, "
+                "larger eps_psi or smaller k reduce it; see the gain-growth table in the docs",
+                RuntimeWarning, stacklevel=3)
+    sys = ct.nlsys(core.updfcn, core.outfcn, inputs=core.inputs, outputs=core.outputs,
+                   states=core.states, name=name, params=frozen(params))
+    sys._adaptivebook = {"role": "controller", "core": core, "kind": core.kind,
+                         "prefix": core.prefix, "nussbaum": core.nussbaum}
+    return sys
+
+
+def _check_design(system, lam, delta, k, eps_psi, Gamma, allow_zero: bool):
+    """The checks Theorems 1 and 2 share: lambda, delta, k_i, epsilon_psi, Gamma."""
+    if not isinstance(system, StrictFeedback):
+        raise TypeError("system must be an adaptivebook.StrictFeedback (the class (1))")
+    return (check_lam(lam, allow_zero=allow_zero), check_gains(k, system.n),
+            check_delta(delta),
+            check_positive(eps_psi, "eps_psi", "Young weight epsilon_psi in (u4.2)"),
+            check_gamma(Gamma, system.q))
+
+
+def _check_factorization(factorization):
+    if factorization not in FACTORIZATIONS:
+        raise ValueError(f"factorization={factorization!r}: choose one of {FACTORIZATIONS}")
+    return factorization
+
+
+def _theorem1(system, lam, delta, k, Gamma, rho_hat0, eps_psi, gamma_rho, theta_hat0,
+              direction, name, prefix, printed_psi, factorization, allow_lambda_zero,
+              mu_max=math.inf, dead_zone=0.0):
+    lam, kk, delta, eps_psi, G = _check_design(system, lam, delta, k, eps_psi, Gamma,
+                                               allow_zero=allow_lambda_zero)
+    q = system.q
+    gamma_rho = check_positive(gamma_rho, "gamma_rho", "adaptation gain of (adaptive4.2)")
+    rho0 = check_real(rho_hat0, "rho_hat0")
+    if rho0 == 0:
+        raise ValueError("rho_hat0 must be nonzero with the sign of b (Theorem 1: "
+                         "rho_hat(0) > 0 for b > 0, rho_hat(0) < 0 for b < 0)")
+    if direction is None:
+        direction = int(np.sign(rho0))
+    if direction not in (1, -1):
+        raise ValueError(f"direction={direction} must be +1 or -1 (the known sgn(b), Assumption 2)")
+    if np.sign(rho0) != direction:
+        raise ValueError(
+            f"rho_hat0={rho0} has the wrong sign for direction={direction}: Theorem 1 needs "
+            "sgn(rho_hat(0)) = sgn(b) so that Delta_b rho_hat >= 0 (Assumption 2)"
+        )
+    th0 = check_vector(theta_hat0, q, "theta_hat0")
+    core = _Law("theorem1", prefix, system, direction=direction,
+                factorization=_check_factorization(factorization), printed_psi=printed_psi,
+                allow_lambda_zero=allow_lambda_zero)
+    params = {prefix + "k": np.array(kk), prefix + "lam": lam, prefix + "delta": delta,
+              prefix + "eps_psi": eps_psi, prefix + "Gamma": G, prefix + "gamma_rho": gamma_rho,
+              prefix + "theta_hat0": th0, prefix + "rho_hat0": rho0}
+    params.update(_remedy_params(prefix, mu_max, dead_zone))
+    return _make_sys(core, params, name)
+
+
+def _remedy_params(prefix, mu_max, dead_zone) -> dict:
+    """The two remedies' params, validated (docs/limitations.md)."""
+    return {prefix + "mu_max": check_mu_max(mu_max, "mu_max"),
+            prefix + "dead_zone": check_dead_zone(dead_zone, "dead_zone")}
+
+
+
+def theorem1_controller(system: StrictFeedback, lam: float, delta: float, k, Gamma,
+                        rho_hat0: float, eps_psi: float = 1.0, gamma_rho: float = 1.0,
+                        theta_hat0=0.0, direction: int | None = None, name: str = "ctrl",
+                        prefix: str = "ctrl_", printed_psi: bool = False,
+                        factorization: str = "structural", mu_max: float = math.inf,
+                        dead_zone: float = 0.0):
+    """Theorem 1: known control direction, adaptive estimate ``rho_hat`` of ``1/ell_b``.
+
+    ``ubar = -kappa z_n``, ``u = rho_hat ubar``, ``theta_hat' = Gamma tau_n``,
+    ``rho_hat' = -gamma_rho sgn(b) mu s_n ubar`` (adaptive4.1), (adaptive4.2).
+
+    Every constant (``k``, ``lam``, ``delta``, ``eps_psi``, ``Gamma``,
+    ``gamma_rho``) and the initial estimates are python-control params named
+    ``<prefix><name>``: change them through ``params=`` without rebuilding.
+
+    Parameters
+    ----------
+    system : StrictFeedback
+        The system class (1) the design is derived for.
+    lam : float
+        ``lambda > 0``: the states decay at least like ``e^(-lambda t)``.
+    delta : float
+        Known radius of the variation of ``theta(t)`` (Assumption 1).
+    k : float or sequence of float
+        ``k_1..k_n > 0``.
+    Gamma : float, vector or matrix
+        Adaptation gain, symmetric positive definite.
+    rho_hat0 : float
+        ``rho_hat(0)``; its sign must be the control direction sgn(b).
+    eps_psi : float
+        Young weight ``epsilon_psi > 0`` in (u4.2) and (40); the paper does not state it.
+    gamma_rho : float
+        Adaptation gain of (adaptive4.2); the paper does not state it.
+    theta_hat0 : float or sequence
+        ``theta_hat(0)``.
+    direction : {None, +1, -1}
+        The known control direction sgn(b); ``None`` (the default) takes sgn(rho_hat0).
+    name : str
+        The system's name in interconnections.
+    prefix : str
+        Prefix of its params, ``"ctrl_"`` by default.
+    printed_psi : bool
+        Build (psi) as printed, without ``Gamma`` (erratum 1), for comparison only.
+    factorization : {"structural", "hadamard"}
+        The choice of ``W_i`` and ``psibar`` (see :mod:`adaptivebook.synthesis.design`).
+    mu_max : float
+        Freeze the scaling at ``mu_max >= 1``: ``mu = e^(lambda min(t, T))``
+        with ``T = ln(mu_max)/lambda``, and the recursion sees ``lambda`` before
+        ``T`` and 0 after (``mu' = lambda(t) mu``). Each side of ``T`` is a valid
+        design (its dissipation inequality holds), but ``z_2..z_n`` and ``V``
+        jump at ``T``; the ``e^(-lambda t)`` decay is given up after ``T``, and
+        with it the finite float64 horizon. ``inf`` (the default): the paper's
+        scaling. See the docs page "Limitations and remedies".
+    dead_zone : float
+        ``d0 >= 0``: every adaptation law (``theta_hat'``, ``rho_hat'``,
+        ``xi'``) is multiplied by ``f = max(0, 1 - d0/|z|)`` (``|z|`` of the
+        unscaled ``z``): adaptation stops in the ball ``|z| <= d0``, so noise of
+        that size no longer drives the estimates. The dissipation inequality
+        is then NOT claimed (the parameter-error terms no longer cancel inside
+        the zone). ``0`` (the default): no dead zone, ``f = 1`` exactly.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> ctrl = ab.theorem1_controller(ab.wingrock_system(), lam=0.6, delta=0.6, k=[1, 1],
+    ...                               Gamma=1e-3, rho_hat0=-0.3)
+    >>> ctrl.input_labels, ctrl.output_labels[:3]
+    (['x1', 'x2'], ['u', 's1', 's2'])
+    >>> frozen = ab.theorem1_controller(ab.wingrock_system(), lam=0.6, delta=0.6, k=[1, 1],
+    ...                                 Gamma=1e-3, rho_hat0=-0.3, mu_max=100.0, dead_zone=1e-3)
+    >>> frozen.params["ctrl_mu_max"], frozen.params["ctrl_dead_zone"]
+    (100.0, 0.001)
+    """
+    return _theorem1(system, lam, delta, k, Gamma, rho_hat0, eps_psi, gamma_rho, theta_hat0,
+                     direction, name, prefix, printed_psi, factorization, False, mu_max,
+                     dead_zone)
+
+
+def asymptotic_controller(system: StrictFeedback, delta: float, k, Gamma, rho_hat0: float,
+                          eps_psi: float = 1.0, gamma_rho: float = 1.0, theta_hat0=0.0,
+                          direction: int | None = None, name: str = "ctrl",
+                          prefix: str = "ctrl_", factorization: str = "structural",
+                          mu_max: float = math.inf, dead_zone: float = 0.0):
+    """Controller 1 of Section V: Theorem 1 with ``lambda = 0``.
+
+    The paper's remark after Theorem 1 states that with ``lambda = 0`` it is
+    the congelation-of-variables controller of Chen & Astolfi (asymptotic,
+    not exponential). Parameters as in :func:`theorem1_controller`
+    (``mu_max`` has no effect with ``lambda = 0``: ``mu = 1`` throughout).
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> ctrl = ab.asymptotic_controller(ab.wingrock_system(), delta=0.6, k=1, Gamma=1e-3,
+    ...                                 rho_hat0=-0.3)
+    >>> ctrl.params["ctrl_rho_hat0"], ctrl.params["ctrl_lam"]
+    (-0.3, 0.0)
+    """
+    return _theorem1(system, 0.0, delta, k, Gamma, rho_hat0, eps_psi, gamma_rho, theta_hat0,
+                     direction, name, prefix, False, factorization, True, mu_max, dead_zone)
+
+
+def theorem2_controller(system: StrictFeedback, lam: float, delta: float, k, Gamma,
+                        nussbaum: NussbaumFunction = sin_exp, eps_psi: float = 1.0,
+                        theta_hat0=0.0, xi0: float = 0.0, name: str = "ctrl",
+                        prefix: str = "ctrl_", allow_non_enhanced: bool = False,
+                        printed_psi: bool = False, factorization: str = "structural",
+                        mu_max: float = math.inf, dead_zone: float = 0.0):
+    """Theorem 2: unknown control direction and magnitude, Nussbaum gain ``N(xi)``.
+
+    ``ubar = kappa z_n``, ``xi' = mu s_n ubar = kappa s_n^2 >= 0``,
+    ``u = N(xi) ubar`` (u5.1). Parameters as in :func:`theorem1_controller`
+    (including the remedies ``mu_max`` and ``dead_zone``; with the dead zone
+    ``xi' = f kappa s_n^2`` stays ``>= 0``), plus the enhanced Nussbaum
+    function and ``xi(0) >= 0``.
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> ctrl = ab.theorem2_controller(ab.wingrock_system(), lam=0.6, delta=0.6, k=[1, 1],
+    ...                               Gamma=1e-3)
+    >>> ctrl.state_labels
+    ['theta_hat1', 'theta_hat2', 'xi']
+    """
+    lam, kk, delta, eps_psi, G = _check_design(system, lam, delta, k, eps_psi, Gamma,
+                                               allow_zero=False)
+    q = system.q
+    if not isinstance(nussbaum, NussbaumFunction):
+        raise TypeError("nussbaum must be an adaptivebook.model.nussbaum.NussbaumFunction")
+    allow_non_enhanced = check_flag(allow_non_enhanced, "allow_non_enhanced")
+    if not nussbaum.enhanced and not allow_non_enhanced:
+        raise ValueError(
+            f"{nussbaum.name} is not an enhanced Nussbaum function (Definition 1), so Lemma 1 "
+            "does not apply; pass allow_non_enhanced=True to try it anyway"
+        )
+    xi0 = check_xi0(xi0)
+    th0 = check_vector(theta_hat0, q, "theta_hat0")
+    core = _Law("theorem2", prefix, system, nussbaum=nussbaum,
+                factorization=_check_factorization(factorization), printed_psi=printed_psi)
+    params = {prefix + "k": np.array(kk), prefix + "lam": lam, prefix + "delta": delta,
+              prefix + "eps_psi": eps_psi, prefix + "Gamma": G,
+              prefix + "theta_hat0": th0, prefix + "xi0": xi0}
+    params.update(_remedy_params(prefix, mu_max, dead_zone))
+    return _make_sys(core, params, name)
+
+
+# ----------------------------------------------------------------------------- Section III
+def example_a_controller(lam: float, k: float = 1.0, gamma_a: float = 1.0, a_hat0: float = 0.0,
+                         name: str = "ctrl", prefix: str = "ctrl_"):
+    """Section III-A (u3.1): ``u = -(k+lam) x - a_hat x^2``, ``a_hat' = gamma_a mu s x^2``.
+
+    For ``x' = u + a x^2`` with constant unknown ``a``; ``V' = -k s^2`` (dV3.1.1).
+    ``lam = 0`` is the classical adaptive law (Remark 3).
+
+    Examples
+    --------
+    >>> from adaptivebook.laws.regulation import example_a_controller
+    >>> ctrl = example_a_controller(lam=1.0)
+    >>> ctrl.output_labels
+    ['u', 's', 'mu']
+    """
+    return _certainty_equivalence_law("example_a", lam, 0.0, k, gamma_a, a_hat0, False, name,
+                                      prefix, "(u3.1)")
+
+
+def example_b_controller(lam: float, delta: float, k: float = 1.0, gamma_a: float = 1.0,
+                         a_hat0: float = 0.0, damping: bool = True, name: str = "ctrl",
+                         prefix: str = "ctrl_"):
+    """Section III-B (u): congelation of variables for ``x' = u + a(t) x^2``.
+
+    ``u = -(k+lam) x - a_hat x^2 - delta/2 (x^3 + x)``: the last term, sized by
+    the known radius ``delta >= |a(t) - ell_a|``, dominates
+    ``mu Delta_a s x^2 = Delta_a s^2 x``. ``damping=False`` leaves it out
+    (to watch the argument fail; it is the param ``ctrl_damping`` = 1 or 0).
+
+    Examples
+    --------
+    >>> from adaptivebook.laws.regulation import example_b_controller
+    >>> example_b_controller(lam=1.0, delta=0.5).params["ctrl_delta"]
+    0.5
+    """
+    return _certainty_equivalence_law("example_b", lam, delta, k, gamma_a, a_hat0, damping,
+                                      name, prefix, "(u3.2)")
+
+
+def _certainty_equivalence_law(kind, lam, delta, k, gamma_a, a_hat0, damping, name, prefix,
+                               eq):
+    """(u3.1) and (u): with ``delta = 0`` the congelation law is the classical one (Remark 3)."""
+    lam = check_lam(lam, allow_zero=True)
+    k = check_positive(k, "k", f"k > 0 in {eq}")
+    delta = check_delta(delta)
+    p = prefix
+    params = {p + "gamma_a": check_positive(gamma_a, "gamma_a", f"adaptation gain in {eq}"),
+              p + "a_hat0": check_real(a_hat0, "a_hat0"), p + "k": k, p + "lam": lam,
+              p + "delta": delta, p + "damping": _flag(damping, "damping")}
+    return _make_sys(_Law(kind, prefix), params, name)
+
+
+def example_c_controller(lam: float, delta: float, k: float = 1.0, gamma_a: float = 1.0,
+                         nussbaum: NussbaumFunction = sin_exp, a_hat0: float = 0.0,
+                         xi0: float = 0.0, name: str = "ctrl", prefix: str = "ctrl_",
+                         allow_non_enhanced: bool = False):
+    """Section III-C (u3.3), (u3.3.1): unknown ``b(t)`` for ``x' = b(t) u + a(t) x^2``.
+
+    ``u = N(xi) ubar``, ``ubar = (k + lam + kappa) x`` with
+    ``kappa = ((a_hat x)^2 + 1)/2 + delta (x^2 + 1)/2 > 0``, and
+    ``xi' = mu s ubar = (k + lam + kappa) s^2 >= 0`` as Lemma 1 requires.
+
+    Examples
+    --------
+    >>> from adaptivebook.laws.regulation import example_c_controller
+    >>> example_c_controller(lam=1.0, delta=0.5).state_labels
+    ['a_hat', 'xi']
+    """
+    lam = check_lam(lam, allow_zero=True)
+    k = check_positive(k, "k", "k > 0 in (u3.3.1)")
+    delta = check_delta(delta)
+    if not isinstance(nussbaum, NussbaumFunction):
+        raise TypeError("nussbaum must be an adaptivebook.model.nussbaum.NussbaumFunction")
+    allow_non_enhanced = check_flag(allow_non_enhanced, "allow_non_enhanced")
+    if not nussbaum.enhanced and not allow_non_enhanced:
+        raise ValueError(f"{nussbaum.name} is not an enhanced Nussbaum function (Definition 1)")
+    xi0 = check_xi0(xi0)
+    p = prefix
+    params = {p + "gamma_a": check_positive(gamma_a, "gamma_a", "adaptation gain in (u3.3.1)"),
+              p + "a_hat0": check_real(a_hat0, "a_hat0"), p + "xi0": xi0, p + "k": k,
+              p + "lam": lam, p + "delta": delta}
+    return _make_sys(_Law("example_c", prefix, nussbaum=nussbaum), params, name)
+
+
+# ----------------------------------------------------------------------------- helpers
+def controller_info(sys) -> dict:
+    """What adaptivebook knows about a controller it built (empty dict otherwise)."""
+    info = getattr(sys, "_adaptivebook", {})
+    return info if info.get("role") == "controller" else {}
+
+
+def initial_state(sys, params: dict | None = None) -> np.ndarray:
+    """The controller's initial state from its params (``theta_hat0``, ``rho_hat0``/``xi0``).
+
+    Examples
+    --------
+    >>> from adaptivebook.laws.regulation import example_a_controller
+    >>> from adaptivebook.laws.regulation import initial_state
+    >>> initial_state(example_a_controller(lam=1.0, a_hat0=0.5)).tolist()
+    [0.5]
+    """
+    info = controller_info(sys)
+    if not info:
+        raise ValueError(f"{sys.name} is not an adaptivebook controller")
+    merged = dict(sys.params)
+    if params:
+        merged.update({k: v for k, v in params.items() if k in merged})
+    kind = info["kind"]
+    if kind in ("theorem1", "theorem2"):
+        core = info["core"]
+        p = core.prefix
+        th0 = check_vector(merged[p + "theta_hat0"], core.q, p + "theta_hat0")
+        if kind == "theorem1":
+            rho0 = check_real(merged[p + "rho_hat0"], p + "rho_hat0")
+            if rho0 == 0 or np.sign(rho0) != core.direction:
+                raise ValueError(
+                    f"{p}rho_hat0={rho0} must have the sign of the control direction "
+                    f"{core.direction} (Theorem 1, Assumption 2)")
+            return np.append(th0, rho0)
+        return np.append(th0, check_xi0(merged[p + "xi0"], p + "xi0"))
+    p = info["prefix"]
+    out = [check_real(merged[p + "a_hat0"], p + "a_hat0")]
+    if kind == "example_c":
+        out.append(check_xi0(merged[p + "xi0"], p + "xi0"))
+    return np.array(out)

@@ -1,0 +1,1513 @@
+"""Output tracking of ``y_r(t)``: exact where the mathematics allows it, practical where not.
+
+The paper regulates the states of (1) to zero. Here the output ``y = x_1``
+follows a reference ``y_r(t)`` whose first ``n`` derivatives are known
+(derivation and proofs: the docs page "Tracking"). The error coordinates are
+
+    z_1 = x_1 - y_r,   z_i = x_i - alpha_{i-1}(x_1..i-1, theta_hat, mu, y_r..y_r^(i-1)),
+
+``s_i = mu z_i`` with ``mu = e^(lambda min(t, T))`` (``T = ln(mu_max)/lambda``
+freezes the scaling; ``mu_max = inf`` never does), and every virtual control
+gains the reference terms ``sum_k d alpha_{i-1}/d y_r^(k) y_r^(k+1)``.
+
+===============================  =============================  ======================
+factory                          last step                      what it guarantees
+===============================  =============================  ======================
+exact_tracking_controller        ``u = rho_hat ubar``,          constant ``theta, b``:
+                                 ``ubar = -(k_n+lam) z_n-psi``  ``V' = -sum c_i s_i^2``
+nussbaum_tracking_controller     ``u = N(xi) ubar``,            constant ``theta, b``:
+                                 ``ubar = (k_n+lam) z_n + psi`` ``V' = ... + (bN+1) xi'``
+practical_tracking_controller    ``ubar = -kappa z_n``,         ``theta(t), b(t)``: a
+                                 congelation, damping, leakage  residual set (bound below)
+practical_nussbaum_tracking_     ``u = N(xi) kappa z_n``,       ``theta(t), b(t)`` of
+controller                       ``xi' = kappa s_n^2 >= 0``,    unknown sign: bounds
+                                 leakage on theta_hat only      below (finite horizon)
+===============================  =============================  ======================
+
+Each controller is a ``control.NonlinearIOSystem`` with inputs ``x1..xn``
+(the plant's state names), ``yr, yr_d1, ..., yr_d<n>``, output ``u`` first,
+then ``e`` (= ``z_1``), ``s_i``, ``z_i``, ``mu``, ``V_s = |s|^2/2`` and the
+adaptive state. Its law is two CasADi expression graphs (derivatives by
+automatic differentiation); every constant is a param ``ctrl_...``.
+
+References: :func:`reference_model` (a stable linear filter of order
+``n + 1`` from a command ``r``, exact derivatives from its states) and
+:func:`sine_reference` (a sum of sines, no input). :func:`tracking_loop`
+interconnects plant, controller and reference (and a command) by signal
+name; :func:`simulate_tracking` integrates such a loop, restarting at every
+jump of the plant's parameters, of the command and at the freezing time ``T``.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+import warnings
+
+import casadi as ca
+import control as ct
+import numpy as np
+
+from ..core import engine
+from ..core.errors import SimulationError
+from ..core.params import frozen, run_params
+from ..core.params import merged_params as _merged
+from ..core.validation import (
+    SOLVER_DEFAULTS,
+    InputError,
+    check_params,
+    check_positive,
+    check_real,
+    check_vector,
+)
+from ..evaluation.results import Dissipation
+from ..loop import blocks as _blocks
+from ..model.nussbaum import XI, NussbaumFunction, sin_exp
+from ..model.signals import Constant, Switching, merged_breakpoints, square_wave_breakpoints
+from ..model.systems import StrictFeedback, plant_signals
+from ..sim import sundials as _sundials
+from ..sim.backends import FusedGraph, GenericLoop, check_run
+from ..sim.backends import integrate as _integrate
+from .base import (
+    GraphLaw,
+    check_dead_zone,
+    check_delta,
+    check_gains,
+    check_gamma,
+    check_lam,
+    check_mu_max,
+    check_xi0,
+)
+from .regulation import dead_zone_factor
+
+__all__ = [
+    "exact_tracking_controller",
+    "nussbaum_tracking_controller",
+    "practical_tracking_controller",
+    "practical_nussbaum_tracking_controller",
+    "practical_nussbaum_bound",
+    "reference_model",
+    "sine_reference",
+    "SquareWave",
+    "tracking_loop",
+    "simulate_tracking",
+    "lyapunov",
+    "dissipation",
+    "practical_bound",
+    "reference_names",
+]
+
+
+def reference_names(n: int) -> list[str]:
+    """``['yr', 'yr_d1', ..., 'yr_d<n>']``: y_r and its first ``n`` derivatives.
+
+    Examples
+    --------
+    >>> from adaptivebook.laws.tracking import reference_names
+    >>> reference_names(2)
+    ['yr', 'yr_d1', 'yr_d2']
+    """
+    return ["yr"] + [f"yr_d{k}" for k in range(1, n + 1)]
+
+
+# ----------------------------------------------------------------------------- the recursion
+def _recursion(x, y, th, mu, lamt, k, lam, G, phi, damp_w, sigma, th0):
+    """The tracking recursion on CasADi SX (derivatives by automatic differentiation).
+
+    ``x`` (n), ``y`` (n+1: y_r..y_r^(n)), ``th`` (q), ``mu`` and ``lamt``
+    (symbols: the scaling and its current rate, mu' = lamt mu), ``k`` (n),
+    ``G`` (q x q), ``phi`` (n x q), ``damp_w`` (weight of the nonlinear
+    damping ``-damp_w |w_i|^2 z_i``; 0 for exact tracking), ``sigma`` and
+    ``th0`` (the leakage ``-sigma (theta_hat - theta_hat0)`` of the update law).
+    Returns ``z``, ``w``, ``tau_n``, ``psi`` (the known terms of the last step)
+    and ``alpha``.
+    """
+    n, q = len(x), len(th)
+    zero = ca.SX(0)
+
+    def dot(a, b):
+        return sum((ai * bi for ai, bi in zip(a, b)), zero)
+
+    def grad(e, vs):
+        if not vs:
+            return []
+        g = ca.gradient(e, ca.vertcat(*vs))
+        return [g[j] for j in range(len(vs))]
+
+    leak = [sigma * (th[c] - th0[c]) for c in range(q)]
+    alpha_prev = y[0]  # alpha_0 = y_r
+    zs, ws, dth_list, alphas = [], [], [], []
+    tau = [zero] * q
+    m2 = mu * mu
+    psi = None
+    for i in range(n):  # step i + 1
+        z_i = x[i] - alpha_prev
+        dA_dx = grad(alpha_prev, x[:i])
+        w_i = [phi[i][c] - dot(dA_dx, [phi[j][c] for j in range(i)]) for c in range(q)]
+        tau = [tau[c] + m2 * z_i * w_i[c] for c in range(q)]
+        dA_dth = grad(alpha_prev, th)
+        dA_dmu = grad(alpha_prev, [mu])[0]
+        dA_dy = grad(alpha_prev, y[:i + 1])
+        dth_list.append(dA_dth)
+        Gw = [dot(G[r], w_i) for r in range(q)]
+        cross = zero  # sum_{j=2}^{i-1} d alpha_{j-1}/d theta_hat Gamma mu s_j w_i
+        for j in range(1, i):
+            cross = cross + m2 * zs[j] * dot(dth_list[j], Gw)
+        Gtau = [dot(G[r], tau) for r in range(q)]
+        known = (dot(dA_dx, x[1:i + 1])
+                 + dot(dA_dth, [Gtau[r] - leak[r] for r in range(q)])
+                 + dA_dmu * lamt * mu
+                 + dot(dA_dy, y[1:i + 2]))
+        z_prev = zs[i - 1] if i else zero
+        zs.append(z_i)
+        ws.append(w_i)
+        if i < n - 1:
+            alpha_i = (-(k[i] + lam + damp_w * dot(w_i, w_i)) * z_i - z_prev - dot(w_i, th)
+                       + known + cross)
+            alphas.append(alpha_i)
+            alpha_prev = alpha_i
+        else:
+            psi = z_prev + dot(w_i, th) - known - cross
+    return {"z": zs, "w": ws, "tau": tau, "psi": psi, "alpha": alphas}
+
+
+# ----------------------------------------------------------------------------- the law
+_KINDS = ("exact", "nussbaum", "practical", "practical_nussbaum")
+_NUSSBAUM_KINDS = ("nussbaum", "practical_nussbaum")  # last state xi, u = N(xi) ubar
+_PRACTICAL_KINDS = ("practical", "practical_nussbaum")  # damping, leakage, finite mu_max
+
+
+class _TrackingLaw(GraphLaw):
+    """A tracking controller's law: two graphs on ``[t, x, y_r.., states, p]``.
+
+    ``step`` gives ``[u, states', r_diss, xi', N]`` (``r_diss = sum_i (k_i +
+    lambda - lambda(t)) s_i^2``, the dissipation rate of the proof), ``out``
+    the outputs. The constant vector ``p`` is built from the params by
+    :meth:`pvector` (``mu_max`` enters as the freezing time ``T``).
+    """
+
+    def __init__(self, kind, system, prefix, direction=1, nussbaum=None):
+        self.kind, self.system, self.prefix = kind, system, prefix
+        self.direction, self.nussbaum = int(direction), nussbaum
+        n, q = system.n, system.q
+        self.n, self.q = n, q
+        nuss, pract = kind in _NUSSBAUM_KINDS, kind in _PRACTICAL_KINDS
+        self.pnames = [("k", n), ("lam", 1), ("mu_max", 1), ("Gamma", q * q)]
+        if not nuss:
+            self.pnames.append(("gamma_rho", 1))
+        if kind == "practical":
+            self.pnames += [("delta", 1), ("eps_w", 1), ("eps_psi", 1), ("sigma", 1),
+                            ("sigma_rho", 1), ("theta_hat0", q), ("rho_hat0", 1)]
+        if kind == "practical_nussbaum":  # no rho_hat: the leakage acts on theta_hat only
+            self.pnames += [("delta", 1), ("eps_w", 1), ("eps_psi", 1), ("sigma", 1),
+                            ("theta_hat0", q), ("dead_zone", 1)]
+        last = "xi" if nuss else "rho_hat"
+        self.states = [f"theta_hat{j + 1}" for j in range(q)] + [last]
+        self.nstates = len(self.states)
+        self.ref_inputs = reference_names(n)
+        self.inputs = system.state_names + self.ref_inputs
+        self.outputs = (["u", "e"] + [f"s{i + 1}" for i in range(n)]
+                        + [f"z{i + 1}" for i in range(n)] + ["mu", "V_s", last]
+                        + (["N"] if nuss else [])
+                        + (["kappa"] if pract else []) + ["psi"]
+                        + [f"w{i + 1}_{c + 1}" for i in range(n) for c in range(q)])
+        self.vector_params = ("k", "theta_hat0")
+        self._init_runtime()
+
+    # params (schema, cache and pickling: adaptivebook.laws.base.Law) ---------------------------
+    def check_param(self, name, value):
+        p, n, q = self.prefix + name, self.n, self.q
+        if name == "k":
+            return np.asarray(check_gains(value, n, p))
+        if name == "lam":
+            return np.array([check_lam(value, True, p)])
+        if name == "mu_max":
+            return np.array([check_mu_max(value, p, self.kind in _PRACTICAL_KINDS)])
+        if name == "Gamma":
+            return check_gamma(value, q, p).ravel()
+        if name == "gamma_rho":
+            return np.array([check_positive(value, p, "adaptation gain of rho_hat")])
+        if name == "delta":
+            return np.array([check_delta(value, p)])
+        if name in ("eps_w", "eps_psi"):
+            return np.array([check_positive(value, p, "Young weight of the nonlinear damping")])
+        if name in ("sigma", "sigma_rho"):
+            return np.array([check_positive(
+                value, p, "leakage rate: without it the estimates may drift under the leftover "
+                "of theta(t), b(t) and no bound holds")])
+        if name == "dead_zone":
+            return np.array([check_dead_zone(value, p)])
+        if name == "xi0":  # not a graph constant: the initial state of the Nussbaum argument
+            return np.array([check_xi0(value, p)])
+        if name == "theta_hat0":
+            return check_vector(value, q, p)
+        if name == "rho_hat0":
+            v = check_real(value, p)
+            if v == 0 or not math.isfinite(v) or np.sign(v) != self.direction:
+                raise ValueError(f"{p}={value} must be finite, nonzero and of the sign of b "
+                                 f"(direction {self.direction}, Assumption 2)")
+            return np.array([v])
+        raise KeyError(name)  # pragma: no cover
+
+    def _build_graphs(self):
+        return _tracking_graphs(self)
+
+    def build_loop(self, plant, controller, reference, **kw):
+        """The loop :func:`~adaptivebook.sim.simulator.closed_loop` builds for this law."""
+        return tracking_loop(plant, controller, reference, **kw)
+
+    def sx(self, t, x, y, xc, p):
+        flat = ca.vertcat(t, *x, *y, *xc, p)
+        step, out = self.graphs
+        return step.graph.call([flat])[0], out.graph.call([flat])[0]
+
+
+_GRAPHS: dict = {}
+
+
+def _tracking_graphs(core: _TrackingLaw):
+    system = core.system
+    key = ("tracking", core.kind, core.direction,
+           core.nussbaum.name if core.nussbaum is not None else None)
+    cache = system._cache
+    if key in cache:
+        return cache[key]
+    n, q = core.n, core.q
+    t = ca.SX.sym("t")
+    x = engine.symbols("x", n)
+    y = [ca.SX.sym(s) for s in core.ref_inputs]
+    xc = engine.symbols("xc", core.nstates)
+    p = ca.SX.sym("p", core.n_p)
+    c, j = {}, 0
+    for name, size in core.pnames:
+        c[name] = [p[j + m] for m in range(size)]
+        j += size
+    lam, T = c["lam"][0], c["mu_max"][0]  # mu_max's slot holds T = ln(mu_max)/lam
+    G = [[c["Gamma"][r * q + cc] for cc in range(q)] for r in range(q)]
+    mu_s, lamt_s = ca.SX.sym("mu"), ca.SX.sym("lamt")
+    practical = core.kind in _PRACTICAL_KINDS
+    if practical:
+        damp_w = 0.5 * c["delta"][0] * c["eps_w"][0]
+        sigma, th0 = c["sigma"][0], c["theta_hat0"]
+    else:
+        damp_w, sigma, th0 = ca.SX(0), ca.SX(0), [ca.SX(0)] * q
+    mapping = dict(zip(system.states, x))
+    phi = [[engine.from_sympy(system.phi[i, cc], mapping) for cc in range(q)] for i in range(n)]
+    th = xc[:q]
+    d = _recursion(x, y, th, mu_s, lamt_s, c["k"], lam, G, phi, damp_w, sigma, th0)
+    z, psi, w_n = d["z"], d["psi"], d["w"][-1]
+    kn = c["k"][-1]
+    last = xc[q]
+    m2 = mu_s * mu_s
+    N = ca.SX(0)
+    if core.kind == "exact":
+        ubar = -(kn + lam) * z[-1] - psi
+        u = last * ubar
+        dlast = -c["gamma_rho"][0] * core.direction * m2 * z[-1] * ubar
+        xi_dot = ca.SX(0)
+    elif core.kind == "nussbaum":
+        ubar = (kn + lam) * z[-1] + psi
+        N = engine.from_sympy(core.nussbaum.expr, {XI: last})
+        u = N * ubar
+        dlast = m2 * z[-1] * ubar
+        xi_dot = dlast
+    kappa = None
+    if practical:
+        wn2 = sum((wc * wc for wc in w_n), ca.SX(0))
+        kappa = kn + lam + damp_w * wn2 + 0.5 * c["eps_psi"][0] * psi * psi
+    if core.kind == "practical":
+        ubar = -kappa * z[-1]
+        u = last * ubar
+        dlast = (-c["gamma_rho"][0] * core.direction * m2 * z[-1] * ubar
+                 - c["sigma_rho"][0] * (last - c["rho_hat0"][0]))
+        xi_dot = ca.SX(0)
+    elif core.kind == "practical_nussbaum":
+        # Theorem 2's last step with the tracking recursion: xi' = mu s_n ubar = kappa s_n^2
+        # >= 0 (no leakage on xi), so the enhanced-Nussbaum argument of Lemma 1 still applies
+        # (a dead zone d0 > 0 multiplies xi' by f = max(0, 1 - d0/|z|) >= 0: still >= 0)
+        ubar = kappa * z[-1]
+        N = engine.from_sympy(core.nussbaum.expr, {XI: last})
+        u = N * ubar
+        dlast = dead_zone_factor(z, c["dead_zone"][0]) * m2 * z[-1] * ubar
+        xi_dot = dlast
+    leak = [sigma * (th[r] - th0[r]) for r in range(q)]
+    dth = [sum((G[r][cc] * d["tau"][cc] for cc in range(q)), ca.SX(0)) - leak[r]
+           for r in range(q)]
+    rate = sum(((kk + lam - lamt_s) * m2 * zi * zi for kk, zi in zip(c["k"], z)), ca.SX(0))
+    s = [mu_s * zi for zi in z]
+    V_s = 0.5 * sum((si * si for si in s), ca.SX(0))
+    step = [u, *dth, dlast, rate, xi_dot, N]
+    outs = ([u, z[0], *s, *z, mu_s, V_s, last] + ([N] if core.kind in _NUSSBAUM_KINDS else [])
+            + ([kappa] if kappa is not None else []) + [psi]
+            + [d["w"][i][cc] for i in range(n) for cc in range(q)])
+    # mu = e^(lambda min(t, T)), mu' = lambda(t) mu with lambda(t) = lambda before T, 0 after
+    mu = ca.exp(lam * ca.fmin(t, T))
+    lamt = lam * (t < T)
+    subst = ca.substitute([ca.vertcat(*step), ca.vertcat(*outs)], [mu_s, lamt_s], [mu, lamt])
+    inputs = [t, *x, *y, *xc, p]
+    name = f"tracking_{core.kind}_n{n}_q{q}"
+    fns = (engine.Function(name + "_step", inputs, [subst[0]]),
+           engine.Function(name + "_out", inputs, [subst[1]]))
+    cache[key] = fns
+    return fns
+
+
+def _make(core: _TrackingLaw, params: dict, name: str):
+    for pname, _ in core.pnames:
+        core.check_param(pname, params[core.prefix + pname])
+    sys = ct.nlsys(core.updfcn, core.outfcn, inputs=core.inputs, outputs=core.outputs,
+                   states=core.states, name=name, params=frozen(params))
+    sys._adaptivebook = {"role": "tracking_controller", "core": core, "kind": core.kind,
+                         "prefix": core.prefix, "nussbaum": core.nussbaum}
+    return sys
+
+
+def _common(system, lam, k, Gamma, mu_max, prefix, practical=False):
+    if not isinstance(system, StrictFeedback):
+        raise TypeError("system must be an adaptivebook.StrictFeedback (the class (1))")
+    lam = check_lam(lam, True, "lam")
+    kk = check_gains(k, system.n)
+    G = check_gamma(Gamma, system.q)
+    mu_max = check_mu_max(mu_max, "mu_max", practical)
+    return {prefix + "k": np.array(kk), prefix + "lam": lam, prefix + "mu_max": mu_max,
+            prefix + "Gamma": G}
+
+
+def _direction(rho_hat0, direction):
+    rho0 = check_real(rho_hat0, "rho_hat0")
+    if rho0 == 0 or not math.isfinite(rho0):
+        raise ValueError("rho_hat0 must be finite and nonzero with the sign of b "
+                         "(Assumption 2: the control direction is known)")
+    if direction is None:
+        direction = int(np.sign(rho0))
+    if direction not in (1, -1):
+        raise ValueError(f"direction={direction} must be +1 or -1 (the known sgn(b), "
+                         "Assumption 2)")
+    if np.sign(rho0) != direction:
+        raise ValueError(f"rho_hat0={rho0} has the wrong sign for direction={direction} "
+                         "(Assumption 2)")
+    return rho0, direction
+
+
+def exact_tracking_controller(system: StrictFeedback, lam: float, k, Gamma, rho_hat0: float,
+                              gamma_rho: float = 1.0, theta_hat0=0.0, mu_max: float = math.inf,
+                              direction: int | None = None, name: str = "ctrl",
+                              prefix: str = "ctrl_"):
+    """Exact tracking for constant ``theta`` and ``b`` of known sign (certainty equivalence).
+
+    ``ubar = -(k_n + lambda) z_n - psi``, ``u = rho_hat ubar``,
+    ``theta_hat' = Gamma tau_n``, ``rho_hat' = -gamma_rho sgn(b) mu s_n ubar``.
+    For constant ``theta`` and ``b`` the Lyapunov function
+    ``V = |s|^2/2 + theta_tilde' Gamma^-1 theta_tilde/2 + |b| (1/b - rho_hat)^2/(2 gamma_rho)``
+    satisfies ``V' = -sum_i (k_i + lambda - lambda(t)) s_i^2`` exactly, so
+    ``|y - y_r| <= sqrt(2 V(0)) e^(-lambda t)`` while mu grows.
+
+    Parameters
+    ----------
+    system : StrictFeedback
+    lam : float
+        ``lambda >= 0``, the guaranteed decay rate (0: classical adaptive tracking).
+    k : float or sequence
+        ``k_i > 0``.
+    Gamma : float, vector or matrix
+        Adaptation gain, symmetric positive definite.
+    rho_hat0 : float
+        ``rho_hat(0)``, of the sign of ``b`` (the known direction).
+    gamma_rho : float
+        Adaptation gain of ``rho_hat``.
+    theta_hat0 : float or sequence
+        ``theta_hat(0)``.
+    mu_max : float
+        Freeze ``mu`` when it reaches ``mu_max`` (``inf``: never).
+    direction : {None, 1, -1}
+        ``sgn(b)``; ``None`` takes the sign of ``rho_hat0``.
+    name, prefix : str
+        The system's name and the prefix of its params.
+
+    Examples
+    --------
+    >>> from adaptivebook.laws.tracking import exact_tracking_controller
+    >>> import adaptivebook as ab
+    >>> c = exact_tracking_controller(ab.wingrock_system(), lam=0.5, k=1, Gamma=0.1,
+    ...                               rho_hat0=-0.5)
+    >>> c.input_labels
+    ['x1', 'x2', 'yr', 'yr_d1', 'yr_d2']
+    """
+    params = _common(system, lam, k, Gamma, mu_max, prefix)
+    rho0, direction = _direction(rho_hat0, direction)
+    params.update({prefix + "gamma_rho": check_positive(gamma_rho, "gamma_rho", "adaptation gain"),
+                   prefix + "theta_hat0": check_vector(theta_hat0, system.q, "theta_hat0"),
+                   prefix + "rho_hat0": rho0})
+    return _make(_TrackingLaw("exact", system, prefix, direction), params, name)
+
+
+def nussbaum_tracking_controller(system: StrictFeedback, lam: float, k, Gamma,
+                                 nussbaum: NussbaumFunction = sin_exp, theta_hat0=0.0,
+                                 xi0: float = 0.0, mu_max: float = math.inf,
+                                 name: str = "ctrl", prefix: str = "ctrl_"):
+    """Exact tracking for constant ``theta`` and a constant ``b`` of unknown sign.
+
+    ``ubar = (k_n + lambda) z_n + psi``, ``xi' = mu s_n ubar``,
+    ``u = N(xi) ubar``. With ``V = |s|^2/2 + theta_tilde' Gamma^-1 theta_tilde/2``,
+    ``V' = -sum_i (k_i + lambda - lambda(t)) s_i^2 + (b N(xi) + 1) xi'``.
+    Here ``xi'`` has no sign (``psi`` does not vanish on the reference), so
+    the argument is the classical Nussbaum one for a constant ``b``:
+    ``int (b N + 1) xi' = b (calN(xi) - calN(xi0)) + xi - xi0`` depends on
+    ``xi(t)`` alone, and ``N`` must be a Nussbaum function on the whole real
+    line (``sin(xi) e^(xi^2)`` and ``xi^2 cos(xi)`` are). Parameters as in
+    :func:`exact_tracking_controller`.
+
+    Examples
+    --------
+    >>> from adaptivebook.laws.tracking import nussbaum_tracking_controller
+    >>> import adaptivebook as ab
+    >>> nussbaum_tracking_controller(ab.scalar_system(), lam=0.5, k=1, Gamma=1.0).state_labels
+    ['theta_hat1', 'xi']
+    """
+    params = _common(system, lam, k, Gamma, mu_max, prefix)
+    if not isinstance(nussbaum, NussbaumFunction):
+        raise TypeError("nussbaum must be an adaptivebook.model.nussbaum.NussbaumFunction")
+    xi0 = check_xi0(xi0)
+    params.update({prefix + "theta_hat0": check_vector(theta_hat0, system.q, "theta_hat0"),
+                   prefix + "xi0": xi0})
+    return _make(_TrackingLaw("nussbaum", system, prefix, 0, nussbaum), params, name)
+
+
+def practical_tracking_controller(system: StrictFeedback, lam: float, delta: float, k, Gamma,
+                                  rho_hat0: float, mu_max: float, eps_w: float = 1.0,
+                                  eps_psi: float = 1.0, sigma: float = 0.1,
+                                  sigma_rho: float = 0.1, gamma_rho: float = 1.0,
+                                  theta_hat0=0.0, direction: int | None = None,
+                                  name: str = "ctrl", prefix: str = "ctrl_"):
+    """Practical tracking for time-varying ``theta(t)``, ``b(t)`` (congelation of variables).
+
+    Every term that a time-varying ``theta(t)`` or ``b(t)`` leaves is dominated
+    by nonlinear damping instead of cancelled: ``alpha_i`` gains
+    ``-(delta eps_w/2) |w_i|^2 z_i``, and the last step is
+    ``ubar = -kappa z_n`` with
+    ``kappa = k_n + lambda + (delta eps_w/2) |w_n|^2 + (eps_psi/2) psi^2``
+    (``b(t) u`` may not cancel ``psi``: it would be multiplied by the unknown
+    ``Delta_b``), ``u = rho_hat ubar``. The updates leak towards their
+    initial values, ``theta_hat' = Gamma tau_n - sigma (theta_hat -
+    theta_hat0)``, ``rho_hat' = -gamma_rho sgn(b) mu s_n ubar - sigma_rho
+    (rho_hat - rho_hat0)``, and ``mu`` is frozen at ``mu_max``. Then
+    ``V' <= -c V + R`` with ``c = min(2 k_min, sigma, sigma_rho)`` and
+    ``R = mu_max^2 (n delta/(2 eps_w) + 1/(2 eps_psi)) + R_sigma``
+    (:func:`practical_bound`), so the error enters the ball of radius
+    ``sqrt(2 R/c)/mu_max`` exponentially. The parameters not listed below are those
+    of :func:`exact_tracking_controller`.
+
+    Parameters
+    ----------
+    delta : float
+        Known radius ``|theta(t) - ell_theta| <= delta`` (Assumption 1).
+    mu_max : float
+        Finite bound at which ``mu = e^(lambda t)`` is frozen.
+    eps_w, eps_psi : float
+        Young weights of the damping terms (larger: smaller residual, larger gains).
+    sigma, sigma_rho : float
+        Leakage rates of the two update laws (> 0).
+
+    Examples
+    --------
+    >>> from adaptivebook.laws.tracking import practical_tracking_controller
+    >>> import adaptivebook as ab
+    >>> c = practical_tracking_controller(ab.wingrock_system(), lam=0.5, delta=0.6, k=1,
+    ...                                   Gamma=0.01, rho_hat0=-0.3, mu_max=20.0)
+    >>> c.params["ctrl_mu_max"], c.params["ctrl_sigma"]
+    (20.0, 0.1)
+    """
+    params = _common(system, lam, k, Gamma, mu_max, prefix, practical=True)
+    rho0, direction = _direction(rho_hat0, direction)
+    params.update({
+        prefix + "gamma_rho": check_positive(gamma_rho, "gamma_rho", "adaptation gain"),
+        prefix + "delta": check_delta(delta),
+        prefix + "eps_w": check_positive(eps_w, "eps_w", "Young weight of the damping"),
+        prefix + "eps_psi": check_positive(eps_psi, "eps_psi", "Young weight of the damping"),
+        prefix + "sigma": check_positive(sigma, "sigma", "leakage rate"),
+        prefix + "sigma_rho": check_positive(sigma_rho, "sigma_rho", "leakage rate"),
+        prefix + "theta_hat0": check_vector(theta_hat0, system.q, "theta_hat0"),
+        prefix + "rho_hat0": rho0})
+    return _make(_TrackingLaw("practical", system, prefix, direction), params, name)
+
+
+def practical_nussbaum_tracking_controller(system: StrictFeedback, lam: float, delta: float, k,
+                                           Gamma, mu_max: float,
+                                           nussbaum: NussbaumFunction = sin_exp,
+                                           eps_w: float = 1.0, eps_psi: float = 1.0,
+                                           sigma: float = 0.1, theta_hat0=0.0,
+                                           xi0: float = 0.0, allow_non_enhanced: bool = False,
+                                           dead_zone: float = 0.0, name: str = "ctrl",
+                                           prefix: str = "ctrl_"):
+    """Practical tracking for time-varying ``theta(t)`` and ``b(t)`` of unknown sign (Nussbaum).
+
+    The recursion of :func:`practical_tracking_controller` (congelation of
+    variables, nonlinear damping ``-(delta eps_w/2) |w_i|^2 z_i``, frozen
+    ``mu``) with Theorem 2's last step:
+    ``ubar = kappa z_n``,
+    ``kappa = k_n + lambda + (delta eps_w/2) |w_n|^2 + (eps_psi/2) psi^2``,
+    ``xi' = mu s_n ubar = kappa s_n^2 >= 0``, ``u = N(xi) ubar``, and
+    ``theta_hat' = Gamma tau_n - sigma (theta_hat - theta_hat0)``; ``xi`` has no
+    leakage, so it never decreases. With
+    ``V = |s|^2/2 + theta_tilde' Gamma^-1 theta_tilde/2`` the proof gives
+    ``V' <= -c V + R + (b(t) N(xi) + 1) xi'``, ``c = min(2 k_min, sigma)``,
+    ``R = mu_max^2 (n delta/(2 eps_w) + 1/(2 eps_psi)) + sigma/2 |ell_theta -
+    theta_hat0|^2_{Gamma^-1}``, and from it (docs page "Tracking", section 6;
+    :func:`practical_nussbaum_bound`):
+
+    * at every ``t``, ``V(t) <= R/c + (V(0) - R/c) e^(-c t) + P(xi(t))``, where
+      ``P`` is the Nussbaum function's wrong-direction integral from ``xi0`` to
+      ``xi(t)`` (weighted by ``max |b|``): a bound in terms of the controller's
+      own state ``xi``;
+    * on every finite horizon ``[0, t_f]``, ``xi`` stays below a computable
+      ``xi*(V(0) + R t_f)`` (the argument of Lemma 1 with ``c_0 = V(0) + R t_f``;
+      needs an *enhanced* Nussbaum function), so every signal is bounded there.
+
+    Uniform boundedness of ``xi`` on ``[0, inf)`` is **not** proven (the
+    leftover of ``theta(t)``, ``b(t)`` keeps ``s_n != 0``, so ``xi`` creeps up
+    slowly); it is measured. ``dead_zone`` slows the creep (measured, not
+    proven; it gives up the finite-horizon bound).
+
+    Parameters
+    ----------
+    system : StrictFeedback
+    lam : float
+        ``lambda >= 0``, the rate of ``mu = e^(lambda t)`` until it is frozen.
+    delta : float
+        Known radius ``|theta(t) - ell_theta| <= delta`` (Assumption 1).
+    k : float or sequence
+        ``k_i > 0``.
+    Gamma : float, vector or matrix
+        Adaptation gain of ``theta_hat``, symmetric positive definite.
+    mu_max : float
+        Finite bound at which ``mu`` is frozen.
+    nussbaum : NussbaumFunction
+        An enhanced Nussbaum function (Definition 1); the paper's ``sin(xi) exp(xi^2)``
+        by default.
+    eps_w, eps_psi : float
+        Young weights of the damping terms (larger: smaller residual, larger gains).
+    sigma : float
+        Leakage rate of ``theta_hat`` (> 0).
+    theta_hat0 : float or sequence
+        ``theta_hat(0)`` and the centre of the leakage.
+    xi0 : float
+        ``xi(0) >= 0``.
+    allow_non_enhanced : bool
+        Accept a Nussbaum function that is not enhanced (the finite-horizon
+        bound on ``xi`` is then not proven for a time-varying ``|b(t)|``).
+    dead_zone : float
+        ``d0 >= 0``: ``xi' = f kappa s_n^2`` with ``f = max(0, 1 - d0/|z|)``, so
+        ``xi`` stops in the ball ``|z| <= d0`` (``theta_hat`` keeps adapting).
+        The bound ``V(t) <= R/c + (V(0) - R/c) e^(-c t) + J(t)`` still holds with
+        ``J`` driven by ``kappa s_n^2`` instead of ``xi'``; the finite-horizon
+        bound on ``xi`` does not. ``0`` (the default): ``f = 1`` exactly.
+    name, prefix : str
+        The system's name and the prefix of its params.
+
+    Examples
+    --------
+    >>> from adaptivebook.laws.tracking import practical_nussbaum_tracking_controller
+    >>> import adaptivebook as ab
+    >>> c = practical_nussbaum_tracking_controller(ab.wingrock_system(), lam=0.5, delta=0.6,
+    ...                                            k=1, Gamma=0.01, mu_max=10.0)
+    >>> c.state_labels, c.params["ctrl_sigma"], c.params["ctrl_xi0"]
+    (['theta_hat1', 'theta_hat2', 'xi'], 0.1, 0.0)
+    """
+    params = _common(system, lam, k, Gamma, mu_max, prefix, practical=True)
+    if not isinstance(nussbaum, NussbaumFunction):
+        raise TypeError("nussbaum must be an adaptivebook.model.nussbaum.NussbaumFunction")
+    if not nussbaum.enhanced and not allow_non_enhanced:
+        raise ValueError(
+            f"nussbaum={nussbaum.name} is not an enhanced Nussbaum function (Definition 1): "
+            "with a time-varying |b(t)| (Assumption 3) the argument of Lemma 1 that bounds xi "
+            "needs one; pass allow_non_enhanced=True to try it anyway")
+    core = _TrackingLaw("practical_nussbaum", system, prefix, 0, nussbaum)
+    params.update({
+        prefix + "delta": check_delta(delta),
+        prefix + "eps_w": check_positive(eps_w, "eps_w", "Young weight of the damping"),
+        prefix + "eps_psi": check_positive(eps_psi, "eps_psi", "Young weight of the damping"),
+        prefix + "sigma": check_positive(sigma, "sigma", "leakage rate of theta_hat: without it "
+                               "theta_hat may drift under the leftover of theta(t)"),
+        prefix + "theta_hat0": check_vector(theta_hat0, system.q, "theta_hat0"),
+        prefix + "dead_zone": check_dead_zone(dead_zone, "dead_zone")})
+    xi0 = check_xi0(xi0)
+    params[prefix + "xi0"] = xi0
+    return _make(core, params, name)
+
+
+def _core(ctrl) -> _TrackingLaw:
+    info = getattr(ctrl, "_adaptivebook", {})
+    if info.get("role") != "tracking_controller":
+        raise ValueError(f"{getattr(ctrl, 'name', ctrl)!r} is not a tracking controller of "
+                         "adaptivebook.laws.tracking")
+    return info["core"]
+
+
+def _initial_state(ctrl, params) -> np.ndarray:
+    core = _core(ctrl)
+    p = core.prefix
+    th0 = check_vector(params[p + "theta_hat0"], core.q, p + "theta_hat0")
+    if core.nussbaum is not None:
+        return np.append(th0, check_xi0(params[p + "xi0"], p + "xi0"))
+    return np.append(th0, core.check_param("rho_hat0", params[p + "rho_hat0"]))
+
+
+def _nussbaum_integrals(N, sign, b_lo, b_hi, xi0, xi_end, h=1e-4):
+    """On a grid from ``xi0``: ``int g`` and ``int g^+`` with ``g = b_hi s^+ - b_lo s^- + 1``.
+
+    ``s = sgn(b) N(xi)``; ``b(t) N(xi) + 1 <= g(xi)`` for every ``|b(t)|`` in
+    ``[b_lo, b_hi]``. Trapezoidal rule, step ``h``; entries past the float64
+    range of ``N`` are left out.
+    """
+    xi_end = min(float(xi_end), float(N.xi_max))
+    m = max(2, int(math.ceil((xi_end - xi0) / h)) + 1)
+    grid = np.linspace(xi0, max(xi_end, xi0 + h), m)
+    with np.errstate(over="ignore", invalid="ignore"):
+        s = sign * N.many(grid[grid <= N.xi_max])
+        grid = grid[:s.size]
+        g = b_hi * np.maximum(s, 0.0) - b_lo * np.maximum(-s, 0.0) + 1.0
+        dx = np.diff(grid)
+        G = np.concatenate([[0.0], np.cumsum(0.5 * (g[1:] + g[:-1]) * dx)])
+        gp = np.maximum(g, 0.0)
+        P = np.concatenate([[0.0], np.cumsum(0.5 * (gp[1:] + gp[:-1]) * dx)])
+    return grid, G, P
+
+
+def practical_nussbaum_bound(res, l_theta=None, b_range=None, horizon: float | None = None
+                             ) -> dict:
+    """The proven bounds of :func:`practical_nussbaum_tracking_controller` along a run.
+
+    With ``c = min(2 k_min, sigma)``, ``R = mu_max^2 (n delta/(2 eps_w) +
+    1/(2 eps_psi)) + sigma/2 |ell_theta - theta_hat0|^2_{Gamma^-1}``,
+    ``b_lo <= |b(t)| <= b_hi`` and ``g(xi) = b_hi s^+ - b_lo s^- + 1``,
+    ``s = sgn(b) N(xi)`` (so ``b(t) N(xi) + 1 <= g(xi)``):
+
+    * (N1) ``V(t) <= R/c + (V(0) - R/c) e^(-c t) + J(t)`` at every ``t``, with
+      ``J(t) = int_0^t e^(-c (t - tau)) g^+(xi) xi' dtau <= P(xi(t))``,
+      ``P(xi) = int_{xi0}^{xi} g^+`` (the wrong-direction lobes of ``N``
+      weighted by ``b_hi``, plus ``1 - b_lo |N|`` where the gain is too small),
+      and ``|e(t)| <= sqrt(2 V_bound(t)) / mu(t)``. ``J`` is computed from the
+      run's ``xi(t)`` as an upper Riemann-Stieltjes sum (a bound, not an estimate);
+      with a dead zone, ``J`` is driven by ``g^+(xi) kappa s_n^2`` (the part outside
+      ``xi'`` by the trapezoidal rule on the samples) and (N2) is not claimed
+      (``xi_star = V_horizon = inf``);
+    * (N2) on ``[0, t_f]`` (``t_f = horizon``, default the run's end),
+      ``xi(t) <= xi_star``, the first ``xi`` where
+      ``F(xi) = V(0) + R t_f + int_{xi0}^{xi} g`` turns negative, and
+      ``V(t) <= V_horizon = min(max F, R/c + max(V(0) - R/c, 0) + P(xi_star))``.
+
+    ``ell_theta`` defaults to the nominal ``theta``; ``b_range = (b_lo, b_hi)``
+    to the extremes of ``|b(t)|`` sampled over the run (the simulator knows
+    ``b(t)``; the controller does not). Returns those with the measured
+    ``V``, ``|e|``, ``xi``, ``J``, ``P`` and ``radius = sqrt(2 (R/c + J(t_f)))/mu_max``,
+    the error's bound at the end of the run once ``e^(-c t)`` has died out
+    (``sqrt(2 R/c)/mu_max``, the known-sign radius, when ``xi`` has stopped in a
+    lobe where ``b N(xi) <= -1``).
+    """
+    info = _parts(res.loop)
+    core = _core(info["controller"])
+    if core.kind != "practical_nussbaum":
+        raise ValueError("practical_nussbaum_bound is for practical_nussbaum_tracking_controller")
+    p = _merged(res.loop, info["controller"], res.sim_params)
+    c = core.constants(p)
+    t = res.time
+    tf = float(t[-1]) if horizon is None else check_positive(horizon, "horizon", "a finite horizon")
+    b_sig = plant_signals(info["plant"]).get("b")
+    if b_range is None:
+        if b_sig is None:
+            raise ValueError("give b_range=(b_lo, b_hi): the plant does not carry b(t)")
+        vals = b_sig.values(b_sig.sample_grid(0.0, tf))[0]
+        if not (np.all(vals > 0) or np.all(vals < 0)):
+            raise ValueError("b(t) changes sign: Assumption 3 (a fixed unknown direction) fails")
+        sign, b_lo, b_hi = int(np.sign(vals[0])), float(np.abs(vals).min()), float(
+            np.abs(vals).max())
+    else:
+        b_lo, b_hi = (float(v) for v in b_range)
+        sign = int(np.sign(b_sig.value(0.0))) if b_sig is not None else 1
+        if not 0 < b_lo <= b_hi:
+            raise ValueError(f"b_range={b_range} must be 0 < b_lo <= b_hi (Assumption 3)")
+    l_theta, _ = _ells(res, l_theta, None, need_b=False)
+    V = lyapunov(res, l_theta)  # (the Nussbaum design's V has no ell_b term)
+    d0 = l_theta - c["theta_hat0"]
+    Gi = np.linalg.inv(c["Gamma"])
+    R_sigma = 0.5 * c["sigma"] * float(d0 @ Gi @ d0)
+    R_mu = core.n * c["delta"] / (2 * c["eps_w"]) + 1 / (2 * c["eps_psi"])
+    R = c["mu_max"] ** 2 * R_mu + R_sigma
+    rate = min(2 * float(np.min(c["k"])), c["sigma"])
+    xi = _sig_state(res, "xi")
+    xi0 = float(xi[0])
+    N = core.nussbaum
+    # (N2): Lemma 1's argument with c0 = V(0) + R t_f, lobe by lobe until F < 0
+    c0 = float(V[0]) + R * tf
+    xi_star, F_max, end = math.inf, math.inf, xi0
+    while end < N.xi_max:
+        end = min(end + 2 * math.pi, N.xi_max)
+        grid, G, P = _nussbaum_integrals(N, sign, b_lo, b_hi, xi0, end)
+        F = c0 + G
+        neg = np.nonzero(F < 0)[0]
+        if neg.size:
+            j = int(neg[0])
+            xi_star, F_max = float(grid[j]), float(np.max(F[:j + 1]))
+            break
+    grid, G, P = _nussbaum_integrals(N, sign, b_lo, b_hi, xi0,
+                                     max(float(xi.max()), min(xi_star, N.xi_max)))
+    P_t = np.interp(xi, grid, P)
+    # J(t_k) <= sum_j e^(-c (t_k - t_(j+1))) (P(xi(t_(j+1))) - P(xi(t_j))): the weight
+    # e^(-c (t - tau)) increases with tau, so its value at the right end bounds each piece
+    dP = np.maximum(np.diff(P_t), 0.0)
+    d0 = c["dead_zone"]
+    if d0 > 0:  # the part of kappa s_n^2 the dead zone keeps out of xi' (trapezoidal rule)
+        n = core.n
+        z = np.vstack([_sig(res, f"z{i + 1}") for i in range(n)])
+        f = np.maximum(0.0, 1.0 - d0 / np.maximum(np.linalg.norm(z, axis=0), 1e-150))
+        sg = sign * N.many(np.maximum(xi, 0.0))
+        gp = np.maximum(b_hi * np.maximum(sg, 0.0) - b_lo * np.maximum(-sg, 0.0) + 1.0, 0.0)
+        h = gp * (1.0 - f) * _sig(res, "kappa") * _sig(res, f"s{n}") ** 2
+        dP = dP + 0.5 * (h[1:] + h[:-1]) * np.diff(t)
+        xi_star = F_max = math.inf  # (N2) needs xi' = kappa s_n^2: not claimed
+    decay = np.exp(-rate * np.diff(t))
+    J = np.zeros_like(P_t)
+    for j in range(dP.size):
+        J[j + 1] = decay[j] * J[j] + dP[j]
+    V_bound = R / rate + (V[0] - R / rate) * np.exp(-rate * t) + J
+    P_star = float(np.interp(xi_star, grid, P)) if math.isfinite(xi_star) else math.inf
+    V_horizon = min(F_max, R / rate + max(float(V[0]) - R / rate, 0.0) + P_star)
+    mu = _sig(res, "mu")
+    return {"c": rate, "R": R, "R_mu": R_mu, "R_sigma": R_sigma, "b_lo": b_lo, "b_hi": b_hi,
+            "sign": sign, "V": V, "V_bound": V_bound, "e_bound": np.sqrt(2 * V_bound) / mu,
+            "e": np.abs(_sig(res, "e")), "xi": xi, "P": P_t, "J": J, "xi_star": xi_star,
+            "V_horizon": V_horizon, "horizon": tf,
+            "radius": math.sqrt(2 * (R / rate + J[-1])) / c["mu_max"]}
+
+
+# ----------------------------------------------------------------------------- references
+class SquareWave:
+    """A square-wave command ``offset + amplitude sgn(sin(2 pi t / period + phase))``.
+
+    A signal with its jump instants (``breakpoints``), for :func:`reference_model`.
+
+    Examples
+    --------
+    >>> from adaptivebook.laws.tracking import SquareWave
+    >>> sq = SquareWave(amplitude=0.2, period=10.0)
+    >>> float(sq(2.0)[0]), float(sq(7.0)[0]), [round(t, 3) for t in sq.breakpoints(0, 12)]
+    (0.2, -0.2, [5.0, 10.0])
+    """
+
+    dim = 1
+
+    def __init__(self, amplitude: float, period: float, offset: float = 0.0,
+                 phase: float = 0.0):
+        self.amplitude = check_real(amplitude, "amplitude")
+        self.period = check_positive(period, "period", "the period of the square wave")
+        self.offset, self.phase = check_real(offset, "offset"), check_real(phase, "phase")
+        self.omega = 2 * math.pi / self.period
+
+    def __call__(self, t: float) -> np.ndarray:
+        return np.array([self.value(t)])
+
+    def value(self, t: float) -> float:
+        v = math.sin(self.omega * t + self.phase)
+        return self.offset + self.amplitude * (1.0 if v > 0 else -1.0 if v < 0 else 0.0)
+
+    def breakpoints(self, t0: float, tf: float) -> list[float]:
+        return square_wave_breakpoints(self.omega, t0, tf, self.phase)
+
+    def segment_numbers(self, ta: float, tb: float) -> np.ndarray:
+        """The level on ``(ta, tb)`` between jumps (for the compiled back end)."""
+        return np.array([self.value(0.5 * (ta + tb))])
+
+    def segment_sx(self, t, z) -> list:
+        """The command on a segment as an expression: its level ``z[0]``."""
+        return [z[0]]
+
+    def __repr__(self) -> str:
+        return f"SquareWave(amplitude={self.amplitude}, period={self.period})"
+
+
+def reference_model(n: int, bandwidth: float = 2.0, name: str = "ref"):
+    """A stable linear reference model of order ``n + 1`` from a command ``r``.
+
+    ``Y_r(s) = omega^(n+1) / (s + omega)^(n+1) R(s)`` in companion form: its
+    states are ``y_r, y_r', ..., y_r^(n)``, so the outputs ``yr, yr_d1, ...,
+    yr_d<n>`` are exact derivatives (``y_r^(n+1)`` involves ``r``, which a
+    tracking controller of order ``n`` never needs). A square-wave ``r``
+    gives a reference with ``n`` continuous derivatives.
+
+    Examples
+    --------
+    >>> from adaptivebook.laws.tracking import reference_model
+    >>> ref = reference_model(2, bandwidth=3.0)
+    >>> ref.input_labels, ref.output_labels
+    (['r'], ['yr', 'yr_d1', 'yr_d2'])
+    >>> round(float(ref.dcgain()[0, 0]), 12)
+    1.0
+    """
+    if int(n) != n or n < 1:
+        raise ValueError(f"n={n} must be a positive integer (the plant's order)")
+    n = int(n)
+    w = check_positive(bandwidth, "bandwidth", "the model's poles are all at -bandwidth")
+    m = n + 1
+    coeffs = np.poly(np.full(m, -w))  # s^m + c1 s^(m-1) + ... + cm
+    A = np.zeros((m, m))
+    A[:-1, 1:] = np.eye(m - 1)
+    A[-1, :] = -coeffs[1:][::-1]
+    B = np.zeros((m, 1))
+    B[-1, 0] = w**m
+    names = reference_names(n)
+    sys = ct.ss(A, B, np.eye(m), np.zeros((m, 1)), inputs=["r"], outputs=names,
+                states=list(names), name=name)
+    sys.__class__ = _DescribedSS  # pickles as its description
+    sys._rebuild = (reference_model, (n, w, name))
+    sys._adaptivebook = {"role": "reference", "kind": "model", "A": A, "B": B, "n": n}
+    return sys
+
+
+class _DescribedSS(ct.StateSpace):
+    """A reference model of this module: pickles as ``reference_model(n, bandwidth, name)``."""
+
+    def __reduce__(self):
+        return self._rebuild
+
+
+class _DescribedNL(ct.NonlinearIOSystem):
+    """A sine reference or command of this module: pickles as the call that built it.
+
+    python-control's system holds local functions, which do not pickle; the
+    description does (params set after construction are kept).
+    """
+
+    def __reduce__(self):
+        return (_rebuild_described, (self._rebuild, dict(self.params or {})))
+
+
+def _rebuild_described(rebuild, params):
+    func, args = rebuild
+    sys = func(*args)
+    sys.params = params
+    return sys
+
+
+def sine_reference(n: int, amplitudes, omegas, phases=0.0, offset: float = 0.0,
+                   name: str = "ref"):
+    """``y_r(t) = offset + sum_j a_j sin(omega_j t + phi_j)`` and its first ``n`` derivatives.
+
+    A python-control system with no input and no state: outputs ``yr,
+    yr_d1, ..., yr_d<n>`` computed analytically.
+
+    Examples
+    --------
+    >>> from adaptivebook.laws.tracking import sine_reference
+    >>> ref = sine_reference(1, [1.0], [2.0])
+    >>> [round(float(v), 6) for v in ref.output(0.0, [], [])]
+    [0.0, 2.0]
+    """
+    if int(n) != n or n < 1:
+        raise ValueError(f"n={n} must be a positive integer (the plant's order)")
+    n = int(n)
+    a = np.atleast_1d(np.asarray(amplitudes, float)).ravel()
+    om = np.atleast_1d(np.asarray(omegas, float)).ravel()
+    ph = np.broadcast_to(np.asarray(phases, float), a.shape).copy()
+    if a.shape != om.shape or not (np.all(np.isfinite(a)) and np.all(np.isfinite(om))
+                                   and np.all(np.isfinite(ph))):
+        raise ValueError("amplitudes, omegas and phases must be finite and of one length")
+    off = check_real(offset, "offset")
+    ks = np.arange(n + 1)
+
+    def out(t, x, u, params):
+        arg = om[None, :] * t + ph[None, :] + ks[:, None] * (math.pi / 2)
+        v = (a[None, :] * om[None, :] ** ks[:, None] * np.sin(arg)).sum(axis=1)
+        v[0] += off
+        return v
+
+    sys = ct.nlsys(None, out, inputs=0, outputs=reference_names(n), name=name)
+    sys.__class__ = _DescribedNL
+    sys._rebuild = (sine_reference, (n, a, om, ph, off, name))
+    sys._adaptivebook = {"role": "reference", "kind": "sines", "a": a, "omega": om,
+                         "phase": ph, "offset": off, "n": n}
+    return sys
+
+
+def _command_system(command, name="cmd"):
+    sig = command
+
+    def out(t, x, u, params):
+        return np.array([float(np.asarray(sig(t)).ravel()[0])])
+
+    sys = ct.nlsys(None, out, inputs=0, outputs=["r"], name=name)
+    sys.__class__ = _DescribedNL
+    sys._rebuild = (_command_system, (command, name))
+    sys._adaptivebook = {"role": "command", "signal": sig}
+    return sys
+
+
+# ----------------------------------------------------------------------------- loops
+def tracking_loop(plant, controller, reference, command=None, name: str = "tracking", *,
+                  actuator=(), sensor=()):
+    """Interconnect plant, tracking controller and reference (and a command) by signal name.
+
+    Parameters
+    ----------
+    plant : control.NonlinearIOSystem
+        Input ``u``, outputs named like the controller's state inputs
+        (a plant from :meth:`~adaptivebook.model.systems.StrictFeedback.plant`).
+    controller : control.NonlinearIOSystem
+        From this module.
+    reference : control.InputOutputSystem
+        Any system with outputs ``yr, yr_d1, ..., yr_d<n>``; if it has the
+        input ``r``, ``command`` gives it.
+    command : signal or control.InputOutputSystem, optional
+        ``r(t)``: a callable of time with ``breakpoints(t0, tf)`` (such as
+        :class:`SquareWave`, or any :mod:`adaptivebook.model.signals` signal), or a
+        system with output ``r`` and no input.
+    actuator, sensor : list of systems, optional
+        Blocks between the controller's ``u`` and the plant, and between the
+        plant's states and the controller (:mod:`adaptivebook.loop.blocks`; as in
+        :func:`~adaptivebook.sim.simulator.closed_loop`).
+
+    Returns
+    -------
+    control.InterconnectedSystem
+        No external input; outputs: the plant's, then the controller's, then
+        the reference's (and ``r``).
+
+    Examples
+    --------
+    >>> from adaptivebook.laws.tracking import exact_tracking_controller
+    >>> from adaptivebook.laws.tracking import sine_reference, tracking_loop
+    >>> import adaptivebook as ab
+    >>> sys = ab.scalar_system()
+    >>> loop = tracking_loop(sys.plant(theta=1.0, b=1.0), exact_tracking_controller(
+    ...     sys, lam=0.5, k=1, Gamma=1.0, rho_hat0=1.0), sine_reference(1, [0.5], [1.0]))
+    >>> loop.ninputs, loop.output_labels[:3]
+    (0, ['x', 'u', 'e'])
+    """
+    core = _core(controller)
+    needed = core.ref_inputs
+    missing = [s for s in needed if s not in reference.output_labels]
+    if missing:
+        raise ValueError(f"the reference '{reference.name}' lacks the outputs {missing}: a "
+                         f"tracking controller of order n = {core.n} needs y_r and its first "
+                         f"n derivatives {needed}")
+    states = core.system.state_names
+    miss = [s for s in states if s not in plant.output_labels]
+    if miss or plant.input_labels != ["u"]:
+        raise ValueError(f"the plant must have the input 'u' and the outputs {states}")
+    actuator, sensor = _blocks.check_chains(actuator, sensor, list(states))
+    blocks = [plant, controller, reference, *actuator, *sensor]
+    conns = _blocks.chain_connections(plant, controller, states, actuator, sensor)
+    conns += [[f"{controller.name}.{s}", f"{reference.name}.{s}"] for s in needed]
+    cmd = None
+    if "r" in reference.input_labels:
+        if command is None:
+            raise ValueError(f"the reference '{reference.name}' has the input r: give command=")
+        cmd = command if isinstance(command, ct.InputOutputSystem) else _command_system(command)
+        if cmd.ninputs or "r" not in cmd.output_labels:
+            raise ValueError("command must be a system with the output r and no input")
+        blocks.append(cmd)
+        conns.append([f"{reference.name}.r", f"{cmd.name}.r"])
+    elif reference.ninputs:
+        raise ValueError(f"the reference '{reference.name}' has inputs "
+                         f"{reference.input_labels}: only a command r is supported")
+    names = [b.name for b in blocks]
+    if len(set(names)) != len(names):
+        raise ValueError(f"the loop's systems need distinct names, got {names}")
+    outlist, outputs, seen = [], [], set()
+    extra = [*actuator, *sensor]
+    for blk in [b for b in blocks if b not in extra] + extra:
+        for s in blk.output_labels:
+            outlist.append(f"{blk.name}.{s}")
+            label = s if s not in seen and blk not in extra else f"{blk.name}_{s}"
+            outputs.append(label)
+            seen.add(s)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # unused reference derivatives
+        loop = ct.interconnect(blocks, connections=conns, outlist=outlist, outputs=outputs,
+                               inplist=[], inputs=[], name=name)
+    loop.__class__ = TrackingLoop  # same object, plus a pickle that rebuilds it
+    loop._adaptivebook_tracking = {"plant": plant, "controller": controller,
+                                   "reference": reference, "command": cmd,
+                                   "actuator": actuator, "sensor": sensor}
+    return loop
+
+
+class TrackingLoop(ct.InterconnectedSystem):
+    """The ``control.InterconnectedSystem`` :func:`tracking_loop` returns; it pickles.
+
+    A pickle stores the parts (plant, controller, reference, command, blocks),
+    the name and the params, and rebuilds the interconnection on loading.
+    :meth:`run` is what :func:`adaptivebook.sim.simulator` calls for it.
+    """
+
+    def run(self, tf, x0, params=None, *, t0=0.0, **options):
+        """Simulate (options already checked by :func:`adaptivebook.sim.simulator`)."""
+        if t0 != 0.0:
+            raise InputError(f"t0={t0}: a tracking loop is simulated from t0 = 0 "
+                             "(its reference model starts there)")
+        params = dict(check_params(params, [self], extra=("ref_x0",)))
+        ref_x0 = params.pop("ref_x0", None)
+        return run_tracking(self, tf, x0, params, ref_x0, **options)
+
+    def __reduce__(self):
+        info = self._adaptivebook_tracking
+        return (_rebuild_tracking_loop, (info["plant"], info["controller"], info["reference"],
+                                         info["command"], self.name, dict(self.params or {}),
+                                         list(info.get("actuator", [])),
+                                         list(info.get("sensor", []))))
+
+
+def _rebuild_tracking_loop(plant, controller, reference, command, name, params, actuator,
+                           sensor):
+    loop = tracking_loop(plant, controller, reference, command=command, name=name,
+                         actuator=actuator, sensor=sensor)
+    loop.params = params
+    return loop
+
+
+def _parts(loop):
+    info = getattr(loop, "_adaptivebook_tracking", None)
+    if not info:
+        raise ValueError("this system was not built by adaptivebook.laws.tracking.tracking_loop")
+    return info
+
+
+class _FusedTracking(FusedGraph):
+    """Plant (1), reference and tracking law as one expression graph, called through buffers."""
+
+    def __init__(self, loop, params, quadratures=True):
+        info = _parts(loop)
+        self.plant, self.ctrl, self.ref = info["plant"], info["controller"], info["reference"]
+        self.cmd = info["command"]
+        sig = plant_signals(self.plant)
+        self.system, self.theta, self.b = sig["system"], sig["theta"], sig["b"]
+        self.core = _core(self.ctrl)
+        self.cparams = _merged(loop, self.ctrl, params)
+        self.pvec = self.core.pvector(self.cparams)
+        rinfo = self.ref._adaptivebook
+        self.rkind = rinfo["kind"]
+        self.np_, self.nr, self.nc = self.plant.nstates, self.ref.nstates, self.ctrl.nstates
+        self.nx = self.np_ + self.nr + self.nc
+        self.r_sig = self.cmd._adaptivebook["signal"] if self.cmd is not None else None
+        self.chains = _blocks.Chains(info.get("actuator", []), info.get("sensor", []))
+        key = ("fused_tracking", self.core.kind, self.core.direction,
+               getattr(self.core.nussbaum, "name", None), self.rkind, self.nr,
+               _ref_key(rinfo), self.chains.key)
+        cache = self.system._cache
+        if key not in cache:
+            cache[key] = _fused_tracking_graph(self.system, self.core, rinfo, self.chains)
+        self.fn = cache[key].fresh()  # own buffers: simultaneous simulations never mix
+        q = self.system.q
+        self.i_th = 1 + self.nx
+        self.i_b = self.i_th + q
+        self.i_r = self.i_b + 1
+        self.i_w = self.i_r + 1
+        self.fn.inbuf[self.i_w + self.chains.n_w:] = self.pvec
+        self.w_varying = any(s.n_w and not s.const_on_segments for s in self.chains.specs)
+        self.const = {"th": isinstance(self.theta, (Constant, Switching)),
+                      "b": isinstance(self.b, (Constant, Switching)),
+                      "r": self.r_sig is None or isinstance(self.r_sig, (SquareWave, Constant,
+                                                                          Switching))}
+        self.nout = self.nx + (2 if quadratures else 0)
+        self.labels = list(loop.state_labels)
+
+    def start_segment(self, ta, tb):
+        tm = 0.5 * (ta + tb)
+        buf = self.fn.inbuf
+        if self.const["th"]:
+            buf[self.i_th:self.i_b] = self.theta(tm)
+        if self.const["b"]:
+            buf[self.i_b] = self.b.value(tm)
+        if self.const["r"] and self.r_sig is not None:
+            buf[self.i_r] = float(np.asarray(self.r_sig(tm)).ravel()[0])
+        self.chains.fill(buf, self.i_w, tm, "const")
+
+    def signal_slots(self) -> list:
+        """``(input index, signal)`` of the time-varying inputs of the graph."""
+        cmd = [(self.i_r, self.r_sig)] if self.r_sig is not None else []
+        return [(self.i_th, self.theta), (self.i_b, self.b), *cmd,
+                *self.chains.slots(self.i_w)]
+
+    def _varying(self, buf, t):
+        if not self.const["th"]:
+            buf[self.i_th:self.i_b] = self.theta(t)
+        if not self.const["b"]:
+            buf[self.i_b] = self.b.value(t)
+        if not self.const["r"]:
+            buf[self.i_r] = float(np.asarray(self.r_sig(t)).ravel()[0])
+        if self.w_varying:
+            self.chains.fill(buf, self.i_w, t, "varying")
+
+    def fail(self, t, X):
+        out = self.fn.outbuf
+        bad = [i for i in range(self.nx) if not math.isfinite(out[i])]
+        nm = self.labels[bad[0]] if bad else "a dissipation quadrature"
+        raise TrackingSimulationError(f"the derivative of {nm} is not finite at t={t:.9g} s"
+                                      + _hint(self.core, X[self.np_ + self.nc - 1]), t)
+
+    def ref_outputs(self, T, XR):
+        if self.rkind == "model":
+            return XR
+        return np.column_stack([self.ref.output(t, [], []) for t in T]) if T.size else XR
+
+    def outputs_many(self, T, XS):
+        xp = XS[:self.np_]  # the loop's state order: plant, controller, reference
+        xc = XS[self.np_:self.np_ + self.nc]
+        xr = XS[self.np_ + self.nc:self.nx]
+        yr = self.ref_outputs(T, xr)
+        n = self.core.n
+        states = self.system.state_names
+        true = {s: xp[i] for i, s in enumerate(states)}
+        meas = self.chains.measured(T, true)
+        yc = self.core.outputs_many(T, xc, np.vstack([meas[s] for s in states] + [yr[:n + 1]]),
+                                    self.cparams)
+        parts = [xp, yc, yr]
+        if self.cmd is not None:
+            parts.append(np.array([[float(np.asarray(self.r_sig(t)).ravel()[0]) for t in T]]))
+        parts += [np.atleast_2d(r) for r in self.chains.outputs(T, yc[0], true)]
+        return np.vstack(parts)
+
+
+def _ref_key(rinfo):
+    if rinfo["kind"] == "model":
+        return ("model", rinfo["A"].tobytes(), rinfo["B"].tobytes())
+    return ("sines", rinfo["a"].tobytes(), rinfo["omega"].tobytes(), rinfo["phase"].tobytes(),
+            rinfo["offset"])
+
+
+def _fused_tracking_graph(system, core, rinfo, chains=None):
+    n, q = system.n, system.q
+    t = ca.SX.sym("t")
+    xp = engine.symbols("x", n)
+    th = engine.symbols("theta", q)
+    b, r = ca.SX.sym("b"), ca.SX.sym("r")
+    xc = engine.symbols("xc", core.nstates)
+    p = ca.SX.sym("p", core.n_p)
+    if rinfo["kind"] == "model":
+        A, B = rinfo["A"], rinfo["B"]
+        xr = engine.symbols("xr", A.shape[0])
+        y = xr[:n + 1]
+        dxr = [sum((float(A[i, j]) * xr[j] for j in range(A.shape[0]) if A[i, j] != 0),
+                   ca.SX(0)) + float(B[i, 0]) * r for i in range(A.shape[0])]
+    else:
+        xr, dxr = [], []
+        y = []
+        for k in range(n + 1):
+            v = ca.SX(rinfo["offset"] if k == 0 else 0.0)
+            for a, om, ph in zip(rinfo["a"], rinfo["omega"], rinfo["phase"]):
+                v = v + float(a * om**k) * ca.sin(float(om) * t + float(ph + k * math.pi / 2))
+            y.append(v)
+    w = engine.symbols("w", chains.n_w if chains else 0)
+    states = system.state_names
+
+    def law(ym):
+        step, _ = core.sx(t, [ym[s] for s in states], y, xc, p)
+        return step[0], step
+
+    if chains:
+        _, u, step = chains.sx(t, dict(zip(states, xp)), law, w)
+    else:
+        u, step = law(dict(zip(states, xp)))
+    dxp = system.sx_dynamics(xp, th, b, u)
+    nc = core.nstates
+    dxc = [step[1 + j] for j in range(nc)]
+    rate, xi_dot, N = step[1 + nc], step[2 + nc], step[3 + nc]
+    outs = [*dxp, *dxc, *dxr, rate, (b * N + 1) * xi_dot]
+    check = sum(outs[1:], outs[0])
+    # the controller's u after the quadratures: the compiled back end bounds its peaks
+    return engine.Function("tracking_loop", [t, *xp, *xc, *xr, *th, b, r, *w, p],
+                           [*outs, step[0], check])
+
+
+class TrackingSimulationError(SimulationError):
+    """A tracking simulation failed; ``t`` is when (a :class:`SimulationError`)."""
+
+    def __init__(self, message, t=None, signal=None):
+        super().__init__(message, t=t, signal=signal)
+
+
+def _hint(core, last):
+    if core.nussbaum is not None and abs(last) > core.nussbaum.xi_max:
+        return (f": the Nussbaum gain N(xi) overflows at xi = {last:.4g} "
+                f"(|xi| > {core.nussbaum.xi_max:.4g})")
+    return ""
+
+
+def simulate_tracking(loop, tf: float, x0, params: dict | None = None, **options):
+    """Simulate a loop from :func:`tracking_loop`: an alias of :func:`adaptivebook.sim.simulator`.
+
+    The one simulator runs every loop kind with one set of options and one
+    defaults table (``method``, ``rtol``, ``atol``, ``n_points``,
+    ``dense_per_step``, ``max_rhs_per_segment``, ``fallback``, ``progress``,
+    ``max_step``, ``fast``, ``quadratures``: see :func:`adaptivebook.sim.simulator`).
+    For a tracking loop it restarts at every jump of ``theta(t)``, ``b(t)``
+    (the plant's signals, :func:`~adaptivebook.model.systems.plant_signals`), of the
+    command, and at the freezing time ``T = ln(mu_max)/lambda`` where ``mu'``
+    jumps. With an adaptivebook plant and a reference of this module the whole
+    loop is one expression graph (the fast path, chosen by what the parts are:
+    an equal copy of the system qualifies) and two quadratures ride along:
+    ``int sum (k_i + lambda - lambda(t)) s_i^2`` and ``int (b N + 1) xi'``
+    (``res.quadratures``, for :func:`dissipation`). Otherwise python-control's
+    ``dynamics`` of the interconnection is integrated, without quadratures, and
+    ``res.path_why`` says why.
+
+    Parameters
+    ----------
+    loop : control.InterconnectedSystem
+        From :func:`tracking_loop`.
+    tf : float
+        Final time, s.
+    x0 : array_like
+        The plant's initial state, or the loop's full state. The reference
+        model starts at zero unless ``params`` holds ``"ref_x0"``; the
+        controller starts from its params (``ctrl_theta_hat0`` ...).
+    params : dict, optional
+        Param overrides (``ctrl_...``); ``"ref_x0"`` sets the reference model's state.
+    **options
+        The options of :func:`adaptivebook.sim.simulator` (``backend="sundials"``
+        integrates the fused loop in CVODES).
+
+    Returns
+    -------
+    control.TimeResponseData
+        With ``res.quadratures``, ``res.nfev``, ``res.wall_time``, ``res.loop``,
+        ``res.breakpoints``, ``res.path`` (``"fused"`` or ``"generic"``) and
+        ``res.path_why`` (why not fused; empty when fused).
+
+    Examples
+    --------
+    >>> import math
+    >>> import adaptivebook as ab
+    >>> from adaptivebook.laws.tracking import (dissipation, exact_tracking_controller,
+    ...                                    simulate_tracking, sine_reference, tracking_loop)
+    >>> sys = ab.scalar_system()
+    >>> ctrl = exact_tracking_controller(sys, lam=0.5, k=1, Gamma=1.0, rho_hat0=1.0)
+    >>> loop = tracking_loop(sys.plant(theta=1.0, b=1.0), ctrl, sine_reference(1, [0.3], [1.0]))
+    >>> res = simulate_tracking(loop, tf=5.0, x0=[0.2])
+    >>> d = dissipation(res)  # V' = -sum (k_i + lambda) s_i^2 exactly
+    >>> bool(d["relative"] < 1e-6)
+    True
+    >>> e_tf = res.outputs[res.output_labels.index("e"), -1]
+    >>> bool(abs(e_tf) <= math.sqrt(2 * d["V0"]) * math.exp(-0.5 * 5.0))
+    True
+    """
+    unknown = sorted(set(options) - set(SOLVER_DEFAULTS))
+    if unknown:
+        raise TypeError(f"simulate_tracking() got unexpected options {unknown}; the options "
+                        f"are {sorted(SOLVER_DEFAULTS)}")
+    opts = {**SOLVER_DEFAULTS, **options}
+    tf, t0, x0, backend = check_run(loop, tf, x0, opts)
+    opts.update(t0=t0, backend=backend)
+    if not isinstance(loop, TrackingLoop):
+        raise InputError(f"{getattr(loop, 'name', loop)!r} is not a tracking loop: build it with "
+                         "closed_loop(plant, controller, reference=...) or tracking_loop")
+    return loop.run(tf, x0, params, **opts)
+
+
+def run_tracking(loop, tf: float, x0, params: dict, ref_x0, *, method: str, rtol, atol,
+                 n_points: int, max_step: float, fast: bool, dense_per_step: int,
+                 max_rhs_per_segment: int, fallback: str, progress: bool,
+                 quadratures: bool, backend: str = "scipy") -> ct.TimeResponseData:
+    """The tracking back end of :func:`adaptivebook.sim.simulator` (tf, x0, options checked by
+    :func:`~adaptivebook.sim.backends.check_run`)."""
+    wall0 = _time.perf_counter()
+    info = _parts(loop)
+    plant, ctrl, ref, cmd = info["plant"], info["controller"], info["reference"], info["command"]
+    params = dict(params or {})
+    core = _core(ctrl)
+    cparams = _merged(loop, ctrl, params)
+    core.pvector(cparams)  # bad params fail here, naming the parameter
+    if x0.size == plant.nstates:
+        xr0 = (np.zeros(ref.nstates) if ref_x0 is None
+               else check_vector(ref_x0, ref.nstates, "ref_x0"))
+        X0 = np.concatenate([x0, _initial_state(ctrl, cparams), xr0])
+    elif x0.size == loop.nstates:
+        X0 = x0
+    else:
+        raise ValueError(f"x0 has {x0.size} entries: give the plant's {plant.nstates} states "
+                         f"or all {loop.nstates} loop states {loop.state_labels}")
+    sig = plant_signals(plant)
+    rinfo = getattr(ref, "_adaptivebook", {})
+    cmd_sig = cmd._adaptivebook["signal"] if cmd is not None and hasattr(
+        cmd, "_adaptivebook") else None
+    why_not = [why for bad, why in [
+        (not fast, "fast=False"),
+        (sig.get("system") is None, "the plant is not an adaptivebook StrictFeedback plant"),
+        (sig.get("system") is not None and sig.get("system") != core.system,
+         "the plant's system differs from the controller's"),
+        (plant.outfcn is not None, "the plant has its own output function"),
+        (rinfo.get("role") != "reference",
+         "the reference is not one of adaptivebook.laws.tracking's (its derivatives are not an "
+         "expression graph)"),
+        (cmd is not None and cmd_sig is None, "the command is not an adaptivebook signal"),
+        (list(loop.state_labels) != [f"{blk.name}_{x}" for blk in (plant, ctrl, ref)
+                                     for x in blk.state_labels],
+         "the loop's states are not plant, controller, reference in that order"),
+        (not _blocks.Chains(info.get("actuator", []), info.get("sensor", [])).fusable,
+         "a block of the loop has no expression graph")] if bad]
+    fused = not why_not
+    rhs_obj = (_FusedTracking(loop, params, quadratures=quadratures) if fused
+               else GenericLoop(loop, params))
+    signals = [s for s in (sig.get("theta"), sig.get("b"), cmd_sig) if hasattr(s, "breakpoints")]
+    signals += [s for s in _blocks.Chains(info.get("actuator", []), info.get("sensor", []))
+                .signals() if hasattr(s, "breakpoints")]
+    cuts = merged_breakpoints(signals, 0.0, tf)
+    T_f = core.freeze_time(cparams)
+    if 0 < T_f < tf:
+        cuts = sorted(set(cuts) | {T_f})
+    cuts = [0.0] + cuts + [tf]
+    quad_on = fused and quadratures
+    if quad_on:
+        X0 = np.concatenate([X0, [0.0, 0.0]])
+    cuts = [c for i, c in enumerate(cuts) if i == 0 or c - cuts[i - 1] > 1e-12 * max(1.0, c)]
+    (Tm, XS, seg_of, segs, nfev), ran, reason = _sundials.dispatch(
+        _sundials.check_backend(backend), rhs_obj if fused else None, X0, cuts,
+        lambda: _integrate(
+            loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
+            dense_per_step=dense_per_step, max_rhs_per_segment=max_rhs_per_segment,
+            fallback=fallback, progress=progress, max_step=max_step),
+        method=method, rtol=rtol, atol=atol, n_points=n_points, max_step=max_step,
+        max_steps=max_rhs_per_segment, progress=progress)
+    quad = None
+    if quad_on:
+        quad = {"int_rate": XS[-2].copy(), "int_bN1_xi_dot": XS[-1].copy()}
+        XS = XS[:-2]
+    Y = rhs_obj.outputs_many(Tm, XS)
+    if Y is None:  # the generic back end: python-control's own output, sample by sample
+        Y = np.column_stack([rhs_obj.outputs(t, x) for t, x in zip(Tm, XS.T)])
+    res = ct.TimeResponseData(Tm, Y, XS, np.zeros((0, Tm.size)),
+                              output_labels=loop.output_labels, state_labels=loop.state_labels,
+                              input_labels=[], sysname=loop.name, plot_inputs=False,
+                              issiso=False, title=f"Tracking simulation of {loop.name}")
+    res.quadratures = quad
+    res.nfev = nfev
+    res.segment_of, res.segments = seg_of, segs
+    res.rtol, res.atol, res.method = rtol, atol, method
+    res.wall_time = _time.perf_counter() - wall0
+    res.loop = loop
+    res.breakpoints = cuts[1:-1]
+    res.sim_params = dict(params)
+    res.fused = fused
+    res.path = "fused" if fused else "generic"
+    res.path_why = "; ".join(why_not)
+    res.params = run_params(loop, params)
+    res.backend, res.backend_reason = ran, reason
+    return res
+
+
+# ----------------------------------------------------------------------------- analysis
+def _sig(res, name):
+    return res.outputs[res.output_labels.index(name)]
+
+
+def _ells(res, l_theta, l_b, need_b=True):
+    info = _parts(res.loop)
+    sig = plant_signals(info["plant"])
+    th, b = sig.get("theta"), sig.get("b")
+    if l_theta is None:
+        if th is None:
+            raise ValueError("give l_theta: the plant does not carry theta(t)")
+        l_theta = np.asarray(getattr(th, "nominal", th(0.0)), float)
+    if l_b is None and need_b:
+        if b is None:
+            raise ValueError("give l_b: the plant does not carry b(t)")
+        l_b = b.closest_to_zero(0.0, float(res.time[-1]))
+    return np.atleast_1d(np.asarray(l_theta, float)), (float(l_b) if need_b else None)
+
+
+def lyapunov(res, l_theta=None, l_b=None) -> np.ndarray:
+    """``V(t)`` of the tracking proof along a run (the simulator knows ``ell_theta``, ``ell_b``).
+
+    ``V = |s|^2/2 + (ell_theta - theta_hat)' Gamma^-1 (ell_theta - theta_hat)/2``
+    plus ``|ell_b| (1/ell_b - rho_hat)^2 / (2 gamma_rho)`` for the known-sign
+    designs. By default ``ell_theta`` is the nominal ``theta`` and ``ell_b``
+    the value of ``b(t)`` closest to zero (constant parameters: the values).
+    """
+    info = _parts(res.loop)
+    core = _core(info["controller"])
+    if l_b is not None and core.nussbaum is not None:
+        raise InputError(f"l_b={l_b!r} has no role for the {core.kind} tracking design: its V "
+                         "has no 1/b term (the Nussbaum gain N(xi) takes its place); leave "
+                         "l_b out")
+    c = core.constants(_merged(res.loop, info["controller"], res.sim_params))
+    l_theta, l_b = _ells(res, l_theta, l_b, need_b=core.nussbaum is None)
+    q = core.q
+    th_hat = np.vstack([_sig_state(res, f"theta_hat{j + 1}") for j in range(q)])
+    dth = l_theta[:, None] - th_hat
+    Gi = np.linalg.inv(c["Gamma"])
+    V = _sig(res, "V_s") + 0.5 * np.einsum("it,ij,jt->t", dth, Gi, dth)
+    if core.nussbaum is None:  # the known-sign designs carry rho_hat
+        rho = _sig(res, "rho_hat")
+        V = V + abs(l_b) / (2 * c["gamma_rho"]) * (1 / l_b - rho) ** 2
+    return V
+
+
+def _sig_state(res, name):
+    ctrl = _parts(res.loop)["controller"]
+    return res.states[res.state_labels.index(f"{ctrl.name}_{name}")]
+
+
+def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
+    """The exact designs' dissipation identity, checked along a run.
+
+    ``D(t) = V(t) - V(0) + int_0^t sum_i (k_i + lambda - lambda(t)) s_i^2 -
+    int_0^t (b N(xi) + 1) xi'`` is zero for constant ``theta`` and ``b``
+    (the last integral only for the Nussbaum design). Returns a
+    :class:`~adaptivebook.evaluation.results.Dissipation`: the common fields (``margin``,
+    ``relative_margin``, ``margin_vs_dissipated`` ...) and ``relative`` =
+    ``max |D| / V(0)`` (an identity: ``D`` must stay at zero, both ways).
+
+    Raises
+    ------
+    InputError
+        For the practical designs, which claim no such identity (their bound is
+        :func:`practical_bound` / :func:`practical_nussbaum_bound`), and for a
+        run without quadratures (not the fast path; ``res.path_why`` says why).
+    """
+    core = _core(_parts(res.loop)["controller"])
+    if core.kind in _PRACTICAL_KINDS:
+        raise InputError(
+            f"dissipation: the {core.kind} tracking design claims no dissipation identity "
+            "(its damping, leakage and frozen mu leave a residual); its proven bound is "
+            "practical_bound(res) / practical_nussbaum_bound(res)")
+    if res.quadratures is None:
+        raise InputError("dissipation: this run has no quadratures (they ride along on the "
+                         "fused path only, and this run took the "
+                         f"{getattr(res, 'path', 'generic')} path: "
+                         f"{getattr(res, 'path_why', '') or 'quadratures=False'})")
+    V = lyapunov(res, l_theta, l_b)
+    D = V - V[0] + res.quadratures["int_rate"] - res.quadratures["int_bN1_xi_dot"]
+    return Dissipation.from_D(V, D, dissipated=float(res.quadratures["int_rate"][-1]),
+                              relative=float(np.max(np.abs(D)) / V[0]),
+                              time=np.asarray(res.time, float))
+
+
+def practical_bound(res, l_theta=None, l_b=None) -> dict:
+    """The proven bounds of the practical design along a run.
+
+    With ``c = min(2 k_min, sigma, sigma_rho)`` and
+    ``R = mu_max^2 (n delta/(2 eps_w) + 1/(2 eps_psi)) + sigma/2 |ell_theta -
+    theta_hat0|^2_{Gamma^-1} + sigma_rho |ell_b|/(2 gamma_rho) (1/ell_b -
+    rho_hat0)^2``, the proof gives ``V(t) <= V(0) e^(-c t) + R/c (1 - e^(-c t))``
+    and ``|e(t)| <= sqrt(2 V_bound(t)) / mu(t)``; the residual radius is
+    ``sqrt(2 R/c)/mu_max``. Returns those with the measured ``V`` and ``|e|``.
+    """
+    info = _parts(res.loop)
+    core = _core(info["controller"])
+    if core.kind != "practical":
+        raise ValueError("practical_bound is for practical_tracking_controller")
+    c = core.constants(_merged(res.loop, info["controller"], res.sim_params))
+    l_theta, l_b = _ells(res, l_theta, l_b, need_b=core.nussbaum is None)
+    d0 = l_theta - c["theta_hat0"]
+    Gi = np.linalg.inv(c["Gamma"])
+    R_sigma = (0.5 * c["sigma"] * float(d0 @ Gi @ d0)
+               + c["sigma_rho"] * abs(l_b) / (2 * c["gamma_rho"]) * (1 / l_b - c["rho_hat0"])**2)
+    R_mu = core.n * c["delta"] / (2 * c["eps_w"]) + 1 / (2 * c["eps_psi"])
+    R = c["mu_max"] ** 2 * R_mu + R_sigma
+    rate = min(2 * float(np.min(c["k"])), c["sigma"], c["sigma_rho"])
+    V = lyapunov(res, l_theta, l_b)
+    t = res.time
+    V_bound = V[0] * np.exp(-rate * t) + R / rate * (1 - np.exp(-rate * t))
+    mu = _sig(res, "mu")
+    return {"c": rate, "R": R, "R_mu": R_mu, "R_sigma": R_sigma, "V": V, "V_bound": V_bound,
+            "e_bound": np.sqrt(2 * V_bound) / mu, "e": np.abs(_sig(res, "e")),
+            "radius": math.sqrt(2 * R / rate) / c["mu_max"]}

@@ -1,0 +1,2 @@
+"""Blocks between plant and controller (actuators, sensors, noise).
+"""

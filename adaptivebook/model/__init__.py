@@ -1,0 +1,3 @@
+"""What is controlled: strict-feedback plants, the time-varying signals theta(t) and b(t), and
+the Nussbaum functions.
+"""

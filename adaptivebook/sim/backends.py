@@ -1,0 +1,338 @@
+"""The right-hand-side back ends every loop kind shares, and the segment integrator.
+
+:func:`~adaptivebook.sim.simulator.simulate` plans the segments (restarts at every jump
+of ``theta(t)``, ``b(t)``, commands and the freezing time) and picks a back end;
+this module integrates them:
+
+* ``FusedGraph``: a whole loop as one expression graph with its exact Jacobian
+  (the regulation loop of :mod:`adaptivebook.sim.simulator` and the tracking loop of
+  :mod:`adaptivebook.laws.tracking` are its two kinds; :mod:`adaptivebook.sim.sundials`
+  integrates the same graph in compiled code);
+* ``GenericLoop``: any closed loop through python-control's public ``dynamics``;
+* :func:`integrate`: scipy's ``solve_ivp`` over the segments, with a budget of
+  right-hand-side calls and an implicit fallback, every solver step kept as a
+  sample, dense points between them, and the failure said with its time.
+
+Errors raised by the loop's own code (a user's signal or plant) reach the caller
+as they were raised, with a note of the time (see :mod:`adaptivebook.core.errors`).
+
+Examples
+--------
+>>> import adaptivebook as ab
+>>> res = ab.simulate(ab.paper.section5_loops()["Theorem2"], tf=1.0, x0=ab.paper.X0)
+>>> res.path, res.segments[0]["method"]
+('fused', 'LSODA')
+"""
+
+from __future__ import annotations
+
+import math
+import sys as _sys
+
+import casadi as ca
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ..core import engine
+from ..core import validation as _validation
+from ..core.errors import SimulationError
+from ..model.nussbaum import NussbaumOverflowError
+from . import samples as _samples
+from . import sundials as _sundials
+
+__all__ = ["FusedGraph", "GenericLoop", "integrate", "check_run"]
+
+
+def check_run(loop, tf, x0, options: dict):
+    """A run's span, initial state and options, checked alike for every loop kind.
+
+    ``options`` holds every option of :func:`~adaptivebook.sim.simulator.simulate`
+    (``validation.SOLVER_DEFAULTS`` names them, with their defaults). Returns
+    ``(tf, t0, x0, backend)`` checked; raises an ``InputError`` naming the option.
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> from adaptivebook.sim.backends import check_run
+    >>> from adaptivebook.core.validation import SOLVER_DEFAULTS
+    >>> check_run(ab.paper.section5_loops()["Theorem2"], 1, [-1, 2.5], dict(SOLVER_DEFAULTS))[0]
+    1.0
+    """
+    o = options
+    _validation.check_solver_options(o["method"], o["rtol"], o["atol"], o["n_points"],
+                                     o["dense_per_step"], o["max_rhs_per_segment"],
+                                     o["fallback"], o["max_step"], progress=o["progress"],
+                                     fast=o["fast"], quadratures=o["quadratures"])
+    tf, t0 = _validation.check_number(tf, "tf"), _validation.check_number(o["t0"], "t0")
+    if not math.isfinite(t0):
+        raise _validation.InputError(f"t0={t0} must be finite (the initial time)")
+    if not (math.isfinite(tf) and tf > t0):
+        raise _validation.InputError(f"tf={tf} must be finite and > t0={t0} (the final time)")
+    x0 = np.atleast_1d(_validation.check_real_array(x0, "x0")).ravel()
+    if hasattr(loop, "nstates") and hasattr(loop, "noutputs"):  # else: refused by the caller
+        _validation.check_work(tf, t0, o["max_step"], o["n_points"], loop.nstates,
+                               loop.noutputs)
+    return tf, t0, x0, _sundials.check_backend(o["backend"])
+
+
+class _Budget(Exception):
+    pass
+
+
+class _Raised(Exception):
+    """Carries an exception the loop's own code raised in the right-hand side past the solver.
+
+    scipy turns a ``ValueError`` from inside ``solve_ivp`` into its own failure,
+    which the simulator would then report as the solver's. The carrier is
+    neither, so the original exception reaches the caller as it was raised
+    (a user's ``Custom`` signal, plant or block), with a note saying when.
+    """
+
+    def __init__(self, err, t):
+        super().__init__(err)
+        self.err, self.t = err, t
+
+
+class FusedGraph:
+    """A whole loop as one graph: its right-hand side and exact Jacobian (LSODA, BDF, Radau).
+
+    Needs ``fn`` (the loop Function, states at inputs ``1..nx``, outputs
+    ``[x', two quadratures, checksum]``), ``nx``, ``nout``, ``system`` (its
+    cache), ``_varying(buf, t)`` (writes the time-varying inputs) and
+    ``fail(t, X)`` (raises, naming what is not finite).
+    """
+
+    _jac = None
+
+    def rhs(self, t, X):
+        buf = self.fn.inbuf
+        buf[0] = t
+        buf[1:1 + self.nx] = X[:self.nx]
+        self._varying(buf, t)
+        self.fn.trigger()
+        out = self.fn.outbuf
+        if not math.isfinite(out[-1]):
+            self.fail(t, X)
+        return out[:self.nout].copy()
+
+    def jac(self, t, X):
+        if self._jac is None:
+            key = ("fused_jac", id(self.fn.graph))
+            cache = self.system._cache
+            if key not in cache:
+                cache[key] = (self.fn.graph, _fused_jacobian(self.fn, self.nx))
+            self._jac = cache[key][1].fresh()
+        J = self._jac
+        J.inbuf[:] = self.fn.inbuf
+        J.inbuf[0] = t
+        J.inbuf[1:1 + self.nx] = X[:self.nx]
+        self._varying(J.inbuf, t)
+        J.trigger()
+        full = J.outbuf.reshape(self.nx + 2, self.nx)
+        out = np.zeros((self.nout, self.nout))
+        out[:, :self.nx] = full[:self.nout]
+        return out
+
+
+def _fused_jacobian(fn, nx):
+    """d(outputs without the checksum)/d(state) of the fused loop graph (dense, row-major)."""
+    z = fn.graph.sx_in(0)
+    y = fn.graph.call([z])[0]
+    J = ca.densify(ca.jacobian(y[:nx + 2], z[1:1 + nx]))
+    return engine.Function._from_casadi(ca.Function("loop_jac", [z], [ca.vec(J.T)]))
+
+
+class GenericLoop:
+    """Any closed loop through python-control's public ``dynamics``/``output`` (slower)."""
+
+    def __init__(self, loop, params):
+        self.loop = loop
+        self.params = dict(params or {})
+        self.u = np.zeros(0)
+        self.nout = loop.nstates
+        self.jac = None
+
+    def start_segment(self, ta, tb):
+        pass
+
+    def rhs(self, t, X):
+        return np.asarray(self.loop.dynamics(t, X, self.u, self.params), dtype=float)
+
+    def outputs(self, t, X):
+        return np.asarray(self.loop.output(t, X, self.u, self.params), dtype=float)
+
+    def outputs_many(self, T, XS):
+        return None
+
+
+def _dense(sol, steps, t):
+    """The solver's dense output at times ``t`` strictly inside its steps.
+
+    LSODA's interpolant on a step is the Nordsieck polynomial ``yh @ ((t - t_n)/h)^p``;
+    evaluating all steps' polynomials in one numpy pass replaces scipy's per-step loop
+    (the same numbers). Other methods use scipy's ``OdeSolution``.
+    """
+    ints = sol.sol.interpolants
+    if not ints or type(ints[0]).__name__ != "LsodaDenseOutput":
+        return sol.sol(t)
+    idx = np.clip(np.searchsorted(steps, t) - 1, 0, len(ints) - 1)
+    used = np.unique(idx)
+    pmax = max(ints[i].yh.shape[1] for i in used)
+    nx = ints[0].yh.shape[0]
+    YH = np.zeros((len(ints), nx, pmax))
+    for i in used:
+        YH[i, :, :ints[i].yh.shape[1]] = ints[i].yh
+    tn = np.array([ints[i].t for i in range(len(ints))])
+    h = np.array([ints[i].h for i in range(len(ints))])
+    X = ((t - tn[idx]) / h[idx])[:, None] ** np.arange(pmax)[None, :]
+    return np.einsum("snp,sp->ns", YH[idx], X)
+
+
+def _with_peak(sol, steps, ts, Xs, peak):
+    """``ts``, ``Xs`` with the true maximum of ``|peak|`` of the segment added (if new)."""
+    found = _samples.refine_peak(sol, steps, ts, Xs, peak)
+    if found is None:
+        return ts, Xs
+    t, x = found
+    i = int(np.searchsorted(ts, t))
+    k = int(np.clip(np.searchsorted(steps, t) - 1, 0, steps.size - 2))
+    h = steps[k + 1] - steps[k]
+    if min(abs(t - ts[max(i - 1, 0)]), abs(ts[min(i, ts.size - 1)] - t)) <= _samples.NEAR * h:
+        return ts, Xs
+    return np.insert(ts, i, t), np.insert(Xs, i, x, axis=1)
+
+
+def _state_name(loop, i):
+    try:
+        return loop.state_labels[i]
+    except (IndexError, AttributeError):  # pragma: no cover
+        return f"state {i}"
+
+
+_IMPLICIT = ("LSODA", "BDF", "Radau")
+
+
+def _solve(rhs, ta, tb, X, method, rtol, atol, max_step, jac=None):
+    """One segment; scipy's own errors become a SimulationError with the interval."""
+    opts = {"jac": jac} if jac is not None and method in _IMPLICIT else {}
+    try:
+        return solve_ivp(rhs, (ta, tb), X, method=method, rtol=rtol, atol=atol,
+                         dense_output=True, max_step=max_step, **opts)
+    except _Raised as carried:  # the loop's own code raised it: the caller's error, unchanged
+        err = carried.err
+        if hasattr(err, "add_note"):  # Python >= 3.11
+            err.add_note(f"(raised at t={carried.t:.9g} s inside the loop's right-hand side, "
+                         "by the plant, a signal or a block of the loop, not by the solver)")
+        raise err from None
+    except (ValueError, np.linalg.LinAlgError) as err:  # raised by scipy itself
+        raise SimulationError(
+            f"{method} failed between t={ta:.6g} and t={tb:.6g} s: {err} (derivatives too "
+            "large for the solver, e.g. a Nussbaum gain near overflow)", t=ta) from err
+
+
+def integrate(loop, rhs_obj, X0, cuts, *, method="LSODA", rtol=1e-9, atol=1e-14,
+              n_points=2001, dense_per_step=3, max_rhs_per_segment=10_000, fallback="Radau",
+              progress=False, max_step=np.inf, why=lambda t: "", peak=None):
+    """Integrate a loop's right-hand side over the segments between ``cuts``.
+
+    ``rhs_obj`` has ``start_segment(ta, tb)``, ``rhs(t, X)`` and optionally
+    ``jac(t, X)``; the solver restarts at every cut, a segment past its budget
+    of right-hand-side calls is redone with ``fallback``, and the samples are
+    the solver steps, ``dense_per_step`` dense points inside each step and a
+    uniform grid (see :func:`simulate`). ``why(t)`` adds the cause to failure
+    messages. ``peak(T, XS)``, if given, is a signal (e.g. ``u``) whose largest
+    ``|value|`` in each segment is located on the dense output and added as a
+    sample. Returns ``(T, XS, segment_of, segments, nfev)``.
+    """
+    base_rhs = rhs_obj.rhs
+    jac = getattr(rhs_obj, "jac", None) if method in _IMPLICIT else None
+    counter = {"n": 0, "total": 0, "limit": max_rhs_per_segment}
+    calls = [0]  # right-hand-side calls in the current segment (a cell: cheap to update)
+
+    def rhs(t, X):
+        calls[0] += 1
+        if calls[0] > counter["limit"]:
+            raise _Budget
+        try:
+            dX = base_rhs(t, X)
+        except SimulationError as err:  # named by the loop; say why when mu is the cause
+            raise SimulationError(f"{err}{why(t)}", t=err.t, signal=err.signal) from err
+        except NussbaumOverflowError as err:
+            raise SimulationError(f"at t={t:.9g} s: {err}{why(t)}", t=t, signal="N") from err
+        except (FloatingPointError, OverflowError, ZeroDivisionError) as err:
+            raise SimulationError(f"at t={t:.9g} s: {err}{why(t)}", t=t) from err
+        except RuntimeError as err:  # interconnect: a NaN signal reads as an algebraic loop
+            if isinstance(err, SimulationError) or "algebraic loop" not in str(err):
+                raise
+            raise SimulationError(f"a signal of the loop is not finite at t={t:.9g} s "
+                                  f"(python-control: {err})", t=t) from err
+        except (_Budget, KeyboardInterrupt):
+            raise
+        except Exception as err:  # the loop's own code (a user callable): reported as theirs
+            raise _Raised(err, t) from err
+        if type(rhs_obj) is GenericLoop and not np.all(np.isfinite(dX)):
+            bad = int(np.flatnonzero(~np.isfinite(dX))[0])
+            name = _state_name(loop, bad)
+            raise SimulationError(
+                f"the derivative of {name} is {dX[bad]} at t={t:.9g} s", t=t, signal=name)
+        return dX
+
+    t_grid = np.linspace(cuts[0], cuts[-1], n_points)
+    times, states, segs, seg_of = [], [], [], []
+    X = X0.copy()
+    for k, (ta, tb) in enumerate(zip(cuts[:-1], cuts[1:])):
+        used = method
+        calls[0] = 0
+        rhs_obj.start_segment(ta, tb)
+        try:
+            sol = _solve(rhs, ta, tb, X, method, rtol, atol, max_step, jac)
+        except _Budget:
+            used = fallback
+            counter["total"] += calls[0]
+            calls[0] = 0
+            counter["limit"] = 50 * max_rhs_per_segment
+            try:
+                sol = _solve(rhs, ta, tb, X, fallback, rtol, atol, max_step,
+                             getattr(rhs_obj, "jac", None))
+            except _Budget:
+                raise SimulationError(
+                    f"segment [{ta:.6g}, {tb:.6g}] s needed more than "
+                    f"{counter['limit']} right-hand-side calls with {method} and {fallback}"
+                    + why(ta), t=ta) from None
+            finally:
+                counter["limit"] = max_rhs_per_segment
+        counter["total"] += calls[0]
+        if not sol.success:
+            raise SimulationError(
+                f"{used} failed on [{ta:.6g}, {tb:.6g}] s at t={sol.t[-1]:.9g}: {sol.message}"
+                + why(float(sol.t[-1])), t=float(sol.t[-1]))
+        steps = sol.t
+        frac = np.arange(1, dense_per_step + 1) / (dense_per_step + 1)
+        inner = (steps[:-1, None] + np.diff(steps)[:, None] * frac[None, :]).ravel()
+        # every solver step is a sample (a microsecond peak sits on steps 1e-9 s apart);
+        # a dense or grid point is dropped only next to another sample (see _samples).
+        # Every segment keeps both of its ends: a jump instant appears twice, once
+        # closing the segment before it and once opening the one after it.
+        # Solver steps come from sol.y, the points between them from dense output.
+        ts = _samples.sample_times(
+            steps, np.concatenate([inner, t_grid[(t_grid > ta) & (t_grid < tb)]]))
+        at_step = np.isin(ts, steps)
+        Xs = np.empty((X.size, ts.size))
+        Xs[:, at_step] = sol.y[:, np.searchsorted(steps, ts[at_step])]
+        if (~at_step).any():
+            Xs[:, ~at_step] = _dense(sol, steps, ts[~at_step])
+        if peak is not None:  # the true maximum of |peak| near the largest sample
+            ts, Xs = _with_peak(sol, steps, ts, Xs, peak)
+        seg_of.append(np.full(ts.size, k))
+        times.append(ts)
+        states.append(Xs)
+        segs.append({"t0": ta, "t1": tb, "method": used, "nfev": int(sol.nfev),
+                     "steps": int(len(steps) - 1)})
+        X = sol.y[:, -1]
+        if progress:
+            print(f"\r  segment {k + 1}/{len(cuts) - 1}  t = {tb:7.3f} s  "
+                  f"rhs calls = {counter['total']}", end="", file=_sys.stderr, flush=True)
+    if progress:
+        print(file=_sys.stderr)
+    return (np.concatenate(times), np.concatenate(states, axis=1), np.concatenate(seg_of),
+            segs, counter["total"])

@@ -1,0 +1,421 @@
+"""The compiled back end of the simulator: a fused loop graph integrated by CVODES.
+
+:func:`~adaptivebook.sim.simulator.simulate` integrates with scipy by default
+(``backend="scipy"``): LSODA calls Python at every right-hand side. With
+``backend="sundials"`` the loop's one expression graph (plant, law, blocks,
+references and the dissipation quadratures, ``backends.FusedGraph``) is
+integrated by SUNDIALS' CVODES through ``casadi.integrator``, in compiled code:
+
+* BDF with the graph's exact Jacobian (CasADi differentiates the graph),
+  restarted at every jump of ``theta(t)``, ``b(t)``, commands and the freezing
+  time ``T``; a segment is integrated in scaled time ``t = a + h tau`` in up to
+  three pieces (its start to the first sample of the uniform grid, the grid, the
+  last sample to its end), each by an integrator that depends only on the
+  number ``M`` of equal sample intervals of the piece;
+* every signal of the loop enters as its expression of ``t`` on the segment
+  (``Signal.segment_sx`` with the numbers ``Signal.segment_numbers``), so no
+  Python runs during integration; a signal without one (a user's Python
+  callable, :class:`~adaptivebook.model.signals.Custom`) keeps the scipy back end;
+* integrators are built once per loop design and ``M`` and cached on the
+  plant's system (the piece's start and length, params, signal levels and the
+  initial state are inputs), so a study reuses them run after run, whatever its
+  jump times; caches are not pickled, a worker process builds its own;
+* the dissipation integrands ride as two more states, error-controlled as in the
+  scipy back end (as CVODES quadratures without error control they drifted by
+  5e-5 relative on a tracking run);
+* **true peaks**: quadratures of ``|du/dt|`` and ``|x_i'|`` give the total
+  variation of ``u`` and of every state between consecutive samples, hence
+  the bound ``max |s| <= (|s(a)| + |s(b)| + TV_ab(s)) / 2`` on each sample
+  interval; every interval whose bound exceeds the sampled maximum is
+  re-integrated on a finer grid (the piece integrator with ``M = 32``),
+  until no interval can hide a value above ``(1 + peak_rtol)`` times the
+  maximum found. The refined samples join ``res.time``.
+
+Anything the back end cannot do (a Python signal, a CVODES failure) makes the
+simulator fall back to scipy and say why (``res.backend``,
+``res.backend_reason``); a failing run then fails in scipy, with the time and
+the signal.
+"""
+
+from __future__ import annotations
+
+import math
+import sys as _sys
+from collections import OrderedDict
+
+import casadi as ca
+import numpy as np
+
+from ..core import engine
+
+__all__ = ["BACKENDS", "check_backend", "unsupported", "integrate", "Unavailable",
+           "PEAK_RTOL"]
+
+#: the back ends of :func:`~adaptivebook.sim.simulator.simulate`
+BACKENDS = ("scipy", "sundials", "auto")
+#: peaks are refined until no sample interval can hide a value this much above the maximum
+PEAK_RTOL = 1e-6
+#: sub-intervals of one refinement step
+_SUB = 32
+#: refinement rounds at most (32^8 ~ 1e12: from a 5 ms sample interval to ~5 fs)
+_LEVELS = 8
+#: intervals refined per round at most (the largest bounds first)
+_MAX_CAND = 64
+#: segment integrators kept per loop design
+_KEEP = 2048
+
+
+class Unavailable(Exception):
+    """The compiled back end cannot run this loop (the message says why)."""
+
+
+def check_backend(backend) -> str:
+    """``backend`` checked: one of :data:`BACKENDS`.
+
+    Examples
+    --------
+    >>> from adaptivebook.sim.sundials import check_backend
+    >>> check_backend("sundials")
+    'sundials'
+    >>> check_backend("cvodes")
+    Traceback (most recent call last):
+    ...
+    ValueError: backend='cvodes' must be one of 'scipy', 'sundials', 'auto'
+    """
+    if not isinstance(backend, str) or backend not in BACKENDS:
+        raise ValueError(f"backend={backend!r} must be one of "
+                         + ", ".join(repr(b) for b in BACKENDS))
+    return backend
+
+
+def _name(sig) -> str:
+    return getattr(sig, "label", None) or type(sig).__name__
+
+
+def unsupported(fused) -> str | None:
+    """Why a fused loop cannot run compiled (``None``: it can).
+
+    ``fused`` is a ``backends.FusedGraph`` (regulation or tracking loop).
+    """
+    if not hasattr(fused, "signal_slots"):
+        return "the loop is not one fused graph"
+    for _, sig in fused.signal_slots():
+        seg = getattr(sig, "segment_numbers", None)
+        if seg is None or seg(0.0, 1.0) is None:
+            return (f"{_name(sig)}(t) ({type(sig).__name__}) is a Python function without an "
+                    "expression of t; give an adaptivebook signal (Constant, Switching, "
+                    "wingrock_b, SineNoise, SquareWave) to integrate in compiled code")
+    return None
+
+
+class _Design:
+    """The CasADi pieces of one loop design: DAE, its u, the integrators (cached)."""
+
+    def __init__(self, fused, ta, tb, quad: bool):
+        g = fused.fn.graph
+        nx = fused.nx
+        n_in = fused.fn.n_in
+        self.nx, self.n_rest = nx, n_in - 1 - nx
+        self.quad = quad
+        t = ca.SX.sym("t")
+        x = ca.SX.sym("x", nx)
+        rest = ca.SX.sym("rest", self.n_rest)
+        entries = [rest[j] for j in range(self.n_rest)]
+        zs = []
+        self.sizes = []  # numbers of each signal slot (the signals themselves vary by run)
+        for start, sig in fused.signal_slots():
+            nums = np.asarray(sig.segment_numbers(ta, tb), float).ravel()
+            z = ca.SX.sym("z", nums.size)
+            expr = sig.segment_sx(t, z)
+            j0 = start - 1 - nx
+            for m, e in enumerate(expr):
+                entries[j0 + m] = e
+            zs.append(z)
+            self.sizes.append(nums.size)
+        p = ca.vertcat(rest, *zs)
+        self.np = p.numel()
+        out = g(ca.vertcat(t, x, *entries))
+        ode = out[:nx]
+        u = out[nx + 2]
+        du = ca.jtimes(u, ca.vertcat(t, x), ca.vertcat(1, ode))
+        tv = ca.vertcat(ca.fabs(du), ca.fabs(ode))  # total variation of u and of the states
+        self.nq = 2 if quad else 0
+        self.nxa = nx + self.nq  # the states CVODES integrates: loop, then the two integrands
+        qx = ca.SX.sym("q", self.nq)
+        xa = ca.vertcat(x, qx)
+        odea = ca.vertcat(ode, out[nx:nx + 2]) if quad else ode
+        self.u_fn = engine.Function._from_casadi(ca.Function("u", [ca.vertcat(t, x, p)], [u]))
+        # scaled time: t = a + h tau on tau in [0, 1], so that one integrator with the output
+        # grid tau = 1/M, ..., 1 serves every piece [a, a + h] of M equal sample intervals
+        tau, a, h = ca.SX.sym("tau"), ca.SX.sym("a"), ca.SX.sym("h")
+        sub = ca.substitute([odea, tv], [t], [a + h * tau])
+        self.dae = {"t": tau, "x": xa, "p": ca.vertcat(a, h, p), "ode": h * sub[0],
+                    "quad": h * sub[1]}
+        fm = self.u_fn.graph.map(_SUB + 1)
+        self._ref_in = np.zeros((_SUB + 1) * (1 + nx + self.np))
+        self._ref_out = np.zeros(_SUB + 1)
+        self._ref_buf, self._ref_trig = fm.buffer()
+        self._ref_buf.set_arg(0, memoryview(self._ref_in))
+        self._ref_buf.set_res(0, memoryview(self._ref_out))
+        self._ref_fm = fm
+        self.segments: OrderedDict = OrderedDict()
+
+    def u_at(self, ts, xs, p) -> np.ndarray:
+        """The controller's u at samples ``ts`` (states ``xs``, numbers ``p``), shape (1, T).
+
+        ``p`` is one vector (all samples on one segment) or one column per sample.
+        """
+        P = p if p.ndim == 2 else np.broadcast_to(p[:, None], (p.size, ts.size))
+        return self.u_fn.many(np.vstack([ts[None, :], xs, P]))
+
+    def u_ref(self, ts, xs, p) -> np.ndarray:
+        """:meth:`u_at` on the ``_SUB + 1`` points of one refinement (one mapped call)."""
+        cols = self._ref_in.reshape(_SUB + 1, -1)
+        cols[:, 0] = ts
+        cols[:, 1:1 + self.nx] = xs.T
+        cols[:, 1 + self.nx:] = p[None, :]
+        self._ref_trig()
+        return self._ref_out[None, :].copy()
+
+    def numbers(self, fused, ta, tb) -> np.ndarray:
+        """The parameter vector of segment ``(ta, tb)``: the buffer, then the signals' numbers."""
+        fused.start_segment(ta, tb)
+        parts = [fused.fn.inbuf[1 + self.nx:]]
+        # this run's signals (the design is shared by every loop of the same structure)
+        for (_, sig), size in zip(fused.signal_slots(), self.sizes):
+            nums = np.asarray(sig.segment_numbers(ta, tb), float).ravel()
+            if nums.size != size:  # pragma: no cover - the design key holds the sizes
+                raise Unavailable(f"{_name(sig)}(t) changed its number of segment values")
+            parts.append(nums)
+        return np.concatenate(parts)
+
+    def piece(self, M, opts_key, opts):
+        """The integrator over ``M`` equal sample intervals (built once, then reused)."""
+        key = (M, opts_key)
+        F = self.segments.get(key)
+        if F is None:
+            grid = np.arange(1, M + 1) / M
+            F = _Caller(ca.integrator("piece", "cvodes", self.dae, 0.0, grid, opts), self.nxa,
+                        1 + self.nx, M, self.np + 2)
+            self.segments[key] = F
+            if len(self.segments) > _KEEP:
+                self.segments.popitem(last=False)
+        else:
+            self.segments.move_to_end(key)
+        return F
+
+
+def _design(fused, ta, tb, quad):
+    key = ("sundials", id(fused.fn.graph), quad,
+           tuple((type(s).__name__, np.size(s.segment_numbers(ta, tb)))
+                 for _, s in fused.signal_slots()))
+    cache = fused.system._cache
+    hit = cache.get(key)
+    if hit is None or hit[0] is not fused.fn.graph:
+        hit = cache[key] = (fused.fn.graph, _Design(fused, ta, tb, quad))
+    return hit[1]
+
+
+def _options(rtol, atol, max_step, max_steps):
+    opts = {"reltol": float(rtol), "abstol": float(atol), "max_num_steps": int(max_steps),
+            "disable_internal_warnings": True, "linear_multistep_method": "bdf",
+            "quad_err_con": False, "show_eval_warnings": False}
+    if math.isfinite(max_step):  # the integrators run in scaled time, shared by all lengths
+        raise Unavailable(f"max_step={max_step:g} is not offered by the compiled back end")
+    return tuple(sorted(opts.items())), opts
+
+
+class _Caller:
+    """One integrator called through CasADi buffers (no conversions per call)."""
+
+    def __init__(self, F, nx, nq, nt, n_p):
+        self.F = F
+        self.x0, self.p = np.zeros(nx), np.zeros(n_p)
+        self._xf, self._qf = np.zeros(nx * nt), np.zeros(nq * nt)
+        self.buf, self.trig = F.buffer()
+        self.buf.set_arg(F.index_in("x0"), memoryview(self.x0))
+        self.buf.set_arg(F.index_in("p"), memoryview(self.p))
+        self.buf.set_res(F.index_out("xf"), memoryview(self._xf))
+        self.buf.set_res(F.index_out("qf"), memoryview(self._qf))
+        self.shape_x, self.shape_q = (nt, nx), (nt, nq)
+
+    def __call__(self, x0, p, where):
+        """``(xf, qf, nfev, nsteps)`` from ``x0`` with numbers ``p``."""
+        self.x0[:] = x0
+        self.p[:] = p
+        try:
+            self.trig()
+        except RuntimeError as err:
+            text = str(err).strip()
+            msg = text.splitlines()[-1] if text else repr(err)
+            raise Unavailable(f"CVODES failed on {where}: {msg}") from None
+        xf = self._xf.reshape(self.shape_x).T.copy()
+        qf = self._qf.reshape(self.shape_q).T.copy()
+        if not (np.all(np.isfinite(xf)) and np.all(np.isfinite(qf))):
+            raise Unavailable(f"CVODES returned a non-finite state on {where}")
+        st = self.buf.stats()
+        return xf, qf, int(st.get("nfevals", 0)), int(st.get("nsteps", 0))
+
+
+def integrate(fused, X0, cuts, *, rtol=1e-9, atol=1e-14, n_points=2001, max_step=np.inf,
+              max_steps=10_000, peak_rtol=PEAK_RTOL, progress=False):
+    """Integrate a fused loop over the segments between ``cuts`` with CVODES.
+
+    The same contract as :func:`adaptivebook.sim.simulator.integrate`: returns
+    ``(T, XS, segment_of, segments, nfev)`` with the dissipation quadratures
+    as the last two rows of ``XS`` when ``fused.nout > fused.nx``. Samples:
+    the uniform grid of ``n_points`` over ``[cuts[0], cuts[-1]]``, both ends
+    of every segment, and the refinements around peaks (module docstring).
+
+    Raises
+    ------
+    Unavailable
+        When CVODES fails or returns non-finite values (the caller falls back
+        to scipy, which names the time and the signal).
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> loop = ab.paper.section5_loops(which=("Theorem2",))["Theorem2"]
+    >>> res = ab.simulate(loop, tf=2.0, x0=ab.paper.X0, backend="sundials")
+    >>> res.backend, bool(ab.analysis.state_norm(res)[-1] < 1e-2)
+    ('sundials', True)
+    """
+    nx = fused.nx
+    quad = fused.nout > nx
+    cuts = [float(c) for c in cuts]
+    d = _design(fused, cuts[0], cuts[1], quad)
+    okey, opts = _options(rtol, atol, max_step, max_steps)
+    grid = np.linspace(cuts[0], cuts[-1], n_points)
+    dt = (cuts[-1] - cuts[0]) / (n_points - 1)
+    X = np.asarray(X0, float)[:d.nxa].copy()
+    times, states, seg_of, segs, tvs, pars = [], [], [], [], [], []
+    nfev = 0
+    for k, (ta, tb) in enumerate(zip(cuts[:-1], cuts[1:])):
+        p = d.numbers(fused, ta, tb)
+        inner = grid[(grid > ta + 1e-12 * dt) & (grid < tb - 1e-12 * dt)]
+        # pieces of equal sample intervals: [ta, first grid point], the grid, [last, tb]
+        knots = [ta, tb] if inner.size == 0 else (
+            [ta, inner[0], tb] if inner.size == 1 else [ta, inner[0], inner[-1], tb])
+        ts, xs, tv, n, steps = [np.array([ta])], [X[:, None]], [], 0, 0
+        for a, b in zip(knots[:-1], knots[1:]):
+            M = inner.size - 1 if inner.size > 1 and (a, b) == (inner[0], inner[-1]) else 1
+            xf, qf, ni, si = d.piece(M, okey, opts)(X, np.concatenate([[a, b - a], p]),
+                                                   f"[{a:.6g}, {b:.6g}] s")
+            ts.append(inner[1:] if M > 1 else np.array([b]))
+            xs.append(xf)
+            tv.append(np.diff(np.hstack([np.zeros((qf.shape[0], 1)), qf]), axis=1))
+            n, steps = n + ni, steps + si
+            X = xf[:, -1].copy()
+        ts = np.concatenate(ts)
+        times.append(ts)
+        states.append(np.hstack(xs))
+        seg_of.append(np.full(ts.size, k))
+        tvs.append(np.hstack(tv))
+        pars.append(p)
+        nfev += n
+        segs.append({"t0": ta, "t1": tb, "method": "CVODES-BDF", "nfev": n, "steps": steps})
+        if progress:
+            print(f"\r  segment {k + 1}/{len(cuts) - 1}  t = {tb:7.3f} s  "
+                  f"rhs calls = {nfev}", end="", file=_sys.stderr, flush=True)
+    if progress:
+        print(file=_sys.stderr)
+    extra, n_ref = _refine_peaks(d, times, states, tvs, pars, okey, opts, peak_rtol)
+    nfev += n_ref
+    T = np.concatenate(times)
+    XS = np.concatenate(states, axis=1)
+    SO = np.concatenate(seg_of)
+    if extra:
+        te = np.concatenate([e[0] for e in extra])
+        xe = np.concatenate([e[1] for e in extra], axis=1)
+        ke = np.concatenate([np.full(e[0].size, e[2]) for e in extra])
+        # a refined sample sits strictly inside its segment: sort by (segment, time)
+        order = np.lexsort((np.concatenate([T, te]), np.concatenate([SO, ke])))
+        T, XS, SO = (np.concatenate([T, te])[order], np.concatenate([XS, xe], axis=1)[:, order],
+                     np.concatenate([SO, ke])[order])
+    return T, XS, SO, segs, nfev
+
+
+def _bounds(s, tv):
+    """Upper bounds of ``|s|`` on each sample interval from its ends and total variation."""
+    a = np.abs(s)
+    return 0.5 * (a[..., :-1] + a[..., 1:] + tv)
+
+
+def _refine_peaks(d, times, states, tvs, pars, okey, opts, peak_rtol):
+    """Re-integrate the sample intervals that can hide a larger |u| or |x_i| (module doc)."""
+    nx = d.nx
+    # the tracked signals at the samples: u, then the states
+    sizes = [ts.size for ts in times]
+    P = np.hstack([np.broadcast_to(p[:, None], (p.size, n)) for p, n in zip(pars, sizes)])
+    U = d.u_at(np.concatenate(times), np.hstack([xs[:nx] for xs in states]), P)[0]
+    vals = [np.vstack([u[None, :], xs[:nx]])
+            for u, xs in zip(np.split(U, np.cumsum(sizes)[:-1]), states)]
+    peak = np.max(np.abs(np.concatenate(vals, axis=1)), axis=1)
+    # candidate intervals: (segment, start, length, state at the start)
+    cand = []
+    for k, (ts, xs, v, tv) in enumerate(zip(times, states, vals, tvs)):
+        excess = np.max(_bounds(v, tv) / np.maximum(peak[:, None], 1e-300), axis=0)
+        for j in np.flatnonzero(excess > 1 + peak_rtol):
+            cand.append((excess[j], k, ts[j], ts[j + 1] - ts[j], xs[:, j]))
+    cand = [c[1:] for c in sorted(cand, key=lambda c: -c[0])[:_MAX_CAND]]
+    extra, nfev = [], 0
+    if not cand:
+        return extra, 0
+    F = d.piece(_SUB, okey, opts)
+    frac = np.arange(1, _SUB + 1) / _SUB
+    for _level in range(_LEVELS):
+        found = []
+        for k, a, h, xa in cand:
+            p = pars[k]
+            xf, qf, n, _ = F(xa, np.concatenate([[a, h], p]),
+                             f"the refinement [{a:.9g}, {a + h:.9g}] s")
+            nfev += n
+            ts = a + h * frac
+            ts1 = np.concatenate([[a], ts])
+            x1 = np.hstack([xa[:, None], xf])
+            v = np.vstack([d.u_ref(ts1, x1[:nx], p), x1[:nx]])
+            extra.append((ts[:-1], xf[:, :-1], k))  # the last point is the next sample
+            tv = np.diff(np.hstack([np.zeros((qf.shape[0], 1)), qf]), axis=1)
+            found.append((k, ts1, x1, v, tv, h / _SUB))
+            peak = np.maximum(peak, np.max(np.abs(v), axis=1))
+        cand = []
+        for k, ts, xs, v, tv, hs in found:
+            excess = np.max(_bounds(v, tv) / np.maximum(peak[:, None], 1e-300), axis=0)
+            if hs * _SUB < 1e-15 * max(1.0, abs(ts[0])):
+                continue  # below the resolution of t
+            for j in np.flatnonzero(excess > 1 + peak_rtol):
+                cand.append((excess[j], k, ts[j], hs, xs[:, j]))
+        if not cand:
+            break
+        # the most promising intervals first, a bounded number per round
+        cand = [c[1:] for c in sorted(cand, key=lambda c: -c[0])[:_MAX_CAND]]
+    return extra, nfev
+
+
+def dispatch(backend, fused, X0, cuts, scipy_integrate, *, method="LSODA", **options):
+    """Run the chosen back end: ``(integrate's result, backend that ran, why)``.
+
+    ``fused`` is the loop's ``_FusedGraph`` (``None`` on the routed or generic
+    paths); ``scipy_integrate()`` runs the scipy back end. ``"auto"`` takes
+    CVODES for a fused loop whose signals all have expressions and the default
+    method (LSODA); any other case, or a CVODES failure, runs scipy and the
+    reason says why. The choice depends on the inputs only, never on timing.
+    """
+    if backend == "scipy":
+        return scipy_integrate(), "scipy", "backend='scipy' was asked for"
+    if fused is None:
+        why = ("the loop is not one fused graph (a user plant, blocks that are not "
+               "adaptivebook's, or fast=False)")
+    elif backend == "auto" and method != "LSODA":
+        why = f"method={method!r} names a scipy method"
+    else:
+        why = unsupported(fused)
+    if why is None:
+        try:
+            out = integrate(fused, X0, cuts, **options)
+        except Unavailable as err:
+            why = str(err)
+        else:
+            return out, "sundials", "CVODES (BDF, exact Jacobian) on the fused loop graph"
+    return scipy_integrate(), "scipy", f"scipy because {why}"

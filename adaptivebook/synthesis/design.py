@@ -1,0 +1,710 @@
+r"""The recursive backstepping design of Section IV, written once.
+
+For a :class:`~adaptivebook.model.systems.StrictFeedback` system the recursion of
+Section IV gives, step by step,
+
+=================  ===========================================================
+symbol             meaning (label in the paper's source)
+=================  ===========================================================
+``z_i``            error coordinates :math:`z_i=x_i-\alpha_{i-1}`
+``mu``             :math:`\mu=e^{\lambda t}`; :math:`s_i=\mu z_i` (exponential scaling)
+``w_i``            :math:`\phi_i-\sum_j\partial_{x_j}\alpha_{i-1}\,\phi_j` (new regressors)
+``W_i``            :math:`w_i=W_i^\top\underline z_i` (Remark 4; label 23, printed (26))
+``tau_i``          tuning functions :math:`\tau_i=\tau_{i-1}+\mu w_is_i` (taui)
+``zeta_i``         damping gains (zeta)
+``alpha_i``        virtual controls (u4.1)
+``psi, psibar``    the uncancelled last-step term (psi) and :math:`\psi=\bar\psi^\top\underline z_n`
+``kappa``          final gain (u4.2): :math:`\bar u=\mp\kappa z_n` (Theorem 1: -, 2: +)
+=================  ===========================================================
+
+:func:`_recursion` is that recursion, on any algebra with ``+``, ``*`` and a
+derivative: on CasADi expression graphs for the numbers (derivatives by
+automatic differentiation, every design constant an input, so that changing
+``k_i``, ``lambda``, ``delta``, ``epsilon_psi`` or ``Gamma`` never re-derives),
+and on sympy for display (:func:`derive`, small ``n`` only).
+
+Factorizations. ``W_i`` and ``psibar`` are not unique for ``n >= 2``; every
+valid choice keeps the proof, but ``kappa`` and the trajectories depend on it.
+
+* ``"structural"`` (the default): each regressor row is factored once,
+  ``phi_i = Phi_i^T x``, by Hadamard's lemma ``Phi_ij = int_0^1 d phi_i/d x_j
+  (s x) ds`` (exact, monomial by monomial, for polynomials; Gauss-Legendre
+  quadrature with ``quad_nodes`` nodes otherwise); then every quantity that
+  vanishes at ``x = 0`` carries its factor through the recursion by the rules
+  ``(f + g) -> F + G`` and ``(c f) -> c F``. Exact for any ``n`` whenever the
+  rows' factors are, and the graph stays small.
+* ``"hadamard"``: Hadamard's integral of every ``alpha_i``, ``w_i`` and ``psi``
+  by Gauss-Legendre quadrature with ``quad_nodes`` nodes (exact for
+  polynomial integrands of degree up to ``2 quad_nodes - 1``). It is the choice
+  of adaptivebook 0.1 (which expanded polynomials); each node copies the
+  graph, so it is meant for ``n <= 3``.
+
+Then ``x = M z`` with ``M`` unit lower triangular (``x_i = z_i +
+alpha_{i-1}``), so a factor ``F`` in ``x`` is ``M^T F`` in ``z``.
+
+Erratum (see ERRATA.md): the printed (psi) has ``d alpha_{n-1}/d theta_hat
+tau_n``; the Lyapunov argument needs ``d alpha_{n-1}/d theta_hat Gamma
+tau_n`` because ``theta_hat' = Gamma tau_n``. This module uses the latter
+(``printed_psi=True`` builds the printed one, for comparison).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+import sympy as sp
+
+from ..core import engine
+from ..model.systems import StrictFeedback
+
+__all__ = ["BacksteppingDesign", "derive", "hadamard", "design_graph", "DesignGraph",
+           "sx_recursion", "FACTORIZATIONS"]
+
+FACTORIZATIONS = ("structural", "hadamard")
+
+
+def _gauss_legendre_01(m: int):
+    nodes, weights = np.polynomial.legendre.leggauss(m)
+    return (nodes + 1) / 2, weights / 2
+
+
+def hadamard(f: sp.Expr, xs, quad_nodes: int = 8) -> list[sp.Expr]:
+    """``g`` with ``f = sum_j g_j x_j`` for ``f`` vanishing at ``x = 0`` (Hadamard's lemma).
+
+    ``g_j = int_0^1 df/dx_j(s x) ds``: exact, monomial by monomial, for
+    polynomials in ``xs`` (coefficients may hold any other symbols);
+    Gauss-Legendre quadrature with ``quad_nodes`` nodes otherwise.
+
+    Examples
+    --------
+    >>> from adaptivebook.synthesis.design import hadamard
+    >>> import sympy as sp
+    >>> x, y = sp.symbols("x y")
+    >>> hadamard(x**2 + 3*x*y, [x, y])
+    [x + 3*y/2, 3*x/2]
+    """
+    xs = list(xs)
+    f = sp.sympify(f, strict=True)  # strict: text is never evaluated
+    if f == 0:
+        return [sp.Integer(0)] * len(xs)
+    try:
+        poly = sp.Poly(f, *xs)
+    except sp.PolynomialError:
+        poly = None
+    if poly is not None:
+        g = [sp.Integer(0)] * len(xs)
+        for monom, coeff in poly.terms():
+            d = sum(monom)
+            if d == 0:
+                raise ValueError(f"cannot factor {f}: it does not vanish at 0 (constant {coeff})")
+            base = coeff * sp.Mul(*[x**e for x, e in zip(xs, monom)])
+            for j, e in enumerate(monom):
+                if e:
+                    g[j] += sp.Rational(e, d) * base / xs[j]
+        return [sp.expand(gj) for gj in g]
+    nodes, weights = _gauss_legendre_01(quad_nodes)
+    g = []
+    for xj in xs:
+        d = sp.diff(f, xj)
+        g.append(sp.Add(*[sp.Float(wk) * d.xreplace({x: sp.Float(tk) * x for x in xs})
+                          for tk, wk in zip(nodes, weights)]))
+    return g
+
+
+# ----------------------------------------------------------------------------- algebras
+class _SXAlgebra:
+    """CasADi SX graphs: derivatives by automatic differentiation."""
+
+    zero = ca.SX(0)
+    one = ca.SX(1)
+    half = ca.SX(0.5)
+
+    def const(self, v):
+        return ca.SX(float(v))
+
+    def grad(self, e, variables):
+        if not variables:
+            return []
+        g = ca.gradient(e, ca.vertcat(*variables))
+        return [g[j] for j in range(len(variables))]
+
+    def dvar(self, exprs, var):
+        if not exprs:
+            return []
+        J = ca.jacobian(ca.vertcat(*exprs), var)
+        return [J[j] for j in range(len(exprs))]
+
+    def scaled(self, exprs, xs, s):
+        out = ca.substitute([ca.vertcat(*exprs)], [ca.vertcat(*xs)], [s * ca.vertcat(*xs)])[0]
+        return [out[j] for j in range(len(exprs))]
+
+
+class _SympyAlgebra:
+    """sympy expressions, for display."""
+
+    zero = sp.Integer(0)
+    one = sp.Integer(1)
+    half = sp.Rational(1, 2)
+
+    def const(self, v):
+        return sp.nsimplify(v) if isinstance(v, (int, float)) else sp.sympify(v)
+
+    def grad(self, e, variables):
+        return [sp.diff(e, v) for v in variables]
+
+    def dvar(self, exprs, var):
+        return [sp.diff(e, var) for e in exprs]
+
+    def scaled(self, exprs, xs, s):
+        rep = {x: sp.Float(s) * x for x in xs}
+        return [sp.sympify(e).xreplace(rep) for e in exprs]
+
+
+def _recursion(A, x, th, mu, k, lam, delta, eps, G, phi, Phi, factorization, quad_nodes,
+               printed_psi):
+    """Section IV's recursion on the algebra ``A``. Returns a dict of all quantities.
+
+    ``x`` (n), ``th`` (q), ``k`` (n), ``G`` (q x q), ``phi`` (n x q) are lists of
+    the algebra's scalars; ``Phi[i][c]`` is the factor of ``phi[i][c]`` in ``x``
+    (a list of n scalars), used by the structural factorization.
+    """
+    n, q = len(x), len(th)
+    zero, half = A.zero, A.half
+    ieps = 1 / eps
+    nodes, weights = _gauss_legendre_01(quad_nodes)
+
+    def dot(a, b):
+        out = zero
+        for ai, bi in zip(a, b):
+            out = out + ai * bi
+        return out
+
+    def comb(terms):
+        """sum_r c_r F_r of factor vectors (lists of n scalars)."""
+        out = [zero] * n
+        for c, F in terms:
+            out = [o + c * f for o, f in zip(out, F)]
+        return out
+
+    def had(f, m):
+        """Hadamard's integral of f in x_1..m by quadrature (padded to n entries)."""
+        g = A.grad(f, x[:m])
+        acc = [zero] * m
+        for s, wgt in zip(nodes, weights):
+            acc = [a + float(wgt) * v for a, v in zip(acc, A.scaled(g, x, float(s)))]
+        return acc + [zero] * (n - m)
+
+    def unit(j):
+        return [A.one if m == j else zero for m in range(n)]
+
+    structural = factorization == "structural"
+    alpha_prev, A_prev = zero, [zero] * n
+    alphas, zs, Zs, ws, Ws, taus, zetas, dA_th_list = [], [], [], [], [], [], [], []
+    tau = [zero] * q
+    T = [[zero] * n for _ in range(q)]  # factors of tau
+    M = [[zero] * n for _ in range(n)]
+    psi = psibar = kappa0 = None
+    fro2 = zero
+    for i in range(n):  # step i+1 of the paper
+        z_i = x[i] - alpha_prev
+        if not structural and i > 0:
+            A_prev = had(alpha_prev, i)
+        Z_i = [u - a for u, a in zip(unit(i), A_prev)]
+        zs.append(z_i)
+        Zs.append(Z_i)
+        # x_1..i = M z_1..i: row i is e_i + sum_m A_{i-1,m} M_m
+        M[i][i] = A.one
+        for j in range(i):
+            acc = zero
+            for m in range(j, i):
+                acc = acc + A_prev[m] * M[m][j]
+            M[i][j] = acc
+        dA_dx = A.grad(alpha_prev, x[:i]) if i else []
+        w_i = [phi[i][c] - dot(dA_dx, [phi[j][c] for j in range(i)]) for c in range(q)]
+        if structural:
+            Gx = [comb([(A.one, Phi[i][c])] + [(-dA_dx[j], Phi[j][c]) for j in range(i)])
+                  for c in range(q)]
+        else:
+            Gx = [had(w_i[c], i + 1) for c in range(q)]
+        # W_i[j][c] = sum_m M[m][j] Gx[c][m]  (W_i = M^T Gx, (i+1) x q)
+        W_i = [[dot([M[m][j] for m in range(j, i + 1)], Gx[c][j:i + 1]) for c in range(q)]
+               for j in range(i + 1)]
+        m2 = mu * mu
+        tau = [tau[c] + m2 * z_i * w_i[c] for c in range(q)]
+        T = [comb([(A.one, T[c]), (m2 * w_i[c], Z_i)]) for c in range(q)]
+        fro2 = zero
+        for row in W_i:
+            for e in row:
+                fro2 = fro2 + e * e
+        zeta_i = lam + half * ((n - i) * delta + ieps + delta * fro2)
+        ws.append(w_i)
+        Ws.append(W_i)
+        taus.append(list(tau))
+        zetas.append(zeta_i)
+        if i > 0:
+            dA_dth = A.grad(alpha_prev, th)
+            dA_dmu = A.grad(alpha_prev, [mu])[0]
+        else:
+            dA_dth, dA_dmu = [zero] * q, zero
+        dA_th_list.append(dA_dth)
+        # sum_{j=2}^{i-1} d alpha_{j-1}/d theta_hat Gamma mu s_j w_i (0-based j = 1..i-1)
+        Gw = [dot(G[r], w_i) for r in range(q)]
+        cross, crossF = zero, []
+        for j in range(1, i):
+            c_j = dot(dA_th_list[j], Gw) * m2
+            cross = cross + c_j * zs[j]
+            crossF.append((c_j, Zs[j]))
+        drift = dot(dA_dx, x[1:i + 1])
+        certainty = dot(w_i, th)
+        # (d alpha/d theta_hat) Gamma, a row: r_c = sum_r dA_dth[r] G[r][c]
+        dA_G = [dot(dA_dth, [G[r][c] for r in range(q)]) for c in range(q)]
+        tuning_row = dA_dth if (printed_psi and i == n - 1) else dA_G
+        tuning = dot(tuning_row, tau)
+        z_prev = zs[i - 1] if i > 0 else zero
+        Z_prev = Zs[i - 1] if i > 0 else [zero] * n
+        if structural:
+            mu_F = A.dvar(A_prev, mu) if i > 0 else [zero] * n
+            parts = {
+                "cert": comb([(th[c], Gx[c]) for c in range(q)]),
+                "tuning": comb([(tuning_row[c], T[c]) for c in range(q)]),
+                "cross": comb(crossF),
+                "drift": comb([(dA_dx[j], unit(j + 1)) for j in range(i)]),
+                "mu": [lam * mu * f for f in mu_F],
+            }
+        if i < n - 1:
+            alpha_i = (zero - (k[i] + zeta_i) * z_i - z_prev - certainty + tuning + cross
+                       + drift + dA_dmu * lam * mu)
+            alphas.append(alpha_i)
+            if structural:
+                A_prev = [-(k[i] + zeta_i) * a - b - c + d + e + f + g for a, b, c, d, e, f, g in
+                          zip(Z_i, Z_prev, parts["cert"], parts["tuning"], parts["cross"],
+                              parts["drift"], parts["mu"])]
+            alpha_prev = alpha_i
+        else:
+            psi = z_prev + certainty - drift - tuning - dA_dmu * lam * mu - cross
+            if structural:
+                g = [a + b - c - d - e - f for a, b, c, d, e, f in
+                     zip(Z_prev, parts["cert"], parts["drift"], parts["tuning"], parts["mu"],
+                         parts["cross"])]
+            else:
+                g = had(psi, n)
+            psibar = [dot([M[m][j] for m in range(j, n)], g[j:]) for j in range(n)]
+            kappa0 = k[n - 1] + lam + half * (delta * (fro2 + A.one) + ieps)
+    kappa = kappa0 + half * eps * dot(psibar, psibar)
+    return {"z": zs, "alpha": alphas, "w": ws, "W": Ws, "tau": taus, "zeta": zetas, "M": M,
+            "psi": psi, "psibar": psibar, "kappa0": kappa0, "kappa": kappa}
+
+
+# ----------------------------------------------------------------------------- numbers
+@dataclass
+class DesignGraph:
+    """The numeric design of one system: an expression graph with every constant an input.
+
+    ``function`` maps the flat input ``[x (n), theta_hat (q), mu, k (n), lam,
+    delta, eps_psi, Gamma (q*q, row-major)]`` to ``[z (n), kappa, tau_n (q)]``.
+    :meth:`sx` builds the same quantities on given SX arguments, for
+    composition into a controller or a whole loop.
+    """
+
+    n: int
+    q: int
+    factorization: str
+    quad_nodes: int
+    printed_psi: bool
+    function: engine.Function
+    build_seconds: float
+
+    @property
+    def n_in(self) -> int:
+        return 2 * self.n + self.q + 4 + self.q * self.q
+
+    def sx(self, x, th, mu, k, lam, delta, eps, G):
+        """``(z, kappa, tau_n)`` as SX on the given SX arguments (lists / scalars)."""
+        flat = ca.vertcat(*x, *th, mu, *k, lam, delta, eps, *[g for row in G for g in row])
+        out = self.function.graph.call([flat])[0]
+        n, q = self.n, self.q
+        return [out[i] for i in range(n)], out[n], [out[n + 1 + c] for c in range(q)]
+
+    def evaluate(self, x, theta_hat, mu, k, lam, delta, eps_psi, Gamma):
+        """``(z, kappa, tau_n)`` at one point, as numpy arrays and a float.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from adaptivebook.synthesis.design import design_graph
+        >>> import adaptivebook as ab
+        >>> g = design_graph(ab.wingrock_system())
+        >>> z, kappa, tau = g.evaluate([1.0, 0.0], [0.0, 0.0], 1.0, [1, 1], 0.6, 0.6, 1.0,
+        ...                            1e-3 * np.eye(2))
+        >>> z.tolist()
+        [1.0, 2.7]
+        """
+        n, q = self.n, self.q
+        G = np.asarray(Gamma, float).reshape(q, q)
+        k = np.broadcast_to(np.asarray(k, float), (n,))
+        out = self.function(np.concatenate([np.asarray(x, float), np.asarray(theta_hat, float),
+                                            [mu], k, [lam, delta, eps_psi], G.ravel()]))
+        return out[:n], float(out[n]), out[n + 1:]
+
+
+def _check_options(factorization, quad_nodes):
+    if factorization not in FACTORIZATIONS:
+        raise ValueError(f"factorization={factorization!r}: choose one of {FACTORIZATIONS}")
+    if int(quad_nodes) != quad_nodes or quad_nodes < 1:
+        raise ValueError(f"quad_nodes={quad_nodes} must be a positive integer")
+
+
+def _regressor_factors(system, quad_nodes):
+    """``Phi[i][c]``: Hadamard factors of every regressor entry (sympy, cached)."""
+    key = ("Phi", quad_nodes)
+    cache = system._cache
+    if key not in cache:
+        xs = list(system.states)
+        cache[key] = [[hadamard(system.phi[i, c], xs, quad_nodes) for c in range(system.q)]
+                      for i in range(system.n)]
+    return cache[key]
+
+
+#: common-subexpression elimination (casadi.cse) for graphs up to this many instructions;
+#: beyond it (n >= 7) the elimination costs more time than the evaluation saves
+CSE_LIMIT = 40_000
+
+
+def sx_recursion(system: StrictFeedback, factorization: str = "structural", quad_nodes: int = 8,
+                 printed_psi: bool = False):
+    """``(inputs, quantities)``: the recursion on fresh SX symbols, every quantity as SX.
+
+    ``inputs`` is the flat list ``[x, theta_hat, mu, k, lam, delta, eps_psi, Gamma]``
+    (Gamma row-major) and ``quantities`` the dict of :func:`_recursion` (``z``,
+    ``alpha``, ``w``, ``W``, ``tau``, ``zeta``, ``M``, ``psi``, ``psibar``, ``kappa``),
+    for checks of the factorization identities or a graph of one's own.
+    """
+    n, q = system.n, system.q
+    x = engine.symbols("x", n)
+    th = engine.symbols("theta_hat", q)
+    mu = ca.SX.sym("mu")
+    k = engine.symbols("k", n)
+    lam, delta, eps = ca.SX.sym("lam"), ca.SX.sym("delta"), ca.SX.sym("eps_psi")
+    G = [[ca.SX.sym(f"Gamma{r + 1}{c + 1}") for c in range(q)] for r in range(q)]
+    mapping = dict(zip(system.states, x))
+    phi = [[engine.from_sympy(system.phi[i, c], mapping) for c in range(q)] for i in range(n)]
+    Phi = None
+    if factorization == "structural":
+        Phi = [[[engine.from_sympy(e, mapping) for e in F] for F in row]
+               for row in _regressor_factors(system, quad_nodes)]
+    d = _recursion(_SXAlgebra(), x, th, mu, k, lam, delta, eps, G, phi, Phi, factorization,
+                   quad_nodes, printed_psi)
+    return [*x, *th, mu, *k, lam, delta, eps, *[g for row in G for g in row]], d
+
+
+def design_graph(system: StrictFeedback, factorization: str = "structural", quad_nodes: int = 8,
+                 printed_psi: bool = False) -> DesignGraph:
+    """The numeric design graph of ``system`` (built once per system and options, then cached).
+
+    Examples
+    --------
+    >>> from adaptivebook.synthesis.design import design_graph
+    >>> import adaptivebook as ab
+    >>> g = design_graph(ab.wingrock_system())
+    >>> g.function.n_out
+    5
+    """
+    _check_options(factorization, quad_nodes)
+    key = ("graph", factorization, int(quad_nodes), bool(printed_psi))
+    cache = system._cache
+    if key in cache:
+        return cache[key]
+    t0 = time.perf_counter()
+    n, q = system.n, system.q
+    inputs, d = sx_recursion(system, factorization, quad_nodes, printed_psi)
+    outputs = ca.vertcat(*d["z"], d["kappa"], *d["tau"][-1])
+    if ca.Function("probe", [ca.vertcat(*inputs)], [outputs]).n_instructions() <= CSE_LIMIT:
+        outputs = ca.cse(outputs)  # merge repeated subexpressions: 20-50 % fewer instructions
+    fn = engine.Function(f"design_n{n}_q{q}", inputs, [outputs], compiled=False)
+    graph = DesignGraph(n, q, factorization, int(quad_nodes), bool(printed_psi), fn,
+                        time.perf_counter() - t0)
+    cache[key] = graph
+    return graph
+
+
+# ----------------------------------------------------------------------------- display
+#: above this many graph instructions the expanded sympy form is not built
+EXPANDED_LIMIT = 20_000
+
+_LABEL = {"alpha": r"\alpha", "zeta": r"\zeta", "tau": r"\tau", "psi": r"\psi",
+          "psibar": r"\bar\psi", "kappa": r"\kappa", "z": "z", "w": "w", "W": "W", "M": "M"}
+
+
+class BacksteppingDesign:
+    """The quantities of Section IV for one system, for reading and checking.
+
+    Built by :func:`derive`. :meth:`latex` shows each quantity in the paper's
+    compact recursive form, for any ``n``; the attributes ``z, alpha, w, W,
+    tau, zeta, M, psi, psibar, kappa`` are the fully expanded sympy
+    expressions (lists indexed from 0 for step 1), built on first access and
+    only for designs small enough to expand (:data:`EXPANDED_LIMIT`). They are
+    in the states, ``theta_hat``, ``mu``, the entries of ``Gamma`` and the
+    design constants (symbols, or the exact numbers given to :func:`derive`).
+    The numbers come from :attr:`graph`, the same recursion on an expression
+    graph.
+    """
+
+    _EXPANDED = ("z", "alpha", "w", "W", "tau", "zeta", "M", "psi", "psibar", "kappa")
+
+    def __init__(self, system, constants, factorization, quad_nodes, printed_psi):
+        self.system = system
+        self.factorization, self.quad_nodes, self.printed_psi = (factorization, quad_nodes,
+                                                                 printed_psi)
+        q = system.q
+        self.theta_hat = tuple(sp.symbols(f"theta_hat1:{q + 1}", real=True))
+        self.mu = sp.Symbol("mu", positive=True)
+        g = {}
+        for i in range(q):
+            for j in range(i, q):
+                g[i, j] = g[j, i] = sp.Symbol(f"Gamma{i + 1}{j + 1}", real=True)
+        self.Gamma = sp.Matrix(q, q, lambda i, j: g[i, j])
+        self.k, self.lam, self.delta, self.eps_psi = constants
+        self.graph = design_graph(system, factorization, quad_nodes, printed_psi)
+        self.derive_seconds = self.graph.build_seconds
+        self._expr: dict | None = None
+
+    @property
+    def n(self) -> int:
+        return self.system.n
+
+    @property
+    def q(self) -> int:
+        return self.system.q
+
+    def gamma_symbols(self) -> list[sp.Symbol]:
+        """The independent entries of the symmetric ``Gamma`` (upper triangle)."""
+        q = self.q
+        return [self.Gamma[i, j] for i in range(q) for j in range(i, q)]
+
+    def size(self) -> int:
+        """Instructions of the numeric graph of ``(z, kappa, tau_n)``: its cost per evaluation."""
+        return self.graph.function.size()
+
+    def __getattr__(self, name):
+        if name in BacksteppingDesign._EXPANDED:
+            return self.expanded()[name]
+        raise AttributeError(name)
+
+    def expanded(self) -> dict:
+        """All quantities as sympy expressions (built once; refused for large designs)."""
+        if self._expr is None:
+            if self.size() > EXPANDED_LIMIT:
+                raise ValueError(
+                    f"this design's graph has {self.size()} instructions (n = {self.n}): its "
+                    f"expanded sympy form would be unreadably large (limit {EXPANDED_LIMIT}); "
+                    "use latex(name, i) for the paper's recursive form, or the numbers from "
+                    ".graph")
+            t0 = time.perf_counter()
+            A = _SympyAlgebra()
+            xs = list(self.system.states)
+            Phi = None
+            if self.factorization == "structural":
+                Phi = _regressor_factors(self.system, self.quad_nodes)
+            phi = [[self.system.phi[i, c] for c in range(self.q)] for i in range(self.n)]
+            G = [[self.Gamma[r, c] for c in range(self.q)] for r in range(self.q)]
+            raw = _recursion(A, xs, list(self.theta_hat), self.mu, list(self.k), self.lam,
+                             self.delta, self.eps_psi, G, phi, Phi, self.factorization,
+                             self.quad_nodes, self.printed_psi)
+            conv = {
+                "w": lambda v: [sp.Matrix(e) for e in v],
+                "tau": lambda v: [sp.Matrix(e) for e in v],
+                "W": lambda v: [sp.Matrix(e) for e in v],
+                "M": sp.Matrix,
+                "psibar": sp.Matrix,
+            }
+            self._expr = {key: conv.get(key, lambda v: v)(val) for key, val in raw.items()
+                          if key != "kappa0"}
+            self.expand_seconds = time.perf_counter() - t0
+        return self._expr
+
+    def latex(self, name: str, i: int | None = None, expanded: bool = False) -> str:
+        """LaTeX of a quantity: the paper's recursive form, or (``expanded=True``) sympy's.
+
+        ``name`` is one of ``z, alpha, w, W, tau, zeta, psi, psibar, kappa``;
+        ``i`` is the paper's 1-based step index for the indexed ones.
+
+        Examples
+        --------
+        >>> from adaptivebook.synthesis.design import derive
+        >>> import adaptivebook as ab
+        >>> d = derive(ab.wingrock_system())
+        >>> print(d.latex("alpha", 1))
+        \\alpha_{1} = -\\left(k_{1} + \\zeta_{1}\\right) z_{1} - w_{1}^\\top \\hat\\theta
+        """
+        indexed = {"z": self.n, "alpha": self.n - 1, "w": self.n, "W": self.n,
+                   "tau": self.n, "zeta": self.n}
+        if name not in indexed and name not in ("psi", "psibar", "kappa"):
+            raise ValueError(f"unknown quantity {name!r}")
+        if name in indexed:
+            if i is None:
+                raise ValueError(f"{name} is indexed: give i = 1..{indexed[name]}")
+            if not 1 <= i <= indexed[name]:
+                raise ValueError(f"{name}_i exists for i = 1..{indexed[name]}, got i = {i}")
+        label = _LABEL[name] + (f"_{{{i}}}" if i is not None else "")
+        if expanded:
+            value = self.expanded()[name]
+            if isinstance(value, list):
+                value = value[i - 1]
+            return f"{label} = {sp.latex(value, symbol_names=self._tex_names())}"
+        return f"{label} = {_recursive_tex(name, i, self.n, self.factorization)}"
+
+    def _tex_names(self):
+        names = {self.mu: r"\mu"}
+        for sym, tex in ((self.lam, r"\lambda"), (self.delta, r"\delta"),
+                         (self.eps_psi, r"\epsilon_{\psi}")):
+            if isinstance(sym, sp.Symbol):
+                names[sym] = tex
+        for j, th in enumerate(self.theta_hat):
+            names[th] = rf"\hat{{\theta}}_{{{j + 1}}}"
+        for i_ in range(self.q):
+            for j_ in range(self.q):
+                names[self.Gamma[i_, j_]] = rf"\Gamma_{{{i_ + 1}{j_ + 1}}}"
+        return names
+
+    def evaluate(self, x, theta_hat, mu, Gamma):
+        """``(z, kappa, tau_n)`` at one point with this design's numeric constants."""
+        consts = [self.k, self.lam, self.delta, self.eps_psi]
+        if any(isinstance(c, sp.Basic) and c.free_symbols for c in
+               [*self.k, self.lam, self.delta, self.eps_psi]):
+            raise ValueError("give k, lam, delta and eps_psi to derive() to evaluate numbers")
+        k, lam, delta, eps = consts
+        return self.graph.evaluate(x, theta_hat, mu, [float(v) for v in k], float(lam),
+                                   float(delta), float(eps), Gamma)
+
+
+def _recursive_tex(name, i, n, factorization):
+    """The paper's compact form of one quantity, as LaTeX (indices written out)."""
+    TH, MU = r"\hat\theta", r"\mu"
+
+    def dalpha(j, wrt):
+        return rf"\frac{{\partial \alpha_{{{j}}}}}{{\partial {wrt}}}"
+
+    if name == "z":
+        return "x_{1}" if i == 1 else rf"x_{{{i}}} - \alpha_{{{i - 1}}}"
+    if name == "w":
+        if i == 1:
+            return r"\phi_{1}"
+        return rf"\phi_{{{i}}} - \sum_{{j=1}}^{{{i - 1}}} {dalpha(i - 1, 'x_j')} \phi_j"
+    if name == "W":
+        if factorization == "hadamard":
+            return (rf"M_{{{i}}}^\top \int_0^1 \frac{{\partial w_{{{i}}}}}{{\partial x}}(s x)\,ds"
+                    rf" \quad\text{{so that}}\quad w_{{{i}}} = W_{{{i}}}^\top z_{{1..{i}}}")
+        return (rf"M_{{{i}}}^\top \Big(\Phi_{{{i}}} - \sum_{{j=1}}^{{{i - 1}}} "
+                rf"{dalpha(i - 1, 'x_j')} \Phi_j\Big),\ \ \phi_j = \Phi_j^\top x,\ "
+                rf"\Phi_j = \int_0^1 \frac{{\partial \phi_j}}{{\partial x}}(s x)\,ds"
+                rf" \quad\text{{so that}}\quad w_{{{i}}} = W_{{{i}}}^\top z_{{1..{i}}}")
+    if name == "tau":
+        prev = rf"\tau_{{{i - 1}}} + " if i > 1 else ""
+        return rf"{prev}\mu w_{{{i}}} s_{{{i}}}"
+    if name == "zeta":
+        return (rf"\lambda + \tfrac12\Big({n - i + 1}\,\delta + \tfrac{{1}}{{\epsilon_\psi}} + "
+                rf"\delta \lVert W_{{{i}}} \rVert_F^2\Big)")
+    if name == "alpha":
+        terms = [rf"-\left(k_{{{i}}} + \zeta_{{{i}}}\right) z_{{{i}}}"]
+        if i > 1:
+            terms.append(rf"- z_{{{i - 1}}}")
+        terms.append(rf"- w_{{{i}}}^\top \hat\theta")
+        if i > 1:
+            terms.append(rf"+ {dalpha(i - 1, TH)} \Gamma \tau_{{{i}}}")
+            if i > 2:
+                terms.append(rf"+ \sum_{{j=2}}^{{{i - 1}}} {dalpha('j-1', TH)} "
+                             rf"\Gamma \mu s_j w_{{{i}}}")
+            terms.append(rf"+ \sum_{{j=1}}^{{{i - 1}}} {dalpha(i - 1, 'x_j')} x_{{j+1}}")
+            terms.append(rf"+ \lambda \mu {dalpha(i - 1, MU)}")
+        return " ".join(terms)
+    if name == "psi":
+        if n == 1:
+            return r"w_{1}^\top \hat\theta"
+        terms = [rf"z_{{{n - 1}}} + w_{{{n}}}^\top \hat\theta",
+                 rf"- \sum_{{j=1}}^{{{n - 1}}} {dalpha(n - 1, 'x_j')} x_{{j+1}}",
+                 rf"- {dalpha(n - 1, TH)} \Gamma \tau_{{{n}}}",
+                 rf"- \lambda \mu {dalpha(n - 1, MU)}"]
+        if n > 2:
+            terms.append(rf"- \sum_{{j=2}}^{{{n - 1}}} {dalpha('j-1', TH)} "
+                         rf"\Gamma \mu s_j w_{{{n}}}")
+        return " ".join(terms)
+    if name == "psibar":
+        return (r"M^\top g,\ \ \psi = g^\top x \quad\text{so that}\quad \psi = "
+                r"\bar\psi^\top z")
+    return (rf"k_{{{n}}} + \lambda + \tfrac12\Big(\delta\big(\lVert W_{{{n}}} \rVert_F^2 + 1\big)"
+            r" + \tfrac{1}{\epsilon_\psi} + \epsilon_\psi \lVert \bar\psi \rVert^2\Big)")
+
+
+def _constant(value, name, n=None):
+    """A design constant for display: a symbol when None, else an exact sympy number."""
+    if value is None:
+        if n is None:
+            return sp.Symbol(name, nonnegative=True) if name != "eps_psi" else sp.Symbol(
+                name, positive=True)
+        return tuple(sp.symbols(f"{name}1:{n + 1}", positive=True))
+    if n is not None:
+        arr = np.broadcast_to(np.asarray(value, dtype=object), (n,))
+        return tuple(_constant(v, f"{name}[{j}]") for j, v in enumerate(arr))
+    if isinstance(value, sp.Basic):
+        return value
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a real number, got {value!r}") from None
+    if not np.isfinite(v):
+        raise ValueError(f"{name}={value} must be finite")
+    return sp.Rational(repr(v))
+
+
+def derive(system: StrictFeedback, k=None, lam=None, delta=None, eps_psi=None,
+           quad_nodes: int = 8, printed_psi: bool = False,
+           factorization: str = "structural") -> BacksteppingDesign:
+    """The design of Section IV for ``system``, for reading, display and checking.
+
+    Parameters
+    ----------
+    system : StrictFeedback
+    k, lam, delta, eps_psi : optional
+        Design constants for the displayed expressions; each one left as
+        ``None`` stays a symbol (``k1..kn``, ``lam``, ``delta``, ``eps_psi``),
+        each one given enters exactly. ``Gamma`` always stays symbolic. The
+        numbers (:attr:`BacksteppingDesign.graph`) take every constant as an
+        input whatever is given here.
+    quad_nodes : int
+        Gauss-Legendre nodes for Hadamard's integral of non-polynomial terms.
+    printed_psi : bool
+        Use (psi) exactly as printed, without ``Gamma`` in its tuning term
+        (erratum 1 of ERRATA.md), to compare with the corrected design.
+    factorization : {"structural", "hadamard"}
+        How ``W_i`` and ``psibar`` are chosen (see the module docstring).
+
+    Examples
+    --------
+    >>> from adaptivebook.synthesis.design import derive
+    >>> from adaptivebook.model.systems import wingrock_system
+    >>> d = derive(wingrock_system())
+    >>> d.alpha[0]
+    -x1*(delta + k1 + lam + 1/(2*eps_psi))
+    >>> derive(wingrock_system(), k=[1, 1], lam=0.6, delta=0.6, eps_psi=1).alpha[0]
+    -27*x1/10
+    """
+    _check_options(factorization, quad_nodes)
+    n = system.n
+    constants = (_constant(k, "k", n), _constant(lam, "lam"), _constant(delta, "delta"),
+                 _constant(eps_psi, "eps_psi"))
+    for name, v in (("lam", constants[1]), ("delta", constants[2])):
+        if v.is_number and v < 0:
+            raise ValueError(f"{name}={v} must be >= 0")
+    if constants[3].is_number and constants[3] <= 0:
+        raise ValueError(f"eps_psi={constants[3]} must be > 0 (the Young weight in (40))")
+    for j, v in enumerate(constants[0]):
+        if v.is_number and v <= 0:
+            raise ValueError(f"k[{j}] = {v} must be > 0 (Theorems 1-2 need k_i > 0)")
+    key = ("derive", constants, int(quad_nodes), bool(printed_psi), factorization)
+    if key not in system._cache:
+        system._cache[key] = BacksteppingDesign(system, constants, factorization,
+                                                int(quad_nodes), bool(printed_psi))
+    return system._cache[key]
