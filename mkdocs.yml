@@ -228,12 +228,12 @@ nav:
       - adaptivebook.apps.exercises: reference/exercises.md
       - adaptivebook.apps.studies: reference/studies.md
       - adaptivebook.laws.tracking: reference/tracking.md
-      - adaptivebook.loop.blocks: reference/blocks.md
+      - adaptivebook.model.blocks: reference/blocks.md
       - adaptivebook.core.validation: reference/validation.md
       - adaptivebook.laws.mrac: reference/mrac.md
       - adaptivebook.laws.base: reference/law.md
       - adaptivebook.core.params: reference/params.md
-      - adaptivebook.evaluation.results: reference/results.md
+      - adaptivebook.core.results: reference/results.md
       - adaptivebook.core.errors: reference/errors.md
   - Errata and reproducibility: errata.md
   - Benchmarks: benchmarks.md

@@ -28,10 +28,11 @@ MOVED = {
     "design": "synthesis.design",
     "law": "laws.base", "controllers": "laws.regulation", "tracking": "laws.tracking",
     "mrac": "laws.mrac",
-    "blocks": "loop.blocks",
-    "backends": "sim.backends", "sundials": "sim.sundials", "_samples": "sim.samples",
+    "blocks": "model.blocks",
+    "backends": "integration.backends", "sundials": "integration.sundials",
+    "_samples": "integration.samples",
     "simulate": "sim.simulator",
-    "analysis": "evaluation.analysis", "results": "evaluation.results",
+    "analysis": "evaluation.analysis", "results": "core.results",
     "paper": "apps.paper", "figures": "apps.figures", "studies": "apps.studies",
     "exercises": "apps.exercises", "cli": "apps.cli",
 }
@@ -72,8 +73,7 @@ from .laws.regulation import (  # noqa: E402
     theorem1_controller,
     theorem2_controller,
 )
-from .loop import blocks  # noqa: E402
-from .model import nussbaum, signals  # noqa: E402
+from .model import blocks, nussbaum, signals  # noqa: E402
 from .model.nussbaum import NussbaumFunction, NussbaumOverflowError, SinExp, SquareCos  # noqa: E402
 from .model.signals import Constant, Custom, Signal, Switching, wingrock_b  # noqa: E402
 from .model.systems import StrictFeedback, scalar_system, wingrock_system  # noqa: E402

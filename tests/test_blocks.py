@@ -15,8 +15,8 @@ import pytest
 
 import adaptivebook as ab
 from adaptivebook import blocks
-from adaptivebook.evaluation.analysis import signal
 from adaptivebook.core.validation import InputError, InputTypeError
+from adaptivebook.evaluation.analysis import signal
 
 
 def _wing_loop(limit=20.0, amplitude=1e-3, seed=1, lam=0.6):

@@ -16,7 +16,7 @@ import pytest
 import adaptivebook as ab
 from adaptivebook import mrac, tracking
 from adaptivebook.core.params import ParamsCache, value_key
-from adaptivebook.evaluation.results import Dissipation
+from adaptivebook.core.results import Dissipation
 from adaptivebook.core.validation import InputError
 
 WING = ab.wingrock_system()

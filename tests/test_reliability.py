@@ -202,7 +202,7 @@ def test_row7_a_fast_switching_signal_is_refused_at_once_with_the_numbers(omega,
                                                    r" \(the solver restarts at every jump of "
                                                    r"theta\(omega=.*GB of samples.*refused above "
                                                    r"50000"):
-        mp.setattr(sys.modules["adaptivebook.sim.backends"], "solve_ivp",
+        mp.setattr(sys.modules["adaptivebook.integration.backends"], "solve_ivp",
                    lambda *a, **k: pytest.fail("integrated"))
         ab.simulate(loop, tf=tf, x0=ab.paper.X0)
 
@@ -233,7 +233,7 @@ def test_row8_the_usable_horizon_is_said_up_front(t2_loop):
     T = v.usable_horizon(0.6)
     assert 144.8 < T < v.overflow_horizon(0.6) == pytest.approx(591.49, abs=0.01)
     with warnings.catch_warnings(), pytest.MonkeyPatch.context() as mp:
-        mp.setattr(sys.modules["adaptivebook.sim.backends"], "solve_ivp",
+        mp.setattr(sys.modules["adaptivebook.integration.backends"], "solve_ivp",
                    lambda *a, **k: pytest.fail("integrated"))
         warnings.simplefilter("error", v.HorizonWarning)  # raised before any work
         with pytest.raises(v.HorizonWarning, match=r"tf=590 is beyond the usable horizon of "

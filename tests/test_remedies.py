@@ -1,7 +1,7 @@
 """The remedies of docs/limitations.md (``mu_max``, ``dead_zone``), measured on trajectories.
 
 Section V's wing rock (Theorem 2 unless said otherwise) with the blocks of
-:mod:`adaptivebook.loop.blocks`. Every bound below is a stated limit the run must
+:mod:`adaptivebook.model.blocks`. Every bound below is a stated limit the run must
 stay under, not a recorded value: see docs/limitations.md for the numbers
 measured when the bounds were chosen.
 """

@@ -198,7 +198,7 @@ def test_samples_include_solver_steps_and_capture_the_peak():
 
 
 def test_every_solver_step_is_a_sample_however_close():
-    from adaptivebook.sim.samples import sample_times
+    from adaptivebook.integration.samples import sample_times
     steps = np.array([0.0, 0.0453, 0.0453 + 1.5e-9, 0.0453 + 3e-9, 0.0453 + 4.5e-9, 1.0])
     inner = (steps[:-1, None] + np.diff(steps)[:, None] * (np.arange(1, 101) / 101)).ravel()
     ts = sample_times(steps, np.concatenate([inner, np.linspace(0, 1, 2001)]))

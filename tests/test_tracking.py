@@ -1,4 +1,4 @@
-"""Tracking (adaptivebook.laws.tracking, docs/theory-tracking.md): claims measured on trajectories."""
+"""Tracking (adaptivebook.laws.tracking, docs/theory-tracking.md): claims measured on runs."""
 
 from __future__ import annotations
 

@@ -380,7 +380,7 @@ def test_theorem2_message_says_how_to_allow_non_enhanced():
 
 
 def test_theorem2_refuses_a_nussbaum_that_is_not_a_nussbaum_function():
-    with pytest.raises(TypeError, match=r"nussbaum must be an adaptivebook\.nussbaum"):
+    with pytest.raises(TypeError, match=r"nussbaum must be an adaptivebook\.model\.nussbaum"):
         t2(nussbaum=np.sin)
 
 

@@ -949,7 +949,7 @@ def default_notebook() -> Path:
     >>> default_notebook().name
     '09_exercises.ipynb'
     """
-    for root in (Path(__file__).resolve().parents[1], Path.cwd()):
+    for root in (Path(__file__).resolve().parents[2], Path.cwd()):
         for folder in ("teacher", "notebooks"):
             path = root / folder / NOTEBOOK
             if path.is_file():

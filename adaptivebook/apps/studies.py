@@ -848,7 +848,7 @@ def run_one(study: Study, run: int, controller: str) -> tuple[dict, np.ndarray]:
 
 
 def _dissipation_margin(res, controller, p, analysis) -> float:
-    """:func:`~adaptivebook.evaluation.analysis.dissipation`'s relative margin, from the solver's quadratures.
+    """:func:`~adaptivebook.evaluation.analysis.dissipation`'s relative margin, from quadratures.
 
     ``V`` from :func:`lyapunov_values` (the same (V1)/(V2) as
     :func:`~adaptivebook.evaluation.analysis.lyapunov`, with the run's ``ell_b`` known

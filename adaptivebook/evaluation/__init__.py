@@ -1,3 +1,3 @@
 """What a run shows: Lyapunov functions, the dissipation inequality, envelopes, decay rates and
-the result types.
+summaries, for every law through its own terms.
 """

@@ -25,12 +25,12 @@ import numpy as np
 from scipy.integrate import cumulative_simpson
 
 from ..core.params import merged_params
+from ..core.results import Dissipation
 from ..core.validation import InputError, check_real, check_real_array
 from ..laws.base import law_of
 from ..laws.regulation import controller_info
 from ..model.systems import plant_signals
 from ..sim.simulator import loop_blocks, loop_parts
-from .results import Dissipation
 
 __all__ = ["lyapunov", "dissipation", "envelope", "decay_rate", "state_norm", "summary",
            "signal", "residual", "Dissipation"]

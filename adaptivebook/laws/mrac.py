@@ -60,6 +60,7 @@ from scipy.linalg import solve_continuous_lyapunov
 
 from ..core.errors import SimulationError
 from ..core.params import frozen, run_params
+from ..core.results import Dissipation
 from ..core.validation import (
     SOLVER_DEFAULTS,
     InputError,
@@ -72,7 +73,6 @@ from ..core.validation import (
     check_spd,
     check_vector,
 )
-from ..evaluation.results import Dissipation
 from ..model.signals import merged_breakpoints
 from ..model.systems import StrictFeedback, plant_signals
 from .base import Law

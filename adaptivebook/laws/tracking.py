@@ -52,6 +52,7 @@ from ..core import engine
 from ..core.errors import SimulationError
 from ..core.params import frozen, run_params
 from ..core.params import merged_params as _merged
+from ..core.results import Dissipation
 from ..core.validation import (
     SOLVER_DEFAULTS,
     InputError,
@@ -60,14 +61,13 @@ from ..core.validation import (
     check_real,
     check_vector,
 )
-from ..evaluation.results import Dissipation
-from ..loop import blocks as _blocks
+from ..integration import sundials as _sundials
+from ..integration.backends import FusedGraph, GenericLoop, check_run
+from ..integration.backends import integrate as _integrate
+from ..model import blocks as _blocks
 from ..model.nussbaum import XI, NussbaumFunction, sin_exp
 from ..model.signals import Constant, Switching, merged_breakpoints, square_wave_breakpoints
 from ..model.systems import StrictFeedback, plant_signals
-from ..sim import sundials as _sundials
-from ..sim.backends import FusedGraph, GenericLoop, check_run
-from ..sim.backends import integrate as _integrate
 from .base import (
     GraphLaw,
     check_dead_zone,
@@ -962,7 +962,7 @@ def tracking_loop(plant, controller, reference, command=None, name: str = "track
         system with output ``r`` and no input.
     actuator, sensor : list of systems, optional
         Blocks between the controller's ``u`` and the plant, and between the
-        plant's states and the controller (:mod:`adaptivebook.loop.blocks`; as in
+        plant's states and the controller (:mod:`adaptivebook.model.blocks`; as in
         :func:`~adaptivebook.sim.simulator.closed_loop`).
 
     Returns
@@ -1308,7 +1308,7 @@ def run_tracking(loop, tf: float, x0, params: dict, ref_x0, *, method: str, rtol
                  max_rhs_per_segment: int, fallback: str, progress: bool,
                  quadratures: bool, backend: str = "scipy") -> ct.TimeResponseData:
     """The tracking back end of :func:`adaptivebook.sim.simulator` (tf, x0, options checked by
-    :func:`~adaptivebook.sim.backends.check_run`)."""
+    :func:`~adaptivebook.integration.backends.check_run`)."""
     wall0 = _time.perf_counter()
     info = _parts(loop)
     plant, ctrl, ref, cmd = info["plant"], info["controller"], info["reference"], info["command"]
@@ -1452,7 +1452,7 @@ def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
     ``D(t) = V(t) - V(0) + int_0^t sum_i (k_i + lambda - lambda(t)) s_i^2 -
     int_0^t (b N(xi) + 1) xi'`` is zero for constant ``theta`` and ``b``
     (the last integral only for the Nussbaum design). Returns a
-    :class:`~adaptivebook.evaluation.results.Dissipation`: the common fields (``margin``,
+    :class:`~adaptivebook.core.results.Dissipation`: the common fields (``margin``,
     ``relative_margin``, ``margin_vs_dissipated`` ...) and ``relative`` =
     ``max |D| / V(0)`` (an identity: ``D`` must stay at zero, both ways).
 

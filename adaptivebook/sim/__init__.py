@@ -1,3 +1,3 @@
-"""Simulation: the right-hand-side back ends (fused graph, routed, generic), the SciPy and
-SUNDIALS integrators, true-peak sampling and :func:`simulate`.
+"""The loops and their one entry point: :func:`closed_loop` (every loop kind) and
+:func:`simulate` (every loop, one options table, the fast path chosen by what the loop is).
 """

@@ -38,14 +38,14 @@ from ..core import engine
 from ..core import validation as _validation
 from ..core.errors import SimulationError
 from ..core.params import merged_params, run_params
+from ..integration import sundials as _sundials
+from ..integration.backends import FusedGraph, GenericLoop, check_run, integrate
 from ..laws.base import law_of
 from ..laws.regulation import XI_ROUND_OFF, controller_info, initial_state
-from ..loop import blocks as _blocks
+from ..model import blocks as _blocks
 from ..model.nussbaum import NussbaumOverflowError
 from ..model.signals import Constant, Switching, merged_breakpoints
 from ..model.systems import plant_signals
-from . import sundials as _sundials
-from .backends import FusedGraph, GenericLoop, check_run, integrate
 
 __all__ = ["closed_loop", "ClosedLoop", "simulate", "SimulationError", "loop_parts",
            "loop_blocks"]
@@ -70,11 +70,11 @@ def closed_loop(plant, controller, name: str = "loop", check_assumptions: bool =
     ----------
     actuator : list of systems, optional
         Blocks between the controller's ``u`` and the plant's ``u``, in order
-        (input ``v``, output ``u``: :func:`~adaptivebook.loop.blocks.saturation`,
-        :func:`~adaptivebook.loop.blocks.input_disturbance`).
+        (input ``v``, output ``u``: :func:`~adaptivebook.model.blocks.saturation`,
+        :func:`~adaptivebook.model.blocks.input_disturbance`).
     sensor : list of systems, optional
         Blocks between the plant's outputs and the controller's inputs of the
-        same names (:func:`~adaptivebook.loop.blocks.sensor_noise`). Their outputs
+        same names (:func:`~adaptivebook.model.blocks.sensor_noise`). Their outputs
         (and the actuators') are loop outputs named ``<block>_<signal>``. With
         adaptivebook blocks the loop stays on :func:`simulate`'s fast path.
     reference, command : optional
@@ -483,7 +483,7 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
         interconnect; ``False`` calls the interconnect's own right-hand side).
     backend : {"scipy", "sundials", "auto"}
         ``"sundials"``: a fused loop integrated by CVODES in compiled code
-        (:mod:`adaptivebook.sim.sundials`); it falls back to scipy, saying why in
+        (:mod:`adaptivebook.integration.sundials`); it falls back to scipy, saying why in
         ``res.backend_reason``, when the loop has a Python signal or CVODES fails.
         ``"auto"``: CVODES when it applies and ``method`` is the default.
 

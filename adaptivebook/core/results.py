@@ -9,7 +9,7 @@ keys (``d["relative_margin"]``); a field this law does not have is an
 
 Examples
 --------
->>> from adaptivebook.evaluation.results import Dissipation
+>>> from adaptivebook.core.results import Dissipation
 >>> import numpy as np
 >>> d = Dissipation.from_D(np.array([1.0, 0.5, 0.5]), np.array([0.0, 0.0, 1e-9]),
 ...                        dissipated=0.5)

@@ -27,7 +27,7 @@ by the simulator (and its jumps restart the solver).
 
 Examples
 --------
->>> from adaptivebook.loop.blocks import SineNoise, saturation, sensor_noise
+>>> from adaptivebook.model.blocks import SineNoise, saturation, sensor_noise
 >>> import adaptivebook as ab
 >>> sys = ab.scalar_system()
 >>> loop = ab.closed_loop(sys.plant(theta=1.0, b=1.0), ab.example_a_controller(lam=1.0),
@@ -46,7 +46,7 @@ import control as ct
 import numpy as np
 
 from ..core.validation import InputError, InputTypeError
-from ..model.signals import Constant, Signal, Switching, as_signal
+from .signals import Constant, Signal, Switching, as_signal
 
 __all__ = ["SineNoise", "saturation", "input_disturbance", "sensor_noise", "block_spec"]
 
@@ -76,7 +76,7 @@ class SineNoise(Signal):
     Examples
     --------
     >>> import numpy as np
-    >>> from adaptivebook.loop.blocks import SineNoise
+    >>> from adaptivebook.model.blocks import SineNoise
     >>> n = SineNoise(1e-3, n_tones=8, seed=0)
     >>> v = n.values(np.linspace(0, 100, 20001))
     >>> bool(np.max(np.abs(v)) <= 1e-3), bool(np.max(np.abs(v)) > 3e-4)
@@ -128,7 +128,7 @@ class SineNoise(Signal):
         Examples
         --------
         >>> import casadi as ca
-        >>> from adaptivebook.loop.blocks import SineNoise
+        >>> from adaptivebook.model.blocks import SineNoise
         >>> n = SineNoise(1e-3, seed=0)
         >>> t = ca.SX.sym("t")
         >>> f = ca.Function("n", [t], n.segment_sx(t, n.segment_numbers(0.0, 1.0)))
@@ -240,7 +240,7 @@ def saturation(limit: float, name: str = "sat") -> ct.NonlinearIOSystem:
 
     Examples
     --------
-    >>> from adaptivebook.loop.blocks import saturation
+    >>> from adaptivebook.model.blocks import saturation
     >>> sat = saturation(10.0)
     >>> sat.input_labels, sat.output_labels, float(sat.output(0.0, [], [25.0])[0])
     (['v'], ['u'], 10.0)
@@ -259,7 +259,7 @@ def input_disturbance(disturbance, name: str = "dist") -> ct.NonlinearIOSystem:
 
     Examples
     --------
-    >>> from adaptivebook.loop.blocks import input_disturbance
+    >>> from adaptivebook.model.blocks import input_disturbance
     >>> d = input_disturbance(0.5)
     >>> float(d.output(1.0, [], [2.0])[0])
     2.5
@@ -281,7 +281,7 @@ def sensor_noise(noise, labels, name: str = "sensor") -> ct.NonlinearIOSystem:
 
     Examples
     --------
-    >>> from adaptivebook.loop.blocks import SineNoise, sensor_noise
+    >>> from adaptivebook.model.blocks import SineNoise, sensor_noise
     >>> s = sensor_noise(SineNoise(1e-3, dim=2), ["x1", "x2"])
     >>> s.input_labels == s.output_labels == ["x1", "x2"]
     True
@@ -321,14 +321,14 @@ def check_chains(actuator, sensor, inputs: list[str]) -> tuple[list, list]:
                 or list(blk.output_labels) != ["u"]:
             raise InputTypeError(
                 f"actuator block {getattr(blk, 'name', blk)!r} must be a system with the input "
-                "'v' and the output 'u' (e.g. adaptivebook.loop.blocks.saturation)")
+                "'v' and the output 'u' (e.g. adaptivebook.model.blocks.saturation)")
     for blk in sensor:
         if not isinstance(blk, ct.InputOutputSystem) or list(blk.input_labels) != list(
                 blk.output_labels) or not set(blk.input_labels) <= set(inputs):
             raise InputTypeError(
                 f"sensor block {getattr(blk, 'name', blk)!r} must have inputs equal to its "
                 f"outputs, all read by the controller ({inputs}) (e.g. "
-                "adaptivebook.loop.blocks.sensor_noise)")
+                "adaptivebook.model.blocks.sensor_noise)")
     return actuator, sensor
 
 

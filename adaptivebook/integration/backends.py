@@ -6,7 +6,7 @@ this module integrates them:
 
 * ``FusedGraph``: a whole loop as one expression graph with its exact Jacobian
   (the regulation loop of :mod:`adaptivebook.sim.simulator` and the tracking loop of
-  :mod:`adaptivebook.laws.tracking` are its two kinds; :mod:`adaptivebook.sim.sundials`
+  :mod:`adaptivebook.laws.tracking` are its two kinds; :mod:`adaptivebook.integration.sundials`
   integrates the same graph in compiled code);
 * ``GenericLoop``: any closed loop through python-control's public ``dynamics``;
 * :func:`integrate`: scipy's ``solve_ivp`` over the segments, with a budget of
@@ -53,7 +53,7 @@ def check_run(loop, tf, x0, options: dict):
     Examples
     --------
     >>> import adaptivebook as ab
-    >>> from adaptivebook.sim.backends import check_run
+    >>> from adaptivebook.integration.backends import check_run
     >>> from adaptivebook.core.validation import SOLVER_DEFAULTS
     >>> check_run(ab.paper.section5_loops()["Theorem2"], 1, [-1, 2.5], dict(SOLVER_DEFAULTS))[0]
     1.0

@@ -74,7 +74,7 @@ def check_backend(backend) -> str:
 
     Examples
     --------
-    >>> from adaptivebook.sim.sundials import check_backend
+    >>> from adaptivebook.integration.sundials import check_backend
     >>> check_backend("sundials")
     'sundials'
     >>> check_backend("cvodes")

@@ -1,2 +1,0 @@
-"""Blocks between plant and controller (actuators, sensors, noise).
-"""
