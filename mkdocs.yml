@@ -214,27 +214,33 @@ nav:
       - Add a saturation, a disturbance or noise: howto/blocks.md
   - API reference:
       - reference/index.md
-      - adaptivebook.model.signals: reference/signals.md
-      - adaptivebook.model.nussbaum: reference/nussbaum.md
-      - adaptivebook.model.systems: reference/systems.md
-      - adaptivebook.core.engine: reference/engine.md
-      - adaptivebook.synthesis.design: reference/design.md
-      - adaptivebook.laws.regulation: reference/controllers.md
-      - adaptivebook.sim.simulator: reference/simulate.md
-      - adaptivebook.evaluation.analysis: reference/analysis.md
-      - adaptivebook.apps.paper: reference/paper.md
-      - adaptivebook.apps.figures: reference/figures.md
-      - adaptivebook.apps.cli: reference/cli.md
-      - adaptivebook.apps.exercises: reference/exercises.md
-      - adaptivebook.apps.studies: reference/studies.md
-      - adaptivebook.laws.tracking: reference/tracking.md
-      - adaptivebook.model.blocks: reference/blocks.md
-      - adaptivebook.core.validation: reference/validation.md
-      - adaptivebook.laws.mrac: reference/mrac.md
-      - adaptivebook.laws.base: reference/law.md
-      - adaptivebook.core.params: reference/params.md
-      - adaptivebook.core.results: reference/results.md
-      - adaptivebook.core.errors: reference/errors.md
+      - "core: engine, validation, params, results, errors":
+        - adaptivebook.core.engine: reference/engine.md
+        - adaptivebook.core.validation: reference/validation.md
+        - adaptivebook.core.params: reference/params.md
+        - adaptivebook.core.results: reference/results.md
+        - adaptivebook.core.errors: reference/errors.md
+      - "model: signals, nussbaum, systems, blocks":
+        - adaptivebook.model.signals: reference/signals.md
+        - adaptivebook.model.nussbaum: reference/nussbaum.md
+        - adaptivebook.model.systems: reference/systems.md
+        - adaptivebook.model.blocks: reference/blocks.md
+      - "synthesis: design": reference/design.md
+      - "integration: back ends, samples, sundials": reference/integration.md
+      - "loop: the one loop class": reference/loop.md
+      - "laws: base, regulation, tracking, mrac":
+        - adaptivebook.laws.base: reference/law.md
+        - adaptivebook.laws.regulation: reference/controllers.md
+        - adaptivebook.laws.tracking: reference/tracking.md
+        - adaptivebook.laws.mrac: reference/mrac.md
+      - "sim: closed_loop, simulate": reference/simulate.md
+      - "evaluation: analysis": reference/analysis.md
+      - "apps: paper, figures, studies, exercises, cli":
+        - adaptivebook.apps.paper: reference/paper.md
+        - adaptivebook.apps.figures: reference/figures.md
+        - adaptivebook.apps.studies: reference/studies.md
+        - adaptivebook.apps.exercises: reference/exercises.md
+        - adaptivebook.apps.cli: reference/cli.md
   - Errata and reproducibility: errata.md
   - Benchmarks: benchmarks.md
   - Changelog: changelog.md

@@ -29,6 +29,7 @@ from ..core.results import Dissipation
 from ..core.validation import InputError, check_real, check_real_array
 from ..laws.base import law_of
 from ..laws.regulation import controller_info
+from ..loop.connect import Loop
 from ..model.systems import plant_signals
 from ..sim.simulator import loop_blocks, loop_parts
 
@@ -59,13 +60,7 @@ def signal(res, name: str) -> np.ndarray:
 def _loop_kind(res) -> str | None:
     """``"regulation"``, ``"tracking"``, ``"mrac"`` or ``None`` (not adaptivebook's)."""
     loop = getattr(res, "loop", None)
-    if getattr(loop, "_adaptivebook_tracking", None):
-        return "tracking"
-    if getattr(loop, "_adaptivebook_mrac", None):
-        return "mrac"
-    if (getattr(loop, "_adaptivebook", None) or {}).get("role") == "loop":
-        return "regulation"
-    return None
+    return loop.kind if isinstance(loop, Loop) else None
 
 
 def _not_ours(res, what: str) -> ValueError:
@@ -490,7 +485,7 @@ def _lam(res, lam):
         return check_real(lam, "lam")
     kind = _loop_kind(res)
     if kind == "tracking":
-        ctrl = res.loop._adaptivebook_tracking["controller"]
+        ctrl = res.loop.controller
         return law_of(ctrl).constants(merged_params(res.loop, ctrl, res.sim_params))["lam"]
     if kind is None:
         raise ValueError("give lam: this response was not built by adaptivebook, so its "

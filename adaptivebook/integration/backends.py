@@ -40,7 +40,8 @@ from ..model.nussbaum import NussbaumOverflowError
 from . import samples as _samples
 from . import sundials as _sundials
 
-__all__ = ["FusedGraph", "GenericLoop", "integrate", "check_run"]
+__all__ = ["FusedGraph", "GenericLoop", "integrate", "check_run", "checked_options",
+           "peak_of"]
 
 
 def check_run(loop, tf, x0, options: dict):
@@ -73,6 +74,45 @@ def check_run(loop, tf, x0, options: dict):
         _validation.check_work(tf, t0, o["max_step"], o["n_points"], loop.nstates,
                                loop.noutputs)
     return tf, t0, x0, _sundials.check_backend(o["backend"])
+
+
+def checked_options(loop, tf, x0, options: dict, caller: str):
+    """``(tf, x0, options)`` for a kind's own entry point (``simulate_tracking``, ...):
+    unknown option names refused, the defaults of ``validation.SOLVER_DEFAULTS`` filled in,
+    then :func:`check_run`.
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> from adaptivebook.integration.backends import checked_options
+    >>> loop = ab.paper.section5_loops()["Theorem2"]
+    >>> checked_options(loop, 1, [-1, 2.5], {"rtol": 1e-8}, "f")[2]["rtol"]
+    1e-08
+    """
+    unknown = sorted(set(options) - set(_validation.SOLVER_DEFAULTS))
+    if unknown:
+        raise TypeError(f"{caller}() got unexpected options {unknown}; the options are "
+                        f"{sorted(_validation.SOLVER_DEFAULTS)}")
+    opts = {**_validation.SOLVER_DEFAULTS, **options}
+    tf, t0, x0, backend = check_run(loop, tf, x0, opts)
+    opts.update(t0=t0, backend=backend)
+    return tf, x0, opts
+
+
+def peak_of(loop, rhs_obj, n_loop: int, name: str = "u"):
+    """The loop output ``name`` at samples ``(T, XS)``, for :func:`integrate`'s ``peak``
+    (``None`` when the loop has no such output)."""
+    if name not in loop.output_labels:
+        return None
+    i = loop.output_labels.index(name)
+
+    def value(T, XS):
+        XS = XS[:n_loop]
+        Y = rhs_obj.outputs_many(T, XS)
+        if Y is not None:
+            return Y[i]
+        return np.array([rhs_obj.outputs(t, x)[i] for t, x in zip(T, XS.T)])
+    return value
 
 
 class _Budget(Exception):
@@ -256,7 +296,10 @@ def integrate(loop, rhs_obj, X0, cuts, *, method="LSODA", rtol=1e-9, atol=1e-14,
         try:
             dX = base_rhs(t, X)
         except SimulationError as err:  # named by the loop; say why when mu is the cause
-            raise SimulationError(f"{err}{why(t)}", t=err.t, signal=err.signal) from err
+            cause = why(t)
+            if not cause:
+                raise
+            raise SimulationError(f"{err}{cause}", t=err.t, signal=err.signal) from err
         except NussbaumOverflowError as err:
             raise SimulationError(f"at t={t:.9g} s: {err}{why(t)}", t=t, signal="N") from err
         except (FloatingPointError, OverflowError, ZeroDivisionError) as err:

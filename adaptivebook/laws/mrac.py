@@ -51,28 +51,26 @@ every jump of ``theta(t)``, ``b(t)`` and of the command).
 from __future__ import annotations
 
 import time as _time
-import warnings
 
 import control as ct
 import numpy as np
-from scipy.integrate import solve_ivp
 from scipy.linalg import solve_continuous_lyapunov
 
 from ..core.errors import SimulationError
 from ..core.params import frozen, run_params
 from ..core.results import Dissipation
 from ..core.validation import (
-    SOLVER_DEFAULTS,
     InputError,
     InputTypeError,
     check_params,
     check_positive,
     check_real,
     check_real_array,
-    check_solver_options,
     check_spd,
     check_vector,
 )
+from ..integration.backends import GenericLoop, checked_options, integrate, peak_of
+from ..loop.connect import Loop, connect, loop_of
 from ..model.signals import merged_breakpoints
 from ..model.systems import StrictFeedback, plant_signals
 from .base import Law
@@ -260,6 +258,22 @@ class _MRACLaw(Law):
 
     def _present(self, name, value):
         return value  # matrices, vectors and floats as checked
+
+    def build_loop(self, plant, controller, reference, *, command=None, name="mrac_loop",
+                   actuator=(), sensor=()):
+        """The loop :func:`~adaptivebook.sim.simulator.closed_loop` builds for this law."""
+        if list(actuator) or list(sensor):
+            raise InputError("an MRAC loop takes no actuator or sensor blocks (its law and "
+                             "Lyapunov function V = e' P e + ... assume u reaches the plant)")
+        if command is None:
+            raise InputError("an MRAC loop needs command= (the reference model's input r(t))")
+        return mrac_loop(plant, controller, reference, command, name=name)
+
+    def run(self, loop, tf, x0, params=None, **options):
+        """Simulate a loop of this law (what :func:`~adaptivebook.sim.simulator.simulate`
+        calls, with its options checked)."""
+        loop_of(loop, "mrac")
+        return _run(loop, tf, x0, params, None, None, None, **options)
 
     def _derived(self, c: dict) -> dict:
         """``P`` (solution of ``Am' P + P Am = -Q``) and ``P e_n`` (``s = e_n' P e``)."""
@@ -464,9 +478,7 @@ def mrac_loop(plant, controller, reference, command, name: str = "mrac_loop"):
         cmd = command
         if cmd.ninputs or "r" not in cmd.output_labels:
             raise InputError("command must be a system with the output r and no input")
-        signal = getattr(cmd, "_adaptivebook", {}).get("signal")
     elif callable(command):
-        signal = command
         cmd = ct.nlsys(None, _CommandOutput(command), inputs=0, outputs=["r"], name="cmd")
         cmd._adaptivebook = {"role": "command", "signal": command}
     else:
@@ -477,62 +489,18 @@ def mrac_loop(plant, controller, reference, command, name: str = "mrac_loop"):
     conns += [[f"{controller.name}.r", f"{reference.name}.rm"],
               [f"{reference.name}.r", f"{cmd.name}.r"],
               [f"{plant.name}.u", f"{controller.name}.u"]]
-    outlist, outputs, seen = [], [], set()
-    for blk in blocks:
-        for s in blk.output_labels:
-            outlist.append(f"{blk.name}.{s}")
-            outputs.append(s if s not in seen else f"{blk.name}_{s}")
-            seen.add(s)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
-        loop = ct.interconnect(blocks, connections=conns, outlist=outlist, outputs=outputs,
-                               inplist=[], inputs=[], name=name)
-    loop._adaptivebook_mrac = {"plant": plant, "controller": controller,
-                               "reference": reference, "command": cmd, "signal": signal,
-                               "command_arg": command}
-    loop.__class__ = MRACLoop  # the same object, plus a pickle that rebuilds it
-    return loop
+    return connect("mrac", blocks, conns, name=name, plant=plant, controller=controller,
+                   reference=reference, command=cmd,
+                   rebuild=(mrac_loop, {"plant": plant, "controller": controller,
+                                        "reference": reference, "command": command}))
 
 
-class MRACLoop(ct.InterconnectedSystem):
-    """The ``control.InterconnectedSystem`` :func:`mrac_loop` returns; it pickles.
-
-    python-control's interconnection holds local functions, so a pickle
-    stores the blocks, the command, the name and the params, and rebuilds.
-    """
-
-    def run(self, tf, x0, params=None, *, method, rtol, atol, n_points, fast, **others):
-        """What :func:`adaptivebook.sim.simulator` calls: :func:`simulate_mrac` on checked options.
-
-        MRAC takes ``method``, ``rtol``, ``atol``, ``n_points``, ``fast``; any other
-        option away from its default is refused, naming it.
-        """
-        unsupported = sorted(name for name, value in others.items()
-                             if value != SOLVER_DEFAULTS[name])
-        if unsupported:
-            raise InputError(
-                f"{unsupported}: an MRAC loop is simulated by mrac.simulate_mrac, which "
-                "takes method, rtol, atol, n_points, fast (and xm0, theta_l, b_l) only")
-        return simulate_mrac(self, tf, x0, params=params, method=method, rtol=rtol, atol=atol,
-                             n_points=n_points, fast=fast)
-
-    def __reduce__(self):
-        info = self._adaptivebook_mrac
-        return (_rebuild_loop, (info["plant"], info["controller"], info["reference"],
-                                info["command_arg"], self.name, dict(self.params or {})))
-
-
-def _rebuild_loop(plant, controller, reference, command, name, params):
-    loop = mrac_loop(plant, controller, reference, command, name=name)
-    loop.params = params
-    return loop
+#: 0.2's name of the one loop class (:class:`~adaptivebook.loop.connect.Loop`)
+MRACLoop = Loop
 
 
 def _parts(loop) -> dict:
-    info = getattr(loop, "_adaptivebook_mrac", None)
-    if not info:
-        raise InputError("this system was not built by adaptivebook.laws.mrac.mrac_loop")
-    return info
+    return loop_of(loop, "mrac").parts()
 
 
 def _layout(loop) -> dict:
@@ -655,7 +623,7 @@ def lyapunov_rate(loop, t: float, X, params: dict | None = None, theta_l=None,
     e, de = x - xm, dx - dxm
     kt = k - pc.star
     Vdot = float(2 * e @ pc.c["P"] @ de + 2 * kt @ pc.W @ dk)
-    sig = _parts(loop)["signal"]
+    sig = loop.signal
     r = pc.rm(X, t, lambda tt: float(np.asarray(sig(tt)).ravel()[0]))
     lo = pc.leftover(t, X, r)
     return {"Vdot": Vdot, "minus_eQe": -lo["eQe"], "L": lo["L"], "V": pc.V(X)}
@@ -694,7 +662,7 @@ class _FastMRAC:
         sig = plant_signals(info["plant"])
         ref = info["reference"]
         return (sig.get("role") == "plant" and info["plant"].outfcn is None
-                and isinstance(ref, ct.StateSpace) and info["signal"] is not None
+                and isinstance(ref, ct.StateSpace) and loop.signal is not None
                 and list(info["plant"].output_labels) == list(info["plant"].state_labels))
 
     def rhs(self, t, X):
@@ -732,6 +700,38 @@ class _FastMRAC:
         return np.vstack([x, u[None], e, Ve[None], k, yr, r[None]])
 
 
+class _MRACRhs:
+    """The loop's right-hand side (``base``: the numpy law or python-control's) plus the two
+    quadratures ``e' Q e`` and ``L`` of :func:`mrac_dissipation`, for the one integrator."""
+
+    jac = None
+
+    def __init__(self, base, pc, r_of_t, ns, quadratures=True):
+        self.base, self.pc, self.r_of_t, self.ns = base, pc, r_of_t, ns
+        self.quad = bool(quadratures)
+
+    def start_segment(self, ta, tb):
+        pass
+
+    def rhs(self, t, X):
+        dX = self.base.rhs(t, X[:self.ns])
+        if not np.all(np.isfinite(dX)):
+            raise MRACSimulationError(f"a derivative is not finite at t={t:.9g} s", t)
+        if not self.quad:
+            return dX
+        lo = self.pc.leftover(t, X[:self.ns], self.pc.rm(X, t, self.r_of_t))
+        return np.concatenate([dX, [lo["eQe"], lo["L"]]])
+
+    def outputs(self, t, X):
+        return self.outputs_many(np.array([t]), np.asarray(X, float)[:, None])[:, 0]
+
+    def outputs_many(self, T, XS):
+        XS = XS[:self.ns]
+        if isinstance(self.base, _FastMRAC):
+            return self.base.outputs_many(T, XS)
+        return np.column_stack([self.base.outputs(t, x) for t, x in zip(T, XS.T)])
+
+
 class MRACSimulationError(SimulationError):
     """An MRAC simulation failed; ``t`` is when (a :class:`~adaptivebook.SimulationError`)."""
 
@@ -740,9 +740,7 @@ class MRACSimulationError(SimulationError):
 
 
 def simulate_mrac(loop, tf: float, x0, params: dict | None = None, xm0=None,
-                  theta_l=None, b_l=None, method: str = "LSODA", rtol: float = 1e-9,
-                  atol: float = 1e-14, n_points: int = 2001,
-                  fast: bool = True) -> ct.TimeResponseData:
+                  theta_l=None, b_l=None, **options) -> ct.TimeResponseData:
     """Simulate a loop from :func:`mrac_loop` with ``solve_ivp``, restarting at every jump.
 
     The solver restarts at every jump of the plant's ``theta(t)``, ``b(t)``
@@ -767,12 +765,13 @@ def simulate_mrac(loop, tf: float, x0, params: dict | None = None, xm0=None,
     theta_l, b_l : array_like and float, optional
         The constants ``V`` and ``L`` are built on (default: the nominal
         values of the plant's signals).
-    method, rtol, atol, n_points :
-        ``solve_ivp`` options; ``n_points`` grid samples are added to the solver's steps.
-    fast : bool
-        Evaluate the same law block by block in numpy (checked against the
-        interconnection's ``dynamics`` and ``output`` at ``x0``; about 10x faster)
-        instead of calling python-control's ``dynamics`` at every step.
+    **options
+        The options of :func:`adaptivebook.sim.simulator.simulate` (one table for every
+        loop kind). ``fast=True`` evaluates the same law block by block in numpy
+        (checked against the interconnection's ``dynamics`` and ``output`` at a
+        perturbed ``x0``; about 10x faster) instead of python-control's ``dynamics``;
+        MRAC has no expression graph, so ``backend="sundials"`` runs on scipy and
+        ``res.backend_reason`` says so.
 
     Returns
     -------
@@ -796,14 +795,22 @@ def simulate_mrac(loop, tf: float, x0, params: dict | None = None, xm0=None,
     >>> bool(d["relative"] < 1e-6 and d["L_max"] == 0.0)
     True
     """
-    tf = check_positive(tf, "tf", "the final time")
-    check_solver_options(method, rtol, atol, n_points, 1, 10_000, "Radau", np.inf, fast=fast)
+    tf, x0, opts = checked_options(loop, tf, x0, options, "simulate_mrac")
+    return _run(loop, tf, x0, params, xm0, theta_l, b_l, **opts)
+
+
+def _run(loop, tf, x0, params, xm0, theta_l, b_l, *, method, rtol, atol, n_points,
+         dense_per_step, max_rhs_per_segment, fallback, progress, t0, fast, max_step,
+         quadratures, backend):
+    """:func:`simulate_mrac` on checked options (what the MRAC law's ``run`` calls)."""
+    if t0 != 0.0:
+        raise InputError(f"t0={t0}: an MRAC loop is simulated from t0 = 0 "
+                         "(its reference model starts there)")
     wall0 = _time.perf_counter()
     info = _parts(loop)
     params = check_params(params, [loop])
     pc = _Pieces(loop, params, theta_l, b_l)
     c = pc.c
-    x0 = np.atleast_1d(check_real_array(x0, "x0")).ravel()
     plant, ref = info["plant"], info["reference"]
     if x0.size == plant.nstates:
         X0 = np.zeros(loop.nstates)
@@ -818,11 +825,10 @@ def simulate_mrac(loop, tf: float, x0, params: dict | None = None, xm0=None,
         raise InputError(f"x0 has {x0.size} entries: give the plant's {plant.nstates} states "
                          f"or all {loop.nstates} loop states {loop.state_labels}")
     sig = plant_signals(plant)
-    cmd_sig = info["signal"]
+    cmd_sig = loop.signal
     signals = [s for s in (sig.get("theta"), sig.get("b"), cmd_sig) if hasattr(s, "breakpoints")]
     cuts = [0.0] + merged_breakpoints(signals, 0.0, tf) + [tf]
     ns = loop.nstates
-    nfev = [0]
     u_empty = np.zeros(0)
     if cmd_sig is not None:
         def r_of_t(t):
@@ -849,41 +855,17 @@ def simulate_mrac(loop, tf: float, x0, params: dict | None = None, xm0=None,
                 and np.allclose(y_got, y_want, rtol=0, atol=scale)):
             fast_obj = None
 
-    def dyn(t, X):
-        if fast_obj is not None:
-            return fast_obj.rhs(t, X)
-        return np.asarray(loop.dynamics(t, X, u_empty, params), float)
-
-    def rhs(t, X):
-        nfev[0] += 1
-        dX = dyn(t, X[:ns])
-        if not np.all(np.isfinite(dX)):
-            raise MRACSimulationError(f"a derivative is not finite at t={t:.9g} s", t)
-        lo = pc.leftover(t, X[:ns], pc.rm(X, t, r_of_t))
-        return np.concatenate([dX, [lo["eQe"], lo["L"]]])
-
-    grid = np.linspace(0.0, tf, int(n_points))
-    times, states = [], []
-    X = np.concatenate([X0, [0.0, 0.0]])
-    for ta, tb in zip(cuts[:-1], cuts[1:]):
-        if tb - ta <= 1e-12 * max(1.0, tb):
-            continue
-        sol = solve_ivp(rhs, (ta, tb), X, method=method, rtol=rtol, atol=atol,
-                        dense_output=True)
-        if not sol.success:
-            raise MRACSimulationError(f"{method} failed on [{ta:.6g}, {tb:.6g}] at "
-                                      f"t={sol.t[-1]:.9g}: {sol.message}", float(sol.t[-1]))
-        inner = grid[(grid > ta) & (grid < tb)]
-        ts = np.unique(np.concatenate([sol.t, inner]))
-        Y = sol.sol(ts)
-        Y[:, 0], Y[:, -1] = sol.y[:, 0], sol.y[:, -1]
-        times.append(ts)
-        states.append(Y)
-        X = sol.y[:, -1]
-    Tm = np.concatenate(times)
-    XS = np.concatenate(states, axis=1)
-    quad = {"int_eQe": XS[-2].copy(), "int_L": XS[-1].copy()}
-    XS = XS[:-2]
+    rhs_obj = _MRACRhs(fast_obj or GenericLoop(loop, params), pc, r_of_t, ns, quadratures)
+    if quadratures:
+        X0 = np.concatenate([X0, [0.0, 0.0]])
+    cuts = [c for i, c in enumerate(cuts) if i == 0 or c - cuts[i - 1] > 1e-12 * max(1.0, c)]
+    Tm, XS, seg_of, segs, nfev = integrate(
+        loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
+        dense_per_step=dense_per_step, max_rhs_per_segment=max_rhs_per_segment,
+        fallback=fallback, progress=progress, max_step=max_step,
+        peak=peak_of(loop, rhs_obj, ns))
+    quad = {"int_eQe": XS[-2].copy(), "int_L": XS[-1].copy()} if quadratures else None
+    XS = XS[:ns]
     if fast_obj is not None:
         Yout = fast_obj.outputs_many(Tm, XS)
     else:
@@ -893,7 +875,8 @@ def simulate_mrac(loop, tf: float, x0, params: dict | None = None, xm0=None,
                               input_labels=[], sysname=loop.name, plot_inputs=False,
                               issiso=False, title=f"MRAC simulation of {loop.name}")
     res.quadratures = quad
-    res.nfev = nfev[0]
+    res.nfev = nfev
+    res.segment_of, res.segments = seg_of, segs
     res.wall_time = _time.perf_counter() - wall0
     res.breakpoints = cuts[1:-1]
     res.loop = loop
@@ -901,6 +884,9 @@ def simulate_mrac(loop, tf: float, x0, params: dict | None = None, xm0=None,
     res.ell = (pc.theta_l, pc.b_l)
     res.fast = fast_obj is not None
     res.params = run_params(loop, params)
+    res.backend = "scipy"
+    res.backend_reason = ("" if backend == "scipy" else
+                          "an MRAC loop has no expression graph (its law runs in numpy)")
     res.path = "fast" if fast_obj is not None else "generic"  # numpy law, checked at x0
     res.path_why = "" if fast_obj is not None else "fast=False or the fast law failed its check"
     return res
@@ -925,7 +911,10 @@ def mrac_dissipation(res) -> Dissipation:
     the quadrature's increments).
     """
     V = mrac_lyapunov(res)
-    q = res.quadratures
+    q = getattr(res, "quadratures", None)
+    if q is None:
+        raise InputError("mrac_dissipation needs the run's quadratures int e'Qe and int L: "
+                         "simulate with quadratures=True (the default)")
     D = V - V[0] + q["int_eQe"] - q["int_L"]
     dt = np.diff(res.time)
     dL = np.abs(np.diff(q["int_L"]))

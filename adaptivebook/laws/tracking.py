@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import math
 import time as _time
-import warnings
 
 import casadi as ca
 import control as ct
@@ -54,7 +53,6 @@ from ..core.params import frozen, run_params
 from ..core.params import merged_params as _merged
 from ..core.results import Dissipation
 from ..core.validation import (
-    SOLVER_DEFAULTS,
     InputError,
     check_params,
     check_positive,
@@ -62,8 +60,9 @@ from ..core.validation import (
     check_vector,
 )
 from ..integration import sundials as _sundials
-from ..integration.backends import FusedGraph, GenericLoop, check_run
+from ..integration.backends import FusedGraph, GenericLoop, checked_options, peak_of
 from ..integration.backends import integrate as _integrate
+from ..loop.connect import Loop, connect, loop_of
 from ..model import blocks as _blocks
 from ..model.nussbaum import XI, NussbaumFunction, sin_exp
 from ..model.signals import Constant, Switching, merged_breakpoints, square_wave_breakpoints
@@ -77,6 +76,7 @@ from .base import (
     check_lam,
     check_mu_max,
     check_xi0,
+    law_of,
 )
 from .regulation import dead_zone_factor
 
@@ -255,6 +255,17 @@ class _TrackingLaw(GraphLaw):
     def build_loop(self, plant, controller, reference, **kw):
         """The loop :func:`~adaptivebook.sim.simulator.closed_loop` builds for this law."""
         return tracking_loop(plant, controller, reference, **kw)
+
+    def run(self, loop, tf, x0, params=None, *, t0=0.0, **options):
+        """Simulate a loop of this law (what :func:`~adaptivebook.sim.simulator.simulate`
+        calls, with its options checked)."""
+        loop_of(loop, "tracking")
+        if t0 != 0.0:
+            raise InputError(f"t0={t0}: a tracking loop is simulated from t0 = 0 "
+                             "(its reference model starts there)")
+        params = dict(check_params(params, [loop], extra=("ref_x0",)))
+        ref_x0 = params.pop("ref_x0", None)
+        return run_tracking(loop, tf, x0, params, ref_x0, **options)
 
     def sx(self, t, x, y, xc, p):
         flat = ca.vertcat(t, *x, *y, *xc, p)
@@ -1009,66 +1020,20 @@ def tracking_loop(plant, controller, reference, command=None, name: str = "track
     elif reference.ninputs:
         raise ValueError(f"the reference '{reference.name}' has inputs "
                          f"{reference.input_labels}: only a command r is supported")
-    names = [b.name for b in blocks]
-    if len(set(names)) != len(names):
-        raise ValueError(f"the loop's systems need distinct names, got {names}")
-    outlist, outputs, seen = [], [], set()
-    extra = [*actuator, *sensor]
-    for blk in [b for b in blocks if b not in extra] + extra:
-        for s in blk.output_labels:
-            outlist.append(f"{blk.name}.{s}")
-            label = s if s not in seen and blk not in extra else f"{blk.name}_{s}"
-            outputs.append(label)
-            seen.add(s)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)  # unused reference derivatives
-        loop = ct.interconnect(blocks, connections=conns, outlist=outlist, outputs=outputs,
-                               inplist=[], inputs=[], name=name)
-    loop.__class__ = TrackingLoop  # same object, plus a pickle that rebuilds it
-    loop._adaptivebook_tracking = {"plant": plant, "controller": controller,
-                                   "reference": reference, "command": cmd,
-                                   "actuator": actuator, "sensor": sensor}
-    return loop
+    return connect("tracking", blocks, conns, name=name, plant=plant, controller=controller,
+                   reference=reference, command=cmd, actuator=actuator, sensor=sensor,
+                   rebuild=(tracking_loop, {"plant": plant, "controller": controller,
+                                            "reference": reference, "command": cmd,
+                                            "actuator": list(actuator),
+                                            "sensor": list(sensor)}))
 
 
-class TrackingLoop(ct.InterconnectedSystem):
-    """The ``control.InterconnectedSystem`` :func:`tracking_loop` returns; it pickles.
-
-    A pickle stores the parts (plant, controller, reference, command, blocks),
-    the name and the params, and rebuilds the interconnection on loading.
-    :meth:`run` is what :func:`adaptivebook.sim.simulator` calls for it.
-    """
-
-    def run(self, tf, x0, params=None, *, t0=0.0, **options):
-        """Simulate (options already checked by :func:`adaptivebook.sim.simulator`)."""
-        if t0 != 0.0:
-            raise InputError(f"t0={t0}: a tracking loop is simulated from t0 = 0 "
-                             "(its reference model starts there)")
-        params = dict(check_params(params, [self], extra=("ref_x0",)))
-        ref_x0 = params.pop("ref_x0", None)
-        return run_tracking(self, tf, x0, params, ref_x0, **options)
-
-    def __reduce__(self):
-        info = self._adaptivebook_tracking
-        return (_rebuild_tracking_loop, (info["plant"], info["controller"], info["reference"],
-                                         info["command"], self.name, dict(self.params or {}),
-                                         list(info.get("actuator", [])),
-                                         list(info.get("sensor", []))))
+#: 0.2's name of the one loop class (:class:`~adaptivebook.loop.connect.Loop`)
+TrackingLoop = Loop
 
 
-def _rebuild_tracking_loop(plant, controller, reference, command, name, params, actuator,
-                           sensor):
-    loop = tracking_loop(plant, controller, reference, command=command, name=name,
-                         actuator=actuator, sensor=sensor)
-    loop.params = params
-    return loop
-
-
-def _parts(loop):
-    info = getattr(loop, "_adaptivebook_tracking", None)
-    if not info:
-        raise ValueError("this system was not built by adaptivebook.laws.tracking.tracking_loop")
-    return info
+def _parts(loop) -> dict:
+    return loop_of(loop, "tracking").parts()
 
 
 class _FusedTracking(FusedGraph):
@@ -1087,7 +1052,7 @@ class _FusedTracking(FusedGraph):
         self.rkind = rinfo["kind"]
         self.np_, self.nr, self.nc = self.plant.nstates, self.ref.nstates, self.ctrl.nstates
         self.nx = self.np_ + self.nr + self.nc
-        self.r_sig = self.cmd._adaptivebook["signal"] if self.cmd is not None else None
+        self.r_sig = loop.signal
         self.chains = _blocks.Chains(info.get("actuator", []), info.get("sensor", []))
         key = ("fused_tracking", self.core.kind, self.core.direction,
                getattr(self.core.nussbaum, "name", None), self.rkind, self.nr,
@@ -1290,17 +1255,11 @@ def simulate_tracking(loop, tf: float, x0, params: dict | None = None, **options
     >>> bool(abs(e_tf) <= math.sqrt(2 * d["V0"]) * math.exp(-0.5 * 5.0))
     True
     """
-    unknown = sorted(set(options) - set(SOLVER_DEFAULTS))
-    if unknown:
-        raise TypeError(f"simulate_tracking() got unexpected options {unknown}; the options "
-                        f"are {sorted(SOLVER_DEFAULTS)}")
-    opts = {**SOLVER_DEFAULTS, **options}
-    tf, t0, x0, backend = check_run(loop, tf, x0, opts)
-    opts.update(t0=t0, backend=backend)
-    if not isinstance(loop, TrackingLoop):
+    tf, x0, opts = checked_options(loop, tf, x0, options, "simulate_tracking")
+    if getattr(loop, "kind", None) != "tracking":
         raise InputError(f"{getattr(loop, 'name', loop)!r} is not a tracking loop: build it with "
                          "closed_loop(plant, controller, reference=...) or tracking_loop")
-    return loop.run(tf, x0, params, **opts)
+    return law_of(loop.controller).run(loop, tf, x0, params, **opts)
 
 
 def run_tracking(loop, tf: float, x0, params: dict, ref_x0, *, method: str, rtol, atol,
@@ -1327,8 +1286,7 @@ def run_tracking(loop, tf: float, x0, params: dict, ref_x0, *, method: str, rtol
                          f"or all {loop.nstates} loop states {loop.state_labels}")
     sig = plant_signals(plant)
     rinfo = getattr(ref, "_adaptivebook", {})
-    cmd_sig = cmd._adaptivebook["signal"] if cmd is not None and hasattr(
-        cmd, "_adaptivebook") else None
+    cmd_sig = loop.signal
     why_not = [why for bad, why in [
         (not fast, "fast=False"),
         (sig.get("system") is None, "the plant is not an adaptivebook StrictFeedback plant"),
@@ -1364,7 +1322,8 @@ def run_tracking(loop, tf: float, x0, params: dict, ref_x0, *, method: str, rtol
         lambda: _integrate(
             loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
             dense_per_step=dense_per_step, max_rhs_per_segment=max_rhs_per_segment,
-            fallback=fallback, progress=progress, max_step=max_step),
+            fallback=fallback, progress=progress, max_step=max_step,
+            peak=peak_of(loop, rhs_obj, loop.nstates)),
         method=method, rtol=rtol, atol=atol, n_points=n_points, max_step=max_step,
         max_steps=max_rhs_per_segment, progress=progress)
     quad = None

@@ -39,9 +39,10 @@ from ..core import validation as _validation
 from ..core.errors import SimulationError
 from ..core.params import merged_params, run_params
 from ..integration import sundials as _sundials
-from ..integration.backends import FusedGraph, GenericLoop, check_run, integrate
+from ..integration.backends import FusedGraph, GenericLoop, check_run, integrate, peak_of
 from ..laws.base import law_of
 from ..laws.regulation import XI_ROUND_OFF, controller_info, initial_state
+from ..loop.connect import Loop, connect, loop_of
 from ..model import blocks as _blocks
 from ..model.nussbaum import NussbaumOverflowError
 from ..model.signals import Constant, Switching, merged_breakpoints
@@ -120,54 +121,19 @@ def closed_loop(plant, controller, name: str = "loop", check_assumptions: bool =
     sig = plant_signals(plant)
     systems = [plant, controller, *actuator, *sensor]
     _validation.check_unique_prefixes(systems)
-    names = [s.name for s in systems]
-    if len(set(names)) != len(names):
-        raise ValueError(f"the loop's systems need distinct names, got {names}")
     if check_assumptions and info and sig:
         _check_against_plant(info, sig, controller)
     conns = _blocks.chain_connections(plant, controller, controller.input_labels,
                                       actuator, sensor)
-    outlist = [f"{plant.name}.{s}" for s in plant.output_labels] + [
-        f"{controller.name}.{s}" for s in controller.output_labels]
-    outputs = list(plant.output_labels) + [
-        s if s not in plant.output_labels else f"{controller.name}_{s}"
-        for s in controller.output_labels]
-    for blk in [*actuator, *sensor]:
-        outlist += [f"{blk.name}.{s}" for s in blk.output_labels]
-        outputs += [f"{blk.name}_{s}" for s in blk.output_labels]
-    loop = ct.interconnect(systems, connections=conns, outlist=outlist,
-                           outputs=outputs, inplist=[], inputs=[], name=name)
-    loop.__class__ = ClosedLoop  # same object, plus a pickle that rebuilds it
-    loop._adaptivebook = {"role": "loop", "plant": plant, "controller": controller,
-                          "check_assumptions": bool(check_assumptions),
-                          "actuator": actuator, "sensor": sensor}
-    return loop
+    return connect("regulation", systems, conns, name=name, plant=plant, controller=controller,
+                   actuator=actuator, sensor=sensor, check_assumptions=check_assumptions,
+                   rebuild=(closed_loop, {"plant": plant, "controller": controller,
+                                          "check_assumptions": False,
+                                          "actuator": list(actuator), "sensor": list(sensor)}))
 
 
-class ClosedLoop(ct.InterconnectedSystem):
-    """The ``control.InterconnectedSystem`` that :func:`closed_loop` returns.
-
-    Identical to python-control's, except that it pickles: python-control's
-    interconnection holds local functions, so a pickle stores the plant, the
-    controller, the name and the params, and rebuilds the loop on loading.
-    """
-
-    def __reduce__(self):
-        info = self._adaptivebook
-        return (_rebuild_loop, (info["plant"], info["controller"], self.name,
-                                dict(self.params or {}), info.get("check_assumptions", True),
-                                info.get("actuator", []), info.get("sensor", [])))
-
-
-def _rebuild_loop(plant, controller, name, params, check_assumptions=True, actuator=(),
-                  sensor=()):
-    # the construction-time checks ran when the loop was first built; the flag is kept
-    # so that simulate's checks over [t0, tf] still run on the rebuilt loop
-    loop = closed_loop(plant, controller, name=name, check_assumptions=False,
-                       actuator=actuator, sensor=sensor)
-    loop._adaptivebook["check_assumptions"] = bool(check_assumptions)
-    loop.params = params
-    return loop
+#: 0.2's names of the one loop class (tracking and MRAC loops are the same class)
+ClosedLoop = Loop
 
 
 def _check_against_plant(info, sig, controller):
@@ -200,21 +166,16 @@ def loop_parts(loop):
     """``(plant, controller)`` of a loop built by :func:`closed_loop` (any kind).
 
     Regulation, tracking (``closed_loop(..., reference=...)``) and MRAC loops alike;
-    the reference and command of a tracking loop are in ``loop._adaptivebook_tracking``.
+    the other parts are attributes of the loop (:class:`~adaptivebook.loop.connect.Loop`).
     """
-    info = (getattr(loop, "_adaptivebook", None) or getattr(loop, "_adaptivebook_tracking", None)
-            or getattr(loop, "_adaptivebook_mrac", None))
-    if not info or "plant" not in info:
-        raise ValueError("this system was not built by adaptivebook.closed_loop")
-    return info["plant"], info["controller"]
+    loop = loop_of(loop)
+    return loop.plant, loop.controller
 
 
 def loop_blocks(loop) -> dict:
     """``{"actuator": [...], "sensor": [...]}``: the blocks of a loop from :func:`closed_loop`."""
-    info = getattr(loop, "_adaptivebook", None) or getattr(loop, "_adaptivebook_tracking", None)
-    if not info:
-        raise ValueError("this system was not built by adaptivebook.closed_loop")
-    return {"actuator": list(info.get("actuator", [])), "sensor": list(info.get("sensor", []))}
+    loop = loop_of(loop)
+    return {"actuator": list(loop.actuator), "sensor": list(loop.sensor)}
 
 
 class _FusedLoop(FusedGraph):
@@ -412,21 +373,6 @@ class _RoutedLoop:
         return np.vstack([xp, self.core.outputs_many(T, xc, xp[self.idx], self.cparams)])
 
 
-def _peak_of_u(loop, rhs_obj, n_loop):
-    """``u`` of the loop at samples ``(T, XS)`` (for :func:`integrate`'s ``peak``), or None."""
-    if "u" not in loop.output_labels:
-        return None
-    iu = loop.output_labels.index("u")
-
-    def u(T, XS):
-        XS = XS[:n_loop]
-        Y = rhs_obj.outputs_many(T, XS)
-        if Y is not None:
-            return Y[iu]
-        return np.array([rhs_obj.outputs(t, x)[iu] for t, x in zip(T, XS.T)])
-    return u
-
-
 def _check_xi(loop, T, XS):
     """xi' >= 0 analytically: an accepted trajectory with xi < 0 is the solver's error."""
     i = loop.state_labels.index(next(s for s in loop.state_labels if s.endswith("xi")))
@@ -515,11 +461,14 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
                    quadratures=quadratures, backend=backend)
     tf, t0, x0, backend = check_run(loop, tf, x0, options)
     options.update(t0=t0, backend=backend)
-    if callable(getattr(type(loop), "run", None)):  # a loop kind that runs itself (tracking,
-        return loop.run(tf, x0, params, **options)  # MRAC), on the same checked options
+    ours = isinstance(loop, Loop)
+    run = getattr(law_of(loop.controller), "run", None) if ours else None
+    if run is not None:  # a law that runs its own loops (tracking, MRAC), same checked options
+        return run(loop, tf, x0, params, **options)
     wall0 = _time.perf_counter()
     t_freeze = math.inf  # the time mu stops growing (a controller with mu_max)
-    info = _validation.check_closed_loop(loop)
+    _validation.check_closed_loop(loop)
+    info = loop.parts() if ours else {}
     params = _validation.check_params(params, [loop])
     _validation.check_unique_prefixes([loop])
     if info:
@@ -547,7 +496,7 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
             consts = cinfo["core"].constants(merged)
             sig = plant_signals(plant)
             overrides = any(str(key).startswith(cinfo["core"].prefix) for key in params)
-            if info.get("check_assumptions", True) and sig and (
+            if loop.check_assumptions and sig and (
                     overrides or not (t0 >= 0 and tf <= 20.0)):
                 # closed_loop checked [0, 20] s with the controller's own constants; the
                 # run goes beyond it, or params override them (e.g. ctrl_delta)
@@ -603,7 +552,7 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
             loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
             dense_per_step=dense_per_step, max_rhs_per_segment=max_rhs_per_segment,
             fallback=fallback, progress=progress, max_step=max_step, why=why,
-            peak=_peak_of_u(loop, rhs_obj, n_loop) if info and cinfo else None),
+            peak=peak_of(loop, rhs_obj, n_loop) if info and cinfo else None),
         method=method, rtol=rtol, atol=atol, n_points=n_points, max_step=max_step,
         max_steps=max_rhs_per_segment, progress=progress)
     quad = XS[n_loop:]

@@ -1,0 +1,1 @@
+"""The one loop class of every loop kind, with its parts as attributes."""

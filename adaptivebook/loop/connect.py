@@ -1,0 +1,151 @@
+"""The one loop class: every loop adaptivebook builds, with its parts as attributes.
+
+Regulation (:func:`~adaptivebook.sim.simulator.closed_loop`), tracking
+(:func:`~adaptivebook.laws.tracking.tracking_loop`) and MRAC
+(:func:`~adaptivebook.laws.mrac.mrac_loop`) loops are all a :class:`Loop`: a
+python-control ``InterconnectedSystem`` (usable in ``ct.interconnect`` and
+``ct.input_output_response`` as any other) that also knows its plant,
+controller, reference, command and blocks, and pickles by rebuilding itself
+from them. :func:`connect` is the one place that interconnects them and names
+the loop's outputs.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import control as ct
+
+__all__ = ["Loop", "KINDS", "connect", "loop_of"]
+
+#: the loop kinds, one per law family
+KINDS = ("regulation", "tracking", "mrac")
+
+
+class Loop(ct.InterconnectedSystem):
+    """A closed loop built by adaptivebook, of any kind.
+
+    Identical to python-control's ``InterconnectedSystem`` (same states,
+    outputs and dynamics), plus its parts as attributes and a pickle that
+    rebuilds the interconnection (python-control's holds local functions).
+
+    Attributes
+    ----------
+    kind : {"regulation", "tracking", "mrac"}
+        Which law family closes the loop.
+    plant, controller : control.NonlinearIOSystem
+    reference, command : control.InputOutputSystem or None
+        The reference generator and its command ``r`` (tracking, MRAC).
+    actuator, sensor : tuple of systems
+        Blocks between ``u`` and the plant, and between the plant and the controller.
+    check_assumptions : bool
+        Whether :func:`~adaptivebook.sim.simulator.simulate` rechecks the
+        assumptions of the paper over ``[t0, tf]``.
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> loop = ab.paper.section5_loops()["Theorem2"]
+    >>> loop.kind, loop.plant.name, loop.controller.name, loop.reference
+    ('regulation', 'plant', 'ctrl', None)
+    """
+
+    kind = "regulation"
+    plant = controller = reference = command = None
+    actuator = sensor = ()
+    check_assumptions = True
+    _rebuild_with = None
+
+    @property
+    def signal(self):
+        """``r(t)`` of the command when it is an adaptivebook signal, else ``None``."""
+        info = getattr(self.command, "_adaptivebook", None) or {}
+        return info.get("signal")
+
+    def parts(self) -> dict:
+        """The parts as a dict: ``plant``, ``controller``, ``reference``, ``command``,
+        ``actuator``, ``sensor``."""
+        return {"plant": self.plant, "controller": self.controller,
+                "reference": self.reference, "command": self.command,
+                "actuator": list(self.actuator), "sensor": list(self.sensor)}
+
+    def __reduce__(self):
+        build, kwargs = self._rebuild_with
+        return (_rebuild, (build, kwargs, self.name, dict(self.params or {}),
+                           self.check_assumptions))
+
+
+def _rebuild(build, kwargs, name, params, check_assumptions):
+    loop = build(**kwargs, name=name)
+    loop.check_assumptions = bool(check_assumptions)
+    loop.params = params
+    return loop
+
+
+def connect(kind: str, systems, connections, *, name: str, rebuild, plant, controller,
+            reference=None, command=None, actuator=(), sensor=(),
+            check_assumptions: bool = True) -> Loop:
+    """Interconnect ``systems`` by ``connections`` into a :class:`Loop` with no external input.
+
+    The loop's outputs are every output of every system: the first system to
+    give a name keeps it, a later one is ``<system>_<name>``, and the blocks'
+    (``actuator``, ``sensor``) are always ``<block>_<name>``. ``rebuild`` is
+    ``(builder, kwargs)``: ``builder(**kwargs, name=...)`` builds the loop
+    again (its pickle).
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> from adaptivebook.loop.connect import connect
+    >>> plant = ab.scalar_system().plant(theta=1.0, b=1.0)
+    >>> ctrl = ab.example_a_controller(lam=1.0)
+    >>> loop = connect("regulation", [plant, ctrl], [["plant.u", "ctrl.u"], ["ctrl.x", "plant.x"]],
+    ...                name="l", rebuild=(ab.closed_loop, {"plant": plant, "controller": ctrl}),
+    ...                plant=plant, controller=ctrl)
+    >>> loop.output_labels[:3], loop.kind
+    (['x', 'u', 'a_hat'], 'regulation')
+    """
+    if kind not in KINDS:  # pragma: no cover - the builders pass one of KINDS
+        raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
+    systems = list(systems)
+    names = [s.name for s in systems]
+    if len(set(names)) != len(names):
+        raise ValueError(f"the loop's systems need distinct names, got {names}")
+    blocks = [*actuator, *sensor]
+    outlist, outputs, seen = [], [], set()
+    for blk in [s for s in systems if not any(s is b for b in blocks)] + blocks:
+        is_block = any(blk is b for b in blocks)
+        for s in blk.output_labels:
+            outlist.append(f"{blk.name}.{s}")
+            outputs.append(s if s not in seen and not is_block else f"{blk.name}_{s}")
+            seen.add(s)
+    with warnings.catch_warnings():  # e.g. reference derivatives a law of low order leaves
+        warnings.filterwarnings("ignore", message="Unused", category=UserWarning)
+        loop = ct.interconnect(systems, connections=connections, outlist=outlist,
+                               outputs=outputs, inplist=[], inputs=[], name=name)
+    loop.__class__ = Loop  # the same object, with its parts and a pickle that rebuilds it
+    loop.kind = kind
+    loop.plant, loop.controller = plant, controller
+    loop.reference, loop.command = reference, command
+    loop.actuator, loop.sensor = tuple(actuator), tuple(sensor)
+    loop.check_assumptions = bool(check_assumptions)
+    loop._rebuild_with = rebuild
+    return loop
+
+
+def loop_of(loop, kind: str | None = None) -> Loop:
+    """``loop`` itself when adaptivebook built it (of ``kind``, if given); else a ValueError.
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> from adaptivebook.loop.connect import loop_of
+    >>> loop_of(ab.paper.section5_loops()["Theorem1"], "regulation").kind
+    'regulation'
+    """
+    if not isinstance(loop, Loop):
+        raise ValueError(f"{getattr(loop, 'name', type(loop).__name__)!r} was not built by "
+                         "adaptivebook.closed_loop (or tracking_loop, mrac_loop)")
+    if kind is not None and loop.kind != kind:
+        raise ValueError(f"{loop.name!r} is a {loop.kind} loop, not a {kind} loop")
+    return loop

@@ -1,0 +1,129 @@
+"""The layout shows the architecture: floors that import only downwards, no cycle, no
+private name taken across modules, the 0.2 names still importing, no shadowed submodule."""
+
+from __future__ import annotations
+
+import ast
+import importlib
+import pickle
+from pathlib import Path
+
+import pytest
+
+import adaptivebook as ab
+
+PKG = Path(ab.__file__).parent
+#: the floors, bottom first; a module may import from its own floor or one before it
+FLOORS = ["core", "model", "synthesis", "integration", "loop", "laws", "sim", "evaluation",
+          "apps"]
+
+
+def _modules():
+    for path in sorted(PKG.rglob("*.py")):
+        rel = path.relative_to(PKG)
+        if len(rel.parts) == 2:
+            yield rel.parts[0], path
+
+
+def _imports(path: Path):
+    """(target module, names) of every relative import in ``path`` (functions' too)."""
+    here = ["adaptivebook", *path.relative_to(PKG).with_suffix("").parts]
+    if here[-1] == "__init__":
+        here = here[:-1] + ["__init__"]
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.level:
+            base = here[:len(here) - node.level]
+            target = base + (node.module.split(".") if node.module else [])
+            names = [a.name for a in node.names]
+            if not node.module:  # from .. import a, b: each name is a module
+                for n in names:
+                    yield ".".join(target + [n]), []
+            else:
+                yield ".".join(target), names
+
+
+def test_every_module_sits_in_a_floor():
+    loose = [p.name for p in PKG.glob("*.py") if p.name not in ("__init__.py", "__main__.py")]
+    assert not loose, f"modules outside the floor folders: {loose}"
+    floors = sorted(p.name for p in PKG.iterdir() if p.is_dir() and (p / "__init__.py").exists())
+    assert floors == sorted(FLOORS), f"floor folders {floors}, expected {sorted(FLOORS)}"
+
+
+@pytest.mark.parametrize("floor,path", list(_modules()), ids=lambda v: str(v))
+def test_a_floor_imports_only_from_floors_below_it(floor, path):
+    mine = FLOORS.index(floor)
+    up = []
+    for target, _ in _imports(path):
+        parts = target.split(".")
+        if len(parts) >= 2 and parts[1] in FLOORS and FLOORS.index(parts[1]) > mine:
+            up.append(target)
+    assert not up, f"{path.relative_to(PKG)} (floor {floor}) imports from above: {up}"
+
+
+def test_no_private_name_is_imported_across_modules():
+    taken = []
+    for _, path in _modules():
+        for target, names in _imports(path):
+            taken += [f"{path.relative_to(PKG)}: {target}.{n}" for n in names
+                      if n.startswith("_") and not n.startswith("__")]
+    assert not taken, f"private names imported across modules: {taken}"
+
+
+def test_no_import_cycle_between_modules():
+    graph = {}
+    for _, path in _modules():
+        name = "adaptivebook." + ".".join(path.relative_to(PKG).with_suffix("").parts)
+        name = name.removesuffix(".__init__")
+        graph[name] = {t for t, _ in _imports(path) if t != name}
+    state, cycle = {}, []
+
+    def visit(node, stack):
+        state[node] = 1
+        for nxt in graph.get(node, ()):
+            if nxt not in graph:
+                continue
+            if state.get(nxt) == 1:
+                cycle.append(stack[stack.index(nxt):] + [nxt])
+            elif not state.get(nxt):
+                visit(nxt, stack + [nxt])
+        state[node] = 2
+
+    for node in graph:
+        if not state.get(node):
+            visit(node, [node])
+    # a floor package's __init__ is imported with its modules: only module-level cycles count
+    real = [c for c in cycle if not any(n.count(".") == 1 for n in c)]
+    assert not real, f"import cycles: {real}"
+
+
+@pytest.mark.parametrize("old", sorted(ab.MOVED))
+def test_the_flat_names_of_0_2_import_the_same_module(old):
+    new = importlib.import_module(f"adaptivebook.{ab.MOVED[old]}")
+    if old == "simulate":  # the package attribute is the function; the module is registered
+        import sys
+        assert sys.modules["adaptivebook.simulate"] is new
+        assert callable(ab.simulate) and ab.simulate is new.simulate
+        return
+    assert importlib.import_module(f"adaptivebook.{old}") is new
+    assert new.__spec__.name == f"adaptivebook.{ab.MOVED[old]}", "the alias took the spec"
+
+
+def test_submodules_are_not_shadowed_by_functions():
+    import types
+    for floor in FLOORS:
+        pkg = importlib.import_module(f"adaptivebook.{floor}")
+        for path in (PKG / floor).glob("*.py"):
+            if path.stem == "__init__":
+                continue
+            mod = importlib.import_module(f"adaptivebook.{floor}.{path.stem}")
+            attr = getattr(pkg, path.stem, mod)
+            assert isinstance(attr, types.ModuleType), (
+                f"adaptivebook.{floor}.{path.stem} is shadowed by {attr!r}")
+
+
+def test_a_pickle_of_0_2_names_loads():
+    """A class pickled under its 0.2 module path still loads (old pickles keep working)."""
+    payload = pickle.dumps(ab.signals.Constant(2.0), protocol=0)  # names as text lines
+    old = payload.replace(b"adaptivebook.model.signals", b"adaptivebook.signals")
+    assert old != payload
+    assert pickle.loads(old).value(0.0) == 2.0
