@@ -35,10 +35,10 @@ def _ctrl(gamma=100.0, **kw):
     return mr.mrac_controller(WING, **args)
 
 
-def _loop(theta=NOMINAL, b=-2.0, smooth=True, ctrl=None, period=10.0):
+def _loop(theta=NOMINAL, b=-2.0, smooth=True, ctrl=None, period=10.0, check=True):
     return mr.mrac_loop(WING.plant(theta=theta, b=b), ctrl or _ctrl(),
                         mr.mrac_reference_model(2, 2.0, smooth=smooth),
-                        SquareWave(0.2, period))
+                        SquareWave(0.2, period), check_assumptions=check)
 
 
 # ----------------------------------------------------------------------------- identity
@@ -67,7 +67,7 @@ def test_lyapunov_rate_identity_at_random_states(smooth, switching):
 
 def test_identity_fails_for_a_wrong_update_sign():
     """The identity is able to fail: the law with sgn(b) flipped leaves a term."""
-    loop = _loop(ctrl=_ctrl(direction=+1))
+    loop = _loop(ctrl=_ctrl(direction=+1), check=False)  # closed_loop would refuse it
     X = np.random.default_rng(3).standard_normal(loop.nstates)
     d = mr.lyapunov_rate(loop, 1.0, X, b_l=-2.0)
     assert abs(d["Vdot"] - d["minus_eQe"]) > 1e-3

@@ -288,3 +288,100 @@ def test_the_span_and_initial_state_are_checked_alike_for_every_kind(kind, tf, x
     name, loop, good_x0 = kind
     with pytest.raises((InputError, TypeError), match=text):
         ab.simulate(loop, tf, good_x0 if x0 is None else x0)
+
+
+# ----------------------------------------------------------------------------- reliability rows
+# The rows of tests/test_reliability.py that concern a loop, run against every kind with a
+# plant of the kind's choosing: ``BUILD[kind](theta, b)`` -> (loop, x0).
+def _plant(theta, b):
+    return WING.plant(theta=theta, b=b, name="plant")
+
+
+BUILD = {
+    "regulation": lambda th, b: (ab.closed_loop(_plant(th, b), ab.theorem2_controller(
+        WING, lam=0.6, delta=0.6, k=1, Gamma=1e-3)), ab.paper.X0),
+    "blocks": lambda th, b: (ab.closed_loop(_plant(th, b), ab.theorem2_controller(
+        WING, lam=0.6, delta=0.6, k=1, Gamma=1e-3), actuator=[ab.blocks.saturation(200.0)]),
+        ab.paper.X0),
+    "tracking": lambda th, b: (ab.closed_loop(_plant(th, b), tracking.exact_tracking_controller(
+        WING, lam=0.5, k=1, Gamma=1e-3, rho_hat0=-0.3),
+        reference=tracking.sine_reference(2, [0.2], [1.0])), [0.1, 0.0]),
+    "mrac": lambda th, b: (ab.closed_loop(_plant(th, b), mrac.mrac_controller(
+        WING, direction=-1, gamma_w=5.0), reference=mrac.mrac_reference_model(2),
+        command=tracking.SquareWave(0.2, 10.0)), [0.0, 0.0]),
+}
+
+
+@pytest.fixture(params=list(BUILD), ids=list(BUILD))
+def build(request):
+    return request.param, BUILD[request.param]
+
+
+def test_build_covers_every_kind():
+    assert set(BUILD) == set(KINDS), "a new loop kind needs its BUILD entry too"
+
+
+def test_row7_fast_switching_is_refused_at_once_for_every_kind(build, monkeypatch):
+    import sys
+    name, make = build
+    theta = ab.Switching(TH, relative=0.02, omega=1e6)
+    loop, x0 = make(theta, -2.0)
+    monkeypatch.setattr(sys.modules["adaptivebook.integration.backends"], "solve_ivp",
+                        lambda *a, **k: pytest.fail("integrated before refusing"))
+    with pytest.raises(ab.core.validation.SegmentBudgetError,
+                       match=r"solver segments over \[0, 1\] s.*refused above"):
+        ab.simulate(loop, tf=1.0, x0=x0)
+
+
+def test_row6_b_changing_sign_within_the_horizon_is_refused_for_every_kind(build):
+    name, make = build
+    b = ab.Custom(lambda t: -2.0 if t < 25.0 else 2.0, nominal=-2.0,
+                  breakpoints=lambda t0, tf: [25.0])
+    loop, x0 = make(TH, b)  # fine on the [0, 20] s closed_loop checks
+    with pytest.raises(InputError, match=r"b\(t\) changes sign or vanishes at t = 25 s"):
+        ab.simulate(loop, tf=30.0, x0=x0)
+
+
+def test_row13_a_nan_theta_mid_run_is_named_for_every_kind(build):
+    name, make = build
+    theta = ab.Custom(lambda t: TH if t < 0.05 else TH * np.nan, nominal=TH)
+    with pytest.raises((InputError, ab.SimulationError), match=r"theta\(t\) is NaN at t = "):
+        loop, x0 = make(theta, -2.0)  # refused when the loop is built, or when it runs
+        ab.simulate(loop, tf=0.1, x0=x0)
+
+
+def test_row15_python_controls_own_simulation_runs_every_kind(build):
+    import control as ct
+    name, make = build
+    loop, x0 = make(TH, -2.0)
+    X0 = ab.simulate(loop, tf=0.01, x0=x0).states[:, 0]
+    res = ct.input_output_response(loop, np.linspace(0.0, 1.0, 21), 0.0, X0)
+    assert np.all(np.isfinite(res.states)), f"{name}: python-control's run is not finite"
+
+
+def test_a_control_direction_of_the_wrong_sign_is_refused_for_every_kind_that_has_one(build):
+    name, make = build
+    if name in ("regulation", "blocks"):  # Theorem 2: the direction is unknown on purpose
+        loop, x0 = make(TH, 2.0)  # accepted
+        assert loop.kind == "regulation"
+        return
+    with pytest.raises(InputError, match=r"Assumption 2"):
+        make(TH, 2.0)  # the law's direction is -1, b = +2
+
+
+def test_exact_tracking_on_a_time_varying_plant_says_its_argument_does_not_hold():
+    ctrl = tracking.exact_tracking_controller(WING, lam=0.5, k=1, Gamma=1e-3, rho_hat0=-0.3)
+    ref = tracking.sine_reference(2, [0.2], [1.0])
+    with pytest.warns(UserWarning, match=r"theta\(t\) varies by .* assumes a constant theta"):
+        ab.closed_loop(_plant(ab.paper.THETA, -2.0), ctrl, reference=ref)
+    with pytest.warns(UserWarning, match=r"b\(t\) varies by .* assumes a constant b"):
+        ab.closed_loop(_plant(TH, ab.paper.B), ctrl, reference=ref)
+    import warnings
+    with warnings.catch_warnings():  # constant theta and b: nothing to say
+        warnings.simplefilter("error")
+        ab.closed_loop(_plant(TH, -2.0), ctrl, reference=ref)
+    practical = tracking.practical_tracking_controller(
+        WING, lam=0.5, k=1, Gamma=1e-3, delta=0.6, rho_hat0=-0.3, mu_max=10.0)
+    with warnings.catch_warnings():  # the practical design covers a varying theta and b
+        warnings.simplefilter("error")
+        ab.closed_loop(_plant(ab.paper.THETA, ab.paper.B), practical, reference=ref)

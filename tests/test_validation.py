@@ -261,7 +261,8 @@ def test_closed_loop_accepts_theorem1_with_the_right_direction():
 @pytest.mark.parametrize("b", [ab.Custom(lambda t: np.cos(t), nominal=0.0), ab.Constant(0.0)],
                          ids=["cos", "zero"])
 def test_closed_loop_refuses_b_that_changes_sign_or_vanishes(factory, b):
-    with pytest.raises(ValueError, match=r"b\(t\) changes sign or vanishes: Assumptions 2 and 3"):
+    with pytest.raises(ValueError, match=r"b\(t\) changes sign or vanishes at t = .* s "
+                                         r"\(within the first \[0, 20\] s\): Assumptions 2 and 3"):
         ab.closed_loop(section5_plant(b=b), factory())
 
 

@@ -1057,14 +1057,26 @@ def check_signal_names(plant, controller) -> None:
             "the plant's would be taken for the controller's; rename the states (e.g. x1, x2)")
 
 
-def check_assumptions_over(kind: str, theta, b, delta, direction: int, t0: float,
-                           tf: float) -> None:
+def check_assumptions_over(theta, b, delta, direction: int, t0: float, tf: float, *,
+                           who: str = "the law", constant_b: bool = False,
+                           where: str = "the simulated", stacklevel: int = 3) -> None:
     """Assumptions 1-3 over the simulated horizon ``[t0, tf]`` (not a fixed window).
 
-    ``b(t)`` must keep one sign (and, for Theorem 1, the declared direction):
-    an error. ``theta(t)`` must stay within ``delta`` of its nominal value: a
-    warning (the Lyapunov argument no longer holds, the run may still be
-    instructive).
+    ``b(t)`` must keep one sign (and the sign ``direction`` when it is not 0: a
+    law that assumes the control direction): an error. ``theta(t)`` must stay
+    within ``delta`` of its nominal value, and ``b(t)`` stay constant when
+    ``constant_b``: a warning (the Lyapunov argument no longer holds, the run
+    may still be instructive). ``who`` names the law in the messages.
+
+    Examples
+    --------
+    >>> from adaptivebook.core.validation import check_assumptions_over
+    >>> from adaptivebook.model.signals import Constant
+    >>> check_assumptions_over(None, Constant(2.0), None, -1, 0.0, 1.0, who="MRAC")
+    ... # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    adaptivebook.core.validation.InputError: controller direction -1 but sgn b(t) = 1: MRAC ...
     """
     if b is not None:
         sgn_b = b.sign(t0, tf)
@@ -1073,14 +1085,19 @@ def check_assumptions_over(kind: str, theta, b, delta, direction: int, t0: float
             vals = b.values(grid)[0]
             i = int(np.flatnonzero(np.sign(vals) != np.sign(vals[0]))[0]) if vals[0] != 0 else 0
             raise InputError(
-                f"b(t) changes sign or vanishes at t = {grid[i]:.4g} s (within the simulated "
+                f"b(t) changes sign or vanishes at t = {grid[i]:.4g} s (within {where} "
                 f"[{t0:g}, {tf:g}] s): Assumptions 2 and 3 need b(t) bounded away from zero "
                 "with a fixed sign")
-        if kind == "theorem1" and direction and sgn_b != direction:
+        if direction and sgn_b != direction:
             raise InputError(
-                f"controller direction {direction} but sgn b(t) = {sgn_b}: Theorem 1 needs the "
-                "true control direction (Assumption 2); use theorem2_controller when it is "
-                "unknown")
+                f"controller direction {direction} but sgn b(t) = {sgn_b}: {who} needs the "
+                "true control direction (Assumption 2); a Nussbaum design (theorem2_controller, "
+                "nussbaum_tracking_controller) does not")
+        if constant_b and b.radius(t0=t0, tf=tf) > 0:
+            warnings.warn(
+                f"b(t) varies by {b.radius(t0=t0, tf=tf):.4g} over [{t0:g}, {tf:g}] s but {who} "
+                "assumes a constant b: its Lyapunov argument does not hold (a practical or "
+                "congelation design covers a time-varying b)", stacklevel=stacklevel)
     if theta is not None and delta is not None:
         r = theta.radius(t0=t0, tf=tf)
         if r > delta * (1 + 1e-12):
@@ -1088,8 +1105,15 @@ def check_assumptions_over(kind: str, theta, b, delta, direction: int, t0: float
             dev = np.linalg.norm(theta.values(grid) - theta.nominal[:, None], axis=0)
             over = np.flatnonzero(dev > delta * (1 + 1e-12))
             t_out = float(grid[int(over[0])]) if over.size else t0
+            if constant_b and delta == 0:  # a law without congelation: theta constant
+                warnings.warn(
+                    f"theta(t) varies by {r:.4g} around its nominal value (first at t = "
+                    f"{t_out:.4g} s of [{t0:g}, {tf:g}] s) but {who} assumes a constant theta: "
+                    "its Lyapunov argument does not hold (a practical or congelation design "
+                    "covers a time-varying theta)", stacklevel=stacklevel)
+                return
             warnings.warn(
                 f"theta(t) varies by {r:.4g} around its nominal value, more than "
                 f"delta={delta:g} (first at t = {t_out:.4g} s of [{t0:g}, {tf:g}] s): "
                 "Assumption 1 (known radius) is broken and the Lyapunov argument no longer "
-                "holds", stacklevel=3)
+                "holds", stacklevel=stacklevel)

@@ -38,6 +38,7 @@ from ..core.params import ParamsCache
 from ..core.validation import (
     InputError,
     InputTypeError,
+    check_assumptions_over,
     check_no_coercion,
     check_nonnegative,
     check_real,
@@ -175,9 +176,29 @@ class Law:
     vector_params: tuple = ()  # constants presented as arrays even when of size 1
     matrix_params: tuple = ("Gamma",)  # presented as q x q
 
+    #: the law's name in messages
+    title: str = "the law"
+    #: whether the law assumes constant theta and b (exact designs: no congelation)
+    assumes_constant: bool = False
+
     def _init_runtime(self):
         self._graphs = None
         self._pcache = ParamsCache()  # keyed by value
+
+    # assumptions on the plant's signals ----------------------------------------------
+    def assumed_direction(self, consts: dict) -> int:
+        """The sign of ``b(t)`` the law assumes (Assumption 2); 0 when it needs none."""
+        return 0
+
+    def check_signals(self, theta, b, consts: dict, t0: float = 0.0, tf: float = 20.0, *,
+                      where: str = "the simulated", stacklevel: int = 4) -> None:
+        """Assumptions 1-3 for this law over ``[t0, tf]``: ``b(t)`` of one sign (and of the
+        law's direction when it assumes one), ``theta(t)`` within ``delta`` (constant for
+        a law that assumes it) and ``b(t)`` constant for such a law (warnings)."""
+        delta = 0.0 if self.assumes_constant else consts.get("delta")
+        check_assumptions_over(theta, b, delta, self.assumed_direction(consts), t0, tf,
+                               who=self.title, constant_b=self.assumes_constant,
+                               where=where, stacklevel=stacklevel)
 
     # pickling: the description only --------------------------------------------------
     def __getstate__(self):

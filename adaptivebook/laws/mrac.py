@@ -66,6 +66,7 @@ from ..core.validation import (
     check_positive,
     check_real,
     check_real_array,
+    check_segments,
     check_spd,
     check_vector,
 )
@@ -259,15 +260,21 @@ class _MRACLaw(Law):
     def _present(self, name, value):
         return value  # matrices, vectors and floats as checked
 
+    title = "MRAC"
+
+    def assumed_direction(self, consts: dict) -> int:
+        return int(consts["direction"])
+
     def build_loop(self, plant, controller, reference, *, command=None, name="mrac_loop",
-                   actuator=(), sensor=()):
+                   actuator=(), sensor=(), check_assumptions=True):
         """The loop :func:`~adaptivebook.sim.simulator.closed_loop` builds for this law."""
         if list(actuator) or list(sensor):
             raise InputError("an MRAC loop takes no actuator or sensor blocks (its law and "
                              "Lyapunov function V = e' P e + ... assume u reaches the plant)")
         if command is None:
             raise InputError("an MRAC loop needs command= (the reference model's input r(t))")
-        return mrac_loop(plant, controller, reference, command, name=name)
+        return mrac_loop(plant, controller, reference, command, name=name,
+                         check_assumptions=check_assumptions)
 
     def run(self, loop, tf, x0, params=None, **options):
         """Simulate a loop of this law (what :func:`~adaptivebook.sim.simulator.simulate`
@@ -417,7 +424,8 @@ class _CommandOutput:
         return np.array([float(np.asarray(self.signal(t)).ravel()[0])])
 
 
-def mrac_loop(plant, controller, reference, command, name: str = "mrac_loop"):
+def mrac_loop(plant, controller, reference, command, name: str = "mrac_loop",
+              check_assumptions: bool = True):
     """Interconnect plant, MRAC, reference model and command by signal name.
 
     ``controller.x_i <- plant.x_i``, ``controller.xm_i <- reference.xm_i``,
@@ -437,6 +445,10 @@ def mrac_loop(plant, controller, reference, command, name: str = "mrac_loop"):
         ``r(t)``: a callable of time, ideally with ``breakpoints(t0, tf)``
         (:class:`~adaptivebook.laws.tracking.SquareWave`, an :mod:`adaptivebook.model.signals`
         signal), wrapped in a ``ct.nlsys`` with output ``r``; or such a system.
+    check_assumptions : bool
+        Refuse a ``b(t)`` that changes sign or has the sign opposite to the
+        controller's ``direction`` (Assumption 2), as
+        :func:`~adaptivebook.sim.simulator.closed_loop` does.
 
     Returns
     -------
@@ -467,6 +479,10 @@ def mrac_loop(plant, controller, reference, command, name: str = "mrac_loop"):
     if missing or list(reference.input_labels) != ["r"]:
         raise InputError(f"the reference '{reference.name}' must have the input r and the "
                          f"outputs {needed} (missing {missing})")
+    sig = plant_signals(plant)
+    if sig and check_assumptions:  # b(t) of one sign, and of the law's direction, first 20 s
+        law.check_signals(sig.get("theta"), sig.get("b"), law.constants({**controller.params}),
+                          where="the first")
     rinfo = getattr(reference, "_adaptivebook", {})
     if rinfo.get("role") == "mrac_reference":
         Am_c = law.constants({**controller.params})["Am"]
@@ -490,9 +506,10 @@ def mrac_loop(plant, controller, reference, command, name: str = "mrac_loop"):
               [f"{reference.name}.r", f"{cmd.name}.r"],
               [f"{plant.name}.u", f"{controller.name}.u"]]
     return connect("mrac", blocks, conns, name=name, plant=plant, controller=controller,
-                   reference=reference, command=cmd,
+                   reference=reference, command=cmd, check_assumptions=check_assumptions,
                    rebuild=(mrac_loop, {"plant": plant, "controller": controller,
-                                        "reference": reference, "command": command}))
+                                        "reference": reference, "command": command,
+                                        "check_assumptions": False}))
 
 
 #: 0.2's name of the one loop class (:class:`~adaptivebook.loop.connect.Loop`)
@@ -827,6 +844,10 @@ def _run(loop, tf, x0, params, xm0, theta_l, b_l, *, method, rtol, atol, n_point
     sig = plant_signals(plant)
     cmd_sig = loop.signal
     signals = [s for s in (sig.get("theta"), sig.get("b"), cmd_sig) if hasattr(s, "breakpoints")]
+    overrides = any(str(key).startswith(pc.law.prefix) for key in params)
+    if sig and loop.check_assumptions and (overrides or tf > 20.0):  # mrac_loop: [0, 20] s
+        pc.law.check_signals(sig.get("theta"), sig.get("b"), c, 0.0, tf)
+    check_segments(signals, 0.0, tf)
     cuts = [0.0] + merged_breakpoints(signals, 0.0, tf) + [tf]
     ns = loop.nstates
     u_empty = np.zeros(0)

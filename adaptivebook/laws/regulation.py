@@ -101,6 +101,17 @@ class _Law(GraphLaw):
     process) on loading.
     """
 
+    _TITLES = {"theorem1": "Theorem 1", "theorem2": "Theorem 2",
+               "example_a": "the law of Section III-A", "example_b": "the law of Section III-B",
+               "example_c": "the law of Section III-C"}
+
+    @property
+    def title(self) -> str:
+        return self._TITLES.get(self.kind, f"the {self.kind} law")
+
+    def assumed_direction(self, consts: dict) -> int:
+        return self.direction if self.kind == "theorem1" else 0
+
     def __init__(self, kind, prefix, system=None, direction=0, nussbaum=None,
                  factorization="structural", printed_psi=False, allow_lambda_zero=False):
         self.kind, self.prefix, self.system = kind, prefix, system

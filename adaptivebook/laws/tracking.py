@@ -57,6 +57,7 @@ from ..core.validation import (
     check_params,
     check_positive,
     check_real,
+    check_segments,
     check_vector,
 )
 from ..integration import sundials as _sundials
@@ -185,6 +186,17 @@ class _TrackingLaw(GraphLaw):
     the outputs. The constant vector ``p`` is built from the params by
     :meth:`pvector` (``mu_max`` enters as the freezing time ``T``).
     """
+
+    @property
+    def title(self) -> str:
+        return f"the {self.kind.replace('_', ' ')} tracking law"
+
+    @property
+    def assumes_constant(self) -> bool:  # exact designs: constant theta and b, no damping
+        return self.kind not in _PRACTICAL_KINDS
+
+    def assumed_direction(self, consts: dict) -> int:
+        return 0 if self.kind in _NUSSBAUM_KINDS else self.direction
 
     def __init__(self, kind, system, prefix, direction=1, nussbaum=None):
         self.kind, self.system, self.prefix = kind, system, prefix
@@ -954,7 +966,7 @@ def _command_system(command, name="cmd"):
 
 # ----------------------------------------------------------------------------- loops
 def tracking_loop(plant, controller, reference, command=None, name: str = "tracking", *,
-                  actuator=(), sensor=()):
+                  actuator=(), sensor=(), check_assumptions: bool = True):
     """Interconnect plant, tracking controller and reference (and a command) by signal name.
 
     Parameters
@@ -975,6 +987,9 @@ def tracking_loop(plant, controller, reference, command=None, name: str = "track
         Blocks between the controller's ``u`` and the plant, and between the
         plant's states and the controller (:mod:`adaptivebook.model.blocks`; as in
         :func:`~adaptivebook.sim.simulator.closed_loop`).
+    check_assumptions : bool
+        Check the law's assumptions on the plant's ``theta(t)``, ``b(t)`` (as
+        :func:`~adaptivebook.sim.simulator.closed_loop` does).
 
     Returns
     -------
@@ -1005,6 +1020,10 @@ def tracking_loop(plant, controller, reference, command=None, name: str = "track
     if miss or plant.input_labels != ["u"]:
         raise ValueError(f"the plant must have the input 'u' and the outputs {states}")
     actuator, sensor = _blocks.check_chains(actuator, sensor, list(states))
+    sig = plant_signals(plant)
+    if sig and check_assumptions:  # the law's assumptions on theta(t), b(t), first 20 s
+        core.check_signals(sig.get("theta"), sig.get("b"), core.constants(controller.params),
+                           where="the first")
     blocks = [plant, controller, reference, *actuator, *sensor]
     conns = _blocks.chain_connections(plant, controller, states, actuator, sensor)
     conns += [[f"{controller.name}.{s}", f"{reference.name}.{s}"] for s in needed]
@@ -1020,12 +1039,12 @@ def tracking_loop(plant, controller, reference, command=None, name: str = "track
     elif reference.ninputs:
         raise ValueError(f"the reference '{reference.name}' has inputs "
                          f"{reference.input_labels}: only a command r is supported")
+    rebuild = {"plant": plant, "controller": controller, "reference": reference,
+               "command": cmd, "actuator": list(actuator), "sensor": list(sensor),
+               "check_assumptions": False}
     return connect("tracking", blocks, conns, name=name, plant=plant, controller=controller,
                    reference=reference, command=cmd, actuator=actuator, sensor=sensor,
-                   rebuild=(tracking_loop, {"plant": plant, "controller": controller,
-                                            "reference": reference, "command": cmd,
-                                            "actuator": list(actuator),
-                                            "sensor": list(sensor)}))
+                   check_assumptions=check_assumptions, rebuild=(tracking_loop, rebuild))
 
 
 #: 0.2's name of the one loop class (:class:`~adaptivebook.loop.connect.Loop`)
@@ -1308,6 +1327,10 @@ def run_tracking(loop, tf: float, x0, params: dict, ref_x0, *, method: str, rtol
     signals = [s for s in (sig.get("theta"), sig.get("b"), cmd_sig) if hasattr(s, "breakpoints")]
     signals += [s for s in _blocks.Chains(info.get("actuator", []), info.get("sensor", []))
                 .signals() if hasattr(s, "breakpoints")]
+    overrides = any(str(key).startswith(core.prefix) for key in params)
+    if sig and loop.check_assumptions and (overrides or tf > 20.0):  # tracking_loop: [0, 20]
+        core.check_signals(sig.get("theta"), sig.get("b"), core.constants(cparams), 0.0, tf)
+    check_segments(signals, 0.0, tf)
     cuts = merged_breakpoints(signals, 0.0, tf)
     T_f = core.freeze_time(cparams)
     if 0 < T_f < tf:

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import math
 import time as _time
-import warnings
 
 import casadi as ca
 import control as ct
@@ -103,7 +102,7 @@ def closed_loop(plant, controller, name: str = "loop", check_assumptions: bool =
             raise ValueError(f"controller '{controller.name}' tracks a reference: give "
                              "reference= (e.g. adaptivebook.laws.tracking.reference_model)")
         return builder(plant, controller, reference, command=command, name=name,
-                       actuator=actuator, sensor=sensor)
+                       actuator=actuator, sensor=sensor, check_assumptions=check_assumptions)
     if reference is not None or command is not None:
         raise ValueError(f"controller '{controller.name}' regulates to zero: reference= and "
                          "command= need a tracking controller of adaptivebook.laws.tracking")
@@ -137,29 +136,11 @@ ClosedLoop = Loop
 
 
 def _check_against_plant(info, sig, controller):
-    b = sig.get("b")
-    theta = sig.get("theta")
-    kind = info.get("kind")
-    if b is not None:
-        direction = b.sign()
-        if direction == 0:
-            raise ValueError(
-                "b(t) changes sign or vanishes: Assumptions 2 and 3 need b(t) bounded away "
-                "from zero with a fixed sign")
-        if kind == "theorem1" and direction != info["core"].direction:
-            raise ValueError(
-                f"controller direction {info['core'].direction} but sgn b(t) = {direction}: "
-                "Theorem 1 needs the true control direction (Assumption 2); use "
-                "theorem2_controller when it is unknown")
-    _validation.check_section3_plant(kind, b)
-    delta = info["core"].constants(controller.params)["delta"]
-    if theta is not None and delta is not None:
-        r = theta.radius()
-        if r > delta * (1 + 1e-12):
-            warnings.warn(
-                f"theta(t) varies by {r:.4g} around its nominal value, more than delta={delta:g}: "
-                "Assumption 1 (known radius) is broken and the Lyapunov argument no longer "
-                "holds", stacklevel=3)
+    """The law's assumptions on the plant's signals over the first 20 s (``closed_loop``)."""
+    core = info["core"]
+    core.check_signals(sig.get("theta"), sig.get("b"), core.constants(controller.params),
+                       where="the first", stacklevel=5)
+    _validation.check_section3_plant(info.get("kind"), sig.get("b"))
 
 
 def loop_parts(loop):
@@ -500,9 +481,7 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
                     overrides or not (t0 >= 0 and tf <= 20.0)):
                 # closed_loop checked [0, 20] s with the controller's own constants; the
                 # run goes beyond it, or params override them (e.g. ctrl_delta)
-                _validation.check_assumptions_over(
-                    cinfo["kind"], sig.get("theta"), sig.get("b"), consts["delta"],
-                    getattr(cinfo["core"], "direction", 0), t0, tf)
+                cinfo["core"].check_signals(sig.get("theta"), sig.get("b"), consts, t0, tf)
             _validation.check_segments(signals, t0, tf)
             horizon = dict(lam=consts["lam"], rtol=rtol, atol=atol,
                            scale=float(np.max(np.abs(x0[:plant.nstates]))))
