@@ -220,6 +220,8 @@ nav:
         - adaptivebook.core.params: reference/params.md
         - adaptivebook.core.results: reference/results.md
         - adaptivebook.core.errors: reference/errors.md
+        - adaptivebook.core.expressions: reference/expressions.md
+        - adaptivebook.core.outdir: reference/outdir.md
       - "model: signals, nussbaum, systems, blocks":
         - adaptivebook.model.signals: reference/signals.md
         - adaptivebook.model.nussbaum: reference/nussbaum.md

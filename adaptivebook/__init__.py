@@ -89,9 +89,10 @@ __version__ = "0.2.0"
 
 
 def __getattr__(name):
-    """``ab.figures`` is imported on first use: ``import adaptivebook`` loads no pyplot."""
-    if name == "figures":
-        return _importlib.import_module(".apps.figures", __name__)
+    """``ab.figures`` (and every 0.2 module name, ``ab.controllers`` ...) imported on first
+    use: ``import adaptivebook`` loads none of them it does not need."""
+    if name in MOVED and name != "simulate":  # ab.figures, ab.controllers, ... on first use
+        return _importlib.import_module(f".{MOVED[name]}", __name__)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = [

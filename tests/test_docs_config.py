@@ -29,6 +29,8 @@ NOTEBOOKS = [
     "08_beyond_the_paper.ipynb",
     "09_exercises_student.ipynb",
 ]
+from adaptivebook import MOVED  # noqa: E402
+
 MODULES = ["signals", "nussbaum", "systems", "design", "controllers", "simulate",
            "analysis", "paper", "figures", "cli"]
 
@@ -81,13 +83,22 @@ def test_nav_lists_every_notebook_and_page(config):
     assert {f"notebooks/{n}" for n in NOTEBOOKS} <= set(listed)
     stored = {f"notebooks/{p.name}" for p in (ROOT / "notebooks").glob("*.ipynb")}
     assert set(listed) == stored, f"nav and notebooks/ differ: {set(listed) ^ stored}"
-    for m in MODULES:
+    for m in MODULES:  # the 0.2 page names stay, each on its module's new path
         assert f"reference/{m}.md" in nav
         text = (DOCS / "reference" / f"{m}.md").read_text(encoding="utf-8")
-        assert f"::: adaptivebook.{m}" in text
+        assert f"::: adaptivebook.{MOVED[m]}" in text
     for f in nav:
         if not f.startswith("notebooks/"):
             assert (DOCS / f).is_file(), f"nav entry {f} has no file"
+
+
+def test_every_module_of_every_floor_has_an_api_page():
+    pages = " ".join(p.read_text(encoding="utf-8") for p in (DOCS / "reference").glob("*.md"))
+    pkg = ROOT / "adaptivebook"
+    missing = [f"adaptivebook.{p.parent.name}.{p.stem}" for p in sorted(pkg.glob("*/*.py"))
+               if p.stem != "__init__"
+               and f"::: adaptivebook.{p.parent.name}.{p.stem}" not in pages]
+    assert not missing, f"modules without an API page: {missing}"
 
 
 def test_every_stored_notebook_is_in_the_nav(config):

@@ -385,3 +385,28 @@ def test_exact_tracking_on_a_time_varying_plant_says_its_argument_does_not_hold(
     with warnings.catch_warnings():  # the practical design covers a varying theta and b
         warnings.simplefilter("error")
         ab.closed_loop(_plant(ab.paper.THETA, ab.paper.B), practical, reference=ref)
+
+
+def test_the_exact_tracking_stiffening_horizon_is_said_before_the_run(monkeypatch):
+    import sys
+    import warnings
+
+    class Ran(Exception):
+        pass
+
+    mod = sys.modules["adaptivebook.laws.tracking"]
+    monkeypatch.setattr(mod, "_integrate", lambda *a, **k: (_ for _ in ()).throw(Ran()))
+    sys_ = ab.scalar_system()
+    ref = tracking.sine_reference(1, [0.5], [1.0])
+    plant = sys_.plant(theta=1.0, b=1.0)
+    ctrl = tracking.exact_tracking_controller(sys_, lam=0.3, k=1, Gamma=1.0, rho_hat0=1.0)
+    loop = ab.closed_loop(plant, ctrl, reference=ref)
+    t_s = np.log(mod.STIFF_GAIN / 1.0) / (2 * 0.3)
+    with pytest.warns(ab.core.validation.HorizonWarning,
+                      match=rf"t = {t_s:.4g} s here .*freeze mu with mu_max"), \
+            pytest.raises(Ran):
+        ab.simulate(loop, tf=25.0, x0=[0.2])
+    for tf, params in [(0.9 * t_s, None), (25.0, {"ctrl_mu_max": 100.0})]:
+        with warnings.catch_warnings(), pytest.raises(Ran):
+            warnings.simplefilter("error", ab.core.validation.HorizonWarning)
+            ab.simulate(loop, tf=tf, x0=[0.2], params=params)  # before t_s, or mu frozen

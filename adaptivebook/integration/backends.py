@@ -341,7 +341,7 @@ def integrate(loop, rhs_obj, X0, cuts, *, method="LSODA", rtol=1e-9, atol=1e-14,
                 raise SimulationError(
                     f"segment [{ta:.6g}, {tb:.6g}] s needed more than "
                     f"{counter['limit']} right-hand-side calls with {method} and {fallback}"
-                    + why(ta), t=ta) from None
+                    + why(tb), t=ta) from None
             finally:
                 counter["limit"] = max_rhs_per_segment
         counter["total"] += calls[0]

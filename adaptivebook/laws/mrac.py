@@ -758,7 +758,7 @@ class MRACSimulationError(SimulationError):
 
 def simulate_mrac(loop, tf: float, x0, params: dict | None = None, xm0=None,
                   theta_l=None, b_l=None, **options) -> ct.TimeResponseData:
-    """Simulate a loop from :func:`mrac_loop` with ``solve_ivp``, restarting at every jump.
+    """Simulate a loop from :func:`mrac_loop` with the one segment integrator, restarting at jumps.
 
     The solver restarts at every jump of the plant's ``theta(t)``, ``b(t)``
     and of the command. Two quadratures ride along, ``int e' Q e`` and

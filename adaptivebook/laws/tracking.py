@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import math
 import time as _time
+import warnings
 
 import casadi as ca
 import control as ct
@@ -53,6 +54,7 @@ from ..core.params import frozen, run_params
 from ..core.params import merged_params as _merged
 from ..core.results import Dissipation
 from ..core.validation import (
+    HorizonWarning,
     InputError,
     check_params,
     check_positive,
@@ -1216,6 +1218,34 @@ def _hint(core, last):
     return ""
 
 
+#: Gamma_max mu^2 past which an exact tracking law with mu unfrozen may stiffen (its
+#: adaptation gain grows as Gamma mu^2 |w(y_r)|^2). Measured onsets, where the right-hand-
+#: side calls start to grow 10x per unit of lambda t: scalar plant, Gamma = 1, lambda = 0.3,
+#: y_r = 0.5 sin t: lambda t = 6 (Gamma mu^2 = 1.6e5; 7e3 calls to 5.9, 1.7e5 to 7.5, 8.9e5
+#: to 12); wing rock, Gamma = 1e-3, lambda = 0.6, y_r = 0.2 sin t: lambda t = 10-12
+#: (4.5e3 calls to 10, 5e4 to 12). 1e5 says it at lambda t = 5.8 and 9.2 for these two.
+STIFF_GAIN = 1e5
+
+
+def _stiffening(core, consts, T_f, tf):
+    """Warn before a run of an exact law whose ``Gamma_max mu^2`` passes :data:`STIFF_GAIN`;
+    the ``why(t)`` that failure messages then add."""
+    lam = float(consts["lam"])
+    g = float(np.max(np.linalg.eigvalsh(np.atleast_2d(consts["Gamma"]))))
+    if core.kind in _PRACTICAL_KINDS or lam == 0 or g <= 0:
+        return lambda t: ""
+    t_s = max(math.log(STIFF_GAIN / g), 0.0) / (2 * lam)
+    msg = (f"exact tracking with mu = e^(lambda t) unfrozen: the adaptation gain grows as "
+           f"Gamma mu^2 |w(y_r)|^2 (w does not vanish along a reference) and the loop may "
+           f"stiffen past Gamma_max mu^2 = {STIFF_GAIN:.0e}, t = {t_s:.4g} s here (lambda t = "
+           f"{lam * t_s:.3g}; measured onsets at lambda t = 6 and 10-12, with right-hand-side "
+           f"calls then growing about 10x per unit of lambda t); freeze mu with mu_max (e.g. "
+           f"mu_max={math.exp(lam * t_s):.3g} freezes it at {t_s:.4g} s)")
+    if min(tf, T_f) > t_s:
+        warnings.warn(f"tf={tf:g}: {msg}", HorizonWarning, stacklevel=5)
+    return lambda t: f"; {msg}" if t is not None and min(t, T_f) > t_s else ""
+
+
 def simulate_tracking(loop, tf: float, x0, params: dict | None = None, **options):
     """Simulate a loop from :func:`tracking_loop`: an alias of :func:`adaptivebook.sim.simulator`.
 
@@ -1335,6 +1365,7 @@ def run_tracking(loop, tf: float, x0, params: dict, ref_x0, *, method: str, rtol
     T_f = core.freeze_time(cparams)
     if 0 < T_f < tf:
         cuts = sorted(set(cuts) | {T_f})
+    why = _stiffening(core, core.constants(cparams), T_f, tf)
     cuts = [0.0] + cuts + [tf]
     quad_on = fused and quadratures
     if quad_on:
@@ -1345,7 +1376,7 @@ def run_tracking(loop, tf: float, x0, params: dict, ref_x0, *, method: str, rtol
         lambda: _integrate(
             loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
             dense_per_step=dense_per_step, max_rhs_per_segment=max_rhs_per_segment,
-            fallback=fallback, progress=progress, max_step=max_step,
+            fallback=fallback, progress=progress, max_step=max_step, why=why,
             peak=peak_of(loop, rhs_obj, loop.nstates)),
         method=method, rtol=rtol, atol=atol, n_points=n_points, max_step=max_step,
         max_steps=max_rhs_per_segment, progress=progress)
