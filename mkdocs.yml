@@ -204,6 +204,7 @@ nav:
       - "10 · Beyond n = 3": notebooks/10_higher_order.ipynb
       - "11 · Tracking": notebooks/11_tracking.ipynb
       - "12 · Where exponential scaling breaks": notebooks/12_limits.ipynb
+      - "A1 · Appendix to 5, Theorem 1 verification": notebooks/A1_theorem1_verification.ipynb
   - How-to:
       - howto/index.md
       - Your own plant or regressor: howto/own-plant.md

@@ -1,4 +1,4 @@
-"""Notebooks 02-07 and 10-12 re-executed with other constants in their ``parameters`` cell.
+"""Notebooks 01b-07, 10-12 and appendix A1 re-run with other constants in their ``parameters`` cell.
 
 Each notebook opens with one code cell tagged ``parameters`` (the papermill
 convention) that feeds every loop, plot, bound and check. nbval runs the
@@ -52,10 +52,14 @@ CASES = {
         dict(K=2.0, X0=0.5, A_REL=0.3, DELTA=0.3, TF=2.0),
     ],
     "05_theorem1_backstepping": [
-        dict(LAM=1.5, TF=5.0, N_PTS=400),
-        dict(LAM=0.1, K=[2.0, 1.0], GAMMA=0.01, TF=6.0, N_PTS=400),
+        dict(LAM=1.5, TF=5.0),
+        dict(LAM=0.1, K=[2.0, 1.0], GAMMA=0.01, TF=6.0),
         # a smaller variation of theta(t) that a smaller delta still covers (radius 0.267)
-        dict(THETA_REL=0.01, DELTA=0.3, TF=6.0, N_PTS=400),
+        dict(THETA_REL=0.01, DELTA=0.3, TF=6.0),
+    ],
+    # the appendix of 05 (factorizations, the psi (30) erratum) with other design constants
+    "A1_theorem1_verification": [
+        dict(LAM=1.0, DELTA=0.8, EPS_PSI=0.5, N_PTS=400, SEED=11, ERR_GAMMAS=[0.01, 1.0, 20.0]),
     ],
     "06_theorem2_nussbaum": [
         dict(LAM=1.5, TF=5.0),
@@ -121,7 +125,7 @@ BROKEN = {
     "broken-03": ("03_congelation_time_varying", dict(DELTA=0.2, TF=4.0, X0S=[1.0]), "error",
                   "DELTA = 0.2 is below the radius 0.5 of a(t): Assumption 1 is broken"),
     # theta(t) varies by 3 %: radius 0.80 above delta = 0.6
-    "broken-05": ("05_theorem1_backstepping", dict(THETA_REL=0.03, TF=6.0, N_PTS=400), "says",
+    "broken-05": ("05_theorem1_backstepping", dict(THETA_REL=0.03, TF=6.0), "says",
                   "Assumption 1 is broken: the theorem does not apply; measured: radius of "
                   "theta(t) = 0.8003 > delta = 0.6"),
     # delta 0.45 below the Section V radius 0.5335
@@ -213,7 +217,7 @@ def test_stored_notebooks_keep_the_site_contract():
     """Every stored figure has alt text (one per image, in order); set-up cells are removable."""
     import nbformat
 
-    for path in sorted(NOTEBOOKS.glob("0[1-7]_*.ipynb")):
+    for path in sorted([*NOTEBOOKS.glob("0[1-7]*_*.ipynb"), *NOTEBOOKS.glob("A[0-9]_*.ipynb")]):
         nb = nbformat.read(path, as_version=4)
         assert any("remove_cell" in c.metadata.get("tags", []) for c in nb.cells), path.name
         for i, c in enumerate(nb.cells):
