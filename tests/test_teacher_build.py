@@ -114,3 +114,26 @@ def test_teacher_build_holds_the_solutions(sites):
         f"{len(found)} of {len(lines)} lines: the leak search of the student site is blind")
     assert "Keys of the" in sites["teacher"] and "Keys of the" not in sites["student"], (
         "expected the keys of the try-this prompts on the teacher build only")
+
+
+def test_the_teacher_copy_runs_under_nbval():
+    """The README's test command executes the teacher copy: pytest collects ``teacher/`` (nbval).
+
+    Its cell "final-assert" asserts that every worked solution is marked correct by the checks the
+    students' answers go through, so a solution that drifts from its check fails the suite.
+    """
+    import tomllib
+
+    ini = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
+    ini = ini["tool"]["pytest"]["ini_options"]
+    assert "teacher" in ini["testpaths"], (
+        f"expected teacher/ among pytest's testpaths, found {ini['testpaths']}: the teacher copy "
+        "of the exercises would not run under nbval")
+    assert "--nbval-lax" in ini["addopts"], (
+        f"expected --nbval-lax in pytest's addopts, found {ini['addopts']!r}: no notebook "
+        "would run")
+    cells = nbformat.read(TEACHER, as_version=4).cells
+    final = [c for c in cells if c.get("id") == "final-assert"]
+    assert len(final) == 1 and "assert report.all_correct" in final[0].source, (
+        "expected the teacher copy to hold one cell 'final-assert' asserting that every "
+        f"solution is correct, found {[c.source for c in final]}")
