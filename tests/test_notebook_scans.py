@@ -30,7 +30,8 @@ import pytest
 nbformat = pytest.importorskip("nbformat")
 
 NOTEBOOKS = pathlib.Path(__file__).resolve().parents[1] / "notebooks"
-PATHS = sorted(NOTEBOOKS.glob("*.ipynb"))
+#: the student notebooks, and the teacher copy of the exercises (it runs under nbval too)
+PATHS = sorted(NOTEBOOKS.glob("*.ipynb")) + sorted((NOTEBOOKS.parent / "teacher").glob("*.ipynb"))
 #: a comparison written as text: <=, >=, their Unicode forms, or a lone < or > between spaces
 LITERAL_COMPARISON = re.compile(r"<=|>=|≤|≥|(?<=\s)[<>](?=\s)")
 #: message node types that are text
