@@ -205,6 +205,7 @@ nav:
       - "11 · Tracking": notebooks/11_tracking.ipynb
       - "12 · Where exponential scaling breaks": notebooks/12_limits.ipynb
       - "A1 · Appendix to 5, Theorem 1 verification": notebooks/A1_theorem1_verification.ipynb
+      - "A2 · Appendix to 7, solver tolerances": notebooks/A2_section5_tolerances.ipynb
   - How-to:
       - howto/index.md
       - Your own plant or regressor: howto/own-plant.md

@@ -1,4 +1,4 @@
-"""Notebooks 01b-07, 10-12 and appendix A1 re-run with other constants in their ``parameters`` cell.
+"""Notebooks 01b-07, 10-12, appendices A1-A2 re-run with other constants in their parameters cell.
 
 Each notebook opens with one code cell tagged ``parameters`` (the papermill
 convention) that feeds every loop, plot, bound and check. nbval runs the
@@ -60,6 +60,10 @@ CASES = {
     # the appendix of 05 (factorizations, the psi (30) erratum) with other design constants
     "A1_theorem1_verification": [
         dict(LAM=1.0, DELTA=0.8, EPS_PSI=0.5, N_PTS=400, SEED=11, ERR_GAMMAS=[0.01, 1.0, 20.0]),
+    ],
+    # the appendix of 07 (solver tolerances) with other constants: a longer horizon, another gain
+    "A2_section5_tolerances": [
+        dict(LAM=1.0, K=2.0, TF=8.0),
     ],
     "06_theorem2_nussbaum": [
         dict(LAM=1.5, TF=5.0),
