@@ -141,3 +141,19 @@ def test_the_scans_can_fail():
                      'assert r <= d, f"expected radius <= delta, measured {r} > {d}"\n')
     assert [line for line, _ in literal_comparisons(tree)] == [1, 2]
     assert [line for line, _ in bare_assertions(tree)] == [3, 4]
+
+
+@pytest.mark.parametrize("path", PATHS, ids=[p.stem for p in PATHS])
+def test_figures_are_drawn_for_a_projector(path):
+    """A notebook that draws sets the projector style (110 dpi, 14 pt) before its first figure."""
+    cells = nbformat.read(path, as_version=4).cells
+    drawn = [i for i, c in enumerate(cells) if c.cell_type == "code"
+             and any("image/png" in o.get("data", {}) for o in c.get("outputs", []))]
+    if not drawn:
+        pytest.skip(f"{path.name} draws no figure")
+    styled = [i for i, c in enumerate(cells) if c.cell_type == "code"
+              and 'ab.figures.style("projector")' in c.source]
+    assert styled and styled[0] < drawn[0], (
+        f"{path.name}: expected ab.figures.style(\"projector\") before the first figure (cell "
+        f"{drawn[0]}), found it in cells {styled}: the figures would be drawn at matplotlib's "
+        "defaults (100 dpi, 10 pt), too small for a projector")
