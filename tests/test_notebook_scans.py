@@ -157,3 +157,9 @@ def test_figures_are_drawn_for_a_projector(path):
         f"{path.name}: expected ab.figures.style(\"projector\") before the first figure (cell "
         f"{drawn[0]}), found it in cells {styled}: the figures would be drawn at matplotlib's "
         "defaults (100 dpi, 10 pt), too small for a projector")
+    inline = [i for i, c in enumerate(cells) if c.cell_type == "code"
+              and "%matplotlib inline" in c.source.splitlines()]
+    assert inline and inline[0] < drawn[0], (
+        f"{path.name}: expected %matplotlib inline before the first figure (cell {drawn[0]}), "
+        f"found it in cells {inline}: under MPLBACKEND=Agg (as in CI) the kernel would show no "
+        "figure at all")
