@@ -119,6 +119,96 @@ def _valid(kind, kw):
 LOOPS: dict = {}
 
 
+def structure_cases():
+    """``(kind, what, fn, valid, name)``: building, pickling and taking loops apart."""
+    import copy
+    import importlib
+    import pickle
+
+    import adaptivebook as ab
+    from adaptivebook import mrac, tracking
+
+    wing = ab.wingrock_system()
+    th = ab.paper.THETA_NOMINAL
+
+    def plant(b=-2.0):
+        return wing.plant(theta=th, b=b)
+
+    def same(loop):
+        other = pickle.loads(pickle.dumps(loop))
+        twin = copy.copy(loop)
+        ok = (other.kind == loop.kind and other.output_labels == loop.output_labels
+              and twin.state_labels == loop.state_labels and other.params == loop.params)
+        if not ok:
+            raise AssertionError("pickle or copy changed the loop")
+        return other
+
+    t2 = lambda: ab.theorem2_controller(wing, lam=0.6, delta=0.6, k=1, Gamma=1e-3)  # noqa: E731
+    ex = lambda: tracking.exact_tracking_controller(  # noqa: E731
+        wing, lam=0.5, k=1, Gamma=1e-3, rho_hat0=-0.3)
+    mc = lambda d=-1: mrac.mrac_controller(wing, direction=d, gamma_w=5.0)  # noqa: E731
+    ref = lambda: tracking.sine_reference(2, [0.2], [1.0])  # noqa: E731
+    out = []
+    for kind in ("regulation", "blocks", "tracking", "mrac"):
+        out.append((kind, "pickle and copy", lambda k=kind: same(LOOPS[k][0]), True, ""))
+        out.append((kind, "loop_parts", lambda k=kind: ab.loop_parts(LOOPS[k][0]), True, ""))
+        out.append((kind, "pickled loop simulates", lambda k=kind: ab.simulate(
+            same(LOOPS[k][0]), 0.2, LOOPS[k][1], n_points=11), True, ""))
+    out += [
+        ("mrac", "closed_loop without command", lambda: ab.closed_loop(
+            plant(), mc(), reference=mrac.mrac_reference_model(2)), False, "command"),
+        ("mrac", "closed_loop with an actuator", lambda: ab.closed_loop(
+            plant(), mc(), reference=mrac.mrac_reference_model(2), command=lambda t: 1.0,
+            actuator=[ab.blocks.saturation(5.0)]), False, "actuator"),
+        ("mrac", "b of the wrong sign", lambda: ab.closed_loop(
+            plant(2.0), mc(), reference=mrac.mrac_reference_model(2),
+            command=tracking.SquareWave(0.2, 10.0)), False, "direction"),
+        ("mrac", "b of the wrong sign, unchecked", lambda: ab.closed_loop(
+            plant(2.0), mc(), reference=mrac.mrac_reference_model(2),
+            command=tracking.SquareWave(0.2, 10.0), check_assumptions=False), True, ""),
+        ("mrac", "command not callable", lambda: ab.closed_loop(
+            plant(), mc(), reference=mrac.mrac_reference_model(2), command=3.0), False,
+         "command"),
+        ("tracking", "closed_loop without reference", lambda: ab.closed_loop(plant(), ex()),
+         False, "reference"),
+        ("tracking", "b of the wrong sign", lambda: ab.closed_loop(plant(2.0), ex(),
+                                                                  reference=ref()), False,
+         "direction"),
+        ("regulation", "reference given", lambda: ab.closed_loop(plant(), t2(),
+                                                                reference=ref()), False,
+         "reference"),
+        ("regulation", "loop_parts of a plant", lambda: ab.loop_parts(plant()), False,
+         "closed_loop"),
+        ("regulation", "loop_parts of None", lambda: ab.loop_parts(None), False, "closed_loop"),
+        ("regulation", "simulate a plant", lambda: ab.simulate(plant(), 0.1, [0, 0]), False,
+         "closed loop"),
+    ]
+    for old in sorted(ab.MOVED):
+        if old != "simulate":
+            out.append(("layout", f"import adaptivebook.{old}", lambda o=old: (
+                importlib.import_module(f"adaptivebook.{o}") is importlib.import_module(
+                    f"adaptivebook.{ab.MOVED[o]}")) or _fail(), True, ""))
+            out.append(("layout", f"ab.{old}", lambda o=old: (getattr(ab, o) is
+                        importlib.import_module(f"adaptivebook.{ab.MOVED[o]}")) or _fail(),
+                        True, ""))
+    return out
+
+
+def _fail():
+    raise AssertionError("not the same module")
+
+
+def _structure_child(fn, q):
+    import warnings
+
+    warnings.simplefilter("ignore")
+    try:
+        fn()
+        q.put(("ran", True, ""))
+    except Exception as err:
+        q.put(("raised", type(err).__name__, str(err)))
+
+
 def _child(kind, kw, q):
     import warnings
 
@@ -144,10 +234,12 @@ def run(limit: float = 60.0):
         warnings.simplefilter("ignore")
         LOOPS.update(_loops())  # built once; every forked child shares them
     counts, odd = Counter(), []
-    for kind, what, kw, _, name in cases():
-        valid = _valid(kind, kw)
+    rows = [(k, w, kw, _valid(k, kw), n, _child, (k, kw)) for k, w, kw, _, n in cases()]
+    rows += [(k, w, None, v, n, _structure_child, (fn,)) for k, w, fn, v, n in
+             structure_cases()]
+    for kind, what, _kw, valid, name, target, args in rows:
         q = ctx.Queue()
-        p = ctx.Process(target=_child, args=(kind, kw, q))
+        p = ctx.Process(target=target, args=(*args, q))
         p.start()
         p.join(limit)
         if p.is_alive():
@@ -160,8 +252,6 @@ def run(limit: float = 60.0):
             status, a, msg = q.get()
             if status == "ran":
                 cls = "handled" if (valid and a) else "silent"
-            elif valid and kind == "mrac" and "an MRAC loop is simulated by" in msg:
-                cls = "clear"  # MRAC takes only method, rtol, atol, n_points, fast: said so
             elif valid:
                 cls = "refused-valid"
             else:
@@ -173,8 +263,8 @@ def run(limit: float = 60.0):
 
 
 if __name__ == "__main__":
-    n = len(cases())
-    print(f"{n} cases over 4 loop kinds; load {os.getloadavg()[0]:.1f}", flush=True)
+    n = len(cases()) + len(structure_cases())
+    print(f"{n} cases over 4 loop kinds and the layout; load {os.getloadavg()[0]:.1f}", flush=True)
     counts, odd = run()
     print(dict(counts))
     for row in odd:

@@ -50,12 +50,15 @@ every jump of ``theta(t)``, ``b(t)`` and of the command).
 
 from __future__ import annotations
 
+import math
 import time as _time
 
+import casadi as ca
 import control as ct
 import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
 
+from ..core import engine
 from ..core.errors import SimulationError
 from ..core.params import frozen, run_params
 from ..core.results import Dissipation
@@ -70,9 +73,9 @@ from ..core.validation import (
     check_spd,
     check_vector,
 )
-from ..integration.backends import GenericLoop, checked_options, integrate, peak_of
+from ..integration.backends import FusedGraph, GenericLoop, checked_options, integrate, peak_of
 from ..loop.connect import Loop, connect, loop_of
-from ..model.signals import merged_breakpoints
+from ..model.signals import Constant, Switching, merged_breakpoints
 from ..model.systems import StrictFeedback, plant_signals
 from .base import Law
 
@@ -647,74 +650,149 @@ def lyapunov_rate(loop, t: float, X, params: dict | None = None, theta_l=None,
 
 
 # ----------------------------------------------------------------------------- simulation
-class _FastMRAC:
-    """The loop's right-hand side and outputs in numpy, block by block (the same law).
+class _FusedMRAC(FusedGraph):
+    """Plant (1), MRAC law, reference model and the two quadratures as ONE expression graph.
 
-    Only for the blocks of this module with an adaptivebook plant (the
-    ``StrictFeedback`` dynamics with its signals) and a command signal;
-    :func:`simulate_mrac` checks it against the interconnection's own
-    ``dynamics`` and ``output`` at a perturbed initial state before using it.
+    ``[t, x_plant, kx, kr, w, x_ref, theta, b, r, constants] -> [x', e' Q e, L, u,
+    checksum]``, called through buffers, with its exact Jacobian for the implicit
+    solvers; ``theta(t)``, ``b(t)`` and the command ``r(t)`` are read once per segment
+    (they are constant on it). Only for an adaptivebook plant, a ``StateSpace``
+    reference and a command with breakpoints; :func:`simulate_mrac` checks it against
+    the interconnection's own ``dynamics`` at a perturbed state before using it.
     """
 
-    def __init__(self, loop, pc, r_of_t):
+    def __init__(self, loop, pc, quadratures=True):
         info = _parts(loop)
-        self.pc, self.law, self.c = pc, pc.law, pc.c
-        self.r_of_t = r_of_t
+        self.pc, self.law = pc, pc.law
+        self.signal = loop.signal
         sig = plant_signals(info["plant"])
         self.system = sig["system"]
         ref = info["reference"]
         self.A, self.B = np.asarray(ref.A, float), np.asarray(ref.B, float)[:, 0]
         self.C, self.D = np.asarray(ref.C, float), np.asarray(ref.D, float)[:, 0]
         self.lay = pc.lay
-        self.ns = loop.nstates
-        n = self.law.n
-        self.i_rm = n  # the reference's output rm
-        c = self.c
-        self.Gx, self.gr, self.Gw, self.sg = c["gamma_x"], c["gamma_r"], c["gamma_w"], \
-            c["direction"]
+        self.nx = loop.nstates
+        self.quad = bool(quadratures)
+        self.nout = self.nx + (2 if self.quad else 0)
+        c, n, q = pc.c, self.law.n, self.law.q
+        self.consts = np.concatenate([
+            c["PB"], c["P"].ravel(), c["Q"].ravel(), c["gamma_x"].ravel(), [c["gamma_r"]],
+            c["gamma_w"].ravel(), [c["direction"]], pc.star, np.ravel(pc.theta_l), [pc.b_l],
+            np.ravel(pc.am), [pc.bm]])
+        key = ("fused_mrac", n, q, self.A.tobytes(), self.B.tobytes(), self.C.tobytes(),
+               self.D.tobytes(), self.lay["plant"], self.lay["controller"],
+               self.lay["reference"])
+        cache = self.system._cache
+        if key not in cache:
+            cache[key] = self._graph()
+        self.fn = cache[key].fresh()
+        n_sig = 1 + self.nx + q + 2
+        self.fn.inbuf[n_sig:] = self.consts
+
+    def _graph(self):
+        n, q, nx = self.law.n, self.law.q, self.nx
+        t = ca.SX.sym("t")
+        X = engine.symbols("X", nx)
+        th = engine.symbols("theta", q)
+        b, r = ca.SX.sym("b"), ca.SX.sym("r")
+        sizes = [n, n * n, n * n, n * n, 1, q * q, 1, n + 1 + q, q, 1, n, 1]
+        p = [engine.symbols(f"p{i}", m) for i, m in enumerate(sizes)]
+        PB, P, Q, Gx, gr, Gw, sg, star, th_l, b_l, am, bm = [
+            ca.reshape(ca.vertcat(*v), int(np.sqrt(len(v))), int(np.sqrt(len(v))))
+            if i in (1, 2, 3, 5) else ca.vertcat(*v) for i, v in enumerate(p)]
+        (p0, p1), (c0, c1), (r0, r1) = (self.lay[k] for k in ("plant", "controller",
+                                                               "reference"))
+        x, k, xr = ca.vertcat(*X[p0:p1]), ca.vertcat(*X[c0:c1]), ca.vertcat(*X[r0:r1])
+        yr = ca.mtimes(ca.DM(self.C), xr) + ca.DM(self.D) * r
+        xm, rm = yr[:n], yr[n]
+        phi = _phi_sx(self.system, X[p0:p1])
+        u = ca.dot(k[:n], x) + k[n] * rm - ca.dot(k[n + 1:], phi)
+        e = x - xm
+        s_ = ca.dot(PB, e)
+        dX = [None] * nx
+        dxp = self.system.sx_dynamics(list(X[p0:p1]), list(th), b, u)
+        for i in range(n):
+            dX[p0 + i] = dxp[i]
+        dk = ca.vertcat(-sg * s_ * ca.mtimes(Gx, x), -sg * s_ * gr * rm,
+                        sg * s_ * ca.mtimes(Gw, phi))
+        for i in range(n + 1 + q):
+            dX[c0 + i] = dk[i]
+        dxr = ca.mtimes(ca.DM(self.A), xr) + ca.DM(self.B) * r
+        for i in range(r1 - r0):
+            dX[r0 + i] = dxr[i]
+        kt = k - star
+        delta = ca.dot(kt[:n], x) + kt[n] * rm - ca.dot(kt[n + 1:], phi)
+        d = (b / b_l - 1) * (ca.dot(am, x) + bm * rm) + ca.dot(
+            ca.vertcat(*th) - (b / b_l) * th_l, phi)
+        eQe = ca.dot(e, ca.mtimes(Q, e))
+        L = 2 * s_ * ((b - sg * ca.fabs(b_l)) * delta + d)
+        outs = [*dX, eQe, L] if self.quad else list(dX)
+        check = sum(outs[1:], outs[0])
+        return engine.Function("mrac_loop", [t, *X, *th, b, r, *[v for vs in p for v in vs]],
+                               [*outs, u, check])
 
     @staticmethod
     def usable(loop) -> bool:
         info = _parts(loop)
         sig = plant_signals(info["plant"])
-        ref = info["reference"]
         return (sig.get("role") == "plant" and info["plant"].outfcn is None
-                and isinstance(ref, ct.StateSpace) and loop.signal is not None
+                and isinstance(info["reference"], ct.StateSpace) and loop.signal is not None
                 and list(info["plant"].output_labels) == list(info["plant"].state_labels))
 
-    def rhs(self, t, X):
-        (p0, p1), (c0, c1), (r0, r1) = (self.lay[k] for k in ("plant", "controller",
-                                                               "reference"))
-        n = self.law.n
-        x, k, xr = X[p0:p1], X[c0:c1], X[r0:r1]
-        r = self.r_of_t(t)
-        yr = self.C @ xr + self.D * r
-        xm, rm = yr[:n], yr[self.i_rm]
-        phi = self.law.phi(x)
-        u = float(k[:n] @ x + k[n] * rm - k[n + 1:] @ phi)
-        s = float(self.c["PB"] @ (x - xm))
-        dX = np.empty(self.ns)
-        sigs = self.pc
-        dX[p0:p1] = self.system.dynamics(t, x, u, sigs.theta_sig(t), sigs.b_sig.value(t))
-        dX[c0:c0 + n] = -self.sg * s * (self.Gx @ x)
-        dX[c0 + n] = -self.sg * s * self.gr * rm
-        dX[c0 + n + 1:c1] = self.sg * s * (self.Gw @ phi)
-        dX[r0:r1] = self.A @ xr + self.B * r
-        return dX
+    def _value(self, which, t):
+        if which == "theta":
+            return np.asarray(self.pc.theta_sig(t), float).ravel()
+        if which == "b":
+            return float(self.pc.b_sig.value(t))
+        return float(np.asarray(self.signal(t)).ravel()[0])
+
+    def start_segment(self, ta, tb):
+        """Fix the signals that are constant between their jumps (their midpoint value)."""
+        tm = 0.5 * (ta + tb)
+        sigs = {"theta": self.pc.theta_sig, "b": self.pc.b_sig, "r": self.signal}
+        self._const = {k: isinstance(v, (Constant, Switching))
+                       or getattr(v, "constant_between_breakpoints", False)
+                       for k, v in sigs.items()}
+        self._at = {k: self._value(k, tm) for k in sigs}
+
+    def _varying(self, buf, t):
+        q = self.law.q
+        i = 1 + self.nx
+        v = {k: (self._at[k] if self._const[k] else self._value(k, t)) for k in self._at}
+        buf[i:i + q] = v["theta"]
+        buf[i + q] = v["b"]
+        buf[i + q + 1] = v["r"]
+
+    def fail(self, t, X):
+        out = self.fn.outbuf
+        bad = [i for i in range(self.nout) if not math.isfinite(out[i])]
+        raise MRACSimulationError(f"a derivative is not finite at t={t:.9g} s (state "
+                                  f"{bad[0] if bad else '?'})", t)
 
     def outputs_many(self, T, XS):
+        """The loop's outputs (plant, controller, reference, ``r``) in numpy."""
         (p0, p1), (c0, c1), (r0, r1) = (self.lay[k] for k in ("plant", "controller",
                                                                "reference"))
         n = self.law.n
         x, k, xr = XS[p0:p1], XS[c0:c1], XS[r0:r1]
-        r = np.array([self.r_of_t(t) for t in T])
+        r = np.array([float(np.asarray(self.signal(t)).ravel()[0]) for t in T])
         yr = self.C @ xr + self.D[:, None] * r[None, :]
-        xm, rm = yr[:n], yr[self.i_rm]
+        xm, rm = yr[:n], yr[n]
         phi = np.column_stack([self.law.phi(xx) for xx in x.T]) if T.size else x[:0]
         u = (k[:n] * x).sum(0) + k[n] * rm - (k[n + 1:] * phi).sum(0)
         e = x - xm
-        Ve = np.einsum("it,ij,jt->t", e, self.c["P"], e)
+        Ve = np.einsum("it,ij,jt->t", e, self.pc.c["P"], e)
         return np.vstack([x, u[None], e, Ve[None], k, yr, r[None]])
+
+    def outputs(self, t, X):
+        return self.outputs_many(np.array([t]), np.asarray(X, float)[:self.nx, None])[:, 0]
+
+
+def _phi_sx(system, x):
+    """``phi_n(x)`` (the last regressor row) as expression graphs."""
+    mapping = dict(zip(system.states, x))
+    return ca.vertcat(*[engine.from_sympy(system.phi[system.n - 1, j], mapping)
+                        for j in range(system.q)])
 
 
 class _MRACRhs:
@@ -744,8 +822,6 @@ class _MRACRhs:
 
     def outputs_many(self, T, XS):
         XS = XS[:self.ns]
-        if isinstance(self.base, _FastMRAC):
-            return self.base.outputs_many(T, XS)
         return np.column_stack([self.base.outputs(t, x) for t, x in zip(T, XS.T)])
 
 
@@ -860,23 +936,24 @@ def _run(loop, tf, x0, params, xm0, theta_l, b_l, *, method, rtol, atol, n_point
         def r_of_t(t):
             return float(cmd.output(t, [], [])[cmd.output_labels.index("r")])
 
-    fast_obj = None
-    if fast and _FastMRAC.usable(loop):
-        fast_obj = _FastMRAC(loop, pc, r_of_t)
-        # the same law twice: refuse the fast path if it disagrees with python-control's
+    fused = None
+    if fast and _FusedMRAC.usable(loop):
+        fused = _FusedMRAC(loop, pc, quadratures)
+        # the same law twice: refuse the fused graph if it disagrees with python-control's
         # at a perturbed state inside the first segment (x0 alone is often all zeros)
         tc = 0.5 * cuts[1]
         Xc = X0 + 0.1 * np.random.default_rng(0).standard_normal(X0.size)
+        fused.start_segment(cuts[0], cuts[1])
         want = np.asarray(loop.dynamics(tc, Xc, u_empty, params), float)
-        got = fast_obj.rhs(tc, Xc)
+        got = fused.rhs(tc, np.concatenate([Xc, [0.0, 0.0]]))[:ns]
         y_want = np.asarray(loop.output(tc, Xc, u_empty, params), float)
-        y_got = fast_obj.outputs_many(np.array([tc]), Xc[:, None])[:, 0]
+        y_got = fused.outputs(tc, Xc)
         scale = 1e-9 * (1.0 + np.abs(want).max() + np.abs(y_want).max())
         if not (np.allclose(got, want, rtol=0, atol=scale)
                 and np.allclose(y_got, y_want, rtol=0, atol=scale)):
-            fast_obj = None
+            fused = None
 
-    rhs_obj = _MRACRhs(fast_obj or GenericLoop(loop, params), pc, r_of_t, ns, quadratures)
+    rhs_obj = fused or _MRACRhs(GenericLoop(loop, params), pc, r_of_t, ns, quadratures)
     if quadratures:
         X0 = np.concatenate([X0, [0.0, 0.0]])
     cuts = [c for i, c in enumerate(cuts) if i == 0 or c - cuts[i - 1] > 1e-12 * max(1.0, c)]
@@ -887,10 +964,7 @@ def _run(loop, tf, x0, params, xm0, theta_l, b_l, *, method, rtol, atol, n_point
         peak=peak_of(loop, rhs_obj, ns))
     quad = {"int_eQe": XS[-2].copy(), "int_L": XS[-1].copy()} if quadratures else None
     XS = XS[:ns]
-    if fast_obj is not None:
-        Yout = fast_obj.outputs_many(Tm, XS)
-    else:
-        Yout = np.column_stack([loop.output(t, x, u_empty, params) for t, x in zip(Tm, XS.T)])
+    Yout = rhs_obj.outputs_many(Tm, XS)
     res = ct.TimeResponseData(Tm, Yout, XS, np.zeros((0, Tm.size)),
                               output_labels=loop.output_labels, state_labels=loop.state_labels,
                               input_labels=[], sysname=loop.name, plot_inputs=False,
@@ -903,13 +977,15 @@ def _run(loop, tf, x0, params, xm0, theta_l, b_l, *, method, rtol, atol, n_point
     res.loop = loop
     res.sim_params = params
     res.ell = (pc.theta_l, pc.b_l)
-    res.fast = fast_obj is not None
+    res.fast = fused is not None
     res.params = run_params(loop, params)
     res.backend = "scipy"
-    res.backend_reason = ("" if backend == "scipy" else
-                          "an MRAC loop has no expression graph (its law runs in numpy)")
-    res.path = "fast" if fast_obj is not None else "generic"  # numpy law, checked at x0
-    res.path_why = "" if fast_obj is not None else "fast=False or the fast law failed its check"
+    res.backend_reason = ("backend='scipy' was asked for" if backend == "scipy" else
+                          "scipy because the MRAC loop graph has no CVODES signal slots")
+    res.path = "fused" if fused is not None else "generic"  # checked at a perturbed x0
+    res.path_why = "" if fused is not None else (
+        "fast=False" if not fast else "not an adaptivebook plant, StateSpace reference and "
+        "command signal, or the fused graph disagreed with python-control's dynamics")
     return res
 
 

@@ -819,6 +819,9 @@ class SquareWave:
     (0.2, -0.2, [5.0, 10.0])
     """
 
+    #: piecewise constant: a fused graph reads it once per segment
+    constant_between_breakpoints = True
+
     dim = 1
 
     def __init__(self, amplitude: float, period: float, offset: float = 0.0,
