@@ -127,6 +127,7 @@ def structure_cases():
 
     import adaptivebook as ab
     from adaptivebook import mrac, tracking
+    from adaptivebook.core.params import value_key
 
     wing = ab.wingrock_system()
     th = ab.paper.THETA_NOMINAL
@@ -138,7 +139,8 @@ def structure_cases():
         other = pickle.loads(pickle.dumps(loop))
         twin = copy.copy(loop)
         ok = (other.kind == loop.kind and other.output_labels == loop.output_labels
-              and twin.state_labels == loop.state_labels and other.params == loop.params)
+              and twin.state_labels == loop.state_labels
+              and value_key(other.params) == value_key(loop.params))
         if not ok:
             raise AssertionError("pickle or copy changed the loop")
         return other

@@ -410,3 +410,19 @@ def test_the_exact_tracking_stiffening_horizon_is_said_before_the_run(monkeypatc
         with warnings.catch_warnings(), pytest.raises(Ran):
             warnings.simplefilter("error", ab.core.validation.HorizonWarning)
             ab.simulate(loop, tf=tf, x0=[0.2], params=params)  # before t_s, or mu frozen
+
+
+def test_a_params_change_after_the_loop_was_built_is_refused_not_ignored(build):
+    name, make = build
+    loop, x0 = make(TH, -2.0)
+    ctrl = loop.controller
+    key = next(k for k in ctrl.params if k.endswith(("lam", "gamma_r")))
+    old = ctrl.params[key]
+    ctrl.params[key] = 2 * old
+    with pytest.raises(InputError, match=r"params changed after the loop .* was built"):
+        ab.simulate(loop, tf=0.1, x0=x0)
+    ctrl.params[key] = old  # back to what the loop holds: runs
+    assert ab.simulate(loop, tf=0.1, x0=x0, n_points=11).outputs.size
+    ctrl.params = {**ctrl.params, key: 2 * old}  # a new dict alike
+    with pytest.raises(InputError, match=r"params changed after the loop"):
+        ab.simulate(loop, tf=0.1, x0=x0)

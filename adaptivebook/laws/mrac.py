@@ -282,7 +282,7 @@ class _MRACLaw(Law):
     def run(self, loop, tf, x0, params=None, **options):
         """Simulate a loop of this law (what :func:`~adaptivebook.sim.simulator.simulate`
         calls, with its options checked)."""
-        loop_of(loop, "mrac")
+        loop_of(loop, "mrac").check_params_unchanged()
         return _run(loop, tf, x0, params, None, None, None, **options)
 
     def _derived(self, c: dict) -> dict:

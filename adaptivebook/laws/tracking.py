@@ -273,7 +273,7 @@ class _TrackingLaw(GraphLaw):
     def run(self, loop, tf, x0, params=None, *, t0=0.0, **options):
         """Simulate a loop of this law (what :func:`~adaptivebook.sim.simulator.simulate`
         calls, with its options checked)."""
-        loop_of(loop, "tracking")
+        loop_of(loop, "tracking").check_params_unchanged()
         if t0 != 0.0:
             raise InputError(f"t0={t0}: a tracking loop is simulated from t0 = 0 "
                              "(its reference model starts there)")

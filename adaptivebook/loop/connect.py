@@ -16,6 +16,9 @@ import warnings
 
 import control as ct
 
+from ..core.params import value_key
+from ..core.validation import InputError
+
 __all__ = ["Loop", "KINDS", "connect", "loop_of"]
 
 #: the loop kinds, one per law family
@@ -55,6 +58,7 @@ class Loop(ct.InterconnectedSystem):
     actuator = sensor = ()
     check_assumptions = True
     _rebuild_with = None
+    _params_at_build = None
 
     @property
     def signal(self):
@@ -69,10 +73,36 @@ class Loop(ct.InterconnectedSystem):
                 "reference": self.reference, "command": self.command,
                 "actuator": list(self.actuator), "sensor": list(self.sensor)}
 
+    def check_params_unchanged(self) -> None:
+        """Refuse a run after a part's ``params`` changed since the loop was built.
+
+        python-control copies every part's params into the loop when it is built,
+        so a later ``controller.params[...] = ...`` (or ``controller.params = {...}``)
+        would be silently ignored; instead this raises, saying what to do.
+        """
+        for part, key in (self._params_at_build or {}).items():
+            now = _params_key(getattr(self, part).params)
+            if now != key:
+                sys = getattr(self, part)
+                raise InputError(
+                    f"{sys.name}.params changed after the loop {self.name!r} was built: the "
+                    "loop holds the params it was built with (python-control copies them), "
+                    "so the change would be ignored. Pass the new values to simulate("
+                    "..., params={...}) or build the loop again")
+
     def __reduce__(self):
         build, kwargs = self._rebuild_with
         return (_rebuild, (build, kwargs, self.name, dict(self.params or {}),
                            self.check_assumptions))
+
+
+def _params_key(params) -> tuple:
+    """Equal for equal params (by value; an object without a value key by identity)."""
+    out = []
+    for k, v in sorted((params or {}).items(), key=lambda kv: str(kv[0])):
+        key = value_key(v)
+        out.append((str(k), key if key is not None else ("id", id(v))))
+    return tuple(out)
 
 
 def _rebuild(build, kwargs, name, params, check_assumptions):
@@ -130,6 +160,8 @@ def connect(kind: str, systems, connections, *, name: str, rebuild, plant, contr
     loop.actuator, loop.sensor = tuple(actuator), tuple(sensor)
     loop.check_assumptions = bool(check_assumptions)
     loop._rebuild_with = rebuild
+    loop._params_at_build = {part: _params_key(getattr(loop, part).params)
+                             for part in ("plant", "controller")}
     return loop
 
 

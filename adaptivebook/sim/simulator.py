@@ -443,6 +443,8 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
     tf, t0, x0, backend = check_run(loop, tf, x0, options)
     options.update(t0=t0, backend=backend)
     ours = isinstance(loop, Loop)
+    if ours:
+        loop.check_params_unchanged()
     run = getattr(law_of(loop.controller), "run", None) if ours else None
     if run is not None:  # a law that runs its own loops (tracking, MRAC), same checked options
         return run(loop, tf, x0, params, **options)
