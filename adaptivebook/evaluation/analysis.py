@@ -81,21 +81,9 @@ def _parts(res, what: str = "this analysis"):
     return plant, ctrl, info
 
 
-def _plant_signals(plant, what: str) -> dict:
-    sig = plant_signals(plant)
-    if not sig or sig.get("theta") is None or sig.get("b") is None:
-        raise ValueError(
-            f"{what} needs theta(t) and b(t), which plant '{plant.name}' does not carry (a plant "
-            "of your own): build it with StrictFeedback.plant(theta, b), or give l_theta and "
-            "the signals through adaptivebook.model.signals (see the how-to 'Your own plant')")
-    return sig
-
-
 def _ctrl_params(res, ctrl):
-    p = dict(ctrl.params)
-    p.update(getattr(res.loop, "params", {}) or {})
-    p.update(getattr(res, "sim_params", {}) or {})
-    return p
+    """The controller's params in effect in the run ``res``."""
+    return merged_params(res.loop, ctrl, getattr(res, "sim_params", None))
 
 
 def _s_matrix(res, info):

@@ -60,7 +60,7 @@ from scipy.linalg import solve_continuous_lyapunov
 
 from ..core import engine
 from ..core.errors import SimulationError
-from ..core.params import frozen, run_params
+from ..core.params import frozen, merged_params, run_params
 from ..core.results import Dissipation
 from ..core.validation import (
     InputError,
@@ -556,7 +556,7 @@ class _Pieces:
         info = _parts(loop)
         self.ctrl = info["controller"]
         self.law = _law(self.ctrl)
-        merged = {**self.ctrl.params, **(getattr(loop, "params", None) or {}), **(params or {})}
+        merged = merged_params(loop, self.ctrl, params)
         self.c = self.law.constants(merged)
         self.lay = _layout(loop)
         self.theta_l, self.b_l = _ells(loop, theta_l, b_l)
