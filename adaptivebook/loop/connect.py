@@ -133,7 +133,7 @@ def connect(kind: str, systems, connections, *, name: str, rebuild, plant, contr
     ...                name="l", rebuild=(ab.closed_loop, {"plant": plant, "controller": ctrl}),
     ...                plant=plant, controller=ctrl)
     >>> loop.output_labels[:3], loop.kind
-    (['x', 'u', 'a_hat'], 'regulation')
+    (['x', 'u', 's'], 'regulation')
     """
     if kind not in KINDS:  # pragma: no cover - the builders pass one of KINDS
         raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
