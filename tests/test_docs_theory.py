@@ -402,3 +402,61 @@ def test_wing_rock_constants_quoted_on_the_theory_page():
         quoted.append((f"{float(zeta1):.1f}", f"{float(c):.1f}"))
     assert f"$\\zeta_1={quoted[0][0]}$ and $c={quoted[0][1]}$" in text, quoted
     assert f"$\\zeta_1={quoted[1][0]}$, $c={quoted[1][1]}$" in text, quoted
+
+
+# Pages whose prose may name equations (the API pages are ::: directives only).
+_PROSE = sorted({p.relative_to(ROOT).as_posix() for p in (ROOT / "docs").rglob("*.md")
+                 if "reference" not in p.relative_to(ROOT / "docs").parts[:1]
+                 and "_hooks" not in p.parts} | {"ERRATA.md", "README.md", "CHANGELOG.md"})
+_NOT_PROSE = re.compile(r"```.*?```|`[^`\n]*`|\$\$.*?\$\$|\$[^$\n]+\$|\\\(.*?\\\)|\\\[.*?\\\]"
+                        r"|\]\([^)\s]*\)|<[^>\n]+>", re.DOTALL)
+# a number that names an equation: after a word that introduces one
+_NUMERIC_REF = r"(?:\b(?:in|of|and|before|after|from|corrected|see|by|with|to)\s+)"
+
+
+def bare_label_references(text: str, numbers: dict[str, int]) -> list[str]:
+    """Equation labels named in prose without their printed number ("label (N)").
+
+    Code, math, link targets and HTML tags are left out first. A label with a
+    letter and a digit (``V1``, ``u4.1``, ``dV3.1.1``), or one of the word
+    labels (``leq``, ``taui``, ``psi``, ``dynamics-si``, ...), must be
+    followed by `` (N)`` (``leq``: `` (unnumbered)``); any label in
+    parentheses, ``(u3.3)``, is a bare reference; a numeric label (``37``)
+    after "in", "of", "and", ... must be followed by its number.
+
+    >>> bare_label_references("as in u4.1 and in 37; V1 (36); (psi)",
+    ...                       {"u4.1": 32, "37": 37, "V1": 36, "psi": 30})
+    ['u4.1', '37', 'psi']
+    >>> bare_label_references("u4.1 (32), 37 (37), leq (unnumbered), 38 %, $V1$", {"u4.1": 32,
+    ...                       "37": 37, "V1": 36, "leq": 0, "38": 38})
+    []
+    """
+    prose = _NOT_PROSE.sub(" ", text)
+    found = []
+    for label, n in numbers.items():
+        number = r" \(unnumbered\)" if label == "leq" else rf" \({n}\)"
+        word = r"(?<![\w.\-\\])" + re.escape(label) + r"(?![\w\-]|\.\w)"
+        if label.isdigit():
+            hits = re.findall(_NUMERIC_REF + re.escape(label) + r"(?![\w.,%]|\s*%|" + number
+                              + ")", prose)
+        elif (re.search(r"[A-Za-z]", label) and re.search(r"\d", label)) or label in (
+                "leq", "taui", "psi", "dynamics-si", "initial-condition"):
+            hits = re.findall(word + "(?!" + number + ")", prose)
+        else:  # word labels that are also plain words ("u", "system", "error variables")
+            hits = []
+        if len(label) > 1 and not label.isdigit():  # "(37)" is a printed number
+            hits += re.findall(r"\(" + re.escape(label) + r"\)", prose)
+        found += [label] * bool(hits)
+    return found
+
+
+def test_no_bare_label_references():
+    """Everywhere on the site an equation is named 'label (printed number)', never the label alone."""
+    numbers = dict(_label_numbers(), leq=0)
+    problems = {}
+    for page in _PROSE:
+        bad = bare_label_references((ROOT / page).read_text(encoding="utf-8"), numbers)
+        if bad:
+            problems[page] = bad
+    assert not problems, "labels without their printed number: " + "; ".join(
+        f"{page}: {', '.join(bad)}" for page, bad in problems.items())
