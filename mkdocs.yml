@@ -84,7 +84,9 @@ hooks:
 plugins:
   - search:
       lang: en
-  # Search from file:// : the index is also written as search/search_index.js.
+  # Search from file:// : the index is written as search/search_index.js, a
+  # script (docs/_hooks/site_size.py then removes search_index.json and lets
+  # the theme load the script over http too: the index is shipped once).
   # The plugin would add a polyfill from an outside host for the search
   # worker; extra.polyfills below names the site's own file instead (the
   # plugin only adds its URL when no polyfill name contains "iframe-worker").

@@ -773,7 +773,12 @@ def test_site_from_a_folder(built_site, driver):
         print(f"file://{page}: smallest formula scale " + ", ".join(
             f"{w} px {v:.3f}" for w, v in sorted(scales.items())))
     _set_width(driver, 1280)
-    # search
+    problems += _search_problems(driver, base, "file://")
+    assert not problems, "site from file://:\n" + "\n".join(problems)
+
+
+def _search_problems(driver, base: str, where: str) -> list[str]:
+    """Type a word into the search box of the home page; [] if results appear."""
     from selenium.webdriver.common.by import By
     from selenium.webdriver.support.ui import WebDriverWait
 
@@ -789,8 +794,19 @@ def test_site_from_a_folder(built_site, driver):
         meta = driver.execute_script(
             "const m = document.querySelector('.md-search-result__meta');"
             "return m ? m.textContent : 'no result list'")
-        problems.append(f"search from file:// found nothing for 'Nussbaum' ({meta.strip()})")
-    assert not problems, "site from file://:\n" + "\n".join(problems)
+        return [f"search from {where} found nothing for 'Nussbaum' ({meta.strip()})"]
+    return []
+
+
+def test_search_over_http_with_one_index(built_site, server, driver):
+    """The search index is shipped once (search_index.js) and search works over http too."""
+    site, _ = built_site
+    assert (site / "search" / "search_index.js").is_file()
+    assert not (site / "search" / "search_index.json").exists(), (
+        "the search index is shipped twice (docs/_hooks/site_size.py: _single_search_index)")
+    _set_width(driver, 1280)
+    problems = _search_problems(driver, server, "http")
+    assert not problems, "\n".join(problems)
 
 
 # --------------------------------------------------------------------------- API pages

@@ -451,9 +451,8 @@ def on_page_content(html_text, page, config, files):  # noqa: ARG001 (mkdocs hoo
                            html_text, flags=re.DOTALL)
         html_text = symbol + html_text
 
-    # 6. search: code cells and outputs stay out of the search index (it is
-    #    written twice, JSON for http and a script for file://; the notebooks'
-    #    code was most of it; names are looked up on the API pages)
+    # 6. search: code cells and outputs stay out of the search index (the
+    #    notebooks' code was most of it; names are looked up on the API pages)
     html_text = exclude_from_search(html_text, (
         '<div class="jp-CodeMirrorEditor',  # code (and its hidden copy for the copy button)
         '<div class="jp-OutputArea jp-Cell-outputArea"',  # outputs

@@ -20,6 +20,16 @@ Pages without math (no ``arithmatex`` element, no ``$...$``, ``\\(``,
 ``\\[`` outside code) do not load MathJax: its two ``<script>`` tags are
 removed from them (``drop_mathjax``), so they skip 1.7 MB of JavaScript.
 The browser test checks that no page shows raw math.
+
+The search index is shipped once. The search plugin writes
+``search/search_index.json`` (which the theme fetches over http) and the
+offline plugin copies it into ``search/search_index.js`` (a script, which the
+theme loads from file://, where a fetch is refused): two copies of the same
+0.6 MB. The theme's loader (``bundle.*.min.js``) is changed to load the script
+over http as well (``load_index_as_script``) and the JSON copy is removed.
+This runs after the offline plugin (``event_priority``); if the theme's loader
+is not found as expected, the build warns (a failure under ``--strict``) and
+both copies stay.
 """
 
 from __future__ import annotations
@@ -28,6 +38,8 @@ import glob
 import logging
 import os
 import re
+
+from mkdocs.plugins import event_priority
 
 log = logging.getLogger("mkdocs.hooks.site_size")
 
@@ -117,6 +129,47 @@ def on_post_template(output_content, template_name, config):
     return output_content
 
 
+# The theme's choice of index: the script from file://, the JSON otherwise.
+_INDEX_CHOICE = re.compile(r'return location\.protocol==="file:"\?(\w+\(`\$\{new URL\("search/'
+                           r'search_index\.js")')
+
+
+def load_index_as_script(bundle: str) -> tuple[str, int]:
+    """The theme's bundle with the search index always loaded as a script; (text, changes).
+
+    >>> js = 'function ks(){return location.protocol==="file:"?_t(`${new URL("search/search_index.js",b)}`)'
+    >>> load_index_as_script(js)
+    ('function ks(){return true?_t(`${new URL("search/search_index.js",b)}`)', 1)
+    """
+    return _INDEX_CHOICE.subn(r"return true?\1", bundle)
+
+
+def _single_search_index(site: str) -> int:
+    """Remove search_index.json once the theme loads search_index.js everywhere; bytes freed."""
+    json_index = os.path.join(site, "search", "search_index.json")
+    if not (os.path.isfile(json_index)
+            and os.path.isfile(os.path.join(site, "search", "search_index.js"))):
+        return 0
+    bundles = glob.glob(os.path.join(site, "assets", "javascripts", "bundle.*.min.js"))
+    changed = []
+    for path in bundles:
+        with open(path, encoding="utf-8") as f:
+            text, n = load_index_as_script(f.read())
+        if n == 1:
+            changed.append((path, text))
+    if len(bundles) != 1 or len(changed) != 1:
+        log.warning("site_size: the theme's search index loader was not found (%d bundles); "
+                    "search_index.json and search_index.js both stay", len(bundles))
+        return 0
+    path, text = changed[0]
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(text)
+    freed = os.path.getsize(json_index)
+    os.remove(json_index)
+    return freed
+
+
+@event_priority(-200)  # after the offline plugin (-100) has written search_index.js
 def on_post_build(config):
     site = config["site_dir"]
     doomed = glob.glob(os.path.join(site, "assets", "**", "*.map"), recursive=True)
@@ -128,6 +181,7 @@ def on_post_build(config):
     for path in doomed:
         freed += os.path.getsize(path)
         os.remove(path)
+    index_freed = _single_search_index(site)
     compact = _sibling("notebooks").compact_png
     for path in glob.glob(os.path.join(site, "assets", "**", "*.png"), recursive=True):
         with open(path, "rb") as f:
@@ -137,5 +191,5 @@ def on_post_build(config):
             with open(path, "wb") as f:
                 f.write(small)
             freed += len(data) - len(small)
-    log.info("site_size: removed %d unused theme files, re-encoded figures (%.1f MB)",
-             len(doomed), freed / 1e6)
+    log.info("site_size: removed %d unused theme files, re-encoded figures (%.1f MB); "
+             "search index once (-%.2f MB)", len(doomed), freed / 1e6, index_freed / 1e6)
