@@ -189,6 +189,7 @@ nav:
   - Teaching a 90-minute lab: teaching.md
   - Theory: theory.md
   - Tracking: theory-tracking.md
+  - "Tracking, unknown sign of b": theory-tracking-nussbaum.md
   - Limitations and remedies: limitations.md
   - Equation map: equations.md
   - Tutorials:

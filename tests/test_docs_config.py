@@ -157,15 +157,17 @@ def test_mathjax_is_vendored_and_configured():
     load = re.search(r'load:\s*\[((?:[^\]"]|"[^"]*")*)\]', cfg)
     assert load, "the MathJax configuration names no components to load"
     components = re.findall(r'"([^"]+)"', load.group(1))
-    assert {"core", "input/tex-base", "[tex]/ams", "output/svg"} <= set(components)
-    for name in ["startup"] + components + ["output/svg/fonts/tex"]:
+    assert {"core", "input/tex-base", "[tex]/ams", "output/chtml"} <= set(components)
+    for name in ["startup"] + components + ["output/chtml/fonts/tex"]:
         path = mj / (name.replace("[tex]/", "input/tex/extensions/") + ".js")
         assert path.is_file() and path.stat().st_size > 1000, f"{path} is missing or truncated"
     assert '"3.2.2"' in (mj / "startup.js").read_text(encoding="utf-8"), "not MathJax 3.2.2"
     assert (mj / "LICENSE.txt").is_file(), "MathJax's licence must ship with it"
-    size = sum(f.stat().st_size for f in mj.rglob("*.js"))
-    print(f"MathJax components: {size} bytes")
-    assert size < 1_800_000, f"MathJax is {size} bytes: a component the site does not use?"
+    fonts = sorted(p.name for p in (mj / "output" / "chtml" / "fonts" / "woff-v2").glob("*.woff"))
+    assert "MathJax_Main-Regular.woff" in fonts and "MathJax_Math-Italic.woff" in fonts, fonts
+    size = sum(f.stat().st_size for f in mj.rglob("*") if f.is_file())
+    print(f"MathJax components and fonts: {size} bytes")
+    assert size < 1_200_000, f"MathJax is {size} bytes: a component the site does not use?"
     assert "ui/menu" not in components
     for delim in (r'["$", "$"]', r'["$$", "$$"]', r'["\\(", "\\)"]', r'["\\[", "\\]"]'):
         assert delim in cfg, f"MathJax config lacks the delimiter {delim}"

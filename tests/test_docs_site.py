@@ -39,8 +39,10 @@ Formulas at every width (issue 20, item 1), over http (every page with math)
 and from ``file://`` (the heaviest pages), at 360, 400, 1280 and 1920 px:
 
 * no formula (inline or displayed) rendered below 95 % of its natural size
-  (the SVG's rendered height against the height MathJax gave it, in ex of
-  its own font): the theme once scaled MathJax's SVG to 20 %;
+  (the rendered font size of MathJax's CommonHTML output, times any scaling
+  of its box, against the size MathJax gave it: its container's font-size
+  relative to the surrounding text): the theme once scaled MathJax's SVG
+  output to 20 %;
 * no page wider than the viewport (MathJax's hidden MathML copy and long
   inline formulas once made pages scroll sideways);
 * every displayed formula in exactly one scroll box when it is wider than
@@ -82,14 +84,14 @@ MIN_EQUATION_PX = 10
 FORMULA_WIDTHS = (360, 400, 1280, 1920)  # phone, small phone, desktop, projector
 MIN_FORMULA_SCALE = 0.95
 HEAVIEST_PAGE = "theory-tracking.html"
-FILE_FORMULA_PAGES = ("theory.html", HEAVIEST_PAGE, "errata.html", "equations.html",
-                      "notebooks/05_theorem1_backstepping.html")
+FILE_FORMULA_PAGES = ("theory.html", HEAVIEST_PAGE, "theory-tracking-nussbaum.html",
+                      "errata.html", "equations.html", "notebooks/05_theorem1_backstepping.html")
 MAX_NOTEBOOK_PAGE = 300_000  # bytes of HTML per notebook page
-# bytes, the whole site (copied onto classroom machines). 8 MB until v0.2; 9 MB from the
-# lab release: the figures are drawn for a projector (110 dpi, 14 pt; 0.63 -> 1.08 MB of PNG)
-# and notebook 01b, the gallery and the teacher pages were added, while MathJax shrank by
-# 0.38 MB (only the components used, only on pages with math). Measured 8.62 MB.
-MAX_SITE = 9_000_000
+# bytes, the whole site (copied onto classroom machines). Back to 8 MB (it was raised to
+# 9 MB at 8.62 MB): the search index is shipped once (-0.60 MB), MathJax writes CommonHTML
+# instead of SVG (-0.59 MB of font), while the notebook figures are 2x WebP (+0.2 MB).
+MAX_SITE = 8_000_000
+HIRES = 2  # notebook figures: pixels per CSS px (docs/_hooks/notebooks.py, hires_figures)
 
 ALLOWED_SCHEMES = ("data:", "blob:", "about:", "chrome-error:")
 LOCAL_HOSTS = {"127.0.0.1", "localhost"}
@@ -241,18 +243,29 @@ const out = {formulas: 0, displayed: 0, min: null, problems: []};
 const W = document.documentElement.clientWidth;
 const page = document.scrollingElement.scrollWidth;
 if (page > W + 1) out.problems.push('the page is ' + page + ' px wide in a ' + W + ' px viewport');
-const probe = document.createElement('span');
 const label = (c) => ((c.closest('.arithmatex') || c).textContent || '').slice(0, 50);
 for (const c of document.querySelectorAll('mjx-container')) {
   out.formulas++;
-  const svg = c.querySelector(':scope > svg');
-  const m = svg && /^([\d.]+)ex$/.exec(svg.getAttribute('height') || '');
-  if (!m) { out.problems.push('a formula without an SVG of known height: ' + label(c)); continue; }
-  probe.style.cssText = 'position:absolute;visibility:hidden;width:1px;height:' + m[1] + 'ex';
-  c.appendChild(probe);
-  const natural = probe.getBoundingClientRect().height;
-  c.removeChild(probe);
-  const scale = svg.getBoundingClientRect().height / natural;
+  // MathJax's CommonHTML output: the formula is text in MathJax's fonts, at the
+  // size MathJax chose (the container's inline font-size, a percentage of the
+  // surrounding text that matches its x-height). Its rendered size: the
+  // computed font size of mjx-math, times any scaling of it or an ancestor
+  // (CSS transform, zoom).
+  const math = c.querySelector(':scope > mjx-math');
+  if (!math || c.getAttribute('jax') !== 'CHTML') {
+    out.problems.push('a formula without CommonHTML output: ' + label(c)); continue;
+  }
+  const pct = /^([\d.]+)%$/.exec(c.style.fontSize || '100%');
+  const natural = parseFloat(getComputedStyle(c.parentElement).fontSize) * parseFloat(pct[1]) / 100;
+  const box = math.getBoundingClientRect();
+  let boxScale = 1;
+  for (let e = math; e && e !== document.documentElement; e = e.parentElement) {
+    const cs = getComputedStyle(e);
+    const m = /^matrix\(([-\d.e]+), ([-\d.e]+)/.exec(cs.transform);
+    if (m) boxScale *= Math.hypot(parseFloat(m[1]), parseFloat(m[2]));
+    if (cs.zoom && cs.zoom !== 'normal') boxScale *= parseFloat(cs.zoom) || 1;
+  }
+  const scale = parseFloat(getComputedStyle(math).fontSize) * boxScale / natural;
   if (out.min === null || scale < out.min) out.min = scale;
   if (scale < minScale) {
     out.problems.push('rendered at ' + Math.round(scale * 100) + ' % of its size: ' + label(c));
@@ -273,7 +286,7 @@ for (const c of document.querySelectorAll('mjx-container')) {
     const ox = getComputedStyle(e).overflowX;
     if ((ox === 'auto' || ox === 'scroll') && e.scrollWidth > e.clientWidth + 1) boxes.push(e);
   }
-  const wide = svg.getBoundingClientRect().width > c.parentElement.clientWidth + 1;
+  const wide = box.width > c.parentElement.clientWidth + 1;
   if (boxes.length > 1) {
     out.problems.push(boxes.length + ' nested scroll boxes around: ' + label(c));
   } else if (wide && boxes.length === 0) {
@@ -321,8 +334,8 @@ _NARROW_EQUATIONS_JS = r"""
 const min = arguments[0];
 const out = [];
 for (const c of document.querySelectorAll('mjx-container[display="true"]')) {
-  const svg = c.querySelector('svg');
-  const w = (svg || c).getBoundingClientRect().width;
+  const math = c.querySelector('mjx-math');
+  const w = (math || c).getBoundingClientRect().width;
   if (w < min) {
     const tex = (c.closest('.arithmatex') || c.parentElement || c).textContent || '';
     out.push({w: Math.round(w * 10) / 10, near: tex.slice(0, 60)});
@@ -666,6 +679,9 @@ def test_notebook_pages_are_light_and_described(built_site):
             if marker in html:
                 problems.append(f"{page}: {marker} is shown")
     total = sum(p.stat().st_size for p in site.rglob("*") if p.is_file())
+    biggest = sorted(((p.stat().st_size, p.relative_to(site).as_posix())
+                      for p in site.rglob("*") if p.is_file()), reverse=True)[:5]
+    print("five biggest files: " + ", ".join(f"{name} {size}" for size, name in biggest))
     print("notebook pages (bytes): " + ", ".join(f"{Path(k).stem[:2]} {v}"
                                                   for k, v in sizes.items()))
     print(f"whole site: {total} bytes")
@@ -810,6 +826,47 @@ def test_search_over_http_with_one_index(built_site, server, driver):
 
 
 # --------------------------------------------------------------------------- API pages
+
+
+def test_notebook_figures_at_2x(built_site):
+    """Every notebook figure has twice the pixels of its displayed size and links to itself.
+
+    The page shows a figure at the stored (110 dpi) figure's size in CSS px
+    (``width``/``height``); the file behind it has HIRES times as many pixels
+    in each direction (within 1 %: matplotlib's tight bounding box), as
+    WebP, the format docs/_hooks/notebooks.py writes them in.
+    """
+    from PIL import Image
+
+    site, _ = built_site
+    problems, n, sizes = [], 0, {"webp": 0, "png": 0}
+    for page in _notebook_pages(site):
+        path = site / page
+        html = path.read_text(encoding="utf-8")
+        for a, img in re.findall(r'(<a class="nb-figure"[^>]*>)(<img\b[^>]*>)', html):
+            n += 1
+            src = re.search(r'\bsrc="([^"]+)"', img).group(1)
+            href = re.search(r'\bhref="([^"]+)"', a).group(1)
+            w = re.search(r'\bwidth="(\d+)"', img)
+            h = re.search(r'\bheight="(\d+)"', img)
+            file = path.parent / urllib.parse.unquote(src)
+            if href != src:
+                problems.append(f"{page}: {src} links to {href}, not to itself")
+            if not (w and h and file.is_file()):
+                problems.append(f"{page}: {src} without width/height or missing")
+                continue
+            ext = file.suffix.lstrip(".")
+            sizes[ext] = sizes.get(ext, 0) + file.stat().st_size
+            with Image.open(file) as im:
+                pw, ph = im.size
+            for got, css in ((pw, int(w.group(1))), (ph, int(h.group(1)))):
+                if abs(got - HIRES * css) > max(4, 0.01 * HIRES * css):
+                    problems.append(f"{page}: {src} is {pw}x{ph} px for {w.group(1)}x"
+                                    f"{h.group(1)} CSS px (not {HIRES}x)")
+                    break
+    print(f"notebook figures: {n}, bytes by format: {sizes}")
+    assert n > 30, f"only {n} notebook figures found (selector changed?)"
+    assert not problems, "notebook figures:\n" + "\n".join(problems)
 
 
 def test_api_pages_tell_the_truth(built_site):

@@ -451,7 +451,7 @@ def bare_label_references(text: str, numbers: dict[str, int]) -> list[str]:
 
 
 def test_no_bare_label_references():
-    """Everywhere on the site an equation is named 'label (printed number)', never the label alone."""
+    """Everywhere on the site an equation is named 'label (printed number)', not a bare label."""
     numbers = dict(_label_numbers(), leq=0)
     problems = {}
     for page in _PROSE:

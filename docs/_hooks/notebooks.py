@@ -26,13 +26,32 @@ The contract with the notebook authors is in ``docs/_hooks/README.md``:
   "Figure N of <notebook title>". Never nbconvert's placeholder.
 
 Each page then gets: its figures as files ``<notebook>_files/fig-NN.<ext>``
-next to the page, one shared stylesheet ``assets/notebook-<hash>.css`` instead
+next to the page (drawn again at twice the stored resolution, see below),
+one shared stylesheet ``assets/notebook-<hash>.css`` instead
 of the inline ``<style>`` blocks, and a download link to its ``.ipynb``.
+
+Figures at 2x. The stored figures are drawn at the notebooks' 110 dpi (about
+1100 px for a full-width figure): on a projector at 150 % or a 2x screen
+they are soft. The build runs each notebook once more (``hires_figures``: a
+copy, with nbclient, in a fresh kernel, its stored outputs untouched) with
+matplotlib's figures drawn at twice their dpi, same size in inches, so the
+same picture with twice the pixels; each figure is then written as a lossless
+WebP of a 32-colour palette (at 2x the anti-aliasing shades of a line plot
+need no more; measured against the stored 1x PNG: 1.2 times its bytes, where
+a 2x PNG is 2.4 times and an SVG 2.4 times) and shown at the stored figure's
+size (``width``/``height`` of the 1x figure). The result is kept in a cache
+outside the work tree (``$ADAPTIVEBOOK_FIGURE_CACHE`` or
+``~/.cache/adaptivebook/site-figures``), keyed by the notebook's code, so a
+notebook runs again only when its code changes. A figure whose re-run does
+not match the stored one (other count or size in inches) keeps its stored 1x
+image (tests/test_docs_site.py fails on it). ``ADAPTIVEBOOK_SITE_FIGURES=stored``
+skips the re-runs (the stored 1x figures; for a quick local build).
 """
 
 from __future__ import annotations
 
 import base64
+import glob
 import hashlib
 import html
 import json
@@ -60,6 +79,162 @@ _STATE: dict[str, dict] = {}
 _CSS: dict[str, str] = {}  # file name in site/assets -> CSS text
 _CLASSES: set[str] = set()  # every class used on a notebook page
 _DOWNLOADS: dict[str, str] = {}  # site path of the .ipynb copy -> source notebook
+_RENAMED: dict[str, str] = {}  # "<notebook>_files/fig-NN.png" -> the .webp written instead
+
+
+# --------------------------------------------------------------------------- 2x figures
+
+HIRES_SCALE = 2
+HIRES_COLORS = 32
+# Run first in the copy: figures are formatted as PNG at HIRES_SCALE times
+# their dpi. The formatter is registered again before every cell and after
+# every cell's code, before the inline backend shows the cell's figures: a
+# notebook's style() call, or the inline backend when a cell draws the first
+# figure, registers its own formatter during the cell (notebook 11's first
+# figure came out at 1x with the first hook alone).
+_HIRES_PREAMBLE = """\
+def _adaptivebook_hires(scale={scale}):
+    import io
+    from IPython import get_ipython
+    from matplotlib.figure import Figure
+    ip = get_ipython()
+    def png(fig):
+        out = io.BytesIO()
+        fig.savefig(out, format="png", dpi=scale * fig.dpi, bbox_inches="tight",
+                    facecolor=fig.get_facecolor())
+        return out.getvalue()
+    def before(*args):
+        ip.display_formatter.formatters["image/png"].for_type(Figure, png)
+    ip.events.register("pre_run_cell", before)
+    ip.events.register("post_execute", before)  # before the backend's flush_figures
+_adaptivebook_hires()
+del _adaptivebook_hires
+"""
+
+
+def _figure_cache() -> str:
+    return os.environ.get("ADAPTIVEBOOK_FIGURE_CACHE") or os.path.join(
+        os.path.expanduser("~"), ".cache", "adaptivebook", "site-figures")
+
+
+def _image_outputs(cell: dict) -> list[bytes]:
+    out = []
+    for o in cell.get("outputs", []) if cell.get("cell_type") == "code" else []:
+        data = o.get("data") or {}
+        if "image/png" in data:
+            payload = data["image/png"]
+            out.append(base64.b64decode("".join(payload) if isinstance(payload, list) else payload))
+    return out
+
+
+def hires_key(nb: dict) -> str:
+    """The cache key of a notebook's 2x figures: its code, the preamble, the encoding."""
+    h = hashlib.sha256()
+    h.update(f"{_HIRES_PREAMBLE}|{HIRES_SCALE}|{HIRES_COLORS}|webp-lossless".encode())
+    for cell in nb.get("cells", []):
+        if cell.get("cell_type") == "code":
+            h.update(b"\0" + "".join(cell.get("source", [])).encode())
+    return h.hexdigest()[:20]
+
+
+def webp_palette(png: bytes, colors: int = HIRES_COLORS) -> bytes:
+    """A PNG as a lossless WebP of a ``colors``-colour palette (no dithering)."""
+    import io
+
+    from PIL import Image
+
+    img = Image.open(io.BytesIO(png)).convert("RGB")
+    img = img.quantize(colors=colors, dither=Image.Dither.NONE).convert("RGB")
+    out = io.BytesIO()
+    img.save(out, format="WEBP", lossless=True, quality=100, method=6)
+    return out.getvalue()
+
+
+def _png_size(data: bytes) -> tuple[int, int]:
+    import io
+
+    from PIL import Image
+
+    return Image.open(io.BytesIO(data)).size
+
+
+def _run_hires(nb_path: str, nb: dict) -> list[list[bytes]]:
+    """The 2x PNGs of each cell of ``nb`` (run as a copy in a fresh kernel)."""
+    import nbclient
+    import nbformat
+
+    copy = nbformat.reads(json.dumps(nb), as_version=4)
+    for cell in copy.cells:
+        if cell.get("cell_type") == "code":
+            cell["outputs"] = []
+    copy.cells.insert(0, nbformat.v4.new_code_cell(_HIRES_PREAMBLE.format(scale=HIRES_SCALE)))
+    client = nbclient.NotebookClient(
+        copy, timeout=900, kernel_name="python3", allow_errors=True,
+        resources={"metadata": {"path": os.path.dirname(os.path.abspath(nb_path))}})
+    client.execute()
+    return [_image_outputs(cell) for cell in copy.cells[1:]]
+
+
+def _about(got: int, want: int) -> bool:
+    return abs(got - want) <= max(4, 0.01 * want)
+
+
+def hires_figures(nb_path: str, nb: dict) -> dict[tuple[int, int], bytes]:
+    """{(cell index, image index in the cell): 2x WebP} for the figures that match.
+
+    A figure matches when the re-run cell has as many images as the stored
+    one and each is HIRES_SCALE times the stored image's size (within 1 %:
+    ``bbox_inches="tight"`` measures the text at each dpi, 5 px apart at 2x
+    for notebook 01's first figure). Cached by :func:`hires_key`.
+    """
+    if os.environ.get("ADAPTIVEBOOK_SITE_FIGURES", "").lower() == "stored":
+        return {}
+    stored = [_image_outputs(c) for c in nb.get("cells", [])]
+    if not any(stored):
+        return {}
+    folder = os.path.join(_figure_cache(), hires_key(nb))
+    index = os.path.join(folder, "index.json")
+    if not os.path.isfile(index):
+        import time
+
+        t0 = time.monotonic()
+        try:
+            runs = _run_hires(nb_path, nb)
+        except Exception as exc:  # noqa: BLE001 - the stored figures stay
+            log.info("notebook %s: no 2x figures (%s: %s)", os.path.basename(nb_path),
+                     type(exc).__name__, exc)
+            return {}
+        os.makedirs(folder, exist_ok=True)
+        names = {}
+        for i, images in enumerate(runs):
+            for k, png in enumerate(images):
+                name = f"c{i:03d}-{k}.webp"
+                with open(os.path.join(folder, name), "wb") as f:
+                    f.write(webp_palette(png))
+                names[f"{i},{k}"] = [name, *_png_size(png)]
+        tmp = index + f".part-{os.getpid()}"
+        with open(tmp, "w", encoding="utf-8") as f:
+            json.dump(names, f)
+        os.replace(tmp, index)
+        log.info("notebook %s: figures drawn at %dx in %.0f s", os.path.basename(nb_path),
+                 HIRES_SCALE, time.monotonic() - t0)
+    with open(index, encoding="utf-8") as f:
+        names = json.load(f)
+    out = {}
+    for i, images in enumerate(stored):
+        for k, png in enumerate(images):
+            entry = names.get(f"{i},{k}")
+            count = sum(1 for key in names if key.startswith(f"{i},"))
+            w, h = _png_size(png)
+            if (entry is None or count != len(images)
+                    or not _about(entry[1], HIRES_SCALE * w)
+                    or not _about(entry[2], HIRES_SCALE * h)):
+                log.info("notebook %s: cell %d figure %d keeps its stored 1x image (the re-run "
+                         "does not match it)", os.path.basename(nb_path), i, k + 1)
+                continue
+            with open(os.path.join(folder, entry[0]), "rb") as f:
+                out[(i, k)] = f.read()
+    return out
 
 
 # --------------------------------------------------------------------------- source
@@ -323,12 +498,35 @@ def _with_clean_copy(fn, nb_path, *args, toc=False, **kwargs):
         for cell in clean["cells"]:
             if cell.get("cell_type") == "markdown":
                 cell["source"] = headings_without_code("".join(cell.get("source", [])))
-    _STATE[os.path.abspath(nb_path)] = {"images": images, "title": _title_of(nb, name)}
+    _STATE[os.path.abspath(nb_path)] = {"images": images, "title": _title_of(nb, name),
+                                        "hires": _hires_by_name(nb_path, nb)}
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, os.path.basename(nb_path))
         with open(path, "w", encoding="utf-8") as f:
             json.dump(clean, f)
         return fn(path, *args, **kwargs)
+
+
+def _hires_by_name(nb_path, nb: dict) -> dict[str, bytes]:
+    """{figure file name as clean_notebook names it: 2x WebP} (see hires_figures)."""
+    hires = hires_figures(nb_path, nb)
+    out, n = {}, 0
+    for i, cell in enumerate(nb.get("cells", [])):
+        tags = (cell.get("metadata") or {}).get("tags") or []
+        if REMOVE_TAG in tags or cell.get("cell_type") != "code":
+            continue
+        k = 0
+        for o in cell.get("outputs", []):
+            data = o.get("data") or {}
+            mime = next((m for m in _MIME_EXT if m in data), None)
+            if mime is None:
+                continue
+            n += 1
+            if mime == "image/png":
+                if (i, k) in hires:
+                    out[f"fig-{n:02d}.png"] = hires[(i, k)]
+                k += 1
+    return out
 
 
 def headings_without_code(markdown: str) -> str:
@@ -361,6 +559,7 @@ def on_config(config):
     _CSS.clear()
     _CLASSES.clear()
     _DOWNLOADS.clear()
+    _RENAMED.clear()
     return config
 
 
@@ -380,18 +579,29 @@ def on_page_content(html_text, page, config, files):  # noqa: ARG001 (mkdocs hoo
 
     # 1. figures -> files next to the page, with their alt text
     out_dir = os.path.join(config["site_dir"], *page_dir.split("/"), f"{stem}_files")
+    hires = state.get("hires", {})
     for fname, data, alt in state["images"]:
         os.makedirs(out_dir, exist_ok=True)
-        with open(os.path.join(out_dir, fname), "wb") as f:
+        size = ""
+        if fname.endswith(".png"):  # shown at the stored figure's size, in CSS px
+            try:
+                size = ' width="{}" height="{}"'.format(*_png_size(data))
+            except Exception:  # noqa: BLE001 - not an image Pillow reads: no size
+                size = ""
+        name = fname
+        if fname in hires:  # the same figure at 2x, as WebP
+            name, data = fname[:-len(".png")] + ".webp", hires[fname]
+            _RENAMED[f"{stem}_files/{fname}"] = f"{stem}_files/{name}"
+        with open(os.path.join(out_dir, name), "wb") as f:
             f.write(data)
-        src = f"{stem}_files/{fname}"
+        src = f"{stem}_files/{name}"
         rx = re.compile(r"<img\b([^>]*?)\bsrc=\"" + re.escape(_IMG_SCHEME + fname) + r"\"([^>]*)>")
 
-        def repl(m, src=src, alt=alt):
-            attrs = re.sub(r'\s*\balt="[^"]*"', "", m.group(1) + m.group(2))
+        def repl(m, src=src, alt=alt, size=size):
+            attrs = re.sub(r'\s*\b(alt|width|height)="[^"]*"', "", m.group(1) + m.group(2))
             # the figure links to itself: full size on a phone or a projector
             return (f'<a class="nb-figure" href="{src}" title="Full-size figure">'
-                    f'<img src="{src}" alt="{html.escape(alt, quote=True)}" '
+                    f'<img src="{src}" alt="{html.escape(alt, quote=True)}"{size} '
                     f'loading="lazy"{attrs}></a>')
 
         html_text, n = rx.subn(repl, html_text)
@@ -466,7 +676,28 @@ def on_page_content(html_text, page, config, files):  # noqa: ARG001 (mkdocs hoo
     return html_text
 
 
+def point_to_renamed(html_text: str, renamed: dict[str, str]) -> str:
+    """Links and images of other pages (the gallery's thumbnails) follow a figure's new name.
+
+    >>> point_to_renamed('<img src="notebooks/a_files/fig-01.png">',
+    ...                  {"a_files/fig-01.png": "a_files/fig-01.webp"})
+    '<img src="notebooks/a_files/fig-01.webp">'
+    """
+    if not renamed:
+        return html_text
+    rx = re.compile(r'(?<=["/])(' + "|".join(re.escape(k) for k in renamed) + r')(?=["#?])')
+    return rx.sub(lambda m: renamed[m.group(1)], html_text)
+
+
 def on_post_build(config):
+    if _RENAMED:
+        for path in glob.glob(os.path.join(config["site_dir"], "**", "*.html"), recursive=True):
+            with open(path, encoding="utf-8") as f:
+                text = f.read()
+            new = point_to_renamed(text, _RENAMED)
+            if new != text:
+                with open(path, "w", encoding="utf-8") as f:
+                    f.write(new)
     assets = os.path.join(config["site_dir"], "assets")
     os.makedirs(assets, exist_ok=True)
     used = _CLASSES | {"nb-page", "jupyter-wrapper"}

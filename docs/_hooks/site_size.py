@@ -137,7 +137,8 @@ _INDEX_CHOICE = re.compile(r'return location\.protocol==="file:"\?(\w+\(`\$\{new
 def load_index_as_script(bundle: str) -> tuple[str, int]:
     """The theme's bundle with the search index always loaded as a script; (text, changes).
 
-    >>> js = 'function ks(){return location.protocol==="file:"?_t(`${new URL("search/search_index.js",b)}`)'
+    >>> js = ('function ks(){return location.protocol==="file:"?'
+    ...       '_t(`${new URL("search/search_index.js",b)}`)')
     >>> load_index_as_script(js)
     ('function ks(){return true?_t(`${new URL("search/search_index.js",b)}`)', 1)
     """

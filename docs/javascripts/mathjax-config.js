@@ -5,10 +5,15 @@
 //   as plain text inside .jp-RenderedMarkdown, without the arithmatex class,
 //   so MathJax must process the whole document, not only .arithmatex.
 // * Everything is local: docs/javascripts/mathjax/ holds the MathJax 3.2.2
-//   components the site uses and nothing else (1.7 MB instead of the 2.1 MB
+//   components the site uses and nothing else (1.16 MB instead of the 2.1 MB
 //   of the combined tex-mml-svg.js): the loader (startup.js), the core, TeX
-//   input with the ams, newcommand and configmacros packages, SVG output with
-//   its TeX font, and the hidden MathML copy for screen readers. Left out:
+//   input with the ams, newcommand and configmacros packages, CommonHTML
+//   output with its TeX font metrics and web fonts (woff-v2; a page loads
+//   only the fonts its formulas use), and the hidden MathML copy for screen
+//   readers. CommonHTML, not SVG: the SVG output's font is 1.07 MB of
+//   JavaScript on every page with math, CommonHTML's is 0.10 MB of metrics
+//   plus 0.35 MB of fonts; the Tracking page typesets in about the same time
+//   with either (measured, docs/_hooks/README.md). Left out:
 //   MathML input (the site has no <math>), the context menu (0.43 MB), the
 //   autoload/require packages (they fetch further files at run time) and
 //   noundefined, so an unknown macro shows as a MathJax error (which the
@@ -30,10 +35,11 @@ window.MathJax = {
       sgn: "\\operatorname{sgn}",
     },
   },
-  svg: { fontCache: "global" },
+  // CommonHTML output: its fonts are found next to it by default
+  // (javascripts/mathjax/output/chtml/fonts/woff-v2, relative to startup.js).
   loader: {
     load: ["core", "input/tex-base", "[tex]/ams", "[tex]/newcommand", "[tex]/configmacros",
-           "output/svg", "a11y/assistive-mml"],
+           "output/chtml", "a11y/assistive-mml"],
   },
   options: {
     // Never touch code (notebook sources keep r"$x_1$" labels verbatim).
@@ -78,17 +84,17 @@ document.documentElement.classList.add("mj-pending");
 function mathShown() { document.documentElement.classList.remove("mj-pending"); }
 setTimeout(mathShown, 10000);
 
-// An inline formula wider than its line cannot wrap (one SVG): it gets the
-// class mjx-wide and scrolls sideways in its own box instead of making the
-// whole page wider (extra.css). Measured again when the window is resized.
+// An inline formula wider than its line cannot wrap (MathJax 3 does not
+// break lines): it gets the class mjx-wide and scrolls sideways in its own
+// box instead of making the whole page wider (extra.css). Measured again when the window is resized.
 let fitTimer = null;
 function fitInlineMath() {
   // Read everything first (one layout), then write the classes.
   const changes = [];
   for (const c of document.querySelectorAll('mjx-container:not([display="true"])')) {
-    const svg = c.firstElementChild;
-    if (!svg) continue;
-    const w = svg.getBoundingClientRect().width;
+    const math = c.firstElementChild;  // mjx-math
+    if (!math) continue;
+    const w = math.getBoundingClientRect().width;
     let wide = false;
     if (w > 120) {  // narrower formulas fit any line of the site
       const block = c.parentElement && c.parentElement.closest(
