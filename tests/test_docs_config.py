@@ -458,7 +458,7 @@ def test_a_way_in(config):
         assert (ROOT / "notebooks" / f"{stem}.ipynb").is_file(), card.group(1)
 
 
-@pytest.mark.parametrize("name", ["site_size", "copy_examples"])
+@pytest.mark.parametrize("name", ["site_size", "copy_examples", "notebooks"])
 def test_hook_examples(name):
     """The hooks' docstring examples (has_math, relative_404, copy_text, ...) hold."""
     import doctest
@@ -466,6 +466,37 @@ def test_hook_examples(name):
     result = doctest.testmod(_load_hook(name), verbose=False)
     assert result.attempted >= 2, f"{name}: no examples found"
     assert result.failed == 0, f"{name}: {result.failed} example(s) failed"
+
+
+def test_hires_figure_helpers(tmp_path, monkeypatch):
+    """2x figures: the cache key follows the code only; a WebP of the same pixels; names follow."""
+    import io
+
+    from PIL import Image
+
+    hook = _load_hook("notebooks")
+    nb = _nb([{"cell_type": "markdown", "metadata": {}, "source": "# T\n"},
+              {"cell_type": "code", "metadata": {}, "execution_count": 1,
+               "source": "x = 1", "outputs": [{"output_type": "display_data", "metadata": {},
+                                              "data": {"image/png": _png()}}]}])
+    key = hook.hires_key(nb)
+    prose = json.loads(json.dumps(nb))
+    prose["cells"][0]["source"] = "# Another title\n"
+    prose["cells"][1]["outputs"] = []
+    assert hook.hires_key(prose) == key, "text and outputs do not change the figures"
+    code = json.loads(json.dumps(nb))
+    code["cells"][1]["source"] = "x = 2"
+    assert hook.hires_key(code) != key, "a change of code runs the notebook again"
+    img = Image.new("RGB", (40, 20), "white")
+    img.putpixel((3, 4), (31, 119, 180))
+    raw = io.BytesIO()
+    img.save(raw, "PNG")
+    webp = Image.open(io.BytesIO(hook.webp_palette(raw.getvalue())))
+    assert webp.format == "WEBP" and webp.size == (40, 20)
+    assert webp.convert("RGB").getpixel((3, 4)) == (31, 119, 180), "lossless"
+    assert hook._about(1933, 2 * 964) and not hook._about(1502, 2 * 1502)
+    monkeypatch.setenv("ADAPTIVEBOOK_SITE_FIGURES", "stored")
+    assert hook.hires_figures(str(tmp_path / "x.ipynb"), nb) == {}
 
 
 def test_copy_text_keeps_continuations_and_drops_tracebacks():

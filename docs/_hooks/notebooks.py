@@ -176,6 +176,11 @@ def _run_hires(nb_path: str, nb: dict) -> list[list[bytes]]:
 
 
 def _about(got: int, want: int) -> bool:
+    """Whether a re-run figure's side ``got`` is the wanted ``want`` px, within 1 %.
+
+    >>> _about(1933, 2 * 964), _about(1502, 2 * 1502)
+    (True, False)
+    """
     return abs(got - want) <= max(4, 0.01 * want)
 
 
