@@ -168,15 +168,17 @@ def test_mathjax_is_vendored_and_configured():
     load = re.search(r'load:\s*\[((?:[^\]"]|"[^"]*")*)\]', cfg)
     assert load, "the MathJax configuration names no components to load"
     components = re.findall(r'"([^"]+)"', load.group(1))
-    assert {"core", "input/tex-base", "[tex]/ams", "output/svg"} <= set(components)
-    for name in ["startup"] + components + ["output/svg/fonts/tex"]:
+    assert {"core", "input/tex-base", "[tex]/ams", "output/chtml"} <= set(components)
+    for name in ["startup"] + components + ["output/chtml/fonts/tex"]:
         path = mj / (name.replace("[tex]/", "input/tex/extensions/") + ".js")
         assert path.is_file() and path.stat().st_size > 1000, f"{path} is missing or truncated"
     assert '"3.2.2"' in (mj / "startup.js").read_text(encoding="utf-8"), "not MathJax 3.2.2"
     assert (mj / "LICENSE.txt").is_file(), "MathJax's licence must ship with it"
-    size = sum(f.stat().st_size for f in mj.rglob("*.js"))
-    print(f"MathJax components: {size} bytes")
-    assert size < 1_800_000, f"MathJax is {size} bytes: a component the site does not use?"
+    fonts = sorted(p.name for p in (mj / "output" / "chtml" / "fonts" / "woff-v2").glob("*.woff"))
+    assert "MathJax_Main-Regular.woff" in fonts and "MathJax_Math-Italic.woff" in fonts, fonts
+    size = sum(f.stat().st_size for f in mj.rglob("*") if f.is_file())
+    print(f"MathJax components and fonts: {size} bytes")
+    assert size < 1_200_000, f"MathJax is {size} bytes: a component the site does not use?"
     assert "ui/menu" not in components
     for delim in (r'["$", "$"]', r'["$$", "$$"]', r'["\\(", "\\)"]', r'["\\[", "\\]"]'):
         assert delim in cfg, f"MathJax config lacks the delimiter {delim}"
@@ -467,7 +469,7 @@ def test_a_way_in(config):
         assert (ROOT / "notebooks" / f"{stem}.ipynb").is_file(), card.group(1)
 
 
-@pytest.mark.parametrize("name", ["site_size", "copy_examples"])
+@pytest.mark.parametrize("name", ["site_size", "copy_examples", "notebooks"])
 def test_hook_examples(name):
     """The hooks' docstring examples (has_math, relative_404, copy_text, ...) hold."""
     import doctest
@@ -475,6 +477,37 @@ def test_hook_examples(name):
     result = doctest.testmod(_load_hook(name), verbose=False)
     assert result.attempted >= 2, f"{name}: no examples found"
     assert result.failed == 0, f"{name}: {result.failed} example(s) failed"
+
+
+def test_hires_figure_helpers(tmp_path, monkeypatch):
+    """2x figures: the cache key follows the code only; a WebP of the same pixels; names follow."""
+    import io
+
+    from PIL import Image
+
+    hook = _load_hook("notebooks")
+    nb = _nb([{"cell_type": "markdown", "metadata": {}, "source": "# T\n"},
+              {"cell_type": "code", "metadata": {}, "execution_count": 1,
+               "source": "x = 1", "outputs": [{"output_type": "display_data", "metadata": {},
+                                              "data": {"image/png": _png()}}]}])
+    key = hook.hires_key(nb)
+    prose = json.loads(json.dumps(nb))
+    prose["cells"][0]["source"] = "# Another title\n"
+    prose["cells"][1]["outputs"] = []
+    assert hook.hires_key(prose) == key, "text and outputs do not change the figures"
+    code = json.loads(json.dumps(nb))
+    code["cells"][1]["source"] = "x = 2"
+    assert hook.hires_key(code) != key, "a change of code runs the notebook again"
+    img = Image.new("RGB", (40, 20), "white")
+    img.putpixel((3, 4), (31, 119, 180))
+    raw = io.BytesIO()
+    img.save(raw, "PNG")
+    webp = Image.open(io.BytesIO(hook.webp_palette(raw.getvalue())))
+    assert webp.format == "WEBP" and webp.size == (40, 20)
+    assert webp.convert("RGB").getpixel((3, 4)) == (31, 119, 180), "lossless"
+    assert hook._about(1933, 2 * 964) and not hook._about(1502, 2 * 1502)
+    monkeypatch.setenv("ADAPTIVEBOOK_SITE_FIGURES", "stored")
+    assert hook.hires_figures(str(tmp_path / "x.ipynb"), nb) == {}
 
 
 def test_copy_text_keeps_continuations_and_drops_tracebacks():
