@@ -47,6 +47,7 @@ theme:
     - navigation.top
     - navigation.footer
     - navigation.indexes
+    - navigation.prune  # only the open branch of the navigation in each page (-0.5 MB of site)
     - toc.follow
     - toc.integrate  # the page contents in the left navigation only (not twice: -0.12 MB of site)
     - content.code.copy

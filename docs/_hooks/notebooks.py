@@ -214,8 +214,10 @@ def hires_figures(nb_path: str, nb: dict) -> dict[tuple[int, int], bytes]:
         for i, images in enumerate(runs):
             for k, png in enumerate(images):
                 name = f"c{i:03d}-{k}.webp"
-                with open(os.path.join(folder, name), "wb") as f:
-                    f.write(webp_palette(png))
+                part = os.path.join(folder, f"{name}.part-{os.getpid()}")
+                with open(part, "wb") as f:  # atomic: a build beside this one (another
+                    f.write(webp_palette(png))  # test's) may be reading the same cache
+                os.replace(part, os.path.join(folder, name))
                 names[f"{i},{k}"] = [name, *_png_size(png)]
         tmp = index + f".part-{os.getpid()}"
         with open(tmp, "w", encoding="utf-8") as f:
