@@ -52,7 +52,8 @@ __all__ = [
     "check_horizon", "count_segments", "check_segments", "explain_failure",
     "check_closed_loop", "check_section3_params", "check_section3_plant",
     "check_assumptions_over", "LOG_DBL_MAX", "ROUND_OFF_V01", "OVERFLOW_MARGIN",
-    "MAX_SEGMENTS", "WARN_SEGMENTS",
+    "MAX_SEGMENTS", "WARN_SEGMENTS", "WorkWarning", "FitError", "NoiseFloorWarning",
+    "check_work",
 ]
 
 
@@ -85,15 +86,48 @@ class WorkWarning(UserWarning):
     """The options force more solver steps or samples than a run can do in a few minutes."""
 
 
+class FitError(InputError):
+    """The samples of a run do not allow the fit asked for (too few above the noise floor)."""
+
+
+class NoiseFloorWarning(UserWarning):
+    """A fit window reaches the noise floor of the states (round-off, not the dynamics)."""
+
+
 #: solver steps that ``max_step`` forces, above which a run is announced as slow
 MAX_FORCED_STEPS = 1_000_000
 #: bytes of samples (uniform grid alone) above which a run is announced as large
 MAX_SAMPLE_BYTES = 1_000_000_000
+#: a loop rate (1/s) above which a run is announced as stiff: the same 1e12 past which the
+#: laws call a final gain kappa numerically meaningless (regulation.KAPPA_WARN)
+STIFF_RATE = 1e12
+#: measured cost of one right-hand-side call of a stiff segment, s (wing rock, Theorem 1,
+#: k = 1e6: 510 000 calls of RK45 then Radau in 23 s, of Radau alone in 54 s; LSODA and
+#: BDF at k = 1e7: 34 s and 68 s)
+RHS_COST = 1e-4
+#: how far an explicit method's step reaches along the negative real axis (h |lambda| below
+#: it is stable): RK23 2.5, RK45 3.3, DOP853 6
+EXPLICIT_STABILITY = {"RK23": 2.5, "RK45": 3.3, "DOP853": 6.0}
+#: right-hand-side calls per step of the explicit methods
+EXPLICIT_STAGES = {"RK23": 3, "RK45": 6, "DOP853": 12}
+#: the fallback method gets this many times max_rhs_per_segment (simulate's rule)
+FALLBACK_FACTOR = 50
 
 
 def check_work(tf: float, t0: float, max_step: float, n_points: int, nx: int,
-               ny: int) -> None:
-    """Warn, before the run, when ``max_step`` or ``n_points`` make it take minutes or GBs.
+               ny: int, *, rate: float | None = None, rate_why: str = "",
+               method: str = "LSODA", fallback: str = "Radau", segments: int = 1,
+               max_rhs_per_segment: int = 10_000) -> dict:
+    """Warn, before the run, when it will take minutes or GBs: ``max_step``, ``n_points`` or
+    the stiffness that the gains bring.
+
+    ``rate`` is an estimate of the loop's fastest rate (1/s), e.g. the final gain
+    ``kappa`` of a backstepping law at the origin; ``rate_why`` says where it comes
+    from (the constants that make it). An explicit ``method`` needs at least
+    ``rate * (tf - t0) / EXPLICIT_STABILITY`` steps; past :data:`STIFF_RATE` any
+    method may spend the whole budget of every segment, ``(1 + FALLBACK_FACTOR) *
+    max_rhs_per_segment`` right-hand-side calls, before it fails: that worst case is
+    said with its time (:data:`RHS_COST` per call). Returns the estimates.
 
     Examples
     --------
@@ -101,12 +135,14 @@ def check_work(tf: float, t0: float, max_step: float, n_points: int, nx: int,
     >>> import warnings
     >>> with warnings.catch_warnings(record=True) as w:
     ...     warnings.simplefilter("always")
-    ...     check_work(10.0, 0.0, 1e-6, 2001, 5, 12)
+    ...     _ = check_work(10.0, 0.0, 1e-6, 2001, 5, 12)
     >>> "max_step=1e-06 forces at least 1e+07 solver steps" in str(w[0].message)
     True
     """
     span = tf - t0
+    out = {"forced_steps": 0.0, "worst_seconds": 0.0}
     if math.isfinite(max_step) and max_step > 0 and span / max_step > MAX_FORCED_STEPS:
+        out["forced_steps"] = span / max_step
         warnings.warn(
             f"max_step={max_step:g} forces at least {span / max_step:.3g} solver steps over "
             f"[{t0:g}, {tf:g}] s (each one or more right-hand-side calls, and samples): "
@@ -119,6 +155,41 @@ def check_work(tf: float, t0: float, max_step: float, n_points: int, nx: int,
             f"{ny} outputs) besides the solver steps: the run and its analysis will be slow; "
             "the true peaks are in the solver steps, not the grid (lower n_points)",
             WorkWarning, stacklevel=3)
+    if rate is None or not rate > 0:
+        return out
+    rate = float(rate) if math.isfinite(rate) else math.inf
+    budget = int(max_rhs_per_segment)
+    worst_calls = segments * (1 + FALLBACK_FACTOR) * budget
+    worst = worst_calls * RHS_COST
+    src = f" ({rate_why})" if rate_why else ""
+    parts = []
+    if method in EXPLICIT_STABILITY:
+        steps = rate * span / EXPLICIT_STABILITY[method]
+        calls = steps * EXPLICIT_STAGES[method]
+        if calls > budget:
+            out["forced_steps"] = max(out["forced_steps"], steps)
+            parts.append(
+                f"the explicit {method} is stable only for steps below "
+                f"{EXPLICIT_STABILITY[method]:g}/rate = {EXPLICIT_STABILITY[method] / rate:.3g} s:"
+                f" at least {steps:.3g} steps ({calls:.3g} right-hand-side calls) over "
+                f"[{t0:g}, {tf:g}] s, past the budget of {budget} calls per segment, so every "
+                f"segment will be redone with {fallback}")
+    if rate > STIFF_RATE:
+        parts.append(
+            f"a rate beyond {STIFF_RATE:.0e} 1/s is stiffness past what double precision and "
+            "the solver tolerances resolve: the solver may spend the whole budget of every "
+            f"segment before it fails, {(1 + FALLBACK_FACTOR) * budget} right-hand-side calls "
+            f"per segment ({budget} with {method}, {FALLBACK_FACTOR * budget} with "
+            f"{fallback}) x {segments} segment(s) = {worst_calls:.3g} calls, about "
+            f"{_duration(worst)} at {RHS_COST * 1e6:g} us per call")
+    if parts:
+        out["worst_seconds"] = worst
+        warnings.warn(
+            f"the loop's fastest rate is about {rate:.3g} 1/s{src}: " + "; ".join(parts)
+            + ". Smaller gains k (or delta, a larger eps_psi) make it less stiff; an implicit "
+            "method (LSODA, the default, or Radau) does not need steps below 1/rate; a smaller "
+            "max_rhs_per_segment makes a hopeless run fail sooner", WorkWarning, stacklevel=3)
+    return out
 
 
 # ----------------------------------------------------------------------------- scalars
@@ -409,6 +480,16 @@ def _tolerance(value, name, lo, hi, why_hi):
     arr = check_real_array(value, name)
     if arr.ndim > 1:
         raise InputError(f"{name} must be a number or a 1-D array, got shape {arr.shape}")
+    if arr.ndim == 1 and arr.size == 1:
+        arr = arr.reshape(())
+    if arr.ndim == 1:
+        raise InputError(
+            f"{name} has {arr.size} entries: give one number. Per-state tolerances are not "
+            "accepted, for every back end alike: the simulator integrates states the loop does "
+            "not list (the two dissipation quadratures of a fused loop, appended to "
+            "loop.nstates), so no length you can count is right, and the SUNDIALS back end "
+            "(CVODES) takes one scalar. Scale the states instead, or give the smallest of your "
+            f"values ({name}={float(np.min(arr)):g})")
     for v in np.atleast_1d(arr):
         if not v > 0:
             raise InputError(
