@@ -17,6 +17,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from ..core import validation as _validation
 from ..core.validation import InputError, InputTypeError
 
 __all__ = [
@@ -24,6 +25,7 @@ __all__ = [
     "Constant",
     "Switching",
     "Custom",
+    "BreakpointWarning",
     "wingrock_b",
     "square_wave_breakpoints",
 ]
@@ -364,8 +366,33 @@ class Switching(Signal):
         return float(max(np.linalg.norm(up - c), np.linalg.norm(down - c)))
 
 
+class BreakpointWarning(UserWarning):
+    """A :class:`Custom` signal jumps where it declares no breakpoint (found by sampling)."""
+
+
+#: how many undeclared jumps a warning lists
+_JUMPS_SHOWN = 3
+
+
 class Custom(Signal):
     """Any function of time, with its jump instants and nominal value given.
+
+    The solver sees a signal only where it evaluates it, at its own steps;
+    the declared ``breakpoints`` are where it stops and restarts. A jump, a
+    NaN window or a sign flip of ``b(t)`` narrower than the solver's steps and
+    not declared passes unnoticed. So:
+
+    * declare every jump with ``breakpoints`` (the solver restarts there);
+      more than :data:`~adaptivebook.core.validation.MAX_SEGMENTS` in the run's
+      span are refused at once (a ``SegmentBudgetError`` with the count), as
+      for any signal;
+    * a Custom signal without ``breakpoints`` that jumps on the checks' sample
+      grid (``closed_loop`` and ``simulate`` sample theta(t) and b(t) on 4001
+      points and both sides of each declared jump) gets a
+      :class:`BreakpointWarning` saying where (located by bisection);
+    * during a run, a scalar ``b(t)`` whose value has the sign opposite to its
+      ``nominal`` (or is 0) at a point the solver evaluates is an ``InputError``
+      naming the time and Assumptions 2-3; a NaN is one too (as everywhere).
 
     Parameters
     ----------
@@ -396,6 +423,7 @@ class Custom(Signal):
         self.nominal = _finite_vector(nominal, "nominal")
         self._breakpoints = breakpoints
         self.label = label
+        self._jumps_warned = False
         try:  # a function of the wrong shape fails here, not mid-run
             self(0.0)
         except InputError as err:
@@ -408,11 +436,108 @@ class Custom(Signal):
     def __call__(self, t: float) -> np.ndarray:
         return checked_value(self.func(t), t, self._name, self.nominal.size)
 
+    def value(self, t: float) -> float:
+        """The value at ``t`` as the simulator reads it: for ``b(t)``, its sign is checked."""
+        v = float(self(t)[0])
+        if self.label == "b" and self.nominal.size == 1:
+            s0 = self.nominal[0]
+            if s0 != 0 and not v * s0 > 0:
+                raise InputError(
+                    f"b(t) = {v:g} at t = {t:.9g} s, but its nominal value is {s0:g}: b(t) "
+                    "changes sign or vanishes there (Assumptions 2-3 need b(t) bounded away "
+                    "from zero with a fixed sign). The solver met it at one of its own steps; "
+                    "the checks before the run (closed_loop, simulate; none with "
+                    "check_assumptions=False) sample b(t) on a grid and did not see it, so the "
+                    "change is narrower than that grid: declare it with breakpoints= (the "
+                    "solver then restarts there and the checks sample both sides)")
+        return v
+
     def breakpoints(self, t0: float, tf: float) -> list[float]:
         if self._breakpoints is None:
             return []
-        pts = _finite_vector(list(self._breakpoints(t0, tf)) or [t0], "breakpoints(t0, tf)")
+        limit = _validation.MAX_SEGMENTS
+        raw = self._breakpoints(t0, tf)
+        if hasattr(raw, "__len__"):
+            count, more = len(raw), False
+        else:  # an iterator: read no more than the budget allows
+            import itertools
+
+            raw = list(itertools.islice(raw, limit + 1))
+            count, more = len(raw), len(raw) > limit
+        if count > limit:
+            name = self.label or "a Custom signal"
+            sec = _validation.SEGMENT_COST[0] * count
+            raise _validation.SegmentBudgetError(
+                f"{name}: breakpoints({t0:g}, {tf:g}) declares {'more than ' if more else ''}"
+                f"{limit if more else count} jumps, past the segment budget of {limit} solver "
+                f"restarts (validation.MAX_SEGMENTS; about {_validation._duration(sec)} at "
+                f"{_validation.SEGMENT_COST[0] * 1e3:g} ms per segment): refused before any "
+                "work. Declare only the jumps the solver must see, or shorten the horizon")
+        pts = _finite_vector(list(raw) or [t0], "breakpoints(t0, tf)")
         return sorted(float(t) for t in pts if t0 < t < tf)
+
+    def values(self, times) -> np.ndarray:
+        """Values at many times; on a sample grid, a jump not declared is warned about."""
+        T = np.atleast_1d(np.asarray(times, float))
+        vals = super().values(T)
+        if self._breakpoints is None and not self._jumps_warned and T.size >= 100:
+            self._jumps_warned = True
+            jumps = self._undeclared_jumps(T, vals)
+            import warnings
+
+            h = float(np.max(np.diff(T))) if T.size > 1 else 0.0
+            blind = (f"the checks sample it on {T.size} points of [{T[0]:g}, {T[-1]:g}] s "
+                     f"(spacing {h:.3g} s) and the solver only at its own steps, so a jump, a "
+                     f"NaN window or a sign flip narrower than that passes unnoticed")
+            if jumps:
+                shown = ", ".join(f"{t:.9g}" for t in jumps[:_JUMPS_SHOWN])
+                msg = (f"{self._name}(t) jumps at t = {shown} s"
+                       f"{' and more' if len(jumps) > _JUMPS_SHOWN else ''} (found on the "
+                       "sample grid and located by bisection), but this Custom signal declares "
+                       "no breakpoints: the solver will not restart there and may step across "
+                       f"it; {blind}. Declare them: Custom(func, nominal, "
+                       "breakpoints=lambda t0, tf: [...])")
+            else:
+                msg = (f"{self._name}(t) is a Custom signal without declared breakpoints: "
+                       f"{blind}. Declare its jumps with breakpoints=lambda t0, tf: [...], or "
+                       "breakpoints=lambda t0, tf: [] when it has none (that also silences "
+                       "this warning)")
+            warnings.warn(msg, BreakpointWarning, stacklevel=3)
+        return vals
+
+    def _undeclared_jumps(self, T, vals) -> list[float]:
+        """Instants where neighbouring samples differ far more than their neighbours do and
+        the difference stays when bisected down to round-off: jumps, not steep slopes."""
+        if T.size < 3 or np.any(np.diff(T) <= 0):
+            return []
+        d = np.linalg.norm(np.diff(vals, axis=1), axis=0)
+        scale = max(float(np.max(np.abs(vals))), 1e-300)
+        left = np.concatenate([[0.0], d[:-1]])
+        right = np.concatenate([d[1:], [0.0]])
+        cand = np.flatnonzero((d > 1e-9 * scale) & (d > 10.0 * np.minimum(left, right)))
+        found = []
+        for i in cand[:20]:
+            a, b = float(T[i]), float(T[i + 1])
+            va, vb = vals[:, i], vals[:, i + 1]
+            bad = None
+            for _ in range(60):
+                if b - a <= 4 * np.spacing(max(abs(a), abs(b), 1.0)):
+                    break
+                m = 0.5 * (a + b)
+                try:
+                    vm = self(m)
+                except InputError:  # NaN or a bad shape inside: that is a jump too
+                    bad = m
+                    break
+                if np.linalg.norm(vm - va) >= np.linalg.norm(vb - vm):
+                    b, vb = m, vm
+                else:
+                    a, va = m, vm
+            if bad is not None:
+                found.append(bad)
+            elif np.linalg.norm(vb - va) > 0.5 * d[i]:
+                found.append(b)
+        return found
 
 
 class _SwitchedCosine(Signal):
