@@ -431,8 +431,15 @@ def design_graph(system: StrictFeedback, factorization: str = "structural", quad
 
 
 # ----------------------------------------------------------------------------- display
-#: above this many graph instructions the expanded sympy form is not built
-EXPANDED_LIMIT = 20_000
+#: seconds per squared graph instruction of :meth:`BacksteppingDesign.expanded`: sympy's
+#: expansion costs about ``EXPAND_COST * size()**2`` (measured, integrator chains with
+#: phi_i = x_i, q = 1: n = 4, 576 instructions, 1.56 s; n = 5, 2420, 29.3 s; n = 6, 12 991
+#: instructions, still running after 100 s, where 20 000 was the limit)
+EXPAND_COST = 5e-6
+#: the longest expansion started, s: a larger design is refused at once with its estimate
+EXPAND_BUDGET = 60.0
+#: above this many graph instructions the expanded sympy form is not built (the budget)
+EXPANDED_LIMIT = int((EXPAND_BUDGET / EXPAND_COST) ** 0.5)
 
 _LABEL = {"alpha": r"\alpha", "zeta": r"\zeta", "tau": r"\tau", "psi": r"\psi",
           "psibar": r"\bar\psi", "kappa": r"\kappa", "z": "z", "w": "w", "W": "W", "M": "M"}
@@ -496,12 +503,16 @@ class BacksteppingDesign:
     def expanded(self) -> dict:
         """All quantities as sympy expressions (built once; refused for large designs)."""
         if self._expr is None:
-            if self.size() > EXPANDED_LIMIT:
+            size = self.size()
+            if size > EXPANDED_LIMIT:
+                est = EXPAND_COST * size**2
                 raise ValueError(
-                    f"this design's graph has {self.size()} instructions (n = {self.n}): its "
-                    f"expanded sympy form would be unreadably large (limit {EXPANDED_LIMIT}); "
-                    "use latex(name, i) for the paper's recursive form, or the numbers from "
-                    ".graph")
+                    f"this design's graph has {size} instructions (n = {self.n}, q = {self.q}):"
+                    f" expanding it in sympy would take about {_duration(est)} (about "
+                    f"{EXPAND_COST:g} s x size^2, measured) and be unreadably large; refused "
+                    f"above {EXPANDED_LIMIT} instructions (EXPAND_BUDGET = {EXPAND_BUDGET:g} s)."
+                    " Use latex(name, i) for the paper's recursive form, or the numbers from "
+                    f".graph (built in {self.derive_seconds:.2g} s)")
             t0 = time.perf_counter()
             A = _SympyAlgebra()
             xs = list(self.system.states)
@@ -578,6 +589,14 @@ class BacksteppingDesign:
         k, lam, delta, eps = consts
         return self.graph.evaluate(x, theta_hat, mu, [float(v) for v in k], float(lam),
                                    float(delta), float(eps), Gamma)
+
+
+def _duration(sec: float) -> str:
+    if sec < 120:
+        return f"{sec:.0f} s"
+    if sec < 7200:
+        return f"{sec / 60:.0f} min"
+    return f"{sec / 3600:.1f} h"
 
 
 def _recursive_tex(name, i, n, factorization):
