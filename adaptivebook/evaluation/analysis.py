@@ -499,15 +499,69 @@ def _lam(res, lam):
     return _s_matrix(res, info)[1]
 
 
+#: below this, |x| is at the edge of float64 (subnormal numbers from 2.2e-308 on): always
+#: round-off, whatever the tolerances
+ROUND_OFF_TINY = 1e-290
+
+
+def _noise_floor(res, floor=None):
+    """``(level, why)``: the |x| below which samples are noise, and a sentence saying so.
+
+    The larger of the solver's noise (``1000 atol`` unless ``floor`` is given)
+    and the edge of float64 (:data:`ROUND_OFF_TINY`).
+    """
+    if floor is None:
+        atol = float(np.min(getattr(res, "atol", 1e-14)))
+        solver = (1e3 * atol, f"the solver's noise 1000 atol = {1e3 * atol:.3g}")
+    else:
+        solver = (float(floor), f"floor = {float(floor):g}")
+    return max([solver, (ROUND_OFF_TINY, f"the edge of float64 ({ROUND_OFF_TINY:g})")],
+               key=lambda lv: lv[0])
+
+
+def _norm_without_underflow(res, labels=None) -> np.ndarray:
+    """:func:`state_norm` without squaring: ``hypot`` keeps ``|x| = 1e-300`` (the squares
+    underflow to 0 below 1.5e-154, so ``state_norm`` reads such a state as exactly 0)."""
+    if labels is None:
+        labels = _default_labels(res)
+    elif isinstance(labels, str) or not len(labels):
+        raise InputError(f"labels={labels!r} must be a non-empty list of signal names")
+    X = np.abs(np.vstack([signal(res, s) for s in labels]))
+    return np.hypot.reduce(X, axis=0) if X.shape[0] > 1 else X[0]
+
+
 def envelope(res, lam: float | None = None, labels=None) -> float:
     """``sup_t |x(t)| e^(lambda t)``: the constant ``N`` of ``|x| <= N e^(-lambda t)``.
 
     ``lam`` defaults to the controller's own lambda; ``labels`` as in
-    :func:`state_norm` (a tracking run: the error ``e``).
+    :func:`state_norm` (a tracking run: the error ``e``). Samples on the noise
+    floor (``|x|`` below ``1000 atol`` of the run, or at the edge of float64) are
+    left out: multiplied by ``e^(lambda t)`` their
+    noise would be reported as the envelope. When one of them would have set
+    the supremum, a :class:`~adaptivebook.core.validation.NoiseFloorWarning`
+    says so, with both values.
     """
+    from ..core.validation import NoiseFloorWarning
+
     lam = _lam(res, lam)
     t = np.asarray(res.time, float)
-    return float(np.max(state_norm(res, labels) * np.exp(lam * t)))
+    xn = _norm_without_underflow(res, labels)
+    with np.errstate(over="ignore"):
+        scaled = xn * np.exp(lam * t)
+    level, why = _noise_floor(res)
+    above = xn > level
+    if not above.any():
+        return float(np.max(scaled))
+    kept = float(np.max(scaled[above]))
+    full = float(np.max(scaled))
+    if full > kept:
+        i = int(np.argmax(np.where(above, -np.inf, scaled)))
+        warnings.warn(
+            f"envelope: the samples with |x| below {why} are noise, not the decay; one of "
+            f"them, |x| = {xn[i]:.3g} at t = {t[i]:.6g} s, would give sup |x| e^(lambda t) = "
+            f"{full:.4g}; left out, the envelope is {kept:.4g} (over the samples above the "
+            "floor)", NoiseFloorWarning, stacklevel=2)
+    return kept
 
 
 def residual(res, t_start: float | None = None, labels=None) -> float:
@@ -540,26 +594,92 @@ def decay_rate(res, t_start: float | None = None, floor: float | None = None,
     The fit uses the samples where ``|x|`` is above the noise ``floor``
     (default ``1000 atol`` of the run: below it the tail is solver noise),
     from ``t_start`` (default: half of the last time above the floor) on.
+
+    The noise floor is never fitted silently:
+
+    * samples at the edge of float64 (``|x| <= 1e-290``) are cut whatever
+      ``floor`` says; when that shortens the window, a
+      :class:`~adaptivebook.core.validation.NoiseFloorWarning` says so;
+    * a ``floor`` below the solver's noise (``1000 atol``) that lets samples
+      under it into the fit is warned about;
+    * when the window reaches a floor (``|x|`` stops decaying: the rate on its
+      second half is below a quarter of the rate on its first half, the rate is
+      not positive, or ``|x|`` changes by less than a factor 10 over it), a
+      ``NoiseFloorWarning`` gives both rates, the level ``|x|`` stays at, and the
+      remedy (``floor=`` above it).
+
+    Raises :class:`~adaptivebook.core.validation.FitError` (a ``ValueError``)
+    when too few samples are left above the floor.
     """
+    from ..core.validation import FitError, NoiseFloorWarning
+
     t = np.asarray(res.time, float)
-    xn = state_norm(res, labels)
-    if floor is None:
-        floor = 1e3 * float(np.min(getattr(res, "atol", 1e-14)))
-    floor = check_real(floor, "floor")
-    if floor < 0:
-        raise InputError(f"floor={floor} must be >= 0 (the noise level of |x|)")
+    xn = _norm_without_underflow(res, labels)
+    if floor is not None:
+        floor = check_real(floor, "floor")
+        if floor < 0:
+            raise InputError(f"floor={floor} must be >= 0 (the noise level of |x|)")
     if t_start is not None:
         t_start = check_real(t_start, "t_start")
-    above = np.flatnonzero(xn > floor)
+    atol = float(np.min(getattr(res, "atol", 1e-14)))
+    asked = 1e3 * atol if floor is None else floor
+    level, why = _noise_floor(res, floor)
+    above = np.flatnonzero(xn > level)
     if above.size < 3:
-        raise ValueError(f"too few samples with |x| > {floor:g} to fit a decay rate")
+        raise FitError(f"too few samples with |x| > {level:g} ({why}) to fit a decay rate")
     t_end = t[above[-1]]
-    t_start = t_end / 2 if t_start is None else t_start
-    m = (t >= t_start) & (t <= t_end) & (xn > floor)
+    t_start_eff = t_end / 2 if t_start is None else t_start
+    m = (t >= t_start_eff) & (t <= t_end) & (xn > level)
     if m.sum() < 3:
-        raise ValueError(f"too few samples in [{t_start:g}, {t_end:g}] s to fit a decay rate")
-    slope = np.polyfit(t[m], np.log(xn[m]), 1)[0]
-    return float(-slope)
+        raise FitError(f"too few samples in [{t_start_eff:g}, {t_end:g}] s with |x| > "
+                       f"{level:g} ({why}) to fit a decay rate")
+    notes = []
+    wide = np.flatnonzero(xn > asked)
+    if level > asked and wide.size and t[wide[-1]] > t_end:  # cut at the edge of float64
+        notes.append(f"the samples after t = {t_end:.6g} s are below {why}: round-off, not the "
+                     f"decay, so the window is cut there (floor={asked:g} would have fitted up "
+                     f"to {t[wide[-1]]:.6g} s)")
+    tm, lm, xm = t[m], np.log(xn[m]), xn[m]
+    if floor is not None and floor < 1e3 * atol and np.any(xm <= 1e3 * atol):
+        notes.append(f"floor={floor:g} is below the solver's noise 1000 atol = {1e3 * atol:.3g}:"
+                     f" {int(np.sum(xm <= 1e3 * atol))} of the {xm.size} fitted samples are "
+                     "below it, where |x| is the solver's error, not the decay")
+    slope = np.polyfit(tm, lm, 1)[0]
+    rate = float(-slope)
+    if tm.size >= 8 and tm[-1] > tm[0]:
+        mid = 0.5 * (tm[0] + tm[-1])
+        first, second = tm <= mid, tm >= mid
+        if first.sum() >= 3 and second.sum() >= 3:
+            r1 = float(-np.polyfit(tm[first], lm[first], 1)[0])
+            r2 = float(-np.polyfit(tm[second], lm[second], 1)[0])
+            lvl = float(np.exp(np.median(lm[second])))
+            if rate <= 0:
+                notes.append(
+                    f"the fit window [{tm[0]:.6g}, {tm[-1]:.6g}] s is on a noise floor: |x| "
+                    f"does not decay there (fitted rate {rate:.4g} 1/s; {r1:.4g} on its first "
+                    f"half, {r2:.4g} on its second) but stays near {lvl:.3g}. The decay, if "
+                    f"any, ended before: give floor= above {lvl:.3g} (or an earlier t_start) "
+                    "to fit it")
+            elif r1 > 0 and r2 < 0.25 * r1:
+                notes.append(
+                    f"the fit window [{tm[0]:.6g}, {tm[-1]:.6g}] s reaches a noise floor: |x| "
+                    f"decays at {r1:.4g} 1/s on its first half but {r2:.4g} 1/s on its second, "
+                    f"where it stays near {lvl:.3g}; the fitted {rate:.4g} mixes the decay "
+                    f"with the floor. Give floor= above {lvl:.3g} (or a t_start) to fit the "
+                    "decay alone")
+            else:
+                resid = lm - np.polyval(np.polyfit(tm, lm, 1), tm)
+                drop = rate * (tm[-1] - tm[0])
+                if drop < 3.0 * float(np.std(resid)):
+                    notes.append(
+                        f"the fit window [{tm[0]:.6g}, {tm[-1]:.6g}] s looks like a noise floor:"
+                        f" the fitted decay ({rate:.4g} 1/s, a factor {np.exp(drop):.3g} over "
+                        f"the window) is smaller than the scatter of ln|x| around it (std "
+                        f"{np.std(resid):.3g}); |x| stays near {lvl:.3g}. Give floor= above it "
+                        "(or an earlier t_start) to fit the decay")
+    if notes:
+        warnings.warn("decay_rate: " + "; ".join(notes), NoiseFloorWarning, stacklevel=2)
+    return rate
 
 
 def _at(res, values, when):
