@@ -647,10 +647,59 @@ def default_study(runs: int = 200, seed: int = 0, tf: float = 10.0) -> Study:
 
 # ----------------------------------------------------------------------------- one run
 def _run_errors():
-    """What a run may raise and the study records: the library's own errors, not bugs."""
+    """What a run may raise and the study records as a failed run: the library's own errors.
+
+    ``SimulationError`` (the solver, a signal or a gain broke down), ``InputError``
+    (a drawn constant or signal refused, naming the parameter and the paper's
+    assumption), and the numerical ones (``FloatingPointError`` with
+    ``NussbaumOverflowError``, ``OverflowError``, ``LinAlgError``). Anything else, a
+    plain ``ValueError`` (e.g. numpy's "operands could not be broadcast"),
+    ``TypeError``, ``ZeroDivisionError``, ``KeyError``..., is a programming error,
+    in the library or in the caller's code: it propagates (with a note naming the
+    run), never recorded as if the run had failed.
+    """
+    from ..core.validation import InputError
     from ..sim.simulator import SimulationError
 
-    return (SimulationError, ArithmeticError, ValueError, np.linalg.LinAlgError)
+    return (SimulationError, InputError, FloatingPointError, OverflowError,
+            np.linalg.LinAlgError)
+
+
+def _reason(err) -> str:
+    """The ``reason`` of a failed run: the error's class and message.
+
+    An ``InputError`` is the library's ``ValueError`` (``InputTypeError`` its
+    ``TypeError``): recorded under that name, as the refusals always were.
+    """
+    from ..core.validation import InputError, InputTypeError
+
+    name = type(err).__name__
+    if type(err) is InputTypeError:
+        name = "TypeError"
+    elif type(err) is InputError:
+        name = "ValueError"
+    return f"{name}: {err}"[:400]
+
+
+STUDIES_EXTRA = 'pip install "adaptivebook[studies]"'
+
+
+def _require_extra(what: str, modules=("pandas", "pyarrow")) -> None:
+    """Refuse at once, naming the extra and its install line, when pandas/pyarrow are missing."""
+    import importlib.util
+
+    missing = []
+    for mod in modules:
+        try:
+            found = importlib.util.find_spec(mod) is not None
+        except (ImportError, ValueError):  # a broken or half-removed installation
+            found = False
+        if not found:
+            missing.append(mod)
+    if missing:
+        raise ImportError(
+            f"{what} needs {' and '.join(missing)}, from the optional [studies] extra "
+            f"(pandas, pyarrow, tqdm): {STUDIES_EXTRA}", name=missing[0])
 
 
 def _signals(p, controller=None):
@@ -664,7 +713,9 @@ def _signals(p, controller=None):
     else:
         norm = float(np.linalg.norm(nom))
         if norm == 0:
-            raise ValueError("theta_radius > 0 needs a nonzero theta_nominal (the switching "
+            from ..core.validation import InputError
+
+            raise InputError("theta_radius > 0 needs a nonzero theta_nominal (the switching "
                              "is relative to it)")
         theta = Switching(nom, relative=radius / norm, omega=float(p["theta_omega"]),
                           phase=float(p["theta_phase"]))
@@ -674,7 +725,9 @@ def _signals(p, controller=None):
     off, amp = float(p["b_offset"]), float(p["b_amplitude"])
     if controller in ("AC", "Theorem1") and off * float(p["rho_hat0"]) <= 0 and abs(amp) < abs(
             off):
-        raise ValueError(
+        from ..core.validation import InputError
+
+        raise InputError(
             f"sgn b = {math.copysign(1, off):+g} but rho_hat0 = {p['rho_hat0']:g}: Theorem 1 "
             "needs the true control direction (Assumption 2); use Theorem2 when it is unknown")
     b = Constant(off) if amp == 0 else wingrock_b(offset=off, amplitude=amp,
@@ -736,7 +789,9 @@ def nussbaum_budget(v0: float, b_lo: float, b_hi: float, xi0: float = 0.0, nussb
 
     N = sin_exp if nussbaum is None else nussbaum
     if b_lo <= 0 <= b_hi:
-        raise ValueError(f"b in [{b_lo:g}, {b_hi:g}] contains 0 (Assumption 3)")
+        from ..core.validation import InputError
+
+        raise InputError(f"b in [{b_lo:g}, {b_hi:g}] contains 0 (Assumption 3)")
     g_max, g_end, start = 0.0, 0.0, float(xi0)
     block = 2000 * step
     while start < N.xi_max - step:  # block by block: stop as soon as G reaches -v0
@@ -842,7 +897,15 @@ def run_one(study: Study, run: int, controller: str) -> tuple[dict, np.ndarray]:
         if caught:
             row["reason"] = "warning: " + "; ".join(sorted({str(w.message) for w in caught}))
     except _run_errors() as err:
-        row.update(status="failed", reason=f"{type(err).__name__}: {err}"[:400])
+        row.update(status="failed", reason=_reason(err))
+    except Exception as err:  # a programming error: not a failed run, the caller's to see
+        if hasattr(err, "add_note"):  # Python >= 3.11
+            err.add_note(f"(raised in run {run}, controller {controller!r} of the study; "
+                         f"not recorded as a failed run: a {type(err).__name__} is a "
+                         "programming error in the library or the caller's code, not a failure "
+                         f"of the run. Reproduce: studies.run_one(study, {run}, "
+                         f"{controller!r}))")
+        raise
     row["wall_s"] = time.perf_counter() - t0
     return row, trace
 
@@ -1025,6 +1088,7 @@ def run_study(study: Study, executor: str = "process", workers: int | None = Non
     """
     if executor not in ("serial", "process", "dask"):
         raise ValueError(f"executor={executor!r}: choose 'serial', 'process' or 'dask'")
+    _require_extra("run_study", ("pandas",) + (("tqdm",) if progress else ()))
     from ..core.validation import check_int
 
     workers = (os.cpu_count() or 1) if workers is None else check_int(workers, "workers", 1)
@@ -1087,7 +1151,7 @@ def _dask_client(client, scheduler, workers, processes):
         from dask.distributed import Client, LocalCluster
     except ImportError as err:  # pragma: no cover - depends on the installation
         raise ImportError("executor='dask' needs dask.distributed: "
-                          "pip install 'adaptivebook[dask]'") from err
+                          'pip install "adaptivebook[dask]"') from err
     if scheduler:
         with Client(scheduler) as cl:
             yield cl
@@ -1146,6 +1210,7 @@ class StudyResult:
 
     @classmethod
     def from_rows(cls, study, pairs, **kw):
+        _require_extra("a study's result table", ("pandas",))
         import pandas as pd
 
         rows, traces, wall = [], [], []
@@ -1200,6 +1265,7 @@ class StudyResult:
         return [Path(out) / p.name for p in written]
 
     def _write(self, tmp: Path, csv: bool, figures: bool) -> list[Path]:
+        _require_extra("StudyResult.save (Parquet files)")
         import pandas as pd
 
         files = [tmp / "runs.parquet"]
@@ -1270,6 +1336,7 @@ def load(folder) -> StudyResult:
     >>> load(d + "/out").table.equals(res.table)
     True
     """
+    _require_extra("studies.load (Parquet files)")
     import pandas as pd
 
     folder = Path(folder)
