@@ -114,7 +114,7 @@ def test_the_expansion_of_an_n6_chain_is_refused_at_once_with_its_expected_cost(
     t0 = time.perf_counter()
     with pytest.raises(ValueError, match=r"expanding it in sympy would take about (\d+ min|"
                                          r"\d+\.\d h)") as info:
-        d.alpha
+        _ = d.alpha
     assert time.perf_counter() - t0 < 5.0
     est = design.EXPAND_COST * d.size() ** 2
     assert f"{d.size()} instructions (n = 6, q = 1)" in str(info.value)

@@ -483,11 +483,11 @@ def _tolerance(value, name, lo, hi, why_hi):
     if arr.ndim == 1:  # even of one entry: scipy's LSODA refuses a shape (1,) atol
         raise InputError(
             f"{name} has {arr.size} entr{'y' if arr.size == 1 else 'ies'}: give one number. "
-            "Per-state tolerances are not accepted, for every back end alike: the simulator integrates states the loop does "
-            "not list (the two dissipation quadratures of a fused loop, appended to "
-            "loop.nstates), so no length you can count is right, and the SUNDIALS back end "
-            "(CVODES) takes one scalar. Scale the states instead, or give the smallest of your "
-            f"values ({name}={float(np.min(arr)) if arr.size else 1e-14:g})")
+            "Per-state tolerances are not accepted, for every back end alike: the simulator "
+            "integrates states the loop does not list (the two dissipation quadratures of a "
+            "fused loop, appended to loop.nstates), so no length you can count is right, and "
+            "the SUNDIALS back end (CVODES) takes one scalar. Scale the states instead, or give "
+            f"the smallest of your values ({name}={float(np.min(arr)) if arr.size else 1e-14:g})")
     for v in np.atleast_1d(arr):
         if not v > 0:
             raise InputError(
