@@ -472,15 +472,409 @@ def peak_cases(rng):
     return cases
 
 
+# ----------------------------------------------------------------------------- the edges
+# (tests/test_edges.py): stiff gains, segment budgets, expansions, noise floors, unseen
+# jumps, per-state tolerances, programming errors in studies. A case that must warn
+# returns ("warned", ...) from inside the child only when the warning was emitted.
+def _caught(fn, category):
+    """Run fn, return (value, messages of ``category`` warnings it emitted)."""
+    import warnings
+
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        out = fn()
+    return out, [str(w.message) for w in rec if issubclass(w.category, category)]
+
+
+def _t1(k, b=-2.0):
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ctrl = ab.theorem1_controller(WING, lam=0.6, delta=0.6, k=k, Gamma=1e-3, rho_hat0=-0.3)
+    return ab.closed_loop(WING.plant(theta=ab.paper.THETA_NOMINAL, b=b), ctrl), ctrl
+
+
+def stiffness_cases(rng):
+    from adaptivebook.core import validation as v
+    from adaptivebook.integration.backends import check_run
+    from adaptivebook.laws.regulation import controller_info
+
+    cases = []
+    methods = ["LSODA", "BDF", "Radau", "RK45", "RK23", "DOP853"]
+    ks = [1.0, 3.0, 10.0, 100.0, 1e3, 1e4, 1e5, 1e6, 1e8, 1e12, 1e30, [1.0, 1e6], [1e6, 1.0]]
+    for _ in range(48):
+        k, method = rng.choice(ks), rng.choice(methods)
+        tf = rng.choice([0.1, 1.0, 20.0])
+
+        def fn(k=k, method=method, tf=tf):
+            loop, ctrl = _t1(k)
+            kappa = controller_info(ctrl)["core"].reference_kappa(dict(ctrl.params))
+            _, msgs = _caught(lambda: check_run(loop, tf, ab.paper.X0,
+                                                dict(v.SOLVER_DEFAULTS, method=method)),
+                              v.WorkWarning)
+            return kappa, msgs, method, tf
+
+        def check(out):
+            kappa, msgs, method, tf = out
+            explicit = method in v.EXPLICIT_STABILITY and (
+                kappa * tf / v.EXPLICIT_STABILITY[method] * v.EXPLICIT_STAGES[method]
+                > v.SOLVER_DEFAULTS["max_rhs_per_segment"])
+            must = kappa > v.STIFF_RATE or explicit
+            if not must:
+                return not msgs
+            return bool(msgs) and f"about {kappa:.3g} 1/s" in msgs[0]
+
+        cases.append(Case("stiff gains: announced", f"k={k} {method} tf={tf}", fn, check=check))
+    # real runs: finish (warned) or fail fast with the remedy max_rhs_per_segment
+    for k, method, budget in [(1e3, "LSODA", 10_000), (1e6, "LSODA", 10_000),
+                              (1e6, "BDF", 200), (1e7, "LSODA", 200), (1e12, "LSODA", 200),
+                              (1e6, "RK45", 200), (100.0, "RK45", 10_000), (1.0, "RK45", 10_000)]:
+        def fn(k=k, method=method, budget=budget):
+            loop, _ = _t1(k)
+            try:
+                res, msgs = _caught(lambda: ab.simulate(loop, 1.0, ab.paper.X0, method=method,
+                                                        max_rhs_per_segment=budget),
+                                    v.WorkWarning)
+                return "finished", bool(msgs) or k < 10
+            except ab.SimulationError as err:
+                return "failed", "right-hand-side calls" in str(err) or "failed" in str(err)
+
+        cases.append(Case("stiff gains: runs", f"k={k} {method} budget={budget}", fn,
+                          check=lambda out: out[1]))
+    return cases
+
+
+def breakpoint_cases(rng):
+    from adaptivebook.core import validation as v
+
+    cases = []
+    counts = [0, 1, 10, 1000, 20_000, v.MAX_SEGMENTS, v.MAX_SEGMENTS + 1, 200_000, 10**6]
+    kinds = ["list", "array", "tuple", "generator"]
+    for n in counts:
+        for kind in kinds:
+            def fn(n=n, kind=kind):
+                def bp(t0, tf, n=n, kind=kind):
+                    pts = (t0 + (tf - t0) * (i + 1) / (n + 1) for i in range(n))
+                    if kind == "generator":
+                        return pts
+                    lst = list(pts)
+                    return {"list": lst, "array": np.array(lst), "tuple": tuple(lst)}[kind]
+                return len(ab.Custom(lambda t: -2.0, nominal=-2.0, breakpoints=bp)
+                           .breakpoints(0.0, 1.0))
+
+            cases.append(Case("Custom breakpoints: budget", f"{n} as {kind}", fn,
+                              refuse="segment budget" if n > v.MAX_SEGMENTS else None,
+                              check=lambda got, n=n: got == n))
+    for label, ret, refuse in [("None", None, "breakpoints"), ("a number", 0.5, "breakpoints"),
+                               ("a string", "0.5", "breakpoints"), ("NaN", [0.5, np.nan],
+                                                                   "breakpoints"),
+                               ("inf", [np.inf], "breakpoints"), ("strings", ["a"], "breakpoints"),
+                               ("out of range", [-1.0, 2.0], None), ("unsorted", [0.7, 0.2], None),
+                               ("0-d array", np.array(0.5), "breakpoints")]:
+        def fn(ret=ret):
+            return ab.Custom(lambda t: -2.0, nominal=-2.0,
+                             breakpoints=lambda t0, tf: ret).breakpoints(0.0, 1.0)
+
+        cases.append(Case("Custom breakpoints: odd returns", label, fn, refuse=refuse,
+                          check=lambda got: got == sorted(t for t in got if 0 < t < 1)))
+    for n in [1000, 60_000, 200_000]:  # up front: closed_loop refuses before sampling them all
+        def fn(n=n):
+            b = ab.Custom(lambda t: -2.0, nominal=-2.0,
+                          breakpoints=lambda t0, tf: list(np.linspace(t0, tf, n + 2)[1:-1]))
+            t0 = time.monotonic()
+            loop = ab.closed_loop(WING.plant(theta=ab.paper.THETA_NOMINAL, b=b), _t1(1.0)[1])
+            return loop, time.monotonic() - t0
+
+        cases.append(Case("Custom breakpoints: closed_loop", f"{n} jumps", fn,
+                          refuse="segment budget" if n > v.MAX_SEGMENTS else None,
+                          check=lambda out: out[1] < 30))
+    return cases
+
+
+def expansion_cases(rng):
+    from adaptivebook.synthesis import design
+
+    cases = []
+    specs = [(n, kind) for n in (1, 2, 3, 4, 5, 6) for kind in ("last", "all", "square")]
+    for n, kind in specs:
+        if (n, kind) in ((5, "all"), (5, "square")):
+            continue  # about 30 s each: within the budget, measured in the note
+        def fn(n=n, kind=kind):
+            xs = sp.symbols(f"x1:{n + 1}")
+            if kind == "last":
+                phi = [[sp.Integer(0)] for _ in range(n)]
+                phi[-1] = [xs[0]]
+            elif kind == "all":
+                phi = [[xi] for xi in xs]
+            else:
+                phi = [[xi * xs[0]] for xi in xs]
+            d = ab.derive(ab.StrictFeedback(list(xs), phi))
+            size = d.size()
+            _ = d.alpha
+            return size
+
+        def refuse_for(n=n, kind=kind):
+            xs = sp.symbols(f"x1:{n + 1}")
+            phi = ([[sp.Integer(0)] for _ in range(n - 1)] + [[xs[0]]] if kind == "last" else
+                   [[xi] for xi in xs] if kind == "all" else [[xi * xs[0]] for xi in xs])
+            size = ab.derive(ab.StrictFeedback(list(xs), phi)).size()
+            return "would take about" if size > design.EXPANDED_LIMIT else None
+
+        cases.append(Case("derive: expansion", f"n={n} {kind}", fn, refuse=refuse_for(),
+                          check=lambda size: size <= design.EXPANDED_LIMIT))
+    return cases
+
+
+def _resp(t, x, atol=1e-14):
+    import control as ct
+
+    res = ct.TimeResponseData(t, x[None, :], x[None, :], np.zeros((0, t.size)),
+                              output_labels=["x1"], state_labels=["x1"], input_labels=[],
+                              issiso=False)
+    res.atol = atol
+    return res
+
+
+def floor_cases(rng):
+    from adaptivebook.core import validation as v
+    from adaptivebook.evaluation import analysis
+
+    cases = []
+    t = np.linspace(0.0, 20.0, 2001)
+    for _ in range(40):
+        r = 10 ** rng.uniform(-1, 1.5)
+        lvl = rng.choice([1e-300, 1e-200, 1e-30, 1e-16, 1e-8, 1e-4])
+        noisy = rng.random() < 0.5
+        seed = rng.randrange(10**6)
+
+        def fn(r=r, lvl=lvl, noisy=noisy, seed=seed):
+            g = np.random.default_rng(seed)
+            floor_part = lvl * (np.abs(1 + 0.5 * g.standard_normal(t.size)) if noisy else 1.0)
+            x = np.maximum(np.exp(-r * t), floor_part)
+            rate, msgs = _caught(lambda: analysis.decay_rate(_resp(t, x), labels=["x1"]),
+                                 v.NoiseFloorWarning)
+            return rate, msgs, x, r
+
+        def check(out):
+            rate, msgs, x, r = out
+            fl = 1e3 * 1e-14
+            above = np.flatnonzero(x > fl)
+            t_end = t[above[-1]]
+            win = (t >= t_end / 2) & (t <= t_end) & (x > fl)
+            clean = np.all(np.isclose(x[win], np.exp(-r * t[win]), rtol=1e-12, atol=0))
+            if clean:  # the window is the decay alone: its rate, and no warning
+                return not msgs and abs(rate - r) <= 1e-6 * r
+            return bool(msgs)  # a window with floor samples in it is never fitted silently
+
+        cases.append(Case("decay_rate: floors", f"r={r:.3g} floor={lvl:g} noisy={noisy}", fn,
+                          check=check))
+    for _ in range(12):
+        r = 10 ** rng.uniform(-0.5, 1)
+        lvl = rng.choice([1e-12, 1e-10, 1e-6])
+        lam = rng.choice([0.5 * r, r, 2 * r])
+
+        def fn(r=r, lvl=lvl, lam=lam):
+            x = np.maximum(np.exp(-r * t), lvl)
+            N, msgs = _caught(lambda: analysis.envelope(_resp(t, x), lam=lam, labels=["x1"]),
+                              v.NoiseFloorWarning)
+            return N, msgs, x, lam
+
+        def check(out):
+            N, msgs, x, lam = out
+            keep = x > 1e3 * 1e-14
+            want = float(np.max((x * np.exp(lam * t))[keep]))
+            full = float(np.max(x * np.exp(lam * t)))
+            return abs(N - want) <= 1e-12 * want and (bool(msgs) == (full > want))
+
+        cases.append(Case("envelope: floors", f"r={r:.3g} floor={lvl:g} lam={lam:.3g}", fn,
+                          check=check))
+    x = np.exp(-2.0 * t)
+    for key, val in [("floor", True), ("floor", "1e-3"), ("floor", -1.0), ("floor", np.nan),
+                     ("floor", 1j), ("t_start", "2"), ("t_start", True), ("t_start", np.nan),
+                     ("labels", "x1"), ("labels", [])]:
+        kw = {"labels": ["x1"], key: val}
+        cases.append(Case("decay_rate: odd options", f"{key}={val!r}",
+                          lambda kw=kw: analysis.decay_rate(_resp(t, x), **kw), refuse=key))
+    cases.append(Case("decay_rate: odd options", "all below the floor",
+                      lambda: analysis.decay_rate(_resp(t, np.full(t.size, 1e-20)),
+                                                  labels=["x1"]), refuse="too few samples"))
+    return cases
+
+
+def jump_cases(rng):
+    cases = []
+    for _ in range(24):
+        width = 10 ** rng.uniform(-6, -1)
+        at = rng.uniform(0.1, 0.9)
+        kind = rng.choice(["flip", "nan", "jump"])
+        declared = rng.random() < 0.3
+
+        def fn(width=width, at=at, kind=kind, declared=declared):
+            val = {"flip": 2.0, "nan": float("nan"), "jump": -3.0}[kind]
+            if kind == "jump":
+                def f(t):
+                    return -2.0 if t < at else val
+            else:
+                def f(t):
+                    return val if at < t < at + width else -2.0
+            bp = (lambda t0, tf: [s for s in (at, at + width) if t0 < s < tf]) if declared \
+                else None
+            b = ab.Custom(f, nominal=-2.0, breakpoints=bp)
+            loop, msgs = _caught(lambda: ab.closed_loop(
+                WING.plant(theta=ab.paper.THETA_NOMINAL, b=b), _t1(1.0)[1]),
+                ab.signals.BreakpointWarning)
+            res = ab.simulate(loop, 1.0, ab.paper.X0)
+            return res, msgs, declared
+
+        # declared: the checks see both sides: a flip or NaN is refused before the run;
+        # undeclared: always a BreakpointWarning, and a flip the solver meets is refused
+        refuse = None
+        if declared and kind == "flip":
+            refuse = "changes sign"
+        elif declared and kind == "nan":
+            refuse = "NaN"
+        label = f"{kind} width={width:.2g} at={at:.3f} declared={declared}"
+
+        def check(out):
+            res, msgs, declared = out
+            return declared or bool(msgs)
+
+        if not declared and kind != "jump":
+            def fn2(fn=fn):  # refused during the run, or warned and run through
+                try:
+                    return fn()
+                except (ValueError, TypeError) as err:
+                    if "b(t)" in str(err):
+                        return None, ["refused: " + str(err)[:80]], False
+                    raise
+            cases.append(Case("Custom signals: unseen jumps", label, fn2, check=check))
+        else:
+            cases.append(Case("Custom signals: unseen jumps", label, fn, refuse=refuse,
+                              check=check))
+    return cases
+
+
+def tolerance_cases(rng):
+    cases = []
+    loop = ab.paper.section5_loops()["Theorem2"]
+    n = loop.nstates
+    bad = [np.full(n, 1e-14), np.full(n + 2, 1e-14), np.full(2, 1e-12), [1e-12], [],
+           [[1e-12]], np.full(n, np.nan), [1e-12, -1.0], [True, 1e-12], "1e-12", True, 1j,
+           -1e-12, 0.0, np.nan, np.inf, 1.0, None]
+    for backend in ["scipy", "sundials", "auto"]:
+        for name in ["atol", "rtol"]:
+            for val in bad:
+                if name == "rtol" and isinstance(val, np.ndarray) and val.size and \
+                        val.flat[0] == 1e-14:
+                    val = np.full(val.size, 1e-8)
+                cases.append(Case("per-state tolerances", f"{backend} {name}={val!r}"[:60],
+                                  lambda backend=backend, name=name, val=val: ab.simulate(
+                                      loop, 0.1, ab.paper.X0, backend=backend, **{name: val}),
+                                  refuse=name))
+        for name, val in [("atol", 1e-12), ("rtol", 1e-8), ("atol", np.float64(1e-13))]:
+            cases.append(Case("per-state tolerances", f"{backend} {name}={val!r}",
+                              lambda backend=backend, name=name, val=val: ab.simulate(
+                                  loop, 0.1, ab.paper.X0, backend=backend, **{name: val}),
+                              check=lambda r: np.all(np.isfinite(r.states))))
+    return cases
+
+
+def study_error_cases(rng):
+    from adaptivebook.core.validation import InputError
+    from adaptivebook.model.nussbaum import NussbaumOverflowError
+
+    cases = []
+    programming = [ValueError("operands could not be broadcast"), TypeError("unhashable"),
+                   ZeroDivisionError("division by zero"), KeyError("ctrl_k"),
+                   AttributeError("no attribute"), IndexError("index 3"),
+                   RuntimeError("bug"), AssertionError("internal")]
+    library = [ab.SimulationError("LSODA failed", t=0.1), InputError("delta=-1 must be >= 0"),
+               NussbaumOverflowError("N(xi) overflows"), FloatingPointError("overflow"),
+               OverflowError("math range error"), np.linalg.LinAlgError("singular")]
+    for err in programming + library:
+        for where in ("run_one", "run_study"):
+            def fn(err=err, where=where):
+                def boom(*a, **kw):
+                    raise err
+
+                studies._merits = boom
+                st = studies.Study("section3a", runs=2, tf=0.5)
+                try:
+                    if where == "run_one":
+                        row, _ = studies.run_one(st, 0, "III-A")
+                        return "recorded", row["status"], row["reason"]
+                    tab = studies.run_study(st, executor="serial").table
+                    return "recorded", tab.status.tolist()[0], tab.reason.tolist()[0]
+                except type(err):
+                    return "propagated", type(err).__name__, ""
+
+            is_lib = err in library
+
+            def check(out, is_lib=is_lib, err=err):
+                if is_lib:
+                    return out[0] == "recorded" and out[1] == "failed" and str(err) in out[2]
+                return out[0] == "propagated"
+
+            cases.append(Case("studies: programming errors", f"{type(err).__name__} {where}",
+                              fn, check=check))
+    for missing in [("pandas",), ("pyarrow",), ("pandas", "pyarrow"), ("tqdm",)]:
+        for what in ("run_study", "load", "save"):
+            def fn(missing=missing, what=what):
+                import importlib.util
+
+                real = importlib.util.find_spec
+                importlib.util.find_spec = (lambda name, *a: None if name in missing
+                                            else real(name, *a))
+                st = studies.Study("section3a", runs=1, tf=0.5)
+                d = Path(tempfile.mkdtemp())
+                if what == "run_study":
+                    return studies.run_study(st, executor="serial", progress=True)
+                if what == "load":
+                    return studies.load(d)
+                importlib.util.find_spec = real
+                res = studies.run_study(st, executor="serial")
+                importlib.util.find_spec = (lambda name, *a: None if name in missing
+                                            else real(name, *a))
+                return res.save(d / "out", figures=False)
+
+            needed = {"run_study": ("pandas", "tqdm"), "load": ("pandas", "pyarrow"),
+                      "save": ("pandas", "pyarrow")}[what]
+            hit = any(m in needed for m in missing)
+
+            def fn_import(fn=fn):
+                try:
+                    return fn()
+                except ImportError as err:
+                    raise ValueError(str(err)) from None  # classed by its message
+
+            cases.append(Case("studies: missing extra", f"{what} without {'+'.join(missing)}",
+                              fn_import,
+                              refuse='pip install "adaptivebook[studies]"' if hit else None))
+    return cases
+
+
+EDGE_FAMILIES = [stiffness_cases, breakpoint_cases, expansion_cases, floor_cases, jump_cases,
+                 tolerance_cases, study_error_cases]
+
+
+def loadavg() -> str:
+    try:
+        return Path("/proc/loadavg").read_text().strip()
+    except OSError:  # pragma: no cover - not Linux
+        return "n/a"
+
+
 FAMILIES = [parser_cases, coercion_cases, params_cases, gamma_cases, names_cases, study_cases,
-            output_cases, answer_cases, env_cases, peak_cases]
+            output_cases, answer_cases, env_cases, peak_cases, *EDGE_FAMILIES]
 
 
-def main(seed=17):
+def main(seed=17, families=None):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     rng = random.Random(seed)
+    print(f"load before: {loadavg()}")
     _loop()  # built once: the forked cases share its design graph
-    cases = [c for fam in FAMILIES for c in fam(rng)]
+    cases = [c for fam in (FAMILIES if families is None else families) for c in fam(rng)]
     counts = collections.Counter()
     per_family = collections.defaultdict(collections.Counter)
     odd = []
@@ -498,7 +892,12 @@ def main(seed=17):
                                 ("clear", "handled", "unclear", "silent", "hang", "crash")))
     for fam, label, cls, detail in odd:
         print(f"[{cls}] {fam}: {label}: {detail}")
+    print(f"load after: {loadavg()}")
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 17)
+    # python benchmarks/fuzz_trust.py [seed] [--edges | --all]: the edges' families alone,
+    # or every family (the default: every family, the edges' included)
+    args = [a for a in sys.argv[1:] if not a.startswith("--")]
+    which = (EDGE_FAMILIES if "--edges" in sys.argv else FAMILIES)
+    main(int(args[0]) if args else 17, which)

@@ -457,6 +457,10 @@ class Custom(Signal):
             return []
         limit = _validation.MAX_SEGMENTS
         raw = self._breakpoints(t0, tf)
+        if raw is None or isinstance(raw, (str, bytes)) or not hasattr(raw, "__iter__"):
+            raise InputTypeError(
+                f"breakpoints({t0:g}, {tf:g}) returned {raw!r}: it must return the jump "
+                "instants in (t0, tf) as a list of numbers ([] when there are none)")
         if hasattr(raw, "__len__"):
             count, more = len(raw), False
         else:  # an iterator: read no more than the budget allows
