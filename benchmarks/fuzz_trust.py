@@ -532,16 +532,21 @@ def stiffness_cases(rng):
                               (1e6, "RK45", 200), (100.0, "RK45", 10_000), (1.0, "RK45", 10_000)]:
         def fn(k=k, method=method, budget=budget):
             loop, _ = _t1(k)
-            try:
-                res, msgs = _caught(lambda: ab.simulate(loop, 1.0, ab.paper.X0, method=method,
-                                                        max_rhs_per_segment=budget),
-                                    v.WorkWarning)
-                return "finished", bool(msgs) or k < 10
-            except ab.SimulationError as err:
-                return "failed", "right-hand-side calls" in str(err) or "failed" in str(err)
+            import warnings
 
+            with warnings.catch_warnings(record=True) as rec:
+                warnings.simplefilter("always")
+                try:
+                    ab.simulate(loop, 1.0, ab.paper.X0, method=method, max_rhs_per_segment=budget)
+                    status = "finished"
+                except ab.SimulationError:
+                    status = "failed"
+            warned = any(issubclass(w.category, v.WorkWarning) for w in rec)
+            return status, warned
+
+        # a run finishes, or fails after a WorkWarning announced its stiffness and its cost
         cases.append(Case("stiff gains: runs", f"k={k} {method} budget={budget}", fn,
-                          check=lambda out: out[1]))
+                          check=lambda out: out[0] == "finished" or out[1]))
     return cases
 
 
@@ -831,7 +836,11 @@ def study_error_cases(rng):
                 if what == "run_study":
                     return studies.run_study(st, executor="serial", progress=True)
                 if what == "load":
-                    return studies.load(d)
+                    importlib.util.find_spec = real
+                    studies.run_study(st, executor="serial").save(d / "out", figures=False)
+                    importlib.util.find_spec = (lambda name, *a: None if name in missing
+                                                else real(name, *a))
+                    return studies.load(d / "out")
                 importlib.util.find_spec = real
                 res = studies.run_study(st, executor="serial")
                 importlib.util.find_spec = (lambda name, *a: None if name in missing

@@ -99,6 +99,17 @@ def test_a_custom_signal_declaring_2e5_breakpoints_is_refused_at_once():
     # (before: breakpoints() returned 200000 instants, no error)
 
 
+@pytest.mark.parametrize("ret", [None, 0.5, "0.5", np.array(0.5), np.array([[0.5]])],
+                         ids=["None", "number", "string", "0-d array", "2-d array"])
+def test_breakpoints_returning_no_list_are_refused_naming_breakpoints(ret):
+    # before: "'NoneType' object is not iterable", "len() of unsized object", or a string
+    # read character by character
+    b = ab.Custom(lambda t: -2.0, nominal=-2.0, breakpoints=lambda t0, tf: ret)
+    with pytest.raises(v.InputTypeError, match=r"breakpoints\(0, 1\) returned .*: it must "
+                                               r"return the jump instants"):
+        b.breakpoints(0.0, 1.0)
+
+
 # ----------------------------------------------------------------------------- design
 def _chain(n):
     xs = sp.symbols(f"x1:{n + 1}")

@@ -457,10 +457,12 @@ class Custom(Signal):
             return []
         limit = _validation.MAX_SEGMENTS
         raw = self._breakpoints(t0, tf)
-        if raw is None or isinstance(raw, (str, bytes)) or not hasattr(raw, "__iter__"):
+        if raw is None or isinstance(raw, (str, bytes)) or not hasattr(raw, "__iter__") or (
+                isinstance(raw, np.ndarray) and raw.ndim != 1):
             raise InputTypeError(
                 f"breakpoints({t0:g}, {tf:g}) returned {raw!r}: it must return the jump "
-                "instants in (t0, tf) as a list of numbers ([] when there are none)")
+                "instants in (t0, tf) as a list (or 1-D array) of numbers ([] when there are "
+                "none)")
         if hasattr(raw, "__len__"):
             count, more = len(raw), False
         else:  # an iterator: read no more than the budget allows
