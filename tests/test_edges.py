@@ -63,6 +63,28 @@ def test_an_explicit_method_on_a_stiff_loop_is_told_it_will_spend_its_budget():
     # (before: no warning)
 
 
+def test_a_costly_fast_loop_is_announced_with_the_time_its_budget_allows():
+    # an n = 6 chain (kappa = 1.5e7, 26 102 graph instructions, ~0.5 ms per call) ran
+    # 4-5 min per segment before it failed, with no word before the run
+    xs = sp.symbols("x1:7")
+    chain = ab.StrictFeedback(list(xs), [[xi] for xi in xs])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        ctrl = ab.theorem1_controller(chain, k=1, **T1)
+    loop = ab.closed_loop(chain.plant(theta=[1.0], b=-2.0), ctrl)
+    with pytest.warns(WorkWarning, match=r"a segment can take its whole budget before it "
+                                         r"fails, 510000 right-hand-side calls per segment") \
+            as rec:
+        check_run(loop, 1.0, [0.5] * 6, dict(SOLVER_DEFAULTS))
+    core = controller_info(ctrl)["core"]
+    instr = sum(g.graph.n_instructions() for g in core.graphs)
+    per_call = v.RHS_COST + v.RHS_COST_PER_INSTRUCTION * instr
+    assert f"{per_call * 1e6:.3g} us per call (a law of {instr} graph" in str(rec[0].message)
+    with warnings.catch_warnings():  # the remedy it names: a smaller budget fails sooner
+        warnings.simplefilter("error")
+        check_run(loop, 1.0, [0.5] * 6, dict(SOLVER_DEFAULTS, max_rhs_per_segment=100))
+
+
 def test_the_paper_gains_get_no_stiffness_warning():
     loop, _ = _t1_loop(1.0)
     with warnings.catch_warnings():

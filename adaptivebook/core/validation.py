@@ -103,8 +103,15 @@ MAX_SAMPLE_BYTES = 1_000_000_000
 STIFF_RATE = 1e12
 #: measured cost of one right-hand-side call of a stiff segment, s (wing rock, Theorem 1,
 #: k = 1e6: 510 000 calls of RK45 then Radau in 23 s, of Radau alone in 54 s; LSODA and
-#: BDF at k = 1e7: 34 s and 68 s)
+#: BDF at k = 1e7: 34 s and 68 s): the cost of a small law's graph
 RHS_COST = 1e-4
+#: and per instruction of the law's graphs, s (an n = 6 integrator chain, 26 102
+#: instructions: 5100 calls of LSODA then Radau in 2.45 s, 0.48 ms per call)
+RHS_COST_PER_INSTRUCTION = 1.8e-8
+#: a rate (1/s) above which a loop whose worst segment takes minutes is announced
+SLOW_RATE = 1e6
+#: the worst time of one segment (s) that is announced for a loop faster than SLOW_RATE
+SLOW_SEGMENT = 120.0
 #: how far an explicit method's step reaches along the negative real axis (h |lambda| below
 #: it is stable): RK23 2.5, RK45 3.3, DOP853 6
 EXPLICIT_STABILITY = {"RK23": 2.5, "RK45": 3.3, "DOP853": 6.0}
@@ -117,7 +124,7 @@ FALLBACK_FACTOR = 50
 def check_work(tf: float, t0: float, max_step: float, n_points: int, nx: int,
                ny: int, *, rate: float | None = None, rate_why: str = "",
                method: str = "LSODA", fallback: str = "Radau", segments: int = 1,
-               max_rhs_per_segment: int = 10_000) -> dict:
+               max_rhs_per_segment: int = 10_000, instructions: int = 0) -> dict:
     """Warn, before the run, when it will take minutes or GBs: ``max_step``, ``n_points`` or
     the stiffness that the gains bring.
 
@@ -127,7 +134,11 @@ def check_work(tf: float, t0: float, max_step: float, n_points: int, nx: int,
     ``rate * (tf - t0) / EXPLICIT_STABILITY`` steps; past :data:`STIFF_RATE` any
     method may spend the whole budget of every segment, ``(1 + FALLBACK_FACTOR) *
     max_rhs_per_segment`` right-hand-side calls, before it fails: that worst case is
-    said with its time (:data:`RHS_COST` per call). Returns the estimates.
+    said with its time (:data:`RHS_COST` per call, plus
+    :data:`RHS_COST_PER_INSTRUCTION` per instruction of the law's graphs,
+    ``instructions``); a loop faster than :data:`SLOW_RATE` whose worst segment
+    takes more than :data:`SLOW_SEGMENT` s is announced too (an n = 6 chain: 4 min
+    per segment). Returns the estimates.
 
     Examples
     --------
@@ -160,7 +171,9 @@ def check_work(tf: float, t0: float, max_step: float, n_points: int, nx: int,
     rate = float(rate) if math.isfinite(rate) else math.inf
     budget = int(max_rhs_per_segment)
     worst_calls = segments * (1 + FALLBACK_FACTOR) * budget
-    worst = worst_calls * RHS_COST
+    per_call = RHS_COST + RHS_COST_PER_INSTRUCTION * max(int(instructions), 0)
+    worst = worst_calls * per_call
+    per_segment = (1 + FALLBACK_FACTOR) * budget * per_call
     src = f" ({rate_why})" if rate_why else ""
     parts = []
     if method in EXPLICIT_STABILITY:
@@ -174,14 +187,21 @@ def check_work(tf: float, t0: float, max_step: float, n_points: int, nx: int,
                 f" at least {steps:.3g} steps ({calls:.3g} right-hand-side calls) over "
                 f"[{t0:g}, {tf:g}] s, past the budget of {budget} calls per segment, so every "
                 f"segment will be redone with {fallback}")
+    budget_s = (f"{(1 + FALLBACK_FACTOR) * budget} right-hand-side calls per segment "
+                f"({budget} with {method}, {FALLBACK_FACTOR * budget} with {fallback}) x "
+                f"{segments} segment(s) = {worst_calls:.3g} calls, about {_duration(worst)} at "
+                f"{per_call * 1e6:.3g} us per call"
+                + (f" (a law of {int(instructions)} graph instructions)" if instructions else ""))
     if rate > STIFF_RATE:
         parts.append(
             f"a rate beyond {STIFF_RATE:.0e} 1/s is stiffness past what double precision and "
             "the solver tolerances resolve: the solver may spend the whole budget of every "
-            f"segment before it fails, {(1 + FALLBACK_FACTOR) * budget} right-hand-side calls "
-            f"per segment ({budget} with {method}, {FALLBACK_FACTOR * budget} with "
-            f"{fallback}) x {segments} segment(s) = {worst_calls:.3g} calls, about "
-            f"{_duration(worst)} at {RHS_COST * 1e6:g} us per call")
+            f"segment before it fails, {budget_s}")
+    elif rate > SLOW_RATE and per_segment > SLOW_SEGMENT:
+        parts.append(
+            f"with a rate beyond {SLOW_RATE:.0e} 1/s the solver may need small steps, and "
+            f"each call of this loop is costly: if it struggles, a segment can take its whole "
+            f"budget before it fails, {budget_s}")
     if parts:
         out["worst_seconds"] = worst
         warnings.warn(

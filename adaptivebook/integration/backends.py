@@ -70,16 +70,17 @@ def check_run(loop, tf, x0, options: dict):
         raise _validation.InputError(f"tf={tf} must be finite and > t0={t0} (the final time)")
     x0 = np.atleast_1d(_validation.check_real_array(x0, "x0")).ravel()
     if hasattr(loop, "nstates") and hasattr(loop, "noutputs"):  # else: refused by the caller
-        rate, why, segments = _stiffness(loop, t0, tf)
+        rate, why, segments, instructions = _stiffness(loop, t0, tf)
         _validation.check_work(tf, t0, o["max_step"], o["n_points"], loop.nstates,
                                loop.noutputs, rate=rate, rate_why=why, method=o["method"],
                                fallback=o["fallback"], segments=segments,
-                               max_rhs_per_segment=o["max_rhs_per_segment"])
+                               max_rhs_per_segment=o["max_rhs_per_segment"],
+                               instructions=instructions)
     return tf, t0, x0, _sundials.check_backend(o["backend"])
 
 
 def _stiffness(loop, t0, tf):
-    """``(rate, why, segments)``: the loop's fastest rate estimated from its law's constants.
+    """``(rate, why, segments, instructions)``: the loop's fastest rate from its law's constants.
 
     For a backstepping law of adaptivebook (Theorems 1-2 and the asymptotic
     controller) the rate is the final gain ``kappa`` at the origin (``x = 0``,
@@ -89,22 +90,27 @@ def _stiffness(loop, t0, tf):
     the spectral radius of the loop's Jacobian is 0.6 kappa at the origin and about
     kappa^(5/4) at x(0)). ``kappa`` grows like ``k_i`` to the power ``2n`` with the
     paper's nonlinear damping. ``segments`` counts the solver restarts of the plant's
-    theta(t) and b(t). ``(None, "", 1)`` for other loops.
+    theta(t) and b(t); ``instructions`` those of the law's graphs (the cost of a call).
+    ``(None, "", 1, 0)`` for other loops.
     """
     info = getattr(loop, "_adaptivebook", None) or {}
     ctrl = info.get("controller") if isinstance(info, dict) else None
     core = (getattr(ctrl, "_adaptivebook", None) or {}).get("core")
     if core is None or not getattr(core, "backstepping", False) or not hasattr(
             core, "reference_kappa"):
-        return None, "", 1
+        return None, "", 1, 0
     try:
         with np.errstate(all="ignore"):
             kappa = float(core.reference_kappa(dict(ctrl.params)))
         consts = core.constants(dict(ctrl.params))
     except Exception:  # noqa: BLE001 - an estimate only: the run itself reports the error
-        return None, "", 1
+        return None, "", 1, 0
     if math.isnan(kappa):
-        return None, "", 1
+        return None, "", 1, 0
+    try:
+        instructions = sum(int(g.graph.n_instructions()) for g in core.graphs)
+    except Exception:  # noqa: BLE001 - the cost model's term only
+        instructions = 0
     k = np.atleast_1d(np.asarray(consts.get("k", []), float))
     why = (f"the final gain kappa = {kappa:.3g} at the origin, from k = "
            f"{np.unique(k).tolist() if k.size else '?'}, lambda = {float(consts['lam']):g}, "
@@ -119,7 +125,7 @@ def _stiffness(loop, t0, tf):
             segments = _validation.count_segments(signals, t0, tf)
         except _validation.InputError:
             segments = 1  # refused later, by the run's own segment check
-    return kappa, why, segments
+    return kappa, why, segments, instructions
 
 
 class _Budget(Exception):
