@@ -495,10 +495,38 @@ def _t1(k, b=-2.0):
     return ab.closed_loop(WING.plant(theta=ab.paper.THETA_NOMINAL, b=b), ctrl), ctrl
 
 
-def stiffness_cases(rng):
+def _announced(loop, ctrl, tf, method, x0):
     from adaptivebook.core import validation as v
     from adaptivebook.integration.backends import check_run
     from adaptivebook.laws.regulation import controller_info
+
+    core = controller_info(ctrl)["core"]
+    kappa = core.reference_kappa(dict(ctrl.params))
+    instr = sum(g.graph.n_instructions() for g in core.graphs)
+    _, msgs = _caught(lambda: check_run(loop, tf, x0, dict(v.SOLVER_DEFAULTS, method=method)),
+                      v.WorkWarning)
+    return kappa, msgs, method, tf, instr
+
+
+def _announced_right(out):
+    """Warned exactly when the documented rules say so, with the law's own kappa."""
+    from adaptivebook.core import validation as v
+
+    kappa, msgs, method, tf, instr = out
+    budget = v.SOLVER_DEFAULTS["max_rhs_per_segment"]
+    explicit = method in v.EXPLICIT_STABILITY and (
+        kappa * tf / v.EXPLICIT_STABILITY[method] * v.EXPLICIT_STAGES[method] > budget)
+    per_segment = (1 + v.FALLBACK_FACTOR) * budget * (
+        v.RHS_COST + v.RHS_COST_PER_INSTRUCTION * instr)
+    must = kappa > v.STIFF_RATE or explicit or (kappa > v.SLOW_RATE
+                                                and per_segment > v.SLOW_SEGMENT)
+    if not must:
+        return not msgs
+    return bool(msgs) and f"about {kappa:.3g} 1/s" in msgs[0]
+
+
+def stiffness_cases(rng):
+    from adaptivebook.core import validation as v
 
     cases = []
     methods = ["LSODA", "BDF", "Radau", "RK45", "RK23", "DOP853"]
@@ -509,23 +537,26 @@ def stiffness_cases(rng):
 
         def fn(k=k, method=method, tf=tf):
             loop, ctrl = _t1(k)
-            kappa = controller_info(ctrl)["core"].reference_kappa(dict(ctrl.params))
-            _, msgs = _caught(lambda: check_run(loop, tf, ab.paper.X0,
-                                                dict(v.SOLVER_DEFAULTS, method=method)),
-                              v.WorkWarning)
-            return kappa, msgs, method, tf
+            return _announced(loop, ctrl, tf, method, list(ab.paper.X0))
 
-        def check(out):
-            kappa, msgs, method, tf = out
-            explicit = method in v.EXPLICIT_STABILITY and (
-                kappa * tf / v.EXPLICIT_STABILITY[method] * v.EXPLICIT_STAGES[method]
-                > v.SOLVER_DEFAULTS["max_rhs_per_segment"])
-            must = kappa > v.STIFF_RATE or explicit
-            if not must:
-                return not msgs
-            return bool(msgs) and f"about {kappa:.3g} 1/s" in msgs[0]
+        cases.append(Case("stiff gains: announced", f"k={k} {method} tf={tf}", fn,
+                          check=_announced_right))
+    for n in (1, 2, 3, 4, 5, 6):  # integrator chains: kappa and the graph grow with n
+        for method in ("LSODA", "RK45"):
+            def fn(n=n, method=method):
+                import warnings
 
-        cases.append(Case("stiff gains: announced", f"k={k} {method} tf={tf}", fn, check=check))
+                xs = sp.symbols(f"x1:{n + 1}")
+                chain = ab.StrictFeedback(list(xs), [[xi] for xi in xs])
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    ctrl = ab.theorem1_controller(chain, lam=0.6, delta=0.6, k=1, Gamma=1e-3,
+                                                  rho_hat0=-0.3)
+                loop = ab.closed_loop(chain.plant(theta=[1.0], b=-2.0), ctrl)
+                return _announced(loop, ctrl, 1.0, method, [0.5] * n)
+
+            cases.append(Case("stiff gains: chains", f"n={n} {method}", fn,
+                              check=_announced_right))
     # real runs: finish (warned) or fail fast with the remedy max_rhs_per_segment
     for k, method, budget in [(1e3, "LSODA", 10_000), (1e6, "LSODA", 10_000),
                               (1e6, "BDF", 200), (1e7, "LSODA", 200), (1e12, "LSODA", 200),
