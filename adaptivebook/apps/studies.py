@@ -12,7 +12,11 @@ designs are cached per worker process), simulated with
   alone, so the table is the same for every executor and every worker count.
 * A run that fails (:class:`~adaptivebook.sim.simulator.SimulationError`, a broken
   assumption, an overflow) is recorded with ``status = "failed"`` and its
-  reason; the study goes on.
+  reason; the study goes on. A programming error (a plain ``ValueError`` such as
+  numpy's broadcast error, ``TypeError``, ``ZeroDivisionError``, ...) is not a failed
+  run: it propagates, with a note naming the run (see :func:`_run_errors`).
+* pandas and pyarrow (the optional ``[studies]`` extra) are checked before the
+  first run: ``pip install "adaptivebook[studies]"``.
 * Executors: ``"serial"``; ``"process"`` (``concurrent.futures.ProcessPoolExecutor``,
   the default: nothing to start); ``"dask"`` (``dask.distributed``: a
   ``LocalCluster`` started for you, or the address of a running scheduler).
