@@ -189,6 +189,14 @@ def test_decay_rate_warns_when_its_window_reaches_a_floor_halfway():
         analysis.decay_rate(_response(T, x), labels=["x1"], t_start=2.0)
 
 
+def test_decay_rate_warns_when_a_floor_takes_only_the_last_quarter_of_its_window():
+    # fuzz: |x| = max(e^(-0.513 t), 1e-4) fitted 0.457 on [10, 20] s without a word
+    x = np.maximum(np.exp(-0.513 * T), 1e-4)
+    with pytest.warns(v.NoiseFloorWarning, match=r"on its last quarter, where it stays near "
+                                                 r"0\.0001"):
+        analysis.decay_rate(_response(T, x), labels=["x1"])
+
+
 def test_decay_rate_cuts_round_off_at_the_edge_of_float64_and_says_so():
     # |x| = 1e-300: state_norm squares it to 0 (and read it as 0 below 1.5e-154);
     x = np.maximum(np.exp(-40.0 * T), 1e-300)

@@ -653,6 +653,13 @@ def decay_rate(res, t_start: float | None = None, floor: float | None = None,
             r1 = float(-np.polyfit(tm[first], lm[first], 1)[0])
             r2 = float(-np.polyfit(tm[second], lm[second], 1)[0])
             lvl = float(np.exp(np.median(lm[second])))
+            last = tm >= tm[0] + 0.75 * (tm[-1] - tm[0])  # a floor reached in the last quarter
+            tail, r_tail = "second half", r2
+            if last.sum() >= 3:
+                r4 = float(-np.polyfit(tm[last], lm[last], 1)[0])
+                if r4 < r2:
+                    tail, r_tail = "last quarter", r4
+                    lvl = float(np.exp(np.median(lm[last])))
             if rate <= 0:
                 notes.append(
                     f"the fit window [{tm[0]:.6g}, {tm[-1]:.6g}] s is on a noise floor: |x| "
@@ -660,11 +667,11 @@ def decay_rate(res, t_start: float | None = None, floor: float | None = None,
                     f"half, {r2:.4g} on its second) but stays near {lvl:.3g}. The decay, if "
                     f"any, ended before: give floor= above {lvl:.3g} (or an earlier t_start) "
                     "to fit it")
-            elif r1 > 0 and r2 < 0.25 * r1:
+            elif r1 > 0 and r_tail < 0.25 * r1:
                 notes.append(
                     f"the fit window [{tm[0]:.6g}, {tm[-1]:.6g}] s reaches a noise floor: |x| "
-                    f"decays at {r1:.4g} 1/s on its first half but {r2:.4g} 1/s on its second, "
-                    f"where it stays near {lvl:.3g}; the fitted {rate:.4g} mixes the decay "
+                    f"decays at {r1:.4g} 1/s on its first half but {r_tail:.4g} 1/s on its "
+                    f"{tail}, where it stays near {lvl:.3g}; the fitted {rate:.4g} mixes the decay "
                     f"with the floor. Give floor= above {lvl:.3g} (or a t_start) to fit the "
                     "decay alone")
             else:
