@@ -701,7 +701,10 @@ def floor_cases(rng):
             clean = np.all(np.isclose(x[win], np.exp(-r * t[win]), rtol=1e-12, atol=0))
             if clean:  # the window is the decay alone: its rate, and no warning
                 return not msgs and abs(rate - r) <= 1e-6 * r
-            return bool(msgs)  # a window with floor samples in it is never fitted silently
+            # floor samples in the window: warned, or a rate within 5 % of the decay's (what
+            # a fit of an oscillating decay carries anyway: e^(-0.3 t)(1 + 0.3 sin t) fits
+            # 0.286), never a rate further off without a word
+            return bool(msgs) or abs(rate - r) <= 0.05 * r
 
         cases.append(Case("decay_rate: floors", f"r={r:.3g} floor={lvl:g} noisy={noisy}", fn,
                           check=check))

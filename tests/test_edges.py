@@ -189,11 +189,11 @@ def test_decay_rate_warns_when_its_window_reaches_a_floor_halfway():
         analysis.decay_rate(_response(T, x), labels=["x1"], t_start=2.0)
 
 
-def test_decay_rate_warns_when_a_floor_takes_only_the_last_quarter_of_its_window():
+def test_decay_rate_warns_when_a_floor_holds_the_tail_of_its_window():
     # fuzz: |x| = max(e^(-0.513 t), 1e-4) fitted 0.457 on [10, 20] s without a word
     x = np.maximum(np.exp(-0.513 * T), 1e-4)
-    with pytest.warns(v.NoiseFloorWarning, match=r"on its last quarter, where it stays near "
-                                                 r"0\.0001"):
+    with pytest.warns(v.NoiseFloorWarning, match=r"\|x\| stays at 0\.0001 from t = 17\.9\d* s "
+                                                 r"to the end of the fit window"):
         analysis.decay_rate(_response(T, x), labels=["x1"])
 
 
@@ -213,6 +213,8 @@ def test_a_clean_decay_gets_its_rate_and_no_warning():
                                                                                     rel=2e-2)
         assert analysis.decay_rate(_response(T, np.exp(-0.05 * T)), labels=["x1"]) == \
             pytest.approx(0.05, rel=1e-9)
+        slow = np.exp(-0.3 * T) * (1.0 + 0.3 * np.sin(T))  # a slow oscillation is no floor
+        assert analysis.decay_rate(_response(T, slow), labels=["x1"]) > 0
 
 
 def test_envelope_leaves_the_floor_out_and_says_when_it_would_have_set_it():

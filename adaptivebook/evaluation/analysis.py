@@ -587,6 +587,18 @@ def residual(res, t_start: float | None = None, labels=None) -> float:
     return float(np.max(state_norm(res, labels)[m]))
 
 
+def _flat_tail(tm, lm):
+    """The time from which ln|x| holds one value (to 1e-9) to the end, over at least 5 samples
+    and 2 % of the window, or None: a clamped or saturated floor."""
+    same = np.abs(lm - lm[-1]) <= 1e-9
+    if same[-1] and same.size >= 5:
+        start = same.size - int(np.argmin(same[::-1])) if not same.all() else 0
+        n = same.size - start
+        if n >= 5 and tm[-1] - tm[start] >= 0.02 * (tm[-1] - tm[0]):
+            return float(tm[start])
+    return None
+
+
 def decay_rate(res, t_start: float | None = None, floor: float | None = None,
                labels=None) -> float:
     """Least-squares exponential rate ``r`` of ``|x(t)| ~ C e^(-r t)``.
@@ -653,13 +665,7 @@ def decay_rate(res, t_start: float | None = None, floor: float | None = None,
             r1 = float(-np.polyfit(tm[first], lm[first], 1)[0])
             r2 = float(-np.polyfit(tm[second], lm[second], 1)[0])
             lvl = float(np.exp(np.median(lm[second])))
-            last = tm >= tm[0] + 0.75 * (tm[-1] - tm[0])  # a floor reached in the last quarter
-            tail, r_tail = "second half", r2
-            if last.sum() >= 3:
-                r4 = float(-np.polyfit(tm[last], lm[last], 1)[0])
-                if r4 < r2:
-                    tail, r_tail = "last quarter", r4
-                    lvl = float(np.exp(np.median(lm[last])))
+            tail, r_tail = "second half", r2  # a floor held in the tail: _flat_tail below
             if rate <= 0:
                 notes.append(
                     f"the fit window [{tm[0]:.6g}, {tm[-1]:.6g}] s is on a noise floor: |x| "
@@ -674,6 +680,13 @@ def decay_rate(res, t_start: float | None = None, floor: float | None = None,
                     f"{tail}, where it stays near {lvl:.3g}; the fitted {rate:.4g} mixes the decay "
                     f"with the floor. Give floor= above {lvl:.3g} (or a t_start) to fit the "
                     "decay alone")
+            elif _flat_tail(tm, lm) is not None:
+                t_flat = _flat_tail(tm, lm)
+                notes.append(
+                    f"|x| stays at {xm[-1]:.3g} from t = {t_flat:.6g} s to the end of the fit "
+                    f"window [{tm[0]:.6g}, {tm[-1]:.6g}] s: no decay holds a value, so that "
+                    f"tail is a floor, and the fitted {rate:.4g} includes it. Give floor= above "
+                    f"{xm[-1]:.3g} to fit the decay alone")
             else:
                 resid = lm - np.polyval(np.polyfit(tm, lm, 1), tm)
                 drop = rate * (tm[-1] - tm[0])
