@@ -452,10 +452,12 @@ def theorem1_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
                         prefix: str = "ctrl_", printed_psi: bool = False,
                         factorization: str = "structural", mu_max: float = math.inf,
                         dead_zone: float = 0.0):
-    """Theorem 1: known control direction, adaptive estimate ``rho_hat`` of ``1/ell_b``.
+    r"""Theorem 1: known control direction, adaptive estimate ``rho_hat`` of ``1/ell_b``.
 
-    ``ubar = -kappa z_n``, ``u = rho_hat ubar``, ``theta_hat' = Gamma tau_n``,
-    ``rho_hat' = -gamma_rho sgn(b) mu s_n ubar`` (adaptive4.1), (adaptive4.2).
+    :math:`\bar u = -\kappa z_n`, :math:`u = \hat\rho\,\bar u` (u4.1 (32)),
+    :math:`\dot{\hat\theta} = \Gamma\tau_n` (adaptive4.1 (34)) and
+    :math:`\dot{\hat\rho} = -\gamma_\rho\operatorname{sgn}(b)\,\mu s_n\bar u`
+    (adaptive4.2 (33)).
 
     Every constant (``k``, ``lam``, ``delta``, ``eps_psi``, ``Gamma``,
     ``gamma_rho``) and the initial estimates are python-control params named
@@ -558,10 +560,10 @@ def theorem2_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
                         prefix: str = "ctrl_", allow_non_enhanced: bool = False,
                         printed_psi: bool = False, factorization: str = "structural",
                         mu_max: float = math.inf, dead_zone: float = 0.0):
-    """Theorem 2: unknown control direction and magnitude, Nussbaum gain ``N(xi)``.
+    r"""Theorem 2: unknown control direction and magnitude, Nussbaum gain ``N(xi)``.
 
-    ``ubar = kappa z_n``, ``xi' = mu s_n ubar = kappa s_n^2 >= 0``,
-    ``u = N(xi) ubar`` (u5.1). Parameters as in :func:`theorem1_controller`
+    :math:`\bar u = \kappa z_n`, :math:`\dot\xi = \mu s_n\bar u = \kappa s_n^2 \ge 0`,
+    :math:`u = N(\xi)\,\bar u` (u5.1 (46)). Parameters as in :func:`theorem1_controller`
     (including the remedies ``mu_max`` and ``dead_zone``; with the dead zone
     ``xi' = f kappa s_n^2`` stays ``>= 0``), plus the enhanced Nussbaum
     function and ``xi(0) >= 0``.
