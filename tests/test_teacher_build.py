@@ -61,7 +61,9 @@ def solution_lines(min_len: int = 30) -> list[str]:
 def _build(config: str, site: Path) -> str:
     cmd = [sys.executable, "-m", "mkdocs", "build", "--strict", "--clean",
            "--config-file", str(ROOT / config), "--site-dir", str(site)]
-    env = dict(os.environ, NO_MKDOCS_2_WARNING="1")
+    # the stored 1x figures: what this test reads is the solution cells, and a re-run of
+    # every notebook for the 2x figures (test_docs_site checks those) would double CI's work
+    env = dict(os.environ, NO_MKDOCS_2_WARNING="1", ADAPTIVEBOOK_SITE_FIGURES="stored")
     proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
     log = proc.stdout + proc.stderr
     assert proc.returncode == 0, f"mkdocs build --strict -f {config} failed:\n{log[-4000:]}"
