@@ -47,13 +47,15 @@ class _Moved(_abc.MetaPathFinder, _abc.Loader):
             return _util.spec_from_loader(fullname, self)
         return None
 
+    _specs: dict = {}  # alias name -> the module's own spec
+
     def create_module(self, spec):
         module = _importlib.import_module(f"{__name__}.{MOVED[spec.name.rpartition('.')[2]]}")
-        self._spec = module.__spec__
+        self._specs[spec.name] = module.__spec__
         return module
 
-    def exec_module(self, module):
-        module.__spec__ = self._spec  # the import system set the alias's spec: restore it
+    def exec_module(self, module):  # the import system set the alias's spec: restore it
+        module.__spec__ = self._specs.pop(module.__spec__.name, module.__spec__)
 
 
 if not any(isinstance(f, _Moved) for f in _sys.meta_path):
