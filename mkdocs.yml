@@ -233,6 +233,7 @@ nav:
         - adaptivebook.model.nussbaum: reference/nussbaum.md
         - adaptivebook.model.systems: reference/systems.md
         - adaptivebook.model.blocks: reference/blocks.md
+        - adaptivebook.model.references: reference/references.md
       - "synthesis: design": reference/design.md
       - "integration: back ends, samples, sundials": reference/integration.md
       - "loop: the one loop class": reference/loop.md

@@ -182,7 +182,7 @@ def mrac_reference_model(n: int, bandwidth: float = 2.0, smooth: bool = False,
     ``smooth=False``: ``rm = r`` (MATLAB's arrangement: the square wave drives
     ``xm`` directly). ``smooth=True``: a first-order prefilter
     ``rm' = w (r - rm)`` comes first, so ``xm1`` is the output of
-    ``w^(n+1)/(s + w)^(n+1)``, the reference :func:`~adaptivebook.laws.tracking.reference_model`
+    ``w^(n+1)/(s + w)^(n+1)``, the reference :func:`~adaptivebook.model.references.reference_model`
     gives the tracking designs (the same ``y_r`` from zero initial states).
     In both cases ``xm' = Am xm + Bm rm`` holds exactly with
     ``(Am, Bm) = companion_model(n, bandwidth)``.
@@ -446,7 +446,7 @@ def mrac_loop(plant, controller, reference, command, name: str = "mrac_loop",
         its ``Am`` must be the controller's).
     command : callable or control.InputOutputSystem
         ``r(t)``: a callable of time, ideally with ``breakpoints(t0, tf)``
-        (:class:`~adaptivebook.laws.tracking.SquareWave`, an :mod:`adaptivebook.model.signals`
+        (:class:`~adaptivebook.model.references.SquareWave`, an :mod:`adaptivebook.model.signals`
         signal), wrapped in a ``ct.nlsys`` with output ``r``; or such a system.
     check_assumptions : bool
         Refuse a ``b(t)`` that changes sign or has the sign opposite to the
@@ -464,7 +464,7 @@ def mrac_loop(plant, controller, reference, command, name: str = "mrac_loop",
     >>> from adaptivebook.laws.mrac import mrac_controller, mrac_loop
     >>> from adaptivebook.laws.mrac import mrac_reference_model
     >>> import adaptivebook as ab
-    >>> from adaptivebook.laws.tracking import SquareWave
+    >>> from adaptivebook.model.references import SquareWave
     >>> wing = ab.wingrock_system()
     >>> loop = mrac_loop(wing.plant(theta=ab.paper.THETA_NOMINAL, b=-2.0),
     ...                  mrac_controller(wing, direction=-1), mrac_reference_model(2),
@@ -623,7 +623,7 @@ def lyapunov_rate(loop, t: float, X, params: dict | None = None, theta_l=None,
     >>> from adaptivebook.laws.mrac import lyapunov_rate, mrac_controller
     >>> from adaptivebook.laws.mrac import mrac_loop, mrac_reference_model
     >>> import adaptivebook as ab
-    >>> from adaptivebook.laws.tracking import SquareWave
+    >>> from adaptivebook.model.references import SquareWave
     >>> wing = ab.wingrock_system()
     >>> loop = mrac_loop(wing.plant(theta=ab.paper.THETA_NOMINAL, b=-2.0),
     ...                  mrac_controller(wing, direction=-1), mrac_reference_model(2),
@@ -878,7 +878,7 @@ def simulate_mrac(loop, tf: float, x0, params: dict | None = None, xm0=None,
     >>> from adaptivebook.laws.mrac import mrac_loop, mrac_reference_model
     >>> from adaptivebook.laws.mrac import simulate_mrac
     >>> import adaptivebook as ab
-    >>> from adaptivebook.laws.tracking import SquareWave
+    >>> from adaptivebook.model.references import SquareWave
     >>> wing = ab.wingrock_system()
     >>> loop = mrac_loop(wing.plant(theta=ab.paper.THETA_NOMINAL, b=-2.0),
     ...                  mrac_controller(wing, direction=-1, gamma_w=5.0),

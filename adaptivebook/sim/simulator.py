@@ -100,7 +100,7 @@ def closed_loop(plant, controller, name: str = "loop", check_assumptions: bool =
     if builder is not None:
         if reference is None:
             raise ValueError(f"controller '{controller.name}' tracks a reference: give "
-                             "reference= (e.g. adaptivebook.laws.tracking.reference_model)")
+                             "reference= (e.g. adaptivebook.model.references.reference_model)")
         return builder(plant, controller, reference, command=command, name=name,
                        actuator=actuator, sensor=sensor, check_assumptions=check_assumptions)
     if reference is not None or command is not None:

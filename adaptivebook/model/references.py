@@ -1,0 +1,198 @@
+"""Reference generators and commands for tracking and MRAC: ``y_r`` and its derivatives.
+
+:func:`reference_model` (a stable linear filter of order ``n + 1`` driven by a command
+``r(t)``, outputs ``yr, yr_d1, ..., yr_d<n>``), :func:`sine_reference` (a sum of sines,
+no input), :class:`SquareWave` (a command with its jump instants) and
+:func:`command_system` (a command ``r(t)`` as a system). The tracking laws
+(:mod:`adaptivebook.laws.tracking`) read the references' descriptions to put them on
+their fused graph; a reference of your own with the same outputs works on the generic path.
+"""
+
+from __future__ import annotations
+
+import math
+
+import control as ct
+import numpy as np
+
+from ..core.validation import check_positive, check_real
+from .signals import square_wave_breakpoints
+
+__all__ = ["reference_names", "reference_model", "sine_reference", "SquareWave",
+           "command_system"]
+
+
+def reference_names(n: int) -> list[str]:
+    """``['yr', 'yr_d1', ..., 'yr_d<n>']``: y_r and its first ``n`` derivatives.
+
+    Examples
+    --------
+    >>> from adaptivebook.model.references import reference_names
+    >>> reference_names(2)
+    ['yr', 'yr_d1', 'yr_d2']
+    """
+    return ["yr"] + [f"yr_d{k}" for k in range(1, n + 1)]
+
+
+
+class SquareWave:
+    """A square-wave command ``offset + amplitude sgn(sin(2 pi t / period + phase))``.
+
+    A signal with its jump instants (``breakpoints``), for :func:`reference_model`.
+
+    Examples
+    --------
+    >>> from adaptivebook.model.references import SquareWave
+    >>> sq = SquareWave(amplitude=0.2, period=10.0)
+    >>> float(sq(2.0)[0]), float(sq(7.0)[0]), [round(t, 3) for t in sq.breakpoints(0, 12)]
+    (0.2, -0.2, [5.0, 10.0])
+    """
+
+    #: piecewise constant: a fused graph reads it once per segment
+    constant_between_breakpoints = True
+
+    dim = 1
+
+    def __init__(self, amplitude: float, period: float, offset: float = 0.0,
+                 phase: float = 0.0):
+        self.amplitude = check_real(amplitude, "amplitude")
+        self.period = check_positive(period, "period", "the period of the square wave")
+        self.offset, self.phase = check_real(offset, "offset"), check_real(phase, "phase")
+        self.omega = 2 * math.pi / self.period
+
+    def __call__(self, t: float) -> np.ndarray:
+        return np.array([self.value(t)])
+
+    def value(self, t: float) -> float:
+        v = math.sin(self.omega * t + self.phase)
+        return self.offset + self.amplitude * (1.0 if v > 0 else -1.0 if v < 0 else 0.0)
+
+    def breakpoints(self, t0: float, tf: float) -> list[float]:
+        return square_wave_breakpoints(self.omega, t0, tf, self.phase)
+
+    def segment_numbers(self, ta: float, tb: float) -> np.ndarray:
+        """The level on ``(ta, tb)`` between jumps (for the compiled back end)."""
+        return np.array([self.value(0.5 * (ta + tb))])
+
+    def segment_sx(self, t, z) -> list:
+        """The command on a segment as an expression: its level ``z[0]``."""
+        return [z[0]]
+
+    def __repr__(self) -> str:
+        return f"SquareWave(amplitude={self.amplitude}, period={self.period})"
+
+
+def reference_model(n: int, bandwidth: float = 2.0, name: str = "ref"):
+    """A stable linear reference model of order ``n + 1`` from a command ``r``.
+
+    ``Y_r(s) = omega^(n+1) / (s + omega)^(n+1) R(s)`` in companion form: its
+    states are ``y_r, y_r', ..., y_r^(n)``, so the outputs ``yr, yr_d1, ...,
+    yr_d<n>`` are exact derivatives (``y_r^(n+1)`` involves ``r``, which a
+    tracking controller of order ``n`` never needs). A square-wave ``r``
+    gives a reference with ``n`` continuous derivatives.
+
+    Examples
+    --------
+    >>> from adaptivebook.model.references import reference_model
+    >>> ref = reference_model(2, bandwidth=3.0)
+    >>> ref.input_labels, ref.output_labels
+    (['r'], ['yr', 'yr_d1', 'yr_d2'])
+    >>> round(float(ref.dcgain()[0, 0]), 12)
+    1.0
+    """
+    if int(n) != n or n < 1:
+        raise ValueError(f"n={n} must be a positive integer (the plant's order)")
+    n = int(n)
+    w = check_positive(bandwidth, "bandwidth", "the model's poles are all at -bandwidth")
+    m = n + 1
+    coeffs = np.poly(np.full(m, -w))  # s^m + c1 s^(m-1) + ... + cm
+    A = np.zeros((m, m))
+    A[:-1, 1:] = np.eye(m - 1)
+    A[-1, :] = -coeffs[1:][::-1]
+    B = np.zeros((m, 1))
+    B[-1, 0] = w**m
+    names = reference_names(n)
+    sys = ct.ss(A, B, np.eye(m), np.zeros((m, 1)), inputs=["r"], outputs=names,
+                states=list(names), name=name)
+    sys.__class__ = _DescribedSS  # pickles as its description
+    sys._rebuild = (reference_model, (n, w, name))
+    sys._adaptivebook = {"role": "reference", "kind": "model", "A": A, "B": B, "n": n}
+    return sys
+
+
+class _DescribedSS(ct.StateSpace):
+    """A reference model of this module: pickles as ``reference_model(n, bandwidth, name)``."""
+
+    def __reduce__(self):
+        return self._rebuild
+
+
+class _DescribedNL(ct.NonlinearIOSystem):
+    """A sine reference or command of this module: pickles as the call that built it.
+
+    python-control's system holds local functions, which do not pickle; the
+    description does (params set after construction are kept).
+    """
+
+    def __reduce__(self):
+        return (_rebuild_described, (self._rebuild, dict(self.params or {})))
+
+
+def _rebuild_described(rebuild, params):
+    func, args = rebuild
+    sys = func(*args)
+    sys.params = params
+    return sys
+
+
+def sine_reference(n: int, amplitudes, omegas, phases=0.0, offset: float = 0.0,
+                   name: str = "ref"):
+    """``y_r(t) = offset + sum_j a_j sin(omega_j t + phi_j)`` and its first ``n`` derivatives.
+
+    A python-control system with no input and no state: outputs ``yr,
+    yr_d1, ..., yr_d<n>`` computed analytically.
+
+    Examples
+    --------
+    >>> from adaptivebook.model.references import sine_reference
+    >>> ref = sine_reference(1, [1.0], [2.0])
+    >>> [round(float(v), 6) for v in ref.output(0.0, [], [])]
+    [0.0, 2.0]
+    """
+    if int(n) != n or n < 1:
+        raise ValueError(f"n={n} must be a positive integer (the plant's order)")
+    n = int(n)
+    a = np.atleast_1d(np.asarray(amplitudes, float)).ravel()
+    om = np.atleast_1d(np.asarray(omegas, float)).ravel()
+    ph = np.broadcast_to(np.asarray(phases, float), a.shape).copy()
+    if a.shape != om.shape or not (np.all(np.isfinite(a)) and np.all(np.isfinite(om))
+                                   and np.all(np.isfinite(ph))):
+        raise ValueError("amplitudes, omegas and phases must be finite and of one length")
+    off = check_real(offset, "offset")
+    ks = np.arange(n + 1)
+
+    def out(t, x, u, params):
+        arg = om[None, :] * t + ph[None, :] + ks[:, None] * (math.pi / 2)
+        v = (a[None, :] * om[None, :] ** ks[:, None] * np.sin(arg)).sum(axis=1)
+        v[0] += off
+        return v
+
+    sys = ct.nlsys(None, out, inputs=0, outputs=reference_names(n), name=name)
+    sys.__class__ = _DescribedNL
+    sys._rebuild = (sine_reference, (n, a, om, ph, off, name))
+    sys._adaptivebook = {"role": "reference", "kind": "sines", "a": a, "omega": om,
+                         "phase": ph, "offset": off, "n": n}
+    return sys
+
+
+def command_system(command, name="cmd"):
+    sig = command
+
+    def out(t, x, u, params):
+        return np.array([float(np.asarray(sig(t)).ravel()[0])])
+
+    sys = ct.nlsys(None, out, inputs=0, outputs=["r"], name=name)
+    sys.__class__ = _DescribedNL
+    sys._rebuild = (command_system, (command, name))
+    sys._adaptivebook = {"role": "command", "signal": sig}
+    return sys
