@@ -217,13 +217,14 @@ def _inside(t, segment_of, segments):
 
 
 def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
-    """The integrated dissipation inequality of the proofs, measured.
+    r"""The integrated dissipation inequality of the proofs, measured.
 
-    ``D(t) = V(t) - V(0) - int_0^t r(tau) dtau`` with ``r = -sum k_i s_i^2``
-    (Theorem 1, baseline, Section III-A/B) or ``r = (b N + 1) xi' - sum k_i s_i^2``
-    (Theorem 2, Section III-C). The inequality holds for all ``t1 < t2``
-    exactly when ``D`` never increases; the *margin* is its largest increase
-    ``max_{t1 < t2} D(t2) - D(t1)`` (0 when it holds). The integral comes from
+    :math:`D(t) = V(t) - V(0) - \int_0^t r(\tau)\,d\tau` with
+    :math:`r = -\sum_i k_i s_i^2` (Theorem 1, baseline, Section III-A/B) or
+    :math:`r = (b\mathcal N + 1)\dot\xi - \sum_i k_i s_i^2` (Theorem 2, Section III-C).
+    The inequality holds for all :math:`t_1 < t_2` exactly when :math:`D` never
+    increases; the *margin* is its largest increase
+    :math:`\max_{t_1 < t_2} D(t_2) - D(t_1)` (0 when it holds). The integral comes from
     the two quadrature states :func:`~adaptivebook.sim.simulator.simulate` solves
     along with the loop (``res.quadratures``), or else from a composite
     Simpson sum over the samples.
