@@ -69,6 +69,30 @@ def test_no_private_name_is_imported_across_modules():
     assert not taken, f"private names imported across modules: {taken}"
 
 
+def test_no_private_attribute_of_another_module_is_used():
+    """``from ..core import validation as _validation`` then ``_validation._x``: also private."""
+    taken = []
+    for _, path in _modules():
+        tree = ast.parse(path.read_text())
+        here = ["adaptivebook", *path.relative_to(PKG).with_suffix("").parts]
+        aliases = {}
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.level:
+                base = here[:len(here) - node.level] + (node.module.split(".")
+                                                        if node.module else [])
+                for a in node.names:
+                    target = PKG.joinpath(*base[1:], a.name + ".py")
+                    if target.is_file():
+                        aliases[a.asname or a.name] = ".".join(base + [a.name])
+        for node in ast.walk(tree):
+            if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
+                    and node.value.id in aliases and node.attr.startswith("_")
+                    and not node.attr.startswith("__")):
+                taken.append(f"{path.relative_to(PKG)}:{node.lineno}: "
+                             f"{aliases[node.value.id]}.{node.attr}")
+    assert not taken, f"private attributes of other modules used: {taken}"
+
+
 def test_no_import_cycle_between_modules():
     graph = {}
     for _, path in _modules():

@@ -51,7 +51,8 @@ __all__ = [
     "check_regressor", "check_regressors", "overflow_horizon", "usable_horizon",
     "check_horizon", "count_segments", "check_segments", "explain_failure",
     "check_closed_loop", "check_section3_params", "check_section3_plant",
-    "check_assumptions_over", "LOG_DBL_MAX", "ROUND_OFF_V01", "OVERFLOW_MARGIN",
+    "check_assumptions_over", "format_duration", "LOG_DBL_MAX", "ROUND_OFF_V01",
+    "OVERFLOW_MARGIN",
     "MAX_SEGMENTS", "WARN_SEGMENTS", "WorkWarning", "FitError", "NoiseFloorWarning",
     "check_work",
 ]
@@ -189,7 +190,8 @@ def check_work(tf: float, t0: float, max_step: float, n_points: int, nx: int,
                 f"segment will be redone with {fallback}")
     budget_s = (f"{(1 + FALLBACK_FACTOR) * budget} right-hand-side calls per segment "
                 f"({budget} with {method}, {FALLBACK_FACTOR * budget} with {fallback}) x "
-                f"{segments} segment(s) = {worst_calls:.3g} calls, about {_duration(worst)} at "
+                f"{segments} segment(s) = {worst_calls:.3g} calls, about "
+                f"{format_duration(worst)} at "
                 f"{per_call * 1e6:.3g} us per call"
                 + (f" (a law of {int(instructions)} graph instructions)" if instructions else ""))
     if rate > STIFF_RATE:
@@ -970,7 +972,7 @@ def check_segments(signals, t0: float, tf: float, max_segments: int = MAX_SEGMEN
     rates = [f"{getattr(s, 'label', None) or type(s).__name__.lstrip('_')}(omega={s.omega:g})"
              for s in signals if getattr(s, "omega", 0)]
     msg = (f"{n} solver segments over [{t0:g}, {tf:g}] s (the solver restarts at every jump "
-           f"of {', '.join(rates) or 'theta(t), b(t)'}): about {_duration(sec)} and "
+           f"of {', '.join(rates) or 'theta(t), b(t)'}): about {format_duration(sec)} and "
            f"{byt / 1e9:.3g} GB of samples at {SEGMENT_COST[0] * 1e3:g} ms and "
            f"{SEGMENT_COST[1] / 1e3:g} KB per segment")
     if n > max_segments:
@@ -980,7 +982,15 @@ def check_segments(signals, t0: float, tf: float, max_segments: int = MAX_SEGMEN
     return n
 
 
-def _duration(sec: float) -> str:
+def format_duration(sec: float) -> str:
+    """``sec`` in the unit a reader takes in: s below 2 min, min below 2 h, else h.
+
+    Examples
+    --------
+    >>> from adaptivebook.core.validation import format_duration
+    >>> format_duration(30), format_duration(840), format_duration(9000)
+    ('30 s', '14 min', '2.5 h')
+    """
     if sec < 120:
         return f"{sec:.0f} s"
     if sec < 7200:

@@ -476,7 +476,7 @@ class Custom(Signal):
             raise _validation.SegmentBudgetError(
                 f"{name}: breakpoints({t0:g}, {tf:g}) declares {'more than ' if more else ''}"
                 f"{limit if more else count} jumps, past the segment budget of {limit} solver "
-                f"restarts (validation.MAX_SEGMENTS; about {_validation._duration(sec)} at "
+                f"restarts (validation.MAX_SEGMENTS; about {_validation.format_duration(sec)} at "
                 f"{_validation.SEGMENT_COST[0] * 1e3:g} ms per segment): refused before any "
                 "work. Declare only the jumps the solver must see, or shorten the horizon")
         pts = _finite_vector(list(raw) or [t0], "breakpoints(t0, tf)")

@@ -58,6 +58,7 @@ import numpy as np
 import sympy as sp
 
 from ..core import engine
+from ..core.validation import format_duration
 from ..model.systems import StrictFeedback
 
 __all__ = ["BacksteppingDesign", "derive", "hadamard", "design_graph", "DesignGraph",
@@ -508,7 +509,7 @@ class BacksteppingDesign:
                 est = EXPAND_COST * size**2
                 raise ValueError(
                     f"this design's graph has {size} instructions (n = {self.n}, q = {self.q}):"
-                    f" expanding it in sympy would take about {_duration(est)} (about "
+                    f" expanding it in sympy would take about {format_duration(est)} (about "
                     f"{EXPAND_COST:g} s x size^2, measured) and be unreadably large; refused "
                     f"above {EXPANDED_LIMIT} instructions (EXPAND_BUDGET = {EXPAND_BUDGET:g} s)."
                     " Use latex(name, i) for the paper's recursive form, or the numbers from "
@@ -589,14 +590,6 @@ class BacksteppingDesign:
         k, lam, delta, eps = consts
         return self.graph.evaluate(x, theta_hat, mu, [float(v) for v in k], float(lam),
                                    float(delta), float(eps), Gamma)
-
-
-def _duration(sec: float) -> str:
-    if sec < 120:
-        return f"{sec:.0f} s"
-    if sec < 7200:
-        return f"{sec / 60:.0f} min"
-    return f"{sec / 3600:.1f} h"
 
 
 def _recursive_tex(name, i, n, factorization):
