@@ -28,20 +28,23 @@ from __future__ import annotations
 
 import math
 import sys as _sys
+import time as _time
 
 import casadi as ca
+import control as ct
 import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..core import engine
 from ..core import validation as _validation
 from ..core.errors import SimulationError
+from ..core.params import run_params
 from ..model.nussbaum import NussbaumOverflowError
 from . import samples as _samples
 from . import sundials as _sundials
 
 __all__ = ["FusedGraph", "GenericLoop", "integrate", "check_run", "checked_options",
-           "peak_of"]
+           "peak_of", "response"]
 
 
 def check_run(loop, tf, x0, options: dict):
@@ -101,6 +104,32 @@ def checked_options(loop, tf, x0, options: dict, caller: str):
     tf, t0, x0, backend = check_run(loop, tf, x0, opts)
     opts.update(t0=t0, backend=backend)
     return tf, x0, opts
+
+
+def response(loop, T, Y, XS, *, title: str, run, params, quadratures, path: str,
+             path_why: str, backend: tuple, wall0: float, tolerances: tuple, **extra):
+    """The ``control.TimeResponseData`` every simulator returns, with the run's record.
+
+    ``run`` is :func:`integrate`'s ``(segment_of, segments, nfev)``, ``backend`` the
+    ``(back end that ran, why)``, ``tolerances`` ``(rtol, atol, method)``; ``extra``
+    attributes of one loop kind (``breakpoints``, ``ell`` ...) are attached as given.
+    """
+    res = ct.TimeResponseData(T, Y, XS, np.zeros((0, T.size)), output_labels=loop.output_labels,
+                              state_labels=loop.state_labels, input_labels=[],
+                              sysname=loop.name, params=params, title=f"{title} of {loop.name}",
+                              plot_inputs=False, issiso=False)
+    res.segment_of, res.segments, res.nfev = run
+    res.quadratures = quadratures
+    res.rtol, res.atol, res.method = tolerances
+    res.loop = loop
+    res.sim_params = dict(params or {})
+    res.params = run_params(loop, params)
+    res.path, res.path_why = path, path_why
+    res.backend, res.backend_reason = backend
+    for name, value in extra.items():
+        setattr(res, name, value)
+    res.wall_time = _time.perf_counter() - wall0
+    return res
 
 
 def peak_of(loop, rhs_obj, n_loop: int, name: str = "u"):

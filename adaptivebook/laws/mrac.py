@@ -60,7 +60,7 @@ from scipy.linalg import solve_continuous_lyapunov
 
 from ..core import engine
 from ..core.errors import SimulationError
-from ..core.params import frozen, merged_params, run_params
+from ..core.params import frozen, merged_params
 from ..core.results import Dissipation
 from ..core.validation import (
     InputError,
@@ -73,7 +73,14 @@ from ..core.validation import (
     check_spd,
     check_vector,
 )
-from ..integration.backends import FusedGraph, GenericLoop, checked_options, integrate, peak_of
+from ..integration.backends import (
+    FusedGraph,
+    GenericLoop,
+    checked_options,
+    integrate,
+    peak_of,
+    response,
+)
 from ..loop.connect import Loop, connect, loop_of
 from ..model.signals import Constant, Switching, merged_breakpoints
 from ..model.systems import StrictFeedback, plant_signals
@@ -965,28 +972,16 @@ def _run(loop, tf, x0, params, xm0, theta_l, b_l, *, method, rtol, atol, n_point
     quad = {"int_eQe": XS[-2].copy(), "int_L": XS[-1].copy()} if quadratures else None
     XS = XS[:ns]
     Yout = rhs_obj.outputs_many(Tm, XS)
-    res = ct.TimeResponseData(Tm, Yout, XS, np.zeros((0, Tm.size)),
-                              output_labels=loop.output_labels, state_labels=loop.state_labels,
-                              input_labels=[], sysname=loop.name, plot_inputs=False,
-                              issiso=False, title=f"MRAC simulation of {loop.name}")
-    res.quadratures = quad
-    res.nfev = nfev
-    res.segment_of, res.segments = seg_of, segs
-    res.wall_time = _time.perf_counter() - wall0
-    res.breakpoints = cuts[1:-1]
-    res.loop = loop
-    res.sim_params = params
-    res.ell = (pc.theta_l, pc.b_l)
-    res.fast = fused is not None
-    res.params = run_params(loop, params)
-    res.backend = "scipy"
-    res.backend_reason = ("backend='scipy' was asked for" if backend == "scipy" else
-                          "scipy because the MRAC loop graph has no CVODES signal slots")
-    res.path = "fused" if fused is not None else "generic"  # checked at a perturbed x0
-    res.path_why = "" if fused is not None else (
-        "fast=False" if not fast else "not an adaptivebook plant, StateSpace reference and "
-        "command signal, or the fused graph disagreed with python-control's dynamics")
-    return res
+    return response(
+        loop, Tm, Yout, XS, title="MRAC simulation", run=(seg_of, segs, nfev), params=params,
+        quadratures=quad, path="fused" if fused is not None else "generic",
+        path_why="" if fused is not None else (
+            "fast=False" if not fast else "not an adaptivebook plant, StateSpace reference "
+            "and command signal, or the fused graph disagreed with python-control's dynamics"),
+        backend=("scipy", "backend='scipy' was asked for" if backend == "scipy" else
+                 "scipy because the MRAC loop graph has no CVODES signal slots"),
+        wall0=wall0, tolerances=(rtol, atol, method), breakpoints=cuts[1:-1],
+        ell=(pc.theta_l, pc.b_l), fast=fused is not None)
 
 
 def mrac_lyapunov(res, theta_l=None, b_l=None) -> np.ndarray:

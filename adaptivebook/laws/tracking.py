@@ -50,7 +50,7 @@ import numpy as np
 
 from ..core import engine
 from ..core.errors import SimulationError
-from ..core.params import frozen, run_params
+from ..core.params import frozen
 from ..core.params import merged_params as _merged
 from ..core.results import Dissipation
 from ..core.validation import (
@@ -63,7 +63,7 @@ from ..core.validation import (
     check_vector,
 )
 from ..integration import sundials as _sundials
-from ..integration.backends import FusedGraph, GenericLoop, checked_options, peak_of
+from ..integration.backends import FusedGraph, GenericLoop, checked_options, peak_of, response
 from ..integration.backends import integrate as _integrate
 from ..loop.connect import Loop, connect, loop_of
 from ..model import blocks as _blocks
@@ -1221,24 +1221,10 @@ def run_tracking(loop, tf: float, x0, params: dict, ref_x0, *, method: str, rtol
     Y = rhs_obj.outputs_many(Tm, XS)
     if Y is None:  # the generic back end: python-control's own output, sample by sample
         Y = np.column_stack([rhs_obj.outputs(t, x) for t, x in zip(Tm, XS.T)])
-    res = ct.TimeResponseData(Tm, Y, XS, np.zeros((0, Tm.size)),
-                              output_labels=loop.output_labels, state_labels=loop.state_labels,
-                              input_labels=[], sysname=loop.name, plot_inputs=False,
-                              issiso=False, title=f"Tracking simulation of {loop.name}")
-    res.quadratures = quad
-    res.nfev = nfev
-    res.segment_of, res.segments = seg_of, segs
-    res.rtol, res.atol, res.method = rtol, atol, method
-    res.wall_time = _time.perf_counter() - wall0
-    res.loop = loop
-    res.breakpoints = cuts[1:-1]
-    res.sim_params = dict(params)
-    res.fused = fused
-    res.path = "fused" if fused else "generic"
-    res.path_why = "; ".join(why_not)
-    res.params = run_params(loop, params)
-    res.backend, res.backend_reason = ran, reason
-    return res
+    return response(loop, Tm, Y, XS, title="Tracking simulation", run=(seg_of, segs, nfev),
+                    params=params, quadratures=quad, path="fused" if fused else "generic",
+                    path_why="; ".join(why_not), backend=(ran, reason), wall0=wall0,
+                    tolerances=(rtol, atol, method), breakpoints=cuts[1:-1], fused=fused)
 
 
 # ----------------------------------------------------------------------------- analysis

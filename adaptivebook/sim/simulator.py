@@ -36,9 +36,16 @@ import numpy as np
 from ..core import engine
 from ..core import validation as _validation
 from ..core.errors import SimulationError
-from ..core.params import merged_params, run_params
+from ..core.params import merged_params
 from ..integration import sundials as _sundials
-from ..integration.backends import FusedGraph, GenericLoop, check_run, integrate, peak_of
+from ..integration.backends import (
+    FusedGraph,
+    GenericLoop,
+    check_run,
+    integrate,
+    peak_of,
+    response,
+)
 from ..laws.base import law_of
 from ..laws.regulation import XI_ROUND_OFF, controller_info, initial_state
 from ..loop.connect import Loop, connect, loop_of
@@ -556,24 +563,11 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
         raise SimulationError(
             f"output {loop.output_labels[i]} is {Y[i, j]} at t={T[j]:.9g} s", t=float(T[j]),
             signal=loop.output_labels[i])
-    res = ct.TimeResponseData(
-        T, Y, XS, np.zeros((0, T.size)), output_labels=loop.output_labels,
-        state_labels=loop.state_labels, input_labels=[], sysname=loop.name,
-        params=params, title=f"Simulation of {loop.name}", plot_inputs=False, issiso=False,
-    )
-    res.nfev = nfev
-    res.segment_of = seg_of
-    res.quadratures = ({"int_k_s2": quad[0], "int_bN1_xi_dot": quad[1]} if quad.shape[0]
-                       else None)
-    res.segments = segs
-    res.wall_time = _time.perf_counter() - wall0
-    res.rtol, res.atol, res.method = rtol, atol, method
-    res.loop = loop
-    res.sim_params = dict(params or {})
-    res.path, res.path_why = path, path_why
-    res.params = run_params(loop, params)
-    res.backend, res.backend_reason = ran, reason
-    return res
+    return response(
+        loop, T, Y, XS, title="Simulation", run=(seg_of, segs, nfev), params=params,
+        quadratures=({"int_k_s2": quad[0], "int_bN1_xi_dot": quad[1]} if quad.shape[0]
+                     else None), path=path, path_why=path_why, backend=(ran, reason),
+        wall0=wall0, tolerances=(rtol, atol, method))
 
 
 class _Instants:
