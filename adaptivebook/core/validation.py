@@ -100,7 +100,7 @@ MAX_FORCED_STEPS = 1_000_000
 #: bytes of samples (uniform grid alone) above which a run is announced as large
 MAX_SAMPLE_BYTES = 1_000_000_000
 #: a loop rate (1/s) above which a run is announced as stiff: the same 1e12 past which the
-#: laws call a final gain kappa numerically meaningless (regulation.KAPPA_WARN)
+#: laws call a final gain kappa numerically meaningless (regulation.KAPPA_WARN is this)
 STIFF_RATE = 1e12
 #: measured cost of one right-hand-side call of a stiff segment, s (wing rock, Theorem 1,
 #: k = 1e6: 510 000 calls of RK45 then Radau in 23 s, of Radau alone in 54 s; LSODA and

@@ -35,6 +35,7 @@ import numpy as np
 from ..core import engine
 from ..core.params import frozen
 from ..core.validation import (
+    STIFF_RATE,
     InputError,
     check_flag,
     check_positive,
@@ -72,8 +73,9 @@ __all__ = [
 #: (Definition 1: N on [0, inf))
 XI_ROUND_OFF = 1e-12
 
-#: a final gain kappa beyond this at the origin makes a loop numerically meaningless (warning)
-KAPPA_WARN = 1e12
+#: a final gain kappa beyond this at the origin makes a loop numerically meaningless (warning):
+#: the loop's fastest rate is about kappa, so it is the simulator's stiffness limit
+KAPPA_WARN = STIFF_RATE
 
 
 def _flag(value, name: str) -> float:
