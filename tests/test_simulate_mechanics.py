@@ -66,7 +66,8 @@ def test_paper_loop_segments(loops):
     res = ab.simulate(loops["Theorem2"], tf=2.5, x0=X0)
     cuts = [s["t0"] for s in res.segments] + [res.segments[-1]["t1"]]
     np.testing.assert_allclose(cuts, [0.0, math.pi / 3, 2 * math.pi / 3, 2.5], atol=1e-12)
-    assert all(s["method"] == "LSODA" and s["nfev"] > 0 for s in res.segments)
+    method = {"scipy": "LSODA", "sundials": "CVODES-BDF"}[res.backend]
+    assert all(s["method"] == method and s["nfev"] > 0 for s in res.segments)
     assert res.nfev == sum(s["nfev"] for s in res.segments)
 
 
@@ -83,8 +84,9 @@ def test_fast_routing_equals_the_interconnect(loops, key):
     # fast=True also integrates two dissipation quadratures, which changes the solver's
     # step control: the two runs are different discretizations of the same equations.
     # At rtol = 1e-11 their discretization error is well below the 1e-9 compared here.
-    fast = ab.simulate(loops[key], tf=2.0, x0=X0, fast=True, rtol=1e-11)
-    slow = ab.simulate(loops[key], tf=2.0, x0=X0, fast=False, rtol=1e-11)
+    # One integrator for both (the back ends are compared in test_sundials).
+    fast = ab.simulate(loops[key], tf=2.0, x0=X0, fast=True, rtol=1e-11, backend="scipy")
+    slow = ab.simulate(loops[key], tf=2.0, x0=X0, fast=False, rtol=1e-11, backend="scipy")
     np.testing.assert_allclose(fast.states[:, -1], slow.states[:, -1], rtol=1e-9, atol=0)
     np.testing.assert_allclose(fast.outputs[:, -1], slow.outputs[:, -1], rtol=1e-9, atol=0)
 
@@ -228,8 +230,10 @@ def test_a_peak_does_not_depend_on_tf_or_dense_per_step():
     # on solver steps about 1e-9 s apart; one segment [0, tf], so tf must not matter
     loop = _third_order_nussbaum_loop()
     x0 = [-1.0, 1.0, 0.5]
-    runs = {(tf, 3): ab.simulate(loop, tf=tf, x0=x0) for tf in (1.0, 10.0, 30.0)}
-    runs.update({(1.0, d): ab.simulate(loop, tf=1.0, x0=x0, dense_per_step=d)
+    # (scipy's dense output; the compiled back end's peaks: test_sundials)
+    runs = {(tf, 3): ab.simulate(loop, tf=tf, x0=x0, backend="scipy")
+            for tf in (1.0, 10.0, 30.0)}
+    runs.update({(1.0, d): ab.simulate(loop, tf=1.0, x0=x0, dense_per_step=d, backend="scipy")
                  for d in (1, 20, 100)})
     peaks = {key: _peak(r) for key, r in runs.items()}
     ref_u, ref_t = peaks[(1.0, 3)]

@@ -151,6 +151,54 @@ def test_tracking_run_agrees():
     assert sun.breakpoints == sci.breakpoints
 
 
+@pytest.mark.parametrize("switching", [False, True])
+def test_mrac_run_agrees(switching):
+    """MRAC on CVODES (its graph's signal slots: theta, b and the command r)."""
+    from test_mrac import _loop
+
+    loop = _loop(ab.paper.THETA, ab.paper.B) if switching else _loop()
+    # (not TIGHT: at atol 1e-20 LSODA repeats a step time near t = 19.9 s on this loop)
+    sci, sun = both(loop, 20.0, [0.0, 0.0], rtol=1e-11, atol=1e-16)
+    grid = np.linspace(0.0, 20.0, 2001)[::100]
+    for name in ("x1", "x2", "u"):
+        a = np.array([at(sci, t, signal(sci, name)) for t in grid])
+        b = np.array([at(sun, t, signal(sun, name)) for t in grid])
+        assert np.max(np.abs(a - b)) <= 1e-6 * max(1.0, np.max(np.abs(a))), name
+    qa, qb = sci.quadratures["int_eQe"][-1], sun.quadratures["int_eQe"][-1]
+    assert abs(qb - qa) <= 1e-8 * abs(qa)
+    da, db = ab.mrac.mrac_dissipation(sci), ab.mrac.mrac_dissipation(sun)
+    assert db["relative"] <= 1e-6
+    if switching:  # the leftover L of the switching parameters, integrated alike
+        assert abs(db["int_L"][-1] - da["int_L"][-1]) <= 1e-7 * abs(da["int_L"][-1])
+    else:  # L = 0 exactly; CVODES' Newton solves leave round-off far below one ulp of V
+        assert da["L_max"] == 0.0
+        assert np.max(np.abs(db["int_L"])) <= 1e-15 * db["dissipated"]
+
+
+# ----------------------------------------------------------------------------- the default
+def test_the_default_back_end_is_compiled_with_its_own_tolerances(section5):
+    """``backend="auto"``: CVODES at (1e-10, 1e-18); given tolerances are used as given."""
+    loop = ab.paper.section5_loops(which=("Theorem2",))["Theorem2"]
+    ref = section5["Theorem2"][0]  # scipy at rtol 1e-11, atol 1e-20
+    auto = ab.simulate(loop, tf=ab.paper.TF, x0=ab.paper.X0)
+    sci = ab.simulate(loop, tf=ab.paper.TF, x0=ab.paper.X0, backend="scipy")
+    assert (auto.backend, auto.rtol, auto.atol) == ("sundials",
+                                                    *sundials.DEFAULT_TOLERANCES["sundials"])
+    assert (sci.rtol, sci.atol) == sundials.DEFAULT_TOLERANCES["scipy"]
+    # the default is chosen because it is at least as accurate: x(10) and xi(10)
+    for name in ("x1", "x2", "xi"):
+        want = signal(ref, name)[-1]
+        assert rel(signal(auto, name)[-1], want) <= rel(signal(sci, name)[-1], want), name
+    given = ab.simulate(loop, tf=1.0, x0=ab.paper.X0, rtol=1e-8, atol=1e-16)
+    assert (given.backend, given.rtol, given.atol) == ("sundials", 1e-8, 1e-16)
+    dense = ab.simulate(loop, tf=1.0, x0=ab.paper.X0, dense_per_step=5)
+    assert dense.backend == "scipy" and "dense_per_step=5" in dense.backend_reason
+    assert (dense.rtol, dense.atol) == sundials.DEFAULT_TOLERANCES["scipy"]
+    # the choice depends on the inputs alone: the same call, the same back end and numbers
+    again = ab.simulate(loop, tf=ab.paper.TF, x0=ab.paper.X0)
+    np.testing.assert_array_equal(again.states, auto.states)
+
+
 def _wing_loop(limit=20.0, amplitude=1e-3):
     wing = ab.wingrock_system()
     noise = blocks.SineNoise(amplitude, dim=2, seed=7)

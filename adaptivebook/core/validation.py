@@ -524,19 +524,23 @@ def _tolerance(value, name, lo, hi, why_hi):
 
 
 SOLVER_DEFAULTS = {
-    "method": "LSODA", "rtol": 1e-9, "atol": 1e-14, "n_points": 2001, "dense_per_step": 3,
+    "method": "LSODA", "rtol": None, "atol": None, "n_points": 2001, "dense_per_step": None,
     "max_rhs_per_segment": 10_000, "fallback": "Radau", "progress": False, "t0": 0.0,
-    "fast": True, "max_step": math.inf, "quadratures": True, "backend": "scipy",
+    "fast": True, "max_step": math.inf, "quadratures": True, "backend": "auto",
 }
-"""The one defaults table of the simulator's options, for every loop kind (tested)."""
+"""The one defaults table of the simulator's options, for every loop kind (tested).
+
+``rtol=None``, ``atol=None``: the tolerances of the back end that runs
+(``integration.sundials.DEFAULT_TOLERANCES``)."""
 
 
-def check_solver_options(method="LSODA", rtol=1e-9, atol=1e-14, n_points=2001,
-                         dense_per_step=3, max_rhs_per_segment=10_000, fallback="Radau",
+def check_solver_options(method="LSODA", rtol=None, atol=None, n_points=2001,
+                         dense_per_step=None, max_rhs_per_segment=10_000, fallback="Radau",
                          max_step=np.inf, **flags) -> dict:
     """The options of :func:`~adaptivebook.sim.simulator.simulate`, checked before any work.
 
-    ``flags`` (``progress``, ``fast``, ``quadratures``) must be booleans.
+    ``flags`` (``progress``, ``fast``, ``quadratures``) must be booleans;
+    ``rtol``/``atol`` may be ``None`` (the back end's own default).
 
     Examples
     --------
@@ -549,16 +553,17 @@ per step makes the dissipation check and the decay-rate fit meaningless)
     """
     out = {"method": check_method(method, "method"),
            "fallback": check_method(fallback, "fallback"),
-           "rtol": _tolerance(rtol, "rtol", RTOL_MIN, RTOL_MAX,
-                              "a relative error above 1 % per step makes the dissipation "
-                              "check and the decay-rate fit meaningless"),
-           "atol": _tolerance(atol, "atol", 1e-300, ATOL_MAX,
-                              "the states decay to 0: an absolute tolerance this large lets "
-                              "the solver ignore them"),
+           "rtol": None if rtol is None else _tolerance(
+               rtol, "rtol", RTOL_MIN, RTOL_MAX, "a relative error above 1 % per step makes "
+               "the dissipation check and the decay-rate fit meaningless"),
+           "atol": None if atol is None else _tolerance(
+               atol, "atol", 1e-300, ATOL_MAX, "the states decay to 0: an absolute tolerance "
+               "this large lets the solver ignore them"),
            "n_points": check_int(n_points, "n_points", 2, 10_000_000,
                                  "uniform samples over [t0, tf], both ends included"),
-           "dense_per_step": check_int(dense_per_step, "dense_per_step", 0, 1000,
-                                       "dense-output samples inside each solver step"),
+           "dense_per_step": None if dense_per_step is None else check_int(
+               dense_per_step, "dense_per_step", 0, 1000,
+               "dense-output samples inside each solver step"),
            "max_rhs_per_segment": check_int(max_rhs_per_segment, "max_rhs_per_segment", 1,
                                             None, "budget of right-hand-side calls per "
                                             "segment before the fallback method")}

@@ -48,11 +48,16 @@ import numpy as np
 
 from ..core import engine
 
-__all__ = ["BACKENDS", "check_backend", "unsupported", "integrate", "Unavailable",
-           "PEAK_RTOL"]
+__all__ = ["BACKENDS", "DEFAULT_TOLERANCES", "check_backend", "plan", "tolerances",
+           "unsupported", "integrate", "dispatch", "Unavailable", "PEAK_RTOL"]
 
 #: the back ends of :func:`~adaptivebook.sim.simulator.simulate`
 BACKENDS = ("scipy", "sundials", "auto")
+#: ``(rtol, atol)`` of each back end when ``simulate`` is given none. CVODES' error in the
+#: 1e-12 tail of Section V is set by atol (x(10) 3-9e-4 relative with atol 1e-16 for any
+#: rtol, 4e-6 with 1e-18): at 1e-10/1e-18 it is more accurate than scipy at 1e-9/1e-14 in
+#: x(10) (4.2e-6 vs 1.3e-3) and xi(10) (9.9e-10 vs 1.4e-9), and faster (benchmarks/RESULTS.md)
+DEFAULT_TOLERANCES = {"scipy": (1e-9, 1e-14), "sundials": (1e-10, 1e-18)}
 #: peaks are refined until no sample interval can hide a value this much above the maximum
 PEAK_RTOL = 1e-6
 #: sub-intervals of one refinement step
@@ -257,7 +262,7 @@ class _Caller:
         return xf, qf, int(st.get("nfevals", 0)), int(st.get("nsteps", 0))
 
 
-def integrate(fused, X0, cuts, *, rtol=1e-9, atol=1e-14, n_points=2001, max_step=np.inf,
+def integrate(fused, X0, cuts, *, rtol=1e-10, atol=1e-18, n_points=2001, max_step=np.inf,
               max_steps=10_000, peak_rtol=PEAK_RTOL, progress=False):
     """Integrate a fused loop over the segments between ``cuts`` with CVODES.
 
@@ -321,7 +326,9 @@ def integrate(fused, X0, cuts, *, rtol=1e-9, atol=1e-14, n_points=2001, max_step
     if progress:
         print(file=_sys.stderr)
     extra, n_ref = _refine_peaks(d, times, states, tvs, pars, okey, opts, peak_rtol)
-    nfev += n_ref
+    for k, n in n_ref.items():  # a refinement's calls count in its segment
+        segs[k]["nfev"] += n
+        nfev += n
     T = np.concatenate(times)
     XS = np.concatenate(states, axis=1)
     SO = np.concatenate(seg_of)
@@ -359,9 +366,9 @@ def _refine_peaks(d, times, states, tvs, pars, okey, opts, peak_rtol):
         for j in np.flatnonzero(excess > 1 + peak_rtol):
             cand.append((excess[j], k, ts[j], ts[j + 1] - ts[j], xs[:, j]))
     cand = [c[1:] for c in sorted(cand, key=lambda c: -c[0])[:_MAX_CAND]]
-    extra, nfev = [], 0
+    extra, nfev = [], {}
     if not cand:
-        return extra, 0
+        return extra, nfev
     F = d.piece(_SUB, okey, opts)
     frac = np.arange(1, _SUB + 1) / _SUB
     for _level in range(_LEVELS):
@@ -370,7 +377,7 @@ def _refine_peaks(d, times, states, tvs, pars, okey, opts, peak_rtol):
             p = pars[k]
             xf, qf, n, _ = F(xa, np.concatenate([[a, h], p]),
                              f"the refinement [{a:.9g}, {a + h:.9g}] s")
-            nfev += n
+            nfev[k] = nfev.get(k, 0) + n
             ts = a + h * frac
             ts1 = np.concatenate([[a], ts])
             x1 = np.hstack([xa[:, None], xf])
@@ -393,29 +400,79 @@ def _refine_peaks(d, times, states, tvs, pars, okey, opts, peak_rtol):
     return extra, nfev
 
 
-def dispatch(backend, fused, X0, cuts, scipy_integrate, *, method="LSODA", **options):
-    """Run the chosen back end: ``(integrate's result, backend that ran, why)``.
+def plan(backend, fused, method="LSODA", dense_per_step=None, max_step=math.inf,
+         law_why=""):
+    """``(back end to try first, why)`` from the inputs alone (never from timing).
 
-    ``fused`` is the loop's ``_FusedGraph`` (``None`` on the routed or generic
-    paths); ``scipy_integrate()`` runs the scipy back end. ``"auto"`` takes
-    CVODES for a fused loop whose signals all have expressions and the default
-    method (LSODA); any other case, or a CVODES failure, runs scipy and the
-    reason says why. The choice depends on the inputs only, never on timing.
+    ``"auto"`` (the default of :func:`~adaptivebook.sim.simulator.simulate`)
+    takes CVODES for a fused loop whose signals all have expressions, unless an
+    option names scipy's integration (a ``method`` other than LSODA,
+    ``dense_per_step`` or a finite ``max_step``) or the law says why scipy suits
+    the run better (``law_why``, from ``Law.flip_expected``): measured on Section V, Theorem 2, 10 s, it is
+    1.4x faster than the scipy back end at their default tolerances and more
+    accurate at x(10) and xi(10) (benchmarks/RESULTS.md). Anything else runs scipy.
+
+    Examples
+    --------
+    >>> from adaptivebook.integration.sundials import plan
+    >>> plan("scipy", None)
+    ('scipy', "backend='scipy' was asked for")
+    >>> plan("auto", None)[0]
+    'scipy'
     """
     if backend == "scipy":
-        return scipy_integrate(), "scipy", "backend='scipy' was asked for"
+        return "scipy", "backend='scipy' was asked for"
     if fused is None:
         why = ("the loop is not one fused graph (a user plant, blocks that are not "
                "adaptivebook's, or fast=False)")
     elif backend == "auto" and method != "LSODA":
         why = f"method={method!r} names a scipy method"
+    elif backend == "auto" and dense_per_step is not None:
+        why = f"dense_per_step={dense_per_step} asks for scipy's dense output"
+    elif backend == "auto" and law_why:
+        why = law_why
+    elif math.isfinite(max_step):
+        why = f"max_step={max_step:g} is not offered by the compiled back end"
     else:
         why = unsupported(fused)
     if why is None:
+        return "sundials", "CVODES (BDF, exact Jacobian) on the fused loop graph"
+    return "scipy", f"scipy because {why}"
+
+
+def tolerances(backend, rtol=None, atol=None):
+    """``(rtol, atol)`` a back end runs with: the given ones, else its own defaults.
+
+    Examples
+    --------
+    >>> from adaptivebook.integration.sundials import tolerances
+    >>> tolerances("sundials"), tolerances("scipy", rtol=1e-8)
+    ((1e-10, 1e-18), (1e-08, 1e-14))
+    """
+    d_rtol, d_atol = DEFAULT_TOLERANCES[backend]
+    return (d_rtol if rtol is None else rtol), (d_atol if atol is None else atol)
+
+
+def dispatch(backend, fused, X0, cuts, scipy_integrate, *, method="LSODA", rtol=None,
+             atol=None, dense_per_step=None, law_why="", **options):
+    """Run the chosen back end: ``(integrate's result, back end that ran, why, (rtol, atol))``.
+
+    ``fused`` is the loop's ``FusedGraph`` (``None`` on the routed or generic
+    paths); ``scipy_integrate(rtol, atol)`` runs the scipy back end. The first
+    back end comes from :func:`plan`; a CVODES failure runs scipy and the reason
+    says why. ``rtol``/``atol`` ``None``: each back end's own default
+    (:data:`DEFAULT_TOLERANCES`); ``dense_per_step`` is scipy's (CVODES finds
+    peaks from total-variation bounds instead).
+    """
+    first, why = plan(backend, fused, method, dense_per_step, options.get("max_step", math.inf),
+                      law_why)
+    if first == "sundials":
+        rt, at = tolerances("sundials", rtol, atol)
         try:
-            out = integrate(fused, X0, cuts, **options)
+            out = integrate(fused, X0, cuts, rtol=rt, atol=at, **options)
         except Unavailable as err:
-            why = str(err)
+            why = f"scipy because {err}"
         else:
-            return out, "sundials", "CVODES (BDF, exact Jacobian) on the fused loop graph"
-    return scipy_integrate(), "scipy", f"scipy because {why}"
+            return out, "sundials", why, (rt, at)
+    rt, at = tolerances("scipy", rtol, atol)
+    return scipy_integrate(rt, at), "scipy", why, (rt, at)

@@ -200,6 +200,28 @@ class Law:
                                who=self.title, constant_b=self.assumes_constant,
                                where=where, stacklevel=stacklevel)
 
+    def flip_expected(self, params: dict, b, t0: float = 0.0) -> str:
+        """Why the run starts with its Nussbaum gain of the wrong sign (``""``: it does not).
+
+        ``u = N(xi) ubar`` drives ``s_n`` by ``b N(xi) kappa s_n``, stabilizing when
+        ``b N(xi) < 0``; as ``xi`` only grows, ``b(t0) N(xi0+) > 0`` means ``xi`` must
+        travel past a sign change of ``N`` first (the flip transient). ``simulate``'s
+        ``backend="auto"`` then takes scipy: on such runs LSODA's switch between Adams
+        and BDF needed 3-4.5x fewer calls than CVODES' BDF and was 1.05-2.1x faster
+        (benchmarks/RESULTS.md). Laws without a Nussbaum gain return ``""``.
+        """
+        N = getattr(self, "nussbaum", None)
+        if N is None or b is None or not hasattr(b, "value"):
+            return ""
+        xi0 = float(params.get(self.prefix + "xi0", 0.0))
+        n0 = N(xi0) or N(xi0 + 1e-6)  # xi' >= 0: the sign just above xi0
+        b0 = float(b.value(t0))
+        if b0 * n0 > 0:
+            return (f"the Nussbaum gain must flip: b({t0:g}) = {b0:.3g} and N(xi0) = {n0:.3g} "
+                    "have the same sign, and on such runs LSODA needs 3-4.5x fewer calls "
+                    "than CVODES")
+        return ""
+
     # pickling: the description only --------------------------------------------------
     def __getstate__(self):
         state = dict(self.__dict__)

@@ -73,6 +73,7 @@ from ..core.validation import (
     check_spd,
     check_vector,
 )
+from ..integration import sundials as _sundials
 from ..integration.backends import (
     FusedGraph,
     GenericLoop,
@@ -686,7 +687,7 @@ class _FusedMRAC(FusedGraph):
             c["PB"], c["P"].ravel(), c["Q"].ravel(), c["gamma_x"].ravel(), [c["gamma_r"]],
             c["gamma_w"].ravel(), [c["direction"]], pc.star, np.ravel(pc.theta_l), [pc.b_l],
             np.ravel(pc.am), [pc.bm]])
-        key = ("fused_mrac", n, q, self.A.tobytes(), self.B.tobytes(), self.C.tobytes(),
+        key = ("fused_mrac", 2, n, q, self.A.tobytes(), self.B.tobytes(), self.C.tobytes(),
                self.D.tobytes(), self.lay["plant"], self.lay["controller"],
                self.lay["reference"])
         cache = self.system._cache
@@ -733,7 +734,7 @@ class _FusedMRAC(FusedGraph):
             ca.vertcat(*th) - (b / b_l) * th_l, phi)
         eQe = ca.dot(e, ca.mtimes(Q, e))
         L = 2 * s_ * ((b - sg * ca.fabs(b_l)) * delta + d)
-        outs = [*dX, eQe, L] if self.quad else list(dX)
+        outs = [*dX, eQe, L]  # the quadratures are integrated when self.quad (nout)
         check = sum(outs[1:], outs[0])
         return engine.Function("mrac_loop", [t, *X, *th, b, r, *[v for vs in p for v in vs]],
                                [*outs, u, check])
@@ -745,6 +746,12 @@ class _FusedMRAC(FusedGraph):
         return (sig.get("role") == "plant" and info["plant"].outfcn is None
                 and isinstance(info["reference"], ct.StateSpace) and loop.signal is not None
                 and list(info["plant"].output_labels) == list(info["plant"].state_labels))
+
+    def signal_slots(self) -> list:
+        """``(input index, signal)`` of the time-varying inputs: theta, b and the command r."""
+        i = 1 + self.nx
+        return [(i, self.pc.theta_sig), (i + self.law.q, self.pc.b_sig),
+                (i + self.law.q + 1, self.signal)]
 
     def _value(self, which, t):
         if which == "theta":
@@ -867,11 +874,12 @@ def simulate_mrac(loop, tf: float, x0, params: dict | None = None, xm0=None,
         values of the plant's signals).
     **options
         The options of :func:`adaptivebook.sim.simulator.simulate` (one table for every
-        loop kind). ``fast=True`` evaluates the same law block by block in numpy
+        loop kind). ``fast=True`` integrates the loop as one expression graph
         (checked against the interconnection's ``dynamics`` and ``output`` at a
-        perturbed ``x0``; about 10x faster) instead of python-control's ``dynamics``;
-        MRAC has no expression graph, so ``backend="sundials"`` runs on scipy and
-        ``res.backend_reason`` says so.
+        perturbed state) instead of python-control's ``dynamics``; that graph runs
+        in CVODES (``backend="auto"`` or ``"sundials"``) when theta, b and the
+        command have expressions of t, else on scipy, and ``res.backend_reason``
+        says which and why.
 
     Returns
     -------
@@ -964,11 +972,15 @@ def _run(loop, tf, x0, params, xm0, theta_l, b_l, *, method, rtol, atol, n_point
     if quadratures:
         X0 = np.concatenate([X0, [0.0, 0.0]])
     cuts = [c for i, c in enumerate(cuts) if i == 0 or c - cuts[i - 1] > 1e-12 * max(1.0, c)]
-    Tm, XS, seg_of, segs, nfev = integrate(
-        loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
-        dense_per_step=dense_per_step, max_rhs_per_segment=max_rhs_per_segment,
-        fallback=fallback, progress=progress, max_step=max_step,
-        peak=peak_of(loop, rhs_obj, ns))
+    (Tm, XS, seg_of, segs, nfev), ran, reason, (rtol, atol) = _sundials.dispatch(
+        _sundials.check_backend(backend), fused, X0, cuts, lambda rtol, atol: integrate(
+            loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
+            dense_per_step=3 if dense_per_step is None else dense_per_step,
+            max_rhs_per_segment=max_rhs_per_segment,
+            fallback=fallback, progress=progress, max_step=max_step,
+            peak=peak_of(loop, rhs_obj, ns)),
+        method=method, rtol=rtol, atol=atol, n_points=n_points, max_step=max_step,
+        max_steps=max_rhs_per_segment, progress=progress, dense_per_step=dense_per_step)
     quad = {"int_eQe": XS[-2].copy(), "int_L": XS[-1].copy()} if quadratures else None
     XS = XS[:ns]
     Yout = rhs_obj.outputs_many(Tm, XS)
@@ -978,8 +990,7 @@ def _run(loop, tf, x0, params, xm0, theta_l, b_l, *, method, rtol, atol, n_point
         path_why="" if fused is not None else (
             "fast=False" if not fast else "not an adaptivebook plant, StateSpace reference "
             "and command signal, or the fused graph disagreed with python-control's dynamics"),
-        backend=("scipy", "backend='scipy' was asked for" if backend == "scipy" else
-                 "scipy because the MRAC loop graph has no CVODES signal slots"),
+        backend=(ran, reason),
         wall0=wall0, tolerances=(rtol, atol, method), breakpoints=cuts[1:-1],
         ell=(pc.theta_l, pc.b_l), fast=fused is not None)
 

@@ -1148,7 +1148,7 @@ def simulate_tracking(loop, tf: float, x0, params: dict | None = None, **options
 def run_tracking(loop, tf: float, x0, params: dict, ref_x0, *, method: str, rtol, atol,
                  n_points: int, max_step: float, fast: bool, dense_per_step: int,
                  max_rhs_per_segment: int, fallback: str, progress: bool,
-                 quadratures: bool, backend: str = "scipy") -> ct.TimeResponseData:
+                 quadratures: bool, backend: str = "auto") -> ct.TimeResponseData:
     """The tracking back end of :func:`adaptivebook.sim.simulator` (tf, x0, options checked by
     :func:`~adaptivebook.integration.backends.check_run`)."""
     wall0 = _time.perf_counter()
@@ -1205,15 +1205,17 @@ def run_tracking(loop, tf: float, x0, params: dict, ref_x0, *, method: str, rtol
     if quad_on:
         X0 = np.concatenate([X0, [0.0, 0.0]])
     cuts = [c for i, c in enumerate(cuts) if i == 0 or c - cuts[i - 1] > 1e-12 * max(1.0, c)]
-    (Tm, XS, seg_of, segs, nfev), ran, reason = _sundials.dispatch(
+    (Tm, XS, seg_of, segs, nfev), ran, reason, (rtol, atol) = _sundials.dispatch(
         _sundials.check_backend(backend), rhs_obj if fused else None, X0, cuts,
-        lambda: _integrate(
+        lambda rtol, atol: _integrate(
             loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
-            dense_per_step=dense_per_step, max_rhs_per_segment=max_rhs_per_segment,
+            dense_per_step=3 if dense_per_step is None else dense_per_step,
+            max_rhs_per_segment=max_rhs_per_segment,
             fallback=fallback, progress=progress, max_step=max_step, why=why,
             peak=peak_of(loop, rhs_obj, loop.nstates)),
         method=method, rtol=rtol, atol=atol, n_points=n_points, max_step=max_step,
-        max_steps=max_rhs_per_segment, progress=progress)
+        max_steps=max_rhs_per_segment, progress=progress, dense_per_step=dense_per_step,
+        law_why=core.flip_expected(cparams, sig.get("b"), 0.0))
     quad = None
     if quad_on:
         quad = {"int_rate": XS[-2].copy(), "int_bN1_xi_dot": XS[-1].copy()}

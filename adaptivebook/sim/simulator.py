@@ -374,11 +374,11 @@ def _check_xi(loop, T, XS):
 
 
 def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSODA",
-             rtol: float = 1e-9, atol: float = 1e-14, n_points: int = 2001,
-             dense_per_step: int = 3, max_rhs_per_segment: int = 10_000,
+             rtol: float | None = None, atol: float | None = None, n_points: int = 2001,
+             dense_per_step: int | None = None, max_rhs_per_segment: int = 10_000,
              fallback: str = "Radau", progress: bool = False, t0: float = 0.0,
              fast: bool = True, max_step: float = np.inf,
-             quadratures: bool = True, backend: str = "scipy") -> ct.TimeResponseData:
+             quadratures: bool = True, backend: str = "auto") -> ct.TimeResponseData:
     """Simulate a closed loop from :func:`closed_loop` (or any closed ``InterconnectedSystem``).
 
     Parameters
@@ -394,13 +394,18 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
         python-control parameter overrides (e.g. ``{"ctrl_Gamma": 0.01}``).
     method : str
         scipy ``solve_ivp`` method; LSODA copes with the stiff Nussbaum case.
-    rtol, atol : float
-        Solver tolerances. The states fall to 1e-13 by 10 s in Section V, so
-        the default ``atol`` is tiny: the error control is relative in effect.
+    rtol, atol : float, optional
+        Solver tolerances; ``None``: the back end's own (scipy 1e-9, 1e-14;
+        sundials 1e-10, 1e-18, ``integration.sundials.DEFAULT_TOLERANCES``).
+        The states fall to 1e-13 by 10 s in Section V, so the default ``atol``
+        is tiny: the error control is relative in effect. ``res.rtol`` and
+        ``res.atol`` hold the ones used.
     n_points : int
         Uniform samples over ``[t0, tf]``; solver steps are added to them.
-    dense_per_step : int
-        Dense-output samples inside each solver step (for true peaks).
+    dense_per_step : int, optional
+        scipy's dense-output samples inside each solver step (for true peaks;
+        ``None``: 3). Given, ``backend="auto"`` runs scipy; CVODES finds peaks
+        from total-variation bounds instead.
     max_rhs_per_segment : int
         Budget of right-hand-side calls per segment before ``fallback``.
     fallback : str
@@ -415,11 +420,13 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
     fast : bool
         Use the direct plant/controller routing (same equations as the
         interconnect; ``False`` calls the interconnect's own right-hand side).
-    backend : {"scipy", "sundials", "auto"}
+    backend : {"auto", "scipy", "sundials"}
         ``"sundials"``: a fused loop integrated by CVODES in compiled code
         (:mod:`adaptivebook.integration.sundials`); it falls back to scipy, saying why in
         ``res.backend_reason``, when the loop has a Python signal or CVODES fails.
-        ``"auto"``: CVODES when it applies and ``method`` is the default.
+        ``"auto"`` (default): CVODES when it applies and ``method`` is the default,
+        decided from the inputs alone (``integration.sundials.plan``); ``"scipy"``:
+        LSODA (or ``method``) with a Python right-hand side.
 
     Returns
     -------
@@ -492,13 +499,10 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
                 # run goes beyond it, or params override them (e.g. ctrl_delta)
                 cinfo["core"].check_signals(sig.get("theta"), sig.get("b"), consts, t0, tf)
             _validation.check_segments(signals, t0, tf)
-            horizon = dict(lam=consts["lam"], rtol=rtol, atol=atol,
-                           scale=float(np.max(np.abs(x0[:plant.nstates]))))
+            horizon = dict(lam=consts["lam"], scale=float(np.max(np.abs(x0[:plant.nstates]))))
             # with mu frozen at mu_max (a remedy) mu stops growing at T = ln(mu_max)/lambda
             t_freeze = (cinfo["core"].freeze_time(merged)
                         if hasattr(cinfo["core"], "freeze_time") else math.inf)
-            _validation.check_horizon(horizon["lam"], min(tf, t_freeze), t0, rtol, atol,
-                                      horizon["scale"], action="warn")
         why_not = [why for bad, why in [
             (not fast, "fast=False"),
             (not cinfo, "the controller is not one of adaptivebook's laws"),
@@ -526,6 +530,14 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
         X0 = np.concatenate([X0, [0.0, 0.0]])
     out_fn = rhs_obj.outputs
     horizon = horizon if info and cinfo else None
+    law_why = (cinfo["core"].flip_expected(merged, plant_signals(plant).get("b"), t0)
+               if info and cinfo else "")
+    if horizon is not None:  # the tolerances of the back end that runs first
+        horizon["rtol"], horizon["atol"] = _sundials.tolerances(
+            _sundials.plan(backend, rhs_obj if path == "fused" else None, method,
+                           dense_per_step, max_step, law_why)[0], rtol, atol)
+        _validation.check_horizon(horizon["lam"], min(tf, t_freeze), t0, horizon["rtol"],
+                                  horizon["atol"], horizon["scale"], action="warn")
 
     def why(t):
         """Why a run broke at ``t`` when mu = e^(lambda t) is the cause (else "")."""
@@ -535,14 +547,16 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
         return f"; {msg}" if msg else ""
 
     cuts = [t0] + merged_breakpoints(signals, t0, tf) + [tf]
-    (T, XS, seg_of, segs, nfev), ran, reason = _sundials.dispatch(
-        backend, rhs_obj if path == "fused" else None, X0, cuts, lambda: integrate(
+    (T, XS, seg_of, segs, nfev), ran, reason, (rtol, atol) = _sundials.dispatch(
+        backend, rhs_obj if path == "fused" else None, X0, cuts, lambda rtol, atol: integrate(
             loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
-            dense_per_step=dense_per_step, max_rhs_per_segment=max_rhs_per_segment,
+            dense_per_step=3 if dense_per_step is None else dense_per_step,
+            max_rhs_per_segment=max_rhs_per_segment,
             fallback=fallback, progress=progress, max_step=max_step, why=why,
             peak=peak_of(loop, rhs_obj, n_loop) if info and cinfo else None),
         method=method, rtol=rtol, atol=atol, n_points=n_points, max_step=max_step,
-        max_steps=max_rhs_per_segment, progress=progress)
+        max_steps=max_rhs_per_segment, progress=progress, dense_per_step=dense_per_step,
+        law_why=law_why)
     quad = XS[n_loop:]
     XS = XS[:n_loop]
     if info and controller_info(info["controller"]).get("nussbaum") is not None:
