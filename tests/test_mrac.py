@@ -76,9 +76,7 @@ def test_identity_fails_for_a_wrong_update_sign():
 # ----------------------------------------------------------------------------- runs
 @pytest.fixture(scope="module")
 def frozen_run():
-    # scipy: LSODA keeps the quadrature of L = 0 exactly 0 (CVODES: round-off, test_sundials)
-    return mr.simulate_mrac(_loop(), tf=40.0, x0=[0.0, 0.0], rtol=1e-10, atol=1e-12,
-                            backend="scipy")
+    return mr.simulate_mrac(_loop(), tf=40.0, x0=[0.0, 0.0], rtol=1e-10, atol=1e-12)
 
 
 def test_fast_path_agrees_with_python_control_dynamics():

@@ -354,7 +354,7 @@ def test_row10_solver_options_are_checked_before_any_work(t2_loop, kw, match):
 
 # ----------------------------------------------------------------------------- row 11: method
 @pytest.mark.parametrize("method, hint", [("lsoda", "did you mean 'LSODA'"),
-                                          ("Euler", "fixed-step"), (None, "")])
+                                          ("Euler", "fixed-step"), ("", "")])
 def test_row11_unknown_method_lists_the_choices(t2_loop, method, hint):
     with pytest.raises(v.InputError, match=r"method=.*unknown method; choose from LSODA, RK45, "
                                            r"RK23, DOP853, Radau, BDF") as err:

@@ -157,8 +157,8 @@ def test_mrac_run_agrees(switching):
     from test_mrac import _loop
 
     loop = _loop(ab.paper.THETA, ab.paper.B) if switching else _loop()
-    # (not TIGHT: at atol 1e-20 LSODA repeats a step time near t = 19.9 s on this loop)
-    sci, sun = both(loop, 20.0, [0.0, 0.0], rtol=1e-11, atol=1e-16)
+    # (not TIGHT: at rtol 1e-11 LSODA repeats a step time near t = 19.9 s on this loop)
+    sci, sun = both(loop, 20.0, [0.0, 0.0], rtol=1e-10, atol=1e-12)
     grid = np.linspace(0.0, 20.0, 2001)[::100]
     for name in ("x1", "x2", "u"):
         a = np.array([at(sci, t, signal(sci, name)) for t in grid])
@@ -170,8 +170,8 @@ def test_mrac_run_agrees(switching):
     assert db["relative"] <= 1e-6
     if switching:  # the leftover L of the switching parameters, integrated alike
         assert abs(db["int_L"][-1] - da["int_L"][-1]) <= 1e-7 * abs(da["int_L"][-1])
-    else:  # L = 0 exactly; CVODES' Newton solves leave round-off far below one ulp of V
-        assert da["L_max"] == 0.0
+    else:  # L = 0 exactly at every sample; CVODES' Newton solves leave round-off in int L
+        assert da["L_max"] == 0.0 and db["L_max"] == 0.0
         assert np.max(np.abs(db["int_L"])) <= 1e-15 * db["dissipated"]
 
 

@@ -524,17 +524,18 @@ def _tolerance(value, name, lo, hi, why_hi):
 
 
 SOLVER_DEFAULTS = {
-    "method": "LSODA", "rtol": None, "atol": None, "n_points": 2001, "dense_per_step": None,
+    "method": None, "rtol": None, "atol": None, "n_points": 2001, "dense_per_step": None,
     "max_rhs_per_segment": 10_000, "fallback": "Radau", "progress": False, "t0": 0.0,
     "fast": True, "max_step": math.inf, "quadratures": True, "backend": "auto",
 }
 """The one defaults table of the simulator's options, for every loop kind (tested).
 
 ``rtol=None``, ``atol=None``: the tolerances of the back end that runs
-(``integration.sundials.DEFAULT_TOLERANCES``)."""
+(``integration.sundials.DEFAULT_TOLERANCES``); ``method=None``: LSODA on scipy
+(a method given makes ``backend="auto"`` run scipy)."""
 
 
-def check_solver_options(method="LSODA", rtol=None, atol=None, n_points=2001,
+def check_solver_options(method=None, rtol=None, atol=None, n_points=2001,
                          dense_per_step=None, max_rhs_per_segment=10_000, fallback="Radau",
                          max_step=np.inf, **flags) -> dict:
     """The options of :func:`~adaptivebook.sim.simulator.simulate`, checked before any work.
@@ -551,7 +552,7 @@ def check_solver_options(method="LSODA", rtol=None, atol=None, n_points=2001,
     adaptivebook.core.validation.InputError: rtol=1 must be <= 0.01 (a relative error above 1 % \
 per step makes the dissipation check and the decay-rate fit meaningless)
     """
-    out = {"method": check_method(method, "method"),
+    out = {"method": None if method is None else check_method(method, "method"),
            "fallback": check_method(fallback, "fallback"),
            "rtol": None if rtol is None else _tolerance(
                rtol, "rtol", RTOL_MIN, RTOL_MAX, "a relative error above 1 % per step makes "

@@ -19,9 +19,10 @@ as they were raised, with a note of the time (see :mod:`adaptivebook.core.errors
 Examples
 --------
 >>> import adaptivebook as ab
->>> res = ab.simulate(ab.paper.section5_loops()["Theorem2"], tf=1.0, x0=ab.paper.X0)
->>> res.path, res.segments[0]["method"]
-('fused', 'LSODA')
+>>> loop = ab.paper.section5_loops()["Theorem2"]
+>>> res = ab.simulate(loop, tf=1.0, x0=ab.paper.X0, backend="scipy")
+>>> res.path, res.segments[0]["method"], res.backend
+('fused', 'LSODA', 'scipy')
 """
 
 from __future__ import annotations
@@ -76,7 +77,8 @@ def check_run(loop, tf, x0, options: dict):
     if hasattr(loop, "nstates") and hasattr(loop, "noutputs"):  # else: refused by the caller
         rate, why, segments, instructions = _stiffness(loop, t0, tf)
         _validation.check_work(tf, t0, o["max_step"], o["n_points"], loop.nstates,
-                               loop.noutputs, rate=rate, rate_why=why, method=o["method"],
+                               loop.noutputs, rate=rate, rate_why=why,
+                               method=o["method"] or "LSODA",
                                fallback=o["fallback"], segments=segments,
                                max_rhs_per_segment=o["max_rhs_per_segment"],
                                instructions=instructions)
@@ -351,7 +353,7 @@ def _solve(rhs, ta, tb, X, method, rtol, atol, max_step, jac=None):
             "large for the solver, e.g. a Nussbaum gain near overflow)", t=ta) from err
 
 
-def integrate(loop, rhs_obj, X0, cuts, *, method="LSODA", rtol=1e-9, atol=1e-14,
+def integrate(loop, rhs_obj, X0, cuts, *, method=None, rtol=1e-9, atol=1e-14,
               n_points=2001, dense_per_step=3, max_rhs_per_segment=10_000, fallback="Radau",
               progress=False, max_step=np.inf, why=lambda t: "", peak=None):
     """Integrate a loop's right-hand side over the segments between ``cuts``.
@@ -365,6 +367,7 @@ def integrate(loop, rhs_obj, X0, cuts, *, method="LSODA", rtol=1e-9, atol=1e-14,
     ``|value|`` in each segment is located on the dense output and added as a
     sample. Returns ``(T, XS, segment_of, segments, nfev)``.
     """
+    method = method or "LSODA"
     base_rhs = rhs_obj.rhs
     jac = getattr(rhs_obj, "jac", None) if method in _IMPLICIT else None
     counter = {"n": 0, "total": 0, "limit": max_rhs_per_segment}

@@ -53,11 +53,13 @@ __all__ = ["BACKENDS", "DEFAULT_TOLERANCES", "check_backend", "plan", "tolerance
 
 #: the back ends of :func:`~adaptivebook.sim.simulator.simulate`
 BACKENDS = ("scipy", "sundials", "auto")
-#: ``(rtol, atol)`` of each back end when ``simulate`` is given none. CVODES' error in the
-#: 1e-12 tail of Section V is set by atol (x(10) 3-9e-4 relative with atol 1e-16 for any
-#: rtol, 4e-6 with 1e-18): at 1e-10/1e-18 it is more accurate than scipy at 1e-9/1e-14 in
-#: x(10) (4.2e-6 vs 1.3e-3) and xi(10) (9.9e-10 vs 1.4e-9), and faster (benchmarks/RESULTS.md)
-DEFAULT_TOLERANCES = {"scipy": (1e-9, 1e-14), "sundials": (1e-10, 1e-18)}
+#: ``(rtol, atol)`` of each back end when ``simulate`` is given none. CVODES controls an RMS
+#: norm of the error and LSODA its largest component, so equal numbers are not equal
+#: accuracy: measured on 13 loops (benchmarks/RESULTS.md), CVODES at 1e-11/1e-18 matches or
+#: beats LSODA at 1e-9/1e-14 on the final states and on the dissipation identity (at 1e-10 the
+#: identity of an exact tracking run was 13x worse); atol 1e-18 because CVODES' error in the
+#: 1e-12 tail of Section V is set by atol (x(10): 3-9e-4 relative at 1e-16, 4e-6 at 1e-18)
+DEFAULT_TOLERANCES = {"scipy": (1e-9, 1e-14), "sundials": (1e-11, 1e-18)}
 #: peaks are refined until no sample interval can hide a value this much above the maximum
 PEAK_RTOL = 1e-6
 #: sub-intervals of one refinement step
@@ -262,7 +264,7 @@ class _Caller:
         return xf, qf, int(st.get("nfevals", 0)), int(st.get("nsteps", 0))
 
 
-def integrate(fused, X0, cuts, *, rtol=1e-10, atol=1e-18, n_points=2001, max_step=np.inf,
+def integrate(fused, X0, cuts, *, rtol=1e-11, atol=1e-18, n_points=2001, max_step=np.inf,
               max_steps=10_000, peak_rtol=PEAK_RTOL, progress=False):
     """Integrate a fused loop over the segments between ``cuts`` with CVODES.
 
@@ -400,17 +402,18 @@ def _refine_peaks(d, times, states, tvs, pars, okey, opts, peak_rtol):
     return extra, nfev
 
 
-def plan(backend, fused, method="LSODA", dense_per_step=None, max_step=math.inf,
+def plan(backend, fused, method=None, dense_per_step=None, max_step=math.inf,
          law_why=""):
     """``(back end to try first, why)`` from the inputs alone (never from timing).
 
     ``"auto"`` (the default of :func:`~adaptivebook.sim.simulator.simulate`)
     takes CVODES for a fused loop whose signals all have expressions, unless an
-    option names scipy's integration (a ``method`` other than LSODA,
-    ``dense_per_step`` or a finite ``max_step``) or the law says why scipy suits
-    the run better (``law_why``, from ``Law.flip_expected``): measured on Section V, Theorem 2, 10 s, it is
-    1.4x faster than the scipy back end at their default tolerances and more
-    accurate at x(10) and xi(10) (benchmarks/RESULTS.md). Anything else runs scipy.
+    option names scipy's integration (``method``, ``dense_per_step`` or a
+    finite ``max_step``) or the law says why scipy suits
+    the run better (``law_why``, from ``Law.flip_expected``). Measured on 13
+    loops at each back end's default tolerances, CVODES is as accurate or more
+    and faster on 10 of the 12 it runs (0.3-0.9x; Section V, Theorem 2, 10 s:
+    0.82x; benchmarks/RESULTS.md). Anything else runs scipy.
 
     Examples
     --------
@@ -425,8 +428,8 @@ def plan(backend, fused, method="LSODA", dense_per_step=None, max_step=math.inf,
     if fused is None:
         why = ("the loop is not one fused graph (a user plant, blocks that are not "
                "adaptivebook's, or fast=False)")
-    elif backend == "auto" and method != "LSODA":
-        why = f"method={method!r} names a scipy method"
+    elif backend == "auto" and method is not None:
+        why = f"method={getattr(method, '__name__', method)!r} names a scipy method"
     elif backend == "auto" and dense_per_step is not None:
         why = f"dense_per_step={dense_per_step} asks for scipy's dense output"
     elif backend == "auto" and law_why:
@@ -447,15 +450,16 @@ def tolerances(backend, rtol=None, atol=None):
     --------
     >>> from adaptivebook.integration.sundials import tolerances
     >>> tolerances("sundials"), tolerances("scipy", rtol=1e-8)
-    ((1e-10, 1e-18), (1e-08, 1e-14))
+    ((1e-11, 1e-18), (1e-08, 1e-14))
     """
     d_rtol, d_atol = DEFAULT_TOLERANCES[backend]
     return (d_rtol if rtol is None else rtol), (d_atol if atol is None else atol)
 
 
-def dispatch(backend, fused, X0, cuts, scipy_integrate, *, method="LSODA", rtol=None,
+def dispatch(backend, fused, X0, cuts, scipy_integrate, *, method=None, rtol=None,
              atol=None, dense_per_step=None, law_why="", **options):
-    """Run the chosen back end: ``(integrate's result, back end that ran, why, (rtol, atol))``.
+    """Run the chosen back end: ``(integrate's result, back end that ran, why, (rtol, atol,
+    method))`` with the tolerances and the method that ran (``"CVODES-BDF"`` on sundials).
 
     ``fused`` is the loop's ``FusedGraph`` (``None`` on the routed or generic
     paths); ``scipy_integrate(rtol, atol)`` runs the scipy back end. The first
@@ -473,6 +477,6 @@ def dispatch(backend, fused, X0, cuts, scipy_integrate, *, method="LSODA", rtol=
         except Unavailable as err:
             why = f"scipy because {err}"
         else:
-            return out, "sundials", why, (rt, at)
+            return out, "sundials", why, (rt, at, "CVODES-BDF")
     rt, at = tolerances("scipy", rtol, atol)
-    return scipy_integrate(rt, at), "scipy", why, (rt, at)
+    return scipy_integrate(rt, at), "scipy", why, (rt, at, method or "LSODA")

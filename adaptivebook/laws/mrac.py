@@ -972,7 +972,7 @@ def _run(loop, tf, x0, params, xm0, theta_l, b_l, *, method, rtol, atol, n_point
     if quadratures:
         X0 = np.concatenate([X0, [0.0, 0.0]])
     cuts = [c for i, c in enumerate(cuts) if i == 0 or c - cuts[i - 1] > 1e-12 * max(1.0, c)]
-    (Tm, XS, seg_of, segs, nfev), ran, reason, (rtol, atol) = _sundials.dispatch(
+    (Tm, XS, seg_of, segs, nfev), ran, reason, (rtol, atol, ran_method) = _sundials.dispatch(
         _sundials.check_backend(backend), fused, X0, cuts, lambda rtol, atol: integrate(
             loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
             dense_per_step=3 if dense_per_step is None else dense_per_step,
@@ -991,7 +991,7 @@ def _run(loop, tf, x0, params, xm0, theta_l, b_l, *, method, rtol, atol, n_point
             "fast=False" if not fast else "not an adaptivebook plant, StateSpace reference "
             "and command signal, or the fused graph disagreed with python-control's dynamics"),
         backend=(ran, reason),
-        wall0=wall0, tolerances=(rtol, atol, method), breakpoints=cuts[1:-1],
+        wall0=wall0, tolerances=(rtol, atol, ran_method), breakpoints=cuts[1:-1],
         ell=(pc.theta_l, pc.b_l), fast=fused is not None)
 
 
@@ -1010,8 +1010,9 @@ def mrac_dissipation(res) -> Dissipation:
 
     With constant ``theta``, ``b`` equal to ``res.ell``, ``L = 0`` and
     ``V(t) - V(0) = -int e' Q e <= 0``. Returns ``V``, ``D``, ``V0``,
-    ``relative = max |D| / V(0)`` and ``L_max = max |L|`` (the integrand, from
-    the quadrature's increments).
+    ``relative = max |D| / V(0)`` and ``L_max = max |L|`` over the samples (the
+    integrand at each sampled state, so exactly 0 with constant parameters equal to
+    ``res.ell``, whatever the integrator's round-off in the quadrature ``int_L``).
     """
     V = mrac_lyapunov(res)
     q = getattr(res, "quadratures", None)
@@ -1019,9 +1020,10 @@ def mrac_dissipation(res) -> Dissipation:
         raise InputError("mrac_dissipation needs the run's quadratures int e'Qe and int L: "
                          "simulate with quadratures=True (the default)")
     D = V - V[0] + q["int_eQe"] - q["int_L"]
-    dt = np.diff(res.time)
-    dL = np.abs(np.diff(q["int_L"]))
-    L_max = float(np.max(dL[dt > 0] / dt[dt > 0])) if np.any(dt > 0) else 0.0
+    pc = _Pieces(res.loop, res.sim_params, *res.ell)
+    r = res.outputs[res.output_labels.index("r")]
+    L_max = max((abs(pc.leftover(t, X, pc.rm(X, t, lambda _t, rj=rj: rj))["L"])
+                 for t, X, rj in zip(res.time, res.states.T, r)), default=0.0)
     return Dissipation.from_D(V, D, dissipated=float(q["int_eQe"][-1]),
                               relative=float(np.max(np.abs(D)) / V[0]), L_max=L_max,
                               int_L=q["int_L"], int_eQe=q["int_eQe"],

@@ -1205,7 +1205,7 @@ def run_tracking(loop, tf: float, x0, params: dict, ref_x0, *, method: str, rtol
     if quad_on:
         X0 = np.concatenate([X0, [0.0, 0.0]])
     cuts = [c for i, c in enumerate(cuts) if i == 0 or c - cuts[i - 1] > 1e-12 * max(1.0, c)]
-    (Tm, XS, seg_of, segs, nfev), ran, reason, (rtol, atol) = _sundials.dispatch(
+    (Tm, XS, seg_of, segs, nfev), ran, reason, (rtol, atol, ran_method) = _sundials.dispatch(
         _sundials.check_backend(backend), rhs_obj if fused else None, X0, cuts,
         lambda rtol, atol: _integrate(
             loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
@@ -1226,7 +1226,7 @@ def run_tracking(loop, tf: float, x0, params: dict, ref_x0, *, method: str, rtol
     return response(loop, Tm, Y, XS, title="Tracking simulation", run=(seg_of, segs, nfev),
                     params=params, quadratures=quad, path="fused" if fused else "generic",
                     path_why="; ".join(why_not), backend=(ran, reason), wall0=wall0,
-                    tolerances=(rtol, atol, method), breakpoints=cuts[1:-1], fused=fused)
+                    tolerances=(rtol, atol, ran_method), breakpoints=cuts[1:-1], fused=fused)
 
 
 # ----------------------------------------------------------------------------- analysis

@@ -373,7 +373,7 @@ def _check_xi(loop, T, XS):
             t=float(T[j]), signal="xi")
 
 
-def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSODA",
+def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None = None,
              rtol: float | None = None, atol: float | None = None, n_points: int = 2001,
              dense_per_step: int | None = None, max_rhs_per_segment: int = 10_000,
              fallback: str = "Radau", progress: bool = False, t0: float = 0.0,
@@ -392,11 +392,13 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
         its params (``ctrl_theta_hat0`` ...). A full loop state is accepted too.
     params : dict, optional
         python-control parameter overrides (e.g. ``{"ctrl_Gamma": 0.01}``).
-    method : str
-        scipy ``solve_ivp`` method; LSODA copes with the stiff Nussbaum case.
+    method : str, optional
+        scipy ``solve_ivp`` method (``None``: LSODA, which copes with the stiff
+        Nussbaum case); given, ``backend="auto"`` runs scipy.
     rtol, atol : float, optional
         Solver tolerances; ``None``: the back end's own (scipy 1e-9, 1e-14;
-        sundials 1e-10, 1e-18, ``integration.sundials.DEFAULT_TOLERANCES``).
+        sundials 1e-11, 1e-18, ``integration.sundials.DEFAULT_TOLERANCES``; equal
+        numbers are not equal accuracy on the two).
         The states fall to 1e-13 by 10 s in Section V, so the default ``atol``
         is tiny: the error control is relative in effect. ``res.rtol`` and
         ``res.atol`` hold the ones used.
@@ -424,9 +426,11 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
         ``"sundials"``: a fused loop integrated by CVODES in compiled code
         (:mod:`adaptivebook.integration.sundials`); it falls back to scipy, saying why in
         ``res.backend_reason``, when the loop has a Python signal or CVODES fails.
-        ``"auto"`` (default): CVODES when it applies and ``method`` is the default,
-        decided from the inputs alone (``integration.sundials.plan``); ``"scipy"``:
-        LSODA (or ``method``) with a Python right-hand side.
+        ``"auto"`` (default): CVODES when it applies, unless ``method``,
+        ``dense_per_step`` or ``max_step`` is given or the law expects a Nussbaum flip
+        (decided from the inputs alone, ``integration.sundials.plan``); ``"scipy"``:
+        LSODA (or ``method``) with a Python right-hand side. ``res.backend`` and
+        ``res.backend_reason`` say which ran and why.
 
     Returns
     -------
@@ -547,7 +551,7 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
         return f"; {msg}" if msg else ""
 
     cuts = [t0] + merged_breakpoints(signals, t0, tf) + [tf]
-    (T, XS, seg_of, segs, nfev), ran, reason, (rtol, atol) = _sundials.dispatch(
+    (T, XS, seg_of, segs, nfev), ran, reason, (rtol, atol, ran_method) = _sundials.dispatch(
         backend, rhs_obj if path == "fused" else None, X0, cuts, lambda rtol, atol: integrate(
             loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
             dense_per_step=3 if dense_per_step is None else dense_per_step,
@@ -581,7 +585,7 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str = "LSO
         loop, T, Y, XS, title="Simulation", run=(seg_of, segs, nfev), params=params,
         quadratures=({"int_k_s2": quad[0], "int_bN1_xi_dot": quad[1]} if quad.shape[0]
                      else None), path=path, path_why=path_why, backend=(ran, reason),
-        wall0=wall0, tolerances=(rtol, atol, method))
+        wall0=wall0, tolerances=(rtol, atol, ran_method))
 
 
 class _Instants:
