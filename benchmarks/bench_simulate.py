@@ -63,6 +63,64 @@ def hand_simulate(tf, rtol, atol, method, dense=True):
     return X, nfev
 
 
+FLOOR = "floor: bare CVODES, 1 call per segment, no samples (1e-8/1e-16)"
+
+
+def bare_cvodes(loop, tf, rtol, atol):
+    """The integration alone on CVODES: one integrator call per segment, its end state only.
+
+    The same fused graph and CasADi integrator the sundials back end uses, without
+    the uniform samples (so no extra restarts), the dissipation states, the peak
+    refinement, the outputs and simulate's checks: what the compiled path cannot go
+    below with CasADi's CVODES.
+    """
+    from adaptivebook.integration import sundials as S
+
+    seen, integrate = [], S.integrate
+
+    def spy(fused, *a, **k):  # the fused loop graph the back end integrates
+        seen.append(fused)
+        return integrate(fused, *a, **k)
+    S.integrate = spy
+    try:
+        res = ab.simulate(loop, tf=tf, x0=P.X0, backend="sundials", quadratures=False)
+    finally:
+        S.integrate = integrate
+    fused = seen[0]
+    cuts = [0.0] + merged_breakpoints([P.THETA, P.B], 0.0, tf) + [tf]
+    d = S._design(fused, cuts[0], cuts[1], False)
+    okey, opts = S._options(rtol, atol, np.inf, 10_000)
+    F = d.piece(1, okey, opts)
+    X0 = res.states[:, 0].copy()
+    nums = [d.numbers(fused, a, b) for a, b in zip(cuts[:-1], cuts[1:])]
+
+    def run():
+        X, nfev = X0.copy(), 0
+        for (a, b), p in zip(zip(cuts[:-1], cuts[1:]), nums):
+            xf, _, n, _ = F(X, np.concatenate([[a, b - a], p]), "floor")
+            X, nfev = xf[:, -1], nfev + n
+        return np.concatenate([X, [0.0]]), nfev  # (x, theta_hat, xi) then a pad
+    return run
+
+
+def step_floor(steps=3000):
+    """CasADi's CVODES cost per step on a 7-state linear ODE (nothing to evaluate)."""
+    import casadi as ca
+
+    x, t = ca.SX.sym("x", 7), ca.SX.sym("t")
+    A = -np.eye(7) + 0.1 * np.random.default_rng(0).standard_normal((7, 7))
+    ode = ca.mtimes(ca.DM(A), x) + ca.vertcat(*[ca.sin(20 * t + i) for i in range(7)])
+    F = ca.integrator("F", "cvodes", {"x": x, "t": t, "ode": ode}, 0.0, [10.0],
+                      {"reltol": 1e-8, "abstol": 1e-12, "max_num_steps": 100_000})
+    F(x0=np.ones(7))
+    best = math.inf
+    for _ in range(5):
+        t0 = time.perf_counter()
+        F(x0=np.ones(7))
+        best = min(best, time.perf_counter() - t0)
+    return best / F.stats()["nsteps"], F.stats()["nsteps"]
+
+
 def designs(repeat):
     """n = 3 with sin(x3), n = 4: both back ends, interleaved, best of ``repeat``."""
     import sympy as sp
@@ -111,25 +169,28 @@ def main():
     build = time.perf_counter() - t0
     ref_x, _ = hand_simulate(tf, 1e-12, 1e-20, method)  # accuracy reference, not timed
     lib = {
-        "scipy back end, as shipped (rtol 1e-9, atol 1e-14)": dict(backend="scipy"),
+        "simulate() as shipped (auto: CVODES, rtol 1e-11, atol 1e-18)": dict(),
+        "scipy back end, its defaults (rtol 1e-9, atol 1e-14)": dict(backend="scipy"),
         "scipy back end, rtol 1e-8, atol 1e-16": dict(backend="scipy", rtol=1e-8, atol=1e-16),
-        "sundials back end, rtol 1e-9, atol 1e-14": dict(backend="sundials"),
         "sundials back end, rtol 1e-8, atol 1e-16": dict(backend="sundials", rtol=1e-8,
-                                                         atol=1e-16),
-        "sundials back end, rtol 1e-9, atol 1e-16": dict(backend="sundials", rtol=1e-9,
                                                          atol=1e-16),
         "sundials back end, rtol 1e-10, atol 1e-18": dict(backend="sundials", rtol=1e-10,
                                                           atol=1e-18),
         "sundials, 1e-8/1e-16, no quadratures, 11 samples": dict(
             backend="sundials", rtol=1e-8, atol=1e-16, quadratures=False, n_points=11),
-        "simulate() as shipped (the default back end)": dict(),
     }
     ref_label = "hand-written scipy (rtol 1e-8, atol 1e-16), no dense output"
     fns = {ref_label: lambda: hand_simulate(tf, 1e-8, 1e-16, method, dense=False),
            "hand-written scipy (rtol 1e-8, atol 1e-16), dense output":
-               lambda: hand_simulate(tf, 1e-8, 1e-16, method, dense=True)}
+               lambda: hand_simulate(tf, 1e-8, 1e-16, method, dense=True),
+           # the hand-written run at the accuracy of the shipped default (x(10) ~5e-6)
+           "hand-written scipy (rtol 1e-10, atol 1e-18), no dense output":
+               lambda: hand_simulate(tf, 1e-10, 1e-18, method, dense=False),
+           "hand-written scipy (rtol 1e-11, atol 1e-18), no dense output":
+               lambda: hand_simulate(tf, 1e-11, 1e-18, method, dense=False)}
     for label, kw in lib.items():
         fns[label] = lambda kw=kw: ab.simulate(loop, tf=tf, x0=P.X0, **kw)
+    fns[FLOOR] = bare_cvodes(loop, tf, 1e-8, 1e-16)
     # interleaved repeats, best of each: a busy machine slows all variants alike
     best = {k: float("inf") for k in fns}
     out = {}
@@ -161,6 +222,9 @@ def main():
         ex, exi = err(x)
         print(f"{label:62s} {best[label]:9.4f} {nfev:10d} {best[label] / t_hand:7.2f} "
               f"{ex:9.1e} {exi:9.1e}")
+    per_step, nsteps = step_floor()
+    print(f"CasADi's CVODES per step on a 7-state linear ODE: {per_step * 1e6:.2f} us "
+          f"({nsteps} steps); the floor above took {out[FLOOR][1]} calls")
     if args.designs:
         designs(args.repeat)
 
