@@ -64,13 +64,24 @@ def cases():
                 out.append((kind, f"params {key}={v!r}", {"params": {key: v}}, None, key))
         for v in ODD:
             out.append((kind, f"params={v!r}", {"params": v}, None, "params"))
+        # the back ends: each with the options that name scipy's integration, and tolerances
+        for backend in ("auto", "scipy", "sundials"):
+            for extra in ({}, {"method": "BDF"}, {"dense_per_step": 0}, {"max_step": 0.05},
+                          {"rtol": 1e-6}, {"atol": 1e-10}, {"rtol": None, "atol": 1e-16},
+                          {"n_points": 2}, {"quadratures": False}):
+                out.append((kind, f"backend={backend!r} with {extra}",
+                            {"backend": backend, "with": extra}, None, "backend"))
     return out
 
 
 def _valid(kind, kw):
     """Whether ``kw`` is a valid input for ``kind`` (the oracle)."""
+    if set(kw) == {"backend", "with"}:  # the back-end family: every combination is valid
+        return True
     k, v = next(iter(kw.items()))
     real = isinstance(v, (int, float)) and not isinstance(v, bool)
+    if v is None and k in ("rtol", "atol", "method", "dense_per_step"):
+        return True  # None: the back end's own default
     if k == "tf":
         return real and math.isfinite(v) and v > 0
     if k == "x0":
@@ -220,9 +231,17 @@ def _child(kind, kw, q):
     loop, x0 = LOOPS[kind]
     args = {"tf": 0.3, "x0": x0, "n_points": 11}
     args.update(kw)
+    args.update(args.pop("with", {}))
     try:
         res = ab.simulate(loop, args.pop("tf"), args.pop("x0"), **args)
         finite = bool(np.all(np.isfinite(res.outputs)))
+        if "backend" in kw:  # the back end that ran is the one plan() says, for the same inputs
+            scipy_named = any(k in kw["with"] for k in ("method", "dense_per_step"))
+            want = {"scipy": {"scipy"}, "sundials": {"sundials", "scipy"},
+                    "auto": {"scipy"} if scipy_named or "max_step" in kw["with"]
+                    else {"sundials", "scipy"}}[kw["backend"]]
+            finite = finite and res.backend in want and bool(res.backend_reason) and (
+                res.rtol > 0 and res.atol > 0)
         q.put(("ran", finite, ""))
     except Exception as err:  # classed by the parent
         q.put(("raised", type(err).__name__, str(err)))

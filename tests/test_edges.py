@@ -198,11 +198,24 @@ def test_decay_rate_warns_when_a_floor_holds_the_tail_of_its_window():
 
 
 def test_decay_rate_cuts_round_off_at_the_edge_of_float64_and_says_so():
-    # |x| = 1e-300: state_norm squares it to 0 (and read it as 0 below 1.5e-154);
+    # |x| = 1e-300: a floor at the edge of float64 (state_norm keeps it: see the next test);
     x = np.maximum(np.exp(-40.0 * T), 1e-300)
     with pytest.warns(v.NoiseFloorWarning, match=r"below the edge of float64 \(1e-290\)"):
         r = analysis.decay_rate(_response(T, x), labels=["x1"], floor=0.0)
     assert r == pytest.approx(40.0, rel=1e-9)
+
+
+def test_state_norm_keeps_values_whose_squares_underflow():
+    # before: sqrt(x1^2 + x2^2) read |x| < 1.5e-154 as 0 (the squares underflow)
+    x = np.array([1e-200, 3e-160, 0.0, 1e300])
+    res = _response(np.arange(4.0), x)
+    X = np.vstack([x, x])
+    res2 = ct.TimeResponseData(np.arange(4.0), X, X, np.zeros((0, 4)),
+                               output_labels=["x1", "x2"], state_labels=["x1", "x2"],
+                               input_labels=[], issiso=False)
+    np.testing.assert_array_equal(analysis.state_norm(res, ["x1"]), np.abs(x))
+    np.testing.assert_allclose(analysis.state_norm(res2, ["x1", "x2"]), np.sqrt(2) * np.abs(x),
+                               rtol=1e-15)
 
 
 def test_a_clean_decay_gets_its_rate_and_no_warning():
@@ -346,3 +359,15 @@ def test_a_missing_studies_extra_names_the_extra_and_its_install_line(monkeypatc
     assert time.perf_counter() - t0 < 1.0  # before any run
     with pytest.raises(ImportError, match=rf"studies\.load.*pandas and pyarrow.*{line}"):
         studies.load("anywhere")
+
+
+def test_a_step_below_the_resolution_of_t_is_said_so_with_what_to_do():
+    # LSODA's first step on [19.8968, 20] s is 0 at rtol 1e-11, atol 1e-16 (below
+    # spacing(t) = 3.6e-15): scipy's "ts must be strictly increasing" was blamed on a
+    # Nussbaum gain near overflow, in a loop that has none
+    from test_mrac import _loop
+
+    loop = _loop(ab.paper.THETA, ab.paper.B)
+    with pytest.raises(ab.SimulationError, match=r"t=19\.8968.*step fell below the resolution "
+                                                 r"of t .*rtol=1e-11, atol=1e-16.*loosen"):
+        ab.simulate(loop, tf=20.0, x0=[0.0, 0.0], backend="scipy", rtol=1e-11, atol=1e-16)

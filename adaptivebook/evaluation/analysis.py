@@ -466,7 +466,9 @@ def state_norm(res, labels=None) -> np.ndarray:
     elif isinstance(labels, str) or not len(labels):
         raise InputError(f"labels={labels!r} must be a non-empty list of signal names")
     X = np.vstack([signal(res, s) for s in labels])
-    return np.linalg.norm(X, axis=0)
+    scale = np.max(np.abs(X), axis=0)  # scaled: the squares of |x| < 1e-154 do not underflow
+    safe = np.where(scale > 0, scale, 1.0)
+    return np.where(scale > 0, safe * np.sqrt(np.sum((X / safe) ** 2, axis=0)), 0.0)
 
 
 def _lam(res, lam):

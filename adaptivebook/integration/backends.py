@@ -348,9 +348,15 @@ def _solve(rhs, ta, tb, X, method, rtol, atol, max_step, jac=None):
                          "by the plant, a signal or a block of the loop, not by the solver)")
         raise err from None
     except (ValueError, np.linalg.LinAlgError) as err:  # raised by scipy itself
+        why = ("derivatives too large for the solver, e.g. a Nussbaum gain near overflow")
+        if "strictly increasing" in str(err):  # two solver steps at the same t
+            why = (f"the solver's step fell below the resolution of t (about "
+                   f"{np.spacing(max(abs(ta), abs(tb))):.1g} s here): rtol={rtol:g}, "
+                   f"atol={atol:g} ask for more than float64 resolves on this loop; loosen "
+                   "them, or use the compiled back end (backend='sundials')")
         raise SimulationError(
-            f"{method} failed between t={ta:.6g} and t={tb:.6g} s: {err} (derivatives too "
-            "large for the solver, e.g. a Nussbaum gain near overflow)", t=ta) from err
+            f"{method} failed between t={ta:.6g} and t={tb:.6g} s: {err} ({why})",
+            t=ta) from err
 
 
 def integrate(loop, rhs_obj, X0, cuts, *, method=None, rtol=1e-9, atol=1e-14,
