@@ -420,3 +420,23 @@ def test_every_library_signal_has_an_expression():
                                            atol=1e-15)
     assert sundials.unsupported is not None
     assert ab.Custom(lambda t: 1.0, nominal=1.0).segment_numbers(0.0, 1.0) is None
+
+
+def test_the_compiled_dae_gives_the_same_run(monkeypatch, tmp_path):
+    """$ADAPTIVEBOOK_COMPILE=1: the DAE and its Jacobian as C; the numbers do not change."""
+    from adaptivebook.core import engine
+
+    if engine.compiler() is None:
+        pytest.skip("no C compiler")
+    monkeypatch.setenv("ADAPTIVEBOOK_CACHE", str(tmp_path))
+    loop = ab.paper.section5_loops(which=("Theorem2",))["Theorem2"]
+    runs = {}
+    for flag in ("0", "1"):
+        monkeypatch.setenv("ADAPTIVEBOOK_COMPILE", flag)
+        runs[flag] = ab.simulate(loop, tf=2.0, x0=ab.paper.X0, backend="sundials")
+    off, on = runs["0"], runs["1"]
+    assert not off.segments[0]["compiled"] and on.segments[0]["compiled"]
+    assert list(tmp_path.glob("adaptivebook_dae_*.so"))  # cached on disk
+    np.testing.assert_array_equal(on.time, off.time)
+    np.testing.assert_array_equal(on.states, off.states)
+    assert on.nfev == off.nfev

@@ -37,7 +37,7 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
-__all__ = ["Function", "from_sympy", "symbols", "compiler", "cache_dir"]
+__all__ = ["Function", "from_sympy", "symbols", "compiler", "cache_dir", "compile_library"]
 
 SX = ca.SX
 
@@ -190,7 +190,17 @@ def _load(name: str, data: bytes) -> ca.Function:
             os.unlink(path)
 
 
-def _compile(f: ca.Function) -> ca.Function | None:
+def compile_library(f: ca.Function, *extra: ca.Function) -> ca.Function | None:
+    """``f`` compiled to C, with ``extra`` functions in the same library; None on failure.
+
+    CasADi finds a derivative of an external function by its name in the same
+    library (``jac_<name>``), so ``extra`` carries it (the CVODES back end passes
+    the DAE's Jacobian this way). Cached on disk as :func:`_compile` is.
+    """
+    return _compile(f, extra)
+
+
+def _compile(f: ca.Function, extra: tuple = ()) -> ca.Function | None:
     """``f`` as generated C compiled into a shared library, cached by content; None on failure.
 
     The cache keeps ``NAME_KEY.so`` and ``NAME_KEY.json``: the SHA-256 of the
@@ -205,6 +215,8 @@ def _compile(f: ca.Function) -> ca.Function | None:
     cname = f"{f.name()}.c"
     gen = ca.CodeGenerator(cname, {"with_header": False})
     gen.add(f)
+    for g in extra:
+        gen.add(g)
     source = gen.dump()
     source_hash = _sha256(source.encode())
     d = cache_dir()
