@@ -1,10 +1,10 @@
-"""adaptivebook: adaptive control with exponential convergence, as python-control IO systems.
+r"""adaptivebook: adaptive control with exponential convergence, as python-control IO systems.
 
 It implements H. Ye, H. Wu, K. Zhao, Y. Song, *Adaptive Control with Global
 Exponential Stability for Parameter-Varying Nonlinear Systems under Unknown
-Control Gains*: exponential state scaling ``s_i = e^(lambda t) z_i`` inside
+Control Gains*: exponential state scaling :math:`s_i = e^{\lambda t} z_i` inside
 adaptive backstepping, congelation of variables for fast time-varying
-``theta(t)``, and an enhanced Nussbaum gain for an unknown ``b(t)``.
+:math:`\theta(t)`, and an enhanced Nussbaum gain for an unknown :math:`b(t)`.
 
 Examples
 --------

@@ -1,8 +1,8 @@
-"""Section V of the paper: the wing-rock settings, in one place.
+r"""Section V of the paper: the wing-rock settings, in one place.
 
 Every number comes from Section V or from ``shared/paper/README.md``; the two
 constants the paper does not state are ``EPS_PSI = 1`` and ``GAMMA_RHO = 1``.
-Controller 1 is Theorem 1 with ``lambda = 0`` (the paper's remark after
+Controller 1 is Theorem 1 with :math:`\lambda = 0` (the paper's remark after
 Theorem 1 states that this is Chen & Astolfi's congelation controller).
 """
 
@@ -43,11 +43,11 @@ CONTROLLERS = ("AC", "Theorem1", "Theorem2")
 
 def section5_loops(b=None, theta=None, eps_psi: float = EPS_PSI, gamma_rho: float = GAMMA_RHO,
                    lam: float = LAM, which=CONTROLLERS) -> dict:
-    """The three closed loops of Section V, keyed ``"AC"``, ``"Theorem1"``, ``"Theorem2"``.
+    r"""The three closed loops of Section V, keyed ``"AC"``, ``"Theorem1"``, ``"Theorem2"``.
 
     ``b``, ``theta``, ``eps_psi``, ``gamma_rho`` and ``lam`` override the paper's
     settings; ``which`` selects controllers (e.g. ``("Theorem2",)`` with a
-    positive ``b``, which Theorem 1 with ``rho_hat(0) < 0`` must refuse).
+    positive ``b``, which Theorem 1 with :math:`\hat\rho(0) < 0` must refuse).
 
     Examples
     --------

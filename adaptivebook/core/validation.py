@@ -9,15 +9,15 @@ warns with :class:`HorizonWarning`.
 
 The numerical limits are stated here too, not stumbled into:
 
-* :func:`overflow_horizon` -- ``mu^2 = e^(2 lambda t)`` leaves the float64
-  range at ``t = ln(DBL_MAX) / (2 lambda) = 354.9 / lambda``;
-* :func:`usable_horizon` -- that limit with a margin of ``e^10`` (the v0.1
+* :func:`overflow_horizon` -- :math:`\\mu^2 = e^{2 \\lambda t}` leaves the float64
+  range at :math:`t = \\ln(\\mathrm{DBL\\_MAX}) / (2 \\lambda) = 354.9 / \\lambda`;
+* :func:`usable_horizon` -- that limit with a margin of :math:`e^{10}` (the v0.1
   engine broke long before it, from round-off amplified by ``mu``;
   :data:`ROUND_OFF_V01` has the measurements);
 * :func:`check_segments` -- a switching signal restarts the solver at every
   jump; past :data:`MAX_SEGMENTS` a run is refused up front;
-* :func:`explain_failure` -- which quantity overflowed (``mu``, ``mu^2``,
-  ``kappa``, ``N(xi)``) and why, never the user's ``xi(0)``.
+* :func:`explain_failure` -- which quantity overflowed (``mu``, :math:`\\mu^2`,
+  ``kappa``, ``N(xi)``) and why, never the user's :math:`\\xi(0)`.
 
 Examples
 --------
@@ -315,10 +315,10 @@ def check_vector(value, size: int, name: str) -> np.ndarray:
 
 
 def check_spd(value, size: int, name: str, why: str) -> np.ndarray:
-    """A symmetric positive definite ``size x size`` matrix (a scalar or a diagonal accepted).
+    r"""A symmetric positive definite ``size x size`` matrix (a scalar or a diagonal accepted).
 
-    A matrix symmetric to round-off (``|G - G^T| <= 1e-12 max|G|``) is stored as
-    ``(G + G^T)/2``, exactly symmetric; one with an eigenvalue below the smallest
+    A matrix symmetric to round-off (:math:`|G - G^\top| \le 10^{-12} \max|G|`) is stored as
+    :math:`(G + G^\top)/2`, exactly symmetric; one with an eigenvalue below the smallest
     normal float (``2.2e-308``) is refused, since its inverse overflows. ``why``
     says what the matrix is for.
 
@@ -835,9 +835,10 @@ ROUND_OFF_V01 = {"slope": 2.2, "offset": 13.5, "cap": 70.0}
 
 
 def overflow_horizon(lam: float) -> float:
-    """``t`` where ``mu^2 = e^(2 lambda t)`` leaves float64: ``ln(DBL_MAX)/(2 lambda)``.
+    r"""``t`` where :math:`\mu^2 = e^{2 \lambda t}` leaves float64:
+    :math:`\ln(\mathrm{DBL\_MAX})/(2 \lambda)`.
 
-    ``354.9 / lambda`` s; infinite for ``lambda = 0``.
+    :math:`354.9 / \lambda` s; infinite for :math:`\lambda = 0`.
 
     Examples
     --------
@@ -851,18 +852,20 @@ def overflow_horizon(lam: float) -> float:
 
 def usable_horizon(lam: float, rtol: float = 1e-9, atol: float = 1e-14,
                    scale: float = 1.0) -> float:
-    """The horizon a run with decay rate ``lambda`` can use: ``(ln DBL_MAX - 10)/(2 lambda)``.
+    r"""The horizon a run with decay rate ``lambda`` can use:
+    :math:`(\ln \mathrm{DBL\_MAX} - 10)/(2 \lambda)`.
 
-    The controllers multiply the states by ``mu = e^(lambda t)`` and the
-    adaptation laws by ``mu^2``. Two limits were measured on Section V
+    The controllers multiply the states by :math:`\mu = e^{\lambda t}` and the
+    adaptation laws by :math:`\mu^2`. Two limits were measured on Section V
     (see :data:`ROUND_OFF_V01`):
 
-    * float range: ``mu^2`` overflows at ``t = ln(DBL_MAX)/(2 lambda) = 354.9/lambda``
-      (:func:`overflow_horizon`); the usable horizon keeps a factor ``e^10``
-      below it, ``349.9/lambda``: 583.2 s for ``lambda = 0.6``;
+    * float range: :math:`\mu^2` overflows at
+      :math:`t = \ln(\mathrm{DBL\_MAX})/(2 \lambda) = 354.9/\lambda`
+      (:func:`overflow_horizon`); the usable horizon keeps a factor :math:`e^{10}`
+      below it, ``349.9/lambda``: 583.2 s for :math:`\lambda = 0.6`;
     * round-off amplified by ``mu``: it broke the v0.1 engine at ``lambda t``
-      no earlier than ``min(2.2 ln(scale/atol) + 13.5, 70)`` (144.8 s for
-      Theorem 2 at ``lambda = 0.6``); the current engine showed no break before
+      no earlier than :math:`\min(2.2 \ln(\mathrm{scale}/\mathrm{atol}) + 13.5, 70)` (144.8 s for
+      Theorem 2 at :math:`\lambda = 0.6`); the current engine showed no break before
       the float limit for any of the tolerances tried (atol 1e-8..1e-17, rtol
       1e-12..1e-4), so ``rtol``, ``atol`` and ``scale`` are checked but do not
       shorten the horizon.
@@ -870,11 +873,11 @@ def usable_horizon(lam: float, rtol: float = 1e-9, atol: float = 1e-14,
     Parameters
     ----------
     lam : float
-        ``lambda >= 0``; ``0`` has no limit.
+        :math:`\lambda \ge 0`; ``0`` has no limit.
     rtol, atol : float
         The solver tolerances (validated).
     scale : float
-        The states' scale, e.g. ``max |x0|`` (validated).
+        The states' scale, e.g. :math:`\max |x_0|` (validated).
 
     Examples
     --------
@@ -895,11 +898,11 @@ def usable_horizon(lam: float, rtol: float = 1e-9, atol: float = 1e-14,
 def check_horizon(lam: float, tf: float, t0: float = 0.0, rtol: float = 1e-9,
                   atol: float = 1e-14, scale: float = 1.0, action: str = "error",
                   what: str = "tf") -> float:
-    """Refuse (``action="error"``) or warn (``"warn"``) about ``tf`` beyond :func:`usable_horizon`.
+    r"""Refuse (``action="error"``) or warn (``"warn"``) about ``tf`` beyond :func:`usable_horizon`.
 
     Returns the usable horizon. ``simulate`` warns (a run past the float
     range then stops with a :class:`~adaptivebook.sim.simulator.SimulationError`
-    that names ``mu^2``); ``adaptivebook reproduce`` refuses.
+    that names :math:`\mu^2`); ``adaptivebook reproduce`` refuses.
 
     Examples
     --------
@@ -1002,12 +1005,12 @@ def format_duration(sec: float) -> str:
 def explain_failure(t: float, lam: float = 0.0, message: str = "", rtol: float = 1e-9,
                     atol: float = 1e-14, scale: float = 1.0, xi: float | None = None,
                     xi_max: float | None = None, k=None, eps_psi: float | None = None) -> str:
-    """Why a run broke at ``t``: which quantity overflowed or which round-off grew, and why.
+    r"""Why a run broke at ``t``: which quantity overflowed or which round-off grew, and why.
 
-    Returns a sentence to append to the solver's message. It names ``mu =
-    e^(lambda t)`` and ``mu^2`` (float range), the gains ``kappa`` (huge ``k`` or
+    Returns a sentence to append to the solver's message. It names :math:`\mu = e^{\lambda t}` and
+    :math:`\mu^2` (float range), the gains ``kappa`` (huge ``k`` or
     ``lambda``, tiny ``eps_psi``), ``N(xi)`` (its largest argument) and the
-    round-off horizon; it never blames ``xi(0)``.
+    round-off horizon; it never blames :math:`\xi(0)`.
 
     Examples
     --------
@@ -1124,7 +1127,7 @@ def check_section3_params(kind: str, prefix: str, params: dict) -> dict:
 
 
 def check_section3_plant(kind: str, b, t0: float = 0.0, tf: float = 20.0) -> None:
-    """III-A and III-B assume ``x' = u + a x^2``, i.e. ``b = 1``; refuse another ``b(t)``."""
+    r"""III-A and III-B assume :math:`\dot x = u + a x^2` (:math:`b = 1`); refuse another."""
     if kind not in ("example_a", "example_b") or b is None:
         return
     vals = b.values(b.sample_grid(t0, tf))[0]
@@ -1169,11 +1172,11 @@ def check_signal_names(plant, controller) -> None:
 def check_assumptions_over(theta, b, delta, direction: int, t0: float, tf: float, *,
                            who: str = "the law", constant_b: bool = False,
                            where: str = "the simulated", stacklevel: int = 3) -> None:
-    """Assumptions 1-3 over the simulated horizon ``[t0, tf]`` (not a fixed window).
+    r"""Assumptions 1-3 over the simulated horizon ``[t0, tf]`` (not a fixed window).
 
-    ``b(t)`` must keep one sign (and the sign ``direction`` when it is not 0: a
-    law that assumes the control direction): an error. ``theta(t)`` must stay
-    within ``delta`` of its nominal value, and ``b(t)`` stay constant when
+    :math:`b(t)` must keep one sign (and the sign ``direction`` when it is not 0: a
+    law that assumes the control direction): an error. :math:`\theta(t)` must stay
+    within ``delta`` of its nominal value, and :math:`b(t)` stay constant when
     ``constant_b``: a warning (the Lyapunov argument no longer holds, the run
     may still be instructive). ``who`` names the law in the messages.
 

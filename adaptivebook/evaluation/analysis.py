@@ -98,21 +98,25 @@ def _s_matrix(res, info):
 
 
 def lyapunov(res, l_theta=None, l_b=None) -> np.ndarray:
-    """``V(t)`` along the run: (V1) for Theorem 1 / the baseline, (V2) for Theorem 2.
+    r""":math:`V(t)` along the run: (V1) for Theorem 1 / the baseline, (V2) for Theorem 2.
 
-    ``V = |s|^2/2 + (ell_theta - theta_hat)^T Gamma^-1 (ell_theta - theta_hat)/2
-    [+ |ell_b|/(2 gamma_rho) (1/ell_b - rho_hat)^2]``; for the scalar laws of
-    Section III the estimate term is ``(ell_a - a_hat)^2 / (2 gamma_a)``.
+    .. math::
+
+        V = |s|^2/2 + (\ell_\theta - \hat\theta)^\top \Gamma^{-1} (\ell_\theta - \hat\theta)/2
+            \ \left[+\ |\ell_b|/(2 \gamma_\rho)\,(1/\ell_b - \hat\rho)^2\right]
+
+    (the bracket for Theorem 1); for the scalar laws of Section III the
+    estimate term is :math:`(\ell_a - \hat a)^2 / (2 \gamma_a)`.
 
     Parameters
     ----------
     res : control.TimeResponseData
         From :func:`~adaptivebook.sim.simulator.simulate`.
     l_theta : array_like, optional
-        Congealed ``ell_theta``; default the nominal value of ``theta(t)``.
+        Congealed ``ell_theta``; default the nominal value of :math:`\theta(t)`.
     l_b : float, optional
-        Congealed ``ell_b`` (Theorem 1); default the value of ``b(t)`` closest
-        to zero, the choice that makes ``Delta_b rho_hat >= 0`` in the proof.
+        Congealed ``ell_b`` (Theorem 1); default the value of :math:`b(t)` closest
+        to zero, the choice that makes :math:`\Delta_b \hat\rho \ge 0` in the proof.
     """
     if _loop_kind(res) == "tracking":
         from ..laws import tracking
@@ -232,28 +236,28 @@ def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
     Returns
     -------
     Dissipation
-        ``margin`` (absolute), ``relative_margin`` (``margin / V(0)``),
-        ``margin_vs_dissipated`` (``margin / int sum k_i s_i^2``: a stricter
-        scale when ``V(0)`` is dominated by the estimation error, as in
+        ``margin`` (absolute), ``relative_margin`` (:math:`\mathrm{margin}/V(0)`),
+        ``margin_vs_dissipated`` (:math:`\mathrm{margin} / \int \sum k_i s_i^2`: a stricter
+        scale when :math:`V(0)` is dominated by the estimation error, as in
         Section V where ``Gamma = 0.001``), ``dissipated``, ``V``, ``D``,
         ``time``, ``V0``, ``xi_dot_min`` (Theorem 2 / III-C), ``claimed``
         (``False`` with the reason in ``why_not`` and a ``UserWarning`` when
         the loop holds blocks or the controller a dead zone).
 
-        With the scaling frozen at ``T = ln(mu_max)/lambda`` inside the run
+        With the scaling frozen at :math:`T = \ln(\mu_\max)/\lambda` inside the run
         (``ctrl_mu_max`` finite), the margins are over the intervals that do
         not straddle ``T`` (each side is a valid design) and the jump of
         ``V`` at ``T`` is reported: ``freeze_time``, ``margin_before``,
-        ``margin_after``, ``V_jump`` (``V(T+) - V(T-)``), ``relative_V_jump``
-        (``/ V(0)``), ``V_s_before_jump``, ``V_jump_vs_V_s``,
+        ``margin_after``, ``V_jump`` (:math:`V(T^+) - V(T^-)`), ``relative_V_jump``
+        (:math:`/ V(0)`), ``V_s_before_jump``, ``V_jump_vs_V_s``,
         ``margin_straddling`` (the margin with ``T`` inside an interval) and
         ``jump_at_sample`` (``False``: the state at ``T`` was interpolated).
 
     Notes
     -----
-    With ``ctrl_dead_zone > 0`` the integrand uses the law's ``xi' = f kappa
-    s_n^2`` and the result is measured, not claimed: the parameter-error terms
-    of ``V'`` cancel only with the factor ``f`` in front (docs page
+    With ``ctrl_dead_zone > 0`` the integrand uses the law's :math:`\dot\xi = f \kappa s_n^2` and
+    the result is measured, not claimed: the parameter-error terms
+    of :math:`\dot V` cancel only with the factor ``f`` in front (docs page
     "Limitations and remedies").
 
     Examples
@@ -446,10 +450,10 @@ def _default_labels(res) -> list[str]:
 
 
 def state_norm(res, labels=None) -> np.ndarray:
-    """``|x(t)|`` (Euclidean) of the plant states, or of the signals ``labels``.
+    r""":math:`|x(t)|` (Euclidean) of the plant states, or of the signals ``labels``.
 
     For a regulation loop the default is the plant's states; for a tracking
-    loop (:mod:`adaptivebook.laws.tracking`) the tracking error ``e = x_1 - y_r``.
+    loop (:mod:`adaptivebook.laws.tracking`) the tracking error :math:`e = x_1 - y_r`.
     Any other response (e.g. ``control.input_output_response`` of a loop of
     your own) needs ``labels``.
 
@@ -515,12 +519,12 @@ def _norm_without_underflow(res, labels=None) -> np.ndarray:
 
 
 def envelope(res, lam: float | None = None, labels=None) -> float:
-    """``sup_t |x(t)| e^(lambda t)``: the constant ``N`` of ``|x| <= N e^(-lambda t)``.
+    r""":math:`\sup_t |x(t)| e^{\lambda t}`: the constant ``N`` of :math:`|x| \le N e^{-\lambda t}`.
 
     ``lam`` defaults to the controller's own lambda; ``labels`` as in
     :func:`state_norm` (a tracking run: the error ``e``). Samples on the noise
-    floor (``|x|`` below ``1000 atol`` of the run, or at the edge of float64) are
-    left out: multiplied by ``e^(lambda t)`` their
+    floor (:math:`|x|` below ``1000 atol`` of the run, or at the edge of float64) are
+    left out: multiplied by :math:`e^{\lambda t}` their
     noise would be reported as the envelope. When one of them would have set
     the supremum, a :class:`~adaptivebook.core.validation.NoiseFloorWarning`
     says so, with both values.
@@ -549,7 +553,7 @@ def envelope(res, lam: float | None = None, labels=None) -> float:
 
 
 def residual(res, t_start: float | None = None, labels=None) -> float:
-    """``sup_{t >= t_start} |x(t)|``: the size of the set the run ends in.
+    r""":math:`\sup_{t \ge t_{\mathrm{start}}} |x(t)|`: the size of the set the run ends in.
 
     The measure of practical tracking and of runs with noise, where the
     error settles in a residual set instead of going to zero. ``t_start``
@@ -585,23 +589,23 @@ def _flat_tail(tm, lm):
 
 def decay_rate(res, t_start: float | None = None, floor: float | None = None,
                labels=None) -> float:
-    """Least-squares exponential rate ``r`` of ``|x(t)| ~ C e^(-r t)``.
+    r"""Least-squares exponential rate ``r`` of :math:`|x(t)| \sim C e^{-r t}`.
 
-    The fit uses the samples where ``|x|`` is above the noise ``floor``
+    The fit uses the samples where :math:`|x|` is above the noise ``floor``
     (default ``1000 atol`` of the run: below it the tail is solver noise),
     from ``t_start`` (default: half of the last time above the floor) on.
 
     The noise floor is never fitted silently:
 
-    * samples at the edge of float64 (``|x| <= 1e-290``) are cut whatever
+    * samples at the edge of float64 (:math:`|x| \le 10^{-290}`) are cut whatever
       ``floor`` says; when that shortens the window, a
       :class:`~adaptivebook.core.validation.NoiseFloorWarning` says so;
     * a ``floor`` below the solver's noise (``1000 atol``) that lets samples
       under it into the fit is warned about;
-    * when the window reaches a floor (``|x|`` stops decaying: the rate on its
+    * when the window reaches a floor (:math:`|x|` stops decaying: the rate on its
       second half is below a quarter of the rate on its first half, the rate is
-      not positive, or ``|x|`` changes by less than a factor 10 over it), a
-      ``NoiseFloorWarning`` gives both rates, the level ``|x|`` stays at, and the
+      not positive, or :math:`|x|` changes by less than a factor 10 over it), a
+      ``NoiseFloorWarning`` gives both rates, the level :math:`|x|` stays at, and the
       remedy (``floor=`` above it).
 
     Raises :class:`~adaptivebook.core.validation.FitError` (a ``ValueError``)

@@ -3,7 +3,7 @@
 :func:`sample_times` keeps **every** solver step and adds dense-output and
 grid points only where they are not a near-duplicate of a kept sample; the
 rule depends on the solver's steps alone (not on the segment's length, hence
-not on ``tf``). :func:`refine_peak` locates the maximum of ``|value|`` between
+not on ``tf``). :func:`refine_peak` locates the largest magnitude of ``value`` between
 the samples around the largest one, on the solver's dense output, so that
 a reported peak does not depend on ``dense_per_step``.
 """
@@ -47,7 +47,7 @@ def sample_times(steps, extra, near: float = NEAR) -> np.ndarray:
 
 
 def refine_peak(sol, steps, ts, Xs, value, zoom: int = 15, rounds: int = 3):
-    """The time and state of the largest ``|value|`` next to the largest sample, or ``None``.
+    """The time and state of the largest magnitude of ``value`` near the largest sample, or None.
 
     ``value(T, XS)`` gives the signal at the samples (``XS`` one column per
     time). The search zooms on the solver's dense output, between the two

@@ -1,7 +1,7 @@
-"""What every controller's law shares: its params schema, a value-keyed cache, pickling.
+r"""What every controller's law shares: its params schema, a value-keyed cache, pickling.
 
 Regulation (:mod:`adaptivebook.laws.regulation`: Theorem 1, Theorem 2, the
-``lambda = 0`` baseline, Section III), tracking (:mod:`adaptivebook.laws.tracking`)
+:math:`\lambda = 0` baseline, Section III), tracking (:mod:`adaptivebook.laws.tracking`)
 and MRAC (:mod:`adaptivebook.laws.mrac`) are three kinds of one :class:`Law`. A law
 declares
 
@@ -67,7 +67,7 @@ def law_of(controller):
 # The design constants the regulation and tracking laws share, each checked once here
 # with the assumption of the paper it serves (validation holds the generic checks).
 def check_lam(lam, allow_zero: bool, name: str = "lam") -> float:
-    """``lambda >= 0`` (``> 0`` for Theorems 1, 2): the decay rate of ``e^(-lambda t)``."""
+    r""":math:`\lambda \ge 0` (:math:`> 0` for Theorems 1, 2): the rate of :math:`e^{-\lambda t}`"""
     v = check_real(lam, name)
     if v < 0:
         raise InputError(f"{name}={lam} must be >= 0: lambda is the decay rate of "
@@ -80,7 +80,7 @@ def check_lam(lam, allow_zero: bool, name: str = "lam") -> float:
 
 
 def check_gains(k, n: int, name: str = "k") -> list[float]:
-    """``k_1..k_n > 0`` (a single number is used for every step)."""
+    r""":math:`k_1, \dots, k_n > 0` (a single number is used for every step)."""
     check_no_coercion(k, name, f"a positive number or {n} of them")
     if np.ndim(k) > 1:
         raise InputError(f"{name} must be a number or a flat list of n = {n} gains k_1..k_n, "
@@ -103,7 +103,7 @@ def check_gains(k, n: int, name: str = "k") -> list[float]:
 
 
 def check_delta(delta, name: str = "delta") -> float:
-    """``delta >= 0``: the known radius of the variation of ``theta(t)`` (Assumption 1)."""
+    r"""``delta >= 0``: the known radius of the variation of :math:`\theta(t)` (Assumption 1)."""
     return check_nonnegative(delta, name, "it is the known radius of the variation of "
                                           "theta(t), Assumption 1")
 
@@ -140,7 +140,7 @@ def check_dead_zone(value, name: str = "dead_zone") -> float:
 
 
 def check_xi0(value, name: str = "xi0") -> float:
-    """``xi(0) >= 0``, finite: the Nussbaum argument starts where ``N`` is defined."""
+    r""":math:`\xi(0) \ge 0`, finite: the Nussbaum argument starts where ``N`` is defined."""
     v = check_real(value, name)
     if v < 0:
         raise InputError(f"{name}={value} must be >= 0 (Definition 1): the enhanced Nussbaum "
@@ -150,12 +150,12 @@ def check_xi0(value, name: str = "xi0") -> float:
 
 
 def check_gamma(Gamma, q: int, name: str = "Gamma") -> np.ndarray:
-    """``Gamma = Gamma^T > 0`` as a ``q x q`` matrix (a scalar or a diagonal accepted)."""
+    r""":math:`\Gamma = \Gamma^\top > 0` as a ``q x q`` matrix (a scalar or a diagonal accepted)."""
     return check_spd(Gamma, q, name, "Gamma = Gamma^T > 0 in (adaptive4.1)")
 
 
 def freeze_time(lam: float, mu_max: float) -> float:
-    """``T = ln(mu_max)/lambda``: from then on ``mu`` is constant (``inf``: never).
+    r""":math:`T = \ln(\mu_\max)/\lambda`: from then on ``mu`` is constant (``inf``: never).
 
     Examples
     --------
@@ -187,14 +187,14 @@ class Law:
 
     # assumptions on the plant's signals ----------------------------------------------
     def assumed_direction(self, consts: dict) -> int:
-        """The sign of ``b(t)`` the law assumes (Assumption 2); 0 when it needs none."""
+        r"""The sign of :math:`b(t)` the law assumes (Assumption 2); 0 when it needs none."""
         return 0
 
     def check_signals(self, theta, b, consts: dict, t0: float = 0.0, tf: float = 20.0, *,
                       where: str = "the simulated", stacklevel: int = 4) -> None:
-        """Assumptions 1-3 for this law over ``[t0, tf]``: ``b(t)`` of one sign (and of the
-        law's direction when it assumes one), ``theta(t)`` within ``delta`` (constant for
-        a law that assumes it) and ``b(t)`` constant for such a law (warnings)."""
+        r"""Assumptions 1-3 for this law over ``[t0, tf]``: :math:`b(t)` of one sign (and of the
+        law's direction when it assumes one), :math:`\theta(t)` within ``delta`` (constant for
+        a law that assumes it) and :math:`b(t)` constant for such a law (warnings)."""
         delta = 0.0 if self.assumes_constant else consts.get("delta")
         check_assumptions_over(theta, b, delta, self.assumed_direction(consts), t0, tf,
                                who=self.title, constant_b=self.assumes_constant,
@@ -270,7 +270,7 @@ class Law:
 
     # the remedy mu_max: the instant mu freezes -----------------------------------------
     def freeze_time(self, params: dict) -> float:
-        """``T = ln(mu_max)/lambda`` under ``params`` (``inf``: never; no ``mu_max``: never).
+        r""":math:`T = \ln(\mu_\max)/\lambda` under ``params`` (never: ``inf``, or no ``mu_max``).
 
         Examples
         --------
@@ -287,9 +287,9 @@ class Law:
         return freeze_time(c["lam"], c["mu_max"])
 
     def breakpoints(self, params: dict, t0: float, tf: float) -> list[float]:
-        """The instants in ``(t0, tf)`` where the law jumps: ``[T]`` when mu freezes there.
+        r"""The instants in ``(t0, tf)`` where the law jumps: ``[T]`` when mu freezes there.
 
-        At ``T`` the rate ``lambda(t)`` that the recursion sees drops from
+        At ``T`` the rate :math:`\lambda(t)` that the recursion sees drops from
         ``lambda`` to 0, so ``alpha_i``, ``z_i`` (``i >= 2``) and ``u`` jump
         while the states stay continuous: a solver should restart there.
 
@@ -320,9 +320,9 @@ class Law:
 class GraphLaw(Law):
     """A law evaluated as two expression graphs on ``[t, inputs, states, constants]``.
 
-    ``graphs = (step, out)``: ``step`` gives ``[u, states', ...]`` (the
-    estimators' dynamics follow ``u``), ``out`` the controller's outputs. The
-    update and output functions python-control calls, and the evaluation on
+    ``graphs = (step, out)``: ``step`` gives ``u`` and then the states'
+    derivatives (the estimators' dynamics follow ``u``), ``out`` the controller's
+    outputs. The update and output functions python-control calls, and the evaluation on
     many samples, are the same for every such law.
     """
 

@@ -12,8 +12,8 @@ example_c_controller   :math:`u=N(\xi)\bar u`, :math:`\bar u=(k+\lambda+\kappa)x
 =====================  ==========================================================  =========
 
 Every controller reads the plant's states by name (``x1, x2, ...``, or ``x``)
-and outputs ``u`` together with signals a teacher plots: ``s_i = e^(lam t)
-z_i``, ``z_i``, ``kappa``, ``mu``, ``V_s = |s|^2 / 2`` (the part of ``V`` the
+and outputs ``u`` together with signals a teacher plots: :math:`s_i = e^{\lambda t} z_i`, ``z_i``,
+``kappa``, ``mu``, :math:`V_s = |s|^2 / 2` (the part of ``V`` the
 controller knows: the rest needs the unknown ``ell_theta``, ``ell_b``) and
 ``N`` (Nussbaum gain). Its states are
 the estimates ``theta_hat1..q`` and ``rho_hat`` (Theorem 1) or ``xi``
@@ -254,12 +254,12 @@ DEAD_ZONE_TINY = 1e-300
 
 
 def dead_zone_factor(z, d0):
-    """The dead zone's factor ``f = max(0, 1 - d0/|z|)`` as SX (1 exactly when ``d0 = 0``).
+    r"""The dead zone's factor :math:`f = \max(0, 1 - d_0/|z|)` as SX (1 exactly when ``d0 = 0``).
 
-    ``|z|`` is the Euclidean norm of the unscaled error coordinates. ``f`` is
-    continuous, 0 inside the ball ``|z| <= d0``, and tends to 1 far from it.
+    :math:`|z|` is the Euclidean norm of the unscaled error coordinates. ``f`` is
+    continuous, 0 inside the ball :math:`|z| \le d_0`, and tends to 1 far from it.
     Both branches of the ``if_else`` are finite for every ``z`` and ``d0 >= 0``
-    (CasADi evaluates both): the norm reads ``|z|^2`` as at least
+    (CasADi evaluates both): the norm reads :math:`|z|^2` as at least
     :data:`DEAD_ZONE_TINY` and the denominator is at least ``d0`` (``1`` when
     ``d0 = 0``), so neither ``f`` nor its derivative is ever ``0/0``.
 
@@ -470,21 +470,21 @@ def theorem1_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
     system : StrictFeedback
         The system class (1) the design is derived for.
     lam : float
-        ``lambda > 0``: the states decay at least like ``e^(-lambda t)``.
+        :math:`\lambda > 0`: the states decay at least like :math:`e^{-\lambda t}`.
     delta : float
-        Known radius of the variation of ``theta(t)`` (Assumption 1).
+        Known radius of the variation of :math:`\theta(t)` (Assumption 1).
     k : float or sequence of float
-        ``k_1..k_n > 0``.
+        :math:`k_1, \dots, k_n > 0`.
     Gamma : float, vector or matrix
         Adaptation gain, symmetric positive definite.
     rho_hat0 : float
-        ``rho_hat(0)``; its sign must be the control direction sgn(b).
+        :math:`\hat\rho(0)`; its sign must be the control direction sgn(b).
     eps_psi : float
-        Young weight ``epsilon_psi > 0`` in (u4.2) and (40); the paper does not state it.
+        Young weight :math:`\epsilon_\psi > 0` in (u4.2) and (40); the paper does not state it.
     gamma_rho : float
         Adaptation gain of (adaptive4.2); the paper does not state it.
     theta_hat0 : float or sequence
-        ``theta_hat(0)``.
+        :math:`\hat\theta(0)`.
     direction : {None, +1, -1}
         The known control direction sgn(b); ``None`` (the default) takes sgn(rho_hat0).
     name : str
@@ -496,17 +496,17 @@ def theorem1_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
     factorization : {"structural", "hadamard"}
         The choice of ``W_i`` and ``psibar`` (see :mod:`adaptivebook.synthesis.design`).
     mu_max : float
-        Freeze the scaling at ``mu_max >= 1``: ``mu = e^(lambda min(t, T))``
-        with ``T = ln(mu_max)/lambda``, and the recursion sees ``lambda`` before
-        ``T`` and 0 after (``mu' = lambda(t) mu``). Each side of ``T`` is a valid
+        Freeze the scaling at ``mu_max >= 1``: :math:`\mu = e^{\lambda \min(t, T)}`
+        with :math:`T = \ln(\mu_\max)/\lambda`, and the recursion sees ``lambda`` before
+        ``T`` and 0 after (:math:`\dot\mu = \lambda(t) \mu`). Each side of ``T`` is a valid
         design (its dissipation inequality holds), but ``z_2..z_n`` and ``V``
-        jump at ``T``; the ``e^(-lambda t)`` decay is given up after ``T``, and
+        jump at ``T``; the :math:`e^{-\lambda t}` decay is given up after ``T``, and
         with it the finite float64 horizon. ``inf`` (the default): the paper's
         scaling. See the docs page "Limitations and remedies".
     dead_zone : float
-        ``d0 >= 0``: every adaptation law (``theta_hat'``, ``rho_hat'``,
-        ``xi'``) is multiplied by ``f = max(0, 1 - d0/|z|)`` (``|z|`` of the
-        unscaled ``z``): adaptation stops in the ball ``|z| <= d0``, so noise of
+        ``d0 >= 0``: every adaptation law (:math:`\dot{\hat\theta}`, :math:`\dot{\hat\rho}`,
+        :math:`\dot\xi`) is multiplied by :math:`f = \max(0, 1 - d_0/|z|)` (:math:`|z|` of the
+        unscaled ``z``): adaptation stops in the ball :math:`|z| \le d_0`, so noise of
         that size no longer drives the estimates. The dissipation inequality
         is then NOT claimed (the parameter-error terms no longer cancel inside
         the zone). ``0`` (the default): no dead zone, ``f = 1`` exactly.
@@ -537,12 +537,12 @@ def asymptotic_controller(system: StrictFeedback, delta: float, k, Gamma, rho_ha
                           direction: int | None = None, name: str = "ctrl",
                           prefix: str = "ctrl_", factorization: str = "structural",
                           mu_max: float = math.inf, dead_zone: float = 0.0):
-    """Controller 1 of Section V: Theorem 1 with ``lambda = 0``.
+    r"""Controller 1 of Section V: Theorem 1 with :math:`\lambda = 0`.
 
-    The paper's remark after Theorem 1 states that with ``lambda = 0`` it is
+    The paper's remark after Theorem 1 states that with :math:`\lambda = 0` it is
     the congelation-of-variables controller of Chen & Astolfi (asymptotic,
     not exponential). Parameters as in :func:`theorem1_controller`
-    (``mu_max`` has no effect with ``lambda = 0``: ``mu = 1`` throughout).
+    (``mu_max`` has no effect with :math:`\lambda = 0`: ``mu = 1`` throughout).
 
     Examples
     --------
@@ -567,8 +567,8 @@ def theorem2_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
     :math:`\bar u = \kappa z_n`, :math:`\dot\xi = \mu s_n\bar u = \kappa s_n^2 \ge 0`,
     :math:`u = N(\xi)\,\bar u` (u5.1 (46)). Parameters as in :func:`theorem1_controller`
     (including the remedies ``mu_max`` and ``dead_zone``; with the dead zone
-    ``xi' = f kappa s_n^2`` stays ``>= 0``), plus the enhanced Nussbaum
-    function and ``xi(0) >= 0``.
+    :math:`\dot\xi = f \kappa s_n^2` stays ``>= 0``), plus the enhanced Nussbaum
+    function and :math:`\xi(0) \ge 0`.
 
     Examples
     --------
@@ -603,9 +603,10 @@ def theorem2_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
 # ----------------------------------------------------------------------------- Section III
 def example_a_controller(lam: float, k: float = 1.0, gamma_a: float = 1.0, a_hat0: float = 0.0,
                          name: str = "ctrl", prefix: str = "ctrl_"):
-    """Section III-A (u3.1): ``u = -(k+lam) x - a_hat x^2``, ``a_hat' = gamma_a mu s x^2``.
+    r"""Section III-A (u3.1): adaptive scaling for :math:`\dot x = u + a x^2`, ``a`` constant.
 
-    For ``x' = u + a x^2`` with constant unknown ``a``; ``V' = -k s^2`` (dV3.1.1).
+    :math:`u = -(k+\lambda) x - \hat a x^2`, :math:`\dot{\hat a} = \gamma_a \mu s x^2`;
+    :math:`\dot V = -k s^2` (dV3.1.1).
     ``lam = 0`` is the classical adaptive law (Remark 3).
 
     Examples
@@ -622,11 +623,11 @@ def example_a_controller(lam: float, k: float = 1.0, gamma_a: float = 1.0, a_hat
 def example_b_controller(lam: float, delta: float, k: float = 1.0, gamma_a: float = 1.0,
                          a_hat0: float = 0.0, damping: bool = True, name: str = "ctrl",
                          prefix: str = "ctrl_"):
-    """Section III-B (u): congelation of variables for ``x' = u + a(t) x^2``.
+    r"""Section III-B (u): congelation of variables for :math:`\dot x = u + a(t) x^2`.
 
-    ``u = -(k+lam) x - a_hat x^2 - delta/2 (x^3 + x)``: the last term, sized by
-    the known radius ``delta >= |a(t) - ell_a|``, dominates
-    ``mu Delta_a s x^2 = Delta_a s^2 x``. ``damping=False`` leaves it out
+    :math:`u = -(k+\lambda) x - \hat a x^2 - \delta/2 (x^3 + x)`: the last term, sized by
+    the known radius :math:`\delta \ge |a(t) - \ell_a|`, dominates
+    :math:`\mu \Delta_a s x^2 = \Delta_a s^2 x`. ``damping=False`` leaves it out
     (to watch the argument fail; it is the param ``ctrl_damping`` = 1 or 0).
 
     Examples
@@ -656,11 +657,11 @@ def example_c_controller(lam: float, delta: float, k: float = 1.0, gamma_a: floa
                          nussbaum: NussbaumFunction = sin_exp, a_hat0: float = 0.0,
                          xi0: float = 0.0, name: str = "ctrl", prefix: str = "ctrl_",
                          allow_non_enhanced: bool = False):
-    """Section III-C (u3.3), (u3.3.1): unknown ``b(t)`` for ``x' = b(t) u + a(t) x^2``.
+    r"""Section III-C (u3.3), (u3.3.1): unknown :math:`b(t)` for :math:`\dot x = b(t) u + a(t) x^2`.
 
-    ``u = N(xi) ubar``, ``ubar = (k + lam + kappa) x`` with
-    ``kappa = ((a_hat x)^2 + 1)/2 + delta (x^2 + 1)/2 > 0``, and
-    ``xi' = mu s ubar = (k + lam + kappa) s^2 >= 0`` as Lemma 1 requires.
+    :math:`u = N(\xi) \bar u`, :math:`\bar u = (k + \lambda + \kappa) x` with
+    :math:`\kappa = ((\hat a x)^2 + 1)/2 + \delta (x^2 + 1)/2 > 0`, and
+    :math:`\dot\xi = \mu s \bar u = (k + \lambda + \kappa) s^2 \ge 0` as Lemma 1 requires.
 
     Examples
     --------

@@ -1,32 +1,41 @@
-"""Output tracking of ``y_r(t)``: exact where the mathematics allows it, practical where not.
+r"""Output tracking of :math:`y_r(t)`: exact where the mathematics allows it, practical where not.
 
-The paper regulates the states of (1) to zero. Here the output ``y = x_1``
-follows a reference ``y_r(t)`` whose first ``n`` derivatives are known
+The paper regulates the states of (1) to zero. Here the output :math:`y = x_1`
+follows a reference :math:`y_r(t)` whose first ``n`` derivatives are known
 (derivation and proofs: the docs page "Tracking"). The error coordinates are
 
-    z_1 = x_1 - y_r,   z_i = x_i - alpha_{i-1}(x_1..i-1, theta_hat, mu, y_r..y_r^(i-1)),
+.. math::
 
-``s_i = mu z_i`` with ``mu = e^(lambda min(t, T))`` (``T = ln(mu_max)/lambda``
+    z_1 = x_1 - y_r, \quad
+    z_i = x_i - \alpha_{i-1}(x_1, \dots, x_{i-1}, \hat\theta, \mu, y_r, \dots, y_r^{(i-1)}),
+
+:math:`s_i = \mu z_i` with :math:`\mu = e^{\lambda \min(t, T)}` (:math:`T = \ln(\mu_\max)/\lambda`
 freezes the scaling; ``mu_max = inf`` never does), and every virtual control
-gains the reference terms ``sum_k d alpha_{i-1}/d y_r^(k) y_r^(k+1)``.
+gains the reference terms :math:`\sum_k \partial\alpha_{i-1}/\partial y_r^{(k)}\, y_r^{(k+1)}`.
 
-===============================  =============================  ======================
-factory                          last step                      what it guarantees
-===============================  =============================  ======================
-exact_tracking_controller        ``u = rho_hat ubar``,          constant ``theta, b``:
-                                 ``ubar = -(k_n+lam) z_n-psi``  ``V' = -sum c_i s_i^2``
-nussbaum_tracking_controller     ``u = N(xi) ubar``,            constant ``theta, b``:
-                                 ``ubar = (k_n+lam) z_n + psi`` ``V' = ... + (bN+1) xi'``
-practical_tracking_controller    ``ubar = -kappa z_n``,         ``theta(t), b(t)``: a
-                                 congelation, damping, leakage  residual set (bound below)
-practical_nussbaum_tracking_     ``u = N(xi) kappa z_n``,       ``theta(t), b(t)`` of
-controller                       ``xi' = kappa s_n^2 >= 0``,    unknown sign: bounds
-                                 leakage on theta_hat only      below (finite horizon)
-===============================  =============================  ======================
+======================================  ===============================================
+factory                                 last step; what it guarantees
+======================================  ===============================================
+exact_tracking_controller               :math:`u = \hat\rho \bar u`,
+                                        :math:`\bar u = -(k_n+\lambda) z_n - \psi`;
+                                        constant ``theta, b``:
+                                        :math:`\dot V = -\sum c_i s_i^2`
+nussbaum_tracking_controller            :math:`u = N(\xi) \bar u`,
+                                        :math:`\bar u = (k_n+\lambda) z_n + \psi`;
+                                        constant ``theta, b``:
+                                        :math:`\dot V = \dots + (bN+1) \dot\xi`
+practical_tracking_controller           :math:`\bar u = -\kappa z_n`, congelation,
+                                        damping, leakage; :math:`\theta(t), b(t)`:
+                                        a residual set (bound below)
+practical_nussbaum_tracking_controller  :math:`u = N(\xi) \kappa z_n`,
+                                        :math:`\dot\xi = \kappa s_n^2 \ge 0`, leakage on
+                                        theta_hat only; :math:`\theta(t), b(t)` of
+                                        unknown sign: bounds below (finite horizon)
+======================================  ===============================================
 
 Each controller is a ``control.NonlinearIOSystem`` with inputs ``x1..xn``
 (the plant's state names), ``yr, yr_d1, ..., yr_d<n>``, output ``u`` first,
-then ``e`` (= ``z_1``), ``s_i``, ``z_i``, ``mu``, ``V_s = |s|^2/2`` and the
+then ``e`` (= ``z_1``), ``s_i``, ``z_i``, ``mu``, :math:`V_s = |s|^2/2` and the
 adaptive state. Its law is two CasADi expression graphs (derivatives by
 automatic differentiation); every constant is a param ``ctrl_...``.
 
@@ -413,34 +422,35 @@ def exact_tracking_controller(system: StrictFeedback, lam: float, k, Gamma, rho_
                               gamma_rho: float = 1.0, theta_hat0=0.0, mu_max: float = math.inf,
                               direction: int | None = None, name: str = "ctrl",
                               prefix: str = "ctrl_"):
-    """Exact tracking for constant ``theta`` and ``b`` of known sign (certainty equivalence).
+    r"""Exact tracking for constant ``theta`` and ``b`` of known sign (certainty equivalence).
 
-    ``ubar = -(k_n + lambda) z_n - psi``, ``u = rho_hat ubar``,
-    ``theta_hat' = Gamma tau_n``, ``rho_hat' = -gamma_rho sgn(b) mu s_n ubar``.
+    :math:`\bar u = -(k_n + \lambda) z_n - \psi`, :math:`u = \hat\rho \bar u`,
+    :math:`\dot{\hat\theta} = \Gamma \tau_n`,
+    :math:`\dot{\hat\rho} = -\gamma_\rho \operatorname{sgn}(b) \mu s_n \bar u`.
     For constant ``theta`` and ``b`` the Lyapunov function
-    ``V = |s|^2/2 + theta_tilde' Gamma^-1 theta_tilde/2 + |b| (1/b - rho_hat)^2/(2 gamma_rho)``
-    satisfies ``V' = -sum_i (k_i + lambda - lambda(t)) s_i^2`` exactly, so
-    ``|y - y_r| <= sqrt(2 V(0)) e^(-lambda t)`` while mu grows.
+    :math:`V=|s|^2/2+\tilde\theta^\top\Gamma^{-1}\tilde\theta/2+|b|(1/b-\hat\rho)^2/(2\gamma_\rho)`
+    satisfies :math:`\dot V = -\sum_i (k_i + \lambda - \lambda(t)) s_i^2` exactly, so
+    :math:`|y - y_r| \le \sqrt{2 V(0)} e^{-\lambda t}` while mu grows.
 
     Parameters
     ----------
     system : StrictFeedback
     lam : float
-        ``lambda >= 0``, the guaranteed decay rate (0: classical adaptive tracking).
+        :math:`\lambda \ge 0`, the guaranteed decay rate (0: classical adaptive tracking).
     k : float or sequence
-        ``k_i > 0``.
+        :math:`k_i > 0`.
     Gamma : float, vector or matrix
         Adaptation gain, symmetric positive definite.
     rho_hat0 : float
-        ``rho_hat(0)``, of the sign of ``b`` (the known direction).
+        :math:`\hat\rho(0)`, of the sign of ``b`` (the known direction).
     gamma_rho : float
         Adaptation gain of ``rho_hat``.
     theta_hat0 : float or sequence
-        ``theta_hat(0)``.
+        :math:`\hat\theta(0)`.
     mu_max : float
         Freeze ``mu`` when it reaches ``mu_max`` (``inf``: never).
     direction : {None, 1, -1}
-        ``sgn(b)``; ``None`` takes the sign of ``rho_hat0``.
+        :math:`\operatorname{sgn}(b)`; ``None`` takes the sign of ``rho_hat0``.
     name, prefix : str
         The system's name and the prefix of its params.
 
@@ -465,16 +475,18 @@ def nussbaum_tracking_controller(system: StrictFeedback, lam: float, k, Gamma,
                                  nussbaum: NussbaumFunction = sin_exp, theta_hat0=0.0,
                                  xi0: float = 0.0, mu_max: float = math.inf,
                                  name: str = "ctrl", prefix: str = "ctrl_"):
-    """Exact tracking for constant ``theta`` and a constant ``b`` of unknown sign.
+    r"""Exact tracking for constant ``theta`` and a constant ``b`` of unknown sign.
 
-    ``ubar = (k_n + lambda) z_n + psi``, ``xi' = mu s_n ubar``,
-    ``u = N(xi) ubar``. With ``V = |s|^2/2 + theta_tilde' Gamma^-1 theta_tilde/2``,
-    ``V' = -sum_i (k_i + lambda - lambda(t)) s_i^2 + (b N(xi) + 1) xi'``.
-    Here ``xi'`` has no sign (``psi`` does not vanish on the reference), so
+    :math:`\bar u = (k_n + \lambda) z_n + \psi`, :math:`\dot\xi = \mu s_n \bar u`,
+    :math:`u = N(\xi) \bar u`. With
+    :math:`V = |s|^2/2 + \tilde\theta^\top \Gamma^{-1} \tilde\theta/2`,
+    :math:`\dot V = -\sum_i (k_i + \lambda - \lambda(t)) s_i^2 + (b N(\xi) + 1) \dot\xi`.
+    Here :math:`\dot\xi` has no sign (``psi`` does not vanish on the reference), so
     the argument is the classical Nussbaum one for a constant ``b``:
-    ``int (b N + 1) xi' = b (calN(xi) - calN(xi0)) + xi - xi0`` depends on
-    ``xi(t)`` alone, and ``N`` must be a Nussbaum function on the whole real
-    line (``sin(xi) e^(xi^2)`` and ``xi^2 cos(xi)`` are). Parameters as in
+    :math:`\int (b N + 1) \dot\xi = b (\mathcal{N}(\xi) - \mathcal{N}(\xi_0)) + \xi - \xi_0` depends
+    on
+    :math:`\xi(t)` alone, and ``N`` must be a Nussbaum function on the whole real
+    line (:math:`\sin(\xi) e^{\xi^2}` and :math:`\xi^2 \cos(\xi)` are). Parameters as in
     :func:`exact_tracking_controller`.
 
     Examples
@@ -499,30 +511,30 @@ def practical_tracking_controller(system: StrictFeedback, lam: float, delta: flo
                                   sigma_rho: float = 0.1, gamma_rho: float = 1.0,
                                   theta_hat0=0.0, direction: int | None = None,
                                   name: str = "ctrl", prefix: str = "ctrl_"):
-    """Practical tracking for time-varying ``theta(t)``, ``b(t)`` (congelation of variables).
+    r"""Practical tracking for time-varying :math:`\theta(t)`, :math:`b(t)` (congelation).
 
-    Every term that a time-varying ``theta(t)`` or ``b(t)`` leaves is dominated
+    Every term that a time-varying :math:`\theta(t)` or :math:`b(t)` leaves is dominated
     by nonlinear damping instead of cancelled: ``alpha_i`` gains
-    ``-(delta eps_w/2) |w_i|^2 z_i``, and the last step is
-    ``ubar = -kappa z_n`` with
-    ``kappa = k_n + lambda + (delta eps_w/2) |w_n|^2 + (eps_psi/2) psi^2``
-    (``b(t) u`` may not cancel ``psi``: it would be multiplied by the unknown
-    ``Delta_b``), ``u = rho_hat ubar``. The updates leak towards their
-    initial values, ``theta_hat' = Gamma tau_n - sigma (theta_hat -
-    theta_hat0)``, ``rho_hat' = -gamma_rho sgn(b) mu s_n ubar - sigma_rho
-    (rho_hat - rho_hat0)``, and ``mu`` is frozen at ``mu_max``. Then
-    ``V' <= -c V + R`` with ``c = min(2 k_min, sigma, sigma_rho)`` and
-    ``R = mu_max^2 (n delta/(2 eps_w) + 1/(2 eps_psi)) + R_sigma``
+    :math:`-(\delta \epsilon_w/2) |w_i|^2 z_i`, and the last step is
+    :math:`\bar u = -\kappa z_n` with
+    :math:`\kappa = k_n + \lambda + (\delta \epsilon_w/2) |w_n|^2 + (\epsilon_\psi/2) \psi^2`
+    (:math:`b(t) u` may not cancel ``psi``: it would be multiplied by the unknown
+    ``Delta_b``), :math:`u = \hat\rho \bar u`. The updates leak towards their
+    initial values, :math:`\dot{\hat\theta} = \Gamma \tau_n - \sigma (\hat\theta - \hat\theta_0)`,
+    :math:`\dot{\hat\rho} = -\gamma_\rho \operatorname{sgn}(b) \mu s_n \bar u -
+    \sigma_\rho (\hat\rho - \hat\rho_0)`, and ``mu`` is frozen at ``mu_max``. Then
+    :math:`\dot V \le -c V + R` with :math:`c = \min(2 k_\min, \sigma, \sigma_\rho)` and
+    :math:`R = \mu_\max^2 (n \delta/(2 \epsilon_w) + 1/(2 \epsilon_\psi)) + R_\sigma`
     (:func:`practical_bound`), so the error enters the ball of radius
-    ``sqrt(2 R/c)/mu_max`` exponentially. The parameters not listed below are those
+    :math:`\sqrt{2 R/c}/\mu_\max` exponentially. The parameters not listed below are those
     of :func:`exact_tracking_controller`.
 
     Parameters
     ----------
     delta : float
-        Known radius ``|theta(t) - ell_theta| <= delta`` (Assumption 1).
+        Known radius :math:`|\theta(t) - \ell_\theta| \le \delta` (Assumption 1).
     mu_max : float
-        Finite bound at which ``mu = e^(lambda t)`` is frozen.
+        Finite bound at which :math:`\mu = e^{\lambda t}` is frozen.
     eps_w, eps_psi : float
         Young weights of the damping terms (larger: smaller residual, larger gains).
     sigma, sigma_rho : float
@@ -559,32 +571,37 @@ def practical_nussbaum_tracking_controller(system: StrictFeedback, lam: float, d
                                            xi0: float = 0.0, allow_non_enhanced: bool = False,
                                            dead_zone: float = 0.0, name: str = "ctrl",
                                            prefix: str = "ctrl_"):
-    """Practical tracking for time-varying ``theta(t)`` and ``b(t)`` of unknown sign (Nussbaum).
+    r"""Practical tracking for time-varying :math:`\theta(t)`, :math:`b(t)` of unknown sign.
 
     The recursion of :func:`practical_tracking_controller` (congelation of
-    variables, nonlinear damping ``-(delta eps_w/2) |w_i|^2 z_i``, frozen
+    variables, nonlinear damping :math:`-(\delta \epsilon_w/2) |w_i|^2 z_i`, frozen
     ``mu``) with Theorem 2's last step:
-    ``ubar = kappa z_n``,
-    ``kappa = k_n + lambda + (delta eps_w/2) |w_n|^2 + (eps_psi/2) psi^2``,
-    ``xi' = mu s_n ubar = kappa s_n^2 >= 0``, ``u = N(xi) ubar``, and
-    ``theta_hat' = Gamma tau_n - sigma (theta_hat - theta_hat0)``; ``xi`` has no
+    :math:`\bar u = \kappa z_n`,
+    :math:`\kappa = k_n + \lambda + (\delta \epsilon_w/2) |w_n|^2 + (\epsilon_\psi/2) \psi^2`,
+    :math:`\dot\xi = \mu s_n \bar u = \kappa s_n^2 \ge 0`, :math:`u = N(\xi) \bar u`, and
+    :math:`\dot{\hat\theta} = \Gamma \tau_n - \sigma (\hat\theta - \hat\theta_0)`; ``xi`` has no
     leakage, so it never decreases. With
-    ``V = |s|^2/2 + theta_tilde' Gamma^-1 theta_tilde/2`` the proof gives
-    ``V' <= -c V + R + (b(t) N(xi) + 1) xi'``, ``c = min(2 k_min, sigma)``,
-    ``R = mu_max^2 (n delta/(2 eps_w) + 1/(2 eps_psi)) + sigma/2 |ell_theta -
-    theta_hat0|^2_{Gamma^-1}``, and from it (docs page "Tracking", section 6;
-    :func:`practical_nussbaum_bound`):
+    :math:`V = |s|^2/2 + \tilde\theta^\top \Gamma^{-1} \tilde\theta/2` the proof gives
+    :math:`\dot V \le -c V + R + (b(t) N(\xi) + 1) \dot\xi`, :math:`c = \min(2 k_\min, \sigma)`,
+    and
 
-    * at every ``t``, ``V(t) <= R/c + (V(0) - R/c) e^(-c t) + P(xi(t))``, where
+    .. math::
+
+        R = \mu_\max^2 \left(\frac{n \delta}{2 \epsilon_w} + \frac{1}{2 \epsilon_\psi}\right)
+            + \frac{\sigma}{2} |\ell_\theta - \hat\theta_0|^2_{\Gamma^{-1}},
+
+    and from it (docs page "Tracking", section 6; :func:`practical_nussbaum_bound`):
+
+    * at every ``t``, :math:`V(t) \le R/c + (V(0) - R/c) e^{-c t} + P(\xi(t))`, where
       ``P`` is the Nussbaum function's wrong-direction integral from ``xi0`` to
-      ``xi(t)`` (weighted by ``max |b|``): a bound in terms of the controller's
+      :math:`\xi(t)` (weighted by :math:`\max |b|`): a bound in terms of the controller's
       own state ``xi``;
     * on every finite horizon ``[0, t_f]``, ``xi`` stays below a computable
-      ``xi*(V(0) + R t_f)`` (the argument of Lemma 1 with ``c_0 = V(0) + R t_f``;
+      :math:`\xi^*(V(0) + R t_f)` (the argument of Lemma 1 with :math:`c_0 = V(0) + R t_f`;
       needs an *enhanced* Nussbaum function), so every signal is bounded there.
 
     Uniform boundedness of ``xi`` on ``[0, inf)`` is **not** proven (the
-    leftover of ``theta(t)``, ``b(t)`` keeps ``s_n != 0``, so ``xi`` creeps up
+    leftover of :math:`\theta(t)`, :math:`b(t)` keeps :math:`s_n \ne 0`, so ``xi`` creeps up
     slowly); it is measured. ``dead_zone`` slows the creep (measured, not
     proven; it gives up the finite-horizon bound).
 
@@ -592,34 +609,34 @@ def practical_nussbaum_tracking_controller(system: StrictFeedback, lam: float, d
     ----------
     system : StrictFeedback
     lam : float
-        ``lambda >= 0``, the rate of ``mu = e^(lambda t)`` until it is frozen.
+        :math:`\lambda \ge 0`, the rate of :math:`\mu = e^{\lambda t}` until it is frozen.
     delta : float
-        Known radius ``|theta(t) - ell_theta| <= delta`` (Assumption 1).
+        Known radius :math:`|\theta(t) - \ell_\theta| \le \delta` (Assumption 1).
     k : float or sequence
-        ``k_i > 0``.
+        :math:`k_i > 0`.
     Gamma : float, vector or matrix
         Adaptation gain of ``theta_hat``, symmetric positive definite.
     mu_max : float
         Finite bound at which ``mu`` is frozen.
     nussbaum : NussbaumFunction
-        An enhanced Nussbaum function (Definition 1); the paper's ``sin(xi) exp(xi^2)``
+        An enhanced Nussbaum function (Definition 1); the paper's :math:`\sin(\xi) \exp(\xi^2)`
         by default.
     eps_w, eps_psi : float
         Young weights of the damping terms (larger: smaller residual, larger gains).
     sigma : float
         Leakage rate of ``theta_hat`` (> 0).
     theta_hat0 : float or sequence
-        ``theta_hat(0)`` and the centre of the leakage.
+        :math:`\hat\theta(0)` and the centre of the leakage.
     xi0 : float
-        ``xi(0) >= 0``.
+        :math:`\xi(0) \ge 0`.
     allow_non_enhanced : bool
         Accept a Nussbaum function that is not enhanced (the finite-horizon
-        bound on ``xi`` is then not proven for a time-varying ``|b(t)|``).
+        bound on ``xi`` is then not proven for a time-varying :math:`|b(t)|`).
     dead_zone : float
-        ``d0 >= 0``: ``xi' = f kappa s_n^2`` with ``f = max(0, 1 - d0/|z|)``, so
-        ``xi`` stops in the ball ``|z| <= d0`` (``theta_hat`` keeps adapting).
-        The bound ``V(t) <= R/c + (V(0) - R/c) e^(-c t) + J(t)`` still holds with
-        ``J`` driven by ``kappa s_n^2`` instead of ``xi'``; the finite-horizon
+        ``d0 >= 0``: :math:`\dot\xi = f \kappa s_n^2` with :math:`f = \max(0, 1 - d_0/|z|)`, so
+        ``xi`` stops in the ball :math:`|z| \le d_0` (``theta_hat`` keeps adapting).
+        The bound :math:`V(t) \le R/c + (V(0) - R/c) e^{-c t} + J(t)` still holds with
+        ``J`` driven by :math:`\kappa s_n^2` instead of :math:`\dot\xi`; the finite-horizon
         bound on ``xi`` does not. ``0`` (the default): ``f = 1`` exactly.
     name, prefix : str
         The system's name and the prefix of its params.
@@ -695,34 +712,41 @@ def _nussbaum_integrals(N, sign, b_lo, b_hi, xi0, xi_end, h=1e-4):
 
 def practical_nussbaum_bound(res, l_theta=None, b_range=None, horizon: float | None = None
                              ) -> dict:
-    """The proven bounds of :func:`practical_nussbaum_tracking_controller` along a run.
+    r"""The proven bounds of :func:`practical_nussbaum_tracking_controller` along a run.
 
-    With ``c = min(2 k_min, sigma)``, ``R = mu_max^2 (n delta/(2 eps_w) +
-    1/(2 eps_psi)) + sigma/2 |ell_theta - theta_hat0|^2_{Gamma^-1}``,
-    ``b_lo <= |b(t)| <= b_hi`` and ``g(xi) = b_hi s^+ - b_lo s^- + 1``,
-    ``s = sgn(b) N(xi)`` (so ``b(t) N(xi) + 1 <= g(xi)``):
+    With :math:`c = \min(2 k_\min, \sigma)`,
 
-    * (N1) ``V(t) <= R/c + (V(0) - R/c) e^(-c t) + J(t)`` at every ``t``, with
-      ``J(t) = int_0^t e^(-c (t - tau)) g^+(xi) xi' dtau <= P(xi(t))``,
-      ``P(xi) = int_{xi0}^{xi} g^+`` (the wrong-direction lobes of ``N``
-      weighted by ``b_hi``, plus ``1 - b_lo |N|`` where the gain is too small),
-      and ``|e(t)| <= sqrt(2 V_bound(t)) / mu(t)``. ``J`` is computed from the
-      run's ``xi(t)`` as an upper Riemann-Stieltjes sum (a bound, not an estimate);
-      with a dead zone, ``J`` is driven by ``g^+(xi) kappa s_n^2`` (the part outside
-      ``xi'`` by the trapezoidal rule on the samples) and (N2) is not claimed
-      (``xi_star = V_horizon = inf``);
-    * (N2) on ``[0, t_f]`` (``t_f = horizon``, default the run's end),
-      ``xi(t) <= xi_star``, the first ``xi`` where
-      ``F(xi) = V(0) + R t_f + int_{xi0}^{xi} g`` turns negative, and
-      ``V(t) <= V_horizon = min(max F, R/c + max(V(0) - R/c, 0) + P(xi_star))``.
+    .. math::
+
+        R = \mu_\max^2 \left(\frac{n \delta}{2 \epsilon_w} + \frac{1}{2 \epsilon_\psi}\right)
+            + \frac{\sigma}{2} |\ell_\theta - \hat\theta_0|^2_{\Gamma^{-1}},
+
+    :math:`b_{\mathrm{lo}} \le |b(t)| \le b_{\mathrm{hi}}` and
+    :math:`g(\xi) = b_{\mathrm{hi}} s^+ - b_{\mathrm{lo}} s^- + 1`,
+    :math:`s = \operatorname{sgn}(b) N(\xi)` (so :math:`b(t) N(\xi) + 1 \le g(\xi)`):
+
+    * (N1) :math:`V(t) \le R/c + (V(0) - R/c) e^{-c t} + J(t)` at every ``t``, with
+      :math:`J(t) = \int_0^t e^{-c (t - \tau)} g^+(\xi) \dot\xi \, d\tau \le P(\xi(t))`,
+      :math:`P(\xi) = \int_{\xi_0}^{\xi} g^+` (the wrong-direction lobes of ``N``
+      weighted by ``b_hi``, plus :math:`1 - b_{\mathrm{lo}} |N|` where the gain is too small),
+      and :math:`|e(t)| \le \sqrt{2 V_{\mathrm{bound}}(t)} / \mu(t)`. ``J`` is computed from the
+      run's :math:`\xi(t)` as an upper Riemann-Stieltjes sum (a bound, not an estimate);
+      with a dead zone, ``J`` is driven by :math:`g^+(\xi) \kappa s_n^2` (the part outside
+      :math:`\dot\xi` by the trapezoidal rule on the samples) and (N2) is not claimed
+      (:math:`\xi^* = V_{\mathrm{horizon}} = \infty`);
+    * (N2) on ``[0, t_f]`` (:math:`t_f = \mathrm{horizon}`, default the run's end),
+      :math:`\xi(t) \le \xi^*`, the first ``xi`` where
+      :math:`F(\xi) = V(0) + R t_f + \int_{\xi_0}^{\xi} g` turns negative, and
+      :math:`V(t) \le V_{\mathrm{horizon}} = \min(\max F, R/c + \max(V(0) - R/c, 0) + P(\xi^*))`.
 
     ``ell_theta`` defaults to the nominal ``theta``; ``b_range = (b_lo, b_hi)``
-    to the extremes of ``|b(t)|`` sampled over the run (the simulator knows
-    ``b(t)``; the controller does not). Returns those with the measured
-    ``V``, ``|e|``, ``xi``, ``J``, ``P`` and ``radius = sqrt(2 (R/c + J(t_f)))/mu_max``,
-    the error's bound at the end of the run once ``e^(-c t)`` has died out
-    (``sqrt(2 R/c)/mu_max``, the known-sign radius, when ``xi`` has stopped in a
-    lobe where ``b N(xi) <= -1``).
+    to the extremes of :math:`|b(t)|` sampled over the run (the simulator knows
+    :math:`b(t)`; the controller does not). Returns those with the measured
+    ``V``, :math:`|e|`, ``xi``, ``J``, ``P`` and
+    :math:`\mathrm{radius} = \sqrt{2 (R/c + J(t_f))}/\mu_\max`,
+    the error's bound at the end of the run once :math:`e^{-c t}` has died out
+    (:math:`\sqrt{2 R/c}/\mu_\max`, the known-sign radius, when ``xi`` has stopped in a
+    lobe where :math:`b N(\xi) \le -1`).
     """
     info = _parts(res.loop)
     core = _core(info["controller"])
@@ -803,7 +827,7 @@ def practical_nussbaum_bound(res, l_theta=None, b_range=None, horizon: float | N
 # ----------------------------------------------------------------------------- loops
 def tracking_loop(plant, controller, reference, command=None, name: str = "tracking", *,
                   actuator=(), sensor=(), check_assumptions: bool = True):
-    """Interconnect plant, tracking controller and reference (and a command) by signal name.
+    r"""Interconnect plant, tracking controller and reference (and a command) by signal name.
 
     Parameters
     ----------
@@ -816,7 +840,7 @@ def tracking_loop(plant, controller, reference, command=None, name: str = "track
         Any system with outputs ``yr, yr_d1, ..., yr_d<n>``; if it has the
         input ``r``, ``command`` gives it.
     command : signal or control.InputOutputSystem, optional
-        ``r(t)``: a callable of time with ``breakpoints(t0, tf)`` (such as
+        :math:`r(t)`: a callable of time with ``breakpoints(t0, tf)`` (such as
         :class:`SquareWave`, or any :mod:`adaptivebook.model.signals` signal), or a
         system with output ``r`` and no input.
     actuator, sensor : list of systems, optional
@@ -824,7 +848,7 @@ def tracking_loop(plant, controller, reference, command=None, name: str = "track
         plant's states and the controller (:mod:`adaptivebook.model.blocks`; as in
         :func:`~adaptivebook.sim.simulator.closed_loop`).
     check_assumptions : bool
-        Check the law's assumptions on the plant's ``theta(t)``, ``b(t)`` (as
+        Check the law's assumptions on the plant's :math:`\theta(t)`, :math:`b(t)` (as
         :func:`~adaptivebook.sim.simulator.closed_loop` does).
 
     Returns
@@ -1081,19 +1105,19 @@ def _stiffening(core, consts, T_f, tf):
 
 
 def simulate_tracking(loop, tf: float, x0, params: dict | None = None, **options):
-    """Simulate a loop from :func:`tracking_loop`: an alias of :func:`adaptivebook.sim.simulator`.
+    r"""Simulate a loop from :func:`tracking_loop`: an alias of :func:`adaptivebook.sim.simulator`.
 
     The one simulator runs every loop kind with one set of options and one
     defaults table (``method``, ``rtol``, ``atol``, ``n_points``,
     ``dense_per_step``, ``max_rhs_per_segment``, ``fallback``, ``progress``,
     ``max_step``, ``fast``, ``quadratures``: see :func:`adaptivebook.sim.simulator`).
-    For a tracking loop it restarts at every jump of ``theta(t)``, ``b(t)``
+    For a tracking loop it restarts at every jump of :math:`\theta(t)`, :math:`b(t)`
     (the plant's signals, :func:`~adaptivebook.model.systems.plant_signals`), of the
-    command, and at the freezing time ``T = ln(mu_max)/lambda`` where ``mu'``
+    command, and at the freezing time :math:`T = \ln(\mu_\max)/\lambda` where :math:`\dot\mu`
     jumps. With an adaptivebook plant and a reference of this module the whole
     loop is one expression graph (the fast path, chosen by what the parts are:
     an equal copy of the system qualifies) and two quadratures ride along:
-    ``int sum (k_i + lambda - lambda(t)) s_i^2`` and ``int (b N + 1) xi'``
+    :math:`\int \sum (k_i + \lambda - \lambda(t)) s_i^2` and :math:`\int (b N + 1) \dot\xi`
     (``res.quadratures``, for :func:`dissipation`). Otherwise python-control's
     ``dynamics`` of the interconnection is integrated, without quadratures, and
     ``res.path_why`` says why.
@@ -1248,12 +1272,13 @@ def _ells(res, l_theta, l_b, need_b=True):
 
 
 def lyapunov(res, l_theta=None, l_b=None) -> np.ndarray:
-    """``V(t)`` of the tracking proof along a run (the simulator knows ``ell_theta``, ``ell_b``).
+    r""":math:`V(t)` of the tracking proof along a run (the simulator knows ``ell_theta``,
+    ``ell_b``).
 
-    ``V = |s|^2/2 + (ell_theta - theta_hat)' Gamma^-1 (ell_theta - theta_hat)/2``
-    plus ``|ell_b| (1/ell_b - rho_hat)^2 / (2 gamma_rho)`` for the known-sign
+    :math:`V = |s|^2/2 + (\ell_\theta - \hat\theta)^\top \Gamma^{-1} (\ell_\theta - \hat\theta)/2`
+    plus :math:`|\ell_b| (1/\ell_b - \hat\rho)^2 / (2 \gamma_\rho)` for the known-sign
     designs. By default ``ell_theta`` is the nominal ``theta`` and ``ell_b``
-    the value of ``b(t)`` closest to zero (constant parameters: the values).
+    the value of :math:`b(t)` closest to zero (constant parameters: the values).
     """
     info = _parts(res.loop)
     core = _core(info["controller"])
@@ -1280,14 +1305,18 @@ def _sig_state(res, name):
 
 
 def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
-    """The exact designs' dissipation identity, checked along a run.
+    r"""The exact designs' dissipation identity, checked along a run.
 
-    ``D(t) = V(t) - V(0) + int_0^t sum_i (k_i + lambda - lambda(t)) s_i^2 -
-    int_0^t (b N(xi) + 1) xi'`` is zero for constant ``theta`` and ``b``
-    (the last integral only for the Nussbaum design). Returns a
+    .. math::
+
+        D(t) = V(t) - V(0) + \int_0^t \sum_i (k_i + \lambda - \lambda(t)) s_i^2
+               - \int_0^t (b N(\xi) + 1) \dot\xi
+
+    is zero for constant ``theta`` and ``b`` (the last integral only for the
+    Nussbaum design). Returns a
     :class:`~adaptivebook.core.results.Dissipation`: the common fields (``margin``,
     ``relative_margin``, ``margin_vs_dissipated`` ...) and ``relative`` =
-    ``max |D| / V(0)`` (an identity: ``D`` must stay at zero, both ways).
+    :math:`\max |D| / V(0)` (an identity: ``D`` must stay at zero, both ways).
 
     Raises
     ------
@@ -1315,14 +1344,19 @@ def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
 
 
 def practical_bound(res, l_theta=None, l_b=None) -> dict:
-    """The proven bounds of the practical design along a run.
+    r"""The proven bounds of the practical design along a run.
 
-    With ``c = min(2 k_min, sigma, sigma_rho)`` and
-    ``R = mu_max^2 (n delta/(2 eps_w) + 1/(2 eps_psi)) + sigma/2 |ell_theta -
-    theta_hat0|^2_{Gamma^-1} + sigma_rho |ell_b|/(2 gamma_rho) (1/ell_b -
-    rho_hat0)^2``, the proof gives ``V(t) <= V(0) e^(-c t) + R/c (1 - e^(-c t))``
-    and ``|e(t)| <= sqrt(2 V_bound(t)) / mu(t)``; the residual radius is
-    ``sqrt(2 R/c)/mu_max``. Returns those with the measured ``V`` and ``|e|``.
+    With :math:`c = \min(2 k_\min, \sigma, \sigma_\rho)` and
+
+    .. math::
+
+        R = \mu_\max^2 \left(\frac{n \delta}{2 \epsilon_w} + \frac{1}{2 \epsilon_\psi}\right)
+            + \frac{\sigma}{2} |\ell_\theta - \hat\theta_0|^2_{\Gamma^{-1}}
+            + \frac{\sigma_\rho |\ell_b|}{2 \gamma_\rho} (1/\ell_b - \hat\rho_0)^2,
+
+    the proof gives :math:`V(t) \le V(0) e^{-c t} + R/c\,(1 - e^{-c t})`
+    and :math:`|e(t)| \le \sqrt{2 V_{\mathrm{bound}}(t)} / \mu(t)`; the residual radius is
+    :math:`\sqrt{2 R/c}/\mu_\max`. Returns those with the measured ``V`` and :math:`|e|`.
     """
     info = _parts(res.loop)
     core = _core(info["controller"])

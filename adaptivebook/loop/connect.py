@@ -62,7 +62,7 @@ class Loop(ct.InterconnectedSystem):
 
     @property
     def signal(self):
-        """``r(t)`` of the command when it is an adaptivebook signal, else ``None``."""
+        r""":math:`r(t)` of the command when it is an adaptivebook signal, else ``None``."""
         info = getattr(self.command, "_adaptivebook", None) or {}
         return info.get("signal")
 

@@ -1,4 +1,4 @@
-"""Blocks between plant and controller: actuator saturation, input disturbance, sensor noise.
+r"""Blocks between plant and controller: actuator saturation, input disturbance, sensor noise.
 
 The paper's loop is a plant and a controller, connected directly. A real loop
 has more: an actuator that saturates, a disturbance added to the input, a
@@ -8,19 +8,19 @@ its map as a CasADi expression, so that :func:`~adaptivebook.sim.simulator.close
 and :func:`~adaptivebook.sim.simulator.simulate` keep the whole loop one expression
 graph (the fast path) when they hold such blocks:
 
-======================  ==================  ===================================
-factory                 signals             map
-======================  ==================  ===================================
-:func:`saturation`      ``v -> u``          ``u = min(max(v, -limit), limit)``
-:func:`input_disturbance`  ``v -> u``       ``u = v + d(t)``
-:func:`sensor_noise`    ``x_i -> x_i``      ``x_i^meas = x_i + n_i(t)``
-======================  ==================  ===================================
+=========================  ================  ============================================
+factory                    signals           map
+=========================  ================  ============================================
+:func:`saturation`         ``v -> u``        ``u = min(max(v, -limit), limit)``
+:func:`input_disturbance`  ``v -> u``        :math:`u = v + d(t)`
+:func:`sensor_noise`       ``x_i -> x_i``    :math:`x_i^{\mathrm{meas}} = x_i + n_i(t)`
+=========================  ================  ============================================
 
 Actuator blocks (input ``v``, output ``u``) go between the controller's
 output ``u`` and the plant's input, in the order given; sensor blocks between
 the plant's outputs and the controller's inputs of the same names.
 :class:`SineNoise` is a bounded, smooth measurement noise (a sum of sines with
-random frequencies and phases, ``|n(t)| <= amplitude`` exactly) whose
+random frequencies and phases, :math:`|n(t)| \le \mathrm{amplitude}` exactly) whose
 expression is fused too; any :mod:`adaptivebook.model.signals` signal (``Constant``,
 ``Switching``, ``Custom``) works as a disturbance or noise as well, evaluated
 by the simulator (and its jumps restart the solver).
@@ -52,18 +52,18 @@ __all__ = ["SineNoise", "saturation", "input_disturbance", "sensor_noise", "bloc
 
 
 class SineNoise(Signal):
-    """A bounded, smooth noise: ``n(t) = sum_j a_j sin(omega_j t + phi_j)`` per channel.
+    r"""A bounded, smooth noise: :math:`n(t) = \sum_j a_j \sin(\omega_j t + \phi_j)` per channel.
 
     Frequencies are drawn log-uniformly in ``band`` (rad/s), phases uniformly,
-    weights uniformly and normalized so that ``sum_j |a_j| = amplitude``: so
-    ``|n(t)| <= amplitude`` for all ``t`` (the bound is attained only in the
+    weights uniformly and normalized so that :math:`\sum_j |a_j| = \mathrm{amplitude}`: so
+    :math:`|n(t)| \le \mathrm{amplitude}` for all ``t`` (the bound is attained only in the
     limit). Deterministic for a given ``seed``. A measurement noise of this kind
     is what the docs page "Limitations and remedies" uses.
 
     Parameters
     ----------
     amplitude : float
-        Bound on ``|n_i(t)|`` (>= 0).
+        Bound on :math:`|n_i(t)|` (>= 0).
     dim : int
         Number of channels.
     n_tones : int
@@ -252,7 +252,7 @@ def saturation(limit: float, name: str = "sat") -> ct.NonlinearIOSystem:
 
 
 def input_disturbance(disturbance, name: str = "dist") -> ct.NonlinearIOSystem:
-    """An additive input disturbance ``u = v + d(t)`` (input ``v``, output ``u``).
+    r"""An additive input disturbance :math:`u = v + d(t)` (input ``v``, output ``u``).
 
     ``disturbance`` is a :class:`SineNoise`, an :mod:`adaptivebook.model.signals`
     signal, a constant or a callable of ``t``.
@@ -269,7 +269,7 @@ def input_disturbance(disturbance, name: str = "dist") -> ct.NonlinearIOSystem:
 
 
 def sensor_noise(noise, labels, name: str = "sensor") -> ct.NonlinearIOSystem:
-    """Additive measurement noise ``x_i^meas = x_i + n_i(t)`` on the signals ``labels``.
+    r"""Measurement noise :math:`x_i^{\mathrm{meas}} = x_i + n_i(t)` on the signals ``labels``.
 
     Parameters
     ----------

@@ -110,7 +110,10 @@ class NussbaumFunction:
         return self(xi if xi > 0.0 else 0.0)
 
     def truncated_integrals(self, xi_end: float, n: int = 200_001) -> tuple[float, float]:
-        """``(int_0^xi N^+, int_0^xi N^-)`` by the trapezoidal rule."""
+        r"""The integrals :math:`\int_0^{\xi_e} N^+` and :math:`\int_0^{\xi_e} N^-`, by trapezoids.
+
+        :math:`\xi_e` is ``xi_end``.
+        """
         grid = np.linspace(0.0, xi_end, n)
         vals = np.array([self(x) for x in grid])
         pos = np.trapezoid(np.maximum(vals, 0.0), grid)
@@ -122,7 +125,7 @@ class NussbaumFunction:
 
 
 class SinExp(NussbaumFunction):
-    """``N(xi) = sin(xi) exp(xi^2)``, the enhanced Nussbaum function of Section V.
+    r""":math:`N(\xi) = \sin(\xi) \exp(\xi^2)`, the enhanced Nussbaum function of Section V.
 
     Examples
     --------
@@ -148,7 +151,7 @@ class SinExp(NussbaumFunction):
 
 
 class SquareCos(NussbaumFunction):
-    """``N(xi) = xi^2 cos(xi)``: a Nussbaum function that is **not** enhanced.
+    r""":math:`N(\xi) = \xi^2 \cos(\xi)`: a Nussbaum function that is **not** enhanced.
 
     Offered to show Lemma 1 failing (exercise of notebook 09); the
     controllers refuse it unless ``allow_non_enhanced=True``.

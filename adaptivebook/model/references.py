@@ -1,9 +1,9 @@
-"""Reference generators and commands for tracking and MRAC: ``y_r`` and its derivatives.
+r"""Reference generators and commands for tracking and MRAC: ``y_r`` and its derivatives.
 
 :func:`reference_model` (a stable linear filter of order ``n + 1`` driven by a command
-``r(t)``, outputs ``yr, yr_d1, ..., yr_d<n>``), :func:`sine_reference` (a sum of sines,
+:math:`r(t)`, outputs ``yr, yr_d1, ..., yr_d<n>``), :func:`sine_reference` (a sum of sines,
 no input), :class:`SquareWave` (a command with its jump instants) and
-:func:`command_system` (a command ``r(t)`` as a system). The tracking laws
+:func:`command_system` (a command :math:`r(t)` as a system). The tracking laws
 (:mod:`adaptivebook.laws.tracking`) read the references' descriptions to put them on
 their fused graph; a reference of your own with the same outputs works on the generic path.
 """
@@ -36,7 +36,12 @@ def reference_names(n: int) -> list[str]:
 
 
 class SquareWave:
-    """A square-wave command ``offset + amplitude sgn(sin(2 pi t / period + phase))``.
+    r"""A square-wave command, the sign of a sine scaled and shifted.
+
+    .. math::
+
+        r(t) = \mathrm{offset} + \mathrm{amplitude}\,
+               \operatorname{sgn}(\sin(2 \pi t / \mathrm{period} + \mathrm{phase}))
 
     A signal with its jump instants (``breakpoints``), for :func:`reference_model`.
 
@@ -83,11 +88,11 @@ class SquareWave:
 
 
 def reference_model(n: int, bandwidth: float = 2.0, name: str = "ref"):
-    """A stable linear reference model of order ``n + 1`` from a command ``r``.
+    r"""A stable linear reference model of order ``n + 1`` from a command ``r``.
 
-    ``Y_r(s) = omega^(n+1) / (s + omega)^(n+1) R(s)`` in companion form: its
-    states are ``y_r, y_r', ..., y_r^(n)``, so the outputs ``yr, yr_d1, ...,
-    yr_d<n>`` are exact derivatives (``y_r^(n+1)`` involves ``r``, which a
+    :math:`Y_r(s) = \omega^{n+1} / (s + \omega)^{n+1} R(s)` in companion form: its
+    states are :math:`y_r, \dot y_r, \dots, y_r^{(n)}`, so the outputs ``yr, yr_d1, ...,
+    yr_d<n>`` are exact derivatives (:math:`y_r^{(n+1)}` involves ``r``, which a
     tracking controller of order ``n`` never needs). A square-wave ``r``
     gives a reference with ``n`` continuous derivatives.
 
@@ -147,7 +152,7 @@ def _rebuild_described(rebuild, params):
 
 def sine_reference(n: int, amplitudes, omegas, phases=0.0, offset: float = 0.0,
                    name: str = "ref"):
-    """``y_r(t) = offset + sum_j a_j sin(omega_j t + phi_j)`` and its first ``n`` derivatives.
+    r""":math:`y_r(t) = \mathrm{offset} + \sum_j a_j \sin(\omega_j t + \phi_j)`, ``n`` derivatives.
 
     A python-control system with no input and no state: outputs ``yr,
     yr_d1, ..., yr_d<n>`` computed analytically.

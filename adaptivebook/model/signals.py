@@ -111,7 +111,7 @@ def _count_square_wave_jumps(omega: float, t0: float, tf: float, phase: float = 
 
 
 def square_wave_breakpoints(omega: float, t0: float, tf: float, phase: float = 0.0) -> list[float]:
-    """Instants in (t0, tf) where ``sgn(sin(omega t + phase))`` jumps.
+    r"""Instants in (t0, tf) where :math:`\operatorname{sgn}(\sin(\omega t+\mathrm{phase}))` jumps.
 
     Examples
     --------
@@ -221,7 +221,7 @@ class Signal:
                                 for t in np.atleast_1d(times)])
 
     def radius(self, center=None, t0: float = 0.0, tf: float = 20.0) -> float:
-        """Largest ``|s(t) - center|`` (Euclidean) over ``[t0, tf]``, sampled.
+        r"""Largest :math:`|s(t) - \mathrm{center}|` (Euclidean) over ``[t0, tf]``, sampled.
 
         With ``center=None`` the nominal value is used. Compare the result with
         the design constant ``delta`` (Assumption 1).
@@ -231,15 +231,15 @@ class Signal:
         return float(np.max(np.linalg.norm(vals - c[:, None], axis=0)))
 
     def min_abs(self, t0: float = 0.0, tf: float = 20.0) -> float:
-        """Smallest ``|s(t)|`` over ``[t0, tf]`` (scalar signals; Assumption 2)."""
+        r"""Smallest :math:`|s(t)|` over ``[t0, tf]`` (scalar signals; Assumption 2)."""
         vals = self.values(self.sample_grid(t0, tf))
         return float(np.min(np.abs(vals)))
 
     def closest_to_zero(self, t0: float = 0.0, tf: float = 20.0) -> float:
-        """The value of smallest magnitude over ``[t0, tf]`` (scalar signals).
+        r"""The value of smallest magnitude over ``[t0, tf]`` (scalar signals).
 
         For b(t) with a fixed sign this is the congealed ``ell_b`` that makes
-        ``Delta_b * rho_hat >= 0`` in the proof of Theorem 1.
+        :math:`\Delta_b \hat\rho \ge 0` in the proof of Theorem 1.
         """
         vals = self.values(self.sample_grid(t0, tf))[0]
         return float(vals[np.argmin(np.abs(vals))])
@@ -289,10 +289,15 @@ class Constant(Signal):
 
 
 class Switching(Signal):
-    """``nominal * (1 + relative * sgn(sin(omega t + phase)))``, elementwise.
+    r"""A switching parameter, elementwise: nominal value, relative jump, sign of a sine.
 
-    The Section V parameter: ``theta_i(t) = theta_i (1 + 0.02 sgn(sin 3t))``.
-    It jumps every ``pi / omega`` seconds.
+    .. math::
+
+        \mathrm{nominal} \cdot (1 + \mathrm{relative} \cdot
+        \operatorname{sgn}(\sin(\omega t + \mathrm{phase})))
+
+    The Section V parameter: :math:`\theta_i(t) = \theta_i (1 + 0.02 \operatorname{sgn}(\sin 3t))`.
+    It jumps every :math:`\pi / \omega` seconds.
 
     Parameters
     ----------
@@ -375,11 +380,11 @@ _JUMPS_SHOWN = 3
 
 
 class Custom(Signal):
-    """Any function of time, with its jump instants and nominal value given.
+    r"""Any function of time, with its jump instants and nominal value given.
 
     The solver sees a signal only where it evaluates it, at its own steps;
     the declared ``breakpoints`` are where it stops and restarts. A jump, a
-    NaN window or a sign flip of ``b(t)`` narrower than the solver's steps and
+    NaN window or a sign flip of :math:`b(t)` narrower than the solver's steps and
     not declared passes unnoticed. So:
 
     * declare every jump with ``breakpoints`` (the solver restarts there);
@@ -390,7 +395,7 @@ class Custom(Signal):
       grid (``closed_loop`` and ``simulate`` sample theta(t) and b(t) on 4001
       points and both sides of each declared jump) gets a
       :class:`BreakpointWarning` saying where (located by bisection);
-    * during a run, a scalar ``b(t)`` whose value has the sign opposite to its
+    * during a run, a scalar :math:`b(t)` whose value has the sign opposite to its
       ``nominal`` (or is 0) at a point the solver evaluates is an ``InputError``
       naming the time and Assumptions 2-3; a NaN is one too (as everywhere).
 
@@ -437,7 +442,7 @@ class Custom(Signal):
         return checked_value(self.func(t), t, self._name, self.nominal.size)
 
     def value(self, t: float) -> float:
-        """The value at ``t`` as the simulator reads it: for ``b(t)``, its sign is checked."""
+        r"""The value at ``t`` as the simulator reads it: for :math:`b(t)`, its sign is checked."""
         v = float(self(t)[0])
         if self.label == "b" and self.nominal.size == 1:
             s0 = self.nominal[0]
@@ -596,7 +601,7 @@ class _SwitchedCosine(Signal):
 
 def wingrock_b(offset: float = -2.0, amplitude: float = 0.2, omega: float = 3.0,
                nu: float = 1.0) -> Signal:
-    """The Section V control gain ``b(t) = -2 + 0.2 sgn(sin 3t) cos t``.
+    r"""The Section V control gain :math:`b(t) = -2 + 0.2 \operatorname{sgn}(\sin 3t) \cos t`.
 
     ``offset=+2`` gives the same gain with the opposite (still unknown to
     Theorem 2) control direction.
@@ -657,10 +662,10 @@ def as_signal(value, name: str, dim: int | None = None) -> Signal:
 
 
 def merged_breakpoints(signals: Sequence[Signal], t0: float, tf: float) -> list[float]:
-    """Sorted union of the jump instants of several signals in ``(t0, tf)``.
+    r"""Sorted union of the jump instants of several signals in ``(t0, tf)``.
 
-    Instants closer than ``1e-12 max(1, |t|)`` count as one (shared jumps such
-    as the ``sgn(sin 3t)`` of theta and of b in Section V).
+    Instants closer than :math:`10^{-12} \max(1, |t|)` count as one (shared jumps such
+    as the :math:`\operatorname{sgn}(\sin 3t)` of theta and of b in Section V).
 
     Examples
     --------

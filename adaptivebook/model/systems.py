@@ -10,9 +10,9 @@ r"""Parametric strict-feedback systems, eq. (1) of the paper, as plants.
 A :class:`StrictFeedback` holds the states and the regressor rows ``phi_i``
 (sympy expressions, each a row of ``q`` entries). It checks what can be
 checked of the paper's standing assumptions (``phi_i`` depends on
-``x_1..x_i`` only; ``phi_i(0) = 0``) and builds the plant as a
-``control.NonlinearIOSystem`` for given time-varying ``theta(t)`` and
-``b(t)``.
+``x_1..x_i`` only; :math:`\phi_i(0) = 0`) and builds the plant as a
+``control.NonlinearIOSystem`` for given time-varying :math:`\theta(t)` and
+:math:`b(t)`.
 """
 
 from __future__ import annotations
@@ -33,15 +33,15 @@ __all__ = ["StrictFeedback", "scalar_system", "wingrock_system", "plant_signals"
 
 
 class StrictFeedback:
-    """The system class (1): states ``x`` and regressors ``phi_i(x_1..x_i)``.
+    r"""The system class (1): states ``x`` and regressors :math:`\phi_i(x_1, \dots, x_i)`.
 
     Parameters
     ----------
     states : sequence of sympy.Symbol
-        ``x_1 .. x_n``; their names become the plant's state and output names.
+        :math:`x_1, \dots, x_n`; their names become the plant's state and output names.
     regressors : sequence of sequences
-        ``n`` rows of ``q`` entries: row ``i`` is ``phi_i^T``, a function of
-        ``x_1 .. x_i`` only, vanishing at 0.
+        ``n`` rows of ``q`` entries: row ``i`` is :math:`\phi_i^\top`, a function of
+        :math:`x_1, \dots, x_i` only, vanishing at 0.
     name : str, optional
         A label used in plots and reports.
 
@@ -172,7 +172,7 @@ class StrictFeedback:
         return [str(s) for s in self.states]
 
     def regressor(self, x) -> np.ndarray:
-        """``Phi(x)``: the ``n x q`` matrix whose rows are ``phi_i(x)^T``."""
+        r"""``Phi(x)``: the ``n x q`` matrix whose rows are :math:`\phi_i(x)^\top`."""
         return self._functions()[0](np.asarray(x, dtype=float)).reshape(self.n, self.q)
 
     def dynamics(self, t: float, x, u: float, theta, b: float) -> list:
@@ -191,14 +191,14 @@ class StrictFeedback:
                                  [b, u]])).tolist()
 
     def plant(self, theta, b, name: str = "plant") -> ct.NonlinearIOSystem:
-        """The plant (1) as a ``control.NonlinearIOSystem``.
+        r"""The plant (1) as a ``control.NonlinearIOSystem``.
 
         Parameters
         ----------
         theta : Signal, array_like or callable
-            ``theta(t)``, of length ``q``.
+            :math:`\theta(t)`, of length ``q``.
         b : Signal, float or callable
-            ``b(t)``.
+            :math:`b(t)`.
         name : str
             The system's name in interconnections.
 
@@ -248,7 +248,7 @@ def plant_signals(sys) -> dict:
 
 
 def scalar_system(name: str = "scalar") -> StrictFeedback:
-    """The scalar plant of Section III: ``x' = b(t) u + a(t) x^2`` (n = q = 1).
+    r"""The scalar plant of Section III: :math:`\dot x = b(t) u + a(t) x^2` (n = q = 1).
 
     Examples
     --------
@@ -261,7 +261,7 @@ def scalar_system(name: str = "scalar") -> StrictFeedback:
 
 
 def wingrock_system() -> StrictFeedback:
-    """The wing-rock model of Section V: ``phi_1 = 0``, ``phi_2 = [x1, x2]``.
+    r"""The wing-rock model of Section V: :math:`\phi_1 = 0`, :math:`\phi_2 = [x_1, x_2]`.
 
     ``x1`` is the roll angle phi (rad) and ``x2`` the roll rate p (rad/s).
 

@@ -27,11 +27,12 @@ Factorizations. ``W_i`` and ``psibar`` are not unique for ``n >= 2``; every
 valid choice keeps the proof, but ``kappa`` and the trajectories depend on it.
 
 * ``"structural"`` (the default): each regressor row is factored once,
-  ``phi_i = Phi_i^T x``, by Hadamard's lemma ``Phi_ij = int_0^1 d phi_i/d x_j
-  (s x) ds`` (exact, monomial by monomial, for polynomials; Gauss-Legendre
+  :math:`\phi_i = \Phi_i^\top x`, by Hadamard's lemma
+  :math:`\Phi_{ij} = \int_0^1 \partial\phi_i/\partial x_j(s x)\, ds` (exact, monomial by monomial,
+  for polynomials; Gauss-Legendre
   quadrature with ``quad_nodes`` nodes otherwise); then every quantity that
   vanishes at ``x = 0`` carries its factor through the recursion by the rules
-  ``(f + g) -> F + G`` and ``(c f) -> c F``. Exact for any ``n`` whenever the
+  :math:`(f + g) \to F + G` and :math:`(c f) \to c F`. Exact for any ``n`` whenever the
   rows' factors are, and the graph stays small.
 * ``"hadamard"``: Hadamard's integral of every ``alpha_i``, ``w_i`` and ``psi``
   by Gauss-Legendre quadrature with ``quad_nodes`` nodes (exact for
@@ -39,12 +40,13 @@ valid choice keeps the proof, but ``kappa`` and the trajectories depend on it.
   of adaptivebook 0.1 (which expanded polynomials); each node copies the
   graph, so it is meant for ``n <= 3``.
 
-Then ``x = M z`` with ``M`` unit lower triangular (``x_i = z_i +
-alpha_{i-1}``), so a factor ``F`` in ``x`` is ``M^T F`` in ``z``.
+Then :math:`x = M z` with ``M`` unit lower triangular (:math:`x_i = z_i + \alpha_{i-1}`), so a
+factor ``F`` in ``x`` is :math:`M^\top F` in ``z``.
 
-Erratum (see ERRATA.md): the printed (psi) has ``d alpha_{n-1}/d theta_hat
-tau_n``; the Lyapunov argument needs ``d alpha_{n-1}/d theta_hat Gamma
-tau_n`` because ``theta_hat' = Gamma tau_n``. This module uses the latter
+Erratum (see ERRATA.md): the printed (psi) has
+:math:`\partial\alpha_{n-1}/\partial\hat\theta\, \tau_n`; the Lyapunov argument needs
+:math:`\partial\alpha_{n-1}/\partial\hat\theta\, \Gamma \tau_n` because
+:math:`\dot{\hat\theta} = \Gamma \tau_n`. This module uses the latter
 (``printed_psi=True`` builds the printed one, for comparison).
 """
 
@@ -73,9 +75,9 @@ def _gauss_legendre_01(m: int):
 
 
 def hadamard(f: sp.Expr, xs, quad_nodes: int = 8) -> list[sp.Expr]:
-    """``g`` with ``f = sum_j g_j x_j`` for ``f`` vanishing at ``x = 0`` (Hadamard's lemma).
+    r"""``g`` with :math:`f = \sum_j g_j x_j` for ``f`` vanishing at ``x = 0`` (Hadamard's lemma).
 
-    ``g_j = int_0^1 df/dx_j(s x) ds``: exact, monomial by monomial, for
+    :math:`g_j = \int_0^1 \partial f/\partial x_j(s x)\, ds`: exact, monomial by monomial, for
     polynomials in ``xs`` (coefficients may hold any other symbols);
     Gauss-Legendre quadrature with ``quad_nodes`` nodes otherwise.
 
