@@ -313,7 +313,9 @@ def test_notebook_hook_cells_and_alt_text():
     hook = _load_hook("notebooks")
     nb = _nb([
         {"cell_type": "markdown", "metadata": {}, "source": "# 07 · The wing rock\n"},
-        {"cell_type": "code", "metadata": {"tags": ["remove_cell"]}, "source": "x = 1",
+        {"cell_type": "code", "source": "x = 1",
+         "metadata": {"tags": ["remove_cell"],
+                      "execution": {"iopub.status.idle": "2026-12-18T17:21:02.387141Z"}},
          "outputs": [{"output_type": "display_data", "data": {"image/png": _png(0)}}]},
         {"cell_type": "code", "metadata": {"adaptivebook": {"alt": ["States x1, x2"]}},
          "source": "# NBVAL_CHECK_OUTPUT\nplt.plot(t, x)",
@@ -339,9 +341,11 @@ def test_notebook_hook_cells_and_alt_text():
     # the template will use the placeholder file name as src; no base64 left
     out = clean["cells"][1]["outputs"][0]
     assert out["metadata"]["filenames"]["image/png"].endswith("fig-01.png")
-    # the download copy keeps text outputs, drops images, keeps every cell
+    # the download copy keeps text outputs, drops images and run timestamps, keeps every cell
     dl = hook.download_copy(nb)
     assert len(dl["cells"]) == 4
+    assert dl["cells"][1]["metadata"] == {"tags": ["remove_cell"]}
+    assert "execution" in nb["cells"][1]["metadata"], "the stored notebook is not changed"
     assert all("image/png" not in o.get("data", {}) for c in dl["cells"][1:]
                for o in c["outputs"])
 

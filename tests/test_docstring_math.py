@@ -68,9 +68,9 @@ GREEK = ("alpha beta gamma delta epsilon zeta eta theta iota kappa lambda lam mu
 _GREEK = "|".join(sorted({*GREEK, *(g.capitalize() for g in GREEK)}, key=len, reverse=True))
 # a math name: a Greek letter or a symbol with a subscript, possibly hatted/barred
 _MATH_NAME = re.compile(
-    rf"(?<![\w.])(?:(?:{_GREEK})(?:_?\w*)?|[A-Za-z](?:_(?:\{{[^}}]*\}}|\w+)))(?![\w])"
-    rf"|(?<![\w.])(?:{_GREEK})(?![\w])")
-_OPERATOR = re.compile(r"(?:[=<>+*/|-]|->)")
+    rf"(?<!\w)(?<![^.]\.)(?:(?:{_GREEK})(?:_?\w*)?|[A-Za-z](?:_(?:\{{[^}}]*\}}|\w+)))(?![\w])"
+    rf"|(?<!\w)(?<![^.]\.)(?:{_GREEK})(?![\w])")
+_OPERATOR = re.compile(r"(?:[=<>+*/|-]|->|\.\.)")  # ``..``: x_1..x_n
 # never Python in this package's docstrings (``^`` is a power or a transpose, not xor)
 _NEVER_PYTHON = [
     (re.compile(r"\^"), "^"),
@@ -154,6 +154,13 @@ def _strings_blanked(span: str) -> str:
     return re.sub(r"<\w+>", "X", span)
 
 
+def _path(text: str) -> bool:
+    """``notebooks/09_exercises.ipynb``, ``~/.cache``: a path, not a quotient (``349.9/lambda``)."""
+    parts = text.split("/")
+    return (len(parts) > 1 and all(re.fullmatch(r"[\w.~<>-]*", p) for p in parts)
+            and not re.fullmatch(r"[\d.]+", parts[0]) and not any(p in GREEK for p in parts))
+
+
 def _greek(name: str) -> bool:
     """A Greek letter's name (``theta``, ``Gamma``, ``rho_hat``), not a CONSTANT."""
     return not name.isupper() and name.split("_")[0].lower() in GREEK
@@ -163,7 +170,7 @@ def looks_like_formula(span: str, names: set[str], params: set[str]) -> str | No
     """Why ``span`` is a formula to typeset (a short reason), or None (code)."""
     text = " ".join(span.split())
     bare = _strings_blanked(text)
-    if not bare.strip(" \"'") or re.fullmatch(r"[\w.~/<>-]*/[\w.~/<>-]*", text):
+    if not bare.strip(" \"'") or _path(text):
         return None  # nothing left, or a path
     for rx, why in _NEVER_PYTHON:
         if rx.search(bare):

@@ -16,8 +16,8 @@ The numerical limits are stated here too, not stumbled into:
   :data:`ROUND_OFF_V01` has the measurements);
 * :func:`check_segments` -- a switching signal restarts the solver at every
   jump; past :data:`MAX_SEGMENTS` a run is refused up front;
-* :func:`explain_failure` -- which quantity overflowed (``mu``, :math:`\\mu^2`,
-  ``kappa``, ``N(xi)``) and why, never the user's :math:`\\xi(0)`.
+* :func:`explain_failure` -- which quantity overflowed (:math:`\\mu`, :math:`\\mu^2`,
+  :math:`\\kappa`, :math:`N(\\xi)`) and why, never the user's :math:`\\xi(0)`.
 
 Examples
 --------
@@ -862,7 +862,7 @@ def usable_horizon(lam: float, rtol: float = 1e-9, atol: float = 1e-14,
     * float range: :math:`\mu^2` overflows at
       :math:`t = \ln(\mathrm{DBL\_MAX})/(2 \lambda) = 354.9/\lambda`
       (:func:`overflow_horizon`); the usable horizon keeps a factor :math:`e^{10}`
-      below it, ``349.9/lambda``: 583.2 s for :math:`\lambda = 0.6`;
+      below it, :math:`349.9/\lambda`: 583.2 s for :math:`\lambda = 0.6`;
     * round-off amplified by ``mu``: it broke the v0.1 engine at ``lambda t``
       no earlier than :math:`\min(2.2 \ln(\mathrm{scale}/\mathrm{atol}) + 13.5, 70)` (144.8 s for
       Theorem 2 at :math:`\lambda = 0.6`); the current engine showed no break before
@@ -1008,8 +1008,8 @@ def explain_failure(t: float, lam: float = 0.0, message: str = "", rtol: float =
     r"""Why a run broke at ``t``: which quantity overflowed or which round-off grew, and why.
 
     Returns a sentence to append to the solver's message. It names :math:`\mu = e^{\lambda t}` and
-    :math:`\mu^2` (float range), the gains ``kappa`` (huge ``k`` or
-    ``lambda``, tiny ``eps_psi``), ``N(xi)`` (its largest argument) and the
+    :math:`\mu^2` (float range), the gains :math:`\kappa` (huge ``k`` or
+    ``lambda``, tiny ``eps_psi``), :math:`N(\xi)` (its largest argument) and the
     round-off horizon; it never blames :math:`\xi(0)`.
 
     Examples

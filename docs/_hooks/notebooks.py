@@ -383,10 +383,14 @@ def download_copy(nb: dict) -> dict:
 
     Text outputs stay (to compare numbers with a run); the figures are on the
     page and are drawn again when the notebook runs. This keeps the copied
-    site small (the figures as base64 are most of a notebook's bytes).
+    site small (the figures as base64 are most of a notebook's bytes). The
+    cells' ``execution`` metadata (the kernel's timestamps of the last run,
+    which Jupyter rewrites on the next one) is left out too: 32 KB of the
+    site's 0.43 MB of notebook copies.
     """
     nb = json.loads(json.dumps(nb))
     for cell in nb.get("cells", []):
+        (cell.get("metadata") or {}).pop("execution", None)
         if cell.get("cell_type") == "code":
             cell["outputs"] = [o for o in cell.get("outputs", [])
                                if not any(m in (o.get("data") or {}) for m in _MIME_EXT)]

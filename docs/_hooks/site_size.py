@@ -12,9 +12,11 @@ Each page's HTML also loses the indentation of its lines (Material's
 templates indent deeply; the navigation alone repeats on every page): a line
 break followed by spaces renders exactly as a line break, except inside
 ``<pre>``, ``<textarea>`` and ``<script>``, which are left as they are. That
-is about 0.6 MB of the site. The figures under ``assets/`` (Section V's, as
-``adaptivebook reproduce`` writes them, RGBA) get the palette re-encoding the
-notebook figures get (``notebooks.compact_png``): about -0.15 MB.
+is about 0.6 MB of the site; the inline ``<svg>`` icons lose their ``xmlns``
+(``drop_svg_namespace``; HTML does not need it: 27 KB). The figures under
+``assets/`` (Section V's, as ``adaptivebook reproduce`` writes them, RGBA)
+get the palette re-encoding the notebook figures get
+(``notebooks.compact_png``): about -0.15 MB.
 
 Pages without math (no ``arithmatex`` element, no ``$...$``, ``\\(``,
 ``\\[`` outside code) do not load MathJax: its two ``<script>`` tags are
@@ -81,6 +83,27 @@ def dedent_html(html: str) -> str:
     return "".join(parts)
 
 
+_SVG_NS = ' xmlns="http://www.w3.org/2000/svg"'
+
+
+def drop_svg_namespace(html: str) -> str:
+    """``html`` without the ``xmlns`` of its inline ``<svg>`` icons.
+
+    The HTML parser puts an ``<svg>`` element in the SVG namespace by itself
+    (the attribute only matters in a standalone ``.svg`` file or in XHTML);
+    the theme writes it on each of a page's dozen icons: 27 KB of the site.
+    ``<pre>``, ``<textarea>`` and ``<script>`` are left as they are.
+
+    >>> drop_svg_namespace('<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 24 24">'
+    ...                    '<pre><svg xmlns="http://www.w3.org/2000/svg"></pre>')
+    '<svg viewBox="0 0 24 24"><pre><svg xmlns="http://www.w3.org/2000/svg"></pre>'
+    """
+    parts = _KEEP.split(html)
+    for i in range(0, len(parts), 2):
+        parts[i] = parts[i].replace("<svg" + _SVG_NS, "<svg")
+    return "".join(parts)
+
+
 _MATHJAX_TAG = re.compile(
     r'<script src="[^"]*javascripts/mathjax(?:-config\.js|/startup\.js)"></script>\n?')
 _CODE = re.compile(r"<(pre|code|script|style|textarea)\b.*?</\1>", re.DOTALL | re.IGNORECASE)
@@ -104,7 +127,7 @@ def drop_mathjax(html: str) -> str:
 
 
 def on_post_page(output, page, config):
-    return dedent_html(drop_mathjax(output))
+    return drop_svg_namespace(dedent_html(drop_mathjax(output)))
 
 
 _ROOT_URL = re.compile(r'\b(href|src)="/(?!/)')
@@ -125,7 +148,7 @@ def relative_404(html: str) -> str:
 
 def on_post_template(output_content, template_name, config):
     if template_name == "404.html":
-        return dedent_html(drop_mathjax(relative_404(output_content)))
+        return drop_svg_namespace(dedent_html(drop_mathjax(relative_404(output_content))))
     return output_content
 
 

@@ -5,12 +5,19 @@
 //   as plain text inside .jp-RenderedMarkdown, without the arithmatex class,
 //   so MathJax must process the whole document, not only .arithmatex.
 // * Everything is local: docs/javascripts/mathjax/ holds the MathJax 3.2.2
-//   components the site uses and nothing else (1.16 MB instead of the 2.1 MB
+//   components the site uses and nothing else (0.93 MB instead of the 2.1 MB
 //   of the combined tex-mml-svg.js): the loader (startup.js), the core, TeX
 //   input with the ams, newcommand and configmacros packages, CommonHTML
 //   output with its TeX font metrics and web fonts (woff-v2; a page loads
 //   only the fonts its formulas use), and the hidden MathML copy for screen
-//   readers. CommonHTML, not SVG: the SVG output's font is 1.07 MB of
+//   readers. Of MathJax's 23 web fonts the 11 that some page of the site
+//   loads are kept (measured by loading every page in Chromium: Main,
+//   Math-Italic, AMS, Calligraphic, SansSerif, Typewriter, Size1-4, Zero);
+//   the bold, Fraktur, Script, Main-Italic, Math-Regular and Vector fonts
+//   (0.19 MB) are left out. A formula that needs one of them (\mathbf,
+//   \boldsymbol, \mathfrak, \mathscr, \mathit, \vec) makes the browser ask
+//   for a missing file, which tests/test_docs_site.py reports as a console
+//   error: copy that font from MathJax 3.2.2's es5/output/chtml/fonts/woff-v2. CommonHTML, not SVG: the SVG output's font is 1.07 MB of
 //   JavaScript on every page with math, CommonHTML's is 0.10 MB of metrics
 //   plus 0.35 MB of fonts; the Tracking page typesets in about the same time
 //   with either (measured, docs/_hooks/README.md). Left out:
