@@ -16,7 +16,7 @@ and outputs ``u`` together with signals a teacher plots: :math:`s_i = e^{\lambda
 ``kappa``, ``mu``, :math:`V_s = |s|^2 / 2` (the part of ``V`` the
 controller knows: the rest needs the unknown ``ell_theta``, ``ell_b``) and
 ``N`` (Nussbaum gain). Its states are
-the estimates ``theta_hat1..q`` and ``rho_hat`` (Theorem 1) or ``xi``
+the estimates ``theta_hat1`` ... ``theta_hat<q>`` and ``rho_hat`` (Theorem 1) or ``xi``
 (Theorem 2). Constants that can change without re-deriving -- ``Gamma``,
 ``gamma_rho``, the initial estimates -- are python-control ``params`` named
 ``ctrl_...`` (the prefix is an argument) so that they never collide with a
@@ -499,7 +499,7 @@ def theorem1_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
         Freeze the scaling at ``mu_max >= 1``: :math:`\mu = e^{\lambda \min(t, T)}`
         with :math:`T = \ln(\mu_\max)/\lambda`, and the recursion sees ``lambda`` before
         ``T`` and 0 after (:math:`\dot\mu = \lambda(t) \mu`). Each side of ``T`` is a valid
-        design (its dissipation inequality holds), but ``z_2..z_n`` and ``V``
+        design (its dissipation inequality holds), but :math:`z_2, \dots, z_n` and ``V``
         jump at ``T``; the :math:`e^{-\lambda t}` decay is given up after ``T``, and
         with it the finite float64 horizon. ``inf`` (the default): the paper's
         scaling. See the docs page "Limitations and remedies".

@@ -10,7 +10,7 @@ r"""Parametric strict-feedback systems, eq. (1) of the paper, as plants.
 A :class:`StrictFeedback` holds the states and the regressor rows ``phi_i``
 (sympy expressions, each a row of ``q`` entries). It checks what can be
 checked of the paper's standing assumptions (``phi_i`` depends on
-``x_1..x_i`` only; :math:`\phi_i(0) = 0`) and builds the plant as a
+:math:`x_1, \dots, x_i` only; :math:`\phi_i(0) = 0`) and builds the plant as a
 ``control.NonlinearIOSystem`` for given time-varying :math:`\theta(t)` and
 :math:`b(t)`.
 """
