@@ -9,7 +9,7 @@ r"""Measuring the paper's claims on a simulated run.
   - Theorem 2:
     :math:`V(t_2)-V(t_1)\le\int_{t_1}^{t_2}\bigl[(bN(\xi)+1)\dot\xi-\sum_i k_is_i^2\bigr]dt`
 
-  and its largest violation over all ``t1 < t2`` (the *dissipation
+  and its largest violation over all :math:`t_1 < t_2` (the *dissipation
   margin*, reported relative to :math:`V(0)`);
 * :func:`envelope` -- :math:`\sup_t\lVert x(t)\rVert e^{\lambda t}`, finite when the states
   decay at least like :math:`e^{-\lambda t}`;

@@ -290,7 +290,7 @@ class Law:
         r"""The instants in ``(t0, tf)`` where the law jumps: ``[T]`` when mu freezes there.
 
         At ``T`` the rate :math:`\lambda(t)` that the recursion sees drops from
-        ``lambda`` to 0, so ``alpha_i``, ``z_i`` (``i >= 2``) and ``u`` jump
+        ``lambda`` to 0, so ``alpha_i``, ``z_i`` (:math:`i \ge 2`) and ``u`` jump
         while the states stay continuous: a solver should restart there.
 
         Examples

@@ -254,14 +254,14 @@ DEAD_ZONE_TINY = 1e-300
 
 
 def dead_zone_factor(z, d0):
-    r"""The dead zone's factor :math:`f = \max(0, 1 - d_0/|z|)` as SX (1 exactly when ``d0 = 0``).
+    r"""The dead zone's factor :math:`f = \max(0, 1 - d_0/|z|)` as SX (1 when :math:`d_0 = 0`).
 
     :math:`|z|` is the Euclidean norm of the unscaled error coordinates. ``f`` is
     continuous, 0 inside the ball :math:`|z| \le d_0`, and tends to 1 far from it.
-    Both branches of the ``if_else`` are finite for every ``z`` and ``d0 >= 0``
+    Both branches of the ``if_else`` are finite for every ``z`` and :math:`d_0 \ge 0`
     (CasADi evaluates both): the norm reads :math:`|z|^2` as at least
     :data:`DEAD_ZONE_TINY` and the denominator is at least ``d0`` (``1`` when
-    ``d0 = 0``), so neither ``f`` nor its derivative is ever ``0/0``.
+    :math:`d_0 = 0`), so neither ``f`` nor its derivative is ever :math:`0/0`.
 
     Examples
     --------
@@ -454,7 +454,7 @@ def theorem1_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
                         prefix: str = "ctrl_", printed_psi: bool = False,
                         factorization: str = "structural", mu_max: float = math.inf,
                         dead_zone: float = 0.0):
-    r"""Theorem 1: known control direction, adaptive estimate ``rho_hat`` of ``1/ell_b``.
+    r"""Theorem 1: known control direction, adaptive estimate :math:`\hat\rho` of :math:`1/\ell_b`.
 
     :math:`\bar u = -\kappa z_n`, :math:`u = \hat\rho\,\bar u` (u4.1 (32)),
     :math:`\dot{\hat\theta} = \Gamma\tau_n` (adaptive4.1 (34)) and
@@ -504,12 +504,12 @@ def theorem1_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
         with it the finite float64 horizon. ``inf`` (the default): the paper's
         scaling. See the docs page "Limitations and remedies".
     dead_zone : float
-        ``d0 >= 0``: every adaptation law (:math:`\dot{\hat\theta}`, :math:`\dot{\hat\rho}`,
+        :math:`d_0 \ge 0`: every adaptation law (:math:`\dot{\hat\theta}`, :math:`\dot{\hat\rho}`,
         :math:`\dot\xi`) is multiplied by :math:`f = \max(0, 1 - d_0/|z|)` (:math:`|z|` of the
         unscaled ``z``): adaptation stops in the ball :math:`|z| \le d_0`, so noise of
         that size no longer drives the estimates. The dissipation inequality
         is then NOT claimed (the parameter-error terms no longer cancel inside
-        the zone). ``0`` (the default): no dead zone, ``f = 1`` exactly.
+        the zone). ``0`` (the default): no dead zone, :math:`f = 1` exactly.
 
     Returns
     -------
@@ -542,7 +542,7 @@ def asymptotic_controller(system: StrictFeedback, delta: float, k, Gamma, rho_ha
     The paper's remark after Theorem 1 states that with :math:`\lambda = 0` it is
     the congelation-of-variables controller of Chen & Astolfi (asymptotic,
     not exponential). Parameters as in :func:`theorem1_controller`
-    (``mu_max`` has no effect with :math:`\lambda = 0`: ``mu = 1`` throughout).
+    (``mu_max`` has no effect with :math:`\lambda = 0`: :math:`\mu = 1` throughout).
 
     Examples
     --------
@@ -567,7 +567,7 @@ def theorem2_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
     :math:`\bar u = \kappa z_n`, :math:`\dot\xi = \mu s_n\bar u = \kappa s_n^2 \ge 0`,
     :math:`u = N(\xi)\,\bar u` (u5.1 (46)). Parameters as in :func:`theorem1_controller`
     (including the remedies ``mu_max`` and ``dead_zone``; with the dead zone
-    :math:`\dot\xi = f \kappa s_n^2` stays ``>= 0``), plus the enhanced Nussbaum
+    :math:`\dot\xi = f \kappa s_n^2` stays :math:`\ge 0`), plus the enhanced Nussbaum
     function and :math:`\xi(0) \ge 0`.
 
     Examples

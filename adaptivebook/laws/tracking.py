@@ -633,11 +633,11 @@ def practical_nussbaum_tracking_controller(system: StrictFeedback, lam: float, d
         Accept a Nussbaum function that is not enhanced (the finite-horizon
         bound on ``xi`` is then not proven for a time-varying :math:`|b(t)|`).
     dead_zone : float
-        ``d0 >= 0``: :math:`\dot\xi = f \kappa s_n^2` with :math:`f = \max(0, 1 - d_0/|z|)`, so
-        ``xi`` stops in the ball :math:`|z| \le d_0` (``theta_hat`` keeps adapting).
+        :math:`d_0 \ge 0`: :math:`\dot\xi = f \kappa s_n^2` with :math:`f = \max(0, 1 - d_0/|z|)`,
+        so ``xi`` stops in the ball :math:`|z| \le d_0` (``theta_hat`` keeps adapting).
         The bound :math:`V(t) \le R/c + (V(0) - R/c) e^{-c t} + J(t)` still holds with
         ``J`` driven by :math:`\kappa s_n^2` instead of :math:`\dot\xi`; the finite-horizon
-        bound on ``xi`` does not. ``0`` (the default): ``f = 1`` exactly.
+        bound on ``xi`` does not. ``0`` (the default): :math:`f = 1` exactly.
     name, prefix : str
         The system's name and the prefix of its params.
 

@@ -95,10 +95,10 @@ class NussbaumFunction:
         return value
 
     def clipped(self, xi: float) -> float:
-        """``N(max(xi, 0))``: the law on a solver's trial point, where ``xi`` may dip below 0.
+        r"""``N(max(xi, 0))``: the law on a solver's trial point, where ``xi`` may dip below 0.
 
         Rejected trial steps of an explicit solver can evaluate the right-hand
-        side at ``xi < 0``; the accepted trajectory keeps ``xi >= 0`` and is the
+        side at :math:`\xi < 0`; the accepted trajectory keeps :math:`\xi \ge 0` and is the
         one to check.
 
         Examples

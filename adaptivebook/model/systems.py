@@ -49,7 +49,7 @@ class StrictFeedback:
     ------
     ValueError
         If the rows have different lengths, a row depends on a later state or
-        on a symbol that is not a state, or a row does not vanish at ``x = 0``.
+        on a symbol that is not a state, or a row does not vanish at :math:`x = 0`.
 
     Examples
     --------

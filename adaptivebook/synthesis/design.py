@@ -23,7 +23,7 @@ automatic differentiation, every design constant an input, so that changing
 ``k_i``, ``lambda``, ``delta``, ``epsilon_psi`` or ``Gamma`` never re-derives),
 and on sympy for display (:func:`derive`, small ``n`` only).
 
-Factorizations. ``W_i`` and ``psibar`` are not unique for ``n >= 2``; every
+Factorizations. ``W_i`` and ``psibar`` are not unique for :math:`n \ge 2`; every
 valid choice keeps the proof, but ``kappa`` and the trajectories depend on it.
 
 * ``"structural"`` (the default): each regressor row is factored once,
@@ -31,14 +31,14 @@ valid choice keeps the proof, but ``kappa`` and the trajectories depend on it.
   :math:`\Phi_{ij} = \int_0^1 \partial\phi_i/\partial x_j(s x)\, ds` (exact, monomial by monomial,
   for polynomials; Gauss-Legendre
   quadrature with ``quad_nodes`` nodes otherwise); then every quantity that
-  vanishes at ``x = 0`` carries its factor through the recursion by the rules
+  vanishes at :math:`x = 0` carries its factor through the recursion by the rules
   :math:`(f + g) \to F + G` and :math:`(c f) \to c F`. Exact for any ``n`` whenever the
   rows' factors are, and the graph stays small.
 * ``"hadamard"``: Hadamard's integral of every ``alpha_i``, ``w_i`` and ``psi``
   by Gauss-Legendre quadrature with ``quad_nodes`` nodes (exact for
   polynomial integrands of degree up to ``2 quad_nodes - 1``). It is the choice
   of adaptivebook 0.1 (which expanded polynomials); each node copies the
-  graph, so it is meant for ``n <= 3``.
+  graph, so it is meant for :math:`n \le 3`.
 
 Then :math:`x = M z` with ``M`` unit lower triangular (:math:`x_i = z_i + \alpha_{i-1}`), so a
 factor ``F`` in ``x`` is :math:`M^\top F` in ``z``.
@@ -75,7 +75,7 @@ def _gauss_legendre_01(m: int):
 
 
 def hadamard(f: sp.Expr, xs, quad_nodes: int = 8) -> list[sp.Expr]:
-    r"""``g`` with :math:`f = \sum_j g_j x_j` for ``f`` vanishing at ``x = 0`` (Hadamard's lemma).
+    r"""``g`` with :math:`f = \sum_j g_j x_j` for ``f`` vanishing at :math:`x = 0` (Hadamard).
 
     :math:`g_j = \int_0^1 \partial f/\partial x_j(s x)\, ds`: exact, monomial by monomial, for
     polynomials in ``xs`` (coefficients may hold any other symbols);
