@@ -9,20 +9,31 @@ module and class attributes; names starting with ``_`` are left out, as the
 pages filter ``!^_``) for code spans that look like formulas in the paper's
 notation. Each one found is listed as ``file:line: ``span```.
 
-The heuristic, on the text of one span (line breaks folded to spaces):
+The heuristic, on the text of one span (line breaks folded to spaces, quoted
+strings blanked, placeholders like ``<prefix>`` read as a name):
 
-* a span that is Python is kept: it parses (``ast.parse``, as an expression
-  or a statement, e.g. ``offset=+2`` as a keyword argument) and every name
-  in it is a name of the API (any identifier the package defines or uses:
-  functions, classes, parameters, attributes, signal and parameter keys in
-  strings), a builtin, or a common module alias (``np``, ``ct``, ``ab``);
-* of what is left, a span is a formula when it shows math: a ``^`` (power
-  or transpose), a prime (``x'``), ``sgn(``, ``ln``, ``int_``, ``sum_``,
-  ``sup_``, ``d/dt``; or a math name (a Greek letter such as ``theta``,
-  ``xi``, ``lambda``, ``mu``, ``kappa``, ``Gamma``, ``Delta``, possibly with
-  a subscript or ``_hat``, or a subscripted symbol such as ``x_i``, ``k_1``,
-  ``s_n``, ``y_r``) next to an operator (``= < > + - * / |``) or a function
-  of time (``b(t)``) or a second such name.
+1. never Python here, so a formula: ``^`` (a power or a transpose, never
+   xor in these docstrings), ``sgn(``, ``ln``, ``int_0``, ``sum_j``, ``sup_t``,
+   ``d/dt``;
+2. Python, so code: it parses (``ast.parse``, also as a call's arguments, so
+   ``offset=+2`` and ``nussbaum=`` parse) and every name in it is a name a
+   user types (a public definition, any function parameter, an attribute, a
+   signal or parameter key written as a string, a builtin, ``np``/``ct``/
+   ``ab``...), unless it is written in the paper's notation: a paper symbol
+   at a time (``theta(t)``, ``b(t)``, ``xi(0)``, ``V(0)``) or a relation on a
+   Greek symbol that is no function's parameter. A relation on a parameter
+   (``delta >= 0``, ``mu_max >= 1``) states what the user passes: code;
+3. otherwise (not Python): a path (``notebooks/09_exercises.ipynb``) or the
+   layout of a vector (``(z, kappa, tau_n)``) is code; a prime (``x'``), an
+   absolute value ``|x|``, a paper symbol at a time, a math name (a Greek
+   letter, possibly with a subscript or ``_hat``, or a subscripted symbol
+   such as ``x_i``, ``k_1``, ``y_r``) next to an operator or a second math
+   name, or a relation (``x = M z``, ``->``) is a formula.
+
+A lone name (``kappa``, ``mu``, ``rho_hat``) is never flagged: those are
+also the controllers' signal and state names. The heuristic misses
+relations over names that are also parameters (``x = 0``, ``xi >= 0``):
+those were converted by reading.
 
 So ``b(t) = -2 + 0.2 sgn(sin 3t) cos t`` and ``Delta_b * rho_hat >= 0`` are
 formulas, while ``nussbaum=``, ``offset=+2``, ``backend="sundials"`` and
@@ -253,10 +264,13 @@ def test_the_heuristic():
     formulas = ["b(t) = -2 + 0.2 sgn(sin 3t) cos t", "x' = u + a x^2",
                 "N(xi) = sin(xi) exp(xi^2)", "Delta_b * rho_hat >= 0", "phi_i(0) = 0",
                 "Y_r(s) = omega^(n+1) / (s + omega)^(n+1) R(s)", "e^(-lambda t)",
-                "lambda > 0", "k_1..k_n > 0", "int_0^t y"]
+                "lambda > 0", "k_1..k_n > 0", "int_0^t y", "x_1..x_i", "349.9/lambda",
+                "theta(t)", "xi(0) >= 0", "|z| <= d0", "mu^2", "x = M z"]
     python = ["nussbaum=", "offset=+2", 'backend="sundials"', "allow_non_enhanced=True",
               "yr_d1", "params=", "controller.params[...] = ...", "'ctrl_'",
-              "ab.analysis.decay_rate", "x1**2*sin(x2) - 0.5*x2", "damping=False"]
+              "ab.analysis.decay_rate", "x1**2*sin(x2) - 0.5*x2", "damping=False",
+              "delta >= 0", "mu_max >= 1", "kappa", "(z, kappa, tau_n)", "func(t)",
+              "notebooks/09_exercises.ipynb", "<prefix><name>", "yr, yr_d1, ..., yr_d<n>"]
     assert [f for f in formulas if not looks_like_formula(f, names, params)] == []
     assert [p for p in python if looks_like_formula(p, names, params)] == []
 
