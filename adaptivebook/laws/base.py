@@ -201,11 +201,13 @@ class Law:
                                where=where, stacklevel=stacklevel)
 
     def flip_expected(self, params: dict, b, t0: float = 0.0) -> str:
-        """Why the run starts with its Nussbaum gain of the wrong sign (``""``: it does not).
+        r"""Why the run starts with its Nussbaum gain of the wrong sign (``""``: it does not).
 
-        ``u = N(xi) ubar`` drives ``s_n`` by ``b N(xi) kappa s_n``, stabilizing when
-        ``b N(xi) < 0``; as ``xi`` only grows, ``b(t0) N(xi0+) > 0`` means ``xi`` must
-        travel past a sign change of ``N`` first (the flip transient). ``simulate``'s
+        :math:`u = \mathcal N(\xi)\bar u` drives :math:`s_n` by
+        :math:`b\,\mathcal N(\xi)\,\kappa\, s_n`, stabilizing when :math:`b\,\mathcal N(\xi) < 0`;
+        as :math:`\xi` only grows, :math:`b(t_0)\,\mathcal N(\xi_0^+) > 0` means :math:`\xi`
+        must travel past a sign change of :math:`\mathcal N` first (the flip transient).
+        ``simulate``'s
         ``backend="auto"`` then takes scipy: on such runs LSODA's switch between Adams
         and BDF needed 3-4.5x fewer calls than CVODES' BDF and was 1.05-2.1x faster
         (benchmarks/RESULTS.md). Laws without a Nussbaum gain return ``""``.
