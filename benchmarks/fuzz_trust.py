@@ -800,7 +800,7 @@ def tolerance_cases(rng):
     n = loop.nstates
     bad = [np.full(n, 1e-14), np.full(n + 2, 1e-14), np.full(2, 1e-12), [1e-12], [],
            [[1e-12]], np.full(n, np.nan), [1e-12, -1.0], [True, 1e-12], "1e-12", True, 1j,
-           -1e-12, 0.0, np.nan, np.inf, 1.0, None]
+           -1e-12, 0.0, np.nan, np.inf, 1.0]
     for backend in ["scipy", "sundials", "auto"]:
         for name in ["atol", "rtol"]:
             for val in bad:
@@ -816,6 +816,13 @@ def tolerance_cases(rng):
                               lambda backend=backend, name=name, val=val: ab.simulate(
                                   loop, 0.1, ab.paper.X0, backend=backend, **{name: val}),
                               check=lambda r: np.all(np.isfinite(r.states))))
+        from adaptivebook.integration.sundials import DEFAULT_TOLERANCES
+        for name in ("atol", "rtol"):  # None: the default of the back end that ran
+            cases.append(Case("per-state tolerances", f"{backend} {name}=None",
+                              lambda backend=backend, name=name: ab.simulate(
+                                  loop, 0.1, ab.paper.X0, backend=backend, **{name: None}),
+                              check=lambda r: np.all(np.isfinite(r.states)) and (
+                                  (r.rtol, r.atol) == DEFAULT_TOLERANCES[r.backend])))
     return cases
 
 
