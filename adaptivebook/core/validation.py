@@ -36,6 +36,8 @@ from __future__ import annotations
 import difflib
 import math
 import numbers
+import os
+import sys
 import warnings
 from collections.abc import Iterable
 
@@ -122,6 +124,22 @@ EXPLICIT_STAGES = {"RK23": 3, "RK45": 6, "DOP853": 12}
 FALLBACK_FACTOR = 50
 
 
+_PACKAGE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def user_stacklevel() -> int:
+    """``warnings.warn``'s ``stacklevel`` of the first caller outside adaptivebook.
+
+    A warning then names the user's line (a notebook cell, a script), not a line
+    of the library, whichever entry point (``simulate``, ``simulate_tracking`` ...)
+    led to it.
+    """
+    frame, level = sys._getframe(1), 1
+    while frame is not None and frame.f_code.co_filename.startswith(_PACKAGE):
+        frame, level = frame.f_back, level + 1
+    return level
+
+
 def check_work(tf: float, t0: float, max_step: float, n_points: int, nx: int,
                ny: int, *, rate: float | None = None, rate_why: str = "",
                method: str = "LSODA", fallback: str = "Radau", segments: int = 1,
@@ -159,14 +177,14 @@ def check_work(tf: float, t0: float, max_step: float, n_points: int, nx: int,
             f"max_step={max_step:g} forces at least {span / max_step:.3g} solver steps over "
             f"[{t0:g}, {tf:g}] s (each one or more right-hand-side calls, and samples): "
             "expect many minutes and a large result; raise max_step (the error control "
-            "does not need it) or shorten tf", WorkWarning, stacklevel=3)
+            "does not need it) or shorten tf", WorkWarning, stacklevel=user_stacklevel())
     size = float(n_points) * (nx + ny) * 8
     if size > MAX_SAMPLE_BYTES:
         warnings.warn(
             f"n_points={n_points} keeps {size / 1e9:.3g} GB of uniform samples ({nx} states, "
             f"{ny} outputs) besides the solver steps: the run and its analysis will be slow; "
             "the true peaks are in the solver steps, not the grid (lower n_points)",
-            WorkWarning, stacklevel=3)
+            WorkWarning, stacklevel=user_stacklevel())
     if rate is None or not rate > 0:
         return out
     rate = float(rate) if math.isfinite(rate) else math.inf
@@ -209,8 +227,9 @@ def check_work(tf: float, t0: float, max_step: float, n_points: int, nx: int,
         warnings.warn(
             f"the loop's fastest rate is about {rate:.3g} 1/s{src}: " + "; ".join(parts)
             + ". Smaller gains k (or delta, a larger eps_psi) make it less stiff; an implicit "
-            "method (LSODA, the default, or Radau) does not need steps below 1/rate; a smaller "
-            "max_rhs_per_segment makes a hopeless run fail sooner", WorkWarning, stacklevel=3)
+            "method (the default: CVODES' BDF, or LSODA, or Radau) does not need steps below "
+            "1/rate; a smaller max_rhs_per_segment makes a hopeless run fail sooner",
+            WorkWarning, stacklevel=user_stacklevel())
     return out
 
 
@@ -934,7 +953,8 @@ def check_horizon(lam: float, tf: float, t0: float = 0.0, rtol: float = 1e-9,
            f"{overflow_horizon(lam):.4g} s = ln(DBL_MAX)/(2 lambda). Shorten {what}")
     if action == "warn":
         warnings.warn(msg + (" (the run will stop there with a SimulationError naming it)"
-                             if tf > overflow_horizon(lam) else ""), HorizonWarning, stacklevel=3)
+                             if tf > overflow_horizon(lam) else ""), HorizonWarning,
+                      stacklevel=user_stacklevel())
         return T
     raise HorizonError(msg)
 
@@ -987,7 +1007,7 @@ def check_segments(signals, t0: float, tf: float, max_segments: int = MAX_SEGMEN
     if n > max_segments:
         raise SegmentBudgetError(msg + f"; refused above {max_segments} segments: shorten tf "
                                  "or lower omega (max_segments raises the limit)")
-    warnings.warn(msg, SegmentWarning, stacklevel=3)
+    warnings.warn(msg, SegmentWarning, stacklevel=user_stacklevel())
     return n
 
 
