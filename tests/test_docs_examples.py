@@ -55,11 +55,21 @@ print(json.dumps(results))
 
 
 def _modules() -> list[str]:
+    """Every public module of the package, subpackages and the modules inside them.
+
+    Each counted once, by its real ``__name__``: the 0.2 flat names
+    (``adaptivebook.signals``, ``adaptivebook.simulate``) are the same module
+    objects as ``adaptivebook.model.signals`` and ``adaptivebook.sim.simulator``,
+    and ``walk_packages`` only lists files, so it never yields them.
+    """
     import adaptivebook
 
-    names = ["adaptivebook"]
-    names += [f"adaptivebook.{m.name}" for m in pkgutil.iter_modules(adaptivebook.__path__)
-              if not m.name.startswith("_") and m.name != "__main__"]
+    names = {"adaptivebook"}
+    for m in pkgutil.walk_packages(adaptivebook.__path__, "adaptivebook."):
+        parts = m.name.split(".")[1:]
+        if any(p.startswith("_") for p in parts):  # private modules and __main__
+            continue
+        names.add(importlib.import_module(m.name).__name__)
     return sorted(names)
 
 
@@ -107,3 +117,20 @@ def test_the_check_catches_a_missing_import(tmp_path):
                    tmp_path)
     assert results["ok"] is None and results["raises"] is None
     assert results["bad"].startswith("NameError"), results["bad"]
+
+
+def test_every_module_is_checked():
+    """_modules() lists each public module file of the package once (not only the
+    top package's direct children, and no 0.2 alias as a second module)."""
+    package = ROOT / "adaptivebook"
+    files = set()
+    for path in package.rglob("*.py"):
+        parts = path.relative_to(ROOT).with_suffix("").parts
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        if not any(p.startswith("_") for p in parts):
+            files.add(".".join(parts))
+    modules = _modules()
+    assert len(modules) == len(set(modules))
+    assert set(modules) == files
+    assert "adaptivebook.sim.simulator" in modules and "adaptivebook.simulate" not in modules

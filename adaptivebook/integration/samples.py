@@ -27,6 +27,7 @@ def sample_times(steps, extra, near: float = NEAR) -> np.ndarray:
 
     Examples
     --------
+    >>> from adaptivebook.integration.samples import sample_times
     >>> sample_times([0.0, 1e-9, 2e-9, 1.0], [0.5e-9, 2e-9 + 1e-16, 0.5]).tolist()
     [0.0, 5e-10, 1e-09, 2e-09, 0.5, 1.0]
     """
@@ -64,6 +65,7 @@ def refine_peak(sol, steps, ts, Xs, value, zoom: int = 15, rounds: int = 3):
     --------
     >>> import numpy as np
     >>> from scipy.integrate import solve_ivp
+    >>> from adaptivebook.integration.samples import refine_peak
     >>> sol = solve_ivp(lambda t, x: [np.cos(t)], (0, 3), [0.0], dense_output=True)
     >>> t, x = refine_peak(sol, sol.t, sol.t, sol.y, lambda T, X: X[0])
     >>> bool(abs(t - np.pi / 2) < 1e-3)
