@@ -68,7 +68,6 @@ PENDING = {
     "adaptivebook/integration/sundials.py",
     "adaptivebook/integration/backends.py",
     "adaptivebook/sim/simulator.py",
-    "adaptivebook/laws/mrac.py",
     "adaptivebook/apps/studies.py",
 }
 

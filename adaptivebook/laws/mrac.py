@@ -1,51 +1,73 @@
-"""Plain model-reference adaptive control (direct MRAC, Lyapunov rule), for comparison.
+r"""Plain model-reference adaptive control (direct MRAC, Lyapunov rule), for comparison.
 
 This is the classical design the paper's methods are usually compared with
 (MATLAB's wing-rock example uses one of this kind): a reference model
 
-    xm' = Am xm + Bm r,        Am Hurwitz, companion form, Bm = [0 .. 0, bm],
+.. math::
 
-and, for a *matched* plant of the class (1) (``phi_i = 0`` for ``i < n``, so
-the unknowns enter with the input: ``x_n' = theta' phi(x) + b u``), the law
+    \dot x_m = A_m x_m + B_m r, \qquad A_m \text{ Hurwitz, companion form}, \quad
+    B_m = [0, \dots, 0, b_m]^\top,
 
-    u = kx' x + kr r - w' phi(x)
+and, for a *matched* plant of the class (1) (:math:`\phi_i = 0` for :math:`i < n`, so
+the unknowns enter with the input: :math:`\dot x_n = \theta^\top \phi(x) + b u`), the law
+
+.. math::
+
+    u = k_x^\top x + k_r r - w^\top \phi(x)
 
 with the three gain vectors adapted by the Lyapunov rule. The matching
-conditions ``Ac + e_n b kx*' = Am``, ``b kr* = bm``, ``b w* = theta`` give
-the ideal gains ``kx* = am / b`` (``am`` the last row of ``Am``),
-``kr* = bm / b``, ``w* = theta / b``. With ``e = x - xm``, ``s = e_n' P e``
-and ``Am' P + P Am = -Q``,
+conditions :math:`A_c + e_n b k_x^{*\top} = A_m`, :math:`b k_r^* = b_m`,
+:math:`b w^* = \theta` give the ideal gains :math:`k_x^* = a_m / b`
+(:math:`a_m^\top` the last row of :math:`A_m`), :math:`k_r^* = b_m / b`,
+:math:`w^* = \theta / b`. With :math:`e = x - x_m`, :math:`s = e_n^\top P e` and
+:math:`A_m^\top P + P A_m = -Q`,
 
-    V = e' P e + |b| (kx~' Gx^-1 kx~ + kr~^2 / gr + w~' Gw^-1 w~)
+.. math::
 
-and the updates
+    V = e^\top P e + |b| \left(\tilde k_x^\top \Gamma_x^{-1} \tilde k_x
+        + \tilde k_r^2 / \gamma_r + \tilde w^\top \Gamma_w^{-1} \tilde w\right)
 
-    kx' = -sgn(b) Gx x s,   kr' = -sgn(b) gr r s,   w' = sgn(b) Gw phi(x) s
+(:math:`\tilde k = k - k^*`) and the updates
 
-give ``V' = -e' Q e`` exactly, **if** ``theta`` and ``b`` are constant and
-``sgn(b)`` is known. With ``V`` built on constant values ``ell_theta``,
-``ell_b`` (the ideal gains of those) and a plant whose ``theta(t)``, ``b(t)``
-differ from them, the identity becomes (:func:`lyapunov_rate`)
+.. math::
 
-    V' = -e' Q e + L,   L = 2 s ((b - b_l) Delta + d),
-    Delta = kx~' x + kr~ r - w~' phi,
-    d = (b / b_l - 1)(am' x + bm r) + (theta - (b / b_l) ell_theta)' phi,
+    \dot k_x = -\operatorname{sgn}(b) \Gamma_x x s, \quad
+    \dot k_r = -\operatorname{sgn}(b) \gamma_r r s, \quad
+    \dot w = \operatorname{sgn}(b) \Gamma_w \phi(x) s
 
-and nothing in the law dominates ``L``: no rate, no bound on the estimates.
+give :math:`\dot V = -e^\top Q e` exactly, **if** :math:`\theta` and :math:`b` are
+constant and :math:`\operatorname{sgn}(b)` is known. With :math:`V` built on constant
+values :math:`\ell_\theta`, :math:`\ell_b` (the ideal gains of those, and :math:`|\ell_b|`
+in place of :math:`|b|`) and a plant whose :math:`\theta(t)`, :math:`b(t)` differ from
+them, the identity becomes (:func:`lyapunov_rate`)
 
-**Why the direct form** ``u = kx' x + kr r - w' phi`` rather than an estimate
-of ``1/b`` multiplying a certainty-equivalence law: the unknown *controller*
-parameters ``kx*, kr*, w*`` enter ``u`` linearly, so the Lyapunov rule needs
-only ``sgn(b)`` and never divides by an estimate (no singularity at
-``b_hat = 0``, no projection); it is also the form of the MRAC block in
-MATLAB's example. The price: ``n + 1 + q`` estimates instead of ``q + 1``.
+.. math::
+
+    \begin{aligned}
+    \dot V &= -e^\top Q e + L, \qquad
+        L = 2 s \left((b - \operatorname{sgn}(b) |\ell_b|) \Delta + d\right),\\
+    \Delta &= \tilde k_x^\top x + \tilde k_r r - \tilde w^\top \phi,\\
+    d &= (b / \ell_b - 1)(a_m^\top x + b_m r) + (\theta - (b / \ell_b) \ell_\theta)^\top \phi,
+    \end{aligned}
+
+where :math:`\operatorname{sgn}(b)` is the sign the law assumes (``direction``), so
+:math:`b - \operatorname{sgn}(b) |\ell_b| = b - \ell_b` when :math:`\ell_b` has that sign;
+and nothing in the law dominates :math:`L`: no rate, no bound on the estimates.
+
+**Why the direct form** :math:`u = k_x^\top x + k_r r - w^\top \phi` rather than an
+estimate of :math:`1/b` multiplying a certainty-equivalence law: the unknown
+*controller* parameters :math:`k_x^*, k_r^*, w^*` enter :math:`u` linearly, so the
+Lyapunov rule needs only :math:`\operatorname{sgn}(b)` and never divides by an
+estimate (no singularity at :math:`\hat b = 0`, no projection); it is also the form
+of the MRAC block in MATLAB's example. The price: :math:`n + 1 + q` estimates instead
+of :math:`q + 1`.
 
 Blocks: :func:`mrac_reference_model` (``ct.ss``, input ``r``, outputs
 ``xm1..xmn`` and ``rm``, the command the model sees), :func:`mrac_controller`
 (a ``NonlinearIOSystem`` with inputs ``x1..xn, xm1..xmn, r``), :func:`mrac_loop`
 (interconnection by signal name with a command) and :func:`simulate_mrac`
 (``solve_ivp`` on the interconnection's public ``dynamics``, restarting at
-every jump of ``theta(t)``, ``b(t)`` and of the command).
+every jump of :math:`\theta(t)`, :math:`b(t)` and of the command).
 """
 
 from __future__ import annotations
@@ -104,10 +126,11 @@ __all__ = [
 
 # ----------------------------------------------------------------------------- matrices
 def companion_model(n: int, bandwidth: float = 2.0):
-    """``(Am, Bm)`` of ``xm' = Am xm + Bm r`` with ``Xm1(s) = w^n / (s + w)^n R(s)``.
+    r"""``(Am, Bm)`` of :math:`\dot x_m = A_m x_m + B_m r` with
+    :math:`X_{m1}(s) = \omega^n / (s + \omega)^n \, R(s)`.
 
-    The companion form (``xm_{i+1} = xm_i'``) with all poles at ``-bandwidth``
-    and unit DC gain.
+    The companion form (:math:`x_{m,i+1} = \dot x_{m,i}`) with all poles at
+    :math:`-\omega` (``-bandwidth``) and unit DC gain.
 
     Examples
     --------
@@ -183,16 +206,17 @@ def _rebuild_reference(A, B, C, D, inputs, outputs, states, name, info):
 
 def mrac_reference_model(n: int, bandwidth: float = 2.0, smooth: bool = False,
                          name: str = "refm"):
-    """The MRAC reference model ``xm' = Am xm + Bm rm`` as a ``control.StateSpace``.
+    r"""The MRAC reference model :math:`\dot x_m = A_m x_m + B_m r_m` as a ``control.StateSpace``.
 
     Input ``r`` (the pilot's command); outputs ``xm1..xmn`` and ``rm``, the
     command the model is driven by, which the controller's input ``r`` takes.
     ``smooth=False``: ``rm = r`` (MATLAB's arrangement: the square wave drives
     ``xm`` directly). ``smooth=True``: a first-order prefilter
-    ``rm' = w (r - rm)`` comes first, so ``xm1`` is the output of
-    ``w^(n+1)/(s + w)^(n+1)``, the reference :func:`~adaptivebook.model.references.reference_model`
-    gives the tracking designs (the same ``y_r`` from zero initial states).
-    In both cases ``xm' = Am xm + Bm rm`` holds exactly with
+    :math:`\dot r_m = \omega (r - r_m)` (:math:`\omega` = ``bandwidth``) comes first, so
+    ``xm1`` is the output of :math:`\omega^{n+1}/(s + \omega)^{n+1}`, the reference
+    :func:`~adaptivebook.model.references.reference_model` gives the tracking designs (the
+    same :math:`y_r` from zero initial states).
+    In both cases :math:`\dot x_m = A_m x_m + B_m r_m` holds exactly with
     ``(Am, Bm) = companion_model(n, bandwidth)``.
 
     Examples
@@ -333,30 +357,33 @@ class _MRACLaw(Law):
 def mrac_controller(system: StrictFeedback, direction: int, bandwidth: float = 2.0, Am=None,
                     Q=1.0, gamma_x=1.0, gamma_r: float = 1.0, gamma_w=1.0, kx0=0.0,
                     kr0: float = 0.0, w0=0.0, name: str = "mrac", prefix: str = "mrac_"):
-    """Direct MRAC with the Lyapunov rule, for a matched plant of the class (1).
+    r"""Direct MRAC with the Lyapunov rule, for a matched plant of the class (1).
 
-    ``u = kx' x + kr r - w' phi(x)``; with ``e = x - xm`` and ``s = e_n' P e``,
-    ``kx' = -sgn(b) Gx x s``, ``kr' = -sgn(b) gr r s``, ``w' = sgn(b) Gw phi s``
-    (derivation in the module docstring). Assumes: ``theta`` and ``b``
-    constant, ``sgn(b)`` known, matched uncertainty (``phi_i = 0`` for ``i < n``).
+    :math:`u = k_x^\top x + k_r r - w^\top \phi(x)`; with :math:`e = x - x_m` and
+    :math:`s = e_n^\top P e`, :math:`\dot k_x = -\operatorname{sgn}(b) \Gamma_x x s`,
+    :math:`\dot k_r = -\operatorname{sgn}(b) \gamma_r r s`,
+    :math:`\dot w = \operatorname{sgn}(b) \Gamma_w \phi s` (derivation in the module
+    docstring). Assumes: :math:`\theta` and :math:`b` constant, :math:`\operatorname{sgn}(b)`
+    known, matched uncertainty (:math:`\phi_i = 0` for :math:`i < n`).
 
     Parameters
     ----------
     system : StrictFeedback
         A matched system; ``phi`` is its last regressor row.
     direction : {1, -1}
-        The known ``sgn(b)``.
+        The known :math:`\operatorname{sgn}(b)`.
     bandwidth : float
         ``Am = companion_model(n, bandwidth)[0]`` unless ``Am`` is given.
     Am : array_like, optional
         The reference model's matrix (companion form, Hurwitz); must be the
         one of the reference model in the loop (:func:`mrac_loop` checks).
     Q : float, vector or matrix
-        ``Q = Q' > 0`` of ``Am' P + P Am = -Q``.
+        :math:`Q = Q^\top > 0` of :math:`A_m^\top P + P A_m = -Q`.
     gamma_x, gamma_w : float, vector or matrix
-        Adaptation gains ``Gx`` (n x n) and ``Gw`` (q x q), symmetric positive definite.
+        Adaptation gains :math:`\Gamma_x` (n x n) and :math:`\Gamma_w` (q x q), symmetric
+        positive definite.
     gamma_r : float
-        Adaptation gain ``gr > 0`` of ``kr``.
+        Adaptation gain :math:`\gamma_r > 0` of ``kr``.
     kx0, kr0, w0 : float or sequence
         Initial estimates (the states' initial values in :func:`simulate_mrac`).
     name, prefix : str
@@ -366,7 +393,7 @@ def mrac_controller(system: StrictFeedback, direction: int, bandwidth: float = 2
     -------
     control.NonlinearIOSystem
         Inputs ``x1..xn, xm1..xmn, r``; outputs ``u``, ``e1..en``,
-        ``V_e = e' P e`` and the estimates ``kx1..kxn, kr, w1..wq`` (also its states).
+        ``V_e`` (:math:`e^\top P e`) and the estimates ``kx1..kxn, kr, w1..wq`` (also its states).
 
     Examples
     --------
@@ -400,9 +427,9 @@ def _law(ctrl) -> _MRACLaw:
 
 
 def ideal_gains(controller, theta, b, params: dict | None = None) -> dict:
-    """The matching gains ``kx* = am/b``, ``kr* = bm/b``, ``w* = theta/b``.
+    r"""The matching gains :math:`k_x^* = a_m/b`, :math:`k_r^* = b_m/b`, :math:`w^* = \theta/b`.
 
-    ``am`` is the last row of the controller's ``Am`` and ``bm = -Am[-1, 0]``
+    :math:`a_m^\top` is the last row of the controller's ``Am`` and :math:`b_m` is ``-Am[-1, 0]``
     (unit DC gain, as :func:`companion_model` builds it).
 
     Examples
@@ -453,11 +480,11 @@ def mrac_loop(plant, controller, reference, command, name: str = "mrac_loop",
         Input ``r``, outputs ``xm1..xmn`` and ``rm`` (:func:`mrac_reference_model`;
         its ``Am`` must be the controller's).
     command : callable or control.InputOutputSystem
-        ``r(t)``: a callable of time, ideally with ``breakpoints(t0, tf)``
+        :math:`r(t)`: a callable of time, ideally with ``breakpoints(t0, tf)``
         (:class:`~adaptivebook.model.references.SquareWave`, an :mod:`adaptivebook.model.signals`
         signal), wrapped in a ``ct.nlsys`` with output ``r``; or such a system.
     check_assumptions : bool
-        Refuse a ``b(t)`` that changes sign or has the sign opposite to the
+        Refuse a :math:`b(t)` that changes sign or has the sign opposite to the
         controller's ``direction`` (Assumption 2), as
         :func:`~adaptivebook.sim.simulator.closed_loop` does.
 
@@ -618,13 +645,14 @@ class _Pieces:
 
 def lyapunov_rate(loop, t: float, X, params: dict | None = None, theta_l=None,
                   b_l=None) -> dict:
-    """``V'`` at one loop state, two ways: ``grad V . f`` and ``-e' Q e + L``.
+    r""":math:`\dot V` at one loop state, two ways: :math:`\nabla V \cdot f` and
+    :math:`-e^\top Q e + L`.
 
-    ``f`` is the interconnection's own ``dynamics`` (the plant with its true
-    ``theta(t)``, ``b(t)``), ``V`` is built on ``theta_l``, ``b_l`` (default:
+    :math:`f` is the interconnection's own ``dynamics`` (the plant with its true
+    :math:`\theta(t)`, :math:`b(t)`), :math:`V` is built on ``theta_l``, ``b_l`` (default:
     the nominal values of the plant's signals) and ``L`` is the leftover of
     the module docstring (zero when the plant's parameters equal them).
-    Returns ``Vdot``, ``minus_eQe``, ``L`` and ``V``.
+    Returns ``Vdot``, ``minus_eQe``, ``L`` and ``V`` (a dict).
 
     Examples
     --------
@@ -848,12 +876,12 @@ class MRACSimulationError(SimulationError):
 
 def simulate_mrac(loop, tf: float, x0, params: dict | None = None, xm0=None,
                   theta_l=None, b_l=None, **options) -> ct.TimeResponseData:
-    """Simulate a loop from :func:`mrac_loop` with the one segment integrator, restarting at jumps.
+    r"""Simulate a loop from :func:`mrac_loop` with the one segment integrator, restarting at jumps.
 
-    The solver restarts at every jump of the plant's ``theta(t)``, ``b(t)``
-    and of the command. Two quadratures ride along, ``int e' Q e`` and
-    ``int L`` (``L`` built on ``theta_l``, ``b_l``, default the nominal values),
-    for :func:`mrac_dissipation`.
+    The solver restarts at every jump of the plant's :math:`\theta(t)`, :math:`b(t)`
+    and of the command. Two quadratures ride along, :math:`\int_0^t e^\top Q e` and
+    :math:`\int_0^t L` (:math:`L` built on ``theta_l``, ``b_l``, default the nominal
+    values), for :func:`mrac_dissipation`.
 
     Parameters
     ----------
@@ -884,7 +912,7 @@ def simulate_mrac(loop, tf: float, x0, params: dict | None = None, xm0=None,
     Returns
     -------
     control.TimeResponseData
-        With ``res.quadratures`` (``int_eQe``, ``int_L``), ``res.nfev``,
+        With ``res.quadratures`` (keys ``"int_eQe"``, ``"int_L"``), ``res.nfev``,
         ``res.wall_time``, ``res.breakpoints``, ``res.loop``, ``res.ell``.
 
     Examples
@@ -996,7 +1024,15 @@ def _run(loop, tf, x0, params, xm0, theta_l, b_l, *, method, rtol, atol, n_point
 
 
 def mrac_lyapunov(res, theta_l=None, b_l=None) -> np.ndarray:
-    """``V(t) = e' P e + |b_l| (kx~' Gx^-1 kx~ + kr~^2/gr + w~' Gw^-1 w~)`` along a run.
+    r"""The Lyapunov function along a run,
+
+    .. math::
+
+        V(t) = e^\top P e + |\ell_b| \left(\tilde k_x^\top \Gamma_x^{-1} \tilde k_x
+               + \tilde k_r^2/\gamma_r + \tilde w^\top \Gamma_w^{-1} \tilde w\right)
+
+    (:math:`\ell_b` = ``b_l``, :math:`\tilde k = k - k^*` with the ideal gains of
+    ``theta_l``, ``b_l``).
 
     ``theta_l``, ``b_l`` default to those of the run (``res.ell``).
     """
@@ -1006,13 +1042,15 @@ def mrac_lyapunov(res, theta_l=None, b_l=None) -> np.ndarray:
 
 
 def mrac_dissipation(res) -> Dissipation:
-    """``D(t) = V(t) - V(0) + int e' Q e - int L``, zero along every run (to solver accuracy).
+    r""":math:`D(t) = V(t) - V(0) + \int_0^t e^\top Q e - \int_0^t L`, zero along every run
+    (to solver accuracy).
 
-    With constant ``theta``, ``b`` equal to ``res.ell``, ``L = 0`` and
-    ``V(t) - V(0) = -int e' Q e <= 0``. Returns ``V``, ``D``, ``V0``,
-    ``relative = max |D| / V(0)`` and ``L_max = max |L|`` over the samples (the
-    integrand at each sampled state, so exactly 0 with constant parameters equal to
-    ``res.ell``, whatever the integrator's round-off in the quadrature ``int_L``).
+    With constant :math:`\theta`, :math:`b` equal to ``res.ell``, :math:`L = 0` and
+    :math:`V(t) - V(0) = -\int_0^t e^\top Q e \le 0`. Returns ``V``, ``D``, ``V0``,
+    ``relative`` (:math:`\max |D| / V(0)`) and ``L_max`` (:math:`\max |L|` over the
+    samples: the integrand at each sampled state, so exactly 0 with constant parameters
+    equal to ``res.ell``, whatever the integrator's round-off in the quadrature
+    ``res.quadratures["int_L"]``).
     """
     V = mrac_lyapunov(res)
     q = getattr(res, "quadratures", None)
