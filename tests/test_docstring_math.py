@@ -68,7 +68,6 @@ PENDING = {
     "adaptivebook/integration/sundials.py",
     "adaptivebook/integration/backends.py",
     "adaptivebook/sim/simulator.py",
-    "adaptivebook/apps/studies.py",
 }
 
 ALIASES = {"np", "ct", "sp", "ab", "plt", "pd", "math", "casadi", "ca", "self", "cls"}

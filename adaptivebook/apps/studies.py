@@ -1,4 +1,4 @@
-"""Parameter studies (Monte Carlo and grids) on one machine or on a Dask cluster.
+r"""Parameter studies (Monte Carlo and grids) on one machine or on a Dask cluster.
 
 A :class:`Study` is a small, picklable *description*: which system (a named
 example or a :class:`System` given by state names and regressor strings),
@@ -22,18 +22,26 @@ designs are cached per worker process), simulated with
   ``LocalCluster`` started for you, or the address of a running scheduler).
 
 The result (:class:`StudyResult`) holds a tidy ``pandas.DataFrame``, one row
-per run and controller, and ``|x(t)|`` of every run on a common time grid
+per run and controller, and :math:`|x(t)|` of every run on a common time grid
 (for the band plot).
 
 Before each simulation the run also computes, from its initial conditions and
-constants only, the bound ``V_bound`` on the Lyapunov function that the
-proofs give: ``V(t) <= V(0)`` (Theorem 1, the baseline, Section III-A/B) and,
-for the Nussbaum controllers, ``V(t) <= V(0) + max_{[xi0, xi_bound]} G`` with
-``G(xi) = int_{xi0}^{xi} (1 + max_{b in [b_lo, b_hi]} b N(s)) ds`` and
-``xi_bound`` the first ``xi`` where ``G = -V(0)`` (``V >= 0`` keeps ``xi``
-below it: the argument of Lemma 1, computed). ``s_ratio = max_t |s(t)| /
-sqrt(2 V_bound)`` must then be at most 1 on every run; it is a check that can
-fail, unlike a constant fitted to the same trajectory.
+constants only, the bound :math:`V_\mathrm{bound}` (``V_bound``) on the Lyapunov
+function that the proofs give: :math:`V(t) \le V(0)` (Theorem 1, the baseline,
+Section III-A/B) and, for the Nussbaum controllers,
+:math:`V(t) \le V(0) + \max_{[\xi_0, \xi_\mathrm{bound}]} G` with
+
+.. math::
+
+    G(\xi) = \int_{\xi_0}^{\xi}
+             \left(1 + \max_{b \in [b_\mathrm{lo}, b_\mathrm{hi}]} b\, N(s)\right) ds
+
+(:math:`[b_\mathrm{lo}, b_\mathrm{hi}]` the range of :math:`b(t)`) and
+:math:`\xi_\mathrm{bound}` (``xi_bound``) the first :math:`\xi` where :math:`G = -V(0)`
+(:math:`V \ge 0` keeps :math:`\xi` below it: the argument of Lemma 1, computed). The
+ratio ``s_ratio``, :math:`\max_t |s(t)| / \sqrt{2 V_\mathrm{bound}}`, must then be at
+most 1 on every run; it is a check that can fail, unlike a constant fitted to the
+same trajectory.
 
 Examples
 --------
@@ -391,7 +399,8 @@ class Study:
     constants : dict, optional
         Overrides of the example's constants (names in :data:`QUANTITIES`).
     vary : dict, optional
-        ``name -> Uniform | LogUniform | Choice | Grid``; drawn in this order.
+        Each varied quantity's name mapped to a ``Uniform``, ``LogUniform``, ``Choice``
+        or ``Grid``; drawn in this order.
     runs : int
         Number of runs (each run simulates every controller with the same draw).
     seed : int
@@ -401,11 +410,11 @@ class Study:
     sim : dict, optional
         Keyword arguments for :func:`~adaptivebook.sim.simulator.simulate` (``rtol``, ...).
     trace_points : int
-        Samples of ``|x(t)|`` kept per run on ``linspace(0, tf, trace_points)``.
+        Samples of :math:`|x(t)|` kept per run on ``linspace(0, tf, trace_points)``.
     check_assumptions : bool
         Refuse, before any run, constants and supports that break the paper's
-        assumptions (Assumption 1: ``theta_radius <= delta``; Assumptions 2-3:
-        ``|b_amplitude| < |b_offset|``, a fixed sign of ``b``; Theorem 1's known
+        assumptions (Assumption 1: ``theta_radius`` at most ``delta``; Assumptions 2-3:
+        ``abs(b_amplitude) < abs(b_offset)``, a fixed sign of :math:`b`; Theorem 1's known
         direction). ``False`` lets such runs happen (and fail or warn, recorded).
 
     Raises
@@ -624,12 +633,12 @@ class Study:
 
 
 def default_study(runs: int = 200, seed: int = 0, tf: float = 10.0) -> Study:
-    """The CLI's study: Section V, all three controllers, within the paper's assumptions.
+    r"""The CLI's study: Section V, all three controllers, within the paper's assumptions.
 
-    Varies the switching amplitude of ``theta(t)`` (its radius, up to
-    ``delta``), its frequency and phase, the offset and amplitude of ``b(t)``
-    within Assumption 2 (``b < 0``, ``|b| >= 1.5 - 0.5 = 1``) and
-    ``x(0)`` in ``[-1.5, 1.5] x [-3, 3]``.
+    Varies the switching amplitude of :math:`\theta(t)` (its radius, up to
+    ``delta``), its frequency and phase, the offset and amplitude of :math:`b(t)`
+    within Assumption 2 (:math:`b < 0`, :math:`|b| \ge 1.5 - 0.5 = 1`) and
+    :math:`x(0)` in :math:`[-1.5, 1.5] \times [-3, 3]`.
 
     Examples
     --------
@@ -774,13 +783,18 @@ def _controller(name, system, p):
 
 def nussbaum_budget(v0: float, b_lo: float, b_hi: float, xi0: float = 0.0, nussbaum=None,
                     step: float = 1e-4) -> tuple[float, float]:
-    """``(max G, xi_bound)`` of Lemma 1's argument, computed.
+    r""":math:`(\max G, \xi_\mathrm{bound})` of Lemma 1's argument, computed.
 
-    ``G(xi) = int_{xi0}^{xi} (1 + max_{b in [b_lo, b_hi]} b N(s)) ds`` bounds
-    ``int (b N + 1) xi' dt`` because ``xi' >= 0``; ``V >= 0`` keeps ``xi`` below
-    ``xi_bound``, the first ``xi`` with ``G(xi) = -v0``, so
-    ``V(t) <= v0 + max_{[xi0, xi_bound]} G``. Returns ``(inf, inf)`` when ``G``
-    never reaches ``-v0`` before ``N`` overflows.
+    .. math::
+
+        G(\xi) = \int_{\xi_0}^{\xi}
+                 \left(1 + \max_{b \in [b_\mathrm{lo}, b_\mathrm{hi}]} b\, N(s)\right) ds
+
+    bounds :math:`\int (b N + 1) \dot\xi \, dt` because :math:`\dot\xi \ge 0`;
+    :math:`V \ge 0` keeps :math:`\xi` below :math:`\xi_\mathrm{bound}`, the first
+    :math:`\xi` with :math:`G(\xi) = -v_0` (:math:`v_0` = ``v0``), so
+    :math:`V(t) \le v_0 + \max_{[\xi_0, \xi_\mathrm{bound}]} G`. Returns ``(inf, inf)``
+    when :math:`G` never reaches :math:`-v_0` before :math:`N` overflows.
 
     Examples
     --------
@@ -814,11 +828,11 @@ def nussbaum_budget(v0: float, b_lo: float, b_hi: float, xi0: float = 0.0, nussb
 
 
 def lyapunov_bound(name: str, ctrl, system, p: dict) -> dict:
-    """The bound on ``V`` the proofs give, from the initial conditions and constants only.
+    r"""The bound on :math:`V` the proofs give, from the initial conditions and constants only.
 
-    ``V(0)`` is (V1) or (V2) at ``t = 0`` with ``ell_theta = theta_nominal`` and
-    (Theorem 1) ``ell_b`` the value of ``b`` closest to zero allowed by
-    ``b_offset``/``b_amplitude``; ``s(0)`` comes from the controller's output
+    :math:`V(0)` is (V1) or (V2) at :math:`t = 0` with :math:`\ell_\theta` = ``theta_nominal``
+    and (Theorem 1) :math:`\ell_b` the value of :math:`b` closest to zero allowed by
+    ``b_offset``/``b_amplitude``; :math:`s(0)` comes from the controller's output
     function at the initial state. Nussbaum controllers add
     :func:`nussbaum_budget`. Returns ``V0``, ``V_bound`` and (Nussbaum)
     ``xi_bound``.
@@ -843,11 +857,12 @@ def lyapunov_bound(name: str, ctrl, system, p: dict) -> dict:
 
 
 def lyapunov_values(name: str, p: dict, half_s2, estimates, rho_hat=None) -> np.ndarray:
-    """(V1)/(V2) (or Section III's V) from ``|s|^2/2``, the estimates and ``rho_hat``.
+    r"""(V1)/(V2) (or Section III's V) from :math:`|s|^2/2`, the estimates and ``rho_hat``.
 
-    ``ell_theta = theta_nominal``; Theorem 1 and the baseline use ``ell_b =
-    b_offset - sgn(b_offset) |b_amplitude|``, the value of ``b`` closest to zero
-    that the run's ``b(t)`` allows (so ``Delta_b rho_hat >= 0`` in the proof).
+    :math:`\ell_\theta` = ``theta_nominal``; Theorem 1 and the baseline use
+    :math:`\ell_b = b_\mathrm{off} - \operatorname{sgn}(b_\mathrm{off}) |b_\mathrm{amp}|`
+    (``b_offset``, ``b_amplitude``), the value of :math:`b` closest to zero that the
+    run's :math:`b(t)` allows (so :math:`\Delta_b \hat\rho \ge 0` in the proof).
     ``estimates`` has one row per entry of ``theta_hat`` (``a_hat``); ``Gamma``
     (``gamma_a``) is a scalar or a diagonal given as a vector.
     """
@@ -864,7 +879,7 @@ def lyapunov_values(name: str, p: dict, half_s2, estimates, rho_hat=None) -> np.
 
 
 def run_one(study: Study, run: int, controller: str) -> tuple[dict, np.ndarray]:
-    """One run of one controller: ``(row, |x| on the trace grid)``.
+    """One run of one controller: ``(row, trace)``, the table row and :math:`|x|` on the trace grid.
 
     Failures are returned as a row with ``status = "failed"`` and ``reason``.
 
@@ -1197,7 +1212,7 @@ def _progress(total, enabled, desc):
 class StudyResult:
     """A study's results: ``table`` (tidy DataFrame), ``traces`` and ``time`` (for the band).
 
-    ``traces[i]`` is ``|x(t)|`` of ``table`` row ``i`` on ``time`` (NaN for a
+    ``traces[i]`` is :math:`|x(t)|` of ``table`` row ``i`` on ``time`` (NaN for a
     failed run). ``wall_time``, ``executor`` and ``workers`` say how it ran.
     """
 
@@ -1415,12 +1430,12 @@ def _lam_of(result, c, ok):
 
 
 def plot_band(result: StudyResult, axes=None):
-    """``|x(t)|`` over the runs, one panel per controller: median, 5-95 % and min-max, log axis.
+    r""":math:`|x(t)|` over the runs, one panel per controller: median, 5-95 % and min-max, log y.
 
-    The dashed line is ``N_max e^(-lambda t)``, the guarantee's rate through the
-    largest measured ``N = sup_t |x(t)| e^(lambda t)`` of the runs (``lambda``: the
-    smallest of the runs), so every run lies below it; the baseline (lambda = 0)
-    has no rate to draw. Failed runs are counted in each panel's title.
+    The dashed line is :math:`N_\max e^{-\lambda t}`, the guarantee's rate through the
+    largest measured :math:`N = \sup_t |x(t)| e^{\lambda t}` of the runs (:math:`\lambda`:
+    the smallest of the runs), so every run lies below it; the baseline
+    (:math:`\lambda = 0`) has no rate to draw. Failed runs are counted in each panel's title.
     """
     import matplotlib.pyplot as plt
 
@@ -1457,7 +1472,7 @@ def plot_band(result: StudyResult, axes=None):
 
 
 def plot_rate_effort(result: StudyResult, axes=None):
-    """Fitted decay rate against ``max |u|`` (log), one colour per controller; failures counted.
+    r"""Fitted decay rate against :math:`\max |u|` (log), a colour per controller; failures counted.
 
     The right panel counts the failed runs per controller (their reasons are
     in ``table.reason`` and the text summary).
