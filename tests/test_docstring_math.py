@@ -64,11 +64,7 @@ ALLOWED: dict[tuple[str, str], str] = {
 
 #: Modules that another developer is changing in parallel; their spans are
 #: converted when that work is merged (issue 20).
-PENDING = {
-    "adaptivebook/integration/sundials.py",
-    "adaptivebook/integration/backends.py",
-    "adaptivebook/sim/simulator.py",
-}
+PENDING: set[str] = set()  # all converted (mrac, studies, sundials, backends, simulator)
 
 ALIASES = {"np", "ct", "sp", "ab", "plt", "pd", "math", "casadi", "ca", "self", "cls"}
 

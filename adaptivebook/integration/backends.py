@@ -1,7 +1,7 @@
-"""The right-hand-side back ends every loop kind shares, and the segment integrator.
+r"""The right-hand-side back ends every loop kind shares, and the segment integrator.
 
 :func:`~adaptivebook.sim.simulator.simulate` plans the segments (restarts at every jump
-of ``theta(t)``, ``b(t)``, commands and the freezing time) and picks a back end;
+of :math:`\theta(t)`, :math:`b(t)`, commands and the freezing time) and picks a back end;
 this module integrates them:
 
 * ``FusedGraph``: a whole loop as one expression graph with its exact Jacobian
@@ -217,12 +217,13 @@ class _Raised(Exception):
 
 
 class FusedGraph:
-    """A whole loop as one graph: its right-hand side and exact Jacobian (LSODA, BDF, Radau).
+    r"""A whole loop as one graph: its right-hand side and exact Jacobian (LSODA, BDF, Radau).
 
-    Needs ``fn`` (the loop Function, states at inputs ``1..nx``, outputs
-    ``[x', two quadratures, checksum]``), ``nx``, ``nout``, ``system`` (its
-    cache), ``_varying(buf, t)`` (writes the time-varying inputs) and
-    ``fail(t, X)`` (raises, naming what is not finite).
+    Needs ``fn`` (the loop Function, states at inputs ``1..nx``; its outputs are
+    :math:`\dot x`, the two quadratures' integrands, possibly more (the MRAC graph's
+    :math:`u`) and, last, a checksum), ``nx``, ``nout``, ``system`` (its cache),
+    ``_varying(buf, t)`` (writes the time-varying inputs) and ``fail(t, X)`` (raises,
+    naming what is not finite).
     """
 
     _jac = None
@@ -370,7 +371,7 @@ def integrate(loop, rhs_obj, X0, cuts, *, method=None, rtol=1e-9, atol=1e-14,
     the solver steps, ``dense_per_step`` dense points inside each step and a
     uniform grid (see :func:`simulate`). ``why(t)`` adds the cause to failure
     messages. ``peak(T, XS)``, if given, is a signal (e.g. ``u``) whose largest
-    ``|value|`` in each segment is located on the dense output and added as a
+    magnitude in each segment is located on the dense output and added as a
     sample. Returns ``(T, XS, segment_of, segments, nfev)``.
     """
     method = method or "LSODA"

@@ -1,4 +1,4 @@
-"""The compiled back end of the simulator: a fused loop graph integrated by CVODES.
+r"""The compiled back end of the simulator: a fused loop graph integrated by CVODES.
 
 :func:`~adaptivebook.sim.simulator.simulate` integrates with scipy by default
 (``backend="scipy"``): LSODA calls Python at every right-hand side. With
@@ -7,8 +7,9 @@ references and the dissipation quadratures, ``backends.FusedGraph``) is
 integrated by SUNDIALS' CVODES through ``casadi.integrator``, in compiled code:
 
 * BDF with the graph's exact Jacobian (CasADi differentiates the graph),
-  restarted at every jump of ``theta(t)``, ``b(t)``, commands and the freezing
-  time ``T``; a segment is integrated in scaled time ``t = a + h tau`` in up to
+  restarted at every jump of :math:`\theta(t)`, :math:`b(t)`, commands and the freezing
+  time :math:`T`; a segment :math:`[a, a + h]` is integrated in scaled time
+  :math:`t = a + h \tau`, :math:`\tau \in [0, 1]`, in up to
   three pieces (its start to the first sample of the uniform grid, the grid, the
   last sample to its end), each by an integrator that depends only on the
   number ``M`` of equal sample intervals of the piece;
@@ -26,10 +27,12 @@ integrated by SUNDIALS' CVODES through ``casadi.integrator``, in compiled code:
 * the dissipation integrands ride as two more states, error-controlled as in the
   scipy back end (as CVODES quadratures without error control they drifted by
   5e-5 relative on a tracking run);
-* **true peaks**: quadratures of ``|du/dt|`` and ``|x_i'|`` give the total
-  variation of ``u`` and of every state between consecutive samples, hence
-  the bound ``max |s| <= (|s(a)| + |s(b)| + TV_ab(s)) / 2`` on each sample
-  interval; every interval whose bound exceeds the sampled maximum is
+* **true peaks**: quadratures of :math:`|\dot u|` and :math:`|\dot x_i|` give the total
+  variation of :math:`u` and of every state between consecutive samples, hence
+  on each sample interval :math:`[t_j, t_{j+1}]` the bound
+  :math:`\max |s| \le (|s(t_j)| + |s(t_{j+1})| + \mathrm{TV}_j(s)) / 2`
+  (:math:`s` any of these signals, :math:`\mathrm{TV}_j(s)` its total variation on
+  the interval); every interval whose bound exceeds the sampled maximum is
   re-integrated on a finer grid (the piece integrator with ``M = 32``),
   until no interval can hide a value above ``(1 + peak_rtol)`` times the
   maximum found. The refined samples join ``res.time``.
@@ -501,8 +504,11 @@ def tolerances(backend, rtol=None, atol=None):
 
 def dispatch(backend, fused, X0, cuts, scipy_integrate, *, method=None, rtol=None,
              atol=None, dense_per_step=None, law_why="", **options):
-    """Run the chosen back end: ``(integrate's result, back end that ran, why, (rtol, atol,
-    method))`` with the tolerances and the method that ran (``"CVODES-BDF"`` on sundials).
+    """Run the chosen back end: ``(out, ran, why, (rtol, atol, method))``.
+
+    ``out`` is what the back end's integrator returned, ``ran`` the back end that ran
+    (``"sundials"`` or ``"scipy"``), ``why`` the reason, then the tolerances and the
+    method that ran (``"CVODES-BDF"`` on sundials).
 
     ``fused`` is the loop's ``FusedGraph`` (``None`` on the routed or generic
     paths); ``scipy_integrate(rtol, atol)`` runs the scipy back end. The first

@@ -60,7 +60,7 @@ __all__ = ["closed_loop", "ClosedLoop", "simulate", "SimulationError", "loop_par
 
 def closed_loop(plant, controller, name: str = "loop", check_assumptions: bool = True, *,
                 actuator=(), sensor=(), reference=None, command=None):
-    """Interconnect ``plant`` and ``controller`` by signal name (``control.interconnect``).
+    r"""Interconnect ``plant`` and ``controller`` by signal name (``control.interconnect``).
 
     The controller's inputs (``x1..xn``) are connected to the plant outputs
     of the same names and the plant's input ``u`` to the controller output
@@ -69,8 +69,8 @@ def closed_loop(plant, controller, name: str = "loop", check_assumptions: bool =
 
     With ``check_assumptions`` the parameters carried by a plant built with
     :meth:`~adaptivebook.model.systems.StrictFeedback.plant` are checked against
-    the controller: ``theta(t)`` within ``delta`` of its nominal value
-    (Assumption 1, a warning), ``b(t)`` of one sign (Assumptions 2-3) and,
+    the controller: :math:`\theta(t)` within ``delta`` of its nominal value
+    (Assumption 1, a warning), :math:`b(t)` of one sign (Assumptions 2-3) and,
     for Theorem 1, of the declared direction (Assumption 2).
 
     Parameters
