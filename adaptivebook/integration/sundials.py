@@ -458,8 +458,10 @@ def plan(backend, fused, method=None, dense_per_step=None, max_step=math.inf,
     finite ``max_step``) or the law says why scipy suits
     the run better (``law_why``, from ``Law.flip_expected``). Measured on 13
     loops at each back end's default tolerances, CVODES is as accurate or more
-    and faster on 10 of the 12 it runs (0.3-0.9x; Section V, Theorem 2, 10 s:
-    0.82x; benchmarks/RESULTS.md). Anything else runs scipy.
+    and faster on 10 of the 11 loops it is given (0.38-0.90x the time; III-A
+    1.05x; Section V, Theorem 2, 10 s: 0.77x; benchmarks/RESULTS.md). Anything
+    else runs scipy. ``backend="sundials"`` takes CVODES whatever scipy options
+    are given, and the reason names the ones it does not use.
 
     Examples
     --------
@@ -485,7 +487,10 @@ def plan(backend, fused, method=None, dense_per_step=None, max_step=math.inf,
     else:
         why = unsupported(fused)
     if why is None:
-        return "sundials", "CVODES (BDF, exact Jacobian) on the fused loop graph"
+        unused = [name for name, value in (("method", method), ("dense_per_step", dense_per_step))
+                  if value is not None]
+        note = f" ({' and '.join(unused)}: scipy's, not used)" if unused else ""
+        return "sundials", "CVODES (BDF, exact Jacobian) on the fused loop graph" + note
     return "scipy", f"scipy because {why}"
 
 
