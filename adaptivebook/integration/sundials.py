@@ -458,8 +458,8 @@ def plan(backend, fused, method=None, dense_per_step=None, max_step=math.inf,
     finite ``max_step``) or the law says why scipy suits
     the run better (``law_why``, from ``Law.flip_expected``). Measured on 13
     loops at each back end's default tolerances, CVODES is as accurate or more
-    and faster on 10 of the 11 loops it is given (0.38-0.90x the time; III-A
-    1.05x; Section V, Theorem 2, 10 s: 0.77x; benchmarks/RESULTS.md). Anything
+    and faster on 10 of the 11 loops it is given (0.43-0.93x the time; III-A
+    1.08x; Section V, Theorem 2, 10 s: 0.81x; benchmarks/RESULTS.md). Anything
     else runs scipy. ``backend="sundials"`` takes CVODES whatever scipy options
     are given, and the reason names the ones it does not use.
 

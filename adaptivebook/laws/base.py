@@ -209,7 +209,7 @@ class Law:
         must travel past a sign change of :math:`\mathcal N` first (the flip transient).
         ``simulate``'s
         ``backend="auto"`` then takes scipy: on such runs LSODA's switch between Adams
-        and BDF needed 3-4.5x fewer calls than CVODES' BDF and was 1.05-2.1x faster
+        and BDF needed 3-6x fewer calls than CVODES' BDF and was 1.4-2.8x faster
         (benchmarks/RESULTS.md). Laws without a Nussbaum gain return ``""``.
         """
         N = getattr(self, "nussbaum", None)
@@ -220,7 +220,7 @@ class Law:
         b0 = float(b.value(t0))
         if b0 * n0 > 0:
             return (f"the Nussbaum gain must flip: b({t0:g}) = {b0:.3g} and N(xi0) = {n0:.3g} "
-                    "have the same sign, and on such runs LSODA needs 3-4.5x fewer calls "
+                    "have the same sign, and on such runs LSODA needs 3-6x fewer calls "
                     "than CVODES")
         return ""
 
