@@ -1,10 +1,12 @@
 r"""The compiled back end of the simulator: a fused loop graph integrated by CVODES.
 
-:func:`~adaptivebook.sim.simulator.simulate` integrates with scipy by default
-(``backend="scipy"``): LSODA calls Python at every right-hand side. With
-``backend="sundials"`` the loop's one expression graph (plant, law, blocks,
+:func:`~adaptivebook.sim.simulator.simulate` has two back ends: scipy
+(``backend="scipy"``: LSODA calls Python at every right-hand side) and this one.
+With ``backend="auto"``, the default, whenever :func:`plan` allows it, or with
+``backend="sundials"``, the loop's one expression graph (plant, law, blocks,
 references and the dissipation quadratures, ``backends.FusedGraph``) is
-integrated by SUNDIALS' CVODES through ``casadi.integrator``, in compiled code:
+integrated by SUNDIALS' CVODES through ``casadi.integrator``, in compiled code,
+at its own default tolerances (:data:`DEFAULT_TOLERANCES`):
 
 * BDF with the graph's exact Jacobian (CasADi differentiates the graph),
   restarted at every jump of :math:`\theta(t)`, :math:`b(t)`, commands and the freezing
