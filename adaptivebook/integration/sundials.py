@@ -65,9 +65,10 @@ BACKENDS = ("scipy", "sundials", "auto")
 #: ``(rtol, atol)`` of each back end when ``simulate`` is given none. CVODES controls an RMS
 #: norm of the error and LSODA its largest component, so equal numbers are not equal
 #: accuracy: measured on 13 loops (benchmarks/RESULTS.md), CVODES at 1e-11/1e-18 matches or
-#: beats LSODA at 1e-9/1e-14 on the final states and on the dissipation identity (at 1e-10 the
-#: identity of an exact tracking run was 13x worse); atol 1e-18 because CVODES' error in the
-#: 1e-12 tail of Section V is set by atol (x(10): 3-9e-4 relative at 1e-16, 4e-6 at 1e-18)
+#: beats LSODA at 1e-9/1e-14 on the final states of 12 and the dissipation margin of 12 (at
+#: 1e-10 the identity of an exact tracking run was 13x worse); atol 1e-18 because CVODES'
+#: error in the 1e-12 tail of Section V is set by atol (x(10): 3-9e-4 relative at 1e-16,
+#: 4e-6 at 1e-18)
 DEFAULT_TOLERANCES = {"scipy": (1e-9, 1e-14), "sundials": (1e-11, 1e-18)}
 #: peaks are refined until no sample interval can hide a value this much above the maximum
 PEAK_RTOL = 1e-6
@@ -460,8 +461,9 @@ def plan(backend, fused, method=None, dense_per_step=None, max_step=math.inf,
     finite ``max_step``) or the law says why scipy suits
     the run better (``law_why``, from ``Law.flip_expected``). Measured on 13
     loops at each back end's default tolerances, CVODES is as accurate or more
-    and faster on 10 of the 11 loops it is given (0.43-0.93x the time; III-A
-    1.08x; Section V, Theorem 2, 10 s: 0.81x; benchmarks/RESULTS.md). Anything
+    (final states of 12, margins of 12) and faster on 10 of the 11 loops it is
+    given (0.43-0.93x the time; III-A 1.08x; Section V, Theorem 2, 10 s: 0.81x;
+    benchmarks/RESULTS.md). Anything
     else runs scipy. ``backend="sundials"`` takes CVODES whatever scipy options
     are given, and the reason names the ones it does not use.
 
