@@ -361,7 +361,7 @@ def _solve(rhs, ta, tb, X, method, rtol, atol, max_step, jac=None):
 
 
 def integrate(loop, rhs_obj, X0, cuts, *, method=None, rtol=1e-9, atol=1e-14,
-              n_points=2001, dense_per_step=3, max_rhs_per_segment=10_000, fallback="Radau",
+              n_points=2001, dense_per_step=None, max_rhs_per_segment=10_000, fallback="Radau",
               progress=False, max_step=np.inf, why=lambda t: "", peak=None):
     """Integrate a loop's right-hand side over the segments between ``cuts``.
 
@@ -374,7 +374,8 @@ def integrate(loop, rhs_obj, X0, cuts, *, method=None, rtol=1e-9, atol=1e-14,
     magnitude in each segment is located on the dense output and added as a
     sample. Returns ``(T, XS, segment_of, segments, nfev)``.
     """
-    method = method or "LSODA"
+    method = method or "LSODA"  # None: the scipy back end's defaults
+    dense_per_step = 3 if dense_per_step is None else dense_per_step
     base_rhs = rhs_obj.rhs
     jac = getattr(rhs_obj, "jac", None) if method in _IMPLICIT else None
     counter = {"n": 0, "total": 0, "limit": max_rhs_per_segment}

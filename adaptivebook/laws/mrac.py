@@ -1003,8 +1003,7 @@ def _run(loop, tf, x0, params, xm0, theta_l, b_l, *, method, rtol, atol, n_point
     (Tm, XS, seg_of, segs, nfev), ran, reason, (rtol, atol, ran_method) = _sundials.dispatch(
         _sundials.check_backend(backend), fused, X0, cuts, lambda rtol, atol: integrate(
             loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
-            dense_per_step=3 if dense_per_step is None else dense_per_step,
-            max_rhs_per_segment=max_rhs_per_segment,
+            dense_per_step=dense_per_step, max_rhs_per_segment=max_rhs_per_segment,
             fallback=fallback, progress=progress, max_step=max_step,
             peak=peak_of(loop, rhs_obj, ns)),
         method=method, rtol=rtol, atol=atol, n_points=n_points, max_step=max_step,
@@ -1037,7 +1036,10 @@ def mrac_lyapunov(res, theta_l=None, b_l=None) -> np.ndarray:
     ``theta_l``, ``b_l`` default to those of the run (``res.ell``).
     """
     th, b = res.ell if theta_l is None and b_l is None else (theta_l, b_l)
-    pc = _Pieces(res.loop, res.sim_params, th, b)
+    return _lyapunov(res, _Pieces(res.loop, res.sim_params, th, b))
+
+
+def _lyapunov(res, pc) -> np.ndarray:
     return np.array([pc.V(X) for X in res.states.T])
 
 
@@ -1052,13 +1054,13 @@ def mrac_dissipation(res) -> Dissipation:
     equal to ``res.ell``, whatever the integrator's round-off in the quadrature
     ``res.quadratures["int_L"]``).
     """
-    V = mrac_lyapunov(res)
+    pc = _Pieces(res.loop, res.sim_params, *res.ell)
+    V = _lyapunov(res, pc)
     q = getattr(res, "quadratures", None)
     if q is None:
         raise InputError("mrac_dissipation needs the run's quadratures int e'Qe and int L: "
                          "simulate with quadratures=True (the default)")
     D = V - V[0] + q["int_eQe"] - q["int_L"]
-    pc = _Pieces(res.loop, res.sim_params, *res.ell)
     r = res.outputs[res.output_labels.index("r")]
     L_max = max((abs(pc.leftover(t, X, pc.rm(X, t, lambda _t, rj=rj: rj))["L"])
                  for t, X, rj in zip(res.time, res.states.T, r)), default=0.0)

@@ -1233,8 +1233,7 @@ def run_tracking(loop, tf: float, x0, params: dict, ref_x0, *, method: str, rtol
         _sundials.check_backend(backend), rhs_obj if fused else None, X0, cuts,
         lambda rtol, atol: _integrate(
             loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
-            dense_per_step=3 if dense_per_step is None else dense_per_step,
-            max_rhs_per_segment=max_rhs_per_segment,
+            dense_per_step=dense_per_step, max_rhs_per_segment=max_rhs_per_segment,
             fallback=fallback, progress=progress, max_step=max_step, why=why,
             peak=peak_of(loop, rhs_obj, loop.nstates)),
         method=method, rtol=rtol, atol=atol, n_points=n_points, max_step=max_step,

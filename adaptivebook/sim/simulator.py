@@ -554,8 +554,7 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
     (T, XS, seg_of, segs, nfev), ran, reason, (rtol, atol, ran_method) = _sundials.dispatch(
         backend, rhs_obj if path == "fused" else None, X0, cuts, lambda rtol, atol: integrate(
             loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
-            dense_per_step=3 if dense_per_step is None else dense_per_step,
-            max_rhs_per_segment=max_rhs_per_segment,
+            dense_per_step=dense_per_step, max_rhs_per_segment=max_rhs_per_segment,
             fallback=fallback, progress=progress, max_step=max_step, why=why,
             peak=peak_of(loop, rhs_obj, n_loop) if info and cinfo else None),
         method=method, rtol=rtol, atol=atol, n_points=n_points, max_step=max_step,
