@@ -63,3 +63,83 @@ class Dissipation(dict):
                   claimed=True, why_not="")
         out.update(fields)
         return out
+
+
+# ----------------------------------------------------------------------------- measuring
+def signal(res, name: str) -> np.ndarray:
+    """One output (or state) of a response by its label.
+
+    Examples
+    --------
+    >>> from adaptivebook.core.results import signal
+    >>> import adaptivebook as ab
+    >>> res = ab.simulate(ab.paper.section5_loops()["AC"], tf=0.5, x0=ab.paper.X0)
+    >>> signal(res, "x1")[0]
+    np.float64(-1.0)
+    """
+    if name in res.output_labels:  # .y and .x are never squeezed (a SISO response is 1-D)
+        return np.asarray(res.y)[list(res.output_labels).index(name)]
+    labels = list(res.state_labels)
+    for cand in (name, *(lab for lab in labels if lab.endswith("_" + name))):
+        if cand in labels:
+            return np.asarray(res.x)[labels.index(cand)]
+    raise KeyError(f"no output or state named {name!r}; outputs are {list(res.output_labels)}")
+
+
+def cumulative_integral(y, t, segment_of=None):
+    """``int_0^t y`` on the samples: composite Simpson inside each segment, 4th order.
+
+    The integrand may jump between segments (``b(t)`` does), so Simpson's rule
+    never straddles a segment boundary. Samples closer than 1e-9 of their
+    segment to the previous one are merged first (Simpson's weights blow up on
+    such pairs).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from adaptivebook.core.results import cumulative_integral
+    >>> t = np.linspace(0.0, 1.0, 11)
+    >>> round(float(cumulative_integral(t**2, t)[-1]), 12)
+    0.333333333333
+    """
+    from scipy.integrate import cumulative_simpson
+
+    seg = np.zeros(t.size, dtype=int) if segment_of is None else np.asarray(segment_of)
+    out = np.zeros(t.size)
+    offset = 0.0
+    for k in np.unique(seg):
+        idx = np.flatnonzero(seg == k)
+        tk, yk = t[idx], y[idx]
+        keep = np.ones(idx.size, dtype=bool)
+        last, tol = tk[0], 1e-9 * max(tk[-1] - tk[0], 1e-300)
+        for i in range(1, idx.size):
+            if tk[i] - last > tol:
+                last = tk[i]
+            else:
+                keep[i] = False
+        part = np.zeros(idx.size)
+        if keep.sum() >= 2:
+            part[keep] = cumulative_simpson(yk[keep], x=tk[keep], initial=0.0)
+        fill = np.maximum.accumulate(np.where(keep, np.arange(idx.size), 0))
+        out[idx] = offset + part[fill]
+        offset = out[idx[-1]]
+    return out
+
+
+def inside_segments(t, segment_of, segments):
+    """Sample times nudged into the interior of their segment (for jump signals).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from adaptivebook.core.results import inside_segments
+    >>> segs = [{"t0": 0.0, "t1": 1.0}, {"t0": 1.0, "t1": 2.0}]
+    >>> inside_segments(np.array([1.0, 1.0]), np.array([0, 1]), segs)[1] > 1.0
+    np.True_
+    """
+    if segment_of is None or not segments:
+        return t
+    t0 = np.array([s["t0"] for s in segments])[segment_of]
+    t1 = np.array([s["t1"] for s in segments])[segment_of]
+    eta = 1e-9 * (t1 - t0)
+    return np.clip(t, t0 + eta, t1 - eta)

@@ -52,7 +52,7 @@ __all__ = [
     "SOLVER_METHODS", "check_params", "adaptivebook_prefixes", "check_unique_prefixes",
     "check_regressor", "check_regressors", "overflow_horizon", "usable_horizon",
     "check_horizon", "count_segments", "check_segments", "explain_failure",
-    "check_closed_loop", "check_section3_params", "check_section3_plant",
+    "check_closed_loop",
     "check_assumptions_over", "format_duration", "LOG_DBL_MAX", "ROUND_OFF_V01",
     "OVERFLOW_MARGIN",
     "MAX_SEGMENTS", "WARN_SEGMENTS", "WorkWarning", "FitError", "NoiseFloorWarning",
@@ -734,13 +734,8 @@ def _param_hint(key, owner, own) -> str:
                 "pass them to StrictFeedback.plant(theta=..., b=...)")
     p = _prefix_of(owner)
     bare = key[len(p):] if p and key.startswith(p) else key
-    if bare == "gamma_rho" and info.get("kind") in ("theorem2", "example_c"):
-        return "; gamma_rho is the adaptation gain of rho_hat (Theorem 1): a Nussbaum " \
-               "controller has no rho_hat"
-    if bare in ("lam", "k", "delta", "eps_psi"):
-        return (f"; {bare} is fixed in this controller's design: build a new controller with "
-                f"{bare}=...")
-    return ""
+    hint = getattr(info.get("core", info.get("law")), "param_hint", None)  # the law knows
+    return hint(bare) if hint is not None else ""
 
 
 # ----------------------------------------------------------------------------- regressors
@@ -1099,72 +1094,6 @@ def check_closed_loop(loop) -> dict:
                          f"{list(loop.input_labels)}: simulate needs a closed loop "
                          "(closed_loop(plant, controller))")
     return info
-
-
-#: per Section III law: param -> (rule, reason); rules "pos", "nonneg", "real", "flag"
-SECTION3_RULES = {
-    "example_a": {"k": ("pos", "k > 0 in (u3.1)"), "lam": ("nonneg", "the decay rate"),
-                  "gamma_a": ("pos", "adaptation gain in (u3.1)"), "a_hat0": ("real", ""),
-                  "delta": ("zero", "Section III-A has a constant a: delta = 0; use "
-                            "example_b_controller for a time-varying a(t)"),
-                  "damping": ("flag", "")},
-    "example_b": {"k": ("pos", "k > 0 in (u3.2)"), "lam": ("nonneg", "the decay rate"),
-                  "gamma_a": ("pos", "adaptation gain in (u3.2)"), "a_hat0": ("real", ""),
-                  "delta": ("nonneg", "the known radius of a(t), Assumption 1"),
-                  "damping": ("flag", "")},
-    "example_c": {"k": ("pos", "k > 0 in (u3.3.1)"), "lam": ("nonneg", "the decay rate"),
-                  "gamma_a": ("pos", "adaptation gain in (u3.3.1)"), "a_hat0": ("real", ""),
-                  "delta": ("nonneg", "the known radius of a(t), Assumption 1"),
-                  "xi0": ("nonneg", "Definition 1: N is defined on [0, inf)")},
-}
-
-
-def check_section3_params(kind: str, prefix: str, params: dict) -> dict:
-    """The constructor's checks for the params of a Section III law (``ctrl_k``, ...).
-
-    Examples
-    --------
-    >>> from adaptivebook.core.validation import check_section3_params
-    >>> check_section3_params("example_b", "ctrl_", {"ctrl_k": -1})
-    Traceback (most recent call last):
-    ...
-    adaptivebook.core.validation.InputError: ctrl_k=-1 must be > 0 (k > 0 in (u3.2))
-    """
-    rules = SECTION3_RULES.get(kind, {})
-    out = {}
-    for bare, (rule, why) in rules.items():
-        key = prefix + bare
-        if key not in params:
-            continue
-        v = params[key]
-        if rule == "pos":
-            out[key] = check_positive(v, key, why)
-        elif rule == "nonneg":
-            out[key] = check_nonnegative(v, key, why)
-        elif rule == "real":
-            out[key] = check_real(v, key)
-        elif rule == "flag":
-            out[key] = 1.0 if check_flag(v, key) else 0.0
-        elif rule == "zero":
-            if check_real(v, key) != 0:
-                raise InputError(f"{key}={v} must be 0 ({why})")
-            out[key] = 0.0
-    return out
-
-
-def check_section3_plant(kind: str, b, t0: float = 0.0, tf: float = 20.0) -> None:
-    r"""III-A and III-B assume :math:`\dot x = u + a x^2` (:math:`b = 1`); refuse another."""
-    if kind not in ("example_a", "example_b") or b is None:
-        return
-    vals = b.values(b.sample_grid(t0, tf))[0]
-    if not np.allclose(vals, 1.0, rtol=0, atol=1e-12):
-        lo, hi = float(vals.min()), float(vals.max())
-        shown = f"{lo:g}" if lo == hi else f"between {lo:g} and {hi:g}"
-        raise InputError(
-            f"{kind}_controller is the law of Section III-{'A' if kind == 'example_a' else 'B'}"
-            f" for x' = u + a x^2 (b = 1), but this plant's b(t) is {shown}: the decay "
-            "rate lambda is not guaranteed; use example_c_controller (unknown b(t), "
-            "Section III-C)")
 
 
 def check_signal_names(plant, controller) -> None:

@@ -30,10 +30,13 @@ Examples
 
 from __future__ import annotations
 
+import hashlib
 import math
 
+import casadi as ca
 import numpy as np
 
+from ..core.errors import SimulationError
 from ..core.params import ParamsCache
 from ..core.validation import (
     InputError,
@@ -169,7 +172,25 @@ def freeze_time(lam: float, mu_max: float) -> float:
 
 
 class Law:
-    """Base of every controller's law (see the module docstring)."""
+    """Base of every controller's law: the contract the rest of the package asks.
+
+    Code outside :mod:`adaptivebook.laws` never compares a law's label: it asks the
+    law. What a law declares (defaults here are those of a law that claims nothing):
+
+    ========================  ==================================================
+    schema                    ``prefix``, ``pnames``, :meth:`check_param`
+    states and signals        ``states``, ``inputs``, ``outputs``, ``nstates``
+    assumptions               :meth:`assumed_direction`, ``assumes_constant``,
+                              :meth:`check_signals`, :meth:`check_plant`
+    the run                   :meth:`initial_state`, :meth:`check_state`,
+                              :meth:`breakpoints`, :meth:`flip_expected`,
+                              :meth:`check_trajectory`
+    Lyapunov terms            ``quadratures``, :meth:`lyapunov`, :meth:`dissipation`,
+                              :meth:`error_signals`, :meth:`rate`,
+                              :meth:`summary_terms`
+    hints                     :meth:`param_hint`, :meth:`diagnose`
+    ========================  ==================================================
+    """
 
     prefix: str = "ctrl_"
     pnames: list = []
@@ -178,12 +199,78 @@ class Law:
 
     #: the law's name in messages
     title: str = "the law"
+    #: which loop the law closes: "regulation" (to zero), "tracking", "mrac" (data, not a switch)
+    family: str = "regulation"
     #: whether the law assumes constant theta and b (exact designs: no congelation)
     assumes_constant: bool = False
+    #: names of the quadratures the fused loop integrates with the states (res.quadratures)
+    quadratures: tuple = ()
 
     def _init_runtime(self):
         self._graphs = None
         self._pcache = ParamsCache()  # keyed by value
+        self._content = None  # content_key, once the graphs exist
+
+    # the run ---------------------------------------------------------------------------
+    def initial_state(self, params: dict) -> np.ndarray:
+        """The controller's initial state under ``params`` (none by default)."""
+        return np.zeros(0)
+
+    def check_state(self, xc) -> None:
+        """A full-loop ``x0``'s controller part, checked as the initial-state params are."""
+
+    def check_plant(self, b, t0: float = 0.0, tf: float = 20.0) -> None:
+        """Refuse a plant outside the law's class (none by default)."""
+
+    def check_trajectory(self, loop, T, XS) -> None:
+        """Checks of an accepted trajectory the law knows exactly (none by default)."""
+
+    def param_hint(self, bare: str) -> str:
+        """A hint for an unknown param ``<prefix><bare>`` ("" when none)."""
+        if bare in ("lam", "k", "delta", "eps_psi"):
+            return (f"; {bare} is fixed in this controller's design: build a new controller "
+                    f"with {bare}=...")
+        return ""
+
+    def diagnose(self, t, xc, x, params) -> str:
+        """Which quantity of the law is not finite at this point, and why ("" unknown)."""
+        return ""
+
+    # the claims --------------------------------------------------------------------------
+    def not_claimed(self, what: str, why: str = "") -> InputError:
+        """The error of a claim this law does not make, naming the law and why."""
+        return InputError(f"{what}: {self.title} claims no {what}" + (f" ({why})" if why
+                                                                         else ""))
+
+    def lyapunov(self, res, l_theta=None, l_b=None) -> np.ndarray:
+        """:math:`V(t)` of the law's proof along the run ``res``."""
+        raise self.not_claimed("Lyapunov function")
+
+    def dissipation(self, res, l_theta=None, l_b=None):
+        """The law's dissipation inequality measured on ``res`` (a ``Dissipation``)."""
+        raise self.not_claimed("dissipation inequality")
+
+    def error_signals(self, loop) -> list:
+        """The signals whose norm the law drives to zero (default: the plant's outputs)."""
+        return list(loop.plant.output_labels)
+
+    def rate(self, params: dict) -> float:
+        r"""The exponential rate the law claims, :math:`\lambda` (its constant ``lam``)."""
+        names = [name for name, _ in self.pnames]
+        if "lam" not in names:
+            raise self.not_claimed("exponential rate", "give lam= to measure against one")
+        return float(self.constants(params)["lam"])
+
+    def summary_terms(self, res) -> dict:
+        """The law's own entries of ``analysis.summary`` (its estimates' final values)."""
+        return {}
+
+    def claim_numbers(self, loop, params: dict, options: dict) -> np.ndarray:
+        """Numbers the law's quadratures need beyond its constants (none by default)."""
+        return np.zeros(0)
+
+    #: the error a failed run of this law raises (a subclass of SimulationError)
+    simulation_error = SimulationError
 
     # assumptions on the plant's signals ----------------------------------------------
     def assumed_direction(self, consts: dict) -> int:
@@ -227,7 +314,7 @@ class Law:
     # pickling: the description only --------------------------------------------------
     def __getstate__(self):
         state = dict(self.__dict__)
-        for key in ("_graphs", "_pcache"):
+        for key in ("_graphs", "_pcache", "_content"):
             state.pop(key, None)
         return state
 
@@ -372,6 +459,37 @@ class GraphLaw(Law):
         out.inbuf[:] = step.inbuf
         out.trigger()
         return out.outbuf.copy()
+
+    def graph_sx(self, t, inputs, xc, p):
+        """``(step, out)`` as SX on SX arguments: the law inside a loop's graph.
+
+        ``inputs`` the controller's inputs in order, ``xc`` its states (a list or an SX
+        column), ``p`` its constant vector.
+        """
+        xc = list(ca.vertsplit(xc)) if isinstance(xc, ca.SX) else list(xc)
+        flat = ca.vertcat(t, *inputs, *xc, p)
+        step, out = self.graphs
+        return step.graph.call([flat])[0], out.graph.call([flat])[0]
+
+    def quadrature_sx(self, step, inputs, xc, truth: dict, c) -> list:
+        r"""The two integrands of the dissipation identity, from the step's outputs.
+
+        The step gives ``[u, xc' ..., r, xi', N]``: the quadratures are :math:`r`
+        (what the proof dissipates) and :math:`(b\,\mathcal N + 1)\,\dot\xi`, with the
+        plant's true ``b`` (``truth["b"]``).
+        """
+        nc = self.nstates
+        return [step[1 + nc], (truth["b"] * step[3 + nc] + 1) * step[2 + nc]]
+
+    def content_key(self) -> str:
+        """A hash of the law's graphs: what it computes, whatever it is called."""
+        key = getattr(self, "_content", None)
+        if key is None:
+            h = hashlib.sha1()
+            for fn in self.graphs:
+                h.update(fn.graph.serialize().encode())
+            key = self._content = h.hexdigest()[:20]
+        return key
 
     def outputs_many(self, T, XC, U, params, fn=None):
         """:meth:`outfcn` on many samples: ``XC`` (nstates, len(T)), ``U`` (ninputs, len(T)).

@@ -317,6 +317,33 @@ class _MRACLaw(Law):
         loop_of(loop, "mrac").check_params_unchanged()
         return _run(loop, tf, x0, params, None, None, None, **options)
 
+    # the claims (the contract of laws.base.Law) -------------------------------------------
+    family = "mrac"
+    quadratures = ("int_eQe", "int_L")
+
+    def lyapunov(self, res, l_theta=None, l_b=None) -> np.ndarray:
+        return mrac_lyapunov(res, theta_l=l_theta, b_l=l_b)
+
+    def dissipation(self, res, l_theta=None, l_b=None):
+        if l_theta is not None or l_b is not None:
+            raise InputError("dissipation of an MRAC run: its V and L are built on the "
+                             "constants the run used (simulate(..., theta_l=, b_l=)); "
+                             "pass them there, not here")
+        return mrac_dissipation(res)
+
+    def error_signals(self, loop) -> list:
+        """The model-following error :math:`e = x - x_m`."""
+        return [f"e{i + 1}" for i in range(self.n)]
+
+    def rate(self, params: dict) -> float:
+        raise self.not_claimed("exponential rate", "MRAC proves e -> 0 with V' = -e'Qe + L, "
+                               "not a decay like e^(-lambda t); give lam= to measure against one")
+
+    def summary_terms(self, res) -> dict:
+        est = {name: res.outputs[res.output_labels.index(name)] for name in self.states}
+        return {"estimates_final": {k: float(v[-1]) for k, v in est.items()},
+                "max_abs_estimate": float(max(np.max(np.abs(v)) for v in est.values()))}
+
     def _derived(self, c: dict) -> dict:
         """``P`` (solution of ``Am' P + P Am = -Q``) and ``P e_n`` (``s = e_n' P e``)."""
         P = solve_continuous_lyapunov(c["Am"].T, -c["Q"])

@@ -33,11 +33,13 @@ import control as ct
 import numpy as np
 
 from ..core import engine
+from ..core.errors import SimulationError
 from ..core.params import frozen
 from ..core.validation import (
     STIFF_RATE,
     InputError,
     check_flag,
+    check_nonnegative,
     check_positive,
     check_real,
     check_vector,
@@ -45,6 +47,7 @@ from ..core.validation import (
 from ..model.nussbaum import NussbaumFunction, sin_exp
 from ..model.systems import StrictFeedback
 from ..synthesis.design import FACTORIZATIONS, design_graph
+from . import regulation_claims as _claims
 from .base import (
     GraphLaw,
     check_dead_zone,
@@ -76,6 +79,37 @@ XI_ROUND_OFF = 1e-12
 #: a final gain kappa beyond this at the origin makes a loop numerically meaningless (warning):
 #: the loop's fastest rate is about kappa, so it is the simulator's stiffness limit
 KAPPA_WARN = STIFF_RATE
+
+#: per Section III law: param -> (rule, reason); rules "pos", "nonneg", "real", "flag", "zero"
+SECTION3_RULES = {
+    "example_a": {"k": ("pos", "k > 0 in (u3.1)"), "lam": ("nonneg", "the decay rate"),
+                  "gamma_a": ("pos", "adaptation gain in (u3.1)"), "a_hat0": ("real", ""),
+                  "delta": ("zero", "Section III-A has a constant a: delta = 0; use "
+                            "example_b_controller for a time-varying a(t)"),
+                  "damping": ("flag", "")},
+    "example_b": {"k": ("pos", "k > 0 in (u3.2)"), "lam": ("nonneg", "the decay rate"),
+                  "gamma_a": ("pos", "adaptation gain in (u3.2)"), "a_hat0": ("real", ""),
+                  "delta": ("nonneg", "the known radius of a(t), Assumption 1"),
+                  "damping": ("flag", "")},
+    "example_c": {"k": ("pos", "k > 0 in (u3.3.1)"), "lam": ("nonneg", "the decay rate"),
+                  "gamma_a": ("pos", "adaptation gain in (u3.3.1)"), "a_hat0": ("real", ""),
+                  "delta": ("nonneg", "the known radius of a(t), Assumption 1"),
+                  "xi0": ("nonneg", "Definition 1: N is defined on [0, inf)")},
+}
+
+
+def _apply_rule(rule: str, v, key: str, why: str) -> float:
+    if rule == "pos":
+        return check_positive(v, key, why)
+    if rule == "nonneg":
+        return check_nonnegative(v, key, why)
+    if rule == "real":
+        return check_real(v, key)
+    if rule == "flag":
+        return 1.0 if check_flag(v, key) else 0.0
+    if check_real(v, key) != 0:  # "zero"
+        raise InputError(f"{key}={v} must be 0 ({why})")
+    return 0.0
 
 
 def _flag(value, name: str) -> float:
@@ -167,6 +201,9 @@ class _Law(GraphLaw):
         """A design constant's value, validated as the constructor does; a flat array."""
         p = self.prefix + name
         n, q = self.n, self.q
+        rule = SECTION3_RULES.get(self.kind, {}).get(name)
+        if rule is not None:  # a Section III law: its rule, the one source of it
+            return np.array([_apply_rule(rule[0], value, p, rule[1])])
         if name == "k":
             if self.backstepping:
                 return np.asarray(check_gains(value, n, p))
@@ -246,6 +283,70 @@ class _Law(GraphLaw):
             return (f"controller outputs {bad} are not finite at t = {t:.6g} s: the design's "
                     "gain kappa (or mu) overflowed - see the gain-growth table in the docs")
         return ""
+
+    # the run: initial state, plant and params checks (the contract of laws.base.Law) -----
+    def initial_state(self, params: dict) -> np.ndarray:
+        """The controller's initial state from ``params`` (``theta_hat0``, ``rho_hat0``/``xi0``)."""
+        p = self.prefix
+        if self.backstepping:
+            th0 = check_vector(params[p + "theta_hat0"], self.q, p + "theta_hat0")
+            if self.kind == "theorem1":
+                rho0 = check_real(params[p + "rho_hat0"], p + "rho_hat0")
+                if rho0 == 0 or np.sign(rho0) != self.direction:
+                    raise InputError(
+                        f"{p}rho_hat0={rho0} must have the sign of the control direction "
+                        f"{self.direction} (Theorem 1, Assumption 2)")
+                return np.append(th0, rho0)
+            return np.append(th0, check_xi0(params[p + "xi0"], p + "xi0"))
+        out = [check_real(params[p + "a_hat0"], p + "a_hat0")]
+        if self.kind == "example_c":
+            out.append(check_xi0(params[p + "xi0"], p + "xi0"))
+        return np.array(out)
+
+    def check_plant(self, b, t0: float = 0.0, tf: float = 20.0) -> None:
+        r"""III-A and III-B assume :math:`\dot x = u + a x^2` (:math:`b = 1`); refuse another."""
+        if self.kind not in ("example_a", "example_b") or b is None:
+            return
+        vals = b.values(b.sample_grid(t0, tf))[0]
+        if not np.allclose(vals, 1.0, rtol=0, atol=1e-12):
+            lo, hi = float(vals.min()), float(vals.max())
+            shown = f"{lo:g}" if lo == hi else f"between {lo:g} and {hi:g}"
+            raise InputError(
+                f"{self.kind}_controller is {self.title} for x' = u + a x^2 (b = 1), but this "
+                f"plant's b(t) is {shown}: the decay rate lambda is not guaranteed; use "
+                "example_c_controller (unknown b(t), Section III-C)")
+
+    def param_hint(self, bare: str) -> str:
+        """A hint for an unknown param ``<prefix><bare>`` of this law ("" if none)."""
+        if bare == "gamma_rho" and self.nussbaum is not None:
+            return ("; gamma_rho is the adaptation gain of rho_hat (Theorem 1): a Nussbaum "
+                    "controller has no rho_hat")
+        return super().param_hint(bare)
+
+    def check_trajectory(self, loop, T, XS) -> None:
+        r""":math:`\xi \ge 0` on the accepted samples (Nussbaum laws; :data:`XI_ROUND_OFF`)."""
+        if self.nussbaum is None:
+            return
+        i = next(j for j, s in enumerate(loop.state_labels) if s.endswith("xi"))
+        j = int(np.argmin(XS[i]))
+        if XS[i, j] < -XI_ROUND_OFF:
+            raise SimulationError(
+                f"xi fell to {XS[i, j]:.3g} at t={T[j]:.9g} s although xi' = mu s_n ubar >= 0 "
+                "exactly: the solver's error, not the design (tighten atol/rtol, or the "
+                "horizon is past the usable limit where mu = e^(lambda t) amplifies "
+                "round-off)", t=float(T[j]), signal="xi")
+
+    # the claims: V, the dissipation inequality, the figures of merit ---------------------
+    quadratures = ("int_k_s2", "int_bN1_xi_dot")
+
+    def lyapunov(self, res, l_theta=None, l_b=None) -> np.ndarray:
+        return _claims.lyapunov(self, res, l_theta, l_b)
+
+    def dissipation(self, res, l_theta=None, l_b=None):
+        return _claims.dissipation(self, res, l_theta, l_b)
+
+    def summary_terms(self, res) -> dict:
+        return _claims.summary_terms(self, res)
 
 
 #: |z|^2 below this reads as this (|z| = 1e-150) in the dead zone's factor: no 0/0 and a
@@ -708,21 +809,4 @@ def initial_state(sys, params: dict | None = None) -> np.ndarray:
     merged = dict(sys.params)
     if params:
         merged.update({k: v for k, v in params.items() if k in merged})
-    kind = info["kind"]
-    if kind in ("theorem1", "theorem2"):
-        core = info["core"]
-        p = core.prefix
-        th0 = check_vector(merged[p + "theta_hat0"], core.q, p + "theta_hat0")
-        if kind == "theorem1":
-            rho0 = check_real(merged[p + "rho_hat0"], p + "rho_hat0")
-            if rho0 == 0 or np.sign(rho0) != core.direction:
-                raise ValueError(
-                    f"{p}rho_hat0={rho0} must have the sign of the control direction "
-                    f"{core.direction} (Theorem 1, Assumption 2)")
-            return np.append(th0, rho0)
-        return np.append(th0, check_xi0(merged[p + "xi0"], p + "xi0"))
-    p = info["prefix"]
-    out = [check_real(merged[p + "a_hat0"], p + "a_hat0")]
-    if kind == "example_c":
-        out.append(check_xi0(merged[p + "xi0"], p + "xi0"))
-    return np.array(out)
+    return info["core"].initial_state(merged)

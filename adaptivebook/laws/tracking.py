@@ -290,6 +290,27 @@ class _TrackingLaw(GraphLaw):
         step, out = self.graphs
         return step.graph.call([flat])[0], out.graph.call([flat])[0]
 
+    # the claims (the contract of laws.base.Law) -------------------------------------------
+    family = "tracking"
+    quadratures = ("int_rate", "int_bN1_xi_dot")
+
+    def lyapunov(self, res, l_theta=None, l_b=None) -> np.ndarray:
+        return lyapunov(res, l_theta=l_theta, l_b=l_b)
+
+    def dissipation(self, res, l_theta=None, l_b=None) -> Dissipation:
+        return dissipation(res, l_theta=l_theta, l_b=l_b)
+
+    def error_signals(self, loop) -> list:
+        """The tracking error :math:`e = x_1 - y_r`."""
+        return ["e"]
+
+    def summary_terms(self, res) -> dict:
+        th = [_sig(res, f"theta_hat{j + 1}") for j in range(self.q)]
+        last = self.states[-1]
+        return {"theta_hat_final": [float(v[-1]) for v in th],
+                "max_abs_theta_hat": float(max(np.max(np.abs(v)) for v in th)),
+                f"{last}_final": float(_sig(res, last)[-1])}
+
 
 _GRAPHS: dict = {}
 

@@ -47,7 +47,7 @@ from ..integration.backends import (
     response,
 )
 from ..laws.base import law_of
-from ..laws.regulation import XI_ROUND_OFF, controller_info, initial_state
+from ..laws.regulation import controller_info
 from ..loop.connect import Loop, connect, loop_of
 from ..model import blocks as _blocks
 from ..model.nussbaum import NussbaumOverflowError
@@ -147,7 +147,7 @@ def _check_against_plant(info, sig, controller):
     core = info["core"]
     core.check_signals(sig.get("theta"), sig.get("b"), core.constants(controller.params),
                        where="the first", stacklevel=5)
-    _validation.check_section3_plant(info.get("kind"), sig.get("b"))
+    core.check_plant(sig.get("b"))
 
 
 def loop_parts(loop):
@@ -361,18 +361,6 @@ class _RoutedLoop:
         return np.vstack([xp, self.core.outputs_many(T, xc, xp[self.idx], self.cparams)])
 
 
-def _check_xi(loop, T, XS):
-    """xi' >= 0 analytically: an accepted trajectory with xi < 0 is the solver's error."""
-    i = loop.state_labels.index(next(s for s in loop.state_labels if s.endswith("xi")))
-    j = int(np.argmin(XS[i]))
-    if XS[i, j] < -XI_ROUND_OFF:
-        raise SimulationError(
-            f"xi fell to {XS[i, j]:.3g} at t={T[j]:.9g} s although xi' = mu s_n ubar >= 0 "
-            "exactly: the solver's error, not the design (tighten atol/rtol, or the horizon "
-            "is past the usable limit where mu = e^(lambda t) amplifies round-off)",
-            t=float(T[j]), signal="xi")
-
-
 def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None = None,
              rtol: float | None = None, atol: float | None = None, n_points: int = 2001,
              dense_per_step: int | None = None, max_rhs_per_segment: int = 10_000,
@@ -476,7 +464,8 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
         plant, ctrl = info["plant"], info["controller"]
         cinfo = controller_info(ctrl)
         if x0.size == plant.nstates:
-            X0 = np.concatenate([x0, initial_state(ctrl, merged_params(loop, ctrl, params))])
+            X0 = np.concatenate([x0, cinfo["core"].initial_state(merged_params(loop, ctrl,
+                                                                              params))])
         elif x0.size == loop.nstates:
             X0 = x0
             if cinfo:  # the checks rho_hat0 / xi0 get, by the law itself
@@ -493,7 +482,6 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
             cinfo["core"].pvector(merged)
             if hasattr(cinfo["core"], "breakpoints"):  # e.g. the instant mu is frozen
                 signals.append(_Instants(cinfo["core"].breakpoints(merged, t0, tf)))
-            _validation.check_section3_params(cinfo["kind"], cinfo["core"].prefix, merged)
             consts = cinfo["core"].constants(merged)
             sig = plant_signals(plant)
             overrides = any(str(key).startswith(cinfo["core"].prefix) for key in params)
@@ -562,9 +550,9 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
         law_why=law_why)
     quad = XS[n_loop:]
     XS = XS[:n_loop]
-    if info and controller_info(info["controller"]).get("nussbaum") is not None:
+    if info and cinfo:
         try:
-            _check_xi(loop, T, XS)
+            cinfo["core"].check_trajectory(loop, T, XS)
         except SimulationError as err:
             raise SimulationError(f"{err}{why(err.t)}", t=err.t, signal=err.signal) from None
     Y = rhs_obj.outputs_many(T, XS)
