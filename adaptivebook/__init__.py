@@ -83,6 +83,11 @@ from .sim.simulator import SimulationError, closed_loop, loop_blocks, loop_parts
 from .synthesis import design  # noqa: E402
 from .synthesis.design import BacksteppingDesign, derive  # noqa: E402
 
+# the one simulator under the names of its 0.2 entry points for tracking and MRAC loops (true
+# aliases: the laws' modules are below the simulator's floor, so the package sets them)
+tracking.simulate_tracking = simulate
+mrac.simulate_mrac = simulate
+
 # ``adaptivebook.simulate`` is the function; the module is adaptivebook.sim.simulator
 # (registered under its old name too, without touching the package attribute)
 _sys.modules.setdefault(f"{__name__}.simulate", _sys.modules[f"{__name__}.sim.simulator"])

@@ -171,6 +171,10 @@ def freeze_time(lam: float, mu_max: float) -> float:
     return math.log(mu_max) / lam
 
 
+def _no_reason(t) -> str:
+    return ""
+
+
 class Law:
     """Base of every controller's law: the contract the rest of the package asks.
 
@@ -271,6 +275,21 @@ class Law:
 
     #: the error a failed run of this law raises (a subclass of SimulationError)
     simulation_error = SimulationError
+    #: the title of a run's response
+    run_title = "Simulation"
+
+    def horizon(self, params: dict, t0: float, tf: float, x0, rtol: float, atol: float):
+        """Warn before a run past the law's usable horizon; return ``why(t)``, the sentence a
+        failure at ``t`` gets appended ("" when the law has no horizon)."""
+        return _no_reason
+
+    def result_extras(self, loop, params: dict, claims: dict) -> dict:
+        """Attributes of the run's result this law adds (``claims``: ``theta_l``, ``b_l``)."""
+        given = [k for k, v in claims.items() if v is not None]
+        if given:
+            raise InputError(f"{given} have no role for {self.title}: its V is built on the "
+                             "nominal values (pass them to analysis.lyapunov/dissipation)")
+        return {}
 
     # assumptions on the plant's signals ----------------------------------------------
     def assumed_direction(self, consts: dict) -> int:

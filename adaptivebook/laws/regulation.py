@@ -39,10 +39,12 @@ from ..core.validation import (
     STIFF_RATE,
     InputError,
     check_flag,
+    check_horizon,
     check_nonnegative,
     check_positive,
     check_real,
     check_vector,
+    explain_failure,
 )
 from ..model.nussbaum import NussbaumFunction, sin_exp
 from ..model.systems import StrictFeedback
@@ -335,6 +337,21 @@ class _Law(GraphLaw):
                 "exactly: the solver's error, not the design (tighten atol/rtol, or the "
                 "horizon is past the usable limit where mu = e^(lambda t) amplifies "
                 "round-off)", t=float(T[j]), signal="xi")
+
+    def horizon(self, params: dict, t0: float, tf: float, x0, rtol: float, atol: float):
+        """Warn past the usable horizon of :math:`\mu = e^{\lambda t}` (``check_horizon``)."""
+        lam = self.constants(params)["lam"]
+        t_freeze = self.freeze_time(params)  # mu stops growing at T = ln(mu_max)/lambda
+        h = dict(lam=lam, scale=float(np.max(np.abs(x0))) if np.size(x0) else 1.0,
+                 rtol=rtol, atol=atol)
+        check_horizon(lam, min(tf, t_freeze), t0, rtol, atol, h["scale"], action="warn")
+
+        def why(t):
+            if t is None:
+                return ""
+            msg = explain_failure(min(t, t_freeze), **h)
+            return f"; {msg}" if msg else ""
+        return why
 
     # the claims: V, the dissipation inequality, the figures of merit ---------------------
     quadratures = ("int_k_s2", "int_bN1_xi_dot")

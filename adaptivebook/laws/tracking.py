@@ -50,7 +50,6 @@ jump of the plant's parameters, of the command and at the freezing time ``T``.
 from __future__ import annotations
 
 import math
-import time as _time
 import warnings
 
 import casadi as ca
@@ -65,15 +64,11 @@ from ..core.results import Dissipation
 from ..core.validation import (
     HorizonWarning,
     InputError,
-    check_params,
     check_positive,
     check_real,
-    check_segments,
     check_vector,
+    user_stacklevel,
 )
-from ..integration import sundials as _sundials
-from ..integration.backends import FusedGraph, GenericLoop, checked_options, peak_of, response
-from ..integration.backends import integrate as _integrate
 from ..loop.connect import Loop, connect, loop_of
 from ..model import blocks as _blocks
 from ..model.nussbaum import XI, NussbaumFunction, sin_exp
@@ -84,7 +79,6 @@ from ..model.references import (
     reference_names,
     sine_reference,
 )
-from ..model.signals import Constant, Switching, merged_breakpoints
 from ..model.systems import StrictFeedback, plant_signals
 from .base import (
     GraphLaw,
@@ -95,7 +89,6 @@ from .base import (
     check_lam,
     check_mu_max,
     check_xi0,
-    law_of,
 )
 from .regulation import dead_zone_factor
 
@@ -109,7 +102,6 @@ __all__ = [
     "sine_reference",
     "SquareWave",
     "tracking_loop",
-    "simulate_tracking",
     "lyapunov",
     "dissipation",
     "practical_bound",
@@ -274,21 +266,27 @@ class _TrackingLaw(GraphLaw):
         """The loop :func:`~adaptivebook.sim.simulator.closed_loop` builds for this law."""
         return tracking_loop(plant, controller, reference, **kw)
 
-    def run(self, loop, tf, x0, params=None, *, t0=0.0, **options):
-        """Simulate a loop of this law (what :func:`~adaptivebook.sim.simulator.simulate`
-        calls, with its options checked)."""
-        loop_of(loop, "tracking").check_params_unchanged()
-        if t0 != 0.0:
-            raise InputError(f"t0={t0}: a tracking loop is simulated from t0 = 0 "
-                             "(its reference model starts there)")
-        params = dict(check_params(params, [loop], extra=("ref_x0",)))
-        ref_x0 = params.pop("ref_x0", None)
-        return run_tracking(loop, tf, x0, params, ref_x0, **options)
-
     def sx(self, t, x, y, xc, p):
         flat = ca.vertcat(t, *x, *y, *xc, p)
         step, out = self.graphs
         return step.graph.call([flat])[0], out.graph.call([flat])[0]
+
+    # the run (the contract of laws.base.Law) ----------------------------------------------
+    run_title = "Tracking simulation"
+
+    def initial_state(self, params: dict) -> np.ndarray:
+        """``theta_hat0`` and ``rho_hat0`` (or ``xi0``) under ``params``."""
+        return _state0(self, params)
+
+    def horizon(self, params: dict, t0: float, tf: float, x0, rtol: float, atol: float):
+        """Warn before exact tracking stiffens (:data:`STIFF_GAIN`); return ``why(t)``."""
+        return _stiffening(self, self.constants(params), self.freeze_time(params), tf)
+
+    def diagnose(self, t, xc, x, params) -> str:
+        if self.nussbaum is not None and abs(float(xc[-1])) > self.nussbaum.xi_max:
+            return (f"the Nussbaum gain N(xi) overflows at xi = {float(xc[-1]):.4g} "
+                    f"(|xi| > {self.nussbaum.xi_max:.4g})")
+        return ""
 
     # the claims (the contract of laws.base.Law) -------------------------------------------
     family = "tracking"
@@ -701,8 +699,7 @@ def _core(ctrl) -> _TrackingLaw:
     return info["core"]
 
 
-def _initial_state(ctrl, params) -> np.ndarray:
-    core = _core(ctrl)
+def _state0(core, params) -> np.ndarray:
     p = core.prefix
     th0 = check_vector(params[p + "theta_hat0"], core.q, p + "theta_hat0")
     if core.nussbaum is not None:
@@ -936,165 +933,11 @@ def _parts(loop) -> dict:
     return loop_of(loop, "tracking").parts()
 
 
-class _FusedTracking(FusedGraph):
-    """Plant (1), reference and tracking law as one expression graph, called through buffers."""
-
-    def __init__(self, loop, params, quadratures=True):
-        info = _parts(loop)
-        self.plant, self.ctrl, self.ref = info["plant"], info["controller"], info["reference"]
-        self.cmd = info["command"]
-        sig = plant_signals(self.plant)
-        self.system, self.theta, self.b = sig["system"], sig["theta"], sig["b"]
-        self.core = _core(self.ctrl)
-        self.cparams = _merged(loop, self.ctrl, params)
-        self.pvec = self.core.pvector(self.cparams)
-        rinfo = self.ref._adaptivebook
-        self.rkind = rinfo["kind"]
-        self.np_, self.nr, self.nc = self.plant.nstates, self.ref.nstates, self.ctrl.nstates
-        self.nx = self.np_ + self.nr + self.nc
-        self.r_sig = loop.signal
-        self.chains = _blocks.Chains(info.get("actuator", []), info.get("sensor", []))
-        key = ("fused_tracking", self.core.kind, self.core.direction,
-               getattr(self.core.nussbaum, "name", None), self.rkind, self.nr,
-               _ref_key(rinfo), self.chains.key)
-        cache = self.system._cache
-        if key not in cache:
-            cache[key] = _fused_tracking_graph(self.system, self.core, rinfo, self.chains)
-        self.fn = cache[key].fresh()  # own buffers: simultaneous simulations never mix
-        q = self.system.q
-        self.i_th = 1 + self.nx
-        self.i_b = self.i_th + q
-        self.i_r = self.i_b + 1
-        self.i_w = self.i_r + 1
-        self.fn.inbuf[self.i_w + self.chains.n_w:] = self.pvec
-        self.w_varying = any(s.n_w and not s.const_on_segments for s in self.chains.specs)
-        self.const = {"th": isinstance(self.theta, (Constant, Switching)),
-                      "b": isinstance(self.b, (Constant, Switching)),
-                      "r": self.r_sig is None or isinstance(self.r_sig, (SquareWave, Constant,
-                                                                          Switching))}
-        self.nout = self.nx + (2 if quadratures else 0)
-        self.labels = list(loop.state_labels)
-
-    def start_segment(self, ta, tb):
-        tm = 0.5 * (ta + tb)
-        buf = self.fn.inbuf
-        if self.const["th"]:
-            buf[self.i_th:self.i_b] = self.theta(tm)
-        if self.const["b"]:
-            buf[self.i_b] = self.b.value(tm)
-        if self.const["r"] and self.r_sig is not None:
-            buf[self.i_r] = float(np.asarray(self.r_sig(tm)).ravel()[0])
-        self.chains.fill(buf, self.i_w, tm, "const")
-
-    def signal_slots(self) -> list:
-        """``(input index, signal)`` of the time-varying inputs of the graph."""
-        cmd = [(self.i_r, self.r_sig)] if self.r_sig is not None else []
-        return [(self.i_th, self.theta), (self.i_b, self.b), *cmd,
-                *self.chains.slots(self.i_w)]
-
-    def _varying(self, buf, t):
-        if not self.const["th"]:
-            buf[self.i_th:self.i_b] = self.theta(t)
-        if not self.const["b"]:
-            buf[self.i_b] = self.b.value(t)
-        if not self.const["r"]:
-            buf[self.i_r] = float(np.asarray(self.r_sig(t)).ravel()[0])
-        if self.w_varying:
-            self.chains.fill(buf, self.i_w, t, "varying")
-
-    def fail(self, t, X):
-        out = self.fn.outbuf
-        bad = [i for i in range(self.nx) if not math.isfinite(out[i])]
-        nm = self.labels[bad[0]] if bad else "a dissipation quadrature"
-        raise TrackingSimulationError(f"the derivative of {nm} is not finite at t={t:.9g} s"
-                                      + _hint(self.core, X[self.np_ + self.nc - 1]), t)
-
-    def ref_outputs(self, T, XR):
-        if self.rkind == "model":
-            return XR
-        return np.column_stack([self.ref.output(t, [], []) for t in T]) if T.size else XR
-
-    def outputs_many(self, T, XS):
-        xp = XS[:self.np_]  # the loop's state order: plant, controller, reference
-        xc = XS[self.np_:self.np_ + self.nc]
-        xr = XS[self.np_ + self.nc:self.nx]
-        yr = self.ref_outputs(T, xr)
-        n = self.core.n
-        states = self.system.state_names
-        true = {s: xp[i] for i, s in enumerate(states)}
-        meas = self.chains.measured(T, true)
-        yc = self.core.outputs_many(T, xc, np.vstack([meas[s] for s in states] + [yr[:n + 1]]),
-                                    self.cparams)
-        parts = [xp, yc, yr]
-        if self.cmd is not None:
-            parts.append(np.array([[float(np.asarray(self.r_sig(t)).ravel()[0]) for t in T]]))
-        parts += [np.atleast_2d(r) for r in self.chains.outputs(T, yc[0], true)]
-        return np.vstack(parts)
-
-
-def _ref_key(rinfo):
-    if rinfo["kind"] == "model":
-        return ("model", rinfo["A"].tobytes(), rinfo["B"].tobytes())
-    return ("sines", rinfo["a"].tobytes(), rinfo["omega"].tobytes(), rinfo["phase"].tobytes(),
-            rinfo["offset"])
-
-
-def _fused_tracking_graph(system, core, rinfo, chains=None):
-    n, q = system.n, system.q
-    t = ca.SX.sym("t")
-    xp = engine.symbols("x", n)
-    th = engine.symbols("theta", q)
-    b, r = ca.SX.sym("b"), ca.SX.sym("r")
-    xc = engine.symbols("xc", core.nstates)
-    p = ca.SX.sym("p", core.n_p)
-    if rinfo["kind"] == "model":
-        A, B = rinfo["A"], rinfo["B"]
-        xr = engine.symbols("xr", A.shape[0])
-        y = xr[:n + 1]
-        dxr = [sum((float(A[i, j]) * xr[j] for j in range(A.shape[0]) if A[i, j] != 0),
-                   ca.SX(0)) + float(B[i, 0]) * r for i in range(A.shape[0])]
-    else:
-        xr, dxr = [], []
-        y = []
-        for k in range(n + 1):
-            v = ca.SX(rinfo["offset"] if k == 0 else 0.0)
-            for a, om, ph in zip(rinfo["a"], rinfo["omega"], rinfo["phase"]):
-                v = v + float(a * om**k) * ca.sin(float(om) * t + float(ph + k * math.pi / 2))
-            y.append(v)
-    w = engine.symbols("w", chains.n_w if chains else 0)
-    states = system.state_names
-
-    def law(ym):
-        step, _ = core.sx(t, [ym[s] for s in states], y, xc, p)
-        return step[0], step
-
-    if chains:
-        _, u, step = chains.sx(t, dict(zip(states, xp)), law, w)
-    else:
-        u, step = law(dict(zip(states, xp)))
-    dxp = system.sx_dynamics(xp, th, b, u)
-    nc = core.nstates
-    dxc = [step[1 + j] for j in range(nc)]
-    rate, xi_dot, N = step[1 + nc], step[2 + nc], step[3 + nc]
-    outs = [*dxp, *dxc, *dxr, rate, (b * N + 1) * xi_dot]
-    check = sum(outs[1:], outs[0])
-    # the controller's u after the quadratures: the compiled back end bounds its peaks
-    return engine.Function("tracking_loop", [t, *xp, *xc, *xr, *th, b, r, *w, p],
-                           [*outs, step[0], check])
-
-
 class TrackingSimulationError(SimulationError):
     """A tracking simulation failed; ``t`` is when (a :class:`SimulationError`)."""
 
     def __init__(self, message, t=None, signal=None):
         super().__init__(message, t=t, signal=signal)
-
-
-def _hint(core, last):
-    if core.nussbaum is not None and abs(last) > core.nussbaum.xi_max:
-        return (f": the Nussbaum gain N(xi) overflows at xi = {last:.4g} "
-                f"(|xi| > {core.nussbaum.xi_max:.4g})")
-    return ""
 
 
 #: Gamma_max mu^2 past which an exact tracking law with mu unfrozen may stiffen (its
@@ -1121,156 +964,8 @@ def _stiffening(core, consts, T_f, tf):
            f"calls then growing about 10x per unit of lambda t); freeze mu with mu_max (e.g. "
            f"mu_max={math.exp(lam * t_s):.3g} freezes it at {t_s:.4g} s)")
     if min(tf, T_f) > t_s:
-        warnings.warn(f"tf={tf:g}: {msg}", HorizonWarning, stacklevel=5)
+        warnings.warn(f"tf={tf:g}: {msg}", HorizonWarning, stacklevel=user_stacklevel())
     return lambda t: f"; {msg}" if t is not None and min(t, T_f) > t_s else ""
-
-
-def simulate_tracking(loop, tf: float, x0, params: dict | None = None, **options):
-    r"""Simulate a loop from :func:`tracking_loop`: an alias of :func:`adaptivebook.sim.simulator`.
-
-    The one simulator runs every loop kind with one set of options and one
-    defaults table (``method``, ``rtol``, ``atol``, ``n_points``,
-    ``dense_per_step``, ``max_rhs_per_segment``, ``fallback``, ``progress``,
-    ``max_step``, ``fast``, ``quadratures``: see :func:`adaptivebook.sim.simulator`).
-    For a tracking loop it restarts at every jump of :math:`\theta(t)`, :math:`b(t)`
-    (the plant's signals, :func:`~adaptivebook.model.systems.plant_signals`), of the
-    command, and at the freezing time :math:`T = \ln(\mu_\max)/\lambda` where :math:`\dot\mu`
-    jumps. With an adaptivebook plant and a reference of this module the whole
-    loop is one expression graph (the fast path, chosen by what the parts are:
-    an equal copy of the system qualifies) and two quadratures ride along:
-    :math:`\int \sum (k_i + \lambda - \lambda(t)) s_i^2` and :math:`\int (b N + 1) \dot\xi`
-    (``res.quadratures``, for :func:`dissipation`). Otherwise python-control's
-    ``dynamics`` of the interconnection is integrated, without quadratures, and
-    ``res.path_why`` says why.
-
-    Parameters
-    ----------
-    loop : control.InterconnectedSystem
-        From :func:`tracking_loop`.
-    tf : float
-        Final time, s.
-    x0 : array_like
-        The plant's initial state, or the loop's full state. The reference
-        model starts at zero unless ``params`` holds ``"ref_x0"``; the
-        controller starts from its params (``ctrl_theta_hat0`` ...).
-    params : dict, optional
-        Param overrides (``ctrl_...``); ``"ref_x0"`` sets the reference model's state.
-    **options
-        The options of :func:`adaptivebook.sim.simulator` (``backend="sundials"``
-        integrates the fused loop in CVODES).
-
-    Returns
-    -------
-    control.TimeResponseData
-        With ``res.quadratures``, ``res.nfev``, ``res.wall_time``, ``res.loop``,
-        ``res.breakpoints``, ``res.path`` (``"fused"`` or ``"generic"``) and
-        ``res.path_why`` (why not fused; empty when fused).
-
-    Examples
-    --------
-    >>> import math
-    >>> import adaptivebook as ab
-    >>> from adaptivebook.laws.tracking import (dissipation, exact_tracking_controller,
-    ...                                    simulate_tracking, sine_reference, tracking_loop)
-    >>> sys = ab.scalar_system()
-    >>> ctrl = exact_tracking_controller(sys, lam=0.5, k=1, Gamma=1.0, rho_hat0=1.0)
-    >>> loop = tracking_loop(sys.plant(theta=1.0, b=1.0), ctrl, sine_reference(1, [0.3], [1.0]))
-    >>> res = simulate_tracking(loop, tf=5.0, x0=[0.2])
-    >>> d = dissipation(res)  # V' = -sum (k_i + lambda) s_i^2 exactly
-    >>> bool(d["relative"] < 1e-6)
-    True
-    >>> e_tf = res.outputs[res.output_labels.index("e"), -1]
-    >>> bool(abs(e_tf) <= math.sqrt(2 * d["V0"]) * math.exp(-0.5 * 5.0))
-    True
-    """
-    tf, x0, opts = checked_options(loop, tf, x0, options, "simulate_tracking")
-    if getattr(loop, "kind", None) != "tracking":
-        raise InputError(f"{getattr(loop, 'name', loop)!r} is not a tracking loop: build it with "
-                         "closed_loop(plant, controller, reference=...) or tracking_loop")
-    return law_of(loop.controller).run(loop, tf, x0, params, **opts)
-
-
-def run_tracking(loop, tf: float, x0, params: dict, ref_x0, *, method: str, rtol, atol,
-                 n_points: int, max_step: float, fast: bool, dense_per_step: int,
-                 max_rhs_per_segment: int, fallback: str, progress: bool,
-                 quadratures: bool, backend: str = "auto") -> ct.TimeResponseData:
-    """The tracking back end of :func:`adaptivebook.sim.simulator` (tf, x0, options checked by
-    :func:`~adaptivebook.integration.backends.check_run`)."""
-    wall0 = _time.perf_counter()
-    info = _parts(loop)
-    plant, ctrl, ref, cmd = info["plant"], info["controller"], info["reference"], info["command"]
-    params = dict(params or {})
-    core = _core(ctrl)
-    cparams = _merged(loop, ctrl, params)
-    core.pvector(cparams)  # bad params fail here, naming the parameter
-    if x0.size == plant.nstates:
-        xr0 = (np.zeros(ref.nstates) if ref_x0 is None
-               else check_vector(ref_x0, ref.nstates, "ref_x0"))
-        X0 = np.concatenate([x0, _initial_state(ctrl, cparams), xr0])
-    elif x0.size == loop.nstates:
-        X0 = x0
-    else:
-        raise ValueError(f"x0 has {x0.size} entries: give the plant's {plant.nstates} states "
-                         f"or all {loop.nstates} loop states {loop.state_labels}")
-    sig = plant_signals(plant)
-    rinfo = getattr(ref, "_adaptivebook", {})
-    cmd_sig = loop.signal
-    why_not = [why for bad, why in [
-        (not fast, "fast=False"),
-        (sig.get("system") is None, "the plant is not an adaptivebook StrictFeedback plant"),
-        (sig.get("system") is not None and sig.get("system") != core.system,
-         "the plant's system differs from the controller's"),
-        (plant.outfcn is not None, "the plant has its own output function"),
-        (rinfo.get("role") != "reference",
-         "the reference is not one of adaptivebook.laws.tracking's (its derivatives are not an "
-         "expression graph)"),
-        (cmd is not None and cmd_sig is None, "the command is not an adaptivebook signal"),
-        (list(loop.state_labels) != [f"{blk.name}_{x}" for blk in (plant, ctrl, ref)
-                                     for x in blk.state_labels],
-         "the loop's states are not plant, controller, reference in that order"),
-        (not _blocks.Chains(info.get("actuator", []), info.get("sensor", [])).fusable,
-         "a block of the loop has no expression graph")] if bad]
-    fused = not why_not
-    rhs_obj = (_FusedTracking(loop, params, quadratures=quadratures) if fused
-               else GenericLoop(loop, params))
-    signals = [s for s in (sig.get("theta"), sig.get("b"), cmd_sig) if hasattr(s, "breakpoints")]
-    signals += [s for s in _blocks.Chains(info.get("actuator", []), info.get("sensor", []))
-                .signals() if hasattr(s, "breakpoints")]
-    overrides = any(str(key).startswith(core.prefix) for key in params)
-    if sig and loop.check_assumptions and (overrides or tf > 20.0):  # tracking_loop: [0, 20]
-        core.check_signals(sig.get("theta"), sig.get("b"), core.constants(cparams), 0.0, tf)
-    check_segments(signals, 0.0, tf)
-    cuts = merged_breakpoints(signals, 0.0, tf)
-    T_f = core.freeze_time(cparams)
-    if 0 < T_f < tf:
-        cuts = sorted(set(cuts) | {T_f})
-    why = _stiffening(core, core.constants(cparams), T_f, tf)
-    cuts = [0.0] + cuts + [tf]
-    quad_on = fused and quadratures
-    if quad_on:
-        X0 = np.concatenate([X0, [0.0, 0.0]])
-    cuts = [c for i, c in enumerate(cuts) if i == 0 or c - cuts[i - 1] > 1e-12 * max(1.0, c)]
-    (Tm, XS, seg_of, segs, nfev), ran, reason, (rtol, atol, ran_method) = _sundials.dispatch(
-        _sundials.check_backend(backend), rhs_obj if fused else None, X0, cuts,
-        lambda rtol, atol: _integrate(
-            loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
-            dense_per_step=dense_per_step, max_rhs_per_segment=max_rhs_per_segment,
-            fallback=fallback, progress=progress, max_step=max_step, why=why,
-            peak=peak_of(loop, rhs_obj, loop.nstates)),
-        method=method, rtol=rtol, atol=atol, n_points=n_points, max_step=max_step,
-        max_steps=max_rhs_per_segment, progress=progress, dense_per_step=dense_per_step,
-        law_why=core.flip_expected(cparams, sig.get("b"), 0.0))
-    quad = None
-    if quad_on:
-        quad = {"int_rate": XS[-2].copy(), "int_bN1_xi_dot": XS[-1].copy()}
-        XS = XS[:-2]
-    Y = rhs_obj.outputs_many(Tm, XS)
-    if Y is None:  # the generic back end: python-control's own output, sample by sample
-        Y = np.column_stack([rhs_obj.outputs(t, x) for t, x in zip(Tm, XS.T)])
-    return response(loop, Tm, Y, XS, title="Tracking simulation", run=(seg_of, segs, nfev),
-                    params=params, quadratures=quad, path="fused" if fused else "generic",
-                    path_why="; ".join(why_not), backend=(ran, reason), wall0=wall0,
-                    tolerances=(rtol, atol, ran_method), breakpoints=cuts[1:-1], fused=fused)
 
 
 # ----------------------------------------------------------------------------- analysis

@@ -26,20 +26,17 @@ interconnected system's own dynamics with scipy and returns a
 
 from __future__ import annotations
 
-import math
 import time as _time
 
-import casadi as ca
 import control as ct
 import numpy as np
 
-from ..core import engine
 from ..core import validation as _validation
 from ..core.errors import SimulationError
 from ..core.params import merged_params
+from ..core.validation import InputError
 from ..integration import sundials as _sundials
 from ..integration.backends import (
-    FusedGraph,
     GenericLoop,
     check_run,
     integrate,
@@ -51,8 +48,9 @@ from ..laws.regulation import controller_info
 from ..loop.connect import Loop, connect, loop_of
 from ..model import blocks as _blocks
 from ..model.nussbaum import NussbaumOverflowError
-from ..model.signals import Constant, Switching, merged_breakpoints
+from ..model.signals import merged_breakpoints
 from ..model.systems import plant_signals
+from .fused import FusedLoop, graph_parts
 
 __all__ = ["closed_loop", "ClosedLoop", "simulate", "SimulationError", "loop_parts",
            "loop_blocks"]
@@ -166,135 +164,6 @@ def loop_blocks(loop) -> dict:
     return {"actuator": list(loop.actuator), "sensor": list(loop.sensor)}
 
 
-class _FusedLoop(FusedGraph):
-    """The whole loop of an adaptivebook plant and controller as ONE expression graph.
-
-    ``control.interconnect`` routes signals in Python at every call (about 14x
-    slower than hand-written code). Here the plant's (1), the controller's law
-    and the two integrands of the dissipation inequality are composed into a
-    single graph, called through buffers: ``[t, x_plant, x_ctrl, theta, b,
-    constants] -> [x', sum k_i s_i^2, (b N + 1) xi', checksum]``. Its exact
-    Jacobian serves the implicit solvers. ``theta(t)`` and ``b(t)`` stay Python
-    signals, evaluated once per segment where they are constant on it.
-    """
-
-    def __init__(self, loop, params, quadratures: bool = True):
-        self.plant, self.ctrl = loop_parts(loop)
-        sig = plant_signals(self.plant)
-        self.system, self.theta, self.b = sig["system"], sig["theta"], sig["b"]
-        self.core = controller_info(self.ctrl)["core"]
-        self.np_, self.nc = self.plant.nstates, self.ctrl.nstates
-        self.nx = self.np_ + self.nc
-        self.quad = bool(quadratures)
-        self.idx = tuple(self.plant.output_labels.index(s) for s in self.ctrl.input_labels)
-        self.cparams = merged_params(loop, self.ctrl, params)
-        self.pvec = self.core.pvector(self.cparams)
-        blk = loop_blocks(loop)
-        self.chains = _blocks.Chains(blk["actuator"], blk["sensor"])
-        key = ("fused", self.core.system, self.core.kind, self.core.direction,
-               getattr(self.core.nussbaum, "name", None), self.core.factorization,
-               self.core.printed_psi, self.idx, self.chains.key)
-        cache = self.system._cache
-        if key not in cache:
-            cache[key] = _fused_graph(self.system, self.core, self.idx, self.ctrl.input_labels,
-                                      self.chains)
-        self.fn = cache[key].fresh()  # own buffers: simultaneous simulations never mix
-        self.out_fn = self.core.graphs[1].fresh()
-        self._jac = None
-        q = self.system.q
-        self.i_theta = 1 + self.nx
-        self.i_b = self.i_theta + q
-        self.i_w = self.i_b + 1
-        self.theta_const = isinstance(self.theta, (Constant, Switching))
-        self.b_const = isinstance(self.b, (Constant, Switching))
-        self.w_varying = any(s.n_w and not s.const_on_segments for s in self.chains.specs)
-        buf = self.fn.inbuf
-        buf[self.i_w + self.chains.n_w:] = self.pvec
-        self.nout = self.nx + (2 if self.quad else 0)
-        self.labels = list(loop.state_labels)
-
-    def start_segment(self, ta, tb):
-        """Fix the signals that are constant on ``(ta, tb)`` (their value at its midpoint)."""
-        tm = 0.5 * (ta + tb)
-        buf = self.fn.inbuf
-        if self.theta_const:
-            buf[self.i_theta:self.i_b] = self.theta(tm)
-        if self.b_const:
-            buf[self.i_b] = self.b.value(tm)
-        self.chains.fill(buf, self.i_w, tm, "const")
-
-    def signal_slots(self) -> list:
-        """``(input index, signal)`` of the time-varying inputs of the graph."""
-        return [(self.i_theta, self.theta), (self.i_b, self.b), *self.chains.slots(self.i_w)]
-
-    def _varying(self, buf, t):
-        if not self.theta_const:
-            buf[self.i_theta:self.i_b] = self.theta(t)
-        if not self.b_const:
-            buf[self.i_b] = self.b.value(t)
-        if self.w_varying:
-            self.chains.fill(buf, self.i_w, t, "varying")
-
-
-    def fail(self, t, X):
-        xp, xc = X[:self.np_], X[self.np_:self.nx]
-        cause = self.core.diagnose(t, xc, [xp[i] for i in self.idx], self.cparams)
-        out = self.fn.outbuf[:self.nx]
-        bad = [i for i in range(self.nx) if not math.isfinite(out[i])]
-        name = self.labels[bad[0]] if bad else "a dissipation quadrature"
-        value = out[bad[0]] if bad else float("nan")
-        raise SimulationError(
-            f"the derivative of {name} is {value} at t={t:.9g} s"
-            + (f": {cause}" if cause else ""), t=t, signal=name)
-
-    def outputs_many(self, T, XS):
-        """Loop outputs (plant states, the controller's, the blocks') at many samples."""
-        xp, xc = XS[:self.np_], XS[self.np_:self.nx]
-        labels = self.ctrl.input_labels
-        if not self.chains:
-            return np.vstack([xp, self.core.outputs_many(T, xc, xp[list(self.idx)],
-                                                         self.cparams, fn=self.out_fn)])
-        Y = self.chains.measured(T, {s: xp[i] for s, i in zip(labels, self.idx)})
-        yc = self.core.outputs_many(T, xc, np.vstack([Y[s] for s in labels]), self.cparams,
-                                    fn=self.out_fn)
-        rows = self.chains.outputs(T, yc[0], {s: xp[i] for s, i in zip(labels, self.idx)})
-        return np.vstack([xp, yc, *(np.atleast_2d(r) for r in rows)])
-
-    def outputs(self, t, X):
-        return self.outputs_many(np.array([t]), X[:, None])[:, 0]
-
-
-def _fused_graph(system, core, idx, labels=None, chains=None):
-    n_pl, q = system.n, system.q
-    nc, n_p = core.nstates, core.n_p
-    t = ca.SX.sym("t")
-    xp = engine.symbols("x", n_pl)
-    xc = engine.symbols("xc", nc)
-    th = engine.symbols("theta", q)
-    b = ca.SX.sym("b")
-    n_w = chains.n_w if chains else 0
-    w = engine.symbols("w", n_w)
-    p = ca.SX.sym("p", n_p)
-    labels = list(labels) if labels is not None else [f"y{i}" for i in range(len(idx))]
-
-    def law(y):
-        step, _ = core.sx(t, [y[s] for s in labels], xc, p)
-        return step[0], step
-
-    y = {s: xp[i] for s, i in zip(labels, idx)}
-    if chains:
-        _, u, step = chains.sx(t, y, law, w)
-    else:
-        u, step = law(y)
-    dxp = system.sx_dynamics(xp, th, b, u)
-    dxc = [step[1 + j] for j in range(nc)]
-    ks2, xi_dot, N = step[1 + nc], step[2 + nc], step[3 + nc]
-    outs = [*dxp, *dxc, ks2, (b * N + 1) * xi_dot]
-    check = sum(outs[1:], outs[0])
-    # the controller's u after the quadratures: the compiled back end bounds its peaks
-    return engine.Function("loop", [t, *xp, *xc, *th, b, *w, p], [*outs, step[0], check])
-
-
 class _RoutedLoop:
     """A user's plant with an adaptivebook controller: the known routing, public functions.
 
@@ -366,7 +235,8 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
              dense_per_step: int | None = None, max_rhs_per_segment: int = 10_000,
              fallback: str = "Radau", progress: bool = False, t0: float = 0.0,
              fast: bool = True, max_step: float = np.inf,
-             quadratures: bool = True, backend: str = "auto") -> ct.TimeResponseData:
+             quadratures: bool = True, backend: str = "auto", xr0=None, theta_l=None,
+             b_l=None) -> ct.TimeResponseData:
     """Simulate a closed loop from :func:`closed_loop` (or any closed ``InterconnectedSystem``).
 
     Parameters
@@ -447,120 +317,152 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
                    fallback=fallback, progress=progress, t0=t0, fast=fast, max_step=max_step,
                    quadratures=quadratures, backend=backend)
     tf, t0, x0, backend = check_run(loop, tf, x0, options)
-    options.update(t0=t0, backend=backend)
+    wall0 = _time.perf_counter()
+    # 1. the loop, its law and the params in effect
+    _validation.check_closed_loop(loop)
+    params = dict(_validation.check_params(params, [loop], extra=("ref_x0",)))
+    _validation.check_unique_prefixes([loop])
     ours = isinstance(loop, Loop)
     if ours:
         loop.check_params_unchanged()
-    run = getattr(law_of(loop.controller), "run", None) if ours else None
-    if run is not None:  # a law that runs its own loops (tracking, MRAC), same checked options
-        return run(loop, tf, x0, params, **options)
-    wall0 = _time.perf_counter()
-    t_freeze = math.inf  # the time mu stops growing (a controller with mu_max)
-    _validation.check_closed_loop(loop)
-    info = loop.parts() if ours else {}
-    params = _validation.check_params(params, [loop])
-    _validation.check_unique_prefixes([loop])
-    if info:
-        plant, ctrl = info["plant"], info["controller"]
-        cinfo = controller_info(ctrl)
-        if x0.size == plant.nstates:
-            X0 = np.concatenate([x0, cinfo["core"].initial_state(merged_params(loop, ctrl,
-                                                                              params))])
-        elif x0.size == loop.nstates:
-            X0 = x0
-            if cinfo:  # the checks rho_hat0 / xi0 get, by the law itself
-                cinfo["core"].check_state(x0[plant.nstates:])
-        else:
-            raise ValueError(
-                f"x0 has {x0.size} entries: give the plant's {plant.nstates} states "
-                f"{plant.state_labels} (or all {loop.nstates} loop states)")
-        chains = _blocks.Chains(info.get("actuator", []), info.get("sensor", []))
-        signals = [s for s in plant_signals(plant).values() if hasattr(s, "breakpoints")]
+    law = law_of(loop.controller) if ours else None
+    if getattr(law, "run", None) is not None:  # MRAC: not yet a graph law
+        return law.run(loop, tf, x0, params, **options)
+    if "ref_x0" in params:  # 0.2's way to give the reference's initial state
+        ref_x0 = params.pop("ref_x0")
+        xr0 = ref_x0 if xr0 is None else xr0
+    cparams = merged_params(loop, loop.controller, params) if law else {}
+    if law:  # bad params fail here, naming the parameter, not mid-run
+        law.pvector(cparams)
+    claims = {"theta_l": theta_l, "b_l": b_l}
+    if law is None and (theta_l is not None or b_l is not None):
+        raise InputError("theta_l and b_l are the constants an adaptivebook law builds its V "
+                         "on: this loop has none")
+    # 2. the initial state
+    X0 = _initial_state(loop, law, x0, cparams, xr0)
+    # 3. the segments: every jump of theta(t), b(t), the command, the blocks' signals, the law
+    sig = plant_signals(loop.plant) if ours else {}
+    signals = [s for s in (sig.get("theta"), sig.get("b"), loop.signal if ours else None)
+               if hasattr(s, "breakpoints")]
+    if ours:
+        chains = _blocks.Chains(loop.actuator, loop.sensor)
         signals += [s for s in chains.signals() if hasattr(s, "breakpoints")]
-        if cinfo:  # bad params fail here, naming the parameter, not mid-run
-            merged = merged_params(loop, ctrl, params)
-            cinfo["core"].pvector(merged)
-            if hasattr(cinfo["core"], "breakpoints"):  # e.g. the instant mu is frozen
-                signals.append(_Instants(cinfo["core"].breakpoints(merged, t0, tf)))
-            consts = cinfo["core"].constants(merged)
-            sig = plant_signals(plant)
-            overrides = any(str(key).startswith(cinfo["core"].prefix) for key in params)
-            if loop.check_assumptions and sig and (
-                    overrides or not (t0 >= 0 and tf <= 20.0)):
-                # closed_loop checked [0, 20] s with the controller's own constants; the
-                # run goes beyond it, or params override them (e.g. ctrl_delta)
-                cinfo["core"].check_signals(sig.get("theta"), sig.get("b"), consts, t0, tf)
-            _validation.check_segments(signals, t0, tf)
-            horizon = dict(lam=consts["lam"], scale=float(np.max(np.abs(x0[:plant.nstates]))))
-            # with mu frozen at mu_max (a remedy) mu stops growing at T = ln(mu_max)/lambda
-            t_freeze = (cinfo["core"].freeze_time(merged)
-                        if hasattr(cinfo["core"], "freeze_time") else math.inf)
-        why_not = [why for bad, why in [
-            (not fast, "fast=False"),
-            (not cinfo, "the controller is not one of adaptivebook's laws"),
-            (plant_signals(plant).get("system") is None,
-             "the plant is not an adaptivebook StrictFeedback plant"),
-            (plant.outfcn is not None, "the plant has its own output function"),
-            (not chains.fusable, "a block of the loop has no expression graph")] if bad]
-        if not why_not:
-            rhs_obj, path = _FusedLoop(loop, params, quadratures=quadratures), "fused"
-        elif fast and cinfo and not chains:
-            rhs_obj, path = _RoutedLoop(loop, params, quadratures=quadratures), "routed"
-        else:
-            rhs_obj, path = GenericLoop(loop, params), "generic"
-        path_why = "; ".join(why_not)
-    else:
-        if x0.size != loop.nstates:
-            raise ValueError(f"x0 must have {loop.nstates} entries, got {x0.size}")
-        X0, signals, rhs_obj, path = x0, [], GenericLoop(loop, params), "generic"
-        path_why = "the loop was not built by adaptivebook.closed_loop"
-    if loop.ninputs:
-        raise ValueError("simulate needs a closed loop without external inputs")
-    n_loop = X0.size
-    quad = getattr(rhs_obj, "quad", False)
-    if quad:
-        X0 = np.concatenate([X0, [0.0, 0.0]])
-    out_fn = rhs_obj.outputs
-    horizon = horizon if info and cinfo else None
-    law_why = (cinfo["core"].flip_expected(merged, plant_signals(plant).get("b"), t0)
-               if info and cinfo else "")
-    if horizon is not None:  # the tolerances of the back end that runs first
-        horizon["rtol"], horizon["atol"] = _sundials.tolerances(
-            _sundials.plan(backend, rhs_obj if path == "fused" else None, method,
-                           dense_per_step, max_step, law_why)[0], rtol, atol)
-        _validation.check_horizon(horizon["lam"], min(tf, t_freeze), t0, horizon["rtol"],
-                                  horizon["atol"], horizon["scale"], action="warn")
-
-    def why(t):
-        """Why a run broke at ``t`` when mu = e^(lambda t) is the cause (else "")."""
-        if horizon is None or t is None:
-            return ""
-        msg = _validation.explain_failure(min(t, t_freeze), **horizon)
-        return f"; {msg}" if msg else ""
-
+    if law:
+        signals.append(_Instants(law.breakpoints(cparams, t0, tf)))
+    _validation.check_segments(signals, t0, tf)
     cuts = [t0] + merged_breakpoints(signals, t0, tf) + [tf]
+    cuts = [c for i, c in enumerate(cuts) if i == 0 or c - cuts[i - 1] > 1e-12 * max(1.0, c)]
+    # 4. the law's assumptions over the horizon (the builder checked [0, 20] s)
+    if law and sig and loop.check_assumptions and (
+            any(str(key).startswith(law.prefix) for key in params) or not (t0 >= 0
+                                                                           and tf <= 20.0)):
+        law.check_signals(sig.get("theta"), sig.get("b"), law.constants(cparams), t0, tf)
+    # 5. the route: one fused graph, the routed plant of your own, or python-control's
+    rhs_obj, path, path_why = _route(loop, law, params, quadratures, claims, fast)
+    fused = rhs_obj if path == "fused" else None
+    law_why = law.flip_expected(cparams, sig.get("b"), t0) if law else ""
+    why = _no_why
+    if law:  # the law's horizon, at the tolerances of the back end that runs first
+        first = _sundials.plan(backend, fused, method, dense_per_step, max_step, law_why)[0]
+        why = law.horizon(cparams, t0, tf, x0, *_sundials.tolerances(first, rtol, atol))
+    # 6. integrate, segment by segment, on the back end the inputs choose
+    n_loop = X0.size
+    nq = rhs_obj.nout - n_loop
+    X0 = np.concatenate([X0, np.zeros(nq)])
     (T, XS, seg_of, segs, nfev), ran, reason, (rtol, atol, ran_method) = _sundials.dispatch(
-        backend, rhs_obj if path == "fused" else None, X0, cuts, lambda rtol, atol: integrate(
+        backend, fused, X0, cuts, lambda rtol, atol: integrate(
             loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
             dense_per_step=dense_per_step, max_rhs_per_segment=max_rhs_per_segment,
             fallback=fallback, progress=progress, max_step=max_step, why=why,
-            peak=peak_of(loop, rhs_obj, n_loop) if info and cinfo else None),
+            peak=peak_of(loop, rhs_obj, n_loop) if law else None),
         method=method, rtol=rtol, atol=atol, n_points=n_points, max_step=max_step,
         max_steps=max_rhs_per_segment, progress=progress, dense_per_step=dense_per_step,
         law_why=law_why)
-    quad = XS[n_loop:]
-    XS = XS[:n_loop]
-    if info and cinfo:
+    quad, XS = XS[n_loop:], XS[:n_loop]
+    # 7. what the law knows exactly of an accepted trajectory, then the outputs
+    if law:
         try:
-            cinfo["core"].check_trajectory(loop, T, XS)
+            law.check_trajectory(loop, T, XS)
         except SimulationError as err:
-            raise SimulationError(f"{err}{why(err.t)}", t=err.t, signal=err.signal) from None
+            raise type(err)(f"{err}{why(err.t)}", t=err.t, signal=err.signal) from None
+    Y = _outputs(loop, rhs_obj, T, XS)
+    return response(
+        loop, T, Y, XS, title=law.run_title if law else "Simulation", run=(seg_of, segs, nfev),
+        params=params, quadratures=(dict(zip(law.quadratures, quad)) if nq else None),
+        path=path, path_why=path_why, backend=(ran, reason), wall0=wall0,
+        tolerances=(rtol, atol, ran_method), breakpoints=cuts[1:-1],
+        **(law.result_extras(loop, cparams, claims) if law else {}))
+
+
+def _no_why(t):
+    return ""
+
+
+def _initial_state(loop, law, x0, cparams, xr0) -> np.ndarray:
+    """The loop's initial state: the plant's ``x0``, the law's estimates, the reference's.
+
+    A full loop state is accepted too (its controller part checked by the law).
+    """
+    if not isinstance(loop, Loop):
+        if x0.size != loop.nstates:
+            raise InputError(f"x0 has {x0.size} entries: give all {loop.nstates} states "
+                             f"{loop.state_labels} of this loop")
+        return x0
+    plant = loop.plant
+    offsets = {id(s): (o, o + s.nstates) for s, o in zip(loop.syslist, loop.state_offset)}
+    if x0.size == loop.nstates and x0.size != plant.nstates:
+        if law is not None:
+            a, b = offsets[id(loop.controller)]
+            law.check_state(x0[a:b])
+        if xr0 is not None:
+            raise InputError("xr0 (the reference's initial state) is part of the full loop "
+                             "state x0 given: give one of them")
+        return x0
+    if x0.size != plant.nstates:
+        raise InputError(
+            f"x0 has {x0.size} entries: give the plant's {plant.nstates} states "
+            f"{plant.state_labels} (or all {loop.nstates} loop states {loop.state_labels})")
+    X0 = np.zeros(loop.nstates)
+    a, b = offsets[id(plant)]
+    X0[a:b] = x0
+    if law is not None:
+        a, b = offsets[id(loop.controller)]
+        X0[a:b] = law.initial_state(cparams)
+    ref = loop.reference
+    if xr0 is not None:
+        if ref is None or not ref.nstates:
+            raise InputError(f"xr0={xr0!r}: this loop's reference has no state to start")
+        a, b = offsets[id(ref)]
+        X0[a:b] = _validation.check_vector(xr0, ref.nstates, "xr0")
+    return X0
+
+
+def _route(loop, law, params, quadratures, claims, fast):
+    """``(rhs, path, why)``: the fused graph when every part has one, else the routed or
+    generic right-hand side, and why not fused."""
+    if not fast:
+        why = "fast=False"
+    elif law is None:
+        why = ("the loop was not built by adaptivebook.closed_loop" if not isinstance(loop, Loop)
+               else "the controller is not one of adaptivebook's laws")
+    else:
+        why = graph_parts(loop)[1]
+        if not why:
+            return (FusedLoop(loop, params, quadratures=quadratures, claim_options=claims),
+                    "fused", "")
+    if fast and law is not None and list(loop.syslist) == [loop.plant, loop.controller]:
+        return _RoutedLoop(loop, params, quadratures=quadratures), "routed", why
+    return GenericLoop(loop, params), "generic", why
+
+
+def _outputs(loop, rhs_obj, T, XS) -> np.ndarray:
+    """The loop's outputs on the samples, checked finite."""
     Y = rhs_obj.outputs_many(T, XS)
     if Y is None:
         Y = np.empty((loop.noutputs, T.size))
         for j, (t, Xj) in enumerate(zip(T, XS.T)):
             try:
-                Y[:, j] = out_fn(t, Xj)
+                Y[:, j] = rhs_obj.outputs(t, Xj)
             except NussbaumOverflowError as err:
                 raise SimulationError(f"at t={t:.9g} s: {err}", t=t, signal="N") from err
     if not np.all(np.isfinite(Y)):
@@ -568,11 +470,7 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
         raise SimulationError(
             f"output {loop.output_labels[i]} is {Y[i, j]} at t={T[j]:.9g} s", t=float(T[j]),
             signal=loop.output_labels[i])
-    return response(
-        loop, T, Y, XS, title="Simulation", run=(seg_of, segs, nfev), params=params,
-        quadratures=({"int_k_s2": quad[0], "int_bN1_xi_dot": quad[1]} if quad.shape[0]
-                     else None), path=path, path_why=path_why, backend=(ran, reason),
-        wall0=wall0, tolerances=(rtol, atol, ran_method))
+    return Y
 
 
 class _Instants:
