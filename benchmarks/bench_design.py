@@ -13,6 +13,13 @@ for delta = 0.4 and 0.04: the paper's nonlinear damping compounds with n. Prints
 asserts nothing.
 
     python benchmarks/bench_design.py [--nmax 7] [--limit 120] [--compile-max 5]
+
+``--tracking``: the tracking laws' graphs instead (the same recursion with the reference
+y_r, y_r', ..., a frozen mu and the laws' damping), linear family, n = 2..nmax (default 5):
+for each kind the build time of its two graphs (step and outputs; best of 3, each on a
+fresh system) and their sizes (instructions).
+
+    python benchmarks/bench_design.py --tracking [--nmax 5]
 """
 
 import argparse
@@ -65,13 +72,59 @@ print(json.dumps(dict(build=build, size=f.size(), interp=interp, compiled=compil
                       kappa=kappas)))
 """
 
+CHILD_TRACKING = r"""
+import json, sys, time
+import sympy as sp
+import adaptivebook as ab
+from adaptivebook.laws import tracking as tr
+kind, n = sys.argv[1], int(sys.argv[2])
+xs = sp.symbols(f"x1:{n + 1}")
+phi = [[xs[i], xs[0]] for i in range(n)]
+make = {"exact": lambda s: tr.exact_tracking_controller(s, lam=0.5, k=1, Gamma=0.1,
+                                                        rho_hat0=1.0),
+        "nussbaum": lambda s: tr.nussbaum_tracking_controller(s, lam=0.5, k=1, Gamma=0.1),
+        "practical": lambda s: tr.practical_tracking_controller(
+            s, lam=0.5, delta=0.6, k=1, Gamma=0.1, rho_hat0=1.0, mu_max=10.0),
+        "practical_nussbaum": lambda s: tr.practical_nussbaum_tracking_controller(
+            s, lam=0.5, delta=0.6, k=1, Gamma=0.1, mu_max=10.0)}[kind]
+best = None
+for _ in range(3):
+    core = make(ab.StrictFeedback(xs, phi))._adaptivebook["core"]
+    t0 = time.perf_counter()
+    step, out = core.graphs
+    dt = time.perf_counter() - t0
+    best = dt if best is None else min(best, dt)
+print(json.dumps(dict(build=best, step=step.size(), out=out.size())))
+"""
+TRACKING_KINDS = ("exact", "nussbaum", "practical", "practical_nussbaum")
+
+
+def tracking(args):
+    print(f"{'kind':18s} {'n':>2s} {'build (s)':>10s} {'step instr.':>12s} {'out instr.':>11s}")
+    for kind in TRACKING_KINDS:
+        for n in range(2, args.nmax + 1):
+            try:
+                proc = subprocess.run([sys.executable, "-c", CHILD_TRACKING, kind, str(n)],
+                                      capture_output=True, text=True, timeout=args.limit)
+                r = json.loads(proc.stdout.strip().splitlines()[-1])
+            except subprocess.TimeoutExpired:
+                print(f"{kind:18s} {n:2d} > {args.limit:.0f} s (time limit)", flush=True)
+                continue
+            print(f"{kind:18s} {n:2d} {r['build']:10.3f} {r['step']:12d} {r['out']:11d}",
+                  flush=True)
+
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--limit", type=float, default=120.0, help="seconds per case")
-    ap.add_argument("--nmax", type=int, default=7)
+    ap.add_argument("--nmax", type=int, default=None, help="largest n (7; --tracking: 5)")
     ap.add_argument("--compile-max", type=int, default=5)
+    ap.add_argument("--tracking", action="store_true", help="the tracking laws' graphs")
     args = ap.parse_args()
+    if args.tracking:
+        args.nmax = args.nmax or 5
+        return tracking(args)
+    args.nmax = args.nmax or 7
     print(f"{'family':10s} {'n':>2s} {'build (s)':>10s} {'instructions':>13s} "
           f"{'eval (us)':>10s} {'compiled (us)':>14s} {'gcc (s)':>8s} "
           f"{'kappa d=0.4':>12s} {'kappa d=0.04':>13s}")
