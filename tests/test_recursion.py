@@ -5,7 +5,7 @@ graphs and of the regulation design graph at fixed random points, recorded from 
 that still had two recursions (commit 5fede30, ``python tests/test_recursion.py --record``
 run there). The one recursion of :mod:`adaptivebook.synthesis.design` must reproduce them
 to round-off (1e-12 relative): every tracking kind, both signs of ``b``, two Nussbaum
-functions, ``mu`` before and after its freezing time, ``n = 1..3``, ``q = 1, 2``.
+functions, ``mu`` before and after its freezing time, ``n = 1..4``, ``q = 1, 2``.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ import json
 import sys
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pytest
 import sympy as sp
@@ -21,7 +22,7 @@ import sympy as sp
 import adaptivebook as ab
 from adaptivebook.laws import tracking as tr
 from adaptivebook.model.nussbaum import SquareCos, sin_exp
-from adaptivebook.synthesis.design import design_graph
+from adaptivebook.synthesis.design import design_graph, recursion
 
 DATA = Path(__file__).parent / "data" / "recursion_graphs.json"
 RTOL = 1e-12
@@ -31,6 +32,8 @@ SYSTEMS = {
     "n2q2": (["x1", "x2"], [["0", "0"], ["x1", "x2"]]),
     "n3q1": (["x1", "x2", "x3"], [["x1**2"], ["sin(x1)*x2"], ["x1*x3"]]),
     "n3q2": (["x1", "x2", "x3"], [["x1", "x1**2"], ["x2", "x1*x2"], ["x3", "cos(x2)-1"]]),
+    # n = 4: the first alpha_i with a mu term (d alpha_2/d mu lambda(t) mu in alpha_3)
+    "n4q1": (["x1", "x2", "x3", "x4"], [["x1"], ["x1*x2"], ["0"], ["x4**2"]]),
 }
 NUSSBAUM = {"sin_exp": sin_exp, "square_cos": SquareCos()}
 #: (kind, direction, Nussbaum function)
@@ -162,6 +165,57 @@ def test_the_record_covers_both_sides_of_the_freezing_time():
                                     case["nussbaum"]))
         j = _freeze_slot(core)
         assert {p["arg"][0] < p["arg"][j] for p in case["points"]} == {True, False}
+
+
+def _args(n=2, q=1):
+    x = [ca.SX.sym(f"x{i}") for i in range(n)]
+    th = [ca.SX.sym(f"th{c}") for c in range(q)]
+    G = [[ca.SX(1.0 if r == c else 0.0) for c in range(q)] for r in range(q)]
+    phi = [[x[0] * x[i]] * q for i in range(n)]
+    return x, th, ca.SX.sym("mu"), [ca.SX(1.0)] * n, ca.SX(0.5), G, phi
+
+
+@pytest.mark.parametrize("kw,match", [
+    (dict(reference=[ca.SX.sym("y")]), "reference has 1 entries"),
+    (dict(reference=[ca.SX.sym(f"y{k}") for k in range(3)], factorization="hadamard"),
+     "Remark 4"),
+    (dict(leak=[ca.SX(0.1)], factorization="hadamard"), "leak"),
+    (dict(delta=ca.SX(0.5)), "both delta and eps_psi"),
+    (dict(delta=ca.SX(0.5), eps_psi=ca.SX(1), damp_w=ca.SX(1), factorization="hadamard"),
+     "damp_w"),
+    (dict(delta=ca.SX(0.5), eps_psi=ca.SX(1)), "need"),
+    (dict(factorization="structural"), "Phi"),
+    (dict(factorization="exact"), "factorization='exact'"),
+])
+def test_recursion_refuses_options_that_do_not_fit(kw, match):
+    with pytest.raises(ValueError, match=match):
+        recursion(*_args(), **kw)
+
+
+def test_tracking_recursion_without_reference_motion_is_the_regulation_one():
+    """Along ``y_r = 0`` (all derivatives 0), with ``lambda(t) = lambda`` and no leakage, the
+    tracking recursion is the regulation recursion with the same damping."""
+    x, th, mu, k, lam, G, phi = _args(3, 2)
+    y = [ca.SX.sym(f"y{j}") for j in range(4)]
+    damp = ca.SX(0.3)
+    trk = recursion(x, th, mu, k, lam, G, phi, reference=y, mu_rate=lam, damp_w=damp)
+    reg = recursion(x, th, mu, k, lam, G, phi, damp_w=damp)
+    rate = ca.SX.sym("rate")
+    moving = recursion(x, th, mu, k, lam, G, phi, reference=y, mu_rate=rate, damp_w=damp)
+    args = [*x, *th, mu, *y, rate]
+    pick = lambda d: ca.vertcat(*d["z"], d["psi"], *d["tau"][-1], *d["alpha"])  # noqa: E731
+    f = ca.Function("f", [ca.vertcat(*args)], [pick(trk), pick(reg), pick(moving)])
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        v = rng.uniform(-1, 1, len(args))
+        v[5] = np.exp(v[5])  # mu > 0
+        v[6:10] = 0.0  # y_r = y_r' = ... = 0
+        v[10] = 0.5  # lambda(t) = lambda
+        a, b, c = (np.asarray(o).ravel() for o in f(v))
+        np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(c, b, rtol=1e-13, atol=1e-13)
+        v[7] = 0.2  # a moving reference changes the numbers
+        assert not np.allclose(np.asarray(f(v)[0]).ravel(), b)
 
 
 if __name__ == "__main__":

@@ -86,6 +86,7 @@ from ..model.references import (
 )
 from ..model.signals import Constant, Switching, merged_breakpoints
 from ..model.systems import StrictFeedback, plant_signals
+from ..synthesis.design import recursion
 from .base import (
     GraphLaw,
     check_dead_zone,
@@ -115,67 +116,6 @@ __all__ = [
     "practical_bound",
     "reference_names",
 ]
-
-
-# ----------------------------------------------------------------------------- the recursion
-def _recursion(x, y, th, mu, lamt, k, lam, G, phi, damp_w, sigma, th0):
-    """The tracking recursion on CasADi SX (derivatives by automatic differentiation).
-
-    ``x`` (n), ``y`` (n+1: y_r..y_r^(n)), ``th`` (q), ``mu`` and ``lamt``
-    (symbols: the scaling and its current rate, mu' = lamt mu), ``k`` (n),
-    ``G`` (q x q), ``phi`` (n x q), ``damp_w`` (weight of the nonlinear
-    damping ``-damp_w |w_i|^2 z_i``; 0 for exact tracking), ``sigma`` and
-    ``th0`` (the leakage ``-sigma (theta_hat - theta_hat0)`` of the update law).
-    Returns ``z``, ``w``, ``tau_n``, ``psi`` (the known terms of the last step)
-    and ``alpha``.
-    """
-    n, q = len(x), len(th)
-    zero = ca.SX(0)
-
-    def dot(a, b):
-        return sum((ai * bi for ai, bi in zip(a, b)), zero)
-
-    def grad(e, vs):
-        if not vs:
-            return []
-        g = ca.gradient(e, ca.vertcat(*vs))
-        return [g[j] for j in range(len(vs))]
-
-    leak = [sigma * (th[c] - th0[c]) for c in range(q)]
-    alpha_prev = y[0]  # alpha_0 = y_r
-    zs, ws, dth_list, alphas = [], [], [], []
-    tau = [zero] * q
-    m2 = mu * mu
-    psi = None
-    for i in range(n):  # step i + 1
-        z_i = x[i] - alpha_prev
-        dA_dx = grad(alpha_prev, x[:i])
-        w_i = [phi[i][c] - dot(dA_dx, [phi[j][c] for j in range(i)]) for c in range(q)]
-        tau = [tau[c] + m2 * z_i * w_i[c] for c in range(q)]
-        dA_dth = grad(alpha_prev, th)
-        dA_dmu = grad(alpha_prev, [mu])[0]
-        dA_dy = grad(alpha_prev, y[:i + 1])
-        dth_list.append(dA_dth)
-        Gw = [dot(G[r], w_i) for r in range(q)]
-        cross = zero  # sum_{j=2}^{i-1} d alpha_{j-1}/d theta_hat Gamma mu s_j w_i
-        for j in range(1, i):
-            cross = cross + m2 * zs[j] * dot(dth_list[j], Gw)
-        Gtau = [dot(G[r], tau) for r in range(q)]
-        known = (dot(dA_dx, x[1:i + 1])
-                 + dot(dA_dth, [Gtau[r] - leak[r] for r in range(q)])
-                 + dA_dmu * lamt * mu
-                 + dot(dA_dy, y[1:i + 2]))
-        z_prev = zs[i - 1] if i else zero
-        zs.append(z_i)
-        ws.append(w_i)
-        if i < n - 1:
-            alpha_i = (-(k[i] + lam + damp_w * dot(w_i, w_i)) * z_i - z_prev - dot(w_i, th)
-                       + known + cross)
-            alphas.append(alpha_i)
-            alpha_prev = alpha_i
-        else:
-            psi = z_prev + dot(w_i, th) - known - cross
-    return {"z": zs, "w": ws, "tau": tau, "psi": psi, "alpha": alphas}
 
 
 # ----------------------------------------------------------------------------- the law
@@ -315,16 +255,17 @@ def _tracking_graphs(core: _TrackingLaw):
     G = [[c["Gamma"][r * q + cc] for cc in range(q)] for r in range(q)]
     mu_s, lamt_s = ca.SX.sym("mu"), ca.SX.sym("lamt")
     practical = core.kind in _PRACTICAL_KINDS
-    if practical:
+    th = xc[:q]
+    damp_w = leak = None  # exact designs: no damping, no leakage
+    if practical:  # damping d |w_i|^2, d = delta eps_w / 2; leakage sigma (theta_hat - theta_hat0)
         damp_w = 0.5 * c["delta"][0] * c["eps_w"][0]
-        sigma, th0 = c["sigma"][0], c["theta_hat0"]
-    else:
-        damp_w, sigma, th0 = ca.SX(0), ca.SX(0), [ca.SX(0)] * q
+        leak = [c["sigma"][0] * (th[r] - c["theta_hat0"][r]) for r in range(q)]
     mapping = dict(zip(system.states, x))
     phi = [[engine.from_sympy(system.phi[i, cc], mapping) for cc in range(q)] for i in range(n)]
-    th = xc[:q]
-    d = _recursion(x, y, th, mu_s, lamt_s, c["k"], lam, G, phi, damp_w, sigma, th0)
-    z, psi, w_n = d["z"], d["psi"], d["w"][-1]
+    # Section IV's recursion with alpha_0 = y_r, mu' = lamt mu, the damping and the leakage
+    d = recursion(x, th, mu_s, c["k"], lam, G, phi, reference=y, mu_rate=lamt_s, leak=leak,
+                  damp_w=damp_w)
+    z, psi, w_n, tau_n = d["z"], d["psi"], d["w"][-1], d["tau"][-1]
     kn = c["k"][-1]
     last = xc[q]
     m2 = mu_s * mu_s
@@ -359,9 +300,9 @@ def _tracking_graphs(core: _TrackingLaw):
         u = N * ubar
         dlast = dead_zone_factor(z, c["dead_zone"][0]) * m2 * z[-1] * ubar
         xi_dot = dlast
-    leak = [sigma * (th[r] - th0[r]) for r in range(q)]
-    dth = [sum((G[r][cc] * d["tau"][cc] for cc in range(q)), ca.SX(0)) - leak[r]
-           for r in range(q)]
+    dth = [sum((G[r][cc] * tau_n[cc] for cc in range(q)), ca.SX(0)) for r in range(q)]
+    if leak is not None:
+        dth = [dth[r] - leak[r] for r in range(q)]
     rate = sum(((kk + lam - lamt_s) * m2 * zi * zi for kk, zi in zip(c["k"], z)), ca.SX(0))
     s = [mu_s * zi for zi in z]
     V_s = 0.5 * sum((si * si for si in s), ca.SX(0))

@@ -17,11 +17,14 @@ symbol             meaning (label in the paper's source)
 ``kappa``          final gain (u4.2): :math:`\bar u=\mp\kappa z_n` (Theorem 1: -, 2: +)
 =================  ===========================================================
 
-:func:`_recursion` is that recursion, on any algebra with ``+``, ``*`` and a
-derivative: on CasADi expression graphs for the numbers (derivatives by
-automatic differentiation, every design constant an input, so that changing
-``k_i``, ``lambda``, ``delta``, ``epsilon_psi`` or ``Gamma`` never re-derives),
-and on sympy for display (:func:`derive`, small ``n`` only).
+:func:`recursion` is that recursion, on any algebra with ``+``, ``*`` and a
+derivative, and the only one of the package: its parameters also give the tracking laws'
+recursion (:mod:`adaptivebook.laws.tracking`: :math:`\alpha_0 = y_r` and the reference
+terms, the rate :math:`\lambda(t)` of a frozen :math:`\mu`, leakage, the damping
+:math:`\lambda + d |w_i|^2` instead of :math:`\zeta_i`). It runs on CasADi expression
+graphs for the numbers (derivatives by automatic differentiation, every design constant
+an input, so that changing ``k_i``, ``lambda``, ``delta``, ``epsilon_psi`` or ``Gamma``
+never re-derives), and on sympy for display (:func:`derive`, small ``n`` only).
 
 Factorizations. ``W_i`` and ``psibar`` are not unique for :math:`n \ge 2`; every
 valid choice keeps the proof, but ``kappa`` and the trajectories depend on it.
@@ -64,7 +67,7 @@ from ..core.validation import format_duration
 from ..model.systems import StrictFeedback
 
 __all__ = ["BacksteppingDesign", "derive", "hadamard", "design_graph", "DesignGraph",
-           "sx_recursion", "FACTORIZATIONS"]
+           "recursion", "sx_recursion", "FACTORIZATIONS"]
 
 FACTORIZATIONS = ("structural", "hadamard")
 
@@ -166,17 +169,128 @@ class _SympyAlgebra:
         return [sp.sympify(e).xreplace(rep) for e in exprs]
 
 
-def _recursion(A, x, th, mu, k, lam, delta, eps, G, phi, Phi, factorization, quad_nodes,
-               printed_psi):
-    """Section IV's recursion on the algebra ``A``. Returns a dict of all quantities.
+def recursion(x, th, mu, k, lam, G, phi, *, reference=None, mu_rate=None, leak=None,
+              delta=None, eps_psi=None, damp_w=None, factorization=None, Phi=None,
+              quad_nodes=8, printed_psi=False, algebra=None):
+    r"""Section IV's backstepping recursion, for regulation and for tracking, written once.
 
-    ``x`` (n), ``th`` (q), ``k`` (n), ``G`` (q x q), ``phi`` (n x q) are lists of
-    the algebra's scalars; ``Phi[i][c]`` is the factor of ``phi[i][c]`` in ``x``
-    (a list of n scalars), used by the structural factorization.
+    Step :math:`i` (:math:`z_0 = 0`, :math:`\tau_0 = 0`) forms
+    :math:`z_i = x_i - \alpha_{i-1}`,
+    :math:`w_i = \phi_i - \sum_{j<i} \partial_{x_j}\alpha_{i-1}\,\phi_j`,
+    :math:`\tau_i = \tau_{i-1} + \mu^2 z_i w_i`, the damping gain :math:`\zeta_i` and
+
+    .. math::
+
+        \alpha_i = -(k_i + \zeta_i) z_i - z_{i-1} - w_i^\top\hat\theta + D_i + C_i,
+        \qquad \psi = z_{n-1} + w_n^\top\hat\theta - D_n - C_n,
+
+    with the known part of :math:`\dot\alpha_{i-1}`
+
+    .. math::
+
+        D_i = \sum_{j<i} \partial_{x_j}\alpha_{i-1}\, x_{j+1}
+        + \partial_{\hat\theta}\alpha_{i-1} \bigl(\Gamma \tau_i - \ell\bigr)
+        + \partial_\mu\alpha_{i-1}\, \lambda(t) \mu
+        + \sum_{k<i} \partial_{y_r^{(k)}}\alpha_{i-1}\, y_r^{(k+1)}
+
+    and the tuning cross term
+    :math:`C_i = \sum_{j=2}^{i-1} \partial_{\hat\theta}\alpha_{j-1} \Gamma \mu s_j w_i`.
+    Regulation (the paper): :math:`\alpha_0 = 0`, :math:`\lambda(t) = \lambda`, no
+    leakage :math:`\ell`, :math:`\zeta_i` of (zeta). Tracking (docs page "Tracking"):
+    :math:`\alpha_0 = y_r`, the reference terms, :math:`\lambda(t)` the rate of a
+    frozen :math:`\mu`, the leakage :math:`\ell = \sigma (\hat\theta - \hat\theta_0)`, and
+    :math:`\zeta_i = \lambda + d |w_i|^2`.
+
+    Parameters
+    ----------
+    x, th, k : lists of n, q, n scalars of the algebra
+        States, ``theta_hat``, gains :math:`k_i`.
+    mu, lam : scalars
+        The scaling :math:`\mu` (a variable: the recursion differentiates in it) and
+        :math:`\lambda`.
+    G, phi : lists of lists
+        ``Gamma`` (q x q) and the regressors (n x q).
+    reference : list of n + 1 scalars, optional
+        :math:`y_r, \dot y_r, \dots, y_r^{(n)}` (variables): tracking, :math:`\alpha_0 = y_r`.
+        ``None``: regulation, :math:`\alpha_0 = 0`.
+    mu_rate : scalar, optional
+        :math:`\lambda(t)` in :math:`\dot\mu = \lambda(t) \mu` (with a frozen :math:`\mu`,
+        :math:`\lambda` before the freezing time and 0 after); ``None``: ``lam``.
+    leak : list of q scalars, optional
+        :math:`\ell` in the update law :math:`\dot{\hat\theta} = \Gamma \tau_n - \ell`.
+    delta, eps_psi : scalars, optional
+        The paper's damping :math:`\zeta_i = \lambda + \tfrac12((n+1-i)\delta +
+        1/\epsilon_\psi + \delta |W_i|_F^2)` and gain :math:`\kappa` (u4.2); they need a
+        ``factorization``.
+    damp_w : scalar, optional
+        The tracking laws' damping :math:`\zeta_i = \lambda + d |w_i|^2`, ``d = damp_w``.
+        Neither this nor ``delta``: :math:`\zeta_i = \lambda`.
+    factorization : {None, "structural", "hadamard"}
+        How ``W_i`` (:math:`w_i = W_i^\top z`), ``M`` (:math:`x = M z`) and ``psibar``
+        are chosen (module docstring); ``None`` builds none of them (along a reference
+        :math:`w_i` does not vanish at :math:`z = 0`, so they do not exist).
+    Phi : list, optional
+        ``Phi[i][c]``: the factor of ``phi[i][c]`` in ``x`` (n scalars); needed by
+        ``"structural"``.
+    quad_nodes : int
+        Gauss-Legendre nodes of ``"hadamard"``.
+    printed_psi : bool
+        The printed (psi), without ``Gamma`` in its tuning term (erratum 1).
+    algebra : optional
+        The algebra of the scalars: CasADi SX (``None``) or sympy (for display).
+
+    Returns
+    -------
+    dict
+        ``z``, ``alpha`` (n - 1), ``w``, ``tau`` (:math:`\tau_1 .. \tau_n`), ``zeta``,
+        ``psi``; with a factorization also ``W``, ``M``, ``psibar``; with ``delta``
+        also ``kappa0`` and ``kappa``.
+
+    Examples
+    --------
+    Tracking for :math:`\dot x_1 = \theta x_1 + u` (``n = q = 1``): :math:`z_1 = x_1 - y_r`,
+    :math:`\psi = w_1 \hat\theta - \dot y_r` with :math:`w_1 = x_1`.
+
+    >>> import casadi as ca
+    >>> from adaptivebook.synthesis.design import recursion
+    >>> x, th, mu, yr, yr1 = (ca.SX.sym(s) for s in ("x", "th", "mu", "yr", "yr1"))
+    >>> d = recursion([x], [th], mu, [ca.SX(1)], ca.SX(0.5), [[ca.SX(2)]], [[x]],
+    ...               reference=[yr, yr1])
+    >>> d["z"][0], d["psi"]
+    (SX((x-yr)), SX(((x*th)-yr1)))
     """
+    A = _SXAlgebra() if algebra is None else algebra
     n, q = len(x), len(th)
+    if factorization not in (None, *FACTORIZATIONS):
+        raise ValueError(f"factorization={factorization!r}: choose None or one of "
+                         f"{FACTORIZATIONS}")
+    if reference is not None:
+        if len(reference) != n + 1:
+            raise ValueError(f"reference has {len(reference)} entries: give y_r and its first "
+                             f"n = {n} derivatives ({n + 1} entries)")
+        if factorization is not None:
+            raise ValueError(f"factorization={factorization!r} with a reference: along y_r the "
+                             "w_i do not vanish at z = 0, so no W_i with w_i = W_i^T z exists "
+                             "(Remark 4 needs alpha_0 = 0); pass factorization=None")
+    if leak is not None and factorization is not None:
+        raise ValueError("leak with a factorization: its factor in z is not built; pass "
+                         "factorization=None")
+    if (delta is None) != (eps_psi is None):
+        raise ValueError("give both delta and eps_psi (the paper's zeta_i and kappa) or neither")
+    paper = delta is not None
+    if paper and damp_w is not None:
+        raise ValueError("damp_w with delta: choose the paper's damping zeta_i (delta, eps_psi)"
+                         " or the weight damp_w of |w_i|^2, not both")
+    if paper and factorization is None:
+        raise ValueError("delta, eps_psi (the paper's zeta_i, kappa) need |W_i|_F: give a "
+                         f"factorization, one of {FACTORIZATIONS}")
+    structural = factorization == "structural"
+    if structural and Phi is None:
+        raise ValueError("factorization='structural' needs Phi, the regressors' factors in x")
+    factored = factorization is not None
+    rate = lam if mu_rate is None else mu_rate
     zero, half = A.zero, A.half
-    ieps = 1 / eps
+    ieps = 1 / eps_psi if paper else None
     nodes, weights = _gauss_legendre_01(quad_nodes)
 
     def dot(a, b):
@@ -203,8 +317,8 @@ def _recursion(A, x, th, mu, k, lam, delta, eps, G, phi, Phi, factorization, qua
     def unit(j):
         return [A.one if m == j else zero for m in range(n)]
 
-    structural = factorization == "structural"
-    alpha_prev, A_prev = zero, [zero] * n
+    alpha_prev = zero if reference is None else reference[0]
+    A_prev = [zero] * n
     alphas, zs, Zs, ws, Ws, taus, zetas, dA_th_list = [], [], [], [], [], [], [], []
     tau = [zero] * q
     T = [[zero] * n for _ in range(q)]  # factors of tau
@@ -213,38 +327,44 @@ def _recursion(A, x, th, mu, k, lam, delta, eps, G, phi, Phi, factorization, qua
     fro2 = zero
     for i in range(n):  # step i+1 of the paper
         z_i = x[i] - alpha_prev
-        if not structural and i > 0:
-            A_prev = had(alpha_prev, i)
-        Z_i = [u - a for u, a in zip(unit(i), A_prev)]
         zs.append(z_i)
-        Zs.append(Z_i)
-        # x_1..i = M z_1..i: row i is e_i + sum_m A_{i-1,m} M_m
-        M[i][i] = A.one
-        for j in range(i):
-            acc = zero
-            for m in range(j, i):
-                acc = acc + A_prev[m] * M[m][j]
-            M[i][j] = acc
         dA_dx = A.grad(alpha_prev, x[:i]) if i else []
         w_i = [phi[i][c] - dot(dA_dx, [phi[j][c] for j in range(i)]) for c in range(q)]
-        if structural:
-            Gx = [comb([(A.one, Phi[i][c])] + [(-dA_dx[j], Phi[j][c]) for j in range(i)])
-                  for c in range(q)]
-        else:
-            Gx = [had(w_i[c], i + 1) for c in range(q)]
-        # W_i[j][c] = sum_m M[m][j] Gx[c][m]  (W_i = M^T Gx, (i+1) x q)
-        W_i = [[dot([M[m][j] for m in range(j, i + 1)], Gx[c][j:i + 1]) for c in range(q)]
-               for j in range(i + 1)]
         m2 = mu * mu
         tau = [tau[c] + m2 * z_i * w_i[c] for c in range(q)]
-        T = [comb([(A.one, T[c]), (m2 * w_i[c], Z_i)]) for c in range(q)]
-        fro2 = zero
-        for row in W_i:
-            for e in row:
-                fro2 = fro2 + e * e
-        zeta_i = lam + half * ((n - i) * delta + ieps + delta * fro2)
+        if factored:
+            if not structural and i > 0:
+                A_prev = had(alpha_prev, i)
+            Z_i = [u - a for u, a in zip(unit(i), A_prev)]
+            Zs.append(Z_i)
+            # x_1..i = M z_1..i: row i is e_i + sum_m A_{i-1,m} M_m
+            M[i][i] = A.one
+            for j in range(i):
+                acc = zero
+                for m in range(j, i):
+                    acc = acc + A_prev[m] * M[m][j]
+                M[i][j] = acc
+            if structural:
+                Gx = [comb([(A.one, Phi[i][c])] + [(-dA_dx[j], Phi[j][c]) for j in range(i)])
+                      for c in range(q)]
+            else:
+                Gx = [had(w_i[c], i + 1) for c in range(q)]
+            # W_i[j][c] = sum_m M[m][j] Gx[c][m]  (W_i = M^T Gx, (i+1) x q)
+            W_i = [[dot([M[m][j] for m in range(j, i + 1)], Gx[c][j:i + 1]) for c in range(q)]
+                   for j in range(i + 1)]
+            T = [comb([(A.one, T[c]), (m2 * w_i[c], Z_i)]) for c in range(q)]
+            Ws.append(W_i)
+        if paper:
+            fro2 = zero
+            for row in W_i:
+                for e in row:
+                    fro2 = fro2 + e * e
+            zeta_i = lam + half * ((n - i) * delta + ieps + delta * fro2)
+        elif damp_w is not None:
+            zeta_i = lam + damp_w * dot(w_i, w_i)
+        else:
+            zeta_i = lam
         ws.append(w_i)
-        Ws.append(W_i)
         taus.append(list(tau))
         zetas.append(zeta_i)
         if i > 0:
@@ -259,27 +379,36 @@ def _recursion(A, x, th, mu, k, lam, delta, eps, G, phi, Phi, factorization, qua
         for j in range(1, i):
             c_j = dot(dA_th_list[j], Gw) * m2
             cross = cross + c_j * zs[j]
-            crossF.append((c_j, Zs[j]))
+            if factored:
+                crossF.append((c_j, Zs[j]))
         drift = dot(dA_dx, x[1:i + 1])
         certainty = dot(w_i, th)
         # (d alpha/d theta_hat) Gamma, a row: r_c = sum_r dA_dth[r] G[r][c]
         dA_G = [dot(dA_dth, [G[r][c] for r in range(q)]) for c in range(q)]
         tuning_row = dA_dth if (printed_psi and i == n - 1) else dA_G
         tuning = dot(tuning_row, tau)
+        # tracking's terms of D_i: the reference's and the leakage's (zero in regulation)
+        extra = zero
+        if reference is not None:
+            extra = extra + dot(A.grad(alpha_prev, reference[:i + 1]), reference[1:i + 2])
+        if leak is not None:
+            extra = extra - dot(dA_dth, leak)
         z_prev = zs[i - 1] if i > 0 else zero
-        Z_prev = Zs[i - 1] if i > 0 else [zero] * n
         if structural:
+            Z_prev = Zs[i - 1] if i > 0 else [zero] * n
             mu_F = A.dvar(A_prev, mu) if i > 0 else [zero] * n
             parts = {
                 "cert": comb([(th[c], Gx[c]) for c in range(q)]),
                 "tuning": comb([(tuning_row[c], T[c]) for c in range(q)]),
                 "cross": comb(crossF),
                 "drift": comb([(dA_dx[j], unit(j + 1)) for j in range(i)]),
-                "mu": [lam * mu * f for f in mu_F],
+                "mu": [rate * mu * f for f in mu_F],
             }
         if i < n - 1:
             alpha_i = (zero - (k[i] + zeta_i) * z_i - z_prev - certainty + tuning + cross
-                       + drift + dA_dmu * lam * mu)
+                       + drift + dA_dmu * rate * mu)
+            if reference is not None or leak is not None:
+                alpha_i = alpha_i + extra
             alphas.append(alpha_i)
             if structural:
                 A_prev = [-(k[i] + zeta_i) * a - b - c + d + e + f + g for a, b, c, d, e, f, g in
@@ -287,18 +416,25 @@ def _recursion(A, x, th, mu, k, lam, delta, eps, G, phi, Phi, factorization, qua
                               parts["drift"], parts["mu"])]
             alpha_prev = alpha_i
         else:
-            psi = z_prev + certainty - drift - tuning - dA_dmu * lam * mu - cross
-            if structural:
-                g = [a + b - c - d - e - f for a, b, c, d, e, f in
-                     zip(Z_prev, parts["cert"], parts["drift"], parts["tuning"], parts["mu"],
-                         parts["cross"])]
-            else:
-                g = had(psi, n)
-            psibar = [dot([M[m][j] for m in range(j, n)], g[j:]) for j in range(n)]
-            kappa0 = k[n - 1] + lam + half * (delta * (fro2 + A.one) + ieps)
-    kappa = kappa0 + half * eps * dot(psibar, psibar)
-    return {"z": zs, "alpha": alphas, "w": ws, "W": Ws, "tau": taus, "zeta": zetas, "M": M,
-            "psi": psi, "psibar": psibar, "kappa0": kappa0, "kappa": kappa}
+            psi = z_prev + certainty - drift - tuning - dA_dmu * rate * mu - cross
+            if reference is not None or leak is not None:
+                psi = psi - extra
+            if factored:
+                if structural:
+                    g = [a + b - c - d - e - f for a, b, c, d, e, f in
+                         zip(Z_prev, parts["cert"], parts["drift"], parts["tuning"],
+                             parts["mu"], parts["cross"])]
+                else:
+                    g = had(psi, n)
+                psibar = [dot([M[m][j] for m in range(j, n)], g[j:]) for j in range(n)]
+            if paper:
+                kappa0 = k[n - 1] + lam + half * (delta * (fro2 + A.one) + ieps)
+    out = {"z": zs, "alpha": alphas, "w": ws, "tau": taus, "zeta": zetas, "psi": psi}
+    if factored:
+        out.update({"W": Ws, "M": M, "psibar": psibar})
+    if paper:
+        out.update({"kappa0": kappa0, "kappa": kappa0 + half * eps_psi * dot(psibar, psibar)})
+    return out
 
 
 # ----------------------------------------------------------------------------- numbers
@@ -381,7 +517,7 @@ def sx_recursion(system: StrictFeedback, factorization: str = "structural", quad
     """``(inputs, quantities)``: the recursion on fresh SX symbols, every quantity as SX.
 
     ``inputs`` is the flat list ``[x, theta_hat, mu, k, lam, delta, eps_psi, Gamma]``
-    (Gamma row-major) and ``quantities`` the dict of :func:`_recursion` (``z``,
+    (Gamma row-major) and ``quantities`` the dict of :func:`recursion` (``z``,
     ``alpha``, ``w``, ``W``, ``tau``, ``zeta``, ``M``, ``psi``, ``psibar``, ``kappa``),
     for checks of the factorization identities or a graph of one's own.
     """
@@ -398,8 +534,8 @@ def sx_recursion(system: StrictFeedback, factorization: str = "structural", quad
     if factorization == "structural":
         Phi = [[[engine.from_sympy(e, mapping) for e in F] for F in row]
                for row in _regressor_factors(system, quad_nodes)]
-    d = _recursion(_SXAlgebra(), x, th, mu, k, lam, delta, eps, G, phi, Phi, factorization,
-                   quad_nodes, printed_psi)
+    d = recursion(x, th, mu, k, lam, G, phi, delta=delta, eps_psi=eps, factorization=factorization,
+                  Phi=Phi, quad_nodes=quad_nodes, printed_psi=printed_psi)
     return [*x, *th, mu, *k, lam, delta, eps, *[g for row in G for g in row]], d
 
 
@@ -517,16 +653,17 @@ class BacksteppingDesign:
                     " Use latex(name, i) for the paper's recursive form, or the numbers from "
                     f".graph (built in {self.derive_seconds:.2g} s)")
             t0 = time.perf_counter()
-            A = _SympyAlgebra()
             xs = list(self.system.states)
             Phi = None
             if self.factorization == "structural":
                 Phi = _regressor_factors(self.system, self.quad_nodes)
             phi = [[self.system.phi[i, c] for c in range(self.q)] for i in range(self.n)]
             G = [[self.Gamma[r, c] for c in range(self.q)] for r in range(self.q)]
-            raw = _recursion(A, xs, list(self.theta_hat), self.mu, list(self.k), self.lam,
-                             self.delta, self.eps_psi, G, phi, Phi, self.factorization,
-                             self.quad_nodes, self.printed_psi)
+            raw = recursion(xs, list(self.theta_hat), self.mu, list(self.k), self.lam, G, phi,
+                            delta=self.delta, eps_psi=self.eps_psi,
+                            factorization=self.factorization, Phi=Phi,
+                            quad_nodes=self.quad_nodes, printed_psi=self.printed_psi,
+                            algebra=_SympyAlgebra())
             conv = {
                 "w": lambda v: [sp.Matrix(e) for e in v],
                 "tau": lambda v: [sp.Matrix(e) for e in v],
