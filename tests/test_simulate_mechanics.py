@@ -17,7 +17,7 @@ import pytest
 
 import adaptivebook as ab
 from adaptivebook.laws.regulation import controller_info
-from adaptivebook.sim.simulator import _FusedLoop
+from adaptivebook.sim.fused import FusedLoop
 
 X0 = ab.paper.X0
 WING = ab.wingrock_system()
@@ -96,7 +96,7 @@ def test_fast_routing_equals_the_interconnect(loops, key):
 def test_fast_rhs_equals_python_control_rhs_at_random_states(loops, key, params):
     """The fused loop graph against python-control's own (public) interconnect dynamics."""
     loop = loops[key]
-    fl = _FusedLoop(loop, params)
+    fl = FusedLoop(loop, params)
     plant, ctrl = ab.loop_parts(loop)
     b = plant._adaptivebook["b"]
     k = np.asarray(controller_info(ctrl)["core"].constants({**ctrl.params, **params})["k"])

@@ -283,7 +283,7 @@ def test_a_spike_between_samples_is_real():
     tp, peak = sun.time[j], u[j]
     assert peak > 1e11
     # independent: LSODA from x0 on the same equations, its dense output around tp
-    fused = importlib.import_module("adaptivebook.sim.simulator")._FusedLoop(loop, None)
+    fused = importlib.import_module("adaptivebook.sim.fused").FusedLoop(loop, None)
     fused.start_segment(0.0, sun.segments[0]["t1"])
     assert tp < sun.segments[0]["t1"]
     X0 = np.concatenate([sun.states[:, 0], [0.0, 0.0]])

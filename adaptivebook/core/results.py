@@ -19,6 +19,7 @@ Examples
 
 from __future__ import annotations
 
+import control as ct
 import numpy as np
 
 FIELDS = {
@@ -63,6 +64,53 @@ class Dissipation(dict):
                   claimed=True, why_not="")
         out.update(fields)
         return out
+
+
+# ----------------------------------------------------------------------------- a run
+class SimulationResult(ct.TimeResponseData):
+    """What :func:`adaptivebook.simulate` returns for every loop kind: a python-control
+    ``TimeResponseData`` (``time``, ``outputs``, ``states``, ``to_pandas()`` ...) with the
+    run's record declared below.
+
+    Attributes
+    ----------
+    loop : control.InterconnectedSystem
+        The loop that ran.
+    sim_params, params : dict
+        The params overrides given, and every param in effect.
+    quadratures : dict or None
+        The law's dissipation integrals along the run, by the law's names
+        (``Law.quadratures``), integrated with the states.
+    segments, segment_of, breakpoints : list, ndarray, list
+        One dict per solver segment, each sample's segment, the restart instants.
+    nfev : int
+        Right-hand-side calls.
+    rtol, atol, method : float, float, str
+        What ran.
+    backend, backend_reason : str, str
+        ``"sundials"`` or ``"scipy"``, and why.
+    path, path_why : str, str
+        ``"fused"`` (one graph), ``"routed"`` (your plant, the law's graphs) or
+        ``"generic"`` (python-control's dynamics), and why not fused.
+    wall_time : float
+        Seconds.
+    """
+
+    loop = sim_params = quadratures = None
+    segments: list = []
+    segment_of = None
+    breakpoints: list = []
+    nfev = 0
+    rtol = atol = None
+    method = backend = backend_reason = path = path_why = None
+    wall_time = float("nan")
+
+    @property
+    def fused(self) -> bool:
+        """Whether the whole loop ran as one expression graph."""
+        return self.path == "fused"
+
+    fast = fused  # 0.2's name (MRAC)
 
 
 # ----------------------------------------------------------------------------- measuring

@@ -40,6 +40,7 @@ from ..core import engine
 from ..core import validation as _validation
 from ..core.errors import SimulationError
 from ..core.params import run_params
+from ..core.results import SimulationResult
 from ..model.nussbaum import NussbaumOverflowError
 from . import samples as _samples
 from . import sundials as _sundials
@@ -116,7 +117,7 @@ def response(loop, T, Y, XS, *, title: str, run, params, quadratures, path: str,
     ``(back end that ran, why)``, ``tolerances`` ``(rtol, atol, method)``; ``extra``
     attributes of one loop kind (``breakpoints``, ``ell`` ...) are attached as given.
     """
-    res = ct.TimeResponseData(T, Y, XS, np.zeros((0, T.size)), output_labels=loop.output_labels,
+    res = SimulationResult(T, Y, XS, np.zeros((0, T.size)), output_labels=loop.output_labels,
                               state_labels=loop.state_labels, input_labels=[],
                               sysname=loop.name, params=params, title=f"{title} of {loop.name}",
                               plot_inputs=False, issiso=False)
@@ -129,7 +130,8 @@ def response(loop, T, Y, XS, *, title: str, run, params, quadratures, path: str,
     res.path, res.path_why = path, path_why
     res.backend, res.backend_reason = backend
     for name, value in extra.items():
-        setattr(res, name, value)
+        if name not in ("fused", "fast"):  # declared: path == "fused"
+            setattr(res, name, value)
     res.wall_time = _time.perf_counter() - wall0
     return res
 

@@ -339,7 +339,7 @@ class _Law(GraphLaw):
                 "round-off)", t=float(T[j]), signal="xi")
 
     def horizon(self, params: dict, t0: float, tf: float, x0, rtol: float, atol: float):
-        """Warn past the usable horizon of :math:`\mu = e^{\lambda t}` (``check_horizon``)."""
+        r"""Warn past the usable horizon of :math:`\mu = e^{\lambda t}` (``check_horizon``)."""
         lam = self.constants(params)["lam"]
         t_freeze = self.freeze_time(params)  # mu stops growing at T = ln(mu_max)/lambda
         h = dict(lam=lam, scale=float(np.max(np.abs(x0))) if np.size(x0) else 1.0,
