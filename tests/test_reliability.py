@@ -114,13 +114,18 @@ def test_row2_section3_params_get_the_constructors_checks(params, match):
         ab.simulate(loop, tf=0.5, x0=[1.0], params=params)
 
 
-def test_row2_check_section3_params_directly():
+def test_row2_the_section3_rules_have_one_source_the_law():
+    """check_param (what the constructor, the params cache and simulate all call) applies
+    the Section III rules; no second copy elsewhere (issue 25: ctrl_delta=0.5 for III-A
+    passed check_param and was refused by simulate)."""
+    law_a = ab.controller_info(ab.example_a_controller(lam=1.0))["core"]
+    law_b = ab.controller_info(ab.example_b_controller(lam=1.0, delta=0.5))["core"]
     with pytest.raises(v.InputError, match=r"ctrl_k=-1 must be > 0"):
-        v.check_section3_params("example_b", "ctrl_", {"ctrl_k": -1})
-    with pytest.raises(v.InputError, match=r"ctrl_delta=0\.3 must be 0 \(Section III-A"):
-        v.check_section3_params("example_a", "ctrl_", {"ctrl_delta": 0.3})
-    assert v.check_section3_params("example_b", "ctrl_", {"ctrl_damping": True}) == {
-        "ctrl_damping": 1.0}
+        law_b.check_param("k", -1)
+    with pytest.raises(v.InputError, match=r"ctrl_delta=0\.5 must be 0 \(Section III-A"):
+        law_a.check_param("delta", 0.5)
+    assert law_b.check_param("damping", True).tolist() == [1.0]
+    assert not hasattr(v, "check_section3_params") and not hasattr(v, "SECTION3_RULES")
 
 
 # ----------------------------------------------------------------------------- row 3: full x0

@@ -32,7 +32,6 @@ import sys as _sys
 import time as _time
 
 import casadi as ca
-import control as ct
 import numpy as np
 from scipy.integrate import solve_ivp
 

@@ -37,7 +37,7 @@ import casadi as ca
 import numpy as np
 
 from ..core.errors import SimulationError
-from ..core.params import ParamsCache
+from ..core.params import ParamsCache, merged_params
 from ..core.validation import (
     InputError,
     InputTypeError,
@@ -47,6 +47,7 @@ from ..core.validation import (
     check_real,
     check_spd,
 )
+from ..model.systems import plant_signals
 
 
 def law_of(controller):
@@ -241,6 +242,57 @@ class Law:
         return ""
 
     # the claims --------------------------------------------------------------------------
+    def mismatch(self, loop) -> str:
+        """Why the law's proof does not cover this loop's plant ("" when it does).
+
+        A law designed for one strict-feedback system and closed around a plant of another
+        (other regressors, another number of unknown parameters) runs, but its Lyapunov
+        argument is about the system it was designed for.
+        """
+        mine = getattr(self, "system", None)
+        theirs = plant_signals(loop.plant).get("system") if loop.plant is not None else None
+        if mine is None or theirs is None or mine == theirs:
+            return ""
+        return (f"the controller was designed for the system {mine.name!r} (n = {mine.n}, "
+                f"q = {mine.q}, regressors {mine.phi.tolist()}) but the plant is "
+                f"{theirs.name!r} (n = {theirs.n}, q = {theirs.q}, regressors "
+                f"{theirs.phi.tolist()}): the proof is about the former")
+
+    # the claims --------------------------------------------------------------------------
+    def why_not_claimed(self, res) -> list:
+        """Why the law's inequality is measured on this run, not claimed (empty: claimed).
+
+        The proof assumes the plant it was designed for, receiving the computed ``u``
+        and read without blocks, and the assumptions on :math:`\theta(t)`, :math:`b(t)`
+        over the run's horizon (Assumption 1: within ``delta``; constant for a law that
+        assumes it).
+        """
+        loop, why = res.loop, []
+        mismatch = self.mismatch(loop)
+        if mismatch:
+            why.append(mismatch)
+        names = [blk.name for blk in (*loop.actuator, *loop.sensor)]
+        if names:
+            why.append(f"the loop has blocks {names} between plant and controller: the proofs "
+                       "assume the plant receives the computed u and the controller reads the "
+                       "true x")
+        sig = plant_signals(loop.plant)
+        theta, b = sig.get("theta"), sig.get("b")
+        t0, tf = float(res.time[0]), float(res.time[-1])
+        consts = self.constants(merged_params(loop, loop.controller, res.sim_params))
+        delta = 0.0 if self.assumes_constant else consts.get("delta")
+        if theta is not None and delta is not None:
+            r = theta.radius(t0=t0, tf=tf)
+            if r > float(delta) * (1 + 1e-12):
+                bound = ("0 (the law assumes a constant theta)" if self.assumes_constant
+                         else f"delta = {float(delta):g} (Assumption 1)")
+                why.append(f"theta(t) varies by {r:.4g} over [{t0:g}, {tf:g}] s, more than "
+                           f"{bound}")
+        if self.assumes_constant and b is not None and b.radius(t0=t0, tf=tf) > 0:
+            why.append(f"b(t) varies by {b.radius(t0=t0, tf=tf):.4g} over [{t0:g}, {tf:g}] s "
+                       "but the law assumes a constant b")
+        return why
+
     def not_claimed(self, what: str, why: str = "") -> InputError:
         """The error of a claim this law does not make, naming the law and why."""
         return InputError(f"{what}: {self.title} claims no {what}" + (f" ({why})" if why

@@ -108,7 +108,7 @@ def _apply_rule(rule: str, v, key: str, why: str) -> float:
     if rule == "real":
         return check_real(v, key)
     if rule == "flag":
-        return 1.0 if check_flag(v, key) else 0.0
+        return _flag(v, key)
     if check_real(v, key) != 0:  # "zero"
         raise InputError(f"{key}={v} must be 0 ({why})")
     return 0.0
@@ -399,8 +399,8 @@ def dead_zone_factor(z, d0):
 
 def _law_graphs(core: _Law):
     """The ``step`` and ``out`` Functions of one law (cached per process by description)."""
-    key = (core.kind, core.direction, core.nussbaum.name if core.nussbaum else None,
-           core.factorization, core.printed_psi)
+    key = (core.kind, core.direction, core.nussbaum.key() if core.nussbaum else None,
+           core.factorization, core.printed_psi)  # by content: the formula, not its name
     cache = core.system._cache if core.system is not None else _SCALAR_CACHE
     if key in cache:
         return cache[key]

@@ -225,14 +225,9 @@ def dissipation(core, res, l_theta=None, l_b=None) -> Dissipation:
     out.update(margin=margin, relative_margin=margin / float(V[0]) if V[0] > 0 else margin,
                margin_vs_dissipated=margin / dissipated if dissipated > 0 else margin,
                dissipated=dissipated, V=V, D=D, time=t, V0=float(V[0]))
-    names = [b.name for b in (*res.loop.actuator, *res.loop.sensor)]
     out["claimed"], out["why_not"] = True, ""
-    why = []
-    if names:
-        why.append(
-            f"the loop has blocks {names} between plant and controller: the proofs assume "
-            "the plant receives the computed u and the controller reads the true x, so the "
-            "inequality is measured here, not claimed")
+    why = [f"{w}, so the inequality is measured here, not claimed"
+           for w in core.why_not_claimed(res)]
     if rem["dead_zone"] > 0:
         why.append(
             f"the controller has a dead zone (dead_zone = {rem['dead_zone']:g}): the adaptation "

@@ -256,7 +256,7 @@ _GRAPHS: dict = {}
 def _tracking_graphs(core: _TrackingLaw):
     system = core.system
     key = ("tracking", core.kind, core.direction,
-           core.nussbaum.name if core.nussbaum is not None else None)
+           core.nussbaum.key() if core.nussbaum is not None else None)  # by content
     cache = system._cache
     if key in cache:
         return cache[key]
@@ -858,6 +858,10 @@ def tracking_loop(plant, controller, reference, command=None, name: str = "track
     elif reference.ninputs:
         raise ValueError(f"the reference '{reference.name}' has inputs "
                          f"{reference.input_labels}: only a command r is supported")
+    elif command is not None:
+        raise InputError(f"command= was given, but the reference '{reference.name}' has no "
+                         "input r, so nothing would read it: give a reference model with the "
+                         "input r (reference_model) or leave command out")
     rebuild = {"plant": plant, "controller": controller, "reference": reference,
                "command": cmd, "actuator": list(actuator), "sensor": list(sensor),
                "check_assumptions": False}
@@ -996,9 +1000,15 @@ def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
                          f"{getattr(res, 'path_why', '') or 'quadratures=False'})")
     V = lyapunov(res, l_theta, l_b)
     D = V - V[0] + res.quadratures["int_rate"] - res.quadratures["int_bN1_xi_dot"]
-    return Dissipation.from_D(V, D, dissipated=float(res.quadratures["int_rate"][-1]),
-                              relative=float(np.max(np.abs(D)) / V[0]),
-                              time=np.asarray(res.time, float))
+    out = Dissipation.from_D(V, D, dissipated=float(res.quadratures["int_rate"][-1]),
+                             relative=float(np.max(np.abs(D)) / V[0]),
+                             time=np.asarray(res.time, float))
+    why = core.why_not_claimed(res)
+    if why:  # e.g. theta(t) varies while the exact design assumes it constant (issue 30)
+        out["claimed"], out["why_not"] = False, "; ".join(why)
+        warnings.warn(f"dissipation: {out['why_not']}: the identity is measured here, not "
+                      "claimed", UserWarning, stacklevel=2)
+    return out
 
 
 def practical_bound(res, l_theta=None, l_b=None) -> dict:

@@ -65,6 +65,23 @@ class NussbaumFunction:
             self(float(xi.min()))
         return np.broadcast_to(np.asarray(self._f_np(xi), float), xi.shape).copy()
 
+    def key(self) -> tuple:
+        """What the function computes: its formula and float range (a cache key by content).
+
+        Two functions with equal keys give equal graphs, whatever their names: a subclass
+        that keeps the paper's ``name`` but changes ``expr`` gets its own graphs.
+
+        Examples
+        --------
+        >>> from adaptivebook.model.nussbaum import SinExp
+        >>> import sympy as sp
+        >>> class Twice(SinExp):
+        ...     expr = 2 * SinExp.expr
+        >>> Twice().name == SinExp().name, Twice().key() == SinExp().key()
+        (True, False)
+        """
+        return (sp.srepr(self.expr), float(self.xi_max))
+
     @property
     def latex(self) -> str:
         return r"\mathcal{N}(\xi) = " + sp.latex(self.expr)

@@ -421,7 +421,7 @@ def _initial_state(loop, law, x0, cparams, xr0) -> np.ndarray:
     if x0.size != plant.nstates:
         raise InputError(
             f"x0 has {x0.size} entries: give the plant's {plant.nstates} states "
-            f"{plant.state_labels} (or all {loop.nstates} loop states {loop.state_labels})")
+            f"{plant.state_labels} (or all {loop.nstates} loop states)")
     X0 = np.zeros(loop.nstates)
     a, b = offsets[id(plant)]
     X0[a:b] = x0
