@@ -13,6 +13,7 @@ matplotlib.use(matplotlib.get_backend())  # never force a GUI backend
 import matplotlib.pyplot as plt  # noqa: E402
 
 from ..evaluation.analysis import signal  # noqa: E402
+from ..laws.base import law_of  # noqa: E402
 from ..model.systems import plant_signals  # noqa: E402
 from ..sim.simulator import loop_parts  # noqa: E402
 
@@ -83,6 +84,11 @@ def style(name: str = "projector") -> None:
 
 #: colours of the palette PNGs a notebook stores (the same picture as RGBA, ~3x fewer bytes)
 PALETTE_COLORS = 128
+
+
+def _with_state(results: dict, state: str) -> dict:
+    """The runs whose controller's law has the state ``state`` (e.g. ``rho_hat``, ``xi``)."""
+    return {k: r for k, r in results.items() if state in law_of(r.loop.controller).states}
 
 
 def palette_png(fig, colors: int = PALETTE_COLORS) -> bytes:
@@ -255,12 +261,13 @@ def section5_figures(results: dict) -> dict:
     figs["fig3_estimates"] = fig
 
     fig, axs = plt.subplots(3, 1, sharex=True, figsize=(10, 9))
-    _each({k: r for k, r in results.items() if k != "Theorem2"}, axs[0], "rho_hat")
+    # each panel shows the runs whose law has the state (asked of the law, not its label)
+    _each(_with_state(results, "rho_hat"), axs[0], "rho_hat")
     axs[0].set_ylabel("$\\hat\\rho$")
     axs[0].legend()
-    _each({k: r for k, r in results.items() if k == "Theorem2"}, axs[1], "xi")
+    _each(_with_state(results, "xi"), axs[1], "xi")
     axs[1].set_ylabel("$\\xi$")
-    _each({k: r for k, r in results.items() if k == "Theorem2"}, axs[2], "N")
+    _each(_with_state(results, "xi"), axs[2], "N")
     axs[2].set_ylabel("$\\mathcal{N}(\\xi)$")
     for ax in axs:
         ax.grid(alpha=0.3)

@@ -75,6 +75,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..laws import registry as _registry
+from ..laws.base import law_of
+
 __all__ = [
     "Uniform", "LogUniform", "Choice", "Grid", "System", "Study", "StudyResult",
     "EXAMPLES", "QUANTITIES", "default_study", "run_study", "run_one", "run_rng",
@@ -610,21 +613,26 @@ class Study:
                 f"|b_amplitude| reaches {amp:g} >= |b_offset| = {min(abs(o) for o in offsets):g}: "
                 "b(t) would reach zero (Assumptions 2-3 need |b(t)| >= b_min > 0)")
         signs = {1.0 if o > 0 else -1.0 for o in offsets}
-        if any(c in self.controllers for c in ("AC", "Theorem1")):
+        laws = [_registry.get(c) for c in self.controllers]
+        if any(e.known_direction for e in laws):
             r0_lo, r0_hi = self._range(base, "rho_hat0")
             r_signs = {float(np.sign(float(r0_lo))), float(np.sign(float(r0_hi)))}
             if len(signs) > 1 or r_signs != signs:
                 raise ValueError(
                     f"sgn b in {sorted(signs)} but rho_hat0 in [{float(r0_lo):g}, "
-                    f"{float(r0_hi):g}]: Theorem 1 and the baseline need the known control "
-                    "direction (Assumption 2); use only Theorem2 when the sign of b varies")
-        if any(c in self.controllers for c in ("III-A", "III-B")) and not (
-                set(offsets) == {1.0} and amp == 0.0):
-            raise ValueError("Section III-A/B laws assume b = 1 (b_offset = 1, b_amplitude = 0)")
-        if any(c in self.controllers for c in ("Theorem1", "Theorem2")):
+                    f"{float(r0_hi):g}]: "
+                    f"{', '.join(e.title for e in laws if e.known_direction)} need the known "
+                    "control direction (Assumption 2); use only Theorem2 when the sign of b "
+                    "varies")
+        if any(e.b_is_one for e in laws) and not (set(offsets) == {1.0} and amp == 0.0):
+            raise ValueError(f"{', '.join(e.title for e in laws if e.b_is_one)} assume b = 1 "
+                             "(b_offset = 1, b_amplitude = 0)")
+        if any(e.needs_lam for e in laws):
             lam_lo, _ = self._range(base, "lam")
             if float(lam_lo.min()) <= 0:
-                raise ValueError("lam must be > 0 for Theorems 1 and 2 (s_i = e^(lambda t) z_i)")
+                raise ValueError(f"lam must be > 0 for "
+                                 f"{', '.join(e.title for e in laws if e.needs_lam)} "
+                                 "(s_i = e^(lambda t) z_i)")
 
     def __repr__(self):
         vary = ", ".join(self.vary) or "nothing"
@@ -736,13 +744,15 @@ def _signals(p, controller=None):
         warnings.warn(f"theta_radius={radius:.4g} > delta={p.get('delta', 0.0):g}: Assumption 1 "
                       "is broken and the Lyapunov argument no longer holds", stacklevel=2)
     off, amp = float(p["b_offset"]), float(p["b_amplitude"])
-    if controller in ("AC", "Theorem1") and off * float(p["rho_hat0"]) <= 0 and abs(amp) < abs(
-            off):
+    entry = _registry.get(controller) if controller is not None else None
+    if entry is not None and entry.known_direction and off * float(p["rho_hat0"]) <= 0 and abs(
+            amp) < abs(off):
         from ..core.validation import InputError
 
         raise InputError(
-            f"sgn b = {math.copysign(1, off):+g} but rho_hat0 = {p['rho_hat0']:g}: Theorem 1 "
-            "needs the true control direction (Assumption 2); use Theorem2 when it is unknown")
+            f"sgn b = {math.copysign(1, off):+g} but rho_hat0 = {p['rho_hat0']:g}: "
+            f"{entry.title} needs the true control direction (Assumption 2); use Theorem2 "
+            "when it is unknown")
     b = Constant(off) if amp == 0 else wingrock_b(offset=off, amplitude=amp,
                                                    omega=float(p["b_omega"]),
                                                    nu=float(p["b_nu"]))
@@ -750,35 +760,12 @@ def _signals(p, controller=None):
 
 
 def _controller(name, system, p):
-    from ..laws import regulation as C
-    from ..model.nussbaum import sin_exp
-
-    n = system.n
-    k = np.broadcast_to(np.asarray(p.get("k", 1.0), float), (n,)).tolist()
+    """The controller ``name`` (a registered law) from the run's constants ``p``."""
+    entry = _registry.get(name)
+    if entry.study is None:
+        raise ValueError(f"{entry.title} ({name!r}) cannot be built from a study's constants")
     with _LOCK:  # designs are cached on the (shared) system object
-        if name == "AC":
-            return C.asymptotic_controller(system, delta=p["delta"], k=k, Gamma=p["Gamma"],
-                                           rho_hat0=p["rho_hat0"], eps_psi=p["eps_psi"],
-                                           gamma_rho=p["gamma_rho"], theta_hat0=p["theta_hat0"])
-        if name == "Theorem1":
-            return C.theorem1_controller(system, lam=p["lam"], delta=p["delta"], k=k,
-                                         Gamma=p["Gamma"], rho_hat0=p["rho_hat0"],
-                                         eps_psi=p["eps_psi"], gamma_rho=p["gamma_rho"],
-                                         theta_hat0=p["theta_hat0"])
-        if name == "Theorem2":
-            return C.theorem2_controller(system, lam=p["lam"], delta=p["delta"], k=k,
-                                         Gamma=p["Gamma"], nussbaum=sin_exp,
-                                         eps_psi=p["eps_psi"], theta_hat0=p["theta_hat0"],
-                                         xi0=p["xi0"])
-    common = dict(lam=p["lam"], k=k[0], gamma_a=p["gamma_a"], a_hat0=p["a_hat0"])
-    if name == "III-A":
-        return C.example_a_controller(**common)
-    if name == "III-B":
-        return C.example_b_controller(delta=p["delta"], **common)
-    if name == "III-C":
-        return C.example_c_controller(delta=p["delta"], xi0=p["xi0"], nussbaum=sin_exp,
-                                      **common)
-    raise ValueError(f"unknown controller {name!r}")  # pragma: no cover - checked by Study
+        return entry.study(system, p)
 
 
 def nussbaum_budget(v0: float, b_lo: float, b_hi: float, xi0: float = 0.0, nussbaum=None,
@@ -827,55 +814,48 @@ def nussbaum_budget(v0: float, b_lo: float, b_hi: float, xi0: float = 0.0, nussb
     return math.inf, math.inf
 
 
+def _ell_b(p) -> float:
+    """The value of b closest to zero that the run's b(t) allows (so the proof's
+    :math:`\\Delta_b \\hat\rho \\ge 0`), known from ``b_offset``, ``b_amplitude``."""
+    off, amp = float(p["b_offset"]), abs(float(p["b_amplitude"]))
+    return off - math.copysign(amp, off)
+
+
+def _congealed(law, p) -> dict:
+    """``l_theta`` (and ``l_b`` for a law that estimates 1/b) of the run's constants."""
+    kw = {"l_theta": np.atleast_1d(np.asarray(p["theta_nominal"], float))}
+    if "rho_hat" in law.states:
+        kw["l_b"] = _ell_b(p)
+    return kw
+
+
 def lyapunov_bound(name: str, ctrl, system, p: dict) -> dict:
     r"""The bound on :math:`V` the proofs give, from the initial conditions and constants only.
 
-    :math:`V(0)` is (V1) or (V2) at :math:`t = 0` with :math:`\ell_\theta` = ``theta_nominal``
-    and (Theorem 1) :math:`\ell_b` the value of :math:`b` closest to zero allowed by
+    :math:`V(0)` is the law's own :math:`V` (``V_of``: (V1), (V2) or Section III's) at
+    :math:`t = 0` with :math:`\ell_\theta` = ``theta_nominal`` and (a law that estimates
+    :math:`1/b`) :math:`\ell_b` the value of :math:`b` closest to zero allowed by
     ``b_offset``/``b_amplitude``; :math:`s(0)` comes from the controller's output
     function at the initial state. Nussbaum controllers add
     :func:`nussbaum_budget`. Returns ``V0``, ``V_bound`` and (Nussbaum)
     ``xi_bound``.
     """
-    from ..laws.regulation import initial_state
-
+    law = law_of(ctrl)
     x0 = np.atleast_1d(np.asarray(p["x0"], float))
-    xc0 = initial_state(ctrl)
+    xc0 = law.initial_state(ctrl.params)
     y0 = ctrl.output(0.0, xc0, x0)
     labels = list(ctrl.output_labels)
     half_s2 = float(y0[labels.index("V_s")]) if "V_s" in labels else 0.5 * float(
         y0[labels.index("s")]) ** 2
-    q = system.q
-    v0 = float(lyapunov_values(name, p, half_s2, np.asarray(xc0[:q], float)[:, None],
-                               float(xc0[q]) if name in ("AC", "Theorem1") else None)[0])
+    kw = _congealed(law, p)
+    v0 = float(law.V_of(ctrl.params, half_s2, np.asarray(xc0, float)[:, None], kw["l_theta"],
+                        kw.get("l_b"))[0])
     out = {"V0": v0, "V_bound": v0, "xi_bound": math.nan}
-    if name in ("Theorem2", "III-C"):
+    if law.nussbaum is not None:
         off, amp = float(p["b_offset"]), abs(float(p["b_amplitude"]))
-        g, xb = nussbaum_budget(v0, off - amp, off + amp, float(p["xi0"]))
+        g, xb = nussbaum_budget(v0, off - amp, off + amp, float(p["xi0"]), law.nussbaum)
         out["V_bound"], out["xi_bound"] = v0 + g, xb
     return out
-
-
-def lyapunov_values(name: str, p: dict, half_s2, estimates, rho_hat=None) -> np.ndarray:
-    r"""(V1)/(V2) (or Section III's V) from :math:`|s|^2/2`, the estimates and ``rho_hat``.
-
-    :math:`\ell_\theta` = ``theta_nominal``; Theorem 1 and the baseline use
-    :math:`\ell_b = b_\mathrm{off} - \operatorname{sgn}(b_\mathrm{off}) |b_\mathrm{amp}|`
-    (``b_offset``, ``b_amplitude``), the value of :math:`b` closest to zero that the
-    run's :math:`b(t)` allows (so :math:`\Delta_b \hat\rho \ge 0` in the proof).
-    ``estimates`` has one row per entry of ``theta_hat`` (``a_hat``); ``Gamma``
-    (``gamma_a``) is a scalar or a diagonal given as a vector.
-    """
-    nom = np.atleast_1d(np.asarray(p["theta_nominal"], float))[:, None]
-    est = np.atleast_2d(np.asarray(estimates, float))
-    gain = p["gamma_a"] if name.startswith("III") else p["Gamma"]
-    G = np.broadcast_to(np.asarray(gain, float).ravel(), (nom.shape[0],))[:, None]
-    V = np.asarray(half_s2, float) + 0.5 * np.sum((nom - est) ** 2 / G, axis=0)
-    if name in ("AC", "Theorem1"):
-        off, amp = float(p["b_offset"]), abs(float(p["b_amplitude"]))
-        lb = off - math.copysign(amp, off)
-        V = V + abs(lb) / (2 * float(p["gamma_rho"])) * (1 / lb - np.asarray(rho_hat)) ** 2
-    return np.atleast_1d(V)
 
 
 def run_one(study: Study, run: int, controller: str) -> tuple[dict, np.ndarray]:
@@ -930,34 +910,10 @@ def run_one(study: Study, run: int, controller: str) -> tuple[dict, np.ndarray]:
 
 
 def _dissipation_margin(res, controller, p, analysis) -> float:
-    """:func:`~adaptivebook.evaluation.analysis.dissipation`'s relative margin, from quadratures.
-
-    ``V`` from :func:`lyapunov_values` (the same (V1)/(V2) as
-    :func:`~adaptivebook.evaluation.analysis.lyapunov`, with the run's ``ell_b`` known
-    analytically instead of sampling ``b(t)`` on thousands of points).
-    """
-    quad = getattr(res, "quadratures", None)
-    if quad is None:
-        off, amp = float(p["b_offset"]), abs(float(p["b_amplitude"]))
-        lb = off - math.copysign(amp, off)
-        kind = analysis.controller_info(analysis.loop_parts(res.loop)[1])["kind"]
-        kw = {"l_b": lb} if kind == "theorem1" else {}  # only (V1) has a 1/ell_b term
-        return float(analysis.dissipation(res, **kw)["relative_margin"])
-    sig = analysis.signal
-    if controller.startswith("III"):
-        half_s2, est = 0.5 * sig(res, "s") ** 2, sig(res, "a_hat")[None, :]
-    else:
-        half_s2 = sig(res, "V_s")
-        q = np.atleast_1d(np.asarray(p["theta_nominal"])).size
-        est = np.vstack([sig(res, f"theta_hat{j + 1}") for j in range(q)])
-    rho = sig(res, "rho_hat") if controller in ("AC", "Theorem1") else None
-    V = lyapunov_values(controller, p, half_s2, est, rho)
-    integral = -quad["int_k_s2"]
-    if controller in ("Theorem2", "III-C"):
-        integral = integral + quad["int_bN1_xi_dot"]
-    D = V - V[0] - integral
-    margin = float(np.max(D - np.minimum.accumulate(D)))
-    return margin / float(V[0]) if V[0] > 0 else margin
+    """:func:`~adaptivebook.evaluation.analysis.dissipation`'s relative margin, with the
+    run's congealed constants known from its sampled numbers (no sampling of b(t))."""
+    law = law_of(res.loop.controller)
+    return float(law.dissipation(res, **_congealed(law, p))["relative_margin"])
 
 
 def _merits(res, controller, bound, p, analysis) -> dict:
@@ -972,7 +928,7 @@ def _merits(res, controller, bound, p, analysis) -> dict:
     except ValueError:
         out["decay_rate"] = math.nan
     out["dissipation_margin"] = _dissipation_margin(res, controller, p, analysis)
-    nuss = controller in ("Theorem2", "III-C")
+    nuss = "xi" in law_of(res.loop.controller).states
     xi = analysis.signal(res, "xi") if nuss else None
     out["xi_min"] = float(xi.min()) if nuss else math.nan
     out["xi_max"] = float(xi.max()) if nuss else math.nan
@@ -1422,8 +1378,8 @@ _COLORS = {"AC": "tab:green", "Theorem1": "tab:blue", "Theorem2": "tab:red",
 
 
 def _lam_of(result, c, ok):
-    if c == "AC":
-        return 0.0
+    if _registry.get(c).fixed_lam is not None:  # the baseline: lambda = 0 by design
+        return _registry.get(c).fixed_lam
     if "lam" in ok:
         return float(ok["lam"].min())
     return float(result.study.base()["lam"]) if result.study is not None else math.nan

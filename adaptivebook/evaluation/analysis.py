@@ -380,7 +380,7 @@ def summary(res, times=(1.0, 2.0, 5.0, 10.0), l_theta=None, l_b=None) -> dict:
     the law's own (``theta_hat_final``, ``max_abs_theta_hat``, ``rho_hat_final`` or
     ``xi_final``/``xi_min`` ...), ``dissipation_margin`` (relative to V(0)),
     ``decay_rate``, ``envelope`` (``None`` with ``envelope_why`` for a law that
-    claims no exponential rate). Any loop kind.
+    claims no exponential rate; likewise ``dissipation_why``). Any loop kind.
 
     Examples
     --------
@@ -397,7 +397,12 @@ def summary(res, times=(1.0, 2.0, 5.0, 10.0), l_theta=None, l_b=None) -> dict:
     out = {"state_norm": {f"{w:g}": _at(res, xn, w) for w in times if w <= tf + 1e-12}}
     out["max_abs_u"] = float(np.max(np.abs(signal(res, "u"))))
     out.update(law.summary_terms(res))
-    out["dissipation_margin"] = dissipation(res, l_theta=l_theta, l_b=l_b)["relative_margin"]
+    try:
+        out["dissipation_margin"] = dissipation(res, l_theta=l_theta,
+                                                l_b=l_b)["relative_margin"]
+    except InputError as err:  # a law that claims no dissipation inequality: said
+        out["dissipation_margin"] = None
+        out["dissipation_why"] = str(err)
     out["decay_rate"] = decay_rate(res)
     try:
         out["envelope"] = envelope(res)

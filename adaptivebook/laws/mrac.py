@@ -83,7 +83,7 @@ from scipy.linalg import solve_continuous_lyapunov
 from ..core import engine
 from ..core.errors import SimulationError
 from ..core.params import frozen, merged_params
-from ..core.results import Dissipation
+from ..core.results import Dissipation, signal
 from ..core.validation import (
     InputError,
     InputTypeError,
@@ -340,7 +340,7 @@ class _MRACLaw(Law):
                                "not a decay like e^(-lambda t); give lam= to measure against one")
 
     def summary_terms(self, res) -> dict:
-        est = {name: res.outputs[res.output_labels.index(name)] for name in self.states}
+        est = {name: signal(res, name) for name in self.states}
         return {"estimates_final": {k: float(v[-1]) for k, v in est.items()},
                 "max_abs_estimate": float(max(np.max(np.abs(v)) for v in est.values()))}
 

@@ -359,6 +359,10 @@ class _Law(GraphLaw):
     def lyapunov(self, res, l_theta=None, l_b=None) -> np.ndarray:
         return _claims.lyapunov(self, res, l_theta, l_b)
 
+    def V_of(self, params: dict, half_s2, XC, l_theta, l_b=None) -> np.ndarray:
+        """:func:`~adaptivebook.laws.regulation_claims.V_of` for this law."""
+        return _claims.V_of(self, params, half_s2, XC, l_theta, l_b)
+
     def dissipation(self, res, l_theta=None, l_b=None):
         return _claims.dissipation(self, res, l_theta, l_b)
 

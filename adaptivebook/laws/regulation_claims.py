@@ -91,23 +91,45 @@ def lyapunov(core, res, l_theta=None, l_b=None) -> np.ndarray:
         np.atleast_1d(l_theta), "l_theta", shape=(q,))
     params = _ctrl_params(res, ctrl)
     _, _, s = _s_matrix(res, {"core": core, "kind": kind})
-    V = 0.5 * np.sum(s**2, axis=0)
-    if kind in ("theorem1", "theorem2"):
+    lb = None
+    if "rho_hat" in core.states:
+        lb = b.closest_to_zero(0.0, tf) if l_b is None else _check_l_b(l_b, b, tf)
+    XC = np.vstack([signal(res, name) for name in core.states])
+    return V_of(core, params, 0.5 * np.sum(s**2, axis=0), XC, l_theta, lb)
+
+
+def V_of(core, params: dict, half_s2, XC, l_theta, l_b=None) -> np.ndarray:
+    r"""(V1), (V2) or Section III's :math:`V` from :math:`|s|^2/2`, the controller's states
+    ``XC`` (one row per state, in the law's order) and the congealed constants.
+
+    The one formula behind :func:`lyapunov` (along a run) and the bound a study computes
+    from the initial conditions alone.
+
+    Examples
+    --------
+    >>> import numpy as np, adaptivebook as ab
+    >>> c = ab.theorem1_controller(ab.wingrock_system(), lam=0.6, delta=0.6, k=1, Gamma=1e-3,
+    ...                            rho_hat0=-0.3)
+    >>> law = ab.controller_info(c)["core"]
+    >>> V = law.V_of(c.params, 0.5, np.array([[0.0], [0.0], [-0.5]]), np.array([1.0, 0.0]),
+    ...              -2.0)
+    >>> float(V[0]) == 0.5 + 0.5 / 1e-3 + 2.0 / 2 * (1 / -2.0 + 0.5) ** 2
+    True
+    """
+    XC = np.atleast_2d(np.asarray(XC, float))
+    l_theta = np.atleast_1d(np.asarray(l_theta, float))
+    V = np.asarray(half_s2, float)
+    if core.backstepping:
         G = np.asarray(params[core.prefix + "Gamma"], float)
         G = G * np.eye(core.q) if G.ndim == 0 else (np.diag(G) if G.ndim == 1 else G)
-        th = np.vstack([signal(res, f"theta_hat{j + 1}") for j in range(core.q)])
-        err = l_theta[:, None] - th
+        err = l_theta[:, None] - XC[:core.q]
         V = V + 0.5 * np.einsum("it,ij,jt->t", err, np.linalg.inv(G), err)
-        if kind == "theorem1":
-            lb = b.closest_to_zero(0.0, tf) if l_b is None else _check_l_b(l_b, b, tf)
+        if "rho_hat" in core.states:
             gr = float(params[core.prefix + "gamma_rho"])
-            rho = signal(res, "rho_hat")
-            V = V + abs(lb) / (2 * gr) * (1 / lb - rho) ** 2
+            V = V + abs(l_b) / (2 * gr) * (1 / l_b - XC[core.q]) ** 2
     else:
-        p = core.prefix
-        a_hat = signal(res, "a_hat")
-        V = V + (l_theta[0] - a_hat) ** 2 / (2 * params[p + "gamma_a"])
-    return V
+        V = V + (l_theta[0] - XC[0]) ** 2 / (2 * params[core.prefix + "gamma_a"])
+    return np.atleast_1d(V)
 
 
 def _check_l_b(l_b, b, tf) -> float:

@@ -60,7 +60,7 @@ from ..core import engine
 from ..core.errors import SimulationError
 from ..core.params import frozen
 from ..core.params import merged_params as _merged
-from ..core.results import Dissipation
+from ..core.results import Dissipation, signal
 from ..core.validation import (
     HorizonWarning,
     InputError,
@@ -243,11 +243,11 @@ class _TrackingLaw(GraphLaw):
         return ["e"]
 
     def summary_terms(self, res) -> dict:
-        th = [_sig(res, f"theta_hat{j + 1}") for j in range(self.q)]
+        th = [signal(res, f"theta_hat{j + 1}") for j in range(self.q)]
         last = self.states[-1]
         return {"theta_hat_final": [float(v[-1]) for v in th],
                 "max_abs_theta_hat": float(max(np.max(np.abs(v)) for v in th)),
-                f"{last}_final": float(_sig(res, last)[-1])}
+                f"{last}_final": float(signal(res, last)[-1])}
 
 
 _GRAPHS: dict = {}

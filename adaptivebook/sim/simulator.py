@@ -43,6 +43,7 @@ from ..integration.backends import (
     peak_of,
     response,
 )
+from ..laws import registry as _registry
 from ..laws.base import law_of
 from ..laws.regulation import controller_info
 from ..loop.connect import Loop, connect, loop_of
@@ -53,7 +54,7 @@ from ..model.systems import plant_signals
 from .fused import FusedLoop, graph_parts
 
 __all__ = ["closed_loop", "ClosedLoop", "simulate", "SimulationError", "loop_parts",
-           "loop_blocks"]
+           "loop_blocks", "example_loop"]
 
 
 def closed_loop(plant, controller, name: str = "loop", check_assumptions: bool = True, *,
@@ -471,6 +472,21 @@ def _outputs(loop, rhs_obj, T, XS) -> np.ndarray:
             f"output {loop.output_labels[i]} is {Y[i, j]} at t={T[j]:.9g} s", t=float(T[j]),
             signal=loop.output_labels[i])
     return Y
+
+
+def example_loop(label: str):
+    """``(loop, x0, tf)``: the small demonstration loop of a registered law.
+
+    Examples
+    --------
+    >>> from adaptivebook.sim.simulator import example_loop, simulate
+    >>> loop, x0, tf = example_loop("Theorem2")
+    >>> simulate(loop, tf=0.5, x0=x0).path
+    'fused'
+    """
+    parts = dict(_registry.get(label).example())
+    x0, tf = parts.pop("x0"), parts.pop("tf")
+    return closed_loop(**parts, name=f"{label}_loop"), x0, tf
 
 
 class _Instants:
