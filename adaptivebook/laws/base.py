@@ -542,12 +542,13 @@ class GraphLaw(Law):
         step, out = self.graphs
         return step.graph.call([flat])[0], out.graph.call([flat])[0]
 
-    def quadrature_sx(self, step, inputs, xc, truth: dict, c) -> list:
+    def quadrature_sx(self, t, step, inputs, xc, p, truth: dict, c) -> list:
         r"""The two integrands of the dissipation identity, from the step's outputs.
 
         The step gives ``[u, xc' ..., r, xi', N]``: the quadratures are :math:`r`
         (what the proof dissipates) and :math:`(b\,\mathcal N + 1)\,\dot\xi`, with the
-        plant's true ``b`` (``truth["b"]``).
+        plant's true ``b`` (``truth["b"]``; ``truth["theta"]`` and the plant's states
+        ``truth["x"]`` too). ``c`` holds :meth:`claim_numbers`.
         """
         nc = self.nstates
         return [step[1 + nc], (truth["b"] * step[3 + nc] + 1) * step[2 + nc]]

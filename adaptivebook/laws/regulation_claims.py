@@ -86,9 +86,16 @@ def lyapunov(core, res, l_theta=None, l_b=None) -> np.ndarray:
             f"so the congealed constants cannot default to their nominal values: pass "
             f"{' and '.join(missing)} (see the how-to 'Your own plant')")
     tf = float(res.time[-1])
-    q = len(theta.nominal) if theta is not None else np.atleast_1d(l_theta).size
-    l_theta = theta.nominal if l_theta is None else check_real_array(
-        np.atleast_1d(l_theta), "l_theta", shape=(q,))
+    q = core.q if core.backstepping else 1  # the entries the controller estimates
+    if l_theta is None:
+        if theta.nominal.size != q:
+            raise InputError(
+                f"lyapunov: the plant's theta(t) has {theta.nominal.size} entries but the "
+                f"controller estimates {q} (it was designed for another system): pass "
+                f"l_theta= with {q} entries")
+        l_theta = theta.nominal
+    else:
+        l_theta = check_real_array(np.atleast_1d(l_theta), "l_theta", shape=(q,))
     params = _ctrl_params(res, ctrl)
     _, _, s = _s_matrix(res, {"core": core, "kind": kind})
     lb = None

@@ -186,8 +186,33 @@ def sine_reference(n: int, amplitudes, omegas, phases=0.0, offset: float = 0.0,
     sys.__class__ = _DescribedNL
     sys._rebuild = (sine_reference, (n, a, om, ph, off, name))
     sys._adaptivebook = {"role": "reference", "kind": "sines", "a": a, "omega": om,
-                         "phase": ph, "offset": off, "n": n}
+                         "phase": ph, "offset": off, "n": n, "outputs_sx": sine_outputs_sx}
     return sys
+
+
+def sine_outputs_sx(info: dict, t) -> list:
+    r""":math:`y_r, \dot y_r, \ldots, y_r^{(n)}` of a :func:`sine_reference` as CasADi
+    expressions of ``t`` (its graph form in a fused loop).
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> from adaptivebook.model.references import sine_outputs_sx, sine_reference
+    >>> ref = sine_reference(1, [1.0], [2.0])
+    >>> t = ca.SX.sym("t")
+    >>> f = ca.Function("y", [t], sine_outputs_sx(ref._adaptivebook, t))
+    >>> [round(float(v), 6) for v in f(0.0)]
+    [0.0, 2.0]
+    """
+    import casadi as ca
+
+    y = []
+    for k in range(info["n"] + 1):
+        v = ca.SX(info["offset"] if k == 0 else 0.0)
+        for a, om, ph in zip(info["a"], info["omega"], info["phase"]):
+            v = v + float(a * om**k) * ca.sin(float(om) * t + float(ph + k * math.pi / 2))
+        y.append(v)
+    return y
 
 
 def command_system(command, name="cmd"):

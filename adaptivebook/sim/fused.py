@@ -176,13 +176,7 @@ class _Sines(_Part):
         return ("sines", content_hash(i["a"], i["omega"], i["phase"], i["offset"], i["n"]))
 
     def out(self, t, x, u, z):
-        i, y = self.info, []
-        for k in range(i["n"] + 1):
-            v = ca.SX(i["offset"] if k == 0 else 0.0)
-            for a, om, ph in zip(i["a"], i["omega"], i["phase"]):
-                v = v + float(a * om**k) * ca.sin(float(om) * t + float(ph + k * math.pi / 2))
-            y.append(v)
-        return y
+        return self.info["outputs_sx"](self.info, t)
 
     def dyn(self, t, x, u, z):
         return []
@@ -238,7 +232,7 @@ def _form(sys, loop):
         return _Block(info["spec"])
     if info.get("role") == "command":
         return _Command(info["signal"])
-    if info.get("kind") == "sines":
+    if "outputs_sx" in info:  # a reference whose outputs are expressions of t
         return _Sines(info)
     if isinstance(sys, ct.StateSpace):
         return _LTI(sys)
@@ -421,7 +415,8 @@ def _build(loop, parts, slot_list, n_p, n_c):
     plant_i = next(i for i, prt in enumerate(parts) if isinstance(prt, _Plant))
     truth = {"theta": list(zs[plant_i]["theta"]), "b": zs[plant_i]["b"][0],
              "x": list(xs[plant_i])}
-    quads = law_part.law.quadrature_sx(step, u_law, list(xs[li]), truth, zs[li]["c"])
+    quads = law_part.law.quadrature_sx(t, step, u_law, list(xs[li]), zs[li]["p"], truth,
+                                       zs[li]["c"])
     outs = [*dX, *quads]
     check = sum(outs[1:], outs[0])
     flat = [t, *X, *[v for z in slots for v in z], *p, *c]
