@@ -107,7 +107,7 @@ from ..integration.backends import (
 from ..loop.connect import Loop, connect, loop_of
 from ..model.signals import Constant, Switching, merged_breakpoints
 from ..model.systems import StrictFeedback, plant_signals
-from .base import Law
+from .base import GraphLaw
 
 __all__ = [
     "companion_model",
@@ -255,8 +255,20 @@ def mrac_reference_model(n: int, bandwidth: float = 2.0, smooth: bool = False,
 _PNAMES = ("Am", "Q", "gamma_x", "gamma_r", "gamma_w", "direction", "kx0", "kr0", "w0")
 
 
-class _MRACLaw(Law):
-    """The MRAC law: update and output functions (picklable), params checked on change."""
+class _MRACLaw(GraphLaw):
+    r"""The MRAC law as expression graphs (picklable), params checked on change.
+
+    Four graphs, written once in :func:`_law_graphs`: :attr:`graphs` on
+    ``[t, x, xm, r, kx, kr, w, p]`` (``p``: :meth:`pvector`, i.e.
+    :math:`P, Q, \Gamma_x, \gamma_r, \Gamma_w, \operatorname{sgn}(b)`), ``step`` (``u``, then
+    the estimates' derivatives) and ``out`` (the controller's outputs), and
+    :attr:`lyapunov_graphs` on ``[..., p, theta, b, ell]`` (``ell``: the constants of
+    :math:`V` from :class:`_Pieces`), ``lyap`` (``V``, ``e' Q e``, ``L``) and ``dV``
+    (:math:`\partial V / \partial (x, x_m, k)`). python-control's update and output
+    functions (:class:`~adaptivebook.laws.base.GraphLaw`), the fused loop graph, the
+    generic path's quadratures and :func:`mrac_lyapunov`, :func:`mrac_dissipation`,
+    :func:`lyapunov_rate` all evaluate these.
+    """
 
     def __init__(self, system: StrictFeedback, prefix: str):
         self.system, self.prefix = system, prefix
@@ -265,9 +277,22 @@ class _MRACLaw(Law):
         self.xm_names = [f"xm{i + 1}" for i in range(n)]
         self.inputs = system.state_names + self.xm_names + ["r"]
         self.states = [f"kx{i + 1}" for i in range(n)] + ["kr"] + [f"w{j + 1}" for j in range(q)]
+        self.nstates = len(self.states)
         self.outputs = (["u"] + [f"e{i + 1}" for i in range(n)] + ["V_e"] + self.states)
-        self.pnames = [(name, 0) for name in _PNAMES]  # no graph vector: constants() only
+        sizes = {"Am": n * n, "Q": n * n, "gamma_x": n * n, "gamma_w": q * q, "kx0": n, "w0": q}
+        self.pnames = [(name, sizes.get(name, 1)) for name in _PNAMES]
         self._init_runtime()
+
+    @property
+    def n_p(self) -> int:
+        """Length of the graphs' constant vector :meth:`pvector` (not the params' sizes)."""
+        return 3 * self.n * self.n + self.q * self.q + 2
+
+    @property
+    def n_ell(self) -> int:
+        """Length of ``ell``, the constants of :math:`V` and :math:`L` (:class:`_Pieces`)."""
+        m = self.n + 1 + self.q
+        return m + m * m + self.q + 1 + self.n + 1
 
     # params (schema, cache and pickling: adaptivebook.laws.base.Law) ---------------------------
     def check_param(self, name, value):
@@ -318,40 +343,84 @@ class _MRACLaw(Law):
         return _run(loop, tf, x0, params, None, None, None, **options)
 
     def _derived(self, c: dict) -> dict:
-        """``P`` (solution of ``Am' P + P Am = -Q``) and ``P e_n`` (``s = e_n' P e``)."""
+        """``P``, the solution of ``Am' P + P Am = -Q``."""
         P = solve_continuous_lyapunov(c["Am"].T, -c["Q"])
-        P = 0.5 * (P + P.T)
-        return {"P": P, "PB": P[:, -1].copy()}
+        return {"P": 0.5 * (P + P.T)}
 
     def _vector(self, checked, c):
-        return None  # the MRAC law is evaluated in numpy, not as a graph
+        """The graphs' constants: ``P, Q, Gx`` (row-major), ``gr``, ``Gw``, ``sgn(b)``."""
+        return np.concatenate([c["P"].ravel(), c["Q"].ravel(), c["gamma_x"].ravel(),
+                               [c["gamma_r"]], c["gamma_w"].ravel(), [c["direction"]]])
 
-    def phi(self, x) -> np.ndarray:
-        return self.system.regressor(x)[-1]
+    def _build_graphs(self):
+        return _law_graphs(self)[:2]
 
-    def _split(self, xc):
-        n, q = self.n, self.q
-        return xc[:n], xc[n], xc[n + 1:n + 1 + q]
+    @property
+    def lyapunov_graphs(self):
+        r"""``(lyap, dV)``: :math:`V, e^\top Q e, L` and :math:`\nabla V` (the system's cache)."""
+        return _law_graphs(self)[2:]
 
-    def updfcn(self, t, xc, u, params):
-        c = self.constants(params)
-        n = self.n
-        x, xm, r = u[:n], u[n:2 * n], u[2 * n]
-        s = float(c["PB"] @ (x - xm))
-        sg = c["direction"]
-        dkx = -sg * s * (c["gamma_x"] @ x)
-        dkr = -sg * s * c["gamma_r"] * r
-        dw = sg * s * (c["gamma_w"] @ self.phi(x))
-        return np.concatenate([dkx, [dkr], dw])
 
-    def outfcn(self, t, xc, u, params):
-        c = self.constants(params)
-        n = self.n
-        x, xm, r = u[:n], u[n:2 * n], u[2 * n]
-        kx, kr, w = self._split(xc)
-        e = x - xm
-        uu = float(kx @ x + kr * r - w @ self.phi(x))
-        return np.concatenate([[uu], e, [float(e @ c["P"] @ e)], xc])
+def _matrix(v, i, rows, cols):
+    """``rows x cols`` matrix stored row-major from ``v[i]`` on, and the next index."""
+    return ca.reshape(v[i:i + rows * cols], cols, rows).T, i + rows * cols
+
+
+def _law_graphs(law: _MRACLaw):
+    r"""``(step, out, lyap, dV)`` of the MRAC law (cached per process on the system).
+
+    The law's equations, once: with :math:`e = x - x_m`, :math:`s = e_n^\top P e`,
+
+    .. math::
+
+        u = k_x^\top x + k_r r - w^\top \phi(x), \quad
+        \dot k_x = -\operatorname{sgn}(b) \Gamma_x x s, \quad
+        \dot k_r = -\operatorname{sgn}(b) \gamma_r r s, \quad
+        \dot w = \operatorname{sgn}(b) \Gamma_w \phi s,
+
+    and the Lyapunov terms of the module docstring, :math:`V`, :math:`e^\top Q e` and
+    :math:`L` (``dV`` is the gradient of :math:`V` by automatic differentiation).
+    """
+    key = ("mrac_law", 1)
+    cache = law.system._cache
+    if key in cache:
+        return cache[key]
+    n, q = law.n, law.q
+    m = n + 1 + q
+    t, r, b = ca.SX.sym("t"), ca.SX.sym("r"), ca.SX.sym("b")
+    xs, xms, ks = engine.symbols("x", n), engine.symbols("xm", n), engine.symbols("k", m)
+    ths = engine.symbols("theta", q)
+    p, ell = ca.SX.sym("p", law.n_p), ca.SX.sym("ell", law.n_ell)
+    P, i = _matrix(p, 0, n, n)
+    Q, i = _matrix(p, i, n, n)
+    Gx, i = _matrix(p, i, n, n)
+    gr = p[i]
+    Gw, i = _matrix(p, i + 1, q, q)
+    sg = p[i]
+    star = ell[:m]
+    W, i = _matrix(ell, m, m, m)
+    th_l, b_l, am, bm = ell[i:i + q], ell[i + q], ell[i + q + 1:i + q + 1 + n], ell[-1]
+    x, xm, k, th = ca.vertcat(*xs), ca.vertcat(*xms), ca.vertcat(*ks), ca.vertcat(*ths)
+    phi = _phi_sx(law.system, xs)
+    e = x - xm
+    s = ca.dot(P[:, n - 1], e)
+    u = ca.dot(k[:n], x) + k[n] * r - ca.dot(k[n + 1:], phi)
+    dk = ca.vertcat(-sg * s * ca.mtimes(Gx, x), -sg * s * gr * r, sg * s * ca.mtimes(Gw, phi))
+    Ve = ca.dot(e, ca.mtimes(P, e))
+    kt = k - star
+    V = Ve + ca.dot(kt, ca.mtimes(W, kt))
+    eQe = ca.dot(e, ca.mtimes(Q, e))
+    delta = ca.dot(kt[:n], x) + kt[n] * r - ca.dot(kt[n + 1:], phi)
+    d = (b / b_l - 1) * (ca.dot(am, x) + bm * r) + ca.dot(th - (b / b_l) * th_l, phi)
+    L = 2 * s * ((b - sg * ca.fabs(b_l)) * delta + d)
+    law_in = [t, x, xm, r, k, p]
+    lyap_in = [*law_in, th, b, ell]
+    fns = (engine.Function("mrac_step", law_in, [u, dk]),
+           engine.Function("mrac_out", law_in, [u, e, Ve, k]),
+           engine.Function("mrac_lyapunov", lyap_in, [V, eQe, L]),
+           engine.Function("mrac_dV", lyap_in, [ca.gradient(V, ca.vertcat(x, xm, k))]))
+    cache[key] = fns
+    return fns
 
 
 def mrac_controller(system: StrictFeedback, direction: int, bandwidth: float = 2.0, Am=None,
@@ -585,17 +654,19 @@ def _ells(loop, theta_l, b_l):
 
 
 class _Pieces:
-    """Everything V, V' and L need, from the loop's parameters."""
+    """The constants V, V' and L need, from the loop's parameters (the formulas: the law's
+    graphs ``lyap`` and ``dV``)."""
 
     def __init__(self, loop, params, theta_l, b_l):
         info = _parts(loop)
         self.ctrl = info["controller"]
         self.law = _law(self.ctrl)
-        merged = merged_params(loop, self.ctrl, params)
-        self.c = self.law.constants(merged)
+        self.params = merged_params(loop, self.ctrl, params)
+        self.c = self.law.constants(self.params)
+        self.pvec = self.law.pvector(self.params)
         self.lay = _layout(loop)
         self.theta_l, self.b_l = _ells(loop, theta_l, b_l)
-        g = ideal_gains(self.ctrl, self.theta_l, self.b_l, merged)
+        g = ideal_gains(self.ctrl, self.theta_l, self.b_l, self.params)
         self.star = np.concatenate([g["kx"], [g["kr"]], g["w"]])
         c, n, q = self.c, self.law.n, self.law.q
         W = np.zeros((n + 1 + q, n + 1 + q))  # |b_l| blockdiag(Gx^-1, 1/gr, Gw^-1)
@@ -604,8 +675,11 @@ class _Pieces:
         W[n + 1:, n + 1:] = np.linalg.inv(c["gamma_w"])
         self.W = abs(self.b_l) * W
         self.am, self.bm = c["Am"][-1], -c["Am"][-1, 0]
+        self.ell = np.concatenate([self.star, self.W.ravel(), self.theta_l, [self.b_l],
+                                   self.am, [self.bm]])
         sig = plant_signals(info["plant"])
         self.theta_sig, self.b_sig = sig.get("theta"), sig.get("b")
+        self.lyap = self.law.lyapunov_graphs[0].fresh()
 
     def split(self, X):
         (p0, p1), (c0, c1), (r0, r1) = (self.lay[k] for k in ("plant", "controller",
@@ -620,27 +694,39 @@ class _Pieces:
             return X[r1 - 1]
         return r_of_t(t)
 
-    def V(self, X):
-        x, xm, k = self.split(X)
-        e = x - xm
-        kt = k - self.star
-        return float(e @ self.c["P"] @ e + kt @ self.W @ kt)
+    def _signals(self, T, signals: bool):
+        """theta(t) (q, len(T)) and b(t) (len(T)); the constants of V where only V is asked."""
+        if not signals:  # V does not depend on theta, b
+            return (np.broadcast_to(self.theta_l[:, None], (self.law.q, T.size)),
+                    np.full(T.size, self.b_l))
+        if self.theta_sig is None or self.b_sig is None:
+            raise InputError("the leftover L needs the plant's theta(t) and b(t): the plant is "
+                             "not one of adaptivebook's (StrictFeedback.plant)")
+        th = [np.asarray(self.theta_sig(t), float).ravel() for t in T]
+        return (np.column_stack(th) if th else np.zeros((self.law.q, 0)),
+                np.array([float(self.b_sig.value(t)) for t in T]))
 
-    def leftover(self, t, X, r):
-        x, xm, k = self.split(X)
-        n = self.law.n
-        e = x - xm
-        s = float(self.c["PB"] @ e)
-        phi = self.law.phi(x)
-        th = np.asarray(self.theta_sig(t), float).ravel()
-        b = self.b_sig.value(t)
-        kt = k - self.star
-        delta = float(kt[:n] @ x + kt[n] * r - kt[n + 1:] @ phi)
-        d = ((b / self.b_l - 1) * float(self.am @ x + self.bm * r)
-             + float((th - (b / self.b_l) * self.theta_l) @ phi))
-        sg = self.c["direction"]
-        return {"eQe": float(e @ self.c["Q"] @ e),
-                "L": 2 * s * ((b - sg * abs(self.b_l)) * delta + d)}
+    def columns(self, T, XS, R, signals: bool = True) -> np.ndarray:
+        """The inputs of the graphs ``lyap``, ``dV`` at samples ``(T, XS)`` (loop states),
+        ``R`` the command ``r`` (used when the model has no state ``rm``)."""
+        T = np.atleast_1d(np.asarray(T, float))
+        x, xm, k = self.split(XS)
+        r0, r1 = self.lay["reference"]
+        rm = XS[r1 - 1] if r1 - r0 > self.law.n else np.broadcast_to(R, T.shape)
+        th, b = self._signals(T, signals)
+        const = np.broadcast_to(self.pvec[:, None], (self.pvec.size, T.size))
+        ell = np.broadcast_to(self.ell[:, None], (self.ell.size, T.size))
+        return np.vstack([T[None], x, xm, rm[None], k, const, th, b[None], ell])
+
+    def terms(self, T, XS, R, signals: bool = True) -> np.ndarray:
+        """``[V, e' Q e, L]`` (3, len(T)) at samples (``signals=False``: V only is right)."""
+        return self.lyap.many(self.columns(T, XS, R, signals))
+
+    def integrands(self, t, X, r) -> np.ndarray:
+        """``[e' Q e, L]`` at one loop state (the generic path's quadratures)."""
+        self.lyap.inbuf[:] = self.columns(t, X[:, None], r)[:, 0]
+        self.lyap.trigger()
+        return self.lyap.outbuf[1:3].copy()
 
 
 def lyapunov_rate(loop, t: float, X, params: dict | None = None, theta_l=None,
@@ -674,27 +760,26 @@ def lyapunov_rate(loop, t: float, X, params: dict | None = None, theta_l=None,
         raise InputError(f"X has {X.size} entries, the loop has {loop.nstates} states "
                          f"{loop.state_labels}")
     f = np.asarray(loop.dynamics(t, X, [], params), float)
-    x, xm, k = pc.split(X)
-    dx, dxm, dk = pc.split(f)
-    e, de = x - xm, dx - dxm
-    kt = k - pc.star
-    Vdot = float(2 * e @ pc.c["P"] @ de + 2 * kt @ pc.W @ dk)
     sig = loop.signal
     r = pc.rm(X, t, lambda tt: float(np.asarray(sig(tt)).ravel()[0]))
-    lo = pc.leftover(t, X, r)
-    return {"Vdot": Vdot, "minus_eQe": -lo["eQe"], "L": lo["L"], "V": pc.V(X)}
+    col = pc.columns(t, X[:, None], r)
+    V, eQe, L = pc.lyap.many(col)[:, 0]
+    grad = pc.law.lyapunov_graphs[1].many(col)[:, 0]  # dV/d(x, xm, k)
+    Vdot = float(grad @ np.concatenate(pc.split(f)))
+    return {"Vdot": Vdot, "minus_eQe": -float(eQe), "L": float(L), "V": float(V)}
 
 
 # ----------------------------------------------------------------------------- simulation
 class _FusedMRAC(FusedGraph):
     """Plant (1), MRAC law, reference model and the two quadratures as ONE expression graph.
 
-    ``[t, x_plant, kx, kr, w, x_ref, theta, b, r, constants] -> [x', e' Q e, L, u,
-    checksum]``, called through buffers, with its exact Jacobian for the implicit
-    solvers; ``theta(t)``, ``b(t)`` and the command ``r(t)`` are read once per segment
-    (they are constant on it). Only for an adaptivebook plant, a ``StateSpace``
-    reference and a command with breakpoints; :func:`simulate_mrac` checks it against
-    the interconnection's own ``dynamics`` at a perturbed state before using it.
+    ``[t, x_plant, kx, kr, w, x_ref, theta, b, r, p, ell] -> [x', e' Q e, L, u,
+    checksum]`` (``p``, ``ell``: the law's constants and those of V), called through
+    buffers, with its exact Jacobian for the implicit solvers; the law's part is the
+    law's own graphs (:func:`_law_graphs`), so it is python-control's update and output
+    functions exactly. ``theta(t)``, ``b(t)`` and the command ``r(t)`` are read once per
+    segment (they are constant on it). Only for an adaptivebook plant, a ``StateSpace``
+    reference and a command with breakpoints.
     """
 
     def __init__(self, loop, pc, quadratures=True):
@@ -710,19 +795,16 @@ class _FusedMRAC(FusedGraph):
         self.nx = loop.nstates
         self.quad = bool(quadratures)
         self.nout = self.nx + (2 if self.quad else 0)
-        c, n, q = pc.c, self.law.n, self.law.q
-        self.consts = np.concatenate([
-            c["PB"], c["P"].ravel(), c["Q"].ravel(), c["gamma_x"].ravel(), [c["gamma_r"]],
-            c["gamma_w"].ravel(), [c["direction"]], pc.star, np.ravel(pc.theta_l), [pc.b_l],
-            np.ravel(pc.am), [pc.bm]])
-        key = ("fused_mrac", 2, n, q, self.A.tobytes(), self.B.tobytes(), self.C.tobytes(),
+        self.consts = np.concatenate([pc.pvec, pc.ell])
+        key = ("fused_mrac", 3, self.A.tobytes(), self.B.tobytes(), self.C.tobytes(),
                self.D.tobytes(), self.lay["plant"], self.lay["controller"],
                self.lay["reference"])
         cache = self.system._cache
         if key not in cache:
             cache[key] = self._graph()
         self.fn = cache[key].fresh()
-        n_sig = 1 + self.nx + q + 2
+        self.out_fn = self.law.graphs[1].fresh()
+        n_sig = 1 + self.nx + self.law.q + 2
         self.fn.inbuf[n_sig:] = self.consts
 
     def _graph(self):
@@ -731,41 +813,28 @@ class _FusedMRAC(FusedGraph):
         X = engine.symbols("X", nx)
         th = engine.symbols("theta", q)
         b, r = ca.SX.sym("b"), ca.SX.sym("r")
-        sizes = [n, n * n, n * n, n * n, 1, q * q, 1, n + 1 + q, q, 1, n, 1]
-        p = [engine.symbols(f"p{i}", m) for i, m in enumerate(sizes)]
-        PB, P, Q, Gx, gr, Gw, sg, star, th_l, b_l, am, bm = [
-            ca.reshape(ca.vertcat(*v), int(np.sqrt(len(v))), int(np.sqrt(len(v))))
-            if i in (1, 2, 3, 5) else ca.vertcat(*v) for i, v in enumerate(p)]
+        p, ell = ca.SX.sym("p", self.law.n_p), ca.SX.sym("ell", self.law.n_ell)
         (p0, p1), (c0, c1), (r0, r1) = (self.lay[k] for k in ("plant", "controller",
                                                                "reference"))
         x, k, xr = ca.vertcat(*X[p0:p1]), ca.vertcat(*X[c0:c1]), ca.vertcat(*X[r0:r1])
         yr = ca.mtimes(ca.DM(self.C), xr) + ca.DM(self.D) * r
-        xm, rm = yr[:n], yr[n]
-        phi = _phi_sx(self.system, X[p0:p1])
-        u = ca.dot(k[:n], x) + k[n] * rm - ca.dot(k[n + 1:], phi)
-        e = x - xm
-        s_ = ca.dot(PB, e)
+        law_in = ca.vertcat(t, x, yr[:n], yr[n], k, p)
+        step, lyap = self.law.graphs[0].graph, self.law.lyapunov_graphs[0].graph
+        u_dk = step.call([law_in])[0]
+        u = u_dk[0]
+        terms = lyap.call([ca.vertcat(law_in, *th, b, ell)])[0]
         dX = [None] * nx
         dxp = self.system.sx_dynamics(list(X[p0:p1]), list(th), b, u)
         for i in range(n):
             dX[p0 + i] = dxp[i]
-        dk = ca.vertcat(-sg * s_ * ca.mtimes(Gx, x), -sg * s_ * gr * rm,
-                        sg * s_ * ca.mtimes(Gw, phi))
         for i in range(n + 1 + q):
-            dX[c0 + i] = dk[i]
+            dX[c0 + i] = u_dk[1 + i]
         dxr = ca.mtimes(ca.DM(self.A), xr) + ca.DM(self.B) * r
         for i in range(r1 - r0):
             dX[r0 + i] = dxr[i]
-        kt = k - star
-        delta = ca.dot(kt[:n], x) + kt[n] * rm - ca.dot(kt[n + 1:], phi)
-        d = (b / b_l - 1) * (ca.dot(am, x) + bm * rm) + ca.dot(
-            ca.vertcat(*th) - (b / b_l) * th_l, phi)
-        eQe = ca.dot(e, ca.mtimes(Q, e))
-        L = 2 * s_ * ((b - sg * ca.fabs(b_l)) * delta + d)
-        outs = [*dX, eQe, L]  # the quadratures are integrated when self.quad (nout)
+        outs = [*dX, terms[1], terms[2]]  # the quadratures are integrated when self.quad (nout)
         check = sum(outs[1:], outs[0])
-        return engine.Function("mrac_loop", [t, *X, *th, b, r, *[v for vs in p for v in vs]],
-                               [*outs, u, check])
+        return engine.Function("mrac_loop", [t, *X, *th, b, r, p, ell], [*outs, u, check])
 
     @staticmethod
     def usable(loop) -> bool:
@@ -812,19 +881,16 @@ class _FusedMRAC(FusedGraph):
                                   f"{bad[0] if bad else '?'})", t)
 
     def outputs_many(self, T, XS):
-        """The loop's outputs (plant, controller, reference, ``r``) in numpy."""
+        """The loop's outputs (plant, controller: the law's graph ``out``, reference, ``r``)."""
         (p0, p1), (c0, c1), (r0, r1) = (self.lay[k] for k in ("plant", "controller",
                                                                "reference"))
         n = self.law.n
         x, k, xr = XS[p0:p1], XS[c0:c1], XS[r0:r1]
         r = np.array([float(np.asarray(self.signal(t)).ravel()[0]) for t in T])
         yr = self.C @ xr + self.D[:, None] * r[None, :]
-        xm, rm = yr[:n], yr[n]
-        phi = np.column_stack([self.law.phi(xx) for xx in x.T]) if T.size else x[:0]
-        u = (k[:n] * x).sum(0) + k[n] * rm - (k[n + 1:] * phi).sum(0)
-        e = x - xm
-        Ve = np.einsum("it,ij,jt->t", e, self.pc.c["P"], e)
-        return np.vstack([x, u[None], e, Ve[None], k, yr, r[None]])
+        yc = self.law.outputs_many(T, k, np.vstack([x, yr[:n + 1]]), self.pc.params,
+                                   fn=self.out_fn)
+        return np.vstack([x, yc, yr, r[None]])
 
     def outputs(self, t, X):
         return self.outputs_many(np.array([t]), np.asarray(X, float)[:self.nx, None])[:, 0]
@@ -838,8 +904,8 @@ def _phi_sx(system, x):
 
 
 class _MRACRhs:
-    """The loop's right-hand side (``base``: the numpy law or python-control's) plus the two
-    quadratures ``e' Q e`` and ``L`` of :func:`mrac_dissipation`, for the one integrator."""
+    """The loop's right-hand side (``base``: python-control's) plus the two quadratures
+    ``e' Q e`` and ``L`` of :func:`mrac_dissipation` (the law's graph ``lyap``)."""
 
     jac = None
 
@@ -856,8 +922,8 @@ class _MRACRhs:
             raise MRACSimulationError(f"a derivative is not finite at t={t:.9g} s", t)
         if not self.quad:
             return dX
-        lo = self.pc.leftover(t, X[:self.ns], self.pc.rm(X, t, self.r_of_t))
-        return np.concatenate([dX, [lo["eQe"], lo["L"]]])
+        X = X[:self.ns]
+        return np.concatenate([dX, self.pc.integrands(t, X, self.pc.rm(X, t, self.r_of_t))])
 
     def outputs(self, t, X):
         return self.outputs_many(np.array([t]), np.asarray(X, float)[:, None])[:, 0]
@@ -903,8 +969,8 @@ def simulate_mrac(loop, tf: float, x0, params: dict | None = None, xm0=None,
     **options
         The options of :func:`adaptivebook.sim.simulator.simulate` (one table for every
         loop kind). ``fast=True`` integrates the loop as one expression graph
-        (checked against the interconnection's ``dynamics`` and ``output`` at a
-        perturbed state) instead of python-control's ``dynamics``; that graph runs
+        (the law's own graphs, composed with the plant's and the reference model's)
+        instead of python-control's ``dynamics``; that graph runs
         in CVODES (``backend="auto"`` or ``"sundials"``) when theta, b and the
         command have expressions of t, else on scipy, and ``res.backend_reason``
         says which and why.
@@ -969,7 +1035,6 @@ def _run(loop, tf, x0, params, xm0, theta_l, b_l, *, method, rtol, atol, n_point
     check_segments(signals, 0.0, tf)
     cuts = [0.0] + merged_breakpoints(signals, 0.0, tf) + [tf]
     ns = loop.nstates
-    u_empty = np.zeros(0)
     if cmd_sig is not None:
         def r_of_t(t):
             return float(np.asarray(cmd_sig(t)).ravel()[0])
@@ -979,23 +1044,7 @@ def _run(loop, tf, x0, params, xm0, theta_l, b_l, *, method, rtol, atol, n_point
         def r_of_t(t):
             return float(cmd.output(t, [], [])[cmd.output_labels.index("r")])
 
-    fused = None
-    if fast and _FusedMRAC.usable(loop):
-        fused = _FusedMRAC(loop, pc, quadratures)
-        # the same law twice: refuse the fused graph if it disagrees with python-control's
-        # at a perturbed state inside the first segment (x0 alone is often all zeros)
-        tc = 0.5 * cuts[1]
-        Xc = X0 + 0.1 * np.random.default_rng(0).standard_normal(X0.size)
-        fused.start_segment(cuts[0], cuts[1])
-        want = np.asarray(loop.dynamics(tc, Xc, u_empty, params), float)
-        got = fused.rhs(tc, np.concatenate([Xc, [0.0, 0.0]]))[:ns]
-        y_want = np.asarray(loop.output(tc, Xc, u_empty, params), float)
-        y_got = fused.outputs(tc, Xc)
-        scale = 1e-9 * (1.0 + np.abs(want).max() + np.abs(y_want).max())
-        if not (np.allclose(got, want, rtol=0, atol=scale)
-                and np.allclose(y_got, y_want, rtol=0, atol=scale)):
-            fused = None
-
+    fused = _FusedMRAC(loop, pc, quadratures) if fast and _FusedMRAC.usable(loop) else None
     rhs_obj = fused or _MRACRhs(GenericLoop(loop, params), pc, r_of_t, ns, quadratures)
     if quadratures:
         X0 = np.concatenate([X0, [0.0, 0.0]])
@@ -1016,7 +1065,7 @@ def _run(loop, tf, x0, params, xm0, theta_l, b_l, *, method, rtol, atol, n_point
         quadratures=quad, path="fused" if fused is not None else "generic",
         path_why="" if fused is not None else (
             "fast=False" if not fast else "not an adaptivebook plant, StateSpace reference "
-            "and command signal, or the fused graph disagreed with python-control's dynamics"),
+            "and command signal"),
         backend=(ran, reason),
         wall0=wall0, tolerances=(rtol, atol, ran_method), breakpoints=cuts[1:-1],
         ell=(pc.theta_l, pc.b_l), fast=fused is not None)
@@ -1036,11 +1085,8 @@ def mrac_lyapunov(res, theta_l=None, b_l=None) -> np.ndarray:
     ``theta_l``, ``b_l`` default to those of the run (``res.ell``).
     """
     th, b = res.ell if theta_l is None and b_l is None else (theta_l, b_l)
-    return _lyapunov(res, _Pieces(res.loop, res.sim_params, th, b))
-
-
-def _lyapunov(res, pc) -> np.ndarray:
-    return np.array([pc.V(X) for X in res.states.T])
+    pc = _Pieces(res.loop, res.sim_params, th, b)
+    return pc.terms(res.time, res.states, 0.0, signals=False)[0]
 
 
 def mrac_dissipation(res) -> Dissipation:
@@ -1054,16 +1100,14 @@ def mrac_dissipation(res) -> Dissipation:
     equal to ``res.ell``, whatever the integrator's round-off in the quadrature
     ``res.quadratures["int_L"]``).
     """
-    pc = _Pieces(res.loop, res.sim_params, *res.ell)
-    V = _lyapunov(res, pc)
     q = getattr(res, "quadratures", None)
     if q is None:
         raise InputError("mrac_dissipation needs the run's quadratures int e'Qe and int L: "
                          "simulate with quadratures=True (the default)")
+    pc = _Pieces(res.loop, res.sim_params, *res.ell)
+    V, _, L = pc.terms(res.time, res.states, res.outputs[res.output_labels.index("r")])
     D = V - V[0] + q["int_eQe"] - q["int_L"]
-    r = res.outputs[res.output_labels.index("r")]
-    L_max = max((abs(pc.leftover(t, X, pc.rm(X, t, lambda _t, rj=rj: rj))["L"])
-                 for t, X, rj in zip(res.time, res.states.T, r)), default=0.0)
+    L_max = float(np.max(np.abs(L))) if L.size else 0.0
     return Dissipation.from_D(V, D, dissipated=float(q["int_eQe"][-1]),
                               relative=float(np.max(np.abs(D)) / V[0]), L_max=L_max,
                               int_L=q["int_L"], int_eQe=q["int_eQe"],
