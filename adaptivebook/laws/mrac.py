@@ -66,8 +66,14 @@ Blocks: :func:`mrac_reference_model` (``ct.ss``, input ``r``, outputs
 ``xm1..xmn`` and ``rm``, the command the model sees), :func:`mrac_controller`
 (a ``NonlinearIOSystem`` with inputs ``x1..xn, xm1..xmn, r``), :func:`mrac_loop`
 (interconnection by signal name with a command) and :func:`simulate_mrac`
-(``solve_ivp`` on the interconnection's public ``dynamics``, restarting at
-every jump of :math:`\theta(t)`, :math:`b(t)` and of the command).
+(the loop as one graph, or python-control's ``dynamics``, restarting at every jump
+of :math:`\theta(t)`, :math:`b(t)` and of the command).
+
+The law and its Lyapunov terms are written once, as expression graphs
+(:func:`_law_graphs`: :math:`u`, the updates, the controller's outputs, :math:`V`,
+:math:`e^\top Q e`, :math:`L`): the controller's python-control update and output
+functions, the fused loop graph, the quadratures of either path and
+:func:`mrac_lyapunov`, :func:`mrac_dissipation`, :func:`lyapunov_rate` evaluate them.
 """
 
 from __future__ import annotations
@@ -1083,6 +1089,21 @@ def mrac_lyapunov(res, theta_l=None, b_l=None) -> np.ndarray:
     ``theta_l``, ``b_l``).
 
     ``theta_l``, ``b_l`` default to those of the run (``res.ell``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from adaptivebook.laws.mrac import mrac_controller, mrac_loop, mrac_lyapunov
+    >>> from adaptivebook.laws.mrac import mrac_reference_model, simulate_mrac
+    >>> import adaptivebook as ab
+    >>> from adaptivebook.model.references import SquareWave
+    >>> wing = ab.wingrock_system()
+    >>> loop = mrac_loop(wing.plant(theta=ab.paper.THETA_NOMINAL, b=-2.0),
+    ...                  mrac_controller(wing, direction=-1, gamma_w=5.0),
+    ...                  mrac_reference_model(2), SquareWave(0.2, 10.0))
+    >>> V = mrac_lyapunov(simulate_mrac(loop, tf=2.0, x0=[0.1, 0.0]))
+    >>> bool(np.all(np.diff(V) <= 1e-9 * V[0]) and V[-1] < V[0])  # constant theta, b
+    True
     """
     th, b = res.ell if theta_l is None and b_l is None else (theta_l, b_l)
     pc = _Pieces(res.loop, res.sim_params, th, b)
