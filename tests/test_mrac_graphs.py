@@ -17,6 +17,7 @@ import pytest
 import adaptivebook as ab
 from adaptivebook import mrac as mr
 from adaptivebook.integration.backends import GenericLoop
+from adaptivebook.sim.fused import FusedLoop
 from adaptivebook.laws.tracking import SquareWave
 
 WING = ab.wingrock_system()
@@ -53,7 +54,7 @@ def test_python_control_functions_equal_the_fused_graph_at_random_states(smooth,
     loop = _loop(smooth, switching)
     ctrl = loop.controller
     pc = mr._Pieces(loop, {}, None, None)
-    fused = mr._FusedMRAC(loop, pc)
+    fused = FusedLoop(loop, {})  # the one fused loop, MRAC's law in it
     (p0, p1), (c0, c1), (r0, r1) = (pc.lay[k] for k in ("plant", "controller", "reference"))
     nx = loop.nstates
     for t, X in _states(loop, 11):
@@ -77,9 +78,10 @@ def test_generic_quadratures_equal_the_fused_ones(smooth, switching):
     """The generic path's right-hand side, quadratures included, is the fused one (round-off),
     and the two paths' integrals of e'Qe and L agree along a run (solver tolerance)."""
     loop = _loop(smooth, switching)
-    pc = mr._Pieces(loop, {}, None, None)
-    fused = mr._FusedMRAC(loop, pc)
-    generic = mr._MRACRhs(GenericLoop(loop, {}), pc, _r_of_t(loop), loop.nstates)
+    law = mr._law(loop.controller)
+    fused = FusedLoop(loop, {})
+    generic = GenericLoop(loop, {}, quadratures=law.quadrature_fn(loop, loop.controller.params,
+                                                                   {}))
     for t, X in _states(loop, 5):
         fused.start_segment(t, t)
         Xq = np.concatenate([X, [0.0, 0.0]])

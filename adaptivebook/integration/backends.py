@@ -268,23 +268,34 @@ def _fused_jacobian(fn, nx):
 
 
 class GenericLoop:
-    """Any closed loop through python-control's public ``dynamics``/``output`` (slower)."""
+    """Any closed loop through python-control's public ``dynamics``/``output`` (slower).
 
-    def __init__(self, loop, params):
+    ``quadratures`` is an optional ``q(t, X)`` whose values the solver integrates along
+    with the states (a law's dissipation integrands on this route).
+    """
+
+    def __init__(self, loop, params, quadratures=None):
         self.loop = loop
         self.params = dict(params or {})
         self.u = np.zeros(0)
-        self.nout = loop.nstates
+        self.quad = quadratures
+        self.nx = loop.nstates
+        self.nout = loop.nstates + (2 if quadratures is not None else 0)
         self.jac = None
 
     def start_segment(self, ta, tb):
         pass
 
     def rhs(self, t, X):
-        return np.asarray(self.loop.dynamics(t, X, self.u, self.params), dtype=float)
+        dX = np.asarray(self.loop.dynamics(t, X[:self.nx], self.u, self.params), dtype=float)
+        if self.quad is None:
+            return dX
+        if not np.all(np.isfinite(dX)):  # named by the integrator's own finite check
+            return np.concatenate([dX, [np.nan, np.nan]])
+        return np.concatenate([dX, self.quad(t, X[:self.nx])])
 
     def outputs(self, t, X):
-        return np.asarray(self.loop.output(t, X, self.u, self.params), dtype=float)
+        return np.asarray(self.loop.output(t, X[:self.nx], self.u, self.params), dtype=float)
 
     def outputs_many(self, T, XS):
         return None

@@ -325,6 +325,11 @@ class Law:
         """Numbers the law's quadratures need beyond its constants (none by default)."""
         return np.zeros(0)
 
+    def quadrature_fn(self, loop, params: dict, options: dict):
+        """``q(t, X)``: the quadratures' integrands on python-control's route (``None``: the
+        generic path integrates none, and the analysis falls back to sums over samples)."""
+        return None
+
     #: the error a failed run of this law raises (a subclass of SimulationError)
     simulation_error = SimulationError
     #: the title of a run's response

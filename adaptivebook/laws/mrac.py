@@ -78,9 +78,6 @@ functions, the fused loop graph, the quadratures of either path and
 
 from __future__ import annotations
 
-import math
-import time as _time
-
 import casadi as ca
 import control as ct
 import numpy as np
@@ -93,25 +90,13 @@ from ..core.results import Dissipation, signal
 from ..core.validation import (
     InputError,
     InputTypeError,
-    check_params,
     check_positive,
     check_real,
     check_real_array,
-    check_segments,
     check_spd,
     check_vector,
 )
-from ..integration import sundials as _sundials
-from ..integration.backends import (
-    FusedGraph,
-    GenericLoop,
-    checked_options,
-    integrate,
-    peak_of,
-    response,
-)
 from ..loop.connect import Loop, connect, loop_of
-from ..model.signals import Constant, Switching, merged_breakpoints
 from ..model.systems import StrictFeedback, plant_signals
 from .base import GraphLaw
 
@@ -121,7 +106,6 @@ __all__ = [
     "mrac_controller",
     "ideal_gains",
     "mrac_loop",
-    "simulate_mrac",
     "lyapunov_rate",
     "mrac_lyapunov",
     "mrac_dissipation",
@@ -342,11 +326,40 @@ class _MRACLaw(GraphLaw):
         return mrac_loop(plant, controller, reference, command, name=name,
                          check_assumptions=check_assumptions)
 
-    def run(self, loop, tf, x0, params=None, **options):
-        """Simulate a loop of this law (what :func:`~adaptivebook.sim.simulator.simulate`
-        calls, with its options checked)."""
-        loop_of(loop, "mrac").check_params_unchanged()
-        return _run(loop, tf, x0, params, None, None, None, **options)
+    # the run (the contract of laws.base.Law) ----------------------------------------------
+    run_title = "MRAC simulation"
+
+    def initial_state(self, params: dict) -> np.ndarray:
+        """``kx0, kr0, w0`` under ``params``."""
+        c = self.constants(params)
+        return np.concatenate([c["kx0"], [c["kr0"]], c["w0"]])
+
+    def claim_numbers(self, loop, params: dict, options: dict) -> np.ndarray:
+        """``ell``: the constants :math:`V` and :math:`L` are built on (``theta_l``, ``b_l``)."""
+        return _Pieces(loop, params, options.get("theta_l"), options.get("b_l")).ell
+
+    def quadrature_sx(self, t, step, inputs, xc, p, truth: dict, c) -> list:
+        """:math:`e^\top Q e` and :math:`L` (the law's graph ``lyap``) with the true
+        :math:`\theta`, :math:`b`."""
+        flat = ca.vertcat(t, *inputs, *xc, p, *truth["theta"], truth["b"], c)
+        terms = self.lyapunov_graphs[0].graph.call([flat])[0]
+        return [terms[1], terms[2]]
+
+    def quadrature_fn(self, loop, params: dict, options: dict):
+        """``q(t, X)``: the same two integrands on python-control's route (the generic path)."""
+        pc = _Pieces(loop, params, options.get("theta_l"), options.get("b_l"))
+        sig, cmd = loop.signal, loop.command
+
+        def r_of_t(t):
+            if sig is not None:
+                return float(np.asarray(sig(t)).ravel()[0])
+            return float(cmd.output(t, [], [])[cmd.output_labels.index("r")])
+
+        return lambda t, X: pc.integrands(t, X, pc.rm(X, t, r_of_t))
+
+    def result_extras(self, loop, params: dict, claims: dict) -> dict:
+        """``ell``: the ``(theta_l, b_l)`` the run's ``V`` and ``L`` are built on."""
+        return {"ell": _ells(loop, claims.get("theta_l"), claims.get("b_l"))}
 
     # the claims (the contract of laws.base.Law) -------------------------------------------
     family = "mrac"
@@ -803,167 +816,11 @@ def lyapunov_rate(loop, t: float, X, params: dict | None = None, theta_l=None,
 
 
 # ----------------------------------------------------------------------------- simulation
-class _FusedMRAC(FusedGraph):
-    """Plant (1), MRAC law, reference model and the two quadratures as ONE expression graph.
-
-    ``[t, x_plant, kx, kr, w, x_ref, theta, b, r, p, ell] -> [x', e' Q e, L, u,
-    checksum]`` (``p``, ``ell``: the law's constants and those of V), called through
-    buffers, with its exact Jacobian for the implicit solvers; the law's part is the
-    law's own graphs (:func:`_law_graphs`), so it is python-control's update and output
-    functions exactly. ``theta(t)``, ``b(t)`` and the command ``r(t)`` are read once per
-    segment (they are constant on it). Only for an adaptivebook plant, a ``StateSpace``
-    reference and a command with breakpoints.
-    """
-
-    def __init__(self, loop, pc, quadratures=True):
-        info = _parts(loop)
-        self.pc, self.law = pc, pc.law
-        self.signal = loop.signal
-        sig = plant_signals(info["plant"])
-        self.system = sig["system"]
-        ref = info["reference"]
-        self.A, self.B = np.asarray(ref.A, float), np.asarray(ref.B, float)[:, 0]
-        self.C, self.D = np.asarray(ref.C, float), np.asarray(ref.D, float)[:, 0]
-        self.lay = pc.lay
-        self.nx = loop.nstates
-        self.quad = bool(quadratures)
-        self.nout = self.nx + (2 if self.quad else 0)
-        self.consts = np.concatenate([pc.pvec, pc.ell])
-        key = ("fused_mrac", 3, self.A.tobytes(), self.B.tobytes(), self.C.tobytes(),
-               self.D.tobytes(), self.lay["plant"], self.lay["controller"],
-               self.lay["reference"])
-        cache = self.system._cache
-        if key not in cache:
-            cache[key] = self._graph()
-        self.fn = cache[key].fresh()
-        self.out_fn = self.law.graphs[1].fresh()
-        n_sig = 1 + self.nx + self.law.q + 2
-        self.fn.inbuf[n_sig:] = self.consts
-
-    def _graph(self):
-        n, q, nx = self.law.n, self.law.q, self.nx
-        t = ca.SX.sym("t")
-        X = engine.symbols("X", nx)
-        th = engine.symbols("theta", q)
-        b, r = ca.SX.sym("b"), ca.SX.sym("r")
-        p, ell = ca.SX.sym("p", self.law.n_p), ca.SX.sym("ell", self.law.n_ell)
-        (p0, p1), (c0, c1), (r0, r1) = (self.lay[k] for k in ("plant", "controller",
-                                                               "reference"))
-        x, k, xr = ca.vertcat(*X[p0:p1]), ca.vertcat(*X[c0:c1]), ca.vertcat(*X[r0:r1])
-        yr = ca.mtimes(ca.DM(self.C), xr) + ca.DM(self.D) * r
-        law_in = ca.vertcat(t, x, yr[:n], yr[n], k, p)
-        step, lyap = self.law.graphs[0].graph, self.law.lyapunov_graphs[0].graph
-        u_dk = step.call([law_in])[0]
-        u = u_dk[0]
-        terms = lyap.call([ca.vertcat(law_in, *th, b, ell)])[0]
-        dX = [None] * nx
-        dxp = self.system.sx_dynamics(list(X[p0:p1]), list(th), b, u)
-        for i in range(n):
-            dX[p0 + i] = dxp[i]
-        for i in range(n + 1 + q):
-            dX[c0 + i] = u_dk[1 + i]
-        dxr = ca.mtimes(ca.DM(self.A), xr) + ca.DM(self.B) * r
-        for i in range(r1 - r0):
-            dX[r0 + i] = dxr[i]
-        outs = [*dX, terms[1], terms[2]]  # the quadratures are integrated when self.quad (nout)
-        check = sum(outs[1:], outs[0])
-        return engine.Function("mrac_loop", [t, *X, *th, b, r, p, ell], [*outs, u, check])
-
-    @staticmethod
-    def usable(loop) -> bool:
-        info = _parts(loop)
-        sig = plant_signals(info["plant"])
-        return (sig.get("role") == "plant" and info["plant"].outfcn is None
-                and isinstance(info["reference"], ct.StateSpace) and loop.signal is not None
-                and list(info["plant"].output_labels) == list(info["plant"].state_labels))
-
-    def signal_slots(self) -> list:
-        """``(input index, signal)`` of the time-varying inputs: theta, b and the command r."""
-        i = 1 + self.nx
-        return [(i, self.pc.theta_sig), (i + self.law.q, self.pc.b_sig),
-                (i + self.law.q + 1, self.signal)]
-
-    def _value(self, which, t):
-        if which == "theta":
-            return np.asarray(self.pc.theta_sig(t), float).ravel()
-        if which == "b":
-            return float(self.pc.b_sig.value(t))
-        return float(np.asarray(self.signal(t)).ravel()[0])
-
-    def start_segment(self, ta, tb):
-        """Fix the signals that are constant between their jumps (their midpoint value)."""
-        tm = 0.5 * (ta + tb)
-        sigs = {"theta": self.pc.theta_sig, "b": self.pc.b_sig, "r": self.signal}
-        self._const = {k: isinstance(v, (Constant, Switching))
-                       or getattr(v, "constant_between_breakpoints", False)
-                       for k, v in sigs.items()}
-        self._at = {k: self._value(k, tm) for k in sigs}
-
-    def _varying(self, buf, t):
-        q = self.law.q
-        i = 1 + self.nx
-        v = {k: (self._at[k] if self._const[k] else self._value(k, t)) for k in self._at}
-        buf[i:i + q] = v["theta"]
-        buf[i + q] = v["b"]
-        buf[i + q + 1] = v["r"]
-
-    def fail(self, t, X):
-        out = self.fn.outbuf
-        bad = [i for i in range(self.nout) if not math.isfinite(out[i])]
-        raise MRACSimulationError(f"a derivative is not finite at t={t:.9g} s (state "
-                                  f"{bad[0] if bad else '?'})", t)
-
-    def outputs_many(self, T, XS):
-        """The loop's outputs (plant, controller: the law's graph ``out``, reference, ``r``)."""
-        (p0, p1), (c0, c1), (r0, r1) = (self.lay[k] for k in ("plant", "controller",
-                                                               "reference"))
-        n = self.law.n
-        x, k, xr = XS[p0:p1], XS[c0:c1], XS[r0:r1]
-        r = np.array([float(np.asarray(self.signal(t)).ravel()[0]) for t in T])
-        yr = self.C @ xr + self.D[:, None] * r[None, :]
-        yc = self.law.outputs_many(T, k, np.vstack([x, yr[:n + 1]]), self.pc.params,
-                                   fn=self.out_fn)
-        return np.vstack([x, yc, yr, r[None]])
-
-    def outputs(self, t, X):
-        return self.outputs_many(np.array([t]), np.asarray(X, float)[:self.nx, None])[:, 0]
-
-
 def _phi_sx(system, x):
     """``phi_n(x)`` (the last regressor row) as expression graphs."""
     mapping = dict(zip(system.states, x))
     return ca.vertcat(*[engine.from_sympy(system.phi[system.n - 1, j], mapping)
                         for j in range(system.q)])
-
-
-class _MRACRhs:
-    """The loop's right-hand side (``base``: python-control's) plus the two quadratures
-    ``e' Q e`` and ``L`` of :func:`mrac_dissipation` (the law's graph ``lyap``)."""
-
-    jac = None
-
-    def __init__(self, base, pc, r_of_t, ns, quadratures=True):
-        self.base, self.pc, self.r_of_t, self.ns = base, pc, r_of_t, ns
-        self.quad = bool(quadratures)
-
-    def start_segment(self, ta, tb):
-        pass
-
-    def rhs(self, t, X):
-        dX = self.base.rhs(t, X[:self.ns])
-        if not np.all(np.isfinite(dX)):
-            raise MRACSimulationError(f"a derivative is not finite at t={t:.9g} s", t)
-        if not self.quad:
-            return dX
-        X = X[:self.ns]
-        return np.concatenate([dX, self.pc.integrands(t, X, self.pc.rm(X, t, self.r_of_t))])
-
-    def outputs(self, t, X):
-        return self.outputs_many(np.array([t]), np.asarray(X, float)[:, None])[:, 0]
-
-    def outputs_many(self, T, XS):
-        XS = XS[:self.ns]
-        return np.column_stack([self.base.outputs(t, x) for t, x in zip(T, XS.T)])
 
 
 class MRACSimulationError(SimulationError):
@@ -973,135 +830,7 @@ class MRACSimulationError(SimulationError):
         super().__init__(message, t=t, signal=signal)
 
 
-def simulate_mrac(loop, tf: float, x0, params: dict | None = None, xm0=None,
-                  theta_l=None, b_l=None, **options) -> ct.TimeResponseData:
-    r"""Simulate a loop from :func:`mrac_loop` with the one segment integrator, restarting at jumps.
-
-    The solver restarts at every jump of the plant's :math:`\theta(t)`, :math:`b(t)`
-    and of the command. Two quadratures ride along, :math:`\int_0^t e^\top Q e` and
-    :math:`\int_0^t L` (:math:`L` built on ``theta_l``, ``b_l``, default the nominal
-    values), for :func:`mrac_dissipation`.
-
-    Parameters
-    ----------
-    loop : control.InterconnectedSystem
-        From :func:`mrac_loop`.
-    tf : float
-        Final time, s.
-    x0 : array_like
-        The plant's initial state (the estimates start from the controller's
-        ``kx0, kr0, w0``, the reference model from ``xm0`` or zero), or the
-        loop's full state.
-    params : dict, optional
-        Param overrides (``mrac_gamma_w`` ...).
-    xm0 : array_like, optional
-        The reference model's initial state (default zero).
-    theta_l, b_l : array_like and float, optional
-        The constants ``V`` and ``L`` are built on (default: the nominal
-        values of the plant's signals).
-    **options
-        The options of :func:`adaptivebook.sim.simulator.simulate` (one table for every
-        loop kind). ``fast=True`` integrates the loop as one expression graph
-        (the law's own graphs, composed with the plant's and the reference model's)
-        instead of python-control's ``dynamics``; that graph runs
-        in CVODES (``backend="auto"`` or ``"sundials"``) when theta, b and the
-        command have expressions of t, else on scipy, and ``res.backend_reason``
-        says which and why.
-
-    Returns
-    -------
-    control.TimeResponseData
-        With ``res.quadratures`` (keys ``"int_eQe"``, ``"int_L"``), ``res.nfev``,
-        ``res.wall_time``, ``res.breakpoints``, ``res.loop``, ``res.ell``.
-
-    Examples
-    --------
-    >>> from adaptivebook.laws.mrac import mrac_controller, mrac_dissipation
-    >>> from adaptivebook.laws.mrac import mrac_loop, mrac_reference_model
-    >>> from adaptivebook.laws.mrac import simulate_mrac
-    >>> import adaptivebook as ab
-    >>> from adaptivebook.model.references import SquareWave
-    >>> wing = ab.wingrock_system()
-    >>> loop = mrac_loop(wing.plant(theta=ab.paper.THETA_NOMINAL, b=-2.0),
-    ...                  mrac_controller(wing, direction=-1, gamma_w=5.0),
-    ...                  mrac_reference_model(2), SquareWave(0.2, 10.0))
-    >>> res = simulate_mrac(loop, tf=2.0, x0=[0.0, 0.0])
-    >>> d = mrac_dissipation(res)  # V(t) - V(0) + int e'Qe = 0: V never increases
-    >>> bool(d["relative"] < 1e-6 and d["L_max"] == 0.0)
-    True
-    """
-    tf, x0, opts = checked_options(loop, tf, x0, options, "simulate_mrac")
-    return _run(loop, tf, x0, params, xm0, theta_l, b_l, **opts)
-
-
-def _run(loop, tf, x0, params, xm0, theta_l, b_l, *, method, rtol, atol, n_points,
-         dense_per_step, max_rhs_per_segment, fallback, progress, t0, fast, max_step,
-         quadratures, backend):
-    """:func:`simulate_mrac` on checked options (what the MRAC law's ``run`` calls)."""
-    if t0 != 0.0:
-        raise InputError(f"t0={t0}: an MRAC loop is simulated from t0 = 0 "
-                         "(its reference model starts there)")
-    wall0 = _time.perf_counter()
-    info = _parts(loop)
-    params = check_params(params, [loop])
-    pc = _Pieces(loop, params, theta_l, b_l)
-    c = pc.c
-    plant, ref = info["plant"], info["reference"]
-    if x0.size == plant.nstates:
-        X0 = np.zeros(loop.nstates)
-        (p0, p1), (c0, c1), (r0, r1) = (pc.lay[k] for k in ("plant", "controller", "reference"))
-        X0[p0:p1] = x0
-        X0[c0:c1] = np.concatenate([c["kx0"], [c["kr0"]], c["w0"]])
-        if xm0 is not None:
-            X0[r0:r1] = check_vector(xm0, ref.nstates, "xm0")
-    elif x0.size == loop.nstates:
-        X0 = x0
-    else:
-        raise InputError(f"x0 has {x0.size} entries: give the plant's {plant.nstates} states "
-                         f"or all {loop.nstates} loop states {loop.state_labels}")
-    sig = plant_signals(plant)
-    cmd_sig = loop.signal
-    signals = [s for s in (sig.get("theta"), sig.get("b"), cmd_sig) if hasattr(s, "breakpoints")]
-    overrides = any(str(key).startswith(pc.law.prefix) for key in params)
-    if sig and loop.check_assumptions and (overrides or tf > 20.0):  # mrac_loop: [0, 20] s
-        pc.law.check_signals(sig.get("theta"), sig.get("b"), c, 0.0, tf)
-    check_segments(signals, 0.0, tf)
-    cuts = [0.0] + merged_breakpoints(signals, 0.0, tf) + [tf]
-    ns = loop.nstates
-    if cmd_sig is not None:
-        def r_of_t(t):
-            return float(np.asarray(cmd_sig(t)).ravel()[0])
-    else:
-        cmd = info["command"]
-
-        def r_of_t(t):
-            return float(cmd.output(t, [], [])[cmd.output_labels.index("r")])
-
-    fused = _FusedMRAC(loop, pc, quadratures) if fast and _FusedMRAC.usable(loop) else None
-    rhs_obj = fused or _MRACRhs(GenericLoop(loop, params), pc, r_of_t, ns, quadratures)
-    if quadratures:
-        X0 = np.concatenate([X0, [0.0, 0.0]])
-    cuts = [c for i, c in enumerate(cuts) if i == 0 or c - cuts[i - 1] > 1e-12 * max(1.0, c)]
-    (Tm, XS, seg_of, segs, nfev), ran, reason, (rtol, atol, ran_method) = _sundials.dispatch(
-        _sundials.check_backend(backend), fused, X0, cuts, lambda rtol, atol: integrate(
-            loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
-            dense_per_step=dense_per_step, max_rhs_per_segment=max_rhs_per_segment,
-            fallback=fallback, progress=progress, max_step=max_step,
-            peak=peak_of(loop, rhs_obj, ns)),
-        method=method, rtol=rtol, atol=atol, n_points=n_points, max_step=max_step,
-        max_steps=max_rhs_per_segment, progress=progress, dense_per_step=dense_per_step)
-    quad = {"int_eQe": XS[-2].copy(), "int_L": XS[-1].copy()} if quadratures else None
-    XS = XS[:ns]
-    Yout = rhs_obj.outputs_many(Tm, XS)
-    return response(
-        loop, Tm, Yout, XS, title="MRAC simulation", run=(seg_of, segs, nfev), params=params,
-        quadratures=quad, path="fused" if fused is not None else "generic",
-        path_why="" if fused is not None else (
-            "fast=False" if not fast else "not an adaptivebook plant, StateSpace reference "
-            "and command signal"),
-        backend=(ran, reason),
-        wall0=wall0, tolerances=(rtol, atol, ran_method), breakpoints=cuts[1:-1],
-        ell=(pc.theta_l, pc.b_l), fast=fused is not None)
+_MRACLaw.simulation_error = MRACSimulationError
 
 
 def mrac_lyapunov(res, theta_l=None, b_l=None) -> np.ndarray:

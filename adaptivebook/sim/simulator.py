@@ -237,7 +237,7 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
              fallback: str = "Radau", progress: bool = False, t0: float = 0.0,
              fast: bool = True, max_step: float = np.inf,
              quadratures: bool = True, backend: str = "auto", xr0=None, theta_l=None,
-             b_l=None) -> ct.TimeResponseData:
+             b_l=None, xm0=None) -> ct.TimeResponseData:
     """Simulate a closed loop from :func:`closed_loop` (or any closed ``InterconnectedSystem``).
 
     Parameters
@@ -327,8 +327,10 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
     if ours:
         loop.check_params_unchanged()
     law = law_of(loop.controller) if ours else None
-    if getattr(law, "run", None) is not None:  # MRAC: not yet a graph law
-        return law.run(loop, tf, x0, params, **options)
+    if xm0 is not None:  # MRAC's 0.2 name of xr0
+        if xr0 is not None:
+            raise InputError("give xr0 or xm0 (its 0.2 name for an MRAC loop), not both")
+        xr0 = xm0
     if "ref_x0" in params:  # 0.2's way to give the reference's initial state
         ref_x0 = params.pop("ref_x0")
         xr0 = ref_x0 if xr0 is None else xr0
@@ -453,7 +455,9 @@ def _route(loop, law, params, quadratures, claims, fast):
                     "fused", "")
     if fast and law is not None and list(loop.syslist) == [loop.plant, loop.controller]:
         return _RoutedLoop(loop, params, quadratures=quadratures), "routed", why
-    return GenericLoop(loop, params), "generic", why
+    quad = (law.quadrature_fn(loop, merged_params(loop, loop.controller, params), claims)
+            if law is not None and quadratures else None)
+    return GenericLoop(loop, params, quadratures=quad), "generic", why
 
 
 def _outputs(loop, rhs_obj, T, XS) -> np.ndarray:
