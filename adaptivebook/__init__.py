@@ -16,50 +16,17 @@ True
 """
 
 import importlib as _importlib
-import importlib.abc as _abc
-import importlib.util as _util
-import sys as _sys
 
-#: Where each module of the flat 0.2 layout lives now (``adaptivebook.<old>`` still imports).
+#: the 0.2.0 modules and where each lives now: ``import adaptivebook.<old>`` gives the module
+#: at its new place (a plain shim file of three lines each); ``adaptivebook.simulate`` is the
+#: function, and importing it as a module says where the module went
 MOVED = {
-    "errors": "core.errors", "validation": "core.validation", "params": "core.params",
-    "expressions": "core.expressions", "outdir": "core.outdir", "engine": "core.engine",
-    "signals": "model.signals", "nussbaum": "model.nussbaum", "systems": "model.systems",
-    "design": "synthesis.design",
-    "law": "laws.base", "controllers": "laws.regulation", "tracking": "laws.tracking",
-    "mrac": "laws.mrac",
-    "blocks": "model.blocks",
-    "backends": "integration.backends", "sundials": "integration.sundials",
-    "_samples": "integration.samples",
-    "simulate": "sim.simulator",
-    "analysis": "evaluation.analysis", "results": "core.results",
-    "paper": "apps.paper", "figures": "apps.figures", "studies": "apps.studies",
-    "exercises": "apps.exercises", "cli": "apps.cli",
+    "analysis": "evaluation.analysis", "cli": "apps.cli", "controllers": "laws.regulation",
+    "design": "synthesis.design", "engine": "core.engine", "exercises": "apps.exercises",
+    "figures": "apps.figures", "nussbaum": "model.nussbaum", "paper": "apps.paper",
+    "signals": "model.signals", "studies": "apps.studies", "systems": "model.systems",
+    "validation": "core.validation", "simulate": "sim.simulator",
 }
-
-
-class _Moved(_abc.MetaPathFinder, _abc.Loader):
-    """``import adaptivebook.<old>`` gives the module at its new place (the same object)."""
-
-    def find_spec(self, fullname, path=None, target=None):
-        pkg, _, old = fullname.rpartition(".")
-        if pkg == __name__ and old in MOVED and old != "simulate":
-            return _util.spec_from_loader(fullname, self)
-        return None
-
-    _specs: dict = {}  # alias name -> the module's own spec
-
-    def create_module(self, spec):
-        module = _importlib.import_module(f"{__name__}.{MOVED[spec.name.rpartition('.')[2]]}")
-        self._specs[spec.name] = module.__spec__
-        return module
-
-    def exec_module(self, module):  # the import system set the alias's spec: restore it
-        module.__spec__ = self._specs.pop(module.__spec__.name, module.__spec__)
-
-
-if not any(isinstance(f, _Moved) for f in _sys.meta_path):
-    _sys.meta_path.append(_Moved())
 
 from .apps import paper  # noqa: E402
 from .core import engine  # noqa: E402
@@ -88,9 +55,6 @@ from .synthesis.design import BacksteppingDesign, derive  # noqa: E402
 tracking.simulate_tracking = simulate
 mrac.simulate_mrac = simulate
 
-# ``adaptivebook.simulate`` is the function; the module is adaptivebook.sim.simulator
-# (registered under its old name too, without touching the package attribute)
-_sys.modules.setdefault(f"{__name__}.simulate", _sys.modules[f"{__name__}.sim.simulator"])
 
 __version__ = "0.2.0"
 
@@ -98,7 +62,7 @@ __version__ = "0.2.0"
 def __getattr__(name):
     """``ab.figures`` (and every 0.2 module name, ``ab.controllers`` ...) imported on first
     use: ``import adaptivebook`` loads none of them it does not need."""
-    if name in MOVED and name != "simulate":  # ab.figures, ab.controllers, ... on first use
+    if name in MOVED and name != "simulate":
         return _importlib.import_module(f".{MOVED[name]}", __name__)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 

@@ -58,9 +58,8 @@ def _modules() -> list[str]:
     """Every public module of the package, subpackages and the modules inside them.
 
     Each counted once, by its real ``__name__``: the 0.2 flat names
-    (``adaptivebook.signals``, ``adaptivebook.simulate``) are the same module
-    objects as ``adaptivebook.model.signals`` and ``adaptivebook.sim.simulator``,
-    and ``walk_packages`` only lists files, so it never yields them.
+    (``adaptivebook.signals`` ...: shim files, ``adaptivebook.MOVED``) are the same
+    module objects as ``adaptivebook.model.signals`` ..., so they are skipped.
     """
     import adaptivebook
 
@@ -68,6 +67,8 @@ def _modules() -> list[str]:
     for m in pkgutil.walk_packages(adaptivebook.__path__, "adaptivebook."):
         parts = m.name.split(".")[1:]
         if any(p.startswith("_") for p in parts):  # private modules and __main__
+            continue
+        if len(parts) == 1 and parts[0] in adaptivebook.MOVED:  # a 0.2 shim
             continue
         names.add(importlib.import_module(m.name).__name__)
     return sorted(names)
@@ -124,10 +125,14 @@ def test_every_module_is_checked():
     top package's direct children, and no 0.2 alias as a second module)."""
     package = ROOT / "adaptivebook"
     files = set()
+    import adaptivebook
+
     for path in package.rglob("*.py"):
         parts = path.relative_to(ROOT).with_suffix("").parts
         if parts[-1] == "__init__":
             parts = parts[:-1]
+        if len(parts) == 2 and parts[1] in adaptivebook.MOVED:  # a 0.2 shim, not a module
+            continue
         if not any(p.startswith("_") for p in parts):
             files.add(".".join(parts))
     modules = _modules()

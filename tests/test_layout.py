@@ -43,8 +43,14 @@ def _imports(path: Path):
 
 
 def test_every_module_sits_in_a_floor():
-    loose = [p.name for p in PKG.glob("*.py") if p.name not in ("__init__.py", "__main__.py")]
+    shims = {f"{old}.py" for old in ab.MOVED}  # the 0.2.0 module names, three lines each
+    loose = [p.name for p in PKG.glob("*.py")
+             if p.name not in ("__init__.py", "__main__.py") and p.name not in shims]
     assert not loose, f"modules outside the floor folders: {loose}"
+    for name in shims - {"simulate.py"}:
+        code = [ln for ln in (PKG / name).read_text().splitlines()
+                if ln.strip() and not ln.startswith(('"""', "old pickles"))]
+        assert len(code) == 3, f"{name} is a shim: an import and a sys.modules entry only"
     floors = sorted(p.name for p in PKG.iterdir() if p.is_dir() and (p / "__init__.py").exists())
     assert floors == sorted(FLOORS), f"floor folders {floors}, expected {sorted(FLOORS)}"
 
@@ -122,14 +128,27 @@ def test_no_import_cycle_between_modules():
 
 @pytest.mark.parametrize("old", sorted(ab.MOVED))
 def test_the_flat_names_of_0_2_import_the_same_module(old):
+    """Every module of 0.2.0 imports as the module at its new place; ``adaptivebook.simulate``
+    (the package attribute is the function) refuses, naming the new path."""
+    import sys
+
     new = importlib.import_module(f"adaptivebook.{ab.MOVED[old]}")
-    if old == "simulate":  # the package attribute is the function; the module is registered
-        import sys
-        assert sys.modules["adaptivebook.simulate"] is new
+    if old == "simulate":
+        sys.modules.pop("adaptivebook.simulate", None)
+        with pytest.raises(ImportError, match="adaptivebook.sim.simulator"):
+            importlib.import_module("adaptivebook.simulate")
         assert callable(ab.simulate) and ab.simulate is new.simulate
         return
     assert importlib.import_module(f"adaptivebook.{old}") is new
-    assert new.__spec__.name == f"adaptivebook.{ab.MOVED[old]}", "the alias took the spec"
+    assert getattr(ab, old) is new
+    assert new.__spec__.name == f"adaptivebook.{ab.MOVED[old]}"
+
+
+def test_only_released_names_are_kept():
+    """0.2.0 had these 14 modules (git ls-tree of its commit): the table keeps exactly them."""
+    assert set(ab.MOVED) == {"analysis", "cli", "controllers", "design", "engine", "exercises",
+                             "figures", "nussbaum", "paper", "signals", "simulate", "studies",
+                             "systems", "validation"}
 
 
 def test_submodules_are_not_shadowed_by_functions():
