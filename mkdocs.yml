@@ -213,6 +213,7 @@ nav:
   - How-to:
       - howto/index.md
       - Your own plant or regressor: howto/own-plant.md
+      - Write your own law: howto/own-law.md
       - Change design constants: howto/params.md
       - Pick a solver: howto/solver.md
       - Check the Lyapunov inequality: howto/lyapunov.md
@@ -242,7 +243,11 @@ nav:
         - adaptivebook.laws.regulation: reference/controllers.md
         - adaptivebook.laws.tracking: reference/tracking.md
         - adaptivebook.laws.mrac: reference/mrac.md
-      - "sim: closed_loop, simulate": reference/simulate.md
+        - adaptivebook.laws.regulation_claims: reference/regulation_claims.md
+        - adaptivebook.laws.registry: reference/registry.md
+      - sim:
+        - "adaptivebook.sim.simulator: closed_loop, simulate": reference/simulate.md
+        - adaptivebook.sim.fused: reference/fused.md
       - "evaluation: analysis": reference/analysis.md
       - "apps: paper, figures, studies, exercises, cli":
         - adaptivebook.apps.paper: reference/paper.md

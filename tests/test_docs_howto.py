@@ -49,10 +49,38 @@ def _run_page(page: Path) -> dict:
 _NAMESPACES: dict = {}
 
 
-@pytest.mark.parametrize("page", [p for p in PAGES if _blocks(p)], ids=lambda p: p.stem)
+#: pages that register something (a law): run in a fresh interpreter, not in this process
+FRESH = {"own-law"}
+
+
+@pytest.mark.parametrize("page", [p for p in PAGES if _blocks(p) and p.stem not in FRESH],
+                         ids=lambda p: p.stem)
 def test_howto_code_runs(page, capsys):
     _run_page(page)
     capsys.readouterr()
+
+
+def test_the_own_law_howto_runs_as_pasted_in_a_fresh_interpreter(tmp_path):
+    """The law of "Write your own law", pasted block by block into one script, designs,
+    runs on both back ends with its identity V' = -sum k z^2 to 1e-6, enters a study and
+    Section V's figures (the page's own asserts), and touches no file of the package."""
+    import subprocess
+    import sys
+
+    page = ROOT / "docs" / "howto" / "own-law.md"
+    script = tmp_path / "own_law.py"
+    script.write_text("import matplotlib\nmatplotlib.use('Agg')\n"
+                      + "\n".join(_blocks(page)), encoding="utf-8")
+    before = {p: p.stat().st_mtime_ns for p in (ROOT / "adaptivebook").rglob("*.py")}
+    run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                         cwd=tmp_path, timeout=600)
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert "claimed: True" in run.stdout and "fig4_rho_xi_N" in run.stdout
+    after = {p: p.stat().st_mtime_ns for p in (ROOT / "adaptivebook").rglob("*.py")}
+    assert after == before, "the how-to's law must not need a change in the package"
+    # one file: every block of the page after the first only uses what the first defines
+    first = _blocks(page)[0]
+    assert "class TuningFunctions(GraphLaw)" in first and "register(LawEntry(" in first
 
 
 def _sci(x: float, digits: int = 2) -> tuple[str, int]:

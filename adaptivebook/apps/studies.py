@@ -75,6 +75,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.validation import InputError
 from ..laws import registry as _registry
 from ..laws.base import law_of
 
@@ -450,7 +451,9 @@ class Study:
     def __post_init__(self):
         ex = self.example
         ctrls = tuple(ex["controllers"] if self.controllers is None else self.controllers)
-        bad = [c for c in ctrls if c not in ex["controllers"]]
+        # the example's own, or any registered law a study can build (a law of your own)
+        bad = [c for c in ctrls if c not in ex["controllers"]
+               and (c not in _registry.LAWS or _registry.LAWS[c].study is None)]
         if bad or not ctrls:
             raise ValueError(f"controllers {bad or ctrls} are not available for {self.label}: "
                              f"choose from {list(ex['controllers'])}")
@@ -851,7 +854,7 @@ def lyapunov_bound(name: str, ctrl, system, p: dict) -> dict:
     v0 = float(law.V_of(ctrl.params, half_s2, np.asarray(xc0, float)[:, None], kw["l_theta"],
                         kw.get("l_b"))[0])
     out = {"V0": v0, "V_bound": v0, "xi_bound": math.nan}
-    if law.nussbaum is not None:
+    if getattr(law, "nussbaum", None) is not None:
         off, amp = float(p["b_offset"]), abs(float(p["b_amplitude"]))
         g, xb = nussbaum_budget(v0, off - amp, off + amp, float(p["xi0"]), law.nussbaum)
         out["V_bound"], out["xi_bound"] = v0 + g, xb
@@ -932,7 +935,10 @@ def _merits(res, controller, bound, p, analysis) -> dict:
     xi = analysis.signal(res, "xi") if nuss else None
     out["xi_min"] = float(xi.min()) if nuss else math.nan
     out["xi_max"] = float(xi.max()) if nuss else math.nan
-    out["envelope"] = float(analysis.envelope(res))
+    try:
+        out["envelope"] = float(analysis.envelope(res))
+    except InputError:  # a law that claims no exponential rate
+        out["envelope"] = math.nan
     labels = list(res.output_labels)
     if "V_s" in labels:
         s_max = math.sqrt(2 * float(np.max(analysis.signal(res, "V_s"))))
