@@ -170,3 +170,80 @@ def test_a_pickle_of_0_2_names_loads():
     old = payload.replace(b"adaptivebook.model.signals", b"adaptivebook.signals")
     assert old != payload
     assert pickle.loads(old).value(0.0) == 2.0
+
+
+# ----------------------------------------------------------------------------- the law contract
+def _law_words() -> set:
+    from adaptivebook.laws.registry import LAWS
+
+    return set(LAWS) | {"theorem1", "theorem2", "example_a", "example_b", "example_c",
+                        "exact", "nussbaum", "practical", "practical_nussbaum", "regulation",
+                        "tracking", "mrac", "asymptotic", "model", "sines"}
+
+
+def _is_kind(node) -> bool:
+    """``x.kind`` (not ``dtype.kind``), ``kind``, ``x["kind"]`` or ``x.get("kind")``."""
+    if isinstance(node, ast.Attribute) and node.attr == "kind":
+        return not (isinstance(node.value, ast.Attribute) and node.value.attr == "dtype")
+    if isinstance(node, ast.Name):
+        return node.id == "kind"
+    if isinstance(node, ast.Subscript):
+        return isinstance(node.slice, ast.Constant) and node.slice.value == "kind"
+    return (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+            and node.func.attr == "get" and bool(node.args)
+            and isinstance(node.args[0], ast.Constant) and node.args[0].value == "kind")
+
+
+def _strings(node) -> set:
+    if isinstance(node, ast.Constant) and isinstance(node.value, str):
+        return {node.value}
+    if isinstance(node, (ast.Tuple, ast.List, ast.Set)):
+        return set().union(*(_strings(e) for e in node.elts)) if node.elts else set()
+    return set()
+
+
+def kind_comparisons(path: Path) -> list:
+    """Comparisons of a kind against a string, or of anything against a law's label."""
+    words, found = _law_words(), []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if not isinstance(node, ast.Compare):
+            continue
+        sides = [node.left, *node.comparators]
+        strings = set().union(*(_strings(s) for s in sides))
+        if (any(_is_kind(s) for s in sides) and strings) or strings & words:
+            found.append(f"{path.relative_to(PKG)}:{node.lineno}: {ast.unparse(node)}")
+    return found
+
+
+def test_no_module_outside_laws_compares_a_kind_or_a_label():
+    """Code outside laws/ asks the law (its contract), it never switches on what it is
+    called (issue 25: 55 kind comparisons in 6 modules, 22 outside laws/, and 12 label
+    comparisons in studies)."""
+    found = [hit for floor, path in _modules() if floor != "laws"
+             for hit in kind_comparisons(path)]
+    assert not found, "\n".join(found)
+
+
+def test_the_kind_scan_finds_what_it_must(tmp_path):
+    bad = tmp_path / "bad.py"
+    bad.write_text("def f(law, info, res):\n"
+                   "    a = law.kind == 'theorem1'\n"
+                   "    b = info.get('kind') in ('x', 'y')\n"
+                   "    c = res.controller == 'Theorem2'\n"
+                   "    d = arr.dtype.kind == 'O'\n")
+    global PKG
+    old, PKG = PKG, tmp_path
+    try:
+        hits = kind_comparisons(bad)
+    finally:
+        PKG = old
+    assert [h.split(":")[1] for h in hits] == ["2", "3", "4"]
+
+
+def test_core_holds_no_law_limits():
+    """core/ holds no law's rules (the Section III rules live with the law; core's own
+    examples may still build a controller)."""
+    text = " ".join(p.read_text() for p in (PKG / "core").glob("*.py"))
+    for name in ("SECTION3_RULES", "check_section3", '"example_a"', '"theorem1"',
+                 '"theorem2"'):
+        assert name not in text, name

@@ -98,7 +98,7 @@ from ..core.validation import (
 )
 from ..loop.connect import Loop, connect, loop_of
 from ..model.systems import StrictFeedback, plant_signals
-from .base import GraphLaw
+from .base import GraphLaw, law_of
 
 __all__ = [
     "companion_model",
@@ -670,7 +670,10 @@ MRACLoop = Loop
 
 
 def _parts(loop) -> dict:
-    return loop_of(loop, "mrac").parts()
+    loop = loop_of(loop)
+    if not isinstance(law_of(loop.controller), _MRACLaw):
+        raise ValueError(f"{loop.name!r} is a {loop.kind} loop, not a MRAC loop")
+    return loop.parts()
 
 
 def _layout(loop) -> dict:

@@ -90,6 +90,7 @@ from .base import (
     check_lam,
     check_mu_max,
     check_xi0,
+    law_of,
 )
 from .regulation import dead_zone_factor
 
@@ -875,7 +876,10 @@ TrackingLoop = Loop
 
 
 def _parts(loop) -> dict:
-    return loop_of(loop, "tracking").parts()
+    loop = loop_of(loop)
+    if not isinstance(law_of(loop.controller), _TrackingLaw):
+        raise ValueError(f"{loop.name!r} is a {loop.kind} loop, not a tracking loop")
+    return loop.parts()
 
 
 class TrackingSimulationError(SimulationError):

@@ -135,8 +135,6 @@ def connect(kind: str, systems, connections, *, name: str, rebuild, plant, contr
     >>> loop.output_labels[:3], loop.kind
     (['x', 'u', 's'], 'regulation')
     """
-    if kind not in KINDS:  # pragma: no cover - the builders pass one of KINDS
-        raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
     systems = list(systems)
     names = [s.name for s in systems]
     if len(set(names)) != len(names):
@@ -165,19 +163,17 @@ def connect(kind: str, systems, connections, *, name: str, rebuild, plant, contr
     return loop
 
 
-def loop_of(loop, kind: str | None = None) -> Loop:
-    """``loop`` itself when adaptivebook built it (of ``kind``, if given); else a ValueError.
+def loop_of(loop) -> Loop:
+    """``loop`` itself when adaptivebook built it; else a ValueError.
 
     Examples
     --------
     >>> import adaptivebook as ab
     >>> from adaptivebook.loop.connect import loop_of
-    >>> loop_of(ab.paper.section5_loops()["Theorem1"], "regulation").kind
+    >>> loop_of(ab.paper.section5_loops()["Theorem1"]).kind
     'regulation'
     """
     if not isinstance(loop, Loop):
         raise ValueError(f"{getattr(loop, 'name', type(loop).__name__)!r} was not built by "
                          "adaptivebook.closed_loop (or tracking_loop, mrac_loop)")
-    if kind is not None and loop.kind != kind:
-        raise ValueError(f"{loop.name!r} is a {loop.kind} loop, not a {kind} loop")
     return loop

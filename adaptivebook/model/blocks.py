@@ -164,6 +164,7 @@ class _Spec:
 
     def __init__(self, kind, where, labels, limit=None, signal=None):
         self.kind, self.where, self.labels = kind, where, list(labels)
+        self.saturates = limit is not None  # a saturation's limit; else an additive offset
         self.limit, self.signal = limit, signal
         fused_signal = isinstance(signal, SineNoise)
         self.n_w = 0 if signal is None or fused_signal else signal.dim
@@ -185,7 +186,7 @@ class _Spec:
 
     def sx(self, t, v: list, w: list) -> list:
         """The block's outputs as expressions of ``t``, its inputs ``v`` and slots ``w``."""
-        if self.kind == "saturation":
+        if self.saturates:
             return [ca.fmin(ca.fmax(v[0], -self.limit), self.limit)]
         return [vi + oi for vi, oi in zip(v, self._offset(t, w))]
 
@@ -196,7 +197,7 @@ class _Spec:
     def apply(self, T, V) -> np.ndarray:
         """The map on samples: ``V`` of shape ``(len(labels), len(T))``."""
         V = np.asarray(V, float)
-        if self.kind == "saturation":
+        if self.saturates:
             return np.clip(V, -self.limit, self.limit)
         off = self.signal.values(np.asarray(T, float))
         return V + off  # a one-channel signal broadcasts over the labels
