@@ -102,7 +102,7 @@ def trial(base: Path, args, main_file, rng, env, signals):
     hidden = sorted(p.name for p in base.iterdir() if p.name.startswith(".D."))
     hidden = [h for h in hidden if not h.endswith(".lock")]
     # a rerun's recovery under the lock (what the next run does first)
-    from adaptivebook import outdir
+    from adaptivebook.core import outdir
 
     with outdir.Lock(d):
         outdir.recover(d)

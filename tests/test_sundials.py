@@ -17,7 +17,8 @@ import pytest
 import sympy as sp
 
 import adaptivebook as ab
-from adaptivebook import blocks, sundials
+from adaptivebook import blocks
+from adaptivebook.integration import sundials
 from adaptivebook.evaluation.analysis import dissipation, signal, state_norm
 
 TIGHT = dict(rtol=1e-11, atol=1e-20)

@@ -10,7 +10,8 @@ import pytest
 import sympy as sp
 
 import adaptivebook as ab
-from adaptivebook import exercises, outdir, studies
+from adaptivebook import exercises, studies
+from adaptivebook.core import outdir
 from adaptivebook.core.expressions import parse, to_expr
 from adaptivebook.core.validation import InputError
 

@@ -451,9 +451,11 @@ class Study:
     def __post_init__(self):
         ex = self.example
         ctrls = tuple(ex["controllers"] if self.controllers is None else self.controllers)
-        # the example's own, or any registered law a study can build (a law of your own)
+        # the example's own, or a registered law of your own that a study can build (the
+        # paper's laws belong to the examples whose constants they read)
         bad = [c for c in ctrls if c not in ex["controllers"]
-               and (c not in _registry.LAWS or _registry.LAWS[c].study is None)]
+               and (c not in _registry.LAWS or _registry.LAWS[c].study is None
+                    or any(c in e["controllers"] for e in EXAMPLES.values()))]
         if bad or not ctrls:
             raise ValueError(f"controllers {bad or ctrls} are not available for {self.label}: "
                              f"choose from {list(ex['controllers'])}")

@@ -135,9 +135,9 @@ def signal(res, name: str) -> np.ndarray:
 
 
 def cumulative_integral(y, t, segment_of=None):
-    """``int_0^t y`` on the samples: composite Simpson inside each segment, 4th order.
+    r""":math:`\int_0^t y` on the samples: composite Simpson inside each segment, 4th order.
 
-    The integrand may jump between segments (``b(t)`` does), so Simpson's rule
+    The integrand may jump between segments (:math:`b(t)` does), so Simpson's rule
     never straddles a segment boundary. Samples closer than 1e-9 of their
     segment to the previous one are merged first (Simpson's weights blow up on
     such pairs).

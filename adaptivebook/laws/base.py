@@ -550,7 +550,7 @@ class GraphLaw(Law):
     def quadrature_sx(self, t, step, inputs, xc, p, truth: dict, c) -> list:
         r"""The two integrands of the dissipation identity, from the step's outputs.
 
-        The step gives ``[u, xc' ..., r, xi', N]``: the quadratures are :math:`r`
+        The step gives :math:`[u, \dot x_c, r, \dot\xi, \mathcal N]`: the quadratures are :math:`r`
         (what the proof dissipates) and :math:`(b\,\mathcal N + 1)\,\dot\xi`, with the
         plant's true ``b`` (``truth["b"]``; ``truth["theta"]`` and the plant's states
         ``truth["x"]`` too). ``c`` holds :meth:`claim_numbers`.

@@ -46,11 +46,13 @@ class LawEntry:
         The registry key, the name in messages and figures, and the loop it closes
         (``"regulation"``, ``"tracking"``, ``"mrac"``).
     example : callable
-        ``example() -> dict(plant=..., controller=..., [reference=..., command=...,]
-        x0=..., tf=...)``: the parts of a small loop of this law, with the settings of its
-        notebook (``adaptivebook.sim.simulator.example_loop`` closes it).
+        Called with no argument, it returns the parts of a small loop of this law as a
+        dict (``plant``, ``controller``, optionally ``reference`` and ``command``, then
+        ``x0`` and ``tf``), with the settings of its notebook
+        (``adaptivebook.sim.simulator.example_loop`` closes it).
     study : callable or None
-        ``study(system, p) -> controller`` from a study's sampled constants ``p``.
+        Called with a system and a study's sampled constants ``p``, it returns the
+        controller (``None``: studies cannot build this law).
     known_direction, nussbaum, needs_lam, b_is_one : bool
         What the law assumes of the plant and its constants (Assumption 2: the sign of
         :math:`b`; a Nussbaum gain instead; :math:`\lambda > 0`; :math:`b = 1`). The law

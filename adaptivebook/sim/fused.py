@@ -21,7 +21,7 @@ a block of :mod:`adaptivebook.model.blocks`  its map, its signal in a slot
 
 The graph's inputs are ``[t, X, slots, p, c]`` (``X`` the loop's state in its own
 order, the slots the time-varying signals, ``p`` the law's constants, ``c`` the
-numbers its claims need) and its outputs ``[X', q_1, q_2, u, checksum]``: the two
+numbers its claims need) and its outputs :math:`[\dot X, q_1, q_2, u]` and a checksum: the two
 quadratures of the law's dissipation identity (:attr:`~adaptivebook.laws.base.Law.quadratures`)
 ride along with the states. The graph is cached on the plant's system under a key that
 describes its content (a hash of the law's graphs and the other parts' numbers), never
@@ -306,9 +306,12 @@ class FusedLoop(FusedGraph):
         return [(i, s) for i, (_, s, _) in zip(self.slot_index, self.slot_list)]
 
     def _fill(self, buf, t, which):
-        for i, (_, s, n), c in zip(self.slot_index, self.slot_list, self.const):
+        for i, (key, s, n), c in zip(self.slot_index, self.slot_list, self.const):
             if which is None or c == which:
-                buf[i:i + n] = np.asarray(s(t), float).ravel()
+                if key == "b":  # the plant's control gain: read as the simulator reads b
+                    buf[i] = s.value(t)  # (its sign checked at every step the solver takes)
+                else:
+                    buf[i:i + n] = np.asarray(s(t), float).ravel()
 
     def start_segment(self, ta, tb):
         """Fix the signals that are constant on ``(ta, tb)`` (their value at its midpoint)."""
