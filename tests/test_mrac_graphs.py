@@ -17,8 +17,8 @@ import pytest
 import adaptivebook as ab
 from adaptivebook import mrac as mr
 from adaptivebook.integration.backends import GenericLoop
-from adaptivebook.sim.fused import FusedLoop
 from adaptivebook.laws.tracking import SquareWave
+from adaptivebook.sim.fused import FusedLoop
 
 WING = ab.wingrock_system()
 CASES = [(smooth, switching) for smooth in (False, True) for switching in (False, True)]

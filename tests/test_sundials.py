@@ -18,8 +18,8 @@ import sympy as sp
 
 import adaptivebook as ab
 from adaptivebook import blocks
-from adaptivebook.integration import sundials
 from adaptivebook.evaluation.analysis import dissipation, signal, state_norm
+from adaptivebook.integration import sundials
 
 TIGHT = dict(rtol=1e-11, atol=1e-20)
 
