@@ -82,3 +82,123 @@ def test_checker_accepts_abs_squared_and_derivative_forms():
     assert ex.check_ex1(zeta1=zeta).answers[0].status == "correct"
     assert ex.check_ex1(zeta1=str(zeta)).answers[0].status == "correct"
     assert ex.check_ex1(W1=sp.Derivative(x1**2, x1) / 2).answers[0].status == "correct"
+
+
+# ------------------------------------------------------------- item 4: a cache that verifies
+def _compiled_child(cache, cc=None, scale=5.0, timeout=120, wait=True):
+    """A child process that compiles and evaluates ``scale x1 x2 + x1`` at (2, 3)."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import warnings, adaptivebook.core.engine as e\n"
+            "warnings.simplefilter('always')\n"
+            "x = e.symbols('x', 2)\n"
+            f"f = e.Function('trust5f', [x[0], x[1]], [{scale} * x[0] * x[1] + x[0]], "
+            "compiled=True)\n"
+            "print(f.compiled, f([2.0, 3.0])[0])\n")
+    env = dict(os.environ, ADAPTIVEBOOK_CACHE=str(cache))
+    env.pop("CC", None)
+    if cc is not None:
+        env["CC"] = str(cc)
+    if not wait:
+        return subprocess.Popen([sys.executable, "-c", code], env=env, text=True,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env=env, timeout=timeout)
+
+
+def _script(path, body):
+    path.write_text("#!/bin/sh\n" + body)
+    path.chmod(0o755)
+    return path
+
+
+needs_cc = pytest.mark.skipif(__import__("shutil").which("gcc") is None, reason="no gcc")
+
+
+@needs_cc
+def test_a_compiler_that_writes_junk_does_not_poison_the_cache(tmp_path):
+    junk = _script(tmp_path / "junkcc", 'while [ $# -gt 0 ]; do [ "$1" = -o ] && '
+                   'echo junk > "$2"; shift; done; exit 0\n')
+    cache = tmp_path / "cache"
+    bad = _compiled_child(cache, cc=junk)
+    assert bad.returncode == 0, bad.stderr[-1500:]
+    assert bad.stdout.split() == ["False", "32.0"]
+    assert "exited 0 but its library" in bad.stderr and "check $CC" in bad.stderr
+    assert not list(cache.glob("*.json"))
+    good = _compiled_child(cache)  # the system's gcc, later
+    assert good.returncode == 0 and good.stdout.split() == ["True", "32.0"], good.stderr[-1500:]
+
+
+@needs_cc
+def test_a_valid_manifest_for_a_library_that_does_not_load_is_rebuilt(tmp_path):
+    import hashlib
+    import json
+
+    first = _compiled_child(tmp_path)
+    assert first.stdout.split() == ["True", "32.0"]
+    (so,) = tmp_path.glob("trust5f_*.so")
+    so.write_bytes(b"junk\n")  # and a manifest that vouches for it (an old poisoned cache)
+    man = so.with_suffix(".json")
+    info = json.loads(man.read_text())
+    man.write_text(json.dumps(dict(info, binary=hashlib.sha256(b"junk\n").hexdigest())))
+    again = _compiled_child(tmp_path)
+    assert again.returncode == 0 and again.stdout.split() == ["True", "32.0"], again.stderr
+
+
+@needs_cc
+@pytest.mark.parametrize("which", ["json", "so"])
+def test_a_fifo_in_the_cache_is_ignored_not_opened(tmp_path, which):
+    import os
+
+    first = _compiled_child(tmp_path)
+    assert first.stdout.split() == ["True", "32.0"]
+    (path,) = tmp_path.glob(f"trust5f_*.{which}")
+    path.unlink()
+    os.mkfifo(path)
+    again = _compiled_child(tmp_path, timeout=30)
+    assert again.returncode == 0 and again.stdout.split() == ["True", "32.0"], again.stderr
+    assert path.is_file()  # replaced by the rebuild
+
+
+def _alive(pid):
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            return "\tZ" not in next(ln for ln in fh if ln.startswith("State:"))
+    except (OSError, StopIteration):
+        return False
+
+
+@pytest.mark.skipif(not __import__("os").path.isdir("/proc"), reason="needs /proc")
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM", "SIGHUP"])
+def test_an_interrupted_compile_ends_the_compilers_process_group(tmp_path, sig):
+    import os
+    import signal
+
+    pidfile = tmp_path / "cc1.pid"
+    slow = _script(tmp_path / "slowcc", f"sleep 300 &\necho $! > {pidfile}\nwait\n")
+    child = _compiled_child(tmp_path / "cache", cc=slow, wait=False)
+    cc1 = None
+    try:
+        for _ in range(600):
+            if pidfile.exists() and pidfile.read_text().strip():
+                break
+            time.sleep(0.05)
+        cc1 = int(pidfile.read_text())
+        assert _alive(cc1)
+        child.send_signal(getattr(signal, sig))
+        child.communicate(timeout=60)
+        for _ in range(100):
+            if not _alive(cc1):
+                break
+            time.sleep(0.05)
+        assert not _alive(cc1), f"the compiler's child {cc1} outlived a {sig}"
+        if sig != "SIGINT":  # the process still ends by the signal, as without a compile
+            assert child.returncode == -getattr(signal, sig)
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+        if cc1 is not None and _alive(cc1):
+            os.kill(cc1, signal.SIGKILL)

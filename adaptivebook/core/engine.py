@@ -27,8 +27,11 @@ import hashlib
 import json
 import os
 import shutil
+import signal
+import stat
 import subprocess
 import tempfile
+import threading
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -166,12 +169,37 @@ def _sha256(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def _verified(so: Path, manifest: Path, source_hash: str) -> bytes | None:
-    """The bytes of ``so`` if its manifest names this source and the bytes match, else None."""
+def _read_regular(path: Path, limit: int = 1 << 30) -> bytes | None:
+    """The bytes of ``path`` if it is a regular file, else None (a FIFO is never waited on)."""
     try:
-        info = json.loads(manifest.read_text())
-        data = so.read_bytes()
-    except (OSError, ValueError):
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except OSError:
+        return None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode) or st.st_size > limit:
+            return None
+        with os.fdopen(fd, "rb", closefd=False) as fh:
+            return fh.read()
+    except OSError:
+        return None
+    finally:
+        os.close(fd)
+
+
+def _verified(so: Path, manifest: Path, source_hash: str) -> bytes | None:
+    """The bytes of ``so`` if its manifest names this source and the bytes match, else None.
+
+    Either file that is not a regular file (a FIFO, a folder, a device) counts
+    as missing: it is replaced by the next build, never opened for reading.
+    """
+    raw = _read_regular(manifest, limit=1 << 16)
+    data = _read_regular(so) if raw is not None else None
+    if data is None:
+        return None
+    try:
+        info = json.loads(raw.decode())
+    except (UnicodeDecodeError, ValueError):
         return None
     if not isinstance(info, dict) or info.get("source") != source_hash:
         return None
@@ -188,6 +216,98 @@ def _load(name: str, data: bytes) -> ca.Function:
     finally:
         with contextlib.suppress(OSError):
             os.unlink(path)
+
+
+def _probe_inputs(f: ca.Function) -> list:
+    """Deterministic inputs in (0.2, 0.9), the same for the graph and its library."""
+    out = []
+    for i in range(f.n_in()):
+        k = f.nnz_in(i)
+        vals = 0.2 + 0.7 * ((np.arange(k) * 0.6180339887 + 0.1 * (i + 1)) % 1.0)
+        out.append(ca.DM(f.sparsity_in(i), vals))
+    return out
+
+
+def _works(f: ca.Function, data: bytes) -> tuple[ca.Function | None, str]:
+    """``(library, "")`` if the bytes load and give the graph's values at one point.
+
+    A compiler that exits 0 but writes something else (junk, a library of
+    another graph) fails here, before the cache trusts it.
+    """
+    try:
+        lib = _load(f.name(), data)
+        args = _probe_inputs(f)
+        got, want = lib.call(args), f.call(args)
+    except Exception as err:  # noqa: BLE001 - casadi raises RuntimeError; anything is "no"
+        return None, f"it does not load ({str(err).strip().splitlines()[0][:120]})"
+    for k, (a, b) in enumerate(zip(got, want)):
+        a, b = np.asarray(a, float).ravel(), np.asarray(b, float).ravel()
+        if a.shape != b.shape or not np.allclose(a, b, rtol=1e-9, atol=1e-12, equal_nan=True):
+            return None, f"its output {k} differs from the graph's at a test point"
+    return lib, ""
+
+
+#: Signals whose default action ends the process: during a compile each one
+#: first ends the compiler's whole process group (cc1, as, ld), then acts as before.
+_FATAL = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP", "SIGQUIT", "SIGUSR1",
+                                            "SIGUSR2", "SIGALRM", "SIGXCPU")
+               if hasattr(signal, n))
+
+
+class _Interrupted(BaseException):
+    def __init__(self, signum):
+        super().__init__(signum)
+        self.signum = signum
+
+
+@contextlib.contextmanager
+def _fatal_signals_raise():
+    """In the main thread, make the fatal signals that still have their default action
+    raise :class:`_Interrupted` (so that ``finally`` blocks run); restored on exit."""
+    saved = {}
+    if threading.current_thread() is threading.main_thread():
+        def raise_(signum, frame):
+            raise _Interrupted(signum)
+
+        for sig in _FATAL:
+            with contextlib.suppress(ValueError, OSError):
+                if signal.getsignal(sig) == signal.SIG_DFL:
+                    saved[sig] = signal.signal(sig, raise_)
+    try:
+        yield
+    finally:
+        for sig, old in saved.items():
+            signal.signal(sig, old)
+
+
+def _run_compiler(cmd: list) -> int:
+    """Run the compiler in a process group of its own; any interruption ends the group.
+
+    A ``KeyboardInterrupt`` (a notebook's "interrupt kernel"), any other
+    exception, or a fatal signal (SIGTERM ...) kills the group before it goes
+    on: no ``cc1`` is left running. A fatal signal is then delivered again with
+    its default action, so the process ends as it would have.
+    """
+    with _fatal_signals_raise():
+        try:
+            proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                    stderr=subprocess.DEVNULL, start_new_session=True)
+        except _Interrupted as err:
+            signum = err.signum
+        else:
+            try:
+                return proc.wait()
+            except BaseException as err:
+                with contextlib.suppress(OSError):
+                    os.killpg(proc.pid, signal.SIGKILL)
+                with contextlib.suppress(BaseException):
+                    proc.wait()
+                if not isinstance(err, _Interrupted):
+                    raise
+                signum = err.signum
+    signal.signal(signum, signal.SIG_DFL)  # the default action, as if never caught
+    os.kill(os.getpid(), signum)
+    raise KeyboardInterrupt(f"signal {signum} during a C compile")  # pragma: no cover
 
 
 def compile_library(f: ca.Function, *extra: ca.Function) -> ca.Function | None:
@@ -207,7 +327,11 @@ def _compile(f: ca.Function, extra: tuple = ()) -> ca.Function | None:
     generated C source and of the library. A library is loaded only when both
     match (a damaged or swapped file is rebuilt, never loaded); a cache that
     cannot be written (a file in its place, read-only) gives the interpreted
-    graph with a warning.
+    graph with a warning. A new library is loaded and called once, against the
+    graph, before its manifest is written: a compiler that exits 0 but writes
+    junk gives the interpreted graph with a warning and leaves no manifest (a
+    cached library that no longer loads is rebuilt). The compiler runs in a
+    process group of its own, ended whole if the compile is interrupted.
     """
     cc = compiler()
     if cc is None:
@@ -223,31 +347,43 @@ def _compile(f: ca.Function, extra: tuple = ()) -> ca.Function | None:
     so = d / f"{f.name()}_{source_hash[:24]}.so"
     manifest = so.with_suffix(".json")
     data = _verified(so, manifest, source_hash)
-    if data is None:
-        try:
-            d.mkdir(parents=True, exist_ok=True)
-            with tempfile.TemporaryDirectory(dir=d) as tmp:
-                (Path(tmp) / cname).write_text(source)
-                tmp_so = Path(tmp) / so.name
-                proc = subprocess.run([cc, "-O1", "-fPIC", "-shared", str(Path(tmp) / cname),
-                                       "-o", str(tmp_so), "-lm"], capture_output=True,
-                                      text=True)
-                if proc.returncode != 0:
-                    return None
-                data = tmp_so.read_bytes()
-                tmp_json = Path(tmp) / manifest.name
-                tmp_json.write_text(json.dumps({"source": source_hash,
-                                                "binary": _sha256(data)}))
-                # atomic: a concurrent compile never sees half a file; a reader that sees
-                # a library and a manifest of two different builds rebuilds its own
-                os.replace(tmp_so, so)
-                os.replace(tmp_json, manifest)
-        except OSError as err:
-            warnings.warn(f"compiled-code cache {d} is not usable ({err}); using the "
-                          "interpreted graph (set $ADAPTIVEBOOK_CACHE to a writable folder)",
-                          RuntimeWarning, stacklevel=4)
-            return None
-    return _load(f.name(), data)
+    if data is not None:
+        lib, _ = _works(f, data)
+        if lib is not None:
+            return lib
+    lib = None
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=d) as tmp:
+            (Path(tmp) / cname).write_text(source)
+            tmp_so = Path(tmp) / so.name
+            code = _run_compiler([cc, "-O1", "-fPIC", "-shared", str(Path(tmp) / cname),
+                                  "-o", str(tmp_so), "-lm"])
+            if code != 0:
+                return None
+            data = _read_regular(tmp_so)
+            lib, why = _works(f, data) if data is not None else (None, "it is missing")
+            if lib is None:
+                warnings.warn(f"the C compiler {cc} exited 0 but its library for "
+                              f"{f.name()!r} is not usable ({why}); using the interpreted "
+                              "graph, and caching nothing (check $CC)", RuntimeWarning,
+                              stacklevel=4)
+                return None
+            tmp_json = Path(tmp) / manifest.name
+            tmp_json.write_text(json.dumps({"source": source_hash,
+                                            "binary": _sha256(data)}))
+            # atomic: a concurrent compile never sees half a file; a reader that sees
+            # a library and a manifest of two different builds rebuilds its own
+            os.replace(tmp_so, so)
+            os.replace(tmp_json, manifest)
+    except OSError as err:
+        if lib is not None:  # built and checked; only the cache could not keep it
+            return lib
+        warnings.warn(f"compiled-code cache {d} is not usable ({err}); using the "
+                      "interpreted graph (set $ADAPTIVEBOOK_CACHE to a writable folder)",
+                      RuntimeWarning, stacklevel=4)
+        return None
+    return lib
 
 
 class Function:
