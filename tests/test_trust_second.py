@@ -202,3 +202,100 @@ def test_an_interrupted_compile_ends_the_compilers_process_group(tmp_path, sig):
             child.wait()
         if cc1 is not None and _alive(cc1):
             os.kill(cc1, signal.SIGKILL)
+
+
+# ------------------------------------------------------------------ item 6: the last mile
+def _cli(args, fsize=None, timeout=600):
+    import os
+    import resource
+    import subprocess
+    import sys
+
+    def limit():
+        if fsize is not None:
+            resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
+
+    env = dict(os.environ)
+    return subprocess.run([sys.executable, "-m", "adaptivebook", *args], capture_output=True,
+                          text=True, timeout=timeout, preexec_fn=limit, env=env)
+
+
+@pytest.mark.parametrize("cmd, first", [
+    (["reproduce", "--tf", "1", "--quiet"], "fig1_states.png"),
+    (["study", "--runs", "2", "--tf", "1", "--executor", "serial", "--quiet"], "into"),
+])
+def test_a_write_refused_by_a_file_size_limit_is_one_line(tmp_path, cmd, first):
+    out = tmp_path / "D"
+    r = _cli([*cmd, "--out", str(out)], fsize=20 * 1024)
+    assert r.returncode == 1, r.stderr[-2000:]
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr[-2000:]
+    assert lines[0].startswith("error: cannot write ") and str(out) in lines[0]
+    assert first in lines[0] and f"{out} is as it was" in lines[0]
+    assert "File too large" in lines[0] and "ulimit -f" in lines[0]
+    assert not out.exists() and not [p for p in tmp_path.iterdir() if ".tmp-" in p.name]
+
+
+def test_study_and_reproduce_folders_have_the_same_mode(tmp_path):
+    import os
+
+    from adaptivebook.apps.studies import atomic_dir
+    from adaptivebook.core.outdir import make_temp
+
+    umask = os.umask(0o022)
+    try:
+        with atomic_dir(tmp_path / "study") as tmp:
+            (tmp / "x").write_text("1")
+        rep = make_temp(tmp_path / "rep")
+    finally:
+        os.umask(umask)
+    assert (tmp_path / "study").stat().st_mode & 0o777 == 0o755
+    assert rep.stat().st_mode & 0o777 == 0o755
+
+
+@pytest.mark.parametrize("exc", [KeyboardInterrupt, lambda: SystemExit(143)])
+def test_a_signal_after_the_reproduce_output_is_complete_exits_0(tmp_path, monkeypatch, capsys,
+                                                                 exc):
+    from adaptivebook.apps import cli
+
+    def late(summary):  # called after the new folder is in place (not quiet)
+        raise exc()
+
+    monkeypatch.setattr(cli, "format_table", late)
+    assert cli.main(["reproduce", "--tf", "1", "--out", str(tmp_path / "R")]) == 0
+    err = capsys.readouterr().err
+    assert "output was complete" in err and "nothing written" not in err
+    assert (tmp_path / "R" / "summary.json").is_file()
+
+
+def test_a_signal_after_the_study_output_is_complete_exits_0(tmp_path, monkeypatch, capsys):
+    from adaptivebook.apps import cli, studies
+
+    calls = []
+    original = studies.StudyResult.summary_text
+
+    def text(self):  # the first call writes summary.txt; the second prints it, afterwards
+        calls.append(1)
+        if len(calls) > 1:
+            raise KeyboardInterrupt
+        return original(self)
+
+    monkeypatch.setattr(studies.StudyResult, "summary_text", text)
+    out = tmp_path / "S"
+    assert cli.main(["study", "--runs", "2", "--tf", "1", "--executor", "serial",
+                     "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "output was complete" in err and (out / "runs.parquet").is_file()
+
+
+def test_an_interrupt_before_the_output_still_says_nothing_written(tmp_path, monkeypatch,
+                                                                   capsys):
+    from adaptivebook.apps import cli
+
+    def early(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "_run", early)
+    assert cli.main(["reproduce", "--tf", "1", "--out", str(tmp_path / "R")]) == 130
+    assert "nothing written" in capsys.readouterr().err
+    assert not (tmp_path / "R").exists()

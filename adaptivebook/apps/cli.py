@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -96,7 +95,6 @@ def reproduce(out: str | Path = "reproduce", tf: float | None = None, quiet: boo
     (['AC', 'Theorem1', 'Theorem2'], 'ok')
     """
     import shutil
-    import tempfile
 
     tf = check_tf(tf)
     out = check_out(out)
@@ -115,22 +113,18 @@ def reproduce(out: str | Path = "reproduce", tf: float | None = None, quiet: boo
         if not quiet:
             print(msg, end=end, file=sys.stderr, flush=True)
 
-    from ..core.outdir import Lock, mark, recover, swap_into_place
+    from ..core.outdir import Lock, make_temp, mark, recover, swap_into_place
     from .studies import term_as_interrupt
 
     with term_as_interrupt(), Lock(out, "adaptivebook reproduce"):  # SIGTERM unwinds too
         recover(out)  # a previous run killed between two renames: its old folder back
         try:
-            tmp = Path(tempfile.mkdtemp(dir=out.resolve().parent,
-                                        prefix=f".{out.resolve().name}.tmp-"))
+            tmp = make_temp(out)  # the mode of any folder (0755 with the usual umask)
         except OSError as err:
             raise ReproduceError(f"cannot write next to {out}: {err.strerror}") from None
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; a folder like any other
         try:
             summary = _run(tmp, tf, quiet, say, analysis, paper, section5_figures, save_figure, plt,
-                           simulate)
+                           simulate, shown=out)
             mark(tmp, "reproduce")
             swap_into_place(tmp, out)
         except BaseException:
@@ -149,7 +143,10 @@ _KEEP = ["state_norm", "max_abs_u", "theta_hat_final", "rho_hat_final", "xi_fina
 
 
 def _run(tmp, tf, quiet, say, analysis, paper, section5_figures, save_figure, plt,
-         simulate) -> dict:
+         simulate, shown=None) -> dict:
+    from ..core.outdir import writing
+
+    shown = Path(shown) if shown is not None else tmp
     say(f"Section V, wing rock, horizon {tf:g} s (epsilon_psi = {paper.EPS_PSI:g}, "
         f"gamma_rho = {paper.GAMMA_RHO:g}: not stated in the paper)")
     t0 = time.perf_counter()
@@ -172,9 +169,11 @@ def _run(tmp, tf, quiet, say, analysis, paper, section5_figures, save_figure, pl
         figs = section5_figures(results)
         for stem, fig in figs.items():
             for ext in ("png", "svg"):
-                save_figure(fig, tmp / f"{stem}.{ext}", dpi=110)
+                with writing(tmp / f"{stem}.{ext}", shown / f"{stem}.{ext}"):
+                    save_figure(fig, tmp / f"{stem}.{ext}", dpi=110)
             plt.close(fig)
-    (tmp / "summary.json").write_text(json.dumps(summary, indent=2))
+    with writing(tmp / "summary.json", shown / "summary.json"):
+        (tmp / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
 
 
@@ -208,6 +207,44 @@ def _tf_arg(text: str):
 
 
 def main(argv=None) -> int:
+    """The ``adaptivebook`` command; its exit code.
+
+    From its first line to its last, SIGTERM unwinds like Ctrl-C (in the main
+    thread). An interruption says whether the output folder is as it was or
+    already complete (then the exit code is 0); a write the disk or a limit
+    refuses (``ulimit -f``, a full disk) is one line naming the path and the
+    reason, exit code 1.
+    """
+    from ..core.outdir import completed_since
+    from .studies import term_as_interrupt
+
+    started = time.time()
+    seen: list = []  # the --out of a command that writes a folder
+    try:
+        with term_as_interrupt():
+            return _main(argv, seen.append)
+    except (KeyboardInterrupt, SystemExit) as err:
+        if isinstance(err, SystemExit) and err.code != _TERM_CODE:
+            raise  # argparse's --help and usage errors
+        code = 130 if isinstance(err, KeyboardInterrupt) else _TERM_CODE
+        if not seen:
+            print("\ninterrupted", file=sys.stderr)
+            return code
+        if completed_since(seen[-1], started):
+            print(f"\ninterrupted after the output was complete: {seen[-1]}/ is written in "
+                  "full", file=sys.stderr)
+            return 0
+        print(f"\ninterrupted: nothing written ({seen[-1]} is as it was)", file=sys.stderr)
+        return code
+
+
+#: The exit code of SIGTERM turned into ``SystemExit`` (:func:`studies.term_as_interrupt`).
+_TERM_CODE = 128 + 15
+
+
+def _main(argv, seen) -> int:
+    from ..core.outdir import WriteError, write_failure
+
     parser = argparse.ArgumentParser(prog="adaptivebook", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     rep = sub.add_parser("reproduce", help="regenerate Section V: figures, table, summary.json")
@@ -222,8 +259,15 @@ def main(argv=None) -> int:
 
     exercises.add_parser(sub)  # adaptivebook exercises --student DIR (issue 8)
     args = parser.parse_args(argv)
+    if args.command in ("study", "reproduce"):
+        seen(args.out)
     if args.command == "study":
-        return studies.run(args)
+        try:
+            return studies.run(args)
+        except OSError as err:  # pyarrow, PIL: "File too large" under ulimit -f, a full disk
+            print(f"error: {write_failure(err, err.filename or f'into {args.out}/')}; nothing "
+                  f"written ({args.out} is as it was)", file=sys.stderr)
+            return 1
     if args.command == "exercises":
         return exercises.run(args)
     if args.command == "reproduce":
@@ -231,13 +275,16 @@ def main(argv=None) -> int:
 
         try:
             summary = reproduce(args.out, tf=args.tf, quiet=args.quiet)
+        except WriteError as err:
+            print(f"error: {err}; nothing written ({args.out} is as it was)", file=sys.stderr)
+            return 1
         except (ReproduceError, InputError) as err:
             print(f"error: {err}", file=sys.stderr)
             return 2
-        except (KeyboardInterrupt, SystemExit) as err:
-            print(f"\ninterrupted: nothing written ({args.out} is as it was)", file=sys.stderr)
-            code = err.code if isinstance(err, SystemExit) else 130
-            return code if isinstance(code, int) else 1
+        except OSError as err:
+            print(f"error: {write_failure(err, err.filename or f'into {args.out}/')}",
+                  file=sys.stderr)
+            return 1
         failed = [k for k, v in summary.items() if v["status"] != "ok"]
         if failed:
             print(f"error: {', '.join(failed)} failed (see summary.json in {args.out})",

@@ -65,7 +65,6 @@ import multiprocessing
 import os
 import shutil
 import sys
-import tempfile
 import threading
 import time
 import warnings
@@ -1400,13 +1399,12 @@ def atomic_dir(out):
     folders of a run killed hard are recovered or removed first; the swap is
     :func:`adaptivebook.core.outdir.swap_into_place`.
     """
-    from ..core.outdir import mark, recover, swap_into_place
+    from ..core.outdir import make_temp, mark, recover, swap_into_place
 
     out = Path(out)
     out.resolve().parent.mkdir(parents=True, exist_ok=True)
     recover(out)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.resolve().name}.tmp-",
-                                dir=out.resolve().parent))
+    tmp = make_temp(out)  # 0777 & ~umask, as reproduce's (mkdtemp alone: 0700)
     try:
         yield tmp
         mark(tmp, "study")
@@ -1560,7 +1558,7 @@ def run(args) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
-    from ..core.outdir import Lock, OutputError, check_target
+    from ..core.outdir import Lock, OutputError, check_target, completed_since
 
     executor = "dask" if args.scheduler else args.executor
     try:  # the target is checked and locked before any work
@@ -1569,6 +1567,7 @@ def run(args) -> int:
     except OutputError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    started = time.time()
     try:  # SIGTERM, like Ctrl-C, unwinds: workers ended, temporary folder removed
         with term_as_interrupt():
             study = default_study(runs=args.runs, seed=args.seed, tf=args.tf)
@@ -1577,6 +1576,10 @@ def run(args) -> int:
             files = res._save_locked(out, csv=args.csv)
     except (KeyboardInterrupt, SystemExit) as err:
         code = err.code if isinstance(err, SystemExit) else 130
+        if completed_since(out, started):  # the signal came after the new folder was in place
+            print(f"\ninterrupted after the output was complete: {args.out}/ is written in "
+                  "full", file=sys.stderr)
+            return 0
         print(f"\ninterrupted: nothing written ({args.out} is as it was)", file=sys.stderr)
         return code if isinstance(code, int) else 1
     finally:

@@ -31,7 +31,8 @@ from pathlib import Path
 from .validation import InputError
 
 __all__ = ["MARKER", "check_target", "Lock", "swap_into_place", "recover", "mark",
-           "OutputError"]
+           "OutputError", "WriteError", "make_temp", "writing", "write_failure",
+           "completed_since"]
 
 #: The file every output folder of adaptivebook carries.
 MARKER = ".adaptivebook-output"
@@ -101,6 +102,96 @@ def check_target(out, flag: str = "--out", known=()) -> Path:
         raise OutputError(f"cannot write to {parent} (for {flag} {out}): permission denied "
                           "or a read-only file system")
     return out
+
+
+class WriteError(OutputError):
+    """A file of the output that the disk or a limit refused (the folder is as it was)."""
+
+
+#: What a refused write means, by errno (the system's own text comes first).
+_WRITE_REASONS = {
+    "EFBIG": "a file-size limit (ulimit -f) or the file system's largest file",
+    "ENOSPC": "the disk is full",
+    "EDQUOT": "the disk quota is used up",
+    "EROFS": "a read-only file system",
+    "EACCES": "permission denied",
+    "EPERM": "not permitted",
+    "EIO": "an input/output error of the device",
+}
+
+
+def write_failure(err: OSError, path=None) -> str:
+    """One line for a refused write: the path (``path`` or the error's) and the reason.
+
+    Examples
+    --------
+    >>> import errno
+    >>> from adaptivebook.core.outdir import write_failure
+    >>> print(write_failure(OSError(errno.ENOSPC, "No space left on device"), "out/fig1.png"))
+    cannot write out/fig1.png: No space left on device (the disk is full)
+    """
+    import errno
+
+    where = path if path is not None else (err.filename or "the output folder")
+    code = err.errno
+    if code is None:  # pyarrow: "Error writing bytes ... [errno 27] File too large"
+        import re
+
+        found = re.search(r"\[errno (\d+)\]", str(err))
+        code = int(found.group(1)) if found else None
+    name = errno.errorcode.get(code, "") if code is not None else ""
+    text = err.strerror or (os.strerror(code) if code else "") or str(err) or type(err).__name__
+    if code and "[errno" in text:  # the system's own words, not the library's wrapping
+        text = os.strerror(code)
+    why = _WRITE_REASONS.get(name)
+    return f"cannot write {where}: {text}" + (f" ({why})" if why and why not in text else "")
+
+
+class writing:  # noqa: N801 - used as a statement: ``with writing(path, shown):``
+    """Turn an ``OSError`` while writing ``path`` into a :class:`WriteError` naming ``shown``.
+
+    ``shown`` is the name the user knows (``out/fig1.png``), not the hidden
+    temporary folder the file is written into.
+    """
+
+    def __init__(self, path, shown=None):
+        self.shown = shown if shown is not None else path
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, err, tb):
+        if kind is not None and issubclass(kind, OSError) and not isinstance(err, OutputError):
+            raise WriteError(write_failure(err, self.shown)) from err
+        return False
+
+
+def make_temp(out: Path) -> Path:
+    """The hidden temporary folder next to ``out``, with a folder's usual mode.
+
+    ``mkdtemp`` makes it private (0700); it becomes ``0777 & ~umask`` (0755 with the
+    usual umask), so that every output folder (``reproduce``, ``study``, a save) has
+    the same mode.
+    """
+    full = Path(out).resolve()
+    tmp = Path(tempfile.mkdtemp(dir=full.parent, prefix=f".{full.name}.tmp-"))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)
+    return tmp
+
+
+def completed_since(out: Path, started: float) -> bool:
+    """True if ``out`` holds an output whose marker was written at or after ``started``.
+
+    A signal that lands after the new folder is in place must not be reported
+    as "nothing written".
+    """
+    try:
+        return (Path(out) / MARKER).stat().st_mtime >= started - 0.05 and (
+            Path(out) / MARKER).is_file()
+    except OSError:
+        return False
 
 
 def mark(folder: Path, kind: str) -> None:
