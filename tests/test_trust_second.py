@@ -299,3 +299,149 @@ def test_an_interrupt_before_the_output_still_says_nothing_written(tmp_path, mon
     assert cli.main(["reproduce", "--tf", "1", "--out", str(tmp_path / "R")]) == 130
     assert "nothing written" in capsys.readouterr().err
     assert not (tmp_path / "R").exists()
+
+
+# ------------------------------------------------- item 2 (part): immutable signals, b's role
+@pytest.mark.parametrize("make, attr, value", [
+    (lambda: __import__("adaptivebook").Switching([1.0, 2.0], relative=0.02), "nominal", [5, 5]),
+    (lambda: __import__("adaptivebook").Switching([1.0, 2.0], relative=0.02), "relative", 0.5),
+    (lambda: __import__("adaptivebook").Switching([1.0], relative=0.02), "omega", 30.0),
+    (lambda: __import__("adaptivebook").Constant([1.0]), "nominal", [2.0]),
+    (lambda: __import__("adaptivebook").Custom(lambda t: 1.0, nominal=1.0), "func",
+     lambda t: -1.0),
+    (lambda: __import__("adaptivebook").wingrock_b(), "amplitude", 5.0),
+])
+def test_signals_are_immutable_once_built(make, attr, value):
+    sig = make()
+    with pytest.raises(AttributeError, match=f"{attr} cannot be changed after the signal is "
+                                             "built.*build a new"):
+        setattr(sig, attr, value)
+    arr = getattr(sig, attr)
+    if hasattr(arr, "flags"):
+        with pytest.raises(ValueError, match="read-only"):
+            arr[0] = 99.0
+    sig.label = "renamed"  # the name in messages only
+    assert sig.label == "renamed"
+
+
+def _narrow_flips(t):  # -2, but +2 in windows of 1.3 ms that miss the checks' 5 ms grid
+    return 2.0 if 0.0011 < t % 0.3 < 0.0024 else -2.0
+
+
+@pytest.mark.parametrize("label, nominal", [("b", -2.0), ("gain", -2.0), ("b", 0.0),
+                                            ("gain", 0.0), (None, -2.0)])
+def test_the_plants_b_is_sign_checked_whatever_its_label_or_nominal(label, nominal):
+    import warnings
+
+    import adaptivebook as ab
+
+    b = ab.Custom(_narrow_flips, nominal=nominal, label=label, breakpoints=lambda t0, tf: [])
+    plant = ab.wingrock_system().plant(theta=ab.paper.THETA, b=b, name="plant")
+    ctrl = ab.theorem1_controller(ab.wingrock_system(), lam=0.6, delta=0.6, k=[1, 1],
+                                  Gamma=1e-3, rho_hat0=-0.3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        loop = ab.closed_loop(plant, ctrl)
+        with pytest.raises(InputError, match=r"b\(t\).* = 2 at t = .*its nominal value is "
+                                             r"(-2|0 and b\(0\) = -2)"):
+            ab.simulate(loop, tf=1.0, x0=ab.paper.X0)
+    assert b._gain_sign is None  # the user's own signal is not changed into a gain
+
+
+def test_a_b_that_vanishes_at_0_with_nominal_0_is_refused_when_read():
+    import adaptivebook as ab
+
+    b = ab.Custom(lambda t: 0.0 if t < 1 else 1.0, nominal=0.0, label="g").gain()
+    with pytest.raises(InputError, match="must not vanish"):
+        b.value(0.5)
+
+
+# ------------------------------------------------------------------ item 7: smaller ones
+def _refusal(fn, name):
+    with pytest.raises((ValueError, TypeError)) as info:
+        fn()
+    import re
+
+    assert re.search(rf"(?<![\w.]){re.escape(name)}(?![\w(])", str(info.value)), info.value
+    return str(info.value)
+
+
+@pytest.mark.parametrize("x0", [[True, False], __import__("numpy").array([True, False]),
+                                [1.0, True]])
+def test_booleans_are_refused_in_x0(x0):
+    import adaptivebook as ab
+
+    loop = ab.paper.section5_loops()["Theorem1"]
+    assert "is a bool" in _refusal(lambda: ab.simulate(loop, tf=0.1, x0=x0), "x0")
+
+
+@pytest.mark.parametrize("kw, name", [
+    (dict(n=True, amplitudes=1.0, omegas=1.0), "n"),
+    (dict(n=2, amplitudes=True, omegas=1.0), "amplitudes"),
+    (dict(n=2, amplitudes=1.0, omegas=[True]), "omegas"),
+    (dict(n=2, amplitudes=1.0, omegas=1.0, phases=False), "phases"),
+    (dict(n=2, amplitudes=1.0, omegas=1.0, name=""), "name"),
+])
+def test_sine_reference_refuses_booleans_and_empty_names(kw, name):
+    from adaptivebook.model.references import sine_reference
+
+    _refusal(lambda: sine_reference(**kw), name)
+
+
+@pytest.mark.parametrize("kw, name", [(dict(n=True), "n"), (dict(n=2, name=""), "name"),
+                                      (dict(n=2, name="a.b"), "name")])
+def test_reference_model_refuses_booleans_and_bad_names(kw, name):
+    from adaptivebook.model.references import reference_model
+
+    _refusal(lambda: reference_model(**kw), name)
+
+
+def test_empty_names_are_refused_naming_the_argument():
+    import adaptivebook as ab
+
+    x1 = X[0]
+    _refusal(lambda: ab.StrictFeedback([x1], [[x1]], name=""), "name")
+    _refusal(lambda: ab.wingrock_system().plant(theta=ab.paper.THETA, b=-2.0, name=""), "name")
+    _refusal(lambda: ab.wingrock_system().plant(theta=ab.paper.THETA, b=-2.0, name=None),
+             "name")
+
+
+def test_check_prefix_names_the_argument():
+    from adaptivebook.core.validation import check_prefix
+
+    assert check_prefix("ctrl_") == "ctrl_"
+    _refusal(lambda: check_prefix(None), "prefix")
+    _refusal(lambda: check_prefix("1x"), "prefix")
+
+
+@pytest.mark.parametrize("kw, name", [
+    (dict(x=[1.0]), "x"), (dict(x=[1.0, 2.0, 3.0]), "x"), (dict(theta=[1.0]), "theta"),
+    (dict(theta=[[1.0, 2.0, 3.0]]), "theta"), (dict(b=[1.0, 2.0]), "b"), (dict(u=[1.0, 2.0]), "u"),
+    (dict(x=[True, 1.0]), "x"),
+])
+def test_strict_feedback_dynamics_refuses_wrong_lengths(kw, name):
+    import adaptivebook as ab
+
+    args = dict(t=0.0, x=[1.0, 2.0], u=1.0, theta=[1.0, 2.0], b=1.0)
+    args.update(kw)
+    _refusal(lambda: ab.wingrock_system().dynamics(**args), name)
+
+
+def test_a_sympy_matrix_is_accepted_as_the_regressors():
+    import adaptivebook as ab
+
+    x1, x2 = X[:2]
+    phi = sp.Matrix([[0, 0], [x1, x2]])
+    assert ab.StrictFeedback([x1, x2], phi) == ab.wingrock_system()
+    assert ab.StrictFeedback([x1, x2], sp.Matrix([x1, x2])).q == 1
+    _refusal(lambda: ab.StrictFeedback([x1, x2], [x1, x2]), "regressors row 1")
+
+
+@pytest.mark.parametrize("kw, name", [(dict(dim=10**9), "dim"), (dict(n_tones=10**9), "n_tones"),
+                                      (dict(dim=True), "dim"), (dict(n_tones="8"), "n_tones")])
+def test_a_huge_or_odd_sine_noise_size_is_refused_naming_it(kw, name):
+    from adaptivebook.model.blocks import SineNoise
+
+    t0 = time.perf_counter()
+    _refusal(lambda: SineNoise(0.1, **kw), name)
+    assert time.perf_counter() - t0 < 0.5

@@ -49,6 +49,7 @@ __all__ = [
     "SegmentWarning", "check_real", "check_positive", "check_nonnegative", "check_int",
     "check_vector", "check_spd",
     "check_flag", "check_real_array", "check_method", "check_solver_options",
+    "check_name", "check_prefix",
     "SOLVER_METHODS", "check_params", "adaptivebook_prefixes", "check_unique_prefixes",
     "check_regressor", "check_regressors", "overflow_horizon", "usable_horizon",
     "check_horizon", "count_segments", "check_segments", "explain_failure",
@@ -428,6 +429,51 @@ def check_int(value, name: str, minimum: int | None = None, maximum: int | None 
     return v
 
 
+def check_name(value, name: str = "name", what: str = "the system's name") -> str:
+    """A system's name: a non-empty string without ``.`` or surrounding spaces.
+
+    python-control addresses a subsystem's signals as ``name.signal``: an
+    empty name, one with a dot or only spaces cannot be told apart in a loop.
+
+    Examples
+    --------
+    >>> from adaptivebook.core.validation import check_name
+    >>> check_name("ref")
+    'ref'
+    >>> check_name("")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    adaptivebook.core.validation.InputError: name='' must be a non-empty string ...
+    """
+    if not isinstance(value, str):
+        raise InputTypeError(f"{name} must be a string ({what}), got {value!r}")
+    if not value.strip() or value != value.strip() or "." in value:
+        raise InputError(f"{name}={value!r} must be a non-empty string without '.' or "
+                         f"surrounding spaces ({what}; python-control names a subsystem's "
+                         "signals name.signal)")
+    return value
+
+
+def check_prefix(value, name: str = "prefix") -> str:
+    """A params prefix: a string that starts a Python identifier (``"ctrl_"``, ``"c2_"``).
+
+    Examples
+    --------
+    >>> from adaptivebook.core.validation import check_prefix
+    >>> check_prefix(None)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    adaptivebook.core.validation.InputTypeError: prefix must be a string ...
+    """
+    if not isinstance(value, str):
+        raise InputTypeError(f"{name} must be a string such as 'ctrl_' (it starts the names of "
+                             f"the controller's params, e.g. ctrl_Gamma), got {value!r}")
+    if not value or not (value + "x").isidentifier():
+        raise InputError(f"{name}={value!r} must be a non-empty start of an identifier, such "
+                         "as 'ctrl_' (it starts the names of the controller's params)")
+    return value
+
+
 def check_flag(value, name: str) -> bool:
     """A yes/no switch: ``True``/``False`` (or 1/0, as a param stores it), nothing else.
 
@@ -475,6 +521,11 @@ def check_real_array(value, name: str, shape: tuple | None = None) -> np.ndarray
                              "would be dropped)".replace("(1+0j)", "1"))
     if raw.dtype == object or raw.dtype.kind in "USV":
         raise InputTypeError(f"{name} must be a real array, got {value!r}")
+    c = _coerced(value)
+    if raw.dtype.kind == "b" or isinstance(c, (bool, np.bool_)):
+        shown = c if isinstance(c, (bool, np.bool_)) else np.atleast_1d(raw).ravel()[0]
+        raise InputTypeError(f"{name} must be a real array, got {value!r} ({shown!r} is a "
+                             "bool; write the number)")
     try:
         arr = raw.astype(float)
     except (TypeError, ValueError):

@@ -45,8 +45,12 @@ import casadi as ca
 import control as ct
 import numpy as np
 
-from ..core.validation import InputError, InputTypeError
+from ..core.validation import InputError, InputTypeError, check_int
 from .signals import Constant, Signal, Switching, as_signal
+
+#: Most sines a SineNoise may have in all (channels x tones): each is a term of the
+#: loop's graph and of every sample.
+MAX_NOISE_TONES = 10_000
 
 __all__ = ["SineNoise", "saturation", "input_disturbance", "sensor_noise", "block_spec"]
 
@@ -89,8 +93,12 @@ class SineNoise(Signal):
         if amp < 0:
             raise InputError(f"amplitude={amplitude} must be >= 0 (a bound on |n(t)|)")
         for nm, v in (("dim", dim), ("n_tones", n_tones)):
-            if isinstance(v, bool) or int(v) != v or v < 1:
-                raise InputError(f"{nm}={v} must be a positive integer")
+            check_int(v, nm, minimum=1)
+        if int(dim) * int(n_tones) > MAX_NOISE_TONES:
+            raise InputError(
+                f"dim={dim} x n_tones={n_tones} = {int(dim) * int(n_tones)} sines, more than "
+                f"MAX_NOISE_TONES = {MAX_NOISE_TONES}: each is a term of the loop's graph and "
+                "of every sample (use fewer channels or tones)")
         lo, hi = (_number(b, "band") for b in band)
         if not 0 < lo <= hi:
             raise InputError(f"band={tuple(band)} must satisfy 0 < low <= high (rad/s)")

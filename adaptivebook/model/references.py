@@ -15,7 +15,13 @@ import math
 import control as ct
 import numpy as np
 
-from ..core.validation import check_positive, check_real
+from ..core.validation import (
+    check_int,
+    check_name,
+    check_positive,
+    check_real,
+    check_real_array,
+)
 from .signals import square_wave_breakpoints
 
 __all__ = ["reference_names", "reference_model", "sine_reference", "SquareWave",
@@ -105,9 +111,8 @@ def reference_model(n: int, bandwidth: float = 2.0, name: str = "ref"):
     >>> round(float(ref.dcgain()[0, 0]), 12)
     1.0
     """
-    if int(n) != n or n < 1:
-        raise ValueError(f"n={n} must be a positive integer (the plant's order)")
-    n = int(n)
+    n = check_int(n, "n", minimum=1, why="the plant's order")
+    name = check_name(name)
     w = check_positive(bandwidth, "bandwidth", "the model's poles are all at -bandwidth")
     m = n + 1
     coeffs = np.poly(np.full(m, -w))  # s^m + c1 s^(m-1) + ... + cm
@@ -164,15 +169,15 @@ def sine_reference(n: int, amplitudes, omegas, phases=0.0, offset: float = 0.0,
     >>> [round(float(v), 6) for v in ref.output(0.0, [], [])]
     [0.0, 2.0]
     """
-    if int(n) != n or n < 1:
-        raise ValueError(f"n={n} must be a positive integer (the plant's order)")
-    n = int(n)
-    a = np.atleast_1d(np.asarray(amplitudes, float)).ravel()
-    om = np.atleast_1d(np.asarray(omegas, float)).ravel()
-    ph = np.broadcast_to(np.asarray(phases, float), a.shape).copy()
-    if a.shape != om.shape or not (np.all(np.isfinite(a)) and np.all(np.isfinite(om))
-                                   and np.all(np.isfinite(ph))):
-        raise ValueError("amplitudes, omegas and phases must be finite and of one length")
+    n = check_int(n, "n", minimum=1, why="the plant's order")
+    name = check_name(name)
+    a = np.atleast_1d(check_real_array(amplitudes, "amplitudes")).ravel()
+    om = np.atleast_1d(check_real_array(omegas, "omegas")).ravel()
+    ph0 = np.atleast_1d(check_real_array(phases, "phases")).ravel()
+    if a.shape != om.shape or ph0.size not in (1, a.size):
+        raise ValueError(f"amplitudes, omegas and phases must be of one length (phases may be "
+                         f"one number): got {a.size}, {om.size} and {ph0.size}")
+    ph = np.broadcast_to(ph0, a.shape).copy()
     off = check_real(offset, "offset")
     ks = np.arange(n + 1)
 
@@ -191,6 +196,8 @@ def sine_reference(n: int, amplitudes, omegas, phases=0.0, offset: float = 0.0,
 
 
 def command_system(command, name="cmd"):
+    """The command :math:`r(t)` as a python-control system with one output ``r``."""
+    name = check_name(name)
     sig = command
 
     def out(t, x, u, params):

@@ -140,12 +140,30 @@ def square_wave_breakpoints(omega: float, t0: float, tf: float, phase: float = 0
     return out
 
 
-class Signal:
+class _Immutable(type):
+    """Signals are immutable once built: their public attributes are fixed after ``__init__``."""
+
+    def __call__(cls, *args, **kwargs):
+        obj = super().__call__(*args, **kwargs)
+        for v in vars(obj).values():
+            if isinstance(v, np.ndarray):
+                v.flags.writeable = False
+        object.__setattr__(obj, "_built", True)
+        return obj
+
+
+class Signal(metaclass=_Immutable):
     """A known-to-the-simulator, unknown-to-the-controller parameter signal.
 
     Subclasses implement :meth:`__call__` (value at ``t``, an array of shape
     ``(dim,)``) and :meth:`breakpoints`. ``nominal`` is the constant around
     which the signal varies (the natural ``ell`` of congelation of variables).
+
+    A signal is immutable once built: setting ``nominal``, ``relative``,
+    ``omega`` ... afterwards (or writing into their arrays) raises, since the
+    simulation, the checks and the design read them at different moments
+    (a change would be seen by some and not others). Build a new signal
+    instead. Only ``label``, the name in messages, may be set later.
 
     Examples
     --------
@@ -158,6 +176,31 @@ class Signal:
     nominal: np.ndarray
     #: the name used in messages ("theta", "b"); set by the plant that uses the signal
     label: str | None = None
+
+    def __setattr__(self, name, value):
+        if self.__dict__.get("_built") and not name.startswith("_") and name != "label":
+            raise AttributeError(
+                f"{type(self).__name__}.{name} cannot be changed after the signal is built: "
+                "the simulation, the assumption checks and the design read it at different "
+                f"moments, so a change would reach some of them only; build a new "
+                f"{type(self).__name__}(...) instead")
+        object.__setattr__(self, name, value)
+
+    def __delattr__(self, name):
+        if self.__dict__.get("_built") and not name.startswith("_"):
+            raise AttributeError(f"{type(self).__name__}.{name} cannot be deleted")
+        object.__delattr__(self, name)
+
+    def gain(self) -> Signal:
+        """This signal in the role of the plant's control gain :math:`b(t)`.
+
+        Called by :meth:`~adaptivebook.model.systems.StrictFeedback.plant`: the
+        plant says which signal is ``b``, whatever its ``label`` or ``nominal``.
+        The library's closed-form signals are checked exactly before a run and
+        are returned as they are; a :class:`Custom` one returns a copy whose
+        every value the solver reads is sign-checked.
+        """
+        return self
 
     @property
     def _name(self) -> str:
@@ -429,10 +472,38 @@ class Custom(Signal):
         self._breakpoints = breakpoints
         self.label = label
         self._jumps_warned = False
+        self._gain_sign = None  # set on the copy that plays the plant's b (gain())
         try:  # a function of the wrong shape fails here, not mid-run
-            self(0.0)
+            self._value0 = self(0.0)
         except InputError as err:
             raise type(err)(f"{err} (the shape of nominal)") from None
+
+    def gain(self) -> Custom:
+        """A copy in the role of the plant's :math:`b(t)`: every value read is sign-checked.
+
+        The sign to keep is that of ``nominal``, or, for a ``nominal`` of 0, that
+        of :math:`b(0)` (a :math:`b(t)` that is 0 there too breaks Assumption 2
+        at once). The label does not matter: the plant says which signal is b.
+
+        Examples
+        --------
+        >>> from adaptivebook.model.signals import Custom
+        >>> b = Custom(lambda t: -2.0 if t < 1 else 2.0, nominal=0.0, label="gain").gain()
+        >>> b.value(0.5)
+        -2.0
+        >>> b.value(1.5)  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        adaptivebook.core.validation.InputError: b(t) (the signal labelled 'gain') = 2 at ...
+        """
+        if self._gain_sign is not None or self.nominal.size != 1:
+            return self
+        import copy
+
+        g = copy.copy(self)
+        ref = float(self.nominal[0]) or float(self._value0[0])
+        g._gain_sign = 0 if ref == 0 else (1 if ref > 0 else -1)
+        return g
 
     @property
     def _name(self) -> str:
@@ -444,17 +515,22 @@ class Custom(Signal):
     def value(self, t: float) -> float:
         r"""The value at ``t`` as the simulator reads it: for :math:`b(t)`, its sign is checked."""
         v = float(self(t)[0])
-        if self.label == "b" and self.nominal.size == 1:
-            s0 = self.nominal[0]
-            if s0 != 0 and not v * s0 > 0:
-                raise InputError(
-                    f"b(t) = {v:g} at t = {t:.9g} s, but its nominal value is {s0:g}: b(t) "
-                    "changes sign or vanishes there (Assumptions 2-3 need b(t) bounded away "
-                    "from zero with a fixed sign). The solver met it at one of its own steps; "
-                    "the checks before the run (closed_loop, simulate; none with "
-                    "check_assumptions=False) sample b(t) on a grid and did not see it, so the "
-                    "change is narrower than that grid: declare it with breakpoints= (the "
-                    "solver then restarts there and the checks sample both sides)")
+        s0 = self._gain_sign
+        if s0 is None and self.label == "b" and self.nominal.size == 1 and self.nominal[0]:
+            s0 = 1 if self.nominal[0] > 0 else -1  # a b(t) used outside a plant
+        if s0 is not None and not (v * s0 > 0 if s0 else v != 0):
+            named = "" if self.label in (None, "b") else f" (the signal labelled {self.label!r})"
+            nom = float(self.nominal[0])
+            ref = ("it must not vanish" if not s0 else f"its nominal value is {nom:g}" if nom
+                   else f"its nominal value is 0 and b(0) = {self._value0[0]:g}")
+            raise InputError(
+                f"b(t){named} = {v:g} at t = {t:.9g} s, but {ref}: b(t) "
+                "changes sign or vanishes there (Assumptions 2-3 need b(t) bounded away "
+                "from zero with a fixed sign). The solver met it at one of its own steps; "
+                "the checks before the run (closed_loop, simulate; none with "
+                "check_assumptions=False) sample b(t) on a grid and did not see it, so the "
+                "change is narrower than that grid: declare it with breakpoints= (the "
+                "solver then restarts there and the checks sample both sides)")
         return v
 
     def breakpoints(self, t0: float, tf: float) -> list[float]:

@@ -26,7 +26,14 @@ import sympy as sp
 
 from ..core import engine
 from ..core.expressions import to_expr
-from ..core.validation import check_regressors
+from ..core.validation import (
+    InputError,
+    InputTypeError,
+    check_name,
+    check_real,
+    check_real_array,
+    check_regressors,
+)
 from .signals import as_signal
 
 __all__ = ["StrictFeedback", "scalar_system", "wingrock_system", "plant_signals"]
@@ -77,7 +84,26 @@ class StrictFeedback:
                     "every real value (x = 0 is the equilibrium, both signs occur), and sympy "
                     f"would simplify with them (Abs({s})*{s} -> {s}**2); use "
                     f"sp.Symbol({str(s)!r}) or real=True")
-        rows = [list(r) if isinstance(r, (list, tuple)) else list(r) for r in regressors]
+        if isinstance(name, str) and not name.strip():
+            raise InputError(f"name={name!r} must be a non-empty label (it names the system "
+                             "in plots and reports)")
+        if not isinstance(name, str):
+            raise InputTypeError(f"name must be a string (a label for plots and reports), got "
+                                 f"{name!r}")
+        if isinstance(regressors, sp.MatrixBase):  # Phi as an n x q matrix: its rows
+            regressors = regressors.tolist()
+        if isinstance(regressors, (str, bytes)) or not hasattr(regressors, "__iter__"):
+            raise InputTypeError(f"regressors must be n rows of q entries (a list of lists or "
+                                 f"an n x q sympy Matrix), got {regressors!r}")
+        rows = []
+        for i, r in enumerate(regressors):
+            if isinstance(r, sp.MatrixBase):
+                r = list(r)
+            elif isinstance(r, (str, bytes, sp.Basic)) or not hasattr(r, "__iter__"):
+                raise InputTypeError(
+                    f"regressors row {i + 1} (phi_{i + 1}) must be a list of q entries, got "
+                    f"{r!r}; for q = 1 write [[phi_1], [phi_2], ...]")
+            rows.append(list(r))
         if len(rows) != len(self.states):
             raise ValueError(
                 f"regressors must have one row per state: got {len(rows)} rows for "
@@ -187,8 +213,18 @@ class StrictFeedback:
         [5.0]
         """
         f = self._functions()[1]
-        return f(np.concatenate([np.asarray(x, float).ravel(), np.asarray(theta, float).ravel(),
-                                 [b, u]])).tolist()
+        return f(np.concatenate([self._entries(x, self.n, "x", "states"),
+                                 self._entries(theta, self.q, "theta", "regressor columns q"),
+                                 [check_real(b, "b"), check_real(u, "u")]])).tolist()
+
+    @staticmethod
+    def _entries(value, size, name, what):
+        if isinstance(value, np.ndarray) and value.dtype == np.float64 and value.size == size:
+            return value.ravel()  # the simulator's own arrays: checked once, where they are made
+        arr = np.ravel(check_real_array(value, name))
+        if arr.size != size:
+            raise InputError(f"{name} has {arr.size} entries, the system has {size} {what}")
+        return arr
 
     def plant(self, theta, b, name: str = "plant") -> ct.NonlinearIOSystem:
         r"""The plant (1) as a ``control.NonlinearIOSystem``.
@@ -217,8 +253,9 @@ class StrictFeedback:
         >>> sys.input_labels, sys.output_labels
         (['u'], ['x'])
         """
+        name = check_name(name, "name", "the plant's name in the loop")
         th = as_signal(theta, "theta")
-        bs = as_signal(b, "b")
+        bs = as_signal(b, "b").gain()  # b because the plant says so, whatever its label
         if th.dim != self.q:
             raise ValueError(f"theta has {th.dim} entries, the regressors need q = {self.q}")
         if bs.dim != 1:
