@@ -9,9 +9,16 @@ sends SIGINT, SIGTERM or SIGKILL at a random moment, and then records:
   ``outdir.recover`` restores or removes them; that is checked too);
 * worker processes of the killed command still alive 3 s later.
 
+Two more kinds of trial (issue 27): ``LIMIT`` runs the command under a
+file-size limit (``ulimit -f``) that the output cannot fit (it must say so in
+one line naming the path, exit 1, and leave ``D`` as it was); ``LATE`` sends
+SIGINT or SIGTERM right after the new folder is in place (it must exit 0, or
+say that the output is complete, never "nothing written"), and records the
+folder's mode (the same for ``study`` and ``reproduce``).
+
 Not a test (it times nothing, but it takes minutes): ``python
-benchmarks/fault_inject_outputs.py [trials]``; prints one line per trial and
-the counts.
+benchmarks/fault_inject_outputs.py [trials] [study|reproduce] [INT|TERM|KILL|LIMIT|LATE]``;
+prints one line per trial and the counts.
 """
 
 from __future__ import annotations
@@ -118,9 +125,61 @@ def trial(base: Path, args, main_file, rng, env, signals):
                 workers_left=len(left), after_recover=after, rest=len(rest))
 
 
+def limit_trial(base: Path, args, main_file, rng, env):
+    """A file-size limit (``ulimit -f``) the output cannot fit: one line naming the path."""
+    import resource
+
+    d = base / "D"
+    size = rng.choice([4, 20, 60, 200]) * 1024
+
+    def limit():
+        _default_sigint()
+        resource.setrlimit(resource.RLIMIT_FSIZE, (size, size))
+
+    before = complete(d, main_file)
+    proc = subprocess.run([sys.executable, "-m", "adaptivebook", *args, "--out", str(d)],
+                          capture_output=True, text=True, env=env, preexec_fn=limit)
+    lines = proc.stderr.strip().splitlines()
+    one_line = (len(lines) == 1 and lines[0].startswith("error: cannot write ")
+                and str(d) in lines[0] and "Traceback" not in proc.stderr)
+    return dict(kind="limit", limit_kib=size // 1024, rc=proc.returncode, one_line=one_line,
+                state=complete(d, main_file), before=before,
+                said=lines[-1][:160] if lines else "")
+
+
+def late_trial(base: Path, args, main_file, rng, env):
+    """A signal right after the new folder is in place: exit 0, or say the output is complete."""
+    d = base / "D"
+    sig = rng.choice([signal.SIGINT, signal.SIGTERM])
+    loud = [a for a in args if a != "--quiet"]  # the table is printed after the swap
+    t0 = time.time()
+    proc = subprocess.Popen([sys.executable, "-m", "adaptivebook", *loud, "--out", str(d)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+                            preexec_fn=_default_sigint, text=True)
+    marker = d / ".adaptivebook-output"
+    while proc.poll() is None:
+        try:
+            if marker.stat().st_mtime >= t0:
+                break
+        except OSError:
+            pass
+        time.sleep(0.005)
+    sent = proc.poll() is None
+    if sent:
+        time.sleep(rng.uniform(0.0, 0.05))
+        proc.send_signal(sig)
+    out, err = proc.communicate()
+    said_complete = "output was complete" in err
+    wrong = "nothing written" in err
+    return dict(kind="late", signal=signal.Signals(sig).name, sent=sent, rc=proc.returncode,
+                said_complete=said_complete, said_nothing_written=wrong,
+                state=complete(d, main_file), mode=oct(d.stat().st_mode & 0o777)
+                if d.exists() else None)
+
+
 def main(trials=20, which="study", only=None):
     signals = [signal.SIGINT, signal.SIGTERM, signal.SIGKILL]
-    if only:
+    if only and only not in ("LIMIT", "LATE"):
         signals = [getattr(signal, f"SIG{only}")]
     rng = random.Random(17)
     args, main_file = (STUDY, "runs.parquet") if which == "study" else (REPRODUCE,
@@ -133,6 +192,20 @@ def main(trials=20, which="study", only=None):
                                 str(base / "D")], env=env, capture_output=True, text=True)
         assert first.returncode == 0, first.stderr[-2000:]
         for i in range(trials):
+            if only == "LIMIT":
+                r = limit_trial(base, args, main_file, rng, env)
+                print(i, r, flush=True)
+                counts[f"limit: rc {r['rc']}, one line {r['one_line']}, D {r['state']} "
+                       f"(was {r['before']})"] += 1
+                continue
+            if only == "LATE":
+                r = late_trial(base, args, main_file, rng, env)
+                print(i, r, flush=True)
+                ok = r["rc"] == 0 and not r["said_nothing_written"]
+                counts[f"late {r['signal']} (sent {r['sent']}): exit 0 and no 'nothing "
+                       f"written' {ok}, said complete {r['said_complete']}, D {r['state']}, "
+                       f"mode {r['mode']}"] += 1
+                continue
             r = trial(base, args, main_file, rng, env, signals)
             print(i, r, flush=True)
             landed = "finished before the signal" if r["finished_first"] else r["signal"]

@@ -41,9 +41,11 @@ T2 = dict(lam=0.6, delta=0.6, k=[1, 1], Gamma=1e-3)
 
 
 class Case:
-    def __init__(self, family, label, fn, refuse=None, check=None):
+    def __init__(self, family, label, fn, refuse=None, check=None, either=False):
         self.family, self.label, self.fn = family, label, fn
         self.refuse, self.check = refuse, check  # refuse: the name the error must carry
+        # either: a refusal naming ``refuse`` is right, and so is an acceptance whose check holds
+        self.either = either
 
 
 def run_case(case):
@@ -57,7 +59,7 @@ def run_case(case):
         warnings.simplefilter("ignore")
         try:
             out = case.fn()
-            if case.refuse is not None:
+            if case.refuse is not None and not case.either:
                 res = ("silent", f"accepted: {str(out)[:120]}")
             elif case.check is None or case.check(out):
                 res = ("handled", "")
@@ -904,6 +906,323 @@ def study_error_cases(rng):
     return cases
 
 
+# ----------------------------------------------------------------------------- issue 27 families
+def _fast_refusal(fn, budget=1.0):
+    """``fn()``; a refusal that takes longer than ``budget`` s is not one (a RuntimeError)."""
+    from adaptivebook.core.validation import InputError
+
+    t0 = time.perf_counter()
+    try:
+        return fn()
+    except InputError:
+        if time.perf_counter() - t0 > budget:
+            raise RuntimeError(f"refused, but after {time.perf_counter() - t0:.1f} s") from None
+        raise
+
+
+def _random_big_text(rng):
+    """A power, product or sum that may be small or too large to expand or compare."""
+    syms = [f"x{i}" for i in range(1, 9)]
+    p = rng.choice([2, 3, 10, 30, 100, 300, 999, 1000])
+    kind = rng.choice(["tower", "sum", "product", "nested", "function", "quotient", "mixed"])
+    if kind == "tower":
+        a = rng.choice(["2", "9", "10", "0.5", "1e-3", "3.7"])
+        e = [rng.choice([2, 3, 10, 100, 999]) for _ in range(rng.randint(1, 3))]
+        text = a
+        for k in e:
+            text = f"({text})**{k}"
+    elif kind == "sum":
+        text = f"({'+'.join(rng.sample(syms, rng.randint(1, 8)))})**{p}"
+    elif kind == "product":
+        k = rng.randint(2, 4)
+        text = "*".join(f"({rng.choice(syms)}+{rng.randint(1, 9)})**"
+                        f"{rng.choice([2, 10, 100, 1000])}" for _ in range(k))
+    elif kind == "nested":
+        text = f"((x1+{rng.randint(1, 5)})**{rng.choice([2, 10, 1000])})**{p}"
+    elif kind == "function":
+        f = rng.choice(["sin", "exp", "tanh", "abs", "sqrt", "cos"])
+        inner = rng.choice(["x1+x2", "9**999", "x1", "(x1+1)**1000", "2**100"])
+        text = f"{f}({inner})**{p}"
+    elif kind == "quotient":
+        text = (f"(x1+x2+1)**{rng.choice([2, 10, 40, 100])}/"
+                f"(x3+1)**{rng.choice([2, 10, 100, 1000])}")
+    else:
+        text = (f"(x1**{rng.choice([2, 100, 1000])})**{rng.choice([2, 10, 1000])}"
+                f" + (x2+x3)**{rng.choice([2, 50, 500])}")
+    return kind, text
+
+
+def _expands_within_bounds(e):
+    from adaptivebook.core.expressions import MAX_TERMS
+
+    ex = sp.expand(e)
+    n = len(ex.args) if isinstance(ex, sp.Add) else 1
+    return n <= MAX_TERMS
+
+
+def value_bound_cases(rng):
+    """Issue 27 item 3: every power and product bounded before it is built (three routes)."""
+    cases = []
+    names = {f"x{i}": sp.Symbol(f"x{i}") for i in range(1, 9)}
+    for _ in range(150):
+        kind, text = _random_big_text(rng)
+        route = rng.choice(["parse", "parse", "parse", "regressor", "checker"])
+        if route == "parse":
+            def fn(text=text):
+                return _fast_refusal(lambda: parse(text, names, what="W"))
+            cases.append(Case(f"values: parse ({kind})", text[:50], fn, refuse="too large",
+                              check=_expands_within_bounds, either=True))
+        elif route == "regressor":
+            def fn(text=text):
+                xs = sp.symbols("x1:9")
+                return _fast_refusal(lambda: ab.StrictFeedback(  # the last row: any state
+                    list(xs), [["0"]] * 7 + [[f"x1*({text})"]]))
+            # refused as too large, or by a rule of (1) naming the row (not smooth, overflows)
+            cases.append(Case(f"values: regressor ({kind})", text[:50], fn,
+                              refuse="phi_8", check=lambda sf: sf.n == 8, either=True))
+        else:
+            def fn(text=text):
+                from adaptivebook.core.validation import InputError
+
+                a = _fast_refusal(lambda: exercises.check_ex1(W1=text).answers[0])
+                if "too large" in a.message:
+                    raise InputError(a.message)
+                return a.status
+            cases.append(Case(f"values: checker ({kind})", text[:50], fn, refuse="too large",
+                              check=lambda st: st == "wrong", either=True))
+    # the issue's own three, each route
+    for text in ["((9**999)**999)**999", "((x1+1)**1000)**1000",
+                 "(x1+x2+x3+x4+x5+x6+x7+x8)**1000"]:
+        cases.append(Case("values: the issue's cases", text, lambda text=text: _fast_refusal(
+            lambda: parse(text, names, what="W")), refuse="too large"))
+    return cases
+
+
+def _junk_cc(d: Path, body: str) -> str:
+    cc = d / "cc.sh"
+    cc.write_text("#!/bin/sh\n" + body)
+    cc.chmod(0o755)
+    return str(cc)
+
+
+def cache_poison_cases(rng):
+    """Issue 27 item 4: a cache that cannot be poisoned, FIFOs never opened, no orphans."""
+    cases = []
+    if ab.engine.compiler() is None:
+        return cases
+    junk_write = 'while [ $# -gt 0 ]; do [ "$1" = -o ] && echo junk > "$2"; shift; done\n'
+    damages = ["junk-cc", "junk-cc-then-gcc", "empty-output-cc", "copy-source-cc",
+               "fifo-manifest", "fifo-library", "dir-manifest", "dir-library",
+               "manifest-vouching-junk", "symlink-manifest-to-fifo"]
+    for damage in damages:
+        def fn(damage=damage):
+            import hashlib
+            import json
+
+            d = Path(tempfile.mkdtemp())
+            cache = d / "cache"
+            os.environ["ADAPTIVEBOOK_CACHE"] = str(cache)
+            x = ab.engine.symbols("x", 2)
+            build = lambda: ab.engine.Function("fp", [x[0], x[1]], [5 * x[0] * x[1]],  # noqa: E731
+                                               compiled=True)
+            if damage.endswith("cc") or damage == "junk-cc-then-gcc":
+                body = {"junk-cc": junk_write, "junk-cc-then-gcc": junk_write,
+                        "empty-output-cc": 'while [ $# -gt 0 ]; do [ "$1" = -o ] && : > "$2"; '
+                                           "shift; done\n",
+                        "copy-source-cc": 'src=$4; while [ $# -gt 0 ]; do [ "$1" = -o ] && '
+                                          'cp "$src" "$2"; shift; done\n'}[damage]
+                os.environ["CC"] = _junk_cc(d, body)
+                g = build()
+                first = (g.compiled, g([2.0, 3.0])[0], len(list(cache.glob("*.json"))))
+                del os.environ["CC"]
+                if damage != "junk-cc-then-gcc":
+                    return first == (False, 30.0, 0)
+                g = build()
+                return first == (False, 30.0, 0) and g.compiled and g([2.0, 3.0])[0] == 30.0
+            build()
+            (so,) = cache.glob("fp_*.so")
+            man = so.with_suffix(".json")
+            if damage == "fifo-manifest":
+                man.unlink()
+                os.mkfifo(man)
+            elif damage == "fifo-library":
+                so.unlink()
+                os.mkfifo(so)
+            elif damage == "dir-manifest":
+                man.unlink()
+                man.mkdir()
+            elif damage == "dir-library":
+                so.unlink()
+                so.mkdir()
+            elif damage == "manifest-vouching-junk":
+                so.write_bytes(b"junk")
+                info = json.loads(man.read_text())
+                man.write_text(json.dumps(dict(info, binary=hashlib.sha256(b"junk").hexdigest())))
+            elif damage == "symlink-manifest-to-fifo":
+                man.unlink()
+                os.mkfifo(d / "fifo")
+                man.symlink_to(d / "fifo")
+            g = build()
+            return g([2.0, 3.0])[0] == 30.0
+
+        cases.append(Case("cache: poison and FIFOs", damage, fn, check=lambda ok: bool(ok)))
+    for sig in ["SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT", "SIGUSR1", "SIGALRM"]:
+        def fn(sig=sig):
+            import subprocess
+
+            d = Path(tempfile.mkdtemp())
+            pidfile = d / "cc1.pid"
+            cc = _junk_cc(d, f"sleep 120 &\necho $! > {pidfile}\nwait\n")
+            code = ("import adaptivebook.core.engine as e\nx = e.symbols('x', 1)\n"
+                    "e.Function('fq', [x[0]], [3 * x[0]], compiled=True)\n")
+            env = dict(os.environ, CC=cc, ADAPTIVEBOOK_CACHE=str(d / "cache"))
+            child = subprocess.Popen([sys.executable, "-c", code], env=env,
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            for _ in range(1200):
+                if pidfile.exists() and pidfile.read_text().strip():
+                    break
+                time.sleep(0.05)
+            pid = int(pidfile.read_text())
+            child.send_signal(getattr(signal, sig))
+            child.wait(timeout=30)
+            time.sleep(0.5)
+            try:
+                state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+            except OSError:
+                state = "gone"
+            if state not in ("gone", "Z"):
+                os.kill(pid, signal.SIGKILL)
+                return f"orphaned compiler child (state {state})"
+            return "ended"
+
+        cases.append(Case("cache: interrupted compile", sig, fn, check=lambda r: r == "ended"))
+    return cases
+
+
+def signal_immutable_cases(rng):
+    """Issue 27 item 2 (part): a built signal refuses changes, naming the attribute."""
+    makers = {
+        "Switching": (lambda: ab.Switching([1.0, 2.0], relative=0.02),
+                      ["nominal", "relative", "omega", "phase"]),
+        "Constant": (lambda: ab.Constant([1.0, -2.0]), ["nominal"]),
+        "Custom": (lambda: ab.Custom(lambda t: [1.0], nominal=1.0), ["nominal", "func"]),
+        "wingrock_b": (lambda: ab.wingrock_b(), ["nominal", "amplitude", "omega", "nu"]),
+        "SineNoise": (lambda: ab.blocks.SineNoise(1e-3), ["a", "omega", "phase", "amplitude"]),
+    }
+    cases = []
+    for kind, (make, attrs) in makers.items():
+        for attr in attrs:
+            hows = ("set", "delete") + (("inplace",) if isinstance(getattr(make(), attr),
+                                                                   np.ndarray) else ())
+            for how in hows:
+                def fn(make=make, attr=attr, how=how):
+                    sig = make()
+                    if how == "set":
+                        setattr(sig, attr, 5.0)
+                    elif how == "delete":
+                        delattr(sig, attr)
+                    else:
+                        getattr(sig, attr).flat[0] = 99.0
+                    return sig
+                refuse = "read-only" if how == "inplace" else attr
+                cases.append(Case("signals: immutable", f"{kind}.{attr} {how}", fn,
+                                  refuse=refuse))
+    cases.append(Case("signals: immutable", "label may be renamed",
+                      lambda: setattr(ab.Constant(1.0), "label", "b") or "ok",
+                      check=lambda r: r == "ok"))
+    return cases
+
+
+def _flips(t):  # -2, but +2 in windows of 1.3 ms that miss the checks' 5 ms grid
+    return 2.0 if 0.0011 < t % 0.3 < 0.0024 else -2.0
+
+
+def b_role_cases(rng):
+    """Issue 27 item 2 (part): the plant's b is sign-checked whatever its label or nominal."""
+    cases = []
+    for label in ["b", "gain", None, "theta", ""]:
+        for nominal in [-2.0, 0.0]:
+            for flips in (True, False):
+                def fn(label=label, nominal=nominal, flips=flips):
+                    import warnings
+
+                    func = _flips if flips else (lambda t: -2.0 + 0.1 * np.cos(t))
+                    b = ab.Custom(func, nominal=nominal, label=label or None,
+                                  breakpoints=lambda t0, tf: [])
+                    plant = WING.plant(theta=ab.paper.THETA, b=b, name="plant")
+                    ctrl = ab.theorem1_controller(WING, **T1)
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore")
+                        loop = ab.closed_loop(plant, ctrl)
+                        res = ab.simulate(loop, tf=1.0, x0=ab.paper.X0)
+                    return float(np.abs(res.states[:, -1]).max())
+
+                cases.append(Case("b: role, not label", f"label={label!r} nominal={nominal} "
+                                  f"flips={flips}", fn, refuse="b(t)" if flips else None,
+                                  check=None if flips else (lambda v: np.isfinite(v))))
+    return cases
+
+
+def small_refusal_cases(rng):
+    """Issue 27 item 7: each a clear error naming the argument."""
+    from adaptivebook.model import references as refs
+
+    L = _loop()
+    cases = []
+    for x0 in ([True, False], np.array([True, False]), [1.0, True], [np.True_, 0.5]):
+        cases.append(Case("small: booleans", f"x0={x0!r}",
+                          lambda x0=x0: ab.simulate(L, tf=0.1, x0=x0), refuse="x0"))
+    for kw, name in [(dict(n=True), "n"), (dict(amplitudes=True), "amplitudes"),
+                     (dict(omegas=[True]), "omegas"), (dict(phases=False), "phases"),
+                     (dict(name=""), "name"), (dict(name=None), "name"),
+                     (dict(name="r.1"), "name"), (dict(n="2"), "n")]:
+        args = dict(n=2, amplitudes=1.0, omegas=1.0)
+        args.update(kw)
+        cases.append(Case("small: sine_reference", str(kw),
+                          lambda args=args: refs.sine_reference(**args), refuse=name))
+    for kw, name in [(dict(n=True), "n"), (dict(n=2, bandwidth=True), "bandwidth"),
+                     (dict(n=2, name=""), "name"), (dict(n=2.5), "n")]:
+        cases.append(Case("small: reference_model", str(kw),
+                          lambda kw=kw: refs.reference_model(**kw), refuse=name))
+    for kw in [dict(name=""), dict(name=None), dict(name="a.b"), dict(name=" ")]:
+        cases.append(Case("small: names", f"plant {kw}", lambda kw=kw: WING.plant(
+            theta=ab.paper.THETA, b=-2.0, **kw), refuse="name"))
+    cases.append(Case("small: names", "StrictFeedback name=''",
+                      lambda: ab.StrictFeedback([x1], [[x1]], name=""), refuse="name"))
+    for make in ("theorem1_controller", "theorem2_controller"):
+        for kw, name in [(dict(prefix=None), "prefix"), (dict(name=""), "name")]:
+            def fn(make=make, kw=kw):
+                base = T1 if make == "theorem1_controller" else T2
+                return getattr(ab, make)(WING, **base, **kw)
+            cases.append(Case("small: controller names", f"{make} {kw}", fn, refuse=name))
+    for kw, name in [(dict(x=[1.0]), "x"), (dict(x=[1.0, 2.0, 3.0]), "x"),
+                     (dict(theta=[1.0]), "theta"), (dict(b=[1.0, 2.0]), "b"),
+                     (dict(u=[1.0, 2.0]), "u"), (dict(x=[True, 1.0]), "x"),
+                     (dict(theta="12"), "theta")]:
+        args = dict(t=0.0, x=[1.0, 2.0], u=1.0, theta=[1.0, 2.0], b=1.0)
+        args.update(kw)
+        cases.append(Case("small: dynamics lengths", str(kw),
+                          lambda args=args: WING.dynamics(**args), refuse=name))
+    cases.append(Case("small: Matrix regressors", "2x2 Matrix",
+                      lambda: ab.StrictFeedback([x1, x2], sp.Matrix([[0, 0], [x1, x2]])),
+                      check=lambda s: s == WING))
+    cases.append(Case("small: Matrix regressors", "column Matrix",
+                      lambda: ab.StrictFeedback([x1, x2], sp.Matrix([x1, x2])),
+                      check=lambda s: s.q == 1))
+    cases.append(Case("small: Matrix regressors", "flat list",
+                      lambda: ab.StrictFeedback([x1, x2], [x1, x2]), refuse="regressors"))
+    for kw, name in [(dict(dim=10**9), "dim"), (dict(n_tones=10**9), "n_tones"),
+                     (dict(dim=True), "dim"), (dict(n_tones=0), "n_tones"),
+                     (dict(dim=10**4, n_tones=10**4), "n_tones"), (dict(dim=2.5), "dim")]:
+        cases.append(Case("small: SineNoise size", str(kw),
+                          lambda kw=kw: ab.blocks.SineNoise(0.1, **kw), refuse=name))
+    return cases
+
+
+ISSUE27_FAMILIES = [value_bound_cases, cache_poison_cases, signal_immutable_cases, b_role_cases,
+                    small_refusal_cases]
+
+
 EDGE_FAMILIES = [stiffness_cases, breakpoint_cases, expansion_cases, floor_cases, jump_cases,
                  tolerance_cases, study_error_cases]
 
@@ -916,7 +1235,8 @@ def loadavg() -> str:
 
 
 FAMILIES = [parser_cases, coercion_cases, params_cases, gamma_cases, names_cases, study_cases,
-            output_cases, answer_cases, env_cases, peak_cases, *EDGE_FAMILIES]
+            output_cases, answer_cases, env_cases, peak_cases, *EDGE_FAMILIES,
+            *ISSUE27_FAMILIES]
 
 
 def main(seed=17, families=None):
@@ -946,8 +1266,9 @@ def main(seed=17, families=None):
 
 
 if __name__ == "__main__":
-    # python benchmarks/fuzz_trust.py [seed] [--edges | --all]: the edges' families alone,
-    # or every family (the default: every family, the edges' included)
+    # python benchmarks/fuzz_trust.py [seed] [--edges | --issue27 | --all]: the edges'
+    # families alone, issue 27's alone, or every family (the default)
     args = [a for a in sys.argv[1:] if not a.startswith("--")]
-    which = (EDGE_FAMILIES if "--edges" in sys.argv else FAMILIES)
+    which = (EDGE_FAMILIES if "--edges" in sys.argv else ISSUE27_FAMILIES
+             if "--issue27" in sys.argv else FAMILIES)
     main(int(args[0]) if args else 17, which)

@@ -445,3 +445,25 @@ def test_a_huge_or_odd_sine_noise_size_is_refused_naming_it(kw, name):
     t0 = time.perf_counter()
     _refusal(lambda: SineNoise(0.1, **kw), name)
     assert time.perf_counter() - t0 < 0.5
+
+
+def test_a_regressor_number_beyond_float64_is_refused_naming_the_row():
+    import adaptivebook as ab
+
+    for text in ["x2*abs(2**100)**30", "x2*((3.7)**10)**100"]:
+        with pytest.raises(InputError, match="regressor phi_2 has the number .* beyond float64"):
+            ab.StrictFeedback(list(X[:2]), [["0"], [text]])
+
+
+def test_abs_squared_rewrite_is_bounded_after_it_unfolds():
+    with pytest.raises(InputError, match="2001 terms"):
+        parse("abs((x1+1)**1000)**2", NAMES)
+
+
+def test_an_immutable_signal_error_is_an_attribute_error_and_an_input_error():
+    import adaptivebook as ab
+    from adaptivebook.model.signals import ImmutableSignalError
+
+    with pytest.raises(ImmutableSignalError) as info:
+        ab.Constant(1.0).nominal = 2.0
+    assert isinstance(info.value, AttributeError) and isinstance(info.value, InputError)

@@ -261,23 +261,53 @@ class _Interrupted(BaseException):
 
 
 @contextlib.contextmanager
-def _fatal_signals_raise():
-    """In the main thread, make the fatal signals that still have their default action
-    raise :class:`_Interrupted` (so that ``finally`` blocks run); restored on exit."""
-    saved = {}
-    if threading.current_thread() is threading.main_thread():
-        def raise_(signum, frame):
-            raise _Interrupted(signum)
+def _signals_caught(state: dict):
+    """In the main thread, catch the fatal signals that still have their default action
+    (and SIGINT while it raises KeyboardInterrupt); restored on exit.
 
-        for sig in _FATAL:
+    While ``state["spawning"]`` a signal is only noted (``state["pending"]``): the
+    compiler may already exist then without its pid being known, so it is ended
+    once the pid is. Afterwards a signal raises (``KeyboardInterrupt`` for SIGINT,
+    :class:`_Interrupted` for the others) so that the process group is ended.
+    """
+    saved = {}
+
+    def caught(signum, frame):
+        if state.get("spawning"):
+            state.setdefault("pending", signum)
+            return
+        if signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        raise _Interrupted(signum)
+
+    if threading.current_thread() is threading.main_thread():
+        for sig in (*_FATAL, signal.SIGINT):
             with contextlib.suppress(ValueError, OSError):
-                if signal.getsignal(sig) == signal.SIG_DFL:
-                    saved[sig] = signal.signal(sig, raise_)
+                old = signal.getsignal(sig)
+                if old == signal.SIG_DFL or (sig == signal.SIGINT
+                                             and old is signal.default_int_handler):
+                    saved[sig] = signal.signal(sig, caught)
     try:
         yield
     finally:
         for sig, old in saved.items():
             signal.signal(sig, old)
+
+
+def _end_group(proc) -> None:
+    with contextlib.suppress(OSError):
+        os.killpg(proc.pid, signal.SIGKILL)
+    with contextlib.suppress(BaseException):
+        proc.wait()
+
+
+def _redeliver(signum: int):
+    """Act on a signal as if it had never been caught (its default action)."""
+    if signum == signal.SIGINT:
+        raise KeyboardInterrupt
+    signal.signal(signum, signal.SIG_DFL)
+    os.kill(os.getpid(), signum)
+    raise KeyboardInterrupt(f"signal {signum} during a C compile")  # pragma: no cover
 
 
 def _run_compiler(cmd: list) -> int:
@@ -286,28 +316,24 @@ def _run_compiler(cmd: list) -> int:
     A ``KeyboardInterrupt`` (a notebook's "interrupt kernel"), any other
     exception, or a fatal signal (SIGTERM ...) kills the group before it goes
     on: no ``cc1`` is left running. A fatal signal is then delivered again with
-    its default action, so the process ends as it would have.
+    its default action, so the process ends as it would have. A signal that
+    lands while the compiler is being started is held until its pid is known.
     """
-    with _fatal_signals_raise():
+    state = {"spawning": True}
+    with _signals_caught(state):
+        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL, start_new_session=True)
+        state["spawning"] = False
         try:
-            proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                    stderr=subprocess.DEVNULL, start_new_session=True)
-        except _Interrupted as err:
+            if "pending" in state:
+                raise _Interrupted(state["pending"])
+            return proc.wait()
+        except BaseException as err:
+            _end_group(proc)
+            if not isinstance(err, _Interrupted):
+                raise
             signum = err.signum
-        else:
-            try:
-                return proc.wait()
-            except BaseException as err:
-                with contextlib.suppress(OSError):
-                    os.killpg(proc.pid, signal.SIGKILL)
-                with contextlib.suppress(BaseException):
-                    proc.wait()
-                if not isinstance(err, _Interrupted):
-                    raise
-                signum = err.signum
-    signal.signal(signum, signal.SIG_DFL)  # the default action, as if never caught
-    os.kill(os.getpid(), signum)
-    raise KeyboardInterrupt(f"signal {signum} during a C compile")  # pragma: no cover
+    _redeliver(signum)
 
 
 def compile_library(f: ca.Function, *extra: ca.Function) -> ca.Function | None:

@@ -334,7 +334,8 @@ def parse(text: str, names: dict, *, what: str = "expression", unknown: str = "e
                                               f"of at most {MAX_EXPONENT} in size")
                 size = check(node, za.power(zb, _exponent_magnitude(b, zb)))
                 if isinstance(a, sp.Abs) and b.is_integer and b.is_even:
-                    a = a.args[0]  # every value here is real: |a|**2k = a**2k
+                    e = a.args[0] ** b  # every value here is real: |a|**2k = a**2k
+                    return e, check(node, bound(e, what=what))  # no longer an atom
                 return a**b, size
             if isinstance(node.op, ast.Div) and b == 0:
                 raise _refuse(what, text, "it divides by zero")

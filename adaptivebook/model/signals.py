@@ -21,6 +21,7 @@ from ..core import validation as _validation
 from ..core.validation import InputError, InputTypeError
 
 __all__ = [
+    "ImmutableSignalError",
     "Signal",
     "Constant",
     "Switching",
@@ -140,6 +141,10 @@ def square_wave_breakpoints(omega: float, t0: float, tf: float, phase: float = 0
     return out
 
 
+class ImmutableSignalError(InputTypeError, AttributeError):
+    """A change to a signal after it was built (an ``AttributeError`` and an ``InputError``)."""
+
+
 class _Immutable(type):
     """Signals are immutable once built: their public attributes are fixed after ``__init__``."""
 
@@ -179,7 +184,7 @@ class Signal(metaclass=_Immutable):
 
     def __setattr__(self, name, value):
         if self.__dict__.get("_built") and not name.startswith("_") and name != "label":
-            raise AttributeError(
+            raise ImmutableSignalError(
                 f"{type(self).__name__}.{name} cannot be changed after the signal is built: "
                 "the simulation, the assumption checks and the design read it at different "
                 f"moments, so a change would reach some of them only; build a new "
@@ -188,7 +193,8 @@ class Signal(metaclass=_Immutable):
 
     def __delattr__(self, name):
         if self.__dict__.get("_built") and not name.startswith("_"):
-            raise AttributeError(f"{type(self).__name__}.{name} cannot be deleted")
+            raise ImmutableSignalError(f"{type(self).__name__}.{name} cannot be deleted after "
+                                       "the signal is built (build a new one instead)")
         object.__delattr__(self, name)
 
     def gain(self) -> Signal:

@@ -118,6 +118,17 @@ class StrictFeedback:
                                        unknown="symbol") for e in r]
                               for i, r in enumerate(rows)])
         self.name = name
+        for i in range(len(rows)):  # a number beyond float64 is no coefficient of a plant
+            for e in self.phi.row(i):
+                for c in e.atoms(sp.Number):
+                    try:
+                        big = not np.isfinite(float(c))
+                    except (OverflowError, TypeError):
+                        big = True
+                    if big:
+                        raise InputError(
+                            f"regressor phi_{i + 1} has the number {_short(c)}, beyond float64 "
+                            f"(|v| <= {np.finfo(float).max:.3g}): its values cannot be computed")
         zero = {s: 0 for s in self.states}
         for i in range(len(rows)):
             allowed = set(self.states[: i + 1])
@@ -277,6 +288,18 @@ class _PlantDynamics:
 
     def __call__(self, t, x, u, params):
         return self.system.dynamics(t, x, u[0], self.theta(t), self.b.value(t))
+
+
+def _short(c) -> str:
+    try:
+        text = str(c)
+    except ValueError:  # past Python's int-to-str limit
+        text = ""
+    if not text or len(text) > 30:
+        digits = (abs(int(c.p)).bit_length() * 0.30103 if isinstance(c, sp.Rational)
+                  else float(sp.log(abs(c), 10)))
+        return f"of about 1e{digits:.0f}"
+    return text
 
 
 def plant_signals(sys) -> dict:
