@@ -467,3 +467,12 @@ def test_an_immutable_signal_error_is_an_attribute_error_and_an_input_error():
     with pytest.raises(ImmutableSignalError) as info:
         ab.Constant(1.0).nominal = 2.0
     assert isinstance(info.value, AttributeError) and isinstance(info.value, InputError)
+
+
+@pytest.mark.parametrize("kw, name", [(dict(prefix=None), "prefix"), (dict(prefix="1a"), "prefix"),
+                                      (dict(name=""), "name"), (dict(name="c.1"), "name")])
+def test_controller_names_and_prefixes_are_checked(kw, name):
+    import adaptivebook as ab
+
+    _refusal(lambda: ab.theorem1_controller(ab.wingrock_system(), lam=0.6, delta=0.6, k=[1, 1],
+                                            Gamma=1e-3, rho_hat0=-0.3, **kw), name)

@@ -38,7 +38,9 @@ from ..core.validation import (
     STIFF_RATE,
     InputError,
     check_flag,
+    check_name,
     check_positive,
+    check_prefix,
     check_real,
     check_vector,
 )
@@ -116,7 +118,7 @@ class _Law(GraphLaw):
 
     def __init__(self, kind, prefix, system=None, direction=0, nussbaum=None,
                  factorization="structural", printed_psi=False, allow_lambda_zero=False):
-        self.kind, self.prefix, self.system = kind, prefix, system
+        self.kind, self.prefix, self.system = kind, check_prefix(prefix), system
         self.direction, self.nussbaum = int(direction), nussbaum
         self.factorization = factorization
         self.printed_psi = check_flag(printed_psi, "printed_psi")
@@ -374,6 +376,7 @@ _SCALAR_CACHE: dict = {}
 
 
 def _make_sys(core: _Law, params: dict, name: str) -> ct.NonlinearIOSystem:
+    name = check_name(name, "name", "the controller's name in the loop")
     for pname, _ in core.pnames:  # every constant checked as a param, once, here
         core.check_param(pname, params[core.prefix + pname])
     core.defaults = core.constants(params)
