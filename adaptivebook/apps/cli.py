@@ -213,29 +213,59 @@ def main(argv=None) -> int:
     thread). An interruption says whether the output folder is as it was or
     already complete (then the exit code is 0); a write the disk or a limit
     refuses (``ulimit -f``, a full disk) is one line naming the path and the
-    reason, exit code 1.
+    reason, exit code 1. Run as the process's own command (``argv`` None),
+    SIGINT and SIGTERM are held back once it has its exit code (the
+    interpreter's shutdown would otherwise end a finished run with -15).
     """
+    import signal
+    import threading
+
     from ..core.outdir import completed_since
-    from .studies import term_as_interrupt
 
     started = time.time()
     seen: list = []  # the --out of a command that writes a folder
+    main_thread = threading.current_thread() is threading.main_thread()
+
+    def term(signum, frame):
+        raise SystemExit(_TERM_CODE)
+
+    previous = signal.signal(signal.SIGTERM, term) if main_thread else None
+    code = 1
     try:
-        with term_as_interrupt():
-            return _main(argv, seen.append)
+        code = _main(argv, seen.append)
     except (KeyboardInterrupt, SystemExit) as err:
         if isinstance(err, SystemExit) and err.code != _TERM_CODE:
+            code = err.code if isinstance(err.code, int) else 1
             raise  # argparse's --help and usage errors
         code = 130 if isinstance(err, KeyboardInterrupt) else _TERM_CODE
         if not seen:
             print("\ninterrupted", file=sys.stderr)
-            return code
-        if completed_since(seen[-1], started):
+        elif completed_since(seen[-1], started):
             print(f"\ninterrupted after the output was complete: {seen[-1]}/ is written in "
                   "full", file=sys.stderr)
-            return 0
-        print(f"\ninterrupted: nothing written ({seen[-1]} is as it was)", file=sys.stderr)
-        return code
+            code = 0
+        else:
+            print(f"\ninterrupted: nothing written ({seen[-1]} is as it was)", file=sys.stderr)
+    finally:
+        if main_thread and argv is None:  # the process's own command: it ends after this
+            _hold_signals_to_the_end()
+        elif main_thread:
+            signal.signal(signal.SIGTERM, previous)
+    return code
+
+
+def _hold_signals_to_the_end() -> None:
+    """SIGINT and SIGTERM ignored from now on: the work is done and the exit code known.
+
+    The interpreter's shutdown (a few hundred ms with matplotlib and CasADi
+    loaded) runs with Python's signal handlers reset to the default action: a
+    signal there would end a complete run with -15 or -2. Ignored (a disposition
+    of the whole process, which the shutdown keeps), it changes nothing.
+    """
+    import signal
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
 
 
 #: The exit code of SIGTERM turned into ``SystemExit`` (:func:`studies.term_as_interrupt`).
