@@ -212,3 +212,55 @@ def test_analysis_asks_the_law_on_an_mrac_run(runs):
     assert ab.analysis.envelope(res, lam=0.1) > 0
     s = ab.analysis.summary(res)
     assert s["envelope"] is None and "claims no exponential rate" in s["envelope_why"]
+
+
+def test_a_run_that_breaks_its_own_identity_is_not_returned(monkeypatch):
+    """The certificate (issue 27, item 1): a solver that returns while the run's integrated
+    identity is broken is refused (explicit back end), or rerun on the other back end and
+    said (auto). The break is injected into the quadrature the run integrates."""
+    from adaptivebook.core.errors import SimulationError
+    from adaptivebook.sim import fused
+
+    loop = ab.paper.section5_loops()["Theorem1"]
+    real = fused._build
+
+    def broken(*args):  # the quadrature of sum k s^2 integrates twice it: D must grow
+        loop_fn, out_fn, in_fn = real(*args)
+        import casadi as ca
+
+        g = loop_fn.graph
+        z = g.sx_in(0)
+        y = g.call([z])[0]
+        nx = loop.nstates
+        y[nx] = 2.0 * y[nx]
+        from adaptivebook.core import engine
+        return engine.Function._from_casadi(ca.Function("broken", [z], [y])), out_fn, in_fn
+
+    monkeypatch.setattr(fused, "_build", broken)
+    from adaptivebook.model.systems import plant_signals
+
+    plant_signals(loop.plant)["system"]._cache.clear()
+    with pytest.raises(SimulationError, match=r"dissipation identity fails by .* did not "
+                                              r"converge on the scipy back end"):
+        ab.simulate(loop, tf=2.0, x0=ab.paper.X0, backend="scipy")
+    with pytest.raises(SimulationError, match="did not converge"):
+        ab.simulate(loop, tf=2.0, x0=ab.paper.X0)  # CVODES, then LSODA: both broken
+    monkeypatch.setattr(fused, "_build", real)
+    plant_signals(loop.plant)["system"]._cache.clear()
+    res = ab.simulate(loop, tf=2.0, x0=ab.paper.X0)
+    assert law_of(loop.controller).certify(res) == ""
+
+
+def test_the_gain_at_x0_is_said_before_and_in_the_failure():
+    import sympy as sp
+
+    from adaptivebook.core.errors import SimulationError
+    from adaptivebook.core.validation import WorkWarning
+
+    x1, x2, x3 = sp.symbols("x1 x2 x3")
+    sysm = ab.StrictFeedback([x1, x2, x3], [[x1**2, 0], [0, x1 * x2], [x3, x1]])
+    ctrl = ab.theorem2_controller(sysm, lam=0.5, delta=0.3, k=1, Gamma=1.0)
+    loop = ab.closed_loop(sysm.plant(theta=[0.5, -0.3], b=-2.0), ctrl)
+    with pytest.warns(WorkWarning, match=r"kappa = 5\.\d+e\+12 at x0 = \[2\.0, -2\.0, 2\.0\]"), \
+            pytest.raises(SimulationError, match=r"fastest rate at the start is about 5\.\d+e\+12"):
+        ab.simulate(loop, tf=6.0, x0=[2.0, -2.0, 2.0])

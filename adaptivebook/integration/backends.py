@@ -75,7 +75,7 @@ def check_run(loop, tf, x0, options: dict):
         raise _validation.InputError(f"tf={tf} must be finite and > t0={t0} (the final time)")
     x0 = np.atleast_1d(_validation.check_real_array(x0, "x0")).ravel()
     if hasattr(loop, "nstates") and hasattr(loop, "noutputs"):  # else: refused by the caller
-        rate, why, segments, instructions = _stiffness(loop, t0, tf)
+        rate, why, segments, instructions = _stiffness(loop, t0, tf, x0)
         _validation.check_work(tf, t0, o["max_step"], o["n_points"], loop.nstates,
                                loop.noutputs, rate=rate, rate_why=why,
                                method=o["method"] or "LSODA",
@@ -151,42 +151,30 @@ def peak_of(loop, rhs_obj, n_loop: int, name: str = "u"):
     return value
 
 
-def _stiffness(loop, t0, tf):
-    """``(rate, why, segments, instructions)``: the loop's fastest rate from its law's constants.
+def _stiffness(loop, t0, tf, x0=None):
+    """``(rate, why, segments, instructions)``: the loop's fastest rate, as its law estimates it.
 
-    For a backstepping law of adaptivebook (Theorems 1-2 and the asymptotic
-    controller) the rate is the final gain ``kappa`` at the origin (``x = 0``,
-    ``theta_hat = theta_hat0``, ``mu = 1``) with the controller's own params: the
-    last state is driven by ``b u = -b rho_hat kappa z_n`` (Theorem 1) or ``b N(xi)
-    kappa z_n``, so its rate is of the order of ``kappa`` (measured on the wing rock:
-    the spectral radius of the loop's Jacobian is 0.6 kappa at the origin and about
-    kappa^(5/4) at x(0)). ``kappa`` grows like ``k_i`` to the power ``2n`` with the
-    paper's nonlinear damping. ``segments`` counts the solver restarts of the plant's
-    theta(t) and b(t); ``instructions`` those of the law's graphs (the cost of a call).
-    ``(None, "", 1, 0)`` for other loops.
+    The law says (its ``stiffness(params, x0)``, e.g. the final gain ``kappa`` of a
+    backstepping law at the origin and at ``x0``, whichever is larger); ``segments``
+    counts the solver restarts of the plant's theta(t) and b(t); ``instructions`` those
+    of the law's graphs (the cost of a call). ``(None, "", 1, 0)`` for other loops.
     """
     ctrl = getattr(loop, "controller", None)  # a Loop's (adaptivebook.loop.connect)
     core = (getattr(ctrl, "_adaptivebook", None) or {}).get("core")
-    if core is None or not getattr(core, "backstepping", False) or not hasattr(
-            core, "reference_kappa"):
+    estimate = getattr(core, "stiffness", None)
+    if estimate is None:
         return None, "", 1, 0
     try:
         with np.errstate(all="ignore"):
-            kappa = float(core.reference_kappa(dict(ctrl.params)))
-        consts = core.constants(dict(ctrl.params))
+            rate, why = estimate(dict(ctrl.params), x0)
     except Exception:  # noqa: BLE001 - an estimate only: the run itself reports the error
         return None, "", 1, 0
-    if math.isnan(kappa):
+    if rate is None or math.isnan(rate):
         return None, "", 1, 0
     try:
         instructions = sum(int(g.graph.n_instructions()) for g in core.graphs)
     except Exception:  # noqa: BLE001 - the cost model's term only
         instructions = 0
-    k = np.atleast_1d(np.asarray(consts.get("k", []), float))
-    why = (f"the final gain kappa = {kappa:.3g} at the origin, from k = "
-           f"{np.unique(k).tolist() if k.size else '?'}, lambda = {float(consts['lam']):g}, "
-           f"delta = {float(np.max(consts['delta'])):g}, eps_psi = "
-           f"{float(consts.get('eps_psi', 1.0)):g}, n = {core.n}")
     segments = 1
     plant = getattr(loop, "plant", None)
     sig = getattr(plant, "_adaptivebook", None) or {}
@@ -196,7 +184,7 @@ def _stiffness(loop, t0, tf):
             segments = _validation.count_segments(signals, t0, tf)
         except _validation.InputError:
             segments = 1  # refused later, by the run's own segment check
-    return kappa, why, segments, instructions
+    return rate, why, segments, instructions
 
 
 class _Budget(Exception):

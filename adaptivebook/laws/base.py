@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import warnings
 
 import casadi as ca
 import numpy as np
@@ -241,6 +242,11 @@ class Law:
         """Which quantity of the law is not finite at this point, and why ("" unknown)."""
         return ""
 
+    def stiffness(self, params: dict, x0=None):
+        """``(rate, why)``: the loop's fastest rate this law brings (1/s) and where it comes
+        from, before the run (``(None, "")``: no estimate)."""
+        return None, ""
+
     # the claims --------------------------------------------------------------------------
     def mismatch(self, loop) -> str:
         """Why the law's proof does not cover this loop's plant ("" when it does).
@@ -292,6 +298,49 @@ class Law:
             why.append(f"b(t) varies by {b.radius(t0=t0, tf=tf):.4g} over [{t0:g}, {tf:g}] s "
                        "but the law assumes a constant b")
         return why
+
+    #: a claimed identity failing by more than this fraction of how much its terms move
+    #: (the total variation of V, what the run dissipates) is not round-off of the back
+    #: end's tolerances: the run did not converge
+    CERTIFICATE_TOL = 1e-4
+
+    def certify(self, res) -> str:
+        r"""The run's own certificate: ``""`` when its claimed identity holds to the back end's
+        tolerances (or the law claims none on this run), else why the run did not converge.
+
+        Every run of a law with quadratures integrated its dissipation identity; a solver
+        that returned normally but left the identity broken by more than
+        :attr:`CERTIFICATE_TOL` of how much its terms move has not converged (a CVODES
+        run of an n = 3 loop with a gain of 5e5 at x0 returned a margin of 509 V(0)).
+        """
+        if not self.quadratures or getattr(res, "quadratures", None) is None:
+            return ""
+        try:
+            if self.why_not_claimed(res):
+                return ""
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                d = self.dissipation(res)
+        except InputError:  # the law claims no identity on this run
+            return ""
+        if not d.get("claimed", True):
+            return ""
+        # the integration's error is relative to how much the identity's terms move: the
+        # total variation of V (1e6 V(0) in a Nussbaum transient; about the dissipated
+        # integral in Section V, where V(0) = 3.6e5 is all estimation error) and what the
+        # run dissipates; the float resolution of V is the floor
+        V = np.asarray(d.V, float)
+        scale = max(float(np.sum(np.abs(np.diff(V)))), float(d.dissipated),
+                    64 * np.finfo(float).eps * float(np.max(np.abs(V))), np.finfo(float).tiny)
+        # loose tolerances asked for explain proportionally more
+        tol = max(self.CERTIFICATE_TOL, 100.0 * float(np.max(getattr(res, "rtol", 0.0))))
+        if math.isfinite(d.margin) and d.margin <= tol * scale:
+            return ""
+        return (f"the run's own dissipation identity fails by {d.margin:.3g} "
+                f"({d.margin / scale:.3g} of how much the identity's terms move, "
+                f"{scale:.3g}), where the "
+                f"tolerances explain at most {tol:g} of it: the solver returned, but the run "
+                "did not converge")
 
     def not_claimed(self, what: str, why: str = "") -> InputError:
         """The error of a claim this law does not make, naming the law and why."""

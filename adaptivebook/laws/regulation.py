@@ -254,6 +254,43 @@ class _Law(GraphLaw):
         step, out = self.graphs
         return step.graph.call([flat])[0], out.graph.call([flat])[0]
 
+    def stiffness(self, params: dict, x0=None):
+        r"""The final gain :math:`\kappa` at the origin and at ``x0`` (the larger), and why.
+
+        The last state is driven by :math:`b u = -b\hat\rho\kappa z_n` (Theorem 1) or
+        :math:`b\mathcal N(\xi)\kappa z_n`, so the loop's fastest rate is of the order of
+        :math:`\kappa` (measured on the wing rock: the spectral radius of the loop's
+        Jacobian is 0.6 :math:`\kappa` at the origin and about :math:`\kappa^{5/4}` at
+        :math:`x(0)`); :math:`\kappa` grows like :math:`k_i^{2n}` with the paper's damping,
+        and fast with :math:`|x|` for nonlinear regressors.
+        """
+        if not self.backstepping:
+            return None, ""
+        c = self.constants(params)
+        k = np.atleast_1d(np.asarray(c["k"], float))
+        src = (f"from k = {np.unique(k).tolist()}, lambda = {float(c['lam']):g}, delta = "
+               f"{float(c['delta']):g}, eps_psi = {float(c['eps_psi']):g}, n = {self.n}")
+        at0 = self.reference_kappa(params)
+        rate, why = at0, f"the final gain kappa = {at0:.3g} at the origin, {src}"
+        x = None if x0 is None else np.asarray(x0, float).ravel()[:self.n]
+        if x is not None and x.size == self.n and np.any(x):
+            atx = self.kappa_at(params, x)
+            if math.isfinite(atx) and atx > at0:
+                rate, why = atx, (f"the final gain kappa = {atx:.3g} at x0 = {x.tolist()} "
+                                  f"({at0:.3g} at the origin), {src}")
+            elif not math.isfinite(atx):
+                rate, why = math.inf, f"the final gain kappa overflows at x0 = {x.tolist()}, {src}"
+        return rate, why
+
+    def kappa_at(self, params: dict, x) -> float:
+        """``kappa`` at the state ``x`` (``theta_hat = theta_hat0``, ``mu = 1``)."""
+        c = self.constants(params)
+        th0 = np.broadcast_to(np.asarray(params[self.prefix + "theta_hat0"], float), (self.q,))
+        g = design_graph(self.system, self.factorization, 8, self.printed_psi)
+        with np.errstate(all="ignore"):
+            return float(g.evaluate(np.asarray(x, float), th0, 1.0, c["k"], c["lam"],
+                                    c["delta"], c["eps_psi"], c["Gamma"])[1])
+
     def reference_kappa(self, params: dict) -> float:
         """``kappa`` at the origin (x = 0, theta_hat = theta_hat0, mu = 1) under ``params``."""
         c = self.constants(params)
@@ -347,12 +384,17 @@ class _Law(GraphLaw):
         h = dict(lam=lam, scale=float(np.max(np.abs(x0))) if np.size(x0) else 1.0,
                  rtol=rtol, atol=atol)
         check_horizon(lam, min(tf, t_freeze), t0, rtol, atol, h["scale"], action="warn")
+        rate, src = self.stiffness(params, x0)
+        stiff = "" if rate is None or not rate > STIFF_RATE else (
+            f"; the loop's fastest rate at the start is about {rate:.3g} 1/s ({src}): past "
+            f"{STIFF_RATE:.0e} 1/s no tolerance of double precision resolves it (start nearer "
+            "the origin, or lower k or delta, or raise eps_psi)")
 
         def why(t):
             if t is None:
-                return ""
+                return stiff
             msg = explain_failure(min(t, t_freeze), **h)
-            return f"; {msg}" if msg else ""
+            return (f"; {msg}" if msg else "") + stiff
         return why
 
     # the claims: V, the dissipation inequality, the figures of merit ---------------------

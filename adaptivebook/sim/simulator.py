@@ -319,6 +319,7 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
                    quadratures=quadratures, backend=backend)
     tf, t0, x0, backend = check_run(loop, tf, x0, options)
     wall0 = _time.perf_counter()
+    asked = dict(rtol=rtol, atol=atol)  # the dispatch reports the tolerances that ran
     # 1. the loop, its law and the params in effect
     _validation.check_closed_loop(loop)
     params = dict(_validation.check_params(params, [loop], extra=("ref_x0",)))
@@ -389,12 +390,30 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
         except SimulationError as err:
             raise type(err)(f"{err}{why(err.t)}", t=err.t, signal=err.signal) from None
     Y = _outputs(loop, rhs_obj, T, XS)
-    return response(
+    res = response(
         loop, T, Y, XS, title=law.run_title if law else "Simulation", run=(seg_of, segs, nfev),
         params=params, quadratures=(dict(zip(law.quadratures, quad)) if nq else None),
         path=path, path_why=path_why, backend=(ran, reason), wall0=wall0,
         tolerances=(rtol, atol, ran_method), breakpoints=cuts[1:-1],
         **(law.result_extras(loop, cparams, claims) if law else {}))
+    # 8. the run's own certificate: its claimed identity, integrated with it, must hold
+    broken = law.certify(res) if law else ""
+    if broken:
+        if ran == "sundials" and backend == "auto":  # the other back end, said
+            again = simulate(loop, tf, x0, params=params, method=method, **asked,
+                             n_points=n_points, dense_per_step=dense_per_step,
+                             max_rhs_per_segment=max_rhs_per_segment, fallback=fallback,
+                             progress=progress, t0=t0, fast=fast, max_step=max_step,
+                             quadratures=quadratures, backend="scipy", xr0=xr0,
+                             theta_l=theta_l, b_l=b_l)
+            again.backend_reason = (f"CVODES's run failed its certificate ({broken}); rerun "
+                                    f"on scipy: {again.backend_reason}")
+            return again
+        raise law.simulation_error(
+            f"{broken} on the {ran} back end (rtol={rtol:g}, atol={atol:g}){why(None)}: "
+            "tighten rtol/atol, try the other back end, or start with a smaller gain at x0 "
+            "(nearer the origin, smaller k or delta)", t=float(T[-1]), signal="dissipation")
+    return res
 
 
 def _no_why(t):
