@@ -1,9 +1,11 @@
 """Notebook 09 as a teacher hands it out: the checkers, the student copy, and both copies run.
 
-The checkers compute their references with the library; the tests compare them with answers
-a student would give (right, wrong in typical ways, blank) and check that no message gives the
-reference value away. The student copy is executed as generated (every answer blank) and with
-a mix of blank, wrong and right answers; the teacher copy is executed and must pass everything.
+The package holds fingerprints of the answers, not the answers
+(``adaptivebook/apps/answer_keys.py``, written by ``teacher/answer_keys.py`` from answers it
+computes with the library); the tests compare the checkers with answers a student would give
+(right, wrong in typical ways, blank) and check that no message, and no file of the package,
+gives the reference value away. The student copy is executed as generated (every answer blank)
+and with a mix of blank, wrong and right answers; the teacher copy is executed and must pass everything.
 """
 
 from __future__ import annotations
@@ -63,19 +65,19 @@ def _statuses(text: str) -> dict:
     return found
 
 
+def _teacher_keys():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("teacher_answer_keys",
+                                                  ROOT / "teacher" / "answer_keys.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def _references() -> dict:
-    """The right answer to every question, from the checkers' own references."""
-    refs1, _ = ex._ref_ex1()
-    ratios, ratios_se = ex._ref_ex3_ratios()
-    mins, xi_stop = ex._ref_ex3_budget()
-    runs = ex._ref_ex3_runs()
-    answers = dict(refs1)
-    answers.update(ex._ref_ex2())
-    answers.update(ratios=ratios, ratios_se=ratios_se, period_min_sc=mins, xi_stop_se=xi_stop,
-                   any_run_fails=runs["any_run_fails"], xmax_ratio=runs["xmax_ratio"],
-                   rates=ex._ref_ex4())
-    for name, q in ex.QUESTIONS.items():
-        answers[name] = set(q.correct)
+    """The right answer to every question, computed by the teacher's script with the library."""
+    answers = dict(_teacher_keys().reference())
     assert set(answers) == set(NAMES)
     return answers
 
@@ -159,7 +161,7 @@ def test_options_of_every_question_are_in_both_copies(teacher, student):
         for name, q in ex.QUESTIONS.items():
             assert q.markdown() in md, f"the options of {name} are not in {nb.metadata}"
             assert f"`{name}`" in md
-            assert set(q.correct) <= set(q.options)
+            assert set(_teacher_keys().LETTERS[name]) <= set(q.options)
 
 
 def test_site_contract_of_the_teacher_copy(teacher):
@@ -218,7 +220,7 @@ def _wrong_answers(refs):
         ("W1", -refs["W1"], "wrong sign"),
         ("W1", x1**2, "differs from the correct expression"),
         ("zeta1", lam + delta + 1 / (2 * eps), "does not depend on x1"),
-        ("zeta1", refs["zeta1"] + delta, "terms containing delta"),
+        ("zeta1", refs["zeta1"] + delta, "differs from the correct expression"),
         ("alpha1", -(k1 + refs["zeta1"]) * x1, "does not depend on theta_hat1"),
         ("alpha1", sp.Symbol("theta") * x1, "symbols the task does not define: theta"),
         ("w2", object(), "not a sympy expression"),
@@ -230,24 +232,25 @@ def _wrong_answers(refs):
         ("why_rho_hat", "a, d", "pick one letter"),
         ("t_escape", -te, "wrong sign"),
         ("t_escape", 1e3 * te, "order of magnitude"),  # milliseconds instead of seconds
-        ("t_escape", 1.05 * te, "too large"),
+        ("t_escape", 1.05 * te, "not within the tolerance"),
+        ("t_escape", 1.0012 * te, "not within the tolerance"),   # just outside rtol = 1e-3
         ("t_escape", math.inf, "infinite"),
         ("t_escape", "soon", "not a number"),
-        ("growth", 0.5 * growth, "too small"),
-        ("ratios", {m: 1 / r for m, r in refs["ratios"].items()}, "too large"),
+        ("growth", 0.5 * growth, "not within the tolerance"),
+        ("ratios", {m: 1 / r for m, r in refs["ratios"].items()}, "not within the tolerance"),
         ("ratios", {1: 0.81}, "lacks the entries for m=2"),
         ("ratios_se", {k: 10 * r for k, r in refs["ratios_se"].items()}, "order of magnitude"),
         ("failing_condition", "b", "grow without bound"),
         ("period_min_sc", refs["period_min_sc"][:8], "must have 9 entries"),
         ("period_min_sc", [-v for v in refs["period_min_sc"]], "wrong sign"),
-        ("xi_stop_se", np.pi, "too small"),
+        ("xi_stop_se", np.pi, "not within the tolerance"),
         ("budget_stops", "c", "never goes below"),
         ("any_run_fails", not refs["any_run_fails"], "look at each of your four runs"),
         ("any_run_fails", "no", "answer True or False"),
         ("lobe_b_neg", "b", "compare xi(10)"),
         ("xmax_ratio", 1 / refs["xmax_ratio"], "ratio upside down"),  # inverted: named as such
         # the classic mistake: the rate is lambda itself
-        ("rates", {lam_: lam_ for lam_ in refs["rates"]}, "too small"),
+        ("rates", {lam_: lam_ for lam_ in refs["rates"]}, "order of magnitude"),
         ("rates", {0.3: 1.0}, "lacks the entries for lam=0.6, lam=1.2"),
         ("lambda_is", "a", "compare your fitted rates with lambda"),
     ]
@@ -264,9 +267,42 @@ def test_wrong_answers_are_wrong_and_never_show_the_reference(refs):
             assert shown not in answer.message, f"{name}: the message shows {shown!r}"
         if name in ex.QUESTIONS:  # no multiple-choice message names the right option
             q = ex.QUESTIONS[name]
-            for letter in q.correct:
+            for letter in _teacher_keys().LETTERS[name]:
                 assert f"({letter})" not in answer.message
                 assert q.options[letter] not in answer.message
+
+
+def test_the_package_holds_fingerprints_not_answers(refs):
+    """No file of the installed package holds an answer; the shipped keys are today's."""
+    pkg = ROOT / "adaptivebook"
+    text = "\n".join(p.read_text(encoding="utf-8") for p in pkg.rglob("*.py"))
+    keys = (pkg / "apps" / "answer_keys.py").read_text(encoding="utf-8")
+    # the cell widths are functions of the tolerances only (log1p(rtol / 8), atol / 8)
+    widths = re.sub(r"'w': [0-9.e-]+", "'w': W", keys)
+    for name, value in refs.items():
+        if isinstance(value, (set, bool)) or isinstance(value, sp.Basic):
+            continue
+        for shown in _renderings(value):
+            if len(shown) >= 6:  # 6+ characters of a reference number: never in the keys
+                assert shown not in widths, f"{name}: the answer keys show {shown!r}"
+    for name in ("W1", "zeta1", "alpha1", "w2"):  # no symbolic answer in any module
+        forms = {str(refs[name]), str(sp.expand(refs[name]))}
+        assert not [f for f in forms if len(f) >= 12 and f in text], name
+    assert not any(hasattr(q, "correct") for q in ex.QUESTIONS.values())
+    assert not [n for n in dir(ex) if n.startswith("_ref_")], "a reference function is back"
+    assert "'w': W" in widths and re.findall(r"'[0-9a-f]{16}'", widths)
+    assert _teacher_keys().text() == keys, "run teacher/answer_keys.py: the fingerprints are stale"
+
+
+@pytest.mark.parametrize("rtol, ref", [(1e-3, 0.0515824937), (1e-4, 0.81000077), (0.02, -3.0047),
+                                       (1e-3, 3.6560595e19)])
+def test_a_fingerprint_accepts_inside_its_tolerance_and_never_outside(rtol, ref):
+    key = ex.number_key("t", ref, rtol)
+    inside = ref * np.linspace(1 - 0.87 * rtol, 1 + 0.87 * rtol, 201)   # within 7/8 of rtol
+    assert all(ex._number_problem(v, key, "h") is None for v in inside)
+    outside = ref * np.concatenate([np.linspace(1 - 3 * rtol, 1 - 1.0001 * rtol, 50),
+                                    np.linspace(1 + 1.0001 * rtol, 1 + 3 * rtol, 50)])
+    assert not [v for v in outside if ex._number_problem(v, key, "h") is None]
 
 
 # ----------------------------------------------------------------------------- running them

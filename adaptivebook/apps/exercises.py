@@ -45,7 +45,7 @@ __all__ = [
     "Answer", "Report", "Choice", "QUESTIONS", "ANSWERS",
     "check_ex1", "check_ex2", "check_ex3", "check_ex4", "check_all",
     "student_copy", "student_copy_text", "write_student_copy", "default_notebook",
-    "add_parser", "run",
+    "add_parser", "run", "number_key", "expr_key", "bool_key",
 ]
 
 CORRECT, WRONG, BLANK = "correct", "wrong", "not answered"
@@ -165,18 +165,20 @@ class Choice:
 
     No answer is stored in clear: ``key`` holds the digests of the correct
     letters and ``feedback`` maps the digest of a wrong letter to why it is
-    wrong (shown when it is picked); :attr:`correct` recomputes the letters
-    at check time. ``missing`` is shown when a multi-answer question lacks a
-    correct letter. (Like nbgrader's hidden tests, this keeps the answers out
-    of sight of a student reading the installed package, not out of reach of
-    one who runs the checker on every option.)
+    wrong (shown when it is picked); :meth:`accepts` compares a pick with the
+    digests, and no attribute lists the correct letters. ``missing`` is shown
+    when a multi-answer question lacks a correct letter. (Like nbgrader's
+    hidden tests, this keeps the answers out of sight of a student reading the
+    installed package, not out of reach of one who tries every option on the
+    checker: four letters are four tries. The grade of a submission is the
+    teacher's: ``adaptivebook lab grade``.)
 
     Examples
     --------
     >>> from adaptivebook.apps.exercises import QUESTIONS
     >>> q = QUESTIONS["lambda_is"]
-    >>> sorted(q.options), len(q.key), sorted(len(d) for d in q.key)
-    (['a', 'b', 'c', 'd'], 1, [16])
+    >>> sorted(q.options), len(q.key), hasattr(q, "correct"), q.accepts({"a"})
+    (['a', 'b', 'c', 'd'], 1, False, False)
     """
 
     name: str
@@ -187,10 +189,13 @@ class Choice:
     multi: bool = False
     missing: str = ""
 
-    @property
-    def correct(self) -> frozenset:
-        """The correct letters, recomputed from the hashed key."""
-        return frozenset(k for k in self.options if _digest(self.name, k) in self.key)
+    def _right(self, letters) -> set:
+        return {k for k in letters if _digest(self.name, k) in self.key}
+
+    def accepts(self, letters) -> bool:
+        """Whether ``letters`` (a set) is exactly the answer."""
+        letters = set(letters)
+        return len(self._right(letters)) == len(letters) == len(self.key)
 
     def why_wrong(self, letter: str) -> str | None:
         """The feedback for a wrong ``letter`` (None if there is none)."""
@@ -364,11 +369,11 @@ def _choice(ex, name, value) -> Answer:
                       + (" (a set of letters, e.g. {\"a\", \"c\"})" if q.multi else ""))
     if not q.multi and len(picked) > 1:
         return _wrong(ex, name, f"pick one letter of {valid}")
-    correct = q.correct
-    if picked == set(correct):
+    if q.accepts(picked):
         return _ok(ex, name)
-    reasons = [f"({k}) {q.why_wrong(k)}" for k in sorted(picked - correct) if q.why_wrong(k)]
-    if q.multi and set(correct) - picked:
+    right = q._right(picked)
+    reasons = [f"({k}) {q.why_wrong(k)}" for k in sorted(picked - right) if q.why_wrong(k)]
+    if q.multi and len(right) < len(q.key):
         reasons.append(q.missing)
     return _wrong(ex, name, "; ".join(reasons))
 
@@ -404,22 +409,107 @@ def _digits_tolerance(ref: float, digits: int | None) -> float:
     return round(0.5 * 10.0 ** (exponent - digits + 1), 12 - exponent + digits)
 
 
-def _number_problem(value, ref, rtol, atol, hint, digits=DIGITS) -> str | None:
-    """None when ``value`` matches ``ref``; otherwise what is wrong, qualitatively.
+# --------------------------------------------------------------------------- fingerprints
 
-    ``value`` matches when it is within ``rtol`` (or ``atol``) of ``ref``, or
-    when it is ``ref`` rounded to ``digits`` significant digits (a 2-digit
-    answer to a 2-digit question is right). An answer close to ``1 / ref`` is
-    called an inverted ratio.
+#: Salt of every fingerprint (a new version of the keys changes it).
+SALT = "adaptivebook-exercises/v2"
+
+
+def _h(text: str) -> str:
+    """A 16-hex-digit salted SHA-256 digest: what the package stores instead of an answer."""
+    return hashlib.sha256(f"{SALT}/{text}".encode()).hexdigest()[:16]
+
+
+def _log_index(v: float, w: float) -> int:
+    return math.floor(math.log(abs(v)) / w)
+
+
+def _rel_cells(tag: str, ref: float, rtol: float) -> dict:
+    """The log-spaced cells (width ``log1p(rtol/8)``) that lie wholly within ``rtol`` of ``ref``."""
+    w = math.log1p(rtol / 8)
+    lo, hi = abs(ref) * (1 - rtol), abs(ref) * (1 + rtol)
+    sgn = 1 if ref > 0 else -1
+    i0 = _log_index(lo, w) if lo > 0 else _log_index(abs(ref), w) - 10**6
+    cells = [_h(f"{tag}/rel/{sgn}/{i}") for i in range(i0, _log_index(hi, w) + 1)
+             if math.exp(i * w) >= lo and math.exp((i + 1) * w) <= hi]
+    return {"w": w, "cells": frozenset(cells)}
+
+
+def _in_rel(tag: str, v: float, cells: dict | None) -> bool:
+    if not cells or v == 0 or not math.isfinite(v):
+        return False
+    return _h(f"{tag}/rel/{1 if v > 0 else -1}/{_log_index(v, cells['w'])}") in cells["cells"]
+
+
+def number_key(tag: str, ref: float, rtol: float, atol: float = 0.0,
+               digits: int | None = DIGITS) -> dict:
+    """The fingerprint of a numeric answer: what the checker needs, not the value.
+
+    Salted digests of the cells within the tolerance of ``ref`` (``rtol``:
+    log-spaced cells of width ``rtol/8``, wholly inside; ``atol``: linear cells of
+    width ``atol/8``), of ``ref`` rounded to ``digits`` significant digits, of its
+    sign, of the cells within a factor 10 (for the "order of magnitude" hint) and
+    of the cells near ``1/ref`` (the "upside down ratio" hint). A value within
+    ``rtol`` of ``ref`` but in a cell that straddles the edge of the tolerance
+    (the last eighth) is refused: the fingerprint never accepts more than the
+    tolerance.
 
     Examples
     --------
-    >>> from adaptivebook.apps.exercises import _number_problem
-    >>> _number_problem(3.0, 3.0213, 1e-3, 0.0, "h") is None   # 2 digits: accepted
-    True
-    >>> print(_number_problem(0.331, 3.0213, 1e-3, 0.0, "h"))  # doctest: +NORMALIZE_WHITESPACE
+    >>> from adaptivebook.apps.exercises import number_key, _number_problem
+    >>> key = number_key("demo", 3.0213, 1e-3)
+    >>> _number_problem(3.0215, key, "h") is None, _number_problem(3.0, key, "h") is None
+    (True, True)
+    >>> "3.0213" in repr(key)
+    False
+    """
+    if not math.isfinite(ref) or ref == 0:
+        raise ValueError(f"number_key({tag!r}): the reference must be finite and nonzero")
+    key = {"tag": tag, "rel": _rel_cells(tag, ref, rtol) if rtol > 0 else None, "abs": None,
+           "digits": _h(f"{tag}/digits/{ref:.{digits}g}") if digits else None,
+           "sign": _h(f"{tag}/sign/{1 if ref > 0 else -1}"),
+           "inverse": None if 0.5 < abs(ref) < 2 else _rel_cells(f"{tag}/inv", 1 / ref,
+                                                                 max(0.02, 2 * rtol)),
+           "n_digits": digits}
+    key["near"] = {"w": math.log(10.0) / 8, "cells": frozenset(
+        _h(f"{tag}/near/rel/{1 if ref > 0 else -1}/{i}")
+        for i in range(_log_index(ref, math.log(10.0) / 8) - 8,
+                       _log_index(ref, math.log(10.0) / 8) + 9))}
+    if atol > 0:
+        w = atol / 8
+        key["abs"] = {"w": w, "cells": frozenset(
+            _h(f"{tag}/abs/{i}") for i in range(math.floor((ref - atol) / w),
+                                                 math.floor((ref + atol) / w) + 1)
+            if i * w >= ref - atol and (i + 1) * w <= ref + atol)}
+    return key
+
+
+def _matches(v: float, key: dict) -> bool:
+    tag = key["tag"]
+    if _in_rel(tag, v, key["rel"]):
+        return True
+    if key["abs"] and _h(f"{tag}/abs/{math.floor(v / key['abs']['w'])}") in key["abs"]["cells"]:
+        return True
+    n = key.get("n_digits")
+    # an answer rounded to the digits the task asks for is right when it is the rounded value
+    return bool(n and v != 0 and float(f"{v:.{n}g}") == v
+                and _h(f"{tag}/digits/{v:.{n}g}") == key["digits"])
+
+
+def _number_problem(value, key: dict, hint: str) -> str | None:
+    """None when ``value`` matches the fingerprint ``key``; otherwise what is wrong, qualitatively.
+
+    Examples
+    --------
+    >>> from adaptivebook.apps.exercises import _number_problem, number_key
+    >>> key = number_key("demo", 3.0213, 1e-3)
+    >>> print(_number_problem(0.331, key, "h"))  # doctest: +NORMALIZE_WHITESPACE
     is about the inverse of the right value: is your ratio upside down (divided the wrong way
     round)?
+    >>> print(_number_problem(-3.0, key, "h")), print(_number_problem(40.0, key, "h"))
+    has the wrong sign: h
+    is off by an order of magnitude or more: h
+    (None, None)
     """
     v = _as_float(value)
     if v is None:
@@ -428,54 +518,52 @@ def _number_problem(value, ref, rtol, atol, hint, digits=DIGITS) -> str | None:
         return "is NaN"
     if math.isinf(v):
         return f"is infinite, but the simulation gives a finite value: {hint}"
-    if abs(v - ref) <= max(atol, rtol * abs(ref), _digits_tolerance(ref, digits) * (1 + 1e-9)):
+    if _matches(v, key):
         return None
-    if ref != 0 and v != 0 and (v > 0) != (ref > 0):
+    tag = key["tag"]
+    if v != 0 and _h(f"{tag}/sign/{1 if v > 0 else -1}") != key["sign"]:
         return f"has the wrong sign: {hint}"
-    if (ref != 0 and v != 0 and not 0.5 < abs(ref) < 2
-            and abs(v * ref - 1) <= max(0.02, 2 * rtol)):
+    if key["inverse"] and _in_rel(f"{tag}/inv", v, key["inverse"]):
         return ("is about the inverse of the right value: is your ratio upside down "
                 "(divided the wrong way round)?")
-    if ref == 0 or v == 0:
+    if v == 0:
         return f"is too far from the value the computation gives: {hint}"
-    ratio = abs(v / ref)
-    side = "too large" if abs(v) > abs(ref) else "too small"
-    if ratio >= 10 or ratio <= 0.1:
-        return f"is {side} by an order of magnitude or more: {hint}"
-    return f"is {side}, too far from the value the computation gives: {hint}"
+    if not _in_rel(f"{tag}/near", v, key["near"]):
+        return f"is off by an order of magnitude or more: {hint}"
+    return f"has the right order of magnitude but is not within the tolerance: {hint}"
 
 
-def _number(ex, name, value, ref, rtol, hint, atol=0.0) -> Answer:
+def _number(ex, name, value, key, hint) -> Answer:
     if value is None:
         return _blank(ex, name)
-    problem = _number_problem(value, ref, rtol, atol, hint)
+    problem = _number_problem(value, key, hint)
     return _ok(ex, name) if problem is None else _wrong(ex, name, f"{name} {problem}")
 
 
-def _number_dict(ex, name, value, refs: dict, rtol, hint, key_label="", atol=0.0) -> Answer:
+def _number_dict(ex, name, value, keys: dict, hint, key_label="") -> Answer:
     if value is None:
         return _blank(ex, name)
-    keys = ", ".join(f"{key_label}{k}" for k in refs)
+    labels = ", ".join(f"{key_label}{k}" for k in keys)
     if not isinstance(value, Mapping):
         return _wrong(ex, name, f"{name} must be a dict with one entry per {key_label.rstrip('=')}"
-                                f" ({keys}), got {type(value).__name__}")
+                                f" ({labels}), got {type(value).__name__}")
     found = {}
     for k in value:
         fk = _as_float(k)
-        for rk in refs:
+        for rk in keys:
             if fk is not None and abs(fk - rk) <= 1e-9 * max(1.0, abs(rk)):
                 found[rk] = value[k]
-    missing = [k for k in refs if k not in found]
+    missing = [k for k in keys if k not in found]
     if missing:
         return _wrong(ex, name, f"{name} lacks the entries for "
                                 + ", ".join(f"{key_label}{k}" for k in missing)
-                                + f" (it needs {keys})")
+                                + f" (it needs {labels})")
     problems = []
-    for rk, ref in refs.items():
+    for rk, key in keys.items():
         if found[rk] is None:
             problems.append(f"the entry for {key_label}{rk} is None")
             continue
-        p = _number_problem(found[rk], ref, rtol, atol, hint)
+        p = _number_problem(found[rk], key, hint)
         if p:
             problems.append(f"the entry for {key_label}{rk} {p.split(': ')[0]}")
     if not problems:
@@ -483,17 +571,17 @@ def _number_dict(ex, name, value, refs: dict, rtol, hint, key_label="", atol=0.0
     return _wrong(ex, name, "; ".join(problems) + f" ({hint})")
 
 
-def _number_list(ex, name, value, refs: list, rtol, atol, hint) -> Answer:
+def _number_list(ex, name, value, keys: list, hint) -> Answer:
     if value is None:
         return _blank(ex, name)
     if isinstance(value, (str, Mapping)) or not isinstance(value, (Sequence, np.ndarray)):
-        return _wrong(ex, name, f"{name} must be a list of {len(refs)} numbers")
-    if len(value) != len(refs):
-        return _wrong(ex, name, f"{name} must have {len(refs)} entries (one per period), "
+        return _wrong(ex, name, f"{name} must be a list of {len(keys)} numbers")
+    if len(value) != len(keys):
+        return _wrong(ex, name, f"{name} must have {len(keys)} entries (one per period), "
                                 f"it has {len(value)}")
     problems = []
-    for i, (v, ref) in enumerate(zip(value, refs), start=1):
-        p = _number_problem(v, ref, rtol, atol, hint)
+    for i, (v, key) in enumerate(zip(value, keys), start=1):
+        p = _number_problem(v, key, hint)
         if p:
             problems.append(f"period {i} {p.split(': ')[0]}")
     if not problems:
@@ -502,24 +590,87 @@ def _number_list(ex, name, value, refs: list, rtol, atol, hint) -> Answer:
                   + f" ({hint})")
 
 
-def _bool(ex, name, value, ref, hint) -> Answer:
+def bool_key(tag: str, ref: bool) -> str:
+    """The fingerprint of a True/False answer (two values: a hint-level secret, no more).
+
+    Examples
+    --------
+    >>> from adaptivebook.apps.exercises import bool_key
+    >>> bool_key("demo", True) != bool_key("demo", False)
+    True
+    """
+    return _h(f"{tag}/bool/{bool(ref)}")
+
+
+def _bool(ex, name, value, key, hint) -> Answer:
     if value is None:
         return _blank(ex, name)
     if not isinstance(value, (bool, np.bool_)):
         return _wrong(ex, name, f"answer True or False, got {type(value).__name__}")
-    return _ok(ex, name) if bool(value) == ref else _wrong(ex, name, hint)
+    return _ok(ex, name) if bool_key(name, bool(value)) == key else _wrong(ex, name, hint)
 
 
 #: The symbols Exercise 1 allows, by name (a student's own sp.symbols match by name).
 EX1_SYMBOLS = ("x1", "x2", "theta_hat1", "k1", "k2", "lam", "delta", "eps_psi")
 
+#: Where an Exercise 1 expression is evaluated (exact rationals): its fingerprint is the digests
+#: of the values there, to 10 significant digits.
+SAMPLE_POINTS = (
+    dict(x1=(731, 1000), x2=(-13, 10), theta_hat1=(37, 100), k1=(9, 7), k2=(11, 5),
+         lam=(3, 5), delta=(23, 40), eps_psi=(5, 4)),
+    dict(x1=(-17, 9), x2=(7, 3), theta_hat1=(-29, 11), k1=(1, 3), k2=(3, 4),
+         lam=(13, 8), delta=(2, 7), eps_psi=(7, 19)),
+    dict(x1=(41, 13), x2=(1, 6), theta_hat1=(5, 2), k1=(47, 10), k2=(1, 9),
+         lam=(1, 12), delta=(19, 6), eps_psi=(29, 3)),
+)
 
-def _symbolic(ex, name, value, ref, allowed: dict, hint: str) -> Answer:
+
+def _values(expr) -> list[str] | None:
+    """``expr`` at the sample points, as 10-digit strings (None where it is not finite)."""
+    out = []
+    for point in SAMPLE_POINTS:
+        subs = {s: sp.Rational(*point[str(s)]) for s in expr.free_symbols}
+        try:
+            v = complex(sp.N(expr.xreplace(subs), 30))
+        except (TypeError, ValueError, ZeroDivisionError):
+            return None
+        if v.imag != 0 or not math.isfinite(v.real):
+            return None
+        out.append(f"{v.real:.10e}")
+    return out
+
+
+def expr_key(tag: str, expr) -> dict:
+    """The fingerprint of a symbolic answer: digests of its values at :data:`SAMPLE_POINTS`.
+
+    Also the digests of the values of ``-expr`` (the "wrong sign" hint) and of
+    the names it depends on (the "does not depend on" hint).
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> from adaptivebook.apps.exercises import expr_key
+    >>> x1 = sp.Symbol("x1")
+    >>> key = expr_key("demo", x1**2 / 2)
+    >>> sorted(key), "x1**2" in repr(key)
+    (['deps', 'negative', 'tag', 'values'], False)
+    """
+    vals, neg = _values(sp.sympify(expr)), _values(-sp.sympify(expr))
+    if vals is None:
+        raise ValueError(f"expr_key({tag!r}): not finite at a sample point")
+    return {"tag": tag, "values": tuple(_h(f"{tag}/value/{i}/{v}") for i, v in enumerate(vals)),
+            "negative": tuple(_h(f"{tag}/value/{i}/{v}") for i, v in enumerate(neg)),
+            "deps": frozenset(_h(f"{tag}/dep/{s}")
+                              for s in map(str, sp.sympify(expr).free_symbols))}
+
+
+def _symbolic(ex, name, value, key: dict, hint: str) -> Answer:
     if value is None:
         return _blank(ex, name)
     from ..core.expressions import to_expr
     from ..core.validation import InputError
 
+    allowed = {n: sp.Symbol(n) for n in EX1_SYMBOLS}
     try:  # text is parsed, never evaluated (sympify runs eval)
         expr = to_expr(value, allowed, what=name, unknown="symbol")
     except (InputError, sp.SympifyError, TypeError, SyntaxError) as err:
@@ -537,142 +688,36 @@ def _symbolic(ex, name, value, ref, allowed: dict, hint: str) -> Answer:
     if unknown:
         return _wrong(ex, name, f"{name} uses symbols the task does not define: "
                                 f"{', '.join(unknown)}; use {', '.join(EX1_SYMBOLS)}")
-    expr = expr.xreplace({s: allowed[str(s)] for s in expr.free_symbols})
-    diff = sp.cancel(sp.together(sp.expand(expr - ref)))
-    if diff == 0:
+    vals = _values(expr)
+    if vals is None:
+        return _wrong(ex, name, f"{name} is not finite where the checker evaluates it: {hint}")
+    tag = key["tag"]
+    digests = tuple(_h(f"{tag}/value/{i}/{v}") for i, v in enumerate(vals))
+    if digests == key["values"]:
         return _ok(ex, name)
-    if ref != 0 and sp.cancel(sp.together(sp.expand(expr + ref))) == 0:
+    if digests == key["negative"]:
         return _wrong(ex, name, f"{name} has the wrong sign: {hint}")
-    lacking = sorted(str(s) for s in ref.free_symbols - expr.free_symbols)
+    have = {str(s) for s in expr.free_symbols}
+    lacking = [n for n in EX1_SYMBOLS if n not in have and _h(f"{tag}/dep/{n}") in key["deps"]]
     if lacking:
         return _wrong(ex, name, f"{name} does not depend on {', '.join(lacking)}, but the correct "
                                 f"expression does: {hint}")
-    in_diff = ", ".join(sorted(str(s) for s in diff.free_symbols))
-    return _wrong(ex, name, f"{name} differs from the correct expression in the terms containing "
-                            f"{in_diff or 'no symbol (a constant)'}: {hint}")
+    return _wrong(ex, name, f"{name} differs from the correct expression (its values at the "
+                            f"checker's sample points are not the correct ones): {hint}")
 
 
-# --------------------------------------------------------------------------- references
+# --------------------------------------------------------------------------- answer keys
 
-
-@functools.cache
-def _ref_ex1():
-    from ..model.systems import StrictFeedback
-    from ..synthesis.design import derive
-
-    x1, x2 = sp.symbols("x1 x2")
-    d = derive(StrictFeedback([x1, x2], [[x1**2], [0]], name="phi1 = x1^2"))
-    refs = {"W1": sp.Matrix(d.W[0])[0, 0], "zeta1": sp.sympify(d.zeta[0]),
-            "alpha1": sp.sympify(d.alpha[0]), "w2": sp.Matrix(d.w[1])[0, 0]}
-    found = {str(s): s for r in refs.values() for s in r.free_symbols}
-    allowed = {n: found.get(n, sp.Symbol(n)) for n in EX1_SYMBOLS}
-    return refs, allowed
-
-
-def _wing_plant(b=None):
-    from ..model.systems import wingrock_system
-    from . import paper
-
-    return wingrock_system().plant(theta=paper.THETA, b=paper.B if b is None else b,
-                                   name="plant")
-
-
-@functools.cache
-def _ref_ex2():
-    from ..evaluation import analysis
-    from ..laws.regulation import theorem1_controller
-    from ..model.systems import wingrock_system
-    from ..sim.simulator import SimulationError, closed_loop, simulate
-    from . import paper
-
-    ctrl = theorem1_controller(wingrock_system(), lam=paper.LAM, delta=paper.DELTA, k=paper.K,
-                               Gamma=paper.GAMMA, rho_hat0=+0.3)
-    loop = closed_loop(_wing_plant(), ctrl, check_assumptions=False)
-    try:  # a small LSODA budget hands the blow-up to Radau sooner: the same err.t, 3x faster
-        simulate(loop, tf=paper.TF, x0=paper.X0, max_rhs_per_segment=1000)
-    except SimulationError as err:
-        t_escape = float(err.t)
-    else:  # pragma: no cover - the library changed
-        raise RuntimeError("the wrong-sign Theorem 1 loop no longer blows up: Exercise 2 is stale")
-    x = analysis.state_norm(simulate(loop, tf=(1 - 1e-4) * t_escape, x0=paper.X0))
-    return {"t_escape": t_escape, "growth": float(x[-1] / x[0])}
-
-
-@functools.cache
-def _ref_ex3_ratios():
-    from ..model.nussbaum import SquareCos, sin_exp
-
-    sc = SquareCos()
-    ratios = {}
-    for m in range(1, 7):
-        pos, neg = sc.truncated_integrals((2 * m + 1) * np.pi, n=20001)
-        ratios[m] = pos / neg
-    ratios_se = {}
-    for k in range(1, 5):
-        pos, neg = sin_exp.truncated_integrals(k * np.pi + np.pi / 2, n=20001)
-        ratios_se[k] = pos / neg
-    return ratios, ratios_se
-
-
-def _adversarial_budget(N, xi, b_lo=1.0, b_hi=3.0):
-    v = np.array([N(x) for x in xi])
-    f = np.where(v > 0, b_hi, b_lo) * v + 1
-    return np.concatenate([[0.0], np.cumsum(0.5 * (f[1:] + f[:-1]) * np.diff(xi))])
-
-
-@functools.cache
-def _ref_ex3_budget():
-    from ..model.nussbaum import SquareCos, sin_exp
-
-    xi_sc, xi_se = np.linspace(0, 60, 30001), np.linspace(0, 4, 40001)
-    b_sc, b_se = _adversarial_budget(SquareCos(), xi_sc), _adversarial_budget(sin_exp, xi_se)
-    mins = [float(b_sc[(xi_sc > 2 * np.pi * (m - 1)) & (xi_sc <= 2 * np.pi * m)].min())
-            for m in range(1, 10)]
-    return mins, float(xi_se[np.argmax(b_se < -1.0)])
-
-
-@functools.cache
-def _ref_ex3_runs():
-    from ..evaluation import analysis
-    from ..laws.regulation import theorem2_controller
-    from ..model.nussbaum import SquareCos, sin_exp
-    from ..model.signals import wingrock_b
-    from ..model.systems import wingrock_system
-    from ..sim.simulator import SimulationError, closed_loop, simulate
-    from . import paper
-
-    wing, xmax, fails = wingrock_system(), {}, False
-    for b_name, b in (("b<0", None), ("b>0", wingrock_b(offset=2.0))):
-        for N in (sin_exp, SquareCos()):
-            ctrl = theorem2_controller(wing, lam=paper.LAM, delta=paper.DELTA, k=paper.K,
-                                       Gamma=paper.GAMMA, nussbaum=N,
-                                       allow_non_enhanced=not N.enhanced)
-            try:
-                res = simulate(closed_loop(_wing_plant(b), ctrl), tf=paper.TF, x0=paper.X0)
-            except SimulationError:
-                fails = True
-                continue
-            x = analysis.state_norm(res)
-            fails |= bool(x[-1] > 1e-6 * x[0])
-            xmax[b_name, type(N).__name__] = float(x.max())
-    ratio = xmax["b<0", "SquareCos"] / xmax["b<0", "SinExp"]
-    return {"any_run_fails": fails, "xmax_ratio": ratio}
-
-
+#: The lambdas of Exercise 4.
 LAMBDAS = (0.3, 0.6, 1.2)
 
 
 @functools.cache
-def _ref_ex4():
-    from ..evaluation import analysis
-    from ..sim.simulator import simulate
-    from . import paper
+def _keys() -> dict:
+    """The fingerprints of every answer (:mod:`adaptivebook.apps.answer_keys`)."""
+    from . import answer_keys
 
-    rates = {}
-    for lam in LAMBDAS:
-        loop = paper.section5_loops(lam=lam, which=("Theorem1",))["Theorem1"]
-        rates[lam] = float(analysis.decay_rate(simulate(loop, tf=paper.TF, x0=paper.X0)))
-    return rates
+    return answer_keys.KEYS
 
 
 # --------------------------------------------------------------------------- checkers
@@ -730,8 +775,7 @@ def check_ex1(*, W1=_UNSET, zeta1=_UNSET, alpha1=_UNSET, w2=_UNSET, new_terms=_U
         elif value is None:
             out.append(_blank(part, name))
         else:
-            refs, allowed = _ref_ex1()
-            out.append(_symbolic(part, name, value, refs[name], allowed, hints[name]))
+            out.append(_symbolic(part, name, value, _keys()[name], hints[name]))
     return Report(out)
 
 
@@ -775,9 +819,7 @@ def check_ex2(*, refused_by=_UNSET, t_escape=_UNSET, growth=_UNSET,
         elif value is None:
             out.append(_blank(part, name))
         else:
-            ref = _ref_ex2()[name]
-            rtol = 1e-3 if name == "t_escape" else 0.05
-            out.append(_number(part, name, value, ref, rtol, hints[name]))
+            out.append(_number(part, name, value, _keys()[name], hints[name]))
     return Report(out)
 
 
@@ -830,25 +872,23 @@ def check_ex3(*, ratios=_UNSET, ratios_se=_UNSET, failing_condition=_UNSET,
             out.append(_blank(part, name))
         elif name in ("ratios", "ratios_se"):
             first = name == "ratios"
-            refs = _ref_ex3_ratios()[0 if first else 1]
-            out.append(_number_dict(part, name, value, refs, 1e-4 if first else 1e-3,
+            out.append(_number_dict(part, name, value, _keys()[name],
                                     "use N.truncated_integrals(xi, n=20001) at the xi the task "
                                     "gives and divide the positive by the negative integral",
                                     key_label="m=" if first else "k="))
         elif name == "period_min_sc":
-            out.append(_number_list(part, name, value, _ref_ex3_budget()[0], 0.01, 0.5,
+            out.append(_number_list(part, name, value, _keys()[name],
                                     "b = 3 where N > 0, b = 1 where N < 0, trapezoidal rule on "
                                     "the task's grid, minimum over each period"))
         elif name == "xi_stop_se":
-            out.append(_number(part, name, value, _ref_ex3_budget()[1], 0.0,
-                               "first grid point where the budget of sin xi e^(xi^2) is below -1",
-                               atol=0.01))
+            out.append(_number(part, name, value, _keys()[name],
+                               "first grid point where the budget of sin xi e^(xi^2) is below -1"))
         elif name == "any_run_fails":
-            out.append(_bool(part, name, value, _ref_ex3_runs()["any_run_fails"],
+            out.append(_bool(part, name, value, _keys()[name],
                              "look at each of your four runs: did any raise SimulationError or "
                              "end away from zero?"))
         elif name == "xmax_ratio":
-            out.append(_number(part, name, value, _ref_ex3_runs()["xmax_ratio"], 0.02,
+            out.append(_number(part, name, value, _keys()[name],
                                "divide max|x| of the xi^2 cos xi run by that of the "
                                "sin xi e^(xi^2) run, both with the paper's b < 0"))
     return Report(out)
@@ -886,7 +926,7 @@ def check_ex4(*, rates=_UNSET, lambda_is=_UNSET) -> Report:
             out.append(_wrong("4.1", "rates", ", ".join(f"the entry for lam={k} is None"
                                                          for k in none)))
         else:
-            out.append(_number_dict("4.1", "rates", value, _ref_ex4(), 1e-3, hint,
+            out.append(_number_dict("4.1", "rates", value, _keys()["rates"], hint,
                                     key_label="lam="))
     if "lambda_is" in given:
         out.append(_choice("4.2", "lambda_is", given["lambda_is"]))

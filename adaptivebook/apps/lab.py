@@ -91,13 +91,14 @@ class Spec:
     increasing: bool = False
     none: bool = False
     options: tuple = ()
+    broadcast: bool = True
     why: str = ""
 
     def describe(self) -> str:
         """The expectation in words (for the error message)."""
         what = {"number": "a number", "integer": "an integer",
-                "numbers": "a number or a list of numbers" if self.size is None
-                else f"a number or a list of {self.size} numbers",
+                "numbers": ("a number or " if self.broadcast else "")
+                + ("a list of numbers" if self.size is None else f"a list of {self.size} numbers"),
                 "choice": "one of " + ", ".join(repr(o) for o in self.options)}[self.kind]
         bounds = []
         if self.positive:
@@ -157,6 +158,8 @@ class Spec:
             return v
         # numbers: a scalar is broadcast, a sequence is checked entry by entry
         if _real(value) is not None:
+            if not self.broadcast:
+                raise ValueError("got one number")
             items = [value] * (self.size or 1)
         elif isinstance(value, Sequence | np.ndarray) and not isinstance(value, str):
             items = list(np.asarray(value, dtype=object).ravel()) if isinstance(
@@ -209,8 +212,10 @@ def integer(*, low=None, high=None, why="") -> Spec:
 
 
 def numbers(*, size=None, positive=False, nonnegative=False, low=None, high=None,
-            increasing=False, why="") -> Spec:
+            increasing=False, broadcast=True, why="") -> Spec:
     """A tuple of real numbers; a single number is broadcast to ``size`` entries (or one).
+
+    ``broadcast=False`` refuses a single number (where the entries mean different things).
 
     Examples
     --------
@@ -219,7 +224,7 @@ def numbers(*, size=None, positive=False, nonnegative=False, low=None, high=None
     ((1.5, 1.5), (0.0001,), (1.0, 2.0))
     """
     return Spec("numbers", size=size, positive=positive, nonnegative=nonnegative, low=low,
-                high=high, increasing=increasing, why=why)
+                high=high, increasing=increasing, broadcast=broadcast, why=why)
 
 
 def choice(*options, why="") -> Spec:
