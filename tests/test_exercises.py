@@ -5,7 +5,8 @@ The package holds fingerprints of the answers, not the answers
 computes with the library); the tests compare the checkers with answers a student would give
 (right, wrong in typical ways, blank) and check that no message, and no file of the package,
 gives the reference value away. The student copy is executed as generated (every answer blank)
-and with a mix of blank, wrong and right answers; the teacher copy is executed and must pass everything.
+and with a mix of blank, wrong and right answers; the teacher copy is executed and must pass
+everything.
 """
 
 from __future__ import annotations
