@@ -219,9 +219,10 @@ def _wrong_answers(refs):
     te, growth = refs["t_escape"], refs["growth"]
     return [
         ("W1", -refs["W1"], "wrong sign"),
-        ("W1", x1**2, "differs from the correct expression"),
+        ("W1", x1**2, "differs from the correct expression in the terms containing x1"),
+        ("alpha1", refs["alpha1"] + 3, "terms containing no symbol (a constant)"),
         ("zeta1", lam + delta + 1 / (2 * eps), "does not depend on x1"),
-        ("zeta1", refs["zeta1"] + delta, "differs from the correct expression"),
+        ("zeta1", refs["zeta1"] + delta, "terms containing delta"),
         ("alpha1", -(k1 + refs["zeta1"]) * x1, "does not depend on theta_hat1"),
         ("alpha1", sp.Symbol("theta") * x1, "symbols the task does not define: theta"),
         ("w2", object(), "not a sympy expression"),

@@ -34,6 +34,12 @@ NOTEBOOKS = pathlib.Path(__file__).resolve().parents[1] / "notebooks"
 #: other parameter sets per notebook, each different from the stored run's (lists, not tuples:
 #: papermill injects a tuple as its string)
 CASES = {
+    # issue 28: the observations of 01 are printed, not asserted (GAMMA = 5: the estimates move
+    # far); one number for both gains; a Gamma so small that V(0) = 3.6e9 (round-off floor)
+    "01_introduction": [
+        dict(GAMMA=5.0, GAMMA_BIG=50.0),
+        dict(K=2.0, GAMMA=1e-7),
+    ],
     "01b_classical_adaptive_backstepping": [
         dict(X0=3.0, K=2.0, RATE_TRIED=2.5, TF=8.0),
     ],
@@ -56,6 +62,8 @@ CASES = {
         dict(LAM=0.1, K=[2.0, 1.0], GAMMA=0.01, TF=6.0),
         # a smaller variation of theta(t) that a smaller delta still covers (radius 0.267)
         dict(THETA_REL=0.01, DELTA=0.3, TF=6.0),
+        # issue 28: a dissipation margin of 1e-16 of V(0) = 3.6e9 is round-off, not a violation
+        dict(GAMMA=1e-7, K=2.0),
     ],
     # the appendix of 05 (factorizations, the psi (30) erratum) with other design constants
     "A1_theorem1_verification": [
@@ -69,6 +77,7 @@ CASES = {
         dict(LAM=1.5, TF=5.0),
         dict(LAM=0.1, B_NEG=[-0.6, 0.1], B_POS=[0.5, 0.1], TF=6.0),
         dict(THETA_REL=0.01, DELTA=0.35, TF=6.0),
+        dict(GAMMA=1e-7, K=2.0, TF=6.0),
     ],
     "07_section5_wing_rock": [
         dict(LAM=1.5, TF=6.0, EPS_SWEEP=[0.25, 4.0], GRHO_SWEEP=[0.1, 10.0]),
@@ -92,6 +101,8 @@ CASES = {
         # strings, which is what papermill's YAML makes of "-p NOISE_AMPLITUDES '[1e-5, 1e-3]'"
         dict(LAM=0.45, NOISE_AMPLITUDES=["1e-5", "1e-3"], LIMITS=[10.0, 30.0],
              TRACK_MU_MAX=[5.0, 20.0], HORIZON_LAMS=[10.0]),
+        # issue 28: one number where a list is expected
+        dict(NOISE_AMPLITUDES=1e-4, LIMITS=20.0, TRACK_MU_MAX=10.0, HORIZON_LAMS=10.0),
     ],
 }
 
@@ -140,12 +151,27 @@ BROKEN = {
                                                 GRHO_SWEEP=[0.5, 2.0]), "says",
                   "Assumption 1 is broken: the theorem does not apply; measured: radius of "
                   "theta(t) = 0.6669 > delta = 0.6"),
-    # n = 5: kappa at the origin ~1e6, a stiff run of minutes; the notebook must stop at once
+    # n = 5: kappa ~1e6 at the origin, 2.5e17 at x(0): a stiff run of minutes; it must stop at once
     "broken-10": ("10_higher_order", dict(N=5), "says",
-                  "The run is skipped: kappa at the origin is 1.02e+06, above KAPPA_SIM_MAX"),
+                  "The run is skipped: kappa reaches 2.55e+17 between the origin and x(0)"),
+    # issue 28: n = 5 with a smaller delta passed the gate at the origin (1.8e3) and failed
+    # after 68 s; kappa where the run starts (x(0)) is 5.6e14, and no REL helps at n = 5
+    "broken-10b": ("10_higher_order", dict(N=5, REL=0.02), "says",
+                   "A smaller REL does not help at this order"),
+    # issue 28: delta 0.5 below the radius 0.5335: 01 must not claim Theorem 1
+    "broken-01": ("01_introduction", dict(DELTA=0.5), "says",
+                  "Assumption 1 is broken (radius of theta(t) = 0.5335 > delta = 0.5): Theorem 1 "
+                  "does not apply"),
 }
-JOBS = {f"{n[:2]}-{i}": (n, p) for n, ps in CASES.items() for i, p in enumerate(ps)}
+#: constants of the wrong type or value -> (notebook, parameters, the message naming them)
+REFUSED = {
+    "refused-01": ("01_introduction", dict(K="fast"), "K = 'fast'"),
+    "refused-06": ("06_theorem2_nussbaum", dict(B_NEG=-2.0), "B_NEG = -2.0: got one number"),
+    "refused-10": ("10_higher_order", dict(N=2.5), "N = 2.5: 2.5 is not a whole number"),
+}
+JOBS = {f"{n.split('_')[0]}-{i}": (n, p) for n, ps in CASES.items() for i, p in enumerate(ps)}
 JOBS.update({key: (n, p) for key, (n, p, _, _) in BROKEN.items()})
+JOBS.update({key: (n, p) for key, (n, p, _) in REFUSED.items()})
 #: lines that claim the guarantees; none may appear when an assumption is broken
 CLAIMS = ("all assertions passed", "all claims of this notebook hold", "all guarantees hold",
           "checks passed")
@@ -166,7 +192,7 @@ def executed(request, tmp_path_factory):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("key", [k for k in JOBS if k not in BROKEN])
+@pytest.mark.parametrize("key", [k for k in JOBS if k not in BROKEN and k not in REFUSED])
 def test_notebook_runs_clean_with_other_parameters(key, executed):
     """The notebook's own checks pass for another admissible parameter set."""
     err, text = executed[key]
@@ -193,6 +219,16 @@ def test_broken_assumption_is_said_on_screen(key, executed):
         f"{text[-3000:]}")
     claimed = [c for c in CLAIMS if c in text]
     assert not claimed, f"{name} with {params}: a guarantee is claimed although broken: {claimed}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("key", list(REFUSED))
+def test_a_constant_of_the_wrong_type_is_named_at_once(key, executed):
+    """One ParameterError naming the constant, before any simulation (no bare TypeError)."""
+    name, params, message = REFUSED[key]
+    err, _ = executed[key]
+    assert err is not None and err[0] == "ParameterError" and message in err[1], (
+        f"{name} with {params}: expected a ParameterError saying {message!r}, got {err}")
 
 
 def test_every_notebook_has_one_parameters_cell_after_its_title():

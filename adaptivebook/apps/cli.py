@@ -221,7 +221,12 @@ def main(argv=None) -> int:
     from . import exercises
 
     exercises.add_parser(sub)  # adaptivebook exercises --student DIR (issue 8)
+    from . import classroom
+
+    classroom.add_parser(sub)  # adaptivebook lab handout DIR | grade SUBMITTED (issue 28)
     args = parser.parse_args(argv)
+    if args.command == "lab":
+        return classroom.run(args)
     if args.command == "study":
         return studies.run(args)
     if args.command == "exercises":

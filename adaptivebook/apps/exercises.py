@@ -640,11 +640,20 @@ def _values(expr) -> list[str] | None:
     return out
 
 
+def _partial_digests(tag: str, expr, name: str) -> tuple:
+    """Digests of the derivative of ``expr`` by the symbol called ``name`` at the sample points."""
+    sym = next((s for s in expr.free_symbols if str(s) == name), sp.Symbol(name))
+    vals = _values(sp.diff(expr, sym)) or ["nan"] * len(SAMPLE_POINTS)
+    return tuple(_h(f"{tag}/d{name}/{i}/{v}") for i, v in enumerate(vals))
+
+
 def expr_key(tag: str, expr) -> dict:
     """The fingerprint of a symbolic answer: digests of its values at :data:`SAMPLE_POINTS`.
 
-    Also the digests of the values of ``-expr`` (the "wrong sign" hint) and of
-    the names it depends on (the "does not depend on" hint).
+    Also the digests of the values of ``-expr`` (the "wrong sign" hint), of the
+    names it depends on (the "does not depend on" hint) and of its derivative by
+    each symbol (the "differs in the terms containing" hint: a term that differs
+    changes the derivatives by its symbols).
 
     Examples
     --------
@@ -653,12 +662,14 @@ def expr_key(tag: str, expr) -> dict:
     >>> x1 = sp.Symbol("x1")
     >>> key = expr_key("demo", x1**2 / 2)
     >>> sorted(key), "x1**2" in repr(key)
-    (['deps', 'negative', 'tag', 'values'], False)
+    (['deps', 'negative', 'partials', 'tag', 'values'], False)
     """
-    vals, neg = _values(sp.sympify(expr)), _values(-sp.sympify(expr))
+    expr = sp.sympify(expr)
+    vals, neg = _values(expr), _values(-expr)
     if vals is None:
         raise ValueError(f"expr_key({tag!r}): not finite at a sample point")
     return {"tag": tag, "values": tuple(_h(f"{tag}/value/{i}/{v}") for i, v in enumerate(vals)),
+            "partials": {n: _partial_digests(tag, expr, n) for n in EX1_SYMBOLS},
             "negative": tuple(_h(f"{tag}/value/{i}/{v}") for i, v in enumerate(neg)),
             "deps": frozenset(_h(f"{tag}/dep/{s}")
                               for s in map(str, sp.sympify(expr).free_symbols))}
@@ -702,8 +713,9 @@ def _symbolic(ex, name, value, key: dict, hint: str) -> Answer:
     if lacking:
         return _wrong(ex, name, f"{name} does not depend on {', '.join(lacking)}, but the correct "
                                 f"expression does: {hint}")
-    return _wrong(ex, name, f"{name} differs from the correct expression (its values at the "
-                            f"checker's sample points are not the correct ones): {hint}")
+    differ = [n for n in EX1_SYMBOLS if _partial_digests(tag, expr, n) != key["partials"][n]]
+    return _wrong(ex, name, f"{name} differs from the correct expression in the terms containing "
+                            f"{', '.join(differ) or 'no symbol (a constant)'}: {hint}")
 
 
 # --------------------------------------------------------------------------- answer keys
@@ -1009,7 +1021,8 @@ def student_copy(nb):
 
     A cell tagged ``solution`` is removed, unless it is a code cell whose metadata
     ``adaptivebook.answers`` lists the names the task asks for: then its source becomes
-    a stub ``name = None  # your answer`` per name, so the copy still runs top to bottom.
+    a stub ``name = None  # your answer`` per name, so the copy still runs top to bottom,
+    with nbgrader's metadata of an autograded answer cell (``grade_id``, one point per name).
     Every code cell loses its outputs and execution count; the timing metadata of the run
     and figure alt texts (no figures without outputs) go too. The teacher notebook is not
     modified.
@@ -1064,6 +1077,10 @@ def student_copy(nb):
             meta["tags"] = tags
             meta.setdefault("adaptivebook", {}).pop("alt", None)
             meta["adaptivebook"] = {"answers": names}
+            # nbgrader's cell conventions: an autograded answer cell, one point per answer
+            meta["nbgrader"] = {"grade": True, "solution": True, "locked": False,
+                                "task": False, "points": len(names), "schema_version": 3,
+                                "grade_id": "answers-" + "-".join(names)}
         if cell.cell_type == "code":
             cell.outputs = []
             cell.execution_count = None
