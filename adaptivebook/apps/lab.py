@@ -42,7 +42,7 @@ import numpy as np
 
 from ..core.validation import InputError
 
-__all__ = ["ParameterError", "Spec", "number", "integer", "numbers", "choice", "read",
+__all__ = ["ParameterError", "Spec", "number", "integer", "numbers", "rows", "choice", "read",
            "resolution", "limit", "dissipation_limit", "fmt", "Checks"]
 
 #: units in the last place that a handful of float operations on a quantity can lose
@@ -99,7 +99,8 @@ class Spec:
         what = {"number": "a number", "integer": "an integer",
                 "numbers": ("a number or " if self.broadcast else "")
                 + ("a list of numbers" if self.size is None else f"a list of {self.size} numbers"),
-                "choice": "one of " + ", ".join(repr(o) for o in self.options)}[self.kind]
+                "choice": "one of " + ", ".join(repr(o) for o in self.options),
+                "rows": f"a list of rows of {self.size} numbers"}[self.kind]
         bounds = []
         if self.positive:
             bounds.append("> 0")
@@ -156,6 +157,18 @@ class Spec:
             if problem:
                 raise ValueError(problem)
             return v
+        if self.kind == "rows":
+            if isinstance(value, str) or not isinstance(value, Sequence | np.ndarray) or not len(
+                    value):
+                raise ValueError(f"got {type(value).__name__} {value!r}")
+            row = Spec("numbers", size=self.size, broadcast=False)
+            out = []
+            for i, r in enumerate(value):
+                try:
+                    out.append(row.parse(r))
+                except ValueError as err:
+                    raise ValueError(f"row {i}: {err}") from None
+            return tuple(out)
         # numbers: a scalar is broadcast, a sequence is checked entry by entry
         if _real(value) is not None:
             if not self.broadcast:
@@ -225,6 +238,18 @@ def numbers(*, size=None, positive=False, nonnegative=False, low=None, high=None
     """
     return Spec("numbers", size=size, positive=positive, nonnegative=nonnegative, low=low,
                 high=high, increasing=increasing, broadcast=broadcast, why=why)
+
+
+def rows(width: int, why="") -> Spec:
+    """A list of rows of ``width`` numbers each (initial conditions, say).
+
+    Examples
+    --------
+    >>> from adaptivebook.apps.lab import rows
+    >>> rows(2).parse([[0.5, 0], (1, 3)])
+    ((0.5, 0.0), (1.0, 3.0))
+    """
+    return Spec("rows", size=width, why=why)
 
 
 def choice(*options, why="") -> Spec:
