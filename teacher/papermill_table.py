@@ -49,7 +49,8 @@ CASES = [
     ("06_theorem2_nussbaum", dict(DELTA=0.45), ["Assumption 1 is broken"], [PASSED], False),
     ("06_theorem2_nussbaum", dict(XI0=-1.0), ["XI0 = -1.0"], [], True),
     ("06_theorem2_nussbaum", dict(LAM=1.0, TF=6.0), [PASSED], [], False),
-    ("06_theorem2_nussbaum", dict(B_NEG=-2.0), ["B_NEG = -2.0"], [], True),
+    ("06_theorem2_nussbaum", dict(B_NEG=-2.0), ["B_NEG = -2.0: got one number"], [], True),
+    ("06_theorem2_nussbaum", dict(THETA_REL=0.3), ["Assumption 1 is broken"], [PASSED], False),
     # 07
     ("07_section5_wing_rock", dict(K=2.0, TF=6.0, EPS_SWEEP=[0.5, 2.0], GRHO_SWEEP=[0.5, 2.0]),
      [PASSED], ["np.float64"], False),
@@ -59,6 +60,9 @@ CASES = [
                                    GRHO_SWEEP=[0.5, 2.0]), ["Assumption 1 is broken"], [PASSED],
      False),
     ("07_section5_wing_rock", dict(EPS_SWEEP=[4.0, 1.0]), ["EPS_SWEEP"], [], True),
+    ("07_section5_wing_rock", dict(THETA_REL=0.03, TF=6.0, EPS_SWEEP=[0.5, 2.0],
+                                   GRHO_SWEEP=[0.5, 2.0]), ["Assumption 1 is broken"],
+     [PASSED, "all guarantees hold"], False),
     # 10
     ("10_higher_order", dict(N=5), ["The run is skipped"], ["checks passed"], False),
     ("10_higher_order", dict(N=5, REL=0.02), ["The run is skipped"], ["checks passed"], False),
@@ -70,16 +74,26 @@ CASES = [
     ("12_limits", dict(NOISE_AMPLITUDES="1e-3", LIMITS=20.0, TRACK_MU_MAX=10.0,
                        HORIZON_LAMS=10.0), [], [], False),
     ("12_limits", dict(NOISE_AMPLITUDES=["a"]), ["NOISE_AMPLITUDES"], [], True),
+    ("12_limits", dict(LAM=0.4), [], [], False),
     # the others
     ("01b_classical_adaptive_backstepping", dict(K=3.0, GAMMA_A=0.2), [], [], False),
+    ("01b_classical_adaptive_backstepping", dict(X0=3.0), [], [], False),
     ("02_scaling_constant_parameter", dict(K=2.0, LAM=0.5), [], [], False),
-    ("02_scaling_constant_parameter", dict(LAMS=1.0), ["LAMS"], [], False),
+    ("02_scaling_constant_parameter", dict(LAMS=1.0), [PASSED], [], False),
+    ("02_scaling_constant_parameter", dict(LAM_FAST=0.5), ["LAM_FAST = 0.5"], [], True),
+    ("02_scaling_constant_parameter", dict(X0=3.0), [PASSED], [], False),
     ("03_congelation_time_varying", dict(DELTA=0.7, K=2.0), [], [], False),
     ("03_congelation_time_varying", dict(REL=0.3), [], [], False),
+    ("03_congelation_time_varying", dict(DELTA=0.2), ["Assumption 1 is broken"], [], True),
     ("04_nussbaum_unknown_gain", dict(B_AMP=0.5, X0=2.0), [], [], False),
     ("04_nussbaum_unknown_gain", dict(B_AMP=1.5), ["B_AMP"], [], True),
+    ("04_nussbaum_unknown_gain", dict(X0=2.0), [], [], False),
     ("11_tracking", dict(GAMMA=0.1, TF=20.0, MRAC_GAMMAS=100.0), [], [], False),
-    ("A1_theorem1_verification", dict(N_PTS=200, ERR_GAMMAS=1.0), [], [], False),
+    ("A1_theorem1_verification", dict(N_PTS=200, ERR_GAMMAS=1.0), ["not observed on this run"],
+     [], False),
+    ("A2_section5_tolerances", dict(K=2.0, TF=8.0), [], [], False),
+    ("08_beyond_the_paper", dict(N_RUNS=20, EXECUTOR="serial", LAMS=0.6), [], [], False),
+    ("08_beyond_the_paper", dict(EXECUTOR="threads"), ["EXECUTOR = 'threads'"], [], True),
 ]
 
 

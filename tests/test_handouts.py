@@ -24,7 +24,8 @@ def test_every_handout_has_its_sections_and_its_stylesheet():
     assert len(HANDOUTS) >= 4
     for p in HANDOUTS:
         text = p.read_text(encoding="utf-8")
-        assert text.startswith('<link rel="stylesheet" href="handout.css"'), p.name
+        assert '\n<div class="handout" markdown>\n' in text, p.name
+        assert text.rstrip().endswith("</div>"), p.name
         missing = [s for s in SECTIONS if s not in text and not (s == "## Tasks" and
                                                                   "## Rules" in text)]
         assert not missing, (p.name, missing)
@@ -32,6 +33,10 @@ def test_every_handout_has_its_sections_and_its_stylesheet():
             assert list((ROOT / "notebooks").glob(f"{nb}_*.ipynb")), (p.name, nb)
     css = (ROOT / "docs" / "handouts" / "handout.css").read_text(encoding="utf-8")
     assert "@media print" in css and ".md-sidebar" in css and "@page" in css
+    # scoped to the handouts: the stylesheet may be one of the site's extra_css
+    rules = css.split("@media print", 1)[1].split("@media screen")[0]
+    assert all(":has(.handout)" in r or ".handout" in r for r in re.findall(r"[^{}]+(?=\{)", rules)
+               if r.strip() and not r.strip().startswith("@")), "an unscoped print rule"
 
 
 @pytest.mark.parametrize("page", HANDOUTS, ids=lambda p: p.stem)
@@ -43,8 +48,9 @@ def test_a_handout_prints_on_one_page(page, tmp_path):
     shutil.copy(ROOT / "docs" / "handouts" / "handout.css", tmp_path / "handout.css")
     body = markdown.markdown(page.read_text(encoding="utf-8"), extensions=["tables", "md_in_html"])
     html = tmp_path / f"{page.stem}.html"
-    html.write_text('<!doctype html><meta charset="utf-8"><div class="md-sidebar">the site '
-                    'navigation</div><article class="md-content__inner md-typeset">'
+    html.write_text('<!doctype html><meta charset="utf-8"><link rel="stylesheet" '
+                    'href="handout.css"><div class="md-sidebar">the site navigation, which '
+                    'print leaves out</div><article class="md-content__inner md-typeset">'
                     f"{body}</article>", encoding="utf-8")
     pdf = tmp_path / f"{page.stem}.pdf"
     subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu",

@@ -198,7 +198,7 @@ def draw(case: Case, fig=None):
         ax[0].semilogy(t, env * np.exp(-c["lam"] * t), "k--", lw=1.5, label=r"$N e^{-\lambda t}$")
         ax[0].set(ylim=(max(1e-14, float(np.min(xn[xn > 0])) / 10) if np.any(xn > 0) else 1e-14,
                         10 * max(env, float(xn.max()))))
-        ax[0].legend(loc="upper right", fontsize="small")
+        ax[0].legend(loc="lower left", fontsize="small")  # |x| falls from the upper left
         ax[1].plot(t, ab.analysis.signal(res, "u"), lw=2)
         ax[1].set_yscale("symlog", linthresh=1.0)  # the spike of a flip and the tail both show
         ax[1].set(xlim=(0, min(3.0, c["tf"])))
