@@ -52,10 +52,12 @@ CASES = [
     ("06_theorem2_nussbaum", dict(B_NEG=-2.0), ["B_NEG = -2.0: got one number"], [], True),
     ("06_theorem2_nussbaum", dict(THETA_REL=0.3), ["Assumption 1 is broken"], [PASSED], False),
     # 07
+    # with changed constants 07 asserts the guarantees and prints its judgements of the paper
     ("07_section5_wing_rock", dict(K=2.0, TF=6.0, EPS_SWEEP=[0.5, 2.0], GRHO_SWEEP=[0.5, 2.0]),
-     [PASSED], ["np.float64"], False),
+     ["all guarantees hold"], ["np.float64", "Assumption 1 is broken"], False),
     ("07_section5_wing_rock", dict(GAMMA=1e-7, TF=6.0, EPS_SWEEP=[0.5, 2.0],
-                                   GRHO_SWEEP=[0.5, 2.0]), [PASSED], ["np.float64"], False),
+                                   GRHO_SWEEP=[0.5, 2.0]), ["all guarantees hold"],
+     ["np.float64", "fails on this run"], False),
     ("07_section5_wing_rock", dict(DELTA=0.5, TF=6.0, EPS_SWEEP=[0.5, 2.0],
                                    GRHO_SWEEP=[0.5, 2.0]), ["Assumption 1 is broken"], [PASSED],
      False),
@@ -67,7 +69,9 @@ CASES = [
     ("10_higher_order", dict(N=5), ["The run is skipped"], ["checks passed"], False),
     ("10_higher_order", dict(N=5, REL=0.02), ["The run is skipped"], ["checks passed"], False),
     ("10_higher_order", dict(N=3), ["checks passed"], [], False),
-    ("10_higher_order", dict(N=4, REL=0.5), [], [], False),
+    ("10_higher_order", dict(N=4, REL=0.5), ["checks passed"], [], False),
+    ("10_higher_order", dict(N=4, REL=0.5, KAPPA_SIM_MAX=1e5), ["REL <= "], ["checks passed"],
+     False),
     ("10_higher_order", dict(N=2.5), ["N = 2.5"], [], True),
     # 12
     ("12_limits", dict(NOISE_AMPLITUDES=1e-4), [], [], False),
@@ -78,7 +82,9 @@ CASES = [
     # the others
     ("01b_classical_adaptive_backstepping", dict(K=3.0, GAMMA_A=0.2), [], [], False),
     ("01b_classical_adaptive_backstepping", dict(X0=3.0), [], [], False),
-    ("02_scaling_constant_parameter", dict(K=2.0, LAM=0.5), [], [], False),
+    ("02_scaling_constant_parameter", dict(K=2.0, LAM=0.5), ["LAM_FAST = 1.5 with K = 2"], [],
+     True),
+    ("02_scaling_constant_parameter", dict(K=2.0, LAM=0.5, LAM_FAST=2.5), [PASSED], [], False),
     ("02_scaling_constant_parameter", dict(LAMS=1.0), [PASSED], [], False),
     ("02_scaling_constant_parameter", dict(LAM_FAST=0.5), ["LAM_FAST = 0.5"], [], True),
     ("02_scaling_constant_parameter", dict(X0=3.0), [PASSED], [], False),

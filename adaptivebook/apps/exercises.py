@@ -3,8 +3,11 @@
 One concept: what a teacher needs to hand the exercises out.
 
 *Checkers.* :func:`check_ex1` ... :func:`check_ex4` (and :func:`check_all`)
-take the names a task asks for as keyword arguments, compute the reference
-themselves with the library, and say for each answer: ``correct``, ``wrong``
+take the names a task asks for as keyword arguments, compare them with the
+fingerprints of the answers (:mod:`adaptivebook.apps.answer_keys`: salted digests
+of the cells within each tolerance, of an expression's values and derivatives at
+fixed sample points; :func:`number_key`, :func:`expr_key`; the answers are not in
+the package), and say for each answer: ``correct``, ``wrong``
 (with a qualitative hint - sign, order of magnitude, which term or assumption -
 never the reference value) or ``not answered`` (the answer is ``None``). They
 never raise on a wrong or blank answer; they return a :class:`Report`, which is
@@ -802,7 +805,7 @@ def check_ex2(*, refused_by=_UNSET, t_escape=_UNSET, growth=_UNSET,
     t_escape : float or None
         The time (s) at which the forced wrong-sign loop ($\hat\rho(0)=+0.3$, Section V plant,
         ``check_assumptions=False``) stops with ``ab.SimulationError`` (``err.t``); the
-        checker simulates the same loop (relative tolerance 1e-3).
+        checker compares with the fingerprint of that time (relative tolerance 1e-3).
     growth : float or None
         $|x(T)|/|x(0)|$ at $T=(1-10^{-4})\,t_{\rm escape}$ (relative tolerance 5 %).
 
