@@ -643,10 +643,15 @@ def _values(expr) -> list[str] | None:
     return out
 
 
+def _by_name(expr):
+    """``expr`` with every symbol replaced by a plain symbol of its name (``delta`` with and
+    without assumptions are one symbol here, as the task says: symbols match by name)."""
+    return expr.xreplace({s: sp.Symbol(str(s)) for s in expr.free_symbols})
+
+
 def _partial_digests(tag: str, expr, name: str) -> tuple:
     """Digests of the derivative of ``expr`` by the symbol called ``name`` at the sample points."""
-    sym = next((s for s in expr.free_symbols if str(s) == name), sp.Symbol(name))
-    vals = _values(sp.diff(expr, sym)) or ["nan"] * len(SAMPLE_POINTS)
+    vals = _values(sp.diff(_by_name(expr), sp.Symbol(name))) or ["nan"] * len(SAMPLE_POINTS)
     return tuple(_h(f"{tag}/d{name}/{i}/{v}") for i, v in enumerate(vals))
 
 
@@ -667,7 +672,7 @@ def expr_key(tag: str, expr) -> dict:
     >>> sorted(key), "x1**2" in repr(key)
     (['deps', 'negative', 'partials', 'tag', 'values'], False)
     """
-    expr = sp.sympify(expr)
+    expr = _by_name(sp.sympify(expr))
     vals, neg = _values(expr), _values(-expr)
     if vals is None:
         raise ValueError(f"expr_key({tag!r}): not finite at a sample point")
@@ -702,6 +707,7 @@ def _symbolic(ex, name, value, key: dict, hint: str) -> Answer:
     if unknown:
         return _wrong(ex, name, f"{name} uses symbols the task does not define: "
                                 f"{', '.join(unknown)}; use {', '.join(EX1_SYMBOLS)}")
+    expr = _by_name(expr)
     vals = _values(expr)
     if vals is None:
         return _wrong(ex, name, f"{name} is not finite where the checker evaluates it: {hint}")
