@@ -20,12 +20,13 @@ NOTEBOOKS = ROOT / "notebooks"
 
 
 def test_a_scalar_where_a_list_is_expected_is_broadcast_and_strings_are_read():
-    ns = {"K": 2.0, "AMPS": 1e-4, "TOL": "[1e-7, 1e-10]", "LAM": "1e-5", "N": 4.0, "TF": None}
+    ns = {"K": 2.0, "AMPS": 1e-4, "TOL": "[1e-7, 1e-10]", "LAM": "1e-5", "N": 4.0, "TF": None,
+          "YAML": ["1e-5", "1e-3"]}
     out = lab.read(ns, K=lab.numbers(size=2, positive=True), AMPS=lab.numbers(positive=True),
                    TOL=lab.numbers(size=2), LAM=lab.number(positive=True),
-                   N=lab.integer(low=1), TF=lab.number(none=True))
+                   N=lab.integer(low=1), TF=lab.number(none=True), YAML=lab.numbers())
     assert out == {"K": (2.0, 2.0), "AMPS": (1e-4,), "TOL": (1e-7, 1e-10), "LAM": 1e-5,
-                   "N": 4, "TF": None}
+                   "N": 4, "TF": None, "YAML": (1e-5, 1e-3)}
     assert ns["K"] == (2.0, 2.0) and isinstance(ns["N"], int)
 
 

@@ -185,6 +185,8 @@ class Spec:
             raise ValueError(f"got {len(items)} entries")
         out = []
         for i, item in enumerate(items):
+            if isinstance(item, str):  # papermill's YAML: "-p A '[1e-5, 1e-3]'" gives strings
+                item = _literal(item)
             v = _real(item)
             if v is None:
                 raise ValueError(f"entry {i} is {type(item).__name__} {item!r}, "
