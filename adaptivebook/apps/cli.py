@@ -288,9 +288,14 @@ def _main(argv, seen) -> int:
     from . import exercises
 
     exercises.add_parser(sub)  # adaptivebook exercises --student DIR (issue 8)
+    from . import classroom
+
+    classroom.add_parser(sub)  # adaptivebook lab handout DIR | grade SUBMITTED (issue 28)
     args = parser.parse_args(argv)
     if args.command in ("study", "reproduce"):
         seen(args.out)
+    if args.command == "lab":
+        return classroom.run(args)
     if args.command == "study":
         try:
             return studies.run(args)
