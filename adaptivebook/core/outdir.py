@@ -169,9 +169,9 @@ class writing:  # noqa: N801 - used as a statement: ``with writing(path, shown):
 def make_temp(out: Path) -> Path:
     """The hidden temporary folder next to ``out``, with a folder's usual mode.
 
-    ``mkdtemp`` makes it private (0700); it becomes ``0777 & ~umask`` (0755 with the
-    usual umask), so that every output folder (``reproduce``, ``study``, a save) has
-    the same mode.
+    ``mkdtemp`` makes it private (0700); it gets the mode a new folder gets, 0777
+    less the umask's bits (0755 with the usual umask), so that every output folder
+    (``reproduce``, ``study``, a save) has the same mode.
     """
     full = Path(out).resolve()
     tmp = Path(tempfile.mkdtemp(dir=full.parent, prefix=f".{full.name}.tmp-"))
