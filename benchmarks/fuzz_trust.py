@@ -146,7 +146,9 @@ def parser_cases(rng):
 
         def check(e, text=text):
             ref = sp.sympify(text, locals=dict(names))  # a generated, harmless string
-            return sp.simplify(e - ref) == 0
+            real = {s: sp.Symbol(str(s), real=True) for s in names.values()}
+            # the parser reads every value as real (|x1|**2 is x1**2): compare as real
+            return sp.simplify((e - ref).xreplace(real)) == 0
 
         ref = sp.sympify(text, locals=dict(names))
         # a division by zero (zoo, nan) is no regressor: refusing it is right
