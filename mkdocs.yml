@@ -174,6 +174,7 @@ extra_javascript:
 
 extra_css:
   - stylesheets/extra.css
+  - handouts/handout.css
 
 extra:
   generator: false
@@ -187,7 +188,12 @@ nav:
   - Home: index.md
   - Start here: start.md
   - Gallery: gallery.md
-  - Teaching a 90-minute lab: teaching.md
+  - Teaching a 90-minute lab:
+      - teaching.md
+      - "Handout · Lab 1, scaling, congelation, Nussbaum": handouts/lab1-scaling.md
+      - "Handout · Lab 2, Theorems 1 and 2": handouts/lab2-theorems.md
+      - "Handout · Lab 3, the graded exercises": handouts/lab3-exercises.md
+      - "Handout · Lab 4, beyond the paper": handouts/lab4-limits.md
   - Theory: theory.md
   - Tracking: theory-tracking.md
   - "Tracking, unknown sign of b": theory-tracking-nussbaum.md
@@ -255,6 +261,7 @@ nav:
         - adaptivebook.apps.studies: reference/studies.md
         - adaptivebook.apps.exercises: reference/exercises.md
         - adaptivebook.apps.cli: reference/cli.md
+        - "adaptivebook.apps.lab, explorer, classroom, answer_keys": reference/lab.md
   - Errata and reproducibility: errata.md
   - Benchmarks: benchmarks.md
   - Changelog: changelog.md
