@@ -34,7 +34,7 @@ import numpy as np
 
 from ..core import engine
 from ..core.errors import SimulationError
-from ..core.params import frozen
+from ..core.params import frozen, merged_params
 from ..core.validation import (
     STIFF_RATE,
     InputError,
@@ -49,7 +49,7 @@ from ..core.validation import (
     explain_failure,
 )
 from ..model.nussbaum import NussbaumFunction, sin_exp
-from ..model.systems import StrictFeedback
+from ..model.systems import StrictFeedback, plant_signals
 from ..synthesis.design import FACTORIZATIONS, design_graph
 from . import regulation_claims as _claims
 from .base import (
@@ -395,6 +395,19 @@ class _Law(GraphLaw):
                 return stiff
             msg = explain_failure(min(t, t_freeze), **h)
             return (f"; {msg}" if msg else "") + stiff
+        return why
+
+    def why_not_claimed(self, res) -> list:
+        """The base's reasons, and Section III-B's: its nonlinear damping switched off while
+        :math:`a(t)` varies (the proof of (u) needs the damping against the variation)."""
+        why = super().why_not_claimed(res)
+        c = self.constants(merged_params(res.loop, res.loop.controller, res.sim_params))
+        theta = plant_signals(res.loop.plant).get("theta")
+        t0, tf = float(res.time[0]), float(res.time[-1])
+        if "damping" in c and not c["damping"] and theta is not None and theta.radius(
+                t0=t0, tf=tf) > 0:
+            why.append("the law's nonlinear damping is off (damping=False) while a(t) varies: "
+                       "the proof of Section III-B needs it")
         return why
 
     # the claims: V, the dissipation inequality, the figures of merit ---------------------
