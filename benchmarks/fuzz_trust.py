@@ -382,7 +382,8 @@ def output_cases(rng):
 
 def answer_cases(rng):
     cases = []
-    ref = exercises._ref_ex1()[0]["W1"]
+    x1, x2 = sp.symbols("x1 x2")  # the answer, as the teacher's script computes it
+    ref = sp.Matrix(ab.derive(ab.StrictFeedback([x1, x2], [[x1**2], [0]])).W[0])[0, 0]
     marker = Path(tempfile.gettempdir()) / f"fuzz_answer_{os.getpid()}"
     payloads = [f"__import__('pathlib').Path({str(marker)!r}).touch()",
                 "exec('1')", "eval('x1')", "x1.__class__.__mro__", "().__class__.__bases__",

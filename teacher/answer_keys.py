@@ -50,9 +50,8 @@ def _adversarial_budget(N, xi, b_lo=1.0, b_hi=3.0):
 @functools.cache
 def reference() -> dict:
     """Every answer of notebook 09, computed with the library (about 3 s)."""
-    from adaptivebook.nussbaum import SquareCos, sin_exp
-
     import adaptivebook as ab
+    from adaptivebook.nussbaum import SquareCos, sin_exp
 
     P = ab.paper
     out = {}

@@ -72,17 +72,22 @@ def test_a_costly_fast_loop_is_announced_with_the_time_its_budget_allows():
         warnings.simplefilter("ignore", RuntimeWarning)
         ctrl = ab.theorem1_controller(chain, k=1, **T1)
     loop = ab.closed_loop(chain.plant(theta=[1.0], b=-2.0), ctrl)
+    near = [1e-3] * 6  # kappa there is the origin's (1.5e7): fast, and each call is costly
     with pytest.warns(WorkWarning, match=r"a segment can take its whole budget before it "
                                          r"fails, 510000 right-hand-side calls per segment") \
             as rec:
-        check_run(loop, 1.0, [0.5] * 6, dict(SOLVER_DEFAULTS))
+        check_run(loop, 1.0, near, dict(SOLVER_DEFAULTS))
     core = controller_info(ctrl)["core"]
     instr = sum(g.graph.n_instructions() for g in core.graphs)
     per_call = v.RHS_COST + v.RHS_COST_PER_INSTRUCTION * instr
     assert f"{per_call * 1e6:.3g} us per call (a law of {instr} graph" in str(rec[0].message)
     with warnings.catch_warnings():  # the remedy it names: a smaller budget fails sooner
         warnings.simplefilter("error")
-        check_run(loop, 1.0, [0.5] * 6, dict(SOLVER_DEFAULTS, max_rhs_per_segment=100))
+        check_run(loop, 1.0, near, dict(SOLVER_DEFAULTS, max_rhs_per_segment=100))
+    # at x0 = 0.5 the gain is 1e18: past what double precision resolves, said with x0
+    with pytest.warns(WorkWarning, match=r"kappa = 1\.\d+e\+18 at x0 = \[0\.5, .*a rate "
+                                         r"beyond 1e\+12 1/s"):
+        check_run(loop, 1.0, [0.5] * 6, dict(SOLVER_DEFAULTS))
 
 
 def test_the_paper_gains_get_no_stiffness_warning():

@@ -181,19 +181,6 @@ def _law_words() -> set:
                         "tracking", "mrac", "asymptotic", "model", "sines"}
 
 
-def _is_kind(node) -> bool:
-    """``x.kind`` (not ``dtype.kind``), ``kind``, ``x["kind"]`` or ``x.get("kind")``."""
-    if isinstance(node, ast.Attribute) and node.attr == "kind":
-        return not (isinstance(node.value, ast.Attribute) and node.value.attr == "dtype")
-    if isinstance(node, ast.Name):
-        return node.id == "kind"
-    if isinstance(node, ast.Subscript):
-        return isinstance(node.slice, ast.Constant) and node.slice.value == "kind"
-    return (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
-            and node.func.attr == "get" and bool(node.args)
-            and isinstance(node.args[0], ast.Constant) and node.args[0].value == "kind")
-
-
 def _strings(node) -> set:
     if isinstance(node, ast.Constant) and isinstance(node.value, str):
         return {node.value}
@@ -203,14 +190,15 @@ def _strings(node) -> set:
 
 
 def kind_comparisons(path: Path) -> list:
-    """Comparisons of a kind against a string, or of anything against a law's label."""
+    """Comparisons against a law's or loop's kind string or a law's label (another
+    vocabulary's kinds, a block's or a lab parameter's, are not the law's)."""
     words, found = _law_words(), []
     for node in ast.walk(ast.parse(path.read_text())):
         if not isinstance(node, ast.Compare):
             continue
         sides = [node.left, *node.comparators]
         strings = set().union(*(_strings(s) for s in sides))
-        if (any(_is_kind(s) for s in sides) and strings) or strings & words:
+        if strings & words:  # a law's or loop's kind, or a law's label
             found.append(f"{path.relative_to(PKG)}:{node.lineno}: {ast.unparse(node)}")
     return found
 
@@ -228,9 +216,10 @@ def test_the_kind_scan_finds_what_it_must(tmp_path):
     bad = tmp_path / "bad.py"
     bad.write_text("def f(law, info, res):\n"
                    "    a = law.kind == 'theorem1'\n"
-                   "    b = info.get('kind') in ('x', 'y')\n"
+                   "    b = info.get('kind') in ('tracking', 'y')\n"
                    "    c = res.controller == 'Theorem2'\n"
-                   "    d = arr.dtype.kind == 'O'\n")
+                   "    d = arr.dtype.kind == 'O'\n"
+                   "    e = spec.kind == 'choice'\n")
     global PKG
     old, PKG = PKG, tmp_path
     try:

@@ -26,7 +26,9 @@ def test_an_answer_string_is_parsed_not_executed(tmp_path):
     assert not target.exists()
     assert report.answers[0].status == "wrong", report
     # an answer written as text is still read, in the task's symbols
-    W1 = exercises._ref_ex1()[0]["W1"]
+    # the answer, computed as the teacher's script does (the package holds fingerprints only)
+    x1, x2 = sp.symbols("x1 x2")
+    W1 = sp.Matrix(ab.derive(ab.StrictFeedback([x1, x2], [[x1**2], [0]])).W[0])[0, 0]
     assert exercises.check_ex1(W1=str(W1)).answers[0].status == "correct"
     assert exercises.check_ex1(W1=W1).answers[0].status == "correct"
 

@@ -73,11 +73,13 @@ def test_real_forms_abs_squared_and_unevaluated_derivative():
 
 
 def test_checker_accepts_abs_squared_and_derivative_forms():
+    import adaptivebook as ab
     from adaptivebook.apps import exercises as ex
 
-    refs, allowed = ex._ref_ex1()
-    x1 = allowed["x1"]
-    zeta = refs["zeta1"].subs(x1**2, sp.Abs(x1) ** 2)
+    # the answers, computed as the teacher's script does (the package holds fingerprints)
+    x1, x2 = sp.symbols("x1 x2")
+    d = ab.derive(ab.StrictFeedback([x1, x2], [[x1**2], [0]]))
+    zeta = sp.sympify(d.zeta[0]).subs(x1**2, sp.Abs(x1) ** 2)
     assert zeta.has(sp.Abs)
     assert ex.check_ex1(zeta1=zeta).answers[0].status == "correct"
     assert ex.check_ex1(zeta1=str(zeta)).answers[0].status == "correct"

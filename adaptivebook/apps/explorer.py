@@ -41,6 +41,8 @@ __all__ = ["Case", "run", "assess", "draw", "explore", "widgets_available", "DEF
 DEFAULTS = dict(lam=0.6, delta=0.6, gamma=1e-3, k=1.0, theta_rel=0.02, b_sign=-1, tf=10.0)
 X0 = (-1.0, 2.5)
 KINDS = ("theorem1", "theorem2")
+#: the registry's label of each kind the explorer offers (its knowledge of the law: the entry)
+LABELS = dict(zip(KINDS, ("Theorem1", "Theorem2")))
 
 
 @dataclass
@@ -49,6 +51,9 @@ class Case:
 
     kind: str
     constants: dict
+    #: Theorem 1's known direction and rho_hat (from the registry), else Theorem 2's Nussbaum
+    known_direction: bool = True
+    title: str = ""
     res: object = None
     error: str = ""
     radius: float = float("nan")
@@ -81,15 +86,19 @@ def run(kind: str, lam: float, delta: float, gamma: float, k: float, theta_rel: 
     wing = ab.wingrock_system()
     theta = ab.Switching(ab.paper.THETA_NOMINAL, relative=const["theta_rel"], omega=3.0)
     b = ab.wingrock_b(offset=2.0 * const["b_sign"], amplitude=0.2 * const["b_sign"])
-    case = Case(kind, const, radius=float(theta.radius()))
+    from ..laws.registry import get
+
+    entry = get(LABELS[kind])
+    case = Case(kind, const, known_direction=entry.known_direction, title=entry.title,
+                radius=float(theta.radius()))
     kw = dict(lam=const["lam"], delta=const["delta"], k=[const["k"]] * 2, Gamma=const["gamma"],
               eps_psi=ab.paper.EPS_PSI)
-    if kind == "theorem1":
+    if entry.known_direction:
         ctrl = ab.theorem1_controller(wing, rho_hat0=-0.3, **kw)
     else:
         ctrl = ab.theorem2_controller(wing, **kw)
     plant = wing.plant(theta=theta, b=b, name="plant")
-    wrong_sign = kind == "theorem1" and const["b_sign"] > 0
+    wrong_sign = entry.known_direction and const["b_sign"] > 0
     import warnings
 
     with warnings.catch_warnings():
@@ -128,14 +137,14 @@ def assess(case: Case) -> list[str]:
     out = [f"Assumption 1 {'holds' if a1 else 'is broken'}: radius of theta(t) "
            f"{case.radius:.4f} {'<=' if a1 else '>'} delta {c['delta']:g}"]
     a2 = True
-    if case.kind == "theorem1":
+    if case.known_direction:
         a2 = c["b_sign"] < 0
         out.append("Assumption 2 holds: the controller's sign of b (negative) is the plant's" if a2
                    else "Assumption 2 is broken: the controller assumes b < 0, the plant has b > 0")
     else:
         out.append(f"Assumption 3 holds: b(t) has one sign ({'+' if c['b_sign'] > 0 else '-'}), "
                    "unknown to the controller")
-    theorem = "Theorem 1" if case.kind == "theorem1" else "Theorem 2"
+    theorem = case.title
     applies = a1 and a2
     out.append(f"{theorem} applies: its guarantees are checked on the run" if applies else
                f"{theorem} does not apply: the measurements below are not guaranteed")
@@ -145,7 +154,7 @@ def assess(case: Case) -> list[str]:
     res = case.res
     verdict = (lambda ok: ("holds" if ok else "FAILS")) if applies else (
         lambda ok: ("yes" if ok else "no") + " (measured)")
-    if case.kind == "theorem1":
+    if case.known_direction:
         s = np.sqrt(sum(np.asarray(ab.analysis.signal(res, f"s{i}"), float) ** 2 for i in (1, 2)))
         d = ab.analysis.dissipation(res)
         bound = float(np.sqrt(2 * d.V0))
@@ -158,7 +167,7 @@ def assess(case: Case) -> list[str]:
                f"{d.margin_vs_dissipated:.1e} of int sum k s^2)")
     rate = float(ab.analysis.decay_rate(res))
     out.append(f"fitted rate >= lambda: {verdict(rate >= c['lam'])} ({rate:.2f} vs {c['lam']:g})")
-    xi = case.kind == "theorem2" and float(np.max(ab.analysis.signal(res, "xi")))
+    xi = not case.known_direction and float(np.max(ab.analysis.signal(res, "xi")))
     if xi:
         flip = "flipped" if xi > np.pi else "kept its sign"
         out.append(f"xi(tf) = {xi:.3g}: the Nussbaum gain {flip}")
@@ -202,7 +211,7 @@ def draw(case: Case, fig=None):
         ax[1].plot(t, ab.analysis.signal(res, "u"), lw=2)
         ax[1].set_yscale("symlog", linthresh=1.0)  # the spike of a flip and the tail both show
         ax[1].set(xlim=(0, min(3.0, c["tf"])))
-        if case.kind == "theorem1":
+        if case.known_direction:
             ax[2].plot(t, ab.analysis.signal(res, "rho_hat"), lw=2, label=r"$\hat\rho$")
         else:
             ax[2].plot(t, ab.analysis.signal(res, "xi"), lw=2, label=r"$\xi$")
@@ -212,10 +221,10 @@ def draw(case: Case, fig=None):
         for a in ax:
             a.text(0.5, 0.5, "no run:\n" + case.error[:60], ha="center", va="center",
                    transform=a.transAxes, fontsize="small", wrap=True)
-    for a, title in zip(ax, ["|x(t)|", "u(t), first 3 s (symlog)", "rho_hat(t)" if case.kind ==
-                             "theorem1" else "xi(t), Nussbaum argument"]):
+    last = "rho_hat(t)" if case.known_direction else "xi(t), Nussbaum argument"
+    for a, title in zip(ax, ["|x(t)|", "u(t), first 3 s (symlog)", last]):
         a.set(xlabel="t [s]", title=title)
-    theorem = "Theorem 1" if case.kind == "theorem1" else "Theorem 2"
+    theorem = case.title
     fig.suptitle(f"{theorem}: lambda {c['lam']:g}, delta {c['delta']:g}, Gamma {c['gamma']:.2g}, "
                  f"k {c['k']:g}, theta amplitude {c['theta_rel']:g}, b "
                  f"{'> 0' if c['b_sign'] > 0 else '< 0'}", fontsize="medium")

@@ -294,6 +294,13 @@ class Law:
                          else f"delta = {float(delta):g} (Assumption 1)")
                 why.append(f"theta(t) varies by {r:.4g} over [{t0:g}, {tf:g}] s, more than "
                            f"{bound}")
+        if b is not None:  # Assumptions 2-3: b of one sign, the law's when it assumes one
+            sgn, want = b.sign(t0, tf), self.assumed_direction(consts)
+            if sgn == 0:
+                why.append(f"b(t) changes sign or vanishes over [{t0:g}, {tf:g}] s "
+                           "(Assumptions 2-3)")
+            elif want and sgn != want:
+                why.append(f"sgn b(t) = {sgn:+d} but the law assumes {want:+d} (Assumption 2)")
         if self.assumes_constant and b is not None and b.radius(t0=t0, tf=tf) > 0:
             why.append(f"b(t) varies by {b.radius(t0=t0, tf=tf):.4g} over [{t0:g}, {tf:g}] s "
                        "but the law assumes a constant b")

@@ -404,6 +404,10 @@ class _Law(GraphLaw):
         c = self.constants(merged_params(res.loop, res.loop.controller, res.sim_params))
         theta = plant_signals(res.loop.plant).get("theta")
         t0, tf = float(res.time[0]), float(res.time[-1])
+        if self.printed_psi:
+            why.append("the controller keeps the paper's printed (psi) (printed_psi=True), "
+                       "which breaks the Lyapunov inequality when Gamma is not the identity "
+                       "(ERRATA.md, erratum 1)")
         if "damping" in c and not c["damping"] and theta is not None and theta.radius(
                 t0=t0, tf=tf) > 0:
             why.append("the law's nonlinear damping is off (damping=False) while a(t) varies: "
