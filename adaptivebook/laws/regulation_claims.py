@@ -192,10 +192,11 @@ def dissipation(core, res, l_theta=None, l_b=None) -> Dissipation:
 
     Examples
     --------
-    >>> from adaptivebook.evaluation.analysis import dissipation
     >>> import adaptivebook as ab
-    >>> res = ab.simulate(ab.paper.section5_loops()["Theorem1"], tf=2.0, x0=ab.paper.X0)
-    >>> bool(dissipation(res).relative_margin <= 1e-6)
+    >>> loop = ab.paper.section5_loops()["Theorem2"]
+    >>> res = ab.simulate(loop, tf=2.0, x0=ab.paper.X0)
+    >>> d = ab.controller_info(loop.controller)["core"].dissipation(res)  # what analysis asks
+    >>> bool(d.margin_vs_dissipated <= 1e-6 and d.xi_dot_min >= 0)
     True
     """
     plant, ctrl = res.loop.plant, res.loop.controller
