@@ -225,7 +225,7 @@ def test_a_run_that_breaks_its_own_identity_is_not_returned(monkeypatch):
     real = fused._build
 
     def broken(*args):  # the quadrature of sum k s^2 integrates twice it: D must grow
-        loop_fn, out_fn, in_fn = real(*args)
+        loop_fn, out_fn, in_fn, reads = real(*args)
         import casadi as ca
 
         g = loop_fn.graph
@@ -234,7 +234,8 @@ def test_a_run_that_breaks_its_own_identity_is_not_returned(monkeypatch):
         nx = loop.nstates
         y[nx] = 2.0 * y[nx]
         from adaptivebook.core import engine
-        return engine.Function._from_casadi(ca.Function("broken", [z], [y])), out_fn, in_fn
+        return (engine.Function._from_casadi(ca.Function("broken", [z], [y])), out_fn, in_fn,
+                reads)
 
     monkeypatch.setattr(fused, "_build", broken)
     from adaptivebook.model.systems import plant_signals

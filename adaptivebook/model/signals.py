@@ -269,6 +269,31 @@ class Signal(metaclass=_Immutable):
         return np.column_stack([checked_value(self(float(t)), float(t), self._name, self.dim)
                                 for t in np.atleast_1d(times)])
 
+    def __getstate__(self):  # the kept samples are rebuilt, not pickled
+        return {k: v for k, v in self.__dict__.items() if k != "_window_values"}
+
+    #: whether the samples of a window may be kept (a signal of the library is immutable and
+    #: pure; a Custom function of yours is called afresh every time)
+    _keep_samples = True
+
+    def _grid_values(self, t0: float, tf: float) -> np.ndarray:
+        """:meth:`values` on :meth:`sample_grid` of ``[t0, tf]``, kept for the last windows
+        (the checks of closed_loop, simulate and dissipation ask the same windows)."""
+        if not self._keep_samples:
+            return self.values(self.sample_grid(t0, tf))
+        memo = self.__dict__.get("_window_values")
+        if memo is None:
+            memo = {}
+            object.__setattr__(self, "_window_values", memo)
+        key = (float(t0), float(tf))
+        if key not in memo:
+            if len(memo) >= 8:
+                memo.pop(next(iter(memo)))
+            vals = self.values(self.sample_grid(t0, tf))
+            vals.setflags(write=False)
+            memo[key] = vals
+        return memo[key]
+
     def radius(self, center=None, t0: float = 0.0, tf: float = 20.0) -> float:
         r"""Largest :math:`|s(t) - \mathrm{center}|` (Euclidean) over ``[t0, tf]``, sampled.
 
@@ -276,12 +301,12 @@ class Signal(metaclass=_Immutable):
         the design constant ``delta`` (Assumption 1).
         """
         c = self.nominal if center is None else _finite_vector(center, "center")
-        vals = self.values(self.sample_grid(t0, tf))
+        vals = self._grid_values(t0, tf)
         return float(np.max(np.linalg.norm(vals - c[:, None], axis=0)))
 
     def min_abs(self, t0: float = 0.0, tf: float = 20.0) -> float:
         r"""Smallest :math:`|s(t)|` over ``[t0, tf]`` (scalar signals; Assumption 2)."""
-        vals = self.values(self.sample_grid(t0, tf))
+        vals = self._grid_values(t0, tf)
         return float(np.min(np.abs(vals)))
 
     def closest_to_zero(self, t0: float = 0.0, tf: float = 20.0) -> float:
@@ -290,12 +315,12 @@ class Signal(metaclass=_Immutable):
         For b(t) with a fixed sign this is the congealed ``ell_b`` that makes
         :math:`\Delta_b \hat\rho \ge 0` in the proof of Theorem 1.
         """
-        vals = self.values(self.sample_grid(t0, tf))[0]
+        vals = self._grid_values(t0, tf)[0]
         return float(vals[np.argmin(np.abs(vals))])
 
     def sign(self, t0: float = 0.0, tf: float = 20.0) -> int:
         """The control direction: +1 or -1 if the sign never changes, else 0."""
-        vals = self.values(self.sample_grid(t0, tf))[0]
+        vals = self._grid_values(t0, tf)[0]
         if np.all(vals > 0):
             return 1
         if np.all(vals < 0):
@@ -465,6 +490,8 @@ class Custom(Signal):
     >>> round(float(b(0.0)[0]), 3)
     1.1
     """
+
+    _keep_samples = False  # your function, called afresh every time
 
     def __init__(self, func: Callable, nominal, breakpoints: Callable | None = None,
                  label: str | None = None):

@@ -294,10 +294,14 @@ class FusedLoop(FusedGraph):
         cache = self.system._cache
         if key not in cache:
             cache[key] = _build(loop, parts, self.slot_list, pvec.size, cvec.size)
-        fns = cache[key]
-        self.fn, self.out_fn, self.in_fn = (f.fresh() for f in fns)
+        *fns, self.out_reads = cache[key]
+        self.fn, self.out_fn = (f.fresh() for f in fns[:2])
+        self._in_fn = fns[2]  # the controller's inputs: only to diagnose a failure
         self.fn.inbuf[self.i_p:] = np.concatenate([pvec, cvec])
-        self.const = [_constant_on_segments(s) for _, s, _ in self.slot_list]
+        const = [_constant_on_segments(s) for _, s, _ in self.slot_list]
+        slots = [(i, k, s, n) for i, (k, s, n) in zip(self.slot_index, self.slot_list)]
+        self._const_slots = [sl for sl, c in zip(slots, const) if c]
+        self._varying_slots = [sl for sl, c in zip(slots, const) if not c]
         self.numbers = np.concatenate([pvec, cvec])
 
     # the time-varying inputs ---------------------------------------------------------------
@@ -305,26 +309,28 @@ class FusedLoop(FusedGraph):
         """``(input index, signal)`` of the time-varying inputs of the graph."""
         return [(i, s) for i, (_, s, _) in zip(self.slot_index, self.slot_list)]
 
-    def _fill(self, buf, t, which):
-        for i, (key, s, n), c in zip(self.slot_index, self.slot_list, self.const):
-            if which is None or c == which:
-                if key == "b":  # the plant's control gain: read as the simulator reads b
-                    buf[i] = s.value(t)  # (its sign checked at every step the solver takes)
-                else:
-                    buf[i:i + n] = np.asarray(s(t), float).ravel()
+    @staticmethod
+    def _fill(buf, t, slots):
+        for i, key, s, n in slots:
+            if key == "b":  # the plant's control gain: read as the simulator reads b
+                buf[i] = s.value(t)  # (its sign checked at every step the solver takes)
+            else:
+                buf[i:i + n] = np.asarray(s(t), float).ravel()
 
     def start_segment(self, ta, tb):
         """Fix the signals that are constant on ``(ta, tb)`` (their value at its midpoint)."""
-        self._fill(self.fn.inbuf, 0.5 * (ta + tb), True)
+        self._fill(self.fn.inbuf, 0.5 * (ta + tb), self._const_slots)
 
     def _varying(self, buf, t):
-        self._fill(buf, t, False)
+        if self._varying_slots:  # at every right-hand-side call: nothing to do, mostly
+            self._fill(buf, t, self._varying_slots)
 
     # outputs and failures --------------------------------------------------------------------
-    def _matrix(self, T, XS):
+    def _matrix(self, T, XS, every: bool = False):
         T = np.atleast_1d(np.asarray(T, float))
         rows = [T[None, :], np.asarray(XS, float)[:self.nx]]
-        rows += [_values(s, T, n) for _, s, n in self.slot_list]
+        rows += [_values(s, T, n) if reads or every else np.zeros((n, T.size))
+                 for (_, s, n), reads in zip(self.slot_list, self.out_reads)]
         rows.append(np.broadcast_to(self.numbers[:, None], (self.numbers.size, T.size)))
         return np.vstack(rows)
 
@@ -344,7 +350,8 @@ class FusedLoop(FusedGraph):
         lay = self.loop.state_offset[self.loop.syslist.index(self.ctrl)]
         xc = np.asarray(X, float)[lay:lay + self.ctrl.nstates]
         try:
-            u = self.in_fn.many(self._matrix([t], np.asarray(X, float)[:, None]))[:, 0]
+            u = self._in_fn.fresh().many(
+                self._matrix([t], np.asarray(X, float)[:, None], every=True))[:, 0]
             cause = self.law.diagnose(t, xc, u, self.cparams)
         except Exception:  # noqa: BLE001 - the diagnosis must never hide the failure
             cause = ""
@@ -427,7 +434,10 @@ def _build(loop, parts, slot_list, n_p, n_c):
     allv = Y + U
     Yloop = [sum((float(OM[r, k]) * allv[k] for k in np.flatnonzero(OM[r])), ca.SX(0))
              for r in range(OM.shape[0])]
+    Yv = ca.vertcat(*Yloop)
+    # the slots the outputs read (theta and b seldom: they need not be sampled then)
+    reads = tuple(bool(z) and bool(ca.depends_on(Yv, ca.vertcat(*z))) for z in slots)
     return (engine.Function("fused_loop", flat, [*outs, step[0], check]),
             engine.Function("fused_loop_out", flat, Yloop),
-            engine.Function("fused_loop_law_in", flat, u_law))
+            engine.Function("fused_loop_law_in", flat, u_law), reads)
 
