@@ -12,5 +12,7 @@ validation:
 hooks:
   - docs/_hooks/optional_snippets.py
   - docs/_hooks/notebooks.py
+  - docs/_hooks/math_render.py
   - docs/_hooks/site_size.py
+  - docs/_hooks/copy_examples.py
   - docs/_hooks/teacher.py

@@ -41,8 +41,8 @@ theme:
   font: false
   language: en
   features:
-    # navigation.instant is deliberately OFF: a full page load runs MathJax
-    # again, so notebook and Markdown math always get typeset.
+    # navigation.instant is deliberately OFF: each page is loaded whole (the
+    # math-fit script and the search's first use need no page swapping).
     - navigation.sections
     - navigation.top
     - navigation.footer
@@ -75,6 +75,10 @@ hooks:
   # Notebook pages: shared CSS, figures as files with alt text, download link,
   # nbval markers and boilerplate hidden (contract: docs/_hooks/README.md).
   - docs/_hooks/notebooks.py
+  # Every formula typeset when the site is built (MathJax 3.2.2 in an embedded
+  # V8, CommonHTML): pages read the same with JavaScript off and carry no
+  # MathJax; one stylesheet and MathJax's fonts (assets/mathjax/).
+  - docs/_hooks/math_render.py
   # Drop theme files a local English site never loads (source maps, lunr
   # segmenters for Thai/Japanese, other languages' stemmers).
   - docs/_hooks/site_size.py
@@ -101,8 +105,8 @@ plugins:
       ignore_h1_titles: true
       include: ["*.ipynb"]
       include_requirejs: false
-      # Notebook pages carry their own <script src=MATHJAX_URL>; the site
-      # already loads a local MathJax 3 on every page (extra_javascript), so
+      # Notebook pages carry their own <script src=MATHJAX_URL>; the site's
+      # formulas are typeset when it is built (docs/_hooks/math_render.py), so
       # give the notebook template an empty inline script instead of a CDN URL.
       custom_mathjax_url: "data:text/javascript,"
       # No cache directory in the work tree.
@@ -163,14 +167,6 @@ markdown_extensions:
       restrict_base_path: true
   - pymdownx.tabbed:
       alternate_style: true
-
-extra_javascript:
-  # MathJax 3 ships with the site (no CDN); the configuration must load first.
-  # startup.js loads the components listed in the configuration from
-  # javascripts/mathjax/. Pages without math get neither script
-  # (docs/_hooks/site_size.py).
-  - javascripts/mathjax-config.js
-  - javascripts/mathjax/startup.js
 
 extra_css:
   - stylesheets/extra.css

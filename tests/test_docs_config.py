@@ -7,6 +7,7 @@ fails here first, on any machine.
 
 from __future__ import annotations
 
+import html
 import json
 import os
 import re
@@ -143,8 +144,8 @@ def test_nothing_loads_from_outside(config):
             path = item if isinstance(item, str) else item.get("path", "")
             assert not re.match(r"^[a-z]+:|^//", path), f"{key}: {path} is not local"
             assert (DOCS / path).is_file(), f"{key}: {path} does not exist"
-    js = [i if isinstance(i, str) else i["path"] for i in config["extra_javascript"]]
-    assert js.index("javascripts/mathjax-config.js") < js.index("javascripts/mathjax/startup.js")
+    js = [i if isinstance(i, str) else i["path"] for i in config.get("extra_javascript", [])]
+    assert not [p for p in js if "mathjax" in p], "formulas are typeset at build time: no MathJax"
     assert "analytics" not in (config.get("extra") or {})
 
 
@@ -162,27 +163,38 @@ def test_markdown_pages_reference_no_outside_resources():
     assert not bad, "outside resources in pages:\n" + "\n".join(bad)
 
 
-def test_mathjax_is_vendored_and_configured():
-    mj = DOCS / "javascripts" / "mathjax"
-    cfg = (DOCS / "javascripts" / "mathjax-config.js").read_text(encoding="utf-8")
-    load = re.search(r'load:\s*\[((?:[^\]"]|"[^"]*")*)\]', cfg)
-    assert load, "the MathJax configuration names no components to load"
-    components = re.findall(r'"([^"]+)"', load.group(1))
-    assert {"core", "input/tex-base", "[tex]/ams", "output/chtml"} <= set(components)
-    for name in ["startup"] + components + ["output/chtml/fonts/tex"]:
+def test_mathjax_is_vendored_for_the_build():
+    """MathJax 3.2.2 runs at build time (docs/_hooks/mathjax, not on the site); fonts ship."""
+    mj = DOCS / "_hooks" / "mathjax"
+    hook = _load_hook("math_render")
+    for name in ("startup",) + hook.COMPONENTS + ("output/chtml/fonts/tex",):
         path = mj / (name.replace("[tex]/", "input/tex/extensions/") + ".js")
         assert path.is_file() and path.stat().st_size > 1000, f"{path} is missing or truncated"
     assert '"3.2.2"' in (mj / "startup.js").read_text(encoding="utf-8"), "not MathJax 3.2.2"
-    assert (mj / "LICENSE.txt").is_file(), "MathJax's licence must ship with it"
-    fonts = sorted(p.name for p in (mj / "output" / "chtml" / "fonts" / "woff-v2").glob("*.woff"))
+    assert (mj / "LICENSE.txt").is_file(), "MathJax's licence must come with it"
+    assert "ui/menu" not in hook.COMPONENTS
+    fonts = sorted(p.name for p in (DOCS / "assets" / "mathjax" / "fonts").glob("*.woff"))
     assert "MathJax_Main-Regular.woff" in fonts and "MathJax_Math-Italic.woff" in fonts, fonts
-    size = sum(f.stat().st_size for f in mj.rglob("*") if f.is_file())
-    print(f"MathJax components and fonts: {size} bytes")
-    assert size < 1_200_000, f"MathJax is {size} bytes: a component the site does not use?"
-    assert "ui/menu" not in components
-    for delim in (r'["$", "$"]', r'["$$", "$$"]', r'["\\(", "\\)"]', r'["\\[", "\\]"]'):
-        assert delim in cfg, f"MathJax config lacks the delimiter {delim}"
-    assert "processHtmlClass" not in cfg, "MathJax must process the whole page, not one class"
+    assert not (DOCS / "javascripts" / "mathjax").exists() or not any(
+        (DOCS / "javascripts" / "mathjax").rglob("*.js")), "no MathJax JavaScript on the site"
+
+
+def test_build_time_math_as_the_browser_found_it():
+    """Delimiters, escapes, braces, code and ignore classes, errors: as MathJax in a page."""
+    hook = _load_hook("math_render")
+    r = hook.Renderer()
+    page = ('<html><head><title>$a$</title></head><body>'
+            '<p>Costs \\$5; $x^2$ and \\(y\\)</p><pre>$z$</pre><code>$w$</code>'
+            '<div class="tex2jax_ignore"><div>$v$</div></div><p>$$\\frac{1}{2}$$ and &lt;'
+            ' $a&lt;b$</p></body></html>')
+    out, n = r.page(page, "test")
+    assert n == 4, out
+    assert "<title>$a$</title>" in out and "<pre>$z$</pre>" in out and "<code>$w$</code>" in out
+    assert "<div>$v$</div>" in out and "Costs $5;" in out and "and &lt; <mjx-container" in out
+    assert out.count('jax="CHTML" display="true"') == 1 and "<math" in out
+    assert not r.problems
+    r.page("<body><p>$\\nosuch$</p></body>", "bad.md")
+    assert r.problems and "bad.md" in r.problems[0] and "nosuch" in r.problems[0]
 
 
 def test_narrow_screen_math_rule():
@@ -473,7 +485,7 @@ def test_a_way_in(config):
         assert (ROOT / "notebooks" / f"{stem}.ipynb").is_file(), card.group(1)
 
 
-@pytest.mark.parametrize("name", ["site_size", "copy_examples", "notebooks"])
+@pytest.mark.parametrize("name", ["site_size", "copy_examples", "notebooks", "math_render"])
 def test_hook_examples(name):
     """The hooks' docstring examples (has_math, relative_404, copy_text, ...) hold."""
     import doctest
@@ -525,6 +537,11 @@ def test_copy_text_keeps_continuations_and_drops_tracebacks():
     assert hook.copy_text(code) == "for i in (1, 2):\n    print(i)"
     page = f'<div class="highlight"><pre><span></span>{code}</pre></div>'
     out = hook.add_copy_text(page)
-    assert 'data-copy="for i in (1, 2):\n    print(i)"' in out
+    assert 'data-copy="for i in (1, 2):&#10;    print(i)"' in out
+    # the page-size hook strips indentation after raw line breaks outside <pre>: the
+    # copy text keeps its indentation through it (23 console examples lost it)
+    small = _load_hook("site_size").dedent_html(out)
+    copied = html.unescape(re.search(r'data-copy="([^"]*)"', small).group(1))
+    assert copied == "for i in (1, 2):\n    print(i)", copied
     assert hook.add_copy_text('<div class="highlight"><pre><code>x</code></pre></div>') == (
         '<div class="highlight"><pre><code>x</code></pre></div>')

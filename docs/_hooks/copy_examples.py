@@ -7,6 +7,12 @@ output, tracebacks): pasted as shown they do not run. For every highlighted
 block that has a prompt (Pygments' ``gp`` class) this hook writes the
 statements alone, without prompts, into ``data-copy`` on the block's
 ``<div class="highlight">``. The browser test checks what is copied.
+
+Line breaks in the attribute are written ``&#10;``: docs/_hooks/site_size.py
+removes the indentation after every raw line break outside ``<pre>`` (an
+attribute lies outside it), which took the indentation of ``...`` lines and
+made the copy raise IndentationError. The browser decodes ``&#10;`` into the
+same line break.
 """
 
 from __future__ import annotations
@@ -44,8 +50,8 @@ def add_copy_text(page_html: str) -> str:
         text = copy_text(m.group(1))
         if text is None:
             return m.group(0)
-        return (f'<div class="highlight" data-copy="{html.escape(text, quote=True)}">'
-                f"<pre>{m.group(1)}</pre></div>")
+        attr = html.escape(text, quote=True).replace("\n", "&#10;")
+        return f'<div class="highlight" data-copy="{attr}"><pre>{m.group(1)}</pre></div>'
 
     return _BLOCK.sub(repl, page_html)
 

@@ -18,11 +18,6 @@ is about 0.6 MB of the site; the inline ``<svg>`` icons lose their ``xmlns``
 get the palette re-encoding the notebook figures get
 (``notebooks.compact_png``): about -0.15 MB.
 
-Pages without math (no ``arithmatex`` element, no ``$...$``, ``\\(``,
-``\\[`` outside code) do not load MathJax: its two ``<script>`` tags are
-removed from them (``drop_mathjax``), so they skip 1.7 MB of JavaScript.
-The browser test checks that no page shows raw math.
-
 The search index is shipped once. The search plugin writes
 ``search/search_index.json`` (which the theme fetches over http) and the
 offline plugin copies it into ``search/search_index.js`` (a script, which the
@@ -104,30 +99,8 @@ def drop_svg_namespace(html: str) -> str:
     return "".join(parts)
 
 
-_MATHJAX_TAG = re.compile(
-    r'<script src="[^"]*javascripts/mathjax(?:-config\.js|/startup\.js)"></script>\n?')
-_CODE = re.compile(r"<(pre|code|script|style|textarea)\b.*?</\1>", re.DOTALL | re.IGNORECASE)
-_MATH = re.compile(r'class="arithmatex|\$\$|\$[^\s$<][^$<]*\$|\\\(|\\\[|\\begin\{')
-
-
-def has_math(html: str) -> bool:
-    r"""Whether ``html`` has math for MathJax outside code and scripts.
-
-    >>> has_math('<p>costs 5 dollars</p><pre>$x$</pre><code>\\(y\\)</code>')
-    False
-    >>> has_math('<p>a $x^2$ here</p>'), has_math('<div class="arithmatex">')
-    (True, True)
-    """
-    return bool(_MATH.search(_CODE.sub("", html)))
-
-
-def drop_mathjax(html: str) -> str:
-    """``html`` without MathJax's ``<script>`` tags if it has no math."""
-    return html if has_math(html) else _MATHJAX_TAG.sub("", html)
-
-
 def on_post_page(output, page, config):
-    return drop_svg_namespace(dedent_html(drop_mathjax(output)))
+    return drop_svg_namespace(dedent_html(output))
 
 
 _ROOT_URL = re.compile(r'\b(href|src)="/(?!/)')
@@ -148,7 +121,7 @@ def relative_404(html: str) -> str:
 
 def on_post_template(output_content, template_name, config):
     if template_name == "404.html":
-        return drop_svg_namespace(dedent_html(drop_mathjax(relative_404(output_content))))
+        return drop_svg_namespace(dedent_html(relative_404(output_content)))
     return output_content
 
 
