@@ -191,7 +191,7 @@ def test_build_time_math_as_the_browser_found_it():
     assert n == 4, out
     assert "<title>$a$</title>" in out and "<pre>$z$</pre>" in out and "<code>$w$</code>" in out
     assert "<div>$v$</div>" in out and "Costs $5;" in out and "and &lt; <mjx-container" in out
-    assert out.count('jax="CHTML" display="true"') == 1 and "<math" in out
+    assert len(re.findall(r'<mjx-container[^>]*display="true"', out)) == 1 and "<math" in out
     assert not r.problems
     r.page("<body><p>$\\nosuch$</p></body>", "bad.md")
     assert r.problems and "bad.md" in r.problems[0] and "nosuch" in r.problems[0]
