@@ -9,6 +9,7 @@ The percentage of the Lyapunov how-to is checked by tests/test_errata.py
 
 from __future__ import annotations
 
+import os
 import re
 import warnings
 from pathlib import Path
@@ -33,7 +34,8 @@ def _run_page(page: Path) -> dict:
     import matplotlib
 
     matplotlib.use("Agg")
-    namespace: dict = {"__name__": f"howto_{page.stem}"}
+    # "__main__": the blocks run as in a script or a console (guarded blocks included)
+    namespace: dict = {"__name__": "__main__"}
     for i, code in enumerate(_blocks(page), start=1):
         with warnings.catch_warnings():
             # python-control notes unused outputs of hand-written interconnects
@@ -53,6 +55,32 @@ _NAMESPACES: dict = {}
 def test_howto_code_runs(page, capsys):
     _run_page(page)
     capsys.readouterr()
+
+
+def page_script(page: Path) -> str:
+    """The Python blocks of a how-to page, in order, as one script."""
+    return "\n\n".join(f"# --- {page.name}, block {i}\n{code}"
+                       for i, code in enumerate(_blocks(page), start=1))
+
+
+@pytest.mark.parametrize("page", [p for p in PAGES if _blocks(p)], ids=lambda p: p.stem)
+def test_howto_page_runs_as_one_script(page, tmp_path):
+    """Saved as one file and run as ``python page.py`` in a fresh interpreter.
+
+    The reader who copies a whole page gets a script: worker processes that
+    import it again (Dask's LocalCluster always spawns) need the page's
+    ``if __name__ == "__main__":`` guards ("Nanny failed to start" without).
+    """
+    import subprocess
+    import sys
+
+    script = tmp_path / f"{page.stem}.py"
+    script.write_text(page_script(page), encoding="utf-8")
+    env = dict(os.environ, PYTHONPATH=str(ROOT), MPLBACKEND="Agg")
+    proc = subprocess.run([sys.executable, "-W", "ignore::UserWarning", str(script)],
+                          cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, (f"{page.name} as a script (exit {proc.returncode}):\n"
+                                  f"{proc.stderr[-3000:]}")
 
 
 def _sci(x: float, digits: int = 2) -> tuple[str, int]:

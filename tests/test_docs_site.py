@@ -50,8 +50,15 @@ and from ``file://`` (the heaviest pages), at 360, 400, 1280 and 1920 px:
   that scrolls vertically (a 1 px overflow once put scroll bars beside the
   notebooks' printed formulas).
 
-Pages without math load no MathJax (docs/_hooks/site_size.py); they must not
-show raw math either. The Tracking theory page's typesetting time is printed.
+No page loads MathJax: every formula is typeset when the site is built
+(docs/_hooks/math_render.py). Issue 29, item 1:
+
+* with JavaScript off, at 360 and 1280 px, every page shows no raw TeX and
+  the same number of typeset formulas as with JavaScript on;
+* the three heaviest pages (Errata, Tracking, Limitations) at 360 px with a
+  4x slower CPU (DevTools' Emulation.setCPUThrottlingRate): the first
+  contentful and largest contentful paint are printed, and the formulas are
+  there at the first paint (no typesetting after it).
 """
 
 from __future__ import annotations
@@ -86,11 +93,18 @@ MIN_FORMULA_SCALE = 0.95
 HEAVIEST_PAGE = "theory-tracking.html"
 FILE_FORMULA_PAGES = ("theory.html", HEAVIEST_PAGE, "theory-tracking-nussbaum.html",
                       "errata.html", "equations.html", "notebooks/05_theorem1_backstepping.html")
-MAX_NOTEBOOK_PAGE = 300_000  # bytes of HTML per notebook page
+# bytes of HTML per notebook page. 300 KB while pages carried TeX for MathJax to typeset in
+# the browser; the formulas typeset at build time (CommonHTML + the hidden MathML copy) made
+# notebook 05 434 KB (it has 300 formulas), and the browser no longer loads 0.9 MB of MathJax.
+MAX_NOTEBOOK_PAGE = 500_000
 # bytes, the whole site (copied onto classroom machines). Back to 8 MB (it was raised to
 # 9 MB at 8.62 MB): the search index is shipped once (-0.60 MB), MathJax writes CommonHTML
 # instead of SVG (-0.59 MB of font), while the notebook figures are 2x WebP (+0.2 MB).
-MAX_SITE = 8_000_000
+# Issue 29: formulas typeset when the site is built add 4.0 MB of HTML (4,222 formulas as
+# CommonHTML with their MathML) and remove MathJax's JavaScript (0.6 MB); every page's
+# transfer is smaller (no MathJax), the folder is larger.
+MAX_SITE = 12_500_000
+HEAVY_PAGES = ("errata.html", "theory-tracking.html", "limitations.html")
 HIRES = 2  # notebook figures: pixels per CSS px (docs/_hooks/notebooks.py, hires_figures)
 
 ALLOWED_SCHEMES = ("data:", "blob:", "about:", "chrome-error:")
@@ -227,13 +241,15 @@ while ((node = walker.nextNode())) {
 return parts.join(' ');
 """
 
+# Formulas are typeset when the site is built (docs/_hooks/math_render.py): a page
+# has typeset math ("ok"), no math ("none"), or, wrongly, MathJax of its own.
 _WAIT_MATHJAX_JS = r"""
 const done = arguments[arguments.length - 1];
-if (!window.MathJax || !MathJax.startup || !MathJax.startup.promise) {
-  done(document.querySelector('script[src*="mathjax"]') ? 'MathJax did not start' : 'none');
+if (window.MathJax || document.querySelector('script[src*="mathjax"]')) {
+  done('the page loads MathJax (formulas are typeset when the site is built)');
   return;
 }
-MathJax.startup.promise.then(() => done('ok'), (e) => done('MathJax failed: ' + e));
+done(document.querySelector('mjx-container') ? 'ok' : 'none');
 """
 
 # Formulas at this width: scale against natural size, page width, scroll boxes.
@@ -464,7 +480,7 @@ def browser_pass(built_site, server, driver):
     host = urllib.parse.urlsplit(server).netloc
     result = {"pages": pages, "problems": {}, "narrow": [], "layout": [], "equations": {},
               "cells": 0, "links": 0, "formulas": [], "scales": {}, "no_mathjax": [],
-              "typeset_ms": None, "typeset_start_ms": None}
+              "containers": {}}
     problems = result["problems"]
     links: dict[str, dict[str, str]] = {}  # target (no fragment) -> {fragment: source page}
     t0 = time.monotonic()
@@ -483,13 +499,8 @@ def browser_pass(built_site, server, driver):
             result["no_mathjax"].append(page)
         elif status != "ok":
             bad.append(status)
-        if page == HEAVIEST_PAGE:
-            result["typeset_ms"] = driver.execute_script(
-                "const m = performance.getEntriesByName('mathjax-typeset-done');"
-                "return m.length ? m[0].startTime : null")
-            result["typeset_start_ms"] = driver.execute_script(
-                "const m = performance.getEntriesByName('mathjax-typeset-start');"
-                "return m.length ? m[0].startTime : null")
+        result["containers"][page] = driver.execute_script(
+            "return document.querySelectorAll('mjx-container').length")
         errors = driver.execute_script(
             "return document.querySelectorAll("
             "'mjx-merror, [data-mml-node=\"merror\"]').length")
@@ -623,12 +634,7 @@ def test_formulas_at_full_size_in_one_box(browser_pass):
         f"{w} px {scales[w]:.3f}" for w in sorted(scales)))
     print(f"pages without MathJax: {len(browser_pass['no_mathjax'])} "
           f"({', '.join(browser_pass['no_mathjax'])})")
-    ms, start = browser_pass["typeset_ms"], browser_pass.get("typeset_start_ms")
-    if ms is not None and start is not None:
-        print(f"{HEAVIEST_PAGE} at 1280 px: typesetting {start:.0f} -> {ms:.0f} ms after "
-              f"navigation start ({ms - start:.0f} ms; load average {os.getloadavg()[0]:.1f})")
     assert sorted(scales) == sorted(FORMULA_WIDTHS), "formulas were not measured at every width"
-    assert ms is not None and start is not None, "mathjax-config.js no longer marks typesetting"
     assert "index.html" not in browser_pass["no_mathjax"], "the home page has math"
     found = browser_pass["formulas"]
     assert not found, f"{len(found)} formula problem(s):\n" + "\n".join(found[:60])
@@ -897,3 +903,74 @@ def test_api_pages_tell_the_truth(built_site):
                                    for p in (site / "reference").glob("*.html")):
         problems.append("no typeset math on any API page")
     assert not problems, "API pages:\n" + "\n".join(problems)
+
+
+# --------------------------------------------------------------------------- JavaScript off
+
+
+def test_formulas_without_javascript(built_site, server, driver, browser_pass):
+    """JavaScript off, 360 and 1280 px: no raw TeX, every formula there (issue 29, item 1)."""
+    site, _ = built_site
+    problems, shown = [], 0
+    driver.execute_cdp_cmd("Emulation.setScriptExecutionDisabled", {"value": True})
+    try:
+        for width in (360, 1280):
+            driver.set_window_size(width, 900)
+            for page in _pages(site):
+                driver.get(server + page)
+                for snippet in _raw_math(driver.execute_script(_VISIBLE_TEXT_JS)):
+                    problems.append(f"[{page}] {width} px, JavaScript off: raw math {snippet}")
+                n = driver.execute_script(
+                    "return document.querySelectorAll('mjx-container').length")
+                if n != browser_pass["containers"].get(page, 0):
+                    problems.append(f"[{page}] {width} px: {n} formulas with JavaScript off, "
+                                    f"{browser_pass['containers'].get(page)} with it on")
+                shown += n
+    finally:
+        driver.execute_cdp_cmd("Emulation.setScriptExecutionDisabled", {"value": False})
+        _set_width(driver, 1280)
+    print(f"JavaScript off: {shown} formulas shown at 360 + 1280 px, "
+          f"{len(problems)} problem(s)")
+    assert shown > 1000, "no formulas found with JavaScript off (selector changed?)"
+    assert not problems, "\n".join(problems[:40])
+
+
+_PAINT_JS = r"""
+const done = arguments[arguments.length - 1];
+let lcp = 0;
+new PerformanceObserver((list) => {
+  for (const e of list.getEntries()) lcp = Math.max(lcp, e.startTime);
+}).observe({type: 'largest-contentful-paint', buffered: true});
+setTimeout(() => {
+  const fcp = performance.getEntriesByName('first-contentful-paint')[0];
+  done({fcp: fcp ? fcp.startTime : null, lcp: lcp,
+        formulas: document.querySelectorAll('mjx-container').length,
+        scripts: Array.from(document.scripts).map((s) => s.src).filter((s) => s)});
+}, 300);
+"""
+
+
+def test_heaviest_pages_paint_with_a_slow_cpu(server, driver):
+    """Errata, Tracking, Limitations at 360 px, CPU 4x slower: paint times printed.
+
+    With MathJax in the browser these pages showed blank gaps for 13-31 s
+    while it typeset (issue 29). Now the formulas are in the HTML: nothing is
+    typeset after the first paint, and no script of the page is MathJax.
+    """
+    problems = []
+    _set_width(driver, 360, 800)
+    driver.execute_cdp_cmd("Emulation.setCPUThrottlingRate", {"rate": 4})
+    try:
+        for page in HEAVY_PAGES:
+            driver.get(server + page)
+            r = driver.execute_async_script(_PAINT_JS)
+            print(f"{page} at 360 px, 4x CPU: first contentful paint {r['fcp']:.0f} ms, "
+                  f"largest contentful paint {r['lcp']:.0f} ms, {r['formulas']} formulas "
+                  f"(load average {os.getloadavg()[0]:.1f})")
+            if r["formulas"] < 100:
+                problems.append(f"{page}: only {r['formulas']} typeset formulas")
+            problems += [f"{page} loads {src}" for src in r["scripts"] if "mathjax" in src]
+    finally:
+        driver.execute_cdp_cmd("Emulation.setCPUThrottlingRate", {"rate": 1})
+        _set_width(driver, 1280)
+    assert not problems, "\n".join(problems)

@@ -105,7 +105,7 @@ def _find_close(text: str, i: int, close: str) -> int | None:
     return None
 
 
-def find_math(text: str) -> list[str | Math]:
+def find_math(text: str, unclosed: list[str] | None = None) -> list[str | Math]:
     r"""``text`` split into plain text and formulas, as MathJax's TeX finder splits it.
 
     >>> for piece in find_math(r"costs \$5, so $x^2$ and \(y\) and $$z$$"):
@@ -118,8 +118,11 @@ def find_math(text: str) -> list[str | Math]:
     Math(tex='z', display=True, open='$$', close='$$')
     >>> find_math("a $b{c$d}$ e")  # the close delimiter counts only outside braces
     ['a ', Math(tex='b{c$d}', display=False, open='$', close='$'), ' e']
-    >>> find_math("values of $|x| are small")  # unclosed: left as text
+    >>> left = []
+    >>> find_math("values of $|x| are small", left)  # unclosed: left as text, and noted
     ['values of $|x| are small']
+    >>> left
+    ['$|x| are small']
     >>> find_math(r"\begin{aligned}a&=b\end{aligned}")[0].tex
     '\\begin{aligned}a&=b\\end{aligned}'
     """
@@ -153,6 +156,8 @@ def find_math(text: str) -> list[str | Math]:
                 depth -= c == "}" and depth > 0
                 j += 1
             if found is None:
+                if unclosed is not None:
+                    unclosed.append(text[m.start():m.start() + 60])
                 i = m.end()
                 continue
             math = Math(text[m.start():found.end()], True, "", "")
@@ -162,6 +167,8 @@ def find_math(text: str) -> list[str | Math]:
             close = (_DISPLAY if display else _INLINE)[token]
             j = _find_close(text, m.end(), close)
             if j is None:
+                if unclosed is not None:
+                    unclosed.append(text[m.start():m.start() + 60])
                 i = m.end()
                 continue
             math = Math(text[m.end():j], display, token, close)
@@ -176,6 +183,88 @@ def find_math(text: str) -> list[str | Math]:
     if "".join(plain):
         out.append("".join(plain))
     return out
+
+
+# --------------------------------------------------------------------------- the sources
+
+_FENCE = re.compile(r"^(```|~~~).*?^\1[ \t]*$", re.DOTALL | re.MULTILINE)
+_CODE_SPAN = re.compile(r"(`+)(?!`).+?(?<!`)\1(?!`)", re.DOTALL)
+_AUTODOC = re.compile(r"^::: .*(?:\n[ \t]+.*)*", re.MULTILINE)  # mkdocstrings and options
+_SNIPPET = re.compile(r"""^\s*--8<--\s+["']([^"']+)["']""", re.MULTILINE)
+
+
+def unbalanced_math(text: str) -> list[str]:
+    r"""The unbalanced math delimiters of one Markdown text (a page or a notebook cell).
+
+    Code (fenced blocks, backtick spans) and ``\$`` do not count. Per
+    paragraph (blank-line separated; a ``$$`` display may span blank lines
+    only if the whole text pairs): an odd number of ``$$`` or of single
+    ``$``, or unequal ``\(``/``\)`` and ``\[``/``\]``. Each problem quotes
+    the paragraph's start.
+
+    >>> unbalanced_math("so values of $|x|\nbelow about $10^{-12}$ are noise")
+    ['an odd number (3) of $ in: so values of $|x| below about $10^{-12}$ are noise']
+    >>> unbalanced_math("costs \\$5, `a $ b`, $x$ and $$y$$\n\n```\n$\n```")
+    []
+    >>> unbalanced_math(r"\(x")
+    ['1 \\( but 0 \\) in: \\(x']
+    """
+    text = _AUTODOC.sub("", _FENCE.sub("", text))
+    text = _CODE_SPAN.sub("", text)
+    text = text.replace("\\\\", "").replace("\\$", "")
+    problems = []
+    paragraphs = re.split(r"\n[ \t]*\n", text)
+    if text.count("$$") % 2 == 0:
+        # displays may hold blank lines: pair $$ over the whole text, then check the rest
+        rest = re.sub(r"\$\$.*?\$\$", " ", text, flags=re.DOTALL)
+        paragraphs = re.split(r"\n[ \t]*\n", rest)
+    for para in paragraphs:
+        quote = " ".join(para.split())[:90]
+        doubles = para.count("$$")
+        if doubles % 2:
+            problems.append(f"an odd number ({doubles}) of $$ in: {quote}")
+        singles = para.replace("$$", "").count("$")
+        if singles % 2:
+            problems.append(f"an odd number ({singles}) of $ in: {quote}")
+        for a, b in (("\\(", "\\)"), ("\\[", "\\]")):
+            if para.count(a) != para.count(b):
+                problems.append(f"{para.count(a)} {a} but {para.count(b)} {b} in: {quote}")
+    return problems
+
+
+def _notebook_problems(docs_dir: Path) -> list[str]:
+    """Unbalanced delimiters in the Markdown cells of every notebook of the site."""
+    problems = []
+    for nb_path in sorted((docs_dir / "notebooks").glob("*.ipynb")):
+        cells = json.loads(nb_path.read_text(encoding="utf-8")).get("cells", [])
+        for i, cell in enumerate(cells):
+            if cell.get("cell_type") != "markdown":
+                continue
+            source = cell.get("source", "")
+            source = "".join(source) if isinstance(source, list) else source
+            problems += [f"notebooks/{nb_path.name}, cell {i}: {p}"
+                         for p in unbalanced_math(source)]
+    return problems
+
+
+def on_pre_build(config):
+    for problem in _notebook_problems(Path(config["docs_dir"])):
+        log.warning("math_render: unbalanced math delimiters: %s", problem)
+
+
+def on_page_markdown(markdown, page, config, files):  # noqa: ARG001
+    if page.file.src_uri.endswith(".ipynb"):
+        return markdown
+    texts = [(page.file.src_uri, markdown)]
+    for name in _SNIPPET.findall(markdown):  # files included by pymdownx.snippets
+        path = Path(config["config_file_path"]).parent / name
+        if path.is_file():
+            texts.append((f"{page.file.src_uri} (included {name})",
+                          path.read_text(encoding="utf-8")))
+    for where, text in texts:
+        for problem in unbalanced_math(_SNIPPET.sub("", text)):
+            log.warning("math_render: unbalanced math delimiters: %s: %s", where, problem)
+    return markdown
 
 
 # --------------------------------------------------------------------------- MathJax
@@ -256,7 +345,15 @@ _UTEXT_WIDTH = re.compile(r'(<mjx-utext\b[^>]*?) style="width: [\d.]+px;"')
 
 
 def _tidy(out: str) -> str:
-    """CommonHTML without the sizes a DOM without layout cannot know (see the module)."""
+    """CommonHTML without the sizes a DOM without layout cannot know (see the module).
+
+    Also without two attributes an HTML page does not need (0.26 MB of the site):
+    the MathML namespace (the HTML parser gives ``<math>`` its namespace) and
+    ``unselectable="on"`` (for Internet Explorer; the stylesheet's
+    ``user-select: none`` does it).
+    """
+    out = out.replace(' xmlns="http://www.w3.org/1998/Math/MathML"', "")
+    out = out.replace(' unselectable="on"', "")
     out = _NAN_STYLE.sub("", out)
     out = _NAN_DECL.sub("", out)
     return _UTEXT_WIDTH.sub(r"\1", out)
@@ -327,7 +424,9 @@ class Renderer:
             raw = page_html[a:b]
             if not any(s in raw for s in ("$", "\\(", "\\[", "\\begin")):
                 continue
-            pieces = find_math(html_lib.unescape(raw))
+            left: list[str] = []
+            pieces = find_math(html_lib.unescape(raw), left)
+            self.problems += [f"{where}: an unclosed math delimiter: {t!r}" for t in left]
             if not any(isinstance(p, Math) for p in pieces):
                 continue
             parts.append(page_html[last:a])
