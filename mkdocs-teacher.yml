@@ -15,4 +15,5 @@ hooks:
   - docs/_hooks/math_render.py
   - docs/_hooks/site_size.py
   - docs/_hooks/copy_examples.py
+  - docs/_hooks/search_text.py
   - docs/_hooks/teacher.py

@@ -85,6 +85,9 @@ hooks:
   # The copy button of a Python console example copies the statements only
   # (no >>> prompts, no output): data-copy on the block.
   - docs/_hooks/copy_examples.py
+  # Search entries in plain text: math as readable text, no pilcrows, a
+  # notebook's first paragraph as its snippet.
+  - docs/_hooks/search_text.py
 
 plugins:
   - search:
@@ -189,6 +192,7 @@ nav:
   - "Tracking, unknown sign of b": theory-tracking-nussbaum.md
   - Limitations and remedies: limitations.md
   - Equation map: equations.md
+  - Symbols: symbols.md
   - Tutorials:
       - tutorials/index.md
       - "1 · Introduction": notebooks/01_introduction.ipynb

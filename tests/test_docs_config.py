@@ -485,7 +485,8 @@ def test_a_way_in(config):
         assert (ROOT / "notebooks" / f"{stem}.ipynb").is_file(), card.group(1)
 
 
-@pytest.mark.parametrize("name", ["site_size", "copy_examples", "notebooks", "math_render"])
+@pytest.mark.parametrize("name", ["site_size", "copy_examples", "notebooks", "math_render",
+                                  "search_text"])
 def test_hook_examples(name):
     """The hooks' docstring examples (has_math, relative_404, copy_text, ...) hold."""
     import doctest

@@ -974,3 +974,54 @@ def test_heaviest_pages_paint_with_a_slow_cpu(server, driver):
         driver.execute_cdp_cmd("Emulation.setCPUThrottlingRate", {"rate": 1})
         _set_width(driver, 1280)
     assert not problems, "\n".join(problems)
+
+
+# --------------------------------------------------------------------------- search entries
+
+
+def _search_index(site: Path) -> dict:
+    text = (site / "search" / "search_index.js").read_text(encoding="utf-8")
+    return json.loads(text[text.index("{"):text.rindex("}") + 1])
+
+
+def test_search_entries_in_plain_text(built_site):
+    """Titles and texts without TeX or pilcrows; a notebook's snippet is its first paragraph."""
+    site, _ = built_site
+    docs = _search_index(site)["docs"]
+    tex = re.compile(r"\\\(|\\\[|\$[^$\s][^$]*\$|\\(?:frac|lambda|mathcal|dot|hat)\b")
+    problems = []
+    for e in docs:
+        text = re.sub(r"<code>.*?</code>", "", e["text"], flags=re.DOTALL)
+        if tex.search(e["title"]) or tex.search(text):
+            problems.append(f"TeX in {e['location']}: {e['title'][:60]!r}")
+        if "¶" in e["title"]:
+            problems.append(f"a pilcrow in the title of {e['location']}")
+        if (e["location"].startswith("notebooks/") and "#" not in e["location"]
+                and e["text"].lstrip().startswith("<p>Download this notebook")):
+            problems.append(f"{e['location']}: the snippet is the download line")
+    print(f"search index: {len(docs)} entries, {len(problems)} problem(s)")
+    assert len(docs) > 300
+    assert not problems, "\n".join(problems[:40])
+
+
+def test_symbols_first_for_their_names(server, driver):
+    """Searching lambda, delta, kappa or xi: the first hit is the Symbols page."""
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    problems = []
+    _set_width(driver, 1280)
+    for word in ("lambda", "delta", "kappa", "xi"):
+        driver.get(server + "index.html")
+        driver.execute_script("document.querySelector('label.md-search__icon, "
+                              "label[for=__search]').click()")
+        box = driver.find_element(By.CSS_SELECTOR, "input.md-search__input")
+        box.send_keys(word)
+        WebDriverWait(driver, 20).until(lambda d: d.execute_script(
+            "return document.querySelectorAll('.md-search-result__item').length") > 0)
+        first = driver.execute_script(
+            "const a = document.querySelector('.md-search-result__item a');"
+            "return a ? a.href : null")
+        if not first or "symbols.html" not in first:
+            problems.append(f"search {word!r}: first hit {first}")
+    assert not problems, "\n".join(problems)
