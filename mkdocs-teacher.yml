@@ -16,4 +16,5 @@ hooks:
   - docs/_hooks/site_size.py
   - docs/_hooks/copy_examples.py
   - docs/_hooks/search_text.py
+  - docs/_hooks/page_rules.py
   - docs/_hooks/teacher.py

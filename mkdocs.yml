@@ -88,6 +88,9 @@ hooks:
   # Search entries in plain text: math as readable text, no pilcrows, a
   # notebook's first paragraph as its snippet.
   - docs/_hooks/search_text.py
+  # The version in every page's footer, one H1 a page, the examples bundle
+  # (downloads/adaptivebook-examples.zip).
+  - docs/_hooks/page_rules.py
 
 plugins:
   - search:

@@ -486,7 +486,7 @@ def test_a_way_in(config):
 
 
 @pytest.mark.parametrize("name", ["site_size", "copy_examples", "notebooks", "math_render",
-                                  "search_text"])
+                                  "search_text", "page_rules"])
 def test_hook_examples(name):
     """The hooks' docstring examples (has_math, relative_404, copy_text, ...) hold."""
     import doctest

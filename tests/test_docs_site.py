@@ -1025,3 +1025,38 @@ def test_symbols_first_for_their_names(server, driver):
         if not first or "symbols.html" not in first:
             problems.append(f"search {word!r}: first hit {first}")
     assert not problems, "\n".join(problems)
+
+
+# --------------------------------------------------------------------------- page rules
+
+
+def test_version_one_h1_and_bundle(built_site):
+    """Every page names the version in its footer and has one H1; the bundle is complete."""
+    import zipfile
+
+    import tomllib
+
+    site, _ = built_site
+    version = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))[
+        "project"]["version"]
+    problems = []
+    for page in _pages(site):
+        html = (site / page).read_text(encoding="utf-8")
+        if page != "404.html" and len(re.findall(r"<h1\b", html)) != 1:
+            problems.append(f"{page}: {len(re.findall(r'<h1', html))} H1")
+        footer = html[html.rfind("<footer"):]
+        if f"adaptivebook {version}" not in footer:
+            problems.append(f"{page}: no version in the footer")
+    bundle = site / "downloads" / "adaptivebook-examples.zip"
+    assert bundle.is_file(), "no examples bundle"
+    names = set(zipfile.ZipFile(bundle).namelist())
+    top = f"adaptivebook-{version}-examples/"
+    for nb in (ROOT / "notebooks").glob("*.ipynb"):
+        if top + "notebooks/" + nb.name not in names:
+            problems.append(f"the bundle lacks {nb.name}")
+    for page in (ROOT / "docs" / "howto").glob("*.md"):
+        if "```python" in page.read_text(encoding="utf-8") and (
+                top + f"howto/{page.stem}.py" not in names):
+            problems.append(f"the bundle lacks howto/{page.stem}.py")
+    print(f"bundle: {len(names)} files, {bundle.stat().st_size} bytes")
+    assert not problems, "\n".join(problems[:40])
