@@ -1060,3 +1060,75 @@ def test_version_one_h1_and_bundle(built_site):
             problems.append(f"the bundle lacks howto/{page.stem}.py")
     print(f"bundle: {len(names)} files, {bundle.stat().st_size} bytes")
     assert not problems, "\n".join(problems[:40])
+
+
+# --------------------------------------------------------------------------- contrast
+
+# Every visible text node of the content: its colour against the background it
+# is drawn on (semi-transparent layers blended), WCAG's contrast ratio; the
+# kinds of element below 4.5:1 with their worst ratio.
+_CONTRAST_JS = r"""
+const scheme = arguments[0];
+function parse(c) {
+  const m = c.match(/rgba?\(([^)]+)\)/);
+  if (!m) return null;
+  const p = m[1].split(',').map(parseFloat);
+  return [p[0], p[1], p[2], p.length > 3 ? p[3] : 1];
+}
+function lum(c) {
+  const f = (v) => { v /= 255; return v <= 0.03928 ? v / 12.92 : ((v + 0.055) / 1.055) ** 2.4; };
+  return 0.2126 * f(c[0]) + 0.7152 * f(c[1]) + 0.0722 * f(c[2]);
+}
+const blend = (c, under) => [0, 1, 2].map((k) => c[k] * c[3] + under[k] * (1 - c[3]));
+function bgOf(el) {
+  const layers = [];
+  for (let e = el; e; e = e.parentElement) {
+    const c = parse(getComputedStyle(e).backgroundColor);
+    if (c && c[3] > 0) { layers.push(c); if (c[3] >= 1) break; }
+  }
+  let bg = scheme === 'slate' ? [0, 0, 0] : [255, 255, 255];
+  for (let i = layers.length - 1; i >= 0; i--) bg = blend(layers[i], bg);
+  return bg;
+}
+const worst = {};
+const root = document.querySelector('.md-content') || document.body;
+const walker = document.createTreeWalker(root, NodeFilter.SHOW_TEXT);
+let n;
+while ((n = walker.nextNode())) {
+  if (!n.nodeValue.trim()) continue;
+  const el = n.parentElement;
+  if (!el || el.closest('mjx-container, svg, .md-search')) continue;
+  if (!el.checkVisibility({opacityProperty: true, visibilityProperty: true})) continue;
+  const cs = getComputedStyle(el);
+  const fg0 = parse(cs.color);
+  if (!fg0) continue;
+  const bg = bgOf(el);
+  const L1 = lum(blend(fg0, bg)), L2 = lum(bg);
+  const r = (Math.max(L1, L2) + 0.05) / (Math.min(L1, L2) + 0.05);
+  const key = el.tagName.toLowerCase() + '.' + (String(el.className).split(' ')[0] || '')
+    + (el.closest('a') ? ' (link)' : '') + (el.closest('code') ? ' (code)' : '');
+  if (!(key in worst) || r < worst[key][0]) {
+    worst[key] = [Math.round(r * 100) / 100, n.nodeValue.trim().slice(0, 20), cs.color,
+                  bg.map(Math.round).join(',')];
+  }
+}
+return Object.entries(worst).filter(([k, v]) => v[0] < 4.5);
+"""
+CONTRAST_PAGES = ("index.html", "errata.html", "howto/studies.html", "reference/signals.html",
+                  "notebooks/04_nussbaum_unknown_gain.html", SECTION5_PAGE)
+
+
+def test_contrast_in_both_palettes(server, driver):
+    """Text and code at least 4.5:1 in the light and the dark palette (issue 29, item 5)."""
+    problems = []
+    _set_width(driver, 1280)
+    for page in CONTRAST_PAGES:
+        for scheme in ("default", "slate"):
+            driver.get(server + page)
+            driver.execute_script(
+                "document.body.setAttribute('data-md-color-scheme', arguments[0])", scheme)
+            time.sleep(0.6)  # the theme's colour transitions
+            for kind, (ratio, text, fg, bg) in driver.execute_script(_CONTRAST_JS, scheme):
+                problems.append(f"[{page}, {scheme}] {kind} {ratio}:1 ({fg} on rgb({bg})): "
+                                f"{text!r}")
+    assert not problems, "\n".join(problems)
