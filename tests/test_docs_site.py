@@ -1209,3 +1209,73 @@ def test_copy_texts_check_catches_lost_indentation():
     code = html_lib.unescape(blocks[0][0])
     with pytest.raises(IndentationError):
         compile(code, "<copy>", "exec")
+
+
+# --------------------------------------------------------------------------- 404
+
+
+class _Host404Handler(_QuietHandler):
+    """Serves 404.html (status 404) for any missing path, as static hosts do."""
+
+    def send_head(self):
+        path = Path(self.translate_path(self.path))
+        if path.exists():
+            return super().send_head()
+        body = (Path(self.directory) / "404.html").read_bytes()
+        self.send_response(404)
+        self.send_header("Content-Type", "text/html; charset=utf-8")
+        self.send_header("Content-Length", str(len(body)))
+        self.end_headers()
+        import io
+
+        return io.BytesIO(body)
+
+
+_404_JS = r"""
+const sheets = Array.from(document.styleSheets).filter((s) => {
+  try { return s.cssRules.length > 0; } catch (e) { return false; } });
+const logo = document.querySelector('a.md-logo, a.md-header__button.md-logo');
+return {sheets: sheets.length, logo: logo ? logo.href : null,
+        bg: getComputedStyle(document.querySelector('.md-header')).backgroundColor};
+"""
+
+
+def test_404_at_any_depth_and_from_a_folder(built_site, driver):
+    """The 404 page styled, its logo to the home page, no console error (issue 29, item 5)."""
+    site, _ = built_site
+    handler = functools.partial(_Host404Handler, directory=str(site))
+    httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    thread = threading.Thread(target=httpd.serve_forever, daemon=True)
+    thread.start()
+    base = f"http://127.0.0.1:{httpd.server_address[1]}/"
+    problems = []
+    try:
+        for where in ("missing.html", "a/missing.html", "a/b/c/missing/", "notebooks/x.html"):
+            driver.get("about:blank")
+            driver.get_log("browser")
+            driver.get(base + where)
+            r = driver.execute_script(_404_JS)
+            if r["sheets"] < 2 or r["bg"] in ("rgba(0, 0, 0, 0)", "transparent"):
+                problems.append(f"/{where}: the 404 page has no stylesheet ({r})")
+            if r["logo"] != base + "index.html":
+                problems.append(f"/{where}: the logo goes to {r['logo']}")
+            for e in driver.get_log("browser"):
+                msg = e.get("message", "")
+                if e.get("level") == "SEVERE" and "status of 404" not in msg:
+                    problems.append(f"/{where}: console error {msg[:200]}")
+    finally:
+        httpd.shutdown()
+        httpd.server_close()
+        thread.join(5)
+    driver.get("about:blank")
+    driver.get_log("browser")
+    driver.get((site / "404.html").resolve().as_uri())
+    time.sleep(0.5)
+    r = driver.execute_script(_404_JS)
+    # (file:// style sheets hide their rules from scripts: the header's colour tells)
+    if r["bg"] in ("rgba(0, 0, 0, 0)", "transparent") or not (r["logo"] or "").endswith(
+            "/index.html"):
+        problems.append(f"file:// 404.html: {r}")
+    problems += [f"file:// 404.html: console error {e.get('message', '')[:200]}"
+                 for e in driver.get_log("browser") if e.get("level") == "SEVERE"]
+    assert not problems, "\n".join(problems)

@@ -32,6 +32,7 @@ both copies stay.
 from __future__ import annotations
 
 import glob
+import json
 import logging
 import os
 import re
@@ -119,9 +120,56 @@ def relative_404(html: str) -> str:
     return _ROOT_URL.sub(r'\1="', html)
 
 
+def page_404(html: str, root: str = "/") -> str:
+    """404.html that works at any depth over http and from a folder.
+
+    A static host serves 404.html at the missing page's own address
+    (``/a/b/missing``), where the page's relative URLs point into ``/a/b/``:
+    no stylesheet, a logo to the wrong page. Over http(s) a ``<base>`` set to
+    the site's root (``root``: the path of ``site_url``, else ``/``) makes them
+    resolve from there; from a folder (``file://``, the page opened where it
+    lies) they stay relative. The theme's own idea of the root (``"base"`` in
+    its configuration, ``__md_scope``) becomes relative too, so the search
+    worker and index are found next to the page (two file:// errors before).
+
+    >>> out = page_404('<head><script>__md_scope=new URL("/",location)</script>'
+    ...                '<script id="__config">{"base": "/", "search": "/w.js"}</script>'
+    ...                '<a href="/x.html">')
+    >>> 'new URL((location.protocol==="file:"?".":"/"),location)' in out
+    True
+    >>> '"base": "."' in out, 'href="x.html"' in out
+    (True, True)
+    >>> '"search": "w.js"' in out
+    True
+    >>> out.startswith('<head><script>if(location.protocol!=="file:")document.write(')
+    True
+    """
+    html = relative_404(html)
+    js_root = json.dumps(root)
+    at_root = f'(location.protocol==="file:"?".":{js_root})'
+    html = html.replace('__md_scope=new URL("/",location)',
+                        f"__md_scope=new URL({at_root},location)")
+    html = html.replace('"base": "/"', '"base": "."')
+    html = re.sub(r'"search": "/(?!/)', '"search": "', html)
+    # the theme reads its configuration (#__config) when its bundle runs: from a
+    # server, the root and the search worker as absolute paths
+    fix = ('<script>(function(){if(location.protocol==="file:")return;'
+           'var e=document.getElementById("__config"),c=JSON.parse(e.textContent);'
+           f'c.base={js_root};c.search={js_root}+c.search;e.textContent=JSON.stringify(c)}})()'
+           "</script>")
+    html = re.sub(r'(<script id="__config"[^>]*>.*?</script>)', lambda m: m.group(1) + fix, html,
+                  count=1, flags=re.DOTALL)
+    base = ('<script>if(location.protocol!=="file:")document.write('
+            f"'<base href=\\\"{root}\\\">')</script>")
+    return html.replace("<head>", "<head>" + base, 1)
+
+
 def on_post_template(output_content, template_name, config):
     if template_name == "404.html":
-        return drop_svg_namespace(dedent_html(relative_404(output_content)))
+        import urllib.parse
+
+        root = urllib.parse.urlsplit(config.get("site_url") or "").path or "/"
+        return drop_svg_namespace(dedent_html(page_404(output_content, root)))
     return output_content
 
 
