@@ -102,8 +102,9 @@ MAX_NOTEBOOK_PAGE = 500_000
 # instead of SVG (-0.59 MB of font), while the notebook figures are 2x WebP (+0.2 MB).
 # Issue 29: formulas typeset when the site is built add 4.0 MB of HTML (4,222 formulas as
 # CommonHTML with their MathML) and remove MathJax's JavaScript (0.6 MB); every page's
-# transfer is smaller (no MathJax), the folder is larger.
-MAX_SITE = 12_500_000
+# transfer is smaller (no MathJax), the folder is larger; plus the examples bundle
+# (downloads/adaptivebook-examples.zip, 1.17 MB: the notebooks with their figures).
+MAX_SITE = 13_500_000
 HEAVY_PAGES = ("errata.html", "theory-tracking.html", "limitations.html")
 HIRES = 2  # notebook figures: pixels per CSS px (docs/_hooks/notebooks.py, hires_figures)
 
