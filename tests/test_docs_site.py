@@ -1280,3 +1280,12 @@ def test_404_at_any_depth_and_from_a_folder(built_site, driver):
     problems += [f"file:// 404.html: console error {e.get('message', '')[:200]}"
                  for e in driver.get_log("browser") if e.get("level") == "SEVERE"]
     assert not problems, "\n".join(problems)
+
+
+def test_exercises_api_page_shows_no_answers(built_site):
+    """No docstring examples (some pass a reference answer) and no QUESTIONS table (issue 29)."""
+    site, _ = built_site
+    html = (site / "reference" / "exercises.html").read_text(encoding="utf-8")
+    assert "check_ex1" in html, "the checkers are documented"
+    assert 'class="gp"' not in html, "a console example (>>>) on the exercises API page"
+    assert 'id="adaptivebook.apps.exercises.QUESTIONS"' not in html, "QUESTIONS is documented"
