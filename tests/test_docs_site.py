@@ -1289,3 +1289,22 @@ def test_exercises_api_page_shows_no_answers(built_site):
     assert "check_ex1" in html, "the checkers are documented"
     assert 'class="gp"' not in html, "a console example (>>>) on the exercises API page"
     assert 'id="adaptivebook.apps.exercises.QUESTIONS"' not in html, "QUESTIONS is documented"
+
+
+def test_search_index_loaded_on_first_use(server, driver):
+    """No page fetches the search index until its search box is used (issue 29, item 5)."""
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    loaded = ("return performance.getEntriesByType('resource')"
+              ".some((e) => e.name.includes('search_index'))")
+    _set_width(driver, 1280)
+    driver.get(server + "theory.html")
+    time.sleep(1.5)
+    assert not driver.execute_script(loaded), "the index was fetched before any search"
+    driver.execute_script("document.querySelector('label.md-search__icon, "
+                          "label[for=__search]').click()")
+    driver.find_element(By.CSS_SELECTOR, "input.md-search__input").send_keys("congelation")
+    WebDriverWait(driver, 20).until(lambda d: d.execute_script(
+        "return document.querySelectorAll('.md-search-result__item').length") > 0)
+    assert driver.execute_script(loaded), "results without the index?"

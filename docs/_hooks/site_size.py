@@ -174,19 +174,41 @@ def on_post_template(output_content, template_name, config):
 
 
 # The theme's choice of index: the script from file://, the JSON otherwise.
-_INDEX_CHOICE = re.compile(r'return location\.protocol==="file:"\?(\w+\(`\$\{new URL\("search/'
-                           r'search_index\.js")')
+_INDEX_CHOICE = re.compile(
+    r'return location\.protocol==="file:"\?'
+    r'(\w+\(`\$\{new URL\("search/search_index\.js",\w+\.base\)\}`\)\.pipe\(\w+\(\(\)=>__index\),'
+    r'\w+\(1\)\)):')
+
+# The index as an observable that subscribes to the theme's (which inserts the
+# script) only when the reader first focuses or types into the search box.
+_LAZY = ('(function(o){{return new o.constructor(function(s){{var u,'
+         'g=function(){{u||(u=o.subscribe(s))}},'
+         'q=document.querySelector("[data-md-component=search-query]");'
+         'q&&document.activeElement!==q?(q.addEventListener("focus",g,{{once:!0}}),'
+         'q.addEventListener("input",g,{{once:!0}})):g();'
+         'return function(){{u&&u.unsubscribe()}}}})}})({index})')
 
 
 def load_index_as_script(bundle: str) -> tuple[str, int]:
-    """The theme's bundle with the search index always loaded as a script; (text, changes).
+    """The theme's bundle: the index always as a script, loaded on the search box's first use.
+
+    Every page fetched the 0.68 MB index whether or not its reader searched;
+    now the script is inserted when the search box first gets the focus (a
+    click on it, the search icon, or the theme's keyboard shortcut) or input.
 
     >>> js = ('function ks(){return location.protocol==="file:"?'
-    ...       '_t(`${new URL("search/search_index.js",b)}`)')
-    >>> load_index_as_script(js)
-    ('function ks(){return true?_t(`${new URL("search/search_index.js",b)}`)', 1)
+    ...       '_t(`${new URL("search/search_index.js",Or.base)}`).pipe(m(()=>__index),Z(1)):'
+    ...       'ze(new URL("search/search_index.json",Or.base))}')
+    >>> out, n = load_index_as_script(js)
+    >>> n, out.startswith('function ks(){return true?(function(o){return new o.constructor(')
+    (1, True)
+    >>> '.pipe(m(()=>__index),Z(1)))' in out
+    True
+    >>> out.endswith(':ze(new URL("search/search_index.json",Or.base))}')
+    True
     """
-    return _INDEX_CHOICE.subn(r"return true?\1", bundle)
+    return _INDEX_CHOICE.subn(lambda m: "return true?" + _LAZY.format(index=m.group(1)) + ":",
+                              bundle)
 
 
 def _single_search_index(site: str) -> int:
