@@ -24,8 +24,9 @@ offline plugin copies it into ``search/search_index.js`` (a script, which the
 theme loads from file://, where a fetch is refused): two copies of the same
 0.6 MB. The theme's loader (``bundle.*.min.js``) is changed to load the script
 over http as well (``load_index_as_script``) and the JSON copy is removed.
-This runs after the offline plugin (``event_priority``); if the theme's loader
-is not found as expected, the build warns (a failure under ``--strict``) and
+The index is loaded on the search box's first use (focus or input), not by
+every page (``_LAZY``). This runs after the offline plugin
+(``event_priority``); if the theme's loader is not found as expected, the build warns (a failure under ``--strict``) and
 both copies stay.
 """
 
