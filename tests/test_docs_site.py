@@ -50,8 +50,15 @@ and from ``file://`` (the heaviest pages), at 360, 400, 1280 and 1920 px:
   that scrolls vertically (a 1 px overflow once put scroll bars beside the
   notebooks' printed formulas).
 
-Pages without math load no MathJax (docs/_hooks/site_size.py); they must not
-show raw math either. The Tracking theory page's typesetting time is printed.
+No page loads MathJax: every formula is typeset when the site is built
+(docs/_hooks/math_render.py). Issue 29, item 1:
+
+* with JavaScript off, at 360 and 1280 px, every page shows no raw TeX and
+  the same number of typeset formulas as with JavaScript on;
+* the three heaviest pages (Errata, Tracking, Limitations) at 360 px with a
+  4x slower CPU (DevTools' Emulation.setCPUThrottlingRate): the first
+  contentful and largest contentful paint are printed, and the formulas are
+  there at the first paint (no typesetting after it).
 """
 
 from __future__ import annotations
@@ -86,11 +93,19 @@ MIN_FORMULA_SCALE = 0.95
 HEAVIEST_PAGE = "theory-tracking.html"
 FILE_FORMULA_PAGES = ("theory.html", HEAVIEST_PAGE, "theory-tracking-nussbaum.html",
                       "errata.html", "equations.html", "notebooks/05_theorem1_backstepping.html")
-MAX_NOTEBOOK_PAGE = 300_000  # bytes of HTML per notebook page
+# bytes of HTML per notebook page. 300 KB while pages carried TeX for MathJax to typeset in
+# the browser; the formulas typeset at build time (CommonHTML + the hidden MathML copy) made
+# notebook 05 434 KB (it has 300 formulas), and the browser no longer loads 0.9 MB of MathJax.
+MAX_NOTEBOOK_PAGE = 500_000
 # bytes, the whole site (copied onto classroom machines). Back to 8 MB (it was raised to
 # 9 MB at 8.62 MB): the search index is shipped once (-0.60 MB), MathJax writes CommonHTML
 # instead of SVG (-0.59 MB of font), while the notebook figures are 2x WebP (+0.2 MB).
-MAX_SITE = 8_000_000
+# Issue 29: formulas typeset when the site is built add 4.0 MB of HTML (4,222 formulas as
+# CommonHTML with their MathML) and remove MathJax's JavaScript (0.6 MB); every page's
+# transfer is smaller (no MathJax), the folder is larger; plus the examples bundle
+# (downloads/adaptivebook-examples.zip, 1.17 MB: the notebooks with their figures).
+MAX_SITE = 13_500_000
+HEAVY_PAGES = ("errata.html", "theory-tracking.html", "limitations.html")
 HIRES = 2  # notebook figures: pixels per CSS px (docs/_hooks/notebooks.py, hires_figures)
 
 ALLOWED_SCHEMES = ("data:", "blob:", "about:", "chrome-error:")
@@ -227,13 +242,15 @@ while ((node = walker.nextNode())) {
 return parts.join(' ');
 """
 
+# Formulas are typeset when the site is built (docs/_hooks/math_render.py): a page
+# has typeset math ("ok"), no math ("none"), or, wrongly, MathJax of its own.
 _WAIT_MATHJAX_JS = r"""
 const done = arguments[arguments.length - 1];
-if (!window.MathJax || !MathJax.startup || !MathJax.startup.promise) {
-  done(document.querySelector('script[src*="mathjax"]') ? 'MathJax did not start' : 'none');
+if (window.MathJax || document.querySelector('script[src*="mathjax"]')) {
+  done('the page loads MathJax (formulas are typeset when the site is built)');
   return;
 }
-MathJax.startup.promise.then(() => done('ok'), (e) => done('MathJax failed: ' + e));
+done(document.querySelector('mjx-container') ? 'ok' : 'none');
 """
 
 # Formulas at this width: scale against natural size, page width, scroll boxes.
@@ -464,7 +481,7 @@ def browser_pass(built_site, server, driver):
     host = urllib.parse.urlsplit(server).netloc
     result = {"pages": pages, "problems": {}, "narrow": [], "layout": [], "equations": {},
               "cells": 0, "links": 0, "formulas": [], "scales": {}, "no_mathjax": [],
-              "typeset_ms": None, "typeset_start_ms": None}
+              "containers": {}}
     problems = result["problems"]
     links: dict[str, dict[str, str]] = {}  # target (no fragment) -> {fragment: source page}
     t0 = time.monotonic()
@@ -483,13 +500,8 @@ def browser_pass(built_site, server, driver):
             result["no_mathjax"].append(page)
         elif status != "ok":
             bad.append(status)
-        if page == HEAVIEST_PAGE:
-            result["typeset_ms"] = driver.execute_script(
-                "const m = performance.getEntriesByName('mathjax-typeset-done');"
-                "return m.length ? m[0].startTime : null")
-            result["typeset_start_ms"] = driver.execute_script(
-                "const m = performance.getEntriesByName('mathjax-typeset-start');"
-                "return m.length ? m[0].startTime : null")
+        result["containers"][page] = driver.execute_script(
+            "return document.querySelectorAll('mjx-container').length")
         errors = driver.execute_script(
             "return document.querySelectorAll("
             "'mjx-merror, [data-mml-node=\"merror\"]').length")
@@ -623,12 +635,7 @@ def test_formulas_at_full_size_in_one_box(browser_pass):
         f"{w} px {scales[w]:.3f}" for w in sorted(scales)))
     print(f"pages without MathJax: {len(browser_pass['no_mathjax'])} "
           f"({', '.join(browser_pass['no_mathjax'])})")
-    ms, start = browser_pass["typeset_ms"], browser_pass.get("typeset_start_ms")
-    if ms is not None and start is not None:
-        print(f"{HEAVIEST_PAGE} at 1280 px: typesetting {start:.0f} -> {ms:.0f} ms after "
-              f"navigation start ({ms - start:.0f} ms; load average {os.getloadavg()[0]:.1f})")
     assert sorted(scales) == sorted(FORMULA_WIDTHS), "formulas were not measured at every width"
-    assert ms is not None and start is not None, "mathjax-config.js no longer marks typesetting"
     assert "index.html" not in browser_pass["no_mathjax"], "the home page has math"
     found = browser_pass["formulas"]
     assert not found, f"{len(found)} formula problem(s):\n" + "\n".join(found[:60])
@@ -897,3 +904,407 @@ def test_api_pages_tell_the_truth(built_site):
                                    for p in (site / "reference").glob("*.html")):
         problems.append("no typeset math on any API page")
     assert not problems, "API pages:\n" + "\n".join(problems)
+
+
+# --------------------------------------------------------------------------- JavaScript off
+
+
+def test_formulas_without_javascript(built_site, server, driver, browser_pass):
+    """JavaScript off, 360 and 1280 px: no raw TeX, every formula there (issue 29, item 1)."""
+    site, _ = built_site
+    problems, shown = [], 0
+    driver.execute_cdp_cmd("Emulation.setScriptExecutionDisabled", {"value": True})
+    try:
+        for width in (360, 1280):
+            driver.set_window_size(width, 900)
+            for page in _pages(site):
+                driver.get(server + page)
+                for snippet in _raw_math(driver.execute_script(_VISIBLE_TEXT_JS)):
+                    problems.append(f"[{page}] {width} px, JavaScript off: raw math {snippet}")
+                n = driver.execute_script(
+                    "return document.querySelectorAll('mjx-container').length")
+                if n != browser_pass["containers"].get(page, 0):
+                    problems.append(f"[{page}] {width} px: {n} formulas with JavaScript off, "
+                                    f"{browser_pass['containers'].get(page)} with it on")
+                shown += n
+    finally:
+        driver.execute_cdp_cmd("Emulation.setScriptExecutionDisabled", {"value": False})
+        _set_width(driver, 1280)
+    print(f"JavaScript off: {shown} formulas shown at 360 + 1280 px, "
+          f"{len(problems)} problem(s)")
+    assert shown > 1000, "no formulas found with JavaScript off (selector changed?)"
+    assert not problems, "\n".join(problems[:40])
+
+
+_PAINT_JS = r"""
+const done = arguments[arguments.length - 1];
+let lcp = 0;
+new PerformanceObserver((list) => {
+  for (const e of list.getEntries()) lcp = Math.max(lcp, e.startTime);
+}).observe({type: 'largest-contentful-paint', buffered: true});
+setTimeout(() => {
+  const fcp = performance.getEntriesByName('first-contentful-paint')[0];
+  done({fcp: fcp ? fcp.startTime : null, lcp: lcp,
+        formulas: document.querySelectorAll('mjx-container').length,
+        scripts: Array.from(document.scripts).map((s) => s.src).filter((s) => s)});
+}, 300);
+"""
+
+
+def test_heaviest_pages_paint_with_a_slow_cpu(server, driver):
+    """Errata, Tracking, Limitations at 360 px, CPU 4x slower: paint times printed.
+
+    With MathJax in the browser these pages showed blank gaps for 13-31 s
+    while it typeset (issue 29). Now the formulas are in the HTML: nothing is
+    typeset after the first paint, and no script of the page is MathJax.
+    """
+    problems = []
+    _set_width(driver, 360, 800)
+    driver.execute_cdp_cmd("Emulation.setCPUThrottlingRate", {"rate": 4})
+    try:
+        for page in HEAVY_PAGES:
+            driver.get(server + page)
+            r = driver.execute_async_script(_PAINT_JS)
+            print(f"{page} at 360 px, 4x CPU: first contentful paint {r['fcp']:.0f} ms, "
+                  f"largest contentful paint {r['lcp']:.0f} ms, {r['formulas']} formulas "
+                  f"(load average {os.getloadavg()[0]:.1f})")
+            if r["formulas"] < 100:
+                problems.append(f"{page}: only {r['formulas']} typeset formulas")
+            problems += [f"{page} loads {src}" for src in r["scripts"] if "mathjax" in src]
+    finally:
+        driver.execute_cdp_cmd("Emulation.setCPUThrottlingRate", {"rate": 1})
+        _set_width(driver, 1280)
+    assert not problems, "\n".join(problems)
+
+
+# --------------------------------------------------------------------------- search entries
+
+
+def _search_index(site: Path) -> dict:
+    text = (site / "search" / "search_index.js").read_text(encoding="utf-8")
+    return json.loads(text[text.index("{"):text.rindex("}") + 1])
+
+
+def test_search_entries_in_plain_text(built_site):
+    """Titles and texts without TeX or pilcrows; a notebook's snippet is its first paragraph."""
+    site, _ = built_site
+    docs = _search_index(site)["docs"]
+    tex = re.compile(r"\\\(|\\\[|\$[^$\s][^$]*\$|\\(?:frac|lambda|mathcal|dot|hat)\b")
+    problems = []
+    for e in docs:
+        text = re.sub(r"<code>.*?</code>", "", e["text"], flags=re.DOTALL)
+        if tex.search(e["title"]) or tex.search(text):
+            problems.append(f"TeX in {e['location']}: {e['title'][:60]!r}")
+        if "¶" in e["title"]:
+            problems.append(f"a pilcrow in the title of {e['location']}")
+        if (e["location"].startswith("notebooks/") and "#" not in e["location"]
+                and e["text"].lstrip().startswith("<p>Download this notebook")):
+            problems.append(f"{e['location']}: the snippet is the download line")
+    print(f"search index: {len(docs)} entries, {len(problems)} problem(s)")
+    assert len(docs) > 300
+    assert not problems, "\n".join(problems[:40])
+
+
+def test_symbols_first_for_their_names(server, driver):
+    """Searching lambda, delta, kappa or xi: the first hit is the Symbols page."""
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    problems = []
+    _set_width(driver, 1280)
+    for word in ("lambda", "delta", "kappa", "xi"):
+        driver.get(server + "index.html")
+        driver.execute_script("document.querySelector('label.md-search__icon, "
+                              "label[for=__search]').click()")
+        box = driver.find_element(By.CSS_SELECTOR, "input.md-search__input")
+        box.send_keys(word)
+        WebDriverWait(driver, 20).until(lambda d: d.execute_script(
+            "return document.querySelectorAll('.md-search-result__item').length") > 0)
+        first = driver.execute_script(
+            "const a = document.querySelector('.md-search-result__item a');"
+            "return a ? a.href : null")
+        if not first or "symbols.html" not in first:
+            problems.append(f"search {word!r}: first hit {first}")
+    assert not problems, "\n".join(problems)
+
+
+# --------------------------------------------------------------------------- page rules
+
+
+def test_version_one_h1_and_bundle(built_site):
+    """Every page names the version in its footer and has one H1; the bundle is complete."""
+    import zipfile
+
+    import tomllib
+
+    site, _ = built_site
+    version = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))[
+        "project"]["version"]
+    problems = []
+    for page in _pages(site):
+        html = (site / page).read_text(encoding="utf-8")
+        if page != "404.html" and len(re.findall(r"<h1\b", html)) != 1:
+            problems.append(f"{page}: {len(re.findall(r'<h1', html))} H1")
+        footer = html[html.rfind("<footer"):]
+        if f"adaptivebook {version}" not in footer:
+            problems.append(f"{page}: no version in the footer")
+    bundle = site / "downloads" / "adaptivebook-examples.zip"
+    assert bundle.is_file(), "no examples bundle"
+    names = set(zipfile.ZipFile(bundle).namelist())
+    top = f"adaptivebook-{version}-examples/"
+    for nb in (ROOT / "notebooks").glob("*.ipynb"):
+        if top + "notebooks/" + nb.name not in names:
+            problems.append(f"the bundle lacks {nb.name}")
+    for page in (ROOT / "docs" / "howto").glob("*.md"):
+        if "```python" in page.read_text(encoding="utf-8") and (
+                top + f"howto/{page.stem}.py" not in names):
+            problems.append(f"the bundle lacks howto/{page.stem}.py")
+    print(f"bundle: {len(names)} files, {bundle.stat().st_size} bytes")
+    assert not problems, "\n".join(problems[:40])
+
+
+# --------------------------------------------------------------------------- contrast
+
+# Every visible text node of the content: its colour against the background it
+# is drawn on (semi-transparent layers blended), WCAG's contrast ratio; the
+# kinds of element below 4.5:1 with their worst ratio.
+_CONTRAST_JS = r"""
+const scheme = arguments[0];
+function parse(c) {
+  const m = c.match(/rgba?\(([^)]+)\)/);
+  if (!m) return null;
+  const p = m[1].split(',').map(parseFloat);
+  return [p[0], p[1], p[2], p.length > 3 ? p[3] : 1];
+}
+function lum(c) {
+  const f = (v) => { v /= 255; return v <= 0.03928 ? v / 12.92 : ((v + 0.055) / 1.055) ** 2.4; };
+  return 0.2126 * f(c[0]) + 0.7152 * f(c[1]) + 0.0722 * f(c[2]);
+}
+const blend = (c, under) => [0, 1, 2].map((k) => c[k] * c[3] + under[k] * (1 - c[3]));
+function bgOf(el) {
+  const layers = [];
+  for (let e = el; e; e = e.parentElement) {
+    const c = parse(getComputedStyle(e).backgroundColor);
+    if (c && c[3] > 0) { layers.push(c); if (c[3] >= 1) break; }
+  }
+  let bg = scheme === 'slate' ? [0, 0, 0] : [255, 255, 255];
+  for (let i = layers.length - 1; i >= 0; i--) bg = blend(layers[i], bg);
+  return bg;
+}
+const worst = {};
+const root = document.querySelector('.md-content') || document.body;
+const walker = document.createTreeWalker(root, NodeFilter.SHOW_TEXT);
+let n;
+while ((n = walker.nextNode())) {
+  if (!n.nodeValue.trim()) continue;
+  const el = n.parentElement;
+  if (!el || el.closest('mjx-container, svg, .md-search')) continue;
+  if (!el.checkVisibility({opacityProperty: true, visibilityProperty: true})) continue;
+  const cs = getComputedStyle(el);
+  const fg0 = parse(cs.color);
+  if (!fg0) continue;
+  const bg = bgOf(el);
+  const L1 = lum(blend(fg0, bg)), L2 = lum(bg);
+  const r = (Math.max(L1, L2) + 0.05) / (Math.min(L1, L2) + 0.05);
+  const key = el.tagName.toLowerCase() + '.' + (String(el.className).split(' ')[0] || '')
+    + (el.closest('a') ? ' (link)' : '') + (el.closest('code') ? ' (code)' : '');
+  if (!(key in worst) || r < worst[key][0]) {
+    worst[key] = [Math.round(r * 100) / 100, n.nodeValue.trim().slice(0, 20), cs.color,
+                  bg.map(Math.round).join(',')];
+  }
+}
+return Object.entries(worst).filter(([k, v]) => v[0] < 4.5);
+"""
+CONTRAST_PAGES = ("index.html", "errata.html", "howto/studies.html", "reference/signals.html",
+                  "notebooks/04_nussbaum_unknown_gain.html", SECTION5_PAGE)
+
+
+def test_contrast_in_both_palettes(server, driver):
+    """Text and code at least 4.5:1 in the light and the dark palette (issue 29, item 5)."""
+    problems = []
+    _set_width(driver, 1280)
+    for page in CONTRAST_PAGES:
+        for scheme in ("default", "slate"):
+            driver.get(server + page)
+            driver.execute_script(
+                "document.body.setAttribute('data-md-color-scheme', arguments[0])", scheme)
+            time.sleep(0.6)  # the theme's colour transitions
+            for kind, (ratio, text, fg, bg) in driver.execute_script(_CONTRAST_JS, scheme):
+                problems.append(f"[{page}, {scheme}] {kind} {ratio}:1 ({fg} on rgb({bg})): "
+                                f"{text!r}")
+    assert not problems, "\n".join(problems)
+
+
+# --------------------------------------------------------------------------- copy texts
+
+_COPY_BLOCK = re.compile(r'<div class="highlight" data-copy="([^"]*)"><pre>(.*?)</pre>', re.DOTALL)
+_COPY_RUNNER = r"""
+import json, sys, traceback
+blocks = json.load(open(sys.argv[1], encoding="utf-8"))
+ns = {"__name__": "__main__"}
+bad = []
+for i, (code, raises) in enumerate(blocks, start=1):
+    try:
+        exec(compile(code, f"<copy text {i}>", "exec"), ns)
+    except BaseException as exc:
+        if raises and type(exc).__name__ == raises:
+            continue
+        bad.append(f"copy text {i} raised {type(exc).__name__}: {exc}"[:400] + "\n" + code[:300])
+    else:
+        if raises:
+            bad.append(f"copy text {i} did not raise {raises} as the page shows\n" + code[:300])
+print(json.dumps(bad))
+"""
+
+
+def copy_texts(page_html: str) -> list[tuple[str, str | None]]:
+    """The copy button's text of each console example, and the exception it shows (or None)."""
+    import html as html_lib
+
+    out = []
+    for attr, pre in _COPY_BLOCK.findall(page_html):
+        shown = re.search(r'<span class="gr">([\w.]+)', pre)
+        raises = shown.group(1).rsplit(".", 1)[-1] if shown and 'class="gt"' in pre else None
+        out.append((html_lib.unescape(attr), raises))
+    return out
+
+
+def test_copy_texts_run_in_a_fresh_interpreter(built_site, tmp_path):
+    """Every console example's copy text, a page's in order, in one fresh interpreter a page.
+
+    A block whose page shows a traceback must raise that exception; any other
+    must run. 23 copy texts once lost their indentation (IndentationError).
+    """
+    site, _ = built_site
+    runner = tmp_path / "run_copies.py"
+    runner.write_text(_COPY_RUNNER, encoding="utf-8")
+    env = dict(os.environ, PYTHONPATH=str(ROOT), MPLBACKEND="Agg")
+    problems, n_blocks, n_pages = [], 0, 0
+    for page in _pages(site):
+        blocks = copy_texts((site / page).read_text(encoding="utf-8"))
+        if not blocks:
+            continue
+        n_pages += 1
+        n_blocks += len(blocks)
+        data = tmp_path / (page.replace("/", "_") + ".json")
+        data.write_text(json.dumps(blocks), encoding="utf-8")
+        proc = subprocess.run([sys.executable, str(runner), str(data)], cwd=tmp_path, env=env,
+                              capture_output=True, text=True, timeout=900)
+        if proc.returncode != 0:
+            problems.append(f"[{page}] the runner failed: {proc.stderr[-800:]}")
+            continue
+        problems += [f"[{page}] {b}" for b in json.loads(proc.stdout.strip().splitlines()[-1])]
+    print(f"copy texts: {n_blocks} on {n_pages} pages, {len(problems)} problem(s)")
+    assert n_blocks > 100, f"only {n_blocks} console examples found"
+    assert not problems, "\n".join(problems[:30])
+
+
+def test_copy_texts_check_catches_lost_indentation():
+    """The runner reports an example whose indentation was stripped."""
+    import html as html_lib
+
+    page = ('<div class="highlight" data-copy="for i in (1, 2):\n'
+            'print(i)"><pre><span class="gp">&gt;&gt;&gt; </span>x</pre>')
+    blocks = copy_texts(page)
+    assert blocks == [("for i in (1, 2):\nprint(i)", None)]
+    code = html_lib.unescape(blocks[0][0])
+    with pytest.raises(IndentationError):
+        compile(code, "<copy>", "exec")
+
+
+# --------------------------------------------------------------------------- 404
+
+
+class _Host404Handler(_QuietHandler):
+    """Serves 404.html (status 404) for any missing path, as static hosts do."""
+
+    def send_head(self):
+        path = Path(self.translate_path(self.path))
+        if path.exists():
+            return super().send_head()
+        body = (Path(self.directory) / "404.html").read_bytes()
+        self.send_response(404)
+        self.send_header("Content-Type", "text/html; charset=utf-8")
+        self.send_header("Content-Length", str(len(body)))
+        self.end_headers()
+        import io
+
+        return io.BytesIO(body)
+
+
+_404_JS = r"""
+const sheets = Array.from(document.styleSheets).filter((s) => {
+  try { return s.cssRules.length > 0; } catch (e) { return false; } });
+const logo = document.querySelector('a.md-logo, a.md-header__button.md-logo');
+return {sheets: sheets.length, logo: logo ? logo.href : null,
+        bg: getComputedStyle(document.querySelector('.md-header')).backgroundColor};
+"""
+
+
+def test_404_at_any_depth_and_from_a_folder(built_site, driver):
+    """The 404 page styled, its logo to the home page, no console error (issue 29, item 5)."""
+    site, _ = built_site
+    handler = functools.partial(_Host404Handler, directory=str(site))
+    httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    thread = threading.Thread(target=httpd.serve_forever, daemon=True)
+    thread.start()
+    base = f"http://127.0.0.1:{httpd.server_address[1]}/"
+    problems = []
+    try:
+        for where in ("missing.html", "a/missing.html", "a/b/c/missing/", "notebooks/x.html"):
+            driver.get("about:blank")
+            driver.get_log("browser")
+            driver.get(base + where)
+            r = driver.execute_script(_404_JS)
+            if r["sheets"] < 2 or r["bg"] in ("rgba(0, 0, 0, 0)", "transparent"):
+                problems.append(f"/{where}: the 404 page has no stylesheet ({r})")
+            if r["logo"] != base + "index.html":
+                problems.append(f"/{where}: the logo goes to {r['logo']}")
+            for e in driver.get_log("browser"):
+                msg = e.get("message", "")
+                if e.get("level") == "SEVERE" and "status of 404" not in msg:
+                    problems.append(f"/{where}: console error {msg[:200]}")
+    finally:
+        httpd.shutdown()
+        httpd.server_close()
+        thread.join(5)
+    driver.get("about:blank")
+    driver.get_log("browser")
+    driver.get((site / "404.html").resolve().as_uri())
+    time.sleep(0.5)
+    r = driver.execute_script(_404_JS)
+    # (file:// style sheets hide their rules from scripts: the header's colour tells)
+    if r["bg"] in ("rgba(0, 0, 0, 0)", "transparent") or not (r["logo"] or "").endswith(
+            "/index.html"):
+        problems.append(f"file:// 404.html: {r}")
+    problems += [f"file:// 404.html: console error {e.get('message', '')[:200]}"
+                 for e in driver.get_log("browser") if e.get("level") == "SEVERE"]
+    assert not problems, "\n".join(problems)
+
+
+def test_exercises_api_page_shows_no_answers(built_site):
+    """No docstring examples (some pass a reference answer) and no QUESTIONS table (issue 29)."""
+    site, _ = built_site
+    html = (site / "reference" / "exercises.html").read_text(encoding="utf-8")
+    assert "check_ex1" in html, "the checkers are documented"
+    assert 'class="gp"' not in html, "a console example (>>>) on the exercises API page"
+    assert 'id="adaptivebook.apps.exercises.QUESTIONS"' not in html, "QUESTIONS is documented"
+
+
+def test_search_index_loaded_on_first_use(server, driver):
+    """No page fetches the search index until its search box is used (issue 29, item 5)."""
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    loaded = ("return performance.getEntriesByType('resource')"
+              ".some((e) => e.name.includes('search_index'))")
+    _set_width(driver, 1280)
+    driver.get(server + "theory.html")
+    time.sleep(1.5)
+    assert not driver.execute_script(loaded), "the index was fetched before any search"
+    driver.execute_script("document.querySelector('label.md-search__icon, "
+                          "label[for=__search]').click()")
+    driver.find_element(By.CSS_SELECTOR, "input.md-search__input").send_keys("congelation")
+    WebDriverWait(driver, 20).until(lambda d: d.execute_script(
+        "return document.querySelectorAll('.md-search-result__item').length") > 0)
+    assert driver.execute_script(loaded), "results without the index?"

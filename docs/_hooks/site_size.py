@@ -18,25 +18,22 @@ is about 0.6 MB of the site; the inline ``<svg>`` icons lose their ``xmlns``
 get the palette re-encoding the notebook figures get
 (``notebooks.compact_png``): about -0.15 MB.
 
-Pages without math (no ``arithmatex`` element, no ``$...$``, ``\\(``,
-``\\[`` outside code) do not load MathJax: its two ``<script>`` tags are
-removed from them (``drop_mathjax``), so they skip 1.7 MB of JavaScript.
-The browser test checks that no page shows raw math.
-
 The search index is shipped once. The search plugin writes
 ``search/search_index.json`` (which the theme fetches over http) and the
 offline plugin copies it into ``search/search_index.js`` (a script, which the
 theme loads from file://, where a fetch is refused): two copies of the same
 0.6 MB. The theme's loader (``bundle.*.min.js``) is changed to load the script
 over http as well (``load_index_as_script``) and the JSON copy is removed.
-This runs after the offline plugin (``event_priority``); if the theme's loader
-is not found as expected, the build warns (a failure under ``--strict``) and
-both copies stay.
+The index is loaded on the search box's first use (focus or input), not by
+every page (``_LAZY``). This runs after the offline plugin (``event_priority``); if
+the theme's loader is not found as expected, the build warns (a failure under
+``--strict``) and both copies stay.
 """
 
 from __future__ import annotations
 
 import glob
+import json
 import logging
 import os
 import re
@@ -104,30 +101,8 @@ def drop_svg_namespace(html: str) -> str:
     return "".join(parts)
 
 
-_MATHJAX_TAG = re.compile(
-    r'<script src="[^"]*javascripts/mathjax(?:-config\.js|/startup\.js)"></script>\n?')
-_CODE = re.compile(r"<(pre|code|script|style|textarea)\b.*?</\1>", re.DOTALL | re.IGNORECASE)
-_MATH = re.compile(r'class="arithmatex|\$\$|\$[^\s$<][^$<]*\$|\\\(|\\\[|\\begin\{')
-
-
-def has_math(html: str) -> bool:
-    r"""Whether ``html`` has math for MathJax outside code and scripts.
-
-    >>> has_math('<p>costs 5 dollars</p><pre>$x$</pre><code>\\(y\\)</code>')
-    False
-    >>> has_math('<p>a $x^2$ here</p>'), has_math('<div class="arithmatex">')
-    (True, True)
-    """
-    return bool(_MATH.search(_CODE.sub("", html)))
-
-
-def drop_mathjax(html: str) -> str:
-    """``html`` without MathJax's ``<script>`` tags if it has no math."""
-    return html if has_math(html) else _MATHJAX_TAG.sub("", html)
-
-
 def on_post_page(output, page, config):
-    return drop_svg_namespace(dedent_html(drop_mathjax(output)))
+    return drop_svg_namespace(dedent_html(output))
 
 
 _ROOT_URL = re.compile(r'\b(href|src)="/(?!/)')
@@ -146,26 +121,95 @@ def relative_404(html: str) -> str:
     return _ROOT_URL.sub(r'\1="', html)
 
 
+def page_404(html: str, root: str = "/") -> str:
+    """404.html that works at any depth over http and from a folder.
+
+    A static host serves 404.html at the missing page's own address
+    (``/a/b/missing``), where the page's relative URLs point into ``/a/b/``:
+    no stylesheet, a logo to the wrong page. Over http(s) a ``<base>`` set to
+    the site's root (``root``: the path of ``site_url``, else ``/``) makes them
+    resolve from there; from a folder (``file://``, the page opened where it
+    lies) they stay relative. The theme's own idea of the root (``"base"`` in
+    its configuration, ``__md_scope``) becomes relative too, so the search
+    worker and index are found next to the page (two file:// errors before).
+
+    >>> out = page_404('<head><script>__md_scope=new URL("/",location)</script>'
+    ...                '<script id="__config">{"base": "/", "search": "/w.js"}</script>'
+    ...                '<a href="/x.html">')
+    >>> 'new URL((location.protocol==="file:"?".":"/"),location)' in out
+    True
+    >>> '"base": "."' in out, 'href="x.html"' in out
+    (True, True)
+    >>> '"search": "w.js"' in out
+    True
+    >>> out.startswith('<head><script>if(location.protocol!=="file:")document.write(')
+    True
+    """
+    html = relative_404(html)
+    js_root = json.dumps(root)
+    at_root = f'(location.protocol==="file:"?".":{js_root})'
+    html = html.replace('__md_scope=new URL("/",location)',
+                        f"__md_scope=new URL({at_root},location)")
+    html = html.replace('"base": "/"', '"base": "."')
+    html = re.sub(r'"search": "/(?!/)', '"search": "', html)
+    # the theme reads its configuration (#__config) when its bundle runs: from a
+    # server, the root and the search worker as absolute paths
+    fix = ('<script>(function(){if(location.protocol==="file:")return;'
+           'var e=document.getElementById("__config"),c=JSON.parse(e.textContent);'
+           f'c.base={js_root};c.search={js_root}+c.search;e.textContent=JSON.stringify(c)}})()'
+           "</script>")
+    html = re.sub(r'(<script id="__config"[^>]*>.*?</script>)', lambda m: m.group(1) + fix, html,
+                  count=1, flags=re.DOTALL)
+    base = ('<script>if(location.protocol!=="file:")document.write('
+            f"'<base href=\\\"{root}\\\">')</script>")
+    return html.replace("<head>", "<head>" + base, 1)
+
+
 def on_post_template(output_content, template_name, config):
     if template_name == "404.html":
-        return drop_svg_namespace(dedent_html(drop_mathjax(relative_404(output_content))))
+        import urllib.parse
+
+        root = urllib.parse.urlsplit(config.get("site_url") or "").path or "/"
+        return drop_svg_namespace(dedent_html(page_404(output_content, root)))
     return output_content
 
 
 # The theme's choice of index: the script from file://, the JSON otherwise.
-_INDEX_CHOICE = re.compile(r'return location\.protocol==="file:"\?(\w+\(`\$\{new URL\("search/'
-                           r'search_index\.js")')
+_INDEX_CHOICE = re.compile(
+    r'return location\.protocol==="file:"\?'
+    r'(\w+\(`\$\{new URL\("search/search_index\.js",\w+\.base\)\}`\)\.pipe\(\w+\(\(\)=>__index\),'
+    r'\w+\(1\)\)):')
+
+# The index as an observable that subscribes to the theme's (which inserts the
+# script) only when the reader first focuses or types into the search box.
+_LAZY = ('(function(o){{return new o.constructor(function(s){{var u,'
+         'g=function(){{u||(u=o.subscribe(s))}},'
+         'q=document.querySelector("[data-md-component=search-query]");'
+         'q&&document.activeElement!==q?(q.addEventListener("focus",g,{{once:!0}}),'
+         'q.addEventListener("input",g,{{once:!0}})):g();'
+         'return function(){{u&&u.unsubscribe()}}}})}})({index})')
 
 
 def load_index_as_script(bundle: str) -> tuple[str, int]:
-    """The theme's bundle with the search index always loaded as a script; (text, changes).
+    """The theme's bundle: the index always as a script, loaded on the search box's first use.
+
+    Every page fetched the 0.68 MB index whether or not its reader searched;
+    now the script is inserted when the search box first gets the focus (a
+    click on it, the search icon, or the theme's keyboard shortcut) or input.
 
     >>> js = ('function ks(){return location.protocol==="file:"?'
-    ...       '_t(`${new URL("search/search_index.js",b)}`)')
-    >>> load_index_as_script(js)
-    ('function ks(){return true?_t(`${new URL("search/search_index.js",b)}`)', 1)
+    ...       '_t(`${new URL("search/search_index.js",Or.base)}`).pipe(m(()=>__index),Z(1)):'
+    ...       'ze(new URL("search/search_index.json",Or.base))}')
+    >>> out, n = load_index_as_script(js)
+    >>> n, out.startswith('function ks(){return true?(function(o){return new o.constructor(')
+    (1, True)
+    >>> '.pipe(m(()=>__index),Z(1)))' in out
+    True
+    >>> out.endswith(':ze(new URL("search/search_index.json",Or.base))}')
+    True
     """
-    return _INDEX_CHOICE.subn(r"return true?\1", bundle)
+    return _INDEX_CHOICE.subn(lambda m: "return true?" + _LAZY.format(index=m.group(1)) + ":",
+                              bundle)
 
 
 def _single_search_index(site: str) -> int:
