@@ -104,7 +104,11 @@ MAX_NOTEBOOK_PAGE = 500_000
 # CommonHTML with their MathML) and remove MathJax's JavaScript (0.6 MB); every page's
 # transfer is smaller (no MathJax), the folder is larger; plus the examples bundle
 # (downloads/adaptivebook-examples.zip, 1.17 MB: the notebooks with their figures).
-MAX_SITE = 13_500_000
+# Issues 25 and 28 added pages, not weight per page: four API pages (laws.registry,
+# laws.regulation_claims, sim.fused, apps.lab: 0.45 MB typeset), the how-to "Write your own
+# law" (0.14 MB), four handouts, the explorer's static figures in notebooks 05-07; measured
+# 14.25 MB in all (12.96 MB without the examples bundle).
+MAX_SITE = 14_500_000
 HEAVY_PAGES = ("errata.html", "theory-tracking.html", "limitations.html")
 HIRES = 2  # notebook figures: pixels per CSS px (docs/_hooks/notebooks.py, hires_figures)
 
