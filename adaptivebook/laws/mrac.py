@@ -699,7 +699,9 @@ def _ells(loop, theta_l, b_l):
     b_l = check_real(b_l, "b_l")
     if b_l == 0:
         raise InputError("b_l must be nonzero (the ideal gains divide by it)")
-    return np.atleast_1d(np.asarray(theta_l, float)).ravel(), b_l
+    q = _law(_parts(loop)["controller"]).q
+    theta_l = check_real_array(np.atleast_1d(theta_l), "theta_l", shape=(q,))
+    return theta_l.ravel(), b_l
 
 
 class _Pieces:

@@ -66,6 +66,7 @@ from ..core.validation import (
     InputError,
     check_positive,
     check_real,
+    check_real_array,
     check_vector,
     user_stacklevel,
 )
@@ -934,7 +935,14 @@ def _ells(res, l_theta, l_b, need_b=True):
         if b is None:
             raise ValueError("give l_b: the plant does not carry b(t)")
         l_b = b.closest_to_zero(0.0, float(res.time[-1]))
-    return np.atleast_1d(np.asarray(l_theta, float)), (float(l_b) if need_b else None)
+    q = _core(info["controller"]).q
+    l_theta = check_real_array(np.atleast_1d(l_theta), "l_theta", shape=(q,))
+    if need_b:
+        l_b = check_real(l_b, "l_b", "the congealed ell_b of the proof's V")
+        if l_b == 0:
+            raise InputError("l_b=0: ell_b is a congealed value of b(t), nonzero (V contains "
+                             "1/ell_b; Assumption 2)")
+    return l_theta, (float(l_b) if need_b else None)
 
 
 def lyapunov(res, l_theta=None, l_b=None) -> np.ndarray:
