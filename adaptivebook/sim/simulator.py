@@ -290,10 +290,20 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
         (decided from the inputs alone, ``integration.sundials.plan``); ``"scipy"``:
         LSODA (or ``method``) with a Python right-hand side. ``res.backend`` and
         ``res.backend_reason`` say which ran and why.
+    xr0 : array_like, optional
+        The reference's initial state (tracking and MRAC loops; default zero). ``xm0``
+        is MRAC's 0.2 name of it, ``params={"ref_x0": ...}`` tracking's.
+    theta_l, b_l : array_like and float, optional
+        The congealed constants a law builds its run's claims on (MRAC's ``V`` and
+        ``L``; default the nominal values of the plant's signals).
+
+    Every run of a law that integrates its dissipation identity is checked against it
+    before it is returned (``Law.certify``): a broken identity is redone on scipy when
+    ``backend="auto"`` ran CVODES (and ``res.backend_reason`` says so), else it raises.
 
     Returns
     -------
-    control.TimeResponseData
+    SimulationResult
         Outputs and states of the loop; ``res.nfev`` (right-hand-side calls),
         ``res.segments`` (one dict per segment), ``res.segment_of`` (segment of
         each sample) and ``res.wall_time`` are attached.
