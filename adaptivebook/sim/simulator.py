@@ -297,13 +297,9 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
         The congealed constants a law builds its run's claims on (MRAC's ``V`` and
         ``L``; default the nominal values of the plant's signals).
 
-    Every run of a law that integrates its dissipation identity is checked against it
-    before it is returned (``Law.certify``): a broken identity is redone on scipy when
-    ``backend="auto"`` ran CVODES (and ``res.backend_reason`` says so), else it raises.
-
     Returns
     -------
-    SimulationResult
+    adaptivebook.core.results.SimulationResult
         Outputs and states of the loop; ``res.nfev`` (right-hand-side calls),
         ``res.segments`` (one dict per segment), ``res.segment_of`` (segment of
         each sample) and ``res.wall_time`` are attached.
@@ -312,6 +308,12 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
     ------
     SimulationError
         When the solver fails or a signal becomes non-finite, with the time.
+
+    Notes
+    -----
+    Every run of a law that integrates its dissipation identity is checked against it
+    before it is returned (``Law.certify``): a broken identity is redone on scipy when
+    ``backend="auto"`` ran CVODES (``res.backend_reason`` says so); otherwise it raises.
 
     Examples
     --------
