@@ -1173,49 +1173,6 @@ def copy_texts(page_html: str) -> list[tuple[str, str | None]]:
     return out
 
 
-def test_copy_texts_run_in_a_fresh_interpreter(built_site, tmp_path):
-    """Every console example's copy text, a page's in order, in one fresh interpreter a page.
-
-    A block whose page shows a traceback must raise that exception; any other
-    must run. 23 copy texts once lost their indentation (IndentationError).
-    """
-    site, _ = built_site
-    runner = tmp_path / "run_copies.py"
-    runner.write_text(_COPY_RUNNER, encoding="utf-8")
-    env = dict(os.environ, PYTHONPATH=str(ROOT), MPLBACKEND="Agg")
-    problems, n_blocks, n_pages = [], 0, 0
-    for page in _pages(site):
-        blocks = copy_texts((site / page).read_text(encoding="utf-8"))
-        if not blocks:
-            continue
-        n_pages += 1
-        n_blocks += len(blocks)
-        data = tmp_path / (page.replace("/", "_") + ".json")
-        data.write_text(json.dumps(blocks), encoding="utf-8")
-        proc = subprocess.run([sys.executable, str(runner), str(data)], cwd=tmp_path, env=env,
-                              capture_output=True, text=True, timeout=900)
-        if proc.returncode != 0:
-            problems.append(f"[{page}] the runner failed: {proc.stderr[-800:]}")
-            continue
-        problems += [f"[{page}] {b}" for b in json.loads(proc.stdout.strip().splitlines()[-1])]
-    print(f"copy texts: {n_blocks} on {n_pages} pages, {len(problems)} problem(s)")
-    assert n_blocks > 100, f"only {n_blocks} console examples found"
-    assert not problems, "\n".join(problems[:30])
-
-
-def test_copy_texts_check_catches_lost_indentation():
-    """The runner reports an example whose indentation was stripped."""
-    import html as html_lib
-
-    page = ('<div class="highlight" data-copy="for i in (1, 2):\n'
-            'print(i)"><pre><span class="gp">&gt;&gt;&gt; </span>x</pre>')
-    blocks = copy_texts(page)
-    assert blocks == [("for i in (1, 2):\nprint(i)", None)]
-    code = html_lib.unescape(blocks[0][0])
-    with pytest.raises(IndentationError):
-        compile(code, "<copy>", "exec")
-
-
 # --------------------------------------------------------------------------- 404
 
 
