@@ -81,7 +81,7 @@ def _real(value) -> float | None:
 class Spec:
     """What one constant must be (see :func:`number`, :func:`integer`, :func:`numbers`)."""
 
-    kind: str
+    form: str
     size: int | None = None
     positive: bool = False
     nonnegative: bool = False
@@ -100,7 +100,7 @@ class Spec:
                 "numbers": ("a number or " if self.broadcast else "")
                 + ("a list of numbers" if self.size is None else f"a list of {self.size} numbers"),
                 "choice": "one of " + ", ".join(repr(o) for o in self.options),
-                "rows": f"a list of rows of {self.size} numbers"}[self.kind]
+                "rows": f"a list of rows of {self.size} numbers"}[self.form]
         bounds = []
         if self.positive:
             bounds.append("> 0")
@@ -113,7 +113,7 @@ class Spec:
         if self.high is not None:
             bounds.append(f"<= {self.high:g}")
         if bounds:
-            what += (", each " if self.kind == "numbers" else ", ") + " and ".join(bounds)
+            what += (", each " if self.form == "numbers" else ", ") + " and ".join(bounds)
         if self.increasing:
             what += ", increasing"
         if self.none:
@@ -135,21 +135,21 @@ class Spec:
 
     def parse(self, value):
         """The constant, normalised (tuple for lists); raises ``ValueError`` with the reason."""
-        if isinstance(value, str) and self.kind != "choice":
+        if isinstance(value, str) and self.form != "choice":
             value = _literal(value)
         if value is None:
             if self.none:
                 return None
             raise ValueError("it is None")
-        if self.kind == "choice":
+        if self.form == "choice":
             if value not in self.options:
                 raise ValueError(f"{value!r} is not one of them")
             return value
-        if self.kind in ("number", "integer"):
+        if self.form in ("number", "integer"):
             v = _real(value)
             if v is None:
                 raise ValueError(f"got {type(value).__name__} {value!r}, not a finite number")
-            if self.kind == "integer":
+            if self.form == "integer":
                 if v != int(v):
                     raise ValueError(f"{value!r} is not a whole number")
                 v = int(v)
@@ -157,7 +157,7 @@ class Spec:
             if problem:
                 raise ValueError(problem)
             return v
-        if self.kind == "rows":
+        if self.form == "rows":
             if isinstance(value, str) or not isinstance(value, Sequence | np.ndarray) or not len(
                     value):
                 raise ValueError(f"got {type(value).__name__} {value!r}")
@@ -377,7 +377,7 @@ def fmt(value, digits: int = 4) -> str:
 
 @dataclass
 class _Item:
-    kind: str  # "identity", "claim", "observation"
+    role: str  # "identity", "claim", "observation"
     what: str
     ok: bool
     detail: str
@@ -438,16 +438,16 @@ class Checks:
     def failures(self) -> list:
         """The items that are asserted and fail."""
         return [i for i in self.items
-                if not i.ok and (i.kind == "identity" or (i.kind == "claim" and self.applies))]
+                if not i.ok and (i.role == "identity" or (i.role == "claim" and self.applies))]
 
     def lines(self) -> list:
         """One line per item."""
         out = []
         for i in self.items:
             d = f" ({i.detail})" if i.detail else ""
-            if i.kind == "observation":
+            if i.role == "observation":
                 out.append(("observed: " if i.ok else "not observed on this run: ") + i.what + d)
-            elif i.kind == "claim" and not self.applies:
+            elif i.role == "claim" and not self.applies:
                 out.append(f"not claimed (measured): {i.what}: {'yes' if i.ok else 'no'}{d}")
             else:
                 out.append(("holds: " if i.ok else "FAILS: ") + i.what + d)
@@ -455,7 +455,7 @@ class Checks:
 
     def summary(self) -> str:
         """The last line: what was asserted, or why the theorem's claims were not."""
-        claims = [i for i in self.items if i.kind == "claim"]
+        claims = [i for i in self.items if i.role == "claim"]
         if not self.applies:
             broken = "; ".join(k + " is broken" + (f" ({d})" if d else "") for k, d in self.broken)
             bad = sum(not i.ok for i in claims)
@@ -465,7 +465,7 @@ class Checks:
         if fails:
             return f"{len(fails)} assertion(s) FAILED: " + "; ".join(
                 i.what + (f" ({i.detail})" if i.detail else "") for i in fails)
-        n = sum(i.kind != "observation" for i in self.items)
+        n = sum(i.role != "observation" for i in self.items)
         return f"all assertions passed ({n}: the identities and the claims of {self.theorem})"
 
     def finish(self) -> str:
