@@ -125,10 +125,16 @@ def from_sympy(expr, mapping: dict):
 
 def compiler() -> str | None:
     """The C compiler used for compiled functions (``$CC``, ``gcc``, ``cc``), or None."""
-    for cc in (os.environ.get("CC"), "gcc", "cc", "clang"):
-        if cc and shutil.which(cc):
-            return shutil.which(cc)
-    return None
+    key = (os.environ.get("CC"), os.environ.get("PATH"))
+    if key not in _COMPILERS:
+        _COMPILERS.clear()
+        _COMPILERS[key] = next((shutil.which(cc) for cc in (key[0], "gcc", "cc", "clang")
+                                if cc and shutil.which(cc)), None)
+    return _COMPILERS[key]
+
+
+#: the compiler found for ``($CC, $PATH)``, so that a run does not search the PATH
+_COMPILERS: dict = {}
 
 
 def cache_dir() -> Path:
@@ -208,14 +214,7 @@ def _verified(so: Path, manifest: Path, source_hash: str) -> bytes | None:
 
 def _load(name: str, data: bytes) -> ca.Function:
     """Load verified library bytes from a private copy (the cached file may change meanwhile)."""
-    fd, path = tempfile.mkstemp(suffix=".so", prefix=f"{name}_")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        return ca.external(name, path)
-    finally:
-        with contextlib.suppress(OSError):
-            os.unlink(path)
+    return private_copy(name, data, lambda path: ca.external(name, path))
 
 
 def _probe_inputs(f: ca.Function) -> list:
@@ -349,32 +348,43 @@ def compile_library(f: ca.Function, *extra: ca.Function) -> ca.Function | None:
 def _compile(f: ca.Function, extra: tuple = ()) -> ca.Function | None:
     """``f`` as generated C compiled into a shared library, cached by content; None on failure.
 
+    The C source is CasADi's code generation of ``f`` (and ``extra``); the
+    library is built, verified and cached by :func:`build_cached`.
+    """
+    gen = ca.CodeGenerator(f"{f.name()}.c", {"with_header": False})
+    gen.add(f)
+    for g in extra:
+        gen.add(g)
+    return build_cached(f.name(), gen.dump(), lambda data: _works(f, data))
+
+
+def build_cached(name: str, source: str, check, flags=("-O1",)):
+    """The object ``check`` makes of the library compiled from ``source``; None on failure.
+
     The cache keeps ``NAME_KEY.so`` and ``NAME_KEY.json``: the SHA-256 of the
-    generated C source and of the library. A library is loaded only when both
-    match (a damaged or swapped file is rebuilt, never loaded); a cache that
-    cannot be written (a file in its place, read-only) gives the interpreted
-    graph with a warning. A new library is loaded and called once, against the
-    graph, before its manifest is written: a compiler that exits 0 but writes
-    junk gives the interpreted graph with a warning and leaves no manifest (a
-    cached library that no longer loads is rebuilt). The compiler runs in a
-    process group of its own, ended whole if the compile is interrupted.
+    C source (and the compiler flags) and of the library. A library is loaded
+    only when both match (a damaged or swapped file is rebuilt, never loaded);
+    a cache that cannot be written (a file in its place, read-only) gives None
+    with a warning. A new library is loaded and called once by ``check(bytes)``
+    (``(object, "")`` or ``(None, why)``) before its manifest is written: a
+    compiler that exits 0 but writes junk gives None with a warning and leaves
+    no manifest (a cached library that no longer loads is rebuilt). The
+    compiler runs in a process group of its own, ended whole if the compile is
+    interrupted.
     """
     cc = compiler()
     if cc is None:
         return None
-    cname = f"{f.name()}.c"
-    gen = ca.CodeGenerator(cname, {"with_header": False})
-    gen.add(f)
-    for g in extra:
-        gen.add(g)
-    source = gen.dump()
-    source_hash = _sha256(source.encode())
+    flags = tuple(flags)
+    cname = f"{name}.c"
+    source_hash = _sha256((source if flags == ("-O1",) else
+                           source + "\n/* flags: " + " ".join(flags) + " */").encode())
     d = cache_dir()
-    so = d / f"{f.name()}_{source_hash[:24]}.so"
+    so = d / f"{name}_{source_hash[:24]}.so"
     manifest = so.with_suffix(".json")
     data = _verified(so, manifest, source_hash)
     if data is not None:
-        lib, _ = _works(f, data)
+        lib, _ = check(data)
         if lib is not None:
             return lib
     lib = None
@@ -383,15 +393,15 @@ def _compile(f: ca.Function, extra: tuple = ()) -> ca.Function | None:
         with tempfile.TemporaryDirectory(dir=d) as tmp:
             (Path(tmp) / cname).write_text(source)
             tmp_so = Path(tmp) / so.name
-            code = _run_compiler([cc, "-O1", "-fPIC", "-shared", str(Path(tmp) / cname),
+            code = _run_compiler([cc, *flags, "-fPIC", "-shared", str(Path(tmp) / cname),
                                   "-o", str(tmp_so), "-lm"])
             if code != 0:
                 return None
             data = _read_regular(tmp_so)
-            lib, why = _works(f, data) if data is not None else (None, "it is missing")
+            lib, why = check(data) if data is not None else (None, "it is missing")
             if lib is None:
                 warnings.warn(f"the C compiler {cc} exited 0 but its library for "
-                              f"{f.name()!r} is not usable ({why}); using the interpreted "
+                              f"{name!r} is not usable ({why}); using the interpreted "
                               "graph, and caching nothing (check $CC)", RuntimeWarning,
                               stacklevel=4)
                 return None
@@ -410,6 +420,21 @@ def _compile(f: ca.Function, extra: tuple = ()) -> ca.Function | None:
                       RuntimeWarning, stacklevel=4)
         return None
     return lib
+
+
+def private_copy(name: str, data: bytes, load):
+    """``load(path)`` of verified library bytes written to a private file, removed after.
+
+    The cached file may change meanwhile; a loaded library stays mapped.
+    """
+    fd, path = tempfile.mkstemp(suffix=".so", prefix=f"{name}_")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        return load(path)
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(path)
 
 
 class Function:

@@ -61,7 +61,7 @@ __all__ = ["BACKENDS", "DEFAULT_TOLERANCES", "check_backend", "plan", "tolerance
            "unsupported", "integrate", "dispatch", "Unavailable", "PEAK_RTOL"]
 
 #: the back ends of :func:`~adaptivebook.sim.simulator.simulate`
-BACKENDS = ("scipy", "sundials", "auto")
+BACKENDS = ("scipy", "sundials", "native", "auto")
 #: ``(rtol, atol)`` of each back end when ``simulate`` is given none. CVODES controls an RMS
 #: norm of the error and LSODA its largest component, so equal numbers are not equal
 #: accuracy: measured on 13 loops (benchmarks/RESULTS.md), CVODES at 1e-11/1e-18 matches or
@@ -69,7 +69,8 @@ BACKENDS = ("scipy", "sundials", "auto")
 #: 1e-10 the identity of an exact tracking run was 13x worse); atol 1e-18 because CVODES'
 #: error in the 1e-12 tail of Section V is set by atol (x(10): 3-9e-4 relative at 1e-16,
 #: 4e-6 at 1e-18)
-DEFAULT_TOLERANCES = {"scipy": (1e-9, 1e-14), "sundials": (1e-11, 1e-18)}
+DEFAULT_TOLERANCES = {"scipy": (1e-9, 1e-14), "sundials": (1e-11, 1e-18),
+                      "native": (1e-10, 1e-18)}
 #: peaks are refined until no sample interval can hide a value this much above the maximum
 PEAK_RTOL = 1e-6
 #: sub-intervals of one refinement step
@@ -101,7 +102,7 @@ def check_backend(backend) -> str:
     >>> check_backend("cvodes")
     Traceback (most recent call last):
     ...
-    ValueError: backend='cvodes' must be one of 'scipy', 'sundials', 'auto'
+    ValueError: backend='cvodes' must be one of 'scipy', 'sundials', 'native', 'auto'
     """
     if not isinstance(backend, str) or backend not in BACKENDS:
         raise ValueError(f"backend={backend!r} must be one of "
@@ -129,8 +130,16 @@ def unsupported(fused) -> str | None:
     return None
 
 
-class _Design:
-    """The CasADi pieces of one loop design: DAE, its u, the integrators (cached)."""
+class LoopExpressions:
+    """A fused loop on one segment as expressions of ``t``, its states and one vector ``p``.
+
+    ``p`` holds the loop's numbers (params, constants, the inputs that do not vary
+    on a segment) and then each signal's segment numbers (``Signal.segment_numbers``),
+    so every back end that compiles the loop takes a run's segment as one vector.
+    Sets ``t``, ``x``, ``p``, ``ode`` (:math:`\\dot x`), ``dq`` (the two dissipation
+    integrands), ``u``, ``tv`` (:math:`|\\dot u|` and :math:`|\\dot x_i|`, whose integrals
+    bound the peaks between samples), ``nx``, ``np`` and ``u_fn``.
+    """
 
     def __init__(self, fused, ta, tb, quad: bool):
         g = fused.fn.graph
@@ -156,23 +165,18 @@ class _Design:
         p = ca.vertcat(rest, *zs)
         self.np = p.numel()
         out = g(ca.vertcat(t, x, *entries))
-        ode = out[:nx]
-        u = out[nx + 2]
-        du = ca.jtimes(u, ca.vertcat(t, x), ca.vertcat(1, ode))
-        tv = ca.vertcat(ca.fabs(du), ca.fabs(ode))  # total variation of u and of the states
+        self.t, self.x, self.p = t, x, p
+        self.ode = out[:nx]
+        self.dq = out[nx:nx + 2]
+        u = self.u = out[nx + 2]
+        du = ca.jtimes(u, ca.vertcat(t, x), ca.vertcat(1, self.ode))
+        self.tv = ca.vertcat(ca.fabs(du), ca.fabs(self.ode))  # total variation of u and states
         self.nq = 2 if quad else 0
-        self.nxa = nx + self.nq  # the states CVODES integrates: loop, then the two integrands
-        qx = ca.SX.sym("q", self.nq)
-        xa = ca.vertcat(x, qx)
-        odea = ca.vertcat(ode, out[nx:nx + 2]) if quad else ode
+        self.nxa = nx + self.nq  # the states integrated: loop, then the two integrands
         self.u_fn = engine.Function._from_casadi(ca.Function("u", [ca.vertcat(t, x, p)], [u]))
-        # scaled time: t = a + h tau on tau in [0, 1], so that one integrator with the output
-        # grid tau = 1/M, ..., 1 serves every piece [a, a + h] of M equal sample intervals
-        tau, a, h = ca.SX.sym("tau"), ca.SX.sym("a"), ca.SX.sym("h")
-        sub = ca.substitute([odea, tv], [t], [a + h * tau])
-        self.dae = {"t": tau, "x": xa, "p": ca.vertcat(a, h, p), "ode": h * sub[0],
-                    "quad": h * sub[1]}
-        self.dae_fn = _compiled_dae(self.dae)
+        #: the factor on an integrated total variation that keeps the peak bound an upper
+        #: bound (1 for CVODES' quadratures; the native back end sets its own)
+        self.tv_safety = 1.0
         fm = self.u_fn.graph.map(_SUB + 1)
         self._ref_in = np.zeros((_SUB + 1) * (1 + nx + self.np))
         self._ref_out = np.zeros(_SUB + 1)
@@ -180,7 +184,6 @@ class _Design:
         self._ref_buf.set_arg(0, memoryview(self._ref_in))
         self._ref_buf.set_res(0, memoryview(self._ref_out))
         self._ref_fm = fm
-        self.segments: OrderedDict = OrderedDict()
 
     def u_at(self, ts, xs, p) -> np.ndarray:
         """The controller's u at samples ``ts`` (states ``xs``, numbers ``p``), shape (1, T).
@@ -210,6 +213,24 @@ class _Design:
                 raise Unavailable(f"{_name(sig)}(t) changed its number of segment values")
             parts.append(nums)
         return np.concatenate(parts)
+
+
+class _Design(LoopExpressions):
+    """The CasADi pieces of one loop design: the DAE in scaled time, its integrators (cached)."""
+
+    def __init__(self, fused, ta, tb, quad: bool):
+        super().__init__(fused, ta, tb, quad)
+        qx = ca.SX.sym("q", self.nq)
+        xa = ca.vertcat(self.x, qx)
+        odea = ca.vertcat(self.ode, self.dq) if quad else self.ode
+        # scaled time: t = a + h tau on tau in [0, 1], so that one integrator with the output
+        # grid tau = 1/M, ..., 1 serves every piece [a, a + h] of M equal sample intervals
+        tau, a, h = ca.SX.sym("tau"), ca.SX.sym("a"), ca.SX.sym("h")
+        sub = ca.substitute([odea, self.tv], [self.t], [a + h * tau])
+        self.dae = {"t": tau, "x": xa, "p": ca.vertcat(a, h, self.p), "ode": h * sub[0],
+                    "quad": h * sub[1]}
+        self.dae_fn = _compiled_dae(self.dae)
+        self.segments: OrderedDict = OrderedDict()
 
     def piece(self, M, opts_key, opts):
         """The integrator over ``M`` equal sample intervals (built once, then reused)."""
@@ -400,20 +421,24 @@ def _bounds(s, tv):
     return 0.5 * (a[..., :-1] + a[..., 1:] + tv)
 
 
-def _refine_peaks(d, times, states, tvs, pars, okey, opts, peak_rtol):
-    """Re-integrate the sample intervals that can hide a larger |u| or |x_i| (module doc)."""
+def _refine_peaks(d, times, states, tvs, pars, okey, opts, peak_rtol, us=None):
+    """Re-integrate the sample intervals that can hide a larger |u| or |x_i| (module doc).
+
+    ``us``: u at the samples of each segment, if the integrator gave it.
+    """
     nx = d.nx
     # the tracked signals at the samples: u, then the states
-    sizes = [ts.size for ts in times]
-    P = np.hstack([np.broadcast_to(p[:, None], (p.size, n)) for p, n in zip(pars, sizes)])
-    U = d.u_at(np.concatenate(times), np.hstack([xs[:nx] for xs in states]), P)[0]
-    vals = [np.vstack([u[None, :], xs[:nx]])
-            for u, xs in zip(np.split(U, np.cumsum(sizes)[:-1]), states)]
+    if us is None:
+        sizes = [ts.size for ts in times]
+        P = np.hstack([np.broadcast_to(p[:, None], (p.size, n)) for p, n in zip(pars, sizes)])
+        U = d.u_at(np.concatenate(times), np.hstack([xs[:nx] for xs in states]), P)[0]
+        us = np.split(U, np.cumsum(sizes)[:-1])
+    vals = [np.vstack([u[None, :], xs[:nx]]) for u, xs in zip(us, states)]
     peak = np.max(np.abs(np.concatenate(vals, axis=1)), axis=1)
     # candidate intervals: (segment, start, length, state at the start)
     cand = []
     for k, (ts, xs, v, tv) in enumerate(zip(times, states, vals, tvs)):
-        excess = np.max(_bounds(v, tv) / np.maximum(peak[:, None], 1e-300), axis=0)
+        excess = np.max(_bounds(v, d.tv_safety * tv) / np.maximum(peak[:, None], 1e-300), axis=0)
         for j in np.flatnonzero(excess > 1 + peak_rtol):
             cand.append((excess[j], k, ts[j], ts[j + 1] - ts[j], xs[:, j]))
     cand = [c[1:] for c in sorted(cand, key=lambda c: -c[0])[:_MAX_CAND]]
@@ -439,7 +464,7 @@ def _refine_peaks(d, times, states, tvs, pars, okey, opts, peak_rtol):
             peak = np.maximum(peak, np.max(np.abs(v), axis=1))
         cand = []
         for k, ts, xs, v, tv, hs in found:
-            excess = np.max(_bounds(v, tv) / np.maximum(peak[:, None], 1e-300), axis=0)
+            excess = np.max(_bounds(v, d.tv_safety * tv) / np.maximum(peak[:, None], 1e-300), axis=0)
             if hs * _SUB < 1e-15 * max(1.0, abs(ts[0])):
                 continue  # below the resolution of t
             for j in np.flatnonzero(excess > 1 + peak_rtol):
@@ -456,7 +481,9 @@ def plan(backend, fused, method=None, dense_per_step=None, max_step=math.inf,
     """``(back end to try first, why)`` from the inputs alone (never from timing).
 
     ``"auto"`` (the default of :func:`~adaptivebook.sim.simulator.simulate`)
-    takes CVODES for a fused loop whose signals all have expressions, unless an
+    takes the native back end (:mod:`~adaptivebook.integration.native`: the
+    whole run in compiled C) where a C compiler exists, else CVODES, for a fused
+    loop whose signals all have expressions, unless an
     option names scipy's integration (``method``, ``dense_per_step`` or a
     finite ``max_step``) or the law says why scipy suits
     the run better (``law_why``, from ``Law.flip_expected``). Measured on 13
@@ -494,6 +521,16 @@ def plan(backend, fused, method=None, dense_per_step=None, max_step=math.inf,
         unused = [name for name, value in (("method", method), ("dense_per_step", dense_per_step))
                   if value is not None]
         note = f" ({' and '.join(unused)}: scipy's, not used)" if unused else ""
+        if backend in ("auto", "native"):
+            from . import native
+
+            no = native.available()
+            if no is None:
+                return "native", ("native: Dormand-Prince 5(4) in C on the fused loop graph, "
+                                  "CVODES if the run turns stiff" + note)
+            if backend == "native":
+                return "sundials", f"CVODES because {no}" + note
+            return "sundials", f"CVODES (BDF, exact Jacobian) on the fused loop graph ({no})" + note
         return "sundials", "CVODES (BDF, exact Jacobian) on the fused loop graph" + note
     return "scipy", f"scipy because {why}"
 
@@ -516,25 +553,34 @@ def dispatch(backend, fused, X0, cuts, scipy_integrate, *, method=None, rtol=Non
     """Run the chosen back end: ``(out, ran, why, (rtol, atol, method))``.
 
     ``out`` is what the back end's integrator returned, ``ran`` the back end that ran
-    (``"sundials"`` or ``"scipy"``), ``why`` the reason, then the tolerances and the
-    method that ran (``"CVODES-BDF"`` on sundials).
+    (``"native"``, ``"sundials"`` or ``"scipy"``), ``why`` the reason, then the
+    tolerances and the method that ran (``"DOPRI5"`` native, ``"CVODES-BDF"``).
 
     ``fused`` is the loop's ``FusedGraph`` (``None`` on the routed or generic
     paths); ``scipy_integrate(rtol, atol)`` runs the scipy back end. The first
-    back end comes from :func:`plan`; a CVODES failure runs scipy and the reason
-    says why. ``rtol``/``atol`` ``None``: each back end's own default
-    (:data:`DEFAULT_TOLERANCES`); ``dense_per_step`` is scipy's (CVODES finds
-    peaks from total-variation bounds instead).
+    back end comes from :func:`plan`; a native failure (a stiff run, a spent
+    budget) runs CVODES, a CVODES failure runs scipy, and the reason says why.
+    ``rtol``/``atol`` ``None``: each back end's own default
+    (:data:`DEFAULT_TOLERANCES`); ``dense_per_step`` is scipy's (the compiled back
+    ends find peaks from total-variation bounds instead). The native step budget
+    per segment is 20 ``max_steps`` (explicit steps are cheaper than CVODES' steps).
     """
+    from . import native
+
     first, why = plan(backend, fused, method, dense_per_step, options.get("max_step", math.inf),
                       law_why)
-    if first == "sundials":
-        rt, at = tolerances("sundials", rtol, atol)
+    order = {"native": ("native", "sundials"), "sundials": ("sundials",)}.get(first, ())
+    for name in order:
+        rt, at = tolerances(name, rtol, atol)
         try:
-            out = integrate(fused, X0, cuts, rtol=rt, atol=at, **options)
+            if name == "native":
+                out = native.integrate(fused, X0, cuts, rtol=rt, atol=at,
+                                       **{**options, "max_steps": 20 * options["max_steps"]})
+            else:
+                out = integrate(fused, X0, cuts, rtol=rt, atol=at, **options)
         except Unavailable as err:
-            why = f"scipy because {err}"
+            why = (f"CVODES because {err}" if name == "native" else f"scipy because {err}")
         else:
-            return out, "sundials", why, (rt, at, "CVODES-BDF")
+            return out, name, why, (rt, at, "DOPRI5" if name == "native" else "CVODES-BDF")
     rt, at = tolerances("scipy", rtol, atol)
     return scipy_integrate(rt, at), "scipy", why, (rt, at, method or "LSODA")
