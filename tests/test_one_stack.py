@@ -398,6 +398,8 @@ def test_the_exact_tracking_stiffening_horizon_is_said_before_the_run(monkeypatc
     sim = sys.modules["adaptivebook.sim.simulator"]  # the one pipeline runs every loop kind
     monkeypatch.setattr(sim, "integrate", lambda *a, **k: (_ for _ in ()).throw(Ran()))
     monkeypatch.setattr(sim._sundials, "integrate", lambda *a, **k: (_ for _ in ()).throw(Ran()))
+    native = sys.modules["adaptivebook.integration.native"]
+    monkeypatch.setattr(native, "integrate", lambda *a, **k: (_ for _ in ()).throw(Ran()))
     sys_ = ab.scalar_system()
     ref = tracking.sine_reference(1, [0.5], [1.0])
     plant = sys_.plant(theta=1.0, b=1.0)

@@ -66,7 +66,7 @@ def test_paper_loop_segments(loops):
     res = ab.simulate(loops["Theorem2"], tf=2.5, x0=X0)
     cuts = [s["t0"] for s in res.segments] + [res.segments[-1]["t1"]]
     np.testing.assert_allclose(cuts, [0.0, math.pi / 3, 2 * math.pi / 3, 2.5], atol=1e-12)
-    method = {"scipy": "LSODA", "sundials": "CVODES-BDF"}[res.backend]
+    method = {"scipy": "LSODA", "sundials": "CVODES-BDF", "native": "DOPRI5 (C)"}[res.backend]
     assert all(s["method"] == method and s["nfev"] > 0 for s in res.segments)
     assert res.nfev == sum(s["nfev"] for s in res.segments)
 

@@ -178,20 +178,22 @@ def test_mrac_run_agrees(switching):
 
 # ----------------------------------------------------------------------------- the default
 def test_the_default_back_end_is_compiled_with_its_own_tolerances(section5):
-    """``backend="auto"``: CVODES at (1e-10, 1e-18); given tolerances are used as given."""
+    """``backend="auto"``: native (else CVODES) at its own defaults; given ones used as given."""
+    from adaptivebook.integration import native
+
+    first = "native" if native.available() is None else "sundials"
     loop = ab.paper.section5_loops(which=("Theorem2",))["Theorem2"]
     ref = section5["Theorem2"][0]  # scipy at rtol 1e-11, atol 1e-20
     auto = ab.simulate(loop, tf=ab.paper.TF, x0=ab.paper.X0)
     sci = ab.simulate(loop, tf=ab.paper.TF, x0=ab.paper.X0, backend="scipy")
-    assert (auto.backend, auto.rtol, auto.atol) == ("sundials",
-                                                    *sundials.DEFAULT_TOLERANCES["sundials"])
+    assert (auto.backend, auto.rtol, auto.atol) == (first, *sundials.DEFAULT_TOLERANCES[first])
     assert (sci.rtol, sci.atol) == sundials.DEFAULT_TOLERANCES["scipy"]
     # the default is chosen because it is at least as accurate: x(10) and xi(10)
     for name in ("x1", "x2", "xi"):
         want = signal(ref, name)[-1]
         assert rel(signal(auto, name)[-1], want) <= rel(signal(sci, name)[-1], want), name
     given = ab.simulate(loop, tf=1.0, x0=ab.paper.X0, rtol=1e-8, atol=1e-16)
-    assert (given.backend, given.rtol, given.atol) == ("sundials", 1e-8, 1e-16)
+    assert (given.backend, given.rtol, given.atol) == (first, 1e-8, 1e-16)
     dense = ab.simulate(loop, tf=1.0, x0=ab.paper.X0, dense_per_step=5)
     assert dense.backend == "scipy" and "dense_per_step=5" in dense.backend_reason
     assert (dense.rtol, dense.atol) == sundials.DEFAULT_TOLERANCES["scipy"]
@@ -326,7 +328,7 @@ def test_user_plant_falls_back_to_scipy():
 
 def test_auto_keeps_an_explicit_scipy_method():
     loop = ab.paper.section5_loops(which=("Theorem2",))["Theorem2"]
-    assert ab.simulate(loop, tf=0.5, x0=ab.paper.X0, backend="auto").backend == "sundials"
+    assert ab.simulate(loop, tf=0.5, x0=ab.paper.X0, backend="auto").backend != "scipy"
     res = ab.simulate(loop, tf=0.5, x0=ab.paper.X0, backend="auto", method="Radau")
     assert res.backend == "scipy" and "Radau" in res.backend_reason
 

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import sys
 from pathlib import Path
 
 import casadi as ca
@@ -281,6 +282,9 @@ def integrate(fused, X0, cuts, *, rtol=DEFAULT_TOLERANCES[0], atol=DEFAULT_TOLER
     pars = [d.numbers(fused, ta, tb) for ta, tb in zip(cuts[:-1], cuts[1:])]
     Y, U, stats = d.call(X0, cuts, np.vstack(pars), [p.size for p in per],
                          np.concatenate(per), rtol, atol, max_steps)
+    if progress:  # one compiled call: said once it is done
+        print(f"  native: {len(cuts) - 1} segments to t = {cuts[-1]:.6g} s, rhs calls = "
+              f"{int(stats[:, 0].sum())}", file=sys.stderr, flush=True)
     return _finish(d, _assemble(d, cuts, per, Y, U, stats), pars, (rtol, atol, max_steps),
                    peak_rtol)
 

@@ -281,11 +281,15 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
     fast : bool
         Use the direct plant/controller routing (same equations as the
         interconnect; ``False`` calls the interconnect's own right-hand side).
-    backend : {"auto", "scipy", "sundials"}
+    backend : {"auto", "scipy", "sundials", "native"}
+        ``"native"``: a fused loop integrated whole in compiled C by an explicit
+        Dormand-Prince 5(4) pair (:mod:`adaptivebook.integration.native`; needs a C
+        compiler at run time); a run that turns stiff goes to CVODES, saying why.
         ``"sundials"``: a fused loop integrated by CVODES in compiled code
         (:mod:`adaptivebook.integration.sundials`); it falls back to scipy, saying why in
         ``res.backend_reason``, when the loop has a Python signal or CVODES fails.
-        ``"auto"`` (default): CVODES when it applies, unless ``method``,
+        ``"auto"`` (default): native where a C compiler exists, else CVODES, when they
+        apply, unless ``method``,
         ``dense_per_step`` or ``max_step`` is given or the law expects a Nussbaum flip
         (decided from the inputs alone, ``integration.sundials.plan``); ``"scipy"``:
         LSODA (or ``method``) with a Python right-hand side. ``res.backend`` and
@@ -312,8 +316,9 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
     Notes
     -----
     Every run of a law that integrates its dissipation identity is checked against it
-    before it is returned (``Law.certify``): a broken identity is redone on scipy when
-    ``backend="auto"`` ran CVODES (``res.backend_reason`` says so); otherwise it raises.
+    before it is returned (``Law.certify``): a broken identity is redone on the next back
+    end (native, then CVODES, then scipy) when ``backend="auto"`` chose it
+    (``res.backend_reason`` says so); otherwise it raises.
 
     Examples
     --------
@@ -411,15 +416,24 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
     # 8. the run's own certificate: its claimed identity, integrated with it, must hold
     broken = law.certify(res) if law else ""
     if broken:
-        if ran == "sundials" and backend == "auto":  # the other back end, said
-            again = simulate(loop, tf, x0, params=params, method=method, **asked,
-                             n_points=n_points, dense_per_step=dense_per_step,
-                             max_rhs_per_segment=max_rhs_per_segment, fallback=fallback,
-                             progress=progress, t0=t0, fast=fast, max_step=max_step,
-                             quadratures=quadratures, backend="scipy", xr0=xr0,
-                             theta_l=theta_l, b_l=b_l)
-            again.backend_reason = (f"CVODES's run failed its certificate ({broken}); rerun "
-                                    f"on scipy: {again.backend_reason}")
+        nxt = {"native": "sundials", "sundials": "scipy"}.get(ran)
+        if nxt and backend in ("auto", "native"):  # the next back end, said
+
+            def rerun(on):
+                return simulate(loop, tf, x0, params=params, method=method, **asked,
+                                n_points=n_points, dense_per_step=dense_per_step,
+                                max_rhs_per_segment=max_rhs_per_segment, fallback=fallback,
+                                progress=progress, t0=t0, fast=fast, max_step=max_step,
+                                quadratures=quadratures, backend=on, xr0=xr0,
+                                theta_l=theta_l, b_l=b_l)
+            try:
+                again = rerun(nxt)
+            except SimulationError as err:  # CVODES failed its certificate too: scipy
+                if nxt != "sundials" or getattr(err, "signal", None) != "dissipation":
+                    raise
+                again = rerun("scipy")
+            again.backend_reason = (f"the {ran} run failed its certificate ({broken}); rerun "
+                                    f"on {again.backend}: {again.backend_reason}")
             return again
         raise law.simulation_error(
             f"{broken} on the {ran} back end (rtol={rtol:g}, atol={atol:g}){why(None)}: "
