@@ -1,9 +1,11 @@
-"""Benchmark (g): the two back ends at their own default tolerances, on 15 loops.
+"""Benchmark (g): the three back ends at their own default tolerances, on 15 loops.
 
 The evidence behind ``simulate``'s default (``backend="auto"``, see
 ``adaptivebook.integration.sundials.plan``): for each loop, scipy (LSODA,
-rtol 1e-9, atol 1e-14) and sundials (CVODES, rtol 1e-11, atol 1e-18), each at
-its own defaults, interleaved, best of ``--repeat``; the accuracy of the final
+rtol 1e-9, atol 1e-14), sundials (CVODES, rtol 1e-11, atol 1e-18) and native
+(Dormand-Prince 5(4) in C, rtol 1e-10, atol 1e-18), each at its own defaults,
+interleaved, best of ``--repeat`` (``res.backend`` is printed when a back end
+handed the run on, e.g. native -> CVODES on a stiff run); the accuracy of the final
 state (median and largest relative error over the loop's states) against a
 scipy run at rtol 1e-13, atol 1e-20 (CVODES at the same tolerances when LSODA
 cannot finish it), the dissipation identity or inequality of the run (its
@@ -101,9 +103,11 @@ def main():
     warnings.simplefilter("ignore")
     load0 = os.getloadavg()
     print(f"load average before: {load0[0]:.2f}, {load0[1]:.2f}, {load0[2]:.2f}\n")
-    print("| loop | auto picks | scipy (ms) | calls | err median / max | margin | "
-          "sundials (ms) | calls | err median / max | margin | ratio |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|", flush=True)
+    names = ("scipy", "sundials", "native")
+    print("| loop | auto picks | " + " | ".join(
+        f"{b} (ms) | calls | err median / max | margin" for b in names)
+        + " | native / sundials |")
+    print("|---|---|" + "---|---|---|---|" * len(names) + "---|", flush=True)
     for name, (loop, tf, x0) in cases().items():
         if args.only not in name:
             continue
@@ -112,23 +116,24 @@ def main():
         except ab.SimulationError:
             ref = ab.simulate(loop, tf=tf, x0=x0, backend="sundials", rtol=1e-13, atol=1e-20)
         best, out = {}, {}
-        for backend in ("scipy", "sundials"):  # warm: integrators built
+        for backend in names:  # warm: integrators built
             ab.simulate(loop, tf=tf, x0=x0, backend=backend)
         for _ in range(args.repeat):
-            for backend in ("scipy", "sundials"):
+            for backend in names:
                 t0 = time.perf_counter()
                 out[backend] = ab.simulate(loop, tf=tf, x0=x0, backend=backend)
                 best[backend] = min(best.get(backend, np.inf), time.perf_counter() - t0)
         auto = ab.simulate(loop, tf=tf, x0=x0).backend
         cells = []
-        for backend in ("scipy", "sundials"):
+        for backend in names:
             r = out[backend]
             e = (np.abs(r.states[:, -1] - ref.states[:, -1])
                  / np.maximum(np.abs(ref.states[:, -1]), 1e-300))
-            cells.append(f"{best[backend] * 1e3:.1f} | {r.nfev} | {np.median(e):.1e} / "
+            ran = "" if r.backend == backend else f" (ran {r.backend})"
+            cells.append(f"{best[backend] * 1e3:.1f}{ran} | {r.nfev} | {np.median(e):.1e} / "
                          f"{e.max():.1e} | {margin(r):.1e}")
-        print(f"| {name} | {auto} | {cells[0]} | {cells[1]} | "
-              f"{best['sundials'] / best['scipy']:.2f} |", flush=True)
+        print(f"| {name} | {auto} | {' | '.join(cells)} | "
+              f"{best['native'] / best['sundials']:.2f} |", flush=True)
     load1 = os.getloadavg()
     print(f"\nload average after: {load1[0]:.2f}, {load1[1]:.2f}, {load1[2]:.2f}")
 

@@ -874,43 +874,82 @@ def run_one(study: Study, run: int, controller: str) -> tuple[dict, np.ndarray]:
     >>> row["status"], trace.shape
     ('ok', (201,))
     """
-    from ..evaluation import analysis
-    from ..sim.simulator import closed_loop, simulate
+    return run_many(study, [run], controller)[0]
 
-    p = study.params(run)
-    row = {"run": run, "seed": study.seed, "controller": controller, "status": "ok",
-           "reason": ""}
+
+def run_many(study: Study, runs: Sequence[int], controller: str) -> list:
+    """Runs of one controller, integrated as one batch: ``[(row, trace)]`` as :func:`run_one`.
+
+    Each run's loop is built and checked on its own; the runs the native back end
+    takes go through one compiled call
+    (:func:`~adaptivebook.sim.simulator.simulate_batch`), with the same numbers
+    as run by run.
+    """
+    from ..evaluation import analysis
+    from ..sim.simulator import closed_loop, simulate_batch
+
     tgrid = np.linspace(0.0, study.tf, study.trace_points)
-    trace = np.full(tgrid.size, np.nan)
-    t0 = time.perf_counter()
-    try:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            system = study.example["system"].build()
-            theta, b = _signals(p, controller)
-            ctrl = _controller(controller, system, p)
-            bound = lyapunov_bound(controller, ctrl, system, p)
-            plant = system.plant(theta=theta, b=b, name="plant")
-            # the assumptions are checked analytically in _signals (closed_loop samples b and
-            # theta on 4001 points in Python: as long as a short simulation)
-            loop = closed_loop(plant, ctrl, name=controller, check_assumptions=False)
-            res = simulate(loop, tf=study.tf, x0=p["x0"], **study.sim)
-            row.update(_merits(res, controller, bound, p, analysis))
-            trace = np.interp(tgrid, res.time, analysis.state_norm(res))
-        if caught:
-            row["reason"] = "warning: " + "; ".join(sorted({str(w.message) for w in caught}))
-    except _run_errors() as err:
-        row.update(status="failed", reason=_reason(err))
-    except Exception as err:  # a programming error: not a failed run, the caller's to see
-        if hasattr(err, "add_note"):  # Python >= 3.11
-            err.add_note(f"(raised in run {run}, controller {controller!r} of the study; "
-                         f"not recorded as a failed run: a {type(err).__name__} is a "
-                         "programming error in the library or the caller's code, not a failure "
-                         f"of the run. Reproduce: studies.run_one(study, {run}, "
-                         f"{controller!r}))")
-        raise
-    row["wall_s"] = time.perf_counter() - t0
-    return row, trace
+    todo = []  # (row, trace, p, bound, caught warnings, start time) of each run
+    jobs, where = [], []
+    for run in runs:
+        p = study.params(run)
+        row = {"run": run, "seed": study.seed, "controller": controller, "status": "ok",
+               "reason": ""}
+        t0 = time.perf_counter()
+        entry = [row, np.full(tgrid.size, np.nan), p, None, [], t0]
+        todo.append(entry)
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                system = study.example["system"].build()
+                theta, b = _signals(p, controller)
+                ctrl = _controller(controller, system, p)
+                entry[3] = lyapunov_bound(controller, ctrl, system, p)
+                plant = system.plant(theta=theta, b=b, name="plant")
+                # the assumptions are checked analytically in _signals (closed_loop samples b
+                # and theta on 4001 points in Python: as long as a short simulation)
+                loop = closed_loop(plant, ctrl, name=controller, check_assumptions=False)
+            entry[4] = list(caught)
+            jobs.append(dict(loop=loop, tf=study.tf, x0=p["x0"], **study.sim))
+            where.append(entry)
+        except _run_errors() as err:
+            row.update(status="failed", reason=_reason(err))
+        except Exception as err:
+            _note(err, run, controller)
+            raise
+        row["wall_s"] = time.perf_counter() - t0
+    for entry, (res, sim_caught) in zip(where, simulate_batch(jobs, record=True)):
+        row, _, p, bound, caught, t0 = entry
+        t1 = time.perf_counter()
+        try:
+            with warnings.catch_warnings(record=True) as more:
+                warnings.simplefilter("always")
+                if isinstance(res, Exception):
+                    raise res
+                row.update(_merits(res, controller, bound, p, analysis))
+                entry[1] = np.interp(tgrid, res.time, analysis.state_norm(res))
+            caught = caught + sim_caught + list(more)
+            if caught:
+                row["reason"] = "warning: " + "; ".join(sorted({str(w.message)
+                                                                 for w in caught}))
+        except _run_errors() as err:
+            row.update(status="failed", reason=_reason(err))
+        except Exception as err:
+            _note(err, row["run"], controller)
+            raise
+        # this run's share: its build, its simulation (its part of a batch) and its merits
+        row["wall_s"] += (time.perf_counter() - t1) + getattr(res, "wall_time", 0.0)
+    return [(e[0], e[1]) for e in todo]
+
+
+def _note(err, run, controller):
+    """A programming error is not a failed run: say which run raised it, and re-raise."""
+    if hasattr(err, "add_note"):  # Python >= 3.11
+        err.add_note(f"(raised in run {run}, controller {controller!r} of the study; "
+                     f"not recorded as a failed run: a {type(err).__name__} is a "
+                     "programming error in the library or the caller's code, not a failure "
+                     f"of the run. Reproduce: studies.run_one(study, {run}, "
+                     f"{controller!r}))")
 
 
 def _dissipation_margin(res, controller, p, analysis) -> float:
@@ -960,14 +999,15 @@ _RUN_LOCK = threading.Lock()
 
 
 def _run_chunk(study: Study, runs: Sequence[int]) -> list:
-    """The worker's job: rebuild and simulate the given runs (every controller)."""
-    out = []
-    for i in runs:
-        for c in study.controllers:
-            with _RUN_LOCK:
-                row, trace = run_one(study, int(i), c)
-            out.append((row, trace))
-    return out
+    """The worker's job: rebuild and simulate the given runs (every controller).
+
+    Each controller's runs are integrated as one batch (:func:`run_many`); the
+    rows come run by run, controller by controller, whatever the chunk.
+    """
+    runs = [int(i) for i in runs]
+    with _RUN_LOCK:
+        by = {c: run_many(study, runs, c) for c in study.controllers}
+    return [by[c][k] for k in range(len(runs)) for c in study.controllers]
 
 
 # ----------------------------------------------------------------------------- executors
@@ -1078,8 +1118,7 @@ def run_study(study: Study, executor: str = "process", workers: int | None = Non
         chunksize = max(1, min(25, math.ceil(study.runs / (4 * workers))))
     chunksize = check_int(chunksize, "chunksize", 1,
                           why="runs per task; chunksize <= 0 would run nothing")
-    chunks = _chunks(study.runs, int(chunksize)) if executor != "serial" else _chunks(
-        study.runs, 1)
+    chunks = _chunks(study.runs, int(chunksize))  # a chunk's runs: one batch per controller
     workers = min(workers, len(chunks))  # no idle worker: 40 workers for 2 runs start 2
     wall0 = time.perf_counter()
     bar = _progress(study.runs, progress, f"{study.label} ({executor})")

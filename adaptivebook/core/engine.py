@@ -483,7 +483,7 @@ class Function:
         """
         other = Function.__new__(Function)
         other.graph, other.compiled = self.graph, self.compiled
-        other._bind(self._run)
+        other._bind(self._run, self._fmaps)
         return other
 
     def _setup(self, f: ca.Function, compiled):
@@ -498,8 +498,9 @@ class Function:
                 run, self.compiled = c, True
         self._bind(run)
 
-    def _bind(self, run: ca.Function):
+    def _bind(self, run: ca.Function, fmaps=None):
         self._run = run
+        self._fmaps = {} if fmaps is None else fmaps  # mapped graphs, shared by fresh copies
         f = run
         self.n_in, self.n_out = f.nnz_in(0), f.nnz_out(0)
         self._in = np.zeros(self.n_in)
@@ -549,7 +550,9 @@ class Function:
     def _mapped(self, C: int):
         """A ``C``-column map of the Function with its own buffers (built on first use)."""
         if self._maps.get(C) is None:  # called through buffers (no DM copies)
-            fm = self._run.map(C)
+            fm = self._fmaps.get(C)
+            if fm is None:  # the mapped graph is immutable: built once for all copies
+                fm = self._fmaps[C] = self._run.map(C)
             xin, xout = np.zeros(C * self.n_in), np.zeros(C * self.n_out)
             buf, trig = fm.buffer()
             buf.set_arg(0, memoryview(xin))

@@ -39,7 +39,7 @@ from . import sundials as _sundials
 from .sundials import PEAK_RTOL, LoopExpressions, Unavailable, _refine_peaks
 
 __all__ = ["DEFAULT_TOLERANCES", "MAX_STEPS", "available", "integrate", "integrate_batch",
-           "design"]
+           "design", "design_key", "Unavailable"]
 
 #: ``(rtol, atol)`` of the native back end when ``simulate`` is given none (the error of
 #: every step, in the largest component, below ``atol + rtol |y|``; the numbers and why
@@ -56,9 +56,7 @@ _WHY = {1: "spent its step budget ({steps} steps) on {where}",
         4: "could not evaluate the generated right-hand side at t = {t:.6g} s",
         5: "turned stiff at t = {t:.6g} s (h|lambda| beyond the explicit method's "
            "stability edge for 15 steps)"}
-_D = ctypes.POINTER(ctypes.c_double)
-_I = ctypes.POINTER(ctypes.c_int)
-_L = ctypes.POINTER(ctypes.c_long)
+_P = ctypes.c_void_p  # arrays go in as their data addresses (contiguous, the right dtype)
 
 
 def available() -> str | None:
@@ -77,8 +75,8 @@ def available() -> str | None:
     return None
 
 
-def _ptr(a, kind=_D):
-    return a.ctypes.data_as(kind)
+def _ptr(a):
+    return a.ctypes.data
 
 
 class _Library:
@@ -86,18 +84,13 @@ class _Library:
 
     def __init__(self, cdll):
         self.cdll = cdll
-        self.run = cdll.ab_run
-        self.run.restype = ctypes.c_int
-        self.run.argtypes = [ctypes.c_int, _D, _D, _I, _D, _D, ctypes.c_double,
-                             ctypes.c_double, ctypes.c_long, _D, _D, _L, _D]
         self.batch = cdll.ab_batch
         self.batch.restype = None
-        self.batch.argtypes = [ctypes.c_int, _I, _L, _D, _L, _D, _L, _I, _L, _D, _D,
-                               ctypes.c_double, ctypes.c_double, ctypes.c_long, _D, _D, _L,
-                               _D, _I]
+        self.batch.argtypes = [ctypes.c_int, *[_P] * 10, ctypes.c_double, ctypes.c_double,
+                               ctypes.c_long, *[_P] * 5]
         self.probe = cdll.ab_probe
         self.probe.restype = ctypes.c_int
-        self.probe.argtypes = [ctypes.c_double, _D, _D, _D, _D]
+        self.probe.argtypes = [ctypes.c_double, _P, _P, _P, _P]
 
 
 def _checked(f: ca.Function, ny: int):
@@ -145,27 +138,53 @@ class Design(LoopExpressions):
         if self.lib is None:
             raise Unavailable("the native back end's C library could not be built")
 
-    def call(self, X0, cuts, P, nout, tout, rtol, atol, max_steps):
-        """One run through ``ab_run``: ``(Y, U, stats)``; raises :class:`Unavailable`."""
-        nseg = len(cuts) - 1
-        cuts = np.ascontiguousarray(cuts, float)
-        P = np.ascontiguousarray(P, float).reshape(nseg, -1)
-        if P.shape[1] == 0:
-            P = np.zeros((nseg, 1))
-        nout = np.ascontiguousarray(nout, np.intc)
-        tout = np.ascontiguousarray(tout, float)
-        y0 = np.ascontiguousarray(np.asarray(X0, float)[:self.nxa])
+    def call(self, runs, rtol, atol, max_steps):
+        """Many runs in one ``ab_batch`` call: a list of ``(Y, U, stats)`` or :class:`Unavailable`.
+
+        ``runs`` holds ``(y0, cuts, P, per)`` for each run: its initial state, its
+        segment ends, one row of numbers per segment and each segment's sample
+        times (:func:`_samples`).
+        """
+        nseg = np.array([len(c) - 1 for _, c, _, _ in runs], np.intc)
+        ncut = nseg + 1
+        nper = [[p.size for p in per] for *_, per in runs]
+        n_run_out = np.array([sum(n) for n in nper], np.int_)
+        off = {"cut": np.concatenate([[0], np.cumsum(ncut)[:-1]]).astype(np.int_),
+               "seg": np.concatenate([[0], np.cumsum(nseg)[:-1]]).astype(np.int_),
+               "out": np.concatenate([[0], np.cumsum(n_run_out)[:-1]]).astype(np.int_)}
+        npar = max(self.np, 1)
+        off_p = off["seg"] * npar
+        cuts = np.ascontiguousarray(np.concatenate([np.asarray(c, float) for _, c, _, _ in runs]))
+        P = np.zeros((int(nseg.sum()), npar))
+        if self.np:
+            P[:] = np.concatenate([np.asarray(p, float).reshape(len(c) - 1, -1)
+                                   for _, c, p, _ in runs])
+        nout = np.array([n for ns in nper for n in ns], np.intc)
+        tout = np.ascontiguousarray(np.concatenate([np.concatenate(per) for *_, per in runs]))
+        if any(np.size(y) < self.nxa for y, *_ in runs):
+            raise ValueError(f"every initial state needs {self.nxa} entries (the loop's states "
+                             "and its integrals)")
+        Y0 = np.ascontiguousarray(np.vstack([np.asarray(y, float)[:self.nxa] for y, *_ in runs]))
         Y = np.empty((tout.size, self.ny))
         U = np.empty(tout.size)
-        stats = np.zeros((nseg, 3), np.int_)
-        where = np.zeros(3)
-        rc = self.lib.run(nseg, _ptr(cuts), _ptr(P), _ptr(nout, _I), _ptr(tout), _ptr(y0),
-                          float(rtol), float(atol), int(max_steps), _ptr(Y), _ptr(U),
-                          _ptr(stats, _L), _ptr(where))
-        if rc != 0:
-            k = int(where[2])
-            raise Unavailable(self.why(rc, where, cuts[k], cuts[k + 1], int(stats[k, 1])))
-        return Y, U, stats
+        stats = np.zeros((int(nseg.sum()), 3), np.int_)
+        where = np.zeros((len(runs), 3))
+        codes = np.zeros(len(runs), np.intc)
+        self.lib.batch(len(runs), _ptr(nseg), _ptr(off["cut"]), _ptr(cuts), _ptr(off_p),
+                       _ptr(P), _ptr(off["seg"]), _ptr(nout), _ptr(off["out"]), _ptr(tout),
+                       _ptr(Y0), float(rtol), float(atol), int(max_steps), _ptr(Y), _ptr(U),
+                       _ptr(stats), _ptr(where), _ptr(codes))
+        out = []
+        for r, (_, c, _, _) in enumerate(runs):
+            st = stats[off["seg"][r]:off["seg"][r] + nseg[r]]
+            if codes[r]:
+                k = int(where[r, 2])
+                out.append(Unavailable(self.why(int(codes[r]), where[r], c[k], c[k + 1],
+                                                int(st[k, 1]))))
+                continue
+            rows = slice(off["out"][r], off["out"][r] + n_run_out[r])
+            out.append((Y[rows], U[rows], st))
+        return out
 
     @staticmethod
     def why(rc, where, ta, tb, steps) -> str:
@@ -173,25 +192,42 @@ class Design(LoopExpressions):
         return "the explicit integrator " + _WHY.get(rc, "failed ({rc})").format(
             t=where[0], where=seg, steps=steps, rc=rc)
 
-    def piece(self, M, opts_key, opts):
-        """A refinement's integrator over ``M`` equal sample intervals (as CVODES' pieces)."""
-        rtol, atol, max_steps = opts
+    def pieces(self, M, opts_key, opts):
+        """Refinements over ``M`` equal sample intervals, all of a round in one call.
 
-        def run(xa, p, where):
-            a, h = float(p[0]), float(p[1])
-            ts = a + h * np.arange(1, M + 1) / M
-            ts[-1] = a + h
-            Y, _, stats = self.call(xa, [a, a + h], p[2:], [M], ts, rtol, atol, max_steps)
-            return (Y[:, :self.nxa].T, Y[:, self.nxa:].T, int(stats[0, 0]), int(stats[0, 1]))
+        Takes ``[(xa, a, h, p, where)]``, returns ``[(xf, qf, nfev, steps)]`` as
+        CVODES' pieces do (``sundials._Design.pieces``).
+        """
+        rtol, atol, max_steps = opts
+        frac = np.arange(1, M + 1) / M
+
+        def run(items):
+            runs = []
+            for xa, a, h, p, _ in items:
+                ts = a + h * frac
+                ts[-1] = a + h
+                runs.append((xa, [a, a + h], p, [ts]))
+            out = []
+            for got in self.call(runs, rtol, atol, max_steps):
+                if isinstance(got, Unavailable):
+                    raise got
+                Y, _, st = got
+                out.append((Y[:, :self.nxa].T, Y[:, self.nxa:].T, int(st[0, 0]), int(st[0, 1])))
+            return out
 
         return run
 
 
+def design_key(fused, ta, tb, quad) -> tuple:
+    """What makes two fused loops one native design: the graph and the signals' sizes."""
+    return ("native", id(fused.fn.graph), quad,
+            tuple((type(s).__name__, np.size(s.segment_numbers(ta, tb)))
+                  for _, s in fused.signal_slots()))
+
+
 def design(fused, ta, tb, quad) -> Design:
     """The fused loop's native design, built once per loop structure and cached."""
-    key = ("native", id(fused.fn.graph), quad,
-           tuple((type(s).__name__, np.size(s.segment_numbers(ta, tb)))
-                 for _, s in fused.signal_slots()))
+    key = design_key(fused, ta, tb, quad)
     cache = fused.system._cache
     hit = cache.get(key)
     if hit is None or hit[0] is not fused.fn.graph:
@@ -199,7 +235,7 @@ def design(fused, ta, tb, quad) -> Design:
     return hit[1]
 
 
-def _outputs(cuts, n_points):
+def _samples(cuts, n_points):
     """Sample times of each segment: its start, the uniform grid strictly inside, its end."""
     grid = np.linspace(cuts[0], cuts[-1], n_points)
     dt = (cuts[-1] - cuts[0]) / (n_points - 1)
@@ -278,10 +314,12 @@ def integrate(fused, X0, cuts, *, rtol=DEFAULT_TOLERANCES[0], atol=DEFAULT_TOLER
     cuts = [float(c) for c in cuts]
     quad = fused.nout > fused.nx
     d = design(fused, cuts[0], cuts[1], quad)
-    per = _outputs(cuts, n_points)
+    per = _samples(cuts, n_points)
     pars = [d.numbers(fused, ta, tb) for ta, tb in zip(cuts[:-1], cuts[1:])]
-    Y, U, stats = d.call(X0, cuts, np.vstack(pars), [p.size for p in per],
-                         np.concatenate(per), rtol, atol, max_steps)
+    got = d.call([(X0, cuts, pars, per)], rtol, atol, max_steps)[0]
+    if isinstance(got, Unavailable):
+        raise got
+    Y, U, stats = got
     if progress:  # one compiled call: said once it is done
         print(f"  native: {len(cuts) - 1} segments to t = {cuts[-1]:.6g} s, rhs calls = "
               f"{int(stats[:, 0].sum())}", file=sys.stderr, flush=True)
@@ -302,13 +340,14 @@ def integrate_batch(runs, *, rtol=DEFAULT_TOLERANCES[0], atol=DEFAULT_TOLERANCES
     --------
     >>> import adaptivebook as ab
     >>> from adaptivebook.integration import native
+    >>> import numpy as np
     >>> from adaptivebook.sim.fused import FusedLoop
     >>> loop = ab.paper.section5_loops(which=("Theorem1",))["Theorem1"]
     >>> f = FusedLoop(loop, {})
-    >>> out = native.integrate_batch([(f, [0.2 * k, 0.0, 0.0, 0.0], [0.0, 1.0])
-    ...                               for k in (1, 2)])
-    >>> [o[1].shape[0] for o in out]
-    [6, 6]
+    >>> start = ab.simulate(loop, 0.1, [0.2, 0.0]).states[:, 0]  # plant, then the law's states
+    >>> runs = [(f, np.concatenate([start * k, [0.0, 0.0]]), [0.0, 1.0]) for k in (1, 2)]
+    >>> [o[1].shape[0] for o in native.integrate_batch(runs)]  # states and the two integrals
+    [7, 7]
     """
     why = available()
     if why:
@@ -318,50 +357,21 @@ def integrate_batch(runs, *, rtol=DEFAULT_TOLERANCES[0], atol=DEFAULT_TOLERANCES
     f0 = runs[0][0]
     cuts0 = [float(c) for c in runs[0][2]]
     d = design(f0, cuts0[0], cuts0[1], f0.nout > f0.nx)
-    per_all, pars_all, cut_all, y0s = [], [], [], []
+    todo = []
     for fused, X0, cuts in runs:
         cuts = [float(c) for c in cuts]
         if design(fused, cuts[0], cuts[1], fused.nout > fused.nx) is not d:
             raise ValueError("integrate_batch: every run must be of the same loop design")
-        per_all.append(_outputs(cuts, n_points))
-        pars_all.append([d.numbers(fused, ta, tb) for ta, tb in zip(cuts[:-1], cuts[1:])])
-        cut_all.append(np.asarray(cuts))
-        y0s.append(np.asarray(X0, float)[:d.nxa])
-    nseg = np.array([c.size - 1 for c in cut_all], np.intc)
-    off_cut = np.concatenate([[0], np.cumsum([c.size for c in cut_all])[:-1]]).astype(np.int_)
-    off_seg = np.concatenate([[0], np.cumsum(nseg)[:-1]]).astype(np.int_)
-    npar = max(d.np, 1)
-    off_p = (off_seg * npar).astype(np.int_)
-    nout = np.array([p.size for per in per_all for p in per], np.intc)
-    n_run_out = [sum(p.size for p in per) for per in per_all]
-    off_out = np.concatenate([[0], np.cumsum(n_run_out)[:-1]]).astype(np.int_)
-    cuts_flat = np.concatenate(cut_all)
-    P = np.vstack([np.vstack(ps) if d.np else np.zeros((len(ps), 1)) for ps in pars_all])
-    P = np.ascontiguousarray(P, float)
-    tout = np.concatenate([np.concatenate(per) for per in per_all])
-    Y0 = np.ascontiguousarray(np.vstack(y0s))
-    Y = np.empty((tout.size, d.ny))
-    U = np.empty(tout.size)
-    stats = np.zeros((int(nseg.sum()), 3), np.int_)
-    where = np.zeros((len(runs), 3))
-    codes = np.zeros(len(runs), np.intc)
-    d.lib.batch(len(runs), _ptr(nseg, _I), _ptr(off_cut, _L), _ptr(cuts_flat),
-                _ptr(off_p, _L), _ptr(P), _ptr(off_seg, _L), _ptr(nout, _I), _ptr(off_out, _L),
-                _ptr(tout), _ptr(Y0), float(rtol), float(atol), int(max_steps), _ptr(Y),
-                _ptr(U), _ptr(stats, _L), _ptr(where), _ptr(codes, _I))
+        pars = [d.numbers(fused, ta, tb) for ta, tb in zip(cuts[:-1], cuts[1:])]
+        todo.append((X0, cuts, pars, _samples(cuts, n_points)))
     out = []
-    for r, (fused, X0, cuts) in enumerate(runs):
-        cuts = [float(c) for c in cuts]
-        st = stats[off_seg[r]:off_seg[r] + nseg[r]]
-        if codes[r] != 0:
-            k = int(where[r, 2])
-            out.append(Unavailable(d.why(int(codes[r]), where[r], cuts[k], cuts[k + 1],
-                                         int(st[k, 1]))))
+    for (_, cuts, pars, per), got in zip(todo, d.call(todo, rtol, atol, max_steps)):
+        if isinstance(got, Unavailable):
+            out.append(got)
             continue
-        rows = slice(off_out[r], off_out[r] + n_run_out[r])
         try:
-            out.append(_finish(d, _assemble(d, cuts, per_all[r], Y[rows], U[rows], st),
-                               pars_all[r], (rtol, atol, max_steps), peak_rtol))
+            out.append(_finish(d, _assemble(d, cuts, per, *got), pars,
+                               (rtol, atol, max_steps), peak_rtol))
         except Unavailable as err:
             out.append(err)
     return out

@@ -232,6 +232,12 @@ class _Design(LoopExpressions):
         self.dae_fn = _compiled_dae(self.dae)
         self.segments: OrderedDict = OrderedDict()
 
+    def pieces(self, M, opts_key, opts):
+        """``[(xa, a, h, p, where)] -> [(xf, qf, nfev, steps)]``: :meth:`piece` on each."""
+        F = self.piece(M, opts_key, opts)
+        return lambda items: [F(xa, np.concatenate([[a, h], p]), where)
+                              for xa, a, h, p, where in items]
+
     def piece(self, M, opts_key, opts):
         """The integrator over ``M`` equal sample intervals (built once, then reused)."""
         key = (M, opts_key)
@@ -445,14 +451,14 @@ def _refine_peaks(d, times, states, tvs, pars, okey, opts, peak_rtol, us=None):
     extra, nfev = [], {}
     if not cand:
         return extra, nfev
-    F = d.piece(_SUB, okey, opts)
+    F = d.pieces(_SUB, okey, opts)
     frac = np.arange(1, _SUB + 1) / _SUB
     for _level in range(_LEVELS):
         found = []
-        for k, a, h, xa in cand:
+        done = F([(xa, a, h, pars[k], f"the refinement [{a:.9g}, {a + h:.9g}] s")
+                  for k, a, h, xa in cand])
+        for (k, a, h, xa), (xf, qf, n, _) in zip(cand, done):
             p = pars[k]
-            xf, qf, n, _ = F(xa, np.concatenate([[a, h], p]),
-                             f"the refinement [{a:.9g}, {a + h:.9g}] s")
             nfev[k] = nfev.get(k, 0) + n
             ts = a + h * frac
             ts1 = np.concatenate([[a], ts])
@@ -464,7 +470,8 @@ def _refine_peaks(d, times, states, tvs, pars, okey, opts, peak_rtol, us=None):
             peak = np.maximum(peak, np.max(np.abs(v), axis=1))
         cand = []
         for k, ts, xs, v, tv, hs in found:
-            excess = np.max(_bounds(v, d.tv_safety * tv) / np.maximum(peak[:, None], 1e-300), axis=0)
+            excess = np.max(_bounds(v, d.tv_safety * tv) / np.maximum(peak[:, None], 1e-300),
+                            axis=0)
             if hs * _SUB < 1e-15 * max(1.0, abs(ts[0])):
                 continue  # below the resolution of t
             for j in np.flatnonzero(excess > 1 + peak_rtol):

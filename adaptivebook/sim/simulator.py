@@ -26,7 +26,9 @@ interconnected system's own dynamics with scipy and returns a
 
 from __future__ import annotations
 
+import sys
 import time as _time
+from types import SimpleNamespace as _SimpleNamespace
 
 import control as ct
 import numpy as np
@@ -330,11 +332,131 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
     >>> bool(abs(res.outputs[0, -1]) < 1.0 * 2.72**-2)
     True
     """
-    options = dict(method=method, rtol=rtol, atol=atol, n_points=n_points,
-                   dense_per_step=dense_per_step, max_rhs_per_segment=max_rhs_per_segment,
-                   fallback=fallback, progress=progress, t0=t0, fast=fast, max_step=max_step,
-                   quadratures=quadratures, backend=backend)
-    tf, t0, x0, backend = check_run(loop, tf, x0, options)
+    run = _prepare(loop, tf, x0, params, dict(
+        method=method, rtol=rtol, atol=atol, n_points=n_points, dense_per_step=dense_per_step,
+        max_rhs_per_segment=max_rhs_per_segment, fallback=fallback, progress=progress, t0=t0,
+        fast=fast, max_step=max_step, quadratures=quadratures, backend=backend), xr0, theta_l,
+        b_l, xm0)
+    return _finish(run, _integrate(run))
+
+
+def simulate_batch(jobs, progress: bool = False, record: bool = False) -> list:
+    """Simulate many runs; those of one loop design go through one compiled call.
+
+    ``jobs`` is a sequence of dicts of :func:`simulate`'s arguments (``loop``,
+    ``tf``, ``x0`` and any option). Every job is prepared and checked as
+    :func:`simulate` does; the runs the native back end takes (``backend="auto"``
+    or ``"native"`` on a fused loop, a C compiler present) are grouped by loop
+    design and integrated by :func:`adaptivebook.integration.native.integrate_batch`,
+    the others one by one. Each result is the one :func:`simulate` returns for its
+    job (the same numbers: the batch runs the same compiled code per run), or the
+    exception :func:`simulate` raises for it (an
+    :class:`~adaptivebook.core.validation.InputError`, a :class:`SimulationError`, ...),
+    in the order of ``jobs``. ``record=True`` gives
+    ``(result, warnings)`` pairs, each job's warnings caught instead of shown.
+    A batched run's ``wall_time`` is its own preparation and checks plus an equal
+    share of its batch's integration.
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> from adaptivebook.sim.simulator import simulate_batch
+    >>> loop = ab.paper.section5_loops(which=("Theorem1",))["Theorem1"]
+    >>> out = simulate_batch([dict(loop=loop, tf=1.0, x0=[0.1 * k, 0.0]) for k in (1, 2)])
+    >>> one = ab.simulate(loop, 1.0, [0.1, 0.0])
+    >>> [type(r).__name__ for r in out], bool((out[0].states == one.states).all())
+    (['SimulationResult', 'SimulationResult'], True)
+    """
+    import warnings
+
+    from ..integration import native
+
+    n = len(jobs)
+    preps, caught, spent = [None] * n, [[] for _ in range(n)], [0.0] * n
+    for i, job in enumerate(jobs):
+        job = dict(job)
+        t_start = _time.perf_counter()
+        with warnings.catch_warnings(record=True) as got:
+            warnings.simplefilter("always")
+            try:
+                loop, tf, x0 = job.pop("loop"), job.pop("tf"), job.pop("x0")
+                xr0, theta_l, b_l, xm0 = (job.pop(k, None)
+                                          for k in ("xr0", "theta_l", "b_l", "xm0"))
+                params = job.pop("params", None)
+                if set(job) - set(_DEFAULTS):
+                    raise TypeError("simulate_batch: unknown options "
+                                    f"{sorted(set(job) - set(_DEFAULTS))}")
+                preps[i] = _prepare(loop, tf, x0, params, {**_DEFAULTS, **job}, xr0, theta_l,
+                                    b_l, xm0)
+            except Exception as err:  # noqa: BLE001 - the job's result: what simulate raises
+                preps[i] = err
+        caught[i] += got
+        spent[i] += _time.perf_counter() - t_start
+    outs: dict = {}
+    groups: dict = {}
+    for i, r in enumerate(preps):
+        if not isinstance(r, Exception) and r.first == "native":
+            o = r.opts
+            key = (native.design_key(r.fused, r.cuts[0], r.cuts[1], r.fused.nout > r.fused.nx),
+                   o["rtol"], o["atol"], o["n_points"], o["max_rhs_per_segment"])
+            groups.setdefault(key, []).append(i)
+    for idx in groups.values():
+        rs = [preps[i] for i in idx]
+        o = rs[0].opts
+        rt, at = _sundials.tolerances("native", o["rtol"], o["atol"])
+        t_start = _time.perf_counter()
+        try:
+            got = native.integrate_batch([(r.fused, r.X0, r.cuts) for r in rs], rtol=rt,
+                                         atol=at, n_points=o["n_points"],
+                                         max_steps=20 * o["max_rhs_per_segment"])
+        except native.Unavailable:
+            continue  # each run on its own, which says why
+        share = (_time.perf_counter() - t_start) / len(idx)
+        for i, g in zip(idx, got):
+            if not isinstance(g, Exception):  # a run the batch could not take: on its own
+                outs[i] = (g, "native", preps[i].why_first, (rt, at, "DOPRI5"))
+                spent[i] += share
+    results = []
+    for i, r in enumerate(preps):
+        t_start = _time.perf_counter()
+        with warnings.catch_warnings(record=True) as got:
+            warnings.simplefilter("always")
+            if isinstance(r, Exception):
+                res = r
+            else:
+                try:
+                    res = _finish(r, outs[i] if i in outs else _integrate(r))
+                except Exception as err:  # noqa: BLE001 - the job's result, as above
+                    res = err
+        caught[i] += got
+        if not isinstance(res, Exception) and i in outs:
+            res.wall_time = spent[i] + (_time.perf_counter() - t_start)
+        results.append(res)
+        if progress:
+            print(f"\r  run {i + 1}/{n}", end="", file=sys.stderr, flush=True)
+    if progress:
+        print(file=sys.stderr)
+    if record:
+        return list(zip(results, caught))
+    for got in caught:  # shown as simulate would have shown them
+        for w in got:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return results
+
+
+#: simulate's options and their defaults (simulate_batch fills a job's options from them)
+_DEFAULTS = dict(method=None, rtol=None, atol=None, n_points=2001, dense_per_step=None,
+                 max_rhs_per_segment=10_000, fallback="Radau", progress=False, t0=0.0,
+                 fast=True, max_step=np.inf, quadratures=True, backend="auto")
+
+
+def _prepare(loop, tf, x0, params, options, xr0, theta_l, b_l, xm0):
+    """Steps 1-5 of :func:`simulate`: everything a run needs before it is integrated."""
+    o = options
+    method, rtol, atol, dense_per_step, max_step = (o["method"], o["rtol"], o["atol"],
+                                                    o["dense_per_step"], o["max_step"])
+    t0, fast, quadratures = o["t0"], o["fast"], o["quadratures"]
+    tf, t0, x0, backend = check_run(loop, tf, x0, dict(o))
     wall0 = _time.perf_counter()
     asked = dict(rtol=rtol, atol=atol)  # the dispatch reports the tolerances that ran
     # 1. the loop, its law and the params in effect
@@ -383,22 +505,37 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
     fused = rhs_obj if path == "fused" else None
     law_why = law.flip_expected(cparams, sig.get("b"), t0) if law else ""
     why = _no_why
+    first, why_first = _sundials.plan(backend, fused, method, dense_per_step, max_step, law_why)
     if law:  # the law's horizon, at the tolerances of the back end that runs first
-        first = _sundials.plan(backend, fused, method, dense_per_step, max_step, law_why)[0]
         why = law.horizon(cparams, t0, tf, x0, *_sundials.tolerances(first, rtol, atol))
-    # 6. integrate, segment by segment, on the back end the inputs choose
     n_loop = X0.size
     nq = rhs_obj.nout - n_loop
     X0 = np.concatenate([X0, np.zeros(nq)])
-    (T, XS, seg_of, segs, nfev), ran, reason, (rtol, atol, ran_method) = _sundials.dispatch(
-        backend, fused, X0, cuts, lambda rtol, atol: integrate(
-            loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
-            dense_per_step=dense_per_step, max_rhs_per_segment=max_rhs_per_segment,
-            fallback=fallback, progress=progress, max_step=max_step, why=why,
-            peak=peak_of(loop, rhs_obj, n_loop) if law else None),
-        method=method, rtol=rtol, atol=atol, n_points=n_points, max_step=max_step,
-        max_steps=max_rhs_per_segment, progress=progress, dense_per_step=dense_per_step,
-        law_why=law_why)
+    return _SimpleNamespace(**{k: v for k, v in locals().items() if k not in ("o", "options")},
+                            opts=dict(o, t0=t0, backend=backend))
+
+
+def _integrate(r):
+    """Step 6 of :func:`simulate`: integrate on the back end the inputs choose."""
+    o = r.opts
+    loop, rhs_obj, X0, cuts = r.loop, r.rhs_obj, r.X0, r.cuts
+    return _sundials.dispatch(
+        o["backend"], r.fused, X0, cuts, lambda rtol, atol: integrate(
+            loop, rhs_obj, X0, cuts, method=o["method"], rtol=rtol, atol=atol,
+            n_points=o["n_points"], dense_per_step=o["dense_per_step"],
+            max_rhs_per_segment=o["max_rhs_per_segment"], fallback=o["fallback"],
+            progress=o["progress"], max_step=o["max_step"], why=r.why,
+            peak=peak_of(loop, rhs_obj, r.n_loop) if r.law else None),
+        method=o["method"], rtol=o["rtol"], atol=o["atol"], n_points=o["n_points"],
+        max_step=o["max_step"], max_steps=o["max_rhs_per_segment"], progress=o["progress"],
+        dense_per_step=o["dense_per_step"], law_why=r.law_why)
+
+
+def _finish(r, integrated):
+    """Steps 7-8 of :func:`simulate`: trajectory checks, outputs, the run's certificate."""
+    (T, XS, seg_of, segs, nfev), ran, reason, (rtol, atol, ran_method) = integrated
+    loop, law, why, n_loop, nq, o = r.loop, r.law, r.why, r.n_loop, r.nq, r.opts
+    backend, asked = o["backend"], r.asked
     quad, XS = XS[n_loop:], XS[:n_loop]
     # 7. what the law knows exactly of an accepted trajectory, then the outputs
     if law:
@@ -406,13 +543,13 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
             law.check_trajectory(loop, T, XS)
         except SimulationError as err:
             raise type(err)(f"{err}{why(err.t)}", t=err.t, signal=err.signal) from None
-    Y = _outputs(loop, rhs_obj, T, XS)
+    Y = _outputs(loop, r.rhs_obj, T, XS)
     res = response(
         loop, T, Y, XS, title=law.run_title if law else "Simulation", run=(seg_of, segs, nfev),
-        params=params, quadratures=(dict(zip(law.quadratures, quad)) if nq else None),
-        path=path, path_why=path_why, backend=(ran, reason), wall0=wall0,
-        tolerances=(rtol, atol, ran_method), breakpoints=cuts[1:-1],
-        **(law.result_extras(loop, cparams, claims) if law else {}))
+        params=r.params, quadratures=(dict(zip(law.quadratures, quad)) if nq else None),
+        path=r.path, path_why=r.path_why, backend=(ran, reason), wall0=r.wall0,
+        tolerances=(rtol, atol, ran_method), breakpoints=r.cuts[1:-1],
+        **(law.result_extras(loop, r.cparams, r.claims) if law else {}))
     # 8. the run's own certificate: its claimed identity, integrated with it, must hold
     broken = law.certify(res) if law else ""
     if broken:
@@ -420,12 +557,9 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
         if nxt and backend in ("auto", "native"):  # the next back end, said
 
             def rerun(on):
-                return simulate(loop, tf, x0, params=params, method=method, **asked,
-                                n_points=n_points, dense_per_step=dense_per_step,
-                                max_rhs_per_segment=max_rhs_per_segment, fallback=fallback,
-                                progress=progress, t0=t0, fast=fast, max_step=max_step,
-                                quadratures=quadratures, backend=on, xr0=xr0,
-                                theta_l=theta_l, b_l=b_l)
+                return simulate(loop, r.tf, r.x0, params=r.params,
+                                **{**o, **asked, "backend": on}, xr0=r.xr0,
+                                theta_l=r.theta_l, b_l=r.b_l)
             try:
                 again = rerun(nxt)
             except SimulationError as err:  # CVODES failed its certificate too: scipy
