@@ -17,12 +17,17 @@
  * Return codes: 0 done; 1 step budget spent; 2 a non-finite derivative;
  * 3 step size below the resolution of t; 4 the generated function failed;
  * 5 stiffness detected (h * |lambda| beyond the method's stability boundary for
- *   AB_STIFF_STEPS accepted steps). where = (t, h, segment).
+ *   AB_STIFF_STEPS accepted steps, and more than AB_STIFF_COST steps per sample spent).
+ * where = (t, h, segment).
  */
 #include <math.h>
 #include <stdlib.h>
 
 #define AB_STIFF_STEPS 15
+/* a stiff run is handed on only once it costs more than this many steps per sample: a
+ * decaying tail whose steps sit at the stability edge but near the sample spacing is
+ * cheaper here than anywhere else */
+#define AB_STIFF_COST 4
 
 typedef struct {
   const casadi_real *arg[8];
@@ -168,7 +173,12 @@ CASADI_SYMBOL_EXPORT int ab_run(int nseg, const double *cuts, const double *P, c
         /* h |lambda| ~ h |k7 - k6| / |yn - ys|: both are at t + h, 3.3 the stability edge */
         if (den > 0 && h_try * sqrt(num / den) > 3.25) {
           calm = 0;
-          if (++stiff >= AB_STIFF_STEPS) { rc = 5; h = h_try; goto fail; }
+          /* stiff and costly: more steps than AB_STIFF_COST per sample (and 200) spent */
+          if (++stiff >= AB_STIFF_STEPS && steps + rejects > AB_STIFF_COST * nout[k] + 200) {
+            rc = 5;
+            h = h_try;
+            goto fail;
+          }
         } else if (++calm >= 6) stiff = 0;
         t = hit ? target : t + h_try;
         for (i = 0; i < AB_NY; i++) { y[i] = yn[i]; k1[i] = k7[i]; }

@@ -16,7 +16,8 @@ integrates every segment of a run (:func:`integrate`) or every run of a batch
   and evaluated against the graph) and cached on disk as every compiled function
   is (:func:`adaptivebook.core.engine.build_cached`).
 * Explicit steps suit the non-stiff runs; a run that turns stiff (the step-size
-  test of Hairer and Wanner: :math:`h|\lambda| > 3.25` on 15 accepted steps), spends
+  test of Hairer and Wanner: :math:`h|\lambda| > 3.25` on 15 accepted steps) and
+  costly (more than 4 steps per sample interval), spends
   its step budget or meets a non-finite value raises :class:`Unavailable`, and
   the dispatcher integrates it with CVODES instead, saying why.
 * True peaks as on CVODES: total-variation bounds on each sample interval, and
@@ -55,7 +56,7 @@ _WHY = {1: "spent its step budget ({steps} steps) on {where}",
         3: "needed a step below the resolution of t at t = {t:.6g} s",
         4: "could not evaluate the generated right-hand side at t = {t:.6g} s",
         5: "turned stiff at t = {t:.6g} s (h|lambda| beyond the explicit method's "
-           "stability edge for 15 steps)"}
+           "stability edge for 15 steps, more than 4 steps per sample spent)"}
 _P = ctypes.c_void_p  # arrays go in as their data addresses (contiguous, the right dtype)
 
 

@@ -1,0 +1,146 @@
+"""The native back end (adaptivebook.integration.native): whole runs and batches in C.
+
+Measured on simulated trajectories: accuracy against a tight reference, restarts at
+every jump, true peaks, the hand-off of stiff runs to CVODES, batches identical to
+single runs, and what happens without a (working) compiler.
+"""
+
+import numpy as np
+import pytest
+
+import adaptivebook as ab
+from adaptivebook.integration import native, sundials
+from adaptivebook.sim.simulator import simulate_batch
+
+pytestmark = pytest.mark.skipif(native.available() is not None,
+                                reason=f"native back end unavailable: {native.available()}")
+P = ab.paper
+
+
+@pytest.fixture(scope="module")
+def thm2():
+    return P.section5_loops(which=("Theorem2",))["Theorem2"]
+
+
+@pytest.fixture(scope="module")
+def reference(thm2):
+    """Section V, Theorem 2, 10 s at CVODES rtol 1e-13, atol 1e-20 (the accuracy yardstick)."""
+    return ab.simulate(thm2, tf=P.TF, x0=P.X0, backend="sundials", rtol=1e-13, atol=1e-20)
+
+
+def _rel(a, b):
+    return np.abs(a - b) / np.maximum(np.abs(b), 1e-300)
+
+
+def test_auto_takes_native_and_is_at_least_as_accurate_as_cvodes_default(thm2, reference):
+    auto = ab.simulate(thm2, tf=P.TF, x0=P.X0)
+    cv = ab.simulate(thm2, tf=P.TF, x0=P.X0, backend="sundials")
+    assert auto.backend == "native" and "Dormand-Prince" in auto.backend_reason
+    assert (auto.rtol, auto.atol) == sundials.DEFAULT_TOLERANCES["native"]
+    want = reference.states[:, -1]
+    e_nat, e_cv = _rel(auto.states[:, -1], want), _rel(cv.states[:, -1], want)
+    assert np.max(e_nat) <= np.max(e_cv) and np.median(e_nat) <= np.median(e_cv)
+    d_nat = ab.analysis.dissipation(auto).relative_margin
+    assert d_nat <= max(ab.analysis.dissipation(cv).relative_margin, 1e-12)
+
+
+def test_restarts_at_every_jump_and_states_are_continuous(thm2):
+    res = ab.simulate(thm2, tf=2.5, x0=P.X0, backend="native")
+    cuts = [s["t0"] for s in res.segments] + [res.segments[-1]["t1"]]
+    np.testing.assert_allclose(cuts, [0.0, np.pi / 3, 2 * np.pi / 3, 2.5], atol=1e-12)
+    assert all(s["method"] == "DOPRI5 (C)" and s["steps"] > 0 for s in res.segments)
+    assert res.nfev == sum(s["nfev"] for s in res.segments)
+    seg = np.asarray(res.segment_of)
+    for k in range(1, len(res.segments)):  # the last sample of k-1 and the first of k
+        i = np.flatnonzero(seg == k)[0]
+        assert res.time[i - 1] == res.time[i]
+        np.testing.assert_array_equal(res.states[:, i - 1], res.states[:, i])
+
+
+def test_true_peak_of_u_matches_a_fine_reference(thm2):
+    """|u| peaks at t ~ 0.0559 s between samples: found to 1e-6 of a 1e-6 s grid's value."""
+    res = ab.simulate(thm2, tf=1.0, x0=P.X0, backend="native")
+    fine = ab.simulate(thm2, tf=0.2, x0=P.X0, backend="sundials", rtol=1e-13, atol=1e-20,
+                       n_points=200_001)
+    peak = np.max(np.abs(ab.analysis.signal(res, "u")))
+    want = np.max(np.abs(ab.analysis.signal(fine, "u")))
+    assert abs(peak - want) <= 1e-6 * want
+    # the sample grid alone misses it by more than that
+    grid = ab.simulate(thm2, tf=1.0, x0=P.X0, backend="native", n_points=2001)
+    on_grid = np.isin(grid.time, np.linspace(0, 1, 2001))
+    assert want - np.max(np.abs(ab.analysis.signal(grid, "u")[on_grid])) > 1e-6 * want
+
+
+def test_a_stiff_run_is_handed_to_cvodes_and_says_so():
+    import sympy as sp
+
+    x1, x2, x3, x4 = sp.symbols("x1:5")
+    s4 = ab.StrictFeedback([x1, x2, x3, x4], [[x1**2], [0], [0], [0]])
+    c4 = ab.theorem1_controller(s4, lam=0.5, delta=0.0, k=1, Gamma=0.5, rho_hat0=0.5,
+                                mu_max=1.5)
+    loop = ab.closed_loop(s4.plant(theta=[0.5], b=1.5), c4)
+    res = ab.simulate(loop, tf=2.0, x0=[0.5, 0.0, 0.0, 0.0])
+    assert res.backend == "sundials"
+    assert "turned stiff" in res.backend_reason and "CVODES" in res.backend_reason
+
+
+def test_a_batch_gives_the_numbers_of_single_runs(thm2):
+    x0s = [[-1.0, 2.5], [0.5, -0.5], [2.0, 0.0]]
+    jobs = [dict(loop=thm2, tf=3.0, x0=x) for x in x0s] + [dict(loop=thm2, tf=3.0, x0=[1.0])]
+    out = simulate_batch(jobs)
+    assert isinstance(out[-1], ab.core.validation.InputError)  # a bad job is its own result
+    for x, res in zip(x0s, out):
+        one = ab.simulate(thm2, tf=3.0, x0=x)
+        assert res.backend == one.backend == "native"
+        np.testing.assert_array_equal(res.time, one.time)
+        np.testing.assert_array_equal(res.states, one.states)
+        np.testing.assert_array_equal(res.outputs, one.outputs)
+
+
+def test_batch_refuses_initial_states_of_the_wrong_size(thm2):
+    from adaptivebook.sim.fused import FusedLoop
+
+    f = FusedLoop(thm2, {})
+    with pytest.raises(ValueError, match="entries"):
+        native.integrate_batch([(f, [0.0, 1.0], [0.0, 1.0])])
+
+
+def test_without_a_compiler_auto_takes_cvodes_and_says_why(thm2, monkeypatch):
+    monkeypatch.setattr(ab.core.engine, "compiler", lambda: None)
+    res = ab.simulate(thm2, tf=0.5, x0=P.X0)
+    assert res.backend == "sundials" and "no C compiler" in res.backend_reason
+    monkeypatch.undo()
+    monkeypatch.setenv("ADAPTIVEBOOK_NATIVE", "0")
+    res = ab.simulate(thm2, tf=0.5, x0=P.X0)
+    assert res.backend == "sundials" and "ADAPTIVEBOOK_NATIVE" in res.backend_reason
+    res = ab.simulate(thm2, tf=0.5, x0=P.X0, backend="native")
+    assert res.backend == "sundials" and "ADAPTIVEBOOK_NATIVE" in res.backend_reason
+
+
+def test_a_compiler_that_writes_junk_is_caught_before_the_cache_trusts_it(thm2, monkeypatch,
+                                                                          tmp_path):
+    fake = tmp_path / "cc"
+    fake.write_text("#!/bin/sh\nwhile [ $# -gt 0 ]; do [ \"$1\" = -o ] && echo junk > \"$2\";"
+                    " shift; done\nexit 0\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("CC", str(fake))
+    monkeypatch.setenv("ADAPTIVEBOOK_CACHE", str(tmp_path / "cache"))
+    loop = P.section5_loops(which=("AC",))["AC"]  # its own design: nothing cached for it yet
+    with pytest.warns(RuntimeWarning, match="not usable"):
+        res = ab.simulate(loop, tf=0.5, x0=P.X0, backend="native")
+    assert res.backend == "sundials" and "could not be built" in res.backend_reason
+    assert not list((tmp_path / "cache").glob("ab_native_*.json"))  # no manifest written
+
+
+def test_a_failed_certificate_on_native_is_rerun_on_cvodes(thm2, monkeypatch):
+    law = ab.laws.base.law_of(thm2.controller)
+    real = type(law).certify
+
+    def certify(self, res):  # an injected fault: the native run's identity "fails"
+        return "the identity is off by 1 (injected)" if res.backend == "native" else real(
+            self, res)
+    monkeypatch.setattr(type(law), "certify", certify)
+    for backend in ("auto", "native"):
+        res = ab.simulate(thm2, tf=1.0, x0=P.X0, backend=backend)
+        assert res.backend == "sundials"
+        assert res.backend_reason.startswith("the native run failed its certificate")
