@@ -266,6 +266,15 @@ class _Law(GraphLaw):
         """
         if not self.backstepping:
             return None, ""
+        key = (repr(sorted(params.items())), None if x0 is None else np.asarray(x0).tobytes())
+        memo = self.__dict__.setdefault("_stiffness_memo", {})
+        if key not in memo:  # a run asks twice (its work estimate, its horizon)
+            if len(memo) > 64:
+                memo.clear()
+            memo[key] = self._stiffness(params, x0)
+        return memo[key]
+
+    def _stiffness(self, params: dict, x0=None):
         c = self.constants(params)
         k = np.atleast_1d(np.asarray(c["k"], float))
         src = (f"from k = {np.unique(k).tolist()}, lambda = {float(c['lam']):g}, delta = "
