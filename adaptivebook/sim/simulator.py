@@ -55,8 +55,8 @@ from ..model.signals import merged_breakpoints
 from ..model.systems import plant_signals
 from .fused import FusedLoop, graph_parts
 
-__all__ = ["closed_loop", "ClosedLoop", "simulate", "SimulationError", "loop_parts",
-           "loop_blocks", "example_loop"]
+__all__ = ["closed_loop", "ClosedLoop", "simulate", "simulate_batch", "SimulationError",
+           "loop_parts", "loop_blocks", "example_loop"]
 
 
 def closed_loop(plant, controller, name: str = "loop", check_assumptions: bool = True, *,
