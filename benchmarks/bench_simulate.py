@@ -1,5 +1,9 @@
 """Benchmark (a): Section V, Theorem 2, 10 s -- the library against hand-written scipy.
 
+The candidates of the compiled-integration issue that install here: the
+hand-written loop on ``solve_ivp`` (LSODA) and ``odeint``, bare CasADi CVODES,
+the three back ends, and the native back end's compiled call alone (its floor).
+
 Both integrate the same closed loop (wing rock + Theorem 2, the paper's
 settings) with the same segments (a restart at every jump of sgn(sin 3t)).
 The hand-written version codes the n = 2 design by hand (see
@@ -64,6 +68,44 @@ def hand_simulate(tf, rtol, atol, method, dense=True):
 
 
 FLOOR = "floor: bare CVODES, 1 call per segment, no samples (1e-8/1e-16)"
+NATIVE_FLOOR = "floor: native C, one call, segment ends only (1e-10/1e-18)"
+
+
+def hand_odeint(tf, rtol, atol):
+    """The hand-written loop on scipy's odeint (LSODA in Fortran), segment by segment."""
+    from scipy.integrate import odeint
+
+    cuts = [0.0] + merged_breakpoints([P.THETA, P.B], 0.0, tf) + [tf]
+    X = np.array([*P.X0, 0.0, 0.0, 0.0])
+    nfev = 0
+    for ta, tb in zip(cuts[:-1], cuts[1:]):
+        ys, info = odeint(hand_rhs, X, [ta, tb], rtol=rtol, atol=atol, tfirst=True,
+                          full_output=True, mxstep=100_000)
+        nfev += int(info["nfe"][-1])
+        X = ys[-1]
+    return X, nfev
+
+
+def native_floor(loop, tf, rtol, atol):
+    """The native back end's compiled call alone: every segment in one call, no samples.
+
+    The same generated C and Dormand-Prince driver ``simulate`` uses, with only the
+    segment ends as outputs (no uniform grid, no peak refinement, no outputs, no checks).
+    """
+    from adaptivebook.integration import native
+    from adaptivebook.sim.fused import FusedLoop
+
+    fused = FusedLoop(loop, {})
+    cuts = [0.0] + merged_breakpoints([P.THETA, P.B], 0.0, tf) + [tf]
+    d = native.design(fused, cuts[0], cuts[1], True)
+    X0 = np.concatenate([ab.simulate(loop, tf=0.1, x0=P.X0).states[:, 0], [0.0, 0.0]])
+    pars = [d.numbers(fused, a, b) for a, b in zip(cuts[:-1], cuts[1:])]
+    per = [np.array([b]) for b in cuts[1:]]
+
+    def run():
+        Y, _, st = d.call([(X0, cuts, pars, per)], rtol, atol, native.MAX_STEPS)[0]
+        return Y[-1, :d.nx], int(st[:, 0].sum())
+    return run
 
 
 def bare_cvodes(loop, tf, rtol, atol):
@@ -169,7 +211,8 @@ def main():
     build = time.perf_counter() - t0
     ref_x, _ = hand_simulate(tf, 1e-12, 1e-20, method)  # accuracy reference, not timed
     lib = {
-        "simulate() as shipped (auto: CVODES, rtol 1e-11, atol 1e-18)": dict(),
+        "simulate() as shipped (auto: native, rtol 1e-10, atol 1e-18)": dict(),
+        "sundials back end, its defaults (rtol 1e-11, atol 1e-18)": dict(backend="sundials"),
         "scipy back end, its defaults (rtol 1e-9, atol 1e-14)": dict(backend="scipy"),
         "scipy back end, rtol 1e-8, atol 1e-16": dict(backend="scipy", rtol=1e-8, atol=1e-16),
         "sundials back end, rtol 1e-8, atol 1e-16": dict(backend="sundials", rtol=1e-8,
@@ -187,10 +230,13 @@ def main():
            "hand-written scipy (rtol 1e-10, atol 1e-18), no dense output":
                lambda: hand_simulate(tf, 1e-10, 1e-18, method, dense=False),
            "hand-written scipy (rtol 1e-11, atol 1e-18), no dense output":
-               lambda: hand_simulate(tf, 1e-11, 1e-18, method, dense=False)}
+               lambda: hand_simulate(tf, 1e-11, 1e-18, method, dense=False),
+           "hand-written scipy odeint (rtol 1e-11, atol 1e-18)":
+               lambda: hand_odeint(tf, 1e-11, 1e-18)}
     for label, kw in lib.items():
         fns[label] = lambda kw=kw: ab.simulate(loop, tf=tf, x0=P.X0, **kw)
     fns[FLOOR] = bare_cvodes(loop, tf, 1e-8, 1e-16)
+    fns[NATIVE_FLOOR] = native_floor(loop, tf, 1e-10, 1e-18)
     # interleaved repeats, best of each: a busy machine slows all variants alike
     best = {k: float("inf") for k in fns}
     out = {}

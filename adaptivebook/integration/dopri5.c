@@ -262,3 +262,30 @@ CASADI_SYMBOL_EXPORT int ab_probe(double t, const double *y, const double *p, do
   free(c.w);
   return rc;
 }
+
+/* the loop's outputs at n samples: sample j on segment seg[j] (its numbers P + seg[j] AB_NP),
+ * states X + j AB_NX; OUT + j AB_NOUT receives them (the generated ab_out) */
+CASADI_SYMBOL_EXPORT int ab_outputs(long n, const double *T, const double *X, const long *seg,
+                                    const double *P, double *OUT) {
+  casadi_int sz_arg, sz_res, sz_iw, sz_w;
+  const casadi_real *arg[8];
+  casadi_real *res[8];
+  casadi_int *iw;
+  casadi_real *w;
+  long j;
+  int rc = 0;
+  ab_out_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+  iw = (casadi_int *)malloc(sizeof(casadi_int) * (sz_iw > 0 ? sz_iw : 1));
+  w = (casadi_real *)malloc(sizeof(casadi_real) * (sz_w > 0 ? sz_w : 1));
+  if (!iw || !w) { free(iw); free(w); return 4; }
+  for (j = 0; j < n && !rc; j++) {
+    arg[0] = T + j;
+    arg[1] = X + j * AB_NX;
+    arg[2] = P + seg[j] * AB_NP;
+    res[0] = OUT + j * AB_NOUT;
+    if (ab_out(arg, res, iw, w, 0)) rc = 4;
+  }
+  free(iw);
+  free(w);
+  return rc;
+}

@@ -92,6 +92,9 @@ class _Library:
         self.probe = cdll.ab_probe
         self.probe.restype = ctypes.c_int
         self.probe.argtypes = [ctypes.c_double, _P, _P, _P, _P]
+        self.outputs = cdll.ab_outputs
+        self.outputs.restype = ctypes.c_int
+        self.outputs.argtypes = [ctypes.c_long, _P, _P, _P, _P, _P]
 
 
 def _checked(f: ca.Function, ny: int):
@@ -130,11 +133,18 @@ class Design(LoopExpressions):
         # common subexpressions merged (the same operations: the same numbers, fewer of them)
         outs = ca.cse([dy, self.u]) if hasattr(ca, "cse") else [dy, self.u]
         f = ca.Function("ab_rhs", [self.t, ca.vertcat(self.x, q), self.p], outs)
+        # the loop's outputs (its output_map) on the same inputs, evaluated at the samples
+        y = fused.out_fn.graph(ca.vertcat(self.t, self.x, *self.entries))
+        self.nout = int(y.numel())
+        g = ca.Function("ab_out", [self.t, self.x, self.p], [ca.cse(y) if hasattr(ca, "cse")
+                                                              else y])
         gen = ca.CodeGenerator("ab_rhs.c", {"with_header": False})
         gen.add(f)
+        gen.add(g)
         driver = (Path(__file__).with_name("dopri5.c")).read_text()
         source = (gen.dump() + f"\n#define AB_NY {self.ny}\n#define AB_NERR {self.nxa}\n"
-                  f"#define AB_NP {max(self.np, 1)}\n" + driver)
+                  f"#define AB_NP {max(self.np, 1)}\n#define AB_NX {self.nx}\n"
+                  f"#define AB_NOUT {max(self.nout, 1)}\n" + driver)
         self.lib = engine.build_cached("ab_native", source, _checked(f, self.ny), FLAGS)
         if self.lib is None:
             raise Unavailable("the native back end's C library could not be built")
@@ -219,6 +229,21 @@ class Design(LoopExpressions):
         return run
 
 
+def _outputs_of(d, T, XS, SO, pars):
+    """The loop's outputs at the samples, evaluated by the compiled ``ab_out``."""
+    n = T.size
+    T = np.ascontiguousarray(T, float)
+    X = np.ascontiguousarray(XS[:d.nx].T)
+    seg = np.ascontiguousarray(SO, np.int_)
+    P = np.zeros((len(pars), max(d.np, 1)))
+    if d.np:
+        P[:] = np.vstack(pars)
+    out = np.empty((n, max(d.nout, 1)))
+    if d.lib.outputs(n, _ptr(T), _ptr(X), _ptr(seg), _ptr(P), _ptr(out)):
+        return None
+    return out[:, :d.nout].T
+
+
 def design_key(fused, ta, tb, quad) -> tuple:
     """What makes two fused loops one native design: the graph and the signals' sizes."""
     return ("native", id(fused.fn.graph), quad,
@@ -265,8 +290,12 @@ def _assemble(d, cuts, per, Y, U, stats):
     return times, states, tvs, us, segs
 
 
-def _finish(d, run, pars, opts, peak_rtol):
-    """Peaks refined, then ``(T, XS, segment_of, segments, nfev)``."""
+def _finish(d, fused, run, pars, opts, peak_rtol):
+    """Peaks refined, then ``(T, XS, segment_of, segments, nfev)``.
+
+    The loop's outputs at ``T``, evaluated in C, are left with ``fused``
+    (``fused.computed_outputs``) for ``outputs_many`` to return.
+    """
     times, states, tvs, us, segs = run
     extra, n_ref = _refine_peaks(d, times, states, tvs, pars, None, opts, peak_rtol, us)
     for k, n in n_ref.items():
@@ -281,6 +310,8 @@ def _finish(d, run, pars, opts, peak_rtol):
         order = np.lexsort((np.concatenate([T, te]), np.concatenate([SO, ke])))
         T, XS, SO = (np.concatenate([T, te])[order], np.concatenate([XS, xe], axis=1)[:, order],
                      np.concatenate([SO, ke])[order])
+    Y = _outputs_of(d, T, XS, SO, pars)
+    fused.computed_outputs = None if Y is None else (T, Y)
     return T, XS, SO, segs, sum(s["nfev"] for s in segs)
 
 
@@ -324,8 +355,8 @@ def integrate(fused, X0, cuts, *, rtol=DEFAULT_TOLERANCES[0], atol=DEFAULT_TOLER
     if progress:  # one compiled call: said once it is done
         print(f"  native: {len(cuts) - 1} segments to t = {cuts[-1]:.6g} s, rhs calls = "
               f"{int(stats[:, 0].sum())}", file=sys.stderr, flush=True)
-    return _finish(d, _assemble(d, cuts, per, Y, U, stats), pars, (rtol, atol, max_steps),
-                   peak_rtol)
+    return _finish(d, fused, _assemble(d, cuts, per, Y, U, stats), pars,
+                   (rtol, atol, max_steps), peak_rtol)
 
 
 def integrate_batch(runs, *, rtol=DEFAULT_TOLERANCES[0], atol=DEFAULT_TOLERANCES[1],
@@ -366,12 +397,13 @@ def integrate_batch(runs, *, rtol=DEFAULT_TOLERANCES[0], atol=DEFAULT_TOLERANCES
         pars = [d.numbers(fused, ta, tb) for ta, tb in zip(cuts[:-1], cuts[1:])]
         todo.append((X0, cuts, pars, _samples(cuts, n_points)))
     out = []
-    for (_, cuts, pars, per), got in zip(todo, d.call(todo, rtol, atol, max_steps)):
+    for (fused, _, _), (_, cuts, pars, per), got in zip(runs, todo,
+                                                        d.call(todo, rtol, atol, max_steps)):
         if isinstance(got, Unavailable):
             out.append(got)
             continue
         try:
-            out.append(_finish(d, _assemble(d, cuts, per, *got), pars,
+            out.append(_finish(d, fused, _assemble(d, cuts, per, *got), pars,
                                (rtol, atol, max_steps), peak_rtol))
         except Unavailable as err:
             out.append(err)

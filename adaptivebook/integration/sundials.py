@@ -166,6 +166,7 @@ class LoopExpressions:
         self.np = p.numel()
         out = g(ca.vertcat(t, x, *entries))
         self.t, self.x, self.p = t, x, p
+        self.entries = entries  # the graph's inputs after x, signals as expressions of t
         self.ode = out[:nx]
         self.dq = out[nx:nx + 2]
         u = self.u = out[nx + 2]

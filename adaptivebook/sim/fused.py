@@ -334,8 +334,14 @@ class FusedLoop(FusedGraph):
         rows.append(np.broadcast_to(self.numbers[:, None], (self.numbers.size, T.size)))
         return np.vstack(rows)
 
+    #: ``(T, Y)``: the outputs a compiled back end evaluated with the run (native)
+    computed_outputs = None
+
     def outputs_many(self, T, XS):
         """The loop's outputs at many samples (one mapped call of the output graph)."""
+        done, self.computed_outputs = self.computed_outputs, None
+        if done is not None and done[0] is T:
+            return done[1]
         return self.out_fn.many(self._matrix(T, XS))
 
     def outputs(self, t, X):
