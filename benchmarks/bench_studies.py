@@ -19,6 +19,7 @@ average is printed before and after (other processes share the cores).
 
     python benchmarks/bench_studies.py [--runs 200] [--workers 2] [--tf 10] [--repeat 5]
     python benchmarks/bench_studies.py --compare [--runs 200] [--workers 2]
+    python benchmarks/bench_studies.py --headline [--runs 300] [--workers 2]
 """
 
 import argparse
@@ -104,7 +105,7 @@ def compare(runs: int, workers: int, tf: float) -> None:
     print("|---|---|---|---|---|---|---|---|---|", flush=True)
     tables = {}
     for executor, nw in (("serial", 1), ("process", workers)):
-        for backend in ("scipy", "sundials"):
+        for backend in ("scipy", "sundials", "native"):
             study = dataclasses.replace(base, sim={"backend": backend})
             kw = {} if executor == "serial" else {"workers": nw}
             c0, k0 = time.process_time(), _children_cpu()
@@ -132,10 +133,63 @@ def compare(runs: int, workers: int, tf: float) -> None:
         print(f"\n{executor}: largest relative differences scipy vs sundials over the "
               f"{int(ok.sum())} runs both finished (values above 1e-10): "
               + ", ".join(f"{c} {v:.1e}" for c, v in worst))
-    pd.testing.assert_frame_equal(tables["sundials", "serial"], tables["sundials", "process"],
-                                  check_exact=True)
-    print("sundials serial and process tables are identical (checked).")
+    for backend in ("sundials", "native"):
+        pd.testing.assert_frame_equal(tables[backend, "serial"], tables[backend, "process"],
+                                      check_exact=True)
+    print("sundials and native: serial and process tables are identical (checked).")
     print(f"Load average after: {os.getloadavg()[0]:.1f}.")
+
+
+def headline(runs: int, workers: int) -> None:
+    """The CLI study against hand-written scipy runs of the three controllers.
+
+    ``adaptivebook study --runs RUNS --executor serial`` (a fresh interpreter: imports,
+    three controllers a run, Parquet and figures) and the same with the process
+    executor, against RUNS x 3 hand-written scipy runs (the Theorem 2 loop of
+    bench_simulate.py, LSODA 1e-8/1e-16, stands for each controller: AC and Theorem 1
+    have fewer states). Throughput in runs/s/core from an in-process serial study.
+    """
+    import subprocess
+    import sys
+    import tempfile
+
+    sys.path.insert(0, os.path.dirname(__file__))
+    import bench_simulate as B
+
+    print(f"\n## The CLI study, {runs} runs (load average before: {os.getloadavg()[0]:.2f})\n")
+    B.hand_simulate(10.0, 1e-8, 1e-16, "LSODA", dense=False)
+    hand = []
+    for _ in range(7):
+        t0 = time.perf_counter()
+        B.hand_simulate(10.0, 1e-8, 1e-16, "LSODA", dense=False)
+        hand.append(time.perf_counter() - t0)
+    t_hand = statistics.median(hand) * 3 * runs
+    print(f"hand-written scipy: {statistics.median(hand) * 1e3:.1f} ms a run, "
+          f"{runs} x 3 runs = {t_hand:.1f} s\n")
+    print("| command | wall (s) | vs hand-written |")
+    print("|---|---|---|")
+    for executor in ("serial", "process"):
+        with tempfile.TemporaryDirectory() as tmp:
+            cmd = [sys.executable, "-m", "adaptivebook", "study", "--runs", str(runs),
+                   "--executor", executor, "--workers", str(workers), "--out",
+                   os.path.join(tmp, "study"), "--quiet"]
+            t0 = time.perf_counter()
+            subprocess.run(cmd, check=True)
+            wall = time.perf_counter() - t0
+        print(f"| `adaptivebook study --runs {runs} --executor {executor}` | {wall:.1f} | "
+              f"{wall / t_hand:.2f} |", flush=True)
+    st = studies.default_study(runs=runs, seed=0)
+    studies.run_study(studies.default_study(runs=2), executor="serial")  # warm: designs built
+    c0 = time.process_time()
+    res = studies.run_study(st, executor="serial")
+    cpu = time.process_time() - c0
+    rate = runs / cpu
+    print(f"\nin process, serial: {cpu:.1f} CPU-s for {runs} runs x 3 controllers: "
+          f"{rate:.1f} runs/s/core ({3 * rate:.0f} simulations/s/core), "
+          f"{int((res.table.status != 'ok').sum())} failed")
+    print(f"10^5 runs on {workers} cores, from this throughput: "
+          f"{1e5 / (rate * workers) / 60:.1f} min")
+    print(f"load average after: {os.getloadavg()[0]:.2f}")
 
 
 def main():
@@ -146,7 +200,11 @@ def main():
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--compare", action="store_true",
                     help="the default study on both back ends (serial and process) only")
+    ap.add_argument("--headline", action="store_true",
+                    help="the CLI study against hand-written scipy runs only")
     args = ap.parse_args()
+    if args.headline:
+        return headline(args.runs, args.workers)
     if args.compare:
         return compare(args.runs, args.workers, args.tf)
     load0 = os.getloadavg()
