@@ -73,6 +73,10 @@ def check_run(loop, tf, x0, options: dict):
         raise _validation.InputError(f"t0={t0} must be finite (the initial time)")
     if not (math.isfinite(tf) and tf > t0):
         raise _validation.InputError(f"tf={tf} must be finite and > t0={t0} (the final time)")
+    if tf - t0 <= 1e-12 * max(1.0, abs(t0), abs(tf)):  # the segments' resolution of t
+        raise _validation.InputError(
+            f"tf={tf:g} is within the resolution of t of t0={t0:g} (tf - t0 must exceed "
+            f"1e-12 max(1, |t|) = {1e-12 * max(1.0, abs(t0), abs(tf)):.3g} s: no segment fits)")
     x0 = np.atleast_1d(_validation.check_real_array(x0, "x0")).ravel()
     if hasattr(loop, "nstates") and hasattr(loop, "noutputs"):  # else: refused by the caller
         rate, why, segments, instructions = _stiffness(loop, t0, tf, x0)

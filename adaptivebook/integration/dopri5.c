@@ -206,7 +206,7 @@ CASADI_SYMBOL_EXPORT int ab_run(int nseg, const double *cuts, const double *P, c
       }
       if (h > hmax) h = hmax;
       if (h < 32 * 2.220446049250313e-16 * fmax(fabs(t), 1e-300)) { rc = 3; goto fail; }
-      if (steps + rejects > max_steps) { rc = 1; goto fail; }
+      if (steps + rejects > max_steps + nout[k]) { rc = 1; goto fail; } /* a step a sample */
     }
     stats[3 * k] = c.nfev;
     stats[3 * k + 1] = steps;

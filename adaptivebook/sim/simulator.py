@@ -371,6 +371,13 @@ def simulate_batch(jobs, progress: bool = False, record: bool = False) -> list:
 
     from ..integration import native
 
+    if isinstance(jobs, (dict, str, bytes)) or not hasattr(jobs, "__len__"):
+        raise TypeError(f"jobs must be a list of dicts of simulate's arguments, got "
+                        f"{type(jobs).__name__}")
+    bad = [i for i, job in enumerate(jobs) if not isinstance(job, dict)]
+    if bad:
+        raise TypeError(f"jobs[{bad[0]}] is a {type(jobs[bad[0]]).__name__}: every job is a "
+                        "dict of simulate's arguments (loop, tf, x0 and options)")
     n = len(jobs)
     preps, caught, spent = [None] * n, [[] for _ in range(n)], [0.0] * n
     for i, job in enumerate(jobs):
