@@ -122,6 +122,9 @@ def unsupported(fused) -> str | None:
         return "the loop is not one fused graph"
     for _, sig in fused.signal_slots():
         seg = getattr(sig, "segment_numbers", None)
+        own = getattr(sig, "segment_why", None)  # a Custom signal says why it has none
+        if own is not None and own():
+            return own()
         if seg is None or seg(0.0, 1.0) is None:
             return (f"{_name(sig)}(t) ({type(sig).__name__}) is a Python function without an "
                     "expression of t; give an adaptivebook signal (Constant, Switching, "
@@ -262,7 +265,8 @@ def _compiled_dae(dae: dict):
 
 def _design(fused, ta, tb, quad):
     key = ("sundials", id(fused.fn.graph), quad, os.environ.get("ADAPTIVEBOOK_COMPILE", ""),
-           tuple((type(s).__name__, np.size(s.segment_numbers(ta, tb)))
+           tuple((s.segment_key() if hasattr(s, "segment_key") else type(s).__name__,
+                  np.size(s.segment_numbers(ta, tb)))
                  for _, s in fused.signal_slots()))
     cache = fused.system._cache
     hit = cache.get(key)

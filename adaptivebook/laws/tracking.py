@@ -831,6 +831,10 @@ def tracking_loop(plant, controller, reference, command=None, name: str = "track
     """
     core = _core(controller)
     needed = core.ref_inputs
+    if isinstance(reference, ct.LTI):  # a control.tf / SISO ss of yours: y_r and derivatives
+        from ..model.references import as_reference
+
+        reference = as_reference(reference, core.n)
     missing = [s for s in needed if s not in reference.output_labels]
     if missing:
         raise ValueError(f"the reference '{reference.name}' lacks the outputs {missing}: a "

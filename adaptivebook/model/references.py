@@ -22,10 +22,10 @@ from ..core.validation import (
     check_real,
     check_real_array,
 )
-from .signals import square_wave_breakpoints
+from .signals import as_signal, square_wave_breakpoints
 
 __all__ = ["reference_names", "reference_model", "sine_reference", "SquareWave",
-           "command_system"]
+           "command_system", "lti_reference", "as_reference"]
 
 
 def reference_names(n: int) -> list[str]:
@@ -220,10 +220,113 @@ def sine_outputs_sx(info: dict, t) -> list:
     return y
 
 
+def lti_reference(sys, n: int, name: str | None = None):
+    r"""A linear system of yours (``control.ss`` or ``control.tf``) as a reference of order ``n``.
+
+    The system, one output :math:`y_r` and one input ``r`` (the command) or none, is
+    put in state-space form :math:`\dot x = A x + B r`, :math:`y_r = C x`; its outputs
+    become ``yr, yr_d1, ..., yr_d<n>`` with :math:`y_r^{(k)} = C A^k x`, exact when
+    :math:`C A^{k-1} B = 0` for :math:`k \le n` (a relative degree of at least
+    ``n + 1``: a tracking controller of order ``n`` reads :math:`n` derivatives of
+    :math:`y_r` and no derivative of ``r``). A fused loop integrates it as one
+    graph, with the dissipation check of the law.
+
+    Raises
+    ------
+    ValueError
+        A system that is not SISO (or without input), has a feedthrough ``D``, or whose
+        relative degree is below ``n + 1`` (:math:`y_r^{(k)}` would involve ``r``).
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> from adaptivebook.model.references import lti_reference
+    >>> ref = lti_reference(ct.tf([8.0], [1.0, 6.0, 12.0, 8.0]), 2)
+    >>> ref.input_labels, ref.output_labels
+    (['r'], ['yr', 'yr_d1', 'yr_d2'])
+    >>> round(float(ref.dcgain()[0, 0]), 12)
+    1.0
+    >>> lti_reference(ct.tf([1.0], [1.0, 1.0]), 2)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: reference: relative degree 1 < n + 1 = 3: ...
+    """
+    n = check_int(n, "n", minimum=1, why="the plant's order")
+    if isinstance(sys, ct.TransferFunction):
+        ss = ct.tf2ss(sys)
+    elif isinstance(sys, ct.StateSpace):
+        ss = sys
+    else:
+        raise TypeError(f"reference must be a control.StateSpace or TransferFunction, got "
+                        f"{type(sys).__name__}")
+    name = check_name(name if name is not None else (sys.name if not sys.name.startswith(
+        "sys[") else "ref"))
+    A, B = np.asarray(ss.A, float), np.asarray(ss.B, float)
+    C, D = np.asarray(ss.C, float), np.asarray(ss.D, float)
+    if C.shape[0] != 1 or B.shape[1] > 1:
+        raise ValueError(f"reference: a linear reference has one output y_r and one input r "
+                         f"(or none), got {C.shape[0]} outputs and {B.shape[1]} inputs")
+    if B.shape[1] and np.any(D):
+        raise ValueError("reference: D != 0 makes y_r jump with r: a tracking controller of "
+                         "order n needs y_r with n continuous derivatives")
+    rows, rel = [C], None
+    for k in range(1, n + 1):
+        if B.shape[1] and rel is None:
+            cb = float((rows[-1] @ B).ravel()[0])
+            if abs(cb) > 1e-12 * max(1.0, float(np.abs(rows[-1]).max()) * float(
+                    np.abs(B).max())):
+                rel = k
+        rows.append(rows[-1] @ A)
+    if rel is not None:
+        raise ValueError(
+            f"reference: relative degree {rel} < n + 1 = {n + 1}: y_r^({rel}) involves r, "
+            f"which the controller cannot read; give a filter with at least {n + 1} more "
+            "poles than zeros (e.g. omega^(n+1)/(s + omega)^(n+1), reference_model)")
+    names = reference_names(n)
+    inputs = ["r"] if B.shape[1] else 0
+    out = ct.ss(A, B, np.vstack(rows), np.zeros((n + 1, B.shape[1])), inputs=inputs,
+                outputs=names, name=name)
+    return out
+
+
+def as_reference(reference, n: int):
+    """``reference`` as a tracking loop reads it: a ``control.tf`` or a SISO ``control.ss``
+    without the outputs ``yr, ...`` becomes :func:`lti_reference` (else it is returned).
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> from adaptivebook.model.references import as_reference
+    >>> as_reference(ct.tf([1.0], [1.0, 2.0, 1.0]), 1).output_labels
+    ['yr', 'yr_d1']
+    """
+    if isinstance(reference, ct.TransferFunction) or (
+            isinstance(reference, ct.StateSpace) and "yr" not in reference.output_labels
+            and reference.noutputs == 1):
+        return lti_reference(reference, n)
+    return reference
+
+
 def command_system(command, name="cmd"):
-    """The command :math:`r(t)` as a python-control system with one output ``r``."""
+    """The command :math:`r(t)` as a python-control system with one output ``r``.
+
+    ``command``: a signal (:class:`SquareWave`, any :mod:`adaptivebook.model.signals`
+    signal), a function of ``t`` (traced into the compiled back end where it can be,
+    :func:`~adaptivebook.model.signals.trace_signal`), or an expression of ``t``
+    (sympy, or text such as ``"0.5*sin(t)"``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from adaptivebook.model.references import command_system
+    >>> cmd = command_system(lambda t: 0.5 * np.sin(t))
+    >>> cmd._adaptivebook["signal"].segment_why()
+    ''
+    """
     name = check_name(name)
     sig = command
+    if not hasattr(command, "breakpoints"):  # a function or an expression of t of yours
+        sig = as_signal(command, "r", 1)
 
     def out(t, x, u, params):
         return np.array([float(np.asarray(sig(t)).ravel()[0])])

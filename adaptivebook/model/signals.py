@@ -26,6 +26,9 @@ __all__ = [
     "Constant",
     "Switching",
     "Custom",
+    "Expression",
+    "TraceError",
+    "trace_signal",
     "BreakpointWarning",
     "wingrock_b",
     "square_wave_breakpoints",
@@ -170,12 +173,56 @@ class Signal(metaclass=_Immutable):
     (a change would be seen by some and not others). Build a new signal
     instead. Only ``label``, the name in messages, may be set later.
 
+    **The compiled back end's hook.** The default back end (CVODES on the loop's
+    one expression graph) integrates a signal without calling Python when the
+    signal gives its expression of ``t`` on each segment between its jumps:
+
+    * ``segment_numbers(ta, tb)``: the numbers that fix the signal on
+      ``(ta, tb)`` (a 1-D array, of the same size on every segment);
+    * ``segment_sx(t, z)``: the ``dim`` values as CasADi expressions of the
+      symbol ``t`` and the numbers ``z`` (only of them: everything that differs
+      between two instances of the class goes into the numbers, since one compiled
+      integrator serves every instance of a class with numbers of the same size);
+    * optionally ``segment_key()``: a string naming the expression's structure when
+      it differs between instances of one class.
+
+    A signal without them (``segment_numbers`` returning ``None``) runs on scipy.
+    A plain function, a :class:`Custom` signal or an :class:`Expression` is traced
+    into such an expression for you (:func:`trace_signal`); the hook is for what a
+    trace cannot see (a Python branch between jumps declared by ``breakpoints``).
+
     Examples
     --------
     >>> from adaptivebook.model.signals import Constant
     >>> theta = Constant([1.0, -2.0])
     >>> theta(3.0).tolist()
     [1.0, -2.0]
+
+    A signal of your own on the compiled back end: a sinusoid plus a jump at
+    ``t_jump``, whose level on a segment is one of its numbers.
+
+    >>> import casadi as ca
+    >>> import numpy as np
+    >>> from adaptivebook.model.signals import Signal
+    >>> class SineAndJump(Signal):
+    ...     def __init__(self, base, amp, omega, jump, t_jump):
+    ...         self.nominal = np.array([base])
+    ...         self.amp, self.omega, self.jump, self.t_jump = amp, omega, jump, t_jump
+    ...     def __call__(self, t):
+    ...         level = self.jump if t >= self.t_jump else 0.0
+    ...         return np.array([self.nominal[0] + level + self.amp * np.sin(self.omega * t)])
+    ...     def breakpoints(self, t0, tf):
+    ...         return [self.t_jump] if t0 < self.t_jump < tf else []
+    ...     def segment_numbers(self, ta, tb):  # the level is constant between the jumps
+    ...         level = self.jump if 0.5 * (ta + tb) >= self.t_jump else 0.0
+    ...         return np.array([self.nominal[0] + level, self.amp, self.omega])
+    ...     def segment_sx(self, t, z):
+    ...         return [z[0] + z[1] * ca.sin(z[2] * t)]
+    >>> th = SineAndJump(1.0, 0.2, 2.0, 0.5, 5.0)
+    >>> t = ca.SX.sym("t")
+    >>> f = ca.Function("f", [t], th.segment_sx(t, th.segment_numbers(5.0, 10.0)))
+    >>> bool(abs(float(f(6.0)) - th(6.0)[0]) < 1e-15)
+    True
     """
 
     nominal: np.ndarray
@@ -269,8 +316,9 @@ class Signal(metaclass=_Immutable):
         return np.column_stack([checked_value(self(float(t)), float(t), self._name, self.dim)
                                 for t in np.atleast_1d(times)])
 
-    def __getstate__(self):  # the kept samples are rebuilt, not pickled
-        return {k: v for k, v in self.__dict__.items() if k != "_window_values"}
+    def __getstate__(self):  # the kept samples and a trace are rebuilt, not pickled
+        return {k: v for k, v in self.__dict__.items()
+                if k not in ("_window_values", "_trace_memo")}
 
     #: whether the samples of a window may be kept (a signal of the library is immutable and
     #: pure; a Custom function of yours is called afresh every time)
@@ -445,6 +493,252 @@ class Switching(Signal):
         return float(max(np.linalg.norm(up - c), np.linalg.norm(down - c)))
 
 
+# ----------------------------------------------------------------------------- tracing
+class TraceError(Exception):
+    """A function of ``t`` that cannot be written as a CasADi expression (the message says why)."""
+
+
+#: the sample times at which a traced expression is compared with the function
+_TRACE_TIMES = (0.0, 0.0731, 0.3719, 1.1417, 2.5183, 4.3307, 6.6871, 9.1153, 13.2917, 19.7043)
+#: largest relative difference accepted between the traced expression and the function
+_TRACE_RTOL = 1e-12
+#: the operations of CasADi that jump (a signal using one jumps where it declares or not)
+_JUMP_OPS = None
+
+
+def _jump_ops():
+    global _JUMP_OPS
+    if _JUMP_OPS is None:
+        import casadi as ca
+
+        _JUMP_OPS = {getattr(ca, n) for n in ("OP_SIGN", "OP_FLOOR", "OP_CEIL", "OP_FMOD",
+                                               "OP_REMAINDER", "OP_LT", "OP_LE", "OP_EQ",
+                                               "OP_NE", "OP_NOT", "OP_AND", "OP_OR",
+                                               "OP_IF_ELSE_ZERO", "OP_COPYSIGN")
+                     if hasattr(ca, n)}
+    return _JUMP_OPS
+
+
+import threading as _threading  # noqa: E402
+
+_FLOAT_LOCK = _threading.Lock()
+
+
+class _NoFloat:
+    """While tracing: ``float(t)`` (``math.sin(t)`` ...) raises instead of giving NaN.
+
+    CasADi turns a symbolic expression into ``nan`` when Python asks for a float;
+    a traced function that does so would be a constant NaN. Only expressions that
+    are not constant are refused (``float(SX(2.0))`` stays 2.0), so another thread
+    that meets the patch meanwhile gets an error where it would have got a NaN.
+    """
+
+    def __enter__(self):
+        import casadi as ca
+
+        _FLOAT_LOCK.acquire()
+        self._orig = ca.SX.__float__
+
+        def no_float(x, _orig=self._orig):
+            if not x.is_constant():
+                raise TypeError(f"{x} is symbolic here: t was turned into a Python float "
+                                "(math.sin(t), float(t), ...); write numpy's functions "
+                                "(np.sin(t), np.exp(t), ...), which work on a symbolic t")
+            return _orig(x)
+
+        ca.SX.__float__ = no_float
+        return self
+
+    def __exit__(self, *exc):
+        import casadi as ca
+
+        ca.SX.__float__ = self._orig
+        _FLOAT_LOCK.release()
+        return False
+
+
+def _user_line(err, func) -> str:
+    """``file:line: code`` of the last frame of the traceback in the caller's own code."""
+    import linecache
+    import os
+
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    skip = [here]
+    for mod in ("casadi", "numpy", "sympy"):
+        m = __import__("sys").modules.get(mod)
+        if m is not None and getattr(m, "__file__", None):
+            skip.append(os.path.dirname(os.path.abspath(m.__file__)))
+    code = getattr(func, "__code__", None)
+    own = os.path.abspath(code.co_filename) if code is not None else None
+    found = None
+    tb = err.__traceback__
+    while tb is not None:
+        fn = os.path.abspath(tb.tb_frame.f_code.co_filename)
+        if fn == own or not any(fn.startswith(d) for d in skip):
+            found = (fn, tb.tb_lineno)
+        tb = tb.tb_next
+    if found is None:
+        return ""
+    text = linecache.getline(found[0], found[1]).strip()
+    return f"{os.path.basename(found[0])}:{found[1]}" + (f": {text}" if text else "")
+
+
+def _short_error(err) -> str:
+    text = str(err).strip()
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    msg = lines[-1] if lines else repr(err)
+    if ".cpp:" in msg:  # CasADi's own location prefix
+        msg = msg.split(": ", 1)[-1]
+    return f"{type(err).__name__}: {msg}"[:300]
+
+
+def _sx_entries(raw, dim: int, name: str) -> list:
+    import casadi as ca
+
+    if isinstance(raw, ca.SX):
+        items = [raw[i] for i in range(raw.numel())] if raw.numel() != 1 else [raw]
+    elif isinstance(raw, (ca.MX, ca.DM)):
+        raise TraceError(f"{name}(t) returned a CasADi {type(raw).__name__}, not an SX "
+                         "expression of t")
+    else:
+        try:
+            arr = np.asarray(raw, dtype=object).ravel()
+        except ValueError as err:
+            raise TraceError(f"{name}(t) returned {raw!r}: {err}") from None
+        items = []
+        for e in arr:
+            if isinstance(e, ca.SX):
+                if e.numel() != 1:
+                    raise TraceError(f"{name}(t) returned a nested {e.shape} expression")
+                items.append(e)
+            elif isinstance(e, (bool, np.bool_, int, float, np.integer, np.floating)):
+                items.append(ca.SX(float(e)))
+            else:
+                raise TraceError(f"{name}(t) returned {type(e).__name__} {e!r} on a symbolic t "
+                                 "(not a number or an expression of t)")
+    if len(items) != dim:
+        raise TraceError(f"{name}(t) returned {len(items)} entries on a symbolic t, expected "
+                         f"{dim}")
+    return items
+
+
+def _lift_constants(t, entries):
+    """The expression with its numbers as inputs: ``(Function(t, z), z values, has jumps)``.
+
+    Two functions that differ only in their numbers (a study's family) then share one
+    expression, hence one compiled integrator. Exponents of constant powers stay.
+    """
+    import casadi as ca
+
+    f = ca.Function("traced", [t], [ca.vertcat(*entries)])
+    tn = ca.SX.sym("t")
+    work, outs, vals, zs = {}, [ca.SX(0)] * len(entries), [], []
+    jumps = False
+
+    def value(w):
+        v = work[w]
+        if isinstance(v, list):  # a constant: lifted on first use
+            if v[1] is None:
+                v[1] = ca.SX.sym(f"c{len(zs)}")
+                zs.append(v[1])
+                vals.append(v[0])
+            return v[1]
+        return v
+
+    for k in range(f.n_instructions()):
+        op = f.instruction_id(k)
+        i, o = f.instruction_input(k), f.instruction_output(k)
+        if op == ca.OP_CONST:
+            work[o[0]] = [float(f.instruction_constant(k)), None]
+        elif op == ca.OP_INPUT:
+            work[o[0]] = tn
+        elif op == ca.OP_OUTPUT:
+            outs[o[1]] = value(i[0])
+        else:
+            jumps = jumps or op in _jump_ops()
+            if len(i) == 1:
+                work[o[0]] = ca.SX.unary(op, value(i[0]))
+            elif op == ca.OP_CONSTPOW and isinstance(work[i[1]], list):
+                work[o[0]] = ca.SX.binary(op, value(i[0]), ca.SX(work[i[1]][0]))
+            else:
+                work[o[0]] = ca.SX.binary(op, value(i[0]), value(i[1]))
+    z = ca.vertcat(*zs) if zs else ca.SX(0, 1)
+    return ca.Function("traced_lifted", [tn, z], [ca.vertcat(*outs)]), np.array(vals), jumps
+
+
+def trace_signal(func: Callable, dim: int, name: str = "signal", times=None):
+    r"""``func(t)`` as a CasADi expression of ``t``, checked against ``func`` itself.
+
+    ``func`` is called once with a CasADi ``SX`` symbol ``t``: arithmetic, powers
+    and numpy's functions (``np.sin``, ``np.cos``, ``np.exp``, ``np.tanh``,
+    ``np.sqrt``, ``np.abs``, ``np.sign``, ``np.arctan``, ``np.minimum``, ``np.where``
+    ...) work on it; a Python branch on the value of ``t`` (``if t > 5``) or
+    :mod:`math` (``math.sin(t)``) do not. The expression's numbers are lifted out
+    as inputs, so functions that differ only in their numbers share one expression.
+    The expression must equal ``func`` to :math:`10^{-12}` (relative) at ten sample
+    times in :math:`[0, 20]` s, else it is not trusted.
+
+    Returns
+    -------
+    (casadi.Function, numpy.ndarray, bool)
+        ``fn(t, z)`` giving the ``dim`` values, the numbers ``z`` and whether the
+        expression has an operation that jumps (a sign, a comparison, a floor ...).
+
+    Raises
+    ------
+    TraceError
+        Why ``func`` cannot be traced, with the line of ``func`` that stopped it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from adaptivebook.model.signals import trace_signal
+    >>> fn, z, jumps = trace_signal(lambda t: 1.0 + 0.2 * np.sin(3.0 * t), 1)
+    >>> sorted(z.tolist()), jumps, bool(abs(float(fn(0.5, z)) - 1 - 0.2 * np.sin(1.5)) < 1e-15)
+    ([0.2, 1.0, 3.0], False, True)
+    >>> import math
+    >>> trace_signal(lambda t: math.sin(t), 1)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    adaptivebook.model.signals.TraceError: signal(t) cannot be traced: TypeError: ...
+    """
+    import warnings
+
+    import casadi as ca
+
+    t = ca.SX.sym("t")
+    try:
+        with warnings.catch_warnings(), _NoFloat():
+            warnings.simplefilter("ignore")
+            raw = func(t)
+    except TraceError:
+        raise
+    except Exception as err:  # noqa: BLE001 - any failure of the caller's code on a symbol
+        where = _user_line(err, func)
+        raise TraceError(f"{name}(t) cannot be traced: {_short_error(err)}"
+                         + (f" (at {where})" if where else "")) from None
+    entries = _sx_entries(raw, dim, name)
+    for e in entries:
+        free = ca.symvar(e)
+        if any(not ca.is_equal(v, t) for v in free):
+            raise TraceError(f"{name}(t) returned an expression of other symbols than t")
+    fn, z, jumps = _lift_constants(t, entries)
+    ts = np.asarray(_TRACE_TIMES if times is None else times, float)
+    want = np.column_stack([checked_value(func(float(s)), float(s), name, dim) for s in ts])
+    got = np.column_stack([np.asarray(fn(float(s), z), float).ravel() for s in ts])
+    scale = max(float(np.max(np.abs(want))), 1e-300)
+    with np.errstate(invalid="ignore"):
+        bad = ~(np.abs(got - want) <= _TRACE_RTOL * np.maximum(np.abs(want), 1e-6 * scale))
+    if bad.any():
+        j, m = np.argwhere(bad)[0][::-1]
+        raise TraceError(
+            f"{name}(t) traced on a symbolic t gives {got[m, j]:.17g} at t = {ts[j]:g}, the "
+            f"function {want[m, j]:.17g}: the function does not compute the same thing on a "
+            "symbol (a branch on t's value, random numbers or a state of its own?); its "
+            "trace is not trusted")
+    return fn, z, jumps
+
+
 class BreakpointWarning(UserWarning):
     """A :class:`Custom` signal jumps where it declares no breakpoint (found by sampling)."""
 
@@ -481,6 +775,13 @@ class Custom(Signal):
         The constant around which it varies.
     breakpoints : callable, optional
         ``breakpoints(t0, tf)`` returning the jump instants in ``(t0, tf)``.
+    trace : bool
+        Try to write ``func`` as an expression of ``t`` (:func:`trace_signal`), so
+        that the compiled back end integrates it without calling Python (default).
+        A function that cannot be traced (a branch on the value of ``t``,
+        :mod:`math` functions) runs on scipy; ``res.backend_reason`` says which
+        line stopped the trace. The trace is used only where it equals the
+        function at ten sample times (to :math:`10^{-12}`, relative).
 
     Examples
     --------
@@ -489,12 +790,17 @@ class Custom(Signal):
     >>> b = Custom(lambda t: 1.0 + 0.1 * math.cos(t), nominal=1.0)
     >>> round(float(b(0.0)[0]), 3)
     1.1
+    >>> print(b.segment_why())  # doctest: +ELLIPSIS
+    func(t) cannot be traced: TypeError: ... t was turned into a Python float ... (at <doctest ...
+    >>> import numpy as np
+    >>> Custom(lambda t: 1.0 + 0.1 * np.cos(t), nominal=1.0).segment_why()
+    ''
     """
 
     _keep_samples = False  # your function, called afresh every time
 
     def __init__(self, func: Callable, nominal, breakpoints: Callable | None = None,
-                 label: str | None = None):
+                 label: str | None = None, trace: bool = True):
         if not callable(func):
             raise InputTypeError(f"func must be a callable f(t), got {func!r}")
         if breakpoints is not None and not callable(breakpoints):
@@ -504,6 +810,7 @@ class Custom(Signal):
         self.nominal = _finite_vector(nominal, "nominal")
         self._breakpoints = breakpoints
         self.label = label
+        self.trace = _validation.check_flag(trace, "trace")
         self._jumps_warned = False
         self._gain_sign = None  # set on the copy that plays the plant's b (gain())
         try:  # a function of the wrong shape fails here, not mid-run
@@ -544,6 +851,57 @@ class Custom(Signal):
 
     def __call__(self, t: float) -> np.ndarray:
         return checked_value(self.func(t), t, self._name, self.nominal.size)
+
+    # the compiled back end: the function traced into an expression of t ------------------
+    def _traced(self):
+        """``(fn, numbers, jumps, key)`` of the trace, or the reason there is none (a str)."""
+        memo = self.__dict__.get("_trace_memo")
+        if memo is None:
+            if not self.trace:
+                memo = f"{self._name}(t) is a Custom signal with trace=False"
+            else:
+                try:
+                    fn, z, jumps = trace_signal(self.func, self.dim, self._name)
+                    from ..sim.fused import content_hash
+
+                    memo = (fn, z, jumps, "traced:" + content_hash(fn))
+                except TraceError as err:
+                    memo = str(err)
+                except InputError as err:  # the function refused a sample time
+                    memo = f"{self._name}(t) cannot be traced: {err}"
+            object.__setattr__(self, "_trace_memo", memo)
+        return memo
+
+    def segment_why(self) -> str:
+        """Why the compiled back end cannot integrate this signal (``""``: it can)."""
+        tr = self._traced()
+        if isinstance(tr, str):
+            return tr
+        if tr[2] and self._gain_sign is not None and self._breakpoints is None:
+            return (f"{self._name}(t) plays the plant's b(t) and jumps (a sign, comparison or "
+                    "floor in its expression) without declared breakpoints: its sign is "
+                    "checked at every solver step on scipy; declare its jumps with "
+                    "breakpoints= to run it compiled")
+        return ""
+
+    def segment_numbers(self, ta: float, tb: float) -> np.ndarray | None:
+        """The numbers of the traced expression (``None``: see :meth:`segment_why`)."""
+        if self.segment_why():
+            return None
+        return self._traced()[1].copy()
+
+    def segment_sx(self, t, z) -> list | None:
+        """The traced expression of ``t`` with the numbers ``z``."""
+        if self.segment_why():
+            return None
+        import casadi as ca
+
+        return ca.vertsplit(self._traced()[0](t, z))
+
+    def segment_key(self) -> str:
+        """What the expression depends on besides its numbers (its structure)."""
+        tr = self._traced()
+        return tr[3] if not isinstance(tr, str) else type(self).__name__
 
     def value(self, t: float) -> float:
         r"""The value at ``t`` as the simulator reads it: for :math:`b(t)`, its sign is checked."""
@@ -660,6 +1018,86 @@ class Custom(Signal):
         return found
 
 
+def _expr_of_t(expr, name: str):
+    """A sympy expression (or a list of them) in ``t`` from text, sympy or a list."""
+    import sympy as sp
+
+    from ..core.expressions import parse
+
+    t = sp.Symbol("t")
+    items = expr if isinstance(expr, (list, tuple)) else [expr]
+    out = []
+    for e in items:
+        if isinstance(e, str):
+            e = parse(e, {"t": t}, what=f"{name}(t)")
+        e = sp.sympify(e) if isinstance(e, (int, float)) else e
+        if not isinstance(e, sp.Basic):
+            raise InputTypeError(f"{name}(t) must be an expression of t (text or sympy), got "
+                                 f"{type(e).__name__}")
+        free = {str(v) for v in e.free_symbols} - {"t"}
+        if free:
+            raise InputError(f"{name}(t) = {e} has symbols {sorted(free)} besides t: give "
+                             "their values")
+        out.append(e)
+    return out
+
+
+class _Lambdified:
+    """``expr(t)`` through numpy (picklable: rebuilt from the expression)."""
+
+    def __init__(self, exprs):
+        self.exprs = exprs
+        self._build()
+
+    def _build(self):
+        import sympy as sp
+
+        self._f = sp.lambdify(sp.Symbol("t"), self.exprs, modules="numpy")
+
+    def __call__(self, t):
+        v = self._f(t)
+        return v[0] if len(self.exprs) == 1 else v
+
+    def __getstate__(self):
+        return {"exprs": self.exprs}
+
+    def __setstate__(self, state):
+        self.exprs = state["exprs"]
+        self._build()
+
+
+class Expression(Custom):
+    r"""A signal given as an expression of ``t``: text (read by the safe parser) or sympy.
+
+    It runs on the compiled back end (its numpy form is traced,
+    :func:`trace_signal`). ``nominal`` defaults to the value at :math:`t = 0`.
+    Declare its jumps (a ``sign(...)`` in it) with ``breakpoints``.
+
+    Examples
+    --------
+    >>> from adaptivebook.model.signals import Expression
+    >>> th = Expression("0.5 + 0.1*sin(2*t)", label="theta")
+    >>> round(float(th(1.0)[0]), 6), th.nominal.tolist(), th.segment_why()
+    (0.59093, [0.5], '')
+    >>> Expression("t + a")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    adaptivebook.core.validation.InputError: signal(t) = 't + a' is not ...: 'a' is not one of ...
+    """
+
+    def __init__(self, expr, nominal=None, breakpoints: Callable | None = None,
+                 label: str | None = None):
+        exprs = _expr_of_t(expr, label or "signal")
+        self.expr = exprs[0] if len(exprs) == 1 else exprs
+        func = _Lambdified(exprs)
+        if nominal is None:
+            nominal = checked_value(func(0.0), 0.0, label or "signal", len(exprs))
+        super().__init__(func, nominal, breakpoints=breakpoints, label=label)
+
+    def __repr__(self) -> str:
+        return f"Expression({self.expr}, nominal={self.nominal.tolist()})"
+
+
 class _SwitchedCosine(Signal):
     """``offset + amplitude * sgn(sin(omega t)) * cos(nu t)``."""
 
@@ -752,6 +1190,14 @@ def as_signal(value, name: str, dim: int | None = None) -> Signal:
     adaptivebook.core.validation.InputError: b(t) returned shape (2,) at t = 0, expected (1,)
     """
     dim = _DIMS.get(name) if dim is None else dim
+    if isinstance(value, str) or type(value).__module__.startswith("sympy") or (
+            isinstance(value, (list, tuple)) and value
+            and all(isinstance(v, str) or type(v).__module__.startswith("sympy")
+                    for v in value)):
+        sig = Expression(value, label=name)
+        if dim is not None and sig.dim != dim:
+            raise InputError(f"{name} has {sig.dim} entries, expected {dim}")
+        return sig
     if isinstance(value, Signal):
         if value.label is None:
             value.label = name

@@ -165,6 +165,94 @@ class _LTI(_Part):
         return [a + b for a, b in zip(self._mv(self.A, x), self._mv(self.B, u))]
 
 
+class _NL(_Part):
+    """A ``control.NonlinearIOSystem`` of your own, its update and output functions traced.
+
+    Both are called once with CasADi symbols for ``t``, ``x``, ``u`` (``x`` and ``u``
+    as numpy arrays of symbols, so ``x[0]``, ``A @ x``, ``np.sin(x[1])`` work) and
+    the system's params; the traces are checked against the functions themselves at
+    a few points (to :math:`10^{-12}`, relative) before they are used.
+    """
+
+    def __init__(self, sys, params=None):
+        self.sys = sys
+        self.params = {**dict(sys.params or {}),
+                       **{k: v for k, v in (params or {}).items() if k in (sys.params or {})}}
+        self.upd, self.outf = _trace_nlsys(sys, self.params)
+        self.feedthrough = (self.outf is not None and sys.ninputs > 0
+                            and _depends_on_u(self.outf, sys))
+
+    def key(self):
+        return ("nlsys", content_hash(*(f for f in (self.upd, self.outf) if f is not None),
+                                      self.outf is None))
+
+    def out(self, t, x, u, z):
+        if self.outf is None:
+            return list(x)
+        uu = ca.vertcat(*u) if u is not None else ca.SX.zeros(self.sys.ninputs)
+        return ca.vertsplit(self.outf(t, ca.vertcat(*x), uu))
+
+    def dyn(self, t, x, u, z):
+        if self.upd is None:
+            return []
+        return ca.vertsplit(self.upd(t, ca.vertcat(*x), ca.vertcat(*u)))
+
+
+def _depends_on_u(fn, sys) -> bool:
+    t, x, u = ca.SX.sym("t"), ca.SX.sym("x", sys.nstates), ca.SX.sym("u", sys.ninputs)
+    return bool(ca.depends_on(fn(t, x, u), u))
+
+
+#: the points (t, then standard normal x and u from this seed) a traced system is checked at
+_NL_CHECKS, _NL_SEED = 5, 20261224
+
+
+def _trace_nlsys(sys, params):
+    """``(update, output)`` of ``sys`` as CasADi Functions of ``(t, x, u)`` (``None``: the
+    system has none), checked; raises ``TraceError`` naming the line that stopped it."""
+    import warnings
+
+    from ..model.signals import TraceError, _NoFloat, _short_error, _sx_entries, _user_line
+
+    t = ca.SX.sym("t")
+    x = ca.SX.sym("x", sys.nstates)
+    u = ca.SX.sym("u", sys.ninputs)
+    xs = np.array([x[i] for i in range(sys.nstates)], dtype=object)
+    us = np.array([u[i] for i in range(sys.ninputs)], dtype=object)
+    rng = np.random.default_rng(_NL_SEED)
+    pts = [(0.3 + 2.1 * k, rng.standard_normal(sys.nstates), rng.standard_normal(sys.ninputs))
+           for k in range(_NL_CHECKS)]
+    fns = []
+    for what, f, size in (("update", sys.updfcn, sys.nstates),
+                          ("output", sys.outfcn, sys.noutputs)):
+        if f is None or (what == "update" and sys.nstates == 0):
+            fns.append(None)
+            continue
+        label = f"'{sys.name}' {what} function"
+        try:
+            with warnings.catch_warnings(), _NoFloat():
+                warnings.simplefilter("ignore")
+                raw = f(t, xs, us, params)
+        except Exception as err:  # noqa: BLE001 - the caller's code on symbols
+            where = _user_line(err, f)
+            raise TraceError(f"the {label} cannot be traced: {_short_error(err)}"
+                             + (f" (at {where})" if where else "")) from None
+        entries = _sx_entries(raw, size, label)
+        fn = ca.Function(what, [t, x, u], [ca.vertcat(*entries)])
+        for tk, xk, uk in pts:
+            want = np.asarray(f(tk, xk.copy(), uk.copy(), params), float).ravel()
+            got = np.asarray(fn(tk, xk, uk), float).ravel()
+            scale = max(float(np.max(np.abs(want))) if want.size else 0.0, 1e-300)
+            if want.shape != got.shape or not np.all(
+                    np.abs(got - want) <= 1e-12 * np.maximum(np.abs(want), 1e-6 * scale)):
+                raise TraceError(
+                    f"the {label} traced on symbols differs from its numeric value at t = "
+                    f"{tk:g} (a branch on a value, random numbers, a state of its own?): its "
+                    "trace is not trusted")
+        fns.append(fn)
+    return fns[0], fns[1]
+
+
 class _Sines(_Part):
     feedthrough = False
 
@@ -213,7 +301,7 @@ class _Block(_Part):
         return []
 
 
-def _form(sys, loop):
+def _form(sys, loop, params=None):
     """The graph form of one subsystem of ``loop``, or the reason it has none."""
     info = getattr(sys, "_adaptivebook", None) or {}
     if sys is loop.plant:
@@ -236,18 +324,28 @@ def _form(sys, loop):
         return _Sines(info)
     if isinstance(sys, ct.StateSpace):
         return _LTI(sys)
+    if isinstance(sys, ct.TransferFunction):
+        return _LTI(ct.tf2ss(sys))
+    if isinstance(sys, ct.NonlinearIOSystem) and not isinstance(sys, ct.InterconnectedSystem):
+        from ..model.signals import TraceError
+
+        try:
+            return _NL(sys, params)
+        except TraceError as err:
+            return f"{err}; python-control's dynamics integrates it"
     return (f"'{sys.name}' ({type(sys).__name__}) has no expression graph (a system of your "
             "own: python-control's dynamics integrates it)")
 
 
-def graph_parts(loop):
+def graph_parts(loop, params=None):
     """``(forms, why_not)``: every subsystem's graph form, or why the loop cannot be fused.
 
-    ``why_not`` is ``""`` when every part has a graph form.
+    ``why_not`` is ``""`` when every part has a graph form. ``params``: the run's
+    (a traced system of your own is traced with them).
     """
     forms, why = [], []
     for sys in loop.syslist:
-        f = _form(sys, loop)
+        f = _form(sys, loop, params)
         (why.append(f) if isinstance(f, str) else forms.append(f))
     return forms, "; ".join(why)
 
@@ -263,7 +361,7 @@ class FusedLoop(FusedGraph):
     """
 
     def __init__(self, loop, params, quadratures: bool = True, claim_options=None):
-        forms, why = graph_parts(loop)
+        forms, why = graph_parts(loop, params)
         if why:
             raise ValueError(f"the loop cannot be fused: {why}")
         self.loop, self.ctrl = loop, loop.controller
