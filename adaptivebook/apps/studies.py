@@ -82,7 +82,7 @@ __all__ = [
     "Uniform", "LogUniform", "Choice", "Grid", "System", "Study", "StudyResult",
     "EXAMPLES", "QUANTITIES", "default_study", "run_study", "run_one", "run_rng",
     "lyapunov_bound", "nussbaum_budget", "plot_band", "plot_rate_effort", "load",
-    "add_parser", "run",
+    "add_parser", "run", "Family", "family_rng", "SIGNALS",
 ]
 
 #: the times at which |x(t)| is reported (columns x_norm_1 ... x_norm_10)
@@ -110,6 +110,13 @@ QUANTITIES = {
     "theta_hat0": "theta_hat(0)",
     "gamma_a": "adaptation gain of a_hat (Section III)",
     "a_hat0": "a_hat(0) (Section III)",
+}
+
+#: the signals of your own a study takes as constants or from a :class:`Family`
+#: (a function of t, an adaptivebook signal, or an expression of t as text or sympy)
+SIGNALS = {
+    "theta": "theta(t) of your own, length q (replaces theta_nominal, theta_radius, ...)",
+    "b": "b(t) of your own, scalar (replaces b_offset, b_amplitude, ...)",
 }
 
 
@@ -369,6 +376,114 @@ EXAMPLES = {
 }
 
 
+# ----------------------------------------------------------------------------- families
+@dataclass(frozen=True)
+class Family:
+    """A sampled family of your own: each run's numbers and signals from a factory.
+
+    ``factory(rng)`` (``by="rng"``: a ``numpy.random.Generator`` of the run,
+    :func:`family_rng`) or ``factory(run)`` (``by="run"``: the run index) returns a
+    dict of the run's quantities: any of :data:`QUANTITIES` (numbers: ``x0``,
+    ``lam``, ...) and of :data:`SIGNALS` (``theta``, ``b``: a function of ``t``, an
+    adaptivebook signal or an expression of ``t``). Its numbers become columns of
+    the table. The factory must be a module-level function (a worker process
+    unpickles it) and give the same dict for the same generator or run (the
+    table is then the same on every executor).
+
+    Examples
+    --------
+    >>> from adaptivebook.apps.studies import Family, family_rng
+    >>> def draw(rng):
+    ...     return {"x0": (float(rng.uniform(-1, 1)), 0.0)}
+    >>> fam = Family(draw)
+    >>> fam.values(family_rng(0, 3), 3) == fam.values(family_rng(0, 3), 3)
+    True
+    """
+
+    factory: object
+    by: str = "rng"
+
+    def __post_init__(self):
+        if not callable(self.factory):
+            raise TypeError(f"family must be a callable factory(rng) or factory(run), got "
+                            f"{type(self.factory).__name__}")
+        if self.by not in ("rng", "run"):
+            raise ValueError(f"by={self.by!r}: the factory takes 'rng' (a numpy Generator) "
+                             "or 'run' (the run index)")
+
+    def values(self, rng, run: int) -> dict:
+        """The factory's dict for one run, its names checked."""
+        out = self.factory(rng if self.by == "rng" else int(run))
+        if not isinstance(out, dict):
+            raise TypeError(f"the family's factory returned {type(out).__name__}: it must "
+                            "return a dict of the run's quantities (e.g. {'theta': f, "
+                            "'x0': (1.0, 0.0)})")
+        unknown = [k for k in out if k not in QUANTITIES and k not in SIGNALS]
+        if unknown:
+            raise ValueError(f"family: unknown quantities {unknown}; known: "
+                             f"{sorted(QUANTITIES) + sorted(SIGNALS)}")
+        return out
+
+
+def family_rng(seed: int, run: int) -> np.random.Generator:
+    """The generator a :class:`Family` gets in run ``run``: its own stream, apart from
+    :func:`run_rng`'s (a family added to a study leaves its ``vary`` draws as they were).
+
+    Examples
+    --------
+    >>> from adaptivebook.apps.studies import family_rng, run_rng
+    >>> family_rng(0, 1).random() != run_rng(0, 1).random()
+    True
+    """
+    return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(int(run), 0)))
+
+
+def _family_split(values: dict) -> tuple[dict, dict]:
+    """``(numbers, signals)`` of a family's dict (numbers as :func:`_as_value` keeps them)."""
+    nums, sigs = {}, {}
+    for k, v in values.items():
+        if k in SIGNALS:
+            sigs[k] = v
+        else:
+            nums[k] = _as_value(v, f"family[{k!r}]")
+    return nums, sigs
+
+
+def _own_signals(p: dict, q: int, tf: float) -> dict:
+    """``p`` with its signals of your own (``theta``, ``b``) as adaptivebook signals, and
+    the numbers the run's checks and bounds read (theta's nominal and radius, b's range as
+    ``b_offset +- b_amplitude``) derived from them on ``[0, tf]``."""
+    from ..model.signals import as_signal
+
+    if "theta" not in p and "b" not in p:
+        return p
+    p = dict(p)
+    try:
+        return _derived(p, q, tf, as_signal)
+    except InputError as err:  # raised by _signals, inside the run (recorded as failed)
+        p["_refused"] = err
+        return p
+
+
+def _derived(p, q, tf, as_signal):
+    if "theta" in p:
+        th = as_signal(p["theta"], "theta", q)
+        p["theta"] = th
+        p["theta_nominal"] = tuple(float(v) for v in th.nominal)
+        p["theta_radius"] = th.radius(None, 0.0, tf)
+    if "b" in p:
+        b = as_signal(p["b"], "b", 1)
+        vals = b.values(b.sample_grid(0.0, tf))[0]
+        lo, hi = float(vals.min()), float(vals.max())
+        if lo <= 0 <= hi:
+            raise InputError(f"b(t) of your own ranges over [{lo:g}, {hi:g}] on [0, {tf:g}] s, "
+                             "which contains 0: Assumptions 2-3 need b(t) of one sign and "
+                             "bounded away from zero")
+        p["b"] = b
+        p["b_offset"], p["b_amplitude"] = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    return p
+
+
 # ----------------------------------------------------------------------------- the study
 def run_rng(seed: int, run: int) -> np.random.Generator:
     """The generator of run ``run``: ``default_rng(SeedSequence(seed).spawn(runs)[run])``.
@@ -419,6 +534,11 @@ class Study:
         assumptions (Assumption 1: ``theta_radius`` at most ``delta``; Assumptions 2-3:
         ``abs(b_amplitude) < abs(b_offset)``, a fixed sign of :math:`b`; Theorem 1's known
         direction). ``False`` lets such runs happen (and fail or warn, recorded).
+    family : Family or callable, optional
+        Your own sampled family (:class:`Family`; a plain callable is
+        ``Family(callable)``, called with the run's generator): each run's
+        ``theta``, ``b``, ``x0`` and constants. ``constants`` may hold ``theta``
+        and ``b`` of your own too (the same signal in every run).
 
     Raises
     ------
@@ -446,6 +566,7 @@ class Study:
     sim: dict = field(default_factory=dict)
     trace_points: int = 201
     check_assumptions: bool = True
+    family: object = None
 
     def __post_init__(self):
         ex = self.example
@@ -460,13 +581,19 @@ class Study:
                              f"choose from {list(ex['controllers'])}")
         object.__setattr__(self, "controllers", ctrls)
         for what in ("constants", "vary"):
-            unknown = [k for k in getattr(self, what) if k not in QUANTITIES]
+            own = SIGNALS if what == "constants" else {}
+            unknown = [k for k in getattr(self, what) if k not in QUANTITIES and k not in own]
             if unknown:
                 raise ValueError(f"{what}: unknown quantities {unknown}; known: "
-                                 f"{sorted(QUANTITIES)}")
+                                 f"{sorted(QUANTITIES)}"
+                                 + (f" and your own signals {sorted(SIGNALS)}" if own else "")
+                                 + ("; a family of signals of your own: family=Family(...)"
+                                    if any(k in SIGNALS for k in unknown) else ""))
         object.__setattr__(self, "constants",
-                           {k: _as_value(v, f"constants[{k!r}]")
+                           {k: (v if k in SIGNALS else _as_value(v, f"constants[{k!r}]"))
                             for k, v in self.constants.items()})
+        if self.family is not None and not isinstance(self.family, Family):
+            object.__setattr__(self, "family", Family(self.family))
         for k, d in self.vary.items():
             if not isinstance(d, _DISTRIBUTIONS):
                 raise TypeError(f"vary[{k!r}] must be Uniform, LogUniform, Choice or Grid, "
@@ -486,9 +613,18 @@ class Study:
                            check_flag(self.check_assumptions, "check_assumptions"))
         object.__setattr__(self, "sim", _check_sim(self.sim))
         base = self.base()
+        if self.family is not None:  # its names and values checked once, before any run
+            nums, sigs = self._family(0)
+            base.update(nums)
+            base.update(sigs)
+        if any(k in base for k in SIGNALS):  # run 0's signals: the checks read their numbers
+            base = _own_signals(base, len(self.example["system"].regressors[0]), self.tf)
+            if "_refused" in base:
+                raise base["_refused"]
         missing = [k for k in ("theta_nominal", "x0") if k not in base and k not in self.vary]
         if missing:
             raise ValueError(f"constants {missing} are required for a custom system")
+        base = {k: v for k, v in base.items() if k not in SIGNALS}
         self._check_sizes(base)
         self._check_constants(base)
         if self.check_assumptions:
@@ -519,7 +655,18 @@ class Study:
         return int(np.prod([len(d.values) for d in self.vary.values() if isinstance(d, Grid)]))
 
     def draw(self, run: int) -> dict:
-        """The varied quantities of run ``run`` (from the seed and ``run`` alone)."""
+        """The varied quantities of run ``run`` (from the seed and ``run`` alone): the
+        ``vary`` draws, then the numbers of the :class:`Family` (its signals: :meth:`params`)."""
+        out = self._vary_draws(run)
+        if self.family is not None:
+            out.update(self._family(run)[0])
+        return out
+
+    def _family(self, run: int) -> tuple[dict, dict]:
+        """``(numbers, signals)`` the family gives run ``run``."""
+        return _family_split(self.family.values(family_rng(self.seed, run), run))
+
+    def _vary_draws(self, run: int) -> dict:
         if not 0 <= run < self.runs:
             raise IndexError(f"run={run} is outside 0..{self.runs - 1}")
         rng = run_rng(self.seed, run)
@@ -533,10 +680,15 @@ class Study:
         return out
 
     def params(self, run: int) -> dict:
-        """All quantities of run ``run``: constants, then its draws."""
+        """All quantities of run ``run``: constants, then its draws, then its family's
+        (signals of your own as adaptivebook signals, with the numbers derived from them)."""
         p = self.base()
-        p.update(self.draw(run))
-        return p
+        p.update(self._vary_draws(run))
+        if self.family is not None:
+            nums, sigs = self._family(run)
+            p.update(nums)
+            p.update(sigs)
+        return _own_signals(p, len(self.example["system"].regressors[0]), self.tf)
 
     # -- checks ----------------------------------------------------------------
     def _range(self, base, name):
@@ -731,9 +883,13 @@ def _signals(p, controller=None):
     """theta(t) and b(t) of one run, with the per-run checks of Assumptions 1-3."""
     from ..model.signals import Constant, Switching, wingrock_b
 
+    if "_refused" in p:  # a signal of your own that breaks an assumption in this run
+        raise p["_refused"]
     nom = np.atleast_1d(np.asarray(p["theta_nominal"], float))
     radius = float(p["theta_radius"])
-    if radius == 0:
+    if "theta" in p:  # a theta(t) of your own (Study.params made it a signal)
+        theta = p["theta"]
+    elif radius == 0:
         theta = Constant(nom)
     else:
         norm = float(np.linalg.norm(nom))
@@ -757,6 +913,8 @@ def _signals(p, controller=None):
             f"sgn b = {math.copysign(1, off):+g} but rho_hat0 = {p['rho_hat0']:g}: "
             f"{entry.title} needs the true control direction (Assumption 2); use Theorem2 "
             "when it is unknown")
+    if "b" in p:  # a b(t) of your own
+        return theta, p["b"]
     b = Constant(off) if amp == 0 else wingrock_b(offset=off, amplitude=amp,
                                                    omega=float(p["b_omega"]),
                                                    nu=float(p["b_nu"]))

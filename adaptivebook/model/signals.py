@@ -522,6 +522,8 @@ def _jump_ops():
 import threading as _threading  # noqa: E402
 
 _FLOAT_LOCK = _threading.Lock()
+#: the traced expressions mapped over many times, by (structure, number of times)
+_TRACE_MAPS: dict = {}
 
 
 class _NoFloat:
@@ -797,7 +799,10 @@ class Custom(Signal):
     ''
     """
 
-    _keep_samples = False  # your function, called afresh every time
+    @property
+    def _keep_samples(self) -> bool:
+        """Your function is called afresh every time; its trace, an expression, is pure."""
+        return not isinstance(self._traced(), str)
 
     def __init__(self, func: Callable, nominal, breakpoints: Callable | None = None,
                  label: str | None = None, trace: bool = True):
@@ -954,10 +959,31 @@ class Custom(Signal):
         pts = _finite_vector(list(raw) or [t0], "breakpoints(t0, tf)")
         return sorted(float(t) for t in pts if t0 < t < tf)
 
+    def _traced_values(self, T) -> np.ndarray | None:
+        """The traced expression at the times ``T`` in one mapped call (``None``: no trace,
+        or a value that is not finite, which the function itself then reports)."""
+        tr = self._traced()
+        if isinstance(tr, str) or T.size < 16:
+            return None
+        key = (tr[3], T.size)  # one mapped Function per structure and size, for every signal
+        F = _TRACE_MAPS.get(key)
+        if F is None:
+            if len(_TRACE_MAPS) >= 64:
+                _TRACE_MAPS.pop(next(iter(_TRACE_MAPS)))
+            F = _TRACE_MAPS[key] = tr[0].map(T.size)
+        vals = np.asarray(F(T[None, :], tr[1]), float).reshape(self.dim, T.size)
+        return vals if np.all(np.isfinite(vals)) else None
+
     def values(self, times) -> np.ndarray:
-        """Values at many times; on a sample grid, a jump not declared is warned about."""
+        """Values at many times; on a sample grid, a jump not declared is warned about.
+
+        A traced function is sampled through its expression (equal to it to
+        :math:`10^{-12}` where it was checked; one compiled call for all times).
+        """
         T = np.atleast_1d(np.asarray(times, float))
-        vals = super().values(T)
+        vals = self._traced_values(T)
+        if vals is None:
+            vals = super().values(T)
         if self._breakpoints is None and not self._jumps_warned and T.size >= 100:
             self._jumps_warned = True
             jumps = self._undeclared_jumps(T, vals)

@@ -394,6 +394,8 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
         method=method, rtol=rtol, atol=atol, n_points=n_points, max_step=max_step,
         max_steps=max_rhs_per_segment, progress=progress, dense_per_step=dense_per_step,
         law_why=law_why)
+    if fused is None and path_why and ran == "scipy" and backend != "scipy":
+        reason = f"{reason}: {path_why}"  # which part of the loop has no graph, and why
     quad, XS = XS[n_loop:], XS[:n_loop]
     # 7. what the law knows exactly of an accepted trajectory, then the outputs
     if law:
