@@ -221,7 +221,7 @@ nav:
       - "A2 · Appendix to 7, solver tolerances": notebooks/A2_section5_tolerances.ipynb
   - How-to:
       - howto/index.md
-      - Your own plant or regressor: howto/own-plant.md
+      - Your own plant, signals and reference: howto/own-plant.md
       - Write your own law: howto/own-law.md
       - Change design constants: howto/params.md
       - Pick a solver: howto/solver.md

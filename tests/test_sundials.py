@@ -299,12 +299,14 @@ def test_a_spike_between_samples_is_real():
 # ----------------------------------------------------------------------------- fallbacks
 def test_user_callable_signal_falls_back_to_scipy_and_says_why():
     wing = ab.wingrock_system()
-    b = ab.Custom(lambda t: -2.0 + 0.1 * np.cos(t), nominal=-2.0)
+    import math  # math.cos on a symbolic t cannot be traced (np.cos can: tests/test_own_parts)
+
+    b = ab.Custom(lambda t: -2.0 + 0.1 * math.cos(t), nominal=-2.0)
     loop = ab.closed_loop(wing.plant(theta=ab.paper.THETA, b=b),
                           ab.theorem2_controller(wing, lam=0.6, delta=0.6, k=1, Gamma=1e-3))
     res = ab.simulate(loop, tf=1.0, x0=ab.paper.X0, backend="sundials")
     assert res.backend == "scipy" and res.path == "fused"
-    assert "Custom" in res.backend_reason and "expression of t" in res.backend_reason
+    assert "b(t) cannot be traced" in res.backend_reason and "np.sin" in res.backend_reason
     auto = ab.simulate(loop, tf=1.0, x0=ab.paper.X0, backend="auto")
     assert auto.backend == "scipy"
     np.testing.assert_array_equal(auto.states, res.states)

@@ -411,6 +411,25 @@ class Family:
             raise ValueError(f"by={self.by!r}: the factory takes 'rng' (a numpy Generator) "
                              "or 'run' (the run index)")
 
+    def __reduce__(self):
+        # by reference where pickle can (a module's function); by value (cloudpickle, of the
+        # [dask] extra) for a function pickle cannot find again: a notebook's, a console's
+        import pickle
+
+        try:
+            pickle.dumps(self.factory)
+        except (pickle.PicklingError, AttributeError, TypeError):
+            try:
+                import cloudpickle
+            except ImportError:
+                raise TypeError(
+                    f"the family's factory {getattr(self.factory, '__qualname__', '?')} cannot "
+                    "be sent to worker processes: define it at the top level of a module (or "
+                    "install cloudpickle, which pickles it by value), or use "
+                    "executor='serial'") from None
+            return (_family_by_value, (cloudpickle.dumps(self.factory), self.by))
+        return (Family, (self.factory, self.by))
+
     def values(self, rng, run: int) -> dict:
         """The factory's dict for one run, its names checked."""
         out = self.factory(rng if self.by == "rng" else int(run))
@@ -423,6 +442,12 @@ class Family:
             raise ValueError(f"family: unknown quantities {unknown}; known: "
                              f"{sorted(QUANTITIES) + sorted(SIGNALS)}")
         return out
+
+
+def _family_by_value(data: bytes, by: str) -> Family:
+    import pickle
+
+    return Family(pickle.loads(data), by)
 
 
 def family_rng(seed: int, run: int) -> np.random.Generator:

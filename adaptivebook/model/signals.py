@@ -591,6 +591,9 @@ def _short_error(err) -> str:
     msg = lines[-1] if lines else repr(err)
     if ".cpp:" in msg:  # CasADi's own location prefix
         msg = msg.split(": ", 1)[-1]
+    if "truth value" in msg and "symbolic" in msg:
+        msg = ("a Python branch (if, while, and/or, min/max) on the value of a symbol; write "
+               "it as an expression: (t >= 5.0) * a, np.where(t < 5.0, a, b)")
     return f"{type(err).__name__}: {msg}"[:300]
 
 
@@ -676,7 +679,9 @@ def trace_signal(func: Callable, dim: int, name: str = "signal", times=None):
     ``np.sqrt``, ``np.abs``, ``np.sign``, ``np.arctan``, ``np.minimum``, ``np.where``
     ...) work on it; a Python branch on the value of ``t`` (``if t > 5``) or
     :mod:`math` (``math.sin(t)``) do not. The expression's numbers are lifted out
-    as inputs, so functions that differ only in their numbers share one expression.
+    as inputs, so functions that differ only in their numbers share one expression
+    (and one compiled integrator; numbers that coincide within one function count
+    as one, and CasADi writes some, such as :math:`2t`, as operations).
     The expression must equal ``func`` to :math:`10^{-12}` (relative) at ten sample
     times in :math:`[0, 20]` s, else it is not trusted.
 
@@ -984,7 +989,9 @@ class Custom(Signal):
         vals = self._traced_values(T)
         if vals is None:
             vals = super().values(T)
-        if self._breakpoints is None and not self._jumps_warned and T.size >= 100:
+        if self._breakpoints is None and not self._jumps_warned and T.size >= 100 and not (
+                self.trace and not isinstance(self._traced(), str) and not self._traced()[2]):
+            # (a trace without a sign, comparison or floor proves the function continuous)
             self._jumps_warned = True
             jumps = self._undeclared_jumps(T, vals)
             import warnings
