@@ -299,3 +299,21 @@ def test_study_family_refusals_name_the_quantity_and_a_bad_run_is_recorded():
     table = studies.run_study(st, executor="serial").table
     assert table["status"].tolist() == ["ok", "failed"]
     assert "contains 0: Assumptions 2-3" in table["reason"].iloc[1]
+
+
+def _square(t):
+    return 0.2 * np.sign(np.sin(2 * np.pi * t / 10.0))
+
+
+def test_a_traced_command_that_jumps_gives_the_square_waves_numbers():
+    # the expression is read inside its segment: at a segment's end, sin of a rounded k pi
+    # has either sign, and the level across the jump would enter the solver's last step
+    sq = SquareWave(amplitude=0.2, period=10.0)
+    cmd = Custom(_square, nominal=0.2, breakpoints=sq.breakpoints)
+    assert cmd.segment_why() == "" and cmd.segment_numbers(5.0, 10.0)[-2:].tolist() == [5, 10]
+    ref = reference_model(3, bandwidth=2.0)
+    res = _track_run(ref, command=cmd, tf=20.0)
+    lib = _track_run(ref, command=sq, tf=20.0)
+    assert res.backend == "sundials", res.backend_reason
+    # the same levels on the same segments: the same numbers (1.5e-8 apart unclamped)
+    np.testing.assert_allclose(res.outputs[:, -1], lib.outputs[:, -1], rtol=1e-12, atol=1e-15)

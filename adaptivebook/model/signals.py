@@ -895,18 +895,34 @@ class Custom(Signal):
         return ""
 
     def segment_numbers(self, ta: float, tb: float) -> np.ndarray | None:
-        """The numbers of the traced expression (``None``: see :meth:`segment_why`)."""
+        """The numbers of the traced expression (``None``: see :meth:`segment_why`); for an
+        expression that jumps, the segment's ends ``ta, tb`` too."""
         if self.segment_why():
             return None
-        return self._traced()[1].copy()
+        fn, z, jumps, _ = self._traced()
+        return np.concatenate([z, [ta, tb]]) if jumps else z.copy()
 
     def segment_sx(self, t, z) -> list | None:
-        """The traced expression of ``t`` with the numbers ``z``."""
+        r"""The traced expression of ``t`` with the numbers ``z``.
+
+        An expression that jumps (a sign, a comparison) is read at ``t`` kept
+        :math:`10^{-12} \max(1, |t_b|)` inside the segment ``(ta, tb)``: at the
+        segment's ends, where the solver evaluates it too, it gives the level of the
+        segment and not the one across the jump (``sin`` of a rounded :math:`k\pi` has
+        either sign).
+        """
         if self.segment_why():
             return None
         import casadi as ca
 
-        return ca.vertsplit(self._traced()[0](t, z))
+        fn, _, jumps, _ = self._traced()
+        if jumps:
+            n = z.numel() - 2
+            ta, tb = z[n], z[n + 1]
+            eps = 1e-12 * ca.fmax(1.0, ca.fabs(tb))
+            t = ca.fmin(ca.fmax(t, ta + eps), tb - eps)
+            z = z[:n] if n else ca.SX(0, 1)
+        return ca.vertsplit(fn(t, z))
 
     def segment_key(self) -> str:
         """What the expression depends on besides its numbers (its structure)."""
