@@ -422,7 +422,9 @@ def test_every_library_signal_has_an_expression():
                 np.testing.assert_allclose(np.asarray(f(tt)).ravel(), sig(tt), rtol=0,
                                            atol=1e-15)
     assert sundials.unsupported is not None
-    assert ab.Custom(lambda t: 1.0, nominal=1.0).segment_numbers(0.0, 1.0) is None
+    # a Custom function is traced where it can be (tests/test_own_parts.py); else it has none
+    assert ab.Custom(lambda t: 1.0, nominal=1.0, trace=False).segment_numbers(0.0, 1.0) is None
+    assert ab.Custom(lambda t: 1.0 if t < 1 else 2.0, nominal=1.0).segment_numbers(0, 1) is None
 
 
 def test_the_compiled_dae_gives_the_same_run(monkeypatch, tmp_path):
