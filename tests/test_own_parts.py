@@ -107,8 +107,10 @@ def test_signals_that_differ_in_their_numbers_share_one_expression():
     c = Custom(lambda t: [0.7 + 0.21 * np.cos(2.9 * t), 0.4, 0.35, 0.1], nominal=NOM)
     assert a.segment_key() == b.segment_key() != c.segment_key()
     assert a.segment_numbers(0, 1).tolist() != b.segment_numbers(0, 1).tolist()
-    # and a design shared by the two is right for each (compared with scipy)
-    for sig in (a, b):
+    # a design shared by a and b is right for each, and c (as many numbers, another
+    # expression) gets its own (compared with scipy)
+    assert c.segment_numbers(0, 1).size == b.segment_numbers(0, 1).size
+    for sig in (a, b, c):
         res, ref = _run(sig, 2.0, tf=3.0), _run(sig, 2.0, backend="scipy", tf=3.0)
         assert res.backend == "sundials"
         np.testing.assert_allclose(res.states[:3, -1], ref.states[:3, -1], rtol=1e-5)

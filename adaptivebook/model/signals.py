@@ -677,7 +677,7 @@ def trace_signal(func: Callable, dim: int, name: str = "signal", times=None):
     ``func`` is called once with a CasADi ``SX`` symbol ``t``: arithmetic, powers
     and numpy's functions (``np.sin``, ``np.cos``, ``np.exp``, ``np.tanh``,
     ``np.sqrt``, ``np.abs``, ``np.sign``, ``np.arctan``, ``np.minimum``, ``np.where``
-    ...) work on it; a Python branch on the value of ``t`` (``if t > 5``) or
+    ...) work on it; a Python branch on the value of ``t`` (an ``if`` on it) or
     :mod:`math` (``math.sin(t)``) do not. The expression's numbers are lifted out
     as inputs, so functions that differ only in their numbers share one expression
     (and one compiled integrator; numbers that coincide within one function count
