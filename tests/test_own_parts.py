@@ -319,3 +319,34 @@ def test_a_traced_command_that_jumps_gives_the_square_waves_numbers():
     assert res.backend == "sundials", res.backend_reason
     # the same levels on the same segments: the same numbers (1.5e-8 apart unclamped)
     np.testing.assert_allclose(res.outputs[:, -1], lib.outputs[:, -1], rtol=1e-12, atol=1e-15)
+
+
+_CLI_FAMILY = '''
+import numpy as np
+
+
+def family(rng):
+    a = float(rng.uniform(0.0, 0.4))
+    return {"theta": lambda t: [-26.6667 + a * np.sin(2.0 * t), 0.67485],
+            "x0": (float(rng.uniform(-1.0, 1.0)), 2.5)}
+'''
+
+
+def test_the_study_cli_takes_a_family_file(tmp_path, capsys):
+    pytest.importorskip("pandas")
+    pytest.importorskip("pyarrow")
+    import pandas as pd
+
+    from adaptivebook.apps import cli
+
+    (tmp_path / "my_family.py").write_text(_CLI_FAMILY, encoding="utf-8")
+    out = tmp_path / "S"
+    code = cli.main(["study", "--runs", "2", "--tf", "1", "--executor", "serial", "--quiet",
+                     "--out", str(out), "--family", f"{tmp_path / 'my_family.py'}:family"])
+    assert code == 0, capsys.readouterr().err
+    table = pd.read_parquet(out / "runs.parquet")
+    assert (table["status"] == "ok").all() and table["x0_2"].eq(2.5).all()
+    assert cli.main(["study", "--out", str(tmp_path / "T"), "--family",
+                     f"{tmp_path / 'my_family.py'}:nothing"]) == 2
+    assert "has no function 'nothing'" in capsys.readouterr().err
+    assert not (tmp_path / "T").exists()

@@ -82,7 +82,7 @@ __all__ = [
     "Uniform", "LogUniform", "Choice", "Grid", "System", "Study", "StudyResult",
     "EXAMPLES", "QUANTITIES", "default_study", "run_study", "run_one", "run_rng",
     "lyapunov_bound", "nussbaum_budget", "plot_band", "plot_rate_effort", "load",
-    "add_parser", "run", "Family", "family_rng", "SIGNALS",
+    "add_parser", "run", "Family", "family_rng", "load_family", "SIGNALS",
 ]
 
 #: the times at which |x(t)| is reported (columns x_norm_1 ... x_norm_10)
@@ -417,6 +417,9 @@ class Family:
         import pickle
 
         try:
+            if getattr(self.factory, "__module__", None) == "__main__":
+                raise pickle.PicklingError("a script's function: a spawned worker has no such "
+                                           "__main__")
             pickle.dumps(self.factory)
         except (pickle.PicklingError, AttributeError, TypeError):
             try:
@@ -1696,8 +1699,53 @@ def add_parser(subparsers):
     p.add_argument("--out", default="study", help="output directory (default: study)")
     p.add_argument("--csv", action="store_true", help="also write runs.csv")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    p.add_argument("--family", default=None, metavar="FILE.py:FUNCTION",
+                   help="your own sampled family: a function of the run's numpy Generator "
+                        "returning the run's theta, b, x0 and constants (a module:function "
+                        "or a file.py:function; see adaptivebook.apps.studies.Family)")
     p.set_defaults(func=run)
     return p
+
+
+def load_family(spec: str) -> Family:
+    """``"file.py:function"`` or ``"package.module:function"`` as a :class:`Family`.
+
+    A file is imported as a module of its own name (kept in ``sys.modules``, so that
+    worker processes find the function again).
+
+    Examples
+    --------
+    >>> from adaptivebook.apps.studies import load_family
+    >>> load_family("adaptivebook.apps.studies:family_rng").by
+    'rng'
+    >>> load_family("nothing")
+    Traceback (most recent call last):
+    ...
+    ValueError: --family='nothing' must be FILE.py:FUNCTION or MODULE:FUNCTION
+    """
+    import importlib
+    import importlib.util
+
+    where, sep, name = str(spec).rpartition(":")
+    if not sep or not where or not name.isidentifier():
+        raise ValueError(f"--family={spec!r} must be FILE.py:FUNCTION or MODULE:FUNCTION")
+    if where.endswith(".py"):
+        path = Path(where).resolve()
+        if not path.is_file():
+            raise ValueError(f"--family={spec!r}: no file {path}")
+        mod_name = path.stem if path.stem.isidentifier() else "adaptivebook_family"
+        module = sys.modules.get(mod_name)
+        if module is None or Path(getattr(module, "__file__", "") or "").resolve() != path:
+            loc = importlib.util.spec_from_file_location(mod_name, path)
+            module = importlib.util.module_from_spec(loc)
+            sys.modules[mod_name] = module
+            loc.loader.exec_module(module)
+    else:
+        module = importlib.import_module(where)
+    func = getattr(module, name, None)
+    if not callable(func):
+        raise ValueError(f"--family={spec!r}: {where} has no function {name!r}")
+    return Family(func)
 
 
 def run(args) -> int:
@@ -1708,6 +1756,16 @@ def run(args) -> int:
     from ..core.outdir import Lock, OutputError, check_target, completed_since
 
     executor = "dask" if args.scheduler else args.executor
+    own = None
+    if getattr(args, "family", None):  # your own theta, b, x0 ...: refused before any work
+        import dataclasses
+
+        try:
+            own = dataclasses.replace(default_study(runs=args.runs, seed=args.seed, tf=args.tf),
+                                      family=load_family(args.family))
+        except (ValueError, TypeError, ImportError, OSError) as err:
+            print(f"error: --family: {err}", file=sys.stderr)
+            return 2
     try:  # the target is checked and locked before any work
         out = check_target(args.out, "--out", known=STUDY_FILES)
         lock = Lock(out, "adaptivebook study").__enter__()
@@ -1717,7 +1775,7 @@ def run(args) -> int:
     started = time.time()
     try:  # SIGTERM, like Ctrl-C, unwinds: workers ended, temporary folder removed
         with term_as_interrupt():
-            study = default_study(runs=args.runs, seed=args.seed, tf=args.tf)
+            study = own or default_study(runs=args.runs, seed=args.seed, tf=args.tf)
             res = run_study(study, executor=executor, workers=args.workers,
                             scheduler=args.scheduler, progress=not args.quiet)
             files = res._save_locked(out, csv=args.csv)

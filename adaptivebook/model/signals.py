@@ -521,7 +521,7 @@ def _jump_ops():
 
 import threading as _threading  # noqa: E402
 
-_FLOAT_LOCK = _threading.Lock()
+_FLOAT_LOCK = _threading.RLock()
 #: the traced expressions mapped over many times, by (structure, number of times)
 _TRACE_MAPS: dict = {}
 
