@@ -413,18 +413,23 @@ class Family:
 
     def __reduce__(self):
         # by reference where pickle can (a module's function); by value (cloudpickle, of the
-        # [dask] extra) for a function pickle cannot find again: a notebook's, a console's
+        # [dask] extra) for a script's function (a spawned worker has no such __main__) and
+        # for one pickle cannot find again (a notebook's, a console's)
         import pickle
 
-        try:
-            if getattr(self.factory, "__module__", None) == "__main__":
-                raise pickle.PicklingError("a script's function: a spawned worker has no such "
-                                           "__main__")
-            pickle.dumps(self.factory)
-        except (pickle.PicklingError, AttributeError, TypeError):
+        main = getattr(self.factory, "__module__", None) == "__main__"
+        by_value = main
+        if not main:
+            try:
+                pickle.dumps(self.factory)
+            except (pickle.PicklingError, AttributeError, TypeError):
+                by_value = True
+        if by_value:
             try:
                 import cloudpickle
             except ImportError:
+                if main:  # by reference: forked workers share the script's __main__
+                    return (Family, (self.factory, self.by))
                 raise TypeError(
                     f"the family's factory {getattr(self.factory, '__qualname__', '?')} cannot "
                     "be sent to worker processes: define it at the top level of a module (or "

@@ -240,7 +240,11 @@ def _trace_nlsys(sys, params):
         entries = _sx_entries(raw, size, label)
         fn = ca.Function(what, [t, x, u], [ca.vertcat(*entries)])
         for tk, xk, uk in pts:
-            want = np.asarray(f(tk, xk.copy(), uk.copy(), params), float).ravel()
+            try:
+                want = np.asarray(f(tk, xk.copy(), uk.copy(), params), float).ravel()
+            except Exception as err:  # noqa: BLE001 - the check's point may be outside its domain
+                raise TraceError(f"the {label} could not be checked at t = {tk:g}: "
+                                 f"{_short_error(err)}") from None
             got = np.asarray(fn(tk, xk, uk), float).ravel()
             scale = max(float(np.max(np.abs(want))) if want.size else 0.0, 1e-300)
             if want.shape != got.shape or not np.all(
