@@ -301,12 +301,14 @@ def test_a_spike_between_samples_is_real():
 # ----------------------------------------------------------------------------- fallbacks
 def test_user_callable_signal_falls_back_to_scipy_and_says_why():
     wing = ab.wingrock_system()
-    b = ab.Custom(lambda t: -2.0 + 0.1 * np.cos(t), nominal=-2.0)
+    import math  # math.cos on a symbolic t cannot be traced (np.cos can: tests/test_own_parts)
+
+    b = ab.Custom(lambda t: -2.0 + 0.1 * math.cos(t), nominal=-2.0)
     loop = ab.closed_loop(wing.plant(theta=ab.paper.THETA, b=b),
                           ab.theorem2_controller(wing, lam=0.6, delta=0.6, k=1, Gamma=1e-3))
     res = ab.simulate(loop, tf=1.0, x0=ab.paper.X0, backend="sundials")
     assert res.backend == "scipy" and res.path == "fused"
-    assert "Custom" in res.backend_reason and "expression of t" in res.backend_reason
+    assert "b(t) cannot be traced" in res.backend_reason and "np.sin" in res.backend_reason
     auto = ab.simulate(loop, tf=1.0, x0=ab.paper.X0, backend="auto")
     assert auto.backend == "scipy"
     np.testing.assert_array_equal(auto.states, res.states)
@@ -422,7 +424,9 @@ def test_every_library_signal_has_an_expression():
                 np.testing.assert_allclose(np.asarray(f(tt)).ravel(), sig(tt), rtol=0,
                                            atol=1e-15)
     assert sundials.unsupported is not None
-    assert ab.Custom(lambda t: 1.0, nominal=1.0).segment_numbers(0.0, 1.0) is None
+    # a Custom function is traced where it can be (tests/test_own_parts.py); else it has none
+    assert ab.Custom(lambda t: 1.0, nominal=1.0, trace=False).segment_numbers(0.0, 1.0) is None
+    assert ab.Custom(lambda t: 1.0 if t < 1 else 2.0, nominal=1.0).segment_numbers(0, 1) is None
 
 
 def test_the_compiled_dae_gives_the_same_run(monkeypatch, tmp_path):

@@ -247,7 +247,8 @@ def _outputs_of(d, T, XS, SO, pars):
 def design_key(fused, ta, tb, quad) -> tuple:
     """What makes two fused loops one native design: the graph and the signals' sizes."""
     return ("native", id(fused.fn.graph), quad,
-            tuple((type(s).__name__, np.size(s.segment_numbers(ta, tb)))
+            tuple((s.segment_key() if hasattr(s, "segment_key") else type(s).__name__,
+                   np.size(s.segment_numbers(ta, tb)))
                   for _, s in fused.signal_slots()))
 
 

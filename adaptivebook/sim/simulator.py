@@ -543,6 +543,8 @@ def _finish(r, integrated):
     (T, XS, seg_of, segs, nfev), ran, reason, (rtol, atol, ran_method) = integrated
     loop, law, why, n_loop, nq, o = r.loop, r.law, r.why, r.n_loop, r.nq, r.opts
     backend, asked = o["backend"], r.asked
+    if r.fused is None and r.path_why and ran == "scipy" and backend != "scipy":
+        reason = f"{reason}: {r.path_why}"  # which part of the loop has no graph, and why
     quad, XS = XS[n_loop:], XS[:n_loop]
     # 7. what the law knows exactly of an accepted trajectory, then the outputs
     if law:
