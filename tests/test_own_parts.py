@@ -18,6 +18,9 @@ import sympy as sp
 import adaptivebook as ab
 from adaptivebook.core.validation import InputError
 from adaptivebook.laws.tracking import exact_tracking_controller, tracking_loop
+
+#: the compiled back ends: native where a C compiler exists, else CVODES
+COMPILED = ("native", "sundials")
 from adaptivebook.model.references import SquareWave, lti_reference, reference_model
 from adaptivebook.model.signals import Custom, Expression, TraceError, trace_signal
 
@@ -60,7 +63,7 @@ def test_callable_theta_and_b_run_compiled_with_the_numbers_of_scipy():
     theta = Custom(_theta, nominal=NOM, breakpoints=_jump5)
     b = Custom(lambda t: 2.0 + 0.5 * np.cos(1.5 * t), nominal=2.0, breakpoints=lambda a, c: [])
     res = _run(theta, b)
-    assert res.backend == "sundials", res.backend_reason
+    assert res.backend in COMPILED, res.backend_reason
     ref = _run(theta, b, backend="scipy", tf=10.0)
     np.testing.assert_allclose(res.states[:3, -1], ref.states[:3, -1], rtol=1e-4, atol=1e-9)
     assert ab.analysis.dissipation(res).claimed
@@ -68,7 +71,7 @@ def test_callable_theta_and_b_run_compiled_with_the_numbers_of_scipy():
 
 def test_a_plain_function_as_theta_is_traced_too():
     res = _run(_theta, 2.0)  # as_signal makes it a Custom: traced
-    assert res.backend == "sundials", res.backend_reason
+    assert res.backend in COMPILED, res.backend_reason
 
 
 def test_an_untraceable_function_runs_on_scipy_and_names_its_line():
@@ -112,7 +115,7 @@ def test_signals_that_differ_in_their_numbers_share_one_expression():
     assert c.segment_numbers(0, 1).size == b.segment_numbers(0, 1).size
     for sig in (a, b, c):
         res, ref = _run(sig, 2.0, tf=3.0), _run(sig, 2.0, backend="scipy", tf=3.0)
-        assert res.backend == "sundials"
+        assert res.backend in COMPILED
         np.testing.assert_allclose(res.states[:3, -1], ref.states[:3, -1], rtol=1e-5)
 
 
@@ -136,7 +139,7 @@ def test_expressions_of_t_are_signals_on_the_compiled_back_end():
     b = ab.signals.as_signal(sp.Integer(2) + sp.cos(sp.Symbol("t")) / 2, "b")
     assert isinstance(b, Expression) and b.nominal.tolist() == [2.5]
     res = _run(th, "2 + 0.5*cos(t)")
-    assert res.backend == "sundials", res.backend_reason
+    assert res.backend in COMPILED, res.backend_reason
     with pytest.raises(InputError, match="'a' is not one of the names"):
         Expression("t + a")
     import pickle
@@ -172,7 +175,7 @@ def test_a_tf_reference_is_fused_with_the_dissipation_check_and_equals_the_libra
     w = 2.0
     res = _track_run(ct.tf([w**4], np.poly([-w] * 4)))
     lib = _track_run(reference_model(3, bandwidth=w))
-    assert res.path == "fused" and res.backend == "sundials", res.backend_reason
+    assert res.path == "fused" and res.backend in COMPILED, res.backend_reason
     d = ab.analysis.dissipation(res)
     assert d.claimed and d.relative_margin < 1e-6
     np.testing.assert_allclose(res.outputs[:3, -1], lib.outputs[:3, -1], rtol=1e-6,
@@ -205,7 +208,7 @@ def _nl_ref(upd):
 
 def test_a_traceable_nlsys_reference_is_fused_and_an_untraceable_one_says_why():
     res = _track_run(_nl_ref(_ref_upd))
-    assert res.path == "fused" and res.backend == "sundials", res.backend_reason
+    assert res.path == "fused" and res.backend in COMPILED, res.backend_reason
     assert ab.analysis.dissipation(res).claimed
     lib = _track_run(reference_model(3, bandwidth=2.0))
     np.testing.assert_allclose(res.outputs[:3, -1], lib.outputs[:3, -1], rtol=1e-6,
@@ -219,7 +222,7 @@ def test_a_traceable_nlsys_reference_is_fused_and_an_untraceable_one_says_why():
 def test_a_callable_command_runs_compiled():
     res = _track_run(reference_model(3, bandwidth=2.0), command=lambda t: 0.2 * np.sin(0.6 * t),
                      tf=5.0)
-    assert res.backend == "sundials", res.backend_reason
+    assert res.backend in COMPILED, res.backend_reason
 
 
 # ----------------------------------------------------------------------------- item 3
@@ -316,7 +319,7 @@ def test_a_traced_command_that_jumps_gives_the_square_waves_numbers():
     ref = reference_model(3, bandwidth=2.0)
     res = _track_run(ref, command=cmd, tf=20.0)
     lib = _track_run(ref, command=sq, tf=20.0)
-    assert res.backend == "sundials", res.backend_reason
+    assert res.backend in COMPILED, res.backend_reason
     # the same levels on the same segments: the same numbers (1.5e-8 apart unclamped)
     np.testing.assert_allclose(res.outputs[:, -1], lib.outputs[:, -1], rtol=1e-12, atol=1e-15)
 
