@@ -14,13 +14,18 @@ r"""Measuring the paper's claims on a simulated run.
 * :func:`envelope` -- :math:`\sup_t\lVert x(t)\rVert e^{\lambda t}`, finite when the states
   decay at least like :math:`e^{-\lambda t}`;
 * :func:`decay_rate` -- the fitted exponential rate of :math:`\lVert x(t)\rVert`;
-* :func:`summary` -- all figures of merit of one run.
+* :func:`summary` -- all figures of merit of one run;
+* :func:`linearize` -- the loop's Jacobian along the run, at any time of it, as a
+  python-control ``StateSpace``.
 """
 
 from __future__ import annotations
 
+import copy
+import math
 import warnings
 
+import control as ct
 import numpy as np
 
 from ..core.params import merged_params
@@ -30,7 +35,7 @@ from ..laws.base import law_of
 from ..loop.connect import Loop
 
 __all__ = ["lyapunov", "dissipation", "envelope", "decay_rate", "state_norm", "summary",
-           "signal", "residual", "Dissipation"]
+           "signal", "residual", "Dissipation", "linearize"]
 
 
 def _not_ours(res, what: str) -> ValueError:
@@ -410,3 +415,127 @@ def summary(res, times=(1.0, 2.0, 5.0, 10.0), l_theta=None, l_b=None) -> dict:
         out["envelope"] = None
         out["envelope_why"] = str(err)
     return out
+
+
+def _state_at(res, t: float):
+    """``(X, segment)``: the loop's state at ``t``, interpolated inside one solver segment
+    (at a jump instant, the segment that starts there)."""
+    T = np.asarray(res.time, float)
+    XS = np.asarray(res.states, float)
+    seg_of = getattr(res, "segment_of", None)
+    segs = getattr(res, "segments", None) or []
+    if seg_of is None or not segs:
+        return np.array([np.interp(t, T, row) for row in XS]), (float(T[0]), float(T[-1]))
+    seg_of = np.asarray(seg_of)
+    k = max((j for j, sg in enumerate(segs) if sg["t0"] <= t), default=0)
+    if t >= segs[-1]["t1"]:
+        k = len(segs) - 1
+    idx = np.flatnonzero(seg_of == k)
+    return (np.array([np.interp(t, T[idx], XS[i, idx]) for i in range(XS.shape[0])]),
+            (float(segs[k]["t0"]), float(segs[k]["t1"])))
+
+
+def _disturbed(loop):
+    """The loop with one input ``d`` added to the plant's input ``u`` (after the actuator
+    blocks): ``u_plant = u + d``. python-control's interconnection adds an external input to
+    an internally connected one, so the copy shares every system of the loop."""
+    sysd = copy.copy(loop)
+    col = np.zeros((loop.connect_map.shape[0], 1))
+    j = loop.input_offset[loop.syslist.index(loop.plant)]
+    col[j + loop.plant.input_labels.index("u"), 0] = 1.0
+    sysd.input_map = col
+    sysd.ninputs = 1
+    sysd.input_index = {"d": 0}
+    return sysd
+
+
+def linearize(res, t, eps: float = 1e-6):
+    r"""The loop's linearization at time ``t`` of a run: ``A, B, C, D`` as a ``StateSpace``.
+
+    Along the run's trajectory :math:`X(t)` (interpolated inside the solver segment that
+    holds ``t``),
+
+    .. math::
+
+        \delta\dot X = A(t)\,\delta X + B(t)\, d, \qquad \delta y = C(t)\,\delta X + D(t)\, d,
+
+    with :math:`A = \partial f/\partial X`, ``d`` a disturbance added to the plant's input
+    (:math:`u_{\mathrm{plant}} = u + d`), and ``y`` the loop's outputs. ``A`` is exact
+    (automatic differentiation of the loop's graph) when the run took the fused path,
+    else central differences of python-control's ``dynamics``; ``B``, ``C``, ``D`` are
+    central differences with relative step ``eps``. The plant's :math:`\theta(t)`,
+    :math:`b(t)` and every signal are taken at ``t``. Any loop kind (regulation,
+    tracking, MRAC).
+
+    Parameters
+    ----------
+    res : SimulationResult
+        A run of :func:`adaptivebook.simulate` on a loop adaptivebook built.
+    t : float
+        A time of the run, ``res.time[0] <= t <= res.time[-1]``.
+    eps : float
+        Relative step of the central differences (``0 < eps < 1``).
+
+    Returns
+    -------
+    control.StateSpace
+        States: the loop's states; input ``d``; outputs: the loop's outputs. Its
+        ``poles()`` are the eigenvalues of :math:`A(t)`.
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> res = ab.simulate(ab.paper.section5_loops()["Theorem1"], tf=1.0, x0=ab.paper.X0)
+    >>> lin = ab.analysis.linearize(res, 0.5)
+    >>> lin.A.shape, lin.input_labels, round(float(lin.B[1, 0]), 4)  # b(0.5) of the plant
+    ((5, 5), ['d'], -1.8245)
+    >>> bool(max(p.real for p in lin.poles()) < 1e-12)  # no unstable mode at t = 0.5
+    True
+    """
+    law_of_run(res, "linearize")
+    t = check_real(t, "t")
+    t0, tf = float(res.time[0]), float(res.time[-1])
+    if not t0 <= t <= tf:
+        raise InputError(f"t={t:g} is outside the run [{t0:g}, {tf:g}] s")
+    eps = check_real(eps, "eps")
+    if not 0 < eps < 1:
+        raise InputError(f"eps={eps:g} must be in (0, 1): the relative step of the central "
+                         "differences")
+    loop = res.loop
+    params = dict(getattr(res, "sim_params", None) or {})
+    X, (ta, tb) = _state_at(res, t)
+    sysd = _disturbed(loop)
+    nx, ny = X.size, loop.noutputs
+
+    def f(Xv, d):
+        return np.asarray(sysd.dynamics(t, Xv, [d], params), float)
+
+    def g(Xv, d):
+        return np.asarray(sysd.output(t, Xv, [d], params), float)
+
+    A = np.empty((nx, nx))
+    C = np.empty((ny, nx))
+    for j in range(nx):
+        h = eps * max(1.0, abs(X[j]))
+        Xp, Xm = X.copy(), X.copy()
+        Xp[j] += h
+        Xm[j] -= h
+        A[:, j] = (f(Xp, 0.0) - f(Xm, 0.0)) / (2 * h)
+        C[:, j] = (g(Xp, 0.0) - g(Xm, 0.0)) / (2 * h)
+    u_scale = 1.0
+    if "u" in loop.output_labels:
+        u_scale = max(1.0, abs(float(np.interp(t, res.time, signal(res, "u")))))
+    h = eps * u_scale
+    B = ((f(X, h) - f(X, -h)) / (2 * h))[:, None]
+    D = ((g(X, h) - g(X, -h)) / (2 * h))[:, None]
+    if getattr(res, "path", None) == "fused":  # exact: the loop graph's own Jacobian
+        from ..sim.fused import FusedLoop
+
+        fl = FusedLoop(loop, params, quadratures=False)
+        fl.start_segment(ta, tb)
+        A = fl.jac(t, X)[:nx, :nx]
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+        raise InputError(f"the loop's Jacobian is not finite at t={t:g} s (a gain overflows "
+                         "there)")
+    return ct.ss(A, B, C, D, states=list(loop.state_labels), inputs=["d"],
+                 outputs=list(loop.output_labels), name=f"{loop.name}_linearized")

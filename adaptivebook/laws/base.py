@@ -391,9 +391,11 @@ class Law:
     #: the title of a run's response
     run_title = "Simulation"
 
-    def horizon(self, params: dict, t0: float, tf: float, x0, rtol: float, atol: float):
+    def horizon(self, params: dict, t0: float, tf: float, x0, rtol: float, atol: float,
+                loop=None, X0=None):
         """Warn before a run past the law's usable horizon; return ``why(t)``, the sentence a
-        failure at ``t`` gets appended ("" when the law has no horizon)."""
+        failure at ``t`` gets appended ("" when the law has no horizon). ``loop`` and ``X0``
+        (the loop's initial state) let a law estimate along the run, before it."""
         return _no_reason
 
     def result_extras(self, loop, params: dict, claims: dict) -> dict:

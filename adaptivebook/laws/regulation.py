@@ -377,7 +377,8 @@ class _Law(GraphLaw):
                 "horizon is past the usable limit where mu = e^(lambda t) amplifies "
                 "round-off)", t=float(T[j]), signal="xi")
 
-    def horizon(self, params: dict, t0: float, tf: float, x0, rtol: float, atol: float):
+    def horizon(self, params: dict, t0: float, tf: float, x0, rtol: float, atol: float,
+                loop=None, X0=None):
         r"""Warn past the usable horizon of :math:`\mu = e^{\lambda t}` (``check_horizon``)."""
         lam = self.constants(params)["lam"]
         t_freeze = self.freeze_time(params)  # mu stops growing at T = ln(mu_max)/lambda

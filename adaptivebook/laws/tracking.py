@@ -109,6 +109,7 @@ __all__ = [
     "dissipation",
     "practical_bound",
     "reference_names",
+    "adaptation_rate",
 ]
 
 
@@ -220,9 +221,12 @@ class _TrackingLaw(GraphLaw):
         """``theta_hat0`` and ``rho_hat0`` (or ``xi0``) under ``params``."""
         return _state0(self, params)
 
-    def horizon(self, params: dict, t0: float, tf: float, x0, rtol: float, atol: float):
-        """Warn before exact tracking stiffens (:data:`STIFF_GAIN`); return ``why(t)``."""
-        return _stiffening(self, self.constants(params), self.freeze_time(params), tf)
+    def horizon(self, params: dict, t0: float, tf: float, x0, rtol: float, atol: float,
+                loop=None, X0=None):
+        """Warn before exact tracking stiffens: its adaptation rate along the reference
+        (:func:`adaptation_rate`) past :data:`STIFF_ADAPTATION`; return ``why(t)``."""
+        return _stiffening(self, self.constants(params), self.freeze_time(params), tf,
+                           params=params, loop=loop, X0=X0, t0=t0)
 
     def diagnose(self, t, xc, x, params) -> str:
         if self.nussbaum is not None and abs(float(xc[-1])) > self.nussbaum.xi_max:
@@ -896,23 +900,164 @@ class TrackingSimulationError(SimulationError):
 #: y_r = 0.5 sin t: lambda t = 6 (Gamma mu^2 = 1.6e5; 7e3 calls to 5.9, 1.7e5 to 7.5, 8.9e5
 #: to 12); wing rock, Gamma = 1e-3, lambda = 0.6, y_r = 0.2 sin t: lambda t = 10-12
 #: (4.5e3 calls to 10, 5e4 to 12). 1e5 says it at lambda t = 5.8 and 9.2 for these two.
+#: (The estimate without the loop: the reference's regressors taken as 1.)
 STIFF_GAIN = 1e5
 
+#: the adaptation rate (1/s) along the reference past which an exact tracking run stiffens:
+#: :func:`adaptation_rate` ``r(t)``; measured where the right-hand-side calls of the two
+#: loops of :data:`STIFF_GAIN` start to grow 10x per unit of lambda t (scalar plant: r = 1.1e4
+#: at lambda t = 6; wing rock: r = 1.2e5 at lambda t = 10), the smaller of the two
+STIFF_ADAPTATION = 1e4
 
-def _stiffening(core, consts, T_f, tf):
-    """Warn before a run of an exact law whose ``Gamma_max mu^2`` passes :data:`STIFF_GAIN`;
-    the ``why(t)`` that failure messages then add."""
+
+def _reference_outputs(loop, X0, T):
+    """``y_r, ..., y_r^(n)`` of the loop's reference on the times ``T`` (rows), computed
+    from the reference (and its command) alone, before the run."""
+    ref, cmd = loop.reference, loop.command
+    params = {}
+
+    def command(t):
+        return (np.asarray(cmd.output(t, np.zeros(cmd.nstates), np.zeros(0)), float)
+                [cmd.output_labels.index("r")] if cmd is not None else 0.0)
+
+    def u_of(t):
+        return np.array([command(t)]) if "r" in ref.input_labels else np.zeros(ref.ninputs)
+
+    if not ref.nstates:
+        return np.column_stack([np.asarray(ref.output(t, np.zeros(0), u_of(t)), float)
+                                for t in T])
+    from scipy.integrate import solve_ivp
+
+    a = loop.state_offset[loop.syslist.index(ref)]
+    xr0 = np.asarray(X0, float)[a:a + ref.nstates]
+    sol = solve_ivp(lambda t, x: np.asarray(ref.dynamics(t, x, u_of(t), params), float),
+                    (float(T[0]), float(T[-1])), xr0, t_eval=T, rtol=1e-8, atol=1e-10,
+                    max_step=float(T[1] - T[0]) * 4)
+    if not sol.success or sol.y.shape[1] != T.size:
+        raise ValueError(sol.message)
+    return np.column_stack([np.asarray(ref.output(t, x, u_of(t)), float)
+                            for t, x in zip(T, sol.y.T)])
+
+
+def adaptation_rate(core, params: dict, loop, X0, t0: float, tf: float, samples: int = 801):
+    r"""``(T, r)``: the exact tracking law's adaptation rate along the reference, before the run.
+
+    The estimator closes a loop with the tracking error: in :math:`s = \mu z`,
+    :math:`\dot s = -K s + \dots + \mu W^\top\tilde\theta + \dots`,
+    :math:`\dot{\tilde\theta} = -\Gamma \tau_n = -\Gamma \mu W s` (and, through
+    :math:`\dot{\hat\rho} = -\gamma_\rho \operatorname{sgn}(b) \mu s_n \bar u`, the same with
+    :math:`|b| \gamma_\rho \bar u^2`), so its rate is
+
+    .. math::
+
+        r(t) = \mu(t)^2 \bigl(\lambda_\max(\Gamma)\, \lVert W(t) \rVert^2
+               + \gamma_\rho \bar u(t)^2 / |\hat\rho_0|\bigr),
+
+    with :math:`W` the ``n x q`` matrix of the regressors :math:`w_i` and :math:`|b|` read as
+    :math:`1/|\hat\rho_0|`. Along a reference :math:`w_i` and :math:`\bar u` do not vanish, so
+    :math:`r` grows like :math:`\mu^2 = e^{2 \lambda t}` times what the reference asks of
+    the regressors. It is evaluated on the state that tracks exactly (:math:`z = 0`:
+    :math:`x_1 = y_r`, :math:`x_{i+1} = \alpha_i`) with the estimates at their initial
+    values, on ``samples`` times of :math:`[t_0, t_f]`. (The Jacobian's fastest eigenvalue
+    along a run of the researcher plant of issue 30 was 0.2-0.5 of the first term.)
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> from adaptivebook.laws import tracking as tr
+    >>> sys = ab.scalar_system()
+    >>> ctrl = tr.exact_tracking_controller(sys, lam=0.3, k=1, Gamma=1.0, rho_hat0=1.0)
+    >>> loop = tr.tracking_loop(sys.plant(theta=1.0, b=1.0), ctrl,
+    ...                         tr.sine_reference(1, [0.5], [1.0]))
+    >>> T, r = tr.adaptation_rate(tr._core(ctrl), ctrl.params, loop, [0.2, 0, 1.0], 0, 20)
+    >>> bool(r[-1] > 100 * r[0])  # mu^2 = e^(2 lambda t) along the reference
+    True
+    """
+    T = np.linspace(float(t0), float(tf), int(samples))
+    c = core.constants(params)
+    Yr = _reference_outputs(loop, X0, T)
+    n, q = core.n, core.q
+    xc0 = core.initial_state(params)
+    XC = np.repeat(xc0[:, None], T.size, axis=1)
+    X = np.zeros((n, T.size))
+    X[0] = Yr[0]
+    outs = core.outputs
+    iz = [outs.index(f"z{i + 1}") for i in range(n)]
+    for i in range(1, n):  # z_(i+1) = x_(i+1) - alpha_i(x_1..x_i): alpha_i does not read x_(i+1)
+        Y = core.outputs_many(T, XC, np.vstack([X, Yr]), params)
+        X[i] = X[i] - Y[iz[i]]
+    Y = core.outputs_many(T, XC, np.vstack([X, Yr]), params)
+    W = np.stack([Y[outs.index(f"w{i + 1}_{cc + 1}")] for i in range(n) for cc in range(q)])
+    W = W.reshape(n, q, T.size).transpose(2, 0, 1)
+    norm2 = np.linalg.norm(W, ord=2, axis=(1, 2)) ** 2
+    g = float(np.max(np.linalg.eigvalsh(np.atleast_2d(c["Gamma"]))))
+    mu = Y[outs.index("mu")]
+    r = g * norm2
+    if core.kind == "exact":  # rho_hat: u = rho_hat ubar, |b| ~ 1/|rho_hat0|
+        rho0 = float(xc0[-1])
+        ubar = Y[outs.index("u")] / rho0
+        r = r + float(c["gamma_rho"]) * ubar ** 2 / abs(rho0)
+    return T, mu ** 2 * r
+
+
+def _mu_max_that_keeps(core, params, loop, X0, t0, tf, mu_at):
+    """The largest of a few round ``mu_max`` (below ``mu_at``) whose frozen run keeps
+    :func:`adaptation_rate` below :data:`STIFF_ADAPTATION` (``None``: none of them)."""
+    for mm in (1e4, 3e3, 1e3, 300.0, 100.0, 30.0, 10.0, 5.0, 2.0):
+        if mm >= mu_at:
+            continue
+        trial = dict(params)
+        trial[core.prefix + "mu_max"] = mm
+        with np.errstate(all="ignore"):
+            _, r = adaptation_rate(core, trial, loop, X0, t0, tf)
+        if np.all(np.isfinite(r)) and float(np.max(r)) <= STIFF_ADAPTATION:
+            return mm
+    return None
+
+
+def _stiffening(core, consts, T_f, tf, params=None, loop=None, X0=None, t0=0.0):
+    """Warn before a run of an exact law whose adaptation rate along the reference passes
+    :data:`STIFF_ADAPTATION` (:func:`adaptation_rate`; without the loop: ``Gamma_max mu^2``
+    past :data:`STIFF_GAIN`); the ``why(t)`` that failure messages then add."""
     lam = float(consts["lam"])
     g = float(np.max(np.linalg.eigvalsh(np.atleast_2d(consts["Gamma"]))))
     if core.kind in _PRACTICAL_KINDS or lam == 0 or g <= 0:
         return lambda t: ""
-    t_s = max(math.log(STIFF_GAIN / g), 0.0) / (2 * lam)
-    msg = (f"exact tracking with mu = e^(lambda t) unfrozen: the adaptation gain grows as "
-           f"Gamma mu^2 |w(y_r)|^2 (w does not vanish along a reference) and the loop may "
-           f"stiffen past Gamma_max mu^2 = {STIFF_GAIN:.0e}, t = {t_s:.4g} s here (lambda t = "
-           f"{lam * t_s:.3g}; measured onsets at lambda t = 6 and 10-12, with right-hand-side "
-           f"calls then growing about 10x per unit of lambda t); freeze mu with mu_max (e.g. "
-           f"mu_max={math.exp(lam * t_s):.3g} freezes it at {t_s:.4g} s)")
+    rate = None
+    if loop is not None and X0 is not None and getattr(loop, "reference", None) is not None:
+        try:
+            with np.errstate(all="ignore"):
+                T, r = adaptation_rate(core, params, loop, X0, t0, min(tf, T_f)
+                                       if math.isfinite(T_f) else tf)
+            rate = (T, r) if np.all(np.isfinite(r)) else None
+        except Exception:  # noqa: BLE001 - an estimate: the run itself reports its errors
+            rate = None
+    if rate is not None:
+        T, r = rate
+        over = np.flatnonzero(r > STIFF_ADAPTATION)
+        if not over.size:
+            return lambda t: ""
+        t_s = float(T[over[0]])
+        mm = _mu_max_that_keeps(core, params, loop, X0, t0, tf, mu_at=math.exp(lam * t_s))
+        fix = (f"mu_max={mm:g} keeps the rate below {STIFF_ADAPTATION:.0e} 1/s along this "
+               "reference" if mm else "no mu_max >= 2 keeps the rate below "
+               f"{STIFF_ADAPTATION:.0e} 1/s along this reference: lower Gamma or gamma_rho")
+        msg = (f"exact tracking with mu = e^(lambda t) unfrozen: the adaptation rate "
+               f"mu^2 (Gamma_max |W|^2 + gamma_rho ubar^2/|rho_hat0|) along the reference "
+               f"grows as e^(2 lambda t) and passes {STIFF_ADAPTATION:.0e} 1/s at t = "
+               f"{t_s:.3g} s (lambda t = {lam * t_s:.3g}; {float(r.max()):.3g} 1/s by "
+               f"t = {float(T[-1]):g} s), where the right-hand-side calls start to grow about "
+               f"10x per unit of lambda t and the run may exhaust its budget; freeze mu with "
+               f"mu_max ({fix})")
+    else:
+        t_s = max(math.log(STIFF_GAIN / g), 0.0) / (2 * lam)
+        msg = (f"exact tracking with mu = e^(lambda t) unfrozen: the adaptation gain grows "
+               f"as Gamma mu^2 |w(y_r)|^2 (w does not vanish along a reference) and the loop "
+               f"may stiffen past Gamma_max mu^2 = {STIFF_GAIN:.0e}, t = {t_s:.4g} s here "
+               f"(lambda t = {lam * t_s:.3g}; measured onsets at lambda t = 6 and 10-12, with "
+               f"right-hand-side calls then growing about 10x per unit of lambda t); freeze "
+               f"mu with mu_max (e.g. mu_max={math.exp(lam * t_s):.3g} freezes it at "
+               f"{t_s:.4g} s)")
     if min(tf, T_f) > t_s:
         warnings.warn(f"tf={tf:g}: {msg}", HorizonWarning, stacklevel=user_stacklevel())
     return lambda t: f"; {msg}" if t is not None and min(t, T_f) > t_s else ""

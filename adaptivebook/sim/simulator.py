@@ -380,7 +380,8 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
     why = _no_why
     if law:  # the law's horizon, at the tolerances of the back end that runs first
         first = _sundials.plan(backend, fused, method, dense_per_step, max_step, law_why)[0]
-        why = law.horizon(cparams, t0, tf, x0, *_sundials.tolerances(first, rtol, atol))
+        why = law.horizon(cparams, t0, tf, x0, *_sundials.tolerances(first, rtol, atol),
+                          loop=loop, X0=X0)
     # 6. integrate, segment by segment, on the back end the inputs choose
     n_loop = X0.size
     nq = rhs_obj.nout - n_loop
