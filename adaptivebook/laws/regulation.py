@@ -50,7 +50,7 @@ from ..core.validation import (
 )
 from ..model.nussbaum import NussbaumFunction, sin_exp
 from ..model.systems import StrictFeedback, plant_signals
-from ..synthesis.design import FACTORIZATIONS, design_graph
+from ..synthesis.design import FACTORIZATIONS, check_quad_nodes, design_graph
 from . import regulation_claims as _claims
 from .base import (
     GraphLaw,
@@ -152,9 +152,15 @@ class _Law(GraphLaw):
     def assumed_direction(self, consts: dict) -> int:
         return self.direction if self.kind == "theorem1" else 0
 
+    #: Gauss-Legendre nodes of the factorization of non-polynomial regressors (the
+    #: default of pickles made before it was a parameter)
+    quad_nodes = 8
+
     def __init__(self, kind, prefix, system=None, direction=0, nussbaum=None,
-                 factorization="structural", printed_psi=False, allow_lambda_zero=False):
+                 factorization="structural", printed_psi=False, allow_lambda_zero=False,
+                 quad_nodes=8):
         self.kind, self.prefix, self.system = kind, check_prefix(prefix), system
+        self.quad_nodes = check_quad_nodes(quad_nodes)
         self.direction, self.nussbaum = int(direction), nussbaum
         self.factorization = factorization
         self.printed_psi = check_flag(printed_psi, "printed_psi")
@@ -286,7 +292,7 @@ class _Law(GraphLaw):
         """``kappa`` at the state ``x`` (``theta_hat = theta_hat0``, ``mu = 1``)."""
         c = self.constants(params)
         th0 = np.broadcast_to(np.asarray(params[self.prefix + "theta_hat0"], float), (self.q,))
-        g = design_graph(self.system, self.factorization, 8, self.printed_psi)
+        g = design_graph(self.system, self.factorization, self.quad_nodes, self.printed_psi)
         with np.errstate(all="ignore"):
             return float(g.evaluate(np.asarray(x, float), th0, 1.0, c["k"], c["lam"],
                                     c["delta"], c["eps_psi"], c["Gamma"])[1])
@@ -295,7 +301,7 @@ class _Law(GraphLaw):
         """``kappa`` at the origin (x = 0, theta_hat = theta_hat0, mu = 1) under ``params``."""
         c = self.constants(params)
         th0 = np.broadcast_to(np.asarray(params[self.prefix + "theta_hat0"], float), (self.q,))
-        g = design_graph(self.system, self.factorization, 8, self.printed_psi)
+        g = design_graph(self.system, self.factorization, self.quad_nodes, self.printed_psi)
         with np.errstate(all="ignore"):
             return float(g.evaluate(np.zeros(self.n), th0, 1.0, c["k"], c["lam"], c["delta"],
                                     c["eps_psi"], c["Gamma"])[1])
@@ -466,7 +472,7 @@ def dead_zone_factor(z, d0):
 def _law_graphs(core: _Law):
     """The ``step`` and ``out`` Functions of one law (cached per process by description)."""
     key = (core.kind, core.direction, core.nussbaum.key() if core.nussbaum else None,
-           core.factorization, core.printed_psi)  # by content: the formula, not its name
+           core.factorization, core.printed_psi, core.quad_nodes)  # by content, not name
     cache = core.system._cache if core.system is not None else _SCALAR_CACHE
     if key in cache:
         return cache[key]
@@ -505,7 +511,7 @@ def _law_graphs(core: _Law):
     if core.backstepping:
         q = core.q
         G = [[consts["Gamma"][r * q + c] for c in range(q)] for r in range(q)]
-        graph = design_graph(core.system, core.factorization, 8, core.printed_psi)
+        graph = design_graph(core.system, core.factorization, core.quad_nodes, core.printed_psi)
         z, kappa, tau = graph.sx(x, xc[:q], mu, k_design, lam_t, consts["delta"][0],
                                  consts["eps_psi"][0], G)
         f = dead_zone_factor(z, consts["dead_zone"][0])
@@ -597,7 +603,7 @@ def _check_factorization(factorization):
 
 def _theorem1(system, lam, delta, k, Gamma, rho_hat0, eps_psi, gamma_rho, theta_hat0,
               direction, name, prefix, printed_psi, factorization, allow_lambda_zero,
-              mu_max=math.inf, dead_zone=0.0):
+              mu_max=math.inf, dead_zone=0.0, quad_nodes=8):
     lam, kk, delta, eps_psi, G = _check_design(system, lam, delta, k, eps_psi, Gamma,
                                                allow_zero=allow_lambda_zero)
     q = system.q
@@ -618,7 +624,7 @@ def _theorem1(system, lam, delta, k, Gamma, rho_hat0, eps_psi, gamma_rho, theta_
     th0 = check_vector(theta_hat0, q, "theta_hat0")
     core = _Law("theorem1", prefix, system, direction=direction,
                 factorization=_check_factorization(factorization), printed_psi=printed_psi,
-                allow_lambda_zero=allow_lambda_zero)
+                allow_lambda_zero=allow_lambda_zero, quad_nodes=quad_nodes)
     params = {prefix + "k": np.array(kk), prefix + "lam": lam, prefix + "delta": delta,
               prefix + "eps_psi": eps_psi, prefix + "Gamma": G, prefix + "gamma_rho": gamma_rho,
               prefix + "theta_hat0": th0, prefix + "rho_hat0": rho0}
@@ -638,7 +644,7 @@ def theorem1_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
                         theta_hat0=0.0, direction: int | None = None, name: str = "ctrl",
                         prefix: str = "ctrl_", printed_psi: bool = False,
                         factorization: str = "structural", mu_max: float = math.inf,
-                        dead_zone: float = 0.0):
+                        dead_zone: float = 0.0, quad_nodes: int = 8):
     r"""Theorem 1: known control direction, adaptive estimate :math:`\hat\rho` of :math:`1/\ell_b`.
 
     :math:`\bar u = -\kappa z_n`, :math:`u = \hat\rho\,\bar u` (u4.1 (32)),
@@ -695,6 +701,13 @@ def theorem1_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
         that size no longer drives the estimates. The dissipation inequality
         is then NOT claimed (the parameter-error terms no longer cancel inside
         the zone). ``0`` (the default): no dead zone, :math:`f = 1` exactly.
+    quad_nodes : int
+        Gauss-Legendre nodes (1..64) of the factorization :math:`\phi_i = \Phi_i^\top x` of a
+        regressor that sympy cannot factor exactly (polynomials and quotients such as
+        ``x1*cos(x1)`` are exact; ``tanh(x3)`` is not): the quadrature's error grows like
+        :math:`|x|^{2m+1}` (bound in :func:`adaptivebook.synthesis.design.hadamard`; measure
+        it with :func:`~adaptivebook.synthesis.design.factorization_error`), so raise it for
+        runs through large states.
 
     Returns
     -------
@@ -714,14 +727,15 @@ def theorem1_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
     """
     return _theorem1(system, lam, delta, k, Gamma, rho_hat0, eps_psi, gamma_rho, theta_hat0,
                      direction, name, prefix, printed_psi, factorization, False, mu_max,
-                     dead_zone)
+                     dead_zone, quad_nodes)
 
 
 def asymptotic_controller(system: StrictFeedback, delta: float, k, Gamma, rho_hat0: float,
                           eps_psi: float = 1.0, gamma_rho: float = 1.0, theta_hat0=0.0,
                           direction: int | None = None, name: str = "ctrl",
                           prefix: str = "ctrl_", factorization: str = "structural",
-                          mu_max: float = math.inf, dead_zone: float = 0.0):
+                          mu_max: float = math.inf, dead_zone: float = 0.0,
+                          quad_nodes: int = 8):
     r"""Controller 1 of Section V: Theorem 1 with :math:`\lambda = 0`.
 
     The paper's remark after Theorem 1 states that with :math:`\lambda = 0` it is
@@ -738,7 +752,8 @@ def asymptotic_controller(system: StrictFeedback, delta: float, k, Gamma, rho_ha
     (-0.3, 0.0)
     """
     return _theorem1(system, 0.0, delta, k, Gamma, rho_hat0, eps_psi, gamma_rho, theta_hat0,
-                     direction, name, prefix, False, factorization, True, mu_max, dead_zone)
+                     direction, name, prefix, False, factorization, True, mu_max, dead_zone,
+                     quad_nodes)
 
 
 def theorem2_controller(system: StrictFeedback, lam: float, delta: float, k, Gamma,
@@ -746,12 +761,13 @@ def theorem2_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
                         theta_hat0=0.0, xi0: float = 0.0, name: str = "ctrl",
                         prefix: str = "ctrl_", allow_non_enhanced: bool = False,
                         printed_psi: bool = False, factorization: str = "structural",
-                        mu_max: float = math.inf, dead_zone: float = 0.0):
+                        mu_max: float = math.inf, dead_zone: float = 0.0,
+                        quad_nodes: int = 8):
     r"""Theorem 2: unknown control direction and magnitude, Nussbaum gain ``N(xi)``.
 
     :math:`\bar u = \kappa z_n`, :math:`\dot\xi = \mu s_n\bar u = \kappa s_n^2 \ge 0`,
     :math:`u = N(\xi)\,\bar u` (u5.1 (46)). Parameters as in :func:`theorem1_controller`
-    (including the remedies ``mu_max`` and ``dead_zone``; with the dead zone
+    (including the remedies ``mu_max`` and ``dead_zone``, and ``quad_nodes``; with the dead zone
     :math:`\dot\xi = f \kappa s_n^2` stays :math:`\ge 0`), plus the enhanced Nussbaum
     function and :math:`\xi(0) \ge 0`.
 
@@ -777,7 +793,8 @@ def theorem2_controller(system: StrictFeedback, lam: float, delta: float, k, Gam
     xi0 = check_xi0(xi0)
     th0 = check_vector(theta_hat0, q, "theta_hat0")
     core = _Law("theorem2", prefix, system, nussbaum=nussbaum,
-                factorization=_check_factorization(factorization), printed_psi=printed_psi)
+                factorization=_check_factorization(factorization), printed_psi=printed_psi,
+                quad_nodes=quad_nodes)
     params = {prefix + "k": np.array(kk), prefix + "lam": lam, prefix + "delta": delta,
               prefix + "eps_psi": eps_psi, prefix + "Gamma": G,
               prefix + "theta_hat0": th0, prefix + "xi0": xi0}

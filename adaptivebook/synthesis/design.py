@@ -67,7 +67,8 @@ from ..core.validation import format_duration
 from ..model.systems import StrictFeedback
 
 __all__ = ["BacksteppingDesign", "derive", "hadamard", "design_graph", "DesignGraph",
-           "recursion", "sx_recursion", "FACTORIZATIONS"]
+           "recursion", "sx_recursion", "FACTORIZATIONS", "factorization_error",
+           "check_quad_nodes"]
 
 FACTORIZATIONS = ("structural", "hadamard")
 
@@ -77,12 +78,68 @@ def _gauss_legendre_01(m: int):
     return (nodes + 1) / 2, weights / 2
 
 
-def hadamard(f: sp.Expr, xs, quad_nodes: int = 8) -> list[sp.Expr]:
-    r"""``g`` with :math:`f = \sum_j g_j x_j` for ``f`` vanishing at :math:`x = 0` (Hadamard).
+#: the most Gauss-Legendre nodes accepted (each node copies the regressor in the graph)
+MAX_QUAD_NODES = 64
 
-    :math:`g_j = \int_0^1 \partial f/\partial x_j(s x)\, ds`: exact, monomial by monomial, for
-    polynomials in ``xs`` (coefficients may hold any other symbols);
-    Gauss-Legendre quadrature with ``quad_nodes`` nodes otherwise.
+
+def check_quad_nodes(quad_nodes, name: str = "quad_nodes") -> int:
+    """``quad_nodes``: a whole number in ``1..MAX_QUAD_NODES`` (a clear error otherwise)."""
+    from ..core.validation import InputError
+
+    if isinstance(quad_nodes, bool) or not isinstance(quad_nodes, (int, np.integer)) and not (
+            isinstance(quad_nodes, float) and quad_nodes.is_integer()):
+        raise InputError(f"{name}={quad_nodes!r} must be a whole number of Gauss-Legendre "
+                         f"nodes, 1..{MAX_QUAD_NODES}")
+    m = int(quad_nodes)
+    if not 1 <= m <= MAX_QUAD_NODES:
+        raise InputError(f"{name}={quad_nodes} must be in 1..{MAX_QUAD_NODES}: the nodes of "
+                         "the quadrature that factors a non-polynomial regressor (each node "
+                         "copies it in the graph)")
+    return m
+
+
+def _smooth_quotient(d: sp.Expr, xj, xs):
+    """``d / xj`` when sympy writes it without dividing by something that vanishes at 0."""
+    try:
+        g = sp.cancel(sp.together(d / xj))
+    except (sp.PolynomialError, TypeError, ValueError):  # pragma: no cover - sympy's limits
+        return None
+    den = sp.sympify(sp.denom(g))
+    at0 = den.xreplace({x: sp.Integer(0) for x in xs})
+    if at0.is_number and at0 != 0 and not at0.has(sp.nan, sp.zoo, sp.oo, -sp.oo):
+        num = sp.sympify(sp.numer(g)).xreplace({x: sp.Integer(0) for x in xs})
+        if num.is_number and num.is_finite:
+            return g
+    return None
+
+
+def hadamard(f: sp.Expr, xs, quad_nodes: int = 8) -> list[sp.Expr]:
+    r"""``g`` with :math:`f = \sum_j g_j x_j` for ``f`` vanishing at :math:`x = 0`.
+
+    Polynomials in ``xs`` (coefficients may hold any other symbols): Hadamard's
+    :math:`g_j = \int_0^1 \partial f/\partial x_j(s x)\, ds`, exact, monomial by monomial.
+    Otherwise ``f`` is split into the differences
+    :math:`d_j = f(0, \dots, 0, x_j, \dots, x_n) - f(0, \dots, 0, 0, x_{j+1}, \dots, x_n)`
+    (:math:`f = \sum_j d_j`, and :math:`d_j` vanishes at :math:`x_j = 0`), and each is factored
+    exactly, :math:`g_j = d_j / x_j`, when sympy writes the quotient without dividing by
+    anything that vanishes at 0 (``x1*cos(x1)`` gives ``cos(x1)``,
+    ``x2**3/(1 + x1**2)`` gives ``-x1*x2**3/(x1**2 + 1)`` and ``x2**2``); else by
+    Gauss-Legendre quadrature with :math:`m` = ``quad_nodes`` nodes of
+    :math:`g_j = \int_0^1 h(s)\, ds`, :math:`h(s) = \partial_j d_j(\dots, s x_j, \dots)`
+    (``tanh(x3)``: :math:`\int_0^1 \operatorname{sech}^2(s x_3)\, ds`). The quadrature's error in
+    ``f`` is then
+
+    .. math::
+
+        |f - \textstyle\sum_j g_j x_j| \le \sum_j |x_j|^{2m+1}
+        \frac{(m!)^4}{(2m+1)\,((2m)!)^3} \max_{s \in [0, 1]}
+        \bigl|\partial_j^{2m+1} d_j(\dots, s x_j, \dots)\bigr|,
+
+    small near the origin and growing like :math:`|x_j|^{2m+1}` (for ``tanh``, 8 nodes:
+    8.8e-3 at :math:`|x| = 3`, about 1 at :math:`|x| = 30`); :func:`factorization_error`
+    measures it. Every factorization, exact or not, keeps the design's structure
+    (:math:`\phi_i = \Phi_i^\top x`); the proof's inequality needs it exact, so with a
+    quadrature it holds up to that error (raise ``quad_nodes`` for large states).
 
     Examples
     --------
@@ -91,6 +148,8 @@ def hadamard(f: sp.Expr, xs, quad_nodes: int = 8) -> list[sp.Expr]:
     >>> x, y = sp.symbols("x y")
     >>> hadamard(x**2 + 3*x*y, [x, y])
     [x + 3*y/2, 3*x/2]
+    >>> hadamard(x * sp.cos(x), [x, y])
+    [cos(x), 0]
     """
     xs = list(xs)
     f = sp.sympify(f, strict=True)  # strict: text is never evaluated
@@ -111,13 +170,57 @@ def hadamard(f: sp.Expr, xs, quad_nodes: int = 8) -> list[sp.Expr]:
                 if e:
                     g[j] += sp.Rational(e, d) * base / xs[j]
         return [sp.expand(gj) for gj in g]
-    nodes, weights = _gauss_legendre_01(quad_nodes)
+    m = check_quad_nodes(quad_nodes)
+    nodes, weights = _gauss_legendre_01(m)
     g = []
-    for xj in xs:
-        d = sp.diff(f, xj)
-        g.append(sp.Add(*[sp.Float(wk) * d.xreplace({x: sp.Float(tk) * x for x in xs})
+    for j, xj in enumerate(xs):
+        upper = f.xreplace({x: sp.Integer(0) for x in xs[:j]})
+        lower = f.xreplace({x: sp.Integer(0) for x in xs[:j + 1]})
+        d = upper - lower
+        if d == 0 or xj not in d.free_symbols:
+            g.append(sp.Integer(0))
+            continue
+        exact = _smooth_quotient(d, xj, xs)
+        if exact is not None:
+            g.append(exact)
+            continue
+        dd = sp.diff(d, xj)
+        g.append(sp.Add(*[sp.Float(wk) * dd.xreplace({xj: sp.Float(tk) * xj})
                           for tk, wk in zip(nodes, weights)]))
     return g
+
+
+def factorization_error(system: StrictFeedback, x, quad_nodes: int = 8) -> float:
+    r""":math:`\max_{i,c} |\phi_{ic}(x) - \Phi_{ic}(x)^\top x|` at the states ``x`` (rows: points).
+
+    Zero (to round-off) where every regressor is factored exactly (:func:`hadamard`); the
+    quadrature's error otherwise, which grows with :math:`|x|` and falls with
+    ``quad_nodes``.
+
+    Examples
+    --------
+    >>> import numpy as np, sympy as sp
+    >>> import adaptivebook as ab
+    >>> from adaptivebook.synthesis.design import factorization_error
+    >>> x1, x2 = sp.symbols("x1 x2")
+    >>> sysm = ab.StrictFeedback([x1, x2], [[x1 * sp.cos(x1)], [sp.tanh(x2)]])
+    >>> X = np.array([[3.0, 30.0], [-2.0, -29.0]])
+    >>> e8, e32 = factorization_error(sysm, X, 8), factorization_error(sysm, X, 32)
+    >>> bool(e32 < 1e-3 * e8)
+    True
+    """
+    X = np.atleast_2d(np.asarray(x, float))
+    xs = list(system.states)
+    Phi = _regressor_factors(system, check_quad_nodes(quad_nodes))
+    worst = 0.0
+    for i in range(system.n):
+        for c in range(system.q):
+            phi = sp.lambdify(xs, system.phi[i, c], "numpy")
+            fac = sp.lambdify(xs, sum((g * x for g, x in zip(Phi[i][c], xs)), sp.Integer(0)),
+                              "numpy")
+            for row in X:
+                worst = max(worst, abs(float(phi(*row)) - float(fac(*row))))
+    return worst
 
 
 # ----------------------------------------------------------------------------- algebras
@@ -492,8 +595,7 @@ class DesignGraph:
 def _check_options(factorization, quad_nodes):
     if factorization not in FACTORIZATIONS:
         raise ValueError(f"factorization={factorization!r}: choose one of {FACTORIZATIONS}")
-    if int(quad_nodes) != quad_nodes or quad_nodes < 1:
-        raise ValueError(f"quad_nodes={quad_nodes} must be a positive integer")
+    check_quad_nodes(quad_nodes)
 
 
 def _regressor_factors(system, quad_nodes):
