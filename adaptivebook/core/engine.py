@@ -40,7 +40,8 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
-__all__ = ["Function", "from_sympy", "symbols", "compiler", "cache_dir", "compile_library"]
+__all__ = ["Function", "from_sympy", "symbols", "compiler", "cache_dir", "compile_library",
+           "compile_seconds"]
 
 SX = ca.SX
 
@@ -310,7 +311,38 @@ def _redeliver(signum: int):
     raise KeyboardInterrupt(f"signal {signum} during a C compile")  # pragma: no cover
 
 
-def _run_compiler(cmd: list) -> int:
+#: measured seconds of ``gcc -O1`` per instruction of the generated graph, and its fixed
+#: start-up (the design graphs of integrator chains, n = 3, 4, 5, 6: 188 instructions
+#: 0.73 s, 670 0.99 s, 3052 2.86 s, 16 836 21.9 s; load average about 5 on 2 cores):
+#: ``COMPILE_START + COMPILE_COST * N``, the slope of the two largest (it over-estimates the
+#: middle sizes, so a compile is announced early rather than late)
+COMPILE_COST = 1.3e-3
+COMPILE_START = 0.5
+#: a compile expected to take longer than this (s) is announced on stderr, with progress
+COMPILE_ANNOUNCE = 3.0
+#: seconds between two progress lines of an announced compile
+COMPILE_PROGRESS = 10.0
+
+
+def compile_seconds(n_instructions: int) -> float:
+    """The expected wall time of one C compile of a graph of ``n_instructions`` (s).
+
+    Examples
+    --------
+    >>> from adaptivebook.core.engine import compile_seconds
+    >>> round(compile_seconds(16836), 1)
+    22.4
+    """
+    return COMPILE_START + COMPILE_COST * max(int(n_instructions), 0)
+
+
+def _say(text: str) -> None:
+    import sys
+
+    print(text, file=sys.stderr, flush=True)
+
+
+def _run_compiler(cmd: list, announce: str = "") -> int:
     """Run the compiler in a process group of its own; any interruption ends the group.
 
     A ``KeyboardInterrupt`` (a notebook's "interrupt kernel"), any other
@@ -319,6 +351,8 @@ def _run_compiler(cmd: list) -> int:
     its default action, so the process ends as it would have. A signal that
     lands while the compiler is being started is held until its pid is known.
     """
+    import time
+
     state = {"spawning": True}
     with _signals_caught(state):
         proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
@@ -327,7 +361,19 @@ def _run_compiler(cmd: list) -> int:
         try:
             if "pending" in state:
                 raise _Interrupted(state["pending"])
-            return proc.wait()
+            if not announce:
+                return proc.wait()
+            t0 = time.perf_counter()
+            _say(announce)
+            while True:
+                try:
+                    code = proc.wait(timeout=COMPILE_PROGRESS)
+                except subprocess.TimeoutExpired:
+                    _say(f"adaptivebook: still compiling, {time.perf_counter() - t0:.0f} s "
+                         "(Ctrl-C ends the compiler; ADAPTIVEBOOK_COMPILE=0 skips compiling)")
+                    continue
+                _say(f"adaptivebook: compiled in {time.perf_counter() - t0:.1f} s")
+                return code
         except BaseException as err:
             _end_group(proc)
             if not isinstance(err, _Interrupted):
@@ -383,8 +429,16 @@ def _compile(f: ca.Function, extra: tuple = ()) -> ca.Function | None:
         with tempfile.TemporaryDirectory(dir=d) as tmp:
             (Path(tmp) / cname).write_text(source)
             tmp_so = Path(tmp) / so.name
+            size = int(f.n_instructions()) + sum(int(g.n_instructions()) for g in extra)
+            est = compile_seconds(size)
+            announce = "" if est <= COMPILE_ANNOUNCE else (
+                f"adaptivebook: compiling {f.name()!r} to C ({size} instructions: about "
+                f"{est:.0f} s with {Path(cc).name} -O1, measured {COMPILE_COST:g} s per "
+                "instruction); it is cached for later runs. To skip compiling, set the "
+                "environment variable ADAPTIVEBOOK_COMPILE=0 (the graph then runs "
+                "interpreted)")
             code = _run_compiler([cc, "-O1", "-fPIC", "-shared", str(Path(tmp) / cname),
-                                  "-o", str(tmp_so), "-lm"])
+                                  "-o", str(tmp_so), "-lm"], announce)
             if code != 0:
                 return None
             data = _read_regular(tmp_so)

@@ -22,7 +22,6 @@ r"""Measuring the paper's claims on a simulated run.
 from __future__ import annotations
 
 import copy
-import math
 import warnings
 
 import control as ct
