@@ -822,6 +822,193 @@ class BacksteppingDesign:
                 names[self.Gamma[i_, j_]] = rf"\Gamma_{{{i_ + 1}{j_ + 1}}}"
         return names
 
+    # the law in readable form ---------------------------------------------------------
+    _LAWS = ("theorem1", "theorem2")
+
+    def _check_law(self, law: str) -> str:
+        if law not in self._LAWS:
+            raise ValueError(f"law={law!r}: choose 'theorem1' (u = rho_hat ubar, ubar = "
+                             "-kappa z_n) or 'theorem2' (u = N(xi) ubar, ubar = kappa z_n)")
+        return law
+
+    def steps(self, law: str = "theorem1") -> list:
+        r"""The control law as named intermediate signals, in the order they are computed.
+
+        A list of ``(name, lhs, rhs)``: ``lhs`` a sympy symbol (or a column of them),
+        ``rhs`` a sympy expression of the states, the regressors of this system, the
+        estimates, :math:`\mu`, the constants and the signals named before it. The
+        partial derivatives of the virtual controls are named signals too
+        (:math:`\partial\alpha_{i}/\partial x_j`, :math:`\partial\alpha_i/\partial\hat\theta`,
+        :math:`\partial\alpha_i/\partial\mu`: differentiate the :math:`\alpha_i` before them,
+        which the numbers do by automatic differentiation), as are :math:`\lVert W_i
+        \rVert_F^2` and :math:`\lVert\bar\psi\rVert^2` of the chosen factorization
+        (:attr:`expanded` has them in full). Any ``n``. ``law``: ``"theorem1"``
+        (:math:`u = \hat\rho\bar u`, :math:`\bar u = -\kappa z_n`) or ``"theorem2"``
+        (:math:`u = N(\xi)\bar u`, :math:`\bar u = \kappa z_n`); the last entries are the
+        estimators' derivatives.
+
+        Examples
+        --------
+        >>> from adaptivebook.synthesis.design import derive
+        >>> import adaptivebook as ab
+        >>> st = derive(ab.wingrock_system(), k=[1, 1], lam=0.6, delta=0.6, eps_psi=1).steps()
+        >>> [name for name, _, _ in st][:6]
+        ['z1', 'w1', 'tau1', 'zeta1', 'alpha1', 'dalpha1_dx1']
+        >>> dict((n, r) for n, _, r in st)["alpha1"]
+        -theta_hat1*w1_1 - theta_hat2*w1_2 + z1*(-zeta1 - 1)
+        """
+        law = self._check_law(law)
+        n, q = self.n, self.q
+        xs = list(self.system.states)
+        th = sp.Matrix(self.theta_hat)
+        mu, lam, delta, eps = self.mu, self.lam, self.delta, self.eps_psi
+        G = self.Gamma
+        k = self.k
+
+        def sym(name, tex=None):
+            return sp.Symbol(name, real=True) if tex is None else _TexSymbol(name, tex)
+
+        def vec(name, tex, m):  # tex: "@" stands for the entry's index
+            one = tex.replace(",@", "").replace("_{@}", "")
+            return sp.Matrix([_TexSymbol(f"{name}_{c + 1}" if m > 1 else name,
+                                         tex.replace("@", str(c + 1)) if m > 1 else one)
+                              for c in range(m)])
+
+        out = []
+        z, w, tau, alpha, dth = [], [], [], [], []
+        dx = {}
+        tau_prev = sp.zeros(q, 1)
+        for i in range(1, n + 1):
+            zi = sym(f"z{i}", f"z_{{{i}}}")
+            rhs = xs[0] if i == 1 else xs[i - 1] - alpha[-1]
+            out.append((f"z{i}", zi, rhs))
+            z.append(zi)
+            phi_i = sp.Matrix([self.system.phi[i - 1, c] for c in range(q)])
+            wi = sp.Matrix([_TexSymbol(f"w{i}_{c + 1}", f"w_{{{i},{c + 1}}}") for c in range(q)])
+            rhs = phi_i
+            for j in range(1, i):
+                d = dx[(i - 1, j)]
+                rhs = rhs - d * sp.Matrix([self.system.phi[j - 1, c] for c in range(q)])
+            out.append((f"w{i}", wi, rhs))
+            w.append(wi)
+            ti = vec(f"tau{i}", rf"\tau_{{{i},@}}", q)
+            out.append((f"tau{i}", ti, tau_prev + mu ** 2 * zi * wi))
+            tau.append(ti)
+            tau_prev = ti
+            if i < n:
+                Wf = sym(f"W{i}_F2", rf"\lVert W_{{{i}}} \rVert_F^2")
+                zeta = sym(f"zeta{i}", rf"\zeta_{{{i}}}")
+                out.append((f"zeta{i}", zeta, lam + sp.Rational(1, 2) * (
+                    (n - i + 1) * delta + 1 / eps + delta * Wf)))
+                known = sp.Integer(0)
+                if i > 1:
+                    known = (sum((dx[(i - 1, j)] * xs[j] for j in range(1, i)), sp.Integer(0))
+                             + (dth[i - 2].T * G * ti)[0, 0] + dmu[i - 2] * lam * mu
+                             + sum(((dth[j - 2].T * G * wi)[0, 0] * mu ** 2 * z[j - 1]
+                                    for j in range(2, i)), sp.Integer(0)))
+                ai = sym(f"alpha{i}", rf"\alpha_{{{i}}}")
+                rhs = (-(k[i - 1] + zeta) * zi - (z[i - 2] if i > 1 else 0)
+                       - (wi.T * th)[0, 0] + known)
+                out.append((f"alpha{i}", ai, rhs))
+                alpha.append(ai)
+                for j in range(1, i + 1):
+                    d = sym(f"dalpha{i}_dx{j}", rf"\frac{{\partial \alpha_{{{i}}}}}"
+                                               rf"{{\partial x_{{{j}}}}}")
+                    dx[(i, j)] = d
+                    out.append((f"dalpha{i}_dx{j}", d, sp.Derivative(ai, xs[j - 1])))
+                dt = vec(f"dalpha{i}_dtheta_hat",
+                         rf"\frac{{\partial \alpha_{{{i}}}}}{{\partial \hat\theta_{{@}}}}", q)
+                out.append((f"dalpha{i}_dtheta_hat", dt,
+                            sp.Matrix([sp.Derivative(ai, t) for t in self.theta_hat])))
+                dth.append(dt)
+                dm = sym(f"dalpha{i}_dmu", rf"\frac{{\partial \alpha_{{{i}}}}}{{\partial \mu}}")
+                out.append((f"dalpha{i}_dmu", dm, sp.Derivative(ai, mu)))
+                dmu = [*dmu, dm] if i > 1 else [dm]
+        # the last step: psi, kappa, ubar, u and the estimators
+        psi = sym("psi", r"\psi")
+        rhs = (w[-1].T * th)[0, 0] + (z[-2] if n > 1 else 0)
+        if n > 1:
+            rhs = (rhs - sum((dx[(n - 1, j)] * xs[j] for j in range(1, n)), sp.Integer(0))
+                   - (dth[n - 2].T * G * tau[-1])[0, 0] - dmu[n - 2] * lam * mu
+                   - sum(((dth[j - 2].T * G * w[-1])[0, 0] * mu ** 2 * z[j - 1]
+                          for j in range(2, n)), sp.Integer(0)))
+        out.append(("psi", psi, rhs))
+        WnF = sym(f"W{n}_F2", rf"\lVert W_{{{n}}} \rVert_F^2")
+        pb = sym("psibar2", r"\lVert \bar\psi \rVert^2")
+        kappa = sym("kappa", r"\kappa")
+        out.append(("kappa", kappa, k[-1] + lam + sp.Rational(1, 2) * (
+            delta * (WnF + 1) + 1 / eps + eps * pb)))
+        ubar = sym("ubar", r"\bar u")
+        u = sym("u", "u")
+        theta1 = law == "theorem1"
+        last = sym("rho_hat", r"\hat\rho") if theta1 else sym("xi", r"\xi")
+        out.append(("ubar", ubar, -kappa * z[-1] if theta1 else kappa * z[-1]))
+        N = sp.Function("N")(last)
+        out.append(("u", u, last * ubar if theta1 else N * ubar))
+        out.append(("theta_hat_dot", vec("theta_hat_dot", r"\dot{\hat\theta}_{@}", q),
+                    G * tau[-1]))
+        if theta1:
+            gr, sb = sp.Symbol("gamma_rho", positive=True), _TexSymbol("sgn_b",
+                                                                      r"\operatorname{sgn}(b)")
+            out.append(("rho_hat_dot", sym("rho_hat_dot", r"\dot{\hat\rho}"),
+                        -gr * sb * mu ** 2 * z[-1] * ubar))
+        else:
+            out.append(("xi_dot", sym("xi_dot", r"\dot\xi"), mu ** 2 * z[-1] * ubar))
+        return out
+
+    def steps_latex(self, law: str = "theorem1") -> str:
+        r""":meth:`steps` as one LaTeX ``aligned`` block, a line per named signal.
+
+        Examples
+        --------
+        >>> from adaptivebook.synthesis.design import derive
+        >>> import adaptivebook as ab
+        >>> tex = derive(ab.scalar_system()).steps_latex()
+        >>> tex.splitlines()[1]
+        'z_{1} &= x \\\\'
+        """
+        names = self._tex_names()
+        lines = []
+        for _, lhs, rhs in self.steps(law):
+            lt = sp.latex(lhs, symbol_names=names) if not isinstance(lhs, sp.MatrixBase) \
+                else sp.latex(lhs.T, symbol_names=names) + "^\\top"
+            rt = sp.latex(rhs, symbol_names=names) if not isinstance(rhs, sp.MatrixBase) \
+                else sp.latex(rhs.T, symbol_names=names) + "^\\top"
+            lines.append(f"{lt} &= {rt} \\\\")
+        return "\\begin{aligned}\n" + "\n".join(lines) + "\n\\end{aligned}"
+
+    def u_expanded(self, law: str = "theorem1", max_ops: int = 5000):
+        r""":math:`u(x, \hat\theta, \mu, \hat\rho)` (or :math:`(\dots, \xi)`) as one sympy
+        expression, when it has at most ``max_ops`` operations (``sympy.count_ops``).
+
+        Built from :meth:`expanded` (refused for designs past :data:`EXPANDED_LIMIT`); a
+        larger ``u`` is refused with its size: read :meth:`steps` instead.
+
+        Examples
+        --------
+        >>> from adaptivebook.synthesis.design import derive
+        >>> import adaptivebook as ab
+        >>> d = derive(ab.scalar_system(), k=1, lam=1, delta=0, eps_psi=1)
+        >>> d.u_expanded()
+        -rho_hat*x*(theta_hat1**2*x**2 + 5)/2
+        """
+        law = self._check_law(law)
+        if isinstance(max_ops, bool) or not isinstance(max_ops, int) or max_ops < 1:
+            raise ValueError(f"max_ops={max_ops!r} must be a positive whole number")
+        e = self.expanded()
+        zn, kappa = e["z"][-1], e["kappa"]
+        if law == "theorem1":
+            u = sp.Symbol("rho_hat", real=True) * (-kappa * zn)
+        else:
+            u = sp.Function("N")(sp.Symbol("xi", real=True)) * kappa * zn
+        u = sp.factor_terms(u)
+        ops = int(sp.count_ops(u))
+        if ops > max_ops:
+            raise ValueError(f"the expanded u has {ops} operations (n = {self.n}, q = "
+                             f"{self.q}), more than max_ops={max_ops}: read steps() (the "
+                             "recursive form with named signals) or raise max_ops")
+        return u
+
     def evaluate(self, x, theta_hat, mu, Gamma):
         """``(z, kappa, tau_n)`` at one point with this design's numeric constants."""
         consts = [self.k, self.lam, self.delta, self.eps_psi]
@@ -831,6 +1018,21 @@ class BacksteppingDesign:
         k, lam, delta, eps = consts
         return self.graph.evaluate(x, theta_hat, mu, [float(v) for v in k], float(lam),
                                    float(delta), float(eps), Gamma)
+
+
+class _TexSymbol(sp.Symbol):
+    """A real symbol printed in LaTeX as given (a named signal of :meth:`steps`)."""
+
+    def __new__(cls, name, tex):
+        obj = super().__new__(cls, name, real=True)
+        obj._tex = tex
+        return obj
+
+    def __getnewargs_ex__(self):
+        return (self.name, self._tex), {}
+
+    def _latex(self, printer):
+        return self._tex
 
 
 def _recursive_tex(name, i, n, factorization):

@@ -25,7 +25,7 @@ Examples
 >>> "int wing_law_step_eval(const double* in, double* out)" in src
 True
 >>> print(src.splitlines()[3])
- * inputs (flat, 10 entries): t, x1, x2, theta_hat1, theta_hat2, rho_hat, p[0..4]
+ * inputs (flat, 18 entries): t, x1, x2, theta_hat1, theta_hat2, rho_hat, p[0..11]
 """
 
 from __future__ import annotations
