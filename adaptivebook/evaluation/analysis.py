@@ -463,7 +463,8 @@ def linearize(res, t, eps: float = 1e-6):
     (automatic differentiation of the loop's graph) when the run took the fused path,
     else central differences of python-control's ``dynamics``; ``B``, ``C``, ``D`` are
     central differences with relative step ``eps``. The plant's :math:`\theta(t)`,
-    :math:`b(t)` and every signal are taken at ``t``. Any loop kind (regulation,
+    :math:`b(t)` and every signal are taken at ``t`` as the run saw them (at a jump instant,
+    their value on the segment that holds ``t``). Any loop kind (regulation,
     tracking, MRAC).
 
     Parameters
@@ -505,12 +506,14 @@ def linearize(res, t, eps: float = 1e-6):
     X, (ta, tb) = _state_at(res, t)
     sysd = _disturbed(loop)
     nx, ny = X.size, loop.noutputs
+    eta = 1e-9 * (tb - ta)  # the signals as the run saw them: inside the segment of t
+    ts = min(max(t, ta + eta), tb - eta)
 
     def f(Xv, d):
-        return np.asarray(sysd.dynamics(t, Xv, [d], params), float)
+        return np.asarray(sysd.dynamics(ts, Xv, [d], params), float)
 
     def g(Xv, d):
-        return np.asarray(sysd.output(t, Xv, [d], params), float)
+        return np.asarray(sysd.output(ts, Xv, [d], params), float)
 
     A = np.empty((nx, nx))
     C = np.empty((ny, nx))
@@ -532,7 +535,7 @@ def linearize(res, t, eps: float = 1e-6):
 
         fl = FusedLoop(loop, params, quadratures=False)
         fl.start_segment(ta, tb)
-        A = fl.jac(t, X)[:nx, :nx]
+        A = fl.jac(ts, X)[:nx, :nx]
     if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
         raise InputError(f"the loop's Jacobian is not finite at t={t:g} s (a gain overflows "
                          "there)")

@@ -930,7 +930,7 @@ def _reference_outputs(loop, X0, T):
 
     a = loop.state_offset[loop.syslist.index(ref)]
     xr0 = np.asarray(X0, float)[a:a + ref.nstates]
-    sol = solve_ivp(lambda t, x: np.asarray(ref.dynamics(t, x, u_of(t), params), float),
+    sol = solve_ivp(lambda t, x: np.asarray(ref.dynamics(t, x, u_of(t)), float),
                     (float(T[0]), float(T[-1])), xr0, t_eval=T, rtol=1e-8, atol=1e-10,
                     max_step=float(T[1] - T[0]) * 4)
     if not sol.success or sol.y.shape[1] != T.size:
