@@ -15,8 +15,8 @@ import pytest
 import sympy as sp
 
 import adaptivebook as ab
-from adaptivebook.laws import tracking as tr
 from adaptivebook.core.validation import InputError
+from adaptivebook.laws import tracking as tr
 from adaptivebook.laws.base import law_of
 
 matplotlib.use("Agg")

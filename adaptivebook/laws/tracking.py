@@ -903,10 +903,13 @@ class TrackingSimulationError(SimulationError):
 #: (The estimate without the loop: the reference's regressors taken as 1.)
 STIFF_GAIN = 1e5
 
-#: the adaptation rate (1/s) along the reference past which an exact tracking run stiffens:
-#: :func:`adaptation_rate` ``r(t)``; measured where the right-hand-side calls of the two
-#: loops of :data:`STIFF_GAIN` start to grow 10x per unit of lambda t (scalar plant: r = 1.1e4
-#: at lambda t = 6; wing rock: r = 1.2e5 at lambda t = 10), the smaller of the two
+#: the adaptation rate (1/s) along the reference past which an exact tracking run stiffens
+#: (:func:`adaptation_rate` ``r(t)``, predicted before the run). At the measured onsets of
+#: the two loops of :data:`STIFF_GAIN` the prediction is r = 2.2e4 (scalar plant, lambda t =
+#: 6) and 2.8e7 (wing rock, lambda t = 10, where the rho_hat term dominates); 1e4, below the
+#: smaller, warns at lambda t = 5.5 and 6.2 there (early for the wing rock). Checked, not
+#: fitted, on the researcher plant of issue 30 (tests/test_horizon.py): warned at 4.1 s and
+#: 7.0 s, failing from 7.5 s and 12 s.
 STIFF_ADAPTATION = 1e4
 
 
@@ -914,7 +917,6 @@ def _reference_outputs(loop, X0, T):
     """``y_r, ..., y_r^(n)`` of the loop's reference on the times ``T`` (rows), computed
     from the reference (and its command) alone, before the run."""
     ref, cmd = loop.reference, loop.command
-    params = {}
 
     def command(t):
         return (np.asarray(cmd.output(t, np.zeros(cmd.nstates), np.zeros(0)), float)

@@ -875,7 +875,7 @@ class BacksteppingDesign:
                               for c in range(m)])
 
         out = []
-        z, w, tau, alpha, dth = [], [], [], [], []
+        z, w, tau, alpha, dth, dmu = [], [], [], [], [], []
         dx = {}
         tau_prev = sp.zeros(q, 1)
         for i in range(1, n + 1):
@@ -923,7 +923,7 @@ class BacksteppingDesign:
                 dth.append(dt)
                 dm = sym(f"dalpha{i}_dmu", rf"\frac{{\partial \alpha_{{{i}}}}}{{\partial \mu}}")
                 out.append((f"dalpha{i}_dmu", dm, sp.Derivative(ai, mu)))
-                dmu = [*dmu, dm] if i > 1 else [dm]
+                dmu.append(dm)
         # the last step: psi, kappa, ubar, u and the estimators
         psi = sym("psi", r"\psi")
         rhs = (w[-1].T * th)[0, 0] + (z[-2] if n > 1 else 0)
