@@ -74,7 +74,7 @@ def _controllers():
 
 @pytest.mark.parametrize("k", range(3))
 def test_the_generated_c_compiles_and_gives_the_graphs_u(tmp_path, k):
-    from adaptivebook.synthesis.export import law_signature, write_law_c
+    from adaptivebook.laws.export import law_signature, write_law_c
 
     ctrl = list(_controllers())[k]
     law = law_of(ctrl)
@@ -108,7 +108,7 @@ def test_the_generated_c_compiles_and_gives_the_graphs_u(tmp_path, k):
 
 def test_write_law_c_refuses_what_it_cannot_write(tmp_path):
     from adaptivebook.core.validation import InputError, InputTypeError
-    from adaptivebook.synthesis.export import write_law_c
+    from adaptivebook.laws.export import write_law_c
 
     ctrl = next(_controllers())
     with pytest.raises(InputError, match="name="):

@@ -104,6 +104,9 @@ class SimulationResult(ct.TimeResponseData):
     rtol = atol = None
     method = backend = backend_reason = path = path_why = None
     wall_time = float("nan")
+    #: the story plot (:func:`adaptivebook.evaluation.analysis.story_plot`, set when that
+    #: module is imported: it reads the law, which sits above this floor)
+    story_plotter = None
 
     @property
     def fused(self) -> bool:
@@ -122,7 +125,7 @@ class SimulationResult(ct.TimeResponseData):
         envelope it claims, ``u``, the estimates, and ``xi`` / ``mu`` where the law has them.
 
         The law of the run says which signals are its error (``error_signals``: the
-        plant's states in regulation, ``e`` in tracking, ``e = x - x_m`` in MRAC) and
+        plant's states in regulation, ``e`` in tracking, :math:`e = x - x_m` in MRAC) and
         which rate it claims (``rate``; the envelope :math:`N e^{-\lambda t}` with
         :math:`N = \sup_t |x(t)| e^{\lambda t}` is drawn only when it claims one).
         Panels: :math:`|x|` or :math:`|e|` (log), ``u``, the law's estimates (its states:
@@ -150,7 +153,11 @@ class SimulationResult(ct.TimeResponseData):
         >>> len(axes), axes[0].get_yscale(), axes[0].get_legend_handles_labels()[1][1]
         (4, 'log', 'N e^(-0.6 t)')
         """
-        return _story_plot(self, axes, title)
+        plotter = SimulationResult.story_plotter  # set by adaptivebook.evaluation.analysis
+        if plotter is None:  # pragma: no cover - the package imports the analysis
+            raise RuntimeError("import adaptivebook first: the story plot lives in "
+                               "adaptivebook.evaluation.analysis")
+        return plotter(self, axes, title)
 
 
 # ----------------------------------------------------------------------------- measuring
@@ -231,70 +238,3 @@ def inside_segments(t, segment_of, segments):
     t1 = np.array([s["t1"] for s in segments])[segment_of]
     eta = 1e-9 * (t1 - t0)
     return np.clip(t, t0 + eta, t1 - eta)
-
-
-# ----------------------------------------------------------------------------- the story plot
-def _story_plot(res, axes=None, title: bool = True):
-    """:meth:`SimulationResult.plot` (the law is asked; no loop kind is compared)."""
-    import matplotlib.pyplot as plt
-
-    from ..core.validation import InputError
-    from ..evaluation import analysis
-    from ..laws.base import law_of
-
-    loop = res.loop
-    law = law_of(loop.controller) if loop is not None else None
-    if law is None:
-        raise InputError("plot: this response is not a run of a loop adaptivebook built; "
-                         "use plot_signals() (python-control's plot)")
-    t = np.asarray(res.time, float)
-    labels = law.error_signals(loop)
-    err = analysis.state_norm(res, labels)
-    states = list(getattr(law, "states", []))  # the law's estimates (and xi)
-    estimates = [s for s in states if s != "xi"]
-    last = [s for s in ("xi", "mu") if s in res.output_labels or s in states]
-    n_panels = 3 + bool(last)
-    if axes is None:
-        fig, axes = plt.subplots(n_panels, 1, sharex=True, figsize=(7, 2.2 * n_panels))
-        axes = list(np.atleast_1d(axes))
-    else:
-        axes = list(axes)
-        if len(axes) < n_panels:
-            raise InputError(f"axes: this run's story has {n_panels} panels, got "
-                             f"{len(axes)} axes")
-    ax = axes[0]
-    name = "|" + ", ".join(labels) + "|" if len(labels) <= 3 else "|x|"
-    pos = err > 0
-    ax.semilogy(t[pos], err[pos], label=name)
-    try:
-        lam = law.rate(analysis._run_params(res))
-        N = analysis.envelope(res, lam, labels)
-        if lam > 0 and np.isfinite(N) and N > 0:
-            ax.semilogy(t, N * np.exp(-lam * (t - t[0])), "k--", lw=1,
-                        label=f"N e^(-{lam:g} t)")
-    except InputError:  # the law claims no rate: no envelope drawn
-        pass
-    ax.legend(loc="upper right", fontsize="small")
-    ax.set_ylabel("error")
-    if title:
-        ax.set_title(f"{law.title}: {res.sysname}, [{t[0]:g}, {t[-1]:g}] s")
-    axes[1].plot(t, signal(res, "u"), lw=1)
-    axes[1].set_ylabel("u")
-    for s in estimates:
-        axes[2].plot(t, signal(res, s), lw=1, label=s)
-    if estimates:
-        axes[2].legend(loc="best", fontsize="small")
-    axes[2].set_ylabel("estimates")
-    if last:
-        ax = axes[3]
-        for s in last:
-            v = signal(res, s)
-            if s == "mu":
-                ax2 = ax.twinx()
-                ax2.semilogy(t, v, "C1", lw=1, label="mu")
-                ax2.set_ylabel("mu (log)")
-            else:
-                ax.plot(t, v, "C0", lw=1, label=s)
-                ax.set_ylabel(s)
-    axes[n_panels - 1].set_xlabel("t (s)")
-    return axes[:n_panels]

@@ -28,13 +28,13 @@ import control as ct
 import numpy as np
 
 from ..core.params import merged_params
-from ..core.results import Dissipation, signal
+from ..core.results import Dissipation, SimulationResult, signal
 from ..core.validation import InputError, check_real
 from ..laws.base import law_of
 from ..loop.connect import Loop
 
 __all__ = ["lyapunov", "dissipation", "envelope", "decay_rate", "state_norm", "summary",
-           "signal", "residual", "Dissipation", "linearize"]
+           "signal", "residual", "Dissipation", "linearize", "story_plot"]
 
 
 def _not_ours(res, what: str) -> ValueError:
@@ -541,3 +541,80 @@ def linearize(res, t, eps: float = 1e-6):
                          "there)")
     return ct.ss(A, B, C, D, states=list(loop.state_labels), inputs=["d"],
                  outputs=list(loop.output_labels), name=f"{loop.name}_linearized")
+
+
+# ----------------------------------------------------------------------------- the story plot
+def story_plot(res, axes=None, title: bool = True):
+    """:meth:`~adaptivebook.core.results.SimulationResult.plot`: the run's story, the law
+    asked (its error signals, its rate, its states); no loop kind is compared.
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import adaptivebook as ab
+    >>> res = ab.simulate(ab.paper.section5_loops()["Theorem1"], tf=1.0, x0=ab.paper.X0)
+    >>> [ax.get_ylabel() for ax in ab.analysis.story_plot(res)][:3]
+    ['error', 'u', 'estimates']
+    """
+    import matplotlib.pyplot as plt
+
+    loop = res.loop
+    law = law_of(loop.controller) if loop is not None else None
+    if law is None:
+        raise InputError("plot: this response is not a run of a loop adaptivebook built; "
+                         "use plot_signals() (python-control's plot)")
+    t = np.asarray(res.time, float)
+    labels = law.error_signals(loop)
+    err = state_norm(res, labels)
+    states = list(getattr(law, "states", []))  # the law's estimates (and xi)
+    estimates = [s for s in states if s != "xi"]
+    last = [s for s in ("xi", "mu") if s in res.output_labels or s in states]
+    n_panels = 3 + bool(last)
+    if axes is None:
+        fig, axes = plt.subplots(n_panels, 1, sharex=True, figsize=(7, 2.2 * n_panels))
+        axes = list(np.atleast_1d(axes))
+    else:
+        axes = list(axes)
+        if len(axes) < n_panels:
+            raise InputError(f"axes: this run's story has {n_panels} panels, got "
+                             f"{len(axes)} axes")
+    ax = axes[0]
+    name = "|" + ", ".join(labels) + "|" if len(labels) <= 3 else "|x|"
+    pos = err > 0
+    ax.semilogy(t[pos], err[pos], label=name)
+    try:
+        lam = law.rate(_run_params(res))
+        N = envelope(res, lam, labels)
+        if lam > 0 and np.isfinite(N) and N > 0:
+            ax.semilogy(t, N * np.exp(-lam * (t - t[0])), "k--", lw=1,
+                        label=f"N e^(-{lam:g} t)")
+    except InputError:  # the law claims no rate: no envelope drawn
+        pass
+    ax.legend(loc="upper right", fontsize="small")
+    ax.set_ylabel("error")
+    if title:
+        ax.set_title(f"{law.title}: {res.sysname}, [{t[0]:g}, {t[-1]:g}] s")
+    axes[1].plot(t, signal(res, "u"), lw=1)
+    axes[1].set_ylabel("u")
+    for s in estimates:
+        axes[2].plot(t, signal(res, s), lw=1, label=s)
+    if estimates:
+        axes[2].legend(loc="best", fontsize="small")
+    axes[2].set_ylabel("estimates")
+    if last:
+        ax = axes[3]
+        for s in last:
+            v = signal(res, s)
+            if s == "mu":
+                ax2 = ax.twinx()
+                ax2.semilogy(t, v, "C1", lw=1, label="mu")
+                ax2.set_ylabel("mu (log)")
+            else:
+                ax.plot(t, v, "C0", lw=1, label=s)
+                ax.set_ylabel(s)
+    axes[n_panels - 1].set_xlabel("t (s)")
+    return axes[:n_panels]
+
+
+SimulationResult.story_plotter = staticmethod(story_plot)

@@ -823,13 +823,16 @@ class BacksteppingDesign:
         return names
 
     # the law in readable form ---------------------------------------------------------
-    _LAWS = ("theorem1", "theorem2")
+    #: the last step of each theorem: (its last state, its TeX, the sign of ubar = +- kappa
+    #: z_n, whether u = N(state) ubar (a Nussbaum gain) rather than state * ubar)
+    _LAST_STEP = {"theorem1": ("rho_hat", r"\hat\rho", -1, False),
+                  "theorem2": ("xi", r"\xi", 1, True)}
 
-    def _check_law(self, law: str) -> str:
-        if law not in self._LAWS:
+    def _check_law(self, law: str) -> tuple:
+        if law not in self._LAST_STEP:
             raise ValueError(f"law={law!r}: choose 'theorem1' (u = rho_hat ubar, ubar = "
                              "-kappa z_n) or 'theorem2' (u = N(xi) ubar, ubar = kappa z_n)")
-        return law
+        return self._LAST_STEP[law]
 
     def steps(self, law: str = "theorem1") -> list:
         r"""The control law as named intermediate signals, in the order they are computed.
@@ -857,7 +860,7 @@ class BacksteppingDesign:
         >>> dict((n, r) for n, _, r in st)["alpha1"]
         -theta_hat1*w1_1 - theta_hat2*w1_2 + z1*(-zeta1 - 1)
         """
-        law = self._check_law(law)
+        state, state_tex, sign, nussbaum = self._check_law(law)
         n, q = self.n, self.q
         xs = list(self.system.states)
         th = sp.Matrix(self.theta_hat)
@@ -940,14 +943,12 @@ class BacksteppingDesign:
             delta * (WnF + 1) + 1 / eps + eps * pb)))
         ubar = sym("ubar", r"\bar u")
         u = sym("u", "u")
-        theta1 = law == "theorem1"
-        last = sym("rho_hat", r"\hat\rho") if theta1 else sym("xi", r"\xi")
-        out.append(("ubar", ubar, -kappa * z[-1] if theta1 else kappa * z[-1]))
-        N = sp.Function("N")(last)
-        out.append(("u", u, last * ubar if theta1 else N * ubar))
+        last = sym(state, state_tex)
+        out.append(("ubar", ubar, sign * kappa * z[-1]))
+        out.append(("u", u, sp.Function("N")(last) * ubar if nussbaum else last * ubar))
         out.append(("theta_hat_dot", vec("theta_hat_dot", r"\dot{\hat\theta}_{@}", q),
                     G * tau[-1]))
-        if theta1:
+        if not nussbaum:  # rho_hat' of (adaptive4.2)
             gr, sb = sp.Symbol("gamma_rho", positive=True), _TexSymbol("sgn_b",
                                                                       r"\operatorname{sgn}(b)")
             out.append(("rho_hat_dot", sym("rho_hat_dot", r"\dot{\hat\rho}"),
@@ -992,15 +993,13 @@ class BacksteppingDesign:
         >>> d.u_expanded()
         -rho_hat*x*(theta_hat1**2*x**2 + 5)/2
         """
-        law = self._check_law(law)
+        state, _, sign, nussbaum = self._check_law(law)
         if isinstance(max_ops, bool) or not isinstance(max_ops, int) or max_ops < 1:
             raise ValueError(f"max_ops={max_ops!r} must be a positive whole number")
         e = self.expanded()
         zn, kappa = e["z"][-1], e["kappa"]
-        if law == "theorem1":
-            u = sp.Symbol("rho_hat", real=True) * (-kappa * zn)
-        else:
-            u = sp.Function("N")(sp.Symbol("xi", real=True)) * kappa * zn
+        last = sp.Symbol(state, real=True)
+        u = (sp.Function("N")(last) if nussbaum else last) * (sign * kappa * zn)
         u = sp.factor_terms(u)
         ops = int(sp.count_ops(u))
         if ops > max_ops:

@@ -18,7 +18,7 @@ plain wrapper that allocates nothing (its work array is static: one call at a ti
 Examples
 --------
 >>> import adaptivebook as ab
->>> from adaptivebook.synthesis.export import law_c_source
+>>> from adaptivebook.laws.export import law_c_source
 >>> ctrl = ab.theorem1_controller(ab.wingrock_system(), lam=0.6, delta=0.6, k=1,
 ...                               Gamma=1e-3, rho_hat0=-0.3)
 >>> src = law_c_source(ctrl, name="wing_law")
@@ -37,7 +37,7 @@ import casadi as ca
 import numpy as np
 
 from ..core.validation import InputError, InputTypeError
-from ..laws.base import GraphLaw, law_of
+from .base import GraphLaw, law_of
 
 __all__ = ["law_c_source", "write_law_c", "law_signature"]
 
@@ -74,7 +74,7 @@ def law_signature(controller) -> dict:
     Examples
     --------
     >>> import adaptivebook as ab
-    >>> from adaptivebook.synthesis.export import law_signature
+    >>> from adaptivebook.laws.export import law_signature
     >>> sig = law_signature(ab.theorem2_controller(ab.wingrock_system(), lam=0.6, delta=0.6,
     ...                                            k=1, Gamma=1e-3))
     >>> sig["step"][:4], sig["constants"][:3]
@@ -105,7 +105,7 @@ def law_c_source(controller, name: str | None = None) -> str:
     Examples
     --------
     >>> import adaptivebook as ab
-    >>> from adaptivebook.synthesis.export import law_c_source
+    >>> from adaptivebook.laws.export import law_c_source
     >>> src = law_c_source(ab.theorem2_controller(ab.wingrock_system(), lam=0.6, delta=0.6,
     ...                                           k=1, Gamma=1e-3), name="t2")
     >>> "const double t2_p[" in src, "int t2_out(" in src
@@ -165,7 +165,7 @@ def write_law_c(controller, path, name: str | None = None) -> Path:
     --------
     >>> import tempfile, pathlib
     >>> import adaptivebook as ab
-    >>> from adaptivebook.synthesis.export import write_law_c
+    >>> from adaptivebook.laws.export import write_law_c
     >>> ctrl = ab.theorem1_controller(ab.wingrock_system(), lam=0.6, delta=0.6, k=1,
     ...                               Gamma=1e-3, rho_hat0=-0.3)
     >>> with tempfile.TemporaryDirectory() as d:
