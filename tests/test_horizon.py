@@ -150,3 +150,44 @@ def test_compile_seconds_is_linear_in_the_instructions():
 
     a, b = engine.compile_seconds(1000), engine.compile_seconds(11000)
     assert b - a == pytest.approx(10000 * engine.COMPILE_COST)
+
+
+@pytest.mark.skipif(not __import__("os").path.isdir("/proc"), reason="needs /proc")
+def test_an_interrupt_during_an_announced_compile_ends_the_compiler(tmp_path):
+    """The announced compile waits in steps (for its progress lines): an interrupt there
+    still ends the compiler's whole process group (a fake compiler that sleeps)."""
+    import os
+    import signal
+    import time
+
+    pidfile = tmp_path / "cc1.pid"
+    slow = tmp_path / "slowcc"
+    slow.write_text(f"#!/bin/sh\nsleep 300 &\necho $! > {pidfile}\nwait\n")
+    slow.chmod(0o755)
+    env = dict(os.environ, CC=str(slow))
+    child = subprocess.Popen([sys.executable, "-c", _SCRIPT, str(tmp_path / "c"), "2000"],
+                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True)
+    sleeper = None
+    try:
+        for _ in range(1200):
+            if pidfile.exists() and pidfile.read_text().strip():
+                break
+            time.sleep(0.05)
+        sleeper = int(pidfile.read_text())
+        child.send_signal(signal.SIGINT)
+        _, err = child.communicate(timeout=60)
+        for _ in range(100):
+            if not os.path.exists(f"/proc/{sleeper}") or "\tZ" in open(
+                    f"/proc/{sleeper}/status").read():
+                break
+            time.sleep(0.05)
+        assert "adaptivebook: compiling 'big' to C" in err
+        assert not os.path.exists(f"/proc/{sleeper}") or "\tZ" in open(
+            f"/proc/{sleeper}/status").read(), "the compiler outlived the interrupt"
+    finally:
+        if child.poll() is None:
+            child.kill()
+        if sleeper is not None:
+            with __import__("contextlib").suppress(OSError):
+                os.kill(sleeper, signal.SIGKILL)

@@ -195,12 +195,12 @@ def test_exact_factors_where_sympy_divides():
 
     xs = [X1, X2, X3]
     assert hadamard(X1 * sp.cos(X1), xs) == [sp.cos(X1), 0, 0]
-    g = hadamard(X2**3 / (1 + X1**2), xs)
-    assert sp.simplify(g[0] * X1 + g[1] * X2 - X2**3 / (1 + X1**2)) == 0
-    assert not any(isinstance(e, sp.Float) for e in sp.preorder_traversal(g[0] + g[1]))
-    exact = ab.StrictFeedback([X1, X2], [[X1 * sp.cos(X1)], [X2**3 / (1 + X1**2)]])
+    assert hadamard(X2 / (1 + X2**2), xs) == [0, 1 / (X2**2 + 1), 0]
+    g = hadamard(sp.tanh(X3), xs, 4)  # tanh(x3)/x3 is not smooth as written: quadrature
+    assert any(isinstance(e, sp.Float) for e in sp.preorder_traversal(g[2]))
+    exact = ab.StrictFeedback([X1, X2], [[X1 * sp.cos(X1)], [X2 / (1 + X2**2)]])
     X = 30 * np.random.default_rng(0).normal(size=(20, 2))
-    assert factorization_error(exact, X, 1) < 1e-9 * np.max(np.abs(X)) ** 3
+    assert factorization_error(exact, X, 1) < 1e-12  # one node: nothing is a quadrature
 
 
 def test_raising_quad_nodes_reduces_the_error_at_large_states():

@@ -117,7 +117,17 @@ class SimulationResult(ct.TimeResponseData):
 
     def plot_signals(self, *args, **kwargs):
         """python-control's plot of every signal (``TimeResponseData.plot``: one linear
-        panel per output)."""
+        panel per output).
+
+        Examples
+        --------
+        >>> import matplotlib
+        >>> matplotlib.use("Agg")
+        >>> import adaptivebook as ab
+        >>> res = ab.simulate(ab.paper.section5_loops()["AC"], tf=0.5, x0=ab.paper.X0)
+        >>> type(res.plot_signals()).__name__
+        'ControlPlot'
+        """
         return ct.TimeResponseData.plot(self, *args, **kwargs)
 
     def plot(self, axes=None, title: bool = True):

@@ -83,7 +83,14 @@ MAX_QUAD_NODES = 64
 
 
 def check_quad_nodes(quad_nodes, name: str = "quad_nodes") -> int:
-    """``quad_nodes``: a whole number in ``1..MAX_QUAD_NODES`` (a clear error otherwise)."""
+    """``quad_nodes``: a whole number in ``1..MAX_QUAD_NODES`` (a clear error otherwise).
+
+    Examples
+    --------
+    >>> from adaptivebook.synthesis.design import check_quad_nodes
+    >>> check_quad_nodes(16), check_quad_nodes(32.0)
+    (16, 32)
+    """
     from ..core.validation import InputError
 
     if isinstance(quad_nodes, bool) or not isinstance(quad_nodes, (int, np.integer)) and not (
@@ -116,30 +123,26 @@ def _smooth_quotient(d: sp.Expr, xj, xs):
 def hadamard(f: sp.Expr, xs, quad_nodes: int = 8) -> list[sp.Expr]:
     r"""``g`` with :math:`f = \sum_j g_j x_j` for ``f`` vanishing at :math:`x = 0`.
 
-    Polynomials in ``xs`` (coefficients may hold any other symbols): Hadamard's
-    :math:`g_j = \int_0^1 \partial f/\partial x_j(s x)\, ds`, exact, monomial by monomial.
-    Otherwise ``f`` is split into the differences
-    :math:`d_j = f(0, \dots, 0, x_j, \dots, x_n) - f(0, \dots, 0, 0, x_{j+1}, \dots, x_n)`
-    (:math:`f = \sum_j d_j`, and :math:`d_j` vanishes at :math:`x_j = 0`), and each is factored
-    exactly, :math:`g_j = d_j / x_j`, when sympy writes the quotient without dividing by
-    anything that vanishes at 0 (``x1*cos(x1)`` gives ``cos(x1)``,
-    ``x2**3/(1 + x1**2)`` gives ``-x1*x2**3/(x1**2 + 1)`` and ``x2**2``); else by
-    Gauss-Legendre quadrature with :math:`m` = ``quad_nodes`` nodes of
-    :math:`g_j = \int_0^1 h(s)\, ds`, :math:`h(s) = \partial_j d_j(\dots, s x_j, \dots)`
-    (``tanh(x3)``: :math:`\int_0^1 \operatorname{sech}^2(s x_3)\, ds`). The quadrature's error in
-    ``f`` is then
+    :math:`g_j = \int_0^1 \partial f/\partial x_j(s x)\, ds` (Hadamard): exact, monomial by
+    monomial, for polynomials in ``xs`` (coefficients may hold any other symbols); exact
+    for a function of one state :math:`x_j` whenever sympy writes :math:`f/x_j` without
+    dividing by something that vanishes at 0 (the integral is then :math:`f/x_j`:
+    ``x1*cos(x1)`` gives ``cos(x1)``); otherwise Gauss-Legendre quadrature of the integral
+    with :math:`m` = ``quad_nodes`` nodes (``tanh(x3)``, ``x2**3/(1 + x1**2)``). The
+    quadrature's error in ``f`` is, with :math:`h_j(s) = \partial_j f(s x)`,
 
     .. math::
 
-        |f - \textstyle\sum_j g_j x_j| \le \sum_j |x_j|^{2m+1}
-        \frac{(m!)^4}{(2m+1)\,((2m)!)^3} \max_{s \in [0, 1]}
-        \bigl|\partial_j^{2m+1} d_j(\dots, s x_j, \dots)\bigr|,
+        |f - \textstyle\sum_j g_j x_j| \le \sum_j |x_j|
+        \frac{(m!)^4}{(2m+1)\,((2m)!)^3} \max_{s \in [0, 1]} |h_j^{(2m)}(s)|,
+        \qquad h_j^{(2m)}(s) = \bigl((x \cdot \nabla)^{2m} \partial_j f\bigr)(s x),
 
-    small near the origin and growing like :math:`|x_j|^{2m+1}` (for ``tanh``, 8 nodes:
-    8.8e-3 at :math:`|x| = 3`, about 1 at :math:`|x| = 30`); :func:`factorization_error`
-    measures it. Every factorization, exact or not, keeps the design's structure
-    (:math:`\phi_i = \Phi_i^\top x`); the proof's inequality needs it exact, so with a
-    quadrature it holds up to that error (raise ``quad_nodes`` for large states).
+    small near the origin and fast-growing with :math:`|x|` (``tanh(x)`` on
+    :math:`|x| \le 3, 10, 30`: at most 4.8e-7, 2.3e-3, 0.12 with 8 nodes; 4.5e-14, 6.1e-7,
+    5.9e-4 with 16; 1e-15, 9e-15, 6.8e-8 with 32, measured); :func:`factorization_error`
+    measures it. Every factorization keeps the design's structure
+    (:math:`\phi_i = \Phi_i^\top x`); the proof needs it exact, so with a quadrature its
+    inequality holds up to that error (raise ``quad_nodes`` for runs through large states).
 
     Examples
     --------
@@ -171,21 +174,16 @@ def hadamard(f: sp.Expr, xs, quad_nodes: int = 8) -> list[sp.Expr]:
                     g[j] += sp.Rational(e, d) * base / xs[j]
         return [sp.expand(gj) for gj in g]
     m = check_quad_nodes(quad_nodes)
+    deps = [x for x in xs if x in f.free_symbols]
+    if len(deps) == 1:  # Hadamard's integral is f / x_j: exact where sympy writes it smooth
+        exact = _smooth_quotient(f, deps[0], xs)
+        if exact is not None:
+            return [exact if x == deps[0] else sp.Integer(0) for x in xs]
     nodes, weights = _gauss_legendre_01(m)
     g = []
-    for j, xj in enumerate(xs):
-        upper = f.xreplace({x: sp.Integer(0) for x in xs[:j]})
-        lower = f.xreplace({x: sp.Integer(0) for x in xs[:j + 1]})
-        d = upper - lower
-        if d == 0 or xj not in d.free_symbols:
-            g.append(sp.Integer(0))
-            continue
-        exact = _smooth_quotient(d, xj, xs)
-        if exact is not None:
-            g.append(exact)
-            continue
-        dd = sp.diff(d, xj)
-        g.append(sp.Add(*[sp.Float(wk) * dd.xreplace({xj: sp.Float(tk) * xj})
+    for xj in xs:
+        d = sp.diff(f, xj)
+        g.append(sp.Add(*[sp.Float(wk) * d.xreplace({x: sp.Float(tk) * x for x in xs})
                           for tk, wk in zip(nodes, weights)]))
     return g
 
