@@ -6,7 +6,7 @@ x1 x2; exact tracking of 0.5 sin t with lambda = 0.5, k = 1. Measured on this ma
 back end after CVODES, default budgets): Gamma = 1 runs to tf = 7 (206 231 right-hand-side
 calls, 28 s) and fails from tf = 7.5 on ("needed more than 500000 right-hand-side calls");
 Gamma = 0.1 runs to tf = 10 (310 326 calls, 38 s) and fails at tf = 12. The warnings put the
-onsets at 4.1 s and 7.0 s; the mu_max they suggest (5 and 10) run both in under a second.
+onsets at 4.2 s and 7.0 s; the mu_max they suggest (5 and 10) run both in under a second.
 """
 
 from __future__ import annotations

@@ -908,7 +908,7 @@ STIFF_GAIN = 1e5
 #: the two loops of :data:`STIFF_GAIN` the prediction is r = 2.2e4 (scalar plant, lambda t =
 #: 6) and 2.8e7 (wing rock, lambda t = 10, where the rho_hat term dominates); 1e4, below the
 #: smaller, warns at lambda t = 5.5 and 6.2 there (early for the wing rock). Checked, not
-#: fitted, on the researcher plant of issue 30 (tests/test_horizon.py): warned at 4.1 s and
+#: fitted, on the researcher plant of issue 30 (tests/test_horizon.py): warned at 4.2 s and
 #: 7.0 s, failing from 7.5 s and 12 s.
 STIFF_ADAPTATION = 1e4
 
@@ -928,10 +928,26 @@ def _reference_outputs(loop, X0, T):
     if not ref.nstates:
         return np.column_stack([np.asarray(ref.output(t, np.zeros(0), u_of(t)), float)
                                 for t in T])
-    from scipy.integrate import solve_ivp
-
     a = loop.state_offset[loop.syslist.index(ref)]
     xr0 = np.asarray(X0, float)[a:a + ref.nstates]
+    U = np.column_stack([u_of(t) for t in T]) if ref.ninputs else np.zeros((0, T.size))
+    if isinstance(ref, ct.StateSpace):  # exact on the grid for a command held between points
+        from scipy.linalg import expm
+
+        A, B = np.asarray(ref.A, float), np.asarray(ref.B, float)
+        C, D = np.asarray(ref.C, float), np.asarray(ref.D, float)
+        nx, nu = A.shape[0], B.shape[1]
+        M = np.zeros((nx + nu, nx + nu))
+        M[:nx, :nx], M[:nx, nx:] = A, B
+        E = expm(M * float(T[1] - T[0]))
+        Ad, Bd = E[:nx, :nx], E[:nx, nx:]
+        X = np.empty((nx, T.size))
+        X[:, 0] = xr0
+        for j in range(1, T.size):
+            X[:, j] = Ad @ X[:, j - 1] + Bd @ U[:, j - 1]
+        return C @ X + D @ U
+    from scipy.integrate import solve_ivp
+
     sol = solve_ivp(lambda t, x: np.asarray(ref.dynamics(t, x, u_of(t)), float),
                     (float(T[0]), float(T[-1])), xr0, t_eval=T, rtol=1e-8, atol=1e-10,
                     max_step=float(T[1] - T[0]) * 4)
@@ -941,7 +957,7 @@ def _reference_outputs(loop, X0, T):
                             for t, x in zip(T, sol.y.T)])
 
 
-def adaptation_rate(core, params: dict, loop, X0, t0: float, tf: float, samples: int = 801):
+def adaptation_rate(core, params: dict, loop, X0, t0: float, tf: float, samples=None):
     r"""``(T, r)``: the exact tracking law's adaptation rate along the reference, before the run.
 
     The estimator closes a loop with the tracking error: in :math:`s = \mu z`,
@@ -960,8 +976,9 @@ def adaptation_rate(core, params: dict, loop, X0, t0: float, tf: float, samples:
     :math:`r` grows like :math:`\mu^2 = e^{2 \lambda t}` times what the reference asks of
     the regressors. It is evaluated on the state that tracks exactly (:math:`z = 0`:
     :math:`x_1 = y_r`, :math:`x_{i+1} = \alpha_i`) with the estimates at their initial
-    values, on ``samples`` times of :math:`[t_0, t_f]`. (The Jacobian's fastest eigenvalue
-    along a run of the researcher plant of issue 30 was 0.2-0.5 of the first term.)
+    values, on ``samples`` times of :math:`[t_0, t_f]` (default 20 per second, 101..801).
+    (The Jacobian's fastest eigenvalue along a run of the researcher plant of issue 30 was
+    0.2-0.5 of the first term.)
 
     Examples
     --------
@@ -975,6 +992,8 @@ def adaptation_rate(core, params: dict, loop, X0, t0: float, tf: float, samples:
     >>> bool(r[-1] > 100 * r[0])  # mu^2 = e^(2 lambda t) along the reference
     True
     """
+    if samples is None:  # 20 per second, 101..801: about 30 ms before a run
+        samples = int(min(max(20 * (float(tf) - float(t0)), 101), 801))
     T = np.linspace(float(t0), float(tf), int(samples))
     c = core.constants(params)
     Yr = _reference_outputs(loop, X0, T)
@@ -985,10 +1004,17 @@ def adaptation_rate(core, params: dict, loop, X0, t0: float, tf: float, samples:
     X[0] = Yr[0]
     outs = core.outputs
     iz = [outs.index(f"z{i + 1}") for i in range(n)]
+    out = core.graphs[1].fresh()  # point by point: a mapped graph costs more to build
+    pvec = core.pvector(params)
+
+    def outputs(U):
+        rows = np.vstack([T[None, :], U, XC, np.repeat(pvec[:, None], T.size, axis=1)])
+        return np.column_stack([out(rows[:, j]) for j in range(T.size)])
+
     for i in range(1, n):  # z_(i+1) = x_(i+1) - alpha_i(x_1..x_i): alpha_i does not read x_(i+1)
-        Y = core.outputs_many(T, XC, np.vstack([X, Yr]), params)
+        Y = outputs(np.vstack([X, Yr]))
         X[i] = X[i] - Y[iz[i]]
-    Y = core.outputs_many(T, XC, np.vstack([X, Yr]), params)
+    Y = outputs(np.vstack([X, Yr]))
     W = np.stack([Y[outs.index(f"w{i + 1}_{cc + 1}")] for i in range(n) for cc in range(q)])
     W = W.reshape(n, q, T.size).transpose(2, 0, 1)
     norm2 = np.linalg.norm(W, ord=2, axis=(1, 2)) ** 2
