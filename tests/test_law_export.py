@@ -59,6 +59,9 @@ def test_the_expanded_u_is_refused_past_max_ops_with_its_size():
     d = ab.derive(ab.wingrock_system())
     with pytest.raises(ValueError, match=r"operations .* more than max_ops=10: read steps"):
         d.u_expanded(max_ops=10)
+    with pytest.raises(ValueError, match=r"expanded kappa has \d+ operations"):
+        d.expanded(max_ops=5)
+    assert "kappa" in d.expanded(max_ops=100_000)
     with pytest.raises(ValueError, match="law="):
         d.steps("theorem3")
 

@@ -739,8 +739,23 @@ class BacksteppingDesign:
             return self.expanded()[name]
         raise AttributeError(name)
 
-    def expanded(self) -> dict:
-        """All quantities as sympy expressions (built once; refused for large designs)."""
+    def expanded(self, max_ops: int | None = None) -> dict:
+        """All quantities as sympy expressions (built once; refused for large designs).
+
+        ``max_ops``: refuse (``ValueError``, with the size) when the final gain ``kappa``
+        has more operations than this (``sympy.count_ops``): past a few thousand the
+        expanded form is no longer readable, and :meth:`steps` is the form to read.
+
+        Examples
+        --------
+        >>> from adaptivebook.synthesis.design import derive
+        >>> import adaptivebook as ab
+        >>> sorted(derive(ab.wingrock_system()).expanded(max_ops=10_000))[:3]
+        ['M', 'W', 'alpha']
+        """
+        if max_ops is not None and (isinstance(max_ops, bool) or not isinstance(max_ops, int)
+                                    or max_ops < 1):
+            raise ValueError(f"max_ops={max_ops!r} must be a positive whole number")
         if self._expr is None:
             size = self.size()
             if size > EXPANDED_LIMIT:
@@ -774,6 +789,12 @@ class BacksteppingDesign:
             self._expr = {key: conv.get(key, lambda v: v)(val) for key, val in raw.items()
                           if key != "kappa0"}
             self.expand_seconds = time.perf_counter() - t0
+        if max_ops is not None:
+            ops = int(sp.count_ops(self._expr["kappa"]))
+            if ops > max_ops:
+                raise ValueError(f"the expanded kappa has {ops} operations (n = {self.n}, q = "
+                                 f"{self.q}), more than max_ops={max_ops}: read steps() (the "
+                                 "recursive form with named signals) or raise max_ops")
         return self._expr
 
     def latex(self, name: str, i: int | None = None, expanded: bool = False) -> str:
