@@ -604,15 +604,13 @@ def story_plot(res, axes=None, title: bool = True):
     axes[2].set_ylabel("estimates")
     if last:
         ax = axes[3]
-        for s in last:
-            v = signal(res, s)
-            if s == "mu":
-                ax2 = ax.twinx()
-                ax2.semilogy(t, v, "C1", lw=1, label="mu")
-                ax2.set_ylabel("mu (log)")
-            else:
-                ax.plot(t, v, "C0", lw=1, label=s)
-                ax.set_ylabel(s)
+        if "xi" in last:
+            ax.plot(t, signal(res, "xi"), "C0", lw=1, label="xi")
+            ax.set_ylabel("xi")
+        if "mu" in last:  # on its own axis (log) beside xi, or alone
+            ax2 = ax.twinx() if "xi" in last else ax
+            ax2.semilogy(t, signal(res, "mu"), "C1", lw=1, label="mu")
+            ax2.set_ylabel("mu (log)")
     axes[n_panels - 1].set_xlabel("t (s)")
     return axes[:n_panels]
 
