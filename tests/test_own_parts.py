@@ -18,11 +18,11 @@ import sympy as sp
 import adaptivebook as ab
 from adaptivebook.core.validation import InputError
 from adaptivebook.laws.tracking import exact_tracking_controller, tracking_loop
+from adaptivebook.model.references import SquareWave, lti_reference, reference_model
+from adaptivebook.model.signals import Custom, Expression, TraceError, trace_signal
 
 #: the compiled back ends: native where a C compiler exists, else CVODES
 COMPILED = ("native", "sundials")
-from adaptivebook.model.references import SquareWave, lti_reference, reference_model
-from adaptivebook.model.signals import Custom, Expression, TraceError, trace_signal
 
 X1, X2, X3 = sp.symbols("x1 x2 x3")
 MINE = ab.StrictFeedback([X1, X2, X3], [[X1 * sp.cos(X1), 0, 0, 0],

@@ -104,6 +104,9 @@ class SimulationResult(ct.TimeResponseData):
     rtol = atol = None
     method = backend = backend_reason = path = path_why = None
     wall_time = float("nan")
+    #: the story plot (:func:`adaptivebook.evaluation.analysis.story_plot`, set when that
+    #: module is imported: it reads the law, which sits above this floor)
+    story_plotter = None
 
     @property
     def fused(self) -> bool:
@@ -111,6 +114,60 @@ class SimulationResult(ct.TimeResponseData):
         return self.path == "fused"
 
     fast = fused  # 0.2's name (MRAC)
+
+    def plot_signals(self, *args, **kwargs):
+        """python-control's plot of every signal (``TimeResponseData.plot``: one linear
+        panel per output).
+
+        Examples
+        --------
+        >>> import matplotlib
+        >>> matplotlib.use("Agg")
+        >>> import adaptivebook as ab
+        >>> res = ab.simulate(ab.paper.section5_loops()["AC"], tf=0.5, x0=ab.paper.X0)
+        >>> type(res.plot_signals()).__name__
+        'ControlPlot'
+        """
+        return ct.TimeResponseData.plot(self, *args, **kwargs)
+
+    def plot(self, axes=None, title: bool = True):
+        r"""The run's story: the law's error on a log axis with the :math:`e^{-\lambda t}`
+        envelope it claims, ``u``, the estimates, and ``xi`` / ``mu`` where the law has them.
+
+        The law of the run says which signals are its error (``error_signals``: the
+        plant's states in regulation, ``e`` in tracking, :math:`e = x - x_m` in MRAC) and
+        which rate it claims (``rate``; the envelope :math:`N e^{-\lambda t}` with
+        :math:`N = \sup_t |x(t)| e^{\lambda t}` is drawn only when it claims one).
+        Panels: :math:`|x|` or :math:`|e|` (log), ``u``, the law's estimates (its states:
+        ``theta_hat``, ``rho_hat``, MRAC's gains), and a last panel with ``xi`` and ``mu``
+        (log) when the run has them. ``plot_signals`` keeps python-control's plot of every output.
+
+        Parameters
+        ----------
+        axes : sequence of matplotlib Axes, optional
+            As many as the panels (3 or 4); new ones in one figure otherwise.
+        title : bool
+            Put the law's name and the run's horizon above the first panel.
+
+        Returns
+        -------
+        list of matplotlib Axes
+
+        Examples
+        --------
+        >>> import matplotlib
+        >>> matplotlib.use("Agg")
+        >>> import adaptivebook as ab
+        >>> res = ab.simulate(ab.paper.section5_loops()["Theorem2"], tf=2.0, x0=ab.paper.X0)
+        >>> axes = res.plot()
+        >>> len(axes), axes[0].get_yscale(), axes[0].get_legend_handles_labels()[1][1]
+        (4, 'log', 'N e^(-0.6 t)')
+        """
+        plotter = SimulationResult.story_plotter  # set by adaptivebook.evaluation.analysis
+        if plotter is None:  # pragma: no cover - the package imports the analysis
+            raise RuntimeError("import adaptivebook first: the story plot lives in "
+                               "adaptivebook.evaluation.analysis")
+        return plotter(self, axes, title)
 
 
 # ----------------------------------------------------------------------------- measuring

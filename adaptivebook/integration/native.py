@@ -145,7 +145,8 @@ class Design(LoopExpressions):
         source = (gen.dump() + f"\n#define AB_NY {self.ny}\n#define AB_NERR {self.nxa}\n"
                   f"#define AB_NP {max(self.np, 1)}\n#define AB_NX {self.nx}\n"
                   f"#define AB_NOUT {max(self.nout, 1)}\n" + driver)
-        self.lib = engine.build_cached("ab_native", source, _checked(f, self.ny), FLAGS)
+        self.lib = engine.build_cached("ab_native", source, _checked(f, self.ny), FLAGS,
+                                       size=int(f.n_instructions() + g.n_instructions()))
         if self.lib is None:
             raise Unavailable("the native back end's C library could not be built")
 

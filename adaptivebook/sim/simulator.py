@@ -514,7 +514,8 @@ def _prepare(loop, tf, x0, params, options, xr0, theta_l, b_l, xm0):
     why = _no_why
     first, why_first = _sundials.plan(backend, fused, method, dense_per_step, max_step, law_why)
     if law:  # the law's horizon, at the tolerances of the back end that runs first
-        why = law.horizon(cparams, t0, tf, x0, *_sundials.tolerances(first, rtol, atol))
+        why = law.horizon(cparams, t0, tf, x0, *_sundials.tolerances(first, rtol, atol),
+                          loop=loop, X0=X0)
     n_loop = X0.size
     nq = rhs_obj.nout - n_loop
     X0 = np.concatenate([X0, np.zeros(nq)])

@@ -67,7 +67,8 @@ from ..core.validation import format_duration
 from ..model.systems import StrictFeedback
 
 __all__ = ["BacksteppingDesign", "derive", "hadamard", "design_graph", "DesignGraph",
-           "recursion", "sx_recursion", "FACTORIZATIONS"]
+           "recursion", "sx_recursion", "FACTORIZATIONS", "factorization_error",
+           "check_quad_nodes"]
 
 FACTORIZATIONS = ("structural", "hadamard")
 
@@ -77,12 +78,71 @@ def _gauss_legendre_01(m: int):
     return (nodes + 1) / 2, weights / 2
 
 
-def hadamard(f: sp.Expr, xs, quad_nodes: int = 8) -> list[sp.Expr]:
-    r"""``g`` with :math:`f = \sum_j g_j x_j` for ``f`` vanishing at :math:`x = 0` (Hadamard).
+#: the most Gauss-Legendre nodes accepted (each node copies the regressor in the graph)
+MAX_QUAD_NODES = 64
 
-    :math:`g_j = \int_0^1 \partial f/\partial x_j(s x)\, ds`: exact, monomial by monomial, for
-    polynomials in ``xs`` (coefficients may hold any other symbols);
-    Gauss-Legendre quadrature with ``quad_nodes`` nodes otherwise.
+
+def check_quad_nodes(quad_nodes, name: str = "quad_nodes") -> int:
+    """``quad_nodes``: a whole number in ``1..MAX_QUAD_NODES`` (a clear error otherwise).
+
+    Examples
+    --------
+    >>> from adaptivebook.synthesis.design import check_quad_nodes
+    >>> check_quad_nodes(16), check_quad_nodes(32.0)
+    (16, 32)
+    """
+    from ..core.validation import InputError
+
+    if isinstance(quad_nodes, bool) or not isinstance(quad_nodes, (int, np.integer)) and not (
+            isinstance(quad_nodes, float) and quad_nodes.is_integer()):
+        raise InputError(f"{name}={quad_nodes!r} must be a whole number of Gauss-Legendre "
+                         f"nodes, 1..{MAX_QUAD_NODES}")
+    m = int(quad_nodes)
+    if not 1 <= m <= MAX_QUAD_NODES:
+        raise InputError(f"{name}={quad_nodes} must be in 1..{MAX_QUAD_NODES}: the nodes of "
+                         "the quadrature that factors a non-polynomial regressor (each node "
+                         "copies it in the graph)")
+    return m
+
+
+def _smooth_quotient(d: sp.Expr, xj, xs):
+    """``d / xj`` when sympy writes it without dividing by something that vanishes at 0."""
+    try:
+        g = sp.cancel(sp.together(d / xj))
+    except (sp.PolynomialError, TypeError, ValueError):  # pragma: no cover - sympy's limits
+        return None
+    den = sp.sympify(sp.denom(g))
+    at0 = den.xreplace({x: sp.Integer(0) for x in xs})
+    if at0.is_number and at0 != 0 and not at0.has(sp.nan, sp.zoo, sp.oo, -sp.oo):
+        num = sp.sympify(sp.numer(g)).xreplace({x: sp.Integer(0) for x in xs})
+        if num.is_number and num.is_finite:
+            return g
+    return None
+
+
+def hadamard(f: sp.Expr, xs, quad_nodes: int = 8) -> list[sp.Expr]:
+    r"""``g`` with :math:`f = \sum_j g_j x_j` for ``f`` vanishing at :math:`x = 0`.
+
+    :math:`g_j = \int_0^1 \partial f/\partial x_j(s x)\, ds` (Hadamard): exact, monomial by
+    monomial, for polynomials in ``xs`` (coefficients may hold any other symbols); exact
+    for a function of one state :math:`x_j` whenever sympy writes :math:`f/x_j` without
+    dividing by something that vanishes at 0 (the integral is then :math:`f/x_j`:
+    ``x1*cos(x1)`` gives ``cos(x1)``); otherwise Gauss-Legendre quadrature of the integral
+    with :math:`m` = ``quad_nodes`` nodes (``tanh(x3)``, ``x2**3/(1 + x1**2)``). The
+    quadrature's error in ``f`` is, with :math:`h_j(s) = \partial_j f(s x)`,
+
+    .. math::
+
+        |f - \textstyle\sum_j g_j x_j| \le \sum_j |x_j|
+        \frac{(m!)^4}{(2m+1)\,((2m)!)^3} \max_{s \in [0, 1]} |h_j^{(2m)}(s)|,
+        \qquad h_j^{(2m)}(s) = \bigl((x \cdot \nabla)^{2m} \partial_j f\bigr)(s x),
+
+    small near the origin and fast-growing with :math:`|x|` (``tanh(x)`` on
+    :math:`|x| \le 3, 10, 30`: at most 4.8e-7, 2.3e-3, 0.12 with 8 nodes; 4.5e-14, 6.1e-7,
+    5.9e-4 with 16; 1e-15, 9e-15, 6.8e-8 with 32, measured); :func:`factorization_error`
+    measures it. Every factorization keeps the design's structure
+    (:math:`\phi_i = \Phi_i^\top x`); the proof needs it exact, so with a quadrature its
+    inequality holds up to that error (raise ``quad_nodes`` for runs through large states).
 
     Examples
     --------
@@ -91,6 +151,8 @@ def hadamard(f: sp.Expr, xs, quad_nodes: int = 8) -> list[sp.Expr]:
     >>> x, y = sp.symbols("x y")
     >>> hadamard(x**2 + 3*x*y, [x, y])
     [x + 3*y/2, 3*x/2]
+    >>> hadamard(x * sp.cos(x), [x, y])
+    [cos(x), 0]
     """
     xs = list(xs)
     f = sp.sympify(f, strict=True)  # strict: text is never evaluated
@@ -111,13 +173,52 @@ def hadamard(f: sp.Expr, xs, quad_nodes: int = 8) -> list[sp.Expr]:
                 if e:
                     g[j] += sp.Rational(e, d) * base / xs[j]
         return [sp.expand(gj) for gj in g]
-    nodes, weights = _gauss_legendre_01(quad_nodes)
+    m = check_quad_nodes(quad_nodes)
+    deps = [x for x in xs if x in f.free_symbols]
+    if len(deps) == 1:  # Hadamard's integral is f / x_j: exact where sympy writes it smooth
+        exact = _smooth_quotient(f, deps[0], xs)
+        if exact is not None:
+            return [exact if x == deps[0] else sp.Integer(0) for x in xs]
+    nodes, weights = _gauss_legendre_01(m)
     g = []
     for xj in xs:
         d = sp.diff(f, xj)
         g.append(sp.Add(*[sp.Float(wk) * d.xreplace({x: sp.Float(tk) * x for x in xs})
                           for tk, wk in zip(nodes, weights)]))
     return g
+
+
+def factorization_error(system: StrictFeedback, x, quad_nodes: int = 8) -> float:
+    r""":math:`\max_{i,c} |\phi_{ic}(x) - \Phi_{ic}(x)^\top x|` at the states ``x`` (rows: points).
+
+    Zero (to round-off) where every regressor is factored exactly (:func:`hadamard`); the
+    quadrature's error otherwise, which grows with :math:`|x|` and falls with
+    ``quad_nodes``.
+
+    Examples
+    --------
+    >>> import numpy as np, sympy as sp
+    >>> import adaptivebook as ab
+    >>> from adaptivebook.synthesis.design import factorization_error
+    >>> x1, x2 = sp.symbols("x1 x2")
+    >>> sysm = ab.StrictFeedback([x1, x2], [[x1 * sp.cos(x1)], [sp.tanh(x2)]])
+    >>> X = np.array([[3.0, 30.0], [-2.0, -29.0]])
+    >>> e8, e32 = factorization_error(sysm, X, 8), factorization_error(sysm, X, 32)
+    >>> bool(e32 < 1e-3 * e8)
+    True
+    """
+    X = np.atleast_2d(np.asarray(x, float))
+    xs = list(system.states)
+    Phi = _regressor_factors(system, check_quad_nodes(quad_nodes))
+    worst = 0.0
+    for i in range(system.n):
+        for c in range(system.q):
+            phi = sp.lambdify(xs, system.phi[i, c], "numpy")
+            fac = sp.lambdify(xs, sum((g * x for g, x in zip(Phi[i][c], xs)), sp.Integer(0)),
+                              "numpy")
+            for row in X:
+                worst = max(worst, abs(float(phi(*row)) - float(fac(*row))))
+    return worst
 
 
 # ----------------------------------------------------------------------------- algebras
@@ -492,8 +593,7 @@ class DesignGraph:
 def _check_options(factorization, quad_nodes):
     if factorization not in FACTORIZATIONS:
         raise ValueError(f"factorization={factorization!r}: choose one of {FACTORIZATIONS}")
-    if int(quad_nodes) != quad_nodes or quad_nodes < 1:
-        raise ValueError(f"quad_nodes={quad_nodes} must be a positive integer")
+    check_quad_nodes(quad_nodes)
 
 
 def _regressor_factors(system, quad_nodes):
@@ -639,8 +739,23 @@ class BacksteppingDesign:
             return self.expanded()[name]
         raise AttributeError(name)
 
-    def expanded(self) -> dict:
-        """All quantities as sympy expressions (built once; refused for large designs)."""
+    def expanded(self, max_ops: int | None = None) -> dict:
+        """All quantities as sympy expressions (built once; refused for large designs).
+
+        ``max_ops``: refuse (``ValueError``, with the size) when the final gain ``kappa``
+        has more operations than this (``sympy.count_ops``): past a few thousand the
+        expanded form is no longer readable, and :meth:`steps` is the form to read.
+
+        Examples
+        --------
+        >>> from adaptivebook.synthesis.design import derive
+        >>> import adaptivebook as ab
+        >>> sorted(derive(ab.wingrock_system()).expanded(max_ops=10_000))[:3]
+        ['M', 'W', 'alpha']
+        """
+        if max_ops is not None and (isinstance(max_ops, bool) or not isinstance(max_ops, int)
+                                    or max_ops < 1):
+            raise ValueError(f"max_ops={max_ops!r} must be a positive whole number")
         if self._expr is None:
             size = self.size()
             if size > EXPANDED_LIMIT:
@@ -674,6 +789,12 @@ class BacksteppingDesign:
             self._expr = {key: conv.get(key, lambda v: v)(val) for key, val in raw.items()
                           if key != "kappa0"}
             self.expand_seconds = time.perf_counter() - t0
+        if max_ops is not None:
+            ops = int(sp.count_ops(self._expr["kappa"]))
+            if ops > max_ops:
+                raise ValueError(f"the expanded kappa has {ops} operations (n = {self.n}, q = "
+                                 f"{self.q}), more than max_ops={max_ops}: read steps() (the "
+                                 "recursive form with named signals) or raise max_ops")
         return self._expr
 
     def latex(self, name: str, i: int | None = None, expanded: bool = False) -> str:
@@ -720,6 +841,192 @@ class BacksteppingDesign:
                 names[self.Gamma[i_, j_]] = rf"\Gamma_{{{i_ + 1}{j_ + 1}}}"
         return names
 
+    # the law in readable form ---------------------------------------------------------
+    #: the last step of each theorem: (its last state, its TeX, the sign of ubar = +- kappa
+    #: z_n, whether u = N(state) ubar (a Nussbaum gain) rather than state * ubar)
+    _LAST_STEP = {"theorem1": ("rho_hat", r"\hat\rho", -1, False),
+                  "theorem2": ("xi", r"\xi", 1, True)}
+
+    def _check_law(self, law: str) -> tuple:
+        if law not in self._LAST_STEP:
+            raise ValueError(f"law={law!r}: choose 'theorem1' (u = rho_hat ubar, ubar = "
+                             "-kappa z_n) or 'theorem2' (u = N(xi) ubar, ubar = kappa z_n)")
+        return self._LAST_STEP[law]
+
+    def steps(self, law: str = "theorem1") -> list:
+        r"""The control law as named intermediate signals, in the order they are computed.
+
+        A list of ``(name, lhs, rhs)``: ``lhs`` a sympy symbol (or a column of them),
+        ``rhs`` a sympy expression of the states, the regressors of this system, the
+        estimates, :math:`\mu`, the constants and the signals named before it. The
+        partial derivatives of the virtual controls are named signals too
+        (:math:`\partial\alpha_{i}/\partial x_j`, :math:`\partial\alpha_i/\partial\hat\theta`,
+        :math:`\partial\alpha_i/\partial\mu`: differentiate the :math:`\alpha_i` before them,
+        which the numbers do by automatic differentiation), as are :math:`\lVert W_i
+        \rVert_F^2` and :math:`\lVert\bar\psi\rVert^2` of the chosen factorization
+        (:attr:`expanded` has them in full). Any ``n``. ``law``: ``"theorem1"``
+        (:math:`u = \hat\rho\bar u`, :math:`\bar u = -\kappa z_n`) or ``"theorem2"``
+        (:math:`u = N(\xi)\bar u`, :math:`\bar u = \kappa z_n`); the last entries are the
+        estimators' derivatives.
+
+        Examples
+        --------
+        >>> from adaptivebook.synthesis.design import derive
+        >>> import adaptivebook as ab
+        >>> st = derive(ab.wingrock_system(), k=[1, 1], lam=0.6, delta=0.6, eps_psi=1).steps()
+        >>> [name for name, _, _ in st][:6]
+        ['z1', 'w1', 'tau1', 'zeta1', 'alpha1', 'dalpha1_dx1']
+        >>> dict((n, r) for n, _, r in st)["alpha1"]
+        -theta_hat1*w1_1 - theta_hat2*w1_2 + z1*(-zeta1 - 1)
+        """
+        state, state_tex, sign, nussbaum = self._check_law(law)
+        n, q = self.n, self.q
+        xs = list(self.system.states)
+        th = sp.Matrix(self.theta_hat)
+        mu, lam, delta, eps = self.mu, self.lam, self.delta, self.eps_psi
+        G = self.Gamma
+        k = self.k
+
+        def sym(name, tex=None):
+            return sp.Symbol(name, real=True) if tex is None else _TexSymbol(name, tex)
+
+        def vec(name, tex, m):  # tex: "@" stands for the entry's index
+            one = tex.replace(",@", "").replace("_{@}", "")
+            return sp.Matrix([_TexSymbol(f"{name}_{c + 1}" if m > 1 else name,
+                                         tex.replace("@", str(c + 1)) if m > 1 else one)
+                              for c in range(m)])
+
+        out = []
+        z, w, tau, alpha, dth, dmu = [], [], [], [], [], []
+        dx = {}
+        tau_prev = sp.zeros(q, 1)
+        for i in range(1, n + 1):
+            zi = sym(f"z{i}", f"z_{{{i}}}")
+            rhs = xs[0] if i == 1 else xs[i - 1] - alpha[-1]
+            out.append((f"z{i}", zi, rhs))
+            z.append(zi)
+            phi_i = sp.Matrix([self.system.phi[i - 1, c] for c in range(q)])
+            wi = sp.Matrix([_TexSymbol(f"w{i}_{c + 1}", f"w_{{{i},{c + 1}}}") for c in range(q)])
+            rhs = phi_i
+            for j in range(1, i):
+                d = dx[(i - 1, j)]
+                rhs = rhs - d * sp.Matrix([self.system.phi[j - 1, c] for c in range(q)])
+            out.append((f"w{i}", wi, rhs))
+            w.append(wi)
+            ti = vec(f"tau{i}", rf"\tau_{{{i},@}}", q)
+            out.append((f"tau{i}", ti, tau_prev + mu ** 2 * zi * wi))
+            tau.append(ti)
+            tau_prev = ti
+            if i < n:
+                Wf = sym(f"W{i}_F2", rf"\lVert W_{{{i}}} \rVert_F^2")
+                zeta = sym(f"zeta{i}", rf"\zeta_{{{i}}}")
+                out.append((f"zeta{i}", zeta, lam + sp.Rational(1, 2) * (
+                    (n - i + 1) * delta + 1 / eps + delta * Wf)))
+                known = sp.Integer(0)
+                if i > 1:
+                    known = (sum((dx[(i - 1, j)] * xs[j] for j in range(1, i)), sp.Integer(0))
+                             + (dth[i - 2].T * G * ti)[0, 0] + dmu[i - 2] * lam * mu
+                             + sum(((dth[j - 2].T * G * wi)[0, 0] * mu ** 2 * z[j - 1]
+                                    for j in range(2, i)), sp.Integer(0)))
+                ai = sym(f"alpha{i}", rf"\alpha_{{{i}}}")
+                rhs = (-(k[i - 1] + zeta) * zi - (z[i - 2] if i > 1 else 0)
+                       - (wi.T * th)[0, 0] + known)
+                out.append((f"alpha{i}", ai, rhs))
+                alpha.append(ai)
+                for j in range(1, i + 1):
+                    d = sym(f"dalpha{i}_dx{j}", rf"\frac{{\partial \alpha_{{{i}}}}}"
+                                               rf"{{\partial x_{{{j}}}}}")
+                    dx[(i, j)] = d
+                    out.append((f"dalpha{i}_dx{j}", d, sp.Derivative(ai, xs[j - 1])))
+                dt = vec(f"dalpha{i}_dtheta_hat",
+                         rf"\frac{{\partial \alpha_{{{i}}}}}{{\partial \hat\theta_{{@}}}}", q)
+                out.append((f"dalpha{i}_dtheta_hat", dt,
+                            sp.Matrix([sp.Derivative(ai, t) for t in self.theta_hat])))
+                dth.append(dt)
+                dm = sym(f"dalpha{i}_dmu", rf"\frac{{\partial \alpha_{{{i}}}}}{{\partial \mu}}")
+                out.append((f"dalpha{i}_dmu", dm, sp.Derivative(ai, mu)))
+                dmu.append(dm)
+        # the last step: psi, kappa, ubar, u and the estimators
+        psi = sym("psi", r"\psi")
+        rhs = (w[-1].T * th)[0, 0] + (z[-2] if n > 1 else 0)
+        if n > 1:
+            rhs = (rhs - sum((dx[(n - 1, j)] * xs[j] for j in range(1, n)), sp.Integer(0))
+                   - (dth[n - 2].T * G * tau[-1])[0, 0] - dmu[n - 2] * lam * mu
+                   - sum(((dth[j - 2].T * G * w[-1])[0, 0] * mu ** 2 * z[j - 1]
+                          for j in range(2, n)), sp.Integer(0)))
+        out.append(("psi", psi, rhs))
+        WnF = sym(f"W{n}_F2", rf"\lVert W_{{{n}}} \rVert_F^2")
+        pb = sym("psibar2", r"\lVert \bar\psi \rVert^2")
+        kappa = sym("kappa", r"\kappa")
+        out.append(("kappa", kappa, k[-1] + lam + sp.Rational(1, 2) * (
+            delta * (WnF + 1) + 1 / eps + eps * pb)))
+        ubar = sym("ubar", r"\bar u")
+        u = sym("u", "u")
+        last = sym(state, state_tex)
+        out.append(("ubar", ubar, sign * kappa * z[-1]))
+        out.append(("u", u, sp.Function("N")(last) * ubar if nussbaum else last * ubar))
+        out.append(("theta_hat_dot", vec("theta_hat_dot", r"\dot{\hat\theta}_{@}", q),
+                    G * tau[-1]))
+        if not nussbaum:  # rho_hat' of (adaptive4.2)
+            gr, sb = sp.Symbol("gamma_rho", positive=True), _TexSymbol("sgn_b",
+                                                                      r"\operatorname{sgn}(b)")
+            out.append(("rho_hat_dot", sym("rho_hat_dot", r"\dot{\hat\rho}"),
+                        -gr * sb * mu ** 2 * z[-1] * ubar))
+        else:
+            out.append(("xi_dot", sym("xi_dot", r"\dot\xi"), mu ** 2 * z[-1] * ubar))
+        return out
+
+    def steps_latex(self, law: str = "theorem1") -> str:
+        r""":meth:`steps` as one LaTeX ``aligned`` block, a line per named signal.
+
+        Examples
+        --------
+        >>> from adaptivebook.synthesis.design import derive
+        >>> import adaptivebook as ab
+        >>> tex = derive(ab.scalar_system()).steps_latex()
+        >>> tex.splitlines()[1]
+        'z_{1} &= x \\\\'
+        """
+        names = self._tex_names()
+        lines = []
+        for _, lhs, rhs in self.steps(law):
+            lt = sp.latex(lhs, symbol_names=names) if not isinstance(lhs, sp.MatrixBase) \
+                else sp.latex(lhs.T, symbol_names=names) + "^\\top"
+            rt = sp.latex(rhs, symbol_names=names) if not isinstance(rhs, sp.MatrixBase) \
+                else sp.latex(rhs.T, symbol_names=names) + "^\\top"
+            lines.append(f"{lt} &= {rt} \\\\")
+        return "\\begin{aligned}\n" + "\n".join(lines) + "\n\\end{aligned}"
+
+    def u_expanded(self, law: str = "theorem1", max_ops: int = 5000):
+        r""":math:`u(x, \hat\theta, \mu, \hat\rho)` (or :math:`(\dots, \xi)`) as one sympy
+        expression, when it has at most ``max_ops`` operations (``sympy.count_ops``).
+
+        Built from :meth:`expanded` (refused for designs past :data:`EXPANDED_LIMIT`); a
+        larger ``u`` is refused with its size: read :meth:`steps` instead.
+
+        Examples
+        --------
+        >>> from adaptivebook.synthesis.design import derive
+        >>> import adaptivebook as ab
+        >>> d = derive(ab.scalar_system(), k=1, lam=1, delta=0, eps_psi=1)
+        >>> d.u_expanded()
+        -rho_hat*x*(theta_hat1**2*x**2 + 5)/2
+        """
+        state, _, sign, nussbaum = self._check_law(law)
+        if isinstance(max_ops, bool) or not isinstance(max_ops, int) or max_ops < 1:
+            raise ValueError(f"max_ops={max_ops!r} must be a positive whole number")
+        e = self.expanded()
+        zn, kappa = e["z"][-1], e["kappa"]
+        last = sp.Symbol(state, real=True)
+        u = (sp.Function("N")(last) if nussbaum else last) * (sign * kappa * zn)
+        u = sp.factor_terms(u)
+        ops = int(sp.count_ops(u))
+        if ops > max_ops:
+            raise ValueError(f"the expanded u has {ops} operations (n = {self.n}, q = "
+                             f"{self.q}), more than max_ops={max_ops}: read steps() (the "
+                             "recursive form with named signals) or raise max_ops")
+        return u
+
     def evaluate(self, x, theta_hat, mu, Gamma):
         """``(z, kappa, tau_n)`` at one point with this design's numeric constants."""
         consts = [self.k, self.lam, self.delta, self.eps_psi]
@@ -729,6 +1036,21 @@ class BacksteppingDesign:
         k, lam, delta, eps = consts
         return self.graph.evaluate(x, theta_hat, mu, [float(v) for v in k], float(lam),
                                    float(delta), float(eps), Gamma)
+
+
+class _TexSymbol(sp.Symbol):
+    """A real symbol printed in LaTeX as given (a named signal of :meth:`steps`)."""
+
+    def __new__(cls, name, tex):
+        obj = super().__new__(cls, name, real=True)
+        obj._tex = tex
+        return obj
+
+    def __getnewargs_ex__(self):
+        return (self.name, self._tex), {}
+
+    def _latex(self, printer):
+        return self._tex
 
 
 def _recursive_tex(name, i, n, factorization):
