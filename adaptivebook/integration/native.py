@@ -312,7 +312,10 @@ def _finish(d, fused, run, pars, opts, peak_rtol):
         order = np.lexsort((np.concatenate([T, te]), np.concatenate([SO, ke])))
         T, XS, SO = (np.concatenate([T, te])[order], np.concatenate([XS, xe], axis=1)[:, order],
                      np.concatenate([SO, ke])[order])
-    Y = _outputs_of(d, T, XS, SO, pars)
+    # outputs that read a signal are left to the graph: at a jump instant it reads the
+    # signal's own value there, where the segment's expression holds the segment's level
+    reads = any(getattr(fused, "out_reads", ()))
+    Y = None if reads else _outputs_of(d, T, XS, SO, pars)
     fused.computed_outputs = None if Y is None else (T, Y)
     return T, XS, SO, segs, sum(s["nfev"] for s in segs)
 
