@@ -272,9 +272,16 @@ class _Law(GraphLaw):
         """
         if not self.backstepping:
             return None, ""
-        key = (repr(sorted(params.items())), None if x0 is None else np.asarray(x0).tobytes())
+        try:  # a run asks twice (its work estimate, its horizon): computed once
+            key = (tuple((k, (np.asarray(v).tobytes(), np.shape(v))
+                          if isinstance(v, (list, tuple, np.ndarray)) else v)
+                         for k, v in sorted(params.items())),
+                   None if x0 is None else np.asarray(x0, float).tobytes())
+            hash(key)
+        except TypeError:
+            return self._stiffness(params, x0)
         memo = self.__dict__.setdefault("_stiffness_memo", {})
-        if key not in memo:  # a run asks twice (its work estimate, its horizon)
+        if key not in memo:
             if len(memo) > 64:
                 memo.clear()
             memo[key] = self._stiffness(params, x0)
