@@ -267,3 +267,84 @@ def test_gamma_is_stored_exactly_symmetric_or_refused(d, off, scale):
         return
     S = np.asarray(ctrl.params["ctrl_Gamma"])
     assert np.array_equal(S, S.T) and np.linalg.eigvalsh(S).min() >= np.finfo(float).tiny
+
+
+# ----------------------------------------------------------------------------- issue 27: claims
+#: the third-order system of benchmarks/bench_backends.py (its regressor in the last row)
+S3 = ab.StrictFeedback([X1, X2, sp.Symbol("x3")], [[0], [0], [sp.sin(sp.Symbol("x3"))]])
+#: words a refusal during the run uses to say why (the gain at x0, the certificate, what to do)
+REASONS = ("gain at x0", "kappa", "identity", "tighten", "overflow", "horizon", "smaller",
+           "right-hand-side calls", "not finite", "Nussbaum", "mu")
+
+
+def claims_loop(kind, n, sign, lam, k, Gamma, delta_factor):
+    """A Theorem 1 or 2 loop on the wing rock (n = 2) or the sin(x3) system (n = 3), with
+    switching theta(t) inside delta (Assumption 1) and b(t) of sign ``sign``."""
+    if n == 2:
+        system, theta = WING, ab.paper.THETA
+        b = ab.wingrock_b(offset=2.0 * sign)
+    else:
+        system, theta = S3, ab.Switching([0.8], relative=0.2, omega=3.0)
+        b = ab.wingrock_b(offset=1.5 * sign, amplitude=0.3)
+    delta = theta.radius() * delta_factor
+    if kind == "Theorem1":
+        ctrl = ab.theorem1_controller(system, lam=lam, delta=delta, k=k, Gamma=Gamma,
+                                      rho_hat0=0.3 * sign)
+    else:
+        ctrl = ab.theorem2_controller(system, lam=lam, delta=delta, k=k, Gamma=Gamma)
+    return ab.closed_loop(system.plant(theta=theta, b=b, name="plant"), ctrl)
+
+
+def claims_outcome(kind, n, sign, x0, lam, k, Gamma, delta_factor, tf, backend="auto",
+                   budget=1000):
+    """``(outcome, detail)``: ``"held"`` (a result, and the claims hold on it), ``"refused
+    before"`` (an InputError naming a parameter), ``"refused during"`` (a SimulationError
+    that says why), or ``"broken"`` (a result that breaks the library's own identity, or a
+    refusal without a reason). ``budget``: ``max_rhs_per_segment`` (the default 10,000 takes
+    30-90 s to refuse a loop whose gain at x0 is 2e6; 1,000 refuses it in a few seconds)."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # kappa, the gain at x0: said, allowed
+            loop = claims_loop(kind, n, sign, lam, k, Gamma, delta_factor)
+            res = ab.simulate(loop, tf=tf, x0=x0, backend=backend, max_rhs_per_segment=budget)
+            d = ab.analysis.dissipation(res)
+    except v.InputError as err:
+        named = any(w in str(err) for w in ("x0", "lam", "delta", "k", "Gamma", "atol"))
+        return ("refused before" if named else "broken"), str(err)[:160]
+    except ab.SimulationError as err:
+        said = any(w in str(err) for w in REASONS)
+        return ("refused during" if said else "broken"), str(err)[:160]
+    if not (np.all(np.isfinite(res.states)) and np.all(np.isfinite(res.outputs))):
+        return "broken", "non-finite result"
+    if not d.claimed:
+        return "broken", f"claims withdrawn on a loop inside the assumptions: {d.why_not}"
+    if not d.relative_margin <= 1e-6:
+        return "broken", f"dissipation margin {d.relative_margin:.3g} V(0) > 1e-6"
+    if kind == "Theorem2" and not d.xi_dot_min >= 0:
+        return "broken", f"xi' = {d.xi_dot_min:.3g} < 0"
+    return "held", f"margin {d.relative_margin:.2g}"
+
+
+#: the harder ranges of issue 27: x0 up to 3 per state, gains k up to 20, any Gamma
+hard_claims = dict(
+    kind=st.sampled_from(["Theorem1", "Theorem2"]), n=st.sampled_from([2, 3]),
+    sign=st.sampled_from([-1.0, 1.0]),
+    x0=st.lists(st.floats(-3.0, 3.0, allow_nan=False), min_size=3, max_size=3),
+    lam=st.floats(0.1, 1.2), k=st.floats(0.1, 20.0),
+    Gamma=st.sampled_from([1e-4, 1e-3, 1e-2, 0.1, 1.0]), delta_factor=st.floats(1.0, 3.0),
+    tf=st.sampled_from([2.0, 4.0]))
+
+
+def check_claims(kind, n, sign, x0, lam, k, Gamma, delta_factor, tf):
+    outcome, detail = claims_outcome(kind, n, sign, x0[:n], lam, k, Gamma, delta_factor, tf)
+    assert outcome != "broken", detail
+    return outcome
+
+
+@settings(max_examples=25, **SETTINGS)
+@given(**hard_claims)
+def test_every_run_holds_the_claims_or_is_refused_with_the_reason(kind, n, sign, x0, lam, k,
+                                                                   Gamma, delta_factor, tf):
+    """Issue 27: none returns a result that breaks the library's own identity; the large run
+    is benchmarks/property_claims.py (500 examples)."""
+    check_claims(kind, n, sign, x0, lam, k, Gamma, delta_factor, tf)

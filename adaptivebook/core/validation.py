@@ -540,8 +540,21 @@ def check_real_array(value, name: str, shape: tuple | None = None) -> np.ndarray
 # ----------------------------------------------------------------------------- solver options
 #: the methods of ``scipy.integrate.solve_ivp`` (case matters there)
 SOLVER_METHODS = ("LSODA", "RK45", "RK23", "DOP853", "Radau", "BDF")
-#: scipy raises an rtol below ``100 eps`` to that floor silently (with a warning)
+#: the smallest relative tolerance a solver can verify: each step's error estimate is a
+#: difference of states of size ``|x|``, each carrying a round-off of ``eps |x|``, taken over
+#: the method's stages and Newton iterations, so the estimate itself is uncertain by tens of
+#: ``eps |x|``; below ``100 eps`` (2.2e-14) the step controller chases round-off (scipy raises
+#: such an rtol to this floor with a warning; CVODES shrinks its step until it gives up)
 RTOL_MIN = 100 * np.finfo(float).eps
+#: the smallest absolute tolerance, per unit of the states' scale ``S``: the solvers weight a
+#: state's error by ``1 / (atol + rtol |x|)`` and square it (scipy's and CVODES' RMS norms,
+#: LSODA's first-step estimate); at a state that is 0 (the dissipation quadratures start
+#: there, a regulation loop's states decay to it) an error as large as ``S`` squared
+#: overflows float64 once ``S / atol`` exceeds ``sqrt(DBL_MAX)`` = 1.34e154, and the solver
+#: steps to NaN. Measured (Section V, scipy): the runs fail below ``1.0e-159 S`` for
+#: ``S`` = 2.5e-3, 2.5 and 2.5e3 alike; the floor ``S / sqrt(DBL_MAX)`` (with ``S`` at
+#: least 1) keeps a factor 7e4 from it
+ATOL_MIN = 1.0 / math.sqrt(np.finfo(float).max)
 #: above this a step may be 1 % wrong: the dissipation check and the decay fit lose meaning
 RTOL_MAX = 1e-2
 #: the states decay to 0: an absolute tolerance above this lets the solver ignore them
@@ -568,7 +581,7 @@ def check_method(method, name: str = "method") -> str:
                      f"{', '.join(SOLVER_METHODS)}{hint}")
 
 
-def _tolerance(value, name, lo, hi, why_hi):
+def _tolerance(value, name, lo, hi, why_hi, why_lo):
     arr = check_real_array(value, name)
     if arr.ndim > 1:
         raise InputError(f"{name} must be a number or a 1-D array, got shape {arr.shape}")
@@ -586,11 +599,48 @@ def _tolerance(value, name, lo, hi, why_hi):
                 f"{name}={v:g} must be > 0 (a zero tolerance gives the solver nothing to "
                 "control: the states decay to 0, where only atol bounds the error)")
         if v < lo:
-            raise InputError(f"{name}={v:g} must be >= {lo:.3g} (float64 round-off; scipy would "
-                             f"raise it to {lo:.3g} anyway)")
+            raise InputError(f"{name}={v:g} must be >= {lo:.3g}: {why_lo}")
         if v > hi:
             raise InputError(f"{name}={v:g} must be <= {hi:g} ({why_hi})")
     return float(arr) if arr.ndim == 0 else arr
+
+
+RTOL_WHY = ("a relative tolerance below 100 eps (float64's eps = 2.2e-16) cannot be met: the "
+            "solver's error estimate is itself uncertain by tens of eps |x| of round-off")
+
+
+def atol_why(scale: float) -> str:
+    """Why an ``atol`` below ``scale * ATOL_MIN`` cannot work (the float64 reason)."""
+    return (f"the solvers square each state's error over (atol + rtol |x|); at a state that is 0 "
+            f"an error of the states' scale ({scale:.3g}) over such an atol exceeds "
+            "sqrt(DBL_MAX) = 1.34e154, its square overflows float64 and the solver steps to NaN")
+
+
+def check_atol_scale(atol, X0) -> None:
+    """Refuse an ``atol`` below the float64 floor for states of the scale of ``X0``.
+
+    The floor is :math:`\\max(1, \\|X_0\\|_\\infty) / \\sqrt{\\mathrm{DBL\\_MAX}}` (see
+    :data:`ATOL_MIN`); ``atol=None`` (the back end's own) passes.
+
+    Examples
+    --------
+    >>> from adaptivebook.core.validation import check_atol_scale
+    >>> check_atol_scale(1e-150, [1e3, 0.0])
+    >>> check_atol_scale(1e-150, [1e6, 0.0])
+    Traceback (most recent call last):
+    ...
+    adaptivebook.core.validation.InputError: atol=1e-150 must be >= 7.46e-149 for states of \
+the scale of x0 (1e+06): the solvers square each state's error over (atol + rtol |x|); at a \
+state that is 0 an error of the states' scale (1e+06) over such an atol exceeds \
+sqrt(DBL_MAX) = 1.34e154, its square overflows float64 and the solver steps to NaN
+    """
+    if atol is None:
+        return
+    X0 = np.asarray(X0, float)
+    scale = max(1.0, float(np.max(np.abs(X0)))) if X0.size else 1.0
+    if math.isfinite(scale) and float(atol) < scale * ATOL_MIN:
+        raise InputError(f"atol={float(atol):g} must be >= {scale * ATOL_MIN:.3g} for states of "
+                         f"the scale of x0 ({scale:.3g}): {atol_why(scale)}")
 
 
 SOLVER_DEFAULTS = {
@@ -626,10 +676,10 @@ per step makes the dissipation check and the decay-rate fit meaningless)
            "fallback": check_method(fallback, "fallback"),
            "rtol": None if rtol is None else _tolerance(
                rtol, "rtol", RTOL_MIN, RTOL_MAX, "a relative error above 1 % per step makes "
-               "the dissipation check and the decay-rate fit meaningless"),
+               "the dissipation check and the decay-rate fit meaningless", RTOL_WHY),
            "atol": None if atol is None else _tolerance(
-               atol, "atol", 1e-300, ATOL_MAX, "the states decay to 0: an absolute tolerance "
-               "this large lets the solver ignore them"),
+               atol, "atol", ATOL_MIN, ATOL_MAX, "the states decay to 0: an absolute tolerance "
+               "this large lets the solver ignore them", atol_why(1.0)),
            "n_points": check_int(n_points, "n_points", 2, 10_000_000,
                                  "uniform samples over [t0, tf], both ends included"),
            "dense_per_step": None if dense_per_step is None else check_int(

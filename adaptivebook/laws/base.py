@@ -242,6 +242,23 @@ class Law:
         """Which quantity of the law is not finite at this point, and why ("" unknown)."""
         return ""
 
+    def default_tolerances(self, backend: str):
+        """``(rtol, atol)`` this law runs with on ``backend`` when ``simulate`` is given none,
+        for a law whose claims the back end's own defaults
+        (``integration.sundials.DEFAULT_TOLERANCES``) do not meet; ``None``: the back end's.
+
+        A tolerance given to ``simulate`` always wins; ``res.rtol``/``res.atol`` say which ran.
+
+        Examples
+        --------
+        >>> import adaptivebook as ab
+        >>> ctrl = ab.theorem2_controller(ab.wingrock_system(), lam=0.6, delta=0.6, k=1,
+        ...                               Gamma=1e-3)
+        >>> ab.controller_info(ctrl)["core"].default_tolerances("sundials") is None
+        True
+        """
+        return None
+
     def stiffness(self, params: dict, x0=None):
         """``(rate, why)``: the loop's fastest rate this law brings (1/s) and where it comes
         from, before the run (``(None, "")``: no estimate)."""

@@ -36,6 +36,7 @@ from ..core import engine
 from ..core.errors import SimulationError
 from ..core.params import frozen, merged_params
 from ..core.validation import (
+    SLOW_RATE,
     STIFF_RATE,
     InputError,
     check_flag,
@@ -389,6 +390,10 @@ class _Law(GraphLaw):
             f"; the loop's fastest rate at the start is about {rate:.3g} 1/s ({src}): past "
             f"{STIFF_RATE:.0e} 1/s no tolerance of double precision resolves it (start nearer "
             "the origin, or lower k or delta, or raise eps_psi)")
+
+        if not stiff and rate is not None and rate > SLOW_RATE:  # a failure names it too
+            stiff = (f"; the loop's fastest rate at the start is about {rate:.3g} 1/s ({src}): "
+                     "start nearer the origin, or lower k or delta, or raise eps_psi")
 
         def why(t):
             if t is None:

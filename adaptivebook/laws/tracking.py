@@ -118,6 +118,17 @@ _NUSSBAUM_KINDS = ("nussbaum", "practical_nussbaum")  # last state xi, u = N(xi)
 _PRACTICAL_KINDS = ("practical", "practical_nussbaum")  # damping, leakage, finite mu_max
 
 
+#: ``{back end: (rtol, atol)}`` of the exact Nussbaum tracking design when ``simulate`` is
+#: given none. Its identity is checked relative to V(0), and a wrong first direction of
+#: N(xi) moves V by 2600 V(0) (sin(xi) exp(xi^2), b = +1.5): at the back ends' global
+#: defaults the scalar loop kept it to 9.0e-6 (scipy, 1e-9/1e-14) and 2.7e-6 (CVODES,
+#: 1e-11/1e-18) where the checks ask 1e-6. Measured on the 12 loops of
+#: benchmarks/bench_default_tolerances.py (n = 1, 2, 3; b = +-1.5; SinExp and SquareCos):
+#: worst 3.7e-8 on scipy and 3.4e-7 on CVODES at these; CVODES at 1e-12/1e-18 and below
+#: exceeds its step budget on two n = 3 loops (CV_TOO_MUCH_WORK), hence atol 1e-14 there
+NUSSBAUM_TOLERANCES = {"scipy": (3e-11, 1e-16), "sundials": (5e-13, 1e-14)}
+
+
 class _TrackingLaw(GraphLaw):
     """A tracking controller's law: two graphs on ``[t, x, y_r.., states, p]``.
 
@@ -223,6 +234,21 @@ class _TrackingLaw(GraphLaw):
     def horizon(self, params: dict, t0: float, tf: float, x0, rtol: float, atol: float):
         """Warn before exact tracking stiffens (:data:`STIFF_GAIN`); return ``why(t)``."""
         return _stiffening(self, self.constants(params), self.freeze_time(params), tf)
+
+    def default_tolerances(self, backend: str):
+        """The exact Nussbaum design's own defaults (:data:`NUSSBAUM_TOLERANCES`); the back
+        end's for the others.
+
+        Examples
+        --------
+        >>> import adaptivebook as ab
+        >>> from adaptivebook.laws.tracking import nussbaum_tracking_controller
+        >>> from adaptivebook.laws.base import law_of
+        >>> ctrl = nussbaum_tracking_controller(ab.scalar_system(), lam=0.5, k=1, Gamma=1.0)
+        >>> law_of(ctrl).default_tolerances("scipy")
+        (3e-11, 1e-16)
+        """
+        return NUSSBAUM_TOLERANCES.get(backend) if self.kind == "nussbaum" else None
 
     def diagnose(self, t, xc, x, params) -> str:
         if self.nussbaum is not None and abs(float(xc[-1])) > self.nussbaum.xi_max:

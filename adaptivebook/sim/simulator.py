@@ -377,23 +377,30 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
     rhs_obj, path, path_why = _route(loop, law, params, quadratures, claims, fast)
     fused = rhs_obj if path == "fused" else None
     law_why = law.flip_expected(cparams, sig.get("b"), t0) if law else ""
+    # the tolerances: the given ones, else the law's own default for the back end that runs
+    # first (Law.default_tolerances), else that back end's; scipy's likewise for a fallback
+    first = _sundials.plan(backend, fused, method, dense_per_step, max_step, law_why)[0]
+    run_tol = _tolerances(law, first, rtol, atol)
+    scipy_tol = _tolerances(law, "scipy", rtol, atol)
+    _validation.check_atol_scale(run_tol[1], X0)
     why = _no_why
     if law:  # the law's horizon, at the tolerances of the back end that runs first
-        first = _sundials.plan(backend, fused, method, dense_per_step, max_step, law_why)[0]
-        why = law.horizon(cparams, t0, tf, x0, *_sundials.tolerances(first, rtol, atol))
+        why = law.horizon(cparams, t0, tf, x0, *run_tol)
     # 6. integrate, segment by segment, on the back end the inputs choose
     n_loop = X0.size
     nq = rhs_obj.nout - n_loop
     X0 = np.concatenate([X0, np.zeros(nq)])
-    (T, XS, seg_of, segs, nfev), ran, reason, (rtol, atol, ran_method) = _sundials.dispatch(
-        backend, fused, X0, cuts, lambda rtol, atol: integrate(
-            loop, rhs_obj, X0, cuts, method=method, rtol=rtol, atol=atol, n_points=n_points,
-            dense_per_step=dense_per_step, max_rhs_per_segment=max_rhs_per_segment,
-            fallback=fallback, progress=progress, max_step=max_step, why=why,
-            peak=peak_of(loop, rhs_obj, n_loop) if law else None),
-        method=method, rtol=rtol, atol=atol, n_points=n_points, max_step=max_step,
-        max_steps=max_rhs_per_segment, progress=progress, dense_per_step=dense_per_step,
-        law_why=law_why)
+    own = law is not None and (rtol is None or atol is None) and law.default_tolerances(first)
+    (T, XS, seg_of, segs, nfev), ran, reason, (r_ran, a_ran, ran_method) = _sundials.dispatch(
+        backend, fused, X0, cuts, lambda _rtol, _atol: integrate(
+            loop, rhs_obj, X0, cuts, method=method, rtol=scipy_tol[0], atol=scipy_tol[1],
+            n_points=n_points, dense_per_step=dense_per_step,
+            max_rhs_per_segment=max_rhs_per_segment, fallback=fallback, progress=progress,
+            max_step=max_step, why=why, peak=peak_of(loop, rhs_obj, n_loop) if law else None),
+        method=method, rtol=run_tol[0] if own else rtol, atol=run_tol[1] if own else atol,
+        n_points=n_points, max_step=max_step, max_steps=max_rhs_per_segment,
+        progress=progress, dense_per_step=dense_per_step, law_why=law_why)
+    rtol, atol = scipy_tol if ran == "scipy" else (r_ran, a_ran)
     quad, XS = XS[n_loop:], XS[:n_loop]
     # 7. what the law knows exactly of an accepted trajectory, then the outputs
     if law:
@@ -430,6 +437,16 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
 
 def _no_why(t):
     return ""
+
+
+def _tolerances(law, backend, rtol, atol):
+    """``(rtol, atol)`` on ``backend``: the given ones, else the law's own default for that
+    back end (``Law.default_tolerances``), else the back end's
+    (``integration.sundials.DEFAULT_TOLERANCES``)."""
+    own = law.default_tolerances(backend) if law is not None else None
+    if own:
+        return (own[0] if rtol is None else rtol), (own[1] if atol is None else atol)
+    return _sundials.tolerances(backend, rtol, atol)
 
 
 def _initial_state(loop, law, x0, cparams, xr0) -> np.ndarray:

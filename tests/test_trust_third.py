@@ -1,0 +1,114 @@
+"""Issue 27, item 5: tolerances that mean what they say.
+
+Every accepted ``rtol``/``atol`` either works or is refused before the run with the float64
+reason; the defaults of each back end (or the law's own, ``Law.default_tolerances``) meet
+the library's thresholds (benchmarks/bench_default_tolerances.py measures every loop).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import adaptivebook as ab
+from adaptivebook import tracking as tr
+from adaptivebook.core import validation as v
+from adaptivebook.integration.sundials import DEFAULT_TOLERANCES
+
+
+@pytest.fixture(scope="module")
+def theorem1():
+    return ab.paper.section5_loops(which=("Theorem1",))["Theorem1"]
+
+
+# ------------------------------------------------------------------ refused up front, why
+@pytest.mark.parametrize("atol", [1e-200, 1e-160, 1e-300, 1e-310])
+def test_an_atol_below_the_float64_floor_is_refused_before_the_run(theorem1, atol):
+    # 1e-200 was accepted and failed inside Radau with "derivatives too large ... e.g. a
+    # Nussbaum gain near overflow" on this loop, which has none
+    for backend in ("scipy", "sundials", "auto"):
+        with pytest.raises(v.InputError, match=r"atol=.* must be >= .*sqrt\(DBL_MAX\)") as err:
+            ab.simulate(theorem1, tf=10.0, x0=ab.paper.X0, atol=atol, backend=backend)
+        assert "Nussbaum" not in str(err.value)
+
+
+def test_the_atol_floor_scales_with_the_states(theorem1):
+    x0 = np.asarray(ab.paper.X0) * 1e6
+    with pytest.raises(v.InputError, match=r"atol=1e-150 must be >= .* scale of x0"):
+        ab.simulate(theorem1, tf=0.01, x0=x0, atol=1e-150, backend="scipy")
+
+
+@pytest.mark.parametrize("backend", ["scipy", "sundials"])
+def test_an_atol_just_above_the_floor_works(theorem1, backend):
+    """Measured: scipy fails below 1e-159 S (S the states' scale); the floor is S 7.5e-155."""
+    scale = max(1.0, float(np.max(np.abs(ab.simulate(
+        theorem1, tf=1e-3, x0=ab.paper.X0).states[:, 0]))))
+    atol = 1.01 * scale * v.ATOL_MIN
+    res = ab.simulate(theorem1, tf=10.0, x0=ab.paper.X0, atol=atol, backend=backend)
+    assert res.atol == atol and np.all(np.isfinite(res.states))
+    assert ab.analysis.dissipation(res).relative_margin <= 1e-6
+
+
+def test_an_rtol_below_100_eps_is_refused_with_the_reason(theorem1):
+    with pytest.raises(v.InputError, match=r"rtol=1e-15 must be >= 2.22e-14: .*100 eps.*"
+                                           "round-off"):
+        ab.simulate(theorem1, tf=1.0, x0=ab.paper.X0, rtol=1e-15)
+
+
+@pytest.mark.parametrize("backend", ["scipy", "sundials"])
+def test_the_smallest_accepted_rtol_works(theorem1, backend):
+    res = ab.simulate(theorem1, tf=10.0, x0=ab.paper.X0, rtol=v.RTOL_MIN, backend=backend)
+    assert res.backend == backend and res.rtol == v.RTOL_MIN
+    assert ab.analysis.dissipation(res).relative_margin <= 1e-6
+
+
+# ------------------------------------------------------------------ defaults that hold
+def _scalar_sin_exp_flip():
+    """The scalar Nussbaum tracking loop whose N(xi) starts in the wrong direction."""
+    ctrl = tr.nussbaum_tracking_controller(ab.scalar_system(), lam=0.5, k=1, Gamma=0.5,
+                                           nussbaum=ab.SinExp())
+    ref = tr.sine_reference(1, [0.5, 0.2], [1.0, 2.3])
+    return tr.tracking_loop(ab.scalar_system().plant(theta=[0.8], b=1.5), ctrl, ref)
+
+
+@pytest.mark.parametrize("backend", ["scipy", "sundials"])
+def test_nussbaum_tracking_keeps_its_identity_at_the_defaults(backend):
+    """9.0e-6 (scipy) and 2.7e-6 (CVODES) at the back ends' global defaults; the checks ask
+    1e-6. The law declares its own defaults (tracking.NUSSBAUM_TOLERANCES)."""
+    loop = _scalar_sin_exp_flip()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = ab.simulate(loop, tf=8.0, x0=[0.3], backend=backend)
+    assert res.backend == backend
+    assert (res.rtol, res.atol) == tr.NUSSBAUM_TOLERANCES[backend]
+    assert tr.dissipation(res)["relative"] <= 1e-6
+
+
+def test_a_given_tolerance_wins_over_the_laws_default():
+    res = ab.simulate(_scalar_sin_exp_flip(), tf=0.5, x0=[0.3], backend="sundials", rtol=1e-9)
+    assert (res.rtol, res.atol) == (1e-9, tr.NUSSBAUM_TOLERANCES["sundials"][1])
+    other = ab.simulate(ab.paper.section5_loops(which=("Theorem2",))["Theorem2"], tf=0.5,
+                        x0=ab.paper.X0, backend="sundials")
+    assert (other.rtol, other.atol) == DEFAULT_TOLERANCES["sundials"]
+
+
+# ------------------------------------------------------------------ a failure names the gain
+def test_a_run_that_exhausts_its_budget_names_the_gain_at_the_start():
+    """Found by the widened property test: an n = 3 Theorem 2 loop with kappa = 1.9e6 at the
+    origin ended in "segment [0, 1.0472] s needed more than ... calls" and nothing else."""
+    import sympy as sp
+
+    x1, x2, x3 = sp.symbols("x1:4")
+    s3 = ab.StrictFeedback([x1, x2, x3], [[0], [0], [sp.sin(x3)]])
+    theta = ab.Switching([0.8], relative=0.2, omega=3.0)
+    ctrl = ab.theorem2_controller(s3, lam=1.13, delta=theta.radius() * 2.04, k=10.3,
+                                  Gamma=1e-3)
+    loop = ab.closed_loop(s3.plant(theta=theta, b=ab.wingrock_b(offset=-1.5, amplitude=0.3),
+                                   name="plant"), ctrl)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(ab.SimulationError, match=r"right-hand-side calls.*fastest rate at "
+                                                     r"the start is about 1.87e\+06 1/s"):
+            ab.simulate(loop, tf=2.0, x0=[-0.7, 2.14, 2.73], max_rhs_per_segment=200)
