@@ -1226,6 +1226,190 @@ ISSUE27_FAMILIES = [value_bound_cases, cache_poison_cases, signal_immutable_case
                     small_refusal_cases]
 
 
+# ----------------------------------------------------------------------------- issue 27, item 5
+def _tol_loops():
+    """Small loops of every kind, keyed by name: ``(loop, tf, x0)``."""
+    from adaptivebook import mrac
+    from adaptivebook import tracking as tr
+
+    out = {k: (v, 1.0, ab.paper.X0) for k, v in ab.paper.section5_loops().items()
+           if k in ("Theorem1", "Theorem2")}
+    ctrl = tr.nussbaum_tracking_controller(ab.scalar_system(), lam=0.5, k=1, Gamma=0.5,
+                                           nussbaum=ab.SinExp())
+    out["Nussbaum tracking"] = (tr.tracking_loop(
+        ab.scalar_system().plant(theta=[0.8], b=1.5), ctrl,
+        tr.sine_reference(1, [0.5, 0.2], [1.0, 2.3])), 1.0, [0.3])
+    Am, Bm = mrac.companion_model(2, 2.0)
+    mc = mrac.mrac_controller(WING, direction=-1, gamma_x=10.0, gamma_r=10.0, gamma_w=10.0)
+    out["MRAC"] = (mrac.mrac_loop(WING.plant(theta=ab.paper.THETA, b=ab.paper.B), mc,
+                                  mrac.mrac_reference_model(2, 2.0), tr.SquareWave(0.2, 10.0)),
+                   1.0, [0.0, 0.0])
+    out["III-A"] = (ab.closed_loop(ab.scalar_system().plant(theta=1.0, b=1.0),
+                                   ab.example_a_controller(lam=1.0)), 1.0, [2.0])
+    return out
+
+
+def _works(res):
+    """An accepted run: finite, and its claimed identity held (simulate certifies it)."""
+    from adaptivebook.laws.base import law_of
+
+    if not (np.all(np.isfinite(res.states)) and np.all(np.isfinite(res.outputs))):
+        return False
+    law = law_of(res.loop.controller)
+    return law is None or law.certify(res) == ""
+
+
+def tolerance_float64_cases(rng):
+    """Every decade of atol and rtol on every kind and back end: refused naming it (with the
+    float64 reason below the floors) or a run that works; never a failure inside the run."""
+    from adaptivebook.core import validation as v
+
+    cases = []
+    loops = _tol_loops()
+    atols = [1e-320, 1e-310, 1e-300, 1e-200, 1e-155, 1e-100, 1e-50, 1e-34, v.ATOL_MIN,
+             v.ATOL_MIN * 30, 1e-29, 1e-25, 1e-20, 1e-16, 1e-12, 1e-8, 1e-5, 1e-4, 2e-4]
+    rtols = [1e-17, 1e-16, 2e-15, 2.2e-14, 3e-14, 1e-13, 1e-12, 1e-10, 1e-6, 1e-3, 1e-2, 0.02]
+    for name, (loop, tf, x0) in loops.items():
+        for backend in ("scipy", "sundials", "auto"):
+            for key, vals in (("atol", atols), ("rtol", rtols)):
+                for val in vals:
+                    cases.append(Case(
+                        "tolerances by decade", f"{name} {backend} {key}={val:g}",
+                        lambda loop=loop, tf=tf, x0=x0, backend=backend, key=key, val=val:
+                        ab.simulate(loop, tf, x0, backend=backend, **{key: val}),
+                        refuse=key, check=_works, either=True))
+    loop = loops["Theorem1"][0]
+    for scale in (1e-3, 1.0, 1e3, 1e6, 1e9):
+        for atol in (1e-150, 1e-40, 1e-30, 1e-25, 1e-20, 1e-14):
+            for backend in ("scipy", "sundials"):
+                x0 = list(np.asarray(ab.paper.X0) * scale)
+                cases.append(Case(
+                    "atol vs the states' scale", f"x0 x{scale:g} atol={atol:g} {backend}",
+                    lambda x0=x0, atol=atol, backend=backend: ab.simulate(
+                        loop, 0.05, x0, backend=backend, atol=atol, max_rhs_per_segment=2000),
+                    refuse="atol", check=_works, either=True))
+    return cases
+
+
+def tolerance_type_cases(rng):
+    """Odd types of a tolerance: refused naming it, or the number it means."""
+    import decimal
+    import fractions
+
+    loop = ab.paper.section5_loops()["Theorem2"]
+    good = [np.float32(1e-10), np.float64(1e-10), np.array(1e-10), fractions.Fraction(1, 10**10),
+            decimal.Decimal("1e-10"), 1e-10, np.longdouble(1e-10)]
+    bad = ["1e-10", b"1e-10", True, False, np.bool_(True), 1j, complex(1e-10, 0), [1e-10],
+           (1e-10,), {"x": 1e-10}, object(), np.array([1e-10]), np.array("1e-10"), -0.0, 0,
+           float("nan"), float("inf"), -float("inf"), np.nan, np.ma.masked,
+           np.datetime64("2020"), {1e-10}, lambda t: 1e-10]
+    cases = []
+    for key in ("rtol", "atol"):
+        for backend in ("scipy", "sundials"):
+            for val in good:
+                cases.append(Case("tolerance types", f"{backend} {key}={val!r}"[:60],
+                                  lambda key=key, val=val, backend=backend: ab.simulate(
+                                      loop, 0.1, ab.paper.X0, backend=backend, **{key: val}),
+                                  refuse=key, either=True,
+                                  check=lambda r, key=key: getattr(r, key) == 1e-10 or
+                                  abs(getattr(r, key) - 1e-10) < 1e-16))
+            for val in bad:
+                cases.append(Case("tolerance types", f"{backend} {key}={val!r}"[:60],
+                                  lambda key=key, val=val, backend=backend: ab.simulate(
+                                      loop, 0.1, ab.paper.X0, backend=backend, **{key: val}),
+                                  refuse=key))
+    return cases
+
+
+def tolerance_boundary_cases(rng):
+    """The floors and ceilings exactly, and one float beyond them."""
+    from adaptivebook.core import validation as v
+
+    loop = ab.paper.section5_loops()["Theorem1"]
+    up, down = (lambda x: float(np.nextafter(x, np.inf))), (lambda x: float(np.nextafter(x, 0)))
+    scale = 26.6667  # theta_hat0 of Section V: the largest initial state
+    rows = [("rtol", v.RTOL_MIN, True), ("rtol", down(v.RTOL_MIN), False),
+            ("rtol", v.RTOL_MAX, True), ("rtol", up(v.RTOL_MAX), False),
+            ("atol", v.ATOL_MAX, True), ("atol", up(v.ATOL_MAX), False),
+            ("atol", v.ATOL_MIN, False), ("atol", down(v.ATOL_MIN), False),
+            ("atol", scale * v.ATOL_MIN * 1.001, True), ("atol", 5e-324, False),
+            ("atol", float(np.finfo(float).tiny), False), ("rtol", 5e-324, False)]
+    cases = []
+    for key, val, accepted in rows:
+        for backend in ("scipy", "sundials", "auto"):
+            def fn(key=key, val=val, backend=backend):
+                return ab.simulate(loop, 1.0, ab.paper.X0, backend=backend, **{key: val})
+            label = f"{backend} {key}={val!r}"
+            if accepted:
+                cases.append(Case("tolerance boundaries", label, fn, check=_works))
+            else:
+                cases.append(Case("tolerance boundaries", label, fn, refuse=key))
+    return cases
+
+
+def default_tolerance_cases(rng):
+    """Every back end's defaults (or the law's own) meet the library's 1e-6 on each kind."""
+    import sys as _sys
+
+    from adaptivebook.integration.sundials import DEFAULT_TOLERANCES
+    from adaptivebook.laws.base import law_of
+
+    _sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_default_tolerances import margin, nussbaum_cases
+
+    cases = []
+    picked = {k: v for k, v in nussbaum_cases().items() if "n = 3" not in k}  # n = 3: ~20 s
+    picked.update({k: (loop, tf, x0) for k, (loop, tf, x0) in _tol_loops().items()})
+    for name, (loop, tf, x0) in picked.items():
+        for backend in ("scipy", "sundials", "auto"):
+            def check(r, loop=loop):
+                own = law_of(loop.controller).default_tolerances(r.backend)
+                want = own or DEFAULT_TOLERANCES[r.backend]
+                m = margin(r)
+                return (r.rtol, r.atol) == want and (not m == m or m <= 1e-6) and _works(r)
+            cases.append(Case("defaults meet 1e-6", f"{name} {backend}",
+                              lambda loop=loop, tf=tf, x0=x0, backend=backend: ab.simulate(
+                                  loop, tf, x0, backend=backend), check=check))
+        for given in (dict(rtol=1e-8), dict(atol=1e-12)):  # a given tolerance wins
+            def check_given(r, given=given, loop=loop):
+                key, val = next(iter(given.items()))
+                return getattr(r, key) == val and _works(r)
+            cases.append(Case("defaults meet 1e-6", f"{name} given {given}",
+                              lambda loop=loop, tf=tf, x0=x0, given=given: ab.simulate(
+                                  loop, min(tf, 1.0), x0, **given), check=check_given))
+    return cases
+
+
+def claims_cases(rng):
+    """The widened property test's examples (harder ranges) as cases: held or refused
+    with the reason, never a result that breaks the identity."""
+    _sys = __import__("sys")
+    _sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from tests.test_properties import claims_outcome
+
+    cases = []
+    for _ in range(60):
+        kind, n = rng.choice(["Theorem1", "Theorem2"]), rng.choice([2, 3])
+        args = (kind, n, rng.choice([-1.0, 1.0]), [rng.uniform(-3, 3) for _ in range(n)],
+                rng.uniform(0.1, 1.2), rng.uniform(0.1, 20.0),
+                rng.choice([1e-4, 1e-3, 1e-2, 0.1, 1.0]), rng.uniform(1.0, 3.0),
+                rng.choice([2.0, 4.0]))
+
+        def fn(args=args):
+            out, detail = claims_outcome(*args)
+            if out == "refused before":
+                raise ValueError(f"refused: {detail}")
+            return out, detail
+        cases.append(Case("claims, harder ranges", f"{args[:3]} x0={np.round(args[3], 2)} "
+                          f"k={args[5]:.3g}", fn, refuse="refused", either=True,
+                          check=lambda out: out[0] in ("held", "refused during")))
+    return cases
+
+
+ISSUE27_ITEM5_FAMILIES = [tolerance_float64_cases, tolerance_type_cases,
+                          tolerance_boundary_cases, default_tolerance_cases, claims_cases]
+
+
 EDGE_FAMILIES = [stiffness_cases, breakpoint_cases, expansion_cases, floor_cases, jump_cases,
                  tolerance_cases, study_error_cases]
 
@@ -1239,7 +1423,7 @@ def loadavg() -> str:
 
 FAMILIES = [parser_cases, coercion_cases, params_cases, gamma_cases, names_cases, study_cases,
             output_cases, answer_cases, env_cases, peak_cases, *EDGE_FAMILIES,
-            *ISSUE27_FAMILIES]
+            *ISSUE27_FAMILIES, *ISSUE27_ITEM5_FAMILIES]
 
 
 def main(seed=17, families=None):
@@ -1269,9 +1453,14 @@ def main(seed=17, families=None):
 
 
 if __name__ == "__main__":
-    # python benchmarks/fuzz_trust.py [seed] [--edges | --issue27 | --all]: the edges'
-    # families alone, issue 27's alone, or every family (the default)
+    # python benchmarks/fuzz_trust.py [seed] [--edges | --issue27 | --item5 | --trust6]: the
+    # edges' families alone, issue 27's alone, its item 5's (tolerances, defaults, the
+    # claims' harder ranges) alone, issue 27's with every tolerance family (the run of the
+    # second pass), or every family (the default)
     args = [a for a in sys.argv[1:] if not a.startswith("--")]
     which = (EDGE_FAMILIES if "--edges" in sys.argv else ISSUE27_FAMILIES
-             if "--issue27" in sys.argv else FAMILIES)
+             if "--issue27" in sys.argv else [*ISSUE27_FAMILIES, tolerance_cases,
+                                              *ISSUE27_ITEM5_FAMILIES]
+             if "--trust6" in sys.argv else ISSUE27_ITEM5_FAMILIES
+             if "--item5" in sys.argv else FAMILIES)
     main(int(args[0]) if args else 17, which)

@@ -24,31 +24,44 @@ def theorem1():
 
 
 # ------------------------------------------------------------------ refused up front, why
-@pytest.mark.parametrize("atol", [1e-200, 1e-160, 1e-300, 1e-310])
+@pytest.mark.parametrize("atol", [1e-200, 1e-160, 1e-300, 1e-310, 1e-34])
 def test_an_atol_below_the_float64_floor_is_refused_before_the_run(theorem1, atol):
     # 1e-200 was accepted and failed inside Radau with "derivatives too large ... e.g. a
     # Nussbaum gain near overflow" on this loop, which has none
     for backend in ("scipy", "sundials", "auto"):
-        with pytest.raises(v.InputError, match=r"atol=.* must be >= .*sqrt\(DBL_MAX\)") as err:
+        with pytest.raises(v.InputError, match=r"atol=.* must be >= .*2 eps\^2 S.*stalls") as err:
             ab.simulate(theorem1, tf=10.0, x0=ab.paper.X0, atol=atol, backend=backend)
         assert "Nussbaum" not in str(err.value)
 
 
 def test_the_atol_floor_scales_with_the_states(theorem1):
     x0 = np.asarray(ab.paper.X0) * 1e6
-    with pytest.raises(v.InputError, match=r"atol=1e-150 must be >= .* scale of x0"):
-        ab.simulate(theorem1, tf=0.01, x0=x0, atol=1e-150, backend="scipy")
+    with pytest.raises(v.InputError, match=r"atol=1e-25 must be >= .* scale of x0"):
+        ab.simulate(theorem1, tf=0.01, x0=x0, atol=1e-25, backend="scipy")
 
 
 @pytest.mark.parametrize("backend", ["scipy", "sundials"])
 def test_an_atol_just_above_the_floor_works(theorem1, backend):
-    """Measured: scipy fails below 1e-159 S (S the states' scale); the floor is S 7.5e-155."""
+    """The floor is 2 eps^2 S (S the states' scale, 26.7 here): accepted, it works."""
     scale = max(1.0, float(np.max(np.abs(ab.simulate(
         theorem1, tf=1e-3, x0=ab.paper.X0).states[:, 0]))))
     atol = 1.01 * scale * v.ATOL_MIN
     res = ab.simulate(theorem1, tf=10.0, x0=ab.paper.X0, atol=atol, backend=backend)
     assert res.atol == atol and np.all(np.isfinite(res.states))
     assert ab.analysis.dissipation(res).relative_margin <= 1e-6
+
+
+def test_an_mrac_loop_from_rest_is_refused_below_the_floor():
+    """All states at 0: 1e-34 was accepted and failed after 10 s of calls on every back end."""
+    from adaptivebook import mrac
+
+    wing = ab.wingrock_system()
+    ctrl = mrac.mrac_controller(wing, direction=-1, gamma_x=10.0, gamma_r=10.0, gamma_w=10.0)
+    loop = mrac.mrac_loop(wing.plant(theta=ab.paper.THETA, b=ab.paper.B), ctrl,
+                          mrac.mrac_reference_model(2, 2.0), tr.SquareWave(0.2, 10.0))
+    with pytest.raises(v.InputError, match=r"atol=1e-34 must be >= 9.86e-32"):
+        ab.simulate(loop, 1.0, [0.0, 0.0], atol=1e-34)
+    assert np.all(np.isfinite(ab.simulate(loop, 1.0, [0.0, 0.0], atol=1e-28).states))
 
 
 def test_an_rtol_below_100_eps_is_refused_with_the_reason(theorem1):

@@ -546,15 +546,16 @@ SOLVER_METHODS = ("LSODA", "RK45", "RK23", "DOP853", "Radau", "BDF")
 #: ``eps |x|``; below ``100 eps`` (2.2e-14) the step controller chases round-off (scipy raises
 #: such an rtol to this floor with a warning; CVODES shrinks its step until it gives up)
 RTOL_MIN = 100 * np.finfo(float).eps
-#: the smallest absolute tolerance, per unit of the states' scale ``S``: the solvers weight a
-#: state's error by ``1 / (atol + rtol |x|)`` and square it (scipy's and CVODES' RMS norms,
-#: LSODA's first-step estimate); at a state that is 0 (the dissipation quadratures start
-#: there, a regulation loop's states decay to it) an error as large as ``S`` squared
-#: overflows float64 once ``S / atol`` exceeds ``sqrt(DBL_MAX)`` = 1.34e154, and the solver
-#: steps to NaN. Measured (Section V, scipy): the runs fail below ``1.0e-159 S`` for
-#: ``S`` = 2.5e-3, 2.5 and 2.5e3 alike; the floor ``S / sqrt(DBL_MAX)`` (with ``S`` at
-#: least 1) keeps a factor 7e4 from it
-ATOL_MIN = 1.0 / math.sqrt(np.finfo(float).max)
+#: the smallest absolute tolerance, per unit of the states' scale ``S`` (time in s): a state
+#: at 0 (an MRAC loop from x0 = 0, the dissipation quadratures, a regulation loop's decayed
+#: states) has its error controlled by atol alone, and a solver starting at order 1 takes
+#: steps ``h = sqrt(2 atol / |x''|)``, about ``sqrt(2 atol / S)`` s; below ``2 eps^2 S`` that
+#: step is under ``2 eps`` s, what float64 resolves of t near 1 s, and the run stalls
+#: (measured: an MRAC loop from x0 = 0 runs at atol 1e-28 in 2000 right-hand-side calls,
+#: 1e-31 in 30,600, and fails at 1e-34, on either back end). Far below it float64 overflows
+#: too: the solvers square ``error / (atol + rtol |x|)``, infinite once
+#: ``S / atol > sqrt(DBL_MAX)`` (Section V on scipy fails below 1e-159 S)
+ATOL_MIN = 2.0 * np.finfo(float).eps ** 2
 #: above this a step may be 1 % wrong: the dissipation check and the decay fit lose meaning
 RTOL_MAX = 1e-2
 #: the states decay to 0: an absolute tolerance above this lets the solver ignore them
@@ -611,28 +612,31 @@ RTOL_WHY = ("a relative tolerance below 100 eps (float64's eps = 2.2e-16) cannot
 
 def atol_why(scale: float) -> str:
     """Why an ``atol`` below ``scale * ATOL_MIN`` cannot work (the float64 reason)."""
-    return (f"the solvers square each state's error over (atol + rtol |x|); at a state that is 0 "
-            f"an error of the states' scale ({scale:.3g}) over such an atol exceeds "
-            "sqrt(DBL_MAX) = 1.34e154, its square overflows float64 and the solver steps to NaN")
+    return (f"a state at 0 has its error controlled by atol alone, and the solver's first "
+            f"steps are about sqrt(2 atol / S) s for states of scale S = {scale:.3g}; below "
+            "2 eps^2 S (float64's eps = 2.2e-16) that step is shorter than float64 resolves of "
+            "t near 1 s and the run stalls (further below, the squared error over atol "
+            "overflows)")
 
 
 def check_atol_scale(atol, X0) -> None:
     """Refuse an ``atol`` below the float64 floor for states of the scale of ``X0``.
 
-    The floor is :math:`\\max(1, \\|X_0\\|_\\infty) / \\sqrt{\\mathrm{DBL\\_MAX}}` (see
+    The floor is :math:`2 \\varepsilon^2 \\max(1, \\|X_0\\|_\\infty)` (see
     :data:`ATOL_MIN`); ``atol=None`` (the back end's own) passes.
 
     Examples
     --------
     >>> from adaptivebook.core.validation import check_atol_scale
-    >>> check_atol_scale(1e-150, [1e3, 0.0])
-    >>> check_atol_scale(1e-150, [1e6, 0.0])
+    >>> check_atol_scale(1e-20, [1e3, 0.0])
+    >>> check_atol_scale(1e-30, [1e6, 0.0])
     Traceback (most recent call last):
     ...
-    adaptivebook.core.validation.InputError: atol=1e-150 must be >= 7.46e-149 for states of \
-the scale of x0 (1e+06): the solvers square each state's error over (atol + rtol |x|); at a \
-state that is 0 an error of the states' scale (1e+06) over such an atol exceeds \
-sqrt(DBL_MAX) = 1.34e154, its square overflows float64 and the solver steps to NaN
+    adaptivebook.core.validation.InputError: atol=1e-30 must be >= 9.86e-26 for states of the \
+scale of x0 (1e+06): a state at 0 has its error controlled by atol alone, and the solver's \
+first steps are about sqrt(2 atol / S) s for states of scale S = 1e+06; below 2 eps^2 S \
+(float64's eps = 2.2e-16) that step is shorter than float64 resolves of t near 1 s and the \
+run stalls (further below, the squared error over atol overflows)
     """
     if atol is None:
         return
