@@ -125,3 +125,37 @@ def test_a_run_that_exhausts_its_budget_names_the_gain_at_the_start():
         with pytest.raises(ab.SimulationError, match=r"right-hand-side calls.*fastest rate at "
                                                      r"the start is about 1.87e\+06 1/s"):
             ab.simulate(loop, tf=2.0, x0=[-0.7, 2.14, 2.73], max_rhs_per_segment=200)
+
+
+def test_a_budget_failure_names_the_gain_even_when_moderate():
+    """Found by benchmarks/property_claims.py: kappa = 3.8e4 at the origin, and the failure said
+    only "Radau failed ... Required step size is less than spacing between numbers"."""
+    theta = ab.paper.THETA
+    wing = ab.wingrock_system()
+    ctrl = ab.theorem2_controller(wing, lam=0.1, delta=theta.radius() * 2.43, k=14.7,
+                                  Gamma=0.1)
+    loop = ab.closed_loop(wing.plant(theta=theta, b=ab.wingrock_b(offset=-2.0), name="plant"),
+                          ctrl)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(ab.SimulationError, match=r"fastest rate at the start is about "
+                                                     r"3.8e\+04 1/s \(the final gain kappa"):
+            ab.simulate(loop, tf=4.0, x0=[-2.593, -2.593], max_rhs_per_segment=1000)
+
+
+def test_the_certificate_does_not_refuse_round_off_of_v():
+    """Found by benchmarks/property_claims.py: a Theorem 1 run from x0 ~ 1e-8 was refused, its
+    identity failing by 4.0e-16 (V moved by 2.4e-12) where V ~ 3 is resolved to 7e-16."""
+    import sympy as sp
+
+    x1, x2, x3 = sp.symbols("x1:4")
+    s3 = ab.StrictFeedback([x1, x2, x3], [[0], [0], [sp.sin(x3)]])
+    theta = ab.Switching([0.8], relative=0.2, omega=3.0)
+    ctrl = ab.theorem1_controller(s3, lam=0.1, delta=theta.radius() * 2.56, k=10.0,
+                                  Gamma=0.1, rho_hat0=-0.3)
+    loop = ab.closed_loop(s3.plant(theta=theta, b=ab.wingrock_b(offset=-1.5, amplitude=0.3),
+                                   name="plant"), ctrl)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = ab.simulate(loop, tf=2.0, x0=[1e-8, 0.0, 0.0])
+    assert ab.analysis.dissipation(res).relative_margin <= 1e-6

@@ -358,7 +358,10 @@ class Law:
                     64 * np.finfo(float).eps * float(np.max(np.abs(V))), np.finfo(float).tiny)
         # loose tolerances asked for explain proportionally more
         tol = max(self.CERTIFICATE_TOL, 100.0 * float(np.max(getattr(res, "rtol", 0.0))))
-        if math.isfinite(d.margin) and d.margin <= tol * scale:
+        # a margin at the round-off of V itself is no failure, whatever the terms moved (a
+        # run from x0 = 0 moves V by 2e-12 while V = 3.2 is resolved to 7e-16)
+        floor = 64 * np.finfo(float).eps * float(np.max(np.abs(V)))
+        if math.isfinite(d.margin) and d.margin <= max(tol * scale, floor):
             return ""
         return (f"the run's own dissipation identity fails by {d.margin:.3g} "
                 f"({d.margin / scale:.3g} of how much the identity's terms move, "

@@ -391,9 +391,10 @@ class _Law(GraphLaw):
             f"{STIFF_RATE:.0e} 1/s no tolerance of double precision resolves it (start nearer "
             "the origin, or lower k or delta, or raise eps_psi)")
 
-        if not stiff and rate is not None and rate > SLOW_RATE:  # a failure names it too
-            stiff = (f"; the loop's fastest rate at the start is about {rate:.3g} 1/s ({src}): "
-                     "start nearer the origin, or lower k or delta, or raise eps_psi")
+        if not stiff and rate is not None and rate > 0:  # a failure names the gain too
+            stiff = f"; the loop's fastest rate at the start is about {rate:.3g} 1/s ({src})" + (
+                ": start nearer the origin, or lower k or delta, or raise eps_psi"
+                if rate > SLOW_RATE else "")
 
         def why(t):
             if t is None:
