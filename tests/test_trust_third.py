@@ -159,3 +159,21 @@ def test_the_certificate_does_not_refuse_round_off_of_v():
         warnings.simplefilter("ignore")
         res = ab.simulate(loop, tf=2.0, x0=[1e-8, 0.0, 0.0])
     assert ab.analysis.dissipation(res).relative_margin <= 1e-6
+
+
+@pytest.mark.parametrize("backend", ["scipy", "sundials"])
+def test_the_loosest_accepted_atol_runs(backend):
+    """Found by the fuzz: atol = 1e-4 (accepted) on III-A broke the certificate by 1.6e-4 of
+    the identity's terms, which only rtol was allowed to explain."""
+    loop = ab.closed_loop(ab.scalar_system().plant(theta=1.0, b=1.0),
+                          ab.example_a_controller(lam=1.0))
+    res = ab.simulate(loop, 1.0, [2.0], atol=v.ATOL_MAX, backend=backend)
+    assert res.atol == v.ATOL_MAX and np.all(np.isfinite(res.states))
+
+
+@pytest.mark.parametrize("value", [np.longdouble(1e-10), np.float32(1e-10), np.array(1e-10)])
+def test_a_tolerance_of_another_float_type_runs_as_the_number(value):
+    """Found by the fuzz: np.longdouble reached LSODA ("Cannot cast scalar from float128")."""
+    res = ab.simulate(ab.paper.section5_loops(which=("Theorem2",))["Theorem2"], 0.1,
+                      ab.paper.X0, backend="scipy", atol=value, rtol=value)
+    assert type(res.atol) is float and res.atol == pytest.approx(1e-10, rel=1e-7)

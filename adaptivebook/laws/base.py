@@ -356,8 +356,12 @@ class Law:
         V = np.asarray(d.V, float)
         scale = max(float(np.sum(np.abs(np.diff(V)))), float(d.dissipated),
                     64 * np.finfo(float).eps * float(np.max(np.abs(V))), np.finfo(float).tiny)
-        # loose tolerances asked for explain proportionally more
-        tol = max(self.CERTIFICATE_TOL, 100.0 * float(np.max(getattr(res, "rtol", 0.0))))
+        # loose tolerances asked for explain proportionally more: rtol, and atol per unit of
+        # the states' scale (atol 1e-4 on III-A from x0 = 2 broke the identity by 1.6e-4)
+        states = np.abs(np.asarray(res.states, float))
+        size = float(np.max(states)) if states.size and np.all(np.isfinite(states)) else 0.0
+        tol = max(self.CERTIFICATE_TOL, 100.0 * float(np.max(getattr(res, "rtol", 0.0))),
+                  100.0 * float(np.max(getattr(res, "atol", 0.0))) / max(size, 1e-300))
         # a margin at the round-off of V itself is no failure, whatever the terms moved (a
         # run from x0 = 0 moves V by 2e-12 while V = 3.2 is resolved to 7e-16)
         floor = 64 * np.finfo(float).eps * float(np.max(np.abs(V)))

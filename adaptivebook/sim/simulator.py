@@ -330,6 +330,8 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
                    fallback=fallback, progress=progress, t0=t0, fast=fast, max_step=max_step,
                    quadratures=quadratures, backend=backend)
     tf, t0, x0, backend = check_run(loop, tf, x0, options)
+    # checked: the numbers they mean (a float128, a Fraction or a 0-d array reached LSODA)
+    rtol, atol = (None if tol is None else float(tol) for tol in (rtol, atol))
     wall0 = _time.perf_counter()
     asked = dict(rtol=rtol, atol=atol)  # the dispatch reports the tolerances that ran
     # 1. the loop, its law and the params in effect
