@@ -257,7 +257,11 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
     rtol, atol : float, optional
         Solver tolerances; ``None``: the back end's own (scipy 1e-9, 1e-14;
         sundials 1e-11, 1e-18, ``integration.sundials.DEFAULT_TOLERANCES``; equal
-        numbers are not equal accuracy on the two).
+        numbers are not equal accuracy on the two), or the law's own where those do not
+        meet its claims (``Law.default_tolerances``: the exact Nussbaum tracking law). Refused
+        before the run: ``rtol`` below 100 eps and ``atol`` below
+        :math:`2\\varepsilon^2 \\max(1, |x_0|)` (``validation.RTOL_MIN``, ``ATOL_MIN``: float64
+        cannot meet them).
         The states fall to 1e-13 by 10 s in Section V, so the default ``atol``
         is tiny: the error control is relative in effect. ``res.rtol`` and
         ``res.atol`` hold the ones used.
