@@ -242,6 +242,23 @@ class Law:
         """Which quantity of the law is not finite at this point, and why ("" unknown)."""
         return ""
 
+    def default_tolerances(self, backend: str):
+        """``(rtol, atol)`` this law runs with on ``backend`` when ``simulate`` is given none,
+        for a law whose claims the back end's own defaults
+        (``integration.sundials.DEFAULT_TOLERANCES``) do not meet; ``None``: the back end's.
+
+        A tolerance given to ``simulate`` always wins; ``res.rtol``/``res.atol`` say which ran.
+
+        Examples
+        --------
+        >>> import adaptivebook as ab
+        >>> ctrl = ab.theorem2_controller(ab.wingrock_system(), lam=0.6, delta=0.6, k=1,
+        ...                               Gamma=1e-3)
+        >>> ab.controller_info(ctrl)["core"].default_tolerances("sundials") is None
+        True
+        """
+        return None
+
     def stiffness(self, params: dict, x0=None):
         """``(rate, why)``: the loop's fastest rate this law brings (1/s) and where it comes
         from, before the run (``(None, "")``: no estimate)."""
@@ -339,9 +356,16 @@ class Law:
         V = np.asarray(d.V, float)
         scale = max(float(np.sum(np.abs(np.diff(V)))), float(d.dissipated),
                     64 * np.finfo(float).eps * float(np.max(np.abs(V))), np.finfo(float).tiny)
-        # loose tolerances asked for explain proportionally more
-        tol = max(self.CERTIFICATE_TOL, 100.0 * float(np.max(getattr(res, "rtol", 0.0))))
-        if math.isfinite(d.margin) and d.margin <= tol * scale:
+        # loose tolerances asked for explain proportionally more: rtol, and atol per unit of
+        # the states' scale (atol 1e-4 on III-A from x0 = 2 broke the identity by 1.6e-4)
+        states = np.abs(np.asarray(res.states, float))
+        size = float(np.max(states)) if states.size and np.all(np.isfinite(states)) else 0.0
+        tol = max(self.CERTIFICATE_TOL, 100.0 * float(np.max(getattr(res, "rtol", 0.0))),
+                  100.0 * float(np.max(getattr(res, "atol", 0.0))) / max(size, 1e-300))
+        # a margin at the round-off of V itself is no failure, whatever the terms moved (a
+        # run from x0 = 0 moves V by 2e-12 while V = 3.2 is resolved to 7e-16)
+        floor = 64 * np.finfo(float).eps * float(np.max(np.abs(V)))
+        if math.isfinite(d.margin) and d.margin <= max(tol * scale, floor):
             return ""
         return (f"the run's own dissipation identity fails by {d.margin:.3g} "
                 f"({d.margin / scale:.3g} of how much the identity's terms move, "

@@ -259,7 +259,11 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
     rtol, atol : float, optional
         Solver tolerances; ``None``: the back end's own (scipy 1e-9, 1e-14;
         sundials 1e-11, 1e-18, ``integration.sundials.DEFAULT_TOLERANCES``; equal
-        numbers are not equal accuracy on the two).
+        numbers are not equal accuracy on the two), or the law's own where those do not
+        meet its claims (``Law.default_tolerances``: the exact Nussbaum tracking law). Refused
+        before the run: ``rtol`` below 100 eps and ``atol`` below
+        :math:`2\\varepsilon^2 \\max(1, |x_0|)` (``validation.RTOL_MIN``, ``ATOL_MIN``: float64
+        cannot meet them).
         The states fall to 1e-13 by 10 s in Section V, so the default ``atol``
         is tiny: the error control is relative in effect. ``res.rtol`` and
         ``res.atol`` hold the ones used.
@@ -405,12 +409,12 @@ def simulate_batch(jobs, progress: bool = False, record: bool = False) -> list:
         if not isinstance(r, Exception) and r.first == "native":
             o = r.opts
             key = (native.design_key(r.fused, r.cuts[0], r.cuts[1], r.fused.nout > r.fused.nx),
-                   o["rtol"], o["atol"], o["n_points"], o["max_rhs_per_segment"])
+                   r.run_tol, o["n_points"], o["max_rhs_per_segment"])
             groups.setdefault(key, []).append(i)
     for idx in groups.values():
         rs = [preps[i] for i in idx]
         o = rs[0].opts
-        rt, at = _sundials.tolerances("native", o["rtol"], o["atol"])
+        rt, at = rs[0].run_tol
         t_start = _time.perf_counter()
         try:
             got = native.integrate_batch([(r.fused, r.X0, r.cuts) for r in rs], rtol=rt,
@@ -464,6 +468,8 @@ def _prepare(loop, tf, x0, params, options, xr0, theta_l, b_l, xm0):
                                                     o["dense_per_step"], o["max_step"])
     t0, fast, quadratures = o["t0"], o["fast"], o["quadratures"]
     tf, t0, x0, backend = check_run(loop, tf, x0, dict(o))
+    # checked: the numbers they mean (a float128, a Fraction or a 0-d array reached LSODA)
+    rtol, atol = (None if tol is None else float(tol) for tol in (rtol, atol))
     wall0 = _time.perf_counter()
     asked = dict(rtol=rtol, atol=atol)  # the dispatch reports the tolerances that ran
     # 1. the loop, its law and the params in effect
@@ -511,11 +517,22 @@ def _prepare(loop, tf, x0, params, options, xr0, theta_l, b_l, xm0):
     rhs_obj, path, path_why = _route(loop, law, params, quadratures, claims, fast)
     fused = rhs_obj if path == "fused" else None
     law_why = law.flip_expected(cparams, sig.get("b"), t0) if law else ""
+    # the tolerances: the given ones, else the law's own default for the back end that runs
+    # first (Law.default_tolerances), else that back end's; scipy's likewise for a fallback
+    first = _sundials.plan(backend, fused, method, dense_per_step, max_step, law_why)[0]
+    run_tol = _tolerances(law, first, rtol, atol)
+    scipy_tol = _tolerances(law, "scipy", rtol, atol)
+    _validation.check_atol_scale(run_tol[1], X0)
     why = _no_why
     first, why_first = _sundials.plan(backend, fused, method, dense_per_step, max_step, law_why)
+    # the tolerances: the given ones, else the law's own default for the back end that runs
+    # first (Law.default_tolerances), else that back end's; scipy's likewise for a fallback
+    run_tol = _tolerances(law, first, rtol, atol)
+    scipy_tol = _tolerances(law, "scipy", rtol, atol)
+    _validation.check_atol_scale(run_tol[1], X0)
     if law:  # the law's horizon, at the tolerances of the back end that runs first
-        why = law.horizon(cparams, t0, tf, x0, *_sundials.tolerances(first, rtol, atol),
-                          loop=loop, X0=X0)
+        why = law.horizon(cparams, t0, tf, x0, *run_tol, loop=loop, X0=X0)
+    own = law is not None and (rtol is None or atol is None) and law.default_tolerances(first)
     n_loop = X0.size
     nq = rhs_obj.nout - n_loop
     X0 = np.concatenate([X0, np.zeros(nq)])
@@ -528,20 +545,23 @@ def _integrate(r):
     o = r.opts
     loop, rhs_obj, X0, cuts = r.loop, r.rhs_obj, r.X0, r.cuts
     return _sundials.dispatch(
-        o["backend"], r.fused, X0, cuts, lambda rtol, atol: integrate(
-            loop, rhs_obj, X0, cuts, method=o["method"], rtol=rtol, atol=atol,
+        o["backend"], r.fused, X0, cuts, lambda _rtol, _atol: integrate(
+            loop, rhs_obj, X0, cuts, method=o["method"], rtol=r.scipy_tol[0],
+            atol=r.scipy_tol[1],
             n_points=o["n_points"], dense_per_step=o["dense_per_step"],
             max_rhs_per_segment=o["max_rhs_per_segment"], fallback=o["fallback"],
             progress=o["progress"], max_step=o["max_step"], why=r.why,
             peak=peak_of(loop, rhs_obj, r.n_loop) if r.law else None),
-        method=o["method"], rtol=o["rtol"], atol=o["atol"], n_points=o["n_points"],
+        method=o["method"], rtol=r.run_tol[0] if r.own else r.rtol,
+        atol=r.run_tol[1] if r.own else r.atol, n_points=o["n_points"],
         max_step=o["max_step"], max_steps=o["max_rhs_per_segment"], progress=o["progress"],
         dense_per_step=o["dense_per_step"], law_why=r.law_why)
 
 
 def _finish(r, integrated):
     """Steps 7-8 of :func:`simulate`: trajectory checks, outputs, the run's certificate."""
-    (T, XS, seg_of, segs, nfev), ran, reason, (rtol, atol, ran_method) = integrated
+    (T, XS, seg_of, segs, nfev), ran, reason, (r_ran, a_ran, ran_method) = integrated
+    rtol, atol = r.scipy_tol if ran == "scipy" else (r_ran, a_ran)
     loop, law, why, n_loop, nq, o = r.loop, r.law, r.why, r.n_loop, r.nq, r.opts
     backend, asked = o["backend"], r.asked
     if r.fused is None and r.path_why and ran == "scipy" and backend != "scipy":
@@ -588,6 +608,16 @@ def _finish(r, integrated):
 
 def _no_why(t):
     return ""
+
+
+def _tolerances(law, backend, rtol, atol):
+    """``(rtol, atol)`` on ``backend``: the given ones, else the law's own default for that
+    back end (``Law.default_tolerances``), else the back end's
+    (``integration.sundials.DEFAULT_TOLERANCES``)."""
+    own = law.default_tolerances(backend) if law is not None else None
+    if own:
+        return (own[0] if rtol is None else rtol), (own[1] if atol is None else atol)
+    return _sundials.tolerances(backend, rtol, atol)
 
 
 def _initial_state(loop, law, x0, cparams, xr0) -> np.ndarray:
