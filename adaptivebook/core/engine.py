@@ -124,6 +124,28 @@ def from_sympy(expr, mapping: dict):
     return conv(sp.sympify(expr, strict=True))  # strict: text is never evaluated
 
 
+def content_hash(*items) -> str:
+    """A short hash of numbers, strings and CasADi Functions: a cache key by content.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from adaptivebook.core.engine import content_hash
+    >>> content_hash(np.eye(2), "a") == content_hash(np.eye(2), "a") != content_hash("a")
+    True
+    """
+    h = hashlib.sha1()
+    for item in items:
+        if isinstance(item, ca.Function):
+            h.update(item.serialize().encode())
+        elif isinstance(item, np.ndarray):
+            h.update(str(item.dtype).encode() + str(item.shape).encode() + item.tobytes())
+        else:
+            h.update(repr(item).encode())
+        h.update(b"|")
+    return h.hexdigest()[:20]
+
+
 def compiler() -> str | None:
     """The C compiler used for compiled functions (``$CC``, ``gcc``, ``cc``), or None."""
     key = (os.environ.get("CC"), os.environ.get("PATH"))
@@ -218,7 +240,7 @@ def _load(name: str, data: bytes) -> ca.Function:
     return private_copy(name, data, lambda path: ca.external(name, path))
 
 
-def _probe_inputs(f: ca.Function) -> list:
+def probe_inputs(f: ca.Function) -> list:
     """Deterministic inputs in (0.2, 0.9), the same for the graph and its library."""
     out = []
     for i in range(f.n_in()):
@@ -236,7 +258,7 @@ def _works(f: ca.Function, data: bytes) -> tuple[ca.Function | None, str]:
     """
     try:
         lib = _load(f.name(), data)
-        args = _probe_inputs(f)
+        args = probe_inputs(f)
         got, want = lib.call(args), f.call(args)
     except Exception as err:  # noqa: BLE001 - casadi raises RuntimeError; anything is "no"
         return None, f"it does not load ({str(err).strip().splitlines()[0][:120]})"

@@ -22,7 +22,7 @@ integrates every segment of a run (:func:`integrate`) or every run of a batch
   the dispatcher integrates it with CVODES instead, saying why.
 * True peaks as on CVODES: total-variation bounds on each sample interval, and
   the intervals that could hide a larger :math:`|u|` or :math:`|x_i|` integrated again
-  on a finer grid (``sundials._refine_peaks`` with this back end's pieces).
+  on a finer grid (``compiled.refine_peaks`` with this back end's pieces).
 """
 
 from __future__ import annotations
@@ -36,16 +36,16 @@ import casadi as ca
 import numpy as np
 
 from ..core import engine
-from . import sundials as _sundials
-from .sundials import PEAK_RTOL, LoopExpressions, Unavailable, _refine_peaks
+from .compiled import PEAK_RTOL, LoopExpressions, Unavailable, refine_peaks
 
 __all__ = ["DEFAULT_TOLERANCES", "MAX_STEPS", "available", "integrate", "integrate_batch",
            "design", "design_key", "Unavailable"]
 
 #: ``(rtol, atol)`` of the native back end when ``simulate`` is given none (the error of
-#: every step, in the largest component, below ``atol + rtol |y|``; the numbers and why
-#: they are these: ``sundials.DEFAULT_TOLERANCES``)
-DEFAULT_TOLERANCES = _sundials.DEFAULT_TOLERANCES["native"]
+#: every step, in the largest component, below ``atol + rtol |y|``): at least as accurate
+#: as CVODES' defaults on the final states and the dissipation identity of every loop of
+#: benchmarks/bench_backends.py (benchmarks/RESULTS.md (j))
+DEFAULT_TOLERANCES = (1e-10, 1e-18)
 #: accepted plus rejected steps per segment before the run is handed to CVODES
 MAX_STEPS = 200_000
 #: compiler flags (-O2: the integrator's loops; the graph's straight-line code is the same)
@@ -105,7 +105,7 @@ def _checked(f: ca.Function, ny: int):
             lib = engine.private_copy("ab_native", data, lambda path: _Library(ctypes.CDLL(path)))
         except (OSError, AttributeError) as err:
             return None, f"it does not load ({str(err)[:120]})"
-        args = [np.asarray(a, float).ravel() for a in engine._probe_inputs(f)]
+        args = [np.asarray(a, float).ravel() for a in engine.probe_inputs(f)]
         want = [np.asarray(v, float).ravel() for v in f.call([ca.DM(a) for a in args])]
         dy, u = np.zeros(ny), np.zeros(1)
         rc = lib.probe(float(args[0][0]), _ptr(args[1]), _ptr(args[2]), _ptr(dy), _ptr(u))
@@ -299,7 +299,7 @@ def _finish(d, fused, run, pars, opts, peak_rtol):
     (``fused.computed_outputs``) for ``outputs_many`` to return.
     """
     times, states, tvs, us, segs = run
-    extra, n_ref = _refine_peaks(d, times, states, tvs, pars, None, opts, peak_rtol, us)
+    extra, n_ref = refine_peaks(d, times, states, tvs, pars, None, opts, peak_rtol, us)
     for k, n in n_ref.items():
         segs[k]["nfev"] += n
     T = np.concatenate(times)

@@ -56,6 +56,8 @@ import casadi as ca
 import numpy as np
 
 from ..core import engine
+from . import native
+from .compiled import PEAK_RTOL, LoopExpressions, Unavailable, refine_peaks, signal_name
 
 __all__ = ["BACKENDS", "DEFAULT_TOLERANCES", "check_backend", "plan", "tolerances",
            "unsupported", "integrate", "dispatch", "Unavailable", "PEAK_RTOL"]
@@ -70,25 +72,13 @@ BACKENDS = ("scipy", "sundials", "native", "auto")
 #: error in the 1e-12 tail of Section V is set by atol (x(10): 3-9e-4 relative at 1e-16,
 #: 4e-6 at 1e-18)
 DEFAULT_TOLERANCES = {"scipy": (1e-9, 1e-14), "sundials": (1e-11, 1e-18),
-                      "native": (1e-10, 1e-18)}
-#: peaks are refined until no sample interval can hide a value this much above the maximum
-PEAK_RTOL = 1e-6
-#: sub-intervals of one refinement step
-_SUB = 32
-#: refinement rounds at most (32^8 ~ 1e12: from a 5 ms sample interval to ~5 fs)
-_LEVELS = 8
-#: intervals refined per round at most (the largest bounds first)
-_MAX_CAND = 64
+                      "native": native.DEFAULT_TOLERANCES}
 #: segment integrators kept per loop design
 _KEEP = 2048
 #: DAE graphs of at least this many instructions run as compiled C when a compiler exists
 #: (measured: the n = 4 design, 1,784 instructions, 2.1x faster; Section V, 184, and the
 #: n = 3 design, 318, no faster; gcc 0.1-0.4 s once, cached on disk)
 COMPILE_MIN = 1000
-
-
-class Unavailable(Exception):
-    """The compiled back end cannot run this loop (the message says why)."""
 
 
 def check_backend(backend) -> str:
@@ -110,10 +100,6 @@ def check_backend(backend) -> str:
     return backend
 
 
-def _name(sig) -> str:
-    return getattr(sig, "label", None) or type(sig).__name__
-
-
 def unsupported(fused) -> str | None:
     """Why a fused loop cannot run compiled (``None``: it can).
 
@@ -127,96 +113,10 @@ def unsupported(fused) -> str | None:
         if own is not None and own():
             return own()
         if seg is None or seg(0.0, 1.0) is None:
-            return (f"{_name(sig)}(t) ({type(sig).__name__}) is a Python function without an "
+            return (f"{signal_name(sig)}(t) ({type(sig).__name__}) is a Python function without an "
                     "expression of t; give an adaptivebook signal (Constant, Switching, "
                     "wingrock_b, SineNoise, SquareWave) to integrate in compiled code")
     return None
-
-
-class LoopExpressions:
-    """A fused loop on one segment as expressions of ``t``, its states and one vector ``p``.
-
-    ``p`` holds the loop's numbers (params, constants, the inputs that do not vary
-    on a segment) and then each signal's segment numbers (``Signal.segment_numbers``),
-    so every back end that compiles the loop takes a run's segment as one vector.
-    Sets ``t``, ``x``, ``p``, ``ode`` (:math:`\\dot x`), ``dq`` (the two dissipation
-    integrands), ``u``, ``tv`` (:math:`|\\dot u|` and :math:`|\\dot x_i|`, whose integrals
-    bound the peaks between samples), ``nx``, ``np`` and ``u_fn``.
-    """
-
-    def __init__(self, fused, ta, tb, quad: bool):
-        g = fused.fn.graph
-        nx = fused.nx
-        n_in = fused.fn.n_in
-        self.nx, self.n_rest = nx, n_in - 1 - nx
-        self.quad = quad
-        t = ca.SX.sym("t")
-        x = ca.SX.sym("x", nx)
-        rest = ca.SX.sym("rest", self.n_rest)
-        entries = [rest[j] for j in range(self.n_rest)]
-        zs = []
-        self.sizes = []  # numbers of each signal slot (the signals themselves vary by run)
-        for start, sig in fused.signal_slots():
-            nums = np.asarray(sig.segment_numbers(ta, tb), float).ravel()
-            z = ca.SX.sym("z", nums.size)
-            expr = sig.segment_sx(t, z)
-            j0 = start - 1 - nx
-            for m, e in enumerate(expr):
-                entries[j0 + m] = e
-            zs.append(z)
-            self.sizes.append(nums.size)
-        p = ca.vertcat(rest, *zs)
-        self.np = p.numel()
-        out = g(ca.vertcat(t, x, *entries))
-        self.t, self.x, self.p = t, x, p
-        self.entries = entries  # the graph's inputs after x, signals as expressions of t
-        self.ode = out[:nx]
-        self.dq = out[nx:nx + 2]
-        u = self.u = out[nx + 2]
-        du = ca.jtimes(u, ca.vertcat(t, x), ca.vertcat(1, self.ode))
-        self.tv = ca.vertcat(ca.fabs(du), ca.fabs(self.ode))  # total variation of u and states
-        self.nq = 2 if quad else 0
-        self.nxa = nx + self.nq  # the states integrated: loop, then the two integrands
-        self.u_fn = engine.Function._from_casadi(ca.Function("u", [ca.vertcat(t, x, p)], [u]))
-        #: the factor on an integrated total variation that keeps the peak bound an upper
-        #: bound (1 for CVODES' quadratures; the native back end sets its own)
-        self.tv_safety = 1.0
-        fm = self.u_fn.graph.map(_SUB + 1)
-        self._ref_in = np.zeros((_SUB + 1) * (1 + nx + self.np))
-        self._ref_out = np.zeros(_SUB + 1)
-        self._ref_buf, self._ref_trig = fm.buffer()
-        self._ref_buf.set_arg(0, memoryview(self._ref_in))
-        self._ref_buf.set_res(0, memoryview(self._ref_out))
-        self._ref_fm = fm
-
-    def u_at(self, ts, xs, p) -> np.ndarray:
-        """The controller's u at samples ``ts`` (states ``xs``, numbers ``p``), shape (1, T).
-
-        ``p`` is one vector (all samples on one segment) or one column per sample.
-        """
-        P = p if p.ndim == 2 else np.broadcast_to(p[:, None], (p.size, ts.size))
-        return self.u_fn.many(np.vstack([ts[None, :], xs, P]))
-
-    def u_ref(self, ts, xs, p) -> np.ndarray:
-        """:meth:`u_at` on the ``_SUB + 1`` points of one refinement (one mapped call)."""
-        cols = self._ref_in.reshape(_SUB + 1, -1)
-        cols[:, 0] = ts
-        cols[:, 1:1 + self.nx] = xs.T
-        cols[:, 1 + self.nx:] = p[None, :]
-        self._ref_trig()
-        return self._ref_out[None, :].copy()
-
-    def numbers(self, fused, ta, tb) -> np.ndarray:
-        """The parameter vector of segment ``(ta, tb)``: the buffer, then the signals' numbers."""
-        fused.start_segment(ta, tb)
-        parts = [fused.fn.inbuf[1 + self.nx:]]
-        # this run's signals (the design is shared by every loop of the same structure)
-        for (_, sig), size in zip(fused.signal_slots(), self.sizes):
-            nums = np.asarray(sig.segment_numbers(ta, tb), float).ravel()
-            if nums.size != size:  # pragma: no cover - the design key holds the sizes
-                raise Unavailable(f"{_name(sig)}(t) changed its number of segment values")
-            parts.append(nums)
-        return np.concatenate(parts)
 
 
 class _Design(LoopExpressions):
@@ -408,7 +308,7 @@ def integrate(fused, X0, cuts, *, rtol=1e-11, atol=1e-18, n_points=2001, max_ste
                   f"rhs calls = {nfev}", end="", file=_sys.stderr, flush=True)
     if progress:
         print(file=_sys.stderr)
-    extra, n_ref = _refine_peaks(d, times, states, tvs, pars, okey, opts, peak_rtol)
+    extra, n_ref = refine_peaks(d, times, states, tvs, pars, okey, opts, peak_rtol)
     for k, n in n_ref.items():  # a refinement's calls count in its segment
         segs[k]["nfev"] += n
         nfev += n
@@ -424,68 +324,6 @@ def integrate(fused, X0, cuts, *, rtol=1e-11, atol=1e-18, n_points=2001, max_ste
         T, XS, SO = (np.concatenate([T, te])[order], np.concatenate([XS, xe], axis=1)[:, order],
                      np.concatenate([SO, ke])[order])
     return T, XS, SO, segs, nfev
-
-
-def _bounds(s, tv):
-    """Upper bounds of ``|s|`` on each sample interval from its ends and total variation."""
-    a = np.abs(s)
-    return 0.5 * (a[..., :-1] + a[..., 1:] + tv)
-
-
-def _refine_peaks(d, times, states, tvs, pars, okey, opts, peak_rtol, us=None):
-    """Re-integrate the sample intervals that can hide a larger |u| or |x_i| (module doc).
-
-    ``us``: u at the samples of each segment, if the integrator gave it.
-    """
-    nx = d.nx
-    # the tracked signals at the samples: u, then the states
-    if us is None:
-        sizes = [ts.size for ts in times]
-        P = np.hstack([np.broadcast_to(p[:, None], (p.size, n)) for p, n in zip(pars, sizes)])
-        U = d.u_at(np.concatenate(times), np.hstack([xs[:nx] for xs in states]), P)[0]
-        us = np.split(U, np.cumsum(sizes)[:-1])
-    vals = [np.vstack([u[None, :], xs[:nx]]) for u, xs in zip(us, states)]
-    peak = np.max(np.abs(np.concatenate(vals, axis=1)), axis=1)
-    # candidate intervals: (segment, start, length, state at the start)
-    cand = []
-    for k, (ts, xs, v, tv) in enumerate(zip(times, states, vals, tvs)):
-        excess = np.max(_bounds(v, d.tv_safety * tv) / np.maximum(peak[:, None], 1e-300), axis=0)
-        for j in np.flatnonzero(excess > 1 + peak_rtol):
-            cand.append((excess[j], k, ts[j], ts[j + 1] - ts[j], xs[:, j]))
-    cand = [c[1:] for c in sorted(cand, key=lambda c: -c[0])[:_MAX_CAND]]
-    extra, nfev = [], {}
-    if not cand:
-        return extra, nfev
-    F = d.pieces(_SUB, okey, opts)
-    frac = np.arange(1, _SUB + 1) / _SUB
-    for _level in range(_LEVELS):
-        found = []
-        done = F([(xa, a, h, pars[k], f"the refinement [{a:.9g}, {a + h:.9g}] s")
-                  for k, a, h, xa in cand])
-        for (k, a, h, xa), (xf, qf, n, _) in zip(cand, done):
-            p = pars[k]
-            nfev[k] = nfev.get(k, 0) + n
-            ts = a + h * frac
-            ts1 = np.concatenate([[a], ts])
-            x1 = np.hstack([xa[:, None], xf])
-            v = np.vstack([d.u_ref(ts1, x1[:nx], p), x1[:nx]])
-            extra.append((ts[:-1], xf[:, :-1], k))  # the last point is the next sample
-            tv = np.diff(np.hstack([np.zeros((qf.shape[0], 1)), qf]), axis=1)
-            found.append((k, ts1, x1, v, tv, h / _SUB))
-            peak = np.maximum(peak, np.max(np.abs(v), axis=1))
-        cand = []
-        for k, ts, xs, v, tv, hs in found:
-            excess = np.max(_bounds(v, d.tv_safety * tv) / np.maximum(peak[:, None], 1e-300),
-                            axis=0)
-            if hs * _SUB < 1e-15 * max(1.0, abs(ts[0])):
-                continue  # below the resolution of t
-            for j in np.flatnonzero(excess > 1 + peak_rtol):
-                cand.append((excess[j], k, ts[j], hs, xs[:, j]))
-        if not cand:
-            break
-        # the most promising intervals first, a bounded number per round
-        cand = [c[1:] for c in sorted(cand, key=lambda c: -c[0])[:_MAX_CAND]]
-    return extra, nfev
 
 
 def plan(backend, fused, method=None, dense_per_step=None, max_step=math.inf,
@@ -534,8 +372,6 @@ def plan(backend, fused, method=None, dense_per_step=None, max_step=math.inf,
                   if value is not None]
         note = f" ({' and '.join(unused)}: scipy's, not used)" if unused else ""
         if backend in ("auto", "native"):
-            from . import native
-
             no = native.available()
             if no is None:
                 return "native", ("native: Dormand-Prince 5(4) in C on the fused loop graph, "
@@ -577,8 +413,6 @@ def dispatch(backend, fused, X0, cuts, scipy_integrate, *, method=None, rtol=Non
     ends find peaks from total-variation bounds instead). The native step budget
     per segment is 20 ``max_steps`` (explicit steps are cheaper than CVODES' steps).
     """
-    from . import native
-
     first, why = plan(backend, fused, method, dense_per_step, options.get("max_step", math.inf),
                       law_why)
     order = {"native": ("native", "sundials"), "sundials": ("sundials",)}.get(first, ())

@@ -526,7 +526,7 @@ _FLOAT_LOCK = _threading.RLock()
 _TRACE_MAPS: dict = {}
 
 
-class _NoFloat:
+class NoFloat:
     """While tracing: ``float(t)`` (``math.sin(t)`` ...) raises instead of giving NaN.
 
     CasADi turns a symbolic expression into ``nan`` when Python asks for a float;
@@ -559,7 +559,7 @@ class _NoFloat:
         return False
 
 
-def _user_line(err, func) -> str:
+def user_line(err, func) -> str:
     """``file:line: code`` of the last frame of the traceback in the caller's own code."""
     import linecache
     import os
@@ -585,7 +585,7 @@ def _user_line(err, func) -> str:
     return f"{os.path.basename(found[0])}:{found[1]}" + (f": {text}" if text else "")
 
 
-def _short_error(err) -> str:
+def short_error(err) -> str:
     text = str(err).strip()
     lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
     msg = lines[-1] if lines else repr(err)
@@ -597,7 +597,7 @@ def _short_error(err) -> str:
     return f"{type(err).__name__}: {msg}"[:300]
 
 
-def _sx_entries(raw, dim: int, name: str) -> list:
+def sx_entries(raw, dim: int, name: str) -> list:
     import casadi as ca
 
     if isinstance(raw, ca.SX):
@@ -715,16 +715,16 @@ def trace_signal(func: Callable, dim: int, name: str = "signal", times=None):
 
     t = ca.SX.sym("t")
     try:
-        with warnings.catch_warnings(), _NoFloat():
+        with warnings.catch_warnings(), NoFloat():
             warnings.simplefilter("ignore")
             raw = func(t)
     except TraceError:
         raise
     except Exception as err:  # noqa: BLE001 - any failure of the caller's code on a symbol
-        where = _user_line(err, func)
-        raise TraceError(f"{name}(t) cannot be traced: {_short_error(err)}"
+        where = user_line(err, func)
+        raise TraceError(f"{name}(t) cannot be traced: {short_error(err)}"
                          + (f" (at {where})" if where else "")) from None
-    entries = _sx_entries(raw, dim, name)
+    entries = sx_entries(raw, dim, name)
     for e in entries:
         free = ca.symvar(e)
         if any(not ca.is_equal(v, t) for v in free):
@@ -872,7 +872,7 @@ class Custom(Signal):
             else:
                 try:
                     fn, z, jumps = trace_signal(self.func, self.dim, self._name)
-                    from ..sim.fused import content_hash
+                    from ..core.engine import content_hash
 
                     memo = (fn, z, jumps, "traced:" + content_hash(fn))
                 except TraceError as err:

@@ -41,7 +41,6 @@ Examples
 
 from __future__ import annotations
 
-import hashlib
 import math
 
 import casadi as ca
@@ -49,6 +48,7 @@ import control as ct
 import numpy as np
 
 from ..core import engine
+from ..core.engine import content_hash  # noqa: F401 - its name here, as before
 from ..core.params import merged_params
 from ..integration.backends import FusedGraph
 from ..laws.base import GraphLaw, law_of
@@ -57,28 +57,6 @@ from ..model.signals import Constant, Switching
 from ..model.systems import plant_signals
 
 __all__ = ["FusedLoop", "graph_parts", "content_hash"]
-
-
-def content_hash(*items) -> str:
-    """A short hash of numbers, strings and CasADi Functions: a cache key by content.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from adaptivebook.sim.fused import content_hash
-    >>> content_hash(np.eye(2), "a") == content_hash(np.eye(2), "a") != content_hash("a")
-    True
-    """
-    h = hashlib.sha1()
-    for item in items:
-        if isinstance(item, ca.Function):
-            h.update(item.serialize().encode())
-        elif isinstance(item, np.ndarray):
-            h.update(str(item.dtype).encode() + str(item.shape).encode() + item.tobytes())
-        else:
-            h.update(repr(item).encode())
-        h.update(b"|")
-    return h.hexdigest()[:20]
 
 
 def _constant_on_segments(sig) -> bool:
@@ -212,7 +190,7 @@ def _trace_nlsys(sys, params):
     system has none), checked; raises ``TraceError`` naming the line that stopped it."""
     import warnings
 
-    from ..model.signals import TraceError, _NoFloat, _short_error, _sx_entries, _user_line
+    from ..model.signals import NoFloat, TraceError, short_error, sx_entries, user_line
 
     t = ca.SX.sym("t")
     x = ca.SX.sym("x", sys.nstates)
@@ -230,21 +208,21 @@ def _trace_nlsys(sys, params):
             continue
         label = f"'{sys.name}' {what} function"
         try:
-            with warnings.catch_warnings(), _NoFloat():
+            with warnings.catch_warnings(), NoFloat():
                 warnings.simplefilter("ignore")
                 raw = f(t, xs, us, params)
         except Exception as err:  # noqa: BLE001 - the caller's code on symbols
-            where = _user_line(err, f)
-            raise TraceError(f"the {label} cannot be traced: {_short_error(err)}"
+            where = user_line(err, f)
+            raise TraceError(f"the {label} cannot be traced: {short_error(err)}"
                              + (f" (at {where})" if where else "")) from None
-        entries = _sx_entries(raw, size, label)
+        entries = sx_entries(raw, size, label)
         fn = ca.Function(what, [t, x, u], [ca.vertcat(*entries)])
         for tk, xk, uk in pts:
             try:
                 want = np.asarray(f(tk, xk.copy(), uk.copy(), params), float).ravel()
             except Exception as err:  # noqa: BLE001 - the check's point may be outside its domain
                 raise TraceError(f"the {label} could not be checked at t = {tk:g}: "
-                                 f"{_short_error(err)}") from None
+                                 f"{short_error(err)}") from None
             got = np.asarray(fn(tk, xk, uk), float).ravel()
             scale = max(float(np.max(np.abs(want))) if want.size else 0.0, 1e-300)
             if want.shape != got.shape or not np.all(

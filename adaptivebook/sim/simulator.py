@@ -517,12 +517,6 @@ def _prepare(loop, tf, x0, params, options, xr0, theta_l, b_l, xm0):
     rhs_obj, path, path_why = _route(loop, law, params, quadratures, claims, fast)
     fused = rhs_obj if path == "fused" else None
     law_why = law.flip_expected(cparams, sig.get("b"), t0) if law else ""
-    # the tolerances: the given ones, else the law's own default for the back end that runs
-    # first (Law.default_tolerances), else that back end's; scipy's likewise for a fallback
-    first = _sundials.plan(backend, fused, method, dense_per_step, max_step, law_why)[0]
-    run_tol = _tolerances(law, first, rtol, atol)
-    scipy_tol = _tolerances(law, "scipy", rtol, atol)
-    _validation.check_atol_scale(run_tol[1], X0)
     why = _no_why
     first, why_first = _sundials.plan(backend, fused, method, dense_per_step, max_step, law_why)
     # the tolerances: the given ones, else the law's own default for the back end that runs
