@@ -126,9 +126,9 @@ def test_a_compiler_that_writes_junk_is_caught_before_the_cache_trusts_it(thm2, 
     monkeypatch.setenv("CC", str(fake))
     monkeypatch.setenv("ADAPTIVEBOOK_CACHE", str(tmp_path / "cache"))
     loop = P.section5_loops(which=("AC",))["AC"]  # its own design: nothing cached for it yet
-    with pytest.warns(RuntimeWarning, match="not usable"):
-        res = ab.simulate(loop, tf=0.5, x0=P.X0, backend="native")
+    res = ab.simulate(loop, tf=0.5, x0=P.X0, backend="native")  # said, not warned
     assert res.backend == "sundials" and "could not be built" in res.backend_reason
+    assert "not usable" in res.backend_reason
     assert not list((tmp_path / "cache").glob("ab_native_*.json"))  # no manifest written
 
 

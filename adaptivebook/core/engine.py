@@ -427,7 +427,8 @@ def _compile(f: ca.Function, extra: tuple = ()) -> ca.Function | None:
     return build_cached(f.name(), gen.dump(), lambda data: _works(f, data), size=size)
 
 
-def build_cached(name: str, source: str, check, flags=("-O1",), size: int = 0):
+def build_cached(name: str, source: str, check, flags=("-O1",), size: int = 0,
+                 explain: bool = False):
     """The object ``check`` makes of the library compiled from ``source``; None on failure.
 
     The cache keeps ``NAME_KEY.so`` and ``NAME_KEY.json``: the SHA-256 of the
@@ -439,12 +440,26 @@ def build_cached(name: str, source: str, check, flags=("-O1",), size: int = 0):
     compiler that exits 0 but writes junk gives None with a warning and leaves
     no manifest (a cached library that no longer loads is rebuilt). The
     compiler runs in a process group of its own, ended whole if the compile is
-    interrupted.
+    interrupted. ``explain=True`` returns ``(object or None, why)`` instead and warns
+    of nothing (the caller reports the reason).
     """
+    why = []
+
+    def fail(msg, warn=True):
+        if explain:
+            why.append(msg)
+        elif warn:
+            warnings.warn(msg, RuntimeWarning, stacklevel=5)
+
+    lib = _build_cached(name, source, check, tuple(flags), size, fail)
+    return (lib, why[0] if why else "") if explain else lib
+
+
+def _build_cached(name, source, check, flags, size, fail):
     cc = compiler()
     if cc is None:
+        fail("no C compiler was found ($CC, gcc, cc, clang)", warn=False)
         return None
-    flags = tuple(flags)
     cname = f"{name}.c"
     source_hash = _sha256((source if flags == ("-O1",) else
                            source + "\n/* flags: " + " ".join(flags) + " */").encode())
@@ -472,14 +487,14 @@ def build_cached(name: str, source: str, check, flags=("-O1",), size: int = 0):
             code = _run_compiler([cc, *flags, "-fPIC", "-shared", str(Path(tmp) / cname),
                                   "-o", str(tmp_so), "-lm"], announce)
             if code != 0:
+                fail(f"the C compiler {cc} failed on {name!r} (exit code {code})", warn=False)
                 return None
             data = _read_regular(tmp_so)
             lib, why = check(data) if data is not None else (None, "it is missing")
             if lib is None:
-                warnings.warn(f"the C compiler {cc} exited 0 but its library for "
-                              f"{name!r} is not usable ({why}); using the interpreted "
-                              "graph, and caching nothing (check $CC)", RuntimeWarning,
-                              stacklevel=4)
+                fail(f"the C compiler {cc} exited 0 but its library for {name!r} is not "
+                     f"usable ({why}); using the interpreted graph, and caching nothing "
+                     "(check $CC)")
                 return None
             tmp_json = Path(tmp) / manifest.name
             tmp_json.write_text(json.dumps({"source": source_hash,
@@ -491,9 +506,8 @@ def build_cached(name: str, source: str, check, flags=("-O1",), size: int = 0):
     except OSError as err:
         if lib is not None:  # built and checked; only the cache could not keep it
             return lib
-        warnings.warn(f"compiled-code cache {d} is not usable ({err}); using the "
-                      "interpreted graph (set $ADAPTIVEBOOK_CACHE to a writable folder)",
-                      RuntimeWarning, stacklevel=4)
+        fail(f"compiled-code cache {d} is not usable ({err}); using the interpreted graph "
+             "(set $ADAPTIVEBOOK_CACHE to a writable folder)")
         return None
     return lib
 

@@ -76,6 +76,10 @@ def available() -> str | None:
     return None
 
 
+#: builds that failed in this process, and why (keyed by source, flags, compiler, cache)
+_FAILED: dict = {}
+
+
 def _ptr(a):
     return a.ctypes.data
 
@@ -145,10 +149,16 @@ class Design(LoopExpressions):
         source = (gen.dump() + f"\n#define AB_NY {self.ny}\n#define AB_NERR {self.nxa}\n"
                   f"#define AB_NP {max(self.np, 1)}\n#define AB_NX {self.nx}\n"
                   f"#define AB_NOUT {max(self.nout, 1)}\n" + driver)
-        self.lib = engine.build_cached("ab_native", source, _checked(f, self.ny), FLAGS,
-                                       size=int(f.n_instructions() + g.n_instructions()))
-        if self.lib is None:
-            raise Unavailable("the native back end's C library could not be built")
+        key = (source, FLAGS, engine.compiler(), str(engine.cache_dir()))
+        why = _FAILED.get(key)
+        if why is None:  # a build that failed is not tried again by this process
+            self.lib, why = engine.build_cached(
+                "ab_native", source, _checked(f, self.ny), FLAGS,
+                size=int(f.n_instructions() + g.n_instructions()), explain=True)
+            if self.lib is None:
+                _FAILED[key] = why
+        if why or self.lib is None:
+            raise Unavailable(f"the native back end's C library could not be built ({why})")
 
     def call(self, runs, rtol, atol, max_steps):
         """Many runs in one ``ab_batch`` call: a list of ``(Y, U, stats)`` or :class:`Unavailable`.
