@@ -11,7 +11,7 @@ integrates every segment of a run (:func:`integrate`) or every run of a batch
 
 * Needs a C compiler at run time (``$CC``, ``gcc``, ``cc``, ``clang``); without one
   ``backend="auto"`` takes CVODES and says so in ``res.backend_reason``.
-  ``$ADAPTIVEBOOK_NATIVE=0`` turns the back end off.
+  Setting the environment variable ``ADAPTIVEBOOK_NATIVE`` to 0 turns the back end off.
 * The library is built from the generated source and the flags, verified (loaded
   and evaluated against the graph) and cached on disk as every compiled function
   is (:func:`adaptivebook.core.engine.build_cached`).
