@@ -14,9 +14,8 @@ import sys
 
 import pytest
 from test_docs_site import _COPY_RUNNER, ROOT, _pages, copy_texts
-from test_docs_site import built_site as site_built  # the same fixture: builds the site
 
-built_site = site_built
+# built_site: tests/conftest.py (the one site of the test run, shared with the browser tests)
 
 
 def test_copy_texts_run_in_a_fresh_interpreter(built_site, tmp_path):

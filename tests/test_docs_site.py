@@ -1,5 +1,11 @@
 """The documentation site: strict build, then every page checked in a real browser.
 
+The build (once for the whole test run, also under xdist), the local server
+and the browser are fixtures of tests/conftest.py. The browser checks that do
+not open every page (phone navigation, ``file://``, search, JavaScript off in
+the browser, paint times, contrast, 404) are in tests/test_docs_site_browser.py,
+so that xdist runs them beside this file's pass over every page.
+
 The site is built with ``mkdocs build --strict`` into a temporary directory,
 served from 127.0.0.1 on a free port (http.server in a thread), and every page
 is opened in headless Chromium (Debian's /usr/bin/chromium and
@@ -63,19 +69,15 @@ No page loads MathJax: every formula is typeset when the site is built
 
 from __future__ import annotations
 
-import functools
 import http.server
 import json
 import os
 import re
-import shutil
-import subprocess
-import sys
-import threading
 import time
 import urllib.error
 import urllib.parse
 import urllib.request
+from html.parser import HTMLParser
 from pathlib import Path
 
 import pytest
@@ -116,43 +118,8 @@ ALLOWED_SCHEMES = ("data:", "blob:", "about:", "chrome-error:")
 LOCAL_HOSTS = {"127.0.0.1", "localhost"}
 
 
-def _missing(what: str):
-    """Skip (outside CI) or fail (CI=true) because a browser piece is missing."""
-    msg = f"docs browser test needs {what}"
-    if IN_CI:
-        pytest.fail(msg + " (CI=true: a missing browser is a failure)")
-    pytest.skip(msg + " (install: apt-get install -y chromium chromium-driver; "
-                "pip install -e '.[docs]')")
-
-
 # --------------------------------------------------------------------------- build
-
-
-@pytest.fixture(scope="module")
-def built_site(tmp_path_factory):
-    """Run ``mkdocs build --strict`` into a temporary directory; return (dir, log).
-
-    With ``ADAPTIVEBOOK_SITE_DIR`` set, that already built site is checked
-    instead (no build; the strict-build test is then skipped).
-    """
-    prebuilt = os.environ.get("ADAPTIVEBOOK_SITE_DIR")
-    if prebuilt:
-        return Path(prebuilt), None
-    try:
-        import mkdocs  # noqa: F401
-    except ImportError:
-        _missing("mkdocs (the docs extra)")
-    site = tmp_path_factory.mktemp("site")
-    cmd = [sys.executable, "-m", "mkdocs", "build", "--strict", "--clean",
-           "--config-file", str(ROOT / "mkdocs.yml"), "--site-dir", str(site)]
-    t0 = time.monotonic()
-    env = dict(os.environ, NO_MKDOCS_2_WARNING="1")  # the theme's end-of-life banner
-    proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
-    log = proc.stdout + proc.stderr
-    if proc.returncode != 0:
-        pytest.fail(f"mkdocs build --strict failed (exit {proc.returncode}):\n{log}")
-    print(f"mkdocs build --strict: {time.monotonic() - t0:.1f} s")
-    return site, log
+# built_site, server and driver: tests/conftest.py (one build for the whole test run)
 
 
 def test_build_strict_has_no_warnings(built_site):
@@ -180,55 +147,7 @@ class _QuietHandler(http.server.SimpleHTTPRequestHandler):
         pass
 
 
-@pytest.fixture(scope="module")
-def server(built_site):
-    site, _ = built_site
-    handler = functools.partial(_QuietHandler, directory=str(site))
-    httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
-    thread = threading.Thread(target=httpd.serve_forever, daemon=True)
-    thread.start()
-    try:
-        yield f"http://127.0.0.1:{httpd.server_address[1]}/"
-    finally:
-        httpd.shutdown()
-        httpd.server_close()
-        thread.join(5)
-
-
 # --------------------------------------------------------------------------- browser
-
-
-@pytest.fixture(scope="module")
-def driver(tmp_path_factory):
-    try:
-        from selenium import webdriver
-        from selenium.webdriver.chrome.service import Service
-    except ImportError:
-        _missing("selenium (the docs extra)")
-    for exe in (CHROMIUM, CHROMEDRIVER):
-        if not (os.path.isfile(exe) and os.access(exe, os.X_OK)):
-            _missing(exe)
-    profile = tmp_path_factory.mktemp("chromium-profile")
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = CHROMIUM
-    for arg in ("--headless", "--no-sandbox", "--disable-gpu",
-                "--disable-background-networking", "--disable-quic", "--no-first-run",
-                "--disable-component-update", "--disable-sync",
-                "--disable-dev-shm-usage", "--window-size=1280,1000",
-                f"--user-data-dir={profile}"):
-        opts.add_argument(arg)
-    opts.set_capability("goog:loggingPrefs", {"browser": "ALL", "performance": "ALL"})
-    try:
-        drv = webdriver.Chrome(service=Service(executable_path=CHROMEDRIVER), options=opts)
-    except Exception as exc:  # a broken install is "missing" too
-        _missing(f"a working Chromium/chromedriver ({type(exc).__name__}: {exc})")
-    drv.set_page_load_timeout(60)
-    drv.set_script_timeout(60)
-    try:
-        yield drv
-    finally:
-        drv.quit()
-        shutil.rmtree(profile, ignore_errors=True)
 
 
 # Visible text outside code, scripts and typeset math.
@@ -327,13 +246,54 @@ def _formulas_at(drv, widths, where: str) -> tuple[list[str], dict[int, float]]:
     """Measure the loaded page's formulas at each width; (problems, min scale per width)."""
     problems, scales = [], {}
     for width in widths:
-        _set_width(drv, width)
-        time.sleep(0.3)  # the resize handler re-measures inline formulas (100 ms debounce)
-        res = drv.execute_script(_FORMULA_JS, MIN_FORMULA_SCALE)
+        res = _formulas_once(drv, width)
         if res["min"] is not None:
             scales[width] = res["min"]
         problems += [f"[{where}] {width} px: {p}" for p in res["problems"][:8]]
     return problems, scales
+
+
+def _formulas_once(drv, width: int) -> dict:
+    """The loaded page at ``width`` px, once math-fit.js has re-measured: _FORMULA_JS's result."""
+    _width_settled(drv, width)
+    return drv.execute_script(_FORMULA_JS, MIN_FORMULA_SCALE)
+
+
+# A resize listener of the test's own: the time of the last resize event, to
+# tell a math-fit.js measurement after it (its performance mark) from one before.
+_WATCH_RESIZE_JS = r"""
+if (!window.__abWatch) {
+  window.__abWatch = true;
+  window.__abResize = null;
+  window.addEventListener('resize', () => { window.__abResize = performance.now(); });
+}
+return performance.getEntriesByName('math-fit-done').length > 0;
+"""
+_FIT_AFTER_RESIZE_JS = r"""
+const last = window.__abResize;
+return last === null || performance.getEntriesByName('math-fit-done').some(
+  (m) => m.startTime > last);
+"""
+
+
+def _width_settled(drv, width: int, height: int = 1000) -> None:
+    """``_set_width``, then wait until math-fit.js has measured the inline formulas again.
+
+    The page's resize handler re-measures 100 ms after the last resize event and
+    leaves a performance mark ("math-fit-done"); a page without the script
+    gets a fixed 0.3 s.
+    """
+    fits = drv.execute_script(_WATCH_RESIZE_JS)
+    _set_width(drv, width, height)
+    if not fits:
+        time.sleep(0.3)
+        return
+    t0 = time.monotonic()
+    while not drv.execute_script(_FIT_AFTER_RESIZE_JS):
+        if time.monotonic() - t0 > 10:
+            raise AssertionError(f"math-fit.js did not measure again at {width} px")
+        time.sleep(0.03)
+
 
 _WAIT_IMAGES_JS = r"""
 const done = arguments[arguments.length - 1];
@@ -471,14 +431,32 @@ return out;
 """
 
 
+def _notebook_layout(driver, page: str, result: dict) -> None:
+    """A notebook page at 1024 px: code cells that scroll, printed lines that wrap."""
+    res = driver.execute_script(_NOTEBOOK_LAYOUT_JS)
+    if res["page"]:  # measure again once the layout has settled
+        time.sleep(0.5)
+        res = driver.execute_script(_NOTEBOOK_LAYOUT_JS)
+    result["cells"] += res["cells"]
+    lay = result["layout"]
+    if res["cells"] == 0:
+        lay.append(f"[{page}] no code cells found (selector changed?)")
+    if res["page"]:
+        lay.append(f"[{page}] the page scrolls sideways ({res['page']})")
+    lay += [f"[{page}] code scrolls {c['over']} px: {c['line'][:90]!r}" for c in res["code"]]
+    lay += [f"[{page}] output of {w['lines']} line(s) rendered on {w['rendered']}: "
+            f"{w['text']!r}" for w in res["wrapped"]]
+
+
 @pytest.fixture(scope="module")
 def browser_pass(built_site, server, driver):
     """Open every page once over http and measure it.
 
-    Each page is loaded at 1280 px (MathJax typeset, images loaded), then the
-    window is narrowed to 400 px (displayed equations measured) and, for
-    notebook pages, set to 1024 px (code cells and outputs measured): no
-    reload is needed, MathJax's SVG output does not depend on the width.
+    Each page is loaded at 1280 px (formulas there, images loaded), then the
+    window is set to 1920, 1024 (notebook pages: code cells and outputs
+    measured), 400 (displayed equations measured) and 360 px, the formulas
+    measured at each width but 1024: no reload is needed, the typeset
+    formulas do not depend on the width.
     """
     site, _ = built_site
     pages = _pages(site)
@@ -537,46 +515,35 @@ def browser_pass(built_site, server, driver):
             driver.set_window_size(1280, max(1000, min(int(height), 12000)))
             driver.save_screenshot(str(ARTIFACTS / "section5.png"))
             _set_width(driver, 1280)
-        # displayed equations at 1280 px; at 400 px where there are any
+        # displayed equations at 1280 px and at 400 px (where there are any); every
+        # formula at natural size, in one scroll box, no page too wide, at each of
+        # FORMULA_WIDTHS; notebook pages at 1024 px. One load, widths in the order
+        # 1280 (as loaded), 1920, 1024, 400, 360: one resize each.
         eqs = driver.execute_script(_NARROW_EQUATIONS_JS, MIN_EQUATION_PX)
         result["equations"][(page, 1280)] = eqs["count"]
         result["narrow"] += [f"[{page}] {eq['w']} px wide at 1280 px: {eq['near']!r}"
                              for eq in eqs["narrow"]]
-        resized = False
-        if eqs["count"]:
-            _set_width(driver, 400)
-            resized = True
-            eqs = driver.execute_script(_NARROW_EQUATIONS_JS, MIN_EQUATION_PX)
-            result["narrow"] += [f"[{page}] {eq['w']} px wide at 400 px: {eq['near']!r}"
-                                 for eq in eqs["narrow"]]
-        result["equations"][(page, 400)] = eqs["count"]
-        # every formula at natural size, in one scroll box, no page too wide
-        if status == "ok":
-            found, scales = _formulas_at(driver, FORMULA_WIDTHS, page)
-            result["formulas"] += found
-            for width, scale in scales.items():
-                result["scales"][width] = min(scale, result["scales"].get(width, 9.0))
-            resized = True
-        # notebook pages at 1024 px
-        if page.startswith("notebooks/"):
-            _set_width(driver, 1024)
-            resized = True
-            res = driver.execute_script(_NOTEBOOK_LAYOUT_JS)
-            if res["page"]:  # measure again once the layout has settled
-                time.sleep(0.5)
-                res = driver.execute_script(_NOTEBOOK_LAYOUT_JS)
-            result["cells"] += res["cells"]
-            lay = result["layout"]
-            if res["cells"] == 0:
-                lay.append(f"[{page}] no code cells found (selector changed?)")
-            if res["page"]:
-                lay.append(f"[{page}] the page scrolls sideways ({res['page']})")
-            lay += [f"[{page}] code scrolls {c['over']} px: {c['line'][:90]!r}"
-                    for c in res["code"]]
-            lay += [f"[{page}] output of {w['lines']} line(s) rendered on {w['rendered']}: "
-                    f"{w['text']!r}" for w in res["wrapped"]]
-        if resized:
-            _set_width(driver, 1280)
+        has_displayed = eqs["count"] > 0
+        for width in (1280, 1920, 1024, 400, 360):
+            if width == 1024:
+                if page.startswith("notebooks/"):
+                    _set_width(driver, 1024)
+                    _notebook_layout(driver, page, result)
+                continue
+            if width == 400 and has_displayed:
+                _width_settled(driver, 400)
+                eqs = driver.execute_script(_NARROW_EQUATIONS_JS, MIN_EQUATION_PX)
+                result["narrow"] += [f"[{page}] {eq['w']} px wide at 400 px: {eq['near']!r}"
+                                     for eq in eqs["narrow"]]
+            if width == 400:
+                result["equations"][(page, 400)] = eqs["count"]
+            if status != "ok":
+                continue
+            res = _formulas_once(driver, width)
+            if res["min"] is not None:
+                result["scales"][width] = min(res["min"], result["scales"].get(width, 9.0))
+            result["formulas"] += [f"[{page}] {width} px: {p}" for p in res["problems"][:8]]
+        _set_width(driver, 1280)
         if bad:
             problems[page] = bad
 
@@ -701,141 +668,6 @@ def test_notebook_pages_are_light_and_described(built_site):
     assert not problems, "notebook pages:\n" + "\n".join(problems)
 
 
-_NAV_TARGETS_JS = r"""
-return Array.from(document.querySelectorAll(
-    '.md-nav--primary .md-nav__container > label.md-nav__link')).map((el) => {
-  const r = el.getBoundingClientRect();
-  return {for: el.getAttribute('for'), w: r.width, h: r.height};
-});
-"""
-
-# What the copy button of each console example copies: as the theme does,
-# the data-copy attribute of the closest element that has one, else the
-# code's innerText while the code carries data-md-copying.
-_COPIED_JS = r"""
-return Array.from(document.querySelectorAll('pre > code')).filter(
-    (c) => c.querySelector('.gp')).map((c) => {
-  c.setAttribute('data-md-copying', '');
-  const holder = c.closest('[data-copy]');
-  const text = holder ? holder.getAttribute('data-copy') : c.innerText;
-  c.removeAttribute('data-md-copying');
-  return {text: text,
-          outputs: Array.from(c.querySelectorAll('.go, .gt, .gr')).map((o) => o.textContent)};
-});
-"""
-
-
-def test_phone_navigation_and_copy_button(server, driver):
-    """At 360 px the drawer's section toggles are >= 44 px targets; copying drops prompts."""
-    problems = []
-    _set_width(driver, 360)
-    driver.get(server + "index.html")
-    targets = driver.execute_script(_NAV_TARGETS_JS)
-    assert targets, "no section toggles found in the navigation drawer (selector changed?)"
-    for t in targets:
-        if t["w"] < 44 or t["h"] < 44:
-            problems.append(f"section toggle {t['for']}: {t['w']:.0f} x {t['h']:.0f} px at 360 px")
-    print("section toggles at 360 px: " + ", ".join(f"{t['w']:.0f}x{t['h']:.0f}" for t in targets))
-    _set_width(driver, 1280)
-    n_blocks = 0
-    for page in ("reference/signals.html", "reference/tracking.html"):
-        driver.get(server + page)
-        for block in driver.execute_script(_COPIED_JS):
-            n_blocks += 1
-            lines = block["text"].splitlines()
-            if any(ln.startswith((">>>", "...")) for ln in lines):
-                problems.append(f"[{page}] the copy button copies prompts: {block['text'][:80]!r}")
-            for out in block["outputs"]:
-                if out.strip() and out.strip() in lines:
-                    problems.append(f"[{page}] the copy button copies output {out.strip()[:60]!r}")
-    assert n_blocks >= 5, f"only {n_blocks} console examples found on the API pages"
-    assert not problems, "\n".join(problems)
-
-
-# --------------------------------------------------------------------------- file://
-
-
-def test_site_from_a_folder(built_site, driver):
-    """Opened from file:// (no server): nav links name pages, math renders, search works."""
-    site, _ = built_site
-    base = site.resolve().as_uri() + "/"
-    problems = []
-    driver.get(base + "index.html")
-    assert driver.execute_async_script(_WAIT_MATHJAX_JS) == "ok"
-    hrefs = driver.execute_script(
-        "return Array.from(document.querySelectorAll('nav.md-nav--primary a.md-nav__link[href]'))"
-        ".map(a => a.href)")
-    targets = sorted({h.split("#", 1)[0] for h in hrefs if h.startswith("file:")})
-    assert len(targets) >= 20, f"only {len(targets)} navigation links from file://"
-    for t in targets:
-        path = Path(urllib.parse.unquote(urllib.parse.urlsplit(t).path))
-        if not path.is_file():
-            kind = "a directory" if path.is_dir() else "missing"
-            problems.append(f"nav link {t} is {kind}, not a page")
-    # two pages: Markdown math (Theory), notebook math and figures (Section V)
-    driver.get_log("browser")
-    for page in ("theory.html", SECTION5_PAGE):
-        driver.get(base + page)
-        status = driver.execute_async_script(_WAIT_MATHJAX_JS)
-        if status != "ok":
-            problems.append(f"[{page}] {status}")
-        if driver.execute_script("return document.querySelectorAll('mjx-container').length") == 0:
-            problems.append(f"[{page}] no typeset math from file://")
-        for img in driver.execute_async_script(_WAIT_IMAGES_JS):
-            if not img["complete"] or img["w"] <= 0:
-                problems.append(f"[{page}] image not loaded from file://: {img['src'][:100]}")
-        for entry in driver.get_log("browser"):
-            if entry.get("level") == "SEVERE":
-                problems.append(f"[{page}] console error: {entry.get('message', '')[:200]}")
-    # formulas from file:// at every width (no server: relative font and
-    # script paths, the same CSS)
-    for page in FILE_FORMULA_PAGES:
-        driver.get(base + page)
-        status = driver.execute_async_script(_WAIT_MATHJAX_JS)
-        if status != "ok":
-            problems.append(f"[{page}] {status}")
-            continue
-        found, scales = _formulas_at(driver, FORMULA_WIDTHS, "file://" + page)
-        problems += found
-        print(f"file://{page}: smallest formula scale " + ", ".join(
-            f"{w} px {v:.3f}" for w, v in sorted(scales.items())))
-    _set_width(driver, 1280)
-    problems += _search_problems(driver, base, "file://")
-    assert not problems, "site from file://:\n" + "\n".join(problems)
-
-
-def _search_problems(driver, base: str, where: str) -> list[str]:
-    """Type a word into the search box of the home page; [] if results appear."""
-    from selenium.webdriver.common.by import By
-    from selenium.webdriver.support.ui import WebDriverWait
-
-    driver.get(base + "index.html")
-    box = driver.find_element(By.CSS_SELECTOR, "input.md-search__input")
-    driver.execute_script("document.querySelector('label.md-search__icon, "
-                          "label[for=__search]').click()")
-    box.send_keys("Nussbaum")
-    try:
-        WebDriverWait(driver, 20).until(lambda d: d.execute_script(
-            "return document.querySelectorAll('.md-search-result__item').length") > 0)
-    except Exception:
-        meta = driver.execute_script(
-            "const m = document.querySelector('.md-search-result__meta');"
-            "return m ? m.textContent : 'no result list'")
-        return [f"search from {where} found nothing for 'Nussbaum' ({meta.strip()})"]
-    return []
-
-
-def test_search_over_http_with_one_index(built_site, server, driver):
-    """The search index is shipped once (search_index.js) and search works over http too."""
-    site, _ = built_site
-    assert (site / "search" / "search_index.js").is_file()
-    assert not (site / "search" / "search_index.json").exists(), (
-        "the search index is shipped twice (docs/_hooks/site_size.py: _single_search_index)")
-    _set_width(driver, 1280)
-    problems = _search_problems(driver, server, "http")
-    assert not problems, "\n".join(problems)
-
-
 # --------------------------------------------------------------------------- API pages
 
 
@@ -910,77 +742,6 @@ def test_api_pages_tell_the_truth(built_site):
     assert not problems, "API pages:\n" + "\n".join(problems)
 
 
-# --------------------------------------------------------------------------- JavaScript off
-
-
-def test_formulas_without_javascript(built_site, server, driver, browser_pass):
-    """JavaScript off, 360 and 1280 px: no raw TeX, every formula there (issue 29, item 1)."""
-    site, _ = built_site
-    problems, shown = [], 0
-    driver.execute_cdp_cmd("Emulation.setScriptExecutionDisabled", {"value": True})
-    try:
-        for width in (360, 1280):
-            driver.set_window_size(width, 900)
-            for page in _pages(site):
-                driver.get(server + page)
-                for snippet in _raw_math(driver.execute_script(_VISIBLE_TEXT_JS)):
-                    problems.append(f"[{page}] {width} px, JavaScript off: raw math {snippet}")
-                n = driver.execute_script(
-                    "return document.querySelectorAll('mjx-container').length")
-                if n != browser_pass["containers"].get(page, 0):
-                    problems.append(f"[{page}] {width} px: {n} formulas with JavaScript off, "
-                                    f"{browser_pass['containers'].get(page)} with it on")
-                shown += n
-    finally:
-        driver.execute_cdp_cmd("Emulation.setScriptExecutionDisabled", {"value": False})
-        _set_width(driver, 1280)
-    print(f"JavaScript off: {shown} formulas shown at 360 + 1280 px, "
-          f"{len(problems)} problem(s)")
-    assert shown > 1000, "no formulas found with JavaScript off (selector changed?)"
-    assert not problems, "\n".join(problems[:40])
-
-
-_PAINT_JS = r"""
-const done = arguments[arguments.length - 1];
-let lcp = 0;
-new PerformanceObserver((list) => {
-  for (const e of list.getEntries()) lcp = Math.max(lcp, e.startTime);
-}).observe({type: 'largest-contentful-paint', buffered: true});
-setTimeout(() => {
-  const fcp = performance.getEntriesByName('first-contentful-paint')[0];
-  done({fcp: fcp ? fcp.startTime : null, lcp: lcp,
-        formulas: document.querySelectorAll('mjx-container').length,
-        scripts: Array.from(document.scripts).map((s) => s.src).filter((s) => s)});
-}, 300);
-"""
-
-
-def test_heaviest_pages_paint_with_a_slow_cpu(server, driver):
-    """Errata, Tracking, Limitations at 360 px, CPU 4x slower: paint times printed.
-
-    With MathJax in the browser these pages showed blank gaps for 13-31 s
-    while it typeset (issue 29). Now the formulas are in the HTML: nothing is
-    typeset after the first paint, and no script of the page is MathJax.
-    """
-    problems = []
-    _set_width(driver, 360, 800)
-    driver.execute_cdp_cmd("Emulation.setCPUThrottlingRate", {"rate": 4})
-    try:
-        for page in HEAVY_PAGES:
-            driver.get(server + page)
-            r = driver.execute_async_script(_PAINT_JS)
-            print(f"{page} at 360 px, 4x CPU: first contentful paint {r['fcp']:.0f} ms, "
-                  f"largest contentful paint {r['lcp']:.0f} ms, {r['formulas']} formulas "
-                  f"(load average {os.getloadavg()[0]:.1f})")
-            if r["formulas"] < 100:
-                problems.append(f"{page}: only {r['formulas']} typeset formulas")
-            problems += [f"{page} loads {src}" for src in r["scripts"] if "mathjax" in src]
-    finally:
-        driver.execute_cdp_cmd("Emulation.setCPUThrottlingRate", {"rate": 1})
-        _set_width(driver, 1280)
-    assert not problems, "\n".join(problems)
-
-
 # --------------------------------------------------------------------------- search entries
 
 
@@ -1007,29 +768,6 @@ def test_search_entries_in_plain_text(built_site):
     print(f"search index: {len(docs)} entries, {len(problems)} problem(s)")
     assert len(docs) > 300
     assert not problems, "\n".join(problems[:40])
-
-
-def test_symbols_first_for_their_names(server, driver):
-    """Searching lambda, delta, kappa or xi: the first hit is the Symbols page."""
-    from selenium.webdriver.common.by import By
-    from selenium.webdriver.support.ui import WebDriverWait
-
-    problems = []
-    _set_width(driver, 1280)
-    for word in ("lambda", "delta", "kappa", "xi"):
-        driver.get(server + "index.html")
-        driver.execute_script("document.querySelector('label.md-search__icon, "
-                              "label[for=__search]').click()")
-        box = driver.find_element(By.CSS_SELECTOR, "input.md-search__input")
-        box.send_keys(word)
-        WebDriverWait(driver, 20).until(lambda d: d.execute_script(
-            "return document.querySelectorAll('.md-search-result__item').length") > 0)
-        first = driver.execute_script(
-            "const a = document.querySelector('.md-search-result__item a');"
-            "return a ? a.href : null")
-        if not first or "symbols.html" not in first:
-            problems.append(f"search {word!r}: first hit {first}")
-    assert not problems, "\n".join(problems)
 
 
 # --------------------------------------------------------------------------- page rules
@@ -1067,78 +805,6 @@ def test_version_one_h1_and_bundle(built_site):
     assert not problems, "\n".join(problems[:40])
 
 
-# --------------------------------------------------------------------------- contrast
-
-# Every visible text node of the content: its colour against the background it
-# is drawn on (semi-transparent layers blended), WCAG's contrast ratio; the
-# kinds of element below 4.5:1 with their worst ratio.
-_CONTRAST_JS = r"""
-const scheme = arguments[0];
-function parse(c) {
-  const m = c.match(/rgba?\(([^)]+)\)/);
-  if (!m) return null;
-  const p = m[1].split(',').map(parseFloat);
-  return [p[0], p[1], p[2], p.length > 3 ? p[3] : 1];
-}
-function lum(c) {
-  const f = (v) => { v /= 255; return v <= 0.03928 ? v / 12.92 : ((v + 0.055) / 1.055) ** 2.4; };
-  return 0.2126 * f(c[0]) + 0.7152 * f(c[1]) + 0.0722 * f(c[2]);
-}
-const blend = (c, under) => [0, 1, 2].map((k) => c[k] * c[3] + under[k] * (1 - c[3]));
-function bgOf(el) {
-  const layers = [];
-  for (let e = el; e; e = e.parentElement) {
-    const c = parse(getComputedStyle(e).backgroundColor);
-    if (c && c[3] > 0) { layers.push(c); if (c[3] >= 1) break; }
-  }
-  let bg = scheme === 'slate' ? [0, 0, 0] : [255, 255, 255];
-  for (let i = layers.length - 1; i >= 0; i--) bg = blend(layers[i], bg);
-  return bg;
-}
-const worst = {};
-const root = document.querySelector('.md-content') || document.body;
-const walker = document.createTreeWalker(root, NodeFilter.SHOW_TEXT);
-let n;
-while ((n = walker.nextNode())) {
-  if (!n.nodeValue.trim()) continue;
-  const el = n.parentElement;
-  if (!el || el.closest('mjx-container, svg, .md-search')) continue;
-  if (!el.checkVisibility({opacityProperty: true, visibilityProperty: true})) continue;
-  const cs = getComputedStyle(el);
-  const fg0 = parse(cs.color);
-  if (!fg0) continue;
-  const bg = bgOf(el);
-  const L1 = lum(blend(fg0, bg)), L2 = lum(bg);
-  const r = (Math.max(L1, L2) + 0.05) / (Math.min(L1, L2) + 0.05);
-  const key = el.tagName.toLowerCase() + '.' + (String(el.className).split(' ')[0] || '')
-    + (el.closest('a') ? ' (link)' : '') + (el.closest('code') ? ' (code)' : '');
-  if (!(key in worst) || r < worst[key][0]) {
-    worst[key] = [Math.round(r * 100) / 100, n.nodeValue.trim().slice(0, 20), cs.color,
-                  bg.map(Math.round).join(',')];
-  }
-}
-return Object.entries(worst).filter(([k, v]) => v[0] < 4.5);
-"""
-CONTRAST_PAGES = ("index.html", "errata.html", "howto/studies.html", "reference/signals.html",
-                  "notebooks/04_nussbaum_unknown_gain.html", SECTION5_PAGE)
-
-
-def test_contrast_in_both_palettes(server, driver):
-    """Text and code at least 4.5:1 in the light and the dark palette (issue 29, item 5)."""
-    problems = []
-    _set_width(driver, 1280)
-    for page in CONTRAST_PAGES:
-        for scheme in ("default", "slate"):
-            driver.get(server + page)
-            driver.execute_script(
-                "document.body.setAttribute('data-md-color-scheme', arguments[0])", scheme)
-            time.sleep(0.6)  # the theme's colour transitions
-            for kind, (ratio, text, fg, bg) in driver.execute_script(_CONTRAST_JS, scheme):
-                problems.append(f"[{page}, {scheme}] {kind} {ratio}:1 ({fg} on rgb({bg})): "
-                                f"{text!r}")
-    assert not problems, "\n".join(problems)
-
-
 # --------------------------------------------------------------------------- copy texts
 
 _COPY_BLOCK = re.compile(r'<div class="highlight" data-copy="([^"]*)"><pre>(.*?)</pre>', re.DOTALL)
@@ -1173,76 +839,6 @@ def copy_texts(page_html: str) -> list[tuple[str, str | None]]:
     return out
 
 
-# --------------------------------------------------------------------------- 404
-
-
-class _Host404Handler(_QuietHandler):
-    """Serves 404.html (status 404) for any missing path, as static hosts do."""
-
-    def send_head(self):
-        path = Path(self.translate_path(self.path))
-        if path.exists():
-            return super().send_head()
-        body = (Path(self.directory) / "404.html").read_bytes()
-        self.send_response(404)
-        self.send_header("Content-Type", "text/html; charset=utf-8")
-        self.send_header("Content-Length", str(len(body)))
-        self.end_headers()
-        import io
-
-        return io.BytesIO(body)
-
-
-_404_JS = r"""
-const sheets = Array.from(document.styleSheets).filter((s) => {
-  try { return s.cssRules.length > 0; } catch (e) { return false; } });
-const logo = document.querySelector('a.md-logo, a.md-header__button.md-logo');
-return {sheets: sheets.length, logo: logo ? logo.href : null,
-        bg: getComputedStyle(document.querySelector('.md-header')).backgroundColor};
-"""
-
-
-def test_404_at_any_depth_and_from_a_folder(built_site, driver):
-    """The 404 page styled, its logo to the home page, no console error (issue 29, item 5)."""
-    site, _ = built_site
-    handler = functools.partial(_Host404Handler, directory=str(site))
-    httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
-    thread = threading.Thread(target=httpd.serve_forever, daemon=True)
-    thread.start()
-    base = f"http://127.0.0.1:{httpd.server_address[1]}/"
-    problems = []
-    try:
-        for where in ("missing.html", "a/missing.html", "a/b/c/missing/", "notebooks/x.html"):
-            driver.get("about:blank")
-            driver.get_log("browser")
-            driver.get(base + where)
-            r = driver.execute_script(_404_JS)
-            if r["sheets"] < 2 or r["bg"] in ("rgba(0, 0, 0, 0)", "transparent"):
-                problems.append(f"/{where}: the 404 page has no stylesheet ({r})")
-            if r["logo"] != base + "index.html":
-                problems.append(f"/{where}: the logo goes to {r['logo']}")
-            for e in driver.get_log("browser"):
-                msg = e.get("message", "")
-                if e.get("level") == "SEVERE" and "status of 404" not in msg:
-                    problems.append(f"/{where}: console error {msg[:200]}")
-    finally:
-        httpd.shutdown()
-        httpd.server_close()
-        thread.join(5)
-    driver.get("about:blank")
-    driver.get_log("browser")
-    driver.get((site / "404.html").resolve().as_uri())
-    time.sleep(0.5)
-    r = driver.execute_script(_404_JS)
-    # (file:// style sheets hide their rules from scripts: the header's colour tells)
-    if r["bg"] in ("rgba(0, 0, 0, 0)", "transparent") or not (r["logo"] or "").endswith(
-            "/index.html"):
-        problems.append(f"file:// 404.html: {r}")
-    problems += [f"file:// 404.html: console error {e.get('message', '')[:200]}"
-                 for e in driver.get_log("browser") if e.get("level") == "SEVERE"]
-    assert not problems, "\n".join(problems)
-
-
 def test_exercises_api_page_shows_no_answers(built_site):
     """No docstring examples (some pass a reference answer) and no QUESTIONS table (issue 29)."""
     site, _ = built_site
@@ -1252,20 +848,98 @@ def test_exercises_api_page_shows_no_answers(built_site):
     assert 'id="adaptivebook.apps.exercises.QUESTIONS"' not in html, "QUESTIONS is documented"
 
 
-def test_search_index_loaded_on_first_use(server, driver):
-    """No page fetches the search index until its search box is used (issue 29, item 5)."""
-    from selenium.webdriver.common.by import By
-    from selenium.webdriver.support.ui import WebDriverWait
+# --------------------------------------------------------------------------- JavaScript off
+# With JavaScript off a page is its HTML: what a reader sees is the parsed file (no
+# script changes it), so every page is checked here from the built HTML, without a
+# browser; tests/test_docs_site_browser.py opens a sample of pages (every kind of
+# page, the heaviest) with JavaScript off at 360 and 1280 px and finds the same.
 
-    loaded = ("return performance.getEntriesByType('resource')"
-              ".some((e) => e.name.includes('search_index'))")
-    _set_width(driver, 1280)
-    driver.get(server + "theory.html")
-    time.sleep(1.5)
-    assert not driver.execute_script(loaded), "the index was fetched before any search"
-    driver.execute_script("document.querySelector('label.md-search__icon, "
-                          "label[for=__search]').click()")
-    driver.find_element(By.CSS_SELECTOR, "input.md-search__input").send_keys("congelation")
-    WebDriverWait(driver, 20).until(lambda d: d.execute_script(
-        "return document.querySelectorAll('.md-search-result__item').length") > 0)
-    assert driver.execute_script(loaded), "results without the index?"
+_SKIP_TEXT = {"script", "style", "noscript", "textarea", "pre", "code", "mjx-container",
+              "mjx-assistive-mml", "svg"}  # as _VISIBLE_TEXT_JS
+_VOID = {"area", "base", "br", "col", "embed", "hr", "img", "input", "link", "meta", "param",
+         "source", "track", "wbr"}
+
+
+class _PageText(HTMLParser):
+    """The text of a page's body outside code, scripts and typeset math; its formulas."""
+
+    def __init__(self):
+        super().__init__(convert_charrefs=True)
+        self.stack: list[str] = []
+        self.skipping = 0
+        self.parts: list[str] = []
+        self.formulas = 0
+
+    def handle_starttag(self, tag, attrs):
+        if tag == "mjx-container":
+            self.formulas += 1
+        if tag in _VOID:
+            return
+        self.stack.append(tag)
+        self.skipping += tag in _SKIP_TEXT
+
+    def handle_startendtag(self, tag, attrs):
+        if tag == "mjx-container":
+            self.formulas += 1
+
+    def handle_endtag(self, tag):
+        if tag not in self.stack:
+            return
+        while self.stack:
+            top = self.stack.pop()
+            self.skipping -= top in _SKIP_TEXT
+            if top == tag:
+                break
+
+    def handle_data(self, data):
+        if not self.skipping and "body" in self.stack:
+            self.parts.append(data)
+
+
+def page_without_javascript(html: str) -> tuple[str, int]:
+    """(text outside code and math, number of typeset formulas) of a page's HTML.
+
+    All of the body's text, also what the theme's CSS hides at some width:
+    stricter than the browser's visible text.
+    """
+    parser = _PageText()
+    parser.feed(html)
+    parser.close()
+    return " ".join(parser.parts), parser.formulas
+
+
+def _without_javascript_problems(page: str, html: str, js_on: int | None) -> list[str]:
+    text, n = page_without_javascript(html)
+    out = [f"[{page}] JavaScript off: raw math {snippet}" for snippet in _raw_math(text)]
+    if js_on is not None and n != js_on:
+        out.append(f"[{page}] {n} formulas with JavaScript off (in the HTML), {js_on} with it on")
+    return out
+
+
+def test_formulas_without_javascript(built_site, browser_pass):
+    """JavaScript off: no raw TeX on any page, every formula there (issue 29, item 1).
+
+    Every page's HTML, against the formulas the browser found with JavaScript
+    on (browser_pass); the browser with JavaScript off, at 360 and 1280 px:
+    tests/test_docs_site_browser.py::test_formulas_without_javascript_in_browser.
+    """
+    site, _ = built_site
+    # the check fails on a broken page: a real page with a raw formula, one with a formula less
+    probe = (site / "theory.html").read_text(encoding="utf-8")
+    on = browser_pass["containers"]["theory.html"]
+    broken = probe.replace("</article>", r"<p>where \(\theta(t)\) is bounded</p></article>", 1)
+    assert any("raw math" in p for p in _without_javascript_problems("x", broken, on))
+    fewer = re.sub(r"<mjx-container\b.*?</mjx-container>", "", probe, count=1, flags=re.DOTALL)
+    assert any("formulas with JavaScript off" in p
+               for p in _without_javascript_problems("x", fewer, on))
+
+    problems, shown = [], 0
+    for page in _pages(site):
+        html = (site / page).read_text(encoding="utf-8")
+        on = browser_pass["containers"].get(page, 0)
+        problems += _without_javascript_problems(page, html, on)
+        shown += page_without_javascript(html)[1]
+    print(f"JavaScript off: {shown} formulas in the HTML of {len(_pages(site))} pages, "
+          f"{len(problems)} problem(s)")
+    assert shown > 1000, "no formulas found with JavaScript off (selector changed?)"
+    assert not problems, "\n".join(problems[:40])
