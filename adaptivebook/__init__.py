@@ -56,7 +56,7 @@ tracking.simulate_tracking = simulate
 mrac.simulate_mrac = simulate
 
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 
 
 def __getattr__(name):

@@ -76,9 +76,13 @@ class Answer:
     """The verdict on one answer: ``status`` is ``"correct"``, ``"wrong"`` or ``"not answered"``."""
 
     exercise: str
+    """The exercise, as its tasks number it."""
     name: str
+    """The answer's variable name in the notebook."""
     status: str
+    """``"correct"``, ``"wrong"`` or ``"not answered"``."""
     message: str = ""
+    """Why, for a wrong or a missing answer (empty when correct)."""
 
     def __bool__(self) -> bool:
         return self.status == CORRECT
@@ -102,21 +106,26 @@ class Report:
     """
 
     answers: list[Answer] = field(default_factory=list)
+    """Every answer checked, in order."""
 
     @property
     def correct(self) -> list[Answer]:
+        """The answers marked correct."""
         return [a for a in self.answers if a.status == CORRECT]
 
     @property
     def wrong(self) -> list[Answer]:
+        """The answers marked wrong."""
         return [a for a in self.answers if a.status == WRONG]
 
     @property
     def blank(self) -> list[Answer]:
+        """The answers not given."""
         return [a for a in self.answers if a.status == BLANK]
 
     @property
     def all_correct(self) -> bool:
+        """True when there is at least one answer and every one is correct."""
         return bool(self.answers) and len(self.correct) == len(self.answers)
 
     def __bool__(self) -> bool:
@@ -185,12 +194,19 @@ class Choice:
     """
 
     name: str
+    """The question's key in ``QUESTIONS``."""
     prompt: str
+    """The question (Markdown)."""
     options: dict
+    """Letter -> text of each option (Markdown)."""
     key: frozenset
+    """Digests of the correct letters (never the letters themselves)."""
     feedback: dict
+    """Digest of a wrong letter -> why it is wrong (shown when it is picked)."""
     multi: bool = False
+    """Whether several letters are correct (pick all of them)."""
     missing: str = ""
+    """Shown when a multi-answer pick lacks a correct letter."""
 
     def _right(self, letters) -> set:
         return {k for k in letters if _digest(self.name, k) in self.key}
@@ -332,7 +348,6 @@ QUESTIONS: dict[str, Choice] = {
     ),
 }
 
-#: Exercise -> (part, answer name) in the order of the tasks.
 ANSWERS: dict[int, tuple[tuple[str, str], ...]] = {
     1: (("1.1", "W1"), ("1.2", "zeta1"), ("1.2", "alpha1"), ("1.3", "w2"), ("1.4", "new_terms")),
     2: (("2.1", "refused_by"), ("2.2", "t_escape"), ("2.2", "growth"), ("2.3", "why_rho_hat")),
@@ -341,6 +356,7 @@ ANSWERS: dict[int, tuple[tuple[str, str], ...]] = {
         ("3.3", "any_run_fails"), ("3.3", "lobe_b_neg"), ("3.3", "xmax_ratio")),
     4: (("4.1", "rates"), ("4.2", "lambda_is")),
 }
+"""Exercise -> (part, answer name) in the order of the tasks."""
 
 
 def _letters(value) -> set[str] | None:

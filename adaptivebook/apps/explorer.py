@@ -37,8 +37,8 @@ import numpy as np
 
 __all__ = ["Case", "run", "assess", "draw", "explore", "widgets_available", "DEFAULTS"]
 
-#: the starting constants: Section V of the paper
 DEFAULTS = dict(lam=0.6, delta=0.6, gamma=1e-3, k=1.0, theta_rel=0.02, b_sign=-1, tf=10.0)
+"""The starting constants: Section V of the paper."""
 X0 = (-1.0, 2.5)
 KINDS = ("theorem1", "theorem2")
 #: the registry's label of each kind the explorer offers (its knowledge of the law: the entry)
@@ -50,15 +50,23 @@ class Case:
     """One simulated setting: the constants, the run (or why there is none), the time it took."""
 
     kind: str
+    """One of `KINDS`."""
     constants: dict
-    #: Theorem 1's known direction and rho_hat (from the registry), else Theorem 2's Nussbaum
+    """The constants of this setting (the sliders' values)."""
     known_direction: bool = True
+    """Theorem 1's known direction and rho_hat (from the registry), else Theorem 2's Nussbaum."""
     title: str = ""
+    """The law's title (from the registry)."""
     res: object = None
+    """The simulation result, or ``None`` when there is no run."""
     error: str = ""
+    """Why there is no run (empty when there is one)."""
     radius: float = float("nan")
+    """The radius of theta(t) about its nominal value (Assumption 1 compares it with delta)."""
     seconds: float = 0.0
+    """Seconds the simulation took."""
     extra: dict = field(default_factory=dict)
+    """More keyword arguments given to ``simulate``."""
 
 
 def run(kind: str, lam: float, delta: float, gamma: float, k: float, theta_rel: float,

@@ -20,16 +20,17 @@ from ..sim.simulator import loop_parts  # noqa: E402
 __all__ = ["section5_figures", "save_figure", "style", "relation", "palette_png", "PROJECTOR",
            "PALETTE_COLORS", "LABELS", "STYLE", "SVG_HASHSALT"]
 
-#: fixed salt of matplotlib's SVG ids (clip paths, glyphs): the same figure gives the same bytes
 SVG_HASHSALT = "adaptivebook"
+"""Fixed salt of matplotlib's SVG ids (clip paths, glyphs): the same figure gives the same bytes."""
 
 LABELS = {"AC": "Controller 1 (AC, $\\lambda=0$)", "Theorem1": "Controller 2 (Theorem 1)",
           "Theorem2": "Controller 3 (Theorem 2)"}
+"""Legend label of each controller of Section V, in the paper's numbering."""
 STYLE = {"AC": dict(color="tab:gray", ls="--"), "Theorem1": dict(color="tab:blue"),
          "Theorem2": dict(color="tab:red", ls="-.")}
+"""Line style (matplotlib keywords) of each controller of Section V."""
 
 
-#: rcParams of :func:`style` ``"projector"``: legible from the back of a lecture room
 PROJECTOR = {
     "figure.dpi": 110, "savefig.dpi": 110,
     "font.size": 14, "axes.titlesize": 14, "axes.labelsize": 14, "figure.titlesize": 15,
@@ -38,6 +39,7 @@ PROJECTOR = {
     # legends: placed where they cover the fewest points, opaque enough to read over a curve
     "legend.loc": "best", "legend.framealpha": 0.85,
 }
+"""The rcParams of :func:`style` ``"projector"``: legible from the back of a lecture room."""
 #: rcParams of :func:`style` ``"paper"``: matplotlib's defaults (for reading on a screen)
 _STYLES = {"projector": PROJECTOR, "paper": {}}
 
@@ -82,8 +84,8 @@ def style(name: str = "projector") -> None:
     _notebook_png(palette=name == "projector")
 
 
-#: colours of the palette PNGs a notebook stores (the same picture as RGBA, ~3x fewer bytes)
 PALETTE_COLORS = 128
+"""Colours of the palette PNGs a notebook stores (the same picture as RGBA, ~3x fewer bytes)."""
 
 
 def _with_state(results: dict, state: str) -> dict:

@@ -82,17 +82,29 @@ class Spec:
     """What one constant must be (see :func:`number`, :func:`integer`, :func:`numbers`)."""
 
     form: str
+    """``"number"``, ``"integer"``, ``"numbers"``, ``"choice"`` or ``"rows"``."""
     size: int | None = None
+    """The number of entries of a list (``None``: any)."""
     positive: bool = False
+    """Every value must be > 0."""
     nonnegative: bool = False
+    """Every value must be >= 0."""
     negative: bool = False
+    """Every value must be < 0."""
     low: float | None = None
+    """Lowest value allowed (``None``: no bound)."""
     high: float | None = None
+    """Highest value allowed (``None``: no bound)."""
     increasing: bool = False
+    """A list must be strictly increasing."""
     none: bool = False
+    """``None`` is accepted too."""
     options: tuple = ()
+    """The values a ``"choice"`` accepts."""
     broadcast: bool = True
+    """A single number is accepted for a list (repeated ``size`` times)."""
     why: str = ""
+    """The reason for the rule, added to the error message."""
 
     def describe(self) -> str:
         """The expectation in words (for the error message)."""
@@ -406,8 +418,11 @@ class Checks:
     """
 
     theorem: str
+    """Where the claims come from (e.g. ``"Theorem 1"``)."""
     assumptions: Mapping = field(default_factory=dict)
+    """Each assumption -> whether this run meets it (a bool, or ``(bool, detail)``)."""
     items: list = field(default_factory=list)
+    """The identities, claims and observations recorded so far, in order."""
 
     def _assumption(self, name):
         v = self.assumptions[name]

@@ -19,26 +19,35 @@ from ..sim.simulator import closed_loop
 __all__ = ["THETA_NOMINAL", "THETA", "B", "DELTA", "K", "LAM", "GAMMA", "X0", "RHO_HAT0",
            "XI0", "EPS_PSI", "GAMMA_RHO", "TF", "CONTROLLERS", "section5_loops"]
 
-#: nominal wind-tunnel values at 30 deg angle of attack
 THETA_NOMINAL = np.array([-26.6667, 0.67485])
-#: theta_i(t) = theta_i (1 + 0.02 sgn(sin 3t))
+"""Nominal wind-tunnel values at 30 deg angle of attack."""
 THETA = Switching(THETA_NOMINAL, relative=0.02, omega=3.0)
-#: b(t) = -2 + 0.2 sgn(sin 3t) cos t
+r"""The Section V parameter :math:`\theta_i(t) = \theta_i (1 + 0.02 \operatorname{sgn}(\sin 3t))`.
+"""
 B = wingrock_b()
+r"""The Section V control gain :math:`b(t) = -2 + 0.2 \operatorname{sgn}(\sin 3t) \cos t`."""
 DELTA = 0.6
+"""The bound delta of Assumption 1 (Section V)."""
 K = (1.0, 1.0)
+"""The gains k_1, k_2 (Section V)."""
 LAM = 0.6
+"""The rate lambda (Section V)."""
 GAMMA = 0.001
+"""The adaptation gain Gamma (Section V)."""
 X0 = (-1.0, 2.5)
+"""The initial state x(0) (Section V)."""
 RHO_HAT0 = -0.3
+"""The initial estimate rho_hat(0) of Theorem 1's law (Section V)."""
 XI0 = 0.0
-#: not stated in the paper (the project's choice)
+"""The initial xi(0) of Theorem 2's Nussbaum law (Section V)."""
 EPS_PSI = 1.0
-#: not stated in the paper (the project's choice)
+"""The Young weight eps_psi of the laws: not stated in the paper (the project's choice)."""
 GAMMA_RHO = 1.0
+"""The laws' adaptation gain gamma_rho: not stated in the paper (the project's choice)."""
 TF = 10.0
-#: summary.json keys, in the paper's order (Controllers 1, 2, 3)
+"""The horizon of the Section V runs, s."""
 CONTROLLERS = ("AC", "Theorem1", "Theorem2")
+"""The ``summary.json`` keys, in the paper's order (Controllers 1, 2, 3)."""
 
 
 def section5_loops(b=None, theta=None, eps_psi: float = EPS_PSI, gamma_rho: float = GAMMA_RHO,

@@ -88,7 +88,6 @@ __all__ = [
 #: the times at which |x(t)| is reported (columns x_norm_1 ... x_norm_10)
 NORM_TIMES = (1.0, 2.0, 5.0, 10.0)
 
-#: what a study can hold constant or vary, and what it means
 QUANTITIES = {
     "theta_nominal": "nominal (congealed) value ell_theta of theta(t), length q",
     "theta_radius": "sup_t |theta(t) - theta_nominal| (Euclidean); Assumption 1 needs <= delta",
@@ -111,6 +110,7 @@ QUANTITIES = {
     "gamma_a": "adaptation gain of a_hat (Section III)",
     "a_hat0": "a_hat(0) (Section III)",
 }
+"""What a study can hold constant or vary, and what it means."""
 
 
 # ----------------------------------------------------------------------------- distributions
@@ -143,7 +143,9 @@ class Uniform:
     """
 
     low: float | tuple
+    """The lower end (a vector: one per entry)."""
     high: float | tuple
+    """The upper end, excluded (a vector: one per entry)."""
 
     def __post_init__(self):
         lo, hi = np.asarray(self.low, float), np.asarray(self.high, float)
@@ -156,10 +158,12 @@ class Uniform:
         object.__setattr__(self, "high", _as_value(self.high))
 
     def sample(self, rng):
+        """One draw from ``rng``."""
         v = rng.uniform(np.asarray(self.low), np.asarray(self.high))
         return _as_value(v)
 
     def support(self):
+        """``(low, high)`` as arrays."""
         return np.asarray(self.low, float), np.asarray(self.high, float)
 
 
@@ -177,7 +181,9 @@ class LogUniform:
     """
 
     low: float
+    """The lower end (> 0)."""
     high: float
+    """The upper end, excluded."""
 
     def __post_init__(self):
         if not (0 < self.low <= self.high < math.inf):
@@ -187,9 +193,11 @@ class LogUniform:
         object.__setattr__(self, "high", float(self.high))
 
     def sample(self, rng):
+        """One draw from ``rng``."""
         return float(math.exp(rng.uniform(math.log(self.low), math.log(self.high))))
 
     def support(self):
+        """``(low, high)`` as arrays."""
         return np.asarray(self.low), np.asarray(self.high)
 
 
@@ -206,6 +214,7 @@ class Choice:
     """
 
     values: tuple
+    """The values to choose from."""
 
     def __post_init__(self):
         vals = tuple(_as_value(v) for v in self.values)
@@ -214,9 +223,11 @@ class Choice:
         object.__setattr__(self, "values", vals)
 
     def sample(self, rng):
+        """One of `values`, drawn from ``rng``."""
         return self.values[int(rng.integers(len(self.values)))]
 
     def support(self):
+        """The smallest and the largest of `values` (entry by entry)."""
         arr = np.asarray(self.values, float)
         return arr.min(axis=0), arr.max(axis=0)
 
@@ -236,6 +247,7 @@ class Grid:
     """
 
     values: tuple
+    """The grid's values, in order."""
 
     def __post_init__(self):
         vals = tuple(_as_value(v, "Grid value") for v in self.values)
@@ -248,6 +260,7 @@ class Grid:
         object.__setattr__(self, "values", vals)
 
     def support(self):
+        """The smallest and the largest of `values` (entry by entry)."""
         arr = np.asarray(self.values, float)
         return arr.min(axis=0), arr.max(axis=0)
 
@@ -269,8 +282,11 @@ class System:
     """
 
     states: tuple
+    """The state names, in order."""
     regressors: tuple
+    """One row of regressor strings per state (the system's phi)."""
     name: str = "custom"
+    """The system's name in tables and messages."""
 
     def __post_init__(self):
         states = tuple(self.states.split()) if isinstance(self.states, str) else tuple(
@@ -344,7 +360,6 @@ _SCALAR = dict(theta_nominal=1.0, theta_omega=3.0, theta_phase=0.0, b_offset=1.0
                b_amplitude=0.0, b_omega=3.0, b_nu=1.0, x0=1.5, lam=1.0, k=1.0, gamma_a=1.0,
                a_hat0=0.0)
 
-#: the named examples: system, controllers, default constants
 EXAMPLES = {
     "section5": dict(system=System(("x1", "x2"), (("0", "0"), ("x1", "x2")), "wing rock"),
                      controllers=_BACKSTEPPING, defaults=_section5_defaults,
@@ -367,6 +382,7 @@ EXAMPLES = {
                                          rho_hat0=-0.3, lam=0.5, x0=(0.5, 0.0, 0.0)),
                    about="n = 3: x1' = theta x1 + x2, x2' = x3, x3' = b u (notebook 05)"),
 }
+"""The named examples: system, controllers, default constants."""
 
 
 # ----------------------------------------------------------------------------- the study
@@ -437,15 +453,25 @@ class Study:
     """
 
     system: str | System = "section5"
+    """A key of `EXAMPLES` or a `System`."""
     controllers: tuple | None = None
+    """The controllers to run (``None``: all of the example's)."""
     constants: dict = field(default_factory=dict)
+    """Overrides of the example's constants (names in `QUANTITIES`)."""
     vary: dict = field(default_factory=dict)
+    """Each varied quantity -> a ``Uniform``, ``LogUniform``, ``Choice`` or ``Grid``."""
     runs: int = 100
+    """Number of runs (each run simulates every controller with the same draw)."""
     seed: int = 0
+    """Seed of the whole study."""
     tf: float = 10.0
+    """Horizon, s."""
     sim: dict = field(default_factory=dict)
+    """Keyword arguments for `simulate` (``rtol``, ...)."""
     trace_points: int = 201
+    """Samples of the state norm kept per run on ``linspace(0, tf, trace_points)``."""
     check_assumptions: bool = True
+    """Refuse, before any run, constants that break the paper's assumptions."""
 
     def __post_init__(self):
         ex = self.example
@@ -497,6 +523,9 @@ class Study:
     # -- description ---------------------------------------------------------
     @property
     def example(self) -> dict:
+        """The example's system, controllers and default constants (a custom `System`: generic
+        ones).
+        """
         if isinstance(self.system, System):
             return dict(system=self.system, controllers=_BACKSTEPPING, defaults=lambda: _GENERIC,
                         about=f"custom system {self.system.name}")
@@ -507,6 +536,7 @@ class Study:
 
     @property
     def label(self) -> str:
+        """The system's name: the example's key or the `System`'s name."""
         return self.system if isinstance(self.system, str) else self.system.name
 
     def base(self) -> dict:
@@ -516,6 +546,7 @@ class Study:
         return out
 
     def grid_size(self) -> int:
+        """Number of points of the grids' Cartesian product (1 without grids)."""
         return int(np.prod([len(d.values) for d in self.vary.values() if isinstance(d, Grid)]))
 
     def draw(self, run: int) -> dict:
@@ -1192,6 +1223,7 @@ class StudyResult:
 
     @classmethod
     def from_rows(cls, study, pairs, **kw):
+        """The result of a study from its runs' rows and traces."""
         _require_extra("a study's result table", ("pandas",))
         import pandas as pd
 

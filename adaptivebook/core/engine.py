@@ -514,6 +514,7 @@ class Function:
         return self._out
 
     def trigger(self) -> None:
+        """Evaluate the graph on the input buffer (:attr:`inbuf`) into the output buffer."""
         self._trigger()
 
     #: columns per mapped call in :meth:`many` (one mapped Function reused for any T)

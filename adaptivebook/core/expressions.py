@@ -33,27 +33,30 @@ from .validation import InputError, InputTypeError
 __all__ = ["parse", "to_expr", "bound", "FUNCTIONS", "MAX_LENGTH", "MAX_DIGITS",
            "MAX_TERMS", "MAX_DEGREE"]
 
-#: The functions a text may call, by name.
 FUNCTIONS = {
     "sin": sp.sin, "cos": sp.cos, "tan": sp.tan, "exp": sp.exp, "log": sp.log,
     "sqrt": sp.sqrt, "tanh": sp.tanh, "sinh": sp.sinh, "cosh": sp.cosh, "atan": sp.atan,
     "asinh": sp.asinh, "abs": sp.Abs, "Abs": sp.Abs, "erf": sp.erf, "sign": sp.sign,
 }
+"""The functions a text may call, by name."""
 #: Named constants a text may use.
 CONSTANTS = {"pi": sp.pi, "E": sp.E}
-#: Longest text accepted, characters (a regressor or an answer is short).
 MAX_LENGTH = 2000
+"""Longest text accepted, characters (a regressor or an answer is short)."""
 #: Largest integer exponent of a number (``9**9**9`` would take forever).
 MAX_EXPONENT = 1000
-#: Most decimal digits of any number an expression builds (below Python's own
-#: 4300-digit limit of ``str(int)``, so that every accepted value prints).
 MAX_DIGITS = 4000
-#: Most terms an expression may have once expanded (``(x1 + 1)**1000`` has 1001;
-#: comparing an answer of 2000 terms with ``expand``/``cancel`` takes seconds).
+"""Most decimal digits of any number an expression builds (below Python's own 4300-digit limit of
+``str(int)``, so that every accepted value prints).
+"""
 MAX_TERMS = 2000
-#: Highest total degree (a function call counts as one name): ``cancel`` of
-#: degree-:math:`10^4` polynomials takes about 0.4 s, of :math:`10^5` about 7 s.
+"""Most terms an expression may have once expanded (``(x1 + 1)**1000`` has 1001; comparing an answer
+of 2000 terms with ``expand``/``cancel`` takes seconds).
+"""
 MAX_DEGREE = 10_000
+"""Highest total degree (a function call counts as one name): ``cancel`` of degree-:math:`10^4`
+polynomials takes about 0.4 s, of :math:`10^5` about 7 s.
+"""
 
 _BINARY = {ast.Add: sp.Add, ast.Sub: lambda a, b: a - b, ast.Mult: sp.Mul,
            ast.Div: lambda a, b: a / b, ast.Pow: lambda a, b: a**b}

@@ -34,8 +34,8 @@ __all__ = ["MARKER", "check_target", "Lock", "swap_into_place", "recover", "mark
            "OutputError", "WriteError", "make_temp", "writing", "write_failure",
            "completed_since"]
 
-#: The file every output folder of adaptivebook carries.
 MARKER = ".adaptivebook-output"
+"""The file every output folder of adaptivebook carries."""
 
 
 class OutputError(InputError):

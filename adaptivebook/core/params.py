@@ -125,6 +125,7 @@ class ParamsCache:
         return out
 
     def clear(self):
+        """Forget the entry (the next use computes it again)."""
         self._entry = None
 
     def __reduce__(self):

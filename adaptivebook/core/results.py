@@ -35,6 +35,7 @@ FIELDS = {
     "claimed": "True when the paper's (or the design's) inequality applies to this loop",
     "why_not": "why it is measured, not claimed (empty when claimed)",
 }
+"""Each field of a `Dissipation` -> what it means."""
 
 
 class Dissipation(dict):

@@ -218,6 +218,9 @@ class FusedGraph:
     _jac = None
 
     def rhs(self, t, X):
+        """The right-hand side at ``(t, X)``: the states' derivatives and the quadratures'
+        integrands.
+        """
         buf = self.fn.inbuf
         buf[0] = t
         buf[1:1 + self.nx] = X[:self.nx]
@@ -229,6 +232,7 @@ class FusedGraph:
         return out[:self.nout].copy()
 
     def jac(self, t, X):
+        """The exact Jacobian of :meth:`rhs` in the states (its graph built once per loop graph)."""
         if self._jac is None:
             key = ("fused_jac", id(self.fn.graph))
             cache = self.system._cache
@@ -272,9 +276,11 @@ class GenericLoop:
         self.jac = None
 
     def start_segment(self, ta, tb):
+        """Nothing to prepare: python-control evaluates the signals itself."""
         pass
 
     def rhs(self, t, X):
+        """The right-hand side at ``(t, X)`` from the loop's ``dynamics`` (and the quadratures)."""
         dX = np.asarray(self.loop.dynamics(t, X[:self.nx], self.u, self.params), dtype=float)
         if self.quad is None:
             return dX
@@ -283,9 +289,11 @@ class GenericLoop:
         return np.concatenate([dX, self.quad(t, X[:self.nx])])
 
     def outputs(self, t, X):
+        """The loop's outputs at one sample from its ``output``."""
         return np.asarray(self.loop.output(t, X[:self.nx], self.u, self.params), dtype=float)
 
     def outputs_many(self, T, XS):
+        """``None``: this route has no evaluation on many samples at once."""
         return None
 
 

@@ -62,14 +62,14 @@ __all__ = ["BACKENDS", "DEFAULT_TOLERANCES", "check_backend", "plan", "tolerance
 
 #: the back ends of :func:`~adaptivebook.sim.simulator.simulate`
 BACKENDS = ("scipy", "sundials", "auto")
-#: ``(rtol, atol)`` of each back end when ``simulate`` is given none. CVODES controls an RMS
-#: norm of the error and LSODA its largest component, so equal numbers are not equal
-#: accuracy: measured on 13 loops (benchmarks/RESULTS.md), CVODES at 1e-11/1e-18 matches or
-#: beats LSODA at 1e-9/1e-14 on the final states of 12 and the dissipation margin of 12 (at
-#: 1e-10 the identity of an exact tracking run was 13x worse); atol 1e-18 because CVODES'
-#: error in the 1e-12 tail of Section V is set by atol (x(10): 3-9e-4 relative at 1e-16,
-#: 4e-6 at 1e-18)
 DEFAULT_TOLERANCES = {"scipy": (1e-9, 1e-14), "sundials": (1e-11, 1e-18)}
+"""``(rtol, atol)`` of each back end when ``simulate`` is given none. CVODES controls an RMS norm of
+the error and LSODA its largest component, so equal numbers are not equal accuracy: measured on 13
+loops (benchmarks/RESULTS.md), CVODES at 1e-11/1e-18 matches or beats LSODA at 1e-9/1e-14 on the
+final states of 12 and the dissipation margin of 12 (at 1e-10 the identity of an exact tracking run
+was 13x worse); atol 1e-18 because CVODES' error in the 1e-12 tail of Section V is set by atol
+(x(10): 3-9e-4 relative at 1e-16, 4e-6 at 1e-18).
+"""
 #: peaks are refined until no sample interval can hide a value this much above the maximum
 PEAK_RTOL = 1e-6
 #: sub-intervals of one refinement step

@@ -461,6 +461,7 @@ class Law:
         return sum(size for _, size in self.pnames)
 
     def check_param(self, name: str, value):  # pragma: no cover - every law defines it
+        """One design constant validated, naming the parameter and the assumption it serves."""
         raise NotImplementedError
 
     def _values(self, params: dict) -> list:

@@ -665,8 +665,8 @@ def mrac_loop(plant, controller, reference, command, name: str = "mrac_loop",
                                         "check_assumptions": False}))
 
 
-#: 0.2's name of the one loop class (:class:`~adaptivebook.loop.connect.Loop`)
 MRACLoop = Loop
+"""0.2's name of the one loop class (:class:`~adaptivebook.loop.connect.Loop`)."""
 
 
 def _parts(loop) -> dict:

@@ -62,21 +62,31 @@ class LawEntry:
     """
 
     label: str
+    """The registry key."""
     title: str
+    """The name in messages and figures."""
     family: str
+    """The loop it closes: ``"regulation"``, ``"tracking"`` or ``"mrac"``."""
     example: Callable
+    """Builds the parts of a small loop of this law (the class docstring)."""
     study: Callable | None = None
+    """Builds the controller for a study's system and constants (``None``: not in studies)."""
     known_direction: bool = False
+    """The law assumes the sign of b known (Assumption 2)."""
     nussbaum: bool = False
+    """The law uses a Nussbaum gain instead of a known sign of b."""
     needs_lam: bool = False
+    """The law needs a rate lambda > 0."""
     b_is_one: bool = False
-    #: the rate the law fixes by design (the baseline: lambda = 0), else None
+    """The law assumes b = 1."""
     fixed_lam: float | None = None
+    """The rate the law fixes by design (the baseline: lambda = 0), else None."""
     about: str = field(default="", compare=False)
+    """Free text about the law (left out of comparisons)."""
 
 
-#: label -> entry, in the order of the paper
 LAWS: dict = {}
+"""Label -> entry, in the order of the paper."""
 
 
 def register(entry: LawEntry, replace: bool = False) -> LawEntry:

@@ -21,8 +21,8 @@ from ..core.validation import InputError
 
 __all__ = ["Loop", "KINDS", "connect", "loop_of"]
 
-#: the loop kinds, one per law family
 KINDS = ("regulation", "tracking", "mrac")
+"""The loop kinds, one per law family."""
 
 
 class Loop(ct.InterconnectedSystem):

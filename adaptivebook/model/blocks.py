@@ -116,6 +116,7 @@ class SineNoise(Signal):
         return (self.a * np.sin(self.omega * t + self.phase)).sum(axis=1)
 
     def values(self, times) -> np.ndarray:
+        """The channels at many times, one column per time."""
         T = np.atleast_1d(np.asarray(times, float))
         arg = self.omega[:, :, None] * T[None, None, :] + self.phase[:, :, None]
         return (self.a[:, :, None] * np.sin(arg)).sum(axis=1)
@@ -146,6 +147,7 @@ class SineNoise(Signal):
         return self.sx(t)
 
     def key(self) -> tuple:
+        """What identifies this noise in a graph cache: its amplitudes, frequencies and phases."""
         return ("sines", self.a.tobytes(), self.omega.tobytes(), self.phase.tobytes())
 
     def __repr__(self) -> str:

@@ -186,5 +186,5 @@ class SquareCos(NussbaumFunction):
     name = "xi**2*cos(xi)"
 
 
-#: The paper's choice, ready to pass as ``nussbaum=``.
 sin_exp = SinExp()
+"""The paper's choice, ready to pass as ``nussbaum=``."""

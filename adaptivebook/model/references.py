@@ -75,10 +75,12 @@ class SquareWave:
         return np.array([self.value(t)])
 
     def value(self, t: float) -> float:
+        """The command at ``t`` as a float."""
         v = math.sin(self.omega * t + self.phase)
         return self.offset + self.amplitude * (1.0 if v > 0 else -1.0 if v < 0 else 0.0)
 
     def breakpoints(self, t0: float, tf: float) -> list[float]:
+        """The jump instants strictly inside ``(t0, tf)``."""
         return square_wave_breakpoints(self.omega, t0, tf, self.phase)
 
     def segment_numbers(self, ta: float, tb: float) -> np.ndarray:

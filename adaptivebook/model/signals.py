@@ -348,16 +348,20 @@ class Constant(Signal):
         return self.nominal.copy()
 
     def values(self, times) -> np.ndarray:
+        """The value at many times, one column per time."""
         n = np.atleast_1d(times).size
         return np.repeat(self.nominal[:, None], n, axis=1)
 
     def segment_numbers(self, ta: float, tb: float) -> np.ndarray:
+        """The value itself: a constant is fixed by its value on any segment."""
         return self.nominal.copy()
 
     def segment_sx(self, t, z) -> list:
+        """The signal on a segment: its numbers ``z`` (the value)."""
         return [z[i] for i in range(self.dim)]
 
     def radius(self, center=None, t0: float = 0.0, tf: float = 20.0) -> float:
+        """The distance of the value from ``center`` (0 when ``center`` is ``None``)."""
         c = self.nominal if center is None else _finite_vector(center, "center")
         return float(np.linalg.norm(self.nominal - c))
 
@@ -426,9 +430,11 @@ class Switching(Signal):
         return self.nominal[:, None] * (1.0 + self.relative[:, None] * sq[None, :])
 
     def breakpoints(self, t0: float, tf: float) -> list[float]:
+        """The jump instants strictly inside ``(t0, tf)``."""
         return square_wave_breakpoints(self.omega, t0, tf, self.phase)
 
     def n_breakpoints(self, t0: float, tf: float) -> int:
+        """How many jumps in ``(t0, tf)``, counted without listing them."""
         return _count_square_wave_jumps(self.omega, t0, tf, self.phase)
 
     def segment_numbers(self, ta: float, tb: float) -> np.ndarray:
@@ -436,9 +442,11 @@ class Switching(Signal):
         return np.array(self(0.5 * (ta + tb)), float)
 
     def segment_sx(self, t, z) -> list:
+        """The signal on a segment: its numbers ``z`` (the level)."""
         return [z[i] for i in range(self.dim)]
 
     def radius(self, center=None, t0: float = 0.0, tf: float = 20.0) -> float:
+        """The larger distance of the two levels from ``center`` (the nominal value by default)."""
         c = self.nominal if center is None else _finite_vector(center, "center")
         up = self.nominal * (1 + self.relative)
         down = self.nominal * (1 - self.relative)
@@ -567,6 +575,7 @@ class Custom(Signal):
         return v
 
     def breakpoints(self, t0: float, tf: float) -> list[float]:
+        """The declared jump instants strictly inside ``(t0, tf)``, checked and sorted."""
         if self._breakpoints is None:
             return []
         limit = _validation.MAX_SEGMENTS

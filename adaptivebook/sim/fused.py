@@ -339,9 +339,11 @@ class FusedLoop(FusedGraph):
         return self.out_fn.many(self._matrix(T, XS))
 
     def outputs(self, t, X):
+        """The loop's outputs at one sample (:meth:`outputs_many` on one column)."""
         return self.outputs_many(np.array([t]), np.asarray(X, float)[:, None])[:, 0]
 
     def fail(self, t, X):
+        """Raise the law's simulation error naming the first quantity that is not finite."""
         out = self.fn.outbuf[:self.nout]
         bad = [i for i in range(self.nout) if not math.isfinite(out[i])]
         name = (self.labels[bad[0]] if bad and bad[0] < self.nx

@@ -137,8 +137,8 @@ def closed_loop(plant, controller, name: str = "loop", check_assumptions: bool =
                                           "actuator": list(actuator), "sensor": list(sensor)}))
 
 
-#: 0.2's names of the one loop class (tracking and MRAC loops are the same class)
 ClosedLoop = Loop
+"""0.2's names of the one loop class (tracking and MRAC loops are the same class)."""
 
 
 def _check_against_plant(info, sig, controller):

@@ -70,6 +70,7 @@ __all__ = ["BacksteppingDesign", "derive", "hadamard", "design_graph", "DesignGr
            "recursion", "sx_recursion", "FACTORIZATIONS"]
 
 FACTORIZATIONS = ("structural", "hadamard")
+"""The ways of choosing ``W_i``, ``M`` and ``psibar`` (the module docstring)."""
 
 
 def _gauss_legendre_01(m: int):
@@ -449,15 +450,23 @@ class DesignGraph:
     """
 
     n: int
+    """The system's order (number of states)."""
     q: int
+    """Number of unknown parameters (the length of ``theta_hat``)."""
     factorization: str
+    """How the factors were built: one of `FACTORIZATIONS`, or ``None``."""
     quad_nodes: int
+    """Gauss-Legendre nodes of the ``"hadamard"`` factorization."""
     printed_psi: bool
+    """Whether (psi) is the printed one, without ``Gamma`` in its tuning term (erratum 1)."""
     function: engine.Function
+    """The graph: the flat input above to ``[z (n), kappa, tau_n (q)]``."""
     build_seconds: float
+    """Seconds it took to build the graph."""
 
     @property
     def n_in(self) -> int:
+        """Length of the flat input of `function`."""
         return 2 * self.n + self.q + 4 + self.q * self.q
 
     def sx(self, x, th, mu, k, lam, delta, eps, G):
