@@ -73,6 +73,7 @@ import http.server
 import json
 import os
 import re
+import sys
 import time
 import urllib.error
 import urllib.parse
@@ -943,3 +944,37 @@ def test_formulas_without_javascript(built_site, browser_pass):
           f"{len(problems)} problem(s)")
     assert shown > 1000, "no formulas found with JavaScript off (selector changed?)"
     assert not problems, "\n".join(problems[:40])
+
+
+def test_api_docstring_list_is_what_the_pages_show(built_site):
+    """benchmarks/api_docstrings.py (tests/test_api_docstrings.py) walks what the pages render.
+
+    Every object heading on the built pages is an object of its list, and every
+    object of its list has a heading, except the pages' root modules (shown
+    without one): so its check of docstrings covers exactly the API pages.
+    """
+    pytest.importorskip("griffe")
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import api_docstrings
+
+    site, _ = built_site
+    listed = dict(api_docstrings.documented_objects())
+    by_target = {obj.path for obj in listed.values()} | set(listed)
+    roots = {path for path, _ in api_docstrings.directives()}
+    shown = set()
+    for page in _pages(site):
+        shown |= set(re.findall(r'id="(adaptivebook[\w.]*)" class="doc doc-heading"',
+                                (site / page).read_text(encoding="utf-8")))
+    pkg = next(iter(listed.values())).package
+    unlisted = []
+    for path in sorted(shown):
+        obj = pkg[path.split(".", 1)[1]] if "." in path else pkg
+        obj = obj.final_target if obj.is_alias else obj
+        if path not in by_target and obj.path not in by_target:
+            unlisted.append(path)
+    headless = sorted(p for p in listed if p not in shown and p not in roots)
+    print(f"API pages: {len(shown)} headings, {len(listed)} objects listed")
+    assert len(shown) > 400, "no object headings found on the API pages (markup changed?)"
+    assert not unlisted, "on the pages, not in benchmarks/api_docstrings.py's list:\n" + "\n".join(
+        unlisted)
+    assert not headless, "listed, not on the pages:\n" + "\n".join(headless)
