@@ -152,3 +152,28 @@ def driver(tmp_path_factory):
     finally:
         drv.quit()
         shutil.rmtree(profile, ignore_errors=True)
+
+
+# --------------------------------------------------------------------------- docs site: order
+# Under ``-n auto --dist loadfile`` each test file is a unit of work. xdist would sort the
+# units by their number of tests, which put the three files of the site (few tests, minutes
+# each) at the end of the run, one after the other on one worker: the run's long pole.
+# pyproject's addopts turn that off (--no-loadscope-reorder) and the order is set here: the
+# files by number of tests (xdist's order), but the site's files first, placed so that the
+# first worker builds the site and checks every page (test_docs_site.py, then the copy
+# texts) while the second runs the largest other file, then the site's other browser checks
+# (test_docs_site_browser.py) with the site built. Without xdist it is only an order.
+_SITE_FILES = ("tests/test_docs_site.py", "tests/test_docs_copy_texts.py",
+               "tests/test_docs_site_browser.py")
+
+
+def pytest_collection_modifyitems(session, config, items):
+    files: dict[str, list] = {}
+    for item in items:
+        files.setdefault(item.nodeid.split("::", 1)[0], []).append(item)
+    site = [files.pop(name) for name in _SITE_FILES if name in files]
+    if not site:
+        return
+    rest = sorted(files.values(), key=len, reverse=True)  # stable: ties keep their order
+    order = site[:1] + rest[:1] + site[1:] + rest[1:]
+    items[:] = [item for group in order for item in group]
