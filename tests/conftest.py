@@ -155,25 +155,34 @@ def driver(tmp_path_factory):
 
 
 # --------------------------------------------------------------------------- docs site: order
-# Under ``-n auto --dist loadfile`` each test file is a unit of work. xdist would sort the
-# units by their number of tests, which put the three files of the site (few tests, minutes
-# each) at the end of the run, one after the other on one worker: the run's long pole.
-# pyproject's addopts turn that off (--no-loadscope-reorder) and the order is set here: the
-# files by number of tests (xdist's order), but the site's files first, placed so that the
-# first worker builds the site and checks every page (test_docs_site.py, then the copy
-# texts) while the second runs the largest other file, then the site's other browser checks
-# (test_docs_site_browser.py) with the site built. Without xdist it is only an order.
-_SITE_FILES = ("tests/test_docs_site.py", "tests/test_docs_copy_texts.py",
-               "tests/test_docs_site_browser.py")
+# Under ``-n auto --dist loadfile`` each test file is a unit of work, and xdist gives each
+# worker two units at the start (the first and third to one, the second and fourth to the
+# other), then the next one in line whenever it is down to one. xdist would sort the units
+# by their number of tests, which put the site's files (few tests, minutes each) at the end
+# of the run: the long pole (a full run, 2026-12-24: the site build began 11 min in).
+# pyproject's addopts turn that off (--no-loadscope-reorder) and the order is set here:
+# worker 1 builds the site and opens every page (test_docs_site.py), then a short file;
+# worker 2 runs the notebooks' parameter runs (minutes, no site) while the site is built,
+# then the other browser checks (test_docs_site_browser.py); then the copy texts and every
+# other file by number of tests (xdist's order). Without xdist it is only an order.
+_SITE_FIRST = "tests/test_docs_site.py"
+_WHILE_BUILDING = "tests/test_notebook_parameters.py"
+_SITE_LATER = ("tests/test_docs_site_browser.py", "tests/test_docs_copy_texts.py")
 
 
 def pytest_collection_modifyitems(session, config, items):
     files: dict[str, list] = {}
     for item in items:
         files.setdefault(item.nodeid.split("::", 1)[0], []).append(item)
-    site = [files.pop(name) for name in _SITE_FILES if name in files]
-    if not site:
+    if _SITE_FIRST not in files:
         return
+    first = files.pop(_SITE_FIRST)
+    later = [files.pop(name) for name in _SITE_LATER if name in files]
     rest = sorted(files.values(), key=len, reverse=True)  # stable: ties keep their order
-    order = site[:1] + rest[:1] + site[1:] + rest[1:]
+    cover = files.pop(_WHILE_BUILDING, None) if _WHILE_BUILDING in files else None
+    rest = [g for g in rest if g is not cover]
+    if cover is None and rest:
+        cover = rest.pop(0)
+    short = [rest.pop(min(range(len(rest)), key=lambda i: len(rest[i])))] if rest else []
+    order = [first] + ([cover] if cover else []) + short + later + rest
     items[:] = [item for group in order for item in group]
