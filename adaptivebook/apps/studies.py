@@ -112,12 +112,12 @@ QUANTITIES = {
 }
 """What a study can hold constant or vary, and what it means."""
 
-#: the signals of your own a study takes as constants or from a :class:`Family`
-#: (a function of t, an adaptivebook signal, or an expression of t as text or sympy)
 SIGNALS = {
     "theta": "theta(t) of your own, length q (replaces theta_nominal, theta_radius, ...)",
     "b": "b(t) of your own, scalar (replaces b_offset, b_amplitude, ...)",
 }
+"""The signals of your own a study takes as constants or from a :class:`Family` (a function
+of t, an adaptivebook signal, or an expression of t as text or sympy)."""
 
 
 # ----------------------------------------------------------------------------- distributions
@@ -417,7 +417,9 @@ class Family:
     """
 
     factory: object
+    """The run's numbers and signals: ``factory(rng)`` or ``factory(run)``."""
     by: str = "rng"
+    """What the factory takes: ``"rng"`` (the run's Generator) or ``"run"`` (its index)."""
 
     def __post_init__(self):
         if not callable(self.factory):

@@ -17,8 +17,8 @@ from ..core import engine
 
 __all__ = ["PEAK_RTOL", "Unavailable", "LoopExpressions", "refine_peaks", "signal_name"]
 
-#: peaks are refined until no sample interval can hide a value this much above the maximum
 PEAK_RTOL = 1e-6
+"""Peaks are refined until no sample interval can hide a value this much above the maximum."""
 #: sub-intervals of one refinement step
 _SUB = 32
 #: refinement rounds at most (32^8 ~ 1e12: from a 5 ms sample interval to ~5 fs)

@@ -41,13 +41,14 @@ from .compiled import PEAK_RTOL, LoopExpressions, Unavailable, refine_peaks
 __all__ = ["DEFAULT_TOLERANCES", "MAX_STEPS", "available", "integrate", "integrate_batch",
            "design", "design_key", "Unavailable"]
 
-#: ``(rtol, atol)`` of the native back end when ``simulate`` is given none (the error of
-#: every step, in the largest component, below ``atol + rtol |y|``): at least as accurate
-#: as CVODES' defaults on the final states and the dissipation identity of every loop of
-#: benchmarks/bench_backends.py (benchmarks/RESULTS.md (j))
 DEFAULT_TOLERANCES = (1e-10, 1e-18)
-#: accepted plus rejected steps per segment before the run is handed to CVODES
+"""``(rtol, atol)`` of the native back end when ``simulate`` is given none: the error of every
+step, in its largest component, below ``atol + rtol |y|``; at least as accurate as CVODES'
+defaults on the final states and the dissipation identity of every loop of
+benchmarks/bench_backends.py (benchmarks/RESULTS.md (j))."""
 MAX_STEPS = 200_000
+"""Accepted plus rejected steps a segment may take (plus one a sample) before the run is
+handed to CVODES (``simulate`` gives 20 ``max_rhs_per_segment``)."""
 #: compiler flags (-O2: the integrator's loops; the graph's straight-line code is the same)
 FLAGS = ("-O2",)
 
