@@ -79,9 +79,16 @@ def test_a_stiff_run_is_handed_to_cvodes_and_says_so():
     c4 = ab.theorem1_controller(s4, lam=0.5, delta=0.0, k=1, Gamma=0.5, rho_hat0=0.5,
                                 mu_max=1.5)
     loop = ab.closed_loop(s4.plant(theta=[0.5], b=1.5), c4)
+    # auto: the law's rate estimate (kappa = 1.9e3 at x0) routes it to CVODES before the run
     res = ab.simulate(loop, tf=2.0, x0=[0.5, 0.0, 0.0, 0.0])
+    assert res.backend == "sundials" and "fastest rate" in res.backend_reason
+    # asked for: the explicit integrator finds it stiff and hands it on
+    res = ab.simulate(loop, tf=2.0, x0=[0.5, 0.0, 0.0, 0.0], backend="native")
     assert res.backend == "sundials"
     assert "turned stiff" in res.backend_reason and "CVODES" in res.backend_reason
+    # the Section V loops (kappa = 28.6: steps of 0.1 s allowed, samples 5 ms apart) stay native
+    sec5 = P.section5_loops(which=("Theorem1",))["Theorem1"]
+    assert ab.simulate(sec5, tf=1.0, x0=P.X0).backend == "native"
 
 
 def test_a_batch_gives_the_numbers_of_single_runs(thm2):

@@ -79,7 +79,7 @@ def check_run(loop, tf, x0, options: dict):
             f"1e-12 max(1, |t|) = {1e-12 * max(1.0, abs(t0), abs(tf)):.3g} s: no segment fits)")
     x0 = np.atleast_1d(_validation.check_real_array(x0, "x0")).ravel()
     if hasattr(loop, "nstates") and hasattr(loop, "noutputs"):  # else: refused by the caller
-        rate, why, segments, instructions = _stiffness(loop, t0, tf, x0)
+        rate, why, segments, instructions = stiffness_estimate(loop, t0, tf, x0)
         _validation.check_work(tf, t0, o["max_step"], o["n_points"], loop.nstates,
                                loop.noutputs, rate=rate, rate_why=why,
                                method=o["method"] or "LSODA",
@@ -155,7 +155,7 @@ def peak_of(loop, rhs_obj, n_loop: int, name: str = "u"):
     return value
 
 
-def _stiffness(loop, t0, tf, x0=None):
+def stiffness_estimate(loop, t0, tf, x0=None):
     """``(rate, why, segments, instructions)``: the loop's fastest rate, as its law estimates it.
 
     The law says (its ``stiffness(params, x0)``, e.g. the final gain ``kappa`` of a

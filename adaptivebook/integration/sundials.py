@@ -329,7 +329,7 @@ def integrate(fused, X0, cuts, *, rtol=1e-11, atol=1e-18, n_points=2001, max_ste
 
 
 def plan(backend, fused, method=None, dense_per_step=None, max_step=math.inf,
-         law_why=""):
+         law_why="", stiff=None):
     """``(back end to try first, why)`` from the inputs alone (never from timing).
 
     ``"auto"`` (the default of :func:`~adaptivebook.sim.simulator.simulate`)
@@ -338,7 +338,10 @@ def plan(backend, fused, method=None, dense_per_step=None, max_step=math.inf,
     loop whose signals all have expressions, unless an
     option names scipy's integration (``method``, ``dense_per_step`` or a
     finite ``max_step``) or the law says why scipy suits
-    the run better (``law_why``, from ``Law.flip_expected``). Measured on 13
+    the run better (``law_why``, from ``Law.flip_expected``); it takes CVODES
+    rather than the native back end when the law's estimate of the loop's
+    fastest rate (``stiff``: rate, why, sample spacing) holds explicit steps
+    below the sample spacing. Measured on 13
     loops at each back end's default tolerances, CVODES is as accurate or more
     (final states of 12, margins of 12) and faster on 10 of the 11 loops it is
     given (0.43-0.93x the time; III-A 1.08x; Section V, Theorem 2, 10 s: 0.81x;
@@ -375,6 +378,14 @@ def plan(backend, fused, method=None, dense_per_step=None, max_step=math.inf,
         note = f" ({' and '.join(unused)}: scipy's, not used)" if unused else ""
         if backend in ("auto", "native"):
             no = native.available()
+            # stiff = (rate, why, sample spacing): explicit steps stay below 3.3/rate, so a
+            # rate past 3.3 per sample spacing costs more steps than samples: CVODES
+            rate, rate_why, dt = stiff if stiff else (None, "", math.inf)
+            if no is None and backend == "auto" and rate and 3.3 / rate < dt:
+                return "sundials", (
+                    f"CVODES (BDF, exact Jacobian) on the fused loop graph: the loop's fastest "
+                    f"rate, about {rate:.3g} 1/s ({rate_why}), holds explicit steps below "
+                    f"3.3/rate = {3.3 / rate:.2g} s, under the sample spacing {dt:.2g} s" + note)
             if no is None:
                 return "native", ("native: Dormand-Prince 5(4) in C on the fused loop graph, "
                                   "CVODES if the run turns stiff" + note)
@@ -399,7 +410,7 @@ def tolerances(backend, rtol=None, atol=None):
 
 
 def dispatch(backend, fused, X0, cuts, scipy_integrate, *, method=None, rtol=None,
-             atol=None, dense_per_step=None, law_why="", **options):
+             atol=None, dense_per_step=None, law_why="", stiff=None, **options):
     """Run the chosen back end: ``(out, ran, why, (rtol, atol, method))``.
 
     ``out`` is what the back end's integrator returned, ``ran`` the back end that ran
@@ -416,7 +427,7 @@ def dispatch(backend, fused, X0, cuts, scipy_integrate, *, method=None, rtol=Non
     per segment is 20 ``max_steps`` (explicit steps are cheaper than CVODES' steps).
     """
     first, why = plan(backend, fused, method, dense_per_step, options.get("max_step", math.inf),
-                      law_why)
+                      law_why, stiff)
     order = {"native": ("native", "sundials"), "sundials": ("sundials",)}.get(first, ())
     for name in order:
         rt, at = tolerances(name, rtol, atol)

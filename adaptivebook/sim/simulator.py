@@ -44,6 +44,7 @@ from ..integration.backends import (
     integrate,
     peak_of,
     response,
+    stiffness_estimate,
 )
 from ..laws import registry as _registry
 from ..laws.base import law_of
@@ -518,7 +519,10 @@ def _prepare(loop, tf, x0, params, options, xr0, theta_l, b_l, xm0):
     fused = rhs_obj if path == "fused" else None
     law_why = law.flip_expected(cparams, sig.get("b"), t0) if law else ""
     why = _no_why
-    first, why_first = _sundials.plan(backend, fused, method, dense_per_step, max_step, law_why)
+    rate, rate_why = stiffness_estimate(loop, t0, tf, x0)[:2] if law else (None, "")
+    stiff = (rate, rate_why, (tf - t0) / max(o["n_points"] - 1, 1))
+    first, why_first = _sundials.plan(backend, fused, method, dense_per_step, max_step, law_why,
+                                      stiff)
     # the tolerances: the given ones, else the law's own default for the back end that runs
     # first (Law.default_tolerances), else that back end's; scipy's likewise for a fallback
     run_tol = _tolerances(law, first, rtol, atol)
@@ -549,7 +553,7 @@ def _integrate(r):
         method=o["method"], rtol=r.run_tol[0] if r.own else r.rtol,
         atol=r.run_tol[1] if r.own else r.atol, n_points=o["n_points"],
         max_step=o["max_step"], max_steps=o["max_rhs_per_segment"], progress=o["progress"],
-        dense_per_step=o["dense_per_step"], law_why=r.law_why)
+        dense_per_step=o["dense_per_step"], law_why=r.law_why, stiff=r.stiff)
 
 
 def _finish(r, integrated):
