@@ -79,8 +79,9 @@ def test_a_stiff_run_is_handed_to_cvodes_and_says_so():
     c4 = ab.theorem1_controller(s4, lam=0.5, delta=0.0, k=1, Gamma=0.5, rho_hat0=0.5,
                                 mu_max=1.5)
     loop = ab.closed_loop(s4.plant(theta=[0.5], b=1.5), c4)
-    # auto: the law's rate estimate (kappa = 1.9e3 at x0) routes it to CVODES before the run
-    res = ab.simulate(loop, tf=2.0, x0=[0.5, 0.0, 0.0, 0.0])
+    # auto: the law's rate estimate (kappa = 1.9e3 at x0: explicit steps below 1.7 ms) routes
+    # it to CVODES before the run when the samples are farther apart (8 s / 2000 = 4 ms)
+    res = ab.simulate(loop, tf=8.0, x0=[0.5, 0.0, 0.0, 0.0])
     assert res.backend == "sundials" and "fastest rate" in res.backend_reason
     # asked for: the explicit integrator finds it stiff and hands it on
     res = ab.simulate(loop, tf=2.0, x0=[0.5, 0.0, 0.0, 0.0], backend="native")
