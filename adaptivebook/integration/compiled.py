@@ -15,7 +15,8 @@ import numpy as np
 
 from ..core import engine
 
-__all__ = ["PEAK_RTOL", "Unavailable", "LoopExpressions", "refine_peaks", "signal_name"]
+__all__ = ["PEAK_RTOL", "Unavailable", "LoopExpressions", "refine_peaks", "with_refined",
+           "signal_name"]
 
 PEAK_RTOL = 1e-6
 """Peaks are refined until no sample interval can hide a value this much above the maximum."""
@@ -190,3 +191,19 @@ def refine_peaks(d, times, states, tvs, pars, okey, opts, peak_rtol, us=None):
         # the most promising intervals first, a bounded number per round
         cand = [c[1:] for c in sorted(cand, key=lambda c: -c[0])[:_MAX_CAND]]
     return extra, nfev
+
+
+def with_refined(T, XS, SO, extra):
+    """The samples ``(T, XS, segment_of)`` with the refined ones of :func:`refine_peaks`.
+
+    A refined sample sits strictly inside its segment: the union is sorted by
+    (segment, time), so a jump instant keeps its two samples in order.
+    """
+    if not extra:
+        return T, XS, SO
+    te = np.concatenate([e[0] for e in extra])
+    xe = np.concatenate([e[1] for e in extra], axis=1)
+    ke = np.concatenate([np.full(e[0].size, e[2]) for e in extra])
+    order = np.lexsort((np.concatenate([T, te]), np.concatenate([SO, ke])))
+    return (np.concatenate([T, te])[order], np.concatenate([XS, xe], axis=1)[:, order],
+            np.concatenate([SO, ke])[order])

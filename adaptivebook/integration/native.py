@@ -36,7 +36,7 @@ import casadi as ca
 import numpy as np
 
 from ..core import engine
-from .compiled import PEAK_RTOL, LoopExpressions, Unavailable, refine_peaks
+from .compiled import PEAK_RTOL, LoopExpressions, Unavailable, refine_peaks, with_refined
 
 __all__ = ["DEFAULT_TOLERANCES", "MAX_STEPS", "available", "integrate", "integrate_batch",
            "design", "design_key", "Unavailable"]
@@ -316,13 +316,7 @@ def _finish(d, fused, run, pars, opts, peak_rtol):
     T = np.concatenate(times)
     XS = np.concatenate(states, axis=1)
     SO = np.concatenate([np.full(ts.size, k) for k, ts in enumerate(times)])
-    if extra:
-        te = np.concatenate([e[0] for e in extra])
-        xe = np.concatenate([e[1] for e in extra], axis=1)
-        ke = np.concatenate([np.full(e[0].size, e[2]) for e in extra])
-        order = np.lexsort((np.concatenate([T, te]), np.concatenate([SO, ke])))
-        T, XS, SO = (np.concatenate([T, te])[order], np.concatenate([XS, xe], axis=1)[:, order],
-                     np.concatenate([SO, ke])[order])
+    T, XS, SO = with_refined(T, XS, SO, extra)
     # outputs that read a signal are left to the graph: at a jump instant it reads the
     # signal's own value there, where the segment's expression holds the segment's level
     reads = any(getattr(fused, "out_reads", ()))

@@ -57,7 +57,14 @@ import numpy as np
 
 from ..core import engine
 from . import native
-from .compiled import PEAK_RTOL, LoopExpressions, Unavailable, refine_peaks, signal_name
+from .compiled import (
+    PEAK_RTOL,
+    LoopExpressions,
+    Unavailable,
+    refine_peaks,
+    signal_name,
+    with_refined,
+)
 
 __all__ = ["BACKENDS", "DEFAULT_TOLERANCES", "check_backend", "plan", "tolerances",
            "unsupported", "integrate", "dispatch", "Unavailable", "PEAK_RTOL"]
@@ -317,14 +324,7 @@ def integrate(fused, X0, cuts, *, rtol=1e-11, atol=1e-18, n_points=2001, max_ste
     T = np.concatenate(times)
     XS = np.concatenate(states, axis=1)
     SO = np.concatenate(seg_of)
-    if extra:
-        te = np.concatenate([e[0] for e in extra])
-        xe = np.concatenate([e[1] for e in extra], axis=1)
-        ke = np.concatenate([np.full(e[0].size, e[2]) for e in extra])
-        # a refined sample sits strictly inside its segment: sort by (segment, time)
-        order = np.lexsort((np.concatenate([T, te]), np.concatenate([SO, ke])))
-        T, XS, SO = (np.concatenate([T, te])[order], np.concatenate([XS, xe], axis=1)[:, order],
-                     np.concatenate([SO, ke])[order])
+    T, XS, SO = with_refined(T, XS, SO, extra)
     return T, XS, SO, segs, nfev
 
 
