@@ -110,8 +110,12 @@ MAX_NOTEBOOK_PAGE = 500_000
 # Issues 25 and 28 added pages, not weight per page: four API pages (laws.registry,
 # laws.regulation_claims, sim.fused, apps.lab: 0.45 MB typeset), the how-to "Write your own
 # law" (0.14 MB), four handouts, the explorer's static figures in notebooks 05-07; measured
-# 14.25 MB in all (12.96 MB without the examples bundle).
-MAX_SITE = 14_500_000
+# 14.25 MB in all (12.96 MB without the examples bundle). Issues 26, 27, 29 and 30 added
+# pages again, not weight per page (the heaviest notebook page is unchanged, 432 KB): the
+# how-to "Your own plant, signals and reference", the API sections of integration.native,
+# integration.compiled and laws.export, a docstring for 150 public objects; the search
+# index grew from 678 to 811 KB with them; measured 14.59 MB in all.
+MAX_SITE = 15_000_000
 HEAVY_PAGES = ("errata.html", "theory-tracking.html", "limitations.html")
 HIRES = 2  # notebook figures: pixels per CSS px (docs/_hooks/notebooks.py, hires_figures)
 

@@ -43,8 +43,8 @@ __all__ = ["DEFAULT_TOLERANCES", "MAX_STEPS", "available", "integrate", "integra
 
 DEFAULT_TOLERANCES = (1e-10, 1e-18)
 """``(rtol, atol)`` of the native back end when ``simulate`` is given none: the error of every
-step, in its largest component, below ``atol + rtol |y|``; at least as accurate as CVODES'
-defaults on the final states and the dissipation identity of every loop of
+step, in its largest component, below :math:`\\mathrm{atol} + \\mathrm{rtol}\\,|y|`; at least
+as accurate as CVODES' defaults on the final states and the dissipation identity of every loop of
 benchmarks/bench_backends.py (benchmarks/RESULTS.md (j))."""
 MAX_STEPS = 200_000
 """Accepted plus rejected steps a segment may take (plus one a sample) before the run is
