@@ -28,8 +28,6 @@ import sys
 import time
 import warnings
 
-import numpy as np
-
 import adaptivebook as ab
 from adaptivebook import tracking as tr
 from adaptivebook.laws.base import law_of
@@ -64,18 +62,7 @@ def nussbaum_cases() -> dict:
 def certificate(res) -> float:
     """``Law.certify``'s number: the identity's error over how much its terms move."""
     law = law_of(res.loop.controller)
-    if law is None or not law.quadratures or res.quadratures is None or law.why_not_claimed(res):
-        return float("nan")
-    try:
-        d = law.dissipation(res)
-    except ValueError:
-        return float("nan")
-    if not d.get("claimed", True):
-        return float("nan")
-    V = np.asarray(d.V, float)
-    scale = max(float(np.sum(np.abs(np.diff(V)))), float(d.dissipated),
-                64 * np.finfo(float).eps * float(np.max(np.abs(V))), np.finfo(float).tiny)
-    return float(d.margin) / scale
+    return float("nan") if law is None else law.certificate_ratio(res)
 
 
 def margin(res) -> float:

@@ -111,7 +111,6 @@ CASADI_SYMBOL_EXPORT int ab_run(int nseg, const double *cuts, const double *P, c
   double y[AB_NY], yn[AB_NY], ys[AB_NERR], k1[AB_NY], k2[AB_NY], k3[AB_NY], k4[AB_NY],
       k5[AB_NY], k6[AB_NY], k7[AB_NY], u, un, us;
   int k, i, rc = 0, row = 0;
-  long steps_total = 0;
   ab_rhs_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
   c.iw = (casadi_int *)malloc(sizeof(casadi_int) * (sz_iw > 0 ? sz_iw : 1));
   c.w = (casadi_real *)malloc(sizeof(casadi_real) * (sz_w > 0 ? sz_w : 1));
@@ -211,7 +210,6 @@ CASADI_SYMBOL_EXPORT int ab_run(int nseg, const double *cuts, const double *P, c
     stats[3 * k] = c.nfev;
     stats[3 * k + 1] = steps;
     stats[3 * k + 2] = rejects;
-    steps_total += steps;
     continue;
   fail:
     stats[3 * k] = c.nfev;
@@ -226,7 +224,6 @@ CASADI_SYMBOL_EXPORT int ab_run(int nseg, const double *cuts, const double *P, c
   }
   free(c.iw);
   free(c.w);
-  (void)steps_total;
   return 0;
 }
 

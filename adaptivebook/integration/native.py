@@ -134,7 +134,6 @@ class Design(LoopExpressions):
         q = ca.SX.sym("q", self.nq)
         dy = ca.vertcat(self.ode, self.dq, self.tv) if quad else ca.vertcat(self.ode, self.tv)
         self.ny = int(dy.numel())  # integrated: states, dissipation integrands, then TV rows
-        self.ntv = self.ny - self.nxa
         # common subexpressions merged (the same operations: the same numbers, fewer of them)
         outs = ca.cse([dy, self.u]) if hasattr(ca, "cse") else [dy, self.u]
         f = ca.Function("ab_rhs", [self.t, ca.vertcat(self.x, q), self.p], outs)
@@ -319,7 +318,7 @@ def _finish(d, fused, run, pars, opts, peak_rtol):
     T, XS, SO = with_refined(T, XS, SO, extra)
     # outputs that read a signal are left to the graph: at a jump instant it reads the
     # signal's own value there, where the segment's expression holds the segment's level
-    reads = any(getattr(fused, "out_reads", ()))
+    reads = any(fused.out_reads)
     Y = None if reads else _outputs_of(d, T, XS, SO, pars)
     fused.computed_outputs = None if Y is None else (T, Y)
     return T, XS, SO, segs, sum(s["nfev"] for s in segs)

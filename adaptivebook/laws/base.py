@@ -328,6 +328,47 @@ class Law:
     #: end's tolerances: the run did not converge
     CERTIFICATE_TOL = 1e-4
 
+    def certificate_ratio(self, res) -> float:
+        """The identity's error over how much its terms move (:meth:`certify`'s number;
+        ``nan`` when the law claims no identity on this run).
+
+        Examples
+        --------
+        >>> import adaptivebook as ab
+        >>> from adaptivebook.laws.base import law_of
+        >>> loop = ab.paper.section5_loops(which=("Theorem1",))["Theorem1"]
+        >>> res = ab.simulate(loop, tf=1.0, x0=ab.paper.X0)
+        >>> bool(law_of(loop.controller).certificate_ratio(res) < 1e-9)
+        True
+        """
+        got = self._identity(res)
+        return float("nan") if got is None else float(got[0].margin) / got[2]
+
+    def _identity(self, res):
+        """``(dissipation, V, scale)`` of a run whose identity the law claims, else None.
+
+        ``scale`` is how much the identity's terms move: the total variation of V (1e6
+        V(0) in a Nussbaum transient; about the dissipated integral in Section V, where
+        V(0) = 3.6e5 is all estimation error) and what the run dissipates; the float
+        resolution of V is the floor.
+        """
+        if not self.quadratures or getattr(res, "quadratures", None) is None:
+            return None
+        try:
+            if self.why_not_claimed(res):
+                return None
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                d = self.dissipation(res)
+        except InputError:  # the law claims no identity on this run
+            return None
+        if not d.get("claimed", True):
+            return None
+        V = np.asarray(d.V, float)
+        scale = max(float(np.sum(np.abs(np.diff(V)))), float(d.dissipated),
+                    64 * np.finfo(float).eps * float(np.max(np.abs(V))), np.finfo(float).tiny)
+        return d, V, scale
+
     def certify(self, res) -> str:
         r"""The run's own certificate: ``""`` when its claimed identity holds to the back end's
         tolerances (or the law claims none on this run), else why the run did not converge.
@@ -337,25 +378,10 @@ class Law:
         :attr:`CERTIFICATE_TOL` of how much its terms move has not converged (a CVODES
         run of an n = 3 loop with a gain of 5e5 at x0 returned a margin of 509 V(0)).
         """
-        if not self.quadratures or getattr(res, "quadratures", None) is None:
+        got = self._identity(res)
+        if got is None:
             return ""
-        try:
-            if self.why_not_claimed(res):
-                return ""
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                d = self.dissipation(res)
-        except InputError:  # the law claims no identity on this run
-            return ""
-        if not d.get("claimed", True):
-            return ""
-        # the integration's error is relative to how much the identity's terms move: the
-        # total variation of V (1e6 V(0) in a Nussbaum transient; about the dissipated
-        # integral in Section V, where V(0) = 3.6e5 is all estimation error) and what the
-        # run dissipates; the float resolution of V is the floor
-        V = np.asarray(d.V, float)
-        scale = max(float(np.sum(np.abs(np.diff(V)))), float(d.dissipated),
-                    64 * np.finfo(float).eps * float(np.max(np.abs(V))), np.finfo(float).tiny)
+        d, V, scale = got
         # loose tolerances asked for explain proportionally more: rtol, and atol per unit of
         # the states' scale (atol 1e-4 on III-A from x0 = 2 broke the identity by 1.6e-4)
         states = np.abs(np.asarray(res.states, float))
