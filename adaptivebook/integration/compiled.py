@@ -203,7 +203,7 @@ def with_refined(T, XS, SO, extra):
         return T, XS, SO
     te = np.concatenate([e[0] for e in extra])
     xe = np.concatenate([e[1] for e in extra], axis=1)
-    ke = np.concatenate([np.full(e[0].size, e[2]) for e in extra])
+    ke = np.concatenate([np.broadcast_to(e[2], e[0].shape) for e in extra])
     order = np.lexsort((np.concatenate([T, te]), np.concatenate([SO, ke])))
     return (np.concatenate([T, te])[order], np.concatenate([XS, xe], axis=1)[:, order],
             np.concatenate([SO, ke])[order])

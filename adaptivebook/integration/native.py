@@ -22,7 +22,10 @@ integrates every segment of a run (:func:`integrate`) or every run of a batch
   the dispatcher integrates it with CVODES instead, saying why.
 * True peaks as on CVODES: total-variation bounds on each sample interval, and
   the intervals that could hide a larger :math:`|u|` or :math:`|x_i|` integrated again
-  on a finer grid (``compiled.refine_peaks`` with this back end's pieces).
+  on a finer grid, in C (``ab_refine``, the rule of ``compiled.refine_peaks``).
+* Steps run free inside a segment: the samples between their ends come from the
+  method's continuous extension (order 4, Hairer, Nørsett and Wanner II.6), and a
+  sample interval's total-variation bound is that of the whole steps covering it.
 """
 
 from __future__ import annotations
@@ -36,7 +39,7 @@ import casadi as ca
 import numpy as np
 
 from ..core import engine
-from .compiled import PEAK_RTOL, LoopExpressions, Unavailable, refine_peaks, with_refined
+from .compiled import PEAK_RTOL, LoopExpressions, Unavailable, with_refined
 
 __all__ = ["DEFAULT_TOLERANCES", "MAX_STEPS", "available", "integrate", "integrate_batch",
            "design", "design_key", "Unavailable"]
@@ -49,15 +52,16 @@ benchmarks/bench_backends.py (benchmarks/RESULTS.md (j))."""
 MAX_STEPS = 200_000
 """Accepted plus rejected steps a segment may take (plus one a sample) before the run is
 handed to CVODES (``simulate`` gives 20 ``max_rhs_per_segment``)."""
-#: compiler flags (-O2: the integrator's loops; the graph's straight-line code is the same)
-FLAGS = ("-O2",)
+#: compiler flags (-O3: 7 % faster than -O2 on Section V, median of 40 interleaved calls)
+FLAGS = ("-O3",)
 
 _WHY = {1: "spent its step budget ({steps} steps) on {where}",
         2: "met a non-finite derivative at t = {t:.6g} s",
         3: "needed a step below the resolution of t at t = {t:.6g} s",
         4: "could not evaluate the generated right-hand side at t = {t:.6g} s",
         5: "turned stiff at t = {t:.6g} s (h|lambda| beyond the explicit method's "
-           "stability edge for 15 steps, more than 4 steps per sample spent)"}
+           "stability edge for 15 steps, more than 4 steps per sample spent)",
+        6: "found more refined samples than its buffer holds near t = {t:.6g} s"}
 _P = ctypes.c_void_p  # arrays go in as their data addresses (contiguous, the right dtype)
 
 
@@ -100,6 +104,11 @@ class _Library:
         self.outputs = cdll.ab_outputs
         self.outputs.restype = ctypes.c_int
         self.outputs.argtypes = [ctypes.c_long, _P, _P, _P, _P, _P]
+        self.refine = cdll.ab_refine
+        self.refine.restype = ctypes.c_int
+        self.refine.argtypes = [ctypes.c_int, *[_P] * 5, ctypes.c_double, ctypes.c_double,
+                                ctypes.c_long, ctypes.c_double, ctypes.c_double, ctypes.c_long,
+                                *[_P] * 6]
 
 
 def _checked(f: ca.Function, ny: int):
@@ -142,9 +151,12 @@ class Design(LoopExpressions):
         self.nout = int(y.numel())
         g = ca.Function("ab_out", [self.t, self.x, self.p], [ca.cse(y) if hasattr(ca, "cse")
                                                               else y])
+        # u alone, at the samples the integrator interpolates
+        fu = ca.Function("ab_u", [self.t, self.x, self.p], [self.u])
         gen = ca.CodeGenerator("ab_rhs.c", {"with_header": False})
         gen.add(f)
         gen.add(g)
+        gen.add(fu)
         driver = (Path(__file__).with_name("dopri5.c")).read_text()
         source = (gen.dump() + f"\n#define AB_NY {self.ny}\n#define AB_NERR {self.nxa}\n"
                   f"#define AB_NP {max(self.np, 1)}\n#define AB_NX {self.nx}\n"
@@ -214,31 +226,6 @@ class Design(LoopExpressions):
         return "the explicit integrator " + _WHY.get(rc, "failed ({rc})").format(
             t=where[0], where=seg, steps=steps, rc=rc)
 
-    def pieces(self, M, opts_key, opts):
-        """Refinements over ``M`` equal sample intervals, all of a round in one call.
-
-        Takes ``[(xa, a, h, p, where)]``, returns ``[(xf, qf, nfev, steps)]`` as
-        CVODES' pieces do (``sundials._Design.pieces``).
-        """
-        rtol, atol, max_steps = opts
-        frac = np.arange(1, M + 1) / M
-
-        def run(items):
-            runs = []
-            for xa, a, h, p, _ in items:
-                ts = a + h * frac
-                ts[-1] = a + h
-                runs.append((xa, [a, a + h], p, [ts]))
-            out = []
-            for got in self.call(runs, rtol, atol, max_steps):
-                if isinstance(got, Unavailable):
-                    raise got
-                Y, _, st = got
-                out.append((Y[:, :self.nxa].T, Y[:, self.nxa:].T, int(st[0, 0]), int(st[0, 1])))
-            return out
-
-        return run
-
 
 def _outputs_of(d, T, XS, SO, pars):
     """The loop's outputs at the samples, evaluated by the compiled ``ab_out``."""
@@ -293,7 +280,7 @@ def _assemble(d, cuts, per, Y, U, stats):
         Yk = Y[row:row + n]
         times.append(per[k])
         states.append(Yk[:, :d.nxa].T)
-        tvs.append(np.diff(Yk[:, d.nxa:].T, axis=1))  # the TV rows start at 0 on a segment
+        tvs.append(Yk[1:, d.nxa:].T)  # row j: a bound of the TV over (t_j-1, t_j]
         us.append(U[row:row + n])
         row += n
         segs.append({"t0": ta, "t1": tb, "method": "DOPRI5 (C)", "nfev": int(stats[k, 0]),
@@ -302,16 +289,48 @@ def _assemble(d, cuts, per, Y, U, stats):
     return times, states, tvs, us, segs
 
 
-def _finish(d, fused, run, pars, opts, peak_rtol):
+#: the most samples a run's refinement can add (rounds x intervals a round x inner points)
+_CAP = 8 * 64 * 31
+
+
+def _refine(d, cuts, per, Y, U, pars, opts, peak_rtol):
+    """True peaks in C (``ab_refine``: the rule of :func:`compiled.refine_peaks`).
+
+    Returns ``[(times, states, segment)]`` of the refined samples and the right-hand
+    side calls each segment spent on them.
+    """
+    rtol, atol, max_steps = opts
+    nseg = len(per)
+    P = np.zeros((nseg, max(d.np, 1)))
+    if d.np:
+        P[:] = np.vstack(pars)
+    nout = np.array([p.size for p in per], np.intc)
+    tout = np.ascontiguousarray(np.concatenate(per))
+    Y, U = np.ascontiguousarray(Y), np.ascontiguousarray(U)
+    Et, Ek, Ey = np.empty(_CAP), np.empty(_CAP, np.int_), np.empty((_CAP, d.nxa))
+    ne, stats, where = ctypes.c_long(0), np.zeros((nseg, 3), np.int_), np.zeros(3)
+    rc = d.lib.refine(nseg, _ptr(P), _ptr(nout), _ptr(tout), _ptr(Y), _ptr(U), float(rtol),
+                      float(atol), int(max_steps), float(peak_rtol), d.tv_safety, _CAP,
+                      _ptr(Et), _ptr(Ek), _ptr(Ey), ctypes.addressof(ne), _ptr(stats),
+                      _ptr(where))
+    if rc:
+        k = int(where[2])
+        raise Unavailable(d.why(rc, where, cuts[k], cuts[k + 1], int(stats[k, 1]))
+                          + " refining a peak")
+    n = ne.value
+    return ([(Et[:n], Ey[:n].T, Ek[:n])] if n else []), stats[:, 0]
+
+
+def _finish(d, fused, run, raw, pars, opts, peak_rtol):
     """Peaks refined, then ``(T, XS, segment_of, segments, nfev)``.
 
     The loop's outputs at ``T``, evaluated in C, are left with ``fused``
     (``fused.computed_outputs``) for ``outputs_many`` to return.
     """
-    times, states, tvs, us, segs = run
-    extra, n_ref = refine_peaks(d, times, states, tvs, pars, None, opts, peak_rtol, us)
-    for k, n in n_ref.items():
-        segs[k]["nfev"] += n
+    times, states, _, _, segs = run
+    extra, n_ref = _refine(d, *raw, pars, opts, peak_rtol)
+    for k, n in enumerate(n_ref):
+        segs[k]["nfev"] += int(n)
     T = np.concatenate(times)
     XS = np.concatenate(states, axis=1)
     SO = np.concatenate([np.full(ts.size, k) for k, ts in enumerate(times)])
@@ -364,7 +383,7 @@ def integrate(fused, X0, cuts, *, rtol=DEFAULT_TOLERANCES[0], atol=DEFAULT_TOLER
     if progress:  # one compiled call: said once it is done
         print(f"  native: {len(cuts) - 1} segments to t = {cuts[-1]:.6g} s, rhs calls = "
               f"{int(stats[:, 0].sum())}", file=sys.stderr, flush=True)
-    return _finish(d, fused, _assemble(d, cuts, per, Y, U, stats), pars,
+    return _finish(d, fused, _assemble(d, cuts, per, Y, U, stats), (cuts, per, Y, U), pars,
                    (rtol, atol, max_steps), peak_rtol)
 
 
@@ -412,8 +431,8 @@ def integrate_batch(runs, *, rtol=DEFAULT_TOLERANCES[0], atol=DEFAULT_TOLERANCES
             out.append(got)
             continue
         try:
-            out.append(_finish(d, fused, _assemble(d, cuts, per, *got), pars,
-                               (rtol, atol, max_steps), peak_rtol))
+            out.append(_finish(d, fused, _assemble(d, cuts, per, *got), (cuts, per, *got[:2]),
+                               pars, (rtol, atol, max_steps), peak_rtol))
         except Unavailable as err:
             out.append(err)
     return out
