@@ -71,6 +71,47 @@ def test_true_peak_of_u_matches_a_fine_reference(thm2):
     assert want - np.max(np.abs(ab.analysis.signal(grid, "u")[on_grid])) > 1e-6 * want
 
 
+def test_samples_between_steps_are_as_accurate_as_the_steps(thm2):
+    """The uniform samples come from the continuous extension, not from steps landing on them.
+
+    Every state at every uniform sample of 3 s agrees with a CVODES run at 1e-13 to 2e-7 of
+    the state's scale, and 20,001 samples cost no more steps than 2,001 (the old driver
+    landed a step on each: at least one step a sample).
+    """
+    ref = ab.simulate(thm2, tf=3.0, x0=P.X0, backend="sundials", rtol=1e-13, atol=1e-20)
+    res = ab.simulate(thm2, tf=3.0, x0=P.X0, backend="native")
+    grid = np.linspace(0.0, 3.0, 2001)
+    a, b = np.isin(res.time, grid), np.isin(ref.time, grid)
+    assert a.sum() >= 2001 and a.sum() == b.sum()
+    np.testing.assert_array_equal(res.time[a], ref.time[b])
+    scale = np.max(np.abs(ref.states), axis=1, keepdims=True)
+    assert np.max(np.abs(res.states[:, a] - ref.states[:, b]) / scale) < 2e-7
+    u_ref, u = ab.analysis.signal(ref, "u")[b], ab.analysis.signal(res, "u")[a]
+    assert np.max(np.abs(u - u_ref)) < 2e-7 * np.max(np.abs(u_ref))
+    steps = [sum(s["steps"] for s in ab.simulate(thm2, tf=3.0, x0=P.X0, backend="native",
+                                                  n_points=n).segments) for n in (2001, 20001)]
+    assert steps[1] < 2001 and steps[1] <= 1.05 * steps[0]
+
+
+def test_true_peaks_of_the_states_found_in_c_match_cvodes_refinement(thm2):
+    """ab_refine (C) and compiled.refine_peaks (Python, on CVODES) find the same true peaks:
+    |u| and each |x_i| agree to 1e-6 (PEAK_RTOL), and the refined samples sit strictly
+    inside their segments, in time order."""
+    nat = ab.simulate(thm2, tf=2.5, x0=P.X0, backend="native")
+    cv = ab.simulate(thm2, tf=2.5, x0=P.X0, backend="sundials", rtol=1e-13, atol=1e-20)
+    for name in ("u", "x1", "x2"):
+        a = np.max(np.abs(ab.analysis.signal(nat, name)))
+        b = np.max(np.abs(ab.analysis.signal(cv, name)))
+        assert abs(a - b) <= 1e-6 * b, name
+    assert nat.time.size > 2001  # refined samples were added
+    assert np.all(np.diff(nat.time) >= 0)
+    seg = np.asarray(nat.segment_of)
+    assert np.all(np.diff(seg) >= 0)
+    for k, s in enumerate(nat.segments):
+        t = nat.time[seg == k]
+        assert t[0] == s["t0"] and t[-1] == s["t1"]
+
+
 def test_a_stiff_run_is_handed_to_cvodes_and_says_so():
     import sympy as sp
 

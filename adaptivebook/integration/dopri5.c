@@ -232,7 +232,8 @@ static int ab_segment(ab_ctx *c, double t, double tend, double *y, int n, const 
     }
     if (h > hmax) h = hmax;
     if (h < 32 * 2.220446049250313e-16 * fmax(fabs(t), 1e-300)) { rc = 3; goto out; }
-    if (steps + rejects > max_steps + n) { rc = 1; goto out; } /* a step a sample */
+    /* the budget; landing on every output time costs a step each, allowed on top */
+    if (steps + rejects > max_steps + (dense ? 0 : n)) { rc = 1; goto out; }
   }
 out:
   st[0] += c->nfev - nfev0;

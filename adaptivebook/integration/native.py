@@ -50,8 +50,9 @@ step, in its largest component, below :math:`\\mathrm{atol} + \\mathrm{rtol}\\,|
 as accurate as CVODES' defaults on the final states and the dissipation identity of every loop of
 benchmarks/bench_backends.py (benchmarks/RESULTS.md (j))."""
 MAX_STEPS = 200_000
-"""Accepted plus rejected steps a segment may take (plus one a sample) before the run is
-handed to CVODES (``simulate`` gives 20 ``max_rhs_per_segment``)."""
+"""Accepted plus rejected steps a segment may take before the run is handed to CVODES
+(``simulate`` gives 20 ``max_rhs_per_segment``; a peak refinement, which lands a step on
+each of its sub-samples, is allowed one a sub-sample on top)."""
 #: compiler flags (-O3: 7 % faster than -O2 on Section V, median of 40 interleaved calls)
 FLAGS = ("-O3",)
 
@@ -264,11 +265,11 @@ def _samples(cuts, n_points):
     """Sample times of each segment: its start, the uniform grid strictly inside, its end."""
     grid = np.linspace(cuts[0], cuts[-1], n_points)
     dt = (cuts[-1] - cuts[0]) / (n_points - 1)
-    per = []
-    for ta, tb in zip(cuts[:-1], cuts[1:]):
-        inner = grid[(grid > ta + 1e-12 * dt) & (grid < tb - 1e-12 * dt)]
-        per.append(np.concatenate([[ta], inner, [tb]]))
-    return per
+    c = np.asarray(cuts, float)
+    lo = np.searchsorted(grid, c[:-1] + 1e-12 * dt, side="right")  # first grid point inside
+    hi = np.searchsorted(grid, c[1:] - 1e-12 * dt, side="left")  # past the last one inside
+    return [np.concatenate(([ta], grid[a:b], [tb]))
+            for ta, tb, a, b in zip(cuts[:-1], cuts[1:], lo, hi)]
 
 
 def _assemble(d, cuts, per, Y, U, stats):

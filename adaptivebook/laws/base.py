@@ -282,6 +282,28 @@ class Law:
                 f"{theirs.phi.tolist()}): the proof is about the former")
 
     # the claims --------------------------------------------------------------------------
+    def reasons_not_claimed(self, res) -> list:
+        """:meth:`why_not_claimed` of a run, computed once per run and law (the certificate
+        and ``dissipation`` both ask it).
+
+        Examples
+        --------
+        >>> import adaptivebook as ab
+        >>> from adaptivebook.laws.base import law_of
+        >>> loop = ab.paper.section5_loops(which=("Theorem2",))["Theorem2"]
+        >>> res = ab.simulate(loop, tf=0.5, x0=ab.paper.X0)
+        >>> law_of(loop.controller).reasons_not_claimed(res)
+        []
+        """
+        memo = getattr(res, "_reasons_not_claimed", None)
+        if memo is None or memo[0] is not self:
+            memo = (self, tuple(self.why_not_claimed(res)))
+            try:
+                res._reasons_not_claimed = memo
+            except AttributeError:  # a result that takes no attributes: not remembered
+                pass
+        return list(memo[1])
+
     def why_not_claimed(self, res) -> list:
         """Why the law's inequality is measured on this run, not claimed (empty: claimed).
 
@@ -355,7 +377,7 @@ class Law:
         if not self.quadratures or getattr(res, "quadratures", None) is None:
             return None
         try:
-            if self.why_not_claimed(res):
+            if self.reasons_not_claimed(res):
                 return None
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")

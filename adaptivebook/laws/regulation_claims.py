@@ -219,9 +219,6 @@ def dissipation(core, res, l_theta=None, l_b=None) -> Dissipation:
                 f"dissipation: the Nussbaum inequality integrates (b(t) N(xi) + 1) xi', and "
                 f"plant '{plant.name}' carries no b(t) (a plant of your own): build it with "
                 "StrictFeedback.plant(theta, b) so that b(t) is known to the check")
-        tin = inside_segments(t, getattr(res, "segment_of", None), getattr(res, "segments", None))
-        bt = b.values(tin)[0]
-        N = signal(res, "N")
         if kind == "theorem2":
             xi_dot = signal(res, "kappa") * s[-1] ** 2
             if rem["dead_zone"] > 0:  # the law's xi' = f kappa s_n^2
@@ -230,9 +227,11 @@ def dissipation(core, res, l_theta=None, l_b=None) -> Dissipation:
             params = _ctrl_params(res, ctrl)
             p = info["prefix"]
             xi_dot = (params[p + "k"] + params[p + "lam"] + signal(res, "kappa")) * s[0] ** 2
-        r = r + (bt * N + 1) * xi_dot
         out["xi_dot_min"] = float(xi_dot.min())
     quad = getattr(res, "quadratures", None)
+    if quad is None and kind in ("theorem2", "example_c"):  # r on the samples: b(t) there
+        tin = inside_segments(t, getattr(res, "segment_of", None), getattr(res, "segments", None))
+        r = r + (b.values(tin)[0] * signal(res, "N") + 1) * xi_dot
     if quad is not None:  # integrated by the solver along with the loop
         integral = -quad["int_k_s2"]
         if kind in ("theorem2", "example_c"):
@@ -257,7 +256,7 @@ def dissipation(core, res, l_theta=None, l_b=None) -> Dissipation:
                dissipated=dissipated, V=V, D=D, time=t, V0=float(V[0]))
     out["claimed"], out["why_not"] = True, ""
     why = [f"{w}, so the inequality is measured here, not claimed"
-           for w in core.why_not_claimed(res)]
+           for w in core.reasons_not_claimed(res)]
     if rem["dead_zone"] > 0:
         why.append(
             f"the controller has a dead zone (dead_zone = {rem['dead_zone']:g}): the adaptation "

@@ -1218,7 +1218,7 @@ def dissipation(res, l_theta=None, l_b=None) -> Dissipation:
     out = Dissipation.from_D(V, D, dissipated=float(res.quadratures["int_rate"][-1]),
                              relative=float(np.max(np.abs(D)) / V[0]),
                              time=np.asarray(res.time, float))
-    why = core.why_not_claimed(res)
+    why = core.reasons_not_claimed(res)
     if why:  # e.g. theta(t) varies while the exact design assumes it constant (issue 30)
         out["claimed"], out["why_not"] = False, "; ".join(why)
         warnings.warn(f"dissipation: {out['why_not']}: the identity is measured here, not "

@@ -164,6 +164,8 @@ class StrictFeedback:
 
     def __eq__(self, other):
         """Equal when the states and regressors are (the name is only a label)."""
+        if self is other:
+            return True
         if not isinstance(other, StrictFeedback):
             return NotImplemented
         return self.states == other.states and self.phi == other.phi
