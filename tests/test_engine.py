@@ -195,6 +195,43 @@ def test_compiled_function_equals_interpreted(tmp_path, monkeypatch):
     np.testing.assert_allclose(c(v), g.function(v), rtol=1e-13)
 
 
+@pytest.mark.skipif(engine.compiler() is None, reason="no C compiler on this machine")
+def test_a_build_killed_mid_compile_leaves_no_folder_behind(tmp_path, monkeypatch):
+    """SIGKILL skips the temporary folder's clean-up: the next build removes it (its
+    process is gone), and leaves a running build's folder and other hosts' alone."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from adaptivebook.core.engine import _build_prefix
+
+    monkeypatch.setenv("ADAPTIVEBOOK_CACHE", str(tmp_path))
+    slow = tmp_path / "cc"  # a compiler that takes its time, so the build can be killed
+    slow.write_text("#!/bin/sh\nsleep 30\n")
+    slow.chmod(0o755)
+    code = ("from adaptivebook.core import engine\n"
+            "engine.build_cached('k', 'int f(void){return 1;}', lambda d: (1, ''))\n")
+    env = {**os.environ, "CC": str(slow)}
+    proc = subprocess.Popen([sys.executable, "-c", code], env=env)
+    deadline = time.time() + 60
+    while not list(tmp_path.glob(".build-*")) and time.time() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    left = list(tmp_path.glob(".build-*"))
+    assert len(left) == 1 and left[0].name.startswith(_build_prefix(pid=proc.pid))
+    other = tmp_path / ".build-otherhost-1-x"
+    other.mkdir()
+    running = tmp_path / (_build_prefix() + "x")
+    running.mkdir()
+    monkeypatch.delenv("CC", raising=False)
+    engine.compiler.cache_clear() if hasattr(engine.compiler, "cache_clear") else None
+    assert engine.build_cached("k", "int f(void){return 1;}", lambda d: (1, "")) == 1
+    assert not left[0].exists() and other.exists() and running.exists()
+
+
 # ----------------------------------------------------------------------------- n = 4 claims
 N4 = {"linear": [[X[0]], [X[1]], [0], [X[3]]],
       "mixed": [[0], [X[0] * X[1]], [0], [sp.sin(X[3])]]}

@@ -474,7 +474,8 @@ def _build_cached(name, source, check, flags, size, fail):
     lib = None
     try:
         d.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=d) as tmp:
+        _remove_abandoned_builds(d)
+        with tempfile.TemporaryDirectory(dir=d, prefix=_build_prefix()) as tmp:
             (Path(tmp) / cname).write_text(source)
             tmp_so = Path(tmp) / so.name
             est = compile_seconds(size)
@@ -510,6 +511,51 @@ def _build_cached(name, source, check, flags, size, fail):
              "(set $ADAPTIVEBOOK_CACHE to a writable folder)")
         return None
     return lib
+
+
+def _build_prefix(pid: int | None = None) -> str:
+    """The name start of a build's temporary folder: this host and process, so that a
+    later build can tell an abandoned folder (its process is gone) from a running one."""
+    host = "".join(c if c.isalnum() else "-" for c in os.uname().nodename)[:40] if hasattr(
+        os, "uname") else "host"
+    return f".build-{host}-{os.getpid() if pid is None else pid}-"
+
+
+def _remove_abandoned_builds(d: Path) -> int:
+    """Remove the temporary build folders of this host's processes that no longer run.
+
+    A compile killed by SIGKILL (or SIGTERM without a handler) never reaches the
+    ``TemporaryDirectory`` clean-up; its folder would stay in the cache forever. Folders
+    of other hosts (a shared cache) and of running processes are left alone. Returns
+    how many were removed.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from adaptivebook.core.engine import _build_prefix, _remove_abandoned_builds
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> (d / (_build_prefix(pid=2**22 + 7) + "x")).mkdir()  # no such process
+    >>> (d / (_build_prefix() + "y")).mkdir()  # this one: running
+    >>> _remove_abandoned_builds(d), sorted(p.name[-1] for p in d.iterdir())
+    (1, ['y'])
+    """
+    mine = _build_prefix(pid=0)[:-2]  # ".build-HOST-"
+    removed = 0
+    for p in d.glob(".build-*"):
+        rest = p.name[len(mine):] if p.name.startswith(mine) else ""
+        pid = rest.split("-", 1)[0]
+        if not pid.isdigit() or not p.is_dir():
+            continue
+        try:
+            os.kill(int(pid), 0)
+            continue  # the process runs (or is not ours to signal): its build may go on
+        except ProcessLookupError:
+            pass
+        except (PermissionError, OSError):
+            continue
+        shutil.rmtree(p, ignore_errors=True)
+        removed += not p.exists()
+    return removed
 
 
 def private_copy(name: str, data: bytes, load):

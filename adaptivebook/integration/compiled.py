@@ -204,9 +204,6 @@ def with_refined(T, XS, SO, extra):
     te = np.concatenate([e[0] for e in extra])
     xe = np.concatenate([e[1] for e in extra], axis=1)
     ke = np.concatenate([np.broadcast_to(e[2], e[0].shape) for e in extra])
-    order = np.argsort(te, kind="stable")
-    te, xe, ke = te[order], xe[:, order], ke[order]
-    # T never decreases (segment after segment), and a refined sample sits strictly inside
-    # its segment: its place is after every sample at or before its time
-    at = np.searchsorted(T, te, side="right")
-    return np.insert(T, at, te), np.insert(XS, at, xe, axis=1), np.insert(SO, at, ke)
+    order = np.lexsort((np.concatenate([T, te]), np.concatenate([SO, ke])))
+    return (np.concatenate([T, te])[order], np.concatenate([XS, xe], axis=1)[:, order],
+            np.concatenate([SO, ke])[order])
