@@ -16,7 +16,10 @@ analytic Jacobian, and 1e-10/1e-18 with CVODE's difference-quotient Jacobian.
 
 "error" is the relative error of x(10) (largest of the two components) and of xi(10)
 against ``hand_simulate(tf, 1e-12, 1e-20, "LSODA")``, the yardstick of the benchmark
-table. Times: interleaved rounds (best and median) of every variant, the baseline
+table; "x*, xi*" the same against ``hand_simulate(tf, 1e-13, 1e-22, "LSODA")``, with
+the yardstick's own error printed (about 5e-8 in x(10), 1e-11 in xi(10) when written:
+errors below it in the first columns are the yardstick's). Times: interleaved rounds
+(best and median) of every variant, the baseline
 ``hand_simulate(tf, 1e-8, 1e-16, "LSODA", dense=False)`` and the library's default
 ``ab.simulate(loop, tf=10, x0=P.X0)`` in the same process, pinned to one CPU.
 
@@ -194,6 +197,7 @@ def main():
     tf = P.TF
     loop = P.section5_loops(which=("Theorem2",))["Theorem2"]
     ref_x, _ = B.hand_simulate(tf, 1e-12, 1e-20, "LSODA")  # the yardstick, not timed
+    fine_x, _ = B.hand_simulate(tf, 1e-13, 1e-22, "LSODA")  # the yardstick's own error
     base = "hand-written solve_ivp LSODA 1e-8/1e-16 (baseline)"
     libd = "ab.simulate(loop, tf=10, x0=P.X0), library default"
     fns = {base: lambda: B.hand_simulate(tf, 1e-8, 1e-16, "LSODA", dense=False),
@@ -217,7 +221,8 @@ def main():
     print(f"\nSection V, Theorem 2, tf = {tf:g} s; {args.rounds} interleaved rounds, one CPU; "
           "error against hand_simulate LSODA 1e-12/1e-20")
     print(f"{'variant':52s} {'best ms':>8s} {'med ms':>8s} {'/base':>6s} {'/lib':>6s} "
-          f"{'steps':>6s} {'RHS':>6s} {'Jac':>5s} {'setup':>5s} {'err x':>8s} {'err xi':>8s}")
+          f"{'steps':>6s} {'RHS':>6s} {'Jac':>5s} {'setup':>5s} {'err x':>8s} {'err xi':>8s} "
+          f"{'x*':>8s} {'xi*':>8s}")
     for k in fns:
         r = out[k]
         if k == base:
@@ -229,8 +234,9 @@ def main():
             cols = (f"{s['steps']:6d} {s['rhs'] + s['dq_rhs']:6d} {s['jac']:5d} "
                     f"{s['lsetups']:5d}")
         ex, exi = err(x, ref_x)
+        fx, fxi = err(x, fine_x)
         print(f"{k:52s} {best[k] * 1e3:8.3f} {med[k] * 1e3:8.3f} {med[k] / med[base]:6.3f} "
-              f"{med[k] / med[libd]:6.3f} {cols} {ex:8.1e} {exi:8.1e}")
+              f"{med[k] / med[libd]:6.3f} {cols} {ex:8.1e} {exi:8.1e} {fx:8.1e} {fxi:8.1e}")
     print("ratios are of medians; RHS: right-hand-side calls (for CVODE with the DQ "
           "Jacobian including its difference-quotient calls); Jac: Jacobian evaluations; "
           "setup: linear-solver setups")
@@ -238,6 +244,10 @@ def main():
         s = out[k][1]
         print(f"  {k}: error-test failures {s['etf']}, Newton iterations {s['newton']}, "
               f"Newton convergence failures {s['ncf']}, DQ-Jacobian RHS calls {s['dq_rhs']}")
+    ey, eyi = err(ref_x, fine_x)
+    print(f"x*, xi*: errors against hand_simulate LSODA 1e-13/1e-22, which differs from the "
+          f"yardstick by {ey:.1e} (x) and {eyi:.1e} (xi): errors below these are the "
+          "yardstick's")
     print(f"library default back end: {out[libd].backend}")
     print(f"load average after: {os.getloadavg()}")
 
