@@ -69,6 +69,9 @@ def hand_simulate(tf, rtol, atol, method, dense=True):
 
 FLOOR = "floor: bare CVODES, 1 call per segment, no samples (1e-8/1e-16)"
 NATIVE_FLOOR = "floor: native C, one call, segment ends only (1e-10/1e-18)"
+#: the issue's "plain C Dormand-Prince 5(4), 1e-9/1e-18" on the generated graph: loop states
+#: and the total-variation rows only (no dissipation integrals), segment ends only
+NATIVE_BARE = "floor: native C, no dissipation integrals, segment ends (1e-9/1e-18)"
 
 
 def hand_odeint(tf, rtol, atol):
@@ -86,7 +89,7 @@ def hand_odeint(tf, rtol, atol):
     return X, nfev
 
 
-def native_floor(loop, tf, rtol, atol):
+def native_floor(loop, tf, rtol, atol, quad=True):
     """The native back end's compiled call alone: every segment in one call, no samples.
 
     The same generated C and Dormand-Prince driver ``simulate`` uses, with only the
@@ -97,8 +100,10 @@ def native_floor(loop, tf, rtol, atol):
 
     fused = FusedLoop(loop, {})
     cuts = [0.0] + merged_breakpoints([P.THETA, P.B], 0.0, tf) + [tf]
-    d = native.design(fused, cuts[0], cuts[1], True)
-    X0 = np.concatenate([ab.simulate(loop, tf=0.1, x0=P.X0).states[:, 0], [0.0, 0.0]])
+    if not quad:
+        fused = FusedLoop(loop, {}, quadratures=False)
+    d = native.design(fused, cuts[0], cuts[1], quad)
+    X0 = np.concatenate([ab.simulate(loop, tf=0.1, x0=P.X0).states[:, 0], [0.0, 0.0][:d.nq]])
     pars = [d.numbers(fused, a, b) for a, b in zip(cuts[:-1], cuts[1:])]
     per = [np.array([b]) for b in cuts[1:]]
 
@@ -237,6 +242,7 @@ def main():
         fns[label] = lambda kw=kw: ab.simulate(loop, tf=tf, x0=P.X0, **kw)
     fns[FLOOR] = bare_cvodes(loop, tf, 1e-8, 1e-16)
     fns[NATIVE_FLOOR] = native_floor(loop, tf, 1e-10, 1e-18)
+    fns[NATIVE_BARE] = native_floor(loop, tf, 1e-9, 1e-18, quad=False)
     # interleaved repeats, best of each: a busy machine slows all variants alike
     best = {k: float("inf") for k in fns}
     out = {}
