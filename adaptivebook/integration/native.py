@@ -4,8 +4,9 @@ The fused loop graph (plant, law, references, the dissipation integrands and the
 total-variation integrands of :math:`u` and the states, as in
 :mod:`~adaptivebook.integration.sundials`) is generated as C by CasADi and
 compiled, once per loop design, together with ``dopri5.c``: an explicit
-Dormand–Prince 5(4) pair whose steps land exactly on every output time and
-restart at every jump of :math:`\theta(t)`, :math:`b(t)` or a command. One call
+Dormand–Prince 5(4) pair whose steps restart at every jump of :math:`\theta(t)`,
+:math:`b(t)` or a command and run free between them (the output times between two
+step ends are interpolated, below). One call
 integrates every segment of a run (:func:`integrate`) or every run of a batch
 (:func:`integrate_batch`): no Python and no plugin between steps.
 
