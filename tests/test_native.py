@@ -36,7 +36,9 @@ def test_auto_takes_native_and_is_at_least_as_accurate_as_cvodes_default(thm2, r
     auto = ab.simulate(thm2, tf=P.TF, x0=P.X0)
     cv = ab.simulate(thm2, tf=P.TF, x0=P.X0, backend="sundials")
     assert auto.backend == "native" and "Dormand-Prince" in auto.backend_reason
-    assert (auto.rtol, auto.atol) == sundials.DEFAULT_TOLERANCES["native"]
+    law = ab.laws.base.law_of(thm2.controller)  # the backstepping laws' own (3e-10, 1e-18)
+    assert (auto.rtol, auto.atol) == law.default_tolerances("native")
+    assert auto.rtol > sundials.DEFAULT_TOLERANCES["native"][0]
     want = reference.states[:, -1]
     e_nat, e_cv = _rel(auto.states[:, -1], want), _rel(cv.states[:, -1], want)
     assert np.max(e_nat) <= np.max(e_cv) and np.median(e_nat) <= np.median(e_cv)
@@ -128,6 +130,8 @@ def test_a_stiff_run_is_handed_to_cvodes_and_says_so():
     res = ab.simulate(loop, tf=2.0, x0=[0.5, 0.0, 0.0, 0.0], backend="native")
     assert res.backend == "sundials"
     assert "turned stiff" in res.backend_reason and "CVODES" in res.backend_reason
+    # CVODES then runs at its own defaults, not at the law's looser native tolerances
+    assert (res.rtol, res.atol) == sundials.DEFAULT_TOLERANCES["sundials"]
     # the Section V loops (kappa = 28.6: steps of 0.1 s allowed, samples 5 ms apart) stay native
     sec5 = P.section5_loops(which=("Theorem1",))["Theorem1"]
     assert ab.simulate(sec5, tf=1.0, x0=P.X0).backend == "native"

@@ -186,7 +186,9 @@ def test_the_default_back_end_is_compiled_with_its_own_tolerances(section5):
     ref = section5["Theorem2"][0]  # scipy at rtol 1e-11, atol 1e-20
     auto = ab.simulate(loop, tf=ab.paper.TF, x0=ab.paper.X0)
     sci = ab.simulate(loop, tf=ab.paper.TF, x0=ab.paper.X0, backend="scipy")
-    assert (auto.backend, auto.rtol, auto.atol) == (first, *sundials.DEFAULT_TOLERANCES[first])
+    own = ab.laws.base.law_of(loop.controller).default_tolerances(first)  # native: 3e-10
+    assert (auto.backend, auto.rtol, auto.atol) == (
+        first, *(own or sundials.DEFAULT_TOLERANCES[first]))
     assert (sci.rtol, sci.atol) == sundials.DEFAULT_TOLERANCES["scipy"]
     # the default is chosen because it is at least as accurate: x(10) and xi(10)
     for name in ("x1", "x2", "xi"):

@@ -410,7 +410,7 @@ def tolerances(backend, rtol=None, atol=None):
 
 
 def dispatch(backend, fused, X0, cuts, scipy_integrate, *, method=None, rtol=None,
-             atol=None, dense_per_step=None, law_why="", stiff=None, **options):
+             atol=None, dense_per_step=None, law_why="", stiff=None, tol=None, **options):
     """Run the chosen back end: ``(out, ran, why, (rtol, atol, method))``.
 
     ``out`` is what the back end's integrator returned, ``ran`` the back end that ran
@@ -422,15 +422,19 @@ def dispatch(backend, fused, X0, cuts, scipy_integrate, *, method=None, rtol=Non
     back end comes from :func:`plan`; a native failure (a stiff run, a spent
     budget) runs CVODES, a CVODES failure runs scipy, and the reason says why.
     ``rtol``/``atol`` ``None``: each back end's own default
-    (:data:`DEFAULT_TOLERANCES`); ``dense_per_step`` is scipy's (the compiled back
-    ends find peaks from total-variation bounds instead). The native step budget
+    (:data:`DEFAULT_TOLERANCES`), or ``tol(name)`` for each back end tried when given
+    (the law's own defaults, ``Law.default_tolerances``); ``dense_per_step`` is scipy's
+    (the compiled back ends find peaks from total-variation bounds instead). The native step budget
     per segment is 20 ``max_steps`` (explicit steps are cheaper than CVODES' steps).
     """
     first, why = plan(backend, fused, method, dense_per_step, options.get("max_step", math.inf),
                       law_why, stiff)
     order = {"native": ("native", "sundials"), "sundials": ("sundials",)}.get(first, ())
+    def tols(name):
+        return tol(name) if tol is not None else tolerances(name, rtol, atol)
+
     for name in order:
-        rt, at = tolerances(name, rtol, atol)
+        rt, at = tols(name)
         try:
             if name == "native":
                 out = native.integrate(fused, X0, cuts, rtol=rt, atol=at,
@@ -441,5 +445,5 @@ def dispatch(backend, fused, X0, cuts, scipy_integrate, *, method=None, rtol=Non
             why = (f"CVODES because {err}" if name == "native" else f"scipy because {err}")
         else:
             return out, name, why, (rt, at, "DOPRI5" if name == "native" else "CVODES-BDF")
-    rt, at = tolerances("scipy", rtol, atol)
+    rt, at = tols("scipy")
     return scipy_integrate(rt, at), "scipy", why, (rt, at, method or "LSODA")

@@ -243,9 +243,10 @@ class Law:
         return ""
 
     def default_tolerances(self, backend: str):
-        """``(rtol, atol)`` this law runs with on ``backend`` when ``simulate`` is given none,
-        for a law whose claims the back end's own defaults
-        (``integration.sundials.DEFAULT_TOLERANCES``) do not meet; ``None``: the back end's.
+        """``(rtol, atol)`` this law runs with on ``backend`` when ``simulate`` is given none
+        (tighter where the back end's own defaults, ``integration.sundials.DEFAULT_TOLERANCES``,
+        do not meet its claims; looser where they exceed them); ``None``: the back end's.
+        Each back end a run tries (a fallback too) takes the law's own for it.
 
         A tolerance given to ``simulate`` always wins; ``res.rtol``/``res.atol`` say which ran.
 

@@ -261,6 +261,22 @@ class _Law(GraphLaw):
         step, out = self.graphs
         return step.graph.call([flat])[0], out.graph.call([flat])[0]
 
+    def default_tolerances(self, backend: str):
+        """The native back end's tolerances for the backstepping laws
+        (:data:`BACKSTEPPING_NATIVE_TOLERANCES`); the back end's own for the rest.
+
+        Examples
+        --------
+        >>> import adaptivebook as ab
+        >>> from adaptivebook.laws.base import law_of
+        >>> law = law_of(ab.paper.section5_loops(which=("Theorem2",))["Theorem2"].controller)
+        >>> law.default_tolerances("native"), law.default_tolerances("sundials")
+        ((3e-10, 1e-18), None)
+        """
+        if backend == "native" and self.backstepping:
+            return BACKSTEPPING_NATIVE_TOLERANCES
+        return None
+
     def stiffness(self, params: dict, x0=None):
         r"""The final gain :math:`\kappa` at the origin and at ``x0`` (the larger), and why.
 
@@ -458,6 +474,14 @@ class _Law(GraphLaw):
 
     def summary_terms(self, res) -> dict:
         return _claims.summary_terms(self, res)
+
+
+#: ``(rtol, atol)`` of the native back end for Theorems 1 and 2 and the lambda = 0 baseline
+#: when ``simulate`` is given none: at least as accurate as CVODES' defaults on the final
+#: states (median and largest error) and the dissipation identity of every backstepping loop
+#: of benchmarks/bench_backends.py (Section V's three, n = 3; RESULTS.md (k)), 11 % faster
+#: than the native default 1e-10, which the exact tracking and Section III loops need
+BACKSTEPPING_NATIVE_TOLERANCES = (3e-10, 1e-18)
 
 
 #: |z|^2 below this reads as this (|z| = 1e-150) in the dead zone's factor: no 0/0 and a

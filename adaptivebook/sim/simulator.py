@@ -259,9 +259,11 @@ def simulate(loop, tf: float, x0, params: dict | None = None, method: str | None
         Nussbaum case); given, ``backend="auto"`` runs scipy.
     rtol, atol : float, optional
         Solver tolerances; ``None``: the back end's own (scipy 1e-9, 1e-14;
-        sundials 1e-11, 1e-18, ``integration.sundials.DEFAULT_TOLERANCES``; equal
-        numbers are not equal accuracy on the two), or the law's own where those do not
-        meet its claims (``Law.default_tolerances``: the exact Nussbaum tracking law). Refused
+        sundials 1e-11, 1e-18; native 1e-10, 1e-18:
+        ``integration.sundials.DEFAULT_TOLERANCES``; equal numbers are not equal accuracy on
+        the back ends), or the law's own for the back end that
+        runs (``Law.default_tolerances``: the exact Nussbaum tracking law, tighter; the
+        backstepping laws on native, 3e-10, as accurate as CVODES' default there). Refused
         before the run: ``rtol`` below 100 eps and ``atol`` below
         :math:`2\\varepsilon^2 \\max(1, |x_0|)` (``validation.RTOL_MIN``, ``ATOL_MIN``: float64
         cannot meet them).
@@ -530,7 +532,6 @@ def _prepare(loop, tf, x0, params, options, xr0, theta_l, b_l, xm0):
     _validation.check_atol_scale(run_tol[1], X0)
     if law:  # the law's horizon, at the tolerances of the back end that runs first
         why = law.horizon(cparams, t0, tf, x0, *run_tol, loop=loop, X0=X0)
-    own = law is not None and (rtol is None or atol is None) and law.default_tolerances(first)
     n_loop = X0.size
     nq = rhs_obj.nout - n_loop
     X0 = np.concatenate([X0, np.zeros(nq)])
@@ -550,8 +551,8 @@ def _integrate(r):
             max_rhs_per_segment=o["max_rhs_per_segment"], fallback=o["fallback"],
             progress=o["progress"], max_step=o["max_step"], why=r.why,
             peak=peak_of(loop, rhs_obj, r.n_loop) if r.law else None),
-        method=o["method"], rtol=r.run_tol[0] if r.own else r.rtol,
-        atol=r.run_tol[1] if r.own else r.atol, n_points=o["n_points"],
+        method=o["method"], rtol=r.rtol, atol=r.atol,
+        tol=lambda name: _tolerances(r.law, name, r.rtol, r.atol), n_points=o["n_points"],
         max_step=o["max_step"], max_steps=o["max_rhs_per_segment"], progress=o["progress"],
         dense_per_step=o["dense_per_step"], law_why=r.law_why, stiff=r.stiff)
 
