@@ -948,7 +948,35 @@ def _require_extra(what: str, modules=("pandas", "pyarrow")) -> None:
 
 def _signals(p, controller=None):
     """theta(t) and b(t) of one run, with the per-run checks of Assumptions 1-3."""
-    from ..model.signals import Constant, Switching, wingrock_b
+    theta, b, caught = _built_signals(p)
+    for w in caught:  # the construction's warnings, as if it ran here
+        warnings.warn(w.message, w.category, stacklevel=2)
+    return _checked_signals(theta, b, p, controller)
+
+
+def _built_signals(p):
+    """``(theta, b, caught)``: one run's signals, built once for all its controllers.
+
+    ``theta`` or ``b`` is the exception its construction raised, raised again by
+    :func:`_checked_signals` for each controller in the order the checks always ran
+    (theta, Assumption 1's warning, the control direction, b); ``caught`` holds the
+    warnings of the construction (each controller's row records them).
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            theta = _theta_of(p)
+        except Exception as err:  # noqa: BLE001 - raised again in every run (a row or a note)
+            return err, None, []
+        try:
+            b = _b_of(p)
+        except Exception as err:  # noqa: BLE001 - raised again after the direction check
+            b = err
+    return theta, b, list(caught)
+
+
+def _theta_of(p):
+    from ..model.signals import Constant, Switching
 
     if "_refused" in p:  # a signal of your own that breaks an assumption in this run
         raise p["_refused"]
@@ -969,7 +997,26 @@ def _signals(p, controller=None):
                           phase=float(p["theta_phase"]))
     if radius > float(p.get("delta", 0.0)) * (1 + 1e-12):
         warnings.warn(f"theta_radius={radius:.4g} > delta={p.get('delta', 0.0):g}: Assumption 1 "
-                      "is broken and the Lyapunov argument no longer holds", stacklevel=2)
+                      "is broken and the Lyapunov argument no longer holds", stacklevel=3)
+    return theta
+
+
+def _b_of(p):
+    from ..model.signals import Constant, wingrock_b
+
+    off, amp = float(p["b_offset"]), float(p["b_amplitude"])
+    if "b" in p:  # a b(t) of your own
+        return p["b"]
+    return Constant(off) if amp == 0 else wingrock_b(offset=off, amplitude=amp,
+                                                      omega=float(p["b_omega"]),
+                                                      nu=float(p["b_nu"]))
+
+
+def _checked_signals(theta, b, p, controller):
+    """The signals of :func:`_built_signals` for ``controller``: its errors raised, and the
+    known control direction checked (Assumption 2)."""
+    if isinstance(theta, BaseException):
+        raise theta
     off, amp = float(p["b_offset"]), float(p["b_amplitude"])
     entry = _registry.get(controller) if controller is not None else None
     if entry is not None and entry.known_direction and off * float(p["rho_hat0"]) <= 0 and abs(
@@ -980,11 +1027,8 @@ def _signals(p, controller=None):
             f"sgn b = {math.copysign(1, off):+g} but rho_hat0 = {p['rho_hat0']:g}: "
             f"{entry.title} needs the true control direction (Assumption 2); use Theorem2 "
             "when it is unknown")
-    if "b" in p:  # a b(t) of your own
-        return theta, p["b"]
-    b = Constant(off) if amp == 0 else wingrock_b(offset=off, amplitude=amp,
-                                                   omega=float(p["b_omega"]),
-                                                   nu=float(p["b_nu"]))
+    if isinstance(b, BaseException):
+        raise b
     return theta, b
 
 
@@ -995,6 +1039,65 @@ def _controller(name, system, p):
         raise ValueError(f"{entry.title} ({name!r}) cannot be built from a study's constants")
     with _LOCK:  # designs are cached on the (shared) system object
         return entry.study(system, p)
+
+
+#: controllers built for a study's runs, by content: (law entry, system, the values of the
+#: constants its factory reads) -> (controller, warnings of its construction). A controller
+#: is immutable in use (its params are frozen, its caches keyed by value), so runs with the
+#: same constants share one; each run's plant carries its own signals.
+_CONTROLLERS: dict = {}
+_CONTROLLERS_MAX = 16
+
+
+def _content(v):
+    """A key equal only for equal values of the same type (``-0.0`` is not ``0.0``), or
+    ``None`` for a value not known to be plain data."""
+    if isinstance(v, float):
+        return (type(v).__name__, v.hex())
+    if isinstance(v, (bool, int, str)):
+        return (type(v).__name__, v)
+    if isinstance(v, tuple):
+        parts = tuple(_content(x) for x in v)
+        return None if any(x is None for x in parts) else ("tuple", parts)
+    return None
+
+
+def _controller_key(entry, desc, p):
+    """The cache key of a run's controller, or ``None`` (built afresh: a law of your own
+    that does not declare what it reads, or a constant that is not plain data)."""
+    if entry.study_reads is None:
+        return None
+    parts = []
+    for name in entry.study_reads:
+        c = _content(p[name]) if name in p else ("missing",)
+        if c is None:
+            return None
+        parts.append((name, c))
+    return (entry, desc, tuple(parts))
+
+
+def _shared_controller(name, desc, system, p):
+    """``(controller, caught)``: :func:`_controller`, shared by runs of equal constants
+    (``caught``: the warnings its construction gave, recorded in every such run)."""
+    entry = _registry.get(name)
+    try:
+        key = _controller_key(entry, desc, p)
+        hash(key)
+    except TypeError:
+        key = None
+    with _LOCK:
+        hit = _CONTROLLERS.get(key) if key is not None else None
+        if hit is not None:
+            return hit
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            ctrl = _controller(name, system, p)
+        hit = (ctrl, list(caught))
+        if key is not None:
+            if len(_CONTROLLERS) >= _CONTROLLERS_MAX:
+                _CONTROLLERS.pop(next(iter(_CONTROLLERS)))
+            _CONTROLLERS[key] = hit
+        return hit
 
 
 def nussbaum_budget(v0: float, b_lo: float, b_hi: float, xi0: float = 0.0, nussbaum=None,
@@ -1102,39 +1205,54 @@ def run_one(study: Study, run: int, controller: str) -> tuple[dict, np.ndarray]:
     return run_many(study, [run], controller)[0]
 
 
-def run_many(study: Study, runs: Sequence[int], controller: str) -> list:
+def _prepare_run(study: Study, run: int) -> tuple:
+    """What the controllers of one run share: ``(p, built signals)`` (:func:`_built_signals`).
+
+    The run's numbers are drawn and its signals built once, not once per controller;
+    each controller still gets its own copy of ``p`` and its own checks.
+    """
+    p = study.params(run)
+    return p, _built_signals(p)
+
+
+def run_many(study: Study, runs: Sequence[int], controller: str, prepared=None) -> list:
     """Runs of one controller, integrated as one batch: ``[(row, trace)]`` as :func:`run_one`.
 
     Each run's loop is built and checked on its own; the runs the native back end
     takes go through one compiled call
     (:func:`~adaptivebook.sim.simulator.simulate_batch`), with the same numbers
-    as run by run.
+    as run by run. ``prepared`` maps a run to its :func:`_prepare_run` (shared by the
+    controllers of a chunk); a controller whose constants do not vary between runs is
+    built once (:func:`_shared_controller`).
     """
     from ..evaluation import analysis
     from ..sim.simulator import closed_loop, simulate_batch
 
     tgrid = np.linspace(0.0, study.tf, study.trace_points)
+    desc = study.example["system"]
     todo = []  # (row, trace, p, bound, caught warnings, start time) of each run
     jobs, where = [], []
     for run in runs:
-        p = study.params(run)
+        t0 = time.perf_counter()
+        shared = prepared.get(run) if prepared else None
+        p, (theta, b, sig_caught) = shared if shared is not None else _prepare_run(study, run)
+        p = dict(p)  # the run's own (a factory of your own may write into it)
         row = {"run": run, "seed": study.seed, "controller": controller, "status": "ok",
                "reason": ""}
-        t0 = time.perf_counter()
         entry = [row, np.full(tgrid.size, np.nan), p, None, [], t0]
         todo.append(entry)
         try:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
-                system = study.example["system"].build()
-                theta, b = _signals(p, controller)
-                ctrl = _controller(controller, system, p)
+                system = desc.build()
+                theta, b = _checked_signals(theta, b, p, controller)
+                ctrl, ctrl_caught = _shared_controller(controller, desc, system, p)
                 entry[3] = lyapunov_bound(controller, ctrl, system, p)
                 plant = system.plant(theta=theta, b=b, name="plant")
                 # the assumptions are checked analytically in _signals (closed_loop samples b
                 # and theta on 4001 points in Python: as long as a short simulation)
                 loop = closed_loop(plant, ctrl, name=controller, check_assumptions=False)
-            entry[4] = list(caught)
+            entry[4] = sig_caught + ctrl_caught + list(caught)
             jobs.append(dict(loop=loop, tf=study.tf, x0=p["x0"], **study.sim))
             where.append(entry)
         except _run_errors() as err:
@@ -1231,7 +1349,8 @@ def _run_chunk(study: Study, runs: Sequence[int]) -> list:
     """
     runs = [int(i) for i in runs]
     with _RUN_LOCK:
-        by = {c: run_many(study, runs, c) for c in study.controllers}
+        prepared = {run: _prepare_run(study, run) for run in runs}
+        by = {c: run_many(study, runs, c, prepared) for c in study.controllers}
     return [by[c][k] for k in range(len(runs)) for c in study.controllers]
 
 
@@ -1460,11 +1579,13 @@ class StudyResult:
         _require_extra("a study's result table", ("pandas",))
         import pandas as pd
 
-        rows, traces, wall = [], [], []
+        rows, traces, wall, draws = [], [], [], {}
         for row, tr in pairs:
             row = dict(row)
             wall.append(row.pop("wall_s", math.nan))
-            p = study.draw(row["run"])
+            if row["run"] not in draws:  # one draw per run, not per controller
+                draws[row["run"]] = study.draw(row["run"])
+            p = draws[row["run"]]
             for name, v in p.items():
                 if isinstance(v, tuple):
                     for j, vj in enumerate(v, start=1):

@@ -59,6 +59,11 @@ class LawEntry:
         battery checks them against the law the entry builds.
     fixed_lam : float or None
         The rate the law fixes by design (the baseline: 0).
+    study_reads : tuple of str or None
+        Every key of ``p`` that ``study`` reads (besides the system). A study builds the
+        controller once for runs whose values of these keys are equal and reuses it
+        (a controller is immutable in use); ``None``, the default for a law of your
+        own: built afresh in every run.
     """
 
     label: str
@@ -81,6 +86,8 @@ class LawEntry:
     """The law assumes b = 1."""
     fixed_lam: float | None = None
     """The rate the law fixes by design (the baseline: lambda = 0), else None."""
+    study_reads: tuple | None = None
+    """Every key of ``p`` that ``study`` reads (``None``: unknown, no reuse across runs)."""
     about: str = field(default="", compare=False)
     """Free text about the law (left out of comparisons)."""
 
@@ -230,26 +237,32 @@ def _study_3c(system, p):
                                 **_scalar_common(system, p))
 
 
+#: the keys of p each study factory reads (a test checks them against the factories)
+_READS_AC = ("delta", "k", "Gamma", "rho_hat0", "eps_psi", "gamma_rho", "theta_hat0")
+_READS_T1 = ("lam",) + _READS_AC
+_READS_T2 = ("lam", "delta", "k", "Gamma", "eps_psi", "theta_hat0", "xi0")
+_READS_3A = ("lam", "k", "gamma_a", "a_hat0")
+
 _G = dict(delta=0.6, k=1, Gamma=1e-3)
 for _e in [
     LawEntry("AC", "the asymptotic controller (Theorem 1, lambda = 0)", "regulation",
              _reg_example("asymptotic_controller", rho_hat0=-0.3, **_G), _study_ac,
-             known_direction=True, fixed_lam=0.0),
+             known_direction=True, fixed_lam=0.0, study_reads=_READS_AC),
     LawEntry("Theorem1", "Theorem 1", "regulation",
              _reg_example("theorem1_controller", lam=0.6, rho_hat0=-0.3, **_G), _study_t1,
-             known_direction=True, needs_lam=True),
+             known_direction=True, needs_lam=True, study_reads=_READS_T1),
     LawEntry("Theorem2", "Theorem 2", "regulation",
              _reg_example("theorem2_controller", lam=0.6, **_G), _study_t2,
-             nussbaum=True, needs_lam=True),
+             nussbaum=True, needs_lam=True, study_reads=_READS_T2),
     LawEntry("III-A", "the law of Section III-A", "regulation",
              _scalar_example("example_a_controller", 0.0, 1.0, lam=1.0), _study_3a,
-             b_is_one=True),
+             b_is_one=True, study_reads=_READS_3A),
     LawEntry("III-B", "the law of Section III-B", "regulation",
              _scalar_example("example_b_controller", 0.3, 1.0, lam=1.0, delta=0.3), _study_3b,
-             b_is_one=True),
+             b_is_one=True, study_reads=_READS_3A + ("delta",)),
     LawEntry("III-C", "the law of Section III-C", "regulation",
              _scalar_example("example_c_controller", 0.3, "varying", lam=1.0, delta=0.3),
-             _study_3c, nussbaum=True),
+             _study_3c, nussbaum=True, study_reads=_READS_3A + ("delta", "xi0")),
     LawEntry("exact", "exact tracking", "tracking",
              _tracking_example("exact_tracking_controller", "sines", lam=0.5, k=1,
                                Gamma=1e-3, rho_hat0=-0.3), known_direction=True),
