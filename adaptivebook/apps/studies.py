@@ -1129,9 +1129,15 @@ def nussbaum_budget(v0: float, b_lo: float, b_hi: float, xi0: float = 0.0, nussb
         from ..core.validation import InputError
 
         raise InputError(f"b in [{b_lo:g}, {b_hi:g}] contains 0 (Assumption 3)")
-    g_max, g_end, start = 0.0, 0.0, float(xi0)
+    grid = _budget_grid(N, float(xi0), step)
+    return grid.budget(v0, b_lo, b_hi)
+
+
+def _budget_blocks(N, v0, b_lo, b_hi, step, start, g_max=0.0, g_end=0.0):
+    """:func:`nussbaum_budget`'s loop from ``start`` on (with the running ``max G`` and ``G``):
+    block by block, as it always ran, stopping as soon as :math:`G` reaches :math:`-v_0`."""
     block = 2000 * step
-    while start < N.xi_max - step:  # block by block: stop as soon as G reaches -v0
+    while start < N.xi_max - step:
         xs = start + step * np.arange(int(min(block, N.xi_max - step - start) / step) + 1)
         Nx = N.many(xs)
         f = 1.0 + np.where(Nx >= 0, b_hi * Nx, b_lo * Nx)
@@ -1144,6 +1150,121 @@ def nussbaum_budget(v0: float, b_lo: float, b_hi: float, xi0: float = 0.0, nussb
         if not math.isfinite(g_end):
             break
     return math.inf, math.inf
+
+
+class _BudgetGrid:
+    r"""The blocks of :func:`_budget_blocks` (its ``xs`` and :math:`N(xs)`), kept for one
+    ``(N, xi0, step)`` and shared by every run: what a run adds is its own :math:`b` range
+    and :math:`v_0`.
+
+    A run's :math:`G` comes from the kept blocks by the very operations of the loop,
+    eight blocks at a time (the element-wise ones are the same, the running sums are
+    sequential in both), so its numbers are the loop's to the last bit. Anything out of
+    the ordinary goes to the loop itself, which then behaves as it always did: a block
+    where :math:`N` raises or sets a floating-point flag ends the kept blocks (the loop
+    computes it, and raises or warns, in every run), and so does the size limit; a group
+    whose arithmetic sets a flag (an overflow of :math:`b N`) is redone by the loop.
+    """
+
+    ROWS = 8  # blocks per group (16 000 samples)
+    MAX_POINTS = 1_000_000  # per grid (16 MB with xs): past it, the loop computes on
+
+    def __init__(self, N, xi0: float, step: float):
+        self.N, self.step, self.xi0 = N, step, xi0
+        self.start = xi0  # the next block's first xi (the loop's ``start``)
+        self.closed = False  # no more kept blocks: the loop takes over from ``start``
+        self.groups = []  # (XS, NX, start after the group), rows of one length, in order
+        self.points = 0
+        self.lock = threading.Lock()
+
+    def _extend(self) -> bool:
+        """Keep the next group of blocks; ``False`` when there is none to keep."""
+        N, step = self.N, self.step
+        rows, start = [], self.start
+        while len(rows) < self.ROWS and start < N.xi_max - step and not self.closed:
+            xs = start + step * np.arange(int(min(2000 * step, N.xi_max - step - start) / step)
+                                          + 1)
+            if rows and xs.size != rows[0][0].size:
+                break  # the last, shorter block: a group of its own
+            try:
+                with np.errstate(all="raise"):
+                    Nx = N.many(xs)
+            except Exception:  # noqa: BLE001 - the loop computes this block in each run
+                self.closed = True
+                break
+            rows.append((xs, Nx))
+            start = float(xs[-1])
+            if self.points + len(rows) * xs.size > self.MAX_POINTS:
+                self.closed = True
+        if not rows:
+            self.closed = True
+            return False
+        XS, NX = np.vstack([r[0] for r in rows]), np.vstack([r[1] for r in rows])
+        pos = NX >= 0
+        for a in (XS, NX, pos):
+            a.setflags(write=False)
+        self.groups.append((XS, NX, pos, start))
+        self.points += XS.size
+        self.start = start
+        return True
+
+    def _group(self, k: int):
+        if k < len(self.groups):
+            return self.groups[k]
+        with self.lock:
+            while k >= len(self.groups) and not self.closed:
+                self._extend()
+            return self.groups[k] if k < len(self.groups) else None
+
+    def budget(self, v0, b_lo, b_hi) -> tuple[float, float]:
+        g_max, g_end, start, step, k = 0.0, 0.0, self.xi0, self.step, 0
+        while True:
+            group = self._group(k)
+            if group is None:  # past the kept blocks: the loop, from where they end
+                return _budget_blocks(self.N, v0, b_lo, b_hi, step, start, g_max, g_end)
+            XS, NX, pos, after = group
+            try:
+                with np.errstate(all="raise"):
+                    f = np.where(pos, b_hi, b_lo)  # 1 + (b_hi N where N >= 0, else b_lo N)
+                    np.multiply(f, NX, out=f)
+                    np.add(f, 1.0, out=f)
+                    c = f[:, 1:] + f[:, :-1]  # the trapezoids, then their running sums
+                    np.multiply(0.5, c, out=c)
+                    np.multiply(c, step, out=c)
+                    np.cumsum(c, axis=1, out=c)
+                    ends = np.cumsum(np.concatenate(([g_end], c[:-1, -1])))  # G at each start
+                    np.add(ends[:, None], c, out=c)  # G after each start: G = ends, then c
+                    lows, tops = c.min(axis=1), c.max(axis=1)
+            except FloatingPointError:  # e.g. b N overflows: these blocks as the loop does
+                return _budget_blocks(self.N, v0, b_lo, b_hi, step, start, g_max, g_end)
+            hit = np.flatnonzero((ends <= -v0) | (lows <= -v0))
+            first = int(hit[0]) if hit.size else len(ends)
+            for i in range(first):
+                g_max = max(g_max, float(max(ends[i], tops[i])))
+            if hit.size:
+                if ends[first] <= -v0:
+                    return max(g_max, float(ends[first])), float(XS[first, 0])
+                j = int(np.argmax(c[first] <= -v0))  # G[first, j + 1], the first at -v0
+                return (max(g_max, float(max(ends[first], c[first, : j + 1].max()))),
+                        float(XS[first, j + 1]))
+            g_end, start, k = float(c[-1, -1]), after, k + 1
+
+
+#: the kept blocks of the Nussbaum budget, by (N's class and content, xi0, step)
+_BUDGET_GRIDS: dict = {}
+_BUDGET_GRIDS_MAX = 4
+
+
+def _budget_grid(N, xi0: float, step: float) -> _BudgetGrid:
+    key = (type(N).__module__, type(N).__qualname__, N.key(), float(xi0).hex(),
+           type(step).__name__, float(step).hex())
+    with _LOCK:
+        grid = _BUDGET_GRIDS.get(key)
+        if grid is None:
+            if len(_BUDGET_GRIDS) >= _BUDGET_GRIDS_MAX:
+                _BUDGET_GRIDS.pop(next(iter(_BUDGET_GRIDS)))
+            grid = _BUDGET_GRIDS[key] = _BudgetGrid(N, xi0, step)
+        return grid
 
 
 def _ell_b(p) -> float:
