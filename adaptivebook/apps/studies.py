@@ -1390,8 +1390,9 @@ def run_many(study: Study, runs: Sequence[int], controller: str, prepared=None) 
                 warnings.simplefilter("always")
                 if isinstance(res, Exception):
                     raise res
-                row.update(_merits(res, controller, bound, p, analysis))
-                entry[1] = np.interp(tgrid, res.time, analysis.state_norm(res))
+                xn = analysis.state_norm(res)
+                row.update(_merits(res, controller, bound, p, analysis, xn))
+                entry[1] = np.interp(tgrid, res.time, xn)
             caught = caught + sim_caught + list(more)
             if caught:
                 row["reason"] = "warning: " + "; ".join(sorted({str(w.message)
@@ -1423,15 +1424,19 @@ def _dissipation_margin(res, controller, p, analysis) -> float:
     return float(law.dissipation(res, **_congealed(law, p))["relative_margin"])
 
 
-def _merits(res, controller, bound, p, analysis) -> dict:
+def _merits(res, controller, bound, p, analysis, xn=None) -> dict:
+    """The row's figures of merit; ``xn`` is :func:`~adaptivebook.evaluation.analysis.state_norm`
+    of ``res`` when the caller has it (the norms are computed once per run)."""
     t = np.asarray(res.time, float)
-    xn = analysis.state_norm(res)
+    xn = analysis.state_norm(res) if xn is None else xn
     tf = float(t[-1])
     out = {f"x_norm_{w:g}": float(np.interp(w, t, xn)) if w <= tf + 1e-12 else math.nan
            for w in NORM_TIMES}
     out["max_abs_u"] = float(np.max(np.abs(analysis.signal(res, "u"))))
+    exact = None  # |x| without underflow, read by decay_rate and envelope: computed once
     try:
-        out["decay_rate"] = analysis.decay_rate(res)
+        exact = analysis._norm_without_underflow(res)
+        out["decay_rate"] = analysis._decay_rate(res, t, exact)
     except ValueError:
         out["decay_rate"] = math.nan
     out["dissipation_margin"] = _dissipation_margin(res, controller, p, analysis)
@@ -1440,7 +1445,8 @@ def _merits(res, controller, bound, p, analysis) -> dict:
     out["xi_min"] = float(xi.min()) if nuss else math.nan
     out["xi_max"] = float(xi.max()) if nuss else math.nan
     try:
-        out["envelope"] = float(analysis.envelope(res))
+        out["envelope"] = float(analysis.envelope(res) if exact is None else
+                                analysis._envelope(res, t, exact, analysis._lam(res, None)))
     except InputError:  # a law that claims no exponential rate
         out["envelope"] = math.nan
     labels = list(res.output_labels)

@@ -211,11 +211,14 @@ def envelope(res, lam: float | None = None, labels=None) -> float:
     the supremum, a :class:`~adaptivebook.core.validation.NoiseFloorWarning`
     says so, with both values.
     """
+    lam = _lam(res, lam)
+    return _envelope(res, np.asarray(res.time, float), _norm_without_underflow(res, labels), lam)
+
+
+def _envelope(res, t, xn, lam) -> float:
+    """:func:`envelope` of the norms ``xn`` (:func:`_norm_without_underflow`) on ``t``."""
     from ..core.validation import NoiseFloorWarning
 
-    lam = _lam(res, lam)
-    t = np.asarray(res.time, float)
-    xn = _norm_without_underflow(res, labels)
     with np.errstate(over="ignore"):
         scaled = xn * np.exp(lam * t)
     level, why = _noise_floor(res)
@@ -230,7 +233,7 @@ def envelope(res, lam: float | None = None, labels=None) -> float:
             f"envelope: the samples with |x| below {why} are noise, not the decay; one of "
             f"them, |x| = {xn[i]:.3g} at t = {t[i]:.6g} s, would give sup |x| e^(lambda t) = "
             f"{full:.4g}; left out, the envelope is {kept:.4g} (over the samples above the "
-            "floor)", NoiseFloorWarning, stacklevel=2)
+            "floor)", NoiseFloorWarning, stacklevel=3)
     return kept
 
 
@@ -293,10 +296,14 @@ def decay_rate(res, t_start: float | None = None, floor: float | None = None,
     Raises :class:`~adaptivebook.core.validation.FitError` (a ``ValueError``)
     when too few samples are left above the floor.
     """
+    return _decay_rate(res, np.asarray(res.time, float), _norm_without_underflow(res, labels),
+                       t_start, floor)
+
+
+def _decay_rate(res, t, xn, t_start=None, floor=None) -> float:
+    """:func:`decay_rate` of the norms ``xn`` (:func:`_norm_without_underflow`) on ``t``."""
     from ..core.validation import FitError, NoiseFloorWarning
 
-    t = np.asarray(res.time, float)
-    xn = _norm_without_underflow(res, labels)
     if floor is not None:
         floor = check_real(floor, "floor")
         if floor < 0:
@@ -368,7 +375,7 @@ def decay_rate(res, t_start: float | None = None, floor: float | None = None,
                         f"{np.std(resid):.3g}); |x| stays near {lvl:.3g}. Give floor= above it "
                         "(or an earlier t_start) to fit the decay")
     if notes:
-        warnings.warn("decay_rate: " + "; ".join(notes), NoiseFloorWarning, stacklevel=2)
+        warnings.warn("decay_rate: " + "; ".join(notes), NoiseFloorWarning, stacklevel=3)
     return rate
 
 
