@@ -313,12 +313,13 @@ def _decay_rate(res, t, xn, t_start=None, floor=None) -> float:
     atol = float(np.min(getattr(res, "atol", 1e-14)))
     asked = 1e3 * atol if floor is None else floor
     level, why = _noise_floor(res, floor)
-    above = np.flatnonzero(xn > level)
+    kept = xn > level
+    above = np.flatnonzero(kept)
     if above.size < 3:
         raise FitError(f"too few samples with |x| > {level:g} ({why}) to fit a decay rate")
     t_end = t[above[-1]]
     t_start_eff = t_end / 2 if t_start is None else t_start
-    m = (t >= t_start_eff) & (t <= t_end) & (xn > level)
+    m = (t >= t_start_eff) & (t <= t_end) & kept
     if m.sum() < 3:
         raise FitError(f"too few samples in [{t_start_eff:g}, {t_end:g}] s with |x| > "
                        f"{level:g} ({why}) to fit a decay rate")
@@ -333,17 +334,21 @@ def _decay_rate(res, t, xn, t_start=None, floor=None) -> float:
         notes.append(f"floor={floor:g} is below the solver's noise 1000 atol = {1e3 * atol:.3g}:"
                      f" {int(np.sum(xm <= 1e3 * atol))} of the {xm.size} fitted samples are "
                      "below it, where |x| is the solver's error, not the decay")
-    slope = np.polyfit(tm, lm, 1)[0]
-    rate = float(-slope)
+    fit = np.polyfit(tm, lm, 1)
+    rate = float(-fit[0])
     if tm.size >= 8 and tm[-1] > tm[0]:
         mid = 0.5 * (tm[0] + tm[-1])
         first, second = tm <= mid, tm >= mid
         if first.sum() >= 3 and second.sum() >= 3:
             r1 = float(-np.polyfit(tm[first], lm[first], 1)[0])
             r2 = float(-np.polyfit(tm[second], lm[second], 1)[0])
-            lvl = float(np.exp(np.median(lm[second])))
             tail, r_tail = "second half", r2  # a floor held in the tail: _flat_tail below
+
+            def near():  # the level |x| stays near on the second half (for the notes)
+                return float(np.exp(np.median(lm[second])))
+
             if rate <= 0:
+                lvl = near()
                 notes.append(
                     f"the fit window [{tm[0]:.6g}, {tm[-1]:.6g}] s is on a noise floor: |x| "
                     f"does not decay there (fitted rate {rate:.4g} 1/s; {r1:.4g} on its first "
@@ -351,23 +356,24 @@ def _decay_rate(res, t, xn, t_start=None, floor=None) -> float:
                     f"any, ended before: give floor= above {lvl:.3g} (or an earlier t_start) "
                     "to fit it")
             elif r1 > 0 and r_tail < 0.25 * r1:
+                lvl = near()
                 notes.append(
                     f"the fit window [{tm[0]:.6g}, {tm[-1]:.6g}] s reaches a noise floor: |x| "
                     f"decays at {r1:.4g} 1/s on its first half but {r_tail:.4g} 1/s on its "
                     f"{tail}, where it stays near {lvl:.3g}; the fitted {rate:.4g} mixes the decay "
                     f"with the floor. Give floor= above {lvl:.3g} (or a t_start) to fit the "
                     "decay alone")
-            elif _flat_tail(tm, lm) is not None:
-                t_flat = _flat_tail(tm, lm)
+            elif (t_flat := _flat_tail(tm, lm)) is not None:
                 notes.append(
                     f"|x| stays at {xm[-1]:.3g} from t = {t_flat:.6g} s to the end of the fit "
                     f"window [{tm[0]:.6g}, {tm[-1]:.6g}] s: no decay holds a value, so that "
                     f"tail is a floor, and the fitted {rate:.4g} includes it. Give floor= above "
                     f"{xm[-1]:.3g} to fit the decay alone")
             else:
-                resid = lm - np.polyval(np.polyfit(tm, lm, 1), tm)
+                resid = lm - np.polyval(fit, tm)
                 drop = rate * (tm[-1] - tm[0])
                 if drop < 3.0 * float(np.std(resid)):
+                    lvl = near()
                     notes.append(
                         f"the fit window [{tm[0]:.6g}, {tm[-1]:.6g}] s looks like a noise floor:"
                         f" the fitted decay ({rate:.4g} 1/s, a factor {np.exp(drop):.3g} over "
