@@ -196,3 +196,19 @@ def test_shared_signals_keep_each_controller_s_warnings_and_checks():
         assert "Assumption 1 is broken" in t.reason[i], t.reason[i]
     assert all("Assumption 2" in t.reason[i] for i in (3, 4))
     assert not math.isnan(t.xi_max[5])
+
+
+def test_the_norm_computed_once_gives_decay_rate_and_envelope_their_numbers():
+    import adaptivebook as ab
+    from adaptivebook.core.validation import InputError
+    from adaptivebook.evaluation import analysis
+
+    res = ab.simulate(ab.paper.section5_loops(which=("Theorem2",))["Theorem2"], tf=2.0,
+                      x0=ab.paper.X0)
+    xn = analysis.exact_norm(res)
+    assert _bits(analysis.decay_rate(res, norm=xn)) == _bits(analysis.decay_rate(res))
+    assert _bits(analysis.envelope(res, norm=xn)) == _bits(analysis.envelope(res))
+    with pytest.raises(InputError, match="norm= has shape"):
+        analysis.decay_rate(res, norm=xn[:-1])
+    with pytest.raises(InputError, match="labels= or norm="):
+        analysis.envelope(res, labels=["x1"], norm=xn)

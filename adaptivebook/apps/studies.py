@@ -1435,8 +1435,8 @@ def _merits(res, controller, bound, p, analysis, xn=None) -> dict:
     out["max_abs_u"] = float(np.max(np.abs(analysis.signal(res, "u"))))
     exact = None  # |x| without underflow, read by decay_rate and envelope: computed once
     try:
-        exact = analysis._norm_without_underflow(res)
-        out["decay_rate"] = analysis._decay_rate(res, t, exact)
+        exact = analysis.exact_norm(res)
+        out["decay_rate"] = analysis.decay_rate(res, norm=exact)
     except ValueError:
         out["decay_rate"] = math.nan
     out["dissipation_margin"] = _dissipation_margin(res, controller, p, analysis)
@@ -1445,8 +1445,7 @@ def _merits(res, controller, bound, p, analysis, xn=None) -> dict:
     out["xi_min"] = float(xi.min()) if nuss else math.nan
     out["xi_max"] = float(xi.max()) if nuss else math.nan
     try:
-        out["envelope"] = float(analysis.envelope(res) if exact is None else
-                                analysis._envelope(res, t, exact, analysis._lam(res, None)))
+        out["envelope"] = float(analysis.envelope(res, norm=exact))
     except InputError:  # a law that claims no exponential rate
         out["envelope"] = math.nan
     labels = list(res.output_labels)

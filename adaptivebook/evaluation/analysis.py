@@ -33,8 +33,8 @@ from ..core.validation import InputError, check_real
 from ..laws.base import law_of
 from ..loop.connect import Loop
 
-__all__ = ["lyapunov", "dissipation", "envelope", "decay_rate", "state_norm", "summary",
-           "signal", "residual", "Dissipation", "linearize", "story_plot"]
+__all__ = ["lyapunov", "dissipation", "envelope", "decay_rate", "state_norm", "exact_norm",
+           "summary", "signal", "residual", "Dissipation", "linearize", "story_plot"]
 
 
 def _not_ours(res, what: str) -> ValueError:
@@ -200,7 +200,42 @@ def _norm_without_underflow(res, labels=None) -> np.ndarray:
     return np.hypot.reduce(X, axis=0) if X.shape[0] > 1 else X[0]
 
 
-def envelope(res, lam: float | None = None, labels=None) -> float:
+def exact_norm(res, labels=None) -> np.ndarray:
+    r""":math:`|x(t)|` as :func:`state_norm` gives it, without squaring: what :func:`envelope`
+    and :func:`decay_rate` read.
+
+    ``hypot`` keeps :math:`|x| = 10^{-300}` (the squares underflow to 0 below
+    :math:`1.5 \cdot 10^{-154}`, so :func:`state_norm` reads such a state as exactly 0).
+    Pass it as their ``norm=`` to compute it once for both; ``labels`` as in
+    :func:`state_norm`.
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> from adaptivebook.evaluation.analysis import decay_rate, envelope, exact_norm
+    >>> res = ab.simulate(ab.paper.section5_loops()["Theorem1"], tf=2.0, x0=ab.paper.X0)
+    >>> xn = exact_norm(res)
+    >>> decay_rate(res, norm=xn) == decay_rate(res), envelope(res, norm=xn) == envelope(res)
+    (True, True)
+    """
+    return _norm_without_underflow(res, labels)
+
+
+def _given_norm(res, norm, labels) -> np.ndarray:
+    """``norm=`` of :func:`envelope` and :func:`decay_rate`, checked; else computed."""
+    if norm is None:
+        return _norm_without_underflow(res, labels)
+    if labels is not None:
+        raise InputError("give labels= or norm=, not both: norm= is |x(t)| already "
+                         "(exact_norm(res, labels))")
+    xn = np.asarray(norm, float)
+    if xn.shape != np.shape(res.time):
+        raise InputError(f"norm= has shape {xn.shape}, the run has {np.size(res.time)} samples: "
+                         "it is exact_norm(res) of this run")
+    return xn
+
+
+def envelope(res, lam: float | None = None, labels=None, *, norm=None) -> float:
     r""":math:`\sup_t |x(t)| e^{\lambda t}`: the constant ``N`` of :math:`|x| \le N e^{-\lambda t}`.
 
     ``lam`` defaults to the controller's own lambda; ``labels`` as in
@@ -209,10 +244,10 @@ def envelope(res, lam: float | None = None, labels=None) -> float:
     left out: multiplied by :math:`e^{\lambda t}` their
     noise would be reported as the envelope. When one of them would have set
     the supremum, a :class:`~adaptivebook.core.validation.NoiseFloorWarning`
-    says so, with both values.
+    says so, with both values. ``norm``: :func:`exact_norm` of ``res``, when you have it.
     """
     lam = _lam(res, lam)
-    return _envelope(res, np.asarray(res.time, float), _norm_without_underflow(res, labels), lam)
+    return _envelope(res, np.asarray(res.time, float), _given_norm(res, norm, labels), lam)
 
 
 def _envelope(res, t, xn, lam) -> float:
@@ -273,7 +308,7 @@ def _flat_tail(tm, lm):
 
 
 def decay_rate(res, t_start: float | None = None, floor: float | None = None,
-               labels=None) -> float:
+               labels=None, *, norm=None) -> float:
     r"""Least-squares exponential rate ``r`` of :math:`|x(t)| \sim C e^{-r t}`.
 
     The fit uses the samples where :math:`|x|` is above the noise ``floor``
@@ -294,9 +329,10 @@ def decay_rate(res, t_start: float | None = None, floor: float | None = None,
       remedy (``floor=`` above it).
 
     Raises :class:`~adaptivebook.core.validation.FitError` (a ``ValueError``)
-    when too few samples are left above the floor.
+    when too few samples are left above the floor. ``norm``: :func:`exact_norm` of
+    ``res``, when you have it (instead of ``labels``).
     """
-    return _decay_rate(res, np.asarray(res.time, float), _norm_without_underflow(res, labels),
+    return _decay_rate(res, np.asarray(res.time, float), _given_norm(res, norm, labels),
                        t_start, floor)
 
 
