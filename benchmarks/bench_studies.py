@@ -9,7 +9,9 @@
    processes) executors with ``--workers`` workers; the Dask cluster's start-up
    is timed apart. The tables are checked to be identical.
 3. The time of 10^4 runs, extrapolated from the measured throughput.
-4. ``--backend``: the back end of the study's simulations (``study.sim``);
+4. ``--parts``: runs/s of the default study in process (serial, best of ``--repeat``) and
+   its milliseconds per run by component (each stage timed exclusive of the others).
+5. ``--backend``: the back end of the study's simulations (``study.sim``);
    ``--compare`` runs the default study on the serial and process executors with
    both back ends, interleaved, and extrapolates 10^4 runs on ``--workers`` cores
    (CVODES integrators are built once per worker process and reused by its runs).
@@ -20,6 +22,7 @@ average is printed before and after (other processes share the cores).
     python benchmarks/bench_studies.py [--runs 200] [--workers 2] [--tf 10] [--repeat 5]
     python benchmarks/bench_studies.py --compare [--runs 200] [--workers 2]
     python benchmarks/bench_studies.py --headline [--runs 300] [--workers 2]
+    python benchmarks/bench_studies.py --parts [--runs 60] [--repeat 3]
 """
 
 import argparse
@@ -192,6 +195,88 @@ def headline(runs: int, workers: int) -> None:
     print(f"load average after: {os.getloadavg()[0]:.2f}")
 
 
+#: the stages of a study's run, timed by --parts: (module path, attribute, label)
+STAGES = [
+    ("adaptivebook.apps.studies", "_prepare_run", "params and signals (once per run)"),
+    ("adaptivebook.apps.studies", "_shared_controller", "controller (built or reused)"),
+    ("adaptivebook.apps.studies", "_checked_signals", "per-controller signal checks"),
+    ("adaptivebook.apps.studies", "lyapunov_bound", "V_bound (without the Nussbaum budget)"),
+    ("adaptivebook.apps.studies", "nussbaum_budget", "Nussbaum budget (Theorem 2)"),
+    ("adaptivebook.model.systems", "StrictFeedback.plant", "plant"),
+    ("adaptivebook.sim.simulator", "closed_loop", "closed_loop"),
+    ("adaptivebook.sim.simulator", "_prepare", "simulate_batch: _prepare"),
+    ("adaptivebook.integration.native", "integrate_batch", "simulate_batch: native integration"),
+    ("adaptivebook.sim.simulator", "_finish", "simulate_batch: _finish (certificate)"),
+    ("adaptivebook.sim.simulator", "simulate_batch", "simulate_batch: the rest"),
+    ("adaptivebook.apps.studies", "_dissipation_margin", "merits: dissipation margin"),
+    ("adaptivebook.evaluation.analysis", "state_norm", "merits: state norm"),
+    ("adaptivebook.apps.studies", "_merits", "merits: the rest"),
+    ("adaptivebook.apps.studies", "StudyResult.from_rows", "table (from_rows)"),
+    ("adaptivebook.apps.studies", "run_many", "run_many: the rest"),
+]
+
+
+def parts(runs: int, repeat: int) -> None:
+    """runs/s of the default study, serial in process, and ms per run by stage.
+
+    Each stage is wrapped by a timer that counts its time without the wrapped stages it
+    calls; the wrappers are removed afterwards. The best of ``repeat`` studies is shown.
+    """
+    import collections
+    import functools
+    import importlib
+    import subprocess
+
+    total = collections.defaultdict(float)
+    inner = []
+    undo = []
+    for mod_name, attr, label in STAGES:
+        owner = importlib.import_module(mod_name)
+        *path, name = attr.split(".")
+        for part in path:
+            owner = getattr(owner, part)
+        if not hasattr(owner, name):
+            continue
+        f = getattr(owner, name)
+
+        def timed(*a, _f=f, _label=label, **k):
+            t0 = time.perf_counter()
+            inner.append(0.0)
+            try:
+                return _f(*a, **k)
+            finally:
+                dt, below = time.perf_counter() - t0, inner.pop()
+                total[_label] += dt - below
+                if inner:
+                    inner[-1] += dt
+        setattr(owner, name, functools.wraps(f)(timed) if callable(f) else f)
+        undo.append((owner, name, f))
+    try:
+        studies.run_study(studies.default_study(runs=6, seed=1), executor="serial")  # warm
+        best = None
+        for _ in range(repeat):
+            total.clear()
+            load = os.getloadavg()[0]
+            t0 = time.perf_counter()
+            studies.run_study(studies.default_study(runs=runs, seed=0), executor="serial")
+            wall = time.perf_counter() - t0
+            if best is None or wall < best[0]:
+                best = (wall, dict(total), load)
+    finally:
+        for owner, name, f in undo:
+            setattr(owner, name, f)
+    wall, got, load = best
+    print(f"\nThe default study in process, serial, {runs} runs x 3 controllers (best of "
+          f"{repeat}; load average {load:.2f} before it): {runs / wall:.1f} runs/s, "
+          f"{1e3 * wall / runs:.1f} ms a run\n")
+    print("| stage | ms per run |")
+    print("|---|---|")
+    for label, v in sorted(got.items(), key=lambda kv: -kv[1]):
+        print(f"| {label} | {1e3 * v / runs:.2f} |")
+    print(f"| (not in a stage) | {1e3 * (wall - sum(got.values())) / runs:.2f} |")
+    print("\n" + subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=200)
@@ -202,7 +287,11 @@ def main():
                     help="the default study on both back ends (serial and process) only")
     ap.add_argument("--headline", action="store_true",
                     help="the CLI study against hand-written scipy runs only")
+    ap.add_argument("--parts", action="store_true",
+                    help="runs/s in process and ms per run by stage only (--runs, --repeat)")
     args = ap.parse_args()
+    if args.parts:
+        return parts(args.runs, args.repeat)
     if args.headline:
         return headline(args.runs, args.workers)
     if args.compare:
