@@ -5,7 +5,8 @@ example or a :class:`System` given by state names and regressor strings),
 which controllers, the constants, the distributions or grids of what varies,
 how many runs, and a seed. Nothing in it is generated code: every run is
 rebuilt from the description on the worker that runs it (the system and its
-designs are cached per worker process), simulated with
+designs are cached per worker process, and so is a controller for the runs whose
+constants it reads are equal: ``LawEntry.study_reads``), simulated with
 :func:`~adaptivebook.sim.simulator.simulate` and reduced to its figures of merit.
 
 * Run ``i`` draws its parameters from ``numpy.random.SeedSequence(seed).spawn(runs)[i]``
