@@ -5,7 +5,8 @@ example or a :class:`System` given by state names and regressor strings),
 which controllers, the constants, the distributions or grids of what varies,
 how many runs, and a seed. Nothing in it is generated code: every run is
 rebuilt from the description on the worker that runs it (the system and its
-designs are cached per worker process), simulated with
+designs are cached per worker process, and so is a controller for the runs whose
+constants it reads are equal: ``LawEntry.study_reads``), simulated with
 :func:`~adaptivebook.sim.simulator.simulate` and reduced to its figures of merit.
 
 * Run ``i`` draws its parameters from ``numpy.random.SeedSequence(seed).spawn(runs)[i]``
@@ -948,7 +949,35 @@ def _require_extra(what: str, modules=("pandas", "pyarrow")) -> None:
 
 def _signals(p, controller=None):
     """theta(t) and b(t) of one run, with the per-run checks of Assumptions 1-3."""
-    from ..model.signals import Constant, Switching, wingrock_b
+    theta, b, caught = _built_signals(p)
+    for w in caught:  # the construction's warnings, as if it ran here
+        warnings.warn(w.message, w.category, stacklevel=2)
+    return _checked_signals(theta, b, p, controller)
+
+
+def _built_signals(p):
+    """``(theta, b, caught)``: one run's signals, built once for all its controllers.
+
+    ``theta`` or ``b`` is the exception its construction raised, raised again by
+    :func:`_checked_signals` for each controller in the order the checks always ran
+    (theta, Assumption 1's warning, the control direction, b); ``caught`` holds the
+    warnings of the construction (each controller's row records them).
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            theta = _theta_of(p)
+        except Exception as err:  # noqa: BLE001 - raised again in every run (a row or a note)
+            return err, None, []
+        try:
+            b = _b_of(p)
+        except Exception as err:  # noqa: BLE001 - raised again after the direction check
+            b = err
+    return theta, b, list(caught)
+
+
+def _theta_of(p):
+    from ..model.signals import Constant, Switching
 
     if "_refused" in p:  # a signal of your own that breaks an assumption in this run
         raise p["_refused"]
@@ -969,7 +998,26 @@ def _signals(p, controller=None):
                           phase=float(p["theta_phase"]))
     if radius > float(p.get("delta", 0.0)) * (1 + 1e-12):
         warnings.warn(f"theta_radius={radius:.4g} > delta={p.get('delta', 0.0):g}: Assumption 1 "
-                      "is broken and the Lyapunov argument no longer holds", stacklevel=2)
+                      "is broken and the Lyapunov argument no longer holds", stacklevel=3)
+    return theta
+
+
+def _b_of(p):
+    from ..model.signals import Constant, wingrock_b
+
+    off, amp = float(p["b_offset"]), float(p["b_amplitude"])
+    if "b" in p:  # a b(t) of your own
+        return p["b"]
+    return Constant(off) if amp == 0 else wingrock_b(offset=off, amplitude=amp,
+                                                      omega=float(p["b_omega"]),
+                                                      nu=float(p["b_nu"]))
+
+
+def _checked_signals(theta, b, p, controller):
+    """The signals of :func:`_built_signals` for ``controller``: its errors raised, and the
+    known control direction checked (Assumption 2)."""
+    if isinstance(theta, BaseException):
+        raise theta
     off, amp = float(p["b_offset"]), float(p["b_amplitude"])
     entry = _registry.get(controller) if controller is not None else None
     if entry is not None and entry.known_direction and off * float(p["rho_hat0"]) <= 0 and abs(
@@ -980,11 +1028,8 @@ def _signals(p, controller=None):
             f"sgn b = {math.copysign(1, off):+g} but rho_hat0 = {p['rho_hat0']:g}: "
             f"{entry.title} needs the true control direction (Assumption 2); use Theorem2 "
             "when it is unknown")
-    if "b" in p:  # a b(t) of your own
-        return theta, p["b"]
-    b = Constant(off) if amp == 0 else wingrock_b(offset=off, amplitude=amp,
-                                                   omega=float(p["b_omega"]),
-                                                   nu=float(p["b_nu"]))
+    if isinstance(b, BaseException):
+        raise b
     return theta, b
 
 
@@ -995,6 +1040,65 @@ def _controller(name, system, p):
         raise ValueError(f"{entry.title} ({name!r}) cannot be built from a study's constants")
     with _LOCK:  # designs are cached on the (shared) system object
         return entry.study(system, p)
+
+
+#: controllers built for a study's runs, by content: (law entry, system, the values of the
+#: constants its factory reads) -> (controller, warnings of its construction). A controller
+#: is immutable in use (its params are frozen, its caches keyed by value), so runs with the
+#: same constants share one; each run's plant carries its own signals.
+_CONTROLLERS: dict = {}
+_CONTROLLERS_MAX = 16
+
+
+def _content(v):
+    """A key equal only for equal values of the same type (``-0.0`` is not ``0.0``), or
+    ``None`` for a value not known to be plain data."""
+    if isinstance(v, float):
+        return (type(v).__name__, v.hex())
+    if isinstance(v, (bool, int, str)):
+        return (type(v).__name__, v)
+    if isinstance(v, tuple):
+        parts = tuple(_content(x) for x in v)
+        return None if any(x is None for x in parts) else ("tuple", parts)
+    return None
+
+
+def _controller_key(entry, desc, p):
+    """The cache key of a run's controller, or ``None`` (built afresh: a law of your own
+    that does not declare what it reads, or a constant that is not plain data)."""
+    if entry.study_reads is None:
+        return None
+    parts = []
+    for name in entry.study_reads:
+        c = _content(p[name]) if name in p else ("missing",)
+        if c is None:
+            return None
+        parts.append((name, c))
+    return (entry, desc, tuple(parts))
+
+
+def _shared_controller(name, desc, system, p):
+    """``(controller, caught)``: :func:`_controller`, shared by runs of equal constants
+    (``caught``: the warnings its construction gave, recorded in every such run)."""
+    entry = _registry.get(name)
+    try:
+        key = _controller_key(entry, desc, p)
+        hash(key)
+    except TypeError:
+        key = None
+    with _LOCK:
+        hit = _CONTROLLERS.get(key) if key is not None else None
+        if hit is not None:
+            return hit
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            ctrl = _controller(name, system, p)
+        hit = (ctrl, list(caught))
+        if key is not None:
+            if len(_CONTROLLERS) >= _CONTROLLERS_MAX:
+                _CONTROLLERS.pop(next(iter(_CONTROLLERS)))
+            _CONTROLLERS[key] = hit
+        return hit
 
 
 def nussbaum_budget(v0: float, b_lo: float, b_hi: float, xi0: float = 0.0, nussbaum=None,
@@ -1026,9 +1130,15 @@ def nussbaum_budget(v0: float, b_lo: float, b_hi: float, xi0: float = 0.0, nussb
         from ..core.validation import InputError
 
         raise InputError(f"b in [{b_lo:g}, {b_hi:g}] contains 0 (Assumption 3)")
-    g_max, g_end, start = 0.0, 0.0, float(xi0)
+    grid = _budget_grid(N, float(xi0), step)
+    return grid.budget(v0, b_lo, b_hi)
+
+
+def _budget_blocks(N, v0, b_lo, b_hi, step, start, g_max=0.0, g_end=0.0):
+    """:func:`nussbaum_budget`'s loop from ``start`` on (with the running ``max G`` and ``G``):
+    block by block, as it always ran, stopping as soon as :math:`G` reaches :math:`-v_0`."""
     block = 2000 * step
-    while start < N.xi_max - step:  # block by block: stop as soon as G reaches -v0
+    while start < N.xi_max - step:
         xs = start + step * np.arange(int(min(block, N.xi_max - step - start) / step) + 1)
         Nx = N.many(xs)
         f = 1.0 + np.where(Nx >= 0, b_hi * Nx, b_lo * Nx)
@@ -1041,6 +1151,121 @@ def nussbaum_budget(v0: float, b_lo: float, b_hi: float, xi0: float = 0.0, nussb
         if not math.isfinite(g_end):
             break
     return math.inf, math.inf
+
+
+class _BudgetGrid:
+    r"""The blocks of :func:`_budget_blocks` (its ``xs`` and :math:`N(xs)`), kept for one
+    ``(N, xi0, step)`` and shared by every run: what a run adds is its own :math:`b` range
+    and :math:`v_0`.
+
+    A run's :math:`G` comes from the kept blocks by the very operations of the loop,
+    eight blocks at a time (the element-wise ones are the same, the running sums are
+    sequential in both), so its numbers are the loop's to the last bit. Anything out of
+    the ordinary goes to the loop itself, which then behaves as it always did: a block
+    where :math:`N` raises or sets a floating-point flag ends the kept blocks (the loop
+    computes it, and raises or warns, in every run), and so does the size limit; a group
+    whose arithmetic sets a flag (an overflow of :math:`b N`) is redone by the loop.
+    """
+
+    ROWS = 8  # blocks per group (16 000 samples)
+    MAX_POINTS = 1_000_000  # per grid (16 MB with xs): past it, the loop computes on
+
+    def __init__(self, N, xi0: float, step: float):
+        self.N, self.step, self.xi0 = N, step, xi0
+        self.start = xi0  # the next block's first xi (the loop's ``start``)
+        self.closed = False  # no more kept blocks: the loop takes over from ``start``
+        self.groups = []  # (XS, NX, start after the group), rows of one length, in order
+        self.points = 0
+        self.lock = threading.Lock()
+
+    def _extend(self) -> bool:
+        """Keep the next group of blocks; ``False`` when there is none to keep."""
+        N, step = self.N, self.step
+        rows, start = [], self.start
+        while len(rows) < self.ROWS and start < N.xi_max - step and not self.closed:
+            xs = start + step * np.arange(int(min(2000 * step, N.xi_max - step - start) / step)
+                                          + 1)
+            if rows and xs.size != rows[0][0].size:
+                break  # the last, shorter block: a group of its own
+            try:
+                with np.errstate(all="raise"):
+                    Nx = N.many(xs)
+            except Exception:  # noqa: BLE001 - the loop computes this block in each run
+                self.closed = True
+                break
+            rows.append((xs, Nx))
+            start = float(xs[-1])
+            if self.points + len(rows) * xs.size > self.MAX_POINTS:
+                self.closed = True
+        if not rows:
+            self.closed = True
+            return False
+        XS, NX = np.vstack([r[0] for r in rows]), np.vstack([r[1] for r in rows])
+        pos = NX >= 0
+        for a in (XS, NX, pos):
+            a.setflags(write=False)
+        self.groups.append((XS, NX, pos, start))
+        self.points += XS.size
+        self.start = start
+        return True
+
+    def _group(self, k: int):
+        if k < len(self.groups):
+            return self.groups[k]
+        with self.lock:
+            while k >= len(self.groups) and not self.closed:
+                self._extend()
+            return self.groups[k] if k < len(self.groups) else None
+
+    def budget(self, v0, b_lo, b_hi) -> tuple[float, float]:
+        g_max, g_end, start, step, k = 0.0, 0.0, self.xi0, self.step, 0
+        while True:
+            group = self._group(k)
+            if group is None:  # past the kept blocks: the loop, from where they end
+                return _budget_blocks(self.N, v0, b_lo, b_hi, step, start, g_max, g_end)
+            XS, NX, pos, after = group
+            try:
+                with np.errstate(all="raise"):
+                    f = np.where(pos, b_hi, b_lo)  # 1 + (b_hi N where N >= 0, else b_lo N)
+                    np.multiply(f, NX, out=f)
+                    np.add(f, 1.0, out=f)
+                    c = f[:, 1:] + f[:, :-1]  # the trapezoids, then their running sums
+                    np.multiply(0.5, c, out=c)
+                    np.multiply(c, step, out=c)
+                    np.cumsum(c, axis=1, out=c)
+                    ends = np.cumsum(np.concatenate(([g_end], c[:-1, -1])))  # G at each start
+                    np.add(ends[:, None], c, out=c)  # G after each start: G = ends, then c
+                    lows, tops = c.min(axis=1), c.max(axis=1)
+            except FloatingPointError:  # e.g. b N overflows: these blocks as the loop does
+                return _budget_blocks(self.N, v0, b_lo, b_hi, step, start, g_max, g_end)
+            hit = np.flatnonzero((ends <= -v0) | (lows <= -v0))
+            first = int(hit[0]) if hit.size else len(ends)
+            for i in range(first):
+                g_max = max(g_max, float(max(ends[i], tops[i])))
+            if hit.size:
+                if ends[first] <= -v0:
+                    return max(g_max, float(ends[first])), float(XS[first, 0])
+                j = int(np.argmax(c[first] <= -v0))  # G[first, j + 1], the first at -v0
+                return (max(g_max, float(max(ends[first], c[first, : j + 1].max()))),
+                        float(XS[first, j + 1]))
+            g_end, start, k = float(c[-1, -1]), after, k + 1
+
+
+#: the kept blocks of the Nussbaum budget, by (N's class and content, xi0, step)
+_BUDGET_GRIDS: dict = {}
+_BUDGET_GRIDS_MAX = 4
+
+
+def _budget_grid(N, xi0: float, step: float) -> _BudgetGrid:
+    key = (type(N).__module__, type(N).__qualname__, N.key(), float(xi0).hex(),
+           type(step).__name__, float(step).hex())
+    with _LOCK:
+        grid = _BUDGET_GRIDS.get(key)
+        if grid is None:
+            if len(_BUDGET_GRIDS) >= _BUDGET_GRIDS_MAX:
+                _BUDGET_GRIDS.pop(next(iter(_BUDGET_GRIDS)))
+            grid = _BUDGET_GRIDS[key] = _BudgetGrid(N, xi0, step)
+        return grid
 
 
 def _ell_b(p) -> float:
@@ -1102,39 +1327,54 @@ def run_one(study: Study, run: int, controller: str) -> tuple[dict, np.ndarray]:
     return run_many(study, [run], controller)[0]
 
 
-def run_many(study: Study, runs: Sequence[int], controller: str) -> list:
+def _prepare_run(study: Study, run: int) -> tuple:
+    """What the controllers of one run share: ``(p, built signals)`` (:func:`_built_signals`).
+
+    The run's numbers are drawn and its signals built once, not once per controller;
+    each controller still gets its own copy of ``p`` and its own checks.
+    """
+    p = study.params(run)
+    return p, _built_signals(p)
+
+
+def run_many(study: Study, runs: Sequence[int], controller: str, prepared=None) -> list:
     """Runs of one controller, integrated as one batch: ``[(row, trace)]`` as :func:`run_one`.
 
     Each run's loop is built and checked on its own; the runs the native back end
     takes go through one compiled call
     (:func:`~adaptivebook.sim.simulator.simulate_batch`), with the same numbers
-    as run by run.
+    as run by run. ``prepared`` maps a run to its :func:`_prepare_run` (shared by the
+    controllers of a chunk); a controller whose constants do not vary between runs is
+    built once (:func:`_shared_controller`).
     """
     from ..evaluation import analysis
     from ..sim.simulator import closed_loop, simulate_batch
 
     tgrid = np.linspace(0.0, study.tf, study.trace_points)
+    desc = study.example["system"]
     todo = []  # (row, trace, p, bound, caught warnings, start time) of each run
     jobs, where = [], []
     for run in runs:
-        p = study.params(run)
+        t0 = time.perf_counter()
+        shared = prepared.get(run) if prepared else None
+        p, (theta, b, sig_caught) = shared if shared is not None else _prepare_run(study, run)
+        p = dict(p)  # the run's own (a factory of your own may write into it)
         row = {"run": run, "seed": study.seed, "controller": controller, "status": "ok",
                "reason": ""}
-        t0 = time.perf_counter()
         entry = [row, np.full(tgrid.size, np.nan), p, None, [], t0]
         todo.append(entry)
         try:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
-                system = study.example["system"].build()
-                theta, b = _signals(p, controller)
-                ctrl = _controller(controller, system, p)
+                system = desc.build()
+                theta, b = _checked_signals(theta, b, p, controller)
+                ctrl, ctrl_caught = _shared_controller(controller, desc, system, p)
                 entry[3] = lyapunov_bound(controller, ctrl, system, p)
                 plant = system.plant(theta=theta, b=b, name="plant")
                 # the assumptions are checked analytically in _signals (closed_loop samples b
                 # and theta on 4001 points in Python: as long as a short simulation)
                 loop = closed_loop(plant, ctrl, name=controller, check_assumptions=False)
-            entry[4] = list(caught)
+            entry[4] = sig_caught + ctrl_caught + list(caught)
             jobs.append(dict(loop=loop, tf=study.tf, x0=p["x0"], **study.sim))
             where.append(entry)
         except _run_errors() as err:
@@ -1151,8 +1391,9 @@ def run_many(study: Study, runs: Sequence[int], controller: str) -> list:
                 warnings.simplefilter("always")
                 if isinstance(res, Exception):
                     raise res
-                row.update(_merits(res, controller, bound, p, analysis))
-                entry[1] = np.interp(tgrid, res.time, analysis.state_norm(res))
+                xn = analysis.state_norm(res)
+                row.update(_merits(res, controller, bound, p, analysis, xn))
+                entry[1] = np.interp(tgrid, res.time, xn)
             caught = caught + sim_caught + list(more)
             if caught:
                 row["reason"] = "warning: " + "; ".join(sorted({str(w.message)
@@ -1184,15 +1425,19 @@ def _dissipation_margin(res, controller, p, analysis) -> float:
     return float(law.dissipation(res, **_congealed(law, p))["relative_margin"])
 
 
-def _merits(res, controller, bound, p, analysis) -> dict:
+def _merits(res, controller, bound, p, analysis, xn=None) -> dict:
+    """The row's figures of merit; ``xn`` is :func:`~adaptivebook.evaluation.analysis.state_norm`
+    of ``res`` when the caller has it (the norms are computed once per run)."""
     t = np.asarray(res.time, float)
-    xn = analysis.state_norm(res)
+    xn = analysis.state_norm(res) if xn is None else xn
     tf = float(t[-1])
     out = {f"x_norm_{w:g}": float(np.interp(w, t, xn)) if w <= tf + 1e-12 else math.nan
            for w in NORM_TIMES}
     out["max_abs_u"] = float(np.max(np.abs(analysis.signal(res, "u"))))
+    exact = None  # |x| without underflow, read by decay_rate and envelope: computed once
     try:
-        out["decay_rate"] = analysis.decay_rate(res)
+        exact = analysis.exact_norm(res)
+        out["decay_rate"] = analysis.decay_rate(res, norm=exact)
     except ValueError:
         out["decay_rate"] = math.nan
     out["dissipation_margin"] = _dissipation_margin(res, controller, p, analysis)
@@ -1201,7 +1446,7 @@ def _merits(res, controller, bound, p, analysis) -> dict:
     out["xi_min"] = float(xi.min()) if nuss else math.nan
     out["xi_max"] = float(xi.max()) if nuss else math.nan
     try:
-        out["envelope"] = float(analysis.envelope(res))
+        out["envelope"] = float(analysis.envelope(res, norm=exact))
     except InputError:  # a law that claims no exponential rate
         out["envelope"] = math.nan
     labels = list(res.output_labels)
@@ -1231,7 +1476,8 @@ def _run_chunk(study: Study, runs: Sequence[int]) -> list:
     """
     runs = [int(i) for i in runs]
     with _RUN_LOCK:
-        by = {c: run_many(study, runs, c) for c in study.controllers}
+        prepared = {run: _prepare_run(study, run) for run in runs}
+        by = {c: run_many(study, runs, c, prepared) for c in study.controllers}
     return [by[c][k] for k in range(len(runs)) for c in study.controllers]
 
 
@@ -1460,11 +1706,13 @@ class StudyResult:
         _require_extra("a study's result table", ("pandas",))
         import pandas as pd
 
-        rows, traces, wall = [], [], []
+        rows, traces, wall, draws = [], [], [], {}
         for row, tr in pairs:
             row = dict(row)
             wall.append(row.pop("wall_s", math.nan))
-            p = study.draw(row["run"])
+            if row["run"] not in draws:  # one draw per run, not per controller
+                draws[row["run"]] = study.draw(row["run"])
+            p = draws[row["run"]]
             for name, v in p.items():
                 if isinstance(v, tuple):
                     for j, vj in enumerate(v, start=1):

@@ -33,8 +33,8 @@ from ..core.validation import InputError, check_real
 from ..laws.base import law_of
 from ..loop.connect import Loop
 
-__all__ = ["lyapunov", "dissipation", "envelope", "decay_rate", "state_norm", "summary",
-           "signal", "residual", "Dissipation", "linearize", "story_plot"]
+__all__ = ["lyapunov", "dissipation", "envelope", "decay_rate", "state_norm", "exact_norm",
+           "summary", "signal", "residual", "Dissipation", "linearize", "story_plot"]
 
 
 def _not_ours(res, what: str) -> ValueError:
@@ -200,7 +200,42 @@ def _norm_without_underflow(res, labels=None) -> np.ndarray:
     return np.hypot.reduce(X, axis=0) if X.shape[0] > 1 else X[0]
 
 
-def envelope(res, lam: float | None = None, labels=None) -> float:
+def exact_norm(res, labels=None) -> np.ndarray:
+    r""":math:`|x(t)|` as :func:`state_norm` gives it, without squaring: what :func:`envelope`
+    and :func:`decay_rate` read.
+
+    ``hypot`` keeps :math:`|x| = 10^{-300}` (the squares underflow to 0 below
+    :math:`1.5 \cdot 10^{-154}`, so :func:`state_norm` reads such a state as exactly 0).
+    Pass it as their ``norm=`` to compute it once for both; ``labels`` as in
+    :func:`state_norm`.
+
+    Examples
+    --------
+    >>> import adaptivebook as ab
+    >>> from adaptivebook.evaluation.analysis import decay_rate, envelope, exact_norm
+    >>> res = ab.simulate(ab.paper.section5_loops()["Theorem1"], tf=2.0, x0=ab.paper.X0)
+    >>> xn = exact_norm(res)
+    >>> decay_rate(res, norm=xn) == decay_rate(res), envelope(res, norm=xn) == envelope(res)
+    (True, True)
+    """
+    return _norm_without_underflow(res, labels)
+
+
+def _given_norm(res, norm, labels) -> np.ndarray:
+    """``norm=`` of :func:`envelope` and :func:`decay_rate`, checked; else computed."""
+    if norm is None:
+        return _norm_without_underflow(res, labels)
+    if labels is not None:
+        raise InputError("give labels= or norm=, not both: norm= is |x(t)| already "
+                         "(exact_norm(res, labels))")
+    xn = np.asarray(norm, float)
+    if xn.shape != np.shape(res.time):
+        raise InputError(f"norm= has shape {xn.shape}, the run has {np.size(res.time)} samples: "
+                         "it is exact_norm(res) of this run")
+    return xn
+
+
+def envelope(res, lam: float | None = None, labels=None, *, norm=None) -> float:
     r""":math:`\sup_t |x(t)| e^{\lambda t}`: the constant ``N`` of :math:`|x| \le N e^{-\lambda t}`.
 
     ``lam`` defaults to the controller's own lambda; ``labels`` as in
@@ -209,13 +244,16 @@ def envelope(res, lam: float | None = None, labels=None) -> float:
     left out: multiplied by :math:`e^{\lambda t}` their
     noise would be reported as the envelope. When one of them would have set
     the supremum, a :class:`~adaptivebook.core.validation.NoiseFloorWarning`
-    says so, with both values.
+    says so, with both values. ``norm``: :func:`exact_norm` of ``res``, when you have it.
     """
+    lam = _lam(res, lam)
+    return _envelope(res, np.asarray(res.time, float), _given_norm(res, norm, labels), lam)
+
+
+def _envelope(res, t, xn, lam) -> float:
+    """:func:`envelope` of the norms ``xn`` (:func:`_norm_without_underflow`) on ``t``."""
     from ..core.validation import NoiseFloorWarning
 
-    lam = _lam(res, lam)
-    t = np.asarray(res.time, float)
-    xn = _norm_without_underflow(res, labels)
     with np.errstate(over="ignore"):
         scaled = xn * np.exp(lam * t)
     level, why = _noise_floor(res)
@@ -230,7 +268,7 @@ def envelope(res, lam: float | None = None, labels=None) -> float:
             f"envelope: the samples with |x| below {why} are noise, not the decay; one of "
             f"them, |x| = {xn[i]:.3g} at t = {t[i]:.6g} s, would give sup |x| e^(lambda t) = "
             f"{full:.4g}; left out, the envelope is {kept:.4g} (over the samples above the "
-            "floor)", NoiseFloorWarning, stacklevel=2)
+            "floor)", NoiseFloorWarning, stacklevel=3)
     return kept
 
 
@@ -270,7 +308,7 @@ def _flat_tail(tm, lm):
 
 
 def decay_rate(res, t_start: float | None = None, floor: float | None = None,
-               labels=None) -> float:
+               labels=None, *, norm=None) -> float:
     r"""Least-squares exponential rate ``r`` of :math:`|x(t)| \sim C e^{-r t}`.
 
     The fit uses the samples where :math:`|x|` is above the noise ``floor``
@@ -291,12 +329,17 @@ def decay_rate(res, t_start: float | None = None, floor: float | None = None,
       remedy (``floor=`` above it).
 
     Raises :class:`~adaptivebook.core.validation.FitError` (a ``ValueError``)
-    when too few samples are left above the floor.
+    when too few samples are left above the floor. ``norm``: :func:`exact_norm` of
+    ``res``, when you have it (instead of ``labels``).
     """
+    return _decay_rate(res, np.asarray(res.time, float), _given_norm(res, norm, labels),
+                       t_start, floor)
+
+
+def _decay_rate(res, t, xn, t_start=None, floor=None) -> float:
+    """:func:`decay_rate` of the norms ``xn`` (:func:`_norm_without_underflow`) on ``t``."""
     from ..core.validation import FitError, NoiseFloorWarning
 
-    t = np.asarray(res.time, float)
-    xn = _norm_without_underflow(res, labels)
     if floor is not None:
         floor = check_real(floor, "floor")
         if floor < 0:
@@ -306,12 +349,13 @@ def decay_rate(res, t_start: float | None = None, floor: float | None = None,
     atol = float(np.min(getattr(res, "atol", 1e-14)))
     asked = 1e3 * atol if floor is None else floor
     level, why = _noise_floor(res, floor)
-    above = np.flatnonzero(xn > level)
+    kept = xn > level
+    above = np.flatnonzero(kept)
     if above.size < 3:
         raise FitError(f"too few samples with |x| > {level:g} ({why}) to fit a decay rate")
     t_end = t[above[-1]]
     t_start_eff = t_end / 2 if t_start is None else t_start
-    m = (t >= t_start_eff) & (t <= t_end) & (xn > level)
+    m = (t >= t_start_eff) & (t <= t_end) & kept
     if m.sum() < 3:
         raise FitError(f"too few samples in [{t_start_eff:g}, {t_end:g}] s with |x| > "
                        f"{level:g} ({why}) to fit a decay rate")
@@ -326,17 +370,21 @@ def decay_rate(res, t_start: float | None = None, floor: float | None = None,
         notes.append(f"floor={floor:g} is below the solver's noise 1000 atol = {1e3 * atol:.3g}:"
                      f" {int(np.sum(xm <= 1e3 * atol))} of the {xm.size} fitted samples are "
                      "below it, where |x| is the solver's error, not the decay")
-    slope = np.polyfit(tm, lm, 1)[0]
-    rate = float(-slope)
+    fit = np.polyfit(tm, lm, 1)
+    rate = float(-fit[0])
     if tm.size >= 8 and tm[-1] > tm[0]:
         mid = 0.5 * (tm[0] + tm[-1])
         first, second = tm <= mid, tm >= mid
         if first.sum() >= 3 and second.sum() >= 3:
             r1 = float(-np.polyfit(tm[first], lm[first], 1)[0])
             r2 = float(-np.polyfit(tm[second], lm[second], 1)[0])
-            lvl = float(np.exp(np.median(lm[second])))
             tail, r_tail = "second half", r2  # a floor held in the tail: _flat_tail below
+
+            def near():  # the level |x| stays near on the second half (for the notes)
+                return float(np.exp(np.median(lm[second])))
+
             if rate <= 0:
+                lvl = near()
                 notes.append(
                     f"the fit window [{tm[0]:.6g}, {tm[-1]:.6g}] s is on a noise floor: |x| "
                     f"does not decay there (fitted rate {rate:.4g} 1/s; {r1:.4g} on its first "
@@ -344,23 +392,24 @@ def decay_rate(res, t_start: float | None = None, floor: float | None = None,
                     f"any, ended before: give floor= above {lvl:.3g} (or an earlier t_start) "
                     "to fit it")
             elif r1 > 0 and r_tail < 0.25 * r1:
+                lvl = near()
                 notes.append(
                     f"the fit window [{tm[0]:.6g}, {tm[-1]:.6g}] s reaches a noise floor: |x| "
                     f"decays at {r1:.4g} 1/s on its first half but {r_tail:.4g} 1/s on its "
                     f"{tail}, where it stays near {lvl:.3g}; the fitted {rate:.4g} mixes the decay "
                     f"with the floor. Give floor= above {lvl:.3g} (or a t_start) to fit the "
                     "decay alone")
-            elif _flat_tail(tm, lm) is not None:
-                t_flat = _flat_tail(tm, lm)
+            elif (t_flat := _flat_tail(tm, lm)) is not None:
                 notes.append(
                     f"|x| stays at {xm[-1]:.3g} from t = {t_flat:.6g} s to the end of the fit "
                     f"window [{tm[0]:.6g}, {tm[-1]:.6g}] s: no decay holds a value, so that "
                     f"tail is a floor, and the fitted {rate:.4g} includes it. Give floor= above "
                     f"{xm[-1]:.3g} to fit the decay alone")
             else:
-                resid = lm - np.polyval(np.polyfit(tm, lm, 1), tm)
+                resid = lm - np.polyval(fit, tm)
                 drop = rate * (tm[-1] - tm[0])
                 if drop < 3.0 * float(np.std(resid)):
+                    lvl = near()
                     notes.append(
                         f"the fit window [{tm[0]:.6g}, {tm[-1]:.6g}] s looks like a noise floor:"
                         f" the fitted decay ({rate:.4g} 1/s, a factor {np.exp(drop):.3g} over "
@@ -368,7 +417,7 @@ def decay_rate(res, t_start: float | None = None, floor: float | None = None,
                         f"{np.std(resid):.3g}); |x| stays near {lvl:.3g}. Give floor= above it "
                         "(or an earlier t_start) to fit the decay")
     if notes:
-        warnings.warn("decay_rate: " + "; ".join(notes), NoiseFloorWarning, stacklevel=2)
+        warnings.warn("decay_rate: " + "; ".join(notes), NoiseFloorWarning, stacklevel=3)
     return rate
 
 
