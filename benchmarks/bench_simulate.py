@@ -26,11 +26,15 @@ import math
 import os
 import time
 
-import numpy as np
-from scipy.integrate import solve_ivp
+# one BLAS thread: LSODA's LAPACK calls otherwise leave a spinning OpenBLAS thread on the
+# other core, which doubled the hand-written baseline's time here (31 ms against 18 ms)
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import adaptivebook as ab
-from adaptivebook.model.signals import merged_breakpoints
+import numpy as np  # noqa: E402
+from scipy.integrate import solve_ivp  # noqa: E402
+
+import adaptivebook as ab  # noqa: E402
+from adaptivebook.model.signals import merged_breakpoints  # noqa: E402
 
 P = ab.paper
 K1 = K2 = 1.0
@@ -216,7 +220,7 @@ def main():
     build = time.perf_counter() - t0
     ref_x, _ = hand_simulate(tf, 1e-12, 1e-20, method)  # accuracy reference, not timed
     lib = {
-        "simulate() as shipped (auto: native, rtol 1e-10, atol 1e-18)": dict(),
+        "simulate() as shipped (auto: native, the law's rtol 3e-10, atol 1e-18)": dict(),
         "sundials back end, its defaults (rtol 1e-11, atol 1e-18)": dict(backend="sundials"),
         "scipy back end, its defaults (rtol 1e-9, atol 1e-14)": dict(backend="scipy"),
         "scipy back end, rtol 1e-8, atol 1e-16": dict(backend="scipy", rtol=1e-8, atol=1e-16),
@@ -277,8 +281,29 @@ def main():
     per_step, nsteps = step_floor()
     print(f"CasADi's CVODES per step on a 7-state linear ODE: {per_step * 1e6:.2f} us "
           f"({nsteps} steps); the floor above took {out[FLOOR][1]} calls")
+    back_to_back(loop, tf, args.repeat)
     if args.designs:
         designs(args.repeat)
+
+
+def back_to_back(loop, tf, repeat, calls=5):
+    """The default and the baseline called ``calls`` times in a row (as a sweep or a study
+    calls them), best mean of ``repeat`` rounds, interleaved: the table above runs every
+    variant once per round, after the others, with cold caches."""
+    fns = {"hand-written baseline (LSODA 1e-8/1e-16)":
+               lambda: hand_simulate(tf, 1e-8, 1e-16, "LSODA", dense=False),
+           "simulate() as shipped": lambda: ab.simulate(loop, tf=tf, x0=P.X0)}
+    best = {k: math.inf for k in fns}
+    for _ in range(repeat):
+        for label, fn in fns.items():
+            t0 = time.perf_counter()
+            for _ in range(calls):
+                fn()
+            best[label] = min(best[label], (time.perf_counter() - t0) / calls)
+    base = best["hand-written baseline (LSODA 1e-8/1e-16)"]
+    print(f"\n{calls} calls in a row, best mean of {repeat} (load {os.getloadavg()[0]:.2f}):")
+    for label, t in best.items():
+        print(f"{label:62s} {t * 1e3:7.2f} ms {t / base:7.2f}")
 
 
 if __name__ == "__main__":
