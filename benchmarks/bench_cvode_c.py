@@ -47,7 +47,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import bench_simulate as B  # noqa: E402
-from bench_simulate import DELTA, EPS, K2, LAM, C, G, P  # noqa: E402
+from bench_simulate import DELTA, EPS, K2, LAM, C, G, P, rel_errors  # noqa: E402
 
 import adaptivebook as ab  # noqa: E402
 from adaptivebook.model.signals import merged_breakpoints  # noqa: E402
@@ -174,10 +174,6 @@ def cvode_run(lib, tf, rtol, atol, analytic=True):
     return fn
 
 
-def err(x, ref):
-    x, ref = np.asarray(x), np.asarray(ref)
-    return (float(np.max(np.abs(x[:2] - ref[:2]) / np.abs(ref[:2]))),
-            float(abs(x[4] - ref[4]) / abs(ref[4])))
 
 
 def main():
@@ -233,8 +229,8 @@ def main():
             x, s = r
             cols = (f"{s['steps']:6d} {s['rhs'] + s['dq_rhs']:6d} {s['jac']:5d} "
                     f"{s['lsetups']:5d}")
-        ex, exi = err(x, ref_x)
-        fx, fxi = err(x, fine_x)
+        ex, exi = rel_errors(x, ref_x)
+        fx, fxi = rel_errors(x, fine_x)
         print(f"{k:52s} {best[k] * 1e3:8.3f} {med[k] * 1e3:8.3f} {med[k] / med[base]:6.3f} "
               f"{med[k] / med[libd]:6.3f} {cols} {ex:8.1e} {exi:8.1e} {fx:8.1e} {fxi:8.1e}")
     print("ratios are of medians; RHS: right-hand-side calls (for CVODE with the DQ "
@@ -244,7 +240,7 @@ def main():
         s = out[k][1]
         print(f"  {k}: error-test failures {s['etf']}, Newton iterations {s['newton']}, "
               f"Newton convergence failures {s['ncf']}, DQ-Jacobian RHS calls {s['dq_rhs']}")
-    ey, eyi = err(ref_x, fine_x)
+    ey, eyi = rel_errors(ref_x, fine_x)
     print(f"x*, xi*: errors against hand_simulate LSODA 1e-13/1e-22, which differs from the "
           f"yardstick by {ey:.1e} (x) and {eyi:.1e} (xi): errors below these are the "
           "yardstick's")

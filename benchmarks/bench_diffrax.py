@@ -64,7 +64,7 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import bench_simulate as B  # noqa: E402
-from bench_simulate import DELTA, EPS, K2, LAM, C, G, P  # noqa: E402
+from bench_simulate import DELTA, EPS, K2, LAM, C, G, P, rel_errors  # noqa: E402
 
 import adaptivebook as ab  # noqa: E402
 from adaptivebook.model.signals import merged_breakpoints  # noqa: E402
@@ -179,10 +179,6 @@ def compiled(fn, *args):
     return c, time.perf_counter() - t0
 
 
-def err(x, ref):
-    x, ref = np.asarray(x), np.asarray(ref)
-    return (float(np.max(np.abs(x[:2] - ref[:2]) / np.abs(ref[:2]))),
-            float(abs(x[4] - ref[4]) / abs(ref[4])))
 
 
 def single(args, tf, ref_x, loop):
@@ -231,7 +227,7 @@ def single(args, tf, ref_x, loop):
             if not ok:
                 raise RuntimeError(f"{k}: diffeqsolve did not succeed")
             steps = f"{int(n)}/{int(nr)}r"
-        ex, exi = err(x, ref_x)
+        ex, exi = rel_errors(x, ref_x)
         cs = f"{compile_s[k]:6.2f}" if k in compile_s else ""
         print(f"{k:52s} {best[k] * 1e3:8.2f} {med[k] * 1e3:8.2f} {med[k] / med[base]:6.2f} "
               f"{med[k] / med[libd]:6.2f} {steps:>11s} {ex:8.1e} {exi:8.1e} {cs:>6s}")
@@ -276,7 +272,7 @@ def batch(args, tf, ref_x, med, base, libd):
         assert ok.all(), "a batched diffeqsolve did not succeed"
         lane = max(abs(np.asarray(c1(X0[i], A[i])[0]) - X[i]).max() / abs(X[i]).max()
                    for i in (1, 2, n - 1))
-        ex, exi = err(X[0], ref_x)
+        ex, exi = rel_errors(X[0], ref_x)
         w = statistics.median(wall)
         rows.append((f"Tsit5 {rtol:.0e}/{atol:.0e}, segments", w, min(wall), cpu, cs,
                      steps, ex, exi, lane))
@@ -304,7 +300,7 @@ def batch(args, tf, ref_x, med, base, libd):
         wall.append(time.perf_counter() - t0)
     X, steps, _, ok = (np.asarray(v) for v in r)
     assert ok.all(), "a batched diffeqsolve did not succeed"
-    errs = [err(X[i], lib_ref(x0[i], a[i], omega[i], tf)) for i in (1, 2, 3)]
+    errs = [rel_errors(X[i], lib_ref(x0[i], a[i], omega[i], tf)) for i in (1, 2, 3)]
     w = statistics.median(wall)
     print(f"  different jumps (theta omega in [2, 4], up to {m} jumps, padded jump_ts), Tsit5 "
           f"1e-10/1e-18: {w:.3f} s median, {n / w:.0f} runs/s/core; jit {cs:.1f} s; steps "
@@ -327,10 +323,11 @@ def stiff(args, tf):
     ref = ab.simulate(loop, tf=tf, x0=P.X0, backend="scipy", rtol=1e-12,
                       atol=1e-20).states[:, -1]
     x0, a1 = jnp.asarray(P.X0, dtype=jnp.float64), jnp.asarray(1.0)
+    e_lib = rel_errors(lib.states[:, -1], ref)
     print(f"\nNussbaum flip, b = +2 + 0.2 sgn(sin 3t) cos t, tf = {tf:g} s; error against "
           f"the library's scipy back end (LSODA) at 1e-12/1e-20; library default "
           f"({lib.backend}) {min(t_lib) * 1e3:.1f} ms best of 3, "
-          f"err x {err(lib.states[:, -1], ref)[0]:.1e} xi {err(lib.states[:, -1], ref)[1]:.1e}")
+          f"err x {e_lib[0]:.1e} xi {e_lib[1]:.1e}")
     for sname, solver, rtol, atol in (("Tsit5", diffrax.Tsit5(), 1e-10, 1e-18),
                                       ("Kvaerno5", diffrax.Kvaerno5(), 1e-10, 1e-18),
                                       ("Kvaerno5", diffrax.Kvaerno5(), 1e-8, 1e-16)):
@@ -343,7 +340,7 @@ def stiff(args, tf):
             t0 = time.perf_counter()
             r = jax.block_until_ready(c(x0, a1))
             ts.append(time.perf_counter() - t0)
-        ex, exi = err(X, ref)
+        ex, exi = rel_errors(X, ref)
         state = "" if ok else f", FAILED (max_steps {MAX_STEPS} reached in a segment)"
         print(f"  {sname} {rtol:.0e}/{atol:.0e}, segments: {min(ts) * 1e3:.1f} ms best of "
               f"{len(ts)}, jit {cs:.1f} s, {int(n)} steps ({int(nr)} rejected){state}, "

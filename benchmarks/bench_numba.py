@@ -56,7 +56,7 @@ from scipy.integrate import solve_ivp  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import bench_simulate as B  # noqa: E402
-from bench_simulate import DELTA, EPS, K2, LAM, C, G, P  # noqa: E402
+from bench_simulate import DELTA, EPS, K2, LAM, C, G, P, rel_errors  # noqa: E402
 
 import adaptivebook as ab  # noqa: E402
 from adaptivebook.model.signals import merged_breakpoints  # noqa: E402
@@ -259,10 +259,6 @@ def check_tables():
     return worst
 
 
-def err(x, ref):
-    x, ref = np.asarray(x), np.asarray(ref)
-    return (float(np.max(np.abs(x[:2] - ref[:2]) / np.abs(ref[:2]))),
-            float(abs(x[4] - ref[4]) / abs(ref[4])))
 
 
 def main():
@@ -328,13 +324,13 @@ def main():
         else:
             x, n, nr, nf = r
             steps = f"{n}/{nr}r"
-        ex, exi = err(x, ref_x)
-        fx, fxi = err(x, fine_x)
+        ex, exi = rel_errors(x, ref_x)
+        fx, fxi = rel_errors(x, fine_x)
         print(f"{k:52s} {best[k] * 1e3:8.3f} {med[k] * 1e3:8.3f} {med[k] / med[base]:6.3f} "
               f"{med[k] / med[libd]:6.3f} {steps:>12s} {nf:6d} {ex:8.1e} {exi:8.1e} "
               f"{fx:8.1e} {fxi:8.1e}")
     print("ratios are of medians; steps: accepted/rejected (r); RHS: right-hand-side calls")
-    ey, eyi = err(ref_x, fine_x)
+    ey, eyi = rel_errors(ref_x, fine_x)
     print(f"x*, xi*: errors against hand_simulate LSODA 1e-13/1e-22, which differs from the "
           f"yardstick by {ey:.1e} (x) and {eyi:.1e} (xi): errors below these are the "
           "yardstick's")

@@ -71,6 +71,13 @@ def hand_simulate(tf, rtol, atol, method, dense=True):
     return X, nfev
 
 
+def rel_errors(x, ref):
+    """Relative errors of x(tf) (the larger of its two entries) and of xi(tf) (entry 4)."""
+    x, ref = np.asarray(x), np.asarray(ref)
+    return (float(np.max(np.abs(x[:2] - ref[:2]) / np.abs(ref[:2]))),
+            float(abs(x[4] - ref[4]) / abs(ref[4])))
+
+
 FLOOR = "floor: bare CVODES, 1 call per segment, no samples (1e-8/1e-16)"
 NATIVE_FLOOR = "floor: native C, one call, segment ends only (1e-10/1e-18)"
 #: the issue's "plain C Dormand-Prince 5(4), 1e-9/1e-18" on the generated graph: loop states
