@@ -37,7 +37,6 @@ import argparse
 import ctypes
 import os
 import shutil
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -47,7 +46,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import bench_simulate as B  # noqa: E402
-from bench_simulate import DELTA, EPS, K2, LAM, C, G, P, rel_errors  # noqa: E402
+from bench_simulate import DELTA, EPS, K2, LAM, C, G, P, interleaved, rel_errors  # noqa: E402
 
 import adaptivebook as ab  # noqa: E402
 from adaptivebook.model.signals import merged_breakpoints  # noqa: E402
@@ -205,15 +204,7 @@ def main():
     variants["CVODE BDF from C, DQ Jacobian, 1e-10/1e-18"] = cvode_run(lib, tf, 1e-10, 1e-18,
                                                                        analytic=False)
     fns.update(variants)
-    out = {k: fn() for k, fn in fns.items()}  # warm: the library builds its C once
-    times = {k: [] for k in fns}
-    for _ in range(args.rounds):
-        for k, fn in fns.items():
-            t0 = time.perf_counter()
-            out[k] = fn()
-            times[k].append(time.perf_counter() - t0)
-    best = {k: min(v) for k, v in times.items()}
-    med = {k: statistics.median(v) for k, v in times.items()}
+    out, best, med = interleaved(fns, args.rounds)  # warm first: the library builds its C
     print(f"\nSection V, Theorem 2, tf = {tf:g} s; {args.rounds} interleaved rounds, one CPU; "
           "error against hand_simulate LSODA 1e-12/1e-20")
     print(f"{'variant':52s} {'best ms':>8s} {'med ms':>8s} {'/base':>6s} {'/lib':>6s} "

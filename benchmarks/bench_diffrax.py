@@ -64,7 +64,7 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import bench_simulate as B  # noqa: E402
-from bench_simulate import DELTA, EPS, K2, LAM, C, G, P, rel_errors  # noqa: E402
+from bench_simulate import DELTA, EPS, K2, LAM, C, G, P, interleaved, rel_errors  # noqa: E402
 
 import adaptivebook as ab  # noqa: E402
 from adaptivebook.model.signals import merged_breakpoints  # noqa: E402
@@ -200,18 +200,8 @@ def single(args, tf, ref_x, loop):
     fns = {base: lambda: B.hand_simulate(tf, 1e-8, 1e-16, "LSODA", dense=False),
            libd: lambda: ab.simulate(loop, tf=tf, x0=P.X0)}
     fns.update(variants)
-    out = {k: fn() for k, fn in fns.items()}  # warm
-    times = {k: [] for k in fns}
-    for _ in range(args.rounds):
-        for k, fn in fns.items():
-            t0 = time.perf_counter()
-            r = fn()
-            if k in variants:
-                r = jax.block_until_ready(r)
-            times[k].append(time.perf_counter() - t0)
-            out[k] = r
-    best = {k: min(v) for k, v in times.items()}
-    med = {k: statistics.median(v) for k, v in times.items()}
+    out, best, med = interleaved(
+        fns, args.rounds, ready=lambda k, r: jax.block_until_ready(r) if k in variants else r)
     print(f"\nSection V, Theorem 2, tf = {tf:g} s; {args.rounds} interleaved rounds; error "
           "against hand_simulate LSODA 1e-12/1e-20")
     print(f"{'variant':52s} {'best ms':>8s} {'med ms':>8s} {'/base':>6s} {'/lib':>6s} "

@@ -78,6 +78,24 @@ def rel_errors(x, ref):
             float(abs(x[4] - ref[4]) / abs(ref[4])))
 
 
+def interleaved(fns, rounds, ready=None):
+    """Every function of ``fns`` once a round, ``rounds`` rounds after one warm call each:
+    ``(outputs, best s, median s)`` by name. ``ready(name, out)`` waits for a result that
+    is computed asynchronously (a JAX array) inside the timing."""
+    import statistics
+
+    out = {k: fn() for k, fn in fns.items()}
+    times = {k: [] for k in fns}
+    for _ in range(rounds):
+        for k, fn in fns.items():
+            t0 = time.perf_counter()
+            r = fn()
+            out[k] = r if ready is None else ready(k, r)
+            times[k].append(time.perf_counter() - t0)
+    return (out, {k: min(v) for k, v in times.items()},
+            {k: statistics.median(v) for k, v in times.items()})
+
+
 FLOOR = "floor: bare CVODES, 1 call per segment, no samples (1e-8/1e-16)"
 NATIVE_FLOOR = "floor: native C, one call, segment ends only (1e-10/1e-18)"
 #: the issue's "plain C Dormand-Prince 5(4), 1e-9/1e-18" on the generated graph: loop states
