@@ -259,9 +259,21 @@ def _formulas_at(drv, widths, where: str) -> tuple[list[str], dict[int, float]]:
 
 
 def _formulas_once(drv, width: int) -> dict:
-    """The loaded page at ``width`` px, once math-fit.js has re-measured: _FORMULA_JS's result."""
+    """The loaded page at ``width`` px, once math-fit.js has re-measured: _FORMULA_JS's result.
+
+    A page measured wider than the viewport is measured again (up to 1.5 s later): a CI
+    run once caught errata.html 1327 px wide at 1280 px in the middle of a reflow after
+    the resize from 400 px, an HTML identical to one measured at 1265 px; an overflow that
+    is real is still there on the last measurement.
+    """
     _width_settled(drv, width)
-    return drv.execute_script(_FORMULA_JS, MIN_FORMULA_SCALE)
+    res = drv.execute_script(_FORMULA_JS, MIN_FORMULA_SCALE)
+    for _ in range(5):
+        if not any("px wide in a" in p for p in res["problems"]):
+            break
+        time.sleep(0.3)
+        res = drv.execute_script(_FORMULA_JS, MIN_FORMULA_SCALE)
+    return res
 
 
 # A resize listener of the test's own: the time of the last resize event, to
