@@ -14,6 +14,7 @@ from collections.abc import Mapping
 import numpy as np
 import pytest
 
+import adaptivebook as ab
 from adaptivebook import studies
 from adaptivebook.apps import studies as S
 from adaptivebook.laws import registry
@@ -212,3 +213,37 @@ def test_the_norm_computed_once_gives_decay_rate_and_envelope_their_numbers():
         analysis.decay_rate(res, norm=xn[:-1])
     with pytest.raises(InputError, match="labels= or norm="):
         analysis.envelope(res, labels=["x1"], norm=xn)
+
+
+def test_the_certificate_s_dissipation_gives_the_row_its_margin_once():
+    """Theorem 2's margin in a study row is the certificate's own dissipation (one
+    computation, not two), equal to a fresh one at the row's congealed constants; Theorem 1
+    (l_b from the sampled b range) still computes its own."""
+    from adaptivebook.evaluation import analysis
+    from adaptivebook.laws.base import law_of
+
+    st = studies.default_study(runs=2, tf=2.0)
+    p = st.params(1)
+    for name, reused in (("Theorem2", True), ("Theorem1", False)):
+        system = st.example["system"].build()
+        theta, b = studies._signals(p, name)
+        ctrl = studies._controller(name, system, p)
+        loop = ab.closed_loop(system.plant(theta=theta, b=b, name="plant"), ctrl,
+                              check_assumptions=False)
+        res = ab.simulate(loop, tf=st.tf, x0=p["x0"])
+        law = law_of(ctrl)
+        want = float(law.dissipation(res, **studies._congealed(law, p))["relative_margin"])
+        calls = []
+        real = type(law).dissipation
+
+        def counted(self, *a, calls=calls, real=real, **k):
+            calls.append(1)
+            return real(self, *a, **k)
+        type(law).dissipation = counted
+        try:
+            got = studies._dissipation_margin(res, name, p, analysis)
+        finally:
+            type(law).dissipation = real
+        assert got == want
+        assert (len(calls) == 0) is reused, name
+        assert law.certified_dissipation(res) is not None

@@ -78,6 +78,7 @@ import numpy as np
 from ..core.validation import InputError
 from ..laws import registry as _registry
 from ..laws.base import law_of
+from ..model.systems import plant_signals
 
 __all__ = [
     "Uniform", "LogUniform", "Choice", "Grid", "System", "Study", "StudyResult",
@@ -1422,7 +1423,15 @@ def _dissipation_margin(res, controller, p, analysis) -> float:
     """:func:`~adaptivebook.evaluation.analysis.dissipation`'s relative margin, with the
     run's congealed constants known from its sampled numbers (no sampling of b(t))."""
     law = law_of(res.loop.controller)
-    return float(law.dissipation(res, **_congealed(law, p))["relative_margin"])
+    kw = _congealed(law, p)
+    # the certificate's own, when its constants are these (Theorem 2, the baseline: no l_b,
+    # and l_theta the nominal theta the plant carries): the same computation, done once
+    kept = law.certified_dissipation(res)
+    nominal = getattr((plant_signals(res.loop.plant) or {}).get("theta"), "nominal", None)
+    if (kept is not None and "l_b" not in kw and nominal is not None
+            and np.array_equal(np.atleast_1d(np.asarray(nominal, float)), kw["l_theta"])):
+        return float(kept["relative_margin"])
+    return float(law.dissipation(res, **kw)["relative_margin"])
 
 
 def _merits(res, controller, bound, p, analysis, xn=None) -> dict:

@@ -380,17 +380,39 @@ class Law:
         try:
             if self.reasons_not_claimed(res):
                 return None
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
+            with warnings.catch_warnings(record=True) as said:  # kept from the caller
+                warnings.simplefilter("always")
                 d = self.dissipation(res)
         except InputError:  # the law claims no identity on this run
             return None
         if not d.get("claimed", True):
             return None
+        if not said:  # for certified_dissipation: the same numbers, nothing left unsaid
+            try:
+                res._certificate_dissipation = (self, d)
+            except AttributeError:  # a result that takes no attributes: not kept
+                pass
         V = np.asarray(d.V, float)
         scale = max(float(np.sum(np.abs(np.diff(V)))), float(d.dissipated),
                     64 * np.finfo(float).eps * float(np.max(np.abs(V))), np.finfo(float).tiny)
         return d, V, scale
+
+    def certified_dissipation(self, res):
+        """The :meth:`dissipation` of ``res`` at the default congealed constants that the
+        run's certificate computed (without a warning); ``None`` when it computed none.
+
+        Examples
+        --------
+        >>> import adaptivebook as ab
+        >>> from adaptivebook.laws.base import law_of
+        >>> loop = ab.paper.section5_loops(which=("Theorem2",))["Theorem2"]
+        >>> res = ab.simulate(loop, tf=1.0, x0=ab.paper.X0)
+        >>> law = law_of(loop.controller)
+        >>> law.certified_dissipation(res).margin == law.dissipation(res).margin
+        True
+        """
+        kept = getattr(res, "_certificate_dissipation", None)
+        return kept[1] if kept is not None and kept[0] is self else None
 
     def certify(self, res) -> str:
         r"""The run's own certificate: ``""`` when its claimed identity holds to the back end's
