@@ -54,8 +54,10 @@ MAX_STEPS = 200_000
 """Accepted plus rejected steps a segment may take before the run is handed to CVODES
 (``simulate`` gives 20 ``max_rhs_per_segment``; a peak refinement, which lands a step on
 each of its sub-samples, is allowed one a sub-sample on top)."""
-#: compiler flags (-O3: 7 % faster than -O2 on Section V, median of 40 interleaved calls)
-FLAGS = ("-O3",)
+#: compiler flags: -O2. -O3 ran Section V's call 7 % faster (median of 40 interleaved calls)
+#: but compiled its design in 1.05 s against 0.60 s (-O1: 0.43 s), and the test suite compiles
+#: about 100 designs into an empty cache
+FLAGS = ("-O2",)
 
 _WHY = {1: "spent its step budget ({steps} steps) on {where}",
         2: "met a non-finite derivative at t = {t:.6g} s",
