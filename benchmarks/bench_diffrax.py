@@ -195,10 +195,8 @@ def single(args, tf, ref_x, loop):
             lab = f"diffrax {sname} {tol}, jump_ts"
             c, compile_s[lab] = compiled(jump_run(solver, rtol, atol, tf), x0, a1, three, jumps)
             variants[lab] = lambda c=c: c(x0, a1, three, jumps)
-    base = "hand-written solve_ivp LSODA 1e-8/1e-16 (baseline)"
-    libd = "ab.simulate(loop, tf=10, x0=P.X0), library default"
-    fns = {base: lambda: B.hand_simulate(tf, 1e-8, 1e-16, "LSODA", dense=False),
-           libd: lambda: ab.simulate(loop, tf=tf, x0=P.X0)}
+    base, libd = B.BASELINE, B.LIBRARY
+    fns = B.baseline_and_library(tf, loop)
     fns.update(variants)
     out, best, med = interleaved(
         fns, args.rounds, ready=lambda k, r: jax.block_until_ready(r) if k in variants else r)

@@ -57,7 +57,6 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import bench_simulate as B  # noqa: E402
 from bench_simulate import DELTA, EPS, K2, LAM, C, G, P, interleaved, rel_errors  # noqa: E402
 
-import adaptivebook as ab  # noqa: E402
 from adaptivebook.model.signals import merged_breakpoints  # noqa: E402
 
 TH1, TH2 = (float(v) for v in P.THETA_NOMINAL)
@@ -289,10 +288,8 @@ def main():
     loop = P.section5_loops(which=("Theorem2",))["Theorem2"]
     ref_x, _ = B.hand_simulate(tf, 1e-12, 1e-20, "LSODA")  # the yardstick, not timed
     fine_x, _ = B.hand_simulate(tf, 1e-13, 1e-22, "LSODA")  # the yardstick's own error
-    base = "hand-written solve_ivp LSODA 1e-8/1e-16 (baseline)"
-    libd = "ab.simulate(loop, tf=10, x0=P.X0), library default"
-    fns = {base: lambda: B.hand_simulate(tf, 1e-8, 1e-16, "LSODA", dense=False),
-           libd: lambda: ab.simulate(loop, tf=tf, x0=P.X0)}
+    base, libd = B.BASELINE, B.LIBRARY
+    fns = B.baseline_and_library(tf, loop)
     for method, rtol, atol in (("LSODA", 1e-8, 1e-16), ("LSODA", 1e-11, 1e-18),
                                ("DOP853", 1e-9, 1e-18), ("DOP853", 1e-10, 1e-18)):
         tol = f"{rtol:.0e}/{atol:.0e}".replace("e-0", "e-")

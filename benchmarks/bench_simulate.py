@@ -71,6 +71,18 @@ def hand_simulate(tf, rtol, atol, method, dense=True):
     return X, nfev
 
 
+#: the two rows every candidate script times itself against
+BASELINE = "hand-written solve_ivp LSODA 1e-8/1e-16 (baseline)"
+LIBRARY = "ab.simulate(loop, tf=10, x0=P.X0), library default"
+
+
+def baseline_and_library(tf, loop):
+    """``{BASELINE: ..., LIBRARY: ...}``: the hand-written baseline and ``simulate``'s default
+    on ``loop``, as functions to time beside a candidate."""
+    return {BASELINE: lambda: hand_simulate(tf, 1e-8, 1e-16, "LSODA", dense=False),
+            LIBRARY: lambda: ab.simulate(loop, tf=tf, x0=P.X0)}
+
+
 def rel_errors(x, ref):
     """Relative errors of x(tf) (the larger of its two entries) and of xi(tf) (entry 4)."""
     x, ref = np.asarray(x), np.asarray(ref)
