@@ -177,6 +177,22 @@ def _no_reason(t) -> str:
     return ""
 
 
+
+def _keep(res, name: str, law, value):
+    """Keep ``value`` on the run ``res`` for ``law`` (a result that takes no attributes keeps
+    nothing); returns ``value``."""
+    try:
+        setattr(res, name, (law, value))
+    except AttributeError:
+        pass
+    return value
+
+
+def _kept(res, name: str, law):
+    """What :func:`_keep` kept on ``res`` under ``name`` for this ``law``, else ``None``."""
+    got = getattr(res, name, None)
+    return got[1] if got is not None and got[0] is law else None
+
 class Law:
     """Base of every controller's law: the contract the rest of the package asks.
 
@@ -296,14 +312,10 @@ class Law:
         >>> law_of(loop.controller).reasons_not_claimed(res)
         []
         """
-        memo = getattr(res, "_reasons_not_claimed", None)
-        if memo is None or memo[0] is not self:
-            memo = (self, tuple(self.why_not_claimed(res)))
-            try:
-                res._reasons_not_claimed = memo
-            except AttributeError:  # a result that takes no attributes: not remembered
-                pass
-        return list(memo[1])
+        got = _kept(res, "_reasons_not_claimed", self)
+        if got is None:
+            got = _keep(res, "_reasons_not_claimed", self, tuple(self.why_not_claimed(res)))
+        return list(got)
 
     def why_not_claimed(self, res) -> list:
         """Why the law's inequality is measured on this run, not claimed (empty: claimed).
@@ -388,10 +400,7 @@ class Law:
         if not d.get("claimed", True):
             return None
         if not said:  # for certified_dissipation: the same numbers, nothing left unsaid
-            try:
-                res._certificate_dissipation = (self, d)
-            except AttributeError:  # a result that takes no attributes: not kept
-                pass
+            _keep(res, "_certificate_dissipation", self, d)
         V = np.asarray(d.V, float)
         scale = max(float(np.sum(np.abs(np.diff(V)))), float(d.dissipated),
                     64 * np.finfo(float).eps * float(np.max(np.abs(V))), np.finfo(float).tiny)
@@ -411,8 +420,7 @@ class Law:
         >>> law.certified_dissipation(res).margin == law.dissipation(res).margin
         True
         """
-        kept = getattr(res, "_certificate_dissipation", None)
-        return kept[1] if kept is not None and kept[0] is self else None
+        return _kept(res, "_certificate_dissipation", self)
 
     def certify(self, res) -> str:
         r"""The run's own certificate: ``""`` when its claimed identity holds to the back end's
