@@ -107,6 +107,15 @@ CASES = {
 }
 
 
+#: kernel starts tried per notebook run before its test reports the failure
+_STARTS = 3
+
+
+def _never_started(exc: BaseException) -> bool:
+    """Whether ``exc`` is nbclient's report of a kernel that never answered (no cell ran)."""
+    return "didn't respond" in str(exc) or "died before replying" in str(exc)
+
+
 def _run(name: str, params: dict, out: str):
     """Execute one notebook with injected parameters into ``out``: (error or None, printed text).
 
@@ -114,15 +123,29 @@ def _run(name: str, params: dict, out: str):
     output of the executed notebook (what a student reads on screen).
     """
     import nbformat
+    from traitlets.config import Config
 
     err = None
-    try:
-        pm.execute_notebook(
-            str(NOTEBOOKS / f"{name}.ipynb"), out,
-            parameters=params, kernel_name="python3", cwd=str(NOTEBOOKS),
-            progress_bar=False, log_output=False, request_save_on_cell_execute=False)
-    except pm.PapermillExecutionError as exc:
-        err = (exc.ename, exc.evalue)
+    for attempt in range(_STARTS):
+        try:
+            pm.execute_notebook(
+                str(NOTEBOOKS / f"{name}.ipynb"), out,
+                parameters=params, kernel_name="python3", cwd=str(NOTEBOOKS),
+                progress_bar=False, log_output=False, request_save_on_cell_execute=False,
+                # IPC sockets, not TCP ports: with TCP, the port a kernel is handed can be taken
+                # by another kernel of the suite before it binds it, and the kernel dies silently
+                # ("Kernel didn't respond in 60 seconds", CI of stop 33). The sockets' path is
+                # this run's own: the default ("kernel-ipc" in cwd) is shared by all runs.
+                config=Config({"KernelManager": {
+                    "transport": "ipc", "ip": f"{pathlib.Path(out).with_suffix('')}-{attempt}"}}))
+            break
+        except pm.PapermillExecutionError as exc:
+            err = (exc.ename, exc.evalue)
+            break
+        except RuntimeError as exc:
+            # a kernel that never started ran no cell: start another, a few times at most
+            if not _never_started(exc) or attempt == _STARTS - 1:
+                raise
     nb = nbformat.read(out, as_version=4)
     injected = [c for c in nb.cells if "injected-parameters" in c.metadata.get("tags", [])]
     if len(injected) != 1 or not all(k in injected[0].source for k in params):
@@ -188,14 +211,23 @@ def executed(request, tmp_path_factory):
     with ProcessPoolExecutor(max_workers=2) as pool:
         futures = {key: pool.submit(_run, *JOBS[key], str(out / f"{key}.ipynb"))
                    for key in JOBS if key in wanted}
-        return {key: f.result() for key, f in futures.items()}
+        # one notebook's failure is its own tests' failure, not every test's of this file
+        return {key: f.exception() or f.result() for key, f in futures.items()}
+
+
+def _outcome(executed: dict, key: str):
+    """The ``(error, text)`` of one notebook run; raises what stopped the run from finishing."""
+    got = executed[key]
+    if isinstance(got, BaseException):
+        raise got
+    return got
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("key", [k for k in JOBS if k not in BROKEN and k not in REFUSED])
 def test_notebook_runs_clean_with_other_parameters(key, executed):
     """The notebook's own checks pass for another admissible parameter set."""
-    err, text = executed[key]
+    err, text = _outcome(executed, key)
     assert err is None, (
         f"expected a clean run of {JOBS[key][0]} with {JOBS[key][1]}, it stopped: {err}")
     assert "Assumption 1 is broken" not in text, (
@@ -207,7 +239,7 @@ def test_notebook_runs_clean_with_other_parameters(key, executed):
 def test_broken_assumption_is_said_on_screen(key, executed):
     """A run that breaks an assumption says so in words and claims no guarantee."""
     name, params, how, message = BROKEN[key]
-    err, text = executed[key]
+    err, text = _outcome(executed, key)
     if how == "error":
         assert err is not None, f"{name} ran clean with {params}: its check cannot fail"
         assert err[0] == "AssertionError" and message in err[1], (
@@ -226,7 +258,7 @@ def test_broken_assumption_is_said_on_screen(key, executed):
 def test_a_constant_of_the_wrong_type_is_named_at_once(key, executed):
     """One ParameterError naming the constant, before any simulation (no bare TypeError)."""
     name, params, message = REFUSED[key]
-    err, _ = executed[key]
+    err, _ = _outcome(executed, key)
     assert err is not None and err[0] == "ParameterError" and message in err[1], (
         f"{name} with {params}: expected a ParameterError saying {message!r}, got {err}")
 
