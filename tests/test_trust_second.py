@@ -104,10 +104,21 @@ def _compiled_child(cache, cc=None, scale=5.0, timeout=120, wait=True):
     if cc is not None:
         env["CC"] = str(cc)
     if not wait:
+        # Ctrl-C at its default action in the child, as in a user's shell: a disposition the
+        # test process was left with (SIG_IGN survives exec) must not decide the test
         return subprocess.Popen([sys.executable, "-c", code], env=env, text=True,
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                preexec_fn=_default_signals)
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           env=env, timeout=timeout)
+
+
+def _default_signals():
+    """In a child before exec: SIGINT, SIGTERM and SIGHUP at their default actions."""
+    import signal
+
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_DFL)
 
 
 def _script(path, body):
@@ -177,6 +188,7 @@ def _alive(pid):
 def test_an_interrupted_compile_ends_the_compilers_process_group(tmp_path, sig):
     import os
     import signal
+    import subprocess
 
     pidfile = tmp_path / "cc1.pid"
     slow = _script(tmp_path / "slowcc", f"sleep 300 &\necho $! > {pidfile}\nwait\n")
@@ -190,7 +202,14 @@ def test_an_interrupted_compile_ends_the_compilers_process_group(tmp_path, sig):
         cc1 = int(pidfile.read_text())
         assert _alive(cc1)
         child.send_signal(getattr(signal, sig))
-        child.communicate(timeout=60)
+        try:
+            child.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            child.kill()
+            _, err = child.communicate()
+            pytest.fail(f"the child did not end within 60 s of a {sig} during a compile "
+                        f"(test process's SIGINT: {signal.getsignal(signal.SIGINT)}); "
+                        f"its stderr: {err[-1500:]}")
         for _ in range(100):
             if not _alive(cc1):
                 break
