@@ -140,6 +140,19 @@ def _pages(site: Path) -> list[str]:
     return [p.relative_to(site).as_posix() for p in sorted(site.rglob("*.html"))]
 
 
+#: the pages whose own checks are in this module's half of the browser pass
+ANCHOR_PAGES = ("index.html", "theory.html", SECTION5_PAGE)
+#: this module's half of the browser pass (tests/test_docs_site_pages.py opens half 1, so that
+#: the two halves, about 60 s each, run on two xdist workers side by side)
+PAGE_HALF = 0
+
+
+def _half(pages: list[str], half: int) -> list[str]:
+    """Every other page (the anchor pages in half 0): the share of one half of the pass."""
+    rest = [p for p in pages if p not in ANCHOR_PAGES]
+    return ([p for p in ANCHOR_PAGES if p in pages] if half == 0 else []) + rest[half::2]
+
+
 def _notebook_pages(site: Path) -> list[str]:
     return [p for p in _pages(site) if p.startswith("notebooks/")]
 
@@ -466,8 +479,8 @@ def _notebook_layout(driver, page: str, result: dict) -> None:
 
 
 @pytest.fixture(scope="module")
-def browser_pass(built_site, server, driver):
-    """Open every page once over http and measure it.
+def browser_pass(request, built_site, server, driver):
+    """Open every page of this module's half (:func:`_half`) once over http and measure it.
 
     Each page is loaded at 1280 px (formulas there, images loaded), then the
     window is set to 1920, 1024 (notebook pages: code cells and outputs
@@ -476,11 +489,12 @@ def browser_pass(built_site, server, driver):
     formulas do not depend on the width.
     """
     site, _ = built_site
-    pages = _pages(site)
+    half = request.module.PAGE_HALF
+    pages = _half(_pages(site), half)
     host = urllib.parse.urlsplit(server).netloc
-    result = {"pages": pages, "problems": {}, "narrow": [], "layout": [], "equations": {},
-              "cells": 0, "links": 0, "formulas": [], "scales": {}, "no_mathjax": [],
-              "containers": {}}
+    result = {"pages": pages, "half": half, "problems": {}, "narrow": [], "layout": [],
+              "equations": {}, "cells": 0, "links": 0, "formulas": [], "scales": {},
+              "no_mathjax": [], "containers": {}}
     problems = result["problems"]
     links: dict[str, dict[str, str]] = {}  # target (no fragment) -> {fragment: source page}
     t0 = time.monotonic()
@@ -587,12 +601,16 @@ def browser_pass(built_site, server, driver):
 
 def test_every_page_in_browser(built_site, browser_pass):
     pages = browser_pass["pages"]
-    assert "index.html" in pages, "the site has no index page"
-    assert SECTION5_PAGE in pages, f"the Section V notebook page {SECTION5_PAGE} is missing"
+    halves = _half(_pages(built_site[0]), 0) + _half(_pages(built_site[0]), 1)
+    assert sorted(halves) == _pages(built_site[0]), "the two halves miss or repeat a page"
+    if browser_pass["half"] == 0:
+        assert "index.html" in pages, "the site has no index page"
+        assert SECTION5_PAGE in pages, f"the Section V notebook page {SECTION5_PAGE} is missing"
     problems = browser_pass["problems"]
     assert not problems, "site problems:\n" + "\n".join(
         f"[{page}]\n  " + "\n  ".join(items) for page, items in problems.items())
-    assert (ARTIFACTS / "section5.png").stat().st_size > 10_000
+    if browser_pass["half"] == 0:
+        assert (ARTIFACTS / "section5.png").stat().st_size > 10_000
 
 
 def test_equations_visible_at_400_and_1280px(browser_pass):
@@ -605,7 +623,9 @@ def test_equations_visible_at_400_and_1280px(browser_pass):
     n400 = sum(v for (_, w), v in counts.items() if w == 400)
     n1280 = sum(v for (_, w), v in counts.items() if w == 1280)
     print(f"displayed equations: {n1280} at 1280 px, {n400} at 400 px")
-    assert counts.get(("theory.html", 400), 0) >= 20, "the Theory page lost its displayed math?"
+    if browser_pass["half"] == 0:
+        assert counts.get(("theory.html", 400), 0) >= 20, (
+            "the Theory page lost its displayed math?")
     assert n400 == n1280
     narrow = browser_pass["narrow"]
     assert not narrow, (f"{len(narrow)} displayed equation(s) narrower than "
@@ -941,22 +961,26 @@ def test_formulas_without_javascript(built_site, browser_pass):
     tests/test_docs_site_browser.py::test_formulas_without_javascript_in_browser.
     """
     site, _ = built_site
-    # the check fails on a broken page: a real page with a raw formula, one with a formula less
-    probe = (site / "theory.html").read_text(encoding="utf-8")
-    on = browser_pass["containers"]["theory.html"]
-    broken = probe.replace("</article>", r"<p>where \(\theta(t)\) is bounded</p></article>", 1)
-    assert any("raw math" in p for p in _without_javascript_problems("x", broken, on))
-    fewer = re.sub(r"<mjx-container\b.*?</mjx-container>", "", probe, count=1, flags=re.DOTALL)
-    assert any("formulas with JavaScript off" in p
-               for p in _without_javascript_problems("x", fewer, on))
+    if browser_pass["half"] == 0:
+        # the check fails on a broken page: a real page with a raw formula, one formula less
+        probe = (site / "theory.html").read_text(encoding="utf-8")
+        on = browser_pass["containers"]["theory.html"]
+        broken = probe.replace("</article>", r"<p>where \(\theta(t)\) is bounded</p></article>",
+                               1)
+        assert any("raw math" in p for p in _without_javascript_problems("x", broken, on))
+        fewer = re.sub(r"<mjx-container\b.*?</mjx-container>", "", probe, count=1,
+                       flags=re.DOTALL)
+        assert any("formulas with JavaScript off" in p
+                   for p in _without_javascript_problems("x", fewer, on))
 
     problems, shown = [], 0
-    for page in _pages(site):
+    pages = browser_pass["pages"]
+    for page in pages:
         html = (site / page).read_text(encoding="utf-8")
-        on = browser_pass["containers"].get(page, 0)
+        on = browser_pass["containers"][page]
         problems += _without_javascript_problems(page, html, on)
         shown += page_without_javascript(html)[1]
-    print(f"JavaScript off: {shown} formulas in the HTML of {len(_pages(site))} pages, "
+    print(f"JavaScript off: {shown} formulas in the HTML of {len(pages)} pages, "
           f"{len(problems)} problem(s)")
     assert shown > 1000, "no formulas found with JavaScript off (selector changed?)"
     assert not problems, "\n".join(problems[:40])

@@ -83,13 +83,11 @@ def _site_text(site: Path) -> str:
 
 
 @pytest.fixture(scope="module")
-def sites(tmp_path_factory):
-    out = {}
-    for name, config in (("student", "mkdocs.yml"), ("teacher", "mkdocs-teacher.yml")):
-        site = tmp_path_factory.mktemp(name)
-        _build(config, site)
-        out[name] = _site_text(site)
-    return out
+def sites(tmp_path_factory, built_site):
+    """The text of the student site (the suite's one build of ``mkdocs.yml``) and the teacher's."""
+    teacher = tmp_path_factory.mktemp("teacher")
+    _build("mkdocs-teacher.yml", teacher)
+    return {"student": _site_text(built_site[0]), "teacher": _site_text(teacher)}
 
 
 def test_the_teacher_copy_has_solution_code_to_look_for():
