@@ -546,3 +546,24 @@ def test_copy_text_keeps_continuations_and_drops_tracebacks():
     assert copied == "for i in (1, 2):\n    print(i)", copied
     assert hook.add_copy_text('<div class="highlight"><pre><code>x</code></pre></div>') == (
         '<div class="highlight"><pre><code>x</code></pre></div>')
+
+
+def test_the_figure_seed_is_exactly_todays_notebooks():
+    """docs/_hooks/figures-2x holds the 2x figures of every site notebook with figures, and
+    nothing else: a notebook whose code changed without ``python docs/_hooks/notebooks.py
+    --seed`` would be re-run by every clean build (minutes of CI), a stale entry is weight."""
+    nb = _load_hook("notebooks")
+    want = nb.seed_keys()
+    assert len(want) >= 10, f"only {len(want)} site notebooks with figures found"
+    seed = Path(nb.FIGURE_SEED)
+    have = {p.name for p in seed.iterdir()} if seed.is_dir() else set()
+    missing = {want[k] for k in set(want) - have}
+    assert not missing, (f"no 2x figures committed for {sorted(missing)} (code changed): run "
+                         "python docs/_hooks/notebooks.py --seed and commit docs/_hooks/figures-2x")
+    stale = sorted(have - set(want))
+    assert not stale, (f"stale entries in docs/_hooks/figures-2x: {stale} "
+                       "(python docs/_hooks/notebooks.py --seed removes them)")
+    for key in want:  # each entry complete: its index names files that are there
+        folder = seed / key
+        index = json.loads((folder / "index.json").read_text(encoding="utf-8"))
+        assert index and all((folder / entry[0]).is_file() for entry in index.values()), key

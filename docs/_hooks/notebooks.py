@@ -39,10 +39,12 @@ same picture with twice the pixels; each figure is then written as a lossless
 WebP of a 32-colour palette (at 2x the anti-aliasing shades of a line plot
 need no more; measured against the stored 1x PNG: 1.2 times its bytes, where
 a 2x PNG is 2.4 times and an SVG 2.4 times) and shown at the stored figure's
-size (``width``/``height`` of the 1x figure). The result is kept in a cache
-outside the work tree (``$ADAPTIVEBOOK_FIGURE_CACHE`` or
-``~/.cache/adaptivebook/site-figures``), keyed by the notebook's code, so a
-notebook runs again only when its code changes. A figure whose re-run does
+size (``width``/``height`` of the 1x figure). The results of today's
+notebooks are committed (``docs/_hooks/figures-2x``, keyed by the notebook's
+code: ``FIGURE_SEED``), so a build on a clean machine runs no notebook; a
+notebook whose code changed runs again into a cache outside the work tree
+(``$ADAPTIVEBOOK_FIGURE_CACHE`` or ``~/.cache/adaptivebook/site-figures``),
+and ``python docs/_hooks/notebooks.py --seed`` writes the seed again. A figure whose re-run does
 not match the stored one (other count or size in inches) keeps its stored 1x
 image (tests/test_docs_site.py fails on it). ``ADAPTIVEBOOK_SITE_FIGURES=stored``
 skips the re-runs (the stored 1x figures; for a quick local build).
@@ -115,6 +117,22 @@ del _adaptivebook_hires
 def _figure_cache() -> str:
     return os.environ.get("ADAPTIVEBOOK_FIGURE_CACHE") or os.path.join(
         os.path.expanduser("~"), ".cache", "adaptivebook", "site-figures")
+
+
+#: the 2x figures of the committed notebooks, committed beside this hook (read only, ~1.5
+#: MB): a clean machine builds the site without running every notebook again (the re-runs
+#: took 4-7 min of a 2-core CI run's CPU, and pushed it past 15 minutes). A notebook whose
+#: code changed is re-run into the cache above; ``python docs/_hooks/notebooks.py --seed``
+#: writes the seed again (tests/test_docs_config.py fails while it is stale).
+FIGURE_SEED = os.path.join(os.path.dirname(os.path.abspath(__file__)), "figures-2x")
+
+
+def _figure_folder(key: str) -> str:
+    """Where the 2x figures of the notebook with :func:`hires_key` ``key`` are (or go)."""
+    seeded = os.path.join(FIGURE_SEED, key)
+    if os.path.isfile(os.path.join(seeded, "index.json")):
+        return seeded
+    return os.path.join(_figure_cache(), key)
 
 
 def _image_outputs(cell: dict) -> list[bytes]:
@@ -197,7 +215,7 @@ def hires_figures(nb_path: str, nb: dict) -> dict[tuple[int, int], bytes]:
     stored = [_image_outputs(c) for c in nb.get("cells", [])]
     if not any(stored):
         return {}
-    folder = os.path.join(_figure_cache(), hires_key(nb))
+    folder = _figure_folder(hires_key(nb))
     index = os.path.join(folder, "index.json")
     if not os.path.isfile(index):
         import time
@@ -721,3 +739,58 @@ def on_post_build(config):
         with open(os.path.join(config["site_dir"], *rel.split("/")), "w", encoding="utf-8") as f:
             json.dump(download_copy(nb), f, ensure_ascii=False, separators=(",", ":"))
             f.write("\n")
+
+
+# --------------------------------------------------------------------------- the seed
+
+def site_notebooks() -> list[str]:
+    """The notebooks the two builds render: ``notebooks/*.ipynb`` and ``teacher/*.ipynb``."""
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    return sorted(glob.glob(os.path.join(root, "notebooks", "*.ipynb"))
+                  + glob.glob(os.path.join(root, "teacher", "*.ipynb")))
+
+
+def seed_keys() -> dict[str, str]:
+    """{:func:`hires_key`: notebook path} of every site notebook that has figures."""
+    out = {}
+    for path in site_notebooks():
+        with open(path, encoding="utf-8") as f:
+            nb = json.load(f)
+        if any(_image_outputs(c) for c in nb.get("cells", [])):
+            out[hires_key(nb)] = path
+    return out
+
+
+def write_seed() -> None:
+    """:data:`FIGURE_SEED` again: exactly the 2x figures of today's site notebooks (each
+    re-run only where neither the seed nor the cache has it)."""
+    import shutil
+
+    new = FIGURE_SEED + f".new-{os.getpid()}"
+    os.makedirs(new)
+    try:
+        for key, path in seed_keys().items():
+            with open(path, encoding="utf-8") as f:
+                hires_figures(path, json.load(f))  # into the cache unless it is there
+            src = _figure_folder(key)
+            if not os.path.isfile(os.path.join(src, "index.json")):
+                raise RuntimeError(f"{os.path.basename(path)}: its 2x re-run failed (see above)")
+            shutil.copytree(src, os.path.join(new, key),
+                            ignore=shutil.ignore_patterns("*.part-*"))
+            print(f"{key}  {os.path.relpath(path)}")
+        old = FIGURE_SEED + f".old-{os.getpid()}"
+        if os.path.isdir(FIGURE_SEED):
+            os.replace(FIGURE_SEED, old)
+        os.replace(new, FIGURE_SEED)
+        shutil.rmtree(old, ignore_errors=True)
+    finally:
+        shutil.rmtree(new, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    import sys
+
+    if sys.argv[1:] != ["--seed"]:
+        sys.exit("usage: python docs/_hooks/notebooks.py --seed  (writes docs/_hooks/figures-2x)")
+    logging.basicConfig(level=logging.INFO)
+    write_seed()
