@@ -20,6 +20,7 @@ import warnings
 import numpy as np
 import pytest
 import sympy as sp
+from _children import default_signals
 
 import adaptivebook as ab
 from adaptivebook.core.validation import HorizonWarning
@@ -169,7 +170,7 @@ def test_an_interrupt_during_an_announced_compile_ends_the_compiler(tmp_path):
     env = dict(os.environ, CC=str(slow))
     child = subprocess.Popen([sys.executable, "-c", _SCRIPT, str(tmp_path / "c"), "2000"],
                              env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                             text=True)
+                             text=True, preexec_fn=default_signals)
     sleeper = None
     try:
         for _ in range(1200):
@@ -178,7 +179,12 @@ def test_an_interrupt_during_an_announced_compile_ends_the_compiler(tmp_path):
             time.sleep(0.05)
         sleeper = int(pidfile.read_text())
         child.send_signal(signal.SIGINT)
-        _, err = child.communicate(timeout=60)
+        try:
+            _, err = child.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            child.kill()
+            _, err = child.communicate()
+            pytest.fail(f"the child did not end within 60 s of SIGINT; its stderr:\n{err}")
         for _ in range(100):
             if not os.path.exists(f"/proc/{sleeper}") or "\tZ" in open(
                     f"/proc/{sleeper}/status").read():

@@ -7,6 +7,7 @@ import time
 
 import pytest
 import sympy as sp
+from _children import default_signals
 
 from adaptivebook.core.expressions import MAX_TERMS, bound, parse, to_expr
 from adaptivebook.core.validation import InputError
@@ -108,17 +109,9 @@ def _compiled_child(cache, cc=None, scale=5.0, timeout=120, wait=True):
         # test process was left with (SIG_IGN survives exec) must not decide the test
         return subprocess.Popen([sys.executable, "-c", code], env=env, text=True,
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                preexec_fn=_default_signals)
+                                preexec_fn=default_signals)
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           env=env, timeout=timeout)
-
-
-def _default_signals():
-    """In a child before exec: SIGINT, SIGTERM and SIGHUP at their default actions."""
-    import signal
-
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-        signal.signal(sig, signal.SIG_DFL)
 
 
 def _script(path, body):

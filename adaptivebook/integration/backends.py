@@ -48,12 +48,14 @@ __all__ = ["FusedGraph", "GenericLoop", "integrate", "check_run", "checked_optio
            "peak_of", "response"]
 
 
-def check_run(loop, tf, x0, options: dict):
+def check_run(loop, tf, x0, options: dict, *, with_estimate: bool = False):
     """A run's span, initial state and options, checked alike for every loop kind.
 
     ``options`` holds every option of :func:`~adaptivebook.sim.simulator.simulate`
     (``validation.SOLVER_DEFAULTS`` names them, with their defaults). Returns
     ``(tf, t0, x0, backend)`` checked; raises an ``InputError`` naming the option.
+    ``with_estimate=True`` appends the :func:`stiffness_estimate` the work check used
+    (the simulator's route reads it: one estimate a run).
 
     Examples
     --------
@@ -78,15 +80,18 @@ def check_run(loop, tf, x0, options: dict):
             f"tf={tf:g} is within the resolution of t of t0={t0:g} (tf - t0 must exceed "
             f"1e-12 max(1, |t|) = {1e-12 * max(1.0, abs(t0), abs(tf)):.3g} s: no segment fits)")
     x0 = np.atleast_1d(_validation.check_real_array(x0, "x0")).ravel()
+    estimate = None, "", 1, 0
     if hasattr(loop, "nstates") and hasattr(loop, "noutputs"):  # else: refused by the caller
-        rate, why, segments, instructions = stiffness_estimate(loop, t0, tf, x0)
+        estimate = stiffness_estimate(loop, t0, tf, x0)
+        rate, why, segments, instructions = estimate
         _validation.check_work(tf, t0, o["max_step"], o["n_points"], loop.nstates,
                                loop.noutputs, rate=rate, rate_why=why,
                                method=o["method"] or "LSODA",
                                fallback=o["fallback"], segments=segments,
                                max_rhs_per_segment=o["max_rhs_per_segment"],
                                instructions=instructions)
-    return tf, t0, x0, _sundials.check_backend(o["backend"])
+    backend = _sundials.check_backend(o["backend"])
+    return (tf, t0, x0, backend, estimate) if with_estimate else (tf, t0, x0, backend)
 
 
 def checked_options(loop, tf, x0, options: dict, caller: str):

@@ -15,6 +15,7 @@ from __future__ import annotations
 import warnings
 
 import control as ct
+import numpy as np
 
 from ..core.params import value_key
 from ..core.validation import InputError
@@ -147,10 +148,26 @@ def connect(kind: str, systems, connections, *, name: str, rebuild, plant, contr
             outlist.append(f"{blk.name}.{s}")
             outputs.append(s if s not in seen and not is_block else f"{blk.name}_{s}")
             seen.add(s)
-    with warnings.catch_warnings():  # e.g. reference derivatives a law of low order leaves
-        warnings.filterwarnings("ignore", message="Unused", category=UserWarning)
-        loop = ct.interconnect(systems, connections=connections, outlist=outlist,
-                               outputs=outputs, inplist=[], inputs=[], name=name)
+    key = _shape_key(systems, connections, outlist, outputs, name)
+    template = _SHAPES.get(key) if key is not None else None
+    if template is not None:
+        loop = _like(template, systems)
+    else:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            loop = ct.interconnect(systems, connections=connections, outlist=outlist,
+                                   outputs=outputs, inplist=[], inputs=[], name=name)
+        # e.g. reference derivatives a law of low order leaves; any other warning is shown
+        # (and that shape is interconnected anew each time, to show it each time)
+        shown = [w for w in caught if not (issubclass(w.category, UserWarning)
+                                           and str(w.message).startswith("Unused"))]
+        for w in shown:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        if key is not None and not shown and type(loop) is ct.InterconnectedSystem:
+            if len(_SHAPES) >= _SHAPES_MAX:
+                _SHAPES.pop(next(iter(_SHAPES)))
+            _SHAPES[key] = loop
+            loop = _like(loop, systems)  # the template itself stays python-control's
     loop.__class__ = Loop  # the same object, with its parts and a pickle that rebuilds it
     loop.kind = kind
     loop.plant, loop.controller = plant, controller
@@ -160,6 +177,56 @@ def connect(kind: str, systems, connections, *, name: str, rebuild, plant, contr
     loop._rebuild_with = rebuild
     loop._params_at_build = {part: _params_key(getattr(loop, part).params)
                              for part in ("plant", "controller")}
+    return loop
+
+
+#: interconnections by shape (:func:`_shape_key`): a study builds one loop a run from new
+#: plant objects of one shape, and ``ct.interconnect`` parses every connection and output
+#: name again each time (0.37 of 0.42 ms of a Section V ``closed_loop``)
+_SHAPES: dict = {}
+_SHAPES_MAX = 64
+
+
+def _shape_key(systems, connections, outlist, outputs, name):
+    """What ``ct.interconnect`` reads of ``systems`` and the connections, or ``None`` (no
+    reuse): nonlinear systems (no LTI part), each object once."""
+    if len({id(s) for s in systems}) != len(systems):
+        return None  # python-control copies a repeated object
+    parts = []
+    for s in systems:
+        if not isinstance(s, ct.NonlinearIOSystem) or isinstance(s, ct.LTI):
+            return None  # an LTI part converts, or makes a linear loop
+        parts.append((s.name, tuple(s.input_labels), tuple(s.output_labels),
+                      tuple(s.state_labels), s.dt))
+    try:
+        conns = tuple(tuple(c) for c in connections)
+        key = (tuple(parts), conns, tuple(outlist), tuple(outputs), name)
+        hash(key)
+    except TypeError:
+        return None
+    return key
+
+
+def _like(template, systems):
+    """A python-control interconnection of ``systems`` equal to ``template`` but its
+    subsystems and params: what ``ct.interconnect`` builds from systems of its shape."""
+    loop = ct.InterconnectedSystem.__new__(ct.InterconnectedSystem)
+    for k, v in template.__dict__.items():  # each container the loop's own
+        loop.__dict__[k] = (v.copy() if isinstance(v, (dict, list, np.ndarray)) else v)
+    loop.syslist = list(systems)
+    params = {}
+    for sys in loop.syslist:  # as InterconnectedSystem merges them
+        params = params | sys.params
+    loop.params, loop._current_params = params.copy(), params.copy()
+
+    def updfcn(t, x, u, params):
+        loop._update_params(params)
+        return loop._rhs(t, x, u)
+
+    def outfcn(t, x, u, params):
+        loop._update_params(params)
+        return loop._out(t, x, u)
+    loop.updfcn, loop.outfcn = updfcn, outfcn
     return loop
 
 

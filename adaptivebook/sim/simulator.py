@@ -44,7 +44,6 @@ from ..integration.backends import (
     integrate,
     peak_of,
     response,
-    stiffness_estimate,
 )
 from ..laws import registry as _registry
 from ..laws.base import law_of
@@ -470,7 +469,7 @@ def _prepare(loop, tf, x0, params, options, xr0, theta_l, b_l, xm0):
     method, rtol, atol, dense_per_step, max_step = (o["method"], o["rtol"], o["atol"],
                                                     o["dense_per_step"], o["max_step"])
     t0, fast, quadratures = o["t0"], o["fast"], o["quadratures"]
-    tf, t0, x0, backend = check_run(loop, tf, x0, dict(o))
+    tf, t0, x0, backend, estimate = check_run(loop, tf, x0, dict(o), with_estimate=True)
     # checked: the numbers they mean (a float128, a Fraction or a 0-d array reached LSODA)
     rtol, atol = (None if tol is None else float(tol) for tol in (rtol, atol))
     wall0 = _time.perf_counter()
@@ -521,7 +520,7 @@ def _prepare(loop, tf, x0, params, options, xr0, theta_l, b_l, xm0):
     fused = rhs_obj if path == "fused" else None
     law_why = law.flip_expected(cparams, sig.get("b"), t0) if law else ""
     why = _no_why
-    rate, rate_why = stiffness_estimate(loop, t0, tf, x0)[:2] if law else (None, "")
+    rate, rate_why = estimate[:2] if law else (None, "")
     stiff = (rate, rate_why, (tf - t0) / max(o["n_points"] - 1, 1))
     first, why_first = _sundials.plan(backend, fused, method, dense_per_step, max_step, law_why,
                                       stiff)
