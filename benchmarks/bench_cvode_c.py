@@ -228,12 +228,7 @@ def main():
         s = out[k][1]
         print(f"  {k}: error-test failures {s['etf']}, Newton iterations {s['newton']}, "
               f"Newton convergence failures {s['ncf']}, DQ-Jacobian RHS calls {s['dq_rhs']}")
-    ey, eyi = rel_errors(ref_x, fine_x)
-    print(f"x*, xi*: errors against hand_simulate LSODA 1e-13/1e-22, which differs from the "
-          f"yardstick by {ey:.1e} (x) and {eyi:.1e} (xi): errors below these are the "
-          "yardstick's")
-    print(f"library default back end: {out[libd].backend}")
-    print(f"load average after: {os.getloadavg()}")
+    B.print_yardstick(ref_x, fine_x, out[libd].backend)
 
 
 if __name__ == "__main__":

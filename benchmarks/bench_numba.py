@@ -318,12 +318,7 @@ def main():
               f"{med[k] / med[libd]:6.3f} {steps:>12s} {nf:6d} {ex:8.1e} {exi:8.1e} "
               f"{fx:8.1e} {fxi:8.1e}")
     print("ratios are of medians; steps: accepted/rejected (r); RHS: right-hand-side calls")
-    ey, eyi = rel_errors(ref_x, fine_x)
-    print(f"x*, xi*: errors against hand_simulate LSODA 1e-13/1e-22, which differs from the "
-          f"yardstick by {ey:.1e} (x) and {eyi:.1e} (xi): errors below these are the "
-          "yardstick's")
-    print(f"library default back end: {out[libd].backend}")
-    print(f"load average after: {os.getloadavg()}")
+    B.print_yardstick(ref_x, fine_x, out[libd].backend)
 
 
 if __name__ == "__main__":

@@ -90,6 +90,17 @@ def rel_errors(x, ref):
             float(abs(x[4] - ref[4]) / abs(ref[4])))
 
 
+def print_yardstick(ref_x, fine_x, backend) -> None:
+    """The closing lines of a candidate script: how far the yardstick is from LSODA at
+    1e-13/1e-22, the library's default back end, the load."""
+    ey, eyi = rel_errors(ref_x, fine_x)
+    print(f"x*, xi*: errors against hand_simulate LSODA 1e-13/1e-22, which differs from the "
+          f"yardstick by {ey:.1e} (x) and {eyi:.1e} (xi): errors below these are the "
+          "yardstick's")
+    print(f"library default back end: {backend}")
+    print(f"load average after: {os.getloadavg()}")
+
+
 def interleaved(fns, rounds, ready=None):
     """Every function of ``fns`` once a round, ``rounds`` rounds after one warm call each:
     ``(outputs, best s, median s)`` by name. ``ready(name, out)`` waits for a result that
