@@ -12,6 +12,7 @@ the loop's outputs.
 
 from __future__ import annotations
 
+import threading
 import warnings
 
 import control as ct
@@ -149,7 +150,8 @@ def connect(kind: str, systems, connections, *, name: str, rebuild, plant, contr
             outputs.append(s if s not in seen and not is_block else f"{blk.name}_{s}")
             seen.add(s)
     key = _shape_key(systems, connections, outlist, outputs, name)
-    template = _SHAPES.get(key) if key is not None else None
+    with _SHAPES_LOCK:
+        template = _SHAPES.get(key) if key is not None else None
     if template is not None:
         loop = _like(template, systems)
     else:
@@ -164,9 +166,10 @@ def connect(kind: str, systems, connections, *, name: str, rebuild, plant, contr
         for w in shown:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
         if key is not None and not shown and type(loop) is ct.InterconnectedSystem:
-            if len(_SHAPES) >= _SHAPES_MAX:
-                _SHAPES.pop(next(iter(_SHAPES)))
-            _SHAPES[key] = loop
+            with _SHAPES_LOCK:  # loops built in threads: one eviction at a time
+                if len(_SHAPES) >= _SHAPES_MAX:
+                    _SHAPES.pop(next(iter(_SHAPES)))
+                _SHAPES[key] = loop
             loop = _like(loop, systems)  # the template itself stays python-control's
     loop.__class__ = Loop  # the same object, with its parts and a pickle that rebuilds it
     loop.kind = kind
@@ -185,6 +188,7 @@ def connect(kind: str, systems, connections, *, name: str, rebuild, plant, contr
 #: name again each time (0.37 of 0.42 ms of a Section V ``closed_loop``)
 _SHAPES: dict = {}
 _SHAPES_MAX = 64
+_SHAPES_LOCK = threading.Lock()
 
 
 def _shape_key(systems, connections, outlist, outputs, name):
