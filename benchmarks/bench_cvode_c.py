@@ -189,11 +189,8 @@ def main():
     print(f"checks: C right-hand side vs hand_rhs {wf:.1e} (relative); analytic Jacobian vs "
           f"central differences {wj:.1e} (relative, entrywise)")
     tf = P.TF
-    loop = P.section5_loops(which=("Theorem2",))["Theorem2"]
-    ref_x, _ = B.hand_simulate(tf, 1e-12, 1e-20, "LSODA")  # the yardstick, not timed
-    fine_x, _ = B.hand_simulate(tf, 1e-13, 1e-22, "LSODA")  # the yardstick's own error
+    loop, ref_x, fine_x, fns = B.yardsticks(tf)
     base, libd = B.BASELINE, B.LIBRARY
-    fns = B.baseline_and_library(tf, loop)
     variants = {}
     for rtol, atol in ((1e-12, 1e-20), (1e-10, 1e-18), (1e-8, 1e-16)):
         tol = f"{rtol:.0e}/{atol:.0e}".replace("e-0", "e-")

@@ -285,11 +285,8 @@ def main():
     print(f"compile (first call): rhs_nb {compile_rhs:.2f} s (with _field); dp54_segments "
           f"{compile_dp:.2f} s more; rhs_nb vs hand_rhs {worst:.1e} (relative)")
     tf = P.TF
-    loop = P.section5_loops(which=("Theorem2",))["Theorem2"]
-    ref_x, _ = B.hand_simulate(tf, 1e-12, 1e-20, "LSODA")  # the yardstick, not timed
-    fine_x, _ = B.hand_simulate(tf, 1e-13, 1e-22, "LSODA")  # the yardstick's own error
+    loop, ref_x, fine_x, fns = B.yardsticks(tf)
     base, libd = B.BASELINE, B.LIBRARY
-    fns = B.baseline_and_library(tf, loop)
     for method, rtol, atol in (("LSODA", 1e-8, 1e-16), ("LSODA", 1e-11, 1e-18),
                                ("DOP853", 1e-9, 1e-18), ("DOP853", 1e-10, 1e-18)):
         tol = f"{rtol:.0e}/{atol:.0e}".replace("e-0", "e-")

@@ -90,6 +90,16 @@ def rel_errors(x, ref):
             float(abs(x[4] - ref[4]) / abs(ref[4])))
 
 
+def yardsticks(tf):
+    """``(loop, ref_x, fine_x, rows)`` of a candidate script: the Section V Theorem 2 loop,
+    the yardstick (hand-written LSODA 1e-12/1e-20, not timed), its own error's reference
+    (1e-13/1e-22) and :func:`baseline_and_library`'s rows."""
+    loop = P.section5_loops(which=("Theorem2",))["Theorem2"]
+    ref_x, _ = hand_simulate(tf, 1e-12, 1e-20, "LSODA")
+    fine_x, _ = hand_simulate(tf, 1e-13, 1e-22, "LSODA")
+    return loop, ref_x, fine_x, baseline_and_library(tf, loop)
+
+
 def print_yardstick(ref_x, fine_x, backend) -> None:
     """The closing lines of a candidate script: how far the yardstick is from LSODA at
     1e-13/1e-22, the library's default back end, the load."""
