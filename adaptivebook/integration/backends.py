@@ -80,7 +80,7 @@ def check_run(loop, tf, x0, options: dict, *, with_estimate: bool = False):
             f"tf={tf:g} is within the resolution of t of t0={t0:g} (tf - t0 must exceed "
             f"1e-12 max(1, |t|) = {1e-12 * max(1.0, abs(t0), abs(tf)):.3g} s: no segment fits)")
     x0 = np.atleast_1d(_validation.check_real_array(x0, "x0")).ravel()
-    estimate = None, "", 1, 0
+    estimate = _NO_ESTIMATE
     if hasattr(loop, "nstates") and hasattr(loop, "noutputs"):  # else: refused by the caller
         estimate = stiffness_estimate(loop, t0, tf, x0)
         rate, why, segments, instructions = estimate
@@ -160,6 +160,10 @@ def peak_of(loop, rhs_obj, n_loop: int, name: str = "u"):
     return value
 
 
+#: :func:`stiffness_estimate` of a loop whose law gives none: no rate, one segment, no graph
+_NO_ESTIMATE = (None, "", 1, 0)
+
+
 def stiffness_estimate(loop, t0, tf, x0=None):
     """``(rate, why, segments, instructions)``: the loop's fastest rate, as its law estimates it.
 
@@ -172,14 +176,14 @@ def stiffness_estimate(loop, t0, tf, x0=None):
     core = (getattr(ctrl, "_adaptivebook", None) or {}).get("core")
     estimate = getattr(core, "stiffness", None)
     if estimate is None:
-        return None, "", 1, 0
+        return _NO_ESTIMATE
     try:
         with np.errstate(all="ignore"):
             rate, why = estimate(dict(ctrl.params), x0)
     except Exception:  # noqa: BLE001 - an estimate only: the run itself reports the error
-        return None, "", 1, 0
+        return _NO_ESTIMATE
     if rate is None or math.isnan(rate):
-        return None, "", 1, 0
+        return _NO_ESTIMATE
     try:
         instructions = sum(int(g.graph.n_instructions()) for g in core.graphs)
     except Exception:  # noqa: BLE001 - the cost model's term only

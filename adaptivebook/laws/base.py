@@ -177,7 +177,6 @@ def _no_reason(t) -> str:
     return ""
 
 
-
 def _keep(res, name: str, law, value):
     """Keep ``value`` on the run ``res`` for ``law`` (a result that takes no attributes keeps
     nothing); returns ``value``."""
@@ -192,6 +191,7 @@ def _kept(res, name: str, law):
     """What :func:`_keep` kept on ``res`` under ``name`` for this ``law``, else ``None``."""
     got = getattr(res, name, None)
     return got[1] if got is not None and got[0] is law else None
+
 
 class Law:
     """Base of every controller's law: the contract the rest of the package asks.

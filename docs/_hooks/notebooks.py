@@ -44,10 +44,11 @@ notebooks are committed (``docs/_hooks/figures-2x``, keyed by the notebook's
 code: ``FIGURE_SEED``), so a build on a clean machine runs no notebook; a
 notebook whose code changed runs again into a cache outside the work tree
 (``$ADAPTIVEBOOK_FIGURE_CACHE`` or ``~/.cache/adaptivebook/site-figures``),
-and ``python docs/_hooks/notebooks.py --seed`` writes the seed again. A figure whose re-run does
-not match the stored one (other count or size in inches) keeps its stored 1x
-image (tests/test_docs_site.py fails on it). ``ADAPTIVEBOOK_SITE_FIGURES=stored``
-skips the re-runs (the stored 1x figures; for a quick local build).
+and ``python docs/_hooks/notebooks.py --seed`` writes the seed again.
+A figure whose re-run does not match the stored one (other count or size in
+inches) keeps its stored 1x image (tests/test_docs_site.py fails on it).
+``ADAPTIVEBOOK_SITE_FIGURES=stored`` skips the re-runs (the stored 1x figures;
+for a quick local build).
 """
 
 from __future__ import annotations
@@ -119,7 +120,7 @@ def _figure_cache() -> str:
         os.path.expanduser("~"), ".cache", "adaptivebook", "site-figures")
 
 
-#: the 2x figures of the committed notebooks, committed beside this hook (read only, ~1.5
+#: the 2x figures of the committed notebooks, committed beside this hook (read only, 1.6
 #: MB): a clean machine builds the site without running every notebook again (the re-runs
 #: took 4-7 min of a 2-core CI run's CPU, and pushed it past 15 minutes). A notebook whose
 #: code changed is re-run into the cache above; ``python docs/_hooks/notebooks.py --seed``
