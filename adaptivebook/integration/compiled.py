@@ -196,14 +196,15 @@ def refine_peaks(d, times, states, tvs, pars, okey, opts, peak_rtol, us=None):
 def with_refined(T, XS, SO, extra):
     """The samples ``(T, XS, segment_of)`` with the refined ones of :func:`refine_peaks`.
 
-    A refined sample sits strictly inside its segment: the union is sorted by
-    (segment, time), so a jump instant keeps its two samples in order.
+    A refined sample sits strictly inside its segment and the segments follow each other
+    in time, so the union sorted by time alone, stably (``T``'s samples first), is the
+    union sorted by (segment, time): a jump instant keeps its two samples in order.
     """
     if not extra:
         return T, XS, SO
     te = np.concatenate([e[0] for e in extra])
     xe = np.concatenate([e[1] for e in extra], axis=1)
     ke = np.concatenate([np.broadcast_to(e[2], e[0].shape) for e in extra])
-    order = np.lexsort((np.concatenate([T, te]), np.concatenate([SO, ke])))
+    order = np.argsort(np.concatenate([T, te]), kind="stable")
     return (np.concatenate([T, te])[order], np.concatenate([XS, xe], axis=1)[:, order],
             np.concatenate([SO, ke])[order])

@@ -47,7 +47,7 @@ class NussbaumFunction:
         self._f_np = sp.lambdify(XI, self.expr, "numpy")
 
     def __getstate__(self):  # the lambdified functions are rebuilt, not pickled
-        return {k: v for k, v in self.__dict__.items() if k not in ("_f", "_f_np")}
+        return {k: v for k, v in self.__dict__.items() if k not in ("_f", "_f_np", "_key")}
 
     def __setstate__(self, state):
         self.__dict__.update(state)
@@ -80,7 +80,11 @@ class NussbaumFunction:
         >>> Twice().name == SinExp().name, Twice().key() == SinExp().key()
         (True, False)
         """
-        return (sp.srepr(self.expr), float(self.xi_max))
+        kept = self.__dict__.get("_key")  # srepr costs 0.1 ms: kept while expr is the same
+        if kept is None or kept[0] is not self.expr or kept[1][1] != float(self.xi_max):
+            kept = self.__dict__["_key"] = (self.expr, (sp.srepr(self.expr),
+                                                        float(self.xi_max)))
+        return kept[1]
 
     @property
     def latex(self) -> str:
