@@ -248,6 +248,29 @@ def test_decay_rate_with_too_few_samples_is_a_fit_error():
         analysis.decay_rate(_response(T, np.full(T.size, 1e-20)), labels=["x1"])
 
 
+
+def test_the_fitted_line_is_the_exact_least_squares_line():
+    # decay_rate's closed-form line against the normal equations solved in exact rationals
+    from fractions import Fraction
+
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        t = np.sort(rng.uniform(0.0, 20.0, int(rng.integers(3, 60))))
+        y = -rng.uniform(0.1, 5.0) * t + rng.normal(0.0, 1e-3, t.size) + rng.normal()
+        tq, yq = [Fraction(float(a)) for a in t], [Fraction(float(b)) for b in y]
+        n, st, sy = len(tq), sum(tq), sum(yq)
+        stt, sty = sum(a * a for a in tq), sum(a * b for a, b in zip(tq, yq))
+        exact = (n * sty - st * sy) / (n * stt - st * st)
+        slope, intercept = analysis._line(t, y)
+        assert abs(slope - float(exact)) <= 1e-12 * abs(float(exact))
+        assert abs(intercept - float((sy - exact * st) / n)) <= 1e-11 * (1 + abs(intercept))
+
+
+def test_a_fit_on_samples_at_one_instant_is_a_fit_error_not_nan():
+    # a jump repeats its sample: three copies of one instant span no time
+    with pytest.raises(v.FitError, match="all sit at t = 2 s"):
+        analysis._line(np.full(3, 2.0), np.array([1.0, 2.0, 3.0]))
+
 # ----------------------------------------------------------------------------- unseen jumps
 def _plant_b(b):
     return WING.plant(theta=ab.paper.THETA_NOMINAL, b=b)

@@ -301,9 +301,15 @@ def _line(t, y) -> tuple[float, float]:
     Centred on the means (what ``np.polyfit(t, y, 1)`` computes through an SVD, 7x
     slower on 2,000 samples; the two agree to round-off).
     """
+    from ..core.validation import FitError
+
     tm, ym = float(np.mean(t)), float(np.mean(y))
     dt = t - tm
-    slope = float(np.dot(dt, y - ym) / np.dot(dt, dt))
+    spread = float(np.dot(dt, dt))
+    if not spread > 0:  # every sample at one instant (a jump's repeated samples): no line
+        raise FitError(f"the {t.size} samples to fit all sit at t = {tm:.9g} s: a rate needs "
+                       "samples that span time (an earlier t_start)")
+    slope = float(np.dot(dt, y - ym) / spread)
     return slope, ym - slope * tm
 
 
