@@ -197,3 +197,26 @@ def test_a_failed_certificate_on_native_is_rerun_on_cvodes(thm2, monkeypatch):
         res = ab.simulate(thm2, tf=1.0, x0=P.X0, backend=backend)
         assert res.backend == "sundials"
         assert res.backend_reason.startswith("the native run failed its certificate")
+
+
+def test_refined_samples_merge_in_segment_then_time_order():
+    from adaptivebook.integration.compiled import with_refined
+
+    rng = np.random.default_rng(3)
+    # two segments [0, 1] and [1, 2]: the jump instant t = 1 is sampled by both
+    T = np.array([0.0, 0.25, 0.5, 0.75, 1.0, 1.0, 1.5, 2.0])
+    SO = np.array([0, 0, 0, 0, 0, 1, 1, 1])
+    XS = np.arange(T.size, dtype=float)[None, :]
+    inside = [(np.sort(rng.uniform(0.0, 1.0, 5)), 0), (np.sort(rng.uniform(1.0, 2.0, 4)), 1)]
+    extra = [(t, -np.ones((1, t.size)), k) for t, k in inside]
+    t, x, so = with_refined(T, XS, SO, extra)
+    key = np.lexsort((np.concatenate([T] + [e[0] for e in extra]),
+                      np.concatenate([SO] + [np.full(e[0].size, e[2]) for e in extra])))
+    assert np.array_equal(t, np.concatenate([T] + [e[0] for e in extra])[key])
+    assert np.all(np.diff(so) >= 0) and np.all(np.diff(t) >= 0)
+    # a refined time of segment 0 that rounded onto the jump instant stays in segment 0's
+    # samples, before segment 1's sample at the same instant
+    t, x, so = with_refined(T, XS, SO, [(np.array([0.9, 1.0]), -np.ones((1, 2)), 0)])
+    assert np.all(np.diff(so) >= 0)
+    at = np.flatnonzero(t == 1.0)
+    assert so[at].tolist() == [0, 0, 1] and x[0, at[-1]] == 5.0

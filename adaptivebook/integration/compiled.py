@@ -198,13 +198,17 @@ def with_refined(T, XS, SO, extra):
 
     A refined sample sits strictly inside its segment and the segments follow each other
     in time, so the union sorted by time alone, stably (``T``'s samples first), is the
-    union sorted by (segment, time): a jump instant keeps its two samples in order.
+    union sorted by (segment, time): a jump instant keeps its two samples in order. A
+    refined time that rounded onto its segment's end (steps below the resolution of t)
+    falls back to the sort by (segment, time).
     """
     if not extra:
         return T, XS, SO
     te = np.concatenate([e[0] for e in extra])
     xe = np.concatenate([e[1] for e in extra], axis=1)
     ke = np.concatenate([np.broadcast_to(e[2], e[0].shape) for e in extra])
-    order = np.argsort(np.concatenate([T, te]), kind="stable")
-    return (np.concatenate([T, te])[order], np.concatenate([XS, xe], axis=1)[:, order],
-            np.concatenate([SO, ke])[order])
+    tt, kk = np.concatenate([T, te]), np.concatenate([SO, ke])
+    order = np.argsort(tt, kind="stable")
+    if np.any(np.diff(kk[order]) < 0):  # a refined time rounded onto a jump instant
+        order = np.lexsort((tt, kk))
+    return tt[order], np.concatenate([XS, xe], axis=1)[:, order], kk[order]
