@@ -167,10 +167,10 @@ def native_floor(loop, tf, rtol, atol, quad=True):
     d = native.design(fused, cuts[0], cuts[1], quad)
     X0 = np.concatenate([ab.simulate(loop, tf=0.1, x0=P.X0).states[:, 0], [0.0, 0.0][:d.nq]])
     pars = [d.numbers(fused, a, b) for a, b in zip(cuts[:-1], cuts[1:])]
-    per = [np.array([b]) for b in cuts[1:]]
+    ends = (np.asarray(cuts[1:], float), np.ones(len(cuts) - 1, np.intc))  # one a segment
 
     def run():
-        Y, _, st = d.call([(X0, cuts, pars, per)], rtol, atol, native.MAX_STEPS)[0]
+        Y, _, st = d.call([(X0, cuts, pars, ends)], rtol, atol, native.MAX_STEPS)[0]
         return Y[-1, :d.nx], int(st[:, 0].sum())
     return run
 

@@ -179,14 +179,13 @@ class Design(LoopExpressions):
     def call(self, runs, rtol, atol, max_steps):
         """Many runs in one ``ab_batch`` call: a list of ``(Y, U, stats)`` or :class:`Unavailable`.
 
-        ``runs`` holds ``(y0, cuts, P, per)`` for each run: its initial state, its
-        segment ends, one row of numbers per segment and each segment's sample
-        times (:func:`_samples`).
+        ``runs`` holds ``(y0, cuts, P, (tout, nout))`` for each run: its initial state,
+        its segment ends, one row of numbers per segment and its sample times, end
+        to end, with how many of them each segment has (:func:`_samples`).
         """
         nseg = np.array([len(c) - 1 for _, c, _, _ in runs], np.intc)
         ncut = nseg + 1
-        nper = [[p.size for p in per] for *_, per in runs]
-        n_run_out = np.array([sum(n) for n in nper], np.int_)
+        n_run_out = np.array([samples[0].size for *_, samples in runs], np.int_)
         off = {"cut": np.concatenate([[0], np.cumsum(ncut)[:-1]]).astype(np.int_),
                "seg": np.concatenate([[0], np.cumsum(nseg)[:-1]]).astype(np.int_),
                "out": np.concatenate([[0], np.cumsum(n_run_out)[:-1]]).astype(np.int_)}
@@ -197,8 +196,9 @@ class Design(LoopExpressions):
         if self.np:
             P[:] = np.concatenate([np.asarray(p, float).reshape(len(c) - 1, -1)
                                    for _, c, p, _ in runs])
-        nout = np.array([n for ns in nper for n in ns], np.intc)
-        tout = np.ascontiguousarray(np.concatenate([np.concatenate(per) for *_, per in runs]))
+        nout = np.ascontiguousarray(np.concatenate([samples[1] for *_, samples in runs]),
+                                    np.intc)
+        tout = np.ascontiguousarray(np.concatenate([samples[0] for *_, samples in runs]))
         if any(np.size(y) < self.nxa for y, *_ in runs):
             raise ValueError(f"every initial state needs {self.nxa} entries (the loop's states "
                              "and its integrals)")
@@ -265,51 +265,56 @@ def design(fused, ta, tb, quad) -> Design:
 
 
 def _samples(cuts, n_points):
-    """Sample times of each segment: its start, the uniform grid strictly inside, its end."""
-    grid = np.linspace(cuts[0], cuts[-1], n_points)
-    dt = (cuts[-1] - cuts[0]) / (n_points - 1)
+    """Sample times of every segment, end to end, and how many each has: ``(tout, nout)``.
+
+    A segment's samples are its start, the uniform grid strictly inside it and its end
+    (so a jump instant is sampled twice: as one segment's end and the next one's start).
+
+    Examples
+    --------
+    >>> from adaptivebook.integration.native import _samples
+    >>> tout, nout = _samples([0.0, 0.3, 1.0], 5)
+    >>> tout.tolist(), nout.tolist()
+    ([0.0, 0.25, 0.3, 0.3, 0.5, 0.75, 1.0], [3, 4])
+    """
     c = np.asarray(cuts, float)
+    grid = np.linspace(c[0], c[-1], n_points)
+    dt = (c[-1] - c[0]) / (n_points - 1)
     lo = np.searchsorted(grid, c[:-1] + 1e-12 * dt, side="right")  # first grid point inside
     hi = np.searchsorted(grid, c[1:] - 1e-12 * dt, side="left")  # past the last one inside
-    return [np.concatenate(([ta], grid[a:b], [tb]))
-            for ta, tb, a, b in zip(cuts[:-1], cuts[1:], lo, hi)]
+    nout = np.maximum(hi - lo, 0) + 2
+    start = np.concatenate([[0], np.cumsum(nout)[:-1]])
+    seg = np.repeat(np.arange(nout.size), nout)
+    at = np.arange(seg.size) - start[seg]  # a sample's place in its segment
+    tout = grid[np.clip(lo[seg] + at - 1, 0, grid.size - 1)]
+    tout[start] = c[:-1]
+    tout[start + nout - 1] = c[1:]
+    return tout, nout
 
 
-def _assemble(d, cuts, per, Y, U, stats):
-    """The run in the CVODES back end's layout: samples, states, TV per sample interval, u."""
-    times, states, tvs, us, segs = [], [], [], [], []
-    row = 0
-    for k, (ta, tb) in enumerate(zip(cuts[:-1], cuts[1:])):
-        n = per[k].size
-        Yk = Y[row:row + n]
-        times.append(per[k])
-        states.append(Yk[:, :d.nxa].T)
-        tvs.append(Yk[1:, d.nxa:].T)  # row j: a bound of the TV over (t_j-1, t_j]
-        us.append(U[row:row + n])
-        row += n
-        segs.append({"t0": ta, "t1": tb, "method": "DOPRI5 (C)", "nfev": int(stats[k, 0]),
-                     "steps": int(stats[k, 1]), "rejected": int(stats[k, 2]),
-                     "compiled": True})
-    return times, states, tvs, us, segs
+def _segments(cuts, stats):
+    """Each segment's record in the CVODES back end's layout (ends, method, work)."""
+    return [{"t0": float(ta), "t1": float(tb), "method": "DOPRI5 (C)", "nfev": int(st[0]),
+             "steps": int(st[1]), "rejected": int(st[2]), "compiled": True}
+            for ta, tb, st in zip(cuts[:-1], cuts[1:], stats)]
 
 
 #: the most samples a run's refinement can add (rounds x intervals a round x inner points)
 _CAP = 8 * 64 * 31
 
 
-def _refine(d, cuts, per, Y, U, pars, opts, peak_rtol):
+def _refine(d, cuts, samples, Y, U, pars, opts, peak_rtol):
     """True peaks in C (``ab_refine``: the rule of :func:`compiled.refine_peaks`).
 
     Returns ``[(times, states, segment)]`` of the refined samples and the right-hand
     side calls each segment spent on them.
     """
     rtol, atol, max_steps = opts
-    nseg = len(per)
+    nseg = len(pars)
     P = np.zeros((nseg, max(d.np, 1)))
     if d.np:
         P[:] = np.vstack(pars)
-    nout = np.array([p.size for p in per], np.intc)
-    tout = np.ascontiguousarray(np.concatenate(per))
+    tout, nout = np.ascontiguousarray(samples[0]), np.ascontiguousarray(samples[1], np.intc)
     Y, U = np.ascontiguousarray(Y), np.ascontiguousarray(U)
     Et, Ek, Ey = np.empty(_CAP), np.empty(_CAP, np.int_), np.empty((_CAP, d.nxa))
     ne, stats, where = ctypes.c_long(0), np.zeros((nseg, 3), np.int_), np.zeros(3)
@@ -325,19 +330,21 @@ def _refine(d, cuts, per, Y, U, pars, opts, peak_rtol):
     return ([(Et[:n], Ey[:n].T, Ek[:n])] if n else []), stats[:, 0]
 
 
-def _finish(d, fused, run, raw, pars, opts, peak_rtol):
+def _finish(d, fused, raw, pars, opts, peak_rtol):
     """Peaks refined, then ``(T, XS, segment_of, segments, nfev)``.
 
-    The loop's outputs at ``T``, evaluated in C, are left with ``fused``
+    ``raw`` is ``(cuts, (tout, nout), Y, U, stats)`` of the run's compiled call. The
+    loop's outputs at ``T``, evaluated in C, are left with ``fused``
     (``fused.computed_outputs``) for ``outputs_many`` to return.
     """
-    times, states, _, _, segs = run
-    extra, n_ref = _refine(d, *raw, pars, opts, peak_rtol)
+    cuts, samples, Y, U, stats = raw
+    segs = _segments(cuts, stats)
+    extra, n_ref = _refine(d, cuts, samples, Y, U, pars, opts, peak_rtol)
     for k, n in enumerate(n_ref):
         segs[k]["nfev"] += int(n)
-    T = np.concatenate(times)
-    XS = np.concatenate(states, axis=1)
-    SO = np.concatenate([np.full(ts.size, k) for k, ts in enumerate(times)])
+    T = samples[0]
+    XS = np.ascontiguousarray(Y[:, :d.nxa].T)
+    SO = np.repeat(np.arange(len(segs)), samples[1])
     T, XS, SO = with_refined(T, XS, SO, extra)
     # outputs that read a signal are left to the graph: at a jump instant it reads the
     # signal's own value there, where the segment's expression holds the segment's level
@@ -378,17 +385,17 @@ def integrate(fused, X0, cuts, *, rtol=DEFAULT_TOLERANCES[0], atol=DEFAULT_TOLER
     cuts = [float(c) for c in cuts]
     quad = fused.nout > fused.nx
     d = design(fused, cuts[0], cuts[1], quad)
-    per = _samples(cuts, n_points)
+    samples = _samples(cuts, n_points)
     pars = [d.numbers(fused, ta, tb) for ta, tb in zip(cuts[:-1], cuts[1:])]
-    got = d.call([(X0, cuts, pars, per)], rtol, atol, max_steps)[0]
+    got = d.call([(X0, cuts, pars, samples)], rtol, atol, max_steps)[0]
     if isinstance(got, Unavailable):
         raise got
     Y, U, stats = got
     if progress:  # one compiled call: said once it is done
         print(f"  native: {len(cuts) - 1} segments to t = {cuts[-1]:.6g} s, rhs calls = "
               f"{int(stats[:, 0].sum())}", file=sys.stderr, flush=True)
-    return _finish(d, fused, _assemble(d, cuts, per, Y, U, stats), (cuts, per, Y, U), pars,
-                   (rtol, atol, max_steps), peak_rtol)
+    return _finish(d, fused, (cuts, samples, Y, U, stats), pars, (rtol, atol, max_steps),
+                   peak_rtol)
 
 
 def integrate_batch(runs, *, rtol=DEFAULT_TOLERANCES[0], atol=DEFAULT_TOLERANCES[1],
@@ -429,14 +436,15 @@ def integrate_batch(runs, *, rtol=DEFAULT_TOLERANCES[0], atol=DEFAULT_TOLERANCES
         pars = [d.numbers(fused, ta, tb) for ta, tb in zip(cuts[:-1], cuts[1:])]
         todo.append((X0, cuts, pars, _samples(cuts, n_points)))
     out = []
-    for (fused, _, _), (_, cuts, pars, per), got in zip(runs, todo,
-                                                        d.call(todo, rtol, atol, max_steps)):
+    for (fused, _, _), (_, cuts, pars, samples), got in zip(runs, todo,
+                                                            d.call(todo, rtol, atol,
+                                                                   max_steps)):
         if isinstance(got, Unavailable):
             out.append(got)
             continue
         try:
-            out.append(_finish(d, fused, _assemble(d, cuts, per, *got), (cuts, per, *got[:2]),
-                               pars, (rtol, atol, max_steps), peak_rtol))
+            out.append(_finish(d, fused, (cuts, samples, *got), pars, (rtol, atol, max_steps),
+                               peak_rtol))
         except Unavailable as err:
             out.append(err)
     return out
