@@ -551,7 +551,7 @@ class Law:
     # pickling: the description only --------------------------------------------------
     def __getstate__(self):
         state = dict(self.__dict__)
-        for key in ("_graphs", "_pcache", "_content", "_stiffness_memo"):
+        for key in ("_graphs", "_pcache", "_content", "_stiffness_memo", "_kappa0_memo"):
             state.pop(key, None)
         return state
 

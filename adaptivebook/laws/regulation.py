@@ -301,15 +301,21 @@ class _Law(GraphLaw):
         if key not in memo:
             if len(memo) > 64:
                 memo.clear()
-            memo[key] = self._stiffness(params, x0)
+            # kappa at the origin depends on the params alone (a study's runs share it)
+            at_origin = self.__dict__.setdefault("_kappa0_memo", {})
+            if key[0] not in at_origin:
+                if len(at_origin) > 64:
+                    at_origin.clear()
+                at_origin[key[0]] = self.reference_kappa(params)
+            memo[key] = self._stiffness(params, x0, at_origin[key[0]])
         return memo[key]
 
-    def _stiffness(self, params: dict, x0=None):
+    def _stiffness(self, params: dict, x0=None, at0=None):
         c = self.constants(params)
         k = np.atleast_1d(np.asarray(c["k"], float))
         src = (f"from k = {np.unique(k).tolist()}, lambda = {float(c['lam']):g}, delta = "
                f"{float(c['delta']):g}, eps_psi = {float(c['eps_psi']):g}, n = {self.n}")
-        at0 = self.reference_kappa(params)
+        at0 = self.reference_kappa(params) if at0 is None else at0
         rate, why = at0, f"the final gain kappa = {at0:.3g} at the origin, {src}"
         x = None if x0 is None else np.asarray(x0, float).ravel()[:self.n]
         if x is not None and x.size == self.n and np.any(x):
