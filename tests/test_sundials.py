@@ -99,6 +99,34 @@ def test_segments_without_grid_points_inside(n_points):
     assert np.all(np.isin(grid, sun.time))
 
 
+
+def test_a_segment_whose_ends_are_on_the_grid_is_one_cvodes_call(monkeypatch):
+    """Section III-A has no jump: its one segment [0, 6] is the grid, one piece of 2000
+    equal intervals (not three: [0, dt], the grid, [tf - dt, tf]). In Section V the jumps
+    fall between grid points: a segment keeps a piece to the grid at such an end, and
+    t = 0 and tf, on the grid, join the grid's piece."""
+    seen = []
+    pieces = sundials._pieces
+
+    def spy(ta, tb, inner, dt):
+        out = pieces(ta, tb, inner, dt)
+        seen.append([M for *_, M, _ in out])
+        return out
+
+    monkeypatch.setattr(sundials, "_pieces", spy)
+    loop = ab.closed_loop(ab.scalar_system().plant(theta=1.0, b=1.0),
+                          ab.example_a_controller(lam=1.0))
+    res = ab.simulate(loop, tf=6.0, x0=[2.0], backend="sundials")
+    assert seen == [[2000]]
+    ref = ab.simulate(loop, tf=6.0, x0=[2.0], backend="scipy", rtol=1e-13, atol=1e-20)
+    assert rel(res.states[0, -1], ref.states[0, -1]) <= 1e-7
+    assert np.all(np.isin(np.linspace(0.0, 6.0, 2001), res.time))
+    seen.clear()
+    ab.simulate(ab.paper.section5_loops(which=("AC",))["AC"], tf=3.0, x0=ab.paper.X0,
+                backend="sundials")
+    assert [[M == 1 for M in m] for m in seen] == [[False, True], [True, False, True],
+                                                   [True, False]]
+
 # ----------------------------------------------------------------------------- true peaks
 def test_flip_case_true_peak_is_found():
     loop = ab.paper.section5_loops(b=ab.wingrock_b(offset=2.0), which=("Theorem2",))["Theorem2"]

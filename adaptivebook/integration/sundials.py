@@ -13,8 +13,9 @@ at its own default tolerances (:data:`DEFAULT_TOLERANCES`):
   time :math:`T`; a segment :math:`[a, a + h]` is integrated in scaled time
   :math:`t = a + h \tau`, :math:`\tau \in [0, 1]`, in up to
   three pieces (its start to the first sample of the uniform grid, the grid, the
-  last sample to its end), each by an integrator that depends only on the
-  number ``M`` of equal sample intervals of the piece;
+  last sample to its end; an end on the grid joins the grid's piece), each by an
+  integrator that depends only on the number ``M`` of equal sample intervals of the
+  piece;
 * every signal of the loop enters as its expression of ``t`` on the segment
   (``Signal.segment_sx`` with the numbers ``Signal.segment_numbers``), so no
   Python runs during integration; a signal without one (a user's Python
@@ -253,6 +254,41 @@ class _Caller:
         return xf, qf, int(st.get("nfevals", 0)), int(st.get("nsteps", 0))
 
 
+def _pieces(ta, tb, inner, dt):
+    """A segment's pieces of equal sample intervals: ``[(a, b, M, sample times)]``.
+
+    The samples are ``ta``, the grid points ``inner`` strictly inside and ``tb``: the
+    grid is one piece, and so is each end's interval to it, unless that end lies one
+    sample interval from the grid (on the grid itself), where it joins the grid's piece
+    (one CVODES call, and one restart, fewer). A segment between two grid points is
+    one piece.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from adaptivebook.integration.sundials import _pieces
+    >>> [(a, b, M) for a, b, M, _ in _pieces(0.0, 1.0, np.array([0.25, 0.5, 0.75]), 0.25)]
+    [(0.0, 1.0, 4)]
+    >>> [(a, b, M) for a, b, M, _ in _pieces(0.1, 1.0, np.array([0.25, 0.5, 0.75]), 0.25)]
+    [(0.1, 0.25, 1), (0.25, 1.0, 3)]
+    """
+    S = np.concatenate([[ta], inner, [tb]])
+    if inner.size == 0:
+        return [(float(ta), float(tb), 1, S[1:])]
+
+    def spaced(u, v):  # one sample interval apart, to the resolution of t
+        return abs((v - u) - dt) <= 1e-12 * max(1.0, abs(v))
+
+    i = 0 if spaced(ta, inner[0]) else 1  # where the piece of equal intervals starts
+    j = S.size - 1 if spaced(inner[-1], tb) else S.size - 2  # and ends
+    out = [(float(ta), float(S[1]), 1, S[1:2])] if i == 1 else []
+    if j > i:
+        out.append((float(S[i]), float(S[j]), j - i, S[i + 1:j + 1]))
+    if j == S.size - 2:
+        out.append((float(S[j]), float(tb), 1, S[-1:]))
+    return out
+
+
 def integrate(fused, X0, cuts, *, rtol=1e-11, atol=1e-18, n_points=2001, max_step=np.inf,
               max_steps=10_000, peak_rtol=PEAK_RTOL, progress=False):
     """Integrate a fused loop over the segments between ``cuts`` with CVODES.
@@ -290,15 +326,11 @@ def integrate(fused, X0, cuts, *, rtol=1e-11, atol=1e-18, n_points=2001, max_ste
     for k, (ta, tb) in enumerate(zip(cuts[:-1], cuts[1:])):
         p = d.numbers(fused, ta, tb)
         inner = grid[(grid > ta + 1e-12 * dt) & (grid < tb - 1e-12 * dt)]
-        # pieces of equal sample intervals: [ta, first grid point], the grid, [last, tb]
-        knots = [ta, tb] if inner.size == 0 else (
-            [ta, inner[0], tb] if inner.size == 1 else [ta, inner[0], inner[-1], tb])
         ts, xs, tv, n, steps = [np.array([ta])], [X[:, None]], [], 0, 0
-        for a, b in zip(knots[:-1], knots[1:]):
-            M = inner.size - 1 if inner.size > 1 and (a, b) == (inner[0], inner[-1]) else 1
+        for a, b, M, at in _pieces(ta, tb, inner, dt):
             xf, qf, ni, si = d.piece(M, okey, opts)(X, np.concatenate([[a, b - a], p]),
                                                    f"[{a:.6g}, {b:.6g}] s")
-            ts.append(inner[1:] if M > 1 else np.array([b]))
+            ts.append(at)
             xs.append(xf)
             tv.append(np.diff(np.hstack([np.zeros((qf.shape[0], 1)), qf]), axis=1))
             n, steps = n + ni, steps + si
