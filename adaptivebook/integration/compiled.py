@@ -16,7 +16,7 @@ import numpy as np
 from ..core import engine
 
 __all__ = ["PEAK_RTOL", "Unavailable", "LoopExpressions", "refine_peaks", "with_refined",
-           "signal_name"]
+           "segment_samples", "signal_name"]
 
 PEAK_RTOL = 1e-6
 """Peaks are refined until no sample interval can hide a value this much above the maximum."""
@@ -129,6 +129,35 @@ class LoopExpressions:
                 raise Unavailable(f"{signal_name(sig)}(t) changed its number of segment values")
             parts.append(nums)
         return np.concatenate(parts)
+
+
+def segment_samples(cuts, n_points):
+    """Sample times of every segment, end to end, and how many each has: ``(tout, nout)``.
+
+    A segment's samples are its start, the uniform grid strictly inside it and its end
+    (so a jump instant is sampled twice: as one segment's end and the next one's start);
+    both compiled back ends integrate to these times.
+
+    Examples
+    --------
+    >>> from adaptivebook.integration.compiled import segment_samples
+    >>> tout, nout = segment_samples([0.0, 0.3, 1.0], 5)
+    >>> tout.tolist(), nout.tolist()
+    ([0.0, 0.25, 0.3, 0.3, 0.5, 0.75, 1.0], [3, 4])
+    """
+    c = np.asarray(cuts, float)
+    grid = np.linspace(c[0], c[-1], n_points)
+    dt = (c[-1] - c[0]) / (n_points - 1)
+    lo = np.searchsorted(grid, c[:-1] + 1e-12 * dt, side="right")  # first grid point inside
+    hi = np.searchsorted(grid, c[1:] - 1e-12 * dt, side="left")  # past the last one inside
+    nout = np.maximum(hi - lo, 0) + 2
+    start = np.concatenate([[0], np.cumsum(nout)[:-1]])
+    seg = np.repeat(np.arange(nout.size), nout)
+    at = np.arange(seg.size) - start[seg]  # a sample's place in its segment
+    tout = grid[np.clip(lo[seg] + at - 1, 0, grid.size - 1)]
+    tout[start] = c[:-1]
+    tout[start + nout - 1] = c[1:]
+    return tout, nout
 
 
 def _bounds(s, tv):

@@ -40,7 +40,7 @@ import casadi as ca
 import numpy as np
 
 from ..core import engine
-from .compiled import PEAK_RTOL, LoopExpressions, Unavailable, with_refined
+from .compiled import PEAK_RTOL, LoopExpressions, Unavailable, segment_samples, with_refined
 
 __all__ = ["DEFAULT_TOLERANCES", "MAX_STEPS", "available", "integrate", "integrate_batch",
            "design", "design_key", "Unavailable"]
@@ -181,7 +181,8 @@ class Design(LoopExpressions):
 
         ``runs`` holds ``(y0, cuts, P, (tout, nout))`` for each run: its initial state,
         its segment ends, one row of numbers per segment and its sample times, end
-        to end, with how many of them each segment has (:func:`_samples`).
+        to end, with how many of them each segment has
+        (:func:`~adaptivebook.integration.compiled.segment_samples`).
         """
         nseg = np.array([len(c) - 1 for _, c, _, _ in runs], np.intc)
         ncut = nseg + 1
@@ -262,34 +263,6 @@ def design(fused, ta, tb, quad) -> Design:
     if hit is None or hit[0] is not fused.fn.graph:
         hit = cache[key] = (fused.fn.graph, Design(fused, ta, tb, quad))
     return hit[1]
-
-
-def _samples(cuts, n_points):
-    """Sample times of every segment, end to end, and how many each has: ``(tout, nout)``.
-
-    A segment's samples are its start, the uniform grid strictly inside it and its end
-    (so a jump instant is sampled twice: as one segment's end and the next one's start).
-
-    Examples
-    --------
-    >>> from adaptivebook.integration.native import _samples
-    >>> tout, nout = _samples([0.0, 0.3, 1.0], 5)
-    >>> tout.tolist(), nout.tolist()
-    ([0.0, 0.25, 0.3, 0.3, 0.5, 0.75, 1.0], [3, 4])
-    """
-    c = np.asarray(cuts, float)
-    grid = np.linspace(c[0], c[-1], n_points)
-    dt = (c[-1] - c[0]) / (n_points - 1)
-    lo = np.searchsorted(grid, c[:-1] + 1e-12 * dt, side="right")  # first grid point inside
-    hi = np.searchsorted(grid, c[1:] - 1e-12 * dt, side="left")  # past the last one inside
-    nout = np.maximum(hi - lo, 0) + 2
-    start = np.concatenate([[0], np.cumsum(nout)[:-1]])
-    seg = np.repeat(np.arange(nout.size), nout)
-    at = np.arange(seg.size) - start[seg]  # a sample's place in its segment
-    tout = grid[np.clip(lo[seg] + at - 1, 0, grid.size - 1)]
-    tout[start] = c[:-1]
-    tout[start + nout - 1] = c[1:]
-    return tout, nout
 
 
 def _segments(cuts, stats):
@@ -385,7 +358,7 @@ def integrate(fused, X0, cuts, *, rtol=DEFAULT_TOLERANCES[0], atol=DEFAULT_TOLER
     cuts = [float(c) for c in cuts]
     quad = fused.nout > fused.nx
     d = design(fused, cuts[0], cuts[1], quad)
-    samples = _samples(cuts, n_points)
+    samples = segment_samples(cuts, n_points)
     pars = [d.numbers(fused, ta, tb) for ta, tb in zip(cuts[:-1], cuts[1:])]
     got = d.call([(X0, cuts, pars, samples)], rtol, atol, max_steps)[0]
     if isinstance(got, Unavailable):
@@ -434,7 +407,7 @@ def integrate_batch(runs, *, rtol=DEFAULT_TOLERANCES[0], atol=DEFAULT_TOLERANCES
         if design(fused, cuts[0], cuts[1], fused.nout > fused.nx) is not d:
             raise ValueError("integrate_batch: every run must be of the same loop design")
         pars = [d.numbers(fused, ta, tb) for ta, tb in zip(cuts[:-1], cuts[1:])]
-        todo.append((X0, cuts, pars, _samples(cuts, n_points)))
+        todo.append((X0, cuts, pars, segment_samples(cuts, n_points)))
     out = []
     for (fused, _, _), (_, cuts, pars, samples), got in zip(runs, todo,
                                                             d.call(todo, rtol, atol,

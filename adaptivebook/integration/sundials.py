@@ -63,6 +63,7 @@ from .compiled import (
     LoopExpressions,
     Unavailable,
     refine_peaks,
+    segment_samples,
     signal_name,
     with_refined,
 )
@@ -318,14 +319,15 @@ def integrate(fused, X0, cuts, *, rtol=1e-11, atol=1e-18, n_points=2001, max_ste
     cuts = [float(c) for c in cuts]
     d = _design(fused, cuts[0], cuts[1], quad)
     okey, opts = _options(rtol, atol, max_step, max_steps)
-    grid = np.linspace(cuts[0], cuts[-1], n_points)
+    tout, nout = segment_samples(cuts, n_points)
+    first = np.concatenate([[0], np.cumsum(nout)[:-1]])
     dt = (cuts[-1] - cuts[0]) / (n_points - 1)
     X = np.asarray(X0, float)[:d.nxa].copy()
     times, states, seg_of, segs, tvs, pars = [], [], [], [], [], []
     nfev = 0
     for k, (ta, tb) in enumerate(zip(cuts[:-1], cuts[1:])):
         p = d.numbers(fused, ta, tb)
-        inner = grid[(grid > ta + 1e-12 * dt) & (grid < tb - 1e-12 * dt)]
+        inner = tout[first[k] + 1:first[k] + nout[k] - 1]  # the grid inside the segment
         ts, xs, tv, n, steps = [np.array([ta])], [X[:, None]], [], 0, 0
         for a, b, M, at in _pieces(ta, tb, inner, dt):
             xf, qf, ni, si = d.piece(M, okey, opts)(X, np.concatenate([[a, b - a], p]),
