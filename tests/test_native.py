@@ -5,6 +5,8 @@ every jump, true peaks, the hand-off of stiff runs to CVODES, batches identical 
 single runs, and what happens without a (working) compiler.
 """
 
+import sys
+
 import numpy as np
 import pytest
 
@@ -148,6 +150,21 @@ def test_a_batch_gives_the_numbers_of_single_runs(thm2):
         np.testing.assert_array_equal(res.time, one.time)
         np.testing.assert_array_equal(res.states, one.states)
         np.testing.assert_array_equal(res.outputs, one.outputs)
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="ELF/Mach-O symbol visibility")
+def test_the_library_exports_its_four_entry_points_and_hides_the_generated_code(thm2):
+    """Hidden, the generated right-hand side and CasADi's helpers can be inlined into the
+    steps (exported, gcc calls each through the PLT); the entry points stay callable."""
+    from adaptivebook.sim.fused import FusedLoop
+
+    f = FusedLoop(thm2, {})
+    cdll = native.design(f, 0.0, 1.0, f.nout > f.nx).lib.cdll
+    for name in ("ab_batch", "ab_refine", "ab_probe", "ab_outputs"):
+        assert callable(getattr(cdll, name))
+    for name in ("ab_rhs", "ab_out", "ab_u", "ab_rhs_sq", "ab_rhs_work", "ab_rhs_n_in"):
+        with pytest.raises(AttributeError):
+            getattr(cdll, name)
 
 
 def test_batch_refuses_initial_states_of_the_wrong_size(thm2):

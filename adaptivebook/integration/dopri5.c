@@ -25,6 +25,18 @@
 #include <math.h>
 #include <stdlib.h>
 
+/* the four entry points are the library's only exported symbols: the generated functions
+ * above are hidden (native.py defines CASADI_SYMBOL_EXPORT empty and compiles with
+ * -fvisibility=hidden), so the compiler may inline them into the steps (an exported
+ * function may be interposed by another library: gcc calls it through the PLT) */
+#if defined(_WIN32) || defined(__CYGWIN__)
+#define AB_EXPORT __declspec(dllexport)
+#elif defined(__GNUC__)
+#define AB_EXPORT __attribute__((visibility("default")))
+#else
+#define AB_EXPORT
+#endif
+
 #define AB_STIFF_STEPS 15
 /* a stiff run is handed on only once it costs more than this many steps per sample: a
  * decaying tail whose steps sit at the stability edge but near the sample spacing is
@@ -284,7 +296,7 @@ static int ab_run(int nseg, const double *cuts, const double *P, const int *nout
 }
 
 /* many runs: run r has nseg[r] segments; its arrays start at the offsets given */
-CASADI_SYMBOL_EXPORT void ab_batch(int nrun, const int *nseg, const long *off_cut,
+AB_EXPORT void ab_batch(int nrun, const int *nseg, const long *off_cut,
                                    const double *cuts, const long *off_p, const double *P,
                                    const long *off_seg, const int *nout, const long *off_out,
                                    const double *tout, const double *Y0, double rtol,
@@ -332,7 +344,7 @@ static double ab_excess(const double *r0, double u0, const double *r1, double u1
   return ex;
 }
 
-CASADI_SYMBOL_EXPORT int ab_refine(int nseg, const double *P, const int *nout,
+AB_EXPORT int ab_refine(int nseg, const double *P, const int *nout,
                                    const double *tout, const double *Y, const double *U,
                                    double rtol, double atol, long max_steps, double peak_rtol,
                                    double safety, long cap, double *Et, long *Ek, double *Ey,
@@ -426,7 +438,7 @@ done:
 }
 
 /* one evaluation of the generated right-hand side (the library's check before it is cached) */
-CASADI_SYMBOL_EXPORT int ab_probe(double t, const double *y, const double *p, double *dy,
+AB_EXPORT int ab_probe(double t, const double *y, const double *p, double *dy,
                                   double *u) {
   ab_ctx c;
   int rc;
@@ -439,7 +451,7 @@ CASADI_SYMBOL_EXPORT int ab_probe(double t, const double *y, const double *p, do
 
 /* the loop's outputs at n samples: sample j on segment seg[j] (its numbers P + seg[j] AB_NP),
  * states X + j AB_NX; OUT + j AB_NOUT receives them (the generated ab_out) */
-CASADI_SYMBOL_EXPORT int ab_outputs(long n, const double *T, const double *X, const long *seg,
+AB_EXPORT int ab_outputs(long n, const double *T, const double *X, const long *seg,
                                     const double *P, double *OUT) {
   casadi_int sz_arg, sz_res, sz_iw, sz_w;
   const casadi_real *arg[8];

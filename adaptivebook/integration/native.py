@@ -54,10 +54,14 @@ MAX_STEPS = 200_000
 """Accepted plus rejected steps a segment may take before the run is handed to CVODES
 (``simulate`` gives 20 ``max_rhs_per_segment``; a peak refinement, which lands a step on
 each of its sub-samples, is allowed one a sub-sample on top)."""
-#: compiler flags: -O2. -O3 ran Section V's call 7 % faster (median of 40 interleaved calls)
-#: but compiled its design in 1.05 s against 0.60 s (-O1: 0.43 s), and the test suite compiles
-#: about 100 designs into an empty cache
-FLAGS = ("-O2",)
+#: compiler flags: -O2 with hidden symbols. Hidden, the generated functions and CasADi's
+#: helpers (casadi_sq, ...) cannot be interposed by another library, so the compiler inlines
+#: them into the steps instead of calling each through the PLT: Section V's Theorem 2 call
+#: 22 % faster with the same numbers to the last bit (gcc, 150 interleaved calls; the four
+#: entry points of dopri5.c are exported by AB_EXPORT). -O3 ran 7 % faster than -O2 but
+#: compiled a design in 1.05 s against 0.60 s, and the test suite compiles about 100 designs
+#: into an empty cache
+FLAGS = ("-O2", "-fvisibility=hidden")
 
 _WHY = {1: "spent its step budget ({steps} steps) on {where}",
         2: "met a non-finite derivative at t = {t:.6g} s",
@@ -162,7 +166,10 @@ class Design(LoopExpressions):
         gen.add(g)
         gen.add(fu)
         driver = (Path(__file__).with_name("dopri5.c")).read_text()
-        source = (gen.dump() + f"\n#define AB_NY {self.ny}\n#define AB_NERR {self.nxa}\n"
+        # the generated functions (and CasADi's helpers) hidden: internal to the library,
+        # so the compiler may inline them into the steps (see FLAGS)
+        source = ("#define CASADI_SYMBOL_EXPORT\n" + gen.dump()
+                  + f"\n#define AB_NY {self.ny}\n#define AB_NERR {self.nxa}\n"
                   f"#define AB_NP {max(self.np, 1)}\n#define AB_NX {self.nx}\n"
                   f"#define AB_NOUT {max(self.nout, 1)}\n" + driver)
         key = (source, FLAGS, engine.compiler(), str(engine.cache_dir()))
