@@ -30,7 +30,7 @@ def _requirements() -> list[Requirement]:
     meta = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]
     reqs = list(meta["dependencies"])
     extras = meta["optional-dependencies"]
-    for extra in ("dev", "docs", "studies"):  # what CI installs ([dev] pulls in [studies])
+    for extra in ("dev", "docs", "studies", "compiler"):  # what CI installs ([dev]: [studies])
         reqs += extras.get(extra, [])
     # the project itself (adaptivebook[studies] inside [dev]) is installed from the tree
     return [req for req in map(Requirement, reqs) if canonicalize_name(req.name) != "adaptivebook"]

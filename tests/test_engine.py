@@ -195,6 +195,41 @@ def test_compiled_function_equals_interpreted(tmp_path, monkeypatch):
     np.testing.assert_allclose(c(v), g.function(v), rtol=1e-13)
 
 
+@pytest.mark.skipif(not Path("/proc/self/cmdline").exists(), reason="reads /proc")
+def test_a_compiler_that_never_finishes_is_stopped_and_says_so(tmp_path, monkeypatch):
+    """zig 0.17 spins forever on a cache folder it cannot create: any compile past its time
+    limit is ended, process group and all, and the build says why instead of hanging."""
+    import time
+
+    monkeypatch.setenv("ADAPTIVEBOOK_CACHE", str(tmp_path))
+    stuck = tmp_path / "cc"
+    stuck.write_text("#!/bin/sh\nsleep 61.237\n")
+    stuck.chmod(0o755)
+    monkeypatch.setenv("CC", str(stuck))
+    monkeypatch.setattr(engine, "COMPILE_TIMEOUT_MIN", 1.0)
+    monkeypatch.setattr(engine, "COMPILE_TIMEOUT_FACTOR", 0.0)
+    t0 = time.perf_counter()
+    lib, why = engine.build_cached("k", "int f(void){return 1;}", lambda d: (1, ""),
+                                   explain=True)
+    assert lib is None and "did not finish within 1 s and was stopped" in why, why
+    assert time.perf_counter() - t0 < 30
+
+    def running():
+        for cmd in Path("/proc").glob("[0-9]*/cmdline"):
+            try:
+                if b"61.237" in cmd.read_bytes():
+                    return True
+            except OSError:
+                pass
+        return False
+
+    deadline = time.time() + 10
+    while running() and time.time() < deadline:
+        time.sleep(0.05)
+    assert not running()  # the compiler's whole group was ended
+    assert not list(tmp_path.glob("*.so")) and not list(tmp_path.glob(".build-*"))
+
+
 @pytest.mark.skipif(engine.compiler() is None, reason="no C compiler on this machine")
 def test_a_build_killed_mid_compile_leaves_no_folder_behind(tmp_path, monkeypatch):
     """SIGKILL skips the temporary folder's clean-up: the next build removes it (its

@@ -5,12 +5,14 @@ every jump, true peaks, the hand-off of stiff runs to CVODES, batches identical 
 single runs, and what happens without a (working) compiler.
 """
 
+import os
 import sys
 
 import numpy as np
 import pytest
 
 import adaptivebook as ab
+from adaptivebook.core import engine
 from adaptivebook.integration import native, sundials
 from adaptivebook.sim.simulator import simulate_batch
 
@@ -185,6 +187,39 @@ def test_without_a_compiler_auto_takes_cvodes_and_says_why(thm2, monkeypatch):
     assert res.backend == "sundials" and "ADAPTIVEBOOK_NATIVE" in res.backend_reason
     res = ab.simulate(thm2, tf=0.5, x0=P.X0, backend="native")
     assert res.backend == "sundials" and "ADAPTIVEBOOK_NATIVE" in res.backend_reason
+
+
+@pytest.mark.skipif(engine._zig_command() is None,
+                    reason="the ziglang wheel is not installed (adaptivebook[compiler])")
+def test_without_a_c_toolchain_the_ziglang_wheel_builds_the_native_back_end(thm2, tmp_path):
+    """No gcc, cc or clang on the PATH: zig's clang from the wheel builds the native library
+    (in a fresh process, so nothing built before is reused), with the numbers of the
+    system's compiler to the last bit. Its cache folder set where nothing can be made
+    (zig 0.17 spins forever there), zig gets one inside the library's cache instead."""
+    import subprocess
+
+    code = ("import numpy as np, adaptivebook as ab\n"
+            "from adaptivebook.core import engine\n"
+            "print(engine.compiler_command()[1:])\n"
+            "loop = ab.paper.section5_loops(which=('Theorem2',))['Theorem2']\n"
+            "res = ab.simulate(loop, tf=2.0, x0=ab.paper.X0)\n"
+            "print(res.backend)\n"
+            f"np.save({str(tmp_path / 'states.npy')!r}, res.states)\n")
+    env = {k: v for k, v in os.environ.items() if k != "CC"}
+    env.update(PATH=str(tmp_path / "no-compilers-here"), ADAPTIVEBOOK_CACHE=str(tmp_path / "c"))
+    if os.path.isdir("/proc/self"):
+        env["ZIG_GLOBAL_CACHE_DIR"] = "/proc/self/no-such-folder"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split("\n")[:2] == ["['cc', '-mcpu=baseline']", "native"], out.stdout
+    assert list((tmp_path / "c").glob("ab_native_*.so"))  # built by zig, verified, cached
+    if "ZIG_GLOBAL_CACHE_DIR" in env:
+        assert (tmp_path / "c" / "zig" / "o").is_dir()  # zig's runtime, in a folder it can use
+    if native.available() is None and not os.environ.get("CC"):  # the system's compiler
+        want = ab.simulate(thm2, tf=2.0, x0=P.X0)
+        assert want.backend == "native"
+        np.testing.assert_array_equal(np.load(tmp_path / "states.npy"), want.states)
 
 
 def test_a_compiler_that_writes_junk_is_caught_before_the_cache_trusts_it(thm2, monkeypatch,

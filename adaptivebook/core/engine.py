@@ -25,11 +25,13 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import math
 import os
 import shutil
 import signal
 import stat
 import subprocess
+import sys
 import tempfile
 import threading
 import warnings
@@ -40,8 +42,8 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
-__all__ = ["Function", "from_sympy", "symbols", "compiler", "cache_dir", "compile_library",
-           "compile_seconds"]
+__all__ = ["Function", "from_sympy", "symbols", "compiler", "compiler_command", "cache_dir",
+           "compile_library", "compile_seconds"]
 
 SX = ca.SX
 
@@ -147,17 +149,114 @@ def content_hash(*items) -> str:
 
 
 def compiler() -> str | None:
-    """The C compiler used for compiled functions (``$CC``, ``gcc``, ``cc``), or None."""
+    """The C compiler used for compiled functions, as a command line, or None.
+
+    ``$CC``, ``gcc``, ``cc`` or ``clang`` on the ``PATH``; else the clang inside the
+    ``ziglang`` wheel (``pip install "adaptivebook[compiler]"``: a machine without a C
+    toolchain then gets the compiled back ends too), see :func:`compiler_command`.
+
+    Examples
+    --------
+    >>> from adaptivebook.core import engine
+    >>> engine.compiler() is None or isinstance(engine.compiler(), str)
+    True
+    """
+    cmd = compiler_command()
+    return None if cmd is None else " ".join(cmd)
+
+
+def compiler_command() -> list[str] | None:
+    """The compiler's command line before its flags (``[path]``, or zig's
+    ``[zig, "cc", "-mcpu=baseline"]``), or None when there is none.
+
+    zig's clang builds for the baseline CPU of its architecture (on x86-64: no FMA, no
+    AVX): the native back end's numbers are then gcc's to the last bit (measured on
+    Section V's Theorem 2), and a cache shared between machines holds no instruction that
+    one of them lacks.
+
+    Examples
+    --------
+    >>> from adaptivebook.core import engine
+    >>> cmd = engine.compiler_command()
+    >>> cmd is None or engine.compiler() == " ".join(cmd)
+    True
+    """
     key = (os.environ.get("CC"), os.environ.get("PATH"))
     if key not in _COMPILERS:
         _COMPILERS.clear()
-        _COMPILERS[key] = next((shutil.which(cc) for cc in (key[0], "gcc", "cc", "clang")
-                                if cc and shutil.which(cc)), None)
-    return _COMPILERS[key]
+        found = next((shutil.which(cc) for cc in (key[0], "gcc", "cc", "clang")
+                      if cc and shutil.which(cc)), None)
+        _COMPILERS[key] = [found] if found else _zig_command()
+    got = _COMPILERS[key]
+    return None if got is None else list(got)
 
 
 #: the compiler found for ``($CC, $PATH)``, so that a run does not search the PATH
 _COMPILERS: dict = {}
+
+#: where a compiler is looked for, and how to get one without a C toolchain
+NO_COMPILER_HINT = ('$CC, gcc, cc, clang, or the ziglang wheel: pip install '
+                    '"adaptivebook[compiler]"')
+
+#: seconds zig spends once, on its first shared library, building its C runtime into its
+#: own cache (6.7 s measured, ziglang 0.17.1 on the project's machine)
+ZIG_FIRST_BUILD = 7.0
+
+
+def _zig_command() -> list[str] | None:
+    """zig's C compiler from the ``ziglang`` wheel, or None when it is not installed."""
+    import importlib.util
+
+    try:
+        spec = importlib.util.find_spec("ziglang")
+    except (ImportError, ValueError):
+        return None
+    if spec is None or not spec.origin:
+        return None
+    exe = Path(spec.origin).with_name("zig.exe" if os.name == "nt" else "zig")
+    return [str(exe), "cc", "-mcpu=baseline"] if exe.is_file() else None
+
+
+def _zig_default_cache() -> str:
+    """The folder zig keeps its own cache in (its C runtime, built on first use)."""
+    d = os.environ.get("ZIG_GLOBAL_CACHE_DIR")
+    if d:
+        return d
+    if os.name == "nt":
+        return os.path.join(os.environ.get("LOCALAPPDATA", ""), "zig")
+    if sys.platform == "darwin":
+        return os.path.join(os.path.expanduser("~"), "Library", "Caches", "zig")
+    return os.path.join(os.environ.get("XDG_CACHE_HOME")
+                        or os.path.join(os.path.expanduser("~"), ".cache"), "zig")
+
+
+def _writable(d: str) -> bool:
+    """Whether a file can be made in folder ``d`` (made if missing)."""
+    try:
+        os.makedirs(d, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=d, prefix=".adaptivebook-probe-"):
+            return True
+    except OSError:
+        return False
+
+
+def _zig_cache() -> str:
+    """zig's cache folder: its own where it can write there, else one inside
+    :func:`cache_dir` (zig 0.17 spins forever on a cache folder it cannot create)."""
+    d = _zig_default_cache()
+    if _writable(d):
+        return d
+    return str(cache_dir() / "zig")
+
+
+def _zig_env() -> dict:
+    """The environment zig's compiler runs in: this one, with a cache folder it can write."""
+    return {**os.environ, "ZIG_GLOBAL_CACHE_DIR": _zig_cache()}
+
+
+def _zig_cache_is_new() -> bool:
+    """Whether zig's cache (where it keeps its C runtime) does not exist yet."""
+    return not os.path.isdir(os.path.join(_zig_cache(), "o"))
 
 
 def cache_dir() -> Path:
@@ -343,6 +442,10 @@ COMPILE_START = 0.5
 COMPILE_ANNOUNCE = 3.0
 #: seconds between two progress lines of an announced compile
 COMPILE_PROGRESS = 10.0
+#: a compile is stopped (and the graph runs interpreted, or the next back end) after
+#: max(COMPILE_TIMEOUT_MIN, COMPILE_TIMEOUT_FACTOR x its expected time) seconds
+COMPILE_TIMEOUT_MIN = 300.0
+COMPILE_TIMEOUT_FACTOR = 20.0
 
 
 def compile_seconds(n_instructions: int) -> float:
@@ -363,7 +466,7 @@ def _say(text: str) -> None:
     print(text, file=sys.stderr, flush=True)
 
 
-def _run_compiler(cmd: list, announce: str = "") -> int:
+def _run_compiler(cmd: list, announce: str = "", env=None, timeout: float = math.inf) -> int:
     """Run the compiler in a process group of its own; any interruption ends the group.
 
     A ``KeyboardInterrupt`` (a notebook's "interrupt kernel"), any other
@@ -371,29 +474,38 @@ def _run_compiler(cmd: list, announce: str = "") -> int:
     on: no ``cc1`` is left running. A fatal signal is then delivered again with
     its default action, so the process ends as it would have. A signal that
     lands while the compiler is being started is held until its pid is known.
+    A compiler still running after ``timeout`` seconds is ended the same way and
+    :class:`CompileTimeout` is raised.
     """
     import time
 
     state = {"spawning": True}
     with _signals_caught(state):
         proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL, start_new_session=True)
+                                stderr=subprocess.DEVNULL, start_new_session=True, env=env)
         state["spawning"] = False
         try:
             if "pending" in state:
                 raise _Interrupted(state["pending"])
-            if not announce:
-                return proc.wait()
             t0 = time.perf_counter()
-            _say(announce)
+            if announce:
+                _say(announce)
             while True:
+                left = timeout - (time.perf_counter() - t0)
+                if left <= 0:
+                    raise CompileTimeout(f"it did not finish within {timeout:.0f} s and was "
+                                         "stopped")
                 try:
-                    code = proc.wait(timeout=COMPILE_PROGRESS)
+                    code = proc.wait(timeout=min(COMPILE_PROGRESS, left) if announce else
+                                     (None if math.isinf(left) else left))
                 except subprocess.TimeoutExpired:
-                    _say(f"adaptivebook: still compiling, {time.perf_counter() - t0:.0f} s "
-                         "(Ctrl-C ends the compiler; ADAPTIVEBOOK_COMPILE=0 skips compiling)")
+                    if announce and time.perf_counter() - t0 < timeout:
+                        _say(f"adaptivebook: still compiling, {time.perf_counter() - t0:.0f} s "
+                             "(Ctrl-C ends the compiler; ADAPTIVEBOOK_COMPILE=0 skips "
+                             "compiling)")
                     continue
-                _say(f"adaptivebook: compiled in {time.perf_counter() - t0:.1f} s")
+                if announce:
+                    _say(f"adaptivebook: compiled in {time.perf_counter() - t0:.1f} s")
                 return code
         except BaseException as err:
             _end_group(proc)
@@ -401,6 +513,10 @@ def _run_compiler(cmd: list, announce: str = "") -> int:
                 raise
             signum = err.signum
     _redeliver(signum)
+
+
+class CompileTimeout(RuntimeError):
+    """A C compile that ran past its time limit (its process group was ended)."""
 
 
 def compile_library(f: ca.Function, *extra: ca.Function) -> ca.Function | None:
@@ -456,10 +572,12 @@ def build_cached(name: str, source: str, check, flags=("-O1",), size: int = 0,
 
 
 def _build_cached(name, source, check, flags, size, fail):
-    cc = compiler()
-    if cc is None:
-        fail("no C compiler was found ($CC, gcc, cc, clang)", warn=False)
+    cmd = compiler_command()
+    if cmd is None:
+        fail(f"no C compiler was found ({NO_COMPILER_HINT})", warn=False)
         return None
+    cc = " ".join(cmd)
+    zig = len(cmd) > 1  # zig's clang: its first shared library builds its C runtime
     cname = f"{name}.c"
     source_hash = _sha256((source if flags == ("-O1",) else
                            source + "\n/* flags: " + " ".join(flags) + " */").encode())
@@ -478,15 +596,24 @@ def _build_cached(name, source, check, flags, size, fail):
         with tempfile.TemporaryDirectory(dir=d, prefix=_build_prefix()) as tmp:
             (Path(tmp) / cname).write_text(source)
             tmp_so = Path(tmp) / so.name
-            est = compile_seconds(size)
+            first = ZIG_FIRST_BUILD if zig and _zig_cache_is_new() else 0.0
+            est = compile_seconds(size) + first
             announce = "" if est <= COMPILE_ANNOUNCE else (
                 f"adaptivebook: compiling {name!r} to C ({size} instructions: about "
-                f"{est:.0f} s with {Path(cc).name} {' '.join(flags)}, measured "
-                f"{COMPILE_COST:g} s per instruction at -O1); it is cached for later runs. To "
+                f"{est:.0f} s with {Path(cmd[0]).name} {' '.join([*cmd[1:], *flags])}, "
+                f"measured {COMPILE_COST:g} s per instruction at -O1"
+                + (f", and {first:.0f} s once for zig's C runtime" if first else "")
+                + "); it is cached for later runs. To "
                 "skip compiling, set the environment variable ADAPTIVEBOOK_COMPILE=0 (the "
                 "graph then runs interpreted) or ADAPTIVEBOOK_NATIVE=0 (the native back end)")
-            code = _run_compiler([cc, *flags, "-fPIC", "-shared", str(Path(tmp) / cname),
-                                  "-o", str(tmp_so), "-lm"], announce)
+            try:
+                code = _run_compiler([*cmd, *flags, "-fPIC", "-shared", str(Path(tmp) / cname),
+                                      "-o", str(tmp_so), "-lm"], announce,
+                                     env=_zig_env() if zig else None,
+                                     timeout=max(COMPILE_TIMEOUT_MIN, COMPILE_TIMEOUT_FACTOR * est))
+            except CompileTimeout as err:
+                fail(f"the C compiler {cc} did not build {name!r}: {err}", warn=False)
+                return None
             if code != 0:
                 fail(f"the C compiler {cc} failed on {name!r} (exit code {code})", warn=False)
                 return None

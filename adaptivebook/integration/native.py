@@ -85,7 +85,7 @@ def available() -> str | None:
     if not engine.env_flag("ADAPTIVEBOOK_NATIVE", default=True):
         return "$ADAPTIVEBOOK_NATIVE turns the native back end off"
     if engine.compiler() is None:
-        return "no C compiler was found ($CC, gcc, cc, clang) for the native back end"
+        return f"no C compiler was found ({engine.NO_COMPILER_HINT}) for the native back end"
     return None
 
 
