@@ -170,8 +170,9 @@ def compiler_command() -> list[str] | None:
     ``[zig, "cc", "-mcpu=baseline"]``), or None when there is none.
 
     zig's clang builds for the baseline CPU of its architecture (on x86-64: no FMA, no
-    AVX): the native back end's numbers are then gcc's to the last bit (measured on
-    Section V's Theorem 2), and a cache shared between machines holds no instruction that
+    AVX): the native back end's numbers were then gcc's to the last bit (x86-64,
+    Section V's Theorem 2; where FMA is part of the baseline, as on arm64, each compiler
+    contracts in its own way), and a cache shared between machines holds no instruction that
     one of them lacks.
 
     Examples
