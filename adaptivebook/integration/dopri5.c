@@ -297,11 +297,11 @@ static int ab_run(int nseg, const double *cuts, const double *P, const int *nout
 
 /* many runs: run r has nseg[r] segments; its arrays start at the offsets given */
 AB_EXPORT void ab_batch(int nrun, const int *nseg, const long *off_cut,
-                                   const double *cuts, const long *off_p, const double *P,
-                                   const long *off_seg, const int *nout, const long *off_out,
-                                   const double *tout, const double *Y0, double rtol,
-                                   double atol, long max_steps, double *Yout, double *Uout,
-                                   long *stats, double *where, int *codes) {
+                        const double *cuts, const long *off_p, const double *P,
+                        const long *off_seg, const int *nout, const long *off_out,
+                        const double *tout, const double *Y0, double rtol,
+                        double atol, long max_steps, double *Yout, double *Uout,
+                        long *stats, double *where, int *codes) {
   int r;
   for (r = 0; r < nrun; r++)
     codes[r] = ab_run(nseg[r], cuts + off_cut[r], P + off_p[r], nout + off_seg[r],
@@ -345,10 +345,10 @@ static double ab_excess(const double *r0, double u0, const double *r1, double u1
 }
 
 AB_EXPORT int ab_refine(int nseg, const double *P, const int *nout,
-                                   const double *tout, const double *Y, const double *U,
-                                   double rtol, double atol, long max_steps, double peak_rtol,
-                                   double safety, long cap, double *Et, long *Ek, double *Ey,
-                                   long *ne, long *stats, double *where) {
+                        const double *tout, const double *Y, const double *U,
+                        double rtol, double atol, long max_steps, double peak_rtol,
+                        double safety, long cap, double *Et, long *Ek, double *Ey,
+                        long *ne, long *stats, double *where) {
   ab_ctx c;
   double peak[AB_NS], v[AB_NS], ts[AB_SUB + 1], *Ys = 0, *Us = 0, y[AB_NY];
   ab_cand *cand = 0, *next = 0;
@@ -439,7 +439,7 @@ done:
 
 /* one evaluation of the generated right-hand side (the library's check before it is cached) */
 AB_EXPORT int ab_probe(double t, const double *y, const double *p, double *dy,
-                                  double *u) {
+                       double *u) {
   ab_ctx c;
   int rc;
   if (ab_ctx_open(&c)) return 4;
@@ -452,7 +452,7 @@ AB_EXPORT int ab_probe(double t, const double *y, const double *p, double *dy,
 /* the loop's outputs at n samples: sample j on segment seg[j] (its numbers P + seg[j] AB_NP),
  * states X + j AB_NX; OUT + j AB_NOUT receives them (the generated ab_out) */
 AB_EXPORT int ab_outputs(long n, const double *T, const double *X, const long *seg,
-                                    const double *P, double *OUT) {
+                         const double *P, double *OUT) {
   casadi_int sz_arg, sz_res, sz_iw, sz_w;
   const casadi_real *arg[8];
   casadi_real *res[8];
