@@ -250,15 +250,6 @@ def _zig_cache() -> str:
     return str(cache_dir() / "zig")
 
 
-def _zig_env() -> dict:
-    """The environment zig's compiler runs in: this one, with a cache folder it can write."""
-    return {**os.environ, "ZIG_GLOBAL_CACHE_DIR": _zig_cache()}
-
-
-def _zig_cache_is_new() -> bool:
-    """Whether zig's cache (where it keeps its C runtime) does not exist yet."""
-    return not os.path.isdir(os.path.join(_zig_cache(), "o"))
-
 
 def cache_dir() -> Path:
     """Where compiled functions are kept (``$ADAPTIVEBOOK_CACHE`` or ``~/.cache/adaptivebook``)."""
@@ -597,7 +588,10 @@ def _build_cached(name, source, check, flags, size, fail):
         with tempfile.TemporaryDirectory(dir=d, prefix=_build_prefix()) as tmp:
             (Path(tmp) / cname).write_text(source)
             tmp_so = Path(tmp) / so.name
-            first = ZIG_FIRST_BUILD if zig and _zig_cache_is_new() else 0.0
+            # zig runs with a cache folder it can write; its C runtime is built there once
+            zig_cache = _zig_cache() if zig else None
+            first = (ZIG_FIRST_BUILD if zig and not os.path.isdir(os.path.join(zig_cache, "o"))
+                     else 0.0)
             est = compile_seconds(size) + first
             announce = "" if est <= COMPILE_ANNOUNCE else (
                 f"adaptivebook: compiling {name!r} to C ({size} instructions: about "
@@ -610,7 +604,8 @@ def _build_cached(name, source, check, flags, size, fail):
             try:
                 code = _run_compiler([*cmd, *flags, "-fPIC", "-shared", str(Path(tmp) / cname),
                                       "-o", str(tmp_so), "-lm"], announce,
-                                     env=_zig_env() if zig else None,
+                                     env={**os.environ, "ZIG_GLOBAL_CACHE_DIR": zig_cache}
+                                     if zig else None,
                                      timeout=max(COMPILE_TIMEOUT_MIN, COMPILE_TIMEOUT_FACTOR * est))
             except CompileTimeout as err:
                 fail(f"the C compiler {cc} did not build {name!r}: {err}", warn=False)
