@@ -118,17 +118,35 @@ class LoopExpressions:
         self._ref_trig()
         return self._ref_out[None, :].copy()
 
-    def numbers(self, fused, ta, tb) -> np.ndarray:
-        """The parameter vector of segment ``(ta, tb)``: the buffer, then the signals' numbers."""
-        fused.start_segment(ta, tb)
-        parts = [fused.fn.inbuf[1 + self.nx:]]
+    def numbers(self, fused, cuts) -> np.ndarray:
+        """The parameter vectors of the segments between ``cuts``, one row each: the loop's
+        numbers, then each signal's segment numbers.
+
+        The graph reads every signal through its segment expression, so the signals' own
+        entries of the buffer are unused here (zeros).
+        """
+        c = np.asarray(cuts, float)
+        base = np.array(fused.fn.inbuf[1 + self.nx:], float)
+        base[:fused.i_p - 1 - self.nx] = 0.0  # the signal slots: read as expressions of t
+        parts = [np.broadcast_to(base, (c.size - 1, base.size))]
         # this run's signals (the design is shared by every loop of the same structure)
         for (_, sig), size in zip(fused.signal_slots(), self.sizes):
-            nums = np.asarray(sig.segment_numbers(ta, tb), float).ravel()
-            if nums.size != size:  # pragma: no cover - the design key holds the sizes
-                raise Unavailable(f"{signal_name(sig)}(t) changed its number of segment values")
-            parts.append(nums)
-        return np.concatenate(parts)
+            parts.append(_segment_rows(sig, c, size))
+        return np.hstack(parts)
+
+
+def _segment_rows(sig, cuts, size) -> np.ndarray:
+    """``sig.segment_numbers`` of each segment between ``cuts``, shape ``(segments, size)``
+    (one call where the signal offers ``segment_numbers_many``)."""
+    many = getattr(sig, "segment_numbers_many", None)
+    if many is not None:
+        rows = np.asarray(many(cuts), float)
+    else:
+        rows = np.array([np.asarray(sig.segment_numbers(ta, tb), float).ravel()
+                         for ta, tb in zip(cuts[:-1], cuts[1:])]).reshape(cuts.size - 1, -1)
+    if rows.shape != (cuts.size - 1, size):  # pragma: no cover - the design key holds sizes
+        raise Unavailable(f"{signal_name(sig)}(t) changed its number of segment values")
+    return rows
 
 
 def segment_samples(cuts, n_points):

@@ -247,7 +247,7 @@ def _outputs_of(d, T, XS, SO, pars):
     seg = np.ascontiguousarray(SO, np.int_)
     P = np.zeros((len(pars), max(d.np, 1)))
     if d.np:
-        P[:] = np.vstack(pars)
+        P[:] = pars
     out = np.empty((n, max(d.nout, 1)))
     if d.lib.outputs(n, _ptr(T), _ptr(X), _ptr(seg), _ptr(P), _ptr(out)):
         return None
@@ -293,7 +293,7 @@ def _refine(d, cuts, samples, Y, U, pars, opts, peak_rtol):
     nseg = len(pars)
     P = np.zeros((nseg, max(d.np, 1)))
     if d.np:
-        P[:] = np.vstack(pars)
+        P[:] = pars
     tout, nout = np.ascontiguousarray(samples[0]), np.ascontiguousarray(samples[1], np.intc)
     Y, U = np.ascontiguousarray(Y), np.ascontiguousarray(U)
     Et, Ek, Ey = np.empty(_CAP), np.empty(_CAP, np.int_), np.empty((_CAP, d.nxa))
@@ -366,7 +366,7 @@ def integrate(fused, X0, cuts, *, rtol=DEFAULT_TOLERANCES[0], atol=DEFAULT_TOLER
     quad = fused.nout > fused.nx
     d = design(fused, cuts[0], cuts[1], quad)
     samples = segment_samples(cuts, n_points)
-    pars = [d.numbers(fused, ta, tb) for ta, tb in zip(cuts[:-1], cuts[1:])]
+    pars = d.numbers(fused, cuts)
     got = d.call([(X0, cuts, pars, samples)], rtol, atol, max_steps)[0]
     if isinstance(got, Unavailable):
         raise got
@@ -413,7 +413,7 @@ def integrate_batch(runs, *, rtol=DEFAULT_TOLERANCES[0], atol=DEFAULT_TOLERANCES
         cuts = [float(c) for c in cuts]
         if design(fused, cuts[0], cuts[1], fused.nout > fused.nx) is not d:
             raise ValueError("integrate_batch: every run must be of the same loop design")
-        pars = [d.numbers(fused, ta, tb) for ta, tb in zip(cuts[:-1], cuts[1:])]
+        pars = d.numbers(fused, cuts)
         todo.append((X0, cuts, pars, segment_samples(cuts, n_points)))
     out = []
     for (fused, _, _), (_, cuts, pars, samples), got in zip(runs, todo,

@@ -323,10 +323,11 @@ def integrate(fused, X0, cuts, *, rtol=1e-11, atol=1e-18, n_points=2001, max_ste
     first = np.concatenate([[0], np.cumsum(nout)[:-1]])
     dt = (cuts[-1] - cuts[0]) / (n_points - 1)
     X = np.asarray(X0, float)[:d.nxa].copy()
-    times, states, seg_of, segs, tvs, pars = [], [], [], [], [], []
+    times, states, seg_of, segs, tvs = [], [], [], [], []
+    pars = d.numbers(fused, cuts)
     nfev = 0
     for k, (ta, tb) in enumerate(zip(cuts[:-1], cuts[1:])):
-        p = d.numbers(fused, ta, tb)
+        p = pars[k]
         inner = tout[first[k] + 1:first[k] + nout[k] - 1]  # the grid inside the segment
         ts, xs, tv, n, steps = [np.array([ta])], [X[:, None]], [], 0, 0
         for a, b, M, at in _pieces(ta, tb, inner, dt):
@@ -342,7 +343,6 @@ def integrate(fused, X0, cuts, *, rtol=1e-11, atol=1e-18, n_points=2001, max_ste
         states.append(np.hstack(xs))
         seg_of.append(np.full(ts.size, k))
         tvs.append(np.hstack(tv))
-        pars.append(p)
         nfev += n
         segs.append({"t0": ta, "t1": tb, "method": "CVODES-BDF", "nfev": n, "steps": steps,
                      "compiled": d.dae_fn is not None})

@@ -404,6 +404,10 @@ class Constant(Signal):
         """The value itself: a constant is fixed by its value on any segment."""
         return self.nominal.copy()
 
+    def segment_numbers_many(self, cuts) -> np.ndarray:
+        """:meth:`segment_numbers` of every segment between ``cuts``, one row each."""
+        return np.repeat(self.nominal[None, :], np.size(cuts) - 1, axis=0)
+
     def segment_sx(self, t, z) -> list:
         """The signal on a segment: its numbers ``z`` (the value)."""
         return [z[i] for i in range(self.dim)]
@@ -488,6 +492,14 @@ class Switching(Signal):
     def segment_numbers(self, ta: float, tb: float) -> np.ndarray:
         """The level on ``(ta, tb)`` (constant between jumps): its value at the midpoint."""
         return np.array(self(0.5 * (ta + tb)), float)
+
+    def segment_numbers_many(self, cuts) -> np.ndarray:
+        """:meth:`segment_numbers` of every segment between ``cuts``, one row each (the
+        levels themselves, picked by the sign at each midpoint)."""
+        c = np.asarray(cuts, float)
+        sq = np.sign(np.sin(self.omega * (0.5 * (c[:-1] + c[1:])) + self.phase))
+        return np.stack([self._levels[float(v)] for v in sq]) if sq.size else np.zeros(
+            (0, self.dim))
 
     def segment_sx(self, t, z) -> list:
         """The signal on a segment: its numbers ``z`` (the level)."""
@@ -1191,6 +1203,13 @@ class _SwitchedCosine(Signal):
         sn = math.sin(self.omega * 0.5 * (ta + tb))
         sq = 1.0 if sn > 0 else (-1.0 if sn < 0 else 0.0)
         return np.array([self._offset, self.amplitude * sq, self.nu])
+
+    def segment_numbers_many(self, cuts) -> np.ndarray:
+        """:meth:`segment_numbers` of every segment between ``cuts``, one row each."""
+        c = np.asarray(cuts, float)
+        sq = np.sign(np.sin(self.omega * 0.5 * (c[:-1] + c[1:])))
+        return np.column_stack([np.full(sq.size, self._offset), self.amplitude * sq,
+                                np.full(sq.size, self.nu)])
 
     def segment_sx(self, t, z) -> list:
         import casadi as ca
