@@ -166,7 +166,7 @@ def native_floor(loop, tf, rtol, atol, quad=True):
         fused = FusedLoop(loop, {}, quadratures=False)
     d = native.design(fused, cuts[0], cuts[1], quad)
     X0 = np.concatenate([ab.simulate(loop, tf=0.1, x0=P.X0).states[:, 0], [0.0, 0.0][:d.nq]])
-    pars = [d.numbers(fused, a, b) for a, b in zip(cuts[:-1], cuts[1:])]
+    pars = d.numbers(fused, cuts)
     ends = (np.asarray(cuts[1:], float), np.ones(len(cuts) - 1, np.intc))  # one a segment
 
     def run():
@@ -201,7 +201,7 @@ def bare_cvodes(loop, tf, rtol, atol):
     okey, opts = S._options(rtol, atol, np.inf, 10_000)
     F = d.piece(1, okey, opts)
     X0 = res.states[:, 0].copy()
-    nums = [d.numbers(fused, a, b) for a, b in zip(cuts[:-1], cuts[1:])]
+    nums = d.numbers(fused, cuts)
 
     def run():
         X, nfev = X0.copy(), 0

@@ -459,6 +459,27 @@ def test_every_library_signal_has_an_expression():
     assert ab.Custom(lambda t: 1.0 if t < 1 else 2.0, nominal=1.0).segment_numbers(0, 1) is None
 
 
+def test_a_runs_segment_numbers_in_one_call_are_each_segments_own():
+    # segment_numbers_many is the fast path of the compiled back ends: it must give, row by
+    # row and to the last bit, what segment_numbers gives segment by segment (cut sets of
+    # the signals' own jumps, random ones, one segment, and a cut on a jump instant)
+    from adaptivebook.model.signals import Switching
+
+    rng = np.random.default_rng(7)
+    sigs = [ab.Constant([1.0, 2.0]), ab.wingrock_b(), ab.paper.THETA, ab.paper.B,
+            Switching([1.0, -2.0], relative=0.3, omega=2.0, phase=0.4)]
+    for sig in sigs:
+        jumps = list(getattr(sig, "breakpoints", lambda a, b: [])(0.0, 12.0))
+        for cuts in ([0.0] + jumps + [12.0], [0.0, 12.0],
+                     np.sort(np.concatenate([[0.0, 12.0], rng.uniform(0, 12, 9)])),
+                     [0.0, np.pi / 3, 2 * np.pi / 3, 5.0]):
+            cuts = np.asarray(cuts, float)
+            many = sig.segment_numbers_many(cuts)
+            each = np.array([sig.segment_numbers(a, b) for a, b in zip(cuts[:-1], cuts[1:])])
+            assert many.shape == each.shape
+            np.testing.assert_array_equal(many, each)
+
+
 def test_the_compiled_dae_gives_the_same_run(monkeypatch, tmp_path):
     """$ADAPTIVEBOOK_COMPILE=1: the DAE and its Jacobian as C; the numbers do not change."""
     from adaptivebook.core import engine
