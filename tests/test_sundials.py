@@ -480,6 +480,23 @@ def test_a_runs_segment_numbers_in_one_call_are_each_segments_own():
             np.testing.assert_array_equal(many, each)
 
 
+def test_a_subclass_that_changes_its_levels_is_asked_segment_by_segment():
+    # a Switching of your own with its own __call__: the inherited segment_numbers_many would
+    # not see it, so the compiled back end asks segment_numbers (which does) on each segment
+    from adaptivebook.integration.compiled import _segment_rows
+    from adaptivebook.model.signals import Switching
+
+    class Doubled(Switching):
+        def __call__(self, t):
+            return 2.0 * super().__call__(t)
+
+    sig = Doubled([1.0, -2.0], relative=0.3, omega=2.0)
+    cuts = np.array([0.0] + sig.breakpoints(0.0, 6.0) + [6.0])
+    rows = _segment_rows(sig, cuts, 2)
+    np.testing.assert_array_equal(rows, [2.0 * Switching.__call__(sig, 0.5 * (a + b))
+                                         for a, b in zip(cuts[:-1], cuts[1:])])
+
+
 def test_the_compiled_dae_gives_the_same_run(monkeypatch, tmp_path):
     """$ADAPTIVEBOOK_COMPILE=1: the DAE and its Jacobian as C; the numbers do not change."""
     from adaptivebook.core import engine

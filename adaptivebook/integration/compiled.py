@@ -136,11 +136,14 @@ class LoopExpressions:
 
 
 def _segment_rows(sig, cuts, size) -> np.ndarray:
-    """``sig.segment_numbers`` of each segment between ``cuts``, shape ``(segments, size)``
-    (one call where the signal offers ``segment_numbers_many``)."""
-    many = getattr(sig, "segment_numbers_many", None)
-    if many is not None:
-        rows = np.asarray(many(cuts), float)
+    """``sig.segment_numbers`` of each segment between ``cuts``, shape ``(segments, size)``.
+
+    One call where the signal's own class defines ``segment_numbers_many``; a subclass
+    that does not (it may have changed ``segment_numbers`` or ``__call__``, which the
+    inherited one would not see) is asked segment by segment.
+    """
+    if "segment_numbers_many" in type(sig).__dict__:
+        rows = np.asarray(sig.segment_numbers_many(cuts), float)
     else:
         rows = np.array([np.asarray(sig.segment_numbers(ta, tb), float).ravel()
                          for ta, tb in zip(cuts[:-1], cuts[1:])]).reshape(cuts.size - 1, -1)
