@@ -495,7 +495,14 @@ class Switching(Signal):
 
     def segment_numbers_many(self, cuts) -> np.ndarray:
         """:meth:`segment_numbers` of every segment between ``cuts``, one row each (the
-        levels themselves, picked by the sign at each midpoint)."""
+        levels themselves, picked by the sign at each midpoint).
+
+        Examples
+        --------
+        >>> from adaptivebook.model.signals import Switching
+        >>> Switching([2.0], relative=0.5, omega=1.0).segment_numbers_many([0, 3, 6]).tolist()
+        [[3.0], [1.0]]
+        """
         c = np.asarray(cuts, float)
         sq = np.sign(np.sin(self.omega * (0.5 * (c[:-1] + c[1:])) + self.phase))
         return np.stack([self._levels[float(v)] for v in sq]) if sq.size else np.zeros(
